@@ -1,0 +1,61 @@
+"""``lpvjax design``: synthesize and save a design (offline: NumPy + cvxpy)."""
+
+from __future__ import annotations
+
+import argparse
+import warnings
+
+from ..design import DesignConfig, parse_floats, synthesize
+
+
+def _names(text: str) -> tuple[str, ...]:
+    return tuple(s for s in text.replace(" ", "").split(",") if s)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    d = DesignConfig()
+    p.add_argument("--out", default="design", help="output folder (default: ./design)")
+    p.add_argument("--coordinates", choices=["heading", "paper"], default=d.coordinates,
+                   help="heading: exact yaw rotation (default, feasible); paper: literal formulation (infeasible "
+                        "on the paper's vertices, ERRATA 14)")
+    p.add_argument("--vertices", default=",".join(str(v) for v in d.psi_vertices), help="yaw vertices (rad)")
+    p.add_argument("--sigma", type=float, default=d.sigma, help="scheduling width of Eq. 47")
+    p.add_argument("--sensors", default=",".join(d.sensors), help="measured states (from x,y,z,psi,u,v,w,r,...)")
+    p.add_argument("--tracked", default=",".join(d.tracked), help="tracked outputs")
+    p.add_argument("--disk", default=",".join(str(v) for v in d.disk), help="observer pole disk: centre,radius")
+    p.add_argument("--decay", type=float, default=d.decay, help="observer decay margin (Remark 1)")
+    p.add_argument("--weighting", choices=["projector", "identity"], default=d.weighting, help="residual weighting W")
+    p.add_argument("--alpha", type=float, default=d.alpha, help="controller alpha-stability (Corollary 2)")
+    p.add_argument("--ctrl-radius", type=float, default=d.ctrl_radius, help="controller pole speed bound")
+    p.add_argument("--solver", choices=["clarabel", "scs"], default=d.solver, help="solver tried first")
+
+
+def config_from_args(args) -> DesignConfig:
+    return DesignConfig(
+        coordinates=args.coordinates,
+        psi_vertices=parse_floats(args.vertices, "--vertices"),
+        sigma=args.sigma,
+        sensors=_names(args.sensors),
+        tracked=_names(args.tracked),
+        disk=parse_floats(args.disk, "--disk"),
+        decay=args.decay,
+        weighting=args.weighting,
+        alpha=args.alpha,
+        ctrl_radius=args.ctrl_radius,
+        solver=args.solver,
+    )
+
+
+def run(args) -> int:
+    cfg = config_from_args(args)
+    with warnings.catch_warnings():
+        # cvxpy's "solution may be inaccurate" chatter: the status is checked and reported by lpvjax
+        warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+        design = synthesize(cfg, log=print)
+    out = design.save(args.out)
+    m = design.meta
+    print(f"certificates: {sum(c['ok'] for c in m['certificates'])}/{len(m['certificates'])} passed")
+    print(f"gamma = {m['gamma']:.6g} (paper 0.4965), gamma_c = {m['gamma_c']:.6g} (paper 0.4501), "
+          f"solve time {m['solve_seconds']:.2f} s, total {m['wall_seconds']:.1f} s")
+    print(f"wrote {out / 'design.npz'} and {out / 'design.json'}")
+    return 0
