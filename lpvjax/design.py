@@ -284,6 +284,11 @@ def synthesize(config: DesignConfig = DesignConfig(), verify: bool = True, log=N
         "gamma_c": ctrl.gamma_c,
         "controller_max_gain": ctrl.max_gain,
         "controller_cond_X": float(np.linalg.cond(ctrl.X)),
+        # ERRATA 10: the DC gain of [d; w] -> x_c bounds gamma_c from below (>= 1 by tracking)
+        "gamma_c_dc_lower_bound": float(np.linalg.norm(np.linalg.solve(
+            ctrl.Acl[0, 0], np.hstack([np.vstack([model.R[0], -Dt]),
+                                       np.vstack([np.zeros((model.n, len(model.tracked))),
+                                                  np.eye(len(model.tracked))])])), 2)),
         "feedthrough_bound": float(np.linalg.svd(obs.Dr, compute_uv=False)[0]),
         "bank": [{"excluded": model.sensors[m.excluded], "dim": m.dim, "gamma": m.gains.gamma} for m in bank],
         "incidence": inc.tolist(),
@@ -299,6 +304,8 @@ def synthesize(config: DesignConfig = DesignConfig(), verify: bool = True, log=N
         rep = verify_arrays(arrays)
         meta["certificates"] = rep.as_list()
         meta["certificates_ok"] = rep.ok
+        # actual H-infinity norms (frequency sweep) next to the LMI bounds gamma
+        meta["hinf_sweep"] = {c.name[:-5]: c.value for c in rep.checks if c.name.endswith("_hinf")}
         rep.raise_if_failed()
     meta["wall_seconds"] = time.perf_counter() - t0
     return design

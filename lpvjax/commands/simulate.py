@@ -1,0 +1,130 @@
+"""``lpvjax simulate``: Monte Carlo closed-loop simulation of a scenario.
+
+Writes ``OUT/realizations.parquet`` (or ``.csv``), ``OUT/alarms.npz``,
+``OUT/run.json`` and, with ``--traces K``, ``OUT/traces.npz``.  Finished
+chunks are kept in ``OUT/chunks/`` (written atomically); re-running the same
+command resumes, and a different configuration in the same ``OUT`` is
+refused.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+from ..errors import ConfigError, DesignFileError
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--design", required=True, help="design folder (written by 'lpvjax design')")
+    p.add_argument("--scenario", default="paper-faulty",
+                   help="built-in name (fault-free, paper-fault-free, paper-faulty, paper-bias, paper-sinusoid, "
+                        "random) or a TOML scenario file (default paper-faulty)")
+    p.add_argument("--n", type=int, default=1000, help="number of realizations (default 1000)")
+    p.add_argument("--seed", type=int, default=0, help="base seed (default 0)")
+    p.add_argument("--chunk", type=int, default=1024, help="realizations per compiled call (default 1024)")
+    p.add_argument("--horizon", type=float, default=None, help="override the scenario horizon (s)")
+    p.add_argument("--dt", type=float, default=None, help="override the scenario step (s)")
+    p.add_argument("--eval-start", type=float, default=None, help="override the evaluation start (s)")
+    p.add_argument("--thresholds", default=None,
+                   help="JSON file {\"thresholds\": [...], \"persistence\": P} (from 'lpvjax tune'): column 0 of "
+                        "the threshold grid, and decisions at it")
+    p.add_argument("--persistence", type=int, default=None,
+                   help="consecutive samples above threshold for an alarm (default: the threshold file's, else 5)")
+    p.add_argument("--window", type=float, default=2.0, help="isolation decision window (s), with --thresholds")
+    p.add_argument("--dtype", choices=("float64", "float32"), default="float64")
+    p.add_argument("--layout", choices=("fused", "blocks"), default="fused", help=argparse.SUPPRESS)
+    p.add_argument("--devices", type=int, default=1,
+                   help="split each chunk over this many host devices (pmap; sets XLA_FLAGS before JAX starts)")
+    p.add_argument("--traces", type=int, default=0, help="also save full traces of the first K realizations")
+    p.add_argument("--format", choices=("parquet", "csv"), default="parquet")
+    p.add_argument("--no-verify", action="store_true", help="skip the design certificates")
+    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--out", required=True, help="output folder")
+
+
+def read_thresholds(path: str | Path) -> dict:
+    """Read a threshold file ``{"thresholds": [...], "persistence": P, ...}`` (errors name the field)."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ConfigError(f"--thresholds: file {path} not found") from None
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"--thresholds: cannot read {path}: {' '.join(str(exc).split())}") from None
+    if not isinstance(data, dict) or "thresholds" not in data:
+        raise ConfigError(f"--thresholds: {path} has no 'thresholds' list")
+    thr = data["thresholds"]
+    if not (isinstance(thr, list) and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in thr)):
+        raise ConfigError(f"--thresholds: {path}: 'thresholds' must be a list of numbers")
+    pers = data.get("persistence")
+    if pers is not None and (isinstance(pers, bool) or not isinstance(pers, int) or pers < 1):
+        raise ConfigError(f"--thresholds: {path}: 'persistence' must be an integer >= 1, got {pers!r}")
+    return data
+
+
+def verify(design) -> None:
+    """Refuse a design that fails its certificates (DesignFileError naming the checks)."""
+    from .. import certificates
+
+    fn = getattr(certificates, "verify_design", None)
+    rep = fn(design) if fn is not None else certificates.verify_arrays(design.arrays)
+    if not rep.ok:
+        failed = getattr(rep, "failed", None) or [c.name for c in rep.checks if not c.ok]
+        raise DesignFileError(f"design fails its certificates ({', '.join(failed)}); run 'lpvjax verify' for "
+                              "details or pass --no-verify")
+
+
+def run(args: argparse.Namespace) -> int:
+    import os
+
+    if args.devices > 1:
+        flag = f"--xla_force_host_platform_device_count={args.devices}"
+        if flag not in os.environ.get("XLA_FLAGS", ""):
+            os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + flag).strip()
+    from ..design import load_design
+    from ..simulate import simulate
+
+    design = load_design(args.design)
+    if not args.no_verify:
+        try:
+            verify(design)
+        except KeyError as exc:
+            raise DesignFileError(f"design lacks {exc} needed by the certificates; re-run 'lpvjax design' "
+                                  "or pass --no-verify") from None
+    thr_file = read_thresholds(args.thresholds) if args.thresholds else None
+    persistence = args.persistence
+    if thr_file is not None and thr_file.get("persistence") is not None:
+        if persistence is not None and persistence != thr_file["persistence"]:
+            raise ConfigError(f"--persistence {persistence} differs from the threshold file's persistence "
+                              f"{thr_file['persistence']} (the thresholds were tuned for it)")
+        persistence = thr_file["persistence"]
+    from ..simulate import DEFAULT_PERSISTENCE
+
+    out = Path(args.out)
+    t0 = time.perf_counter()
+    res = simulate(design, args.scenario, args.n, args.seed, chunk=args.chunk,
+                   thresholds=None if thr_file is None else thr_file["thresholds"],
+                   persistence=persistence or DEFAULT_PERSISTENCE, dtype=args.dtype, traces=args.traces,
+                   horizon=args.horizon, dt=args.dt, eval_start=args.eval_start, layout=args.layout,
+                   devices=args.devices,
+                   chunk_dir=out / "chunks", progress=not args.no_progress)
+    if thr_file is not None:
+        res.meta["threshold_file"] = {"path": str(args.thresholds), **thr_file}
+        try:
+            from ..decisions import decide
+        except ImportError:
+            decide = None
+        if decide is not None:
+            res.table = decide(res, threshold_column=0, incidence=design.arrays["incidence"], window=args.window)
+            res.meta["decision_window"] = args.window
+    res.meta["command"] = {k: v for k, v in vars(args).items() if not k.startswith("_")}
+    res.meta["wall_s"] = time.perf_counter() - t0
+    res.save(out, args.format)
+    m = res.meta
+    print(json.dumps({"out": str(out), "n": m["n"], "status_counts": m["status_counts"],
+                      "realizations_per_s": m["realizations_per_s"], "compile_s": m["compile_s"],
+                      "chunks_resumed": m["chunks_resumed"], "wall_s": m["wall_s"]}))
+    return 0

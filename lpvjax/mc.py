@@ -1,0 +1,112 @@
+"""One Monte Carlo grid point: what to simulate, and the single call into the simulator.
+
+Everything that evaluates designs (``tune``, ``sweep``, ``compare``,
+``paper``) goes through :func:`simulate_point`, so the simulator's
+interface (``lpvjax.simulate.simulate``, ``docs/interfaces.md`` §2) is
+used in one place only.  Tests inject a fake runner with the same
+signature (see :data:`Runner`).
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+from typing import Any, Callable, Protocol
+
+import numpy as np
+
+from .errors import ConfigError
+
+__all__ = ["Point", "Runner", "simulate_point", "threshold_grid", "DEFAULT_SCALES", "fault_free"]
+
+#: Multipliers of the operating thresholds recorded as extra threshold columns
+#: (column 0 is always the operating point, scale 1); ROC curves use them.
+DEFAULT_SCALES: tuple[float, ...] = (1.0, 0.5, 0.7, 0.85, 1.2, 1.5, 2.0, 3.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class Point:
+    """One cell of a sweep grid (fault-free when ``fault_sensor < 0``)."""
+
+    design: str = "default"
+    fault_type: str = "bias"
+    fault_sensor: int = 0
+    magnitude: float = 0.0
+    onset: float = 20.0
+    persistence: int = 1
+    disturbance: float | None = None
+    threshold_scale: float = 1.0
+
+    def key(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        if d["disturbance"] is None:
+            d["disturbance"] = math.nan
+        return d
+
+
+def fault_free(p: Point) -> Point:
+    """The fault-free counterpart of a point (same design, persistence, disturbance, thresholds)."""
+    return dataclasses.replace(p, fault_type="none", fault_sensor=-1, magnitude=0.0, onset=math.inf)
+
+
+class Runner(Protocol):
+    def __call__(self, design: Any, point: Point, n: int, seed: int, thresholds: np.ndarray,
+                 scenario: dict) -> Any: ...
+
+
+def threshold_grid(thresholds, scales=DEFAULT_SCALES, threshold_scale: float = 1.0) -> np.ndarray:
+    """(p, J) threshold matrix: the operating vector times each scale (column 0: scale 1)."""
+    thr = np.asarray(thresholds, float) * float(threshold_scale)
+    sc = [1.0] + [float(s) for s in scales if float(s) != 1.0]
+    return thr[:, None] * np.asarray(sc)[None, :]
+
+
+def simulate_point(design: Any, point: Point, n: int, seed: int, thresholds: np.ndarray,
+                   scenario: dict | None = None) -> Any:
+    """Run ``n`` realizations of ``point`` with the real simulator.
+
+    Parameters
+    ----------
+    design : Design
+    point : Point
+    n, seed : int
+    thresholds : ndarray (p, J)
+        Threshold columns to record alarms at.
+    scenario : dict, optional
+        Base scenario options (horizon, eval_start, ...), passed through.
+
+    Returns
+    -------
+    SimResult
+    """
+    from . import simulate as sim  # lazy: JAX is imported only when simulating
+    from .scenarios import BUILTIN, Scenario
+
+    base = copy.deepcopy(BUILTIN["fault-free"])
+    sc = copy.deepcopy(dict(scenario or {}))
+    fault = sc.pop("fault", {}) or {}
+    for k, v in sc.items():
+        if isinstance(v, dict) and isinstance(base.get(k), dict):
+            base[k] = base[k] | v
+        else:
+            base[k] = v
+    if point.disturbance is not None and not (isinstance(point.disturbance, float) and math.isnan(point.disturbance)):
+        base["disturbance"] = dict(base.get("disturbance", {})) | {"amplitude": float(point.disturbance)}
+    if point.fault_sensor >= 0:
+        f = {"type": point.fault_type, "sensor": int(point.fault_sensor), "onset": float(point.onset),
+             "magnitude": float(point.magnitude)}
+        if "duration" in fault:
+            f["end"] = float(point.onset) + float(fault["duration"])
+        for k in ("frequency", "duty"):
+            if k in fault:
+                f[k] = float(fault[k])
+        base["faults"] = [f]
+    else:
+        base["faults"] = []
+    base.pop("name", None)
+    scen = Scenario.from_dict(base, name="sweep-point")
+    return sim.simulate(design, scen, n=n, seed=seed, thresholds=thresholds, persistence=int(point.persistence))
+
+
+RunnerFn = Callable[..., Any]

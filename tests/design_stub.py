@@ -1,0 +1,114 @@
+"""A *test* design built without LMIs (Riccati gains), in the layout of ``docs/interfaces.md``.
+
+This is NOT the paper's design: it exists so that the simulator's tests
+exercise the design-file layout (vertex blending, bank members on their
+observable quotients, the controller of Eq. 9) independently of the LMI
+synthesis.  Gains come from continuous-time Riccati equations with a
+different weight at each vertex, so that the vertex matrices differ and the
+blending of Eq. 6 / 9 / 34 is actually tested.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+
+from lpvjax.bank import unobservable_subspace
+from lpvjax.lpv import build_lpv
+from lpvjax.observer import t_matrices, weighting
+
+
+def _obs_gain(A: np.ndarray, C: np.ndarray, scale: float) -> np.ndarray:
+    n, p = A.shape[0], C.shape[0]
+    P = scipy.linalg.solve_continuous_are(A.T, C.T, scale * np.eye(n), np.eye(p))
+    return P @ C.T
+
+
+def _observer(A, B, C, Dd, W):
+    """Eq. 17-20 with Riccati K_i: returns dict N, G, L, T2, W."""
+    T1, T2 = t_matrices(C, Dd)
+    h = A.shape[0]
+    Ns, Gs, Ls = [], [], []
+    for i in range(h):
+        TA = T1 @ A[i]
+        K = _obs_gain(TA, C, 1.0 + 0.5 * i)
+        N = TA - K @ C                    # Eq. 18
+        Ns.append(N)
+        Gs.append(T1 @ B[i])              # Eq. 17
+        Ls.append(K + N @ T2)             # Eq. 19 (ERRATA 5)
+    return {"N": np.stack(Ns), "G": np.stack(Gs), "L": np.stack(Ls), "T2": T2, "W": W}
+
+
+def stub_design(psi_vertices=(-1.8, 1.8, 0.0), weighting_kind: str = "projector"):
+    """Return a design object (``arrays``, ``meta``, ``hash``) for simulator tests."""
+    from lpvjax.design import LAYOUT_VERSION, Design, DesignConfig
+
+    cfg = DesignConfig(psi_vertices=tuple(psi_vertices), weighting=weighting_kind)
+    model = build_lpv(cfg.psi_vertices, cfg.sensors, cfg.tracked, cfg.coordinates, cfg.sigma, cfg.dd, cfg.params)
+    A, B, C, Dd = model.A, model.B, model.C, model.Dd
+    p = C.shape[0]
+    arrays = {
+        "psi_vertices": model.psi_vertices, "sigma": np.array(model.sigma), "A": A, "B": B, "R": model.R,
+        "C": C, "Dd": Dd, "Ct": model.Ct, "sensor_idx": model.sensor_idx, "tracked_idx": model.tracked_idx,
+        "u_eq": model.u_eq, "disk": np.array(cfg.disk, float),
+    }
+    obs = _observer(A, B, C, Dd, weighting(Dd, weighting_kind))
+    arrays.update({f"observer_{k}": v for k, v in obs.items()})
+    inc = np.zeros((p, p))
+    for k in range(p):
+        keep = np.array([j for j in range(p) if j != k])
+        Ck, Dk = C[keep], Dd[keep]
+        V = unobservable_subspace(A, Ck)
+        Q = scipy.linalg.null_space(V.T) if V.shape[1] else np.eye(A.shape[1])
+        Ao = np.stack([Q.T @ a @ Q for a in A])
+        Bo = np.stack([Q.T @ b for b in B])
+        Co = Ck @ Q
+        mem = _observer(Ao, Bo, Co, Dk, weighting(Dk, weighting_kind))
+        arrays.update({f"bank{k}_{key}": v for key, v in mem.items()})
+        arrays[f"bank{k}_C"] = Co
+        arrays[f"bank{k}_Q"] = Q
+        arrays[f"bank{k}_sensors"] = keep
+        inc[keep, k] = 0.0
+        inc[k, keep] = 1.0
+    arrays["incidence"] = inc
+    # controller: LQR on the augmented system of Eq. 36, u = -K_lqr x_c  =>  K = -K_lqr (Eq. 9 sign)
+    h, n, m = B.shape
+    t = model.Ct.shape[0]
+    Ks = []
+    for i in range(h):
+        Ab = np.zeros((n + t, n + t))
+        Ab[:n, :n] = A[i]
+        Ab[n:, :n] = -model.Ct
+        Bb = np.vstack([B[i], np.zeros((t, m))])
+        Qc = np.diag([1.0] * n + [0.5 + 0.25 * i] * t)
+        Rc = 10.0 * np.eye(m)  # gentle: the initial yaw estimate is 1.22 rad off (x_hat(0) of Section 4)
+        P = scipy.linalg.solve_continuous_are(Ab, Bb, Qc, Rc)
+        Ks.append(-np.linalg.solve(Rc, Bb.T @ P))
+    arrays["controller_K"] = np.stack(Ks)
+    meta = {
+        "layout_version": LAYOUT_VERSION, "config": cfg.as_dict(), "coordinates": cfg.coordinates,
+        "psi_vertices": list(cfg.psi_vertices), "sensors": list(cfg.sensors), "tracked": list(cfg.tracked),
+        "stub": "tests/design_stub.py (Riccati gains, not the LMI design)",
+    }
+    return Design(arrays=arrays, meta=meta)
+
+
+_REAL: dict = {}
+
+
+def real_design():
+    """The LMI design of ``lpvjax.design.synthesize(DesignConfig())``, built once per test session."""
+    if "d" not in _REAL:
+        from lpvjax.design import DesignConfig, synthesize
+
+        _REAL["d"] = synthesize(DesignConfig())
+    return _REAL["d"]
+
+
+_STUB: dict = {}
+
+
+def cached_stub():
+    if "d" not in _STUB:
+        _STUB["d"] = stub_design()
+    return _STUB["d"]

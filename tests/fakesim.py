@@ -1,0 +1,81 @@
+"""A tiny stand-in of the simulator's SimResult for evaluation tests (no JAX).
+
+Residual peaks: fault-free peaks are exponential with a common factor (the
+shared disturbance); a fault on sensor k raises every residual except k by
+``gain * |magnitude|``.  Alarm arrays follow the ppeak rule exactly
+(``first alarm < inf`` iff ``ppeak > threshold``), with the first alarm time
+later for peaks closer to the threshold.
+"""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pandas as pd
+
+P = 4
+SENSORS = ["x", "y", "z", "psi"]
+INCIDENCE = 1 - np.eye(P, dtype=int)
+
+
+class FakeDesign:
+    def __init__(self, tag: str = "A"):
+        self.arrays = {"incidence": INCIDENCE.copy()}
+        self.meta = {"gamma": 0.5, "gamma_c": 1.2, "bank": [{"excluded": s, "gamma": 0.1 * (i + 1)}
+                                                            for i, s in enumerate(SENSORS)],
+                     "sensors": SENSORS, "tracked": SENSORS}
+        self.hash = f"fake-design-{tag}"
+        self.sensors = SENSORS
+        self.tracked = SENSORS
+        self.n_sensors = P
+
+
+def fake_runner(design, point, n, seed, thresholds, scenario, gain: float = 6.0, calls: list | None = None):
+    if calls is not None:
+        calls.append(point)
+    horizon = float(scenario.get("horizon", 30.0))
+    eval_start = float(scenario.get("eval_start", 2.0))
+    rng = np.random.default_rng(seed)  # common random numbers across points
+    common = rng.exponential(0.3, size=(n, 1))
+    pre = rng.exponential(1.0, size=(n, P)) + common
+    post_noise = rng.exponential(1.0, size=(n, P)) + common
+    faulty = point.fault_sensor >= 0
+    onset = point.onset if faulty else math.inf
+    post = post_noise.copy()
+    if faulty:
+        shift = gain * abs(point.magnitude) * (1 - np.eye(P)[point.fault_sensor])
+        post = post + shift[None, :]
+    if not faulty:
+        post[:] = np.nan
+    status = np.array(["ok"] * n, dtype=object)
+    if faulty and abs(point.magnitude) > 5:
+        status[:2] = "diverged"
+    thr = np.asarray(thresholds, float)  # (P, J)
+    pre_end = onset if faulty else horizon
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio_pre = pre[:, :, None] / thr[None]
+        ratio_post = post[:, :, None] / thr[None]
+        fa_pre = np.where(ratio_pre > 1, eval_start + (pre_end - eval_start) / ratio_pre ** 4, np.inf)
+        fa_post = np.where(ratio_post > 1, onset + 0.05 + 0.5 / ratio_post, np.inf) if faulty \
+            else np.full_like(fa_pre, np.inf)
+    tab = {"realization": np.arange(n), "fault_sensor": point.fault_sensor if faulty else -1,
+           "fault_type": point.fault_type if faulty else "none", "magnitude": point.magnitude if faulty else 0.0,
+           "onset": onset, "end": math.inf, "status": status}
+    for k in range(P):
+        tab[f"r{k}_peak_pre"] = pre[:, k] * 1.1
+        tab[f"r{k}_peak_post"] = post[:, k] * 1.1
+        tab[f"r{k}_ppeak_pre"] = pre[:, k]
+        tab[f"r{k}_ppeak_post"] = post[:, k]
+    for s in SENSORS:
+        base = rng.uniform(0.01, 0.02, n)
+        tab[f"track_{s}_rmse_pre"] = base
+        tab[f"track_{s}_rmse_post"] = base + (0.1 * abs(point.magnitude) if faulty else np.nan)
+        tab[f"track_{s}_peak_pre"] = 3 * base
+        tab[f"track_{s}_peak_post"] = 3 * tab[f"track_{s}_rmse_post"]
+    alarms = {"thresholds": thr, "first_alarm_pre": fa_pre, "first_alarm_post": fa_post,
+              "alarm_time_pre": np.zeros_like(fa_pre)}
+    meta = {"persistence": point.persistence, "eval_start": eval_start, "horizon": horizon, "dt": 0.01,
+            "seed": seed, "n": n, "realizations_per_s": 1e4}
+    return SimpleNamespace(table=pd.DataFrame(tab), alarms=alarms, meta=meta)
