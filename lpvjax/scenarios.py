@@ -219,9 +219,10 @@ class Scenario:
         Horizon ``T`` (s), step (s; must divide ``T``), start of the evaluation window (s).
     state_feedback : {"estimated", "true"}
         Controller fed the main observer's estimate (default) or the true state.
-    input_rotation : {"estimated", "measured"}
-        Yaw used by ``to_physical_input``: the main observer's ``psi_hat = x_hat[3]``
-        (default, docs/interfaces.md) or the measured yaw.
+    input_rotation : {"measured", "estimated"}
+        Yaw used by ``to_physical_input``: the measured yaw (default) or the main
+        observer's ``psi_hat = x_hat[3]`` (less noise, but every sensor fault reaches it
+        through T2 and L; see docs/interfaces.md for the measured trade-off).
     integrator_init : {"bumpless", "zero"}
         ``eps(0) = -K2^-1 K1 x_fb(0)`` so that ``mu~(0) = 0`` (default, docs/interfaces.md), or 0.
     x0, xhat0, x0_spread : tuple of 12 floats
@@ -244,7 +245,7 @@ class Scenario:
     dt: float = 0.01
     eval_start: float = 10.0
     state_feedback: str = "estimated"
-    input_rotation: str = "estimated"
+    input_rotation: str = "measured"
     integrator_init: str = "bumpless"
     x0: tuple[float, ...] = PAPER_X0
     xhat0: tuple[float, ...] = PAPER_XHAT0

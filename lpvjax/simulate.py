@@ -59,7 +59,7 @@ TRACE_COUNT = {"batch": 0, "trace": 0}
 STATUS = ("ok", "diverged", "nonfinite")
 #: A realization is "diverged" when a position exceeds this (m) or a tilt angle reaches pi/2.
 DIVERGE_POSITION = 1e3
-DEFAULT_PERSISTENCE = 5
+DEFAULT_PERSISTENCE = 1
 DEFAULT_J = 32
 LAYOUTS = ("fused", "blocks")
 

@@ -32,7 +32,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="JSON file {\"thresholds\": [...], \"persistence\": P} (from 'lpvjax tune'): column 0 of "
                         "the threshold grid, and decisions at it")
     p.add_argument("--persistence", type=int, default=None,
-                   help="consecutive samples above threshold for an alarm (default: the threshold file's, else 5)")
+                   help="consecutive samples above threshold for an alarm (default: the threshold file's, else 1)")
     p.add_argument("--window", type=float, default=2.0, help="isolation decision window (s), with --thresholds")
     p.add_argument("--dtype", choices=("float64", "float32"), default="float64")
     p.add_argument("--layout", choices=("fused", "blocks"), default="fused", help=argparse.SUPPRESS)
