@@ -486,6 +486,8 @@ def minimum_detectable(
         interval's upper bound (the smallest magnitude that might reach the
         target); ``mdf_hi`` — with the lower bound (from here on the target
         is reached with confidence).  NaN where never reached on the grid.
+        A magnitude with ``n == 0`` (no valid realization) never counts as
+        reaching the target.
     """
     if not 0.0 < target < 1.0:
         raise ConfigError(f"target: detection-rate target must be in (0, 1), got {target}")
@@ -502,9 +504,12 @@ def minimum_detectable(
             tail = np.flip(np.cumprod(np.flip(ok.astype(int)))).astype(bool)
             return float(mags[np.argmax(tail)]) if tail.any() else math.nan
 
+        # a magnitude with no valid realization (all diverged/non-finite) supports nothing, not even
+        # through its vacuous [0, 1] interval
+        has = g["n"].to_numpy(float) > 0
         key = key if isinstance(key, tuple) else (key,)
         rows.append(dict(zip(by, key)) | {
-            "target": target, "mdf": first_from(np.nan_to_num(rate) >= target),
-            "mdf_lo": first_from(hi >= target), "mdf_hi": first_from(lo >= target),
+            "target": target, "mdf": first_from(has & (np.nan_to_num(rate) >= target)),
+            "mdf_lo": first_from(has & (hi >= target)), "mdf_hi": first_from(has & (lo >= target)),
             "max_magnitude": float(mags.max()) if mags.size else math.nan})
     return pd.DataFrame(rows)

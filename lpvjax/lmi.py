@@ -80,8 +80,8 @@ def solve(problem: cp.Problem, name: str, remedy: str, first: str = "clarabel") 
             else:
                 problem.solve(solver=cp.SCS, eps=1e-8, max_iters=20_000)
             status = problem.status
-        except cp.error.SolverError as exc:
-            status = f"solver error ({' '.join(str(exc).split())[:60]})"
+        except cp.error.SolverError:
+            status = "solver error"
         attempts.append(f"{solver}: {status}")
         if status == cp.OPTIMAL:
             if k > 0:

@@ -18,7 +18,7 @@ import numpy as np
 
 from .errors import ConfigError
 
-__all__ = ["Point", "Runner", "simulate_point", "threshold_grid", "DEFAULT_SCALES", "fault_free"]
+__all__ = ["Point", "Runner", "simulate_point", "threshold_grid", "DEFAULT_SCALES", "fault_free", "point_scenario"]
 
 #: Multipliers of the operating thresholds recorded as extra threshold columns
 #: (column 0 is always the operating point, scale 1); ROC curves use them.
@@ -81,6 +81,14 @@ def simulate_point(design: Any, point: Point, n: int, seed: int, thresholds: np.
     SimResult
     """
     from . import simulate as sim  # lazy: JAX is imported only when simulating
+
+    scen = point_scenario(point, scenario)
+    return sim.simulate(design, scen, n=n, seed=seed, thresholds=thresholds, persistence=int(point.persistence))
+
+
+def point_scenario(point: Point, scenario: dict | None = None) -> Any:
+    """The :class:`lpvjax.scenarios.Scenario` that :func:`simulate_point` runs for ``point``
+    (built-in ``fault-free`` base, overridden by ``scenario``, plus the point's fault and disturbance)."""
     from .scenarios import BUILTIN, Scenario
 
     base = copy.deepcopy(BUILTIN["fault-free"])
@@ -105,8 +113,7 @@ def simulate_point(design: Any, point: Point, n: int, seed: int, thresholds: np.
     else:
         base["faults"] = []
     base.pop("name", None)
-    scen = Scenario.from_dict(base, name="sweep-point")
-    return sim.simulate(design, scen, n=n, seed=seed, thresholds=thresholds, persistence=int(point.persistence))
+    return Scenario.from_dict(base, name="sweep-point")
 
 
 RunnerFn = Callable[..., Any]

@@ -251,6 +251,9 @@ def claims(
 ) -> pd.DataFrame:
     """Which cells support "detection rate ≥ target" / "false-alarm rate ≤ target".
 
+    The false-alarm claim is checked on fault-free cells only (``fault_sensor < 0``
+    when that column is present): the per-flight target refers to whole fault-free flights.
+
     Returns
     -------
     DataFrame
@@ -264,7 +267,12 @@ def claims(
                                       ("false_alarm_rate", far_target, "at_most")):
         if target is None:
             continue
-        for _, r in metrics[metrics["metric"] == metric].iterrows():
+        m = metrics[metrics["metric"] == metric]
+        if metric == "false_alarm_rate" and "fault_sensor" in m.columns:
+            # the per-flight target is a claim about fault-free flights; a faulty cell's false alarms cover
+            # only its shorter pre-onset window [eval_start, onset)
+            m = m[m["fault_sensor"] < 0]
+        for _, r in m.iterrows():
             if not r["n"] > 0:
                 continue
             c = stats.assess_claim(int(r["count"]), int(r["n"]), target, direction, level, method)

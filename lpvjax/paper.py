@@ -15,8 +15,30 @@ import numpy as np
 
 
 def reproduce(design: Any, out: str | Path, thresholds: np.ndarray | None = None, seed: int = 0,
-              window: float = 2.0, log=None) -> dict:
-    """Write fig4.png ... fig8.png, signature.md and notes.md into ``out``; return the signature summary."""
+              window: float = 2.0, log=None, horizon: float = 60.0, tune_n: int = 400) -> dict:
+    """Write fig4.png ... fig8.png, signature.md and notes.md into ``out``; return the signature summary.
+
+    Parameters
+    ----------
+    design : Design
+    out : path
+    thresholds : ndarray (p,), optional
+        Normalization thresholds; default: tuned on ``tune_n`` fault-free flights (5 % per flight).
+    seed : int
+    window : float
+        Isolation decision window (s).
+    horizon : float
+        Flight length (s) of the figures and of the tuning flights (default 60, the paper's). The
+        faulty scenario's y bias starts at 45 s, so ``horizon`` must exceed 45.
+    tune_n : int
+        Fault-free tuning flights (default 400; at least 100 for the 5 % target).
+
+    Returns
+    -------
+    dict
+        ``signature``, ``isolated``, ``detection_time``, ``thresholds``, ``files`` and ``fig4``
+        (``t``, ``psi_m`` the measured yaw, ``rho`` (K, h) the plotted scheduling curves).
+    """
     import matplotlib.pyplot as plt
 
     from . import decisions as dec
@@ -26,26 +48,35 @@ def reproduce(design: Any, out: str | Path, thresholds: np.ndarray | None = None
     from .simulate import simulate
     from .tune import tune
 
+    from .errors import ConfigError
+    from .scenarios import PAPER_BIAS
+
     say = log or (lambda s: None)
     out = Path(out)
+    if not float(horizon) > PAPER_BIAS["onset"]:
+        raise ConfigError(f"horizon: {float(horizon):g} s ends before the paper's y-bias onset {PAPER_BIAS['onset']:g} s; "
+                          "use a horizon above it (default 60)")
     sensors, tracked = list(design.sensors), list(design.tracked)
-    if thresholds is None:
-        say("paper: tuning normalization thresholds (400 fault-free flights, 5 % per flight)")
+    tuned = thresholds is None
+    if tuned:
+        say(f"paper: tuning normalization thresholds ({tune_n} fault-free flights, 5 % per flight)")
         from .scenarios import PAPER_REFERENCE
 
         # tuned on the same maneuvers as the figures (paper-like set points), without faults
-        thresholds = np.asarray(tune(design, 400, seed + 1, 0.05, validate_n=0, correction="joint",
-                                     scenario={"horizon": 60.0, "reference": PAPER_REFERENCE})["thresholds"])
+        thresholds = np.asarray(tune(design, tune_n, seed + 1, 0.05, validate_n=0, correction="joint",
+                                     scenario={"horizon": float(horizon), "reference": PAPER_REFERENCE})["thresholds"])
+    thresholds = np.asarray(thresholds, float)
     free = simulate(design, load_scenario("paper-fault-free"), 1, seed, thresholds=thresholds, persistence=1,
-                    traces=1)
+                    traces=1, horizon=float(horizon))
     faulty = simulate(design, load_scenario("paper-faulty"), 1, seed, thresholds=thresholds, persistence=1,
-                      traces=1)
+                      traces=1, horizon=float(horizon))
     tf, tr = free.traces, faulty.traces
     t = tf["t"]
     files = []
     fig, ax = plt.subplots(figsize=(7, 3.5))
-    for i in range(tf["rho"].shape[-1]):
-        ax.plot(t, tf["rho"][0, :, i], label=f"ρ{i + 1}")
+    rho_lines = [ax.plot(t, tf["rho"][0, :, i], label=f"ρ{i + 1}")[0] for i in range(tf["rho"].shape[-1])]
+    fig4 = {"t": np.asarray(t, float), "psi_m": (np.asarray(tf["y"][0, :, sensors.index("psi")], float) if "psi" in sensors else None),
+            "rho": np.stack([np.asarray(ln.get_ydata(), float) for ln in rho_lines], axis=-1)}
     ax.set_xlabel("t (s)"); ax.set_ylabel("scheduling weight"); ax.legend(); ax.set_title("Fig. 4 scheduling functions")
     files += save_figure(fig, out / "fig4", formats=("png",))
     from .model import STATE_NAMES
@@ -97,10 +128,13 @@ def reproduce(design: Any, out: str | Path, thresholds: np.ndarray | None = None
         "(paper: 0.4965 and 0.4501, see ERRATA 10-11).\n"
         "- The residuals also respond to the set-point changes (nonlinear plant vs LPV model during "
         "maneuvers), not only to faults; the paper's Fig. 7 shows flat fault-free residuals.\n"
-        "- Residuals are normalized by thresholds tuned to 5 % false alarms per flight on fault-free flights "
-        "with the same set points (the paper does not "
-        "give its normalization or thresholds); fault magnitudes (0.5) are the project's (Fig. 7e is not "
-        "numeric in the text).\n"
+        + ((f"- Residuals are normalized by thresholds tuned to 5 % false alarms per flight on {tune_n} fault-free "
+            f"flights of {horizon:g} s with the same set points")
+           if tuned else "- Residuals are normalized by the given thresholds")
+        + " (the paper does not give its normalization or thresholds); fault magnitudes (0.5) are the project's "
+        "(Fig. 7e is not numeric in the text).\n"
+        + (f"- Flights last {horizon:g} s (the paper's: 60 s).\n" if float(horizon) != 60.0 else "")
+        +
         f"- Signature here: S = [{' '.join(sig['signature'])}] -> {name}; the paper reports [1 1 0 1] -> z.\n"))
     files += [out / "signature.md", out / "notes.md"]
-    return sig | {"files": [str(f) for f in files]}
+    return sig | {"files": [str(f) for f in files], "thresholds": thresholds.tolist(), "fig4": fig4}

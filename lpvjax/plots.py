@@ -46,8 +46,13 @@ def plot_detection_vs_magnitude(
     names: Sequence[str] | None = None,
     metric: str = "detection_rate",
     target: float | None = None,
+    min_n: int | None = None,
 ) -> list:
     """Detection rate vs |magnitude| with its confidence band, one curve per ``group`` value.
+
+    Cells with no valid realization (``n == 0``: all diverged or non-finite) break the line and
+    the band and are marked with a red ``x`` at 0; with ``min_n``, cells with ``0 < n < min_n``
+    valid realizations get an open marker (too few to trust).
 
     Parameters
     ----------
@@ -70,12 +75,25 @@ def plot_detection_vs_magnitude(
     ax = _ax(ax)
     m = metrics[metrics["metric"] == metric]
     handles = []
+    marked_empty = marked_few = False
     for gval, g in m.groupby(group, sort=True):
         g = g.assign(_m=g["magnitude"].abs()).sort_values("_m")
         lab = sensor_label(int(gval), names) if group == "fault_sensor" else str(gval)
-        (line,) = ax.plot(g["_m"], g["value"], marker="o", ms=3, label=lab)
-        band = ax.fill_between(g["_m"], g["lo"], g["hi"], color=line.get_color(), alpha=0.2, lw=0)
+        n = g["n"].to_numpy(float) if "n" in g else np.full(len(g), np.inf)
+        empty = ~(n > 0)
+        val, lo, hi = (np.where(empty, np.nan, g[c].to_numpy(float)) for c in ("value", "lo", "hi"))
+        (line,) = ax.plot(g["_m"], val, marker="o", ms=3, label=lab)
+        band = ax.fill_between(g["_m"], lo, hi, color=line.get_color(), alpha=0.2, lw=0)
         handles.append((line, band))
+        if empty.any():
+            ax.plot(g["_m"].to_numpy(float)[empty], np.zeros(empty.sum()), "x", color="r", ms=7, mew=1.5,
+                    label=None if marked_empty else "no valid realization (diverged)")
+            marked_empty = True
+        few = (~empty) & (n < min_n) if min_n else np.zeros(len(g), bool)
+        if few.any():
+            ax.plot(g["_m"].to_numpy(float)[few], val[few], "o", ms=7, mfc="none", color=line.get_color(),
+                    label=None if marked_few else f"< {min_n} valid realizations")
+            marked_few = True
     if target is not None:
         handles.append(ax.axhline(target, color="k", ls=":", lw=1, label=f"target {target:g}"))
     ax.set_xlabel("fault magnitude |m|")

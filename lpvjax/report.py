@@ -92,6 +92,29 @@ def _ci(v, lo, hi, pct=True):
     return f"{v:.3g} [{lo:.3g}, {hi:.3g}]"
 
 
+def min_valid(n: int) -> int:
+    """Fewest valid (status ok) realizations a cell needs before its rates are trusted in the report:
+    half of the realizations per point, and at least 10."""
+    return max(10, int(math.ceil(0.5 * n)))
+
+
+def _valid_counts(metrics: pd.DataFrame, keys: Sequence[str]) -> pd.DataFrame:
+    """Per cell: ``n_total``, ``n_valid``, ``n_diverged``, ``n_nonfinite`` (ints)."""
+    w = M.wide(metrics, list(keys), ["n_total", "n_valid", "n_diverged", "n_nonfinite"])
+    for c in ("n_total", "n_valid", "n_diverged", "n_nonfinite"):
+        w[c] = w[c].fillna(0).astype(int) if c in w else 0
+    return w[list(keys) + ["n_total", "n_valid", "n_diverged", "n_nonfinite"]]
+
+
+def _flag(n_valid: int, n_total: int, need: int) -> str:
+    if n_valid >= n_total:
+        return ""
+    if n_valid == 0:
+        return f"all {n_total} diverged/non-finite"
+    mark = " ⚠ too few valid" if n_valid < need else ""
+    return f"{n_valid}/{n_total} valid{mark}"
+
+
 def _variants(metrics: pd.DataFrame) -> list[dict]:
     var = metrics[metrics["fault_sensor"] >= 0][VARIANT].drop_duplicates()
     return [dict(zip(VARIANT, r)) for r in var.itertuples(index=False)]
@@ -164,7 +187,7 @@ def write_sweep_outputs(run: Any, sensors: Sequence[str]) -> list[Path]:
                 if m.empty:
                     continue
                 m = m.assign(variant=_vlabel(v, varying))
-                plots.plot_detection_vs_magnitude(m, ax=ax, group="variant", target=None)
+                plots.plot_detection_vs_magnitude(m, ax=ax, group="variant", target=None, min_n=min_valid(spec.n))
             ax.axhline(spec.detection_target, color="k", ls=":", lw=1)
             ax.set_xscale("log")
             ax.set_title(f"{ft} fault on {sensors[k]}")
@@ -172,8 +195,10 @@ def write_sweep_outputs(run: Any, sensors: Sequence[str]) -> list[Path]:
             ax.set_visible(False)
         fig.tight_layout()
         files += plots.save_figure(fig, figdir / f"detection_{ft}")
-        figs.append((f"Detection rate vs magnitude, {ft} faults ({spec.level:.0%} {spec.method} bands; "
-                     f"dotted: target {spec.detection_target:g})", f"figures/detection_{ft}.png"))
+        figs.append((f"Detection rate vs magnitude, {ft} faults, every sensor ({spec.level:.0%} {spec.method} "
+                     f"bands over the valid realizations; dotted: target {spec.detection_target:g}; red x: no valid "
+                     f"realization, every flight diverged; open circle: fewer than {min_valid(spec.n)} valid)",
+                     f"figures/detection_{ft}.png"))
 
         fig, ax = plt.subplots(figsize=(6, 4))
         dd = decided[(decided["fault_type"] == ft)]
@@ -209,13 +234,16 @@ def write_sweep_outputs(run: Any, sensors: Sequence[str]) -> list[Path]:
                         au[lab] = float(a["value"].iloc[0]) if len(a) else math.nan
                 plots.plot_roc(cs, ax=ax, aucs=au)
                 ax.set_xscale("symlog", linthresh=1e-3)
+                ax.set_xlim(0.0, 1.0)
                 ax.set_title(f"ROC, {ft} on {sensors[k]}")
             for ax in list(axs.flat)[p:]:
                 ax.set_visible(False)
             fig.tight_layout()
             files += plots.save_figure(fig, figdir / f"roc_{ft}")
             figs.append((f"ROC curves (exact, threshold scale swept), {ft} faults, "
-                         f"{_vlabel(v0, varying)}", f"figures/roc_{ft}.png"))
+                         f"{_vlabel(v0, varying)}. Negatives: fault-free flights' peak over [eval_start, T); "
+                         "positives: faulty flights' peak over [onset, T), a shorter window, so AUC < 0.5 for faults "
+                         "too small to matter", f"figures/roc_{ft}.png"))
 
     calib = []
     for key, th in run.thresholds.items():
@@ -254,6 +282,8 @@ def write_sweep_outputs(run: Any, sensors: Sequence[str]) -> list[Path]:
 
 
 def _report_md(run, sensors, metrics, mdf, claims, aucs, figs) -> str:
+    from .sweep import CELL_KEYS
+
     spec = run.spec
     L: list[str] = []
     L.append(f"# Sweep report: {spec.name}\n")
@@ -263,6 +293,7 @@ def _report_md(run, sensors, metrics, mdf, claims, aucs, figs) -> str:
              f"{run.wall_seconds:.0f} s. {spec.n} realizations per point (seed {spec.seed}, the same for every "
              f"point: common random numbers). Intervals: {spec.level:.0%} {spec.method} for rates, bootstrap "
              f"for delays and tracking errors.\n")
+    L += _key_results(run, sensors, metrics, mdf)
     L.append("## Designs\n")
     for name, d in run.designs.items():
         meta = d.meta
@@ -284,7 +315,22 @@ def _report_md(run, sensors, metrics, mdf, claims, aucs, figs) -> str:
     det = metrics[metrics["metric"] == "detection_rate"]
     variants = _variants(metrics)
     varying = [k for k in VARIANT if len({str(v[k]) for v in variants}) > 1]
+    need = min_valid(spec.n)
+    counts = _valid_counts(metrics, CELL_KEYS)
+    cidx = {tuple("nan" if isinstance(x, float) and math.isnan(x) else x for x in r[:len(CELL_KEYS)]): r
+            for r in counts.itertuples(index=False, name=None)}
+
+    def cnt_of(r) -> dict:
+        k = tuple("nan" if isinstance(r[c], float) and math.isnan(r[c]) else r[c] for c in CELL_KEYS)
+        row = cidx.get(k)
+        if row is None:
+            return {"n_total": 0, "n_valid": 0, "n_diverged": 0, "n_nonfinite": 0}
+        return dict(zip(["n_total", "n_valid", "n_diverged", "n_nonfinite"], row[len(CELL_KEYS):]))
+
     L.append("## Detection rate per sensor and magnitude\n")
+    L.append(f"Rates are over the valid (status ok) realizations; a cell where flights diverged says how many "
+             f"were valid, and ⚠ marks fewer than {need} valid realizations (half of n, at least 10): treat its "
+             "rate as unreliable. Diverged flights are neither detections nor misses.\n")
     for ft in sorted(det["fault_type"].unique()):
         for v in variants:
             d = _select(det[det["fault_type"] == ft], v)
@@ -293,8 +339,11 @@ def _report_md(run, sensors, metrics, mdf, claims, aucs, figs) -> str:
             L.append(f"**{ft}** faults, {_vlabel(v, varying)}:\n")
             piv = {}
             for _, r in d.iterrows():
+                c = cnt_of(r)
+                fl = _flag(c["n_valid"], c["n_total"], need)
+                txt = "–" if c["n_valid"] == 0 else _ci(r["value"], r["lo"], r["hi"])
                 piv.setdefault(abs(r["magnitude"]), {})[sensors[int(r["fault_sensor"])]] = \
-                    _ci(r["value"], r["lo"], r["hi"])
+                    txt + (f" ({fl})" if fl else "")
             tab = pd.DataFrame([{"|magnitude|": m} | piv[m] for m in sorted(piv)])
             L.append(md_table(tab) + "\n")
     if len(mdf):
@@ -302,11 +351,28 @@ def _report_md(run, sensors, metrics, mdf, claims, aucs, figs) -> str:
         L.append("`mdf`: smallest grid magnitude from which the observed rate stays ≥ target; `mdf_lo`/`mdf_hi`: "
                  "the same using the interval's upper/lower bound (the MDF's interval on the grid). Empty: not "
                  "reached on the grid.\n")
-        cols = ["fault_type", "sensor"] + [k for k in varying] + ["mdf", "mdf_lo", "mdf_hi", "max_magnitude"]
+        mdf = mdf.copy()
+        notes = []
+        for _, r in mdf.iterrows():
+            sel = det[(det["fault_type"] == r["fault_type"]) & (det["fault_sensor"] == r["fault_sensor"])]
+            sel = _select(sel, {k: r[k] for k in VARIANT if k in r}, [k for k in VARIANT if k in r])
+            bad = []
+            for _, c in sel.sort_values("magnitude").iterrows():
+                cc = cnt_of(c)
+                if cc["n_valid"] < need:
+                    bad.append(f"{abs(c['magnitude']):g} ({cc['n_valid']}/{cc['n_total']} valid)")
+            notes.append(("too few valid realizations at " + ", ".join(bad)) if bad else "")
+        mdf["note"] = notes
+        L.append("A magnitude with no valid realization never counts as reaching the target; one with too few "
+                 "is listed in `note` (its rate, and an MDF resting on it, is unreliable).\n")
+        cols = ["fault_type", "sensor"] + [k for k in varying] + ["mdf", "mdf_lo", "mdf_hi", "max_magnitude", "note"]
         L.append(md_table(mdf[cols]) + "\n")
     L.append("## False alarms, isolation, delays (per cell)\n")
+    L.append("False alarms of a faulty cell are counted over its pre-onset window [eval_start, onset) only; the "
+             "per-flight target applies to the fault-free row. `isolation_accuracy`: correct / detected; "
+             "`unknown_rate`: signature matching no (or several) incidence columns / detected.\n")
     names = ["false_alarm_rate", "false_alarm_per_hour", "isolation_accuracy", "unknown_rate", "delay_median",
-             "delay_p90", "n_diverged", "n_nonfinite"]
+             "delay_p90", "n_total", "n_valid", "n_diverged", "n_nonfinite"]
     w = M.wide(pd.concat([metrics, aucs], ignore_index=True) if len(aucs) else metrics,
                ["fault_type", "fault_sensor", "magnitude"] + varying, names + ["auc"])
     w.insert(2, "sensor", ["fault-free" if k < 0 else sensors[int(k)] for k in w["fault_sensor"]])
@@ -322,7 +388,10 @@ def _report_md(run, sensors, metrics, mdf, claims, aucs, figs) -> str:
             tab[nm + " (s)"] = [_ci(a, b, c, pct=False) for a, b, c in zip(w[nm], w[f"{nm}_lo"], w[f"{nm}_hi"])]
     if "auc" in w:
         tab["AUC"] = w["auc"]
-    tab["diverged+nonfinite"] = (w.get("n_diverged", 0) + w.get("n_nonfinite", 0)).astype(int)
+    tab["valid/total"] = [f"{int(a)}/{int(b)}" + (" ⚠" if a < need else "")
+                          for a, b in zip(w["n_valid"].fillna(0), w["n_total"].fillna(0))]
+    tab["diverged"] = w["n_diverged"].fillna(0).astype(int)
+    tab["nonfinite"] = w["n_nonfinite"].fillna(0).astype(int)
     L.append(md_table(tab) + "\n")
     if len(claims):
         bad = claims[claims["verdict"] == "too few realizations"]
@@ -341,9 +410,79 @@ def _report_md(run, sensors, metrics, mdf, claims, aucs, figs) -> str:
     L.append("## Configuration\n")
     L.append(f"Spec: `{spec.source}`\n")
     L.append("```toml\n" + (spec.text.strip() or "# (built from a dictionary)") + "\n```\n")
+    L.append("Designs used: " + "; ".join(f"{n} = `{spec.designs[i] if i < len(spec.designs) and spec.designs[i] else './design if present, else OUT/design (synthesized once)'}` "
+                                          f"(hash `{getattr(d, 'hash', '')}`)" for i, (n, d) in enumerate(run.designs.items())) + "\n")
+    try:
+        from .mc import Point, fault_free, point_scenario
+
+        base = point_scenario(fault_free(Point()), spec.scenario).to_dict()
+        base.pop("faults", None)
+        base.pop("name", None)
+        L.append("Effective base scenario of every point (built-in `fault-free` with `[scenario]` applied; each "
+                 "point adds its fault and disturbance). Decisions: persistence per cell (grid default 1), "
+                 f"isolation window {spec.window:g} s:\n")
+        import json
+
+        L.append("```text\n" + "\n".join(f"{k}: {json.dumps(v)}" for k, v in sorted(base.items())) + "\n```\n")
+    except Exception as exc:  # the report never fails on this
+        L.append(f"(effective scenario unavailable: {exc})\n")
     L.append("Resolved:\n")
     L.append("```json\n" + to_json(spec.config()).strip() + "\n```\n")
     L.append("Versions: " + ", ".join(f"{k} {v}" for k, v in versions().items()) + "\n")
     L.append("Files: `results.parquet` (tidy: cell × metric with bounds), `summary.csv`, `confusion.csv`, "
              "`mdf.csv`, `claims.csv`, `points/` (per-realization decisions), `figures/` (PNG and PDF).\n")
     return "\n".join(L)
+
+
+def _key_results(run, sensors, metrics, mdf) -> list[str]:
+    """The headline numbers, first thing in the report."""
+    spec = run.spec
+    need = min_valid(spec.n)
+    L = ["## Key results\n"]
+    for key, th in run.thresholds.items():
+        thr = ", ".join(f"{sensors[i]} {t:.3g}" for i, t in enumerate(th["thresholds"]))
+        line = f"- Thresholds ({key}): {thr}"
+        val = th.get("validation")
+        if val:
+            line += (f"; held-out false alarms {val['false_alarms']}/{val['n']} = {_ci(val['far'], val['lo'], val['hi'])} "
+                     f"per flight (target {100 * val['target']:g} %)")
+        L.append(line)
+    fa = metrics[(metrics["metric"] == "false_alarm_rate") & (metrics["fault_sensor"] < 0)]
+    for _, r in fa.iterrows():
+        L.append(f"- Sweep fault-free flights ({r['design']}, persistence {r['persistence']}, threshold scale "
+                 f"{r['threshold_scale']:g}): false alarms {int(r['count'])}/{int(r['n'])} = "
+                 f"{_ci(r['value'], r['lo'], r['hi'])}")
+    det = metrics[(metrics["metric"] == "detection_rate") & (metrics["fault_sensor"] >= 0)]
+    iso = metrics[(metrics["metric"] == "isolation_accuracy") & (metrics["fault_sensor"] >= 0)]
+    tot = metrics[metrics["metric"].isin(["n_total", "n_valid", "n_diverged", "n_nonfinite"])
+                  & (metrics["fault_sensor"] >= 0)]
+    for ft in sorted(det["fault_type"].unique()):
+        for k, name in enumerate(sensors):
+            parts = []
+            m = mdf[(mdf["fault_type"] == ft) & (mdf["fault_sensor"] == k)] if len(mdf) else mdf
+            if len(m):
+                r = m.iloc[0]
+                v = r["mdf"]
+                parts.append(f"minimum detectable |m| (rate ≥ {spec.detection_target:g}) "
+                             + ("not reached on the grid" if math.isnan(v) else f"{v:g}")
+                             + (" (a variant)" if len(m) > 1 else ""))
+            t = tot[(tot["fault_type"] == ft) & (tot["fault_sensor"] == k)]
+            ndiv = int(t.loc[t["metric"] == "n_diverged", "value"].sum())
+            nnf = int(t.loc[t["metric"] == "n_nonfinite", "value"].sum())
+            ntot = int(t.loc[t["metric"] == "n_total", "value"].sum())
+            valid = t[t["metric"] == "n_valid"]
+            i = iso[(iso["fault_type"] == ft) & (iso["fault_sensor"] == k) & (iso["n"] > 0)]
+            if len(i):
+                good = valid[valid["value"] >= need]["magnitude"].abs()
+                i = i[i["magnitude"].abs().isin(good)] if len(good) else i.iloc[0:0]
+            if len(i):
+                r = i.loc[i["magnitude"].abs().idxmax()]
+                parts.append(f"isolation accuracy at |m| = {abs(r['magnitude']):g}: {_ci(r['value'], r['lo'], r['hi'])} "
+                             f"of {int(r['n'])} detected")
+            parts.append(f"diverged {ndiv}/{ntot}" + (f", non-finite {nnf}" if nnf else ""))
+            bad = valid[valid["value"] < need]["magnitude"].abs().sort_values()
+            if len(bad):
+                parts.append(f"too few valid realizations at |m| = {', '.join(f'{x:g}' for x in bad)}")
+            L.append(f"- **{ft} on {name}**: " + "; ".join(parts))
+    L.append("")
+    return L

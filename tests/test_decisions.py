@@ -186,3 +186,13 @@ def test_minimum_detectable():
     assert m["mdf_lo"] <= m["mdf"] <= (m["mdf_hi"] if not math.isnan(m["mdf_hi"]) else np.inf)
     none = dec.minimum_detectable(cells.assign(detected=5)).iloc[0]
     assert math.isnan(none["mdf"])
+
+
+def test_minimum_detectable_ignores_cells_without_valid_realizations():
+    # 0.3 and 0.4: every realization diverged (n = 0); their vacuous [0, 1] interval must not count
+    cells = pd.DataFrame({"fault_sensor": 0, "fault_type": "bias", "magnitude": [0.1, 0.2, 0.3, 0.4],
+                          "detected": [0, 40, 0, 0], "n": [100, 100, 0, 0]})
+    m = dec.minimum_detectable(cells, target=0.95).iloc[0]
+    assert math.isnan(m["mdf"]) and math.isnan(m["mdf_lo"]) and math.isnan(m["mdf_hi"])
+    ok = dec.minimum_detectable(cells.assign(detected=[0, 100, 100, 100], n=100), target=0.95).iloc[0]
+    assert ok["mdf"] == 0.2  # the same grid with valid cells does reach the target

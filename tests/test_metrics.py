@@ -108,3 +108,13 @@ def test_claims_flag_too_few():
     # 24/29 = 0.83 with a Wilson interval straddling 0.8
     assert det["verdict"] == "too few realizations" and det["n_needed"] > 29
     assert set(c["claim"]) == {"detection_rate >= 0.8", "false_alarm_rate <= 0.05"}
+
+
+def test_far_claim_only_on_fault_free_cells():
+    # the faulty cell's false alarms (1 of 29, pre-onset window only) must not be judged against the per-flight target
+    m = metrics.cell_metrics(_decided(), n_boot=100)
+    assert _get(m, "false_alarm_rate", fault_sensor=1)["count"] == 1  # the metric exists for the faulty cell ...
+    c = metrics.claims(m, metrics.DEFAULT_BY, detection_target=0.8, far_target=0.05)
+    fa = c[c["claim"].str.startswith("false_alarm")]
+    assert list(fa["fault_sensor"]) == [-1]  # ... but only the fault-free cell carries the claim
+    assert fa["estimate"].iloc[0] == pytest.approx(3 / 38)

@@ -69,3 +69,20 @@ def test_confusion_roc_calibration():
     h = plots.plot_far_calibration(cal, ax=axs[2])
     assert len(h) == 2
     plt.close(fig)
+
+
+def test_detection_curve_marks_cells_without_valid_realizations():
+    import matplotlib.pyplot as plt
+    m = _metrics()
+    m = m[m.fault_sensor == 0].copy()
+    m.loc[m.magnitude == 0.4, ["n", "value", "lo", "hi"]] = [0, np.nan, 0.0, 1.0]  # every flight diverged
+    m.loc[m.magnitude == 0.2, "n"] = 5
+    fig, ax = plt.subplots()
+    (line, band), = plots.plot_detection_vs_magnitude(m, ax=ax, min_n=10)
+    y = np.asarray(line.get_ydata(), float)
+    assert np.allclose(y[:2], [0.10, 0.60]) and np.isnan(y[2])  # the line breaks at the empty cell
+    labels = [ln.get_label() for ln in ax.get_lines()]
+    assert "no valid realization (diverged)" in labels and "< 10 valid realizations" in labels
+    x_marks = [ln for ln in ax.get_lines() if ln.get_label().startswith("no valid")][0]
+    assert np.allclose(x_marks.get_xdata(), [0.4])
+    plt.close(fig)

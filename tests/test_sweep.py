@@ -147,3 +147,114 @@ def test_cli_bad_spec_one_line_exit_2(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "bad.toml:16: [grid] magnitudes: unknown key" in err
     assert not (tmp_path / "o").exists()
+
+
+# ------------------------------------------- real simulator: interrupt, resume, failing run (CLI level)
+
+REAL_SPEC = """\
+[sweep]
+name = "real"
+n = 8
+seed = 7
+
+[thresholds]
+file = "{thr}"
+
+[scenario]
+horizon = 12.0
+eval_start = 5.0
+
+[grid]
+magnitude = [0.5, 1.0]
+sensor = ["y"]
+onset = [8.0]
+"""
+
+
+def _real_spec(tmp_path, default_design):
+    import json
+
+    p = default_design.arrays["incidence"].shape[0]
+    thr = tmp_path / "thr.json"
+    thr.write_text(json.dumps({"thresholds": [0.9] * p, "persistence": 1}))  # an input, not an expected output
+    spec = tmp_path / "real.toml"
+    spec.write_text(REAL_SPEC.format(thr=thr))
+    return spec
+
+
+def _interrupt_after(monkeypatch, n_ok, exc):
+    """Let the real simulator run ``n_ok`` points, then raise ``exc`` (as Ctrl-C / a crash would)."""
+    from lpvjax import mc
+
+    calls = []
+
+    def runner(*a, **k):
+        if len(calls) >= n_ok:
+            raise exc
+        calls.append(a[1])
+        return mc.simulate_point(*a, **k)
+
+    monkeypatch.setattr(sweep, "simulate_point", runner)
+    return calls
+
+
+def test_real_sweep_interrupt_resume_matches_uninterrupted(tmp_path, monkeypatch, capsys, design_dir,
+                                                           default_design):
+    from lpvjax.cli import main
+
+    spec = _real_spec(tmp_path, default_design)
+    args = ["sweep", str(spec), "--design", design_dir, "--no-progress"]
+    full = tmp_path / "full"
+    assert main(args + ["--out", str(full)]) == 0
+    total = len(list((full / "points").glob("*.parquet")))
+    assert total == 3  # two magnitudes on y + the fault-free counterpart
+    capsys.readouterr()
+
+    out = tmp_path / "resumed"
+    calls = _interrupt_after(monkeypatch, 1, KeyboardInterrupt())
+    assert main(args + ["--out", str(out)]) == 130
+    assert "re-run to resume" in capsys.readouterr().err
+    assert len(calls) == 1
+    done = list((out / "points").glob("*.parquet"))
+    assert len(done) == 1  # the finished point, nothing half-written
+    assert [f.name for f in (out / "points").iterdir()] == [done[0].name]  # no temporary leftovers
+    assert not (out / "results.parquet").exists() and not (out / "report.md").exists()
+    kept = done[0].read_bytes()
+    # the finished point is intact: identical to the same point of the uninterrupted run
+    timing = ["realizations_per_s"]  # wall-clock speed, the only non-deterministic column
+    pd.testing.assert_frame_equal(pd.read_parquet(done[0]).drop(columns=timing),
+                                  pd.read_parquet(full / "points" / done[0].name).drop(columns=timing))
+
+    monkeypatch.undo()
+    assert main(args + ["--out", str(out)]) == 0
+    assert f"{total - 1} points simulated, 1 reused" in capsys.readouterr().out
+    assert done[0].read_bytes() == kept  # skipped, not recomputed
+    a = pd.read_parquet(out / "results.parquet")
+    b = pd.read_parquet(full / "results.parquet")
+    keys = sweep.CELL_KEYS + ["metric"]
+    pd.testing.assert_frame_equal(a.sort_values(keys).reset_index(drop=True),
+                                  b.sort_values(keys).reset_index(drop=True))
+    det = a[(a.metric == "detection_rate") & (a.fault_sensor == 1)].sort_values("magnitude")
+    assert len(det) == 2 and (det["n"] > 0).all()
+
+
+def test_real_sweep_failing_run_keeps_previous_outputs(tmp_path, monkeypatch, capsys, design_dir, default_design):
+    from lpvjax.cli import main
+    from lpvjax.errors import SimulationError
+
+    spec = _real_spec(tmp_path, default_design)
+    out = tmp_path / "o"
+    args = ["sweep", str(spec), "--design", design_dir, "--no-progress", "--out", str(out)]
+    assert main(args) == 0
+    files = ("results.parquet", "report.md", "summary.csv", "mdf.csv", "figures/detection_bias.png")
+    before = {f: (out / f).read_bytes() for f in files}
+    capsys.readouterr()
+    # a changed run (--n 9: every point recomputed) that fails at its second point
+    _interrupt_after(monkeypatch, 1, SimulationError("simulator: boom"))
+    assert main(args + ["--n", "9"]) == 2
+    assert capsys.readouterr().err.strip() == "lpvjax: error: simulator: boom"
+    assert {f: (out / f).read_bytes() for f in files} == before
+    # ... and a Ctrl-C in the middle of another changed run leaves them untouched as well
+    _interrupt_after(monkeypatch, 0, KeyboardInterrupt())
+    assert main(args + ["--n", "10"]) == 130
+    assert {f: (out / f).read_bytes() for f in files} == before

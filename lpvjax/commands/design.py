@@ -54,6 +54,12 @@ def run(args) -> int:
         design = synthesize(cfg, log=print)
     out = design.save(args.out)
     m = design.meta
+    iso = m["isolability"]
+    if iso["undetectable"] or iso["not_isolable"]:
+        print(f"warning: sensor faults undetectable {iso['undetectable']}, detectable but not isolable "
+              f"{iso['not_isolable']} (incidence matrix in design.json)")
+    else:
+        print(f"incidence matrix: every sensor fault detectable and isolable ({len(m['sensors'])} sensors)")
     print(f"certificates: {sum(c['ok'] for c in m['certificates'])}/{len(m['certificates'])} passed")
     print(f"gamma = {m['gamma']:.6g} (paper 0.4965), gamma_c = {m['gamma_c']:.6g} (paper 0.4501), "
           f"solve time {m['solve_seconds']:.2f} s, total {m['wall_seconds']:.1f} s")
