@@ -34,6 +34,7 @@ __all__ = [
     "CORRECTIONS",
     "n_residuals",
     "ppeak",
+    "flight_ppeak",
     "match_signature",
     "isolate",
     "decide",
@@ -72,6 +73,14 @@ def ppeak(table: pd.DataFrame, which: str = "pre") -> np.ndarray:
     """Stack ``r{k}_ppeak_{which}`` into an (N, p) array."""
     p = n_residuals(table)
     return np.column_stack([table[f"r{k}_ppeak_{which}"].to_numpy(float) for k in range(p)])
+
+
+def flight_ppeak(table: pd.DataFrame) -> np.ndarray:
+    """(N, p) persistent peaks over the whole evaluated flight ``[eval_start, T]``: the larger of the pre
+    and post windows; with no (finite) onset, e.g. the tuning flights, the pre window is the whole flight."""
+    pre, post = ppeak(table, "pre"), ppeak(table, "post")
+    split = np.isfinite(table["onset"].to_numpy(float)) if "onset" in table.columns else np.zeros(len(table), bool)
+    return np.where(split[:, None] & ~np.isnan(post), np.fmax(pre, post), pre)
 
 
 def _ok(table: pd.DataFrame) -> np.ndarray:
@@ -171,7 +180,8 @@ def decide(
     -------
     DataFrame
         A copy of ``result.table`` with ``false_alarm`` (any alarm in
-        ``[eval_start, onset)``), ``detected`` (any alarm in ``[onset, T]``
+        ``[eval_start, onset)``; for fault-free realizations any alarm in
+        ``[eval_start, T]``, pre or post, whatever their onset), ``detected`` (any alarm in ``[onset, T]``
         of a faulty realization), ``detection_time`` (s, first alarm at or
         after onset, NaN when none), ``detection_delay`` (time minus onset),
         ``isolated`` (see module doc) and ``signature`` (e.g. ``"1101"``).
@@ -194,10 +204,13 @@ def decide(
     faulty = ~_fault_free(table)
     fpre = np.where(ok[:, None], pre[:, :, threshold_column], np.inf)
     fpost = np.where((ok & faulty)[:, None], post[:, :, threshold_column], np.inf)
+    # a fault-free flight split at an onset (a sweep's fault-free twin) false-alarms anywhere in [eval_start, T]
+    split = np.isfinite(table["onset"].to_numpy(float)) if "onset" in table.columns else np.zeros(len(table), bool)
+    free_post = np.where((ok & ~faulty & split)[:, None], post[:, :, threshold_column], np.inf)
     iso, sig = isolate(fpost, incidence, window)
     t_det = fpost.min(axis=1)
     out = table.copy()
-    out["false_alarm"] = np.isfinite(fpre).any(axis=1)
+    out["false_alarm"] = np.isfinite(fpre).any(axis=1) | np.isfinite(free_post).any(axis=1)
     out["detected"] = np.isfinite(t_det)
     out["detection_time"] = np.where(np.isfinite(t_det), t_det, np.nan)
     out["detection_delay"] = out["detection_time"] - table["onset"].to_numpy(float)
@@ -304,7 +317,7 @@ def tune_thresholds(
     """
     far = _check_far(far)
     sel = _fault_free(table) & _ok(table)
-    v = ppeak(table.loc[sel], "pre")
+    v = flight_ppeak(table.loc[sel])  # onset = inf (tuning flights): the pre window is the whole flight
     n, p = v.shape
     need = required_runs(far, p, correction, min_exceed)
     if n < need:
@@ -333,8 +346,9 @@ def tune_thresholds(
 
 
 def false_alarms(table: pd.DataFrame, thresholds) -> np.ndarray:
-    """Per-realization false alarm (any residual's pre-onset peak above its threshold)."""
-    v = ppeak(table, "pre")
+    """Per-realization false alarm (any residual's pre-onset peak above its threshold; for fault-free
+    realizations the peak over the whole flight, pre or post onset)."""
+    v = np.where(_fault_free(table)[:, None], flight_ppeak(table), ppeak(table, "pre"))
     thr = np.asarray(thresholds, float)
     if thr.shape != (v.shape[1],):
         raise ConfigError(f"thresholds: {thr.size} values for {v.shape[1]} residuals")
@@ -372,6 +386,10 @@ def scores(table: pd.DataFrame, thresholds) -> tuple[np.ndarray, np.ndarray]:
 
     A flight alarms at threshold vector ``s · τ`` iff its score exceeds ``s``,
     so one score per realization gives the exact ROC over the scale ``s``.
+    For a ROC compare scores over the *same* window: the post-onset scores of
+    faulty flights against the post-onset scores of fault-free flights split
+    at the same onset (a sweep's fault-free twin); a whole-flight fault-free
+    score covers a longer window, is larger, and biases the AUC low.
     """
     thr = np.asarray(thresholds, float)
     pre, post = ppeak(table, "pre"), ppeak(table, "post")
@@ -387,7 +405,8 @@ def roc_from_scores(free_scores, faulty_scores, grid: Iterable[float] | None = N
     Parameters
     ----------
     free_scores : array_like
-        Scores of fault-free flights (pre-onset window = whole flight).
+        Scores of fault-free flights over the same window as ``faulty_scores``
+        (post-onset scores of fault-free flights split at the same onset).
     faulty_scores : array_like
         Post-onset scores of faulty flights.
     grid : iterable of float, optional
@@ -423,8 +442,9 @@ def roc_from_alarms(free_alarms, faulty_alarms) -> tuple[pd.DataFrame, float]:
     Parameters
     ----------
     free_alarms : array_like (N0, J) bool
-        Whether each fault-free flight alarmed (any residual, pre-onset) at
-        threshold column j.
+        Whether each fault-free flight alarmed (any residual) at threshold
+        column j over the same window as the faulty flights (after the same
+        onset).
     faulty_alarms : array_like (N1, J) bool
         Whether each faulty flight alarmed after onset at column j.
 

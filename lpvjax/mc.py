@@ -18,7 +18,8 @@ import numpy as np
 
 from .errors import ConfigError
 
-__all__ = ["Point", "Runner", "simulate_point", "threshold_grid", "DEFAULT_SCALES", "fault_free", "point_scenario"]
+__all__ = ["Point", "Runner", "simulate_point", "threshold_grid", "DEFAULT_SCALES", "fault_free", "fault_free_twin",
+           "point_scenario"]
 
 #: Multipliers of the operating thresholds recorded as extra threshold columns
 #: (column 0 is always the operating point, scale 1); ROC curves use them.
@@ -46,8 +47,19 @@ class Point:
 
 
 def fault_free(p: Point) -> Point:
-    """The fault-free counterpart of a point (same design, persistence, disturbance, thresholds)."""
+    """A fault-free point with no onset: the whole evaluated flight is "pre" (threshold tuning)."""
     return dataclasses.replace(p, fault_type="none", fault_sensor=-1, magnitude=0.0, onset=math.inf)
+
+
+def fault_free_twin(p: Point) -> Point:
+    """The fault-free counterpart of a sweep point (same design, persistence, disturbance, thresholds)
+    that keeps the point's onset ``t_on``: its flights are split into pre = ``[eval_start, t_on)`` and
+    post = ``[t_on, T]``, so its post-onset peaks are the ROC negatives over the positives' window."""
+    return dataclasses.replace(p, fault_type="none", fault_sensor=-1, magnitude=0.0)
+
+
+#: Sensor slot carrying the zero-magnitude bias that splits a fault-free twin's window at its onset.
+_SPLIT_SENSOR = 0
 
 
 class Runner(Protocol):
@@ -83,7 +95,32 @@ def simulate_point(design: Any, point: Point, n: int, seed: int, thresholds: np.
     from . import simulate as sim  # lazy: JAX is imported only when simulating
 
     scen = point_scenario(point, scenario)
-    return sim.simulate(design, scen, n=n, seed=seed, thresholds=thresholds, persistence=int(point.persistence))
+    res = sim.simulate(design, scen, n=n, seed=seed, thresholds=thresholds, persistence=int(point.persistence))
+    if _is_split_twin(point):
+        _relabel_fault_free(res.table)
+    return res
+
+
+def _is_split_twin(point: Point) -> bool:
+    return point.fault_sensor < 0 and math.isfinite(float(point.onset))
+
+
+def _relabel_fault_free(table) -> None:
+    """Label a split fault-free twin's rows as fault-free (``fault_sensor = -1``) keeping their onset.
+
+    The simulator's ``"none"`` slot cannot carry a finite onset (its onset is forced to ``inf``), so
+    the twin runs a *zero-magnitude bias*: ``y = y_clean + 0`` is bit-for-bit the fault-free
+    measurement, but the slot's onset splits the windows (``r{k}_ppeak_pre/post``,
+    ``first_alarm_pre/post``) at ``t_on``.
+    """
+    table["fault_sensor"] = -1
+    table["fault_type"] = "none"
+    table["magnitude"] = 0.0
+    table["end"] = math.inf
+    if "frequency" in table.columns:
+        table["frequency"] = 0.0
+    if "n_faults" in table.columns:
+        table["n_faults"] = 0
 
 
 def point_scenario(point: Point, scenario: dict | None = None) -> Any:
@@ -110,6 +147,9 @@ def point_scenario(point: Point, scenario: dict | None = None) -> Any:
             if k in fault:
                 f[k] = float(fault[k])
         base["faults"] = [f]
+    elif _is_split_twin(point):
+        # zero-magnitude bias: fault-free measurements, windows split at the onset (see _relabel_fault_free)
+        base["faults"] = [{"type": "bias", "sensor": _SPLIT_SENSOR, "onset": float(point.onset), "magnitude": 0.0}]
     else:
         base["faults"] = []
     base.pop("name", None)

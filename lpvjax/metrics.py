@@ -27,7 +27,7 @@ from .decisions import NONE, UNKNOWN
 from .errors import ConfigError
 
 __all__ = ["DEFAULT_BY", "tracked_names", "cell_metrics", "confusion", "confusion_wide",
-           "wide", "claims", "flight_hours"]
+           "wide", "claims", "flight_hours", "flight_tracking"]
 
 DEFAULT_BY = ("fault_sensor", "fault_type", "magnitude")
 RATE_METRICS = ("detection_rate", "missed_detection_rate", "false_alarm_rate", "isolation_accuracy",
@@ -41,10 +41,42 @@ def tracked_names(table: pd.DataFrame) -> list[str]:
 
 
 def flight_hours(table: pd.DataFrame, eval_start: float, horizon: float) -> np.ndarray:
-    """Hours of evaluated pre-onset flight per realization (the false-alarm exposure)."""
+    """Hours of evaluated flight exposed to false alarms per realization: ``[eval_start, onset)`` for
+    faulty realizations, the whole ``[eval_start, T]`` for fault-free ones (whatever their onset)."""
     onset = table["onset"].to_numpy(float)
-    end = np.minimum(np.where(np.isfinite(onset), onset, horizon), horizon)
+    faulty = table["fault_sensor"].to_numpy() >= 0 if "fault_sensor" in table.columns else np.isfinite(onset)
+    end = np.minimum(np.where(np.isfinite(onset) & faulty, onset, horizon), horizon)
     return np.maximum(end - eval_start, 0.0) / 3600.0
+
+
+def flight_tracking(table: pd.DataFrame, output: str, kind: str = "rmse", eval_start: float | None = None,
+                    horizon: float | None = None) -> np.ndarray:
+    """Tracking error ``kind`` ("rmse" | "peak") of ``output`` over the whole evaluated flight.
+
+    The pre-onset value when there is no (finite) onset; for a flight split at an onset (a sweep's
+    fault-free twin) the pre and post windows combined: the larger peak, the RMSE weighted by the window
+    lengths (``eval_start``/``horizon`` from the arguments or the table's columns; without them the
+    pre-onset value).
+    """
+    pre = table[f"track_{output}_{kind}_pre"].to_numpy(float)
+    pc = f"track_{output}_{kind}_post"
+    if pc not in table.columns or "onset" not in table.columns:
+        return pre
+    post = table[pc].to_numpy(float)
+    split = np.isfinite(table["onset"].to_numpy(float)) & np.isfinite(post)
+    if kind == "peak":
+        return np.where(split, np.fmax(pre, post), pre)
+    es = np.full(len(table), float(eval_start)) if eval_start is not None else (
+        table["eval_start"].to_numpy(float) if "eval_start" in table.columns else None)
+    hz = np.full(len(table), float(horizon)) if horizon is not None else (
+        table["horizon"].to_numpy(float) if "horizon" in table.columns else None)
+    if es is None or hz is None:
+        return pre
+    on = table["onset"].to_numpy(float)
+    with np.errstate(invalid="ignore"):
+        w_pre, w_post = np.clip(on - es, 0, None), np.clip(hz - on, 0, None)
+        ms = (w_pre * np.nan_to_num(pre) ** 2 + w_post * post ** 2) / (w_pre + w_post)
+    return np.where(split & (w_pre + w_post > 0), np.sqrt(ms), pre)
 
 
 def _row(metric, value, lo=math.nan, hi=math.nan, count=math.nan, n=math.nan):
@@ -163,7 +195,8 @@ def cell_metrics(
             for kind in ("rmse", "peak"):
                 pre = v[f"track_{s}_{kind}_pre"].to_numpy(float)
                 post = v[f"track_{s}_{kind}_post"].to_numpy(float) if f"track_{s}_{kind}_post" in v else pre * np.nan
-                val = np.where(faulty, post, pre)
+                whole = flight_tracking(v, s, kind, es, hz)  # fault-free twins split at an onset: pre + post
+                val = np.where(faulty, post, whole)
                 e, lo, hi = stats.bootstrap_ci(val, "mean", level, n_boot, seed)
                 rows.append(_row(f"track_{s}_{kind}", e, lo, hi, n=np.isfinite(val).sum()))
                 if faulty.any():

@@ -241,7 +241,12 @@ def plot_tracking_errors(
     pre, post = f"track_{output}_{kind}_pre", f"track_{output}_{kind}_post"
     groups, data = [], []
     for gval, g in v.groupby(group, sort=True):
-        x = (g[pre] if (g["fault_sensor"] < 0).all() else g[post]).to_numpy(float)
+        if (g["fault_sensor"] < 0).all():
+            from .metrics import flight_tracking  # a fault-free twin split at an onset: pre + post combined
+
+            x = flight_tracking(g, output, kind)
+        else:
+            x = g[post].to_numpy(float)
         x = x[np.isfinite(x)]
         if x.size:
             groups.append(gval)

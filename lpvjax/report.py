@@ -21,7 +21,9 @@ from .io import atomic_write_table, atomic_write_text, to_json, versions
 __all__ = ["roc_tables", "write_sweep_outputs", "md_table"]
 
 VARIANT = ["design", "onset", "persistence", "disturbance", "threshold_scale"]
-FREE_KEYS = ["design", "persistence", "disturbance", "threshold_scale"]
+#: A faulty cell's fault-free twin: same design, persistence, disturbance, thresholds and onset (its flights
+#: are split at the onset, so its post-onset peaks are the negatives over the positives' window).
+FREE_KEYS = ["design", "onset", "persistence", "disturbance", "threshold_scale"]
 
 
 def _same(a: pd.Series, b) -> pd.Series:
@@ -32,7 +34,10 @@ def _same(a: pd.Series, b) -> pd.Series:
 
 
 def roc_tables(decided: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """ROC curves and AUCs per faulty cell against its fault-free counterpart.
+    """ROC curves and AUCs per faulty cell against its fault-free twin, over the same window.
+
+    Positives: the faulty flights' post-onset scores (peak over ``[onset, T]``); negatives: the
+    twin's post-onset scores, over the same ``[onset, T]`` (the twin is split at the cell's onset).
 
     Returns
     -------
@@ -47,7 +52,7 @@ def roc_tables(decided: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
     v = decided[decided["status"] == "ok"]
     free = v[v["fault_sensor"] < 0]
     faulty = v[v["fault_sensor"] >= 0]
-    jcols = sorted((c for c in v.columns if c.startswith("fa_c")), key=lambda c: int(c[4:]))
+    jcols = sorted((c for c in v.columns if c.startswith("post_c")), key=lambda c: int(c[6:]))
     curves, rows = [], []
     for key, g in faulty.groupby(CELL_KEYS, sort=True, dropna=False):
         kd = dict(zip(CELL_KEYS, key))
@@ -57,12 +62,12 @@ def roc_tables(decided: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
         f0 = free.loc[sel]
         if f0.empty:
             continue
-        c, auc = dec.roc_from_scores(f0["score_pre"], g["score_post"])
+        c, auc = dec.roc_from_scores(f0["score_post"], g["score_post"])
         curves.append(c[["fpr", "tpr"]].assign(source="exact", **kd))
         rows.append(kd | {"metric": "auc", "value": auc, "lo": math.nan, "hi": math.nan,
                           "count": math.nan, "n": float(len(g) + len(f0))})
         if jcols:
-            cg, ag = dec.roc_from_alarms(f0[jcols].to_numpy(bool), g[[f"det_c{c[4:]}" for c in jcols]].to_numpy(bool))
+            cg, ag = dec.roc_from_alarms(f0[jcols].to_numpy(bool), g[[f"det_c{c[6:]}" for c in jcols]].to_numpy(bool))
             curves.append(cg[["fpr", "tpr"]].assign(source="grid", **kd))
             rows.append(kd | {"metric": "auc_grid", "value": ag, "lo": math.nan, "hi": math.nan,
                               "count": math.nan, "n": float(len(g) + len(f0))})
@@ -241,9 +246,9 @@ def write_sweep_outputs(run: Any, sensors: Sequence[str]) -> list[Path]:
             fig.tight_layout()
             files += plots.save_figure(fig, figdir / f"roc_{ft}")
             figs.append((f"ROC curves (exact, threshold scale swept), {ft} faults, "
-                         f"{_vlabel(v0, varying)}. Negatives: fault-free flights' peak over [eval_start, T); "
-                         "positives: faulty flights' peak over [onset, T), a shorter window, so AUC < 0.5 for faults "
-                         "too small to matter", f"figures/roc_{ft}.png"))
+                         f"{_vlabel(v0, varying)}. Positives: faulty flights' peak over [onset, T]; negatives: the "
+                         "fault-free twin's peak over the same window [onset, T] (same seeds, split at the same "
+                         "onset), so a fault too small to matter gives AUC ≈ 0.5", f"figures/roc_{ft}.png"))
 
     calib = []
     for key, th in run.thresholds.items():
@@ -253,7 +258,8 @@ def write_sweep_outputs(run: Any, sensors: Sequence[str]) -> list[Path]:
                           "lo": val["lo"], "hi": val["hi"]})
     fa = metrics[(metrics["metric"] == "false_alarm_rate") & (metrics["fault_sensor"] < 0)]
     if spec.threshold_file is None:
-        for _, r in fa.iterrows():
+        # twins at different onsets are the same flights (common seeds): one calibration point each
+        for _, r in fa.drop_duplicates(subset=["design", "persistence", "disturbance", "threshold_scale"]).iterrows():
             if r["threshold_scale"] == 1.0:
                 calib.append({"label": f"sweep fault-free ({r['design']}, persistence {r['persistence']})",
                               "target": spec.far, "far": r["value"], "lo": r["lo"], "hi": r["hi"]})

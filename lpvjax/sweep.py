@@ -3,8 +3,9 @@
 A spec (TOML, documented in ``docs/sweeps.md``) defines a grid over fault
 magnitudes and optionally fault types, sensors, onsets, persistence,
 disturbance levels, threshold scales and designs.  Every faulty grid point
-gets a matching fault-free point (same design, persistence, disturbance and
-thresholds) for false alarms and ROC negatives.  Each point runs ``n``
+gets a matching fault-free point (same design, persistence, disturbance,
+thresholds and onset) for false alarms and ROC negatives: its flights are
+split at the onset, so the negatives' peaks cover the positives' window.  Each point runs ``n``
 realizations with the *same* seed (common random numbers: paired
 comparisons across points, smoother curves) and is written atomically to
 ``OUT/points/<hash>.parquet``, the hash covering everything that shapes the
@@ -30,13 +31,13 @@ import pandas as pd
 from . import decisions as dec
 from .errors import ConfigError
 from .io import atomic_write_json, atomic_write_table, config_hash
-from .mc import DEFAULT_SCALES, Point, fault_free, simulate_point, threshold_grid
+from .mc import DEFAULT_SCALES, Point, fault_free_twin, simulate_point, threshold_grid
 
 __all__ = ["SweepSpec", "load_spec", "parse_spec", "default_spec", "expand", "run_sweep", "SweepRun",
            "CELL_KEYS", "POINT_LAYOUT"]
 
 #: Bump when the per-point table layout changes (invalidates stored points).
-POINT_LAYOUT = 1
+POINT_LAYOUT = 2
 CELL_KEYS = ["design", "fault_type", "fault_sensor", "magnitude", "onset", "persistence", "disturbance",
              "threshold_scale"]
 
@@ -272,7 +273,7 @@ horizon = 40.0
 eval_start = 10.0
 
 [grid]
-magnitude = [0.25, 0.5, 0.75, 1.0, 1.25, 1.5]
+magnitude = [0.1, 0.25, 0.5, 0.75, 1.0, 1.25, 1.5]  # m for x, y, z; rad for psi
 fault_type = ["bias"]
 onset = [20.0]
 """
@@ -295,7 +296,7 @@ def _sensor_index(s, sensors: Sequence[str], spec: SweepSpec) -> int:
 
 
 def expand(spec: SweepSpec, sensors: Sequence[str], design_names: Sequence[str]) -> list[Point]:
-    """All grid points (faulty ones, then one fault-free point per variant)."""
+    """All grid points (faulty ones, then one fault-free twin per variant, onset included)."""
     g = spec.grid
     sens = [_sensor_index(s, sensors, spec) for s in g.get("sensor", list(range(len(sensors))))]
     onset_default = float(spec.scenario.get("eval_start", 10.0)) + 10.0
@@ -312,7 +313,7 @@ def expand(spec: SweepSpec, sensors: Sequence[str], design_names: Sequence[str])
     pts = [Point(**dict(zip(axes, combo))) for combo in itertools.product(*axes.values())]
     free = []
     for p in pts:
-        f = fault_free(p)
+        f = fault_free_twin(p)
         if f not in free:
             free.append(f)
     return pts + free
@@ -384,9 +385,13 @@ def _point_table(res: Any, point: Point, design: Any, thr: np.ndarray, spec: Swe
     pre = np.isfinite(np.asarray(res.alarms["first_alarm_pre"])).any(axis=1)   # (N, J)
     post = np.isfinite(np.asarray(res.alarms["first_alarm_post"])).any(axis=1)
     ok = (d["status"] == "ok").to_numpy()
+    faulty = d["fault_sensor"].to_numpy() >= 0
+    split = ~faulty & np.isfinite(d["onset"].to_numpy(float))  # a fault-free twin split at the onset
     for j in range(pre.shape[1]):
-        d[f"fa_c{j}"] = pre[:, j] & ok
-        d[f"det_c{j}"] = post[:, j] & ok & (d["fault_sensor"].to_numpy() >= 0)
+        # false alarm: [eval_start, onset) for faulty flights, the whole [eval_start, T] for fault-free ones
+        d[f"fa_c{j}"] = (pre[:, j] | (post[:, j] & split)) & ok
+        d[f"det_c{j}"] = post[:, j] & ok & faulty
+        d[f"post_c{j}"] = post[:, j] & ok  # any alarm in [onset, T] (fault-free: the ROC negatives)
     meta = getattr(res, "meta", {}) or {}
     for k, v in point.key().items():
         d[k] = v

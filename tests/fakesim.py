@@ -42,23 +42,24 @@ def fake_runner(design, point, n, seed, thresholds, scenario, gain: float = 6.0,
     pre = rng.exponential(1.0, size=(n, P)) + common
     post_noise = rng.exponential(1.0, size=(n, P)) + common
     faulty = point.fault_sensor >= 0
-    onset = point.onset if faulty else math.inf
+    split = faulty or math.isfinite(point.onset)  # a fault-free twin with an onset: windows split there
+    onset = point.onset if split else math.inf
     post = post_noise.copy()
     if faulty:
         shift = gain * abs(point.magnitude) * (1 - np.eye(P)[point.fault_sensor])
         post = post + shift[None, :]
-    if not faulty:
+    if not split:
         post[:] = np.nan
     status = np.array(["ok"] * n, dtype=object)
     if faulty and abs(point.magnitude) > 5:
         status[:2] = "diverged"
     thr = np.asarray(thresholds, float)  # (P, J)
-    pre_end = onset if faulty else horizon
+    pre_end = onset if split else horizon
     with np.errstate(invalid="ignore", divide="ignore"):
         ratio_pre = pre[:, :, None] / thr[None]
         ratio_post = post[:, :, None] / thr[None]
         fa_pre = np.where(ratio_pre > 1, eval_start + (pre_end - eval_start) / ratio_pre ** 4, np.inf)
-        fa_post = np.where(ratio_post > 1, onset + 0.05 + 0.5 / ratio_post, np.inf) if faulty \
+        fa_post = np.where(ratio_post > 1, onset + 0.05 + 0.5 / ratio_post, np.inf) if split \
             else np.full_like(fa_pre, np.inf)
     tab = {"realization": np.arange(n), "fault_sensor": point.fault_sensor if faulty else -1,
            "fault_type": point.fault_type if faulty else "none", "magnitude": point.magnitude if faulty else 0.0,

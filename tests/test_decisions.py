@@ -196,3 +196,39 @@ def test_minimum_detectable_ignores_cells_without_valid_realizations():
     assert math.isnan(m["mdf"]) and math.isnan(m["mdf_lo"]) and math.isnan(m["mdf_hi"])
     ok = dec.minimum_detectable(cells.assign(detected=[0, 100, 100, 100], n=100), target=0.95).iloc[0]
     assert ok["mdf"] == 0.2  # the same grid with valid cells does reach the target
+
+
+def test_roc_equal_windows_gives_chance_auc():
+    # positives and negatives from identically distributed residual traces scored over the SAME window
+    # [onset, T] must give AUC ~ 0.5; the old windowing (negatives over the whole [eval_start, T]) did not
+    from lpvjax import report
+
+    rng = np.random.default_rng(7)
+    n, P, K, k_on = 2000, 4, 300, 100            # samples; onset at sample 100 of 300
+
+    def flights(fault_sensor, onset):
+        r = rng.exponential(1.0, size=(n, P, K))  # same law for "faulty" (undetectable fault) and fault-free
+        tab = {"fault_sensor": fault_sensor, "onset": onset, "status": "ok", "fault_type": "bias",
+               "magnitude": 0.01, "design": "A", "persistence": 1, "disturbance": np.nan, "threshold_scale": 1.0}
+        for k in range(P):
+            tab[f"r{k}_ppeak_pre"] = r[:, k, :k_on].max(axis=1)
+            tab[f"r{k}_ppeak_post"] = r[:, k, k_on:].max(axis=1)
+        return pd.DataFrame(tab)
+
+    thr = np.ones(P)
+    pos, neg = flights(1, 20.0), flights(-1, 20.0)   # the fault-free twin split at the same onset
+    neg["fault_type"], neg["magnitude"] = "none", 0.0
+    rows = []
+    for t in (pos, neg):
+        t["score_pre"], t["score_post"] = dec.scores(t, thr)
+        rows.append(t)
+    _, auc = report.roc_tables(pd.concat(rows, ignore_index=True))
+    a = float(auc.loc[auc["metric"] == "auc", "value"].iloc[0])
+    assert abs(a - 0.5) < 0.04, a
+    # the old negatives (whole-flight peak) are longer-window maxima: AUC far below chance
+    _, old = dec.roc_from_scores(np.fmax(neg["score_pre"], neg["score_post"]), pos["score_post"])
+    assert old < 0.4, old
+    # the twin's false alarms cover the whole flight (pre OR post), the tuning peak is the whole-flight one
+    np.testing.assert_array_equal(dec.flight_ppeak(neg), np.fmax(dec.ppeak(neg, "pre"), dec.ppeak(neg, "post")))
+    assert dec.false_alarms(neg, np.full(P, 6.0)).sum() >= dec.false_alarms(
+        neg.assign(**{f"r{k}_ppeak_post": 0.0 for k in range(P)}), np.full(P, 6.0)).sum()

@@ -236,6 +236,15 @@ def test_real_sweep_interrupt_resume_matches_uninterrupted(tmp_path, monkeypatch
                                   b.sort_values(keys).reset_index(drop=True))
     det = a[(a.metric == "detection_rate") & (a.fault_sensor == 1)].sort_values("magnitude")
     assert len(det) == 2 and (det["n"] > 0).all()
+    # the fault-free twin is split at the faulty points' onset: its post window [onset, T] is the ROC negatives'
+    pts = pd.concat([pd.read_parquet(f) for f in (full / "points").glob("*.parquet")], ignore_index=True)
+    twin, faulty = pts[pts.fault_sensor < 0], pts[pts.fault_sensor >= 0]
+    assert len(twin) and set(twin["onset"]) == set(faulty["onset"]) and np.isfinite(twin["onset"]).all()
+    assert (twin["fault_type"] == "none").all() and (twin["magnitude"] == 0).all()
+    assert twin["r0_ppeak_post"].notna().all() and np.isfinite(twin["score_post"]).all()
+    assert (twin["false_alarm"] == twin[[c for c in twin if c.startswith("fa_c")][0]]).all()
+    auc = a[(a.metric == "auc")]
+    assert len(auc) == 2 and auc["value"].notna().all()
 
 
 def test_real_sweep_failing_run_keeps_previous_outputs(tmp_path, monkeypatch, capsys, design_dir, default_design):
