@@ -88,4 +88,7 @@ def update_accumulators(acc: Accumulators, r, e, k, t, in_pre, in_post, threshol
     trk = jnp.stack([acc.trk[0] + jnp.where(in_pre, e2, zero), acc.trk[1] + jnp.where(in_post, e2, zero),
                      jnp.maximum(acc.trk[2], jnp.where(in_pre, ea, ninf)),
                      jnp.maximum(acc.trk[3], jnp.where(in_post, ea, ninf))])
-    return Accumulators(rbuf=rbuf, pk=pk, alarm=jnp.stack([fpre, fpost, tpre]), trk=trk)
+    # ``alarm`` may be carried as a tuple of three (p, J) arrays (the simulator does: a stacked
+    # (3, p, J) carry costs a concatenation and a copy of the whole block per step)
+    alarm = (fpre, fpost, tpre) if isinstance(acc.alarm, tuple) else jnp.stack([fpre, fpost, tpre])
+    return Accumulators(rbuf=rbuf, pk=pk, alarm=alarm, trk=trk)

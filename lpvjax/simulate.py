@@ -48,7 +48,7 @@ import pandas as pd
 from .errors import ConfigError, DesignFileError, SimulationError
 from .faults import FAULT_TYPES, NONE, FaultParams, apply_faults, onset_step, to_params
 from .lpv import from_design_state, scheduling, to_design_input, to_design_state, to_physical_input
-from .model import N_STATES, STATE_NAMES, QuadrotorParams, rk4_step
+from .model import N_STATES, STATE_NAMES, QuadrotorParams
 from .residuals import Accumulators, init_accumulators, residual_norms, update_accumulators
 from .scenarios import Scenario, load_scenario
 
@@ -326,6 +326,48 @@ def prepare_design(design, state_feedback: str = "estimated", layout: str = "fus
 # ====================================================================== the step
 
 
+def _dynamics_once(x, u, params: QuadrotorParams, extra):
+    """:func:`lpvjax.model.dynamics` ``+ extra`` (the same expressions), with the six sines/cosines of a stage
+    computed once.
+
+    XLA:CPU otherwise fuses ``sin``/``cos`` into the producer of every state component, i.e. evaluates
+    them up to 12 times per RK4 stage (``lax.optimization_barrier`` is removed before fusion on CPU).
+    The product with the identity is exact and is never fused into its consumers, so the six values are
+    materialized once (measured: the vmapped RK4 step 2.3x faster).  Results agree with
+    :func:`lpvjax.model.rk4_step` to rounding (XLA's FMA contraction depends on the fusion boundaries).
+    """
+    m, g = params.mass, params.g
+    Ix, Iy, Iz, d = params.Ix, params.Iy, params.Iz, params.arm
+    p, q, r = x[9], x[10], x[11]
+    ang = x[3:6]                                    # psi, theta, phi
+    trig = jnp.concatenate([jnp.sin(ang), jnp.cos(ang)]) @ jnp.eye(6, dtype=x.dtype)
+    sps, sth, sph, cps, cth, cph = (trig[i] for i in range(6))
+    u1 = u[0]
+    return jnp.stack([
+        x[6],
+        x[7],
+        x[8],
+        (q * sph + r * cph) / cth,
+        q * cph - r * sph,
+        p + (q * sph + r * cph) * sth / cth,
+        -(cph * cps * sth + sph * sps) * u1 / m,
+        -(cph * sth * sps - cps * sph) * u1 / m,
+        g - cth * cph * u1 / m,
+        (Iy - Iz) / Ix * q * r + d / Ix * u[1],
+        (Iz - Ix) / Iy * p * r + d / Iy * u[2],
+        (Ix - Iy) / Iz * p * q + u[3] / Iz,
+    ]) + extra
+
+
+def _rk4(x, u, dt, params: QuadrotorParams, extra):
+    """:func:`lpvjax.model.rk4_step` (same arithmetic) on :func:`_dynamics_once`."""
+    k1 = _dynamics_once(x, u, params, extra)
+    k2 = _dynamics_once(x + 0.5 * dt * k1, u, params, extra)
+    k3 = _dynamics_once(x + 0.5 * dt * k2, u, params, extra)
+    k4 = _dynamics_once(x + dt * k3, u, params, extra)
+    return x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
 class State(NamedTuple):
     """Carry of one realization."""
 
@@ -335,7 +377,7 @@ class State(NamedTuple):
     stuck: Any    # (F,) value held by stuck-at faults
     rbuf: Any     # (P, p) last P residual norms (circular)
     pk: Any       # (4, p) peak_pre, peak_post, ppeak_pre, ppeak_post
-    alarm: Any    # (3, p, J) first_alarm_pre, first_alarm_post, alarm_time_pre
+    alarm: Any    # 3 x (p, J): first_alarm_pre, first_alarm_post, alarm_time_pre (tuple: separate carry leaves)
     trk: Any      # (4, t) sse_pre, sse_post, peak_pre, peak_post (tracking error)
     status: Any   # () int32: 0 ok, 1 diverged, 2 nonfinite
 
@@ -355,18 +397,34 @@ class StepInputs(NamedTuple):
     w: Any            # (t,) reference at t_k
     real: RealInputs
     shared: Any       # (thresholds (p, J), k_start (), noise_std ())
+    u01: Any = None   # () float32 disturbance uniform of sample k (None: drawn in the step)
+    nz: Any = None    # (p,) float32 standard normal noise of sample k (None: drawn in the step)
 
 
-def measure(cfg: StepConfig, D: SimDesign, x, k, t, real: RealInputs, stuck, noise_std):
-    """Sensors of Eq. 33 at sample ``k``: returns ``(y, d, f_slots, stuck)``."""
+def draw_uniform(cfg: StepConfig, key_d, k):
+    """Disturbance uniform ``U(fold_in(key_d, k // hold))`` of sample(s) ``k`` (float32, the random stream)."""
+    return jax.random.uniform(jax.random.fold_in(key_d, k // cfg.hold), (), dtype=jnp.float32)
+
+
+def draw_noise(cfg: StepConfig, key_n, k):
+    """Standard normal sensor noise ``N(fold_in(key_n, k))`` of sample ``k``: ``(p,)`` float32."""
+    return jax.random.normal(jax.random.fold_in(key_n, k), (cfg.p,), dtype=jnp.float32)
+
+
+def measure(cfg: StepConfig, D: SimDesign, x, k, t, real: RealInputs, stuck, noise_std, u01=None, nz=None):
+    """Sensors of Eq. 33 at sample ``k``: returns ``(y, d, f_slots, stuck)``.
+
+    ``u01`` / ``nz``: the sample's random numbers when drawn ahead (:func:`draw_uniform`, :func:`draw_noise`).
+    """
     dt = x.dtype
-    j = k // cfg.hold
-    u01 = jax.random.uniform(jax.random.fold_in(real.key_d, j), (), dtype=jnp.float32)
+    if u01 is None:
+        u01 = draw_uniform(cfg, real.key_d, k)
     d = (cfg.amplitude * (2.0 * u01.astype(dt) - 1.0)).astype(dt)
     y = x[jnp.asarray(cfg.sensor_idx)] + D.Dd * d
     if cfg.noise:
-        y = y + noise_std * jax.random.normal(jax.random.fold_in(real.key_n, k), (cfg.p,),
-                                              dtype=jnp.float32).astype(dt)
+        if nz is None:
+            nz = draw_noise(cfg, real.key_n, k)
+        y = y + noise_std * nz.astype(dt)
     if cfg.n_faults:
         y, f, stuck = apply_faults(real.faults, k, t, y, stuck)
     else:
@@ -400,7 +458,7 @@ def step(cfg: StepConfig, D: SimDesign, state: State, inp: StepInputs) -> tuple[
     thr, k_start, noise_std = inp.shared
     k = inp.k
     t = k.astype(dtp) * cfg.dt
-    y, d, f, stuck = measure(cfg, D, x, k, t, inp.real, state.stuck, noise_std)
+    y, d, f, stuck = measure(cfg, D, x, k, t, inp.real, state.stuck, noise_std, inp.u01, inp.nz)
     psi_m = y[cfg.psi_sensor]
     rho = scheduling(psi_m, D.psi_vertices, cfg.sigma)                       # Eq. 47
     h, m, p, t_ = cfg.h, cfg.m, cfg.p, cfg.t
@@ -431,7 +489,7 @@ def step(cfg: StepConfig, D: SimDesign, state: State, inp: StepInputs) -> tuple[
         sdot = jnp.concatenate(parts)
     y_t = jnp.concatenate([s, y]) @ D.Mt
     extra = jnp.asarray(cfg.r_phys, dtp) * d                                  # R d (R = e1)
-    x_new = rk4_step(x, u, cfg.dt, cfg.params, extra)                         # Eq. 3, RK4
+    x_new = _rk4(x, u, cfg.dt, cfg.params, extra)                             # Eq. 3, RK4
     s_new = s + cfg.dt * sdot
     eps_new = eps + cfg.dt * (inp.w - y_t)                                    # Eq. 8
 
@@ -475,19 +533,50 @@ def init_state(cfg: StepConfig, D: SimDesign, init: dict[str, Any], real: RealIn
         x_fb = to_design_state(x0, cfg.coordinates) if cfg.state_feedback == "true" else s0[:cfg.n] + init["T2"] @ y0
         eps0 = -jnp.linalg.solve(Kb[:, cfg.n:], Kb[:, :cfg.n] @ x_fb)
     acc = init_accumulators(cfg.persistence, cfg.p, cfg.J, cfg.t, dtp)
-    return State(x=x0, s=s0, eps=eps0, stuck=stuck, rbuf=acc.rbuf, pk=acc.pk, alarm=acc.alarm,
+    return State(x=x0, s=s0, eps=eps0, stuck=stuck, rbuf=acc.rbuf, pk=acc.pk, alarm=tuple(acc.alarm),
                  trk=acc.trk, status=jnp.asarray(0, jnp.int32))
 
 
+#: Samples per block of random numbers drawn ahead of the inner time scan (see :func:`_run_one`).
+RNG_BLOCK = 100
+#: ``unroll`` of the inner time scan (2: ~10 % faster, bit-identical; measured in docs/simulator.md).
+SCAN_UNROLL = 2
+
+
 def _run_one(cfg: StepConfig, D: SimDesign, init: dict, real: RealInputs, shared, ks, ws, keep: bool):
+    """Scan :func:`step` over the horizon for one realization.
+
+    The time axis is cut into blocks of :data:`RNG_BLOCK` samples (outer scan); each block first draws its
+    disturbance uniforms (and noise) for all its samples at once -- the same keys and values as a draw
+    inside the step, so results are bit-identical and independent of the block and chunk sizes -- then
+    scans the steps (inner scan).  One vectorized threefry per block replaces two small threefry loops
+    per step.
+    """
     st = init_state(cfg, D, init, real, shared)
 
     def body(carry, xs):
-        k, w = xs
-        new, out = step(cfg, D, carry, StepInputs(k=k, w=w, real=real, shared=shared))
+        k, w, u01, nz = xs
+        new, out = step(cfg, D, carry, StepInputs(k=k, w=w, real=real, shared=shared, u01=u01, nz=nz))
         return new, (out if keep else None)
 
-    return jax.lax.scan(body, st, (ks, ws))
+    def block(carry, xs):
+        kb, wb = xs
+        u01 = jax.vmap(lambda k: draw_uniform(cfg, real.key_d, k))(kb)
+        nz = jax.vmap(lambda k: draw_noise(cfg, real.key_n, k))(kb) if cfg.noise else None
+        return jax.lax.scan(body, carry, (kb, wb, u01, nz), unroll=SCAN_UNROLL)
+
+    K = ks.shape[0]
+    B = min(RNG_BLOCK, K)
+    nb, rem = divmod(K, B)
+    split = lambda a, lo, n: a[lo:lo + n * B].reshape((n, B) + a.shape[1:])  # noqa: E731
+    st, out = jax.lax.scan(block, st, (split(ks, 0, nb), split(ws, 0, nb)))
+    if keep:
+        out = jax.tree_util.tree_map(lambda a: a.reshape((nb * B,) + a.shape[2:]), out)
+    if rem:
+        st, out2 = block(st, (ks[nb * B:], ws[nb * B:]))
+        if keep:
+            out = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a, b]), out, out2)
+    return st, out
 
 
 def _batch(cfg: StepConfig, D, init, real, shared, ks, ws):
@@ -735,7 +824,9 @@ def run_chunk(plan: Plan, start: int, count: int) -> dict[str, np.ndarray]:
     args = (plan.D, plan.init, real_p, _shared(plan), plan.ks, plan.ws)
     fn, comp = _compiled(plan, args)
     st = fn(*args)
-    out = {"status": st.status, "pk": st.pk, "alarm": st.alarm, "trk": st.trk}
+    ax = 2 if plan.devices > 1 else 1
+    out = {"status": st.status, "pk": st.pk, "alarm": np.stack([np.asarray(a) for a in st.alarm], axis=ax),
+           "trk": st.trk}
     out = {k: np.asarray(v).reshape((C,) + np.shape(v)[(2 if plan.devices > 1 else 1):])[:count]
            for k, v in out.items()}
     out.update({f"fault_{k}": v for k, v in drawn.items() if k != "x0"})
