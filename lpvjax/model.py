@@ -91,11 +91,14 @@ def dynamics(x, u, params: QuadrotorParams = QuadrotorParams()):
     u = jnp.asarray(u)
     m, g = params.mass, params.g
     Ix, Iy, Iz, d = params.Ix, params.Iy, params.Iz, params.arm
-    psi, th, ph = x[3], x[4], x[5]
     p, q, r = x[9], x[10], x[11]
-    sps, cps = jnp.sin(psi), jnp.cos(psi)
-    sth, cth = jnp.sin(th), jnp.cos(th)
-    sph, cph = jnp.sin(ph), jnp.cos(ph)
+    # The six sines/cosines, materialized once: XLA:CPU otherwise fuses sin/cos into the producer of
+    # every state component, i.e. evaluates them up to 12 times per call. The product with the identity
+    # is exact and is not fused into its consumers (measured: the vmapped RK4 step 2.3x faster;
+    # lax.optimization_barrier is removed before fusion on CPU).
+    ang = x[3:6]                                    # psi, theta, phi
+    trig = jnp.concatenate([jnp.sin(ang), jnp.cos(ang)]) @ jnp.eye(6, dtype=ang.dtype)
+    sps, sth, sph, cps, cth, cph = (trig[i] for i in range(6))
     u1 = u[0]
     return jnp.stack([
         x[6],

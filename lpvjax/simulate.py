@@ -48,7 +48,7 @@ import pandas as pd
 from .errors import ConfigError, DesignFileError, SimulationError
 from .faults import FAULT_TYPES, NONE, FaultParams, apply_faults, onset_step, to_params
 from .lpv import from_design_state, scheduling, to_design_input, to_design_state, to_physical_input
-from .model import N_STATES, STATE_NAMES, QuadrotorParams
+from .model import N_STATES, STATE_NAMES, QuadrotorParams, rk4_step
 from .residuals import Accumulators, init_accumulators, residual_norms, update_accumulators
 from .scenarios import Scenario, load_scenario
 
@@ -326,48 +326,6 @@ def prepare_design(design, state_feedback: str = "estimated", layout: str = "fus
 # ====================================================================== the step
 
 
-def _dynamics_once(x, u, params: QuadrotorParams, extra):
-    """:func:`lpvjax.model.dynamics` ``+ extra`` (the same expressions), with the six sines/cosines of a stage
-    computed once.
-
-    XLA:CPU otherwise fuses ``sin``/``cos`` into the producer of every state component, i.e. evaluates
-    them up to 12 times per RK4 stage (``lax.optimization_barrier`` is removed before fusion on CPU).
-    The product with the identity is exact and is never fused into its consumers, so the six values are
-    materialized once (measured: the vmapped RK4 step 2.3x faster).  Results agree with
-    :func:`lpvjax.model.rk4_step` to rounding (XLA's FMA contraction depends on the fusion boundaries).
-    """
-    m, g = params.mass, params.g
-    Ix, Iy, Iz, d = params.Ix, params.Iy, params.Iz, params.arm
-    p, q, r = x[9], x[10], x[11]
-    ang = x[3:6]                                    # psi, theta, phi
-    trig = jnp.concatenate([jnp.sin(ang), jnp.cos(ang)]) @ jnp.eye(6, dtype=x.dtype)
-    sps, sth, sph, cps, cth, cph = (trig[i] for i in range(6))
-    u1 = u[0]
-    return jnp.stack([
-        x[6],
-        x[7],
-        x[8],
-        (q * sph + r * cph) / cth,
-        q * cph - r * sph,
-        p + (q * sph + r * cph) * sth / cth,
-        -(cph * cps * sth + sph * sps) * u1 / m,
-        -(cph * sth * sps - cps * sph) * u1 / m,
-        g - cth * cph * u1 / m,
-        (Iy - Iz) / Ix * q * r + d / Ix * u[1],
-        (Iz - Ix) / Iy * p * r + d / Iy * u[2],
-        (Ix - Iy) / Iz * p * q + u[3] / Iz,
-    ]) + extra
-
-
-def _rk4(x, u, dt, params: QuadrotorParams, extra):
-    """:func:`lpvjax.model.rk4_step` (same arithmetic) on :func:`_dynamics_once`."""
-    k1 = _dynamics_once(x, u, params, extra)
-    k2 = _dynamics_once(x + 0.5 * dt * k1, u, params, extra)
-    k3 = _dynamics_once(x + 0.5 * dt * k2, u, params, extra)
-    k4 = _dynamics_once(x + dt * k3, u, params, extra)
-    return x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-
-
 class State(NamedTuple):
     """Carry of one realization."""
 
@@ -489,7 +447,7 @@ def step(cfg: StepConfig, D: SimDesign, state: State, inp: StepInputs) -> tuple[
         sdot = jnp.concatenate(parts)
     y_t = jnp.concatenate([s, y]) @ D.Mt
     extra = jnp.asarray(cfg.r_phys, dtp) * d                                  # R d (R = e1)
-    x_new = _rk4(x, u, cfg.dt, cfg.params, extra)                             # Eq. 3, RK4
+    x_new = rk4_step(x, u, cfg.dt, cfg.params, extra)                         # Eq. 3, RK4
     s_new = s + cfg.dt * sdot
     eps_new = eps + cfg.dt * (inp.w - y_t)                                    # Eq. 8
 
