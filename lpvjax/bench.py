@@ -12,7 +12,6 @@ from __future__ import annotations
 import json
 import math
 import resource
-import sys
 import time
 from typing import Any, Callable
 
@@ -104,7 +103,6 @@ def numpy_batch(plan, n: int, seed: int = 0) -> dict[str, np.ndarray]:
     rbuf = np.zeros((P, n, p))
     pk = np.full((4, n, p), -np.inf)
     first_pre = np.full((n, p, J), np.inf)
-    first_post = np.full((n, p, J), np.inf)
     tpre = np.zeros((n, p, J))
     sse = np.zeros((2, n, t))
     ibar = 0.5 * (prm.Ix + prm.Iy)

@@ -16,7 +16,6 @@ from typing import Any, Callable, Protocol
 
 import numpy as np
 
-from .errors import ConfigError
 
 __all__ = ["Point", "Runner", "simulate_point", "threshold_grid", "DEFAULT_SCALES", "fault_free", "fault_free_twin",
            "point_scenario"]

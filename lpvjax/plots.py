@@ -238,7 +238,7 @@ def plot_tracking_errors(
     """
     ax = _ax(ax)
     v = decided[decided["status"] == "ok"]
-    pre, post = f"track_{output}_{kind}_pre", f"track_{output}_{kind}_post"
+    post = f"track_{output}_{kind}_post"
     groups, data = [], []
     for gval, g in v.groupby(group, sort=True):
         if (g["fault_sensor"] < 0).all():

@@ -33,7 +33,6 @@ draws.  Results therefore do not depend on the chunk size.
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 import sys
 import time
@@ -45,10 +44,10 @@ import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 
-from .errors import ConfigError, DesignFileError, SimulationError
+from .errors import ConfigError, DesignFileError
 from .faults import FAULT_TYPES, NONE, FaultParams, apply_faults, onset_step, to_params
 from .lpv import from_design_state, scheduling, to_design_input, to_design_state, to_physical_input
-from .model import N_STATES, STATE_NAMES, QuadrotorParams, rk4_step
+from .model import STATE_NAMES, QuadrotorParams, rk4_step
 from .residuals import Accumulators, init_accumulators, residual_norms, update_accumulators
 from .scenarios import Scenario, load_scenario
 
@@ -419,7 +418,7 @@ def step(cfg: StepConfig, D: SimDesign, state: State, inp: StepInputs) -> tuple[
     y, d, f, stuck = measure(cfg, D, x, k, t, inp.real, state.stuck, noise_std, inp.u01, inp.nz)
     psi_m = y[cfg.psi_sensor]
     rho = scheduling(psi_m, D.psi_vertices, cfg.sigma)                       # Eq. 47
-    h, m, p, t_ = cfg.h, cfg.m, cfg.p, cfg.t
+    h, m, p = cfg.h, cfg.m, cfg.p
     if cfg.state_feedback == "true":
         v1 = jnp.concatenate([s, eps, y, to_design_state(x, cfg.coordinates)])
     else:
@@ -816,7 +815,7 @@ def assemble(plan: Plan, parts: Sequence[dict[str, np.ndarray]], start: int = 0)
     cat = {k: np.concatenate([p_[k] for p_ in parts], axis=0) for k in parts[0] if k != "compile_s"}
     cfg, info = plan.cfg, plan.info
     N = cat["status"].shape[0]
-    p, t = cfg.p, cfg.t
+    p = cfg.p
     K = cfg.n_steps
     tab: dict[str, Any] = {"realization": np.arange(start, start + N)}
     F = cfg.n_faults

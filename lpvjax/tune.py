@@ -21,7 +21,6 @@ The thresholds file (JSON) holds ``thresholds`` (one per residual),
 
 from __future__ import annotations
 
-import math
 import time
 import warnings
 from pathlib import Path

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from lpvjax.bank import incidence_matrix, isolability, unobservable_subspace
+from lpvjax.bank import isolability, unobservable_subspace
 from lpvjax.lpv import build_lpv
 
 

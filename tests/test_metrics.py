@@ -1,6 +1,5 @@
 """Cell metrics on a constructed decided table, checked by independent counting."""
 
-import math
 
 import numpy as np
 import pandas as pd

@@ -221,10 +221,6 @@ def test_cli_thresholds_file_and_csv(design_dir, tmp_path):
     with np.load(out / "alarms.npz") as z:
         np.testing.assert_allclose(z["thresholds"][:, 0], [0.8, 0.5, 0.9, 0.9])
         assert z["first_alarm_post"].shape == (4, 4, z["thresholds"].shape[1])
-    try:
-        import lpvjax.decisions  # noqa: F401
-    except ImportError:
-        return
     for col in ("false_alarm", "detected", "detection_time", "isolated"):
         assert col in tab.columns
 

@@ -1,6 +1,5 @@
 """Sweep spec validation, resume after interrupt, stale-point protection (fake simulator)."""
 
-import functools
 import tomllib
 
 import numpy as np

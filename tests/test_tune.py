@@ -2,7 +2,6 @@
 
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -190,8 +189,8 @@ def test_cli_simulate_threshold_count_mismatch_exit_2(design_dir, default_design
     rc = main(["simulate", "--design", design_dir, "--scenario", "fault-free", "--n", "4", *CLI_SC,
                "--thresholds", str(bad), "--no-progress", "--out", str(out)])
     err = _err_line(capsys)
-    # one line naming the field and both counts (the simulator checks the vector before running)
-    assert rc == 2 and "thresholds" in err and f"expected {p}" in err and f"got {p - 1}" in err, err
+    # one line naming the field and both counts (the shared reader checks the file before running)
+    assert rc == 2 and "thresholds" in err and f"has {p - 1} thresholds" in err and f"has {p} residuals" in err, err
     assert not (out / "realizations.parquet").exists()
     # the sweep and tune-file readers refuse it the same way
     rc = main(["sweep", "--design", design_dir, "--thresholds", str(bad), "--no-progress",

@@ -45,35 +45,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, help="output folder")
 
 
-def read_thresholds(path: str | Path) -> dict:
-    """Read a threshold file ``{"thresholds": [...], "persistence": P, ...}`` (errors name the field)."""
-    path = Path(path)
-    try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise ConfigError(f"--thresholds: file {path} not found") from None
-    except (OSError, ValueError) as exc:
-        raise ConfigError(f"--thresholds: cannot read {path}: {' '.join(str(exc).split())}") from None
-    if not isinstance(data, dict) or "thresholds" not in data:
-        raise ConfigError(f"--thresholds: {path} has no 'thresholds' list")
-    thr = data["thresholds"]
-    if not (isinstance(thr, list) and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in thr)):
-        raise ConfigError(f"--thresholds: {path}: 'thresholds' must be a list of numbers")
-    pers = data.get("persistence")
-    if pers is not None and (isinstance(pers, bool) or not isinstance(pers, int) or pers < 1):
-        raise ConfigError(f"--thresholds: {path}: 'persistence' must be an integer >= 1, got {pers!r}")
-    return data
-
-
 def verify(design) -> None:
     """Refuse a design that fails its certificates (DesignFileError naming the checks)."""
     from .. import certificates
 
-    fn = getattr(certificates, "verify_design", None)
-    rep = fn(design) if fn is not None else certificates.verify_arrays(design.arrays)
+    rep = certificates.verify_arrays(design.arrays)
     if not rep.ok:
-        failed = getattr(rep, "failed", None) or [c.name for c in rep.checks if not c.ok]
-        raise DesignFileError(f"design fails its certificates ({', '.join(failed)}); run 'lpvjax verify' for "
+        raise DesignFileError(f"design fails its certificates ({', '.join(rep.failed)}); run 'lpvjax verify' for "
                               "details or pass --no-verify")
 
 
@@ -94,7 +72,9 @@ def run(args: argparse.Namespace) -> int:
         except KeyError as exc:
             raise DesignFileError(f"design lacks {exc} needed by the certificates; re-run 'lpvjax design' "
                                   "or pass --no-verify") from None
-    thr_file = read_thresholds(args.thresholds) if args.thresholds else None
+    from ..tune import load_thresholds  # the one reader of threshold files (also used by sweep, paper)
+
+    thr_file = load_thresholds(args.thresholds, design) if args.thresholds else None
     persistence = args.persistence
     if thr_file is not None and thr_file.get("persistence") is not None:
         if persistence is not None and persistence != thr_file["persistence"]:
@@ -113,13 +93,10 @@ def run(args: argparse.Namespace) -> int:
                    chunk_dir=out / "chunks", progress=not args.no_progress)
     if thr_file is not None:
         res.meta["threshold_file"] = {"path": str(args.thresholds), **thr_file}
-        try:
-            from ..decisions import decide
-        except ImportError:
-            decide = None
-        if decide is not None:
-            res.table = decide(res, threshold_column=0, incidence=design.arrays["incidence"], window=args.window)
-            res.meta["decision_window"] = args.window
+        from ..decisions import decide
+
+        res.table = decide(res, threshold_column=0, incidence=design.arrays["incidence"], window=args.window)
+        res.meta["decision_window"] = args.window
     res.meta["command"] = {k: v for k, v in vars(args).items() if not k.startswith("_")}
     res.meta["wall_s"] = time.perf_counter() - t0
     res.save(out, args.format)
