@@ -1,8 +1,10 @@
 """lpvjax: LPV fault diagnosis of a quadrotor as a statistical instrument.
 
-Offline (NumPy + cvxpy): :mod:`lpvjax.lpv`, :mod:`lpvjax.observer`,
-:mod:`lpvjax.bank`, :mod:`lpvjax.controller`, :mod:`lpvjax.certificates`,
-:mod:`lpvjax.design`.  Online (JAX, never imports cvxpy): the simulator.
+Three layers, each a package: :mod:`lpvjax.design` (offline: model, LPV coordinates, LMI synthesis,
+certificates, the design file), :mod:`lpvjax.sim` (online: the jitted, vmapped JAX closed loop; never
+imports cvxpy) and :mod:`lpvjax.evaluate` (decisions, thresholds, statistics, sweeps, reports), driven by
+:mod:`lpvjax.cli`.  Shared below them: :mod:`lpvjax.errors`, :mod:`lpvjax.io`, :mod:`lpvjax.checks`,
+:mod:`lpvjax.progress`, :mod:`lpvjax.runtime` (JAX configuration, called by the entry points).
 """
 
 from importlib.metadata import PackageNotFoundError, version as _version

@@ -7,6 +7,11 @@ import warnings
 
 import pytest
 
+from lpvjax.runtime import configure
+
+# JAX is configured in one place for the tests too (as the CLI entry point does)
+configure(x64=True)
+
 
 @pytest.fixture(scope="session")
 def design_dir(tmp_path_factory):
@@ -25,6 +30,6 @@ def design_dir(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def default_design(design_dir):
-    from lpvjax.design import load_design
+    from lpvjax.design.file import load_design
 
     return load_design(design_dir)

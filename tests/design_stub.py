@@ -13,9 +13,9 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 
-from lpvjax.bank import unobservable_subspace
-from lpvjax.lpv import build_lpv
-from lpvjax.observer import t_matrices, weighting
+from lpvjax.design.bank import unobservable_subspace
+from lpvjax.design.lpv import build_lpv
+from lpvjax.design.observer import t_matrices, weighting
 
 
 def _obs_gain(A: np.ndarray, C: np.ndarray, scale: float) -> np.ndarray:
@@ -41,7 +41,7 @@ def _observer(A, B, C, Dd, W):
 
 def stub_design(psi_vertices=(-1.8, 1.8, 0.0), weighting_kind: str = "projector"):
     """Return a design object (``arrays``, ``meta``, ``hash``) for simulator tests."""
-    from lpvjax.design import LAYOUT_VERSION, Design, DesignConfig
+    from lpvjax.design.file import LAYOUT_VERSION, Design, DesignConfig
 
     cfg = DesignConfig(psi_vertices=tuple(psi_vertices), weighting=weighting_kind)
     model = build_lpv(cfg.psi_vertices, cfg.sensors, cfg.tracked, cfg.coordinates, cfg.sigma, cfg.dd, cfg.params)
@@ -97,7 +97,7 @@ _REAL: dict = {}
 
 
 def real_design():
-    """The LMI design of ``lpvjax.design.synthesize(DesignConfig())``, built once per test session."""
+    """The LMI design of ``lpvjax.design.file.synthesize(DesignConfig())``, built once per test session."""
     if "d" not in _REAL:
         from lpvjax.design import DesignConfig, synthesize
 

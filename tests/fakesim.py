@@ -10,10 +10,11 @@ later for peaks closer to the threshold.
 from __future__ import annotations
 
 import math
-from types import SimpleNamespace
 
 import numpy as np
 import pandas as pd
+
+from lpvjax.sim.results import SimResult, from_flat
 
 P = 4
 SENSORS = ["x", "y", "z", "psi"]
@@ -63,7 +64,7 @@ def fake_runner(design, point, n, seed, thresholds, scenario, gain: float = 6.0,
             else np.full_like(fa_pre, np.inf)
     tab = {"realization": np.arange(n), "fault_sensor": point.fault_sensor if faulty else -1,
            "fault_type": point.fault_type if faulty else "none", "magnitude": point.magnitude if faulty else 0.0,
-           "onset": onset, "end": math.inf, "status": status}
+           "onset": onset if faulty else math.inf, "end": math.inf, "split": onset, "status": status}
     for k in range(P):
         tab[f"r{k}_peak_pre"] = pre[:, k] * 1.1
         tab[f"r{k}_peak_post"] = post[:, k] * 1.1
@@ -78,5 +79,48 @@ def fake_runner(design, point, n, seed, thresholds, scenario, gain: float = 6.0,
     alarms = {"thresholds": thr, "first_alarm_pre": fa_pre, "first_alarm_post": fa_post,
               "alarm_time_pre": np.zeros_like(fa_pre)}
     meta = {"persistence": point.persistence, "eval_start": eval_start, "horizon": horizon, "dt": 0.01,
-            "seed": seed, "n": n, "realizations_per_s": 1e4}
-    return SimpleNamespace(table=pd.DataFrame(tab), alarms=alarms, meta=meta)
+            "seed": seed, "n": n, "realizations_per_s": 1e4, "tracked": SENSORS}
+    return from_flat(pd.DataFrame(tab), alarms, meta)
+
+
+def as_result(table: pd.DataFrame, thresholds=None, alarms: dict | None = None) -> SimResult:
+    """A SimResult from a flat table (``r{k}_*`` columns; ``split`` from ``onset`` when missing)."""
+    t = table.copy()
+    if "split" not in t.columns:
+        t["split"] = t["onset"] if "onset" in t.columns else math.inf
+    p = 0
+    while f"r{p}_ppeak_pre" in t.columns:
+        p += 1
+    for k in range(p):
+        for c in ("peak_pre", "peak_post", "ppeak_post"):
+            if f"r{k}_{c}" not in t.columns:
+                t[f"r{k}_{c}"] = t[f"r{k}_ppeak_pre"] if c == "peak_pre" else np.nan
+    n = len(t)
+    thr = np.ones((p, 1)) if thresholds is None else np.asarray(thresholds, float).reshape(p, -1)
+    al = alarms or {"thresholds": thr, "first_alarm_pre": np.full((n, p, thr.shape[1]), np.inf),
+                    "first_alarm_post": np.full((n, p, thr.shape[1]), np.inf),
+                    "alarm_time_pre": np.zeros((n, p, thr.shape[1]))}
+    return from_flat(t, al, {"tracked": []})
+
+
+#: A small sweep spec run by the sweep and compare tests with :func:`fake_runner`.
+SPEC = """\
+[sweep]
+name = "t"
+n = 40
+seed = 3
+
+[thresholds]
+far = 0.05
+tune_n = 400
+validate_n = 400
+
+[scenario]
+horizon = 30.0
+eval_start = 2.0
+
+[grid]
+magnitude = [0.1, 0.3, 1.0]
+sensor = ["x", 2]
+onset = [10.0]
+"""

@@ -1,0 +1,38 @@
+"""Shared validators: each raises a one-line :class:`~lpvjax.errors.ConfigError` naming the field."""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import numpy as np
+
+from .errors import ConfigError
+
+__all__ = ["is_int", "check_int", "sensor_index"]
+
+
+def is_int(v: Any) -> bool:
+    """An integer that is not a bool."""
+    return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
+
+
+def check_int(v: Any, field: str, minimum: int = 1) -> int:
+    """``v`` as an ``int`` if it is an integer ``>= minimum``, else a ConfigError naming ``field``."""
+    if not is_int(v) or int(v) < minimum:
+        raise ConfigError(f"{field}: must be an integer >= {minimum}, got {v!r}")
+    return int(v)
+
+
+def sensor_index(v: Any, sensors: Sequence[str], field: str) -> int:
+    """0-based index of sensor ``v`` (a name such as ``"y"`` or an index) among the design's ``sensors``."""
+    if isinstance(v, str):
+        if v not in sensors:
+            raise ConfigError(f"{field}: the design has no sensor {v!r} (sensors: {', '.join(sensors)})")
+        return list(sensors).index(v)
+    if not is_int(v):
+        raise ConfigError(f"{field}: a sensor is a name ({', '.join(sensors)}) or a 0-based index, got {v!r}")
+    i = int(v)
+    if not 0 <= i < len(sensors):
+        raise ConfigError(f"{field}: sensor index {i} does not exist (the design has {len(sensors)} sensors, "
+                          "0-based)")
+    return i

@@ -1,0 +1,196 @@
+"""Independent certificates of a design (``lpvjax verify``).
+
+Checks use only the arrays of ``design.npz`` and plain linear algebra
+(eigenvalues, frequency sweeps, a Hamiltonian test); they never reuse the
+LMI code, so a solver answer that is wrong is caught here.
+
+Checks
+------
+``observer_disk`` / ``bank{k}_disk``
+    every vertex ``N_i`` and the blended ``N(rho(psi))`` on a fine psi grid
+    have all eigenvalues inside the disk.
+``observer_hinf`` / ``bank{k}_hinf``
+    the H-infinity norm of each vertex error system (d -> r), by a frequency
+    sweep with local refinement, is ``<= gamma (1 + 1e-3)``; the Hamiltonian
+    test at ``gamma (1 + 1e-3)`` agrees; ``gamma >= ||W D_d||``.
+``controller_alpha``
+    ``A_ci + B_ci K_i`` has every eigenvalue with real part ``< -alpha``.
+``controller_blended``
+    the blended closed loop ``sum_ij rho_i rho_j (A_ci + B_ci K_j)`` is stable on the psi grid.
+``lyapunov_pd``
+    the Lyapunov matrices (observer and bank ``P``, controller ``X``) are positive definite.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import CertificateError
+
+HINF_RTOL = 1e-3
+
+
+@dataclass
+class Check:
+    name: str
+    ok: bool
+    value: float
+    bound: float
+    detail: str = ""
+
+    def as_dict(self) -> dict:
+        return {"name": self.name, "ok": bool(self.ok), "value": float(self.value), "bound": float(self.bound),
+                "detail": self.detail}
+
+
+@dataclass
+class Report:
+    checks: list[Check] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return all(c.ok for c in self.checks)
+
+    @property
+    def failed(self) -> list[str]:
+        return [c.name for c in self.checks if not c.ok]
+
+    def as_list(self) -> list[dict]:
+        return [c.as_dict() for c in self.checks]
+
+    def raise_if_failed(self) -> None:
+        if not self.ok:
+            bad = [c for c in self.checks if not c.ok]
+            parts = [f"{c.name} ({c.detail})" for c in bad]
+            raise CertificateError(f"design failed {len(bad)} certificate(s): " + "; ".join(parts))
+
+    def table(self) -> str:
+        lines = [f"{'check':<22} {'ok':<4} {'value':>12} {'bound':>12}  detail"]
+        for c in self.checks:
+            lines.append(f"{c.name:<22} {'yes' if c.ok else 'NO':<4} {c.value:>12.6g} {c.bound:>12.6g}  {c.detail}")
+        return "\n".join(lines)
+
+
+def _weights(psi, vertices, sigma):
+    # Eq. 47 re-implemented here in NumPy on purpose (independent of lpv.py)
+    a = -0.5 * ((np.asarray(psi)[:, None] - vertices[None, :]) / sigma) ** 2
+    w = np.exp(a - a.max(axis=1, keepdims=True))
+    return w / w.sum(axis=1, keepdims=True)
+
+
+def psi_grid(vertices: np.ndarray, num: int = 181) -> np.ndarray:
+    lo, hi = float(np.min(vertices)), float(np.max(vertices))
+    return np.linspace(lo, hi, num) if hi > lo else np.array([lo])
+
+
+def sigma_max_response(A, B, C, D, omega):
+    """Largest singular value of ``C (j w I - A)^-1 B + D`` for each ``w``."""
+    n = A.shape[0]
+    out = np.empty(len(omega))
+    for k, w in enumerate(omega):
+        G = C @ np.linalg.solve(1j * w * np.eye(n) - A, B) + D
+        out[k] = np.linalg.svd(G, compute_uv=False)[0]
+    return out
+
+
+def hinf_sweep(A, B, C, D, num: int = 800) -> float:
+    """H-infinity norm of a stable system by a log sweep refined around its peak."""
+    ev = np.abs(np.linalg.eigvals(A))
+    lo = max(min(ev.min(initial=1.0), 1.0) * 1e-3, 1e-6)
+    hi = max(ev.max(initial=1.0), 1.0) * 1e3
+    omega = np.concatenate([[0.0], np.logspace(np.log10(lo), np.log10(hi), num)])
+    s = sigma_max_response(A, B, C, D, omega)
+    k = int(np.argmax(s))
+    a, b = omega[max(k - 1, 0)], omega[min(k + 1, len(omega) - 1)]
+    fine = np.linspace(a, b, 201)
+    return float(max(s.max(), sigma_max_response(A, B, C, D, fine).max()))
+
+
+def hamiltonian_below(A, B, C, D, gamma: float) -> bool:
+    """True when ``||G||_inf < gamma`` by the Hamiltonian imaginary-axis test (Boyd et al.)."""
+    p, q = D.shape
+    if np.linalg.svd(D, compute_uv=False)[0] >= gamma:
+        return False
+    Rm = gamma ** 2 * np.eye(q) - D.T @ D
+    Ri = np.linalg.inv(Rm)
+    Aa = A + B @ Ri @ D.T @ C
+    H = np.block([
+        [Aa, B @ Ri @ B.T],
+        [-C.T @ (np.eye(p) + D @ Ri @ D.T) @ C, -Aa.T],
+    ])
+    ev = np.linalg.eigvals(H)
+    return not np.any(np.abs(ev.real) < 1e-8 * max(1.0, np.abs(ev).max()))
+
+
+def check_disk(name, N, centre, radius, vertices, sigma) -> Check:
+    worst = -np.inf
+    for Ni in N:
+        worst = max(worst, np.abs(np.linalg.eigvals(Ni) - centre).max())
+    for rho in _weights(psi_grid(vertices), vertices, sigma):
+        Nb = np.tensordot(rho, N, axes=1)
+        worst = max(worst, np.abs(np.linalg.eigvals(Nb) - centre).max())
+    return Check(f"{name}_disk", bool(worst < radius), worst, radius,
+                 f"max |lambda - ({centre:g})| over vertices and psi grid")
+
+
+def check_hinf(name, N, Bd, Cr, Dr, gamma) -> Check:
+    feed = float(np.linalg.svd(Dr, compute_uv=False)[0]) if Dr.size else 0.0
+    worst, ham_ok, stable = 0.0, True, True
+    for Ni, Bi in zip(N, Bd):
+        if np.linalg.eigvals(Ni).real.max() >= 0:
+            stable = False
+            continue
+        worst = max(worst, hinf_sweep(Ni, Bi, Cr, Dr))
+        ham_ok &= hamiltonian_below(Ni, Bi, Cr, Dr, gamma * (1 + HINF_RTOL) + 1e-12)
+    bound = gamma * (1 + HINF_RTOL) + 1e-12
+    ok = stable and worst <= bound and ham_ok and gamma >= feed * (1 - 1e-9)
+    detail = f"sweep max over vertices; Hamiltonian {'agrees' if ham_ok else 'DISAGREES'}; ||W D_d||={feed:.4g}"
+    if not stable:
+        detail = "a vertex error system is unstable"
+    elif gamma < feed * (1 - 1e-9):
+        detail = f"gamma {gamma:.4g} below the feedthrough bound ||W D_d|| = {feed:.4g}"
+    return Check(f"{name}_hinf", bool(ok), worst, bound, detail)
+
+
+def verify_arrays(arrays: dict) -> Report:
+    """Run every certificate on the arrays of a design file."""
+    rep = Report()
+    verts = np.asarray(arrays["psi_vertices"], float)
+    sigma = float(arrays["sigma"])
+    centre, radius = (float(v) for v in arrays["disk"])
+    rep.checks.append(check_disk("observer", arrays["observer_N"], centre, radius, verts, sigma))
+    rep.checks.append(check_hinf("observer", arrays["observer_N"], arrays["observer_Bd"], arrays["observer_Cr"],
+                                 arrays["observer_Dr"], float(arrays["observer_gamma"])))
+    p = arrays["observer_Cr"].shape[0]
+    for k in range(p):
+        pre = f"bank{k}"
+        if f"{pre}_N" not in arrays:
+            continue
+        rep.checks.append(check_disk(pre, arrays[f"{pre}_N"], centre, radius, verts, sigma))
+        rep.checks.append(check_hinf(pre, arrays[f"{pre}_N"], arrays[f"{pre}_Bd"], arrays[f"{pre}_Cr"],
+                                     arrays[f"{pre}_Dr"], float(arrays[f"{pre}_gamma"])))
+    Acl = arrays["controller_Acl"]
+    alpha = float(arrays["controller_alpha"])
+    h = Acl.shape[0]
+    worst = max(np.linalg.eigvals(Acl[i, i]).real.max() for i in range(h))
+    rep.checks.append(Check("controller_alpha", bool(worst < -alpha), worst, -alpha,
+                            "max Re lambda(A_ci + B_ci K_i) over vertices"))
+    worst_b = -np.inf
+    for rho in _weights(psi_grid(verts), verts, sigma):
+        Ab = np.einsum("i,j,ijkl->kl", rho, rho, Acl)
+        worst_b = max(worst_b, np.linalg.eigvals(Ab).real.max())
+    rep.checks.append(Check("controller_blended", bool(worst_b < 0), worst_b, 0.0,
+                            "max Re lambda of the blended closed loop on the psi grid"))
+    mins = {}
+    for key in [k for k in arrays if k.endswith("_P") or k == "controller_X"]:
+        M = np.asarray(arrays[key])
+        mins[key] = float(np.linalg.eigvalsh(0.5 * (M + M.T)).min())
+    if mins:
+        worst_key = min(mins, key=mins.get)
+        rep.checks.append(Check("lyapunov_pd", bool(mins[worst_key] > 0), mins[worst_key], 0.0,
+                                f"min eigenvalue (worst: {worst_key})"))
+    else:
+        rep.checks.append(Check("lyapunov_pd", False, np.nan, 0.0, "no Lyapunov matrices in the design"))
+    return rep

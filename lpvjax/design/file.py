@@ -1,0 +1,213 @@
+"""The design file: the one interface between synthesis (offline) and simulation (online).
+
+:class:`DesignConfig` holds what a design is made from; :class:`Design` the frozen result.  ``Design.save(dir)``
+writes ``design.npz`` (arrays) and ``design.json`` (metadata) atomically;
+``load_design(dir)`` reads them back.  The layout is documented in
+``docs/design.md`` and ``docs/interfaces.md``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from ..errors import ConfigError, DesignFileError
+from ..io import atomic_savez, atomic_write_json, file_sha256, versions
+from .model import QuadrotorParams
+
+LAYOUT_VERSION = 1
+
+
+@dataclasses.dataclass(frozen=True)
+class DesignConfig:
+    """Every choice that shapes a design (defaults: the paper's, see docs/design.md).
+
+    Attributes
+    ----------
+    coordinates : {"heading", "paper"}
+        ``"heading"`` (default): exact yaw rotation of states and inputs
+        (ERRATA 15a); ``"paper"``: the literal formulation (infeasible on the
+        paper's vertices, ERRATA 14).
+    psi_vertices : sequence of float
+        Yaw vertices (paper: -1.8, 1.8, 0).
+    sigma : float
+        Width of the Gaussian scheduling functions (Eq. 47).
+    sensors, tracked : sequence of str
+        Measured states (C) and tracked outputs (x, y, z, psi).
+    dd : dict
+        Disturbance-to-sensor gains (D_d); default Section 4's.
+    disk : (centre, radius)
+        Observer pole disk (paper D(0.5, 0.5): centre -0.5, radius 0.5).
+    decay : float
+        Observer decay margin beta (Remark 1 guard).
+    weighting : {"projector", "identity"}
+        Residual weighting W.
+    alpha : float
+        Controller alpha-stability (Corollary 2, paper 1.5).
+    ctrl_radius : float
+        Controller speed bound (poles inside |lambda| < ctrl_radius).
+    solver : {"clarabel", "scs"}
+        Solver tried first (the other is the fallback).
+    """
+
+    coordinates: str = "heading"
+    psi_vertices: tuple[float, ...] = (-1.8, 1.8, 0.0)
+    sigma: float = 0.8
+    sensors: tuple[str, ...] = ("x", "y", "z", "psi")
+    tracked: tuple[str, ...] = ("x", "y", "z", "psi")
+    dd: dict | None = None
+    disk: tuple[float, float] = (-0.5, 0.5)
+    decay: float = 0.2
+    weighting: str = "projector"
+    alpha: float = 1.5
+    ctrl_radius: float = 10.0
+    solver: str = "clarabel"
+    params: QuadrotorParams = QuadrotorParams()
+
+    def __post_init__(self) -> None:
+        def num(name, v):
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ConfigError(f"{name} must be a finite number, got {v!r}")
+            return float(v)
+
+        if len(self.disk) != 2:
+            raise ConfigError(f"disk must be (centre, radius), got {self.disk!r}")
+        c, r = num("disk centre", self.disk[0]), num("disk radius", self.disk[1])
+        if r <= 0:
+            raise ConfigError(f"disk radius must be > 0, got {r}")
+        if c + r > 0:
+            raise ConfigError(f"disk (centre {c}, radius {r}) is not in the left half-plane: "
+                              "need centre + radius <= 0")
+        decay = num("decay", self.decay)
+        if decay < 0:
+            raise ConfigError(f"decay must be >= 0, got {decay}")
+        if decay >= -(c - r):
+            raise ConfigError(f"decay margin {decay} excludes the whole disk (its leftmost point is {c - r})")
+        alpha = num("alpha", self.alpha)
+        if alpha < 0:
+            raise ConfigError(f"alpha must be >= 0 (alpha-stability margin), got {alpha}")
+        if num("ctrl_radius", self.ctrl_radius) <= alpha:
+            raise ConfigError(f"ctrl_radius ({self.ctrl_radius}) must exceed alpha ({alpha})")
+        if self.solver not in ("clarabel", "scs"):
+            raise ConfigError(f"solver must be 'clarabel' or 'scs', got {self.solver!r}")
+        if self.weighting not in ("projector", "identity"):
+            raise ConfigError(f"weighting must be 'projector' or 'identity', got {self.weighting!r}")
+        num("sigma", self.sigma)
+
+    def as_dict(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        d["params"] = self.params.as_dict()
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "DesignConfig":
+        d = dict(d)
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = set(d) - known
+        if unknown:
+            raise ConfigError(f"design config: unknown keys {sorted(unknown)}")
+        if "params" in d and isinstance(d["params"], dict):
+            d["params"] = QuadrotorParams(**d["params"])
+        for k in ("psi_vertices", "sensors", "tracked", "disk"):
+            if k in d:
+                d[k] = tuple(d[k])
+        return cls(**d)
+
+
+@dataclasses.dataclass
+class Design:
+    """A frozen design: arrays (``design.npz``) and metadata (``design.json``)."""
+
+    arrays: dict[str, np.ndarray]
+    meta: dict[str, Any]
+    path: Path | None = None
+
+    @property
+    def hash(self) -> str:
+        if self.path is not None and (self.path / "design.npz").exists():
+            return file_sha256(self.path / "design.npz")
+        h = hashlib.sha256()
+        for k in sorted(self.arrays):
+            h.update(k.encode())
+            h.update(np.ascontiguousarray(self.arrays[k]).tobytes())
+        return h.hexdigest()
+
+    @property
+    def sensors(self) -> list[str]:
+        return list(self.meta["config"]["sensors"])
+
+    @property
+    def tracked(self) -> list[str]:
+        return list(self.meta["config"]["tracked"])
+
+    @property
+    def coordinates(self) -> str:
+        return self.meta["config"]["coordinates"]
+
+    @property
+    def params(self) -> QuadrotorParams:
+        return QuadrotorParams(**self.meta["config"]["params"])
+
+    @property
+    def n_sensors(self) -> int:
+        return int(self.arrays["C"].shape[0])
+
+    def save(self, out: str | Path) -> Path:
+        """Write ``out/design.npz`` and ``out/design.json`` atomically."""
+        out = Path(out)
+        atomic_savez(out / "design.npz", **self.arrays)
+        self.path = out
+        meta = dict(self.meta)
+        meta["design_hash"] = file_sha256(out / "design.npz")
+        atomic_write_json(out / "design.json", meta)
+        self.meta = meta
+        return out
+
+
+def load_design(path: str | Path) -> Design:
+    """Load a design folder (or its ``design.npz``).
+
+    Raises
+    ------
+    DesignFileError
+        Missing files, unreadable files or an incompatible layout version.
+    """
+    path = Path(path)
+    if path.is_file():
+        path = path.parent
+    npz, js = path / "design.npz", path / "design.json"
+    for f in (npz, js):
+        if not f.exists():
+            raise DesignFileError(f"design file {f} not found; run 'lpvjax design --out {path}' first")
+    try:
+        meta = json.loads(js.read_text())
+        with np.load(npz, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+    except (OSError, ValueError) as exc:
+        raise DesignFileError(f"cannot read design in {path}: {' '.join(str(exc).split())}") from None
+    lv = meta.get("layout_version")
+    if lv != LAYOUT_VERSION:
+        raise DesignFileError(f"design in {path} has layout_version {lv!r}, this lpvjax (layout {LAYOUT_VERSION}) "
+                              "cannot read it; re-run 'lpvjax design'")
+    required = ["psi_vertices", "observer_N", "controller_K", "incidence", "C", "u_eq"]
+    missing = [k for k in required if k not in arrays]
+    if missing:
+        raise DesignFileError(f"design in {path} lacks arrays {missing}; re-run 'lpvjax design'")
+    return Design(arrays=arrays, meta=meta, path=path)
+
+
+def parse_floats(text: str | Sequence[float], field: str) -> tuple[float, ...]:
+    """Parse ``"-1.8,1.8,0"`` (CLI lists) with an error naming the option."""
+    if not isinstance(text, str):
+        return tuple(float(v) for v in text)
+    items = [s for s in text.replace(" ", "").split(",") if s != ""]
+    try:
+        return tuple(float(s) for s in items)
+    except ValueError:
+        raise ConfigError(f"{field}: expected comma-separated numbers, got {text!r}") from None

@@ -1,0 +1,133 @@
+"""Nonlinear quadrotor model (paper Eq. 1-3, Table 1).
+
+The model is written once in ``jax.numpy``; every function accepts NumPy
+arrays too (and returns JAX arrays, which ``np.asarray`` converts).
+
+State ordering (Eq. 1)::
+
+    x = [x0, y0, z0, psi, theta, phi, u0, v0, w0, p, q, r]
+         0   1   2   3    4      5    6   7   8   9  10 11
+
+Input ordering (Eq. 2): ``u = [u1, u2, u3, u4]`` = total thrust, roll torque
+input, pitch torque input, yaw torque.  The z axis points down, so hover
+needs ``u1 = m g`` (ERRATA 2).  Typos of Eq. 3 fixed per ERRATA 1: ``u2``
+enters ``p`` as ``d/Ix``, ``u3`` enters ``q`` as ``d/Iy``, ``u4`` enters
+``r`` as ``1/Iz``; the gyroscopic term of ``r`` is ``(Ix-Iy)/Iz p q``.
+Aerodynamic forces and moments (``A_x`` ... ``A_r``) are zero: the paper's
+disturbance enters through ``R d`` instead (Section 4).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax.numpy as jnp
+
+STATE_NAMES: tuple[str, ...] = (
+    "x", "y", "z", "psi", "theta", "phi", "u", "v", "w", "p", "q", "r",
+)
+INPUT_NAMES: tuple[str, ...] = ("u1", "u2", "u3", "u4")
+N_STATES = 12
+N_INPUTS = 4
+
+
+@dataclasses.dataclass(frozen=True)
+class QuadrotorParams:
+    """Physical parameters of Table 1.
+
+    Attributes
+    ----------
+    mass : float
+        Mass ``m`` in kg (0.7).
+    Ix, Iy, Iz : float
+        Moments of inertia in kg m^2 (1.241 each).
+    g : float
+        Gravity in m/s^2 (9.81).
+    arm : float
+        Distance ``d`` from the motors to the centre of gravity in m (0.3).
+    """
+
+    mass: float = 0.7
+    Ix: float = 1.241
+    Iy: float = 1.241
+    Iz: float = 1.241
+    g: float = 9.81
+    arm: float = 0.3
+
+    def __post_init__(self) -> None:
+        from ..errors import ConfigError
+
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if not (isinstance(v, (int, float)) and v > 0):
+                raise ConfigError(f"params.{f.name} must be a positive number, got {v!r}")
+
+    def as_dict(self) -> dict[str, float]:
+        return dataclasses.asdict(self)
+
+    def hover_input(self):
+        """Input that holds hover: ``[m g, 0, 0, 0]``."""
+        return jnp.array([self.mass * self.g, 0.0, 0.0, 0.0])
+
+
+def dynamics(x, u, params: QuadrotorParams = QuadrotorParams()):
+    """Right-hand side ``f(x) + sum_i g_i(x) u_i`` of Eq. 3.
+
+    Parameters
+    ----------
+    x : array, shape (12,)
+        State in the ordering of Eq. 1.
+    u : array, shape (4,)
+        Inputs ``[u1, u2, u3, u4]``.
+    params : QuadrotorParams
+        Table 1 parameters.
+
+    Returns
+    -------
+    jax.Array, shape (12,)
+        ``dx/dt``.
+    """
+    x = jnp.asarray(x)
+    u = jnp.asarray(u)
+    m, g = params.mass, params.g
+    Ix, Iy, Iz, d = params.Ix, params.Iy, params.Iz, params.arm
+    p, q, r = x[9], x[10], x[11]
+    # The six sines/cosines, materialized once: XLA:CPU otherwise fuses sin/cos into the producer of
+    # every state component, i.e. evaluates them up to 12 times per call. The product with the identity
+    # is exact and is not fused into its consumers (measured: the vmapped RK4 step 2.3x faster;
+    # lax.optimization_barrier is removed before fusion on CPU).
+    ang = x[3:6]                                    # psi, theta, phi
+    trig = jnp.concatenate([jnp.sin(ang), jnp.cos(ang)]) @ jnp.eye(6, dtype=ang.dtype)
+    sps, sth, sph, cps, cth, cph = (trig[i] for i in range(6))
+    u1 = u[0]
+    return jnp.stack([
+        x[6],
+        x[7],
+        x[8],
+        (q * sph + r * cph) / cth,                      # psi dot
+        q * cph - r * sph,                              # theta dot
+        p + (q * sph + r * cph) * sth / cth,            # phi dot
+        -(cph * cps * sth + sph * sps) * u1 / m,        # g_{1,7}
+        -(cph * sth * sps - cps * sph) * u1 / m,        # g_{1,8}
+        g - cth * cph * u1 / m,                         # g_{1,9} + g
+        (Iy - Iz) / Ix * q * r + d / Ix * u[1],         # ERRATA 1
+        (Iz - Ix) / Iy * p * r + d / Iy * u[2],
+        (Ix - Iy) / Iz * p * q + u[3] / Iz,
+    ])
+
+
+def rk4_step(x, u, dt, params: QuadrotorParams = QuadrotorParams(), extra=None):
+    """One classical Runge-Kutta step of ``dx/dt = dynamics(x, u) + extra``.
+
+    ``u`` and ``extra`` (an additive constant, e.g. ``R d``) are held over
+    the step (zero-order hold, as a digital controller applies them).
+    """
+    def f(z):
+        dz = dynamics(z, u, params)
+        return dz if extra is None else dz + extra
+
+    k1 = f(x)
+    k2 = f(x + 0.5 * dt * k1)
+    k3 = f(x + 0.5 * dt * k2)
+    k4 = f(x + dt * k3)
+    return x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)

@@ -1,0 +1,124 @@
+"""The design pipeline: Table 1 model -> LPV vertices -> observer, GOS bank, controller -> certificates.
+
+``synthesize(DesignConfig())`` builds the LPV model (Eq. 4-5, 47), synthesizes the main observer (Theorem 1,
+Corollary 1), the GOS bank and its incidence matrix (Eq. 34-35, Table 2) and the tracking controller
+(Theorem 2, Corollary 2, Eq. 45-46), then runs the independent certificates.  The result is a frozen
+:class:`~lpvjax.design.file.Design`.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from ..errors import ConfigError
+from ..io import versions
+from .bank import incidence_matrix, isolability, synthesize_bank
+from .certificates import verify_arrays
+from .controller import synthesize_controller
+from .file import LAYOUT_VERSION, Design, DesignConfig
+from .lpv import build_lpv
+from .observer import is_observable, synthesize_observer, weighting
+
+__all__ = ["synthesize"]
+
+
+def synthesize(config: DesignConfig = DesignConfig(), verify: bool = True, log=None) -> Design:
+    """Run the whole offline design.
+
+    Parameters
+    ----------
+    config : DesignConfig
+    verify : bool
+        Run the certificates and raise :class:`CertificateError` on failure.
+    log : callable, optional
+        Called with progress lines (e.g. ``print``).
+
+    Raises
+    ------
+    ConfigError, SynthesisError, CertificateError
+    """
+    say = log or (lambda s: None)
+    t0 = time.perf_counter()
+    model = build_lpv(config.psi_vertices, config.sensors, config.tracked, config.coordinates, config.sigma,
+                      config.dd, config.params)
+    for i in range(model.h):
+        if not is_observable(model.A[i], model.C):
+            raise ConfigError(f"sensors {list(config.sensors)} leave the system unobservable at vertex "
+                              f"psi={model.psi_vertices[i]:g}; add sensors (positions and yaw are integrators)")
+    W = weighting(model.Dd, config.weighting)
+    obs = synthesize_observer(model.A, model.B, model.R, model.C, model.Dd, W, disk=config.disk,
+                              decay=config.decay, name="observer", solver=config.solver)
+    say(f"observer: gamma = {obs.gamma:.6g}  ({obs.info.solver}, {obs.info.seconds:.2f} s)")
+    bank = synthesize_bank(model, config.disk, config.decay, config.weighting, config.solver, model.sensors)
+    for mem in bank:
+        say(f"bank member without {model.sensors[mem.excluded]!r}: dim {mem.dim}, gamma = {mem.gains.gamma:.6g}  "
+            f"({mem.gains.info.solver}, {mem.gains.info.seconds:.2f} s)")
+    inc = incidence_matrix(bank)
+    iso = isolability(inc)
+    # Tracked outputs that are sensors carry D_d d into eps' = w - y (Eq. 8)
+    Dt = np.array([model.Dd[list(model.sensors).index(s)] if s in model.sensors else np.zeros(model.Dd.shape[1])
+                   for s in model.tracked])
+    ctrl = synthesize_controller(model.A, model.B, model.R, model.Ct, Dt, alpha=config.alpha,
+                                 radius=config.ctrl_radius, solver=config.solver)
+    say(f"controller: gamma_c = {ctrl.gamma_c:.6g}, max |K| = {ctrl.max_gain:.4g}  "
+        f"({ctrl.info.solver}, {ctrl.info.seconds:.2f} s)")
+    arrays: dict[str, np.ndarray] = {
+        "psi_vertices": model.psi_vertices, "sigma": np.array(model.sigma),
+        "A": model.A, "B": model.B, "R": model.R, "C": model.C, "Dd": model.Dd, "Ct": model.Ct, "Dt": Dt,
+        "sensor_idx": model.sensor_idx, "tracked_idx": model.tracked_idx, "u_eq": model.u_eq,
+        "disk": np.array(config.disk, float),
+        "observer_N": obs.N, "observer_G": obs.G, "observer_L": obs.L, "observer_K": obs.K,
+        "observer_T1": obs.T1, "observer_T2": obs.T2, "observer_W": obs.W, "observer_Bd": obs.Bd,
+        "observer_Cr": obs.Cr, "observer_Dr": obs.Dr, "observer_gamma": np.array(obs.gamma), "observer_P": obs.P,
+        "incidence": inc,
+        "controller_K": ctrl.K, "controller_Acl": ctrl.Acl, "controller_alpha": np.array(ctrl.alpha),
+        "controller_X": ctrl.X, "controller_gamma": np.array(ctrl.gamma_c),
+    }
+    for mem in bank:
+        k, g = mem.excluded, mem.gains
+        arrays.update({
+            f"bank{k}_N": g.N, f"bank{k}_G": g.G, f"bank{k}_L": g.L, f"bank{k}_K": g.K, f"bank{k}_T2": g.T2,
+            f"bank{k}_W": g.W, f"bank{k}_C": mem.C, f"bank{k}_Q": mem.Q, f"bank{k}_sensors": mem.sensors,
+            f"bank{k}_Bd": g.Bd, f"bank{k}_Cr": g.Cr, f"bank{k}_Dr": g.Dr, f"bank{k}_gamma": np.array(g.gamma),
+            f"bank{k}_P": g.P,
+        })
+    solves = [obs.info.as_dict()] + [m.gains.info.as_dict() for m in bank] + [ctrl.info.as_dict()]
+    meta: dict[str, Any] = {
+        "layout_version": LAYOUT_VERSION,
+        "config": config.as_dict(),
+        "coordinates": config.coordinates,
+        "psi_vertices": model.psi_vertices.tolist(),
+        "sensors": list(model.sensors),
+        "tracked": list(model.tracked),
+        "gamma": obs.gamma,
+        "gamma_c": ctrl.gamma_c,
+        "controller_max_gain": ctrl.max_gain,
+        "controller_cond_X": float(np.linalg.cond(ctrl.X)),
+        # ERRATA 10: the DC gain of [d; w] -> x_c bounds gamma_c from below (>= 1 by tracking)
+        "gamma_c_dc_lower_bound": float(np.linalg.norm(np.linalg.solve(
+            ctrl.Acl[0, 0], np.hstack([np.vstack([model.R[0], -Dt]),
+                                       np.vstack([np.zeros((model.n, len(model.tracked))),
+                                                  np.eye(len(model.tracked))])])), 2)),
+        "feedthrough_bound": float(np.linalg.svd(obs.Dr, compute_uv=False)[0]),
+        "bank": [{"excluded": model.sensors[m.excluded], "dim": m.dim, "gamma": m.gains.gamma} for m in bank],
+        "incidence": inc.tolist(),
+        "isolability": {k: [model.sensors[i] for i in v] for k, v in iso.items()},
+        "observer_eigs": {"max_real": float(np.linalg.eigvals(obs.N[0]).real.max()),
+                          "min_real": float(np.linalg.eigvals(obs.N[0]).real.min())},
+        "solves": solves,
+        "solve_seconds": float(sum(s["seconds"] for s in solves)),
+        "versions": versions(),
+    }
+    design = Design(arrays=arrays, meta=meta)
+    if verify:
+        rep = verify_arrays(arrays)
+        meta["certificates"] = rep.as_list()
+        meta["certificates_ok"] = rep.ok
+        # actual H-infinity norms (frequency sweep) next to the LMI bounds gamma
+        meta["hinf_sweep"] = {c.name[:-5]: c.value for c in rep.checks if c.name.endswith("_hinf")}
+        rep.raise_if_failed()
+    meta["wall_seconds"] = time.perf_counter() - t0
+    return design

@@ -1,0 +1,135 @@
+"""Reproduce the paper's Figures 4-8 and its signature example from full simulator traces.
+
+Fig. 4 scheduling functions, Fig. 5 estimation errors, Fig. 6 fault-free tracking, Fig. 7 normalized
+residuals with the two induced faults (a-d, e), Fig. 8 faulty tracking.  One realization each of the
+built-in scenarios ``paper-fault-free`` and ``paper-faulty``; residuals are normalized by thresholds
+tuned on fault-free flights (or a given thresholds file).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from ..design.model import STATE_NAMES
+from ..errors import ConfigError
+from ..io import atomic_write_text
+from ..sim import SimOptions, load_scenario, simulate
+from ..sim.scenarios import PAPER_BIAS, PAPER_REFERENCE
+from .isolation import NONE, UNKNOWN, decide
+from .plots import save_figure
+from .tune import tune
+
+__all__ = ["reproduce"]
+
+
+def reproduce(design: Any, out: str | Path, thresholds: np.ndarray | None = None, seed: int = 0,
+              window: float = 2.0, log=None, horizon: float = 60.0, tune_n: int = 400) -> dict:
+    """Write fig4.png ... fig8.png, signature.md and notes.md into ``out``; return the signature summary.
+
+    Parameters
+    ----------
+    design : Design
+    out : path
+    thresholds : ndarray (p,), optional
+        Normalization thresholds; default: tuned on ``tune_n`` fault-free flights (5 % per flight).
+    seed : int
+    window : float
+        Isolation decision window (s).
+    horizon : float
+        Flight length (s) of the figures and of the tuning flights (default 60, the paper's). The
+        faulty scenario's y bias starts at 45 s, so ``horizon`` must exceed 45.
+    tune_n : int
+        Fault-free tuning flights (default 400; at least 100 for the 5 % target).
+
+    Returns
+    -------
+    dict
+        ``signature``, ``isolated``, ``detection_time``, ``thresholds``, ``files`` and ``fig4``
+        (``t``, ``psi_m`` the measured yaw, ``rho`` (K, h) the plotted scheduling curves).
+    """
+    say = log or (lambda s: None)
+    out = Path(out)
+    if not float(horizon) > PAPER_BIAS["onset"]:
+        raise ConfigError(f"horizon: {float(horizon):g} s ends before the paper's y-bias onset {PAPER_BIAS['onset']:g} s; "
+                          "use a horizon above it (default 60)")
+    sensors, tracked = list(design.sensors), list(design.tracked)
+    tuned = thresholds is None
+    if tuned:
+        say(f"paper: tuning normalization thresholds ({tune_n} fault-free flights, 5 % per flight)")
+        # tuned on the same maneuvers as the figures (paper-like set points), without faults
+        thresholds = np.asarray(tune(design, tune_n, seed + 1, 0.05, validate_n=0, correction="joint",
+                                     scenario={"horizon": float(horizon), "reference": PAPER_REFERENCE})["thresholds"])
+    thresholds = np.asarray(thresholds, float)
+    opts = SimOptions(n=1, seed=seed, persistence=1, traces=1, horizon=float(horizon))
+    free = simulate(design, load_scenario("paper-fault-free"), opts, thresholds=thresholds)
+    faulty = simulate(design, load_scenario("paper-faulty"), opts, thresholds=thresholds)
+    tf, tr = free.traces, faulty.traces
+    t = tf["t"]
+    files = []
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    rho_lines = [ax.plot(t, tf["rho"][0, :, i], label=f"ρ{i + 1}")[0] for i in range(tf["rho"].shape[-1])]
+    fig4 = {"t": np.asarray(t, float), "psi_m": (np.asarray(tf["y"][0, :, sensors.index("psi")], float) if "psi" in sensors else None),
+            "rho": np.stack([np.asarray(ln.get_ydata(), float) for ln in rho_lines], axis=-1)}
+    ax.set_xlabel("t (s)"); ax.set_ylabel("scheduling weight"); ax.legend(); ax.set_title("Fig. 4 scheduling functions")
+    files += save_figure(fig, out / "fig4", formats=("png",))
+    fig, axs = plt.subplots(3, 4, figsize=(12, 7), sharex=True)
+    err = tf["x"][0] - tf["xhat"][0]
+    for i, ax in enumerate(axs.flat):
+        ax.plot(t, err[:, i], lw=0.8); ax.set_title(f"{STATE_NAMES[i]} − x̂", fontsize=9)
+    fig.suptitle("Fig. 5 state estimation errors (fault-free)")
+    fig.tight_layout()
+    files += save_figure(fig, out / "fig5", formats=("png",))
+    for name, trc, title in (("fig6", tf, "Fig. 6 fault-free tracking"), ("fig8", tr, "Fig. 8 faulty tracking")):
+        fig, axs = plt.subplots(len(tracked), 1, figsize=(7, 2 * len(tracked)), sharex=True)
+        for j, (ax, s) in enumerate(zip(np.atleast_1d(axs), tracked)):
+            ax.plot(t, trc["w"][:, j], "k--", lw=1, label="reference")
+            ax.plot(t, trc["x"][0, :, STATE_NAMES.index(s)], lw=1, label=s)
+            ax.set_ylabel(s)
+        np.atleast_1d(axs)[0].legend(fontsize=8); np.atleast_1d(axs)[0].set_title(title)
+        np.atleast_1d(axs)[-1].set_xlabel("t (s)")
+        files += save_figure(fig, out / name, formats=("png",))
+    p = len(sensors)
+    fig, axs = plt.subplots(p + 1, 1, figsize=(7, 1.8 * (p + 1)), sharex=True)
+    for k in range(p):
+        axs[k].plot(t, tr["r"][0, :, k] / thresholds[k], lw=0.8)
+        axs[k].axhline(1.0, color="r", ls=":", lw=1)
+        axs[k].set_ylabel(f"‖r{k + 1}‖/τ{k + 1}")
+    for i in range(tr["f"].shape[-1]):
+        axs[p].plot(t, tr["f"][0, :, i], lw=0.8, label=f"fault {i + 1}")
+    axs[p].set_ylabel("faults"); axs[p].legend(fontsize=8); axs[p].set_xlabel("t (s)")
+    axs[0].set_title("Fig. 7 normalized residuals (a-d) and induced faults (e)")
+    files += save_figure(fig, out / "fig7", formats=("png",))
+    # signature example: the z sinusoid (12-26 s) is the primary (earliest) fault of the scenario
+    d = decide(faulty, 0, incidence=design.arrays["incidence"], window=window).iloc[0]
+    iso = int(d["isolated"])
+    name = {NONE: "none", UNKNOWN: "unknown"}.get(iso, sensors[iso] if iso >= 0 else str(iso))
+    sig = {"signature": d["signature"], "isolated": name, "detection_time": float(d["detection_time"]),
+           "paper_signature": "1101", "paper_isolated": "z (sensor 3)"}
+    atomic_write_text(out / "signature.md", (
+        "# Signature example (paper Section 4)\n\n"
+        f"Fault: sinusoid on z from 12 s (primary fault). First alarm at {sig['detection_time']:.2f} s; signature "
+        f"S = [{' '.join(sig['signature'])}] (residuals within {window:g} s of the first alarm) -> isolated: "
+        f"**{name}**. Paper: S = [1 1 0 1] -> sensor 3 (z).\n"))
+    atomic_write_text(out / "notes.md", (
+        "# Where our figures differ from the paper's, and why\n\n"
+        "- The vertex matrices and the exact reference of Fig. 6 are not printed; the set points are the "
+        "project's (`lpvjax.sim.scenarios.PAPER_REFERENCE`), so trajectories differ in detail.\n"
+        "- The design uses heading-frame coordinates (ERRATA 15a) and a projector residual weighting; the "
+        f"observer γ is {design.meta.get('gamma', float('nan')):.4g} and γ_c {design.meta.get('gamma_c', float('nan')):.4g} "
+        "(paper: 0.4965 and 0.4501, see ERRATA 10-11).\n"
+        "- The residuals also respond to the set-point changes (nonlinear plant vs LPV model during "
+        "maneuvers), not only to faults; the paper's Fig. 7 shows flat fault-free residuals.\n"
+        + ((f"- Residuals are normalized by thresholds tuned to 5 % false alarms per flight on {tune_n} fault-free "
+            f"flights of {horizon:g} s with the same set points")
+           if tuned else "- Residuals are normalized by the given thresholds")
+        + " (the paper does not give its normalization or thresholds); fault magnitudes (0.5) are the project's "
+        "(Fig. 7e is not numeric in the text).\n"
+        + (f"- Flights last {horizon:g} s (the paper's: 60 s).\n" if float(horizon) != 60.0 else "")
+        +
+        f"- Signature here: S = [{' '.join(sig['signature'])}] -> {name}; the paper reports [1 1 0 1] -> z.\n"))
+    files += [out / "signature.md", out / "notes.md"]
+    return sig | {"files": [str(f) for f in files], "thresholds": thresholds.tolist(), "fig4": fig4}

@@ -1,0 +1,191 @@
+"""Grid sweeps: resumable point runs and their aggregation into cell metrics and a report.
+
+Each point (:mod:`lpvjax.evaluate.spec`) runs ``n`` realizations with the *same* seed (common random
+numbers: paired comparisons across points, smoother curves) and is written atomically to
+``OUT/points/<hash>.parquet``, the hash covering everything that shapes the point (spec values, thresholds,
+design hash), so a re-run skips finished points and a changed spec never reuses stale ones.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import pandas as pd
+
+from ..design import DesignConfig, load_design
+from ..design.synthesis import synthesize
+from ..errors import ConfigError
+from ..io import atomic_write_json, atomic_write_table, config_hash
+from ..progress import Progress
+from ..sim import threshold_grid
+from .isolation import decide, split_times
+from .metrics import cell_metrics
+from .points import CELL_KEYS, Point, simulate_point
+from .report import write_sweep_outputs
+from .roc import scores
+from .spec import POINT_LAYOUT, SweepSpec, expand
+from .thresholds import required_runs
+from .tune import load_thresholds, tune
+
+__all__ = ["run_sweep", "SweepRun"]
+
+
+@dataclasses.dataclass
+class SweepRun:
+    """What a sweep produced (tables in memory; files under ``out``)."""
+
+    out: Path
+    spec: SweepSpec
+    decided: pd.DataFrame
+    metrics: pd.DataFrame
+    thresholds: dict
+    designs: dict
+    ran: int
+    skipped: int
+    wall_seconds: float
+    files: list[Path]
+
+
+def _resolve_design(path: str | None, out: Path, log) -> tuple[str, Any]:
+    if path is not None:
+        return str(path), load_design(path)
+    for cand in (Path("design"), out / "design"):
+        if (cand / "design.npz").exists():
+            log(f"design: using {cand}")
+            return "default", load_design(cand)
+    log(f"design: none given; synthesizing the default design into {out / 'design'} (once)")
+    d = synthesize(DesignConfig(), log=lambda s: log("  " + s))
+    d.save(out / "design")
+    return "default", load_design(out / "design")
+
+
+def _point_table(res: Any, point: Point, design: Any, thr: np.ndarray, spec: SweepSpec, phash: str) -> pd.DataFrame:
+    dec = decide(res, 0, incidence=design.arrays["incidence"], window=spec.window)
+    d = pd.concat([res.flat_table(), dec.drop(columns=res.table.columns)], axis=1)
+    s_pre, s_post = scores(res, thr[:, 0])
+    d["score_pre"] = s_pre
+    d["score_post"] = s_post
+    pre = np.isfinite(np.asarray(res.alarms.first_pre)).any(axis=1)   # (N, J)
+    post = np.isfinite(np.asarray(res.alarms.first_post)).any(axis=1)
+    ok = (d["status"] == "ok").to_numpy()
+    faulty = d["fault_sensor"].to_numpy() >= 0
+    split = ~faulty & np.isfinite(split_times(d))  # a fault-free twin split at the onset
+    for j in range(pre.shape[1]):
+        # false alarm: [eval_start, onset) for faulty flights, the whole [eval_start, T] for fault-free ones
+        d[f"fa_c{j}"] = (pre[:, j] | (post[:, j] & split)) & ok
+        d[f"det_c{j}"] = post[:, j] & ok & faulty
+        d[f"post_c{j}"] = post[:, j] & ok  # any alarm in [onset, T] (fault-free: the ROC negatives)
+    meta = getattr(res, "meta", {}) or {}
+    for k, v in point.key().items():
+        d[k] = v
+    d["point_hash"] = phash
+    d["eval_start"] = float(meta.get("eval_start", spec.scenario.get("eval_start", math.nan)))
+    d["horizon"] = float(meta.get("horizon", spec.scenario.get("horizon", math.nan)))
+    d["realizations_per_s"] = float(meta.get("realizations_per_s", math.nan))
+    return d
+
+
+def _thresholds_for(spec: SweepSpec, design: Any, dname: str, persistence: int, out: Path, runner, log) -> dict:
+    if spec.threshold_file is not None:
+        return load_thresholds(spec.threshold_file, design)
+    p = int(np.asarray(design.arrays["incidence"]).shape[0])
+    need = required_runs(spec.far, p, spec.correction)
+    n = spec.tune_n if spec.tune_n is not None else 2 * need
+    tseed = spec.tune_seed if spec.tune_seed is not None else spec.seed + 1_000_003  # disjoint from evaluation seed
+    cfg = {"far": spec.far, "correction": spec.correction, "n": n, "seed": tseed, "persistence": persistence,
+           "validate_n": spec.validate_n, "scenario": spec.scenario, "design": getattr(design, "hash", dname)}
+    path = out / "thresholds" / f"{config_hash(cfg)}.json"
+    if path.exists():
+        return load_thresholds(path, design)
+    log(f"tune: {dname}, persistence {persistence}: {n} fault-free flights for FAR {spec.far:g} ({spec.correction})")
+    payload = tune(design, n, tseed, spec.far, persistence, spec.correction, validate_n=spec.validate_n,
+                   validate_seed=tseed + 1, scenario=spec.scenario, level=spec.level, runner=runner)
+    atomic_write_json(path, payload)
+    return load_thresholds(path, design)
+
+
+def run_sweep(
+    spec: SweepSpec,
+    out: str | Path,
+    runner: Callable | None = None,
+    designs: dict[str, Any] | None = None,
+    progress: bool = True,
+    report: bool = True,
+    log: Callable[[str], None] | None = None,
+) -> SweepRun:
+    """Run (or resume) a sweep and write its outputs.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+    out : path
+        Output folder; ``points/`` holds finished points.
+    runner : callable, optional
+        Replaces :func:`lpvjax.evaluate.points.simulate_point` (tests).
+    designs : dict, optional
+        Name -> Design, replacing the spec's design paths (tests).
+    progress : bool
+        Progress bar on stderr.
+    report : bool
+        Write results.parquet, summary.csv, figures and report.md.
+
+    Returns
+    -------
+    SweepRun
+    """
+    say = log or (lambda s: print(s, file=sys.stderr))
+    run = runner or simulate_point
+    out = Path(out)
+    t0 = time.perf_counter()
+    if designs is None:
+        designs = dict(_resolve_design(p, out, say) for p in spec.designs)
+    sensors = None
+    for name, d in designs.items():
+        s = list(d.sensors)
+        if sensors is not None and s != sensors:
+            raise ConfigError(f"[design] paths: designs have different sensors ({sensors} vs {s})")
+        sensors = s
+    points = expand(spec, sensors, list(designs))
+    pts_dir = out / "points"
+    thr_cache: dict[tuple[str, int], dict] = {}
+    prog = Progress(len(points), "points", enabled=progress)
+    tables, ran, skipped = [], 0, 0
+    for pt in points:
+        design = designs[pt.design]
+        key = (pt.design, pt.persistence)
+        if key not in thr_cache:
+            thr_cache[key] = _thresholds_for(spec, design, pt.design, pt.persistence, out, run, say)
+        op = np.asarray(thr_cache[key]["thresholds"], float)
+        thr = threshold_grid(op.size, op, scales=spec.scales, threshold_scale=pt.threshold_scale)
+        cfg = {"layout": POINT_LAYOUT, "point": pt.key(), "n": spec.n, "seed": spec.seed,
+               "scenario": spec.scenario, "fault": spec.fault, "thresholds": thr, "window": spec.window,
+               "design": getattr(design, "hash", pt.design)}
+        phash = config_hash(cfg)
+        path = pts_dir / f"{phash}.parquet"
+        if path.exists():
+            tables.append(pd.read_parquet(path))
+            skipped += 1
+            prog.update(1, computed=False, label=f"{pt.fault_type} s{pt.fault_sensor} m={pt.magnitude:g} (done)")
+            continue
+        res = run(design, pt, spec.n, spec.seed, thr, spec.scenario)
+        tab = _point_table(res, pt, design, thr, spec, phash)
+        atomic_write_table(path, tab)
+        tables.append(tab)
+        ran += 1
+        prog.update(1, label=f"{pt.fault_type} s{pt.fault_sensor} m={pt.magnitude:g}")
+    decided = pd.concat(tables, ignore_index=True)
+    thresholds = {f"{k[0]}|p{k[1]}": {kk: (vv.tolist() if isinstance(vv, np.ndarray) else vv)
+                                      for kk, vv in v.items()} for k, v in thr_cache.items()}
+    metrics = cell_metrics(decided, by=CELL_KEYS, level=spec.level, method=spec.method, seed=spec.seed)
+    result = SweepRun(out, spec, decided, metrics, thresholds, designs, ran, skipped,
+                      time.perf_counter() - t0, [])
+    if report:
+        result.files = write_sweep_outputs(result, sensors)
+    result.wall_seconds = time.perf_counter() - t0
+    return result

@@ -1,0 +1,197 @@
+"""Threshold tuning to a per-flight false-alarm target, with held-out validation.
+
+Procedure (``lpvjax tune``):
+
+1. Check that ``n`` fault-free runs suffice for the target
+   (:func:`lpvjax.evaluate.thresholds.required_runs`); otherwise fail before
+   simulating, saying how many are needed.
+2. Simulate ``n`` fault-free flights with seed ``seed`` and set each
+   residual's threshold from the empirical quantile of its persistent
+   pre-onset peak ``r{k}_ppeak_pre`` (:func:`lpvjax.evaluate.thresholds.tune_thresholds`),
+   with a correction for the number of residuals.
+3. Validate on ``validate_n`` fresh fault-free flights (seed
+   ``validate_seed``, default ``seed + 1``; different seeds give independent
+   streams): the achieved per-flight false-alarm rate's interval must
+   contain the target.
+
+The thresholds file (JSON) holds ``thresholds`` (one per residual),
+``persistence``, ``far_target``, ``correction``, ``n``, ``seed``,
+``design_hash``, ``eval_start`` and the ``validation`` block.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+import warnings
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from ..checks import check_int
+from ..errors import ConfigError
+from ..io import atomic_write_json, versions
+from . import thresholds as th
+from .points import Point, fault_free, simulate_point
+
+__all__ = ["tune", "load_thresholds", "write_thresholds"]
+
+
+def _n_residuals(design: Any) -> int:
+    return int(np.asarray(design.arrays["incidence"]).shape[0])
+
+
+def tune(
+    design: Any,
+    n: int,
+    seed: int,
+    far: float,
+    persistence: int = 1,
+    correction: str = "joint",
+    validate_n: int | None = None,
+    validate_seed: int | None = None,
+    scenario: dict | None = None,
+    level: float = 0.95,
+    min_exceed: int = 5,
+    runner: Callable | None = None,
+    log: Callable[[str], None] | None = None,
+) -> dict:
+    """Tune and validate thresholds; return the thresholds-file payload.
+
+    Parameters
+    ----------
+    design : Design
+    n, seed : int
+        Fault-free tuning runs and their seed.
+    far : float
+        Per-flight false-alarm target in (0, 1).
+    persistence : int
+        Consecutive samples above threshold that raise an alarm.
+    correction : {"joint", "sidak", "bonferroni"}
+        Correction for the number of residuals (see
+        :func:`lpvjax.evaluate.thresholds.tune_thresholds`).
+    validate_n, validate_seed : int, optional
+        Held-out runs (default ``n``) and seed (default ``seed + 1``);
+        ``validate_n = 0`` skips validation.
+    scenario : dict, optional
+        Base scenario options passed to the simulator.
+    level : float
+        Confidence level of the validation interval.
+    runner : callable, optional
+        Replaces :func:`lpvjax.evaluate.points.simulate_point` (tests).
+
+    Returns
+    -------
+    dict
+        The payload (``thresholds`` as a list), with ``validation``.
+
+    Raises
+    ------
+    ConfigError
+        Bad target, too few runs (before simulating), bad correction.
+    """
+    say = log or (lambda s: None)
+    run = runner or simulate_point
+    far = th.check_far(far)
+    n = check_int(n, "n")
+    persistence = check_int(persistence, "persistence")
+    p = _n_residuals(design)
+    th.check_enough_runs(n, far, p, correction, min_exceed)
+    vn = n if validate_n is None else check_int(validate_n, "validate_n", 0)
+    vseed = seed + 1 if validate_seed is None else int(validate_seed)
+    if vn and vseed == seed:
+        raise ConfigError("validate_seed: must differ from seed (validation needs fresh realizations)")
+    point = fault_free(Point(persistence=persistence))
+    placeholder = np.ones((p, 1))  # the persistent peaks do not depend on the recorded thresholds
+    t0 = time.perf_counter()
+    say(f"tune: {n} fault-free flights, seed {seed}")
+    res = run(design, point, n, seed, placeholder, scenario or {})
+    tr = th.tune_thresholds(res, far, correction, min_exceed)
+    meta = dict(getattr(res, "meta", {}) or {})
+    payload: dict[str, Any] = {
+        "thresholds": [float(x) for x in tr.thresholds],
+        "persistence": persistence,
+        "far_target": far,
+        "correction": correction,
+        "alpha_per_residual": tr.alpha_per_residual,
+        "expected_far": tr.expected_far,
+        "n": n,
+        "n_used": tr.n_used,
+        "seed": int(seed),
+        "design_hash": getattr(design, "hash", None),
+        "eval_start": meta.get("eval_start"),
+        "horizon": meta.get("horizon"),
+        "dt": meta.get("dt"),
+        "scenario": scenario or {},
+        "training": tr.info,
+        "versions": versions(),
+    }
+    if vn:
+        say(f"validate: {vn} fresh fault-free flights, seed {vseed}")
+        vres = run(design, point, vn, vseed, tr.thresholds[:, None], scenario or {})
+        val = th.validate_far(vres, tr.thresholds, far, level)
+        # cross-check the exact ppeak rule against the simulator's own alarm arrays
+        al = np.asarray(vres.alarms.first_pre)[:, :, 0]
+        ok = (vres.table["status"].to_numpy() == "ok") & (vres.table["fault_sensor"].to_numpy() < 0)
+        val["alarm_array_false_alarms"] = int(np.isfinite(al[ok]).any(axis=1).sum())
+        val["seed"] = vseed
+        payload["validation"] = val
+    payload["wall_seconds"] = time.perf_counter() - t0
+    return payload
+
+
+def write_thresholds(path: str | Path, payload: dict) -> None:
+    """Write a thresholds payload atomically."""
+    atomic_write_json(path, payload)
+
+
+def load_thresholds(path: str | Path, design: Any | None = None) -> dict:
+    """Read and check a thresholds file.
+
+    Parameters
+    ----------
+    path : path
+    design : Design, optional
+        When given, the number of thresholds must equal its residual count;
+        a different ``design_hash`` only warns (the file may have been
+        tuned on an equivalent design).
+
+    Returns
+    -------
+    dict
+        The payload with ``thresholds`` as an ndarray.
+
+    Raises
+    ------
+    ConfigError
+        Missing file, bad JSON, missing/ill-typed fields, count mismatch.
+    """
+    path = Path(path)
+    try:
+        d = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ConfigError(f"thresholds: file {path} not found; run 'lpvjax tune' first") from None
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"thresholds: cannot read {path}: {' '.join(str(exc).split())}") from None
+    if not isinstance(d, dict) or "thresholds" not in d:
+        raise ConfigError(f"thresholds: {path} has no 'thresholds' list")
+    thr = d["thresholds"]
+    if (not isinstance(thr, list) or not thr
+            or any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in thr)):
+        raise ConfigError(f"thresholds: {path}: 'thresholds' must be a non-empty list of numbers")
+    arr = np.asarray(thr, float)
+    if np.any(~np.isfinite(arr)) or np.any(arr <= 0):
+        raise ConfigError(f"thresholds: {path}: every threshold must be finite and > 0")
+    pers = d.get("persistence", 1)
+    d["persistence"] = check_int(pers, f"thresholds: {path}: persistence")
+    if design is not None:
+        p = _n_residuals(design)
+        if arr.size != p:
+            raise ConfigError(f"thresholds: {path} has {arr.size} thresholds but the design has {p} residuals")
+        h = d.get("design_hash")
+        if h and getattr(design, "hash", None) and h != design.hash:
+            warnings.warn(f"thresholds in {path} were tuned on design {h[:12]}..., not {design.hash[:12]}...",
+                          stacklevel=2)
+    d["thresholds"] = arr
+    return d

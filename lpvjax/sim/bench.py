@@ -1,0 +1,213 @@
+"""Speed benchmark: the JAX batch against a NumPy implementation vectorized over realizations.
+
+The NumPy batch (:func:`numpy_batch`) runs the same closed loop as
+:func:`lpvjax.simulate.step` (nonlinear plant with RK4, fused observer
+products, controller, residuals, persistent alarms on the threshold grid,
+tracking statistics) with realizations on the leading axis of every array and
+BLAS products; its disturbance comes from NumPy's generator (timings only).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import resource
+import time
+from typing import Any, Callable
+
+import numpy as np
+
+import jax
+
+from .driver import make_plan, run_chunk
+from .options import SimOptions
+from .scenarios import load_scenario
+
+
+def peak_rss_mib() -> float:
+    """Peak resident memory of this process (MiB)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def matmul_gflops(n: int = 1024, dtype=np.float64, repeat: int = 5) -> float:
+    """Dense matrix-multiply rate of this machine (NumPy/BLAS), GFLOP/s."""
+    a = np.random.default_rng(0).standard_normal((n, n)).astype(dtype)
+    a @ a
+    t0 = time.perf_counter()
+    for _ in range(repeat):
+        a @ a
+    return 2.0 * n ** 3 * repeat / (time.perf_counter() - t0) / 1e9
+
+
+def useful_flops_per_step(info: dict) -> float:
+    """Floating-point operations of one realization-step that the equations need (not the padded products).
+
+    Observers: per vertex ``N z + G mu + L y`` for the main observer and every bank member, blended;
+    controller ``K_j [x; eps]`` per vertex; residuals; RK4 (4 evaluations of Eq. 3, ~60 flops each, trig
+    counted as 1).
+    """
+    h, n, m, p, t = info["h"], info["n"], info["m"], info["p"], info["t"]
+    obs = h * (2 * n * (n + m + p)) + sum(h * 2 * d * (d + m + p - 1) for d in info["bank_dims"])
+    ctrl = h * 2 * m * (n + t)
+    res = sum(2 * (p - 1) * (d + p - 1) for d in info["bank_dims"])
+    plant = 4 * 60 + 40
+    return float(obs + ctrl + res + plant + 3 * h * (n + sum(info["bank_dims"])))
+
+
+def _np_dyn(x: np.ndarray, u: np.ndarray, prm, extra: np.ndarray) -> np.ndarray:
+    m, g, Ix, Iy, Iz, d = prm.mass, prm.g, prm.Ix, prm.Iy, prm.Iz, prm.arm
+    psi, th, ph = x[:, 3], x[:, 4], x[:, 5]
+    p, q, r = x[:, 9], x[:, 10], x[:, 11]
+    sps, cps, sth, cth, sph, cph = np.sin(psi), np.cos(psi), np.sin(th), np.cos(th), np.sin(ph), np.cos(ph)
+    u1 = u[:, 0]
+    out = np.empty_like(x)
+    out[:, 0:3] = x[:, 6:9]
+    a = q * sph + r * cph
+    out[:, 3] = a / cth
+    out[:, 4] = q * cph - r * sph
+    out[:, 5] = p + a * sth / cth
+    out[:, 6] = -(cph * cps * sth + sph * sps) * u1 / m
+    out[:, 7] = -(cph * sth * sps - cps * sph) * u1 / m
+    out[:, 8] = g - cth * cph * u1 / m
+    out[:, 9] = (Iy - Iz) / Ix * q * r + d / Ix * u[:, 1]
+    out[:, 10] = (Iz - Ix) / Iy * p * r + d / Iy * u[:, 2]
+    out[:, 11] = (Ix - Iy) / Iz * p * q + u[:, 3] / Iz
+    out += extra
+    return out
+
+
+def numpy_batch(plan, n: int, seed: int = 0) -> dict[str, np.ndarray]:
+    """Run ``n`` fault-free realizations of ``plan`` (fused layout, estimated feedback) vectorized in NumPy."""
+    cfg, D = plan.cfg, plan.D
+    if cfg.layout != "fused" or cfg.state_feedback != "estimated" or cfg.n_faults or cfg.saturation is not None:
+        raise ValueError("numpy_batch supports the default configuration (fused, estimated, no faults/saturation)")
+    dt, prm, h, m, p, t = cfg.dt, cfg.params, cfg.h, cfg.m, cfg.p, cfg.t
+    M1, M2, Mt = (np.asarray(a, float) for a in (D.M1, D.M2, D.Mt))
+    verts, Dd, u_eq = (np.asarray(a, float) for a in (D.psi_vertices, D.Dd, D.u_eq))
+    sidx, tidx = list(cfg.sensor_idx), list(cfg.tracked_idx)
+    rphys = np.asarray(cfg.r_phys)
+    thr = plan.thresholds
+    J = thr.shape[1]
+    P = cfg.persistence
+    rng = np.random.default_rng(seed)
+    x = np.tile(np.asarray(plan.scenario.x0, float), (n, 1))
+    d0 = plan.scenario.amplitude * (2 * rng.random(n) - 1)
+    y0 = x[:, sidx] + d0[:, None] * Dd
+    s = plan.init.s_const[None, :] - y0 @ plan.init.s_from_y.T
+    eps = np.zeros((n, t))
+    T2psi = np.asarray(D.T2psi, float)
+    if cfg.integrator_init == "bumpless":
+        Kc = np.asarray(D.K, float)
+        a0 = -0.5 * ((y0[:, cfg.psi_sensor][:, None] - verts[None, :]) / cfg.sigma) ** 2
+        r0 = np.exp(a0 - a0.max(axis=1, keepdims=True))
+        r0 /= r0.sum(axis=1, keepdims=True)
+        Kb = np.einsum("nh,hmk->nmk", r0, Kc)
+        xfb = s[:, :cfg.n] + y0 @ plan.init.T2.T
+        eps = -np.linalg.solve(Kb[:, :, cfg.n:], np.einsum("nmk,nk->nm", Kb[:, :, :cfg.n], xfb)[..., None])[..., 0]
+    rbuf = np.zeros((P, n, p))
+    pk = np.full((4, n, p), -np.inf)
+    first_pre = np.full((n, p, J), np.inf)
+    tpre = np.zeros((n, p, J))
+    sse = np.zeros((2, n, t))
+    ibar = 0.5 * (prm.Ix + prm.Iy)
+    k_start = plan.k_start
+    for k in range(cfg.n_steps):
+        tk = k * dt
+        d = plan.scenario.amplitude * (2 * rng.random(n) - 1) if k % cfg.hold == 0 else d
+        y = x[:, sidx] + d[:, None] * Dd
+        psi_m = y[:, cfg.psi_sensor]
+        a = -0.5 * ((psi_m[:, None] - verts[None, :]) / cfg.sigma) ** 2
+        w_ = np.exp(a - a.max(axis=1, keepdims=True))
+        rho = w_ / w_.sum(axis=1, keepdims=True)
+        o1 = np.concatenate([s, eps, y], axis=1) @ M1
+        mu = np.einsum("nh,nhm->nm", rho, o1[:, :h * m].reshape(n, h, m))
+        rv = o1[:, h * m:].reshape(n, p, p - 1)
+        r = np.sqrt((rv * rv).sum(axis=2))
+        # to_physical_input (heading coordinates)
+        psi_u = s[:, 3] + y @ T2psi if cfg.input_rotation == "estimated" else psi_m
+        c, sn = np.cos(psi_u), np.sin(psi_u)
+        v1, v2 = mu[:, 1], mu[:, 2]
+        w0 = -(c * v1 + sn * v2) * (prm.arm / ibar)
+        w1 = -(sn * v1 - c * v2) * (prm.arm / ibar)
+        u = np.stack([u_eq[0] + mu[:, 0], w1 * prm.Ix / prm.arm, w0 * prm.Iy / prm.arm, mu[:, 3]], axis=1)
+        o2 = (np.concatenate([s, mu, y], axis=1) @ M2).reshape(n, h, -1)
+        sdot = np.einsum("nh,nhk->nk", rho, o2)
+        y_t = np.concatenate([s, y], axis=1) @ Mt
+        extra = d[:, None] * rphys[None, :]
+        k1 = _np_dyn(x, u, prm, extra)
+        k2 = _np_dyn(x + 0.5 * dt * k1, u, prm, extra)
+        k3 = _np_dyn(x + 0.5 * dt * k2, u, prm, extra)
+        k4 = _np_dyn(x + dt * k3, u, prm, extra)
+        e = x[:, tidx] - plan.ws[k]
+        x = x + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        s = s + dt * sdot
+        eps = eps + dt * (plan.ws[k] - y_t)
+        rbuf[k % P] = r
+        pr = rbuf.min(axis=0)
+        if k >= k_start:
+            np.maximum(pk[0], r, out=pk[0])
+            np.maximum(pk[2], pr, out=pk[2])
+            al = pr[:, :, None] > thr[None]
+            first_pre = np.where(al & np.isinf(first_pre), tk, first_pre)
+            tpre += al * dt
+            sse[0] += e * e
+    return {"x": x, "pk": pk, "first_alarm_pre": first_pre, "alarm_time_pre": tpre, "sse": sse}
+
+
+def _line(obj: dict[str, Any]) -> None:
+    print(json.dumps(obj), flush=True)
+
+
+def run_bench(design, n: int = 2048, horizon: float = 60.0, numpy_n: int = 256, chunk: int | None = None,
+              dtype: str = "float64", layout: str = "fused", devices: int = 1, repeat: int = 2,
+              out: Callable[[dict], None] = _line) -> dict[str, Any]:
+    """Time the JAX batch and the NumPy batch on the fault-free scenario; emit JSON lines; return the summary.
+
+    The NumPy batch is timed on ``numpy_n`` realizations and a shorter horizon (its cost is linear in both)
+    and scaled to realizations per second at ``horizon``.
+    """
+    sc = load_scenario("fault-free").replace(horizon=horizon)
+    chunk = chunk or n
+    plan = make_plan(design, sc, SimOptions(n=n, seed=0, chunk=chunk, dtype=dtype, layout=layout, devices=devices))
+    t0 = time.perf_counter()
+    part = run_chunk(plan, 0, plan.chunk)
+    first = time.perf_counter() - t0
+    compile_s = float(part["compile_s"])
+    ok = bool(np.all(part["status"] == 0)) and bool(np.all(np.isfinite(part["peaks_peak_pre"])))
+    out({"stage": "jax_compile", "compile_s": compile_s, "first_call_s": first, "chunk": plan.chunk,
+         "all_ok_finite": ok})
+    best = math.inf
+    for i in range(repeat):
+        t0 = time.perf_counter()
+        done = 0
+        while done < n:
+            cnt = min(plan.chunk, n - done)
+            run_chunk(plan, done, cnt)
+            done += cnt
+        dt_ = time.perf_counter() - t0
+        best = min(best, dt_)
+        out({"stage": "jax_run", "repeat": i, "n": n, "seconds": dt_, "realizations_per_s": n / dt_})
+    jax_rate = n / best
+    # NumPy: shorter horizon, scaled
+    np_h = min(horizon, 6.0)
+    np_plan = make_plan(design, sc.replace(horizon=np_h, eval_start=min(sc.eval_start, np_h / 2)),
+                        SimOptions(n=numpy_n, seed=0, chunk=numpy_n))
+    t0 = time.perf_counter()
+    numpy_batch(np_plan, numpy_n)
+    np_s = time.perf_counter() - t0
+    np_rate = numpy_n / (np_s * horizon / np_h)
+    out({"stage": "numpy_run", "n": numpy_n, "horizon": np_h, "seconds": np_s,
+         "realizations_per_s_at_horizon": np_rate})
+    info = dict(plan.info)
+    useful = useful_flops_per_step(info)
+    steps = plan.cfg.n_steps
+    summary = {
+        "n": n, "horizon": horizon, "n_steps": steps, "dtype": dtype, "layout": layout, "devices": devices,
+        "chunk": plan.chunk, "jax_realizations_per_s": jax_rate, "numpy_realizations_per_s": np_rate,
+        "ratio": jax_rate / np_rate, "compile_s": compile_s, "peak_rss_mib": peak_rss_mib(),
+        "useful_gflops": jax_rate * steps * useful / 1e9, "useful_flops_per_step": useful,
+        "matmul_gflops": matmul_gflops(dtype=np.float32 if dtype == "float32" else np.float64),
+        "jax": jax.__version__, "backend": jax.default_backend(), "local_devices": jax.local_device_count(),
+    }
+    out(summary)
+    return summary

@@ -1,0 +1,376 @@
+"""The chunk driver: plan a run once, simulate it chunk by chunk (resumable), assemble a :class:`SimResult`.
+
+:func:`simulate` is the one entry point of the simulation layer.  A :class:`Plan` holds everything a chunk
+needs (static config, prepared design, initial-state maps, threshold grid, reference); each chunk of
+realizations is padded to the plan's chunk size, so every chunk reuses one compiled function
+(:class:`~lpvjax.sim.cache.CompileCache`).  With ``chunk_dir`` every finished chunk is written atomically
+and reused on a re-run; chunks of another configuration are refused.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import time
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import jax
+import numpy as np
+import pandas as pd
+
+from ..design.lpv import from_design_state, to_design_state
+from ..errors import ConfigError
+from ..io import atomic_savez, atomic_write_json, config_hash, versions
+from ..progress import Progress
+from .cache import COMPILE_CACHE, CompileCache
+from .faults import FAULT_TYPES, NONE, onset_step, to_params
+from .grid import threshold_grid
+from .options import SimOptions
+from .prepare import SimDesign, StepConfig, design_arrays, design_hash, prepare_design
+from .residuals import Alarms, Peaks
+from .results import SimResult, TrackingErrors
+from .rng import DISTURBANCE, NOISE, realization_keys
+from .scenarios import Scenario, load_scenario
+from .step import STATUS, Init, RealInputs, Shared
+
+__all__ = ["Plan", "make_plan", "realization_inputs", "run_chunk", "assemble", "simulate_traces", "simulate",
+           "CHUNK_LAYOUT"]
+
+#: Bump when the chunk-file layout changes (part of the hashed configuration, so old chunks are not reused).
+CHUNK_LAYOUT = 2
+
+
+@dataclasses.dataclass
+class Plan:
+    """Everything needed to run any chunk of a simulation (built once by :func:`make_plan`)."""
+
+    scenario: Scenario
+    options: SimOptions
+    cfg: StepConfig
+    D: SimDesign
+    init: Init
+    info: dict
+    thresholds: np.ndarray
+    ks: np.ndarray
+    ws: np.ndarray
+    k_start: int
+    chunk: int
+    design_hash: str
+    cache: CompileCache
+
+    @property
+    def seed(self) -> int:
+        return self.options.seed
+
+    @property
+    def n(self) -> int:
+        return self.options.n
+
+    @property
+    def devices(self) -> int:
+        return self.options.devices
+
+    def config(self) -> dict[str, Any]:
+        """JSON-able configuration (hashed to guard resumed runs)."""
+        c = self.cfg
+        return {
+            "scenario": self.scenario.to_dict(), "seed": self.seed, "n": self.n, "chunk": self.chunk,
+            "persistence": c.persistence, "dtype": c.dtype, "layout": c.layout, "design_hash": self.design_hash,
+            "thresholds": self.thresholds.tolist(), "n_steps": c.n_steps, "dt": c.dt, "chunk_layout": CHUNK_LAYOUT,
+        }
+
+    def shared(self) -> Shared:
+        dt_ = np.dtype(self.cfg.dtype)
+        return Shared(thresholds=self.thresholds.astype(dt_), k_start=np.int32(self.k_start),
+                      noise_std=dt_.type(self.scenario.noise_std), amplitude=dt_.type(self.scenario.amplitude))
+
+
+def make_plan(design, scenario: Scenario | str, options: SimOptions, thresholds: Any = None,
+              cache: CompileCache | None = None) -> Plan:
+    """Validate the inputs and prepare the compiled-shape configuration of a run.
+
+    Raises
+    ------
+    ConfigError, DesignFileError
+        Naming the offending field.
+    """
+    o = options
+    sc = load_scenario(scenario) if isinstance(scenario, (str, Path)) else scenario
+    sc = sc.replace(horizon=o.horizon, dt=o.dt, eval_start=o.eval_start)
+    if o.dtype == "float64" and not jax.config.jax_enable_x64:
+        raise ConfigError("dtype float64 needs JAX's 64-bit mode: call lpvjax.runtime.configure() first "
+                          "(the CLI does), or use dtype float32")
+    if o.persistence > sc.n_steps:
+        raise ConfigError(f"persistence {o.persistence} exceeds the number of steps {sc.n_steps}")
+    D, info = prepare_design(design, sc.state_feedback, o.layout, o.dtype)
+    sensors, tracked = info["sensors"], info["tracked"]
+    # validate faults and references against the design now (one-line errors before any compile)
+    sc.realize(sensors, 0, 1, o.seed)
+    sc.reference_table(tracked)
+    p = info["p"]
+    thr = threshold_grid(p, thresholds)
+    K = sc.n_steps
+    ks = np.arange(K, dtype=np.int32)
+    ws = sc.reference_at(ks * sc.dt, tracked)
+    sat = sc.saturation_bounds()
+    chunk = int(min(o.chunk, o.n))
+    if o.devices > 1:
+        if jax.local_device_count() < o.devices:
+            raise ConfigError(f"devices = {o.devices} but JAX sees {jax.local_device_count()} devices; set "
+                              f"XLA_FLAGS=--xla_force_host_platform_device_count={o.devices} before starting")
+        chunk = int(math.ceil(chunk / o.devices) * o.devices)
+    cfg = StepConfig(
+        dt=float(sc.dt), n_steps=K, params=info["params"], coordinates=info["coordinates"], sigma=info["sigma"],
+        n=info["n"], m=info["m"], p=p, t=info["t"], h=info["h"], n_obs=info["n_obs"], bank_dims=info["bank_dims"],
+        psi_sensor=info["psi_sensor"], sensor_idx=info["sensor_idx"], tracked_idx=info["tracked_idx"],
+        r_phys=info["r_phys"], hold=sc.hold_steps, noise=sc.noise_std > 0,
+        state_feedback=sc.state_feedback, input_rotation=sc.input_rotation, integrator_init=sc.integrator_init,
+        saturation=None if sat is None else (tuple(sat[0].tolist()), tuple(sat[1].tolist())),
+        persistence=int(o.persistence), n_faults=len(sc.faults), J=thr.shape[1], dtype=o.dtype, layout=o.layout,
+    )
+    # initial observer states: s(0) = s_const - s_from_y @ y(0)
+    xi_hat0 = np.asarray(to_design_state(np.asarray(sc.xhat0, float), info["coordinates"]))
+    n, n_obs = info["n"], info["n_obs"]
+    s_const = np.zeros(n_obs)
+    s_from_y = np.zeros((n_obs, p))
+    s_const[:n] = xi_hat0
+    s_from_y[:n] = info["T2"]
+    for k in range(p):
+        off, dim = info["offsets"][k], info["bank_dims"][k]
+        s_const[off:off + dim] = info["Q"][k].T @ xi_hat0
+        s_from_y[off:off + dim] = info["T2k"][k] @ info["sel"][k]
+    np_dt = np.dtype(o.dtype)
+    init = Init(s_const=s_const.astype(np_dt), s_from_y=s_from_y.astype(np_dt), T2=info["T2"].astype(np_dt))
+    if sc.integrator_init == "bumpless" and info["m"] != info["t"]:
+        raise ConfigError(f"scenario.integrator_init = 'bumpless' needs as many inputs as tracked outputs "
+                          f"({info['m']} vs {info['t']}); use 'zero'")
+    return Plan(scenario=sc, options=o, cfg=cfg, D=D, init=init, info=info, thresholds=thr, ks=ks,
+                ws=ws.astype(np_dt), k_start=int(onset_step(sc.eval_start, sc.dt, K)), chunk=chunk,
+                design_hash=design_hash(design), cache=cache or COMPILE_CACHE)
+
+
+def realization_inputs(plan: Plan, start: int, count: int) -> tuple[RealInputs, dict[str, np.ndarray]]:
+    """Per-realization inputs of realizations ``start .. start+count-1`` and their drawn parameters."""
+    sc, cfg = plan.scenario, plan.cfg
+    drawn = sc.realize(plan.info["sensors"], start, count, plan.seed)
+    fp = to_params(drawn, cfg.dt, cfg.n_steps, np.dtype(cfg.dtype))
+    idx = np.arange(start, start + count)
+    k_on = fp.k_on.min(axis=1) if cfg.n_faults else np.full(count, cfg.n_steps + 1, np.int32)
+    k_split = np.minimum(k_on, onset_step(sc.split_at, cfg.dt, cfg.n_steps))   # min(fault onsets, split_at)
+    real = RealInputs(
+        key_d=np.asarray(realization_keys(plan.seed, idx, DISTURBANCE)),
+        key_n=np.asarray(realization_keys(plan.seed, idx, NOISE)),
+        faults=fp, k_split=k_split.astype(np.int32), x0=drawn["x0"].astype(np.dtype(cfg.dtype)),
+    )
+    return real, drawn
+
+
+def _pad(tree, size: int):
+    def f(a):
+        a = np.asarray(a)
+        if a.shape[0] == size:
+            return a
+        reps = np.repeat(a[-1:], size - a.shape[0], axis=0)
+        return np.concatenate([a, reps], axis=0)
+
+    return jax.tree_util.tree_map(f, tree)
+
+
+def run_chunk(plan: Plan, start: int, count: int) -> dict[str, np.ndarray]:
+    """Simulate realizations ``start .. start+count-1`` (padded to the plan's chunk size).
+
+    Returns NumPy arrays (the chunk-file layout): ``status (n,)``, ``peaks_<field> (n, p)``,
+    ``alarms_<field> (n, p, J)``, ``tracking_<field> (n, t)``, the drawn fault parameters ``fault_*``,
+    ``k_split`` and ``compile_s``.
+    """
+    real, drawn = realization_inputs(plan, start, count)
+    C = plan.chunk
+    real_p = _pad(real, C)
+    if plan.devices > 1:
+        real_p = jax.tree_util.tree_map(lambda a: a.reshape((plan.devices, C // plan.devices) + a.shape[1:]), real_p)
+    args = (plan.D, plan.init, real_p, plan.shared(), plan.ks, plan.ws)
+    fn, comp = plan.cache.get(plan.cfg, plan.devices, args)
+    st = fn(*args)
+    acc = st.acc
+    out = {"status": st.status}
+    out.update({f"peaks_{k}": v for k, v in acc.peaks._asdict().items()})
+    out.update({f"alarms_{k}": v for k, v in acc.alarms._asdict().items()})
+    out.update({f"tracking_{k}": v for k, v in acc.tracking._asdict().items()})
+    lead = 2 if plan.devices > 1 else 1
+    out = {k: np.asarray(v).reshape((C,) + np.shape(v)[lead:])[:count] for k, v in out.items()}
+    out.update({f"fault_{k}": v for k, v in drawn.items() if k != "x0"})
+    out["k_split"] = real.k_split
+    out["compile_s"] = np.array(comp)
+    return out
+
+
+def assemble(plan: Plan, parts: Sequence[dict[str, np.ndarray]], start: int = 0) -> SimResult:
+    """Build the result (table and named arrays) from chunk outputs (in order); ``meta`` is left empty."""
+    cat = {k: np.concatenate([p_[k] for p_ in parts], axis=0) for k in parts[0] if k != "compile_s"}
+    cfg = plan.cfg
+    N = cat["status"].shape[0]
+    K = cfg.n_steps
+    tab: dict[str, Any] = {"realization": np.arange(start, start + N)}
+    F = cfg.n_faults
+    typ = cat["fault_type"].reshape(N, F)
+    if F:
+        act = typ != NONE
+        on = np.where(act, cat["fault_onset"].reshape(N, F), np.inf)
+        prim = np.argmin(on, axis=1)
+        rows = np.arange(N)
+        has = act[rows, prim]
+        g = lambda key: cat[key].reshape(N, F)[rows, prim]  # noqa: E731
+        tab["fault_sensor"] = np.where(has, g("fault_sensor"), -1).astype(int)
+        tab["fault_type"] = np.where(has, np.array(FAULT_TYPES, dtype=object)[g("fault_type")], "none")
+        tab["magnitude"] = np.where(has, g("fault_magnitude"), 0.0)
+        tab["onset"] = np.where(has, g("fault_onset"), np.inf)
+        tab["end"] = np.where(has, g("fault_end"), np.inf)
+        tab["frequency"] = np.where(has, g("fault_frequency"), 0.0)
+        tab["n_faults"] = act.sum(axis=1)
+    else:
+        tab.update({"fault_sensor": np.full(N, -1), "fault_type": np.full(N, "none", dtype=object),
+                    "magnitude": np.zeros(N), "onset": np.full(N, np.inf), "end": np.full(N, np.inf),
+                    "frequency": np.zeros(N), "n_faults": np.zeros(N, int)})
+    k_split = np.minimum(cat["k_split"].astype(np.int64), K)
+    tab["split"] = np.where(k_split < K, k_split * cfg.dt, np.inf)
+    tab["status"] = np.array(STATUS, dtype=object)[cat["status"]]
+    if F > 1:
+        for i in range(F):
+            tab[f"slot{i}_type"] = np.array(FAULT_TYPES, dtype=object)[typ[:, i]]
+            for fld in ("sensor", "magnitude", "onset", "end", "frequency"):
+                tab[f"slot{i}_{fld}"] = cat[f"fault_{fld}"].reshape(N, F)[:, i]
+    nan_if_empty = lambda v: np.where(np.isneginf(v), np.nan, np.asarray(v, float))  # noqa: E731
+    peaks = Peaks(*(nan_if_empty(cat[f"peaks_{k}"]) for k in Peaks._fields))
+    n_pre = np.clip(k_split - plan.k_start, 0, None)[:, None]
+    n_post = (K - np.maximum(k_split, plan.k_start))[:, None]
+    sse_pre, sse_post = (np.asarray(cat[f"tracking_{k}"], float) for k in ("sse_pre", "sse_post"))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        tracking = TrackingErrors(
+            rmse_pre=np.where(n_pre > 0, np.sqrt(sse_pre / np.maximum(n_pre, 1)), np.nan),
+            rmse_post=np.where(n_post > 0, np.sqrt(sse_post / np.maximum(n_post, 1)), np.nan),
+            peak_pre=nan_if_empty(cat["tracking_peak_pre"]), peak_post=nan_if_empty(cat["tracking_peak_post"]))
+    alarms = Alarms(*(np.asarray(cat[f"alarms_{k}"], float) for k in Alarms._fields))
+    return SimResult(table=pd.DataFrame(tab), peaks=peaks, alarms=alarms, thresholds=plan.thresholds.copy(),
+                     tracking=tracking, meta={})
+
+
+def simulate_traces(plan: Plan, count: int, start: int = 0) -> dict[str, np.ndarray]:
+    """Full time series of realizations ``start .. start+count-1`` (for plots; memory ``count x K``).
+
+    Returns arrays ``t (K,)``, ``w (K, t)``, ``x`` (count, K, 12, physical), ``xhat``
+    (count, K, 12, physical, from the main observer), ``y`` (count, K, p),
+    ``u`` (count, K, 4), ``r`` (count, K, p), ``d`` (count, K), ``rho`` (count, K, h),
+    ``f`` (count, K, F).
+    """
+    real, _ = realization_inputs(plan, start, count)
+    args = (plan.D, plan.init, real, plan.shared(), plan.ks, plan.ws)
+    _, out = plan.cache.get_traces(plan.cfg, args)(*args)
+    n = plan.cfg.n
+    T2 = np.asarray(plan.info["T2"], np.asarray(out["s"]).dtype)
+    xi_hat = np.asarray(out["s"])[..., :n] + np.asarray(out["y"]) @ T2.T
+    coords = plan.cfg.coordinates
+    xhat = jax.vmap(jax.vmap(lambda v: from_design_state(v, coords)))(xi_hat)
+    res = {k: np.asarray(out[k]) for k in ("x", "y", "u", "r", "d", "f", "rho")}
+    res["xhat"] = np.asarray(xhat)
+    res["t"] = plan.ks * plan.cfg.dt
+    res["w"] = np.asarray(plan.ws)
+    return res
+
+
+def _open_store(chunk_dir: str | Path, conf: dict, chash: str) -> Path:
+    store = Path(chunk_dir)
+    store.mkdir(parents=True, exist_ok=True)
+    cfile = store / "config.json"
+    if cfile.exists():
+        old = json.loads(cfile.read_text()).get("config_hash")
+        if old != chash:
+            raise ConfigError(f"{store} holds chunks of another configuration (hash {old}, now {chash}); "
+                              "use a fresh --out folder or delete its chunks/")
+    else:
+        atomic_write_json(cfile, {"config_hash": chash, "config": conf})
+    return store
+
+
+def simulate(design, scenario: Scenario | str, options: SimOptions | None = None, *, thresholds: Any = None,
+             chunk_dir: str | Path | None = None, progress: bool | Progress | None = None,
+             cache: CompileCache | None = None, **overrides: Any) -> SimResult:
+    """Monte Carlo closed-loop simulation of ``options.n`` realizations of a scenario.
+
+    Parameters
+    ----------
+    design : Design
+        Loaded or synthesized design (``.arrays``, ``.meta``, ``.hash``).
+    scenario : Scenario or str
+        A :class:`~lpvjax.sim.scenarios.Scenario`, a built-in name or a TOML path.
+    options : SimOptions, optional
+        How to run it; keyword ``overrides`` (``n=100, seed=1, ...``) build or change it.
+    thresholds : array_like, optional
+        ``(p,)`` thresholds (column 0 of the grid) or a full ``(p, J)`` grid; default log-spaced grid.
+    chunk_dir : path, optional
+        Save each finished chunk there (atomically) and reuse chunks already there (resume); refuses
+        chunks of a different configuration.
+    progress : bool or Progress, optional
+        ``True``: progress bar on stderr.
+    cache : CompileCache, optional
+        Where compiled functions are kept (default: the process's cache).
+
+    Returns
+    -------
+    SimResult
+
+    Raises
+    ------
+    ConfigError, DesignFileError
+    """
+    options = (options or SimOptions()).replace(**overrides) if overrides else (options or SimOptions())
+    t_wall = time.perf_counter()
+    plan = make_plan(design, scenario, options, thresholds, cache)
+    n = options.n
+    conf = plan.config()
+    chash = config_hash(conf)
+    store = _open_store(chunk_dir, conf, chash) if chunk_dir is not None else None
+    prog = progress if isinstance(progress, Progress) else Progress(n, "realizations", enabled=bool(progress))
+    parts, compile_s, computed, resumed = [], 0.0, 0, 0
+    t_run = time.perf_counter()
+    for ci, a in enumerate(range(0, n, plan.chunk)):
+        cnt = min(plan.chunk, n - a)
+        path = store / f"chunk_{ci:06d}.npz" if store is not None else None
+        if path is not None and path.exists():
+            with np.load(path, allow_pickle=False) as z:
+                part = {k: z[k] for k in z.files}
+            resumed += 1
+            prog.update(cnt, computed=False)
+        else:
+            part = run_chunk(plan, a, cnt)
+            compile_s += float(part["compile_s"])
+            computed += 1
+            if path is not None:
+                atomic_savez(path, **part)
+            prog.update(cnt, exclude=float(part["compile_s"]))
+        parts.append(part)
+    res = assemble(plan, parts)
+    del parts
+    bad = res.table["status"] != "ok"
+    run_s = max(time.perf_counter() - t_run - compile_s, 1e-12)
+    meta = {
+        "persistence": plan.cfg.persistence, "eval_start": plan.scenario.eval_start,
+        "horizon": plan.scenario.horizon, "dt": plan.scenario.dt, "n_steps": plan.cfg.n_steps, "seed": plan.seed,
+        "n": n, "chunk": plan.chunk, "dtype": options.dtype, "layout": options.layout, "devices": options.devices,
+        "scenario": plan.scenario.to_dict(), "scenario_name": plan.scenario.name,
+        "design_hash": plan.design_hash, "config_hash": chash,
+        "sensors": plan.info["sensors"], "tracked": plan.info["tracked"],
+        "incidence": np.asarray(design_arrays(design)["incidence"]).tolist(),
+        "status_counts": {s: int((res.table["status"] == s).sum()) for s in STATUS},
+        "versions": versions(), "compile_s": compile_s,
+        "realizations_per_s": (n - resumed * plan.chunk) / run_s if computed else None,
+        "chunks_computed": computed, "chunks_resumed": resumed,
+    }
+    if bad.any():
+        meta["warning"] = f"{int(bad.sum())} realizations not ok (diverged/nonfinite): flagged in 'status'"
+    if options.traces:
+        res.traces = simulate_traces(plan, min(options.traces, n))
+    meta["wall_s"] = time.perf_counter() - t_wall
+    res.meta = meta
+    return res

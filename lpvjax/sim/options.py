@@ -1,0 +1,76 @@
+"""Run options of a simulation: one frozen, validated object built the same way by the CLI and the library."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+from ..checks import check_int
+from ..errors import ConfigError
+from .prepare import LAYOUTS
+
+__all__ = ["SimOptions", "DEFAULT_PERSISTENCE", "DTYPES"]
+
+DEFAULT_PERSISTENCE = 1
+DTYPES = ("float64", "float32")
+
+
+@dataclasses.dataclass(frozen=True)
+class SimOptions:
+    """How to run a scenario (what to run is the :class:`~lpvjax.sim.scenarios.Scenario`).
+
+    Attributes
+    ----------
+    n : int
+        Number of realizations (indices ``0 .. n-1``).
+    seed : int
+        Base seed (realization ``r`` uses ``fold_in(PRNGKey(seed), r)``).
+    chunk : int
+        Realizations per compiled call (memory is bounded by ``chunk``; results do not depend on it).
+    persistence : int
+        Consecutive samples above a threshold that raise an alarm (static).
+    dtype : {"float64", "float32"}
+    traces : int
+        Also return the full time series of the first ``traces`` realizations.
+    horizon, dt, eval_start : float, optional
+        Override the scenario's values (s).
+    layout : {"fused", "blocks"}
+        Observer update as one fused block product or one product per observer (same numbers).
+    devices : int
+        Split each chunk over this many JAX devices.
+
+    Raises
+    ------
+    ConfigError
+        On construction, naming the field.
+    """
+
+    n: int = 1000
+    seed: int = 0
+    chunk: int = 1024
+    persistence: int = DEFAULT_PERSISTENCE
+    dtype: str = "float64"
+    traces: int = 0
+    horizon: float | None = None
+    dt: float | None = None
+    eval_start: float | None = None
+    layout: str = "fused"
+    devices: int = 1
+
+    def __post_init__(self) -> None:
+        for name in ("n", "chunk", "persistence", "devices"):
+            check_int(getattr(self, name), name, 1)
+        check_int(self.seed, "seed", 0)
+        check_int(self.traces, "traces", 0)
+        if self.dtype not in DTYPES:
+            raise ConfigError(f"dtype must be one of {DTYPES}, got {self.dtype!r}")
+        if self.layout not in LAYOUTS:
+            raise ConfigError(f"layout must be one of {LAYOUTS}, got {self.layout!r}")
+        for name in ("horizon", "dt", "eval_start"):
+            v = getattr(self, name)
+            if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ConfigError(f"{name}: must be a finite number >= 0 s, got {v!r}")
+
+    def replace(self, **changes) -> "SimOptions":
+        """A validated copy with some fields changed."""
+        return dataclasses.replace(self, **changes)

@@ -1,0 +1,228 @@
+"""Design preparation: a saved design arranged once, on the host, into the few dense matrices the step uses.
+
+The on-line step is a handful of wide products (row-vector convention ``v @ M``): ``[s; eps; y] @ M1`` gives
+every vertex controller output (Eq. 9) and every GOS residual vector (Eq. 34), ``[s; mu~; y] @ M2`` every
+vertex's observer derivative (Eq. 6, 34), ``[s; y] @ Mt`` the tracked outputs (Eq. 8); the scheduling blend
+(Eq. 47) follows the products.  :class:`StepConfig` holds what fixes shapes and branches (static under
+``jit``); everything else is a traced array.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from ..design.model import STATE_NAMES, QuadrotorParams
+from ..errors import ConfigError, DesignFileError
+
+__all__ = ["StepConfig", "SimDesign", "LAYOUTS", "prepare_design", "check_design", "design_hash",
+           "design_names", "design_params", "design_arrays", "design_meta"]
+
+LAYOUTS = ("fused", "blocks")
+
+
+@dataclasses.dataclass(frozen=True)
+class StepConfig:
+    """Static (compile-time) configuration of :func:`step` (hashable)."""
+
+    dt: float
+    n_steps: int
+    params: QuadrotorParams
+    coordinates: str
+    sigma: float
+    n: int
+    m: int
+    p: int
+    t: int
+    h: int
+    n_obs: int                      # n + sum n_k
+    bank_dims: tuple[int, ...]
+    psi_sensor: int                 # index of psi in y
+    sensor_idx: tuple[int, ...]     # physical state of each sensor
+    tracked_idx: tuple[int, ...]
+    r_phys: tuple[float, ...]       # R d entering the physical state derivative (R = e1)
+    hold: int
+    noise: bool                     # sensor noise on (a branch); its level is traced (Shared.noise_std)
+    state_feedback: str
+    input_rotation: str
+    integrator_init: str
+    saturation: tuple[tuple[float, ...], tuple[float, ...]] | None
+    persistence: int
+    n_faults: int
+    J: int
+    dtype: str
+    layout: str
+
+
+class SimDesign(NamedTuple):
+    """Design matrices arranged for the on-line step (row-vector convention ``v @ M``)."""
+
+    psi_vertices: Any   # (h,)
+    Dd: Any             # (p,)   D_d (q = 1)
+    u_eq: Any           # (m,)
+    M1: Any             # (n_obs + t + p [+ n], h m + p (p-1)): controller per vertex and residual vectors
+    M2: Any             # fused: (n_obs + m + p, h n_obs); blocks: tuple of (n_k + m + p, h n_k)
+    Mt: Any             # (n_obs + p, t): tracked outputs (measured, or estimated when not a sensor)
+    T2psi: Any          # (p,) row 3 of T2: psi_hat = z[3] + T2psi @ y
+    K: Any              # (h, m, n + t) controller vertices (bumpless eps(0))
+
+
+def design_arrays(design) -> dict[str, np.ndarray]:
+    """The arrays of a :class:`~lpvjax.design.Design` (or of a ``{"arrays", "meta"}`` dict)."""
+    return design.arrays if hasattr(design, "arrays") else design["arrays"]
+
+
+def design_meta(design) -> dict[str, Any]:
+    """The metadata of a design (see :func:`design_arrays`)."""
+    return design.meta if hasattr(design, "meta") else design["meta"]
+
+
+def design_hash(design) -> str:
+    h = getattr(design, "hash", None)
+    if h is None and isinstance(design, dict):
+        h = design.get("hash")
+    return str(h) if h is not None else ""
+
+
+def design_names(design) -> tuple[list[str], list[str]]:
+    """Sensor and tracked-output names of a design."""
+    meta, a = design_meta(design), design_arrays(design)
+    sensors = meta.get("sensors") or [STATE_NAMES[i] for i in a["sensor_idx"]]
+    tracked = meta.get("tracked") or [STATE_NAMES[i] for i in a["tracked_idx"]]
+    return list(sensors), list(tracked)
+
+
+def design_params(design) -> QuadrotorParams:
+    meta = design_meta(design)
+    cfg = meta.get("config", {})
+    return QuadrotorParams(**cfg.get("params", meta.get("params", {})))
+
+
+def check_design(design) -> None:
+    """Shape checks of the arrays the simulator uses (one-line :class:`DesignFileError`)."""
+    a = design_arrays(design)
+    meta = design_meta(design)
+    if meta.get("layout_version") != 1:
+        raise DesignFileError(f"design layout_version {meta.get('layout_version')!r} is not 1; re-run 'lpvjax design'")
+    need = ["psi_vertices", "sigma", "R", "C", "Dd", "sensor_idx", "tracked_idx", "u_eq", "observer_N",
+            "observer_G", "observer_L", "observer_T2", "observer_W", "controller_K", "incidence"]
+    missing = [k for k in need if k not in a]
+    if missing:
+        raise DesignFileError(f"design lacks arrays {missing}; re-run 'lpvjax design'")
+    p = a["C"].shape[0]
+    for k in range(p):
+        for s in ("N", "G", "L", "T2", "W", "C", "Q", "sensors"):
+            if f"bank{k}_{s}" not in a:
+                raise DesignFileError(f"design lacks bank{k}_{s} (GOS member without sensor {k}); re-run 'lpvjax design'")
+    if a["Dd"].shape[1] != 1:
+        raise DesignFileError(f"design Dd has {a['Dd'].shape[1]} disturbance columns; the simulator supports q = 1")
+    h, n, _ = a["observer_N"].shape
+    if a["controller_K"].shape != (h, a["u_eq"].shape[0], n + len(a["tracked_idx"])):
+        raise DesignFileError(f"design controller_K has shape {a['controller_K'].shape}, expected "
+                              f"({h}, {a['u_eq'].shape[0]}, {n + len(a['tracked_idx'])})")
+    sensors, _ = design_names(design)
+    if "psi" not in sensors:
+        raise DesignFileError("design sensors do not include 'psi' (the observers are scheduled on the measured yaw)")
+    R = np.asarray(a["R"])
+    if not np.allclose(R, R[:1]):
+        raise DesignFileError("design R differs between vertices; the simulator needs one R")
+    rotated = [4, 5, 9, 10]
+    if meta.get("coordinates", "heading") == "heading" and np.any(R[0, rotated] != 0):
+        raise DesignFileError("design R acts on rotated (tilt) states; the simulator needs R on unrotated states")
+
+
+def prepare_design(design, state_feedback: str = "estimated", layout: str = "fused",
+                   dtype: str = "float64") -> tuple[SimDesign, dict[str, Any]]:
+    """Arrange a design for :func:`step`: ``(SimDesign of NumPy arrays, static info)``.
+
+    The matrices fold the coordinate selections of ``docs/interfaces.md`` into
+    a few dense products: ``[s; eps; y] @ M1`` gives every vertex controller
+    output ``mu~_j`` and every residual vector, ``[s; mu~; y] @ M2`` every
+    vertex's observer derivative; the ``rho`` blend follows the products.
+    """
+    check_design(design)
+    if layout not in LAYOUTS:
+        raise ConfigError(f"layout must be one of {LAYOUTS}, got {layout!r}")
+    a = {k: np.asarray(v) for k, v in design_arrays(design).items()}
+    h, n, _ = a["observer_N"].shape
+    m = a["u_eq"].shape[0]
+    p = a["C"].shape[0]
+    t = len(a["tracked_idx"])
+    dims = [a[f"bank{k}_N"].shape[1] for k in range(p)]
+    offs = np.cumsum([n] + dims)[:-1].tolist()    # offset of each member in s
+    n_obs = n + sum(dims)
+    sel = []
+    for k in range(p):
+        S = np.zeros((p - 1, p))
+        S[np.arange(p - 1), a[f"bank{k}_sensors"].astype(int)] = 1.0
+        sel.append(S)
+    K = a["controller_K"]
+    T2 = a["observer_T2"]
+    true_fb = state_feedback == "true"
+    rows1 = n_obs + t + p + (n if true_fb else 0)
+    M1 = np.zeros((rows1, h * m + p * (p - 1)))
+    ie, iy, ix = n_obs, n_obs + t, n_obs + t + p
+    for j in range(h):
+        Kx, Ke = K[j][:, :n], K[j][:, n:]
+        c = slice(j * m, (j + 1) * m)
+        if true_fb:
+            M1[ix:ix + n, c] = Kx.T
+        else:
+            M1[:n, c] = Kx.T
+            M1[iy:iy + p, c] = (Kx @ T2).T
+        M1[ie:ie + t, c] = Ke.T
+    for k in range(p):
+        W, Ck, T2k = a[f"bank{k}_W"], a[f"bank{k}_C"], a[f"bank{k}_T2"]
+        c = slice(h * m + k * (p - 1), h * m + (k + 1) * (p - 1))
+        M1[offs[k]:offs[k] + dims[k], c] = -(W @ Ck).T
+        M1[iy:iy + p, c] = (W @ (np.eye(p - 1) - Ck @ T2k) @ sel[k]).T
+    # observer derivatives (Eq. 6, 34)
+    members = [(0, n, a["observer_N"], a["observer_G"], a["observer_L"], np.eye(p))]
+    members += [(offs[k], dims[k], a[f"bank{k}_N"], a[f"bank{k}_G"], a[f"bank{k}_L"], sel[k]) for k in range(p)]
+    if layout == "fused":
+        M2 = np.zeros((n_obs + m + p, h * n_obs))
+        for off, dim, N, G, L, S in members:
+            for i in range(h):
+                c = slice(i * n_obs + off, i * n_obs + off + dim)
+                M2[off:off + dim, c] = N[i].T
+                M2[n_obs:n_obs + m, c] = G[i].T
+                M2[n_obs + m:, c] = (L[i] @ S).T
+    else:
+        blocks = []
+        for off, dim, N, G, L, S in members:
+            B = np.zeros((dim + m + p, h * dim))
+            for i in range(h):
+                c = slice(i * dim, (i + 1) * dim)
+                B[:dim, c] = N[i].T
+                B[dim:dim + m, c] = G[i].T
+                B[dim + m:, c] = (L[i] @ S).T
+            blocks.append(B)
+        M2 = tuple(blocks)
+    # tracked outputs (Eq. 8): measured when a sensor, else the main estimate z + T2 y
+    sidx = [int(i) for i in a["sensor_idx"]]
+    Mt = np.zeros((n_obs + p, t))
+    for j, i in enumerate(int(v) for v in a["tracked_idx"]):
+        if i in sidx:
+            Mt[n_obs + sidx.index(i), j] = 1.0
+        else:
+            Mt[i, j] = 1.0
+            Mt[n_obs:, j] = T2[i]
+    np_dtype = np.dtype(dtype)
+    cast = lambda v: v.astype(np_dtype)  # noqa: E731
+    sd = SimDesign(
+        psi_vertices=cast(a["psi_vertices"].astype(float)), Dd=cast(a["Dd"][:, 0]), u_eq=cast(a["u_eq"]),
+        M1=cast(M1), M2=tuple(cast(b) for b in M2) if isinstance(M2, tuple) else cast(M2), Mt=cast(Mt),
+        T2psi=cast(T2[3]), K=cast(K),
+    )
+    sensors, tracked = design_names(design)
+    info = {
+        "h": h, "n": n, "m": m, "p": p, "t": t, "n_obs": n_obs, "bank_dims": tuple(dims), "offsets": offs,
+        "sigma": float(a["sigma"]), "psi_sensor": sensors.index("psi"), "sensor_idx": tuple(sidx),
+        "tracked_idx": tuple(int(v) for v in a["tracked_idx"]), "r_phys": tuple(float(v) for v in a["R"][0, :, 0]),
+        "coordinates": design_meta(design).get("coordinates", "heading"), "params": design_params(design),
+        "sensors": sensors, "tracked": tracked, "T2": T2,
+        "Q": [a[f"bank{k}_Q"] for k in range(p)], "T2k": [a[f"bank{k}_T2"] for k in range(p)], "sel": sel,
+    }
+    return sd, info

@@ -1,0 +1,316 @@
+"""Plain NumPy reference of one realization (a check of the JAX batch, not a fast path).
+
+Everything here is written again from the equations, without the JAX code:
+its own Eq. 3 right-hand side, RK4, scheduling (Eq. 47), heading-frame
+coordinate maps (ERRATA 15a), fault signals (Eq. 33), observers on the raw
+design arrays (Eq. 6, 34, 35, not the fused matrices of :mod:`lpvjax.simulate`),
+controller (Eq. 9) and the streaming evaluation, in a Python loop over time.
+Only the random numbers are shared: the disturbance and noise sequences come
+from :func:`lpvjax.sim.rng.disturbance_sequence` / ``noise_sequence`` and the
+fault slots from :meth:`lpvjax.scenarios.Scenario.realize`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from ..design.model import QuadrotorParams
+from .faults import BIAS, DRIFT, GAIN, INTERMITTENT, NONE, SINUSOID, STUCK, STEP_SLACK
+from .rng import disturbance_sequence, noise_sequence
+
+STATUS = ("ok", "diverged", "nonfinite")
+
+
+def np_dynamics(x: np.ndarray, u: np.ndarray, prm) -> np.ndarray:
+    """Eq. 3 (ERRATA 1-2) in NumPy, state order of Eq. 1."""
+    m, g, Ix, Iy, Iz, d = prm.mass, prm.g, prm.Ix, prm.Iy, prm.Iz, prm.arm
+    psi, th, ph = x[3], x[4], x[5]
+    p, q, r = x[9], x[10], x[11]
+    cps, sps = math.cos(psi), math.sin(psi)
+    cth, sth = math.cos(th), math.sin(th)
+    cph, sph = math.cos(ph), math.sin(ph)
+    u1 = u[0]
+    return np.array([
+        x[6], x[7], x[8],
+        (q * sph + r * cph) / cth,
+        q * cph - r * sph,
+        p + (q * sph + r * cph) * sth / cth,
+        -(cph * cps * sth + sph * sps) * u1 / m,
+        -(cph * sth * sps - cps * sph) * u1 / m,
+        g - cth * cph * u1 / m,
+        (Iy - Iz) / Ix * q * r + d / Ix * u[1],
+        (Iz - Ix) / Iy * p * r + d / Iy * u[2],
+        (Ix - Iy) / Iz * p * q + u[3] / Iz,
+    ])
+
+
+def np_rk4(x, u, dt, prm, extra):
+    f = lambda z: np_dynamics(z, u, prm) + extra  # noqa: E731
+    k1 = f(x)
+    k2 = f(x + 0.5 * dt * k1)
+    k3 = f(x + 0.5 * dt * k2)
+    k4 = f(x + dt * k3)
+    return x + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+def np_scheduling(psi: float, verts: np.ndarray, sigma: float) -> np.ndarray:
+    mu = np.array([math.exp(-0.5 * ((psi - v) / sigma) ** 2) for v in verts])
+    if mu.sum() == 0.0:  # far from every vertex: fall back to the log-domain form
+        a = -0.5 * ((psi - verts) / sigma) ** 2
+        mu = np.exp(a - a.max())
+    return mu / mu.sum()
+
+
+def _S(psi: float) -> np.ndarray:
+    c, s = math.cos(psi), math.sin(psi)
+    return np.array([[c, s], [s, -c]])
+
+
+def np_to_design(x: np.ndarray, coords: str) -> np.ndarray:
+    if coords == "paper":
+        return x.copy()
+    S = _S(x[3])
+    xi = x.copy()
+    xi[4:6] = -S @ x[[4, 5]]
+    xi[9:11] = -S @ x[[10, 9]]
+    return xi
+
+
+def np_from_design(xi: np.ndarray, coords: str) -> np.ndarray:
+    if coords == "paper":
+        return xi.copy()
+    S = _S(xi[3])
+    x = xi.copy()
+    x[4:6] = -S @ xi[4:6]
+    qp = -S @ xi[9:11]
+    x[10], x[9] = qp[0], qp[1]
+    return x
+
+
+def np_to_physical(mu: np.ndarray, psi: float, coords: str, prm) -> np.ndarray:
+    if coords == "paper":
+        return mu.copy()
+    ibar = 0.5 * (prm.Ix + prm.Iy)
+    w = -_S(psi) @ mu[1:3] * (prm.arm / ibar)
+    return np.array([mu[0], w[1] * prm.Ix / prm.arm, w[0] * prm.Iy / prm.arm, mu[3]])
+
+
+def np_to_design_input(u: np.ndarray, psi: float, coords: str, prm) -> np.ndarray:
+    if coords == "paper":
+        return u.copy()
+    ibar = 0.5 * (prm.Ix + prm.Iy)
+    v = -_S(psi) @ np.array([prm.arm / prm.Iy * u[2], prm.arm / prm.Ix * u[1]]) * (ibar / prm.arm)
+    return np.array([u[0], v[0], v[1], u[3]])
+
+
+def np_fault(typ, k, t, k_on, k_end, onset, a, freq, duty, y_s, stuck):
+    """Fault signal of one slot (Eq. 33, table in :mod:`lpvjax.faults`)."""
+    if k < k_on:
+        stuck = y_s
+    if typ == NONE or not (k_on <= k < k_end):
+        return 0.0, stuck
+    tau = t - onset
+    if typ == BIAS:
+        return a, stuck
+    if typ == DRIFT:
+        return a * tau, stuck
+    if typ == SINUSOID:
+        return a * math.sin(2 * math.pi * freq * tau), stuck
+    if typ == STUCK:
+        return stuck - y_s, stuck
+    if typ == GAIN:
+        return a * y_s, stuck
+    if typ == INTERMITTENT:
+        ph = freq * tau
+        return (a if ph - math.floor(ph) < duty else 0.0), stuck
+    raise ValueError(typ)
+
+
+def _step_index(t: float, dt: float, K: int) -> int:
+    if not math.isfinite(t):
+        return K + 1
+    return int(min(max(math.ceil(t / dt - STEP_SLACK), 0), K + 1))
+
+
+def reference_run(design, scenario, index: int, seed: int, thresholds: np.ndarray, persistence: int,
+                  keep_traces: bool = False, plant: str = "nonlinear") -> dict[str, Any]:
+    """Simulate realization ``index`` of ``scenario`` with a Python loop.
+
+    ``plant="nonlinear"`` (default) integrates Eq. 3 as the JAX batch does;
+    ``plant="linear"`` integrates the design's own LPV model (Eq. 4) in
+    design coordinates, ``xi' = sum_i rho_i(psi) (A_i xi + B_i mu~ + R_i d)``,
+    with the design input applied exactly: on it the GOS residuals are
+    exactly decoupled from the input and from the sensor each member omits.
+
+    Returns a dict with ``status``, ``peak_pre``, ``peak_post``, ``ppeak_pre``, ``ppeak_post`` (p,),
+    ``first_alarm_pre``, ``first_alarm_post``, ``alarm_time_pre`` (p, J),
+    ``track_rmse_pre``, ``track_rmse_post``, ``track_peak_pre``, ``track_peak_post`` (t,),
+    and, with ``keep_traces``, ``x``, ``y``, ``u``, ``r`` (K, ...).
+    """
+    A = {k: np.asarray(v) for k, v in design.arrays.items()}
+    meta = design.meta
+    prm = QuadrotorParams(**meta["config"]["params"])
+    coords = meta.get("coordinates", "heading")
+    sensors = list(meta["sensors"])
+    tracked = list(meta["tracked"])
+    sidx = [int(i) for i in A["sensor_idx"]]
+    tidx = [int(i) for i in A["tracked_idx"]]
+    p, n = A["C"].shape
+    t_n = len(tidx)
+    verts, sigma = A["psi_vertices"], float(A["sigma"])
+    u_eq = A["u_eq"]
+    Dd = A["Dd"][:, 0]
+    Rphys = A["R"][0, :, 0]
+    K = scenario.n_steps
+    dt = scenario.dt
+    psi_i = sensors.index("psi")
+    drawn = scenario.realize(sensors, index, 1, seed)
+    F = drawn["type"].shape[1]
+    slots = [dict(type=int(drawn["type"][0, i]), sensor=int(drawn["sensor"][0, i]),
+                  onset=float(drawn["onset"][0, i]), end=float(drawn["end"][0, i]),
+                  a=float(drawn["magnitude"][0, i]), freq=float(drawn["frequency"][0, i]),
+                  duty=float(drawn["duty"][0, i])) for i in range(F)]
+    for s in slots:
+        act = s["type"] != NONE
+        s["k_on"] = _step_index(s["onset"] if act else math.inf, dt, K)
+        s["k_end"] = _step_index(s["end"] if act else math.inf, dt, K)
+        if not act:
+            s["onset"] = 0.0
+    k_onset = min([s["k_on"] for s in slots if s["type"] != NONE], default=K + 1)
+    k_start = _step_index(scenario.eval_start, dt, K)
+    d_seq = disturbance_sequence(seed, index, K, scenario.hold_steps, scenario.amplitude)
+    n_seq = noise_sequence(seed, index, K, p, scenario.noise_std)
+    w_seq = scenario.reference_at(np.arange(K) * dt, tracked)
+    bounds = scenario.saturation_bounds()
+    members = [{"N": A[f"bank{k}_N"], "G": A[f"bank{k}_G"], "L": A[f"bank{k}_L"], "T2": A[f"bank{k}_T2"],
+                "W": A[f"bank{k}_W"], "C": A[f"bank{k}_C"], "Q": A[f"bank{k}_Q"],
+                "sel": A[f"bank{k}_sensors"].astype(int)} for k in range(p)]
+    Kc = A["controller_K"]
+    N0, G0, L0, T2 = A["observer_N"], A["observer_G"], A["observer_L"], A["observer_T2"]
+
+    def sense(x, k, stuck):
+        t = k * dt
+        yc = x[sidx] + Dd * d_seq[k] + n_seq[k]
+        y = yc.copy()
+        for i, s in enumerate(slots):
+            if s["type"] == NONE:
+                continue
+            f, stuck[i] = np_fault(s["type"], k, t, s["k_on"], s["k_end"], s["onset"], s["a"], s["freq"],
+                                   s["duty"], yc[s["sensor"]], stuck[i])
+            y[s["sensor"]] += f
+        return y, stuck
+
+    x = np.asarray(drawn["x0"][0], float).copy()
+    xi_hat0 = np_to_design(np.asarray(scenario.xhat0, float), coords)
+    yc0 = x[sidx] + Dd * d_seq[0] + n_seq[0]
+    stuck = [yc0[s["sensor"]] if s["type"] != NONE else 0.0 for s in slots]
+    y0, stuck = sense(x, 0, stuck)
+    z = xi_hat0 - T2 @ y0
+    zb = [mb["Q"].T @ xi_hat0 - mb["T2"] @ y0[mb["sel"]] for mb in members]
+    eps = np.zeros(t_n)
+    if scenario.integrator_init == "bumpless":   # mu~(0) = 0 (docs/interfaces.md)
+        rho0 = np_scheduling(y0[psi_i], verts, sigma)
+        Kb = sum(rho0[j] * Kc[j] for j in range(len(rho0)))
+        fb0 = np_to_design(x, coords) if scenario.state_feedback == "true" else z + T2 @ y0
+        eps = -np.linalg.solve(Kb[:, n:], Kb[:, :n] @ fb0)
+    J = thresholds.shape[1]
+    hist: list[np.ndarray] = []
+    out = {"peak_pre": np.full(p, -np.inf), "peak_post": np.full(p, -np.inf), "ppeak_pre": np.full(p, -np.inf),
+           "ppeak_post": np.full(p, -np.inf), "first_alarm_pre": np.full((p, J), np.inf),
+           "first_alarm_post": np.full((p, J), np.inf), "alarm_time_pre": np.zeros((p, J))}
+    sse_pre, sse_post = np.zeros(t_n), np.zeros(t_n)
+    tpk_pre, tpk_post = np.full(t_n, -np.inf), np.full(t_n, -np.inf)
+    n_pre = n_post = 0
+    status = 0
+    tr: dict[str, list] = {"x": [], "y": [], "u": [], "r": []}
+    for k in range(K):
+        t = k * dt
+        y, stuck = sense(x, k, stuck)
+        rho = np_scheduling(y[psi_i], verts, sigma)
+        xhat = z + T2 @ y
+        r = np.zeros(p)
+        for j, mb in enumerate(members):
+            yk = y[mb["sel"]]
+            zhat = zb[j] + mb["T2"] @ yk
+            r[j] = np.linalg.norm(mb["W"] @ (yk - mb["C"] @ zhat))          # Eq. 35
+        fb = np_to_design(x, coords) if scenario.state_feedback == "true" else xhat
+        xc = np.concatenate([fb, eps])
+        mu = sum(rho[j] * (Kc[j] @ xc) for j in range(len(rho)))              # Eq. 9
+        psi_u = xhat[3] if scenario.input_rotation == "estimated" else y[psi_i]
+        u = np_to_physical(u_eq + mu, psi_u, coords, prm)
+        if bounds is not None:
+            u = np.clip(u, bounds[0], bounds[1])
+            mu = np_to_design_input(u, psi_u, coords, prm) - u_eq
+        y_t = np.array([y[sidx.index(i)] if i in sidx else xhat[i] for i in tidx])
+        # evaluation at t_k
+        in_pre = k_start <= k < k_onset
+        in_post = k >= max(k_onset, k_start)
+        hist.append(r)
+        if len(hist) > persistence:
+            hist.pop(0)
+        window = hist if len(hist) == persistence else hist + [np.zeros(p)] * (persistence - len(hist))
+        pr = np.min(np.array(window), axis=0)
+        alarm = pr[:, None] > thresholds
+        if in_pre:
+            out["peak_pre"] = np.maximum(out["peak_pre"], r)
+            out["ppeak_pre"] = np.maximum(out["ppeak_pre"], pr)
+            out["first_alarm_pre"] = np.where(alarm & np.isinf(out["first_alarm_pre"]), t, out["first_alarm_pre"])
+            out["alarm_time_pre"] = out["alarm_time_pre"] + np.where(alarm, dt, 0.0)
+        if in_post:
+            out["peak_post"] = np.maximum(out["peak_post"], r)
+            out["ppeak_post"] = np.maximum(out["ppeak_post"], pr)
+            out["first_alarm_post"] = np.where(alarm & np.isinf(out["first_alarm_post"]), t, out["first_alarm_post"])
+        e = x[tidx] - w_seq[k]
+        if in_pre:
+            sse_pre += e * e
+            tpk_pre = np.maximum(tpk_pre, np.abs(e))
+            n_pre += 1
+        if in_post:
+            sse_post += e * e
+            tpk_post = np.maximum(tpk_post, np.abs(e))
+            n_post += 1
+        if keep_traces:
+            tr["x"].append(x.copy()), tr["y"].append(y.copy()), tr["u"].append(u.copy()), tr["r"].append(r.copy())
+        # updates (plant RK4; observers and integrator explicit Euler)
+        if plant == "linear":
+            xi = np_to_design(x, coords)
+            dk = d_seq[k]
+
+            def flin(v):
+                rr = np_scheduling(v[3], verts, sigma)
+                return sum(rr[i] * (A["A"][i] @ v + A["B"][i] @ mu + A["R"][i][:, 0] * dk) for i in range(len(rr)))
+
+            k1 = flin(xi)
+            k2 = flin(xi + 0.5 * dt * k1)
+            k3 = flin(xi + 0.5 * dt * k2)
+            k4 = flin(xi + dt * k3)
+            x_new = np_from_design(xi + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4), coords)
+        else:
+            x_new = np_rk4(x, u, dt, prm, Rphys * d_seq[k])
+        z = z + dt * sum(rho[i] * (N0[i] @ z + G0[i] @ mu + L0[i] @ y) for i in range(len(rho)))
+        for j, mb in enumerate(members):
+            yk = y[mb["sel"]]
+            zb[j] = zb[j] + dt * sum(rho[i] * (mb["N"][i] @ zb[j] + mb["G"][i] @ mu + mb["L"][i] @ yk)
+                                     for i in range(len(rho)))
+        eps = eps + dt * (w_seq[k] - y_t)
+        x = x_new
+        if status == 0:
+            allv = np.concatenate([x, z, *zb, eps])
+            if not np.all(np.isfinite(allv)):
+                status = 2
+            elif np.max(np.abs(x[:3])) > 1e3 or np.max(np.abs(x[4:6])) >= 0.5 * math.pi:
+                status = 1
+    nan = lambda v: np.where(np.isneginf(v), np.nan, v)  # noqa: E731
+    res = {k: nan(v) if k.startswith(("peak", "ppeak")) else v for k, v in out.items()}
+    res["status"] = STATUS[status]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        res["track_rmse_pre"] = np.sqrt(sse_pre / n_pre) if n_pre else np.full(t_n, np.nan)
+        res["track_rmse_post"] = np.sqrt(sse_post / n_post) if n_post else np.full(t_n, np.nan)
+    res["track_peak_pre"] = nan(tpk_pre)
+    res["track_peak_post"] = nan(tpk_post)
+    if keep_traces:
+        res.update({k: np.array(v) for k, v in tr.items()})
+    return res

@@ -1,0 +1,123 @@
+"""Residual norms (Eq. 35) and the streaming evaluation carried through the time scan.
+
+Nothing of size ``N x steps`` is stored: per realization the scan carries
+
+* ``rbuf`` (P, p): the last ``P`` residual norms (circular buffer, zeros before
+  the first P samples), so the *P-persistent value* ``pr_k = min(r_{k-P+1..k})``
+  is available at each sample; a P-persistent alarm at threshold ``c`` is
+  raised at sample ``k`` iff ``pr_k > c`` (i.e. P consecutive samples above ``c``);
+* :class:`Peaks` (each (p,)): ``max r`` and ``max pr`` over the "pre" window
+  ``[eval_start, k_split)`` and the "post" window ``[k_split, T]`` (``-inf`` if empty);
+  so residual k alarms in a window at threshold c iff ``ppeak > c``;
+* :class:`Alarms` (each (p, J)): first alarm time in "pre", first alarm time in "post"
+  (``inf`` if never) and seconds in alarm in "pre", for each column of the
+  ``(p, J)`` threshold grid;
+* :class:`Tracking` (each (t,)): sums of squared tracking errors and peak absolute
+  tracking errors, pre and post.
+
+The split sample ``k_split`` is the earliest fault onset, or the scenario's ``split_at`` time for a
+fault-free flight that is to be scored over the same windows as a faulty one.
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import jax.numpy as jnp
+
+__all__ = ["residual_norms", "Peaks", "Alarms", "Tracking", "Accumulators", "init_accumulators",
+           "update_accumulators"]
+
+
+def residual_norms(rvec):
+    """``||r^k||`` (Eq. 35) of residual vectors ``(p, p-1)`` -> ``(p,)``."""
+    return jnp.sqrt(jnp.sum(rvec * rvec, axis=-1))
+
+
+class Peaks(NamedTuple):
+    """Largest residual norm (``peak_*``) and largest persistent value (``ppeak_*``) per window."""
+
+    peak_pre: Any
+    peak_post: Any
+    ppeak_pre: Any
+    ppeak_post: Any
+
+
+class Alarms(NamedTuple):
+    """Per threshold column: first alarm time in each window, and seconds in alarm before the split."""
+
+    first_pre: Any
+    first_post: Any
+    time_pre: Any
+
+
+class Tracking(NamedTuple):
+    """Tracking error ``x[tracked] - w``: sums of squares and peak magnitudes per window."""
+
+    sse_pre: Any
+    sse_post: Any
+    peak_pre: Any
+    peak_post: Any
+
+
+class Accumulators(NamedTuple):
+    """Streaming evaluation state of one realization (see the module docstring)."""
+
+    rbuf: Any
+    peaks: Peaks
+    alarms: Alarms
+    tracking: Tracking
+
+
+def init_accumulators(P: int, p: int, J: int, t: int, dtype) -> Accumulators:
+    """Empty accumulators (peaks ``-inf``, first alarms ``inf``, sums 0)."""
+    ninf = lambda n: jnp.full((n,), -jnp.inf, dtype)  # noqa: E731
+    return Accumulators(
+        rbuf=jnp.zeros((P, p), dtype),
+        peaks=Peaks(ninf(p), ninf(p), ninf(p), ninf(p)),
+        alarms=Alarms(jnp.full((p, J), jnp.inf, dtype), jnp.full((p, J), jnp.inf, dtype), jnp.zeros((p, J), dtype)),
+        tracking=Tracking(jnp.zeros((t,), dtype), jnp.zeros((t,), dtype), ninf(t), ninf(t)),
+    )
+
+
+def update_accumulators(acc: Accumulators, r, e, k, t, in_pre, in_post, thresholds, dt: float) -> Accumulators:
+    """Fold sample ``k`` (time ``t``) into the accumulators.
+
+    Parameters
+    ----------
+    acc : Accumulators
+    r : array (p,)
+        Residual norms at ``t``.
+    e : array (t,)
+        Tracking errors ``x[tracked] - w`` at ``t``.
+    k : int array
+        Sample index (selects the circular-buffer slot ``k mod P``).
+    in_pre, in_post : bool arrays
+        Whether ``t`` is in the pre / post window.
+    thresholds : array (p, J)
+    dt : float
+        Sample time (adds to the time in alarm).
+    """
+    dtp = r.dtype
+    P = acc.rbuf.shape[0]
+    rbuf = acc.rbuf.at[k % P].set(r)
+    pr = jnp.min(rbuf, axis=0)
+    ninf = jnp.asarray(-jnp.inf, dtp)
+    pk = acc.peaks
+    peaks = Peaks(peak_pre=jnp.maximum(pk.peak_pre, jnp.where(in_pre, r, ninf)),
+                  peak_post=jnp.maximum(pk.peak_post, jnp.where(in_post, r, ninf)),
+                  ppeak_pre=jnp.maximum(pk.ppeak_pre, jnp.where(in_pre, pr, ninf)),
+                  ppeak_post=jnp.maximum(pk.ppeak_post, jnp.where(in_post, pr, ninf)))
+    al = pr[:, None] > thresholds
+    a = acc.alarms
+    alarms = Alarms(first_pre=jnp.where(al & in_pre & (a.first_pre == jnp.inf), t, a.first_pre),
+                    first_post=jnp.where(al & in_post & (a.first_post == jnp.inf), t, a.first_post),
+                    time_pre=a.time_pre + jnp.where(al & in_pre, dt, 0.0).astype(dtp))
+    e2, ea = e * e, jnp.abs(e)
+    zero = jnp.zeros_like(e)
+    tr = acc.tracking
+    tracking = Tracking(sse_pre=tr.sse_pre + jnp.where(in_pre, e2, zero),
+                        sse_post=tr.sse_post + jnp.where(in_post, e2, zero),
+                        peak_pre=jnp.maximum(tr.peak_pre, jnp.where(in_pre, ea, ninf)),
+                        peak_post=jnp.maximum(tr.peak_post, jnp.where(in_post, ea, ninf)))
+    return Accumulators(rbuf=rbuf, peaks=peaks, alarms=alarms, tracking=tracking)

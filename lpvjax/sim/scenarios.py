@@ -1,0 +1,581 @@
+"""Simulation scenarios: built-in named ones and TOML scenario files.
+
+A scenario describes one Monte Carlo experiment: horizon and step, the
+evaluation window, initial state, reference ``w(t)``, disturbance, optional
+sensor noise and saturation, and a list of fault *slots*.  Any fault
+parameter may be random (drawn per realization); see ``docs/simulator.md``
+for the TOML format, which is exactly the dictionary accepted by
+:meth:`Scenario.from_dict` (the built-ins are written in it too).
+
+Value forms of a fault field (``type``, ``sensor``, ``onset``, ``end``,
+``magnitude``, ``frequency``, ``duty``)::
+
+    onset = 45.0                              # fixed
+    onset = { uniform = [20.0, 50.0] }        # uniform in [lo, hi]
+    magnitude = { loguniform = [0.05, 2.0] }  # log-uniform in [lo, hi] (lo > 0)
+    sensor = { choice = ["x", "y", "z", "psi"] }   # one of, equally likely
+    sensor = "any"                            # any sensor of the design
+    magnitude = { bias = { uniform = [0.2, 2.0] }, drift = 0.05 }  # by fault type
+
+Sensors are given by name (``"y"``) or by 0-based index into the design's
+sensor list (the paper's "sensor 2" is ``"y"``, index 1).
+
+Random draws are reproducible and independent of chunking: realization ``r``
+uses the key ``fold_in(fold_in(PRNGKey(seed), r), 2)``.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+import tomllib
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from ..checks import sensor_index
+from ..errors import ConfigError
+from .faults import FAULT_CODE, FAULT_TYPES, FIELDS, check_fault_arrays
+from ..design.model import N_STATES, STATE_NAMES
+from .rng import SCENARIO, realization_keys
+
+#: Section 4: x(0) and x_hat(0).
+PAPER_X0 = (0.2, 0.5, 0.0, 1.2217) + (0.0,) * 8
+PAPER_XHAT0 = (0.2, 0.3) + (0.0,) * 10
+
+#: Paper-like set-point changes (Fig. 6 is not reproducible from the text; project choice):
+#: piecewise-constant ``[[time, value], ...]`` per tracked output.
+PAPER_REFERENCE = {
+    "x": [[0.0, 0.2], [15.0, 1.0], [35.0, 0.0]],
+    "y": [[0.0, 0.5], [20.0, -0.5], [40.0, 0.5]],
+    "z": [[0.0, 0.0], [5.0, -1.0], [30.0, -2.0]],
+    "psi": [[0.0, 1.2217], [25.0, 0.5], [50.0, 1.0]],
+}
+#: The paper's faults (Section 4): bias on sensor 2 (y) from 45 s, sinusoid on sensor 3 (z)
+#: from 12 s to 26 s.  Magnitudes are not printed (Fig. 7e); project choice.
+PAPER_BIAS = {"type": "bias", "sensor": "y", "onset": 45.0, "magnitude": 0.5}
+PAPER_SINUSOID = {"type": "sinusoid", "sensor": "z", "onset": 12.0, "end": 26.0, "magnitude": 0.5,
+                  "frequency": 0.5}
+#: Magnitude ranges of the ``random`` scenario, by fault type.
+RANDOM_MAGNITUDE = {
+    "bias": {"uniform": [0.2, 2.0]}, "drift": {"uniform": [0.02, 0.2]}, "sinusoid": {"uniform": [0.2, 2.0]},
+    "stuck": 0.0, "gain": {"uniform": [0.1, 1.0]}, "intermittent": {"uniform": [0.2, 2.0]},
+}
+
+BUILTIN: dict[str, dict[str, Any]] = {
+    "fault-free": {
+        "description": "no fault; hover at the initial position and yaw (reference = x(0)); Section 4 "
+                       "initial state and disturbance. The baseline for threshold tuning.",
+        "faults": [],
+    },
+    "paper-fault-free": {
+        "description": "no fault; paper-like set-point changes of x, y, z, psi (Fig. 6 conditions)",
+        "reference": PAPER_REFERENCE,
+        "faults": [],
+    },
+    "paper-faulty": {
+        "description": "Section 4 faults: bias 0.5 on y (sensor 2) from 45 s and sinusoid 0.5 sin(2 pi 0.5 t) on "
+                       "z (sensor 3) from 12 s to 26 s, paper-like set points. Primary fault (table columns): "
+                       "the earliest, the z sinusoid.",
+        "reference": PAPER_REFERENCE,
+        "faults": [PAPER_BIAS, PAPER_SINUSOID],
+    },
+    "paper-bias": {
+        "description": "only the paper's bias fault on y (sensor 2) from 45 s, paper-like set points",
+        "reference": PAPER_REFERENCE,
+        "faults": [PAPER_BIAS],
+    },
+    "paper-sinusoid": {
+        "description": "only the paper's sinusoid fault on z (sensor 3) from 12 s to 26 s, paper-like set points",
+        "reference": PAPER_REFERENCE,
+        "faults": [PAPER_SINUSOID],
+    },
+    "random": {
+        "description": "one fault per realization: random sensor, type (bias, drift, sinusoid, stuck, gain, "
+                       "intermittent), magnitude (type-dependent range) and onset uniform in [20, 50] s; "
+                       "never ends; hover reference as in fault-free",
+        "faults": [{
+            "type": {"choice": ["bias", "drift", "sinusoid", "stuck", "gain", "intermittent"]},
+            "sensor": "any",
+            "onset": {"uniform": [20.0, 50.0]},
+            "magnitude": RANDOM_MAGNITUDE,
+            "frequency": {"uniform": [0.1, 1.0]},
+            "duty": 0.5,
+        }],
+    },
+}
+
+STATE_FEEDBACK = ("estimated", "true")
+INPUT_ROTATION = ("estimated", "measured")
+INTEGRATOR_INIT = ("bumpless", "zero")
+_TOP_KEYS = {"name", "description", "horizon", "dt", "eval_start", "split_at", "state_feedback", "input_rotation",
+             "integrator_init", "initial", "disturbance", "reference", "saturation", "faults"}
+_FAULT_DEFAULTS = {"type": "none", "sensor": -1, "onset": math.inf, "end": math.inf, "magnitude": 0.0,
+                   "frequency": 0.0, "duty": 0.5}
+_INPUTS = ("u1", "u2", "u3", "u4")
+
+
+# ----------------------------------------------------------------- distributions
+
+
+@dataclasses.dataclass(frozen=True)
+class Dist:
+    """A fixed or random value of one fault field (see the module docstring)."""
+
+    kind: str                     # "fixed" | "uniform" | "loguniform" | "choice" | "by_type" | "any"
+    value: Any = None             # fixed value, (lo, hi), tuple of options, or {type: Dist}
+
+    def to_obj(self) -> Any:
+        if self.kind == "fixed":
+            return self.value
+        if self.kind == "any":
+            return "any"
+        if self.kind == "by_type":
+            return {k: v.to_obj() for k, v in self.value.items()}
+        return {self.kind: list(self.value)}
+
+    @property
+    def random(self) -> bool:
+        if self.kind == "by_type":
+            return any(v.random for v in self.value.values())
+        return self.kind in ("uniform", "loguniform", "choice", "any")
+
+
+def _num(v: Any, field: str) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ConfigError(f"{field} must be a number, got {v!r}")
+    return float(v)
+
+
+def parse_dist(obj: Any, field: str, fname: str) -> Dist:
+    """Parse one fault field value into a :class:`Dist` (errors name ``field``)."""
+    numeric = fname not in ("type", "sensor")
+    if isinstance(obj, Mapping):
+        keys = set(obj)
+        if keys <= set(FAULT_TYPES) and keys and fname != "type":
+            return Dist("by_type", {k: parse_dist(v, f"{field}.{k}", fname) for k, v in obj.items()})
+        if len(obj) != 1:
+            raise ConfigError(f"{field}: expected a value or one of {{uniform = [lo, hi]}}, {{loguniform = [lo, hi]}}, "
+                              f"{{choice = [...]}}, got {dict(obj)!r}")
+        (kind, val), = obj.items()
+        if kind in ("uniform", "loguniform"):
+            if not numeric:
+                raise ConfigError(f"{field}: {kind} needs a numeric field; use choice for {fname}")
+            if not (isinstance(val, Sequence) and len(val) == 2):
+                raise ConfigError(f"{field}.{kind} must be [lo, hi], got {val!r}")
+            lo, hi = _num(val[0], f"{field}.{kind}[0]"), _num(val[1], f"{field}.{kind}[1]")
+            if not (math.isfinite(lo) and math.isfinite(hi)) or hi < lo:
+                raise ConfigError(f"{field}.{kind} must be finite with lo <= hi, got [{lo}, {hi}]")
+            if kind == "loguniform" and lo <= 0:
+                raise ConfigError(f"{field}.loguniform needs lo > 0, got {lo}")
+            return Dist(kind, (lo, hi))
+        if kind == "choice":
+            if not (isinstance(val, Sequence) and not isinstance(val, str) and len(val) > 0):
+                raise ConfigError(f"{field}.choice must be a non-empty list, got {val!r}")
+            opts = tuple(_check_fixed(v, f"{field}.choice", fname) for v in val)
+            return Dist("choice", opts)
+        raise ConfigError(f"{field}: unknown distribution {kind!r}; use uniform, loguniform or choice")
+    if fname == "sensor" and obj == "any":
+        return Dist("any")
+    return Dist("fixed", _check_fixed(obj, field, fname))
+
+
+def _check_fixed(v: Any, field: str, fname: str) -> Any:
+    if fname == "type":
+        if v not in FAULT_CODE:
+            raise ConfigError(f"{field}: unknown fault type {v!r}; choose from {', '.join(FAULT_TYPES)}")
+        return v
+    if fname == "sensor":
+        if isinstance(v, bool) or not isinstance(v, (int, str)):
+            raise ConfigError(f"{field}: a sensor is a name (e.g. 'y') or a 0-based index, got {v!r}")
+        return v
+    return _num(v, field)
+
+
+# ----------------------------------------------------------------- scenario
+
+
+@dataclasses.dataclass(frozen=True)
+class FaultSpec:
+    """One fault slot: a :class:`Dist` per field of :data:`lpvjax.faults.FIELDS`."""
+
+    dists: tuple[tuple[str, Dist], ...]
+
+    def get(self, name: str) -> Dist:
+        return dict(self.dists)[name]
+
+    def to_obj(self) -> dict:
+        return {k: d.to_obj() for k, d in self.dists}
+
+
+@dataclasses.dataclass(frozen=True)
+class Scenario:
+    """One Monte Carlo experiment (see the module docstring and ``docs/simulator.md``).
+
+    Attributes
+    ----------
+    name, description : str
+    horizon, dt, eval_start : float
+        Horizon ``T`` (s), step (s; must divide ``T``), start of the evaluation window (s).
+    split_at : float
+        Time (s) at which the evaluated flight is split into a "pre" window ``[eval_start, t_split)``
+        and a "post" window ``[t_split, T]``, ``t_split = min(split_at, earliest fault onset)``;
+        ``inf`` (default): split at the earliest onset only.  A fault-free flight with a finite
+        ``split_at`` is scored over the same windows as a faulty flight with that onset (ROC negatives).
+    state_feedback : {"estimated", "true"}
+        Controller fed the main observer's estimate (default) or the true state.
+    input_rotation : {"measured", "estimated"}
+        Yaw used by ``to_physical_input``: the measured yaw (default) or the main
+        observer's ``psi_hat = x_hat[3]`` (less noise, but every sensor fault reaches it
+        through T2 and L; see docs/interfaces.md for the measured trade-off).
+    integrator_init : {"bumpless", "zero"}
+        ``eps(0) = -K2^-1 K1 x_fb(0)`` so that ``mu~(0) = 0`` (default, docs/interfaces.md), or 0.
+    x0, xhat0, x0_spread : tuple of 12 floats
+        Physical initial state, observer initial estimate; each realization's
+        ``x(0)`` is ``x0 + uniform(-x0_spread, x0_spread)`` (independently per component).
+    reference : dict
+        Tracked-output name -> ``((t0, v0), (t1, v1), ...)``: ``w(t) = v_j`` for
+        ``t_j <= t < t_{j+1}``; a tracked output not listed holds its ``x0`` value.
+    amplitude, hold_steps, noise_std : float, int, float
+        ``d(t)`` uniform in ``[-amplitude, amplitude]`` held ``hold_steps``
+        steps; extra white sensor noise with this standard deviation.
+    saturation : dict
+        Input name (``u1``..``u4``) -> ``(lo, hi)`` bounds; empty: no saturation.
+    faults : tuple of FaultSpec
+    """
+
+    name: str = "custom"
+    description: str = ""
+    horizon: float = 60.0
+    dt: float = 0.01
+    eval_start: float = 10.0
+    split_at: float = math.inf
+    state_feedback: str = "estimated"
+    input_rotation: str = "measured"
+    integrator_init: str = "bumpless"
+    x0: tuple[float, ...] = PAPER_X0
+    xhat0: tuple[float, ...] = PAPER_XHAT0
+    x0_spread: tuple[float, ...] = (0.0,) * N_STATES
+    reference: tuple[tuple[str, tuple[tuple[float, float], ...]], ...] = ()
+    amplitude: float = 0.5
+    hold_steps: int = 1
+    noise_std: float = 0.0
+    saturation: tuple[tuple[str, tuple[float, float]], ...] = ()
+    faults: tuple[FaultSpec, ...] = ()
+
+    # -------------------------------------------------------------- building
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], name: str | None = None) -> "Scenario":
+        """Build and validate a scenario from the TOML dictionary layout."""
+        d = dict(d)
+        unknown = set(d) - _TOP_KEYS
+        if unknown:
+            raise ConfigError(f"scenario: unknown keys {sorted(unknown)}; allowed: {sorted(_TOP_KEYS)}")
+        kw: dict[str, Any] = {"name": str(name or d.get("name", "custom")), "description": str(d.get("description", ""))}
+        for key in ("horizon", "dt", "eval_start", "split_at"):
+            if key in d:
+                kw[key] = _num(d[key], f"scenario.{key}")
+        for key in ("state_feedback", "input_rotation", "integrator_init"):
+            if key in d:
+                kw[key] = d[key]
+        init = dict(d.get("initial", {}))
+        bad = set(init) - {"x0", "xhat0", "x0_spread"}
+        if bad:
+            raise ConfigError(f"scenario.initial: unknown keys {sorted(bad)}; allowed x0, xhat0, x0_spread")
+        for key in ("x0", "xhat0", "x0_spread"):
+            if key in init:
+                kw[key] = _vec12(init[key], f"scenario.initial.{key}")
+        dist = dict(d.get("disturbance", {}))
+        bad = set(dist) - {"amplitude", "hold_steps", "noise_std"}
+        if bad:
+            raise ConfigError(f"scenario.disturbance: unknown keys {sorted(bad)}; allowed amplitude, hold_steps, "
+                              "noise_std")
+        if "amplitude" in dist:
+            kw["amplitude"] = _num(dist["amplitude"], "scenario.disturbance.amplitude")
+        if "noise_std" in dist:
+            kw["noise_std"] = _num(dist["noise_std"], "scenario.disturbance.noise_std")
+        if "hold_steps" in dist:
+            h = dist["hold_steps"]
+            if isinstance(h, bool) or not isinstance(h, int):
+                raise ConfigError(f"scenario.disturbance.hold_steps must be an integer >= 1, got {h!r}")
+            kw["hold_steps"] = h
+        ref = d.get("reference", {})
+        if not isinstance(ref, Mapping):
+            raise ConfigError("scenario.reference must be a table: name = [[t, value], ...] or name = value")
+        kw["reference"] = tuple((str(k), _steps(v, f"scenario.reference.{k}")) for k, v in ref.items())
+        sat = d.get("saturation", {})
+        if not isinstance(sat, Mapping):
+            raise ConfigError("scenario.saturation must be a table: u1 = [lo, hi], ...")
+        sat_t = []
+        for k, v in sat.items():
+            if k not in _INPUTS:
+                raise ConfigError(f"scenario.saturation: unknown input {k!r}; choose from {', '.join(_INPUTS)}")
+            if not (isinstance(v, Sequence) and len(v) == 2):
+                raise ConfigError(f"scenario.saturation.{k} must be [lo, hi], got {v!r}")
+            lo, hi = _num(v[0], f"scenario.saturation.{k}[0]"), _num(v[1], f"scenario.saturation.{k}[1]")
+            if not lo < hi:
+                raise ConfigError(f"scenario.saturation.{k} needs lo < hi, got [{lo}, {hi}]")
+            sat_t.append((k, (lo, hi)))
+        kw["saturation"] = tuple(sat_t)
+        faults = d.get("faults", [])
+        if not isinstance(faults, Sequence) or isinstance(faults, (str, bytes)):
+            raise ConfigError("scenario.faults must be an array of tables ([[faults]] in TOML)")
+        specs = []
+        for i, f in enumerate(faults):
+            field = f"scenario.faults[{i}]"
+            if not isinstance(f, Mapping):
+                raise ConfigError(f"{field} must be a table")
+            bad = set(f) - set(FIELDS)
+            if bad:
+                raise ConfigError(f"{field}: unknown keys {sorted(bad)}; allowed {', '.join(FIELDS)}")
+            if "type" not in f:
+                raise ConfigError(f"{field}.type is missing; choose from {', '.join(FAULT_TYPES)}")
+            if f.get("type") != "none" and "sensor" not in f:
+                raise ConfigError(f"{field}.sensor is missing (a name like 'y' or a 0-based index)")
+            if f.get("type") != "none" and "onset" not in f:
+                raise ConfigError(f"{field}.onset is missing (s)")
+            specs.append(FaultSpec(tuple((k, parse_dist(f.get(k, _FAULT_DEFAULTS[k]), f"{field}.{k}", k))
+                                         for k in FIELDS)))
+        kw["faults"] = tuple(specs)
+        return cls(**kw).validated()
+
+    def to_dict(self) -> dict[str, Any]:
+        """The TOML dictionary layout (round-trips through :meth:`from_dict`)."""
+        return {
+            "name": self.name, "description": self.description, "horizon": self.horizon, "dt": self.dt,
+            "eval_start": self.eval_start, "split_at": self.split_at, "state_feedback": self.state_feedback,
+            "input_rotation": self.input_rotation, "integrator_init": self.integrator_init,
+            "initial": {"x0": list(self.x0), "xhat0": list(self.xhat0), "x0_spread": list(self.x0_spread)},
+            "disturbance": {"amplitude": self.amplitude, "hold_steps": self.hold_steps, "noise_std": self.noise_std},
+            "reference": {k: [list(s) for s in v] for k, v in self.reference},
+            "saturation": {k: list(v) for k, v in self.saturation},
+            "faults": [f.to_obj() for f in self.faults],
+        }
+
+    def replace(self, **changes: Any) -> "Scenario":
+        """A copy with some fields changed (e.g. ``horizon``, ``dt``), validated."""
+        return dataclasses.replace(self, **{k: v for k, v in changes.items() if v is not None}).validated()
+
+    def validated(self) -> "Scenario":
+        """Check the design-independent fields; return ``self``.
+
+        Raises
+        ------
+        ConfigError
+            Naming the field.
+        """
+        for key in ("horizon", "dt"):
+            v = getattr(self, key)
+            if not (math.isfinite(v) and v > 0):
+                raise ConfigError(f"scenario.{key} must be a finite number > 0, got {v!r}")
+        n = self.horizon / self.dt
+        if abs(n - round(n)) > 1e-9 * max(1.0, n):
+            raise ConfigError(f"scenario.dt = {self.dt:g} s does not divide the horizon {self.horizon:g} s")
+        if not (0 <= self.eval_start < self.horizon):
+            raise ConfigError(f"scenario.eval_start must be in [0, horizon = {self.horizon:g}), got {self.eval_start:g}")
+        if not (self.split_at == math.inf or self.eval_start <= self.split_at < self.horizon):
+            raise ConfigError(f"scenario.split_at must be in [eval_start = {self.eval_start:g}, horizon = "
+                              f"{self.horizon:g}) s or inf, got {self.split_at:g}")
+        if self.state_feedback not in STATE_FEEDBACK:
+            raise ConfigError(f"scenario.state_feedback must be one of {STATE_FEEDBACK}, got {self.state_feedback!r}")
+        if self.input_rotation not in INPUT_ROTATION:
+            raise ConfigError(f"scenario.input_rotation must be one of {INPUT_ROTATION}, got {self.input_rotation!r}")
+        if self.integrator_init not in INTEGRATOR_INIT:
+            raise ConfigError(f"scenario.integrator_init must be one of {INTEGRATOR_INIT}, "
+                              f"got {self.integrator_init!r}")
+        if not (math.isfinite(self.amplitude) and self.amplitude >= 0):
+            raise ConfigError(f"scenario.disturbance.amplitude must be >= 0, got {self.amplitude!r}")
+        if not (math.isfinite(self.noise_std) and self.noise_std >= 0):
+            raise ConfigError(f"scenario.disturbance.noise_std must be >= 0, got {self.noise_std!r}")
+        if isinstance(self.hold_steps, bool) or not isinstance(self.hold_steps, int) or self.hold_steps < 1:
+            raise ConfigError(f"scenario.disturbance.hold_steps must be an integer >= 1, got {self.hold_steps!r}")
+        if any(s < 0 for s in self.x0_spread):
+            raise ConfigError("scenario.initial.x0_spread must be >= 0")
+        names = [k for k, _ in self.reference]
+        if len(set(names)) != len(names):
+            raise ConfigError(f"scenario.reference has duplicates: {names}")
+        return self
+
+    # -------------------------------------------------------------- design-dependent parts
+    @property
+    def n_steps(self) -> int:
+        return int(round(self.horizon / self.dt))
+
+    def reference_table(self, tracked: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
+        """Step times ``(S,)`` and values ``(S, t)`` of ``w(t)`` for the design's tracked outputs.
+
+        Raises
+        ------
+        ConfigError
+            A reference names an output that the design does not track.
+        """
+        ref = dict(self.reference)
+        for k in ref:
+            if k not in tracked:
+                raise ConfigError(f"scenario.reference.{k}: the design does not track {k!r} "
+                                  f"(tracked: {', '.join(tracked)})")
+        times = sorted({0.0} | {s[0] for v in ref.values() for s in v})
+        vals = np.zeros((len(times), len(tracked)))
+        for j, name in enumerate(tracked):
+            steps = ref.get(name, ((0.0, self.x0[STATE_NAMES.index(name)]),))
+            for i, t in enumerate(times):
+                cur = steps[0][1] if t < steps[0][0] else None
+                for ts, v in steps:
+                    if ts <= t:
+                        cur = v
+                vals[i, j] = cur
+        return np.asarray(times), vals
+
+    def reference_at(self, t: np.ndarray, tracked: Sequence[str]) -> np.ndarray:
+        """``w(t)`` at times ``t`` (shape ``(len(t), n_tracked)``)."""
+        times, vals = self.reference_table(tracked)
+        idx = np.searchsorted(times, np.asarray(t) + 1e-9 * self.dt, side="right") - 1
+        return vals[np.clip(idx, 0, len(times) - 1)]
+
+    def saturation_bounds(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """``(lo, hi)`` arrays of the four physical inputs, or ``None`` when saturation is off."""
+        if not self.saturation:
+            return None
+        lo, hi = np.full(4, -np.inf), np.full(4, np.inf)
+        for k, (a, b) in self.saturation:
+            lo[_INPUTS.index(k)], hi[_INPUTS.index(k)] = a, b
+        return lo, hi
+
+    def realize(self, sensors: Sequence[str], start: int, n: int, seed: int) -> dict[str, np.ndarray]:
+        """Draw the fault slots and initial states of realizations ``start .. start + n - 1``.
+
+        Returns a dict with arrays ``type, sensor, onset, end, magnitude, frequency,
+        duty`` of shape ``(n, F)`` and ``x0`` of shape ``(n, 12)``, validated
+        against the design's ``sensors``.
+
+        Raises
+        ------
+        ConfigError
+            A sensor that does not exist, an onset outside ``[eval_start, horizon)``, ...
+        """
+        F = len(self.faults)
+        u = _uniforms(seed, start, n, F * len(FIELDS) + N_STATES)  # (n, F*7 + 12)
+        out: dict[str, np.ndarray] = {}
+        p = len(sensors)
+        for i, spec in enumerate(self.faults):
+            field = f"scenario {self.name}: faults[{i}]"
+            cols = {}
+            for j, fname in enumerate(FIELDS):
+                uj = u[:, i * len(FIELDS) + j]
+                dist = spec.get(fname)
+                if fname == "type":
+                    cols[fname] = np.array([FAULT_CODE[v] for v in _draw(dist, uj, None, field + ".type")])
+                elif fname == "sensor":
+                    if dist.kind == "any":
+                        dist = Dist("choice", tuple(range(p)))
+                    vals = _draw(dist, uj, None, field + ".sensor")
+                    # an empty ("none") slot keeps sensor -1
+                    cols[fname] = np.array([-1 if (t == FAULT_CODE["none"] and v == -1)
+                                            else sensor_index(v, sensors, field + ".sensor")
+                                            for t, v in zip(cols["type"], vals)])
+                else:
+                    cols[fname] = np.asarray(_draw(dist, uj, cols["type"], f"{field}.{fname}"), float)
+            for fname in FIELDS:
+                out.setdefault(fname, []).append(cols[fname])
+        res = {k: (np.stack(v, axis=1) if v else np.zeros((n, 0))) for k, v in out.items()} if F else \
+            {k: np.zeros((n, 0), dtype=np.int64 if k in ("type", "sensor") else float) for k in FIELDS}
+        res["type"] = res["type"].astype(np.int32)
+        res["sensor"] = res["sensor"].astype(np.int32)
+        check_fault_arrays(res, p, self.horizon, self.eval_start, field=f"scenario {self.name}: faults")
+        spread = np.asarray(self.x0_spread)
+        ux = u[:, F * len(FIELDS):]
+        res["x0"] = np.asarray(self.x0)[None, :] + spread[None, :] * (2.0 * ux - 1.0)
+        return res
+
+
+def _vec12(v: Any, field: str) -> tuple[float, ...]:
+    if not (isinstance(v, Sequence) and len(v) == N_STATES):
+        raise ConfigError(f"{field} must be a list of {N_STATES} numbers (state order {', '.join(STATE_NAMES)})")
+    out = tuple(_num(a, f"{field}[{i}]") for i, a in enumerate(v))
+    if not all(math.isfinite(a) for a in out):
+        raise ConfigError(f"{field} must be finite")
+    return out
+
+
+def _steps(v: Any, field: str) -> tuple[tuple[float, float], ...]:
+    if isinstance(v, (int, float)) and not isinstance(v, bool):
+        return ((0.0, float(v)),)
+    if not (isinstance(v, Sequence) and len(v) > 0):
+        raise ConfigError(f"{field} must be a number or a list of [time, value] pairs")
+    out = []
+    for i, s in enumerate(v):
+        if not (isinstance(s, Sequence) and len(s) == 2):
+            raise ConfigError(f"{field}[{i}] must be [time, value], got {s!r}")
+        t, val = _num(s[0], f"{field}[{i}][0]"), _num(s[1], f"{field}[{i}][1]")
+        if not (math.isfinite(t) and t >= 0 and math.isfinite(val)):
+            raise ConfigError(f"{field}[{i}] must be finite with time >= 0, got {list(s)}")
+        out.append((t, val))
+    ts = [t for t, _ in out]
+    if ts != sorted(ts) or len(set(ts)) != len(ts):
+        raise ConfigError(f"{field}: step times must be strictly increasing, got {ts}")
+    return tuple(out)
+
+
+def _draw(dist: Dist, u: np.ndarray, types: np.ndarray | None, field: str) -> list | np.ndarray:
+    n = u.shape[0]
+    if dist.kind == "fixed":
+        return [dist.value] * n if not isinstance(dist.value, float) else np.full(n, dist.value)
+    if dist.kind == "uniform":
+        lo, hi = dist.value
+        return lo + (hi - lo) * u
+    if dist.kind == "loguniform":
+        lo, hi = dist.value
+        return np.exp(np.log(lo) + (np.log(hi) - np.log(lo)) * u)
+    if dist.kind == "choice":
+        idx = np.minimum((u * len(dist.value)).astype(int), len(dist.value) - 1)
+        return [dist.value[i] for i in idx]
+    if dist.kind == "by_type":
+        if types is None:
+            raise ConfigError(f"{field}: a by-type table needs the fault type")
+        out = np.full(n, _FAULT_DEFAULTS[field.rsplit(".", 1)[-1]] if field.rsplit(".", 1)[-1] in _FAULT_DEFAULTS
+                      else 0.0, dtype=float)
+        for name, sub in dist.value.items():
+            sel = types == FAULT_CODE[name]
+            vals = np.asarray(_draw(sub, u, None, f"{field}.{name}"), float)
+            out[sel] = vals[sel]
+        return out
+    raise ConfigError(f"{field}: cannot draw from {dist.kind!r}")
+
+
+def _uniforms(seed: int, start: int, n: int, m: int) -> np.ndarray:
+    """``(n, m)`` uniforms in [0, 1) for realizations ``start..start+n-1`` (stream 2 of each realization)."""
+    if m == 0 or n == 0:
+        return np.zeros((n, m))
+    import jax
+
+    keys = realization_keys(seed, np.arange(start, start + n), stream=SCENARIO)
+    return np.asarray(jax.vmap(lambda k: jax.random.uniform(k, (m,), dtype=np.float64))(keys))
+
+
+def builtin_names() -> list[str]:
+    return sorted(BUILTIN)
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """A built-in scenario by name, or a TOML scenario file.
+
+    Raises
+    ------
+    ConfigError
+        Unknown name, unreadable file or invalid contents (naming the field).
+    """
+    s = str(name_or_path)
+    if s in BUILTIN:
+        return Scenario.from_dict(copy.deepcopy(BUILTIN[s]), name=s)
+    path = Path(s)
+    if path.suffix == ".toml" or path.exists():
+        try:
+            data = tomllib.loads(path.read_text())
+        except FileNotFoundError:
+            raise ConfigError(f"scenario file {path} not found") from None
+        except (OSError, tomllib.TOMLDecodeError) as exc:
+            raise ConfigError(f"scenario file {path}: {' '.join(str(exc).split())}") from None
+        return Scenario.from_dict(data, name=data.get("name", path.stem))
+    raise ConfigError(f"unknown scenario {s!r}: give a TOML file or one of {', '.join(builtin_names())}")

@@ -1,0 +1,59 @@
+"""CLI: design/verify happy path and one-line errors with exit code 2."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from lpvjax.cli.main import main
+
+
+def run_cli(args, capsys):
+    code = main(args)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.mark.parametrize("args, match", [
+    (["design", "--sensors", "x,y,zz"], "unknown state 'zz'"),
+    (["design", "--vertices", ""], "psi_vertices is empty"),
+    (["design", "--vertices", "0,0.5,0"], "duplicates"),
+    (["design", "--disk", "0.5,0.6"], "left half-plane"),
+    (["design", "--alpha", "-1"], "alpha"),
+    (["design", "--sensors", "x,y,psi"], "unobservable"),
+    (["design", "--vertices", "a,b"], "--vertices"),
+])
+def test_design_bad_input_is_one_line_exit_2(args, match, capsys, tmp_path):
+    code, out, err = run_cli(args + ["--out", str(tmp_path / "d")], capsys)
+    assert code == 2
+    assert match in err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert not (tmp_path / "d").exists()
+
+
+def test_literal_paper_coordinates_fail_cleanly(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "lpvjax", "design", "--coordinates", "paper", "--out",
+                        str(tmp_path / "d")], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 2
+    assert "LMI observer" in r.stderr and "heading" in r.stderr
+    assert "Traceback" not in r.stderr
+    assert not (tmp_path / "d").exists()
+
+
+def test_verify_passes_and_fails_loudly(design_dir, tmp_path, capsys):
+    code, out, err = run_cli(["verify", design_dir], capsys)
+    assert code == 0 and "certificates passed" in out
+    # break a copy: push an observer pole outside the disk
+    import shutil
+
+    bad = tmp_path / "bad"
+    shutil.copytree(design_dir, bad)
+    with np.load(bad / "design.npz") as z:
+        arrays = {k: z[k] for k in z.files}
+    arrays["observer_N"] = arrays["observer_N"] + 0.7 * np.eye(12)
+    np.savez(bad / "design.npz", **arrays)
+    code, out, err = run_cli(["verify", str(bad)], capsys)
+    assert code == 2 and "observer_disk" in err
+    code, out, err = run_cli(["verify", str(tmp_path / "missing")], capsys)
+    assert code == 2 and "not found" in err

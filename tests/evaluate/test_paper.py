@@ -1,0 +1,100 @@
+"""``lpvjax paper`` on the real default design (short tuning run, 50 s flights: both paper faults occur)."""
+
+import json
+
+import numpy as np
+import pytest
+
+HORIZON = 50.0  # the paper-faulty y bias starts at 45 s, so this keeps both faults
+TUNE_N = 100    # the minimum for a 5 % per-flight target (>= 5 runs above the threshold)
+FIGS = ("fig4", "fig5", "fig6", "fig7", "fig8")
+
+
+def _check_png(path):
+    from PIL import Image
+
+    assert path.exists(), path
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", path
+    with Image.open(path) as im:
+        im.verify()  # raises on a truncated/corrupt file
+    with Image.open(path) as im:
+        w, h = im.size
+    assert w > 200 and h > 100, (path, im.size)
+
+
+@pytest.fixture(scope="module")
+def paper_run(default_design, tmp_path_factory):
+    from lpvjax.evaluate.paper import reproduce
+
+    out = tmp_path_factory.mktemp("paper")
+    sig = reproduce(default_design, out, seed=0, horizon=HORIZON, tune_n=TUNE_N)
+    return out, sig
+
+
+def test_paper_figures_and_signature_files(paper_run, default_design):
+    out, sig = paper_run
+    for f in FIGS:
+        _check_png(out / f"{f}.png")
+    text = (out / "signature.md").read_text()
+    p = len(default_design.sensors)
+    assert len(sig["signature"]) == p and set(sig["signature"]) <= {"0", "1"}
+    assert f"S = [{' '.join(sig['signature'])}]" in text and f"**{sig['isolated']}**" in text
+    # the isolation follows the design's incidence matrix: a unique exact column match, else unknown/none
+    inc = np.asarray(default_design.arrays["incidence"], int)
+    s = np.array([int(c) for c in sig["signature"]])
+    match = [k for k in range(p) if np.array_equal(inc[:, k], s)]
+    expected = ("none" if not s.any() else default_design.sensors[match[0]] if len(match) == 1 else "unknown")
+    assert sig["isolated"] == expected
+    if s.any():  # first alarm at or after the z-sinusoid onset (12 s), inside the flight
+        assert 12.0 <= sig["detection_time"] < HORIZON
+    notes = (out / "notes.md").read_text()
+    assert f"{TUNE_N} fault-free flights of {HORIZON:g} s" in notes and f"{HORIZON:g} s (the paper's: 60 s)" in notes
+    thr = np.asarray(sig["thresholds"])
+    assert thr.shape == (p,) and np.all(np.isfinite(thr)) and np.all(thr > 0)
+
+
+def test_paper_fig4_scheduling_curves_are_convex_weights(paper_run, default_design):
+    from lpvjax.design.lpv import scheduling
+
+    _, sig = paper_run
+    f4 = sig["fig4"]
+    rho, t = f4["rho"], f4["t"]
+    h = len(default_design.arrays["psi_vertices"])
+    assert rho.shape == (t.size, h) and t.size == int(round(HORIZON / 0.01))
+    assert np.all(rho >= 0)
+    np.testing.assert_allclose(rho.sum(axis=1), 1.0, rtol=0, atol=1e-12)
+    # the plotted curves are Eq. 47 evaluated at the measured yaw (ERRATA 4)
+    ref = np.asarray(scheduling(f4["psi_m"], default_design.arrays["psi_vertices"],
+                                float(default_design.arrays["sigma"])))
+    np.testing.assert_allclose(rho, ref, rtol=0, atol=1e-9)
+    # the flight changes heading (set points 1.2217 -> 0.5 -> 1.0 rad): the weights are not constant
+    assert np.ptp(rho, axis=0).max() > 0.05
+
+
+def test_paper_cli_with_thresholds_file(paper_run, design_dir, tmp_path, capsys):
+    from lpvjax.cli.main import main
+
+    _, sig = paper_run
+    thr = tmp_path / "thr.json"
+    thr.write_text(json.dumps({"thresholds": sig["thresholds"], "persistence": 1}))
+    out = tmp_path / "cli"
+    rc = main(["paper", "--design", design_dir, "--thresholds", str(thr), "--horizon", str(HORIZON),
+               "--out", str(out)])
+    assert rc == 0
+    stdout = capsys.readouterr().out
+    assert f"signature {sig['signature']} -> {sig['isolated']}" in stdout  # same seed, same thresholds
+    for f in FIGS:
+        _check_png(out / f"{f}.png")
+    assert "given thresholds" in (out / "notes.md").read_text()
+
+
+def test_paper_cli_short_horizon_is_one_line_error(design_dir, tmp_path, capsys):
+    from lpvjax.cli.main import main
+
+    thr = tmp_path / "thr.json"
+    thr.write_text(json.dumps({"thresholds": [1.0, 1.0, 1.0, 1.0], "persistence": 1}))
+    rc = main(["paper", "--design", design_dir, "--thresholds", str(thr), "--horizon", "30",
+               "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and err.count("\n") == 0 and "horizon: 30 s" in err and "onset 45 s" in err
+    assert not (tmp_path / "o").exists()  # refused before simulating or writing

@@ -1,0 +1,116 @@
+"""The JAX batch against the plain NumPy loop of lpvjax.sim.reference (float64, 1e-9)."""
+
+import numpy as np
+import pytest
+
+from design_stub import cached_stub, real_design
+from lpvjax.sim.reference import reference_run
+from lpvjax.sim.results import ALARM_FILE_KEYS
+
+ALARM_FIELD = {v: k for k, v in ALARM_FILE_KEYS.items()}
+from lpvjax.sim.scenarios import PAPER_REFERENCE, Scenario
+from lpvjax.sim import simulate
+
+TOL = 1e-9
+
+MIXED = {
+    "horizon": 5.0, "eval_start": 1.0, "reference": {"x": [[0.0, 0.2], [2.0, 0.6]], "psi": [[0.0, 1.2217],
+                                                                                             [3.0, 0.9]]},
+    "faults": [
+        {"type": {"choice": ["bias", "drift", "sinusoid", "stuck", "gain", "intermittent"]}, "sensor": "any",
+         "onset": {"uniform": [1.5, 3.0]}, "end": {"uniform": [3.5, 4.5]}, "magnitude": 0.2, "frequency": 1.3,
+         "duty": 0.4},
+        {"type": "stuck", "sensor": "x", "onset": 2.5},
+    ],
+}
+
+
+def _compare(design, sc, n, seed, P):
+    res = simulate(design, sc, n=n, seed=seed, traces=n, persistence=P)
+    thr = res.thresholds
+    tab = res.flat_table()
+    tracked = res.meta["tracked"]
+    for i in range(n):
+        ref = reference_run(design, sc, i, seed, thr, P, keep_traces=True)
+        scale = lambda a: max(1.0, float(np.max(np.abs(a))))  # noqa: E731
+        for key in ("x", "y", "u", "r"):
+            err = np.max(np.abs(res.traces[key][i] - ref[key]))
+            assert err <= TOL * scale(ref[key]), (i, key, err)
+        row = tab.iloc[i]
+        assert row["status"] == ref["status"]
+        for k in range(thr.shape[0]):
+            for w in ("peak_pre", "peak_post", "ppeak_pre", "ppeak_post"):
+                a, b = row[f"r{k}_{w}"], ref[w][k]
+                assert (np.isnan(a) and np.isnan(b)) or abs(a - b) <= TOL * max(1.0, abs(b)), (i, k, w, a, b)
+        for j, s in enumerate(tracked):
+            for w in ("rmse_pre", "rmse_post", "peak_pre", "peak_post"):
+                a, b = row[f"track_{s}_{w}"], ref[f"track_{w}"][j]
+                assert (np.isnan(a) and np.isnan(b)) or abs(a - b) <= TOL * max(1.0, abs(b)), (i, s, w, a, b)
+        for key in ("first_alarm_pre", "first_alarm_post", "alarm_time_pre"):
+            a, b = getattr(res.alarms, ALARM_FIELD[key])[i], ref[key]
+            np.testing.assert_array_equal(np.isinf(a), np.isinf(b))
+            fin = np.isfinite(b)
+            np.testing.assert_allclose(a[fin], b[fin], atol=1e-9)
+        # some alarms are raised and some are not: the comparison is not vacuous
+        assert np.isfinite(ref["first_alarm_post"]).any() and np.isinf(ref["first_alarm_post"]).any()
+    return res
+
+
+def test_lmi_design_matches_numpy_reference():
+    res = _compare(real_design(), Scenario.from_dict(MIXED), n=3, seed=4, P=3)
+    assert (res.table["status"] == "ok").all()
+
+
+def test_stub_design_true_feedback_saturation_noise_hold_match_reference():
+    # a different design (Riccati gains, 4 vertices) and the optional paths of the step
+    sc = Scenario.from_dict(MIXED | {
+        "state_feedback": "true", "disturbance": {"hold_steps": 3, "noise_std": 0.02},
+        "saturation": {"u1": [0.0, 9.0], "u2": [-2.0, 2.0], "u3": [-2.0, 2.0]},
+    })
+    from design_stub import stub_design
+
+    _compare(stub_design(psi_vertices=(-1.8, -0.6, 0.6, 1.8)), sc, n=2, seed=11, P=1)
+
+
+def test_linear_plant_residuals_decoupled_from_the_omitted_sensor():
+    """On the design's own LPV model, a fault on sensor k leaves residual k (the member without it) unchanged,
+    up to the Euler-vs-RK4 discretization defect; every other residual reacts."""
+    design = real_design()
+    base = {"horizon": 6.0, "eval_start": 1.0, "reference": PAPER_REFERENCE}
+    thr = np.tile(np.logspace(-3, 1, 8), (4, 1))
+    free = reference_run(design, Scenario.from_dict(base), 0, 2, thr, 1, keep_traces=True, plant="linear")
+    for sensor, fault in ((2, {"type": "sinusoid", "sensor": "z", "onset": 2.0, "magnitude": 0.5, "frequency": 0.5}),
+                          (1, {"type": "bias", "sensor": "y", "onset": 2.0, "magnitude": 0.5})):
+        f = reference_run(design, Scenario.from_dict(base | {"faults": [fault]}), 0, 2, thr, 1,
+                          keep_traces=True, plant="linear")
+        dr = np.abs(f["r"] - free["r"]).max(axis=0)
+        others = np.delete(dr, sensor)
+        assert others.min() > 0.05, dr
+        assert dr[sensor] < 0.1 * others.min(), dr
+
+
+@pytest.mark.parametrize("layout", ["blocks"])
+def test_layouts_agree(layout):
+    sc = Scenario.from_dict(MIXED)
+    d = cached_stub()
+    a = simulate(d, sc, n=4, seed=1)
+    b = simulate(d, sc, n=4, seed=1, layout=layout)
+    cols = [c for c in a.table.columns if a.table[c].dtype.kind == "f"]
+    np.testing.assert_allclose(a.table[cols].to_numpy(), b.table[cols].to_numpy(), rtol=1e-11, atol=1e-12)
+
+
+def test_bench_numpy_batch_matches_jax_without_disturbance():
+    """The NumPy batch timed by `lpvjax bench` runs the same closed loop (its disturbance draw differs, so a = 0)."""
+    from lpvjax.sim.bench import numpy_batch
+    from lpvjax.sim.scenarios import load_scenario
+    from lpvjax.sim import SimOptions
+    from lpvjax.sim.driver import make_plan, run_chunk
+
+    plan = make_plan(real_design(), load_scenario("fault-free").replace(horizon=4.0, eval_start=1.0, amplitude=0.0),
+                     SimOptions(n=4, seed=0, chunk=4))
+    j = run_chunk(plan, 0, 4)
+    nb = numpy_batch(plan, 4)
+    np.testing.assert_allclose(j["peaks_peak_pre"], nb["pk"][0], rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(j["peaks_ppeak_pre"], nb["pk"][2], rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(j["alarms_time_pre"], nb["alarm_time_pre"], atol=1e-9)
+    assert np.isfinite(nb["first_alarm_pre"]).any()

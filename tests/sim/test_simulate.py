@@ -1,0 +1,250 @@
+"""Batch simulator: plant RK4 order, reproducibility, chunking, no recompiles, float32, paper scenarios, CLI."""
+
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pandas as pd
+import pytest
+
+from design_stub import cached_stub, real_design
+from lpvjax.cli.main import main
+from lpvjax.errors import ConfigError
+from lpvjax.design.model import QuadrotorParams, rk4_step
+from lpvjax.sim.scenarios import PAPER_REFERENCE, Scenario, load_scenario
+from lpvjax.sim import COMPILE_CACHE, disturbance_sequence, load_result, simulate
+
+SHORT = {"horizon": 4.0, "eval_start": 1.0}
+RANDOM_SHORT = SHORT | {"faults": [{
+    "type": {"choice": ["bias", "drift", "sinusoid", "stuck", "gain", "intermittent"]}, "sensor": "any",
+    "onset": {"uniform": [1.5, 3.0]}, "magnitude": {"uniform": [0.1, 0.6]}, "frequency": 1.0}]}
+
+
+def _floats(df):
+    return df[[c for c in df.columns if df[c].dtype.kind == "f"]].to_numpy(float)
+
+
+# ------------------------------------------------------------------ plant integrator
+
+def test_rk4_order_on_the_plant():
+    prm = QuadrotorParams()
+    x0 = jnp.array([0.1, -0.2, 0.3, 1.0, 0.2, -0.15, 0.5, -0.4, 0.2, 0.8, -0.6, 0.7])
+    u = jnp.array([prm.mass * prm.g * 1.1, 0.3, -0.2, 0.1])
+
+    def integrate(dt, T=1.0):
+        n = int(round(T / dt))
+        return jax.lax.fori_loop(0, n, lambda i, x: rk4_step(x, u, dt, prm), x0)
+
+    ref = integrate(1e-3 / 16)
+    errs = [float(jnp.max(jnp.abs(integrate(dt) - ref))) for dt in (0.04, 0.02, 0.01)]
+    orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+    assert np.all((orders > 3.7) & (orders < 4.3)), (errs, orders)
+
+
+# ------------------------------------------------------------------ reproducibility
+
+def test_disturbance_range_hold_and_prefix():
+    d = disturbance_sequence(3, 5, 600, hold=4, amplitude=0.5)
+    assert np.all(np.abs(d) <= 0.5) and d.std() > 0.2
+    blocks = d.reshape(-1, 4)
+    assert np.all(blocks == blocks[:, :1]) and len(np.unique(blocks[:, 0])) > 100
+    np.testing.assert_array_equal(disturbance_sequence(3, 5, 200, 4, 0.5), d[:200])
+    assert not np.array_equal(disturbance_sequence(3, 6, 600, 4, 0.5), d)
+
+
+def test_results_do_not_depend_on_chunk_size():
+    sc = Scenario.from_dict(RANDOM_SHORT)
+    d = cached_stub()
+    a = simulate(d, sc, n=12, seed=5, chunk=12)
+    b = simulate(d, sc, n=12, seed=5, chunk=5)
+    c = simulate(d, sc, n=6, seed=5, chunk=4)   # a prefix of the run: realization indices, not chunks, set the keys
+    pd.testing.assert_frame_equal(a.flat_table(), b.flat_table(), rtol=1e-12, atol=1e-12)
+    pd.testing.assert_frame_equal(a.flat_table().iloc[:6], c.flat_table(), rtol=1e-12, atol=1e-12)
+    for k in a.alarms._fields:
+        np.testing.assert_allclose(getattr(a.alarms, k), getattr(b.alarms, k), rtol=1e-12, atol=1e-12)
+    assert a.table["fault_sensor"].nunique() > 1 and a.table["magnitude"].nunique() == 12
+
+
+def test_sweep_over_traced_parameters_does_not_recompile():
+    d = cached_stub()
+    base = SHORT | {"faults": [{"type": "bias", "sensor": "y", "onset": 2.0, "magnitude": 0.1}]}
+    first = simulate(d, Scenario.from_dict(base), n=8, seed=0, chunk=8)
+    count = COMPILE_CACHE.compiles
+    peaks = [first.peaks.peak_post[:, 0].mean()]
+    for mag, typ, sensor, onset in ((0.3, "bias", "y", 2.0), (0.9, "drift", "x", 1.5), (0.5, "sinusoid", "psi", 2.5)):
+        f = {"type": typ, "sensor": sensor, "onset": onset, "magnitude": mag, "frequency": 0.5}
+        thr = np.full(4, 0.05 * mag)
+        r = simulate(d, Scenario.from_dict(SHORT | {"faults": [f]}), n=8, seed=int(mag * 10), chunk=8, thresholds=thr)
+        peaks.append(r.peaks.peak_post[:, 0].mean())
+        np.testing.assert_allclose(r.thresholds[:, 0], thr)
+    assert COMPILE_CACHE.compiles == count, "a sweep over magnitudes/types/sensors/onsets/thresholds recompiled"
+    assert len(set(np.round(peaks, 12))) == 4          # the runs did differ
+    simulate(d, Scenario.from_dict(base), n=8, seed=0, chunk=8, persistence=3)   # a static change does recompile
+    assert COMPILE_CACHE.compiles == count + 1
+
+
+def test_float32_agrees_with_float64():
+    """Documented tolerance (docs/simulator.md): peaks and tracking statistics within 1e-3 relative
+    (measured ~1e-4 on 20 s); first-alarm times equal up to one sample where both alarm."""
+    sc = load_scenario("paper-sinusoid").replace(horizon=16.0)
+    d = real_design()
+    a = simulate(d, sc, n=8, seed=2)
+    b = simulate(d, sc, n=8, seed=2, dtype="float32")
+    A, B = _floats(a.flat_table()), _floats(b.flat_table())
+    both = np.isfinite(A) & np.isfinite(B)
+    np.testing.assert_array_equal(np.isnan(A), np.isnan(B))
+    rel = np.abs(A[both] - B[both]) / np.maximum(np.abs(A[both]), 1e-2)
+    assert rel.max() < 1e-3, rel.max()
+    fa, fb = a.alarms.first_post, b.alarms.first_post
+    fin = np.isfinite(fa) & np.isfinite(fb)
+    assert fin.mean() > 0.3
+    assert np.mean(np.abs(fa[fin] - fb[fin]) <= 0.0100001) > 0.95
+
+
+# ------------------------------------------------------------------ paper scenarios (LMI design)
+
+def test_paper_fault_free_converges():
+    d = real_design()
+    sc = load_scenario("paper-fault-free").replace(amplitude=0.0)
+    res = simulate(d, sc, n=1, seed=0, traces=1)
+    tr = res.traces
+    t = tr["t"]
+    est = np.abs(tr["x"][0] - tr["xhat"][0]).max(axis=1)
+    trk = np.abs(tr["x"][0][:, :4] - tr["w"]).max(axis=1)
+    early, late = (t >= 5) & (t < 10), t >= 58
+    assert est[late].max() < 0.05 and est[late].max() < 0.02 * est[early].max()
+    assert trk[late].max() < 0.02
+    # with the disturbance: every realization stays ok and tracks with bounded error
+    res = simulate(d, "paper-fault-free", n=16, seed=1)
+    assert (res.table["status"] == "ok").all()
+    assert res.flat_table().filter(like="track_").filter(like="rmse_pre").to_numpy().max() < 1.0
+
+
+def test_paper_faulty_table_and_signatures():
+    d = real_design()
+    res = simulate(d, "paper-faulty", n=4, seed=3)
+    tab = res.table
+    assert (tab["fault_sensor"] == 2).all() and (tab["fault_type"] == "sinusoid").all()   # primary = earliest
+    assert (tab["onset"] == 12.0).all() and (tab["end"] == 26.0).all() and (tab["n_faults"] == 2).all()
+    # (with the default input rotation on psi_hat, the LMI design of DesignConfig() diverges in this scenario:
+    # docs/simulator.md "incidence"; with the measured yaw it stays ok)
+    ok = simulate(d, load_scenario("paper-faulty").replace(input_rotation="measured"), n=4, seed=3)
+    assert (ok.table["status"] == "ok").all()
+    pd.testing.assert_frame_equal(ok.table[["fault_sensor", "onset", "end"]], tab[["fault_sensor", "onset", "end"]])
+    # residual signature of the z-sensor sinusoid against a fault-free twin (same seed: same disturbance):
+    # every residual but the z-less one reacts (Table 2 column of sensor 3). True-state feedback and the measured
+    # yaw in the input rotation, so that the fault does not reach the airframe through the main observer's
+    # estimate (docs/simulator.md, "incidence").
+    inc = np.asarray(d.arrays["incidence"])
+    base = {"reference": PAPER_REFERENCE, "state_feedback": "true", "input_rotation": "measured", "horizon": 30.0}
+    fault = {"type": "sinusoid", "sensor": "z", "onset": 12.0, "end": 26.0, "magnitude": 0.5, "frequency": 0.5}
+    free = simulate(d, Scenario.from_dict(base), n=2, seed=3, traces=2).traces
+    faulty = simulate(d, Scenario.from_dict(base | {"faults": [fault]}), n=2, seed=3, traces=2).traces
+    t = free["t"]
+    w = (t >= 12.0) & (t < 26.0)
+    for i in range(2):
+        dr = np.abs(faulty["r"][i, w] - free["r"][i, w]).max(axis=0)
+        responds = dr > 0.5 * dr.max()
+        np.testing.assert_array_equal(responds, inc[:, 2] == 1, err_msg=str(dr))
+        assert dr[2] < 0.6 * np.delete(dr, 2).min(), dr
+
+
+def test_status_flags_divergence_and_nonfinite():
+    d = cached_stub()
+    fall = Scenario.from_dict({"horizon": 20.0, "eval_start": 1.0, "saturation": {"u1": [0.0, 0.5]}})
+    assert (simulate(d, fall, n=2, seed=0).table["status"] == "diverged").all()
+    huge = Scenario.from_dict(SHORT | {"faults": [{"type": "bias", "sensor": "x", "onset": 2.0,
+                                                   "magnitude": 1e308}]})
+    res = simulate(d, huge, n=2, seed=0)
+    assert (res.table["status"] == "nonfinite").all() and "warning" in res.meta
+    ok = simulate(d, Scenario.from_dict(SHORT), n=2, seed=0)
+    assert (ok.table["status"] == "ok").all()
+
+
+def test_simulate_argument_errors():
+    d = cached_stub()
+    with pytest.raises(ConfigError, match="thresholds"):
+        simulate(d, Scenario.from_dict(SHORT), n=2, thresholds=[1.0, 2.0])
+    with pytest.raises(ConfigError, match="dt"):
+        simulate(d, Scenario.from_dict(SHORT), n=2, dt=0.003)
+    with pytest.raises(ConfigError, match="n: must be"):
+        simulate(d, Scenario.from_dict(SHORT), n=0)
+
+
+# ------------------------------------------------------------------ CLI
+
+@pytest.fixture(scope="module")
+def design_dir(tmp_path_factory):
+    p = tmp_path_factory.mktemp("design")
+    real_design().save(p)
+    return p
+
+
+def test_cli_writes_outputs_and_resumes(design_dir, tmp_path, capsys):
+    out = tmp_path / "run"
+    args = ["simulate", "--design", str(design_dir), "--scenario", "random", "--n", "10", "--chunk", "4",
+            "--seed", "7", "--out", str(out), "--no-progress"]
+    assert main(args) == 0
+    tab = pd.read_parquet(out / "realizations.parquet")
+    for col in ("realization", "fault_sensor", "fault_type", "magnitude", "onset", "status", "r0_peak_pre",
+                "r3_peak_post", "track_x_rmse_post"):
+        assert col in tab.columns
+    assert len(tab) == 10 and sorted((out / "chunks").glob("chunk_*.npz")).__len__() == 3
+    meta = json.loads((out / "run.json").read_text())
+    for key in ("seed", "versions", "design_hash", "wall_s", "realizations_per_s", "scenario", "compile_s"):
+        assert key in meta
+    first = load_result(out)
+    # interrupted run: drop one chunk and the outputs, re-run: only that chunk is recomputed, same numbers
+    (out / "chunks" / "chunk_000001.npz").unlink()
+    (out / "realizations.parquet").unlink()
+    capsys.readouterr()
+    assert main(args) == 0
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert summary["chunks_resumed"] == 2
+    again = load_result(out)
+    pd.testing.assert_frame_equal(first.flat_table(), again.flat_table())
+    # a different configuration in the same folder is refused
+    assert main(args + ["--dt", "0.02"]) == 2
+    assert "another configuration" in capsys.readouterr().err
+
+
+def test_cli_thresholds_file_and_csv(design_dir, tmp_path):
+    thr = tmp_path / "thr.json"
+    thr.write_text(json.dumps({"thresholds": [0.8, 0.5, 0.9, 0.9], "persistence": 3}))
+    out = tmp_path / "run"
+    assert main(["simulate", "--design", str(design_dir), "--scenario", "paper-bias", "--n", "4",
+                 "--thresholds", str(thr), "--format", "csv", "--out", str(out), "--no-progress"]) == 0
+    tab = pd.read_csv(out / "realizations.csv")
+    meta = json.loads((out / "run.json").read_text())
+    assert meta["persistence"] == 3
+    with np.load(out / "alarms.npz") as z:
+        np.testing.assert_allclose(z["thresholds"][:, 0], [0.8, 0.5, 0.9, 0.9])
+        assert z["first_alarm_post"].shape == (4, 4, z["thresholds"].shape[1])
+    for col in ("false_alarm", "detected", "detection_time", "isolated"):
+        assert col in tab.columns
+
+
+@pytest.mark.parametrize("extra, needle", [
+    (["--scenario", "nope"], "unknown scenario"),
+    (["--horizon", "60", "--dt", "0.007"], "dt"),
+    (["--scenario", "paper-bias", "--horizon", "40"], "onset"),
+    (["--thresholds", "/no/such.json"], "thresholds"),
+    (["--n", "0"], "n: must be"),
+])
+def test_cli_bad_input_one_line_exit_2(design_dir, tmp_path, capsys, extra, needle):
+    rc = main(["simulate", "--design", str(design_dir), "--out", str(tmp_path / "o"), "--no-progress"] + extra)
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and len(err.splitlines()) == 1 and needle in err, err
+
+
+def test_cli_missing_and_incompatible_design(tmp_path, capsys):
+    assert main(["simulate", "--design", str(tmp_path / "none"), "--out", str(tmp_path / "o")]) == 2
+    assert "not found" in capsys.readouterr().err
+    d = tmp_path / "old"
+    real_design().save(d)
+    meta = json.loads((d / "design.json").read_text())
+    meta["layout_version"] = 99
+    (d / "design.json").write_text(json.dumps(meta))
+    assert main(["simulate", "--design", str(d), "--out", str(tmp_path / "o")]) == 2
+    assert "layout_version" in capsys.readouterr().err
