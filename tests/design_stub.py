@@ -35,7 +35,7 @@ def _observer(A, B, C, Dd, W):
         N = TA - K @ C                    # Eq. 18
         Ns.append(N)
         Gs.append(T1 @ B[i])              # Eq. 17
-        Ls.append(K + N @ T2)             # Eq. 19 (ERRATA 5)
+        Ls.append(K + N @ T2)             # Eq. 19 (paper-notes §5)
     return {"N": np.stack(Ns), "G": np.stack(Gs), "L": np.stack(Ls), "T2": T2, "W": W}
 
 

@@ -17,7 +17,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default="design", help="output folder (default: ./design)")
     p.add_argument("--coordinates", choices=["heading", "paper"], default=d.coordinates,
                    help="heading: exact yaw rotation (default, feasible); paper: literal formulation (infeasible "
-                        "on the paper's vertices, ERRATA 14)")
+                        "on the paper's vertices, paper-notes §14)")
     p.add_argument("--vertices", default=",".join(str(v) for v in d.psi_vertices), help="yaw vertices (rad)")
     p.add_argument("--sigma", type=float, default=d.sigma, help="scheduling width of Eq. 47")
     p.add_argument("--sensors", default=",".join(d.sensors), help="measured states (from x,y,z,psi,u,v,w,r,...)")

@@ -2,7 +2,7 @@
 
 Member ``k`` is driven by every sensor but sensor ``k``.  Without that sensor
 part of the state may be unobservable (positions and yaw are integrators:
-without the x sensor the whole x channel is invisible, ERRATA 16), and no
+without the x sensor the whole x channel is invisible, paper-notes §16), and no
 strict LMI holds on the full state.  Its residual does not involve that part,
 so each member is designed on its *observable quotient*: the largest subspace
 ``V`` that is invariant under every ``A_i`` and invisible to ``C^k`` is
@@ -11,7 +11,7 @@ Because ``A_i V ⊂ V`` and ``C^k V = 0``::
 
     zeta' = (Q^T A_i Q) zeta + Q^T B_i u + Q^T R_i d,   y^k = (C^k Q) zeta + D_d^k d
 
-exactly, and the LMIs of :mod:`lpvjax.observer` are solved on that model.
+exactly, and the LMIs of :mod:`lpvjax.design.observer` are solved on that model.
 """
 
 from __future__ import annotations

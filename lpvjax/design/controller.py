@@ -6,7 +6,7 @@ Augmented system (Eq. 36), ``x_c = [x; eps]``, ``eps' = w - C_t x - D_t d`` (Eq.
 
 Control law (Eq. 9): ``u = K_j x_c`` blended as ``sum_j rho_j K_j``, so the
 closed loop is ``sum_i sum_j rho_i rho_j (A_ci + B_ci K_j)`` (Eq. 37, with the
-sign of ERRATA 8).  With ``X = P^-1`` and ``Xi_j = K_j X`` every condition is
+sign of paper-notes §8).  With ``X = P^-1`` and ``Xi_j = K_j X`` every condition is
 an LMI ``Upsilon_ij < 0`` affine in the pair (i, j):
 
 * alpha-stability (Corollary 2): ``He(A_ci X + B_ci Xi_j) + 2 alpha X < 0``;
@@ -14,12 +14,12 @@ an LMI ``Upsilon_ij < 0`` affine in the pair (i, j):
   ``[[-r_c X, A_ci X + B_ci Xi_j], [*, -r_c X]] < 0`` -- without it the
   gamma-minimization drives the gains to 1e7 (measured), closed-loop poles
   to -1e5 and the discrete-time simulation to instability;
-* bounded-real lemma (Theorem 2, ERRATA 8) from ``[d; w]`` to ``x_c``::
+* bounded-real lemma (Theorem 2, paper-notes §8) from ``[d; w]`` to ``x_c``::
 
       [[He(A_ci X + B_ci Xi_j), B_Rw_i, X], [*, -gamma_c^2 I, 0], [*, *, -I]] < 0
 
 The double sum is relaxed by Tuan's conditions (Eq. 45-46) over *ordered*
-pairs (ERRATA 18): ``Upsilon_ii < 0`` and
+pairs (paper-notes §18): ``Upsilon_ii < 0`` and
 ``2/(h-1) Upsilon_ii + Upsilon_ij + Upsilon_ji < 0`` for all i != j.
 """
 
@@ -52,7 +52,7 @@ def augmented(A: np.ndarray, B: np.ndarray, R: np.ndarray, Ct: np.ndarray, Dt: n
 
 
 def relaxed(upsilon: Callable[[int, int], object], h: int) -> list:
-    """Tuan's relaxation (Eq. 45-46) over ordered pairs (ERRATA 18)."""
+    """Tuan's relaxation (Eq. 45-46) over ordered pairs (paper-notes §18)."""
     cons = [neg_def(upsilon(i, i)) for i in range(h)]
     for i in range(h):
         for j in range(h):

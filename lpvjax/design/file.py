@@ -32,8 +32,8 @@ class DesignConfig:
     ----------
     coordinates : {"heading", "paper"}
         ``"heading"`` (default): exact yaw rotation of states and inputs
-        (ERRATA 15a); ``"paper"``: the literal formulation (infeasible on the
-        paper's vertices, ERRATA 14).
+        (paper-notes §15); ``"paper"``: the literal formulation (infeasible on the
+        paper's vertices, paper-notes §14).
     psi_vertices : sequence of float
         Yaw vertices (paper: -1.8, 1.8, 0).
     sigma : float

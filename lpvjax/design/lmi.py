@@ -1,10 +1,10 @@
 """Solving the LMI problems: solver choice, fallback and status checks.
 
-SDPs of this size are fragile (ERRATA 17): Clarabel sometimes stops with a
+SDPs of this size are fragile (paper-notes §17): Clarabel sometimes stops with a
 solver error or an inaccurate status, SCS's default tolerance is loose.  We
 accept only the status ``optimal``, try Clarabel first and fall back to SCS
 (with tight tolerances) with a warning, and every answer is checked by the
-independent certificates afterwards (:mod:`lpvjax.certificates`).
+independent certificates afterwards (:mod:`lpvjax.design.certificates`).
 Strict inequalities are imposed with a margin, ``M <= -eps I``.
 """
 

@@ -4,11 +4,11 @@ Two coordinate systems are supported (see ``docs/design.md``):
 
 ``"paper"``
     The states and inputs of Eq. 1-2.  Linearized at hover, the yaw enters
-    ``A_i`` through the tilt-to-acceleration coupling (ERRATA 13), which
+    ``A_i`` through the tilt-to-acceleration coupling (paper-notes §13), which
     rotates by 206 deg across the paper's vertices; no common Lyapunov matrix
-    exists for them (ERRATA 14).
+    exists for them (paper-notes §14).
 ``"heading"`` (default)
-    The exact yaw rotation of ERRATA 15(a): tilt and tilt-rate states and the
+    The exact yaw rotation of paper-notes §15: tilt and tilt-rate states and the
     roll/pitch torque inputs are expressed in the yaw-aligned frame::
 
         [tau_x, tau_y] = -S(psi) [theta, phi]      S(psi) = [[c, s], [s, -c]]
@@ -53,14 +53,14 @@ DEFAULT_DD = {"x": 0.2, "y": 0.4, "z": 0.5, "psi": 0.3}
 
 
 def scheduling(psi, vertices, sigma: float = DEFAULT_SIGMA):
-    """Gaussian scheduling functions of Eq. 47 (sign fixed per ERRATA 3).
+    """Gaussian scheduling functions of Eq. 47 (sign fixed per paper-notes §3).
 
     ``mu_i = exp(-1/2 ((psi - psi_i)/sigma)^2)``, ``rho_i = mu_i / sum_j mu_j``.
 
     Parameters
     ----------
     psi : array_like, scalar or shape (...,)
-        Yaw in rad (the measured yaw on-line, ERRATA 4).
+        Yaw in rad (the measured yaw on-line, paper-notes §4).
     vertices : array_like, shape (h,)
         Vertex yaw values ``psi_i``.
     sigma : float
@@ -254,7 +254,7 @@ def build_lpv(
     sensors = _check_names(sensors, "sensors")
     tracked = _check_names(tracked, "tracked")
     if "psi" not in sensors:
-        raise ConfigError("sensors must include 'psi': the observers are scheduled on the measured yaw (ERRATA 4)")
+        raise ConfigError("sensors must include 'psi': the observers are scheduled on the measured yaw (paper-notes §4)")
     if coordinates == "heading":
         bad = [s for s in sensors if s in ROTATED_STATES]
         if bad:

@@ -10,7 +10,7 @@ State ordering (Eq. 1)::
 
 Input ordering (Eq. 2): ``u = [u1, u2, u3, u4]`` = total thrust, roll torque
 input, pitch torque input, yaw torque.  The z axis points down, so hover
-needs ``u1 = m g`` (ERRATA 2).  Typos of Eq. 3 fixed per ERRATA 1: ``u2``
+needs ``u1 = m g`` (paper-notes §2).  Typos of Eq. 3 fixed as in paper-notes §1: ``u2``
 enters ``p`` as ``d/Ix``, ``u3`` enters ``q`` as ``d/Iy``, ``u4`` enters
 ``r`` as ``1/Iz``; the gyroscopic term of ``r`` is ``(Ix-Iy)/Iz p q``.
 Aerodynamic forces and moments (``A_x`` ... ``A_r``) are zero: the paper's
@@ -110,7 +110,7 @@ def dynamics(x, u, params: QuadrotorParams = QuadrotorParams()):
         -(cph * cps * sth + sph * sps) * u1 / m,        # g_{1,7}
         -(cph * sth * sps - cps * sph) * u1 / m,        # g_{1,8}
         g - cth * cph * u1 / m,                         # g_{1,9} + g
-        (Iy - Iz) / Ix * q * r + d / Ix * u[1],         # ERRATA 1
+        (Iy - Iz) / Ix * q * r + d / Ix * u[1],         # paper-notes §1
         (Iz - Ix) / Iy * p * r + d / Iy * u[2],
         (Ix - Iy) / Iz * p * q + u[3] / Iz,
     ])

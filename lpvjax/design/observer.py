@@ -7,11 +7,11 @@ Observer (Eq. 6-7)::
 with ``[T1 T2] = [I 0] [[I, 0], [C, D_d]]^+`` (Eq. 20), so that
 ``T1 + T2 C = I`` (Eq. 12) and ``T2 D_d = 0`` (Eq. 13);
 ``N_i = T1 A_i - K_i C`` (Eq. 18), ``G_i = T1 B_i`` (Eq. 17) and
-``L_i = K_i + N_i T2`` (Eq. 19, corrected per ERRATA 5).  The error system
+``L_i = K_i + N_i T2`` (Eq. 19, corrected per paper-notes §5).  The error system
 (equation after Eq. 20) is ``e' = N_i e + (T1 R_i - K_i D_d) d``,
 ``r = W C e + W D_d d``.
 
-LMIs, with ``Phi_i = P K_i`` (ERRATA 6), common ``P > 0``, for every vertex i:
+LMIs, with ``Phi_i = P K_i`` (paper-notes §6), common ``P > 0``, for every vertex i:
 
 * H-infinity (Eq. 21)::
 
@@ -63,7 +63,7 @@ def weighting(Dd: np.ndarray, kind: str = "projector") -> np.ndarray:
     ``range(D_d)``, ``W = I - D_d D_d^+``.  It removes the direct feedthrough
     ``W D_d`` of the disturbance into the residual, whose norm is otherwise a
     floor that fixes the optimal gamma whatever the observer does
-    (ERRATA 11, 17).  ``"identity"``: ``W = I`` (gamma = ||D_d|| then).
+    (paper-notes §11, §17).  ``"identity"``: ``W = I`` (gamma = ||D_d|| then).
     """
     p = Dd.shape[0]
     if kind == "identity":
@@ -168,7 +168,7 @@ def synthesize_observer(
     A = A[group]
     N = np.stack([T1 @ A[i] - K[i] @ C for i in range(h_all)])  # Eq. 18
     G = np.stack([T1 @ B_all[i] for i in range(h_all)])          # Eq. 17
-    L = np.stack([K[i] + N[i] @ T2 for i in range(h_all)])      # Eq. 19 (ERRATA 5)
+    L = np.stack([K[i] + N[i] @ T2 for i in range(h_all)])      # Eq. 19 (paper-notes §5)
     Bd = np.stack([T1 @ R_all[i] - K[i] @ Dd for i in range(h_all)])
     gamma = float(np.sqrt(max(eta.value, 0.0)))
     if not np.all(np.isfinite(K)):

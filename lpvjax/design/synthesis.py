@@ -97,7 +97,7 @@ def synthesize(config: DesignConfig = DesignConfig(), verify: bool = True, log=N
         "gamma_c": ctrl.gamma_c,
         "controller_max_gain": ctrl.max_gain,
         "controller_cond_X": float(np.linalg.cond(ctrl.X)),
-        # ERRATA 10: the DC gain of [d; w] -> x_c bounds gamma_c from below (>= 1 by tracking)
+        # paper-notes §10: the DC gain of [d; w] -> x_c bounds gamma_c from below (>= 1 by tracking)
         "gamma_c_dc_lower_bound": float(np.linalg.norm(np.linalg.solve(
             ctrl.Acl[0, 0], np.hstack([np.vstack([model.R[0], -Dt]),
                                        np.vstack([np.zeros((model.n, len(model.tracked))),

@@ -1,6 +1,6 @@
 """Per-scenario-cell metrics as tidy pandas tables, every rate with its interval.
 
-Input is a *decided* table (:func:`lpvjax.decisions.decide`): one row per
+Input is a *decided* table (:func:`lpvjax.evaluate.isolation.decide`): one row per
 realization with ``fault_sensor``, ``fault_type``, ``magnitude``, ``onset``,
 ``status``, ``false_alarm``, ``detected``, ``detection_delay``, ``isolated``
 and the ``track_*`` columns.  A *cell* is one combination of the ``by``
@@ -104,7 +104,7 @@ def cell_metrics(
     Parameters
     ----------
     decided : DataFrame
-        Output of :func:`lpvjax.decisions.decide` (possibly concatenated
+        Output of :func:`lpvjax.evaluate.isolation.decide` (possibly concatenated
         over sweep points, with extra key columns).
     by : sequence of str
         Cell keys.

@@ -139,7 +139,7 @@ def plot_confusion(conf: pd.DataFrame, ax=None, normalize: bool = True):
     Parameters
     ----------
     conf : DataFrame
-        Wide counts, e.g. :func:`lpvjax.metrics.confusion_wide`.
+        Wide counts, e.g. :func:`lpvjax.evaluate.metrics.confusion_wide`.
     normalize : bool
         Colour by row fraction (annotations always show counts).
 
@@ -230,7 +230,7 @@ def plot_tracking_errors(
     """Distribution of one tracked output's error: fault-free vs each faulty group.
 
     Uses the post-onset window for faulty realizations and the whole
-    evaluated flight for fault-free ones (as :func:`lpvjax.metrics.cell_metrics`).
+    evaluated flight for fault-free ones (as :func:`lpvjax.evaluate.metrics.cell_metrics`).
 
     Returns
     -------

@@ -96,7 +96,7 @@ def _select(df: pd.DataFrame, v: dict, keys=VARIANT) -> pd.DataFrame:
 
 
 def write_sweep_outputs(run: Any, sensors: Sequence[str]) -> list[Path]:
-    """Write every sweep output for a finished :class:`lpvjax.sweep.SweepRun`."""
+    """Write every sweep output for a finished :class:`lpvjax.evaluate.sweep.SweepRun`."""
     out, spec, decided, metrics = run.out, run.spec, run.decided, run.metrics
     figdir = out / "figures"
     files: list[Path] = []

@@ -1,7 +1,7 @@
 """Speed benchmark: the JAX batch against a NumPy implementation vectorized over realizations.
 
 The NumPy batch (:func:`numpy_batch`) runs the same closed loop as
-:func:`lpvjax.simulate.step` (nonlinear plant with RK4, fused observer
+:func:`lpvjax.sim.step.step` (nonlinear plant with RK4, fused observer
 products, controller, residuals, persistent alarms on the threshold grid,
 tracking statistics) with realizations on the leading axis of every array and
 BLAS products; its disturbance comes from NumPy's generator (timings only).

@@ -2,12 +2,12 @@
 
 Everything here is written again from the equations, without the JAX code:
 its own Eq. 3 right-hand side, RK4, scheduling (Eq. 47), heading-frame
-coordinate maps (ERRATA 15a), fault signals (Eq. 33), observers on the raw
-design arrays (Eq. 6, 34, 35, not the fused matrices of :mod:`lpvjax.simulate`),
+coordinate maps (paper-notes §15), fault signals (Eq. 33), observers on the raw
+design arrays (Eq. 6, 34, 35, not the fused matrices of :mod:`lpvjax.sim.prepare`),
 controller (Eq. 9) and the streaming evaluation, in a Python loop over time.
 Only the random numbers are shared: the disturbance and noise sequences come
 from :func:`lpvjax.sim.rng.disturbance_sequence` / ``noise_sequence`` and the
-fault slots from :meth:`lpvjax.scenarios.Scenario.realize`.
+fault slots from :meth:`lpvjax.sim.scenarios.Scenario.realize`.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ STATUS = ("ok", "diverged", "nonfinite")
 
 
 def np_dynamics(x: np.ndarray, u: np.ndarray, prm) -> np.ndarray:
-    """Eq. 3 (ERRATA 1-2) in NumPy, state order of Eq. 1."""
+    """Eq. 3 (paper-notes §1–2) in NumPy, state order of Eq. 1."""
     m, g, Ix, Iy, Iz, d = prm.mass, prm.g, prm.Ix, prm.Iy, prm.Iz, prm.arm
     psi, th, ph = x[3], x[4], x[5]
     p, q, r = x[9], x[10], x[11]
@@ -107,7 +107,7 @@ def np_to_design_input(u: np.ndarray, psi: float, coords: str, prm) -> np.ndarra
 
 
 def np_fault(typ, k, t, k_on, k_end, onset, a, freq, duty, y_s, stuck):
-    """Fault signal of one slot (Eq. 33, table in :mod:`lpvjax.faults`)."""
+    """Fault signal of one slot (Eq. 33, table in :mod:`lpvjax.sim.faults`)."""
     if k < k_on:
         stuck = y_s
     if typ == NONE or not (k_on <= k < k_end):

@@ -199,7 +199,7 @@ def _check_fixed(v: Any, field: str, fname: str) -> Any:
 
 @dataclasses.dataclass(frozen=True)
 class FaultSpec:
-    """One fault slot: a :class:`Dist` per field of :data:`lpvjax.faults.FIELDS`."""
+    """One fault slot: a :class:`Dist` per field of :data:`lpvjax.sim.faults.FIELDS`."""
 
     dists: tuple[tuple[str, Dist], ...]
 

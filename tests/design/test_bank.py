@@ -13,7 +13,7 @@ def obsv_rank(A, C):
 
 
 @pytest.mark.parametrize("drop, dim", [(0, 8), (1, 8), (2, 10), (3, 10)])
-def test_quotient_dimensions_errata16(drop, dim):
+def test_quotient_dimensions_paper_notes_16(drop, dim):
     m = build_lpv()
     keep = [j for j in range(4) if j != drop]
     V = unobservable_subspace(m.A, m.C[keep])

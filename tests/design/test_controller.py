@@ -24,7 +24,7 @@ def test_augmented_system_blocks_eq36():
     np.testing.assert_array_equal(BRw[0, 3:, 1:], np.eye(1))
 
 
-def test_relaxation_covers_ordered_pairs_errata18():
+def test_relaxation_covers_ordered_pairs_paper_notes_18():
     calls = []
 
     def ups(i, j):
@@ -44,7 +44,7 @@ def test_default_controller_certified_and_gamma_c_at_least_dc_gain(default_desig
         ev = np.linalg.eigvals(Acl[i, i])
         assert ev.real.max() < -alpha
         assert np.abs(ev).max() < default_design.meta["config"]["ctrl_radius"]
-    # ERRATA 10: the channel w -> x_c has DC gain >= 1, so gamma_c >= 1 (the paper's 0.4501 cannot hold)
+    # paper-notes §10: the channel w -> x_c has DC gain >= 1, so gamma_c >= 1 (the paper's 0.4501 cannot hold)
     n, t = 12, 4
     Ab, Bb, BRw = augmented(a["A"], a["B"], a["R"], a["Ct"], a["Dt"])
     G0 = -np.linalg.solve(Acl[0, 0], BRw[0])

@@ -17,7 +17,7 @@ def test_scheduling_is_the_normalized_gaussian_and_sums_to_one():
     verts = np.array([-1.8, 1.8, 0.0])
     psi = np.linspace(-3, 3, 61)
     rho = np.asarray(scheduling(psi, verts, 0.8))
-    mu = np.exp(-0.5 * ((psi[:, None] - verts) / 0.8) ** 2)  # Eq. 47 with ERRATA 3's sign
+    mu = np.exp(-0.5 * ((psi[:, None] - verts) / 0.8) ** 2)  # Eq. 47 with paper-notes §3's sign
     np.testing.assert_allclose(rho, mu / mu.sum(1, keepdims=True), rtol=1e-12)
     np.testing.assert_allclose(rho.sum(1), 1.0, rtol=1e-14)
     assert np.all(rho >= 0)
@@ -25,7 +25,7 @@ def test_scheduling_is_the_normalized_gaussian_and_sums_to_one():
     assert np.all(np.isfinite(np.asarray(scheduling(40.0, verts, 0.8))))
 
 
-def test_paper_vertices_match_closed_form_errata13():
+def test_paper_vertices_match_closed_form_paper_notes_13():
     m = build_lpv(coordinates="paper")
     g = P.g
     for A, B, psi in zip(m.A, m.B, m.psi_vertices):

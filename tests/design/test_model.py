@@ -19,7 +19,7 @@ def test_hover_is_equilibrium_at_any_yaw_and_position():
 
 
 def test_closed_form_entries():
-    # ERRATA 1-2: inputs enter p, q, r as d/Ix, d/Iy, 1/Iz; w' = g - cos(theta)cos(phi) u1/m
+    # paper-notes §1–2: inputs enter p, q, r as d/Ix, d/Iy, 1/Iz; w' = g - cos(theta)cos(phi) u1/m
     x = np.zeros(12)
     u = np.array([1.0, 2.0, 3.0, 4.0])
     f = np.asarray(dynamics(x, u, P))

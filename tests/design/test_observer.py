@@ -72,7 +72,7 @@ def test_gamma_bounds_the_scipy_hinf_norm(observer):
 
 
 def test_identity_weighting_hits_the_feedthrough_floor():
-    # ERRATA 11/17: with W = I, gamma >= ||D_d|| and the optimum sits at that floor
+    # paper-notes §11, §17: with W = I, gamma >= ||D_d|| and the optimum sits at that floor
     m = build_lpv(psi_vertices=(0.0,))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
