@@ -2,10 +2,8 @@
 
 from __future__ import annotations
 
-import os
-import warnings
-
 import pytest
+from design_stub import real_design, real_design_dir
 
 from lpvjax.runtime import configure
 
@@ -14,22 +12,12 @@ configure(x64=True)
 
 
 @pytest.fixture(scope="session")
-def design_dir(tmp_path_factory):
+def design_dir():
     """Folder holding the default design (``LPVJAX_TEST_DESIGN`` reuses an existing one)."""
-    from lpvjax.design import DesignConfig, synthesize
-
-    env = os.environ.get("LPVJAX_TEST_DESIGN")
-    if env and os.path.exists(os.path.join(env, "design.npz")):
-        return env
-    out = tmp_path_factory.mktemp("design")
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message="Solution may be inaccurate")
-        synthesize(DesignConfig()).save(out)
-    return str(out)
+    return real_design_dir()
 
 
 @pytest.fixture(scope="session")
-def default_design(design_dir):
-    from lpvjax.design.file import load_design
-
-    return load_design(design_dir)
+def default_design():
+    """The default design, loaded from :func:`design_dir` (the same object every test gets)."""
+    return real_design()

@@ -97,12 +97,39 @@ _REAL: dict = {}
 
 
 def real_design():
-    """The LMI design of ``lpvjax.design.file.synthesize(DesignConfig())``, built once per test session."""
-    if "d" not in _REAL:
-        from lpvjax.design import DesignConfig, synthesize
+    """The LMI design of ``synthesize(DesignConfig())``, synthesized ONCE per test session and saved.
 
-        _REAL["d"] = synthesize(DesignConfig())
+    The conftest's ``design_dir`` / ``default_design`` fixtures return this same design (its folder and its
+    loaded copy), so the suite pays for one synthesis.  ``LPVJAX_TEST_DESIGN`` points to an existing design
+    folder to reuse instead.
+    """
+    if "d" not in _REAL:
+        import atexit
+        import os
+        import shutil
+        import tempfile
+        import warnings
+
+        from lpvjax.design import DesignConfig, load_design, synthesize
+
+        env = os.environ.get("LPVJAX_TEST_DESIGN")
+        if env and os.path.exists(os.path.join(env, "design.npz")):
+            _REAL["dir"] = env
+        else:
+            out = tempfile.mkdtemp(prefix="lpvjax-test-design-")
+            atexit.register(shutil.rmtree, out, True)
+            with warnings.catch_warnings():
+                warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+                synthesize(DesignConfig()).save(out)
+            _REAL["dir"] = out
+        _REAL["d"] = load_design(_REAL["dir"])
     return _REAL["d"]
+
+
+def real_design_dir() -> str:
+    """Folder of :func:`real_design`."""
+    real_design()
+    return _REAL["dir"]
 
 
 _STUB: dict = {}

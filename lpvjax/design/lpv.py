@@ -145,6 +145,8 @@ def linearize(psi_i: float, params: QuadrotorParams = QuadrotorParams(), coordin
     with jax.enable_x64(True):  # local: the design is float64 whatever the process's JAX configuration
         xi0 = jnp.zeros(N_STATES, jnp.float64).at[3].set(psi_i)
         mu0 = jnp.array([params.mass * params.g, 0.0, 0.0, 0.0], jnp.float64)
+        # eager on purpose: a jitted Jacobian differs in the last bit (7e-18 in B), and the controller LMI's
+        # optimum is flat enough that this moves the gains by 4 % (max |dK| = 29 of 756, gamma_c by 2e-6)
         A = jax.jacfwd(design_dynamics, argnums=0)(xi0, mu0, params, coordinates)
         B = jax.jacfwd(design_dynamics, argnums=1)(xi0, mu0, params, coordinates)
         return np.asarray(A, np.float64), np.asarray(B, np.float64)

@@ -26,18 +26,12 @@ from ..errors import ConfigError
 from . import stats
 from .isolation import NONE, UNKNOWN
 
-__all__ = ["DEFAULT_BY", "tracked_names", "cell_metrics", "confusion", "confusion_wide",
+__all__ = ["DEFAULT_BY", "cell_metrics", "confusion", "confusion_wide",
            "wide", "claims", "flight_hours", "flight_tracking"]
 
 DEFAULT_BY = ("fault_sensor", "fault_type", "magnitude")
 RATE_METRICS = ("detection_rate", "missed_detection_rate", "false_alarm_rate", "isolation_accuracy",
                 "correct_isolation_rate", "unknown_rate", "misisolation_rate")
-
-
-def tracked_names(table: pd.DataFrame) -> list[str]:
-    """Tracked output names ``s`` from the ``track_{s}_rmse_pre`` columns."""
-    return [c[len("track_"):-len("_rmse_pre")] for c in table.columns
-            if c.startswith("track_") and c.endswith("_rmse_pre")]
 
 
 def flight_hours(table: pd.DataFrame, eval_start: float, horizon: float) -> np.ndarray:
@@ -98,6 +92,7 @@ def cell_metrics(
     horizon: float | None = None,
     n_boot: int = 1000,
     seed: int = 0,
+    tracked: Sequence[str] = (),
 ) -> pd.DataFrame:
     """Tidy metrics per cell.
 
@@ -116,6 +111,8 @@ def cell_metrics(
         else the per-hour rate is skipped.
     n_boot, seed
         Bootstrap settings for delays and tracking errors.
+    tracked : sequence of str
+        Tracked outputs (the design's ``tracked``) whose ``track_{s}_*`` columns to summarize.
 
     Returns
     -------
@@ -141,7 +138,7 @@ def cell_metrics(
     missing = [b for b in by + ["fault_sensor", "status", "false_alarm", "detected"] if b not in decided.columns]
     if missing:
         raise ConfigError(f"decided table: missing column(s) {', '.join(missing)}")
-    names = tracked_names(decided)
+    names = list(tracked)
     out = []
     groups = decided.groupby(by, sort=True, dropna=False) if by else [((), decided)]
     for key, g in groups:

@@ -217,7 +217,7 @@ def write_sweep_outputs(run: Any, sensors: Sequence[str]) -> list[Path]:
         files += plots.save_figure(fig, figdir / "far_calibration")
         figs.append(("False-alarm calibration: per-flight target vs achieved (held-out and sweep fault-free "
                      "flights)", "figures/far_calibration.png"))
-    tracked = M.tracked_names(decided)
+    tracked = list(next(iter(run.designs.values())).tracked)
     if tracked:
         fig, axs = plt.subplots(1, len(tracked), figsize=(3.2 * len(tracked), 3.6), squeeze=False)
         for ax, s in zip(axs.flat, tracked):

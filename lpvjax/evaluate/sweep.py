@@ -145,12 +145,13 @@ def run_sweep(
     t0 = time.perf_counter()
     if designs is None:
         designs = dict(_resolve_design(p, out, say) for p in spec.designs)
-    sensors = None
+    sensors = tracked = None
     for name, d in designs.items():
-        s = list(d.sensors)
-        if sensors is not None and s != sensors:
-            raise ConfigError(f"[design] paths: designs have different sensors ({sensors} vs {s})")
-        sensors = s
+        s, t = list(d.sensors), list(d.tracked)
+        if sensors is not None and (s != sensors or t != tracked):
+            raise ConfigError(f"[design] paths: designs have different sensors or tracked outputs "
+                              f"({sensors}/{tracked} vs {s}/{t})")
+        sensors, tracked = s, t
     points = expand(spec, sensors, list(designs))
     pts_dir = out / "points"
     thr_cache: dict[tuple[str, int], dict] = {}
@@ -182,7 +183,8 @@ def run_sweep(
     decided = pd.concat(tables, ignore_index=True)
     thresholds = {f"{k[0]}|p{k[1]}": {kk: (vv.tolist() if isinstance(vv, np.ndarray) else vv)
                                       for kk, vv in v.items()} for k, v in thr_cache.items()}
-    metrics = cell_metrics(decided, by=CELL_KEYS, level=spec.level, method=spec.method, seed=spec.seed)
+    metrics = cell_metrics(decided, by=CELL_KEYS, level=spec.level, method=spec.method, seed=spec.seed,
+                           tracked=tracked)
     result = SweepRun(out, spec, decided, metrics, thresholds, designs, ran, skipped,
                       time.perf_counter() - t0, [])
     if report:

@@ -14,7 +14,7 @@ import jax.numpy as jnp
 import numpy as np
 
 __all__ = ["DISTURBANCE", "NOISE", "SCENARIO", "realization_keys", "draw_uniform", "draw_noise",
-           "disturbance_sequence", "noise_sequence"]
+           "disturbance_sequence", "noise_sequence", "scenario_uniforms"]
 
 #: Stream numbers.
 DISTURBANCE, NOISE, SCENARIO = 0, 1, 2
@@ -51,3 +51,11 @@ def noise_sequence(seed: int, index: int, n_steps: int, p: int, std: float) -> n
     key = realization_keys(seed, np.array([index]), NOISE)[0]
     v = jax.vmap(lambda k: draw_noise(key, k, p))(jnp.arange(n_steps))
     return std * np.asarray(v, dtype=np.float64)
+
+
+def scenario_uniforms(seed: int, start: int, n: int, m: int) -> np.ndarray:
+    """``(n, m)`` uniforms in [0, 1) for realizations ``start..start+n-1`` (stream 2 of each realization)."""
+    if m == 0 or n == 0:
+        return np.zeros((n, m))
+    keys = realization_keys(seed, np.arange(start, start + n), stream=SCENARIO)
+    return np.asarray(jax.vmap(lambda k: jax.random.uniform(k, (m,), dtype=np.float64))(keys))

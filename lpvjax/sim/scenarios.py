@@ -36,10 +36,11 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from ..checks import sensor_index
+from ..design.model import N_STATES, STATE_NAMES
 from ..errors import ConfigError
 from .faults import FAULT_CODE, FAULT_TYPES, FIELDS, check_fault_arrays
-from ..design.model import N_STATES, STATE_NAMES
-from .rng import SCENARIO, realization_keys
+from .distributions import Dist, draw, number, parse_dist
+from .rng import scenario_uniforms
 
 #: Section 4: x(0) and x_hat(0).
 PAPER_X0 = (0.2, 0.5, 0.0, 1.2217) + (0.0,) * 8
@@ -115,83 +116,6 @@ _TOP_KEYS = {"name", "description", "horizon", "dt", "eval_start", "split_at", "
 _FAULT_DEFAULTS = {"type": "none", "sensor": -1, "onset": math.inf, "end": math.inf, "magnitude": 0.0,
                    "frequency": 0.0, "duty": 0.5}
 _INPUTS = ("u1", "u2", "u3", "u4")
-
-
-# ----------------------------------------------------------------- distributions
-
-
-@dataclasses.dataclass(frozen=True)
-class Dist:
-    """A fixed or random value of one fault field (see the module docstring)."""
-
-    kind: str                     # "fixed" | "uniform" | "loguniform" | "choice" | "by_type" | "any"
-    value: Any = None             # fixed value, (lo, hi), tuple of options, or {type: Dist}
-
-    def to_obj(self) -> Any:
-        if self.kind == "fixed":
-            return self.value
-        if self.kind == "any":
-            return "any"
-        if self.kind == "by_type":
-            return {k: v.to_obj() for k, v in self.value.items()}
-        return {self.kind: list(self.value)}
-
-    @property
-    def random(self) -> bool:
-        if self.kind == "by_type":
-            return any(v.random for v in self.value.values())
-        return self.kind in ("uniform", "loguniform", "choice", "any")
-
-
-def _num(v: Any, field: str) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise ConfigError(f"{field} must be a number, got {v!r}")
-    return float(v)
-
-
-def parse_dist(obj: Any, field: str, fname: str) -> Dist:
-    """Parse one fault field value into a :class:`Dist` (errors name ``field``)."""
-    numeric = fname not in ("type", "sensor")
-    if isinstance(obj, Mapping):
-        keys = set(obj)
-        if keys <= set(FAULT_TYPES) and keys and fname != "type":
-            return Dist("by_type", {k: parse_dist(v, f"{field}.{k}", fname) for k, v in obj.items()})
-        if len(obj) != 1:
-            raise ConfigError(f"{field}: expected a value or one of {{uniform = [lo, hi]}}, {{loguniform = [lo, hi]}}, "
-                              f"{{choice = [...]}}, got {dict(obj)!r}")
-        (kind, val), = obj.items()
-        if kind in ("uniform", "loguniform"):
-            if not numeric:
-                raise ConfigError(f"{field}: {kind} needs a numeric field; use choice for {fname}")
-            if not (isinstance(val, Sequence) and len(val) == 2):
-                raise ConfigError(f"{field}.{kind} must be [lo, hi], got {val!r}")
-            lo, hi = _num(val[0], f"{field}.{kind}[0]"), _num(val[1], f"{field}.{kind}[1]")
-            if not (math.isfinite(lo) and math.isfinite(hi)) or hi < lo:
-                raise ConfigError(f"{field}.{kind} must be finite with lo <= hi, got [{lo}, {hi}]")
-            if kind == "loguniform" and lo <= 0:
-                raise ConfigError(f"{field}.loguniform needs lo > 0, got {lo}")
-            return Dist(kind, (lo, hi))
-        if kind == "choice":
-            if not (isinstance(val, Sequence) and not isinstance(val, str) and len(val) > 0):
-                raise ConfigError(f"{field}.choice must be a non-empty list, got {val!r}")
-            opts = tuple(_check_fixed(v, f"{field}.choice", fname) for v in val)
-            return Dist("choice", opts)
-        raise ConfigError(f"{field}: unknown distribution {kind!r}; use uniform, loguniform or choice")
-    if fname == "sensor" and obj == "any":
-        return Dist("any")
-    return Dist("fixed", _check_fixed(obj, field, fname))
-
-
-def _check_fixed(v: Any, field: str, fname: str) -> Any:
-    if fname == "type":
-        if v not in FAULT_CODE:
-            raise ConfigError(f"{field}: unknown fault type {v!r}; choose from {', '.join(FAULT_TYPES)}")
-        return v
-    if fname == "sensor":
-        if isinstance(v, bool) or not isinstance(v, (int, str)):
-            raise ConfigError(f"{field}: a sensor is a name (e.g. 'y') or a 0-based index, got {v!r}")
-        return v
-    return _num(v, field)
 
 
 # ----------------------------------------------------------------- scenario
@@ -276,7 +200,7 @@ class Scenario:
         kw: dict[str, Any] = {"name": str(name or d.get("name", "custom")), "description": str(d.get("description", ""))}
         for key in ("horizon", "dt", "eval_start", "split_at"):
             if key in d:
-                kw[key] = _num(d[key], f"scenario.{key}")
+                kw[key] = number(d[key], f"scenario.{key}")
         for key in ("state_feedback", "input_rotation", "integrator_init"):
             if key in d:
                 kw[key] = d[key]
@@ -293,9 +217,9 @@ class Scenario:
             raise ConfigError(f"scenario.disturbance: unknown keys {sorted(bad)}; allowed amplitude, hold_steps, "
                               "noise_std")
         if "amplitude" in dist:
-            kw["amplitude"] = _num(dist["amplitude"], "scenario.disturbance.amplitude")
+            kw["amplitude"] = number(dist["amplitude"], "scenario.disturbance.amplitude")
         if "noise_std" in dist:
-            kw["noise_std"] = _num(dist["noise_std"], "scenario.disturbance.noise_std")
+            kw["noise_std"] = number(dist["noise_std"], "scenario.disturbance.noise_std")
         if "hold_steps" in dist:
             h = dist["hold_steps"]
             if isinstance(h, bool) or not isinstance(h, int):
@@ -314,7 +238,7 @@ class Scenario:
                 raise ConfigError(f"scenario.saturation: unknown input {k!r}; choose from {', '.join(_INPUTS)}")
             if not (isinstance(v, Sequence) and len(v) == 2):
                 raise ConfigError(f"scenario.saturation.{k} must be [lo, hi], got {v!r}")
-            lo, hi = _num(v[0], f"scenario.saturation.{k}[0]"), _num(v[1], f"scenario.saturation.{k}[1]")
+            lo, hi = number(v[0], f"scenario.saturation.{k}[0]"), number(v[1], f"scenario.saturation.{k}[1]")
             if not lo < hi:
                 raise ConfigError(f"scenario.saturation.{k} needs lo < hi, got [{lo}, {hi}]")
             sat_t.append((k, (lo, hi)))
@@ -456,7 +380,7 @@ class Scenario:
             A sensor that does not exist, an onset outside ``[eval_start, horizon)``, ...
         """
         F = len(self.faults)
-        u = _uniforms(seed, start, n, F * len(FIELDS) + N_STATES)  # (n, F*7 + 12)
+        u = scenario_uniforms(seed, start, n, F * len(FIELDS) + N_STATES)  # (n, F*7 + 12)
         out: dict[str, np.ndarray] = {}
         p = len(sensors)
         for i, spec in enumerate(self.faults):
@@ -466,17 +390,18 @@ class Scenario:
                 uj = u[:, i * len(FIELDS) + j]
                 dist = spec.get(fname)
                 if fname == "type":
-                    cols[fname] = np.array([FAULT_CODE[v] for v in _draw(dist, uj, None, field + ".type")])
+                    cols[fname] = np.array([FAULT_CODE[v] for v in draw(dist, uj, None, field + ".type")])
                 elif fname == "sensor":
                     if dist.kind == "any":
                         dist = Dist("choice", tuple(range(p)))
-                    vals = _draw(dist, uj, None, field + ".sensor")
+                    vals = draw(dist, uj, None, field + ".sensor")
                     # an empty ("none") slot keeps sensor -1
                     cols[fname] = np.array([-1 if (t == FAULT_CODE["none"] and v == -1)
                                             else sensor_index(v, sensors, field + ".sensor")
                                             for t, v in zip(cols["type"], vals)])
                 else:
-                    cols[fname] = np.asarray(_draw(dist, uj, cols["type"], f"{field}.{fname}"), float)
+                    cols[fname] = np.asarray(draw(dist, uj, cols["type"], f"{field}.{fname}",
+                                                  default=_FAULT_DEFAULTS[fname]), float)
             for fname in FIELDS:
                 out.setdefault(fname, []).append(cols[fname])
         res = {k: (np.stack(v, axis=1) if v else np.zeros((n, 0))) for k, v in out.items()} if F else \
@@ -493,7 +418,7 @@ class Scenario:
 def _vec12(v: Any, field: str) -> tuple[float, ...]:
     if not (isinstance(v, Sequence) and len(v) == N_STATES):
         raise ConfigError(f"{field} must be a list of {N_STATES} numbers (state order {', '.join(STATE_NAMES)})")
-    out = tuple(_num(a, f"{field}[{i}]") for i, a in enumerate(v))
+    out = tuple(number(a, f"{field}[{i}]") for i, a in enumerate(v))
     if not all(math.isfinite(a) for a in out):
         raise ConfigError(f"{field} must be finite")
     return out
@@ -508,7 +433,7 @@ def _steps(v: Any, field: str) -> tuple[tuple[float, float], ...]:
     for i, s in enumerate(v):
         if not (isinstance(s, Sequence) and len(s) == 2):
             raise ConfigError(f"{field}[{i}] must be [time, value], got {s!r}")
-        t, val = _num(s[0], f"{field}[{i}][0]"), _num(s[1], f"{field}[{i}][1]")
+        t, val = number(s[0], f"{field}[{i}][0]"), number(s[1], f"{field}[{i}][1]")
         if not (math.isfinite(t) and t >= 0 and math.isfinite(val)):
             raise ConfigError(f"{field}[{i}] must be finite with time >= 0, got {list(s)}")
         out.append((t, val))
@@ -516,42 +441,6 @@ def _steps(v: Any, field: str) -> tuple[tuple[float, float], ...]:
     if ts != sorted(ts) or len(set(ts)) != len(ts):
         raise ConfigError(f"{field}: step times must be strictly increasing, got {ts}")
     return tuple(out)
-
-
-def _draw(dist: Dist, u: np.ndarray, types: np.ndarray | None, field: str) -> list | np.ndarray:
-    n = u.shape[0]
-    if dist.kind == "fixed":
-        return [dist.value] * n if not isinstance(dist.value, float) else np.full(n, dist.value)
-    if dist.kind == "uniform":
-        lo, hi = dist.value
-        return lo + (hi - lo) * u
-    if dist.kind == "loguniform":
-        lo, hi = dist.value
-        return np.exp(np.log(lo) + (np.log(hi) - np.log(lo)) * u)
-    if dist.kind == "choice":
-        idx = np.minimum((u * len(dist.value)).astype(int), len(dist.value) - 1)
-        return [dist.value[i] for i in idx]
-    if dist.kind == "by_type":
-        if types is None:
-            raise ConfigError(f"{field}: a by-type table needs the fault type")
-        out = np.full(n, _FAULT_DEFAULTS[field.rsplit(".", 1)[-1]] if field.rsplit(".", 1)[-1] in _FAULT_DEFAULTS
-                      else 0.0, dtype=float)
-        for name, sub in dist.value.items():
-            sel = types == FAULT_CODE[name]
-            vals = np.asarray(_draw(sub, u, None, f"{field}.{name}"), float)
-            out[sel] = vals[sel]
-        return out
-    raise ConfigError(f"{field}: cannot draw from {dist.kind!r}")
-
-
-def _uniforms(seed: int, start: int, n: int, m: int) -> np.ndarray:
-    """``(n, m)`` uniforms in [0, 1) for realizations ``start..start+n-1`` (stream 2 of each realization)."""
-    if m == 0 or n == 0:
-        return np.zeros((n, m))
-    import jax
-
-    keys = realization_keys(seed, np.arange(start, start + n), stream=SCENARIO)
-    return np.asarray(jax.vmap(lambda k: jax.random.uniform(k, (m,), dtype=np.float64))(keys))
 
 
 def builtin_names() -> list[str]:

@@ -1,8 +1,10 @@
 """Tracking controller (Eq. 36-46): structure, certificates, nonlinear closed loop."""
 
+import functools
 import warnings
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -77,26 +79,37 @@ def test_polytopic_controller_blended_closed_loop_is_stable():
         assert np.linalg.eigvals(Ab).real.max() < 0
 
 
+@functools.lru_cache(maxsize=1)
+def _closed_loop_fn(K, verts, sigma, u_eq, Ct, coords):
+    """15 s of Eq. 3 + u = K(rho)[x; eps] with true state feedback, one jitted scan (compiled once, psi0 traced)."""
+    K, verts, u_eq, Ct = (jnp.asarray(np.frombuffer(a, float).reshape(sh)) for a, sh in (K, verts, u_eq, Ct))
+    P = QuadrotorParams()
+    dt = 0.01
+
+    def body(carry, _):
+        x, eps, w = carry
+        xi = to_design_state(x, coords)
+        rho = scheduling(x[3], verts, sigma)
+        mu = u_eq + jnp.einsum("j,jab,b->a", rho, K, jnp.concatenate([xi, eps]))
+        u = to_physical_input(mu, x[3], coords, P)
+        return (rk4_step(x, u, dt, P), eps + dt * (w - Ct @ xi), w), None
+
+    def run(psi0):
+        w = jnp.array([0.5, -0.3, -1.0, psi0 + 0.3])  # step away from the start
+        x0 = jnp.zeros(12).at[3].set(psi0)
+        (x, _, _), _ = jax.lax.scan(body, (x0, jnp.zeros(4), w), None, length=1500)
+        return x, w
+
+    return jax.jit(run)
+
+
 @pytest.mark.parametrize("psi0", [-1.8, -0.9, 0.0, 1.2217, 1.8])
 def test_nonlinear_closed_loop_converges_over_scheduling_range(default_design, psi0):
-    """Nonlinear plant (Eq. 3) + u = K(rho)[x; eps] with true state feedback, NumPy loop, 15 s."""
+    """Nonlinear plant (Eq. 3) + u = K(rho)[x; eps] with true state feedback, 15 s."""
     a = default_design.arrays
-    P = QuadrotorParams()
-    coords = default_design.coordinates
-    K, verts, sigma, u_eq = a["controller_K"], a["psi_vertices"], float(a["sigma"]), a["u_eq"]
-    Ct = a["Ct"]
-    w = np.array([0.5, -0.3, -1.0, psi0 + 0.3])  # step away from the start
-    x = np.zeros(12)
-    x[3] = psi0
-    eps = np.zeros(4)
-    dt = 0.01
-    step = jax.jit(lambda x, u: rk4_step(x, u, dt, P))
-    for _ in range(1500):
-        xi = np.asarray(to_design_state(x, coords))
-        rho = np.asarray(scheduling(x[3], verts, sigma))
-        mu = u_eq + np.einsum("j,jab,b->a", rho, K, np.concatenate([xi, eps]))
-        u = np.asarray(to_physical_input(mu, x[3], coords, P))
-        eps = eps + dt * (w - Ct @ xi)
-        x = np.asarray(step(x, u))
+    key = lambda v: (np.ascontiguousarray(v, float).tobytes(), np.shape(v))  # noqa: E731
+    fn = _closed_loop_fn(key(a["controller_K"]), key(a["psi_vertices"]), float(a["sigma"]), key(a["u_eq"]),
+                         key(a["Ct"]), default_design.coordinates)
+    x, w = (np.asarray(v) for v in fn(psi0))
     assert np.all(np.isfinite(x))
-    np.testing.assert_allclose(Ct @ np.asarray(to_design_state(x, coords)), w, atol=0.05)
+    np.testing.assert_allclose(a["Ct"] @ np.asarray(to_design_state(x, default_design.coordinates)), w, atol=0.05)

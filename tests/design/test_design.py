@@ -1,5 +1,6 @@
 """Design config validation, the design file layout, save/load round trip."""
 
+import copy
 import json
 
 import numpy as np
@@ -43,7 +44,7 @@ def test_metadata_records_config_versions_and_certificates(default_design, desig
 
 
 def test_roundtrip(default_design, tmp_path):
-    default_design.save(tmp_path)
+    copy.copy(default_design).save(tmp_path)  # a copy: the session design keeps its folder
     d2 = load_design(tmp_path)
     assert set(d2.arrays) == set(default_design.arrays)
     for k in d2.arrays:
@@ -54,7 +55,7 @@ def test_roundtrip(default_design, tmp_path):
 def test_load_errors(tmp_path, default_design):
     with pytest.raises(DesignFileError, match="not found"):
         load_design(tmp_path / "nope")
-    default_design.save(tmp_path)
+    copy.copy(default_design).save(tmp_path)  # a copy: the session design keeps its folder
     meta = json.loads((tmp_path / "design.json").read_text())
     meta["layout_version"] = 99
     (tmp_path / "design.json").write_text(json.dumps(meta))

@@ -70,7 +70,7 @@ def test_rates_counts_and_intervals():
 
 def test_delays_and_tracking():
     t = _decided()
-    m = metrics.cell_metrics(t, n_boot=500, seed=1)
+    m = metrics.cell_metrics(t, n_boot=500, seed=1, tracked=["x"])
     v = t[(t.fault_sensor == 1) & (t.status == "ok")]
     d = v["detection_delay"].dropna().to_numpy()
     med = _get(m, "delay_median", fault_sensor=1)

@@ -5,11 +5,11 @@ import pytest
 
 from design_stub import cached_stub, real_design
 from lpvjax.sim.reference import reference_run
+from lpvjax.sim import simulate
 from lpvjax.sim.results import ALARM_FILE_KEYS
+from lpvjax.sim.scenarios import PAPER_REFERENCE, Scenario
 
 ALARM_FIELD = {v: k for k, v in ALARM_FILE_KEYS.items()}
-from lpvjax.sim.scenarios import PAPER_REFERENCE, Scenario
-from lpvjax.sim import simulate
 
 TOL = 1e-9
 

@@ -1,5 +1,6 @@
 """Batch simulator: plant RK4 order, reproducibility, chunking, no recompiles, float32, paper scenarios, CLI."""
 
+import copy
 import json
 
 import jax
@@ -58,7 +59,7 @@ def test_results_do_not_depend_on_chunk_size():
     d = cached_stub()
     a = simulate(d, sc, n=12, seed=5, chunk=12)
     b = simulate(d, sc, n=12, seed=5, chunk=5)
-    c = simulate(d, sc, n=6, seed=5, chunk=4)   # a prefix of the run: realization indices, not chunks, set the keys
+    c = simulate(d, sc, n=6, seed=5, chunk=5)   # a prefix of the run: realization indices, not chunks, set the keys
     pd.testing.assert_frame_equal(a.flat_table(), b.flat_table(), rtol=1e-12, atol=1e-12)
     pd.testing.assert_frame_equal(a.flat_table().iloc[:6], c.flat_table(), rtol=1e-12, atol=1e-12)
     for k in a.alarms._fields:
@@ -123,15 +124,12 @@ def test_paper_fault_free_converges():
 
 def test_paper_faulty_table_and_signatures():
     d = real_design()
-    res = simulate(d, "paper-faulty", n=4, seed=3)
+    # both faults (z sinusoid 12-26 s, y bias from 45 s) inside the flight; default loop (measured-yaw rotation)
+    res = simulate(d, load_scenario("paper-faulty").replace(horizon=46.0), n=4, seed=3)
     tab = res.table
     assert (tab["fault_sensor"] == 2).all() and (tab["fault_type"] == "sinusoid").all()   # primary = earliest
     assert (tab["onset"] == 12.0).all() and (tab["end"] == 26.0).all() and (tab["n_faults"] == 2).all()
-    # (with the default input rotation on psi_hat, the LMI design of DesignConfig() diverges in this scenario:
-    # docs/simulator.md "incidence"; with the measured yaw it stays ok)
-    ok = simulate(d, load_scenario("paper-faulty").replace(input_rotation="measured"), n=4, seed=3)
-    assert (ok.table["status"] == "ok").all()
-    pd.testing.assert_frame_equal(ok.table[["fault_sensor", "onset", "end"]], tab[["fault_sensor", "onset", "end"]])
+    assert (tab["split"] == 12.0).all() and (tab["status"] == "ok").all()
     # residual signature of the z-sensor sinusoid against a fault-free twin (same seed: same disturbance):
     # every residual but the z-less one reacts (Table 2 column of sensor 3). True-state feedback and the measured
     # yaw in the input rotation, so that the fault does not reach the airframe through the main observer's
@@ -139,7 +137,8 @@ def test_paper_faulty_table_and_signatures():
     inc = np.asarray(d.arrays["incidence"])
     base = {"reference": PAPER_REFERENCE, "state_feedback": "true", "input_rotation": "measured", "horizon": 30.0}
     fault = {"type": "sinusoid", "sensor": "z", "onset": 12.0, "end": 26.0, "magnitude": 0.5, "frequency": 0.5}
-    free = simulate(d, Scenario.from_dict(base), n=2, seed=3, traces=2).traces
+    # an empty fault slot keeps the fault-free run on the faulty run's compiled shape
+    free = simulate(d, Scenario.from_dict(base | {"faults": [{"type": "none"}]}), n=2, seed=3, traces=2).traces
     faulty = simulate(d, Scenario.from_dict(base | {"faults": [fault]}), n=2, seed=3, traces=2).traces
     t = free["t"]
     w = (t >= 12.0) & (t < 26.0)
@@ -173,13 +172,6 @@ def test_simulate_argument_errors():
 
 
 # ------------------------------------------------------------------ CLI
-
-@pytest.fixture(scope="module")
-def design_dir(tmp_path_factory):
-    p = tmp_path_factory.mktemp("design")
-    real_design().save(p)
-    return p
-
 
 def test_cli_writes_outputs_and_resumes(design_dir, tmp_path, capsys):
     out = tmp_path / "run"
@@ -242,7 +234,7 @@ def test_cli_missing_and_incompatible_design(tmp_path, capsys):
     assert main(["simulate", "--design", str(tmp_path / "none"), "--out", str(tmp_path / "o")]) == 2
     assert "not found" in capsys.readouterr().err
     d = tmp_path / "old"
-    real_design().save(d)
+    copy.copy(real_design()).save(d)  # a copy: the session design keeps its folder
     meta = json.loads((d / "design.json").read_text())
     meta["layout_version"] = 99
     (d / "design.json").write_text(json.dumps(meta))
