@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import os
 
+import jax
+
 __all__ = ["configure", "host_device_flag"]
 
 _FLAG = "--xla_force_host_platform_device_count"
@@ -32,7 +34,5 @@ def configure(x64: bool = True, host_devices: int | None = None) -> None:
         Number of CPU devices to expose (must be called before JAX's backend starts).
     """
     if host_devices:
-        host_device_flag(host_devices)
-    import jax
-
+        host_device_flag(host_devices)  # read by XLA when the backend starts (first computation), not at import
     jax.config.update("jax_enable_x64", bool(x64))

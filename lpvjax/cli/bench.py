@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from ..errors import ConfigError
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--design", default=None, help="design folder (default: synthesize the default design)")
@@ -19,7 +21,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..errors import ConfigError
 
     if args.n < 1 or args.numpy_n < 1 or args.devices < 1 or args.repeat < 1:
         raise ConfigError("--n, --numpy-n, --devices and --repeat must be >= 1")

@@ -15,6 +15,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ..errors import ConfigError
+from ..io import atomic_write_table
+
 KEYS = ["fault_type", "fault_sensor", "magnitude", "onset"]
 
 
@@ -28,7 +31,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _load(path: str, window: float) -> pd.DataFrame:
-    from ..errors import ConfigError
 
     p = Path(path)
     if (p / "points").is_dir():
@@ -76,8 +78,6 @@ def compare_tables(a: pd.DataFrame, b: pd.DataFrame, level: float = 0.95, seed: 
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..errors import ConfigError
-    from ..io import atomic_write_table
 
     t = compare_tables(_load(args.a, args.window), _load(args.b, args.window), args.level, args.seed)
     if t.empty:

@@ -1,9 +1,10 @@
 """Command-line entry point ``lpvjax`` (also ``python -m lpvjax``).
 
 Each subcommand lives in ``lpvjax/cli/<name>.py`` and provides
-``add_arguments(parser)`` and ``run(args) -> int``; modules are imported
-lazily so that ``lpvjax design`` never imports JAX's simulator and the
-simulator never imports cvxpy.  Deliberate errors (:class:`LpvjaxError`)
+``add_arguments(parser)`` and ``run(args) -> int``.  The command modules are
+light at import (argparse, errors); each ``run`` imports the layer it drives,
+so ``--help`` and argument errors never wait for JAX or cvxpy, and
+``lpvjax design`` never imports the simulator.  Deliberate errors (:class:`LpvjaxError`)
 print one line and exit with code 2.
 """
 
@@ -13,6 +14,7 @@ import argparse
 import importlib
 import sys
 
+from .. import __version__
 from ..errors import LpvjaxError
 from ..runtime import configure
 
@@ -35,7 +37,6 @@ class _Parser(argparse.ArgumentParser):
 
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     parser = _Parser(prog="lpvjax", description=__doc__.splitlines()[0])
-    from .. import __version__
 
     parser.add_argument("--version", action="version", version=f"lpvjax {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)

@@ -23,6 +23,8 @@ import dataclasses
 
 import jax.numpy as jnp
 
+from ..errors import ConfigError
+
 STATE_NAMES: tuple[str, ...] = (
     "x", "y", "z", "psi", "theta", "phi", "u", "v", "w", "p", "q", "r",
 )
@@ -55,8 +57,6 @@ class QuadrotorParams:
     arm: float = 0.3
 
     def __post_init__(self) -> None:
-        from ..errors import ConfigError
-
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
             if not (isinstance(v, (int, float)) and v > 0):
