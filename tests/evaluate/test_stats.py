@@ -104,7 +104,11 @@ def test_bootstrap_seeded_and_degenerate():
     x = np.arange(20.0)
     assert stats.bootstrap_ci(x, "median", seed=7) == stats.bootstrap_ci(x, "median", seed=7)
     assert stats.bootstrap_ci([np.nan, np.nan]) == pytest.approx((np.nan,) * 3, nan_ok=True)
-    assert stats.bootstrap_ci([2.0, 2.0, np.nan]) == (2.0, 2.0, 2.0)
+    # no spread, no interval: one value or all equal keeps the estimate, NaN bounds (not a zero-width "certainty")
+    for x in ([2.0, 2.0, np.nan], [3.0], [5.0] * 50, [1.0, 1.0 + 1e-15]):
+        for method in ("percentile", "bca"):
+            est, lo, hi = stats.bootstrap_ci(x, "median", method=method)
+            assert est == pytest.approx(x[0]) and math.isnan(lo) and math.isnan(hi)
 
 
 def test_mcnemar_exact_hand_computed():
@@ -166,7 +170,210 @@ def test_assess_claim_verdicts():
     assert stats.assess_claim(50, 100, 0.95).verdict == "refuted"
     c = stats.assess_claim(19, 20, 0.9)
     assert c.verdict == "too few realizations" and c.n_needed > 20
-    # the suggested n really settles it at the observed rate
-    _, lo, _ = stats.proportion_interval(0.95 * c.n_needed, c.n_needed)
-    assert lo >= 0.9
+    # the suggested n is the smallest that settles it at the observed rate (one-sided 95 % = two-sided 90 %)
+    _, lo, _ = stats.proportion_interval(0.95 * c.n_needed, c.n_needed, 0.90)
+    _, lo1, _ = stats.proportion_interval(0.95 * (c.n_needed - 1), c.n_needed - 1, 0.90)
+    assert lo >= 0.9 > lo1
     assert stats.assess_claim(0, 400, 0.01, "at_most").verdict == "supported"
+
+
+# ------------------------------------------------------------------ invalid input
+
+
+@pytest.mark.parametrize("count,exposure,match", [
+    (-1, 10.0, "count"), (np.nan, 1.0, "count"), (2.5, 1.0, "count"), (np.inf, 1.0, "count"),
+    (3, -2.0, "exposure"), (1, 0.0, "exposure"), (1, np.nan, "exposure"), ([1, 2], [1.0, -1.0], "exposure"),
+])
+def test_poisson_rate_interval_rejects_invalid(count, exposure, match):
+    # before: (-1, 10) -> (-0.1, 0, nan); (1, 0) -> infinities; (3, -2) -> an inverted interval
+    with pytest.raises(ConfigError, match=match):
+        stats.poisson_rate_interval(count, exposure)
+
+
+def test_poisson_zero_exposure_zero_events_is_uninformative():
+    rate, lo, hi = stats.poisson_rate_interval([0, 2], [0.0, 4.0])
+    assert math.isnan(rate[0]) and lo[0] == 0 and hi[0] == math.inf
+    assert rate[1] == 0.5 and st.poisson.cdf(2, hi[1] * 4.0) == pytest.approx(0.025, rel=1e-8)
+
+
+@pytest.mark.parametrize("fn", [stats.wilson_interval, stats.clopper_pearson_interval, stats.proportion_interval])
+def test_proportion_intervals_reject_nan(fn):
+    # before: wilson_interval(1, nan) -> (0, 1) silently
+    for k, n in ((1, np.nan), (np.nan, 10), ([1, 2], [10, np.inf])):
+        with pytest.raises(ConfigError, match="finite"):
+            fn(k, n)
+    assert stats.wilson_interval(0, 0) == (0.0, 1.0)  # n = 0 stays the documented uninformative interval
+
+
+def test_mcnemar_rejects_non_counts_and_nan_outcomes():
+    # before: mcnemar_counts(2.7, 3) truncated to b = 2; NaN outcomes counted as True
+    for b, c in ((2.7, 3), (np.nan, 1), (1, -1), ("x", 1)):
+        with pytest.raises(ConfigError, match="mcnemar"):
+            stats.mcnemar_counts(b, c)
+    assert stats.mcnemar_counts(np.int64(3), 1.0).b == 3
+    with pytest.raises(ConfigError, match="outcomes a"):
+        stats.mcnemar([np.nan, 1.0, 0.0], [0.0, 0.0, 0.0])
+    with pytest.raises(ConfigError, match="outcomes b"):
+        stats.mcnemar([True, False], [1, 2])
+    with pytest.raises(ConfigError, match="outcomes a"):
+        stats.mcnemar(np.array([True, None], dtype=object), [True, False])
+    assert stats.mcnemar([1, 0, 1], [0, 0, 1]).b == 1
+
+
+# ------------------------------------------------------------------ bootstrap
+
+
+@pytest.mark.parametrize("n_boot", [0, 1, 99, 2.5, True])
+def test_bootstrap_needs_enough_resamples(n_boot):
+    # before: n_boot = 0 -> IndexError; n_boot = 1 -> (4.5, 3.3, 3.3), an interval excluding the estimate
+    with pytest.raises(ConfigError, match="n_boot"):
+        stats.bootstrap_ci(np.arange(10.0), "mean", n_boot=n_boot)
+    with pytest.raises(ConfigError, match="n_boot"):
+        stats.paired_bootstrap(np.arange(10.0), np.zeros(10), n_boot=n_boot)
+
+
+@pytest.mark.parametrize("stat", ["mean", "median", "p90", np.median])
+@pytest.mark.parametrize("n", [2, 3, 4, 7, 50])
+def test_fast_jackknife_matches_leave_one_out(stat, n):
+    x = np.random.default_rng(n).exponential(size=n)
+    f = stats._as_stat(stat)
+    brute = np.sort([f(np.delete(x, i), axis=-1) for i in range(n)])
+    np.testing.assert_allclose(np.sort(stats.jackknife(x, stat)), brute, rtol=1e-12, atol=1e-12)
+
+
+def test_generic_jackknife_exact_then_grouped():
+    x = np.random.default_rng(0).normal(size=40)
+    sd = lambda a, axis=-1: np.std(a, axis=axis)  # noqa: E731
+    np.testing.assert_allclose(stats.jackknife(x, sd), [np.std(np.delete(x, i)) for i in range(40)], rtol=1e-12)
+    g = stats.jackknife(x, sd, max_groups=8)  # delete-5 jackknife: group g holds indices g, g + 8, ...
+    assert g.shape == (8,)
+    assert g[3] == pytest.approx(np.std(np.delete(x, np.arange(3, 40, 8))), rel=1e-12)
+
+
+def test_bca_acceleration_grouped_agrees_and_is_fast():
+    import time
+
+    x = np.random.default_rng(3).exponential(size=8000)
+    sd = lambda a, axis=-1: np.std(a, axis=axis)  # noqa: E731
+    # the acceleration a = sum d^3 / (6 (sum d^2)^1.5) from 1000 groups estimates the same quantity as from 8000
+    def acc(j):
+        d = j.mean() - j
+        return np.sum(d ** 3) / (6 * np.sum(d * d) ** 1.5)
+    loo = stats.jackknife(x, sd, max_groups=8000)
+    assert acc(stats.jackknife(x, sd)) == pytest.approx(acc(loo), rel=0.15)
+    # before: the BCa jackknife was O(n^2) (0.2 s at n = 8000, ~1 h extrapolated at 10^6)
+    y = np.random.default_rng(4).exponential(size=10 ** 6)
+    t = time.perf_counter()
+    for s in ("mean", "median", "p90"):
+        stats.jackknife(y, s)
+    assert time.perf_counter() - t < 2.0
+
+
+def test_bca_ties_up_to_rounding_scale_equivariant():
+    # lattice data: many resampled means equal the estimate mathematically; in units of 0.01 they differ by
+    # rounding, and exact float equality miscounted the ties (lower bound 1.2478 instead of 1.25)
+    k = np.random.default_rng(0).integers(0, 4, 40).astype(float)
+    a = stats.bootstrap_ci(k, "mean", n_boot=2000, seed=1, method="bca")
+    b = stats.bootstrap_ci(k * 0.01, "mean", n_boot=2000, seed=1, method="bca")
+    np.testing.assert_allclose(np.array(b) * 100, a, rtol=1e-9)
+
+
+# ------------------------------------------------------------------ paired comparison
+
+
+def test_paired_bootstrap_one_pair_is_no_evidence():
+    # before: paired_bootstrap([2.0], [1.5]) -> p = 0 and the level was not checked on that path
+    r = stats.paired_bootstrap([2.0], [1.5])
+    assert r["n_pairs"] == 1 and r["estimate"] == 0.5
+    assert math.isnan(r["pvalue"]) and math.isnan(r["lo"]) and math.isnan(r["hi"])
+    with pytest.raises(ConfigError, match="level"):
+        stats.paired_bootstrap([2.0], [1.5], level=2.0)
+    e = stats.paired_bootstrap([np.nan], [1.0])
+    assert e["n_pairs"] == 0 and math.isnan(e["estimate"]) and math.isnan(e["pvalue"])
+
+
+def test_sign_flip_exact_hand_computed():
+    # all 4 differences positive and distinct: the mean's |T| is matched only by all-+ and all-- (2/16)
+    assert stats.sign_flip_test([1.0, 2.0, 3.0, 4.5], "mean") == pytest.approx(2 / 16)
+    # d = (1, 2, -3) has mean 0: every sign pattern is at least as extreme
+    assert stats.sign_flip_test([1.0, 2.0, -3.0], "mean") == 1.0
+    assert stats.sign_flip_test([0.0, 0.0, 0.0], "median") == 1.0
+    assert math.isnan(stats.sign_flip_test([1.0], "mean"))
+    # the paired comparison reports the same p-value
+    x, y = np.array([3.0, 5.0, 2.5, 7.0]), np.array([2.0, 3.0, 1.5, 2.5])
+    assert stats.paired_bootstrap(x, y, "mean")["pvalue"] == pytest.approx(2 / 16)
+
+
+@pytest.mark.parametrize("stat", ["median", "mean"])
+def test_sign_flip_type_one_error_under_true_null(stat):
+    # pairs (x, y) iid: H0 true. Before (bootstrap mass on either side of 0, median): type-I error 0.2455 at
+    # n = 3, 0.0835 at n = 8, 0.0590 at n = 30 (R = 2000). The exact / Monte Carlo sign-flip test is valid:
+    # its rejection rate at 0.05 is <= 0.05 up to Monte Carlo error (3 SE of R = 2000 draws: 0.015).
+    # Measured: median 0, 0, 0.0495; mean 0, 0.047, 0.055 at n = 3, 8, 30.
+    R, alpha = 2000, 0.05
+    se = math.sqrt(alpha * (1 - alpha) / R)
+    rates = {}
+    for n in (3, 8, 30):
+        rng = np.random.default_rng(100 + n)
+        rej = 0
+        for r in range(R):
+            d = rng.exponential(1.0, n) - rng.exponential(1.0, n)
+            rej += stats.sign_flip_test(d, stat, n_perm=499, seed=r) <= alpha
+        rates[n] = rej / R
+        assert rates[n] <= alpha + 3 * se, (n, rates)
+    assert rates[3] == 0.0  # 3 pairs: the smallest attainable p-value is 2/8 (mean) or 4/8 (median)
+    if stat == "mean":  # not vacuous: the exact test at n = 8 has size 12/256 = 0.047 for continuous data
+        assert rates[8] > alpha - 4 * se and rates[30] > alpha - 4 * se
+
+
+def test_sign_flip_monte_carlo_memory_is_bounded(monkeypatch):
+    # resampling runs in blocks of at most _BLOCK values (before: one (n_boot, n) array, 14.9 GiB at n = 10^6)
+    monkeypatch.setattr(stats, "_BLOCK", 1000)
+    biggest = []
+    orig = stats._as_stat("median")
+
+    def spy(a, axis=-1):
+        biggest.append(a.size)
+        return orig(a, axis=axis)
+
+    d = np.random.default_rng(0).normal(0.3, 1.0, 200)
+    r = stats.paired_bootstrap(d, np.zeros(200), spy, n_boot=300)
+    assert max(biggest) <= 1000 and r["pvalue"] < 0.05 and r["lo"] < 0.3 < r["hi"]
+
+
+# ------------------------------------------------------------------ claims
+
+
+def test_assess_claim_n_needed_without_cap():
+    # before: the search stopped at 10^7 and reported 11641594; the one-sided Wilson boundary is
+    # n = z^2 t (1 - t) / (p - t)^2 = 6.76e13 with z = 1.645
+    c = stats.assess_claim(500000, 10 ** 6, 0.5000001)
+    z = st.norm.ppf(0.95)
+    exact = z * z * 0.5000001 * 0.4999999 / 1e-7 ** 2
+    assert c.verdict == "too few realizations" and c.n_needed == pytest.approx(exact, rel=1e-6)
+    # Clopper-Pearson, at least as wide: the search (no cap) finds the smallest settling n
+    cp = stats.assess_claim(90, 100, 0.93, method="clopper-pearson")
+    m = cp.n_needed
+    assert stats.one_sided_bounds(0.9 * m, m, method="cp")[1] < 0.93 <= stats.one_sided_bounds(
+        0.9 * (m - 1), m - 1, method="cp")[1]
+
+
+@pytest.mark.parametrize("rate", [0.05, 0.01, 0.2])
+@pytest.mark.parametrize("method", ["clopper-pearson", "wilson"])
+def test_zero_event_planning_agrees_with_claims(rate, method):
+    # before: n_for_zero_events(0.05) = 59 but assess_claim(0, 59, 0.05, "at_most") said too few (two-sided)
+    n = stats.n_for_zero_events(rate, 0.95, method)
+    assert stats.assess_claim(0, n, rate, "at_most", 0.95, method).verdict == "supported"
+    assert stats.assess_claim(0, n - 1, rate, "at_most", 0.95, method).verdict == "too few realizations"
+    assert stats.assess_claim(0, n - 1, rate, "at_most", 0.95, method).n_needed == n
+    if method == "clopper-pearson":  # closed form 1 - (1 - level)^(1/n) <= rate
+        assert 1 - 0.05 ** (1 / n) <= rate < 1 - 0.05 ** (1 / (n - 1))
+    assert stats.n_for_zero_events(0.05) == 59
+
+
+def test_one_sided_bounds_are_one_sided():
+    lo, hi = stats.one_sided_bounds(3, 20, 0.95, "clopper-pearson")
+    assert st.binom.sf(2, 20, lo) == pytest.approx(0.05, rel=1e-8)  # each tail at 1 - level
+    assert st.binom.cdf(3, 20, hi) == pytest.approx(0.05, rel=1e-8)
+    with pytest.raises(ConfigError, match="one-sided"):
+        stats.one_sided_bounds(3, 20, 0.4)
