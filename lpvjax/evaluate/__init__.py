@@ -25,11 +25,12 @@ from .points import CELL_KEYS, Point, simulate_point
 from .roc import auc_trapezoid, roc_from_alarms, roc_from_scores, roc_tables, scores
 from .spec import SweepSpec, default_spec, expand, load_spec, parse_spec
 from .sweep import SweepRun, run_sweep
-from .thresholds import CORRECTIONS, TuneResult, false_alarms, flight_ppeak, required_runs, tune_thresholds, \
-    validate_far
+from .thresholds import CORRECTIONS, VERDICTS, TuneResult, false_alarms, flight_ppeak, per_residual_alpha, \
+    required_runs, thresholds_from_peaks, tune_thresholds, validate_far
 from .tune import load_thresholds, tune
 
 __all__ = ["NONE", "UNKNOWN", "decide", "isolate", "match_signature", "minimum_detectable", "CELL_KEYS", "Point",
            "simulate_point", "auc_trapezoid", "roc_tables", "false_alarms", "flight_ppeak", "roc_from_alarms", "roc_from_scores", "scores", "SweepSpec", "default_spec",
-           "load_spec", "parse_spec", "expand", "SweepRun", "run_sweep", "CORRECTIONS", "TuneResult", "required_runs",
-           "tune_thresholds", "validate_far", "load_thresholds", "tune"]
+           "load_spec", "parse_spec", "expand", "SweepRun", "run_sweep", "CORRECTIONS", "VERDICTS", "TuneResult",
+           "required_runs", "tune_thresholds", "thresholds_from_peaks", "per_residual_alpha", "validate_far",
+           "load_thresholds", "tune"]

@@ -256,11 +256,16 @@ def _report_md(run, sensors, metrics, mdf, claims, aucs, figs) -> str:
     L.append("## Thresholds\n")
     for key, th in run.thresholds.items():
         thr = ", ".join(f"{sensors[i]}: {t:.4g}" for i, t in enumerate(th["thresholds"]))
-        L.append(f"- {key}: {thr} (persistence {th.get('persistence')}, target FAR {th.get('far_target')} per flight, "
-                 f"correction {th.get('correction')}, tuned on n = {th.get('n')}, seed {th.get('seed')})")
+        L.append(f"- {key}: {thr} (persistence {th.get('persistence')}, target FAR {th.get('far_target')} per flight "
+                 f"{th.get('far_guarantee', 'on average')}, correction {th.get('correction')}, tuned on "
+                 f"n = {th.get('n')}, seed {th.get('seed')})")
         val = th.get("validation")
         if val:
-            verdict = "target inside the interval" if val["contains_target"] else "**target outside the interval**"
+            if "verdict" in val and "upper" in val:
+                verdict = (f"verdict **{val['verdict']}** (one-sided {val['level']:.0%} upper bound "
+                           f"{val['upper']:.3g} vs target {val['target']:g})")
+            else:
+                verdict = "target inside the interval" if val["contains_target"] else "**target outside the interval**"
             L.append(f"  - held-out validation: {val['false_alarms']}/{val['n']} flights with a false alarm = "
                      f"{_ci(val['far'], val['lo'], val['hi'])} — {verdict}")
     L.append("")
@@ -392,8 +397,9 @@ def _key_results(run, sensors, metrics, mdf) -> list[str]:
         line = f"- Thresholds ({key}): {thr}"
         val = th.get("validation")
         if val:
+            verdict = f", verdict {val['verdict']}" if "verdict" in val else ""
             line += (f"; held-out false alarms {val['false_alarms']}/{val['n']} = {_ci(val['far'], val['lo'], val['hi'])} "
-                     f"per flight (target {100 * val['target']:g} %)")
+                     f"per flight (target {100 * val['target']:g} %{verdict})")
         L.append(line)
     fa = metrics[(metrics["metric"] == "false_alarm_rate") & (metrics["fault_sensor"] < 0)]
     for _, r in fa.iterrows():

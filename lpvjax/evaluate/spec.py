@@ -55,8 +55,8 @@ SCHEMA: dict[str, dict[str, str]] = {
     "sweep": {"name": "str", "description": "str", "n": "int", "seed": "int", "level": "num", "method": "str",
               "window": "num", "detection_target": "num"},
     "design": {"path": "str", "paths": "strs"},
-    "thresholds": {"file": "str", "far": "num", "correction": "str", "tune_n": "int", "tune_seed": "int",
-                   "validate_n": "int", "scales": "nums"},
+    "thresholds": {"file": "str", "far": "num", "correction": "str", "confidence": "num", "tune_n": "int",
+                   "tune_seed": "int", "validate_n": "int", "scales": "nums"},
     "scenario": {"horizon": "num", "dt": "num", "eval_start": "num", "state_feedback": "str", "description": "str",
                  "disturbance": "table", "reference": "table", "initial": "table", "saturation": "table"},
     "fault": {"frequency": "num", "duty": "num", "duration": "num"},
@@ -81,6 +81,7 @@ class SweepSpec:
     threshold_file: str | None = None
     far: float = 0.01
     correction: str = "joint"
+    confidence: float | None = None
     tune_n: int | None = None
     tune_seed: int | None = None
     validate_n: int | None = None
@@ -191,6 +192,12 @@ def parse_spec(data: dict, text: str = "", source: str = "<spec>") -> SweepSpec:
         if th["correction"] not in CORRECTIONS:
             raise err("thresholds", "correction", f"use one of {', '.join(CORRECTIONS)}, got {th['correction']!r}")
         kw["correction"] = th["correction"]
+    if "confidence" in th:
+        if "file" in th:
+            raise err("thresholds", "confidence", "applies to tuning (far), not to fixed thresholds (file)")
+        if not 0 < float(th["confidence"]) < 1:
+            raise err("thresholds", "confidence", f"must be in (0, 1), e.g. 0.95, got {th['confidence']}")
+        kw["confidence"] = float(th["confidence"])
     for k in ("tune_n", "tune_seed", "validate_n"):
         if k in th:
             if k != "tune_seed" and th[k] < (0 if k == "validate_n" else 1):
@@ -261,7 +268,7 @@ detection_target = 0.95
 [thresholds]
 far = 0.01
 correction = "joint"
-tune_n = 1000
+tune_n = 2000                # >= required_runs(0.01, 4, "joint") = 1992
 validate_n = 1000
 
 [scenario]

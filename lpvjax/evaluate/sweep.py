@@ -95,17 +95,22 @@ def _thresholds_for(spec: SweepSpec, design: Any, dname: str, persistence: int, 
     if spec.threshold_file is not None:
         return load_thresholds(spec.threshold_file, design)
     p = int(np.asarray(design.arrays["incidence"]).shape[0])
-    need = required_runs(spec.far, p, spec.correction)
+    need = required_runs(spec.far, p, spec.correction, confidence=spec.confidence)
     n = spec.tune_n if spec.tune_n is not None else 2 * need
     tseed = spec.tune_seed if spec.tune_seed is not None else spec.seed + 1_000_003  # disjoint from evaluation seed
     cfg = {"far": spec.far, "correction": spec.correction, "n": n, "seed": tseed, "persistence": persistence,
            "validate_n": spec.validate_n, "scenario": spec.scenario, "design": getattr(design, "hash", dname)}
+    if spec.confidence is not None:  # absent otherwise: the cache paths of earlier sweeps stay valid
+        cfg["confidence"] = spec.confidence
     path = out / "thresholds" / f"{config_hash(cfg)}.json"
     if path.exists():
         return load_thresholds(path, design)
-    log(f"tune: {dname}, persistence {persistence}: {n} fault-free flights for FAR {spec.far:g} ({spec.correction})")
+    mode = "" if spec.confidence is None else f", {100 * spec.confidence:g} % confidence"
+    log(f"tune: {dname}, persistence {persistence}: {n} fault-free flights for FAR {spec.far:g} "
+        f"({spec.correction}{mode})")
     payload = tune(design, n, tseed, spec.far, persistence, spec.correction, validate_n=spec.validate_n,
-                   validate_seed=tseed + 1, scenario=spec.scenario, level=spec.level, runner=runner)
+                   validate_seed=tseed + 1, scenario=spec.scenario, level=spec.level, confidence=spec.confidence,
+                   runner=runner)
     atomic_write_json(path, payload)
     return load_thresholds(path, design)
 

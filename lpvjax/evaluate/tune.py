@@ -9,19 +9,30 @@ Procedure (``lpvjax tune``):
    residual's threshold from the empirical quantile of its persistent
    pre-onset peak ``r{k}_ppeak_pre`` (:func:`lpvjax.evaluate.thresholds.tune_thresholds`),
    with a correction for the number of residuals.
+   By default the realized FAR is on target on average; with
+   ``confidence`` (e.g. 0.95) the thresholds are upper tolerance bounds so
+   that the realized FAR is at most the target with that confidence.
 3. Validate on ``validate_n`` fresh fault-free flights (seed
    ``validate_seed``, default ``seed + 1``; different seeds give independent
-   streams): the achieved per-flight false-alarm rate's interval must
-   contain the target.
+   streams): the verdict is ``"pass"`` when the one-sided upper confidence
+   bound of the held-out FAR is at most the target, ``"fail"`` when the
+   lower bound is above it, ``"undersized"`` when ``validate_n`` is too
+   small for any pass, else ``"inconclusive"``
+   (:func:`lpvjax.evaluate.thresholds.validate_far`).  The thresholds are
+   returned whatever the verdict; the verdict travels inside the file.
 
 The thresholds file (JSON) holds ``thresholds`` (one per residual),
-``persistence``, ``far_target``, ``correction``, ``n``, ``seed``,
-``design_hash``, ``eval_start`` and the ``validation`` block.
+``persistence``, ``far_target``, ``correction``, ``confidence`` and
+``far_guarantee`` (the promise in words), ``n``, ``seed``,
+``design_hash``, ``eval_start`` and the ``validation`` block (with
+``verdict``).  Files written before ``confidence`` and ``verdict`` existed
+read the same.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import time
 import warnings
 from pathlib import Path
@@ -33,6 +44,7 @@ from ..checks import check_int
 from ..errors import ConfigError
 from ..io import atomic_write_json, versions
 from . import thresholds as th
+from .stats import one_sided_bounds
 from .points import Point, fault_free, simulate_point
 
 __all__ = ["tune", "load_thresholds", "write_thresholds"]
@@ -54,6 +66,7 @@ def tune(
     scenario: dict | None = None,
     level: float = 0.95,
     min_exceed: int = 5,
+    confidence: float | None = None,
     runner: Callable | None = None,
     log: Callable[[str], None] | None = None,
 ) -> dict:
@@ -77,43 +90,56 @@ def tune(
     scenario : dict, optional
         Base scenario options passed to the simulator.
     level : float
-        Confidence level of the validation interval.
+        Confidence level of the validation bounds (one-sided for the
+        verdict).
+    min_exceed : int
+        See :func:`lpvjax.evaluate.thresholds.tune_thresholds`.
+    confidence : float, optional
+        ``None``: FAR on target on average; e.g. 0.95: FAR <= target with
+        that confidence (see :func:`lpvjax.evaluate.thresholds.tune_thresholds`).
     runner : callable, optional
         Replaces :func:`lpvjax.evaluate.points.simulate_point` (tests).
 
     Returns
     -------
     dict
-        The payload (``thresholds`` as a list), with ``validation``.
+        The payload (``thresholds`` as a list), with ``validation`` (its
+        ``verdict`` says whether the held-out run confirms the target).
 
     Raises
     ------
     ConfigError
-        Bad target, too few runs (before simulating), bad correction.
+        Bad target, confidence, level or correction, too few runs (all
+        before simulating).
     """
     say = log or (lambda s: None)
     run = runner or simulate_point
     far = th.check_far(far)
     n = check_int(n, "n")
     persistence = check_int(persistence, "persistence")
+    confidence = th.check_confidence(confidence)
     p = _n_residuals(design)
-    th.check_enough_runs(n, far, p, correction, min_exceed)
+    th.check_enough_runs(n, far, p, correction, min_exceed, confidence)
     vn = n if validate_n is None else check_int(validate_n, "validate_n", 0)
     vseed = seed + 1 if validate_seed is None else int(validate_seed)
     if vn and vseed == seed:
         raise ConfigError("validate_seed: must differ from seed (validation needs fresh realizations)")
+    if vn:
+        one_sided_bounds(0, 1, level)  # a bad validation level fails before simulating
     point = fault_free(Point(persistence=persistence))
     placeholder = np.ones((p, 1))  # the persistent peaks do not depend on the recorded thresholds
     t0 = time.perf_counter()
     say(f"tune: {n} fault-free flights, seed {seed}")
     res = run(design, point, n, seed, placeholder, scenario or {})
-    tr = th.tune_thresholds(res, far, correction, min_exceed)
+    tr = th.tune_thresholds(res, far, correction, min_exceed, confidence)
     meta = dict(getattr(res, "meta", {}) or {})
     payload: dict[str, Any] = {
         "thresholds": [float(x) for x in tr.thresholds],
         "persistence": persistence,
         "far_target": far,
         "correction": correction,
+        "confidence": confidence,
+        "far_guarantee": tr.guarantee,
         "alpha_per_residual": tr.alpha_per_residual,
         "expected_far": tr.expected_far,
         "n": n,
@@ -160,7 +186,9 @@ def load_thresholds(path: str | Path, design: Any | None = None) -> dict:
     Returns
     -------
     dict
-        The payload with ``thresholds`` as an ndarray.
+        The payload with ``thresholds`` as an ndarray; ``confidence``,
+        ``far_guarantee`` and the validation ``verdict`` are filled in for
+        files written before they existed.
 
     Raises
     ------
@@ -194,4 +222,14 @@ def load_thresholds(path: str | Path, design: Any | None = None) -> dict:
             warnings.warn(f"thresholds in {path} were tuned on design {h[:12]}..., not {design.hash[:12]}...",
                           stacklevel=2)
     d["thresholds"] = arr
+    d.setdefault("confidence", None)  # files from before the confidence option: FAR on target on average
+    d.setdefault("far_guarantee", th.guarantee_text(d.get("far_target", math.nan), d["confidence"]))
+    val = d.get("validation")
+    if isinstance(val, dict) and "verdict" not in val and {"n", "false_alarms", "target"} <= set(val):
+        try:  # an old file's two-sided check: add the one-sided verdict from its own counts
+            new = th.far_verdict(val["false_alarms"], val["n"], val["target"], val.get("level", 0.95),
+                                 val.get("method", "wilson"))
+        except (ConfigError, TypeError, ValueError):
+            new = {}
+        val.update({k: v for k, v in new.items() if k not in val})
     return d

@@ -144,7 +144,8 @@ def test_sidak_conservative_under_correlation():
 def test_tune_errors():
     t = _peaks(300, 4, np.random.default_rng(0))
     need = dec.required_runs(0.01, 4, "sidak")
-    assert need == math.ceil(5 / (1 - 0.99 ** 0.25))
+    a = 1 - 0.99 ** 0.25
+    assert math.floor(a * (need + 1)) >= 5 > math.floor(a * need)  # the smallest n with rank m >= 5
     with pytest.raises(ConfigError, match=rf"need at least {need}"):
         dec.tune_thresholds(t, far=0.01)
     for bad in (0.0, 1.0, -0.1, "x"):
@@ -154,6 +155,140 @@ def test_tune_errors():
         dec.tune_thresholds(t, far=0.2, correction="holm")
     with pytest.raises(ConfigError, match="thresholds"):
         dec.validate_far(t, [1.0, 2.0], 0.1)
+
+
+def _exp_peaks(n, p, seed):
+    return np.random.default_rng(seed).exponential(size=(n, p))
+
+
+def _true_far(thr):
+    # independent Exp(1) peaks: P(any residual above its threshold) in closed form
+    return 1.0 - np.prod(1.0 - np.exp(-np.asarray(thr)))
+
+
+@pytest.mark.parametrize("p", [4, 6, 8])
+@pytest.mark.parametrize("correction", ["sidak", "bonferroni", "joint"])
+@pytest.mark.parametrize("confidence", [None, 0.95])
+def test_required_runs_guarantees_every_rank(p, correction, confidence):
+    # before: "joint" needed only ceil(5 / FAR) = 100 runs, so with p >= 6 the Šidák rank floor(a (n + 1)) was 0
+    # and the thresholds were built on the column *minima*
+    need = dec.required_runs(0.05, p, correction, confidence=confidence)
+    v = _exp_peaks(need, p, 1)
+    r = dec.thresholds_from_peaks(v, 0.05, correction, confidence=confidence)
+    norm = r.thresholds / r.info.get("joint_scale", 1.0)
+    n1 = r.info.get("split", {}).get("normalization_runs", need)
+    assert np.all(np.sum(v[:n1] >= norm, axis=0) >= 5)  # per-residual step rests on >= 5 peaks
+    assert r.exceedances >= 5
+    with pytest.raises(ConfigError, match=rf"need at least {need}\b"):
+        dec.thresholds_from_peaks(v[:-1], 0.05, correction, confidence=confidence)
+
+
+def test_joint_many_residuals_never_uses_column_minima():
+    with pytest.raises(ConfigError, match="need at least 587"):
+        dec.thresholds_from_peaks(_exp_peaks(100, 6, 0), 0.05, "joint")  # the old minimum n
+    v = _exp_peaks(587, 6, 0)
+    r = dec.thresholds_from_peaks(v, 0.05, "joint")
+    m = math.floor(dec.per_residual_alpha(0.05, 6) * 588)
+    np.testing.assert_allclose(r.thresholds / r.info["joint_scale"], np.sort(v, axis=0)[-m], rtol=1e-12)
+    assert m == 5 and np.all(r.thresholds > np.quantile(v, 0.9, axis=0))
+    with pytest.raises(ConfigError, match="min_exceed"):
+        dec.thresholds_from_peaks(v, 0.05, "joint", min_exceed=0)
+
+
+@pytest.mark.parametrize("bad,match", [(np.nan, r"residual r1: 1 of 400 .* NaN"),
+                                       (np.inf, r"residual r1: 1 of 400 .* infinite")])
+def test_tune_rejects_nonfinite_peaks(bad, match):
+    # before: a NaN peak sorted as largest (a threshold off by one rank, or NaN: never alarms); inf likewise
+    v = _exp_peaks(400, 4, 2)
+    v[3, 1] = bad
+    with pytest.raises(ConfigError, match=match):
+        dec.thresholds_from_peaks(v, 0.05, "sidak")
+
+
+def test_tune_rejects_all_zero_residual():
+    # before: 0 / 0 in the joint ratio made every threshold NaN
+    v = _exp_peaks(400, 4, 3)
+    v[:, 2] = 0.0
+    for corr in ("joint", "sidak"):
+        with pytest.raises(ConfigError, match="residual r2: every fault-free peak is 0"):
+            dec.thresholds_from_peaks(v, 0.05, corr)
+    v[:-3, 2] = 0.0
+    v[-3:, 2] = 1.0  # only 3 nonzero peaks: the rank-5 threshold would be 0
+    with pytest.raises(ConfigError, match="residual r2: its threshold"):
+        dec.thresholds_from_peaks(v, 0.05, "sidak")
+
+
+def test_min_exceed_promise_matches_behaviour():
+    # the threshold is the m-th largest (m >= min_exceed): m runs at or above it, m - 1 strictly above (for
+    # "joint" at most m - 1: the runs that set the normalization have a ratio of exactly 1, a possible tie)
+    for corr, me in (("sidak", 5), ("bonferroni", 3), ("joint", 8)):
+        need = dec.required_runs(0.05, 4, corr, min_exceed=me)
+        v = _exp_peaks(need, 4, 4)
+        r = dec.thresholds_from_peaks(v, 0.05, corr, min_exceed=me)
+        if corr == "joint":
+            s = np.max(v / (r.thresholds / r.info["joint_scale"]), axis=1)
+            at_or_above, above = np.sum(s >= r.info["joint_scale"]), np.sum(np.any(v > r.thresholds, axis=1))
+        else:
+            at_or_above, above = np.sum(v >= r.thresholds, axis=0).min(), np.sum(v > r.thresholds, axis=0).max()
+        assert at_or_above >= me and r.exceedances >= me
+        assert above == r.exceedances - 1 if corr != "joint" else above <= r.exceedances - 1
+
+
+@pytest.mark.parametrize("correction,n,confidence", [("sidak", 900, 0.9), ("joint", 800, 0.9), ("joint", 800, 0.95)])
+def test_confidence_mode_bounds_the_achieved_far(correction, n, confidence):
+    # R independent tuning runs on Exp(1) peaks, each realized FAR in closed form. Default mode: on target on
+    # average, above it in 38 % (sidak) / 48 % (joint) of runs. Tolerance mode: above it in at most 1 - confidence
+    # of runs, up to Monte Carlo error (3 SE of R = 2000 Bernoulli draws: <= 0.020). Measured: sidak 0.9 -> 0.000
+    # (union bound, conservative), joint 0.9 -> 0.1025 (0.099 predicted by the binomial), joint 0.95 -> 0.0375
+    # (0.036); before the split calibration, joint 0.95 gave 0.092 (in-sample normalization).
+    R, far = 2000, 0.05
+    over, over_mean = 0, 0
+    for i in range(R):
+        v = _exp_peaks(n, 4, 10_000 + i)
+        r = dec.thresholds_from_peaks(v, far, correction, confidence=confidence)
+        over += _true_far(r.thresholds) > far
+        if i < 400:
+            over_mean += _true_far(dec.thresholds_from_peaks(v, far, correction).thresholds) > far
+    se = math.sqrt(confidence * (1 - confidence) / R)
+    assert over / R <= 1 - confidence + 3 * se, over / R
+    assert over_mean / 400 > 0.3  # the default promise is only "on average"
+    assert r.confidence == confidence and r.guarantee == f"FAR <= 0.05 with {100 * confidence:g} % confidence"
+    assert r.info["confidence_achieved"] >= confidence
+
+
+def test_confidence_mode_recorded_and_checked():
+    v = _exp_peaks(900, 4, 5)
+    r = dec.thresholds_from_peaks(v, 0.05, "joint")
+    assert r.confidence is None and r.guarantee == "on average" == r.info["guarantee"]
+    rc = dec.thresholds_from_peaks(v, 0.05, "joint", confidence=0.95)
+    assert rc.info["training_far"] < r.info["training_far"] and rc.expected_far < r.expected_far
+    assert rc.info["split"] == {"normalization_runs": 450, "calibration_runs": 450}
+    for bad in (0.0, 1.0, 1.5, "x"):
+        with pytest.raises(ConfigError, match="confidence"):
+            dec.thresholds_from_peaks(v, 0.05, "joint", confidence=bad)
+
+
+def _fa_table(k, n):
+    """n fault-free flights, the first k with a false alarm at unit thresholds."""
+    v = np.zeros((n, 4))
+    v[:k, 0] = 2.0
+    t = pd.DataFrame({f"r{j}_ppeak_pre": v[:, j] for j in range(4)})
+    t["fault_sensor"], t["status"] = -1, "ok"
+    return as_result(t)
+
+
+@pytest.mark.parametrize("k,n,verdict", [(4, 400, "pass"), (0, 30, "undersized"), (3, 30, "undersized"),
+                                         (20, 400, "inconclusive"), (35, 400, "fail"), (0, 59, "pass"),
+                                         (0, 58, "undersized"), (6, 30, "fail")])
+def test_validate_far_verdict_is_one_sided(k, n, verdict):
+    # before: pass iff the target lay inside the two-sided interval, so 4/400 (safe: true FAR ~ 0.01) failed and
+    # 0/30 or 3/30 (too few to say anything) passed
+    v = dec.validate_far(_fa_table(k, n), [1.0] * 4, 0.05, method="clopper-pearson")
+    assert v["verdict"] == verdict and v["passed"] == (verdict == "pass")
+    assert v["confidence_far_le_target"] == (v["upper"] <= 0.05)
+    assert v["undersized"] == (n < 59) and v["n_min"] == 59  # n_for_zero_events(0.05)
+    lo, hi = st.beta.ppf(0.05, k, n - k + 1) if k else 0.0, st.beta.ppf(0.95, k + 1, n - k)
+    assert v["lower"] == pytest.approx(lo, abs=1e-12) and v["upper"] == pytest.approx(hi, abs=1e-12)
 
 
 def test_roc_auc_matches_mann_whitney_and_binormal():

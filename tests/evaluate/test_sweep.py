@@ -32,14 +32,47 @@ def test_spec_errors_name_key_and_line(text, match):
         _spec(text)
 
 
+def test_spec_confidence_passes_through_to_tuning(tmp_path):
+    from lpvjax.evaluate.sweep import _thresholds_for
+
+    assert _spec().confidence is None
+    with pytest.raises(ConfigError, match=r"\[thresholds\] confidence: must be in \(0, 1\)"):
+        _spec(SPEC.replace("far = 0.05", "far = 0.05\nconfidence = 1.5"))
+    with pytest.raises(ConfigError, match=r"\[thresholds\] confidence: must be a number"):
+        _spec(SPEC.replace("far = 0.05", "far = 0.05\nconfidence = \"high\""))
+    with pytest.raises(ConfigError, match=r"confidence: applies to tuning"):
+        _spec(SPEC.replace("far = 0.05", "file = \"t.json\"\nconfidence = 0.95"))
+    spec = _spec(SPEC.replace("far = 0.05\ntune_n = 400", "far = 0.05\nconfidence = 0.95\ntune_n = 800"))
+    assert spec.confidence == 0.95
+    d, say = FakeDesign(), (lambda s: None)
+    th = _thresholds_for(spec, d, "A", 1, tmp_path, fake_runner, say)
+    assert th["confidence"] == 0.95 and th["far_guarantee"] == "FAR <= 0.05 with 95 % confidence"
+    assert th["validation"]["verdict"] in sweep.VERDICTS
+    plain = _thresholds_for(_spec(), d, "A", 1, tmp_path, fake_runner, say)
+    assert plain["confidence"] is None and plain["far_guarantee"] == "on average"
+    # without confidence the cached thresholds file keeps the hash of earlier versions (no "confidence" key)
+    from lpvjax.io import config_hash
+
+    s0 = _spec()
+    cfg = {"far": s0.far, "correction": s0.correction, "n": s0.tune_n, "seed": s0.seed + 1_000_003,
+           "persistence": 1, "validate_n": s0.validate_n, "scenario": s0.scenario, "design": d.hash}
+    assert (tmp_path / "thresholds" / f"{config_hash(cfg)}.json").exists()
+    assert len(list((tmp_path / "thresholds").glob("*.json"))) == 2
+
+
 def test_spec_files_in_repo_parse():
     from pathlib import Path
 
-    root = Path(__file__).resolve().parents[1]
-    for f in sorted((root / "sweeps").glob("*.toml")):
+    root = Path(__file__).resolve().parents[2]  # the repository (tests/evaluate/ is two levels down)
+    files = sorted((root / "sweeps").glob("*.toml"))
+    assert files
+    for f in files:
         s = sweep.load_spec(f)
         assert s.grid["magnitude"], f
-    assert sweep.default_spec().n >= 64
+        if s.threshold_file is None and s.tune_n is not None:  # the spec's tuning run is large enough
+            assert s.tune_n >= sweep.required_runs(s.far, 4, s.correction, confidence=s.confidence), f
+    d = sweep.default_spec()
+    assert d.n >= 64 and d.tune_n >= sweep.required_runs(d.far, 4, d.correction)
 
 
 def test_expand_adds_fault_free_counterparts():

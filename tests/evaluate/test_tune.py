@@ -28,13 +28,112 @@ def test_tune_fake_payload_and_roundtrip(tmp_path):
 def test_tune_errors_before_simulating(tmp_path):
     calls = []
     runner = lambda *a, **k: calls.append(1) or fake_runner(*a, **k)
-    with pytest.raises(ConfigError, match=r"need at least 500"):
+    need = dec.required_runs(0.01, 4, "joint")  # the per-residual Šidák step needs ~5 / a - 1 runs
+    assert need == 1992
+    with pytest.raises(ConfigError, match=rf"need at least {need}"):
         tune(FakeDesign(), 100, 0, 0.01, runner=runner)
+    with pytest.raises(ConfigError, match=r"need at least 784 .*95 % confidence|95 % confidence.*need at least 784"):
+        tune(FakeDesign(), 600, 0, 0.05, confidence=0.95, runner=runner)
+    with pytest.raises(ConfigError, match="confidence"):
+        tune(FakeDesign(), 600, 0, 0.05, confidence=1.5, runner=runner)
+    with pytest.raises(ConfigError, match="level"):
+        tune(FakeDesign(), 600, 0, 0.05, level=0.5, runner=runner)
     with pytest.raises(ConfigError, match="far"):
         tune(FakeDesign(), 100, 0, 1.2, runner=runner)
     with pytest.raises(ConfigError, match="validate_seed"):
         tune(FakeDesign(), 600, 0, 0.05, validate_seed=0, runner=runner)
     assert calls == []
+
+
+def test_tune_records_guarantee_and_verdict(tmp_path):
+    d = FakeDesign()
+    sc = {"horizon": 30.0, "eval_start": 2.0}
+    avg = tune(d, 800, 0, 0.05, runner=fake_runner, scenario=sc)
+    assert avg["confidence"] is None and avg["far_guarantee"] == "on average"
+    conf = tune(d, 800, 0, 0.05, confidence=0.95, runner=fake_runner, scenario=sc)
+    assert conf["confidence"] == 0.95 and conf["far_guarantee"] == "FAR <= 0.05 with 95 % confidence"
+    assert conf["training"]["split"] == {"normalization_runs": 400, "calibration_runs": 400}
+    for pay in (avg, conf):
+        v = pay["validation"]
+        assert v["verdict"] in dec.VERDICTS and v["passed"] == (v["verdict"] == "pass")
+        assert v["confidence_far_le_target"] == (v["upper"] <= 0.05) and v["n_min"] == 52  # Wilson: z^2 (1 - t) / t
+    assert conf["validation"]["far"] < avg["validation"]["far"]
+    write_thresholds(tmp_path / "c.json", conf)
+    back = load_thresholds(tmp_path / "c.json", d)
+    assert back["confidence"] == 0.95 and back["validation"]["verdict"] == conf["validation"]["verdict"]
+
+
+def test_load_thresholds_reads_old_files(tmp_path):
+    # a file from before the confidence option and the one-sided verdict: read the same, verdict derived
+    old = {"thresholds": [1.0, 2.0, 3.0, 4.0], "persistence": 1, "far_target": 0.05, "correction": "joint",
+           "validation": {"n": 400, "false_alarms": 4, "far": 0.01, "lo": 0.0039, "hi": 0.0254, "target": 0.05,
+                          "contains_target": False, "not_above_target": True, "level": 0.95, "method": "wilson"}}
+    p = tmp_path / "old.json"
+    p.write_text(json.dumps(old))
+    d = load_thresholds(p, FakeDesign())
+    assert d["confidence"] is None and d["far_guarantee"] == "on average"
+    v = d["validation"]
+    assert v["verdict"] == "pass" and v["contains_target"] is False and v["hi"] == 0.0254  # old fields kept
+    p.write_text(json.dumps({"thresholds": [1.0, 2.0, 3.0, 4.0]}))
+    assert "validation" not in load_thresholds(p) and load_thresholds(p)["persistence"] == 1
+
+
+def _cli_tune(monkeypatch, tmp_path, capsys, *extra, runner=fake_runner):
+    """``lpvjax tune`` on the fake simulator: (rc, stdout, stderr, path)."""
+    import importlib
+
+    from lpvjax.cli.main import main
+
+    # the module, not the function lpvjax.evaluate.tune that the package exports under the same name
+    monkeypatch.setattr(importlib.import_module("lpvjax.design.file"), "load_design", lambda path: FakeDesign())
+    monkeypatch.setattr(importlib.import_module("lpvjax.evaluate.tune"), "simulate_point", runner)
+    out = tmp_path / "th.json"
+    rc = main(["tune", "--design", "unused", *extra, "--out", str(out)])
+    cap = capsys.readouterr()
+    return rc, cap.out, cap.err, out
+
+
+def _quiet_validation(design, point, n, seed, thresholds, scenario):
+    """The fake simulator, with 15 % smaller peaks on the held-out seed: the tuned thresholds are safe there."""
+    r = fake_runner(design, point, n, seed, thresholds, scenario)
+    if seed == 2:
+        r.peaks.ppeak_pre[:] *= 0.85
+        r.peaks.ppeak_post[:] *= 0.85
+    return r
+
+
+def test_cli_tune_always_writes_thresholds_with_verdict(monkeypatch, tmp_path, capsys):
+    # before: "lpvjax tune --n 2000 --seed 1 --far 0.05" with held-out FAR well below the target (safe thresholds:
+    # the target outside the two-sided interval) exited 1 with "validation failed ... not written"
+    args = ("--n", "2000", "--seed", "1", "--far", "0.05")
+    rc, out, err, path = _cli_tune(monkeypatch, tmp_path, capsys, *args, runner=_quiet_validation)
+    d = json.loads(path.read_text())
+    v = d["validation"]
+    assert rc == 0 and v["verdict"] == "pass" and not v["contains_target"] and v["upper"] <= 0.05
+    assert d["far_guarantee"] == "on average" and d["confidence"] is None
+    assert "verdict: PASS" in out and f"wrote {path}" in out
+    rc, *_ = _cli_tune(monkeypatch, tmp_path, capsys, *args, "--strict", runner=_quiet_validation)
+    assert rc == 0
+    # an inconclusive held-out run: still written; --strict exits 2 with one line on stderr
+    args = ("--n", "2000", "--seed", "3", "--far", "0.05", "--correction", "sidak")
+    rc, out, err, path = _cli_tune(monkeypatch, tmp_path, capsys, *args)
+    v = json.loads(path.read_text())["validation"]
+    assert rc == 0 and v["verdict"] == "inconclusive" and "verdict: INCONCLUSIVE" in out
+    path.unlink()
+    rc, out, err, path = _cli_tune(monkeypatch, tmp_path, capsys, *args, "--strict")
+    last = err.strip().splitlines()[-1]  # after the progress lines, one error line
+    assert rc == 2 and path.exists() and last.startswith("lpvjax: error: --strict") and "inconclusive" in last
+
+
+def test_cli_tune_strict_undersized_and_confidence(monkeypatch, tmp_path, capsys):
+    # 40 held-out flights can never confirm FAR <= 0.05 (Wilson: n_for_zero_events(0.05, method="wilson") = 52)
+    rc, out, err, path = _cli_tune(monkeypatch, tmp_path, capsys, "--n", "800", "--far", "0.05",
+                                   "--validate-n", "40", "--strict", "--confidence", "0.95")
+    d = json.loads(path.read_text())
+    assert rc == 2 and d["validation"]["verdict"] == "undersized" and "'undersized'" in err
+    assert d["confidence"] == 0.95 and "95 % confidence" in out and "need >= 52" in out
+    rc, _, err, _ = _cli_tune(monkeypatch, tmp_path, capsys, "--n", "600", "--far", "0.05", "--confidence", "0.95")
+    assert rc == 2 and "need at least 784" in err
 
 
 def test_load_thresholds_checks(tmp_path):
@@ -63,7 +162,7 @@ def test_tuned_far_holds_on_held_out_seeds_real_simulator(default_design):
 # ---------------------------------------------------------------- CLI (real simulator, tiny flights)
 
 CLI_SC = ["--horizon", "12", "--eval-start", "5"]
-CLI_FAR, CLI_N = 0.1, 60  # 60 >= ceil(5 / 0.1): the smallest run that may tune this target
+CLI_FAR, CLI_N = 0.1, 200  # >= required_runs(0.1, 4, "joint") = 192 (Šidák rank >= 5 as well as the joint one)
 
 
 def _err_line(capsys):
@@ -98,7 +197,7 @@ def test_cli_tune_writes_valid_json(cli_thresholds, default_design):
     assert d["design_hash"] == default_design.hash
     assert d["eval_start"] == 5.0 and d["horizon"] == 12.0
     v = d["validation"]
-    assert v["n"] == CLI_N and v["seed"] == 4 and v["contains_target"]
+    assert v["n"] == CLI_N and v["seed"] == 4 and v["contains_target"] and v["verdict"] in dec.VERDICTS
     assert v["lo"] <= v["far"] <= v["hi"] and v["false_alarms"] == round(v["far"] * v["n"])
     assert v["alarm_array_false_alarms"] == v["false_alarms"]
     assert f"wrote {path}" in out and "inside" in out
@@ -128,7 +227,8 @@ def test_cli_tune_too_few_runs_says_how_many(design_dir, default_design, tmp_pat
                    *CLI_SC, "--out", str(out)])
         err = _err_line(capsys)
         assert rc == 2 and f"need at least {need}" in err and f"{need - 1} fault-free runs" in err, err
-    assert need == math.ceil(5 * p / 0.05)  # bonferroni: alpha = FAR / p
+    a = 0.05 / p  # bonferroni: alpha = FAR / p; the smallest n with rank floor(a (n + 1)) >= 5
+    assert math.floor(a * (need + 1)) >= 5 > math.floor(a * need)
     assert not out.exists()
 
 
