@@ -268,7 +268,7 @@ detection_target = 0.95
 [thresholds]
 far = 0.01
 correction = "joint"
-tune_n = 2000                # >= required_runs(0.01, 4, "joint") = 1992
+tune_n = 1000
 validate_n = 1000
 
 [scenario]

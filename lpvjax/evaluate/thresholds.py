@@ -124,7 +124,8 @@ def required_runs(far: float, p: int, correction: str = "sidak", min_exceed: int
 
     The smallest ``n`` whose ranks (``m = floor(α (n + 1))``, or the
     tolerance rank with ``confidence``) are all ``>= min_exceed``: for
-    ``"joint"`` both the per-residual Šidák step and the joint step; about
+    ``"joint"`` the joint step (the per-residual Šidák step, a normalization whose scale the joint step
+    recalibrates, needs only rank ``>= 1``); about
     ``min_exceed / α - 1`` runs by default.  With rank ``m`` there are ``m``
     training runs at or above the threshold (``m - 1`` strictly above it).
     """
@@ -143,7 +144,11 @@ def required_runs(far: float, p: int, correction: str = "sidak", min_exceed: int
 
 def _enough(n: int, far: float, p: int, correction: str, min_exceed: int, confidence: float | None) -> bool:
     m, mj = _ranks(n, far, p, correction, confidence)
-    return m >= min_exceed and (mj is None or mj >= min_exceed)
+    if mj is None:
+        return m >= min_exceed
+    # joint: the per-residual step only normalizes the residuals (its scale is recalibrated), so it needs a
+    # proper order statistic (m >= 1, never the column minimum); the joint step sets the level itself
+    return m >= 1 and mj >= min_exceed
 
 
 def check_enough_runs(n: int, far: float, p: int, correction: str, min_exceed: int = 5,

@@ -177,15 +177,20 @@ def test_required_runs_guarantees_every_rank(p, correction, confidence):
     r = dec.thresholds_from_peaks(v, 0.05, correction, confidence=confidence)
     norm = r.thresholds / r.info.get("joint_scale", 1.0)
     n1 = r.info.get("split", {}).get("normalization_runs", need)
-    assert np.all(np.sum(v[:n1] >= norm, axis=0) >= 5)  # per-residual step rests on >= 5 peaks
+    # the per-residual step rests on >= 5 peaks; for "joint" it only normalizes (rank >= 1, never the minimum)
+    assert np.all(np.sum(v[:n1] >= norm, axis=0) >= (1 if correction == "joint" else 5))
+    assert np.all(norm > v[:n1].min(axis=0))
     assert r.exceedances >= 5
     with pytest.raises(ConfigError, match=rf"need at least {need}\b"):
         dec.thresholds_from_peaks(v[:-1], 0.05, correction, confidence=confidence)
 
 
 def test_joint_many_residuals_never_uses_column_minima():
-    with pytest.raises(ConfigError, match="need at least 587"):
-        dec.thresholds_from_peaks(_exp_peaks(100, 6, 0), 0.05, "joint")  # the old minimum n
+    # the old minimum n (100): Šidák rank floor(0.0085 * 101) = 0 -> column minima; now at least rank 1
+    need = dec.required_runs(0.05, 6, "joint")
+    assert need == 117 and math.floor(dec.per_residual_alpha(0.05, 6) * (need + 1)) == 1
+    with pytest.raises(ConfigError, match="need at least 117"):
+        dec.thresholds_from_peaks(_exp_peaks(100, 6, 0), 0.05, "joint")
     v = _exp_peaks(587, 6, 0)
     r = dec.thresholds_from_peaks(v, 0.05, "joint")
     m = math.floor(dec.per_residual_alpha(0.05, 6) * 588)

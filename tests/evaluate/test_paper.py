@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 HORIZON = 50.0  # the paper-faulty y bias starts at 45 s, so this keeps both faults
-TUNE_N = 400    # >= required_runs(0.05, 4, "joint") = 392 (every rank >= 5, the Šidák step included)
+TUNE_N = 100    # >= required_runs(0.05, 4, "joint") = 99
 FIGS = ("fig4", "fig5", "fig6", "fig7", "fig8")
 
 

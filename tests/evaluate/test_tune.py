@@ -28,12 +28,14 @@ def test_tune_fake_payload_and_roundtrip(tmp_path):
 def test_tune_errors_before_simulating(tmp_path):
     calls = []
     runner = lambda *a, **k: calls.append(1) or fake_runner(*a, **k)
-    need = dec.required_runs(0.01, 4, "joint")  # the per-residual Šidák step needs ~5 / a - 1 runs
-    assert need == 1992
+    need = dec.required_runs(0.01, 4, "joint")  # joint rank floor(0.01 (n + 1)) >= 5; the Šidák step rank >= 1
+    assert need == 499
     with pytest.raises(ConfigError, match=rf"need at least {need}"):
         tune(FakeDesign(), 100, 0, 0.01, runner=runner)
-    with pytest.raises(ConfigError, match=r"need at least 784 .*95 % confidence|95 % confidence.*need at least 784"):
-        tune(FakeDesign(), 600, 0, 0.05, confidence=0.95, runner=runner)
+    need95 = dec.required_runs(0.05, 4, "joint", confidence=0.95)
+    assert need95 > dec.required_runs(0.05, 4, "joint")
+    with pytest.raises(ConfigError, match=rf"need at least {need95} .*95 % confidence|95 % confidence.*need at least {need95}"):
+        tune(FakeDesign(), need95 - 1, 0, 0.05, confidence=0.95, runner=runner)
     with pytest.raises(ConfigError, match="confidence"):
         tune(FakeDesign(), 600, 0, 0.05, confidence=1.5, runner=runner)
     with pytest.raises(ConfigError, match="level"):
@@ -132,8 +134,10 @@ def test_cli_tune_strict_undersized_and_confidence(monkeypatch, tmp_path, capsys
     d = json.loads(path.read_text())
     assert rc == 2 and d["validation"]["verdict"] == "undersized" and "'undersized'" in err
     assert d["confidence"] == 0.95 and "95 % confidence" in out and "need >= 52" in out
-    rc, _, err, _ = _cli_tune(monkeypatch, tmp_path, capsys, "--n", "600", "--far", "0.05", "--confidence", "0.95")
-    assert rc == 2 and "need at least 784" in err
+    need95 = dec.required_runs(0.05, 4, "joint", confidence=0.95)
+    rc, _, err, _ = _cli_tune(monkeypatch, tmp_path, capsys, "--n", str(need95 - 1), "--far", "0.05",
+                              "--confidence", "0.95")
+    assert rc == 2 and f"need at least {need95}" in err
 
 
 def test_load_thresholds_checks(tmp_path):
@@ -162,7 +166,7 @@ def test_tuned_far_holds_on_held_out_seeds_real_simulator(default_design):
 # ---------------------------------------------------------------- CLI (real simulator, tiny flights)
 
 CLI_SC = ["--horizon", "12", "--eval-start", "5"]
-CLI_FAR, CLI_N = 0.1, 200  # >= required_runs(0.1, 4, "joint") = 192 (Šidák rank >= 5 as well as the joint one)
+CLI_FAR, CLI_N = 0.1, 60  # >= required_runs(0.1, 4, "joint") = 49
 
 
 def _err_line(capsys):
