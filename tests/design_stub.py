@@ -85,6 +85,10 @@ def stub_design(psi_vertices=(-1.8, 1.8, 0.0), weighting_kind: str = "projector"
         P = scipy.linalg.solve_continuous_are(Ab, Bb, Qc, Rc)
         Ks.append(-np.linalg.solve(Rc, Bb.T @ P))
     arrays["controller_K"] = np.stack(Ks)
+    # yaw-channel observer by pole placement (poles -1, -3): psi' = r, r' = u4 / Iz, y = psi
+    arrays.update({"yaw_A": np.array([[0.0, 1.0], [0.0, 0.0]]), "yaw_B": np.array([[0.0], [1.0 / cfg.params.Iz]]),
+                   "yaw_C": np.array([[1.0, 0.0]]), "yaw_D": Dd[[list(cfg.sensors).index("psi")]],
+                   "yaw_L": np.array([[4.0], [3.0]])})
     meta = {
         "layout_version": LAYOUT_VERSION, "config": cfg.as_dict(), "coordinates": cfg.coordinates,
         "psi_vertices": list(cfg.psi_vertices), "sensors": list(cfg.sensors), "tracked": list(cfg.tracked),

@@ -171,6 +171,14 @@ def verify_arrays(arrays: dict) -> Report:
         rep.checks.append(check_disk(pre, arrays[f"{pre}_N"], centre, radius, verts, sigma))
         rep.checks.append(check_hinf(pre, arrays[f"{pre}_N"], arrays[f"{pre}_Bd"], arrays[f"{pre}_Cr"],
                                      arrays[f"{pre}_Dr"], float(arrays[f"{pre}_gamma"])))
+    if "yaw_L" in arrays:
+        # the yaw observer's error system e' = (A - L C) e - L D d, z = C e
+        N = arrays["yaw_A"] - arrays["yaw_L"] @ arrays["yaw_C"]
+        yc, yr = (float(v) for v in arrays["yaw_disk"])
+        lam = np.abs(np.linalg.eigvals(N) - yc).max()
+        rep.checks.append(Check("yaw_disk", bool(lam < yr), lam, yr, f"max |lambda - ({yc:g})|"))
+        rep.checks.append(check_hinf("yaw", N[None], (-arrays["yaw_L"] @ arrays["yaw_D"])[None], arrays["yaw_C"],
+                                     np.zeros((1, 1)), float(arrays["yaw_gamma"])))
     Acl = arrays["controller_Acl"]
     alpha = float(arrays["controller_alpha"])
     h = Acl.shape[0]

@@ -52,6 +52,8 @@ class DesignConfig:
         Controller alpha-stability (Corollary 2, paper 1.5).
     ctrl_radius : float
         Controller speed bound (poles inside |lambda| < ctrl_radius).
+    yaw_disk : (centre, radius)
+        Pole disk of the yaw-channel observer used in the input rotation (paper-notes §24).
     solver : {"clarabel", "scs"}
         Solver tried first (the other is the fallback).
     """
@@ -67,6 +69,7 @@ class DesignConfig:
     weighting: str = "projector"
     alpha: float = 1.5
     ctrl_radius: float = 10.0
+    yaw_disk: tuple[float, float] = (-2.0, 1.5)
     solver: str = "clarabel"
     params: QuadrotorParams = QuadrotorParams()
 
@@ -84,6 +87,12 @@ class DesignConfig:
         if c + r > 0:
             raise ConfigError(f"disk (centre {c}, radius {r}) is not in the left half-plane: "
                               "need centre + radius <= 0")
+        if len(self.yaw_disk) != 2:
+            raise ConfigError(f"yaw_disk must be (centre, radius), got {self.yaw_disk!r}")
+        yc, yr = num("yaw_disk centre", self.yaw_disk[0]), num("yaw_disk radius", self.yaw_disk[1])
+        if yr <= 0 or yc + yr > 0:
+            raise ConfigError(f"yaw_disk (centre {yc}, radius {yr}) must have radius > 0 and lie in the left "
+                              "half-plane (centre + radius <= 0)")
         decay = num("decay", self.decay)
         if decay < 0:
             raise ConfigError(f"decay must be >= 0, got {decay}")
@@ -114,7 +123,7 @@ class DesignConfig:
             raise ConfigError(f"design config: unknown keys {sorted(unknown)}")
         if "params" in d and isinstance(d["params"], dict):
             d["params"] = QuadrotorParams(**d["params"])
-        for k in ("psi_vertices", "sensors", "tracked", "disk"):
+        for k in ("psi_vertices", "sensors", "tracked", "disk", "yaw_disk"):
             if k in d:
                 d[k] = tuple(d[k])
         return cls(**d)

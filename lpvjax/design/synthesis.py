@@ -21,6 +21,7 @@ from .controller import synthesize_controller
 from .file import LAYOUT_VERSION, Design, DesignConfig
 from .lpv import build_lpv
 from .observer import is_observable, synthesize_observer, weighting
+from .yaw import synthesize_yaw_observer
 
 __all__ = ["synthesize"]
 
@@ -65,6 +66,11 @@ def synthesize(config: DesignConfig = DesignConfig(), verify: bool = True, log=N
                                  radius=config.ctrl_radius, solver=config.solver)
     say(f"controller: gamma_c = {ctrl.gamma_c:.6g}, max |K| = {ctrl.max_gain:.4g}  "
         f"({ctrl.info.solver}, {ctrl.info.seconds:.2f} s)")
+    yaw = synthesize_yaw_observer(config.params, float(model.Dd[list(model.sensors).index("psi"), 0]),
+                                  config.yaw_disk, config.solver)
+    say(f"yaw observer: gamma = {yaw.gamma:.6g} (floor |D_psi| = {abs(yaw.D[0, 0]):.4g}), poles "
+        f"{np.round(np.linalg.eigvals(yaw.error_system[0]).real, 3).tolist()}  ({yaw.info.solver}, "
+        f"{yaw.info.seconds:.2f} s)")
     arrays: dict[str, np.ndarray] = {
         "psi_vertices": model.psi_vertices, "sigma": np.array(model.sigma),
         "A": model.A, "B": model.B, "R": model.R, "C": model.C, "Dd": model.Dd, "Ct": model.Ct, "Dt": Dt,
@@ -76,6 +82,8 @@ def synthesize(config: DesignConfig = DesignConfig(), verify: bool = True, log=N
         "incidence": inc,
         "controller_K": ctrl.K, "controller_Acl": ctrl.Acl, "controller_alpha": np.array(ctrl.alpha),
         "controller_X": ctrl.X, "controller_gamma": np.array(ctrl.gamma_c),
+        "yaw_A": yaw.A, "yaw_B": yaw.B, "yaw_C": yaw.C, "yaw_D": yaw.D, "yaw_L": yaw.L, "yaw_P": yaw.P,
+        "yaw_gamma": np.array(yaw.gamma), "yaw_disk": np.array(config.yaw_disk, float),
     }
     for mem in bank:
         k, g = mem.excluded, mem.gains
@@ -85,7 +93,8 @@ def synthesize(config: DesignConfig = DesignConfig(), verify: bool = True, log=N
             f"bank{k}_Bd": g.Bd, f"bank{k}_Cr": g.Cr, f"bank{k}_Dr": g.Dr, f"bank{k}_gamma": np.array(g.gamma),
             f"bank{k}_P": g.P,
         })
-    solves = [obs.info.as_dict()] + [m.gains.info.as_dict() for m in bank] + [ctrl.info.as_dict()]
+    solves = ([obs.info.as_dict()] + [m.gains.info.as_dict() for m in bank] + [ctrl.info.as_dict()]
+              + [yaw.info.as_dict()])
     meta: dict[str, Any] = {
         "layout_version": LAYOUT_VERSION,
         "config": config.as_dict(),
@@ -95,6 +104,7 @@ def synthesize(config: DesignConfig = DesignConfig(), verify: bool = True, log=N
         "tracked": list(model.tracked),
         "gamma": obs.gamma,
         "gamma_c": ctrl.gamma_c,
+        "yaw_gamma": yaw.gamma,
         "controller_max_gain": ctrl.max_gain,
         "controller_cond_X": float(np.linalg.cond(ctrl.X)),
         # paper-notes §10: the DC gain of [d; w] -> x_c bounds gamma_c from below (>= 1 by tracking)

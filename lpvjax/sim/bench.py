@@ -19,6 +19,8 @@ import numpy as np
 
 import jax
 
+from ..design.lpv import to_design_state
+
 from .driver import make_plan, run_chunk
 from .options import SimOptions
 from .scenarios import load_scenario
@@ -93,7 +95,15 @@ def numpy_batch(plan, n: int, seed: int = 0) -> dict[str, np.ndarray]:
     x = np.tile(np.asarray(plan.scenario.x0, float), (n, 1))
     d0 = plan.scenario.amplitude * (2 * rng.random(n) - 1)
     y0 = x[:, sidx] + d0[:, None] * Dd
-    s = plan.init.s_const[None, :] - y0 @ plan.init.s_from_y.T
+    if cfg.estimate_init == "measured":   # measured components of x_hat(0) from y(0)
+        xh0 = np.tile(np.asarray(plan.init.xhat0, float), (n, 1))
+        xh0[:, sidx] = y0
+        xi0 = np.stack([np.asarray(to_design_state(v, cfg.coordinates)) for v in xh0])
+        s = xi0 @ np.asarray(plan.init.Smap, float).T - y0 @ plan.init.s_from_y.T
+    else:
+        s = plan.init.s_const[None, :] - y0 @ plan.init.s_from_y.T
+    yaw = np.stack([y0[:, cfg.psi_sensor], np.zeros(n)], axis=1)
+    yA, yB, yL = (np.asarray(a, float) for a in (D.yaw_A, D.yaw_B, D.yaw_L))
     eps = np.zeros((n, t))
     T2psi = np.asarray(D.T2psi, float)
     if cfg.integrator_init == "bumpless":
@@ -116,7 +126,8 @@ def numpy_batch(plan, n: int, seed: int = 0) -> dict[str, np.ndarray]:
         d = plan.scenario.amplitude * (2 * rng.random(n) - 1) if k % cfg.hold == 0 else d
         y = x[:, sidx] + d[:, None] * Dd
         psi_m = y[:, cfg.psi_sensor]
-        a = -0.5 * ((psi_m[:, None] - verts[None, :]) / cfg.sigma) ** 2
+        use_yaw = cfg.input_rotation == "yaw_observer"
+        a = -0.5 * (((yaw[:, 0] if use_yaw else psi_m)[:, None] - verts[None, :]) / cfg.sigma) ** 2
         w_ = np.exp(a - a.max(axis=1, keepdims=True))
         rho = w_ / w_.sum(axis=1, keepdims=True)
         o1 = np.concatenate([s, eps, y], axis=1) @ M1
@@ -124,7 +135,8 @@ def numpy_batch(plan, n: int, seed: int = 0) -> dict[str, np.ndarray]:
         rv = o1[:, h * m:].reshape(n, p, p - 1)
         r = np.sqrt((rv * rv).sum(axis=2))
         # to_physical_input (heading coordinates)
-        psi_u = s[:, 3] + y @ T2psi if cfg.input_rotation == "estimated" else psi_m
+        psi_u = {"estimated": s[:, 3] + y @ T2psi, "yaw_observer": yaw[:, 0],
+                 "true": x[:, 3]}.get(cfg.input_rotation, psi_m)
         c, sn = np.cos(psi_u), np.sin(psi_u)
         v1, v2 = mu[:, 1], mu[:, 2]
         w0 = -(c * v1 + sn * v2) * (prm.arm / ibar)
@@ -142,6 +154,8 @@ def numpy_batch(plan, n: int, seed: int = 0) -> dict[str, np.ndarray]:
         x = x + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
         s = s + dt * sdot
         eps = eps + dt * (plan.ws[k] - y_t)
+        if use_yaw:
+            yaw = yaw + dt * (yaw @ yA.T + u[:, 3:4] * yB[None] + (psi_m - yaw[:, 0])[:, None] * yL[None])
         rbuf[k % P] = r
         pr = rbuf.min(axis=0)
         if k >= k_start:

@@ -104,7 +104,7 @@ def make_plan(design, scenario: Scenario | str, options: SimOptions, thresholds:
                           "(the CLI does), or use dtype float32")
     if o.persistence > sc.n_steps:
         raise ConfigError(f"persistence {o.persistence} exceeds the number of steps {sc.n_steps}")
-    D, info = prepare_design(design, sc.state_feedback, o.layout, o.dtype)
+    D, info = prepare_design(design, sc.state_feedback, o.layout, o.dtype, sc.input_rotation)
     sensors, tracked = info["sensors"], info["tracked"]
     # validate faults and references against the design now (one-line errors before any compile)
     sc.realize(sensors, 0, 1, o.seed)
@@ -127,6 +127,7 @@ def make_plan(design, scenario: Scenario | str, options: SimOptions, thresholds:
         psi_sensor=info["psi_sensor"], sensor_idx=info["sensor_idx"], tracked_idx=info["tracked_idx"],
         r_phys=info["r_phys"], hold=sc.hold_steps, noise=sc.noise_std > 0,
         state_feedback=sc.state_feedback, input_rotation=sc.input_rotation, integrator_init=sc.integrator_init,
+        estimate_init=sc.estimate_init,
         saturation=None if sat is None else (tuple(sat[0].tolist()), tuple(sat[1].tolist())),
         persistence=int(o.persistence), n_faults=len(sc.faults), J=thr.shape[1], dtype=o.dtype, layout=o.layout,
     )
@@ -135,14 +136,18 @@ def make_plan(design, scenario: Scenario | str, options: SimOptions, thresholds:
     n, n_obs = info["n"], info["n_obs"]
     s_const = np.zeros(n_obs)
     s_from_y = np.zeros((n_obs, p))
+    smap = np.zeros((n_obs, n))   # xi_hat0 -> [xi_hat0; Q_0^T xi_hat0; ...]
     s_const[:n] = xi_hat0
     s_from_y[:n] = info["T2"]
+    smap[:n] = np.eye(n)
     for k in range(p):
         off, dim = info["offsets"][k], info["bank_dims"][k]
         s_const[off:off + dim] = info["Q"][k].T @ xi_hat0
         s_from_y[off:off + dim] = info["T2k"][k] @ info["sel"][k]
+        smap[off:off + dim] = info["Q"][k].T
     np_dt = np.dtype(o.dtype)
-    init = Init(s_const=s_const.astype(np_dt), s_from_y=s_from_y.astype(np_dt), T2=info["T2"].astype(np_dt))
+    init = Init(s_const=s_const.astype(np_dt), s_from_y=s_from_y.astype(np_dt), T2=info["T2"].astype(np_dt),
+                Smap=smap.astype(np_dt), xhat0=np.asarray(sc.xhat0, float).astype(np_dt))
     if sc.integrator_init == "bumpless" and info["m"] != info["t"]:
         raise ConfigError(f"scenario.integrator_init = 'bumpless' needs as many inputs as tracked outputs "
                           f"({info['m']} vs {info['t']}); use 'zero'")

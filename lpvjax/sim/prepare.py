@@ -47,6 +47,7 @@ class StepConfig:
     noise: bool                     # sensor noise on (a branch); its level is traced (Shared.noise_std)
     state_feedback: str
     input_rotation: str
+    estimate_init: str
     integrator_init: str
     saturation: tuple[tuple[float, ...], tuple[float, ...]] | None
     persistence: int
@@ -67,6 +68,9 @@ class SimDesign(NamedTuple):
     Mt: Any             # (n_obs + p, t): tracked outputs (measured, or estimated when not a sensor)
     T2psi: Any          # (p,) row 3 of T2: psi_hat = z[3] + T2psi @ y
     K: Any              # (h, m, n + t) controller vertices (bumpless eps(0))
+    yaw_A: Any          # (2, 2) yaw channel [psi, r] (zeros when the design has no yaw observer)
+    yaw_B: Any          # (2,) input u4
+    yaw_L: Any          # (2,) yaw observer gain
 
 
 def design_arrays(design) -> dict[str, np.ndarray]:
@@ -134,7 +138,7 @@ def check_design(design) -> None:
 
 
 def prepare_design(design, state_feedback: str = "estimated", layout: str = "fused",
-                   dtype: str = "float64") -> tuple[SimDesign, dict[str, Any]]:
+                   dtype: str = "float64", input_rotation: str = "measured") -> tuple[SimDesign, dict[str, Any]]:
     """Arrange a design for :func:`step`: ``(SimDesign of NumPy arrays, static info)``.
 
     The matrices fold the coordinate selections of ``docs/interfaces.md`` into
@@ -143,6 +147,9 @@ def prepare_design(design, state_feedback: str = "estimated", layout: str = "fus
     vertex's observer derivative; the ``rho`` blend follows the products.
     """
     check_design(design)
+    if input_rotation == "yaw_observer" and "yaw_L" not in design_arrays(design):
+        raise DesignFileError("input_rotation 'yaw_observer' needs a design with a yaw observer (yaw_L); "
+                              "re-run 'lpvjax design'")
     if layout not in LAYOUTS:
         raise ConfigError(f"layout must be one of {LAYOUTS}, got {layout!r}")
     a = {k: np.asarray(v) for k, v in design_arrays(design).items()}
@@ -215,6 +222,8 @@ def prepare_design(design, state_feedback: str = "estimated", layout: str = "fus
         psi_vertices=cast(a["psi_vertices"].astype(float)), Dd=cast(a["Dd"][:, 0]), u_eq=cast(a["u_eq"]),
         M1=cast(M1), M2=tuple(cast(b) for b in M2) if isinstance(M2, tuple) else cast(M2), Mt=cast(Mt),
         T2psi=cast(T2[3]), K=cast(K),
+        yaw_A=cast(a.get("yaw_A", np.zeros((2, 2)))), yaw_B=cast(a.get("yaw_B", np.zeros((2, 1)))[:, 0]),
+        yaw_L=cast(a.get("yaw_L", np.zeros((2, 1)))[:, 0]),
     )
     sensors, tracked = design_names(design)
     info = {

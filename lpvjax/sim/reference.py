@@ -204,10 +204,14 @@ def reference_run(design, scenario, index: int, seed: int, thresholds: np.ndarra
         return y, stuck
 
     x = np.asarray(drawn["x0"][0], float).copy()
-    xi_hat0 = np_to_design(np.asarray(scenario.xhat0, float), coords)
     yc0 = x[sidx] + Dd * d_seq[0] + n_seq[0]
     stuck = [yc0[s["sensor"]] if s["type"] != NONE else 0.0 for s in slots]
     y0, stuck = sense(x, 0, stuck)
+    xhat0 = np.asarray(scenario.xhat0, float).copy()
+    if scenario.estimate_init == "measured":   # measured components of x_hat(0) from y(0)
+        xhat0[sidx] = y0
+    xi_hat0 = np_to_design(xhat0, coords)
+    yaw = np.array([y0[psi_i], 0.0])          # yaw-channel observer [psi_hat, r_hat]
     z = xi_hat0 - T2 @ y0
     zb = [mb["Q"].T @ xi_hat0 - mb["T2"] @ y0[mb["sel"]] for mb in members]
     eps = np.zeros(t_n)
@@ -229,7 +233,8 @@ def reference_run(design, scenario, index: int, seed: int, thresholds: np.ndarra
     for k in range(K):
         t = k * dt
         y, stuck = sense(x, k, stuck)
-        rho = np_scheduling(y[psi_i], verts, sigma)
+        use_yaw = scenario.input_rotation == "yaw_observer"
+        rho = np_scheduling(yaw[0] if use_yaw else y[psi_i], verts, sigma)
         xhat = z + T2 @ y
         r = np.zeros(p)
         for j, mb in enumerate(members):
@@ -239,7 +244,7 @@ def reference_run(design, scenario, index: int, seed: int, thresholds: np.ndarra
         fb = np_to_design(x, coords) if scenario.state_feedback == "true" else xhat
         xc = np.concatenate([fb, eps])
         mu = sum(rho[j] * (Kc[j] @ xc) for j in range(len(rho)))              # Eq. 9
-        psi_u = xhat[3] if scenario.input_rotation == "estimated" else y[psi_i]
+        psi_u = {"estimated": xhat[3], "yaw_observer": yaw[0], "true": x[3]}.get(scenario.input_rotation, y[psi_i])
         u = np_to_physical(u_eq + mu, psi_u, coords, prm)
         if bounds is not None:
             u = np.clip(u, bounds[0], bounds[1])
@@ -296,6 +301,8 @@ def reference_run(design, scenario, index: int, seed: int, thresholds: np.ndarra
             zb[j] = zb[j] + dt * sum(rho[i] * (mb["N"][i] @ zb[j] + mb["G"][i] @ mu + mb["L"][i] @ yk)
                                      for i in range(len(rho)))
         eps = eps + dt * (w_seq[k] - y_t)
+        if use_yaw:
+            yaw = yaw + dt * (A["yaw_A"] @ yaw + A["yaw_B"][:, 0] * u[3] + A["yaw_L"][:, 0] * (y[psi_i] - yaw[0]))
         x = x_new
         if status == 0:
             allv = np.concatenate([x, z, *zb, eps])

@@ -73,6 +73,7 @@ BUILTIN: dict[str, dict[str, Any]] = {
     },
     "paper-fault-free": {
         "description": "no fault; paper-like set-point changes of x, y, z, psi (Fig. 6 conditions)",
+        "estimate_init": "fixed",  # the paper's x_hat(0) (paper-notes §21)
         "reference": PAPER_REFERENCE,
         "faults": [],
     },
@@ -80,16 +81,19 @@ BUILTIN: dict[str, dict[str, Any]] = {
         "description": "Section 4 faults: bias 0.5 on y (sensor 2) from 45 s and sinusoid 0.5 sin(2 pi 0.5 t) on "
                        "z (sensor 3) from 12 s to 26 s, paper-like set points. Primary fault (table columns): "
                        "the earliest, the z sinusoid.",
+        "estimate_init": "fixed",  # the paper's x_hat(0) (paper-notes §21)
         "reference": PAPER_REFERENCE,
         "faults": [PAPER_BIAS, PAPER_SINUSOID],
     },
     "paper-bias": {
         "description": "only the paper's bias fault on y (sensor 2) from 45 s, paper-like set points",
+        "estimate_init": "fixed",  # the paper's x_hat(0) (paper-notes §21)
         "reference": PAPER_REFERENCE,
         "faults": [PAPER_BIAS],
     },
     "paper-sinusoid": {
         "description": "only the paper's sinusoid fault on z (sensor 3) from 12 s to 26 s, paper-like set points",
+        "estimate_init": "fixed",  # the paper's x_hat(0) (paper-notes §21)
         "reference": PAPER_REFERENCE,
         "faults": [PAPER_SINUSOID],
     },
@@ -109,9 +113,10 @@ BUILTIN: dict[str, dict[str, Any]] = {
 }
 
 STATE_FEEDBACK = ("estimated", "true")
-INPUT_ROTATION = ("estimated", "measured")
+INPUT_ROTATION = ("measured", "estimated", "yaw_observer", "true")
+ESTIMATE_INIT = ("fixed", "measured")
 INTEGRATOR_INIT = ("bumpless", "zero")
-_TOP_KEYS = {"name", "description", "horizon", "dt", "eval_start", "split_at", "state_feedback", "input_rotation",
+_TOP_KEYS = {"name", "description", "horizon", "dt", "eval_start", "split_at", "state_feedback", "input_rotation", "estimate_init",
              "integrator_init", "initial", "disturbance", "reference", "saturation", "faults"}
 _FAULT_DEFAULTS = {"type": "none", "sensor": -1, "onset": math.inf, "end": math.inf, "magnitude": 0.0,
                    "frequency": 0.0, "duty": 0.5}
@@ -150,10 +155,15 @@ class Scenario:
         ``split_at`` is scored over the same windows as a faulty flight with that onset (ROC negatives).
     state_feedback : {"estimated", "true"}
         Controller fed the main observer's estimate (default) or the true state.
-    input_rotation : {"measured", "estimated"}
-        Yaw used by ``to_physical_input``: the measured yaw (default) or the main
-        observer's ``psi_hat = x_hat[3]`` (less noise, but every sensor fault reaches it
-        through T2 and L; see docs/interfaces.md for the measured trade-off).
+    input_rotation : {"measured", "estimated", "yaw_observer", "true"}
+        Yaw used by ``to_physical_input`` (the exact input rotation, paper-notes §15): the measured yaw
+        (its sensor disturbance is rotated into the torques), the main observer's ``psi_hat = x_hat[3]``
+        (every sensor fault reaches it through T2, paper-notes §20), the design's yaw-channel observer on
+        the psi sensor alone (paper-notes §24), or the true yaw -- an idealized bound for attribution
+        studies, not a loop anyone can build.
+    estimate_init : {"fixed", "measured"}
+        Initial estimate: ``xhat0`` as given (the paper's, paper-notes §21), or with its measured
+        components (the sensors) taken from ``y(0)``, as a real system starts.
     integrator_init : {"bumpless", "zero"}
         ``eps(0) = -K2^-1 K1 x_fb(0)`` so that ``mu~(0) = 0`` (default, docs/interfaces.md), or 0.
     x0, xhat0, x0_spread : tuple of 12 floats
@@ -177,7 +187,8 @@ class Scenario:
     eval_start: float = 10.0
     split_at: float = math.inf
     state_feedback: str = "estimated"
-    input_rotation: str = "measured"
+    input_rotation: str = "yaw_observer"
+    estimate_init: str = "measured"
     integrator_init: str = "bumpless"
     x0: tuple[float, ...] = PAPER_X0
     xhat0: tuple[float, ...] = PAPER_XHAT0
@@ -201,7 +212,7 @@ class Scenario:
         for key in ("horizon", "dt", "eval_start", "split_at"):
             if key in d:
                 kw[key] = number(d[key], f"scenario.{key}")
-        for key in ("state_feedback", "input_rotation", "integrator_init"):
+        for key in ("state_feedback", "input_rotation", "integrator_init", "estimate_init"):
             if key in d:
                 kw[key] = d[key]
         init = dict(d.get("initial", {}))
@@ -271,6 +282,7 @@ class Scenario:
             "name": self.name, "description": self.description, "horizon": self.horizon, "dt": self.dt,
             "eval_start": self.eval_start, "split_at": self.split_at, "state_feedback": self.state_feedback,
             "input_rotation": self.input_rotation, "integrator_init": self.integrator_init,
+            "estimate_init": self.estimate_init,
             "initial": {"x0": list(self.x0), "xhat0": list(self.xhat0), "x0_spread": list(self.x0_spread)},
             "disturbance": {"amplitude": self.amplitude, "hold_steps": self.hold_steps, "noise_std": self.noise_std},
             "reference": {k: [list(s) for s in v] for k, v in self.reference},
@@ -306,6 +318,8 @@ class Scenario:
             raise ConfigError(f"scenario.state_feedback must be one of {STATE_FEEDBACK}, got {self.state_feedback!r}")
         if self.input_rotation not in INPUT_ROTATION:
             raise ConfigError(f"scenario.input_rotation must be one of {INPUT_ROTATION}, got {self.input_rotation!r}")
+        if self.estimate_init not in ESTIMATE_INIT:
+            raise ConfigError(f"scenario.estimate_init must be one of {ESTIMATE_INIT}, got {self.estimate_init!r}")
         if self.integrator_init not in INTEGRATOR_INIT:
             raise ConfigError(f"scenario.integrator_init must be one of {INTEGRATOR_INIT}, "
                               f"got {self.integrator_init!r}")

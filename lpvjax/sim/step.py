@@ -8,8 +8,9 @@ One realization (equations in ``docs/simulator.md``), sample ``k`` at ``t_k = k 
 4. main observer estimate ``x_hat = z + T2 y`` (Eq. 6-7), bank residuals
    ``||r^k|| = ||W^k (y^k - C^k (zeta^k + T2^k y^k))||`` (Eq. 34-35);
 5. controller (Eq. 9) ``mu~ = sum_j rho_j K_j [x_hat; eps]``,
-   ``u = to_physical_input(u_eq + mu~, psi_u)`` with ``psi_u`` the measured yaw (default) or the main
-   observer's ``psi_hat = x_hat[3]`` (scenario option ``input_rotation``), optionally saturated;
+   ``u = to_physical_input(u_eq + mu~, psi_u)`` with ``psi_u`` the measured yaw, the main observer's
+   ``psi_hat = x_hat[3]``, the yaw-channel observer's estimate or the true yaw (scenario option
+   ``input_rotation``, paper-notes §23-24), optionally saturated;
 6. plant: one RK4 step of Eq. 3 with ``u`` and ``R d_k`` held over the step;
    observers and integrator: explicit Euler
    ``z += dt sum_i rho_i (N_i z + G_i mu~ + L_i y)`` (Eq. 6, 34), ``eps += dt (w - y_t)`` (Eq. 8);
@@ -58,6 +59,7 @@ class State(NamedTuple):
     stuck: Any         # (F,) value held by stuck-at faults
     acc: Accumulators  # streaming evaluation (peaks, alarms, tracking)
     status: Any        # () int32: 0 ok, 1 diverged, 2 nonfinite
+    yaw: Any           # (2,) yaw-channel observer [psi_hat, r_hat] (carried unchanged unless it is used)
 
 
 class RealInputs(NamedTuple):
@@ -85,6 +87,8 @@ class Init(NamedTuple):
     s_const: Any        # (n_obs,)
     s_from_y: Any       # (n_obs, p)
     T2: Any             # (n, p) main observer's T2 (bumpless integrator start)
+    Smap: Any           # (n_obs, n) xi_hat0 -> s_const (estimate_init "measured")
+    xhat0: Any          # (12,) physical initial estimate (its measured components replaced by y(0) if asked)
 
 
 class StepInputs(NamedTuple):
@@ -146,7 +150,9 @@ def step(cfg: StepConfig, D: SimDesign, state: State, inp: StepInputs) -> tuple[
     t = k.astype(dtp) * cfg.dt
     y, d, f, stuck = measure(cfg, D, x, k, t, inp.real, state.stuck, shared, inp.u01, inp.nz)
     psi_m = y[cfg.psi_sensor]
-    rho = scheduling(psi_m, D.psi_vertices, cfg.sigma)                       # Eq. 47
+    psi_y = state.yaw[0]                                                      # yaw observer (paper-notes §24)
+    # scheduled on the measured yaw (paper-notes §4), or on the yaw observer's estimate when it is in use
+    rho = scheduling(psi_y if cfg.input_rotation == "yaw_observer" else psi_m, D.psi_vertices, cfg.sigma)  # Eq. 47
     h, m, p = cfg.h, cfg.m, cfg.p
     if cfg.state_feedback == "true":
         v1 = jnp.concatenate([s, eps, y, to_design_state(x, cfg.coordinates)])
@@ -156,7 +162,14 @@ def step(cfg: StepConfig, D: SimDesign, state: State, inp: StepInputs) -> tuple[
     mu = jnp.sum(rho[:, None] * o1[:h * m].reshape(h, m), axis=0)            # Eq. 9, blended after the product
     rvec = o1[h * m:].reshape(p, p - 1)                                       # Eq. 34
     r = residual_norms(rvec)                                                  # Eq. 35
-    psi_u = s[3] + D.T2psi @ y if cfg.input_rotation == "estimated" else psi_m   # yaw of the input rotation
+    if cfg.input_rotation == "estimated":        # yaw of the input rotation (static choice)
+        psi_u = s[3] + D.T2psi @ y
+    elif cfg.input_rotation == "yaw_observer":
+        psi_u = psi_y
+    elif cfg.input_rotation == "true":           # idealized bound, attribution only
+        psi_u = x[3]
+    else:
+        psi_u = psi_m
     u = to_physical_input(D.u_eq + mu, psi_u, cfg.coordinates, cfg.params)
     if cfg.saturation is not None:
         lo, hi = (jnp.asarray(b, dtp) for b in cfg.saturation)
@@ -178,6 +191,10 @@ def step(cfg: StepConfig, D: SimDesign, state: State, inp: StepInputs) -> tuple[
     x_new = rk4_step(x, u, cfg.dt, cfg.params, extra)                         # Eq. 3, RK4
     s_new = s + cfg.dt * sdot
     eps_new = eps + cfg.dt * (inp.w - y_t)                                    # Eq. 8
+    if cfg.input_rotation == "yaw_observer":   # xi' = A xi + B u4 + L (psi_m - psi_hat), explicit Euler
+        yaw_new = state.yaw + cfg.dt * (D.yaw_A @ state.yaw + D.yaw_B * u[3] + D.yaw_L * (psi_m - psi_y))
+    else:
+        yaw_new = state.yaw
 
     # ---- streaming evaluation at t_k (lpvjax.sim.residuals)
     in_pre = (k >= shared.k_start) & (k < inp.real.k_split)
@@ -188,7 +205,7 @@ def step(cfg: StepConfig, D: SimDesign, state: State, inp: StepInputs) -> tuple[
     diverged = (jnp.max(jnp.abs(x_new[:3])) > DIVERGE_POSITION) | (jnp.max(jnp.abs(x_new[4:6])) >= 0.5 * math.pi)
     code = jnp.where(~finite, 2, jnp.where(diverged, 1, 0)).astype(jnp.int32)
     status = jnp.where(state.status == 0, code, state.status)
-    new = State(x=x_new, s=s_new, eps=eps_new, stuck=stuck, acc=acc, status=status)
+    new = State(x=x_new, s=s_new, eps=eps_new, stuck=stuck, acc=acc, status=status, yaw=yaw_new)
     out = {"x": x, "y": y, "u": u, "r": r, "d": d, "f": f, "rho": rho, "s": s, "mu": mu}
     return new, out
 
@@ -208,7 +225,12 @@ def init_state(cfg: StepConfig, D: SimDesign, init: Init, real: RealInputs, shar
     else:
         stuck = jnp.zeros((0,), dtp)
         y0 = y_clean
-    s0 = init.s_const - init.s_from_y @ y0
+    if cfg.estimate_init == "measured":
+        # a real start: the measured components of x_hat(0) from y(0) (paper-notes §21)
+        xh0 = init.xhat0.at[jnp.asarray(cfg.sensor_idx)].set(y0)
+        s0 = init.Smap @ to_design_state(xh0, cfg.coordinates) - init.s_from_y @ y0
+    else:
+        s0 = init.s_const - init.s_from_y @ y0
     eps0 = jnp.zeros((cfg.t,), dtp)
     if cfg.integrator_init == "bumpless":
         # eps(0) = -Kbar2^-1 Kbar1 x_fb(0), Kbar = sum_j rho_j(psi_m(0)) K_j: mu~(0) = 0 (docs/interfaces.md)
@@ -217,7 +239,8 @@ def init_state(cfg: StepConfig, D: SimDesign, init: Init, real: RealInputs, shar
         x_fb = to_design_state(x0, cfg.coordinates) if cfg.state_feedback == "true" else s0[:cfg.n] + init.T2 @ y0
         eps0 = -jnp.linalg.solve(Kb[:, cfg.n:], Kb[:, :cfg.n] @ x_fb)
     acc = init_accumulators(cfg.persistence, cfg.p, cfg.J, cfg.t, dtp)
-    return State(x=x0, s=s0, eps=eps0, stuck=stuck, acc=acc, status=jnp.asarray(0, jnp.int32))
+    yaw0 = jnp.stack([y0[cfg.psi_sensor], jnp.zeros((), dtp)])   # psi_hat(0) = psi_m(0), r_hat(0) = 0
+    return State(x=x0, s=s0, eps=eps0, stuck=stuck, acc=acc, status=jnp.asarray(0, jnp.int32), yaw=yaw0)
 
 
 def run_one(cfg: StepConfig, D: SimDesign, init: Init, real: RealInputs, shared: Shared, ks, ws, keep: bool):

@@ -106,7 +106,8 @@ def test_bench_numpy_batch_matches_jax_without_disturbance():
     from lpvjax.sim import SimOptions
     from lpvjax.sim.driver import make_plan, run_chunk
 
-    plan = make_plan(real_design(), load_scenario("fault-free").replace(horizon=4.0, eval_start=1.0, amplitude=0.0),
+    plan = make_plan(real_design(), load_scenario("fault-free").replace(horizon=4.0, eval_start=1.0, amplitude=0.0,
+                                                        estimate_init="fixed"),  # a start-up transient to compare
                      SimOptions(n=4, seed=0, chunk=4))
     j = run_chunk(plan, 0, 4)
     nb = numpy_batch(plan, 4)
