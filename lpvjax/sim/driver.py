@@ -39,7 +39,7 @@ __all__ = ["Plan", "make_plan", "realization_inputs", "run_chunk", "assemble", "
            "CHUNK_LAYOUT"]
 
 #: Bump when the chunk-file layout changes (part of the hashed configuration, so old chunks are not reused).
-CHUNK_LAYOUT = 2
+CHUNK_LAYOUT = 3
 
 
 @dataclasses.dataclass
@@ -79,12 +79,14 @@ class Plan:
             "scenario": self.scenario.to_dict(), "seed": self.seed, "n": self.n, "chunk": self.chunk,
             "persistence": c.persistence, "dtype": c.dtype, "layout": c.layout, "design_hash": self.design_hash,
             "thresholds": self.thresholds.tolist(), "n_steps": c.n_steps, "dt": c.dt, "chunk_layout": CHUNK_LAYOUT,
+            "early_window": self.options.early_window,
         }
 
     def shared(self) -> Shared:
         dt_ = np.dtype(self.cfg.dtype)
         return Shared(thresholds=self.thresholds.astype(dt_), k_start=np.int32(self.k_start),
-                      noise_std=dt_.type(self.scenario.noise_std), amplitude=dt_.type(self.scenario.amplitude))
+                      noise_std=dt_.type(self.scenario.noise_std), amplitude=dt_.type(self.scenario.amplitude),
+                      k_early=np.int32(round(self.options.early_window / self.cfg.dt)))
 
 
 def make_plan(design, scenario: Scenario | str, options: SimOptions, thresholds: Any = None,
@@ -362,7 +364,7 @@ def simulate(design, scenario: Scenario | str, options: SimOptions | None = None
     meta = {
         "persistence": plan.cfg.persistence, "eval_start": plan.scenario.eval_start,
         "horizon": plan.scenario.horizon, "dt": plan.scenario.dt, "n_steps": plan.cfg.n_steps, "seed": plan.seed,
-        "n": n, "chunk": plan.chunk, "dtype": options.dtype, "layout": options.layout, "devices": options.devices,
+        "n": n, "chunk": plan.chunk, "early_window": options.early_window, "dtype": options.dtype, "layout": options.layout, "devices": options.devices,
         "scenario": plan.scenario.to_dict(), "scenario_name": plan.scenario.name,
         "design_hash": plan.design_hash, "config_hash": chash,
         "sensors": plan.info["sensors"], "tracked": plan.info["tracked"],

@@ -38,6 +38,8 @@ class SimOptions:
         Observer update as one fused block product or one product per observer (same numbers).
     devices : int
         Split each chunk over this many JAX devices.
+    early_window : float
+        Length (s) of the window after the split over which ``peaks.early`` records the onset response.
 
     Raises
     ------
@@ -56,6 +58,7 @@ class SimOptions:
     eval_start: float | None = None
     layout: str = "fused"
     devices: int = 1
+    early_window: float = 1.0
 
     def __post_init__(self) -> None:
         for name in ("n", "chunk", "persistence", "devices"):
@@ -66,7 +69,7 @@ class SimOptions:
             raise ConfigError(f"dtype must be one of {DTYPES}, got {self.dtype!r}")
         if self.layout not in LAYOUTS:
             raise ConfigError(f"layout must be one of {LAYOUTS}, got {self.layout!r}")
-        for name in ("horizon", "dt", "eval_start"):
+        for name in ("horizon", "dt", "eval_start", "early_window"):
             v = getattr(self, name)
             if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ConfigError(f"{name}: must be a finite number >= 0 s, got {v!r}")

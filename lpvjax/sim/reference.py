@@ -136,7 +136,7 @@ def _step_index(t: float, dt: float, K: int) -> int:
 
 
 def reference_run(design, scenario, index: int, seed: int, thresholds: np.ndarray, persistence: int,
-                  keep_traces: bool = False, plant: str = "nonlinear") -> dict[str, Any]:
+                  keep_traces: bool = False, plant: str = "nonlinear", early_window: float = 1.0) -> dict[str, Any]:
     """Simulate realization ``index`` of ``scenario`` with a Python loop.
 
     ``plant="nonlinear"`` (default) integrates Eq. 3 as the JAX batch does;
@@ -145,7 +145,7 @@ def reference_run(design, scenario, index: int, seed: int, thresholds: np.ndarra
     with the design input applied exactly: on it the GOS residuals are
     exactly decoupled from the input and from the sensor each member omits.
 
-    Returns a dict with ``status``, ``peak_pre``, ``peak_post``, ``ppeak_pre``, ``ppeak_post`` (p,),
+    Returns a dict with ``status``, ``peak_pre``, ``peak_post``, ``ppeak_pre``, ``ppeak_post``, ``peak_early`` (p,),
     ``first_alarm_pre``, ``first_alarm_post``, ``alarm_time_pre`` (p, J),
     ``track_rmse_pre``, ``track_rmse_post``, ``track_peak_pre``, ``track_peak_post`` (t,),
     and, with ``keep_traces``, ``x``, ``y``, ``u``, ``r`` (K, ...).
@@ -180,6 +180,8 @@ def reference_run(design, scenario, index: int, seed: int, thresholds: np.ndarra
         if not act:
             s["onset"] = 0.0
     k_onset = min([s["k_on"] for s in slots if s["type"] != NONE], default=K + 1)
+    k_onset = min(k_onset, _step_index(scenario.split_at, dt, K))   # the split: min(onsets, split_at)
+    k_early = int(round(early_window / dt))
     k_start = _step_index(scenario.eval_start, dt, K)
     d_seq = disturbance_sequence(seed, index, K, scenario.hold_steps, scenario.amplitude)
     n_seq = noise_sequence(seed, index, K, p, scenario.noise_std)
@@ -223,7 +225,7 @@ def reference_run(design, scenario, index: int, seed: int, thresholds: np.ndarra
     J = thresholds.shape[1]
     hist: list[np.ndarray] = []
     out = {"peak_pre": np.full(p, -np.inf), "peak_post": np.full(p, -np.inf), "ppeak_pre": np.full(p, -np.inf),
-           "ppeak_post": np.full(p, -np.inf), "first_alarm_pre": np.full((p, J), np.inf),
+           "ppeak_post": np.full(p, -np.inf), "peak_early": np.full(p, -np.inf), "first_alarm_pre": np.full((p, J), np.inf),
            "first_alarm_post": np.full((p, J), np.inf), "alarm_time_pre": np.zeros((p, J))}
     sse_pre, sse_post = np.zeros(t_n), np.zeros(t_n)
     tpk_pre, tpk_post = np.full(t_n, -np.inf), np.full(t_n, -np.inf)
@@ -264,6 +266,8 @@ def reference_run(design, scenario, index: int, seed: int, thresholds: np.ndarra
             out["ppeak_pre"] = np.maximum(out["ppeak_pre"], pr)
             out["first_alarm_pre"] = np.where(alarm & np.isinf(out["first_alarm_pre"]), t, out["first_alarm_pre"])
             out["alarm_time_pre"] = out["alarm_time_pre"] + np.where(alarm, dt, 0.0)
+        if in_post and k < k_onset + k_early:
+            out["peak_early"] = np.maximum(out["peak_early"], r)
         if in_post:
             out["peak_post"] = np.maximum(out["peak_post"], r)
             out["ppeak_post"] = np.maximum(out["ppeak_post"], pr)

@@ -8,7 +8,8 @@ Nothing of size ``N x steps`` is stored: per realization the scan carries
   raised at sample ``k`` iff ``pr_k > c`` (i.e. P consecutive samples above ``c``);
 * :class:`Peaks` (each (p,)): ``max r`` and ``max pr`` over the "pre" window
   ``[eval_start, k_split)`` and the "post" window ``[k_split, T]`` (``-inf`` if empty);
-  so residual k alarms in a window at threshold c iff ``ppeak > c``;
+  so residual k alarms in a window at threshold c iff ``ppeak > c``; and ``max r`` over the first
+  ``early_window`` seconds of the post window (the onset response used by the directional rule);
 * :class:`Alarms` (each (p, J)): first alarm time in "pre", first alarm time in "post"
   (``inf`` if never) and seconds in alarm in "pre", for each column of the
   ``(p, J)`` threshold grid;
@@ -41,6 +42,7 @@ class Peaks(NamedTuple):
     peak_post: Any
     ppeak_pre: Any
     ppeak_post: Any
+    early: Any      # largest residual norm over [t_split, t_split + early_window): the onset response
 
 
 class Alarms(NamedTuple):
@@ -74,13 +76,14 @@ def init_accumulators(P: int, p: int, J: int, t: int, dtype) -> Accumulators:
     ninf = lambda n: jnp.full((n,), -jnp.inf, dtype)  # noqa: E731
     return Accumulators(
         rbuf=jnp.zeros((P, p), dtype),
-        peaks=Peaks(ninf(p), ninf(p), ninf(p), ninf(p)),
+        peaks=Peaks(ninf(p), ninf(p), ninf(p), ninf(p), ninf(p)),
         alarms=Alarms(jnp.full((p, J), jnp.inf, dtype), jnp.full((p, J), jnp.inf, dtype), jnp.zeros((p, J), dtype)),
         tracking=Tracking(jnp.zeros((t,), dtype), jnp.zeros((t,), dtype), ninf(t), ninf(t)),
     )
 
 
-def update_accumulators(acc: Accumulators, r, e, k, t, in_pre, in_post, thresholds, dt: float) -> Accumulators:
+def update_accumulators(acc: Accumulators, r, e, k, t, in_pre, in_post, thresholds, dt: float,
+                        in_early=False) -> Accumulators:
     """Fold sample ``k`` (time ``t``) into the accumulators.
 
     Parameters
@@ -94,6 +97,8 @@ def update_accumulators(acc: Accumulators, r, e, k, t, in_pre, in_post, threshol
         Sample index (selects the circular-buffer slot ``k mod P``).
     in_pre, in_post : bool arrays
         Whether ``t`` is in the pre / post window.
+    in_early : bool array
+        Whether ``t`` is in the first ``early_window`` seconds of the post window.
     thresholds : array (p, J)
     dt : float
         Sample time (adds to the time in alarm).
@@ -107,7 +112,8 @@ def update_accumulators(acc: Accumulators, r, e, k, t, in_pre, in_post, threshol
     peaks = Peaks(peak_pre=jnp.maximum(pk.peak_pre, jnp.where(in_pre, r, ninf)),
                   peak_post=jnp.maximum(pk.peak_post, jnp.where(in_post, r, ninf)),
                   ppeak_pre=jnp.maximum(pk.ppeak_pre, jnp.where(in_pre, pr, ninf)),
-                  ppeak_post=jnp.maximum(pk.ppeak_post, jnp.where(in_post, pr, ninf)))
+                  ppeak_post=jnp.maximum(pk.ppeak_post, jnp.where(in_post, pr, ninf)),
+                  early=jnp.maximum(pk.early, jnp.where(in_early, r, ninf)))
     al = pr[:, None] > thresholds
     a = acc.alarms
     alarms = Alarms(first_pre=jnp.where(al & in_pre & (a.first_pre == jnp.inf), t, a.first_pre),

@@ -79,6 +79,7 @@ class Shared(NamedTuple):
     k_start: Any        # () int32 first evaluated sample
     noise_std: Any      # () sensor noise standard deviation
     amplitude: Any      # () disturbance amplitude a (d uniform in [-a, a])
+    k_early: Any        # () int32 samples of the early window after the split
 
 
 class Init(NamedTuple):
@@ -200,7 +201,8 @@ def step(cfg: StepConfig, D: SimDesign, state: State, inp: StepInputs) -> tuple[
     in_pre = (k >= shared.k_start) & (k < inp.real.k_split)
     in_post = k >= jnp.maximum(inp.real.k_split, shared.k_start)
     e = x[jnp.asarray(cfg.tracked_idx)] - inp.w
-    acc = update_accumulators(state.acc, r, e, k, t, in_pre, in_post, shared.thresholds, cfg.dt)
+    in_early = in_post & (k < inp.real.k_split + shared.k_early)
+    acc = update_accumulators(state.acc, r, e, k, t, in_pre, in_post, shared.thresholds, cfg.dt, in_early)
     finite = jnp.all(jnp.isfinite(x_new)) & jnp.all(jnp.isfinite(s_new)) & jnp.all(jnp.isfinite(eps_new))
     diverged = (jnp.max(jnp.abs(x_new[:3])) > DIVERGE_POSITION) | (jnp.max(jnp.abs(x_new[4:6])) >= 0.5 * math.pi)
     code = jnp.where(~finite, 2, jnp.where(diverged, 1, 0)).astype(jnp.int32)

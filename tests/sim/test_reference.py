@@ -39,8 +39,9 @@ def _compare(design, sc, n, seed, P):
         row = tab.iloc[i]
         assert row["status"] == ref["status"]
         for k in range(thr.shape[0]):
-            for w in ("peak_pre", "peak_post", "ppeak_pre", "ppeak_post"):
-                a, b = row[f"r{k}_{w}"], ref[w][k]
+            for w, rw in (("peak_pre",) * 2, ("peak_post",) * 2, ("ppeak_pre",) * 2, ("ppeak_post",) * 2,
+                          ("early", "peak_early")):
+                a, b = row[f"r{k}_{w}"], ref[rw][k]
                 assert (np.isnan(a) and np.isnan(b)) or abs(a - b) <= TOL * max(1.0, abs(b)), (i, k, w, a, b)
         for j, s in enumerate(tracked):
             for w in ("rmse_pre", "rmse_post", "peak_pre", "peak_post"):
