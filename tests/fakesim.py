@@ -50,6 +50,9 @@ def fake_runner(design, point, n, seed, thresholds, scenario, gain: float = 6.0,
         shift = gain * abs(point.magnitude) * (1 - np.eye(P)[point.fault_sensor])
         post = post + shift[None, :]
     if not split:
+        # an unsplit flight is both halves in one window (as in the simulator, splitting never changes the
+        # whole-flight peak)
+        pre = np.maximum(pre, post_noise)
         post[:] = np.nan
     status = np.array(["ok"] * n, dtype=object)
     if faulty and abs(point.magnitude) > 5:
@@ -62,6 +65,7 @@ def fake_runner(design, point, n, seed, thresholds, scenario, gain: float = 6.0,
         fa_pre = np.where(ratio_pre > 1, eval_start + (pre_end - eval_start) / ratio_pre ** 4, np.inf)
         fa_post = np.where(ratio_post > 1, onset + 0.05 + 0.5 / ratio_post, np.inf) if split \
             else np.full_like(fa_pre, np.inf)
+    early = np.where(np.isfinite(post), 0.8 * post, np.nan)   # the onset response (a share of the post peak)
     tab = {"realization": np.arange(n), "fault_sensor": point.fault_sensor if faulty else -1,
            "fault_type": point.fault_type if faulty else "none", "magnitude": point.magnitude if faulty else 0.0,
            "onset": onset if faulty else math.inf, "end": math.inf, "split": onset, "status": status}
@@ -70,6 +74,7 @@ def fake_runner(design, point, n, seed, thresholds, scenario, gain: float = 6.0,
         tab[f"r{k}_peak_post"] = post[:, k] * 1.1
         tab[f"r{k}_ppeak_pre"] = pre[:, k]
         tab[f"r{k}_ppeak_post"] = post[:, k]
+        tab[f"r{k}_early"] = early[:, k]
     for s in SENSORS:
         base = rng.uniform(0.01, 0.02, n)
         tab[f"track_{s}_rmse_pre"] = base

@@ -49,7 +49,8 @@ def reproduce(design: Any, out: str | Path, thresholds: np.ndarray | None = None
     -------
     dict
         ``signature``, ``isolated``, ``detection_time``, ``thresholds``, ``files`` and ``fig4``
-        (``t``, ``psi_m`` the measured yaw, ``rho`` (K, h) the plotted scheduling curves).
+        (``t``, ``psi_s`` the yaw the scheduling used -- the yaw observer's estimate in the default loop --,
+        ``rho`` (K, h) the plotted scheduling curves).
     """
     say = log or (lambda s: None)
     out = Path(out)
@@ -72,7 +73,7 @@ def reproduce(design: Any, out: str | Path, thresholds: np.ndarray | None = None
     files = []
     fig, ax = plt.subplots(figsize=(7, 3.5))
     rho_lines = [ax.plot(t, tf["rho"][0, :, i], label=f"ρ{i + 1}")[0] for i in range(tf["rho"].shape[-1])]
-    fig4 = {"t": np.asarray(t, float), "psi_m": (np.asarray(tf["y"][0, :, sensors.index("psi")], float) if "psi" in sensors else None),
+    fig4 = {"t": np.asarray(t, float), "psi_s": np.asarray(tf["psi_s"][0], float),
             "rho": np.stack([np.asarray(ln.get_ydata(), float) for ln in rho_lines], axis=-1)}
     ax.set_xlabel("t (s)"); ax.set_ylabel("scheduling weight"); ax.legend(); ax.set_title("Fig. 4 scheduling functions")
     files += save_figure(fig, out / "fig4", formats=("png",))

@@ -16,7 +16,18 @@ guess).
     position bias has zero steady-state effect on every residual, paper-notes §19), and residuals that react
     late to the controller's response (paper-notes §20) are not allowed to spoil the signature.
 
-Both rules use the same alarm arrays, so they can be compared pairwise on the same flights (McNemar).
+``"directional"``
+    A generalized likelihood-ratio choice between fault directions with unknown amplitude (directional
+    residuals; Gertler, *Fault Detection and Diagnosis in Engineering Systems*, 1998; Basseville &
+    Nikiforov, *Detection of Abrupt Changes*, 1993).  A bias ``b`` on sensor ``j`` makes residual ``k``
+    jump at onset by ``V[k, j] |b|`` with ``V[k, j] = ||W^k (I - C^k T2^k) S_k e_j||`` (0 for ``k = j``,
+    :func:`fault_directions`); the rule normalizes each flight's onset response (``peaks.early``, the
+    largest residual over the first ``early_window`` seconds after onset) by the fault-free mean and
+    standard deviation of the same statistic, and picks the sensor whose direction explains it best
+    (least squares with a non-negative amplitude).  It decides only for detected flights; it uses the
+    sub-threshold residuals too, which is why it isolates small faults that trip a single threshold.
+
+All rules read the same simulated flights, so they can be compared pairwise on them (McNemar).
 """
 
 from __future__ import annotations
@@ -27,11 +38,12 @@ import numpy as np
 
 from ..errors import ConfigError
 
-__all__ = ["NONE", "UNKNOWN", "RULES", "apply_rule", "window_rule", "earliest_rule", "match_columns"]
+__all__ = ["NONE", "UNKNOWN", "RULES", "apply_rule", "window_rule", "earliest_rule", "directional_rule",
+           "fault_directions", "match_columns"]
 
 NONE = -1
 UNKNOWN = -2
-RULES = ("window", "earliest")
+RULES = ("window", "earliest", "directional")
 
 
 def _incidence(incidence, p: int) -> np.ndarray:
@@ -95,10 +107,57 @@ def earliest_rule(first_post: np.ndarray, incidence, window: float) -> tuple[np.
     return iso, sig_out
 
 
-def apply_rule(rule: str, first_post: np.ndarray, incidence, window: float) -> tuple[np.ndarray, np.ndarray]:
-    """Dispatch to a rule of :data:`RULES`."""
+def fault_directions(arrays) -> np.ndarray:
+    """``V (p, p)``: jump of residual ``k`` (rows) at the onset of a unit bias on sensor ``j`` (columns)."""
+    p = int(np.asarray(arrays["C"]).shape[0])
+    V = np.zeros((p, p))
+    for k in range(p):
+        W, Ck, T2k = (np.asarray(arrays[f"bank{k}_{s}"], float) for s in ("W", "C", "T2"))
+        sel = [int(i) for i in np.asarray(arrays[f"bank{k}_sensors"])]
+        M = W @ (np.eye(len(sel)) - Ck @ T2k)     # r^k = W^k (y^k - C^k T2^k y^k - C^k zeta): feedthrough of y^k
+        for col, j in enumerate(sel):
+            V[k, j] = float(np.linalg.norm(M[:, col]))
+    return V
+
+
+def directional_rule(early: np.ndarray, detected: np.ndarray, directions: np.ndarray, noise_mean: np.ndarray,
+                     noise_std: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The directional GLR rule: ``(isolated (N,), signature (N, p))`` (signature: the chosen column of
+    ``directions`` that is non-zero)."""
+    early = np.asarray(early, float)
+    N, p = early.shape
+    V = np.asarray(directions, float)
+    mu, sd = np.asarray(noise_mean, float), np.asarray(noise_std, float)
+    if V.shape != (p, p) or mu.shape != (p,) or sd.shape != (p,):
+        raise ConfigError(f"directional rule: directions {V.shape}, noise {mu.shape}/{sd.shape} for {p} residuals")
+    if not (np.all(np.isfinite(sd)) and np.all(sd > 0) and np.all(np.isfinite(mu))):
+        raise ConfigError("directional rule: the fault-free onset statistics must be finite with std > 0; "
+                          "re-run the threshold tuning (it records them)")
+    z = (early - mu) / sd
+    Vn = V / sd[:, None]
+    err = np.empty((N, p))
+    for j in range(p):
+        v = Vn[:, j]
+        a = np.maximum(np.nan_to_num(z) @ v, 0.0) / (v @ v)
+        err[:, j] = np.sum((np.nan_to_num(z) - a[:, None] * v[None]) ** 2, axis=1)
+    det = np.asarray(detected, bool) & np.all(np.isfinite(early), axis=1)
+    iso = np.where(det, np.argmin(err, axis=1), NONE).astype(int)
+    sig = np.where(det[:, None], (V[:, np.maximum(iso, 0)].T > 0), False)
+    return iso, sig
+
+
+def apply_rule(rule: str, first_post: np.ndarray, incidence, window: float, early: np.ndarray | None = None,
+               directions: np.ndarray | None = None, noise: tuple | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Dispatch to a rule of :data:`RULES` (``early``, ``directions`` and ``noise = (mean, std)`` are needed by
+    ``"directional"``)."""
     if rule == "window":
         return window_rule(first_post, incidence, window)
     if rule == "earliest":
         return earliest_rule(first_post, incidence, window)
+    if rule == "directional":
+        if early is None or directions is None or noise is None:
+            raise ConfigError("rule 'directional' needs the onset response, the design's fault directions and "
+                              "the fault-free onset statistics (thresholds tuned by this lpvjax)")
+        detected = np.isfinite(np.asarray(first_post, float)).any(axis=1)
+        return directional_rule(early, detected, directions, noise[0], noise[1])
     raise ConfigError(f"rule: unknown isolation rule {rule!r}; choose from {', '.join(RULES)}")

@@ -31,6 +31,7 @@ read the same.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import time
@@ -45,7 +46,7 @@ from ..errors import ConfigError
 from ..io import atomic_write_json, versions
 from . import thresholds as th
 from .stats import one_sided_bounds
-from .points import Point, fault_free, simulate_point
+from .points import Point, fault_free, point_scenario, simulate_point
 
 __all__ = ["tune", "load_thresholds", "write_thresholds"]
 
@@ -127,11 +128,19 @@ def tune(
     if vn:
         one_sided_bounds(0, 1, level)  # a bad validation level fails before simulating
     point = fault_free(Point(persistence=persistence))
+    # tuning flights are split mid-flight: the thresholds use the whole flight (the larger of the two windows'
+    # peaks), and the early window after the split records the fault-free onset statistic of the
+    # directional rule (lpvjax.evaluate.rules)
+    base = point_scenario(point, scenario or {})
+    t_split = base.eval_start + 0.5 * (base.horizon - base.eval_start)
+    tune_point = dataclasses.replace(point, onset=round(t_split / base.dt) * base.dt)
     placeholder = np.ones((p, 1))  # the persistent peaks do not depend on the recorded thresholds
     t0 = time.perf_counter()
     say(f"tune: {n} fault-free flights, seed {seed}")
-    res = run(design, point, n, seed, placeholder, scenario or {})
+    res = run(design, tune_point, n, seed, placeholder, scenario or {})
     tr = th.tune_thresholds(res, far, correction, min_exceed, confidence)
+    ok = (res.table["status"].to_numpy() == "ok") & (res.table["fault_sensor"].to_numpy() < 0)
+    early = np.asarray(res.peaks.early, float)[ok]
     meta = dict(getattr(res, "meta", {}) or {})
     payload: dict[str, Any] = {
         "thresholds": [float(x) for x in tr.thresholds],
@@ -151,6 +160,11 @@ def tune(
         "dt": meta.get("dt"),
         "scenario": scenario or {},
         "training": tr.info,
+        "onset_noise": {"mean": np.nanmean(early, axis=0).tolist() if early.size else None,
+                        "std": np.nanstd(early, axis=0, ddof=1).tolist() if len(early) > 1 else None,
+                        "split_at": tune_point.onset, "window": meta.get("early_window"),
+                        "what": "fault-free largest residual over the early window after a mid-flight split "
+                                "(normalizes the directional isolation rule)"},
         "versions": versions(),
     }
     if vn:

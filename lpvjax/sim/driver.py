@@ -269,7 +269,7 @@ def simulate_traces(plan: Plan, count: int, start: int = 0) -> dict[str, np.ndar
     Returns arrays ``t (K,)``, ``w (K, t)``, ``x`` (count, K, 12, physical), ``xhat``
     (count, K, 12, physical, from the main observer), ``y`` (count, K, p),
     ``u`` (count, K, 4), ``r`` (count, K, p), ``d`` (count, K), ``rho`` (count, K, h),
-    ``f`` (count, K, F).
+    ``psi_s`` (count, K, the yaw the scheduling used), ``f`` (count, K, F).
     """
     real, _ = realization_inputs(plan, start, count)
     args = (plan.D, plan.init, real, plan.shared(), plan.ks, plan.ws)
@@ -279,7 +279,7 @@ def simulate_traces(plan: Plan, count: int, start: int = 0) -> dict[str, np.ndar
     xi_hat = np.asarray(out["s"])[..., :n] + np.asarray(out["y"]) @ T2.T
     coords = plan.cfg.coordinates
     xhat = jax.vmap(jax.vmap(lambda v: from_design_state(v, coords)))(xi_hat)
-    res = {k: np.asarray(out[k]) for k in ("x", "y", "u", "r", "d", "f", "rho")}
+    res = {k: np.asarray(out[k]) for k in ("x", "y", "u", "r", "d", "f", "rho", "psi_s")}
     res["xhat"] = np.asarray(xhat)
     res["t"] = plan.ks * plan.cfg.dt
     res["w"] = np.asarray(plan.ws)

@@ -153,7 +153,8 @@ def step(cfg: StepConfig, D: SimDesign, state: State, inp: StepInputs) -> tuple[
     psi_m = y[cfg.psi_sensor]
     psi_y = state.yaw[0]                                                      # yaw observer (paper-notes §24)
     # scheduled on the measured yaw (paper-notes §4), or on the yaw observer's estimate when it is in use
-    rho = scheduling(psi_y if cfg.input_rotation == "yaw_observer" else psi_m, D.psi_vertices, cfg.sigma)  # Eq. 47
+    psi_s = psi_y if cfg.input_rotation == "yaw_observer" else psi_m
+    rho = scheduling(psi_s, D.psi_vertices, cfg.sigma)                       # Eq. 47
     h, m, p = cfg.h, cfg.m, cfg.p
     if cfg.state_feedback == "true":
         v1 = jnp.concatenate([s, eps, y, to_design_state(x, cfg.coordinates)])
@@ -208,7 +209,7 @@ def step(cfg: StepConfig, D: SimDesign, state: State, inp: StepInputs) -> tuple[
     code = jnp.where(~finite, 2, jnp.where(diverged, 1, 0)).astype(jnp.int32)
     status = jnp.where(state.status == 0, code, state.status)
     new = State(x=x_new, s=s_new, eps=eps_new, stuck=stuck, acc=acc, status=status, yaw=yaw_new)
-    out = {"x": x, "y": y, "u": u, "r": r, "d": d, "f": f, "rho": rho, "s": s, "mu": mu}
+    out = {"x": x, "y": y, "u": u, "r": r, "d": d, "f": f, "rho": rho, "psi_s": psi_s, "s": s, "mu": mu}
     return new, out
 
 

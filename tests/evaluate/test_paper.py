@@ -63,8 +63,8 @@ def test_paper_fig4_scheduling_curves_are_convex_weights(paper_run, default_desi
     assert rho.shape == (t.size, h) and t.size == int(round(HORIZON / 0.01))
     assert np.all(rho >= 0)
     np.testing.assert_allclose(rho.sum(axis=1), 1.0, rtol=0, atol=1e-12)
-    # the plotted curves are Eq. 47 evaluated at the measured yaw (paper-notes §4)
-    ref = np.asarray(scheduling(f4["psi_m"], default_design.arrays["psi_vertices"],
+    # the plotted curves are Eq. 47 evaluated at the scheduling yaw (paper-notes §4, §24)
+    ref = np.asarray(scheduling(f4["psi_s"], default_design.arrays["psi_vertices"],
                                 float(default_design.arrays["sigma"])))
     np.testing.assert_allclose(rho, ref, rtol=0, atol=1e-9)
     # the flight changes heading (set points 1.2217 -> 0.5 -> 1.0 rad): the weights are not constant

@@ -104,6 +104,19 @@ def _quiet_validation(design, point, n, seed, thresholds, scenario):
     return r
 
 
+def _borderline_validation(design, point, n, seed, thresholds, scenario):
+    """The fake simulator, with exactly 4.5 % of the held-out flights (seed 4) above the thresholds: on target
+    on average, but not confirmed (the one-sided upper bound exceeds 5 %)."""
+    r = fake_runner(design, point, n, seed, thresholds, scenario)
+    if seed == 4:
+        thr = np.asarray(thresholds, float)[:, 0]
+        k = int(0.045 * n)
+        for a in (r.peaks.ppeak_pre, r.peaks.ppeak_post):
+            a[:] = 0.5 * thr
+            a[:k] = 2.0 * thr
+    return r
+
+
 def test_cli_tune_always_writes_thresholds_with_verdict(monkeypatch, tmp_path, capsys):
     # before: "lpvjax tune --n 2000 --seed 1 --far 0.05" with held-out FAR well below the target (safe thresholds:
     # the target outside the two-sided interval) exited 1 with "validation failed ... not written"
@@ -118,11 +131,11 @@ def test_cli_tune_always_writes_thresholds_with_verdict(monkeypatch, tmp_path, c
     assert rc == 0
     # an inconclusive held-out run: still written; --strict exits 2 with one line on stderr
     args = ("--n", "2000", "--seed", "3", "--far", "0.05", "--correction", "sidak")
-    rc, out, err, path = _cli_tune(monkeypatch, tmp_path, capsys, *args)
+    rc, out, err, path = _cli_tune(monkeypatch, tmp_path, capsys, *args, runner=_borderline_validation)
     v = json.loads(path.read_text())["validation"]
     assert rc == 0 and v["verdict"] == "inconclusive" and "verdict: INCONCLUSIVE" in out
     path.unlink()
-    rc, out, err, path = _cli_tune(monkeypatch, tmp_path, capsys, *args, "--strict")
+    rc, out, err, path = _cli_tune(monkeypatch, tmp_path, capsys, *args, "--strict", runner=_borderline_validation)
     last = err.strip().splitlines()[-1]  # after the progress lines, one error line
     assert rc == 2 and path.exists() and last.startswith("lpvjax: error: --strict") and "inconclusive" in last
 
