@@ -23,7 +23,11 @@ INCIDENCE = 1 - np.eye(P, dtype=int)
 
 class FakeDesign:
     def __init__(self, tag: str = "A"):
-        self.arrays = {"incidence": INCIDENCE.copy()}
+        self.arrays = {"incidence": INCIDENCE.copy(), "C": np.zeros((P, 12))}
+        for k in range(P):   # GOS members whose onset jump is 1 on every sensor they use (directions 1 - I)
+            self.arrays.update({f"bank{k}_W": np.eye(P - 1), f"bank{k}_C": np.zeros((P - 1, 2)),
+                                f"bank{k}_T2": np.zeros((2, P - 1)),
+                                f"bank{k}_sensors": np.array([j for j in range(P) if j != k])})
         self.meta = {"gamma": 0.5, "gamma_c": 1.2, "bank": [{"excluded": s, "gamma": 0.1 * (i + 1)}
                                                             for i, s in enumerate(SENSORS)],
                      "sensors": SENSORS, "tracked": SENSORS}

@@ -8,19 +8,17 @@ into the simulator's alarm arrays.
 
 from __future__ import annotations
 
-import math
 from typing import Any, Sequence
 
 import numpy as np
 import pandas as pd
 
 from ..errors import ConfigError
+from .rules import NONE, UNKNOWN, apply_rule, match_columns, window_rule
 
 __all__ = ["NONE", "UNKNOWN", "ok_rows", "fault_free_rows", "split_times", "match_signature", "isolate_signatures", "isolate",
            "decide"]
 
-NONE = -1
-UNKNOWN = -2
 
 
 def ok_rows(table: pd.DataFrame) -> np.ndarray:
@@ -68,36 +66,13 @@ def match_signature(signature: Sequence[bool], incidence) -> int:
 def isolate_signatures(sig: np.ndarray, incidence) -> np.ndarray:
     """Vectorised :func:`match_signature` over an (N, p) boolean array."""
     sig = np.asarray(sig, bool)
-    inc = _incidence(incidence, sig.shape[1])
-    eq = np.all(sig[:, :, None] == inc[None, :, :], axis=1)  # (N, p sensors)
-    nmatch = eq.sum(axis=1)
-    out = np.where(nmatch == 1, np.argmax(eq, axis=1), UNKNOWN)
-    return np.where(sig.any(axis=1), out, NONE).astype(int)
+    return match_columns(sig, _incidence(incidence, sig.shape[1]))
 
 
 def isolate(first_post: np.ndarray, incidence, window: float) -> tuple[np.ndarray, np.ndarray]:
-    """Isolate from first post-onset alarm times.
-
-    Parameters
-    ----------
-    first_post : ndarray (N, p)
-        First alarm time of each residual at or after onset (``inf`` if never).
-    incidence : array_like (p, p)
-    window : float
-        Decision window (s): residuals whose first alarm falls within
-        ``window`` after the earliest one form the signature.
-
-    Returns
-    -------
-    isolated : ndarray (N,) int
-    signature : ndarray (N, p) bool
-    """
-    if not (window >= 0 and math.isfinite(window)):
-        raise ConfigError(f"window: decision window must be a finite number >= 0 s, got {window}")
-    fp = np.asarray(first_post, float)
-    t1 = fp.min(axis=1, keepdims=True)
-    sig = np.isfinite(fp) & (fp <= t1 + window)
-    return isolate_signatures(sig, incidence), sig
+    """The peak-signature (``"window"``) rule: residuals alarming within ``window`` s of the first one form the
+    signature (see :func:`lpvjax.evaluate.rules.window_rule`)."""
+    return window_rule(first_post, incidence, window)
 
 
 def decide(
@@ -105,6 +80,9 @@ def decide(
     threshold_column: int = 0,
     incidence=None,
     window: float = 2.0,
+    rule: str = "window",
+    directions=None,
+    noise=None,
 ) -> pd.DataFrame:
     """Per-realization decisions at one threshold column of a SimResult.
 
@@ -118,6 +96,11 @@ def decide(
         The design's incidence matrix; defaults to ``result.meta["incidence"]``.
     window : float
         Isolation decision window (s) after the first post-onset alarm.
+    rule : {"window", "earliest", "directional"}
+        Isolation rule (:mod:`lpvjax.evaluate.rules`).
+    directions, noise : optional
+        The design's fault directions and the fault-free onset statistics ``(mean, std)``, needed by
+        ``"directional"``.
 
     Returns
     -------
@@ -149,7 +132,8 @@ def decide(
     # a fault-free flight split at t_split (a sweep's twin) false-alarms anywhere in [eval_start, T]
     split = np.isfinite(split_times(table))
     free_post = np.where((ok & ~faulty & split)[:, None], post[:, :, threshold_column], np.inf)
-    iso, sig = isolate(fpost, incidence, window)
+    early = getattr(getattr(result, "peaks", None), "early", None)
+    iso, sig = apply_rule(rule, fpost, incidence, window, early=early, directions=directions, noise=noise)
     t_det = fpost.min(axis=1)
     out = table.copy()
     out["false_alarm"] = np.isfinite(fpre).any(axis=1) | np.isfinite(free_post).any(axis=1)

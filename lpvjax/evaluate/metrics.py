@@ -179,6 +179,11 @@ def cell_metrics(
             rows.append(_rate("correct_isolation_rate", correct, nf, level, method))
             rows.append(_rate("unknown_rate", unknown, kd, level, method))
             rows.append(_rate("misisolation_rate", wrong, kd, level, method))
+            # the same flights decided by the other isolation rules of the sweep (lpvjax.evaluate.rules)
+            for col in [c for c in vf.columns if c.startswith("isolated_")]:
+                ok_r = det & (vf[col].to_numpy(int) == truth)
+                rows.append(_rate(f"isolation_accuracy_{col[len('isolated_'):]}", int(ok_r.sum()), kd, level,
+                                  method))
             d = vf["detection_delay"].to_numpy(float)
             d = d[np.isfinite(d)]
             for name, st in (("delay_median", "median"), ("delay_p90", "p90")):

@@ -20,12 +20,13 @@ from ..checks import check_int, sensor_index
 from ..errors import ConfigError
 from ..sim import DEFAULT_SCALES, FAULT_TYPES
 from .points import Point, fault_free_twin
+from .rules import RULES
 from .thresholds import CORRECTIONS
 
 __all__ = ["SweepSpec", "load_spec", "parse_spec", "default_spec", "expand", "POINT_LAYOUT", "DEFAULT_SPEC_TEXT"]
 
 #: Bump when the per-point table layout changes (invalidates stored points).
-POINT_LAYOUT = 2
+POINT_LAYOUT = 3
 
 _NUM = (int, float)
 
@@ -53,7 +54,7 @@ _T = {
 }
 SCHEMA: dict[str, dict[str, str]] = {
     "sweep": {"name": "str", "description": "str", "n": "int", "seed": "int", "level": "num", "method": "str",
-              "window": "num", "detection_target": "num"},
+              "window": "num", "detection_target": "num", "rules": "strs"},
     "design": {"path": "str", "paths": "strs"},
     "thresholds": {"file": "str", "far": "num", "correction": "str", "confidence": "num", "tune_n": "int",
                    "tune_seed": "int", "validate_n": "int", "scales": "nums"},
@@ -76,6 +77,7 @@ class SweepSpec:
     level: float = 0.95
     method: str = "wilson"
     window: float = 2.0
+    rules: tuple[str, ...] = ("directional", "earliest", "window")
     detection_target: float = 0.95
     designs: tuple[str | None, ...] = (None,)
     threshold_file: str | None = None
@@ -160,6 +162,12 @@ def parse_spec(data: dict, text: str = "", source: str = "<spec>") -> SweepSpec:
     sw, de, th = data.get("sweep", {}), data.get("design", {}), data.get("thresholds", {})
     sc, fa, gr = data.get("scenario", {}), data.get("fault", {}), data.get("grid", {})
     kw: dict[str, Any] = {}
+    if "rules" in sw:
+        bad = [r for r in sw["rules"] if r not in RULES]
+        if not sw["rules"] or bad or len(set(sw["rules"])) != len(sw["rules"]):
+            raise err("sweep", "rules", f"a non-empty list of distinct rules from {', '.join(RULES)}, got "
+                      f"{sw['rules']!r}")
+        kw["rules"] = tuple(sw["rules"])
     for k in ("name", "description", "n", "seed", "level", "method", "window", "detection_target"):
         if k in sw:
             kw[k] = sw[k]

@@ -29,6 +29,7 @@ from .metrics import cell_metrics
 from .points import CELL_KEYS, Point, simulate_point
 from .report import write_sweep_outputs
 from .roc import scores
+from .rules import fault_directions
 from .spec import POINT_LAYOUT, SweepSpec, expand
 from .thresholds import required_runs
 from .tune import load_thresholds, tune
@@ -65,9 +66,27 @@ def _resolve_design(path: str | None, out: Path, log) -> tuple[str, Any]:
     return "default", load_design(out / "design")
 
 
-def _point_table(res: Any, point: Point, design: Any, thr: np.ndarray, spec: SweepSpec, phash: str) -> pd.DataFrame:
-    dec = decide(res, 0, incidence=design.arrays["incidence"], window=spec.window)
+def _rule_inputs(design: Any, thresholds: dict, spec: SweepSpec) -> dict:
+    """What the directional rule needs: the design's fault directions and the tuned onset statistics."""
+    if "directional" not in spec.rules:
+        return {}
+    noise = thresholds.get("onset_noise") or {}
+    if noise.get("mean") is None or noise.get("std") is None:
+        raise ConfigError(f"{spec.source}: [sweep] rules: 'directional' needs the fault-free onset statistics that "
+                          "'lpvjax tune' records (onset_noise); the thresholds have none: re-tune them, or leave "
+                          "'directional' out of rules")
+    return {"directions": fault_directions(design.arrays),
+            "noise": (np.asarray(noise["mean"], float), np.asarray(noise["std"], float))}
+
+
+def _point_table(res: Any, point: Point, design: Any, thr: np.ndarray, spec: SweepSpec, phash: str,
+                 rule_inputs: dict) -> pd.DataFrame:
+    inc = design.arrays["incidence"]
+    dec = decide(res, 0, incidence=inc, window=spec.window, rule=spec.rules[0], **rule_inputs)
     d = pd.concat([res.flat_table(), dec.drop(columns=res.table.columns)], axis=1)
+    for rule in spec.rules[1:]:   # the same flights decided by the other rules (compared pairwise in the report)
+        d[f"isolated_{rule}"] = decide(res, 0, incidence=inc, window=spec.window, rule=rule,
+                                       **rule_inputs)["isolated"].to_numpy()
     s_pre, s_post = scores(res, thr[:, 0])
     d["score_pre"] = s_pre
     d["score_post"] = s_post
@@ -160,6 +179,7 @@ def run_sweep(
     points = expand(spec, sensors, list(designs))
     pts_dir = out / "points"
     thr_cache: dict[tuple[str, int], dict] = {}
+    rule_cache: dict[tuple[str, int], dict] = {}
     prog = Progress(len(points), "points", enabled=progress)
     tables, ran, skipped = [], 0, 0
     for pt in points:
@@ -167,10 +187,11 @@ def run_sweep(
         key = (pt.design, pt.persistence)
         if key not in thr_cache:
             thr_cache[key] = _thresholds_for(spec, design, pt.design, pt.persistence, out, run, say)
+            rule_cache[key] = _rule_inputs(design, thr_cache[key], spec)   # before any point is simulated
         op = np.asarray(thr_cache[key]["thresholds"], float)
         thr = threshold_grid(op.size, op, scales=spec.scales, threshold_scale=pt.threshold_scale)
         cfg = {"layout": POINT_LAYOUT, "point": pt.key(), "n": spec.n, "seed": spec.seed,
-               "scenario": spec.scenario, "fault": spec.fault, "thresholds": thr, "window": spec.window,
+               "scenario": spec.scenario, "fault": spec.fault, "thresholds": thr, "window": spec.window, "rules": list(spec.rules),
                "design": getattr(design, "hash", pt.design)}
         phash = config_hash(cfg)
         path = pts_dir / f"{phash}.parquet"
@@ -180,7 +201,7 @@ def run_sweep(
             prog.update(1, computed=False, label=f"{pt.fault_type} s{pt.fault_sensor} m={pt.magnitude:g} (done)")
             continue
         res = run(design, pt, spec.n, spec.seed, thr, spec.scenario)
-        tab = _point_table(res, pt, design, thr, spec, phash)
+        tab = _point_table(res, pt, design, thr, spec, phash, rule_cache[key])
         atomic_write_table(path, tab)
         tables.append(tab)
         ran += 1

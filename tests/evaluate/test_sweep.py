@@ -189,7 +189,8 @@ def _real_spec(tmp_path, default_design):
 
     p = default_design.arrays["incidence"].shape[0]
     thr = tmp_path / "thr.json"
-    thr.write_text(json.dumps({"thresholds": [0.9] * p, "persistence": 1}))  # an input, not an expected output
+    thr.write_text(json.dumps({"thresholds": [0.9] * p, "persistence": 1,   # inputs, not expected outputs
+                               "onset_noise": {"mean": [0.1] * p, "std": [0.05] * p}}))
     spec = tmp_path / "real.toml"
     spec.write_text(REAL_SPEC.format(thr=thr))
     return spec
@@ -282,3 +283,20 @@ def test_real_sweep_failing_run_keeps_previous_outputs(tmp_path, monkeypatch, ca
     _interrupt_after(monkeypatch, 0, KeyboardInterrupt())
     assert main(args + ["--n", "10"]) == 130
     assert {f: (out / f).read_bytes() for f in files} == before
+
+
+def test_directional_rule_without_onset_statistics_is_a_clear_error(tmp_path):
+    thr = tmp_path / "thr.json"
+    thr.write_text('{"thresholds": [0.9, 0.9, 0.9, 0.9], "persistence": 1}')   # an old file: no onset_noise
+    spec = tmp_path / "s.toml"
+    spec.write_text(SPEC.replace("far = 0.05\ntune_n = 400\nvalidate_n = 400", f'file = "{thr}"'))
+    called = []
+    with pytest.raises(ConfigError, match="'directional' needs the fault-free onset statistics"):
+        sweep.run_sweep(sweep.load_spec(spec), tmp_path / "o", runner=lambda *a, **k: called.append(1),
+                        designs={"default": FakeDesign()}, progress=False, report=False)
+    assert not called   # refused before simulating
+    spec.write_text(SPEC.replace("far = 0.05\ntune_n = 400\nvalidate_n = 400", f'file = "{thr}"')
+                    .replace('seed = 3', 'seed = 3\nrules = ["earliest", "window"]'))
+    run = sweep.run_sweep(sweep.load_spec(spec), tmp_path / "o2", runner=fake_runner,
+                          designs={"default": FakeDesign()}, progress=False, report=False)
+    assert "isolated_window" in run.decided.columns and "isolated_earliest" not in run.decided.columns
