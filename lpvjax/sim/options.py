@@ -39,7 +39,9 @@ class SimOptions:
     devices : int
         Split each chunk over this many JAX devices.
     early_window : float
-        Length (s) of the window after the split over which ``peaks.early`` records the onset response.
+        Length (s) of the window after the split over which ``peaks.early`` records the onset response
+        (default 0.1 s: the jump at onset; a 1 s window lets the controller's reaction in and costs the
+        directional rule 54-100 % of the y-bias isolations from 1 m on, docs/attribution.md).
 
     Raises
     ------
@@ -58,7 +60,7 @@ class SimOptions:
     eval_start: float | None = None
     layout: str = "fused"
     devices: int = 1
-    early_window: float = 1.0
+    early_window: float = 0.1
 
     def __post_init__(self) -> None:
         for name in ("n", "chunk", "persistence", "devices"):

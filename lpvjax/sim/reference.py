@@ -136,7 +136,7 @@ def _step_index(t: float, dt: float, K: int) -> int:
 
 
 def reference_run(design, scenario, index: int, seed: int, thresholds: np.ndarray, persistence: int,
-                  keep_traces: bool = False, plant: str = "nonlinear", early_window: float = 1.0) -> dict[str, Any]:
+                  keep_traces: bool = False, plant: str = "nonlinear", early_window: float = 0.1) -> dict[str, Any]:
     """Simulate realization ``index`` of ``scenario`` with a Python loop.
 
     ``plant="nonlinear"`` (default) integrates Eq. 3 as the JAX batch does;
