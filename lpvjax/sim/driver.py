@@ -13,6 +13,7 @@ import dataclasses
 import json
 import math
 import time
+import warnings
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
@@ -36,10 +37,10 @@ from .scenarios import Scenario, load_scenario
 from .step import STATUS, Init, RealInputs, Shared
 
 __all__ = ["Plan", "make_plan", "realization_inputs", "run_chunk", "assemble", "simulate_traces", "simulate",
-           "CHUNK_LAYOUT"]
+           "CHUNK_LAYOUT", "startup_transient"]
 
 #: Bump when the chunk-file layout changes (part of the hashed configuration, so old chunks are not reused).
-CHUNK_LAYOUT = 3
+CHUNK_LAYOUT = 4
 
 
 @dataclasses.dataclass
@@ -263,6 +264,32 @@ def assemble(plan: Plan, parts: Sequence[dict[str, np.ndarray]], start: int = 0)
                      tracking=tracking, meta={})
 
 
+#: Share of the pre window called its "start" by the start-up check, and the share of flights whose peak may fall
+#: there before it warns (a stationary residual puts ~5 % of its peaks there).
+STARTUP_BAND, STARTUP_SHARE = 0.05, 0.25
+
+
+def startup_transient(res: SimResult, scenario: Scenario) -> str:
+    """A warning when the fault-free flights' pre-window residual peaks cluster at the start of the evaluation
+    window (a start-up transient leaking into the statistics, paper-notes §21); ``""`` when they do not."""
+    tab = res.table
+    sel = (tab["status"].to_numpy() == "ok") & (tab["fault_sensor"].to_numpy() < 0)
+    if sel.sum() < 20:
+        return ""
+    end = np.minimum(tab["split"].to_numpy(float)[sel], scenario.horizon)
+    band = scenario.eval_start + STARTUP_BAND * (end - scenario.eval_start)
+    tp = np.asarray(res.peaks.tpeak_pre, float)[sel]
+    share = np.mean(tp <= band[:, None], axis=0)
+    worst = int(np.argmax(share))
+    if share[worst] <= STARTUP_SHARE:
+        return ""
+    return (f"fault-free residual peaks cluster at the start of the evaluation window: {100 * share[worst]:.0f} % "
+            f"of r{worst}'s peaks fall in the first {100 * STARTUP_BAND:g} % of [eval_start = "
+            f"{scenario.eval_start:g} s, split or T] (a stationary residual puts ~{100 * STARTUP_BAND:g} % there); a "
+            "start-up transient leaks into the statistics: start the estimate from the measurements "
+            "(estimate_init = 'measured') or start the evaluation later")
+
+
 def simulate_traces(plan: Plan, count: int, start: int = 0) -> dict[str, np.ndarray]:
     """Full time series of realizations ``start .. start+count-1`` (for plots; memory ``count x K``).
 
@@ -376,6 +403,10 @@ def simulate(design, scenario: Scenario | str, options: SimOptions | None = None
     }
     if bad.any():
         meta["warning"] = f"{int(bad.sum())} realizations not ok (diverged/nonfinite): flagged in 'status'"
+    startup = startup_transient(res, plan.scenario)
+    if startup:
+        meta["startup_warning"] = startup
+        warnings.warn(startup, RuntimeWarning, stacklevel=2)
     if options.traces:
         res.traces = simulate_traces(plan, min(options.traces, n))
     meta["wall_s"] = time.perf_counter() - t_wall

@@ -43,6 +43,7 @@ class Peaks(NamedTuple):
     ppeak_pre: Any
     ppeak_post: Any
     early: Any      # largest residual norm over [t_split, t_split + early_window): the onset response
+    tpeak_pre: Any  # time (s) of the largest residual norm of the pre window (start-up transient check)
 
 
 class Alarms(NamedTuple):
@@ -76,7 +77,7 @@ def init_accumulators(P: int, p: int, J: int, t: int, dtype) -> Accumulators:
     ninf = lambda n: jnp.full((n,), -jnp.inf, dtype)  # noqa: E731
     return Accumulators(
         rbuf=jnp.zeros((P, p), dtype),
-        peaks=Peaks(ninf(p), ninf(p), ninf(p), ninf(p), ninf(p)),
+        peaks=Peaks(ninf(p), ninf(p), ninf(p), ninf(p), ninf(p), ninf(p)),
         alarms=Alarms(jnp.full((p, J), jnp.inf, dtype), jnp.full((p, J), jnp.inf, dtype), jnp.zeros((p, J), dtype)),
         tracking=Tracking(jnp.zeros((t,), dtype), jnp.zeros((t,), dtype), ninf(t), ninf(t)),
     )
@@ -110,6 +111,7 @@ def update_accumulators(acc: Accumulators, r, e, k, t, in_pre, in_post, threshol
     ninf = jnp.asarray(-jnp.inf, dtp)
     pk = acc.peaks
     peaks = Peaks(peak_pre=jnp.maximum(pk.peak_pre, jnp.where(in_pre, r, ninf)),
+                  tpeak_pre=jnp.where(in_pre & (r > pk.peak_pre), t, pk.tpeak_pre),
                   peak_post=jnp.maximum(pk.peak_post, jnp.where(in_post, r, ninf)),
                   ppeak_pre=jnp.maximum(pk.ppeak_pre, jnp.where(in_pre, pr, ninf)),
                   ppeak_post=jnp.maximum(pk.ppeak_post, jnp.where(in_post, pr, ninf)),

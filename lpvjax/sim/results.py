@@ -122,9 +122,10 @@ def from_flat(flat: pd.DataFrame, alarms: dict[str, np.ndarray], meta: dict[str,
     p = thr.shape[0]
     tracked = list(meta.get("tracked", []))
     flat = flat.copy()
-    for k in range(p):   # results written before the early window existed
-        if f"r{k}_early" not in flat.columns:
-            flat[f"r{k}_early"] = np.nan
+    for k in range(p):   # results written before these statistics existed
+        for name in ("early", "tpeak_pre"):
+            if f"r{k}_{name}" not in flat.columns:
+                flat[f"r{k}_{name}"] = np.nan
     peak_cols = [f"r{k}_{name}" for k in range(p) for name in Peaks._fields]
     trk_cols = [f"track_{s}_{name.split('_')[0]}_{name.split('_')[1]}" for s in tracked
                 for name in TrackingErrors._fields]

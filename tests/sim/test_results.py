@@ -38,3 +38,20 @@ def test_subset_and_split_at_for_a_fault_free_flight():
     assert np.isinf(unsplit.table["split"]).all() and np.isnan(unsplit.peaks.ppeak_post).all()
     # the same flights: the split only moves samples between the windows
     np.testing.assert_array_equal(np.fmax(res.peaks.ppeak_pre, res.peaks.ppeak_post), unsplit.peaks.ppeak_pre)
+
+
+def test_startup_transient_warns_only_for_the_papers_initial_estimate():
+    import warnings
+
+    from design_stub import real_design
+
+    sc = {"horizon": 30.0, "eval_start": 10.0}   # the paper's transient is decaying at 10 s (paper-notes §21)
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        paper = simulate(real_design(), Scenario.from_dict(sc | {"estimate_init": "fixed"}), n=24, seed=1)
+        real = simulate(real_design(), Scenario.from_dict(sc), n=24, seed=1)
+    assert "cluster at the start of the evaluation window" in paper.meta.get("startup_warning", "")
+    assert "startup_warning" not in real.meta
+    assert sum("cluster at the start" in str(x.message) for x in w) == 1
+    t = paper.peaks.tpeak_pre
+    assert np.all((t >= 10.0) & (t < 30.0))
