@@ -81,7 +81,8 @@ def _np_dyn(x: np.ndarray, u: np.ndarray, prm, extra: np.ndarray) -> np.ndarray:
 def numpy_batch(plan, n: int, seed: int = 0) -> dict[str, np.ndarray]:
     """Run ``n`` fault-free realizations of ``plan`` (fused layout, estimated feedback) vectorized in NumPy."""
     cfg, D = plan.cfg, plan.D
-    if cfg.layout != "fused" or cfg.state_feedback != "estimated" or cfg.n_faults or cfg.saturation is not None:
+    if (cfg.layout != "fused" or cfg.state_feedback != "estimated" or cfg.n_faults or cfg.saturation is not None
+            or plan.scenario.disturbance_on != "both"):
         raise ValueError("numpy_batch supports the default configuration (fused, estimated, no faults/saturation)")
     dt, prm, h, m, p, t = cfg.dt, cfg.params, cfg.h, cfg.m, cfg.p, cfg.t
     M1, M2, Mt = (np.asarray(a, float) for a in (D.M1, D.M2, D.Mt))

@@ -87,7 +87,9 @@ class Plan:
         dt_ = np.dtype(self.cfg.dtype)
         return Shared(thresholds=self.thresholds.astype(dt_), k_start=np.int32(self.k_start),
                       noise_std=dt_.type(self.scenario.noise_std), amplitude=dt_.type(self.scenario.amplitude),
-                      k_early=np.int32(round(self.options.early_window / self.cfg.dt)))
+                      k_early=np.int32(round(self.options.early_window / self.cfg.dt)),
+                      d_sensors=dt_.type(self.scenario.disturbance_on in ("both", "sensors")),
+                      d_dynamics=dt_.type(self.scenario.disturbance_on in ("both", "dynamics")))
 
 
 def make_plan(design, scenario: Scenario | str, options: SimOptions, thresholds: Any = None,

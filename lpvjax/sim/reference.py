@@ -183,6 +183,8 @@ def reference_run(design, scenario, index: int, seed: int, thresholds: np.ndarra
     k_onset = min(k_onset, _step_index(scenario.split_at, dt, K))   # the split: min(onsets, split_at)
     k_early = int(round(early_window / dt))
     k_start = _step_index(scenario.eval_start, dt, K)
+    ds = 1.0 if scenario.disturbance_on in ("both", "sensors") else 0.0    # where d enters
+    dd = 1.0 if scenario.disturbance_on in ("both", "dynamics") else 0.0
     d_seq = disturbance_sequence(seed, index, K, scenario.hold_steps, scenario.amplitude)
     n_seq = noise_sequence(seed, index, K, p, scenario.noise_std)
     w_seq = scenario.reference_at(np.arange(K) * dt, tracked)
@@ -195,7 +197,7 @@ def reference_run(design, scenario, index: int, seed: int, thresholds: np.ndarra
 
     def sense(x, k, stuck):
         t = k * dt
-        yc = x[sidx] + Dd * d_seq[k] + n_seq[k]
+        yc = x[sidx] + Dd * (ds * d_seq[k]) + n_seq[k]
         y = yc.copy()
         for i, s in enumerate(slots):
             if s["type"] == NONE:
@@ -206,7 +208,7 @@ def reference_run(design, scenario, index: int, seed: int, thresholds: np.ndarra
         return y, stuck
 
     x = np.asarray(drawn["x0"][0], float).copy()
-    yc0 = x[sidx] + Dd * d_seq[0] + n_seq[0]
+    yc0 = x[sidx] + Dd * (ds * d_seq[0]) + n_seq[0]
     stuck = [yc0[s["sensor"]] if s["type"] != NONE else 0.0 for s in slots]
     y0, stuck = sense(x, 0, stuck)
     xhat0 = np.asarray(scenario.xhat0, float).copy()
@@ -286,7 +288,7 @@ def reference_run(design, scenario, index: int, seed: int, thresholds: np.ndarra
         # updates (plant RK4; observers and integrator explicit Euler)
         if plant == "linear":
             xi = np_to_design(x, coords)
-            dk = d_seq[k]
+            dk = dd * d_seq[k]
 
             def flin(v):
                 rr = np_scheduling(v[3], verts, sigma)
@@ -298,7 +300,7 @@ def reference_run(design, scenario, index: int, seed: int, thresholds: np.ndarra
             k4 = flin(xi + dt * k3)
             x_new = np_from_design(xi + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4), coords)
         else:
-            x_new = np_rk4(x, u, dt, prm, Rphys * d_seq[k])
+            x_new = np_rk4(x, u, dt, prm, Rphys * (dd * d_seq[k]))
         z = z + dt * sum(rho[i] * (N0[i] @ z + G0[i] @ mu + L0[i] @ y) for i in range(len(rho)))
         for j, mb in enumerate(members):
             yk = y[mb["sel"]]

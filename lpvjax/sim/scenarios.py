@@ -115,6 +115,9 @@ BUILTIN: dict[str, dict[str, Any]] = {
 STATE_FEEDBACK = ("estimated", "true")
 INPUT_ROTATION = ("measured", "estimated", "yaw_observer", "true")
 ESTIMATE_INIT = ("fixed", "measured")
+#: Where the scalar disturbance d enters: the sensors (D_d d, Eq. 33) and the dynamics (R d, Eq. 3), or one of them
+#: (attribution studies).
+DISTURBANCE_ON = ("both", "sensors", "dynamics")
 INTEGRATOR_INIT = ("bumpless", "zero")
 _TOP_KEYS = {"name", "description", "horizon", "dt", "eval_start", "split_at", "state_feedback", "input_rotation", "estimate_init",
              "integrator_init", "initial", "disturbance", "reference", "saturation", "faults"}
@@ -172,6 +175,8 @@ class Scenario:
     reference : dict
         Tracked-output name -> ``((t0, v0), (t1, v1), ...)``: ``w(t) = v_j`` for
         ``t_j <= t < t_{j+1}``; a tracked output not listed holds its ``x0`` value.
+    disturbance_on : {"both", "sensors", "dynamics"}
+        Where ``d`` enters (TOML ``disturbance.on``): both (the paper), or only the sensors / the dynamics.
     amplitude, hold_steps, noise_std : float, int, float
         ``d(t)`` uniform in ``[-amplitude, amplitude]`` held ``hold_steps``
         steps; extra white sensor noise with this standard deviation.
@@ -195,6 +200,7 @@ class Scenario:
     x0_spread: tuple[float, ...] = (0.0,) * N_STATES
     reference: tuple[tuple[str, tuple[tuple[float, float], ...]], ...] = ()
     amplitude: float = 0.5
+    disturbance_on: str = "both"
     hold_steps: int = 1
     noise_std: float = 0.0
     saturation: tuple[tuple[str, tuple[float, float]], ...] = ()
@@ -223,12 +229,14 @@ class Scenario:
             if key in init:
                 kw[key] = _vec12(init[key], f"scenario.initial.{key}")
         dist = dict(d.get("disturbance", {}))
-        bad = set(dist) - {"amplitude", "hold_steps", "noise_std"}
+        bad = set(dist) - {"amplitude", "hold_steps", "noise_std", "on"}
         if bad:
-            raise ConfigError(f"scenario.disturbance: unknown keys {sorted(bad)}; allowed amplitude, hold_steps, "
-                              "noise_std")
+            raise ConfigError(f"scenario.disturbance: unknown keys {sorted(bad)}; allowed amplitude, on, "
+                              "hold_steps, noise_std")
         if "amplitude" in dist:
             kw["amplitude"] = number(dist["amplitude"], "scenario.disturbance.amplitude")
+        if "on" in dist:
+            kw["disturbance_on"] = dist["on"]
         if "noise_std" in dist:
             kw["noise_std"] = number(dist["noise_std"], "scenario.disturbance.noise_std")
         if "hold_steps" in dist:
@@ -284,7 +292,8 @@ class Scenario:
             "input_rotation": self.input_rotation, "integrator_init": self.integrator_init,
             "estimate_init": self.estimate_init,
             "initial": {"x0": list(self.x0), "xhat0": list(self.xhat0), "x0_spread": list(self.x0_spread)},
-            "disturbance": {"amplitude": self.amplitude, "hold_steps": self.hold_steps, "noise_std": self.noise_std},
+            "disturbance": {"amplitude": self.amplitude, "on": self.disturbance_on, "hold_steps": self.hold_steps,
+                            "noise_std": self.noise_std},
             "reference": {k: [list(s) for s in v] for k, v in self.reference},
             "saturation": {k: list(v) for k, v in self.saturation},
             "faults": [f.to_obj() for f in self.faults],
@@ -323,6 +332,8 @@ class Scenario:
         if self.integrator_init not in INTEGRATOR_INIT:
             raise ConfigError(f"scenario.integrator_init must be one of {INTEGRATOR_INIT}, "
                               f"got {self.integrator_init!r}")
+        if self.disturbance_on not in DISTURBANCE_ON:
+            raise ConfigError(f"scenario.disturbance.on must be one of {DISTURBANCE_ON}, got {self.disturbance_on!r}")
         if not (math.isfinite(self.amplitude) and self.amplitude >= 0):
             raise ConfigError(f"scenario.disturbance.amplitude must be >= 0, got {self.amplitude!r}")
         if not (math.isfinite(self.noise_std) and self.noise_std >= 0):

@@ -80,6 +80,8 @@ class Shared(NamedTuple):
     noise_std: Any      # () sensor noise standard deviation
     amplitude: Any      # () disturbance amplitude a (d uniform in [-a, a])
     k_early: Any        # () int32 samples of the early window after the split
+    d_sensors: Any      # () 1 or 0: d enters the sensors (D_d d)
+    d_dynamics: Any     # () 1 or 0: d enters the dynamics (R d)
 
 
 class Init(NamedTuple):
@@ -111,7 +113,7 @@ def measure(cfg: StepConfig, D: SimDesign, x, k, t, real: RealInputs, stuck, sha
     if u01 is None:
         u01 = draw_uniform(real.key_d, k, cfg.hold)
     d = (shared.amplitude.astype(dt) * (2.0 * u01.astype(dt) - 1.0)).astype(dt)
-    y = x[jnp.asarray(cfg.sensor_idx)] + D.Dd * d                              # Eq. 33
+    y = x[jnp.asarray(cfg.sensor_idx)] + D.Dd * (shared.d_sensors.astype(dt) * d)   # Eq. 33
     if cfg.noise:
         if nz is None:
             nz = draw_noise(real.key_n, k, cfg.p)
@@ -189,7 +191,7 @@ def step(cfg: StepConfig, D: SimDesign, state: State, inp: StepInputs) -> tuple[
             off += dim
         sdot = jnp.concatenate(parts)
     y_t = jnp.concatenate([s, y]) @ D.Mt
-    extra = jnp.asarray(cfg.r_phys, dtp) * d                                  # R d (R = e1)
+    extra = jnp.asarray(cfg.r_phys, dtp) * (shared.d_dynamics.astype(dtp) * d)  # R d (R = e1)
     x_new = rk4_step(x, u, cfg.dt, cfg.params, extra)                         # Eq. 3, RK4
     s_new = s + cfg.dt * sdot
     eps_new = eps + cfg.dt * (inp.w - y_t)                                    # Eq. 8

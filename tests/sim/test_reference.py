@@ -73,6 +73,14 @@ def test_stub_design_true_feedback_saturation_noise_hold_match_reference():
     _compare(stub_design(psi_vertices=(-1.8, -0.6, 0.6, 1.8)), sc, n=2, seed=11, P=1)
 
 
+@pytest.mark.parametrize("extra", [{"disturbance": {"on": "sensors"}, "input_rotation": "measured"},
+                                   {"disturbance": {"on": "dynamics"}, "input_rotation": "true",
+                                    "estimate_init": "fixed"}])
+def test_loop_variants_match_reference(extra):
+    """The attribution study's loop variants (where d enters, the yaw of the input rotation, x_hat(0))."""
+    _compare(cached_stub(), Scenario.from_dict(MIXED | extra), n=2, seed=5, P=2)
+
+
 def test_linear_plant_residuals_decoupled_from_the_omitted_sensor():
     """On the design's own LPV model, a fault on sensor k leaves residual k (the member without it) unchanged,
     up to the Euler-vs-RK4 discretization defect; every other residual reacts."""
