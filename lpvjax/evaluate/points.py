@@ -20,7 +20,7 @@ __all__ = ["Point", "Runner", "CELL_KEYS", "simulate_point", "fault_free", "faul
 
 #: Columns that identify a sweep cell.
 CELL_KEYS = ["design", "fault_type", "fault_sensor", "magnitude", "onset", "persistence", "disturbance",
-             "threshold_scale"]
+             "threshold_scale", "variant"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -40,6 +40,7 @@ class Point:
     persistence: int = 1
     disturbance: float | None = None
     threshold_scale: float = 1.0
+    variant: str = "default"
 
     def key(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)

@@ -27,7 +27,7 @@ from .roc import FREE_KEYS, roc_tables, same_value
 
 __all__ = ["write_sweep_outputs", "md_table"]
 
-VARIANT = ["design", "onset", "persistence", "disturbance", "threshold_scale"]
+VARIANT = ["design", "onset", "persistence", "disturbance", "threshold_scale", "variant"]
 def md_table(df: pd.DataFrame, floatfmt: str = ".3g") -> str:
     """A GitHub-markdown table (no extra dependency)."""
     def fmt(x):

@@ -16,7 +16,7 @@ __all__ = ["scores", "roc_from_scores", "roc_from_alarms", "auc_trapezoid", "roc
 
 #: A faulty cell's fault-free twin: same design, persistence, disturbance, thresholds and onset (its flights
 #: are split at the onset, so its post-onset peaks are the negatives over the positives' window).
-FREE_KEYS = ["design", "onset", "persistence", "disturbance", "threshold_scale"]
+FREE_KEYS = ["design", "onset", "persistence", "disturbance", "threshold_scale", "variant"]
 
 
 def same_value(a: pd.Series, b) -> pd.Series:

@@ -59,10 +59,12 @@ SCHEMA: dict[str, dict[str, str]] = {
     "thresholds": {"file": "str", "far": "num", "correction": "str", "confidence": "num", "tune_n": "int",
                    "tune_seed": "int", "validate_n": "int", "scales": "nums"},
     "scenario": {"horizon": "num", "dt": "num", "eval_start": "num", "state_feedback": "str", "description": "str",
+                 "input_rotation": "str", "estimate_init": "str", "integrator_init": "str",
                  "disturbance": "table", "reference": "table", "initial": "table", "saturation": "table"},
+    "variants": {},   # name -> table of scenario keys (loop variants, e.g. for an attribution study)
     "fault": {"frequency": "num", "duty": "num", "duration": "num"},
     "grid": {"magnitude": "nums", "fault_type": "strs", "sensor": "sensors", "onset": "nums",
-             "persistence": "ints", "disturbance": "nums", "threshold_scale": "nums"},
+             "persistence": "ints", "disturbance": "nums", "threshold_scale": "nums", "variant": "strs"},
 }
 
 
@@ -91,6 +93,7 @@ class SweepSpec:
     scenario: dict = dataclasses.field(default_factory=dict)
     fault: dict = dataclasses.field(default_factory=dict)
     grid: dict = dataclasses.field(default_factory=dict)
+    variants: dict = dataclasses.field(default_factory=dict)
     source: str = "<built-in default>"
     text: str = ""
 
@@ -98,6 +101,14 @@ class SweepSpec:
         d = dataclasses.asdict(self)
         d.pop("text")
         return d
+
+    def variant_scenario(self, variant: str) -> dict:
+        """The base scenario options of a loop variant (``"default"``: ``[scenario]`` alone)."""
+        over = self.variants.get(variant, {})
+        out = dict(self.scenario)
+        for k, v in over.items():
+            out[k] = (dict(out.get(k, {})) | v) if isinstance(v, dict) else v
+        return out
 
     def with_overrides(self, *, design: str | None = None, thresholds: str | None = None,
                        n: int | None = None) -> "SweepSpec":
@@ -148,6 +159,19 @@ def parse_spec(data: dict, text: str = "", source: str = "<spec>") -> SweepSpec:
         return ConfigError(f"{where(table, key)}: {name}: {msg}")
 
     for t, v in data.items():
+        if t == "variants":
+            if not isinstance(v, dict):
+                raise ConfigError(f"{where('', t)}: 'variants' must be a table [variants]")
+            for name, over in v.items():
+                if name == "default" or not isinstance(over, dict):
+                    raise err("variants", name, "a variant is a table of scenario keys (and not named 'default')")
+                for k, val in over.items():
+                    if k not in SCHEMA["scenario"]:
+                        raise err("variants", name, f"unknown scenario key {k!r}; allowed: {', '.join(SCHEMA['scenario'])}")
+                    check, desc = _T[SCHEMA["scenario"][k]]
+                    if not check(val):
+                        raise err("variants", name, f"{k} must be {desc}, got {val!r}")
+            continue
         if t not in SCHEMA:
             ln = lines.get(("", t)) or lines.get((t, ""))
             raise ConfigError(f"{source}:{ln or '?'}: unknown table or key {t!r}; allowed: {', '.join(SCHEMA)}")
@@ -242,6 +266,12 @@ def parse_spec(data: dict, text: str = "", source: str = "<spec>") -> SweepSpec:
         bad = [o for o in gr["onset"] if not (onset <= o < hz)]
         if bad:
             raise err("grid", "onset", f"onset {bad[0]} s is outside [eval_start = {onset}, horizon = {hz})")
+    kw["variants"] = {k: dict(v) for k, v in data.get("variants", {}).items()}
+    if "variant" in gr:
+        unknown = [x for x in gr["variant"] if x != "default" and x not in kw["variants"]]
+        if unknown:
+            raise err("grid", "variant", f"variant {unknown[0]!r} is not defined in [variants] (defined: "
+                      f"{', '.join(['default', *kw['variants']])})")
     kw["grid"] = dict(gr)
     return SweepSpec(**kw, source=source, text=text)
 
@@ -309,6 +339,7 @@ def expand(spec: SweepSpec, sensors: Sequence[str], design_names: Sequence[str])
         persistence=[int(k) for k in g.get("persistence", [1])],
         disturbance=[float(d) for d in g["disturbance"]] if "disturbance" in g else [None],
         threshold_scale=[float(s) for s in g.get("threshold_scale", [1.0])],
+        variant=list(g.get("variant", ["default"])),
     )
     pts = [Point(**dict(zip(axes, combo))) for combo in itertools.product(*axes.values())]
     free = []

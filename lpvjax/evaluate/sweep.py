@@ -110,7 +110,8 @@ def _point_table(res: Any, point: Point, design: Any, thr: np.ndarray, spec: Swe
     return d
 
 
-def _thresholds_for(spec: SweepSpec, design: Any, dname: str, persistence: int, out: Path, runner, log) -> dict:
+def _thresholds_for(spec: SweepSpec, design: Any, dname: str, persistence: int, out: Path, runner, log,
+                    scenario: dict) -> dict:
     if spec.threshold_file is not None:
         return load_thresholds(spec.threshold_file, design)
     p = int(np.asarray(design.arrays["incidence"]).shape[0])
@@ -118,7 +119,7 @@ def _thresholds_for(spec: SweepSpec, design: Any, dname: str, persistence: int, 
     n = spec.tune_n if spec.tune_n is not None else 2 * need
     tseed = spec.tune_seed if spec.tune_seed is not None else spec.seed + 1_000_003  # disjoint from evaluation seed
     cfg = {"far": spec.far, "correction": spec.correction, "n": n, "seed": tseed, "persistence": persistence,
-           "validate_n": spec.validate_n, "scenario": spec.scenario, "design": getattr(design, "hash", dname)}
+           "validate_n": spec.validate_n, "scenario": scenario, "design": getattr(design, "hash", dname)}
     if spec.confidence is not None:  # absent otherwise: the cache paths of earlier sweeps stay valid
         cfg["confidence"] = spec.confidence
     path = out / "thresholds" / f"{config_hash(cfg)}.json"
@@ -128,7 +129,7 @@ def _thresholds_for(spec: SweepSpec, design: Any, dname: str, persistence: int, 
     log(f"tune: {dname}, persistence {persistence}: {n} fault-free flights for FAR {spec.far:g} "
         f"({spec.correction}{mode})")
     payload = tune(design, n, tseed, spec.far, persistence, spec.correction, validate_n=spec.validate_n,
-                   validate_seed=tseed + 1, scenario=spec.scenario, level=spec.level, confidence=spec.confidence,
+                   validate_seed=tseed + 1, scenario=scenario, level=spec.level, confidence=spec.confidence,
                    runner=runner)
     atomic_write_json(path, payload)
     return load_thresholds(path, design)
@@ -184,14 +185,15 @@ def run_sweep(
     tables, ran, skipped = [], 0, 0
     for pt in points:
         design = designs[pt.design]
-        key = (pt.design, pt.persistence)
-        if key not in thr_cache:
-            thr_cache[key] = _thresholds_for(spec, design, pt.design, pt.persistence, out, run, say)
+        key = (pt.design, pt.persistence, pt.variant)
+        scen = spec.variant_scenario(pt.variant)
+        if key not in thr_cache:   # every loop variant gets its own thresholds (its own fault-free floor)
+            thr_cache[key] = _thresholds_for(spec, design, pt.design, pt.persistence, out, run, say, scen)
             rule_cache[key] = _rule_inputs(design, thr_cache[key], spec)   # before any point is simulated
         op = np.asarray(thr_cache[key]["thresholds"], float)
         thr = threshold_grid(op.size, op, scales=spec.scales, threshold_scale=pt.threshold_scale)
         cfg = {"layout": POINT_LAYOUT, "point": pt.key(), "n": spec.n, "seed": spec.seed,
-               "scenario": spec.scenario, "fault": spec.fault, "thresholds": thr, "window": spec.window, "rules": list(spec.rules),
+               "scenario": scen, "fault": spec.fault, "thresholds": thr, "window": spec.window, "rules": list(spec.rules),
                "design": getattr(design, "hash", pt.design)}
         phash = config_hash(cfg)
         path = pts_dir / f"{phash}.parquet"
@@ -200,14 +202,14 @@ def run_sweep(
             skipped += 1
             prog.update(1, computed=False, label=f"{pt.fault_type} s{pt.fault_sensor} m={pt.magnitude:g} (done)")
             continue
-        res = run(design, pt, spec.n, spec.seed, thr, spec.scenario)
+        res = run(design, pt, spec.n, spec.seed, thr, scen)
         tab = _point_table(res, pt, design, thr, spec, phash, rule_cache[key])
         atomic_write_table(path, tab)
         tables.append(tab)
         ran += 1
         prog.update(1, label=f"{pt.fault_type} s{pt.fault_sensor} m={pt.magnitude:g}")
     decided = pd.concat(tables, ignore_index=True)
-    thresholds = {f"{k[0]}|p{k[1]}": {kk: (vv.tolist() if isinstance(vv, np.ndarray) else vv)
+    thresholds = {f"{k[0]}|p{k[1]}" + (f"|{k[2]}" if k[2] != "default" else ""): {kk: (vv.tolist() if isinstance(vv, np.ndarray) else vv)
                                       for kk, vv in v.items()} for k, v in thr_cache.items()}
     metrics = cell_metrics(decided, by=CELL_KEYS, level=spec.level, method=spec.method, seed=spec.seed,
                            tracked=tracked)

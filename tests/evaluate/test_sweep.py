@@ -45,10 +45,10 @@ def test_spec_confidence_passes_through_to_tuning(tmp_path):
     spec = _spec(SPEC.replace("far = 0.05\ntune_n = 400", "far = 0.05\nconfidence = 0.95\ntune_n = 800"))
     assert spec.confidence == 0.95
     d, say = FakeDesign(), (lambda s: None)
-    th = _thresholds_for(spec, d, "A", 1, tmp_path, fake_runner, say)
+    th = _thresholds_for(spec, d, "A", 1, tmp_path, fake_runner, say, spec.scenario)
     assert th["confidence"] == 0.95 and th["far_guarantee"] == "FAR <= 0.05 with 95 % confidence"
     assert th["validation"]["verdict"] in sweep.VERDICTS
-    plain = _thresholds_for(_spec(), d, "A", 1, tmp_path, fake_runner, say)
+    plain = _thresholds_for(_spec(), d, "A", 1, tmp_path, fake_runner, say, _spec().scenario)
     assert plain["confidence"] is None and plain["far_guarantee"] == "on average"
     # without confidence the cached thresholds file keeps the hash of earlier versions (no "confidence" key)
     from lpvjax.io import config_hash
@@ -300,3 +300,28 @@ def test_directional_rule_without_onset_statistics_is_a_clear_error(tmp_path):
     run = sweep.run_sweep(sweep.load_spec(spec), tmp_path / "o2", runner=fake_runner,
                           designs={"default": FakeDesign()}, progress=False, report=False)
     assert "isolated_window" in run.decided.columns and "isolated_earliest" not in run.decided.columns
+
+
+def test_loop_variants_get_their_own_scenario_and_thresholds(tmp_path):
+    text = SPEC.replace("[grid]", '[variants]\nmeasured-yaw = { input_rotation = "measured" }\n'
+                                  'late = { eval_start = 5.0, disturbance = { on = "sensors" } }\n\n[grid]\n'
+                                  'variant = ["default", "measured-yaw", "late"]')
+    spec = _spec(text)
+    assert spec.variant_scenario("late") == spec.scenario | {"eval_start": 5.0, "disturbance": {"on": "sensors"}}
+    seen = []
+
+    def runner(design, point, n, seed, thresholds, scenario):
+        seen.append((point.variant, scenario.get("input_rotation"), scenario.get("eval_start")))
+        return fake_runner(design, point, n, seed, thresholds, scenario)
+
+    run = sweep.run_sweep(spec, tmp_path / "o", runner=runner, designs={"default": FakeDesign()}, progress=False,
+                          report=False)
+    assert {v for v, *_ in seen} == {"default", "measured-yaw", "late"}
+    assert ("measured-yaw", "measured", 2.0) in seen and ("late", None, 5.0) in seen
+    assert set(run.decided["variant"]) == {"default", "measured-yaw", "late"} and len(run.thresholds) == 3
+    for bad, match in (('[variants]\nx = { bogus = 1 }\n', "unknown scenario key 'bogus'"),
+                       ('[variants]\ndefault = { input_rotation = "true" }\n', "not named 'default'")):
+        with pytest.raises(ConfigError, match=match):
+            _spec(SPEC.replace("[grid]", bad + "\n[grid]"))
+    with pytest.raises(ConfigError, match="variant 'nope' is not defined"):
+        _spec(SPEC.replace("[grid]", '[grid]\nvariant = ["nope"]'))
