@@ -21,6 +21,7 @@ import matplotlib.pyplot as plt
 from ..io import atomic_write_table, atomic_write_text, to_json, versions
 from . import metrics as M
 from . import plots
+from .attribution import attribution_text, variant_summary
 from .mdf import minimum_detectable
 from .points import CELL_KEYS, Point, fault_free, point_scenario
 from .roc import FREE_KEYS, roc_tables, same_value
@@ -269,6 +270,20 @@ def _report_md(run, sensors, metrics, mdf, claims, aucs, figs) -> str:
             L.append(f"  - held-out validation: {val['false_alarms']}/{val['n']} flights with a false alarm = "
                      f"{_ci(val['far'], val['lo'], val['hi'])} — {verdict}")
     L.append("")
+    if run.decided["variant"].nunique() > 1:
+        summ = variant_summary(run.decided, sensors, spec.level)
+        desc = {k: v.get("description", "") for k, v in spec.variants.items()}
+        L.append("## Attribution of loop variants\n")
+        L.append("Each variant flies the same faults and seeds with one mechanism of the loop changed (its own "
+                 "thresholds, tuned to the same false-alarm target). `floor_<s>`: median fault-free persistent peak "
+                 "of the residual without sensor s (sensor units); `isolation`: correct / detected over every "
+                 "faulty cell of the variant (primary rule), then per |magnitude|.\n")
+        L.append(md_table(summ) + "\n")
+        L.append(attribution_text(summ, desc) + "\n")
+        for k, v in desc.items():
+            if v:
+                L.append(f"- `{k}`: {v}")
+        L.append("")
     det = metrics[metrics["metric"] == "detection_rate"]
     variants = _variants(metrics)
     varying = [k for k in VARIANT if len({str(v[k]) for v in variants}) > 1]
