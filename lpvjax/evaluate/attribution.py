@@ -24,8 +24,8 @@ def variant_summary(decided: pd.DataFrame, sensors: Sequence[str], level: float 
 
     Columns: ``variant``, ``floor_<sensor>`` (median fault-free persistent peak of the residual without that
     sensor, sensor units), ``false_alarm_rate``, ``diverged``, ``detection_rate``, ``isolation`` with
-    ``isolation_lo``/``isolation_hi`` (correct / detected over every faulty cell, Wilson) and
-    ``isolation_<magnitude>`` per fault magnitude.
+    ``isolation_lo``/``isolation_hi`` (correctly isolated / evaluable faulty flights over every faulty cell,
+    Wilson), ``isolation_of_detected`` and ``isolation_<magnitude>`` per fault magnitude.
     """
     rows = []
     for variant in pd.unique(decided["variant"]):
@@ -41,13 +41,15 @@ def variant_summary(decided: pd.DataFrame, sensors: Sequence[str], level: float 
         row["false_alarm_rate"] = float(free["false_alarm"].mean()) if len(free) else np.nan
         row["diverged"] = float((faulty["status"] != "ok").mean()) if len(faulty) else np.nan
         row["detection_rate"] = float(fo["detected"].mean()) if len(fo) else np.nan
-        det = fo[fo["detected"]]
-        k_ok, n_det = int((det["isolated"] == det["fault_sensor"]).sum()), len(det)
-        est, lo, hi = stats.proportion_interval(k_ok, n_det, level)
+        # correct isolations over every evaluable faulty flight: a loop that detects less cannot look better
+        correct = (fo["detected"] & (fo["isolated"] == fo["fault_sensor"])).to_numpy(bool)
+        est, lo, hi = stats.proportion_interval(int(correct.sum()), len(fo), level)
+        det = fo["detected"].to_numpy(bool)
         row.update({"isolation": float(est), "isolation_lo": float(lo), "isolation_hi": float(hi),
-                    "n_detected": n_det})
-        for m, g in det.groupby(det["magnitude"]):
-            row[f"isolation_{m:g}"] = float((g["isolated"] == g["fault_sensor"]).mean())
+                    "n_faulty": len(fo),
+                    "isolation_of_detected": float(correct.sum() / det.sum()) if det.any() else np.nan})
+        for m, g in fo.groupby(fo["magnitude"]):
+            row[f"isolation_{m:g}"] = float((g["detected"] & (g["isolated"] == g["fault_sensor"])).mean())
         rows.append(row)
     return pd.DataFrame(rows)
 
@@ -69,8 +71,8 @@ def attribution_text(summary: pd.DataFrame, descriptions: dict[str, str] | None 
                 f"{100 * r['isolation']:.1f} % [{100 * r['isolation_lo']:.1f}, {100 * r['isolation_hi']:.1f}]")
 
     lines = [f"Reference loop `{ref['variant']}`: isolation {100 * ref['isolation']:.1f} % "
-             f"[{100 * ref['isolation_lo']:.1f}, {100 * ref['isolation_hi']:.1f}] of {int(ref['n_detected'])} "
-             "detected faulty flights."]
+             f"[{100 * ref['isolation_lo']:.1f}, {100 * ref['isolation_hi']:.1f}] of {int(ref['n_faulty'])} "
+             "evaluable faulty flights (correctly isolated / flights)."]
     if worst["delta"] < 0:
         lines.append(f"The mechanism that costs most: {fmt(worst)}, {100 * worst['delta']:+.1f} points against the "
                      "reference.")

@@ -111,12 +111,12 @@ def write_sweep_outputs(run: Any, sensors: Sequence[str]) -> list[Path]:
                                           "unknown_rate", "delay_median", "delay_p90", "auc"])
     atomic_write_table(out / "summary.csv", summary)
     conf = M.confusion(decided, by=["design", "fault_type", "magnitude", "persistence", "disturbance",
-                                    "threshold_scale", "onset"], n_sensors=len(sensors))
+                                    "threshold_scale", "onset", "variant"], n_sensors=len(sensors))
     atomic_write_table(out / "confusion.csv", conf)
     det_cells = metrics[metrics["metric"] == "detection_rate"].rename(columns={"count": "detected"})
     mdf = minimum_detectable(det_cells, spec.detection_target,
                                  by=["design", "fault_type", "fault_sensor", "onset", "persistence", "disturbance",
-                                     "threshold_scale"], level=spec.level, method=spec.method)
+                                     "threshold_scale", "variant"], level=spec.level, method=spec.method)
     if len(mdf):
         mdf.insert(3, "sensor", [sensors[int(k)] for k in mdf["fault_sensor"]])
     atomic_write_table(out / "mdf.csv", mdf)
@@ -208,7 +208,7 @@ def write_sweep_outputs(run: Any, sensors: Sequence[str]) -> list[Path]:
     fa = metrics[(metrics["metric"] == "false_alarm_rate") & (metrics["fault_sensor"] < 0)]
     if spec.threshold_file is None:
         # twins at different onsets are the same flights (common seeds): one calibration point each
-        for _, r in fa.drop_duplicates(subset=["design", "persistence", "disturbance", "threshold_scale"]).iterrows():
+        for _, r in fa.drop_duplicates(subset=["design", "persistence", "disturbance", "threshold_scale", "variant"]).iterrows():
             if r["threshold_scale"] == 1.0:
                 calib.append({"label": f"sweep fault-free ({r['design']}, persistence {r['persistence']})",
                               "target": spec.far, "far": r["value"], "lo": r["lo"], "hi": r["hi"]})
@@ -276,8 +276,9 @@ def _report_md(run, sensors, metrics, mdf, claims, aucs, figs) -> str:
         L.append("## Attribution of loop variants\n")
         L.append("Each variant flies the same faults and seeds with one mechanism of the loop changed (its own "
                  "thresholds, tuned to the same false-alarm target). `floor_<s>`: median fault-free persistent peak "
-                 "of the residual without sensor s (sensor units); `isolation`: correct / detected over every "
-                 "faulty cell of the variant (primary rule), then per |magnitude|.\n")
+                 "of the residual without sensor s (sensor units); `isolation`: correctly isolated / evaluable faulty "
+                 "flights over every faulty cell of the variant (primary rule; a miss counts against it), then per "
+                 "|magnitude|.\n")
         L.append(md_table(summ) + "\n")
         L.append(attribution_text(summ, desc) + "\n")
         for k, v in desc.items():
