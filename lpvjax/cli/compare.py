@@ -3,8 +3,13 @@
 A and B are sweep folders (``points/``) or simulate folders
 (``realizations.parquet`` + ``alarms.npz``).  Cells are matched on fault
 type, sensor, magnitude and onset; realizations on their index (the same
-seeds).  Detections: McNemar; delays: Mann–Whitney U and a paired bootstrap
-of the median difference.
+seeds).  Detections: McNemar.  Delays: paired, with misses *censored*: a missed
+flight's delay is set past the end of its detection interval (``+inf``: slower
+than any detection), and the censored delays are compared by a Wilcoxon
+signed-rank test (exact or Monte Carlo sign flips of the signed ranks,
+:func:`lpvjax.evaluate.stats.sign_flip_test`), so a design that misses more
+cannot look faster.  Pairs where either flight diverged or was pre-alarmed
+(a false alarm before onset) are left out and counted.
 """
 
 from __future__ import annotations
@@ -47,11 +52,53 @@ def _load(path: str, window: float) -> pd.DataFrame:
     raise ConfigError(f"{p}: neither a sweep folder (points/) nor a simulate folder (realizations.parquet)")
 
 
+def censored_delays(t: pd.DataFrame) -> np.ndarray:
+    """Detection delays with misses censored at ``+inf`` (slower than any detection)."""
+    d = t["detection_delay"].to_numpy(float)
+    return np.where(t["detected"].to_numpy(bool), d, np.inf)
+
+
+def signed_rank_test(x, y, n_perm: int = 4000, seed: int = 0) -> float:
+    """Two-sided Wilcoxon signed-rank p-value of paired ``x − y`` (``inf`` allowed: censored values).
+
+    Pairs equal on both sides (both censored, or the same delay) carry no sign and are dropped; the
+    ranks of ``|x − y|`` (an infinite difference ranks above every finite one) get the differences'
+    signs, and their mean is tested against 0 by sign flips (exact up to 16 pairs).
+    """
+    from scipy.stats import rankdata
+
+    from ..evaluate import stats
+
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    both_inf = np.isinf(x) & np.isinf(y) & (np.sign(x) == np.sign(y))
+    with np.errstate(invalid="ignore"):
+        d = np.where(both_inf, 0.0, x - y)
+    d = d[d != 0]
+    if d.size < 2:
+        return float("nan")
+    r = rankdata(np.abs(d)) * np.sign(d)
+    return stats.sign_flip_test(r, "mean", n_perm=n_perm, seed=seed)
+
+
+def _median(v: np.ndarray) -> float:
+    return float(np.median(v)) if v.size else float("nan")
+
+
 def compare_tables(a: pd.DataFrame, b: pd.DataFrame, level: float = 0.95, seed: int = 0) -> pd.DataFrame:
-    """Per matched cell: detection rates, McNemar p, delay medians, Mann–Whitney and paired-bootstrap p."""
+    """Per matched cell: detection rates (McNemar) and censored paired delays (Wilcoxon signed rank).
+
+    Columns: ``n_pairs`` (both flights valid and not pre-alarmed), ``n_excluded`` (pairs left out),
+    ``det_a``, ``det_b``, ``det_diff`` (A − B) with its paired-bootstrap interval ``det_diff_lo`` /
+    ``det_diff_hi`` at ``level``, ``a_only``, ``b_only``, ``mcnemar_p``, ``mcnemar``; ``delay_med_a`` /
+    ``delay_med_b`` (median of the censored delays, s: ``inf`` when half or more were missed),
+    ``delay_diff_med`` (median of the paired differences A − B of the censored delays; negative: A
+    faster), ``delay_p`` (signed-rank p-value) and ``delay_test``.
+    """
     from ..evaluate import stats
 
     rows = []
+    # tables from before the pre-alarmed category: no flight is set apart
+    a, b = (t if "pre_alarmed" in t else t.assign(pre_alarmed=False) for t in (a, b))
     fa, fb = a[a["fault_sensor"] >= 0], b[b["fault_sensor"] >= 0]
     for key, ga in fa.groupby(KEYS, sort=True):
         sel = np.ones(len(fb), bool)
@@ -61,19 +108,27 @@ def compare_tables(a: pd.DataFrame, b: pd.DataFrame, level: float = 0.95, seed: 
         if gb.empty:
             continue
         m = ga.merge(gb, on="realization", suffixes=("_a", "_b"))
-        m = m[(m["status_a"] == "ok") & (m["status_b"] == "ok")]
+        keep = (m["status_a"] == "ok") & (m["status_b"] == "ok")
+        keep &= ~(m["pre_alarmed_a"].astype(bool) | m["pre_alarmed_b"].astype(bool))
+        excluded = int((~keep).sum())
+        m = m[keep]
         if m.empty:
             continue
         mc = stats.mcnemar(m["detected_a"], m["detected_b"])
-        u, pu = stats.mann_whitney(m["detection_delay_a"], m["detection_delay_b"])
-        pb = stats.paired_bootstrap(m["detection_delay_a"], m["detection_delay_b"], "median", level, seed=seed)
+        dd = m["detected_a"].to_numpy(float) - m["detected_b"].to_numpy(float)
+        est, lo, hi = stats.bootstrap_ci(dd, "mean", level, 2000, seed) if dd.size > 1 else (dd.mean(), np.nan, np.nan)
+        ca = censored_delays(m.rename(columns={"detection_delay_a": "detection_delay", "detected_a": "detected"}))
+        cb = censored_delays(m.rename(columns={"detection_delay_b": "detection_delay", "detected_b": "detected"}))
+        with np.errstate(invalid="ignore"):
+            diff = np.where(np.isinf(ca) & np.isinf(cb), 0.0, ca - cb)
         rows.append(dict(zip(KEYS, key)) | {
-            "n_pairs": len(m), "det_a": m["detected_a"].mean(), "det_b": m["detected_b"].mean(),
+            "n_pairs": len(m), "n_excluded": excluded,
+            "det_a": m["detected_a"].mean(), "det_b": m["detected_b"].mean(),
+            "det_diff": est, "det_diff_lo": lo, "det_diff_hi": hi,
             "a_only": mc.b, "b_only": mc.c, "mcnemar_p": mc.pvalue, "mcnemar": mc.method,
-            "delay_med_a": np.nanmedian(m["detection_delay_a"]) if m["detected_a"].any() else np.nan,
-            "delay_med_b": np.nanmedian(m["detection_delay_b"]) if m["detected_b"].any() else np.nan,
-            "mw_p": pu, "delay_diff_med": pb["estimate"], "diff_lo": pb["lo"], "diff_hi": pb["hi"],
-            "boot_p": pb["pvalue"]})
+            "delay_med_a": _median(ca), "delay_med_b": _median(cb), "delay_diff_med": _median(diff),
+            "delay_p": signed_rank_test(ca, cb, seed=seed),
+            "delay_test": "Wilcoxon signed rank, misses censored at +inf"})
     return pd.DataFrame(rows)
 
 

@@ -1,9 +1,11 @@
-"""``lpvjax paper --out DIR``: the paper's Figures 4-8 (fig4.png ... fig8.png) and signature example."""
+"""``lpvjax paper --out DIR``: the paper's Figures 4-8 (fig4.png ... fig8.png), the signature example and
+``run.json`` (seed, horizon, thresholds, design path and hash, versions)."""
 
 from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -25,6 +27,7 @@ def run(args: argparse.Namespace) -> int:
     design = load_design(args.design)
     thr = load_thresholds(args.thresholds, design)["thresholds"] if args.thresholds else None
     sig = reproduce(design, args.out, thr, args.seed, log=lambda s: print(s, file=sys.stderr),
-                    horizon=args.horizon, tune_n=args.tune_n)
+                    horizon=args.horizon, tune_n=args.tune_n, design_path=str(Path(args.design).resolve()),
+                    thresholds_file=args.thresholds)
     print(f"signature {sig['signature']} -> {sig['isolated']} (paper 1101 -> z); figures in {args.out}")
     return 0

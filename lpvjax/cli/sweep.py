@@ -22,5 +22,6 @@ def run(args: argparse.Namespace) -> int:
     spec = spec.with_overrides(design=args.design, thresholds=args.thresholds, n=args.n)
     out = args.out or f"sweep-{spec.name}"
     res = run_sweep(spec, out, progress=not args.no_progress)
-    print(f"{res.ran} points simulated, {res.skipped} reused; {res.wall_seconds:.0f} s; report: {out}/report.md")
+    print(f"{res.ran} points simulated, {res.skipped} reused; wall time {res.wall_seconds:.0f} s (tuning, simulation, "
+          f"aggregation; as in the report); report: {out}/report.md")
     return 0

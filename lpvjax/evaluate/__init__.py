@@ -19,7 +19,7 @@ module                 what it holds
 =====================  ==========================================================================
 """
 
-from .isolation import NONE, UNKNOWN, decide, isolate, match_signature
+from .isolation import NONE, PRE_ALARMED, UNKNOWN, decide, decision_label, isolate, match_signature
 from .mdf import minimum_detectable
 from .points import CELL_KEYS, Point, simulate_point
 from .roc import auc_trapezoid, roc_from_alarms, roc_from_scores, roc_tables, scores
@@ -29,7 +29,7 @@ from .thresholds import CORRECTIONS, VERDICTS, TuneResult, false_alarms, flight_
     required_runs, thresholds_from_peaks, tune_thresholds, validate_far
 from .tune import load_thresholds, tune
 
-__all__ = ["NONE", "UNKNOWN", "decide", "isolate", "match_signature", "minimum_detectable", "CELL_KEYS", "Point",
+__all__ = ["NONE", "UNKNOWN", "PRE_ALARMED", "decision_label", "decide", "isolate", "match_signature", "minimum_detectable", "CELL_KEYS", "Point",
            "simulate_point", "auc_trapezoid", "roc_tables", "false_alarms", "flight_ppeak", "roc_from_alarms", "roc_from_scores", "scores", "SweepSpec", "default_spec",
            "load_spec", "parse_spec", "expand", "SweepRun", "run_sweep", "CORRECTIONS", "VERDICTS", "TuneResult",
            "required_runs", "tune_thresholds", "thresholds_from_peaks", "per_residual_alpha", "validate_far",

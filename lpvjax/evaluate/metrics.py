@@ -11,7 +11,10 @@ Output of :func:`cell_metrics` is long ("tidy"): one row per cell × metric
 with ``value``, ``lo``, ``hi`` (interval bounds; NaN where a metric has
 none), ``count`` (numerator, for rates) and ``n`` (denominator / sample size).
 Realizations whose ``status`` is not ``"ok"`` (diverged, non-finite) are
-excluded from every rate and reported as ``n_diverged`` / ``n_nonfinite``.
+excluded from every other rate and reported as ``n_diverged`` / ``n_nonfinite`` and as the
+``diverged_rate`` (loss of control: diverged / all flights of the cell, with its interval).  Faulty flights
+with a false alarm before onset (``pre_alarmed``) are counted as ``n_pre_alarmed`` and excluded from the
+detection, delay and isolation statistics (``lpvjax.evaluate.isolation``).
 """
 
 from __future__ import annotations
@@ -24,14 +27,26 @@ import pandas as pd
 
 from ..errors import ConfigError
 from . import stats
-from .isolation import NONE, UNKNOWN
+from .isolation import NONE, PRE_ALARMED, UNKNOWN, decision_label
 
 __all__ = ["DEFAULT_BY", "cell_metrics", "confusion", "confusion_wide",
-           "wide", "claims", "flight_hours", "flight_tracking"]
+           "wide", "claims", "claim_min_n", "flight_hours", "flight_tracking"]
 
 DEFAULT_BY = ("fault_sensor", "fault_type", "magnitude")
 RATE_METRICS = ("detection_rate", "missed_detection_rate", "false_alarm_rate", "isolation_accuracy",
-                "correct_isolation_rate", "unknown_rate", "misisolation_rate")
+                "correct_isolation_rate", "unknown_rate", "misisolation_rate", "diverged_rate",
+                "pre_alarm_rate", "other_alarm_rate", "false_alarm_flights_per_hour")
+
+
+def claim_min_n(target: float, level: float = 0.95, method: str = "wilson") -> int:
+    """Fewest flights a cell needs before "detection rate ≥ ``target``" can be supported at all (every
+    flight detected: the one-sided lower bound reaches the target), e.g. 52 for 0.95 (Wilson, 95 %).
+    Cells with fewer evaluable flights are not reported as rates."""
+    return stats.n_for_zero_events(1.0 - float(target), level, method)
+
+
+def _flags(df: pd.DataFrame, name: str) -> np.ndarray:
+    return df[name].to_numpy(bool) if name in df.columns else np.zeros(len(df), bool)
 
 
 def flight_hours(table: pd.DataFrame, eval_start: float, horizon: float) -> np.ndarray:
@@ -118,13 +133,17 @@ def cell_metrics(
     -------
     DataFrame
         Columns ``*by, metric, value, lo, hi, count, n``.  Metrics: counts
-        ``n_total``, ``n_valid``, ``n_diverged``, ``n_nonfinite``; rates
-        ``detection_rate``, ``missed_detection_rate`` (faulty cells),
-        ``false_alarm_rate`` (per flight), ``false_alarm_per_hour``
-        (flights with a false alarm per hour of evaluated pre-onset flight;
-        Garwood interval), ``isolation_accuracy`` (correct / detected),
-        ``correct_isolation_rate`` (correct / faulty), ``unknown_rate`` and
-        ``misisolation_rate`` (/ detected); delays ``delay_median`` and
+        ``n_total``, ``n_valid``, ``n_diverged``, ``n_nonfinite``, ``n_pre_alarmed``; rates
+        ``diverged_rate`` (diverged / all flights: loss of control), ``false_alarm_rate`` (per valid
+        flight), ``false_alarm_flights_per_hour`` (flights with a false alarm per hour of evaluated
+        flight exposed to false alarms -- the simulator records first alarm times, not alarm counts, so
+        this counts flights, not alarm events; Garwood interval); faulty cells: ``pre_alarm_rate``
+        (pre-alarmed / valid), ``detection_rate`` and ``missed_detection_rate`` (over the evaluable
+        flights: valid and not pre-alarmed), ``other_alarm_rate`` (alarms only on residuals outside the
+        fault's incidence column / evaluable), ``isolation_accuracy`` (correct / detected),
+        ``correct_isolation_rate`` (correct / evaluable), ``unknown_rate`` and ``misisolation_rate``
+        (another sensor decided; / detected -- correct, unknown and mis-isolated add up to the
+        detected flights); delays of the detected flights ``delay_median`` and
         ``delay_p90`` (bootstrap intervals), ``delay_mean``, ``delay_p10``,
         ``delay_p25``, ``delay_p75``, ``delay_max``; tracking per output
         ``s``: ``track_{s}_rmse`` and ``track_{s}_peak`` (mean over
@@ -148,9 +167,11 @@ def cell_metrics(
         status = g["status"].to_numpy()
         ok = status == "ok"
         v = g.loc[ok]
+        ndiv = int(np.sum(status == "diverged"))
         rows += [_row("n_total", len(g), n=len(g)), _row("n_valid", ok.sum(), n=len(g)),
-                 _row("n_diverged", np.sum(status == "diverged"), n=len(g)),
-                 _row("n_nonfinite", np.sum(status == "nonfinite"), n=len(g))]
+                 _row("n_diverged", ndiv, n=len(g)),
+                 _row("n_nonfinite", np.sum(status == "nonfinite"), n=len(g)),
+                 _rate("diverged_rate", ndiv, len(g), level, method)]
         n = len(v)
         faulty = v["fault_sensor"].to_numpy() >= 0
         cell_faulty = bool((g["fault_sensor"].to_numpy() >= 0).any())  # rates reported (n = 0) even if all diverged
@@ -162,14 +183,20 @@ def cell_metrics(
             hours = float(flight_hours(v, float(es), float(hz)).sum())
             if hours > 0:
                 r, lo, hi = stats.poisson_rate_interval(fa, hours, level)
-                rows.append(_row("false_alarm_per_hour", r, lo, hi, fa, hours))
+                rows.append(_row("false_alarm_flights_per_hour", r, lo, hi, fa, hours))
         if cell_faulty:
             vf = v.loc[faulty]
+            pre = _flags(vf, "pre_alarmed")
+            kp = int(pre.sum())
+            rows.append(_row("n_pre_alarmed", kp, n=len(vf)))
+            rows.append(_rate("pre_alarm_rate", kp, len(vf), level, method))
+            vf = vf.loc[~pre]  # evaluable: valid, and nothing in alarm before onset
             nf = len(vf)
             det = vf["detected"].to_numpy(bool)
             kd = int(det.sum())
             rows.append(_rate("detection_rate", kd, nf, level, method))
             rows.append(_rate("missed_detection_rate", nf - kd, nf, level, method))
+            rows.append(_rate("other_alarm_rate", int((_flags(vf, "other_alarm") & ~det).sum()), nf, level, method))
             iso = vf["isolated"].to_numpy(int)
             truth = vf["fault_sensor"].to_numpy(int)
             correct = int(np.sum(det & (iso == truth)))
@@ -205,25 +232,31 @@ def cell_metrics(
     return pd.DataFrame(out, columns=cols)
 
 
+#: Confusion-matrix column of flights that diverged or became non-finite (no decision).
+LOST = -4
+
+
 def confusion(decided: pd.DataFrame, by: Sequence[str] = ("fault_type", "magnitude"),
               n_sensors: int | None = None) -> pd.DataFrame:
-    """Confusion counts: true faulty sensor × decided sensor (incl. none/unknown), per cell.
+    """Confusion counts: true faulty sensor × decision, per cell, over *all* flights.
 
-    Rows are valid (``status == "ok"``) realizations; fault-free ones have
-    true sensor −1 and (no post-onset window) decision :data:`NONE`; their
-    false alarms are counted by ``false_alarm_rate`` instead.
+    Decisions: the sensors ``0..p-1``, :data:`~lpvjax.evaluate.isolation.NONE`,
+    :data:`~lpvjax.evaluate.isolation.UNKNOWN`, :data:`~lpvjax.evaluate.isolation.PRE_ALARMED`
+    and :data:`LOST` (the flight diverged or became non-finite: no decision).  Fault-free flights
+    have true sensor −1 and (no post-onset decision) :data:`NONE`; their false alarms are counted by
+    ``false_alarm_rate`` instead.
 
     Returns
     -------
     DataFrame
         Columns ``*by, true, decided, count`` with every combination of the
-        true sensors present and the decided codes ``0..p-1, -1, -2``
-        (zero counts included so the table is complete).
+        true sensors present and the decision codes (zero counts included so the table is complete).
     """
     by = list(by)
-    v = decided.loc[decided["status"] == "ok"]
+    v = decided.assign(isolated=np.where(decided["status"].to_numpy() == "ok", decided["isolated"].to_numpy(int),
+                                         LOST))
     p = n_sensors if n_sensors is not None else int(max(v["fault_sensor"].max(), v["isolated"].max(), 0)) + 1
-    codes = list(range(p)) + [NONE, UNKNOWN]
+    codes = list(range(p)) + [NONE, UNKNOWN, PRE_ALARMED, LOST]
     out = []
     groups = v.groupby(by, sort=True, dropna=False) if by else [((), v)]
     for key, g in groups:
@@ -237,17 +270,14 @@ def confusion(decided: pd.DataFrame, by: Sequence[str] = ("fault_type", "magnitu
 
 
 def confusion_wide(conf: pd.DataFrame, labels: Sequence[str] | None = None) -> pd.DataFrame:
-    """Pivot tidy confusion counts (summed over cells) into true × decided."""
+    """Pivot tidy confusion counts (summed over cells) into true × decided (sensors, then none, unknown,
+    pre-alarmed, diverged)."""
     m = conf.groupby(["true", "decided"])["count"].sum().unstack(fill_value=0)
-    order = [c for c in m.columns if c >= 0] + [c for c in (NONE, UNKNOWN) if c in m.columns]
+    order = [c for c in m.columns if c >= 0] + [c for c in (NONE, UNKNOWN, PRE_ALARMED, LOST) if c in m.columns]
     m = m[order]
 
     def lab(c):
-        if c == NONE:
-            return "none"
-        if c == UNKNOWN:
-            return "unknown"
-        return labels[c] if labels is not None and c < len(labels) else str(c)
+        return "diverged" if c == LOST else decision_label(c, labels)
 
     m.columns = [lab(c) for c in m.columns]
     m.index = ["fault-free" if t < 0 else lab(t) for t in m.index]
@@ -278,8 +308,10 @@ def claims(
     far_target: float | None = None,
     level: float = 0.95,
     method: str = "wilson",
+    min_n: int | None = None,
 ) -> pd.DataFrame:
-    """Which cells support "detection rate ≥ target" / "false-alarm rate ≤ target".
+    """One row per cell: does it support "detection rate ≥ target" (faulty cells) or
+    "false-alarm rate ≤ target" (fault-free cells)?
 
     The false-alarm claim is checked on fault-free cells only (``fault_sensor < 0``
     when that column is present): the per-flight target refers to whole fault-free flights.
@@ -287,27 +319,52 @@ def claims(
     Returns
     -------
     DataFrame
-        ``*by, claim, verdict, estimate, lo, hi, n, n_needed``; a verdict
-        ``"too few realizations"`` says the interval straddles the target
-        and ``n_needed`` estimates the realizations that would settle it.
+        ``*by, claim, verdict, estimate, lo, hi, n, n_needed, n_total, n_diverged``.  Every cell of
+        ``metrics`` appears once, so the verdicts add up to the cells: ``"supported"``, ``"refuted"``,
+        ``"too few realizations"`` (the interval straddles the target; ``n_needed`` estimates the
+        realizations that would settle it), ``"too few valid flights"`` (a faulty cell with fewer
+        evaluable flights than ``min_n`` -- default :func:`claim_min_n`, the fewest with which the claim
+        could be supported -- because flights diverged, became non-finite or were pre-alarmed: not
+        assessed) and ``"no claim"`` (a fault-free cell with fixed thresholds: no target).
     """
     by = list(by)
     rows = []
-    for metric, target, direction in (("detection_rate", detection_target, "at_least"),
-                                      ("false_alarm_rate", far_target, "at_most")):
+    need = claim_min_n(detection_target, level, method) if min_n is None else int(min_n)
+    cells = metrics[metrics["metric"] == "n_total"]
+    get = {}
+    for name in ("detection_rate", "false_alarm_rate", "n_diverged"):
+        m = metrics[metrics["metric"] == name]
+        get[name] = {tuple(_key(r[b]) for b in by): r for _, r in m.iterrows()}
+    for _, c in cells.iterrows():
+        k = tuple(_key(c[b]) for b in by)
+        faulty = bool(c["fault_sensor"] >= 0) if "fault_sensor" in c.index else k in get["detection_rate"]
+        base = {b: c[b] for b in by} | {"n_total": int(c["value"]),
+                                         "n_diverged": int(get["n_diverged"][k]["value"]) if k in get["n_diverged"] else 0}
+        if faulty:
+            claim, target, direction, r = f"detection_rate >= {detection_target:g}", detection_target, "at_least", \
+                get["detection_rate"].get(k)
+        else:
+            claim, target, direction, r = (f"false_alarm_rate <= {far_target:g}" if far_target is not None
+                                           else "false_alarm_rate"), far_target, "at_most", get["false_alarm_rate"].get(k)
+        nn = int(r["n"]) if r is not None and r["n"] == r["n"] else 0
         if target is None:
+            rows.append(base | {"claim": claim, "verdict": "no claim", "estimate": r["value"] if r is not None else math.nan,
+                                "lo": math.nan, "hi": math.nan, "n": nn, "n_needed": 0})
             continue
-        m = metrics[metrics["metric"] == metric]
-        if metric == "false_alarm_rate" and "fault_sensor" in m.columns:
-            # the per-flight target is a claim about fault-free flights; a faulty cell's false alarms cover
-            # only its shorter pre-onset window [eval_start, onset)
-            m = m[m["fault_sensor"] < 0]
-        for _, r in m.iterrows():
-            if not r["n"] > 0:
-                continue
-            c = stats.assess_claim(int(r["count"]), int(r["n"]), target, direction, level, method)
-            rows.append({b: r[b] for b in by} | {
-                "claim": f"{metric} {'>=' if direction == 'at_least' else '<='} {target:g}",
-                "verdict": c.verdict, "estimate": c.estimate, "lo": c.lo, "hi": c.hi,
-                "n": c.n, "n_needed": c.n_needed})
-    return pd.DataFrame(rows, columns=by + ["claim", "verdict", "estimate", "lo", "hi", "n", "n_needed"])
+        if faulty and nn < need:
+            rows.append(base | {"claim": claim, "verdict": "too few valid flights", "estimate": math.nan,
+                                "lo": math.nan, "hi": math.nan, "n": nn, "n_needed": need})
+            continue
+        if nn == 0:
+            rows.append(base | {"claim": claim, "verdict": "too few valid flights", "estimate": math.nan,
+                                "lo": math.nan, "hi": math.nan, "n": 0, "n_needed": -1})
+            continue
+        a = stats.assess_claim(int(r["count"]), nn, target, direction, level, method)
+        rows.append(base | {"claim": claim, "verdict": a.verdict, "estimate": a.estimate, "lo": a.lo, "hi": a.hi,
+                            "n": a.n, "n_needed": a.n_needed})
+    return pd.DataFrame(rows, columns=by + ["claim", "verdict", "estimate", "lo", "hi", "n", "n_needed", "n_total",
+                                            "n_diverged"])
+
+
+def _key(x):
+    return "nan" if isinstance(x, float) and math.isnan(x) else x

@@ -16,19 +16,26 @@ import numpy as np
 
 from ..design.model import STATE_NAMES
 from ..errors import ConfigError
-from ..io import atomic_write_text
-from ..sim import SimOptions, load_scenario, simulate
+from ..io import atomic_write_json, atomic_write_text, versions
+from ..sim import BUILTIN, SimOptions, load_scenario, simulate
 from ..sim.scenarios import PAPER_BIAS, PAPER_REFERENCE
-from .isolation import NONE, UNKNOWN, decide
-from .plots import save_figure
+from .isolation import decide, decision_label
+from .plots import residual_label, save_figure, sensor_unit
 from .tune import tune
 
 __all__ = ["reproduce"]
 
 
+#: Units of the physical states (Eq. 1), for the axes.
+STATE_UNITS = {"x": "m", "y": "m", "z": "m", "psi": "rad", "theta": "rad", "phi": "rad", "u": "m/s", "v": "m/s",
+               "w": "m/s", "p": "rad/s", "q": "rad/s", "r": "rad/s"}
+
+
 def reproduce(design: Any, out: str | Path, thresholds: np.ndarray | None = None, seed: int = 0,
-              window: float = 2.0, log=None, horizon: float = 60.0, tune_n: int = 400) -> dict:
-    """Write fig4.png ... fig8.png, signature.md and notes.md into ``out``; return the signature summary.
+              window: float = 2.0, log=None, horizon: float = 60.0, tune_n: int = 400,
+              design_path: str | None = None, thresholds_file: str | None = None) -> dict:
+    """Write fig4.png ... fig8.png, signature.md, notes.md and run.json into ``out``; return the signature
+    summary.
 
     Parameters
     ----------
@@ -44,6 +51,8 @@ def reproduce(design: Any, out: str | Path, thresholds: np.ndarray | None = None
         faulty scenario's y bias starts at 45 s, so ``horizon`` must exceed 45.
     tune_n : int
         Fault-free tuning flights (default 400; at least 100 for the 5 % target).
+    design_path, thresholds_file : str, optional
+        Where the design and the thresholds came from (recorded in ``run.json``).
 
     Returns
     -------
@@ -74,45 +83,62 @@ def reproduce(design: Any, out: str | Path, thresholds: np.ndarray | None = None
     rho_lines = [ax.plot(t, tf["rho"][0, :, i], label=f"ρ{i + 1}")[0] for i in range(tf["rho"].shape[-1])]
     fig4 = {"t": np.asarray(t, float), "psi_m": (np.asarray(tf["y"][0, :, sensors.index("psi")], float) if "psi" in sensors else None),
             "rho": np.stack([np.asarray(ln.get_ydata(), float) for ln in rho_lines], axis=-1)}
-    ax.set_xlabel("t (s)"); ax.set_ylabel("scheduling weight"); ax.legend(); ax.set_title("Fig. 4 scheduling functions")
+    ax.set_xlabel("t (s)"); ax.set_ylabel("scheduling weight ρ_i(ψ_m) (1)"); ax.legend()
+    ax.set_title("Fig. 4 scheduling functions (of the measured yaw)")
     files += save_figure(fig, out / "fig4", formats=("png",))
     fig, axs = plt.subplots(3, 4, figsize=(12, 7), sharex=True)
     err = tf["x"][0] - tf["xhat"][0]
     for i, ax in enumerate(axs.flat):
-        ax.plot(t, err[:, i], lw=0.8); ax.set_title(f"{STATE_NAMES[i]} − x̂", fontsize=9)
-    fig.suptitle("Fig. 5 state estimation errors (fault-free)")
+        name = STATE_NAMES[i]
+        ax.plot(t, err[:, i], lw=0.8)
+        ax.set_title(f"{name}: true − estimate", fontsize=9)
+        ax.set_ylabel(STATE_UNITS.get(name, ""), fontsize=8)
+    for ax in axs[-1]:
+        ax.set_xlabel("t (s)")
+    fig.suptitle("Fig. 5 state estimation errors x − x̂ (fault-free flight)")
     fig.tight_layout()
     files += save_figure(fig, out / "fig5", formats=("png",))
-    for name, trc, title in (("fig6", tf, "Fig. 6 fault-free tracking"), ("fig8", tr, "Fig. 8 faulty tracking")):
+    faults_txt = ", ".join(f"{f['type']} on {f['sensor']} from {f['onset']:g} s" + (f" to {f['end']:g} s" if "end" in f else "")
+                           for f in BUILTIN["paper-faulty"]["faults"])
+    for name, trc, title in (("fig6", tf, "Fig. 6 fault-free tracking"),
+                             ("fig8", tr, f"Fig. 8 faulty tracking ({faults_txt})")):
         fig, axs = plt.subplots(len(tracked), 1, figsize=(7, 2 * len(tracked)), sharex=True)
         for j, (ax, s) in enumerate(zip(np.atleast_1d(axs), tracked)):
             ax.plot(t, trc["w"][:, j], "k--", lw=1, label="reference")
-            ax.plot(t, trc["x"][0, :, STATE_NAMES.index(s)], lw=1, label=s)
-            ax.set_ylabel(s)
-        np.atleast_1d(axs)[0].legend(fontsize=8); np.atleast_1d(axs)[0].set_title(title)
+            ax.plot(t, trc["x"][0, :, STATE_NAMES.index(s)], lw=1, label="true state")
+            ax.set_ylabel(f"{s} ({STATE_UNITS.get(s, '')})")
+        np.atleast_1d(axs)[0].legend(fontsize=8); np.atleast_1d(axs)[0].set_title(title, fontsize=10)
         np.atleast_1d(axs)[-1].set_xlabel("t (s)")
+        fig.tight_layout()
         files += save_figure(fig, out / name, formats=("png",))
     p = len(sensors)
     fig, axs = plt.subplots(p + 1, 1, figsize=(7, 1.8 * (p + 1)), sharex=True)
     for k in range(p):
+        lab = residual_label(k, sensors)
         axs[k].plot(t, tr["r"][0, :, k] / thresholds[k], lw=0.8)
         axs[k].axhline(1.0, color="r", ls=":", lw=1)
-        axs[k].set_ylabel(f"‖r{k + 1}‖/τ{k + 1}")
+        axs[k].set_ylabel(f"‖{lab}‖/τ({lab})", fontsize=9)
+    slots = BUILTIN["paper-faulty"]["faults"]
     for i in range(tr["f"].shape[-1]):
-        axs[p].plot(t, tr["f"][0, :, i], lw=0.8, label=f"fault {i + 1}")
-    axs[p].set_ylabel("faults"); axs[p].legend(fontsize=8); axs[p].set_xlabel("t (s)")
-    axs[0].set_title("Fig. 7 normalized residuals (a-d) and induced faults (e)")
+        f = slots[i] if i < len(slots) else {}
+        sname = f.get("sensor", "?")
+        axs[p].plot(t, tr["f"][0, :, i], lw=0.8,
+                    label=f"{f.get('type', 'fault')} on {sname} ({sensor_unit(sname) or 'sensor units'})")
+    axs[p].set_ylabel("fault signal"); axs[p].legend(fontsize=8); axs[p].set_xlabel("t (s)")
+    axs[0].set_title("Fig. 7 normalized residuals (a-d: r¬s excludes sensor s; dotted: threshold) and faults (e)")
+    fig.tight_layout()
     files += save_figure(fig, out / "fig7", formats=("png",))
     # signature example: the z sinusoid (12-26 s) is the primary (earliest) fault of the scenario
     d = decide(faulty, 0, incidence=design.arrays["incidence"], window=window).iloc[0]
     iso = int(d["isolated"])
-    name = {NONE: "none", UNKNOWN: "unknown"}.get(iso, sensors[iso] if iso >= 0 else str(iso))
+    name = decision_label(iso, sensors)
     sig = {"signature": d["signature"], "isolated": name, "detection_time": float(d["detection_time"]),
            "paper_signature": "1101", "paper_isolated": "z (sensor 3)"}
     atomic_write_text(out / "signature.md", (
         "# Signature example (paper Section 4)\n\n"
         f"Fault: sinusoid on z from 12 s (primary fault). First alarm at {sig['detection_time']:.2f} s; signature "
-        f"S = [{' '.join(sig['signature'])}] (residuals within {window:g} s of the first alarm) -> isolated: "
+        f"S = [{' '.join(sig['signature'])}] over ({', '.join(residual_label(k, sensors) for k in range(p))}) "
+        f"(residuals within {window:g} s of the first alarm) -> isolated: "
         f"**{name}**. Paper: S = [1 1 0 1] -> sensor 3 (z).\n"))
     atomic_write_text(out / "notes.md", (
         "# Where our figures differ from the paper's, and why\n\n"
@@ -132,4 +158,11 @@ def reproduce(design: Any, out: str | Path, thresholds: np.ndarray | None = None
         +
         f"- Signature here: S = [{' '.join(sig['signature'])}] -> {name}; the paper reports [1 1 0 1] -> z.\n"))
     files += [out / "signature.md", out / "notes.md"]
+    atomic_write_json(out / "run.json", {
+        "command": "paper", "seed": int(seed), "horizon": float(horizon), "window": float(window),
+        "tune_n": int(tune_n) if tuned else None, "thresholds": [float(x) for x in thresholds],
+        "thresholds_source": "tuned (5 % per flight, joint)" if tuned else (thresholds_file or "given"),
+        "design": design_path, "design_hash": getattr(design, "hash", None), "sensors": sensors,
+        "signature": sig, "versions": versions()})
+    files.append(out / "run.json")
     return sig | {"files": [str(f) for f in files], "thresholds": thresholds.tolist(), "fig4": fig4}

@@ -3,39 +3,48 @@
 Every file is written atomically and only after all points have finished,
 so a failing or interrupted run never leaves a half-written report over a
 good one.
+
+What the report never hides: every rate table carries the cell's diverged (loss-of-control) rate; a cell
+with fewer evaluable flights than the detection claim needs (:func:`min_valid`) is shown as "n/a", never
+as a rate, and no minimum detectable fault rests on it; signed magnitudes stay apart; the claim verdicts
+add up to the cells; mis-isolations have their own column and the residuals that fired are tabulated.
 """
 
 from __future__ import annotations
 
+import json
 import math
+from collections import Counter
 from pathlib import Path
 from typing import Any, Sequence
 
+import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
-
-import json
-
-import matplotlib.pyplot as plt
 
 from ..io import atomic_write_table, atomic_write_text, to_json, versions
 from . import metrics as M
 from . import plots
+from .isolation import decision_label
 from .mdf import minimum_detectable
+from .plots import fmt_magnitude, magnitude_unit, residual_label, sensor_unit
 from .points import CELL_KEYS, Point, fault_free, point_scenario
-from .roc import FREE_KEYS, roc_tables, same_value
+from .roc import roc_tables, same_value
 
-__all__ = ["write_sweep_outputs", "md_table"]
+__all__ = ["write_sweep_outputs", "md_table", "min_valid"]
 
 VARIANT = ["design", "onset", "persistence", "disturbance", "threshold_scale"]
+MDF_BY = ["design", "fault_type", "fault_sensor", "onset", "persistence", "disturbance", "threshold_scale"]
+
+
 def md_table(df: pd.DataFrame, floatfmt: str = ".3g") -> str:
     """A GitHub-markdown table (no extra dependency)."""
     def fmt(x):
         if isinstance(x, (float, np.floating)):
             return "" if math.isnan(x) else format(float(x), floatfmt)
-        return str(x)
+        return str(x).replace("|", "\\|")
 
-    cols = [str(c) for c in df.columns]
+    cols = [str(c).replace("|", "\\|") for c in df.columns]
     out = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     for _, r in df.iterrows():
         out.append("| " + " | ".join(fmt(x) for x in r.tolist()) + " |")
@@ -45,37 +54,40 @@ def md_table(df: pd.DataFrame, floatfmt: str = ".3g") -> str:
 def _ci(v, lo, hi, pct=True):
     if v is None or (isinstance(v, float) and math.isnan(v)):
         return "–"
+    if isinstance(lo, float) and isinstance(hi, float) and math.isnan(lo) and math.isnan(hi):
+        return (f"{100 * v:.1f} %" if pct else f"{v:.3g}") + " (no interval)"
     if pct:
         return f"{100 * v:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}]"
     return f"{v:.3g} [{lo:.3g}, {hi:.3g}]"
 
 
-def min_valid(n: int) -> int:
-    """Fewest valid (status ok) realizations a cell needs before its rates are trusted in the report:
-    half of the realizations per point, and at least 10."""
-    return max(10, int(math.ceil(0.5 * n)))
+def min_valid(spec: Any) -> int:
+    """Fewest evaluable flights (valid, not pre-alarmed) a faulty cell needs before its rates are reported:
+    the number with which the detection claim could be supported at all (every flight detected;
+    :func:`lpvjax.evaluate.metrics.claim_min_n`, 52 for 0.95 at 95 % Wilson), at least 10.  A sweep with
+    fewer realizations per point than that can support no claim; its cells need half of their flights."""
+    claim = M.claim_min_n(spec.detection_target, spec.level, spec.method)
+    return max(10, claim if spec.n >= claim else int(math.ceil(spec.n / 2)))
 
 
-def _valid_counts(metrics: pd.DataFrame, keys: Sequence[str]) -> pd.DataFrame:
-    """Per cell: ``n_total``, ``n_valid``, ``n_diverged``, ``n_nonfinite`` (ints)."""
-    w = M.wide(metrics, list(keys), ["n_total", "n_valid", "n_diverged", "n_nonfinite"])
-    for c in ("n_total", "n_valid", "n_diverged", "n_nonfinite"):
-        w[c] = w[c].fillna(0).astype(int) if c in w else 0
-    return w[list(keys) + ["n_total", "n_valid", "n_diverged", "n_nonfinite"]]
+def _norm(x):
+    return "nan" if isinstance(x, float) and math.isnan(x) else x
 
 
-def _flag(n_valid: int, n_total: int, need: int) -> str:
-    if n_valid >= n_total:
-        return ""
-    if n_valid == 0:
-        return f"all {n_total} diverged/non-finite"
-    mark = " ⚠ too few valid" if n_valid < need else ""
-    return f"{n_valid}/{n_total} valid{mark}"
+def _lookup(metrics: pd.DataFrame) -> dict:
+    """cell key (CELL_KEYS order, NaN as "nan") -> metric -> row (namedtuple)."""
+    out: dict = {}
+    for r in metrics.itertuples(index=False):
+        out.setdefault(tuple(_norm(getattr(r, c)) for c in CELL_KEYS), {})[r.metric] = r
+    return out
 
 
 def _variants(metrics: pd.DataFrame) -> list[dict]:
     var = metrics[metrics["fault_sensor"] >= 0][VARIANT].drop_duplicates()
     return [dict(zip(VARIANT, r)) for r in var.itertuples(index=False)]
+
+
+UNITS_OF_VARIANT = {"onset": "s", "disturbance": "", "threshold_scale": "×", "persistence": "samples"}
 
 
 def _vlabel(v: dict, varying: Sequence[str]) -> str:
@@ -84,8 +96,9 @@ def _vlabel(v: dict, varying: Sequence[str]) -> str:
         x = v[k]
         if isinstance(x, float) and math.isnan(x):
             x = "default"
-        parts.append(f"{k}={x:g}" if isinstance(x, float) else f"{k}={x}")
-    return ", ".join(parts) or "all"
+        u = UNITS_OF_VARIANT.get(k, "")
+        parts.append(f"{k} {x:g}{' ' + u if u else ''}" if isinstance(x, float) else f"{k} {x}")
+    return ", ".join(parts)
 
 
 def _select(df: pd.DataFrame, v: dict, keys=VARIANT) -> pd.DataFrame:
@@ -95,139 +108,121 @@ def _select(df: pd.DataFrame, v: dict, keys=VARIANT) -> pd.DataFrame:
     return df.loc[sel]
 
 
+def _window_end(decided: pd.DataFrame, after_end: float) -> float:
+    """Length (s) of the detection window of the faulty flights: up to the fault's end (+ after_end) or T."""
+    f = decided[decided["fault_sensor"] >= 0]
+    if f.empty:
+        return math.nan
+    on = f["onset"].to_numpy(float)
+    end = f["end"].to_numpy(float) if "end" in f else np.full(len(f), np.inf)
+    hz = f["horizon"].to_numpy(float) if "horizon" in f else np.full(len(f), np.nan)
+    stop = np.where(np.isfinite(end), end + after_end, hz)
+    return float(np.nanmedian(stop - on))
+
+
+def _sig_text(sig: str, sensors: Sequence[str]) -> str:
+    fired = [residual_label(k, sensors) for k, b in enumerate(sig) if b == "1"]
+    return "{" + ", ".join(fired) + "}" if fired else "{}"
+
+
 def write_sweep_outputs(run: Any, sensors: Sequence[str]) -> list[Path]:
     """Write every sweep output for a finished :class:`lpvjax.evaluate.sweep.SweepRun`."""
     out, spec, decided, metrics = run.out, run.spec, run.decided, run.metrics
     figdir = out / "figures"
     files: list[Path] = []
+    need = min_valid(spec)
     curves, aucs = roc_tables(decided)
     results = pd.concat([metrics, aucs], ignore_index=True) if len(aucs) else metrics
     hashes = decided[CELL_KEYS + ["point_hash"]].drop_duplicates(subset=CELL_KEYS)
     results = results.merge(hashes, on=CELL_KEYS, how="left")
     atomic_write_table(out / "results.parquet", results)
-    summary = M.wide(results, CELL_KEYS, ["n_total", "n_valid", "n_diverged", "n_nonfinite", "detection_rate",
-                                          "false_alarm_rate", "false_alarm_per_hour", "isolation_accuracy",
-                                          "unknown_rate", "delay_median", "delay_p90", "auc"])
+    summary = M.wide(results, CELL_KEYS, ["n_total", "n_valid", "n_diverged", "n_nonfinite", "n_pre_alarmed",
+                                          "diverged_rate", "detection_rate", "other_alarm_rate", "false_alarm_rate",
+                                          "false_alarm_flights_per_hour", "isolation_accuracy", "unknown_rate",
+                                          "misisolation_rate", "delay_median", "delay_p90", "auc"])
+    # a faulty cell with too few evaluable flights carries no rate (only its counts and diverged rate)
+    det_n = {tuple(_norm(getattr(r, c)) for c in CELL_KEYS): r.n
+             for r in metrics[metrics["metric"] == "detection_rate"].itertuples(index=False)}
+    enough = [(r["fault_sensor"] < 0) or det_n.get(tuple(_norm(r[c]) for c in CELL_KEYS), 0) >= need
+              for _, r in summary.iterrows()]
+    summary.insert(len(CELL_KEYS), "enough_valid", enough)
+    summary.insert(CELL_KEYS.index("magnitude") + 1, "unit",
+                   ["" if k < 0 else magnitude_unit(sensors[int(k)], t) for k, t in
+                    zip(summary["fault_sensor"], summary["fault_type"])])
+    hide = [c for c in summary.columns if c.split("_lo")[0].split("_hi")[0] in
+            ("detection_rate", "other_alarm_rate", "isolation_accuracy", "unknown_rate", "misisolation_rate",
+             "delay_median", "delay_p90", "auc")]
+    summary.loc[~summary["enough_valid"], hide] = np.nan
     atomic_write_table(out / "summary.csv", summary)
     conf = M.confusion(decided, by=["design", "fault_type", "magnitude", "persistence", "disturbance",
                                     "threshold_scale", "onset"], n_sensors=len(sensors))
     atomic_write_table(out / "confusion.csv", conf)
-    det_cells = metrics[metrics["metric"] == "detection_rate"].rename(columns={"count": "detected"})
-    mdf = minimum_detectable(det_cells, spec.detection_target,
-                                 by=["design", "fault_type", "fault_sensor", "onset", "persistence", "disturbance",
-                                     "threshold_scale"], level=spec.level, method=spec.method)
+    det_cells = metrics[(metrics["metric"] == "detection_rate")
+                        & (metrics["fault_sensor"] >= 0)].rename(columns={"count": "detected"})
+    mdf = minimum_detectable(det_cells, spec.detection_target, by=MDF_BY, level=spec.level, min_n=need,
+                             seed=spec.seed)
     if len(mdf):
         mdf.insert(3, "sensor", [sensors[int(k)] for k in mdf["fault_sensor"]])
+        mdf.insert(4, "unit", [magnitude_unit(s_, t) for s_, t in zip(mdf["sensor"], mdf["fault_type"])])
     atomic_write_table(out / "mdf.csv", mdf)
     claims = M.claims(metrics, CELL_KEYS, spec.detection_target, spec.far if spec.threshold_file is None else None,
-                      spec.level, spec.method)
+                      spec.level, spec.method, min_n=need)
     atomic_write_table(out / "claims.csv", claims)
     files += [out / f for f in ("results.parquet", "summary.csv", "confusion.csv", "mdf.csv", "claims.csv")]
 
     variants = _variants(metrics)
     varying = [k for k in VARIANT if len({str(v[k]) for v in variants}) > 1]
+    v0 = variants[0] if variants else {}
     ftypes = sorted(metrics.loc[metrics["fault_sensor"] >= 0, "fault_type"].unique())
     figs: list[tuple[str, str]] = []
     p = len(sensors)
     ncol = min(p, 2)
     nrow = int(math.ceil(p / ncol))
+    win = _window_end(decided, spec.after_end)
     for ft in ftypes:
-        fig, axs = plt.subplots(nrow, ncol, figsize=(5 * ncol, 3.4 * nrow), squeeze=False)
+        figs += _detection_figure(metrics, ft, sensors, variants, varying, spec, need, figdir, files, ncol, nrow)
+        dv = _select(decided[decided["fault_type"] == ft], v0) if v0 else decided[decided["fault_type"] == ft]
+        vnote = f" ({_vlabel(v0, varying)})" if varying else ""
+
+        fig, axs = plt.subplots(nrow, ncol, figsize=(5.5 * ncol, 3.8 * nrow), squeeze=False)
         for k in range(p):
             ax = axs.flat[k]
-            for v in variants:
-                m = _select(metrics[(metrics["fault_type"] == ft) & (metrics["fault_sensor"] == k)], v)
-                if m.empty:
-                    continue
-                m = m.assign(variant=_vlabel(v, varying))
-                plots.plot_detection_vs_magnitude(m, ax=ax, group="variant", target=None, min_n=min_valid(spec.n))
-            ax.axhline(spec.detection_target, color="k", ls=":", lw=1)
-            ax.set_xscale("log")
+            unit = magnitude_unit(sensors[k], ft)
+            plots.plot_delay_distributions(dv[dv["fault_sensor"] == k], ax=ax, group="magnitude", censor=win,
+                                           unit=unit, min_n=need)
             ax.set_title(f"{ft} fault on {sensors[k]}")
         for ax in list(axs.flat)[p:]:
             ax.set_visible(False)
         fig.tight_layout()
-        files += plots.save_figure(fig, figdir / f"detection_{ft}")
-        figs.append((f"Detection rate vs magnitude, {ft} faults, every sensor ({spec.level:.0%} {spec.method} "
-                     f"bands over the valid realizations; dotted: target {spec.detection_target:g}; red x: no valid "
-                     f"realization, every flight diverged; open circle: fewer than {min_valid(spec.n)} valid)",
-                     f"figures/detection_{ft}.png"))
-
-        fig, ax = plt.subplots(figsize=(6, 4))
-        dd = decided[(decided["fault_type"] == ft)]
-        plots.plot_delay_distributions(dd, ax=ax, names=sensors)
-        ax.set_title(f"detection delay, {ft} faults (all magnitudes; whiskers 5-95 %)")
         files += plots.save_figure(fig, figdir / f"delay_{ft}")
-        figs.append((f"Detection-delay distributions, {ft} faults", f"figures/delay_{ft}.png"))
+        figs.append((f"Detection delay (s after onset) per fault magnitude, {ft} faults{vnote}: boxes over the "
+                     f"detected flights (whiskers 5–95 %, circles beyond), each labelled detected/evaluable "
+                     f"flights; missed flights are censored at the end of the detection window ({win:g} s after "
+                     f"onset, dashed) and not drawn; magnitudes with fewer than {need} evaluable flights are "
+                     "left out", f"figures/delay_{ft}.png"))
 
-        fig, ax = plt.subplots(figsize=(6, 4.5))
-        cw = M.confusion_wide(conf[conf["fault_type"].isin([ft, "none"])], labels=sensors)
-        plots.plot_confusion(cw, ax=ax)
-        ax.set_title(f"isolation, {ft} faults (counts; colour: row fraction)")
-        files += plots.save_figure(fig, figdir / f"confusion_{ft}")
-        figs.append((f"Confusion matrix (true fault × decision), {ft} faults, all magnitudes",
-                     f"figures/confusion_{ft}.png"))
+        figs += _confusion_figure(conf, ft, sensors, v0, vnote, figdir, files)
 
         if len(curves):
-            fig, axs = plt.subplots(nrow, ncol, figsize=(5 * ncol, 3.6 * nrow), squeeze=False)
-            a_ex = aucs[aucs["metric"] == "auc"] if len(aucs) else aucs
-            v0 = variants[0]
-            for k in range(p):
-                ax = axs.flat[k]
-                cs, au = {}, {}
-                for mag in sorted(curves.loc[(curves["fault_type"] == ft) & (curves["fault_sensor"] == k),
-                                             "magnitude"].unique()):
-                    c = _select(curves[(curves["fault_type"] == ft) & (curves["fault_sensor"] == k)
-                                       & (curves["magnitude"] == mag) & (curves["source"] == "exact")], v0)
-                    a = _select(a_ex[(a_ex["fault_type"] == ft) & (a_ex["fault_sensor"] == k)
-                                     & (a_ex["magnitude"] == mag)], v0)
-                    if len(c):
-                        lab = f"|m|={abs(mag):g}"
-                        cs[lab] = c
-                        au[lab] = float(a["value"].iloc[0]) if len(a) else math.nan
-                plots.plot_roc(cs, ax=ax, aucs=au)
-                ax.set_xscale("symlog", linthresh=1e-3)
-                ax.set_xlim(0.0, 1.0)
-                ax.set_title(f"ROC, {ft} on {sensors[k]}")
-            for ax in list(axs.flat)[p:]:
-                ax.set_visible(False)
-            fig.tight_layout()
-            files += plots.save_figure(fig, figdir / f"roc_{ft}")
-            figs.append((f"ROC curves (exact, threshold scale swept), {ft} faults, "
-                         f"{_vlabel(v0, varying)}. Positives: faulty flights' peak over [onset, T]; negatives: the "
-                         "fault-free twin's peak over the same window [onset, T] (same seeds, split at the same "
-                         "onset), so a fault too small to matter gives AUC ≈ 0.5", f"figures/roc_{ft}.png"))
+            figs += _roc_figure(curves, aucs, decided, ft, sensors, v0, varying, spec, win, figdir, files, ncol, nrow)
 
-    calib = []
-    for key, th in run.thresholds.items():
-        val = th.get("validation")
-        if val:
-            calib.append({"label": f"{key} held-out", "target": val["target"], "far": val["far"],
-                          "lo": val["lo"], "hi": val["hi"]})
-    fa = metrics[(metrics["metric"] == "false_alarm_rate") & (metrics["fault_sensor"] < 0)]
-    if spec.threshold_file is None:
-        # twins at different onsets are the same flights (common seeds): one calibration point each
-        for _, r in fa.drop_duplicates(subset=["design", "persistence", "disturbance", "threshold_scale"]).iterrows():
-            if r["threshold_scale"] == 1.0:
-                calib.append({"label": f"sweep fault-free ({r['design']}, persistence {r['persistence']})",
-                              "target": spec.far, "far": r["value"], "lo": r["lo"], "hi": r["hi"]})
-    if calib:
-        fig, ax = plt.subplots(figsize=(5.5, 4.5))
-        plots.plot_far_calibration(pd.DataFrame(calib), ax=ax)
-        files += plots.save_figure(fig, figdir / "far_calibration")
-        figs.append(("False-alarm calibration: per-flight target vs achieved (held-out and sweep fault-free "
-                     "flights)", "figures/far_calibration.png"))
+    figs += _calibration_figure(run, metrics, spec, figdir, files)
     tracked = list(next(iter(run.designs.values())).tracked)
     if tracked:
-        fig, axs = plt.subplots(1, len(tracked), figsize=(3.2 * len(tracked), 3.6), squeeze=False)
+        fig, axs = plt.subplots(1, len(tracked), figsize=(3.9 * len(tracked), 3.8), squeeze=False)
+        dv = _select(decided, v0) if v0 else decided
+        dv = pd.concat([dv, decided[(decided["fault_sensor"] < 0) & same_value(decided["onset"], v0.get("onset"))
+                                    ]]).drop_duplicates(subset=["point_hash", "realization"]) if v0 else dv
         for ax, s in zip(axs.flat, tracked):
-            plots.plot_tracking_errors(decided, s, ax=ax, names=sensors)
-            ax.set_title(f"{s} RMSE")
-            ax.tick_params(axis="x", labelrotation=45)
+            plots.plot_tracking_errors(dv, s, ax=ax, names=sensors, unit=sensor_unit(s), min_n=need,
+                                       magnitude_unit=_unit_text(sensors, ftypes[0] if ftypes else "bias"))
+            ax.set_title(f"{s} tracking")
         fig.tight_layout()
         files += plots.save_figure(fig, figdir / "tracking")
-        figs.append(("Tracking-error (RMSE) distributions: fault-free (whole evaluated flight) vs each faulty "
-                     "sensor (post-onset, all magnitudes)", "figures/tracking.png"))
+        figs.append(("Tracking error (RMSE over the post-onset window [onset, T]) vs fault magnitude: median and "
+                     "interquartile band over the valid flights per faulty sensor; grey: the fault-free twins over "
+                     "the same window [onset, T]; cells with fewer than "
+                     f"{need} valid flights left out (their flights diverged){vnote}", "figures/tracking.png"))
 
     text = _report_md(run, sensors, metrics, mdf, claims, aucs, figs)
     atomic_write_text(out / "report.md", text)
@@ -235,27 +230,244 @@ def write_sweep_outputs(run: Any, sensors: Sequence[str]) -> list[Path]:
     return files
 
 
+# ------------------------------------------------------------------------------------------------- figures
+
+def _sign_label(neg: bool, both: bool) -> str:
+    return ("m < 0" if neg else "m > 0") if both else ""
+
+
+def _unit_text(sensors, ft) -> str:
+    """``m for x, y, z; rad for psi`` (or the one unit shared by every sensor)."""
+    units: dict = {}
+    for s in sensors:
+        units.setdefault(magnitude_unit(s, ft) or "-", []).append(s)
+    if len(units) == 1:
+        return next(iter(units))
+    return "; ".join(f"{u} for {', '.join(v)}" for u, v in units.items())
+
+
+def _detection_figure(metrics, ft, sensors, variants, varying, spec, need, figdir, files, ncol, nrow):
+    p = len(sensors)
+    fig = plt.figure(figsize=(5.6 * ncol, 5.0 * nrow))
+    # per row of sensors: the rate panel, the diverged panel, and a spacer for the tick labels and x label
+    gs = fig.add_gridspec(3 * nrow, ncol, height_ratios=[3, 1.1, 0.75] * nrow, hspace=0.12)
+    mft = metrics[metrics["fault_type"] == ft]
+    both = bool((mft["magnitude"] < 0).any() and (mft["magnitude"] > 0).any())
+    for k in range(p):
+        r, c = divmod(k, ncol)
+        ax = fig.add_subplot(gs[3 * r, c])
+        dax = fig.add_subplot(gs[3 * r + 1, c], sharex=ax)
+        ms = mft[mft["fault_sensor"] == k]
+        parts = []
+        for v in variants:
+            m = _select(ms, v)
+            if m.empty:
+                continue
+            for neg in ([False, True] if both else [False]):
+                mm = m[(m["magnitude"] < 0) == neg]
+                if mm.empty:
+                    continue
+                lab = ", ".join(x for x in (_sign_label(neg, both), _vlabel(v, varying)) if x) \
+                    or f"detection rate, {spec.level:.0%} {spec.method} band"
+                parts.append(mm.assign(curve=lab))
+        unit = magnitude_unit(sensors[k], ft)
+        if parts:
+            allm = pd.concat(parts)
+            plots.plot_detection_vs_magnitude(allm, ax=ax, group="curve", min_n=need, unit=unit, diverged_ax=dax,
+                                              target=spec.detection_target)
+            ax.set_xscale("log")
+            plots.magnitude_ticks(ax, allm["magnitude"])
+            dax.tick_params(axis="x", labelrotation=45, labelsize=8)
+        ax.tick_params(labelbottom=False)
+        ax.set_title(f"{ft} fault on {sensors[k]}")
+    fig.subplots_adjust(left=0.07, right=0.98, top=0.96, bottom=0.04, wspace=0.22)
+    files += plots.save_figure(fig, figdir / f"detection_{ft}")
+    return [(f"Detection rate vs |fault magnitude|, {ft} faults, every sensor (upper panels: rate over the evaluable "
+             f"flights with its {spec.level:.0%} {spec.method} band; dotted: target {spec.detection_target:g}; "
+             f"grey \"n/a\": fewer than {need} evaluable flights, no rate shown. Lower panels: the share of all "
+             "flights that diverged (loss of control), with its band)", f"figures/detection_{ft}.png")]
+
+
+def _confusion_figure(conf, ft, sensors, v0, vnote, figdir, files):
+    c = conf[conf["fault_type"] == ft]
+    if v0:
+        c = _select(c, v0, [k for k in VARIANT if k in c.columns])
+    mags = sorted(c["magnitude"].unique(), key=lambda m: (abs(m), m))
+    if not mags:
+        return []
+    ncol = min(4, len(mags))
+    nrow = int(math.ceil(len(mags) / ncol))
+    fig, axs = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 3.4 * nrow), squeeze=False)
+    im = None
+    ulab = _unit_text(sensors, ft)
+    for ax, mag in zip(axs.flat, mags):
+        cw = M.confusion_wide(c[c["magnitude"] == mag], labels=sensors)
+        im = plots.plot_confusion(cw, ax=ax, colorbar=False)
+        ax.set_title(f"m = {mag:g} ({ulab})", fontsize=9)
+    spare = list(axs.flat)[len(mags):]
+    for ax in spare:
+        ax.set_visible(False)
+    fig.tight_layout()
+    if im is not None:
+        if spare:  # the colorbar in the first empty panel
+            spare[0].set_visible(True)
+            spare[0].axis("off")
+            cax = spare[0].inset_axes([0.05, 0.1, 0.07, 0.8])
+            fig.colorbar(im, cax=cax, label="fraction of the row's flights")
+        else:
+            fig.colorbar(im, ax=list(axs.flat), shrink=0.8, label="fraction of the row's flights")
+    files += plots.save_figure(fig, figdir / f"confusion_{ft}")
+    return [(f"Decisions per fault magnitude, {ft} faults{vnote}: rows the "
+             "faulty sensor, columns the decision — a sensor, none (no new alarm), unknown (signature matches no "
+             "column), pre-alarmed (false alarm before onset: no decision counted), diverged (loss of control); "
+             "numbers are flights, colour the fraction of the row", f"figures/confusion_{ft}.png")]
+
+
+def _roc_figure(curves, aucs, decided, ft, sensors, v0, varying, spec, win, figdir, files, ncol, nrow):
+    p = len(sensors)
+    fig, axs = plt.subplots(nrow, ncol, figsize=(5.5 * ncol, 3.9 * nrow), squeeze=False)
+    a_ex = aucs[aucs["metric"] == "auc"] if len(aucs) else aucs
+    ops = aucs[aucs["metric"].isin(["roc_op_fpr", "roc_op_tpr"])] if len(aucs) else aucs
+    n_free = int((_select(decided[decided["fault_sensor"] < 0], v0)["status"] == "ok").sum()) if v0 else 0
+    for k in range(p):
+        ax = axs.flat[k]
+        cs, au, op = {}, {}, {}
+        sel = (curves["fault_type"] == ft) & (curves["fault_sensor"] == k)
+        unit = magnitude_unit(sensors[k], ft)
+        for mag in sorted(curves.loc[sel, "magnitude"].unique(), key=lambda m: (abs(m), m)):
+            c = _select(curves[sel & (curves["magnitude"] == mag) & (curves["source"] == "exact")], v0)
+            key = (a_ex["fault_type"] == ft) & (a_ex["fault_sensor"] == k) & (a_ex["magnitude"] == mag)
+            a = _select(a_ex[key], v0)
+            if len(c):
+                lab = f"m = {fmt_magnitude(mag, unit)}"
+                cs[lab] = c
+                au[lab] = float(a["value"].iloc[0]) if len(a) else math.nan
+                o = _select(ops[(ops["fault_type"] == ft) & (ops["fault_sensor"] == k) & (ops["magnitude"] == mag)], v0)
+                if len(o) == 2:
+                    op[lab] = (float(o.loc[o["metric"] == "roc_op_fpr", "value"].iloc[0]),
+                               float(o.loc[o["metric"] == "roc_op_tpr", "value"].iloc[0]))
+        plots.plot_roc(cs, ax=ax, aucs=au, op_points=op,
+                       xlabel=f"P(alarm in [onset, T]) of a fault-free flight ({win:g} s window)")
+        ax.set_xscale("symlog", linthresh=1.0 / max(n_free, 10))
+        ax.set_xlim(0.0, 1.0)
+        ax.set_title(f"ROC, {ft} on {sensors[k]}")
+    for ax in list(axs.flat)[p:]:
+        ax.set_visible(False)
+    fig.tight_layout()
+    files += plots.save_figure(fig, figdir / f"roc_{ft}")
+    vl = _vlabel(v0, varying)
+    return [(f"ROC curves (exact, threshold scale swept), {ft} faults{', ' + vl if vl else ''}. Both axes are "
+             f"probabilities of an alarm (any residual) in the post-onset window [onset, T] ({win:g} s): y for the "
+             "faulty flights, x for their fault-free twins over the same window (same seeds, split at the same "
+             f"onset; {n_free} flights, so the x axis is linear below 1/{max(n_free, 10)}) — not a per-flight "
+             "false-alarm rate over [eval_start, T], and not the detection rule (which sets pre-alarmed flights "
+             "apart and counts only the residuals that respond to the fault). Black-edged dots: the tuned "
+             "thresholds (scale 1). A fault too small to matter gives AUC ≈ 0.5", f"figures/roc_{ft}.png")]
+
+
+def _calibration_figure(run, metrics, spec, figdir, files):
+    calib = []
+    for key, th in run.thresholds.items():
+        cal = th.get("calibration") or []
+        for c in cal:
+            calib.append({"label": f"held-out flights ({key}), thresholds re-tuned per target", "target": c["target"],
+                          "far": c["far"], "lo": c["lo"], "hi": c["hi"]})
+        val = th.get("validation")
+        if val and not cal:
+            calib.append({"label": f"held-out flights ({key})", "target": val["target"], "far": val["far"],
+                          "lo": val["lo"], "hi": val["hi"]})
+    fa = metrics[(metrics["metric"] == "false_alarm_rate") & (metrics["fault_sensor"] < 0)]
+    if spec.threshold_file is None:
+        # twins at different onsets are the same flights (common seeds): one calibration point each
+        for _, r in fa.drop_duplicates(subset=["design", "persistence", "disturbance", "threshold_scale"]).iterrows():
+            if r["threshold_scale"] == 1.0:
+                calib.append({"label": f"sweep fault-free flights ({r['design']}, persistence {r['persistence']}; "
+                                       f"{int(r['count'])}/{int(r['n'])})",
+                              "target": spec.far, "far": r["value"], "lo": r["lo"], "hi": r["hi"]})
+    if not calib:
+        return []
+    fig, ax = plt.subplots(figsize=(6, 4.8))
+    plots.plot_far_calibration(pd.DataFrame(calib), ax=ax)
+    files += plots.save_figure(fig, figdir / "far_calibration")
+    return [("False-alarm calibration: per-flight target vs achieved rate with its interval. Held-out flights: the "
+             "thresholds re-tuned for each target on the same tuning flights, checked on fresh seeds; the sweep's "
+             "fault-free flights at the operating target. A point with no false alarm is drawn as its upper "
+             "bound (arrow down), not at a made-up value", "figures/far_calibration.png")]
+
+
+# ------------------------------------------------------------------------------------------------- report.md
+
+def _counts(cell: dict) -> dict:
+    g = lambda m: int(cell[m].value) if m in cell and cell[m].value == cell[m].value else 0  # noqa: E731
+    return {k: g(k) for k in ("n_total", "n_valid", "n_diverged", "n_nonfinite", "n_pre_alarmed")}
+
+
+def _rate_text(cell: dict, metric: str, need: int | None = None) -> str:
+    r = cell.get(metric)
+    if r is None:
+        return "–"
+    if need is not None and not r.n >= need:
+        return f"n/a ({int(r.n)} evaluable)"
+    return _ci(r.value, r.lo, r.hi) if r.n > 0 else "–"
+
+
+def _decided_instead(d: pd.DataFrame, sensors) -> str:
+    v = d[(d["status"] == "ok") & d["detected"].astype(bool)]
+    v = v[(v["isolated"] >= 0) & (v["isolated"] != v["fault_sensor"])]
+    c = Counter(int(x) for x in v["isolated"])
+    return ", ".join(f"{sensors[k]} {n}" for k, n in c.most_common()) or "–"
+
+
 def _report_md(run, sensors, metrics, mdf, claims, aucs, figs) -> str:
     spec = run.spec
-    L: list[str] = []
-    L.append(f"# Sweep report: {spec.name}\n")
+    need = min_valid(spec)
+    look = _lookup(pd.concat([metrics, aucs], ignore_index=True) if len(aucs) else metrics)
+    decided = run.decided
+    variants = _variants(metrics)
+    varying = [k for k in VARIANT if len({str(v[k]) for v in variants}) > 1]
+    win = _window_end(decided, spec.after_end)
+    L: list[str] = [f"# Sweep report: {spec.name}\n"]
     if spec.description:
         L.append(spec.description + "\n")
-    L.append(f"{run.ran} points simulated, {run.skipped} reused from `points/`; wall time "
-             f"{run.wall_seconds:.0f} s. {spec.n} realizations per point (seed {spec.seed}, the same for every "
-             f"point: common random numbers). Intervals: {spec.level:.0%} {spec.method} for rates, bootstrap "
-             f"for delays and tracking errors.\n")
-    L += _key_results(run, sensors, metrics, mdf)
+    L.append(f"{run.ran} points simulated, {run.skipped} reused from `points/`; wall time {run.wall_seconds:.0f} s "
+             f"(threshold tuning, simulation and aggregation; writing this report comes after). {spec.n} "
+             f"realizations per point (seed {spec.seed}, the same for every point: common random numbers). "
+             f"Intervals: {spec.level:.0%} {spec.method} for rates, Garwood for per-hour rates, bootstrap for delays "
+             "and the minimum detectable fault.\n")
+    for name, d in run.designs.items():
+        L.append(f"Design **{name}**: `{run.design_paths.get(name, '?')}`, hash `{getattr(d, 'hash', '')}`.\n")
+    L.append("Magnitudes are in the faulty sensor's unit: m for x, y, z; rad for psi (drift: per second; gain: "
+             "relative). Residual r¬s is the GOS member that excludes sensor s (it should stay quiet for a fault "
+             "on s, Table 2); signatures list the residuals that alarmed.\n")
+    L.append("## Definitions\n")
+    L.append(f"- **Diverged**: the flight lost control (a position beyond 1e3 m or a tilt reaching π/2); it has no "
+             "decision and is neither a detection nor a miss, but its rate is a result: every rate table has a "
+             "diverged column and the detection figure a diverged panel.\n"
+             "- **False alarm**: an alarm in [eval_start, onset) of a faulty flight, anywhere in [eval_start, T] of "
+             "a fault-free one. **Pre-alarmed**: a faulty flight with a false alarm; its post-onset alarms cannot "
+             "be told from one still active at onset (the simulator records first alarm times only), so it is "
+             "left out of detection, delay and isolation and counted in its own column.\n"
+             "- **Detection**: a new alarm in the detection interval [onset, stop) — stop = fault end"
+             + (f" + {spec.after_end:g} s" if spec.after_end else "")
+             + f" for a fault that ends, else T (here {win:g} s after onset) — on a residual that responds to "
+             "the fault (its incidence column). Alarms only on other residuals are counted as \"only r¬s\". "
+             f"Rates are over the evaluable flights (valid, not pre-alarmed); a cell with fewer than {need} "
+             "(the number with which the detection claim could be supported at all) is shown as n/a.\n"
+             f"- **Isolation**: the signature is the set of residuals alarming within {spec.window:g} s of the "
+             "first alarm in the detection interval; a unique match with an incidence column isolates that "
+             "sensor; correct, unknown and mis-isolated add up to the detected flights.\n")
+    L += _key_results(run, sensors, metrics, mdf, look, need, varying)
     L.append("## Designs\n")
     for name, d in run.designs.items():
         meta = d.meta
-        bank = ", ".join(f"without {b['excluded']}: {b['gamma']:.4g}" for b in meta.get("bank", []))
-        L.append(f"- **{name}** (`{str(getattr(d, 'hash', ''))[:16]}`): observer γ = {meta.get('gamma', math.nan):.4g}, "
-                 f"controller γ_c = {meta.get('gamma_c', math.nan):.4g}; bank γ: {bank}")
+        bank = ", ".join(f"{'r¬' + b['excluded']}: {b['gamma']:.4g}" for b in meta.get("bank", []))
+        L.append(f"- **{name}** (`{run.design_paths.get(name, '?')}`, hash `{str(getattr(d, 'hash', ''))}`): "
+                 f"observer γ = {meta.get('gamma', math.nan):.4g}, controller γ_c = {meta.get('gamma_c', math.nan):.4g}; "
+                 f"bank γ: {bank}")
     L.append("")
     L.append("## Thresholds\n")
     for key, th in run.thresholds.items():
-        thr = ", ".join(f"{sensors[i]}: {t:.4g}" for i, t in enumerate(th["thresholds"]))
+        thr = ", ".join(f"{residual_label(i, sensors)}: {t:.4g}" for i, t in enumerate(th["thresholds"]))
         L.append(f"- {key}: {thr} (persistence {th.get('persistence')}, target FAR {th.get('far_target')} per flight "
                  f"{th.get('far_guarantee', 'on average')}, correction {th.get('correction')}, tuned on "
                  f"n = {th.get('n')}, seed {th.get('seed')})")
@@ -268,132 +480,269 @@ def _report_md(run, sensors, metrics, mdf, claims, aucs, figs) -> str:
                 verdict = "target inside the interval" if val["contains_target"] else "**target outside the interval**"
             L.append(f"  - held-out validation: {val['false_alarms']}/{val['n']} flights with a false alarm = "
                      f"{_ci(val['far'], val['lo'], val['hi'])} — {verdict}")
+        for c in th.get("calibration") or []:
+            L.append(f"  - calibration, target {100 * c['target']:g} %: held-out {c['false_alarms']}/{c['n']} = "
+                     f"{_ci(c['far'], c['lo'], c['hi'])} ({c['verdict']})")
     L.append("")
-    det = metrics[metrics["metric"] == "detection_rate"]
-    variants = _variants(metrics)
-    varying = [k for k in VARIANT if len({str(v[k]) for v in variants}) > 1]
-    need = min_valid(spec.n)
-    counts = _valid_counts(metrics, CELL_KEYS)
-    cidx = {tuple("nan" if isinstance(x, float) and math.isnan(x) else x for x in r[:len(CELL_KEYS)]): r
-            for r in counts.itertuples(index=False, name=None)}
-
-    def cnt_of(r) -> dict:
-        k = tuple("nan" if isinstance(r[c], float) and math.isnan(r[c]) else r[c] for c in CELL_KEYS)
-        row = cidx.get(k)
-        if row is None:
-            return {"n_total": 0, "n_valid": 0, "n_diverged": 0, "n_nonfinite": 0}
-        return dict(zip(["n_total", "n_valid", "n_diverged", "n_nonfinite"], row[len(CELL_KEYS):]))
-
-    L.append("## Detection rate per sensor and magnitude\n")
-    L.append(f"Rates are over the valid (status ok) realizations; a cell where flights diverged says how many "
-             f"were valid, and ⚠ marks fewer than {need} valid realizations (half of n, at least 10): treat its "
-             "rate as unreliable. Diverged flights are neither detections nor misses.\n")
-    for ft in sorted(det["fault_type"].unique()):
-        for v in variants:
-            d = _select(det[det["fault_type"] == ft], v)
-            if d.empty:
-                continue
-            L.append(f"**{ft}** faults, {_vlabel(v, varying)}:\n")
-            piv = {}
-            for _, r in d.iterrows():
-                c = cnt_of(r)
-                fl = _flag(c["n_valid"], c["n_total"], need)
-                txt = "–" if c["n_valid"] == 0 else _ci(r["value"], r["lo"], r["hi"])
-                piv.setdefault(abs(r["magnitude"]), {})[sensors[int(r["fault_sensor"])]] = \
-                    txt + (f" ({fl})" if fl else "")
-            tab = pd.DataFrame([{"|magnitude|": m} | piv[m] for m in sorted(piv)])
-            L.append(md_table(tab) + "\n")
-    if len(mdf):
-        L.append(f"## Minimum detectable fault (detection rate ≥ {spec.detection_target:g})\n")
-        L.append("`mdf`: smallest grid magnitude from which the observed rate stays ≥ target; `mdf_lo`/`mdf_hi`: "
-                 "the same using the interval's upper/lower bound (the MDF's interval on the grid). Empty: not "
-                 "reached on the grid.\n")
-        mdf = mdf.copy()
-        notes = []
-        for _, r in mdf.iterrows():
-            sel = det[(det["fault_type"] == r["fault_type"]) & (det["fault_sensor"] == r["fault_sensor"])]
-            sel = _select(sel, {k: r[k] for k in VARIANT if k in r}, [k for k in VARIANT if k in r])
-            bad = []
-            for _, c in sel.sort_values("magnitude").iterrows():
-                cc = cnt_of(c)
-                if cc["n_valid"] < need:
-                    bad.append(f"{abs(c['magnitude']):g} ({cc['n_valid']}/{cc['n_total']} valid)")
-            notes.append(("too few valid realizations at " + ", ".join(bad)) if bad else "")
-        mdf["note"] = notes
-        L.append("A magnitude with no valid realization never counts as reaching the target; one with too few "
-                 "is listed in `note` (its rate, and an MDF resting on it, is unreliable).\n")
-        cols = ["fault_type", "sensor"] + [k for k in varying] + ["mdf", "mdf_lo", "mdf_hi", "max_magnitude", "note"]
-        L.append(md_table(mdf[cols]) + "\n")
-    L.append("## False alarms, isolation, delays (per cell)\n")
-    L.append("False alarms of a faulty cell are counted over its pre-onset window [eval_start, onset) only; the "
-             "per-flight target applies to the fault-free row. `isolation_accuracy`: correct / detected; "
-             "`unknown_rate`: signature matching no (or several) incidence columns / detected.\n")
-    names = ["false_alarm_rate", "false_alarm_per_hour", "isolation_accuracy", "unknown_rate", "delay_median",
-             "delay_p90", "n_total", "n_valid", "n_diverged", "n_nonfinite"]
-    w = M.wide(pd.concat([metrics, aucs], ignore_index=True) if len(aucs) else metrics,
-               ["fault_type", "fault_sensor", "magnitude"] + varying, names + ["auc"])
-    w.insert(2, "sensor", ["fault-free" if k < 0 else sensors[int(k)] for k in w["fault_sensor"]])
-    show = ["fault_type", "sensor", "magnitude"] + varying
-    tab = w[show].copy()
-    for nm in ("false_alarm_rate", "isolation_accuracy", "unknown_rate"):
-        if nm in w:
-            tab[nm] = [_ci(a, b, c) for a, b, c in zip(w[nm], w.get(f"{nm}_lo", w[nm]), w.get(f"{nm}_hi", w[nm]))]
-    if "false_alarm_per_hour" in w:
-        tab["FA per hour"] = w["false_alarm_per_hour"]
-    for nm in ("delay_median", "delay_p90"):
-        if nm in w:
-            tab[nm + " (s)"] = [_ci(a, b, c, pct=False) for a, b, c in zip(w[nm], w[f"{nm}_lo"], w[f"{nm}_hi"])]
-    if "auc" in w:
-        tab["AUC"] = w["auc"]
-    tab["valid/total"] = [f"{int(a)}/{int(b)}" + (" ⚠" if a < need else "")
-                          for a, b in zip(w["n_valid"].fillna(0), w["n_total"].fillna(0))]
-    tab["diverged"] = w["n_diverged"].fillna(0).astype(int)
-    tab["nonfinite"] = w["n_nonfinite"].fillna(0).astype(int)
-    L.append(md_table(tab) + "\n")
-    if len(claims):
-        bad = claims[claims["verdict"] == "too few realizations"]
-        L.append("## Claims and sample size\n")
-        L.append(f"{(claims['verdict'] == 'supported').sum()} claims supported, "
-                 f"{(claims['verdict'] == 'refuted').sum()} refuted, {len(bad)} cells with too few realizations "
-                 "for their claim (interval straddles the target).\n")
-        if len(bad):
-            b = bad.copy()
-            b.insert(0, "sensor", ["fault-free" if k < 0 else sensors[int(k)] for k in b["fault_sensor"]])
-            L.append(md_table(b[["sensor", "fault_type", "magnitude", "claim", "estimate", "lo", "hi", "n",
-                                 "n_needed"]]) + "\n")
+    L += _detection_tables(run, sensors, metrics, look, need, varying)
+    L += _isolation_tables(run, sensors, metrics, look, need, varying)
+    L += _false_alarm_table(run, sensors, metrics, look)
+    L += _mdf_section(spec, sensors, mdf, varying)
+    L += _claims_section(spec, sensors, claims, need)
     L.append("## Figures\n")
     for cap, path in figs:
         L.append(f"![{cap}]({path})\n\n*{cap}* (also as PDF)\n")
     L.append("## Configuration\n")
     L.append(f"Spec: `{spec.source}`\n")
     L.append("```toml\n" + (spec.text.strip() or "# (built from a dictionary)") + "\n```\n")
-    L.append("Designs used: " + "; ".join(f"{n} = `{spec.designs[i] if i < len(spec.designs) and spec.designs[i] else './design if present, else OUT/design (synthesized once)'}` "
-                                          f"(hash `{getattr(d, 'hash', '')}`)" for i, (n, d) in enumerate(run.designs.items())) + "\n")
     try:
         base = point_scenario(fault_free(Point()), spec.scenario).to_dict()
         base.pop("faults", None)
         base.pop("name", None)
         L.append("Effective base scenario of every point (built-in `fault-free` with `[scenario]` applied; each "
                  "point adds its fault and disturbance). Decisions: persistence per cell (grid default 1), "
-                 f"isolation window {spec.window:g} s:\n")
+                 f"isolation window {spec.window:g} s, detections up to the fault's end + {spec.after_end:g} s:\n")
         L.append("```text\n" + "\n".join(f"{k}: {json.dumps(v)}" for k, v in sorted(base.items())) + "\n```\n")
     except Exception as exc:  # the report never fails on this
         L.append(f"(effective scenario unavailable: {exc})\n")
     L.append("Resolved:\n")
     L.append("```json\n" + to_json(spec.config()).strip() + "\n```\n")
     L.append("Versions: " + ", ".join(f"{k} {v}" for k, v in versions().items()) + "\n")
-    L.append("Files: `results.parquet` (tidy: cell × metric with bounds), `summary.csv`, `confusion.csv`, "
-             "`mdf.csv`, `claims.csv`, `points/` (per-realization decisions), `figures/` (PNG and PDF).\n")
+    L.append("Files: `results.parquet` (tidy: cell × metric with bounds), `summary.csv` (one row per cell; "
+             "`enough_valid` false: rates blanked), `confusion.csv`, `mdf.csv`, `claims.csv`, `points/` "
+             "(per-realization decisions), `figures/` (PNG and PDF).\n")
     return "\n".join(L)
 
 
-def _key_results(run, sensors, metrics, mdf) -> list[str]:
+def _faulty_cells(metrics: pd.DataFrame, ft: str, v: dict) -> pd.DataFrame:
+    m = metrics[(metrics["metric"] == "n_total") & (metrics["fault_type"] == ft) & (metrics["fault_sensor"] >= 0)]
+    m = _select(m, v)
+    return m.assign(_a=m["magnitude"].abs()).sort_values(["fault_sensor", "_a", "magnitude"])
+
+
+def _key(r) -> tuple:
+    return tuple(_norm(r[c]) for c in CELL_KEYS)
+
+
+def _cell_tables(metrics, look, need, varying, row) -> list[str]:
+    """One markdown table per fault type and variant, one row per faulty cell: ``row(ft, v, r, cell, k, ok)``
+    builds it (``r`` the cell's keys, ``cell`` its metrics, ``k`` the sensor, ``ok`` enough evaluable flights)."""
+    L = []
+    for ft in sorted(metrics.loc[metrics["fault_sensor"] >= 0, "fault_type"].unique()):
+        for v in _variants(metrics):
+            cells = _faulty_cells(metrics, ft, v)
+            if cells.empty:
+                continue
+            L.append(f"**{ft}** faults{', ' + _vlabel(v, varying) if varying else ''}:\n")
+            rows = []
+            for _, r in cells.iterrows():
+                cell = look[_key(r)]
+                det = cell.get("detection_rate")
+                rows.append(row(ft, v, r, cell, int(r["fault_sensor"]), det is not None and det.n >= need))
+            L.append(md_table(pd.DataFrame(rows)) + "\n")
+    return L
+
+
+def _detection_tables(run, sensors, metrics, look, need, varying) -> list[str]:
+    def row(ft, v, r, cell, k, ok):
+        c = _counts(cell)
+        det, dm, dp, auc = (cell.get(m) for m in ("detection_rate", "delay_median", "delay_p90", "auc"))
+        return {
+            "sensor": sensors[k], "magnitude": fmt_magnitude(r["magnitude"], magnitude_unit(sensors[k], ft)),
+            "flights": c["n_total"], "diverged": f"{c['n_diverged']} = " + _rate_text(cell, "diverged_rate"),
+            "valid": c["n_valid"], "pre-alarmed": c["n_pre_alarmed"],
+            "detection rate": (f"{int(det.count)}/{int(det.n)} = " + _ci(det.value, det.lo, det.hi)) if ok
+            else _rate_text(cell, "detection_rate", need),
+            "only r¬s": int(cell["other_alarm_rate"].count) if ok and "other_alarm_rate" in cell else "–",
+            "delay median (s)": _ci(dm.value, dm.lo, dm.hi, pct=False) if ok and dm is not None else "–",
+            "delay p90 (s)": _ci(dp.value, dp.lo, dp.hi, pct=False) if ok and dp is not None else "–",
+            "AUC": f"{auc.value:.3g}" if ok and auc is not None else "–"}
+
+    return ["## Detection per sensor and signed magnitude\n",
+            f"flights = all realizations of the cell; diverged = loss of control (share of all flights); "
+            f"pre-alarmed = false alarm before onset (left out); detection over the evaluable flights (valid, not "
+            f"pre-alarmed), n/a below {need}; only r¬s = flights whose only alarms were on r¬s, the residual "
+            "outside the faulty sensor s's incidence column (not a detection); delays of the detected flights in "
+            "s after onset; AUC over the post-onset window (ROC figure).\n"] \
+        + _cell_tables(metrics, look, need, varying, row)
+
+
+def _isolation_tables(run, sensors, metrics, look, need, varying) -> list[str]:
+    decided = run.decided
+
+    def row(ft, v, r, cell, k, ok):
+        c = _counts(cell)
+        dd = _select(decided[(decided["fault_type"] == ft) & (decided["fault_sensor"] == k)
+                             & (decided["magnitude"] == r["magnitude"])], v)
+        return {
+            "sensor": sensors[k], "magnitude": fmt_magnitude(r["magnitude"], magnitude_unit(sensors[k], ft)),
+            "detected": int(cell["detection_rate"].count) if ok else "n/a",
+            "correct": _rate_text(cell, "isolation_accuracy") if ok else "n/a",
+            "unknown": _rate_text(cell, "unknown_rate") if ok else "n/a",
+            "mis-isolated": _rate_text(cell, "misisolation_rate") if ok else "n/a",
+            "decided instead": _decided_instead(dd, sensors) if ok else "–",
+            "diverged": f"{c['n_diverged']}/{c['n_total']}"}
+
+    L = ["## Isolation\n",
+         "Over the detected flights of each cell: correct, unknown (signature matches no incidence column) and "
+         "mis-isolated (another sensor decided) add up to the detected flights; \"decided instead\" lists the "
+         "mis-isolations by sensor.\n"]
+    L += _cell_tables(metrics, look, need, varying, row)
+    L += _residual_table(run, sensors, metrics, look, need, varying)
+    return L
+
+
+def _residual_table(run, sensors, metrics, look, need, varying) -> list[str]:
+    """Which residuals fire, and the systematic mis-isolations they explain."""
+    decided = run.decided
+    p = len(sensors)
+    L = ["### Which residuals fire\n",
+         "Share of the detected flights whose signature contains each residual; * marks the residual Table 2 "
+         "says stays quiet for the faulty sensor (r¬s for a fault on s). The scheme decides the sensor whose residual "
+         "is the one left out, so when another residual is the quiet one the decision is that other sensor.\n"]
+    rows, notes = [], []
+    v = decided[(decided["status"] == "ok") & (decided["fault_sensor"] >= 0) & decided["detected"].astype(bool)]
+    if "pre_alarmed" in v:
+        v = v[~v["pre_alarmed"].astype(bool)]
+    for (ft, k), g in v.groupby(["fault_type", "fault_sensor"], sort=True):
+        keep = []
+        for (mag,), gm in g.groupby(["magnitude"], sort=True):
+            ok = [look.get(key, {}).get("detection_rate") for key in
+                  {tuple(_norm(x) for x in t) for t in gm[CELL_KEYS].itertuples(index=False, name=None)}]
+            if all(o is not None and o.n >= need for o in ok):
+                keep.append(gm)
+                sig = np.array([[c == "1" for c in s] for s in gm["signature"]], bool)
+                common, cnt = Counter(gm["signature"]).most_common(1)[0]
+                row = {"fault": ft, "sensor": sensors[k], "magnitude": fmt_magnitude(mag, magnitude_unit(sensors[k], ft)),
+                       "detected": len(gm)}
+                for j in range(p):
+                    row[residual_label(j, sensors)] = f"{100 * sig[:, j].mean():.0f} %" + ("*" if j == k else "")
+                iso = int(gm.loc[gm["signature"] == common, "isolated"].iloc[0])
+                row["commonest signature"] = f"{_sig_text(common, sensors)} ({cnt}) → {decision_label(iso, sensors)}"
+                rows.append(row)
+        if not keep:
+            continue
+        gg = pd.concat(keep)
+        wrong = gg[(gg["isolated"] >= 0) & (gg["isolated"] != k)]
+        if len(wrong) >= max(5, 0.1 * len(gg)):
+            j, nj = Counter(int(x) for x in wrong["isolated"]).most_common(1)[0]
+            sig = np.array([[c == "1" for c in s] for s in gg["signature"]], bool)
+            share = sig.mean(axis=0)
+            notes.append(f"- {ft} faults on **{sensors[k]}**: {len(wrong)} of {len(gg)} detected flights mis-isolated, "
+                         f"{nj} as **{sensors[j]}**. The quietest residual is {residual_label(int(np.argmin(share)), sensors)} "
+                         f"(in {100 * share.min():.0f} % of the signatures), while {residual_label(k, sensors)}, the one "
+                         f"that should stay quiet, is in {100 * share[k]:.0f} %.")
+    if rows:
+        L.append(md_table(pd.DataFrame(rows).fillna("")) + "\n")
+    if notes:
+        L.append("Systematic mis-isolations:\n")
+        L += notes
+        L.append("\nThe residuals respond to the closed-loop reaction to the fault, not only to the fault itself: the "
+                 "controller acts on the observer's polluted estimate and moves the vehicle, and that motion "
+                 "excites the members that can see it. On the default design an x bias drives the vehicle mainly "
+                 "along y (and a y bias along x), so r¬y (x bias) or r¬x (y bias) stays quietest and the signature "
+                 "matches the *other* horizontal sensor's column; with true-state feedback the same faults are "
+                 "isolated as Table 2 says. Measurements: docs/paper-notes.md §24.\n")
+    return L
+
+
+def _false_alarm_table(run, sensors, metrics, look) -> list[str]:
+    L = ["## False alarms\n",
+         "Fault-free cells (the twins: whole evaluated flight [eval_start, T]). The simulator records each "
+         "residual's first alarm time, not the number of alarm events, so the per-hour rate counts **flights "
+         "with a false alarm per flight-hour** of exposure (Garwood interval), not alarm events. A faulty cell's "
+         "flights before onset are the same flights as its twin's (common seeds); they appear as pre-alarmed "
+         "in the detection table.\n"]
+    rows = []
+    fa = metrics[(metrics["metric"] == "false_alarm_rate") & (metrics["fault_sensor"] < 0)]
+    varying = [k for k in VARIANT if fa[k].astype(str).nunique() > 1]
+    for _, r in fa.iterrows():
+        cell = look[_key(r)]
+        c = _counts(cell)
+        ph = cell.get("false_alarm_flights_per_hour")
+        rows.append({**{k: r[k] for k in varying},
+                     "flights": c["n_total"], "diverged": f"{c['n_diverged']} = " + _rate_text(cell, "diverged_rate"),
+                     "valid": c["n_valid"], "with a false alarm": int(r["count"]),
+                     "per flight": _ci(r["value"], r["lo"], r["hi"]),
+                     "flights with a false alarm per flight-hour": (f"{ph.value:.3g} [{ph.lo:.3g}, {ph.hi:.3g}] "
+                                                                    f"over {ph.n:.3g} h") if ph is not None else "–"})
+    if rows:
+        L.append(md_table(pd.DataFrame(rows)) + "\n")
+    return L
+
+
+def _mdf_text(r, unit: str) -> str:
+    def b(x):
+        if math.isinf(x):
+            return "beyond the grid"
+        if x == 0:
+            return "below the grid"
+        return f"{x:.3g}"
+
+    if r["status"] == "fitted":
+        return f"{r['mdf']:.3g} {unit} [{b(r['mdf_lo'])}, {b(r['mdf_hi'])}]"
+    if r["status"] == "above grid":
+        return f"not reached up to {r['max_magnitude']:g} {unit}"
+    if r["status"] == "below grid":
+        return f"at or below {r['min_magnitude']:g} {unit}"
+    return r["status"]
+
+
+def _mdf_section(spec, sensors, mdf, varying) -> list[str]:
+    if not len(mdf):
+        return []
+    L = [f"## Minimum detectable fault (detection probability ≥ {spec.detection_target:g})\n",
+         "A logistic curve in log-magnitude fitted by maximum likelihood to the detection counts of all used "
+         "magnitudes of one sensor and sign at once; the MDF is where it crosses the target, with a "
+         f"{spec.level:.0%} parametric-bootstrap interval (joint over the grid). Cells with fewer evaluable flights "
+         "than the claim needs are left out (\"left out\"). Fit p: deviance goodness of fit (small: the curve "
+         "does not describe the cells; NaN with 2 cells). Grid reading: the smallest used grid magnitude from "
+         "which the observed rate stays ≥ target (no interval; for reference only).\n"]
+    rows = []
+    for _, r in mdf.iterrows():
+        unit = magnitude_unit(r["sensor"], r["fault_type"])
+        rows.append({"fault": r["fault_type"], "sensor": r["sensor"], "sign": "m < 0" if r["sign"] < 0 else "m > 0",
+                     **{k: r[k] for k in varying}, f"MDF [{spec.level:.0%} CI]": _mdf_text(r, unit),
+                     "cells used": int(r["cells_used"]), "left out": r["excluded"] or "–",
+                     "fit p": r["fit_p"], "grid reading": (f"{r['grid_mdf']:g} {unit}" if r["grid_mdf"] == r["grid_mdf"]
+                                                         else "not reached")})
+    L.append(md_table(pd.DataFrame(rows)) + "\n")
+    return L
+
+
+def _claims_section(spec, sensors, claims, need) -> list[str]:
+    if not len(claims):
+        return []
+    L = ["## Claims and sample size\n"]
+    nf = claims[claims["fault_sensor"] >= 0]
+    ff = claims[claims["fault_sensor"] < 0]
+    parts = []
+    for label, part in ((f"detection rate ≥ {spec.detection_target:g} on the {len(nf)} faulty cells", nf),
+                        (f"{ff['claim'].iloc[0] if len(ff) else ''} on the {len(ff)} fault-free cells", ff)):
+        if len(part):
+            c = part["verdict"].value_counts()
+            parts.append(f"{label}: " + ", ".join(f"{int(c[v])} {v}" for v in c.index))
+    L.append(f"{len(claims)} cells: " + "; ".join(parts) + f". \"too few valid flights\": fewer than {need} "
+             "evaluable flights (diverged, non-finite or pre-alarmed), not assessed; \"too few realizations\": the "
+             "interval straddles the target.\n")
+    bad = claims[~claims["verdict"].isin(["supported", "refuted"])]
+    if len(bad):
+        b = bad.copy()
+        b.insert(0, "sensor", ["fault-free" if k < 0 else sensors[int(k)] for k in b["fault_sensor"]])
+        b["magnitude"] = [fmt_magnitude(m, magnitude_unit(s, t)) if s != "fault-free" else "0"
+                          for m, s, t in zip(b["magnitude"], b["sensor"], b["fault_type"])]
+        L.append(md_table(b[["sensor", "fault_type", "magnitude", "claim", "verdict", "estimate", "lo", "hi", "n",
+                             "n_needed", "n_diverged", "n_total"]]) + "\n")
+    return L
+
+
+def _key_results(run, sensors, metrics, mdf, look, need, varying) -> list[str]:
     """The headline numbers, first thing in the report."""
     spec = run.spec
-    need = min_valid(spec.n)
+    decided = run.decided
     L = ["## Key results\n"]
     for key, th in run.thresholds.items():
-        thr = ", ".join(f"{sensors[i]} {t:.3g}" for i, t in enumerate(th["thresholds"]))
+        thr = ", ".join(f"{residual_label(i, sensors)} {t:.3g}" for i, t in enumerate(th["thresholds"]))
         line = f"- Thresholds ({key}): {thr}"
         val = th.get("validation")
         if val:
@@ -405,38 +754,40 @@ def _key_results(run, sensors, metrics, mdf) -> list[str]:
     for _, r in fa.iterrows():
         L.append(f"- Sweep fault-free flights ({r['design']}, persistence {r['persistence']}, threshold scale "
                  f"{r['threshold_scale']:g}): false alarms {int(r['count'])}/{int(r['n'])} = "
-                 f"{_ci(r['value'], r['lo'], r['hi'])}")
+                 f"{_ci(r['value'], r['lo'], r['hi'])} per flight")
     det = metrics[(metrics["metric"] == "detection_rate") & (metrics["fault_sensor"] >= 0)]
-    iso = metrics[(metrics["metric"] == "isolation_accuracy") & (metrics["fault_sensor"] >= 0)]
-    tot = metrics[metrics["metric"].isin(["n_total", "n_valid", "n_diverged", "n_nonfinite"])
-                  & (metrics["fault_sensor"] >= 0)]
-    for ft in sorted(det["fault_type"].unique()):
-        for k, name in enumerate(sensors):
-            parts = []
-            m = mdf[(mdf["fault_type"] == ft) & (mdf["fault_sensor"] == k)] if len(mdf) else mdf
-            if len(m):
-                r = m.iloc[0]
-                v = r["mdf"]
-                parts.append(f"minimum detectable |m| (rate ≥ {spec.detection_target:g}) "
-                             + ("not reached on the grid" if math.isnan(v) else f"{v:g}")
-                             + (" (a variant)" if len(m) > 1 else ""))
-            t = tot[(tot["fault_type"] == ft) & (tot["fault_sensor"] == k)]
-            ndiv = int(t.loc[t["metric"] == "n_diverged", "value"].sum())
-            nnf = int(t.loc[t["metric"] == "n_nonfinite", "value"].sum())
-            ntot = int(t.loc[t["metric"] == "n_total", "value"].sum())
-            valid = t[t["metric"] == "n_valid"]
-            i = iso[(iso["fault_type"] == ft) & (iso["fault_sensor"] == k) & (iso["n"] > 0)]
-            if len(i):
-                good = valid[valid["value"] >= need]["magnitude"].abs()
-                i = i[i["magnitude"].abs().isin(good)] if len(good) else i.iloc[0:0]
-            if len(i):
-                r = i.loc[i["magnitude"].abs().idxmax()]
-                parts.append(f"isolation accuracy at |m| = {abs(r['magnitude']):g}: {_ci(r['value'], r['lo'], r['hi'])} "
-                             f"of {int(r['n'])} detected")
-            parts.append(f"diverged {ndiv}/{ntot}" + (f", non-finite {nnf}" if nnf else ""))
-            bad = valid[valid["value"] < need]["magnitude"].abs().sort_values()
-            if len(bad):
-                parts.append(f"too few valid realizations at |m| = {', '.join(f'{x:g}' for x in bad)}")
-            L.append(f"- **{ft} on {name}**: " + "; ".join(parts))
+    for _, r in (mdf.iterrows() if len(mdf) else iter(())):
+        ft, k, sign = r["fault_type"], int(r["fault_sensor"]), int(r["sign"])
+        unit = magnitude_unit(sensors[k], ft)
+        vkeys = {kk: r[kk] for kk in VARIANT}
+        cells = _select(det[(det["fault_type"] == ft) & (det["fault_sensor"] == k)
+                            & ((det["magnitude"] < 0) == (sign < 0))], vkeys)
+        parts = [f"minimum detectable |m| (P(detect) ≥ {spec.detection_target:g}) {_mdf_text(r, unit)}"
+                 + (f", fitted on {int(r['cells_used'])} cells" if r["status"] == "fitted" else "")]
+        ntot = ndiv = 0
+        lost = []
+        for _, c in cells.iterrows():
+            cc = _counts(look[_key(c)])
+            ntot += cc["n_total"]
+            ndiv += cc["n_diverged"]
+            if not c["n"] >= need:
+                lost.append(f"{fmt_magnitude(c['magnitude'], unit)} ({cc['n_diverged']}/{cc['n_total']} diverged)")
+        parts.append(f"diverged {ndiv}/{ntot} flights" + (f"; no rate (too few valid flights) at {', '.join(lost)}"
+                                                          if lost else ""))
+        good = cells[cells["n"] >= need]
+        withdet = good[good["count"] > 0]
+        if len(withdet):
+            c = withdet.loc[withdet["magnitude"].abs().idxmax()]
+            cell = look[_key(c)]
+            dd = _select(decided[(decided["fault_type"] == ft) & (decided["fault_sensor"] == k)
+                                 & (decided["magnitude"] == c["magnitude"])], vkeys)
+            parts.append(f"isolation at {fmt_magnitude(c['magnitude'], unit)} over {int(c['count'])} detected: correct "
+                         f"{_rate_text(cell, 'isolation_accuracy')}, unknown {_rate_text(cell, 'unknown_rate')}, "
+                         f"mis-isolated {_rate_text(cell, 'misisolation_rate')} (decided instead: "
+                         f"{_decided_instead(dd, sensors)})")
+        side = ("m < 0" if sign < 0 else "m > 0") if (det["magnitude"] < 0).any() else ""
+        vl = _vlabel(vkeys, varying)
+        head = " ".join(x for x in (f"{ft} on {sensors[k]}", side and f"({side})", vl and f"[{vl}]") if x)
+        L.append(f"- **{head}**: " + "; ".join(parts))
     L.append("")
     return L

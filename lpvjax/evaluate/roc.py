@@ -124,15 +124,21 @@ def roc_tables(decided: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
     """ROC curves and AUCs per faulty cell against its fault-free twin, over the same window.
 
     Positives: the faulty flights' post-onset scores (peak over ``[onset, T]``); negatives: the
-    twin's post-onset scores, over the same ``[onset, T]`` (the twin is split at the cell's onset).
+    twin's post-onset scores, over the same ``[onset, T]`` (the twin is split at the cell's onset).  Both
+    sides: any residual, the whole post window, whatever happened before onset -- a discrimination
+    measure of the residual peaks over one window, not the detection rule of
+    :func:`lpvjax.evaluate.isolation.decide` (which sets pre-alarmed flights apart and counts only new
+    alarms of the residuals that respond to the fault).  The false-positive rate is the probability that
+    a fault-free flight alarms in ``[onset, T]``, not a per-flight false-alarm rate over ``[eval_start, T]``.
 
     Returns
     -------
     curves : DataFrame
         ``*CELL_KEYS, source ("exact"|"grid"), fpr, tpr``.
     aucs : DataFrame
-        Tidy metric rows ``auc`` (exact, from the normalised scores) and
-        ``auc_grid`` (trapezoid over the recorded threshold columns).
+        Tidy metric rows ``auc`` (exact, from the normalised scores), ``auc_grid`` (trapezoid over the
+        recorded threshold columns) and the tuned operating point (threshold scale 1: a flight alarms
+        iff its score exceeds 1) ``roc_op_fpr`` / ``roc_op_tpr`` (``count`` of ``n`` flights).
     """
     v = decided[decided["status"] == "ok"]
     free = v[v["fault_sensor"] < 0]
@@ -151,8 +157,12 @@ def roc_tables(decided: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
         curves.append(c[["fpr", "tpr"]].assign(source="exact", **kd))
         rows.append(kd | {"metric": "auc", "value": auc, "lo": math.nan, "hi": math.nan,
                           "count": math.nan, "n": float(len(g) + len(f0))})
+        for name, sc in (("roc_op_fpr", f0["score_post"]), ("roc_op_tpr", g["score_post"])):
+            k = int((sc.to_numpy(float) > 1.0).sum())
+            rows.append(kd | {"metric": name, "value": k / len(sc), "lo": math.nan, "hi": math.nan,
+                              "count": float(k), "n": float(len(sc))})
         if jcols:
-            cg, ag = roc_from_alarms(f0[jcols].to_numpy(bool), g[[f"det_c{c[6:]}" for c in jcols]].to_numpy(bool))
+            cg, ag = roc_from_alarms(f0[jcols].to_numpy(bool), g[jcols].to_numpy(bool))
             curves.append(cg[["fpr", "tpr"]].assign(source="grid", **kd))
             rows.append(kd | {"metric": "auc_grid", "value": ag, "lo": math.nan, "hi": math.nan,
                               "count": math.nan, "n": float(len(g) + len(f0))})

@@ -25,7 +25,7 @@ from .thresholds import CORRECTIONS
 __all__ = ["SweepSpec", "load_spec", "parse_spec", "default_spec", "expand", "POINT_LAYOUT", "DEFAULT_SPEC_TEXT"]
 
 #: Bump when the per-point table layout changes (invalidates stored points).
-POINT_LAYOUT = 2
+POINT_LAYOUT = 3
 
 _NUM = (int, float)
 
@@ -53,7 +53,7 @@ _T = {
 }
 SCHEMA: dict[str, dict[str, str]] = {
     "sweep": {"name": "str", "description": "str", "n": "int", "seed": "int", "level": "num", "method": "str",
-              "window": "num", "detection_target": "num"},
+              "window": "num", "detection_target": "num", "after_end": "num"},
     "design": {"path": "str", "paths": "strs"},
     "thresholds": {"file": "str", "far": "num", "correction": "str", "confidence": "num", "tune_n": "int",
                    "tune_seed": "int", "validate_n": "int", "scales": "nums"},
@@ -77,6 +77,7 @@ class SweepSpec:
     method: str = "wilson"
     window: float = 2.0
     detection_target: float = 0.95
+    after_end: float = 0.0
     designs: tuple[str | None, ...] = (None,)
     threshold_file: str | None = None
     far: float = 0.01
@@ -160,7 +161,7 @@ def parse_spec(data: dict, text: str = "", source: str = "<spec>") -> SweepSpec:
     sw, de, th = data.get("sweep", {}), data.get("design", {}), data.get("thresholds", {})
     sc, fa, gr = data.get("scenario", {}), data.get("fault", {}), data.get("grid", {})
     kw: dict[str, Any] = {}
-    for k in ("name", "description", "n", "seed", "level", "method", "window", "detection_target"):
+    for k in ("name", "description", "n", "seed", "level", "method", "window", "detection_target", "after_end"):
         if k in sw:
             kw[k] = sw[k]
     if kw.get("n", 1) < 1:
@@ -172,6 +173,8 @@ def parse_spec(data: dict, text: str = "", source: str = "<spec>") -> SweepSpec:
         raise err("sweep", "method", f"use 'wilson' or 'clopper-pearson', got {kw['method']!r}")
     if "window" in kw and not (kw["window"] >= 0 and math.isfinite(kw["window"])):
         raise err("sweep", "window", f"must be a finite number >= 0 s, got {kw['window']}")
+    if "after_end" in kw and not (kw["after_end"] >= 0 and math.isfinite(kw["after_end"])):
+        raise err("sweep", "after_end", f"must be a finite number >= 0 s, got {kw['after_end']}")
     if "path" in de and "paths" in de:
         raise err("design", "paths", "give either path or paths, not both")
     if "paths" in de:

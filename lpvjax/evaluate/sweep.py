@@ -24,7 +24,7 @@ from ..errors import ConfigError
 from ..io import atomic_write_json, atomic_write_table, config_hash
 from ..progress import Progress
 from ..sim import threshold_grid
-from .isolation import decide, split_times
+from .isolation import decide, decision_arrays
 from .metrics import cell_metrics
 from .points import CELL_KEYS, Point, simulate_point
 from .report import write_sweep_outputs
@@ -50,37 +50,41 @@ class SweepRun:
     skipped: int
     wall_seconds: float
     files: list[Path]
+    #: Design name -> where it came from (the folder it was loaded from; "given" for designs passed in).
+    design_paths: dict = dataclasses.field(default_factory=dict)
 
 
-def _resolve_design(path: str | None, out: Path, log) -> tuple[str, Any]:
+def _resolve_design(path: str | None, out: Path, log) -> tuple[str, Any, str]:
+    """(name, design, where it came from: the folder, and whether this run synthesized it)."""
     if path is not None:
-        return str(path), load_design(path)
+        return str(path), load_design(path), str(Path(path).resolve())
     for cand in (Path("design"), out / "design"):
         if (cand / "design.npz").exists():
             log(f"design: using {cand}")
-            return "default", load_design(cand)
+            return "default", load_design(cand), str(cand.resolve())
     log(f"design: none given; synthesizing the default design into {out / 'design'} (once)")
     d = synthesize(DesignConfig(), log=lambda s: log("  " + s))
     d.save(out / "design")
-    return "default", load_design(out / "design")
+    return "default", load_design(out / "design"), f"{(out / 'design').resolve()} (synthesized by this run)"
 
 
 def _point_table(res: Any, point: Point, design: Any, thr: np.ndarray, spec: SweepSpec, phash: str) -> pd.DataFrame:
-    dec = decide(res, 0, incidence=design.arrays["incidence"], window=spec.window)
+    inc = design.arrays["incidence"]
+    dec = decide(res, 0, incidence=inc, window=spec.window, after_end=spec.after_end)
     d = pd.concat([res.flat_table(), dec.drop(columns=res.table.columns)], axis=1)
     s_pre, s_post = scores(res, thr[:, 0])
     d["score_pre"] = s_pre
     d["score_post"] = s_post
-    pre = np.isfinite(np.asarray(res.alarms.first_pre)).any(axis=1)   # (N, J)
-    post = np.isfinite(np.asarray(res.alarms.first_post)).any(axis=1)
+    first_pre = np.asarray(res.alarms.first_pre, float)   # (N, p, J)
+    first_post = np.asarray(res.alarms.first_post, float)
     ok = (d["status"] == "ok").to_numpy()
-    faulty = d["fault_sensor"].to_numpy() >= 0
-    split = ~faulty & np.isfinite(split_times(d))  # a fault-free twin split at the onset
-    for j in range(pre.shape[1]):
+    for j in range(first_pre.shape[2]):
+        a = decision_arrays(res.table, first_pre[:, :, j], first_post[:, :, j], inc, spec.window, spec.after_end)
         # false alarm: [eval_start, onset) for faulty flights, the whole [eval_start, T] for fault-free ones
-        d[f"fa_c{j}"] = (pre[:, j] | (post[:, j] & split)) & ok
-        d[f"det_c{j}"] = post[:, j] & ok & faulty
-        d[f"post_c{j}"] = post[:, j] & ok  # any alarm in [onset, T] (fault-free: the ROC negatives)
+        d[f"fa_c{j}"] = a["false_alarm"]
+        d[f"det_c{j}"] = a["detected"]  # the detection rule (new alarm, responding residual, detection interval)
+        # any alarm of any residual in [onset, T] (fault-free twins and faulty flights alike): the grid ROC
+        d[f"post_c{j}"] = np.isfinite(first_post[:, :, j]).any(axis=1) & ok
     meta = getattr(res, "meta", {}) or {}
     for k, v in point.key().items():
         d[k] = v
@@ -149,7 +153,11 @@ def run_sweep(
     out = Path(out)
     t0 = time.perf_counter()
     if designs is None:
-        designs = dict(_resolve_design(p, out, say) for p in spec.designs)
+        resolved = [_resolve_design(p, out, say) for p in spec.designs]
+        designs = {name: d for name, d, _ in resolved}
+        where = {name: w for name, _, w in resolved}
+    else:
+        where = {name: "given (in memory)" for name in designs}
     sensors = tracked = None
     for name, d in designs.items():
         s, t = list(d.sensors), list(d.tracked)
@@ -171,6 +179,7 @@ def run_sweep(
         thr = threshold_grid(op.size, op, scales=spec.scales, threshold_scale=pt.threshold_scale)
         cfg = {"layout": POINT_LAYOUT, "point": pt.key(), "n": spec.n, "seed": spec.seed,
                "scenario": spec.scenario, "fault": spec.fault, "thresholds": thr, "window": spec.window,
+               **({"after_end": spec.after_end} if spec.after_end else {}),
                "design": getattr(design, "hash", pt.design)}
         phash = config_hash(cfg)
         path = pts_dir / f"{phash}.parquet"
@@ -190,9 +199,10 @@ def run_sweep(
                                       for kk, vv in v.items()} for k, v in thr_cache.items()}
     metrics = cell_metrics(decided, by=CELL_KEYS, level=spec.level, method=spec.method, seed=spec.seed,
                            tracked=tracked)
+    # one wall time, stated by the report and printed by the CLI: tuning, simulation and aggregation
+    # (writing the report's files and figures afterwards is not included)
     result = SweepRun(out, spec, decided, metrics, thresholds, designs, ran, skipped,
-                      time.perf_counter() - t0, [])
+                      time.perf_counter() - t0, [], design_paths=where)
     if report:
         result.files = write_sweep_outputs(result, sensors)
-    result.wall_seconds = time.perf_counter() - t0
     return result

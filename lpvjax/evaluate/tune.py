@@ -24,8 +24,8 @@ Procedure (``lpvjax tune``):
 The thresholds file (JSON) holds ``thresholds`` (one per residual),
 ``persistence``, ``far_target``, ``correction``, ``confidence`` and
 ``far_guarantee`` (the promise in words), ``n``, ``seed``,
-``design_hash``, ``eval_start`` and the ``validation`` block (with
-``verdict``).  Files written before ``confidence`` and ``verdict`` existed
+``design_hash``, ``eval_start``, the ``validation`` block (with
+``verdict``) and ``calibration`` (held-out FAR at several targets, :func:`calibration`).  Files written before ``confidence`` and ``verdict`` existed
 read the same.
 """
 
@@ -163,8 +163,42 @@ def tune(
         val["alarm_array_false_alarms"] = int(np.isfinite(al[ok]).any(axis=1).sum())
         val["seed"] = vseed
         payload["validation"] = val
+        payload["calibration"] = calibration(res, vres, far, correction, min_exceed, confidence, level)
     payload["wall_seconds"] = time.perf_counter() - t0
     return payload
+
+
+#: Targets of the calibration curve, as multiples of the tuned target (those the runs can support).
+CALIBRATION_FACTORS = (0.25, 0.5, 1.0, 2.0, 5.0, 10.0)
+
+
+def calibration(res: Any, vres: Any, far: float, correction: str, min_exceed: int = 5,
+                confidence: float | None = None, level: float = 0.95) -> list[dict]:
+    """Achieved held-out FAR at several targets around ``far``: the thresholds are re-tuned on the same
+    tuning flights for each target (no new simulation) and checked on the held-out flights.
+
+    Returns
+    -------
+    list of dict
+        ``target``, ``thresholds``, ``false_alarms``, ``n``, ``far``, ``lo``, ``hi``, ``verdict`` per
+        target of ``CALIBRATION_FACTORS × far`` below 0.5 that the tuning runs support.
+    """
+    out = []
+    p = int(np.asarray(res.peaks.ppeak_pre).shape[1])
+    n = int(np.sum((res.table["status"].to_numpy() == "ok")))
+    for f in CALIBRATION_FACTORS:
+        t = float(far) * f
+        if not 0 < t < 0.5:
+            continue
+        try:
+            th.check_enough_runs(n, t, p, correction, min_exceed, confidence)
+            tr = th.tune_thresholds(res, t, correction, min_exceed, confidence)
+        except ConfigError:
+            continue
+        v = th.validate_far(vres, tr.thresholds, t, level)
+        out.append({"target": t, "thresholds": [float(x) for x in tr.thresholds], "false_alarms": v["false_alarms"],
+                    "n": v["n"], "far": v["far"], "lo": v["lo"], "hi": v["hi"], "verdict": v["verdict"]})
+    return out
 
 
 def write_thresholds(path: str | Path, payload: dict) -> None:

@@ -33,3 +33,38 @@ def test_compare_paired_mcnemar(tmp_path, capsys):
     assert main(["compare", str(tmp_path / "a"), str(tmp_path / "b")]) == 0
     assert "mcnemar_p" in capsys.readouterr().out
     assert main(["compare", str(tmp_path / "a"), str(tmp_path / "nothing")]) == 2
+
+
+def _cell(detected, delay, pre_alarmed=None):
+    import numpy as np
+    import pandas as pd
+
+    n = len(detected)
+    t = pd.DataFrame({"realization": np.arange(n), "fault_type": "bias", "fault_sensor": 0, "magnitude": 1.0,
+                      "onset": 20.0, "status": "ok", "detected": detected,
+                      "detection_delay": np.where(detected, delay, np.nan)})
+    if pre_alarmed is not None:
+        t["pre_alarmed"] = pre_alarmed
+    return t
+
+
+def test_compare_a_design_that_misses_more_does_not_look_faster():
+    import numpy as np
+
+    n = 40
+    a = _cell(np.ones(n, bool), np.full(n, 1.0))                    # A: every flight detected after 1 s
+    b = _cell(np.arange(n) % 2 == 0, np.full(n, 0.5))               # B: half missed, the rest after 0.5 s
+    r = compare_tables(a, b).iloc[0]
+    assert r["n_pairs"] == n and r["b_only"] == 0 and r["a_only"] == 20
+    # misses are censored (slower than any detection): B's median censored delay is inf, A is the faster one
+    assert r["delay_med_a"] == 1.0 and np.isinf(r["delay_med_b"])
+    assert r["delay_diff_med"] < 0 and r["delay_p"] < 0.01
+    assert "mw_p" not in r.index and r["delay_test"].startswith("Wilcoxon signed rank")
+    # the same delays without misses: B is faster, and the paired test says so
+    r2 = compare_tables(a, _cell(np.ones(n, bool), np.full(n, 0.5))).iloc[0]
+    assert r2["delay_diff_med"] == 0.5 and r2["delay_p"] < 0.01
+    # pre-alarmed pairs are left out and counted
+    pa = np.zeros(n, bool)
+    pa[:3] = True
+    r3 = compare_tables(_cell(np.ones(n, bool), np.full(n, 1.0), pa), b).iloc[0]
+    assert (r3["n_pairs"], r3["n_excluded"]) == (n - 3, 3)

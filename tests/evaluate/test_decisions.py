@@ -46,7 +46,7 @@ def test_isolate_window():
         dec.isolate(first, GOS, window=-1.0)
 
 
-def _fake(rows, pre, post):
+def _fake(rows, pre, post, end=INF):
     """A SimResult-like object: rows of (fault_sensor, onset, status); alarms (N, p, J)."""
     n = len(rows)
     table = pd.DataFrame({
@@ -55,7 +55,7 @@ def _fake(rows, pre, post):
         "fault_type": ["bias" if r[0] >= 0 else "none" for r in rows],
         "magnitude": [1.0 if r[0] >= 0 else 0.0 for r in rows],
         "onset": [r[1] for r in rows],
-        "end": INF,
+        "end": end,
         "status": [r[2] for r in rows],
     })
     pre, post = np.asarray(pre, float), np.asarray(post, float)
@@ -77,27 +77,77 @@ def test_decide_constructed():
     pre[1, 3, 0] = 4.0                                  # false alarm at column 0 only
     post[0, :, 0] = [10.2, 10.5, INF, 11.0]             # sensor-2 fault, isolated
     post[0, :, 1] = [10.8, INF, INF, INF]               # higher threshold: unknown
-    post[1, :, 0] = [20.0, INF, 20.1, 20.3]             # sensor-1 fault, isolated
+    post[1, :, 0] = [20.0, INF, 20.1, 20.3]             # sensor-1 fault after a false alarm: pre-alarmed
+    post[1, :, 1] = [20.0, INF, 20.1, 20.3]             # ... but not at column 1 (no pre alarm there)
     post[2, :, 0] = [7.0, 7.0, 7.0, 7.0]                # diverged: ignored
     post[3, :, 0] = [9.0, 9.0, 9.0, 9.0]                # fault-free: the post window is empty
     rows = [(2, 10.0, "ok"), (1, 15.0, "ok"), (0, 5.0, "diverged"), (-1, INF, "ok")]
     r = _fake(rows, pre, post)
     d = dec.decide(r, 0, window=1.0)
     assert d["false_alarm"].tolist() == [False, True, False, False]
-    assert d["detected"].tolist() == [True, True, False, False]
+    assert d["pre_alarmed"].tolist() == [False, True, False, False]
+    assert d["detected"].tolist() == [True, False, False, False]
     assert d["detection_time"].iloc[0] == pytest.approx(10.2)
-    assert d["detection_delay"].iloc[1] == pytest.approx(5.0)
-    assert math.isnan(d["detection_time"].iloc[3])
-    assert d["isolated"].tolist() == [2, 1, dec.NONE, dec.NONE]
+    assert math.isnan(d["detection_time"].iloc[1]) and math.isnan(d["detection_time"].iloc[3])
+    assert d["isolated"].tolist() == [2, dec.PRE_ALARMED, dec.NONE, dec.NONE]
     assert d["signature"].iloc[0] == "1101"
     d1 = dec.decide(r, 1, window=1.0)
     assert d1["isolated"].iloc[0] == dec.UNKNOWN and not d1["false_alarm"].iloc[1]
+    assert d1["detected"].iloc[1] and d1["detection_delay"].iloc[1] == pytest.approx(5.0)
+    assert d1["isolated"].iloc[1] == 1
     assert "false_alarm" not in r.table.columns  # input untouched
     with pytest.raises(ConfigError, match="threshold_column"):
         dec.decide(r, 5)
     r.meta = {}
     with pytest.raises(ConfigError, match="incidence"):
         dec.decide(r, 0)
+
+
+def test_alarm_still_active_at_onset_is_no_detection():
+    # a false alarm raised at 15 s and still active at the 20 s onset reads first_post == onset exactly
+    pre = np.full((2, 4, 1), INF)
+    post = np.full((2, 4, 1), INF)
+    pre[0, 3, 0] = 15.0
+    post[0, 3, 0] = 20.0
+    post[1, 0, 0] = 20.0            # no pre-onset alarm: an alarm at the onset sample is a new one (a step fault)
+    post[1, 2, 0] = post[1, 3, 0] = 20.5
+    r = _fake([(1, 20.0, "ok"), (1, 20.0, "ok")], pre, post)
+    d = dec.decide(r, 0, window=1.0)
+    assert d["pre_alarmed"].tolist() == [True, False] and d["false_alarm"].tolist() == [True, False]
+    assert d["detected"].tolist() == [False, True]          # was: detected with delay 0, then isolated
+    assert d["detection_delay"].iloc[1] == 0.0
+    assert d["isolated"].tolist() == [dec.PRE_ALARMED, 1]
+    assert dec.decision_label(dec.PRE_ALARMED) == "pre-alarmed"
+
+
+def test_alarms_after_the_fault_ends_are_no_detection():
+    pre = np.full((2, 4, 1), INF)
+    post = np.full((2, 4, 1), INF)
+    post[0, 1:, 0] = 27.0           # fault on sensor 0 over [20, 25): every alarm comes after its end
+    post[1, 1:, 0] = 22.0
+    r = _fake([(0, 20.0, "ok"), (0, 20.0, "ok")], pre, post, end=25.0)
+    d = dec.decide(r, 0)
+    assert d["detected"].tolist() == [False, True]
+    assert d["isolated"].tolist() == [dec.NONE, 0]
+    late = dec.decide(r, 0, after_end=3.0)  # a configured window after the end counts
+    assert late["detected"].tolist() == [True, True] and late["isolated"].iloc[0] == 0
+    with pytest.raises(ConfigError, match="after_end"):
+        dec.decide(r, 0, after_end=-1.0)
+
+
+def test_alarm_outside_the_incidence_column_is_no_detection():
+    # a fault on sensor 0: Table 2 says r0 (the member without sensor 0) does not respond to it
+    pre = np.full((2, 4, 1), INF)
+    post = np.full((2, 4, 1), INF)
+    post[0, 0, 0] = 21.0                             # only r0 alarms
+    post[1, 0, 0], post[1, 2, 0] = 21.0, 23.5        # r0 first, then a responding residual
+    r = _fake([(0, 20.0, "ok"), (0, 20.0, "ok")], pre, post)
+    d = dec.decide(r, 0, window=1.0)
+    assert d["detected"].tolist() == [False, True] and d["other_alarm"].tolist() == [True, False]
+    assert d["alarmed"].tolist() == [True, True]
+    assert d["detection_time"].iloc[1] == pytest.approx(23.5)   # the first alarm of a responding residual
+    assert d["isolated"].tolist() == [dec.UNKNOWN, dec.UNKNOWN]  # the isolator sees every residual
+    assert d["signature"].tolist() == ["1000", "1000"]
 
 
 def _peaks(n, p, rng, corr=0.0):
@@ -317,29 +367,46 @@ def test_roc_from_alarms_grid():
     assert auc == pytest.approx(0.25 * 0.5 + 0.5 * 0.875 + 0.25 * 1)
 
 
-def test_minimum_detectable():
-    cells = pd.DataFrame({"fault_sensor": 1, "fault_type": "bias",
-                          "magnitude": [0.1, 0.2, 0.3, 0.4, 0.5, 0.6],
-                          "detected": [10, 97, 60, 99, 100, 100], "n": 100})
-    m = dec.minimum_detectable(cells, target=0.95).iloc[0]
-    assert m["mdf"] == 0.4              # 0.2 passes but 0.3 does not: not yet reliably
-    # Wilson bounds decide mdf_lo / mdf_hi; check them with the formula
-    from lpvjax.evaluate.stats import wilson_interval
-    lo99, _ = wilson_interval(99, 100)
-    assert (m["mdf_hi"] == 0.4) == (lo99 >= 0.95)
-    assert m["mdf_lo"] <= m["mdf"] <= (m["mdf_hi"] if not math.isnan(m["mdf_hi"]) else np.inf)
-    none = dec.minimum_detectable(cells.assign(detected=5)).iloc[0]
-    assert math.isnan(none["mdf"])
+def test_minimum_detectable_logistic_fit_recovers_the_curve():
+    # counts drawn from a known logistic curve in log-magnitude: the fitted MDF is close to the true one
+    rng = np.random.default_rng(3)
+    mags = np.array([0.2, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0, 1.2])
+    a, b = 4.0, 6.0                                    # logit P = a + b log m: P = 0.95 at m = 0.84
+    n = 400
+    k = rng.binomial(n, 1 / (1 + np.exp(-(a + b * np.log(mags)))))
+    cells = pd.DataFrame({"fault_sensor": 1, "fault_type": "bias", "magnitude": mags, "detected": k, "n": n})
+    m = dec.minimum_detectable(cells, target=0.95, n_boot=400).iloc[0]
+    true = math.exp((math.log(0.95 / 0.05) - a) / b)
+    assert m["status"] == "fitted" and abs(m["mdf"] - true) < 0.05 * true
+    assert m["mdf_lo"] < true < m["mdf_hi"] and m["mdf_lo"] < m["mdf"] < m["mdf_hi"]
+    assert m["fit_p"] > 0.01 and m["cells_used"] == 8
+    none = dec.minimum_detectable(cells.assign(detected=0)).iloc[0]
+    assert math.isnan(none["mdf"]) and none["status"] == "never detected"
 
 
-def test_minimum_detectable_ignores_cells_without_valid_realizations():
-    # 0.3 and 0.4: every realization diverged (n = 0); their vacuous [0, 1] interval must not count
-    cells = pd.DataFrame({"fault_sensor": 0, "fault_type": "bias", "magnitude": [0.1, 0.2, 0.3, 0.4],
-                          "detected": [0, 40, 0, 0], "n": [100, 100, 0, 0]})
+def test_minimum_detectable_one_noisy_top_cell_does_not_void_it():
+    # the grid version required the observed rate >= target at every larger magnitude: one cell at the
+    # largest magnitude below the target (a noisy 93/100) voided the MDF entirely
+    cells = pd.DataFrame({"fault_sensor": 0, "fault_type": "bias", "magnitude": [0.2, 0.4, 0.6, 0.8, 1.0],
+                          "detected": [2, 30, 90, 99, 93], "n": 100})
     m = dec.minimum_detectable(cells, target=0.95).iloc[0]
-    assert math.isnan(m["mdf"]) and math.isnan(m["mdf_lo"]) and math.isnan(m["mdf_hi"])
-    ok = dec.minimum_detectable(cells.assign(detected=[0, 100, 100, 100], n=100), target=0.95).iloc[0]
-    assert ok["mdf"] == 0.2  # the same grid with valid cells does reach the target
+    assert m["status"] == "fitted" and 0.5 < m["mdf"] < 1.0, m["mdf"]
+    assert math.isnan(m["grid_mdf"])  # the old reading, kept only as a labelled grid column
+
+
+def test_minimum_detectable_ignores_cells_with_too_few_flights_and_splits_signs():
+    # 0.3 and 0.4: every realization diverged (n = 0), 0.5 has 2 valid flights: none of them may count
+    cells = pd.DataFrame({"fault_sensor": 0, "fault_type": "bias", "magnitude": [0.1, 0.2, 0.3, 0.4, 0.5],
+                          "detected": [0, 40, 0, 0, 2], "n": [100, 100, 0, 0, 2]})
+    m = dec.minimum_detectable(cells, target=0.95, min_n=52).iloc[0]
+    assert math.isnan(m["mdf"]) and m["status"] == "above grid" and m["cells_used"] == 2
+    assert "0.3 (0 evaluable)" in m["excluded"] and "0.5 (2 evaluable)" in m["excluded"]
+    both = pd.concat([cells.assign(detected=[0, 50, 100, 100, 100], n=100),
+                      cells.assign(magnitude=-cells["magnitude"], detected=[0, 10, 60, 97, 100], n=100)])
+    r = dec.minimum_detectable(both, target=0.95, min_n=52)
+    assert sorted(r["sign"]) == [-1, 1]
+    pos, neg = r[r["sign"] > 0].iloc[0], r[r["sign"] < 0].iloc[0]
+    assert pos["mdf"] < 0.3 < neg["mdf"] <= 0.5  # a merged |m| curve would mix the two
 
 
 def test_roc_equal_windows_gives_chance_auc():

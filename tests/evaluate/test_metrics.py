@@ -7,7 +7,7 @@ import pytest
 from scipy import stats as st
 
 from lpvjax.evaluate import metrics
-from lpvjax.evaluate.isolation import NONE, UNKNOWN
+from lpvjax.evaluate.isolation import NONE, PRE_ALARMED, UNKNOWN
 
 
 def _decided():
@@ -51,12 +51,14 @@ def test_rates_counts_and_intervals():
     assert (fa["count"], fa["n"]) == (3, 38)
     assert fa["lo"] == pytest.approx(st.beta.ppf(0.05, 3, 36)) and fa["hi"] == pytest.approx(st.beta.ppf(0.95, 4, 35))
     # per hour: 3 events over 38 flights x 55 s; Garwood bounds from chi2
-    ph = _get(m, "false_alarm_per_hour", **free)
+    ph = _get(m, "false_alarm_flights_per_hour", **free)
     hours = 38 * 55 / 3600
     assert ph["n"] == pytest.approx(hours) and ph["value"] == pytest.approx(3 / hours)
     assert ph["hi"] == pytest.approx(st.chi2.ppf(0.95, 8) / 2 / hours)
     # the faulty cell: exposure is onset - eval_start = 15 s for each of 29 valid flights
-    assert _get(m, "false_alarm_per_hour", **faulty)["n"] == pytest.approx(29 * 15 / 3600)
+    assert _get(m, "false_alarm_flights_per_hour", **faulty)["n"] == pytest.approx(29 * 15 / 3600)
+    div = _get(m, "diverged_rate", **free)  # loss of control: diverged / all flights of the cell
+    assert (div["count"], div["n"]) == (2, 40) and div["lo"] < 0.05 < div["hi"]
     dr = _get(m, "detection_rate", **faulty)
     assert (dr["count"], dr["n"]) == (24, 29)  # the nonfinite (undetected) one excluded
     assert _get(m, "missed_detection_rate", **faulty)["count"] == 5
@@ -91,9 +93,11 @@ def test_confusion_and_wide():
     get = lambda tr, de: int(c[(c["true"] == tr) & (c["decided"] == de)]["count"].iloc[0])
     assert get(1, 1) == 20 and get(1, UNKNOWN) == 3 and get(1, 2) == 1 and get(1, NONE) == 5
     assert get(-1, NONE) == 38 and get(1, 0) == 0
-    assert c["count"].sum() == 38 + 29
+    assert get(-1, metrics.LOST) == 2 and get(1, metrics.LOST) == 1  # diverged / non-finite flights: own column
+    assert c["count"].sum() == 40 + 30
     w = metrics.confusion_wide(c, labels=["x", "y", "z", "psi"])
-    assert w.loc["y", "y"] == 20 and w.loc["fault-free", "none"] == 38 and list(w.columns)[-2:] == ["none", "unknown"]
+    assert w.loc["y", "y"] == 20 and w.loc["fault-free", "none"] == 38
+    assert list(w.columns)[-4:] == ["none", "unknown", "pre-alarmed", "diverged"] and w.loc["y", "diverged"] == 1
     m = metrics.cell_metrics(t, n_boot=200)
     wd = metrics.wide(m, metrics.DEFAULT_BY)
     assert len(wd) == 2 and {"detection_rate", "detection_rate_lo", "detection_rate_hi"} <= set(wd.columns)
@@ -117,3 +121,33 @@ def test_far_claim_only_on_fault_free_cells():
     fa = c[c["claim"].str.startswith("false_alarm")]
     assert list(fa["fault_sensor"]) == [-1]  # ... but only the fault-free cell carries the claim
     assert fa["estimate"].iloc[0] == pytest.approx(3 / 38)
+
+
+def test_pre_alarmed_flights_are_their_own_category():
+    t = _decided()
+    t["pre_alarmed"] = (t["fault_sensor"] >= 0) & t["false_alarm"]    # flight 0: false alarm before onset
+    t.loc[t["pre_alarmed"], "isolated"] = PRE_ALARMED
+    m = metrics.cell_metrics(t, n_boot=100)
+    assert _get(m, "n_pre_alarmed", fault_sensor=1)["value"] == 1
+    dr = _get(m, "detection_rate", fault_sensor=1)
+    assert (dr["count"], dr["n"]) == (23, 28)  # neither a detection nor a miss
+    iso = {k: _get(m, k, fault_sensor=1)["count"] for k in ("isolation_accuracy", "unknown_rate", "misisolation_rate")}
+    assert sum(iso.values()) == dr["count"]   # correct + unknown + mis-isolated = detected
+    c = metrics.confusion(t, by=(), n_sensors=4)
+    assert int(c[(c["true"] == 1) & (c["decided"] == PRE_ALARMED)]["count"].iloc[0]) == 1
+
+
+def test_claims_add_up_to_the_cells():
+    t = _decided()
+    lost = t[t["fault_sensor"] == 1].assign(magnitude=2.0, status="diverged")   # a cell where every flight diverged
+    few = t[t["fault_sensor"] == 1].assign(magnitude=3.0)
+    few.loc[few.index[3:], "status"] = "diverged"                                 # 3 valid flights of 30
+    m = metrics.cell_metrics(pd.concat([t, lost, few], ignore_index=True), n_boot=100)
+    c = metrics.claims(m, metrics.DEFAULT_BY, detection_target=0.8, far_target=0.05)
+    assert len(c) == 4 == len(m[m["metric"] == "n_total"])  # every cell once, the diverged ones included
+    v = c.set_index("magnitude")["verdict"]
+    assert v[2.0] == "too few valid flights" and v[3.0] == "too few valid flights"
+    assert c.set_index("magnitude").loc[2.0, "n_diverged"] == 30
+    fixed = metrics.claims(m, metrics.DEFAULT_BY, detection_target=0.8, far_target=None)
+    assert fixed.set_index("fault_sensor").loc[-1, "verdict"] == "no claim"
+    assert metrics.claim_min_n(0.95) == 52

@@ -22,13 +22,45 @@ def _check_png(path):
     assert w > 200 and h > 100, (path, im.size)
 
 
+LABELS: dict = {}  # figure name -> [(xlabel, ylabel, title) per axes], recorded as the figures are saved
+
+
 @pytest.fixture(scope="module")
 def paper_run(default_design, tmp_path_factory):
-    from lpvjax.evaluate.paper import reproduce
+    from lpvjax.evaluate import paper
+
+    real = paper.save_figure
+
+    def record(fig, stem, **kw):
+        LABELS[stem.name] = [(ax.get_xlabel(), ax.get_ylabel(), ax.get_title()) for ax in fig.axes]
+        return real(fig, stem, **kw)
 
     out = tmp_path_factory.mktemp("paper")
-    sig = reproduce(default_design, out, seed=0, horizon=HORIZON, tune_n=TUNE_N)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(paper, "save_figure", record)
+        sig = paper.reproduce(default_design, out, seed=0, horizon=HORIZON, tune_n=TUNE_N, design_path="the/design")
     return out, sig
+
+
+def test_paper_axes_labelled_with_time_units_and_sensor_names(paper_run, default_design):
+    sensors = list(default_design.sensors)
+    for name in ("fig5", "fig6", "fig7", "fig8"):
+        axes = LABELS[name]
+        assert any(x == "t (s)" for x, _, _ in axes), name        # the time axis, with its unit
+        assert all(y for _, y, _ in axes), name                   # every panel says what it shows
+    assert all("(m)" in y or "(rad)" in y for _, y, _ in LABELS["fig6"])
+    assert [y for _, y, _ in LABELS["fig5"]][:4] == ["m", "m", "m", "rad"]
+    ys = [y for _, y, _ in LABELS["fig7"]]
+    assert ys[:len(sensors)] == [f"‖r¬{s}‖/τ(r¬{s})" for s in sensors]  # residuals named by the excluded sensor
+    assert "r1" not in " ".join(ys) and "r0" not in " ".join(ys)
+
+
+def test_paper_records_its_run(paper_run, default_design):
+    out, sig = paper_run
+    run = json.loads((out / "run.json").read_text())
+    assert run["command"] == "paper" and run["seed"] == 0 and run["horizon"] == HORIZON
+    assert run["design"] == "the/design" and run["design_hash"] == default_design.hash
+    assert "lpvjax" in run["versions"] and run["thresholds"] == pytest.approx(sig["thresholds"])
 
 
 def test_paper_figures_and_signature_files(paper_run, default_design):

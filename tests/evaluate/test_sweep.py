@@ -1,5 +1,6 @@
 """Sweep spec validation, resume after interrupt, stale-point protection (fake simulator)."""
 
+import dataclasses
 import tomllib
 
 import numpy as np
@@ -223,7 +224,16 @@ def test_real_sweep_interrupt_resume_matches_uninterrupted(tmp_path, monkeypatch
     assert main(args + ["--out", str(full)]) == 0
     total = len(list((full / "points").glob("*.parquet")))
     assert total == 3  # two magnitudes on y + the fault-free counterpart
-    capsys.readouterr()
+    import re
+    from pathlib import Path
+
+    said = capsys.readouterr().out
+    report = (full / "report.md").read_text()
+    # one wall time: the CLI prints the report's
+    wall = re.search(r"wall time (\d+) s", said).group(1)
+    assert f"wall time {wall} s" in report
+    # the design actually used, with its path and full hash
+    assert str(Path(design_dir).resolve()) in report and default_design.hash in report
 
     out = tmp_path / "resumed"
     calls = _interrupt_after(monkeypatch, 1, KeyboardInterrupt())
@@ -282,3 +292,76 @@ def test_real_sweep_failing_run_keeps_previous_outputs(tmp_path, monkeypatch, ca
     _interrupt_after(monkeypatch, 0, KeyboardInterrupt())
     assert main(args + ["--n", "10"]) == 130
     assert {f: (out / f).read_bytes() for f in files} == before
+
+
+# ------------------------------------------------------------------ the report hides nothing (fake simulator)
+
+REPORT_SPEC = SPEC.replace("magnitude = [0.1, 0.3, 1.0]", "magnitude = [-0.5, 0.5, 1.0]").replace(
+    'sensor = ["x", 2]', 'sensor = ["x", "psi"]')
+
+
+def _report_runner(design, point, n, seed, thresholds, scenario):
+    """Fake flights where the sign matters, x faults look like y faults, and psi at 1.0 mostly diverges."""
+    gain = 6.0 if point.magnitude > 0 else 1.5
+    swapped = point.fault_sensor == 0
+    if swapped:  # every residual but r¬y responds: the signature of a y fault
+        point = dataclasses.replace(point, fault_sensor=1)
+    res = fake_runner(design, point, n, seed, thresholds, scenario, gain=gain)
+    if swapped:
+        res.table["fault_sensor"] = 0
+    if point.fault_sensor == 3 and point.magnitude == 1.0:
+        res.table.loc[res.table.index[2:], "status"] = "diverged"  # 38 of 40 flights lose control
+    return res
+
+
+def test_report_shows_divergence_signs_units_and_adds_up(tmp_path):
+    run = _run(tmp_path, _spec(REPORT_SPEC), runner=_report_runner)
+    text = (tmp_path / "report.md").read_text()
+    rows = {ln.split("|")[1].strip() + " " + ln.split("|")[2].strip(): ln for ln in text.splitlines()
+            if ln.startswith("| x |") or ln.startswith("| psi |")}
+    # signed magnitudes stay apart, with their units (m for x, rad for psi)
+    assert "x -0.5 m" in rows and "x 0.5 m" in rows and "psi -0.5 rad" in rows and "psi 0.5 rad" in rows
+    m = run.metrics
+    dr = m[(m.metric == "detection_rate") & (m.fault_sensor == 3)].set_index("magnitude")["value"]
+    assert dr[-0.5] < dr[0.5]
+    # 2 valid flights of 40 are not a rate: n/a, the diverged share instead, and no MDF rests on the cell
+    det_row = [ln for ln in text.splitlines() if ln.startswith("| psi | 1 rad |")][0]
+    assert "n/a (2 evaluable)" in det_row and "38 = 95.0 %" in det_row and "100.0 %" not in det_row
+    mdf = pd.read_csv(tmp_path / "mdf.csv")
+    psi_pos = mdf[(mdf.sensor == "psi") & (mdf.sign == 1)].iloc[0]
+    assert "1 (2 evaluable)" in psi_pos["excluded"] and psi_pos["cells_used"] == 1
+    summary = pd.read_csv(tmp_path / "summary.csv")
+    lost = summary[(summary.fault_sensor == 3) & (summary.magnitude == 1.0)].iloc[0]
+    assert not lost["enough_valid"] and np.isnan(lost["detection_rate"]) and lost["diverged_rate"] == 0.95
+    # the claim verdicts add up to the cells, the diverged cell included
+    claims = pd.read_csv(tmp_path / "claims.csv")
+    assert len(claims) == len(m[m.metric == "n_total"]) == 7
+    assert claims.set_index(["fault_sensor", "magnitude"]).loc[(3, 1.0), "verdict"] == "too few valid flights"
+    assert "7 cells: " in text
+    # mis-isolations have their own column and the systematic x -> y swap is spelled out
+    assert "| mis-isolated |" in text and "Systematic mis-isolations" in text and "as **y**" in text
+    # false alarms per flight-hour with an interval, labelled as flights (not alarm events)
+    assert "flights with a false alarm per flight-hour" in text
+    fa_row = [ln for ln in text.splitlines() if " h |" in ln][0]
+    assert "[" in fa_row
+    # residuals named by the sensor they exclude; the design named with its hash
+    assert "r¬x" in text and "r0" not in text and "fake-design-A" in text
+
+
+def test_one_wall_time(tmp_path, monkeypatch):
+    import time
+
+    from lpvjax.evaluate import sweep as sweep_module
+
+    seen = []
+    real = sweep_module.write_sweep_outputs
+
+    def slow(run, sensors):
+        seen.append(run.wall_seconds)
+        time.sleep(1.1)  # writing the report takes time: it must not change the stated wall time
+        return real(run, sensors)
+
+    monkeypatch.setattr(sweep_module, "write_sweep_outputs", slow)
+    r = _run(tmp_path, _spec())
+    assert r.wall_seconds == seen[0]
+    assert f"wall time {r.wall_seconds:.0f} s" in (tmp_path / "report.md").read_text()

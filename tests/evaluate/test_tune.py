@@ -25,6 +25,20 @@ def test_tune_fake_payload_and_roundtrip(tmp_path):
     assert np.allclose(back["thresholds"], pay["thresholds"])
 
 
+def test_tune_records_a_calibration_curve():
+    # the held-out check at several targets (thresholds re-tuned on the same tuning flights): more than one
+    # point for the calibration figure, the operating target among them
+    pay = tune(FakeDesign(), 800, 0, 0.05, runner=fake_runner, scenario={"horizon": 30.0, "eval_start": 2.0})
+    cal = pay["calibration"]
+    targets = [c["target"] for c in cal]
+    assert len(cal) >= 3 and 0.05 in targets and targets == sorted(targets)
+    at = cal[targets.index(0.05)]
+    assert (at["false_alarms"], at["n"]) == (pay["validation"]["false_alarms"], pay["validation"]["n"])
+    assert all(c["lo"] <= c["far"] <= c["hi"] for c in cal)
+    fars = [c["far"] for c in cal]
+    assert fars == sorted(fars)  # a higher target: lower thresholds, more false alarms on the same flights
+
+
 def test_tune_errors_before_simulating(tmp_path):
     calls = []
     runner = lambda *a, **k: calls.append(1) or fake_runner(*a, **k)
