@@ -54,7 +54,8 @@ _T = {
 }
 SCHEMA: dict[str, dict[str, str]] = {
     "sweep": {"name": "str", "description": "str", "n": "int", "seed": "int", "level": "num", "method": "str",
-              "window": "num", "detection_target": "num", "rules": "strs"},
+              "window": "num", "detection_target": "num", "rules": "strs",
+              "after_end": "num"},
     "design": {"path": "str", "paths": "strs"},
     "thresholds": {"file": "str", "far": "num", "correction": "str", "confidence": "num", "tune_n": "int",
                    "tune_seed": "int", "validate_n": "int", "scales": "nums"},
@@ -81,6 +82,7 @@ class SweepSpec:
     window: float = 2.0
     rules: tuple[str, ...] = ("directional", "earliest", "window")
     detection_target: float = 0.95
+    after_end: float = 0.0
     designs: tuple[str | None, ...] = (None,)
     threshold_file: str | None = None
     far: float = 0.01
@@ -192,7 +194,7 @@ def parse_spec(data: dict, text: str = "", source: str = "<spec>") -> SweepSpec:
             raise err("sweep", "rules", f"a non-empty list of distinct rules from {', '.join(RULES)}, got "
                       f"{sw['rules']!r}")
         kw["rules"] = tuple(sw["rules"])
-    for k in ("name", "description", "n", "seed", "level", "method", "window", "detection_target"):
+    for k in ("name", "description", "n", "seed", "level", "method", "window", "detection_target", "after_end"):
         if k in sw:
             kw[k] = sw[k]
     if kw.get("n", 1) < 1:
@@ -204,6 +206,8 @@ def parse_spec(data: dict, text: str = "", source: str = "<spec>") -> SweepSpec:
         raise err("sweep", "method", f"use 'wilson' or 'clopper-pearson', got {kw['method']!r}")
     if "window" in kw and not (kw["window"] >= 0 and math.isfinite(kw["window"])):
         raise err("sweep", "window", f"must be a finite number >= 0 s, got {kw['window']}")
+    if "after_end" in kw and not (kw["after_end"] >= 0 and math.isfinite(kw["after_end"])):
+        raise err("sweep", "after_end", f"must be a finite number >= 0 s, got {kw['after_end']}")
     if "path" in de and "paths" in de:
         raise err("design", "paths", "give either path or paths, not both")
     if "paths" in de:
