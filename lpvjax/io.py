@@ -1,8 +1,13 @@
-"""Atomic file writes and run metadata shared by every command.
+"""Atomic file writes, consistent sets of files, and run metadata shared by every command.
 
 A result already on disk is never left half-written: each writer writes a
-temporary file in the same folder, fsyncs it and renames it into place
-(``os.replace`` is atomic on POSIX).
+temporary file ``.<name>.<random>.tmp`` in the same folder, fsyncs it and
+renames it into place (``os.replace`` is atomic on POSIX).  A process killed
+mid-write leaves such a temporary file behind; :func:`clean_stale_temps`
+removes them on the next run of the folder.  Files that only make sense
+together (a sweep's tables, figures and report) are written as one set by
+:func:`output_set`: into a staging folder first, then renamed into place,
+with a ``manifest.json`` naming the hash of every file written last.
 """
 
 from __future__ import annotations
@@ -13,6 +18,8 @@ import io
 import json
 import os
 import platform
+import re
+import shutil
 import tempfile
 from pathlib import Path
 from typing import Any, Iterator
@@ -86,6 +93,112 @@ def atomic_write_table(path: str | os.PathLike, df, fmt: str | None = None) -> N
             df.to_csv(tmp, index=False)
         else:
             df.to_parquet(tmp, index=False)
+
+
+#: The temporary names of :func:`_atomic_path` (``tempfile.mkstemp``'s 8 random characters).
+TEMP_NAME = re.compile(r"^\..+\.[A-Za-z0-9_]{8}\.tmp$")
+
+
+def clean_stale_temps(folder: str | os.PathLike, depth: int = 1) -> list[Path]:
+    """Remove the temporary files that killed atomic writes left in ``folder`` (and ``depth`` levels below).
+
+    Only names of the atomic writer's pattern ``.<name>.<random>.tmp`` are touched (and leftover
+    ``.staging-*`` folders without a complete manifest, see :func:`output_set`).
+
+    Returns
+    -------
+    list of Path
+        What was removed.
+    """
+    folder = Path(folder)
+    removed: list[Path] = []
+    if not folder.is_dir():
+        return removed
+    for entry in folder.iterdir():
+        if entry.is_file() and TEMP_NAME.match(entry.name):
+            entry.unlink(missing_ok=True)
+            removed.append(entry)
+        elif entry.is_dir() and not entry.is_symlink() and depth > 0 and not entry.name.startswith(".staging-"):
+            removed += clean_stale_temps(entry, depth - 1)
+    return removed
+
+
+MANIFEST = "manifest.json"
+_STAGING = ".staging-"
+
+
+def _publish(staging: Path, out: Path) -> None:
+    """Move every file of a complete staging folder into ``out`` (manifest last), then remove the folder."""
+    man = json.loads((staging / MANIFEST).read_text())
+    for rel in man["files"]:
+        src, dst = staging / rel, out / rel
+        if src.exists():  # absent: already moved by an interrupted publish
+            dst.parent.mkdir(parents=True, exist_ok=True)
+            os.replace(src, dst)
+    os.replace(staging / MANIFEST, out / MANIFEST)
+    shutil.rmtree(staging, ignore_errors=True)
+
+
+def recover_output_sets(out: str | os.PathLike) -> list[str]:
+    """Finish or discard the staging folders an interrupted :func:`output_set` left in ``out``.
+
+    A staging folder whose manifest was written holds a complete set: its publication is completed.
+    Without a manifest the set was incomplete: the folder is removed (the previous set, untouched,
+    stays in place).
+
+    Returns
+    -------
+    list of str
+        ``"completed <name>"`` / ``"discarded <name>"`` for each staging folder found.
+    """
+    out = Path(out)
+    done: list[str] = []
+    if not out.is_dir():
+        return done
+    for st in sorted(out.glob(f"{_STAGING}*")):
+        if not st.is_dir():
+            continue
+        if (st / MANIFEST).exists():
+            _publish(st, out)
+            done.append(f"completed {st.name}")
+        else:
+            shutil.rmtree(st, ignore_errors=True)
+            done.append(f"discarded {st.name}")
+    return done
+
+
+@contextlib.contextmanager
+def output_set(out: str | os.PathLike, meta: dict | None = None) -> Iterator[Path]:
+    """Write a set of files that must stay consistent with each other.
+
+    Yields a staging folder ``out/.staging-<id>/``; the caller writes every file of the set there (in
+    subfolders as needed).  When the block ends without an error, ``manifest.json`` (the SHA-256 of
+    every file, and ``meta``) is written into the staging folder, each file is renamed into ``out``
+    with ``os.replace`` and the manifest is renamed last.  An error or an interruption before the
+    manifest leaves the previous set in ``out`` untouched (the staging folder is removed); one during
+    the renames is completed by :func:`recover_output_sets` on the next run.  ``out/manifest.json``
+    therefore always describes a complete set (:func:`check_manifest`).
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    recover_output_sets(out)
+    staging = Path(tempfile.mkdtemp(prefix=_STAGING, dir=out))
+    try:
+        yield staging
+        files = sorted(p.relative_to(staging).as_posix() for p in staging.rglob("*") if p.is_file())
+        man = {"files": {f: file_sha256(staging / f) for f in files}, **(meta or {})}
+        atomic_write_json(staging / MANIFEST, man)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    _publish(staging, out)
+
+
+def check_manifest(out: str | os.PathLike) -> list[str]:
+    """Files of ``out/manifest.json`` that are missing or differ from their recorded hash (empty: consistent)."""
+    out = Path(out)
+    man = json.loads((out / MANIFEST).read_text())
+    return [f for f, h in man["files"].items() if not (out / f).is_file() or file_sha256(out / f) != h]
 
 
 def file_sha256(path: str | os.PathLike) -> str:

@@ -1,20 +1,30 @@
-"""One progress reporter for every long loop (chunks of a simulation, points of a sweep).
+"""One progress reporter for every long loop (flights of a simulation, points of a sweep, LMI stages).
 
-On a terminal it redraws one line (``\\r``); otherwise it prints a line per update, so logs stay
-line-based.  The rate and ETA exclude the time spent compiling (``exclude``), which is reported apart.
+Built on ``tqdm``: on a terminal it draws one bar that tqdm redraws in place (at most every
+``mininterval`` seconds); otherwise it prints a plain line per update (at most one every ``mininterval``
+seconds, and always the last one), so logs stay line-based.  The rate and the ETA are this module's own:
+they count only the units computed in this run (not those reused from disk) over the time spent
+computing them, which excludes the time spent compiling (``exclude``); tqdm's own rate would count both.
 """
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import sys
 import time
-from typing import TextIO
+from typing import Callable, Iterator, NamedTuple, TextIO
 
-__all__ = ["Progress"]
+from tqdm import tqdm
+
+__all__ = ["Progress", "reporting", "ambient"]
+
+#: Seconds between two redraws on a terminal, or two printed lines otherwise (the last one always prints).
+MININTERVAL = 0.5
 
 
 class Progress:
-    """Progress over ``total`` units (realizations, points).
+    """Progress over ``total`` units (realizations, points, LMI stages).
 
     Parameters
     ----------
@@ -23,19 +33,48 @@ class Progress:
     unit : str
         Name of a unit, e.g. ``"realizations"``.
     enabled : bool
-        ``False``: silent.
+        ``False``: silent (``--quiet``).
     stream : file, optional
         Default ``sys.stderr``.
+
+    Attributes
+    ----------
+    done : int
+        Units finished (computed or reused).
+    computed : int
+        Units computed in this run (the rate's numerator).
+    excluded : float
+        Seconds not counted in the rate (compilation).
     """
 
     def __init__(self, total: int, unit: str, enabled: bool = True, stream: TextIO | None = None):
         self.total, self.unit, self.enabled = int(total), unit, bool(enabled)
         self.stream = stream or sys.stderr
-        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
         self.t0 = time.perf_counter()
-        self.done = 0          # units finished (computed or reused)
-        self.computed = 0      # units computed in this run (the rate's numerator)
-        self.excluded = 0.0    # seconds not counted in the rate (compilation)
+        self.done = 0
+        self.computed = 0
+        self.excluded = 0.0
+        self._last_line = -float("inf")
+        self._bar = None
+        if self.enabled and self.tty:
+            self._bar = tqdm(total=self.total, unit=f" {unit}", file=self.stream, mininterval=MININTERVAL,
+                             dynamic_ncols=True, leave=True,
+                             bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt}{unit} [{elapsed}{postfix}]")
+
+    def rate(self) -> float:
+        """Computed units per second of computing (compile time and reused units excluded); 0 before any."""
+        busy = max(time.perf_counter() - self.t0 - self.excluded, 1e-9)
+        return self.computed / busy if self.computed else 0.0
+
+    def eta(self) -> float | None:
+        """Seconds left at :meth:`rate` (``None`` while unknown)."""
+        r = self.rate()
+        return (self.total - self.done) / r if r > 0 else None
+
+    def _eta_text(self) -> str:
+        eta = self.eta()
+        return f"eta {eta:4.0f} s" if eta is not None else "eta   ? s"
 
     def update(self, units: int, computed: bool = True, exclude: float = 0.0, label: str = "") -> None:
         """Record ``units`` finished (``computed``: in this run, not reused), ``exclude`` s of compile time."""
@@ -44,16 +83,83 @@ class Progress:
         self.excluded += float(exclude)
         if not self.enabled:
             return
-        el = time.perf_counter() - self.t0
-        busy = max(el - self.excluded, 1e-9)
-        rate = self.computed / busy if self.computed else 0.0
-        left = self.total - self.done
-        eta = f"eta {left / rate:4.0f} s" if rate > 0 else "eta   ? s"
+        rate = f"{self.rate():.3g}/s"
+        tail = f"  {label[:40]}" if label else ""
+        if self._bar is not None:
+            self._bar.set_postfix_str(f", {rate}, {self._eta_text()}{tail}", refresh=False)
+            self._bar.update(int(units))
+            if self.done >= self.total:
+                self.close()
+            return
+        now = time.perf_counter()
+        if self.done < self.total and now - self._last_line < MININTERVAL:
+            return
+        self._last_line = now
         w = 24
-        fill = int(w * self.done / max(self.total, 1))
-        msg = (f"[{'#' * fill}{'.' * (w - fill)}] {self.done}/{self.total} {self.unit}, {rate:.3g}/s, "
-               f"{el:.0f} s, {eta}" + (f"  {label[:40]}" if label else ""))
-        self.stream.write(("\r" + msg) if self.tty else (msg + "\n"))
-        if self.tty and self.done >= self.total:
-            self.stream.write("\n")
+        fill = int(w * min(self.done, self.total) / max(self.total, 1))
+        self.stream.write(f"[{'#' * fill}{'.' * (w - fill)}] {self.done}/{self.total} {self.unit}, {rate}, "
+                          f"{now - self.t0:.0f} s, {self._eta_text()}{tail}\n")
         self.stream.flush()
+
+    def write(self, message: str) -> None:
+        """Print a line without breaking the bar (silent when disabled)."""
+        if not self.enabled:
+            return
+        if self._bar is not None:
+            self._bar.write(message, file=self.stream)
+        else:
+            self.stream.write(message + "\n")
+            self.stream.flush()
+
+    def wrap(self, log: Callable[[str], None]) -> Callable[[str], None]:
+        """``log`` made safe to call while the bar is drawn (tqdm clears it, ``log`` prints, it is redrawn)."""
+        def safe(message: str) -> None:
+            if self._bar is None:
+                log(message)
+            else:
+                with tqdm.external_write_mode(file=self.stream):
+                    log(message)
+
+        return safe
+
+    def close(self) -> None:
+        """End the bar (idempotent)."""
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
+
+    def __enter__(self) -> "Progress":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class Ambient(NamedTuple):
+    """What simulations started without their own ``progress`` / ``log`` report to (see :func:`reporting`)."""
+
+    progress: Progress | None = None
+    log: Callable[[str], None] | None = None
+
+
+_AMBIENT: contextvars.ContextVar[Ambient] = contextvars.ContextVar("lpvjax_reporting", default=Ambient())
+
+
+@contextlib.contextmanager
+def reporting(progress: Progress | None = None, log: Callable[[str], None] | None = None) -> Iterator[None]:
+    """Within the block, a simulation started without its own ``progress`` or ``log`` uses these.
+
+    So a bar over the flights of several simulations (threshold tuning, validation) and the
+    "compiling ..." lines reach the simulator through code that only passes a runner's six arguments
+    (:class:`lpvjax.evaluate.points.Runner`, which the tests replace with fake simulators).
+    """
+    token = _AMBIENT.set(Ambient(progress, log))
+    try:
+        yield
+    finally:
+        _AMBIENT.reset(token)
+
+
+def ambient() -> Ambient:
+    """The innermost :func:`reporting` settings (both ``None`` outside any)."""
+    return _AMBIENT.get()

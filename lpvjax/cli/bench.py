@@ -3,37 +3,39 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
-from ..errors import ConfigError
+from .common import add_compute_options, add_quiet, check_output, nonneg_float, positive_float, positive_int, say_for
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--design", default=None, help="design folder (default: synthesize the default design)")
-    p.add_argument("--n", type=int, default=2048, help="JAX realizations (default 2048)")
-    p.add_argument("--horizon", type=float, default=60.0, help="horizon in s (default 60)")
-    p.add_argument("--chunk", type=int, default=None, help="realizations per compiled call (default n)")
-    p.add_argument("--numpy-n", type=int, default=256, help="NumPy realizations (default 256)")
-    p.add_argument("--dtype", choices=("float64", "float32"), default="float64")
-    p.add_argument("--layout", choices=("fused", "blocks"), default="fused")
-    p.add_argument("--devices", type=int, default=1,
-                   help="split chunks over this many host devices with pmap (sets XLA_FLAGS before JAX starts)")
-    p.add_argument("--repeat", type=int, default=2)
+    p.add_argument("--design", default=None,
+                   help="design folder (default: ./design, synthesized there once if absent)")
+    p.add_argument("--n", type=positive_int, default=2048, help="JAX realizations (default: %(default)s)")
+    p.add_argument("--horizon", type=positive_float, default=60.0,
+                   help="flight length in seconds (default: %(default)s)")
+    p.add_argument("--eval-start", type=nonneg_float, default=None,
+                   help="start of the evaluation window in seconds, below --horizon (default: the fault-free "
+                        "scenario's, 10)")
+    p.add_argument("--chunk", type=positive_int, default=None,
+                   help="realizations per compiled call (default: --n)")
+    p.add_argument("--numpy-n", type=positive_int, default=256,
+                   help="NumPy realizations, timed on at most 6 s and scaled (default: %(default)s)")
+    add_compute_options(p)
+    p.add_argument("--repeat", type=positive_int, default=2,
+                   help="timed repetitions of the JAX batch; the best counts (default: %(default)s)")
+    add_quiet(p)
 
 
 def run(args: argparse.Namespace) -> int:
-
-    if args.n < 1 or args.numpy_n < 1 or args.devices < 1 or args.repeat < 1:
-        raise ConfigError("--n, --numpy-n, --devices and --repeat must be >= 1")
+    from ..design.file import DEFAULT_DESIGN_DIR, resolve_design
+    from ..sim import load_scenario
     from ..sim.bench import run_bench
 
-    if args.design:
-        from ..design.file import load_design
-
-        design = load_design(args.design)
-    else:
-        from ..design import DesignConfig, synthesize
-
-        design = synthesize(DesignConfig())
+    load_scenario("fault-free").replace(horizon=args.horizon, eval_start=args.eval_start)  # errors before work
+    if args.design is None and not (Path(DEFAULT_DESIGN_DIR) / "design.npz").exists():
+        check_output(DEFAULT_DESIGN_DIR, "dir", option="the default design folder")
+    design = resolve_design(args.design, DEFAULT_DESIGN_DIR, say_for(args), progress=not args.quiet)
     run_bench(design, n=args.n, horizon=args.horizon, numpy_n=args.numpy_n, chunk=args.chunk, dtype=args.dtype,
-              layout=args.layout, devices=args.devices, repeat=args.repeat)
+              layout=args.layout, devices=args.devices, repeat=args.repeat, eval_start=args.eval_start)
     return 0

@@ -1,144 +1,38 @@
-"""``lpvjax compare A B``: paired comparison of two runs on the same seeds.
-
-A and B are sweep folders (``points/``) or simulate folders
-(``realizations.parquet`` + ``alarms.npz``).  Cells are matched on fault
-type, sensor, magnitude and onset; realizations on their index (the same
-seeds).  Detections: McNemar.  Delays: paired, with misses *censored*: a missed
-flight's delay is set past the end of its detection interval (``+inf``: slower
-than any detection), and the censored delays are compared by a Wilcoxon
-signed-rank test (exact or Monte Carlo sign flips of the signed ranks,
-:func:`lpvjax.evaluate.stats.sign_flip_test`), so a design that misses more
-cannot look faster.  Pairs where either flight diverged or was pre-alarmed
-(a false alarm before onset) are left out and counted.
-"""
+"""``lpvjax compare A B``: paired comparison of two runs on the same seeds (:mod:`lpvjax.evaluate.compare`)."""
 
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
-import numpy as np
-import pandas as pd
-
-from ..errors import ConfigError
-from ..io import atomic_write_table
-
-KEYS = ["fault_type", "fault_sensor", "magnitude", "onset"]
+from .common import add_quiet, check_output, fraction, nonneg_float, nonneg_int
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("a", help="first run (sweep or simulate output folder)")
-    p.add_argument("b", help="second run")
-    p.add_argument("--window", type=float, default=2.0, help="isolation window for simulate folders (s)")
-    p.add_argument("--level", type=float, default=0.95)
-    p.add_argument("--seed", type=int, default=0, help="bootstrap seed")
-    p.add_argument("--csv", default=None, help="also write the table as CSV")
-
-
-def _load(path: str, window: float) -> pd.DataFrame:
-
-    p = Path(path)
-    if (p / "points").is_dir():
-        files = sorted((p / "points").glob("*.parquet"))
-        if not files:
-            raise ConfigError(f"{p}/points holds no finished points")
-        return pd.concat([pd.read_parquet(f) for f in files], ignore_index=True)
-    if (p / "realizations.parquet").exists():
-        from ..evaluate.isolation import decide
-        from ..sim import load_result
-
-        res = load_result(p)
-        return decide(res, 0, incidence=np.asarray(res.meta["incidence"]), window=window)
-    raise ConfigError(f"{p}: neither a sweep folder (points/) nor a simulate folder (realizations.parquet)")
-
-
-def censored_delays(t: pd.DataFrame) -> np.ndarray:
-    """Detection delays with misses censored at ``+inf`` (slower than any detection)."""
-    d = t["detection_delay"].to_numpy(float)
-    return np.where(t["detected"].to_numpy(bool), d, np.inf)
-
-
-def signed_rank_test(x, y, n_perm: int = 4000, seed: int = 0) -> float:
-    """Two-sided Wilcoxon signed-rank p-value of paired ``x − y`` (``inf`` allowed: censored values).
-
-    Pairs equal on both sides (both censored, or the same delay) carry no sign and are dropped; the
-    ranks of ``|x − y|`` (an infinite difference ranks above every finite one) get the differences'
-    signs, and their mean is tested against 0 by sign flips (exact up to 16 pairs).
-    """
-    from scipy.stats import rankdata
-
-    from ..evaluate import stats
-
-    x, y = np.asarray(x, float), np.asarray(y, float)
-    both_inf = np.isinf(x) & np.isinf(y) & (np.sign(x) == np.sign(y))
-    with np.errstate(invalid="ignore"):
-        d = np.where(both_inf, 0.0, x - y)
-    d = d[d != 0]
-    if d.size < 2:
-        return float("nan")
-    r = rankdata(np.abs(d)) * np.sign(d)
-    return stats.sign_flip_test(r, "mean", n_perm=n_perm, seed=seed)
-
-
-def _median(v: np.ndarray) -> float:
-    return float(np.median(v)) if v.size else float("nan")
-
-
-def compare_tables(a: pd.DataFrame, b: pd.DataFrame, level: float = 0.95, seed: int = 0) -> pd.DataFrame:
-    """Per matched cell: detection rates (McNemar) and censored paired delays (Wilcoxon signed rank).
-
-    Columns: ``n_pairs`` (both flights valid and not pre-alarmed), ``n_excluded`` (pairs left out),
-    ``det_a``, ``det_b``, ``det_diff`` (A − B) with its paired-bootstrap interval ``det_diff_lo`` /
-    ``det_diff_hi`` at ``level``, ``a_only``, ``b_only``, ``mcnemar_p``, ``mcnemar``; ``delay_med_a`` /
-    ``delay_med_b`` (median of the censored delays, s: ``inf`` when half or more were missed),
-    ``delay_diff_med`` (median of the paired differences A − B of the censored delays; negative: A
-    faster), ``delay_p`` (signed-rank p-value) and ``delay_test``.
-    """
-    from ..evaluate import stats
-
-    rows = []
-    # tables from before the pre-alarmed category: no flight is set apart
-    a, b = (t if "pre_alarmed" in t else t.assign(pre_alarmed=False) for t in (a, b))
-    fa, fb = a[a["fault_sensor"] >= 0], b[b["fault_sensor"] >= 0]
-    for key, ga in fa.groupby(KEYS, sort=True):
-        sel = np.ones(len(fb), bool)
-        for k, v in zip(KEYS, key):
-            sel &= (fb[k] == v).to_numpy()
-        gb = fb.loc[sel]
-        if gb.empty:
-            continue
-        m = ga.merge(gb, on="realization", suffixes=("_a", "_b"))
-        keep = (m["status_a"] == "ok") & (m["status_b"] == "ok")
-        keep &= ~(m["pre_alarmed_a"].astype(bool) | m["pre_alarmed_b"].astype(bool))
-        excluded = int((~keep).sum())
-        m = m[keep]
-        if m.empty:
-            continue
-        mc = stats.mcnemar(m["detected_a"], m["detected_b"])
-        dd = m["detected_a"].to_numpy(float) - m["detected_b"].to_numpy(float)
-        est, lo, hi = stats.bootstrap_ci(dd, "mean", level, 2000, seed) if dd.size > 1 else (dd.mean(), np.nan, np.nan)
-        ca = censored_delays(m.rename(columns={"detection_delay_a": "detection_delay", "detected_a": "detected"}))
-        cb = censored_delays(m.rename(columns={"detection_delay_b": "detection_delay", "detected_b": "detected"}))
-        with np.errstate(invalid="ignore"):
-            diff = np.where(np.isinf(ca) & np.isinf(cb), 0.0, ca - cb)
-        rows.append(dict(zip(KEYS, key)) | {
-            "n_pairs": len(m), "n_excluded": excluded,
-            "det_a": m["detected_a"].mean(), "det_b": m["detected_b"].mean(),
-            "det_diff": est, "det_diff_lo": lo, "det_diff_hi": hi,
-            "a_only": mc.b, "b_only": mc.c, "mcnemar_p": mc.pvalue, "mcnemar": mc.method,
-            "delay_med_a": _median(ca), "delay_med_b": _median(cb), "delay_diff_med": _median(diff),
-            "delay_p": signed_rank_test(ca, cb, seed=seed),
-            "delay_test": "Wilcoxon signed rank, misses censored at +inf"})
-    return pd.DataFrame(rows)
+    p.add_argument("a", help="first run: a sweep or simulate output folder")
+    p.add_argument("b", help="second run, on the same seeds")
+    p.add_argument("--window", type=nonneg_float, default=2.0,
+                   help="isolation decision window in seconds, for simulate folders (default: %(default)s)")
+    p.add_argument("--level", type=fraction, default=0.95,
+                   help="confidence level of the bootstrap intervals, in (0, 1) (default: %(default)s)")
+    p.add_argument("--seed", type=nonneg_int, default=0, help="bootstrap seed (default: %(default)s)")
+    p.add_argument("--csv", default=None, help="also write the table to this CSV file (default: none)")
+    p.add_argument("--force", action="store_true", help="overwrite an existing --csv file (default: refuse)")
+    add_quiet(p)
 
 
 def run(args: argparse.Namespace) -> int:
+    import pandas as pd
 
-    t = compare_tables(_load(args.a, args.window), _load(args.b, args.window), args.level, args.seed)
+    from ..errors import ConfigError
+    from ..evaluate.compare import compare_tables, load_run
+    from ..io import atomic_write_table
+
+    csv = check_output(args.csv, "file", force=args.force, option="--csv") if args.csv else None
+    t = compare_tables(load_run(args.a, args.window), load_run(args.b, args.window), args.level, args.seed)
     if t.empty:
         raise ConfigError("compare: no matching faulty cells (same fault type, sensor, magnitude, onset) in A and B")
     with pd.option_context("display.width", 200, "display.max_columns", 30):
         print(t.to_string(index=False, float_format=lambda x: f"{x:.4g}"))
-    if args.csv:
-        atomic_write_table(args.csv, t, "csv")
+    if csv is not None:
+        atomic_write_table(csv, t, "csv")
     return 0

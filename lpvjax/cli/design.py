@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import warnings
 
-from ..design import DesignConfig, parse_floats, synthesize
+from ..design.file import DesignConfig, parse_floats
+from .common import add_quiet, check_output, say_for
 
 
 def _names(text: str) -> tuple[str, ...]:
@@ -14,20 +14,32 @@ def _names(text: str) -> tuple[str, ...]:
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     d = DesignConfig()
-    p.add_argument("--out", default="design", help="output folder (default: ./design)")
+    p.add_argument("--out", default="design", help="output folder (default: ./%(default)s)")
     p.add_argument("--coordinates", choices=["heading", "paper"], default=d.coordinates,
-                   help="heading: exact yaw rotation (default, feasible); paper: literal formulation (infeasible "
-                        "on the paper's vertices, paper-notes §14)")
-    p.add_argument("--vertices", default=",".join(str(v) for v in d.psi_vertices), help="yaw vertices (rad)")
-    p.add_argument("--sigma", type=float, default=d.sigma, help="scheduling width of Eq. 47")
-    p.add_argument("--sensors", default=",".join(d.sensors), help="measured states (from x,y,z,psi,u,v,w,r,...)")
-    p.add_argument("--tracked", default=",".join(d.tracked), help="tracked outputs")
-    p.add_argument("--disk", default=",".join(str(v) for v in d.disk), help="observer pole disk: centre,radius")
-    p.add_argument("--decay", type=float, default=d.decay, help="observer decay margin (Remark 1)")
-    p.add_argument("--weighting", choices=["projector", "identity"], default=d.weighting, help="residual weighting W")
-    p.add_argument("--alpha", type=float, default=d.alpha, help="controller alpha-stability (Corollary 2)")
-    p.add_argument("--ctrl-radius", type=float, default=d.ctrl_radius, help="controller pole speed bound")
-    p.add_argument("--solver", choices=["clarabel", "scs"], default=d.solver, help="solver tried first")
+                   help="heading: exact yaw rotation (feasible); paper: literal formulation (infeasible on the "
+                        "paper's vertices, paper-notes §14) (default: %(default)s)")
+    p.add_argument("--vertices", default=",".join(str(v) for v in d.psi_vertices),
+                   help="yaw vertices in radians, comma-separated (default: %(default)s)")
+    p.add_argument("--sigma", type=float, default=d.sigma,
+                   help="width of the scheduling functions of Eq. 47, in radians (default: %(default)s)")
+    p.add_argument("--sensors", default=",".join(d.sensors),
+                   help="measured states, comma-separated, from x,y,z,psi,theta,phi,u,v,w,p,q,r "
+                        "(default: %(default)s)")
+    p.add_argument("--tracked", default=",".join(d.tracked),
+                   help="tracked outputs, comma-separated state names (default: %(default)s)")
+    p.add_argument("--disk", default=",".join(str(v) for v in d.disk),
+                   help="observer pole disk: centre,radius in 1/s (default: %(default)s)")
+    p.add_argument("--decay", type=float, default=d.decay,
+                   help="observer decay margin in 1/s (Remark 1) (default: %(default)s)")
+    p.add_argument("--weighting", choices=["projector", "identity"], default=d.weighting,
+                   help="residual weighting W (default: %(default)s)")
+    p.add_argument("--alpha", type=float, default=d.alpha,
+                   help="controller alpha-stability margin in 1/s (Corollary 2) (default: %(default)s)")
+    p.add_argument("--ctrl-radius", type=float, default=d.ctrl_radius,
+                   help="controller poles inside |lambda| < this, in 1/s (default: %(default)s)")
+    p.add_argument("--solver", choices=["clarabel", "scs"], default=d.solver,
+                   help="LMI solver tried first; the other is the fallback (default: %(default)s)")
+    add_quiet(p)
 
 
 def config_from_args(args) -> DesignConfig:
@@ -48,11 +60,11 @@ def config_from_args(args) -> DesignConfig:
 
 def run(args) -> int:
     cfg = config_from_args(args)
-    with warnings.catch_warnings():
-        # cvxpy's "solution may be inaccurate" chatter: the status is checked and reported by lpvjax
-        warnings.filterwarnings("ignore", message="Solution may be inaccurate")
-        design = synthesize(cfg, log=print)
-    out = design.save(args.out)
+    out = check_output(args.out, "dir")
+    from ..design.synthesis import synthesize
+
+    design = synthesize(cfg, log=say_for(args), progress=not args.quiet)
+    design.save(out)
     m = design.meta
     iso = m["isolability"]
     if iso["undetectable"] or iso["not_isolable"]:

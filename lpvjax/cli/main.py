@@ -1,11 +1,11 @@
 """Command-line entry point ``lpvjax`` (also ``python -m lpvjax``).
 
-Each subcommand lives in ``lpvjax/cli/<name>.py`` and provides
-``add_arguments(parser)`` and ``run(args) -> int``.  The command modules are
-light at import (argparse, errors); each ``run`` imports the layer it drives,
-so ``--help`` and argument errors never wait for JAX or cvxpy, and
-``lpvjax design`` never imports the simulator.  Deliberate errors (:class:`LpvjaxError`)
-print one line and exit with code 2.
+Each subcommand lives in ``lpvjax/cli/<name>.py`` and provides ``add_arguments(parser)`` and
+``run(args) -> int``.  Only the command being run is imported (``lpvjax --help`` imports none), the command
+modules are light at import, and JAX is imported and configured (:func:`lpvjax.runtime.configure`) only
+once the arguments are parsed, so ``--help`` and argument errors answer at once; ``lpvjax design`` never
+imports the simulator.  Deliberate errors (:class:`~lpvjax.errors.LpvjaxError`) print one line
+``lpvjax: error: ...`` and exit with code 2.
 """
 
 from __future__ import annotations
@@ -16,7 +16,11 @@ import sys
 
 from .. import __version__
 from ..errors import LpvjaxError
-from ..runtime import configure
+
+#: What the tool does, in one sentence (the top of ``lpvjax --help``).
+DESCRIPTION = ("Design LMI-based LPV observers and a fault-isolation bank for a quadrotor, then measure by JAX "
+               "Monte Carlo how often and how fast sensor faults are detected and isolated, with confidence "
+               "intervals.")
 
 COMMANDS: dict[str, tuple[str, str]] = {
     "design": ("lpvjax.cli.design", "synthesize observer, GOS bank and controller; write design.npz/json"),
@@ -29,6 +33,9 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "paper": ("lpvjax.cli.paper", "reproduce the paper's Figures 4-8"),
 }
 
+EPILOG = ("Run 'lpvjax COMMAND --help' for a command's options. Errors made on purpose print one line and exit "
+          "with code 2. Documentation: README.md and docs/.")
+
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str):  # argparse's usage errors: one line, exit 2
@@ -36,40 +43,40 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:
-    parser = _Parser(prog="lpvjax", description=__doc__.splitlines()[0])
-
+    """The parser; the arguments of command ``only`` (default: every command) are added."""
+    parser = _Parser(prog="lpvjax", description=DESCRIPTION, epilog=EPILOG)
     parser.add_argument("--version", action="version", version=f"lpvjax {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name, (modname, helptext) in COMMANDS.items():
         p = sub.add_parser(name, help=helptext, description=helptext)
         if only is None or only == name:
-            try:
-                mod = importlib.import_module(modname)
-            except ModuleNotFoundError as exc:
-                if exc.name == modname:
-                    continue  # command not built yet
-                raise
+            mod = importlib.import_module(modname)
             mod.add_arguments(p)
             p.set_defaults(_run=mod.run)
     return parser
 
 
+def _command(argv: list[str]) -> str:
+    """The command named in ``argv`` (``""`` when none: then no command module is imported)."""
+    name = next((a for a in argv if not a.startswith("-")), "")
+    return name if name in COMMANDS else ""
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    only = next((a for a in argv if not a.startswith("-")), None)
-    parser = build_parser(only if only in COMMANDS else None)
-    args = parser.parse_args(argv)
-    if getattr(args, "command", None) is None:
+    only = _command(argv)
+    if not only:  # top-level help, --version or a usage error: no command module needed
+        parser = build_parser(only="")
+        parser.parse_args(argv)
         parser.print_help()
         return 2
-    run = getattr(args, "_run", None)
-    if run is None:
-        print(f"lpvjax: error: command {args.command!r} is not available in this build", file=sys.stderr)
-        return 2
+    args = build_parser(only).parse_args(argv)
+    from ..runtime import configure  # imports JAX: only once the arguments are known to be valid
+
     # JAX is configured once, here, before any JAX computation (host devices must be set before it starts)
     configure(x64=True, host_devices=getattr(args, "devices", None))
     try:
-        return int(run(args) or 0)
+        return int(args._run(args) or 0)
     except LpvjaxError as exc:
         msg = " ".join(str(exc).split())
         print(f"lpvjax: error: {msg}", file=sys.stderr)

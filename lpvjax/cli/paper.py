@@ -4,30 +4,38 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
+
+from .common import add_quiet, check_output, nonneg_int, positive_float, positive_int, say_for
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, help="output folder")
-    p.add_argument("--design", default="design", help="design folder (default ./design)")
-    p.add_argument("--thresholds", default=None, help="thresholds JSON for the normalization (default: tune)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--horizon", type=float, default=60.0,
-                   help="flight length in s (default 60; must exceed 45, the y-bias onset)")
-    p.add_argument("--tune-n", type=int, default=400,
-                   help="fault-free flights that tune the normalization thresholds (default 400, >= 100)")
+    p.add_argument("--design", default=None,
+                   help="design folder (default: ./design, else OUT/design, synthesized there once if absent)")
+    p.add_argument("--thresholds", default=None,
+                   help="thresholds JSON for the normalization (default: tune them on --tune-n flights)")
+    p.add_argument("--seed", type=nonneg_int, default=0, help="seed of the two flights (default: %(default)s)")
+    p.add_argument("--horizon", type=positive_float, default=60.0,
+                   help="flight length in seconds; must exceed 45, the y-bias onset (default: %(default)s)")
+    p.add_argument("--tune-n", type=positive_int, default=400,
+                   help="fault-free flights that tune the normalization thresholds, at least 100 "
+                        "(default: %(default)s)")
+    add_quiet(p)
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..design.file import load_design
-    from ..evaluate.paper import reproduce
+    out = check_output(args.out, "dir")  # first: a wrong --out fails before any work
+    from ..design.file import resolve_design
+    from ..evaluate.paper import check_horizon, reproduce
     from ..evaluate.tune import load_thresholds
 
-    design = load_design(args.design)
+    say = say_for(args)
+    check_horizon(args.horizon)
+    design = resolve_design(args.design, out / "design", say, progress=not args.quiet)
     thr = load_thresholds(args.thresholds, design)["thresholds"] if args.thresholds else None
-    sig = reproduce(design, args.out, thr, args.seed, log=lambda s: print(s, file=sys.stderr),
-                    horizon=args.horizon, tune_n=args.tune_n, design_path=str(Path(args.design).resolve()),
-                    thresholds_file=args.thresholds)
-    print(f"signature {sig['signature']} -> {sig['isolated']} (paper 1101 -> z); figures in {args.out}")
+    sig = reproduce(design, out, thr, args.seed, log=say, horizon=args.horizon, tune_n=args.tune_n,
+                    design_path=str(Path(design.path).resolve()) if design.path else None,
+                    thresholds_file=args.thresholds, progress=not args.quiet)
+    print(f"signature {sig['signature']} -> {sig['isolated']} (paper 1101 -> z); figures in {out}")
     return 0

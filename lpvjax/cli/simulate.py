@@ -1,48 +1,64 @@
 """``lpvjax simulate``: Monte Carlo closed-loop simulation of a scenario.
 
-Writes ``OUT/realizations.parquet`` (or ``.csv``), ``OUT/alarms.npz``,
-``OUT/run.json`` and, with ``--traces K``, ``OUT/traces.npz``.  Finished
-chunks are kept in ``OUT/chunks/`` (written atomically); re-running the same
-command resumes, and a different configuration in the same ``OUT`` is
-refused.
+Writes ``OUT/realizations.parquet`` (or ``.csv``), ``OUT/alarms.npz``, ``OUT/run.json`` (written last: the
+mark of a complete result) and, with ``--traces K``, ``OUT/traces.npz``.  Finished chunks are kept in
+``OUT/chunks/`` (written atomically) while the run lasts, so that re-running the same command resumes;
+they are removed once the result is saved (``--keep-chunks`` keeps them).  A result or chunks of a
+different configuration in the same ``OUT`` are refused unless ``--force``.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import shutil
+import sys
 import time
 from pathlib import Path
 
 from ..errors import ConfigError, DesignFileError
+from .common import (
+    add_compute_options, add_quiet, check_output, nonneg_float, nonneg_int, positive_float, positive_int, say_for,
+)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--design", required=True, help="design folder (written by 'lpvjax design')")
+    p.add_argument("--design", default=None,
+                   help="design folder written by 'lpvjax design' (default: ./design, else OUT/design, synthesized "
+                        "there once if absent)")
     p.add_argument("--scenario", default="paper-faulty",
                    help="built-in name (fault-free, paper-fault-free, paper-faulty, paper-bias, paper-sinusoid, "
-                        "random) or a TOML scenario file (default paper-faulty)")
-    p.add_argument("--n", type=int, default=1000, help="number of realizations (default 1000)")
-    p.add_argument("--seed", type=int, default=0, help="base seed (default 0)")
-    p.add_argument("--chunk", type=int, default=1024, help="realizations per compiled call (default 1024)")
-    p.add_argument("--horizon", type=float, default=None, help="override the scenario horizon (s)")
-    p.add_argument("--dt", type=float, default=None, help="override the scenario step (s)")
-    p.add_argument("--eval-start", type=float, default=None, help="override the evaluation start (s)")
+                        "random) or a TOML scenario file (default: %(default)s)")
+    p.add_argument("--n", type=positive_int, default=1000, help="number of realizations (default: %(default)s)")
+    p.add_argument("--seed", type=nonneg_int, default=0, help="base seed (default: %(default)s)")
+    p.add_argument("--chunk", type=positive_int, default=1024,
+                   help="realizations per compiled call; bounds memory, not the results (default: %(default)s)")
+    p.add_argument("--horizon", type=positive_float, default=None,
+                   help="flight length in seconds (default: the scenario's, 60 for the built-ins)")
+    p.add_argument("--dt", type=positive_float, default=None,
+                   help="integration step in seconds, at most 0.04 (default: the scenario's, 0.01)")
+    p.add_argument("--eval-start", type=nonneg_float, default=None,
+                   help="start of the evaluation window in seconds (default: the scenario's, 10)")
     p.add_argument("--thresholds", default=None,
-                   help="JSON file {\"thresholds\": [...], \"persistence\": P} (from 'lpvjax tune'): column 0 of "
-                        "the threshold grid, and decisions at it")
-    p.add_argument("--persistence", type=int, default=None,
+                   help="JSON file from 'lpvjax tune': column 0 of the threshold grid, and decisions at it "
+                        "(default: none, a log-spaced grid only)")
+    p.add_argument("--persistence", type=positive_int, default=None,
                    help="consecutive samples above threshold for an alarm (default: the threshold file's, else 1)")
-    p.add_argument("--window", type=float, default=2.0, help="isolation decision window (s), with --thresholds")
-    p.add_argument("--dtype", choices=("float64", "float32"), default="float64")
-    p.add_argument("--layout", choices=("fused", "blocks"), default="fused", help=argparse.SUPPRESS)
-    p.add_argument("--devices", type=int, default=1,
-                   help="split each chunk over this many host devices (pmap; sets XLA_FLAGS before JAX starts)")
-    p.add_argument("--traces", type=int, default=0, help="also save full traces of the first K realizations")
-    p.add_argument("--format", choices=("parquet", "csv"), default="parquet")
-    p.add_argument("--no-verify", action="store_true", help="skip the design certificates")
-    p.add_argument("--no-progress", action="store_true")
-    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--window", type=nonneg_float, default=2.0,
+                   help="isolation decision window in seconds, used with --thresholds (default: %(default)s)")
+    add_compute_options(p, show_layout=False)
+    p.add_argument("--traces", type=nonneg_int, default=0,
+                   help="also save the full time series of the first K realizations (default: %(default)s)")
+    p.add_argument("--format", choices=("parquet", "csv"), default="parquet",
+                   help="format of the realizations table (default: %(default)s)")
+    p.add_argument("--no-verify", action="store_true",
+                   help="skip the design certificates (default: verify before simulating)")
+    p.add_argument("--force", action="store_true",
+                   help="replace a result (or chunks) of another configuration in OUT (default: refuse)")
+    p.add_argument("--keep-chunks", action="store_true",
+                   help="keep OUT/chunks/ after the result is saved (default: remove it)")
+    add_quiet(p)
+    p.add_argument("--out", required=True, help="output folder (new, or one of the same configuration to resume)")
 
 
 def verify(design) -> None:
@@ -51,39 +67,62 @@ def verify(design) -> None:
 
     rep = verify_arrays(design.arrays)
     if not rep.ok:
-        raise DesignFileError(f"design fails its certificates ({', '.join(rep.failed)}); run 'lpvjax verify' for "
-                              "details or pass --no-verify")
+        details = "; ".join(f"{c.name}: {c.detail}" for c in rep.checks if not c.ok)
+        raise DesignFileError(f"design fails its certificates ({details}); run 'lpvjax verify' for details or "
+                              "pass --no-verify")
+
+
+def _guard_existing(out: Path, chash: str, force: bool) -> None:
+    """Refuse (unless ``force``) to replace a result or chunks of another configuration in ``out``."""
+    found = []
+    for f, what in ((out / "run.json", "a result"), (out / "chunks" / "config.json", "unfinished chunks")):
+        if f.exists():
+            try:
+                old = json.loads(f.read_text())
+            except (OSError, ValueError):
+                old = {}
+            if old.get("config_hash") != chash:
+                found.append((f, what, old))
+    if not found:
+        return
+    if not force:
+        f, what, old = found[0]
+        m = old.get("config", old)
+        desc = ", ".join(f"{k}={m[k]}" for k in ("n", "seed", "scenario_name", "horizon") if k in m)
+        raise ConfigError(f"--out {out} holds {what} of another configuration ({desc or f.name}); give another "
+                          "--out, or pass --force to replace it")
+    shutil.rmtree(out / "chunks", ignore_errors=True)
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..design.file import load_design
-    from ..sim import SimOptions, simulate
-
-    design = load_design(args.design)
-    if not args.no_verify:
-        try:
-            verify(design)
-        except KeyError as exc:
-            raise DesignFileError(f"design lacks {exc} needed by the certificates; re-run 'lpvjax design' "
-                                  "or pass --no-verify") from None
+    out = check_output(args.out, "dir")  # first: a wrong --out fails before any work
+    from ..design.file import resolve_design
     from ..evaluate.tune import load_thresholds  # the one reader of threshold files (also used by sweep, paper)
+    from ..sim import DEFAULT_PERSISTENCE, SimOptions, load_scenario, simulate
+    from ..sim.driver import run_config_hash
 
+    say = say_for(args)
+    # everything that can be checked without the design, before the design is loaded or synthesized
+    scenario = load_scenario(args.scenario).replace(horizon=args.horizon, dt=args.dt, eval_start=args.eval_start)
+    persistence = DEFAULT_PERSISTENCE if args.persistence is None else args.persistence
+    options = SimOptions(n=args.n, seed=args.seed, chunk=args.chunk, persistence=persistence, dtype=args.dtype,
+                         traces=args.traces, horizon=args.horizon, dt=args.dt, eval_start=args.eval_start,
+                         layout=args.layout, devices=args.devices)
+    design = resolve_design(args.design, out / "design", say, progress=not args.quiet)
     thr_file = load_thresholds(args.thresholds, design) if args.thresholds else None
-    persistence = args.persistence
     if thr_file is not None and thr_file.get("persistence") is not None:
-        if persistence is not None and persistence != thr_file["persistence"]:
-            raise ConfigError(f"--persistence {persistence} differs from the threshold file's persistence "
+        if args.persistence is not None and args.persistence != thr_file["persistence"]:
+            raise ConfigError(f"--persistence {args.persistence} differs from the threshold file's persistence "
                               f"{thr_file['persistence']} (the thresholds were tuned for it)")
-        persistence = thr_file["persistence"]
-    from ..sim import DEFAULT_PERSISTENCE
-
-    out = Path(args.out)
+        options = options.replace(persistence=thr_file["persistence"])
+    thresholds = None if thr_file is None else thr_file["thresholds"]
+    chash = run_config_hash(design, scenario, options, thresholds)  # also checks faults/references vs the design
+    _guard_existing(out, chash, args.force)
+    if not args.no_verify:
+        verify(design)
     t0 = time.perf_counter()
-    options = SimOptions(n=args.n, seed=args.seed, chunk=args.chunk, persistence=persistence or DEFAULT_PERSISTENCE,
-                         dtype=args.dtype, traces=args.traces, horizon=args.horizon, dt=args.dt,
-                         eval_start=args.eval_start, layout=args.layout, devices=args.devices)
-    res = simulate(design, args.scenario, options, thresholds=None if thr_file is None else thr_file["thresholds"],
-                   chunk_dir=out / "chunks", progress=not args.no_progress)
+    res = simulate(design, scenario, options, thresholds=thresholds, chunk_dir=out / "chunks",
+                   progress=not args.quiet)
     if thr_file is not None:
         res.meta["threshold_file"] = {"path": str(args.thresholds), **thr_file}
         from ..evaluate.isolation import decide
@@ -93,7 +132,14 @@ def run(args: argparse.Namespace) -> int:
     res.meta["command"] = {k: v for k, v in vars(args).items() if not k.startswith("_")}
     res.meta["wall_s"] = time.perf_counter() - t0
     res.save(out, args.format)
+    if not args.keep_chunks:
+        shutil.rmtree(out / "chunks", ignore_errors=True)  # the assembled result holds everything they did
     m = res.meta
+    bad = m["n"] - m["status_counts"].get("ok", 0)
+    if bad:
+        kinds = ", ".join(f"{k} {v}" for k, v in m["status_counts"].items() if k != "ok" and v)
+        print(f"warning: {bad}/{m['n']} realizations diverged ({kinds}; column 'status' of the table): their "
+              "metrics are not valid", file=sys.stderr)
     print(json.dumps({"out": str(out), "n": m["n"], "status_counts": m["status_counts"],
                       "realizations_per_s": m["realizations_per_s"], "compile_s": m["compile_s"],
                       "chunks_resumed": m["chunks_resumed"], "wall_s": m["wall_s"]}))

@@ -5,32 +5,46 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ..evaluate.thresholds import CORRECTIONS
+from ..evaluate.names import CORRECTIONS
+from .common import add_quiet, check_output, fraction, nonneg_float, nonneg_int, positive_float, positive_int, \
+    say_for
+
 
 #: Exit code of ``--strict`` when the held-out verdict is not "pass" (the thresholds are written anyway).
 STRICT_EXIT = 2
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--design", required=True, help="design folder (lpvjax design --out DIR)")
-    p.add_argument("--n", type=int, required=True, help="fault-free tuning flights")
-    p.add_argument("--seed", type=int, default=0, help="seed of the tuning flights (default 0)")
-    p.add_argument("--far", type=float, required=True, help="per-flight false-alarm target in (0, 1), e.g. 0.01")
-    p.add_argument("--persistence", type=int, default=1, help="consecutive samples above threshold (default 1)")
+    p.add_argument("--design", default=None,
+                   help="design folder (default: ./design, synthesized there once if absent)")
+    p.add_argument("--n", type=positive_int, required=True, help="number of fault-free tuning flights")
+    p.add_argument("--seed", type=nonneg_int, default=0, help="seed of the tuning flights (default: %(default)s)")
+    p.add_argument("--far", type=float, required=True,
+                   help="per-flight false-alarm target, a fraction in (0, 1), e.g. 0.01")
+    p.add_argument("--persistence", type=positive_int, default=1,
+                   help="consecutive samples above threshold for an alarm (default: %(default)s)")
     p.add_argument("--correction", choices=CORRECTIONS, default="joint",
-                   help="correction for the number of residuals (default joint; see docs/sweeps.md)")
+                   help="correction for the number of residuals (default: %(default)s; see docs/sweeps.md)")
     p.add_argument("--confidence", type=float, default=None,
-                   help="tune so that FAR <= target holds with this confidence, e.g. 0.95 (default: FAR on "
-                        "target on average; needs more flights)")
-    p.add_argument("--validate-n", type=int, default=None, help="held-out flights (default: --n; 0 skips)")
-    p.add_argument("--validate-seed", type=int, default=None, help="held-out seed (default: --seed + 1)")
-    p.add_argument("--horizon", type=float, default=None, help="flight length (s; default scenario's 60)")
-    p.add_argument("--eval-start", type=float, default=None, help="start of the evaluation window (s)")
-    p.add_argument("--level", type=float, default=0.95,
-                   help="confidence level of the validation bounds (one-sided for the verdict; default 0.95)")
+                   help="tune so that FAR <= target holds with this confidence, a fraction in (0, 1), e.g. 0.95 "
+                        "(default: FAR on target on average; needs more flights)")
+    p.add_argument("--validate-n", type=nonneg_int, default=None,
+                   help="held-out validation flights; 0 skips validation (default: --n)")
+    p.add_argument("--validate-seed", type=nonneg_int, default=None,
+                   help="seed of the held-out flights (default: --seed + 1)")
+    p.add_argument("--horizon", type=positive_float, default=None,
+                   help="flight length in seconds (default: the fault-free scenario's, 60)")
+    p.add_argument("--eval-start", type=nonneg_float, default=None,
+                   help="start of the evaluation window in seconds (default: the scenario's, 10)")
+    p.add_argument("--level", type=fraction, default=0.95,
+                   help="confidence level of the validation bounds, in (0, 1); one-sided for the verdict "
+                        "(default: %(default)s)")
     p.add_argument("--strict", action="store_true",
-                   help=f"exit {STRICT_EXIT} unless the held-out verdict is 'pass' (the file is written anyway)")
-    p.add_argument("--out", required=True, help="thresholds JSON file to write")
+                   help=f"exit {STRICT_EXIT} unless the held-out verdict is 'pass' (the file is written anyway) "
+                        "(default: exit 0 whatever the verdict)")
+    p.add_argument("--force", action="store_true", help="overwrite an existing --out file (default: refuse)")
+    add_quiet(p)
+    p.add_argument("--out", required=True, help="thresholds JSON file to write (refused if it exists, see --force)")
 
 
 _VERDICT_TEXT = {
@@ -43,18 +57,25 @@ _VERDICT_TEXT = {
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..design.file import load_design
+    out = check_output(args.out, "file", force=args.force)  # first: a wrong --out fails before any work
+    from ..design.file import resolve_design
+    from ..evaluate import thresholds as th
     from ..evaluate.tune import tune, write_thresholds
+    from ..sim import load_scenario
 
-    design = load_design(args.design)
+    say = say_for(args)
+    th.check_far(args.far)  # what can be checked without the design, before it is loaded or synthesized
+    th.check_confidence(args.confidence)
     scenario = {k: v for k, v in (("horizon", args.horizon), ("eval_start", args.eval_start)) if v is not None}
+    load_scenario("fault-free").replace(**scenario)
+    design = resolve_design(args.design, out.parent / "design", say, progress=not args.quiet)
     payload = tune(design, args.n, args.seed, args.far, args.persistence, args.correction,
                    validate_n=args.validate_n, validate_seed=args.validate_seed, scenario=scenario,
-                   level=args.level, confidence=args.confidence, log=lambda s: print(s, file=sys.stderr))
+                   level=args.level, confidence=args.confidence, log=say, progress=not args.quiet)
     thr = ", ".join(f"{t:.4g}" for t in payload["thresholds"])
     print(f"thresholds ({payload['correction']}, persistence {payload['persistence']}, "
           f"{payload['far_guarantee']}): [{thr}]")
-    write_thresholds(args.out, payload)
+    write_thresholds(out, payload)
     val = payload.get("validation")
     if val:
         lvl = f"{val['level']:.0%}"
@@ -63,10 +84,10 @@ def run(args: argparse.Namespace) -> int:
               + ("inside" if val["contains_target"] else "outside")
               + f" the interval; one-sided {lvl} upper bound {val['upper']:.4f}")
         print("verdict: " + _VERDICT_TEXT[val["verdict"]].format(lvl=lvl, n=val["n"], n_min=val["n_min"]))
-    print(f"wrote {args.out}" + (f" (validation verdict: {val['verdict']})" if val else ""))
+    print(f"wrote {out}" + (f" (validation verdict: {val['verdict']})" if val else ""))
     if args.strict and (not val or val["verdict"] != "pass"):
         why = f"the held-out verdict is {val['verdict']!r}" if val else "--validate-n 0 skipped the validation"
-        print(f"lpvjax: error: --strict: {why}, not 'pass'; {args.out} holds the thresholds and the verdict "
+        print(f"lpvjax: error: --strict: {why}, not 'pass'; {out} holds the thresholds and the verdict "
               "(more tuning runs, more held-out runs or --confidence)", file=sys.stderr)
         return STRICT_EXIT
     return 0

@@ -4,18 +4,22 @@ from __future__ import annotations
 
 import argparse
 
-from ..design.certificates import verify_arrays
-from ..design.file import load_design
+from .common import add_quiet
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("design", nargs="?", default=None, help="design folder (or use --design)")
-    p.add_argument("--design", dest="design_opt", default=None, help="design folder (default: ./design)")
+    p.add_argument("design", nargs="?", default=None, help="design folder (default: ./design)")
+    p.add_argument("--design", dest="design_opt", default=None,
+                   help="design folder, as the positional (default: ./design)")
+    add_quiet(p)
 
 
 def run(args) -> int:
+    from ..design.certificates import verify_arrays
+    from ..design.file import load_design
+
     path = args.design_opt or args.design or "design"
-    design = load_design(path)
+    design = load_design(path)  # damaged files and missing arrays: DesignFileError naming them, exit 2
     rep = verify_arrays(design.arrays)
     print(rep.table())
     rep.raise_if_failed()  # CertificateError -> one line, exit 2

@@ -3,6 +3,7 @@
 =====================  ==========================================================================
 module                 what it holds (paper equations)
 =====================  ==========================================================================
+``params``             state and input names, Table 1 parameters (light: no JAX)
 ``model``              Table 1 quadrotor, Eq. 1-3 (shared with the simulator)
 ``lpv``                Eq. 4-5 vertex models, Eq. 47 scheduling, design coordinates (shared)
 ``lmi``                cvxpy/Clarabel solve with SCS fallback, margins, identical-vertex grouping
@@ -10,38 +11,36 @@ module                 what it holds (paper equations)
 ``bank``               Eq. 33-35, Table 2 (GOS bank on observable quotients, incidence matrix)
 ``controller``         Eq. 8-9, 36-46, Theorem 2, Corollary 2 (comparator-integrator controller)
 ``certificates``       independent checks of a finished design (eigenvalues, H-infinity, Lyapunov)
-``file``               :class:`DesignConfig`, :class:`Design`, ``load_design`` (the design file)
+``file``               :class:`DesignConfig`, :class:`Design`, ``load_design``, ``resolve_design`` (the design file)
 ``synthesis``          ``synthesize``: the pipeline from config to certified design
 =====================  ==========================================================================
 
-``model``, ``lpv`` and ``file`` need only NumPy/JAX; the simulator imports them.  The names that need
-cvxpy (``synthesize`` and the LMI modules) are loaded on first use, so importing :mod:`lpvjax.sim`
-never imports cvxpy.
+``params``, ``model``, ``lpv`` and ``file`` need only NumPy/JAX; the simulator imports them.  Every name
+is loaded on first use, so importing :mod:`lpvjax.sim` never imports cvxpy and the CLI's defaults
+(``params``, ``file``) never import JAX.
 """
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from ..lazy import lazy_attributes
 
-from .file import LAYOUT_VERSION, Design, DesignConfig, load_design, parse_floats
-from .lpv import LPVModel, build_lpv, from_design_state, scheduling, to_design_input, to_design_state, \
-    to_physical_input
-from .model import N_INPUTS, N_STATES, STATE_NAMES, QuadrotorParams, dynamics, rk4_step
-
+#: Every public name -> the module that defines it, imported on first use (PEP 562): importing
+#: ``lpvjax.design.file`` (the CLI's defaults) then loads neither JAX nor cvxpy.
 _LAZY = {
-    "synthesize": "synthesis", "synthesize_observer": "observer", "ObserverGains": "observer",
+    "LAYOUT_VERSION": "file", "Design": "file", "DesignConfig": "file", "load_design": "file",
+    "parse_floats": "file", "missing_arrays": "file",
+    "LPVModel": "lpv", "build_lpv": "lpv", "from_design_state": "lpv", "scheduling": "lpv",
+    "to_design_input": "lpv", "to_design_state": "lpv", "to_physical_input": "lpv",
+    "N_INPUTS": "params", "N_STATES": "params", "STATE_NAMES": "params", "QuadrotorParams": "params",
+    "dynamics": "model", "rk4_step": "model",
+    "synthesize": "synthesis", "resolve_design": "file", "DEFAULT_DESIGN_DIR": "file",
+    "synthesize_observer": "observer", "ObserverGains": "observer",
     "synthesize_bank": "bank", "BankMember": "bank", "incidence_matrix": "bank", "isolability": "bank",
     "synthesize_controller": "controller", "ControllerGains": "controller",
     "verify_arrays": "certificates", "Report": "certificates",
 }
 
-__all__ = ["LAYOUT_VERSION", "Design", "DesignConfig", "load_design", "parse_floats", "LPVModel", "build_lpv",
-           "from_design_state", "scheduling", "to_design_input", "to_design_state", "to_physical_input",
-           "N_INPUTS", "N_STATES", "STATE_NAMES", "QuadrotorParams", "dynamics", "rk4_step", *_LAZY]
+__all__ = list(_LAZY)
 
 
-def __getattr__(name: str) -> Any:  # PEP 562: cvxpy-backed names on first use
-    if name in _LAZY:
-        return getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__, __dir__ = lazy_attributes(__name__, _LAZY)  # PEP 562: every name on first use

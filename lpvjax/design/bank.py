@@ -17,6 +17,7 @@ exactly, and the LMIs of :mod:`lpvjax.design.observer` are solved on that model.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 import scipy.linalg
@@ -61,8 +62,8 @@ class BankMember:
 
 
 def synthesize_bank(model, disk, decay, weighting_kind: str, solver: str = "clarabel",
-                    sensor_names=None) -> list[BankMember]:
-    """Synthesize one observer per sensor (member k without sensor k)."""
+                    sensor_names=None, on_member: Callable[[BankMember], None] | None = None) -> list[BankMember]:
+    """Synthesize one observer per sensor (member k without sensor k); ``on_member`` is called after each."""
     p = model.C.shape[0]
     names = list(sensor_names or range(p))
     if p < 2:
@@ -87,6 +88,8 @@ def synthesize_bank(model, disk, decay, weighting_kind: str, solver: str = "clar
         g = synthesize_observer(Ao, Bo, Ro, Co, Dk, W, disk=disk, decay=decay,
                                 name=f"bank member without sensor {names[k]!r}", solver=solver)
         members.append(BankMember(excluded=k, sensors=keep, Q=Q, C=Co, Dd=Dk, gains=g))
+        if on_member is not None:
+            on_member(members[-1])
     return members
 
 

@@ -19,6 +19,9 @@ Checks
     the blended closed loop ``sum_ij rho_i rho_j (A_ci + B_ci K_j)`` is stable on the psi grid.
 ``lyapunov_pd``
     the Lyapunov matrices (observer and bank ``P``, controller ``X``) are positive definite.
+``layout``
+    checked first: every array of the design-file layout is present (a certificate is never skipped
+    because its arrays are missing; an incomplete file fails with the missing names and nothing else runs).
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import CertificateError
+from .file import missing_arrays
 
 HINF_RTOL = 1e-3
 
@@ -155,8 +159,13 @@ def check_hinf(name, N, Bd, Cr, Dr, gamma) -> Check:
 
 
 def verify_arrays(arrays: dict) -> Report:
-    """Run every certificate on the arrays of a design file."""
+    """Run every certificate on the arrays of a design file (only the ``layout`` check when arrays are missing)."""
     rep = Report()
+    missing = missing_arrays(arrays)
+    if missing:
+        rep.checks.append(Check("layout", False, float(len(missing)), 0.0,
+                                f"missing arrays {', '.join(missing)}; re-run 'lpvjax design'"))
+        return rep
     verts = np.asarray(arrays["psi_vertices"], float)
     sigma = float(arrays["sigma"])
     centre, radius = (float(v) for v in arrays["disk"])
@@ -166,12 +175,11 @@ def verify_arrays(arrays: dict) -> Report:
     p = arrays["observer_Cr"].shape[0]
     for k in range(p):
         pre = f"bank{k}"
-        if f"{pre}_N" not in arrays:
-            continue
         rep.checks.append(check_disk(pre, arrays[f"{pre}_N"], centre, radius, verts, sigma))
         rep.checks.append(check_hinf(pre, arrays[f"{pre}_N"], arrays[f"{pre}_Bd"], arrays[f"{pre}_Cr"],
                                      arrays[f"{pre}_Dr"], float(arrays[f"{pre}_gamma"])))
-    if "yaw_L" in arrays:
+    yaw = "yaw_L" in arrays  # the yaw observer (complete when present: missing_arrays)
+    if yaw:
         # the yaw observer's error system e' = (A - L C) e - L D d, z = C e
         N = arrays["yaw_A"] - arrays["yaw_L"] @ arrays["yaw_C"]
         yc, yr = (float(v) for v in arrays["yaw_disk"])
@@ -192,13 +200,10 @@ def verify_arrays(arrays: dict) -> Report:
     rep.checks.append(Check("controller_blended", bool(worst_b < 0), worst_b, 0.0,
                             "max Re lambda of the blended closed loop on the psi grid"))
     mins = {}
-    for key in [k for k in arrays if k.endswith("_P") or k == "controller_X"]:
+    for key in ["observer_P"] + [f"bank{k}_P" for k in range(p)] + ["controller_X"] + (["yaw_P"] if yaw else []):
         M = np.asarray(arrays[key])
         mins[key] = float(np.linalg.eigvalsh(0.5 * (M + M.T)).min())
-    if mins:
-        worst_key = min(mins, key=mins.get)
-        rep.checks.append(Check("lyapunov_pd", bool(mins[worst_key] > 0), mins[worst_key], 0.0,
-                                f"min eigenvalue (worst: {worst_key})"))
-    else:
-        rep.checks.append(Check("lyapunov_pd", False, np.nan, 0.0, "no Lyapunov matrices in the design"))
+    worst_key = min(mins, key=mins.get)
+    rep.checks.append(Check("lyapunov_pd", bool(mins[worst_key] > 0), mins[worst_key], 0.0,
+                            f"min eigenvalue (worst: {worst_key})"))
     return rep

@@ -2,7 +2,8 @@
 
 :class:`DesignConfig` holds what a design is made from; :class:`Design` the frozen result.  ``Design.save(dir)``
 writes ``design.npz`` (arrays) and ``design.json`` (metadata) atomically;
-``load_design(dir)`` reads them back.  The layout is documented in
+``load_design(dir)`` reads them back; ``resolve_design`` is how every command that takes ``--design``
+finds (or, once, makes) its design.  The layout is documented in
 ``docs/design.md`` and ``docs/interfaces.md``.
 """
 
@@ -12,16 +13,49 @@ import dataclasses
 import hashlib
 import json
 import math
+import zipfile
+import zlib
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
 from ..errors import ConfigError, DesignFileError
 from ..io import atomic_savez, atomic_write_json, file_sha256, versions
-from .model import QuadrotorParams
+from .params import QuadrotorParams
 
 LAYOUT_VERSION = 1
+
+#: Where a command looks for a design first when ``--design`` is not given.
+DEFAULT_DESIGN_DIR = Path("design")
+
+#: Arrays of every design file (``docs/interfaces.md`` section 1): what the simulator and the certificates read.
+CORE_ARRAYS = (
+    "psi_vertices", "sigma", "A", "B", "R", "C", "Dd", "Ct", "Dt", "sensor_idx", "tracked_idx", "u_eq", "disk",
+    "observer_N", "observer_G", "observer_L", "observer_T2", "observer_W",
+    "observer_Bd", "observer_Cr", "observer_Dr", "observer_gamma", "observer_P",
+    "incidence", "controller_K", "controller_Acl", "controller_alpha", "controller_X",
+)
+#: Arrays of each GOS bank member ``bank{k}_<name>``, k = 0 .. p-1.
+BANK_ARRAYS = ("N", "G", "L", "T2", "W", "C", "Q", "sensors", "Bd", "Cr", "Dr", "gamma", "P")
+#: The yaw-channel observer (input rotation ``yaw_observer``): absent from designs made before it existed,
+#: else complete (a partial group would be certified or simulated in part).
+YAW_ARRAYS = ("yaw_A", "yaw_B", "yaw_C", "yaw_D", "yaw_L", "yaw_P", "yaw_gamma", "yaw_disk")
+
+
+def missing_arrays(arrays: dict) -> list[str]:
+    """The arrays of the design-file layout that ``arrays`` lacks (empty: complete).
+
+    The number of bank members ``p`` is read from ``C`` (else ``incidence``); every array a certificate
+    or the simulator needs is in the layout, so a complete file is never verified or simulated in part.
+    The yaw observer's arrays are all present or all absent (:data:`YAW_ARRAYS`).
+    """
+    ref = arrays.get("C", arrays.get("incidence"))
+    p = int(np.shape(ref)[0]) if ref is not None and np.ndim(ref) >= 1 else 0
+    need = list(CORE_ARRAYS) + [f"bank{k}_{s}" for k in range(p) for s in BANK_ARRAYS]
+    if any(k in arrays for k in YAW_ARRAYS):
+        need += YAW_ARRAYS
+    return [k for k in need if k not in arrays]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -131,11 +165,16 @@ class DesignConfig:
 
 @dataclasses.dataclass
 class Design:
-    """A frozen design: arrays (``design.npz``) and metadata (``design.json``)."""
+    """A frozen design: arrays (``design.npz``) and metadata (``design.json``).
+
+    ``origin`` says where it came from, for reports: the folder it was loaded from (and whether this run
+    synthesized it, see :func:`resolve_design`); empty for a design built in memory.
+    """
 
     arrays: dict[str, np.ndarray]
     meta: dict[str, Any]
     path: Path | None = None
+    origin: str = ""
 
     @property
     def hash(self) -> str:
@@ -185,7 +224,8 @@ def load_design(path: str | Path) -> Design:
     Raises
     ------
     DesignFileError
-        Missing files, unreadable files or an incompatible layout version.
+        Missing files, unreadable or damaged files (naming the file), an incompatible layout version, or
+        arrays of the layout missing (naming them): every array the simulator or a certificate needs.
     """
     path = Path(path)
     if path.is_file():
@@ -194,21 +234,29 @@ def load_design(path: str | Path) -> Design:
     for f in (npz, js):
         if not f.exists():
             raise DesignFileError(f"design file {f} not found; run 'lpvjax design --out {path}' first")
+    redo = f"re-run 'lpvjax design --out {path}'"
     try:
         meta = json.loads(js.read_text())
+    except (OSError, ValueError) as exc:
+        raise DesignFileError(f"cannot read {js}: {' '.join(str(exc).split())}; {redo}") from None
+    try:
         with np.load(npz, allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}
-    except (OSError, ValueError) as exc:
-        raise DesignFileError(f"cannot read design in {path}: {' '.join(str(exc).split())}") from None
+    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
+        # a truncated or overwritten npz: BadZipFile (no central directory), EOFError / ValueError (short member)
+        raise DesignFileError(f"cannot read {npz} (damaged or not a design file: {type(exc).__name__}: "
+                              f"{' '.join(str(exc).split())}); {redo}") from None
+    if not isinstance(meta, dict):
+        raise DesignFileError(f"{js} is not a design description (a JSON object); {redo}")
     lv = meta.get("layout_version")
     if lv != LAYOUT_VERSION:
         raise DesignFileError(f"design in {path} has layout_version {lv!r}, this lpvjax (layout {LAYOUT_VERSION}) "
                               "cannot read it; re-run 'lpvjax design'")
-    required = ["psi_vertices", "observer_N", "controller_K", "incidence", "C", "u_eq"]
-    missing = [k for k in required if k not in arrays]
+    missing = missing_arrays(arrays)
     if missing:
-        raise DesignFileError(f"design in {path} lacks arrays {missing}; re-run 'lpvjax design'")
-    return Design(arrays=arrays, meta=meta, path=path)
+        shown = ", ".join(missing[:8]) + (f" and {len(missing) - 8} more" if len(missing) > 8 else "")
+        raise DesignFileError(f"design file {npz} lacks arrays {shown}; {redo}")
+    return Design(arrays=arrays, meta=meta, path=path, origin=str(path.resolve()))
 
 
 def parse_floats(text: str | Sequence[float], field: str) -> tuple[float, ...]:
@@ -220,3 +268,45 @@ def parse_floats(text: str | Sequence[float], field: str) -> tuple[float, ...]:
         return tuple(float(s) for s in items)
     except ValueError:
         raise ConfigError(f"{field}: expected comma-separated numbers, got {text!r}") from None
+
+
+def resolve_design(path: str | Path | None, fallback_dir: str | Path, log: Callable[[str], None] | None = None,
+                   progress: bool = False) -> Design:
+    """The design a command uses: found, or made once.
+
+    ``path`` when given (it must hold a design); else ``./design`` if it holds one, else ``fallback_dir`` if
+    it holds one; else the default design (:class:`DesignConfig`) is synthesized into ``fallback_dir``, so
+    that the next run finds it.
+
+    Parameters
+    ----------
+    path : path or None
+        The ``--design`` option.
+    fallback_dir : path
+        Where the default design is looked for and, if absent, written.
+    log : callable, optional
+        Called with a line saying which design is used (and the synthesis' stage lines).
+    progress : bool
+        Progress bar over the LMI stages when synthesizing.
+
+    Raises
+    ------
+    DesignFileError
+        ``path`` (or a found folder) is missing or damaged.
+    """
+    from .synthesis import synthesize  # cvxpy: only when a design must be made (the simulator imports this module)
+
+    say = log or (lambda s: None)
+    if path is not None:
+        return load_design(path)
+    fallback_dir = Path(fallback_dir)
+    for cand in dict.fromkeys((DEFAULT_DESIGN_DIR, fallback_dir)):
+        if (cand / "design.npz").exists():
+            say(f"design: using {cand}")
+            return load_design(cand)
+    say(f"design: none given and none in ./{DEFAULT_DESIGN_DIR}; synthesizing the default design into "
+        f"{fallback_dir} (once)")
+    synthesize(DesignConfig(), log=lambda s: say("  " + s), progress=progress).save(fallback_dir)
+    design = load_design(fallback_dir)
+    design.origin += " (synthesized by this run)"
+    return design

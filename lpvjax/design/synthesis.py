@@ -9,12 +9,14 @@ Corollary 1), the GOS bank and its incidence matrix (Eq. 34-35, Table 2) and the
 from __future__ import annotations
 
 import time
-from typing import Any
+import warnings
+from typing import Any, Callable
 
 import numpy as np
 
 from ..errors import ConfigError
 from ..io import versions
+from ..progress import Progress
 from .bank import incidence_matrix, isolability, synthesize_bank
 from .certificates import verify_arrays
 from .controller import synthesize_controller
@@ -26,7 +28,8 @@ from .yaw import synthesize_yaw_observer
 __all__ = ["synthesize"]
 
 
-def synthesize(config: DesignConfig = DesignConfig(), verify: bool = True, log=None) -> Design:
+def synthesize(config: DesignConfig = DesignConfig(), verify: bool = True, log: Callable[[str], None] | None = None,
+               progress: bool | Progress = False) -> Design:
     """Run the whole offline design.
 
     Parameters
@@ -35,13 +38,25 @@ def synthesize(config: DesignConfig = DesignConfig(), verify: bool = True, log=N
     verify : bool
         Run the certificates and raise :class:`CertificateError` on failure.
     log : callable, optional
-        Called with progress lines (e.g. ``print``).
+        Called with a line per finished stage (e.g. ``print``).
+    progress : bool or Progress
+        A progress bar on stderr over the LMI stages (main observer, each bank member, controller, yaw
+        observer, certificates), with their rate and ETA.
 
     Raises
     ------
     ConfigError, SynthesisError, CertificateError
     """
-    say = log or (lambda s: None)
+    stages = 1 + len(config.sensors) + 2 + int(verify)  # observer, bank, controller, yaw observer, certificates
+    prog = progress if isinstance(progress, Progress) else Progress(stages, "LMI stages", enabled=bool(progress))
+    say = prog.wrap(log or (lambda s: None))
+    with warnings.catch_warnings(), prog:
+        # cvxpy's "solution may be inaccurate" chatter: the status is checked and reported by lpvjax
+        warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+        return _synthesize(config, verify, say, prog)
+
+
+def _synthesize(config: DesignConfig, verify: bool, say: Callable[[str], None], prog: Progress) -> Design:
     t0 = time.perf_counter()
     model = build_lpv(config.psi_vertices, config.sensors, config.tracked, config.coordinates, config.sigma,
                       config.dd, config.params)
@@ -53,10 +68,15 @@ def synthesize(config: DesignConfig = DesignConfig(), verify: bool = True, log=N
     obs = synthesize_observer(model.A, model.B, model.R, model.C, model.Dd, W, disk=config.disk,
                               decay=config.decay, name="observer", solver=config.solver)
     say(f"observer: gamma = {obs.gamma:.6g}  ({obs.info.solver}, {obs.info.seconds:.2f} s)")
-    bank = synthesize_bank(model, config.disk, config.decay, config.weighting, config.solver, model.sensors)
-    for mem in bank:
+    prog.update(1, label="observer")
+
+    def member_done(mem) -> None:
         say(f"bank member without {model.sensors[mem.excluded]!r}: dim {mem.dim}, gamma = {mem.gains.gamma:.6g}  "
             f"({mem.gains.info.solver}, {mem.gains.info.seconds:.2f} s)")
+        prog.update(1, label=f"bank member {mem.excluded}")
+
+    bank = synthesize_bank(model, config.disk, config.decay, config.weighting, config.solver, model.sensors,
+                           on_member=member_done)
     inc = incidence_matrix(bank)
     iso = isolability(inc)
     # Tracked outputs that are sensors carry D_d d into eps' = w - y (Eq. 8)
@@ -66,11 +86,13 @@ def synthesize(config: DesignConfig = DesignConfig(), verify: bool = True, log=N
                                  radius=config.ctrl_radius, solver=config.solver)
     say(f"controller: gamma_c = {ctrl.gamma_c:.6g}, max |K| = {ctrl.max_gain:.4g}  "
         f"({ctrl.info.solver}, {ctrl.info.seconds:.2f} s)")
+    prog.update(1, label="controller")
     yaw = synthesize_yaw_observer(config.params, float(model.Dd[list(model.sensors).index("psi"), 0]),
                                   config.yaw_disk, config.solver)
     say(f"yaw observer: gamma = {yaw.gamma:.6g} (floor |D_psi| = {abs(yaw.D[0, 0]):.4g}), poles "
         f"{np.round(np.linalg.eigvals(yaw.error_system[0]).real, 3).tolist()}  ({yaw.info.solver}, "
         f"{yaw.info.seconds:.2f} s)")
+    prog.update(1, label="yaw observer")
     arrays: dict[str, np.ndarray] = {
         "psi_vertices": model.psi_vertices, "sigma": np.array(model.sigma),
         "A": model.A, "B": model.B, "R": model.R, "C": model.C, "Dd": model.Dd, "Ct": model.Ct, "Dt": Dt,
@@ -129,6 +151,8 @@ def synthesize(config: DesignConfig = DesignConfig(), verify: bool = True, log=N
         meta["certificates_ok"] = rep.ok
         # actual H-infinity norms (frequency sweep) next to the LMI bounds gamma
         meta["hinf_sweep"] = {c.name[:-5]: c.value for c in rep.checks if c.name.endswith("_hinf")}
+        prog.update(1, label="certificates")
         rep.raise_if_failed()
     meta["wall_seconds"] = time.perf_counter() - t0
     return design
+

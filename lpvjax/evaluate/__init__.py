@@ -5,6 +5,7 @@ module                 what it holds
 =====================  ==========================================================================
 ``stats``              intervals, tests, sample sizes (Wilson, Clopper-Pearson, Poisson, McNemar...)
 ``isolation``          alarms -> signature -> isolated sensor (Eq. 35, Table 2); detection decisions
+``names``              choice names the CLI offers (light)
 ``thresholds``         conformal threshold tuning to a per-flight false-alarm target; validation
 ``tune``               the tuning procedure (simulate, tune, validate) and the thresholds file
 ``roc``                detection scores, ROC curves and AUC
@@ -16,21 +17,30 @@ module                 what it holds
 ``plots``              figures
 ``report``             sweep outputs: tables, figures, report.md
 ``paper``              the paper's Figures 4-8 and signature example
+``compare``            paired comparison of two runs on the same seeds
 =====================  ==========================================================================
 """
 
-from .isolation import NONE, PRE_ALARMED, UNKNOWN, decide, decision_label, isolate, match_signature
-from .mdf import minimum_detectable
-from .points import CELL_KEYS, Point, simulate_point
-from .roc import auc_trapezoid, roc_from_alarms, roc_from_scores, roc_tables, scores
-from .spec import SweepSpec, default_spec, expand, load_spec, parse_spec
-from .sweep import SweepRun, run_sweep
-from .thresholds import CORRECTIONS, VERDICTS, TuneResult, false_alarms, flight_ppeak, per_residual_alpha, \
-    required_runs, thresholds_from_peaks, tune_thresholds, validate_far
-from .tune import load_thresholds, tune
+from __future__ import annotations
 
-__all__ = ["NONE", "UNKNOWN", "PRE_ALARMED", "decision_label", "decide", "isolate", "match_signature", "minimum_detectable", "CELL_KEYS", "Point",
-           "simulate_point", "auc_trapezoid", "roc_tables", "false_alarms", "flight_ppeak", "roc_from_alarms", "roc_from_scores", "scores", "SweepSpec", "default_spec",
-           "load_spec", "parse_spec", "expand", "SweepRun", "run_sweep", "CORRECTIONS", "VERDICTS", "TuneResult",
-           "required_runs", "tune_thresholds", "thresholds_from_peaks", "per_residual_alpha", "validate_far",
-           "load_thresholds", "tune"]
+from ..lazy import lazy_attributes
+
+#: Every public name -> the module that defines it, imported on first use (PEP 562), so that the CLI
+#: can import a light module of this package (:mod:`.names`) without loading SciPy, pandas or JAX.
+_LAZY = {
+    "NONE": "isolation", "UNKNOWN": "isolation", "PRE_ALARMED": "isolation", "decision_label": "isolation",
+    "decide": "isolation", "isolate": "isolation",
+    "match_signature": "isolation", "minimum_detectable": "mdf", "CELL_KEYS": "points", "Point": "points",
+    "simulate_point": "points", "auc_trapezoid": "roc", "roc_from_alarms": "roc", "roc_from_scores": "roc",
+    "roc_tables": "roc", "scores": "roc", "SweepSpec": "spec", "default_spec": "spec", "expand": "spec",
+    "load_spec": "spec", "parse_spec": "spec", "SweepRun": "sweep", "run_sweep": "sweep", "CORRECTIONS": "names",
+    "TuneResult": "thresholds", "false_alarms": "thresholds", "flight_ppeak": "thresholds",
+    "required_runs": "thresholds", "tune_thresholds": "thresholds", "validate_far": "thresholds",
+    "VERDICTS": "thresholds", "per_residual_alpha": "thresholds", "thresholds_from_peaks": "thresholds",
+    "load_thresholds": "tune", "tune": "tune", "compare_tables": "compare", "load_run": "compare",
+}
+
+__all__ = list(_LAZY)
+
+
+__getattr__, __dir__ = lazy_attributes(__name__, _LAZY)  # PEP 562: every name on first use

@@ -23,7 +23,14 @@ from .isolation import decide, decision_label
 from .plots import residual_label, save_figure, sensor_unit
 from .tune import tune
 
-__all__ = ["reproduce"]
+__all__ = ["reproduce", "check_horizon"]
+
+
+def check_horizon(horizon: float) -> None:
+    """The figures' flights must outlast the faulty scenario's y-bias onset (ConfigError otherwise)."""
+    if not float(horizon) > PAPER_BIAS["onset"]:
+        raise ConfigError(f"horizon: {float(horizon):g} s ends before the paper's y-bias onset "
+                          f"{PAPER_BIAS['onset']:g} s; use a horizon above it (default 60)")
 
 
 #: Units of the physical states (Eq. 1), for the axes.
@@ -33,7 +40,8 @@ STATE_UNITS = {"x": "m", "y": "m", "z": "m", "psi": "rad", "theta": "rad", "phi"
 
 def reproduce(design: Any, out: str | Path, thresholds: np.ndarray | None = None, seed: int = 0,
               window: float = 2.0, log=None, horizon: float = 60.0, tune_n: int = 400,
-              design_path: str | None = None, thresholds_file: str | None = None) -> dict:
+              design_path: str | None = None, thresholds_file: str | None = None,
+              progress: bool = False) -> dict:
     """Write fig4.png ... fig8.png, signature.md, notes.md and run.json into ``out``; return the signature
     summary.
 
@@ -53,6 +61,10 @@ def reproduce(design: Any, out: str | Path, thresholds: np.ndarray | None = None
         Fault-free tuning flights (default 400; at least 100 for the 5 % target).
     design_path, thresholds_file : str, optional
         Where the design and the thresholds came from (recorded in ``run.json``).
+    log : callable, optional
+        Called with a line per stage (and the simulator's "compiling ..." lines).
+    progress : bool
+        A progress bar over the tuning flights.
 
     Returns
     -------
@@ -63,9 +75,7 @@ def reproduce(design: Any, out: str | Path, thresholds: np.ndarray | None = None
     """
     say = log or (lambda s: None)
     out = Path(out)
-    if not float(horizon) > PAPER_BIAS["onset"]:
-        raise ConfigError(f"horizon: {float(horizon):g} s ends before the paper's y-bias onset {PAPER_BIAS['onset']:g} s; "
-                          "use a horizon above it (default 60)")
+    check_horizon(horizon)
     sensors, tracked = list(design.sensors), list(design.tracked)
     tuned = thresholds is None
     if tuned:
@@ -74,11 +84,14 @@ def reproduce(design: Any, out: str | Path, thresholds: np.ndarray | None = None
         # (the paper's x_hat(0), as in the paper-* scenarios, paper-notes §21)
         thresholds = np.asarray(tune(design, tune_n, seed + 1, 0.05, validate_n=0, correction="joint",
                                      scenario={"horizon": float(horizon), "reference": PAPER_REFERENCE,
-                                               "estimate_init": "fixed"})["thresholds"])
+                                               "estimate_init": "fixed"},
+                                     log=say, progress=progress)["thresholds"])
     thresholds = np.asarray(thresholds, float)
     opts = SimOptions(n=1, seed=seed, persistence=1, traces=1, horizon=float(horizon))
-    free = simulate(design, load_scenario("paper-fault-free"), opts, thresholds=thresholds)
-    faulty = simulate(design, load_scenario("paper-faulty"), opts, thresholds=thresholds)
+    say("paper: one fault-free and one faulty flight with full traces")
+    free = simulate(design, load_scenario("paper-fault-free"), opts, thresholds=thresholds, log=say)
+    faulty = simulate(design, load_scenario("paper-faulty"), opts, thresholds=thresholds, log=say)
+    say("paper: figures")
     tf, tr = free.traces, faulty.traces
     t = tf["t"]
     files = []

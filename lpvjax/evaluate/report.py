@@ -1,8 +1,9 @@
 """Sweep outputs: results.parquet, summary.csv, figures (PNG + PDF) and a self-contained report.md.
 
-Every file is written atomically and only after all points have finished,
-so a failing or interrupted run never leaves a half-written report over a
-good one.
+The outputs are written as one set, only after all points have finished (:func:`lpvjax.io.output_set`):
+into ``OUT/.staging-<id>/`` first, then renamed into place, ``OUT/manifest.json`` (the hash of every file)
+last.  A failing or interrupted run therefore never leaves a mix of new tables and an old report: the
+previous set stays as it was, or the interrupted renaming is completed by the next run.
 
 What the report never hides: every rate table carries the cell's diverged (loss-of-control) rate; a cell
 with fewer evaluable flights than the detection claim needs (:func:`min_valid`) is shown as "n/a", never
@@ -22,7 +23,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from ..io import atomic_write_table, atomic_write_text, to_json, versions
+from ..io import MANIFEST, atomic_write_table, atomic_write_text, output_set, to_json, versions
 from . import metrics as M
 from . import plots
 from . import stats
@@ -129,8 +130,23 @@ def _sig_text(sig: str, sensors: Sequence[str]) -> str:
 
 
 def write_sweep_outputs(run: Any, sensors: Sequence[str]) -> list[Path]:
-    """Write every sweep output for a finished :class:`lpvjax.evaluate.sweep.SweepRun`."""
-    out, spec, decided, metrics = run.out, run.spec, run.decided, run.metrics
+    """Write every sweep output for a finished :class:`lpvjax.evaluate.sweep.SweepRun`, as one set.
+
+    Returns
+    -------
+    list of Path
+        The files in ``run.out``, ``manifest.json`` last.
+    """
+    meta = {"what": "lpvjax sweep outputs: tables, figures and report.md of one run", "spec": run.spec.name,
+            "versions": versions()}
+    with output_set(run.out, meta) as staging:
+        files = _write_outputs(run, sensors, staging)
+    return [run.out / f.relative_to(staging) for f in files] + [run.out / MANIFEST]
+
+
+def _write_outputs(run: Any, sensors: Sequence[str], out: Path) -> list[Path]:
+    """Write the outputs of ``run`` into the folder ``out``."""
+    spec, decided, metrics = run.spec, run.decided, run.metrics
     figdir = out / "figures"
     files: list[Path] = []
     need = min_valid(spec)

@@ -35,6 +35,11 @@ def _is_num(v):
     return isinstance(v, _NUM) and not isinstance(v, bool)
 
 
+def _non_finite(v) -> bool:
+    """A number (or a list holding one) that is TOML's ``nan`` or ``inf``."""
+    return any(_is_num(x) and not math.isfinite(x) for x in (v if isinstance(v, list) else [v]))
+
+
 def _is_int(v):
     return isinstance(v, int) and not isinstance(v, bool)
 
@@ -185,6 +190,8 @@ def parse_spec(data: dict, text: str = "", source: str = "<spec>") -> SweepSpec:
             check, desc = _T[SCHEMA[t][k]]
             if not check(val):
                 raise err(t, k, f"must be {desc}, got {val!r}")
+            if SCHEMA[t][k] in ("num", "nums") and _non_finite(val):
+                raise err(t, k, f"nan and inf are not allowed: give finite numbers, got {val!r}")
     sw, de, th = data.get("sweep", {}), data.get("design", {}), data.get("thresholds", {})
     sc, fa, gr = data.get("scenario", {}), data.get("fault", {}), data.get("grid", {})
     kw: dict[str, Any] = {}

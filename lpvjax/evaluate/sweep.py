@@ -18,11 +18,10 @@ from typing import Any, Callable
 import numpy as np
 import pandas as pd
 
-from ..design import DesignConfig, load_design
-from ..design.synthesis import synthesize
+from ..design.file import resolve_design
 from ..errors import ConfigError
-from ..io import atomic_write_json, atomic_write_table, config_hash
-from ..progress import Progress
+from ..io import atomic_write_json, atomic_write_table, clean_stale_temps, config_hash, recover_output_sets
+from ..progress import Progress, reporting
 from ..sim import threshold_grid
 from .isolation import decide, decision_arrays
 from .metrics import cell_metrics
@@ -55,18 +54,15 @@ class SweepRun:
     design_paths: dict = dataclasses.field(default_factory=dict)
 
 
-def _resolve_design(path: str | None, out: Path, log) -> tuple[str, Any, str]:
-    """(name, design, where it came from: the folder, and whether this run synthesized it)."""
-    if path is not None:
-        return str(path), load_design(path), str(Path(path).resolve())
-    for cand in (Path("design"), out / "design"):
-        if (cand / "design.npz").exists():
-            log(f"design: using {cand}")
-            return "default", load_design(cand), str(cand.resolve())
-    log(f"design: none given; synthesizing the default design into {out / 'design'} (once)")
-    d = synthesize(DesignConfig(), log=lambda s: log("  " + s))
-    d.save(out / "design")
-    return "default", load_design(out / "design"), f"{(out / 'design').resolve()} (synthesized by this run)"
+def _read_point(path: Path, say: Callable[[str], None]) -> pd.DataFrame | None:
+    """A finished point's table, or ``None`` (after saying so) when its file is damaged: it is recomputed."""
+    try:
+        return pd.read_parquet(path)
+    except Exception as exc:  # noqa: BLE001 -- pyarrow raises ArrowInvalid, OSError, ValueError, ... on damage
+        say(f"warning: {path} is damaged ({type(exc).__name__}: {' '.join(str(exc).split())[:80]}); "
+            "recomputing this point")
+        path.unlink(missing_ok=True)
+        return None
 
 
 def _rule_inputs(design: Any, thresholds: dict, spec: SweepSpec) -> dict:
@@ -115,7 +111,7 @@ def _point_table(res: Any, point: Point, design: Any, thr: np.ndarray, spec: Swe
 
 
 def _thresholds_for(spec: SweepSpec, design: Any, dname: str, persistence: int, out: Path, runner, log,
-                    scenario: dict) -> dict:
+                    scenario: dict, progress: bool = False) -> dict:
     if spec.threshold_file is not None:
         return load_thresholds(spec.threshold_file, design)
     p = int(np.asarray(design.arrays["incidence"]).shape[0])
@@ -134,7 +130,7 @@ def _thresholds_for(spec: SweepSpec, design: Any, dname: str, persistence: int, 
         f"({spec.correction}{mode})")
     payload = tune(design, n, tseed, spec.far, persistence, spec.correction, validate_n=spec.validate_n,
                    validate_seed=tseed + 1, scenario=scenario, level=spec.level, confidence=spec.confidence,
-                   runner=runner)
+                   runner=runner, log=log, progress=progress)
     atomic_write_json(path, payload)
     return load_thresholds(path, design)
 
@@ -172,10 +168,13 @@ def run_sweep(
     run = runner or simulate_point
     out = Path(out)
     t0 = time.perf_counter()
+    for what in recover_output_sets(out):  # an interrupted report: completed or discarded
+        say(f"report: {what} (interrupted earlier)")
+    clean_stale_temps(out)
     if designs is None:
-        resolved = [_resolve_design(p, out, say) for p in spec.designs]
-        designs = {name: d for name, d, _ in resolved}
-        where = {name: w for name, _, w in resolved}
+        designs = {("default" if p is None else str(p)): resolve_design(p, out / "design", say, progress)
+                   for p in spec.designs}
+        where = {name: getattr(d, "origin", "") for name, d in designs.items()}
     else:
         where = {name: "given (in memory)" for name in designs}
     sensors = tracked = None
@@ -187,17 +186,21 @@ def run_sweep(
         sensors, tracked = s, t
     points = expand(spec, sensors, list(designs))
     pts_dir = out / "points"
-    thr_cache: dict[tuple[str, int], dict] = {}
-    rule_cache: dict[tuple[str, int], dict] = {}
+    thr_cache: dict[tuple[str, int, str], dict] = {}
+    rule_cache: dict[tuple[str, int, str], dict] = {}
+    for pt in points:  # thresholds first (a bar over their flights), then a bar over the points
+        key = (pt.design, pt.persistence, pt.variant)
+        if key not in thr_cache:   # every loop variant gets its own thresholds (its own fault-free floor)
+            d = designs[pt.design]
+            thr_cache[key] = _thresholds_for(spec, d, pt.design, pt.persistence, out, run, say,
+                                             spec.variant_scenario(pt.variant), progress)
+            rule_cache[key] = _rule_inputs(d, thr_cache[key], spec)   # before any point is simulated
     prog = Progress(len(points), "points", enabled=progress)
     tables, ran, skipped = [], 0, 0
     for pt in points:
         design = designs[pt.design]
         key = (pt.design, pt.persistence, pt.variant)
         scen = spec.variant_scenario(pt.variant)
-        if key not in thr_cache:   # every loop variant gets its own thresholds (its own fault-free floor)
-            thr_cache[key] = _thresholds_for(spec, design, pt.design, pt.persistence, out, run, say, scen)
-            rule_cache[key] = _rule_inputs(design, thr_cache[key], spec)   # before any point is simulated
         op = np.asarray(thr_cache[key]["thresholds"], float)
         thr = threshold_grid(op.size, op, scales=spec.scales, threshold_scale=pt.threshold_scale)
         cfg = {"layout": POINT_LAYOUT, "point": pt.key(), "n": spec.n, "seed": spec.seed,
@@ -206,17 +209,21 @@ def run_sweep(
                "design": getattr(design, "hash", pt.design)}
         phash = config_hash(cfg)
         path = pts_dir / f"{phash}.parquet"
-        if path.exists():
-            tables.append(pd.read_parquet(path))
+        tab = _read_point(path, prog.wrap(say)) if path.exists() else None
+        if tab is not None:
+            tables.append(tab)
             skipped += 1
             prog.update(1, computed=False, label=f"{pt.fault_type} s{pt.fault_sensor} m={pt.magnitude:g} (done)")
             continue
-        res = run(design, pt, spec.n, spec.seed, thr, scen)
+        with reporting(log=prog.wrap(say)):  # the simulator's "compiling ..." line, through any runner
+            res = run(design, pt, spec.n, spec.seed, thr, scen)
         tab = _point_table(res, pt, design, thr, spec, phash, rule_cache[key])
         atomic_write_table(path, tab)
         tables.append(tab)
         ran += 1
-        prog.update(1, label=f"{pt.fault_type} s{pt.fault_sensor} m={pt.magnitude:g}")
+        compile_s = float((getattr(res, "meta", None) or {}).get("compile_s") or 0.0)  # not in the rate
+        prog.update(1, exclude=compile_s, label=f"{pt.fault_type} s{pt.fault_sensor} m={pt.magnitude:g}")
+    prog.close()
     decided = pd.concat(tables, ignore_index=True)
     thresholds = {f"{k[0]}|p{k[1]}" + (f"|{k[2]}" if k[2] != "default" else ""): {kk: (vv.tolist() if isinstance(vv, np.ndarray) else vv)
                                       for kk, vv in v.items()} for k, v in thr_cache.items()}

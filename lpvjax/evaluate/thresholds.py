@@ -26,12 +26,12 @@ from ..checks import check_int
 from ..errors import ConfigError
 from . import stats
 from .isolation import fault_free_rows, ok_rows
+from .names import CORRECTIONS
 
 __all__ = ["CORRECTIONS", "per_residual_alpha", "check_far", "check_confidence", "required_runs",
            "check_enough_runs", "TuneResult", "flight_ppeak", "guarantee_text", "thresholds_from_peaks",
            "tune_thresholds", "false_alarms", "validate_far", "far_verdict", "VERDICTS"]
 
-CORRECTIONS = ("sidak", "bonferroni", "joint")
 #: Validation verdicts of :func:`validate_far`.
 VERDICTS = ("pass", "fail", "undersized", "inconclusive")
 

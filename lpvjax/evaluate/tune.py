@@ -44,6 +44,7 @@ import numpy as np
 from ..checks import check_int
 from ..errors import ConfigError
 from ..io import atomic_write_json, versions
+from ..progress import Progress, reporting
 from . import thresholds as th
 from .stats import one_sided_bounds
 from .points import Point, fault_free, point_scenario, simulate_point
@@ -70,6 +71,7 @@ def tune(
     confidence: float | None = None,
     runner: Callable | None = None,
     log: Callable[[str], None] | None = None,
+    progress: bool | Progress = False,
 ) -> dict:
     """Tune and validate thresholds; return the thresholds-file payload.
 
@@ -100,6 +102,11 @@ def tune(
         that confidence (see :func:`lpvjax.evaluate.thresholds.tune_thresholds`).
     runner : callable, optional
         Replaces :func:`lpvjax.evaluate.points.simulate_point` (tests).
+    log : callable, optional
+        Called with a line per stage.
+    progress : bool or Progress
+        One progress bar over the tuning and validation flights (rate and ETA without compile time); the
+        simulator finds it through :func:`lpvjax.progress.reporting`.
 
     Returns
     -------
@@ -113,7 +120,6 @@ def tune(
         Bad target, confidence, level or correction, too few runs (all
         before simulating).
     """
-    say = log or (lambda s: None)
     run = runner or simulate_point
     far = th.check_far(far)
     n = check_int(n, "n")
@@ -135,9 +141,12 @@ def tune(
     t_split = base.eval_start + 0.5 * (base.horizon - base.eval_start)
     tune_point = dataclasses.replace(point, onset=round(t_split / base.dt) * base.dt)
     placeholder = np.ones((p, 1))  # the persistent peaks do not depend on the recorded thresholds
+    prog = progress if isinstance(progress, Progress) else Progress(n + vn, "flights", enabled=bool(progress))
+    say = prog.wrap(log or (lambda s: None))
     t0 = time.perf_counter()
     say(f"tune: {n} fault-free flights, seed {seed}")
-    res = run(design, tune_point, n, seed, placeholder, scenario or {})
+    with reporting(progress=prog):  # the simulator's bar, through any runner
+        res = run(design, tune_point, n, seed, placeholder, scenario or {})
     tr = th.tune_thresholds(res, far, correction, min_exceed, confidence)
     ok = (res.table["status"].to_numpy() == "ok") & (res.table["fault_sensor"].to_numpy() < 0)
     early = np.asarray(res.peaks.early, float)[ok]
@@ -169,7 +178,8 @@ def tune(
     }
     if vn:
         say(f"validate: {vn} fresh fault-free flights, seed {vseed}")
-        vres = run(design, point, vn, vseed, tr.thresholds[:, None], scenario or {})
+        with reporting(progress=prog):
+            vres = run(design, point, vn, vseed, tr.thresholds[:, None], scenario or {})
         val = th.validate_far(vres, tr.thresholds, far, level)
         # cross-check the exact ppeak rule against the simulator's own alarm arrays
         al = np.asarray(vres.alarms.first_pre)[:, :, 0]
@@ -179,6 +189,8 @@ def tune(
         payload["validation"] = val
         payload["calibration"] = calibration(res, vres, far, correction, min_exceed, confidence, level)
     payload["wall_seconds"] = time.perf_counter() - t0
+    if not isinstance(progress, Progress):
+        prog.close()
     return payload
 
 

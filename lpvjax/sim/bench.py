@@ -175,13 +175,14 @@ def _line(obj: dict[str, Any]) -> None:
 
 def run_bench(design, n: int = 2048, horizon: float = 60.0, numpy_n: int = 256, chunk: int | None = None,
               dtype: str = "float64", layout: str = "fused", devices: int = 1, repeat: int = 2,
-              out: Callable[[dict], None] = _line) -> dict[str, Any]:
+              out: Callable[[dict], None] = _line, eval_start: float | None = None) -> dict[str, Any]:
     """Time the JAX batch and the NumPy batch on the fault-free scenario; emit JSON lines; return the summary.
 
     The NumPy batch is timed on ``numpy_n`` realizations and a shorter horizon (its cost is linear in both)
-    and scaled to realizations per second at ``horizon``.
+    and scaled to realizations per second at ``horizon``.  ``eval_start`` (s) overrides the scenario's 10 s,
+    so that flights of 10 s or less can be timed.
     """
-    sc = load_scenario("fault-free").replace(horizon=horizon)
+    sc = load_scenario("fault-free").replace(horizon=horizon, eval_start=eval_start)
     chunk = chunk or n
     plan = make_plan(design, sc, SimOptions(n=n, seed=0, chunk=chunk, dtype=dtype, layout=layout, devices=devices))
     t0 = time.perf_counter()

@@ -10,7 +10,11 @@ import numpy as np
 
 from .step import batch, batch_traces
 
-__all__ = ["CompileCache", "COMPILE_CACHE"]
+__all__ = ["CompileCache", "COMPILE_CACHE", "COMPILE_ESTIMATE_S"]
+
+#: Typical compile time of one batch function (s; measured 5-7 s float64 on 2 cores): the first
+#: "compiling (one-time, ~N s)" notice says this until a compile in this process was timed.
+COMPILE_ESTIMATE_S = 6.0
 
 
 def _signature(args) -> str:
@@ -28,12 +32,22 @@ class CompileCache:
         self._fns: dict[Any, Callable] = {}
         self.compiles = 0
         self.trace_compiles = 0
+        self.last_compile_s: float | None = None
 
-    def get(self, cfg, devices: int, args) -> tuple[Callable, float]:
-        """The compiled batch function for ``(cfg, devices, shapes of args)`` and the seconds compiled now."""
+    def estimate(self) -> float:
+        """Seconds the next compile will take, roughly (the last one timed here, else :data:`COMPILE_ESTIMATE_S`)."""
+        return self.last_compile_s if self.last_compile_s is not None else COMPILE_ESTIMATE_S
+
+    def get(self, cfg, devices: int, args, on_compile: Callable[[float], None] | None = None) -> tuple[Callable, float]:
+        """The compiled batch function for ``(cfg, devices, shapes of args)`` and the seconds compiled now.
+
+        ``on_compile(estimate_s)`` is called just before a compilation starts (not when the function is cached).
+        """
         key = ("batch", cfg, devices, _signature(args))
         if key in self._fns:
             return self._fns[key], 0.0
+        if on_compile is not None:
+            on_compile(self.estimate())
         t0 = time.perf_counter()
         if devices > 1:
             fn = jax.pmap(lambda D, init, real, shared, ks, ws: batch(cfg, D, init, real, shared, ks, ws),
@@ -43,12 +57,16 @@ class CompileCache:
             compiled = batch.lower(cfg, *args).compile()
         self._fns[key] = compiled
         self.compiles += 1
-        return compiled, time.perf_counter() - t0
+        self.last_compile_s = time.perf_counter() - t0
+        return compiled, self.last_compile_s
 
-    def get_traces(self, cfg, args) -> Callable:
-        """The compiled :data:`~lpvjax.sim.step.batch_traces` for ``(cfg, shapes of args)``."""
+    def get_traces(self, cfg, args, on_compile: Callable[[float], None] | None = None) -> Callable:
+        """The compiled :data:`~lpvjax.sim.step.batch_traces` for ``(cfg, shapes of args)`` (``on_compile``: as
+        :meth:`get`)."""
         key = ("traces", cfg, _signature(args))
         if key not in self._fns:
+            if on_compile is not None:
+                on_compile(self.estimate())
             self._fns[key] = batch_traces.lower(cfg, *args).compile()
             self.trace_compiles += 1
         return self._fns[key]

@@ -14,6 +14,8 @@ import json
 import math
 import time
 import warnings
+import zipfile
+import zlib
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
@@ -24,7 +26,7 @@ import pandas as pd
 from ..design.lpv import from_design_state, to_design_state
 from ..errors import ConfigError
 from ..io import atomic_savez, atomic_write_json, config_hash, versions
-from ..progress import Progress
+from ..progress import Progress, ambient
 from .cache import COMPILE_CACHE, CompileCache
 from .faults import FAULT_TYPES, NONE, onset_step, to_params
 from .grid import threshold_grid
@@ -37,7 +39,7 @@ from .scenarios import Scenario, load_scenario
 from .step import STATUS, Init, RealInputs, Shared
 
 __all__ = ["Plan", "make_plan", "realization_inputs", "run_chunk", "assemble", "simulate_traces", "simulate",
-           "CHUNK_LAYOUT", "startup_transient"]
+           "run_config_hash", "CHUNK_LAYOUT", "startup_transient"]
 
 #: Bump when the chunk-file layout changes (part of the hashed configuration, so old chunks are not reused).
 CHUNK_LAYOUT = 4
@@ -188,12 +190,13 @@ def _pad(tree, size: int):
     return jax.tree_util.tree_map(f, tree)
 
 
-def run_chunk(plan: Plan, start: int, count: int) -> dict[str, np.ndarray]:
+def run_chunk(plan: Plan, start: int, count: int,
+              on_compile: Callable[[float], None] | None = None) -> dict[str, np.ndarray]:
     """Simulate realizations ``start .. start+count-1`` (padded to the plan's chunk size).
 
     Returns NumPy arrays (the chunk-file layout): ``status (n,)``, ``peaks_<field> (n, p)``,
     ``alarms_<field> (n, p, J)``, ``tracking_<field> (n, t)``, the drawn fault parameters ``fault_*``,
-    ``k_split`` and ``compile_s``.
+    ``k_split`` and ``compile_s``.  ``on_compile(estimate_s)`` is called before a compilation starts.
     """
     real, drawn = realization_inputs(plan, start, count)
     C = plan.chunk
@@ -201,7 +204,7 @@ def run_chunk(plan: Plan, start: int, count: int) -> dict[str, np.ndarray]:
     if plan.devices > 1:
         real_p = jax.tree_util.tree_map(lambda a: a.reshape((plan.devices, C // plan.devices) + a.shape[1:]), real_p)
     args = (plan.D, plan.init, real_p, plan.shared(), plan.ks, plan.ws)
-    fn, comp = plan.cache.get(plan.cfg, plan.devices, args)
+    fn, comp = plan.cache.get(plan.cfg, plan.devices, args, on_compile)
     st = fn(*args)
     acc = st.acc
     out = {"status": st.status}
@@ -292,7 +295,8 @@ def startup_transient(res: SimResult, scenario: Scenario) -> str:
             "(estimate_init = 'measured') or start the evaluation later")
 
 
-def simulate_traces(plan: Plan, count: int, start: int = 0) -> dict[str, np.ndarray]:
+def simulate_traces(plan: Plan, count: int, start: int = 0,
+                    on_compile: Callable[[float], None] | None = None) -> dict[str, np.ndarray]:
     """Full time series of realizations ``start .. start+count-1`` (for plots; memory ``count x K``).
 
     Returns arrays ``t (K,)``, ``w (K, t)``, ``x`` (count, K, 12, physical), ``xhat``
@@ -302,7 +306,7 @@ def simulate_traces(plan: Plan, count: int, start: int = 0) -> dict[str, np.ndar
     """
     real, _ = realization_inputs(plan, start, count)
     args = (plan.D, plan.init, real, plan.shared(), plan.ks, plan.ws)
-    _, out = plan.cache.get_traces(plan.cfg, args)(*args)
+    _, out = plan.cache.get_traces(plan.cfg, args, on_compile)(*args)
     n = plan.cfg.n
     T2 = np.asarray(plan.info["T2"], np.asarray(out["s"]).dtype)
     xi_hat = np.asarray(out["s"])[..., :n] + np.asarray(out["y"]) @ T2.T
@@ -313,6 +317,22 @@ def simulate_traces(plan: Plan, count: int, start: int = 0) -> dict[str, np.ndar
     res["t"] = plan.ks * plan.cfg.dt
     res["w"] = np.asarray(plan.ws)
     return res
+
+
+def _read_chunk(path: Path, say: Callable[[str], None]) -> dict[str, np.ndarray] | None:
+    """A stored chunk, or ``None`` (after saying so) when the file is damaged: it is then recomputed."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return {k: z[k] for k in z.files}
+    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
+        say(f"warning: {path} is damaged ({type(exc).__name__}); recomputing it")
+        path.unlink(missing_ok=True)
+        return None
+
+
+def run_config_hash(design, scenario: Scenario | str, options: SimOptions, thresholds: Any = None) -> str:
+    """The configuration hash a run of these inputs records (``run.json`` ``config_hash``), without running it."""
+    return config_hash(make_plan(design, scenario, options, thresholds).config())
 
 
 def _open_store(chunk_dir: str | Path, conf: dict, chash: str) -> Path:
@@ -331,7 +351,8 @@ def _open_store(chunk_dir: str | Path, conf: dict, chash: str) -> Path:
 
 def simulate(design, scenario: Scenario | str, options: SimOptions | None = None, *, thresholds: Any = None,
              chunk_dir: str | Path | None = None, progress: bool | Progress | None = None,
-             cache: CompileCache | None = None, **overrides: Any) -> SimResult:
+             cache: CompileCache | None = None, log: Callable[[str], None] | None = None,
+             **overrides: Any) -> SimResult:
     """Monte Carlo closed-loop simulation of ``options.n`` realizations of a scenario.
 
     Parameters
@@ -348,9 +369,14 @@ def simulate(design, scenario: Scenario | str, options: SimOptions | None = None
         Save each finished chunk there (atomically) and reuse chunks already there (resume); refuses
         chunks of a different configuration.
     progress : bool or Progress, optional
-        ``True``: progress bar on stderr.
+        ``True``: progress bar on stderr (rate and ETA without compile time), and a line
+        ``compiling (one-time, ~N s)...`` before each compilation.  ``None`` (default): the bar of an
+        enclosing :func:`lpvjax.progress.reporting` block, else none.
     cache : CompileCache, optional
         Where compiled functions are kept (default: the process's cache).
+    log : callable, optional
+        Where those lines go (default: the enclosing :func:`lpvjax.progress.reporting` block's log, else
+        the progress bar's stream; silent without progress).
 
     Returns
     -------
@@ -367,25 +393,33 @@ def simulate(design, scenario: Scenario | str, options: SimOptions | None = None
     conf = plan.config()
     chash = config_hash(conf)
     store = _open_store(chunk_dir, conf, chash) if chunk_dir is not None else None
+    amb = ambient()  # a caller's shared bar and log line (lpvjax.progress.reporting), unless given here
+    progress = amb.progress if progress is None else progress
     prog = progress if isinstance(progress, Progress) else Progress(n, "realizations", enabled=bool(progress))
+    say = prog.wrap(log or amb.log or prog.write)
+
+    def compiling(estimate: float) -> None:
+        say(f"compiling (one-time, ~{estimate:.0f} s)...")
+
     parts, compile_s, computed, resumed = [], 0.0, 0, 0
     t_run = time.perf_counter()
     for ci, a in enumerate(range(0, n, plan.chunk)):
         cnt = min(plan.chunk, n - a)
         path = store / f"chunk_{ci:06d}.npz" if store is not None else None
-        if path is not None and path.exists():
-            with np.load(path, allow_pickle=False) as z:
-                part = {k: z[k] for k in z.files}
+        part = _read_chunk(path, say) if path is not None and path.exists() else None
+        if part is not None:
             resumed += 1
             prog.update(cnt, computed=False)
         else:
-            part = run_chunk(plan, a, cnt)
+            part = run_chunk(plan, a, cnt, compiling)
             compile_s += float(part["compile_s"])
             computed += 1
             if path is not None:
                 atomic_savez(path, **part)
             prog.update(cnt, exclude=float(part["compile_s"]))
         parts.append(part)
+    if not isinstance(progress, Progress):
+        prog.close()
     res = assemble(plan, parts)
     del parts
     bad = res.table["status"] != "ok"
@@ -410,7 +444,7 @@ def simulate(design, scenario: Scenario | str, options: SimOptions | None = None
         meta["startup_warning"] = startup
         warnings.warn(startup, RuntimeWarning, stacklevel=2)
     if options.traces:
-        res.traces = simulate_traces(plan, min(options.traces, n))
+        res.traces = simulate_traces(plan, min(options.traces, n), on_compile=compiling)
     meta["wall_s"] = time.perf_counter() - t_wall
     res.meta = meta
     return res

@@ -102,10 +102,19 @@ class SimResult:
         return pd.concat([self.table, extra], axis=1)
 
     def save(self, out: str | Path, fmt: str = "parquet") -> Path:
-        """Write ``realizations.parquet`` (or ``.csv``), ``alarms.npz``, ``run.json`` (and ``traces.npz``)."""
+        """Write ``realizations.parquet`` (or ``.csv``), ``alarms.npz``, ``run.json`` (and ``traces.npz``).
+
+        ``run.json`` marks a complete result: it is removed first and written last, so an interrupted
+        save never leaves a folder that reads as complete; files of an earlier result that this one
+        does not write (the other table format, ``traces.npz``) are removed.
+        """
         out = Path(out)
         if fmt not in ("parquet", "csv"):
             raise ConfigError(f"format must be parquet or csv, got {fmt!r}")
+        (out / "run.json").unlink(missing_ok=True)
+        (out / f"realizations.{'csv' if fmt == 'parquet' else 'parquet'}").unlink(missing_ok=True)
+        if self.traces is None:
+            (out / "traces.npz").unlink(missing_ok=True)
         atomic_write_table(out / f"realizations.{fmt}", self.flat_table(), fmt)
         atomic_savez(out / "alarms.npz", thresholds=self.thresholds,
                      **{ALARM_FILE_KEYS[k]: np.asarray(v) for k, v in self.alarms._asdict().items()})

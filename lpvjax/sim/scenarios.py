@@ -118,6 +118,10 @@ ESTIMATE_INIT = ("fixed", "measured")
 #: Where the scalar disturbance d enters: the sensors (D_d d, Eq. 33) and the dynamics (R d, Eq. 3), or one of them
 #: (attribution studies).
 DISTURBANCE_ON = ("both", "sensors", "dynamics")
+#: Largest step (s) accepted: above it the closed loop is not integrated faithfully (docs/simulator.md,
+#: "Step size": without disturbance, residual peaks +46 % at 0.04 s and +65 % at 0.05 s against 0.005 s;
+#: flights diverge from 0.1 s).
+MAX_DT = 0.04
 INTEGRATOR_INIT = ("bumpless", "zero")
 _TOP_KEYS = {"name", "description", "horizon", "dt", "eval_start", "split_at", "state_feedback", "input_rotation", "estimate_init",
              "integrator_init", "initial", "disturbance", "reference", "saturation", "faults"}
@@ -150,7 +154,8 @@ class Scenario:
     ----------
     name, description : str
     horizon, dt, eval_start : float
-        Horizon ``T`` (s), step (s; must divide ``T``), start of the evaluation window (s).
+        Horizon ``T`` (s), step (s; must divide ``T``, at most :data:`MAX_DT`), start of the evaluation
+        window (s).
     split_at : float
         Time (s) at which the evaluated flight is split into a "pre" window ``[eval_start, t_split)``
         and a "post" window ``[t_split, T]``, ``t_split = min(split_at, earliest fault onset)``;
@@ -314,12 +319,17 @@ class Scenario:
         for key in ("horizon", "dt"):
             v = getattr(self, key)
             if not (math.isfinite(v) and v > 0):
-                raise ConfigError(f"scenario.{key} must be a finite number > 0, got {v!r}")
+                raise ConfigError(f"scenario.{key} (--{key}) must be a finite number > 0, got {v!r}")
+        if self.dt > MAX_DT:
+            raise ConfigError(f"scenario.dt (--dt) = {self.dt:g} s is above {MAX_DT:g} s, where the closed loop is no "
+                              "longer integrated faithfully (docs/simulator.md, 'Step size'); use a smaller step, "
+                              "e.g. 0.01 s (the default)")
         n = self.horizon / self.dt
         if abs(n - round(n)) > 1e-9 * max(1.0, n):
             raise ConfigError(f"scenario.dt = {self.dt:g} s does not divide the horizon {self.horizon:g} s")
         if not (0 <= self.eval_start < self.horizon):
-            raise ConfigError(f"scenario.eval_start must be in [0, horizon = {self.horizon:g}), got {self.eval_start:g}")
+            raise ConfigError(f"scenario.eval_start (--eval-start) must be in [0, horizon = {self.horizon:g}) s, got "
+                              f"{self.eval_start:g}")
         if not (self.split_at == math.inf or self.eval_start <= self.split_at < self.horizon):
             raise ConfigError(f"scenario.split_at must be in [eval_start = {self.eval_start:g}, horizon = "
                               f"{self.horizon:g}) s or inf, got {self.split_at:g}")

@@ -7,7 +7,7 @@ import pytest
 import lpvjax.evaluate as sweep
 from lpvjax.evaluate import stats
 from lpvjax.cli.main import main
-from lpvjax.cli.compare import compare_tables
+from lpvjax.evaluate.compare import compare_tables
 from fakesim import FakeDesign, fake_runner
 from fakesim import SPEC
 

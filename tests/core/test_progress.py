@@ -33,3 +33,38 @@ def test_disabled_is_silent():
     p = Progress(3, "points", enabled=False, stream=out)
     p.update(3)
     assert out.getvalue() == "" and p.done == 3
+
+
+class _Tty(io.StringIO):
+    def isatty(self):
+        return True
+
+
+def test_terminal_bar_is_tqdm_with_our_rate_and_wrapped_lines(monkeypatch):
+    clock = _Clock()
+    monkeypatch.setattr("lpvjax.progress.time.perf_counter", clock)
+    out = _Tty()
+    p = Progress(4, "stages", stream=out)
+    clock.t = 3.0
+    p.update(2, exclude=2.0)                      # 2 units in 1 s of work
+    p.wrap(lambda s: out.write(s + "\n"))("observer: done")
+    clock.t = 4.0
+    p.update(2)
+    text = out.getvalue()
+    assert "\r" in text and "4/4 stages" in text   # redrawn in place by tqdm
+    assert "2/s" in text                           # 4 units / (4 s - 2 s compiling): our rate, not tqdm's
+    assert "observer: done\n" in text
+    assert p._bar is None                          # closed when done
+
+
+def test_reporting_is_scoped_and_nests():
+    from lpvjax.progress import ambient, reporting
+
+    outer, inner = Progress(2, "flights", enabled=False), Progress(1, "flights", enabled=False)
+    assert ambient().progress is None and ambient().log is None
+    with reporting(progress=outer):
+        assert ambient().progress is outer
+        with reporting(progress=inner, log=print):
+            assert ambient() == (inner, print)
+        assert ambient().progress is outer
+    assert ambient().progress is None

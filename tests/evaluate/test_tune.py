@@ -141,11 +141,11 @@ def test_cli_tune_always_writes_thresholds_with_verdict(monkeypatch, tmp_path, c
     assert rc == 0 and v["verdict"] == "pass" and not v["contains_target"] and v["upper"] <= 0.05
     assert d["far_guarantee"] == "on average" and d["confidence"] is None
     assert "verdict: PASS" in out and f"wrote {path}" in out
-    rc, *_ = _cli_tune(monkeypatch, tmp_path, capsys, *args, "--strict", runner=_quiet_validation)
-    assert rc == 0
+    rc, *_ = _cli_tune(monkeypatch, tmp_path, capsys, *args, "--strict", "--force", runner=_quiet_validation)
+    assert rc == 0  # (the file exists: --force overwrites it)
     # an inconclusive held-out run: still written; --strict exits 2 with one line on stderr
     args = ("--n", "2000", "--seed", "3", "--far", "0.05", "--correction", "sidak")
-    rc, out, err, path = _cli_tune(monkeypatch, tmp_path, capsys, *args, runner=_borderline_validation)
+    rc, out, err, path = _cli_tune(monkeypatch, tmp_path, capsys, *args, "--force", runner=_borderline_validation)
     v = json.loads(path.read_text())["validation"]
     assert rc == 0 and v["verdict"] == "inconclusive" and "verdict: INCONCLUSIVE" in out
     path.unlink()
@@ -163,7 +163,7 @@ def test_cli_tune_strict_undersized_and_confidence(monkeypatch, tmp_path, capsys
     assert d["confidence"] == 0.95 and "95 % confidence" in out and "need >= 52" in out
     need95 = dec.required_runs(0.05, 4, "joint", confidence=0.95)
     rc, _, err, _ = _cli_tune(monkeypatch, tmp_path, capsys, "--n", str(need95 - 1), "--far", "0.05",
-                              "--confidence", "0.95")
+                              "--confidence", "0.95", "--force")
     assert rc == 2 and f"need at least {need95}" in err
 
 

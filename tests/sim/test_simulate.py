@@ -176,7 +176,7 @@ def test_simulate_argument_errors():
 def test_cli_writes_outputs_and_resumes(design_dir, tmp_path, capsys):
     out = tmp_path / "run"
     args = ["simulate", "--design", str(design_dir), "--scenario", "random", "--n", "10", "--chunk", "4",
-            "--seed", "7", "--out", str(out), "--no-progress"]
+            "--seed", "7", "--out", str(out), "--no-progress", "--keep-chunks"]  # chunks: to resume from
     assert main(args) == 0
     tab = pd.read_parquet(out / "realizations.parquet")
     for col in ("realization", "fault_sensor", "fault_type", "magnitude", "onset", "status", "r0_peak_pre",
@@ -222,8 +222,7 @@ def test_cli_thresholds_file_and_csv(design_dir, tmp_path):
     (["--horizon", "60", "--dt", "0.007"], "dt"),
     (["--scenario", "paper-bias", "--horizon", "40"], "onset"),
     (["--thresholds", "/no/such.json"], "thresholds"),
-    (["--n", "0"], "n: must be"),
-])
+])  # (option values such as --n 0 are argument errors: tests/cli/test_robustness.py)
 def test_cli_bad_input_one_line_exit_2(design_dir, tmp_path, capsys, extra, needle):
     rc = main(["simulate", "--design", str(design_dir), "--out", str(tmp_path / "o"), "--no-progress"] + extra)
     err = capsys.readouterr().err.strip()

@@ -1,0 +1,128 @@
+"""What every command shares: checking its output location up front, option types, ``--quiet``.
+
+Kept light (standard library and :mod:`lpvjax.errors` only) so that ``--help`` and argument errors never
+wait for NumPy, JAX or cvxpy.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import tempfile
+from pathlib import Path
+from typing import Callable
+
+from ..errors import ConfigError
+
+__all__ = ["check_output", "add_quiet", "add_compute_options", "say_for", "positive_int", "nonneg_int",
+           "positive_float", "nonneg_float", "fraction"]
+
+
+def _nearest_existing(path: Path) -> Path:
+    p = path.absolute()
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    return p
+
+
+def check_output(path: str | os.PathLike, kind: str = "dir", force: bool = False, option: str = "--out") -> Path:
+    """Check, before any computation, that a command can write its output; remove leftover temporary files.
+
+    Parameters
+    ----------
+    path : path
+        The output folder (``kind="dir"``) or file (``kind="file"``).
+    kind : {"dir", "file"}
+    force : bool
+        For a file: overwrite an existing one (``--force``).  Folders are resumed, never refused for
+        existing.
+    option : str
+        The option named in the messages.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    ConfigError
+        An existing file where a folder is wanted (or the reverse), an existing output file without
+        ``force``, or a location where nothing can be written (read-only, no permission); nothing is
+        created.
+    """
+    from ..io import clean_stale_temps, recover_output_sets  # NumPy: only once the command runs
+
+    path = Path(path)
+    if kind not in ("dir", "file"):
+        raise ValueError(f"kind must be 'dir' or 'file', got {kind!r}")
+    if kind == "dir" and path.exists() and not path.is_dir():
+        raise ConfigError(f"{option} {path}: is an existing file, not a folder; give a folder (new or existing)")
+    if kind == "file":
+        if path.is_dir():
+            raise ConfigError(f"{option} {path}: is a folder; give a file name")
+        if path.exists() and not force:
+            raise ConfigError(f"{option} {path}: the file exists; pass --force to overwrite it, or give another name")
+    base = path if kind == "dir" and path.is_dir() else _nearest_existing(path if kind == "dir" else path.parent)
+    if not base.is_dir():
+        raise ConfigError(f"{option} {path}: {base} is a file, so no folder can be made below it")
+    try:  # the honest test (os.access says yes to root on a read-only mount): write a file, remove it
+        fd, probe = tempfile.mkstemp(prefix=".lpvjax-probe.", suffix=".tmp", dir=base)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise ConfigError(f"{option} {path}: cannot write in {base} ({exc.strerror or exc}); choose another "
+                          "location") from None
+    if kind == "dir" and path.is_dir():
+        recover_output_sets(path)
+        clean_stale_temps(path)
+    elif kind == "file" and path.parent.is_dir():
+        clean_stale_temps(path.parent, depth=0)
+    return path
+
+
+def add_quiet(p: argparse.ArgumentParser) -> None:
+    """``-q/--quiet`` (alias ``--no-progress``): no progress bars and no informational lines on stderr."""
+    p.add_argument("-q", "--quiet", "--no-progress", dest="quiet", action="store_true",
+                   help="no progress bars and no informational lines on stderr; results and warnings still print "
+                        "(default: show them)")
+
+
+def add_compute_options(p: argparse.ArgumentParser, show_layout: bool = True) -> None:
+    """``--dtype``, ``--layout`` (hidden unless ``show_layout``) and ``--devices``: how the JAX batch runs."""
+    p.add_argument("--dtype", choices=("float64", "float32"), default="float64",
+                   help="floating-point precision (default: %(default)s)")
+    p.add_argument("--layout", choices=("fused", "blocks"), default="fused",
+                   help="observer update as one fused product or one per observer (default: %(default)s)"
+                   if show_layout else argparse.SUPPRESS)
+    p.add_argument("--devices", type=positive_int, default=1,
+                   help="split each chunk over this many host (CPU) devices with pmap (default: %(default)s)")
+
+
+def say_for(args: argparse.Namespace) -> Callable[[str], None]:
+    """The informational-line printer of a command: stderr, silent with ``--quiet``."""
+    if getattr(args, "quiet", False):
+        return lambda s: None
+    return lambda s: print(s, file=sys.stderr, flush=True)
+
+
+def _typed(convert, test, what: str):
+    def parse(text: str):
+        try:
+            v = convert(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be {what}, got {text!r}") from None
+        if not test(v):
+            raise argparse.ArgumentTypeError(f"must be {what}, got {text!r}")
+        return v
+
+    parse.__name__ = what  # argparse names the type in some messages
+    return parse
+
+
+positive_int = _typed(int, lambda v: v >= 1, "an integer >= 1")
+nonneg_int = _typed(int, lambda v: v >= 0, "an integer >= 0")
+positive_float = _typed(float, lambda v: math.isfinite(v) and v > 0, "a finite number > 0")
+nonneg_float = _typed(float, lambda v: math.isfinite(v) and v >= 0, "a finite number >= 0")
+fraction = _typed(float, lambda v: 0 < v < 1, "a number in (0, 1)")

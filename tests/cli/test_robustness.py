@@ -1,0 +1,387 @@
+"""Issue 10: every bad input is one line on stderr with exit code 2 before any expensive work; outputs stay
+consistent when a run is killed; --help and argument errors never load the numerical stack."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+
+import numpy as np
+import pandas as pd
+import pytest
+from fakesim import FakeDesign, fake_runner
+
+from lpvjax.cli.main import COMMANDS, DESCRIPTION, build_parser, main
+from lpvjax.io import MANIFEST, check_manifest, recover_output_sets
+
+#: A tiny fault-free simulation (compiles one shape shared by the tests below: chunk 2, 12 s, 1200 steps).
+SIM = ["simulate", "--scenario", "fault-free", "--horizon", "12", "--eval-start", "2", "--chunk", "2"]
+
+
+def run_cli(args, capsys):
+    code = main([str(a) for a in args])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def one_line_error(code, err, *needles):
+    assert code == 2, err
+    assert len(err.strip().splitlines()) == 1 and err.startswith("lpvjax: error: ") and "Traceback" not in err, err
+    for n in needles:
+        assert n in err, err
+
+
+@pytest.fixture
+def no_work(monkeypatch):
+    """Make finding, synthesizing and simulating a design fail the test: errors must come before them."""
+    def forbidden(*a, **k):
+        raise AssertionError("expensive work started before the error")
+
+    import lpvjax.design.file
+    import lpvjax.design.synthesis
+    import lpvjax.evaluate.sweep
+
+    monkeypatch.setattr(lpvjax.design.file, "resolve_design", forbidden)
+    monkeypatch.setattr(lpvjax.design.synthesis, "synthesize", forbidden)
+    monkeypatch.setattr(lpvjax.evaluate.sweep, "run_sweep", forbidden)
+
+
+# ------------------------------------------------------------------ design files
+def _copy_design(design_dir, tmp_path, name="d"):
+    d = tmp_path / name
+    shutil.copytree(design_dir, d)
+    return d
+
+
+def test_truncated_design_npz_is_a_design_file_error(design_dir, tmp_path, capsys):
+    # before: exit 1 and a zipfile.BadZipFile traceback (simulate and verify)
+    bad = _copy_design(design_dir, tmp_path)
+    data = (bad / "design.npz").read_bytes()
+    (bad / "design.npz").write_bytes(data[: len(data) // 2])
+    code, _, err = run_cli(["verify", bad], capsys)
+    one_line_error(code, err, "design.npz", "damaged", "re-run 'lpvjax design")
+    code, _, err = run_cli(SIM + ["--design", bad, "--n", 2, "--out", tmp_path / "o"], capsys)
+    one_line_error(code, err, "design.npz", "damaged")
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("key", ["observer_L", "bank0_W", "observer_P"])
+def test_design_without_an_array_fails_verify_and_simulate(key, design_dir, tmp_path, capsys):
+    # before: verify exited 0 ("all 13 certificates passed"); without observer_P the Lyapunov check was skipped
+    from lpvjax.design.certificates import verify_arrays
+
+    bad = _copy_design(design_dir, tmp_path)
+    with np.load(bad / "design.npz") as z:
+        arrays = {k: z[k] for k in z.files if k != key}
+    np.savez(bad / "design.npz", **arrays)
+    code, _, err = run_cli(["verify", bad], capsys)
+    one_line_error(code, err, key, "re-run 'lpvjax design")
+    code, _, err = run_cli(SIM + ["--design", bad, "--n", 2, "--out", tmp_path / "o"], capsys)
+    one_line_error(code, err, key)
+    rep = verify_arrays(arrays)  # in memory too: a failed "layout" check, no certificate run in part
+    assert not rep.ok and rep.failed == ["layout"] and key in rep.checks[0].detail
+
+
+# ------------------------------------------------------------------ --out
+OUT_COMMANDS = {
+    "simulate": SIM + ["--n", 2],
+    "sweep": ["sweep"],
+    "paper": ["paper"],
+    "design": ["design"],
+}
+
+
+@pytest.mark.parametrize("cmd", sorted(OUT_COMMANDS))
+def test_out_is_an_existing_file(cmd, tmp_path, capsys, no_work):
+    # before: NotADirectoryError (simulate, sweep) / FileExistsError after 9-19 s of computing (design, paper)
+    f = tmp_path / "afile"
+    f.write_text("keep me")
+    code, _, err = run_cli(OUT_COMMANDS[cmd] + ["--out", f], capsys)
+    one_line_error(code, err, "--out", "existing file")
+    assert f.read_text() == "keep me"
+
+
+def test_tune_refuses_to_overwrite_its_out_file(tmp_path, capsys, no_work):
+    # before: overwritten without a word
+    f = tmp_path / "thr.json"
+    f.write_text("{}")
+    code, _, err = run_cli(["tune", "--n", 100, "--far", 0.05, "--out", f], capsys)
+    one_line_error(code, err, "exists", "--force")
+    assert f.read_text() == "{}"
+
+
+def _read_only_dir(tmp_path):
+    """A folder where nothing can be created: mode 0555 (sysfs when root ignores the mode bits)."""
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o555)
+    base = str(ro) if os.geteuid() != 0 else "/sys"
+    try:
+        fd, probe = tempfile.mkstemp(dir=base)
+    except OSError:
+        return base
+    os.close(fd)
+    os.unlink(probe)
+    pytest.skip(f"{base} is writable here")
+
+
+@pytest.mark.parametrize("cmd", ["simulate", "sweep", "paper", "design", "tune"])
+def test_out_in_a_read_only_folder_fails_before_any_work(cmd, tmp_path, capsys, no_work):
+    # before: a PermissionError traceback, after tune/design/paper had computed their results
+    ro = _read_only_dir(tmp_path)
+    args = ["tune", "--n", 100, "--far", 0.05] if cmd == "tune" else OUT_COMMANDS[cmd]
+    target = os.path.join(ro, "sub", "thr.json" if cmd == "tune" else "out")
+    code, _, err = run_cli(args + ["--out", target], capsys)
+    one_line_error(code, err, "--out", "cannot write")
+
+
+# ------------------------------------------------------------------ option values
+@pytest.mark.parametrize("extra, option", [
+    (["--traces", "-1"], "--traces"),          # before: a traceback after 7 s
+    (["--persistence", "0"], "--persistence"),  # before: silently run as 1
+    (["--window", "-1"], "--window"),          # before: ignored without thresholds, an error after the run with
+    (["--n", "0"], "--n"),
+    (["--dt", "0"], "--dt"),
+    (["--horizon", "nan"], "--horizon"),
+])
+def test_bad_option_values_are_argument_errors(extra, option, tmp_path, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(SIM + extra + ["--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and err.startswith(f"lpvjax: error: argument {option}") and len(err.splitlines()) == 1
+
+
+def test_dt_above_the_stable_limit_is_refused(tmp_path, capsys, no_work):
+    # before: --dt 1 exited 0 with 4/4 flights diverged and no word on stderr
+    from lpvjax.sim.scenarios import MAX_DT
+
+    code, _, err = run_cli(SIM + ["--n", 2, "--dt", 1, "--out", tmp_path / "o"], capsys)
+    one_line_error(code, err, "--dt", f"{MAX_DT:g} s")
+    code, _, err = run_cli(SIM + ["--n", 2, "--dt", 2 * MAX_DT, "--out", tmp_path / "o"], capsys)
+    one_line_error(code, err, "--dt")
+
+
+DIVERGING = """\
+name = "yaw-bias"
+horizon = 10.0
+eval_start = 2.0
+[[faults]]
+type = "bias"
+sensor = "psi"
+onset = 3.0
+magnitude = 1.5
+"""
+
+
+def test_diverged_flights_are_a_warning_on_stderr(design_dir, tmp_path, capsys):
+    sc = tmp_path / "yaw.toml"
+    sc.write_text(DIVERGING)
+    code, out, err = run_cli(["simulate", "--design", design_dir, "--scenario", sc, "--n", 2, "--chunk", 2, "-q",
+                              "--out", tmp_path / "o"], capsys)
+    assert code == 0 and json.loads(out)["status_counts"]["diverged"] == 2
+    assert err.startswith("warning: 2/2 realizations diverged"), err
+
+
+def test_simulate_never_silently_replaces_a_result(design_dir, tmp_path, capsys):
+    # before: a second run with a smaller --n replaced the 6144-row result with 2048 rows without a word
+    out = tmp_path / "run"
+    base = SIM + ["--design", design_dir, "--out", out]
+    code, _, err = run_cli(base + ["--n", 4, "-q"], capsys)
+    assert code == 0 and err == ""  # --quiet: no progress, no "compiling" line
+    assert len(pd.read_parquet(out / "realizations.parquet")) == 4
+    assert not (out / "chunks").exists()  # removed once the result is saved
+    code, _, err = run_cli(base + ["--n", 2, "-q"], capsys)
+    one_line_error(code, err, "another configuration", "n=4", "--force")
+    assert len(pd.read_parquet(out / "realizations.parquet")) == 4
+    code, _, err = run_cli(base + ["--n", 2, "--force", "--keep-chunks"], capsys)
+    assert code == 0 and len(pd.read_parquet(out / "realizations.parquet")) == 2
+    assert (out / "chunks" / "chunk_000000.npz").exists()
+    assert "compiling" not in err and "2/2 realizations" in err  # compiled once above; the bar on stderr
+    code, _, err = run_cli(base + ["--n", 2, "-q"], capsys)  # the same configuration: re-run, resumes
+    assert code == 0 and err == ""
+
+
+def test_killed_chunk_write_leaves_no_temp_and_damaged_chunk_is_recomputed(design_dir, tmp_path, capsys):
+    out = tmp_path / "run"
+    base = SIM + ["--design", design_dir, "--out", out, "--n", 4, "--keep-chunks"]
+    assert run_cli(base + ["-q"], capsys)[0] == 0
+    stale = out / "chunks" / ".chunk_000001.npz.k3j4l5m6.tmp"  # what a SIGKILL during a write leaves
+    stale.write_bytes(b"")
+    other = out / "chunks" / "notes.tmp"  # not the atomic writer's pattern: kept
+    other.write_text("mine")
+    (out / "chunks" / "chunk_000001.npz").write_bytes(b"garbage")
+    code, outp, err = run_cli(base, capsys)
+    assert code == 0 and json.loads(outp)["chunks_resumed"] == 1
+    assert "chunk_000001.npz is damaged" in err and not stale.exists() and other.exists()
+
+
+# ------------------------------------------------------------------ sweeps
+TINY_SPEC = """\
+[sweep]
+name = "tiny"
+n = 20
+seed = 3
+rules = ["window"]  # fixed thresholds carry no onset statistics for the directional rule
+
+[thresholds]
+file = "{thr}"
+
+[scenario]
+horizon = 30.0
+eval_start = 2.0
+
+[grid]
+magnitude = {mags}
+sensor = ["x"]
+onset = [10.0]
+"""
+
+
+def _tiny_sweep(tmp_path, monkeypatch, mags="[0.3, 1.0]"):
+    """A sweep spec file and the CLI's sweep on the fake simulator (no design, no compile)."""
+    import lpvjax.evaluate.sweep as sw
+
+    thr = tmp_path / "thr.json"
+    thr.write_text(json.dumps({"thresholds": [2.0] * 4, "persistence": 1}))
+    spec = tmp_path / "tiny.toml"
+    spec.write_text(TINY_SPEC.format(thr=thr, mags=mags))
+    monkeypatch.setattr(sw, "simulate_point", fake_runner)
+    monkeypatch.setattr(sw, "resolve_design", lambda *a, **k: FakeDesign())
+    return spec
+
+
+@pytest.mark.parametrize("bad", ["nan", "inf", "-inf"])
+def test_sweep_magnitude_nan_inf_rejected_with_file_and_line(bad, tmp_path, capsys, monkeypatch, no_work):
+    # before: an error only after 8.7 s of tuning, without the spec's file and line
+    spec = tmp_path / "s.toml"
+    spec.write_text(TINY_SPEC.format(thr="t.json", mags=f"[0.3, {bad}]"))
+    line = spec.read_text().splitlines().index(f"magnitude = [0.3, {bad}]") + 1
+    code, _, err = run_cli(["sweep", spec, "--out", tmp_path / "o"], capsys)
+    one_line_error(code, err, f"{spec}:{line}:", "[grid] magnitude", "nan and inf")
+
+
+def test_sweep_damaged_point_and_stale_temp_files(tmp_path, capsys, monkeypatch):
+    # before: a damaged point file was a pyarrow ArrowInvalid traceback; a killed write left *.tmp forever
+    spec = _tiny_sweep(tmp_path, monkeypatch)
+    out = tmp_path / "sw"
+    code, stdout, _ = run_cli(["sweep", spec, "--out", out, "-q"], capsys)
+    assert code == 0 and stdout.startswith("3 points simulated, 0 reused")
+    points = sorted((out / "points").glob("*.parquet"))
+    points[0].write_bytes(b"PAR1 not really")
+    stale = out / "points" / f".{points[1].name}.Ab3_x9Zq.tmp"
+    stale.write_bytes(b"")
+    code, stdout, err = run_cli(["sweep", spec, "--out", out], capsys)
+    assert code == 0 and stdout.startswith("1 points simulated, 2 reused")
+    assert f"{points[0]} is damaged" in err and "recomputing" in err and not stale.exists()
+    assert pd.read_parquet(points[0]).shape[0] == 20
+
+
+def test_sweep_outputs_are_one_consistent_set(tmp_path, capsys, monkeypatch):
+    # before: a kill while the report was written left new tables, an old report.md and no marker
+    import lpvjax.evaluate.report as report
+
+    spec = _tiny_sweep(tmp_path, monkeypatch)
+    out = tmp_path / "sw"
+    assert run_cli(["sweep", spec, "--out", out, "-q"], capsys)[0] == 0
+    assert check_manifest(out) == []
+    before = {f: (out / f).read_bytes() for f in ("report.md", "results.parquet", "summary.csv", MANIFEST)}
+    assert "report.md" in json.loads(before[MANIFEST])["files"]
+
+    def crash(path, text):  # the report writer dies after the tables and figures were written
+        raise RuntimeError("killed while writing report.md")
+
+    monkeypatch.setattr(report, "atomic_write_text", crash)
+    spec.write_text(spec.read_text().replace("magnitude = [0.3, 1.0]", "magnitude = [0.3, 0.6, 1.0]"))
+    with pytest.raises(RuntimeError, match="killed"):
+        main(["sweep", str(spec), "--out", str(out), "-q"])
+    capsys.readouterr()
+    assert {f: (out / f).read_bytes() for f in before} == before  # the previous set, untouched
+    assert check_manifest(out) == [] and not list(out.glob(".staging-*"))
+
+
+def test_interrupted_publication_is_completed_or_discarded(tmp_path):
+    out = tmp_path / "o"
+    done = out / ".staging-aaa"  # killed during the renames: manifest written, one file already moved
+    (done / "figures").mkdir(parents=True)
+    (done / "figures" / "f.png").write_bytes(b"png")
+    (out / "report.md").write_text("new report")
+    from lpvjax.io import file_sha256
+
+    man = {"files": {"figures/f.png": file_sha256(done / "figures" / "f.png"),
+                     "report.md": file_sha256(out / "report.md")}}
+    (done / MANIFEST).write_text(json.dumps(man))
+    partial = out / ".staging-bbb"  # killed while writing: no manifest
+    partial.mkdir()
+    (partial / "results.parquet").write_bytes(b"half")
+    assert sorted(recover_output_sets(out)) == ["completed .staging-aaa", "discarded .staging-bbb"]
+    assert check_manifest(out) == [] and (out / "figures" / "f.png").read_bytes() == b"png"
+    assert not list(out.glob(".staging-*"))
+
+
+# ------------------------------------------------------------------ bench, designs, help
+def test_bench_takes_eval_start_for_short_flights(design_dir, capsys):
+    # before: no --eval-start, so flights of 10 s or less could not be benchmarked
+    code, out, _ = run_cli(["bench", "--design", design_dir, "--n", 2, "--numpy-n", 2, "--horizon", 4,
+                            "--eval-start", 1, "--repeat", 1, "-q"], capsys)
+    summary = json.loads(out.strip().splitlines()[-1])
+    assert code == 0 and summary["horizon"] == 4.0 and summary["n_steps"] == 400
+
+
+def test_commands_find_or_make_the_default_design_once(default_design, tmp_path, monkeypatch):
+    import copy
+
+    import lpvjax.design.synthesis as synthesis
+    from lpvjax.design.file import resolve_design
+
+    made = []
+    monkeypatch.setattr(synthesis, "synthesize", lambda *a, **k: made.append(1) or copy.copy(default_design))
+    monkeypatch.chdir(tmp_path)
+    d1 = resolve_design(None, tmp_path / "run" / "design")
+    d2 = resolve_design(None, tmp_path / "run" / "design")  # found there now: not synthesized again
+    assert made == [1] and d1.hash == d2.hash == default_design.hash
+    shutil.copytree(tmp_path / "run" / "design", tmp_path / "design")
+    lines = []
+    resolve_design(None, tmp_path / "elsewhere", lines.append)  # ./design comes first
+    assert made == [1] and lines == ["design: using design"]
+
+
+def test_help_is_one_sentence_and_every_option_says_its_default(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["--help"])
+    out = capsys.readouterr().out
+    assert exc.value.code == 0 and " ".join(DESCRIPTION.split()) in " ".join(out.split()) and "``" not in out
+    for name in COMMANDS:
+        sub = build_parser(name)._subparsers._group_actions[0].choices[name]
+        for act in sub._actions:
+            if act.help in (None, "==SUPPRESS==") and act.dest == "layout":
+                continue
+            assert act.help, f"{name} {act.option_strings} has no help"
+            if act.option_strings and not act.required and act.dest != "help":
+                assert "default" in act.help, f"{name} {act.option_strings[-1]}: no default in {act.help!r}"
+
+
+def test_help_and_argument_errors_load_no_numerical_library():
+    code = ("import sys\nfrom lpvjax.cli.main import COMMANDS, main\n"
+            "for argv in [['--help']] + [[c, '--help'] for c in COMMANDS] + [['simulate', '--traces', '-1', "
+            "'--out', 'x'], ['tune', '--n', 'x']]:\n"
+            "    try:\n        main(argv)\n    except SystemExit:\n        pass\n"
+            "print(sorted(m for m in ('jax', 'cvxpy', 'scipy', 'pandas', 'matplotlib') if m in sys.modules))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip().splitlines()[-1] == "[]"
+
+
+def test_tune_shows_one_bar_over_its_flights_and_the_compile(design_dir, tmp_path, capsys):
+    # before: minutes of tuning without a word
+    from lpvjax.sim import COMPILE_CACHE
+
+    COMPILE_CACHE.clear()  # so that this run compiles (once: tuning and validation share a shape)
+    out = tmp_path / "thr.json"
+    code, stdout, err = run_cli(["tune", "--design", design_dir, "--n", 60, "--validate-n", 60, "--far", 0.3,
+                                 "--horizon", 12, "--eval-start", 2, "--out", out], capsys)
+    assert code == 0 and out.exists() and f"wrote {out}" in stdout
+    assert err.count("compiling (one-time") == 1 and "120/120 flights" in err, err
