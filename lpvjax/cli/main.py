@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import warnings
 
 from .. import __version__
 from ..errors import LpvjaxError
@@ -74,6 +75,8 @@ def main(argv: list[str] | None = None) -> int:
     from ..runtime import configure  # imports JAX: only once the arguments are known to be valid
 
     # JAX is configured once, here, before any JAX computation (host devices must be set before it starts)
+    # warnings (start-up transient, divergence, solver fallback) are one line on stderr, like errors
+    warnings.formatwarning = lambda message, category, *args, **kwargs: f"lpvjax: warning: {message}\n"
     configure(x64=True, host_devices=getattr(args, "devices", None))
     try:
         return int(args._run(args) or 0)
