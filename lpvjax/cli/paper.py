@@ -33,9 +33,12 @@ def run(args: argparse.Namespace) -> int:
     say = say_for(args)
     check_horizon(args.horizon)
     design = resolve_design(args.design, out / "design", say, progress=not args.quiet)
-    thr = load_thresholds(args.thresholds, design)["thresholds"] if args.thresholds else None
+    payload = load_thresholds(args.thresholds, design) if args.thresholds else None
+    thr = payload["thresholds"] if payload else None
+    noise = (payload.get("onset_noise") or {}) if payload else {}
     sig = reproduce(design, out, thr, args.seed, log=say, horizon=args.horizon, tune_n=args.tune_n,
                     design_path=str(Path(design.path).resolve()) if design.path else None,
-                    thresholds_file=args.thresholds, progress=not args.quiet)
+                    thresholds_file=args.thresholds, progress=not args.quiet,
+                    onset_noise=(noise["mean"], noise["std"]) if noise.get("mean") and noise.get("std") else None)
     print(f"signature {sig['signature']} -> {sig['isolated']} (paper 1101 -> z); figures in {out}")
     return 0

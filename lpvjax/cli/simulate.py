@@ -46,6 +46,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="consecutive samples above threshold for an alarm (default: the threshold file's, else 1)")
     p.add_argument("--window", type=nonneg_float, default=2.0,
                    help="isolation decision window in seconds, used with --thresholds (default: %(default)s)")
+    p.add_argument("--rule", choices=("directional", "earliest", "window"), default="directional",
+                   help="isolation rule of the decisions made with --thresholds (docs/attribution.md; "
+                        "default: %(default)s)")
+    p.add_argument("--reconfigure", choices=("off", "bank", "accommodate"), default=None,
+                   help="on-line supervisor: at the first alarm hold the model prediction, isolate, then feed back "
+                        "the bank member without the isolated sensor (bank) or estimate and subtract its bias "
+                        "(accommodate); needs --thresholds (default: the scenario's, off)")
     add_compute_options(p, show_layout=False)
     p.add_argument("--traces", type=nonneg_int, default=0,
                    help="also save the full time series of the first K realizations (default: %(default)s)")
@@ -59,6 +66,20 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="keep OUT/chunks/ after the result is saved (default: remove it)")
     add_quiet(p)
     p.add_argument("--out", required=True, help="output folder (new, or one of the same configuration to resume)")
+
+
+def _onset_noise(thr_file: dict, args: argparse.Namespace):
+    """``(mean, std)`` of the threshold file's fault-free onset statistics, when the rule or the supervisor
+    needs them (a one-line error naming what to change when the file has none)."""
+    need = args.rule == "directional" or (args.reconfigure or "off") != "off"
+    noise = thr_file.get("onset_noise") or {}
+    if noise.get("mean") is None or noise.get("std") is None:
+        if need:
+            raise ConfigError(f"--thresholds {args.thresholds} has no fault-free onset statistics (onset_noise), "
+                              "which the directional rule and the supervisor need: re-tune with 'lpvjax tune', or "
+                              "pass --rule earliest")
+        return None
+    return (noise["mean"], noise["std"])
 
 
 def verify(design) -> None:
@@ -103,7 +124,11 @@ def run(args: argparse.Namespace) -> int:
 
     say = say_for(args)
     # everything that can be checked without the design, before the design is loaded or synthesized
-    scenario = load_scenario(args.scenario).replace(horizon=args.horizon, dt=args.dt, eval_start=args.eval_start)
+    scenario = load_scenario(args.scenario).replace(horizon=args.horizon, dt=args.dt, eval_start=args.eval_start,
+                                                    reconfigure=args.reconfigure)
+    if scenario.reconfigure != "off" and not args.thresholds:
+        raise ConfigError(f"--reconfigure {scenario.reconfigure} needs --thresholds THR.json (from 'lpvjax tune'): the "
+                          "supervisor alarms at them and normalizes its isolation by their onset statistics")
     persistence = DEFAULT_PERSISTENCE if args.persistence is None else args.persistence
     options = SimOptions(n=args.n, seed=args.seed, chunk=args.chunk, persistence=persistence, dtype=args.dtype,
                          traces=args.traces, horizon=args.horizon, dt=args.dt, eval_start=args.eval_start,
@@ -116,19 +141,25 @@ def run(args: argparse.Namespace) -> int:
                               f"{thr_file['persistence']} (the thresholds were tuned for it)")
         options = options.replace(persistence=thr_file["persistence"])
     thresholds = None if thr_file is None else thr_file["thresholds"]
-    chash = run_config_hash(design, scenario, options, thresholds)  # also checks faults/references vs the design
+    noise = _onset_noise(thr_file, args) if thr_file is not None else None
+    # also checks faults/references vs the design
+    chash = run_config_hash(design, scenario, options, thresholds, onset_noise=noise)
     _guard_existing(out, chash, args.force)
     if not args.no_verify:
         verify(design)
     t0 = time.perf_counter()
     res = simulate(design, scenario, options, thresholds=thresholds, chunk_dir=out / "chunks",
-                   progress=not args.quiet)
+                   progress=not args.quiet, onset_noise=noise)
     if thr_file is not None:
         res.meta["threshold_file"] = {"path": str(args.thresholds), **thr_file}
+        from ..design.directions import fault_directions
         from ..evaluate.isolation import decide
 
-        res.table = decide(res, threshold_column=0, incidence=design.arrays["incidence"], window=args.window)
+        extra = {"directions": fault_directions(design.arrays), "noise": noise} if args.rule == "directional" else {}
+        res.table = decide(res, threshold_column=0, incidence=design.arrays["incidence"], window=args.window,
+                           rule=args.rule, **extra)
         res.meta["decision_window"] = args.window
+        res.meta["decision_rule"] = args.rule
     res.meta["command"] = {k: v for k, v in vars(args).items() if not k.startswith("_")}
     res.meta["wall_s"] = time.perf_counter() - t0
     res.save(out, args.format)

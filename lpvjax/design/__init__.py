@@ -11,11 +11,12 @@ module                 what it holds (paper equations)
 ``bank``               Eq. 33-35, Table 2 (GOS bank on observable quotients, incidence matrix)
 ``controller``         Eq. 8-9, 36-46, Theorem 2, Corollary 2 (comparator-integrator controller)
 ``certificates``       independent checks of a finished design (eigenvalues, H-infinity, Lyapunov)
+``directions``         fault directions of the bank: the residual jump per unit sensor bias (Eq. 34-35)
 ``file``               :class:`DesignConfig`, :class:`Design`, ``load_design``, ``resolve_design`` (the design file)
 ``synthesis``          ``synthesize``: the pipeline from config to certified design
 =====================  ==========================================================================
 
-``params``, ``model``, ``lpv`` and ``file`` need only NumPy/JAX; the simulator imports them.  Every name
+``params``, ``model``, ``lpv``, ``directions`` and ``file`` need only NumPy/JAX; the simulator imports them.  Every name
 is loaded on first use, so importing :mod:`lpvjax.sim` never imports cvxpy and the CLI's defaults
 (``params``, ``file``) never import JAX.
 """
@@ -37,7 +38,7 @@ _LAZY = {
     "synthesize_observer": "observer", "ObserverGains": "observer",
     "synthesize_bank": "bank", "BankMember": "bank", "incidence_matrix": "bank", "isolability": "bank",
     "synthesize_controller": "controller", "ControllerGains": "controller",
-    "verify_arrays": "certificates", "Report": "certificates",
+    "verify_arrays": "certificates", "Report": "certificates", "fault_directions": "directions",
 }
 
 __all__ = list(_LAZY)

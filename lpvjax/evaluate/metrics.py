@@ -151,7 +151,10 @@ def cell_metrics(
         cells, the whole evaluated flight for fault-free ones) and for
         faulty cells ``track_{s}_rmse_dev`` / ``track_{s}_peak_dev`` (mean
         within-realization change post − pre onset: the deviation the
-        fault causes).
+        fault causes); ``tilt_peak`` (rad, mean of the largest tilt after
+        onset, whole flight for fault-free cells) when the table has it;
+        ``online_correct_rate`` (the on-line supervisor isolated the faulty
+        sensor, over evaluable faulty flights) when the loop reconfigures.
     """
     by = [b for b in by]
     missing = [b for b in by + ["fault_sensor", "status", "false_alarm", "detected"] if b not in decided.columns]
@@ -220,6 +223,10 @@ def cell_metrics(
                 rows.append(_row(name, np.quantile(d, q) if d.size else math.nan, n=d.size))
             rows.append(_row("delay_mean", d.mean() if d.size else math.nan, n=d.size))
             rows.append(_row("delay_max", d.max() if d.size else math.nan, n=d.size))
+            if "online_isolated" in vf.columns and nf and vf["online_isolated"].notna().all():
+                # the on-line supervisor's own decision (a loop that reconfigures)
+                on_iso = vf["online_isolated"].to_numpy(float)
+                rows.append(_rate("online_correct_rate", int(np.sum(on_iso == truth)), nf, level, method))
         for s in names:
             for kind in ("rmse", "peak"):
                 pre = v[f"track_{s}_{kind}_pre"].to_numpy(float)
@@ -232,6 +239,12 @@ def cell_metrics(
                     dev = (post - pre)[faulty]
                     e, lo, hi = stats.bootstrap_ci(dev, "mean", level, n_boot, seed)
                     rows.append(_row(f"track_{s}_{kind}_dev", e, lo, hi, n=np.isfinite(dev).sum()))
+        if "tilt_peak_post" in v.columns:   # the excursion: largest tilt after onset (whole flight if fault-free)
+            tp = v["tilt_peak_post"].to_numpy(float)
+            tw = np.fmax(v["tilt_peak_pre"].to_numpy(float), tp)
+            val = np.where(faulty, tp, tw)
+            e, lo, hi = stats.bootstrap_ci(val, "mean", level, n_boot, seed)
+            rows.append(_row("tilt_peak", e, lo, hi, n=np.isfinite(val).sum()))
         out += [base | r for r in rows]
     cols = by + ["metric", "value", "lo", "hi", "count", "n"]
     return pd.DataFrame(out, columns=cols)

@@ -19,6 +19,7 @@ from ..errors import ConfigError
 from ..io import atomic_write_json, atomic_write_text, versions
 from ..sim import BUILTIN, SimOptions, load_scenario, simulate
 from ..sim.scenarios import PAPER_BIAS, PAPER_REFERENCE
+from ..design.directions import fault_directions
 from .isolation import decide, decision_label
 from .plots import residual_label, save_figure, sensor_unit
 from .tune import tune
@@ -41,7 +42,7 @@ STATE_UNITS = {"x": "m", "y": "m", "z": "m", "psi": "rad", "theta": "rad", "phi"
 def reproduce(design: Any, out: str | Path, thresholds: np.ndarray | None = None, seed: int = 0,
               window: float = 2.0, log=None, horizon: float = 60.0, tune_n: int = 400,
               design_path: str | None = None, thresholds_file: str | None = None,
-              progress: bool = False) -> dict:
+              progress: bool = False, onset_noise: tuple | None = None) -> dict:
     """Write fig4.png ... fig8.png, signature.md, notes.md and run.json into ``out``; return the signature
     summary.
 
@@ -65,6 +66,9 @@ def reproduce(design: Any, out: str | Path, thresholds: np.ndarray | None = None
         Called with a line per stage (and the simulator's "compiling ..." lines).
     progress : bool
         A progress bar over the tuning flights.
+    onset_noise : (mean, std), optional
+        Fault-free onset statistics of given ``thresholds`` (the directional rule's normalization; tuned
+        thresholds bring their own).  Without them only the paper's peak-signature rule decides.
 
     Returns
     -------
@@ -82,10 +86,12 @@ def reproduce(design: Any, out: str | Path, thresholds: np.ndarray | None = None
         say(f"paper: tuning normalization thresholds ({tune_n} fault-free flights, 5 % per flight)")
         # tuned on the same maneuvers as the figures (paper-like set points), without faults
         # (the paper's x_hat(0), as in the paper-* scenarios, paper-notes §21)
-        thresholds = np.asarray(tune(design, tune_n, seed + 1, 0.05, validate_n=0, correction="joint",
-                                     scenario={"horizon": float(horizon), "reference": PAPER_REFERENCE,
-                                               "estimate_init": "fixed"},
-                                     log=say, progress=progress)["thresholds"])
+        payload = tune(design, tune_n, seed + 1, 0.05, validate_n=0, correction="joint",
+                       scenario={"horizon": float(horizon), "reference": PAPER_REFERENCE, "estimate_init": "fixed"},
+                       log=say, progress=progress)
+        thresholds = np.asarray(payload["thresholds"])
+        on = payload.get("onset_noise") or {}
+        onset_noise = (on["mean"], on["std"]) if on.get("mean") and on.get("std") else None
     thresholds = np.asarray(thresholds, float)
     opts = SimOptions(n=1, seed=seed, persistence=1, traces=1, horizon=float(horizon))
     say("paper: one fault-free and one faulty flight with full traces")
@@ -145,16 +151,27 @@ def reproduce(design: Any, out: str | Path, thresholds: np.ndarray | None = None
     fig.tight_layout()
     files += save_figure(fig, out / "fig7", formats=("png",))
     # signature example: the z sinusoid (12-26 s) is the primary (earliest) fault of the scenario
-    d = decide(faulty, 0, incidence=design.arrays["incidence"], window=window).iloc[0]
+    inc = design.arrays["incidence"]
+    d = decide(faulty, 0, incidence=inc, window=window).iloc[0]       # the paper's peak-signature rule
     iso = int(d["isolated"])
     name = decision_label(iso, sensors)
     # the paper's second fault alone: the y bias from 45 s (paper-bias), same seed and thresholds
     ybias = simulate(design, load_scenario("paper-bias"), opts.replace(traces=0), thresholds=thresholds)
-    dy = decide(ybias, 0, incidence=design.arrays["incidence"], window=window).iloc[0]
+    dy = decide(ybias, 0, incidence=inc, window=window).iloc[0]
     y_name = decision_label(int(dy["isolated"]), sensors)
     sig = {"signature": d["signature"], "isolated": name, "detection_time": float(d["detection_time"]),
            "paper_signature": "1101", "paper_isolated": "z (sensor 3)", "y_bias_signature": dy["signature"],
            "y_bias_isolated": y_name}
+    directional = ""
+    if onset_noise is not None:   # the instrument's default rule on the same two flights
+        kw = {"rule": "directional", "directions": fault_directions(design.arrays), "noise": onset_noise}
+        dd = decide(faulty, 0, incidence=inc, window=window, **kw).iloc[0]
+        ddy = decide(ybias, 0, incidence=inc, window=window, **kw).iloc[0]
+        sig["directional_isolated"] = decision_label(int(dd["isolated"]), sensors)
+        sig["directional_y_bias_isolated"] = decision_label(int(ddy["isolated"]), sensors)
+        directional = (f"\nWith the directional rule (the instrument's default, docs/attribution.md) on the same flights: "
+                       f"z sinusoid -> **{sig['directional_isolated']}**, y bias -> "
+                       f"**{sig['directional_y_bias_isolated']}**.\n")
     atomic_write_text(out / "signature.md", (
         "# Signature example (paper Section 4)\n\n"
         f"Fault: sinusoid on z from 12 s (primary fault). First alarm at {sig['detection_time']:.2f} s; signature "
@@ -163,7 +180,7 @@ def reproduce(design: Any, out: str | Path, thresholds: np.ndarray | None = None
         f"**{name}**. Paper: S = [1 1 0 1] -> sensor 3 (z).\n\n"
         f"Fault: bias 0.5 m on y from 45 s (scenario `paper-bias`, same seed and thresholds): signature "
         f"S = [{' '.join(dy['signature'])}] -> isolated: **{y_name}** (first alarm "
-        f"{float(dy['detection_time']):.2f} s). Paper: the y bias is isolated (sensor 2).\n"))
+        f"{float(dy['detection_time']):.2f} s). Paper: the y bias is isolated (sensor 2).\n" + directional))
     atomic_write_text(out / "notes.md", (
         "# Where our figures differ from the paper's, and why\n\n"
         "- The vertex matrices and the exact reference of Fig. 6 are not printed; the set points are the "

@@ -61,12 +61,14 @@ def fault_free_twin(p: Point) -> Point:
 
 
 class Runner(Protocol):
+    """Runs one point; ``onset_noise`` is passed (as a keyword) only to points whose scenario reconfigures."""
+
     def __call__(self, design: Any, point: Point, n: int, seed: int, thresholds: np.ndarray,
-                 scenario: dict) -> SimResult: ...
+                 scenario: dict, **kw: Any) -> SimResult: ...
 
 
 def simulate_point(design: Any, point: Point, n: int, seed: int, thresholds: np.ndarray,
-                   scenario: dict | None = None) -> SimResult:
+                   scenario: dict | None = None, onset_noise: tuple | None = None) -> SimResult:
     """Run ``n`` realizations of ``point`` with the real simulator.
 
     Parameters
@@ -78,10 +80,13 @@ def simulate_point(design: Any, point: Point, n: int, seed: int, thresholds: np.
         Threshold columns to record alarms at.
     scenario : dict, optional
         Base scenario options (horizon, eval_start, ...), passed through.
+    onset_noise : (mean, std), optional
+        Fault-free onset statistics of the tuned thresholds, for the on-line supervisor of a scenario
+        that reconfigures (``reconfigure``; column 0 of ``thresholds`` is its operating point).
     """
     scen = point_scenario(point, scenario)
     return simulate(design, scen, SimOptions(n=n, seed=seed, persistence=int(point.persistence)),
-                    thresholds=thresholds)
+                    thresholds=thresholds, onset_noise=onset_noise)
 
 
 def point_scenario(point: Point, scenario: dict | None = None) -> Scenario:

@@ -13,6 +13,7 @@ import pandas as pd
 from ..io import to_json, versions
 from . import stats
 from .attribution import attribution_text, variant_summary
+from .tolerance import reconfiguring, tolerance_summary, tolerance_table
 from .isolation import decision_label
 from .plots import fmt_magnitude, magnitude_unit, residual_label
 from .points import CELL_KEYS, Point, fault_free, point_scenario
@@ -110,6 +111,7 @@ def _report_md(run, sensors, metrics, mdf, claims, aucs, figs) -> str:
                      f"{_ci(c['far'], c['lo'], c['hi'])} ({c['verdict']})")
     L.append("")
     L += _attribution_section(run, sensors, spec)
+    L += _tolerance_section(run, sensors, spec)
     L += _rules_section(run, sensors, spec)
     L += _detection_tables(run, sensors, metrics, look, need, varying)
     L += _isolation_tables(run, sensors, metrics, look, need, varying)
@@ -434,6 +436,29 @@ def _attribution_section(run, sensors, spec) -> list[str]:
          md_table(summ) + "\n", attribution_text(summ, desc) + "\n"]
     L += [f"- `{k}`: {v}" for k, v in desc.items() if v]
     return L + [""]
+
+
+def _tolerance_section(run, sensors, spec) -> list[str]:
+    """Variants with and without the on-line supervisor (sweeps/reconfiguration.toml): tracking, tilt, divergence."""
+    names = list(pd.unique(run.decided["variant"]))
+    modes = reconfiguring(spec.variants, names)
+    if len(names) < 2 or all(m == "off" for m in modes.values()):
+        return []
+    tracked = list(next(iter(run.designs.values())).tracked) if run.designs else list(sensors)
+    t = tolerance_table(run.decided, sensors, tracked, spec.level, spec.seed)
+    if t.empty:
+        return []
+    return ["## Fault tolerance: the on-line supervisor\n",
+            "The same faulty flights with and without the on-line supervisor (lpvjax.sim.supervisor; "
+            "docs/attribution.md, \"Reconfiguration\"): at the first alarm the controller holds the model "
+            "prediction, the directional rule isolates on-line after the early window, then `bank` switches the "
+            "feedback to the bank member without the isolated sensor and `accommodate` estimates that sensor's "
+            "bias, subtracts it and restarts the observers. `rmse`: mean post-onset RMS tracking error of the "
+            "faulty sensor's channel (m or rad, valid flights); `tilt`: mean largest tilt after onset (rad); "
+            "`diverged`: share of the cell's flights; `online_correct`: share of valid flights the supervisor "
+            f"isolated correctly; `d_rmse` [`d_lo`, `d_hi`], `p`: median paired change of `rmse` against "
+            f"`{names[0]}` on the same realizations, bootstrap interval and sign-flip p-value.\n",
+            tolerance_summary(t, modes) + "\n", md_table(t) + "\n"]
 
 
 def _rules_section(run, sensors, spec) -> list[str]:

@@ -36,6 +36,7 @@ import math
 
 import numpy as np
 
+from ..design.directions import fault_directions
 from ..errors import ConfigError
 
 __all__ = ["NONE", "UNKNOWN", "RULES", "apply_rule", "window_rule", "earliest_rule", "directional_rule",
@@ -105,19 +106,6 @@ def earliest_rule(first_post: np.ndarray, incidence, window: float) -> tuple[np.
     iso[undecided] = UNKNOWN
     sig_out[undecided] = (np.isfinite(fp) & (fp <= t1 + window))[undecided]
     return iso, sig_out
-
-
-def fault_directions(arrays) -> np.ndarray:
-    """``V (p, p)``: jump of residual ``k`` (rows) at the onset of a unit bias on sensor ``j`` (columns)."""
-    p = int(np.asarray(arrays["C"]).shape[0])
-    V = np.zeros((p, p))
-    for k in range(p):
-        W, Ck, T2k = (np.asarray(arrays[f"bank{k}_{s}"], float) for s in ("W", "C", "T2"))
-        sel = [int(i) for i in np.asarray(arrays[f"bank{k}_sensors"])]
-        M = W @ (np.eye(len(sel)) - Ck @ T2k)     # r^k = W^k (y^k - C^k T2^k y^k - C^k zeta): feedthrough of y^k
-        for col, j in enumerate(sel):
-            V[k, j] = float(np.linalg.norm(M[:, col]))
-    return V
 
 
 def directional_rule(early: np.ndarray, detected: np.ndarray, directions: np.ndarray, noise_mean: np.ndarray,

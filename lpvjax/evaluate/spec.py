@@ -65,7 +65,7 @@ SCHEMA: dict[str, dict[str, str]] = {
     "thresholds": {"file": "str", "far": "num", "correction": "str", "confidence": "num", "tune_n": "int",
                    "tune_seed": "int", "validate_n": "int", "scales": "nums"},
     "scenario": {"horizon": "num", "dt": "num", "eval_start": "num", "state_feedback": "str", "description": "str",
-                 "input_rotation": "str", "estimate_init": "str", "integrator_init": "str",
+                 "input_rotation": "str", "estimate_init": "str", "integrator_init": "str", "reconfigure": "str",
                  "disturbance": "table", "reference": "table", "initial": "table", "saturation": "table"},
     "variants": {},   # name -> table of scenario keys (loop variants, e.g. for an attribution study)
     "fault": {"frequency": "num", "duty": "num", "duration": "num"},

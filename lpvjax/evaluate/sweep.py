@@ -31,7 +31,7 @@ from .roc import scores
 from .rules import fault_directions
 from .spec import POINT_LAYOUT, SweepSpec, expand
 from .thresholds import required_runs
-from .tune import load_thresholds, tune
+from .tune import load_thresholds, tune, tuning_scenario
 
 __all__ = ["run_sweep", "SweepRun"]
 
@@ -78,6 +78,17 @@ def _rule_inputs(design: Any, thresholds: dict, spec: SweepSpec) -> dict:
             "noise": (np.asarray(noise["mean"], float), np.asarray(noise["std"], float))}
 
 
+def _supervisor_inputs(scen: dict, thresholds: dict, spec: SweepSpec) -> dict:
+    """The on-line supervisor's onset statistics, for a variant that reconfigures (else nothing)."""
+    if scen.get("reconfigure", "off") == "off":
+        return {}
+    noise = thresholds.get("onset_noise") or {}
+    if noise.get("mean") is None or noise.get("std") is None:
+        raise ConfigError(f"{spec.source}: reconfigure = {scen['reconfigure']!r} needs the fault-free onset "
+                          "statistics that 'lpvjax tune' records (onset_noise); the thresholds have none: re-tune them")
+    return {"onset_noise": (np.asarray(noise["mean"], float), np.asarray(noise["std"], float))}
+
+
 def _point_table(res: Any, point: Point, design: Any, thr: np.ndarray, spec: SweepSpec, phash: str,
                  rule_inputs: dict) -> pd.DataFrame:
     inc = design.arrays["incidence"]
@@ -114,6 +125,7 @@ def _thresholds_for(spec: SweepSpec, design: Any, dname: str, persistence: int, 
                     scenario: dict, progress: bool = False) -> dict:
     if spec.threshold_file is not None:
         return load_thresholds(spec.threshold_file, design)
+    scenario = tuning_scenario(scenario)   # a reconfiguring variant shares the thresholds of its loop without
     p = int(np.asarray(design.arrays["incidence"]).shape[0])
     need = required_runs(spec.far, p, spec.correction, confidence=spec.confidence)
     n = spec.tune_n if spec.tune_n is not None else 2 * need
@@ -216,7 +228,7 @@ def run_sweep(
             prog.update(1, computed=False, label=f"{pt.fault_type} s{pt.fault_sensor} m={pt.magnitude:g} (done)")
             continue
         with reporting(log=prog.wrap(say)):  # the simulator's "compiling ..." line, through any runner
-            res = run(design, pt, spec.n, spec.seed, thr, scen)
+            res = run(design, pt, spec.n, spec.seed, thr, scen, **_supervisor_inputs(scen, thr_cache[key], spec))
         tab = _point_table(res, pt, design, thr, spec, phash, rule_cache[key])
         atomic_write_table(path, tab)
         tables.append(tab)

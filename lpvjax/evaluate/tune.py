@@ -49,7 +49,18 @@ from . import thresholds as th
 from .stats import one_sided_bounds
 from .points import Point, fault_free, point_scenario, simulate_point
 
-__all__ = ["tune", "load_thresholds", "write_thresholds"]
+__all__ = ["tune", "load_thresholds", "write_thresholds", "tuning_scenario"]
+
+
+def tuning_scenario(scenario: dict | None) -> dict:
+    """The scenario thresholds are tuned on: without the on-line supervisor (``reconfigure``).
+
+    Up to its first alarm a flight with the supervisor is bit-identical to one without
+    (:mod:`lpvjax.sim.supervisor`), so whether a fault-free flight alarms at the operating thresholds, or at
+    any lower ones, is the same with and without it; the supervisor needs the thresholds, so they are
+    tuned and validated on the loop without it.
+    """
+    return {k: v for k, v in (scenario or {}).items() if k != "reconfigure"}
 
 
 def _n_residuals(design: Any) -> int:
@@ -134,6 +145,7 @@ def tune(
     if vn:
         one_sided_bounds(0, 1, level)  # a bad validation level fails before simulating
     point = fault_free(Point(persistence=persistence))
+    scenario = tuning_scenario(scenario)
     # tuning flights are split mid-flight: the thresholds use the whole flight (the larger of the two windows'
     # peaks), and the early window after the split records the fault-free onset statistic of the
     # directional rule (lpvjax.evaluate.rules)

@@ -23,6 +23,7 @@ import jax
 import numpy as np
 import pandas as pd
 
+from ..design.directions import fault_directions
 from ..design.lpv import from_design_state, to_design_state
 from ..errors import ConfigError
 from ..io import atomic_savez, atomic_write_json, config_hash, versions
@@ -42,7 +43,7 @@ __all__ = ["Plan", "make_plan", "realization_inputs", "run_chunk", "assemble", "
            "run_config_hash", "CHUNK_LAYOUT", "startup_transient"]
 
 #: Bump when the chunk-file layout changes (part of the hashed configuration, so old chunks are not reused).
-CHUNK_LAYOUT = 4
+CHUNK_LAYOUT = 5
 
 
 @dataclasses.dataclass
@@ -62,6 +63,8 @@ class Plan:
     chunk: int
     design_hash: str
     cache: CompileCache
+    #: Supervisor inputs (reconfigure != "off"): fault directions (p, p), onset mean and std (p,).
+    supervisor: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     @property
     def seed(self) -> int:
@@ -83,6 +86,7 @@ class Plan:
             "persistence": c.persistence, "dtype": c.dtype, "layout": c.layout, "design_hash": self.design_hash,
             "thresholds": self.thresholds.tolist(), "n_steps": c.n_steps, "dt": c.dt, "chunk_layout": CHUNK_LAYOUT,
             "early_window": self.options.early_window,
+            **({"supervisor": [np.asarray(a).tolist() for a in self.supervisor]} if self.supervisor else {}),
         }
 
     def shared(self) -> Shared:
@@ -91,12 +95,27 @@ class Plan:
                       noise_std=dt_.type(self.scenario.noise_std), amplitude=dt_.type(self.scenario.amplitude),
                       k_early=np.int32(round(self.options.early_window / self.cfg.dt)),
                       d_sensors=dt_.type(self.scenario.disturbance_on in ("both", "sensors")),
-                      d_dynamics=dt_.type(self.scenario.disturbance_on in ("both", "dynamics")))
+                      d_dynamics=dt_.type(self.scenario.disturbance_on in ("both", "dynamics")),
+                      **self._supervisor_shared(dt_))
+
+    def _supervisor_shared(self, dt_) -> dict[str, np.ndarray]:
+        p = self.cfg.p
+        if self.supervisor is None:   # disarmed: never alarms
+            V, mu, sd = np.zeros((p, p)), np.zeros(p), np.ones(p)
+            c = np.full(p, np.inf)
+        else:
+            V, mu, sd = self.supervisor
+            c = self.thresholds[:, 0]
+        return {"sup_c": np.asarray(c, dt_), "sup_dir": np.asarray(V, dt_), "sup_mu": np.asarray(mu, dt_),
+                "sup_sd": np.asarray(sd, dt_)}
 
 
 def make_plan(design, scenario: Scenario | str, options: SimOptions, thresholds: Any = None,
-              cache: CompileCache | None = None) -> Plan:
+              cache: CompileCache | None = None, onset_noise: Any = None) -> Plan:
     """Validate the inputs and prepare the compiled-shape configuration of a run.
+
+    ``onset_noise = (mean, std)``: the fault-free onset statistics of tuned thresholds, which the on-line
+    supervisor needs (``reconfigure`` not ``"off"``; column 0 of ``thresholds`` is its operating point).
 
     Raises
     ------
@@ -137,7 +156,9 @@ def make_plan(design, scenario: Scenario | str, options: SimOptions, thresholds:
         estimate_init=sc.estimate_init,
         saturation=None if sat is None else (tuple(sat[0].tolist()), tuple(sat[1].tolist())),
         persistence=int(o.persistence), n_faults=len(sc.faults), J=thr.shape[1], dtype=o.dtype, layout=o.layout,
+        reconfigure=sc.reconfigure,
     )
+    supervisor = _supervisor_inputs(design, sc, thresholds, onset_noise, p) if cfg.reconfigure != "off" else None
     # initial observer states: s(0) = s_const - s_from_y @ y(0)
     xi_hat0 = np.asarray(to_design_state(np.asarray(sc.xhat0, float), info["coordinates"]))
     n, n_obs = info["n"], info["n_obs"]
@@ -160,7 +181,31 @@ def make_plan(design, scenario: Scenario | str, options: SimOptions, thresholds:
                           f"({info['m']} vs {info['t']}); use 'zero'")
     return Plan(scenario=sc, options=o, cfg=cfg, D=D, init=init, info=info, thresholds=thr, ks=ks,
                 ws=ws.astype(np_dt), k_start=int(onset_step(sc.eval_start, sc.dt, K)), chunk=chunk,
-                design_hash=design_hash(design), cache=cache or COMPILE_CACHE)
+                design_hash=design_hash(design), cache=cache or COMPILE_CACHE, supervisor=supervisor)
+
+
+def _supervisor_inputs(design, sc: Scenario, thresholds: Any, onset_noise: Any, p: int):
+    """Fault directions and onset statistics of the supervisor, validated (one-line errors)."""
+    need = (f"scenario.reconfigure = {sc.reconfigure!r} needs tuned thresholds and their fault-free onset statistics "
+            "('lpvjax tune' records them): pass --thresholds THR.json")
+    if thresholds is None or onset_noise is None:
+        raise ConfigError(need)
+    if sc.input_rotation == "true":
+        raise ConfigError(f"scenario.reconfigure = {sc.reconfigure!r} with input_rotation = 'true' mixes an ideal bound into a "
+                          "fault-tolerant loop; use 'yaw_observer'")
+    try:
+        mu, sd = (np.asarray(a, float).reshape(p) for a in onset_noise)
+    except (TypeError, ValueError):
+        raise ConfigError(f"onset statistics: expected (mean, std) of {p} values each; {need}") from None
+    if not (np.all(np.isfinite(mu)) and np.all(np.isfinite(sd)) and np.all(sd > 0)):
+        raise ConfigError("onset statistics must be finite with std > 0; re-run the threshold tuning")
+    c = np.asarray(thresholds, float)
+    if not np.all(np.isfinite(c.reshape(p, -1)[:, 0])):
+        raise ConfigError(f"scenario.reconfigure = {sc.reconfigure!r}: the operating thresholds (column 0) must be finite")
+    for k in range(p):
+        if f"bank{k}_Q" not in design_arrays(design):
+            raise ConfigError(f"design lacks bank{k}_Q (needed to reconfigure to bank member {k}); re-run 'lpvjax design'")
+    return fault_directions(design_arrays(design)), mu, sd
 
 
 def realization_inputs(plan: Plan, start: int, count: int) -> tuple[RealInputs, dict[str, np.ndarray]]:
@@ -211,6 +256,11 @@ def run_chunk(plan: Plan, start: int, count: int,
     out.update({f"peaks_{k}": v for k, v in acc.peaks._asdict().items()})
     out.update({f"alarms_{k}": v for k, v in acc.alarms._asdict().items()})
     out.update({f"tracking_{k}": v for k, v in acc.tracking._asdict().items()})
+    out["tilt"] = acc.tilt
+    if plan.cfg.reconfigure != "off":
+        sup = st.sup
+        out.update({"sup_iso": sup.iso, "sup_t_alarm": sup.t_alarm, "sup_t_decide": sup.t_decide,
+                    "sup_n_dec": sup.n_dec, "sup_corr": sup.corr})
     lead = 2 if plan.devices > 1 else 1
     out = {k: np.asarray(v).reshape((C,) + np.shape(v)[lead:])[:count] for k, v in out.items()}
     out.update({f"fault_{k}": v for k, v in drawn.items() if k != "x0"})
@@ -265,6 +315,17 @@ def assemble(plan: Plan, parts: Sequence[dict[str, np.ndarray]], start: int = 0)
             rmse_post=np.where(n_post > 0, np.sqrt(sse_post / np.maximum(n_post, 1)), np.nan),
             peak_pre=nan_if_empty(cat["tracking_peak_pre"]), peak_post=nan_if_empty(cat["tracking_peak_post"]))
     alarms = Alarms(*(np.asarray(cat[f"alarms_{k}"], float) for k in Alarms._fields))
+    if "tilt" in cat:   # largest tilt (rad) before and after the split
+        tilt = nan_if_empty(cat["tilt"])
+        tab["tilt_peak_pre"], tab["tilt_peak_post"] = tilt[:, 0], tilt[:, 1]
+    if "sup_iso" in cat:  # the on-line supervisor's decision (reconfigure on)
+        tab["online_alarm"] = np.asarray(cat["sup_t_alarm"], float)
+        tab["online_isolated"] = np.asarray(cat["sup_iso"]).astype(int)
+        tab["online_decided"] = np.asarray(cat["sup_t_decide"], float)
+        tab["online_decisions"] = np.asarray(cat["sup_n_dec"]).astype(int)
+        corr = np.asarray(cat["sup_corr"], float)
+        for j, name in enumerate(plan.info["sensors"]):   # accommodation: total correction per sensor
+            tab[f"online_correction_{name}"] = corr[:, j]
     return SimResult(table=pd.DataFrame(tab), peaks=peaks, alarms=alarms, thresholds=plan.thresholds.copy(),
                      tracking=tracking, meta={})
 
@@ -302,7 +363,8 @@ def simulate_traces(plan: Plan, count: int, start: int = 0,
     Returns arrays ``t (K,)``, ``w (K, t)``, ``x`` (count, K, 12, physical), ``xhat``
     (count, K, 12, physical, from the main observer), ``y`` (count, K, p),
     ``u`` (count, K, 4), ``r`` (count, K, p), ``d`` (count, K), ``rho`` (count, K, h),
-    ``psi_s`` (count, K, the yaw the scheduling used), ``f`` (count, K, F).
+    ``psi_s`` (count, K, the yaw the scheduling used), ``f`` (count, K, F); with ``reconfigure`` on
+    also ``mode`` (count, K) of the supervisor (0 nominal, 1 alarmed, 2 bank member, 3 accommodated).
     """
     real, _ = realization_inputs(plan, start, count)
     args = (plan.D, plan.init, real, plan.shared(), plan.ks, plan.ws)
@@ -312,7 +374,7 @@ def simulate_traces(plan: Plan, count: int, start: int = 0,
     xi_hat = np.asarray(out["s"])[..., :n] + np.asarray(out["y"]) @ T2.T
     coords = plan.cfg.coordinates
     xhat = jax.vmap(jax.vmap(lambda v: from_design_state(v, coords)))(xi_hat)
-    res = {k: np.asarray(out[k]) for k in ("x", "y", "u", "r", "d", "f", "rho", "psi_s")}
+    res = {k: np.asarray(out[k]) for k in ("x", "y", "u", "r", "d", "f", "rho", "psi_s", "mode") if k in out}
     res["xhat"] = np.asarray(xhat)
     res["t"] = plan.ks * plan.cfg.dt
     res["w"] = np.asarray(plan.ws)
@@ -330,9 +392,10 @@ def _read_chunk(path: Path, say: Callable[[str], None]) -> dict[str, np.ndarray]
         return None
 
 
-def run_config_hash(design, scenario: Scenario | str, options: SimOptions, thresholds: Any = None) -> str:
+def run_config_hash(design, scenario: Scenario | str, options: SimOptions, thresholds: Any = None,
+                    onset_noise: Any = None) -> str:
     """The configuration hash a run of these inputs records (``run.json`` ``config_hash``), without running it."""
-    return config_hash(make_plan(design, scenario, options, thresholds).config())
+    return config_hash(make_plan(design, scenario, options, thresholds, onset_noise=onset_noise).config())
 
 
 def _open_store(chunk_dir: str | Path, conf: dict, chash: str) -> Path:
@@ -352,7 +415,7 @@ def _open_store(chunk_dir: str | Path, conf: dict, chash: str) -> Path:
 def simulate(design, scenario: Scenario | str, options: SimOptions | None = None, *, thresholds: Any = None,
              chunk_dir: str | Path | None = None, progress: bool | Progress | None = None,
              cache: CompileCache | None = None, log: Callable[[str], None] | None = None,
-             **overrides: Any) -> SimResult:
+             onset_noise: Any = None, **overrides: Any) -> SimResult:
     """Monte Carlo closed-loop simulation of ``options.n`` realizations of a scenario.
 
     Parameters
@@ -377,6 +440,9 @@ def simulate(design, scenario: Scenario | str, options: SimOptions | None = None
     log : callable, optional
         Where those lines go (default: the enclosing :func:`lpvjax.progress.reporting` block's log, else
         the progress bar's stream; silent without progress).
+    onset_noise : (mean, std), optional
+        Fault-free onset statistics of the tuned thresholds (``payload["onset_noise"]`` of ``lpvjax tune``):
+        needed by the on-line supervisor (``reconfigure`` not ``"off"``), ignored otherwise.
 
     Returns
     -------
@@ -388,7 +454,7 @@ def simulate(design, scenario: Scenario | str, options: SimOptions | None = None
     """
     options = (options or SimOptions()).replace(**overrides) if overrides else (options or SimOptions())
     t_wall = time.perf_counter()
-    plan = make_plan(design, scenario, options, thresholds, cache)
+    plan = make_plan(design, scenario, options, thresholds, cache, onset_noise)
     n = options.n
     conf = plan.config()
     chash = config_hash(conf)

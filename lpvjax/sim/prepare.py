@@ -55,6 +55,7 @@ class StepConfig:
     J: int
     dtype: str
     layout: str
+    reconfigure: str = "off"        # on-line supervisor: "off", "bank", "accommodate" (lpvjax.sim.supervisor)
 
 
 class SimDesign(NamedTuple):
@@ -71,6 +72,12 @@ class SimDesign(NamedTuple):
     yaw_A: Any          # (2, 2) yaw channel [psi, r] (zeros when the design has no yaw observer)
     yaw_B: Any          # (2,) input u4
     yaw_L: Any          # (2,) yaw observer gain
+    T2t: Any            # (p, n) main observer's T2, transposed: x_hat = z + y @ T2t (supervisor)
+    Mb: Any             # (n_obs + p, p n): [s; y] @ Mb = every member's Q_j zeta_hat_j (supervisor)
+    Pv: Any             # (p, n, n) I - Q_j Q_j^T: the part member j does not observe (supervisor)
+    Mdr: Any            # (n + m, h n): [x; mu~] @ Mdr = every vertex's A_i x + B_i mu~ (Eq. 4, supervisor)
+    Smap: Any           # (n_obs, n): xi -> [xi; Q_0^T xi; ...] (observer restart, supervisor)
+    Sy: Any             # (n_obs, p): y -> [T2 y; T2^0 y^0; ...]: s = Smap xi - Sy y restarts every observer at xi
 
 
 def design_arrays(design) -> dict[str, np.ndarray]:
@@ -110,7 +117,7 @@ def check_design(design) -> None:
     meta = design_meta(design)
     if meta.get("layout_version") != 1:
         raise DesignFileError(f"design layout_version {meta.get('layout_version')!r} is not 1; re-run 'lpvjax design'")
-    need = ["psi_vertices", "sigma", "R", "C", "Dd", "sensor_idx", "tracked_idx", "u_eq", "observer_N",
+    need = ["A", "B", "psi_vertices", "sigma", "R", "C", "Dd", "sensor_idx", "tracked_idx", "u_eq", "observer_N",
             "observer_G", "observer_L", "observer_T2", "observer_W", "controller_K", "incidence"]
     missing = [k for k in need if k not in a]
     if missing:
@@ -216,6 +223,24 @@ def prepare_design(design, state_feedback: str = "estimated", layout: str = "fus
         else:
             Mt[i, j] = 1.0
             Mt[n_obs:, j] = T2[i]
+    # the supervisor's matrices (lpvjax.sim.supervisor): full-state bank estimates, unobserved parts, model
+    Mb = np.zeros((n_obs + p, p * n))
+    Pv = np.zeros((p, n, n))
+    for k in range(p):
+        Q = a[f"bank{k}_Q"]
+        Mb[offs[k]:offs[k] + dims[k], k * n:(k + 1) * n] = Q.T
+        Mb[n_obs:, k * n:(k + 1) * n] = (Q @ a[f"bank{k}_T2"] @ sel[k]).T
+        Pv[k] = np.eye(n) - Q @ Q.T
+    Smap = np.zeros((n_obs, n))
+    Sy = np.zeros((n_obs, p))
+    Smap[:n], Sy[:n] = np.eye(n), T2
+    for k in range(p):
+        Smap[offs[k]:offs[k] + dims[k]] = a[f"bank{k}_Q"].T
+        Sy[offs[k]:offs[k] + dims[k]] = a[f"bank{k}_T2"] @ sel[k]
+    Mdr = np.zeros((n + m, h * n))
+    for i in range(h):
+        Mdr[:n, i * n:(i + 1) * n] = a["A"][i].T
+        Mdr[n:, i * n:(i + 1) * n] = a["B"][i].T
     np_dtype = np.dtype(dtype)
     cast = lambda v: v.astype(np_dtype)  # noqa: E731
     sd = SimDesign(
@@ -224,6 +249,7 @@ def prepare_design(design, state_feedback: str = "estimated", layout: str = "fus
         T2psi=cast(T2[3]), K=cast(K),
         yaw_A=cast(a.get("yaw_A", np.zeros((2, 2)))), yaw_B=cast(a.get("yaw_B", np.zeros((2, 1)))[:, 0]),
         yaw_L=cast(a.get("yaw_L", np.zeros((2, 1)))[:, 0]),
+        T2t=cast(T2.T), Mb=cast(Mb), Pv=cast(Pv), Mdr=cast(Mdr), Smap=cast(Smap), Sy=cast(Sy),
     )
     sensors, tracked = design_names(design)
     info = {

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from ..design.directions import fault_directions
 from ..design.model import QuadrotorParams
 from .faults import BIAS, DRIFT, GAIN, INTERMITTENT, NONE, SINUSOID, STUCK, STEP_SLACK
 from .rng import disturbance_sequence, noise_sequence
@@ -135,8 +136,21 @@ def _step_index(t: float, dt: float, K: int) -> int:
     return int(min(max(math.ceil(t / dt - STEP_SLACK), 0), K + 1))
 
 
+def _glr(early: np.ndarray, V: np.ndarray, mu: np.ndarray, sd: np.ndarray) -> int:
+    """The directional choice, written again: least squares of the normalized onset response on each
+    normalized direction with a non-negative amplitude."""
+    z = (early - mu) / sd
+    errs = []
+    for j in range(V.shape[1]):
+        v = V[:, j] / sd
+        a = max(float(z @ v), 0.0) / float(v @ v)
+        errs.append(float(np.sum((z - a * v) ** 2)))
+    return int(np.argmin(errs))
+
+
 def reference_run(design, scenario, index: int, seed: int, thresholds: np.ndarray, persistence: int,
-                  keep_traces: bool = False, plant: str = "nonlinear", early_window: float = 0.1) -> dict[str, Any]:
+                  keep_traces: bool = False, plant: str = "nonlinear", early_window: float = 0.1,
+                  onset_noise: tuple | None = None) -> dict[str, Any]:
     """Simulate realization ``index`` of ``scenario`` with a Python loop.
 
     ``plant="nonlinear"`` (default) integrates Eq. 3 as the JAX batch does;
@@ -144,6 +158,9 @@ def reference_run(design, scenario, index: int, seed: int, thresholds: np.ndarra
     design coordinates, ``xi' = sum_i rho_i(psi) (A_i xi + B_i mu~ + R_i d)``,
     with the design input applied exactly: on it the GOS residuals are
     exactly decoupled from the input and from the sensor each member omits.
+
+    With ``scenario.reconfigure`` not ``"off"`` the on-line supervisor of :mod:`lpvjax.sim.supervisor` is
+    written again here (operating thresholds: column 0 of ``thresholds``; ``onset_noise = (mean, std)``).
 
     Returns a dict with ``status``, ``peak_pre``, ``peak_post``, ``ppeak_pre``, ``ppeak_post``, ``peak_early`` (p,),
     ``first_alarm_pre``, ``first_alarm_post``, ``alarm_time_pre`` (p, J),
@@ -225,6 +242,18 @@ def reference_run(design, scenario, index: int, seed: int, thresholds: np.ndarra
         fb0 = np_to_design(x, coords) if scenario.state_feedback == "true" else z + T2 @ y0
         eps = -np.linalg.solve(Kb[:, n:], Kb[:, :n] @ fb0)
     J = thresholds.shape[1]
+    rc = getattr(scenario, "reconfigure", "off")
+    if rc != "off":   # the on-line supervisor (lpvjax.sim.supervisor)
+        Vd = fault_directions(A)
+        s_mu, s_sd = (np.asarray(v, float) for v in onset_noise)
+        s_c = thresholds[:, 0]
+        Pv = [np.eye(n) - mb["Q"] @ mb["Q"].T for mb in members]
+    mode, k_alarm, iso, n_dec = 0, K + 1, -1, 0
+    early_on = np.full(p, -np.inf)
+    binn, corr = np.zeros(p), np.zeros(p)
+    t_alarm = t_dec = math.inf
+    xdr = z + T2 @ y0
+    tilt_pre = tilt_post = -np.inf
     hist: list[np.ndarray] = []
     out = {"peak_pre": np.full(p, -np.inf), "peak_post": np.full(p, -np.inf), "ppeak_pre": np.full(p, -np.inf),
            "ppeak_post": np.full(p, -np.inf), "peak_early": np.full(p, -np.inf), "first_alarm_pre": np.full((p, J), np.inf),
@@ -237,6 +266,7 @@ def reference_run(design, scenario, index: int, seed: int, thresholds: np.ndarra
     for k in range(K):
         t = k * dt
         y, stuck = sense(x, k, stuck)
+        y = y - corr
         use_yaw = scenario.input_rotation == "yaw_observer"
         rho = np_scheduling(yaw[0] if use_yaw else y[psi_i], verts, sigma)
         xhat = z + T2 @ y
@@ -245,15 +275,39 @@ def reference_run(design, scenario, index: int, seed: int, thresholds: np.ndarra
             yk = y[mb["sel"]]
             zhat = zb[j] + mb["T2"] @ yk
             r[j] = np.linalg.norm(mb["W"] @ (yk - mb["C"] @ zhat))          # Eq. 35
-        fb = np_to_design(x, coords) if scenario.state_feedback == "true" else xhat
+        nominal, decided = True, False
+        if rc != "off":
+            win = (hist + [r])[-persistence:]
+            win = win + [np.zeros(p)] * (persistence - len(win))
+            pr_now = np.min(np.array(win), axis=0)
+            if k >= k_start and mode == 0 and np.any(pr_now > s_c):
+                mode, k_alarm, t_alarm = 1, k, t
+            if mode == 1:
+                early_on = np.maximum(early_on, r)
+                binn = binn + (y - xdr[sidx])
+                if k >= k_alarm + k_early - 1:
+                    decided, iso, t_dec, n_dec = True, _glr(early_on, Vd, s_mu, s_sd), t, n_dec + 1
+                    mode = 3 if rc == "accommodate" else 2
+                    if rc == "accommodate":
+                        corr[iso] += binn[iso] / (k - k_alarm + 1)
+            nominal = mode == 0 or (mode == 3 and not decided)
+        if nominal:
+            fb = np_to_design(x, coords) if scenario.state_feedback == "true" else xhat
+        elif mode == 2:
+            mb = members[iso]
+            fb = mb["Q"] @ (zb[iso] + mb["T2"] @ y[mb["sel"]]) + Pv[iso] @ xdr
+        else:
+            fb = xdr
         xc = np.concatenate([fb, eps])
         mu = sum(rho[j] * (Kc[j] @ xc) for j in range(len(rho)))              # Eq. 9
         psi_u = {"estimated": xhat[3], "yaw_observer": yaw[0], "true": x[3]}.get(scenario.input_rotation, y[psi_i])
+        if not nominal and scenario.input_rotation in ("measured", "estimated"):
+            psi_u = fb[3]
         u = np_to_physical(u_eq + mu, psi_u, coords, prm)
         if bounds is not None:
             u = np.clip(u, bounds[0], bounds[1])
             mu = np_to_design_input(u, psi_u, coords, prm) - u_eq
-        y_t = np.array([y[sidx.index(i)] if i in sidx else xhat[i] for i in tidx])
+        y_t = np.array([y[sidx.index(i)] if i in sidx else xhat[i] for i in tidx]) if nominal else fb[tidx]
         # evaluation at t_k
         in_pre = k_start <= k < k_onset
         in_post = k >= max(k_onset, k_start)
@@ -275,6 +329,11 @@ def reference_run(design, scenario, index: int, seed: int, thresholds: np.ndarra
             out["ppeak_post"] = np.maximum(out["ppeak_post"], pr)
             out["first_alarm_post"] = np.where(alarm & np.isinf(out["first_alarm_post"]), t, out["first_alarm_post"])
         e = x[tidx] - w_seq[k]
+        tilt = max(abs(x[4]), abs(x[5]))
+        if in_pre:
+            tilt_pre = max(tilt_pre, tilt)
+        if in_post:
+            tilt_post = max(tilt_post, tilt)
         if in_pre:
             sse_pre += e * e
             tpk_pre = np.maximum(tpk_pre, np.abs(e))
@@ -308,7 +367,16 @@ def reference_run(design, scenario, index: int, seed: int, thresholds: np.ndarra
                                      for i in range(len(rho)))
         eps = eps + dt * (w_seq[k] - y_t)
         if use_yaw:
-            yaw = yaw + dt * (A["yaw_A"] @ yaw + A["yaw_B"][:, 0] * u[3] + A["yaw_L"][:, 0] * (y[psi_i] - yaw[0]))
+            trust = nominal or (mode == 2 and iso != psi_i)
+            innov = (y[psi_i] - yaw[0]) if trust else 0.0
+            yaw = yaw + dt * (A["yaw_A"] @ yaw + A["yaw_B"][:, 0] * u[3] + A["yaw_L"][:, 0] * innov)
+        if rc != "off":   # the model prediction (Eq. 4) from x_hat (nominal) or from itself, driven by fb
+            xdr = (xhat if nominal else xdr) + dt * sum(rho[i] * (A["A"][i] @ fb + A["B"][i] @ mu)
+                                                        for i in range(len(rho)))
+            if decided and rc == "accommodate":   # observers restart at the prediction, corrected sensors
+                yc = y - corr
+                z = xdr - T2 @ yc
+                zb = [mb["Q"].T @ xdr - mb["T2"] @ yc[mb["sel"]] for mb in members]
         x = x_new
         if status == 0:
             allv = np.concatenate([x, z, *zb, eps])
@@ -322,6 +390,10 @@ def reference_run(design, scenario, index: int, seed: int, thresholds: np.ndarra
     with np.errstate(invalid="ignore", divide="ignore"):
         res["track_rmse_pre"] = np.sqrt(sse_pre / n_pre) if n_pre else np.full(t_n, np.nan)
         res["track_rmse_post"] = np.sqrt(sse_post / n_post) if n_post else np.full(t_n, np.nan)
+    res["tilt_peak_pre"], res["tilt_peak_post"] = (float(nan(np.array(v))) for v in (tilt_pre, tilt_post))
+    if rc != "off":
+        res.update({"online_alarm": t_alarm, "online_isolated": iso, "online_decided": t_dec,
+                    "online_decisions": n_dec, "online_correction": corr.copy()})
     res["track_peak_pre"] = nan(tpk_pre)
     res["track_peak_post"] = nan(tpk_post)
     if keep_traces:

@@ -14,7 +14,9 @@ Nothing of size ``N x steps`` is stored: per realization the scan carries
   (``inf`` if never) and seconds in alarm in "pre", for each column of the
   ``(p, J)`` threshold grid;
 * :class:`Tracking` (each (t,)): sums of squared tracking errors and peak absolute
-  tracking errors, pre and post.
+  tracking errors, pre and post;
+* ``tilt`` (2,): the largest tilt ``max(|theta|, |phi|)`` (rad) over the pre and the post window (the
+  excursion a fault kicks the vehicle into, paper-notes §20).
 
 The split sample ``k_split`` is the earliest fault onset, or the scenario's ``split_at`` time for a
 fault-free flight that is to be scored over the same windows as a faulty one.
@@ -27,7 +29,7 @@ from typing import Any, NamedTuple
 import jax.numpy as jnp
 
 __all__ = ["residual_norms", "Peaks", "Alarms", "Tracking", "Accumulators", "init_accumulators",
-           "update_accumulators"]
+           "persistent_values", "update_accumulators"]
 
 
 def residual_norms(rvec):
@@ -70,6 +72,7 @@ class Accumulators(NamedTuple):
     peaks: Peaks
     alarms: Alarms
     tracking: Tracking
+    tilt: Any       # (2,) largest tilt (rad) over the pre and the post window
 
 
 def init_accumulators(P: int, p: int, J: int, t: int, dtype) -> Accumulators:
@@ -80,11 +83,18 @@ def init_accumulators(P: int, p: int, J: int, t: int, dtype) -> Accumulators:
         peaks=Peaks(ninf(p), ninf(p), ninf(p), ninf(p), ninf(p), ninf(p)),
         alarms=Alarms(jnp.full((p, J), jnp.inf, dtype), jnp.full((p, J), jnp.inf, dtype), jnp.zeros((p, J), dtype)),
         tracking=Tracking(jnp.zeros((t,), dtype), jnp.zeros((t,), dtype), ninf(t), ninf(t)),
+        tilt=ninf(2),
     )
 
 
+def persistent_values(rbuf, r, k):
+    """``(rbuf with r at slot k mod P, pr_k = min(r_{k-P+1..k}))``."""
+    rbuf = rbuf.at[k % rbuf.shape[0]].set(r)
+    return rbuf, jnp.min(rbuf, axis=0)
+
+
 def update_accumulators(acc: Accumulators, r, e, k, t, in_pre, in_post, thresholds, dt: float,
-                        in_early=False) -> Accumulators:
+                        in_early=False, tilt=None) -> Accumulators:
     """Fold sample ``k`` (time ``t``) into the accumulators.
 
     Parameters
@@ -100,14 +110,14 @@ def update_accumulators(acc: Accumulators, r, e, k, t, in_pre, in_post, threshol
         Whether ``t`` is in the pre / post window.
     in_early : bool array
         Whether ``t`` is in the first ``early_window`` seconds of the post window.
+    tilt : scalar array, optional
+        ``max(|theta|, |phi|)`` at ``t`` (rad).
     thresholds : array (p, J)
     dt : float
         Sample time (adds to the time in alarm).
     """
     dtp = r.dtype
-    P = acc.rbuf.shape[0]
-    rbuf = acc.rbuf.at[k % P].set(r)
-    pr = jnp.min(rbuf, axis=0)
+    rbuf, pr = persistent_values(acc.rbuf, r, k)
     ninf = jnp.asarray(-jnp.inf, dtp)
     pk = acc.peaks
     peaks = Peaks(peak_pre=jnp.maximum(pk.peak_pre, jnp.where(in_pre, r, ninf)),
@@ -128,4 +138,7 @@ def update_accumulators(acc: Accumulators, r, e, k, t, in_pre, in_post, threshol
                         sse_post=tr.sse_post + jnp.where(in_post, e2, zero),
                         peak_pre=jnp.maximum(tr.peak_pre, jnp.where(in_pre, ea, ninf)),
                         peak_post=jnp.maximum(tr.peak_post, jnp.where(in_post, ea, ninf)))
-    return Accumulators(rbuf=rbuf, peaks=peaks, alarms=alarms, tracking=tracking)
+    tl = acc.tilt
+    if tilt is not None:
+        tl = jnp.maximum(tl, jnp.where(jnp.stack([in_pre, in_post]), tilt, ninf))
+    return Accumulators(rbuf=rbuf, peaks=peaks, alarms=alarms, tracking=tracking, tilt=tl)

@@ -115,6 +115,8 @@ BUILTIN: dict[str, dict[str, Any]] = {
 STATE_FEEDBACK = ("estimated", "true")
 INPUT_ROTATION = ("measured", "estimated", "yaw_observer", "true")
 ESTIMATE_INIT = ("fixed", "measured")
+#: On-line reconfiguration (lpvjax.sim.supervisor): none, or to the GOS bank member without the isolated sensor.
+RECONFIGURE = ("off", "bank", "accommodate")
 #: Where the scalar disturbance d enters: the sensors (D_d d, Eq. 33) and the dynamics (R d, Eq. 3), or one of them
 #: (attribution studies).
 DISTURBANCE_ON = ("both", "sensors", "dynamics")
@@ -124,7 +126,7 @@ DISTURBANCE_ON = ("both", "sensors", "dynamics")
 MAX_DT = 0.04
 INTEGRATOR_INIT = ("bumpless", "zero")
 _TOP_KEYS = {"name", "description", "horizon", "dt", "eval_start", "split_at", "state_feedback", "input_rotation", "estimate_init",
-             "integrator_init", "initial", "disturbance", "reference", "saturation", "faults"}
+             "integrator_init", "reconfigure", "initial", "disturbance", "reference", "saturation", "faults"}
 _FAULT_DEFAULTS = {"type": "none", "sensor": -1, "onset": math.inf, "end": math.inf, "magnitude": 0.0,
                    "frequency": 0.0, "duty": 0.5}
 _INPUTS = ("u1", "u2", "u3", "u4")
@@ -174,6 +176,11 @@ class Scenario:
         components (the sensors) taken from ``y(0)``, as a real system starts.
     integrator_init : {"bumpless", "zero"}
         ``eps(0) = -K2^-1 K1 x_fb(0)`` so that ``mu~(0) = 0`` (default, docs/interfaces.md), or 0.
+    reconfigure : {"off", "bank", "accommodate"}
+        On-line fault tolerance (:mod:`lpvjax.sim.supervisor`): at the first alarm the controller holds the
+        model prediction, the directional rule isolates, then ``"bank"`` switches the feedback to the bank
+        member without the isolated sensor, ``"accommodate"`` estimates that sensor's bias, subtracts it and
+        restarts the observers.  Needs tuned thresholds and their onset statistics.
     x0, xhat0, x0_spread : tuple of 12 floats
         Physical initial state, observer initial estimate; each realization's
         ``x(0)`` is ``x0 + uniform(-x0_spread, x0_spread)`` (independently per component).
@@ -200,6 +207,7 @@ class Scenario:
     input_rotation: str = "yaw_observer"
     estimate_init: str = "measured"
     integrator_init: str = "bumpless"
+    reconfigure: str = "off"
     x0: tuple[float, ...] = PAPER_X0
     xhat0: tuple[float, ...] = PAPER_XHAT0
     x0_spread: tuple[float, ...] = (0.0,) * N_STATES
@@ -223,7 +231,7 @@ class Scenario:
         for key in ("horizon", "dt", "eval_start", "split_at"):
             if key in d:
                 kw[key] = number(d[key], f"scenario.{key}")
-        for key in ("state_feedback", "input_rotation", "integrator_init", "estimate_init"):
+        for key in ("state_feedback", "input_rotation", "integrator_init", "estimate_init", "reconfigure"):
             if key in d:
                 kw[key] = d[key]
         init = dict(d.get("initial", {}))
@@ -295,7 +303,7 @@ class Scenario:
             "name": self.name, "description": self.description, "horizon": self.horizon, "dt": self.dt,
             "eval_start": self.eval_start, "split_at": self.split_at, "state_feedback": self.state_feedback,
             "input_rotation": self.input_rotation, "integrator_init": self.integrator_init,
-            "estimate_init": self.estimate_init,
+            "estimate_init": self.estimate_init, "reconfigure": self.reconfigure,
             "initial": {"x0": list(self.x0), "xhat0": list(self.xhat0), "x0_spread": list(self.x0_spread)},
             "disturbance": {"amplitude": self.amplitude, "on": self.disturbance_on, "hold_steps": self.hold_steps,
                             "noise_std": self.noise_std},
@@ -342,6 +350,11 @@ class Scenario:
         if self.integrator_init not in INTEGRATOR_INIT:
             raise ConfigError(f"scenario.integrator_init must be one of {INTEGRATOR_INIT}, "
                               f"got {self.integrator_init!r}")
+        if self.reconfigure not in RECONFIGURE:
+            raise ConfigError(f"scenario.reconfigure must be one of {RECONFIGURE}, got {self.reconfigure!r}")
+        if self.reconfigure != "off" and self.state_feedback == "true":
+            raise ConfigError(f"scenario.reconfigure = {self.reconfigure!r} reconfigures the estimate feedback; it "
+                              "needs state_feedback = 'estimated'")
         if self.disturbance_on not in DISTURBANCE_ON:
             raise ConfigError(f"scenario.disturbance.on must be one of {DISTURBANCE_ON}, got {self.disturbance_on!r}")
         if not (math.isfinite(self.amplitude) and self.amplitude >= 0):

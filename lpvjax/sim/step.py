@@ -10,7 +10,8 @@ One realization (equations in ``docs/simulator.md``), sample ``k`` at ``t_k = k 
 5. controller (Eq. 9) ``mu~ = sum_j rho_j K_j [x_hat; eps]``,
    ``u = to_physical_input(u_eq + mu~, psi_u)`` with ``psi_u`` the measured yaw, the main observer's
    ``psi_hat = x_hat[3]``, the yaw-channel observer's estimate or the true yaw (scenario option
-   ``input_rotation``, paper-notes §23-24), optionally saturated;
+   ``input_rotation``, paper-notes §23-24), optionally saturated; with ``reconfigure = "bank"`` the
+   on-line supervisor (:mod:`lpvjax.sim.supervisor`) chooses the estimate the controller reads;
 6. plant: one RK4 step of Eq. 3 with ``u`` and ``R d_k`` held over the step;
    observers and integrator: explicit Euler
    ``z += dt sum_i rho_i (N_i z + G_i mu~ + L_i y)`` (Eq. 6, 34), ``eps += dt (w - y_t)`` (Eq. 8);
@@ -35,8 +36,9 @@ from ..design.lpv import scheduling, to_design_input, to_design_state, to_physic
 from ..design.model import rk4_step
 from .faults import FaultParams, apply_faults
 from .prepare import SimDesign, StepConfig
-from .residuals import Accumulators, init_accumulators, residual_norms, update_accumulators
+from .residuals import Accumulators, init_accumulators, persistent_values, residual_norms, update_accumulators
 from .rng import draw_noise, draw_uniform
+from .supervisor import Supervisor, feedback_estimate, init_supervisor, nominal_loop, predict, supervise
 
 __all__ = ["STATUS", "DIVERGE_POSITION", "RNG_BLOCK", "SCAN_UNROLL", "State", "RealInputs", "Shared", "Init",
            "StepInputs", "measure", "step", "init_state", "run_one", "batch", "batch_traces"]
@@ -60,6 +62,7 @@ class State(NamedTuple):
     acc: Accumulators  # streaming evaluation (peaks, alarms, tracking)
     status: Any        # () int32: 0 ok, 1 diverged, 2 nonfinite
     yaw: Any           # (2,) yaw-channel observer [psi_hat, r_hat] (carried unchanged unless it is used)
+    sup: Supervisor | None = None   # on-line supervisor (reconfigure = "bank" only)
 
 
 class RealInputs(NamedTuple):
@@ -82,6 +85,10 @@ class Shared(NamedTuple):
     k_early: Any        # () int32 samples of the early window after the split
     d_sensors: Any      # () 1 or 0: d enters the sensors (D_d d)
     d_dynamics: Any     # () 1 or 0: d enters the dynamics (R d)
+    sup_c: Any = None   # (p,) supervisor's operating thresholds (inf: disarmed)
+    sup_dir: Any = None  # (p, p) fault directions V (lpvjax.design.directions)
+    sup_mu: Any = None  # (p,) fault-free onset mean (normalizes the on-line directional choice)
+    sup_sd: Any = None  # (p,) fault-free onset standard deviation
 
 
 class Init(NamedTuple):
@@ -152,6 +159,8 @@ def step(cfg: StepConfig, D: SimDesign, state: State, inp: StepInputs) -> tuple[
     k = inp.k
     t = k.astype(dtp) * cfg.dt
     y, d, f, stuck = measure(cfg, D, x, k, t, inp.real, state.stuck, shared, inp.u01, inp.nz)
+    if cfg.reconfigure != "off":
+        y = y - state.sup.corr                    # accommodation: the isolated sensor's estimated bias
     psi_m = y[cfg.psi_sensor]
     psi_y = state.yaw[0]                                                      # yaw observer (paper-notes §24)
     # scheduled on the measured yaw (paper-notes §4), or on the yaw observer's estimate when it is in use
@@ -166,6 +175,19 @@ def step(cfg: StepConfig, D: SimDesign, state: State, inp: StepInputs) -> tuple[
     mu = jnp.sum(rho[:, None] * o1[:h * m].reshape(h, m), axis=0)            # Eq. 9, blended after the product
     rvec = o1[h * m:].reshape(p, p - 1)                                       # Eq. 34
     r = residual_norms(rvec)                                                  # Eq. 35
+    sup = state.sup
+    if cfg.reconfigure != "off":   # on-line supervisor (lpvjax.sim.supervisor): hold, isolate, reconfigure
+        n = cfg.n
+        xhat = s[:n] + y @ D.T2t
+        xbank = (jnp.concatenate([s, y]) @ D.Mb).reshape(p, n)
+        _, pr = persistent_values(state.acc.rbuf, r, k)
+        sup, decided = supervise(sup, pr, r, k, t, k >= shared.k_start, shared.sup_c, shared.k_early,
+                                 shared.sup_dir, shared.sup_mu, shared.sup_sd,
+                                 y - sup.xdr[jnp.asarray(cfg.sensor_idx)], cfg.reconfigure == "accommodate")
+        nominal = nominal_loop(sup, decided)
+        xfb = feedback_estimate(sup, xhat, xbank, D.Pv, nominal)
+        Kb = jnp.sum(rho[:, None, None] * D.K, axis=0)                       # Eq. 9 on x_fb
+        mu = jnp.where(nominal, mu, Kb @ jnp.concatenate([xfb, eps]))
     if cfg.input_rotation == "estimated":        # yaw of the input rotation (static choice)
         psi_u = s[3] + D.T2psi @ y
     elif cfg.input_rotation == "yaw_observer":
@@ -174,6 +196,8 @@ def step(cfg: StepConfig, D: SimDesign, state: State, inp: StepInputs) -> tuple[
         psi_u = x[3]
     else:
         psi_u = psi_m
+    if cfg.reconfigure != "off" and cfg.input_rotation in ("measured", "estimated"):
+        psi_u = jnp.where(nominal, psi_u, xfb[3])   # the yaw sensor is not trusted after an alarm
     u = to_physical_input(D.u_eq + mu, psi_u, cfg.coordinates, cfg.params)
     if cfg.saturation is not None:
         lo, hi = (jnp.asarray(b, dtp) for b in cfg.saturation)
@@ -191,12 +215,17 @@ def step(cfg: StepConfig, D: SimDesign, state: State, inp: StepInputs) -> tuple[
             off += dim
         sdot = jnp.concatenate(parts)
     y_t = jnp.concatenate([s, y]) @ D.Mt
+    if cfg.reconfigure != "off":
+        y_t = jnp.where(nominal, y_t, xfb[jnp.asarray(cfg.tracked_idx)])
     extra = jnp.asarray(cfg.r_phys, dtp) * (shared.d_dynamics.astype(dtp) * d)  # R d (R = e1)
     x_new = rk4_step(x, u, cfg.dt, cfg.params, extra)                         # Eq. 3, RK4
     s_new = s + cfg.dt * sdot
     eps_new = eps + cfg.dt * (inp.w - y_t)                                    # Eq. 8
     if cfg.input_rotation == "yaw_observer":   # xi' = A xi + B u4 + L (psi_m - psi_hat), explicit Euler
-        yaw_new = state.yaw + cfg.dt * (D.yaw_A @ state.yaw + D.yaw_B * u[3] + D.yaw_L * (psi_m - psi_y))
+        innov = psi_m - psi_y
+        if cfg.reconfigure != "off":   # the yaw sensor is not read while alarmed, nor after it is isolated
+            innov = jnp.where(nominal | ((sup.mode == 2) & (sup.iso != cfg.psi_sensor)), innov, 0.0)
+        yaw_new = state.yaw + cfg.dt * (D.yaw_A @ state.yaw + D.yaw_B * u[3] + D.yaw_L * innov)
     else:
         yaw_new = state.yaw
 
@@ -205,13 +234,20 @@ def step(cfg: StepConfig, D: SimDesign, state: State, inp: StepInputs) -> tuple[
     in_post = k >= jnp.maximum(inp.real.k_split, shared.k_start)
     e = x[jnp.asarray(cfg.tracked_idx)] - inp.w
     in_early = in_post & (k < inp.real.k_split + shared.k_early)
-    acc = update_accumulators(state.acc, r, e, k, t, in_pre, in_post, shared.thresholds, cfg.dt, in_early)
+    tilt = jnp.maximum(jnp.abs(x[4]), jnp.abs(x[5]))
+    acc = update_accumulators(state.acc, r, e, k, t, in_pre, in_post, shared.thresholds, cfg.dt, in_early, tilt)
+    if cfg.reconfigure != "off":
+        sup = predict(sup, xhat, xfb, mu, rho, D.Mdr, cfg.dt, h, n, nominal)
+        if cfg.reconfigure == "accommodate":   # restart the observers from the prediction, corrected sensors
+            s_new = jnp.where(decided, D.Smap @ sup.xdr - D.Sy @ (y - sup.corr), s_new)
     finite = jnp.all(jnp.isfinite(x_new)) & jnp.all(jnp.isfinite(s_new)) & jnp.all(jnp.isfinite(eps_new))
     diverged = (jnp.max(jnp.abs(x_new[:3])) > DIVERGE_POSITION) | (jnp.max(jnp.abs(x_new[4:6])) >= 0.5 * math.pi)
     code = jnp.where(~finite, 2, jnp.where(diverged, 1, 0)).astype(jnp.int32)
     status = jnp.where(state.status == 0, code, state.status)
-    new = State(x=x_new, s=s_new, eps=eps_new, stuck=stuck, acc=acc, status=status, yaw=yaw_new)
+    new = State(x=x_new, s=s_new, eps=eps_new, stuck=stuck, acc=acc, status=status, yaw=yaw_new, sup=sup)
     out = {"x": x, "y": y, "u": u, "r": r, "d": d, "f": f, "rho": rho, "psi_s": psi_s, "s": s, "mu": mu}
+    if cfg.reconfigure != "off":
+        out["mode"] = sup.mode
     return new, out
 
 
@@ -245,7 +281,10 @@ def init_state(cfg: StepConfig, D: SimDesign, init: Init, real: RealInputs, shar
         eps0 = -jnp.linalg.solve(Kb[:, cfg.n:], Kb[:, :cfg.n] @ x_fb)
     acc = init_accumulators(cfg.persistence, cfg.p, cfg.J, cfg.t, dtp)
     yaw0 = jnp.stack([y0[cfg.psi_sensor], jnp.zeros((), dtp)])   # psi_hat(0) = psi_m(0), r_hat(0) = 0
-    return State(x=x0, s=s0, eps=eps0, stuck=stuck, acc=acc, status=jnp.asarray(0, jnp.int32), yaw=yaw0)
+    sup = None
+    if cfg.reconfigure != "off":
+        sup = init_supervisor(cfg.p, cfg.n, cfg.n_steps, s0[:cfg.n] + init.T2 @ y0, dtp)
+    return State(x=x0, s=s0, eps=eps0, stuck=stuck, acc=acc, status=jnp.asarray(0, jnp.int32), yaw=yaw0, sup=sup)
 
 
 def run_one(cfg: StepConfig, D: SimDesign, init: Init, real: RealInputs, shared: Shared, ks, ws, keep: bool):

@@ -1,0 +1,157 @@
+"""On-line fault-tolerant supervision: alarm hold, on-line isolation, reconfiguration to a GOS bank member.
+
+The paper leaves fault-tolerant control as future work (Section 5).  With ``reconfigure = "bank"`` in the
+scenario, a supervisor runs inside the loop of each realization (equations in ``docs/simulator.md``,
+"Reconfiguration"):
+
+* **mode 0, nominal.**  The controller reads the main observer's estimate ``x_hat = z + T2 y``.  The
+  supervisor keeps a one-step model prediction of it, ``x_dr(k+1) = x_hat + dt (A_rho x_hat + B_rho mu~)``
+  (the design's LPV model, Eq. 4), so that at any sample it holds an estimate that has not yet seen
+  that sample's measurement.
+* **mode 1, alarmed** (from the first P-persistent alarm of any residual at the operating thresholds,
+  armed from ``eval_start``).  The controller reads ``x_dr``, propagated on the model from the last
+  pre-alarm estimate, for ``early_window`` seconds: the fault's jump in ``x_hat`` (``T2`` mixes every
+  sensor, paper-notes §20) never reaches the controller -- this is the *kick* the loop no longer takes.
+  The integrator reads ``x_dr`` too, and the yaw observer stops reading the yaw sensor.
+* **decision** at the end of that window: the directional GLR rule of :mod:`lpvjax.evaluate.rules` on the
+  largest residuals since the alarm, normalized by the tuned fault-free onset statistics.
+* **mode 2, reconfigured to member j** (the sensor decided faulty).  The controller reads
+  ``x_fb = Q_j zeta_hat_j + (I - Q_j Q_j^T) x_dr``: the bank member that does not read sensor j for the
+  part of the state it observes, and for the part it cannot observe (the invisible channel of the
+  isolated sensor, paper-notes §16) the model prediction, now driven by ``x_fb``:
+  ``x_dr' = A_rho x_fb + B_rho mu~`` (because ``A V ⊂ V``, that part depends on the observed part through
+  ``A`` only).  The integrator reads ``x_fb``; the yaw observer reads the yaw sensor again unless it was
+  the one isolated.  The mode is kept to the end of the flight.  With positions and yaw as the only
+  sensors, the part member j cannot observe is the whole channel of sensor j (position, velocity, tilt
+  and tilt rate for x or y): the model prediction of that chain of integrators drifts without bound, and
+  so does the vehicle (measured in docs/attribution.md).
+* **mode 3, accommodated** (``reconfigure = "accommodate"``): the fault of the isolated sensor is taken to
+  be a bias, estimated as the mean of ``y_j - x_dr[j]`` over the decision window, and subtracted from that
+  sensor from then on; the observers restart from the prediction (``z = x_dr - T2 y``,
+  ``zeta_k = Q_k^T x_dr - T2^k y^k``, with the corrected ``y``), and the loop is the nominal one again.
+  The information of a bias is in the first second after onset (paper-notes §19): this uses it.
+  One decision per flight: a false alarm before a fault spends it (measured: listening again after an
+  accommodation, at once or after 1 s without alarms, tracked worse -- at once the corrections cascade --
+  docs/attribution.md).
+
+Until the first alarm the loop is bit-identical to ``reconfigure = "off"`` (the nominal products are
+selected, not recomputed), so the false-alarm statistics of tuned thresholds hold for it unchanged.
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import jax.numpy as jnp
+
+__all__ = ["Supervisor", "init_supervisor", "supervise", "directional_choice", "nominal_loop",
+           "feedback_estimate", "predict"]
+
+class Supervisor(NamedTuple):
+    """On-line supervision state of one realization."""
+
+    mode: Any      # () int32: 0 nominal, 1 alarmed (holding the prediction), 2 bank member, 3 accommodated
+    k_alarm: Any   # () int32 sample of the first alarm (n_steps + 1 before it)
+    early: Any     # (p,) largest residual norms since the alarm (the on-line onset response)
+    iso: Any       # () int32 sensor decided faulty (-1: none yet)
+    xdr: Any       # (n,) model prediction of the design state (see the module docstring)
+    t_alarm: Any   # () time (s) of the first alarm (inf: none)
+    t_decide: Any  # () time (s) of the decision (inf: none)
+    binn: Any      # (p,) sum of the output errors y - C x_dr since the alarm (the bias estimate)
+    corr: Any      # (p,) correction subtracted from the sensors (accommodation; zeros otherwise)
+    n_dec: Any     # () int32 decisions taken (0 or 1)
+
+
+def init_supervisor(p: int, n: int, n_steps: int, xhat0, dtype) -> Supervisor:
+    """Nominal mode, no alarm, ``x_dr(0) = x_hat(0)``."""
+    inf = jnp.asarray(jnp.inf, dtype)
+    return Supervisor(mode=jnp.asarray(0, jnp.int32), k_alarm=jnp.asarray(n_steps + 1, jnp.int32),
+                      early=jnp.full((p,), -jnp.inf, dtype), iso=jnp.asarray(-1, jnp.int32),
+                      xdr=jnp.asarray(xhat0, dtype), t_alarm=inf, t_decide=inf,
+                      binn=jnp.zeros((p,), dtype), corr=jnp.zeros((p,), dtype), n_dec=jnp.asarray(0, jnp.int32))
+
+
+def directional_choice(early, directions, noise_mean, noise_std):
+    """The directional GLR choice (:func:`lpvjax.evaluate.rules.directional_rule`) for one flight.
+
+    ``z = (early - mean) / std``; for each sensor ``j`` with normalized direction ``v_j = V[:, j] / std``
+    the non-negative least-squares amplitude ``a_j = max(z . v_j, 0) / |v_j|^2``; the choice minimizes
+    ``|z - a_j v_j|^2``.
+    """
+    z = (early - noise_mean) / noise_std
+    Vn = directions / noise_std[:, None]
+    vv = jnp.sum(Vn * Vn, axis=0)
+    zv = z @ Vn
+    a = jnp.maximum(zv, 0.0) / vv
+    err = jnp.sum(z * z) - 2.0 * a * zv + a * a * vv
+    return jnp.argmin(err).astype(jnp.int32)
+
+
+def supervise(sup: Supervisor, pr, r, k, t, armed, thresholds, k_early, directions, noise_mean,
+              noise_std, out_err, accommodate: bool):
+    """Mode transitions at sample ``k`` from the persistent residuals ``pr`` and the residuals ``r``.
+
+    Parameters
+    ----------
+    sup : Supervisor
+    pr, r : arrays (p,)
+        P-persistent values and residual norms at sample ``k``.
+    k, t : sample index and time
+    armed : bool array
+        Whether the supervisor is armed (``k >= k_start``).
+    thresholds : array (p,)
+        Operating thresholds (``inf``: never alarms).
+    k_early : int array
+        Samples of the decision window (the alarm's sample included).
+    directions, noise_mean, noise_std : arrays
+        Fault directions ``(p, p)`` and the fault-free onset statistics ``(p,)``.
+    out_err : array (p,)
+        ``y - C x_dr``: the sensors against the model prediction (averaged into the bias estimate).
+    accommodate : bool
+        Decide into mode 3 (accommodation) instead of mode 2 (bank member).
+
+    Returns
+    -------
+    sup : Supervisor
+    decided : bool array
+        Whether the decision was taken at this sample.
+    """
+    alarm = armed & (sup.mode == 0) & jnp.any(pr > thresholds)   # one decision per flight
+    mode = jnp.where(alarm, 1, sup.mode)
+    k_alarm = jnp.where(alarm, k, sup.k_alarm)
+    early = jnp.where(mode == 1, jnp.maximum(sup.early, r), sup.early)
+    binn = jnp.where(mode == 1, sup.binn + out_err, sup.binn)
+    decide = (mode == 1) & (k >= k_alarm + k_early - 1)
+    iso = jnp.where(decide, directional_choice(early, directions, noise_mean, noise_std), sup.iso)
+    corr = sup.corr
+    if accommodate:   # the isolated sensor's bias: its mean error against the prediction over the window
+        onehot = (jnp.arange(r.shape[0]) == iso).astype(r.dtype)
+        corr = jnp.where(decide, corr + onehot * binn / jnp.maximum(k - k_alarm + 1, 1).astype(r.dtype), corr)
+    new = sup._replace(mode=jnp.where(decide, 3 if accommodate else 2, mode).astype(jnp.int32), k_alarm=k_alarm,
+                       early=early, iso=iso.astype(jnp.int32), t_alarm=jnp.where(alarm, t, sup.t_alarm),
+                       t_decide=jnp.where(decide, t, sup.t_decide), binn=binn, corr=corr,
+                       n_dec=sup.n_dec + decide.astype(jnp.int32))
+    return new, decide
+
+
+def nominal_loop(sup: Supervisor, decided):
+    """Whether the controller reads the main observer at this sample: mode 0, or mode 3 after the sample of
+    the decision (at that sample the observers have not been restarted yet)."""
+    return (sup.mode == 0) | ((sup.mode == 3) & ~decided)
+
+
+def feedback_estimate(sup: Supervisor, xhat, xbank, Pv, nominal):
+    """The estimate the controller reads: ``x_hat`` (``nominal``), ``x_dr`` (mode 1, and mode 3 at the sample
+    of the decision) or ``x_bank_j + Pv_j x_dr`` (mode 2, member ``j = iso``); ``xbank (p, n)``,
+    ``Pv (p, n, n)``."""
+    j = jnp.maximum(sup.iso, 0)
+    recon = xbank[j] + Pv[j] @ sup.xdr
+    return jnp.where(nominal, xhat, jnp.where(sup.mode == 2, recon, sup.xdr))
+
+
+def predict(sup: Supervisor, xhat, xfb, mu, rho, Mdr, dt: float, h: int, n: int, nominal) -> Supervisor:
+    """Advance the model prediction: from ``x_hat`` when ``nominal``, from ``x_dr`` otherwise, driven by ``x_fb``
+    (``[x; mu] @ Mdr`` gives every vertex's ``A_i x + B_i mu``, blended by ``rho``, Eq. 4)."""
+    f = jnp.sum(rho[:, None] * (jnp.concatenate([xfb, mu]) @ Mdr).reshape(h, n), axis=0)
+    base = jnp.where(nominal, xhat, sup.xdr)
+    return sup._replace(xdr=base + dt * f)
