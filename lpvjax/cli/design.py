@@ -29,6 +29,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="tracked outputs, comma-separated state names (default: %(default)s)")
     p.add_argument("--disk", default=",".join(str(v) for v in d.disk),
                    help="observer pole disk: centre,radius in 1/s (default: %(default)s)")
+    p.add_argument("--yaw-disk", default=",".join(str(v) for v in d.yaw_disk),
+                   help="pole disk of the yaw-channel observer that feeds the input rotation: centre,radius in "
+                        "1/s (paper-notes §24; default: %(default)s)")
     p.add_argument("--decay", type=float, default=d.decay,
                    help="observer decay margin in 1/s (Remark 1) (default: %(default)s)")
     p.add_argument("--weighting", choices=["projector", "identity"], default=d.weighting,
@@ -50,6 +53,7 @@ def config_from_args(args) -> DesignConfig:
         sensors=_names(args.sensors),
         tracked=_names(args.tracked),
         disk=parse_floats(args.disk, "--disk"),
+        yaw_disk=parse_floats(args.yaw_disk, "--yaw-disk"),
         decay=args.decay,
         weighting=args.weighting,
         alpha=args.alpha,

@@ -105,11 +105,16 @@ def reproduce(design: Any, out: str | Path, thresholds: np.ndarray | None = None
     rho_lines = [ax.plot(t, tf["rho"][0, :, i], label=f"ρ{i + 1}")[0] for i in range(tf["rho"].shape[-1])]
     fig4 = {"t": np.asarray(t, float), "psi_s": np.asarray(tf["psi_s"][0], float),
             "rho": np.stack([np.asarray(ln.get_ydata(), float) for ln in rho_lines], axis=-1)}
-    ax.set_xlabel("t (s)"); ax.set_ylabel("scheduling weight ρ_i(ψ_m) (1)"); ax.legend()
-    ax.set_title("Fig. 4 scheduling functions (of the measured yaw)")
+    ax.set_xlabel("t (s)"); ax.set_ylabel("scheduling weight ρ_i(ψ_s) (1)"); ax.legend()
+    # psi_s: the yaw the scheduling used -- the yaw observer's estimate in the default loop, the measured
+    # yaw with input_rotation = "measured" (paper-notes §4, §24)
+    src = ("the yaw observer's estimate" if free.meta["scenario"]["input_rotation"] == "yaw_observer"
+           else "the measured yaw")
+    ax.set_title(f"Fig. 4 scheduling functions (of {src}, ψ_s)")
     files += save_figure(fig, out / "fig4", formats=("png",))
     fig, axs = plt.subplots(3, 4, figsize=(12, 7), sharex=True)
     err = tf["x"][0] - tf["xhat"][0]
+    late_err = np.abs(err[t >= t[-1] * 2 / 3]).mean(axis=0)   # the settled offsets (notes.md)
     for i, ax in enumerate(axs.flat):
         name = STATE_NAMES[i]
         ax.plot(t, err[:, i], lw=0.8)
@@ -196,6 +201,10 @@ def reproduce(design: Any, out: str | Path, thresholds: np.ndarray | None = None
         + " (the paper does not give its normalization or thresholds); fault magnitudes (0.5) are the project's "
         "(Fig. 7e is not numeric in the text).\n"
         + (f"- Flights last {horizon:g} s (the paper's: 60 s).\n" if float(horizon) != 60.0 else "")
+        + f"- Fig. 5: the estimation errors settle to offsets, not to zero (mean |x − x̂| over the last third of "
+          f"the flight: y {late_err[1]:.3g} m, v {late_err[7]:.3g} m/s). They grow with the square of the "
+          "disturbance amplitude and vanish without the disturbance: a rectified effect of the zero-mean sensor "
+          "disturbance through the loop's nonlinearities (paper-notes §30).\n"
         +
         f"- Signature here: S = [{' '.join(sig['signature'])}] -> {name}; the paper reports [1 1 0 1] -> z.\n"))
     files += [out / "signature.md", out / "notes.md"]

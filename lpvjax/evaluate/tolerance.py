@@ -56,7 +56,7 @@ def tolerance_table(decided: pd.DataFrame, sensors: Sequence[str], tracked: Sequ
                    "diverged": float((~ok).mean()) if len(gv) else np.nan}
             vo = gv[ok]
             row["online_correct"] = (float((vo["online_isolated"] == int(k)).mean())
-                                     if "online_isolated" in vo and vo["online_isolated"].notna().any() and len(vo)
+                                     if "online_isolated" in vo and len(vo) and vo["online_isolated"].notna().all()
                                      else np.nan)
             row["rmse"] = float(vo[col].mean()) if col and len(vo) else np.nan
             row["tilt"] = float(vo["tilt_peak_post"].mean()) if "tilt_peak_post" in vo and len(vo) else np.nan

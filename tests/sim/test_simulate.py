@@ -201,15 +201,19 @@ def test_cli_writes_outputs_and_resumes(design_dir, tmp_path, capsys):
     assert "another configuration" in capsys.readouterr().err
 
 
-def test_cli_thresholds_file_and_csv(design_dir, tmp_path):
+def test_cli_thresholds_file_and_csv(design_dir, tmp_path, capsys):
     thr = tmp_path / "thr.json"
     thr.write_text(json.dumps({"thresholds": [0.8, 0.5, 0.9, 0.9], "persistence": 3}))
     out = tmp_path / "run"
-    assert main(["simulate", "--design", str(design_dir), "--scenario", "paper-bias", "--n", "4",
-                 "--thresholds", str(thr), "--format", "csv", "--out", str(out), "--no-progress"]) == 0
+    args = ["simulate", "--design", str(design_dir), "--scenario", "paper-bias", "--n", "4",
+            "--thresholds", str(thr), "--format", "csv", "--out", str(out), "--no-progress"]
+    # the default directional rule needs the onset statistics that 'lpvjax tune' records
+    assert main(args) == 2
+    assert "onset statistics" in capsys.readouterr().err
+    assert main(args + ["--rule", "earliest"]) == 0
     tab = pd.read_csv(out / "realizations.csv")
     meta = json.loads((out / "run.json").read_text())
-    assert meta["persistence"] == 3
+    assert meta["persistence"] == 3 and meta["decision_rule"] == "earliest"
     with np.load(out / "alarms.npz") as z:
         np.testing.assert_allclose(z["thresholds"][:, 0], [0.8, 0.5, 0.9, 0.9])
         assert z["first_alarm_post"].shape == (4, 4, z["thresholds"].shape[1])
