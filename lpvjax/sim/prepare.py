@@ -17,10 +17,13 @@ import numpy as np
 from ..design.model import STATE_NAMES, QuadrotorParams
 from ..errors import ConfigError, DesignFileError
 
-__all__ = ["StepConfig", "SimDesign", "LAYOUTS", "prepare_design", "check_design", "design_hash",
-           "design_names", "design_params", "design_arrays", "design_meta"]
+__all__ = ["StepConfig", "SimDesign", "LAYOUTS", "COLLAPSE_RTOL", "prepare_design", "vertex_deviation",
+           "check_design", "design_hash", "design_names", "design_params", "design_arrays", "design_meta"]
 
 LAYOUTS = ("fused", "blocks")
+#: Vertices are merged into one when every vertex matrix equals vertex 0's within this tolerance, relative to
+#: the matrix's largest entry (the default heading-frame design: 0 for N, L, K and ~1e-17 for G).
+COLLAPSE_RTOL = 1e-12
 
 
 @dataclasses.dataclass(frozen=True)
@@ -36,7 +39,7 @@ class StepConfig:
     m: int
     p: int
     t: int
-    h: int
+    h: int                          # blended vertices (1 after a vertex collapse: no scheduling blend)
     n_obs: int                      # n + sum n_k
     bank_dims: tuple[int, ...]
     psi_sensor: int                 # index of psi in y
@@ -60,7 +63,7 @@ class StepConfig:
 class SimDesign(NamedTuple):
     """Design matrices arranged for the on-line step (row-vector convention ``v @ M``)."""
 
-    psi_vertices: Any   # (h,)
+    psi_vertices: Any   # (h_design,) the design's vertices (scheduling weights of traces; blend when h > 1)
     Dd: Any             # (p,)   D_d (q = 1)
     u_eq: Any           # (m,)
     M1: Any             # (n_obs + t + p [+ n], h m + p (p-1)): controller per vertex and residual vectors
@@ -137,14 +140,59 @@ def check_design(design) -> None:
         raise DesignFileError("design R acts on rotated (tilt) states; the simulator needs R on unrotated states")
 
 
+def _vertex_keys(a: dict[str, np.ndarray], p: int) -> list[str]:
+    keys = ["observer_N", "observer_G", "observer_L", "controller_K"]
+    return keys + [f"bank{k}_{s}" for k in range(p) for s in ("N", "G", "L")]
+
+
+def vertex_deviation(design) -> dict[str, float]:
+    """Largest difference between a vertex matrix and vertex 0's, over the matrices the step blends.
+
+    Returns
+    -------
+    dict
+        ``max_abs`` (largest ``|M_i - M_0|`` entry) and ``max_rel`` (the same relative to the largest entry of
+        ``M_0``, matrix by matrix), over observer, bank and controller vertices.
+    """
+    a = design_arrays(design)
+    max_abs = max_rel = 0.0
+    for key in _vertex_keys(a, np.asarray(a["C"]).shape[0]):
+        M = np.asarray(a[key], float)
+        dev = float(np.max(np.abs(M - M[:1])))
+        max_abs = max(max_abs, dev)
+        max_rel = max(max_rel, dev / max(float(np.max(np.abs(M[0]))), np.finfo(float).tiny))
+    return {"max_abs": max_abs, "max_rel": max_rel}
+
+
 def prepare_design(design, state_feedback: str = "estimated", layout: str = "fused",
-                   dtype: str = "float64", input_rotation: str = "measured") -> tuple[SimDesign, dict[str, Any]]:
+                   dtype: str = "float64", input_rotation: str = "measured", collapse: bool = True,
+                   collapse_rtol: float = COLLAPSE_RTOL) -> tuple[SimDesign, dict[str, Any]]:
     """Arrange a design for :func:`step`: ``(SimDesign of NumPy arrays, static info)``.
 
     The matrices fold the coordinate selections of ``docs/interfaces.md`` into
     a few dense products: ``[s; eps; y] @ M1`` gives every vertex controller
     output ``mu~_j`` and every residual vector, ``[s; mu~; y] @ M2`` every
     vertex's observer derivative; the ``rho`` blend follows the products.
+
+    Parameters
+    ----------
+    design : Design
+        Loaded or synthesized design.
+    state_feedback, layout, dtype, input_rotation : str
+        As in :class:`~lpvjax.sim.prepare.StepConfig`.
+    collapse : bool
+        Merge the vertices into vertex 0 when every blended matrix (observer, bank, controller) equals
+        vertex 0's within ``collapse_rtol`` (relative to its largest entry): the step then blends nothing
+        (``h = 1``).  Since the weights sum to one, this changes results by rounding only.  ``False`` keeps the
+        polytopic products.
+    collapse_rtol : float
+        Tolerance of the collapse test.
+
+    Returns
+    -------
+    SimDesign, dict
+        The arrays, and static information; ``info["h"]`` is the number of blended vertices,
+        ``info["collapse"]`` records the test (``h_design``, ``collapsed``, ``rtol``, ``max_rel``, ``max_abs``).
     """
     check_design(design)
     if input_rotation == "yaw_observer" and "yaw_L" not in design_arrays(design):
@@ -156,6 +204,12 @@ def prepare_design(design, state_feedback: str = "estimated", layout: str = "fus
     h, n, _ = a["observer_N"].shape
     m = a["u_eq"].shape[0]
     p = a["C"].shape[0]
+    dev = vertex_deviation(design)
+    collapsed = bool(collapse) and h > 1 and dev["max_rel"] <= collapse_rtol
+    if collapsed:   # one vertex: the products shrink h-fold and the blend disappears (weights sum to one)
+        for key in _vertex_keys(a, p):
+            a[key] = a[key][:1]
+    h_design, h = h, (1 if collapsed else h)
     t = len(a["tracked_idx"])
     dims = [a[f"bank{k}_N"].shape[1] for k in range(p)]
     offs = np.cumsum([n] + dims)[:-1].tolist()    # offset of each member in s
@@ -227,7 +281,8 @@ def prepare_design(design, state_feedback: str = "estimated", layout: str = "fus
     )
     sensors, tracked = design_names(design)
     info = {
-        "h": h, "n": n, "m": m, "p": p, "t": t, "n_obs": n_obs, "bank_dims": tuple(dims), "offsets": offs,
+        "h": h, "collapse": {"h_design": h_design, "collapsed": collapsed, "rtol": float(collapse_rtol), **dev},
+        "n": n, "m": m, "p": p, "t": t, "n_obs": n_obs, "bank_dims": tuple(dims), "offsets": offs,
         "sigma": float(a["sigma"]), "psi_sensor": sensors.index("psi"), "sensor_idx": tuple(sidx),
         "tracked_idx": tuple(int(v) for v in a["tracked_idx"]), "r_phys": tuple(float(v) for v in a["R"][0, :, 0]),
         "coordinates": design_meta(design).get("coordinates", "heading"), "params": design_params(design),

@@ -156,14 +156,16 @@ def step(cfg: StepConfig, D: SimDesign, state: State, inp: StepInputs) -> tuple[
     psi_y = state.yaw[0]                                                      # yaw observer (paper-notes §24)
     # scheduled on the measured yaw (paper-notes §4), or on the yaw observer's estimate when it is in use
     psi_s = psi_y if cfg.input_rotation == "yaw_observer" else psi_m
-    rho = scheduling(psi_s, D.psi_vertices, cfg.sigma)                       # Eq. 47
+    rho = scheduling(psi_s, D.psi_vertices, cfg.sigma)                       # Eq. 47 (traces keep the design's h)
     h, m, p = cfg.h, cfg.m, cfg.p
+    # collapsed vertices (prepare_design): nothing to blend; the weights above then only feed the traces
+    blend = (lambda o: o[0]) if h == 1 else (lambda o: jnp.sum(rho[:, None] * o, axis=0))
     if cfg.state_feedback == "true":
         v1 = jnp.concatenate([s, eps, y, to_design_state(x, cfg.coordinates)])
     else:
         v1 = jnp.concatenate([s, eps, y])
     o1 = v1 @ D.M1
-    mu = jnp.sum(rho[:, None] * o1[:h * m].reshape(h, m), axis=0)            # Eq. 9, blended after the product
+    mu = blend(o1[:h * m].reshape(h, m))                                      # Eq. 9, blended after the product
     rvec = o1[h * m:].reshape(p, p - 1)                                       # Eq. 34
     r = residual_norms(rvec)                                                  # Eq. 35
     if cfg.input_rotation == "estimated":        # yaw of the input rotation (static choice)
@@ -182,12 +184,12 @@ def step(cfg: StepConfig, D: SimDesign, state: State, inp: StepInputs) -> tuple[
     v2 = jnp.concatenate([s, mu, y])
     if cfg.layout == "fused":
         o2 = (v2 @ D.M2).reshape(h, cfg.n_obs)
-        sdot = jnp.sum(rho[:, None] * o2, axis=0)                            # Eq. 6, 34
+        sdot = blend(o2)                                                      # Eq. 6, 34
     else:
         parts, off = [], 0
         for B, dim in zip(D.M2, (cfg.n,) + cfg.bank_dims):
             vk = jnp.concatenate([s[off:off + dim], mu, y])
-            parts.append(jnp.sum(rho[:, None] * (vk @ B).reshape(h, dim), axis=0))
+            parts.append(blend((vk @ B).reshape(h, dim)))
             off += dim
         sdot = jnp.concatenate(parts)
     y_t = jnp.concatenate([s, y]) @ D.Mt
@@ -239,8 +241,11 @@ def init_state(cfg: StepConfig, D: SimDesign, init: Init, real: RealInputs, shar
     eps0 = jnp.zeros((cfg.t,), dtp)
     if cfg.integrator_init == "bumpless":
         # eps(0) = -Kbar2^-1 Kbar1 x_fb(0), Kbar = sum_j rho_j(psi_m(0)) K_j: mu~(0) = 0 (docs/interfaces.md)
-        rho0 = scheduling(y0[cfg.psi_sensor], D.psi_vertices, cfg.sigma)
-        Kb = jnp.sum(rho0[:, None, None] * D.K, axis=0)
+        if cfg.h == 1:   # collapsed vertices
+            Kb = D.K[0]
+        else:
+            rho0 = scheduling(y0[cfg.psi_sensor], D.psi_vertices, cfg.sigma)
+            Kb = jnp.sum(rho0[:, None, None] * D.K, axis=0)
         x_fb = to_design_state(x0, cfg.coordinates) if cfg.state_feedback == "true" else s0[:cfg.n] + init.T2 @ y0
         eps0 = -jnp.linalg.solve(Kb[:, cfg.n:], Kb[:, :cfg.n] @ x_fb)
     acc = init_accumulators(cfg.persistence, cfg.p, cfg.J, cfg.t, dtp)
