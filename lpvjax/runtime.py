@@ -1,8 +1,10 @@
 """JAX runtime configuration, in one place: 64-bit floats and the number of host (CPU) devices.
 
 JAX reads the host device count once, when its backend starts, so :func:`configure` must run before the
-first JAX computation; the CLI entry point and the test suite's conftest call it.  Nothing in the package
-changes JAX's configuration at import.
+first JAX computation.  The CLI entry point and the test suite's conftest call it; **library users call
+``lpvjax.runtime.configure()`` first thing** (before any JAX computation) to get float64 and one host device
+per core, which the simulator then shards each chunk over (``SimOptions.devices``, default: all local
+devices).  Nothing in the package changes JAX's configuration at import.
 """
 
 from __future__ import annotations
@@ -11,28 +13,40 @@ import os
 
 import jax
 
-__all__ = ["configure", "host_device_flag"]
+__all__ = ["configure", "host_device_flag", "cpu_cores"]
 
 _FLAG = "--xla_force_host_platform_device_count"
 
 
+def cpu_cores() -> int:
+    """CPU cores this process may run on (its affinity mask where the OS has one)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):   # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
 def host_device_flag(devices: int) -> None:
     """Ask XLA for ``devices`` host (CPU) devices: sets ``XLA_FLAGS`` (effective only before JAX starts)."""
-    if devices > 1:
-        flags = [f for f in os.environ.get("XLA_FLAGS", "").split() if not f.startswith(_FLAG)]
-        os.environ["XLA_FLAGS"] = " ".join(flags + [f"{_FLAG}={int(devices)}"])
+    flags = [f for f in os.environ.get("XLA_FLAGS", "").split() if not f.startswith(_FLAG)]
+    os.environ["XLA_FLAGS"] = " ".join(flags + [f"{_FLAG}={int(devices)}"])
 
 
 def configure(x64: bool = True, host_devices: int | None = None) -> None:
-    """Configure JAX for lpvjax: 64-bit floats (the reference precision) and, optionally, host devices.
+    """Configure JAX for lpvjax: 64-bit floats (the reference precision) and the host device count.
 
     Parameters
     ----------
     x64 : bool
         Enable float64 (``jax_enable_x64``); float32 runs work either way.
     host_devices : int, optional
-        Number of CPU devices to expose (must be called before JAX's backend starts).
+        Number of CPU devices to expose.  Default: one per core (:func:`cpu_cores`), unless ``XLA_FLAGS``
+        already asks for a count, which is then kept.  Effective only before JAX's backend starts (the first
+        computation); on a GPU the simulator uses the GPUs and this only shapes the unused CPU platform.
     """
-    if host_devices:
+    if host_devices is None:
+        if _FLAG not in os.environ.get("XLA_FLAGS", ""):
+            host_device_flag(cpu_cores())
+    else:
         host_device_flag(host_devices)  # read by XLA when the backend starts (first computation), not at import
     jax.config.update("jax_enable_x64", bool(x64))

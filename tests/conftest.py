@@ -7,8 +7,10 @@ from design_stub import real_design, real_design_dir
 
 from lpvjax.runtime import configure
 
-# JAX is configured in one place for the tests too (as the CLI entry point does)
-configure(x64=True)
+# JAX is configured in one place for the tests too (as the CLI entry point does); two host devices whatever the
+# machine, so that every run shards its chunks (the default: all local devices) the same way on any CI machine
+TEST_HOST_DEVICES = 2
+configure(x64=True, host_devices=TEST_HOST_DEVICES)
 
 
 @pytest.fixture(scope="session")

@@ -96,8 +96,9 @@ def add_compute_options(p: argparse.ArgumentParser, show_layout: bool = True) ->
     p.add_argument("--layout", choices=("fused", "blocks"), default="fused",
                    help="observer update as one fused product or one per observer (default: %(default)s)"
                    if show_layout else argparse.SUPPRESS)
-    p.add_argument("--devices", type=positive_int, default=1,
-                   help="split each chunk over this many host (CPU) devices with pmap (default: %(default)s)")
+    p.add_argument("--devices", type=positive_int, default=None,
+                   help="shard each chunk over this many JAX devices (default: all; on CPU one host device per "
+                        "core, more than the cores are exposed if asked)")
 
 
 def say_for(args: argparse.Namespace) -> Callable[[str], None]:

@@ -74,7 +74,8 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser(only).parse_args(argv)
     from ..runtime import configure  # imports JAX: only once the arguments are known to be valid
 
-    # JAX is configured once, here, before any JAX computation (host devices must be set before it starts)
+    # JAX is configured once, here, before any JAX computation (host devices must be set before it starts):
+    # one host device per core unless --devices asks for a count
     # warnings (start-up transient, divergence, solver fallback) are one line on stderr, like errors
     warnings.formatwarning = lambda message, category, *args, **kwargs: f"lpvjax: warning: {message}\n"
     configure(x64=True, host_devices=getattr(args, "devices", None))

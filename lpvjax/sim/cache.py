@@ -1,14 +1,22 @@
-"""Compiled batch functions, one per static configuration and argument shapes (an object, not a global)."""
+"""Compiled batch functions, one per static configuration and argument shapes (an object, not a global).
+
+A batch is sharded over ``devices`` JAX devices along its realization axis: one ``jax.jit`` with
+``NamedSharding(Mesh(devices, ("batch",)), P("batch"))`` on the per-realization inputs and outputs, every other
+input replicated.  Realizations are independent, so each device runs its share with no communication; the
+same code runs on host (CPU) devices and on GPUs.
+"""
 
 from __future__ import annotations
 
+import functools
 import time
 from typing import Any, Callable
 
 import jax
 import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from .step import batch, batch_traces
+from .step import _batch, batch_traces
 
 __all__ = ["CompileCache", "COMPILE_CACHE", "COMPILE_ESTIMATE_S"]
 
@@ -49,16 +57,23 @@ class CompileCache:
         if on_compile is not None:
             on_compile(self.estimate())
         t0 = time.perf_counter()
-        if devices > 1:
-            fn = jax.pmap(lambda D, init, real, shared, ks, ws: batch(cfg, D, init, real, shared, ks, ws),
-                          in_axes=(None, None, 0, None, None, None))
-            compiled = fn.lower(*args).compile()
-        else:
-            compiled = batch.lower(cfg, *args).compile()
-        self._fns[key] = compiled
+        mesh = Mesh(np.asarray(jax.local_devices()[:devices]), ("batch",))
+        rows, same = NamedSharding(mesh, PartitionSpec("batch")), NamedSharding(mesh, PartitionSpec())
+        # (D, init, real, shared, ks, ws): only the realizations are split; the outputs stay split
+        shard = (same, same, rows, same, same, same)
+        fn = jax.jit(functools.partial(_batch, cfg), in_shardings=shard, out_shardings=rows)
+        placed = tuple(jax.tree_util.tree_map(lambda a, s_=s_: jax.ShapeDtypeStruct(np.shape(a), np.asarray(a).dtype,
+                                                                                  sharding=s_), a_)
+                       for a_, s_ in zip(args, shard))
+        compiled = fn.lower(*placed).compile()
+
+        def run(*a):
+            return compiled(*(jax.device_put(x, s_) for x, s_ in zip(a, shard)))
+
+        self._fns[key] = run
         self.compiles += 1
         self.last_compile_s = time.perf_counter() - t0
-        return compiled, self.last_compile_s
+        return run, self.last_compile_s
 
     def get_traces(self, cfg, args, on_compile: Callable[[float], None] | None = None) -> Callable:
         """The compiled :data:`~lpvjax.sim.step.batch_traces` for ``(cfg, shapes of args)`` (``on_compile``: as

@@ -38,9 +38,13 @@ from .rng import DISTURBANCE, NOISE, realization_keys
 from .scenarios import Scenario, load_scenario
 from .step import STATUS, Init, RealInputs, Shared
 
-__all__ = ["Plan", "make_plan", "realization_inputs", "run_chunk", "assemble", "simulate_traces", "simulate",
-           "run_config_hash", "CHUNK_LAYOUT", "startup_transient"]
+__all__ = ["Plan", "make_plan", "resolve_devices", "realization_inputs", "run_chunk", "assemble", "simulate_traces", "simulate",
+           "run_config_hash", "CHUNK_LAYOUT", "ROW_BLOCK", "startup_transient"]
 
+#: Realizations per device of a compiled batch are a multiple of this: XLA:CPU's matrix products round the last
+#: rows of a batch that is not differently (3 rows vs 16: 3e-14 apart), so padding makes the bits independent of
+#: the chunk size and the device count (tests/sim/test_speed.py).
+ROW_BLOCK = 8
 #: Bump when the chunk-file layout changes (part of the hashed configuration, so old chunks are not reused).
 CHUNK_LAYOUT = 4
 
@@ -62,6 +66,8 @@ class Plan:
     chunk: int
     design_hash: str
     cache: CompileCache
+    devices: int = 1     # JAX devices a chunk is sharded over
+    padded: int = 0      # compiled batch size: chunk rounded up to a multiple of ROW_BLOCK * devices
 
     @property
     def seed(self) -> int:
@@ -71,10 +77,6 @@ class Plan:
     def n(self) -> int:
         return self.options.n
 
-    @property
-    def devices(self) -> int:
-        return self.options.devices
-
     def config(self) -> dict[str, Any]:
         """JSON-able configuration (hashed to guard resumed runs)."""
         c = self.cfg
@@ -82,7 +84,7 @@ class Plan:
             "scenario": self.scenario.to_dict(), "seed": self.seed, "n": self.n, "chunk": self.chunk,
             "persistence": c.persistence, "dtype": c.dtype, "layout": c.layout, "design_hash": self.design_hash,
             "thresholds": self.thresholds.tolist(), "n_steps": c.n_steps, "dt": c.dt, "chunk_layout": CHUNK_LAYOUT,
-            "early_window": self.options.early_window,
+            "early_window": self.options.early_window, "vertices": c.h,
         }
 
     def shared(self) -> Shared:
@@ -111,7 +113,7 @@ def make_plan(design, scenario: Scenario | str, options: SimOptions, thresholds:
                           "(the CLI does), or use dtype float32")
     if o.persistence > sc.n_steps:
         raise ConfigError(f"persistence {o.persistence} exceeds the number of steps {sc.n_steps}")
-    D, info = prepare_design(design, sc.state_feedback, o.layout, o.dtype, sc.input_rotation)
+    D, info = prepare_design(design, sc.state_feedback, o.layout, o.dtype, sc.input_rotation, collapse=o.collapse)
     sensors, tracked = info["sensors"], info["tracked"]
     # validate faults and references against the design now (one-line errors before any compile)
     sc.realize(sensors, 0, 1, o.seed)
@@ -123,11 +125,10 @@ def make_plan(design, scenario: Scenario | str, options: SimOptions, thresholds:
     ws = sc.reference_at(ks * sc.dt, tracked)
     sat = sc.saturation_bounds()
     chunk = int(min(o.chunk, o.n))
-    if o.devices > 1:
-        if jax.local_device_count() < o.devices:
-            raise ConfigError(f"devices = {o.devices} but JAX sees {jax.local_device_count()} devices; set "
-                              f"XLA_FLAGS=--xla_force_host_platform_device_count={o.devices} before starting")
-        chunk = int(math.ceil(chunk / o.devices) * o.devices)
+    devices = resolve_devices(o.devices)
+    # chunk boundaries (and the config hash) do not depend on the device count; only the compiled batch is padded,
+    # to ROW_BLOCK rows per device
+    padded = int(math.ceil(chunk / (ROW_BLOCK * devices)) * ROW_BLOCK * devices)
     cfg = StepConfig(
         dt=float(sc.dt), n_steps=K, params=info["params"], coordinates=info["coordinates"], sigma=info["sigma"],
         n=info["n"], m=info["m"], p=p, t=info["t"], h=info["h"], n_obs=info["n_obs"], bank_dims=info["bank_dims"],
@@ -160,7 +161,25 @@ def make_plan(design, scenario: Scenario | str, options: SimOptions, thresholds:
                           f"({info['m']} vs {info['t']}); use 'zero'")
     return Plan(scenario=sc, options=o, cfg=cfg, D=D, init=init, info=info, thresholds=thr, ks=ks,
                 ws=ws.astype(np_dt), k_start=int(onset_step(sc.eval_start, sc.dt, K)), chunk=chunk,
-                design_hash=design_hash(design), cache=cache or COMPILE_CACHE)
+                design_hash=design_hash(design), cache=cache or COMPILE_CACHE, devices=devices, padded=padded)
+
+
+def resolve_devices(devices: int | None) -> int:
+    """The number of JAX devices a run shards over: all local devices by default, else ``devices``.
+
+    Raises
+    ------
+    ConfigError
+        When ``devices`` exceeds ``jax.local_device_count()`` (the host device count is fixed when JAX starts:
+        :func:`lpvjax.runtime.configure`).
+    """
+    have = jax.local_device_count()
+    if devices is None:
+        return have
+    if devices > have:
+        raise ConfigError(f"devices = {devices} but JAX has {have} local devices; use devices <= {have} (on CPU, "
+                          f"call lpvjax.runtime.configure(host_devices={devices}) before any JAX computation)")
+    return int(devices)
 
 
 def realization_inputs(plan: Plan, start: int, count: int) -> tuple[RealInputs, dict[str, np.ndarray]]:
@@ -199,10 +218,7 @@ def run_chunk(plan: Plan, start: int, count: int,
     ``k_split`` and ``compile_s``.  ``on_compile(estimate_s)`` is called before a compilation starts.
     """
     real, drawn = realization_inputs(plan, start, count)
-    C = plan.chunk
-    real_p = _pad(real, C)
-    if plan.devices > 1:
-        real_p = jax.tree_util.tree_map(lambda a: a.reshape((plan.devices, C // plan.devices) + a.shape[1:]), real_p)
+    real_p = _pad(real, plan.padded)
     args = (plan.D, plan.init, real_p, plan.shared(), plan.ks, plan.ws)
     fn, comp = plan.cache.get(plan.cfg, plan.devices, args, on_compile)
     st = fn(*args)
@@ -211,8 +227,7 @@ def run_chunk(plan: Plan, start: int, count: int,
     out.update({f"peaks_{k}": v for k, v in acc.peaks._asdict().items()})
     out.update({f"alarms_{k}": v for k, v in acc.alarms._asdict().items()})
     out.update({f"tracking_{k}": v for k, v in acc.tracking._asdict().items()})
-    lead = 2 if plan.devices > 1 else 1
-    out = {k: np.asarray(v).reshape((C,) + np.shape(v)[lead:])[:count] for k, v in out.items()}
+    out = {k: np.asarray(v)[:count] for k, v in out.items()}
     out.update({f"fault_{k}": v for k, v in drawn.items() if k != "x0"})
     out["k_split"] = real.k_split
     out["compile_s"] = np.array(comp)
@@ -301,7 +316,7 @@ def simulate_traces(plan: Plan, count: int, start: int = 0,
 
     Returns arrays ``t (K,)``, ``w (K, t)``, ``x`` (count, K, 12, physical), ``xhat``
     (count, K, 12, physical, from the main observer), ``y`` (count, K, p),
-    ``u`` (count, K, 4), ``r`` (count, K, p), ``d`` (count, K), ``rho`` (count, K, h),
+    ``u`` (count, K, 4), ``r`` (count, K, p), ``d`` (count, K), ``rho`` (count, K, h) (the design's h vertex weights, also when collapsed),
     ``psi_s`` (count, K, the yaw the scheduling used), ``f`` (count, K, F).
     """
     real, _ = realization_inputs(plan, start, count)
@@ -427,7 +442,8 @@ def simulate(design, scenario: Scenario | str, options: SimOptions | None = None
     meta = {
         "persistence": plan.cfg.persistence, "eval_start": plan.scenario.eval_start,
         "horizon": plan.scenario.horizon, "dt": plan.scenario.dt, "n_steps": plan.cfg.n_steps, "seed": plan.seed,
-        "n": n, "chunk": plan.chunk, "early_window": options.early_window, "dtype": options.dtype, "layout": options.layout, "devices": options.devices,
+        "n": n, "chunk": plan.chunk, "early_window": options.early_window, "dtype": options.dtype, "layout": options.layout, "devices": plan.devices,
+        "backend": jax.default_backend(), "vertex_collapse": dict(plan.info["collapse"]),
         "scenario": plan.scenario.to_dict(), "scenario_name": plan.scenario.name,
         "design_hash": plan.design_hash, "config_hash": chash,
         "sensors": plan.info["sensors"], "tracked": plan.info["tracked"],

@@ -36,8 +36,13 @@ class SimOptions:
         Override the scenario's values (s).
     layout : {"fused", "blocks"}
         Observer update as one fused block product or one product per observer (same numbers).
-    devices : int
-        Split each chunk over this many JAX devices.
+    devices : int, optional
+        JAX devices each chunk is sharded over (batch axis; :func:`lpvjax.sim.driver.make_plan`).  Default
+        ``None``: every local device (on CPU, the host devices :func:`lpvjax.runtime.configure` exposed, one
+        per core by default).  Results do not depend on it.
+    collapse : bool
+        Merge equal vertices (:func:`~lpvjax.sim.prepare.prepare_design`; default on: the default design's
+        vertices are equal, and the blend then costs nothing).  ``False`` runs the polytopic products.
     early_window : float
         Length (s) of the window after the split over which ``peaks.early`` records the onset response
         (default 0.1 s: the jump at onset; a 1 s window lets the controller's reaction in and costs the
@@ -59,12 +64,17 @@ class SimOptions:
     dt: float | None = None
     eval_start: float | None = None
     layout: str = "fused"
-    devices: int = 1
+    devices: int | None = None
     early_window: float = 0.1
+    collapse: bool = True
 
     def __post_init__(self) -> None:
-        for name in ("n", "chunk", "persistence", "devices"):
+        for name in ("n", "chunk", "persistence"):
             check_int(getattr(self, name), name, 1)
+        if self.devices is not None:
+            check_int(self.devices, "devices", 1)
+        if not isinstance(self.collapse, bool):
+            raise ConfigError(f"collapse must be True or False, got {self.collapse!r}")
         check_int(self.seed, "seed", 0)
         check_int(self.traces, "traces", 0)
         if self.dtype not in DTYPES:

@@ -42,5 +42,11 @@ def test_host_device_flag_replaces_an_earlier_count(monkeypatch):
     monkeypatch.setenv("XLA_FLAGS", "--foo --xla_force_host_platform_device_count=4")
     host_device_flag(2)
     assert os.environ["XLA_FLAGS"] == "--foo --xla_force_host_platform_device_count=2"
-    host_device_flag(1)   # one device: nothing to ask for
-    assert os.environ["XLA_FLAGS"] == "--foo --xla_force_host_platform_device_count=2"
+    host_device_flag(1)
+    assert os.environ["XLA_FLAGS"] == "--foo --xla_force_host_platform_device_count=1"
+
+
+def test_configure_defaults_to_one_host_device_per_core():
+    out = _run("from lpvjax.runtime import configure, cpu_cores; configure(); import jax; "
+               "print(jax.local_device_count() == cpu_cores())")
+    assert out == "True"
