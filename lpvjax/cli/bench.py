@@ -22,6 +22,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--numpy-n", type=positive_int, default=256,
                    help="NumPy realizations, timed on at most 6 s and scaled (default: %(default)s)")
     add_compute_options(p)
+    # bench times both precisions by default (the float32 line is validated against float64)
+    p.set_defaults(dtype="both")
+    for a in p._actions:
+        if a.dest == "dtype":
+            a.choices = ("both", "float64", "float32")
+            a.help = "precision(s) timed: both (float64 and float32 on the same realizations) or one (default: both)"
+    p.add_argument("--no-collapse", dest="collapse", action="store_false",
+                   help="keep the design's vertices even when they are equal (default: merge them)")
     p.add_argument("--repeat", type=positive_int, default=2,
                    help="timed repetitions of the JAX batch; the best counts (default: %(default)s)")
     add_quiet(p)
@@ -36,6 +44,8 @@ def run(args: argparse.Namespace) -> int:
     if args.design is None and not (Path(DEFAULT_DESIGN_DIR) / "design.npz").exists():
         check_output(DEFAULT_DESIGN_DIR, "dir", option="the default design folder")
     design = resolve_design(args.design, DEFAULT_DESIGN_DIR, say_for(args), progress=not args.quiet)
-    run_bench(design, n=args.n, horizon=args.horizon, numpy_n=args.numpy_n, chunk=args.chunk, dtype=args.dtype,
-              layout=args.layout, devices=args.devices, repeat=args.repeat, eval_start=args.eval_start)
+    dtypes = ("float64", "float32") if args.dtype == "both" else (args.dtype,)
+    run_bench(design, n=args.n, horizon=args.horizon, numpy_n=args.numpy_n, chunk=args.chunk, dtypes=dtypes,
+              layout=args.layout, devices=args.devices, repeat=args.repeat, eval_start=args.eval_start,
+              collapse=args.collapse, say=say_for(args))
     return 0

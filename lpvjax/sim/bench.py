@@ -112,6 +112,8 @@ def numpy_batch(plan, n: int, seed: int = 0) -> dict[str, np.ndarray]:
         a0 = -0.5 * ((y0[:, cfg.psi_sensor][:, None] - verts[None, :]) / cfg.sigma) ** 2
         r0 = np.exp(a0 - a0.max(axis=1, keepdims=True))
         r0 /= r0.sum(axis=1, keepdims=True)
+        if h == 1:
+            r0 = np.ones((n, 1))
         Kb = np.einsum("nh,hmk->nmk", r0, Kc)
         xfb = s[:, :cfg.n] + y0 @ plan.init.T2.T
         eps = -np.linalg.solve(Kb[:, :, cfg.n:], np.einsum("nmk,nk->nm", Kb[:, :, :cfg.n], xfb)[..., None])[..., 0]
@@ -128,9 +130,12 @@ def numpy_batch(plan, n: int, seed: int = 0) -> dict[str, np.ndarray]:
         y = x[:, sidx] + d[:, None] * Dd
         psi_m = y[:, cfg.psi_sensor]
         use_yaw = cfg.input_rotation == "yaw_observer"
-        a = -0.5 * (((yaw[:, 0] if use_yaw else psi_m)[:, None] - verts[None, :]) / cfg.sigma) ** 2
-        w_ = np.exp(a - a.max(axis=1, keepdims=True))
-        rho = w_ / w_.sum(axis=1, keepdims=True)
+        if h == 1:   # collapsed vertices (prepare_design): no blend, as in the JAX step
+            rho = np.ones((n, 1))
+        else:
+            a = -0.5 * (((yaw[:, 0] if use_yaw else psi_m)[:, None] - verts[None, :]) / cfg.sigma) ** 2
+            w_ = np.exp(a - a.max(axis=1, keepdims=True))
+            rho = w_ / w_.sum(axis=1, keepdims=True)
         o1 = np.concatenate([s, eps, y], axis=1) @ M1
         mu = np.einsum("nh,nhm->nm", rho, o1[:, :h * m].reshape(n, h, m))
         rv = o1[:, h * m:].reshape(n, p, p - 1)
@@ -173,25 +178,54 @@ def _line(obj: dict[str, Any]) -> None:
     print(json.dumps(obj), flush=True)
 
 
-def run_bench(design, n: int = 2048, horizon: float = 60.0, numpy_n: int = 256, chunk: int | None = None,
-              dtype: str = "float64", layout: str = "fused", devices: int = 1, repeat: int = 2,
-              out: Callable[[dict], None] = _line, eval_start: float | None = None) -> dict[str, Any]:
-    """Time the JAX batch and the NumPy batch on the fault-free scenario; emit JSON lines; return the summary.
+_GEMM_CODE = ("import sys; sys.path[:0] = [{path!r}]; import numpy as np; from lpvjax.sim.bench import matmul_gflops; "
+              "print(matmul_gflops(dtype=np.{dtype}))")
 
-    The NumPy batch is timed on ``numpy_n`` realizations and a shorter horizon (its cost is linear in both)
-    and scaled to realizations per second at ``horizon``.  ``eval_start`` (s) overrides the scenario's 10 s,
-    so that flights of 10 s or less can be timed.
+
+def gemm_per_core_gflops(dtype: str = "float64") -> float:
+    """Single-threaded dense matrix-multiply rate (NumPy/BLAS limited to one thread), GFLOP/s.
+
+    BLAS reads its thread count when it loads, so the rate is measured in a fresh interpreter.
     """
-    sc = load_scenario("fault-free").replace(horizon=horizon, eval_start=eval_start)
-    chunk = chunk or n
-    plan = make_plan(design, sc, SimOptions(n=n, seed=0, chunk=chunk, dtype=dtype, layout=layout, devices=devices))
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    one = {k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "BLIS_NUM_THREADS")}
+    root = str(Path(__file__).resolve().parents[2])
+    r = subprocess.run([sys.executable, "-c", _GEMM_CODE.format(path=root, dtype=dtype)], capture_output=True,
+                       text=True, timeout=300, env=os.environ | one, check=True)
+    return float(r.stdout.strip().splitlines()[-1])
+
+
+def max_rel_deviation(a: dict[str, np.ndarray], b: dict[str, np.ndarray], dt: float) -> dict[str, float]:
+    """Largest relative difference of the statistics of two chunk outputs of the same realizations.
+
+    Residual peaks (``peak``: ``peaks_peak_pre``, ``ppeak``: persistent peaks) and tracking ISE (``ise``,
+    ``dt * sse_pre``), over entries finite in both.
+    """
+    res = {}
+    for name, key, scale in (("peak", "peaks_peak_pre", 1.0), ("ppeak", "peaks_ppeak_pre", 1.0),
+                             ("ise", "tracking_sse_pre", dt)):
+        x, y = (np.asarray(v[key], float) * scale for v in (a, b))
+        ok = np.isfinite(x) & np.isfinite(y) & (x != 0)
+        res[name] = float(np.max(np.abs(x[ok] - y[ok]) / np.abs(x[ok]))) if ok.any() else float("nan")
+    return res
+
+
+def _time_jax(design, sc, n: int, chunk: int, dtype: str, layout: str, devices: int | None, repeat: int,
+              collapse: bool, out: Callable[[dict], None]) -> tuple[Any, dict[str, np.ndarray], float, float]:
+    """Compile and time the JAX batch in one precision: ``(plan, first chunk's output, best rate, compile s)``."""
+    plan = make_plan(design, sc, SimOptions(n=n, seed=0, chunk=chunk, dtype=dtype, layout=layout, devices=devices,
+                                            collapse=collapse))
     t0 = time.perf_counter()
     part = run_chunk(plan, 0, plan.chunk)
     first = time.perf_counter() - t0
     compile_s = float(part["compile_s"])
     ok = bool(np.all(part["status"] == 0)) and bool(np.all(np.isfinite(part["peaks_peak_pre"])))
-    out({"stage": "jax_compile", "compile_s": compile_s, "first_call_s": first, "chunk": plan.chunk,
-         "all_ok_finite": ok})
+    out({"stage": "jax_compile", "dtype": dtype, "compile_s": compile_s, "first_call_s": first, "chunk": plan.chunk,
+         "padded": plan.padded, "devices": plan.devices, "vertices": plan.cfg.h, "all_ok_finite": ok})
     best = math.inf
     for i in range(repeat):
         t0 = time.perf_counter()
@@ -202,12 +236,37 @@ def run_bench(design, n: int = 2048, horizon: float = 60.0, numpy_n: int = 256, 
             done += cnt
         dt_ = time.perf_counter() - t0
         best = min(best, dt_)
-        out({"stage": "jax_run", "repeat": i, "n": n, "seconds": dt_, "realizations_per_s": n / dt_})
-    jax_rate = n / best
+        out({"stage": "jax_run", "dtype": dtype, "repeat": i, "n": n, "seconds": dt_, "realizations_per_s": n / dt_})
+    return plan, part, n / best, compile_s
+
+
+def run_bench(design, n: int = 2048, horizon: float = 60.0, numpy_n: int = 256, chunk: int | None = None,
+              dtypes: tuple[str, ...] = ("float64", "float32"), layout: str = "fused", devices: int | None = None,
+              repeat: int = 2, out: Callable[[dict], None] = _line, eval_start: float | None = None,
+              collapse: bool = True, say: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """Time the JAX batch (each of ``dtypes``) and the NumPy batch on the fault-free scenario; emit JSON lines.
+
+    The NumPy batch is timed on ``numpy_n`` realizations and a shorter horizon (its cost is linear in both)
+    and scaled to realizations per second at ``horizon``.  ``eval_start`` (s) overrides the scenario's 10 s,
+    so that flights of 10 s or less can be timed.  With float64 and float32 both timed, the summary gives the
+    largest relative deviation of their statistics on the same realizations (``float32_max_rel_dev``).  The
+    GEMM fraction compares the distinct work (flops of :func:`useful_flops_per_step` after the vertex
+    collapse) done per device with a single-threaded BLAS matrix multiply (:func:`gemm_per_core_gflops`).
+    ``say`` gets a human-readable summary (the JSON lines go to ``out``).
+
+    Returns
+    -------
+    dict
+        The summary (the last JSON line); ``jax_realizations_per_s`` is the first dtype's rate.
+    """
+    sc = load_scenario("fault-free").replace(horizon=horizon, eval_start=eval_start)
+    chunk = chunk or n
+    runs = {dt_: _time_jax(design, sc, n, chunk, dt_, layout, devices, repeat, collapse, out) for dt_ in dtypes}
+    plan = runs[dtypes[0]][0]
     # NumPy: shorter horizon, scaled
     np_h = min(horizon, 6.0)
     np_plan = make_plan(design, sc.replace(horizon=np_h, eval_start=min(sc.eval_start, np_h / 2)),
-                        SimOptions(n=numpy_n, seed=0, chunk=numpy_n))
+                        SimOptions(n=numpy_n, seed=0, chunk=numpy_n, collapse=collapse))
     t0 = time.perf_counter()
     numpy_batch(np_plan, numpy_n)
     np_s = time.perf_counter() - t0
@@ -215,15 +274,42 @@ def run_bench(design, n: int = 2048, horizon: float = 60.0, numpy_n: int = 256, 
     out({"stage": "numpy_run", "n": numpy_n, "horizon": np_h, "seconds": np_s,
          "realizations_per_s_at_horizon": np_rate})
     info = dict(plan.info)
-    useful = useful_flops_per_step(info)
+    distinct = useful_flops_per_step(info)
+    polytopic = useful_flops_per_step(info | {"h": info["collapse"]["h_design"]})
     steps = plan.cfg.n_steps
-    summary = {
-        "n": n, "horizon": horizon, "n_steps": steps, "dtype": dtype, "layout": layout, "devices": devices,
-        "chunk": plan.chunk, "jax_realizations_per_s": jax_rate, "numpy_realizations_per_s": np_rate,
-        "ratio": jax_rate / np_rate, "compile_s": compile_s, "peak_rss_mib": peak_rss_mib(),
-        "useful_gflops": jax_rate * steps * useful / 1e9, "useful_flops_per_step": useful,
-        "matmul_gflops": matmul_gflops(dtype=np.float32 if dtype == "float32" else np.float64),
+    ndev = plan.devices
+    jax_rate = runs[dtypes[0]][2]
+    summary: dict[str, Any] = {
+        "n": n, "horizon": horizon, "n_steps": steps, "dtype": dtypes[0], "dtypes": list(dtypes), "layout": layout,
+        "devices": ndev, "chunk": plan.chunk, "jax_realizations_per_s": jax_rate, "numpy_realizations_per_s": np_rate,
+        "ratio": jax_rate / np_rate, "compile_s": runs[dtypes[0]][3], "peak_rss_mib": peak_rss_mib(),
+        "vertices": plan.cfg.h, "vertex_collapse": info["collapse"],
+        "distinct_flops_per_step": distinct, "polytopic_flops_per_step": polytopic,
+        "useful_flops_per_step": distinct, "useful_gflops": jax_rate * steps * distinct / 1e9,
+        "matmul_gflops": matmul_gflops(dtype=np.float32 if dtypes[0] == "float32" else np.float64),
         "jax": jax.__version__, "backend": jax.default_backend(), "local_devices": jax.local_device_count(),
     }
+    for dt_, (_, _, rate, comp) in runs.items():
+        gemm = gemm_per_core_gflops(dt_)
+        per_dev = rate * steps * distinct / ndev / 1e9
+        summary[dt_] = {"realizations_per_s": rate, "per_device_realizations_per_s": rate / ndev, "compile_s": comp,
+                        "gemm_per_core_gflops": gemm, "distinct_gflops_per_device": per_dev,
+                        "gemm_fraction": per_dev / gemm}
+    if "float64" in runs and "float32" in runs:
+        summary["float32_max_rel_dev"] = max_rel_deviation(runs["float64"][1], runs["float32"][1], plan.cfg.dt)
     out(summary)
+    if say is not None:
+        say(f"backend {summary['backend']}, {ndev} device(s), {plan.cfg.h} vertex (of "
+            f"{info['collapse']['h_design']}) blended, {distinct:.0f} distinct flops per realization-step "
+            f"({polytopic:.0f} polytopic)")
+        for dt_ in runs:
+            r = summary[dt_]
+            say(f"{dt_}: {r['realizations_per_s']:.1f} realizations/s ({r['per_device_realizations_per_s']:.1f} per "
+                f"device), GEMM {r['gemm_per_core_gflops']:.1f} GFLOP/s per core, distinct work "
+                f"{r['distinct_gflops_per_device']:.2f} GFLOP/s per device = {100 * r['gemm_fraction']:.1f} % of it")
+        if "float32_max_rel_dev" in summary:
+            dv = summary["float32_max_rel_dev"]
+            say(f"float32 vs float64, same realizations: max relative deviation peaks {dv['peak']:.1e}, persistent "
+                f"peaks {dv['ppeak']:.1e}, tracking ISE {dv['ise']:.1e}")
+        say(f"NumPy batch {np_rate:.1f} realizations/s; JAX/NumPy {jax_rate / np_rate:.2f}")
     return summary
