@@ -60,10 +60,11 @@ def test_results_do_not_depend_on_chunk_size():
     a = simulate(d, sc, n=12, seed=5, chunk=12)
     b = simulate(d, sc, n=12, seed=5, chunk=5)
     c = simulate(d, sc, n=6, seed=5, chunk=5)   # a prefix of the run: realization indices, not chunks, set the keys
-    pd.testing.assert_frame_equal(a.flat_table(), b.flat_table(), rtol=1e-12, atol=1e-12)
-    pd.testing.assert_frame_equal(a.flat_table().iloc[:6], c.flat_table(), rtol=1e-12, atol=1e-12)
+    # bit-identical: each device's batch is padded to a multiple of ROW_BLOCK rows (lpvjax.sim.driver)
+    pd.testing.assert_frame_equal(a.flat_table(), b.flat_table(), check_exact=True)
+    pd.testing.assert_frame_equal(a.flat_table().iloc[:6], c.flat_table(), check_exact=True)
     for k in a.alarms._fields:
-        np.testing.assert_allclose(getattr(a.alarms, k), getattr(b.alarms, k), rtol=1e-12, atol=1e-12)
+        np.testing.assert_array_equal(getattr(a.alarms, k), getattr(b.alarms, k))
     assert a.table["fault_sensor"].nunique() > 1 and a.table["magnitude"].nunique() == 12
 
 
