@@ -49,6 +49,10 @@ class Point:
         return d
 
 
+#: Precision of every simulated sweep point (recorded in the sweep's manifest; float32 is validated by `lpvjax bench`).
+SWEEP_DTYPE = "float64"
+
+
 def fault_free(p: Point) -> Point:
     """A fault-free point with no split: the whole evaluated flight is "pre" (threshold tuning)."""
     return dataclasses.replace(p, fault_type="none", fault_sensor=-1, magnitude=0.0, onset=math.inf)
@@ -80,7 +84,7 @@ def simulate_point(design: Any, point: Point, n: int, seed: int, thresholds: np.
         Base scenario options (horizon, eval_start, ...), passed through.
     """
     scen = point_scenario(point, scenario)
-    return simulate(design, scen, SimOptions(n=n, seed=seed, persistence=int(point.persistence)),
+    return simulate(design, scen, SimOptions(n=n, seed=seed, persistence=int(point.persistence), dtype=SWEEP_DTYPE),
                     thresholds=thresholds)
 
 

@@ -26,7 +26,7 @@ from . import metrics as M
 from . import plots
 from .mdf import minimum_detectable
 from .plots import fmt_magnitude, magnitude_unit, sensor_unit
-from .points import CELL_KEYS
+from .points import CELL_KEYS, SWEEP_DTYPE
 from .report_common import MDF_BY, VARIANT, _norm, _select, _variants, _vlabel, _window_end, md_table, min_valid
 from .report_text import _report_md
 from .roc import roc_tables, same_value
@@ -43,7 +43,7 @@ def write_sweep_outputs(run: Any, sensors: Sequence[str]) -> list[Path]:
         The files in ``run.out``, ``manifest.json`` last.
     """
     meta = {"what": "lpvjax sweep outputs: tables, figures and report.md of one run", "spec": run.spec.name,
-            "versions": versions()}
+            "versions": versions(), "dtype": SWEEP_DTYPE}
     with output_set(run.out, meta) as staging:
         files = _write_outputs(run, sensors, staging)
     return [run.out / f.relative_to(staging) for f in files] + [run.out / MANIFEST]
