@@ -12,7 +12,9 @@ Nothing of size ``N x steps`` is stored: per realization the scan carries
   ``early_window`` seconds of the post window (the onset response used by the directional rule);
 * :class:`Alarms` (each (p, J)): first alarm time in "pre", first alarm time in "post"
   (``inf`` if never) and seconds in alarm in "pre", for each column of the
-  ``(p, J)`` threshold grid;
+  ``(p, J)`` threshold grid; during the scan the first alarms are int32 sample indices
+  (:data:`NEVER` if none: half the carry of float64 times), turned into times ``k dt`` by
+  :func:`alarm_times` after it (bit-identical to carrying the times);
 * :class:`Tracking` (each (t,)): sums of squared tracking errors and peak absolute
   tracking errors, pre and post.
 
@@ -26,8 +28,8 @@ from typing import Any, NamedTuple
 
 import jax.numpy as jnp
 
-__all__ = ["residual_norms", "Peaks", "Alarms", "Tracking", "Accumulators", "init_accumulators",
-           "update_accumulators"]
+__all__ = ["residual_norms", "Peaks", "Alarms", "Tracking", "Accumulators", "NEVER", "init_accumulators",
+           "update_accumulators", "alarm_times"]
 
 
 def residual_norms(rvec):
@@ -78,9 +80,19 @@ def init_accumulators(P: int, p: int, J: int, t: int, dtype) -> Accumulators:
     return Accumulators(
         rbuf=jnp.zeros((P, p), dtype),
         peaks=Peaks(ninf(p), ninf(p), ninf(p), ninf(p), ninf(p), ninf(p)),
-        alarms=Alarms(jnp.full((p, J), jnp.inf, dtype), jnp.full((p, J), jnp.inf, dtype), jnp.zeros((p, J), dtype)),
+        alarms=Alarms(jnp.full((p, J), NEVER, jnp.int32), jnp.full((p, J), NEVER, jnp.int32), jnp.zeros((p, J), dtype)),
         tracking=Tracking(jnp.zeros((t,), dtype), jnp.zeros((t,), dtype), ninf(t), ninf(t)),
     )
+
+
+#: First-alarm sample of a threshold column that never alarmed (carried as int32 during the scan).
+NEVER = 2 ** 31 - 1
+
+
+def alarm_times(alarms: Alarms, dt: float, dtype) -> Alarms:
+    """First-alarm sample indices -> times ``k dt`` (``inf``: never), as the step computes ``t``."""
+    to_t = lambda i: jnp.where(i == NEVER, jnp.inf, i.astype(dtype) * dt).astype(dtype)  # noqa: E731
+    return alarms._replace(first_pre=to_t(alarms.first_pre), first_post=to_t(alarms.first_post))
 
 
 def update_accumulators(acc: Accumulators, r, e, k, t, in_pre, in_post, thresholds, dt: float,
@@ -118,8 +130,11 @@ def update_accumulators(acc: Accumulators, r, e, k, t, in_pre, in_post, threshol
                   early=jnp.maximum(pk.early, jnp.where(in_early, r, ninf)))
     al = pr[:, None] > thresholds
     a = acc.alarms
-    alarms = Alarms(first_pre=jnp.where(al & in_pre & (a.first_pre == jnp.inf), t, a.first_pre),
-                    first_post=jnp.where(al & in_post & (a.first_post == jnp.inf), t, a.first_post),
+    # first alarms as sample indices (int32: half the carry of float64 times); samples only grow, so the minimum
+    # keeps the first one
+    kk = jnp.asarray(k, jnp.int32)
+    alarms = Alarms(first_pre=jnp.minimum(a.first_pre, jnp.where(al & in_pre, kk, NEVER)),
+                    first_post=jnp.minimum(a.first_post, jnp.where(al & in_post, kk, NEVER)),
                     time_pre=a.time_pre + jnp.where(al & in_pre, dt, 0.0).astype(dtp))
     e2, ea = e * e, jnp.abs(e)
     zero = jnp.zeros_like(e)

@@ -35,7 +35,7 @@ from ..design.lpv import scheduling, to_design_input, to_design_state, to_physic
 from ..design.model import rk4_step
 from .faults import FaultParams, apply_faults
 from .prepare import SimDesign, StepConfig
-from .residuals import Accumulators, init_accumulators, residual_norms, update_accumulators
+from .residuals import Accumulators, alarm_times, init_accumulators, residual_norms, update_accumulators
 from .rng import draw_noise, draw_uniform
 
 __all__ = ["STATUS", "DIVERGE_POSITION", "RNG_BLOCK", "SCAN_UNROLL", "State", "RealInputs", "Shared", "Init",
@@ -277,6 +277,13 @@ def run_one(cfg: StepConfig, D: SimDesign, init: Init, real: RealInputs, shared:
 
     K = ks.shape[0]
     B = min(RNG_BLOCK, K)
+    st, out = _scan_blocks(block, st, ks, ws, K, B, keep)
+    acc = st.acc._replace(alarms=alarm_times(st.acc.alarms, cfg.dt, st.x.dtype))
+    return st._replace(acc=acc), out
+
+
+def _scan_blocks(block, st, ks, ws, K, B, keep):
+    """The outer scan over blocks of ``B`` samples (and the remainder), of :func:`run_one`."""
     nb, rem = divmod(K, B)
     split = lambda a, lo, n: a[lo:lo + n * B].reshape((n, B) + a.shape[1:])  # noqa: E731
     st, out = jax.lax.scan(block, st, (split(ks, 0, nb), split(ws, 0, nb)))

@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from lpvjax.sim.residuals import init_accumulators, residual_norms, update_accumulators
+from lpvjax.sim.residuals import alarm_times, init_accumulators, residual_norms, update_accumulators
 
 DT = 0.01
 
@@ -22,6 +22,7 @@ def _stream(r, e, k_start, k_onset, thr, P):
                                    jnp.asarray(thr), DT), None
 
     acc, _ = jax.lax.scan(body, acc, jnp.arange(K))
+    acc = acc._replace(alarms=alarm_times(acc.alarms, DT, jnp.float64))   # carried as sample indices
     return jax.tree_util.tree_map(np.asarray, acc)
 
 
