@@ -381,8 +381,9 @@ def _key_results(run, sensors, metrics, mdf, look, need, varying) -> list[str]:
         L.append(line)
     fa = metrics[(metrics["metric"] == "false_alarm_rate") & (metrics["fault_sensor"] < 0)]
     for _, r in fa.iterrows():
+        var = f", variant {r['variant']}" if "variant" in r and decided["variant"].nunique() > 1 else ""
         L.append(f"- Sweep fault-free flights ({r['design']}, persistence {r['persistence']}, threshold scale "
-                 f"{r['threshold_scale']:g}): false alarms {int(r['count'])}/{int(r['n'])} = "
+                 f"{r['threshold_scale']:g}{var}): false alarms {int(r['count'])}/{int(r['n'])} = "
                  f"{_ci(r['value'], r['lo'], r['hi'])} per flight")
     det = metrics[(metrics["metric"] == "detection_rate") & (metrics["fault_sensor"] >= 0)]
     for _, r in (mdf.iterrows() if len(mdf) else iter(())):
@@ -424,9 +425,13 @@ def _key_results(run, sensors, metrics, mdf, look, need, varying) -> list[str]:
 
 def _attribution_section(run, sensors, spec) -> list[str]:
     """Loop variants against the reference variant (sweeps/attribution.toml)."""
-    if run.decided["variant"].nunique() < 2:
+    # variants that only add the on-line supervisor change no decision (up to the first alarm the flights are
+    # the same): they are compared in the fault-tolerance section, not here
+    loop = [v for v in pd.unique(run.decided["variant"])
+            if set(spec.variants.get(v, {})) - {"reconfigure", "description"} or v == "default"]
+    if len(loop) < 2:
         return []
-    summ = variant_summary(run.decided, sensors, spec.level)
+    summ = variant_summary(run.decided[run.decided["variant"].isin(loop)], sensors, spec.level)
     desc = {k: v.get("description", "") for k, v in spec.variants.items()}
     L = ["## Attribution of loop variants\n",
          "Each variant flies the same faults and seeds with one mechanism of the loop changed (its own thresholds, "
