@@ -23,6 +23,21 @@ from .report_common import (VARIANT, _ci, _lookup, _norm, _select, _sig_text, _v
 __all__ = ["report_markdown"]
 
 
+#: How each isolation rule decides (lpvjax.evaluate.rules), for the report's definitions.
+_RULE_TEXT = {
+    "directional": "rule `directional`: the onset response — each residual's largest value over the first "
+                   "0.1 s after onset, normalized by its fault-free mean and spread — is matched to the fault "
+                   "direction of each sensor (least squares, non-negative amplitude); the best match is the "
+                   "isolated sensor, for every detected flight",
+    "earliest": "rule `earliest`: the alarms are read in time order; the first moment, within {w:g} s of the "
+                "first alarm, at which the residuals alarmed so far equal exactly one incidence column isolates "
+                "that sensor",
+    "window": "rule `window`, the paper's peak signature: the set of residuals alarming within {w:g} s of the "
+              "first alarm in the detection interval; a unique match with an incidence column isolates that "
+              "sensor",
+}
+
+
 def _counts(cell: dict) -> dict:
     g = lambda m: int(cell[m].value) if m in cell and cell[m].value == cell[m].value else 0  # noqa: E731
     return {k: g(k) for k in ("n_total", "n_valid", "n_diverged", "n_nonfinite", "n_pre_alarmed")}
@@ -79,9 +94,10 @@ def _report_md(run, sensors, metrics, mdf, claims, aucs, figs) -> str:
              "the fault (its incidence column). Alarms only on other residuals are counted as \"only r¬s\". "
              f"Rates are over the evaluable flights (valid, not pre-alarmed); a cell with fewer than {need} "
              "(the number with which the detection claim could be supported at all) is shown as n/a.\n"
-             f"- **Isolation**: the signature is the set of residuals alarming within {spec.window:g} s of the "
-             "first alarm in the detection interval; a unique match with an incidence column isolates that "
-             "sensor; correct, unknown and mis-isolated add up to the detected flights.\n")
+             f"- **Isolation** ({_RULE_TEXT[spec.rules[0]].format(w=spec.window)}); correct, unknown and "
+             "mis-isolated add up to the detected flights"
+             + (f"; the other rules ({', '.join(spec.rules[1:])}) decide the same flights in the section "
+                "\"Isolation rules compared\"" if len(spec.rules) > 1 else "") + ".\n")
     L += _key_results(run, sensors, metrics, mdf, look, need, varying)
     L.append("## Designs\n")
     for name, d in run.designs.items():
