@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import argparse
 
-from .common import add_quiet, check_output, positive_int, say_for
+from .common import add_quiet, check_output, positive_float, positive_int, say_for
+
+#: The engines (kept here too: ``--help`` must not import the evaluation stack).
+ENGINES = ("serial", "dask")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -19,17 +22,63 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="thresholds JSON from 'lpvjax tune', overrides [thresholds] (default: tune as the spec says)")
     p.add_argument("--n", type=positive_int, default=None,
                    help="realizations per grid point, overrides [sweep] n (default: the spec's)")
+    g = p.add_argument_group("where the points run (docs/scaling.md)")
+    g.add_argument("--engine", choices=ENGINES, default="serial",
+                   help="serial: one point after another in this process; dask: one Dask task per point, on a "
+                        "local cluster (--workers) or an existing one (--scheduler); needs "
+                        "pip install 'lpvjax[dask]' (default: %(default)s)")
+    g.add_argument("--workers", type=positive_int, default=None,
+                   help="--engine dask: start a local cluster of this many single-threaded worker processes "
+                        "(default: the number of CPU cores, unless --scheduler)")
+    g.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="--engine dask: use the running Dask scheduler at ADDRESS (tcp://HOST:PORT) instead of a "
+                        "local cluster (default: none)")
+    g.add_argument("--connect-timeout", type=positive_float, default=10.0, metavar="S",
+                   help="seconds to wait for --scheduler (default: %(default)s)")
+    g.add_argument("--compile-cache", default=None, metavar="DIR",
+                   help="JAX persistent compilation cache folder, so a process (each Dask worker, a re-run) loads "
+                        "the compiled simulator instead of compiling it; 'none' turns it off (default: with "
+                        "--engine dask ~/.cache/lpvjax/jax-compile, $LPVJAX_CACHE_DIR/jax-compile if set; "
+                        "serial: off)")
     add_quiet(p)
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..evaluate.engines import CACHE_OFF, default_compile_cache, enable_compile_cache, make_engine
     from ..evaluate.spec import default_spec, load_spec
     from ..evaluate.sweep import run_sweep
 
     spec = load_spec(args.spec) if args.spec else default_spec()
     spec = spec.with_overrides(design=args.design, thresholds=args.thresholds, n=args.n)
     out = check_output(args.out or f"sweep-{spec.name}", "dir")
-    res = run_sweep(spec, out, progress=not args.quiet, log=say_for(args))
+    say = say_for(args)
+    cache = args.compile_cache
+    engine = make_engine(args.engine, workers=args.workers, scheduler=args.scheduler, compile_cache=cache,
+                         timeout=args.connect_timeout)
+    try:
+        # this process's own compilations (tuning; the points too with the serial engine) use the cache when
+        # one is given, and with the Dask engine by default; JAX reads the setting at its first compilation
+        if cache is not None and cache.lower() not in CACHE_OFF:
+            enable_compile_cache(cache)
+        elif cache is None and engine.name == "dask":
+            enable_compile_cache(default_compile_cache())
+        res = run_sweep(spec, out, progress=not args.quiet, log=say, engine=engine)
+        if engine.name == "dask":
+            say(_compile_line(engine, res.compile_seconds))
+    finally:
+        engine.close()
     print(f"{res.ran} points simulated, {res.skipped} reused; wall time {res.wall_seconds:.0f} s (tuning, simulation, "
           f"aggregation; as in the report); report: {out}/report.md")
     return 0
+
+
+def _compile_line(engine, compile_seconds: dict[str, float]) -> str:
+    """``dask: 2 worker processes compiled 6.1, 6.4 s ...``: the compile seconds of each worker process."""
+    per: dict[int, float] = {}
+    for info in engine.task_info:
+        per[info["pid"]] = per.get(info["pid"], 0.0) + float(compile_seconds.get(info["key"], 0.0))
+    if not per:
+        return "dask: no point was simulated"
+    secs = ", ".join(f"{v:.1f}" for v in per.values())
+    return (f"dask: {len(per)} worker processes ran points; compile seconds per process: {secs} "
+            "(~0 where the persistent compile cache had the simulator)")

@@ -23,6 +23,7 @@ from ..errors import ConfigError
 from ..io import atomic_write_json, atomic_write_table, clean_stale_temps, config_hash, recover_output_sets
 from ..progress import Progress, reporting
 from ..sim import threshold_grid
+from .engines import Job, SerialEngine
 from .isolation import decide, decision_arrays
 from .metrics import cell_metrics
 from .points import CELL_KEYS, Point, simulate_point
@@ -33,7 +34,7 @@ from .spec import POINT_LAYOUT, SweepSpec, expand
 from .thresholds import required_runs
 from .tune import load_thresholds, tune
 
-__all__ = ["run_sweep", "SweepRun"]
+__all__ = ["run_sweep", "SweepRun", "compute_point"]
 
 
 @dataclasses.dataclass
@@ -52,6 +53,8 @@ class SweepRun:
     files: list[Path]
     #: Design name -> where it came from (the folder it was loaded from; "given" for designs passed in).
     design_paths: dict = dataclasses.field(default_factory=dict)
+    #: Point hash -> seconds its run spent compiling (points simulated in this run only).
+    compile_seconds: dict = dataclasses.field(default_factory=dict)
 
 
 def _read_point(path: Path, say: Callable[[str], None]) -> pd.DataFrame | None:
@@ -110,6 +113,34 @@ def _point_table(res: Any, point: Point, design: Any, thr: np.ndarray, spec: Swe
     return d
 
 
+def compute_point(design: Any, point: Point, spec: SweepSpec, thr: np.ndarray, scenario: dict, phash: str,
+                  rule_inputs: dict, runner: Callable | None = None) -> tuple[pd.DataFrame, float]:
+    """Simulate one sweep point and decide its flights: its point table and the seconds spent compiling.
+
+    The task of either engine (module level, picklable arguments: a Dask worker runs it as it is).
+
+    Parameters
+    ----------
+    design : Design
+    point : Point
+    spec : SweepSpec
+        The sweep (``n``, ``seed``, decision window and rules).
+    thr : ndarray (p, J)
+        Threshold columns.
+    scenario : dict
+        The point's base scenario options (its variant's).
+    phash : str
+        The point's hash (a column of the table; the point file's name).
+    rule_inputs : dict
+        What the directional rule needs (:func:`_rule_inputs`).
+    runner : callable, optional
+        Replaces :func:`lpvjax.evaluate.points.simulate_point`.
+    """
+    res = (runner or simulate_point)(design, point, spec.n, spec.seed, thr, scenario)
+    tab = _point_table(res, point, design, thr, spec, phash, rule_inputs)
+    return tab, float((getattr(res, "meta", None) or {}).get("compile_s") or 0.0)
+
+
 def _thresholds_for(spec: SweepSpec, design: Any, dname: str, persistence: int, out: Path, runner, log,
                     scenario: dict, progress: bool = False) -> dict:
     if spec.threshold_file is not None:
@@ -143,6 +174,7 @@ def run_sweep(
     progress: bool = True,
     report: bool = True,
     log: Callable[[str], None] | None = None,
+    engine: Any | None = None,
 ) -> SweepRun:
     """Run (or resume) a sweep and write its outputs.
 
@@ -159,6 +191,11 @@ def run_sweep(
         Progress bar on stderr.
     report : bool
         Write results.parquet, summary.csv, figures and report.md.
+    log : callable, optional
+        Informational lines (default: stderr).
+    engine : SerialEngine or DaskEngine, optional
+        Where the points run (:mod:`lpvjax.evaluate.engines`; default: serially in this process).  Tuning
+        always runs here, before the points; the caller closes the engine.
 
     Returns
     -------
@@ -196,8 +233,11 @@ def run_sweep(
                                              spec.variant_scenario(pt.variant), progress)
             rule_cache[key] = _rule_inputs(d, thr_cache[key], spec)   # before any point is simulated
     prog = Progress(len(points), "points", enabled=progress)
-    tables, ran, skipped = [], 0, 0
-    for pt in points:
+    tables: dict[int, pd.DataFrame] = {}
+    ran = skipped = 0
+    jobs: list[Job] = []
+    same: dict[str, list[int]] = {}   # a point hash already pending -> the other grid indices it fills
+    for i, pt in enumerate(points):
         design = designs[pt.design]
         key = (pt.design, pt.persistence, pt.variant)
         scen = spec.variant_scenario(pt.variant)
@@ -210,21 +250,39 @@ def run_sweep(
         phash = config_hash(cfg)
         path = pts_dir / f"{phash}.parquet"
         tab = _read_point(path, prog.wrap(say)) if path.exists() else None
+        label = f"{pt.fault_type} s{pt.fault_sensor} m={pt.magnitude:g}"
         if tab is not None:
-            tables.append(tab)
+            tables[i] = tab
             skipped += 1
-            prog.update(1, computed=False, label=f"{pt.fault_type} s{pt.fault_sensor} m={pt.magnitude:g} (done)")
+            prog.update(1, computed=False, label=f"{label} (done)")
             continue
-        with reporting(log=prog.wrap(say)):  # the simulator's "compiling ..." line, through any runner
-            res = run(design, pt, spec.n, spec.seed, thr, scen)
-        tab = _point_table(res, pt, design, thr, spec, phash, rule_cache[key])
-        atomic_write_table(path, tab)
-        tables.append(tab)
-        ran += 1
-        compile_s = float((getattr(res, "meta", None) or {}).get("compile_s") or 0.0)  # not in the rate
-        prog.update(1, exclude=compile_s, label=f"{pt.fault_type} s{pt.fault_sensor} m={pt.magnitude:g}")
+        if phash in same:   # the same point twice in the grid: simulated once
+            same[phash].append(i)
+            continue
+        same[phash] = []
+        jobs.append(Job(key=phash, fn=compute_point, index=i, label=label,
+                        args=(pt.design, pt, spec, thr, scen, phash, rule_cache[key], run)))
+    eng = engine if engine is not None else SerialEngine()
+    if jobs and eng.name != "serial":
+        say(f"points: {len(jobs)} on {eng.describe()} (each worker compiles the simulator once)")
+    shared = {name: eng.share(designs[name]) for name in {j.args[0] for j in jobs}}  # sent once per worker
+    jobs = [dataclasses.replace(j, args=(shared[j.args[0]],) + j.args[1:]) for j in jobs]
+    # one worker's compile time counts once in the bar's rate; workers compile side by side
+    share = 1.0 / max(getattr(eng, "workers", 1), 1)
+    compiled: dict[str, float] = {}
+    with reporting(log=prog.wrap(say)):  # the simulator's "compiling ..." line (serial engine), through any runner
+        for job, (tab, compile_s) in eng.results(jobs):
+            compiled[job.key] = compile_s
+            atomic_write_table(pts_dir / f"{job.key}.parquet", tab)   # as each point arrives: resume as before
+            tables[job.index] = tab
+            ran += 1
+            for j in same[job.key]:
+                tables[j] = tab
+                skipped += 1
+                prog.update(1, computed=False, label=f"{job.label} (done)")
+            prog.update(1, exclude=share * compile_s, label=job.label)  # compile time not in the rate
     prog.close()
-    decided = pd.concat(tables, ignore_index=True)
+    decided = pd.concat([tables[i] for i in sorted(tables)], ignore_index=True)  # the grid's order
     thresholds = {f"{k[0]}|p{k[1]}" + (f"|{k[2]}" if k[2] != "default" else ""): {kk: (vv.tolist() if isinstance(vv, np.ndarray) else vv)
                                       for kk, vv in v.items()} for k, v in thr_cache.items()}
     metrics = cell_metrics(decided, by=CELL_KEYS, level=spec.level, method=spec.method, seed=spec.seed,
@@ -232,7 +290,8 @@ def run_sweep(
     # one wall time, stated by the report and printed by the CLI: tuning, simulation and aggregation
     # (writing the report's files and figures afterwards is not included)
     result = SweepRun(out, spec, decided, metrics, thresholds, designs, ran, skipped,
-                      time.perf_counter() - t0, [], design_paths=where)
+                      time.perf_counter() - t0, [], design_paths=where,
+                      compile_seconds=compiled)
     if report:
         result.files = write_sweep_outputs(result, sensors)
     return result
