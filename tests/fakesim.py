@@ -133,3 +133,27 @@ magnitude = [0.1, 0.3, 1.0]
 sensor = ["x", 2]
 onset = [10.0]
 """
+
+
+def dying_runner(design, point, n, seed, thresholds, scenario, marker: str = ""):
+    """:func:`fake_runner`, except that the first faulty point of magnitude 0.3 kills its own process (a Dask
+    worker lost mid-point); ``marker`` (created atomically) makes it happen once across processes."""
+    import os
+
+    if point.fault_sensor >= 0 and point.magnitude == 0.3:
+        try:
+            os.close(os.open(marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+        except FileExistsError:
+            pass
+        else:
+            os._exit(3)
+    return fake_runner(design, point, n, seed, thresholds, scenario)
+
+
+def broken_runner(design, point, n, seed, thresholds, scenario):
+    """:func:`fake_runner`, except that points of magnitude 1.0 are a deliberate error (a ConfigError)."""
+    from lpvjax.errors import ConfigError
+
+    if point.magnitude == 1.0:
+        raise ConfigError("simulator: boom")
+    return fake_runner(design, point, n, seed, thresholds, scenario)

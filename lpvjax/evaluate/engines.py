@@ -127,6 +127,12 @@ def _run_task(setup: WorkerSetup, fn: Callable[..., Any], args: tuple) -> tuple[
     return "ok", out, info
 
 
+def _warm_task(fn: Callable[..., Any], args: tuple) -> float:
+    """Run ``fn(*args)`` (a simulation) for its side effect, compiling; the seconds it compiled."""
+    res = fn(*args)
+    return float((getattr(res, "meta", None) or {}).get("compile_s") or 0.0)
+
+
 class SerialEngine:
     """Today's loop: every job in this process, in order (the simulator's lines and bars as before)."""
 
@@ -136,6 +142,9 @@ class SerialEngine:
     def share(self, obj: Any) -> Any:
         """``obj`` itself (the Dask engine sends it to the workers once)."""
         return obj
+
+    def warm(self, fn: Callable[..., Any], args: tuple) -> None:
+        """Nothing (the Dask engine runs ``fn(*args)`` once on every worker ahead of the jobs)."""
 
     def results(self, jobs: Sequence[Job]) -> Iterator[tuple[Job, Any]]:
         """Run the jobs one by one, yielding each with its result."""
@@ -201,6 +210,9 @@ class DaskEngine:
         self.setup, self.retries, self.cluster = setup, int(retries), None
         self._distributed = distributed
         self.task_info: list[dict] = []
+        self._shared: dict[int, tuple[Any, Any]] = {}
+        self._warm: list[Any] = []
+        self.warm_info: list[dict] = []
         config = {"distributed.worker.multiprocessing-method": "spawn"}   # never fork a process holding JAX
         with dask.config.set(config):
             if scheduler is not None:
@@ -230,8 +242,32 @@ class DaskEngine:
         return f"dask, {where} {self.address} with {self.workers} workers"
 
     def share(self, obj: Any) -> Any:
-        """Send ``obj`` to every worker once; a future that tasks take in its place."""
-        return self.client.scatter(obj, broadcast=True, hash=False)
+        """Send ``obj`` to every worker once; a future that tasks take in its place (the same for the same obj)."""
+        if id(obj) not in self._shared:
+            self._shared[id(obj)] = (obj, self.client.scatter(obj, broadcast=True, hash=False))
+        return self._shared[id(obj)][1]
+
+    def warm(self, fn: Callable[..., Any], args: tuple) -> None:
+        """Run ``fn(*args)`` once on every worker now, in the background, and drop the result.
+
+        The sweep calls it with one point of its shape (dummy thresholds) before tuning, so each worker
+        sets itself up and compiles the simulator (or loads it from the persistent cache) while the client
+        tunes, instead of after.  Its errors are ignored (the real points raise them).
+        """
+        for i, addr in enumerate(self.client.scheduler_info().get("workers", {})):
+            self._warm.append(self.client.submit(_run_task, self.setup, _warm_task, (fn, args), pure=False,
+                                                 key=f"lpvjax-warm-{i}-{id(self)}-{len(self._warm)}",
+                                                 workers=[addr], allow_other_workers=False))
+
+    def _end_warm(self) -> None:
+        """Record the warm-ups that finished (``warm_info``: pid, compile seconds); cancel the others."""
+        for fut in self._warm:
+            if fut.done() and fut.status == "finished":
+                status, out, info = fut.result()
+                if status == "ok":
+                    self.warm_info.append(info | {"compile_s": out})
+        self.client.cancel(self._warm)
+        self._warm = []
 
     def results(self, jobs: Sequence[Job]) -> Iterator[tuple[Job, Any]]:
         """Submit every job and yield ``(job, result)`` as they finish (any order).
@@ -240,6 +276,7 @@ class DaskEngine:
         the other jobs are cancelled then (finished ones have been yielded already).
         """
         if not jobs:
+            self._end_warm()
             return
         futures = {}
         for job in jobs:
@@ -255,6 +292,7 @@ class DaskEngine:
                 yield futures[fut], out
         finally:
             self.client.cancel([f for f in futures if not f.done()])
+            self._end_warm()
 
     def close(self) -> None:
         """Disconnect (and stop the local cluster with its worker processes)."""

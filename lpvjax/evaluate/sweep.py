@@ -223,6 +223,12 @@ def run_sweep(
         sensors, tracked = s, t
     points = expand(spec, sensors, list(designs))
     pts_dir = out / "points"
+    eng = engine if engine is not None else SerialEngine()
+    if points:  # Dask: every worker compiles the points' shape while this process tunes (dummy thresholds)
+        pt0, d0 = points[0], designs[points[0].design]
+        p0 = int(np.asarray(d0.arrays["incidence"]).shape[0])
+        dummy = threshold_grid(p0, np.ones(p0), scales=spec.scales, threshold_scale=pt0.threshold_scale)
+        eng.warm(run, (eng.share(d0), pt0, spec.n, spec.seed, dummy, spec.variant_scenario(pt0.variant)))
     thr_cache: dict[tuple[str, int, str], dict] = {}
     rule_cache: dict[tuple[str, int, str], dict] = {}
     for pt in points:  # thresholds first (a bar over their flights), then a bar over the points
@@ -262,7 +268,6 @@ def run_sweep(
         same[phash] = []
         jobs.append(Job(key=phash, fn=compute_point, index=i, label=label,
                         args=(pt.design, pt, spec, thr, scen, phash, rule_cache[key], run)))
-    eng = engine if engine is not None else SerialEngine()
     if jobs and eng.name != "serial":
         say(f"points: {len(jobs)} on {eng.describe()} (each worker compiles the simulator once)")
     shared = {name: eng.share(designs[name]) for name in {j.args[0] for j in jobs}}  # sent once per worker
