@@ -27,7 +27,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="serial: one point after another in this process; dask: one Dask task per point, on a "
                         "local cluster (--workers) or an existing one (--scheduler); needs "
                         "pip install 'lpvjax[dask]' (default: %(default)s)")
-    g.add_argument("--workers", type=positive_int, default=None,
+    g.add_argument("--workers", type=positive_int, default=None, metavar="N",
                    help="--engine dask: start a local cluster of this many single-threaded worker processes "
                         "(default: the number of CPU cores, unless --scheduler)")
     g.add_argument("--scheduler", default=None, metavar="ADDRESS",
