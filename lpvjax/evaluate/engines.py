@@ -186,10 +186,12 @@ class DaskEngine:
     setup : WorkerSetup
         What every worker sets before its first computation.
     timeout : float
-        Seconds to wait for the scheduler (or the local cluster's workers) before giving up.
+        Seconds to wait for ``scheduler`` before giving up.
     retries : int
-        Dask retries of a task whose worker failed (a lost worker's task is rescheduled by Dask
-        itself, up to ``distributed.scheduler.allowed-failures`` times).
+        Dask's ``retries=`` of every task: how often a task that crashed (an exception other than a
+        deliberate :class:`~lpvjax.errors.LpvjaxError`) runs again.  A task whose worker was lost (killed,
+        out of memory) is rescheduled by the scheduler itself, up to
+        ``distributed.scheduler.allowed-failures`` (3) times.
 
     Raises
     ------
@@ -350,6 +352,11 @@ def make_engine(engine: str = "serial", workers: int | None = None, scheduler: s
         each worker); ``"none"`` turns it off.
     timeout : float
         Seconds to wait for ``scheduler``.
+
+    Returns
+    -------
+    SerialEngine or DaskEngine
+        Started (a Dask cluster is up, or the scheduler connected); the caller closes it.
     """
     if engine not in ENGINES:
         raise ConfigError(f"--engine: must be one of {', '.join(ENGINES)}, got {engine!r}")
@@ -360,9 +367,12 @@ def make_engine(engine: str = "serial", workers: int | None = None, scheduler: s
         return SerialEngine()
     import jax
 
-    cache = None if (compile_cache or "").lower() in CACHE_OFF and compile_cache else (compile_cache or "auto")
-    if cache not in (None, "auto"):
-        cache = str(Path(cache).expanduser().absolute())
+    if not compile_cache:
+        cache: str | None = "auto"      # each worker's own default_compile_cache()
+    elif compile_cache.lower() in CACHE_OFF:
+        cache = None
+    else:
+        cache = str(Path(compile_cache).expanduser().absolute())   # the client's folder, as the workers see it
     if workers is None and scheduler is None:
         workers = os.cpu_count() or 1
     return DaskEngine(workers=workers, scheduler=scheduler, timeout=timeout,
