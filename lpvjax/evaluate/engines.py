@@ -75,7 +75,9 @@ def enable_compile_cache(path: str | os.PathLike) -> Path:
     """Turn on JAX's persistent compilation cache in ``path`` for every compilation from now on.
 
     The thresholds are lowered to cache every entry (JAX's defaults skip compilations under 1 s and
-    small entries).  Effective only before this process's first compilation (JAX initializes its cache
+    small entries).  The folder is made canonical (``resolve``): JAX's cache keys include the compile
+    options, which name the folder (``jax_persistent_cache_enable_xla_caches``), so ``../x/cache`` and
+    ``/abs/x/cache`` would not share entries.  Effective only before this process's first compilation (JAX initializes its cache
     once); the CLI and the workers call it before any.
 
     Returns
@@ -85,7 +87,7 @@ def enable_compile_cache(path: str | os.PathLike) -> Path:
     """
     import jax
 
-    path = Path(path).expanduser().absolute()
+    path = Path(path).expanduser().resolve()   # canonical: JAX's cache keys include the folder's name
     path.mkdir(parents=True, exist_ok=True)
     jax.config.update("jax_compilation_cache_dir", str(path))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
@@ -372,7 +374,7 @@ def make_engine(engine: str = "serial", workers: int | None = None, scheduler: s
     elif compile_cache.lower() in CACHE_OFF:
         cache = None
     else:
-        cache = str(Path(compile_cache).expanduser().absolute())   # the client's folder, as the workers see it
+        cache = str(Path(compile_cache).expanduser().resolve())   # the client's folder, as the workers see it
     if workers is None and scheduler is None:
         workers = os.cpu_count() or 1
     return DaskEngine(workers=workers, scheduler=scheduler, timeout=timeout,
