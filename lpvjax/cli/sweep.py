@@ -73,8 +73,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _compile_line(engine, compile_seconds: dict[str, float]) -> str:
-    """``dask: 2 worker processes compiled 6.1, 6.4 s ...``: the compile seconds of each worker process
-    (its warm-up during tuning and its points)."""
+    """``dask: 2 worker processes; compile seconds per process: 6.1, 6.4 ...``: what each worker process spent
+    compiling (its warm-up during tuning and its points)."""
     per: dict[int, float] = {}
     for info in engine.warm_info:
         per[info["pid"]] = per.get(info["pid"], 0.0) + float(info["compile_s"])
@@ -84,4 +84,4 @@ def _compile_line(engine, compile_seconds: dict[str, float]) -> str:
         return "dask: no point was simulated"
     secs = ", ".join(f"{v:.1f}" for v in per.values())
     return (f"dask: {len(per)} worker processes; compile seconds per process: {secs} (while tuning, then reused; "
-            "~1 s where the persistent compile cache had the simulator)")
+            "a few s where the persistent compile cache had the simulator)")

@@ -43,6 +43,10 @@ def cluster():
 
 
 def test_serial_engine_is_the_default_loop(tmp_path):
+    from lpvjax.cli.sweep import ENGINES as CLI_ENGINES   # the CLI's light copy (no import at --help)
+    from lpvjax.evaluate.engines import ENGINES
+
+    assert CLI_ENGINES == ENGINES
     a = _run(tmp_path / "a", report=False)
     b = _run(tmp_path / "b", engine=SerialEngine(), report=False)
     _same(a, b)
