@@ -83,5 +83,6 @@ def _compile_line(engine, compile_seconds: dict[str, float]) -> str:
     if not engine.task_info:
         return "dask: no point was simulated"
     secs = ", ".join(f"{v:.1f}" for v in per.values())
-    return (f"dask: {len(per)} worker processes; compile seconds per process: {secs} (while tuning, then reused; "
+    procs = f"{len(per)} worker process" + ("es" if len(per) != 1 else "")
+    return (f"dask: {procs}; compile seconds per process: {secs} (while tuning, then reused; "
             "a few s where the persistent compile cache had the simulator)")
