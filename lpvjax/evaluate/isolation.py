@@ -148,8 +148,10 @@ def decision_arrays(
     dict of ndarray (N,)
         ``false_alarm``, ``pre_alarmed``, ``alarmed`` (a new alarm on any residual in the detection
         interval), ``detected``, ``other_alarm`` (alarmed, but only outside the fault's incidence
-        column), ``detection_time`` (NaN when not detected), ``isolated``, ``signature`` (N, p) bool and
-        ``stop`` (end of the detection interval).
+        column), ``detection_time`` (NaN when not detected), ``isolated``, ``signature`` (N, p) bool (the
+        rule's: for ``"directional"`` the chosen sensor's incidence column), ``alarm_signature`` (N, p) bool
+        (the residuals that alarmed within ``window`` of the first alarm, whatever the rule) and ``stop``
+        (end of the detection interval).
     """
     pre = np.asarray(first_pre, float)
     post = np.asarray(first_post, float)
@@ -167,6 +169,9 @@ def decision_arrays(
     stop = detection_stop(table, after_end)
     fp = np.where(live[:, None] & (post < stop[:, None]), post, np.inf)
     iso, sig = apply_rule(rule, fp, inc, window, early=early, directions=directions, noise=noise)
+    # what alarmed, whatever the rule: the residuals alarming within `window` of the first alarm
+    t1 = fp.min(axis=1, keepdims=True)
+    alarm_sig = np.isfinite(fp) & (fp <= t1 + window)
     responds = np.zeros((n, p), bool)
     responds[faulty] = inc[:, sensor[faulty]].T  # residuals that respond to each flight's faulty sensor
     t_det = np.where(responds, fp, np.inf).min(axis=1)
@@ -175,7 +180,8 @@ def decision_arrays(
     return {"false_alarm": pre_any | free_post, "pre_alarmed": pre_alarmed, "alarmed": alarmed,
             "detected": detected, "other_alarm": alarmed & ~detected,
             "detection_time": np.where(detected, t_det, np.nan),
-            "isolated": np.where(pre_alarmed, PRE_ALARMED, iso).astype(int), "signature": sig, "stop": stop}
+            "isolated": np.where(pre_alarmed, PRE_ALARMED, iso).astype(int), "signature": sig,
+            "alarm_signature": alarm_sig, "stop": stop}
 
 
 def decide(
@@ -213,8 +219,9 @@ def decide(
     DataFrame
         A copy of ``result.table`` with ``false_alarm``, ``pre_alarmed``, ``alarmed``, ``detected``,
         ``other_alarm``, ``detection_time`` (s, NaN when not detected), ``detection_delay`` (time minus
-        onset), ``isolated`` (see module doc) and ``signature`` (e.g. ``"1101"``, residual ``k`` -- the one
-        without sensor ``k`` -- at position ``k``).  Realizations whose status is not ``"ok"`` get no alarms.
+        onset), ``isolated`` (see module doc), ``signature`` (e.g. ``"1101"``, residual ``k`` -- the one
+        without sensor ``k`` -- at position ``k``; the rule's) and ``alarm_signature`` (the residuals that
+        alarmed within ``window`` of the first alarm, in the same layout).  Realizations whose status is not ``"ok"`` get no alarms.
     """
     table = result.table
     pre = np.asarray(result.alarms.first_pre, float)
@@ -237,4 +244,5 @@ def decide(
     out["detection_delay"] = out["detection_time"] - table["onset"].to_numpy(float)
     out["isolated"] = a["isolated"]
     out["signature"] = ["".join("1" if b else "0" for b in row) for row in a["signature"]]
+    out["alarm_signature"] = ["".join("1" if b else "0" for b in row) for row in a["alarm_signature"]]
     return out

@@ -241,10 +241,13 @@ def _residual_table(run, sensors, metrics, look, need, varying) -> list[str]:
     """Which residuals fire, and the systematic mis-isolations they explain."""
     decided = run.decided
     p = len(sensors)
+    col = "alarm_signature" if "alarm_signature" in decided.columns else "signature"
     L = ["### Which residuals fire\n",
-         "Share of the detected flights whose signature contains each residual; * marks the residual Table 2 "
-         "says stays quiet for the faulty sensor (r¬s for a fault on s). The scheme decides the sensor whose residual "
-         "is the one left out, so when another residual is the quiet one the decision is that other sensor.\n"]
+         f"Share of the detected flights in which each residual alarmed within {run.spec.window:g} s of the first "
+         "alarm; * marks the residual Table 2 says stays quiet for the faulty sensor (r¬s for a fault on s). The "
+         "peak-signature rule decides the sensor whose residual is the one left out, so when another residual is "
+         "the quiet one it decides that other sensor; `decided` is the primary rule's commonest decision for the "
+         "commonest set of alarms.\n"]
     rows, notes = [], []
     v = decided[(decided["status"] == "ok") & (decided["fault_sensor"] >= 0) & decided["detected"].astype(bool)]
     if "pre_alarmed" in v:
@@ -256,14 +259,14 @@ def _residual_table(run, sensors, metrics, look, need, varying) -> list[str]:
                   {tuple(_norm(x) for x in t) for t in gm[CELL_KEYS].itertuples(index=False, name=None)}]
             if all(o is not None and o.n >= need for o in ok):
                 keep.append(gm)
-                sig = np.array([[c == "1" for c in s] for s in gm["signature"]], bool)
-                common, cnt = Counter(gm["signature"]).most_common(1)[0]
+                sig = np.array([[c == "1" for c in s] for s in gm[col]], bool)
+                common, cnt = Counter(gm[col]).most_common(1)[0]
                 row = {"fault": ft, "sensor": sensors[k], "magnitude": fmt_magnitude(mag, magnitude_unit(sensors[k], ft)),
                        "detected": len(gm)}
                 for j in range(p):
                     row[residual_label(j, sensors)] = f"{100 * sig[:, j].mean():.0f} %" + ("*" if j == k else "")
-                iso = int(gm.loc[gm["signature"] == common, "isolated"].iloc[0])
-                row["commonest signature"] = f"{_sig_text(common, sensors)} ({cnt}) → {decision_label(iso, sensors)}"
+                iso = int(Counter(gm.loc[gm[col] == common, "isolated"]).most_common(1)[0][0])
+                row["commonest alarms"] = f"{_sig_text(common, sensors)} ({cnt}) → decided {decision_label(iso, sensors)}"
                 rows.append(row)
         if not keep:
             continue
@@ -271,7 +274,7 @@ def _residual_table(run, sensors, metrics, look, need, varying) -> list[str]:
         wrong = gg[(gg["isolated"] >= 0) & (gg["isolated"] != k)]
         if len(wrong) >= max(5, 0.1 * len(gg)):
             j, nj = Counter(int(x) for x in wrong["isolated"]).most_common(1)[0]
-            sig = np.array([[c == "1" for c in s] for s in gg["signature"]], bool)
+            sig = np.array([[c == "1" for c in s] for s in gg[col]], bool)
             share = sig.mean(axis=0)
             notes.append(f"- {ft} faults on **{sensors[k]}**: {len(wrong)} of {len(gg)} detected flights mis-isolated, "
                          f"{nj} as **{sensors[j]}**. The quietest residual is {residual_label(int(np.argmin(share)), sensors)} "
@@ -284,10 +287,11 @@ def _residual_table(run, sensors, metrics, look, need, varying) -> list[str]:
         L += notes
         L.append("\nThe residuals respond to the closed-loop reaction to the fault, not only to the fault itself: the "
                  "controller acts on the observer's polluted estimate and moves the vehicle, and that motion "
-                 "excites the members that can see it. In the measured-yaw loop an x bias drove the vehicle mainly "
-                 "along y (and a y bias along x), so r¬y (x bias) or r¬x (y bias) stays quietest and the signature "
-                 "matches the *other* horizontal sensor's column; with true-state feedback the same faults are "
-                 "isolated as Table 2 says. Measurements: docs/paper-notes.md §27.\n")
+                 "excites the members that can see it (paper-notes §20). A measured example, from the loop that "
+                 "rotated the inputs with the measured yaw: an x bias drove the vehicle mainly along y, so r¬y "
+                 "stayed quietest and the signature matched y's column; with true-state feedback the same faults "
+                 "were isolated as Table 2 says (docs/paper-notes.md §27). Faults too small to alarm at onset "
+                 "(the directional rule's information is the onset jump) are decided from that later reaction.\n")
     return L
 
 
