@@ -2,15 +2,24 @@
 
 from __future__ import annotations
 
+import os
+
 import pytest
 from design_stub import real_design, real_design_dir
 
+from lpvjax.evaluate.engines import CACHE_OFF, default_compile_cache, enable_compile_cache
 from lpvjax.runtime import configure
 
 # JAX is configured in one place for the tests too (as the CLI entry point does); two host devices whatever the
 # machine, so that every run shards its chunks (the default: all local devices) the same way on any CI machine
 TEST_HOST_DEVICES = 2
 configure(x64=True, host_devices=TEST_HOST_DEVICES)
+# JAX's persistent compilation cache, so that a second run of the suite loads the compiled simulators instead
+# of compiling them again (the first run, e.g. on a fresh CI machine, compiles everything); results are the same
+# executables' either way.  LPVJAX_TEST_COMPILE_CACHE=none turns it off.
+_cache = os.environ.get("LPVJAX_TEST_COMPILE_CACHE", str(default_compile_cache().with_name("jax-compile-tests")))
+if _cache.lower() not in CACHE_OFF:
+    enable_compile_cache(_cache)
 
 
 @pytest.fixture(scope="session")
