@@ -244,3 +244,25 @@ def test_cli_missing_and_incompatible_design(tmp_path, capsys):
     (d / "design.json").write_text(json.dumps(meta))
     assert main(["simulate", "--design", str(d), "--out", str(tmp_path / "o")]) == 2
     assert "layout_version" in capsys.readouterr().err
+
+
+def test_cli_reconfigure_needs_thresholds_and_records_the_supervisor(design_dir, tmp_path, capsys):
+    # (not a paper-* scenario: their x_hat(0) transient alarms at eval_start and spends the supervisor's decision)
+    scen = tmp_path / "ybias.toml"
+    scen.write_text('horizon = 40.0\n[[faults]]\ntype = "bias"\nsensor = "y"\nonset = 25.0\nmagnitude = 0.5\n')
+    base = ["simulate", "--design", str(design_dir), "--scenario", str(scen), "--n", "2", "--no-progress",
+            "--reconfigure", "accommodate"]
+    assert main(base + ["--out", str(tmp_path / "a")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--thresholds" in err, err
+    thr = tmp_path / "thr.json"
+    thr.write_text(json.dumps({"thresholds": [0.24, 0.1, 0.25, 0.26], "persistence": 1,
+                               "onset_noise": {"mean": [0.1, 0.05, 0.1, 0.1], "std": [0.03, 0.02, 0.03, 0.03]}}))
+    out = tmp_path / "b"
+    assert main(base + ["--thresholds", str(thr), "--out", str(out)]) == 0
+    tab = pd.read_parquet(out / "realizations.parquet")
+    meta = json.loads((out / "run.json").read_text())
+    assert meta["scenario"]["reconfigure"] == "accommodate" and meta["decision_rule"] == "directional"
+    # a 0.5 m y bias at 25 s: the supervisor isolates y on-line and corrects only that sensor
+    assert (tab["online_isolated"] == 1).all() and (tab["online_decided"] >= 25.0).all()
+    assert (tab["online_correction_x"] == 0).all() and (tab["online_correction_y"].abs() > 0.2).all()
