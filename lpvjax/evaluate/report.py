@@ -27,6 +27,7 @@ from . import plots
 from .mdf import minimum_detectable
 from .plots import fmt_magnitude, magnitude_unit, sensor_unit
 from .points import CELL_KEYS, SWEEP_DTYPE
+from .tolerance import reconfiguring, tolerance_table
 from .report_common import MDF_BY, VARIANT, _norm, _select, _variants, _vlabel, _window_end, md_table, min_valid
 from .report_text import _report_md
 from .roc import roc_tables, same_value
@@ -148,10 +149,28 @@ def _write_outputs(run: Any, sensors: Sequence[str], out: Path) -> list[Path]:
                      "the same window [onset, T]; cells with fewer than "
                      f"{need} valid flights left out (their flights diverged){vnote}", "figures/tracking.png"))
 
+    figs += _tolerance_figure(run, sensors, figdir, files)
     text = _report_md(run, sensors, metrics, mdf, claims, aucs, figs)
     atomic_write_text(out / "report.md", text)
     files.append(out / "report.md")
     return files
+
+
+def _tolerance_figure(run, sensors, figdir, files):
+    """The loop variants with and without the on-line supervisor (only when the sweep has such variants)."""
+    names = list(pd.unique(run.decided["variant"]))
+    if len(names) < 2 or all(m == "off" for m in reconfiguring(run.spec.variants, names).values()):
+        return []
+    tracked = list(next(iter(run.designs.values())).tracked)
+    t = tolerance_table(run.decided, sensors, tracked, run.spec.level, run.spec.seed)
+    if t.empty:
+        return []
+    fig = plots.plot_tolerance(t, sensors)
+    files += plots.save_figure(fig, figdir / "tolerance")
+    return [("Fault tolerance per faulty sensor: top, mean post-onset RMS tracking error of the faulty sensor's "
+             "channel (log scale); bottom, mean largest tilt after onset; one line per loop variant (valid flights; "
+             "x on the axis: every flight of the cell diverged). Same faults and seeds in every variant; the table "
+             "of the section \"Fault tolerance\" gives the paired differences", "figures/tolerance.png")]
 
 
 def _sign_label(neg: bool, both: bool) -> str:

@@ -123,3 +123,25 @@ def test_units_and_residual_names():
     assert plots.magnitude_unit("z", "drift") == "m/s" and plots.magnitude_unit("x", "gain") == "relative"
     assert plots.residual_label(1, ["x", "y", "z", "psi"]) == "r¬y"
     assert plots.fmt_magnitude(-0.5, "m") == "-0.5 m"
+
+
+def test_plot_tolerance_one_line_per_variant_and_diverged_cells_marked():
+    import numpy as np
+    import pandas as pd
+
+    from lpvjax.evaluate.plots import plot_tolerance
+
+    rows = []
+    for v in ("default", "accommodate"):
+        for m in (0.5, 1.0):
+            lost = v == "default" and m == 1.0
+            rows.append({"variant": v, "sensor": "x", "magnitude": m, "diverged": 1.0 if lost else 0.0,
+                         "rmse": np.nan if lost else m / (10 if v == "accommodate" else 1), "tilt": 0.1 * m})
+    fig = plot_tolerance(pd.DataFrame(rows), ["x", "y"])
+    top, bottom = fig.axes[0], fig.axes[1]
+    assert len(fig.axes) == 2 and top.get_yscale() == "log"
+    assert [ln.get_label() for ln in top.get_legend().get_lines()] == ["default", "accommodate"]
+    # the default line has one point (its 1.0 m cell diverged) and an x marker for the lost cell
+    xs = [ln.get_xdata() for ln in top.get_lines()]
+    assert list(xs[0]) == [0.5] and list(xs[1]) == [1.0] and list(xs[2]) == [0.5, 1.0]
+    assert "rad" in bottom.get_ylabel()
