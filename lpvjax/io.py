@@ -28,7 +28,9 @@ import numpy as np
 
 
 @contextlib.contextmanager
-def _atomic_path(path: str | os.PathLike) -> Iterator[Path]:
+def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
+    """A temporary path beside ``path`` to write into; renamed onto ``path`` when the block ends without error
+    (fsynced first), removed otherwise, so ``path`` is never seen half-written."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
@@ -46,6 +48,9 @@ def _atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     finally:
         if tmp_path.exists():
             tmp_path.unlink()
+
+
+_atomic_path = atomic_path
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:

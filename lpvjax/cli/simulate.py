@@ -13,7 +13,6 @@ import argparse
 import json
 import shutil
 import sys
-import time
 from pathlib import Path
 
 from ..errors import ConfigError, DesignFileError
@@ -119,8 +118,8 @@ def run(args: argparse.Namespace) -> int:
     out = check_output(args.out, "dir")  # first: a wrong --out fails before any work
     from ..design.file import resolve_design
     from ..evaluate.tune import load_thresholds  # the one reader of threshold files (also used by sweep, paper)
-    from ..sim import DEFAULT_PERSISTENCE, SimOptions, load_scenario, simulate
-    from ..sim.driver import run_config_hash
+    from ..sim import DEFAULT_PERSISTENCE, SimOptions, load_scenario
+    from ..sim.driver import run_config_hash, simulate_to
 
     say = say_for(args)
     # everything that can be checked without the design, before the design is loaded or synthesized
@@ -147,25 +146,25 @@ def run(args: argparse.Namespace) -> int:
     _guard_existing(out, chash, args.force)
     if not args.no_verify:
         verify(design)
-    t0 = time.perf_counter()
-    res = simulate(design, scenario, options, thresholds=thresholds, chunk_dir=out / "chunks",
-                   progress=not args.quiet, onset_noise=noise)
+    extra: dict = {"command": {k: v for k, v in vars(args).items() if not k.startswith("_")}}
+    decide_rows = None
     if thr_file is not None:
-        res.meta["threshold_file"] = {"path": str(args.thresholds), **thr_file}
         from ..design.directions import fault_directions
         from ..evaluate.isolation import decide
 
-        extra = {"directions": fault_directions(design.arrays), "noise": noise} if args.rule == "directional" else {}
-        res.table = decide(res, threshold_column=0, incidence=design.arrays["incidence"], window=args.window,
-                           rule=args.rule, **extra)
-        res.meta["decision_window"] = args.window
-        res.meta["decision_rule"] = args.rule
-    res.meta["command"] = {k: v for k, v in vars(args).items() if not k.startswith("_")}
-    res.meta["wall_s"] = time.perf_counter() - t0
-    res.save(out, args.format)
+        kw = {"directions": fault_directions(design.arrays), "noise": noise} if args.rule == "directional" else {}
+        inc = design.arrays["incidence"]
+
+        def decide_rows(r):   # row-wise: decided chunk by chunk as the result is written
+            return decide(r, threshold_column=0, incidence=inc, window=args.window, rule=args.rule, **kw)
+
+        extra.update({"threshold_file": {"path": str(args.thresholds), **thr_file}, "decision_window": args.window,
+                      "decision_rule": args.rule})
+    # straight to disk, chunk by chunk: memory is bounded by --chunk, not by --n
+    m = simulate_to(design, scenario, options, out, thresholds=thresholds, onset_noise=noise,
+                    progress=not args.quiet, fmt=args.format, decide=decide_rows, extra_meta=extra)
     if not args.keep_chunks:
         shutil.rmtree(out / "chunks", ignore_errors=True)  # the assembled result holds everything they did
-    m = res.meta
     bad = m["n"] - m["status_counts"].get("ok", 0)
     if bad:
         kinds = ", ".join(f"{k} {v}" for k, v in m["status_counts"].items() if k != "ok" and v)

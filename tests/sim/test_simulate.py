@@ -14,7 +14,7 @@ from lpvjax.cli.main import main
 from lpvjax.errors import ConfigError
 from lpvjax.design.model import QuadrotorParams, rk4_step
 from lpvjax.sim.scenarios import PAPER_REFERENCE, Scenario, load_scenario
-from lpvjax.sim import COMPILE_CACHE, disturbance_sequence, load_result, simulate
+from lpvjax.sim import COMPILE_CACHE, SimOptions, disturbance_sequence, load_result, simulate
 
 SHORT = {"horizon": 4.0, "eval_start": 1.0}
 RANDOM_SHORT = SHORT | {"faults": [{
@@ -266,3 +266,33 @@ def test_cli_reconfigure_needs_thresholds_and_records_the_supervisor(design_dir,
     # a 0.5 m y bias at 25 s: the supervisor isolates y on-line and corrects only that sensor
     assert (tab["online_isolated"] == 1).all() and (tab["online_decided"] >= 25.0).all()
     assert (tab["online_correction_x"] == 0).all() and (tab["online_correction_y"].abs() > 0.2).all()
+
+
+@pytest.mark.parametrize("fmt", ["parquet", "csv"])
+def test_simulate_to_writes_what_save_writes_chunk_by_chunk(default_design, tmp_path, fmt):
+    from lpvjax.evaluate.isolation import decide
+    from lpvjax.sim.driver import simulate_to
+
+    sc = load_scenario("fault-free").replace(horizon=4.0, eval_start=1.0)
+    sc = Scenario.from_dict(sc.to_dict() | {"faults": [{"type": "bias", "sensor": "any", "onset": 2.0,
+                                                         "magnitude": {"uniform": [0.2, 1.0]}}]})
+    opts = SimOptions(n=20, seed=3, chunk=8, traces=2)
+    thr = [0.24, 0.1, 0.25, 0.26]
+    dec = lambda r: decide(r, 0, incidence=default_design.arrays["incidence"], rule="earliest")  # noqa: E731
+    ref = simulate(default_design, sc, opts, thresholds=thr)
+    ref.table = dec(ref)
+    ref.save(tmp_path / "a", fmt)
+    meta = simulate_to(default_design, sc, opts, tmp_path / "b", thresholds=thr, fmt=fmt, decide=dec,
+                       extra_meta={"note": "x"})
+    assert meta["streamed"] and meta["note"] == "x" and meta["chunks_computed"] == 3
+    a, b = load_result(tmp_path / "a"), load_result(tmp_path / "b")
+    pd.testing.assert_frame_equal(a.flat_table(), b.flat_table())
+    for f in a.alarms._fields:
+        np.testing.assert_array_equal(getattr(a.alarms, f), getattr(b.alarms, f))
+    np.testing.assert_array_equal(a.thresholds, b.thresholds)
+    np.testing.assert_array_equal(a.traces["x"], b.traces["x"])
+    assert a.meta["status_counts"] == b.meta["status_counts"] and b.table["detected"].any()
+    # resumed from its chunks: the same files again, nothing recomputed
+    meta2 = simulate_to(default_design, sc, opts, tmp_path / "b", thresholds=thr, fmt=fmt, decide=dec)
+    assert meta2["chunks_resumed"] == 3 and meta2["chunks_computed"] == 0
+    pd.testing.assert_frame_equal(a.flat_table(), load_result(tmp_path / "b").flat_table())
