@@ -276,10 +276,18 @@ def _residual_table(run, sensors, metrics, look, need, varying) -> list[str]:
             j, nj = Counter(int(x) for x in wrong["isolated"]).most_common(1)[0]
             sig = np.array([[c == "1" for c in s] for s in gg[col]], bool)
             share = sig.mean(axis=0)
-            notes.append(f"- {ft} faults on **{sensors[k]}**: {len(wrong)} of {len(gg)} detected flights mis-isolated, "
-                         f"{nj} as **{sensors[j]}**. The quietest residual is {residual_label(int(np.argmin(share)), sensors)} "
-                         f"(in {100 * share.min():.0f} % of the signatures), while {residual_label(k, sensors)}, the one "
-                         f"that should stay quiet, is in {100 * share[k]:.0f} %.")
+            quiet = int(np.argmin(share))
+            head = (f"- {ft} faults on **{sensors[k]}**: {len(wrong)} of {len(gg)} detected flights mis-isolated, "
+                    f"{nj} as **{sensors[j]}**. ")
+            if quiet != k:
+                notes.append(head + f"The quietest residual is {residual_label(quiet, sensors)} (in "
+                             f"{100 * share.min():.0f} % of the alarm sets), while {residual_label(k, sensors)}, the "
+                             f"one that should stay quiet, is in {100 * share[k]:.0f} %.")
+            else:
+                notes.append(head + f"{residual_label(k, sensors)}, the residual that should stay quiet, is the "
+                             f"quietest (in {100 * share[k]:.0f} % of the alarm sets): the alarms point the right "
+                             "way and the mis-isolations are the primary rule's, at magnitudes whose onset jump "
+                             "is close to the fault-free floor (docs/attribution.md).")
     if rows:
         L.append(md_table(pd.DataFrame(rows).fillna("")) + "\n")
     if notes:
