@@ -31,7 +31,8 @@ KEYS = ["fault_type", "fault_sensor", "magnitude", "onset"]
 
 
 def load_run(path: str | Path, window: float = 2.0) -> pd.DataFrame:
-    """The decided table of a run: a sweep folder (its points) or a simulate folder (decided at ``window`` s).
+    """The decided table of a run: a sweep folder (its points) or a simulate folder (its own decisions when
+    ``lpvjax simulate --thresholds`` made them, else decided at column 0 with the peak signature, ``window`` s).
 
     Raises
     ------
@@ -46,6 +47,8 @@ def load_run(path: str | Path, window: float = 2.0) -> pd.DataFrame:
         return pd.concat([pd.read_parquet(f) for f in files], ignore_index=True)
     if (p / "realizations.parquet").exists():
         res = load_result(p)
+        if "isolated" in res.table.columns and res.meta.get("decision_rule"):
+            return res.table   # decided by `lpvjax simulate --thresholds` (its rule and window, in run.json)
         return decide(res, 0, incidence=np.asarray(res.meta["incidence"]), window=window)
     raise ConfigError(f"{p}: neither a sweep folder (points/) nor a simulate folder (realizations.parquet)")
 

@@ -68,3 +68,23 @@ def test_compare_a_design_that_misses_more_does_not_look_faster():
     pa[:3] = True
     r3 = compare_tables(_cell(np.ones(n, bool), np.full(n, 1.0), pa), b).iloc[0]
     assert (r3["n_pairs"], r3["n_excluded"]) == (n - 3, 3)
+
+
+def test_load_run_keeps_the_decisions_of_a_simulate_folder(design_dir, tmp_path):
+    import json
+
+    import pandas as pd
+
+    from lpvjax.evaluate.compare import load_run
+
+    thr = tmp_path / "thr.json"
+    thr.write_text(json.dumps({"thresholds": [0.24, 0.1, 0.25, 0.26], "persistence": 1}))
+    out = tmp_path / "run"
+    args = ["simulate", "--design", str(design_dir), "--scenario", "paper-bias", "--n", "2", "--no-progress",
+            "--out", str(out)]
+    assert main(args + ["--thresholds", str(thr), "--rule", "earliest", "--window", "0.5"]) == 0
+    stored = pd.read_parquet(out / "realizations.parquet")
+    stored["isolated"] = [7, 8]     # marks: only a reader of the stored decisions returns them
+    stored.to_parquet(out / "realizations.parquet", index=False)
+    t = load_run(out, window=2.0)   # its own decisions (earliest rule, 0.5 s), not re-decided at 2 s
+    assert t["isolated"].tolist() == [7, 8]
