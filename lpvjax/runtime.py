@@ -1,4 +1,5 @@
-"""JAX runtime configuration, in one place: 64-bit floats and the number of host (CPU) devices.
+"""JAX runtime configuration, in one place: 64-bit floats, the number of host (CPU) devices and JAX's
+persistent compilation cache.
 
 JAX reads the host device count once, when its backend starts, so :func:`configure` must run before the
 first JAX computation.  The CLI entry point and the test suite's conftest call it; **library users call
@@ -10,10 +11,11 @@ devices).  Nothing in the package changes JAX's configuration at import.
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 import jax
 
-__all__ = ["configure", "host_device_flag", "cpu_cores"]
+__all__ = ["configure", "host_device_flag", "cpu_cores", "default_compile_cache", "enable_compile_cache"]
 
 _FLAG = "--xla_force_host_platform_device_count"
 
@@ -50,3 +52,33 @@ def configure(x64: bool = True, host_devices: int | None = None) -> None:
     else:
         host_device_flag(host_devices)  # read by XLA when the backend starts (first computation), not at import
     jax.config.update("jax_enable_x64", bool(x64))
+
+
+def default_compile_cache() -> Path:
+    """The user's cache folder for compiled simulators: ``$LPVJAX_CACHE_DIR``, else ``$XDG_CACHE_HOME/lpvjax``
+    (``~/.cache/lpvjax``), with ``/jax-compile`` appended."""
+    base = os.environ.get("LPVJAX_CACHE_DIR") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"), "lpvjax")
+    return Path(base) / "jax-compile"
+
+
+def enable_compile_cache(path: str | os.PathLike) -> Path:
+    """Turn on JAX's persistent compilation cache in ``path`` for every compilation from now on.
+
+    The thresholds are lowered to cache every entry (JAX's defaults skip compilations under 1 s and
+    small entries).  The folder is made canonical (``resolve``): JAX's cache keys include the compile
+    options, which name the folder (``jax_persistent_cache_enable_xla_caches``), so ``../x/cache`` and
+    ``/abs/x/cache`` would not share entries.  Effective only before this process's first compilation (JAX initializes its cache
+    once); the CLI and the workers call it before any.
+
+    Returns
+    -------
+    Path
+        The folder (created).
+    """
+    path = Path(path).expanduser().resolve()   # canonical: JAX's cache keys include the folder's name
+    path.mkdir(parents=True, exist_ok=True)
+    jax.config.update("jax_compilation_cache_dir", str(path))
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)  # -1: no size floor
+    return path

@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any, Callable, Iterator, Sequence
 
 from ..errors import ConfigError, LpvjaxError
+from ..runtime import default_compile_cache, enable_compile_cache   # re-exported: the workers' set-up
 
 __all__ = ["ENGINES", "DASK_HINT", "Job", "WorkerSetup", "SerialEngine", "DaskEngine", "make_engine",
            "setup_worker", "enable_compile_cache", "default_compile_cache", "import_dask"]
@@ -61,38 +62,6 @@ class WorkerSetup:
 
     x64: bool = True
     compile_cache: str | None = "auto"
-
-
-def default_compile_cache() -> Path:
-    """The user's cache folder for compiled simulators: ``$LPVJAX_CACHE_DIR``, else ``$XDG_CACHE_HOME/lpvjax``
-    (``~/.cache/lpvjax``), with ``/jax-compile`` appended."""
-    base = os.environ.get("LPVJAX_CACHE_DIR") or os.path.join(
-        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"), "lpvjax")
-    return Path(base) / "jax-compile"
-
-
-def enable_compile_cache(path: str | os.PathLike) -> Path:
-    """Turn on JAX's persistent compilation cache in ``path`` for every compilation from now on.
-
-    The thresholds are lowered to cache every entry (JAX's defaults skip compilations under 1 s and
-    small entries).  The folder is made canonical (``resolve``): JAX's cache keys include the compile
-    options, which name the folder (``jax_persistent_cache_enable_xla_caches``), so ``../x/cache`` and
-    ``/abs/x/cache`` would not share entries.  Effective only before this process's first compilation (JAX initializes its cache
-    once); the CLI and the workers call it before any.
-
-    Returns
-    -------
-    Path
-        The folder (created).
-    """
-    import jax
-
-    path = Path(path).expanduser().resolve()   # canonical: JAX's cache keys include the folder's name
-    path.mkdir(parents=True, exist_ok=True)
-    jax.config.update("jax_compilation_cache_dir", str(path))
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-    jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)  # -1: no size floor
-    return path
 
 
 _SETUP: list[WorkerSetup] = []  # what this process was set up with (at most one entry)
