@@ -15,7 +15,9 @@ from pathlib import Path
 
 import jax
 
-__all__ = ["configure", "host_device_flag", "cpu_cores", "default_compile_cache", "enable_compile_cache"]
+from .errors import ConfigError
+
+__all__ = ["configure", "host_device_flag", "cpu_cores", "resolve_devices", "default_compile_cache", "enable_compile_cache"]
 
 _FLAG = "--xla_force_host_platform_device_count"
 
@@ -82,3 +84,21 @@ def enable_compile_cache(path: str | os.PathLike) -> Path:
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)  # -1: no size floor
     return path
+
+
+def resolve_devices(devices: int | None) -> int:
+    """The number of JAX devices a run shards over: all local devices by default, else ``devices``.
+
+    Raises
+    ------
+    ConfigError
+        When ``devices`` exceeds ``jax.local_device_count()`` (the host device count is fixed when JAX starts:
+        :func:`lpvjax.runtime.configure`).
+    """
+    have = jax.local_device_count()
+    if devices is None:
+        return have
+    if devices > have:
+        raise ConfigError(f"devices = {devices} but JAX has {have} local devices; use devices <= {have} (on CPU, "
+                          f"call lpvjax.runtime.configure(host_devices={devices}) before any JAX computation)")
+    return int(devices)

@@ -119,7 +119,8 @@ def run(args: argparse.Namespace) -> int:
     from ..design.file import resolve_design
     from ..evaluate.tune import load_thresholds  # the one reader of threshold files (also used by sweep, paper)
     from ..sim import DEFAULT_PERSISTENCE, SimOptions, load_scenario
-    from ..sim.driver import run_config_hash, simulate_to
+    from ..sim.driver import run_config_hash
+    from ..sim.stream import simulate_to
 
     say = say_for(args)
     # everything that can be checked without the design, before the design is loaded or synthesized

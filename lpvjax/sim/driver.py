@@ -10,39 +10,37 @@ and reused on a re-run; chunks of another configuration are refused.
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import time
 import warnings
-import zipfile
-import zlib
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
 import jax
 import numpy as np
 import pandas as pd
-import pyarrow as pa   # pandas' Parquet engine (a dependency): its writer appends row groups (simulate_to)
-import pyarrow.parquet as pq
 
 from ..design.directions import fault_directions
 from ..design.lpv import from_design_state, to_design_state
 from ..errors import ConfigError
-from ..io import atomic_path, atomic_savez, atomic_write_json, config_hash, versions
+from ..io import atomic_savez, config_hash, versions
 from ..progress import Progress, ambient
+from ..runtime import resolve_devices
 from .cache import COMPILE_CACHE, CompileCache
+from .chunks import open_store, read_chunk
 from .faults import FAULT_TYPES, NONE, onset_step, to_params
 from .grid import threshold_grid
 from .options import SimOptions
 from .prepare import SimDesign, StepConfig, design_arrays, design_hash, prepare_design
 from .residuals import Alarms, Peaks
-from .results import ALARM_FILE_KEYS, SimResult, TrackingErrors
+from .results import SimResult, TrackingErrors
 from .rng import DISTURBANCE, NOISE, realization_keys
 from .scenarios import Scenario, load_scenario
+from .startup import startup_transient
 from .step import STATUS, Init, RealInputs, Shared
 
-__all__ = ["Plan", "make_plan", "resolve_devices", "simulate_to", "startup_counts", "startup_message", "realization_inputs", "run_chunk", "assemble", "simulate_traces", "simulate",
-           "run_config_hash", "CHUNK_LAYOUT", "ROW_BLOCK", "startup_transient"]
+__all__ = ["Plan", "make_plan", "resolve_devices", "realization_inputs", "run_chunk", "assemble", "simulate_traces",
+           "simulate", "run_config_hash", "CHUNK_LAYOUT", "ROW_BLOCK"]
 
 #: Realizations per device of a compiled batch are a multiple of this: XLA:CPU's matrix products round the last
 #: rows of a batch that is not differently (3 rows vs 16: 3e-14 apart), so padding makes the bits independent of
@@ -212,24 +210,6 @@ def _supervisor_inputs(design, sc: Scenario, thresholds: Any, onset_noise: Any, 
     return fault_directions(design_arrays(design)), mu, sd
 
 
-def resolve_devices(devices: int | None) -> int:
-    """The number of JAX devices a run shards over: all local devices by default, else ``devices``.
-
-    Raises
-    ------
-    ConfigError
-        When ``devices`` exceeds ``jax.local_device_count()`` (the host device count is fixed when JAX starts:
-        :func:`lpvjax.runtime.configure`).
-    """
-    have = jax.local_device_count()
-    if devices is None:
-        return have
-    if devices > have:
-        raise ConfigError(f"devices = {devices} but JAX has {have} local devices; use devices <= {have} (on CPU, "
-                          f"call lpvjax.runtime.configure(host_devices={devices}) before any JAX computation)")
-    return int(devices)
-
-
 def realization_inputs(plan: Plan, start: int, count: int) -> tuple[RealInputs, dict[str, np.ndarray]]:
     """Per-realization inputs of realizations ``start .. start+count-1`` and their drawn parameters."""
     sc, cfg = plan.scenario, plan.cfg
@@ -348,43 +328,6 @@ def assemble(plan: Plan, parts: Sequence[dict[str, np.ndarray]], start: int = 0)
                      tracking=tracking, meta={})
 
 
-#: Share of the pre window called its "start" by the start-up check, and the share of flights whose peak may fall
-#: there before it warns (a stationary residual puts ~5 % of its peaks there).
-STARTUP_BAND, STARTUP_SHARE = 0.05, 0.25
-
-
-def startup_counts(res: SimResult, scenario: Scenario) -> tuple[int, np.ndarray]:
-    """``(fault-free valid flights, per residual how many of them peak in the start band)`` of
-    :func:`startup_transient` (additive over chunks)."""
-    tab = res.table
-    sel = (tab["status"].to_numpy() == "ok") & (tab["fault_sensor"].to_numpy() < 0)
-    end = np.minimum(tab["split"].to_numpy(float)[sel], scenario.horizon)
-    band = scenario.eval_start + STARTUP_BAND * (end - scenario.eval_start)
-    tp = np.asarray(res.peaks.tpeak_pre, float)[sel]
-    return int(sel.sum()), np.sum(tp <= band[:, None], axis=0)
-
-
-def startup_message(n_sel: int, hits: np.ndarray, scenario: Scenario) -> str:
-    """The start-up warning from :func:`startup_counts` (``""`` when there is nothing to say)."""
-    if n_sel < 20:
-        return ""
-    share = np.asarray(hits, float) / n_sel
-    worst = int(np.argmax(share))
-    if share[worst] <= STARTUP_SHARE:
-        return ""
-    return (f"fault-free residual peaks cluster at the start of the evaluation window: {100 * share[worst]:.0f} % "
-            f"of r{worst}'s peaks fall in the first {100 * STARTUP_BAND:g} % of [eval_start = "
-            f"{scenario.eval_start:g} s, split or T] (a stationary residual puts ~{100 * STARTUP_BAND:g} % there); a "
-            "start-up transient leaks into the statistics: start the estimate from the measurements "
-            "(estimate_init = 'measured') or start the evaluation later")
-
-
-def startup_transient(res: SimResult, scenario: Scenario) -> str:
-    """A warning when the fault-free flights' pre-window residual peaks cluster at the start of the evaluation
-    window (a start-up transient leaking into the statistics, paper-notes §21); ``""`` when they do not."""
-    return startup_message(*startup_counts(res, scenario), scenario)
-
-
 def simulate_traces(plan: Plan, count: int, start: int = 0,
                     on_compile: Callable[[float], None] | None = None) -> dict[str, np.ndarray]:
     """Full time series of realizations ``start .. start+count-1`` (for plots; memory ``count x K``).
@@ -411,35 +354,10 @@ def simulate_traces(plan: Plan, count: int, start: int = 0,
     return res
 
 
-def _read_chunk(path: Path, say: Callable[[str], None]) -> dict[str, np.ndarray] | None:
-    """A stored chunk, or ``None`` (after saying so) when the file is damaged: it is then recomputed."""
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            return {k: z[k] for k in z.files}
-    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
-        say(f"warning: {path} is damaged ({type(exc).__name__}); recomputing it")
-        path.unlink(missing_ok=True)
-        return None
-
-
 def run_config_hash(design, scenario: Scenario | str, options: SimOptions, thresholds: Any = None,
                     onset_noise: Any = None) -> str:
     """The configuration hash a run of these inputs records (``run.json`` ``config_hash``), without running it."""
     return config_hash(make_plan(design, scenario, options, thresholds, onset_noise=onset_noise).config())
-
-
-def _open_store(chunk_dir: str | Path, conf: dict, chash: str) -> Path:
-    store = Path(chunk_dir)
-    store.mkdir(parents=True, exist_ok=True)
-    cfile = store / "config.json"
-    if cfile.exists():
-        old = json.loads(cfile.read_text()).get("config_hash")
-        if old != chash:
-            raise ConfigError(f"{store} holds chunks of another configuration (hash {old}, now {chash}); "
-                              "use a fresh --out folder or delete its chunks/")
-    else:
-        atomic_write_json(cfile, {"config_hash": chash, "config": conf})
-    return store
 
 
 def simulate(design, scenario: Scenario | str, options: SimOptions | None = None, *, thresholds: Any = None,
@@ -488,7 +406,7 @@ def simulate(design, scenario: Scenario | str, options: SimOptions | None = None
     n = options.n
     conf = plan.config()
     chash = config_hash(conf)
-    store = _open_store(chunk_dir, conf, chash) if chunk_dir is not None else None
+    store = open_store(chunk_dir, conf, chash) if chunk_dir is not None else None
     amb = ambient()  # a caller's shared bar and log line (lpvjax.progress.reporting), unless given here
     progress = amb.progress if progress is None else progress
     prog = progress if isinstance(progress, Progress) else Progress(n, "realizations", enabled=bool(progress))
@@ -534,7 +452,7 @@ def _chunks(plan: Plan, store: Path | None, prog: Progress, say, compiling, coun
     for ci, a in enumerate(range(0, n, plan.chunk)):
         cnt = min(plan.chunk, n - a)
         path = store / f"chunk_{ci:06d}.npz" if store is not None else None
-        part = _read_chunk(path, say) if path is not None and path.exists() else None
+        part = read_chunk(path, say) if path is not None and path.exists() else None
         if part is not None:
             counts.resumed += 1
             prog.update(cnt, computed=False)
@@ -567,114 +485,3 @@ def _run_meta(plan: Plan, design, chash: str, counts: _ChunkCounts, run_wall: fl
         "chunks_computed": counts.computed, "chunks_resumed": counts.resumed,
     }
 
-
-def simulate_to(design, scenario: Scenario | str, options: SimOptions, out: str | Path, *, thresholds: Any = None,
-                onset_noise: Any = None, progress: bool | Progress | None = None, cache: CompileCache | None = None,
-                log: Callable[[str], None] | None = None, fmt: str = "parquet",
-                decide: Callable[[SimResult], pd.DataFrame] | None = None, extra_meta: dict | None = None) -> dict:
-    """:func:`simulate` straight into a result folder, chunk by chunk: memory stays bounded by the chunk size.
-
-    Writes what :meth:`SimResult.save` writes (``realizations.<fmt>``, ``alarms.npz``, ``traces.npz`` with
-    ``options.traces``, ``run.json`` last), with the same contents and layout (:func:`load_result` reads it
-    back), but never holds more than one chunk's results: finished chunks go to ``out/chunks/`` (resumable, as
-    :func:`simulate` with ``chunk_dir``), then each chunk is assembled, decided (``decide``, a row-wise function
-    of a :class:`SimResult` returning its table, e.g. :func:`lpvjax.evaluate.isolation.decide`) and appended.
-    The chunk files are left for the caller to remove.
-
-    Returns
-    -------
-    dict
-        The run's metadata (``run.json``), with ``extra_meta`` merged in.
-    """
-    if fmt not in ("parquet", "csv"):
-        raise ConfigError(f"format must be parquet or csv, got {fmt!r}")
-    t_wall = time.perf_counter()
-    out = Path(out)
-    plan = make_plan(design, scenario, options, thresholds, cache, onset_noise)
-    conf = plan.config()
-    chash = config_hash(conf)
-    store = _open_store(out / "chunks", conf, chash)
-    amb = ambient()
-    progress = amb.progress if progress is None else progress
-    prog = progress if isinstance(progress, Progress) else Progress(plan.n, "realizations", enabled=bool(progress))
-    say = prog.wrap(log or amb.log or prog.write)
-
-    def compiling(estimate: float) -> None:
-        say(f"compiling (one-time, ~{estimate:.0f} s)...")
-
-    counts = _ChunkCounts()
-    t_run = time.perf_counter()
-    paths = list(_chunks(plan, store, prog, say, compiling, counts, keep=False))
-    run_wall = time.perf_counter() - t_run
-    if not isinstance(progress, Progress):
-        prog.close()
-
-    def chunk_results():
-        for start, path in paths:
-            with np.load(path) as z:
-                part = {k: z[k] for k in z.files}
-            res = assemble(plan, [part], start)
-            res.meta = {"tracked": plan.info["tracked"], "sensors": plan.info["sensors"],
-                        "incidence": np.asarray(design_arrays(design)["incidence"]).tolist(),
-                        "eval_start": plan.scenario.eval_start, "horizon": plan.scenario.horizon}
-            if decide is not None:
-                res.table = decide(res)
-            yield res
-
-    (out / "run.json").unlink(missing_ok=True)   # the mark of a complete result: removed first, written last
-    (out / f"realizations.{'csv' if fmt == 'parquet' else 'parquet'}").unlink(missing_ok=True)
-    status = {s_: 0 for s_ in STATUS}
-    n_free, hits = 0, 0
-    with atomic_path(out / f"realizations.{fmt}") as tmp:
-        writer = None
-        for res in chunk_results():
-            flat = res.flat_table()
-            for s_ in STATUS:
-                status[s_] += int((res.table["status"] == s_).sum())
-            nf, h = startup_counts(res, plan.scenario)
-            n_free, hits = n_free + nf, hits + h
-            if fmt == "csv":
-                flat.to_csv(tmp, mode="a", header=writer is None, index=False)
-                writer = True
-            else:
-                table = pa.Table.from_pandas(flat, preserve_index=False,
-                                             schema=None if writer is None else writer.schema)
-                writer = writer or pq.ParquetWriter(tmp, table.schema)
-                writer.write_table(table)
-        if fmt == "parquet" and writer is not None:
-            writer.close()
-    # alarms.npz: one pass over the chunks per array, each written into the archive as it is read
-    with atomic_path(out / "alarms.npz") as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_STORED, allowZip64=True) as zf:
-        with zf.open("thresholds.npy", "w", force_zip64=True) as f:
-            np.lib.format.write_array(f, np.asarray(plan.thresholds))
-        shape = (plan.n, plan.cfg.p, plan.cfg.J)
-        for field, key in ALARM_FILE_KEYS.items():
-            with zf.open(f"{key}.npy", "w", force_zip64=True) as f:
-                np.lib.format.write_array_header_2_0(f, {"descr": np.lib.format.dtype_to_descr(np.dtype(float)),
-                                                         "fortran_order": False, "shape": shape})
-                for arr in _alarm_chunks(paths, field):
-                    f.write(np.ascontiguousarray(arr, dtype=float).tobytes())
-    meta = _run_meta(plan, design, chash, counts, run_wall, status)
-    bad = plan.n - status["ok"]
-    if bad:
-        meta["warning"] = f"{bad} realizations not ok (diverged/nonfinite): flagged in 'status'"
-    startup = startup_message(n_free, np.asarray(hits), plan.scenario)
-    if startup:
-        meta["startup_warning"] = startup
-        warnings.warn(startup, RuntimeWarning, stacklevel=2)
-    if options.traces:
-        atomic_savez(out / "traces.npz", **simulate_traces(plan, min(options.traces, plan.n), on_compile=compiling))
-    else:
-        (out / "traces.npz").unlink(missing_ok=True)
-    meta["streamed"] = True
-    meta.update(extra_meta or {})
-    meta["wall_s"] = time.perf_counter() - t_wall
-    atomic_write_json(out / "run.json", meta)
-    return meta
-
-
-def _alarm_chunks(paths, field: str):
-    """The ``(count, p, J)`` alarm array ``field`` of every chunk file, in order (as :func:`assemble` makes it)."""
-    for _, path in paths:
-        with np.load(path) as z:
-            yield np.asarray(z[f"alarms_{field}"], float)

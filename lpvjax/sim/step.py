@@ -182,7 +182,8 @@ def step(cfg: StepConfig, D: SimDesign, state: State, inp: StepInputs) -> tuple[
     if cfg.reconfigure != "off":   # on-line supervisor (lpvjax.sim.supervisor): hold, isolate, reconfigure
         n = cfg.n
         xhat = s[:n] + y @ D.T2t
-        xbank = (jnp.concatenate([s, y]) @ D.Mb).reshape(p, n)
+        # every member's full-state estimate: needed only to switch to one (bank), not to accommodate
+        xbank = (jnp.concatenate([s, y]) @ D.Mb).reshape(p, n) if cfg.reconfigure == "bank" else None
         _, pr = persistent_values(state.acc.rbuf, r, k)
         sup, decided = supervise(sup, pr, r, k, t, k >= shared.k_start, shared.sup_c, shared.k_early,
                                  shared.sup_dir, shared.sup_mu, shared.sup_sd,

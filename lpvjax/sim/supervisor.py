@@ -142,8 +142,10 @@ def nominal_loop(sup: Supervisor, decided):
 
 def feedback_estimate(sup: Supervisor, xhat, xbank, Pv, nominal):
     """The estimate the controller reads: ``x_hat`` (``nominal``), ``x_dr`` (mode 1, and mode 3 at the sample
-    of the decision) or ``x_bank_j + Pv_j x_dr`` (mode 2, member ``j = iso``); ``xbank (p, n)``,
-    ``Pv (p, n, n)``."""
+    of the decision) or ``x_bank_j + Pv_j x_dr`` (mode 2, member ``j = iso``); ``xbank (p, n)`` (``None``
+    when the loop never switches to a member), ``Pv (p, n, n)``."""
+    if xbank is None:   # no bank member to switch to (accommodation): modes 0, 1 and 3 only
+        return jnp.where(nominal, xhat, sup.xdr)
     j = jnp.maximum(sup.iso, 0)
     recon = xbank[j] + Pv[j] @ sup.xdr
     return jnp.where(nominal, xhat, jnp.where(sup.mode == 2, recon, sup.xdr))

@@ -1,0 +1,52 @@
+"""The start-up check of a run: do the fault-free residual peaks cluster at the start of the evaluation window?
+
+A start-up transient (the paper's x_hat(0), paper-notes §21) that leaks into the evaluation window puts the
+fault-free flights' pre-window peaks at its start; the counts are additive over chunks, so a run written chunk by
+chunk (:mod:`lpvjax.sim.stream`) checks the same flights as one held in memory.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .results import SimResult
+from .scenarios import Scenario
+
+__all__ = ["STARTUP_BAND", "STARTUP_SHARE", "startup_counts", "startup_message", "startup_transient"]
+
+
+#: Share of the pre window called its "start" by the start-up check, and the share of flights whose peak may fall
+#: there before it warns (a stationary residual puts ~5 % of its peaks there).
+STARTUP_BAND, STARTUP_SHARE = 0.05, 0.25
+
+
+def startup_counts(res: SimResult, scenario: Scenario) -> tuple[int, np.ndarray]:
+    """``(fault-free valid flights, per residual how many of them peak in the start band)`` of
+    :func:`startup_transient` (additive over chunks)."""
+    tab = res.table
+    sel = (tab["status"].to_numpy() == "ok") & (tab["fault_sensor"].to_numpy() < 0)
+    end = np.minimum(tab["split"].to_numpy(float)[sel], scenario.horizon)
+    band = scenario.eval_start + STARTUP_BAND * (end - scenario.eval_start)
+    tp = np.asarray(res.peaks.tpeak_pre, float)[sel]
+    return int(sel.sum()), np.sum(tp <= band[:, None], axis=0)
+
+
+def startup_message(n_sel: int, hits: np.ndarray, scenario: Scenario) -> str:
+    """The start-up warning from :func:`startup_counts` (``""`` when there is nothing to say)."""
+    if n_sel < 20:
+        return ""
+    share = np.asarray(hits, float) / n_sel
+    worst = int(np.argmax(share))
+    if share[worst] <= STARTUP_SHARE:
+        return ""
+    return (f"fault-free residual peaks cluster at the start of the evaluation window: {100 * share[worst]:.0f} % "
+            f"of r{worst}'s peaks fall in the first {100 * STARTUP_BAND:g} % of [eval_start = "
+            f"{scenario.eval_start:g} s, split or T] (a stationary residual puts ~{100 * STARTUP_BAND:g} % there); a "
+            "start-up transient leaks into the statistics: start the estimate from the measurements "
+            "(estimate_init = 'measured') or start the evaluation later")
+
+
+def startup_transient(res: SimResult, scenario: Scenario) -> str:
+    """A warning when the fault-free flights' pre-window residual peaks cluster at the start of the evaluation
+    window (a start-up transient leaking into the statistics, paper-notes §21); ``""`` when they do not."""
+    return startup_message(*startup_counts(res, scenario), scenario)

@@ -1,0 +1,146 @@
+"""A simulation written straight into its result folder, chunk by chunk (memory bounded by the chunk size).
+
+:func:`simulate_to` runs the chunks of :mod:`lpvjax.sim.driver` (resumable, as :func:`~lpvjax.sim.driver.simulate`
+with ``chunk_dir``) and then appends each chunk's rows and alarm arrays to the files :meth:`SimResult.save`
+writes, so ``lpvjax simulate`` can run 10^6 flights in well under a gigabyte.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+import zipfile
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa   # pandas' Parquet engine (a dependency): its writer appends row groups
+import pyarrow.parquet as pq
+
+from ..errors import ConfigError
+from ..io import atomic_path, atomic_savez, atomic_write_json, config_hash
+from ..progress import Progress, ambient
+from .cache import CompileCache
+from .chunks import open_store
+from .driver import _ChunkCounts, _chunks, _run_meta, assemble, make_plan, simulate_traces
+from .startup import startup_counts, startup_message
+from .options import SimOptions
+from .prepare import design_arrays
+from .results import ALARM_FILE_KEYS, SimResult
+from .scenarios import Scenario
+from .step import STATUS
+
+__all__ = ["simulate_to"]
+
+
+def simulate_to(design, scenario: Scenario | str, options: SimOptions, out: str | Path, *, thresholds: Any = None,
+                onset_noise: Any = None, progress: bool | Progress | None = None, cache: CompileCache | None = None,
+                log: Callable[[str], None] | None = None, fmt: str = "parquet",
+                decide: Callable[[SimResult], pd.DataFrame] | None = None, extra_meta: dict | None = None) -> dict:
+    """:func:`simulate` straight into a result folder, chunk by chunk: memory stays bounded by the chunk size.
+
+    Writes what :meth:`SimResult.save` writes (``realizations.<fmt>``, ``alarms.npz``, ``traces.npz`` with
+    ``options.traces``, ``run.json`` last), with the same contents and layout (:func:`load_result` reads it
+    back), but never holds more than one chunk's results: finished chunks go to ``out/chunks/`` (resumable, as
+    :func:`simulate` with ``chunk_dir``), then each chunk is assembled, decided (``decide``, a row-wise function
+    of a :class:`SimResult` returning its table, e.g. :func:`lpvjax.evaluate.isolation.decide`) and appended.
+    The chunk files are left for the caller to remove.
+
+    Returns
+    -------
+    dict
+        The run's metadata (``run.json``), with ``extra_meta`` merged in.
+    """
+    if fmt not in ("parquet", "csv"):
+        raise ConfigError(f"format must be parquet or csv, got {fmt!r}")
+    t_wall = time.perf_counter()
+    out = Path(out)
+    plan = make_plan(design, scenario, options, thresholds, cache, onset_noise)
+    conf = plan.config()
+    chash = config_hash(conf)
+    store = open_store(out / "chunks", conf, chash)
+    amb = ambient()
+    progress = amb.progress if progress is None else progress
+    prog = progress if isinstance(progress, Progress) else Progress(plan.n, "realizations", enabled=bool(progress))
+    say = prog.wrap(log or amb.log or prog.write)
+
+    def compiling(estimate: float) -> None:
+        say(f"compiling (one-time, ~{estimate:.0f} s)...")
+
+    counts = _ChunkCounts()
+    t_run = time.perf_counter()
+    paths = list(_chunks(plan, store, prog, say, compiling, counts, keep=False))
+    run_wall = time.perf_counter() - t_run
+    if not isinstance(progress, Progress):
+        prog.close()
+
+    def chunk_results():
+        for start, path in paths:
+            with np.load(path) as z:
+                part = {k: z[k] for k in z.files}
+            res = assemble(plan, [part], start)
+            res.meta = {"tracked": plan.info["tracked"], "sensors": plan.info["sensors"],
+                        "incidence": np.asarray(design_arrays(design)["incidence"]).tolist(),
+                        "eval_start": plan.scenario.eval_start, "horizon": plan.scenario.horizon}
+            if decide is not None:
+                res.table = decide(res)
+            yield res
+
+    (out / "run.json").unlink(missing_ok=True)   # the mark of a complete result: removed first, written last
+    (out / f"realizations.{'csv' if fmt == 'parquet' else 'parquet'}").unlink(missing_ok=True)
+    status = {s_: 0 for s_ in STATUS}
+    n_free, hits = 0, 0
+    with atomic_path(out / f"realizations.{fmt}") as tmp:
+        writer = None
+        for res in chunk_results():
+            flat = res.flat_table()
+            for s_ in STATUS:
+                status[s_] += int((res.table["status"] == s_).sum())
+            nf, h = startup_counts(res, plan.scenario)
+            n_free, hits = n_free + nf, hits + h
+            if fmt == "csv":
+                flat.to_csv(tmp, mode="a", header=writer is None, index=False)
+                writer = True
+            else:
+                table = pa.Table.from_pandas(flat, preserve_index=False,
+                                             schema=None if writer is None else writer.schema)
+                writer = writer or pq.ParquetWriter(tmp, table.schema)
+                writer.write_table(table)
+        if fmt == "parquet" and writer is not None:
+            writer.close()
+    # alarms.npz: one pass over the chunks per array, each written into the archive as it is read
+    with atomic_path(out / "alarms.npz") as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_STORED, allowZip64=True) as zf:
+        with zf.open("thresholds.npy", "w", force_zip64=True) as f:
+            np.lib.format.write_array(f, np.asarray(plan.thresholds))
+        shape = (plan.n, plan.cfg.p, plan.cfg.J)
+        for field, key in ALARM_FILE_KEYS.items():
+            with zf.open(f"{key}.npy", "w", force_zip64=True) as f:
+                np.lib.format.write_array_header_2_0(f, {"descr": np.lib.format.dtype_to_descr(np.dtype(float)),
+                                                         "fortran_order": False, "shape": shape})
+                for arr in _alarm_chunks(paths, field):
+                    f.write(np.ascontiguousarray(arr, dtype=float).tobytes())
+    meta = _run_meta(plan, design, chash, counts, run_wall, status)
+    bad = plan.n - status["ok"]
+    if bad:
+        meta["warning"] = f"{bad} realizations not ok (diverged/nonfinite): flagged in 'status'"
+    startup = startup_message(n_free, np.asarray(hits), plan.scenario)
+    if startup:
+        meta["startup_warning"] = startup
+        warnings.warn(startup, RuntimeWarning, stacklevel=2)
+    if options.traces:
+        atomic_savez(out / "traces.npz", **simulate_traces(plan, min(options.traces, plan.n), on_compile=compiling))
+    else:
+        (out / "traces.npz").unlink(missing_ok=True)
+    meta["streamed"] = True
+    meta.update(extra_meta or {})
+    meta["wall_s"] = time.perf_counter() - t_wall
+    atomic_write_json(out / "run.json", meta)
+    return meta
+
+
+def _alarm_chunks(paths, field: str):
+    """The ``(count, p, J)`` alarm array ``field`` of every chunk file, in order (as :func:`assemble` makes it)."""
+    for _, path in paths:
+        with np.load(path) as z:
+            yield np.asarray(z[f"alarms_{field}"], float)
