@@ -27,10 +27,10 @@ from . import plots
 from .mdf import minimum_detectable
 from .plots import fmt_magnitude, magnitude_unit, sensor_unit
 from .points import CELL_KEYS, SWEEP_DTYPE
-from .tolerance import reconfiguring, tolerance_table
 from .report_common import MDF_BY, VARIANT, _norm, _select, _variants, _vlabel, _window_end, md_table, min_valid
 from .report_text import _report_md
 from .roc import roc_tables, same_value
+from .tolerance import reconfiguring, tolerance_table
 
 __all__ = ["write_sweep_outputs", "md_table", "min_valid"]
 
