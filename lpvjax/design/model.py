@@ -72,14 +72,15 @@ def dynamics(x, u, params: QuadrotorParams = QuadrotorParams()):
     ])
 
 
-def rk4_step(x, u, dt, params: QuadrotorParams = QuadrotorParams(), extra=None):
-    """One classical Runge-Kutta step of ``dx/dt = dynamics(x, u) + extra``.
+def rk4_step(x, u, dt, params: QuadrotorParams = QuadrotorParams(), extra=None, rhs=dynamics):
+    """One classical Runge-Kutta step of ``dx/dt = rhs(x, u, params) + extra``.
 
     ``u`` and ``extra`` (an additive constant, e.g. ``R d``) are held over
-    the step (zero-order hold, as a digital controller applies them).
+    the step (zero-order hold, as a digital controller applies them).  ``rhs`` defaults to Eq. 3
+    (:func:`dynamics`); the simulator passes its realization's plant (:mod:`lpvjax.sim.plant`).
     """
     def f(z):
-        dz = dynamics(z, u, params)
+        dz = rhs(z, u, params)
         return dz if extra is None else dz + extra
 
     k1 = f(x)

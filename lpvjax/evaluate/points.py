@@ -20,7 +20,7 @@ __all__ = ["Point", "Runner", "CELL_KEYS", "simulate_point", "fault_free", "faul
 
 #: Columns that identify a sweep cell.
 CELL_KEYS = ["design", "fault_type", "fault_sensor", "magnitude", "onset", "persistence", "disturbance",
-             "threshold_scale", "variant"]
+             "threshold_scale", "variant", "detector"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -29,7 +29,8 @@ class Point:
 
     A fault-free point with a finite ``onset`` is a *twin*: its flights are split at ``onset`` (the
     scenario's ``split_at``) so that they are scored over the same post-onset window as the faulty
-    points with that onset.
+    points with that onset.  ``detector`` is the detection statistic (:mod:`lpvjax.sim.detectors`): the
+    GOS residuals, or a baseline scored on the same flights.
     """
 
     design: str = "default"
@@ -41,6 +42,7 @@ class Point:
     disturbance: float | None = None
     threshold_scale: float = 1.0
     variant: str = "default"
+    detector: str = "gos"
 
     def key(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
@@ -65,14 +67,16 @@ def fault_free_twin(p: Point) -> Point:
 
 
 class Runner(Protocol):
-    """Runs one point; ``onset_noise`` is passed (as a keyword) only to points whose scenario reconfigures."""
+    """Runs one point; ``onset_noise`` is passed (as a keyword) only to points whose scenario reconfigures,
+    ``calibration`` only to points of a baseline detector."""
 
     def __call__(self, design: Any, point: Point, n: int, seed: int, thresholds: np.ndarray,
                  scenario: dict, **kw: Any) -> SimResult: ...
 
 
 def simulate_point(design: Any, point: Point, n: int, seed: int, thresholds: np.ndarray,
-                   scenario: dict | None = None, onset_noise: tuple | None = None) -> SimResult:
+                   scenario: dict | None = None, onset_noise: tuple | None = None,
+                   calibration: dict | None = None) -> SimResult:
     """Run ``n`` realizations of ``point`` with the real simulator.
 
     Parameters
@@ -87,10 +91,12 @@ def simulate_point(design: Any, point: Point, n: int, seed: int, thresholds: np.
     onset_noise : (mean, std), optional
         Fault-free onset statistics of the tuned thresholds, for the on-line supervisor of a scenario
         that reconfigures (``reconfigure``; column 0 of ``thresholds`` is its operating point).
+    calibration : dict, optional
+        A baseline detector's calibration (:func:`lpvjax.sim.detectors.calibrate`).
     """
     scen = point_scenario(point, scenario)
-    return simulate(design, scen, SimOptions(n=n, seed=seed, persistence=int(point.persistence), dtype=SWEEP_DTYPE),
-                    thresholds=thresholds, onset_noise=onset_noise)
+    opts = SimOptions(n=n, seed=seed, persistence=int(point.persistence), dtype=SWEEP_DTYPE, detector=point.detector)
+    return simulate(design, scen, opts, thresholds=thresholds, onset_noise=onset_noise, calibration=calibration)
 
 
 def point_scenario(point: Point, scenario: dict | None = None) -> Scenario:

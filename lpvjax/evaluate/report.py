@@ -13,6 +13,7 @@ add up to the cells; mis-isolations have their own column and the residuals that
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 from typing import Any, Sequence
@@ -27,6 +28,7 @@ from . import plots
 from .mdf import minimum_detectable
 from .plots import fmt_magnitude, magnitude_unit, sensor_unit
 from .points import CELL_KEYS, SWEEP_DTYPE
+from .report_baselines import baselines_section
 from .report_common import MDF_BY, VARIANT, _norm, _select, _variants, _vlabel, _window_end, md_table, min_valid
 from .report_text import _report_md
 from .roc import roc_tables, same_value
@@ -94,6 +96,15 @@ def _write_outputs(run: Any, sensors: Sequence[str], out: Path) -> list[Path]:
                       spec.level, spec.method, min_n=need)
     atomic_write_table(out / "claims.csv", claims)
     files += [out / f for f in ("results.parquet", "summary.csv", "confusion.csv", "mdf.csv", "claims.csv")]
+    # the tables above hold every detector; the figures and the report's sections describe the GOS, and the
+    # baseline detectors are compared with it in a section of their own (lpvjax.evaluate.baselines)
+    extra = baselines_section(run, sensors, spec, mdf)
+    if "detector" in decided and (decided["detector"] != "gos").any():
+        gos = lambda t: t[t["detector"] == "gos"] if "detector" in t else t  # noqa: E731
+        decided, metrics, mdf, claims, aucs, conf = (gos(t) for t in (decided, metrics, mdf, claims, aucs, conf))
+        curves = gos(curves) if len(curves) else curves
+        run = dataclasses.replace(run, decided=decided, metrics=metrics,
+                                  thresholds={k: v for k, v in run.thresholds.items() if v.get("detector", "gos") == "gos"})
 
     variants = _variants(metrics)
     varying = [k for k in VARIANT if len({str(v[k]) for v in variants}) > 1]
@@ -150,7 +161,7 @@ def _write_outputs(run: Any, sensors: Sequence[str], out: Path) -> list[Path]:
                      f"{need} valid flights left out (their flights diverged){vnote}", "figures/tracking.png"))
 
     figs += _tolerance_figure(run, sensors, figdir, files)
-    text = _report_md(run, sensors, metrics, mdf, claims, aucs, figs)
+    text = _report_md(run, sensors, metrics, mdf, claims, aucs, figs, extra)
     atomic_write_text(out / "report.md", text)
     files.append(out / "report.md")
     return files

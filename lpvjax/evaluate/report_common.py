@@ -20,7 +20,7 @@ VARIANT = ["design", "onset", "persistence", "disturbance", "threshold_scale", "
 
 
 MDF_BY = ["design", "fault_type", "fault_sensor", "onset", "persistence", "disturbance", "threshold_scale",
-          "variant"]
+          "variant", "detector"]
 
 
 def md_table(df: pd.DataFrame, floatfmt: str = ".3g") -> str:

@@ -57,7 +57,7 @@ def _decided_instead(d: pd.DataFrame, sensors) -> str:
     return ", ".join(f"{sensors[k]} {n}" for k, n in c.most_common()) or "–"
 
 
-def _report_md(run, sensors, metrics, mdf, claims, aucs, figs) -> str:
+def _report_md(run, sensors, metrics, mdf, claims, aucs, figs, extra: list[str] | None = None) -> str:
     spec = run.spec
     need = min_valid(spec)
     look = _lookup(pd.concat([metrics, aucs], ignore_index=True) if len(aucs) else metrics)
@@ -127,6 +127,7 @@ def _report_md(run, sensors, metrics, mdf, claims, aucs, figs) -> str:
     L += attribution_section(run, sensors, spec)
     L += tolerance_section(run, sensors, spec)
     L += rules_section(run, sensors, spec)
+    L += extra or []
     L += _detection_tables(run, sensors, metrics, look, need, varying)
     L += _isolation_tables(run, sensors, metrics, look, need, varying)
     L += _false_alarm_table(run, sensors, metrics, look)

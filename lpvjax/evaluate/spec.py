@@ -19,6 +19,7 @@ from typing import Any, Sequence
 from ..checks import check_int, sensor_index
 from ..errors import ConfigError
 from ..sim import DEFAULT_SCALES, FAULT_TYPES
+from ..sim.detectors import DETECTORS
 from .points import Point, fault_free_twin
 from .rules import RULES
 from .thresholds import CORRECTIONS
@@ -26,7 +27,7 @@ from .thresholds import CORRECTIONS
 __all__ = ["SweepSpec", "load_spec", "parse_spec", "default_spec", "expand", "POINT_LAYOUT", "DEFAULT_SPEC_TEXT"]
 
 #: Bump when the per-point table layout changes (invalidates stored points).
-POINT_LAYOUT = 3
+POINT_LAYOUT = 4
 
 _NUM = (int, float)
 
@@ -66,11 +67,13 @@ SCHEMA: dict[str, dict[str, str]] = {
                    "tune_seed": "int", "validate_n": "int", "scales": "nums"},
     "scenario": {"horizon": "num", "dt": "num", "eval_start": "num", "state_feedback": "str", "description": "str",
                  "input_rotation": "str", "estimate_init": "str", "integrator_init": "str", "reconfigure": "str",
-                 "disturbance": "table", "reference": "table", "initial": "table", "saturation": "table"},
+                 "disturbance": "table", "reference": "table", "initial": "table", "saturation": "table",
+                 "plant": "table"},
     "variants": {},   # name -> table of scenario keys (loop variants, e.g. for an attribution study)
     "fault": {"frequency": "num", "duty": "num", "duration": "num"},
     "grid": {"magnitude": "nums", "fault_type": "strs", "sensor": "sensors", "onset": "nums",
-             "persistence": "ints", "disturbance": "nums", "threshold_scale": "nums", "variant": "strs"},
+             "persistence": "ints", "disturbance": "nums", "threshold_scale": "nums", "variant": "strs",
+             "detector": "strs"},
 }
 
 
@@ -271,6 +274,13 @@ def parse_spec(data: dict, text: str = "", source: str = "<spec>") -> SweepSpec:
         if bad:
             raise err("grid", "fault_type", f"unknown fault type {bad[0]!r}; choose from "
                       f"{', '.join(t for t in FAULT_TYPES if t != 'none')}")
+    if "detector" in gr:
+        bad = [t for t in gr["detector"] if t not in DETECTORS]
+        if bad:
+            raise err("grid", "detector", f"unknown detector {bad[0]!r}; choose from {', '.join(DETECTORS)}")
+        if "gos" not in gr["detector"]:
+            raise err("grid", "detector", "the baselines are calibrated on the GOS tuning flights and compared "
+                      "with the GOS: include \"gos\"")
     onset = sc.get("eval_start", 10.0)
     if "onset" in gr:
         hz = sc.get("horizon", 60.0)
@@ -351,8 +361,11 @@ def expand(spec: SweepSpec, sensors: Sequence[str], design_names: Sequence[str])
         disturbance=[float(d) for d in g["disturbance"]] if "disturbance" in g else [None],
         threshold_scale=[float(s) for s in g.get("threshold_scale", [1.0])],
         variant=list(g.get("variant", ["default"])),
+        detector=list(g.get("detector", ["gos"])),
     )
     pts = [Point(**dict(zip(axes, combo))) for combo in itertools.product(*axes.values())]
+    # a baseline detector is not run in a loop that reconfigures (the supervisor isolates with the GOS residuals)
+    pts = [p for p in pts if p.detector == "gos" or spec.variant_scenario(p.variant).get("reconfigure", "off") == "off"]
     free = []
     for p in pts:
         f = fault_free_twin(p)

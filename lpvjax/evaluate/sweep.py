@@ -94,11 +94,16 @@ def _supervisor_inputs(scen: dict, thresholds: dict, spec: SweepSpec) -> dict:
 
 def _point_table(res: Any, point: Point, design: Any, thr: np.ndarray, spec: SweepSpec, phash: str,
                  rule_inputs: dict) -> pd.DataFrame:
-    inc = design.arrays["incidence"]
-    dec = decide(res, 0, incidence=inc, window=spec.window, after_end=spec.after_end, rule=spec.rules[0],
-                 **rule_inputs)
+    gos = point.detector == "gos"
+    # a baseline detector is scored for detection only: its statistics have no fault directions (isolation rules)
+    # and every one of them counts as responding to every sensor's fault (an all-ones incidence)
+    inc = np.asarray(design.arrays["incidence"]) if gos else np.ones_like(np.asarray(design.arrays["incidence"]))
+    rule0 = spec.rules[0] if gos else "earliest"
+    dec = decide(res, 0, incidence=inc, window=spec.window, after_end=spec.after_end, rule=rule0,
+                 **(rule_inputs if gos else {}))
     d = pd.concat([res.flat_table(), dec.drop(columns=res.table.columns)], axis=1)
-    for rule in spec.rules[1:]:   # the same flights decided by the other rules (compared pairwise in the report)
+    d = d.drop(columns=[c for c in d.columns if c.startswith("cal_")])   # tuning-only moments
+    for rule in (spec.rules[1:] if gos else []):   # the same flights decided by the other rules (compared pairwise)
         d[f"isolated_{rule}"] = decide(res, 0, incidence=inc, window=spec.window, after_end=spec.after_end, rule=rule,
                                        **rule_inputs)["isolated"].to_numpy()
     s_pre, s_post = scores(res, thr[:, 0])
@@ -155,9 +160,21 @@ def compute_point(design: Any, point: Point, spec: SweepSpec, thr: np.ndarray, s
     return tab, float((getattr(res, "meta", None) or {}).get("compile_s") or 0.0)
 
 
+def _calibration_inputs(detector: str, gos_thresholds: dict | None) -> dict:
+    """The runner keywords of a baseline detector's points: its calibration, from the GOS tuning flights."""
+    if detector == "gos":
+        return {}
+    cal = (gos_thresholds or {}).get("detector_calibration")
+    if not cal:
+        raise ConfigError(f"detector {detector!r} needs the calibration that the GOS threshold tuning records "
+                          "(detector_calibration); a thresholds file without it (e.g. an older one): re-tune")
+    return {"calibration": {k: cal[k] for k in ("r_mean", "r_std", "innov_rms")}}
+
+
 def _thresholds_for(spec: SweepSpec, design: Any, dname: str, persistence: int, out: Path, runner, log,
-                    scenario: dict, progress: bool = False) -> dict:
-    if spec.threshold_file is not None:
+                    scenario: dict, progress: bool = False, detector: str = "gos",
+                    calibration: dict | None = None) -> dict:
+    if spec.threshold_file is not None and detector == "gos":
         return load_thresholds(spec.threshold_file, design)
     scenario = tuning_scenario(scenario)   # a reconfiguring variant shares the thresholds of its loop without
     p = int(np.asarray(design.arrays["incidence"]).shape[0])
@@ -168,15 +185,18 @@ def _thresholds_for(spec: SweepSpec, design: Any, dname: str, persistence: int, 
            "validate_n": spec.validate_n, "scenario": scenario, "design": getattr(design, "hash", dname)}
     if spec.confidence is not None:  # absent otherwise: the cache paths of earlier sweeps stay valid
         cfg["confidence"] = spec.confidence
+    if detector != "gos":
+        cfg["detector"], cfg["calibration"] = detector, calibration
     path = out / "thresholds" / f"{config_hash(cfg)}.json"
     if path.exists():
         return load_thresholds(path, design)
     mode = "" if spec.confidence is None else f", {100 * spec.confidence:g} % confidence"
-    log(f"tune: {dname}, persistence {persistence}: {n} fault-free flights for FAR {spec.far:g} "
+    what = "" if detector == "gos" else f", detector {detector}"
+    log(f"tune: {dname}, persistence {persistence}{what}: {n} fault-free flights for FAR {spec.far:g} "
         f"({spec.correction}{mode})")
     payload = tune(design, n, tseed, spec.far, persistence, spec.correction, validate_n=spec.validate_n,
                    validate_seed=tseed + 1, scenario=scenario, level=spec.level, confidence=spec.confidence,
-                   runner=runner, log=log, progress=progress)
+                   runner=runner, log=log, progress=progress, detector=detector, det_calibration=calibration)
     atomic_write_json(path, payload)
     return load_thresholds(path, design)
 
@@ -244,15 +264,25 @@ def run_sweep(
         p0 = int(np.asarray(d0.arrays["incidence"]).shape[0])
         dummy = threshold_grid(p0, np.ones(p0), scales=spec.scales, threshold_scale=pt0.threshold_scale)
         eng.warm(run, (eng.share(d0), pt0, spec.n, spec.seed, dummy, tuning_scenario(spec.variant_scenario(pt0.variant))))
-    thr_cache: dict[tuple[str, int, str], dict] = {}
-    rule_cache: dict[tuple[str, int, str], dict] = {}
+    thr_cache: dict[tuple[str, int, str, str], dict] = {}
+    rule_cache: dict[tuple[str, int, str, str], dict] = {}
+    cal_cache: dict[tuple[str, int, str, str], dict] = {}
+
+    def thresholds_of(pt: Point, detector: str) -> None:
+        key = (pt.design, pt.persistence, pt.variant, detector)
+        if key in thr_cache:
+            return
+        if detector != "gos":   # calibrated on the GOS tuning flights of the same loop
+            thresholds_of(pt, "gos")
+        cal_cache[key] = _calibration_inputs(detector, thr_cache.get(key[:3] + ("gos",)))
+        d = designs[pt.design]
+        thr_cache[key] = _thresholds_for(spec, d, pt.design, pt.persistence, out, run, say,
+                                         spec.variant_scenario(pt.variant), progress, detector,
+                                         cal_cache[key].get("calibration"))
+        rule_cache[key] = _rule_inputs(d, thr_cache[key], spec) if detector == "gos" else {}
+
     for pt in points:  # thresholds first (a bar over their flights), then a bar over the points
-        key = (pt.design, pt.persistence, pt.variant)
-        if key not in thr_cache:   # every loop variant gets its own thresholds (its own fault-free floor)
-            d = designs[pt.design]
-            thr_cache[key] = _thresholds_for(spec, d, pt.design, pt.persistence, out, run, say,
-                                             spec.variant_scenario(pt.variant), progress)
-            rule_cache[key] = _rule_inputs(d, thr_cache[key], spec)   # before any point is simulated
+        thresholds_of(pt, pt.detector)   # every loop variant and detector gets its own (its own fault-free floor)
     prog = Progress(len(points), "points", enabled=progress)
     tables: dict[int, pd.DataFrame] = {}
     ran = skipped = 0
@@ -260,7 +290,7 @@ def run_sweep(
     same: dict[str, list[int]] = {}   # a point hash already pending -> the other grid indices it fills
     for i, pt in enumerate(points):
         design = designs[pt.design]
-        key = (pt.design, pt.persistence, pt.variant)
+        key = (pt.design, pt.persistence, pt.variant, pt.detector)
         scen = spec.variant_scenario(pt.variant)
         op = np.asarray(thr_cache[key]["thresholds"], float)
         thr = threshold_grid(op.size, op, scales=spec.scales, threshold_scale=pt.threshold_scale)
@@ -283,7 +313,7 @@ def run_sweep(
         same[phash] = []
         jobs.append(Job(key=phash, fn=compute_point, index=i, label=label,
                         args=(pt.design, pt, spec, thr, scen, phash, rule_cache[key], run,
-                              _supervisor_inputs(scen, thr_cache[key], spec))))
+                              _supervisor_inputs(scen, thr_cache[key], spec) | cal_cache[key])))
     if jobs and eng.name != "serial":
         say(f"points: {len(jobs)} on {eng.describe()} (each worker compiles the simulator once)")
     shared = {name: eng.share(designs[name]) for name in {j.args[0] for j in jobs}}  # sent once per worker
@@ -304,7 +334,8 @@ def run_sweep(
             prog.update(1, exclude=share * compile_s, label=job.label)  # compile time not in the rate
     prog.close()
     decided = pd.concat([tables[i] for i in sorted(tables)], ignore_index=True)  # the grid's order
-    thresholds = {f"{k[0]}|p{k[1]}" + (f"|{k[2]}" if k[2] != "default" else ""): {kk: (vv.tolist() if isinstance(vv, np.ndarray) else vv)
+    thresholds = {f"{k[0]}|p{k[1]}" + (f"|{k[2]}" if k[2] != "default" else "") + (f"|{k[3]}" if k[3] != "gos" else ""):
+                  {kk: (vv.tolist() if isinstance(vv, np.ndarray) else vv)
                                       for kk, vv in v.items()} for k, v in thr_cache.items()}
     metrics = cell_metrics(decided, by=CELL_KEYS, level=spec.level, method=spec.method, seed=spec.seed,
                            tracked=tracked)

@@ -45,6 +45,7 @@ from ..checks import check_int
 from ..errors import ConfigError
 from ..io import atomic_write_json, versions
 from ..progress import Progress, reporting
+from ..sim.detectors import TEXTBOOK_GATE, calibrate
 from . import thresholds as th
 from .stats import one_sided_bounds
 from .points import Point, fault_free, point_scenario, simulate_point
@@ -83,6 +84,8 @@ def tune(
     runner: Callable | None = None,
     log: Callable[[str], None] | None = None,
     progress: bool | Progress = False,
+    detector: str = "gos",
+    det_calibration: dict | None = None,
 ) -> dict:
     """Tune and validate thresholds; return the thresholds-file payload.
 
@@ -118,6 +121,11 @@ def tune(
     progress : bool or Progress
         One progress bar over the tuning and validation flights (rate and ETA without compile time); the
         simulator finds it through :func:`lpvjax.progress.reporting`.
+    detector : str
+        The detection statistic (:mod:`lpvjax.sim.detectors`); a baseline needs ``calibration``.
+    det_calibration : dict, optional
+        A baseline's calibration (``payload["detector_calibration"]`` of the GOS thresholds tuned on the same
+        loop).  The GOS payload records one from its own tuning flights.
 
     Returns
     -------
@@ -144,7 +152,8 @@ def tune(
         raise ConfigError("validate_seed: must differ from seed (validation needs fresh realizations)")
     if vn:
         one_sided_bounds(0, 1, level)  # a bad validation level fails before simulating
-    point = fault_free(Point(persistence=persistence))
+    point = fault_free(Point(persistence=persistence, detector=detector))
+    extra = {"calibration": det_calibration} if detector != "gos" else {}
     scenario = tuning_scenario(scenario)
     # tuning flights are split mid-flight: the thresholds use the whole flight (the larger of the two windows'
     # peaks), and the early window after the split records the fault-free onset statistic of the
@@ -158,7 +167,7 @@ def tune(
     t0 = time.perf_counter()
     say(f"tune: {n} fault-free flights, seed {seed}")
     with reporting(progress=prog):  # the simulator's bar, through any runner
-        res = run(design, tune_point, n, seed, placeholder, scenario or {})
+        res = run(design, tune_point, n, seed, placeholder, scenario or {}, **extra)
     tr = th.tune_thresholds(res, far, correction, min_exceed, confidence)
     ok = (res.table["status"].to_numpy() == "ok") & (res.table["fault_sensor"].to_numpy() < 0)
     early = np.asarray(res.peaks.early, float)[ok]
@@ -187,12 +196,23 @@ def tune(
                         "what": "fault-free largest residual over the early window after a mid-flight split "
                                 "(normalizes the directional isolation rule)"},
         "versions": versions(),
+        "detector": detector,
     }
+    sensors = list(meta.get("sensors") or getattr(design, "sensors", []))
+    if detector == "gos" and sensors and f"cal_rmean_{sensors[0]}" in res.table:
+        # the baselines' calibration, from these fault-free flights (lpvjax.sim.detectors)
+        payload["detector_calibration"] = calibrate(res.table, sensors) | {"n": int(n), "seed": int(seed)}
+    elif detector != "gos":
+        payload["detector_calibration"] = det_calibration
     if vn:
         say(f"validate: {vn} fresh fault-free flights, seed {vseed}")
         with reporting(progress=prog):
-            vres = run(design, point, vn, vseed, tr.thresholds[:, None], scenario or {})
+            vres = run(design, point, vn, vseed, tr.thresholds[:, None], scenario or {}, **extra)
         val = th.validate_far(vres, tr.thresholds, far, level)
+        if detector == "innovation":   # the textbook gate (PX4 EKF2 / ArduPilot EKF3: 5 standard deviations)
+            gate = th.validate_far(vres, np.full(p, TEXTBOOK_GATE), far, level)
+            payload["textbook_gate"] = {"gate": TEXTBOOK_GATE, **{k: gate[k] for k in ("false_alarms", "n", "far",
+                                                                                    "lo", "hi")}}
         # cross-check the exact ppeak rule against the simulator's own alarm arrays
         al = np.asarray(vres.alarms.first_pre)[:, :, 0]
         ok = (vres.table["status"].to_numpy() == "ok") & (vres.table["fault_sensor"].to_numpy() < 0)

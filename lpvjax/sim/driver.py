@@ -34,10 +34,12 @@ from .options import SimOptions
 from .prepare import SimDesign, StepConfig, design_arrays, design_hash, prepare_design
 from .residuals import Alarms, Peaks
 from .results import SimResult, TrackingErrors
-from .rng import DISTURBANCE, NOISE, realization_keys
+from .detectors import MOMENT_COLUMNS, check_calibration
+from .rng import DISTURBANCE, GUST, NOISE, WALK, realization_keys
 from .scenarios import Scenario, load_scenario
 from .startup import startup_transient
 from .step import STATUS, Init, RealInputs, Shared
+from .uncertainty import PLANT_FIELDS, draw_plant, gust_coefficients, sensor_levels
 
 __all__ = ["Plan", "make_plan", "resolve_devices", "realization_inputs", "run_chunk", "assemble", "simulate_traces",
            "simulate", "run_config_hash", "CHUNK_LAYOUT", "ROW_BLOCK"]
@@ -47,7 +49,7 @@ __all__ = ["Plan", "make_plan", "resolve_devices", "realization_inputs", "run_ch
 #: the chunk size and the device count (tests/sim/test_speed.py).
 ROW_BLOCK = 8
 #: Bump when the chunk-file layout changes (part of the hashed configuration, so old chunks are not reused).
-CHUNK_LAYOUT = 5
+CHUNK_LAYOUT = 6
 
 
 @dataclasses.dataclass
@@ -71,6 +73,8 @@ class Plan:
     padded: int = 0      # compiled batch size: chunk rounded up to a multiple of ROW_BLOCK * devices
     #: Supervisor inputs (reconfigure != "off"): fault directions (p, p), onset mean and std (p,).
     supervisor: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+    #: Detector calibration (mu, scale) (:func:`lpvjax.sim.detectors.check_calibration`).
+    detector_cal: tuple[np.ndarray, np.ndarray] | None = None
 
     @property
     def seed(self) -> int:
@@ -89,16 +93,27 @@ class Plan:
             "thresholds": self.thresholds.tolist(), "n_steps": c.n_steps, "dt": c.dt, "chunk_layout": CHUNK_LAYOUT,
             "early_window": self.options.early_window, "vertices": c.h,
             **({"supervisor": [np.asarray(a).tolist() for a in self.supervisor]} if self.supervisor else {}),
+            # a baseline detector (the GOS default adds nothing: earlier configurations keep their hash)
+            **({"detector": c.detector, "cusum_drift": self.options.cusum_drift,
+                "detector_cal": [np.asarray(a).tolist() for a in self.detector_cal]} if c.detector != "gos" else {}),
         }
 
     def shared(self) -> Shared:
         dt_ = np.dtype(self.cfg.dtype)
+        sc, sensors = self.scenario, self.info["sensors"]
+        phi, q, s0 = gust_coefficients(sc.gust_std, sc.gust_tau, self.cfg.dt)
+        mu, scale = self.detector_cal if self.detector_cal is not None else (np.zeros(self.cfg.p), np.ones(self.cfg.p))
+        arr = lambda v: np.asarray(v, dt_)  # noqa: E731
         return Shared(thresholds=self.thresholds.astype(dt_), k_start=np.int32(self.k_start),
-                      noise_std=dt_.type(self.scenario.noise_std), amplitude=dt_.type(self.scenario.amplitude),
+                      noise_std=arr(sensor_levels(sc.noise_std, sensors, "scenario.disturbance.noise_std")),
+                      amplitude=dt_.type(sc.amplitude),
                       k_early=np.int32(round(self.options.early_window / self.cfg.dt)),
-                      d_sensors=dt_.type(self.scenario.disturbance_on in ("both", "sensors")),
-                      d_dynamics=dt_.type(self.scenario.disturbance_on in ("both", "dynamics")),
-                      **self._supervisor_shared(dt_))
+                      d_sensors=dt_.type(sc.disturbance_on in ("both", "sensors")),
+                      d_dynamics=dt_.type(sc.disturbance_on in ("both", "dynamics")),
+                      **self._supervisor_shared(dt_),
+                      walk_std=arr(sensor_levels(sc.walk_std, sensors, "scenario.disturbance.walk_std")),
+                      gust_phi=dt_.type(phi), gust_q=arr(q), gust_s0=arr(s0),
+                      det_mu=arr(mu), det_scale=arr(scale), det_drift=dt_.type(self.options.cusum_drift))
 
     def _supervisor_shared(self, dt_) -> dict[str, np.ndarray]:
         p = self.cfg.p
@@ -113,11 +128,13 @@ class Plan:
 
 
 def make_plan(design, scenario: Scenario | str, options: SimOptions, thresholds: Any = None,
-              cache: CompileCache | None = None, onset_noise: Any = None) -> Plan:
+              cache: CompileCache | None = None, onset_noise: Any = None, calibration: Any = None) -> Plan:
     """Validate the inputs and prepare the compiled-shape configuration of a run.
 
     ``onset_noise = (mean, std)``: the fault-free onset statistics of tuned thresholds, which the on-line
     supervisor needs (``reconfigure`` not ``"off"``; column 0 of ``thresholds`` is its operating point).
+    ``calibration``: the baseline detector's (``options.detector`` not ``"gos"``,
+    :func:`lpvjax.sim.detectors.calibrate`).
 
     Raises
     ------
@@ -137,6 +154,12 @@ def make_plan(design, scenario: Scenario | str, options: SimOptions, thresholds:
     # validate faults and references against the design now (one-line errors before any compile)
     sc.realize(sensors, 0, 1, o.seed)
     sc.reference_table(tracked)
+    for key in ("noise_std", "walk_std"):
+        sensor_levels(getattr(sc, key), sensors, f"scenario.disturbance.{key}")
+    if o.detector != "gos" and sc.reconfigure != "off":
+        raise ConfigError(f"detector {o.detector!r} with scenario.reconfigure = {sc.reconfigure!r}: the on-line "
+                          "supervisor isolates with the GOS residuals; use detector 'gos' or reconfigure 'off'")
+    detector_cal = check_calibration(o.detector, calibration, info["p"]) if o.detector != "gos" else None
     p = info["p"]
     thr = threshold_grid(p, thresholds)
     K = sc.n_steps
@@ -152,7 +175,8 @@ def make_plan(design, scenario: Scenario | str, options: SimOptions, thresholds:
         dt=float(sc.dt), n_steps=K, params=info["params"], coordinates=info["coordinates"], sigma=info["sigma"],
         n=info["n"], m=info["m"], p=p, t=info["t"], h=info["h"], n_obs=info["n_obs"], bank_dims=info["bank_dims"],
         psi_sensor=info["psi_sensor"], sensor_idx=info["sensor_idx"], tracked_idx=info["tracked_idx"],
-        r_phys=info["r_phys"], hold=sc.hold_steps, noise=sc.noise_std > 0,
+        r_phys=info["r_phys"], hold=sc.hold_steps, noise=sc.noisy, walk=sc.walking, gust=sc.gusty,
+        detector=o.detector,
         state_feedback=sc.state_feedback, input_rotation=sc.input_rotation, integrator_init=sc.integrator_init,
         estimate_init=sc.estimate_init,
         saturation=None if sat is None else (tuple(sat[0].tolist()), tuple(sat[1].tolist())),
@@ -183,7 +207,7 @@ def make_plan(design, scenario: Scenario | str, options: SimOptions, thresholds:
     return Plan(scenario=sc, options=o, cfg=cfg, D=D, init=init, info=info, thresholds=thr, ks=ks,
                 ws=ws.astype(np_dt), k_start=int(onset_step(sc.eval_start, sc.dt, K)), chunk=chunk,
                 design_hash=design_hash(design), cache=cache or COMPILE_CACHE, devices=devices, padded=padded,
-                supervisor=supervisor)
+                supervisor=supervisor, detector_cal=detector_cal)
 
 
 def _supervisor_inputs(design, sc: Scenario, thresholds: Any, onset_noise: Any, p: int):
@@ -218,10 +242,12 @@ def realization_inputs(plan: Plan, start: int, count: int) -> tuple[RealInputs, 
     idx = np.arange(start, start + count)
     k_on = fp.k_on.min(axis=1) if cfg.n_faults else np.full(count, cfg.n_steps + 1, np.int32)
     k_split = np.minimum(k_on, onset_step(sc.split_at, cfg.dt, cfg.n_steps))   # min(fault onsets, split_at)
+    drawn["plant"] = draw_plant(sc.plant, cfg.params, plan.seed, start, count)
+    keys = lambda stream: np.asarray(realization_keys(plan.seed, idx, stream))  # noqa: E731
     real = RealInputs(
-        key_d=np.asarray(realization_keys(plan.seed, idx, DISTURBANCE)),
-        key_n=np.asarray(realization_keys(plan.seed, idx, NOISE)),
-        faults=fp, k_split=k_split.astype(np.int32), x0=drawn["x0"].astype(np.dtype(cfg.dtype)),
+        key_d=keys(DISTURBANCE), key_n=keys(NOISE), faults=fp, k_split=k_split.astype(np.int32),
+        x0=drawn["x0"].astype(np.dtype(cfg.dtype)), plant=drawn["plant"].astype(np.dtype(cfg.dtype)),
+        key_w=keys(WALK), key_g=keys(GUST),
     )
     return real, drawn
 
@@ -256,12 +282,15 @@ def run_chunk(plan: Plan, start: int, count: int,
     out.update({f"alarms_{k}": v for k, v in acc.alarms._asdict().items()})
     out.update({f"tracking_{k}": v for k, v in acc.tracking._asdict().items()})
     out["tilt"] = acc.tilt
+    out["mom"] = acc.mom
     if plan.cfg.reconfigure != "off":
         sup = st.sup
         out.update({"sup_iso": sup.iso, "sup_t_alarm": sup.t_alarm, "sup_t_decide": sup.t_decide,
                     "sup_n_dec": sup.n_dec, "sup_corr": sup.corr})
     out = {k: np.asarray(v)[:count] for k, v in out.items()}
-    out.update({f"fault_{k}": v for k, v in drawn.items() if k != "x0"})
+    out.update({f"fault_{k}": v for k, v in drawn.items() if k not in ("x0", "plant")})
+    if plan.scenario.plant:
+        out["plant"] = drawn["plant"]
     out["k_split"] = real.k_split
     out["compile_s"] = np.array(comp)
     return out
@@ -316,6 +345,16 @@ def assemble(plan: Plan, parts: Sequence[dict[str, np.ndarray]], start: int = 0)
     if "tilt" in cat:   # largest tilt (rad) before and after the split
         tilt = nan_if_empty(cat["tilt"])
         tab["tilt_peak_pre"], tab["tilt_peak_post"] = tilt[:, 0], tilt[:, 1]
+    if "plant" in cat:   # the realization's plant (scenario [plant])
+        for j, name in enumerate(PLANT_FIELDS):
+            tab[f"plant_{name}"] = np.asarray(cat["plant"], float)[:, j]
+    if "mom" in cat:   # pre-window moments of the residual norms and innovations (detector calibration)
+        mom = np.asarray(cat["mom"], float)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            per = mom / np.where(n_pre > 0, n_pre, np.nan)[:, :, None]
+        for i, c in enumerate(MOMENT_COLUMNS):
+            for j, name in enumerate(plan.info["sensors"]):
+                tab[f"{c}_{name}"] = per[:, i, j]
     if "sup_iso" in cat:  # the on-line supervisor's decision (reconfigure on)
         tab["online_alarm"] = np.asarray(cat["sup_t_alarm"], float)
         tab["online_isolated"] = np.asarray(cat["sup_iso"]).astype(int)
@@ -334,7 +373,8 @@ def simulate_traces(plan: Plan, count: int, start: int = 0,
 
     Returns arrays ``t (K,)``, ``w (K, t)``, ``x`` (count, K, 12, physical), ``xhat``
     (count, K, 12, physical, from the main observer), ``y`` (count, K, p),
-    ``u`` (count, K, 4), ``r`` (count, K, p), ``d`` (count, K), ``rho`` (count, K, h) (the design's h vertex
+    ``u`` (count, K, 4), ``r`` (count, K, p), ``stat`` (count, K, p: the detector's statistic), ``gust``
+    (count, K, 3: the gust acceleration), ``d`` (count, K), ``rho`` (count, K, h) (the design's h vertex
     weights, also when collapsed), ``psi_s`` (count, K, the yaw the scheduling used), ``f`` (count, K, F); with
     ``reconfigure`` on also ``mode`` (count, K) of the supervisor (0 nominal, 1 alarmed, 2 bank member,
     3 accommodated).
@@ -347,7 +387,8 @@ def simulate_traces(plan: Plan, count: int, start: int = 0,
     xi_hat = np.asarray(out["s"])[..., :n] + np.asarray(out["y"]) @ T2.T
     coords = plan.cfg.coordinates
     xhat = jax.vmap(jax.vmap(lambda v: from_design_state(v, coords)))(xi_hat)
-    res = {k: np.asarray(out[k]) for k in ("x", "y", "u", "r", "d", "f", "rho", "psi_s", "mode") if k in out}
+    res = {k: np.asarray(out[k]) for k in ("x", "y", "u", "r", "d", "f", "rho", "psi_s", "mode", "stat", "gust")
+           if k in out}
     res["xhat"] = np.asarray(xhat)
     res["t"] = plan.ks * plan.cfg.dt
     res["w"] = np.asarray(plan.ws)
@@ -355,15 +396,16 @@ def simulate_traces(plan: Plan, count: int, start: int = 0,
 
 
 def run_config_hash(design, scenario: Scenario | str, options: SimOptions, thresholds: Any = None,
-                    onset_noise: Any = None) -> str:
+                    onset_noise: Any = None, calibration: Any = None) -> str:
     """The configuration hash a run of these inputs records (``run.json`` ``config_hash``), without running it."""
-    return config_hash(make_plan(design, scenario, options, thresholds, onset_noise=onset_noise).config())
+    return config_hash(make_plan(design, scenario, options, thresholds, onset_noise=onset_noise,
+                                 calibration=calibration).config())
 
 
 def simulate(design, scenario: Scenario | str, options: SimOptions | None = None, *, thresholds: Any = None,
              chunk_dir: str | Path | None = None, progress: bool | Progress | None = None,
              cache: CompileCache | None = None, log: Callable[[str], None] | None = None,
-             onset_noise: Any = None, **overrides: Any) -> SimResult:
+             onset_noise: Any = None, calibration: Any = None, **overrides: Any) -> SimResult:
     """Monte Carlo closed-loop simulation of ``options.n`` realizations of a scenario.
 
     Parameters
@@ -391,6 +433,9 @@ def simulate(design, scenario: Scenario | str, options: SimOptions | None = None
     onset_noise : (mean, std), optional
         Fault-free onset statistics of the tuned thresholds (``payload["onset_noise"]`` of ``lpvjax tune``):
         needed by the on-line supervisor (``reconfigure`` not ``"off"``), ignored otherwise.
+    calibration : dict, optional
+        A baseline detector's calibration (``options.detector`` not ``"gos"``; keys ``r_mean``, ``r_std``,
+        ``innov_rms`` from :func:`lpvjax.sim.detectors.calibrate` of fault-free flights).
 
     Returns
     -------
@@ -402,7 +447,7 @@ def simulate(design, scenario: Scenario | str, options: SimOptions | None = None
     """
     options = (options or SimOptions()).replace(**overrides) if overrides else (options or SimOptions())
     t_wall = time.perf_counter()
-    plan = make_plan(design, scenario, options, thresholds, cache, onset_noise)
+    plan = make_plan(design, scenario, options, thresholds, cache, onset_noise, calibration)
     n = options.n
     conf = plan.config()
     chash = config_hash(conf)

@@ -7,6 +7,7 @@ import math
 
 from ..checks import check_int
 from ..errors import ConfigError
+from .detectors import DEFAULT_DRIFT, DETECTORS
 from .prepare import LAYOUTS
 
 __all__ = ["SimOptions", "DEFAULT_PERSISTENCE", "DTYPES"]
@@ -40,6 +41,12 @@ class SimOptions:
         JAX devices each chunk is sharded over (batch axis; :func:`lpvjax.sim.driver.make_plan`).  Default
         ``None``: every local device (on CPU, the host devices :func:`lpvjax.runtime.configure` exposed, one
         per core by default).  Results do not depend on it.
+    detector : {"gos", "innovation", "cusum"}
+        The detection statistic the alarms are raised on (:mod:`lpvjax.sim.detectors`; static): the GOS
+        residual norms (the paper), or a baseline; the baselines need a calibration
+        (``simulate(..., calibration=...)``).
+    cusum_drift : float
+        The CUSUM's drift ``nu`` in fault-free standard deviations (traced).
     collapse : bool
         Merge equal vertices (:func:`~lpvjax.sim.prepare.prepare_design`; default on: the default design's
         vertices are equal, and the blend then costs nothing).  ``False`` runs the polytopic products.
@@ -67,6 +74,8 @@ class SimOptions:
     devices: int | None = None
     early_window: float = 0.1
     collapse: bool = True
+    detector: str = "gos"
+    cusum_drift: float = DEFAULT_DRIFT
 
     def __post_init__(self) -> None:
         for name in ("n", "chunk", "persistence"):
@@ -79,6 +88,11 @@ class SimOptions:
         check_int(self.traces, "traces", 0)
         if self.dtype not in DTYPES:
             raise ConfigError(f"dtype must be one of {DTYPES}, got {self.dtype!r}")
+        if self.detector not in DETECTORS:
+            raise ConfigError(f"detector must be one of {', '.join(DETECTORS)}, got {self.detector!r}")
+        if not (isinstance(self.cusum_drift, (int, float)) and math.isfinite(self.cusum_drift)
+                and self.cusum_drift >= 0):
+            raise ConfigError(f"cusum_drift must be a finite number >= 0, got {self.cusum_drift!r}")
         if self.layout not in LAYOUTS:
             raise ConfigError(f"layout must be one of {LAYOUTS}, got {self.layout!r}")
         for name in ("horizon", "dt", "eval_start", "early_window"):

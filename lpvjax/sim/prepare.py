@@ -59,6 +59,9 @@ class StepConfig:
     dtype: str
     layout: str
     reconfigure: str = "off"        # on-line supervisor: "off", "bank", "accommodate" (lpvjax.sim.supervisor)
+    walk: bool = False              # random-walk sensor error on (its levels are traced: Shared.walk_std)
+    gust: bool = False              # Gauss-Markov wind gust on (its coefficients are traced)
+    detector: str = "gos"           # detection statistic (lpvjax.sim.detectors)
 
 
 class SimDesign(NamedTuple):
@@ -81,6 +84,7 @@ class SimDesign(NamedTuple):
     Mdr: Any            # (n + m, h n): [x; mu~] @ Mdr = every vertex's A_i x + B_i mu~ (Eq. 4, supervisor)
     Smap: Any           # (n_obs, n): xi -> [xi; Q_0^T xi; ...] (observer restart, supervisor)
     Sy: Any             # (n_obs, p): y -> [T2 y; T2^0 y^0; ...]: s = Smap xi - Sy y restarts every observer at xi
+    Mi: Any = None      # (n_obs + p, p): [s; y] @ Mi = y - C (z + T2 y), the main observer's innovation
 
 
 def design_arrays(design) -> dict[str, np.ndarray]:
@@ -295,6 +299,10 @@ def prepare_design(design, state_feedback: str = "estimated", layout: str = "fus
     for i in range(h):
         Mdr[:n, i * n:(i + 1) * n] = a["A"][i].T
         Mdr[n:, i * n:(i + 1) * n] = a["B"][i].T
+    # the main observer's output error y - C x_hat, x_hat = z + T2 y (Eq. 6-7): baseline detectors
+    Mi = np.zeros((n_obs + p, p))
+    Mi[:n] = -a["C"].T
+    Mi[n_obs:] = (np.eye(p) - a["C"] @ T2).T
     np_dtype = np.dtype(dtype)
     cast = lambda v: v.astype(np_dtype)  # noqa: E731
     sd = SimDesign(
@@ -303,7 +311,7 @@ def prepare_design(design, state_feedback: str = "estimated", layout: str = "fus
         T2psi=cast(T2[3]), K=cast(K),
         yaw_A=cast(a.get("yaw_A", np.zeros((2, 2)))), yaw_B=cast(a.get("yaw_B", np.zeros((2, 1)))[:, 0]),
         yaw_L=cast(a.get("yaw_L", np.zeros((2, 1)))[:, 0]),
-        T2t=cast(T2.T), Mb=cast(Mb), Pv=cast(Pv), Mdr=cast(Mdr), Smap=cast(Smap), Sy=cast(Sy),
+        T2t=cast(T2.T), Mb=cast(Mb), Pv=cast(Pv), Mdr=cast(Mdr), Smap=cast(Smap), Sy=cast(Sy), Mi=cast(Mi),
     )
     sensors, tracked = design_names(design)
     info = {

@@ -20,7 +20,8 @@ import numpy as np
 from ..design.directions import fault_directions
 from ..design.model import QuadrotorParams
 from .faults import BIAS, DRIFT, GAIN, INTERMITTENT, NONE, SINUSOID, STUCK, STEP_SLACK
-from .rng import disturbance_sequence, noise_sequence
+from .rng import disturbance_sequence, gust_sequence, noise_sequence, walk_sequence
+from .uncertainty import draw_plant, gust_coefficients, sensor_levels
 
 STATUS = ("ok", "diverged", "nonfinite")
 
@@ -48,8 +49,27 @@ def np_dynamics(x: np.ndarray, u: np.ndarray, prm) -> np.ndarray:
     ])
 
 
-def np_rk4(x, u, dt, prm, extra):
-    f = lambda z: np_dynamics(z, u, prm) + extra  # noqa: E731
+class _Prm:
+    """Table 1 attributes of one realization's plant vector (mass, Ix, Iy, Iz, arm, ...)."""
+
+    def __init__(self, pv: np.ndarray, g: float) -> None:
+        self.mass, self.Ix, self.Iy, self.Iz, self.arm = (float(v) for v in pv[:5])
+        self.g = g
+
+
+def np_plant(x: np.ndarray, u: np.ndarray, pv: np.ndarray, g: float) -> np.ndarray:
+    """The realization's plant: Eq. 3 with its parameters, thrust/torque coefficients and linear drag."""
+    ue = np.asarray(u, float) * np.array([pv[5], pv[5], pv[5], pv[6]])
+    dx = np_dynamics(x, ue, _Prm(pv, g))
+    dx[6:9] -= pv[7] / pv[0] * x[6:9]
+    return dx
+
+
+def np_rk4(x, u, dt, prm, extra, pv=None):
+    if pv is None:
+        f = lambda z: np_dynamics(z, u, prm) + extra  # noqa: E731
+    else:
+        f = lambda z: np_plant(z, u, pv, prm.g) + extra  # noqa: E731
     k1 = f(x)
     k2 = f(x + 0.5 * dt * k1)
     k3 = f(x + 0.5 * dt * k2)
@@ -150,7 +170,8 @@ def _glr(early: np.ndarray, V: np.ndarray, mu: np.ndarray, sd: np.ndarray) -> in
 
 def reference_run(design, scenario, index: int, seed: int, thresholds: np.ndarray, persistence: int,
                   keep_traces: bool = False, plant: str = "nonlinear", early_window: float = 0.1,
-                  onset_noise: tuple | None = None) -> dict[str, Any]:
+                  onset_noise: tuple | None = None, detector: str = "gos", calibration: dict | None = None,
+                  cusum_drift: float = 0.5) -> dict[str, Any]:
     """Simulate realization ``index`` of ``scenario`` with a Python loop.
 
     ``plant="nonlinear"`` (default) integrates Eq. 3 as the JAX batch does;
@@ -161,6 +182,9 @@ def reference_run(design, scenario, index: int, seed: int, thresholds: np.ndarra
 
     With ``scenario.reconfigure`` not ``"off"`` the on-line supervisor of :mod:`lpvjax.sim.supervisor` is
     written again here (operating thresholds: column 0 of ``thresholds``; ``onset_noise = (mean, std)``).
+    ``detector`` (with ``calibration``, :mod:`lpvjax.sim.detectors`) chooses the statistic the evaluation
+    scores; the plant parameters, white and random-walk sensor errors and the gust of
+    :mod:`lpvjax.sim.uncertainty` are applied from their equations.
 
     Returns a dict with ``status``, ``peak_pre``, ``peak_post``, ``ppeak_pre``, ``ppeak_post``, ``peak_early`` (p,),
     ``first_alarm_pre``, ``first_alarm_post``, ``alarm_time_pre`` (p, J),
@@ -170,6 +194,7 @@ def reference_run(design, scenario, index: int, seed: int, thresholds: np.ndarra
     A = {k: np.asarray(v) for k, v in design.arrays.items()}
     meta = design.meta
     prm = QuadrotorParams(**meta["config"]["params"])
+    pv = draw_plant(scenario.plant, prm, seed, index, 1)[0]      # the realization's plant
     coords = meta.get("coordinates", "heading")
     sensors = list(meta["sensors"])
     tracked = list(meta["tracked"])
@@ -203,7 +228,18 @@ def reference_run(design, scenario, index: int, seed: int, thresholds: np.ndarra
     ds = 1.0 if scenario.disturbance_on in ("both", "sensors") else 0.0    # where d enters
     dd = 1.0 if scenario.disturbance_on in ("both", "dynamics") else 0.0
     d_seq = disturbance_sequence(seed, index, K, scenario.hold_steps, scenario.amplitude)
-    n_seq = noise_sequence(seed, index, K, p, scenario.noise_std)
+    n_seq = noise_sequence(seed, index, K, p, sensor_levels(scenario.noise_std, sensors, "noise_std"))
+    b_seq = walk_sequence(seed, index, K, p, sensor_levels(scenario.walk_std, sensors, "walk_std"), dt)
+    if scenario.gusty:
+        g_seq = gust_sequence(seed, index, K, *gust_coefficients(scenario.gust_std, scenario.gust_tau, dt))
+    else:
+        g_seq = np.zeros((K, 3))
+    if detector == "innovation":
+        det_mu, det_sc = np.zeros(p), 1.0 / np.asarray(calibration["innov_rms"], float)
+    elif detector == "cusum":
+        det_mu, det_sc = np.asarray(calibration["r_mean"], float), 1.0 / np.asarray(calibration["r_std"], float)
+    cus = np.zeros(p)
+    mom = np.zeros((3, p))
     w_seq = scenario.reference_at(np.arange(K) * dt, tracked)
     bounds = scenario.saturation_bounds()
     members = [{"N": A[f"bank{k}_N"], "G": A[f"bank{k}_G"], "L": A[f"bank{k}_L"], "T2": A[f"bank{k}_T2"],
@@ -214,7 +250,7 @@ def reference_run(design, scenario, index: int, seed: int, thresholds: np.ndarra
 
     def sense(x, k, stuck):
         t = k * dt
-        yc = x[sidx] + Dd * (ds * d_seq[k]) + n_seq[k]
+        yc = x[sidx] + Dd * (ds * d_seq[k]) + n_seq[k] + b_seq[k]
         y = yc.copy()
         for i, s in enumerate(slots):
             if s["type"] == NONE:
@@ -225,7 +261,7 @@ def reference_run(design, scenario, index: int, seed: int, thresholds: np.ndarra
         return y, stuck
 
     x = np.asarray(drawn["x0"][0], float).copy()
-    yc0 = x[sidx] + Dd * (ds * d_seq[0]) + n_seq[0]
+    yc0 = x[sidx] + Dd * (ds * d_seq[0]) + n_seq[0] + b_seq[0]
     stuck = [yc0[s["sensor"]] if s["type"] != NONE else 0.0 for s in slots]
     y0, stuck = sense(x, 0, stuck)
     xhat0 = np.asarray(scenario.xhat0, float).copy()
@@ -275,6 +311,14 @@ def reference_run(design, scenario, index: int, seed: int, thresholds: np.ndarra
             yk = y[mb["sel"]]
             zhat = zb[j] + mb["T2"] @ yk
             r[j] = np.linalg.norm(mb["W"] @ (yk - mb["C"] @ zhat))          # Eq. 35
+        innov = y - A["C"] @ xhat                                           # main observer's output error
+        if detector == "innovation":
+            q = np.abs(innov) * det_sc
+        elif detector == "cusum":
+            cus = np.maximum(cus + (r - det_mu) * det_sc - cusum_drift, 0.0) if k >= k_start else np.zeros(p)
+            q = cus.copy()
+        else:
+            q = r
         nominal, decided = True, False
         if rc != "off":
             win = (hist + [r])[-persistence:]
@@ -311,21 +355,22 @@ def reference_run(design, scenario, index: int, seed: int, thresholds: np.ndarra
         # evaluation at t_k
         in_pre = k_start <= k < k_onset
         in_post = k >= max(k_onset, k_start)
-        hist.append(r)
+        hist.append(q)
         if len(hist) > persistence:
             hist.pop(0)
         window = hist if len(hist) == persistence else hist + [np.zeros(p)] * (persistence - len(hist))
         pr = np.min(np.array(window), axis=0)
         alarm = pr[:, None] > thresholds
         if in_pre:
-            out["peak_pre"] = np.maximum(out["peak_pre"], r)
+            mom += np.array([r, r * r, innov * innov])
+            out["peak_pre"] = np.maximum(out["peak_pre"], q)
             out["ppeak_pre"] = np.maximum(out["ppeak_pre"], pr)
             out["first_alarm_pre"] = np.where(alarm & np.isinf(out["first_alarm_pre"]), t, out["first_alarm_pre"])
             out["alarm_time_pre"] = out["alarm_time_pre"] + np.where(alarm, dt, 0.0)
         if in_post and k < k_onset + k_early:
-            out["peak_early"] = np.maximum(out["peak_early"], r)
+            out["peak_early"] = np.maximum(out["peak_early"], q)
         if in_post:
-            out["peak_post"] = np.maximum(out["peak_post"], r)
+            out["peak_post"] = np.maximum(out["peak_post"], q)
             out["ppeak_post"] = np.maximum(out["ppeak_post"], pr)
             out["first_alarm_post"] = np.where(alarm & np.isinf(out["first_alarm_post"]), t, out["first_alarm_post"])
         e = x[tidx] - w_seq[k]
@@ -359,7 +404,8 @@ def reference_run(design, scenario, index: int, seed: int, thresholds: np.ndarra
             k4 = flin(xi + dt * k3)
             x_new = np_from_design(xi + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4), coords)
         else:
-            x_new = np_rk4(x, u, dt, prm, Rphys * (dd * d_seq[k]))
+            gust = np.concatenate([np.zeros(6), g_seq[k], np.zeros(3)])
+            x_new = np_rk4(x, u, dt, prm, Rphys * (dd * d_seq[k]) + gust, pv=pv)
         z = z + dt * sum(rho[i] * (N0[i] @ z + G0[i] @ mu + L0[i] @ y) for i in range(len(rho)))
         for j, mb in enumerate(members):
             yk = y[mb["sel"]]
@@ -394,6 +440,9 @@ def reference_run(design, scenario, index: int, seed: int, thresholds: np.ndarra
     if rc != "off":
         res.update({"online_alarm": t_alarm, "online_isolated": iso, "online_decided": t_dec,
                     "online_decisions": n_dec, "online_correction": corr.copy()})
+    with np.errstate(invalid="ignore", divide="ignore"):
+        res["moments"] = mom / n_pre if n_pre else np.full((3, p), np.nan)
+    res["plant"] = pv
     res["track_peak_pre"] = nan(tpk_pre)
     res["track_peak_post"] = nan(tpk_post)
     if keep_traces:

@@ -18,7 +18,13 @@ Nothing of size ``N x steps`` is stored: per realization the scan carries
 * :class:`Tracking` (each (t,)): sums of squared tracking errors and peak absolute
   tracking errors, pre and post;
 * ``tilt`` (2,): the largest tilt ``max(|theta|, |phi|)`` (rad) over the pre and the post window (the
-  excursion a fault kicks the vehicle into, paper-notes §20).
+  excursion a fault kicks the vehicle into, paper-notes §20);
+* ``mom`` (3, p): over the pre window, the sums of the GOS residual norms, of their squares and of the
+  squared innovations of the main observer (the calibration of the baseline detectors,
+  :mod:`lpvjax.sim.detectors`).
+
+The statistic the alarms, peaks and persistence are computed on is the detector's (the residual norms
+for the GOS).
 
 The split sample ``k_split`` is the earliest fault onset, or the scenario's ``split_at`` time for a
 fault-free flight that is to be scored over the same windows as a faulty one.
@@ -75,6 +81,7 @@ class Accumulators(NamedTuple):
     alarms: Alarms
     tracking: Tracking
     tilt: Any       # (2,) largest tilt (rad) over the pre and the post window
+    mom: Any = None  # (3, p) pre-window sums of r, r^2 and innovation^2 (detector calibration)
 
 
 def init_accumulators(P: int, p: int, J: int, t: int, dtype) -> Accumulators:
@@ -85,7 +92,7 @@ def init_accumulators(P: int, p: int, J: int, t: int, dtype) -> Accumulators:
         peaks=Peaks(ninf(p), ninf(p), ninf(p), ninf(p), ninf(p), ninf(p)),
         alarms=Alarms(jnp.full((p, J), NEVER, jnp.int32), jnp.full((p, J), NEVER, jnp.int32), jnp.zeros((p, J), dtype)),
         tracking=Tracking(jnp.zeros((t,), dtype), jnp.zeros((t,), dtype), ninf(t), ninf(t)),
-        tilt=ninf(2),
+        tilt=ninf(2), mom=jnp.zeros((3, p), dtype),
     )
 
 
@@ -106,7 +113,7 @@ def persistent_values(rbuf, r, k):
 
 
 def update_accumulators(acc: Accumulators, r, e, k, t, in_pre, in_post, thresholds, dt: float,
-                        in_early=False, tilt=None) -> Accumulators:
+                        in_early=False, tilt=None, moments=None) -> Accumulators:
     """Fold sample ``k`` (time ``t``) into the accumulators.
 
     Parameters
@@ -124,6 +131,8 @@ def update_accumulators(acc: Accumulators, r, e, k, t, in_pre, in_post, threshol
         Whether ``t`` is in the first ``early_window`` seconds of the post window.
     tilt : scalar array, optional
         ``max(|theta|, |phi|)`` at ``t`` (rad).
+    moments : (array (p,), array (p,)), optional
+        GOS residual norms and innovations at ``t``, summed into ``mom`` over the pre window.
     thresholds : array (p, J)
     dt : float
         Sample time (adds to the time in alarm).
@@ -156,4 +165,8 @@ def update_accumulators(acc: Accumulators, r, e, k, t, in_pre, in_post, threshol
     tl = acc.tilt
     if tilt is not None:
         tl = jnp.maximum(tl, jnp.where(jnp.stack([in_pre, in_post]), tilt, ninf))
-    return Accumulators(rbuf=rbuf, peaks=peaks, alarms=alarms, tracking=tracking, tilt=tl)
+    mom = acc.mom
+    if moments is not None and mom is not None:
+        rr, ii = moments
+        mom = mom + jnp.where(in_pre, jnp.stack([rr, rr * rr, ii * ii]), jnp.zeros_like(mom))
+    return Accumulators(rbuf=rbuf, peaks=peaks, alarms=alarms, tracking=tracking, tilt=tl, mom=mom)

@@ -3,7 +3,8 @@
 Realization ``r`` of a run with seed ``seed`` uses ``key_r = fold_in(PRNGKey(seed), r)``; stream 0 is
 the disturbance (``d_k = a (2 U(fold_in(key_r0, k // hold)) - 1)``, ``U`` a float32 uniform, so float32
 and float64 runs see the same disturbance), stream 1 the sensor noise, stream 2 the scenario's random
-draws (initial states, fault parameters).  Because every value depends only on ``(seed, r, stream, k)``,
+draws (initial states, fault parameters), stream 3 the plant parameters, stream 4 the random-walk sensor
+error, stream 5 the wind gust (:mod:`lpvjax.sim.uncertainty`).  Because every value depends only on ``(seed, r, stream, k)``,
 results do not depend on the chunk size or on how many realizations run at once.
 """
 
@@ -13,11 +14,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-__all__ = ["DISTURBANCE", "NOISE", "SCENARIO", "realization_keys", "draw_uniform", "draw_noise",
-           "disturbance_sequence", "noise_sequence", "scenario_uniforms"]
+__all__ = ["DISTURBANCE", "NOISE", "SCENARIO", "PLANT", "WALK", "GUST", "realization_keys", "draw_uniform",
+           "draw_noise", "disturbance_sequence", "noise_sequence", "walk_sequence", "gust_sequence",
+           "scenario_uniforms"]
 
 #: Stream numbers.
-DISTURBANCE, NOISE, SCENARIO = 0, 1, 2
+DISTURBANCE, NOISE, SCENARIO, PLANT, WALK, GUST = 0, 1, 2, 3, 4, 5
 
 
 def realization_keys(seed: int, index: np.ndarray, stream: int):
@@ -44,13 +46,37 @@ def disturbance_sequence(seed: int, index: int, n_steps: int, hold: int, amplitu
     return amplitude * (2.0 * np.asarray(u, dtype=np.float64) - 1.0)
 
 
-def noise_sequence(seed: int, index: int, n_steps: int, p: int, std: float) -> np.ndarray:
-    """The extra sensor noise ``(n_steps, p)`` of realization ``index`` (zeros when ``std == 0``)."""
-    if std == 0:
+def _normals(seed: int, index: int, stream: int, n_steps: int, size: int) -> np.ndarray:
+    key = realization_keys(seed, np.array([index]), stream)[0]
+    return np.asarray(jax.vmap(lambda k: draw_noise(key, k, size))(jnp.arange(n_steps)), dtype=np.float64)
+
+
+def noise_sequence(seed: int, index: int, n_steps: int, p: int, std) -> np.ndarray:
+    """The extra sensor noise ``(n_steps, p)`` of realization ``index`` (``std``: scalar or ``(p,)``; zeros
+    when every level is 0)."""
+    std = np.broadcast_to(np.asarray(std, float), (p,))
+    if not np.any(std > 0):
         return np.zeros((n_steps, p))
-    key = realization_keys(seed, np.array([index]), NOISE)[0]
-    v = jax.vmap(lambda k: draw_noise(key, k, p))(jnp.arange(n_steps))
-    return std * np.asarray(v, dtype=np.float64)
+    return std * _normals(seed, index, NOISE, n_steps, p)
+
+
+def walk_sequence(seed: int, index: int, n_steps: int, p: int, std, dt: float) -> np.ndarray:
+    """The random-walk sensor error ``b_k`` ``(n_steps, p)``: ``b_0 = 0``, ``b_{k+1} = b_k + std sqrt(dt) n_k``."""
+    std = np.broadcast_to(np.asarray(std, float), (p,))
+    if not np.any(std > 0):
+        return np.zeros((n_steps, p))
+    inc = std * np.sqrt(dt) * _normals(seed, index, WALK, n_steps, p)
+    return np.concatenate([np.zeros((1, p)), np.cumsum(inc[:-1], axis=0)])
+
+
+def gust_sequence(seed: int, index: int, n_steps: int, phi: float, q, s0) -> np.ndarray:
+    """The gust acceleration ``a_k`` ``(n_steps, 3)``: ``a_0 = s0 n_0``, ``a_{k+1} = phi a_k + q n_{k+1}``."""
+    n = _normals(seed, index, GUST, n_steps, 3)
+    a = np.zeros((n_steps, 3))
+    a[0] = np.asarray(s0) * n[0]
+    for k in range(1, n_steps):
+        a[k] = phi * a[k - 1] + np.asarray(q) * n[k]
+    return a
 
 
 def scenario_uniforms(seed: int, start: int, n: int, m: int) -> np.ndarray:

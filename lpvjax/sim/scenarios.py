@@ -41,6 +41,7 @@ from ..errors import ConfigError
 from .faults import FAULT_CODE, FAULT_TYPES, FIELDS, check_fault_arrays
 from .distributions import Dist, draw, number, parse_dist
 from .rng import scenario_uniforms
+from .uncertainty import levels_to_obj, parse_gust, parse_levels, parse_plant, plant_to_obj
 
 #: Section 4: x(0) and x_hat(0).
 PAPER_X0 = (0.2, 0.5, 0.0, 1.2217) + (0.0,) * 8
@@ -126,7 +127,7 @@ DISTURBANCE_ON = ("both", "sensors", "dynamics")
 MAX_DT = 0.04
 INTEGRATOR_INIT = ("bumpless", "zero")
 _TOP_KEYS = {"name", "description", "horizon", "dt", "eval_start", "split_at", "state_feedback", "input_rotation", "estimate_init",
-             "integrator_init", "reconfigure", "initial", "disturbance", "reference", "saturation", "faults"}
+             "integrator_init", "reconfigure", "initial", "disturbance", "reference", "saturation", "faults", "plant"}
 _FAULT_DEFAULTS = {"type": "none", "sensor": -1, "onset": math.inf, "end": math.inf, "magnitude": 0.0,
                    "frequency": 0.0, "duty": 0.5}
 _INPUTS = ("u1", "u2", "u3", "u4")
@@ -189,9 +190,16 @@ class Scenario:
         ``t_j <= t < t_{j+1}``; a tracked output not listed holds its ``x0`` value.
     disturbance_on : {"both", "sensors", "dynamics"}
         Where ``d`` enters (TOML ``disturbance.on``): both (the paper), or only the sensors / the dynamics.
-    amplitude, hold_steps, noise_std : float, int, float
-        ``d(t)`` uniform in ``[-amplitude, amplitude]`` held ``hold_steps``
-        steps; extra white sensor noise with this standard deviation.
+    amplitude, hold_steps : float, int
+        ``d(t)`` uniform in ``[-amplitude, amplitude]`` held ``hold_steps`` steps.
+    noise_std, walk_std : float or tuple of (sensor, float)
+        Extra white Gaussian sensor noise and random-walk sensor error (per sqrt(s)), one level for every
+        sensor or a level per named sensor (:mod:`lpvjax.sim.uncertainty`).
+    gust_std, gust_tau : tuple of 3 floats, float
+        Gauss-Markov wind-gust acceleration (m/s^2, per axis x, y, z) and its correlation time (s); off when
+        every ``gust_std`` is 0.
+    plant : tuple
+        Per-realization plant parameters (:func:`lpvjax.sim.uncertainty.parse_plant`); empty: nominal.
     saturation : dict
         Input name (``u1``..``u4``) -> ``(lo, hi)`` bounds; empty: no saturation.
     faults : tuple of FaultSpec
@@ -215,9 +223,13 @@ class Scenario:
     amplitude: float = 0.5
     disturbance_on: str = "both"
     hold_steps: int = 1
-    noise_std: float = 0.0
+    noise_std: float | tuple[tuple[str, float], ...] = 0.0
     saturation: tuple[tuple[str, tuple[float, float]], ...] = ()
     faults: tuple[FaultSpec, ...] = ()
+    walk_std: float | tuple[tuple[str, float], ...] = 0.0
+    gust_std: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    gust_tau: float = 1.0
+    plant: tuple = ()
 
     # -------------------------------------------------------------- building
     @classmethod
@@ -242,16 +254,21 @@ class Scenario:
             if key in init:
                 kw[key] = _vec12(init[key], f"scenario.initial.{key}")
         dist = dict(d.get("disturbance", {}))
-        bad = set(dist) - {"amplitude", "hold_steps", "noise_std", "on"}
+        bad = set(dist) - {"amplitude", "hold_steps", "noise_std", "on", "walk_std", "gust"}
         if bad:
             raise ConfigError(f"scenario.disturbance: unknown keys {sorted(bad)}; allowed amplitude, on, "
-                              "hold_steps, noise_std")
+                              "hold_steps, noise_std, walk_std, gust")
         if "amplitude" in dist:
             kw["amplitude"] = number(dist["amplitude"], "scenario.disturbance.amplitude")
         if "on" in dist:
             kw["disturbance_on"] = dist["on"]
-        if "noise_std" in dist:
-            kw["noise_std"] = number(dist["noise_std"], "scenario.disturbance.noise_std")
+        for key in ("noise_std", "walk_std"):
+            if key in dist:
+                kw[key] = parse_levels(dist[key], f"scenario.disturbance.{key}")
+        if "gust" in dist:
+            kw["gust_std"], kw["gust_tau"] = parse_gust(dist["gust"])
+        if "plant" in d:
+            kw["plant"] = parse_plant(d["plant"])
         if "hold_steps" in dist:
             h = dist["hold_steps"]
             if isinstance(h, bool) or not isinstance(h, int):
@@ -306,11 +323,30 @@ class Scenario:
             "estimate_init": self.estimate_init, "reconfigure": self.reconfigure,
             "initial": {"x0": list(self.x0), "xhat0": list(self.xhat0), "x0_spread": list(self.x0_spread)},
             "disturbance": {"amplitude": self.amplitude, "on": self.disturbance_on, "hold_steps": self.hold_steps,
-                            "noise_std": self.noise_std},
+                            "noise_std": levels_to_obj(self.noise_std),
+                            # the models beyond the paper's, only when used (earlier configurations keep their hash)
+                            **({"walk_std": levels_to_obj(self.walk_std)} if self.walk_std else {}),
+                            **({"gust": {"std": list(self.gust_std), "tau": self.gust_tau}} if self.gusty else {})},
             "reference": {k: [list(s) for s in v] for k, v in self.reference},
             "saturation": {k: list(v) for k, v in self.saturation},
             "faults": [f.to_obj() for f in self.faults],
+            **({"plant": plant_to_obj(self.plant)} if self.plant else {}),
         }
+
+    @property
+    def noisy(self) -> bool:
+        """White sensor noise on (some level > 0)."""
+        return _any_level(self.noise_std)
+
+    @property
+    def walking(self) -> bool:
+        """Random-walk sensor error on (some level > 0)."""
+        return _any_level(self.walk_std)
+
+    @property
+    def gusty(self) -> bool:
+        """Wind gust on (some axis' std > 0)."""
+        return any(v > 0 for v in self.gust_std)
 
     def replace(self, **changes: Any) -> "Scenario":
         """A copy with some fields changed (e.g. ``horizon``, ``dt``), validated."""
@@ -359,8 +395,11 @@ class Scenario:
             raise ConfigError(f"scenario.disturbance.on must be one of {DISTURBANCE_ON}, got {self.disturbance_on!r}")
         if not (math.isfinite(self.amplitude) and self.amplitude >= 0):
             raise ConfigError(f"scenario.disturbance.amplitude must be >= 0, got {self.amplitude!r}")
-        if not (math.isfinite(self.noise_std) and self.noise_std >= 0):
-            raise ConfigError(f"scenario.disturbance.noise_std must be >= 0, got {self.noise_std!r}")
+        for key in ("noise_std", "walk_std"):
+            v = getattr(self, key)
+            vals = [x for _, x in v] if isinstance(v, tuple) else [v]
+            if not all(isinstance(x, (int, float)) and math.isfinite(x) and x >= 0 for x in vals):
+                raise ConfigError(f"scenario.disturbance.{key} must be >= 0, got {v!r}")
         if isinstance(self.hold_steps, bool) or not isinstance(self.hold_steps, int) or self.hold_steps < 1:
             raise ConfigError(f"scenario.disturbance.hold_steps must be an integer >= 1, got {self.hold_steps!r}")
         if any(s < 0 for s in self.x0_spread):
@@ -461,6 +500,10 @@ class Scenario:
         ux = u[:, F * len(FIELDS):]
         res["x0"] = np.asarray(self.x0)[None, :] + spread[None, :] * (2.0 * ux - 1.0)
         return res
+
+
+def _any_level(v: float | tuple) -> bool:
+    return any(x > 0 for _, x in v) if isinstance(v, tuple) else v > 0
 
 
 def _vec12(v: Any, field: str) -> tuple[float, ...]:

@@ -33,8 +33,9 @@ import jax
 import jax.numpy as jnp
 
 from ..design.lpv import scheduling, to_design_input, to_design_state, to_physical_input
-from ..design.model import rk4_step
+from .detectors import statistic
 from .faults import FaultParams, apply_faults
+from .plant import plant_step
 from .prepare import SimDesign, StepConfig
 from .residuals import (Accumulators, alarm_times, init_accumulators, persistent_values, residual_norms,
                         update_accumulators)
@@ -64,6 +65,9 @@ class State(NamedTuple):
     status: Any        # () int32: 0 ok, 1 diverged, 2 nonfinite
     yaw: Any           # (2,) yaw-channel observer [psi_hat, r_hat] (carried unchanged unless it is used)
     sup: Supervisor | None = None   # on-line supervisor (reconfigure = "bank" only)
+    walk: Any = None    # (p,) random-walk sensor error b_k (lpvjax.sim.uncertainty)
+    gust: Any = None    # (3,) gust acceleration of the previous sample a_{k-1}
+    cus: Any = None     # (p,) CUSUM state (detector "cusum")
 
 
 class RealInputs(NamedTuple):
@@ -74,6 +78,9 @@ class RealInputs(NamedTuple):
     faults: FaultParams
     k_split: Any        # () int32: first sample of the "post" window (earliest onset or split time)
     x0: Any             # (12,)
+    plant: Any = None   # (8,) the realization's plant parameters (lpvjax.sim.uncertainty.PLANT_FIELDS)
+    key_w: Any = None   # (2,) uint32, random-walk sensor error stream
+    key_g: Any = None   # (2,) uint32, gust stream
 
 
 class Shared(NamedTuple):
@@ -81,7 +88,7 @@ class Shared(NamedTuple):
 
     thresholds: Any     # (p, J) threshold grid
     k_start: Any        # () int32 first evaluated sample
-    noise_std: Any      # () sensor noise standard deviation
+    noise_std: Any      # (p,) white sensor noise standard deviations
     amplitude: Any      # () disturbance amplitude a (d uniform in [-a, a])
     k_early: Any        # () int32 samples of the early window after the split
     d_sensors: Any      # () 1 or 0: d enters the sensors (D_d d)
@@ -90,6 +97,13 @@ class Shared(NamedTuple):
     sup_dir: Any = None  # (p, p) fault directions V (lpvjax.design.directions)
     sup_mu: Any = None  # (p,) fault-free onset mean (normalizes the on-line directional choice)
     sup_sd: Any = None  # (p,) fault-free onset standard deviation
+    walk_std: Any = None  # (p,) random-walk sensor error per sqrt(s)
+    gust_phi: Any = None  # () exp(-dt / tau) of the gust
+    gust_q: Any = None    # (3,) gust innovation std, sigma sqrt(1 - phi^2)
+    gust_s0: Any = None   # (3,) stationary gust std (a_0)
+    det_mu: Any = None    # (p,) detector calibration: fault-free mean of the residual norms (cusum)
+    det_scale: Any = None  # (p,) 1 / fault-free std (cusum) or 1 / innovation RMS (innovation)
+    det_drift: Any = None  # () CUSUM drift
 
 
 class Init(NamedTuple):
@@ -109,13 +123,16 @@ class StepInputs(NamedTuple):
     shared: Shared
     u01: Any = None     # () float32 disturbance uniform of sample k (None: drawn in the step)
     nz: Any = None      # (p,) float32 standard normal noise of sample k (None: drawn in the step)
+    nw: Any = None      # (p,) float32 standard normal of the random walk's increment at sample k
+    ng: Any = None      # (3,) float32 standard normal of the gust at sample k
 
 
-def measure(cfg: StepConfig, D: SimDesign, x, k, t, real: RealInputs, stuck, shared: Shared, u01=None, nz=None):
+def measure(cfg: StepConfig, D: SimDesign, x, k, t, real: RealInputs, stuck, shared: Shared, u01=None, nz=None,
+            walk=None):
     """Sensors of Eq. 33 at sample ``k``: returns ``(y, d, f_slots, stuck)``.
 
     ``u01`` / ``nz``: the sample's random numbers when drawn ahead (:func:`~lpvjax.sim.rng.draw_uniform`,
-    :func:`~lpvjax.sim.rng.draw_noise`).
+    :func:`~lpvjax.sim.rng.draw_noise`); ``walk``: the random-walk sensor error ``b_k`` (added when given).
     """
     dt = x.dtype
     if u01 is None:
@@ -126,6 +143,8 @@ def measure(cfg: StepConfig, D: SimDesign, x, k, t, real: RealInputs, stuck, sha
         if nz is None:
             nz = draw_noise(real.key_n, k, cfg.p)
         y = y + shared.noise_std.astype(dt) * nz.astype(dt)
+    if walk is not None:
+        y = y + walk
     if cfg.n_faults:
         y, f, stuck = apply_faults(real.faults, k, t, y, stuck)               # D_f f (Eq. 33)
     else:
@@ -159,7 +178,8 @@ def step(cfg: StepConfig, D: SimDesign, state: State, inp: StepInputs) -> tuple[
     shared = inp.shared
     k = inp.k
     t = k.astype(dtp) * cfg.dt
-    y, d, f, stuck = measure(cfg, D, x, k, t, inp.real, state.stuck, shared, inp.u01, inp.nz)
+    y, d, f, stuck = measure(cfg, D, x, k, t, inp.real, state.stuck, shared, inp.u01, inp.nz,
+                             state.walk if cfg.walk else None)
     if cfg.reconfigure != "off":
         y = y - state.sup.corr                    # accommodation: the isolated sensor's estimated bias
     psi_m = y[cfg.psi_sensor]
@@ -178,6 +198,9 @@ def step(cfg: StepConfig, D: SimDesign, state: State, inp: StepInputs) -> tuple[
     mu = blend(o1[:h * m].reshape(h, m))                                      # Eq. 9, blended after the product
     rvec = o1[h * m:].reshape(p, p - 1)                                       # Eq. 34
     r = residual_norms(rvec)                                                  # Eq. 35
+    y_err = jnp.concatenate([s, y]) @ D.Mi                                    # y - C x_hat (Eq. 6-7)
+    stat, cus = statistic(cfg.detector, r, y_err, state.cus, k >= shared.k_start, shared.det_mu,
+                          shared.det_scale, shared.det_drift)                 # lpvjax.sim.detectors
     sup = state.sup
     if cfg.reconfigure != "off":   # on-line supervisor (lpvjax.sim.supervisor): hold, isolate, reconfigure
         n = cfg.n
@@ -223,7 +246,15 @@ def step(cfg: StepConfig, D: SimDesign, state: State, inp: StepInputs) -> tuple[
     if cfg.reconfigure != "off":
         y_t = jnp.where(nominal, y_t, xfb[jnp.asarray(cfg.tracked_idx)])
     extra = jnp.asarray(cfg.r_phys, dtp) * (shared.d_dynamics.astype(dtp) * d)  # R d (R = e1)
-    x_new = rk4_step(x, u, cfg.dt, cfg.params, extra)                         # Eq. 3, RK4
+    gust = state.gust
+    if cfg.gust:   # Gauss-Markov gust acceleration a_k on du/dt, dv/dt, dw/dt (lpvjax.sim.uncertainty)
+        ng = inp.ng.astype(dtp)
+        gust = jnp.where(k == 0, shared.gust_s0 * ng, shared.gust_phi * state.gust + shared.gust_q * ng)
+        extra = extra + jnp.concatenate([jnp.zeros(6, dtp), gust, jnp.zeros(3, dtp)])
+    x_new = plant_step(x, u, cfg.dt, inp.real.plant, cfg.params.g, extra)     # Eq. 3 (the realization's plant), RK4
+    walk = state.walk
+    if cfg.walk:   # b_{k+1} = b_k + sigma_w sqrt(dt) n_k
+        walk = walk + shared.walk_std * (math.sqrt(cfg.dt) * inp.nw.astype(dtp))
     s_new = s + cfg.dt * sdot
     eps_new = eps + cfg.dt * (inp.w - y_t)                                    # Eq. 8
     if cfg.input_rotation == "yaw_observer":   # xi' = A xi + B u4 + L (psi_m - psi_hat), explicit Euler
@@ -240,7 +271,8 @@ def step(cfg: StepConfig, D: SimDesign, state: State, inp: StepInputs) -> tuple[
     e = x[jnp.asarray(cfg.tracked_idx)] - inp.w
     in_early = in_post & (k < inp.real.k_split + shared.k_early)
     tilt = jnp.maximum(jnp.abs(x[4]), jnp.abs(x[5]))
-    acc = update_accumulators(state.acc, r, e, k, t, in_pre, in_post, shared.thresholds, cfg.dt, in_early, tilt)
+    acc = update_accumulators(state.acc, stat, e, k, t, in_pre, in_post, shared.thresholds, cfg.dt, in_early, tilt,
+                              moments=(r, y_err))
     if cfg.reconfigure != "off":
         sup = predict(sup, xhat, xfb, mu, wts, D.Mdr, cfg.dt, h, n, nominal)
         if cfg.reconfigure == "accommodate":   # restart the observers from the prediction, corrected sensors
@@ -249,8 +281,10 @@ def step(cfg: StepConfig, D: SimDesign, state: State, inp: StepInputs) -> tuple[
     diverged = (jnp.max(jnp.abs(x_new[:3])) > DIVERGE_POSITION) | (jnp.max(jnp.abs(x_new[4:6])) >= 0.5 * math.pi)
     code = jnp.where(~finite, 2, jnp.where(diverged, 1, 0)).astype(jnp.int32)
     status = jnp.where(state.status == 0, code, state.status)
-    new = State(x=x_new, s=s_new, eps=eps_new, stuck=stuck, acc=acc, status=status, yaw=yaw_new, sup=sup)
-    out = {"x": x, "y": y, "u": u, "r": r, "d": d, "f": f, "rho": rho, "psi_s": psi_s, "s": s, "mu": mu}
+    new = State(x=x_new, s=s_new, eps=eps_new, stuck=stuck, acc=acc, status=status, yaw=yaw_new, sup=sup,
+                walk=walk, gust=gust, cus=cus)
+    out = {"x": x, "y": y, "u": u, "r": r, "d": d, "f": f, "rho": rho, "psi_s": psi_s, "s": s, "mu": mu,
+           "stat": stat, "gust": gust}
     if cfg.reconfigure != "off":
         out["mode"] = sup.mode
     return new, out
@@ -292,7 +326,8 @@ def init_state(cfg: StepConfig, D: SimDesign, init: Init, real: RealInputs, shar
     sup = None
     if cfg.reconfigure != "off":
         sup = init_supervisor(cfg.p, cfg.n, cfg.n_steps, s0[:cfg.n] + init.T2 @ y0, dtp)
-    return State(x=x0, s=s0, eps=eps0, stuck=stuck, acc=acc, status=jnp.asarray(0, jnp.int32), yaw=yaw0, sup=sup)
+    return State(x=x0, s=s0, eps=eps0, stuck=stuck, acc=acc, status=jnp.asarray(0, jnp.int32), yaw=yaw0, sup=sup,
+                 walk=jnp.zeros((cfg.p,), dtp), gust=jnp.zeros((3,), dtp), cus=jnp.zeros((cfg.p,), dtp))
 
 
 def run_one(cfg: StepConfig, D: SimDesign, init: Init, real: RealInputs, shared: Shared, ks, ws, keep: bool):
@@ -307,15 +342,17 @@ def run_one(cfg: StepConfig, D: SimDesign, init: Init, real: RealInputs, shared:
     st = init_state(cfg, D, init, real, shared)
 
     def body(carry, xs):
-        k, w, u01, nz = xs
-        new, out = step(cfg, D, carry, StepInputs(k=k, w=w, real=real, shared=shared, u01=u01, nz=nz))
+        k, w, u01, nz, nw, ng = xs
+        new, out = step(cfg, D, carry, StepInputs(k=k, w=w, real=real, shared=shared, u01=u01, nz=nz, nw=nw, ng=ng))
         return new, (out if keep else None)
 
     def block(carry, xs):
         kb, wb = xs
         u01 = jax.vmap(lambda k: draw_uniform(real.key_d, k, cfg.hold))(kb)
         nz = jax.vmap(lambda k: draw_noise(real.key_n, k, cfg.p))(kb) if cfg.noise else None
-        return jax.lax.scan(body, carry, (kb, wb, u01, nz), unroll=SCAN_UNROLL)
+        nw = jax.vmap(lambda k: draw_noise(real.key_w, k, cfg.p))(kb) if cfg.walk else None
+        ng = jax.vmap(lambda k: draw_noise(real.key_g, k, 3))(kb) if cfg.gust else None
+        return jax.lax.scan(body, carry, (kb, wb, u01, nz, nw, ng), unroll=SCAN_UNROLL)
 
     K = ks.shape[0]
     B = min(RNG_BLOCK, K)

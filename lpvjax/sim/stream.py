@@ -35,7 +35,7 @@ __all__ = ["simulate_to"]
 
 
 def simulate_to(design, scenario: Scenario | str, options: SimOptions, out: str | Path, *, thresholds: Any = None,
-                onset_noise: Any = None, progress: bool | Progress | None = None, cache: CompileCache | None = None,
+                onset_noise: Any = None, calibration: Any = None, progress: bool | Progress | None = None, cache: CompileCache | None = None,
                 log: Callable[[str], None] | None = None, fmt: str = "parquet",
                 decide: Callable[[SimResult], pd.DataFrame] | None = None, extra_meta: dict | None = None) -> dict:
     """:func:`simulate` straight into a result folder, chunk by chunk: memory stays bounded by the chunk size.
@@ -56,7 +56,7 @@ def simulate_to(design, scenario: Scenario | str, options: SimOptions, out: str 
         raise ConfigError(f"format must be parquet or csv, got {fmt!r}")
     t_wall = time.perf_counter()
     out = Path(out)
-    plan = make_plan(design, scenario, options, thresholds, cache, onset_noise)
+    plan = make_plan(design, scenario, options, thresholds, cache, onset_noise, calibration)
     conf = plan.config()
     chash = config_hash(conf)
     store = open_store(out / "chunks", conf, chash)

@@ -8,6 +8,7 @@ from lpvjax.sim.reference import reference_run
 from lpvjax.sim import simulate
 from lpvjax.sim.results import ALARM_FILE_KEYS
 from lpvjax.sim.scenarios import PAPER_REFERENCE, Scenario
+from lpvjax.sim.uncertainty import PLANT_FIELDS
 
 ALARM_FIELD = {v: k for k, v in ALARM_FILE_KEYS.items()}
 
@@ -25,13 +26,19 @@ MIXED = {
 }
 
 
-def _compare(design, sc, n, seed, P):
-    res = simulate(design, sc, n=n, seed=seed, traces=n, persistence=P)
+def _compare(design, sc, n, seed, P, detector="gos", calibration=None, thresholds=None):
+    res = simulate(design, sc, n=n, seed=seed, traces=n, persistence=P, detector=detector, calibration=calibration,
+                   thresholds=thresholds)
     thr = res.thresholds
     tab = res.flat_table()
     tracked = res.meta["tracked"]
+    sensors = res.meta["sensors"]
     for i in range(n):
-        ref = reference_run(design, sc, i, seed, thr, P, keep_traces=True)
+        ref = reference_run(design, sc, i, seed, thr, P, keep_traces=True, detector=detector, calibration=calibration)
+        for c, col in enumerate(("cal_rmean", "cal_rsq", "cal_isq")):   # the calibration moments
+            np.testing.assert_allclose([tab.iloc[i][f"{col}_{s}"] for s in sensors], ref["moments"][c], rtol=1e-9)
+        if sc.plant:
+            np.testing.assert_array_equal([tab.iloc[i][f"plant_{f}"] for f in PLANT_FIELDS], ref["plant"])
         scale = lambda a: max(1.0, float(np.max(np.abs(a))))  # noqa: E731
         for key in ("x", "y", "u", "r"):
             err = np.max(np.abs(res.traces[key][i] - ref[key]))
@@ -71,6 +78,26 @@ def test_stub_design_true_feedback_saturation_noise_hold_match_reference():
     from design_stub import stub_design
 
     _compare(stub_design(psi_vertices=(-1.8, -0.6, 0.6, 1.8)), sc, n=2, seed=11, P=1)
+
+
+UNCERTAIN = MIXED | {
+    "plant": {"mass": {"relative": 0.2}, "Ix": {"lognormal": [1.241, 0.1]}, "Iz": {"normal": [1.241, 0.05]},
+              "arm": {"uniform": [0.28, 0.32]}, "k_thrust": {"uniform": [0.95, 1.05]}, "k_torque": 0.9,
+              "drag": {"uniform": [0.0, 0.2]}},
+    "disturbance": {"noise_std": {"x": 0.01, "psi": 0.005}, "walk_std": {"y": 0.02, "z": 0.01},
+                    "gust": {"std": [0.3, 0.2, 0.1], "tau": 0.5}},
+}
+
+
+@pytest.mark.parametrize("detector", ["gos", "innovation", "cusum"])
+def test_uncertain_plant_gust_walk_and_baseline_detectors_match_reference(detector):
+    """Per-flight plant parameters, per-sensor white noise, random walk, gust, and the baseline statistics,
+    written again in the NumPy loop from their equations."""
+    cal = {"r_mean": [0.1, 0.05, 0.1, 0.1], "r_std": [0.05, 0.02, 0.05, 0.05], "innov_rms": [0.07, 0.25, 0.17, 0.1]}
+    thr = {"gos": None, "innovation": np.array([2.0, 3.0, 3.0, 2.0]), "cusum": np.array([1000.0, 5000.0, 200.0, 3000.0])}
+    res = _compare(real_design(), Scenario.from_dict(UNCERTAIN), n=2, seed=5, P=2, detector=detector,
+                   calibration=cal, thresholds=thr[detector])
+    assert res.table["plant_mass"].nunique() == 2 and (res.table["plant_k_torque"] == 0.9).all()
 
 
 @pytest.mark.parametrize("extra", [{"disturbance": {"on": "sensors"}, "input_rotation": "measured"},

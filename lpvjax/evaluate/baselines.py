@@ -1,0 +1,120 @@
+"""The GOS against the baseline detectors on the same flights: paired detection, false-alarm and delay tests.
+
+A sweep with ``[grid] detector = ["gos", "innovation", "cusum"]`` flies every cell's realizations once per
+detector with the same seed: the flights (disturbance, faults, plant) are the same, only the statistic the
+alarms are raised on differs (:mod:`lpvjax.sim.detectors`), each tuned to the same false-alarm target.  So the
+comparison is paired (common random numbers):
+
+* detection rate: McNemar on the flights evaluable under both (valid and not pre-alarmed in both);
+* false-alarm rate: McNemar on the fault-free twins' flights;
+* detection delay: the median of the paired differences (baseline minus GOS) over the flights both
+  detected, with a bootstrap interval and the sign-flip p-value.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+import pandas as pd
+
+from . import stats
+from .points import CELL_KEYS
+
+__all__ = ["detectors_of", "baseline_table", "false_alarm_pairs"]
+
+_PAIR = [k for k in CELL_KEYS if k != "detector"] + ["realization"]
+
+
+def detectors_of(decided: pd.DataFrame) -> list[str]:
+    """The detectors of a sweep's decided table, GOS first."""
+    if "detector" not in decided:
+        return ["gos"]
+    found = list(pd.unique(decided["detector"]))
+    return sorted(found, key=lambda d: (d != "gos", d))
+
+
+def _evaluable(d: pd.DataFrame) -> np.ndarray:
+    return (d["status"].to_numpy() == "ok") & ~d["pre_alarmed"].to_numpy(bool)
+
+
+def _paired(decided: pd.DataFrame, base: str, other: str) -> pd.DataFrame:
+    a = decided[decided["detector"] == base].set_index(_PAIR)
+    b = decided[decided["detector"] == other].set_index(_PAIR)
+    cols = ["status", "pre_alarmed", "detected", "detection_delay", "false_alarm"]
+    return a[cols].join(b[cols], how="inner", lsuffix="_a", rsuffix="_b").reset_index()
+
+
+def baseline_table(decided: pd.DataFrame, sensors: Sequence[str], level: float = 0.95,
+                   seed: int = 0) -> pd.DataFrame:
+    """One row per faulty cell and baseline: paired detection and delay against the GOS.
+
+    Columns: ``detector``, ``sensor``, ``fault_type``, ``magnitude`` (and the other cell keys that vary),
+    ``n`` (flights evaluable under both), ``det_gos``, ``det_base`` (rates over them), ``gos_only``,
+    ``base_only`` (discordant flights), ``p_det`` (McNemar), ``delay_gos``, ``delay_base`` (medians over the
+    flights both detected, s), ``d_delay`` [``d_lo``, ``d_hi``] (median paired difference baseline - GOS
+    and its bootstrap interval), ``p_delay`` (sign-flip).
+    """
+    dets = detectors_of(decided)
+    rows = []
+    faulty = decided[decided["fault_sensor"] >= 0]
+    for other in dets[1:]:
+        pr = _paired(faulty, "gos", other)
+        if pr.empty:
+            continue
+        for key, g in pr.groupby([k for k in _PAIR if k != "realization"], dropna=False, sort=True):
+            cell = dict(zip([k for k in _PAIR if k != "realization"], key))
+            ev = (g["status_a"].to_numpy() == "ok") & (g["status_b"].to_numpy() == "ok") \
+                & ~g["pre_alarmed_a"].to_numpy(bool) & ~g["pre_alarmed_b"].to_numpy(bool)
+            da, db = g["detected_a"].to_numpy(bool)[ev], g["detected_b"].to_numpy(bool)[ev]
+            n = int(ev.sum())
+            mc = stats.mcnemar(da, db) if n else None
+            both = da & db
+            ta = g["detection_delay_a"].to_numpy(float)[ev][both]
+            tb = g["detection_delay_b"].to_numpy(float)[ev][both]
+            dd = tb - ta
+            dd = dd[np.isfinite(dd)]
+            if dd.size >= 2:
+                est, lo, hi = stats.bootstrap_ci(dd, "median", level, seed=seed)
+                p_delay = stats.sign_flip_test(dd, "median", seed=seed)
+            else:
+                est = lo = hi = p_delay = math.nan
+            rows.append({"detector": other, "sensor": sensors[int(cell["fault_sensor"])], **cell, "n": n,
+                         "det_gos": da.mean() if n else math.nan, "det_base": db.mean() if n else math.nan,
+                         "gos_only": mc.b if mc else 0, "base_only": mc.c if mc else 0,
+                         "p_det": mc.pvalue if mc else math.nan,
+                         "delay_gos": float(np.median(ta)) if ta.size else math.nan,
+                         "delay_base": float(np.median(tb)) if tb.size else math.nan,
+                         "d_delay": est, "d_lo": lo, "d_hi": hi, "p_delay": p_delay})
+    return pd.DataFrame(rows)
+
+
+def false_alarm_pairs(decided: pd.DataFrame, level: float = 0.95) -> pd.DataFrame:
+    """Per baseline and fault-free twin cell: the paired false-alarm rates of GOS and baseline (McNemar).
+
+    Twins at different onsets are the same flights (common seeds); one row per (design, persistence,
+    disturbance, variant, threshold scale) with the earliest onset's twin.
+    """
+    dets = detectors_of(decided)
+    free = decided[decided["fault_sensor"] < 0]
+    rows = []
+    for other in dets[1:]:
+        pr = _paired(free, "gos", other)
+        if pr.empty:
+            continue
+        keys = ["design", "persistence", "disturbance", "threshold_scale", "variant"]
+        for key, g in pr.groupby(keys, dropna=False, sort=True):
+            g = g[g["onset"] == g["onset"].min()]
+            ok = (g["status_a"].to_numpy() == "ok") & (g["status_b"].to_numpy() == "ok")
+            fa, fb = g["false_alarm_a"].to_numpy(bool)[ok], g["false_alarm_b"].to_numpy(bool)[ok]
+            n = int(ok.sum())
+            mc = stats.mcnemar(fa, fb)
+            _, la, ha = stats.proportion_interval(int(fa.sum()), n, level)
+            _, lb, hb = stats.proportion_interval(int(fb.sum()), n, level)
+            rows.append({"detector": other, **dict(zip(keys, key)), "n": n,
+                         "fa_gos": int(fa.sum()), "far_gos": fa.mean() if n else math.nan,
+                         "far_gos_lo": float(la), "far_gos_hi": float(ha),
+                         "fa_base": int(fb.sum()), "far_base": fb.mean() if n else math.nan,
+                         "far_base_lo": float(lb), "far_base_hi": float(hb), "p_far": mc.pvalue})
+    return pd.DataFrame(rows)

@@ -1,0 +1,103 @@
+"""The report section "Does the LMI machinery buy anything? GOS vs baseline detectors" (paired, same flights)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+
+from .baselines import baseline_table, detectors_of, false_alarm_pairs
+from .report_common import md_table
+
+__all__ = ["baselines_section"]
+
+_WHAT = {
+    "innovation": "the main observer's normalized innovation |y_j − C_j x̂| / s_j per sensor (s_j its fault-free RMS; "
+                  "its square is the per-measurement NIS, the test ratio of PX4 EKF2 / ArduPilot EKF3 gating)",
+    "cusum": "a one-sided CUSUM per GOS residual norm, g = max(0, g + (r − μ₀)/σ₀ − ν), ν = 0.5 (μ₀, σ₀ fault-free)",
+}
+
+
+def _pct(x: float) -> str:
+    return "n/a" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{100 * x:.1f} %"
+
+
+def baselines_section(run, sensors, spec, mdf: pd.DataFrame) -> list[str]:
+    """The section (empty when the sweep has no baseline detector)."""
+    d = run.decided
+    dets = detectors_of(d)
+    if len(dets) < 2:
+        return []
+    L = ["## GOS vs baseline detectors (same flights)\n",
+         "Every cell's flights are flown once per detector with the same seed (same disturbance, faults and plant); "
+         "only the statistic the alarms are raised on differs, and each detector's thresholds are tuned by the same "
+         f"procedure to the same per-flight false-alarm target ({spec.far:g}, {spec.correction}) on the same tuning "
+         "flights, then validated on the same held-out flights. Baselines:\n"]
+    L += [f"- `{k}`: {_WHAT.get(k, k)}." for k in dets[1:]]
+    L.append("\nBaselines are scored for detection only (any of their statistics alarming in the detection "
+             "interval counts; they have no isolation rule here), so the GOS's own advantage, isolation, is not in "
+             "this comparison.\n")
+    # thresholds and false alarms
+    rows = []
+    for key, th in run.thresholds.items():
+        det = th.get("detector", "gos")
+        val = th.get("validation") or {}
+        tb = th.get("textbook_gate")
+        rows.append({"thresholds": key, "detector": det,
+                     "held-out FAR": f"{val.get('false_alarms', '?')}/{val.get('n', '?')} = {_pct(val.get('far'))} "
+                                     f"[{_pct(val.get('lo'))}, {_pct(val.get('hi'))}]" if val else "not validated",
+                     "verdict": val.get("verdict", ""),
+                     "at the textbook gate": (f"{tb['false_alarms']}/{tb['n']} = {_pct(tb['far'])} "
+                                              f"[{_pct(tb['lo'])}, {_pct(tb['hi'])}] at {tb['gate']:g} σ")
+                     if tb else ""})
+    L.append("Thresholds per detector (held-out fault-free flights; for `innovation` also the false-alarm rate at "
+             "the textbook 5-σ innovation gate of PX4 EKF2 / ArduPilot EKF3, untuned):\n")
+    L.append(md_table(pd.DataFrame(rows)) + "\n")
+    fa = false_alarm_pairs(d, spec.level)
+    if len(fa):
+        show = fa.assign(**{"GOS FAR": [f"{a}/{n} = {_pct(r)}" for a, n, r in zip(fa["fa_gos"], fa["n"], fa["far_gos"])],
+                            "baseline FAR": [f"{a}/{n} = {_pct(r)}" for a, n, r in
+                                             zip(fa["fa_base"], fa["n"], fa["far_base"])],
+                            "McNemar p": fa["p_far"]})
+        keep = ["detector"] + [c for c in ("variant", "persistence") if show[c].nunique() > 1] + \
+            ["GOS FAR", "baseline FAR", "McNemar p"]
+        L.append("False alarms on the sweep's fault-free flights (paired):\n")
+        L.append(md_table(show[keep]) + "\n")
+    t = baseline_table(d, sensors, spec.level, spec.seed)
+    if t.empty:
+        return L
+    vary = [c for c in ("fault_type", "variant", "persistence", "onset", "design") if t[c].nunique() > 1]
+    show = pd.DataFrame({
+        "detector": t["detector"], **{c: t[c] for c in vary}, "sensor": t["sensor"], "magnitude": t["magnitude"],
+        "n": t["n"], "GOS det": t["det_gos"].map(_pct), "baseline det": t["det_base"].map(_pct),
+        "only GOS": t["gos_only"], "only baseline": t["base_only"], "McNemar p": t["p_det"],
+        "GOS delay (s)": t["delay_gos"], "baseline delay (s)": t["delay_base"],
+        "Δ delay (s) [CI]": [("" if math.isnan(e) else f"{e:+.3g}" + ("" if math.isnan(lo) else f" [{lo:+.3g}, {hi:+.3g}]"))
+                             for e, lo, hi in zip(t["d_delay"], t["d_lo"], t["d_hi"])],
+        "delay p": t["p_delay"]})
+    sig = t["p_det"] < 0.05
+    better = int((sig & (t["det_gos"] > t["det_base"])).sum())
+    worse = int((sig & (t["det_gos"] < t["det_base"])).sum())
+    faster = int(((t["p_delay"] < 0.05) & (t["d_delay"] > 0)).sum())
+    slower = int(((t["p_delay"] < 0.05) & (t["d_delay"] < 0)).sum())
+    L.append(f"Detection per faulty cell, paired (flights evaluable under both; McNemar exact below 25 discordant "
+             "pairs). Δ delay: median over the flights both detected of (baseline − GOS) delay, with its "
+             f"{spec.level:.0%} bootstrap interval and the sign-flip p-value (positive: the GOS is faster). Over "
+             f"{len(t)} cell × baseline pairs the GOS detects significantly more often (p < 0.05) in {better}, "
+             f"less often in {worse}; it is significantly faster in {faster}, slower in {slower}.\n")
+    L.append(md_table(show) + "\n")
+    if mdf is not None and len(mdf) and "detector" in mdf:
+        m = mdf[mdf["fault_type"] == mdf["fault_type"].iloc[0]]
+        piv = []
+        for (s, det), g in m.groupby(["sensor", "detector"], sort=False):
+            r = g.iloc[0]
+            v = r.get("mdf", math.nan)
+            lo, hi = r.get("mdf_lo", math.nan), r.get("mdf_hi", math.nan)
+            txt = (r.get("status") or "not reached") if not np.isfinite(v) else f"{v:.3g} [{lo:.3g}, {hi:.3g}]"
+            piv.append({"sensor": s, "detector": det, "MDF": txt})
+        if piv:
+            L.append(f"Minimum detectable {m['fault_type'].iloc[0]} fault per detector (detection target "
+                     f"{spec.detection_target:g}; magnitude units of the sensor, bootstrap interval):\n")
+            L.append(md_table(pd.DataFrame(piv)) + "\n")
+    return L

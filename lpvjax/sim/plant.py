@@ -1,0 +1,47 @@
+"""The simulated plant: Eq. 3 with one realization's parameters, actuator coefficients and drag, RK4.
+
+The design's model (:func:`lpvjax.design.model.dynamics`) is the paper's nominal Eq. 3.  The plant a
+realization flies has its own parameters (``plant``, :data:`lpvjax.sim.uncertainty.PLANT_FIELDS`, traced):
+
+``xdot = f_p(x, k_T [u1, u2, u3], k_Q u4) - (drag / m) [0_6; u0; v0; w0; 0_3] + extra``
+
+where ``f_p`` is Eq. 3 with the realization's mass, inertias and arm, ``k_T`` scales the rotor thrusts (the
+total thrust and the roll/pitch torques, which are thrust differences times the arm), ``k_Q`` the yaw
+(drag) torque, and ``extra`` is held over the step (``R d`` and the gust acceleration).  At the nominal
+vector (Table 1, 1, 1, 0) this is Eq. 3 exactly.
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import jax.numpy as jnp
+
+from ..design.model import dynamics, rk4_step
+
+__all__ = ["PlantArrays", "plant_dynamics", "plant_step"]
+
+
+class PlantArrays(NamedTuple):
+    """The attributes :func:`lpvjax.design.model.dynamics` reads, as traced scalars."""
+
+    mass: Any
+    Ix: Any
+    Iy: Any
+    Iz: Any
+    arm: Any
+    g: Any
+
+
+def plant_dynamics(x, u, plant, g: float):
+    """Right-hand side of the realization's plant (module docstring); ``plant`` is the ``(8,)`` vector."""
+    prm = PlantArrays(mass=plant[0], Ix=plant[1], Iy=plant[2], Iz=plant[3], arm=plant[4], g=g)
+    coef = jnp.stack([plant[5], plant[5], plant[5], plant[6]])
+    dx = dynamics(x, u * coef, prm)
+    drag = (plant[7] / plant[0]) * x[6:9]
+    return dx - jnp.concatenate([jnp.zeros(6, x.dtype), drag, jnp.zeros(3, x.dtype)])
+
+
+def plant_step(x, u, dt: float, plant, g: float, extra=None):
+    """One RK4 step of :func:`plant_dynamics` with ``u`` and ``extra`` held (zero-order hold)."""
+    return rk4_step(x, u, dt, plant, extra, rhs=lambda z, v, pv: plant_dynamics(z, v, pv, g))
