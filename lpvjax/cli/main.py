@@ -32,6 +32,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "sweep": ("lpvjax.cli.sweep", "grid of scenarios (fault magnitudes, ...) with a report"),
     "compare": ("lpvjax.cli.compare", "paired statistical comparison of two runs"),
     "paper": ("lpvjax.cli.paper", "reproduce the paper's Figures 4-8"),
+    "export-control": ("lpvjax.cli.export_control", "write a design's systems as named python-control systems"),
+    "import-control": ("lpvjax.cli.import_control", "make a design from python-control observers/controller"),
 }
 
 EPILOG = ("Run 'lpvjax COMMAND --help' for a command's options. Errors made on purpose print one line and exit "

@@ -23,5 +23,10 @@ def run(args) -> int:
     rep = verify_arrays(design.arrays)
     print(rep.table())
     rep.raise_if_failed()  # CertificateError -> one line, exit 2
-    print(f"all {len(rep.checks)} certificates passed for {path}")
+    na = rep.not_applicable
+    if na:
+        print(f"{len(rep.checks) - len(na)} checks passed, {len(na)} not applicable (imported parts: "
+              f"{', '.join(na)}) for {path}")
+    else:
+        print(f"all {len(rep.checks)} certificates passed for {path}")
     return 0

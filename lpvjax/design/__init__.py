@@ -14,6 +14,9 @@ module                 what it holds (paper equations)
 ``directions``         fault directions of the bank: the residual jump per unit sensor bias (Eq. 34-35)
 ``file``               :class:`DesignConfig`, :class:`Design`, ``load_design``, ``resolve_design`` (the design file)
 ``synthesis``          ``synthesize``: the pipeline from config to certified design
+``loop``               the linear closed loop at frozen scheduling, observer condition, error systems (NumPy)
+``control_export``     the design as named python-control systems (``to_control``, ``save_systems``)
+``control_import``     a design from python-control systems (``from_control``, ``import_file``)
 =====================  ==========================================================================
 
 ``params``, ``model``, ``lpv``, ``directions`` and ``file`` need only NumPy/JAX; the simulator imports them.  Every name
@@ -39,6 +42,8 @@ _LAZY = {
     "synthesize_bank": "bank", "BankMember": "bank", "incidence_matrix": "bank", "isolability": "bank",
     "synthesize_controller": "controller", "ControllerGains": "controller",
     "verify_arrays": "certificates", "Report": "certificates", "fault_directions": "directions",
+    "to_control": "control_export", "save_systems": "control_export", "load_systems": "control_export",
+    "from_control": "control_import", "import_file": "control_import",
 }
 
 __all__ = list(_LAZY)

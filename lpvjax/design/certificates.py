@@ -22,6 +22,16 @@ Checks
 ``layout``
     checked first: every array of the design-file layout is present (a certificate is never skipped
     because its arrays are missing; an incomplete file fails with the missing names and nothing else runs).
+
+Imported parts (``docs/interop.md``): a design whose array ``imported`` names parts (``observer``,
+``bank{k}``, ``controller``) that came from python-control systems gets, for each such part, the checks that
+apply to any observer or controller, and the LMI certificates are recorded as *not applicable* (never as
+passed): ``{part}_unbiased`` (the observer condition of :mod:`lpvjax.design.loop`), ``{part}_stable``
+(every vertex and the blended ``N(rho(psi))`` Hurwitz), ``{part}_disk`` only against a declared region
+(``imported_disk``, NaN: none), ``{part}_hinf`` not applicable (its value: the measured norm), the controller's
+``controller_alpha`` not applicable (value measured), ``lyapunov_pd`` over the parts that have an LMI matrix,
+and ``closed_loop``: the linear closed loop of plant, observers and controller stable at every vertex and on
+the psi grid.
 """
 
 from __future__ import annotations
@@ -32,6 +42,10 @@ import numpy as np
 
 from ..errors import CertificateError
 from .file import missing_arrays
+from .loop import blend, closed_loop, observer_condition
+
+#: Relative tolerance of the observer condition of an imported observer (lpvjax.design.loop).
+UNBIASED_RTOL = 1e-6
 
 HINF_RTOL = 1e-3
 
@@ -43,10 +57,14 @@ class Check:
     value: float
     bound: float
     detail: str = ""
+    applicable: bool = True
 
     def as_dict(self) -> dict:
-        return {"name": self.name, "ok": bool(self.ok), "value": float(self.value), "bound": float(self.bound),
-                "detail": self.detail}
+        d = {"name": self.name, "ok": bool(self.ok) if self.applicable else None, "value": float(self.value),
+             "bound": float(self.bound), "detail": self.detail}
+        if not self.applicable:
+            d["status"] = "not applicable"
+        return d
 
 
 @dataclass
@@ -55,25 +73,31 @@ class Report:
 
     @property
     def ok(self) -> bool:
-        return all(c.ok for c in self.checks)
+        """Every applicable check passed (a not-applicable check neither passes nor fails)."""
+        return all(c.ok for c in self.checks if c.applicable)
 
     @property
     def failed(self) -> list[str]:
-        return [c.name for c in self.checks if not c.ok]
+        return [c.name for c in self.checks if c.applicable and not c.ok]
+
+    @property
+    def not_applicable(self) -> list[str]:
+        return [c.name for c in self.checks if not c.applicable]
 
     def as_list(self) -> list[dict]:
         return [c.as_dict() for c in self.checks]
 
     def raise_if_failed(self) -> None:
         if not self.ok:
-            bad = [c for c in self.checks if not c.ok]
+            bad = [c for c in self.checks if c.applicable and not c.ok]
             parts = [f"{c.name} ({c.detail})" for c in bad]
             raise CertificateError(f"design failed {len(bad)} certificate(s): " + "; ".join(parts))
 
     def table(self) -> str:
         lines = [f"{'check':<22} {'ok':<4} {'value':>12} {'bound':>12}  detail"]
         for c in self.checks:
-            lines.append(f"{c.name:<22} {'yes' if c.ok else 'NO':<4} {c.value:>12.6g} {c.bound:>12.6g}  {c.detail}")
+            ok = "n/a" if not c.applicable else ("yes" if c.ok else "NO")
+            lines.append(f"{c.name:<22} {ok:<4} {c.value:>12.6g} {c.bound:>12.6g}  {c.detail}")
         return "\n".join(lines)
 
 
@@ -158,23 +182,90 @@ def check_hinf(name, N, Bd, Cr, Dr, gamma) -> Check:
     return Check(f"{name}_hinf", bool(ok), worst, bound, detail)
 
 
+def imported_parts(arrays: dict) -> set[str]:
+    """Parts of a design imported from python-control (the ``imported`` array; empty for lpvjax designs)."""
+    v = arrays.get("imported")
+    return set() if v is None else {str(x) for x in np.atleast_1d(np.asarray(v))}
+
+
+def check_stable(name, N, vertices, sigma) -> Check:
+    """Every vertex ``N_i`` and the blended ``N(rho(psi))`` on the psi grid are Hurwitz."""
+    worst = max(np.linalg.eigvals(Ni).real.max() for Ni in N)
+    for rho in _weights(psi_grid(vertices), vertices, sigma):
+        worst = max(worst, np.linalg.eigvals(blend(N, rho)).real.max())
+    return Check(f"{name}_stable", bool(worst < 0), worst, 0.0, "max Re lambda over vertices and psi grid")
+
+
+def imported_observer_checks(name: str, arrays: dict, sensors, Q=None) -> list[Check]:
+    """The checks of an imported observer ``name`` (``observer`` or ``bank{k}``), see the module docstring."""
+    N, G, L, T2 = (np.asarray(arrays[f"{name}_{s}"], float) for s in ("N", "G", "L", "T2"))
+    verts, sigma = np.asarray(arrays["psi_vertices"], float), float(arrays["sigma"])
+    C = np.asarray(arrays["C"], float)[np.asarray(sensors, int)]
+    dev = observer_condition(arrays["A"], arrays["B"], C, N, G, L, T2, Q)
+    out = [Check(f"{name}_unbiased", bool(dev <= UNBIASED_RTOL), dev, UNBIASED_RTOL,
+                 "observer condition M A_i - N_i M - L_i C = 0, G_i = M B_i (relative, lpvjax.design.loop)")]
+    stab = check_stable(name, N, verts, sigma)
+    out.append(stab)
+    region = np.asarray(arrays.get("imported_disk", [np.nan, np.nan]), float)
+    if np.all(np.isfinite(region)):
+        out.append(check_disk(name, N, float(region[0]), float(region[1]), verts, sigma))
+    else:
+        c, r = (float(v) for v in arrays["disk"])
+        worst = check_disk(name, N, c, r, verts, sigma).value
+        out.append(Check(f"{name}_disk", False, worst, r, f"no pole region declared for the imported observer; "
+                         f"value: max |lambda - ({c:g})| (the lpvjax disk)", applicable=False))
+    norm = np.nan
+    if stab.ok:
+        norm = max(hinf_sweep(Ni, Bi, arrays[f"{name}_Cr"], arrays[f"{name}_Dr"])
+                   for Ni, Bi in zip(N, arrays[f"{name}_Bd"]))
+    out.append(Check(f"{name}_hinf", False, norm, np.nan, "LMI H-infinity bound: not applicable to an imported "
+                     "observer; value: its measured ||d -> r||_inf", applicable=False))
+    return out
+
+
+def augmented_closed_loops(arrays: dict) -> np.ndarray:
+    """``A_ci + B_ci K_j`` (h, h, n+t, n+t) of Eq. 36 recomputed from ``A``, ``B``, ``Ct`` and ``controller_K``."""
+    A, B, Ct, K = (np.asarray(arrays[k], float) for k in ("A", "B", "Ct", "controller_K"))
+    h, n, m = B.shape
+    t = Ct.shape[0]
+    Ab = np.zeros((h, n + t, n + t))
+    Ab[:, :n, :n], Ab[:, n:, :n] = A, -Ct
+    Bb = np.concatenate([B, np.zeros((h, t, m))], axis=1)
+    return np.stack([np.stack([Ab[i] + Bb[i] @ K[j] for j in range(h)]) for i in range(h)])
+
+
+def check_closed_loop(arrays: dict) -> Check:
+    """The linear closed loop (plant, observer, bank, controller) stable at every vertex and on the psi grid."""
+    verts, sigma = np.asarray(arrays["psi_vertices"], float), float(arrays["sigma"])
+    h = len(verts)
+    rhos = list(np.eye(h)) + list(_weights(psi_grid(verts), verts, sigma))
+    worst = max(np.linalg.eigvals(closed_loop(arrays, rho).A).real.max() for rho in rhos)
+    return Check("closed_loop", bool(worst < 0), worst, 0.0,
+                 "max Re lambda of plant + observers + controller (lpvjax.design.loop) over vertices and psi grid")
+
+
 def verify_arrays(arrays: dict) -> Report:
-    """Run every certificate on the arrays of a design file (only the ``layout`` check when arrays are missing)."""
+    """Run every certificate on the arrays of a design file (only the ``layout`` check when arrays are missing).
+
+    Parts listed in the ``imported`` array get the checks of imported parts (module docstring).
+    """
     rep = Report()
     missing = missing_arrays(arrays)
     if missing:
         rep.checks.append(Check("layout", False, float(len(missing)), 0.0,
                                 f"missing arrays {', '.join(missing)}; re-run 'lpvjax design'"))
         return rep
+    foreign = imported_parts(arrays)
     verts = np.asarray(arrays["psi_vertices"], float)
     sigma = float(arrays["sigma"])
     centre, radius = (float(v) for v in arrays["disk"])
-    rep.checks.append(check_disk("observer", arrays["observer_N"], centre, radius, verts, sigma))
-    rep.checks.append(check_hinf("observer", arrays["observer_N"], arrays["observer_Bd"], arrays["observer_Cr"],
-                                 arrays["observer_Dr"], float(arrays["observer_gamma"])))
     p = arrays["observer_Cr"].shape[0]
-    for k in range(p):
-        pre = f"bank{k}"
+    for pre in ["observer"] + [f"bank{k}" for k in range(p)]:
+        if pre in foreign:
+            sensors = np.arange(p) if pre == "observer" else np.asarray(arrays[f"{pre}_sensors"], int)
+            Q = None if pre == "observer" else np.asarray(arrays[f"{pre}_Q"], float)
+            rep.checks.extend(imported_observer_checks(pre, arrays, sensors, Q))
+            continue
         rep.checks.append(check_disk(pre, arrays[f"{pre}_N"], centre, radius, verts, sigma))
         rep.checks.append(check_hinf(pre, arrays[f"{pre}_N"], arrays[f"{pre}_Bd"], arrays[f"{pre}_Cr"],
                                      arrays[f"{pre}_Dr"], float(arrays[f"{pre}_gamma"])))
@@ -187,12 +278,18 @@ def verify_arrays(arrays: dict) -> Report:
         rep.checks.append(Check("yaw_disk", bool(lam < yr), lam, yr, f"max |lambda - ({yc:g})|"))
         rep.checks.append(check_hinf("yaw", N[None], (-arrays["yaw_L"] @ arrays["yaw_D"])[None], arrays["yaw_C"],
                                      np.zeros((1, 1)), float(arrays["yaw_gamma"])))
-    Acl = arrays["controller_Acl"]
+    ctrl_foreign = "controller" in foreign
+    Acl = augmented_closed_loops(arrays) if ctrl_foreign else arrays["controller_Acl"]
     alpha = float(arrays["controller_alpha"])
     h = Acl.shape[0]
     worst = max(np.linalg.eigvals(Acl[i, i]).real.max() for i in range(h))
-    rep.checks.append(Check("controller_alpha", bool(worst < -alpha), worst, -alpha,
-                            "max Re lambda(A_ci + B_ci K_i) over vertices"))
+    if ctrl_foreign:
+        rep.checks.append(Check("controller_alpha", False, worst, -alpha, "the alpha-stability LMI (Corollary 2) is "
+                                "not applicable to an imported controller; value: max Re lambda(A_ci + B_ci K_i)",
+                                applicable=False))
+    else:
+        rep.checks.append(Check("controller_alpha", bool(worst < -alpha), worst, -alpha,
+                                "max Re lambda(A_ci + B_ci K_i) over vertices"))
     worst_b = -np.inf
     for rho in _weights(psi_grid(verts), verts, sigma):
         Ab = np.einsum("i,j,ijkl->kl", rho, rho, Acl)
@@ -200,10 +297,21 @@ def verify_arrays(arrays: dict) -> Report:
     rep.checks.append(Check("controller_blended", bool(worst_b < 0), worst_b, 0.0,
                             "max Re lambda of the blended closed loop on the psi grid"))
     mins = {}
-    for key in ["observer_P"] + [f"bank{k}_P" for k in range(p)] + ["controller_X"] + (["yaw_P"] if yaw else []):
+    keys = ["observer_P"] + [f"bank{k}_P" for k in range(p)] + ["controller_X"] + (["yaw_P"] if yaw else [])
+    owner = {"observer_P": "observer", "controller_X": "controller", **{f"bank{k}_P": f"bank{k}" for k in range(p)}}
+    skipped = [key for key in keys if owner.get(key) in foreign]
+    for key in keys:
+        if key in skipped:
+            continue
         M = np.asarray(arrays[key])
         mins[key] = float(np.linalg.eigvalsh(0.5 * (M + M.T)).min())
-    worst_key = min(mins, key=mins.get)
-    rep.checks.append(Check("lyapunov_pd", bool(mins[worst_key] > 0), mins[worst_key], 0.0,
-                            f"min eigenvalue (worst: {worst_key})"))
+    note = f"; not applicable (imported, no LMI matrix): {', '.join(skipped)}" if skipped else ""
+    if mins:
+        worst_key = min(mins, key=mins.get)
+        rep.checks.append(Check("lyapunov_pd", bool(mins[worst_key] > 0), mins[worst_key], 0.0,
+                                f"min eigenvalue (worst: {worst_key}){note}"))
+    else:
+        rep.checks.append(Check("lyapunov_pd", False, np.nan, 0.0, "no LMI matrix" + note, applicable=False))
+    if foreign:
+        rep.checks.append(check_closed_loop(arrays))
     return rep

@@ -100,10 +100,19 @@ def _report_md(run, sensors, metrics, mdf, claims, aucs, figs) -> str:
     L.append("## Designs\n")
     for name, d in run.designs.items():
         meta = d.meta
-        bank = ", ".join(f"{'r¬' + b['excluded']}: {b['gamma']:.4g}" for b in meta.get("bank", []))
+        gam = lambda v: "n/a (imported)" if v is None else f"{v:.4g}"  # noqa: E731  (imported parts: no LMI bound)
+        bank = ", ".join(f"{'r¬' + b['excluded']}: {gam(b.get('gamma'))}" for b in meta.get("bank", []))
+        prov = meta.get("provenance") or {}
+        gobs = None if "observer" in prov.get("parts_imported", []) else meta.get("gamma", math.nan)
+        gctl = None if "controller" in prov.get("parts_imported", []) else meta.get("gamma_c", math.nan)
         L.append(f"- **{name}** (`{run.design_paths.get(name, '?')}`, hash `{str(getattr(d, 'hash', ''))}`): "
-                 f"observer γ = {meta.get('gamma', math.nan):.4g}, controller γ_c = {meta.get('gamma_c', math.nan):.4g}; "
-                 f"bank γ: {bank}")
+                 f"observer γ = {gam(gobs)}, controller γ_c = {gam(gctl)}; bank γ: {bank}")
+        if prov:
+            hinf = ", ".join(f"{k}: {v:.4g}" for k, v in (meta.get("hinf_sweep") or {}).items())
+            L.append(f"  - imported from {prov.get('source')} (`{prov.get('file', '?')}`): "
+                     f"{', '.join(prov.get('parts_imported', []))}; the rest from the base design "
+                     f"`{(prov.get('base') or {}).get('design_hash', '?')[:12]}`; LMI certificates not applicable to "
+                     f"the imported parts; measured ‖d → r‖∞: {hinf}")
     L.append("")
     L.append("## Thresholds\n")
     for key, th in run.thresholds.items():
