@@ -16,10 +16,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default=None,
                    help="output folder; re-running into it resumes (default: sweep-<spec name>)")
     p.add_argument("--design", default=None,
-                   help="design folder, overrides the spec's [design] (default: the spec's, else ./design, else "
+                   help="design folder, overrides the spec's [design] and [designs] (default: the spec's, else ./design, else "
                         "OUT/design synthesized there once)")
     p.add_argument("--thresholds", default=None,
                    help="thresholds JSON from 'lpvjax tune', overrides [thresholds] (default: tune as the spec says)")
+    p.add_argument("--design-cache", default=None, metavar="DIR",
+                   help="cache folder of the designs made from [designs.<name>] configs, one subfolder per config "
+                        "hash, reused by every sweep that names it (default: [sweep] design_cache, else OUT/designs)")
     p.add_argument("--n", type=positive_int, default=None,
                    help="realizations per grid point, overrides [sweep] n (default: the spec's)")
     g = p.add_argument_group("where the points run (docs/scaling.md)")
@@ -51,6 +54,10 @@ def run(args: argparse.Namespace) -> int:
     spec = load_spec(args.spec) if args.spec else default_spec()
     spec = spec.with_overrides(design=args.design, thresholds=args.thresholds, n=args.n)
     out = check_output(args.out or f"sweep-{spec.name}", "dir")
+    design_cache = None
+    if args.design_cache is not None or (spec.named_designs and spec.design_cache):
+        design_cache = check_output(args.design_cache or spec.design_cache, "dir",
+                                    option="--design-cache" if args.design_cache else "[sweep] design_cache")
     say = say_for(args)
     cache = args.compile_cache
     engine = make_engine(args.engine, workers=args.workers, scheduler=args.scheduler, compile_cache=cache,
@@ -62,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
             enable_compile_cache(cache)
         elif cache is None and engine.name == "dask":
             enable_compile_cache(default_compile_cache())
-        res = run_sweep(spec, out, progress=not args.quiet, log=say, engine=engine)
+        res = run_sweep(spec, out, progress=not args.quiet, log=say, engine=engine, design_cache=design_cache)
         if engine.name == "dask":
             say(_compile_line(engine, res.compile_seconds))
     finally:

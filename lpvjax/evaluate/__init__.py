@@ -13,9 +13,12 @@ module                 what it holds
 ``metrics``            per-cell rates, delays, tracking errors with intervals; claims
 ``points``             one grid point and the single call into the simulator
 ``spec``               sweep specifications (TOML) and their grid
+``designs``            ``[designs.<name>]`` tables of design overrides (the design axis) and their cache key
+``design_cache``       each named design synthesized once into a cache; infeasible designs recorded
 ``sweep``              resumable sweeps
 ``plots``              figures
 ``report``             sweep outputs: tables, figures, report.md
+``report_designs``     the report section "which design isolates best" (several designs, same flights)
 ``paper``              the paper's Figures 4-8 and signature example
 ``compare``            paired comparison of two runs on the same seeds
 =====================  ==========================================================================

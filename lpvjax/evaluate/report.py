@@ -28,6 +28,7 @@ from .mdf import minimum_detectable
 from .plots import fmt_magnitude, magnitude_unit, sensor_unit
 from .points import CELL_KEYS, SWEEP_DTYPE
 from .report_common import MDF_BY, VARIANT, _norm, _select, _variants, _vlabel, _window_end, md_table, min_valid
+from .report_designs import design_section, insert_section
 from .report_text import _report_md
 from .roc import roc_tables, same_value
 from .tolerance import reconfiguring, tolerance_table
@@ -45,6 +46,8 @@ def write_sweep_outputs(run: Any, sensors: Sequence[str]) -> list[Path]:
     """
     meta = {"what": "lpvjax sweep outputs: tables, figures and report.md of one run", "spec": run.spec.name,
             "versions": versions(), "dtype": SWEEP_DTYPE}
+    if getattr(run, "design_records", None):   # each design's config, cache key, path, hash, status
+        meta["designs"] = list(run.design_records.values())   # in the spec's order: the first is the reference
     with output_set(run.out, meta) as staging:
         files = _write_outputs(run, sensors, staging)
     return [run.out / f.relative_to(staging) for f in files] + [run.out / MANIFEST]
@@ -151,6 +154,11 @@ def _write_outputs(run: Any, sensors: Sequence[str], out: Path) -> list[Path]:
 
     figs += _tolerance_figure(run, sensors, figdir, files)
     text = _report_md(run, sensors, metrics, mdf, claims, aucs, figs)
+    dlines, dtables = design_section(run, sensors, mdf)   # several designs: which isolates best (same flights)
+    text = insert_section(text, dlines)
+    for fname, t in dtables.items():
+        atomic_write_table(out / fname, t)
+        files.append(out / fname)
     atomic_write_text(out / "report.md", text)
     files.append(out / "report.md")
     return files

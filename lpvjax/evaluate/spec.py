@@ -19,6 +19,7 @@ from typing import Any, Sequence
 from ..checks import check_int, sensor_index
 from ..errors import ConfigError
 from ..sim import DEFAULT_SCALES, FAULT_TYPES
+from .designs import NamedDesign, parse_designs
 from .points import Point, fault_free_twin
 from .rules import RULES
 from .thresholds import CORRECTIONS
@@ -60,7 +61,7 @@ _T = {
 SCHEMA: dict[str, dict[str, str]] = {
     "sweep": {"name": "str", "description": "str", "n": "int", "seed": "int", "level": "num", "method": "str",
               "window": "num", "detection_target": "num", "rules": "strs",
-              "after_end": "num"},
+              "after_end": "num", "design_cache": "str"},
     "design": {"path": "str", "paths": "strs"},
     "thresholds": {"file": "str", "far": "num", "correction": "str", "confidence": "num", "tune_n": "int",
                    "tune_seed": "int", "validate_n": "int", "scales": "nums"},
@@ -68,6 +69,7 @@ SCHEMA: dict[str, dict[str, str]] = {
                  "input_rotation": "str", "estimate_init": "str", "integrator_init": "str", "reconfigure": "str",
                  "disturbance": "table", "reference": "table", "initial": "table", "saturation": "table"},
     "variants": {},   # name -> table of scenario keys (loop variants, e.g. for an attribution study)
+    "designs": {},    # name -> table of DesignConfig overrides (lpvjax.evaluate.designs)
     "fault": {"frequency": "num", "duty": "num", "duration": "num"},
     "grid": {"magnitude": "nums", "fault_type": "strs", "sensor": "sensors", "onset": "nums",
              "persistence": "ints", "disturbance": "nums", "threshold_scale": "nums", "variant": "strs"},
@@ -89,6 +91,10 @@ class SweepSpec:
     detection_target: float = 0.95
     after_end: float = 0.0
     designs: tuple[str | None, ...] = (None,)
+    #: ``[designs.<name>]`` tables (the design axis made from configs); ``designs`` then holds their names.
+    named_designs: tuple[NamedDesign, ...] = ()
+    #: Cache folder of the synthesized named designs (default: ``OUT/designs``).
+    design_cache: str | None = None
     threshold_file: str | None = None
     far: float = 0.01
     correction: str = "joint"
@@ -121,8 +127,9 @@ class SweepSpec:
                        n: int | None = None) -> "SweepSpec":
         """A copy with the CLI's overrides applied and validated (``--design``, ``--thresholds``, ``--n``)."""
         changes: dict[str, Any] = {}
-        if design is not None:
+        if design is not None:   # one design folder replaces [design] and [designs]
             changes["designs"] = (str(design),)
+            changes["named_designs"] = ()
         if thresholds is not None:
             changes["threshold_file"] = str(thresholds)
         if n is not None:
@@ -165,7 +172,17 @@ def parse_spec(data: dict, text: str = "", source: str = "<spec>") -> SweepSpec:
         name = f"[{table}] {key}" if key else f"[{table}]"
         return ConfigError(f"{where(table, key)}: {name}: {msg}")
 
+    def dwhere(table: str, key: str = "") -> str:   # [designs.<name>] tables or inline tables under [designs]
+        name = table.split(".")[1] if table.count(".") >= 1 else ""
+        ln = (lines.get((table, key)) or lines.get((table, "")) or lines.get(("designs", name))
+              or lines.get(("designs", "")) or lines.get(("", "designs")))
+        return f"{source}:{ln}" if ln else source
+
+    named: tuple[NamedDesign, ...] = ()
     for t, v in data.items():
+        if t == "designs":
+            named = parse_designs(v, dwhere)
+            continue
         if t == "variants":
             if not isinstance(v, dict):
                 raise ConfigError(f"{where('', t)}: 'variants' must be a table [variants]")
@@ -201,7 +218,8 @@ def parse_spec(data: dict, text: str = "", source: str = "<spec>") -> SweepSpec:
             raise err("sweep", "rules", f"a non-empty list of distinct rules from {', '.join(RULES)}, got "
                       f"{sw['rules']!r}")
         kw["rules"] = tuple(sw["rules"])
-    for k in ("name", "description", "n", "seed", "level", "method", "window", "detection_target", "after_end"):
+    for k in ("name", "description", "n", "seed", "level", "method", "window", "detection_target", "after_end",
+              "design_cache"):
         if k in sw:
             kw[k] = sw[k]
     if kw.get("n", 1) < 1:
@@ -215,6 +233,15 @@ def parse_spec(data: dict, text: str = "", source: str = "<spec>") -> SweepSpec:
         raise err("sweep", "window", f"must be a finite number >= 0 s, got {kw['window']}")
     if "after_end" in kw and not (kw["after_end"] >= 0 and math.isfinite(kw["after_end"])):
         raise err("sweep", "after_end", f"must be a finite number >= 0 s, got {kw['after_end']}")
+    if named:
+        if de:
+            raise err("design", next(iter(de)), "give either [design] (design folders) or [designs.<name>] tables, "
+                      "not both; a folder can be a named design too: [designs.<name>] path = \"folder\"")
+        kw["named_designs"] = named
+        kw["designs"] = tuple(d.name for d in named)
+    if "design_cache" in sw and not named:
+        raise err("sweep", "design_cache", "applies to [designs.<name>] tables (designs made from a config); "
+                  "the spec has none")
     if "path" in de and "paths" in de:
         raise err("design", "paths", "give either path or paths, not both")
     if "paths" in de:

@@ -12,6 +12,7 @@ import dataclasses
 import math
 import sys
 import time
+import warnings
 from pathlib import Path
 from typing import Any, Callable
 
@@ -19,10 +20,11 @@ import numpy as np
 import pandas as pd
 
 from ..design.file import resolve_design
-from ..errors import ConfigError
+from ..errors import ConfigError, SynthesisError
 from ..io import atomic_write_json, atomic_write_table, clean_stale_temps, config_hash, recover_output_sets
 from ..progress import Progress, reporting
 from ..sim import threshold_grid
+from .design_cache import resolve_named
 from .engines import Job, SerialEngine
 from .isolation import decide, decision_arrays
 from .metrics import cell_metrics
@@ -55,6 +57,9 @@ class SweepRun:
     design_paths: dict = dataclasses.field(default_factory=dict)
     #: Point hash -> seconds its run spent compiling (points simulated in this run only).
     compile_seconds: dict = dataclasses.field(default_factory=dict)
+    #: Design name -> its record (config, cache key, path, design hash, status, reason), infeasible designs of
+    #: ``[designs]`` included (:func:`lpvjax.evaluate.design_cache.resolve_named`); in ``manifest.json``.
+    design_records: dict = dataclasses.field(default_factory=dict)
 
 
 def _read_point(path: Path, say: Callable[[str], None]) -> pd.DataFrame | None:
@@ -190,6 +195,7 @@ def run_sweep(
     report: bool = True,
     log: Callable[[str], None] | None = None,
     engine: Any | None = None,
+    design_cache: str | Path | None = None,
 ) -> SweepRun:
     """Run (or resume) a sweep and write its outputs.
 
@@ -211,6 +217,10 @@ def run_sweep(
     engine : SerialEngine or DaskEngine, optional
         Where the points run (:mod:`lpvjax.evaluate.engines`; default: serially in this process).  Tuning
         always runs here, before the points; the caller closes the engine.
+    design_cache : path, optional
+        Cache folder of the ``[designs.<name>]`` designs (``--design-cache``; default: the spec's
+        ``[sweep] design_cache``, else ``out/designs``).  An infeasible design is left out of the sweep and
+        listed in the report; when every one is infeasible, :class:`SynthesisError`.
 
     Returns
     -------
@@ -223,12 +233,28 @@ def run_sweep(
     for what in recover_output_sets(out):  # an interrupted report: completed or discarded
         say(f"report: {what} (interrupted earlier)")
     clean_stale_temps(out)
-    if designs is None:
+    records: dict[str, dict] = {}
+    if designs is None and spec.named_designs:
+        cache = Path(design_cache if design_cache is not None else spec.design_cache or out / "designs")
+        designs, records = resolve_named(spec.named_designs, cache, say, progress)
+        if not designs:
+            raise SynthesisError("every design of [designs] is infeasible, nothing to sweep: " + "; ".join(
+                f"{n}: {r['reason']}" for n, r in records.items()) + f" (cached in {cache}; delete an entry to retry)")
+        for n, r in records.items():   # a warning (shown with --quiet too): the sweep goes on without it
+            if r["status"] != "ok":
+                warnings.warn(f"design {n} is infeasible, left out of the sweep (the report lists it; cached in "
+                              f"{r['path']}, delete it to try again): {r['reason']}", stacklevel=2)
+        where = {name: getattr(d, "origin", "") for name, d in designs.items()}
+    elif designs is None:
         designs = {("default" if p is None else str(p)): resolve_design(p, out / "design", say, progress)
                    for p in spec.designs}
         where = {name: getattr(d, "origin", "") for name, d in designs.items()}
     else:
         where = {name: "given (in memory)" for name in designs}
+    for name, d in designs.items():   # designs given as folders (or in memory): their record too
+        records.setdefault(name, {"name": name, "source": "folder" if where[name] != "given (in memory)" else "given",
+                                  "path": where[name], "design_hash": getattr(d, "hash", None),
+                                  "config": (getattr(d, "meta", None) or {}).get("config"), "status": "ok"})
     sensors = tracked = None
     for name, d in designs.items():
         s, t = list(d.sensors), list(d.tracked)
@@ -312,7 +338,7 @@ def run_sweep(
     # (writing the report's files and figures afterwards is not included)
     result = SweepRun(out, spec, decided, metrics, thresholds, designs, ran, skipped,
                       time.perf_counter() - t0, [], design_paths=where,
-                      compile_seconds=compiled)
+                      compile_seconds=compiled, design_records=records)
     if report:
         result.files = write_sweep_outputs(result, sensors)
     return result
