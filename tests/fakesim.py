@@ -37,9 +37,14 @@ class FakeDesign:
         self.n_sensors = P
 
 
-def fake_runner(design, point, n, seed, thresholds, scenario, gain: float = 6.0, calls: list | None = None):
+def fake_runner(design, point, n, seed, thresholds, scenario, gain: float = 6.0, calls: list | None = None,
+                calibration: dict | None = None):
     if calls is not None:
         calls.append(point)
+    detector = getattr(point, "detector", "gos")
+    if detector != "gos":   # a baseline: needs its calibration, responds on every statistic, half as strongly
+        assert calibration is not None and {"r_mean", "r_std", "innov_rms"} <= set(calibration)
+        gain = 0.5 * gain
     horizon = float(scenario.get("horizon", 30.0))
     eval_start = float(scenario.get("eval_start", 2.0))
     rng = np.random.default_rng(seed)  # common random numbers across points
@@ -51,7 +56,7 @@ def fake_runner(design, point, n, seed, thresholds, scenario, gain: float = 6.0,
     onset = point.onset if split else math.inf
     post = post_noise.copy()
     if faulty:
-        shift = gain * abs(point.magnitude) * (1 - np.eye(P)[point.fault_sensor])
+        shift = gain * abs(point.magnitude) * (1 - np.eye(P)[point.fault_sensor] if detector == "gos" else np.ones(P))
         post = post + shift[None, :]
     if not split:
         # an unsplit flight is both halves in one window (as in the simulator, splitting never changes the
@@ -79,6 +84,10 @@ def fake_runner(design, point, n, seed, thresholds, scenario, gain: float = 6.0,
         tab[f"r{k}_ppeak_pre"] = pre[:, k]
         tab[f"r{k}_ppeak_post"] = post[:, k]
         tab[f"r{k}_early"] = early[:, k]
+    for j, s in enumerate(SENSORS):   # the detector calibration moments (lpvjax.sim.detectors)
+        tab[f"cal_rmean_{s}"] = np.full(n, 0.1 * (j + 1))
+        tab[f"cal_rsq_{s}"] = np.full(n, 0.02 * (j + 1) ** 2)
+        tab[f"cal_isq_{s}"] = np.full(n, 0.04)
     for s in SENSORS:
         base = rng.uniform(0.01, 0.02, n)
         tab[f"track_{s}_rmse_pre"] = base
@@ -88,7 +97,7 @@ def fake_runner(design, point, n, seed, thresholds, scenario, gain: float = 6.0,
     alarms = {"thresholds": thr, "first_alarm_pre": fa_pre, "first_alarm_post": fa_post,
               "alarm_time_pre": np.zeros_like(fa_pre)}
     meta = {"persistence": point.persistence, "eval_start": eval_start, "horizon": horizon, "dt": 0.01,
-            "seed": seed, "n": n, "realizations_per_s": 1e4, "tracked": SENSORS}
+            "seed": seed, "n": n, "realizations_per_s": 1e4, "tracked": SENSORS, "sensors": SENSORS}
     return from_flat(pd.DataFrame(tab), alarms, meta)
 
 

@@ -8,7 +8,8 @@ comparison is paired (common random numbers):
 * detection rate: McNemar on the flights evaluable under both (valid and not pre-alarmed in both);
 * false-alarm rate: McNemar on the fault-free twins' flights;
 * detection delay: the median of the paired differences (baseline minus GOS) over the flights both
-  detected, with a bootstrap interval and the sign-flip p-value.
+  detected, with a bootstrap interval, and the Wilcoxon signed-rank p-value (two-sided; zero differences
+  dropped, p = 1 when every pair ties).
 """
 
 from __future__ import annotations
@@ -18,11 +19,12 @@ from typing import Sequence
 
 import numpy as np
 import pandas as pd
+from scipy import stats as st
 
 from . import stats
 from .points import CELL_KEYS
 
-__all__ = ["detectors_of", "baseline_table", "false_alarm_pairs"]
+__all__ = ["detectors_of", "baseline_table", "false_alarm_pairs", "wilcoxon_p"]
 
 _PAIR = [k for k in CELL_KEYS if k != "detector"] + ["realization"]
 
@@ -40,10 +42,11 @@ def _evaluable(d: pd.DataFrame) -> np.ndarray:
 
 
 def _paired(decided: pd.DataFrame, base: str, other: str) -> pd.DataFrame:
-    a = decided[decided["detector"] == base].set_index(_PAIR)
-    b = decided[decided["detector"] == other].set_index(_PAIR)
     cols = ["status", "pre_alarmed", "detected", "detection_delay", "false_alarm"]
-    return a[cols].join(b[cols], how="inner", lsuffix="_a", rsuffix="_b").reset_index()
+    a = decided.loc[decided["detector"] == base, _PAIR + cols]
+    b = decided.loc[decided["detector"] == other, _PAIR + cols]
+    key = lambda t: t.assign(disturbance=t["disturbance"].fillna(-1.0))  # noqa: E731 -- NaN keys pair too
+    return key(a).merge(key(b), on=_PAIR, how="inner", suffixes=("_a", "_b"))
 
 
 def baseline_table(decided: pd.DataFrame, sensors: Sequence[str], level: float = 0.95,
@@ -76,8 +79,11 @@ def baseline_table(decided: pd.DataFrame, sensors: Sequence[str], level: float =
             dd = tb - ta
             dd = dd[np.isfinite(dd)]
             if dd.size >= 2:
-                est, lo, hi = stats.bootstrap_ci(dd, "median", level, seed=seed)
-                p_delay = stats.sign_flip_test(dd, "median", seed=seed)
+                if np.ptp(dd) <= 1e-9 * max(1.0, float(np.max(np.abs(dd)))):   # one value: nothing to resample
+                    est = lo = hi = float(np.median(dd))
+                else:
+                    est, lo, hi = stats.bootstrap_ci(dd, "median", level, seed=seed)
+                p_delay = wilcoxon_p(dd)
             else:
                 est = lo = hi = p_delay = math.nan
             rows.append({"detector": other, "sensor": sensors[int(cell["fault_sensor"])], **cell, "n": n,
@@ -88,6 +94,15 @@ def baseline_table(decided: pd.DataFrame, sensors: Sequence[str], level: float =
                          "delay_base": float(np.median(tb)) if tb.size else math.nan,
                          "d_delay": est, "d_lo": lo, "d_hi": hi, "p_delay": p_delay})
     return pd.DataFrame(rows)
+
+
+def wilcoxon_p(d: np.ndarray) -> float:
+    """Two-sided Wilcoxon signed-rank p-value of paired differences (zeros dropped; 1 when all tie)."""
+    d = np.asarray(d, float)
+    d = d[np.abs(d) > 1e-12]
+    if d.size == 0:
+        return 1.0
+    return float(st.wilcoxon(d, zero_method="wilcox", alternative="two-sided").pvalue)
 
 
 def false_alarm_pairs(decided: pd.DataFrame, level: float = 0.95) -> pd.DataFrame:

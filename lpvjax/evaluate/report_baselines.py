@@ -83,7 +83,7 @@ def baselines_section(run, sensors, spec, mdf: pd.DataFrame) -> list[str]:
     slower = int(((t["p_delay"] < 0.05) & (t["d_delay"] < 0)).sum())
     L.append(f"Detection per faulty cell, paired (flights evaluable under both; McNemar exact below 25 discordant "
              "pairs). Δ delay: median over the flights both detected of (baseline − GOS) delay, with its "
-             f"{spec.level:.0%} bootstrap interval and the sign-flip p-value (positive: the GOS is faster). Over "
+             f"{spec.level:.0%} bootstrap interval and the Wilcoxon signed-rank p-value (positive: the GOS is faster). Over "
              f"{len(t)} cell × baseline pairs the GOS detects significantly more often (p < 0.05) in {better}, "
              f"less often in {worse}; it is significantly faster in {faster}, slower in {slower}.\n")
     L.append(md_table(show) + "\n")

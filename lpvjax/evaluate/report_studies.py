@@ -23,9 +23,12 @@ def attribution_section(run, sensors, spec) -> list[str]:
         return []
     summ = variant_summary(run.decided[run.decided["variant"].isin(loop)], sensors, spec.level)
     desc = {k: v.get("description", "") for k, v in spec.variants.items()}
+    thr = ("every variant uses the thresholds tuned on the loop of variant "
+           f"`{spec.tune_variant}` ([thresholds] tune_variant: a variant's false-alarm rate shows what its mismatch "
+           "does to them)" if getattr(spec, "tune_variant", None) else
+           "its own thresholds, tuned to the same false-alarm target")
     L = ["## Attribution of loop variants\n",
-         "Each variant flies the same faults and seeds with one mechanism of the loop changed (its own thresholds, "
-         "tuned to the same false-alarm target). `floor_<s>`: median fault-free persistent peak of the residual "
+         f"Each variant flies the same faults and seeds with one mechanism of the loop changed ({thr}). `floor_<s>`: median fault-free persistent peak of the residual "
          "without sensor s (sensor units); `isolation`: correctly isolated / evaluable faulty flights over every "
          "faulty cell of the variant (primary rule; a miss counts against it), then per |magnitude|.\n",
          md_table(summ) + "\n", attribution_text(summ, desc) + "\n"]

@@ -115,6 +115,9 @@ def _report_md(run, sensors, metrics, mdf, claims, aucs, figs, extra: list[str] 
                      f"the imported parts; measured ‖d → r‖∞: {hinf}")
     L.append("")
     L.append("## Thresholds\n")
+    if getattr(spec, "tune_variant", None):
+        L.append(f"Every variant's thresholds were tuned on the loop of variant `{spec.tune_variant}` "
+                 "([thresholds] tune_variant); the entries of the other variants repeat them.\n")
     for key, th in run.thresholds.items():
         thr = ", ".join(f"{residual_label(i, sensors)}: {t:.4g}" for i, t in enumerate(th["thresholds"]))
         L.append(f"- {key}: {thr} (persistence {th.get('persistence')}, target FAR {th.get('far_target')} per flight "

@@ -65,7 +65,7 @@ SCHEMA: dict[str, dict[str, str]] = {
               "after_end": "num", "design_cache": "str"},
     "design": {"path": "str", "paths": "strs"},
     "thresholds": {"file": "str", "far": "num", "correction": "str", "confidence": "num", "tune_n": "int",
-                   "tune_seed": "int", "validate_n": "int", "scales": "nums"},
+                   "tune_seed": "int", "validate_n": "int", "scales": "nums", "tune_variant": "str"},
     "scenario": {"horizon": "num", "dt": "num", "eval_start": "num", "state_feedback": "str", "description": "str",
                  "input_rotation": "str", "estimate_init": "str", "integrator_init": "str", "reconfigure": "str",
                  "disturbance": "table", "reference": "table", "initial": "table", "saturation": "table",
@@ -105,6 +105,9 @@ class SweepSpec:
     tune_n: int | None = None
     tune_seed: int | None = None
     validate_n: int | None = None
+    #: Tune every variant's thresholds on this variant's loop (e.g. the nominal plant), so that a variant's
+    #: false-alarm rate shows what its mismatch does to thresholds tuned elsewhere; ``None``: each its own.
+    tune_variant: str | None = None
     scales: tuple[float, ...] = DEFAULT_SCALES
     scenario: dict = dataclasses.field(default_factory=dict)
     fault: dict = dataclasses.field(default_factory=dict)
@@ -320,6 +323,13 @@ def parse_spec(data: dict, text: str = "", source: str = "<spec>") -> SweepSpec:
         if unknown:
             raise err("grid", "variant", f"variant {unknown[0]!r} is not defined in [variants] (defined: "
                       f"{', '.join(['default', *kw['variants']])})")
+    if "tune_variant" in th:
+        if "file" in th:
+            raise err("thresholds", "tune_variant", "applies to tuning (far), not to fixed thresholds (file)")
+        if th["tune_variant"] != "default" and th["tune_variant"] not in kw["variants"]:
+            raise err("thresholds", "tune_variant", f"variant {th['tune_variant']!r} is not defined in [variants] "
+                      f"(defined: {', '.join(['default', *kw['variants']])})")
+        kw["tune_variant"] = th["tune_variant"]
     kw["grid"] = dict(gr)
     return SweepSpec(**kw, source=source, text=text)
 
@@ -342,7 +352,8 @@ def load_spec(path: str | Path) -> SweepSpec:
 
 DEFAULT_SPEC_TEXT = """\
 # Built-in default sweep (lpvjax sweep with no SPEC): bias faults on every sensor,
-# a handful of magnitudes, 96 realizations per point, thresholds tuned to 1 % per flight.
+# a handful of magnitudes, 96 realizations per point, thresholds tuned to 1 % per flight,
+# the GOS compared with an innovation (NIS) test and a CUSUM on the same flights.
 [sweep]
 name = "default"
 description = "bias-fault detection and isolation vs magnitude, every sensor (built-in default)"
@@ -365,6 +376,7 @@ eval_start = 10.0
 magnitude = [0.1, 0.25, 0.5, 0.75, 1.0, 1.25, 1.5]  # m for x, y, z; rad for psi
 fault_type = ["bias"]
 onset = [20.0]
+detector = ["gos", "innovation", "cusum"]   # the GOS and two textbook baselines on the same flights
 """
 
 

@@ -294,9 +294,21 @@ def run_sweep(
     rule_cache: dict[tuple[str, int, str, str], dict] = {}
     cal_cache: dict[tuple[str, int, str, str], dict] = {}
 
+    def tuned_on(variant: str) -> str:
+        """The variant whose loop a variant's thresholds are tuned on (``[thresholds] tune_variant``)."""
+        if spec.tune_variant is None or spec.variant_scenario(variant).get("reconfigure", "off") != "off":
+            return variant
+        return spec.tune_variant
+
     def thresholds_of(pt: Point, detector: str) -> None:
         key = (pt.design, pt.persistence, pt.variant, detector)
         if key in thr_cache:
+            return
+        if tuned_on(pt.variant) != pt.variant:   # shared with the tuning variant (same thresholds, same file)
+            src = dataclasses.replace(pt, variant=tuned_on(pt.variant))
+            thresholds_of(src, detector)
+            skey = (pt.design, pt.persistence, src.variant, detector)
+            thr_cache[key], cal_cache[key], rule_cache[key] = thr_cache[skey], cal_cache[skey], rule_cache[skey]
             return
         if detector != "gos":   # calibrated on the GOS tuning flights of the same loop
             thresholds_of(pt, "gos")
