@@ -157,6 +157,8 @@ def cell_metrics(
         sensor, over evaluable faulty flights) when the loop reconfigures.
     """
     by = [b for b in by]
+    if "detector" in by and "detector" not in decided.columns:   # a table from before the detector axis: the GOS's
+        decided = decided.assign(detector="gos")
     missing = [b for b in by + ["fault_sensor", "status", "false_alarm", "detected"] if b not in decided.columns]
     if missing:
         raise ConfigError(f"decided table: missing column(s) {', '.join(missing)}")
