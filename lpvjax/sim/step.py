@@ -3,7 +3,8 @@
 One realization (equations in ``docs/simulator.md``), sample ``k`` at ``t_k = k dt``, ``k = 0 .. K-1``:
 
 1. disturbance ``d_k`` uniform in ``[-a, a]``, held ``hold`` samples (:mod:`lpvjax.sim.rng`);
-2. sensors (Eq. 33) ``y_k = x_k[sensor_idx] + D_d d_k + noise_k + D_f f(t_k)``;
+2. sensors (Eq. 33) ``y_k = x_k[sensor_idx] + D_d d_k + noise_k + b_k + D_f f(t_k)`` (white noise per sensor and
+   the random-walk error ``b_k`` of :mod:`lpvjax.sim.uncertainty`);
 3. scheduling (Eq. 47) ``rho = rho(psi_m)`` on the measured yaw;
 4. main observer estimate ``x_hat = z + T2 y`` (Eq. 6-7), bank residuals
    ``||r^k|| = ||W^k (y^k - C^k (zeta^k + T2^k y^k))||`` (Eq. 34-35);
@@ -12,10 +13,12 @@ One realization (equations in ``docs/simulator.md``), sample ``k`` at ``t_k = k 
    ``psi_hat = x_hat[3]``, the yaw-channel observer's estimate or the true yaw (scenario option
    ``input_rotation``, paper-notes §23-24), optionally saturated; with ``reconfigure = "bank"`` the
    on-line supervisor (:mod:`lpvjax.sim.supervisor`) chooses the estimate the controller reads;
-6. plant: one RK4 step of Eq. 3 with ``u`` and ``R d_k`` held over the step;
+6. plant: one RK4 step of Eq. 3 with the realization's parameters (:mod:`lpvjax.sim.plant`), ``u``, ``R d_k`` and
+   the gust acceleration held over the step;
    observers and integrator: explicit Euler
    ``z += dt sum_i rho_i (N_i z + G_i mu~ + L_i y)`` (Eq. 6, 34), ``eps += dt (w - y_t)`` (Eq. 8);
-7. streaming evaluation at ``t_k`` (:mod:`lpvjax.sim.residuals`) and the status (ok / diverged / nonfinite).
+7. streaming evaluation at ``t_k`` (:mod:`lpvjax.sim.residuals`) of the detector's statistic
+   (:mod:`lpvjax.sim.detectors`: the residual norms, or a baseline) and the status (ok / diverged / nonfinite).
 
 :func:`step` is written for one realization; :func:`run_one` scans it over the horizon; ``vmap`` and
 ``jit`` are applied only by :data:`batch` and :data:`batch_traces`, the only jitted functions of the
