@@ -37,7 +37,7 @@ def baselines_section(run, sensors, spec, mdf: pd.DataFrame) -> list[str]:
     L += [f"- `{k}`: {_WHAT.get(k, k)}." for k in dets[1:]]
     L.append("\nBaselines are scored for detection only (any of their statistics alarming in the detection "
              "interval counts; they have no isolation rule here), so the GOS's own advantage, isolation, is not in "
-             "this comparison.\n")
+             "this comparison. The figures and every other section of this report describe the GOS only.\n")
     # thresholds and false alarms
     rows = []
     for key, th in run.thresholds.items():
