@@ -48,6 +48,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--rule", choices=("directional", "earliest", "window"), default="directional",
                    help="isolation rule of the decisions made with --thresholds (docs/attribution.md; "
                         "default: %(default)s)")
+    p.add_argument("--detector", choices=("gos", "innovation", "cusum"), default=None,
+                   help="detection statistic (docs/simulator.md, 'Detectors'); a baseline needs --thresholds from "
+                        "'lpvjax tune --detector' (its calibration travels in the file); baselines are decided for "
+                        "detection only (default: the threshold file's, else gos)")
     p.add_argument("--reconfigure", choices=("off", "bank", "accommodate"), default=None,
                    help="on-line supervisor: at the first alarm hold the model prediction, isolate, then feed back "
                         "the bank member without the isolated sensor (bank) or estimate and subtract its bias "
@@ -141,9 +145,21 @@ def run(args: argparse.Namespace) -> int:
                               f"{thr_file['persistence']} (the thresholds were tuned for it)")
         options = options.replace(persistence=thr_file["persistence"])
     thresholds = None if thr_file is None else thr_file["thresholds"]
-    noise = _onset_noise(thr_file, args) if thr_file is not None else None
+    file_det = (thr_file or {}).get("detector", "gos")
+    detector = args.detector or file_det
+    if thr_file is not None and detector != file_det:
+        raise ConfigError(f"--detector {detector} differs from the threshold file's detector {file_det!r} (its "
+                          "thresholds are of that statistic)")
+    calibration = None
+    if detector != "gos":
+        if thr_file is None:
+            raise ConfigError(f"--detector {detector} needs --thresholds THR.json from 'lpvjax tune --detector "
+                              f"{detector}' (its thresholds and calibration)")
+        calibration = thr_file.get("detector_calibration")
+    options = options.replace(detector=detector)
+    noise = _onset_noise(thr_file, args) if thr_file is not None and detector == "gos" else None
     # also checks faults/references vs the design
-    chash = run_config_hash(design, scenario, options, thresholds, onset_noise=noise)
+    chash = run_config_hash(design, scenario, options, thresholds, onset_noise=noise, calibration=calibration)
     _guard_existing(out, chash, args.force)
     if not args.no_verify:
         verify(design)
@@ -153,16 +169,23 @@ def run(args: argparse.Namespace) -> int:
         from ..design.directions import fault_directions
         from ..evaluate.isolation import decide
 
-        kw = {"directions": fault_directions(design.arrays), "noise": noise} if args.rule == "directional" else {}
-        inc = design.arrays["incidence"]
+        import numpy as np
+
+        gos = detector == "gos"
+        rule = args.rule if gos else "earliest"
+        kw = {"directions": fault_directions(design.arrays), "noise": noise} if rule == "directional" else {}
+        # a baseline: detection only, any of its statistics counts (no isolation rule, an all-ones incidence)
+        inc = np.asarray(design.arrays["incidence"]) if gos else np.ones_like(np.asarray(design.arrays["incidence"]))
 
         def decide_rows(r):   # row-wise: decided chunk by chunk as the result is written
-            return decide(r, threshold_column=0, incidence=inc, window=args.window, rule=args.rule, **kw)
+            d = decide(r, threshold_column=0, incidence=inc, window=args.window, rule=rule, **kw)
+            return d if gos else d.drop(columns=[c for c in ("isolated",) if c in d.columns])
 
         extra.update({"threshold_file": {"path": str(args.thresholds), **thr_file}, "decision_window": args.window,
-                      "decision_rule": args.rule})
+                      "decision_rule": rule if gos else "none (baseline detector: detection only)",
+                      "detector": detector})
     # straight to disk, chunk by chunk: memory is bounded by --chunk, not by --n
-    m = simulate_to(design, scenario, options, out, thresholds=thresholds, onset_noise=noise,
+    m = simulate_to(design, scenario, options, out, thresholds=thresholds, onset_noise=noise, calibration=calibration,
                     progress=not args.quiet, fmt=args.format, decide=decide_rows, extra_meta=extra)
     if not args.keep_chunks:
         shutil.rmtree(out / "chunks", ignore_errors=True)  # the assembled result holds everything they did

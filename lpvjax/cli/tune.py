@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ..errors import ConfigError
+
 from ..evaluate.names import CORRECTIONS
 from .common import add_quiet, check_output, fraction, nonneg_float, nonneg_int, positive_float, positive_int, \
     say_for
@@ -39,6 +41,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--level", type=fraction, default=0.95,
                    help="confidence level of the validation bounds, in (0, 1); one-sided for the verdict "
                         "(default: %(default)s)")
+    p.add_argument("--detector", choices=("gos", "innovation", "cusum"), default="gos",
+                   help="detection statistic to tune (docs/simulator.md, 'Detectors'): the GOS residuals, or a "
+                        "baseline, which needs --calibration (default: %(default)s)")
+    p.add_argument("--calibration", default=None,
+                   help="GOS thresholds file (from 'lpvjax tune' on the same loop) whose fault-free moments "
+                        "calibrate a baseline --detector (default: none; required for innovation and cusum)")
     p.add_argument("--strict", action="store_true",
                    help=f"exit {STRICT_EXIT} unless the held-out verdict is 'pass' (the file is written anyway) "
                         "(default: exit 0 whatever the verdict)")
@@ -68,12 +76,29 @@ def run(args: argparse.Namespace) -> int:
     th.check_confidence(args.confidence)
     scenario = {k: v for k, v in (("horizon", args.horizon), ("eval_start", args.eval_start)) if v is not None}
     load_scenario("fault-free").replace(**scenario)
+    if args.detector == "gos" and args.calibration:
+        raise ConfigError("--calibration calibrates a baseline --detector (innovation, cusum); the GOS needs none")
+    if args.detector != "gos" and not args.calibration:
+        raise ConfigError(f"--detector {args.detector} needs --calibration GOS_THR.json: the GOS thresholds of "
+                          "'lpvjax tune' on the same loop, whose fault-free moments calibrate the baseline")
     design = resolve_design(args.design, out.parent / "design", say, progress=not args.quiet)
+    cal = None
+    if args.detector != "gos":
+        from ..evaluate.tune import load_thresholds
+
+        src = load_thresholds(args.calibration, design)
+        cal = src.get("detector_calibration")
+        if src.get("detector", "gos") != "gos" or not cal:
+            raise ConfigError(f"--calibration {args.calibration} is not a GOS thresholds file with a detector "
+                              "calibration (detector_calibration): tune the GOS first with this version of lpvjax")
+        cal = {k: cal[k] for k in ("r_mean", "r_std", "innov_rms")}
     payload = tune(design, args.n, args.seed, args.far, args.persistence, args.correction,
                    validate_n=args.validate_n, validate_seed=args.validate_seed, scenario=scenario,
-                   level=args.level, confidence=args.confidence, log=say, progress=not args.quiet)
+                   level=args.level, confidence=args.confidence, log=say, progress=not args.quiet,
+                   detector=args.detector, det_calibration=cal)
     thr = ", ".join(f"{t:.4g}" for t in payload["thresholds"])
-    print(f"thresholds ({payload['correction']}, persistence {payload['persistence']}, "
+    print(f"thresholds ({'' if args.detector == 'gos' else args.detector + ', '}{payload['correction']}, "
+          f"persistence {payload['persistence']}, "
           f"{payload['far_guarantee']}): [{thr}]")
     write_thresholds(out, payload)
     val = payload.get("validation")

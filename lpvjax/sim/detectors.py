@@ -46,13 +46,17 @@ DEFAULT_DRIFT = 0.5
 TEXTBOOK_GATE = 5.0
 
 
-def statistic(detector: str, r, innov, cus, active, mu, scale, drift):
+def statistic(code, r, innov, cus, active, mu, scale, drift):
     """``(stat, cus_next)`` of one sample.
+
+    Every statistic is computed and the detector's is selected, so the detector is a traced choice: a sweep
+    over detectors reuses one compiled simulator (the innovation is computed anyway, for the calibration
+    moments; the CUSUM update is a few elementwise operations).
 
     Parameters
     ----------
-    detector : str
-        One of :data:`DETECTORS` (static).
+    code : int32 array
+        Index of the detector in :data:`DETECTORS` (traced).
     r : array (p,)
         GOS residual norms (Eq. 35).
     innov : array (p,)
@@ -66,13 +70,10 @@ def statistic(detector: str, r, innov, cus, active, mu, scale, drift):
     drift : scalar array
         CUSUM drift ``nu``.
     """
-    if detector == "gos":
-        return r, cus
-    if detector == "innovation":
-        return jnp.abs(innov) * scale, cus
     g = jnp.maximum(cus + (r - mu) * scale - drift, 0.0)
     g = jnp.where(active, g, jnp.zeros_like(g))
-    return g, g
+    stat = jnp.where(code == 0, r, jnp.where(code == 1, jnp.abs(innov) * scale, g))
+    return stat, jnp.where(code == 2, g, cus)
 
 
 def calibrate(table: pd.DataFrame, sensors: Sequence[str]) -> dict[str, list[float]]:
@@ -105,7 +106,9 @@ def check_calibration(detector: str, calibration: Any, p: int) -> tuple[np.ndarr
     if detector == "gos":
         return np.zeros(p), np.ones(p)
     need = (f"detector {detector!r} needs a calibration from fault-free flights (r_mean, r_std, innov_rms: "
-            "lpvjax.sim.detectors.calibrate; 'lpvjax tune --detector' records it)")
+            "lpvjax.sim.detectors.calibrate); the GOS thresholds of 'lpvjax tune' record it: "
+            f"'lpvjax tune --detector {detector} --calibration GOS_THR.json', then 'lpvjax simulate --thresholds' "
+            "with that file")
     if not isinstance(calibration, dict):
         raise ConfigError(need)
     try:

@@ -34,7 +34,7 @@ from .options import SimOptions
 from .prepare import SimDesign, StepConfig, design_arrays, design_hash, prepare_design
 from .residuals import Alarms, Peaks
 from .results import SimResult, TrackingErrors
-from .detectors import MOMENT_COLUMNS, check_calibration
+from .detectors import DETECTORS, MOMENT_COLUMNS, check_calibration
 from .rng import DISTURBANCE, GUST, NOISE, WALK, realization_keys
 from .scenarios import Scenario, load_scenario
 from .startup import startup_transient
@@ -94,8 +94,9 @@ class Plan:
             "early_window": self.options.early_window, "vertices": c.h,
             **({"supervisor": [np.asarray(a).tolist() for a in self.supervisor]} if self.supervisor else {}),
             # a baseline detector (the GOS default adds nothing: earlier configurations keep their hash)
-            **({"detector": c.detector, "cusum_drift": self.options.cusum_drift,
-                "detector_cal": [np.asarray(a).tolist() for a in self.detector_cal]} if c.detector != "gos" else {}),
+            **({"detector": self.options.detector, "cusum_drift": self.options.cusum_drift,
+                "detector_cal": [np.asarray(a).tolist() for a in self.detector_cal]}
+               if self.options.detector != "gos" else {}),
         }
 
     def shared(self) -> Shared:
@@ -113,7 +114,8 @@ class Plan:
                       **self._supervisor_shared(dt_),
                       walk_std=arr(sensor_levels(sc.walk_std, sensors, "scenario.disturbance.walk_std")),
                       gust_phi=dt_.type(phi), gust_q=arr(q), gust_s0=arr(s0),
-                      det_mu=arr(mu), det_scale=arr(scale), det_drift=dt_.type(self.options.cusum_drift))
+                      det_mu=arr(mu), det_scale=arr(scale), det_drift=dt_.type(self.options.cusum_drift),
+                      det_code=np.int32(DETECTORS.index(self.options.detector)))
 
     def _supervisor_shared(self, dt_) -> dict[str, np.ndarray]:
         p = self.cfg.p
@@ -176,7 +178,6 @@ def make_plan(design, scenario: Scenario | str, options: SimOptions, thresholds:
         n=info["n"], m=info["m"], p=p, t=info["t"], h=info["h"], n_obs=info["n_obs"], bank_dims=info["bank_dims"],
         psi_sensor=info["psi_sensor"], sensor_idx=info["sensor_idx"], tracked_idx=info["tracked_idx"],
         r_phys=info["r_phys"], hold=sc.hold_steps, noise=sc.noisy, walk=sc.walking, gust=sc.gusty,
-        detector=o.detector,
         state_feedback=sc.state_feedback, input_rotation=sc.input_rotation, integrator_init=sc.integrator_init,
         estimate_init=sc.estimate_init,
         saturation=None if sat is None else (tuple(sat[0].tolist()), tuple(sat[1].tolist())),

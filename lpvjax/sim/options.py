@@ -42,7 +42,8 @@ class SimOptions:
         ``None``: every local device (on CPU, the host devices :func:`lpvjax.runtime.configure` exposed, one
         per core by default).  Results do not depend on it.
     detector : {"gos", "innovation", "cusum"}
-        The detection statistic the alarms are raised on (:mod:`lpvjax.sim.detectors`; static): the GOS
+        The detection statistic the alarms are raised on (:mod:`lpvjax.sim.detectors`; traced: one compiled
+        simulator for every detector): the GOS
         residual norms (the paper), or a baseline; the baselines need a calibration
         (``simulate(..., calibration=...)``).
     cusum_drift : float

@@ -61,7 +61,6 @@ class StepConfig:
     reconfigure: str = "off"        # on-line supervisor: "off", "bank", "accommodate" (lpvjax.sim.supervisor)
     walk: bool = False              # random-walk sensor error on (its levels are traced: Shared.walk_std)
     gust: bool = False              # Gauss-Markov wind gust on (its coefficients are traced)
-    detector: str = "gos"           # detection statistic (lpvjax.sim.detectors)
 
 
 class SimDesign(NamedTuple):

@@ -107,6 +107,7 @@ class Shared(NamedTuple):
     det_mu: Any = None    # (p,) detector calibration: fault-free mean of the residual norms (cusum)
     det_scale: Any = None  # (p,) 1 / fault-free std (cusum) or 1 / innovation RMS (innovation)
     det_drift: Any = None  # () CUSUM drift
+    det_code: Any = None   # () int32 detector (index in lpvjax.sim.detectors.DETECTORS; traced)
 
 
 class Init(NamedTuple):
@@ -202,7 +203,7 @@ def step(cfg: StepConfig, D: SimDesign, state: State, inp: StepInputs) -> tuple[
     rvec = o1[h * m:].reshape(p, p - 1)                                       # Eq. 34
     r = residual_norms(rvec)                                                  # Eq. 35
     y_err = jnp.concatenate([s, y]) @ D.Mi                                    # y - C x_hat (Eq. 6-7)
-    stat, cus = statistic(cfg.detector, r, y_err, state.cus, k >= shared.k_start, shared.det_mu,
+    stat, cus = statistic(shared.det_code, r, y_err, state.cus, k >= shared.k_start, shared.det_mu,
                           shared.det_scale, shared.det_drift)                 # lpvjax.sim.detectors
     sup = state.sup
     if cfg.reconfigure != "off":   # on-line supervisor (lpvjax.sim.supervisor): hold, isolate, reconfigure

@@ -57,3 +57,22 @@ def test_verify_passes_and_fails_loudly(design_dir, tmp_path, capsys):
     assert code == 2 and "observer_disk" in err
     code, out, err = run_cli(["verify", str(tmp_path / "missing")], capsys)
     assert code == 2 and "not found" in err
+
+
+@pytest.mark.parametrize("args, match", [
+    (["tune", "--n", "300", "--far", "0.05", "--detector", "cusum"], "needs --calibration GOS_THR.json"),
+    (["tune", "--n", "300", "--far", "0.05", "--calibration", "x.json"], "the GOS needs none"),
+])
+def test_tune_detector_options_are_checked_before_any_work(args, match, capsys, tmp_path):
+    code, out, err = run_cli(args + ["--design", str(tmp_path / "nodesign"), "--out", str(tmp_path / "t.json")],
+                             capsys)
+    assert code == 2 and match in err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert not (tmp_path / "t.json").exists() and not (tmp_path / "nodesign").exists()
+
+
+def test_simulate_baseline_detector_needs_its_thresholds(capsys, tmp_path, design_dir):
+    code, out, err = run_cli(["simulate", "--design", str(design_dir), "--detector", "innovation", "--n", "2",
+                              "--out", str(tmp_path / "s")], capsys)
+    assert code == 2 and "needs --thresholds THR.json from 'lpvjax tune --detector innovation'" in err
+    assert len(err.strip().splitlines()) == 1

@@ -80,3 +80,23 @@ def test_one_compile_for_every_traced_parameter_and_any_n():
         assert len(r.table) == n
     assert cache.compiles == 1
     assert len(set(np.round(peaks, 12))) == len(runs)   # the runs did differ
+
+
+def test_one_compile_for_plant_noise_gust_levels_and_detectors():
+    """Plant uncertainty, per-sensor noise, random-walk and gust levels and the detector are traced: one compile
+    (the models are on in every run; a model switched off entirely is a different static branch)."""
+    cache = CompileCache()
+    d = cached_stub()
+    cal = {"r_mean": [0.1] * 4, "r_std": [0.05] * 4, "innov_rms": [0.1] * 4}
+    runs = [({"mass": {"relative": 0.1}}, 0.01, 0.001, 0.05, "gos"),
+            ({"mass": {"uniform": [0.6, 0.65]}, "drag": 0.1}, {"x": 0.02}, {"z": 0.01}, 0.2, "innovation"),
+            ({"Ix": {"lognormal": [1.241, 0.2]}, "k_thrust": 0.9}, 0.03, 0.002, 0.1, "cusum")]
+    peaks = []
+    for plant, noise, walk, gust, det in runs:
+        sc = Scenario.from_dict({"horizon": 2.0, "eval_start": 0.5, "plant": plant,
+                                 "disturbance": {"noise_std": noise, "walk_std": walk,
+                                                 "gust": {"std": gust, "tau": 0.5}}})
+        r = simulate(d, sc, n=8, seed=0, chunk=8, cache=cache, detector=det, calibration=cal)
+        peaks.append(float(np.nanmean(r.peaks.peak_pre)))
+    assert cache.compiles == 1
+    assert len(set(np.round(peaks, 12))) == len(runs)
