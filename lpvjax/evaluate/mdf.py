@@ -10,6 +10,12 @@ flights, the curve refitted, the crossing recomputed) -- one joint statement ove
 per-magnitude interval bounds; the deviance goodness-of-fit p-value says when the curve does not describe
 the cells.  Cells with fewer
 evaluable flights than ``min_n`` (diverged, non-finite, pre-alarmed) are left out of the fit and listed.
+
+When the cells are separated — no detection below some magnitude, every flight detected above it, at most one
+mixed cell between (complete or quasi-complete separation: the likelihood grows without bound with the slope) —
+the curve's crossing is not identified by the data beyond two neighbouring magnitudes: the bounded fit would pin
+it next to the mixed cell with a spuriously tight interval.  The status is then ``"between grid points"``:
+``mdf`` is NaN and ``mdf_lo`` / ``mdf_hi`` are the two magnitudes that bracket the crossing.
 """
 
 from __future__ import annotations
@@ -30,6 +36,22 @@ __all__ = ["minimum_detectable", "fit_logistic", "SLOPE_MAX"]
 #: between two magnitudes (complete separation) has no finite maximum-likelihood slope; the bound keeps
 #: the curve steep but finite, and the MDF then lies between the two magnitudes.
 SLOPE_MAX = 60.0
+
+
+def _separated(m, k, n, target) -> tuple[float, float] | None:
+    """The two magnitudes bracketing the target crossing when the cells are (quasi-)separated, else ``None``."""
+    order = np.argsort(m)
+    m, k, n = m[order], k[order], n[order]
+    full, none = k >= n, k <= 0
+    notfull = np.flatnonzero(~full)
+    if notfull.size == 0:
+        return None
+    j = int(notfull[-1])                     # every cell above j is fully detected
+    if not np.all(none[:j]):                 # a second mixed (or detected) cell below j: not separated
+        return None
+    if k[j] / n[j] < target:
+        return (float(m[j]), float(m[j + 1])) if j + 1 < m.size else None
+    return (float(m[j - 1]), float(m[j])) if j >= 1 else None
 
 
 def _nll(a, b, x, k, n):
@@ -187,10 +209,13 @@ def minimum_detectable(
             lo, hi = np.quantile(boot, [q, 1 - q], method="inverted_cdf")
             row.update(a=a, b=b, c=c, mdf_lo=float(lo), mdf_hi=float(hi),
                        fit_p=float(_st.chi2.sf(dev, df)) if df > 0 else math.nan)
+            bracket = _separated(m, k, n, target)
             if raw > m.max():
                 row["status"] = "above grid"
             elif raw < m.min():
                 row["status"] = "below grid"
+            elif bracket is not None:   # separation: the data bracket the crossing, no finer
+                row.update(status="between grid points", mdf=math.nan, mdf_lo=bracket[0], mdf_hi=bracket[1])
             else:
                 row.update(status="fitted", mdf=raw)
         rows.append(row)

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 import pandas as pd
 
 from .baselines import baseline_table, detectors_of, false_alarm_pairs
-from .report_common import md_table
+from .plots import magnitude_unit
+from .report_common import _mdf_text, md_table
 
 __all__ = ["baselines_section"]
 
@@ -91,11 +91,8 @@ def baselines_section(run, sensors, spec, mdf: pd.DataFrame) -> list[str]:
         m = mdf[mdf["fault_type"] == mdf["fault_type"].iloc[0]]
         piv = []
         for (s, det), g in m.groupby(["sensor", "detector"], sort=False):
-            r = g.iloc[0]
-            v = r.get("mdf", math.nan)
-            lo, hi = r.get("mdf_lo", math.nan), r.get("mdf_hi", math.nan)
-            txt = (r.get("status") or "not reached") if not np.isfinite(v) else f"{v:.3g} [{lo:.3g}, {hi:.3g}]"
-            piv.append({"sensor": s, "detector": det, "MDF": txt})
+            piv.append({"sensor": s, "detector": det,
+                        "MDF": _mdf_text(g.iloc[0], magnitude_unit(s, m["fault_type"].iloc[0]))})
         if piv:
             L.append(f"Minimum detectable {m['fault_type'].iloc[0]} fault per detector (detection target "
                      f"{spec.detection_target:g}; magnitude units of the sensor, bootstrap interval):\n")

@@ -109,3 +109,22 @@ def _window_end(decided: pd.DataFrame, after_end: float) -> float:
 def _sig_text(sig: str, sensors: Sequence[str]) -> str:
     fired = [residual_label(k, sensors) for k, b in enumerate(sig) if b == "1"]
     return "{" + ", ".join(fired) + "}" if fired else "{}"
+
+
+def _mdf_text(r, unit: str) -> str:
+    def b(x):
+        if math.isinf(x):
+            return "beyond the grid"
+        if x == 0:
+            return "below the grid"
+        return f"{x:.3g}"
+
+    if r["status"] == "fitted":
+        return f"{r['mdf']:.3g} {unit} [{b(r['mdf_lo'])}, {b(r['mdf_hi'])}]"
+    if r["status"] == "above grid":
+        return f"not reached up to {r['max_magnitude']:g} {unit}"
+    if r["status"] == "below grid":
+        return f"at or below {r['min_magnitude']:g} {unit}"
+    if r["status"] == "between grid points":
+        return f"{r['mdf_lo']:g}–{r['mdf_hi']:g} {unit} (the rates jump between these grid points)"
+    return r["status"]

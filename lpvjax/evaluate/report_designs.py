@@ -115,6 +115,8 @@ def _mdf_cells(mdf: pd.DataFrame, name: str, sensors: Sequence[str]) -> dict[str
             txt = f"> {r.max_magnitude:g} {unit}"
         elif r.status == "below grid":
             txt = f"≤ {r.min_magnitude:g} {unit}"
+        elif r.status == "between grid points":
+            txt = f"{r.mdf_lo:g}–{r.mdf_hi:g} {unit} (rates jump between these grid points)"
         else:
             txt = str(r.status)
         out.setdefault(lab, []).append(txt)

@@ -14,9 +14,10 @@ from ..io import to_json, versions
 from .isolation import decision_label
 from .plots import fmt_magnitude, magnitude_unit, residual_label
 from .points import CELL_KEYS, Point, fault_free, point_scenario
-from .report_common import (VARIANT, _ci, _lookup, _norm, _select, _sig_text, _variants, _vlabel, _window_end,
+from .report_common import (VARIANT, _ci, _mdf_text, _lookup, _norm, _select, _sig_text, _variants, _vlabel, _window_end,
                             md_table, min_valid)
 from .report_studies import attribution_section, rules_section, tolerance_section
+from .report_variants import variant_overview
 
 __all__ = ["report_markdown"]
 
@@ -339,23 +340,6 @@ def _false_alarm_table(run, sensors, metrics, look) -> list[str]:
     return L
 
 
-def _mdf_text(r, unit: str) -> str:
-    def b(x):
-        if math.isinf(x):
-            return "beyond the grid"
-        if x == 0:
-            return "below the grid"
-        return f"{x:.3g}"
-
-    if r["status"] == "fitted":
-        return f"{r['mdf']:.3g} {unit} [{b(r['mdf_lo'])}, {b(r['mdf_hi'])}]"
-    if r["status"] == "above grid":
-        return f"not reached up to {r['max_magnitude']:g} {unit}"
-    if r["status"] == "below grid":
-        return f"at or below {r['min_magnitude']:g} {unit}"
-    return r["status"]
-
-
 def _mdf_section(spec, sensors, mdf, varying) -> list[str]:
     if not len(mdf):
         return []
@@ -424,6 +408,8 @@ def _key_results(run, sensors, metrics, mdf, look, need, varying) -> list[str]:
         L.append(f"- Sweep fault-free flights ({r['design']}, persistence {r['persistence']}, threshold scale "
                  f"{r['threshold_scale']:g}{var}): false alarms {int(r['count'])}/{int(r['n'])} = "
                  f"{_ci(r['value'], r['lo'], r['hi'])} per flight")
+    L.append("")
+    L += variant_overview(run, sensors, metrics, mdf)
     det = metrics[(metrics["metric"] == "detection_rate") & (metrics["fault_sensor"] >= 0)]
     for _, r in (mdf.iterrows() if len(mdf) else iter(())):
         ft, k, sign = r["fault_type"], int(r["fault_sensor"]), int(r["sign"])
@@ -440,9 +426,12 @@ def _key_results(run, sensors, metrics, mdf, look, need, varying) -> list[str]:
             ntot += cc["n_total"]
             ndiv += cc["n_diverged"]
             if not c["n"] >= need:
-                lost.append(f"{fmt_magnitude(c['magnitude'], unit)} ({cc['n_diverged']}/{cc['n_total']} diverged)")
-        parts.append(f"diverged {ndiv}/{ntot} flights" + (f"; no rate (too few valid flights) at {', '.join(lost)}"
-                                                          if lost else ""))
+                why = f"{cc['n_diverged']}/{cc['n_total']} diverged"
+                if cc["n_pre_alarmed"]:
+                    why += f", {cc['n_pre_alarmed']} pre-alarmed"
+                lost.append(f"{fmt_magnitude(c['magnitude'], unit)} ({why})")
+        parts.append(f"diverged {ndiv}/{ntot} flights" + (f"; no rate (too few evaluable flights: diverged or "
+                                                          f"pre-alarmed) at {', '.join(lost)}" if lost else ""))
         good = cells[cells["n"] >= need]
         withdet = good[good["count"] > 0]
         if len(withdet):

@@ -406,7 +406,9 @@ def test_minimum_detectable_ignores_cells_with_too_few_flights_and_splits_signs(
     r = dec.minimum_detectable(both, target=0.95, min_n=52)
     assert sorted(r["sign"]) == [-1, 1]
     pos, neg = r[r["sign"] > 0].iloc[0], r[r["sign"] < 0].iloc[0]
-    assert pos["mdf"] < 0.3 < neg["mdf"] <= 0.5  # a merged |m| curve would mix the two
+    # m > 0 is separated (none at 0.1, half at 0.2, all from 0.3): bracketed; m < 0 is a fitted curve
+    assert pos["status"] == "between grid points" and (pos["mdf_lo"], pos["mdf_hi"]) == (0.2, 0.3)
+    assert 0.3 < neg["mdf"] <= 0.5  # a merged |m| curve would mix the two
 
 
 def test_roc_equal_windows_gives_chance_auc():
@@ -445,3 +447,13 @@ def test_roc_equal_windows_gives_chance_auc():
     np.testing.assert_array_equal(dec.flight_ppeak(rn), np.fmax(rn.peaks.ppeak_pre, rn.peaks.ppeak_post))
     assert dec.false_alarms(rn, np.full(P, 6.0)).sum() >= dec.false_alarms(
         as_result(neg.assign(**{f"r{k}_ppeak_post": 0.0 for k in range(P)})), np.full(P, 6.0)).sum()
+
+
+def test_minimum_detectable_separated_rates_are_bracketed_not_pinned():
+    # 40 % at 0.25, every flight from 0.5: the bounded slope would pin the crossing just above 0.25 with a tight
+    # interval; the data only say it lies in (0.25, 0.5]
+    cells = pd.DataFrame({"fault_sensor": 0, "fault_type": "bias", "magnitude": [0.25, 0.5, 0.75, 1.0, 1.5],
+                          "detected": [38, 95, 96, 96, 95], "n": [95, 95, 96, 96, 95]})
+    m = dec.minimum_detectable(cells, target=0.95).iloc[0]
+    assert m["status"] == "between grid points" and math.isnan(m["mdf"])
+    assert (m["mdf_lo"], m["mdf_hi"]) == (0.25, 0.5)
