@@ -167,22 +167,21 @@ def run(args: argparse.Namespace) -> int:
     decide_rows = None
     if thr_file is not None:
         from ..design.directions import fault_directions
+        from ..evaluate.baselines import baseline_decisions
         from ..evaluate.isolation import decide
 
-        import numpy as np
-
         gos = detector == "gos"
-        rule = args.rule if gos else "earliest"
-        kw = {"directions": fault_directions(design.arrays), "noise": noise} if rule == "directional" else {}
-        # a baseline: detection only, any of its statistics counts (no isolation rule, an all-ones incidence)
-        inc = np.asarray(design.arrays["incidence"]) if gos else np.ones_like(np.asarray(design.arrays["incidence"]))
+        kw = {"directions": fault_directions(design.arrays), "noise": noise} if args.rule == "directional" else {}
+        inc = design.arrays["incidence"]
 
         def decide_rows(r):   # row-wise: decided chunk by chunk as the result is written
-            d = decide(r, threshold_column=0, incidence=inc, window=args.window, rule=rule, **kw)
-            return d if gos else d.drop(columns=[c for c in ("isolated",) if c in d.columns])
+            if not gos:   # detection on any statistic, isolation by the baseline's textbook reading
+                return baseline_decisions(r, detector, inc, args.window)
+            return decide(r, threshold_column=0, incidence=inc, window=args.window, rule=args.rule, **kw)
 
         extra.update({"threshold_file": {"path": str(args.thresholds), **thr_file}, "decision_window": args.window,
-                      "decision_rule": rule if gos else "none (baseline detector: detection only)",
+                      "decision_rule": args.rule if gos else "earliest, the baseline's own incidence "
+                                                             "(lpvjax.evaluate.baselines)",
                       "detector": detector})
     # straight to disk, chunk by chunk: memory is bounded by --chunk, not by --n
     m = simulate_to(design, scenario, options, out, thresholds=thresholds, onset_noise=noise, calibration=calibration,

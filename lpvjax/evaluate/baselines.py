@@ -9,7 +9,14 @@ comparison is paired (common random numbers):
 * false-alarm rate: McNemar on the fault-free twins' flights;
 * detection delay: the median of the paired differences (baseline minus GOS) over the flights both
   detected, with a bootstrap interval, and the Wilcoxon signed-rank p-value (two-sided; zero differences
-  dropped, p = 1 when every pair ties).
+  dropped, p = 1 when every pair ties);
+* isolation: McNemar on correct isolation over the same evaluable flights.
+
+How a baseline decides (:func:`baseline_decisions`): detection is any of its statistics alarming in the
+detection interval (an all-ones incidence); isolation is the textbook reading of its alarms, rule
+``"earliest"`` with its own incidence: for ``innovation`` the identity (the sensor whose own normalized
+innovation alarms first — the measurement an EKF's innovation gate rejects), for ``cusum`` the GOS incidence
+(its statistics are CUSUMs of the GOS residuals).
 """
 
 from __future__ import annotations
@@ -22,9 +29,31 @@ import pandas as pd
 from scipy import stats as st
 
 from . import stats
+from .isolation import decide
 from .points import CELL_KEYS
 
-__all__ = ["detectors_of", "baseline_table", "false_alarm_pairs", "wilcoxon_p"]
+__all__ = ["detectors_of", "baseline_table", "false_alarm_pairs", "wilcoxon_p", "baseline_decisions",
+           "isolation_incidence"]
+
+
+def isolation_incidence(detector: str, incidence) -> np.ndarray:
+    """The incidence a baseline isolates with: identity (innovation) or the GOS's (cusum)."""
+    inc = np.asarray(incidence)
+    return np.eye(inc.shape[0], dtype=inc.dtype) if detector == "innovation" else inc
+
+
+def baseline_decisions(res, detector: str, incidence, window: float, after_end: float = 0.0,
+                       threshold_column: int = 0) -> pd.DataFrame:
+    """A baseline detector's decisions (module docstring): detection on any statistic, isolation by the rule
+    ``"earliest"`` with :func:`isolation_incidence` (a flight detected but not isolated is ``unknown``/none)."""
+    inc = np.asarray(incidence)
+    dec = decide(res, threshold_column, incidence=np.ones_like(inc), window=window, after_end=after_end,
+                 rule="earliest")
+    iso = decide(res, threshold_column, incidence=isolation_incidence(detector, inc), window=window,
+                 after_end=after_end, rule="earliest")
+    dec["isolated"] = np.where(dec["detected"].to_numpy(bool), iso["isolated"].to_numpy(), dec["isolated"].to_numpy())
+    dec["signature"] = iso["signature"]
+    return dec
 
 _PAIR = [k for k in CELL_KEYS if k != "detector"] + ["realization"]
 
@@ -42,7 +71,7 @@ def _evaluable(d: pd.DataFrame) -> np.ndarray:
 
 
 def _paired(decided: pd.DataFrame, base: str, other: str) -> pd.DataFrame:
-    cols = ["status", "pre_alarmed", "detected", "detection_delay", "false_alarm"]
+    cols = ["status", "pre_alarmed", "detected", "detection_delay", "false_alarm", "isolated"]
     a = decided.loc[decided["detector"] == base, _PAIR + cols]
     b = decided.loc[decided["detector"] == other, _PAIR + cols]
     key = lambda t: t.assign(disturbance=t["disturbance"].fillna(-1.0))  # noqa: E731 -- NaN keys pair too
@@ -86,7 +115,13 @@ def baseline_table(decided: pd.DataFrame, sensors: Sequence[str], level: float =
                 p_delay = wilcoxon_p(dd)
             else:
                 est = lo = hi = p_delay = math.nan
+            truth = int(cell["fault_sensor"])
+            ia = da & (g["isolated_a"].to_numpy()[ev] == truth)
+            ib = db & (g["isolated_b"].to_numpy()[ev] == truth)
+            mi = stats.mcnemar(ia, ib) if n else None
             rows.append({"detector": other, "sensor": sensors[int(cell["fault_sensor"])], **cell, "n": n,
+                         "iso_gos": ia.mean() if n else math.nan, "iso_base": ib.mean() if n else math.nan,
+                         "p_iso": mi.pvalue if mi else math.nan,
                          "det_gos": da.mean() if n else math.nan, "det_base": db.mean() if n else math.nan,
                          "gos_only": mc.b if mc else 0, "base_only": mc.c if mc else 0,
                          "p_det": mc.pvalue if mc else math.nan,

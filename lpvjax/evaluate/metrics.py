@@ -203,19 +203,16 @@ def cell_metrics(
             rows.append(_rate("missed_detection_rate", nf - kd, nf, level, method))
             rows.append(_rate("other_alarm_rate", int((_flags(vf, "other_alarm") & ~det).sum()), nf, level, method))
             truth = vf["fault_sensor"].to_numpy(int)
-            # isolation only for the GOS (a baseline detector's points are scored for detection)
-            gos = "detector" not in vf.columns or not len(vf) or vf["detector"].iloc[0] == "gos"
-            iso = vf["isolated"].to_numpy(int) if gos else np.full(len(vf), -99)
+            iso = vf["isolated"].to_numpy(int)
             correct = int(np.sum(det & (iso == truth)))
             unknown = int(np.sum(det & (iso == UNKNOWN)))
             wrong = int(np.sum(det & (iso >= 0) & (iso != truth)))
-            if gos:
-                rows.append(_rate("isolation_accuracy", correct, kd, level, method))
-                rows.append(_rate("correct_isolation_rate", correct, nf, level, method))
-                rows.append(_rate("unknown_rate", unknown, kd, level, method))
-                rows.append(_rate("misisolation_rate", wrong, kd, level, method))
+            rows.append(_rate("isolation_accuracy", correct, kd, level, method))
+            rows.append(_rate("correct_isolation_rate", correct, nf, level, method))
+            rows.append(_rate("unknown_rate", unknown, kd, level, method))
+            rows.append(_rate("misisolation_rate", wrong, kd, level, method))
             # the same flights decided by the other isolation rules of the sweep (lpvjax.evaluate.rules)
-            for col in [c for c in vf.columns if c.startswith("isolated_") and gos]:
+            for col in [c for c in vf.columns if c.startswith("isolated_")]:
                 ok_r = det & (vf[col].to_numpy(int) == truth)
                 rows.append(_rate(f"isolation_accuracy_{col[len('isolated_'):]}", int(ok_r.sum()), kd, level,
                                   method))

@@ -35,9 +35,12 @@ def baselines_section(run, sensors, spec, mdf: pd.DataFrame) -> list[str]:
          f"procedure to the same per-flight false-alarm target ({spec.far:g}, {spec.correction}) on the same tuning "
          "flights, then validated on the same held-out flights. Baselines:\n"]
     L += [f"- `{k}`: {_WHAT.get(k, k)}." for k in dets[1:]]
-    L.append("\nBaselines are scored for detection only (any of their statistics alarming in the detection "
-             "interval counts; they have no isolation rule here), so the GOS's own advantage, isolation, is not in "
-             "this comparison. The figures and every other section of this report describe the GOS only.\n")
+    L.append("\nA baseline detects when any of its statistics alarms in the detection interval, and isolates by its "
+             "textbook reading of the alarms (rule `earliest`): `innovation` the sensor whose own normalized "
+             "innovation alarms first (the measurement an EKF's innovation gate rejects; a flight detected on "
+             "another sensor's innovation only is not isolated), `cusum` the GOS signature of the first CUSUMs to "
+             f"alarm. The GOS isolates with its primary rule (`{spec.rules[0]}`). The figures and every other "
+             "section of this report describe the GOS only.\n")
     # thresholds and false alarms
     rows = []
     for key, th in run.thresholds.items():
@@ -72,6 +75,7 @@ def baselines_section(run, sensors, spec, mdf: pd.DataFrame) -> list[str]:
         "detector": t["detector"], **{c: t[c] for c in vary}, "sensor": t["sensor"], "magnitude": t["magnitude"],
         "n": t["n"], "GOS det": t["det_gos"].map(_pct), "baseline det": t["det_base"].map(_pct),
         "only GOS": t["gos_only"], "only baseline": t["base_only"], "McNemar p": t["p_det"],
+        "GOS iso": t["iso_gos"].map(_pct), "baseline iso": t["iso_base"].map(_pct), "iso p": t["p_iso"],
         "GOS delay (s)": t["delay_gos"], "baseline delay (s)": t["delay_base"],
         "Δ delay (s) [CI]": [("" if math.isnan(e) else f"{e:+.3g}" + ("" if math.isnan(lo) else f" [{lo:+.3g}, {hi:+.3g}]"))
                              for e, lo, hi in zip(t["d_delay"], t["d_lo"], t["d_hi"])],
@@ -81,11 +85,15 @@ def baselines_section(run, sensors, spec, mdf: pd.DataFrame) -> list[str]:
     worse = int((sig & (t["det_gos"] < t["det_base"])).sum())
     faster = int(((t["p_delay"] < 0.05) & (t["d_delay"] > 0)).sum())
     slower = int(((t["p_delay"] < 0.05) & (t["d_delay"] < 0)).sum())
+    iso_b = int(((t["p_iso"] < 0.05) & (t["iso_gos"] > t["iso_base"])).sum())
+    iso_w = int(((t["p_iso"] < 0.05) & (t["iso_gos"] < t["iso_base"])).sum())
     L.append(f"Detection per faulty cell, paired (flights evaluable under both; McNemar exact below 25 discordant "
              "pairs). Δ delay: median over the flights both detected of (baseline − GOS) delay, with its "
              f"{spec.level:.0%} bootstrap interval and the Wilcoxon signed-rank p-value (positive: the GOS is faster). Over "
              f"{len(t)} cell × baseline pairs the GOS detects significantly more often (p < 0.05) in {better}, "
-             f"less often in {worse}; it is significantly faster in {faster}, slower in {slower}.\n")
+             f"less often in {worse}; it is significantly faster in {faster}, slower in {slower}; it isolates "
+             f"correctly significantly more often in {iso_b}, less often in {iso_w} (`iso`: correctly isolated / "
+             "evaluable flights, McNemar `iso p`).\n")
     L.append(md_table(show) + "\n")
     if mdf is not None and len(mdf) and "detector" in mdf:
         m = mdf[mdf["fault_type"] == mdf["fault_type"].iloc[0]]

@@ -28,7 +28,7 @@ from .thresholds import CORRECTIONS
 __all__ = ["SweepSpec", "load_spec", "parse_spec", "default_spec", "expand", "POINT_LAYOUT", "DEFAULT_SPEC_TEXT"]
 
 #: Bump when the per-point table layout changes (invalidates stored points).
-POINT_LAYOUT = 4
+POINT_LAYOUT = 5
 
 _NUM = (int, float)
 

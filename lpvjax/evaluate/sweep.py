@@ -26,6 +26,7 @@ from ..progress import Progress, reporting
 from ..sim import threshold_grid
 from .design_cache import resolve_named
 from .engines import Job, SerialEngine
+from .baselines import baseline_decisions
 from .isolation import decide, decision_arrays
 from .metrics import cell_metrics
 from .points import CELL_KEYS, Point, simulate_point
@@ -100,12 +101,14 @@ def _supervisor_inputs(scen: dict, thresholds: dict, spec: SweepSpec) -> dict:
 def _point_table(res: Any, point: Point, design: Any, thr: np.ndarray, spec: SweepSpec, phash: str,
                  rule_inputs: dict) -> pd.DataFrame:
     gos = point.detector == "gos"
-    # a baseline detector is scored for detection only: its statistics have no fault directions (isolation rules)
-    # and every one of them counts as responding to every sensor's fault (an all-ones incidence)
+    # a baseline detector: detection on any of its statistics (an all-ones incidence), isolation by its textbook
+    # reading (lpvjax.evaluate.baselines); its statistics have no fault directions, so the GOS's rules do not apply
     inc = np.asarray(design.arrays["incidence"]) if gos else np.ones_like(np.asarray(design.arrays["incidence"]))
-    rule0 = spec.rules[0] if gos else "earliest"
-    dec = decide(res, 0, incidence=inc, window=spec.window, after_end=spec.after_end, rule=rule0,
-                 **(rule_inputs if gos else {}))
+    if gos:
+        dec = decide(res, 0, incidence=inc, window=spec.window, after_end=spec.after_end, rule=spec.rules[0],
+                     **rule_inputs)
+    else:
+        dec = baseline_decisions(res, point.detector, design.arrays["incidence"], spec.window, spec.after_end)
     d = pd.concat([res.flat_table(), dec.drop(columns=res.table.columns)], axis=1)
     d = d.drop(columns=[c for c in d.columns if c.startswith("cal_")])   # tuning-only moments
     for rule in (spec.rules[1:] if gos else []):   # the same flights decided by the other rules (compared pairwise)

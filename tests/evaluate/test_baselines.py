@@ -14,14 +14,15 @@ from lpvjax.evaluate import stats
 from lpvjax.evaluate.baselines import baseline_table, detectors_of, false_alarm_pairs
 
 
-def _flights(detector, detected, delay, fa=None, sensor=0, status=None):
+def _flights(detector, detected, delay, fa=None, sensor=0, status=None, isolated=None):
     n = len(detected)
     return pd.DataFrame({
         "design": "d", "fault_type": "bias" if sensor >= 0 else "none", "fault_sensor": sensor,
         "magnitude": 0.5 if sensor >= 0 else 0.0, "onset": 20.0, "persistence": 1, "disturbance": np.nan,
         "threshold_scale": 1.0, "variant": "default", "detector": detector, "realization": np.arange(n),
         "status": status if status is not None else ["ok"] * n, "pre_alarmed": False, "detected": detected,
-        "detection_delay": delay, "false_alarm": fa if fa is not None else [False] * n})
+        "detection_delay": delay, "false_alarm": fa if fa is not None else [False] * n,
+        "isolated": np.where(np.asarray(detected, bool), sensor, -1) if isolated is None else isolated})
 
 
 def test_paired_detection_and_delay_against_closed_forms():
@@ -45,6 +46,7 @@ def test_paired_detection_and_delay_against_closed_forms():
     assert r["p_det"] == pytest.approx(stats.mcnemar_counts(b, c).pvalue)
     assert r["det_gos"] == pytest.approx(det_g[keep].mean()) and r["det_base"] == pytest.approx(det_b[keep].mean())
     assert r["d_delay"] == pytest.approx(1.0) and r["d_lo"] == pytest.approx(1.0) and r["p_delay"] < 0.01
+    assert r["iso_gos"] == pytest.approx(det_g[keep].mean())   # every detected flight isolated correctly here
 
 
 def test_false_alarm_pairs_count_the_twins():
@@ -79,7 +81,7 @@ def test_detector_axis_sweep_calibrates_tunes_and_compares(tmp_path):
     assert all(c is None for d, c in seen if d == "gos")
     assert set(run.decided["detector"]) == {"gos", "cusum"} and len(run.thresholds) == 2
     m = run.metrics
-    assert m.loc[(m["detector"] == "cusum") & (m["metric"] == "isolation_accuracy")].empty   # detection only
+    assert not m.loc[(m["detector"] == "cusum") & (m["metric"] == "isolation_accuracy")].empty
     assert not m.loc[(m["detector"] == "gos") & (m["metric"] == "isolation_accuracy")].empty
     text_md = (tmp_path / "o" / "report.md").read_text()
     assert "## GOS vs baseline detectors (same flights)" in text_md
@@ -113,3 +115,20 @@ def test_tune_variant_shares_the_nominal_thresholds(tmp_path):
     assert a == b
     with pytest.raises(ConfigError, match="variant 'nope' is not defined"):
         _spec(text.replace('tune_variant = "default"', 'tune_variant = "nope"'))
+
+
+def test_baseline_decisions_detect_on_any_statistic_and_isolate_by_their_own_incidence():
+    from fakesim import as_result
+    from lpvjax.evaluate.baselines import baseline_decisions
+
+    inf = np.inf
+    # flight 0: innovation of sensor 2 alarms first (then 0): isolated 2; flight 1: only sensor 1's at 12.3;
+    # flight 2: sensors 0 and 3 at the same time (no unique first alarm): detected, not isolated
+    post = np.array([[12.4, inf, 12.1, inf], [inf, 12.3, inf, inf], [12.2, inf, inf, 12.2]])[:, :, None]
+    tab = pd.DataFrame({"realization": [0, 1, 2], "status": "ok", "fault_sensor": 2, "fault_type": "bias",
+                        "magnitude": 0.5, "onset": 12.0, "end": inf, **{f"r{k}_ppeak_pre": 0.1 for k in range(4)}})
+    al = {"thresholds": np.ones((4, 1)), "first_alarm_pre": np.full((3, 4, 1), inf), "first_alarm_post": post,
+          "alarm_time_pre": np.zeros((3, 4, 1))}
+    d = baseline_decisions(as_result(tab, alarms=al), "innovation", 1 - np.eye(4, dtype=int), window=2.0)
+    assert d["detected"].tolist() == [True, True, True]
+    assert d["isolated"].tolist()[:2] == [2, 1] and d["isolated"].iloc[2] < 0
