@@ -16,7 +16,9 @@ How a baseline decides (:func:`baseline_decisions`): detection is any of its sta
 detection interval (an all-ones incidence); isolation is the textbook reading of its alarms, rule
 ``"earliest"`` with its own incidence: for ``innovation`` the identity (the sensor whose own normalized
 innovation alarms first — the measurement an EKF's innovation gate rejects), for ``cusum`` the GOS incidence
-(its statistics are CUSUMs of the GOS residuals).
+(its statistics are CUSUMs of the GOS residuals), without the GOS's isolation window: a CUSUM integrates, so
+its statistics cross their thresholds seconds apart, and the decision is taken when the alarms so far match one
+incidence column, however long after the first one that is (within the detection interval).
 """
 
 from __future__ import annotations
@@ -49,8 +51,8 @@ def baseline_decisions(res, detector: str, incidence, window: float, after_end: 
     inc = np.asarray(incidence)
     dec = decide(res, threshold_column, incidence=np.ones_like(inc), window=window, after_end=after_end,
                  rule="earliest")
-    iso = decide(res, threshold_column, incidence=isolation_incidence(detector, inc), window=window,
-                 after_end=after_end, rule="earliest")
+    iso = decide(res, threshold_column, incidence=isolation_incidence(detector, inc),
+                 window=1e9 if detector == "cusum" else window, after_end=after_end, rule="earliest")  # 1e9 s: no window
     dec["isolated"] = np.where(dec["detected"].to_numpy(bool), iso["isolated"].to_numpy(), dec["isolated"].to_numpy())
     dec["signature"] = iso["signature"]
     return dec

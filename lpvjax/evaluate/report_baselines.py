@@ -39,7 +39,7 @@ def baselines_section(run, sensors, spec, mdf: pd.DataFrame) -> list[str]:
              "textbook reading of the alarms (rule `earliest`): `innovation` the sensor whose own normalized "
              "innovation alarms first (the measurement an EKF's innovation gate rejects; a flight detected on "
              "another sensor's innovation only is not isolated), `cusum` the GOS signature of the first CUSUMs to "
-             f"alarm. The GOS isolates with its primary rule (`{spec.rules[0]}`). The figures and every other "
+             f"alarm (no isolation window: a CUSUM's statistics cross their thresholds seconds apart). The GOS isolates with its primary rule (`{spec.rules[0]}`). The figures and every other "
              "section of this report describe the GOS only.\n")
     # thresholds and false alarms
     rows = []

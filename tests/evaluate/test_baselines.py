@@ -132,3 +132,20 @@ def test_baseline_decisions_detect_on_any_statistic_and_isolate_by_their_own_inc
     d = baseline_decisions(as_result(tab, alarms=al), "innovation", 1 - np.eye(4, dtype=int), window=2.0)
     assert d["detected"].tolist() == [True, True, True]
     assert d["isolated"].tolist()[:2] == [2, 1] and d["isolated"].iloc[2] < 0
+
+
+def test_cusum_isolates_by_the_gos_signature_without_a_window():
+    from fakesim import as_result
+    from lpvjax.evaluate.baselines import baseline_decisions
+
+    inf = np.inf
+    # a fault on sensor 2: the CUSUMs of r0, r3, r1 cross their thresholds 3 and 7 s apart, r2's stays quiet
+    post = np.array([[12.4, 19.0, inf, 15.0]])[:, :, None]
+    tab = pd.DataFrame({"realization": [0], "status": "ok", "fault_sensor": 2, "fault_type": "bias",
+                        "magnitude": 0.5, "onset": 12.0, "end": inf, **{f"r{k}_ppeak_pre": 0.1 for k in range(4)}})
+    al = {"thresholds": np.ones((4, 1)), "first_alarm_pre": np.full((1, 4, 1), inf), "first_alarm_post": post,
+          "alarm_time_pre": np.zeros((1, 4, 1))}
+    res = as_result(tab, alarms=al)
+    assert baseline_decisions(res, "cusum", 1 - np.eye(4, dtype=int), window=2.0)["isolated"].iloc[0] == 2
+    # the innovation baseline reads the same alarms with the identity: r0's statistic first -> sensor 0
+    assert baseline_decisions(res, "innovation", 1 - np.eye(4, dtype=int), window=2.0)["isolated"].iloc[0] == 0
