@@ -50,8 +50,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "default: %(default)s)")
     p.add_argument("--detector", choices=("gos", "innovation", "cusum"), default=None,
                    help="detection statistic (docs/simulator.md, 'Detectors'); a baseline needs --thresholds from "
-                        "'lpvjax tune --detector' (its calibration travels in the file); baselines are decided for "
-                        "detection only (default: the threshold file's, else gos)")
+                        "'lpvjax tune --detector' (its calibration travels in the file); a baseline detects on any of its "
+                        "statistics and isolates by its textbook reading, not by --rule (docs/sweeps.md, 'Detectors'; "
+                        "default: the threshold file's, else gos)")
     p.add_argument("--reconfigure", choices=("off", "bank", "accommodate"), default=None,
                    help="on-line supervisor: at the first alarm hold the model prediction, isolate, then feed back "
                         "the bank member without the isolated sensor (bank) or estimate and subtract its bias "
