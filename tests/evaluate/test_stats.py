@@ -328,7 +328,9 @@ def test_sign_flip_type_one_error_under_true_null(stat):
 
 def test_sign_flip_monte_carlo_memory_is_bounded(monkeypatch):
     # resampling runs in blocks of at most _BLOCK values (before: one (n_boot, n) array, 14.9 GiB at n = 10^6)
-    monkeypatch.setattr(stats, "_BLOCK", 1000)
+    from lpvjax.evaluate import resampling
+
+    monkeypatch.setattr(resampling, "_BLOCK", 1000)   # where the blocks are sized (stats gathers the functions)
     biggest = []
     orig = stats._as_stat("median")
 
