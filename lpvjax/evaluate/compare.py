@@ -28,6 +28,9 @@ from .isolation import decide
 __all__ = ["KEYS", "load_run", "censored_delays", "signed_rank_test", "compare_tables"]
 
 KEYS = ["fault_type", "fault_sensor", "magnitude", "onset"]
+#: Further cell columns matched when both runs have them (a sweep's detectors, loop variants, ...): flights are
+#: paired only within the same cell, never across detectors or variants.
+MATCH_KEYS = ["detector", "variant", "persistence", "threshold_scale", "disturbance"]
 
 
 def load_run(path: str | Path, window: float = 2.0) -> pd.DataFrame:
@@ -92,16 +95,26 @@ def compare_tables(a: pd.DataFrame, b: pd.DataFrame, level: float = 0.95, seed: 
     faster), ``delay_p`` (signed-rank p-value) and ``delay_test``.
     """
     rows = []
-    # tables from before the pre-alarmed category: no flight is set apart
+    # tables from before the pre-alarmed category: no flight is set apart; from before the detector axis: the GOS's
     a, b = (t if "pre_alarmed" in t else t.assign(pre_alarmed=False) for t in (a, b))
+    a, b = (t if "detector" in t else t.assign(detector="gos") for t in (a, b))
+    a, b = (t.assign(disturbance=t["disturbance"].fillna(-1.0)) if "disturbance" in t else t for t in (a, b))
+    keys = KEYS + [k for k in MATCH_KEYS if k in a and k in b]
+    for name, t in (("A", a), ("B", b)):
+        if "design" in t and t["design"].nunique() > 1:
+            raise ConfigError(f"compare: run {name} holds several designs ({', '.join(map(str, pd.unique(t['design'])))}): "
+                              "compare two runs of one design each (a sweep's own report compares its designs)")
     fa, fb = a[a["fault_sensor"] >= 0], b[b["fault_sensor"] >= 0]
-    for key, ga in fa.groupby(KEYS, sort=True):
+    for key, ga in fa.groupby(keys, sort=True):
         sel = np.ones(len(fb), bool)
-        for k, v in zip(KEYS, key):
+        for k, v in zip(keys, key):
             sel &= (fb[k] == v).to_numpy()
         gb = fb.loc[sel]
         if gb.empty:
             continue
+        if ga["realization"].duplicated().any() or gb["realization"].duplicated().any():
+            raise ConfigError(f"compare: a cell ({', '.join(f'{k}={v}' for k, v in zip(keys, key))}) holds a "
+                              "realization twice: the runs differ in a cell column compare does not match on")
         m = ga.merge(gb, on="realization", suffixes=("_a", "_b"))
         keep = (m["status_a"] == "ok") & (m["status_b"] == "ok")
         keep &= ~(m["pre_alarmed_a"].astype(bool) | m["pre_alarmed_b"].astype(bool))
@@ -116,7 +129,7 @@ def compare_tables(a: pd.DataFrame, b: pd.DataFrame, level: float = 0.95, seed: 
         cb = censored_delays(m.rename(columns={"detection_delay_b": "detection_delay", "detected_b": "detected"}))
         with np.errstate(invalid="ignore"):
             diff = np.where(np.isinf(ca) & np.isinf(cb), 0.0, ca - cb)
-        rows.append(dict(zip(KEYS, key)) | {
+        rows.append(dict(zip(keys, key)) | {
             "n_pairs": len(m), "n_excluded": excluded,
             "det_a": m["detected_a"].mean(), "det_b": m["detected_b"].mean(),
             "det_diff": est, "det_diff_lo": lo, "det_diff_hi": hi,
@@ -124,4 +137,8 @@ def compare_tables(a: pd.DataFrame, b: pd.DataFrame, level: float = 0.95, seed: 
             "delay_med_a": _median(ca), "delay_med_b": _median(cb), "delay_diff_med": _median(diff),
             "delay_p": signed_rank_test(ca, cb, seed=seed),
             "delay_test": "Wilcoxon signed rank, misses censored at +inf"})
-    return pd.DataFrame(rows)
+    out = pd.DataFrame(rows)
+    if "disturbance" in out:
+        out["disturbance"] = out["disturbance"].where(out["disturbance"] != -1.0)   # the scenario's own amplitude
+    # the matched cell columns that are the same in every row say nothing: left out
+    return out.drop(columns=[k for k in MATCH_KEYS if k in out and out[k].nunique(dropna=False) <= 1])

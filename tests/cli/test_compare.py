@@ -8,6 +8,7 @@ import lpvjax.evaluate as sweep
 from lpvjax.evaluate import stats
 from lpvjax.cli.main import main
 from lpvjax.evaluate.compare import compare_tables
+from lpvjax.errors import ConfigError
 from fakesim import FakeDesign, fake_runner
 from fakesim import SPEC
 
@@ -88,3 +89,17 @@ def test_load_run_keeps_the_decisions_of_a_simulate_folder(design_dir, tmp_path)
     stored.to_parquet(out / "realizations.parquet", index=False)
     t = load_run(out, window=2.0)   # its own decisions (earliest rule, 0.5 s), not re-decided at 2 s
     assert t["isolated"].tolist() == [7, 8]
+
+
+def test_compare_pairs_flights_within_a_detector_never_across(tmp_path):
+    text = SPEC.replace("onset = [10.0]", 'onset = [10.0]\ndetector = ["gos", "cusum"]')
+    spec = sweep.parse_spec(tomllib.loads(text), text, "s.toml")
+    runs = [sweep.run_sweep(spec, tmp_path / n, runner=lambda *a, g=g, **k: fake_runner(*a, gain=g, **k),
+                            designs={"A": FakeDesign()}, progress=False, report=False, log=lambda s: None)
+            for n, g in (("a", 6.0), ("b", 3.0))]
+    t = compare_tables(runs[0].decided, runs[1].decided)
+    assert len(t) == 12 and set(t["detector"]) == {"gos", "cusum"}
+    assert (t["n_pairs"] + t["n_excluded"] == 40).all()          # each flight paired once, within its detector
+    two = runs[0].decided.assign(design=["A", "B"] * (len(runs[0].decided) // 2))
+    with pytest.raises(ConfigError, match="holds several designs"):
+        compare_tables(two, runs[1].decided)
