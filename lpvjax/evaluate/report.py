@@ -85,7 +85,8 @@ def _write_outputs(run: Any, sensors: Sequence[str], out: Path) -> list[Path]:
     summary.loc[~summary["enough_valid"], hide] = np.nan
     atomic_write_table(out / "summary.csv", summary)
     conf = M.confusion(decided, by=["design", "fault_type", "magnitude", "persistence", "disturbance",
-                                    "threshold_scale", "onset", "variant"], n_sensors=len(sensors))
+                                    "threshold_scale", "onset", "variant"]
+                       + (["detector"] if "detector" in decided else []), n_sensors=len(sensors))
     atomic_write_table(out / "confusion.csv", conf)
     det_cells = metrics[(metrics["metric"] == "detection_rate")
                         & (metrics["fault_sensor"] >= 0)].rename(columns={"count": "detected"})

@@ -88,6 +88,10 @@ def test_detector_axis_sweep_calibrates_tunes_and_compares(tmp_path):
     # the GOS sections stay the GOS's: one detection table row per cell, not one per detector
     summary = pd.read_csv(tmp_path / "o" / "summary.csv")
     assert set(summary["detector"]) == {"gos", "cusum"}
+    # the decisions are counted per detector, never summed over them (40 flights per faulty cell and detector)
+    conf = pd.read_csv(tmp_path / "o" / "confusion.csv")
+    per = conf.groupby(["detector", "magnitude", "true"])["count"].sum()
+    assert set(conf["detector"]) == {"gos", "cusum"} and (per == 40).all()
 
 
 @pytest.mark.parametrize("grid, match", [('detector = ["gos", "kalman"]', "unknown detector 'kalman'"),
