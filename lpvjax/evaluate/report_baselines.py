@@ -10,7 +10,7 @@ from .baselines import baseline_table, detectors_of, false_alarm_pairs
 from .plots import magnitude_unit
 from .report_common import _mdf_text, md_table
 
-__all__ = ["baselines_section"]
+__all__ = ["baselines_section", "baselines_headline"]
 
 _WHAT = {
     "innovation": "the main observer's normalized innovation |y_j − C_j x̂| / s_j per sensor (s_j its fault-free RMS; "
@@ -21,6 +21,35 @@ _WHAT = {
 
 def _pct(x: float) -> str:
     return "n/a" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{100 * x:.1f} %"
+
+
+def baselines_headline(run, sensors, spec, mdf: pd.DataFrame) -> list[str]:
+    """One Key-results line: each baseline's MDF per sensor beside the GOS's, and the paired verdict counts."""
+    d = run.decided
+    dets = detectors_of(d)
+    if len(dets) < 2:
+        return []
+    t = baseline_table(d, sensors, spec.level, spec.seed)
+    parts = []
+    if mdf is not None and len(mdf) and "detector" in mdf:
+        m = mdf[(mdf["fault_type"] == mdf["fault_type"].iloc[0]) & (mdf["sign"] > 0)]
+        for det in dets:
+            txt = []
+            for k, s in enumerate(sensors):
+                r = m[(m["detector"] == det) & (m["fault_sensor"] == k)]
+                if len(r):
+                    unit = magnitude_unit(s, r["fault_type"].iloc[0])
+                    txt.append(f"{s} {_mdf_text(r.iloc[0], unit).split(' [')[0].split(' (')[0]}")
+            parts.append(f"{det}: " + ", ".join(txt))
+    sig = lambda col, better: int(((t[col] < 0.05) & better).sum()) if len(t) else 0  # noqa: E731
+    counts = ""
+    if len(t):
+        counts = (f"; over {len(t)} cell × baseline pairs the GOS detects significantly more often in "
+                  f"{sig('p_det', t['det_gos'] > t['det_base'])}, less often in {sig('p_det', t['det_gos'] < t['det_base'])}, "
+                  f"isolates correctly more often in {sig('p_iso', t['iso_gos'] > t['iso_base'])}, less often in "
+                  f"{sig('p_iso', t['iso_gos'] < t['iso_base'])}")
+    return [f"- Baseline detectors on the same flights (section \"GOS vs baseline detectors\"), minimum detectable "
+            "fault — " + "; ".join(parts) + counts + " (McNemar, p < 0.05)"]
 
 
 def baselines_section(run, sensors, spec, mdf: pd.DataFrame) -> list[str]:

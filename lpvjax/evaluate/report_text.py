@@ -58,7 +58,8 @@ def _decided_instead(d: pd.DataFrame, sensors) -> str:
     return ", ".join(f"{sensors[k]} {n}" for k, n in c.most_common()) or "–"
 
 
-def _report_md(run, sensors, metrics, mdf, claims, aucs, figs, extra: list[str] | None = None) -> str:
+def _report_md(run, sensors, metrics, mdf, claims, aucs, figs, extra: list[str] | None = None,
+               headline: list[str] | None = None) -> str:
     spec = run.spec
     need = min_valid(spec)
     look = _lookup(pd.concat([metrics, aucs], ignore_index=True) if len(aucs) else metrics)
@@ -98,6 +99,8 @@ def _report_md(run, sensors, metrics, mdf, claims, aucs, figs, extra: list[str] 
              + (f"; the other rules ({', '.join(spec.rules[1:])}) decide the same flights in the section "
                 "\"Isolation rules compared\"" if len(spec.rules) > 1 else "") + ".\n")
     L += _key_results(run, sensors, metrics, mdf, look, need, varying)
+    if headline:   # the baseline detectors, one line after the GOS's key results
+        L.insert(len(L) - 1, "\n".join(headline))
     L.append("## Designs\n")
     for name, d in run.designs.items():
         meta = d.meta

@@ -85,6 +85,8 @@ def test_detector_axis_sweep_calibrates_tunes_and_compares(tmp_path):
     assert not m.loc[(m["detector"] == "gos") & (m["metric"] == "isolation_accuracy")].empty
     text_md = (tmp_path / "o" / "report.md").read_text()
     assert "## GOS vs baseline detectors (same flights)" in text_md
+    key = text_md.split("## Key results")[1].split("\n## ")[0]
+    assert "- Baseline detectors on the same flights" in key and "cusum: x " in key
     # the GOS sections stay the GOS's: one detection table row per cell, not one per detector
     summary = pd.read_csv(tmp_path / "o" / "summary.csv")
     assert set(summary["detector"]) == {"gos", "cusum"}
