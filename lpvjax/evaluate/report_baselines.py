@@ -48,7 +48,7 @@ def baselines_headline(run, sensors, spec, mdf: pd.DataFrame) -> list[str]:
                   f"{sig('p_det', t['det_gos'] > t['det_base'])}, less often in {sig('p_det', t['det_gos'] < t['det_base'])}, "
                   f"isolates correctly more often in {sig('p_iso', t['iso_gos'] > t['iso_base'])}, less often in "
                   f"{sig('p_iso', t['iso_gos'] < t['iso_base'])}")
-    return [f"- Baseline detectors on the same flights (section \"GOS vs baseline detectors\"), minimum detectable "
+    return ["- Baseline detectors on the same flights (section \"GOS vs baseline detectors\"), minimum detectable "
             "fault — " + "; ".join(parts) + counts + " (McNemar, p < 0.05)"]
 
 
