@@ -84,14 +84,9 @@ def run(args: argparse.Namespace) -> int:
     design = resolve_design(args.design, out.parent / "design", say, progress=not args.quiet)
     cal = None
     if args.detector != "gos":
-        from ..evaluate.tune import load_thresholds
+        from ..evaluate.tune import detector_calibration, load_thresholds
 
-        src = load_thresholds(args.calibration, design)
-        cal = src.get("detector_calibration")
-        if src.get("detector", "gos") != "gos" or not cal:
-            raise ConfigError(f"--calibration {args.calibration} is not a GOS thresholds file with a detector "
-                              "calibration (detector_calibration): tune the GOS first with this version of lpvjax")
-        cal = {k: cal[k] for k in ("r_mean", "r_std", "innov_rms")}
+        cal = detector_calibration(load_thresholds(args.calibration, design), f"--calibration {args.calibration}")
     payload = tune(design, args.n, args.seed, args.far, args.persistence, args.correction,
                    validate_n=args.validate_n, validate_seed=args.validate_seed, scenario=scenario,
                    level=args.level, confidence=args.confidence, log=say, progress=not args.quiet,

@@ -32,10 +32,18 @@ from scipy import stats as st
 
 from . import stats
 from .isolation import decide
+from .pairs import pair_flights
 from .points import CELL_KEYS
 
 __all__ = ["detectors_of", "baseline_table", "false_alarm_pairs", "wilcoxon_p", "baseline_decisions",
-           "isolation_incidence"]
+           "isolation_incidence", "detection_incidence"]
+
+
+def detection_incidence(detector: str, incidence) -> np.ndarray:
+    """The incidence a detector's detections are counted with: the GOS's own, all ones for a baseline (any of its
+    statistics counts)."""
+    inc = np.asarray(incidence)
+    return inc if detector == "gos" else np.ones_like(inc)
 
 
 def isolation_incidence(detector: str, incidence) -> np.ndarray:
@@ -49,15 +57,16 @@ def baseline_decisions(res, detector: str, incidence, window: float, after_end: 
     """A baseline detector's decisions (module docstring): detection on any statistic, isolation by the rule
     ``"earliest"`` with :func:`isolation_incidence` (a flight detected but not isolated is ``unknown``/none)."""
     inc = np.asarray(incidence)
-    dec = decide(res, threshold_column, incidence=np.ones_like(inc), window=window, after_end=after_end,
-                 rule="earliest")
+    dec = decide(res, threshold_column, incidence=detection_incidence(detector, inc), window=window,
+                 after_end=after_end, rule="earliest")
     iso = decide(res, threshold_column, incidence=isolation_incidence(detector, inc),
                  window=1e9 if detector == "cusum" else window, after_end=after_end, rule="earliest")  # 1e9 s: no window
     dec["isolated"] = np.where(dec["detected"].to_numpy(bool), iso["isolated"].to_numpy(), dec["isolated"].to_numpy())
     dec["signature"] = iso["signature"]
     return dec
 
-_PAIR = [k for k in CELL_KEYS if k != "detector"] + ["realization"]
+#: A cell without its detector: the pairs of a GOS flight and a baseline flight are grouped by it.
+_CELL = [k for k in CELL_KEYS if k != "detector"]
 
 
 def detectors_of(decided: pd.DataFrame) -> list[str]:
@@ -73,11 +82,8 @@ def _evaluable(d: pd.DataFrame) -> np.ndarray:
 
 
 def _paired(decided: pd.DataFrame, base: str, other: str) -> pd.DataFrame:
-    cols = ["status", "pre_alarmed", "detected", "detection_delay", "false_alarm", "isolated"]
-    a = decided.loc[decided["detector"] == base, _PAIR + cols]
-    b = decided.loc[decided["detector"] == other, _PAIR + cols]
-    key = lambda t: t.assign(disturbance=t["disturbance"].fillna(-1.0))  # noqa: E731 -- NaN keys pair too
-    return key(a).merge(key(b), on=_PAIR, how="inner", suffixes=("_a", "_b"))
+    return pair_flights(decided, "detector", base, other,
+                        ["status", "pre_alarmed", "detected", "detection_delay", "false_alarm", "isolated"])
 
 
 def baseline_table(decided: pd.DataFrame, sensors: Sequence[str], level: float = 0.95,
@@ -97,8 +103,8 @@ def baseline_table(decided: pd.DataFrame, sensors: Sequence[str], level: float =
         pr = _paired(faulty, "gos", other)
         if pr.empty:
             continue
-        for key, g in pr.groupby([k for k in _PAIR if k != "realization"], dropna=False, sort=True):
-            cell = dict(zip([k for k in _PAIR if k != "realization"], key))
+        for key, g in pr.groupby(_CELL, dropna=False, sort=True):
+            cell = dict(zip(_CELL, key))
             ev = (g["status_a"].to_numpy() == "ok") & (g["status_b"].to_numpy() == "ok") \
                 & ~g["pre_alarmed_a"].to_numpy(bool) & ~g["pre_alarmed_b"].to_numpy(bool)
             da, db = g["detected_a"].to_numpy(bool)[ev], g["detected_b"].to_numpy(bool)[ev]

@@ -28,7 +28,7 @@ from . import plots
 from .mdf import minimum_detectable
 from .plots import fmt_magnitude, magnitude_unit, sensor_unit
 from .points import CELL_KEYS, SWEEP_DTYPE
-from .report_baselines import baselines_headline, baselines_section
+from .report_baselines import baselines_report
 from .report_common import MDF_BY, VARIANT, _norm, _select, _variants, _vlabel, _window_end, md_table, min_valid
 from .report_designs import design_section, insert_section
 from .report_text import _report_md
@@ -102,8 +102,7 @@ def _write_outputs(run: Any, sensors: Sequence[str], out: Path) -> list[Path]:
     files += [out / f for f in ("results.parquet", "summary.csv", "confusion.csv", "mdf.csv", "claims.csv")]
     # the tables above hold every detector; the figures and the report's sections describe the GOS, and the
     # baseline detectors are compared with it in a section of their own (lpvjax.evaluate.baselines)
-    extra = baselines_section(run, sensors, spec, mdf)
-    headline = baselines_headline(run, sensors, spec, mdf)
+    extra, headline = baselines_report(run, sensors, spec, mdf)
     if "detector" in decided and (decided["detector"] != "gos").any():
         gos = lambda t: t[t["detector"] == "gos"] if "detector" in t else t  # noqa: E731
         decided, metrics, mdf, claims, aucs, conf = (gos(t) for t in (decided, metrics, mdf, claims, aucs, conf))

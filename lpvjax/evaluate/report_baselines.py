@@ -10,7 +10,16 @@ from .baselines import baseline_table, detectors_of, false_alarm_pairs
 from .plots import magnitude_unit
 from .report_common import _mdf_text, md_table
 
-__all__ = ["baselines_section", "baselines_headline"]
+__all__ = ["baselines_report", "baselines_section", "baselines_headline"]
+
+
+def baselines_report(run, sensors, spec, mdf: pd.DataFrame) -> tuple[list[str], list[str]]:
+    """``(section, headline)``: the section and its Key-results line, from one paired table (bootstraps and
+    tests run once)."""
+    if len(detectors_of(run.decided)) < 2:
+        return [], []
+    t = baseline_table(run.decided, sensors, spec.level, spec.seed)
+    return baselines_section(run, sensors, spec, mdf, t), baselines_headline(run, sensors, spec, mdf, t)
 
 _WHAT = {
     "innovation": "the main observer's normalized innovation |y_j − C_j x̂| / s_j per sensor (s_j its fault-free RMS; "
@@ -23,13 +32,13 @@ def _pct(x: float) -> str:
     return "n/a" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{100 * x:.1f} %"
 
 
-def baselines_headline(run, sensors, spec, mdf: pd.DataFrame) -> list[str]:
+def baselines_headline(run, sensors, spec, mdf: pd.DataFrame, t: pd.DataFrame | None = None) -> list[str]:
     """One Key-results line: each baseline's MDF per sensor beside the GOS's, and the paired verdict counts."""
     d = run.decided
     dets = detectors_of(d)
     if len(dets) < 2:
         return []
-    t = baseline_table(d, sensors, spec.level, spec.seed)
+    t = baseline_table(d, sensors, spec.level, spec.seed) if t is None else t
     parts = []
     if mdf is not None and len(mdf) and "detector" in mdf:
         m = mdf[(mdf["fault_type"] == mdf["fault_type"].iloc[0]) & (mdf["sign"] > 0)]
@@ -52,7 +61,7 @@ def baselines_headline(run, sensors, spec, mdf: pd.DataFrame) -> list[str]:
             "fault — " + "; ".join(parts) + counts + " (McNemar, p < 0.05)"]
 
 
-def baselines_section(run, sensors, spec, mdf: pd.DataFrame) -> list[str]:
+def baselines_section(run, sensors, spec, mdf: pd.DataFrame, t: pd.DataFrame | None = None) -> list[str]:
     """The section (empty when the sweep has no baseline detector)."""
     d = run.decided
     dets = detectors_of(d)
@@ -96,7 +105,7 @@ def baselines_section(run, sensors, spec, mdf: pd.DataFrame) -> list[str]:
             ["GOS FAR", "baseline FAR", "McNemar p"]
         L.append("False alarms on the sweep's fault-free flights (paired):\n")
         L.append(md_table(show[keep]) + "\n")
-    t = baseline_table(d, sensors, spec.level, spec.seed)
+    t = baseline_table(d, sensors, spec.level, spec.seed) if t is None else t
     if t.empty:
         return L
     vary = [c for c in ("fault_type", "variant", "persistence", "onset", "design") if t[c].nunique() > 1]

@@ -23,6 +23,7 @@ import pandas as pd
 
 from . import stats
 from .designs import changed_fields
+from .pairs import pair_flights
 from .plots import magnitude_unit
 from .report_common import _ci, md_table, min_valid
 
@@ -165,11 +166,9 @@ def _summary(run: Any, records: dict, f: pd.DataFrame, sensors: Sequence[str], m
 
 
 def _pairs(f: pd.DataFrame, a: str, b: str, keys: Sequence[str]) -> pd.DataFrame:
-    """The faulty flights of designs a and b matched on their cell (every key but the design) and realization."""
-    on = list(keys) + ["realization"]
-    cols = on + ["_det", "_correct", "_lost"]
-    fa, fb = f.loc[f["design"] == a, cols], f.loc[f["design"] == b, cols]
-    return fa.merge(fb, on=on, suffixes=("_a", "_b"))
+    """The faulty flights of designs a and b matched on their cell (every key but the design) and realization
+    (``keys``: the cell columns the caller groups the pairs by)."""
+    return pair_flights(f, "design", a, b, ["_det", "_correct", "_lost"])
 
 
 def _holm(p: np.ndarray) -> np.ndarray:

@@ -26,7 +26,7 @@ from ..progress import Progress, reporting
 from ..sim import threshold_grid
 from .design_cache import resolve_named
 from .engines import Job, SerialEngine
-from .baselines import baseline_decisions
+from .baselines import baseline_decisions, detection_incidence
 from .isolation import decide, decision_arrays
 from .metrics import cell_metrics
 from .points import CELL_KEYS, Point, simulate_point
@@ -35,7 +35,7 @@ from .roc import scores
 from .rules import fault_directions
 from .spec import POINT_LAYOUT, SweepSpec, expand
 from .thresholds import required_runs
-from .tune import load_thresholds, tune, tuning_scenario
+from .tune import detector_calibration, load_thresholds, tune, tuning_scenario
 
 __all__ = ["run_sweep", "SweepRun", "compute_point"]
 
@@ -103,7 +103,7 @@ def _point_table(res: Any, point: Point, design: Any, thr: np.ndarray, spec: Swe
     gos = point.detector == "gos"
     # a baseline detector: detection on any of its statistics (an all-ones incidence), isolation by its textbook
     # reading (lpvjax.evaluate.baselines); its statistics have no fault directions, so the GOS's rules do not apply
-    inc = np.asarray(design.arrays["incidence"]) if gos else np.ones_like(np.asarray(design.arrays["incidence"]))
+    inc = detection_incidence(point.detector, design.arrays["incidence"])
     if gos:
         dec = decide(res, 0, incidence=inc, window=spec.window, after_end=spec.after_end, rule=spec.rules[0],
                      **rule_inputs)
@@ -172,11 +172,7 @@ def _calibration_inputs(detector: str, gos_thresholds: dict | None) -> dict:
     """The runner keywords of a baseline detector's points: its calibration, from the GOS tuning flights."""
     if detector == "gos":
         return {}
-    cal = (gos_thresholds or {}).get("detector_calibration")
-    if not cal:
-        raise ConfigError(f"detector {detector!r} needs the calibration that the GOS threshold tuning records "
-                          "(detector_calibration); a thresholds file without it (e.g. an older one): re-tune")
-    return {"calibration": {k: cal[k] for k in ("r_mean", "r_std", "innov_rms")}}
+    return {"calibration": detector_calibration(gos_thresholds, f"detector {detector!r}: the GOS thresholds")}
 
 
 def _thresholds_for(spec: SweepSpec, design: Any, dname: str, persistence: int, out: Path, runner, log,

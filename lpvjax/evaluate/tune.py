@@ -50,7 +50,17 @@ from . import thresholds as th
 from .stats import one_sided_bounds
 from .points import Point, fault_free, point_scenario, simulate_point
 
-__all__ = ["tune", "load_thresholds", "write_thresholds", "tuning_scenario"]
+__all__ = ["tune", "load_thresholds", "write_thresholds", "tuning_scenario", "detector_calibration"]
+
+
+def detector_calibration(payload: dict | None, what: str) -> dict:
+    """The baseline detectors' calibration (``r_mean``, ``r_std``, ``innov_rms``) that a GOS thresholds payload
+    records (:func:`tune`); ``what`` names the payload in the one-line error when it has none."""
+    cal = (payload or {}).get("detector_calibration")
+    if (payload or {}).get("detector", "gos") != "gos" or not cal:
+        raise ConfigError(f"{what} is not GOS thresholds with a detector calibration (detector_calibration, recorded "
+                          "by 'lpvjax tune' since the baseline detectors exist): re-tune the GOS")
+    return {k: cal[k] for k in ("r_mean", "r_std", "innov_rms")}
 
 
 def tuning_scenario(scenario: dict | None) -> dict:

@@ -79,9 +79,10 @@ def gust_sequence(seed: int, index: int, n_steps: int, phi: float, q, s0) -> np.
     return a
 
 
-def scenario_uniforms(seed: int, start: int, n: int, m: int) -> np.ndarray:
-    """``(n, m)`` uniforms in [0, 1) for realizations ``start..start+n-1`` (stream 2 of each realization)."""
+def scenario_uniforms(seed: int, start: int, n: int, m: int, stream: int = SCENARIO) -> np.ndarray:
+    """``(n, m)`` float64 uniforms in [0, 1) for realizations ``start..start+n-1`` (host draws: stream 2 of each
+    realization, the scenario's fault parameters and initial states; :data:`PLANT` for the plant parameters)."""
     if m == 0 or n == 0:
         return np.zeros((n, m))
-    keys = realization_keys(seed, np.arange(start, start + n), stream=SCENARIO)
+    keys = realization_keys(seed, np.arange(start, start + n), stream=stream)
     return np.asarray(jax.vmap(lambda k: jax.random.uniform(k, (m,), dtype=np.float64))(keys))

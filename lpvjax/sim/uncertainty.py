@@ -33,12 +33,11 @@ from __future__ import annotations
 import math
 from typing import Any, Mapping, Sequence
 
-import jax
 import numpy as np
 from scipy.special import ndtri
 
 from ..errors import ConfigError
-from .rng import PLANT, realization_keys
+from .rng import PLANT, scenario_uniforms
 
 __all__ = ["PLANT_FIELDS", "PLANT_NOMINAL_EXTRA", "GUST_AXES", "parse_plant", "plant_to_obj", "nominal_plant",
            "draw_plant", "parse_levels", "levels_to_obj", "sensor_levels", "parse_gust", "gust_coefficients"]
@@ -150,9 +149,7 @@ def draw_plant(plant: tuple, params, seed: int, start: int, n: int) -> np.ndarra
     out = np.repeat(nom[None, :], n, axis=0)
     if not plant or n == 0:
         return out
-    keys = realization_keys(seed, np.arange(start, start + n), PLANT)
-    u = np.asarray(jax.vmap(lambda k: jax.random.uniform(k, (len(PLANT_FIELDS),), dtype=np.float64))(keys))
-    u = np.clip(u, 1e-300, 1.0 - 1e-16)
+    u = np.clip(scenario_uniforms(seed, start, n, len(PLANT_FIELDS), stream=PLANT), 1e-300, 1.0 - 1e-16)
     for name, (kind, a, b) in plant:
         j = PLANT_FIELDS.index(name)
         uj = u[:, j]

@@ -115,18 +115,20 @@ def test_tune_refuses_to_overwrite_its_out_file(tmp_path, capsys, no_work):
 
 
 def _read_only_dir(tmp_path):
-    """A folder where nothing can be created: mode 0555 (sysfs when root ignores the mode bits)."""
+    """A folder where nothing can be created: mode 0555, or for root (who ignores the mode bits) sysfs or procfs."""
     ro = tmp_path / "ro"
     ro.mkdir()
     ro.chmod(0o555)
-    base = str(ro) if os.geteuid() != 0 else "/sys"
-    try:
-        fd, probe = tempfile.mkstemp(dir=base)
-    except OSError:
-        return base
-    os.close(fd)
-    os.unlink(probe)
-    pytest.skip(f"{base} is writable here")
+    candidates = [str(ro)] if os.geteuid() != 0 else ["/sys", "/proc"]
+    for base in candidates:
+        try:
+            fd, probe = tempfile.mkstemp(dir=base)
+        except OSError:
+            return base
+        os.close(fd)
+        os.unlink(probe)
+    # only a machine where even /sys and /proc accept new files (none seen): the check cannot be made here
+    pytest.skip(f"{', '.join(candidates)} writable here")
 
 
 @pytest.mark.parametrize("cmd", ["simulate", "sweep", "paper", "design", "tune"])

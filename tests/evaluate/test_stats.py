@@ -368,9 +368,15 @@ def test_zero_event_planning_agrees_with_claims(rate, method):
     assert stats.assess_claim(0, n, rate, "at_most", 0.95, method).verdict == "supported"
     assert stats.assess_claim(0, n - 1, rate, "at_most", 0.95, method).verdict == "too few realizations"
     assert stats.assess_claim(0, n - 1, rate, "at_most", 0.95, method).n_needed == n
-    if method == "clopper-pearson":  # closed form 1 - (1 - level)^(1/n) <= rate
-        assert 1 - 0.05 ** (1 / n) <= rate < 1 - 0.05 ** (1 / (n - 1))
     assert stats.n_for_zero_events(0.05) == 59
+
+
+@pytest.mark.parametrize("rate", [0.05, 0.01, 0.2, 0.001])
+def test_clopper_pearson_zero_event_size_is_the_closed_form(rate):
+    # with no event in n flights the one-sided Clopper-Pearson bound is 1 - (1 - level)^(1/n): the smallest n
+    # whose bound is at most the rate
+    n = stats.n_for_zero_events(rate, 0.95, "clopper-pearson")
+    assert 1 - 0.05 ** (1 / n) <= rate < 1 - 0.05 ** (1 / (n - 1))
 
 
 def test_one_sided_bounds_are_one_sided():
