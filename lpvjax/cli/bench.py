@@ -36,7 +36,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..design.file import DEFAULT_DESIGN_DIR, resolve_design
+    from ..design.file import DEFAULT_DESIGN_DIR
+    from ..design.resolve import resolve_design
     from ..sim import load_scenario
     from ..sim.bench import run_bench
 

@@ -25,7 +25,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..design.file import parse_floats, resolve_design
+    from ..design.file import parse_floats
+    from ..design.resolve import resolve_design
 
     out = check_output(args.out, "dir")
     if (out / "design.npz").exists() and not args.force:

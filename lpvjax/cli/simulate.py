@@ -121,7 +121,7 @@ def _guard_existing(out: Path, chash: str, force: bool) -> None:
 
 def run(args: argparse.Namespace) -> int:
     out = check_output(args.out, "dir")  # first: a wrong --out fails before any work
-    from ..design.file import resolve_design
+    from ..design.resolve import resolve_design
     from ..evaluate.tune import load_thresholds  # the one reader of threshold files (also used by sweep, paper)
     from ..sim import DEFAULT_PERSISTENCE, SimOptions, load_scenario
     from ..sim.driver import run_config_hash

@@ -66,7 +66,7 @@ _VERDICT_TEXT = {
 
 def run(args: argparse.Namespace) -> int:
     out = check_output(args.out, "file", force=args.force)  # first: a wrong --out fails before any work
-    from ..design.file import resolve_design
+    from ..design.resolve import resolve_design
     from ..evaluate import thresholds as th
     from ..evaluate.tune import tune, write_thresholds
     from ..sim import load_scenario

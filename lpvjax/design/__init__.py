@@ -12,7 +12,8 @@ module                 what it holds (paper equations)
 ``controller``         Eq. 8-9, 36-46, Theorem 2, Corollary 2 (comparator-integrator controller)
 ``certificates``       independent checks of a finished design (eigenvalues, H-infinity, Lyapunov)
 ``directions``         fault directions of the bank: the residual jump per unit sensor bias (Eq. 34-35)
-``file``               :class:`DesignConfig`, :class:`Design`, ``load_design``, ``resolve_design`` (the design file)
+``file``               :class:`DesignConfig`, :class:`Design`, ``load_design`` (the design file)
+``resolve``            ``resolve_design``: how a command finds its design, or makes the default one once
 ``synthesis``          ``synthesize``: the pipeline from config to certified design
 ``loop``               the linear closed loop at frozen scheduling, observer condition, error systems (NumPy)
 ``control_export``     the design as named python-control systems (``to_control``, ``save_systems``)
@@ -37,7 +38,7 @@ _LAZY = {
     "to_design_input": "lpv", "to_design_state": "lpv", "to_physical_input": "lpv",
     "N_INPUTS": "params", "N_STATES": "params", "STATE_NAMES": "params", "QuadrotorParams": "params",
     "dynamics": "model", "rk4_step": "model",
-    "synthesize": "synthesis", "resolve_design": "file", "DEFAULT_DESIGN_DIR": "file",
+    "synthesize": "synthesis", "resolve_design": "resolve", "DEFAULT_DESIGN_DIR": "file",
     "synthesize_observer": "observer", "ObserverGains": "observer",
     "synthesize_bank": "bank", "BankMember": "bank", "incidence_matrix": "bank", "isolability": "bank",
     "synthesize_controller": "controller", "ControllerGains": "controller",

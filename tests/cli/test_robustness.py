@@ -41,11 +41,11 @@ def no_work(monkeypatch):
     def forbidden(*a, **k):
         raise AssertionError("expensive work started before the error")
 
-    import lpvjax.design.file
+    import lpvjax.design.resolve
     import lpvjax.design.synthesis
     import lpvjax.evaluate.sweep
 
-    monkeypatch.setattr(lpvjax.design.file, "resolve_design", forbidden)
+    monkeypatch.setattr(lpvjax.design.resolve, "resolve_design", forbidden)
     monkeypatch.setattr(lpvjax.design.synthesis, "synthesize", forbidden)
     monkeypatch.setattr(lpvjax.evaluate.sweep, "run_sweep", forbidden)
 
@@ -337,7 +337,7 @@ def test_commands_find_or_make_the_default_design_once(default_design, tmp_path,
     import copy
 
     import lpvjax.design.synthesis as synthesis
-    from lpvjax.design.file import resolve_design
+    from lpvjax.design.resolve import resolve_design
 
     made = []
     monkeypatch.setattr(synthesis, "synthesize", lambda *a, **k: made.append(1) or copy.copy(default_design))
