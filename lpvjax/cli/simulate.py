@@ -90,7 +90,7 @@ def verify(design) -> None:
     """Refuse a design that fails its certificates (DesignFileError naming the checks)."""
     from ..design.certificates import verify_arrays
 
-    rep = verify_arrays(design.arrays)
+    rep = verify_arrays(design.arrays, design.meta)
     if not rep.ok:
         details = "; ".join(f"{c.name}: {c.detail}" for c in rep.checks if not c.ok)
         raise DesignFileError(f"design fails its certificates ({details}); run 'lpvjax verify' for details or "

@@ -20,7 +20,7 @@ def run(args) -> int:
 
     path = args.design_opt or args.design or "design"
     design = load_design(path)  # damaged files and missing arrays: DesignFileError naming them, exit 2
-    rep = verify_arrays(design.arrays)
+    rep = verify_arrays(design.arrays, design.meta)
     print(rep.table())
     rep.raise_if_failed()  # CertificateError -> one line, exit 2
     na = rep.not_applicable

@@ -19,9 +19,26 @@ Checks
     the blended closed loop ``sum_ij rho_i rho_j (A_ci + B_ci K_j)`` is stable on the psi grid.
 ``lyapunov_pd``
     the Lyapunov matrices (observer and bank ``P``, controller ``X``) are positive definite.
+``closed_loop``
+    the linear closed loop of plant, observers, bank and controller (:mod:`lpvjax.design.loop`) is stable at
+    every vertex and on the psi grid.
 ``layout``
     checked first: every array of the design-file layout is present (a certificate is never skipped
     because its arrays are missing; an incomplete file fails with the missing names and nothing else runs).
+``consistency``
+    then: every array's shape fits the layout and the others, the arrays the simulator runs on are finite,
+    the sensor indices and the GOS structure hold (:mod:`lpvjax.design.consistency`); a failure stops here too.
+``observer_unbiased`` / ``bank{k}_unbiased``
+    the observer condition of :mod:`lpvjax.design.loop` on the gains the simulator runs (``N``, ``G``, ``L``,
+    ``T2``); ``{part}_error_system``: the stored error system (``Bd``, ``Cr``, ``Dr``) is the one those gains
+    make, ``Bd_i = (Q^T - T2 C) R_i - (L_i - N_i T2) D_d``, ``Cr = W C^k``, ``Dr = W D_d`` (Eq. 17-20); the
+    H-infinity certificate is computed on the recomputed one.
+``controller_consistent``
+    the stored ``controller_Acl`` is ``A_ci + B_ci K_j`` recomputed from ``controller_K`` (Eq. 36); the
+    controller certificates are computed on the recomputed one.
+
+Every certificate is computed from the arrays the simulator runs, not from stored by-products, so a
+damaged gain cannot pass behind a consistent stored closed loop.
 
 Imported parts (``docs/interop.md``): a design whose array ``imported`` names parts (``observer``,
 ``bank{k}``, ``controller``) that came from python-control systems gets, for each such part, the checks that
@@ -29,9 +46,7 @@ apply to any observer or controller, and the LMI certificates are recorded as *n
 passed): ``{part}_unbiased`` (the observer condition of :mod:`lpvjax.design.loop`), ``{part}_stable``
 (every vertex and the blended ``N(rho(psi))`` Hurwitz), ``{part}_disk`` only against a declared region
 (``imported_disk``, NaN: none), ``{part}_hinf`` not applicable (its value: the measured norm), the controller's
-``controller_alpha`` not applicable (value measured), ``lyapunov_pd`` over the parts that have an LMI matrix,
-and ``closed_loop``: the linear closed loop of plant, observers and controller stable at every vertex and on
-the psi grid.
+``controller_alpha`` not applicable (value measured) and ``lyapunov_pd`` over the parts that have an LMI matrix.
 """
 
 from __future__ import annotations
@@ -41,6 +56,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import CertificateError
+from .consistency import inconsistencies
 from .file import missing_arrays
 from .loop import blend, closed_loop, observer_condition
 
@@ -216,8 +232,8 @@ def imported_observer_checks(name: str, arrays: dict, sensors, Q=None) -> list[C
                          f"value: max |lambda - ({c:g})| (the lpvjax disk)", applicable=False))
     norm = np.nan
     if stab.ok:
-        norm = max(hinf_sweep(Ni, Bi, arrays[f"{name}_Cr"], arrays[f"{name}_Dr"])
-                   for Ni, Bi in zip(N, arrays[f"{name}_Bd"]))
+        Bd, Cr, Dr = error_system(arrays, name)
+        norm = max(hinf_sweep(Ni, Bi, Cr, Dr) for Ni, Bi in zip(N, Bd))
     out.append(Check(f"{name}_hinf", False, norm, np.nan, "LMI H-infinity bound: not applicable to an imported "
                      "observer; value: its measured ||d -> r||_inf", applicable=False))
     return out
@@ -234,6 +250,53 @@ def augmented_closed_loops(arrays: dict) -> np.ndarray:
     return np.stack([np.stack([Ab[i] + Bb[i] @ K[j] for j in range(h)]) for i in range(h)])
 
 
+#: Relative tolerance of a stored by-product (error system, closed loop) against its recomputation.
+STORED_RTOL = 1e-8
+
+
+def error_system(arrays: dict, pre: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(Bd, Cr, Dr)`` of observer ``pre`` (``observer`` or ``bank{k}``) recomputed from the gains it runs.
+
+    ``Bd_i = M R_i - K_i D_d`` with ``M = Q^T - T2 C`` (``T1`` of Eq. 17 on the member's quotient) and
+    ``K_i = L_i - N_i T2`` (Eq. 19), ``Cr = W C^k``, ``Dr = W D_d`` (Eq. 20), over the sensors it reads.
+    """
+    p = np.shape(arrays["C"])[0]
+    main = pre == "observer"
+    sensors = np.arange(p) if main else np.asarray(arrays[f"{pre}_sensors"], int)
+    n = np.shape(arrays["A"])[1]
+    Q = np.eye(n) if main else np.asarray(arrays[f"{pre}_Q"], float)
+    C, Dd = np.asarray(arrays["C"], float)[sensors], np.asarray(arrays["Dd"], float)[sensors]
+    N, L, T2, W = (np.asarray(arrays[f"{pre}_{k}"], float) for k in ("N", "L", "T2", "W"))
+    M = Q.T - T2 @ C
+    Bd = np.stack([M @ Ri - (Li - Ni @ T2) @ Dd for Ri, Li, Ni in zip(np.asarray(arrays["R"], float), L, N)])
+    Ck = C if main else np.asarray(arrays[f"{pre}_C"], float)
+    return Bd, W @ Ck, W @ Dd
+
+
+def _relative_gap(stored, recomputed) -> float:
+    stored, recomputed = np.asarray(stored, float), np.asarray(recomputed, float)
+    return float(np.abs(stored - recomputed).max(initial=0.0) / max(1.0, np.abs(recomputed).max(initial=0.0)))
+
+
+def check_stored(name: str, stored, recomputed, what: str) -> Check:
+    """The stored by-product ``stored`` equals its recomputation within :data:`STORED_RTOL`."""
+    gap = _relative_gap(stored, recomputed)
+    return Check(name, bool(gap <= STORED_RTOL), gap, STORED_RTOL, f"max relative deviation of the stored {what} "
+                 "from the one recomputed from the gains that run")
+
+
+def check_unbiased(name: str, arrays: dict, pre: str) -> Check:
+    """The observer condition (:func:`lpvjax.design.loop.observer_condition`) of observer ``pre``'s gains."""
+    p = np.shape(arrays["C"])[0]
+    main = pre == "observer"
+    sensors = np.arange(p) if main else np.asarray(arrays[f"{pre}_sensors"], int)
+    Q = None if main else np.asarray(arrays[f"{pre}_Q"], float)
+    C = np.asarray(arrays["C"], float)[sensors]
+    dev = observer_condition(arrays["A"], arrays["B"], C, *(arrays[f"{pre}_{k}"] for k in ("N", "G", "L", "T2")), Q)
+    return Check(name, bool(dev <= UNBIASED_RTOL), dev, UNBIASED_RTOL,
+                 "relative violation of M A_i - N_i M - L_i C = 0, M B_i = G_i (unbiased estimate)")
+
+
 def check_closed_loop(arrays: dict) -> Check:
     """The linear closed loop (plant, observer, bank, controller) stable at every vertex and on the psi grid."""
     verts, sigma = np.asarray(arrays["psi_vertices"], float), float(arrays["sigma"])
@@ -244,16 +307,25 @@ def check_closed_loop(arrays: dict) -> Check:
                  "max Re lambda of plant + observers + controller (lpvjax.design.loop) over vertices and psi grid")
 
 
-def verify_arrays(arrays: dict) -> Report:
-    """Run every certificate on the arrays of a design file (only the ``layout`` check when arrays are missing).
+def verify_arrays(arrays: dict, meta: dict | None = None) -> Report:
+    """Run every certificate on the arrays of a design file.
 
-    Parts listed in the ``imported`` array get the checks of imported parts (module docstring).
+    Only the ``layout`` check when arrays are missing, only ``layout`` and ``consistency`` when they do not fit
+    together.  Parts listed in the ``imported`` array get the checks of imported parts (module docstring).
+    ``meta`` (``design.json``), when given, lets ``consistency`` check the sensor indices against its names.
     """
     rep = Report()
     missing = missing_arrays(arrays)
     if missing:
         rep.checks.append(Check("layout", False, float(len(missing)), 0.0,
                                 f"missing arrays {', '.join(missing)}; re-run 'lpvjax design'"))
+        return rep
+    rep.checks.append(Check("layout", True, 0.0, 0.0, "every array of the layout is present"))
+    bad = inconsistencies(arrays, meta)
+    rep.checks.append(Check("consistency", not bad, float(len(bad)), 0.0,
+                            "; ".join(bad) + "; re-run 'lpvjax design'" if bad else
+                            "shapes fit the layout and each other; the arrays that run are finite; GOS structure"))
+    if bad:
         return rep
     foreign = imported_parts(arrays)
     verts = np.asarray(arrays["psi_vertices"], float)
@@ -266,9 +338,13 @@ def verify_arrays(arrays: dict) -> Report:
             Q = None if pre == "observer" else np.asarray(arrays[f"{pre}_Q"], float)
             rep.checks.extend(imported_observer_checks(pre, arrays, sensors, Q))
             continue
+        Bd, Cr, Dr = error_system(arrays, pre)
+        rep.checks.append(check_unbiased(f"{pre}_unbiased", arrays, pre))
+        rep.checks.append(check_stored(f"{pre}_error_system", np.concatenate(
+            [np.ravel(arrays[f"{pre}_{k}"]) for k in ("Bd", "Cr", "Dr")]), np.concatenate(
+            [np.ravel(v) for v in (Bd, Cr, Dr)]), "error system (Bd, Cr, Dr)"))
         rep.checks.append(check_disk(pre, arrays[f"{pre}_N"], centre, radius, verts, sigma))
-        rep.checks.append(check_hinf(pre, arrays[f"{pre}_N"], arrays[f"{pre}_Bd"], arrays[f"{pre}_Cr"],
-                                     arrays[f"{pre}_Dr"], float(arrays[f"{pre}_gamma"])))
+        rep.checks.append(check_hinf(pre, arrays[f"{pre}_N"], Bd, Cr, Dr, float(arrays[f"{pre}_gamma"])))
     yaw = "yaw_L" in arrays  # the yaw observer (complete when present: missing_arrays)
     if yaw:
         # the yaw observer's error system e' = (A - L C) e - L D d, z = C e
@@ -279,7 +355,10 @@ def verify_arrays(arrays: dict) -> Report:
         rep.checks.append(check_hinf("yaw", N[None], (-arrays["yaw_L"] @ arrays["yaw_D"])[None], arrays["yaw_C"],
                                      np.zeros((1, 1)), float(arrays["yaw_gamma"])))
     ctrl_foreign = "controller" in foreign
-    Acl = augmented_closed_loops(arrays) if ctrl_foreign else arrays["controller_Acl"]
+    Acl = augmented_closed_loops(arrays)   # what runs: A_ci + B_ci K_j from controller_K (Eq. 36)
+    if not ctrl_foreign:
+        rep.checks.append(check_stored("controller_consistent", arrays["controller_Acl"], Acl,
+                                       "closed loop controller_Acl"))
     alpha = float(arrays["controller_alpha"])
     h = Acl.shape[0]
     worst = max(np.linalg.eigvals(Acl[i, i]).real.max() for i in range(h))
@@ -312,6 +391,5 @@ def verify_arrays(arrays: dict) -> Report:
                                 f"min eigenvalue (worst: {worst_key}){note}"))
     else:
         rep.checks.append(Check("lyapunov_pd", False, np.nan, 0.0, "no LMI matrix" + note, applicable=False))
-    if foreign:
-        rep.checks.append(check_closed_loop(arrays))
+    rep.checks.append(check_closed_loop(arrays))
     return rep

@@ -22,6 +22,7 @@ import numpy as np
 
 from ..errors import ConfigError, DesignFileError
 from ..io import atomic_savez, atomic_write_json, file_sha256, versions
+from .consistency import inconsistencies
 from .params import QuadrotorParams
 
 LAYOUT_VERSION = 1
@@ -224,8 +225,10 @@ def load_design(path: str | Path) -> Design:
     Raises
     ------
     DesignFileError
-        Missing files, unreadable or damaged files (naming the file), an incompatible layout version, or
-        arrays of the layout missing (naming them): every array the simulator or a certificate needs.
+        Missing files, unreadable or damaged files (naming the file), an incompatible layout version,
+        arrays of the layout missing (naming them: every array the simulator or a certificate needs),
+        ``design.json``'s recorded hash not that of ``design.npz``, or arrays that do not fit together
+        (:func:`lpvjax.design.consistency.inconsistencies`: shapes, finiteness, GOS structure).
     """
     path = Path(path)
     if path.is_file():
@@ -256,6 +259,14 @@ def load_design(path: str | Path) -> Design:
     if missing:
         shown = ", ".join(missing[:8]) + (f" and {len(missing) - 8} more" if len(missing) > 8 else "")
         raise DesignFileError(f"design file {npz} lacks arrays {shown}; {redo}")
+    recorded, actual = meta.get("design_hash"), file_sha256(npz)
+    if recorded is not None and recorded != actual:
+        raise DesignFileError(f"{js} records design hash {str(recorded)[:12]}... but {npz} hashes to {actual[:12]}...: "
+                              f"the two files are not from one save (an array was changed or a file replaced); {redo}")
+    bad = inconsistencies(arrays, meta)
+    if bad:
+        more = f" (and {len(bad) - 1} more problems)" if len(bad) > 1 else ""
+        raise DesignFileError(f"design file {npz}: {bad[0]}{more}; {redo}")
     return Design(arrays=arrays, meta=meta, path=path, origin=str(path.resolve()))
 
 

@@ -146,7 +146,7 @@ def _synthesize(config: DesignConfig, verify: bool, say: Callable[[str], None], 
     }
     design = Design(arrays=arrays, meta=meta)
     if verify:
-        rep = verify_arrays(arrays)
+        rep = verify_arrays(arrays, meta)
         meta["certificates"] = rep.as_list()
         meta["certificates_ok"] = rep.ok
         # actual H-infinity norms (frequency sweep) next to the LMI bounds gamma
