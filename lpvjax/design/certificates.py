@@ -132,11 +132,10 @@ def psi_grid(vertices: np.ndarray, num: int = 181) -> np.ndarray:
 def sigma_max_response(A, B, C, D, omega):
     """Largest singular value of ``C (j w I - A)^-1 B + D`` for each ``w``."""
     n = A.shape[0]
-    out = np.empty(len(omega))
-    for k, w in enumerate(omega):
-        G = C @ np.linalg.solve(1j * w * np.eye(n) - A, B) + D
-        out[k] = np.linalg.svd(G, compute_uv=False)[0]
-    return out
+    omega = np.asarray(omega, float)
+    # one batched LAPACK call over the frequencies (the same solve and SVD per w as a loop would do)
+    G = C @ np.linalg.solve(1j * omega[:, None, None] * np.eye(n) - A, np.broadcast_to(B, (len(omega),) + B.shape)) + D
+    return np.linalg.svd(G, compute_uv=False)[:, 0]
 
 
 def hinf_sweep(A, B, C, D, num: int = 800) -> float:
@@ -302,7 +301,7 @@ def check_closed_loop(arrays: dict) -> Check:
     verts, sigma = np.asarray(arrays["psi_vertices"], float), float(arrays["sigma"])
     h = len(verts)
     rhos = list(np.eye(h)) + list(_weights(psi_grid(verts), verts, sigma))
-    worst = max(np.linalg.eigvals(closed_loop(arrays, rho).A).real.max() for rho in rhos)
+    worst = float(np.linalg.eigvals(np.stack([closed_loop(arrays, rho).A for rho in rhos])).real.max())
     return Check("closed_loop", bool(worst < 0), worst, 0.0,
                  "max Re lambda of plant + observers + controller (lpvjax.design.loop) over vertices and psi grid")
 
