@@ -17,7 +17,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .model import STATE_NAMES
+from .params import STATE_NAMES
 
 __all__ = ["inconsistencies", "expected_shapes", "RUN_ARRAYS", "RUN_BANK_ARRAYS"]
 

@@ -1,5 +1,6 @@
 """CLI: design/verify happy path and one-line errors with exit code 2."""
 
+import json
 import subprocess
 import sys
 
@@ -7,6 +8,7 @@ import numpy as np
 import pytest
 
 from lpvjax.cli.main import main
+from lpvjax.io import file_sha256
 
 
 def run_cli(args, capsys):
@@ -53,6 +55,12 @@ def test_verify_passes_and_fails_loudly(design_dir, tmp_path, capsys):
         arrays = {k: z[k] for k in z.files}
     arrays["observer_N"] = arrays["observer_N"] + 0.7 * np.eye(12)
     np.savez(bad / "design.npz", **arrays)
+    code, out, err = run_cli(["verify", str(bad)], capsys)
+    # design.json still records the old file's hash: refused before any certificate
+    assert code == 2 and "not from one save" in err and len(err.strip().splitlines()) == 1
+    meta = json.loads((bad / "design.json").read_text())
+    meta["design_hash"] = file_sha256(bad / "design.npz")
+    (bad / "design.json").write_text(json.dumps(meta))
     code, out, err = run_cli(["verify", str(bad)], capsys)
     assert code == 2 and "observer_disk" in err
     code, out, err = run_cli(["verify", str(tmp_path / "missing")], capsys)
