@@ -151,7 +151,7 @@ def reporting(progress: Progress | None = None, log: Callable[[str], None] | Non
 
     So a bar over the flights of several simulations (threshold tuning, validation) and the
     "compiling ..." lines reach the simulator through code that only passes a runner's six arguments
-    (:class:`lpvjax.evaluate.points.Runner`, which the tests replace with fake simulators).
+    (:class:`lpvjax.evaluate.decisions.points.Runner`, which the tests replace with fake simulators).
     """
     token = _AMBIENT.set(Ambient(progress, log))
     try:

@@ -7,7 +7,7 @@ import os
 import pytest
 from design_stub import real_design, real_design_dir
 
-from lpvjax.evaluate.engines import CACHE_OFF
+from lpvjax.evaluate.sweep.engines import CACHE_OFF
 from lpvjax.runtime import configure, default_compile_cache, enable_compile_cache
 
 # JAX is configured in one place for the tests too (as the CLI entry point does); two host devices whatever the

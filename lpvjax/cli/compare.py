@@ -1,4 +1,4 @@
-"""``lpvjax compare A B``: paired comparison of two runs on the same seeds (:mod:`lpvjax.evaluate.compare`)."""
+"""``lpvjax compare A B``: paired comparison of two runs on the same seeds (:mod:`lpvjax.evaluate.report.compare`)."""
 
 from __future__ import annotations
 
@@ -24,7 +24,7 @@ def run(args: argparse.Namespace) -> int:
     import pandas as pd
 
     from ..errors import ConfigError
-    from ..evaluate.compare import compare_tables, load_run
+    from ..evaluate.report.compare import compare_tables, load_run
     from ..io import atomic_write_table
 
     csv = check_output(args.csv, "file", force=args.force, option="--csv") if args.csv else None

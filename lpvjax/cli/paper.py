@@ -27,8 +27,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     out = check_output(args.out, "dir")  # first: a wrong --out fails before any work
     from ..design.file import resolve_design
-    from ..evaluate.paper import check_horizon, reproduce
-    from ..evaluate.tune import load_thresholds
+    from ..evaluate.report.paper import check_horizon, reproduce
+    from ..evaluate.decisions.tune import load_thresholds
 
     say = say_for(args)
     check_horizon(args.horizon)

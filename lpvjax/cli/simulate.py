@@ -122,7 +122,7 @@ def _guard_existing(out: Path, chash: str, force: bool) -> None:
 def run(args: argparse.Namespace) -> int:
     out = check_output(args.out, "dir")  # first: a wrong --out fails before any work
     from ..design.file import resolve_design
-    from ..evaluate.tune import load_thresholds  # the one reader of threshold files (also used by sweep, paper)
+    from ..evaluate.decisions.tune import load_thresholds  # the one reader of threshold files (also used by sweep, paper)
     from ..sim import DEFAULT_PERSISTENCE, SimOptions, load_scenario
     from ..sim.driver import run_config_hash
     from ..sim.stream import simulate_to
@@ -168,8 +168,8 @@ def run(args: argparse.Namespace) -> int:
     decide_rows = None
     if thr_file is not None:
         from ..design.directions import fault_directions
-        from ..evaluate.baselines import baseline_decisions
-        from ..evaluate.isolation import decide
+        from ..evaluate.decisions.baselines import baseline_decisions
+        from ..evaluate.decisions.isolation import decide
 
         gos = detector == "gos"
         kw = {"directions": fault_directions(design.arrays), "noise": noise} if args.rule == "directional" else {}

@@ -47,9 +47,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..evaluate.engines import CACHE_OFF, default_compile_cache, enable_compile_cache, make_engine
-    from ..evaluate.spec import default_spec, load_spec
-    from ..evaluate.sweep import run_sweep
+    from ..evaluate.sweep.engines import CACHE_OFF, default_compile_cache, enable_compile_cache, make_engine
+    from ..evaluate.sweep.spec import default_spec, load_spec
+    from ..evaluate.run import run_sweep
 
     spec = load_spec(args.spec) if args.spec else default_spec()
     spec = spec.with_overrides(design=args.design, thresholds=args.thresholds, n=args.n)

@@ -7,7 +7,7 @@ import sys
 
 from ..errors import ConfigError
 
-from ..evaluate.names import CORRECTIONS
+from ..evaluate.decisions.names import CORRECTIONS
 from .common import add_quiet, check_output, fraction, nonneg_float, nonneg_int, positive_float, positive_int, \
     say_for
 
@@ -67,8 +67,8 @@ _VERDICT_TEXT = {
 def run(args: argparse.Namespace) -> int:
     out = check_output(args.out, "file", force=args.force)  # first: a wrong --out fails before any work
     from ..design.file import resolve_design
-    from ..evaluate import thresholds as th
-    from ..evaluate.tune import tune, write_thresholds
+    from ..evaluate.decisions import thresholds as th
+    from ..evaluate.decisions.tune import tune, write_thresholds
     from ..sim import load_scenario
 
     say = say_for(args)
@@ -84,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
     design = resolve_design(args.design, out.parent / "design", say, progress=not args.quiet)
     cal = None
     if args.detector != "gos":
-        from ..evaluate.tune import detector_calibration, load_thresholds
+        from ..evaluate.decisions.tune import detector_calibration, load_thresholds
 
         cal = detector_calibration(load_thresholds(args.calibration, design), f"--calibration {args.calibration}")
     payload = tune(design, args.n, args.seed, args.far, args.persistence, args.correction,

@@ -7,7 +7,7 @@ import pytest
 import lpvjax.evaluate as sweep
 from lpvjax.evaluate import stats
 from lpvjax.cli.main import main
-from lpvjax.evaluate.compare import compare_tables
+from lpvjax.evaluate.report.compare import compare_tables
 from lpvjax.errors import ConfigError
 from fakesim import FakeDesign, fake_runner
 from fakesim import SPEC
@@ -76,7 +76,7 @@ def test_load_run_keeps_the_decisions_of_a_simulate_folder(design_dir, tmp_path)
 
     import pandas as pd
 
-    from lpvjax.evaluate.compare import load_run
+    from lpvjax.evaluate.report.compare import load_run
 
     thr = tmp_path / "thr.json"
     thr.write_text(json.dumps({"thresholds": [0.24, 0.1, 0.25, 0.26], "persistence": 1}))

@@ -1,5 +1,5 @@
 """``lpvjax sweep --engine dask`` (issue 11): the real simulator gives bit-identical point tables and metrics
-on a 2-worker local cluster (resume and lost workers: tests/evaluate/test_engines.py), and every bad engine
+on a 2-worker local cluster (resume and lost workers: tests/evaluate/sweep/test_engines.py), and every bad engine
 option is one line with exit code 2 before any work."""
 
 from __future__ import annotations
@@ -97,12 +97,12 @@ def test_dask_engine_is_bit_identical_to_serial(design_dir, tmp_path, capsys):
 @pytest.fixture
 def no_sweep(monkeypatch):
     """Make running a sweep fail the test: the option errors must come before it."""
-    import lpvjax.evaluate.sweep
+    import lpvjax.evaluate.run
 
     def forbidden(*a, **k):
         raise AssertionError("the sweep started before the error")
 
-    monkeypatch.setattr(lpvjax.evaluate.sweep, "run_sweep", forbidden)
+    monkeypatch.setattr(lpvjax.evaluate.run, "run_sweep", forbidden)
 
 
 def _closed_port() -> int:

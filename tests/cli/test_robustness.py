@@ -43,11 +43,11 @@ def no_work(monkeypatch):
 
     import lpvjax.design.file
     import lpvjax.design.synthesis
-    import lpvjax.evaluate.sweep
+    import lpvjax.evaluate.run
 
     monkeypatch.setattr(lpvjax.design.file, "resolve_design", forbidden)
     monkeypatch.setattr(lpvjax.design.synthesis, "synthesize", forbidden)
-    monkeypatch.setattr(lpvjax.evaluate.sweep, "run_sweep", forbidden)
+    monkeypatch.setattr(lpvjax.evaluate.run, "run_sweep", forbidden)
 
 
 # ------------------------------------------------------------------ design files
@@ -245,7 +245,7 @@ onset = [10.0]
 
 def _tiny_sweep(tmp_path, monkeypatch, mags="[0.3, 1.0]"):
     """A sweep spec file and the CLI's sweep on the fake simulator (no design, no compile)."""
-    import lpvjax.evaluate.sweep as sw
+    import lpvjax.evaluate.run as sw
 
     thr = tmp_path / "thr.json"
     thr.write_text(json.dumps({"thresholds": [2.0] * 4, "persistence": 1}))
@@ -284,7 +284,7 @@ def test_sweep_damaged_point_and_stale_temp_files(tmp_path, capsys, monkeypatch)
 
 def test_sweep_outputs_are_one_consistent_set(tmp_path, capsys, monkeypatch):
     # before: a kill while the report was written left new tables, an old report.md and no marker
-    import lpvjax.evaluate.report as report
+    import lpvjax.evaluate.report.outputs as report
 
     spec = _tiny_sweep(tmp_path, monkeypatch)
     out = tmp_path / "sw"

@@ -270,7 +270,7 @@ def test_cli_reconfigure_needs_thresholds_and_records_the_supervisor(design_dir,
 
 @pytest.mark.parametrize("fmt", ["parquet", "csv"])
 def test_simulate_to_writes_what_save_writes_chunk_by_chunk(default_design, tmp_path, fmt):
-    from lpvjax.evaluate.isolation import decide
+    from lpvjax.evaluate.decisions.isolation import decide
     from lpvjax.sim.stream import simulate_to
 
     sc = load_scenario("fault-free").replace(horizon=4.0, eval_start=1.0)

@@ -9,7 +9,7 @@ import pytest
 from design_stub import real_design
 from lpvjax.design.directions import fault_directions
 from lpvjax.errors import ConfigError
-from lpvjax.evaluate.rules import directional_rule
+from lpvjax.evaluate.decisions.rules import directional_rule
 from lpvjax.sim import simulate
 from lpvjax.sim.reference import reference_run
 from lpvjax.sim.scenarios import Scenario

@@ -1,0 +1,248 @@
+"""Detection and isolation decisions of the GOS scheme (Eq. 35, Table 2): alarms -> signature -> sensor.
+
+Decision codes of ``isolated``: a sensor index ``0..p-1``; ``NONE = -1`` (no new alarm in the detection
+interval); ``UNKNOWN = -2`` (the signature matches no column, or several identical columns, of the incidence
+matrix -- never a guess); ``PRE_ALARMED = -3`` (the flight already had a false alarm before onset: its
+post-onset alarms cannot be told apart from an alarm still active at onset, so it is no detection, no miss
+and no isolation, and is counted in its own column).  Persistence (an alarm needs ``P`` consecutive samples
+above the threshold) is already folded into the simulator's alarm arrays.
+
+Definitions (``docs/sweeps.md``, Decisions):
+
+* **false alarm** -- an alarm in ``[eval_start, onset)`` of a faulty flight, anywhere in ``[eval_start, T]``
+  of a fault-free one;
+* **pre-alarmed** -- a valid faulty flight with a false alarm.  The simulator records only the first alarm
+  time per window, so an alarm raised before onset and still active at the split sample reads
+  ``first_post == onset`` exactly, like a fault detected at once; such flights are set apart;
+* **detection interval** -- ``[onset, stop)`` with ``stop = end + after_end`` for a fault with a finite end,
+  ``T`` otherwise: alarms after the fault is over are not detections;
+* **detection** -- a *new* alarm (the flight is not pre-alarmed, so nothing was in alarm before onset) in the
+  detection interval on a residual that responds to the fault (``incidence[r, sensor] = 1``); an alarm only
+  on residuals outside the fault's incidence column is recorded as ``other_alarm``, not as a detection;
+* **signature** -- the residuals whose first alarm in the detection interval lies within ``window`` s of the
+  earliest one (any residual: the isolator does not know the fault).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Sequence
+
+import numpy as np
+import pandas as pd
+
+from ...errors import ConfigError
+from .rules import NONE, UNKNOWN, apply_rule, match_columns, window_rule
+
+__all__ = ["NONE", "UNKNOWN", "PRE_ALARMED", "ok_rows", "fault_free_rows", "split_times", "detection_stop",
+           "match_signature", "isolate_signatures", "isolate", "decision_arrays", "decide", "decision_label"]
+
+PRE_ALARMED = -3
+
+
+def decision_label(code: int, names=None) -> str:
+    """Human label of a decision code (a sensor name, ``none``, ``unknown`` or ``pre-alarmed``)."""
+    code = int(code)
+    special = {NONE: "none", UNKNOWN: "unknown", PRE_ALARMED: "pre-alarmed"}
+    if code in special:
+        return special[code]
+    return str(names[code]) if names is not None and 0 <= code < len(names) else f"sensor {code}"
+
+
+def ok_rows(table: pd.DataFrame) -> np.ndarray:
+    """Realizations whose status is ``ok`` (diverged and non-finite flights get no alarms)."""
+    return (table["status"].to_numpy() == "ok") if "status" in table.columns else np.ones(len(table), bool)
+
+
+def fault_free_rows(table: pd.DataFrame) -> np.ndarray:
+    """Realizations without a fault (``fault_sensor < 0``)."""
+    return table["fault_sensor"].to_numpy() < 0
+
+
+def split_times(table: pd.DataFrame) -> np.ndarray:
+    """Start of each flight's post window (s; ``inf`` when the flight is not split)."""
+    return table["split"].to_numpy(float) if "split" in table.columns else np.full(len(table), np.inf)
+
+
+def detection_stop(table: pd.DataFrame, after_end: float = 0.0, horizon: float = math.inf) -> np.ndarray:
+    """End of each flight's detection interval (s): ``end + after_end`` for a fault with a finite end,
+    else ``horizon`` (``inf`` by default: the whole post window)."""
+    if not (after_end >= 0 and math.isfinite(after_end)):
+        raise ConfigError(f"after_end: must be a finite number >= 0 s, got {after_end}")
+    end = table["end"].to_numpy(float) if "end" in table.columns else np.full(len(table), np.inf)
+    end = np.where(np.isnan(end), np.inf, end)
+    return np.where(np.isfinite(end), end + after_end, horizon)
+
+
+def _incidence(incidence, p: int) -> np.ndarray:
+    inc = np.asarray(incidence)
+    if inc.shape != (p, p):
+        raise ConfigError(f"incidence: expected shape ({p}, {p}) for {p} residuals, got {inc.shape}")
+    return inc.astype(bool)
+
+
+def match_signature(signature: Sequence[bool], incidence) -> int:
+    """Match one signature against the incidence matrix columns.
+
+    Parameters
+    ----------
+    signature : sequence of bool, length p
+        Which residuals alarmed.
+    incidence : array_like (p, p)
+        ``[r, k] = 1`` when residual r responds to a fault on sensor k.
+
+    Returns
+    -------
+    int
+        Sensor index for a unique exact match, :data:`NONE` when nothing
+        alarmed, :data:`UNKNOWN` otherwise.
+    """
+    s = np.asarray(signature, bool)[None, :]
+    return int(isolate_signatures(s, incidence)[0])
+
+
+def isolate_signatures(sig: np.ndarray, incidence) -> np.ndarray:
+    """Vectorised :func:`match_signature` over an (N, p) boolean array."""
+    sig = np.asarray(sig, bool)
+    return match_columns(sig, _incidence(incidence, sig.shape[1]))
+
+
+def isolate(first_post: np.ndarray, incidence, window: float) -> tuple[np.ndarray, np.ndarray]:
+    """The peak-signature (``"window"``) rule: residuals alarming within ``window`` s of the first one form the
+    signature (see :func:`lpvjax.evaluate.decisions.rules.window_rule`)."""
+    return window_rule(first_post, incidence, window)
+
+
+def decision_arrays(
+    table: pd.DataFrame,
+    first_pre: np.ndarray,
+    first_post: np.ndarray,
+    incidence,
+    window: float = 2.0,
+    after_end: float = 0.0,
+    rule: str = "window",
+    early: np.ndarray | None = None,
+    directions=None,
+    noise=None,
+) -> dict[str, np.ndarray]:
+    """Per-flight decisions from the first alarm times of one threshold column (see the module doc).
+
+    Parameters
+    ----------
+    table : DataFrame
+        ``status``, ``fault_sensor``, ``onset``, ``split`` and optionally ``end``.
+    first_pre, first_post : ndarray (N, p)
+        First alarm time of each residual before / from the split (``inf``: never).
+    incidence : array_like (p, p)
+    window : float
+        Isolation decision window (s).
+    after_end : float
+        Seconds after a finite fault end during which a new alarm still counts (default 0).
+    rule : {"window", "earliest", "directional"}
+        Isolation rule (:mod:`lpvjax.evaluate.decisions.rules`); ``early``, ``directions`` and ``noise`` are the
+        onset response (N, p), the design's fault directions and the fault-free onset statistics
+        ``(mean, std)`` that ``"directional"`` needs.
+
+    Returns
+    -------
+    dict of ndarray (N,)
+        ``false_alarm``, ``pre_alarmed``, ``alarmed`` (a new alarm on any residual in the detection
+        interval), ``detected``, ``other_alarm`` (alarmed, but only outside the fault's incidence
+        column), ``detection_time`` (NaN when not detected), ``isolated``, ``signature`` (N, p) bool (the
+        rule's: for ``"directional"`` the chosen sensor's incidence column), ``alarm_signature`` (N, p) bool
+        (the residuals that alarmed within ``window`` of the first alarm, whatever the rule) and ``stop``
+        (end of the detection interval).
+    """
+    pre = np.asarray(first_pre, float)
+    post = np.asarray(first_post, float)
+    n, p = pre.shape
+    inc = _incidence(incidence, p)
+    ok = ok_rows(table)
+    sensor = table["fault_sensor"].to_numpy(int)
+    faulty = sensor >= 0
+    split = np.isfinite(split_times(table))
+    pre_any = np.isfinite(np.where(ok[:, None], pre, np.inf)).any(axis=1)
+    # a fault-free flight split at t_split (a sweep's twin) false-alarms anywhere in [eval_start, T]
+    free_post = np.isfinite(np.where((ok & ~faulty & split)[:, None], post, np.inf)).any(axis=1)
+    pre_alarmed = ok & faulty & pre_any
+    live = ok & faulty & ~pre_alarmed
+    stop = detection_stop(table, after_end)
+    fp = np.where(live[:, None] & (post < stop[:, None]), post, np.inf)
+    iso, sig = apply_rule(rule, fp, inc, window, early=early, directions=directions, noise=noise)
+    # what alarmed, whatever the rule: the residuals alarming within `window` of the first alarm
+    t1 = fp.min(axis=1, keepdims=True)
+    alarm_sig = np.isfinite(fp) & (fp <= t1 + window)
+    responds = np.zeros((n, p), bool)
+    responds[faulty] = inc[:, sensor[faulty]].T  # residuals that respond to each flight's faulty sensor
+    t_det = np.where(responds, fp, np.inf).min(axis=1)
+    alarmed = np.isfinite(fp).any(axis=1)
+    detected = np.isfinite(t_det)
+    return {"false_alarm": pre_any | free_post, "pre_alarmed": pre_alarmed, "alarmed": alarmed,
+            "detected": detected, "other_alarm": alarmed & ~detected,
+            "detection_time": np.where(detected, t_det, np.nan),
+            "isolated": np.where(pre_alarmed, PRE_ALARMED, iso).astype(int), "signature": sig,
+            "alarm_signature": alarm_sig, "stop": stop}
+
+
+def decide(
+    result: Any,
+    threshold_column: int = 0,
+    incidence=None,
+    window: float = 2.0,
+    after_end: float = 0.0,
+    rule: str = "window",
+    directions=None,
+    noise=None,
+) -> pd.DataFrame:
+    """Per-realization decisions at one threshold column of a SimResult (definitions: module doc).
+
+    Parameters
+    ----------
+    result : SimResult
+        Has ``table``, ``alarms`` (``first_pre``/``first_post`` of shape (N, p, J)) and ``meta``.
+    threshold_column : int
+        Which threshold vector ``result.thresholds[:, j]`` to decide at.
+    incidence : array_like (p, p), optional
+        The design's incidence matrix; defaults to ``result.meta["incidence"]``.
+    window : float
+        Isolation decision window (s) after the first alarm in the detection interval.
+    after_end : float
+        Seconds after a finite fault end during which a new alarm still counts as a detection.
+    rule : {"window", "earliest", "directional"}
+        Isolation rule (:mod:`lpvjax.evaluate.decisions.rules`).
+    directions, noise : optional
+        The design's fault directions and the fault-free onset statistics ``(mean, std)``, needed by
+        ``"directional"``.
+
+    Returns
+    -------
+    DataFrame
+        A copy of ``result.table`` with ``false_alarm``, ``pre_alarmed``, ``alarmed``, ``detected``,
+        ``other_alarm``, ``detection_time`` (s, NaN when not detected), ``detection_delay`` (time minus
+        onset), ``isolated`` (see module doc), ``signature`` (e.g. ``"1101"``, residual ``k`` -- the one
+        without sensor ``k`` -- at position ``k``; the rule's) and ``alarm_signature`` (the residuals that
+        alarmed within ``window`` of the first alarm, in the same layout).  Realizations whose status is not ``"ok"`` get no alarms.
+    """
+    table = result.table
+    pre = np.asarray(result.alarms.first_pre, float)
+    post = np.asarray(result.alarms.first_post, float)
+    if pre.ndim != 3 or pre.shape[0] != len(table):
+        raise ConfigError(f"alarms: first_alarm_pre has shape {pre.shape}, expected (N={len(table)}, p, J)")
+    J = pre.shape[2]
+    if not -J <= threshold_column < J:
+        raise ConfigError(f"threshold_column: {threshold_column} out of range for {J} threshold columns")
+    if incidence is None:
+        incidence = (getattr(result, "meta", {}) or {}).get("incidence")
+        if incidence is None:
+            raise ConfigError("incidence: pass the design's incidence matrix (design.arrays['incidence'])")
+    early = getattr(getattr(result, "peaks", None), "early", None)
+    a = decision_arrays(table, pre[:, :, threshold_column], post[:, :, threshold_column], incidence, window,
+                        after_end, rule, early, directions, noise)
+    out = table.copy()
+    for k in ("false_alarm", "pre_alarmed", "alarmed", "detected", "other_alarm", "detection_time"):
+        out[k] = a[k]
+    out["detection_delay"] = out["detection_time"] - table["onset"].to_numpy(float)
+    out["isolated"] = a["isolated"]
+    out["signature"] = ["".join("1" if b else "0" for b in row) for row in a["signature"]]
+    out["alarm_signature"] = ["".join("1" if b else "0" for b in row) for row in a["alarm_signature"]]
+    return out

@@ -1,0 +1,390 @@
+"""Per-scenario-cell metrics as tidy pandas tables, every rate with its interval.
+
+Input is a *decided* table (:func:`lpvjax.evaluate.decisions.isolation.decide`): one row per
+realization with ``fault_sensor``, ``fault_type``, ``magnitude``, ``onset``,
+``status``, ``false_alarm``, ``detected``, ``detection_delay``, ``isolated``
+and the ``track_*`` columns.  A *cell* is one combination of the ``by``
+columns (default: fault sensor, fault type, magnitude, plus any sweep
+columns the caller adds).
+
+Output of :func:`cell_metrics` is long ("tidy"): one row per cell × metric
+with ``value``, ``lo``, ``hi`` (interval bounds; NaN where a metric has
+none), ``count`` (numerator, for rates) and ``n`` (denominator / sample size).
+Realizations whose ``status`` is not ``"ok"`` (diverged, non-finite) are
+excluded from every other rate and reported as ``n_diverged`` / ``n_nonfinite`` and as the
+``diverged_rate`` (loss of control: diverged / all flights of the cell, with its interval).  Faulty flights
+with a false alarm before onset (``pre_alarmed``) are counted as ``n_pre_alarmed`` and excluded from the
+detection, delay and isolation statistics (``lpvjax.evaluate.decisions.isolation``).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+import pandas as pd
+
+from ...errors import ConfigError
+from .. import stats
+from .isolation import NONE, PRE_ALARMED, UNKNOWN, decision_label
+
+__all__ = ["DEFAULT_BY", "cell_metrics", "confusion", "confusion_wide",
+           "wide", "claims", "claim_min_n", "flight_hours", "flight_tracking"]
+
+DEFAULT_BY = ("fault_sensor", "fault_type", "magnitude")
+RATE_METRICS = ("detection_rate", "missed_detection_rate", "false_alarm_rate", "isolation_accuracy",
+                "correct_isolation_rate", "unknown_rate", "misisolation_rate", "diverged_rate",
+                "pre_alarm_rate", "other_alarm_rate", "false_alarm_flights_per_hour")
+
+
+def claim_min_n(target: float, level: float = 0.95, method: str = "wilson") -> int:
+    """Fewest flights a cell needs before "detection rate ≥ ``target``" can be supported at all (every
+    flight detected: the one-sided lower bound reaches the target), e.g. 52 for 0.95 (Wilson, 95 %).
+    Cells with fewer evaluable flights are not reported as rates."""
+    return stats.n_for_zero_events(1.0 - float(target), level, method)
+
+
+def _flags(df: pd.DataFrame, name: str) -> np.ndarray:
+    return df[name].to_numpy(bool) if name in df.columns else np.zeros(len(df), bool)
+
+
+def flight_hours(table: pd.DataFrame, eval_start: float, horizon: float) -> np.ndarray:
+    """Hours of evaluated flight exposed to false alarms per realization: ``[eval_start, onset)`` for
+    faulty realizations, the whole ``[eval_start, T]`` for fault-free ones (whatever their onset)."""
+    onset = table["onset"].to_numpy(float)
+    faulty = table["fault_sensor"].to_numpy() >= 0 if "fault_sensor" in table.columns else np.isfinite(onset)
+    end = np.minimum(np.where(np.isfinite(onset) & faulty, onset, horizon), horizon)
+    return np.maximum(end - eval_start, 0.0) / 3600.0
+
+
+def flight_tracking(table: pd.DataFrame, output: str, kind: str = "rmse", eval_start: float | None = None,
+                    horizon: float | None = None) -> np.ndarray:
+    """Tracking error ``kind`` ("rmse" | "peak") of ``output`` over the whole evaluated flight.
+
+    The pre-split value when the flight is not split; for a split flight (``split`` finite, e.g. a
+    sweep's fault-free twin) the pre and post windows combined: the larger peak, the RMSE weighted by the window
+    lengths (``eval_start``/``horizon`` from the arguments or the table's columns; without them the
+    pre-onset value).
+    """
+    pre = table[f"track_{output}_{kind}_pre"].to_numpy(float)
+    pc = f"track_{output}_{kind}_post"
+    if pc not in table.columns or "split" not in table.columns:
+        return pre
+    post = table[pc].to_numpy(float)
+    split = np.isfinite(table["split"].to_numpy(float)) & np.isfinite(post)
+    if kind == "peak":
+        return np.where(split, np.fmax(pre, post), pre)
+    es = np.full(len(table), float(eval_start)) if eval_start is not None else (
+        table["eval_start"].to_numpy(float) if "eval_start" in table.columns else None)
+    hz = np.full(len(table), float(horizon)) if horizon is not None else (
+        table["horizon"].to_numpy(float) if "horizon" in table.columns else None)
+    if es is None or hz is None:
+        return pre
+    on = table["split"].to_numpy(float)
+    with np.errstate(invalid="ignore"):
+        w_pre, w_post = np.clip(on - es, 0, None), np.clip(hz - on, 0, None)
+        ms = (w_pre * np.nan_to_num(pre) ** 2 + w_post * post ** 2) / (w_pre + w_post)
+    return np.where(split & (w_pre + w_post > 0), np.sqrt(ms), pre)
+
+
+def _row(metric, value, lo=math.nan, hi=math.nan, count=math.nan, n=math.nan):
+    return {"metric": metric, "value": float(value), "lo": float(lo), "hi": float(hi),
+            "count": float(count), "n": float(n)}
+
+
+def _rate(metric, k, n, level, method):
+    p, lo, hi = stats.proportion_interval(k, n, level, method)
+    return _row(metric, p, lo, hi, k, n)
+
+
+def cell_metrics(
+    decided: pd.DataFrame,
+    by: Sequence[str] = DEFAULT_BY,
+    level: float = 0.95,
+    method: str = "wilson",
+    eval_start: float | None = None,
+    horizon: float | None = None,
+    n_boot: int = 1000,
+    seed: int = 0,
+    tracked: Sequence[str] = (),
+) -> pd.DataFrame:
+    """Tidy metrics per cell.
+
+    Parameters
+    ----------
+    decided : DataFrame
+        Output of :func:`lpvjax.evaluate.decisions.isolation.decide` (possibly concatenated
+        over sweep points, with extra key columns).
+    by : sequence of str
+        Cell keys.
+    level, method
+        Interval level and proportion method ("wilson" or "clopper-pearson").
+    eval_start, horizon : float, optional
+        Evaluation window (s) for the per-hour false-alarm rate; when
+        omitted the ``eval_start``/``horizon`` columns are used if present,
+        else the per-hour rate is skipped.
+    n_boot, seed
+        Bootstrap settings for delays and tracking errors.
+    tracked : sequence of str
+        Tracked outputs (the design's ``tracked``) whose ``track_{s}_*`` columns to summarize.
+
+    Returns
+    -------
+    DataFrame
+        Columns ``*by, metric, value, lo, hi, count, n``.  Metrics: counts
+        ``n_total``, ``n_valid``, ``n_diverged``, ``n_nonfinite``, ``n_pre_alarmed``; rates
+        ``diverged_rate`` (diverged / all flights: loss of control), ``false_alarm_rate`` (per valid
+        flight), ``false_alarm_flights_per_hour`` (flights with a false alarm per hour of evaluated
+        flight exposed to false alarms -- the simulator records first alarm times, not alarm counts, so
+        this counts flights, not alarm events; Garwood interval); faulty cells: ``pre_alarm_rate``
+        (pre-alarmed / valid), ``detection_rate`` and ``missed_detection_rate`` (over the evaluable
+        flights: valid and not pre-alarmed), ``other_alarm_rate`` (alarms only on residuals outside the
+        fault's incidence column / evaluable), ``isolation_accuracy`` (correct / detected),
+        ``correct_isolation_rate`` (correct / evaluable), ``unknown_rate`` and ``misisolation_rate``
+        (another sensor decided; / detected -- correct, unknown and mis-isolated add up to the
+        detected flights); delays of the detected flights ``delay_median`` and
+        ``delay_p90`` (bootstrap intervals), ``delay_mean``, ``delay_p10``,
+        ``delay_p25``, ``delay_p75``, ``delay_max``; tracking per output
+        ``s``: ``track_{s}_rmse`` and ``track_{s}_peak`` (mean over
+        realizations, bootstrap interval; post-onset window for faulty
+        cells, the whole evaluated flight for fault-free ones) and for
+        faulty cells ``track_{s}_rmse_dev`` / ``track_{s}_peak_dev`` (mean
+        within-realization change post − pre onset: the deviation the
+        fault causes); ``tilt_peak`` (rad, mean of the largest tilt after
+        onset, whole flight for fault-free cells) when the table has it;
+        ``online_correct_rate`` (the on-line supervisor isolated the faulty
+        sensor, over evaluable faulty flights) when the loop reconfigures.
+    """
+    by = [b for b in by]
+    if "detector" in by and "detector" not in decided.columns:   # a table from before the detector axis: the GOS's
+        decided = decided.assign(detector="gos")
+    missing = [b for b in by + ["fault_sensor", "status", "false_alarm", "detected"] if b not in decided.columns]
+    if missing:
+        raise ConfigError(f"decided table: missing column(s) {', '.join(missing)}")
+    names = list(tracked)
+    out = []
+    groups = decided.groupby(by, sort=True, dropna=False) if by else [((), decided)]
+    for key, g in groups:
+        key = key if isinstance(key, tuple) else (key,)
+        base = dict(zip(by, key))
+        rows = []
+        status = g["status"].to_numpy()
+        ok = status == "ok"
+        v = g.loc[ok]
+        ndiv = int(np.sum(status == "diverged"))
+        rows += [_row("n_total", len(g), n=len(g)), _row("n_valid", ok.sum(), n=len(g)),
+                 _row("n_diverged", ndiv, n=len(g)),
+                 _row("n_nonfinite", np.sum(status == "nonfinite"), n=len(g)),
+                 _rate("diverged_rate", ndiv, len(g), level, method)]
+        n = len(v)
+        faulty = v["fault_sensor"].to_numpy() >= 0
+        cell_faulty = bool((g["fault_sensor"].to_numpy() >= 0).any())  # rates reported (n = 0) even if all diverged
+        fa = int(v["false_alarm"].sum())
+        rows.append(_rate("false_alarm_rate", fa, n, level, method))
+        es = eval_start if eval_start is not None else (v["eval_start"].iloc[0] if "eval_start" in v and n else None)
+        hz = horizon if horizon is not None else (v["horizon"].iloc[0] if "horizon" in v and n else None)
+        if es is not None and hz is not None and n:
+            hours = float(flight_hours(v, float(es), float(hz)).sum())
+            if hours > 0:
+                r, lo, hi = stats.poisson_rate_interval(fa, hours, level)
+                rows.append(_row("false_alarm_flights_per_hour", r, lo, hi, fa, hours))
+        if cell_faulty:
+            vf = v.loc[faulty]
+            pre = _flags(vf, "pre_alarmed")
+            kp = int(pre.sum())
+            rows.append(_row("n_pre_alarmed", kp, n=len(vf)))
+            rows.append(_rate("pre_alarm_rate", kp, len(vf), level, method))
+            vf = vf.loc[~pre]  # evaluable: valid, and nothing in alarm before onset
+            nf = len(vf)
+            det = vf["detected"].to_numpy(bool)
+            kd = int(det.sum())
+            rows.append(_rate("detection_rate", kd, nf, level, method))
+            rows.append(_rate("missed_detection_rate", nf - kd, nf, level, method))
+            rows.append(_rate("other_alarm_rate", int((_flags(vf, "other_alarm") & ~det).sum()), nf, level, method))
+            truth = vf["fault_sensor"].to_numpy(int)
+            iso = vf["isolated"].to_numpy(int)
+            correct = int(np.sum(det & (iso == truth)))
+            unknown = int(np.sum(det & (iso == UNKNOWN)))
+            wrong = int(np.sum(det & (iso >= 0) & (iso != truth)))
+            rows.append(_rate("isolation_accuracy", correct, kd, level, method))
+            rows.append(_rate("correct_isolation_rate", correct, nf, level, method))
+            rows.append(_rate("unknown_rate", unknown, kd, level, method))
+            rows.append(_rate("misisolation_rate", wrong, kd, level, method))
+            # the same flights decided by the other isolation rules of the sweep (lpvjax.evaluate.decisions.rules)
+            for col in [c for c in vf.columns if c.startswith("isolated_")]:
+                ok_r = det & (vf[col].to_numpy(int) == truth)
+                rows.append(_rate(f"isolation_accuracy_{col[len('isolated_'):]}", int(ok_r.sum()), kd, level,
+                                  method))
+            d = vf["detection_delay"].to_numpy(float)
+            d = d[np.isfinite(d)]
+            for name, st in (("delay_median", "median"), ("delay_p90", "p90")):
+                e, lo, hi = stats.bootstrap_ci(d, st, level, n_boot, seed)
+                rows.append(_row(name, e, lo, hi, n=d.size))
+            for name, q in (("delay_p10", 0.1), ("delay_p25", 0.25), ("delay_p75", 0.75)):
+                rows.append(_row(name, np.quantile(d, q) if d.size else math.nan, n=d.size))
+            rows.append(_row("delay_mean", d.mean() if d.size else math.nan, n=d.size))
+            rows.append(_row("delay_max", d.max() if d.size else math.nan, n=d.size))
+            if "online_isolated" in vf.columns and nf and vf["online_isolated"].notna().all():
+                # the on-line supervisor's own decision (a loop that reconfigures)
+                on_iso = vf["online_isolated"].to_numpy(float)
+                rows.append(_rate("online_correct_rate", int(np.sum(on_iso == truth)), nf, level, method))
+        for s in names:
+            for kind in ("rmse", "peak"):
+                pre = v[f"track_{s}_{kind}_pre"].to_numpy(float)
+                post = v[f"track_{s}_{kind}_post"].to_numpy(float) if f"track_{s}_{kind}_post" in v else pre * np.nan
+                whole = flight_tracking(v, s, kind, es, hz)  # fault-free twins split at an onset: pre + post
+                val = np.where(faulty, post, whole)
+                e, lo, hi = stats.bootstrap_ci(val, "mean", level, n_boot, seed)
+                rows.append(_row(f"track_{s}_{kind}", e, lo, hi, n=np.isfinite(val).sum()))
+                if faulty.any():
+                    dev = (post - pre)[faulty]
+                    e, lo, hi = stats.bootstrap_ci(dev, "mean", level, n_boot, seed)
+                    rows.append(_row(f"track_{s}_{kind}_dev", e, lo, hi, n=np.isfinite(dev).sum()))
+        if "tilt_peak_post" in v.columns:   # the excursion: largest tilt after onset (whole flight if fault-free)
+            tp = v["tilt_peak_post"].to_numpy(float)
+            tw = np.fmax(v["tilt_peak_pre"].to_numpy(float), tp)
+            val = np.where(faulty, tp, tw)
+            e, lo, hi = stats.bootstrap_ci(val, "mean", level, n_boot, seed)
+            rows.append(_row("tilt_peak", e, lo, hi, n=np.isfinite(val).sum()))
+        out += [base | r for r in rows]
+    cols = by + ["metric", "value", "lo", "hi", "count", "n"]
+    return pd.DataFrame(out, columns=cols)
+
+
+#: Confusion-matrix column of flights that diverged or became non-finite (no decision).
+LOST = -4
+
+
+def confusion(decided: pd.DataFrame, by: Sequence[str] = ("fault_type", "magnitude"),
+              n_sensors: int | None = None) -> pd.DataFrame:
+    """Confusion counts: true faulty sensor × decision, per cell, over *all* flights.
+
+    Decisions: the sensors ``0..p-1``, :data:`~lpvjax.evaluate.decisions.isolation.NONE`,
+    :data:`~lpvjax.evaluate.decisions.isolation.UNKNOWN`, :data:`~lpvjax.evaluate.decisions.isolation.PRE_ALARMED`
+    and :data:`LOST` (the flight diverged or became non-finite: no decision).  Fault-free flights
+    have true sensor −1 and (no post-onset decision) :data:`NONE`; their false alarms are counted by
+    ``false_alarm_rate`` instead.
+
+    Returns
+    -------
+    DataFrame
+        Columns ``*by, true, decided, count`` with every combination of the
+        true sensors present and the decision codes (zero counts included so the table is complete).
+    """
+    by = list(by)
+    v = decided.assign(isolated=np.where(decided["status"].to_numpy() == "ok", decided["isolated"].to_numpy(int),
+                                         LOST))
+    p = n_sensors if n_sensors is not None else int(max(v["fault_sensor"].max(), v["isolated"].max(), 0)) + 1
+    codes = list(range(p)) + [NONE, UNKNOWN, PRE_ALARMED, LOST]
+    out = []
+    groups = v.groupby(by, sort=True, dropna=False) if by else [((), v)]
+    for key, g in groups:
+        key = key if isinstance(key, tuple) else (key,)
+        ct = pd.crosstab(g["fault_sensor"], g["isolated"])
+        for t in sorted(g["fault_sensor"].unique()):
+            for c in codes:
+                cnt = int(ct.loc[t, c]) if (t in ct.index and c in ct.columns) else 0
+                out.append(dict(zip(by, key)) | {"true": int(t), "decided": int(c), "count": cnt})
+    return pd.DataFrame(out, columns=by + ["true", "decided", "count"])
+
+
+def confusion_wide(conf: pd.DataFrame, labels: Sequence[str] | None = None) -> pd.DataFrame:
+    """Pivot tidy confusion counts (summed over cells) into true × decided (sensors, then none, unknown,
+    pre-alarmed, diverged)."""
+    m = conf.groupby(["true", "decided"])["count"].sum().unstack(fill_value=0)
+    order = [c for c in m.columns if c >= 0] + [c for c in (NONE, UNKNOWN, PRE_ALARMED, LOST) if c in m.columns]
+    m = m[order]
+
+    def lab(c):
+        return "diverged" if c == LOST else decision_label(c, labels)
+
+    m.columns = [lab(c) for c in m.columns]
+    m.index = ["fault-free" if t < 0 else lab(t) for t in m.index]
+    return m
+
+
+def wide(metrics: pd.DataFrame, by: Sequence[str], names: Sequence[str] | None = None) -> pd.DataFrame:
+    """One row per cell, columns ``metric``, ``metric_lo``, ``metric_hi`` (for CSV summaries)."""
+    m = metrics if names is None else metrics[metrics["metric"].isin(names)]
+    by = list(by)
+    # set_index/unstack keeps only the cells present (pivot_table would form the full product)
+    idx = m.set_index(by + ["metric"])
+    val, lo, hi = (idx[c].unstack("metric") for c in ("value", "lo", "hi"))
+    parts = [val]
+    for name, t in (("lo", lo), ("hi", hi)):
+        t = t[[c for c in t.columns if c in RATE_METRICS or c.startswith(("delay_median", "delay_p90", "track_"))]]
+        t.columns = [f"{c}_{name}" for c in t.columns]
+        parts.append(t)
+    w = pd.concat(parts, axis=1)
+    w = w[sorted(w.columns, key=lambda c: (c.rsplit("_", 1)[0] if c.endswith(("_lo", "_hi")) else c, c))]
+    return w.reset_index()
+
+
+def claims(
+    metrics: pd.DataFrame,
+    by: Sequence[str],
+    detection_target: float = 0.95,
+    far_target: float | None = None,
+    level: float = 0.95,
+    method: str = "wilson",
+    min_n: int | None = None,
+) -> pd.DataFrame:
+    """One row per cell: does it support "detection rate ≥ target" (faulty cells) or
+    "false-alarm rate ≤ target" (fault-free cells)?
+
+    The false-alarm claim is checked on fault-free cells only (``fault_sensor < 0``
+    when that column is present): the per-flight target refers to whole fault-free flights.
+
+    Returns
+    -------
+    DataFrame
+        ``*by, claim, verdict, estimate, lo, hi, n, n_needed, n_total, n_diverged``.  Every cell of
+        ``metrics`` appears once, so the verdicts add up to the cells: ``"supported"``, ``"refuted"``,
+        ``"too few realizations"`` (the interval straddles the target; ``n_needed`` estimates the
+        realizations that would settle it), ``"too few valid flights"`` (a faulty cell with fewer
+        evaluable flights than ``min_n`` -- default :func:`claim_min_n`, the fewest with which the claim
+        could be supported -- because flights diverged, became non-finite or were pre-alarmed: not
+        assessed) and ``"no claim"`` (a fault-free cell with fixed thresholds: no target).
+    """
+    by = list(by)
+    rows = []
+    need = claim_min_n(detection_target, level, method) if min_n is None else int(min_n)
+    cells = metrics[metrics["metric"] == "n_total"]
+    get = {}
+    for name in ("detection_rate", "false_alarm_rate", "n_diverged"):
+        m = metrics[metrics["metric"] == name]
+        get[name] = {tuple(_key(r[b]) for b in by): r for _, r in m.iterrows()}
+    for _, c in cells.iterrows():
+        k = tuple(_key(c[b]) for b in by)
+        faulty = bool(c["fault_sensor"] >= 0) if "fault_sensor" in c.index else k in get["detection_rate"]
+        base = {b: c[b] for b in by} | {"n_total": int(c["value"]),
+                                         "n_diverged": int(get["n_diverged"][k]["value"]) if k in get["n_diverged"] else 0}
+        if faulty:
+            claim, target, direction, r = f"detection_rate >= {detection_target:g}", detection_target, "at_least", \
+                get["detection_rate"].get(k)
+        else:
+            claim, target, direction, r = (f"false_alarm_rate <= {far_target:g}" if far_target is not None
+                                           else "false_alarm_rate"), far_target, "at_most", get["false_alarm_rate"].get(k)
+        nn = int(r["n"]) if r is not None and r["n"] == r["n"] else 0
+        if target is None:
+            rows.append(base | {"claim": claim, "verdict": "no claim", "estimate": r["value"] if r is not None else math.nan,
+                                "lo": math.nan, "hi": math.nan, "n": nn, "n_needed": 0})
+            continue
+        if faulty and nn < need:
+            rows.append(base | {"claim": claim, "verdict": "too few valid flights", "estimate": math.nan,
+                                "lo": math.nan, "hi": math.nan, "n": nn, "n_needed": need})
+            continue
+        if nn == 0:
+            rows.append(base | {"claim": claim, "verdict": "too few valid flights", "estimate": math.nan,
+                                "lo": math.nan, "hi": math.nan, "n": 0, "n_needed": -1})
+            continue
+        a = stats.assess_claim(int(r["count"]), nn, target, direction, level, method)
+        rows.append(base | {"claim": claim, "verdict": a.verdict, "estimate": a.estimate, "lo": a.lo, "hi": a.hi,
+                            "n": a.n, "n_needed": a.n_needed})
+    return pd.DataFrame(rows, columns=by + ["claim", "verdict", "estimate", "lo", "hi", "n", "n_needed", "n_total",
+                                            "n_diverged"])
+
+
+def _key(x):
+    return "nan" if isinstance(x, float) and math.isnan(x) else x

@@ -1,0 +1,133 @@
+"""One Monte Carlo grid point: what to simulate, and the single call into the simulator.
+
+Everything that evaluates designs (``tune``, ``sweep``, ``compare``, ``paper``) goes through
+:func:`simulate_point`, so the simulator's interface (:func:`lpvjax.sim.simulate`) is used in one place
+only.  Tests inject a fake runner with the same signature (see :class:`Runner`).
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+from typing import Any, Protocol
+
+import numpy as np
+
+from ...sim import BUILTIN, Scenario, SimOptions, SimResult, simulate
+
+__all__ = ["Point", "Runner", "CELL_KEYS", "simulate_point", "fault_free", "fault_free_twin", "point_scenario"]
+
+#: Columns that identify a sweep cell.
+CELL_KEYS = ["design", "fault_type", "fault_sensor", "magnitude", "onset", "persistence", "disturbance",
+             "threshold_scale", "variant", "detector"]
+
+
+@dataclasses.dataclass(frozen=True)
+class Point:
+    """One cell of a sweep grid (fault-free when ``fault_sensor < 0``).
+
+    A fault-free point with a finite ``onset`` is a *twin*: its flights are split at ``onset`` (the
+    scenario's ``split_at``) so that they are scored over the same post-onset window as the faulty
+    points with that onset.  ``detector`` is the detection statistic (:mod:`lpvjax.sim.detectors`): the
+    GOS residuals, or a baseline scored on the same flights.
+    """
+
+    design: str = "default"
+    fault_type: str = "bias"
+    fault_sensor: int = 0
+    magnitude: float = 0.0
+    onset: float = 20.0
+    persistence: int = 1
+    disturbance: float | None = None
+    threshold_scale: float = 1.0
+    variant: str = "default"
+    detector: str = "gos"
+
+    def key(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        if d["disturbance"] is None:
+            d["disturbance"] = math.nan
+        return d
+
+
+#: Precision of every simulated sweep point (recorded in the sweep's manifest; float32 is validated by `lpvjax bench`).
+SWEEP_DTYPE = "float64"
+
+
+def fault_free(p: Point) -> Point:
+    """A fault-free point with no split: the whole evaluated flight is "pre" (threshold tuning)."""
+    return dataclasses.replace(p, fault_type="none", fault_sensor=-1, magnitude=0.0, onset=math.inf)
+
+
+def fault_free_twin(p: Point) -> Point:
+    """The fault-free counterpart of a sweep point (same design, persistence, disturbance, thresholds), split
+    at the point's onset ``t_on``: pre = ``[eval_start, t_on)``, post = ``[t_on, T]`` (the ROC negatives)."""
+    return dataclasses.replace(p, fault_type="none", fault_sensor=-1, magnitude=0.0)
+
+
+class Runner(Protocol):
+    """Runs one point; ``onset_noise`` is passed (as a keyword) only to points whose scenario reconfigures,
+    ``calibration`` only to points of a baseline detector."""
+
+    def __call__(self, design: Any, point: Point, n: int, seed: int, thresholds: np.ndarray,
+                 scenario: dict, **kw: Any) -> SimResult: ...
+
+
+def simulate_point(design: Any, point: Point, n: int, seed: int, thresholds: np.ndarray,
+                   scenario: dict | None = None, onset_noise: tuple | None = None,
+                   calibration: dict | None = None) -> SimResult:
+    """Run ``n`` realizations of ``point`` with the real simulator.
+
+    Parameters
+    ----------
+    design : Design
+    point : Point
+    n, seed : int
+    thresholds : ndarray (p, J)
+        Threshold columns to record alarms at.
+    scenario : dict, optional
+        Base scenario options (horizon, eval_start, ...), passed through.
+    onset_noise : (mean, std), optional
+        Fault-free onset statistics of the tuned thresholds, for the on-line supervisor of a scenario
+        that reconfigures (``reconfigure``; column 0 of ``thresholds`` is its operating point).
+    calibration : dict, optional
+        A baseline detector's calibration (:func:`lpvjax.sim.detectors.calibrate`).
+    """
+    scen = point_scenario(point, scenario)
+    opts = SimOptions(n=n, seed=seed, persistence=int(point.persistence), dtype=SWEEP_DTYPE, detector=point.detector)
+    return simulate(design, scen, opts, thresholds=thresholds, onset_noise=onset_noise, calibration=calibration)
+
+
+def point_scenario(point: Point, scenario: dict | None = None) -> Scenario:
+    """The :class:`~lpvjax.sim.Scenario` that :func:`simulate_point` runs for ``point``
+    (built-in ``fault-free`` base, overridden by ``scenario``, plus the point's fault, split and disturbance).
+
+    Every point has one fault slot (an empty ``"none"`` slot when fault-free), so faulty points and their
+    fault-free twins share one compiled shape.
+    """
+    base = copy.deepcopy(BUILTIN["fault-free"])
+    sc = copy.deepcopy(dict(scenario or {}))
+    fault = sc.pop("fault", {}) or {}
+    for k, v in sc.items():
+        if isinstance(v, dict) and isinstance(base.get(k), dict):
+            base[k] = base[k] | v
+        else:
+            base[k] = v
+    if point.disturbance is not None and not (isinstance(point.disturbance, float) and math.isnan(point.disturbance)):
+        base["disturbance"] = dict(base.get("disturbance", {})) | {"amplitude": float(point.disturbance)}
+    if point.fault_sensor >= 0:
+        f = {"type": point.fault_type, "sensor": int(point.fault_sensor), "onset": float(point.onset),
+             "magnitude": float(point.magnitude)}
+        if "duration" in fault:
+            f["end"] = float(point.onset) + float(fault["duration"])
+        for k in ("frequency", "duty"):
+            if k in fault:
+                f[k] = float(fault[k])
+        base["faults"] = [f]
+    else:
+        base["faults"] = [{"type": "none"}]
+        if math.isfinite(float(point.onset)):
+            base["split_at"] = float(point.onset)
+    base.pop("name", None)
+    return Scenario.from_dict(base, name="sweep-point")

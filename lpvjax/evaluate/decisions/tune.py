@@ -1,0 +1,337 @@
+"""Threshold tuning to a per-flight false-alarm target, with held-out validation.
+
+Procedure (``lpvjax tune``):
+
+1. Check that ``n`` fault-free runs suffice for the target
+   (:func:`lpvjax.evaluate.decisions.thresholds.required_runs`); otherwise fail before
+   simulating, saying how many are needed.
+2. Simulate ``n`` fault-free flights with seed ``seed`` and set each
+   residual's threshold from the empirical quantile of its persistent
+   pre-onset peak ``r{k}_ppeak_pre`` (:func:`lpvjax.evaluate.decisions.thresholds.tune_thresholds`),
+   with a correction for the number of residuals.
+   By default the realized FAR is on target on average; with
+   ``confidence`` (e.g. 0.95) the thresholds are upper tolerance bounds so
+   that the realized FAR is at most the target with that confidence.
+3. Validate on ``validate_n`` fresh fault-free flights (seed
+   ``validate_seed``, default ``seed + 1``; different seeds give independent
+   streams): the verdict is ``"pass"`` when the one-sided upper confidence
+   bound of the held-out FAR is at most the target, ``"fail"`` when the
+   lower bound is above it, ``"undersized"`` when ``validate_n`` is too
+   small for any pass, else ``"inconclusive"``
+   (:func:`lpvjax.evaluate.decisions.thresholds.validate_far`).  The thresholds are
+   returned whatever the verdict; the verdict travels inside the file.
+
+The thresholds file (JSON) holds ``thresholds`` (one per residual),
+``persistence``, ``far_target``, ``correction``, ``confidence`` and
+``far_guarantee`` (the promise in words), ``n``, ``seed``,
+``design_hash``, ``eval_start``, the ``validation`` block (with
+``verdict``) and ``calibration`` (held-out FAR at several targets, :func:`calibration`).  Files written before ``confidence`` and ``verdict`` existed
+read the same.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import time
+import warnings
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from ...checks import check_int
+from ...errors import ConfigError
+from ...io import atomic_write_json, versions
+from ...progress import Progress, reporting
+from ...sim.detectors import TEXTBOOK_GATE, calibrate
+from . import thresholds as th
+from ..stats import one_sided_bounds
+from .points import Point, fault_free, point_scenario, simulate_point
+
+__all__ = ["tune", "load_thresholds", "write_thresholds", "tuning_scenario", "detector_calibration"]
+
+
+def detector_calibration(payload: dict | None, what: str) -> dict:
+    """The baseline detectors' calibration (``r_mean``, ``r_std``, ``innov_rms``) that a GOS thresholds payload
+    records (:func:`tune`); ``what`` names the payload in the one-line error when it has none."""
+    cal = (payload or {}).get("detector_calibration")
+    if (payload or {}).get("detector", "gos") != "gos" or not cal:
+        raise ConfigError(f"{what} is not GOS thresholds with a detector calibration (detector_calibration, recorded "
+                          "by 'lpvjax tune' since the baseline detectors exist): re-tune the GOS")
+    return {k: cal[k] for k in ("r_mean", "r_std", "innov_rms")}
+
+
+def tuning_scenario(scenario: dict | None) -> dict:
+    """The scenario thresholds are tuned on: without the on-line supervisor (``reconfigure``).
+
+    Up to its first alarm a flight with the supervisor is bit-identical to one without
+    (:mod:`lpvjax.sim.supervisor`), so whether a fault-free flight alarms at the operating thresholds, or at
+    any lower ones, is the same with and without it; the supervisor needs the thresholds, so they are
+    tuned and validated on the loop without it.
+    """
+    return {k: v for k, v in (scenario or {}).items() if k != "reconfigure"}
+
+
+def _n_residuals(design: Any) -> int:
+    return int(np.asarray(design.arrays["incidence"]).shape[0])
+
+
+def tune(
+    design: Any,
+    n: int,
+    seed: int,
+    far: float,
+    persistence: int = 1,
+    correction: str = "joint",
+    validate_n: int | None = None,
+    validate_seed: int | None = None,
+    scenario: dict | None = None,
+    level: float = 0.95,
+    min_exceed: int = 5,
+    confidence: float | None = None,
+    runner: Callable | None = None,
+    log: Callable[[str], None] | None = None,
+    progress: bool | Progress = False,
+    detector: str = "gos",
+    det_calibration: dict | None = None,
+) -> dict:
+    """Tune and validate thresholds; return the thresholds-file payload.
+
+    Parameters
+    ----------
+    design : Design
+    n, seed : int
+        Fault-free tuning runs and their seed.
+    far : float
+        Per-flight false-alarm target in (0, 1).
+    persistence : int
+        Consecutive samples above threshold that raise an alarm.
+    correction : {"joint", "sidak", "bonferroni"}
+        Correction for the number of residuals (see
+        :func:`lpvjax.evaluate.decisions.thresholds.tune_thresholds`).
+    validate_n, validate_seed : int, optional
+        Held-out runs (default ``n``) and seed (default ``seed + 1``);
+        ``validate_n = 0`` skips validation.
+    scenario : dict, optional
+        Base scenario options passed to the simulator.
+    level : float
+        Confidence level of the validation bounds (one-sided for the
+        verdict).
+    min_exceed : int
+        See :func:`lpvjax.evaluate.decisions.thresholds.tune_thresholds`.
+    confidence : float, optional
+        ``None``: FAR on target on average; e.g. 0.95: FAR <= target with
+        that confidence (see :func:`lpvjax.evaluate.decisions.thresholds.tune_thresholds`).
+    runner : callable, optional
+        Replaces :func:`lpvjax.evaluate.decisions.points.simulate_point` (tests).
+    log : callable, optional
+        Called with a line per stage.
+    progress : bool or Progress
+        One progress bar over the tuning and validation flights (rate and ETA without compile time); the
+        simulator finds it through :func:`lpvjax.progress.reporting`.
+    detector : str
+        The detection statistic (:mod:`lpvjax.sim.detectors`); a baseline needs ``calibration``.
+    det_calibration : dict, optional
+        A baseline's calibration (``payload["detector_calibration"]`` of the GOS thresholds tuned on the same
+        loop).  The GOS payload records one from its own tuning flights.
+
+    Returns
+    -------
+    dict
+        The payload (``thresholds`` as a list), with ``validation`` (its
+        ``verdict`` says whether the held-out run confirms the target).
+
+    Raises
+    ------
+    ConfigError
+        Bad target, confidence, level or correction, too few runs (all
+        before simulating).
+    """
+    run = runner or simulate_point
+    far = th.check_far(far)
+    n = check_int(n, "n")
+    persistence = check_int(persistence, "persistence")
+    confidence = th.check_confidence(confidence)
+    p = _n_residuals(design)
+    th.check_enough_runs(n, far, p, correction, min_exceed, confidence)
+    vn = n if validate_n is None else check_int(validate_n, "validate_n", 0)
+    vseed = seed + 1 if validate_seed is None else int(validate_seed)
+    if vn and vseed == seed:
+        raise ConfigError("validate_seed: must differ from seed (validation needs fresh realizations)")
+    if vn:
+        one_sided_bounds(0, 1, level)  # a bad validation level fails before simulating
+    point = fault_free(Point(persistence=persistence, detector=detector))
+    extra = {"calibration": det_calibration} if detector != "gos" else {}
+    scenario = tuning_scenario(scenario)
+    # tuning flights are split mid-flight: the thresholds use the whole flight (the larger of the two windows'
+    # peaks), and the early window after the split records the fault-free onset statistic of the
+    # directional rule (lpvjax.evaluate.decisions.rules)
+    base = point_scenario(point, scenario or {})
+    t_split = base.eval_start + 0.5 * (base.horizon - base.eval_start)
+    tune_point = dataclasses.replace(point, onset=round(t_split / base.dt) * base.dt)
+    placeholder = np.ones((p, 1))  # the persistent peaks do not depend on the recorded thresholds
+    prog = progress if isinstance(progress, Progress) else Progress(n + vn, "flights", enabled=bool(progress))
+    say = prog.wrap(log or (lambda s: None))
+    t0 = time.perf_counter()
+    say(f"tune: {n} fault-free flights, seed {seed}")
+    with reporting(progress=prog):  # the simulator's bar, through any runner
+        res = run(design, tune_point, n, seed, placeholder, scenario or {}, **extra)
+    tr = th.tune_thresholds(res, far, correction, min_exceed, confidence)
+    ok = (res.table["status"].to_numpy() == "ok") & (res.table["fault_sensor"].to_numpy() < 0)
+    early = np.asarray(res.peaks.early, float)[ok]
+    meta = dict(getattr(res, "meta", {}) or {})
+    payload: dict[str, Any] = {
+        "thresholds": [float(x) for x in tr.thresholds],
+        "persistence": persistence,
+        "far_target": far,
+        "correction": correction,
+        "confidence": confidence,
+        "far_guarantee": tr.guarantee,
+        "alpha_per_residual": tr.alpha_per_residual,
+        "expected_far": tr.expected_far,
+        "n": n,
+        "n_used": tr.n_used,
+        "seed": int(seed),
+        "design_hash": getattr(design, "hash", None),
+        "eval_start": meta.get("eval_start"),
+        "horizon": meta.get("horizon"),
+        "dt": meta.get("dt"),
+        "scenario": scenario or {},
+        "training": tr.info,
+        "onset_noise": {"mean": np.nanmean(early, axis=0).tolist() if early.size else None,
+                        "std": np.nanstd(early, axis=0, ddof=1).tolist() if len(early) > 1 else None,
+                        "split_at": tune_point.onset, "window": meta.get("early_window"),
+                        "what": "fault-free largest residual over the early window after a mid-flight split "
+                                "(normalizes the directional isolation rule)"},
+        "versions": versions(),
+        "detector": detector,
+    }
+    sensors = list(meta.get("sensors") or getattr(design, "sensors", []))
+    if detector == "gos" and sensors and f"cal_rmean_{sensors[0]}" in res.table:
+        # the baselines' calibration, from these fault-free flights (lpvjax.sim.detectors)
+        payload["detector_calibration"] = calibrate(res.table, sensors) | {"n": int(n), "seed": int(seed)}
+    elif detector != "gos":
+        payload["detector_calibration"] = det_calibration
+    if vn:
+        say(f"validate: {vn} fresh fault-free flights, seed {vseed}")
+        with reporting(progress=prog):
+            vres = run(design, point, vn, vseed, tr.thresholds[:, None], scenario or {}, **extra)
+        val = th.validate_far(vres, tr.thresholds, far, level)
+        if detector == "innovation":   # the textbook gate (PX4 EKF2 / ArduPilot EKF3: 5 standard deviations)
+            gate = th.validate_far(vres, np.full(p, TEXTBOOK_GATE), far, level)
+            payload["textbook_gate"] = {"gate": TEXTBOOK_GATE, **{k: gate[k] for k in ("false_alarms", "n", "far",
+                                                                                    "lo", "hi")}}
+        # cross-check the exact ppeak rule against the simulator's own alarm arrays
+        al = np.asarray(vres.alarms.first_pre)[:, :, 0]
+        ok = (vres.table["status"].to_numpy() == "ok") & (vres.table["fault_sensor"].to_numpy() < 0)
+        val["alarm_array_false_alarms"] = int(np.isfinite(al[ok]).any(axis=1).sum())
+        val["seed"] = vseed
+        payload["validation"] = val
+        payload["calibration"] = calibration(res, vres, far, correction, min_exceed, confidence, level)
+    payload["wall_seconds"] = time.perf_counter() - t0
+    if not isinstance(progress, Progress):
+        prog.close()
+    return payload
+
+
+#: Targets of the calibration curve, as multiples of the tuned target (those the runs can support).
+CALIBRATION_FACTORS = (0.25, 0.5, 1.0, 2.0, 5.0, 10.0)
+
+
+def calibration(res: Any, vres: Any, far: float, correction: str, min_exceed: int = 5,
+                confidence: float | None = None, level: float = 0.95) -> list[dict]:
+    """Achieved held-out FAR at several targets around ``far``: the thresholds are re-tuned on the same
+    tuning flights for each target (no new simulation) and checked on the held-out flights.
+
+    Returns
+    -------
+    list of dict
+        ``target``, ``thresholds``, ``false_alarms``, ``n``, ``far``, ``lo``, ``hi``, ``verdict`` per
+        target of ``CALIBRATION_FACTORS × far`` below 0.5 that the tuning runs support.
+    """
+    out = []
+    p = int(np.asarray(res.peaks.ppeak_pre).shape[1])
+    n = int(np.sum((res.table["status"].to_numpy() == "ok")))
+    for f in CALIBRATION_FACTORS:
+        t = float(far) * f
+        if not 0 < t < 0.5:
+            continue
+        try:
+            th.check_enough_runs(n, t, p, correction, min_exceed, confidence)
+            tr = th.tune_thresholds(res, t, correction, min_exceed, confidence)
+        except ConfigError:
+            continue
+        v = th.validate_far(vres, tr.thresholds, t, level)
+        out.append({"target": t, "thresholds": [float(x) for x in tr.thresholds], "false_alarms": v["false_alarms"],
+                    "n": v["n"], "far": v["far"], "lo": v["lo"], "hi": v["hi"], "verdict": v["verdict"]})
+    return out
+
+
+def write_thresholds(path: str | Path, payload: dict) -> None:
+    """Write a thresholds payload atomically."""
+    atomic_write_json(path, payload)
+
+
+def load_thresholds(path: str | Path, design: Any | None = None) -> dict:
+    """Read and check a thresholds file.
+
+    Parameters
+    ----------
+    path : path
+    design : Design, optional
+        When given, the number of thresholds must equal its residual count;
+        a different ``design_hash`` only warns (the file may have been
+        tuned on an equivalent design).
+
+    Returns
+    -------
+    dict
+        The payload with ``thresholds`` as an ndarray; ``confidence``,
+        ``far_guarantee`` and the validation ``verdict`` are filled in for
+        files written before they existed.
+
+    Raises
+    ------
+    ConfigError
+        Missing file, bad JSON, missing/ill-typed fields, count mismatch.
+    """
+    path = Path(path)
+    try:
+        d = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ConfigError(f"thresholds: file {path} not found; run 'lpvjax tune' first") from None
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"thresholds: cannot read {path}: {' '.join(str(exc).split())}") from None
+    if not isinstance(d, dict) or "thresholds" not in d:
+        raise ConfigError(f"thresholds: {path} has no 'thresholds' list")
+    thr = d["thresholds"]
+    if (not isinstance(thr, list) or not thr
+            or any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in thr)):
+        raise ConfigError(f"thresholds: {path}: 'thresholds' must be a non-empty list of numbers")
+    arr = np.asarray(thr, float)
+    if np.any(~np.isfinite(arr)) or np.any(arr <= 0):
+        raise ConfigError(f"thresholds: {path}: every threshold must be finite and > 0")
+    pers = d.get("persistence", 1)
+    d["persistence"] = check_int(pers, f"thresholds: {path}: persistence")
+    if design is not None:
+        p = _n_residuals(design)
+        if arr.size != p:
+            raise ConfigError(f"thresholds: {path} has {arr.size} thresholds but the design has {p} residuals")
+        h = d.get("design_hash")
+        if h and getattr(design, "hash", None) and h != design.hash:
+            warnings.warn(f"thresholds in {path} were tuned on design {h[:12]}..., not {design.hash[:12]}...",
+                          stacklevel=2)
+    d["thresholds"] = arr
+    d.setdefault("confidence", None)  # files from before the confidence option: FAR on target on average
+    d.setdefault("far_guarantee", th.guarantee_text(d.get("far_target", math.nan), d["confidence"]))
+    val = d.get("validation")
+    if isinstance(val, dict) and "verdict" not in val and {"n", "false_alarms", "target"} <= set(val):
+        try:  # an old file's two-sided check: add the one-sided verdict from its own counts
+            new = th.far_verdict(val["false_alarms"], val["n"], val["target"], val.get("level", 0.95),
+                                 val.get("method", "wilson"))
+        except (ConfigError, TypeError, ValueError):
+            new = {}
+        val.update({k: v for k, v in new.items() if k not in val})
+    return d

@@ -1,0 +1,130 @@
+"""Shared pieces of the sweep report: the cell keys of a variant, markdown tables, interval text, lookups."""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Sequence
+
+import numpy as np
+import pandas as pd
+
+from ..decisions import metrics as M
+from .plots import residual_label
+from ..decisions.points import CELL_KEYS
+from ..decisions.roc import same_value
+
+__all__ = ["VARIANT", "MDF_BY", "md_table", "min_valid"]
+
+
+VARIANT = ["design", "onset", "persistence", "disturbance", "threshold_scale", "variant"]
+
+
+MDF_BY = ["design", "fault_type", "fault_sensor", "onset", "persistence", "disturbance", "threshold_scale",
+          "variant", "detector"]
+
+
+def md_table(df: pd.DataFrame, floatfmt: str = ".3g") -> str:
+    """A GitHub-markdown table (no extra dependency)."""
+    def fmt(x):
+        if isinstance(x, (float, np.floating)):
+            return "" if math.isnan(x) else format(float(x), floatfmt)
+        return str(x).replace("|", "\\|")
+
+    cols = [str(c).replace("|", "\\|") for c in df.columns]
+    out = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    for _, r in df.iterrows():
+        out.append("| " + " | ".join(fmt(x) for x in r.tolist()) + " |")
+    return "\n".join(out)
+
+
+def _ci(v, lo, hi, pct=True):
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "–"
+    if isinstance(lo, float) and isinstance(hi, float) and math.isnan(lo) and math.isnan(hi):
+        return (f"{100 * v:.1f} %" if pct else f"{v:.3g}") + " (no interval)"
+    if pct:
+        return f"{100 * v:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}]"
+    return f"{v:.3g} [{lo:.3g}, {hi:.3g}]"
+
+
+def min_valid(spec: Any) -> int:
+    """Fewest evaluable flights (valid, not pre-alarmed) a faulty cell needs before its rates are reported:
+    the number with which the detection claim could be supported at all (every flight detected;
+    :func:`lpvjax.evaluate.decisions.metrics.claim_min_n`, 52 for 0.95 at 95 % Wilson), at least 10.  A sweep with
+    fewer realizations per point than that can support no claim; its cells need half of their flights."""
+    claim = M.claim_min_n(spec.detection_target, spec.level, spec.method)
+    return max(10, claim if spec.n >= claim else int(math.ceil(spec.n / 2)))
+
+
+def _norm(x):
+    return "nan" if isinstance(x, float) and math.isnan(x) else x
+
+
+def _lookup(metrics: pd.DataFrame) -> dict:
+    """cell key (CELL_KEYS order, NaN as "nan") -> metric -> row (namedtuple)."""
+    out: dict = {}
+    for r in metrics.itertuples(index=False):
+        out.setdefault(tuple(_norm(getattr(r, c)) for c in CELL_KEYS), {})[r.metric] = r
+    return out
+
+
+def _variants(metrics: pd.DataFrame) -> list[dict]:
+    var = metrics[metrics["fault_sensor"] >= 0][VARIANT].drop_duplicates()
+    return [dict(zip(VARIANT, r)) for r in var.itertuples(index=False)]
+
+
+UNITS_OF_VARIANT = {"onset": "s", "disturbance": "", "threshold_scale": "×", "persistence": "samples"}
+
+
+def _vlabel(v: dict, varying: Sequence[str]) -> str:
+    parts = []
+    for k in varying:
+        x = v[k]
+        if isinstance(x, float) and math.isnan(x):
+            x = "default"
+        u = UNITS_OF_VARIANT.get(k, "")
+        parts.append(f"{k} {x:g}{' ' + u if u else ''}" if isinstance(x, float) else f"{k} {x}")
+    return ", ".join(parts)
+
+
+def _select(df: pd.DataFrame, v: dict, keys=VARIANT) -> pd.DataFrame:
+    sel = np.ones(len(df), bool)
+    for k in keys:
+        sel &= same_value(df[k], v[k]).to_numpy()
+    return df.loc[sel]
+
+
+def _window_end(decided: pd.DataFrame, after_end: float) -> float:
+    """Length (s) of the detection window of the faulty flights: up to the fault's end (+ after_end) or T."""
+    f = decided[decided["fault_sensor"] >= 0]
+    if f.empty:
+        return math.nan
+    on = f["onset"].to_numpy(float)
+    end = f["end"].to_numpy(float) if "end" in f else np.full(len(f), np.inf)
+    hz = f["horizon"].to_numpy(float) if "horizon" in f else np.full(len(f), np.nan)
+    stop = np.where(np.isfinite(end), end + after_end, hz)
+    return float(np.nanmedian(stop - on))
+
+
+def _sig_text(sig: str, sensors: Sequence[str]) -> str:
+    fired = [residual_label(k, sensors) for k, b in enumerate(sig) if b == "1"]
+    return "{" + ", ".join(fired) + "}" if fired else "{}"
+
+
+def _mdf_text(r, unit: str) -> str:
+    def b(x):
+        if math.isinf(x):
+            return "beyond the grid"
+        if x == 0:
+            return "below the grid"
+        return f"{x:.3g}"
+
+    if r["status"] == "fitted":
+        return f"{r['mdf']:.3g} {unit} [{b(r['mdf_lo'])}, {b(r['mdf_hi'])}]"
+    if r["status"] == "above grid":
+        return f"not reached up to {r['max_magnitude']:g} {unit}"
+    if r["status"] == "below grid":
+        return f"at or below {r['min_magnitude']:g} {unit}"
+    if r["status"] == "between grid points":
+        return f"{r['mdf_lo']:g}–{r['mdf_hi']:g} {unit} (the rates jump between these grid points)"
+    return r["status"]

@@ -1,0 +1,144 @@
+"""Paired comparison of two runs on the same seeds (``lpvjax compare``).
+
+A and B are sweep folders (``points/``) or simulate folders
+(``realizations.parquet`` + ``alarms.npz``).  Cells are matched on fault
+type, sensor, magnitude and onset; realizations on their index (the same
+seeds).  Detections: McNemar.  Delays: paired, with misses *censored*: a missed
+flight's delay is set past the end of its detection interval (``+inf``: slower
+than any detection), and the censored delays are compared by a Wilcoxon
+signed-rank test (exact or Monte Carlo sign flips of the signed ranks,
+:func:`lpvjax.evaluate.stats.sign_flip_test`), so a design that misses more
+cannot look faster.  Pairs where either flight diverged or was pre-alarmed
+(a false alarm before onset) are left out and counted.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy.stats import rankdata
+
+from ...errors import ConfigError
+from ...sim import load_result
+from .. import stats
+from ..decisions.isolation import decide
+
+__all__ = ["KEYS", "load_run", "censored_delays", "signed_rank_test", "compare_tables"]
+
+KEYS = ["fault_type", "fault_sensor", "magnitude", "onset"]
+#: Further cell columns matched when both runs have them (a sweep's detectors, loop variants, ...): flights are
+#: paired only within the same cell, never across detectors or variants.
+MATCH_KEYS = ["detector", "variant", "persistence", "threshold_scale", "disturbance"]
+
+
+def load_run(path: str | Path, window: float = 2.0) -> pd.DataFrame:
+    """The decided table of a run: a sweep folder (its points) or a simulate folder (its own decisions when
+    ``lpvjax simulate --thresholds`` made them, else decided at column 0 with the peak signature, ``window`` s).
+
+    Raises
+    ------
+    ConfigError
+        Neither kind of folder, or a sweep with no finished point.
+    """
+    p = Path(path)
+    if (p / "points").is_dir():
+        files = sorted((p / "points").glob("*.parquet"))
+        if not files:
+            raise ConfigError(f"{p}/points holds no finished points")
+        return pd.concat([pd.read_parquet(f) for f in files], ignore_index=True)
+    if (p / "realizations.parquet").exists():
+        res = load_result(p)
+        if "isolated" in res.table.columns and res.meta.get("decision_rule"):
+            return res.table   # decided by `lpvjax simulate --thresholds` (its rule and window, in run.json)
+        return decide(res, 0, incidence=np.asarray(res.meta["incidence"]), window=window)
+    raise ConfigError(f"{p}: neither a sweep folder (points/) nor a simulate folder (realizations.parquet)")
+
+
+def censored_delays(t: pd.DataFrame) -> np.ndarray:
+    """Detection delays with misses censored at ``+inf`` (slower than any detection)."""
+    d = t["detection_delay"].to_numpy(float)
+    return np.where(t["detected"].to_numpy(bool), d, np.inf)
+
+
+def signed_rank_test(x, y, n_perm: int = 4000, seed: int = 0) -> float:
+    """Two-sided Wilcoxon signed-rank p-value of paired ``x − y`` (``inf`` allowed: censored values).
+
+    Pairs equal on both sides (both censored, or the same delay) carry no sign and are dropped; the
+    ranks of ``|x − y|`` (an infinite difference ranks above every finite one) get the differences'
+    signs, and their mean is tested against 0 by sign flips (exact up to 16 pairs).
+    """
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    both_inf = np.isinf(x) & np.isinf(y) & (np.sign(x) == np.sign(y))
+    with np.errstate(invalid="ignore"):
+        d = np.where(both_inf, 0.0, x - y)
+    d = d[d != 0]
+    if d.size < 2:
+        return float("nan")
+    r = rankdata(np.abs(d)) * np.sign(d)
+    return stats.sign_flip_test(r, "mean", n_perm=n_perm, seed=seed)
+
+
+def _median(v: np.ndarray) -> float:
+    return float(np.median(v)) if v.size else float("nan")
+
+
+def compare_tables(a: pd.DataFrame, b: pd.DataFrame, level: float = 0.95, seed: int = 0) -> pd.DataFrame:
+    """Per matched cell: detection rates (McNemar) and censored paired delays (Wilcoxon signed rank).
+
+    Columns: ``n_pairs`` (both flights valid and not pre-alarmed), ``n_excluded`` (pairs left out),
+    ``det_a``, ``det_b``, ``det_diff`` (A − B) with its paired-bootstrap interval ``det_diff_lo`` /
+    ``det_diff_hi`` at ``level``, ``a_only``, ``b_only``, ``mcnemar_p``, ``mcnemar``; ``delay_med_a`` /
+    ``delay_med_b`` (median of the censored delays, s: ``inf`` when half or more were missed),
+    ``delay_diff_med`` (median of the paired differences A − B of the censored delays; negative: A
+    faster), ``delay_p`` (signed-rank p-value) and ``delay_test``.
+    """
+    rows = []
+    # tables from before the pre-alarmed category: no flight is set apart; from before the detector axis: the GOS's
+    a, b = (t if "pre_alarmed" in t else t.assign(pre_alarmed=False) for t in (a, b))
+    a, b = (t if "detector" in t else t.assign(detector="gos") for t in (a, b))
+    a, b = (t.assign(disturbance=t["disturbance"].fillna(-1.0)) if "disturbance" in t else t for t in (a, b))
+    keys = KEYS + [k for k in MATCH_KEYS if k in a and k in b]
+    for name, t in (("A", a), ("B", b)):
+        if "design" in t and t["design"].nunique() > 1:
+            raise ConfigError(f"compare: run {name} holds several designs ({', '.join(map(str, pd.unique(t['design'])))}): "
+                              "compare two runs of one design each (a sweep's own report compares its designs)")
+    fa, fb = a[a["fault_sensor"] >= 0], b[b["fault_sensor"] >= 0]
+    for key, ga in fa.groupby(keys, sort=True):
+        sel = np.ones(len(fb), bool)
+        for k, v in zip(keys, key):
+            sel &= (fb[k] == v).to_numpy()
+        gb = fb.loc[sel]
+        if gb.empty:
+            continue
+        if ga["realization"].duplicated().any() or gb["realization"].duplicated().any():
+            raise ConfigError(f"compare: a cell ({', '.join(f'{k}={v}' for k, v in zip(keys, key))}) holds a "
+                              "realization twice: the runs differ in a cell column compare does not match on")
+        m = ga.merge(gb, on="realization", suffixes=("_a", "_b"))
+        keep = (m["status_a"] == "ok") & (m["status_b"] == "ok")
+        keep &= ~(m["pre_alarmed_a"].astype(bool) | m["pre_alarmed_b"].astype(bool))
+        excluded = int((~keep).sum())
+        m = m[keep]
+        if m.empty:
+            continue
+        mc = stats.mcnemar(m["detected_a"], m["detected_b"])
+        dd = m["detected_a"].to_numpy(float) - m["detected_b"].to_numpy(float)
+        est, lo, hi = stats.bootstrap_ci(dd, "mean", level, 2000, seed) if dd.size > 1 else (dd.mean(), np.nan, np.nan)
+        ca = censored_delays(m.rename(columns={"detection_delay_a": "detection_delay", "detected_a": "detected"}))
+        cb = censored_delays(m.rename(columns={"detection_delay_b": "detection_delay", "detected_b": "detected"}))
+        with np.errstate(invalid="ignore"):
+            diff = np.where(np.isinf(ca) & np.isinf(cb), 0.0, ca - cb)
+        rows.append(dict(zip(keys, key)) | {
+            "n_pairs": len(m), "n_excluded": excluded,
+            "det_a": m["detected_a"].mean(), "det_b": m["detected_b"].mean(),
+            "det_diff": est, "det_diff_lo": lo, "det_diff_hi": hi,
+            "a_only": mc.b, "b_only": mc.c, "mcnemar_p": mc.pvalue, "mcnemar": mc.method,
+            "delay_med_a": _median(ca), "delay_med_b": _median(cb), "delay_diff_med": _median(diff),
+            "delay_p": signed_rank_test(ca, cb, seed=seed),
+            "delay_test": "Wilcoxon signed rank, misses censored at +inf"})
+    out = pd.DataFrame(rows)
+    if "disturbance" in out:
+        out["disturbance"] = out["disturbance"].where(out["disturbance"] != -1.0)   # the scenario's own amplitude
+    # the matched cell columns that are the same in every row say nothing: left out
+    return out.drop(columns=[k for k in MATCH_KEYS if k in out and out[k].nunique(dropna=False) <= 1])

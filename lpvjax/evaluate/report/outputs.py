@@ -1,0 +1,357 @@
+"""Sweep outputs: results.parquet, summary.csv, figures (PNG + PDF) and a self-contained report.md.
+
+The outputs are written as one set, only after all points have finished (:func:`lpvjax.io.output_set`):
+into ``OUT/.staging-<id>/`` first, then renamed into place, ``OUT/manifest.json`` (the hash of every file)
+last.  A failing or interrupted run therefore never leaves a mix of new tables and an old report: the
+previous set stays as it was, or the interrupted renaming is completed by the next run.
+
+What the report never hides: every rate table carries the cell's diverged (loss-of-control) rate; a cell
+with fewer evaluable flights than the detection claim needs (:func:`min_valid`) is shown as "n/a", never
+as a rate, and no minimum detectable fault rests on it; signed magnitudes stay apart; the claim verdicts
+add up to the cells; mis-isolations have their own column and the residuals that fired are tabulated.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+from typing import Any, Sequence
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+
+from ...io import MANIFEST, atomic_write_table, atomic_write_text, output_set, versions
+from ..decisions import metrics as M
+from . import plots
+from ..decisions.mdf import minimum_detectable
+from .plots import fmt_magnitude, magnitude_unit, sensor_unit
+from ..decisions.points import CELL_KEYS, SWEEP_DTYPE
+from .baselines import baselines_report
+from .common import MDF_BY, VARIANT, _norm, _select, _variants, _vlabel, _window_end, md_table, min_valid
+from .designs import design_section, insert_section
+from .text import _report_md
+from ..decisions.roc import roc_tables, same_value
+from ..decisions.tolerance import reconfiguring, tolerance_table
+
+__all__ = ["write_sweep_outputs", "md_table", "min_valid"]
+
+
+def write_sweep_outputs(run: Any, sensors: Sequence[str]) -> list[Path]:
+    """Write every sweep output for a finished :class:`lpvjax.evaluate.run.SweepRun`, as one set.
+
+    Returns
+    -------
+    list of Path
+        The files in ``run.out``, ``manifest.json`` last.
+    """
+    meta = {"what": "lpvjax sweep outputs: tables, figures and report.md of one run", "spec": run.spec.name,
+            "versions": versions(), "dtype": SWEEP_DTYPE}
+    if getattr(run, "design_records", None):   # each design's config, cache key, path, hash, status
+        meta["designs"] = list(run.design_records.values())   # in the spec's order: the first is the reference
+    with output_set(run.out, meta) as staging:
+        files = _write_outputs(run, sensors, staging)
+    return [run.out / f.relative_to(staging) for f in files] + [run.out / MANIFEST]
+
+
+def _write_outputs(run: Any, sensors: Sequence[str], out: Path) -> list[Path]:
+    """Write the outputs of ``run`` into the folder ``out``."""
+    spec, decided, metrics = run.spec, run.decided, run.metrics
+    figdir = out / "figures"
+    files: list[Path] = []
+    need = min_valid(spec)
+    curves, aucs = roc_tables(decided)
+    results = pd.concat([metrics, aucs], ignore_index=True) if len(aucs) else metrics
+    hashes = decided[CELL_KEYS + ["point_hash"]].drop_duplicates(subset=CELL_KEYS)
+    results = results.merge(hashes, on=CELL_KEYS, how="left")
+    atomic_write_table(out / "results.parquet", results)
+    summary = M.wide(results, CELL_KEYS, ["n_total", "n_valid", "n_diverged", "n_nonfinite", "n_pre_alarmed",
+                                          "diverged_rate", "detection_rate", "other_alarm_rate", "false_alarm_rate",
+                                          "false_alarm_flights_per_hour", "isolation_accuracy", "unknown_rate",
+                                          "misisolation_rate", "delay_median", "delay_p90", "auc"])
+    # a faulty cell with too few evaluable flights carries no rate (only its counts and diverged rate)
+    det_n = {tuple(_norm(getattr(r, c)) for c in CELL_KEYS): r.n
+             for r in metrics[metrics["metric"] == "detection_rate"].itertuples(index=False)}
+    enough = [(r["fault_sensor"] < 0) or det_n.get(tuple(_norm(r[c]) for c in CELL_KEYS), 0) >= need
+              for _, r in summary.iterrows()]
+    summary.insert(len(CELL_KEYS), "enough_valid", enough)
+    summary.insert(CELL_KEYS.index("magnitude") + 1, "unit",
+                   ["" if k < 0 else magnitude_unit(sensors[int(k)], t) for k, t in
+                    zip(summary["fault_sensor"], summary["fault_type"])])
+    hide = [c for c in summary.columns if c.split("_lo")[0].split("_hi")[0] in
+            ("detection_rate", "other_alarm_rate", "isolation_accuracy", "unknown_rate", "misisolation_rate",
+             "delay_median", "delay_p90", "auc")]
+    summary.loc[~summary["enough_valid"], hide] = np.nan
+    atomic_write_table(out / "summary.csv", summary)
+    conf = M.confusion(decided, by=["design", "fault_type", "magnitude", "persistence", "disturbance",
+                                    "threshold_scale", "onset", "variant"]
+                       + (["detector"] if "detector" in decided else []), n_sensors=len(sensors))
+    atomic_write_table(out / "confusion.csv", conf)
+    det_cells = metrics[(metrics["metric"] == "detection_rate")
+                        & (metrics["fault_sensor"] >= 0)].rename(columns={"count": "detected"})
+    mdf = minimum_detectable(det_cells, spec.detection_target, by=MDF_BY, level=spec.level, min_n=need,
+                             seed=spec.seed)
+    if len(mdf):
+        mdf.insert(3, "sensor", [sensors[int(k)] for k in mdf["fault_sensor"]])
+        mdf.insert(4, "unit", [magnitude_unit(s_, t) for s_, t in zip(mdf["sensor"], mdf["fault_type"])])
+    atomic_write_table(out / "mdf.csv", mdf)
+    claims = M.claims(metrics, CELL_KEYS, spec.detection_target, spec.far if spec.threshold_file is None else None,
+                      spec.level, spec.method, min_n=need)
+    atomic_write_table(out / "claims.csv", claims)
+    files += [out / f for f in ("results.parquet", "summary.csv", "confusion.csv", "mdf.csv", "claims.csv")]
+    # the tables above hold every detector; the figures and the report's sections describe the GOS, and the
+    # baseline detectors are compared with it in a section of their own (lpvjax.evaluate.decisions.baselines)
+    extra, headline = baselines_report(run, sensors, spec, mdf)
+    if "detector" in decided and (decided["detector"] != "gos").any():
+        gos = lambda t: t[t["detector"] == "gos"] if "detector" in t else t  # noqa: E731
+        decided, metrics, mdf, claims, aucs, conf = (gos(t) for t in (decided, metrics, mdf, claims, aucs, conf))
+        curves = gos(curves) if len(curves) else curves
+        run = dataclasses.replace(run, decided=decided, metrics=metrics,
+                                  thresholds={k: v for k, v in run.thresholds.items() if v.get("detector", "gos") == "gos"})
+
+    variants = _variants(metrics)
+    varying = [k for k in VARIANT if len({str(v[k]) for v in variants}) > 1]
+    v0 = variants[0] if variants else {}
+    ftypes = sorted(metrics.loc[metrics["fault_sensor"] >= 0, "fault_type"].unique())
+    figs: list[tuple[str, str]] = []
+    p = len(sensors)
+    ncol = min(p, 2)
+    nrow = int(math.ceil(p / ncol))
+    win = _window_end(decided, spec.after_end)
+    for ft in ftypes:
+        figs += _detection_figure(metrics, ft, sensors, variants, varying, spec, need, figdir, files, ncol, nrow)
+        dv = _select(decided[decided["fault_type"] == ft], v0) if v0 else decided[decided["fault_type"] == ft]
+        vnote = f" ({_vlabel(v0, varying)})" if varying else ""
+
+        fig, axs = plt.subplots(nrow, ncol, figsize=(5.5 * ncol, 3.8 * nrow), squeeze=False)
+        for k in range(p):
+            ax = axs.flat[k]
+            unit = magnitude_unit(sensors[k], ft)
+            plots.plot_delay_distributions(dv[dv["fault_sensor"] == k], ax=ax, group="magnitude", censor=win,
+                                           unit=unit, min_n=need)
+            ax.set_title(f"{ft} fault on {sensors[k]}")
+        for ax in list(axs.flat)[p:]:
+            ax.set_visible(False)
+        fig.tight_layout()
+        files += plots.save_figure(fig, figdir / f"delay_{ft}")
+        figs.append((f"Detection delay (s after onset) per fault magnitude, {ft} faults{vnote}: boxes over the "
+                     f"detected flights (whiskers 5–95 %, circles beyond), each labelled detected/evaluable "
+                     f"flights; missed flights are censored at the end of the detection window ({win:g} s after "
+                     f"onset, dashed) and not drawn; magnitudes with fewer than {need} evaluable flights are "
+                     "left out", f"figures/delay_{ft}.png"))
+
+        figs += _confusion_figure(conf, ft, sensors, v0, vnote, figdir, files)
+
+        if len(curves):
+            figs += _roc_figure(curves, aucs, decided, ft, sensors, v0, varying, spec, win, figdir, files, ncol, nrow)
+
+    figs += _calibration_figure(run, metrics, spec, figdir, files)
+    tracked = list(next(iter(run.designs.values())).tracked)
+    if tracked:
+        fig, axs = plt.subplots(1, len(tracked), figsize=(3.9 * len(tracked), 3.8), squeeze=False)
+        dv = _select(decided, v0) if v0 else decided
+        dv = pd.concat([dv, decided[(decided["fault_sensor"] < 0) & same_value(decided["onset"], v0.get("onset"))
+                                    ]]).drop_duplicates(subset=["point_hash", "realization"]) if v0 else dv
+        for ax, s in zip(axs.flat, tracked):
+            plots.plot_tracking_errors(dv, s, ax=ax, names=sensors, unit=sensor_unit(s), min_n=need,
+                                       magnitude_unit=_unit_text(sensors, ftypes[0] if ftypes else "bias"))
+            ax.set_title(f"{s} tracking")
+        fig.tight_layout()
+        files += plots.save_figure(fig, figdir / "tracking")
+        figs.append(("Tracking error (RMSE over the post-onset window [onset, T]) vs fault magnitude: median and "
+                     "interquartile band over the valid flights per faulty sensor; grey: the fault-free twins over "
+                     "the same window [onset, T]; cells with fewer than "
+                     f"{need} valid flights left out (their flights diverged){vnote}", "figures/tracking.png"))
+
+    figs += _tolerance_figure(run, sensors, figdir, files)
+    text = _report_md(run, sensors, metrics, mdf, claims, aucs, figs, extra, headline)
+    dlines, dtables = design_section(run, sensors, mdf)   # several designs: which isolates best (same flights)
+    text = insert_section(text, dlines)
+    for fname, t in dtables.items():
+        atomic_write_table(out / fname, t)
+        files.append(out / fname)
+    atomic_write_text(out / "report.md", text)
+    files.append(out / "report.md")
+    return files
+
+
+def _tolerance_figure(run, sensors, figdir, files):
+    """The loop variants with and without the on-line supervisor (only when the sweep has such variants)."""
+    names = list(pd.unique(run.decided["variant"]))
+    if len(names) < 2 or all(m == "off" for m in reconfiguring(run.spec.variants, names).values()):
+        return []
+    tracked = list(next(iter(run.designs.values())).tracked)
+    t = tolerance_table(run.decided, sensors, tracked, run.spec.level, run.spec.seed)
+    if t.empty:
+        return []
+    fig = plots.plot_tolerance(t, sensors)
+    files += plots.save_figure(fig, figdir / "tolerance")
+    return [("Fault tolerance per faulty sensor: top, mean post-onset RMS tracking error of the faulty sensor's "
+             "channel (log scale); bottom, mean largest tilt after onset; one line per loop variant (valid flights; "
+             "x on the axis: every flight of the cell diverged). Same faults and seeds in every variant; the table "
+             "of the section \"Fault tolerance\" gives the paired differences", "figures/tolerance.png")]
+
+
+def _sign_label(neg: bool, both: bool) -> str:
+    return ("m < 0" if neg else "m > 0") if both else ""
+
+
+def _unit_text(sensors, ft) -> str:
+    """``m for x, y, z; rad for psi`` (or the one unit shared by every sensor)."""
+    units: dict = {}
+    for s in sensors:
+        units.setdefault(magnitude_unit(s, ft) or "-", []).append(s)
+    if len(units) == 1:
+        return next(iter(units))
+    return "; ".join(f"{u} for {', '.join(v)}" for u, v in units.items())
+
+
+def _detection_figure(metrics, ft, sensors, variants, varying, spec, need, figdir, files, ncol, nrow):
+    p = len(sensors)
+    fig = plt.figure(figsize=(5.6 * ncol, 5.0 * nrow))
+    # per row of sensors: the rate panel, the diverged panel, and a spacer for the tick labels and x label
+    gs = fig.add_gridspec(3 * nrow, ncol, height_ratios=[3, 1.1, 0.75] * nrow, hspace=0.12)
+    mft = metrics[metrics["fault_type"] == ft]
+    both = bool((mft["magnitude"] < 0).any() and (mft["magnitude"] > 0).any())
+    for k in range(p):
+        r, c = divmod(k, ncol)
+        ax = fig.add_subplot(gs[3 * r, c])
+        dax = fig.add_subplot(gs[3 * r + 1, c], sharex=ax)
+        ms = mft[mft["fault_sensor"] == k]
+        parts = []
+        for v in variants:
+            m = _select(ms, v)
+            if m.empty:
+                continue
+            for neg in ([False, True] if both else [False]):
+                mm = m[(m["magnitude"] < 0) == neg]
+                if mm.empty:
+                    continue
+                lab = ", ".join(x for x in (_sign_label(neg, both), _vlabel(v, varying)) if x) \
+                    or f"detection rate, {spec.level:.0%} {spec.method} band"
+                parts.append(mm.assign(curve=lab))
+        unit = magnitude_unit(sensors[k], ft)
+        if parts:
+            allm = pd.concat(parts)
+            plots.plot_detection_vs_magnitude(allm, ax=ax, group="curve", min_n=need, unit=unit, diverged_ax=dax,
+                                              target=spec.detection_target)
+            ax.set_xscale("log")
+            plots.magnitude_ticks(ax, allm["magnitude"])
+            dax.tick_params(axis="x", labelrotation=45, labelsize=8)
+        ax.tick_params(labelbottom=False)
+        ax.set_title(f"{ft} fault on {sensors[k]}")
+    fig.subplots_adjust(left=0.07, right=0.98, top=0.96, bottom=0.04, wspace=0.22)
+    files += plots.save_figure(fig, figdir / f"detection_{ft}")
+    return [(f"Detection rate vs |fault magnitude|, {ft} faults, every sensor (upper panels: rate over the evaluable "
+             f"flights with its {spec.level:.0%} {spec.method} band; dotted: target {spec.detection_target:g}; "
+             f"grey \"n/a\": fewer than {need} evaluable flights, no rate shown. Lower panels: the share of all "
+             "flights that diverged (loss of control), with its band)", f"figures/detection_{ft}.png")]
+
+
+def _confusion_figure(conf, ft, sensors, v0, vnote, figdir, files):
+    c = conf[conf["fault_type"] == ft]
+    if v0:
+        c = _select(c, v0, [k for k in VARIANT if k in c.columns])
+    mags = sorted(c["magnitude"].unique(), key=lambda m: (abs(m), m))
+    if not mags:
+        return []
+    ncol = min(4, len(mags))
+    nrow = int(math.ceil(len(mags) / ncol))
+    fig, axs = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 3.4 * nrow), squeeze=False)
+    im = None
+    ulab = _unit_text(sensors, ft)
+    for ax, mag in zip(axs.flat, mags):
+        cw = M.confusion_wide(c[c["magnitude"] == mag], labels=sensors)
+        im = plots.plot_confusion(cw, ax=ax, colorbar=False)
+        ax.set_title(f"m = {mag:g} ({ulab})", fontsize=9)
+    spare = list(axs.flat)[len(mags):]
+    for ax in spare:
+        ax.set_visible(False)
+    fig.tight_layout()
+    if im is not None:
+        if spare:  # the colorbar in the first empty panel
+            spare[0].set_visible(True)
+            spare[0].axis("off")
+            cax = spare[0].inset_axes([0.05, 0.1, 0.07, 0.8])
+            fig.colorbar(im, cax=cax, label="fraction of the row's flights")
+        else:
+            fig.colorbar(im, ax=list(axs.flat), shrink=0.8, label="fraction of the row's flights")
+    files += plots.save_figure(fig, figdir / f"confusion_{ft}")
+    return [(f"Decisions per fault magnitude, {ft} faults{vnote}: rows the "
+             "faulty sensor, columns the decision — a sensor, none (no new alarm), unknown (signature matches no "
+             "column), pre-alarmed (false alarm before onset: no decision counted), diverged (loss of control); "
+             "numbers are flights, colour the fraction of the row", f"figures/confusion_{ft}.png")]
+
+
+def _roc_figure(curves, aucs, decided, ft, sensors, v0, varying, spec, win, figdir, files, ncol, nrow):
+    p = len(sensors)
+    fig, axs = plt.subplots(nrow, ncol, figsize=(5.5 * ncol, 3.9 * nrow), squeeze=False)
+    a_ex = aucs[aucs["metric"] == "auc"] if len(aucs) else aucs
+    ops = aucs[aucs["metric"].isin(["roc_op_fpr", "roc_op_tpr"])] if len(aucs) else aucs
+    n_free = int((_select(decided[decided["fault_sensor"] < 0], v0)["status"] == "ok").sum()) if v0 else 0
+    for k in range(p):
+        ax = axs.flat[k]
+        cs, au, op = {}, {}, {}
+        sel = (curves["fault_type"] == ft) & (curves["fault_sensor"] == k)
+        unit = magnitude_unit(sensors[k], ft)
+        for mag in sorted(curves.loc[sel, "magnitude"].unique(), key=lambda m: (abs(m), m)):
+            c = _select(curves[sel & (curves["magnitude"] == mag) & (curves["source"] == "exact")], v0)
+            key = (a_ex["fault_type"] == ft) & (a_ex["fault_sensor"] == k) & (a_ex["magnitude"] == mag)
+            a = _select(a_ex[key], v0)
+            if len(c):
+                lab = f"m = {fmt_magnitude(mag, unit)}"
+                cs[lab] = c
+                au[lab] = float(a["value"].iloc[0]) if len(a) else math.nan
+                o = _select(ops[(ops["fault_type"] == ft) & (ops["fault_sensor"] == k) & (ops["magnitude"] == mag)], v0)
+                if len(o) == 2:
+                    op[lab] = (float(o.loc[o["metric"] == "roc_op_fpr", "value"].iloc[0]),
+                               float(o.loc[o["metric"] == "roc_op_tpr", "value"].iloc[0]))
+        plots.plot_roc(cs, ax=ax, aucs=au, op_points=op,
+                       xlabel=f"P(alarm in [onset, T]) of a fault-free flight ({win:g} s window)")
+        ax.set_xscale("symlog", linthresh=1.0 / max(n_free, 10))
+        ax.set_xlim(0.0, 1.0)
+        ax.set_title(f"ROC, {ft} on {sensors[k]}")
+    for ax in list(axs.flat)[p:]:
+        ax.set_visible(False)
+    fig.tight_layout()
+    files += plots.save_figure(fig, figdir / f"roc_{ft}")
+    vl = _vlabel(v0, varying)
+    return [(f"ROC curves (exact, threshold scale swept), {ft} faults{', ' + vl if vl else ''}. Both axes are "
+             f"probabilities of an alarm (any residual) in the post-onset window [onset, T] ({win:g} s): y for the "
+             "faulty flights, x for their fault-free twins over the same window (same seeds, split at the same "
+             f"onset; {n_free} flights, so the x axis is linear below 1/{max(n_free, 10)}) — not a per-flight "
+             "false-alarm rate over [eval_start, T], and not the detection rule (which sets pre-alarmed flights "
+             "apart and counts only the residuals that respond to the fault). Black-edged dots: the tuned "
+             "thresholds (scale 1). A fault too small to matter gives AUC ≈ 0.5", f"figures/roc_{ft}.png")]
+
+
+def _calibration_figure(run, metrics, spec, figdir, files):
+    calib = []
+    for key, th in run.thresholds.items():
+        cal = th.get("calibration") or []
+        for c in cal:
+            calib.append({"label": f"held-out flights ({key}), thresholds re-tuned per target", "target": c["target"],
+                          "far": c["far"], "lo": c["lo"], "hi": c["hi"]})
+        val = th.get("validation")
+        if val and not cal:
+            calib.append({"label": f"held-out flights ({key})", "target": val["target"], "far": val["far"],
+                          "lo": val["lo"], "hi": val["hi"]})
+    fa = metrics[(metrics["metric"] == "false_alarm_rate") & (metrics["fault_sensor"] < 0)]
+    if spec.threshold_file is None:
+        # twins at different onsets are the same flights (common seeds): one calibration point each
+        for _, r in fa.drop_duplicates(subset=["design", "persistence", "disturbance", "threshold_scale",
+                                               "variant"]).iterrows():
+            if r["threshold_scale"] == 1.0:
+                calib.append({"label": f"sweep fault-free flights ({r['design']}, persistence {r['persistence']}; "
+                                       f"{int(r['count'])}/{int(r['n'])})",
+                              "target": spec.far, "far": r["value"], "lo": r["lo"], "hi": r["hi"]})
+    if not calib:
+        return []
+    fig, ax = plt.subplots(figsize=(6, 4.8))
+    plots.plot_far_calibration(pd.DataFrame(calib), ax=ax)
+    files += plots.save_figure(fig, figdir / "far_calibration")
+    return [("False-alarm calibration: per-flight target vs achieved rate with its interval. Held-out flights: the "
+             "thresholds re-tuned for each target on the same tuning flights, checked on fresh seeds; the sweep's "
+             "fault-free flights at the operating target. A point with no false alarm is drawn as its upper "
+             "bound (arrow down), not at a made-up value", "figures/far_calibration.png")]

@@ -1,0 +1,218 @@
+"""Reproduce the paper's Figures 4-8 and its signature example from full simulator traces.
+
+Fig. 4 scheduling functions, Fig. 5 estimation errors, Fig. 6 fault-free tracking, Fig. 7 normalized
+residuals with the two induced faults (a-d, e), Fig. 8 faulty tracking.  One realization each of the
+built-in scenarios ``paper-fault-free`` and ``paper-faulty``; residuals are normalized by thresholds
+tuned on fault-free flights (or a given thresholds file).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from ...design.model import STATE_NAMES
+from ...errors import ConfigError
+from ...io import atomic_write_json, atomic_write_text, versions
+from ...sim import BUILTIN, SimOptions, load_scenario, simulate
+from ...sim.scenarios import PAPER_BIAS, PAPER_REFERENCE
+from ...design.directions import fault_directions
+from ..decisions.isolation import decide, decision_label
+from .plots import residual_label, save_figure, sensor_unit
+from ..decisions.tune import tune
+
+__all__ = ["reproduce", "check_horizon"]
+
+
+def check_horizon(horizon: float) -> None:
+    """The figures' flights must outlast the faulty scenario's y-bias onset (ConfigError otherwise)."""
+    if not float(horizon) > PAPER_BIAS["onset"]:
+        raise ConfigError(f"horizon: {float(horizon):g} s ends before the paper's y-bias onset "
+                          f"{PAPER_BIAS['onset']:g} s; use a horizon above it (default 60)")
+
+
+#: Units of the physical states (Eq. 1), for the axes.
+STATE_UNITS = {"x": "m", "y": "m", "z": "m", "psi": "rad", "theta": "rad", "phi": "rad", "u": "m/s", "v": "m/s",
+               "w": "m/s", "p": "rad/s", "q": "rad/s", "r": "rad/s"}
+
+
+def reproduce(design: Any, out: str | Path, thresholds: np.ndarray | None = None, seed: int = 0,
+              window: float = 2.0, log=None, horizon: float = 60.0, tune_n: int = 400,
+              design_path: str | None = None, thresholds_file: str | None = None,
+              progress: bool = False, onset_noise: tuple | None = None) -> dict:
+    """Write fig4.png ... fig8.png, signature.md, notes.md and run.json into ``out``; return the signature
+    summary.
+
+    Parameters
+    ----------
+    design : Design
+    out : path
+    thresholds : ndarray (p,), optional
+        Normalization thresholds; default: tuned on ``tune_n`` fault-free flights (5 % per flight).
+    seed : int
+    window : float
+        Isolation decision window (s).
+    horizon : float
+        Flight length (s) of the figures and of the tuning flights (default 60, the paper's). The
+        faulty scenario's y bias starts at 45 s, so ``horizon`` must exceed 45.
+    tune_n : int
+        Fault-free tuning flights (default 400; at least 100 for the 5 % target).
+    design_path, thresholds_file : str, optional
+        Where the design and the thresholds came from (recorded in ``run.json``).
+    log : callable, optional
+        Called with a line per stage (and the simulator's "compiling ..." lines).
+    progress : bool
+        A progress bar over the tuning flights.
+    onset_noise : (mean, std), optional
+        Fault-free onset statistics of given ``thresholds`` (the directional rule's normalization; tuned
+        thresholds bring their own).  Without them only the paper's peak-signature rule decides.
+
+    Returns
+    -------
+    dict
+        ``signature``, ``isolated``, ``detection_time``, ``thresholds``, ``files`` and ``fig4``
+        (``t``, ``psi_s`` the yaw the scheduling used -- the yaw observer's estimate in the default loop --,
+        ``rho`` (K, h) the plotted scheduling curves).
+    """
+    say = log or (lambda s: None)
+    out = Path(out)
+    check_horizon(horizon)
+    sensors, tracked = list(design.sensors), list(design.tracked)
+    tuned = thresholds is None
+    if tuned:
+        say(f"paper: tuning normalization thresholds ({tune_n} fault-free flights, 5 % per flight)")
+        # tuned on the same maneuvers as the figures (paper-like set points), without faults
+        # (the paper's x_hat(0), as in the paper-* scenarios, paper-notes §21)
+        payload = tune(design, tune_n, seed + 1, 0.05, validate_n=0, correction="joint",
+                       scenario={"horizon": float(horizon), "reference": PAPER_REFERENCE, "estimate_init": "fixed"},
+                       log=say, progress=progress)
+        thresholds = np.asarray(payload["thresholds"])
+        on = payload.get("onset_noise") or {}
+        onset_noise = (on["mean"], on["std"]) if on.get("mean") and on.get("std") else None
+    thresholds = np.asarray(thresholds, float)
+    opts = SimOptions(n=1, seed=seed, persistence=1, traces=1, horizon=float(horizon))
+    say("paper: one fault-free and one faulty flight with full traces")
+    free = simulate(design, load_scenario("paper-fault-free"), opts, thresholds=thresholds, log=say)
+    faulty = simulate(design, load_scenario("paper-faulty"), opts, thresholds=thresholds, log=say)
+    say("paper: figures")
+    tf, tr = free.traces, faulty.traces
+    t = tf["t"]
+    files = []
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    rho_lines = [ax.plot(t, tf["rho"][0, :, i], label=f"ρ{i + 1}")[0] for i in range(tf["rho"].shape[-1])]
+    fig4 = {"t": np.asarray(t, float), "psi_s": np.asarray(tf["psi_s"][0], float),
+            "rho": np.stack([np.asarray(ln.get_ydata(), float) for ln in rho_lines], axis=-1)}
+    ax.set_xlabel("t (s)"); ax.set_ylabel("scheduling weight ρ_i(ψ_s) (1)"); ax.legend()
+    # psi_s: the yaw the scheduling used -- the yaw observer's estimate in the default loop, the measured
+    # yaw with input_rotation = "measured" (paper-notes §4, §24)
+    src = ("the yaw observer's estimate" if free.meta["scenario"]["input_rotation"] == "yaw_observer"
+           else "the measured yaw")
+    ax.set_title(f"Fig. 4 scheduling functions (of {src}, ψ_s)")
+    files += save_figure(fig, out / "fig4", formats=("png",))
+    fig, axs = plt.subplots(3, 4, figsize=(12, 7), sharex=True)
+    err = tf["x"][0] - tf["xhat"][0]
+    late_err = np.abs(err[t >= t[-1] * 2 / 3]).mean(axis=0)   # the settled offsets (notes.md)
+    for i, ax in enumerate(axs.flat):
+        name = STATE_NAMES[i]
+        ax.plot(t, err[:, i], lw=0.8)
+        ax.set_title(f"{name}: true − estimate", fontsize=9)
+        ax.set_ylabel(STATE_UNITS.get(name, ""), fontsize=8)
+    for ax in axs[-1]:
+        ax.set_xlabel("t (s)")
+    fig.suptitle("Fig. 5 state estimation errors x − x̂ (fault-free flight)")
+    fig.tight_layout()
+    files += save_figure(fig, out / "fig5", formats=("png",))
+    faults_txt = ", ".join(f"{f['type']} on {f['sensor']} from {f['onset']:g} s" + (f" to {f['end']:g} s" if "end" in f else "")
+                           for f in BUILTIN["paper-faulty"]["faults"])
+    for name, trc, title in (("fig6", tf, "Fig. 6 fault-free tracking"),
+                             ("fig8", tr, f"Fig. 8 faulty tracking ({faults_txt})")):
+        fig, axs = plt.subplots(len(tracked), 1, figsize=(7, 2 * len(tracked)), sharex=True)
+        for j, (ax, s) in enumerate(zip(np.atleast_1d(axs), tracked)):
+            ax.plot(t, trc["w"][:, j], "k--", lw=1, label="reference")
+            ax.plot(t, trc["x"][0, :, STATE_NAMES.index(s)], lw=1, label="true state")
+            ax.set_ylabel(f"{s} ({STATE_UNITS.get(s, '')})")
+        np.atleast_1d(axs)[0].legend(fontsize=8); np.atleast_1d(axs)[0].set_title(title, fontsize=10)
+        np.atleast_1d(axs)[-1].set_xlabel("t (s)")
+        fig.tight_layout()
+        files += save_figure(fig, out / name, formats=("png",))
+    p = len(sensors)
+    fig, axs = plt.subplots(p + 1, 1, figsize=(7, 1.8 * (p + 1)), sharex=True)
+    for k in range(p):
+        lab = residual_label(k, sensors)
+        axs[k].plot(t, tr["r"][0, :, k] / thresholds[k], lw=0.8)
+        axs[k].axhline(1.0, color="r", ls=":", lw=1)
+        axs[k].set_ylabel(f"‖{lab}‖/τ({lab})", fontsize=9)
+    slots = BUILTIN["paper-faulty"]["faults"]
+    for i in range(tr["f"].shape[-1]):
+        f = slots[i] if i < len(slots) else {}
+        sname = f.get("sensor", "?")
+        axs[p].plot(t, tr["f"][0, :, i], lw=0.8,
+                    label=f"{f.get('type', 'fault')} on {sname} ({sensor_unit(sname) or 'sensor units'})")
+    axs[p].set_ylabel("fault signal"); axs[p].legend(fontsize=8); axs[p].set_xlabel("t (s)")
+    axs[0].set_title("Fig. 7 normalized residuals (a-d: r¬s excludes sensor s; dotted: threshold) and faults (e)")
+    fig.tight_layout()
+    files += save_figure(fig, out / "fig7", formats=("png",))
+    # signature example: the z sinusoid (12-26 s) is the primary (earliest) fault of the scenario
+    inc = design.arrays["incidence"]
+    d = decide(faulty, 0, incidence=inc, window=window).iloc[0]       # the paper's peak-signature rule
+    iso = int(d["isolated"])
+    name = decision_label(iso, sensors)
+    # the paper's second fault alone: the y bias from 45 s (paper-bias), same seed and thresholds
+    ybias = simulate(design, load_scenario("paper-bias"), opts.replace(traces=0), thresholds=thresholds)
+    dy = decide(ybias, 0, incidence=inc, window=window).iloc[0]
+    y_name = decision_label(int(dy["isolated"]), sensors)
+    sig = {"signature": d["signature"], "isolated": name, "detection_time": float(d["detection_time"]),
+           "paper_signature": "1101", "paper_isolated": "z (sensor 3)", "y_bias_signature": dy["signature"],
+           "y_bias_isolated": y_name}
+    directional = ""
+    if onset_noise is not None:   # the instrument's default rule on the same two flights
+        kw = {"rule": "directional", "directions": fault_directions(design.arrays), "noise": onset_noise}
+        dd = decide(faulty, 0, incidence=inc, window=window, **kw).iloc[0]
+        ddy = decide(ybias, 0, incidence=inc, window=window, **kw).iloc[0]
+        sig["directional_isolated"] = decision_label(int(dd["isolated"]), sensors)
+        sig["directional_y_bias_isolated"] = decision_label(int(ddy["isolated"]), sensors)
+        directional = (f"\nWith the directional rule (the instrument's default, docs/attribution.md) on the same flights: "
+                       f"z sinusoid -> **{sig['directional_isolated']}**, y bias -> "
+                       f"**{sig['directional_y_bias_isolated']}**.\n")
+    atomic_write_text(out / "signature.md", (
+        "# Signature example (paper Section 4)\n\n"
+        f"Fault: sinusoid on z from 12 s (primary fault). First alarm at {sig['detection_time']:.2f} s; signature "
+        f"S = [{' '.join(sig['signature'])}] over ({', '.join(residual_label(k, sensors) for k in range(p))}) "
+        f"(residuals within {window:g} s of the first alarm) -> isolated: "
+        f"**{name}**. Paper: S = [1 1 0 1] -> sensor 3 (z).\n\n"
+        f"Fault: bias 0.5 m on y from 45 s (scenario `paper-bias`, same seed and thresholds): signature "
+        f"S = [{' '.join(dy['signature'])}] -> isolated: **{y_name}** (first alarm "
+        f"{float(dy['detection_time']):.2f} s). Paper: the y bias is isolated (sensor 2).\n" + directional))
+    atomic_write_text(out / "notes.md", (
+        "# Where our figures differ from the paper's, and why\n\n"
+        "- The vertex matrices and the exact reference of Fig. 6 are not printed; the set points are the "
+        "project's (`lpvjax.sim.scenarios.PAPER_REFERENCE`), so trajectories differ in detail.\n"
+        "- The design uses heading-frame coordinates (paper-notes §15) and a projector residual weighting; the "
+        f"observer γ is {design.meta.get('gamma', float('nan')):.4g} and γ_c {design.meta.get('gamma_c', float('nan')):.4g} "
+        "(paper: 0.4965 and 0.4501, see paper-notes §10–11).\n"
+        "- The residuals also respond to the set-point changes (nonlinear plant vs LPV model during "
+        "maneuvers), not only to faults; the paper's Fig. 7 shows flat fault-free residuals.\n"
+        + ((f"- Residuals are normalized by thresholds tuned to 5 % false alarms per flight on {tune_n} fault-free "
+            f"flights of {horizon:g} s with the same set points")
+           if tuned else "- Residuals are normalized by the given thresholds")
+        + " (the paper does not give its normalization or thresholds); fault magnitudes (0.5) are the project's "
+        "(Fig. 7e is not numeric in the text).\n"
+        + (f"- Flights last {horizon:g} s (the paper's: 60 s).\n" if float(horizon) != 60.0 else "")
+        + f"- Fig. 5: the estimation errors settle to offsets, not to zero (mean |x − x̂| over the last third of "
+          f"the flight: y {late_err[1]:.3g} m, v {late_err[7]:.3g} m/s). They grow with the square of the "
+          "disturbance amplitude and vanish without the disturbance: a rectified effect of the zero-mean sensor "
+          "disturbance through the loop's nonlinearities (paper-notes §30).\n"
+        +
+        f"- Signature here: S = [{' '.join(sig['signature'])}] -> {name}; the paper reports [1 1 0 1] -> z.\n"))
+    files += [out / "signature.md", out / "notes.md"]
+    atomic_write_json(out / "run.json", {
+        "command": "paper", "seed": int(seed), "horizon": float(horizon), "window": float(window),
+        "tune_n": int(tune_n) if tuned else None, "thresholds": [float(x) for x in thresholds],
+        "thresholds_source": "tuned (5 % per flight, joint)" if tuned else (thresholds_file or "given"),
+        "design": design_path, "design_hash": getattr(design, "hash", None), "sensors": sensors,
+        "signature": sig, "versions": versions()})
+    files.append(out / "run.json")
+    return sig | {"files": [str(f) for f in files], "thresholds": thresholds.tolist(), "fig4": fig4}

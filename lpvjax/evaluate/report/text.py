@@ -1,0 +1,457 @@
+"""The text of report.md: key results, the rate tables, MDF, claims, attribution of loop variants, rules."""
+
+
+from __future__ import annotations
+
+import json
+import math
+from collections import Counter
+
+import numpy as np
+import pandas as pd
+
+from ...io import to_json, versions
+from ..decisions.isolation import decision_label
+from .plots import fmt_magnitude, magnitude_unit, residual_label
+from ..decisions.points import CELL_KEYS, Point, fault_free, point_scenario
+from .common import (VARIANT, _ci, _mdf_text, _lookup, _norm, _select, _sig_text, _variants, _vlabel, _window_end,
+                            md_table, min_valid)
+from .studies import attribution_section, rules_section, tolerance_section
+from .variants import variant_overview
+
+__all__ = ["report_markdown"]
+
+
+#: How each isolation rule decides (lpvjax.evaluate.decisions.rules), for the report's definitions.
+_RULE_TEXT = {
+    "directional": "rule `directional`: the onset response — each residual's largest value over the first "
+                   "0.1 s after onset, normalized by its fault-free mean and spread — is matched to the fault "
+                   "direction of each sensor (least squares, non-negative amplitude); the best match is the "
+                   "isolated sensor, for every detected flight",
+    "earliest": "rule `earliest`: the alarms are read in time order; the first moment, within {w:g} s of the "
+                "first alarm, at which the residuals alarmed so far equal exactly one incidence column isolates "
+                "that sensor",
+    "window": "rule `window`, the paper's peak signature: the set of residuals alarming within {w:g} s of the "
+              "first alarm in the detection interval; a unique match with an incidence column isolates that "
+              "sensor",
+}
+
+
+def _counts(cell: dict) -> dict:
+    g = lambda m: int(cell[m].value) if m in cell and cell[m].value == cell[m].value else 0  # noqa: E731
+    return {k: g(k) for k in ("n_total", "n_valid", "n_diverged", "n_nonfinite", "n_pre_alarmed")}
+
+
+def _rate_text(cell: dict, metric: str, need: int | None = None) -> str:
+    r = cell.get(metric)
+    if r is None:
+        return "–"
+    if need is not None and not r.n >= need:
+        return f"n/a ({int(r.n)} evaluable)"
+    return _ci(r.value, r.lo, r.hi) if r.n > 0 else "–"
+
+
+def _decided_instead(d: pd.DataFrame, sensors) -> str:
+    v = d[(d["status"] == "ok") & d["detected"].astype(bool)]
+    v = v[(v["isolated"] >= 0) & (v["isolated"] != v["fault_sensor"])]
+    c = Counter(int(x) for x in v["isolated"])
+    return ", ".join(f"{sensors[k]} {n}" for k, n in c.most_common()) or "–"
+
+
+def _report_md(run, sensors, metrics, mdf, claims, aucs, figs, extra: list[str] | None = None,
+               headline: list[str] | None = None) -> str:
+    spec = run.spec
+    need = min_valid(spec)
+    look = _lookup(pd.concat([metrics, aucs], ignore_index=True) if len(aucs) else metrics)
+    decided = run.decided
+    variants = _variants(metrics)
+    varying = [k for k in VARIANT if len({str(v[k]) for v in variants}) > 1]
+    win = _window_end(decided, spec.after_end)
+    L: list[str] = [f"# Sweep report: {spec.name}\n"]
+    if spec.description:
+        L.append(spec.description + "\n")
+    L.append(f"{run.ran} points simulated, {run.skipped} reused from `points/`; wall time {run.wall_seconds:.0f} s "
+             f"(threshold tuning, simulation and aggregation; writing this report comes after). {spec.n} "
+             f"realizations per point (seed {spec.seed}, the same for every point: common random numbers). "
+             f"Intervals: {spec.level:.0%} {spec.method} for rates, Garwood for per-hour rates, bootstrap for delays "
+             "and the minimum detectable fault.\n")
+    for name, d in run.designs.items():
+        L.append(f"Design **{name}**: `{run.design_paths.get(name, '?')}`, hash `{getattr(d, 'hash', '')}`.\n")
+    L.append("Magnitudes are in the faulty sensor's unit: m for x, y, z; rad for psi (drift: per second; gain: "
+             "relative). Residual r¬s is the GOS member that excludes sensor s (it should stay quiet for a fault "
+             "on s, Table 2); signatures list the residuals that alarmed.\n")
+    L.append("## Definitions\n")
+    L.append(f"- **Diverged**: the flight lost control (a position beyond 1e3 m or a tilt reaching π/2); it has no "
+             "decision and is neither a detection nor a miss, but its rate is a result: every rate table has a "
+             "diverged column and the detection figure a diverged panel.\n"
+             "- **False alarm**: an alarm in [eval_start, onset) of a faulty flight, anywhere in [eval_start, T] of "
+             "a fault-free one. **Pre-alarmed**: a faulty flight with a false alarm; its post-onset alarms cannot "
+             "be told from one still active at onset (the simulator records first alarm times only), so it is "
+             "left out of detection, delay and isolation and counted in its own column.\n"
+             "- **Detection**: a new alarm in the detection interval [onset, stop) — stop = fault end"
+             + (f" + {spec.after_end:g} s" if spec.after_end else "")
+             + f" for a fault that ends, else T (here {win:g} s after onset) — on a residual that responds to "
+             "the fault (its incidence column). Alarms only on other residuals are counted as \"only r¬s\". "
+             f"Rates are over the evaluable flights (valid, not pre-alarmed); a cell with fewer than {need} "
+             "(the number with which the detection claim could be supported at all) is shown as n/a.\n"
+             f"- **Isolation** ({_RULE_TEXT[spec.rules[0]].format(w=spec.window)}); correct, unknown and "
+             "mis-isolated add up to the detected flights"
+             + (f"; the other rules ({', '.join(spec.rules[1:])}) decide the same flights in the section "
+                "\"Isolation rules compared\"" if len(spec.rules) > 1 else "") + ".\n")
+    L += _key_results(run, sensors, metrics, mdf, look, need, varying)
+    if headline:   # the baseline detectors, one line after the GOS's key results
+        L.insert(len(L) - 1, "\n".join(headline))
+    L.append("## Designs\n")
+    for name, d in run.designs.items():
+        meta = d.meta
+        gam = lambda v: "n/a (imported)" if v is None else f"{v:.4g}"  # noqa: E731  (imported parts: no LMI bound)
+        bank = ", ".join(f"{'r¬' + b['excluded']}: {gam(b.get('gamma'))}" for b in meta.get("bank", []))
+        prov = meta.get("provenance") or {}
+        gobs = None if "observer" in prov.get("parts_imported", []) else meta.get("gamma", math.nan)
+        gctl = None if "controller" in prov.get("parts_imported", []) else meta.get("gamma_c", math.nan)
+        L.append(f"- **{name}** (`{run.design_paths.get(name, '?')}`, hash `{str(getattr(d, 'hash', ''))}`): "
+                 f"observer γ = {gam(gobs)}, controller γ_c = {gam(gctl)}; bank γ: {bank}")
+        if prov:
+            hinf = ", ".join(f"{k}: {v:.4g}" for k, v in (meta.get("hinf_sweep") or {}).items())
+            L.append(f"  - imported from {prov.get('source')} (`{prov.get('file', '?')}`): "
+                     f"{', '.join(prov.get('parts_imported', []))}; the rest from the base design "
+                     f"`{(prov.get('base') or {}).get('design_hash', '?')[:12]}`; LMI certificates not applicable to "
+                     f"the imported parts; measured ‖d → r‖∞: {hinf}")
+    L.append("")
+    L.append("## Thresholds\n")
+    if getattr(spec, "tune_variant", None):
+        L.append(f"Every variant's thresholds were tuned on the loop of variant `{spec.tune_variant}` "
+                 "([thresholds] tune_variant); the entries of the other variants repeat them.\n")
+    for key, th in run.thresholds.items():
+        thr = ", ".join(f"{residual_label(i, sensors)}: {t:.4g}" for i, t in enumerate(th["thresholds"]))
+        L.append(f"- {key}: {thr} (persistence {th.get('persistence')}, target FAR {th.get('far_target')} per flight "
+                 f"{th.get('far_guarantee', 'on average')}, correction {th.get('correction')}, tuned on "
+                 f"n = {th.get('n')}, seed {th.get('seed')})")
+        val = th.get("validation")
+        if val:
+            if "verdict" in val and "upper" in val:
+                verdict = (f"verdict **{val['verdict']}** (one-sided {val['level']:.0%} upper bound "
+                           f"{val['upper']:.3g} vs target {val['target']:g})")
+            else:
+                verdict = "target inside the interval" if val["contains_target"] else "**target outside the interval**"
+            L.append(f"  - held-out validation: {val['false_alarms']}/{val['n']} flights with a false alarm = "
+                     f"{_ci(val['far'], val['lo'], val['hi'])} — {verdict}")
+        for c in th.get("calibration") or []:
+            L.append(f"  - calibration, target {100 * c['target']:g} %: held-out {c['false_alarms']}/{c['n']} = "
+                     f"{_ci(c['far'], c['lo'], c['hi'])} ({c['verdict']})")
+    L.append("")
+    L += attribution_section(run, sensors, spec)
+    L += tolerance_section(run, sensors, spec)
+    L += rules_section(run, sensors, spec)
+    L += extra or []
+    L += _detection_tables(run, sensors, metrics, look, need, varying)
+    L += _isolation_tables(run, sensors, metrics, look, need, varying)
+    L += _false_alarm_table(run, sensors, metrics, look)
+    L += _mdf_section(spec, sensors, mdf, varying)
+    L += _claims_section(spec, sensors, claims, need)
+    L.append("## Figures\n")
+    for cap, path in figs:
+        L.append(f"![{cap}]({path})\n\n*{cap}* (also as PDF)\n")
+    L.append("## Configuration\n")
+    L.append(f"Spec: `{spec.source}`\n")
+    L.append("```toml\n" + (spec.text.strip() or "# (built from a dictionary)") + "\n```\n")
+    try:
+        base = point_scenario(fault_free(Point()), spec.scenario).to_dict()
+        base.pop("faults", None)
+        base.pop("name", None)
+        L.append("Effective base scenario of every point (built-in `fault-free` with `[scenario]` applied; each "
+                 "point adds its fault and disturbance). Decisions: persistence per cell (grid default 1), "
+                 f"isolation window {spec.window:g} s, detections up to the fault's end + {spec.after_end:g} s:\n")
+        L.append("```text\n" + "\n".join(f"{k}: {json.dumps(v)}" for k, v in sorted(base.items())) + "\n```\n")
+    except Exception as exc:  # the report never fails on this
+        L.append(f"(effective scenario unavailable: {exc})\n")
+    L.append("Resolved:\n")
+    L.append("```json\n" + to_json(spec.config()).strip() + "\n```\n")
+    L.append("Versions: " + ", ".join(f"{k} {v}" for k, v in versions().items()) + "\n")
+    L.append("Files: `results.parquet` (tidy: cell × metric with bounds), `summary.csv` (one row per cell; "
+             "`enough_valid` false: rates blanked), `confusion.csv`, `mdf.csv`, `claims.csv`, `points/` "
+             "(per-realization decisions), `figures/` (PNG and PDF).\n")
+    return "\n".join(L)
+
+
+def _faulty_cells(metrics: pd.DataFrame, ft: str, v: dict) -> pd.DataFrame:
+    m = metrics[(metrics["metric"] == "n_total") & (metrics["fault_type"] == ft) & (metrics["fault_sensor"] >= 0)]
+    m = _select(m, v)
+    return m.assign(_a=m["magnitude"].abs()).sort_values(["fault_sensor", "_a", "magnitude"])
+
+
+def _key(r) -> tuple:
+    return tuple(_norm(r[c]) for c in CELL_KEYS)
+
+
+def _cell_tables(metrics, look, need, varying, row) -> list[str]:
+    """One markdown table per fault type and variant, one row per faulty cell: ``row(ft, v, r, cell, k, ok)``
+    builds it (``r`` the cell's keys, ``cell`` its metrics, ``k`` the sensor, ``ok`` enough evaluable flights)."""
+    L = []
+    for ft in sorted(metrics.loc[metrics["fault_sensor"] >= 0, "fault_type"].unique()):
+        for v in _variants(metrics):
+            cells = _faulty_cells(metrics, ft, v)
+            if cells.empty:
+                continue
+            L.append(f"**{ft}** faults{', ' + _vlabel(v, varying) if varying else ''}:\n")
+            rows = []
+            for _, r in cells.iterrows():
+                cell = look[_key(r)]
+                det = cell.get("detection_rate")
+                rows.append(row(ft, v, r, cell, int(r["fault_sensor"]), det is not None and det.n >= need))
+            L.append(md_table(pd.DataFrame(rows)) + "\n")
+    return L
+
+
+def _detection_tables(run, sensors, metrics, look, need, varying) -> list[str]:
+    def row(ft, v, r, cell, k, ok):
+        c = _counts(cell)
+        det, dm, dp, auc = (cell.get(m) for m in ("detection_rate", "delay_median", "delay_p90", "auc"))
+        return {
+            "sensor": sensors[k], "magnitude": fmt_magnitude(r["magnitude"], magnitude_unit(sensors[k], ft)),
+            "flights": c["n_total"], "diverged": f"{c['n_diverged']} = " + _rate_text(cell, "diverged_rate"),
+            "valid": c["n_valid"], "pre-alarmed": c["n_pre_alarmed"],
+            "detection rate": (f"{int(det.count)}/{int(det.n)} = " + _ci(det.value, det.lo, det.hi)) if ok
+            else _rate_text(cell, "detection_rate", need),
+            "only r¬s": int(cell["other_alarm_rate"].count) if ok and "other_alarm_rate" in cell else "–",
+            "delay median (s)": _ci(dm.value, dm.lo, dm.hi, pct=False) if ok and dm is not None else "–",
+            "delay p90 (s)": _ci(dp.value, dp.lo, dp.hi, pct=False) if ok and dp is not None else "–",
+            "AUC": f"{auc.value:.3g}" if ok and auc is not None else "–"}
+
+    return ["## Detection per sensor and signed magnitude\n",
+            f"flights = all realizations of the cell; diverged = loss of control (share of all flights); "
+            f"pre-alarmed = false alarm before onset (left out); detection over the evaluable flights (valid, not "
+            f"pre-alarmed), n/a below {need}; only r¬s = flights whose only alarms were on r¬s, the residual "
+            "outside the faulty sensor s's incidence column (not a detection); delays of the detected flights in "
+            "s after onset; AUC over the post-onset window (ROC figure).\n"] \
+        + _cell_tables(metrics, look, need, varying, row)
+
+
+def _isolation_tables(run, sensors, metrics, look, need, varying) -> list[str]:
+    decided = run.decided
+
+    def row(ft, v, r, cell, k, ok):
+        c = _counts(cell)
+        dd = _select(decided[(decided["fault_type"] == ft) & (decided["fault_sensor"] == k)
+                             & (decided["magnitude"] == r["magnitude"])], v)
+        return {
+            "sensor": sensors[k], "magnitude": fmt_magnitude(r["magnitude"], magnitude_unit(sensors[k], ft)),
+            "detected": int(cell["detection_rate"].count) if ok else "n/a",
+            "correct": _rate_text(cell, "isolation_accuracy") if ok else "n/a",
+            "unknown": _rate_text(cell, "unknown_rate") if ok else "n/a",
+            "mis-isolated": _rate_text(cell, "misisolation_rate") if ok else "n/a",
+            "decided instead": _decided_instead(dd, sensors) if ok else "–",
+            "diverged": f"{c['n_diverged']}/{c['n_total']}"}
+
+    L = ["## Isolation\n",
+         "Over the detected flights of each cell: correct, unknown (signature matches no incidence column) and "
+         "mis-isolated (another sensor decided) add up to the detected flights; \"decided instead\" lists the "
+         "mis-isolations by sensor.\n"]
+    L += _cell_tables(metrics, look, need, varying, row)
+    L += _residual_table(run, sensors, metrics, look, need, varying)
+    return L
+
+
+def _residual_table(run, sensors, metrics, look, need, varying) -> list[str]:
+    """Which residuals fire, and the systematic mis-isolations they explain."""
+    decided = run.decided
+    p = len(sensors)
+    col = "alarm_signature" if "alarm_signature" in decided.columns else "signature"
+    L = ["### Which residuals fire\n",
+         f"Share of the detected flights in which each residual alarmed within {run.spec.window:g} s of the first "
+         "alarm; * marks the residual Table 2 says stays quiet for the faulty sensor (r¬s for a fault on s). The "
+         "peak-signature rule decides the sensor whose residual is the one left out, so when another residual is "
+         "the quiet one it decides that other sensor; `decided` is the primary rule's commonest decision for the "
+         "commonest set of alarms.\n"]
+    rows, notes = [], []
+    v = decided[(decided["status"] == "ok") & (decided["fault_sensor"] >= 0) & decided["detected"].astype(bool)]
+    if "pre_alarmed" in v:
+        v = v[~v["pre_alarmed"].astype(bool)]
+    for (ft, k), g in v.groupby(["fault_type", "fault_sensor"], sort=True):
+        keep = []
+        for (mag,), gm in g.groupby(["magnitude"], sort=True):
+            ok = [look.get(key, {}).get("detection_rate") for key in
+                  {tuple(_norm(x) for x in t) for t in gm[CELL_KEYS].itertuples(index=False, name=None)}]
+            if all(o is not None and o.n >= need for o in ok):
+                keep.append(gm)
+                sig = np.array([[c == "1" for c in s] for s in gm[col]], bool)
+                common, cnt = Counter(gm[col]).most_common(1)[0]
+                row = {"fault": ft, "sensor": sensors[k], "magnitude": fmt_magnitude(mag, magnitude_unit(sensors[k], ft)),
+                       "detected": len(gm)}
+                for j in range(p):
+                    row[residual_label(j, sensors)] = f"{100 * sig[:, j].mean():.0f} %" + ("*" if j == k else "")
+                iso = int(Counter(gm.loc[gm[col] == common, "isolated"]).most_common(1)[0][0])
+                row["commonest alarms"] = f"{_sig_text(common, sensors)} ({cnt}) → decided {decision_label(iso, sensors)}"
+                rows.append(row)
+        if not keep:
+            continue
+        gg = pd.concat(keep)
+        wrong = gg[(gg["isolated"] >= 0) & (gg["isolated"] != k)]
+        if len(wrong) >= max(5, 0.1 * len(gg)):
+            j, nj = Counter(int(x) for x in wrong["isolated"]).most_common(1)[0]
+            sig = np.array([[c == "1" for c in s] for s in gg[col]], bool)
+            share = sig.mean(axis=0)
+            quiet = int(np.argmin(share))
+            head = (f"- {ft} faults on **{sensors[k]}**: {len(wrong)} of {len(gg)} detected flights mis-isolated, "
+                    f"{nj} as **{sensors[j]}**. ")
+            if quiet != k:
+                notes.append(head + f"The quietest residual is {residual_label(quiet, sensors)} (in "
+                             f"{100 * share.min():.0f} % of the alarm sets), while {residual_label(k, sensors)}, the "
+                             f"one that should stay quiet, is in {100 * share[k]:.0f} %.")
+            else:
+                notes.append(head + f"{residual_label(k, sensors)}, the residual that should stay quiet, is the "
+                             f"quietest (in {100 * share[k]:.0f} % of the alarm sets): the alarms point the right "
+                             "way and the mis-isolations are the primary rule's, at magnitudes whose onset jump "
+                             "is close to the fault-free floor (docs/attribution.md).")
+    if rows:
+        L.append(md_table(pd.DataFrame(rows).fillna("")) + "\n")
+    if notes:
+        L.append("Systematic mis-isolations:\n")
+        L += notes
+        L.append("\nThe residuals respond to the closed-loop reaction to the fault, not only to the fault itself: the "
+                 "controller acts on the observer's polluted estimate and moves the vehicle, and that motion "
+                 "excites the members that can see it (paper-notes §20). A measured example, from the loop that "
+                 "rotated the inputs with the measured yaw: an x bias drove the vehicle mainly along y, so r¬y "
+                 "stayed quietest and the signature matched y's column; with true-state feedback the same faults "
+                 "were isolated as Table 2 says (docs/paper-notes.md §27). Faults too small to alarm at onset "
+                 "(the directional rule's information is the onset jump) are decided from that later reaction.\n")
+    return L
+
+
+def _false_alarm_table(run, sensors, metrics, look) -> list[str]:
+    L = ["## False alarms\n",
+         "Fault-free cells (the twins: whole evaluated flight [eval_start, T]). The simulator records each "
+         "residual's first alarm time, not the number of alarm events, so the per-hour rate counts **flights "
+         "with a false alarm per flight-hour** of exposure (Garwood interval), not alarm events. A faulty cell's "
+         "flights before onset are the same flights as its twin's (common seeds); they appear as pre-alarmed "
+         "in the detection table.\n"]
+    rows = []
+    fa = metrics[(metrics["metric"] == "false_alarm_rate") & (metrics["fault_sensor"] < 0)]
+    varying = [k for k in VARIANT if fa[k].astype(str).nunique() > 1]
+    for _, r in fa.iterrows():
+        cell = look[_key(r)]
+        c = _counts(cell)
+        ph = cell.get("false_alarm_flights_per_hour")
+        rows.append({**{k: r[k] for k in varying},
+                     "flights": c["n_total"], "diverged": f"{c['n_diverged']} = " + _rate_text(cell, "diverged_rate"),
+                     "valid": c["n_valid"], "with a false alarm": int(r["count"]),
+                     "per flight": _ci(r["value"], r["lo"], r["hi"]),
+                     "flights with a false alarm per flight-hour": (f"{ph.value:.3g} [{ph.lo:.3g}, {ph.hi:.3g}] "
+                                                                    f"over {ph.n:.3g} h") if ph is not None else "–"})
+    if rows:
+        L.append(md_table(pd.DataFrame(rows)) + "\n")
+    return L
+
+
+def _mdf_section(spec, sensors, mdf, varying) -> list[str]:
+    if not len(mdf):
+        return []
+    L = [f"## Minimum detectable fault (detection probability ≥ {spec.detection_target:g})\n",
+         "A logistic curve in log-magnitude fitted by maximum likelihood to the detection counts of all used "
+         "magnitudes of one sensor and sign at once; the MDF is where it crosses the target, with a "
+         f"{spec.level:.0%} parametric-bootstrap interval (joint over the grid). Cells with fewer evaluable flights "
+         "than the claim needs are left out (\"left out\"). Fit p: deviance goodness of fit (small: the curve "
+         "does not describe the cells; NaN with 2 cells). Grid reading: the smallest used grid magnitude from "
+         "which the observed rate stays ≥ target (no interval; for reference only).\n"]
+    rows = []
+    for _, r in mdf.iterrows():
+        unit = magnitude_unit(r["sensor"], r["fault_type"])
+        rows.append({"fault": r["fault_type"], "sensor": r["sensor"], "sign": "m < 0" if r["sign"] < 0 else "m > 0",
+                     **{k: r[k] for k in varying}, f"MDF [{spec.level:.0%} CI]": _mdf_text(r, unit),
+                     "cells used": int(r["cells_used"]), "left out": r["excluded"] or "–",
+                     "fit p": r["fit_p"], "grid reading": (f"{r['grid_mdf']:g} {unit}" if r["grid_mdf"] == r["grid_mdf"]
+                                                         else "not reached")})
+    L.append(md_table(pd.DataFrame(rows)) + "\n")
+    return L
+
+
+def _claims_section(spec, sensors, claims, need) -> list[str]:
+    if not len(claims):
+        return []
+    L = ["## Claims and sample size\n"]
+    nf = claims[claims["fault_sensor"] >= 0]
+    ff = claims[claims["fault_sensor"] < 0]
+    parts = []
+    for label, part in ((f"detection rate ≥ {spec.detection_target:g} on the {len(nf)} faulty cells", nf),
+                        (f"{ff['claim'].iloc[0] if len(ff) else ''} on the {len(ff)} fault-free cells", ff)):
+        if len(part):
+            c = part["verdict"].value_counts()
+            parts.append(f"{label}: " + ", ".join(f"{int(c[v])} {v}" for v in c.index))
+    L.append(f"{len(claims)} cells: " + "; ".join(parts) + f". \"too few valid flights\": fewer than {need} "
+             "evaluable flights (diverged, non-finite or pre-alarmed), not assessed; \"too few realizations\": the "
+             "interval straddles the target.\n")
+    bad = claims[~claims["verdict"].isin(["supported", "refuted"])]
+    if len(bad):
+        b = bad.copy()
+        b.insert(0, "sensor", ["fault-free" if k < 0 else sensors[int(k)] for k in b["fault_sensor"]])
+        b["magnitude"] = [fmt_magnitude(m, magnitude_unit(s, t)) if s != "fault-free" else "0"
+                          for m, s, t in zip(b["magnitude"], b["sensor"], b["fault_type"])]
+        L.append(md_table(b[["sensor", "fault_type", "magnitude", "claim", "verdict", "estimate", "lo", "hi", "n",
+                             "n_needed", "n_diverged", "n_total"]]) + "\n")
+    return L
+
+
+def _key_results(run, sensors, metrics, mdf, look, need, varying) -> list[str]:
+    """The headline numbers, first thing in the report."""
+    spec = run.spec
+    decided = run.decided
+    L = ["## Key results\n"]
+    for key, th in run.thresholds.items():
+        thr = ", ".join(f"{residual_label(i, sensors)} {t:.3g}" for i, t in enumerate(th["thresholds"]))
+        line = f"- Thresholds ({key}): {thr}"
+        val = th.get("validation")
+        if val:
+            verdict = f", verdict {val['verdict']}" if "verdict" in val else ""
+            line += (f"; held-out false alarms {val['false_alarms']}/{val['n']} = {_ci(val['far'], val['lo'], val['hi'])} "
+                     f"per flight (target {100 * val['target']:g} %{verdict})")
+        L.append(line)
+    fa = metrics[(metrics["metric"] == "false_alarm_rate") & (metrics["fault_sensor"] < 0)]
+    for _, r in fa.iterrows():
+        var = f", variant {r['variant']}" if "variant" in r and decided["variant"].nunique() > 1 else ""
+        L.append(f"- Sweep fault-free flights ({r['design']}, persistence {r['persistence']}, threshold scale "
+                 f"{r['threshold_scale']:g}{var}): false alarms {int(r['count'])}/{int(r['n'])} = "
+                 f"{_ci(r['value'], r['lo'], r['hi'])} per flight")
+    L.append("")
+    L += variant_overview(run, sensors, metrics, mdf)
+    det = metrics[(metrics["metric"] == "detection_rate") & (metrics["fault_sensor"] >= 0)]
+    for _, r in (mdf.iterrows() if len(mdf) else iter(())):
+        ft, k, sign = r["fault_type"], int(r["fault_sensor"]), int(r["sign"])
+        unit = magnitude_unit(sensors[k], ft)
+        vkeys = {kk: r[kk] for kk in VARIANT}
+        cells = _select(det[(det["fault_type"] == ft) & (det["fault_sensor"] == k)
+                            & ((det["magnitude"] < 0) == (sign < 0))], vkeys)
+        parts = [f"minimum detectable |m| (P(detect) ≥ {spec.detection_target:g}) {_mdf_text(r, unit)}"
+                 + (f", fitted on {int(r['cells_used'])} cells" if r["status"] == "fitted" else "")]
+        ntot = ndiv = 0
+        lost = []
+        for _, c in cells.iterrows():
+            cc = _counts(look[_key(c)])
+            ntot += cc["n_total"]
+            ndiv += cc["n_diverged"]
+            if not c["n"] >= need:
+                why = f"{cc['n_diverged']}/{cc['n_total']} diverged"
+                if cc["n_pre_alarmed"]:
+                    why += f", {cc['n_pre_alarmed']} pre-alarmed"
+                lost.append(f"{fmt_magnitude(c['magnitude'], unit)} ({why})")
+        parts.append(f"diverged {ndiv}/{ntot} flights" + (f"; no rate (too few evaluable flights: diverged or "
+                                                          f"pre-alarmed) at {', '.join(lost)}" if lost else ""))
+        good = cells[cells["n"] >= need]
+        withdet = good[good["count"] > 0]
+        if len(withdet):
+            c = withdet.loc[withdet["magnitude"].abs().idxmax()]
+            cell = look[_key(c)]
+            dd = _select(decided[(decided["fault_type"] == ft) & (decided["fault_sensor"] == k)
+                                 & (decided["magnitude"] == c["magnitude"])], vkeys)
+            parts.append(f"isolation at {fmt_magnitude(c['magnitude'], unit)} over {int(c['count'])} detected: correct "
+                         f"{_rate_text(cell, 'isolation_accuracy')}, unknown {_rate_text(cell, 'unknown_rate')}, "
+                         f"mis-isolated {_rate_text(cell, 'misisolation_rate')} (decided instead: "
+                         f"{_decided_instead(dd, sensors)})")
+        side = ("m < 0" if sign < 0 else "m > 0") if (det["magnitude"] < 0).any() else ""
+        vl = _vlabel(vkeys, varying)
+        head = " ".join(x for x in (f"{ft} on {sensors[k]}", side and f"({side})", vl and f"[{vl}]") if x)
+        L.append(f"- **{head}**: " + "; ".join(parts))
+    L.append("")
+    return L
+
+
+report_markdown = _report_md

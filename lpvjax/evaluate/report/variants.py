@@ -1,0 +1,46 @@
+"""The report's overview of loop variants: per variant the false alarms, the pre-alarmed share and the minimum
+detectable fault per sensor, side by side (robustness sweeps: an uncertain plant, gusts)."""
+
+from __future__ import annotations
+
+import pandas as pd
+
+from .plots import magnitude_unit
+from .common import _ci, _mdf_text, md_table
+
+__all__ = ["variant_overview"]
+
+
+def variant_overview(run, sensors, metrics: pd.DataFrame, mdf: pd.DataFrame) -> list[str]:
+    """A table, one row per loop variant (empty when the sweep has one variant)."""
+    d, spec = run.decided, run.spec
+    names = list(pd.unique(d["variant"]))
+    if len(names) < 2:
+        return []
+    fa = metrics[(metrics["metric"] == "false_alarm_rate") & (metrics["fault_sensor"] < 0)
+                 & (metrics["threshold_scale"] == 1.0)]
+    ft = sorted(d.loc[d["fault_sensor"] >= 0, "fault_type"].unique())
+    ft = ft[0] if ft else None
+    rows = []
+    for v in names:
+        row = {"variant": v, "thresholds tuned on": getattr(spec, "tune_variant", None) or v}
+        f = fa[fa["variant"] == v].sort_values("onset")
+        if len(f):
+            r = f.iloc[0]
+            row["fault-free flights with a false alarm"] = (f"{int(r['count'])}/{int(r['n'])} = "
+                                                            f"{_ci(r['value'], r['lo'], r['hi'])}")
+        fl = d[(d["variant"] == v) & (d["fault_sensor"] >= 0) & (d["status"] == "ok")]
+        row["faulty flights pre-alarmed"] = f"{100 * fl['pre_alarmed'].mean():.1f} %" if len(fl) else "n/a"
+        for k, s in enumerate(sensors):
+            m = mdf[(mdf["variant"] == v) & (mdf["fault_sensor"] == k) & (mdf["fault_type"] == ft)
+                    & (mdf["sign"] > 0)] if len(mdf) and ft else mdf.iloc[0:0]
+            row[f"MDF {s}"] = _mdf_text(m.iloc[0], magnitude_unit(s, ft)) if len(m) else "n/a"
+        rows.append(row)
+    return ["Per loop variant (same faults and seeds; MDF: minimum detectable "
+            f"{ft} fault at detection probability {spec.detection_target:g}, bootstrap interval; \"no usable cells\": "
+            "too few evaluable flights — diverged or pre-alarmed — in every cell):\n",
+            md_table(pd.DataFrame(rows)) + "\n"] + ([
+        f"The thresholds of every variant were tuned on `{spec.tune_variant}`: a variant with more false alarms has "
+        "its MDF over the flights that were not pre-alarmed, at its higher false-alarm rate, so it is not a "
+        "detection capability at the target rate — for that, re-tune each variant (e.g. "
+        "`sweeps/robustness_retuned.toml`) and compare the MDFs there.\n"] if getattr(spec, "tune_variant", None) else [])

@@ -1,0 +1,386 @@
+"""Grid sweeps: resumable point runs and their aggregation into cell metrics and a report.
+
+Each point (:mod:`lpvjax.evaluate.sweep.spec`) runs ``n`` realizations with the *same* seed (common random
+numbers: paired comparisons across points, smoother curves) and is written atomically to
+``OUT/points/<hash>.parquet``, the hash covering everything that shapes the point (spec values, thresholds,
+design hash), so a re-run skips finished points and a changed spec never reuses stale ones.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+import time
+import warnings
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import pandas as pd
+
+from ..design.file import resolve_design
+from ..errors import ConfigError, SynthesisError
+from ..io import atomic_write_json, atomic_write_table, clean_stale_temps, config_hash, recover_output_sets
+from ..progress import Progress, reporting
+from ..sim import threshold_grid
+from .sweep.design_cache import resolve_named
+from .sweep.engines import Job, SerialEngine
+from .decisions.baselines import baseline_decisions, detection_incidence
+from .decisions.isolation import decide, decision_arrays
+from .decisions.metrics import cell_metrics
+from .decisions.points import CELL_KEYS, Point, simulate_point
+from .report.outputs import write_sweep_outputs
+from .decisions.roc import scores
+from .decisions.rules import fault_directions
+from .sweep.spec import POINT_LAYOUT, SweepSpec, expand
+from .decisions.thresholds import required_runs
+from .decisions.tune import detector_calibration, load_thresholds, tune, tuning_scenario
+
+__all__ = ["run_sweep", "SweepRun", "compute_point"]
+
+
+@dataclasses.dataclass
+class SweepRun:
+    """What a sweep produced (tables in memory; files under ``out``)."""
+
+    out: Path
+    spec: SweepSpec
+    decided: pd.DataFrame
+    metrics: pd.DataFrame
+    thresholds: dict
+    designs: dict
+    ran: int
+    skipped: int
+    wall_seconds: float
+    files: list[Path]
+    #: Design name -> where it came from (the folder it was loaded from; "given" for designs passed in).
+    design_paths: dict = dataclasses.field(default_factory=dict)
+    #: Point hash -> seconds its run spent compiling (points simulated in this run only).
+    compile_seconds: dict = dataclasses.field(default_factory=dict)
+    #: Design name -> its record (config, cache key, path, design hash, status, reason), infeasible designs of
+    #: ``[designs]`` included (:func:`lpvjax.evaluate.sweep.design_cache.resolve_named`); in ``manifest.json``.
+    design_records: dict = dataclasses.field(default_factory=dict)
+
+
+def _read_point(path: Path, say: Callable[[str], None]) -> pd.DataFrame | None:
+    """A finished point's table, or ``None`` (after saying so) when its file is damaged: it is recomputed."""
+    try:
+        return pd.read_parquet(path)
+    except Exception as exc:  # noqa: BLE001 -- pyarrow raises ArrowInvalid, OSError, ValueError, ... on damage
+        say(f"warning: {path} is damaged ({type(exc).__name__}: {' '.join(str(exc).split())[:80]}); "
+            "recomputing this point")
+        path.unlink(missing_ok=True)
+        return None
+
+
+def _rule_inputs(design: Any, thresholds: dict, spec: SweepSpec) -> dict:
+    """What the directional rule needs: the design's fault directions and the tuned onset statistics."""
+    if "directional" not in spec.rules:
+        return {}
+    noise = thresholds.get("onset_noise") or {}
+    if noise.get("mean") is None or noise.get("std") is None:
+        raise ConfigError(f"{spec.source}: [sweep] rules: 'directional' needs the fault-free onset statistics that "
+                          "'lpvjax tune' records (onset_noise); the thresholds have none: re-tune them, or leave "
+                          "'directional' out of rules")
+    return {"directions": fault_directions(design.arrays),
+            "noise": (np.asarray(noise["mean"], float), np.asarray(noise["std"], float))}
+
+
+def _supervisor_inputs(scen: dict, thresholds: dict, spec: SweepSpec) -> dict:
+    """The on-line supervisor's onset statistics, for a variant that reconfigures (else nothing)."""
+    if scen.get("reconfigure", "off") == "off":
+        return {}
+    noise = thresholds.get("onset_noise") or {}
+    if noise.get("mean") is None or noise.get("std") is None:
+        raise ConfigError(f"{spec.source}: reconfigure = {scen['reconfigure']!r} needs the fault-free onset "
+                          "statistics that 'lpvjax tune' records (onset_noise); the thresholds have none: re-tune them")
+    return {"onset_noise": (np.asarray(noise["mean"], float), np.asarray(noise["std"], float))}
+
+
+def _point_table(res: Any, point: Point, design: Any, thr: np.ndarray, spec: SweepSpec, phash: str,
+                 rule_inputs: dict) -> pd.DataFrame:
+    gos = point.detector == "gos"
+    # a baseline detector: detection on any of its statistics (an all-ones incidence), isolation by its textbook
+    # reading (lpvjax.evaluate.decisions.baselines); its statistics have no fault directions, so the GOS's rules do not apply
+    inc = detection_incidence(point.detector, design.arrays["incidence"])
+    if gos:
+        dec = decide(res, 0, incidence=inc, window=spec.window, after_end=spec.after_end, rule=spec.rules[0],
+                     **rule_inputs)
+    else:
+        dec = baseline_decisions(res, point.detector, design.arrays["incidence"], spec.window, spec.after_end)
+    d = pd.concat([res.flat_table(), dec.drop(columns=res.table.columns)], axis=1)
+    d = d.drop(columns=[c for c in d.columns if c.startswith("cal_")])   # tuning-only moments
+    for rule in (spec.rules[1:] if gos else []):   # the same flights decided by the other rules (compared pairwise)
+        d[f"isolated_{rule}"] = decide(res, 0, incidence=inc, window=spec.window, after_end=spec.after_end, rule=rule,
+                                       **rule_inputs)["isolated"].to_numpy()
+    s_pre, s_post = scores(res, thr[:, 0])
+    d["score_pre"] = s_pre
+    d["score_post"] = s_post
+    first_pre = np.asarray(res.alarms.first_pre, float)   # (N, p, J)
+    first_post = np.asarray(res.alarms.first_post, float)
+    ok = (d["status"] == "ok").to_numpy()
+    for j in range(first_pre.shape[2]):
+        a = decision_arrays(res.table, first_pre[:, :, j], first_post[:, :, j], inc, spec.window, spec.after_end)
+        # false alarm: [eval_start, onset) for faulty flights, the whole [eval_start, T] for fault-free ones
+        d[f"fa_c{j}"] = a["false_alarm"]
+        d[f"det_c{j}"] = a["detected"]  # the detection rule (new alarm, responding residual, detection interval)
+        # any alarm of any residual in [onset, T] (fault-free twins and faulty flights alike): the grid ROC
+        d[f"post_c{j}"] = np.isfinite(first_post[:, :, j]).any(axis=1) & ok
+    meta = getattr(res, "meta", {}) or {}
+    for k, v in point.key().items():
+        d[k] = v
+    d["point_hash"] = phash
+    d["eval_start"] = float(meta.get("eval_start", spec.scenario.get("eval_start", math.nan)))
+    d["horizon"] = float(meta.get("horizon", spec.scenario.get("horizon", math.nan)))
+    d["realizations_per_s"] = float(meta.get("realizations_per_s", math.nan))
+    return d
+
+
+def compute_point(design: Any, point: Point, spec: SweepSpec, thr: np.ndarray, scenario: dict, phash: str,
+                  rule_inputs: dict, runner: Callable | None = None,
+                  supervisor: dict | None = None) -> tuple[pd.DataFrame, float]:
+    """Simulate one sweep point and decide its flights: its point table and the seconds spent compiling.
+
+    The task of either engine (module level, picklable arguments: a Dask worker runs it as it is).
+
+    Parameters
+    ----------
+    design : Design
+    point : Point
+    spec : SweepSpec
+        The sweep (``n``, ``seed``, decision window and rules).
+    thr : ndarray (p, J)
+        Threshold columns.
+    scenario : dict
+        The point's base scenario options (its variant's).
+    phash : str
+        The point's hash (a column of the table; the point file's name).
+    rule_inputs : dict
+        What the directional rule needs (:func:`_rule_inputs`).
+    runner : callable, optional
+        Replaces :func:`lpvjax.evaluate.decisions.points.simulate_point`.
+    supervisor : dict, optional
+        ``{"onset_noise": (mean, std)}`` for a variant that reconfigures (:func:`_supervisor_inputs`).
+    """
+    res = (runner or simulate_point)(design, point, spec.n, spec.seed, thr, scenario, **(supervisor or {}))
+    tab = _point_table(res, point, design, thr, spec, phash, rule_inputs)
+    return tab, float((getattr(res, "meta", None) or {}).get("compile_s") or 0.0)
+
+
+def _calibration_inputs(detector: str, gos_thresholds: dict | None) -> dict:
+    """The runner keywords of a baseline detector's points: its calibration, from the GOS tuning flights."""
+    if detector == "gos":
+        return {}
+    return {"calibration": detector_calibration(gos_thresholds, f"detector {detector!r}: the GOS thresholds")}
+
+
+def _thresholds_for(spec: SweepSpec, design: Any, dname: str, persistence: int, out: Path, runner, log,
+                    scenario: dict, progress: bool = False, detector: str = "gos",
+                    calibration: dict | None = None) -> dict:
+    if spec.threshold_file is not None and detector == "gos":
+        return load_thresholds(spec.threshold_file, design)
+    scenario = tuning_scenario(scenario)   # a reconfiguring variant shares the thresholds of its loop without
+    p = int(np.asarray(design.arrays["incidence"]).shape[0])
+    need = required_runs(spec.far, p, spec.correction, confidence=spec.confidence)
+    n = spec.tune_n if spec.tune_n is not None else 2 * need
+    tseed = spec.tune_seed if spec.tune_seed is not None else spec.seed + 1_000_003  # disjoint from evaluation seed
+    cfg = {"far": spec.far, "correction": spec.correction, "n": n, "seed": tseed, "persistence": persistence,
+           "validate_n": spec.validate_n, "scenario": scenario, "design": getattr(design, "hash", dname)}
+    if spec.confidence is not None:  # absent otherwise: the cache paths of earlier sweeps stay valid
+        cfg["confidence"] = spec.confidence
+    if detector != "gos":
+        cfg["detector"], cfg["calibration"] = detector, calibration
+    path = out / "thresholds" / f"{config_hash(cfg)}.json"
+    if path.exists():
+        return load_thresholds(path, design)
+    mode = "" if spec.confidence is None else f", {100 * spec.confidence:g} % confidence"
+    what = "" if detector == "gos" else f", detector {detector}"
+    log(f"tune: {dname}, persistence {persistence}{what}: {n} fault-free flights for FAR {spec.far:g} "
+        f"({spec.correction}{mode})")
+    payload = tune(design, n, tseed, spec.far, persistence, spec.correction, validate_n=spec.validate_n,
+                   validate_seed=tseed + 1, scenario=scenario, level=spec.level, confidence=spec.confidence,
+                   runner=runner, log=log, progress=progress, detector=detector, det_calibration=calibration)
+    atomic_write_json(path, payload)
+    return load_thresholds(path, design)
+
+
+def run_sweep(
+    spec: SweepSpec,
+    out: str | Path,
+    runner: Callable | None = None,
+    designs: dict[str, Any] | None = None,
+    progress: bool = True,
+    report: bool = True,
+    log: Callable[[str], None] | None = None,
+    engine: Any | None = None,
+    design_cache: str | Path | None = None,
+) -> SweepRun:
+    """Run (or resume) a sweep and write its outputs.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+    out : path
+        Output folder; ``points/`` holds finished points.
+    runner : callable, optional
+        Replaces :func:`lpvjax.evaluate.decisions.points.simulate_point` (tests).
+    designs : dict, optional
+        Name -> Design, replacing the spec's design paths (tests).
+    progress : bool
+        Progress bar on stderr.
+    report : bool
+        Write results.parquet, summary.csv, figures and report.md.
+    log : callable, optional
+        Informational lines (default: stderr).
+    engine : SerialEngine or DaskEngine, optional
+        Where the points run (:mod:`lpvjax.evaluate.sweep.engines`; default: serially in this process).  Tuning
+        always runs here, before the points; the caller closes the engine.
+    design_cache : path, optional
+        Cache folder of the ``[designs.<name>]`` designs (``--design-cache``; default: the spec's
+        ``[sweep] design_cache``, else ``out/designs``).  An infeasible design is left out of the sweep and
+        listed in the report; when every one is infeasible, :class:`SynthesisError`.
+
+    Returns
+    -------
+    SweepRun
+    """
+    say = log or (lambda s: print(s, file=sys.stderr))
+    run = runner or simulate_point
+    out = Path(out)
+    t0 = time.perf_counter()
+    for what in recover_output_sets(out):  # an interrupted report: completed or discarded
+        say(f"report: {what} (interrupted earlier)")
+    clean_stale_temps(out)
+    records: dict[str, dict] = {}
+    if designs is None and spec.named_designs:
+        cache = Path(design_cache if design_cache is not None else spec.design_cache or out / "designs")
+        designs, records = resolve_named(spec.named_designs, cache, say, progress)
+        if not designs:
+            raise SynthesisError("every design of [designs] is infeasible, nothing to sweep: " + "; ".join(
+                f"{n}: {r['reason']}" for n, r in records.items()) + f" (cached in {cache}; delete an entry to retry)")
+        for n, r in records.items():   # a warning (shown with --quiet too): the sweep goes on without it
+            if r["status"] != "ok":
+                warnings.warn(f"design {n} is infeasible, left out of the sweep (the report lists it; cached in "
+                              f"{r['path']}, delete it to try again): {r['reason']}", stacklevel=2)
+        where = {name: getattr(d, "origin", "") for name, d in designs.items()}
+    elif designs is None:
+        designs = {("default" if p is None else str(p)): resolve_design(p, out / "design", say, progress)
+                   for p in spec.designs}
+        where = {name: getattr(d, "origin", "") for name, d in designs.items()}
+    else:
+        where = {name: "given (in memory)" for name in designs}
+    for name, d in designs.items():   # designs given as folders (or in memory): their record too
+        records.setdefault(name, {"name": name, "source": "folder" if where[name] != "given (in memory)" else "given",
+                                  "path": where[name], "design_hash": getattr(d, "hash", None),
+                                  "config": (getattr(d, "meta", None) or {}).get("config"), "status": "ok"})
+    sensors = tracked = None
+    for name, d in designs.items():
+        s, t = list(d.sensors), list(d.tracked)
+        if sensors is not None and (s != sensors or t != tracked):
+            raise ConfigError(f"[design] paths: designs have different sensors or tracked outputs "
+                              f"({sensors}/{tracked} vs {s}/{t})")
+        sensors, tracked = s, t
+    points = expand(spec, sensors, list(designs))
+    pts_dir = out / "points"
+    eng = engine if engine is not None else SerialEngine()
+    if points:  # Dask: every worker compiles the points' shape while this process tunes (dummy thresholds)
+        pt0, d0 = points[0], designs[points[0].design]
+        p0 = int(np.asarray(d0.arrays["incidence"]).shape[0])
+        dummy = threshold_grid(p0, np.ones(p0), scales=spec.scales, threshold_scale=pt0.threshold_scale)
+        eng.warm(run, (eng.share(d0), pt0, spec.n, spec.seed, dummy, tuning_scenario(spec.variant_scenario(pt0.variant))))
+    thr_cache: dict[tuple[str, int, str, str], dict] = {}
+    rule_cache: dict[tuple[str, int, str, str], dict] = {}
+    cal_cache: dict[tuple[str, int, str, str], dict] = {}
+
+    def tuned_on(variant: str) -> str:
+        """The variant whose loop a variant's thresholds are tuned on (``[thresholds] tune_variant``)."""
+        if spec.tune_variant is None or spec.variant_scenario(variant).get("reconfigure", "off") != "off":
+            return variant
+        return spec.tune_variant
+
+    def thresholds_of(pt: Point, detector: str) -> None:
+        key = (pt.design, pt.persistence, pt.variant, detector)
+        if key in thr_cache:
+            return
+        if tuned_on(pt.variant) != pt.variant:   # shared with the tuning variant (same thresholds, same file)
+            src = dataclasses.replace(pt, variant=tuned_on(pt.variant))
+            thresholds_of(src, detector)
+            skey = (pt.design, pt.persistence, src.variant, detector)
+            thr_cache[key], cal_cache[key], rule_cache[key] = thr_cache[skey], cal_cache[skey], rule_cache[skey]
+            return
+        if detector != "gos":   # calibrated on the GOS tuning flights of the same loop
+            thresholds_of(pt, "gos")
+        cal_cache[key] = _calibration_inputs(detector, thr_cache.get(key[:3] + ("gos",)))
+        d = designs[pt.design]
+        thr_cache[key] = _thresholds_for(spec, d, pt.design, pt.persistence, out, run, say,
+                                         spec.variant_scenario(pt.variant), progress, detector,
+                                         cal_cache[key].get("calibration"))
+        rule_cache[key] = _rule_inputs(d, thr_cache[key], spec) if detector == "gos" else {}
+
+    for pt in points:  # thresholds first (a bar over their flights), then a bar over the points
+        thresholds_of(pt, pt.detector)   # every loop variant and detector gets its own (its own fault-free floor)
+    prog = Progress(len(points), "points", enabled=progress)
+    tables: dict[int, pd.DataFrame] = {}
+    ran = skipped = 0
+    jobs: list[Job] = []
+    same: dict[str, list[int]] = {}   # a point hash already pending -> the other grid indices it fills
+    for i, pt in enumerate(points):
+        design = designs[pt.design]
+        key = (pt.design, pt.persistence, pt.variant, pt.detector)
+        scen = spec.variant_scenario(pt.variant)
+        op = np.asarray(thr_cache[key]["thresholds"], float)
+        thr = threshold_grid(op.size, op, scales=spec.scales, threshold_scale=pt.threshold_scale)
+        cfg = {"layout": POINT_LAYOUT, "point": pt.key(), "n": spec.n, "seed": spec.seed,
+               "scenario": scen, "fault": spec.fault, "thresholds": thr, "window": spec.window,
+               "rules": list(spec.rules), **({"after_end": spec.after_end} if spec.after_end else {}),
+               "design": getattr(design, "hash", pt.design)}
+        phash = config_hash(cfg)
+        path = pts_dir / f"{phash}.parquet"
+        tab = _read_point(path, prog.wrap(say)) if path.exists() else None
+        label = f"{pt.fault_type} s{pt.fault_sensor} m={pt.magnitude:g}"
+        if tab is not None:
+            tables[i] = tab
+            skipped += 1
+            prog.update(1, computed=False, label=f"{label} (done)")
+            continue
+        if phash in same:   # the same point twice in the grid: simulated once
+            same[phash].append(i)
+            continue
+        same[phash] = []
+        jobs.append(Job(key=phash, fn=compute_point, index=i, label=label,
+                        args=(pt.design, pt, spec, thr, scen, phash, rule_cache[key], run,
+                              _supervisor_inputs(scen, thr_cache[key], spec) | cal_cache[key])))
+    if jobs and eng.name != "serial":
+        say(f"points: {len(jobs)} on {eng.describe()} (each worker compiles the simulator once)")
+    shared = {name: eng.share(designs[name]) for name in {j.args[0] for j in jobs}}  # sent once per worker
+    jobs = [dataclasses.replace(j, args=(shared[j.args[0]],) + j.args[1:]) for j in jobs]
+    # one worker's compile time counts once in the bar's rate; workers compile side by side
+    share = 1.0 / max(getattr(eng, "workers", 1), 1)
+    compiled: dict[str, float] = {}
+    with reporting(log=prog.wrap(say)):  # the simulator's "compiling ..." line (serial engine), through any runner
+        for job, (tab, compile_s) in eng.results(jobs):
+            compiled[job.key] = compile_s
+            atomic_write_table(pts_dir / f"{job.key}.parquet", tab)   # as each point arrives: resume as before
+            tables[job.index] = tab
+            ran += 1
+            for j in same[job.key]:
+                tables[j] = tab
+                skipped += 1
+                prog.update(1, computed=False, label=f"{job.label} (done)")
+            prog.update(1, exclude=share * compile_s, label=job.label)  # compile time not in the rate
+    prog.close()
+    decided = pd.concat([tables[i] for i in sorted(tables)], ignore_index=True)  # the grid's order
+    thresholds = {f"{k[0]}|p{k[1]}" + (f"|{k[2]}" if k[2] != "default" else "") + (f"|{k[3]}" if k[3] != "gos" else ""):
+                  {kk: (vv.tolist() if isinstance(vv, np.ndarray) else vv)
+                                      for kk, vv in v.items()} for k, v in thr_cache.items()}
+    metrics = cell_metrics(decided, by=CELL_KEYS, level=spec.level, method=spec.method, seed=spec.seed,
+                           tracked=tracked)
+    # one wall time, stated by the report and printed by the CLI: tuning, simulation and aggregation
+    # (writing the report's files and figures afterwards is not included)
+    result = SweepRun(out, spec, decided, metrics, thresholds, designs, ran, skipped,
+                      time.perf_counter() - t0, [], design_paths=where,
+                      compile_seconds=compiled, design_records=records)
+    if report:
+        result.files = write_sweep_outputs(result, sensors)
+    return result

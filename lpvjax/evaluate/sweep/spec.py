@@ -1,0 +1,416 @@
+"""Sweep specifications: the TOML format (``docs/sweeps.md``), its validation, and the grid of points.
+
+A spec defines a grid over fault magnitudes and optionally fault types, sensors, onsets, persistence,
+disturbance levels, threshold scales and designs.  Every faulty grid point gets a matching fault-free
+twin (same design, persistence, disturbance, thresholds), split at the same onset, for false alarms and
+ROC negatives.  Errors name the key and the file line.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+import re
+import tomllib
+from pathlib import Path
+from typing import Any, Sequence
+
+from ...checks import check_int, sensor_index
+from ...errors import ConfigError
+from ...sim import DEFAULT_SCALES, FAULT_TYPES
+from ...sim.detectors import DETECTORS
+from .designs import NamedDesign, parse_designs
+from ..decisions.points import Point, fault_free_twin
+from ..decisions.rules import RULES
+from ..decisions.thresholds import CORRECTIONS
+
+__all__ = ["SweepSpec", "load_spec", "parse_spec", "default_spec", "expand", "POINT_LAYOUT", "DEFAULT_SPEC_TEXT"]
+
+#: Bump when the per-point table layout changes (invalidates stored points).
+POINT_LAYOUT = 5
+
+_NUM = (int, float)
+
+
+def _is_num(v):
+    return isinstance(v, _NUM) and not isinstance(v, bool)
+
+
+def _non_finite(v) -> bool:
+    """A number (or a list holding one) that is TOML's ``nan`` or ``inf``."""
+    return any(_is_num(x) and not math.isfinite(x) for x in (v if isinstance(v, list) else [v]))
+
+
+def _is_int(v):
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+# key -> (checker, description); tables listed in SCHEMA
+_T = {
+    "str": (lambda v: isinstance(v, str), "a string"),
+    "int": (_is_int, "an integer"),
+    "num": (_is_num, "a number"),
+    "nums": (lambda v: isinstance(v, list) and all(_is_num(x) for x in v), "a list of numbers"),
+    "ints": (lambda v: isinstance(v, list) and all(_is_int(x) for x in v), "a list of integers"),
+    "strs": (lambda v: isinstance(v, list) and all(isinstance(x, str) for x in v), "a list of strings"),
+    "sensors": (lambda v: isinstance(v, list) and all(isinstance(x, str) or _is_int(x) for x in v),
+                "a list of sensor names or 0-based indices"),
+    "table": (lambda v: isinstance(v, dict), "a table"),
+    "any": (lambda v: True, "a value"),
+}
+SCHEMA: dict[str, dict[str, str]] = {
+    "sweep": {"name": "str", "description": "str", "n": "int", "seed": "int", "level": "num", "method": "str",
+              "window": "num", "detection_target": "num", "rules": "strs",
+              "after_end": "num", "design_cache": "str"},
+    "design": {"path": "str", "paths": "strs"},
+    "thresholds": {"file": "str", "far": "num", "correction": "str", "confidence": "num", "tune_n": "int",
+                   "tune_seed": "int", "validate_n": "int", "scales": "nums", "tune_variant": "str"},
+    "scenario": {"horizon": "num", "dt": "num", "eval_start": "num", "state_feedback": "str", "description": "str",
+                 "input_rotation": "str", "estimate_init": "str", "integrator_init": "str", "reconfigure": "str",
+                 "disturbance": "table", "reference": "table", "initial": "table", "saturation": "table",
+                 "plant": "table"},
+    "variants": {},   # name -> table of scenario keys (loop variants, e.g. for an attribution study)
+    "designs": {},    # name -> table of DesignConfig overrides (lpvjax.evaluate.sweep.designs)
+    "fault": {"frequency": "num", "duty": "num", "duration": "num"},
+    "grid": {"magnitude": "nums", "fault_type": "strs", "sensor": "sensors", "onset": "nums",
+             "persistence": "ints", "disturbance": "nums", "threshold_scale": "nums", "variant": "strs",
+             "detector": "strs"},
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class SweepSpec:
+    """A parsed sweep specification (see ``docs/sweeps.md``)."""
+
+    name: str = "sweep"
+    description: str = ""
+    n: int = 128
+    seed: int = 0
+    level: float = 0.95
+    method: str = "wilson"
+    window: float = 2.0
+    rules: tuple[str, ...] = ("directional", "earliest", "window")
+    detection_target: float = 0.95
+    after_end: float = 0.0
+    designs: tuple[str | None, ...] = (None,)
+    #: ``[designs.<name>]`` tables (the design axis made from configs); ``designs`` then holds their names.
+    named_designs: tuple[NamedDesign, ...] = ()
+    #: Cache folder of the synthesized named designs (default: ``OUT/designs``).
+    design_cache: str | None = None
+    threshold_file: str | None = None
+    far: float = 0.01
+    correction: str = "joint"
+    confidence: float | None = None
+    tune_n: int | None = None
+    tune_seed: int | None = None
+    validate_n: int | None = None
+    #: Tune every variant's thresholds on this variant's loop (e.g. the nominal plant), so that a variant's
+    #: false-alarm rate shows what its mismatch does to thresholds tuned elsewhere; ``None``: each its own.
+    tune_variant: str | None = None
+    scales: tuple[float, ...] = DEFAULT_SCALES
+    scenario: dict = dataclasses.field(default_factory=dict)
+    fault: dict = dataclasses.field(default_factory=dict)
+    grid: dict = dataclasses.field(default_factory=dict)
+    variants: dict = dataclasses.field(default_factory=dict)
+    source: str = "<built-in default>"
+    text: str = ""
+
+    def config(self) -> dict:
+        d = dataclasses.asdict(self)
+        d.pop("text")
+        return d
+
+    def variant_scenario(self, variant: str) -> dict:
+        """The base scenario options of a loop variant (``"default"``: ``[scenario]`` alone)."""
+        over = self.variants.get(variant, {})
+        out = dict(self.scenario)
+        for k, v in over.items():
+            out[k] = (dict(out.get(k, {})) | v) if isinstance(v, dict) else v
+        return out
+
+    def with_overrides(self, *, design: str | None = None, thresholds: str | None = None,
+                       n: int | None = None) -> "SweepSpec":
+        """A copy with the CLI's overrides applied and validated (``--design``, ``--thresholds``, ``--n``)."""
+        changes: dict[str, Any] = {}
+        if design is not None:   # one design folder replaces [design] and [designs]
+            changes["designs"] = (str(design),)
+            changes["named_designs"] = ()
+        if thresholds is not None:
+            changes["threshold_file"] = str(thresholds)
+        if n is not None:
+            changes["n"] = check_int(n, "--n", 1)
+        return dataclasses.replace(self, **changes)
+
+
+def _lines(text: str) -> dict[tuple[str, str], int]:
+    """(table, key) -> 1-based line of ``key = ...`` in TOML text (top-level keys: table "")."""
+    out: dict[tuple[str, str], int] = {}
+    table = ""
+    for i, line in enumerate(text.splitlines(), 1):
+        s = line.split("#", 1)[0].strip()
+        m = re.match(r"^\[\s*([A-Za-z0-9_.\-]+)\s*\]$", s)
+        if m:
+            table = m.group(1)
+            out.setdefault((table, ""), i)
+            continue
+        m = re.match(r"^([A-Za-z0-9_\-\"']+)\s*=", s)
+        if m:
+            out.setdefault((table, m.group(1).strip("\"'")), i)
+    return out
+
+
+def parse_spec(data: dict, text: str = "", source: str = "<spec>") -> SweepSpec:
+    """Validate a spec dictionary; errors name the key and the file line.
+
+    Raises
+    ------
+    ConfigError
+        Unknown tables/keys, wrong types, empty grids, out-of-range values.
+    """
+    lines = _lines(text)
+
+    def where(table: str, key: str = "") -> str:
+        ln = lines.get((table, key)) or lines.get((table, ""))
+        return f"{source}:{ln}" if ln else source
+
+    def err(table: str, key: str, msg: str) -> ConfigError:
+        name = f"[{table}] {key}" if key else f"[{table}]"
+        return ConfigError(f"{where(table, key)}: {name}: {msg}")
+
+    def dwhere(table: str, key: str = "") -> str:   # [designs.<name>] tables or inline tables under [designs]
+        name = table.split(".")[1] if table.count(".") >= 1 else ""
+        ln = (lines.get((table, key)) or lines.get((table, "")) or lines.get(("designs", name))
+              or lines.get(("designs", "")) or lines.get(("", "designs")))
+        return f"{source}:{ln}" if ln else source
+
+    named: tuple[NamedDesign, ...] = ()
+    for t, v in data.items():
+        if t == "designs":
+            named = parse_designs(v, dwhere)
+            continue
+        if t == "variants":
+            if not isinstance(v, dict):
+                raise ConfigError(f"{where('', t)}: 'variants' must be a table [variants]")
+            for name, over in v.items():
+                if name == "default" or not isinstance(over, dict):
+                    raise err("variants", name, "a variant is a table of scenario keys (and not named 'default')")
+                for k, val in over.items():
+                    if k not in SCHEMA["scenario"]:
+                        raise err("variants", name, f"unknown scenario key {k!r}; allowed: {', '.join(SCHEMA['scenario'])}")
+                    check, desc = _T[SCHEMA["scenario"][k]]
+                    if not check(val):
+                        raise err("variants", name, f"{k} must be {desc}, got {val!r}")
+            continue
+        if t not in SCHEMA:
+            ln = lines.get(("", t)) or lines.get((t, ""))
+            raise ConfigError(f"{source}:{ln or '?'}: unknown table or key {t!r}; allowed: {', '.join(SCHEMA)}")
+        if not isinstance(v, dict):
+            raise ConfigError(f"{where('', t)}: {t!r} must be a table [{t}]")
+        for k, val in v.items():
+            if k not in SCHEMA[t]:
+                raise err(t, k, f"unknown key; allowed: {', '.join(SCHEMA[t])}")
+            check, desc = _T[SCHEMA[t][k]]
+            if not check(val):
+                raise err(t, k, f"must be {desc}, got {val!r}")
+            if SCHEMA[t][k] in ("num", "nums") and _non_finite(val):
+                raise err(t, k, f"nan and inf are not allowed: give finite numbers, got {val!r}")
+    sw, de, th = data.get("sweep", {}), data.get("design", {}), data.get("thresholds", {})
+    sc, fa, gr = data.get("scenario", {}), data.get("fault", {}), data.get("grid", {})
+    kw: dict[str, Any] = {}
+    if "rules" in sw:
+        bad = [r for r in sw["rules"] if r not in RULES]
+        if not sw["rules"] or bad or len(set(sw["rules"])) != len(sw["rules"]):
+            raise err("sweep", "rules", f"a non-empty list of distinct rules from {', '.join(RULES)}, got "
+                      f"{sw['rules']!r}")
+        kw["rules"] = tuple(sw["rules"])
+    for k in ("name", "description", "n", "seed", "level", "method", "window", "detection_target", "after_end",
+              "design_cache"):
+        if k in sw:
+            kw[k] = sw[k]
+    if kw.get("n", 1) < 1:
+        raise err("sweep", "n", f"must be >= 1, got {kw['n']}")
+    for k in ("level", "detection_target"):
+        if k in kw and not 0 < float(kw[k]) < 1:
+            raise err("sweep", k, f"must be in (0, 1), got {kw[k]}")
+    if kw.get("method", "wilson") not in ("wilson", "clopper-pearson"):
+        raise err("sweep", "method", f"use 'wilson' or 'clopper-pearson', got {kw['method']!r}")
+    if "window" in kw and not (kw["window"] >= 0 and math.isfinite(kw["window"])):
+        raise err("sweep", "window", f"must be a finite number >= 0 s, got {kw['window']}")
+    if "after_end" in kw and not (kw["after_end"] >= 0 and math.isfinite(kw["after_end"])):
+        raise err("sweep", "after_end", f"must be a finite number >= 0 s, got {kw['after_end']}")
+    if named:
+        if de:
+            raise err("design", next(iter(de)), "give either [design] (design folders) or [designs.<name>] tables, "
+                      "not both; a folder can be a named design too: [designs.<name>] path = \"folder\"")
+        kw["named_designs"] = named
+        kw["designs"] = tuple(d.name for d in named)
+    if "design_cache" in sw and not named:
+        raise err("sweep", "design_cache", "applies to [designs.<name>] tables (designs made from a config); "
+                  "the spec has none")
+    if "path" in de and "paths" in de:
+        raise err("design", "paths", "give either path or paths, not both")
+    if "paths" in de:
+        if not de["paths"]:
+            raise err("design", "paths", "empty list: give at least one design folder")
+        kw["designs"] = tuple(de["paths"])
+    elif "path" in de:
+        kw["designs"] = (de["path"],)
+    if "file" in th:
+        if "far" in th:
+            raise err("thresholds", "far", "give either file (fixed thresholds) or far (tune), not both")
+        kw["threshold_file"] = th["file"]
+    if "far" in th:
+        kw["far"] = float(th["far"])
+        if not 0 < kw["far"] < 1:
+            raise err("thresholds", "far", f"false-alarm target must be in (0, 1), got {th['far']}")
+    if "correction" in th:
+        if th["correction"] not in CORRECTIONS:
+            raise err("thresholds", "correction", f"use one of {', '.join(CORRECTIONS)}, got {th['correction']!r}")
+        kw["correction"] = th["correction"]
+    if "confidence" in th:
+        if "file" in th:
+            raise err("thresholds", "confidence", "applies to tuning (far), not to fixed thresholds (file)")
+        if not 0 < float(th["confidence"]) < 1:
+            raise err("thresholds", "confidence", f"must be in (0, 1), e.g. 0.95, got {th['confidence']}")
+        kw["confidence"] = float(th["confidence"])
+    for k in ("tune_n", "tune_seed", "validate_n"):
+        if k in th:
+            if k != "tune_seed" and th[k] < (0 if k == "validate_n" else 1):
+                raise err("thresholds", k, f"must be >= {0 if k == 'validate_n' else 1}, got {th[k]}")
+            kw[k] = th[k]
+    if "scales" in th:
+        if not th["scales"] or any(s <= 0 for s in th["scales"]):
+            raise err("thresholds", "scales", "must be a non-empty list of positive numbers")
+        kw["scales"] = tuple(float(s) for s in th["scales"])
+    kw["scenario"] = dict(sc)
+    for k in ("frequency", "duty", "duration"):
+        if k in fa and not (fa[k] > 0 and math.isfinite(fa[k])):
+            raise err("fault", k, f"must be a finite number > 0, got {fa[k]}")
+    kw["fault"] = dict(fa)
+    if "magnitude" not in gr:
+        raise err("grid", "magnitude", "missing: give the fault magnitudes, e.g. magnitude = [0.05, 0.1, 0.2]")
+    for k, v in gr.items():
+        if len(v) == 0:
+            raise err("grid", k, "empty grid: give at least one value")
+    if "persistence" in gr and any(x < 1 for x in gr["persistence"]):
+        raise err("grid", "persistence", "values must be integers >= 1")
+    if "threshold_scale" in gr and any(x <= 0 for x in gr["threshold_scale"]):
+        raise err("grid", "threshold_scale", "values must be > 0")
+    if "disturbance" in gr and any(x < 0 for x in gr["disturbance"]):
+        raise err("grid", "disturbance", "amplitudes must be >= 0")
+    if "fault_type" in gr:
+        bad = [t for t in gr["fault_type"] if t not in FAULT_TYPES or t == "none"]
+        if bad:
+            raise err("grid", "fault_type", f"unknown fault type {bad[0]!r}; choose from "
+                      f"{', '.join(t for t in FAULT_TYPES if t != 'none')}")
+    if "detector" in gr:
+        bad = [t for t in gr["detector"] if t not in DETECTORS]
+        if bad:
+            raise err("grid", "detector", f"unknown detector {bad[0]!r}; choose from {', '.join(DETECTORS)}")
+        if "gos" not in gr["detector"]:
+            raise err("grid", "detector", "the baselines are calibrated on the GOS tuning flights and compared "
+                      "with the GOS: include \"gos\"")
+    onset = sc.get("eval_start", 10.0)
+    if "onset" in gr:
+        hz = sc.get("horizon", 60.0)
+        bad = [o for o in gr["onset"] if not (onset <= o < hz)]
+        if bad:
+            raise err("grid", "onset", f"onset {bad[0]} s is outside [eval_start = {onset}, horizon = {hz})")
+    kw["variants"] = {k: dict(v) for k, v in data.get("variants", {}).items()}
+    if "variant" in gr:
+        unknown = [x for x in gr["variant"] if x != "default" and x not in kw["variants"]]
+        if unknown:
+            raise err("grid", "variant", f"variant {unknown[0]!r} is not defined in [variants] (defined: "
+                      f"{', '.join(['default', *kw['variants']])})")
+    if "tune_variant" in th:
+        if "file" in th:
+            raise err("thresholds", "tune_variant", "applies to tuning (far), not to fixed thresholds (file)")
+        if th["tune_variant"] != "default" and th["tune_variant"] not in kw["variants"]:
+            raise err("thresholds", "tune_variant", f"variant {th['tune_variant']!r} is not defined in [variants] "
+                      f"(defined: {', '.join(['default', *kw['variants']])})")
+        kw["tune_variant"] = th["tune_variant"]
+    kw["grid"] = dict(gr)
+    return SweepSpec(**kw, source=source, text=text)
+
+
+def load_spec(path: str | Path) -> SweepSpec:
+    """Read and validate a TOML sweep spec."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise ConfigError(f"spec file {path} not found") from None
+    except OSError as exc:
+        raise ConfigError(f"spec file {path}: {' '.join(str(exc).split())}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: invalid TOML: {' '.join(str(exc).split())}") from None
+    return parse_spec(data, text, str(path))
+
+
+DEFAULT_SPEC_TEXT = """\
+# Built-in default sweep (lpvjax sweep with no SPEC): bias faults on every sensor,
+# a handful of magnitudes, 96 realizations per point, thresholds tuned to 1 % per flight,
+# the GOS compared with an innovation (NIS) test and a CUSUM on the same flights.
+[sweep]
+name = "default"
+description = "bias-fault detection and isolation vs magnitude, every sensor (built-in default)"
+n = 96
+seed = 0
+window = 2.0
+detection_target = 0.95
+
+[thresholds]
+far = 0.01
+correction = "joint"
+tune_n = 1000
+validate_n = 1000
+
+[scenario]
+horizon = 40.0
+eval_start = 10.0
+
+[grid]
+magnitude = [0.1, 0.25, 0.5, 0.75, 1.0, 1.25, 1.5]  # m for x, y, z; rad for psi
+fault_type = ["bias"]
+onset = [20.0]
+detector = ["gos", "innovation", "cusum"]   # the GOS and two textbook baselines on the same flights
+"""
+
+
+def default_spec() -> SweepSpec:
+    """The built-in default sweep (finishes in a few minutes on 2 cores)."""
+    return parse_spec(tomllib.loads(DEFAULT_SPEC_TEXT), DEFAULT_SPEC_TEXT, "<built-in default>")
+
+
+def expand(spec: SweepSpec, sensors: Sequence[str], design_names: Sequence[str]) -> list[Point]:
+    """All grid points (faulty ones, then one fault-free twin per variant, onset included)."""
+    g = spec.grid
+    sens = [sensor_index(s, sensors, f"{spec.source}: [grid] sensor") for s in g.get("sensor", list(range(len(sensors))))]
+    onset_default = float(spec.scenario.get("eval_start", 10.0)) + 10.0
+    axes = dict(
+        design=list(design_names),
+        fault_type=list(g.get("fault_type", ["bias"])),
+        fault_sensor=sens,
+        magnitude=[float(m) for m in g["magnitude"]],
+        onset=[float(o) for o in g.get("onset", [onset_default])],
+        persistence=[int(k) for k in g.get("persistence", [1])],
+        disturbance=[float(d) for d in g["disturbance"]] if "disturbance" in g else [None],
+        threshold_scale=[float(s) for s in g.get("threshold_scale", [1.0])],
+        variant=list(g.get("variant", ["default"])),
+        detector=list(g.get("detector", ["gos"])),
+    )
+    pts = [Point(**dict(zip(axes, combo))) for combo in itertools.product(*axes.values())]
+    # a baseline detector is not run in a loop that reconfigures (the supervisor isolates with the GOS residuals)
+    pts = [p for p in pts if p.detector == "gos" or spec.variant_scenario(p.variant).get("reconfigure", "off") == "off"]
+    free = []
+    for p in pts:
+        f = fault_free_twin(p)
+        if f not in free:
+            free.append(f)
+    return pts + free
+
+
+# ------------------------------------------------------------------ running
