@@ -1,0 +1,63 @@
+"""The import graph of lpvjax (every module parsed with ast, imports inside functions included): no import
+circle, and no import against the layer order cli > evaluate.run > evaluate.report > evaluate.sweep >
+evaluate.decisions > evaluate.stats > sim > design > the top-level modules (tools/check_layers.py)."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]  # the repository (tests/core/ is two levels down)
+
+
+def _checker():
+    spec = importlib.util.spec_from_file_location("check_layers", ROOT / "tools" / "check_layers.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+CHECK = _checker()
+GRAPH = CHECK.import_graph(ROOT)
+
+#: Circles outside evaluate/ that other branches cut; each is expected until then (strict: once a circle is
+#: gone its case passes, fails as XPASS, and the entry must go).
+KNOWN_CIRCLES = {
+    "design: certificates -> file -> synthesis -> certificates":
+        ["lpvjax.design.certificates", "lpvjax.design.file", "lpvjax.design.synthesis"],
+    "sim: assemble <-> driver": ["lpvjax.sim.assemble", "lpvjax.sim.driver"],
+}
+
+
+def test_the_graph_sees_every_layer():
+    # a parser that found no imports would pass every check below
+    assert {CHECK.layer(m) for m in GRAPH} == set(CHECK.RANK)
+    assert "lpvjax.evaluate.stats" in GRAPH["lpvjax.evaluate.decisions.metrics"]
+    assert "lpvjax.evaluate.run" in GRAPH["lpvjax.cli.sweep"]  # an import inside a function
+
+
+def test_no_new_import_circle():
+    known = [sorted(c) for c in KNOWN_CIRCLES.values()]
+    new = [c for c in CHECK.circles(GRAPH) if c not in known]
+    assert new == [], "import circles: " + "; ".join(" <-> ".join(c) for c in new)
+
+
+@pytest.mark.parametrize("circle", [pytest.param(mods, id=name, marks=pytest.mark.xfail(
+    strict=True, reason="known circle outside evaluate/, cut on another branch")) for name, mods in KNOWN_CIRCLES.items()])
+def test_known_circle_is_cut(circle):
+    assert sorted(circle) not in CHECK.circles(GRAPH)
+
+
+def test_imports_follow_the_layers():
+    bad = CHECK.back_arrows(GRAPH)
+    assert bad == [], "imports against the layer order: " + "; ".join(
+        f"{a} [{CHECK.layer(a)}] -> {b} [{CHECK.layer(b)}]" for a, b in bad)
+
+
+def test_checker_finds_a_circle_and_a_back_arrow():
+    graph = {"lpvjax.evaluate.stats.intervals": {"lpvjax.evaluate.decisions.rules"},
+             "lpvjax.evaluate.decisions.rules": {"lpvjax.evaluate.stats.intervals"}}
+    assert CHECK.circles(graph) == [sorted(graph)]
+    assert CHECK.back_arrows(graph) == [("lpvjax.evaluate.stats.intervals", "lpvjax.evaluate.decisions.rules")]
