@@ -249,9 +249,40 @@ def run_sweep(
     run = runner or simulate_point
     out = Path(out)
     t0 = time.perf_counter()
+    _recover_outputs(out, say)
+    designs, where, records = _sweep_designs(spec, out, designs, design_cache, say, progress)
+    sensors, tracked = _common_outputs(designs)
+    points = expand(spec, sensors, list(designs))
+    eng = engine if engine is not None else SerialEngine()
+    _warm_engine(eng, run, spec, points, designs)
+    tuned = _tune_points(spec, points, designs, out, run, say, progress)
+    prog = Progress(len(points), "points", enabled=progress)
+    tables, jobs, same, skipped = _plan_points(spec, points, designs, tuned, out / "points", run, prog, say)
+    ran, reused, compiled = _run_points(eng, jobs, same, designs, tables, out / "points", prog, say)
+    prog.close()
+    decided = pd.concat([tables[i] for i in sorted(tables)], ignore_index=True)  # the grid's order
+    metrics = cell_metrics(decided, by=CELL_KEYS, level=spec.level, method=spec.method, seed=spec.seed,
+                           tracked=tracked)
+    # one wall time, stated by the report and printed by the CLI: tuning, simulation and aggregation
+    # (writing the report's files and figures afterwards is not included)
+    result = SweepRun(out, spec, decided, metrics, _thresholds_table(tuned.thresholds), designs, ran,
+                      skipped + reused, time.perf_counter() - t0, [], design_paths=where,
+                      compile_seconds=compiled, design_records=records)
+    if report:
+        result.files = write_sweep_outputs(result, sensors)
+    return result
+
+
+def _recover_outputs(out: Path, say: Callable[[str], None]) -> None:
+    """Complete or discard an output set an earlier run left half-written, and remove stale temporary files."""
     for what in recover_output_sets(out):  # an interrupted report: completed or discarded
         say(f"report: {what} (interrupted earlier)")
     clean_stale_temps(out)
+
+
+def _sweep_designs(spec: SweepSpec, out: Path, designs: dict[str, Any] | None, design_cache: str | Path | None,
+                   say: Callable[[str], None], progress: bool) -> tuple[dict, dict, dict]:
+    """The sweep's designs, where each came from and its record: ``(designs, where, records)``."""
     records: dict[str, dict] = {}
     if designs is None and spec.named_designs:
         cache = Path(design_cache if design_cache is not None else spec.design_cache or out / "designs")
@@ -260,9 +291,9 @@ def run_sweep(
             raise SynthesisError("every design of [designs] is infeasible, nothing to sweep: " + "; ".join(
                 f"{n}: {r['reason']}" for n, r in records.items()) + f" (cached in {cache}; delete an entry to retry)")
         for n, r in records.items():   # a warning (shown with --quiet too): the sweep goes on without it
-            if r["status"] != "ok":
+            if r["status"] != "ok":   # stacklevel 3: the caller of run_sweep
                 warnings.warn(f"design {n} is infeasible, left out of the sweep (the report lists it; cached in "
-                              f"{r['path']}, delete it to try again): {r['reason']}", stacklevel=2)
+                              f"{r['path']}, delete it to try again): {r['reason']}", stacklevel=3)
         where = {name: getattr(d, "origin", "") for name, d in designs.items()}
     elif designs is None:
         designs = {("default" if p is None else str(p)): resolve_design(p, out / "design", say, progress)
@@ -274,6 +305,11 @@ def run_sweep(
         records.setdefault(name, {"name": name, "source": "folder" if where[name] != "given (in memory)" else "given",
                                   "path": where[name], "design_hash": getattr(d, "hash", None),
                                   "config": (getattr(d, "meta", None) or {}).get("config"), "status": "ok"})
+    return designs, where, records
+
+
+def _common_outputs(designs: dict[str, Any]) -> tuple[list | None, list | None]:
+    """The sensors and tracked outputs every design shares (designs that differ: :class:`ConfigError`)."""
     sensors = tracked = None
     for name, d in designs.items():
         s, t = list(d.sensors), list(d.tracked)
@@ -281,17 +317,33 @@ def run_sweep(
             raise ConfigError(f"[design] paths: designs have different sensors or tracked outputs "
                               f"({sensors}/{tracked} vs {s}/{t})")
         sensors, tracked = s, t
-    points = expand(spec, sensors, list(designs))
-    pts_dir = out / "points"
-    eng = engine if engine is not None else SerialEngine()
+    return sensors, tracked
+
+
+def _warm_engine(eng: Any, run: Callable, spec: SweepSpec, points: list[Point], designs: dict[str, Any]) -> None:
+    """Let the engine's workers compile the points' shape while this process tunes (dummy thresholds)."""
     if points:  # Dask: every worker compiles the points' shape while this process tunes (dummy thresholds)
         pt0, d0 = points[0], designs[points[0].design]
         p0 = int(np.asarray(d0.arrays["incidence"]).shape[0])
         dummy = threshold_grid(p0, np.ones(p0), scales=spec.scales, threshold_scale=pt0.threshold_scale)
         eng.warm(run, (eng.share(d0), pt0, spec.n, spec.seed, dummy, tuning_scenario(spec.variant_scenario(pt0.variant))))
-    thr_cache: dict[tuple[str, int, str, str], dict] = {}
-    rule_cache: dict[tuple[str, int, str, str], dict] = {}
-    cal_cache: dict[tuple[str, int, str, str], dict] = {}
+
+
+@dataclasses.dataclass
+class _Tuned:
+    """Per ``(design, persistence, variant, detector)``: the thresholds, the directional rule's inputs and a
+    baseline detector's calibration."""
+
+    thresholds: dict = dataclasses.field(default_factory=dict)
+    rules: dict = dataclasses.field(default_factory=dict)
+    calibration: dict = dataclasses.field(default_factory=dict)
+
+
+def _tune_points(spec: SweepSpec, points: list[Point], designs: dict[str, Any], out: Path, run: Callable,
+                 say: Callable[[str], None], progress: bool) -> _Tuned:
+    """The thresholds of every loop (design, persistence, variant) and detector the points use, tuned or read."""
+    tuned = _Tuned()
+    thr_cache, rule_cache, cal_cache = tuned.thresholds, tuned.rules, tuned.calibration
 
     def tuned_on(variant: str) -> str:
         """The variant whose loop a variant's thresholds are tuned on (``[thresholds] tune_variant``)."""
@@ -320,16 +372,26 @@ def run_sweep(
 
     for pt in points:  # thresholds first (a bar over their flights), then a bar over the points
         thresholds_of(pt, pt.detector)   # every loop variant and detector gets its own (its own fault-free floor)
-    prog = Progress(len(points), "points", enabled=progress)
+    return tuned
+
+
+def _plan_points(spec: SweepSpec, points: list[Point], designs: dict[str, Any], tuned: _Tuned, pts_dir: Path,
+                 run: Callable, prog: Progress,
+                 say: Callable[[str], None]) -> tuple[dict[int, pd.DataFrame], list[Job], dict[str, list[int]], int]:
+    """The finished points read back and a job for each point still to simulate.
+
+    Returns ``(tables, jobs, same, skipped)``: grid index -> table of the finished points, the jobs, a pending
+    point hash -> the other grid indices it fills (the same point twice in the grid), how many were read back.
+    """
     tables: dict[int, pd.DataFrame] = {}
-    ran = skipped = 0
+    skipped = 0
     jobs: list[Job] = []
     same: dict[str, list[int]] = {}   # a point hash already pending -> the other grid indices it fills
     for i, pt in enumerate(points):
         design = designs[pt.design]
         key = (pt.design, pt.persistence, pt.variant, pt.detector)
         scen = spec.variant_scenario(pt.variant)
-        op = np.asarray(thr_cache[key]["thresholds"], float)
+        op = np.asarray(tuned.thresholds[key]["thresholds"], float)
         thr = threshold_grid(op.size, op, scales=spec.scales, threshold_scale=pt.threshold_scale)
         cfg = {"layout": POINT_LAYOUT, "point": pt.key(), "n": spec.n, "seed": spec.seed,
                "scenario": scen, "fault": spec.fault, "thresholds": thr, "window": spec.window,
@@ -349,8 +411,20 @@ def run_sweep(
             continue
         same[phash] = []
         jobs.append(Job(key=phash, fn=compute_point, index=i, label=label,
-                        args=(pt.design, pt, spec, thr, scen, phash, rule_cache[key], run,
-                              _supervisor_inputs(scen, thr_cache[key], spec) | cal_cache[key])))
+                        args=(pt.design, pt, spec, thr, scen, phash, tuned.rules[key], run,
+                              _supervisor_inputs(scen, tuned.thresholds[key], spec) | tuned.calibration[key])))
+    return tables, jobs, same, skipped
+
+
+def _run_points(eng: Any, jobs: list[Job], same: dict[str, list[int]], designs: dict[str, Any],
+                tables: dict[int, pd.DataFrame], pts_dir: Path, prog: Progress,
+                say: Callable[[str], None]) -> tuple[int, int, dict[str, float]]:
+    """Run the jobs on the engine, writing each point as it arrives (into ``tables`` too).
+
+    Returns ``(ran, reused, compiled)``: points simulated, grid indices filled by a point simulated for
+    another index, point hash -> seconds spent compiling.
+    """
+    ran = reused = 0
     if jobs and eng.name != "serial":
         say(f"points: {len(jobs)} on {eng.describe()} (each worker compiles the simulator once)")
     shared = {name: eng.share(designs[name]) for name in {j.args[0] for j in jobs}}  # sent once per worker
@@ -366,21 +440,14 @@ def run_sweep(
             ran += 1
             for j in same[job.key]:
                 tables[j] = tab
-                skipped += 1
+                reused += 1
                 prog.update(1, computed=False, label=f"{job.label} (done)")
             prog.update(1, exclude=share * compile_s, label=job.label)  # compile time not in the rate
-    prog.close()
-    decided = pd.concat([tables[i] for i in sorted(tables)], ignore_index=True)  # the grid's order
-    thresholds = {f"{k[0]}|p{k[1]}" + (f"|{k[2]}" if k[2] != "default" else "") + (f"|{k[3]}" if k[3] != "gos" else ""):
-                  {kk: (vv.tolist() if isinstance(vv, np.ndarray) else vv)
-                                      for kk, vv in v.items()} for k, v in thr_cache.items()}
-    metrics = cell_metrics(decided, by=CELL_KEYS, level=spec.level, method=spec.method, seed=spec.seed,
-                           tracked=tracked)
-    # one wall time, stated by the report and printed by the CLI: tuning, simulation and aggregation
-    # (writing the report's files and figures afterwards is not included)
-    result = SweepRun(out, spec, decided, metrics, thresholds, designs, ran, skipped,
-                      time.perf_counter() - t0, [], design_paths=where,
-                      compile_seconds=compiled, design_records=records)
-    if report:
-        result.files = write_sweep_outputs(result, sensors)
-    return result
+    return ran, reused, compiled
+
+
+def _thresholds_table(thr_cache: dict[tuple[str, int, str, str], dict]) -> dict:
+    """The thresholds of every loop and detector, keyed ``design|p<persistence>[|variant][|detector]`` (JSON)."""
+    return {f"{k[0]}|p{k[1]}" + (f"|{k[2]}" if k[2] != "default" else "") + (f"|{k[3]}" if k[3] != "gos" else ""):
+            {kk: (vv.tolist() if isinstance(vv, np.ndarray) else vv)
+             for kk, vv in v.items()} for k, v in thr_cache.items()}

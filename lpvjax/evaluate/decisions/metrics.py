@@ -20,7 +20,7 @@ detection, delay and isolation statistics (``lpvjax.evaluate.decisions.isolation
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 import pandas as pd
@@ -157,99 +157,151 @@ def cell_metrics(
         sensor, over evaluable faulty flights) when the loop reconfigures.
     """
     by = [b for b in by]
-    if "detector" in by and "detector" not in decided.columns:   # a table from before the detector axis: the GOS's
-        decided = decided.assign(detector="gos")
-    missing = [b for b in by + ["fault_sensor", "status", "false_alarm", "detected"] if b not in decided.columns]
-    if missing:
-        raise ConfigError(f"decided table: missing column(s) {', '.join(missing)}")
-    names = list(tracked)
+    decided = _checked_decided(decided, by)
     out = []
     groups = decided.groupby(by, sort=True, dropna=False) if by else [((), decided)]
     for key, g in groups:
         key = key if isinstance(key, tuple) else (key,)
         base = dict(zip(by, key))
-        rows = []
-        status = g["status"].to_numpy()
-        ok = status == "ok"
-        v = g.loc[ok]
-        ndiv = int(np.sum(status == "diverged"))
-        rows += [_row("n_total", len(g), n=len(g)), _row("n_valid", ok.sum(), n=len(g)),
-                 _row("n_diverged", ndiv, n=len(g)),
-                 _row("n_nonfinite", np.sum(status == "nonfinite"), n=len(g)),
-                 _rate("diverged_rate", ndiv, len(g), level, method)]
-        n = len(v)
+        rows = _count_rows(g, level, method)
+        v = g.loc[g["status"].to_numpy() == "ok"]
         faulty = v["fault_sensor"].to_numpy() >= 0
-        cell_faulty = bool((g["fault_sensor"].to_numpy() >= 0).any())  # rates reported (n = 0) even if all diverged
-        fa = int(v["false_alarm"].sum())
-        rows.append(_rate("false_alarm_rate", fa, n, level, method))
-        es = eval_start if eval_start is not None else (v["eval_start"].iloc[0] if "eval_start" in v and n else None)
-        hz = horizon if horizon is not None else (v["horizon"].iloc[0] if "horizon" in v and n else None)
-        if es is not None and hz is not None and n:
-            hours = float(flight_hours(v, float(es), float(hz)).sum())
-            if hours > 0:
-                r, lo, hi = stats.poisson_rate_interval(fa, hours, level)
-                rows.append(_row("false_alarm_flights_per_hour", r, lo, hi, fa, hours))
-        if cell_faulty:
-            vf = v.loc[faulty]
-            pre = _flags(vf, "pre_alarmed")
-            kp = int(pre.sum())
-            rows.append(_row("n_pre_alarmed", kp, n=len(vf)))
-            rows.append(_rate("pre_alarm_rate", kp, len(vf), level, method))
-            vf = vf.loc[~pre]  # evaluable: valid, and nothing in alarm before onset
-            nf = len(vf)
-            det = vf["detected"].to_numpy(bool)
-            kd = int(det.sum())
-            rows.append(_rate("detection_rate", kd, nf, level, method))
-            rows.append(_rate("missed_detection_rate", nf - kd, nf, level, method))
-            rows.append(_rate("other_alarm_rate", int((_flags(vf, "other_alarm") & ~det).sum()), nf, level, method))
-            truth = vf["fault_sensor"].to_numpy(int)
-            iso = vf["isolated"].to_numpy(int)
-            correct = int(np.sum(det & (iso == truth)))
-            unknown = int(np.sum(det & (iso == UNKNOWN)))
-            wrong = int(np.sum(det & (iso >= 0) & (iso != truth)))
-            rows.append(_rate("isolation_accuracy", correct, kd, level, method))
-            rows.append(_rate("correct_isolation_rate", correct, nf, level, method))
-            rows.append(_rate("unknown_rate", unknown, kd, level, method))
-            rows.append(_rate("misisolation_rate", wrong, kd, level, method))
-            # the same flights decided by the other isolation rules of the sweep (lpvjax.evaluate.decisions.rules)
-            for col in [c for c in vf.columns if c.startswith("isolated_")]:
-                ok_r = det & (vf[col].to_numpy(int) == truth)
-                rows.append(_rate(f"isolation_accuracy_{col[len('isolated_'):]}", int(ok_r.sum()), kd, level,
-                                  method))
-            d = vf["detection_delay"].to_numpy(float)
-            d = d[np.isfinite(d)]
-            for name, st in (("delay_median", "median"), ("delay_p90", "p90")):
-                e, lo, hi = stats.bootstrap_ci(d, st, level, n_boot, seed)
-                rows.append(_row(name, e, lo, hi, n=d.size))
-            for name, q in (("delay_p10", 0.1), ("delay_p25", 0.25), ("delay_p75", 0.75)):
-                rows.append(_row(name, np.quantile(d, q) if d.size else math.nan, n=d.size))
-            rows.append(_row("delay_mean", d.mean() if d.size else math.nan, n=d.size))
-            rows.append(_row("delay_max", d.max() if d.size else math.nan, n=d.size))
-            if "online_isolated" in vf.columns and nf and vf["online_isolated"].notna().all():
-                # the on-line supervisor's own decision (a loop that reconfigures)
-                on_iso = vf["online_isolated"].to_numpy(float)
-                rows.append(_rate("online_correct_rate", int(np.sum(on_iso == truth)), nf, level, method))
-        for s in names:
-            for kind in ("rmse", "peak"):
-                pre = v[f"track_{s}_{kind}_pre"].to_numpy(float)
-                post = v[f"track_{s}_{kind}_post"].to_numpy(float) if f"track_{s}_{kind}_post" in v else pre * np.nan
-                whole = flight_tracking(v, s, kind, es, hz)  # fault-free twins split at an onset: pre + post
-                val = np.where(faulty, post, whole)
-                e, lo, hi = stats.bootstrap_ci(val, "mean", level, n_boot, seed)
-                rows.append(_row(f"track_{s}_{kind}", e, lo, hi, n=np.isfinite(val).sum()))
-                if faulty.any():
-                    dev = (post - pre)[faulty]
-                    e, lo, hi = stats.bootstrap_ci(dev, "mean", level, n_boot, seed)
-                    rows.append(_row(f"track_{s}_{kind}_dev", e, lo, hi, n=np.isfinite(dev).sum()))
-        if "tilt_peak_post" in v.columns:   # the excursion: largest tilt after onset (whole flight if fault-free)
-            tp = v["tilt_peak_post"].to_numpy(float)
-            tw = np.fmax(v["tilt_peak_pre"].to_numpy(float), tp)
-            val = np.where(faulty, tp, tw)
-            e, lo, hi = stats.bootstrap_ci(val, "mean", level, n_boot, seed)
-            rows.append(_row("tilt_peak", e, lo, hi, n=np.isfinite(val).sum()))
+        es, hz, fa_rows = _false_alarm_rows(v, eval_start, horizon, level, method)
+        rows += fa_rows
+        if bool((g["fault_sensor"].to_numpy() >= 0).any()):  # rates reported (n = 0) even if all diverged
+            rows += _faulty_rows(v.loc[faulty], level, method, n_boot, seed)
+        rows += _tracking_rows(v, faulty, list(tracked), es, hz, level, n_boot, seed)
+        rows += _tilt_rows(v, faulty, level, n_boot, seed)
         out += [base | r for r in rows]
     cols = by + ["metric", "value", "lo", "hi", "count", "n"]
     return pd.DataFrame(out, columns=cols)
+
+
+def _checked_decided(decided: pd.DataFrame, by: list[str]) -> pd.DataFrame:
+    """The decided table with the columns the metrics need (a table from before the detector axis: the GOS's)."""
+    if "detector" in by and "detector" not in decided.columns:   # a table from before the detector axis: the GOS's
+        decided = decided.assign(detector="gos")
+    missing = [b for b in by + ["fault_sensor", "status", "false_alarm", "detected"] if b not in decided.columns]
+    if missing:
+        raise ConfigError(f"decided table: missing column(s) {', '.join(missing)}")
+    return decided
+
+
+def _count_rows(g: pd.DataFrame, level: float, method: str) -> list[dict]:
+    """A cell's flight counts by status and its diverged (loss-of-control) rate, over all its flights."""
+    status = g["status"].to_numpy()
+    ok = status == "ok"
+    ndiv = int(np.sum(status == "diverged"))
+    return [_row("n_total", len(g), n=len(g)), _row("n_valid", ok.sum(), n=len(g)),
+            _row("n_diverged", ndiv, n=len(g)),
+            _row("n_nonfinite", np.sum(status == "nonfinite"), n=len(g)),
+            _rate("diverged_rate", ndiv, len(g), level, method)]
+
+
+def _false_alarm_rows(v: pd.DataFrame, eval_start: float | None, horizon: float | None, level: float,
+                      method: str) -> tuple[Any, Any, list[dict]]:
+    """The false-alarm rate per valid flight and per hour: ``(eval_start, horizon, rows)``, the window found
+    from the arguments or the table's columns (``None`` when neither has it)."""
+    n = len(v)
+    fa = int(v["false_alarm"].sum())
+    rows = [_rate("false_alarm_rate", fa, n, level, method)]
+    es = eval_start if eval_start is not None else (v["eval_start"].iloc[0] if "eval_start" in v and n else None)
+    hz = horizon if horizon is not None else (v["horizon"].iloc[0] if "horizon" in v and n else None)
+    if es is not None and hz is not None and n:
+        hours = float(flight_hours(v, float(es), float(hz)).sum())
+        if hours > 0:
+            r, lo, hi = stats.poisson_rate_interval(fa, hours, level)
+            rows.append(_row("false_alarm_flights_per_hour", r, lo, hi, fa, hours))
+    return es, hz, rows
+
+
+def _faulty_rows(vf: pd.DataFrame, level: float, method: str, n_boot: int, seed: int) -> list[dict]:
+    """A faulty cell's rates over its valid faulty flights ``vf``: pre-alarms, then over the evaluable ones
+    (not pre-alarmed) detection, isolation, delays and the on-line supervisor's decision."""
+    pre = _flags(vf, "pre_alarmed")
+    kp = int(pre.sum())
+    rows = [_row("n_pre_alarmed", kp, n=len(vf)), _rate("pre_alarm_rate", kp, len(vf), level, method)]
+    vf = vf.loc[~pre]  # evaluable: valid, and nothing in alarm before onset
+    nf = len(vf)
+    det = vf["detected"].to_numpy(bool)
+    kd = int(det.sum())
+    rows.append(_rate("detection_rate", kd, nf, level, method))
+    rows.append(_rate("missed_detection_rate", nf - kd, nf, level, method))
+    rows.append(_rate("other_alarm_rate", int((_flags(vf, "other_alarm") & ~det).sum()), nf, level, method))
+    rows += _isolation_rows(vf, det, level, method)
+    rows += _delay_rows(vf, level, n_boot, seed)
+    if "online_isolated" in vf.columns and nf and vf["online_isolated"].notna().all():
+        # the on-line supervisor's own decision (a loop that reconfigures)
+        truth = vf["fault_sensor"].to_numpy(int)
+        on_iso = vf["online_isolated"].to_numpy(float)
+        rows.append(_rate("online_correct_rate", int(np.sum(on_iso == truth)), nf, level, method))
+    return rows
+
+
+def _isolation_rows(vf: pd.DataFrame, det: np.ndarray, level: float, method: str) -> list[dict]:
+    """Correct, unknown and mis-isolated shares of the detected flights ``det`` of the evaluable flights ``vf``,
+    for the sweep's first rule and the accuracy of each other rule (``isolated_<rule>`` columns)."""
+    nf, kd = len(vf), int(det.sum())
+    truth = vf["fault_sensor"].to_numpy(int)
+    iso = vf["isolated"].to_numpy(int)
+    correct = int(np.sum(det & (iso == truth)))
+    unknown = int(np.sum(det & (iso == UNKNOWN)))
+    wrong = int(np.sum(det & (iso >= 0) & (iso != truth)))
+    rows = [_rate("isolation_accuracy", correct, kd, level, method),
+            _rate("correct_isolation_rate", correct, nf, level, method),
+            _rate("unknown_rate", unknown, kd, level, method),
+            _rate("misisolation_rate", wrong, kd, level, method)]
+    # the same flights decided by the other isolation rules of the sweep (lpvjax.evaluate.decisions.rules)
+    for col in [c for c in vf.columns if c.startswith("isolated_")]:
+        ok_r = det & (vf[col].to_numpy(int) == truth)
+        rows.append(_rate(f"isolation_accuracy_{col[len('isolated_'):]}", int(ok_r.sum()), kd, level, method))
+    return rows
+
+
+def _delay_rows(vf: pd.DataFrame, level: float, n_boot: int, seed: int) -> list[dict]:
+    """Detection delays of the detected flights of ``vf``: median and p90 with bootstrap intervals, quantiles."""
+    d = vf["detection_delay"].to_numpy(float)
+    d = d[np.isfinite(d)]
+    rows = []
+    for name, st in (("delay_median", "median"), ("delay_p90", "p90")):
+        e, lo, hi = stats.bootstrap_ci(d, st, level, n_boot, seed)
+        rows.append(_row(name, e, lo, hi, n=d.size))
+    for name, q in (("delay_p10", 0.1), ("delay_p25", 0.25), ("delay_p75", 0.75)):
+        rows.append(_row(name, np.quantile(d, q) if d.size else math.nan, n=d.size))
+    rows.append(_row("delay_mean", d.mean() if d.size else math.nan, n=d.size))
+    rows.append(_row("delay_max", d.max() if d.size else math.nan, n=d.size))
+    return rows
+
+
+def _tracking_rows(v: pd.DataFrame, faulty: np.ndarray, names: list[str], es: Any, hz: Any, level: float,
+                   n_boot: int, seed: int) -> list[dict]:
+    """Tracking errors per output: post-onset for faulty flights, whole flight for fault-free ones, and the
+    deviation the fault causes (post - pre)."""
+    rows = []
+    for s in names:
+        for kind in ("rmse", "peak"):
+            pre = v[f"track_{s}_{kind}_pre"].to_numpy(float)
+            post = v[f"track_{s}_{kind}_post"].to_numpy(float) if f"track_{s}_{kind}_post" in v else pre * np.nan
+            whole = flight_tracking(v, s, kind, es, hz)  # fault-free twins split at an onset: pre + post
+            val = np.where(faulty, post, whole)
+            e, lo, hi = stats.bootstrap_ci(val, "mean", level, n_boot, seed)
+            rows.append(_row(f"track_{s}_{kind}", e, lo, hi, n=np.isfinite(val).sum()))
+            if faulty.any():
+                dev = (post - pre)[faulty]
+                e, lo, hi = stats.bootstrap_ci(dev, "mean", level, n_boot, seed)
+                rows.append(_row(f"track_{s}_{kind}_dev", e, lo, hi, n=np.isfinite(dev).sum()))
+    return rows
+
+
+def _tilt_rows(v: pd.DataFrame, faulty: np.ndarray, level: float, n_boot: int, seed: int) -> list[dict]:
+    """The excursion: mean largest tilt after onset (whole flight if fault-free), when the table has it."""
+    if "tilt_peak_post" not in v.columns:
+        return []
+    tp = v["tilt_peak_post"].to_numpy(float)
+    tw = np.fmax(v["tilt_peak_pre"].to_numpy(float), tp)
+    val = np.where(faulty, tp, tw)
+    e, lo, hi = stats.bootstrap_ci(val, "mean", level, n_boot, seed)
+    return [_row("tilt_peak", e, lo, hi, n=np.isfinite(val).sum())]
 
 
 #: Confusion-matrix column of flights that diverged or became non-finite (no decision).

@@ -150,27 +150,14 @@ def tune(
         before simulating).
     """
     run = runner or simulate_point
-    far = th.check_far(far)
-    n = check_int(n, "n")
-    persistence = check_int(persistence, "persistence")
-    confidence = th.check_confidence(confidence)
+    far, n, persistence, confidence, vn, vseed = _checked_inputs(design, n, seed, far, persistence, correction,
+                                                                 validate_n, validate_seed, level, min_exceed,
+                                                                 confidence)
     p = _n_residuals(design)
-    th.check_enough_runs(n, far, p, correction, min_exceed, confidence)
-    vn = n if validate_n is None else check_int(validate_n, "validate_n", 0)
-    vseed = seed + 1 if validate_seed is None else int(validate_seed)
-    if vn and vseed == seed:
-        raise ConfigError("validate_seed: must differ from seed (validation needs fresh realizations)")
-    if vn:
-        one_sided_bounds(0, 1, level)  # a bad validation level fails before simulating
     point = fault_free(Point(persistence=persistence, detector=detector))
     extra = {"calibration": det_calibration} if detector != "gos" else {}
     scenario = tuning_scenario(scenario)
-    # tuning flights are split mid-flight: the thresholds use the whole flight (the larger of the two windows'
-    # peaks), and the early window after the split records the fault-free onset statistic of the
-    # directional rule (lpvjax.evaluate.decisions.rules)
-    base = point_scenario(point, scenario or {})
-    t_split = base.eval_start + 0.5 * (base.horizon - base.eval_start)
-    tune_point = dataclasses.replace(point, onset=round(t_split / base.dt) * base.dt)
+    tune_point = _split_point(point, scenario)
     placeholder = np.ones((p, 1))  # the persistent peaks do not depend on the recorded thresholds
     prog = progress if isinstance(progress, Progress) else Progress(n + vn, "flights", enabled=bool(progress))
     say = prog.wrap(log or (lambda s: None))
@@ -179,6 +166,58 @@ def tune(
     with reporting(progress=prog):  # the simulator's bar, through any runner
         res = run(design, tune_point, n, seed, placeholder, scenario or {}, **extra)
     tr = th.tune_thresholds(res, far, correction, min_exceed, confidence)
+    payload = _tuned_payload(res, tr, design, tune_point, n, seed, far, persistence, correction, confidence,
+                             scenario, detector, det_calibration)
+    if vn:
+        say(f"validate: {vn} fresh fault-free flights, seed {vseed}")
+        with reporting(progress=prog):
+            vres = run(design, point, vn, vseed, tr.thresholds[:, None], scenario or {}, **extra)
+        val, gate = _validation(vres, tr, far, level, detector, p)
+        if gate is not None:
+            payload["textbook_gate"] = gate
+        val["seed"] = vseed
+        payload["validation"] = val
+        payload["calibration"] = calibration(res, vres, far, correction, min_exceed, confidence, level)
+    payload["wall_seconds"] = time.perf_counter() - t0
+    if not isinstance(progress, Progress):
+        prog.close()
+    return payload
+
+
+def _checked_inputs(design: Any, n: int, seed: int, far: float, persistence: int, correction: str,
+                    validate_n: int | None, validate_seed: int | None, level: float, min_exceed: int,
+                    confidence: float | None) -> tuple[float, int, int, float | None, int, int]:
+    """The tuning's inputs checked before anything is simulated: ``(far, n, persistence, confidence, vn, vseed)``
+    (``vn``, ``vseed``: the validation flights and their seed)."""
+    far = th.check_far(far)
+    n = check_int(n, "n")
+    persistence = check_int(persistence, "persistence")
+    confidence = th.check_confidence(confidence)
+    th.check_enough_runs(n, far, _n_residuals(design), correction, min_exceed, confidence)
+    vn = n if validate_n is None else check_int(validate_n, "validate_n", 0)
+    vseed = seed + 1 if validate_seed is None else int(validate_seed)
+    if vn and vseed == seed:
+        raise ConfigError("validate_seed: must differ from seed (validation needs fresh realizations)")
+    if vn:
+        one_sided_bounds(0, 1, level)  # a bad validation level fails before simulating
+    return far, n, persistence, confidence, vn, vseed
+
+
+def _split_point(point: Point, scenario: dict) -> Point:
+    """The tuning flights' point: split mid-flight, on a sample.
+
+    The thresholds use the whole flight (the larger of the two windows' peaks), and the early window after
+    the split records the fault-free onset statistic of the directional rule (lpvjax.evaluate.decisions.rules).
+    """
+    base = point_scenario(point, scenario or {})
+    t_split = base.eval_start + 0.5 * (base.horizon - base.eval_start)
+    return dataclasses.replace(point, onset=round(t_split / base.dt) * base.dt)
+
+
+def _tuned_payload(res: Any, tr: Any, design: Any, tune_point: Point, n: int, seed: int, far: float,
+                   persistence: int, correction: str, confidence: float | None, scenario: dict, detector: str,
+                   det_calibration: dict | None) -> dict[str, Any]:
+    """The thresholds-file payload of the tuning flights ``res`` and their thresholds ``tr`` (no validation)."""
     ok = (res.table["status"].to_numpy() == "ok") & (res.table["fault_sensor"].to_numpy() < 0)
     early = np.asarray(res.peaks.early, float)[ok]
     meta = dict(getattr(res, "meta", {}) or {})
@@ -214,26 +253,23 @@ def tune(
         payload["detector_calibration"] = calibrate(res.table, sensors) | {"n": int(n), "seed": int(seed)}
     elif detector != "gos":
         payload["detector_calibration"] = det_calibration
-    if vn:
-        say(f"validate: {vn} fresh fault-free flights, seed {vseed}")
-        with reporting(progress=prog):
-            vres = run(design, point, vn, vseed, tr.thresholds[:, None], scenario or {}, **extra)
-        val = th.validate_far(vres, tr.thresholds, far, level)
-        if detector == "innovation":   # the textbook gate (PX4 EKF2 / ArduPilot EKF3: 5 standard deviations)
-            gate = th.validate_far(vres, np.full(p, TEXTBOOK_GATE), far, level)
-            payload["textbook_gate"] = {"gate": TEXTBOOK_GATE, **{k: gate[k] for k in ("false_alarms", "n", "far",
-                                                                                    "lo", "hi")}}
-        # cross-check the exact ppeak rule against the simulator's own alarm arrays
-        al = np.asarray(vres.alarms.first_pre)[:, :, 0]
-        ok = (vres.table["status"].to_numpy() == "ok") & (vres.table["fault_sensor"].to_numpy() < 0)
-        val["alarm_array_false_alarms"] = int(np.isfinite(al[ok]).any(axis=1).sum())
-        val["seed"] = vseed
-        payload["validation"] = val
-        payload["calibration"] = calibration(res, vres, far, correction, min_exceed, confidence, level)
-    payload["wall_seconds"] = time.perf_counter() - t0
-    if not isinstance(progress, Progress):
-        prog.close()
     return payload
+
+
+def _validation(vres: Any, tr: Any, far: float, level: float, detector: str,
+                p: int) -> tuple[dict[str, Any], dict[str, Any] | None]:
+    """The held-out flights' FAR at the tuned thresholds and its verdict (the ``validation`` block), and for
+    the innovation test the textbook gate's FAR on the same flights (``textbook_gate``; else ``None``)."""
+    val = th.validate_far(vres, tr.thresholds, far, level)
+    gate = None
+    if detector == "innovation":   # the textbook gate (PX4 EKF2 / ArduPilot EKF3: 5 standard deviations)
+        g = th.validate_far(vres, np.full(p, TEXTBOOK_GATE), far, level)
+        gate = {"gate": TEXTBOOK_GATE, **{k: g[k] for k in ("false_alarms", "n", "far", "lo", "hi")}}
+    # cross-check the exact ppeak rule against the simulator's own alarm arrays
+    al = np.asarray(vres.alarms.first_pre)[:, :, 0]
+    ok = (vres.table["status"].to_numpy() == "ok") & (vres.table["fault_sensor"].to_numpy() < 0)
+    val["alarm_array_false_alarms"] = int(np.isfinite(al[ok]).any(axis=1).sum())
+    return val, gate
 
 
 #: Targets of the calibration curve, as multiples of the tuned target (those the runs can support).

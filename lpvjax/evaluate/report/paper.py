@@ -83,24 +83,48 @@ def reproduce(design: Any, out: str | Path, thresholds: np.ndarray | None = None
     sensors, tracked = list(design.sensors), list(design.tracked)
     tuned = thresholds is None
     if tuned:
-        say(f"paper: tuning normalization thresholds ({tune_n} fault-free flights, 5 % per flight)")
-        # tuned on the same maneuvers as the figures (paper-like set points), without faults
-        # (the paper's x_hat(0), as in the paper-* scenarios, paper-notes §21)
-        payload = tune(design, tune_n, seed + 1, 0.05, validate_n=0, correction="joint",
-                       scenario={"horizon": float(horizon), "reference": PAPER_REFERENCE, "estimate_init": "fixed"},
-                       log=say, progress=progress)
-        thresholds = np.asarray(payload["thresholds"])
-        on = payload.get("onset_noise") or {}
-        onset_noise = (on["mean"], on["std"]) if on.get("mean") and on.get("std") else None
+        thresholds, onset_noise = _tuned_normalization(design, tune_n, seed, horizon, say, progress)
     thresholds = np.asarray(thresholds, float)
     opts = SimOptions(n=1, seed=seed, persistence=1, traces=1, horizon=float(horizon))
     say("paper: one fault-free and one faulty flight with full traces")
     free = simulate(design, load_scenario("paper-fault-free"), opts, thresholds=thresholds, log=say)
     faulty = simulate(design, load_scenario("paper-faulty"), opts, thresholds=thresholds, log=say)
     say("paper: figures")
-    tf, tr = free.traces, faulty.traces
+    files, fig4 = _fig4(free, out)
+    files += _fig5(free.traces, out)
+    files += _tracking_figures(free.traces, faulty.traces, tracked, out)
+    files += _fig7(free.traces["t"], faulty.traces, thresholds, sensors, out)
+    sig, dy, directional = _signature_example(design, faulty, opts, thresholds, window, onset_noise)
+    _write_signature(out, sig, dy, window, sensors, directional)
+    _write_notes(out, design, sig, free.traces, tuned, tune_n, horizon)
+    files += [out / "signature.md", out / "notes.md"]
+    atomic_write_json(out / "run.json", {
+        "command": "paper", "seed": int(seed), "horizon": float(horizon), "window": float(window),
+        "tune_n": int(tune_n) if tuned else None, "thresholds": [float(x) for x in thresholds],
+        "thresholds_source": "tuned (5 % per flight, joint)" if tuned else (thresholds_file or "given"),
+        "design": design_path, "design_hash": getattr(design, "hash", None), "sensors": sensors,
+        "signature": sig, "versions": versions()})
+    files.append(out / "run.json")
+    return sig | {"files": [str(f) for f in files], "thresholds": thresholds.tolist(), "fig4": fig4}
+
+
+def _tuned_normalization(design: Any, tune_n: int, seed: int, horizon: float, log,
+                         progress: bool) -> tuple[np.ndarray, tuple | None]:
+    """Thresholds tuned to 5 % false alarms per flight on the figures' maneuvers, and their onset statistics."""
+    log(f"paper: tuning normalization thresholds ({tune_n} fault-free flights, 5 % per flight)")
+    # tuned on the same maneuvers as the figures (paper-like set points), without faults
+    # (the paper's x_hat(0), as in the paper-* scenarios, paper-notes §21)
+    payload = tune(design, tune_n, seed + 1, 0.05, validate_n=0, correction="joint",
+                   scenario={"horizon": float(horizon), "reference": PAPER_REFERENCE, "estimate_init": "fixed"},
+                   log=log, progress=progress)
+    on = payload.get("onset_noise") or {}
+    return np.asarray(payload["thresholds"]), ((on["mean"], on["std"]) if on.get("mean") and on.get("std") else None)
+
+
+def _fig4(free: Any, out: Path) -> tuple[list[Path], dict]:
+    """Fig. 4, the scheduling functions of the fault-free flight: its files and the plotted curves."""
+    tf = free.traces
     t = tf["t"]
-    files = []
     fig, ax = plt.subplots(figsize=(7, 3.5))
     rho_lines = [ax.plot(t, tf["rho"][0, :, i], label=f"ρ{i + 1}")[0] for i in range(tf["rho"].shape[-1])]
     fig4 = {"t": np.asarray(t, float), "psi_s": np.asarray(tf["psi_s"][0], float),
@@ -111,10 +135,19 @@ def reproduce(design: Any, out: str | Path, thresholds: np.ndarray | None = None
     src = ("the yaw observer's estimate" if free.meta["scenario"]["input_rotation"] == "yaw_observer"
            else "the measured yaw")
     ax.set_title(f"Fig. 4 scheduling functions (of {src}, ψ_s)")
-    files += save_figure(fig, out / "fig4", formats=("png",))
+    return save_figure(fig, out / "fig4", formats=("png",)), fig4
+
+
+def _estimation_error(tf: dict) -> np.ndarray:
+    """The fault-free flight's state estimation error ``x - x_hat`` (K, n)."""
+    return tf["x"][0] - tf["xhat"][0]
+
+
+def _fig5(tf: dict, out: Path) -> list[Path]:
+    """Fig. 5, the state estimation errors of the fault-free flight."""
+    t = tf["t"]
     fig, axs = plt.subplots(3, 4, figsize=(12, 7), sharex=True)
-    err = tf["x"][0] - tf["xhat"][0]
-    late_err = np.abs(err[t >= t[-1] * 2 / 3]).mean(axis=0)   # the settled offsets (notes.md)
+    err = _estimation_error(tf)
     for i, ax in enumerate(axs.flat):
         name = STATE_NAMES[i]
         ax.plot(t, err[:, i], lw=0.8)
@@ -124,7 +157,13 @@ def reproduce(design: Any, out: str | Path, thresholds: np.ndarray | None = None
         ax.set_xlabel("t (s)")
     fig.suptitle("Fig. 5 state estimation errors x − x̂ (fault-free flight)")
     fig.tight_layout()
-    files += save_figure(fig, out / "fig5", formats=("png",))
+    return save_figure(fig, out / "fig5", formats=("png",))
+
+
+def _tracking_figures(tf: dict, tr: dict, tracked: list[str], out: Path) -> list[Path]:
+    """Fig. 6 and Fig. 8, the tracking of the fault-free and of the faulty flight."""
+    t = tf["t"]
+    files: list[Path] = []
     faults_txt = ", ".join(f"{f['type']} on {f['sensor']} from {f['onset']:g} s" + (f" to {f['end']:g} s" if "end" in f else "")
                            for f in BUILTIN["paper-faulty"]["faults"])
     for name, trc, title in (("fig6", tf, "Fig. 6 fault-free tracking"),
@@ -138,6 +177,11 @@ def reproduce(design: Any, out: str | Path, thresholds: np.ndarray | None = None
         np.atleast_1d(axs)[-1].set_xlabel("t (s)")
         fig.tight_layout()
         files += save_figure(fig, out / name, formats=("png",))
+    return files
+
+
+def _fig7(t: np.ndarray, tr: dict, thresholds: np.ndarray, sensors: list[str], out: Path) -> list[Path]:
+    """Fig. 7, the faulty flight's normalized residuals (a-d) and its fault signals (e), over the times ``t``."""
     p = len(sensors)
     fig, axs = plt.subplots(p + 1, 1, figsize=(7, 1.8 * (p + 1)), sharex=True)
     for k in range(p):
@@ -154,7 +198,14 @@ def reproduce(design: Any, out: str | Path, thresholds: np.ndarray | None = None
     axs[p].set_ylabel("fault signal"); axs[p].legend(fontsize=8); axs[p].set_xlabel("t (s)")
     axs[0].set_title("Fig. 7 normalized residuals (a-d: r¬s excludes sensor s; dotted: threshold) and faults (e)")
     fig.tight_layout()
-    files += save_figure(fig, out / "fig7", formats=("png",))
+    return save_figure(fig, out / "fig7", formats=("png",))
+
+
+def _signature_example(design: Any, faulty: Any, opts: SimOptions, thresholds: np.ndarray, window: float,
+                       onset_noise: tuple | None) -> tuple[dict, Any, str]:
+    """The signature example: the summary of both faults' decisions, the y bias's decided row and the directional
+    rule's text (or "")."""
+    sensors = list(design.sensors)
     # signature example: the z sinusoid (12-26 s) is the primary (earliest) fault of the scenario
     inc = design.arrays["incidence"]
     d = decide(faulty, 0, incidence=inc, window=window).iloc[0]       # the paper's peak-signature rule
@@ -177,6 +228,12 @@ def reproduce(design: Any, out: str | Path, thresholds: np.ndarray | None = None
         directional = (f"\nWith the directional rule (the instrument's default, docs/attribution.md) on the same flights: "
                        f"z sinusoid -> **{sig['directional_isolated']}**, y bias -> "
                        f"**{sig['directional_y_bias_isolated']}**.\n")
+    return sig, dy, directional
+
+
+def _write_signature(out: Path, sig: dict, dy: Any, window: float, sensors: list[str], directional: str) -> None:
+    """signature.md: both faults' signatures and decisions, next to the paper's."""
+    name, y_name, p = sig["isolated"], sig["y_bias_isolated"], len(sensors)
     atomic_write_text(out / "signature.md", (
         "# Signature example (paper Section 4)\n\n"
         f"Fault: sinusoid on z from 12 s (primary fault). First alarm at {sig['detection_time']:.2f} s; signature "
@@ -186,6 +243,13 @@ def reproduce(design: Any, out: str | Path, thresholds: np.ndarray | None = None
         f"Fault: bias 0.5 m on y from 45 s (scenario `paper-bias`, same seed and thresholds): signature "
         f"S = [{' '.join(dy['signature'])}] -> isolated: **{y_name}** (first alarm "
         f"{float(dy['detection_time']):.2f} s). Paper: the y bias is isolated (sensor 2).\n" + directional))
+
+
+def _write_notes(out: Path, design: Any, sig: dict, tf: dict, tuned: bool, tune_n: int, horizon: float) -> None:
+    """notes.md: where the figures differ from the paper's, and why."""
+    t = tf["t"]
+    late_err = np.abs(_estimation_error(tf)[t >= t[-1] * 2 / 3]).mean(axis=0)   # the settled offsets
+    name = sig["isolated"]
     atomic_write_text(out / "notes.md", (
         "# Where our figures differ from the paper's, and why\n\n"
         "- The vertex matrices and the exact reference of Fig. 6 are not printed; the set points are the "
@@ -207,12 +271,3 @@ def reproduce(design: Any, out: str | Path, thresholds: np.ndarray | None = None
           "disturbance through the loop's nonlinearities (paper-notes §30).\n"
         +
         f"- Signature here: S = [{' '.join(sig['signature'])}] -> {name}; the paper reports [1 1 0 1] -> z.\n"))
-    files += [out / "signature.md", out / "notes.md"]
-    atomic_write_json(out / "run.json", {
-        "command": "paper", "seed": int(seed), "horizon": float(horizon), "window": float(window),
-        "tune_n": int(tune_n) if tuned else None, "thresholds": [float(x) for x in thresholds],
-        "thresholds_source": "tuned (5 % per flight, joint)" if tuned else (thresholds_file or "given"),
-        "design": design_path, "design_hash": getattr(design, "hash", None), "sensors": sensors,
-        "signature": sig, "versions": versions()})
-    files.append(out / "run.json")
-    return sig | {"files": [str(f) for f in files], "thresholds": thresholds.tolist(), "fig4": fig4}

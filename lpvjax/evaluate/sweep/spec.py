@@ -160,6 +160,32 @@ def _lines(text: str) -> dict[tuple[str, str], int]:
     return out
 
 
+@dataclasses.dataclass(frozen=True)
+class _Locator:
+    """Where a key of the spec is written (``file:line``), for error messages that name it."""
+
+    lines: dict[tuple[str, str], int]
+    source: str
+
+    def where(self, table: str, key: str = "") -> str:
+        """``source:line`` of ``[table] key`` (of the table when the key has no line of its own)."""
+        ln = self.lines.get((table, key)) or self.lines.get((table, ""))
+        return f"{self.source}:{ln}" if ln else self.source
+
+    def err(self, table: str, key: str, msg: str) -> ConfigError:
+        """The error for ``[table] key``, with its line."""
+        name = f"[{table}] {key}" if key else f"[{table}]"
+        return ConfigError(f"{self.where(table, key)}: {name}: {msg}")
+
+    def dwhere(self, table: str, key: str = "") -> str:
+        """``source:line`` in ``[designs.<name>]`` tables or inline tables under ``[designs]``."""
+        lines = self.lines
+        name = table.split(".")[1] if table.count(".") >= 1 else ""
+        ln = (lines.get((table, key)) or lines.get((table, "")) or lines.get(("designs", name))
+              or lines.get(("designs", "")) or lines.get(("", "designs")))
+        return f"{self.source}:{ln}" if ln else self.source
+
+
 def parse_spec(data: dict, text: str = "", source: str = "<spec>") -> SweepSpec:
     """Validate a spec dictionary; errors name the key and the file line.
 
@@ -168,26 +194,29 @@ def parse_spec(data: dict, text: str = "", source: str = "<spec>") -> SweepSpec:
     ConfigError
         Unknown tables/keys, wrong types, empty grids, out-of-range values.
     """
-    lines = _lines(text)
+    loc = _Locator(_lines(text), source)
+    named = _check_tables(data, loc)
+    sw, de, th = data.get("sweep", {}), data.get("design", {}), data.get("thresholds", {})
+    sc, fa, gr = data.get("scenario", {}), data.get("fault", {}), data.get("grid", {})
+    kw = _sweep_options(sw, loc)
+    kw |= _design_options(de, sw, named, loc)
+    kw |= _threshold_options(th, loc)
+    kw["scenario"] = dict(sc)
+    _check_fault(fa, loc)
+    kw["fault"] = dict(fa)
+    _check_grid(gr, sc, loc)
+    kw |= _variant_options(data, gr, th, loc)
+    kw["grid"] = dict(gr)
+    return SweepSpec(**kw, source=source, text=text)
 
-    def where(table: str, key: str = "") -> str:
-        ln = lines.get((table, key)) or lines.get((table, ""))
-        return f"{source}:{ln}" if ln else source
 
-    def err(table: str, key: str, msg: str) -> ConfigError:
-        name = f"[{table}] {key}" if key else f"[{table}]"
-        return ConfigError(f"{where(table, key)}: {name}: {msg}")
-
-    def dwhere(table: str, key: str = "") -> str:   # [designs.<name>] tables or inline tables under [designs]
-        name = table.split(".")[1] if table.count(".") >= 1 else ""
-        ln = (lines.get((table, key)) or lines.get((table, "")) or lines.get(("designs", name))
-              or lines.get(("designs", "")) or lines.get(("", "designs")))
-        return f"{source}:{ln}" if ln else source
-
+def _check_tables(data: dict, loc: _Locator) -> tuple[NamedDesign, ...]:
+    """Every table and key known and of its type; the ``[designs]`` tables parsed (returned)."""
+    source, lines, where, err = loc.source, loc.lines, loc.where, loc.err
     named: tuple[NamedDesign, ...] = ()
     for t, v in data.items():
         if t == "designs":
-            named = parse_designs(v, dwhere)
+            named = parse_designs(v, loc.dwhere)
             continue
         if t == "variants":
             if not isinstance(v, dict):
@@ -215,8 +244,12 @@ def parse_spec(data: dict, text: str = "", source: str = "<spec>") -> SweepSpec:
                 raise err(t, k, f"must be {desc}, got {val!r}")
             if SCHEMA[t][k] in ("num", "nums") and _non_finite(val):
                 raise err(t, k, f"nan and inf are not allowed: give finite numbers, got {val!r}")
-    sw, de, th = data.get("sweep", {}), data.get("design", {}), data.get("thresholds", {})
-    sc, fa, gr = data.get("scenario", {}), data.get("fault", {}), data.get("grid", {})
+    return named
+
+
+def _sweep_options(sw: dict, loc: _Locator) -> dict[str, Any]:
+    """The ``[sweep]`` keys, checked: rules, name, size, seed, level, method, decision window."""
+    err = loc.err
     kw: dict[str, Any] = {}
     if "rules" in sw:
         bad = [r for r in sw["rules"] if r not in RULES]
@@ -239,6 +272,13 @@ def parse_spec(data: dict, text: str = "", source: str = "<spec>") -> SweepSpec:
         raise err("sweep", "window", f"must be a finite number >= 0 s, got {kw['window']}")
     if "after_end" in kw and not (kw["after_end"] >= 0 and math.isfinite(kw["after_end"])):
         raise err("sweep", "after_end", f"must be a finite number >= 0 s, got {kw['after_end']}")
+    return kw
+
+
+def _design_options(de: dict, sw: dict, named: tuple[NamedDesign, ...], loc: _Locator) -> dict[str, Any]:
+    """The designs: ``[designs.<name>]`` tables or ``[design]`` folders, not both."""
+    err = loc.err
+    kw: dict[str, Any] = {}
     if named:
         if de:
             raise err("design", next(iter(de)), "give either [design] (design folders) or [designs.<name>] tables, "
@@ -256,6 +296,13 @@ def parse_spec(data: dict, text: str = "", source: str = "<spec>") -> SweepSpec:
         kw["designs"] = tuple(de["paths"])
     elif "path" in de:
         kw["designs"] = (de["path"],)
+    return kw
+
+
+def _threshold_options(th: dict, loc: _Locator) -> dict[str, Any]:
+    """The ``[thresholds]`` keys, checked: a file (fixed thresholds) or a tuning (far, correction, flights)."""
+    err = loc.err
+    kw: dict[str, Any] = {}
     if "file" in th:
         if "far" in th:
             raise err("thresholds", "far", "give either file (fixed thresholds) or far (tune), not both")
@@ -283,11 +330,19 @@ def parse_spec(data: dict, text: str = "", source: str = "<spec>") -> SweepSpec:
         if not th["scales"] or any(s <= 0 for s in th["scales"]):
             raise err("thresholds", "scales", "must be a non-empty list of positive numbers")
         kw["scales"] = tuple(float(s) for s in th["scales"])
-    kw["scenario"] = dict(sc)
+    return kw
+
+
+def _check_fault(fa: dict, loc: _Locator) -> None:
+    """The ``[fault]`` shape parameters are finite and positive."""
     for k in ("frequency", "duty", "duration"):
         if k in fa and not (fa[k] > 0 and math.isfinite(fa[k])):
-            raise err("fault", k, f"must be a finite number > 0, got {fa[k]}")
-    kw["fault"] = dict(fa)
+            raise loc.err("fault", k, f"must be a finite number > 0, got {fa[k]}")
+
+
+def _check_grid(gr: dict, sc: dict, loc: _Locator) -> None:
+    """The ``[grid]`` axes: magnitudes given, no empty axis, values in range, onsets inside the flight."""
+    err = loc.err
     if "magnitude" not in gr:
         raise err("grid", "magnitude", "missing: give the fault magnitudes, e.g. magnitude = [0.05, 0.1, 0.2]")
     for k, v in gr.items():
@@ -317,7 +372,12 @@ def parse_spec(data: dict, text: str = "", source: str = "<spec>") -> SweepSpec:
         bad = [o for o in gr["onset"] if not (onset <= o < hz)]
         if bad:
             raise err("grid", "onset", f"onset {bad[0]} s is outside [eval_start = {onset}, horizon = {hz})")
-    kw["variants"] = {k: dict(v) for k, v in data.get("variants", {}).items()}
+
+
+def _variant_options(data: dict, gr: dict, th: dict, loc: _Locator) -> dict[str, Any]:
+    """The loop variants, the grid's variant axis and the variant the thresholds are tuned on, checked."""
+    err = loc.err
+    kw: dict[str, Any] = {"variants": {k: dict(v) for k, v in data.get("variants", {}).items()}}
     if "variant" in gr:
         unknown = [x for x in gr["variant"] if x != "default" and x not in kw["variants"]]
         if unknown:
@@ -330,8 +390,7 @@ def parse_spec(data: dict, text: str = "", source: str = "<spec>") -> SweepSpec:
             raise err("thresholds", "tune_variant", f"variant {th['tune_variant']!r} is not defined in [variants] "
                       f"(defined: {', '.join(['default', *kw['variants']])})")
         kw["tune_variant"] = th["tune_variant"]
-    kw["grid"] = dict(gr)
-    return SweepSpec(**kw, source=source, text=text)
+    return kw
 
 
 def load_spec(path: str | Path) -> SweepSpec:
