@@ -165,58 +165,72 @@ def minimum_detectable(
     cells = cells.assign(sign=np.where(cells["magnitude"].to_numpy(float) < 0, -1, 1))
     for key, g in cells.groupby(by + ["sign"], sort=True, dropna=False):
         key = key if isinstance(key, tuple) else (key,)
-        g = g.assign(_m=g["magnitude"].abs()).sort_values("_m")
-        n_all = g["n"].to_numpy(float)
-        use = (n_all >= max(1, min_n)) & (g["_m"].to_numpy(float) > 0)
-        excluded = ", ".join(f"{m:g} ({int(nn)} evaluable)" for m, nn in zip(g["_m"][~use], n_all[~use]))
-        m = g["_m"].to_numpy(float)[use]
-        k = g["detected"].to_numpy(float)[use]
-        n = n_all[use]
-        row = dict(zip(by + ["sign"], key)) | {
-            "target": target, "mdf": math.nan, "mdf_lo": math.nan, "mdf_hi": math.nan, "status": "",
-            "a": math.nan, "b": math.nan, "c": math.nan, "fit_p": math.nan, "cells_used": int(use.sum()),
-            "excluded": excluded, "grid_mdf": math.nan,
-            "min_magnitude": float(m.min()) if m.size else math.nan,
-            "max_magnitude": float(m.max()) if m.size else math.nan}
-        if m.size:
-            ok = k / n >= target
-            tail = np.flip(np.cumprod(np.flip(ok.astype(int)))).astype(bool)
-            row["grid_mdf"] = float(m[np.argmax(tail)]) if tail.any() else math.nan
-        if m.size == 0:
-            row["status"] = "no usable cells"
-        elif k.sum() == 0:
-            row["status"] = "never detected"
-        elif np.unique(m).size < 2 or k.sum() == n.sum():
-            # one magnitude, or every flight detected: no curve to fit
-            row["status"] = "below grid" if np.all(k / n >= target) else "above grid"
-        else:
-            x = np.log(m)
-            c = float(x.mean())
-            a, b = (float(v[0]) for v in fit_logistic(x - c, k, n))
-            raw = float(_crossing(a, b, target, c))
-            p_fit = expit(a + b * (x - c))
-            with np.errstate(divide="ignore", invalid="ignore"):
-                dev = 2 * np.sum(np.where(k > 0, k * np.log(k / (n * p_fit)), 0)
-                                 + np.where(n - k > 0, (n - k) * np.log((n - k) / (n * (1 - p_fit))), 0))
-            df = m.size - 2
-            rng = np.random.default_rng(seed)
-            kb = rng.binomial(n.astype(int)[None, :], p_fit[None, :], size=(n_boot, m.size)).astype(float)
-            boot = _crossing(*fit_logistic(x - c, kb, n, start=(a, b)), target, c)
-            tot = kb.sum(1)
-            boot = np.where(tot == 0, np.inf, np.where(tot == n.sum(), 0.0, boot))  # no curve: all missed / all detected
-            boot = np.where(boot > m.max(), math.inf, np.where(boot < m.min(), 0.0, boot))
-            q = (1 - level) / 2
-            lo, hi = np.quantile(boot, [q, 1 - q], method="inverted_cdf")
-            row.update(a=a, b=b, c=c, mdf_lo=float(lo), mdf_hi=float(hi),
-                       fit_p=float(_st.chi2.sf(dev, df)) if df > 0 else math.nan)
-            bracket = _separated(m, k, n, target)
-            if raw > m.max():
-                row["status"] = "above grid"
-            elif raw < m.min():
-                row["status"] = "below grid"
-            elif bracket is not None:   # separation: the data bracket the crossing, no finer
-                row.update(status="between grid points", mdf=math.nan, mdf_lo=bracket[0], mdf_hi=bracket[1])
-            else:
-                row.update(status="fitted", mdf=raw)
-        rows.append(row)
+        rows.append(_group_mdf(dict(zip(by + ["sign"], key)), g, target, level, min_n, n_boot, seed))
     return pd.DataFrame(rows)
+
+
+def _group_mdf(keys: dict, g: pd.DataFrame, target: float, level: float, min_n: int, n_boot: int,
+               seed: int) -> dict:
+    """The row of one group and sign (``keys``): its usable cells, the grid reading and the fitted curve."""
+    g = g.assign(_m=g["magnitude"].abs()).sort_values("_m")
+    n_all = g["n"].to_numpy(float)
+    use = (n_all >= max(1, min_n)) & (g["_m"].to_numpy(float) > 0)
+    excluded = ", ".join(f"{m:g} ({int(nn)} evaluable)" for m, nn in zip(g["_m"][~use], n_all[~use]))
+    m = g["_m"].to_numpy(float)[use]
+    k = g["detected"].to_numpy(float)[use]
+    n = n_all[use]
+    row = keys | {
+        "target": target, "mdf": math.nan, "mdf_lo": math.nan, "mdf_hi": math.nan, "status": "",
+        "a": math.nan, "b": math.nan, "c": math.nan, "fit_p": math.nan, "cells_used": int(use.sum()),
+        "excluded": excluded, "grid_mdf": math.nan,
+        "min_magnitude": float(m.min()) if m.size else math.nan,
+        "max_magnitude": float(m.max()) if m.size else math.nan}
+    if m.size:
+        ok = k / n >= target
+        tail = np.flip(np.cumprod(np.flip(ok.astype(int)))).astype(bool)
+        row["grid_mdf"] = float(m[np.argmax(tail)]) if tail.any() else math.nan
+    if m.size == 0:
+        row["status"] = "no usable cells"
+    elif k.sum() == 0:
+        row["status"] = "never detected"
+    elif np.unique(m).size < 2 or k.sum() == n.sum():
+        # one magnitude, or every flight detected: no curve to fit
+        row["status"] = "below grid" if np.all(k / n >= target) else "above grid"
+    else:
+        row.update(_fitted_mdf(m, k, n, target, level, n_boot, seed))
+    return row
+
+
+def _fitted_mdf(m: np.ndarray, k: np.ndarray, n: np.ndarray, target: float, level: float, n_boot: int,
+                seed: int) -> dict:
+    """The logistic curve through ``k`` of ``n`` detected at magnitudes ``m``: its crossing of the target,
+    the parametric-bootstrap interval, the goodness of fit and the status."""
+    x = np.log(m)
+    c = float(x.mean())
+    a, b = (float(v[0]) for v in fit_logistic(x - c, k, n))
+    raw = float(_crossing(a, b, target, c))
+    p_fit = expit(a + b * (x - c))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dev = 2 * np.sum(np.where(k > 0, k * np.log(k / (n * p_fit)), 0)
+                         + np.where(n - k > 0, (n - k) * np.log((n - k) / (n * (1 - p_fit))), 0))
+    df = m.size - 2
+    rng = np.random.default_rng(seed)
+    kb = rng.binomial(n.astype(int)[None, :], p_fit[None, :], size=(n_boot, m.size)).astype(float)
+    boot = _crossing(*fit_logistic(x - c, kb, n, start=(a, b)), target, c)
+    tot = kb.sum(1)
+    boot = np.where(tot == 0, np.inf, np.where(tot == n.sum(), 0.0, boot))  # no curve: all missed / all detected
+    boot = np.where(boot > m.max(), math.inf, np.where(boot < m.min(), 0.0, boot))
+    q = (1 - level) / 2
+    lo, hi = np.quantile(boot, [q, 1 - q], method="inverted_cdf")
+    row = dict(a=a, b=b, c=c, mdf_lo=float(lo), mdf_hi=float(hi),
+               fit_p=float(_st.chi2.sf(dev, df)) if df > 0 else math.nan)
+    bracket = _separated(m, k, n, target)
+    if raw > m.max():
+        row["status"] = "above grid"
+    elif raw < m.min():
+        row["status"] = "below grid"
+    elif bracket is not None:   # separation: the data bracket the crossing, no finer
+        row.update(status="between grid points", mdf=math.nan, mdf_lo=bracket[0], mdf_hi=bracket[1])
+    else:
+        row.update(status="fitted", mdf=raw)
+    return row

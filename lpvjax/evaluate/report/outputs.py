@@ -57,15 +57,53 @@ def write_sweep_outputs(run: Any, sensors: Sequence[str]) -> list[Path]:
 
 def _write_outputs(run: Any, sensors: Sequence[str], out: Path) -> list[Path]:
     """Write the outputs of ``run`` into the folder ``out``."""
-    spec, decided, metrics = run.spec, run.decided, run.metrics
-    figdir = out / "figures"
+    spec = run.spec
     files: list[Path] = []
     need = min_valid(spec)
-    curves, aucs = roc_tables(decided)
+    curves, aucs = roc_tables(run.decided)
+    conf, mdf, claims = _write_tables(run, sensors, aucs, need, out, files)
+    # the tables above hold every detector; the figures and the report's sections describe the GOS, and the
+    # baseline detectors are compared with it in a section of their own (lpvjax.evaluate.decisions.baselines)
+    extra, headline = baselines_report(run, sensors, spec, mdf)
+    if "detector" in run.decided and (run.decided["detector"] != "gos").any():
+        run, mdf, claims, aucs, conf, curves = _gos_only(run, mdf, claims, aucs, conf, curves)
+    figs = _write_figures(run, sensors, curves, aucs, conf, need, out / "figures", files)
+    text = _report_md(run, sensors, run.metrics, mdf, claims, aucs, figs, extra, headline)
+    dlines, dtables = design_section(run, sensors, mdf)   # several designs: which isolates best (same flights)
+    text = insert_section(text, dlines)
+    for fname, t in dtables.items():
+        atomic_write_table(out / fname, t)
+        files.append(out / fname)
+    atomic_write_text(out / "report.md", text)
+    files.append(out / "report.md")
+    return files
+
+
+def _write_tables(run: Any, sensors: Sequence[str], aucs: pd.DataFrame, need: int, out: Path,
+                  files: list[Path]) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
+    """Write results.parquet, summary.csv, confusion.csv, mdf.csv and claims.csv (every detector) into ``out``;
+    return the confusion counts, the minimum detectable faults and the claims."""
+    spec, decided, metrics = run.spec, run.decided, run.metrics
     results = pd.concat([metrics, aucs], ignore_index=True) if len(aucs) else metrics
     hashes = decided[CELL_KEYS + ["point_hash"]].drop_duplicates(subset=CELL_KEYS)
     results = results.merge(hashes, on=CELL_KEYS, how="left")
     atomic_write_table(out / "results.parquet", results)
+    atomic_write_table(out / "summary.csv", _summary_table(results, metrics, sensors, need))
+    conf = M.confusion(decided, by=["design", "fault_type", "magnitude", "persistence", "disturbance",
+                                    "threshold_scale", "onset", "variant"]
+                       + (["detector"] if "detector" in decided else []), n_sensors=len(sensors))
+    atomic_write_table(out / "confusion.csv", conf)
+    mdf = _mdf_table(metrics, spec, sensors, need)
+    atomic_write_table(out / "mdf.csv", mdf)
+    claims = M.claims(metrics, CELL_KEYS, spec.detection_target, spec.far if spec.threshold_file is None else None,
+                      spec.level, spec.method, min_n=need)
+    atomic_write_table(out / "claims.csv", claims)
+    files += [out / f for f in ("results.parquet", "summary.csv", "confusion.csv", "mdf.csv", "claims.csv")]
+    return conf, mdf, claims
+
+
+def _summary_table(results: pd.DataFrame, metrics: pd.DataFrame, sensors: Sequence[str], need: int) -> pd.DataFrame:
+    """summary.csv: one row per cell, its rates hidden where it has too few evaluable flights."""
     summary = M.wide(results, CELL_KEYS, ["n_total", "n_valid", "n_diverged", "n_nonfinite", "n_pre_alarmed",
                                           "diverged_rate", "detection_rate", "other_alarm_rate", "false_alarm_rate",
                                           "false_alarm_flights_per_hour", "isolation_accuracy", "unknown_rate",
@@ -83,11 +121,11 @@ def _write_outputs(run: Any, sensors: Sequence[str], out: Path) -> list[Path]:
             ("detection_rate", "other_alarm_rate", "isolation_accuracy", "unknown_rate", "misisolation_rate",
              "delay_median", "delay_p90", "auc")]
     summary.loc[~summary["enough_valid"], hide] = np.nan
-    atomic_write_table(out / "summary.csv", summary)
-    conf = M.confusion(decided, by=["design", "fault_type", "magnitude", "persistence", "disturbance",
-                                    "threshold_scale", "onset", "variant"]
-                       + (["detector"] if "detector" in decided else []), n_sensors=len(sensors))
-    atomic_write_table(out / "confusion.csv", conf)
+    return summary
+
+
+def _mdf_table(metrics: pd.DataFrame, spec: Any, sensors: Sequence[str], need: int) -> pd.DataFrame:
+    """mdf.csv: the minimum detectable fault per design, fault type, sensor (and the other cell keys)."""
     det_cells = metrics[(metrics["metric"] == "detection_rate")
                         & (metrics["fault_sensor"] >= 0)].rename(columns={"count": "detected"})
     mdf = minimum_detectable(det_cells, spec.detection_target, by=MDF_BY, level=spec.level, min_n=need,
@@ -95,24 +133,28 @@ def _write_outputs(run: Any, sensors: Sequence[str], out: Path) -> list[Path]:
     if len(mdf):
         mdf.insert(3, "sensor", [sensors[int(k)] for k in mdf["fault_sensor"]])
         mdf.insert(4, "unit", [magnitude_unit(s_, t) for s_, t in zip(mdf["sensor"], mdf["fault_type"])])
-    atomic_write_table(out / "mdf.csv", mdf)
-    claims = M.claims(metrics, CELL_KEYS, spec.detection_target, spec.far if spec.threshold_file is None else None,
-                      spec.level, spec.method, min_n=need)
-    atomic_write_table(out / "claims.csv", claims)
-    files += [out / f for f in ("results.parquet", "summary.csv", "confusion.csv", "mdf.csv", "claims.csv")]
-    # the tables above hold every detector; the figures and the report's sections describe the GOS, and the
-    # baseline detectors are compared with it in a section of their own (lpvjax.evaluate.decisions.baselines)
-    extra, headline = baselines_report(run, sensors, spec, mdf)
-    if "detector" in decided and (decided["detector"] != "gos").any():
-        gos = lambda t: t[t["detector"] == "gos"] if "detector" in t else t  # noqa: E731
-        decided, metrics, mdf, claims, aucs, conf = (gos(t) for t in (decided, metrics, mdf, claims, aucs, conf))
-        curves = gos(curves) if len(curves) else curves
-        run = dataclasses.replace(run, decided=decided, metrics=metrics,
-                                  thresholds={k: v for k, v in run.thresholds.items() if v.get("detector", "gos") == "gos"})
+    return mdf
 
+
+def _gos_only(run: Any, mdf: pd.DataFrame, claims: pd.DataFrame, aucs: pd.DataFrame, conf: pd.DataFrame,
+              curves: pd.DataFrame) -> tuple:
+    """The run and its tables restricted to the GOS (what the figures and the report's sections describe)."""
+    gos = lambda t: t[t["detector"] == "gos"] if "detector" in t else t  # noqa: E731
+    decided, metrics, mdf, claims, aucs, conf = (gos(t) for t in (run.decided, run.metrics, mdf, claims, aucs, conf))
+    curves = gos(curves) if len(curves) else curves
+    run = dataclasses.replace(run, decided=decided, metrics=metrics,
+                              thresholds={k: v for k, v in run.thresholds.items() if v.get("detector", "gos") == "gos"})
+    return run, mdf, claims, aucs, conf, curves
+
+
+def _write_figures(run: Any, sensors: Sequence[str], curves: pd.DataFrame, aucs: pd.DataFrame, conf: pd.DataFrame,
+                   need: int, figdir: Path, files: list[Path]) -> list[tuple[str, str]]:
+    """Write the report's figures into ``figdir`` (appended to ``files``); their captions and paths."""
+    spec, decided, metrics = run.spec, run.decided, run.metrics
     variants = _variants(metrics)
     varying = [k for k in VARIANT if len({str(v[k]) for v in variants}) > 1]
     v0 = variants[0] if variants else {}
+    vnote = f" ({_vlabel(v0, varying)})" if varying else ""
     ftypes = sorted(metrics.loc[metrics["fault_sensor"] >= 0, "fault_type"].unique())
     figs: list[tuple[str, str]] = []
     p = len(sensors)
@@ -122,58 +164,55 @@ def _write_outputs(run: Any, sensors: Sequence[str], out: Path) -> list[Path]:
     for ft in ftypes:
         figs += _detection_figure(metrics, ft, sensors, variants, varying, spec, need, figdir, files, ncol, nrow)
         dv = _select(decided[decided["fault_type"] == ft], v0) if v0 else decided[decided["fault_type"] == ft]
-        vnote = f" ({_vlabel(v0, varying)})" if varying else ""
-
-        fig, axs = plt.subplots(nrow, ncol, figsize=(5.5 * ncol, 3.8 * nrow), squeeze=False)
-        for k in range(p):
-            ax = axs.flat[k]
-            unit = magnitude_unit(sensors[k], ft)
-            plots.plot_delay_distributions(dv[dv["fault_sensor"] == k], ax=ax, group="magnitude", censor=win,
-                                           unit=unit, min_n=need)
-            ax.set_title(f"{ft} fault on {sensors[k]}")
-        for ax in list(axs.flat)[p:]:
-            ax.set_visible(False)
-        fig.tight_layout()
-        files += plots.save_figure(fig, figdir / f"delay_{ft}")
-        figs.append((f"Detection delay (s after onset) per fault magnitude, {ft} faults{vnote}: boxes over the "
-                     f"detected flights (whiskers 5–95 %, circles beyond), each labelled detected/evaluable "
-                     f"flights; missed flights are censored at the end of the detection window ({win:g} s after "
-                     f"onset, dashed) and not drawn; magnitudes with fewer than {need} evaluable flights are "
-                     "left out", f"figures/delay_{ft}.png"))
-
+        figs += _delay_figure(dv, ft, sensors, win, need, vnote, figdir, files, ncol, nrow)
         figs += _confusion_figure(conf, ft, sensors, v0, vnote, figdir, files)
-
         if len(curves):
             figs += _roc_figure(curves, aucs, decided, ft, sensors, v0, varying, spec, win, figdir, files, ncol, nrow)
-
     figs += _calibration_figure(run, metrics, spec, figdir, files)
     tracked = list(next(iter(run.designs.values())).tracked)
     if tracked:
-        fig, axs = plt.subplots(1, len(tracked), figsize=(3.9 * len(tracked), 3.8), squeeze=False)
-        dv = _select(decided, v0) if v0 else decided
-        dv = pd.concat([dv, decided[(decided["fault_sensor"] < 0) & same_value(decided["onset"], v0.get("onset"))
-                                    ]]).drop_duplicates(subset=["point_hash", "realization"]) if v0 else dv
-        for ax, s in zip(axs.flat, tracked):
-            plots.plot_tracking_errors(dv, s, ax=ax, names=sensors, unit=sensor_unit(s), min_n=need,
-                                       magnitude_unit=_unit_text(sensors, ftypes[0] if ftypes else "bias"))
-            ax.set_title(f"{s} tracking")
-        fig.tight_layout()
-        files += plots.save_figure(fig, figdir / "tracking")
-        figs.append(("Tracking error (RMSE over the post-onset window [onset, T]) vs fault magnitude: median and "
-                     "interquartile band over the valid flights per faulty sensor; grey: the fault-free twins over "
-                     "the same window [onset, T]; cells with fewer than "
-                     f"{need} valid flights left out (their flights diverged){vnote}", "figures/tracking.png"))
-
+        figs += _tracking_figure(decided, tracked, sensors, v0, ftypes, need, vnote, figdir, files)
     figs += _tolerance_figure(run, sensors, figdir, files)
-    text = _report_md(run, sensors, metrics, mdf, claims, aucs, figs, extra, headline)
-    dlines, dtables = design_section(run, sensors, mdf)   # several designs: which isolates best (same flights)
-    text = insert_section(text, dlines)
-    for fname, t in dtables.items():
-        atomic_write_table(out / fname, t)
-        files.append(out / fname)
-    atomic_write_text(out / "report.md", text)
-    files.append(out / "report.md")
-    return files
+    return figs
+
+
+def _delay_figure(dv, ft, sensors, win, need, vnote, figdir, files, ncol, nrow):
+    """Detection delays per fault magnitude, one panel per faulty sensor (fault type ``ft``)."""
+    p = len(sensors)
+    fig, axs = plt.subplots(nrow, ncol, figsize=(5.5 * ncol, 3.8 * nrow), squeeze=False)
+    for k in range(p):
+        ax = axs.flat[k]
+        unit = magnitude_unit(sensors[k], ft)
+        plots.plot_delay_distributions(dv[dv["fault_sensor"] == k], ax=ax, group="magnitude", censor=win,
+                                       unit=unit, min_n=need)
+        ax.set_title(f"{ft} fault on {sensors[k]}")
+    for ax in list(axs.flat)[p:]:
+        ax.set_visible(False)
+    fig.tight_layout()
+    files += plots.save_figure(fig, figdir / f"delay_{ft}")
+    return [(f"Detection delay (s after onset) per fault magnitude, {ft} faults{vnote}: boxes over the "
+             f"detected flights (whiskers 5–95 %, circles beyond), each labelled detected/evaluable "
+             f"flights; missed flights are censored at the end of the detection window ({win:g} s after "
+             f"onset, dashed) and not drawn; magnitudes with fewer than {need} evaluable flights are "
+             "left out", f"figures/delay_{ft}.png")]
+
+
+def _tracking_figure(decided, tracked, sensors, v0, ftypes, need, vnote, figdir, files):
+    """Tracking error vs fault magnitude, one panel per tracked output (the fault-free twins in grey)."""
+    fig, axs = plt.subplots(1, len(tracked), figsize=(3.9 * len(tracked), 3.8), squeeze=False)
+    dv = _select(decided, v0) if v0 else decided
+    dv = pd.concat([dv, decided[(decided["fault_sensor"] < 0) & same_value(decided["onset"], v0.get("onset"))
+                                ]]).drop_duplicates(subset=["point_hash", "realization"]) if v0 else dv
+    for ax, s in zip(axs.flat, tracked):
+        plots.plot_tracking_errors(dv, s, ax=ax, names=sensors, unit=sensor_unit(s), min_n=need,
+                                   magnitude_unit=_unit_text(sensors, ftypes[0] if ftypes else "bias"))
+        ax.set_title(f"{s} tracking")
+    fig.tight_layout()
+    files += plots.save_figure(fig, figdir / "tracking")
+    return [("Tracking error (RMSE over the post-onset window [onset, T]) vs fault magnitude: median and "
+             "interquartile band over the valid flights per faulty sensor; grey: the fault-free twins over "
+             "the same window [onset, T]; cells with fewer than "
+             f"{need} valid flights left out (their flights diverged){vnote}", "figures/tracking.png")]
 
 
 def _tolerance_figure(run, sensors, figdir, files):

@@ -60,6 +60,7 @@ def _decided_instead(d: pd.DataFrame, sensors) -> str:
 
 def _report_md(run, sensors, metrics, mdf, claims, aucs, figs, extra: list[str] | None = None,
                headline: list[str] | None = None) -> str:
+    """The text of report.md, section by section."""
     spec = run.spec
     need = min_valid(spec)
     look = _lookup(pd.concat([metrics, aucs], ignore_index=True) if len(aucs) else metrics)
@@ -67,6 +68,30 @@ def _report_md(run, sensors, metrics, mdf, claims, aucs, figs, extra: list[str] 
     variants = _variants(metrics)
     varying = [k for k in VARIANT if len({str(v[k]) for v in variants}) > 1]
     win = _window_end(decided, spec.after_end)
+    L = _intro(run)
+    L += _definitions(spec, win, need)
+    L += _key_results(run, sensors, metrics, mdf, look, need, varying)
+    if headline:   # the baseline detectors, one line after the GOS's key results
+        L.insert(len(L) - 1, "\n".join(headline))
+    L += _designs_section(run)
+    L += _thresholds_section(run, sensors)
+    L += attribution_section(run, sensors, spec)
+    L += tolerance_section(run, sensors, spec)
+    L += rules_section(run, sensors, spec)
+    L += extra or []
+    L += _detection_tables(run, sensors, metrics, look, need, varying)
+    L += _isolation_tables(run, sensors, metrics, look, need, varying)
+    L += _false_alarm_table(run, sensors, metrics, look)
+    L += _mdf_section(spec, sensors, mdf, varying)
+    L += _claims_section(spec, sensors, claims, need)
+    L += _figures_section(figs)
+    L += _configuration_section(spec)
+    return "\n".join(L)
+
+
+def _intro(run) -> list[str]:
+    """The report's title, what ran (points, wall time, realizations, intervals), the designs and the units."""
+    spec = run.spec
     L: list[str] = [f"# Sweep report: {spec.name}\n"]
     if spec.description:
         L.append(spec.description + "\n")
@@ -80,6 +105,12 @@ def _report_md(run, sensors, metrics, mdf, claims, aucs, figs, extra: list[str] 
     L.append("Magnitudes are in the faulty sensor's unit: m for x, y, z; rad for psi (drift: per second; gain: "
              "relative). Residual r¬s is the GOS member that excludes sensor s (it should stay quiet for a fault "
              "on s, Table 2); signatures list the residuals that alarmed.\n")
+    return L
+
+
+def _definitions(spec, win: float, need: int) -> list[str]:
+    """The section "Definitions": diverged, false alarm, pre-alarmed, detection, isolation."""
+    L: list[str] = []
     L.append("## Definitions\n")
     L.append(f"- **Diverged**: the flight lost control (a position beyond 1e3 m or a tilt reaching π/2); it has no "
              "decision and is neither a detection nor a miss, but its rate is a result: every rate table has a "
@@ -98,9 +129,12 @@ def _report_md(run, sensors, metrics, mdf, claims, aucs, figs, extra: list[str] 
              "mis-isolated add up to the detected flights"
              + (f"; the other rules ({', '.join(spec.rules[1:])}) decide the same flights in the section "
                 "\"Isolation rules compared\"" if len(spec.rules) > 1 else "") + ".\n")
-    L += _key_results(run, sensors, metrics, mdf, look, need, varying)
-    if headline:   # the baseline detectors, one line after the GOS's key results
-        L.insert(len(L) - 1, "\n".join(headline))
+    return L
+
+
+def _designs_section(run) -> list[str]:
+    """The section "Designs": each design's γ bounds and, for an imported one, its provenance."""
+    L: list[str] = []
     L.append("## Designs\n")
     for name, d in run.designs.items():
         meta = d.meta
@@ -118,6 +152,13 @@ def _report_md(run, sensors, metrics, mdf, claims, aucs, figs, extra: list[str] 
                      f"`{(prov.get('base') or {}).get('design_hash', '?')[:12]}`; LMI certificates not applicable to "
                      f"the imported parts; measured ‖d → r‖∞: {hinf}")
     L.append("")
+    return L
+
+
+def _thresholds_section(run, sensors) -> list[str]:
+    """The section "Thresholds": each loop's thresholds, their held-out validation and calibration."""
+    spec = run.spec
+    L: list[str] = []
     L.append("## Thresholds\n")
     if getattr(spec, "tune_variant", None):
         L.append(f"Every variant's thresholds were tuned on the loop of variant `{spec.tune_variant}` "
@@ -140,18 +181,21 @@ def _report_md(run, sensors, metrics, mdf, claims, aucs, figs, extra: list[str] 
             L.append(f"  - calibration, target {100 * c['target']:g} %: held-out {c['false_alarms']}/{c['n']} = "
                      f"{_ci(c['far'], c['lo'], c['hi'])} ({c['verdict']})")
     L.append("")
-    L += attribution_section(run, sensors, spec)
-    L += tolerance_section(run, sensors, spec)
-    L += rules_section(run, sensors, spec)
-    L += extra or []
-    L += _detection_tables(run, sensors, metrics, look, need, varying)
-    L += _isolation_tables(run, sensors, metrics, look, need, varying)
-    L += _false_alarm_table(run, sensors, metrics, look)
-    L += _mdf_section(spec, sensors, mdf, varying)
-    L += _claims_section(spec, sensors, claims, need)
+    return L
+
+
+def _figures_section(figs) -> list[str]:
+    """The section "Figures": each figure with its caption."""
+    L: list[str] = []
     L.append("## Figures\n")
     for cap, path in figs:
         L.append(f"![{cap}]({path})\n\n*{cap}* (also as PDF)\n")
+    return L
+
+
+def _configuration_section(spec) -> list[str]:
+    """The section "Configuration": the spec, the effective base scenario, the resolved spec, versions, files."""
+    L: list[str] = []
     L.append("## Configuration\n")
     L.append(f"Spec: `{spec.source}`\n")
     L.append("```toml\n" + (spec.text.strip() or "# (built from a dictionary)") + "\n```\n")
@@ -171,7 +215,7 @@ def _report_md(run, sensors, metrics, mdf, claims, aucs, figs, extra: list[str] 
     L.append("Files: `results.parquet` (tidy: cell × metric with bounds), `summary.csv` (one row per cell; "
              "`enough_valid` false: rates blanked), `confusion.csv`, `mdf.csv`, `claims.csv`, `points/` "
              "(per-realization decisions), `figures/` (PNG and PDF).\n")
-    return "\n".join(L)
+    return L
 
 
 def _faulty_cells(metrics: pd.DataFrame, ft: str, v: dict) -> pd.DataFrame:
