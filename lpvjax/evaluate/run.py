@@ -24,18 +24,18 @@ from ..errors import ConfigError, SynthesisError
 from ..io import atomic_write_json, atomic_write_table, clean_stale_temps, config_hash, recover_output_sets
 from ..progress import Progress, reporting
 from ..sim import threshold_grid
-from .sweep.design_cache import resolve_named
-from .sweep.engines import Job, SerialEngine
 from .decisions.baselines import baseline_decisions, detection_incidence
 from .decisions.isolation import decide, decision_arrays
 from .decisions.metrics import cell_metrics
 from .decisions.points import CELL_KEYS, Point, simulate_point
-from .report.outputs import write_sweep_outputs
 from .decisions.roc import scores
 from .decisions.rules import fault_directions
-from .sweep.spec import POINT_LAYOUT, SweepSpec, expand
 from .decisions.thresholds import required_runs
 from .decisions.tune import detector_calibration, load_thresholds, tune, tuning_scenario
+from .report.outputs import write_sweep_outputs
+from .sweep.design_cache import resolve_named
+from .sweep.engines import Job, SerialEngine
+from .sweep.spec import POINT_LAYOUT, SweepSpec, expand
 
 __all__ = ["run_sweep", "SweepRun", "compute_point"]
 

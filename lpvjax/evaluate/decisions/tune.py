@@ -46,8 +46,8 @@ from ...errors import ConfigError
 from ...io import atomic_write_json, versions
 from ...progress import Progress, reporting
 from ...sim.detectors import TEXTBOOK_GATE, calibrate
-from . import thresholds as th
 from ..stats import one_sided_bounds
+from . import thresholds as th
 from .points import Point, fault_free, point_scenario, simulate_point
 
 __all__ = ["tune", "load_thresholds", "write_thresholds", "tuning_scenario", "detector_calibration"]

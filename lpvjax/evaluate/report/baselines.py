@@ -7,8 +7,8 @@ import math
 import pandas as pd
 
 from ..decisions.baselines import baseline_table, detectors_of, false_alarm_pairs
-from .plots import magnitude_unit
 from .common import _mdf_text, md_table
+from .plots import magnitude_unit
 
 __all__ = ["baselines_report", "baselines_section", "baselines_headline"]
 

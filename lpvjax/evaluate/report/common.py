@@ -9,9 +9,9 @@ import numpy as np
 import pandas as pd
 
 from ..decisions import metrics as M
-from .plots import residual_label
 from ..decisions.points import CELL_KEYS
 from ..decisions.roc import same_value
+from .plots import residual_label
 
 __all__ = ["VARIANT", "MDF_BY", "md_table", "min_valid"]
 

@@ -22,10 +22,10 @@ import numpy as np
 import pandas as pd
 
 from .. import stats
-from ..sweep.designs import changed_fields
 from ..decisions.pairs import pair_flights
-from .plots import magnitude_unit
+from ..sweep.designs import changed_fields
 from .common import _ci, md_table, min_valid
+from .plots import magnitude_unit
 
 __all__ = ["design_section", "insert_section", "KEY_PARAMS"]
 

@@ -24,16 +24,16 @@ import pandas as pd
 
 from ...io import MANIFEST, atomic_write_table, atomic_write_text, output_set, versions
 from ..decisions import metrics as M
-from . import plots
 from ..decisions.mdf import minimum_detectable
-from .plots import fmt_magnitude, magnitude_unit, sensor_unit
 from ..decisions.points import CELL_KEYS, SWEEP_DTYPE
+from ..decisions.roc import roc_tables, same_value
+from ..decisions.tolerance import reconfiguring, tolerance_table
+from . import plots
 from .baselines import baselines_report
 from .common import MDF_BY, VARIANT, _norm, _select, _variants, _vlabel, _window_end, md_table, min_valid
 from .designs import design_section, insert_section
+from .plots import fmt_magnitude, magnitude_unit, sensor_unit
 from .text import _report_md
-from ..decisions.roc import roc_tables, same_value
-from ..decisions.tolerance import reconfiguring, tolerance_table
 
 __all__ = ["write_sweep_outputs", "md_table", "min_valid"]
 

@@ -14,15 +14,15 @@ from typing import Any
 import matplotlib.pyplot as plt
 import numpy as np
 
+from ...design.directions import fault_directions
 from ...design.model import STATE_NAMES
 from ...errors import ConfigError
 from ...io import atomic_write_json, atomic_write_text, versions
 from ...sim import BUILTIN, SimOptions, load_scenario, simulate
 from ...sim.scenarios import PAPER_BIAS, PAPER_REFERENCE
-from ...design.directions import fault_directions
 from ..decisions.isolation import decide, decision_label
-from .plots import residual_label, save_figure, sensor_unit
 from ..decisions.tune import tune
+from .plots import residual_label, save_figure, sensor_unit
 
 __all__ = ["reproduce", "check_horizon"]
 

@@ -7,8 +7,8 @@ import pandas as pd
 
 from .. import stats
 from ..decisions.attribution import attribution_text, variant_summary
-from .common import md_table
 from ..decisions.tolerance import reconfiguring, tolerance_summary, tolerance_table
+from .common import md_table
 
 __all__ = ["attribution_section", "tolerance_section", "rules_section"]
 

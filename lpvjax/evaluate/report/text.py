@@ -12,10 +12,10 @@ import pandas as pd
 
 from ...io import to_json, versions
 from ..decisions.isolation import decision_label
-from .plots import fmt_magnitude, magnitude_unit, residual_label
 from ..decisions.points import CELL_KEYS, Point, fault_free, point_scenario
 from .common import (VARIANT, _ci, _mdf_text, _lookup, _norm, _select, _sig_text, _variants, _vlabel, _window_end,
                             md_table, min_valid)
+from .plots import fmt_magnitude, magnitude_unit, residual_label
 from .studies import attribution_section, rules_section, tolerance_section
 from .variants import variant_overview
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import pandas as pd
 
-from .plots import magnitude_unit
 from .common import _ci, _mdf_text, md_table
+from .plots import magnitude_unit
 
 __all__ = ["variant_overview"]
 

@@ -14,8 +14,8 @@ from scipy import stats as _st
 
 from ...checks import check_int
 from ...errors import ConfigError
-from .intervals import _check_level, _whole
 from . import resampling as _rs   # _rs._BLOCK read at call time (tests shrink it)
+from .intervals import _check_level, _whole
 from .resampling import MIN_BOOT, _as_stat, _tol, bootstrap_ci
 
 __all__ = ["McNemarResult", "mcnemar", "mcnemar_counts", "mann_whitney", "sign_flip_test", "paired_bootstrap"]

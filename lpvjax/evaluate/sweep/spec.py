@@ -20,10 +20,10 @@ from ...checks import check_int, sensor_index
 from ...errors import ConfigError
 from ...sim import DEFAULT_SCALES, FAULT_TYPES
 from ...sim.detectors import DETECTORS
-from .designs import NamedDesign, parse_designs
 from ..decisions.points import Point, fault_free_twin
 from ..decisions.rules import RULES
 from ..decisions.thresholds import CORRECTIONS
+from .designs import NamedDesign, parse_designs
 
 __all__ = ["SweepSpec", "load_spec", "parse_spec", "default_spec", "expand", "POINT_LAYOUT", "DEFAULT_SPEC_TEXT"]
 
