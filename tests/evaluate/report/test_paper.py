@@ -27,7 +27,7 @@ LABELS: dict = {}  # figure name -> [(xlabel, ylabel, title) per axes], recorded
 
 @pytest.fixture(scope="module")
 def paper_run(default_design, tmp_path_factory):
-    from lpvjax.evaluate.report.outputs import paper
+    from lpvjax.evaluate.report import paper
 
     real = paper.save_figure
 

@@ -4,7 +4,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from lpvjax.evaluate.report.outputs import plots
+from lpvjax.evaluate.report import plots
 from lpvjax.evaluate.decisions.isolation import NONE
 
 
