@@ -253,7 +253,10 @@ def _isolation_rows(vf: pd.DataFrame, det: np.ndarray, level: float, method: str
             _rate("misisolation_rate", wrong, kd, level, method)]
     # the same flights decided by the other isolation rules of the sweep (lpvjax.evaluate.decisions.rules)
     for col in [c for c in vf.columns if c.startswith("isolated_")]:
-        ok_r = det & (vf[col].to_numpy(int) == truth)
+        dec = vf[col].to_numpy(float)
+        if nf and np.isnan(dec).all():   # a rule this detector does not decide by (a baseline's column): no rate
+            continue
+        ok_r = det & (dec == truth)
         rows.append(_rate(f"isolation_accuracy_{col[len('isolated_'):]}", int(ok_r.sum()), kd, level, method))
     return rows
 
@@ -316,7 +319,9 @@ def confusion(decided: pd.DataFrame, by: Sequence[str] = ("fault_type", "magnitu
     :data:`~lpvjax.evaluate.decisions.isolation.UNKNOWN`, :data:`~lpvjax.evaluate.decisions.isolation.PRE_ALARMED`
     and :data:`LOST` (the flight diverged or became non-finite: no decision).  Fault-free flights
     have true sensor −1 and (no post-onset decision) :data:`NONE`; their false alarms are counted by
-    ``false_alarm_rate`` instead.
+    ``false_alarm_rate`` instead.  A flight that was not detected decided nothing (:data:`NONE`), whatever
+    its isolation rule would have read, so a row's sensor columns add up to the detected flights of the
+    isolation table.
 
     Returns
     -------
@@ -325,8 +330,10 @@ def confusion(decided: pd.DataFrame, by: Sequence[str] = ("fault_type", "magnitu
         true sensors present and the decision codes (zero counts included so the table is complete).
     """
     by = list(by)
-    v = decided.assign(isolated=np.where(decided["status"].to_numpy() == "ok", decided["isolated"].to_numpy(int),
-                                         LOST))
+    iso = decided["isolated"].to_numpy(int)
+    if "detected" in decided.columns:   # an undetected flight decided nothing, whatever its isolation rule read
+        iso = np.where(decided["detected"].to_numpy(bool) | (iso == PRE_ALARMED), iso, NONE)
+    v = decided.assign(isolated=np.where(decided["status"].to_numpy() == "ok", iso, LOST))
     p = n_sensors if n_sensors is not None else int(max(v["fault_sensor"].max(), v["isolated"].max(), 0)) + 1
     codes = list(range(p)) + [NONE, UNKNOWN, PRE_ALARMED, LOST]
     out = []

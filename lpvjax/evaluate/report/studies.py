@@ -65,6 +65,8 @@ def rules_section(run, sensors, spec) -> list[str]:
         return []
     d = run.decided
     f = d[(d["fault_sensor"] >= 0) & (d["status"] == "ok")]
+    if "pre_alarmed" in f.columns:   # evaluable: valid and not pre-alarmed (the denominator of the isolation rates)
+        f = f[~f["pre_alarmed"].fillna(False).astype(bool)]
     if f.empty:
         return []
     primary = spec.rules[0]
@@ -83,8 +85,8 @@ def rules_section(run, sensors, spec) -> list[str]:
     overall = {r: float((f["detected"] & (f[f"isolated_{r}"] == f["fault_sensor"])).mean()) for r in spec.rules[1:]}
     L = ["## Isolation rules compared (same flights)\n",
          f"Primary rule `{primary}` (its decisions are the `isolated` column and every isolation number above) "
-         f"against {', '.join(f'`{r}`' for r in spec.rules[1:])}: share of evaluable faulty flights correctly "
-         "isolated, flights only one rule got right, and the exact McNemar p-value on those discordant pairs "
+         f"against {', '.join(f'`{r}`' for r in spec.rules[1:])}: share of evaluable faulty flights (valid, "
+         "not pre-alarmed; `n`) correctly isolated, flights only one rule got right, and the exact McNemar p-value on those discordant pairs "
          f"(docs/attribution.md). Over every faulty cell: `{primary}` {100 * ok_p.mean():.1f} %, "
          + ", ".join(f"`{r}` {100 * v:.1f} %" for r, v in overall.items()) + ".\n",
          md_table(t) + "\n"]

@@ -151,3 +151,32 @@ def test_claims_add_up_to_the_cells():
     fixed = metrics.claims(m, metrics.DEFAULT_BY, detection_target=0.8, far_target=None)
     assert fixed.set_index("fault_sensor").loc[-1, "verdict"] == "no claim"
     assert metrics.claim_min_n(0.95) == 52
+
+
+def test_other_rules_only_where_the_detector_decides_by_them():
+    # issue 19 item 3: a baseline's flights have no `isolated_earliest` (NaN after the concat with the GOS's):
+    # no cast warning and no 0.0 accuracy, only the GOS's rate
+    import warnings
+    g = _decided().assign(detector="gos")
+    g["isolated_earliest"] = g["isolated"]
+    b = _decided().assign(detector="innovation")
+    t = pd.concat([g, b], ignore_index=True)
+    assert t.loc[t.detector == "innovation", "isolated_earliest"].isna().all()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        m = metrics.cell_metrics(t, by=["detector", "fault_sensor"], n_boot=100)
+    assert _get(m, "isolation_accuracy_earliest", detector="gos", fault_sensor=1)["count"] == 20
+    sel = (m.metric == "isolation_accuracy_earliest") & (m.detector == "innovation")
+    assert not sel.any()
+
+
+def test_confusion_counts_only_detected_flights_as_decisions():
+    # issue 19 item 5: an undetected flight whose rule read a sensor decided nothing
+    t = _decided()
+    undet = (t.fault_sensor == 1) & ~t.detected & (t.status == "ok")
+    t.loc[undet, "isolated"] = 1
+    c = metrics.confusion(t, by=(), n_sensors=4)
+    get = lambda tr, de: int(c[(c["true"] == tr) & (c["decided"] == de)]["count"].iloc[0])  # noqa: E731
+    assert get(1, 1) == 20 and get(1, NONE) == 5
+    m = metrics.cell_metrics(t, n_boot=100)
+    assert get(1, 1) == _get(m, "isolation_accuracy", fault_sensor=1)["count"]
