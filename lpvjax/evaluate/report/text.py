@@ -423,14 +423,19 @@ def _claims_section(spec, sensors, claims, need) -> list[str]:
             parts.append(f"{label}: " + ", ".join(f"{int(c[v])} {v}" for v in c.index))
     L.append(f"{len(claims)} cells: " + "; ".join(parts) + f". \"too few valid flights\": fewer than {need} "
              "evaluable flights (diverged, non-finite or pre-alarmed), not assessed; \"too few realizations\": the "
-             "interval straddles the target.\n")
+             "interval straddles the target. The bounds below are the *one-sided* "
+             f"{spec.level:.0%} bounds the verdict tests (each bound alone at {spec.level:.0%}; together a "
+             f"two-sided {2 * spec.level - 1:.0%} interval), narrower than the two-sided {spec.level:.0%} "
+             "intervals of the detection and false-alarm tables for the same cells.\n")
     bad = claims[~claims["verdict"].isin(["supported", "refuted"])]
     if len(bad):
         b = bad.copy()
         b.insert(0, "sensor", ["fault-free" if k < 0 else sensors[int(k)] for k in b["fault_sensor"]])
         b["magnitude"] = [fmt_magnitude(m, magnitude_unit(s, t)) if s != "fault-free" else "0"
                           for m, s, t in zip(b["magnitude"], b["sensor"], b["fault_type"])]
-        L.append(md_table(b[["sensor", "fault_type", "magnitude", "claim", "verdict", "estimate", "lo", "hi", "n",
+        b = b.rename(columns={"lo": f"one-sided {spec.level:.0%} lower", "hi": f"one-sided {spec.level:.0%} upper"})
+        L.append(md_table(b[["sensor", "fault_type", "magnitude", "claim", "verdict", "estimate",
+                             f"one-sided {spec.level:.0%} lower", f"one-sided {spec.level:.0%} upper", "n",
                              "n_needed", "n_diverged", "n_total"]]) + "\n")
     return L
 
