@@ -17,7 +17,7 @@ from .common import (VARIANT, _ci, _mdf_text, _lookup, _norm, _select, _sig_text
                             md_table, min_valid)
 from .plots import fmt_magnitude, magnitude_unit, residual_label
 from .studies import attribution_section, rules_section, tolerance_section
-from .variants import variant_overview
+from .headline import _claims_section, _counts, _decided_instead, _key, _key_results, _rate_text
 
 __all__ = ["report_markdown"]
 
@@ -35,27 +35,6 @@ _RULE_TEXT = {
               "first alarm in the detection interval; a unique match with an incidence column isolates that "
               "sensor",
 }
-
-
-def _counts(cell: dict) -> dict:
-    g = lambda m: int(cell[m].value) if m in cell and cell[m].value == cell[m].value else 0  # noqa: E731
-    return {k: g(k) for k in ("n_total", "n_valid", "n_diverged", "n_nonfinite", "n_pre_alarmed")}
-
-
-def _rate_text(cell: dict, metric: str, need: int | None = None) -> str:
-    r = cell.get(metric)
-    if r is None:
-        return "–"
-    if need is not None and not r.n >= need:
-        return f"n/a ({int(r.n)} evaluable)"
-    return _ci(r.value, r.lo, r.hi) if r.n > 0 else "–"
-
-
-def _decided_instead(d: pd.DataFrame, sensors) -> str:
-    v = d[(d["status"] == "ok") & d["detected"].astype(bool)]
-    v = v[(v["isolated"] >= 0) & (v["isolated"] != v["fault_sensor"])]
-    c = Counter(int(x) for x in v["isolated"])
-    return ", ".join(f"{sensors[k]} {n}" for k, n in c.most_common()) or "–"
 
 
 def _report_md(run, sensors, metrics, mdf, claims, aucs, figs, extra: list[str] | None = None,
@@ -222,10 +201,6 @@ def _faulty_cells(metrics: pd.DataFrame, ft: str, v: dict) -> pd.DataFrame:
     m = metrics[(metrics["metric"] == "n_total") & (metrics["fault_type"] == ft) & (metrics["fault_sensor"] >= 0)]
     m = _select(m, v)
     return m.assign(_a=m["magnitude"].abs()).sort_values(["fault_sensor", "_a", "magnitude"])
-
-
-def _key(r) -> tuple:
-    return tuple(_norm(r[c]) for c in CELL_KEYS)
 
 
 def _cell_tables(metrics, look, need, varying, row) -> list[str]:
@@ -406,100 +381,6 @@ def _mdf_section(spec, sensors, mdf, varying) -> list[str]:
                      "fit p": r["fit_p"], "grid reading": (f"{r['grid_mdf']:g} {unit}" if r["grid_mdf"] == r["grid_mdf"]
                                                          else "not reached")})
     L.append(md_table(pd.DataFrame(rows)) + "\n")
-    return L
-
-
-def _claims_section(spec, sensors, claims, need) -> list[str]:
-    if not len(claims):
-        return []
-    L = ["## Claims and sample size\n"]
-    nf = claims[claims["fault_sensor"] >= 0]
-    ff = claims[claims["fault_sensor"] < 0]
-    parts = []
-    for label, part in ((f"detection rate ≥ {spec.detection_target:g} on the {len(nf)} faulty cells", nf),
-                        (f"{ff['claim'].iloc[0] if len(ff) else ''} on the {len(ff)} fault-free cells", ff)):
-        if len(part):
-            c = part["verdict"].value_counts()
-            parts.append(f"{label}: " + ", ".join(f"{int(c[v])} {v}" for v in c.index))
-    L.append(f"{len(claims)} cells: " + "; ".join(parts) + f". \"too few valid flights\": fewer than {need} "
-             "evaluable flights (diverged, non-finite or pre-alarmed), not assessed; \"too few realizations\": the "
-             "interval straddles the target. The bounds below are the *one-sided* "
-             f"{spec.level:.0%} bounds the verdict tests (each bound alone at {spec.level:.0%}; together a "
-             f"two-sided {2 * spec.level - 1:.0%} interval), narrower than the two-sided {spec.level:.0%} "
-             "intervals of the detection and false-alarm tables for the same cells.\n")
-    bad = claims[~claims["verdict"].isin(["supported", "refuted"])]
-    if len(bad):
-        b = bad.copy()
-        b.insert(0, "sensor", ["fault-free" if k < 0 else sensors[int(k)] for k in b["fault_sensor"]])
-        b["magnitude"] = [fmt_magnitude(m, magnitude_unit(s, t)) if s != "fault-free" else "0"
-                          for m, s, t in zip(b["magnitude"], b["sensor"], b["fault_type"])]
-        b = b.rename(columns={"lo": f"one-sided {spec.level:.0%} lower", "hi": f"one-sided {spec.level:.0%} upper"})
-        L.append(md_table(b[["sensor", "fault_type", "magnitude", "claim", "verdict", "estimate",
-                             f"one-sided {spec.level:.0%} lower", f"one-sided {spec.level:.0%} upper", "n",
-                             "n_needed", "n_diverged", "n_total"]]) + "\n")
-    return L
-
-
-def _key_results(run, sensors, metrics, mdf, look, need, varying) -> list[str]:
-    """The headline numbers, first thing in the report."""
-    spec = run.spec
-    decided = run.decided
-    L = ["## Key results\n"]
-    for key, th in run.thresholds.items():
-        thr = ", ".join(f"{residual_label(i, sensors)} {t:.3g}" for i, t in enumerate(th["thresholds"]))
-        line = f"- Thresholds ({key}): {thr}"
-        val = th.get("validation")
-        if val:
-            verdict = f", verdict {val['verdict']}" if "verdict" in val else ""
-            line += (f"; held-out false alarms {val['false_alarms']}/{val['n']} = {_ci(val['far'], val['lo'], val['hi'])} "
-                     f"per flight (target {100 * val['target']:g} %{verdict})")
-        L.append(line)
-    fa = metrics[(metrics["metric"] == "false_alarm_rate") & (metrics["fault_sensor"] < 0)]
-    for _, r in fa.iterrows():
-        var = f", variant {r['variant']}" if "variant" in r and decided["variant"].nunique() > 1 else ""
-        L.append(f"- Sweep fault-free flights ({r['design']}, persistence {r['persistence']}, threshold scale "
-                 f"{r['threshold_scale']:g}{var}): false alarms {int(r['count'])}/{int(r['n'])} = "
-                 f"{_ci(r['value'], r['lo'], r['hi'])} per flight")
-    L.append("")
-    L += variant_overview(run, sensors, metrics, mdf)
-    det = metrics[(metrics["metric"] == "detection_rate") & (metrics["fault_sensor"] >= 0)]
-    for _, r in (mdf.iterrows() if len(mdf) else iter(())):
-        ft, k, sign = r["fault_type"], int(r["fault_sensor"]), int(r["sign"])
-        unit = magnitude_unit(sensors[k], ft)
-        vkeys = {kk: r[kk] for kk in VARIANT}
-        cells = _select(det[(det["fault_type"] == ft) & (det["fault_sensor"] == k)
-                            & ((det["magnitude"] < 0) == (sign < 0))], vkeys)
-        parts = [f"minimum detectable |m| (P(detect) ≥ {spec.detection_target:g}) {_mdf_text(r, unit)}"
-                 + (f", fitted on {int(r['cells_used'])} cells" if r["status"] == "fitted" else "")]
-        ntot = ndiv = 0
-        lost = []
-        for _, c in cells.iterrows():
-            cc = _counts(look[_key(c)])
-            ntot += cc["n_total"]
-            ndiv += cc["n_diverged"]
-            if not c["n"] >= need:
-                why = f"{cc['n_diverged']}/{cc['n_total']} diverged"
-                if cc["n_pre_alarmed"]:
-                    why += f", {cc['n_pre_alarmed']} pre-alarmed"
-                lost.append(f"{fmt_magnitude(c['magnitude'], unit)} ({why})")
-        parts.append(f"diverged {ndiv}/{ntot} flights" + (f"; no rate (too few evaluable flights: diverged or "
-                                                          f"pre-alarmed) at {', '.join(lost)}" if lost else ""))
-        good = cells[cells["n"] >= need]
-        withdet = good[good["count"] > 0]
-        if len(withdet):
-            c = withdet.loc[withdet["magnitude"].abs().idxmax()]
-            cell = look[_key(c)]
-            dd = _select(decided[(decided["fault_type"] == ft) & (decided["fault_sensor"] == k)
-                                 & (decided["magnitude"] == c["magnitude"])], vkeys)
-            parts.append(f"isolation at {fmt_magnitude(c['magnitude'], unit)} over {int(c['count'])} detected: correct "
-                         f"{_rate_text(cell, 'isolation_accuracy')}, unknown {_rate_text(cell, 'unknown_rate')}, "
-                         f"mis-isolated {_rate_text(cell, 'misisolation_rate')} (decided instead: "
-                         f"{_decided_instead(dd, sensors)})")
-        side = ("m < 0" if sign < 0 else "m > 0") if (det["magnitude"] < 0).any() else ""
-        vl = _vlabel(vkeys, varying)
-        head = " ".join(x for x in (f"{ft} on {sensors[k]}", side and f"({side})", vl and f"[{vl}]") if x)
-        L.append(f"- **{head}**: " + "; ".join(parts))
-    L.append("")
     return L
 
 
