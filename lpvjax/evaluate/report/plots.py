@@ -292,7 +292,9 @@ def plot_roc(curves: Mapping[str, pd.DataFrame], ax=None, aucs: Mapping[str, flo
             ax.plot([x], [y], "o", ms=6, color=ln.get_color(), mec="k", mew=1.2, zorder=5, clip_on=False,
                     label=None if marked else "tuned thresholds (scale 1)")
             marked = True
-    (diag,) = ax.plot([0, 1], [0, 1], color="0.6", ls=":", lw=1)
+    # chance, y = x, drawn as a dense polyline so that it stays the diagonal on a non-linear (symlog) x axis
+    grid = np.concatenate([[0.0], np.geomspace(1e-6, 1.0, 400)])
+    (diag,) = ax.plot(grid, grid, color="0.6", ls=":", lw=1, label="chance (y = x)")
     lines.append(diag)
     ax.set_xlabel(xlabel)
     ax.set_ylabel("P(alarm in [onset, T]) of a faulty flight")

@@ -145,3 +145,24 @@ def test_plot_tolerance_one_line_per_variant_and_diverged_cells_marked():
     xs = [ln.get_xdata() for ln in top.get_lines()]
     assert list(xs[0]) == [0.5] and list(xs[1]) == [1.0] and list(xs[2]) == [0.5, 1.0]
     assert "rad" in bottom.get_ylabel()
+
+
+def test_roc_chance_line_is_the_diagonal_on_a_symlog_axis():
+    # issue 19 item 6: a two-point segment on the report's symlog x axis is not y = x
+    import matplotlib.pyplot as plt
+    curve = pd.DataFrame({"fpr": [0, 0.1, 1], "tpr": [0, 0.8, 1]})
+    fig, ax = plt.subplots()
+    diag = plots.plot_roc({"x bias": curve}, ax=ax)[-1]
+    ax.set_xscale("symlog", linthresh=0.01)
+    ax.set_xlim(0.0, 1.0)
+    fig.canvas.draw()
+    # between its vertices a line is straight in display space: the points it draws at x = 0.03, 0.1, 0.3
+    # must lie at y = x, so its vertices must be dense where the axis bends
+    x, y = diag.get_xdata(), diag.get_ydata()
+    assert np.allclose(x, y) and len(x) > 100
+    disp = ax.transData.transform(np.column_stack([x, y]))
+    for q in (0.03, 0.1, 0.3):
+        px = ax.transData.transform([[q, q]])[0]
+        yi = np.interp(px[0], disp[:, 0], disp[:, 1])
+        assert abs(yi - px[1]) < 1.0   # within a pixel of y = x
+    plt.close(fig)
