@@ -14,7 +14,7 @@ import sys
 import time
 import warnings
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import numpy as np
 import pandas as pd
@@ -375,6 +375,13 @@ def _tune_points(spec: SweepSpec, points: list[Point], designs: dict[str, Any], 
     return tuned
 
 
+def point_label(pt: Point, sensors: Sequence[str]) -> str:
+    """A grid point as the progress bar names it: ``bias x m=0.5`` (``none`` for a fault-free point)."""
+    k = int(pt.fault_sensor)
+    name = str(sensors[k]) if 0 <= k < len(sensors) else "none"
+    return f"{pt.fault_type} {name} m={pt.magnitude:g}" if k >= 0 else "fault-free"
+
+
 def _plan_points(spec: SweepSpec, points: list[Point], designs: dict[str, Any], tuned: _Tuned, pts_dir: Path,
                  run: Callable, prog: Progress,
                  say: Callable[[str], None]) -> tuple[dict[int, pd.DataFrame], list[Job], dict[str, list[int]], int]:
@@ -400,7 +407,7 @@ def _plan_points(spec: SweepSpec, points: list[Point], designs: dict[str, Any], 
         phash = config_hash(cfg)
         path = pts_dir / f"{phash}.parquet"
         tab = _read_point(path, prog.wrap(say)) if path.exists() else None
-        label = f"{pt.fault_type} s{pt.fault_sensor} m={pt.magnitude:g}"
+        label = point_label(pt, list(design.sensors))
         if tab is not None:
             tables[i] = tab
             skipped += 1

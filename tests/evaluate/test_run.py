@@ -376,6 +376,14 @@ def test_report_shows_divergence_signs_units_and_adds_up(tmp_path):
     summary = pd.read_csv(tmp_path / "summary.csv")
     lost = summary[(summary.fault_sensor == 3) & (summary.magnitude == 1.0)].iloc[0]
     assert not lost["enough_valid"] and np.isnan(lost["detection_rate"]) and lost["diverged_rate"] == 0.95
+    # issue 19 item 12: the tidy outputs name the sensors (x, y, z, psi, none), next to the code
+    assert lost["sensor"] == "psi" and set(summary["sensor"]) <= {"x", "y", "z", "psi", "none"}
+    assert (summary.loc[summary.fault_sensor < 0, "sensor"] == "none").all()
+    res = pd.read_parquet(tmp_path / "results.parquet")
+    assert list(res.columns).index("sensor") == list(res.columns).index("fault_sensor") + 1
+    assert set(res.loc[res.fault_sensor == 0, "sensor"]) == {"x"}
+    conf = pd.read_csv(tmp_path / "confusion.csv")
+    assert {"true_sensor", "decided_as"} <= set(conf.columns) and "none" in set(conf["decided_as"])
     # the claim verdicts add up to the cells, the diverged cell included
     claims = pd.read_csv(tmp_path / "claims.csv")
     assert len(claims) == len(m[m.metric == "n_total"]) == 7

@@ -24,6 +24,7 @@ import pandas as pd
 
 from ...io import MANIFEST, atomic_write_table, atomic_write_text, output_set, versions
 from ..decisions import metrics as M
+from ..decisions.isolation import decision_label
 from ..decisions.mdf import minimum_detectable
 from ..decisions.points import CELL_KEYS, SWEEP_DTYPE
 from ..decisions.roc import roc_tables, same_value
@@ -87,19 +88,36 @@ def _write_tables(run: Any, sensors: Sequence[str], aucs: pd.DataFrame, need: in
     results = pd.concat([metrics, aucs], ignore_index=True) if len(aucs) else metrics
     hashes = decided[CELL_KEYS + ["point_hash"]].drop_duplicates(subset=CELL_KEYS)
     results = results.merge(hashes, on=CELL_KEYS, how="left")
-    atomic_write_table(out / "results.parquet", results)
-    atomic_write_table(out / "summary.csv", _summary_table(results, metrics, sensors, need))
+    atomic_write_table(out / "results.parquet", with_sensor_names(results, sensors))
+    atomic_write_table(out / "summary.csv", with_sensor_names(_summary_table(results, metrics, sensors, need), sensors))
     conf = M.confusion(decided, by=["design", "fault_type", "magnitude", "persistence", "disturbance",
                                     "threshold_scale", "onset", "variant"]
                        + (["detector"] if "detector" in decided else []), n_sensors=len(sensors))
-    atomic_write_table(out / "confusion.csv", conf)
+    named = conf.assign(true_sensor=[sensor_name(k, sensors) for k in conf["true"]],
+                        decided_as=[("diverged" if c == M.LOST else decision_label(c, sensors)) for c in conf["decided"]])
+    atomic_write_table(out / "confusion.csv", named)
     mdf = _mdf_table(metrics, spec, sensors, need)
     atomic_write_table(out / "mdf.csv", mdf)
     claims = M.claims(metrics, CELL_KEYS, spec.detection_target, spec.far if spec.threshold_file is None else None,
                       spec.level, spec.method, min_n=need)
-    atomic_write_table(out / "claims.csv", claims)
+    atomic_write_table(out / "claims.csv", with_sensor_names(claims, sensors))
     files += [out / f for f in ("results.parquet", "summary.csv", "confusion.csv", "mdf.csv", "claims.csv")]
     return conf, mdf, claims
+
+
+def sensor_name(code: int, sensors: Sequence[str]) -> str:
+    """The faulty sensor's name for a ``fault_sensor`` code (``none`` for a fault-free cell)."""
+    k = int(code)
+    return str(sensors[k]) if 0 <= k < len(sensors) else "none"
+
+
+def with_sensor_names(t: pd.DataFrame, sensors: Sequence[str]) -> pd.DataFrame:
+    """``t`` with a ``sensor`` column (x, y, z, psi, none) right after its ``fault_sensor`` code."""
+    if "fault_sensor" not in t.columns or "sensor" in t.columns:
+        return t
+    t = t.copy()
+    t.insert(t.columns.get_loc("fault_sensor") + 1, "sensor", [sensor_name(k, sensors) for k in t["fault_sensor"]])
+    return t
 
 
 def _summary_table(results: pd.DataFrame, metrics: pd.DataFrame, sensors: Sequence[str], need: int) -> pd.DataFrame:

@@ -50,3 +50,15 @@ def test_key_results_flag_a_false_alarm_rate_above_target_and_a_poor_fit():
     mdf["fit_p"] = 0.3
     md = "\n".join(text._key_results(run, ["x", "y", "z", "psi"], m, mdf, look, 52, []))
     assert "target**" not in md and "poor fit" not in md
+
+
+def test_tidy_tables_and_point_labels_name_sensors():
+    # issue 19 item 12: `fault_sensor` 0/1/2/-1 and labels "bias s0", "none s-1"
+    from lpvjax.evaluate.decisions.points import Point, fault_free
+    from lpvjax.evaluate.report.outputs import with_sensor_names
+    from lpvjax.evaluate.run import point_label
+    names = ["x", "y", "z", "psi"]
+    t = with_sensor_names(pd.DataFrame({"fault_sensor": [0, 3, -1], "value": [1.0, 2.0, 3.0]}), names)
+    assert list(t.columns) == ["fault_sensor", "sensor", "value"] and list(t["sensor"]) == ["x", "psi", "none"]
+    pt = Point(fault_sensor=1, magnitude=0.5)
+    assert point_label(pt, names) == "bias y m=0.5" and point_label(fault_free(pt), names) == "fault-free"
