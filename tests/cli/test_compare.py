@@ -103,3 +103,11 @@ def test_compare_pairs_flights_within_a_detector_never_across(tmp_path):
     two = runs[0].decided.assign(design=["A", "B"] * (len(runs[0].decided) // 2))
     with pytest.raises(ConfigError, match="holds several designs"):
         compare_tables(two, runs[1].decided)
+
+
+def test_compare_says_when_every_matched_flight_is_pre_alarmed():
+    # issue 19 item 2: `compare run-thr run-thr` said "no matching faulty cells" although the cells match
+    import numpy as np
+    a = _cell(np.zeros(20, bool), 0.0, pre_alarmed=np.ones(20, bool))
+    with pytest.raises(ConfigError, match=r"1 faulty cells match.*pre-alarmed .*A 20/20, B 20/20"):
+        compare_tables(a, a.copy())

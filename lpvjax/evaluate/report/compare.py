@@ -105,6 +105,7 @@ def compare_tables(a: pd.DataFrame, b: pd.DataFrame, level: float = 0.95, seed: 
             raise ConfigError(f"compare: run {name} holds several designs ({', '.join(map(str, pd.unique(t['design'])))}): "
                               "compare two runs of one design each (a sweep's own report compares its designs)")
     fa, fb = a[a["fault_sensor"] >= 0], b[b["fault_sensor"] >= 0]
+    matched = {"cells": 0, "pairs": 0, "lost_a": 0, "lost_b": 0, "pre_a": 0, "pre_b": 0}
     for key, ga in fa.groupby(keys, sort=True):
         sel = np.ones(len(fb), bool)
         for k, v in zip(keys, key):
@@ -119,6 +120,7 @@ def compare_tables(a: pd.DataFrame, b: pd.DataFrame, level: float = 0.95, seed: 
         keep = (m["status_a"] == "ok") & (m["status_b"] == "ok")
         keep &= ~(m["pre_alarmed_a"].astype(bool) | m["pre_alarmed_b"].astype(bool))
         excluded = int((~keep).sum())
+        _count_pairs(matched, m)
         m = m[keep]
         if m.empty:
             continue
@@ -137,8 +139,28 @@ def compare_tables(a: pd.DataFrame, b: pd.DataFrame, level: float = 0.95, seed: 
             "delay_med_a": _median(ca), "delay_med_b": _median(cb), "delay_diff_med": _median(diff),
             "delay_p": signed_rank_test(ca, cb, seed=seed),
             "delay_test": "Wilcoxon signed rank, misses censored at +inf"})
+    if not rows and matched["cells"]:
+        raise ConfigError(_no_pairs_message(matched))
     out = pd.DataFrame(rows)
     if "disturbance" in out:
         out["disturbance"] = out["disturbance"].where(out["disturbance"] != -1.0)   # the scenario's own amplitude
     # the matched cell columns that are the same in every row say nothing: left out
     return out.drop(columns=[k for k in MATCH_KEYS if k in out and out[k].nunique(dropna=False) <= 1])
+
+
+def _count_pairs(matched: dict, m: pd.DataFrame) -> None:
+    """Add one matched cell's flight pairs to ``matched``: how many, lost (not ok) and pre-alarmed per run."""
+    matched["cells"] += 1
+    matched["pairs"] += len(m)
+    for r in ("a", "b"):
+        matched[f"lost_{r}"] += int((m[f"status_{r}"] != "ok").sum())
+        matched[f"pre_{r}"] += int(m[f"pre_alarmed_{r}"].astype(bool).sum())
+
+
+def _no_pairs_message(matched: dict) -> str:
+    """Why cells match but no pair of flights can be compared (all pre-alarmed or lost), in one line."""
+    n = matched["pairs"]
+    return (f"compare: {matched['cells']} faulty cells match, but none of their {n} flight pairs is evaluable in "
+            f"both runs: pre-alarmed (a false alarm before onset) A {matched['pre_a']}/{n}, B {matched['pre_b']}/{n}; "
+            f"diverged or non-finite A {matched['lost_a']}/{n}, B {matched['lost_b']}/{n} (thresholds too low for "
+            "the scenario flown? tune them on it: lpvjax tune --scenario)")
