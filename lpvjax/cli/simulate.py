@@ -162,6 +162,12 @@ def run(args: argparse.Namespace) -> int:
     # also checks faults/references vs the design
     chash = run_config_hash(design, scenario, options, thresholds, onset_noise=noise, calibration=calibration)
     _guard_existing(out, chash, args.force)
+    if thr_file is not None:
+        from ..evaluate.decisions.tuned_on import scenario_mismatch
+
+        mismatch = scenario_mismatch(thr_file, args.scenario)
+        if mismatch:
+            print(mismatch, file=sys.stderr)
     if not args.no_verify:
         verify(design)
     extra: dict = {"command": {k: v for k, v in vars(args).items() if not k.startswith("_")}}
@@ -194,7 +200,26 @@ def run(args: argparse.Namespace) -> int:
         kinds = ", ".join(f"{k} {v}" for k, v in m["status_counts"].items() if k != "ok" and v)
         print(f"warning: {bad}/{m['n']} realizations diverged ({kinds}; column 'status' of the table): their "
               "metrics are not valid", file=sys.stderr)
-    print(json.dumps({"out": str(out), "n": m["n"], "status_counts": m["status_counts"],
-                      "realizations_per_s": m["realizations_per_s"], "compile_s": m["compile_s"],
-                      "chunks_resumed": m["chunks_resumed"], "wall_s": m["wall_s"]}))
+    summary = {"out": str(out), "n": m["n"], "status_counts": m["status_counts"]}
+    if thr_file is not None:
+        summary["decisions"] = _report_decisions(out, args.format)
+    print(json.dumps(summary | {"realizations_per_s": m["realizations_per_s"], "compile_s": m["compile_s"],
+                                "chunks_resumed": m["chunks_resumed"], "wall_s": m["wall_s"]}))
     return 0
+
+
+def _report_decisions(out: Path, fmt: str) -> dict:
+    """Print the decisions made at the thresholds (detected, pre-alarmed, isolated) and a one-line warning when
+    too many faulty flights are pre-alarmed; return the counts."""
+    import pandas as pd
+
+    from ..evaluate.decisions.tuned_on import decision_counts, decision_lines
+
+    path = out / f"realizations.{fmt}"
+    table = pd.read_parquet(path) if fmt == "parquet" else pd.read_csv(path)
+    counts = decision_counts(table)
+    line, warn = decision_lines(counts)
+    print(line)
+    if warn:
+        print(warn, file=sys.stderr)
+    return counts

@@ -34,6 +34,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="held-out validation flights; 0 skips validation (default: --n)")
     p.add_argument("--validate-seed", type=nonneg_int, default=None,
                    help="seed of the held-out flights (default: --seed + 1)")
+    p.add_argument("--scenario", default="fault-free",
+                   help="scenario whose flight conditions (initial estimate, set points, disturbance, plant) the "
+                        "fault-free tuning flights fly, its faults removed: a built-in name (fault-free, "
+                        "paper-fault-free, paper-faulty, ...) or a TOML file; tune on what you will fly "
+                        "(default: %(default)s)")
     p.add_argument("--horizon", type=positive_float, default=None,
                    help="flight length in seconds (default: the fault-free scenario's, 60)")
     p.add_argument("--eval-start", type=nonneg_float, default=None,
@@ -74,8 +79,11 @@ def run(args: argparse.Namespace) -> int:
     say = say_for(args)
     th.check_far(args.far)  # what can be checked without the design, before it is loaded or synthesized
     th.check_confidence(args.confidence)
-    scenario = {k: v for k, v in (("horizon", args.horizon), ("eval_start", args.eval_start)) if v is not None}
-    load_scenario("fault-free").replace(**scenario)
+    from ..evaluate.decisions.tuned_on import scenario_conditions
+
+    window = {k: v for k, v in (("horizon", args.horizon), ("eval_start", args.eval_start)) if v is not None}
+    load_scenario(args.scenario).replace(**window)   # an unknown scenario or a bad window fails here
+    scenario = scenario_conditions(args.scenario) | window
     if args.detector == "gos" and args.calibration:
         raise ConfigError("--calibration calibrates a baseline --detector (innovation, cusum); the GOS needs none")
     if args.detector != "gos" and not args.calibration:
@@ -90,7 +98,7 @@ def run(args: argparse.Namespace) -> int:
     payload = tune(design, args.n, args.seed, args.far, args.persistence, args.correction,
                    validate_n=args.validate_n, validate_seed=args.validate_seed, scenario=scenario,
                    level=args.level, confidence=args.confidence, log=say, progress=not args.quiet,
-                   detector=args.detector, det_calibration=cal)
+                   detector=args.detector, det_calibration=cal, scenario_name=args.scenario)
     thr = ", ".join(f"{t:.4g}" for t in payload["thresholds"])
     print(f"thresholds ({'' if args.detector == 'gos' else args.detector + ', '}{payload['correction']}, "
           f"persistence {payload['persistence']}, "

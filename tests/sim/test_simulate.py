@@ -212,6 +212,12 @@ def test_cli_thresholds_file_and_csv(design_dir, tmp_path, capsys):
     assert main(args) == 2
     assert "onset statistics" in capsys.readouterr().err
     assert main(args + ["--rule", "earliest"]) == 0
+    # issue 19 item 1: the decisions are counted, a scenario other than the tuning one is warned about
+    io = capsys.readouterr()
+    assert "decisions: 4 valid faulty flights" in io.out
+    summary = json.loads(io.out.strip().splitlines()[-1])
+    assert summary["decisions"]["faulty"] == 4
+    assert "tuned on scenario 'fault-free', this run flies 'paper-bias'" in io.err
     tab = pd.read_csv(out / "realizations.csv")
     meta = json.loads((out / "run.json").read_text())
     assert meta["persistence"] == 3 and meta["decision_rule"] == "earliest"

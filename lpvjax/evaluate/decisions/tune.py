@@ -24,7 +24,8 @@ Procedure (``lpvjax tune``):
 The thresholds file (JSON) holds ``thresholds`` (one per residual),
 ``persistence``, ``far_target``, ``correction``, ``confidence`` and
 ``far_guarantee`` (the promise in words), ``n``, ``seed``,
-``design_hash``, ``eval_start``, the ``validation`` block (with
+``design_hash``, ``eval_start``, ``scenario`` (the flight conditions tuned on, overrides of the
+fault-free base) and ``scenario_name``, the ``validation`` block (with
 ``verdict``) and ``calibration`` (held-out FAR at several targets, :func:`calibration`).  Files written before ``confidence`` and ``verdict`` existed
 read the same.
 """
@@ -96,6 +97,7 @@ def tune(
     progress: bool | Progress = False,
     detector: str = "gos",
     det_calibration: dict | None = None,
+    scenario_name: str = "fault-free",
 ) -> dict:
     """Tune and validate thresholds; return the thresholds-file payload.
 
@@ -136,6 +138,9 @@ def tune(
     det_calibration : dict, optional
         A baseline's calibration (``payload["detector_calibration"]`` of the GOS thresholds tuned on the same
         loop).  The GOS payload records one from its own tuning flights.
+    scenario_name : str
+        The name of the scenario whose flight conditions ``scenario`` holds (recorded as ``scenario_name``,
+        so that a run at these thresholds can say when it flies another one).
 
     Returns
     -------
@@ -168,6 +173,7 @@ def tune(
     tr = th.tune_thresholds(res, far, correction, min_exceed, confidence)
     payload = _tuned_payload(res, tr, design, tune_point, n, seed, far, persistence, correction, confidence,
                              scenario, detector, det_calibration)
+    payload["scenario_name"] = str(scenario_name)
     if vn:
         say(f"validate: {vn} fresh fault-free flights, seed {vseed}")
         with reporting(progress=prog):

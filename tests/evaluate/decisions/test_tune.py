@@ -328,3 +328,48 @@ def test_cli_simulate_threshold_count_mismatch_exit_2(design_dir, default_design
                "--out", str(tmp_path / "sw")])
     err = _err_line(capsys)
     assert rc == 2 and f"{p - 1} thresholds but the design has {p} residuals" in err
+
+
+def test_tune_scenario_flies_the_scenarios_conditions_and_records_them(tmp_path, monkeypatch, capsys):
+    # issue 19 item 1: `tune` tuned on hover only; `tune --scenario paper-faulty` flies its x_hat(0) and set
+    # points (faults removed) and the file records what it was tuned on
+    import lpvjax.evaluate.decisions.tune as tmod
+    from lpvjax.cli.main import main
+    from lpvjax.evaluate.decisions.tuned_on import scenario_mismatch
+    seen = {}
+
+    def fake_tune(design, n, seed, far, *a, scenario=None, scenario_name="fault-free", **k):
+        seen.update(scenario=scenario, name=scenario_name)
+        return {"thresholds": [1.0], "correction": "joint", "persistence": 1, "far_guarantee": "",
+                "scenario": scenario, "scenario_name": scenario_name}
+
+    monkeypatch.setattr(tmod, "tune", fake_tune)
+    monkeypatch.setattr("lpvjax.design.resolve.resolve_design", lambda *a, **k: FakeDesign())
+    out = tmp_path / "thr.json"
+    rc = main(["tune", "--n", "100", "--far", "0.05", "--scenario", "paper-faulty", "--eval-start", "5",
+               "--validate-n", "0", "-q", "--out", str(out)])
+    assert rc == 0, capsys.readouterr().err
+    assert seen["name"] == "paper-faulty" and seen["scenario"]["estimate_init"] == "fixed"
+    assert "reference" in seen["scenario"] and "faults" not in seen["scenario"] and seen["scenario"]["eval_start"] == 5
+    d = json.loads(out.read_text())
+    assert d["scenario_name"] == "paper-faulty"
+    assert scenario_mismatch(d, "paper-faulty") is None and scenario_mismatch(d, "paper-fault-free") is None
+    assert "tuned on scenario 'paper-faulty'" in scenario_mismatch(d, "fault-free")
+    # a file tuned on hover (or from before the record) is flagged when paper-faulty is flown
+    assert "estimate_init" in scenario_mismatch({"scenario": {"horizon": 40.0}}, "paper-faulty")
+
+
+def test_decision_counts_warn_when_the_faulty_flights_are_pre_alarmed():
+    # issue 19 item 1: 1000 of 1000 flights pre-alarmed, and the terminal showed only the status counts
+    import pandas as pd
+    from lpvjax.evaluate.decisions.tuned_on import decision_counts, decision_lines
+    n = 100
+    t = pd.DataFrame({"status": ["ok"] * n, "fault_sensor": [2] * n, "pre_alarmed": [True] * 98 + [False] * 2,
+                      "detected": [False] * 98 + [True] * 2, "isolated": [-3] * 98 + [2, 1],
+                      "false_alarm": [True] * 98 + [False] * 2})
+    c = decision_counts(t)
+    assert (c["pre_alarmed"], c["evaluable"], c["detected"], c["isolated"]) == (98, 2, 2, 1)
+    line, warn = decision_lines(c)
+    assert "98 pre-alarmed" in line and "2 detected, 1 correctly isolated" in line
+    assert warn.startswith("warning: 98/100 = 98 % of the faulty flights are pre-alarmed") and "\n" not in warn
+    assert decision_lines(decision_counts(t.assign(pre_alarmed=False)))[1] is None
