@@ -31,22 +31,32 @@ def startup_counts(res: SimResult, scenario: Scenario) -> tuple[int, np.ndarray]
     return int(sel.sum()), np.sum(tp <= band[:, None], axis=0)
 
 
-def startup_message(n_sel: int, hits: np.ndarray, scenario: Scenario) -> str:
-    """The start-up warning from :func:`startup_counts` (``""`` when there is nothing to say)."""
+def startup_message(n_sel: int, hits: np.ndarray, scenario: Scenario, sensors: list[str] | None = None) -> str:
+    """The start-up warning from :func:`startup_counts` (``""`` when there is nothing to say).
+
+    The residual is named as the report names it (r¬s: the bank member without sensor ``s``) when ``sensors``
+    is given; the advice says what the run can still change (the estimate start only when it is not already
+    started from the measurements).
+    """
     if n_sel < 20:
         return ""
     share = np.asarray(hits, float) / n_sel
     worst = int(np.argmax(share))
     if share[worst] <= STARTUP_SHARE:
         return ""
+    name = f"r¬{sensors[worst]}" if sensors is not None and worst < len(sensors) else f"r{worst}"
+    if getattr(scenario, "estimate_init", "measured") == "measured":
+        fix = ("the estimate already starts from the measurements, so the transient is the loop's own (e.g. a "
+               "plant that differs from the design model): start the evaluation later (eval_start)")
+    else:
+        fix = "start the estimate from the measurements (estimate_init = 'measured') or start the evaluation later"
     return (f"fault-free residual peaks cluster at the start of the evaluation window: {100 * share[worst]:.0f} % "
-            f"of r{worst}'s peaks fall in the first {100 * STARTUP_BAND:g} % of [eval_start = "
+            f"of {name}'s peaks fall in the first {100 * STARTUP_BAND:g} % of [eval_start = "
             f"{scenario.eval_start:g} s, split or T] (a stationary residual puts ~{100 * STARTUP_BAND:g} % there); a "
-            "start-up transient leaks into the statistics: start the estimate from the measurements "
-            "(estimate_init = 'measured') or start the evaluation later")
+            f"start-up transient leaks into the statistics: {fix}")
 
 
-def startup_transient(res: SimResult, scenario: Scenario) -> str:
+def startup_transient(res: SimResult, scenario: Scenario, sensors: list[str] | None = None) -> str:
     """A warning when the fault-free flights' pre-window residual peaks cluster at the start of the evaluation
     window (a start-up transient leaking into the statistics, paper-notes §21); ``""`` when they do not."""
-    return startup_message(*startup_counts(res, scenario), scenario)
+    return startup_message(*startup_counts(res, scenario), scenario, sensors)

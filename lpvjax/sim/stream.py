@@ -124,7 +124,7 @@ def simulate_to(design, scenario: Scenario | str, options: SimOptions, out: str 
     bad = plan.n - status["ok"]
     if bad:
         meta["warning"] = f"{bad} realizations not ok (diverged/nonfinite): flagged in 'status'"
-    startup = startup_message(n_free, np.asarray(hits), plan.scenario)
+    startup = startup_message(n_free, np.asarray(hits), plan.scenario, list(plan.info["sensors"]))
     if startup:
         meta["startup_warning"] = startup
         warnings.warn(startup, RuntimeWarning, stacklevel=2)

@@ -55,3 +55,15 @@ def test_startup_transient_warns_only_for_the_papers_initial_estimate():
     assert sum("cluster at the start" in str(x.message) for x in w) == 1
     t = paper.peaks.tpeak_pre
     assert np.all((t >= 10.0) & (t < 30.0))
+
+
+def test_startup_message_names_the_residual_as_the_report_does_and_gives_advice_that_applies():
+    # issue 19 item 4: it named r3 (the report says r¬psi) and told a run already at estimate_init = 'measured'
+    # to set estimate_init = 'measured'
+    from lpvjax.sim.startup import startup_message
+    hits = np.array([0, 1, 2, 70])
+    measured = startup_message(96, hits, Scenario.from_dict({}), ["x", "y", "z", "psi"])
+    assert "r¬psi's peaks" in measured and "r3" not in measured
+    assert "estimate_init = 'measured')" not in measured and "already starts from the measurements" in measured
+    fixed = startup_message(96, hits, Scenario.from_dict({"estimate_init": "fixed"}), ["x", "y", "z", "psi"])
+    assert "(estimate_init = 'measured')" in fixed

@@ -174,6 +174,7 @@ def tune(
     payload = _tuned_payload(res, tr, design, tune_point, n, seed, far, persistence, correction, confidence,
                              scenario, detector, det_calibration)
     payload["scenario_name"] = str(scenario_name)
+    _record_startup(payload, res)
     if vn:
         say(f"validate: {vn} fresh fault-free flights, seed {vseed}")
         with reporting(progress=prog):
@@ -183,11 +184,20 @@ def tune(
             payload["textbook_gate"] = gate
         val["seed"] = vseed
         payload["validation"] = val
+        _record_startup(payload, vres)
         payload["calibration"] = calibration(res, vres, far, correction, min_exceed, confidence, level)
     payload["wall_seconds"] = time.perf_counter() - t0
     if not isinstance(progress, Progress):
         prog.close()
     return payload
+
+
+def _record_startup(payload: dict, res: Any) -> None:
+    """Keep the simulator's start-up warning of the tuning (or validation) flights in the payload, so that
+    the report that uses these thresholds can say it (the first one, when both runs warn)."""
+    msg = (getattr(res, "meta", None) or {}).get("startup_warning")
+    if msg and "startup_warning" not in payload:
+        payload["startup_warning"] = str(msg)
 
 
 def _checked_inputs(design: Any, n: int, seed: int, far: float, persistence: int, correction: str,

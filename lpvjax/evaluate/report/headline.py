@@ -108,6 +108,8 @@ def _key_results(run, sensors, metrics, mdf, look, need, varying) -> list[str]:
             verdict = f", verdict {val['verdict']}" if "verdict" in val else ""
             line += (f"; held-out false alarms {val['false_alarms']}/{val['n']} = {_ci(val['far'], val['lo'], val['hi'])} "
                      f"per flight (target {100 * val['target']:g} %{verdict})")
+        if th.get("startup_warning"):
+            line += "; **start-up transient** in the tuning flights (section Thresholds)"
         L.append(line)
     fa = metrics[(metrics["metric"] == "false_alarm_rate") & (metrics["fault_sensor"] < 0)]
     for _, r in fa.iterrows():

@@ -159,6 +159,8 @@ def _thresholds_section(run, sensors) -> list[str]:
         for c in th.get("calibration") or []:
             L.append(f"  - calibration, target {100 * c['target']:g} %: held-out {c['false_alarms']}/{c['n']} = "
                      f"{_ci(c['far'], c['lo'], c['hi'])} ({c['verdict']})")
+        if th.get("startup_warning"):
+            L.append(f"  - **start-up warning** of its tuning flights: {th['startup_warning']}")
     L.append("")
     return L
 

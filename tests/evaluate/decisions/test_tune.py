@@ -373,3 +373,21 @@ def test_decision_counts_warn_when_the_faulty_flights_are_pre_alarmed():
     assert "98 pre-alarmed" in line and "2 detected, 1 correctly isolated" in line
     assert warn.startswith("warning: 98/100 = 98 % of the faulty flights are pre-alarmed") and "\n" not in warn
     assert decision_lines(decision_counts(t.assign(pre_alarmed=False)))[1] is None
+
+
+def test_tune_keeps_the_startup_warning_for_the_report():
+    # issue 19 item 4: the simulator's start-up warning went to the terminal only, never into report.md
+    from types import SimpleNamespace
+
+    from lpvjax.evaluate.report.text import _thresholds_section
+
+    def runner(*a, **k):
+        res = fake_runner(*a, **k)
+        res.meta = dict(getattr(res, "meta", {}) or {}) | {"startup_warning": "peaks cluster at the start"}
+        return res
+
+    pay = tune(FakeDesign(), 600, 0, 0.05, runner=runner, scenario={"horizon": 30.0, "eval_start": 2.0})
+    assert pay["startup_warning"] == "peaks cluster at the start"
+    run = SimpleNamespace(thresholds={"A|p1": pay}, spec=SimpleNamespace())
+    md = "\n".join(_thresholds_section(run, ["x", "y", "z", "psi"][:len(pay["thresholds"])]))
+    assert "**start-up warning** of its tuning flights: peaks cluster at the start" in md
