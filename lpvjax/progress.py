@@ -86,7 +86,8 @@ class Progress:
         rate = f"{self.rate():.3g}/s"
         tail = f"  {label[:40]}" if label else ""
         if self._bar is not None:
-            self._bar.set_postfix_str(f", {rate}, {self._eta_text()}{tail}", refresh=False)
+            # tqdm puts its own ", " before a postfix: no second one (the bar read "[00:09, , 0.669/s, ...")
+            self._bar.set_postfix_str(f"{rate}, {self._eta_text()}{tail}", refresh=False)
             self._bar.update(int(units))
             if self.done >= self.total:
                 self.close()

@@ -68,12 +68,14 @@ def _synthesize(config: DesignConfig, verify: bool, say: Callable[[str], None], 
     obs = synthesize_observer(model.A, model.B, model.R, model.C, model.Dd, W, disk=config.disk,
                               decay=config.decay, name="observer", solver=config.solver)
     say(f"observer: gamma = {obs.gamma:.6g}  ({obs.info.solver}, {obs.info.seconds:.2f} s)")
-    prog.update(1, label="observer")
+    prog.update(1, label=f"now: bank member without {model.sensors[0]}")   # the bar names the stage running
 
     def member_done(mem) -> None:
         say(f"bank member without {model.sensors[mem.excluded]!r}: dim {mem.dim}, gamma = {mem.gains.gamma:.6g}  "
             f"({mem.gains.info.solver}, {mem.gains.info.seconds:.2f} s)")
-        prog.update(1, label=f"bank member {mem.excluded}")
+        nxt = mem.excluded + 1
+        prog.update(1, label=f"now: bank member without {model.sensors[nxt]}" if nxt < len(model.sensors)
+                    else "now: controller")
 
     bank = synthesize_bank(model, config.disk, config.decay, config.weighting, config.solver, model.sensors,
                            on_member=member_done)
@@ -86,13 +88,13 @@ def _synthesize(config: DesignConfig, verify: bool, say: Callable[[str], None], 
                                  radius=config.ctrl_radius, solver=config.solver)
     say(f"controller: gamma_c = {ctrl.gamma_c:.6g}, max |K| = {ctrl.max_gain:.4g}  "
         f"({ctrl.info.solver}, {ctrl.info.seconds:.2f} s)")
-    prog.update(1, label="controller")
+    prog.update(1, label="now: yaw observer")
     yaw = synthesize_yaw_observer(config.params, float(model.Dd[list(model.sensors).index("psi"), 0]),
                                   config.yaw_disk, config.solver)
     say(f"yaw observer: gamma = {yaw.gamma:.6g} (floor |D_psi| = {abs(yaw.D[0, 0]):.4g}), poles "
         f"{np.round(np.linalg.eigvals(yaw.error_system[0]).real, 3).tolist()}  ({yaw.info.solver}, "
         f"{yaw.info.seconds:.2f} s)")
-    prog.update(1, label="yaw observer")
+    prog.update(1, label="now: certificates" if verify else "done")
     arrays: dict[str, np.ndarray] = {
         "psi_vertices": model.psi_vertices, "sigma": np.array(model.sigma),
         "A": model.A, "B": model.B, "R": model.R, "C": model.C, "Dd": model.Dd, "Ct": model.Ct, "Dt": Dt,
@@ -151,7 +153,7 @@ def _synthesize(config: DesignConfig, verify: bool, say: Callable[[str], None], 
         meta["certificates_ok"] = rep.ok
         # actual H-infinity norms (frequency sweep) next to the LMI bounds gamma
         meta["hinf_sweep"] = {c.name[:-5]: c.value for c in rep.checks if c.name.endswith("_hinf")}
-        prog.update(1, label="certificates")
+        prog.update(1, label="done")
         rep.raise_if_failed()
     meta["wall_seconds"] = time.perf_counter() - t0
     return design

@@ -68,3 +68,16 @@ def test_reporting_is_scoped_and_nests():
             assert ambient() == (inner, print)
         assert ambient().progress is outer
     assert ambient().progress is None
+
+
+def test_terminal_bar_has_no_empty_field(monkeypatch):
+    # issue 19 item 14: the bar read "[00:09, , 0.669/s, eta ...]"
+    clock = _Clock()
+    monkeypatch.setattr("lpvjax.progress.time.perf_counter", clock)
+    out = _Tty()
+    p = Progress(4, "points", stream=out)
+    clock.t = 1.0
+    p.update(1, label="bias x m=0.5")
+    p.close()
+    text = out.getvalue()
+    assert "1/s" in text and ", ," not in text

@@ -168,7 +168,8 @@ def tune(
     say = prog.wrap(log or (lambda s: None))
     t0 = time.perf_counter()
     say(f"tune: {n} fault-free flights, seed {seed}")
-    with reporting(progress=prog):  # the simulator's bar, through any runner
+    # the simulator's bar, and its "compiling ..." lines to ``log`` when one is given, through any runner
+    with reporting(progress=prog, log=say if log else None):
         res = run(design, tune_point, n, seed, placeholder, scenario or {}, **extra)
     tr = th.tune_thresholds(res, far, correction, min_exceed, confidence)
     payload = _tuned_payload(res, tr, design, tune_point, n, seed, far, persistence, correction, confidence,
@@ -177,7 +178,7 @@ def tune(
     _record_startup(payload, res)
     if vn:
         say(f"validate: {vn} fresh fault-free flights, seed {vseed}")
-        with reporting(progress=prog):
+        with reporting(progress=prog, log=say if log else None):
             vres = run(design, point, vn, vseed, tr.thresholds[:, None], scenario or {}, **extra)
         val, gate = _validation(vres, tr, far, level, detector, p)
         if gate is not None:

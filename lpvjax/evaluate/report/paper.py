@@ -9,7 +9,7 @@ tuned on fault-free flights (or a given thresholds file).
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -37,6 +37,23 @@ def check_horizon(horizon: float) -> None:
 #: Units of the physical states (Eq. 1), for the axes.
 STATE_UNITS = {"x": "m", "y": "m", "z": "m", "psi": "rad", "theta": "rad", "phi": "rad", "u": "m/s", "v": "m/s",
                "w": "m/s", "p": "rad/s", "q": "rad/s", "r": "rad/s"}
+
+
+def compile_once(log: Callable[[str], None]) -> Callable[[str], None]:
+    """``log`` that passes the simulator's first "compiling ..." line and drops the later ones: the paper's
+    runs (tuning, validation, the two traced flights) compile a simulator each, and four "compiling
+    (one-time)" lines read as a bug."""
+    seen = [False]
+
+    def say(message: str) -> None:
+        if message.startswith("compiling"):
+            if seen[0]:
+                return
+            seen[0] = True
+            message = message.replace("compiling (one-time,", "compiling the simulators (once per flight shape, first")
+        log(message)
+
+    return say
 
 
 def reproduce(design: Any, out: str | Path, thresholds: np.ndarray | None = None, seed: int = 0,
@@ -77,7 +94,7 @@ def reproduce(design: Any, out: str | Path, thresholds: np.ndarray | None = None
         (``t``, ``psi_s`` the yaw the scheduling used -- the yaw observer's estimate in the default loop --,
         ``rho`` (K, h) the plotted scheduling curves).
     """
-    say = log or (lambda s: None)
+    say = compile_once(log or (lambda s: None))
     out = Path(out)
     check_horizon(horizon)
     sensors, tracked = list(design.sensors), list(design.tracked)

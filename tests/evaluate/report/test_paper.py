@@ -130,3 +130,15 @@ def test_paper_cli_short_horizon_is_one_line_error(design_dir, tmp_path, capsys)
     err = capsys.readouterr().err.strip()
     assert rc == 2 and err.count("\n") == 0 and "horizon: 30 s" in err and "onset 45 s" in err
     assert not (tmp_path / "o").exists()  # refused before simulating or writing
+
+
+def test_paper_says_compiling_once():
+    # issue 19 item 14: `lpvjax paper` printed "compiling (one-time, ...)" four times
+    from lpvjax.evaluate.report.paper import compile_once
+    lines = []
+    say = compile_once(lines.append)
+    for m in ("paper: tuning", "compiling (one-time, ~9 s)...", "compiling (one-time, ~9 s)...", "paper: figures",
+              "compiling (one-time, ~3 s)..."):
+        say(m)
+    assert sum(s.startswith("compiling") for s in lines) == 1 and "one-time" not in " ".join(lines)
+    assert lines[0] == "paper: tuning" and lines[-1] == "paper: figures"
