@@ -66,9 +66,11 @@ def _write_outputs(run: Any, sensors: Sequence[str], out: Path) -> list[Path]:
     # the tables above hold every detector; the figures and the report's sections describe the GOS, and the
     # baseline detectors are compared with it in a section of their own (lpvjax.evaluate.decisions.baselines)
     extra, headline = baselines_report(run, sensors, spec, mdf)
+    others = run.metrics.iloc[0:0]
     if "detector" in run.decided and (run.decided["detector"] != "gos").any():
+        others = run.metrics[run.metrics["detector"] != "gos"]   # overlaid on the GOS's detection figure
         run, mdf, claims, aucs, conf, curves = _gos_only(run, mdf, claims, aucs, conf, curves)
-    figs = _write_figures(run, sensors, curves, aucs, conf, need, out / "figures", files)
+    figs = _write_figures(run, sensors, curves, aucs, conf, need, out / "figures", files, others)
     text = _report_md(run, sensors, run.metrics, mdf, claims, aucs, figs, extra, headline)
     dlines, dtables = design_section(run, sensors, mdf)   # several designs: which isolates best (same flights)
     text = insert_section(text, dlines)
@@ -166,8 +168,10 @@ def _gos_only(run: Any, mdf: pd.DataFrame, claims: pd.DataFrame, aucs: pd.DataFr
 
 
 def _write_figures(run: Any, sensors: Sequence[str], curves: pd.DataFrame, aucs: pd.DataFrame, conf: pd.DataFrame,
-                   need: int, figdir: Path, files: list[Path]) -> list[tuple[str, str]]:
-    """Write the report's figures into ``figdir`` (appended to ``files``); their captions and paths."""
+                   need: int, figdir: Path, files: list[Path],
+                   others: pd.DataFrame | None = None) -> list[tuple[str, str]]:
+    """Write the report's figures into ``figdir`` (appended to ``files``); their captions and paths.
+    ``others``: the baseline detectors' cell metrics, overlaid on the detection figure (same flights)."""
     spec, decided, metrics = run.spec, run.decided, run.metrics
     variants = _variants(metrics)
     varying = [k for k in VARIANT if len({str(v[k]) for v in variants}) > 1]
@@ -180,7 +184,8 @@ def _write_figures(run: Any, sensors: Sequence[str], curves: pd.DataFrame, aucs:
     nrow = int(math.ceil(p / ncol))
     win = _window_end(decided, spec.after_end)
     for ft in ftypes:
-        figs += _detection_figure(metrics, ft, sensors, variants, varying, spec, need, figdir, files, ncol, nrow)
+        figs += _detection_figure(metrics, ft, sensors, variants, varying, spec, need, figdir, files, ncol, nrow,
+                                  others)
         dv = _select(decided[decided["fault_type"] == ft], v0) if v0 else decided[decided["fault_type"] == ft]
         figs += _delay_figure(dv, ft, sensors, win, need, vnote, figdir, files, ncol, nrow)
         figs += _confusion_figure(conf, ft, sensors, v0, vnote, figdir, files)
@@ -264,7 +269,18 @@ def _unit_text(sensors, ft) -> str:
     return "; ".join(f"{u} for {', '.join(v)}" for u, v in units.items())
 
 
-def _detection_figure(metrics, ft, sensors, variants, varying, spec, need, figdir, files, ncol, nrow):
+def _baseline_curves(others, ft: str, k: int, v: dict, neg: bool) -> list[pd.DataFrame]:
+    """The baseline detectors' detection-rate cells of one panel (sensor ``k``, variant ``v``, sign), one curve
+    each, labelled by the detector (the diverged panel gets the GOS's alone: the flights are the same)."""
+    if others is None or not len(others):
+        return []
+    o = _select(others[(others["fault_type"] == ft) & (others["fault_sensor"] == k)
+                       & (others["metric"] == "detection_rate")], v)
+    o = o[(o["magnitude"] < 0) == neg]
+    return [g.assign(curve=f"{det} (baseline, same flights)") for det, g in o.groupby("detector", sort=True)]
+
+
+def _detection_figure(metrics, ft, sensors, variants, varying, spec, need, figdir, files, ncol, nrow, others=None):
     p = len(sensors)
     fig = plt.figure(figsize=(5.6 * ncol, 5.0 * nrow))
     # per row of sensors: the rate panel, the diverged panel, and a spacer for the tick labels and x label
@@ -287,6 +303,9 @@ def _detection_figure(metrics, ft, sensors, variants, varying, spec, need, figdi
                     continue
                 lab = ", ".join(x for x in (_sign_label(neg, both), _vlabel(v, varying)) if x) \
                     or f"detection rate, {spec.level:.0%} {spec.method} band"
+                if others is not None and len(others) and len(variants) == 1 and not both:
+                    lab = f"gos, {spec.level:.0%} {spec.method} band"
+                    parts += _baseline_curves(others, ft, k, v, neg)
                 parts.append(mm.assign(curve=lab))
         unit = magnitude_unit(sensors[k], ft)
         if parts:
@@ -303,7 +322,10 @@ def _detection_figure(metrics, ft, sensors, variants, varying, spec, need, figdi
     return [(f"Detection rate vs |fault magnitude|, {ft} faults, every sensor (upper panels: rate over the evaluable "
              f"flights with its {spec.level:.0%} {spec.method} band; dotted: target {spec.detection_target:g}; "
              f"grey \"n/a\": fewer than {need} evaluable flights, no rate shown. Lower panels: the share of all "
-             "flights that diverged (loss of control), with its band)", f"figures/detection_{ft}.png")]
+             "flights that diverged (loss of control), with its band"
+             + ("; the baseline detectors flown on the same flights are overlaid, their thresholds tuned to the same "
+                "false-alarm target" if others is not None and len(others) and len(variants) == 1 else "")
+             + ")", f"figures/detection_{ft}.png")]
 
 
 def _confusion_figure(conf, ft, sensors, v0, vnote, figdir, files):

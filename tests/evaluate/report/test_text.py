@@ -62,3 +62,32 @@ def test_tidy_tables_and_point_labels_name_sensors():
     assert list(t.columns) == ["fault_sensor", "sensor", "value"] and list(t["sensor"]) == ["x", "psi", "none"]
     pt = Point(fault_sensor=1, magnitude=0.5)
     assert point_label(pt, names) == "bias y m=0.5" and point_label(fault_free(pt), names) == "fault-free"
+
+
+def test_detection_figure_overlays_the_baselines(tmp_path):
+    # issue 19 item 14: the detection figure showed the GOS alone, though the same flights were flown with the
+    # baseline detectors
+    import matplotlib.pyplot as plt
+    from lpvjax.evaluate.report import outputs
+    run, m, mdf, look = _key_results_inputs(1)
+    base = m[m.detector == "gos"].assign(detector="innovation")
+    spec = SimpleNamespace(detection_target=0.95, level=0.95, method="wilson")
+    v = {"design": "d", "onset": 20.0, "persistence": 1, "disturbance": float("nan"), "threshold_scale": 1.0,
+         "variant": "default"}
+    files = []
+    seen = {}
+    real_save = outputs.plots.save_figure
+
+    def save(fig, stem, *a, **k):
+        seen["labels"] = [ln.get_label() for ax in fig.axes for ln in ax.get_lines()]
+        return real_save(fig, stem, *a, **k)
+
+    outputs.plots.save_figure = save
+    try:
+        caps = outputs._detection_figure(m, "bias", ["x", "y", "z", "psi"], [v], [], spec, 52, tmp_path, files, 2, 2,
+                                         base)
+    finally:
+        outputs.plots.save_figure = real_save
+        plt.close("all")
+    assert "innovation (baseline, same flights)" in seen["labels"]
+    assert any(lab.startswith("gos") for lab in seen["labels"]) and "overlaid" in caps[0][0]
