@@ -101,7 +101,7 @@ def _cli_tune(monkeypatch, tmp_path, capsys, *extra, runner=fake_runner):
     from lpvjax.cli.main import main
 
     # the module, not the function lpvjax.evaluate.decisions.tune that the package exports under the same name
-    monkeypatch.setattr(importlib.import_module("lpvjax.design.file"), "load_design", lambda path: FakeDesign())
+    monkeypatch.setattr(importlib.import_module("lpvjax.design.resolve"), "load_design", lambda path: FakeDesign())
     monkeypatch.setattr(importlib.import_module("lpvjax.evaluate.decisions.tune"), "simulate_point", runner)
     out = tmp_path / "th.json"
     rc = main(["tune", "--design", "unused", *extra, "--out", str(out)])
