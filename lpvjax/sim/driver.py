@@ -401,7 +401,7 @@ def simulate(design, scenario: Scenario | str, options: SimOptions | None = None
                      {s: int((res.table["status"] == s).sum()) for s in STATUS})
     if bad.any():
         meta["warning"] = f"{int(bad.sum())} realizations not ok (diverged/nonfinite): flagged in 'status'"
-    startup = startup_transient(res, plan.scenario, list(plan.info["sensors"]))
+    startup = startup_transient(res, plan.scenario, list(plan.info["sensors"]), plan.options.detector)
     if startup:
         meta["startup_warning"] = startup
         warnings.warn(startup, RuntimeWarning, stacklevel=2)

@@ -12,7 +12,7 @@ import numpy as np
 from .results import SimResult
 from .scenarios import Scenario
 
-__all__ = ["STARTUP_BAND", "STARTUP_SHARE", "startup_counts", "startup_message", "startup_transient"]
+__all__ = ["STARTUP_BAND", "STARTUP_SHARE", "stat_name", "startup_counts", "startup_message", "startup_transient"]
 
 
 #: Share of the pre window called its "start" by the start-up check, and the share of flights whose peak may fall
@@ -31,11 +31,19 @@ def startup_counts(res: SimResult, scenario: Scenario) -> tuple[int, np.ndarray]
     return int(sel.sum()), np.sum(tp <= band[:, None], axis=0)
 
 
-def startup_message(n_sel: int, hits: np.ndarray, scenario: Scenario, sensors: list[str] | None = None) -> str:
+def stat_name(k: int, sensors: list[str] | None, detector: str = "gos") -> str:
+    """Statistic ``k`` named as the report names it: r¬s for a GOS residual (or its CUSUM), the sensor's own
+    normalized innovation for the innovation test; ``r<k>`` without sensor names."""
+    if sensors is None or not 0 <= k < len(sensors):
+        return f"r{k}"
+    return f"the innovation of {sensors[k]}" if detector == "innovation" else f"r¬{sensors[k]}"
+
+
+def startup_message(n_sel: int, hits: np.ndarray, scenario: Scenario, sensors: list[str] | None = None,
+                    detector: str | None = None) -> str:
     """The start-up warning from :func:`startup_counts` (``""`` when there is nothing to say).
 
-    The residual is named as the report names it (r¬s: the bank member without sensor ``s``) when ``sensors``
-    is given; the advice says what the run can still change (the estimate start only when it is not already
+    The statistic is named as the report names it (:func:`stat_name`) when ``sensors`` is given; the advice says what the run can still change (the estimate start only when it is not already
     started from the measurements).
     """
     if n_sel < 20:
@@ -44,7 +52,7 @@ def startup_message(n_sel: int, hits: np.ndarray, scenario: Scenario, sensors: l
     worst = int(np.argmax(share))
     if share[worst] <= STARTUP_SHARE:
         return ""
-    name = f"r¬{sensors[worst]}" if sensors is not None and worst < len(sensors) else f"r{worst}"
+    name = stat_name(worst, sensors, detector or "gos")
     if getattr(scenario, "estimate_init", "measured") == "measured":
         fix = ("the estimate already starts from the measurements, so the transient is the loop's own (e.g. a "
                "plant that differs from the design model): start the evaluation later (eval_start)")
@@ -56,7 +64,8 @@ def startup_message(n_sel: int, hits: np.ndarray, scenario: Scenario, sensors: l
             f"start-up transient leaks into the statistics: {fix}")
 
 
-def startup_transient(res: SimResult, scenario: Scenario, sensors: list[str] | None = None) -> str:
+def startup_transient(res: SimResult, scenario: Scenario, sensors: list[str] | None = None,
+                      detector: str | None = None) -> str:
     """A warning when the fault-free flights' pre-window residual peaks cluster at the start of the evaluation
     window (a start-up transient leaking into the statistics, paper-notes §21); ``""`` when they do not."""
-    return startup_message(*startup_counts(res, scenario), scenario, sensors)
+    return startup_message(*startup_counts(res, scenario), scenario, sensors, detector)

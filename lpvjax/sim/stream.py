@@ -124,7 +124,8 @@ def simulate_to(design, scenario: Scenario | str, options: SimOptions, out: str 
     bad = plan.n - status["ok"]
     if bad:
         meta["warning"] = f"{bad} realizations not ok (diverged/nonfinite): flagged in 'status'"
-    startup = startup_message(n_free, np.asarray(hits), plan.scenario, list(plan.info["sensors"]))
+    startup = startup_message(n_free, np.asarray(hits), plan.scenario, list(plan.info["sensors"]),
+                              plan.options.detector)
     if startup:
         meta["startup_warning"] = startup
         warnings.warn(startup, RuntimeWarning, stacklevel=2)

@@ -67,3 +67,5 @@ def test_startup_message_names_the_residual_as_the_report_does_and_gives_advice_
     assert "estimate_init = 'measured')" not in measured and "already starts from the measurements" in measured
     fixed = startup_message(96, hits, Scenario.from_dict({"estimate_init": "fixed"}), ["x", "y", "z", "psi"])
     assert "(estimate_init = 'measured')" in fixed
+    innov = startup_message(96, hits, Scenario.from_dict({}), ["x", "y", "z", "psi"], "innovation")
+    assert "the innovation of psi's peaks" in innov and "r¬" not in innov
