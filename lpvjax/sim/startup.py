@@ -54,8 +54,8 @@ def startup_message(n_sel: int, hits: np.ndarray, scenario: Scenario, sensors: l
         return ""
     name = stat_name(worst, sensors, detector or "gos")
     if getattr(scenario, "estimate_init", "measured") == "measured":
-        fix = ("the estimate already starts from the measurements, so the transient is the loop's own (e.g. a "
-               "plant that differs from the design model): start the evaluation later (eval_start)")
+        fix = ("the estimate already starts from the measurements, so the transient is the loop's own (a "
+               "mismatched plant, gusts, set points): start the evaluation later (eval_start)")
     else:
         fix = "start the estimate from the measurements (estimate_init = 'measured') or start the evaluation later"
     return (f"fault-free residual peaks cluster at the start of the evaluation window: {100 * share[worst]:.0f} % "
