@@ -411,7 +411,7 @@ def _plan_points(spec: SweepSpec, points: list[Point], designs: dict[str, Any], 
         if tab is not None:
             tables[i] = tab
             skipped += 1
-            prog.update(1, computed=False, label=f"{label} (done)")
+            prog.update(1, computed=False, label=f"reused {label}")
             continue
         if phash in same:   # the same point twice in the grid: simulated once
             same[phash].append(i)
@@ -448,8 +448,9 @@ def _run_points(eng: Any, jobs: list[Job], same: dict[str, list[int]], designs: 
             for j in same[job.key]:
                 tables[j] = tab
                 reused += 1
-                prog.update(1, computed=False, label=f"{job.label} (done)")
-            prog.update(1, exclude=share * compile_s, label=job.label)  # compile time not in the rate
+                prog.update(1, computed=False, label=f"finished {job.label} (same point)")
+            # compile time not in the rate; the label names the point just finished, not one running
+            prog.update(1, exclude=share * compile_s, label=f"finished {job.label}")
     return ran, reused, compiled
 
 
