@@ -416,3 +416,17 @@ def test_one_wall_time(tmp_path, monkeypatch):
     r = _run(tmp_path, _spec())
     assert r.wall_seconds == seen[0]
     assert f"wall time {r.wall_seconds:.0f} s" in (tmp_path / "report.md").read_text()
+
+
+def test_report_says_the_startup_warning_of_the_tuning_flights(tmp_path):
+    # issue 19 item 4: the start-up warning reached the terminal only; report.md never mentioned it
+    def runner(design, point, *a, **k):
+        res = fake_runner(design, point, *a, **k)
+        if point.fault_sensor < 0:
+            res.meta["startup_warning"] = "fault-free residual peaks cluster at the start (fake)"
+        return res
+
+    _run(tmp_path, _spec(), runner=runner)
+    text = (tmp_path / "report.md").read_text()
+    assert "**start-up warning** of its tuning flights: fault-free residual peaks cluster at the start (fake)" in text
+    assert "**start-up transient** in the tuning flights (section Thresholds)" in text

@@ -66,6 +66,9 @@ def _write_outputs(run: Any, sensors: Sequence[str], out: Path) -> list[Path]:
     # the tables above hold every detector; the figures and the report's sections describe the GOS, and the
     # baseline detectors are compared with it in a section of their own (lpvjax.evaluate.decisions.baselines)
     extra, headline = baselines_report(run, sensors, spec, mdf)
+    headline = list(headline) + [   # the baselines' start-up warnings (the GOS's: section Thresholds)
+        f"- **Start-up transient** in the tuning flights of `{key}` ({th.get('detector')}): {th['startup_warning']}"
+        for key, th in run.thresholds.items() if th.get("startup_warning") and th.get("detector", "gos") != "gos"]
     others = run.metrics.iloc[0:0]
     if "detector" in run.decided and (run.decided["detector"] != "gos").any():
         others = run.metrics[run.metrics["detector"] != "gos"]   # overlaid on the GOS's detection figure
