@@ -169,7 +169,10 @@ def cell_metrics(
         es, hz, fa_rows = _false_alarm_rows(v, eval_start, horizon, level, method)
         rows += fa_rows
         if bool((g["fault_sensor"].to_numpy() >= 0).any()):  # rates reported (n = 0) even if all diverged
-            rows += _faulty_rows(v.loc[faulty], level, method, n_boot, seed)
+            # the other rules this cell's detector decides by (a baseline's columns are NaN: no rate, not 0)
+            rules = [c for c in g.columns if c.startswith("isolated_") and not g[c].isna().all()]
+            rows += _faulty_rows(v.loc[faulty].drop(columns=[c for c in g.columns if c.startswith("isolated_")
+                                                             and c not in rules]), level, method, n_boot, seed)
         rows += _tracking_rows(v, faulty, list(tracked), es, hz, level, n_boot, seed)
         rows += _tilt_rows(v, faulty, level, n_boot, seed)
         out += [base | r for r in rows]
@@ -253,10 +256,7 @@ def _isolation_rows(vf: pd.DataFrame, det: np.ndarray, level: float, method: str
             _rate("misisolation_rate", wrong, kd, level, method)]
     # the same flights decided by the other isolation rules of the sweep (lpvjax.evaluate.decisions.rules)
     for col in [c for c in vf.columns if c.startswith("isolated_")]:
-        dec = vf[col].to_numpy(float)
-        if nf and np.isnan(dec).all():   # a rule this detector does not decide by (a baseline's column): no rate
-            continue
-        ok_r = det & (dec == truth)
+        ok_r = det & (vf[col].to_numpy(float) == truth)
         rows.append(_rate(f"isolation_accuracy_{col[len('isolated_'):]}", int(ok_r.sum()), kd, level, method))
     return rows
 

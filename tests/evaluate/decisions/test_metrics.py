@@ -180,3 +180,13 @@ def test_confusion_counts_only_detected_flights_as_decisions():
     assert get(1, 1) == 20 and get(1, NONE) == 5
     m = metrics.cell_metrics(t, n_boot=100)
     assert get(1, 1) == _get(m, "isolation_accuracy", fault_sensor=1)["count"]
+
+
+def test_other_rules_of_a_baseline_cell_without_evaluable_flights():
+    # a cell whose flights all diverged: the GOS keeps its (empty) rate, a baseline has none
+    g = _decided().assign(detector="gos", status="diverged")
+    g["isolated_earliest"] = g["isolated"]
+    t = pd.concat([g, _decided().assign(detector="innovation", status="diverged")], ignore_index=True)
+    m = metrics.cell_metrics(t, by=["detector", "fault_sensor"], n_boot=100)
+    assert _get(m, "isolation_accuracy_earliest", detector="gos", fault_sensor=1)["n"] == 0
+    assert not ((m.metric == "isolation_accuracy_earliest") & (m.detector == "innovation")).any()
