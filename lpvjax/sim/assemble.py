@@ -8,25 +8,23 @@ split, the status, the largest tilt before and after the split, the realization'
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, Sequence
+from typing import Any, Sequence
 
 import numpy as np
 import pandas as pd
 
 from .detectors import MOMENT_COLUMNS
 from .faults import FAULT_TYPES, NONE
+from .plan import Plan
 from .residuals import Alarms, Peaks
 from .results import SimResult, TrackingErrors
 from .step import STATUS
 from .uncertainty import PLANT_FIELDS
 
-if TYPE_CHECKING:
-    from .driver import Plan
-
 __all__ = ["assemble"]
 
 
-def assemble(plan: "Plan", parts: Sequence[dict[str, np.ndarray]], start: int = 0) -> SimResult:
+def assemble(plan: Plan, parts: Sequence[dict[str, np.ndarray]], start: int = 0) -> SimResult:
     """Build the result (table and named arrays) from chunk outputs (in order); ``meta`` is left empty."""
     cat = {k: np.concatenate([p_[k] for p_ in parts], axis=0) for k in parts[0] if k != "compile_s"}
     cfg = plan.cfg

@@ -28,105 +28,21 @@ from ..runtime import resolve_devices
 from .assemble import assemble
 from .cache import COMPILE_CACHE, CompileCache
 from .chunks import open_store, read_chunk
-from .detectors import DETECTORS, check_calibration
+from .detectors import check_calibration
 from .faults import onset_step, to_params
 from .grid import threshold_grid
 from .options import SimOptions
-from .prepare import SimDesign, StepConfig, design_arrays, design_hash, prepare_design
+from .plan import CHUNK_LAYOUT, ROW_BLOCK, Plan
+from .prepare import StepConfig, design_arrays, design_hash, prepare_design
 from .results import SimResult
 from .rng import DISTURBANCE, GUST, NOISE, WALK, realization_keys
 from .scenarios import Scenario, load_scenario
 from .startup import startup_transient
-from .step import STATUS, Init, RealInputs, Shared
-from .uncertainty import draw_plant, gust_coefficients, sensor_levels
+from .step import STATUS, Init, RealInputs
+from .uncertainty import draw_plant, sensor_levels
 
 __all__ = ["Plan", "make_plan", "resolve_devices", "realization_inputs", "run_chunk", "assemble", "simulate_traces",
            "simulate", "run_config_hash", "CHUNK_LAYOUT", "ROW_BLOCK"]
-
-#: Realizations per device of a compiled batch are a multiple of this: XLA:CPU's matrix products round the last
-#: rows of a batch that is not differently (3 rows vs 16: 3e-14 apart), so padding makes the bits independent of
-#: the chunk size and the device count (tests/sim/test_speed.py).
-ROW_BLOCK = 8
-#: Bump when the chunk-file layout changes (part of the hashed configuration, so old chunks are not reused).
-CHUNK_LAYOUT = 6
-
-
-@dataclasses.dataclass
-class Plan:
-    """Everything needed to run any chunk of a simulation (built once by :func:`make_plan`)."""
-
-    scenario: Scenario
-    options: SimOptions
-    cfg: StepConfig
-    D: SimDesign
-    init: Init
-    info: dict
-    thresholds: np.ndarray
-    ks: np.ndarray
-    ws: np.ndarray
-    k_start: int
-    chunk: int
-    design_hash: str
-    cache: CompileCache
-    devices: int = 1     # JAX devices a chunk is sharded over
-    padded: int = 0      # compiled batch size: chunk rounded up to a multiple of ROW_BLOCK * devices
-    #: Supervisor inputs (reconfigure != "off"): fault directions (p, p), onset mean and std (p,).
-    supervisor: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
-    #: Detector calibration (mu, scale) (:func:`lpvjax.sim.detectors.check_calibration`).
-    detector_cal: tuple[np.ndarray, np.ndarray] | None = None
-
-    @property
-    def seed(self) -> int:
-        return self.options.seed
-
-    @property
-    def n(self) -> int:
-        return self.options.n
-
-    def config(self) -> dict[str, Any]:
-        """JSON-able configuration (hashed to guard resumed runs)."""
-        c = self.cfg
-        return {
-            "scenario": self.scenario.to_dict(), "seed": self.seed, "n": self.n, "chunk": self.chunk,
-            "persistence": c.persistence, "dtype": c.dtype, "layout": c.layout, "design_hash": self.design_hash,
-            "thresholds": self.thresholds.tolist(), "n_steps": c.n_steps, "dt": c.dt, "chunk_layout": CHUNK_LAYOUT,
-            "early_window": self.options.early_window, "vertices": c.h,
-            **({"supervisor": [np.asarray(a).tolist() for a in self.supervisor]} if self.supervisor else {}),
-            # a baseline detector (the GOS default adds nothing: earlier configurations keep their hash)
-            **({"detector": self.options.detector, "cusum_drift": self.options.cusum_drift,
-                "detector_cal": [np.asarray(a).tolist() for a in self.detector_cal]}
-               if self.options.detector != "gos" else {}),
-        }
-
-    def shared(self) -> Shared:
-        dt_ = np.dtype(self.cfg.dtype)
-        sc, sensors = self.scenario, self.info["sensors"]
-        phi, q, s0 = gust_coefficients(sc.gust_std, sc.gust_tau, self.cfg.dt)
-        mu, scale = self.detector_cal if self.detector_cal is not None else (np.zeros(self.cfg.p), np.ones(self.cfg.p))
-        arr = lambda v: np.asarray(v, dt_)  # noqa: E731
-        return Shared(thresholds=self.thresholds.astype(dt_), k_start=np.int32(self.k_start),
-                      noise_std=arr(sensor_levels(sc.noise_std, sensors, "scenario.disturbance.noise_std")),
-                      amplitude=dt_.type(sc.amplitude),
-                      k_early=np.int32(round(self.options.early_window / self.cfg.dt)),
-                      d_sensors=dt_.type(sc.disturbance_on in ("both", "sensors")),
-                      d_dynamics=dt_.type(sc.disturbance_on in ("both", "dynamics")),
-                      **self._supervisor_shared(dt_),
-                      walk_std=arr(sensor_levels(sc.walk_std, sensors, "scenario.disturbance.walk_std")),
-                      gust_phi=dt_.type(phi), gust_q=arr(q), gust_s0=arr(s0),
-                      det_mu=arr(mu), det_scale=arr(scale), det_drift=dt_.type(self.options.cusum_drift),
-                      det_code=np.int32(DETECTORS.index(self.options.detector)))
-
-    def _supervisor_shared(self, dt_) -> dict[str, np.ndarray]:
-        p = self.cfg.p
-        if self.supervisor is None:   # disarmed: never alarms
-            V, mu, sd = np.zeros((p, p)), np.zeros(p), np.ones(p)
-            c = np.full(p, np.inf)
-        else:
-            V, mu, sd = self.supervisor
-            c = self.thresholds[:, 0]
-        return {"sup_c": np.asarray(c, dt_), "sup_dir": np.asarray(V, dt_), "sup_mu": np.asarray(mu, dt_),
-                "sup_sd": np.asarray(sd, dt_)}
-
 
 def make_plan(design, scenario: Scenario | str, options: SimOptions, thresholds: Any = None,
               cache: CompileCache | None = None, onset_noise: Any = None, calibration: Any = None) -> Plan:
@@ -273,18 +189,18 @@ def run_chunk(plan: Plan, start: int, count: int,
     """
     real, drawn = realization_inputs(plan, start, count)
     real_p = _pad(real, plan.padded)
-    args = (plan.D, plan.init, real_p, plan.shared(), plan.ks, plan.ws)
+    args = (plan.D, plan.init, real_p, plan.params(), plan.ks, plan.ws)
     fn, comp = plan.cache.get(plan.cfg, plan.devices, args, on_compile)
     st = fn(*args)
-    acc = st.acc
-    out = {"status": st.status}
+    acc = st.evaluation.acc
+    out = {"status": st.evaluation.status}
     out.update({f"peaks_{k}": v for k, v in acc.peaks._asdict().items()})
     out.update({f"alarms_{k}": v for k, v in acc.alarms._asdict().items()})
     out.update({f"tracking_{k}": v for k, v in acc.tracking._asdict().items()})
     out["tilt"] = acc.tilt
     out["mom"] = acc.mom
     if plan.cfg.reconfigure != "off":
-        sup = st.sup
+        sup = st.supervisor
         out.update({"sup_iso": sup.iso, "sup_t_alarm": sup.t_alarm, "sup_t_decide": sup.t_decide,
                     "sup_n_dec": sup.n_dec, "sup_corr": sup.corr})
     out = {k: np.asarray(v)[:count] for k, v in out.items()}
@@ -309,7 +225,7 @@ def simulate_traces(plan: Plan, count: int, start: int = 0,
     3 accommodated).
     """
     real, _ = realization_inputs(plan, start, count)
-    args = (plan.D, plan.init, real, plan.shared(), plan.ks, plan.ws)
+    args = (plan.D, plan.init, real, plan.params(), plan.ks, plan.ws)
     _, out = plan.cache.get_traces(plan.cfg, args, on_compile)(*args)
     n = plan.cfg.n
     T2 = np.asarray(plan.info["T2"], np.asarray(out["s"]).dtype)

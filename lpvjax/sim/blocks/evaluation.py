@@ -1,0 +1,60 @@
+"""Streaming evaluation (:mod:`lpvjax.sim.residuals`) and the realization's status.
+
+At ``t_k``: the detector's statistic, the tracking error ``x[tracked] - w``, the tilt and the calibration
+moments (residual norms, Eq. 35, and innovations) are folded into the accumulators over the pre, post and
+early windows; after the step the status becomes "diverged" (a position beyond :data:`DIVERGE_POSITION` or a
+tilt of pi/2) or "nonfinite", and stays so.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, NamedTuple
+
+import jax.numpy as jnp
+
+from ..prepare import StepConfig
+from ..residuals import Accumulators, init_accumulators, update_accumulators
+
+__all__ = ["STATUS", "DIVERGE_POSITION", "State", "Params", "init", "record", "check"]
+
+STATUS = ("ok", "diverged", "nonfinite")
+#: A realization is "diverged" when a position exceeds this (m) or a tilt angle reaches pi/2.
+DIVERGE_POSITION = 1e3
+
+
+class State(NamedTuple):
+    acc: Accumulators   # streaming evaluation (peaks, alarms, tracking, tilt, moments)
+    status: Any         # () int32: 0 ok, 1 diverged, 2 nonfinite
+
+
+class Params(NamedTuple):
+    thresholds: Any     # (p, J) threshold grid
+    k_start: Any        # () int32 first evaluated sample
+    k_early: Any        # () int32 samples of the early window after the split
+
+
+def init(cfg: StepConfig, dtype) -> State:
+    return State(acc=init_accumulators(cfg.persistence, cfg.p, cfg.J, cfg.t, dtype), status=jnp.asarray(0, jnp.int32))
+
+
+def record(cfg: StepConfig, st: State, P: Params, k, t, k_split, x, w, stat, r, innov) -> State:
+    """Fold sample ``k`` (statistic ``stat``, plant state ``x``, reference ``w``) into the accumulators."""
+    in_pre = (k >= P.k_start) & (k < k_split)
+    in_post = k >= jnp.maximum(k_split, P.k_start)
+    e = x[jnp.asarray(cfg.tracked_idx)] - w
+    in_early = in_post & (k < k_split + P.k_early)
+    tilt = jnp.maximum(jnp.abs(x[4]), jnp.abs(x[5]))
+    acc = update_accumulators(st.acc, stat, e, k, t, in_pre, in_post, P.thresholds, cfg.dt, in_early, tilt,
+                              moments=(r, innov))
+    return st._replace(acc=acc)
+
+
+def check(st: State, x, *states) -> State:
+    """The status after the step from the new plant state ``x`` and the other new states (all finite?)."""
+    finite = jnp.all(jnp.isfinite(x))
+    for v in states:
+        finite = finite & jnp.all(jnp.isfinite(v))
+    diverged = (jnp.max(jnp.abs(x[:3])) > DIVERGE_POSITION) | (jnp.max(jnp.abs(x[4:6])) >= 0.5 * math.pi)
+    code = jnp.where(~finite, 2, jnp.where(diverged, 1, 0)).astype(jnp.int32)
+    return st._replace(status=jnp.where(st.status == 0, code, st.status))
