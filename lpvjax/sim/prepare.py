@@ -204,6 +204,54 @@ def prepare_design(design, state_feedback: str = "estimated", layout: str = "fus
         The arrays, and static information; ``info["h"]`` is the number of blended vertices,
         ``info["collapse"]`` records the test (``h_design``, ``collapsed``, ``rtol``, ``max_rel``, ``max_abs``).
     """
+    a, dev, h_design, collapsed = _load_arrays(design, layout, input_rotation, collapse, collapse_rtol)
+    z = _dims(a)
+    sel = _selections(a, z.p)
+    T2 = a["observer_T2"]
+    M1 = _products_matrix(a, z, sel, state_feedback == "true")
+    M2 = _observer_matrices(a, z, sel, layout)
+    sidx = [int(i) for i in a["sensor_idx"]]
+    sup = _supervisor_matrices(a, z, sel)
+    np_dtype = np.dtype(dtype)
+    cast = lambda v: v.astype(np_dtype)  # noqa: E731
+    sd = SimDesign(
+        psi_vertices=cast(a["psi_vertices"].astype(float)), Dd=cast(a["Dd"][:, 0]), u_eq=cast(a["u_eq"]),
+        M1=cast(M1), M2=tuple(cast(b) for b in M2) if isinstance(M2, tuple) else cast(M2),
+        Mt=cast(_tracked_matrix(a, z, sidx)), T2psi=cast(T2[3]), K=cast(a["controller_K"]),
+        yaw_A=cast(a.get("yaw_A", np.zeros((2, 2)))), yaw_B=cast(a.get("yaw_B", np.zeros((2, 1)))[:, 0]),
+        yaw_L=cast(a.get("yaw_L", np.zeros((2, 1)))[:, 0]), T2t=cast(T2.T),
+        **{k: cast(v) for k, v in sup.items()}, Mi=cast(_innovation_matrix(a, z)),
+    )
+    sensors, tracked = design_names(design)
+    h, n, m, p, t, dims, offs, n_obs = z
+    info = {
+        "h": h, "collapse": {"h_design": h_design, "collapsed": collapsed, "rtol": float(collapse_rtol), **dev},
+        "n": n, "m": m, "p": p, "t": t, "n_obs": n_obs, "bank_dims": tuple(dims), "offsets": offs,
+        "sigma": float(a["sigma"]), "psi_sensor": sensors.index("psi"), "sensor_idx": tuple(sidx),
+        "tracked_idx": tuple(int(v) for v in a["tracked_idx"]), "r_phys": tuple(float(v) for v in a["R"][0, :, 0]),
+        "coordinates": design_meta(design).get("coordinates", "heading"), "params": design_params(design),
+        "sensors": sensors, "tracked": tracked, "T2": T2,
+        "Q": [a[f"bank{k}_Q"] for k in range(p)], "T2k": [a[f"bank{k}_T2"] for k in range(p)], "sel": sel,
+    }
+    return sd, info
+
+
+class _Dims(NamedTuple):
+    """Sizes of a prepared design: vertices, state, inputs, sensors, tracked outputs, bank members, offsets."""
+
+    h: int
+    n: int
+    m: int
+    p: int
+    t: int
+    dims: list[int]     # each bank member's state dimension
+    offs: list[int]     # offset of each member in s
+    n_obs: int          # n + sum(dims)
+
+
+def _load_arrays(design, layout: str, input_rotation: str, collapse: bool, collapse_rtol: float):
+    """The design's arrays, validated, with the vertices collapsed when they are equal:
+    ``(arrays, deviation, h_design, collapsed)``."""
     check_design(design)
     if input_rotation == "yaw_observer" and "yaw_L" not in design_arrays(design):
         raise DesignFileError("input_rotation 'yaw_observer' needs a design with a yaw observer (yaw_L); "
@@ -211,30 +259,41 @@ def prepare_design(design, state_feedback: str = "estimated", layout: str = "fus
     if layout not in LAYOUTS:
         raise ConfigError(f"layout must be one of {LAYOUTS}, got {layout!r}")
     a = {k: np.asarray(v) for k, v in design_arrays(design).items()}
-    h, n, _ = a["observer_N"].shape
-    m = a["u_eq"].shape[0]
+    h = a["observer_N"].shape[0]
     p = a["C"].shape[0]
     dev = vertex_deviation(design)
     collapsed = bool(collapse) and h > 1 and dev["max_rel"] <= collapse_rtol
     if collapsed:   # one vertex: the products shrink h-fold and the blend disappears (weights sum to one)
         for key in _vertex_keys(a, p):
             a[key] = a[key][:1]
-    h_design, h = h, (1 if collapsed else h)
-    t = len(a["tracked_idx"])
+    return a, dev, h, collapsed
+
+
+def _dims(a: dict[str, np.ndarray]) -> _Dims:
+    h, n, _ = a["observer_N"].shape
+    p = a["C"].shape[0]
     dims = [a[f"bank{k}_N"].shape[1] for k in range(p)]
-    offs = np.cumsum([n] + dims)[:-1].tolist()    # offset of each member in s
-    n_obs = n + sum(dims)
+    return _Dims(h=h, n=n, m=a["u_eq"].shape[0], p=p, t=len(a["tracked_idx"]), dims=dims,
+                 offs=np.cumsum([n] + dims)[:-1].tolist(), n_obs=n + sum(dims))
+
+
+def _selections(a: dict[str, np.ndarray], p: int) -> list[np.ndarray]:
+    """``S_k`` (p-1, p): the sensors bank member ``k`` reads, ``y^k = S_k y``."""
     sel = []
     for k in range(p):
         S = np.zeros((p - 1, p))
         S[np.arange(p - 1), a[f"bank{k}_sensors"].astype(int)] = 1.0
         sel.append(S)
-    K = a["controller_K"]
-    T2 = a["observer_T2"]
-    true_fb = state_feedback == "true"
-    rows1 = n_obs + t + p + (n if true_fb else 0)
-    M1 = np.zeros((rows1, h * m + p * (p - 1)))
-    ie, iy, ix = n_obs, n_obs + t, n_obs + t + p
+    return sel
+
+
+def _products_matrix(a: dict[str, np.ndarray], z: _Dims, sel: list[np.ndarray], true_fb: bool) -> np.ndarray:
+    """``M1``: ``[s; eps; y (; xi)] @ M1`` = every vertex's controller output (Eq. 9) and every residual vector
+    ``W^k (y^k - C^k (zeta^k + T2^k y^k))`` (Eq. 34)."""
+    h, n, m, p, t = z.h, z.n, z.m, z.p, z.t
+    K, T2 = a["controller_K"], a["observer_T2"]
+    M1 = np.zeros((z.n_obs + t + p + (n if true_fb else 0), h * m + p * (p - 1)))
+    ie, iy, ix = z.n_obs, z.n_obs + t, z.n_obs + t + p
     for j in range(h):
         Kx, Ke = K[j][:, :n], K[j][:, n:]
         c = slice(j * m, (j + 1) * m)
@@ -247,11 +306,17 @@ def prepare_design(design, state_feedback: str = "estimated", layout: str = "fus
     for k in range(p):
         W, Ck, T2k = a[f"bank{k}_W"], a[f"bank{k}_C"], a[f"bank{k}_T2"]
         c = slice(h * m + k * (p - 1), h * m + (k + 1) * (p - 1))
-        M1[offs[k]:offs[k] + dims[k], c] = -(W @ Ck).T
+        M1[z.offs[k]:z.offs[k] + z.dims[k], c] = -(W @ Ck).T
         M1[iy:iy + p, c] = (W @ (np.eye(p - 1) - Ck @ T2k) @ sel[k]).T
-    # observer derivatives (Eq. 6, 34)
-    members = [(0, n, a["observer_N"], a["observer_G"], a["observer_L"], np.eye(p))]
-    members += [(offs[k], dims[k], a[f"bank{k}_N"], a[f"bank{k}_G"], a[f"bank{k}_L"], sel[k]) for k in range(p)]
+    return M1
+
+
+def _observer_matrices(a: dict[str, np.ndarray], z: _Dims, sel: list[np.ndarray], layout: str):
+    """``M2``: every vertex's observer derivative ``N_i s + G_i mu~ + L_i y`` (Eq. 6, 34), one fused matrix
+    (``[s; mu~; y] @ M2``) or one block per observer (layout ``"blocks"``)."""
+    h, m, p, n_obs = z.h, z.m, z.p, z.n_obs
+    members = [(0, z.n, a["observer_N"], a["observer_G"], a["observer_L"], np.eye(p))]
+    members += [(z.offs[k], z.dims[k], a[f"bank{k}_N"], a[f"bank{k}_G"], a[f"bank{k}_L"], sel[k]) for k in range(p)]
     if layout == "fused":
         M2 = np.zeros((n_obs + m + p, h * n_obs))
         for off, dim, N, G, L, S in members:
@@ -260,66 +325,57 @@ def prepare_design(design, state_feedback: str = "estimated", layout: str = "fus
                 M2[off:off + dim, c] = N[i].T
                 M2[n_obs:n_obs + m, c] = G[i].T
                 M2[n_obs + m:, c] = (L[i] @ S).T
-    else:
-        blocks = []
-        for off, dim, N, G, L, S in members:
-            B = np.zeros((dim + m + p, h * dim))
-            for i in range(h):
-                c = slice(i * dim, (i + 1) * dim)
-                B[:dim, c] = N[i].T
-                B[dim:dim + m, c] = G[i].T
-                B[dim + m:, c] = (L[i] @ S).T
-            blocks.append(B)
-        M2 = tuple(blocks)
-    # tracked outputs (Eq. 8): measured when a sensor, else the main estimate z + T2 y
-    sidx = [int(i) for i in a["sensor_idx"]]
-    Mt = np.zeros((n_obs + p, t))
+        return M2
+    blocks = []
+    for off, dim, N, G, L, S in members:
+        B = np.zeros((dim + m + p, h * dim))
+        for i in range(h):
+            c = slice(i * dim, (i + 1) * dim)
+            B[:dim, c] = N[i].T
+            B[dim:dim + m, c] = G[i].T
+            B[dim + m:, c] = (L[i] @ S).T
+        blocks.append(B)
+    return tuple(blocks)
+
+
+def _tracked_matrix(a: dict[str, np.ndarray], z: _Dims, sidx: list[int]) -> np.ndarray:
+    """``Mt``: the tracked outputs (Eq. 8), measured when a sensor, else the main estimate ``z + T2 y``."""
+    Mt = np.zeros((z.n_obs + z.p, z.t))
     for j, i in enumerate(int(v) for v in a["tracked_idx"]):
         if i in sidx:
-            Mt[n_obs + sidx.index(i), j] = 1.0
+            Mt[z.n_obs + sidx.index(i), j] = 1.0
         else:
             Mt[i, j] = 1.0
-            Mt[n_obs:, j] = T2[i]
-    # the supervisor's matrices (lpvjax.sim.supervisor): full-state bank estimates, unobserved parts, model
+            Mt[z.n_obs:, j] = a["observer_T2"][i]
+    return Mt
+
+
+def _supervisor_matrices(a: dict[str, np.ndarray], z: _Dims, sel: list[np.ndarray]) -> dict[str, np.ndarray]:
+    """The supervisor's matrices (:mod:`lpvjax.sim.supervisor`): full-state bank estimates ``Mb``, unobserved parts
+    ``Pv``, the observer restart ``Smap``, ``Sy`` and the model ``Mdr`` (Eq. 4)."""
+    h, n, m, p, n_obs = z.h, z.n, z.m, z.p, z.n_obs
     Mb = np.zeros((n_obs + p, p * n))
     Pv = np.zeros((p, n, n))
-    for k in range(p):
-        Q = a[f"bank{k}_Q"]
-        Mb[offs[k]:offs[k] + dims[k], k * n:(k + 1) * n] = Q.T
-        Mb[n_obs:, k * n:(k + 1) * n] = (Q @ a[f"bank{k}_T2"] @ sel[k]).T
-        Pv[k] = np.eye(n) - Q @ Q.T
     Smap = np.zeros((n_obs, n))
     Sy = np.zeros((n_obs, p))
-    Smap[:n], Sy[:n] = np.eye(n), T2
+    Smap[:n], Sy[:n] = np.eye(n), a["observer_T2"]
     for k in range(p):
-        Smap[offs[k]:offs[k] + dims[k]] = a[f"bank{k}_Q"].T
-        Sy[offs[k]:offs[k] + dims[k]] = a[f"bank{k}_T2"] @ sel[k]
+        Q, rows = a[f"bank{k}_Q"], slice(z.offs[k], z.offs[k] + z.dims[k])
+        Mb[rows, k * n:(k + 1) * n] = Q.T
+        Mb[n_obs:, k * n:(k + 1) * n] = (Q @ a[f"bank{k}_T2"] @ sel[k]).T
+        Pv[k] = np.eye(n) - Q @ Q.T
+        Smap[rows] = Q.T
+        Sy[rows] = a[f"bank{k}_T2"] @ sel[k]
     Mdr = np.zeros((n + m, h * n))
     for i in range(h):
         Mdr[:n, i * n:(i + 1) * n] = a["A"][i].T
         Mdr[n:, i * n:(i + 1) * n] = a["B"][i].T
-    # the main observer's output error y - C x_hat, x_hat = z + T2 y (Eq. 6-7): baseline detectors
-    Mi = np.zeros((n_obs + p, p))
-    Mi[:n] = -a["C"].T
-    Mi[n_obs:] = (np.eye(p) - a["C"] @ T2).T
-    np_dtype = np.dtype(dtype)
-    cast = lambda v: v.astype(np_dtype)  # noqa: E731
-    sd = SimDesign(
-        psi_vertices=cast(a["psi_vertices"].astype(float)), Dd=cast(a["Dd"][:, 0]), u_eq=cast(a["u_eq"]),
-        M1=cast(M1), M2=tuple(cast(b) for b in M2) if isinstance(M2, tuple) else cast(M2), Mt=cast(Mt),
-        T2psi=cast(T2[3]), K=cast(K),
-        yaw_A=cast(a.get("yaw_A", np.zeros((2, 2)))), yaw_B=cast(a.get("yaw_B", np.zeros((2, 1)))[:, 0]),
-        yaw_L=cast(a.get("yaw_L", np.zeros((2, 1)))[:, 0]),
-        T2t=cast(T2.T), Mb=cast(Mb), Pv=cast(Pv), Mdr=cast(Mdr), Smap=cast(Smap), Sy=cast(Sy), Mi=cast(Mi),
-    )
-    sensors, tracked = design_names(design)
-    info = {
-        "h": h, "collapse": {"h_design": h_design, "collapsed": collapsed, "rtol": float(collapse_rtol), **dev},
-        "n": n, "m": m, "p": p, "t": t, "n_obs": n_obs, "bank_dims": tuple(dims), "offsets": offs,
-        "sigma": float(a["sigma"]), "psi_sensor": sensors.index("psi"), "sensor_idx": tuple(sidx),
-        "tracked_idx": tuple(int(v) for v in a["tracked_idx"]), "r_phys": tuple(float(v) for v in a["R"][0, :, 0]),
-        "coordinates": design_meta(design).get("coordinates", "heading"), "params": design_params(design),
-        "sensors": sensors, "tracked": tracked, "T2": T2,
-        "Q": [a[f"bank{k}_Q"] for k in range(p)], "T2k": [a[f"bank{k}_T2"] for k in range(p)], "sel": sel,
-    }
-    return sd, info
+    return {"Mb": Mb, "Pv": Pv, "Smap": Smap, "Sy": Sy, "Mdr": Mdr}
+
+
+def _innovation_matrix(a: dict[str, np.ndarray], z: _Dims) -> np.ndarray:
+    """``Mi``: ``[s; y] @ Mi`` = the main observer's output error ``y - C x_hat``, ``x_hat = z + T2 y`` (Eq. 6-7)."""
+    Mi = np.zeros((z.n_obs + z.p, z.p))
+    Mi[:z.n] = -a["C"].T
+    Mi[z.n_obs:] = (np.eye(z.p) - a["C"] @ a["observer_T2"]).T
+    return Mi
