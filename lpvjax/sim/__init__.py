@@ -10,11 +10,14 @@ module                 what it holds
 ``grid``               the ``(p, J)`` threshold grid alarms are recorded on
 ``prepare``            a design arranged into the step's dense matrices; :class:`StepConfig`
 ``residuals``          Eq. 35 norms and the streaming peaks / alarms / tracking accumulators
-``step``               the pure one-realization step, its scan, and the only jitted functions
+``blocks``             the blocks of the closed loop (sensors, estimators, detector, supervisor, ...)
+``step``               the pure one-realization step composing them, its scan, and the only jitted functions
 ``cache``              :class:`CompileCache` (compiled functions by static config and shape)
-``driver``             :func:`simulate`: plan, chunks, resume, assembly
+``plan``               :class:`Plan`: everything any chunk of a run needs
+``driver``             :func:`simulate`: plan, chunks, resume
+``assemble``           the per-realization table from the chunk outputs
 ``results``            :class:`SimResult` (named arrays) and its on-disk layout
-``reference``          a plain NumPy loop of the same equations (the tests' reference)
+``reference``          a plain NumPy loop of the same equations (the tests' reference; ``reference_eqs``)
 ``bench``              JAX batch against vectorized NumPy
 =====================  ==========================================================================
 """

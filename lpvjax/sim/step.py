@@ -1,29 +1,32 @@
-"""The pure closed-loop step of ONE realization, its time scan, and the batched, jitted entry points.
+"""The pure closed-loop step of ONE realization as a composition of blocks, its time scan, and the batched, jitted
+entry points.
 
-One realization (equations in ``docs/simulator.md``), sample ``k`` at ``t_k = k dt``, ``k = 0 .. K-1``:
+One realization (equations in ``docs/simulator.md``), sample ``k`` at ``t_k = k dt``, ``k = 0 .. K-1``; each line
+is one block of :mod:`lpvjax.sim.blocks`, called in this order by :func:`step`:
 
-1. disturbance ``d_k`` uniform in ``[-a, a]``, held ``hold`` samples (:mod:`lpvjax.sim.rng`);
-2. sensors (Eq. 33) ``y_k = x_k[sensor_idx] + D_d d_k + noise_k + b_k + D_f f(t_k)`` (white noise per sensor and
-   the random-walk error ``b_k`` of :mod:`lpvjax.sim.uncertainty`);
-3. scheduling (Eq. 47) ``rho = rho(psi_m)`` on the measured yaw;
-4. main observer estimate ``x_hat = z + T2 y`` (Eq. 6-7), bank residuals
-   ``||r^k|| = ||W^k (y^k - C^k (zeta^k + T2^k y^k))||`` (Eq. 34-35);
-5. controller (Eq. 9) ``mu~ = sum_j rho_j K_j [x_hat; eps]``,
-   ``u = to_physical_input(u_eq + mu~, psi_u)`` with ``psi_u`` the measured yaw, the main observer's
-   ``psi_hat = x_hat[3]``, the yaw-channel observer's estimate or the true yaw (scenario option
-   ``input_rotation``, paper-notes §23-24), optionally saturated; with ``reconfigure = "bank"`` the
-   on-line supervisor (:mod:`lpvjax.sim.supervisor`) chooses the estimate the controller reads;
-6. plant: one RK4 step of Eq. 3 with the realization's parameters (:mod:`lpvjax.sim.plant`), ``u``, ``R d_k`` and
-   the gust acceleration held over the step;
-   observers and integrator: explicit Euler
-   ``z += dt sum_i rho_i (N_i z + G_i mu~ + L_i y)`` (Eq. 6, 34), ``eps += dt (w - y_t)`` (Eq. 8);
-7. streaming evaluation at ``t_k`` (:mod:`lpvjax.sim.residuals`) of the detector's statistic
-   (:mod:`lpvjax.sim.detectors`: the residual norms, or a baseline) and the status (ok / diverged / nonfinite).
+1. ``disturbance``: ``d_k`` uniform in ``[-a, a]``, held ``hold`` samples (:mod:`lpvjax.sim.rng`);
+2. ``sensors`` (Eq. 33) ``y_k = x_k[sensor_idx] + D_d d_k + noise_k + b_k + D_f f(t_k)`` (white noise, the
+   random-walk error ``b_k`` of ``walk``, the faults), less the supervisor's accommodated bias;
+3. ``scheduling`` (Eq. 47) ``rho = rho(psi)`` on the measured yaw, or on the ``yaw_observer``'s estimate;
+4. ``observer``: the products of the main observer estimate ``x_hat = z + T2 y`` (Eq. 6-7) and the bank
+   residuals ``||r^k|| = ||W^k (y^k - C^k (zeta^k + T2^k y^k))||`` (Eq. 34-35); ``detector``: the statistic
+   the evaluation scores (:mod:`lpvjax.sim.detectors`); ``supervisor`` (``reconfigure`` on): the estimate the
+   controller reads (:mod:`lpvjax.sim.supervisor`);
+5. ``controller`` (Eq. 9) ``mu~ = sum_j rho_j K_j [x_hat; eps]``, ``u = to_physical_input(u_eq + mu~, psi_u)``
+   (scenario option ``input_rotation``), optionally saturated;
+6. observers and integrator: explicit Euler ``z += dt sum_i rho_i (N_i z + G_i mu~ + L_i y)`` (Eq. 6, 34),
+   ``eps += dt (w - y_t)`` (Eq. 8), the yaw observer; ``walk`` and ``gust`` advance; ``plant``: one RK4 step of
+   Eq. 3 with the realization's parameters (:mod:`lpvjax.sim.plant`), ``u``, ``R d_k`` and the gust held over
+   the step;
+7. ``evaluation``: the streaming accumulators at ``t_k`` (:mod:`lpvjax.sim.residuals`) and the status (ok /
+   diverged / nonfinite); the supervisor's model prediction (Eq. 4) and, accommodating, the observers' restart.
 
-:func:`step` is written for one realization; :func:`run_one` scans it over the horizon; ``vmap`` and
-``jit`` are applied only by :data:`batch` and :data:`batch_traces`, the only jitted functions of the
-package.  Shapes and branches are static (:class:`~lpvjax.sim.prepare.StepConfig`); thresholds, fault
-parameters, initial states, keys and the noise level are traced, so sweeps over them never recompile.
+The carry :class:`State` and the parameters :class:`Params` have one field per block, ``()`` for a block the
+configuration does not use.  :func:`step` is written for one realization; :func:`run_one` scans it over the
+horizon; ``vmap`` and ``jit`` are applied only by :data:`batch` and :data:`batch_traces`, the only jitted
+functions of the package.  Shapes and branches are static (:class:`~lpvjax.sim.prepare.StepConfig`); thresholds,
+fault parameters, initial states, keys, noise levels and the detector are traced, so sweeps over them never
+recompile.
 """
 
 from __future__ import annotations

@@ -1,0 +1,139 @@
+"""The closed loop as a composition of blocks (lpvjax.sim.blocks): unused blocks carry nothing, and single blocks
+against their closed forms."""
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from design_stub import cached_stub
+from lpvjax.sim import SimOptions
+from lpvjax.sim.blocks import detector, disturbance, evaluation, gust, sensors, walk, yaw_observer
+from lpvjax.sim.driver import make_plan, realization_inputs
+from lpvjax.sim.scenarios import Scenario
+from lpvjax.sim.step import Params, State, StepInputs, init_state, step
+
+BASE = {"horizon": 2.0, "eval_start": 0.5}
+FULL = BASE | {"faults": [{"type": "stuck", "sensor": "x", "onset": 1.0}],
+               "disturbance": {"noise_std": 0.01, "walk_std": 0.02, "gust": {"std": [0.3, 0.2, 0.1], "tau": 0.5}},
+               "input_rotation": "yaw_observer"}
+OPTIONAL = ("sensors", "walk", "gust", "yaw", "supervisor")
+
+
+def _carry(d: dict):
+    """The initial carry, one step's carry and the parameters of a plan of ``d`` (shapes only, nothing compiled)."""
+    plan = make_plan(cached_stub(), Scenario.from_dict(d), SimOptions(n=1, chunk=1))
+    real, _ = realization_inputs(plan, 0, 1)
+    real = jax.tree_util.tree_map(lambda a: a[0], real)
+    P = plan.params()
+    st = jax.eval_shape(lambda *a: init_state(plan.cfg, *a), plan.D, plan.init, real, P)
+
+    def one_step(D, init, real, P, w):
+        s = init_state(plan.cfg, D, init, real, P)
+        ks, c = jnp.arange(3, 4, dtype=jnp.int32), plan.cfg
+        draws = [None if v is None else v[0] for v in (disturbance.draw(c, real, ks), sensors.draw(c, real, ks),
+                                                        walk.draw(c, real, ks), gust.draw(c, real, ks))]
+        return step(c, D, s, StepInputs(ks[0], w, real, P, *draws))
+
+    new, out = jax.eval_shape(one_step, plan.D, plan.init, real, P, plan.ws[3])
+    return plan, st, new, out, P
+
+
+def test_unused_blocks_carry_no_state_and_no_parameters():
+    plan, st, new, out, P = _carry(BASE | {"input_rotation": "measured"})
+    for carry in (st, new):
+        assert isinstance(carry, State)
+        for name in OPTIONAL:   # no faults, no walk, no gust, no yaw observer, no supervisor
+            assert getattr(carry, name) == () and jax.tree_util.tree_leaves(getattr(carry, name)) == [], name
+    assert P.walk == () and P.gust == () and P.supervisor == ()
+    # the carry is exactly the blocks in use: plant x, observer s, integrator, CUSUM, accumulators and status
+    leaves = jax.tree_util.tree_leaves(new)
+    n_acc = len(jax.tree_util.tree_leaves(new.evaluation))
+    assert len(leaves) == 3 + 1 + n_acc
+    assert "mode" not in out and out["gust"].shape == (3,)
+
+
+def test_used_blocks_carry_their_state():
+    plan, st, new, out, P = _carry(FULL)
+    cfg = plan.cfg
+    for carry in (st, new):
+        assert carry.sensors.stuck.shape == (cfg.n_faults,)
+        assert carry.walk.b.shape == (cfg.p,) and carry.gust.a.shape == (3,) and carry.yaw.xi.shape == (2,)
+        assert carry.supervisor == ()
+    assert isinstance(P, Params) and P.walk.std.shape == (cfg.p,) and P.gust.q.shape == (3,)
+    # the tree structure is stable over a step (a scan carry)
+    assert jax.tree_util.tree_structure(st) == jax.tree_util.tree_structure(new)
+
+
+def test_gust_and_walk_blocks_match_their_recursions():
+    cfg = type("Cfg", (), {"gust": True, "walk": True, "dt": 0.01, "p": 3})()
+    phi, q, s0 = 0.98, np.array([0.1, 0.2, 0.3]), np.array([0.5, 1.0, 1.5])
+    Pg = gust.Params(phi=jnp.float64(phi), q=jnp.asarray(q), s0=jnp.asarray(s0))
+    rng = np.random.default_rng(0)
+    n = rng.standard_normal((5, 3))
+    st, a = gust.init(cfg, jnp.float64), None
+    for k in range(5):
+        st = gust.update(cfg, st, Pg, jnp.int32(k), jnp.asarray(n[k]))
+        a = s0 * n[k] if k == 0 else phi * a + q * n[k]
+        np.testing.assert_allclose(np.asarray(st.a), a, rtol=1e-15)
+    np.testing.assert_array_equal(np.asarray(gust.acceleration(st))[[6, 7, 8]], np.asarray(st.a))
+    assert np.count_nonzero(np.asarray(gust.acceleration(st))) == 3
+    sw = np.array([0.1, 0.0, 0.3])
+    wst = walk.init(cfg, jnp.float64)
+    for k in range(5):
+        wst = walk.update(cfg, wst, walk.Params(std=jnp.asarray(sw)), jnp.asarray(n[k]))
+    np.testing.assert_allclose(np.asarray(walk.error(wst)), sw * math.sqrt(0.01) * n.sum(axis=0), rtol=1e-13)
+    off = type("Cfg", (), {"gust": False, "walk": False, "dt": 0.01, "p": 3})()
+    assert gust.init(off, jnp.float64) == () and gust.acceleration(()) is None
+    assert walk.update(off, (), (), None) == () and walk.error(()) is None
+
+
+def test_yaw_observer_block_is_one_euler_step_and_gated():
+    cfg = type("Cfg", (), {"input_rotation": "yaw_observer", "dt": 0.02, "psi_sensor": 1})()
+    A, B, L = np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([0.0, 2.0]), np.array([3.0, 4.0])
+    D = type("D", (), {"yaw_A": jnp.asarray(A), "yaw_B": jnp.asarray(B), "yaw_L": jnp.asarray(L)})()
+    st = yaw_observer.init(cfg, jnp.asarray([0.0, 0.3, 0.0]))
+    np.testing.assert_array_equal(np.asarray(st.xi), [0.3, 0.0])
+    xi = np.asarray(st.xi)
+    new = yaw_observer.update(cfg, D, st, jnp.float64(0.5), jnp.float64(0.1))
+    np.testing.assert_allclose(np.asarray(new.xi), xi + 0.02 * (A @ xi + B * 0.1 + L * (0.5 - 0.3)), rtol=1e-15)
+    gated = yaw_observer.update(cfg, D, st, jnp.float64(0.5), jnp.float64(0.1), reads=jnp.asarray(False))
+    np.testing.assert_allclose(np.asarray(gated.xi), xi + 0.02 * (A @ xi + B * 0.1), rtol=1e-15)
+    assert float(yaw_observer.estimate(cfg, st, 9.0)) == 0.3
+    other = type("Cfg", (), {"input_rotation": "measured"})()
+    assert yaw_observer.init(other, None) == () and yaw_observer.estimate(other, (), 9.0) == 9.0
+
+
+def test_disturbance_detector_and_status_blocks():
+    cfg = type("Cfg", (), {"hold": 1})()
+    Pd = disturbance.Params(amplitude=jnp.float64(0.5), on_sensors=jnp.float64(1.0), on_dynamics=jnp.float64(0.0))
+    dist = disturbance.sample(cfg, Pd, None, 0, jnp.float32(0.75), jnp.float64)
+    assert float(dist.d) == 0.25 and float(dist.sensors) == 0.25 and float(dist.dynamics) == 0.0
+    # CUSUM: g = max(0, g + (r - mu) scale - drift) when active, 0 before; the GOS statistic is r itself
+    Pc = detector.Params(code=jnp.int32(2), mu=jnp.zeros(2), scale=jnp.full(2, 2.0), drift=jnp.float64(0.5))
+    r = jnp.asarray([1.0, 0.1])
+    stat, st = detector.update(detector.State(cus=jnp.asarray([0.2, 0.2])), Pc, r, jnp.zeros(2), jnp.asarray(True))
+    np.testing.assert_allclose(np.asarray(stat), [1.7, 0.0])
+    stat, _ = detector.update(st, Pc._replace(code=jnp.int32(0)), r, jnp.zeros(2), jnp.asarray(True))
+    np.testing.assert_array_equal(np.asarray(stat), np.asarray(r))
+    ev = evaluation.State(acc=None, status=jnp.int32(0))
+    x = jnp.zeros(12)
+    assert int(evaluation.check(ev, x, jnp.zeros(3)).status) == 0
+    assert int(evaluation.check(ev, x.at[4].set(math.pi / 2), jnp.zeros(3)).status) == 1
+    assert int(evaluation.check(ev, x, jnp.asarray([0.0, jnp.nan])).status) == 2
+    assert int(evaluation.check(evaluation.State(acc=None, status=jnp.int32(1)), x, jnp.full(1, jnp.nan)).status) == 1
+
+
+@pytest.mark.parametrize("mode", ["bank", "accommodate"])
+def test_supervisor_block_state_is_present_only_when_on(mode):
+    d = BASE | {"reconfigure": mode, "faults": [{"type": "bias", "sensor": "x", "onset": 1.0, "magnitude": 0.5}]}
+    plan = make_plan(cached_stub(), Scenario.from_dict(d), SimOptions(n=1, chunk=1), thresholds=np.full(4, 0.3),
+                     onset_noise=(np.zeros(4), np.ones(4)))
+    P = plan.params()
+    assert P.supervisor.c.shape == (4,) and P.supervisor.directions.shape == (4, 4)
+    real, _ = realization_inputs(plan, 0, 1)
+    real = jax.tree_util.tree_map(lambda a: a[0], real)
+    st = jax.eval_shape(lambda *a: init_state(plan.cfg, *a), plan.D, plan.init, real, P)
+    assert st.supervisor.xdr.shape == (plan.cfg.n,)
