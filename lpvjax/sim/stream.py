@@ -109,17 +109,7 @@ def simulate_to(design, scenario: Scenario | str, options: SimOptions, out: str 
                 writer.write_table(table)
         if fmt == "parquet" and writer is not None:
             writer.close()
-    # alarms.npz: one pass over the chunks per array, each written into the archive as it is read
-    with atomic_path(out / "alarms.npz") as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_STORED, allowZip64=True) as zf:
-        with zf.open("thresholds.npy", "w", force_zip64=True) as f:
-            np.lib.format.write_array(f, np.asarray(plan.thresholds))
-        shape = (plan.n, plan.cfg.p, plan.cfg.J)
-        for field, key in ALARM_FILE_KEYS.items():
-            with zf.open(f"{key}.npy", "w", force_zip64=True) as f:
-                np.lib.format.write_array_header_2_0(f, {"descr": np.lib.format.dtype_to_descr(np.dtype(float)),
-                                                         "fortran_order": False, "shape": shape})
-                for arr in _alarm_chunks(paths, field):
-                    f.write(np.ascontiguousarray(arr, dtype=float).tobytes())
+    _write_alarms(out / "alarms.npz", plan, paths)
     meta = _run_meta(plan, design, chash, counts, run_wall, status)
     bad = plan.n - status["ok"]
     if bad:
@@ -137,6 +127,21 @@ def simulate_to(design, scenario: Scenario | str, options: SimOptions, out: str 
     meta["wall_s"] = time.perf_counter() - t_wall
     atomic_write_json(out / "run.json", meta)
     return meta
+
+
+def _write_alarms(path: Path, plan, paths) -> None:
+    """``alarms.npz`` (the thresholds and the ``(n, p, J)`` alarm arrays), written from the chunk files: one pass
+    over the chunks per array, each written into the archive as it is read."""
+    with atomic_path(path) as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_STORED, allowZip64=True) as zf:
+        with zf.open("thresholds.npy", "w", force_zip64=True) as f:
+            np.lib.format.write_array(f, np.asarray(plan.thresholds))
+        shape = (plan.n, plan.cfg.p, plan.cfg.J)
+        for field, key in ALARM_FILE_KEYS.items():
+            with zf.open(f"{key}.npy", "w", force_zip64=True) as f:
+                np.lib.format.write_array_header_2_0(f, {"descr": np.lib.format.dtype_to_descr(np.dtype(float)),
+                                                         "fortran_order": False, "shape": shape})
+                for arr in _alarm_chunks(paths, field):
+                    f.write(np.ascontiguousarray(arr, dtype=float).tobytes())
 
 
 def _alarm_chunks(paths, field: str):
