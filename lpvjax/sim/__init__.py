@@ -23,10 +23,11 @@ module                 what it holds
 """
 
 from .cache import COMPILE_CACHE, CompileCache
-from .driver import Plan, make_plan, simulate
+from .driver import make_plan, simulate
 from .faults import FAULT_TYPES
 from .grid import DEFAULT_SCALES, threshold_grid
 from .options import DEFAULT_PERSISTENCE, SimOptions
+from .plan import Plan
 from .prepare import StepConfig, prepare_design
 from .residuals import Alarms, Peaks
 from .results import SimResult, TrackingErrors, load_result

@@ -137,3 +137,18 @@ def test_supervisor_block_state_is_present_only_when_on(mode):
     real = jax.tree_util.tree_map(lambda a: a[0], real)
     st = jax.eval_shape(lambda *a: init_state(plan.cfg, *a), plan.D, plan.init, real, P)
     assert st.supervisor.xdr.shape == (plan.cfg.n,)
+
+
+def test_assemble_does_not_import_the_driver():
+    """The import circle assemble <-> driver is cut (not even under TYPE_CHECKING): the plan is a module of its own."""
+    import ast
+    import importlib
+
+    import lpvjax.sim.assemble as assemble_mod
+    import lpvjax.sim.plan as plan_mod
+
+    for mod in (assemble_mod, plan_mod):
+        tree = ast.parse(open(mod.__file__).read())
+        imported = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
+        assert "driver" not in imported and not any(m and m.endswith(".driver") for m in imported), mod.__name__
+    assert importlib.import_module("lpvjax.sim.driver").Plan is plan_mod.Plan   # the old import still works
