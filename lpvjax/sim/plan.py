@@ -83,7 +83,10 @@ class Plan:
         cfg, sc, sensor_names = self.cfg, self.scenario, self.info["sensors"]
         dt_ = np.dtype(cfg.dtype)
         arr = lambda v: np.asarray(v, dt_)  # noqa: E731
-        levels = lambda key: arr(sensor_levels(getattr(sc, key), sensor_names, f"scenario.disturbance.{key}"))  # noqa: E731
+
+        def levels(key: str) -> np.ndarray:
+            return arr(sensor_levels(getattr(sc, key), sensor_names, f"scenario.disturbance.{key}"))
+
         mu, scale = self.detector_cal if self.detector_cal is not None else (np.zeros(cfg.p), np.ones(cfg.p))
         if cfg.gust:
             phi, q, s0 = gust_coefficients(sc.gust_std, sc.gust_tau, cfg.dt)

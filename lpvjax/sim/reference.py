@@ -93,7 +93,8 @@ def _setup(design, scenario, index, seed, thresholds, persistence, plant, early_
     c.sidx = [int(i) for i in A["sensor_idx"]]
     c.tidx = [int(i) for i in A["tracked_idx"]]
     c.p, c.n = A["C"].shape
-    c.verts, c.sigma, c.u_eq, c.Dd, c.Rphys = A["psi_vertices"], float(A["sigma"]), A["u_eq"], A["Dd"][:, 0], A["R"][0, :, 0]
+    c.verts, c.sigma, c.u_eq = A["psi_vertices"], float(A["sigma"]), A["u_eq"]
+    c.Dd, c.Rphys = A["Dd"][:, 0], A["R"][0, :, 0]
     K = c.K = scenario.n_steps
     dt = c.dt = scenario.dt
     c.psi_i = sensors.index("psi")
@@ -209,7 +210,8 @@ def _np_statistic(c, st, r, innov, k):
     if c.detector == "innovation":
         return np.abs(innov) * c.det_sc
     if c.detector == "cusum":
-        st.cus = np.maximum(st.cus + (r - c.det_mu) * c.det_sc - c.cusum_drift, 0.0) if k >= c.k_start else np.zeros(c.p)
+        active = k >= c.k_start
+        st.cus = np.maximum(st.cus + (r - c.det_mu) * c.det_sc - c.cusum_drift, 0.0) if active else np.zeros(c.p)
         return st.cus.copy()
     return r
 

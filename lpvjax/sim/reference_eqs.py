@@ -12,7 +12,8 @@ import numpy as np
 
 from .faults import BIAS, DRIFT, GAIN, INTERMITTENT, NONE, SINUSOID, STEP_SLACK, STUCK
 
-__all__ = ["np_dynamics", "np_plant", "np_rk4", "np_scheduling", "np_to_design", "np_from_design", "np_to_physical", "np_to_design_input", "np_fault"]
+__all__ = ["np_dynamics", "np_plant", "np_rk4", "np_scheduling", "np_to_design", "np_from_design", "np_to_physical",
+           "np_to_design_input", "np_fault"]
 
 
 def np_dynamics(x: np.ndarray, u: np.ndarray, prm) -> np.ndarray:

@@ -128,7 +128,8 @@ def step(cfg: StepConfig, D: SimDesign, st: State, inp: StepInputs) -> tuple[Sta
     u, mu = controller.command(cfg, D, st.controller, pr.mu_vertices, rho, fb, psi_u)        # Eq. 9
     obs = observer.update(cfg, D, st.observer, mu, y, rho)                                    # Eq. 6, 34
     ctl = controller.update(cfg, D, st.controller, st.observer, y, inp.w, fb)                 # Eq. 8
-    yaw = yaw_observer.update(cfg, D, st.yaw, psi_m, u[3], supervisor.reads_sensor(cfg, sup, fb, cfg.psi_sensor))
+    yaw = yaw_observer.update(cfg, D, st.yaw, psi_m, u[3],
+                              supervisor.reads_sensor(cfg, sup, fb, cfg.psi_sensor))   # gated
     wlk = walk.update(cfg, st.walk, P.walk, inp.nw)                 # b_{k+1}
     gst = gust.update(cfg, st.gust, P.gust, k, inp.ng)              # a_k
     plt = plant.update(cfg, st.plant, u, real.plant, dist, gust.acceleration(gst))            # Eq. 3, RK4
