@@ -153,7 +153,8 @@ def init_state(cfg: StepConfig, D: SimDesign, init: Init, real: RealInputs, P: P
     return State(plant=plant.init(x0), sensors=sens, walk=walk.init(cfg, dtp), gust=gust.init(cfg, dtp),
                  observer=obs, yaw=yaw_observer.init(cfg, y0), controller=controller.init(cfg, D, init, x0, y0, obs),
                  detector=detector.init(cfg, dtp),
-                 supervisor=supervisor.init(cfg, obs.s[:cfg.n] + init.T2 @ y0, dtp), evaluation=evaluation.init(cfg, dtp))
+                 supervisor=supervisor.init(cfg, obs.s[:cfg.n] + init.T2 @ y0, dtp),   # x_dr(0) = x_hat(0)
+                 evaluation=evaluation.init(cfg, dtp))
 
 
 def run_one(cfg: StepConfig, D: SimDesign, init: Init, real: RealInputs, params: Params, ks, ws, keep: bool):
