@@ -7,17 +7,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import check_layers as CHECK
-import pytest
 
 ROOT = Path(__file__).resolve().parents[2]  # the repository (tests/core/ is two levels down)
 GRAPH = CHECK.import_graph(ROOT)
-
-#: Circles outside evaluate/ that other branches cut; each is expected until then (strict: once a circle is
-#: gone its case passes, fails as XPASS, and the entry must go).
-KNOWN_CIRCLES = {
-    "sim: assemble <-> driver": ["lpvjax.sim.assemble", "lpvjax.sim.driver"],
-}
-
 
 def test_the_graph_sees_every_layer():
     # a parser that found no imports would pass every check below
@@ -26,16 +18,9 @@ def test_the_graph_sees_every_layer():
     assert "lpvjax.evaluate.run" in GRAPH["lpvjax.cli.sweep"]  # an import inside a function
 
 
-def test_no_new_import_circle():
-    known = [sorted(c) for c in KNOWN_CIRCLES.values()]
-    new = [c for c in CHECK.circles(GRAPH) if c not in known]
-    assert new == [], "import circles: " + "; ".join(" <-> ".join(c) for c in new)
-
-
-@pytest.mark.parametrize("circle", [pytest.param(mods, id=name, marks=pytest.mark.xfail(
-    strict=True, reason="known circle outside evaluate/, cut on another branch")) for name, mods in KNOWN_CIRCLES.items()])
-def test_known_circle_is_cut(circle):
-    assert sorted(circle) not in CHECK.circles(GRAPH)
+def test_no_import_circle():
+    found = CHECK.circles(GRAPH)
+    assert found == [], "import circles: " + "; ".join(" <-> ".join(c) for c in found)
 
 
 def test_imports_follow_the_layers():
