@@ -145,6 +145,10 @@ def run(args: argparse.Namespace) -> int:
             raise ConfigError(f"--persistence {args.persistence} differs from the threshold file's persistence "
                               f"{thr_file['persistence']} (the thresholds were tuned for it)")
         options = options.replace(persistence=thr_file["persistence"])
+    if thr_file is not None:   # tuned at another step: its alarms would be counted in other samples
+        from ..evaluate.decisions.tune import check_fixed_thresholds
+
+        check_fixed_thresholds(thr_file, f"--thresholds {args.thresholds}", dt=scenario.dt)
     thresholds = None if thr_file is None else thr_file["thresholds"]
     file_det = (thr_file or {}).get("detector", "gos")
     detector = args.detector or file_det

@@ -23,7 +23,7 @@ from ..design.resolve import resolve_design
 from ..errors import ConfigError, SynthesisError
 from ..io import atomic_write_json, atomic_write_table, clean_stale_temps, config_hash, recover_output_sets
 from ..progress import Progress, reporting
-from ..sim import threshold_grid
+from ..sim import Scenario, threshold_grid
 from .decisions.baselines import baseline_decisions, detection_incidence
 from .decisions.isolation import decide, decision_arrays
 from .decisions.metrics import cell_metrics
@@ -31,7 +31,7 @@ from .decisions.points import CELL_KEYS, Point, simulate_point
 from .decisions.roc import scores
 from .decisions.rules import fault_directions
 from .decisions.thresholds import required_runs
-from .decisions.tune import detector_calibration, load_thresholds, tune, tuning_scenario
+from .decisions.tune import check_fixed_thresholds, detector_calibration, load_thresholds, tune, tuning_scenario
 from .report.outputs import write_sweep_outputs
 from .sweep.design_cache import resolve_named
 from .sweep.engines import Job, SerialEngine
@@ -250,6 +250,7 @@ def run_sweep(
     out = Path(out)
     t0 = time.perf_counter()
     _recover_outputs(out, say)
+    _check_threshold_file(spec)
     designs, where, records = _sweep_designs(spec, out, designs, design_cache, say, progress)
     sensors, tracked = _common_outputs(designs)
     points = expand(spec, sensors, list(designs))
@@ -278,6 +279,20 @@ def _recover_outputs(out: Path, say: Callable[[str], None]) -> None:
     for what in recover_output_sets(out):  # an interrupted report: completed or discarded
         say(f"report: {what} (interrupted earlier)")
     clean_stale_temps(out)
+
+
+def _check_threshold_file(spec: SweepSpec) -> None:
+    """A fixed thresholds file (``[thresholds] file``, ``--thresholds``) fits the sweep, before any work: GOS
+    thresholds, tuned at the step of every variant and at every persistence of the grid."""
+    if spec.threshold_file is None:
+        return
+    d = load_thresholds(spec.threshold_file)
+    what = f"thresholds file {spec.threshold_file}"
+    default_dt = Scenario.__dataclass_fields__["dt"].default
+    persistence = tuple(int(k) for k in spec.grid.get("persistence", [1]))
+    check_fixed_thresholds(d, what, persistence=persistence, detector="gos")
+    for v in spec.grid.get("variant", ["default"]):
+        check_fixed_thresholds(d, what, dt=float(spec.variant_scenario(v).get("dt", default_dt)))
 
 
 def _sweep_designs(spec: SweepSpec, out: Path, designs: dict[str, Any] | None, design_cache: str | Path | None,

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import tomllib
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -76,3 +77,42 @@ def test_1_sweep_points_get_the_fault_table(tmp_path):
     plain = _sweep(tmp_path / "p", _spec())
     with_fault = _sweep(tmp_path / "q", _spec(text))
     assert set(plain.decided["point_hash"]) != set(with_fault.decided["point_hash"])
+
+
+# ------------------------------------------------------------------ 2, 3: a thresholds file fits the run
+def _thr_file(path, p=4, **over):
+    d = {"thresholds": [1.0] * p, "persistence": 1, "dt": 0.01, "detector": "gos", "far_target": 0.01,
+         "onset_noise": {"mean": [0.1] * p, "std": [0.1] * p}} | over
+    path.write_text(json.dumps(d))
+    return path
+
+
+def _forbidden_runner(*a, **k):
+    raise AssertionError("a point or a tuning flight ran before the error")
+
+
+@pytest.mark.parametrize("over,grid,needle", [
+    ({"detector": "cusum"}, "", "'cusum' detector"),                      # 2: baseline thresholds as GOS
+    ({"dt": 0.02}, "", "tuned at dt = 0.02 s"),                          # 3: another step
+    ({}, "persistence = [1, 2]\n", "tuned at persistence 1"),            # 3: another persistence
+])
+def test_2_3_sweep_refuses_a_thresholds_file_of_another_run(tmp_path, over, grid, needle):
+    thr = _thr_file(tmp_path / "thr.json", **over)
+    text = SPEC.replace("far = 0.05\ntune_n = 400\nvalidate_n = 400\n", f'file = "{thr}"\n')
+    text = text.replace("[grid]\n", "[grid]\n" + grid)
+    with pytest.raises(ConfigError, match=needle):
+        _sweep(tmp_path / "o", _spec(text), _forbidden_runner)
+    ok = _sweep(tmp_path / "ok", _spec(text.replace("persistence = [1, 2]\n", "")), fake_runner) if not over \
+        else None
+    assert ok is None or ok.ran > 0
+
+
+def test_3_simulate_refuses_thresholds_tuned_at_another_dt(design_dir, tmp_path, capsys, monkeypatch):
+    import lpvjax.sim.stream
+
+    monkeypatch.setattr(lpvjax.sim.stream, "simulate_to", _forbidden_runner)
+    p = int(np.load(Path(design_dir) / "design.npz")["incidence"].shape[0])
+    thr = _thr_file(tmp_path / "thr.json", p=p)
+    code, _, err = run_cli(["simulate", "--design", design_dir, "--scenario", "fault-free", "--n", "2",
+                            "--dt", "0.02", "--thresholds", thr, "--no-verify", "--out", tmp_path / "o"], capsys)
+    one_line_error(code, err, "--thresholds", "tuned at dt = 0.01 s", "dt = 0.02 s")

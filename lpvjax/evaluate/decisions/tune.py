@@ -50,7 +50,8 @@ from ..stats import one_sided_bounds
 from . import thresholds as th
 from .points import Point, fault_free, point_scenario, simulate_point
 
-__all__ = ["tune", "load_thresholds", "write_thresholds", "tuning_scenario", "detector_calibration"]
+__all__ = ["tune", "load_thresholds", "write_thresholds", "tuning_scenario", "detector_calibration",
+           "check_fixed_thresholds"]
 
 
 def detector_calibration(payload: dict | None, what: str) -> dict:
@@ -303,6 +304,44 @@ def calibration(res: Any, vres: Any, far: float, correction: str, min_exceed: in
         out.append({"target": t, "thresholds": [float(x) for x in tr.thresholds], "false_alarms": v["false_alarms"],
                     "n": v["n"], "far": v["far"], "lo": v["lo"], "hi": v["hi"], "verdict": v["verdict"]})
     return out
+
+
+def check_fixed_thresholds(d: dict, what: str, *, dt: float | None = None, persistence: tuple[int, ...] = (),
+                           detector: str | None = None) -> None:
+    """Check that a thresholds payload fits the run that decides at it: detector, time step, persistence.
+
+    Parameters
+    ----------
+    d : dict
+        The payload (:func:`load_thresholds`).
+    what : str
+        Names the file in the message (e.g. ``"--thresholds thr.json"``).
+    dt : float, optional
+        The run's integration step (s); a file that records another ``dt`` is refused (its peaks and
+        persistent alarms were counted in samples of its own step).
+    persistence : tuple of int
+        The run's persistence values; each must be the file's.
+    detector : str, optional
+        The detection statistic the run decides with; the file's must be the same.
+
+    Raises
+    ------
+    ConfigError
+        Naming the field of the file and what to change.
+    """
+    file_det = d.get("detector", "gos")
+    if detector is not None and file_det != detector:
+        raise ConfigError(f"{what}: the thresholds are of the {file_det!r} detector, not of {detector!r}: give "
+                          f"thresholds tuned for {detector!r} ('lpvjax tune'"
+                          + ("" if detector == "gos" else f" --detector {detector}") + ")")
+    fdt = d.get("dt")
+    if dt is not None and isinstance(fdt, (int, float)) and not math.isclose(float(fdt), float(dt), rel_tol=1e-9):
+        raise ConfigError(f"{what}: tuned at dt = {fdt:g} s but the run uses dt = {dt:g} s (peaks and persistent "
+                          f"alarms depend on the step): re-tune at dt = {dt:g} s, or run at dt = {fdt:g} s")
+    bad = [k for k in persistence if k != d.get("persistence", 1)]
+    if bad:
+        raise ConfigError(f"{what}: tuned at persistence {d.get('persistence', 1)} but the run uses persistence "
+                          f"{bad[0]}: re-tune at that persistence, or use the file's")
 
 
 def write_thresholds(path: str | Path, payload: dict) -> None:
