@@ -14,6 +14,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from ..design.consistency import inconsistencies
 from ..design.model import STATE_NAMES, QuadrotorParams
 from ..errors import ConfigError, DesignFileError
 
@@ -118,7 +119,8 @@ def design_params(design) -> QuadrotorParams:
 
 
 def check_design(design) -> None:
-    """Shape checks of the arrays the simulator uses (one-line :class:`DesignFileError`)."""
+    """Checks of the arrays the simulator uses: present, shapes, and :func:`~lpvjax.design.consistency.inconsistencies`
+    (finite, ``sensor_idx``, the GOS members' sensors, the incidence matrix); one-line :class:`DesignFileError`."""
     a = design_arrays(design)
     meta = design_meta(design)
     if meta.get("layout_version") != 1:
@@ -148,6 +150,9 @@ def check_design(design) -> None:
     rotated = [4, 5, 9, 10]
     if meta.get("coordinates", "heading") == "heading" and np.any(R[0, rotated] != 0):
         raise DesignFileError("design R acts on rotated (tilt) states; the simulator needs R on unrotated states")
+    bad = inconsistencies(a, meta)   # shapes, finiteness, sensor_idx, members' sensors, incidence: what runs
+    if bad:
+        raise DesignFileError(f"design arrays are inconsistent: {'; '.join(bad[:3])}; re-run 'lpvjax design'")
 
 
 def _vertex_keys(a: dict[str, np.ndarray], p: int) -> list[str]:

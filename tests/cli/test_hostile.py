@@ -116,3 +116,21 @@ def test_3_simulate_refuses_thresholds_tuned_at_another_dt(design_dir, tmp_path,
     code, _, err = run_cli(["simulate", "--design", design_dir, "--scenario", "fault-free", "--n", "2",
                             "--dt", "0.02", "--thresholds", thr, "--no-verify", "--out", tmp_path / "o"], capsys)
     one_line_error(code, err, "--thresholds", "tuned at dt = 0.01 s", "dt = 0.02 s")
+
+
+# ------------------------------------------------------------------ 4: the simulator's own check of a design
+@pytest.mark.parametrize("damage,needle", [
+    (lambda a: a["controller_K"].__setitem__((0, 0, 0), np.nan), "controller_K holds 1 non-finite"),
+    (lambda a: a.__setitem__("incidence", np.ones_like(a["incidence"])), "incidence"),
+])
+def test_4_simulator_refuses_damaged_arrays_before_compiling(default_design, monkeypatch, damage, needle):
+    import lpvjax.sim.driver
+    from lpvjax.errors import DesignFileError
+    from lpvjax.sim import simulate
+
+    arrays = {k: np.array(v, copy=True) for k, v in default_design.arrays.items()}
+    damage(arrays)
+    monkeypatch.setattr(lpvjax.sim.driver, "run_chunk", _forbidden_runner)
+    with pytest.raises(DesignFileError, match=needle) as exc:
+        simulate({"arrays": arrays, "meta": default_design.meta}, "fault-free", n=2, horizon=2.0, eval_start=0.0)
+    assert "\n" not in str(exc.value)
