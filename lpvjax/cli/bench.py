@@ -5,13 +5,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .common import add_compute_options, add_quiet, check_output, nonneg_float, positive_float, positive_int, say_for
+from .common import add_compute_options, add_quiet, check_output, count_int, nonneg_float, positive_float, positive_int, say_for
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--design", default=None,
                    help="design folder (default: ./design, synthesized there once if absent)")
-    p.add_argument("--n", type=positive_int, default=2048, help="JAX realizations (default: %(default)s)")
+    p.add_argument("--n", type=count_int, default=2048, help="JAX realizations (default: %(default)s)")
     p.add_argument("--horizon", type=positive_float, default=60.0,
                    help="flight length in seconds (default: %(default)s)")
     p.add_argument("--eval-start", type=nonneg_float, default=None,
@@ -19,7 +19,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "scenario's, 10)")
     p.add_argument("--chunk", type=positive_int, default=None,
                    help="realizations per compiled call (default: --n)")
-    p.add_argument("--numpy-n", type=positive_int, default=256,
+    p.add_argument("--numpy-n", type=count_int, default=256,
                    help="NumPy realizations, timed on at most 6 s and scaled (default: %(default)s)")
     add_compute_options(p)
     # bench times both precisions by default (the float32 line is validated against float64)

@@ -15,9 +15,10 @@ from pathlib import Path
 from typing import Callable
 
 from ..errors import ConfigError
+from ..limits import MAX_REALIZATIONS, MAX_SEED, N_REASON, SEED_REASON
 
 __all__ = ["check_output", "add_quiet", "add_compute_options", "say_for", "positive_int", "nonneg_int",
-           "positive_float", "nonneg_float", "fraction"]
+           "positive_float", "nonneg_float", "fraction", "count_int", "nonneg_count_int", "seed_int"]
 
 
 def _nearest_existing(path: Path) -> Path:
@@ -127,3 +128,8 @@ nonneg_int = _typed(int, lambda v: v >= 0, "an integer >= 0")
 positive_float = _typed(float, lambda v: math.isfinite(v) and v > 0, "a finite number > 0")
 nonneg_float = _typed(float, lambda v: math.isfinite(v) and v >= 0, "a finite number >= 0")
 fraction = _typed(float, lambda v: 0 < v < 1, "a number in (0, 1)")
+#: Realization counts (``--n``): at most 2**32 (:data:`lpvjax.limits.MAX_REALIZATIONS`).
+count_int = _typed(int, lambda v: 1 <= v <= MAX_REALIZATIONS, f"an integer in 1 .. 2**32 ({N_REASON})")
+nonneg_count_int = _typed(int, lambda v: 0 <= v <= MAX_REALIZATIONS, f"an integer in 0 .. 2**32 ({N_REASON})")
+#: Seeds (``--seed``): 0 .. 2**62 - 1 (:data:`lpvjax.limits.MAX_SEED`).
+seed_int = _typed(int, lambda v: 0 <= v <= MAX_SEED, f"an integer in 0 .. 2**62 - 1 ({SEED_REASON})")

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .common import add_quiet, check_output, nonneg_int, positive_float, positive_int, say_for
+from .common import add_quiet, check_output, positive_float, positive_int, say_for, seed_int
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -15,7 +15,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="design folder (default: ./design, else OUT/design, synthesized there once if absent)")
     p.add_argument("--thresholds", default=None,
                    help="thresholds JSON for the normalization (default: tune them on --tune-n flights)")
-    p.add_argument("--seed", type=nonneg_int, default=0, help="seed of the two flights (default: %(default)s)")
+    p.add_argument("--seed", type=seed_int, default=0, help="seed of the two flights (default: %(default)s)")
     p.add_argument("--horizon", type=positive_float, default=60.0,
                    help="flight length in seconds; must exceed 45, the y-bias onset (default: %(default)s)")
     p.add_argument("--tune-n", type=positive_int, default=400,

@@ -17,7 +17,8 @@ from pathlib import Path
 
 from ..errors import ConfigError, DesignFileError
 from .common import (
-    add_compute_options, add_quiet, check_output, nonneg_float, nonneg_int, positive_float, positive_int, say_for,
+    add_compute_options, add_quiet, check_output, count_int, nonneg_float, nonneg_int, positive_float, positive_int,
+    say_for, seed_int,
 )
 
 
@@ -28,8 +29,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scenario", default="paper-faulty",
                    help="built-in name (fault-free, paper-fault-free, paper-faulty, paper-bias, paper-sinusoid, "
                         "random) or a TOML scenario file (default: %(default)s)")
-    p.add_argument("--n", type=positive_int, default=1000, help="number of realizations (default: %(default)s)")
-    p.add_argument("--seed", type=nonneg_int, default=0, help="base seed (default: %(default)s)")
+    p.add_argument("--n", type=count_int, default=1000, help="number of realizations (default: %(default)s)")
+    p.add_argument("--seed", type=seed_int, default=0, help="base seed (default: %(default)s)")
     p.add_argument("--chunk", type=positive_int, default=1024,
                    help="realizations per compiled call; bounds memory, not the results (default: %(default)s)")
     p.add_argument("--horizon", type=positive_float, default=None,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from .common import add_quiet, check_output, positive_float, positive_int, say_for
+from .common import add_quiet, check_output, count_int, positive_float, positive_int, say_for
 
 #: The engines (kept here too: ``--help`` must not import the evaluation stack).
 ENGINES = ("serial", "dask")
@@ -23,7 +23,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--design-cache", default=None, metavar="DIR",
                    help="cache folder of the designs made from [designs.<name>] configs, one subfolder per config "
                         "hash, reused by every sweep that names it (default: [sweep] design_cache, else OUT/designs)")
-    p.add_argument("--n", type=positive_int, default=None,
+    p.add_argument("--n", type=count_int, default=None,
                    help="realizations per grid point, overrides [sweep] n (default: the spec's)")
     g = p.add_argument_group("where the points run (docs/scaling.md)")
     g.add_argument("--engine", choices=ENGINES, default="serial",

@@ -8,8 +8,8 @@ import sys
 from ..errors import ConfigError
 
 from ..evaluate.decisions.names import CORRECTIONS
-from .common import add_quiet, check_output, fraction, nonneg_float, nonneg_int, positive_float, positive_int, \
-    say_for
+from .common import add_quiet, check_output, count_int, fraction, nonneg_count_int, nonneg_float, \
+    positive_float, positive_int, say_for, seed_int
 
 
 #: Exit code of ``--strict`` when the held-out verdict is not "pass" (the thresholds are written anyway).
@@ -19,8 +19,8 @@ STRICT_EXIT = 2
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--design", default=None,
                    help="design folder (default: ./design, synthesized there once if absent)")
-    p.add_argument("--n", type=positive_int, required=True, help="number of fault-free tuning flights")
-    p.add_argument("--seed", type=nonneg_int, default=0, help="seed of the tuning flights (default: %(default)s)")
+    p.add_argument("--n", type=count_int, required=True, help="number of fault-free tuning flights")
+    p.add_argument("--seed", type=seed_int, default=0, help="seed of the tuning flights (default: %(default)s)")
     p.add_argument("--far", type=float, required=True,
                    help="per-flight false-alarm target, a fraction in (0, 1), e.g. 0.01")
     p.add_argument("--persistence", type=positive_int, default=1,
@@ -30,9 +30,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--confidence", type=float, default=None,
                    help="tune so that FAR <= target holds with this confidence, a fraction in (0, 1), e.g. 0.95 "
                         "(default: FAR on target on average; needs more flights)")
-    p.add_argument("--validate-n", type=nonneg_int, default=None,
+    p.add_argument("--validate-n", type=nonneg_count_int, default=None,
                    help="held-out validation flights; 0 skips validation (default: --n)")
-    p.add_argument("--validate-seed", type=nonneg_int, default=None,
+    p.add_argument("--validate-seed", type=seed_int, default=None,
                    help="seed of the held-out flights (default: --seed + 1)")
     p.add_argument("--horizon", type=positive_float, default=None,
                    help="flight length in seconds (default: the fault-free scenario's, 60)")

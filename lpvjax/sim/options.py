@@ -5,7 +5,8 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from ..checks import check_int
+from ..checks import check_count, check_int, check_seed
+from ..limits import MAX_KEY_SEED
 from ..errors import ConfigError
 from .detectors import DEFAULT_DRIFT, DETECTORS
 from .prepare import LAYOUTS
@@ -79,13 +80,14 @@ class SimOptions:
     cusum_drift: float = DEFAULT_DRIFT
 
     def __post_init__(self) -> None:
-        for name in ("n", "chunk", "persistence"):
+        check_count(self.n, "n")
+        for name in ("chunk", "persistence"):
             check_int(getattr(self, name), name, 1)
         if self.devices is not None:
             check_int(self.devices, "devices", 1)
         if not isinstance(self.collapse, bool):
             raise ConfigError(f"collapse must be True or False, got {self.collapse!r}")
-        check_int(self.seed, "seed", 0)
+        check_seed(self.seed, "seed", MAX_KEY_SEED)
         check_int(self.traces, "traces", 0)
         if self.dtype not in DTYPES:
             raise ConfigError(f"dtype must be one of {DTYPES}, got {self.dtype!r}")

@@ -20,7 +20,10 @@ from lpvjax.errors import ConfigError
 
 
 def run_cli(args, capsys):
-    code = main([str(a) for a in args])
+    try:
+        code = main([str(a) for a in args])
+    except SystemExit as exc:   # argparse's usage errors
+        code = exc.code
     out, err = capsys.readouterr()
     return code, out, err
 
@@ -134,3 +137,78 @@ def test_4_simulator_refuses_damaged_arrays_before_compiling(default_design, mon
     with pytest.raises(DesignFileError, match=needle) as exc:
         simulate({"arrays": arrays, "meta": default_design.meta}, "fault-free", n=2, horizon=2.0, eval_start=0.0)
     assert "\n" not in str(exc.value)
+
+
+# ------------------------------------------------------------------ 5, 6, 9, 14, 15: refused at parse time
+_GRID = 'magnitude = [0.1, 0.3, 1.0]\nsensor = ["x", 2]'
+
+
+@pytest.mark.parametrize("old,new,needle", [
+    (_GRID, _GRID + '\nfault_type = ["bias", "stuck"]', r"\[grid\] magnitude: a stuck fault has no magnitude"),  # 5
+    ('name = "t"', 'name = "../../escape"', r"spec.toml:2: \[sweep\] name: must be 1-64 letters"),            # 6
+    ('name = "t"', 'name = "' + "a" * 300 + '"', r"\[sweep\] name: must be"),                                 # 6
+    ('name = "t"', 'name = "a\\u0000b"', r"\[sweep\] name: must be"),                                          # 6
+    ("seed = 3", "seed = 9223372036854775807", r"spec.toml:4: \[sweep\] seed: a seed is an integer in 0 \.\. 2\*\*62"),  # 9
+    ("seed = 3", "seed = -1", r"spec.toml:4: \[sweep\] seed: a seed is an integer in 0"),                      # 15
+    ("tune_n = 400", "tune_n = 400\ntune_seed = -5", r"\[thresholds\] tune_seed: a seed is an integer"),      # 16
+    ("n = 40\n", "n = 99999999999999999999\n", r"spec.toml:3: \[sweep\] n: must be an integer in 1 \.\. 2\*\*32"),  # 14
+    (_GRID, 'magnitude = [-0.5, 1.0]\nfault_type = ["sinusoid"]',
+     r"\[grid\] magnitude: a sinusoid amplitude must be >= 0"),                                                # 15
+    (_GRID, 'magnitude = [-1.5, 1.0]\nfault_type = ["gain"]', r"\[grid\] magnitude: a gain fault"),            # 15
+    (_GRID, 'magnitude = [0.5]\nfault_type = ["sinusoid"]', r"\[grid\] fault_type: 'sinusoid' faults need a frequency"),  # 15
+])
+def test_spec_refused_at_parse_time(old, new, needle):
+    text = SPEC.replace(old, new)
+    assert text != SPEC
+    if "sinusoid amplitude" in needle:   # with its frequency: the amplitude is what is wrong
+        text = text.replace("[grid]", "[fault]\nfrequency = 0.5\n\n[grid]")
+    data = tomllib.loads(text)
+    with pytest.raises(ConfigError, match=needle) as exc:
+        sweep.parse_spec(data, text, "spec.toml")
+    assert "\n" not in str(exc.value)
+
+
+def test_6_sweep_name_cannot_leave_the_output_folder(tmp_path, capsys, no_work, monkeypatch):
+    spec = tmp_path / "s.toml"
+    spec.write_text(SPEC.replace('name = "t"', 'name = "../../escape"'))
+    monkeypatch.chdir(tmp_path)
+    code, _, err = run_cli(["sweep", spec], capsys)
+    one_line_error(code, err, "[sweep] name")
+    assert not (tmp_path.parent.parent / "escape").exists()
+
+
+def test_9_14_sweep_seed_plus_tuning_offset_and_huge_n(tmp_path, capsys, no_work):
+    spec = tmp_path / "s.toml"
+    spec.write_text(SPEC.replace("seed = 3", "seed = 9223372036854775807"))
+    code, _, err = run_cli(["sweep", spec, "--out", tmp_path / "o"], capsys)
+    one_line_error(code, err, "[sweep] seed", "1000003")
+    spec.write_text(SPEC)
+    code, _, err = run_cli(["sweep", spec, "--n", "100000000000000000000", "--out", tmp_path / "o"], capsys)
+    one_line_error(code, err, "--n", "2**32")
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["simulate", "--seed", "18446744073709551616"], "argument --seed: must be an integer in 0 .. 2**62 - 1"),  # 9
+    (["simulate", "--n", "100000000000000000000"], "argument --n: must be an integer in 1 .. 2**32"),          # 14
+    (["tune", "--n", "10", "--seed", str(2**63)], "argument --seed"),                                           # 9
+    (["tune", "--n", str(2**32 + 1)], "argument --n"),                                                          # 14
+    (["tune", "--n", "10", "--validate-seed", str(2**64)], "argument --validate-seed"),                         # 9
+])
+def test_9_14_options_bounded_at_parse_time(tmp_path, capsys, no_work, args, needle):
+    with pytest.raises(SystemExit) as exc:
+        main([*args, "--out", str(tmp_path / "o")])
+    _, err = capsys.readouterr()
+    one_line_error(exc.value.code, err, needle)
+
+
+def test_14_keys_unique_up_to_the_bound():
+    from lpvjax.limits import MAX_REALIZATIONS
+    from lpvjax.sim import SimOptions, realization_keys
+
+    assert SimOptions(n=MAX_REALIZATIONS).n == MAX_REALIZATIONS
+    with pytest.raises(ConfigError, match="2\\*\\*32"):
+        SimOptions(n=MAX_REALIZATIONS + 1)
+    k = np.asarray(realization_keys(0, np.array([0, 1, MAX_REALIZATIONS - 1]), 0))
+    assert len({tuple(r) for r in k}) == 3   # the last allowed index has a key of its own
+    wrapped = np.asarray(realization_keys(0, np.array([0, MAX_REALIZATIONS]), 0))
+    assert tuple(wrapped[0]) == tuple(wrapped[1])   # why the bound: index 2**32 would reuse flight 0's key

@@ -16,7 +16,7 @@ import tomllib
 from pathlib import Path
 from typing import Any, Sequence
 
-from ...checks import check_int, sensor_index
+from ...checks import check_count, sensor_index
 from ...errors import ConfigError
 from ...sim import DEFAULT_SCALES, FAULT_TYPES
 from ...sim.detectors import DETECTORS
@@ -24,6 +24,7 @@ from ..decisions.points import Point, fault_free_twin
 from ..decisions.rules import RULES
 from ..decisions.thresholds import CORRECTIONS
 from .designs import NamedDesign, parse_designs
+from .spec_checks import check_counts_and_seeds, check_fault_grid, check_name
 
 __all__ = ["SweepSpec", "load_spec", "parse_spec", "default_spec", "expand", "POINT_LAYOUT", "DEFAULT_SPEC_TEXT"]
 
@@ -139,7 +140,7 @@ class SweepSpec:
         if thresholds is not None:
             changes["threshold_file"] = str(thresholds)
         if n is not None:
-            changes["n"] = check_int(n, "--n", 1)
+            changes["n"] = check_count(n, "--n")
         return dataclasses.replace(self, **changes)
 
 
@@ -198,6 +199,8 @@ def parse_spec(data: dict, text: str = "", source: str = "<spec>") -> SweepSpec:
     named = _check_tables(data, loc)
     sw, de, th = data.get("sweep", {}), data.get("design", {}), data.get("thresholds", {})
     sc, fa, gr = data.get("scenario", {}), data.get("fault", {}), data.get("grid", {})
+    check_counts_and_seeds(sw, th, loc.err)
+    check_name(sw, loc.err)
     kw = _sweep_options(sw, loc)
     kw |= _design_options(de, sw, named, loc)
     kw |= _threshold_options(th, loc)
@@ -205,6 +208,7 @@ def parse_spec(data: dict, text: str = "", source: str = "<spec>") -> SweepSpec:
     _check_fault(fa, loc)
     kw["fault"] = dict(fa)
     _check_grid(gr, sc, loc)
+    check_fault_grid(gr, fa, loc.err)
     kw |= _variant_options(data, gr, th, loc)
     kw["grid"] = dict(gr)
     return SweepSpec(**kw, source=source, text=text)

@@ -1,0 +1,69 @@
+"""Checks of a sweep spec that need more than one key: bounds of counts and seeds, the name, and the fault
+types of the grid against their magnitudes and the ``[fault]`` table.
+
+Each raises, at parse time, the one-line :class:`~lpvjax.errors.ConfigError` of ``err(table, key, message)``
+(the spec's locator: ``file:line: [table] key: message``).
+"""
+
+from __future__ import annotations
+
+import re
+from typing import Callable
+
+from ...errors import ConfigError
+from ...limits import MAX_REALIZATIONS, MAX_SEED, N_REASON, SEED_OFFSET, SEED_REASON
+
+__all__ = ["check_counts_and_seeds", "check_name", "check_fault_grid", "NAME_PATTERN"]
+
+Err = Callable[[str, str, str], ConfigError]
+
+#: A sweep's name: it names the default output folder (``sweep-<name>``), so a plain file name.
+NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}")
+
+
+def check_counts_and_seeds(sw: dict, th: dict, err: Err) -> None:
+    """``[sweep] n``, ``[thresholds] tune_n / validate_n`` at most 2**32; ``[sweep] seed`` and
+    ``[thresholds] tune_seed`` in 0 .. 2**62 - 1 (the sweep tunes on ``seed + 1000003`` unless ``tune_seed``)."""
+    for table, key, low in (("sweep", "n", 1), ("thresholds", "tune_n", 1), ("thresholds", "validate_n", 0)):
+        v = (sw if table == "sweep" else th).get(key)
+        if v is not None and not low <= v <= MAX_REALIZATIONS:
+            raise err(table, key, f"must be an integer in {low} .. 2**32 ({N_REASON}), got {v}")
+    for table, key in (("sweep", "seed"), ("thresholds", "tune_seed")):
+        v = (sw if table == "sweep" else th).get(key)
+        if v is not None and not 0 <= v <= MAX_SEED:
+            raise err(table, key, f"a seed is an integer in 0 .. 2**62 - 1 = {MAX_SEED} ({SEED_REASON}; the "
+                      f"tuning flights use seed + {SEED_OFFSET} unless [thresholds] tune_seed), got {v}")
+
+
+def check_name(sw: dict, err: Err) -> None:
+    """``[sweep] name`` is a plain file name: it names the default output folder ``sweep-<name>``."""
+    name = sw.get("name")
+    if name is not None and not NAME_PATTERN.fullmatch(name):
+        shown = name if len(name) <= 40 else name[:40] + "..."
+        raise err("sweep", "name", f"must be 1-64 letters, digits, '.', '_' or '-', starting with a letter or digit "
+                  f"(it names the output folder sweep-<name>), got {shown!r}")
+
+
+def check_fault_grid(gr: dict, fa: dict, err: Err) -> None:
+    """The grid's fault types against their magnitudes and the ``[fault]`` table (as the simulator would
+    refuse them after tuning): sinusoid amplitudes >= 0, gains >= -1, a frequency for sinusoid and
+    intermittent faults, a duty in (0, 1], and one magnitude for stuck faults (they have none)."""
+    types = gr.get("fault_type", ["bias"])
+    mags = gr.get("magnitude", [])
+    if "sinusoid" in types and any(m < 0 for m in mags):
+        raise err("grid", "magnitude", f"a sinusoid amplitude must be >= 0 (fault_type includes 'sinusoid'), got "
+                  f"{min(mags):g}")
+    if "gain" in types and any(m < -1 for m in mags):
+        raise err("grid", "magnitude", "a gain fault reads (1 + magnitude) y, so magnitude must be >= -1 "
+                  f"(fault_type includes 'gain'), got {min(mags):g}")
+    periodic = [t for t in types if t in ("sinusoid", "intermittent")]
+    if periodic and "frequency" not in fa:
+        raise err("grid", "fault_type", f"{periodic[0]!r} faults need a frequency: add [fault] frequency = 0.5 "
+                  "(Hz, > 0)")
+    if "duty" in fa and not fa["duty"] <= 1:
+        raise err("fault", "duty", f"the fraction of each period an intermittent fault is on: in (0, 1], got "
+                  f"{fa['duty']}")
+    if "stuck" in types and len(mags) > 1:
+        raise err("grid", "magnitude", "a stuck fault has no magnitude (the sensor holds its last value), so "
+                  "its cells would be the same flights under different labels: sweep 'stuck' in a spec of its own "
+                  "with one magnitude, e.g. magnitude = [0.0]")
