@@ -412,6 +412,9 @@ def import_file(path: str | Path, base: Design, **kwargs) -> Design:
             got = {k: getattr(mod, k) for k in ("observer", "bank", "controller", "pole_disk") if hasattr(mod, k)}
     except ConfigError:
         raise
+    except SystemExit as exc:  # sys.exit() in the user's file: not an exit of lpvjax, an error of the file
+        raise ConfigError(f"import-control: {path} called sys.exit({exc.code!r}) (SystemExit) instead of defining "
+                          "systems(base) or observer/bank/controller; remove the exit") from None
     except Exception as exc:  # the user's code: one line naming the file
         raise ConfigError(f"import-control: {path} raised {type(exc).__name__}: {' '.join(str(exc).split())}") from None
     finally:

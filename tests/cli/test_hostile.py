@@ -212,3 +212,15 @@ def test_14_keys_unique_up_to_the_bound():
     assert len({tuple(r) for r in k}) == 3   # the last allowed index has a key of its own
     wrapped = np.asarray(realization_keys(0, np.array([0, MAX_REALIZATIONS]), 0))
     assert tuple(wrapped[0]) == tuple(wrapped[1])   # why the bound: index 2**32 would reuse flight 0's key
+
+
+# ------------------------------------------------------------------ 8: a user file's sys.exit is an error
+@pytest.mark.parametrize("body,code_text", [("import sys\nsys.exit(0)\n", "sys.exit(0)"),
+                                            ("raise SystemExit(3)\n", "sys.exit(3)")])
+def test_8_import_control_user_file_exit_is_one_line(design_dir, tmp_path, capsys, body, code_text):
+    pytest.importorskip("control")
+    f = tmp_path / "user.py"
+    f.write_text(body)
+    code, _, err = run_cli(["import-control", f, "--base", design_dir, "--out", tmp_path / "d"], capsys)
+    one_line_error(code, err, "user.py", code_text)
+    assert not (tmp_path / "d" / "design.npz").exists()
