@@ -26,6 +26,36 @@ from typing import Any, Iterator
 
 import numpy as np
 
+from .errors import ConfigError
+
+#: Largest spec, scenario or thresholds file read (they are a few kB): ``/dev/zero`` or a wrong large file
+#: is refused instead of read until memory runs out.
+MAX_CONFIG_BYTES = 16 * 2**20
+
+
+def read_config_text(path: str | os.PathLike, what: str, limit: int = MAX_CONFIG_BYTES) -> str:
+    """The text of a small configuration file (spec, scenario, thresholds), read at most ``limit`` bytes.
+
+    Newlines are normalized as :meth:`pathlib.Path.read_text` does.  ``FileNotFoundError`` and other
+    ``OSError`` pass through (each caller words them).
+
+    Raises
+    ------
+    ConfigError
+        A file larger than ``limit`` (``/dev/zero``, a wrong file) or not UTF-8 text, naming ``what`` and the file.
+    """
+    with open(path, "rb") as f:
+        data = f.read(limit + 1)
+    if len(data) > limit:
+        raise ConfigError(f"{what} {path}: larger than {limit // 2**20} MiB, which no {what} is (a few kB): "
+                          "give the right file")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{what} {path}: not UTF-8 text (byte {exc.start} is {data[exc.start:exc.start + 1]!r}); "
+                          "save the file as UTF-8") from None
+    return text.replace("\r\n", "\n").replace("\r", "\n")
+
 
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike) -> Iterator[Path]:

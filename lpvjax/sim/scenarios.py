@@ -38,6 +38,7 @@ import numpy as np
 from ..checks import sensor_index
 from ..design.model import N_STATES, STATE_NAMES
 from ..errors import ConfigError
+from ..io import read_config_text
 from .faults import FAULT_CODE, FAULT_TYPES, FIELDS, check_fault_arrays
 from .distributions import Dist, draw, number, parse_dist
 from .rng import scenario_uniforms
@@ -485,7 +486,7 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     path = Path(s)
     if path.suffix == ".toml" or path.exists():
         try:
-            data = tomllib.loads(path.read_text())
+            data = tomllib.loads(read_config_text(path, "scenario file"))
         except FileNotFoundError:
             raise ConfigError(f"scenario file {path} not found") from None
         except (OSError, tomllib.TOMLDecodeError) as exc:

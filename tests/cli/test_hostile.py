@@ -224,3 +224,28 @@ def test_8_import_control_user_file_exit_is_one_line(design_dir, tmp_path, capsy
     code, _, err = run_cli(["import-control", f, "--base", design_dir, "--out", tmp_path / "d"], capsys)
     one_line_error(code, err, "user.py", code_text)
     assert not (tmp_path / "d" / "design.npz").exists()
+
+
+# ------------------------------------------------------------------ 10, 13: files that are not small UTF-8 text
+@pytest.mark.parametrize("content", [b'[sweep]\nname = "\xe9t\xe9"\n', bytes(range(256)) * 4])
+def test_10_non_utf8_spec_and_scenario_are_one_line(tmp_path, capsys, no_work, content):
+    f = tmp_path / "bad.toml"
+    f.write_bytes(content)
+    code, _, err = run_cli(["sweep", f, "--out", tmp_path / "o"], capsys)
+    one_line_error(code, err, "spec file", "not UTF-8")
+    code, _, err = run_cli(["simulate", "--scenario", f, "--n", "2", "--out", tmp_path / "o"], capsys)
+    one_line_error(code, err, "scenario file", "not UTF-8")
+
+
+def test_13_endless_files_are_refused_without_reading_them_whole(tmp_path, capsys, no_work, monkeypatch):
+    import lpvjax.io
+
+    monkeypatch.setattr(lpvjax.io.read_config_text, "__defaults__", (1000,))   # a 1000-byte bound, for speed
+    big = tmp_path / "big.toml"
+    big.write_text("# x\n" * 1000)
+    code, _, err = run_cli(["sweep", big, "--out", tmp_path / "o"], capsys)
+    one_line_error(code, err, "spec file", "larger than")
+    if Path("/dev/zero").exists():
+        monkeypatch.setattr(lpvjax.io.read_config_text, "__defaults__", (2**20,))
+        code, _, err = run_cli(["sweep", "/dev/zero", "--out", tmp_path / "o"], capsys)
+        one_line_error(code, err, "spec file /dev/zero", "larger than")

@@ -43,7 +43,7 @@ import numpy as np
 
 from ...checks import check_int
 from ...errors import ConfigError
-from ...io import atomic_write_json, versions
+from ...io import atomic_write_json, read_config_text, versions
 from ...progress import Progress, reporting
 from ...sim.detectors import TEXTBOOK_GATE, calibrate
 from ..stats import one_sided_bounds
@@ -374,7 +374,7 @@ def load_thresholds(path: str | Path, design: Any | None = None) -> dict:
     """
     path = Path(path)
     try:
-        d = json.loads(path.read_text())
+        d = json.loads(read_config_text(path, "thresholds file"))
     except FileNotFoundError:
         raise ConfigError(f"thresholds: file {path} not found; run 'lpvjax tune' first") from None
     except (OSError, ValueError) as exc:

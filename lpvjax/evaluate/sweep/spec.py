@@ -18,6 +18,7 @@ from typing import Any, Sequence
 
 from ...checks import check_count, sensor_index
 from ...errors import ConfigError
+from ...io import read_config_text
 from ...sim import DEFAULT_SCALES, FAULT_TYPES
 from ...sim.detectors import DETECTORS
 from ..decisions.points import Point, fault_free_twin
@@ -401,7 +402,7 @@ def load_spec(path: str | Path) -> SweepSpec:
     """Read and validate a TOML sweep spec."""
     path = Path(path)
     try:
-        text = path.read_text()
+        text = read_config_text(path, "spec file")
     except FileNotFoundError:
         raise ConfigError(f"spec file {path} not found") from None
     except OSError as exc:
