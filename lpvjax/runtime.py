@@ -79,7 +79,11 @@ def enable_compile_cache(path: str | os.PathLike) -> Path:
         The folder (created).
     """
     path = Path(path).expanduser().resolve()   # canonical: JAX's cache keys include the folder's name
-    path.mkdir(parents=True, exist_ok=True)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:   # a file in the way (FileExistsError, NotADirectoryError), no permission
+        raise ConfigError(f"compile cache {path}: cannot make the folder ({exc.strerror or exc}); give another "
+                          "folder (--compile-cache DIR, $LPVJAX_CACHE_DIR) or 'none'") from None
     jax.config.update("jax_compilation_cache_dir", str(path))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)  # -1: no size floor

@@ -17,7 +17,7 @@ from typing import Callable
 from ..errors import ConfigError
 from ..limits import MAX_REALIZATIONS, MAX_SEED, N_REASON, SEED_REASON
 
-__all__ = ["check_output", "add_quiet", "add_compute_options", "say_for", "positive_int", "nonneg_int",
+__all__ = ["check_output", "check_writable", "add_quiet", "add_compute_options", "say_for", "positive_int", "nonneg_int",
            "positive_float", "nonneg_float", "fraction", "count_int", "nonneg_count_int", "seed_int"]
 
 
@@ -55,6 +55,18 @@ def check_output(path: str | os.PathLike, kind: str = "dir", force: bool = False
     """
     from ..io import clean_stale_temps, recover_output_sets  # NumPy: only once the command runs
 
+    path = check_writable(path, kind, force, option)
+    if kind == "dir" and path.is_dir():
+        recover_output_sets(path)
+        clean_stale_temps(path)
+    elif kind == "file" and path.parent.is_dir():
+        clean_stale_temps(path.parent, depth=0)
+    return path
+
+
+def check_writable(path: str | os.PathLike, kind: str = "dir", force: bool = False, option: str = "--out") -> Path:
+    """The checks of :func:`check_output` without touching the location (no leftover files removed): for
+    folders other commands share, such as a compile cache."""
     path = Path(path)
     if kind not in ("dir", "file"):
         raise ValueError(f"kind must be 'dir' or 'file', got {kind!r}")
@@ -75,11 +87,6 @@ def check_output(path: str | os.PathLike, kind: str = "dir", force: bool = False
     except OSError as exc:
         raise ConfigError(f"{option} {path}: cannot write in {base} ({exc.strerror or exc}); choose another "
                           "location") from None
-    if kind == "dir" and path.is_dir():
-        recover_output_sets(path)
-        clean_stale_temps(path)
-    elif kind == "file" and path.parent.is_dir():
-        clean_stale_temps(path.parent, depth=0)
     return path
 
 

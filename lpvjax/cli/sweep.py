@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
-from .common import add_quiet, check_output, count_int, positive_float, positive_int, say_for
+from .common import add_quiet, check_output, check_writable, count_int, positive_float, positive_int, say_for
 
 #: The engines (kept here too: ``--help`` must not import the evaluation stack).
 ENGINES = ("serial", "dask")
@@ -60,6 +61,7 @@ def run(args: argparse.Namespace) -> int:
                                     option="--design-cache" if args.design_cache else "[sweep] design_cache")
     say = say_for(args)
     cache = args.compile_cache
+    _check_compile_cache(cache, args.engine, default_compile_cache, CACHE_OFF)   # before a cluster starts
     engine = make_engine(args.engine, workers=args.workers, scheduler=args.scheduler, compile_cache=cache,
                          timeout=args.connect_timeout)
     try:
@@ -77,6 +79,18 @@ def run(args: argparse.Namespace) -> int:
     print(f"{res.ran} points simulated, {res.skipped} reused; wall time {res.wall_seconds:.0f} s (tuning, simulation, "
           f"aggregation; as in the report); report: {out}/report.md")
     return 0
+
+
+def _check_compile_cache(cache: str | None, engine: str, default, off: tuple[str, ...]) -> None:
+    """The compile-cache folder this run would use can be a folder and written (one-line ConfigError naming
+    the option or the variables it came from, before any cluster starts or anything compiles)."""
+    if cache is not None and cache.lower() in off:
+        return
+    if cache is not None:
+        check_writable(Path(cache).expanduser(), "dir", option="--compile-cache")
+    elif engine == "dask":
+        check_writable(default(), "dir", option="the default compile cache (from $LPVJAX_CACHE_DIR, else "
+                     "$XDG_CACHE_HOME/lpvjax, else ~/.cache/lpvjax; --compile-cache DIR or 'none' to change it)")
 
 
 def _compile_line(engine, compile_seconds: dict[str, float]) -> str:

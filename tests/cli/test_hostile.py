@@ -249,3 +249,23 @@ def test_13_endless_files_are_refused_without_reading_them_whole(tmp_path, capsy
         monkeypatch.setattr(lpvjax.io.read_config_text, "__defaults__", (2**20,))
         code, _, err = run_cli(["sweep", "/dev/zero", "--out", tmp_path / "o"], capsys)
         one_line_error(code, err, "spec file /dev/zero", "larger than")
+
+
+# ------------------------------------------------------------------ 11: a compile cache that is a file
+def test_11_compile_cache_that_is_a_file(tmp_path, capsys, no_work, monkeypatch):
+    import lpvjax.evaluate.sweep.engines as engines
+    from lpvjax.runtime import enable_compile_cache
+
+    monkeypatch.setattr(engines, "make_engine", _forbidden_runner)   # no cluster starts before the error
+    f = tmp_path / "file"
+    f.write_text("x")
+    code, _, err = run_cli(["sweep", "--compile-cache", f, "--out", tmp_path / "o"], capsys)
+    one_line_error(code, err, "--compile-cache", "not a folder")
+    for var, value in (("LPVJAX_CACHE_DIR", f), ("XDG_CACHE_HOME", f), ("HOME", f)):
+        monkeypatch.delenv("LPVJAX_CACHE_DIR", raising=False)
+        monkeypatch.delenv("XDG_CACHE_HOME", raising=False)
+        monkeypatch.setenv(var, str(value))
+        code, _, err = run_cli(["sweep", "--engine", "dask", "--out", tmp_path / "o"], capsys)
+        one_line_error(code, err, "compile cache", "LPVJAX_CACHE_DIR", "is a file")
+    with pytest.raises(ConfigError, match="compile cache"):
+        enable_compile_cache(f / "sub")
