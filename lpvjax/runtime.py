@@ -17,7 +17,7 @@ import jax
 
 from .errors import ConfigError
 
-__all__ = ["configure", "host_device_flag", "cpu_cores", "resolve_devices", "default_compile_cache", "enable_compile_cache"]
+__all__ = ["configure", "check_platforms", "host_device_flag", "cpu_cores", "resolve_devices", "default_compile_cache", "enable_compile_cache"]
 
 _FLAG = "--xla_force_host_platform_device_count"
 
@@ -54,6 +54,25 @@ def configure(x64: bool = True, host_devices: int | None = None) -> None:
     else:
         host_device_flag(host_devices)  # read by XLA when the backend starts (first computation), not at import
     jax.config.update("jax_enable_x64", bool(x64))
+    check_platforms()
+
+
+def check_platforms() -> None:
+    """A ``JAX_PLATFORMS`` that names another platform than the CPU must start here (one-line ConfigError).
+
+    Only then is JAX's backend started early (otherwise at the first computation, as before): JAX fails
+    later with a bare ``AssertionError`` (``cuda`` without the CUDA plugin) or a ``RuntimeError``.
+    """
+    wanted = [p.strip() for p in os.environ.get("JAX_PLATFORMS", "").split(",") if p.strip()]
+    if not wanted or wanted == ["cpu"]:
+        return
+    try:
+        jax.devices()
+    except (AssertionError, RuntimeError) as exc:
+        why = " ".join(str(exc).split())[:160] or type(exc).__name__
+        raise ConfigError(f"JAX_PLATFORMS={','.join(wanted)}: JAX cannot start that platform here ({why}); on a GPU "
+                          "machine install the CUDA plugin (pip install '.[cuda]'), or unset JAX_PLATFORMS to run "
+                          "on the CPU") from None
 
 
 def default_compile_cache() -> Path:

@@ -80,8 +80,8 @@ def main(argv: list[str] | None = None) -> int:
     # one host device per core unless --devices asks for a count
     # warnings (start-up transient, divergence, solver fallback) are one line on stderr, like errors
     warnings.formatwarning = lambda message, category, *args, **kwargs: f"lpvjax: warning: {message}\n"
-    configure(x64=True, host_devices=getattr(args, "devices", None))
     try:
+        configure(x64=True, host_devices=getattr(args, "devices", None))   # JAX_PLATFORMS checked too
         return int(args._run(args) or 0)
     except LpvjaxError as exc:
         msg = " ".join(str(exc).split())

@@ -269,3 +269,17 @@ def test_11_compile_cache_that_is_a_file(tmp_path, capsys, no_work, monkeypatch)
         one_line_error(code, err, "compile cache", "LPVJAX_CACHE_DIR", "is a file")
     with pytest.raises(ConfigError, match="compile cache"):
         enable_compile_cache(f / "sub")
+
+
+# ------------------------------------------------------------------ 12: JAX_PLATFORMS naming a missing platform
+def test_12_jax_platforms_cuda_without_a_gpu_is_one_line(tmp_path, capsys, no_work, monkeypatch):
+    import jax
+
+    def no_cuda():   # what JAX does for JAX_PLATFORMS=cuda without the CUDA plugin (a bare AssertionError)
+        raise AssertionError()
+
+    monkeypatch.setenv("JAX_PLATFORMS", "cuda")
+    monkeypatch.setenv("XLA_FLAGS", "--xla_force_host_platform_device_count=2")   # restored after the test
+    monkeypatch.setattr(jax, "devices", no_cuda)
+    code, _, err = run_cli(["simulate", "--scenario", "fault-free", "--n", "2", "--out", tmp_path / "o"], capsys)
+    one_line_error(code, err, "JAX_PLATFORMS=cuda", "pip install '.[cuda]'", "unset JAX_PLATFORMS")
