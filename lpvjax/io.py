@@ -217,6 +217,7 @@ def output_set(out: str | os.PathLike, meta: dict | None = None) -> Iterator[Pat
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     recover_output_sets(out)
+    old = _manifest_files(out)
     staging = Path(tempfile.mkdtemp(prefix=_STAGING, dir=out))
     try:
         yield staging
@@ -227,6 +228,17 @@ def output_set(out: str | os.PathLike, meta: dict | None = None) -> Iterator[Pat
         shutil.rmtree(staging, ignore_errors=True)
         raise
     _publish(staging, out)
+    for rel in sorted(set(old) - set(man["files"])):   # the previous set's files this set has not (old figures)
+        (out / rel).unlink(missing_ok=True)
+
+
+def _manifest_files(out: Path) -> list[str]:
+    """The files of the set ``out/manifest.json`` describes (none when it is absent or unreadable)."""
+    try:
+        files = json.loads((out / MANIFEST).read_text()).get("files", {})
+    except (OSError, ValueError, AttributeError):
+        return []
+    return [f for f in files if isinstance(f, str) and ".." not in Path(f).parts and not Path(f).is_absolute()]
 
 
 def check_manifest(out: str | os.PathLike) -> list[str]:

@@ -44,7 +44,26 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "the compiled simulator instead of compiling it; 'none' turns it off (default: with "
                         "--engine dask ~/.cache/lpvjax/jax-compile, $LPVJAX_CACHE_DIR/jax-compile if set; "
                         "serial: off)")
+    p.add_argument("--force", action="store_true",
+                   help="replace the report of another spec (or other overrides) in OUT (default: refuse)")
     add_quiet(p)
+
+
+def _guard_report(out, spec, force: bool) -> None:
+    """Refuse (unless ``force``) to replace the report of another spec in ``out`` (its ``manifest.json``)."""
+    import json
+
+    from ..errors import ConfigError
+    from ..io import MANIFEST
+
+    try:
+        old = json.loads((out / MANIFEST).read_text())
+    except (OSError, ValueError):
+        return
+    h = old.get("spec_hash") if isinstance(old, dict) else None
+    if h is not None and h != spec.config_hash() and not force:
+        raise ConfigError(f"--out {out} holds the report of another spec ({old.get('spec', '?')!r}, or other "
+                          "--n/--design/--thresholds); give another --out, or pass --force to replace it")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -55,6 +74,7 @@ def run(args: argparse.Namespace) -> int:
     spec = load_spec(args.spec) if args.spec else default_spec()
     spec = spec.with_overrides(design=args.design, thresholds=args.thresholds, n=args.n)
     out = check_output(args.out or f"sweep-{spec.name}", "dir")
+    _guard_report(out, spec, args.force)
     design_cache = None
     if args.design_cache is not None or (spec.named_designs and spec.design_cache):
         design_cache = check_output(args.design_cache or spec.design_cache, "dir",

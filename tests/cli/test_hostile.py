@@ -283,3 +283,47 @@ def test_12_jax_platforms_cuda_without_a_gpu_is_one_line(tmp_path, capsys, no_wo
     monkeypatch.setattr(jax, "devices", no_cuda)
     code, _, err = run_cli(["simulate", "--scenario", "fault-free", "--n", "2", "--out", tmp_path / "o"], capsys)
     one_line_error(code, err, "JAX_PLATFORMS=cuda", "pip install '.[cuda]'", "unset JAX_PLATFORMS")
+
+
+# ------------------------------------------------------------------ 7: another spec into a finished sweep folder
+def test_7_another_spec_does_not_replace_a_report_without_force(tmp_path, capsys, monkeypatch):
+    from types import SimpleNamespace
+
+    import lpvjax.evaluate.report.outputs as outputs
+    import lpvjax.evaluate.run
+
+    out = tmp_path / "o"
+    a, b = tmp_path / "a.toml", tmp_path / "b.toml"
+    a.write_text(SPEC)
+    b.write_text(SPEC.replace("[grid]\n", '[grid]\nfault_type = ["drift"]\n'))
+    monkeypatch.setattr(outputs, "_write_outputs", lambda run, sensors, staging: [])   # the report's manifest only
+    outputs.write_sweep_outputs(SimpleNamespace(out=out, spec=sweep.load_spec(a), design_records={}), [])
+    assert json.loads((out / "manifest.json").read_text())["spec_hash"] == sweep.load_spec(a).config_hash()
+
+    def forbidden(*args, **kw):
+        raise AssertionError("run_sweep started")
+
+    monkeypatch.setattr(lpvjax.evaluate.run, "run_sweep", forbidden)
+    code, _, err = run_cli(["sweep", b, "--out", out], capsys)
+    one_line_error(code, err, f"--out {out} holds the report of another spec", "--force")
+    for args in ([a, "--out", out], [b, "--out", out, "--force"]):   # the same spec resumes; --force replaces
+        with pytest.raises(AssertionError, match="run_sweep started"):
+            main(["sweep", *map(str, args)])
+
+
+def test_7_a_new_report_removes_the_old_reports_files(tmp_path):
+    from lpvjax.io import output_set
+
+    with output_set(tmp_path) as st:
+        (st / "figures").mkdir()
+        (st / "figures" / "detection_bias.png").write_text("old")
+        (st / "report.md").write_text("old")
+    (tmp_path / "points").mkdir()
+    (tmp_path / "points" / "p.parquet").write_text("kept: not of the set")
+    with output_set(tmp_path) as st:
+        (st / "figures").mkdir()
+        (st / "figures" / "detection_drift.png").write_text("new")
+        (st / "report.md").write_text("new")
+    assert (tmp_path / "report.md").read_text() == "new" and (tmp_path / "figures" / "detection_drift.png").exists()
+    assert not (tmp_path / "figures" / "detection_bias.png").exists()
+    assert (tmp_path / "points" / "p.parquet").exists()

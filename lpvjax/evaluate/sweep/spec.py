@@ -18,7 +18,7 @@ from typing import Any, Sequence
 
 from ...checks import check_count, sensor_index
 from ...errors import ConfigError
-from ...io import read_config_text
+from ...io import config_hash, read_config_text
 from ...sim import DEFAULT_SCALES, FAULT_TYPES
 from ...sim.detectors import DETECTORS
 from ..decisions.points import Point, fault_free_twin
@@ -122,6 +122,11 @@ class SweepSpec:
         d = dataclasses.asdict(self)
         d.pop("text")
         return d
+
+    def config_hash(self) -> str:
+        """The hash of what the sweep computes (its configuration without the file it was read from): a sweep
+        folder's report is of one spec (``manifest.json``), replaced by another only with ``--force``."""
+        return config_hash({k: v for k, v in self.config().items() if k != "source"})
 
     def variant_scenario(self, variant: str) -> dict:
         """The base scenario options of a loop variant (``"default"``: ``[scenario]`` alone)."""
