@@ -299,7 +299,7 @@ def test_sweep_outputs_are_one_consistent_set(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(report, "atomic_write_text", crash)
     spec.write_text(spec.read_text().replace("magnitude = [0.3, 1.0]", "magnitude = [0.3, 0.6, 1.0]"))
     with pytest.raises(RuntimeError, match="killed"):
-        main(["sweep", str(spec), "--out", str(out), "-q"])
+        main(["sweep", str(spec), "--out", str(out), "-q", "--force"])   # another spec: --force (issue 22)
     capsys.readouterr()
     assert {f: (out / f).read_bytes() for f in before} == before  # the previous set, untouched
     assert check_manifest(out) == [] and not list(out.glob(".staging-*"))

@@ -286,12 +286,12 @@ def test_real_sweep_failing_run_keeps_previous_outputs(tmp_path, monkeypatch, ca
     capsys.readouterr()
     # a changed run (--n 9: every point recomputed) that fails at its second point
     _interrupt_after(monkeypatch, 1, SimulationError("simulator: boom"))
-    assert main(args + ["--n", "9"]) == 2
+    assert main(args + ["--n", "9", "--force"]) == 2   # another run into a finished folder: --force (issue 22)
     assert capsys.readouterr().err.strip() == "lpvjax: error: simulator: boom"
     assert {f: (out / f).read_bytes() for f in files} == before
     # ... and a Ctrl-C in the middle of another changed run leaves them untouched as well
     _interrupt_after(monkeypatch, 0, KeyboardInterrupt())
-    assert main(args + ["--n", "10"]) == 130
+    assert main(args + ["--n", "10", "--force"]) == 130
     assert {f: (out / f).read_bytes() for f in files} == before
 
 
