@@ -65,6 +65,17 @@ def _command(argv: list[str]) -> str:
     return name if name in COMMANDS else ""
 
 
+def _warn_devices(devices: int | None) -> None:
+    """``--devices`` above the CPU cores: said once (on the CPU the devices then share cores, which is slower)."""
+    from ..runtime import cpu_cores
+
+    cores = cpu_cores()
+    if devices is not None and devices > cores:
+        print(f"lpvjax: warning: --devices {devices} is more than the {cores} CPU cores: on the CPU the devices "
+              f"share the cores, which runs slower, not faster; use --devices {cores} or leave it out",
+              file=sys.stderr)
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     only = _command(argv)
@@ -82,6 +93,7 @@ def main(argv: list[str] | None = None) -> int:
     warnings.formatwarning = lambda message, category, *args, **kwargs: f"lpvjax: warning: {message}\n"
     try:
         configure(x64=True, host_devices=getattr(args, "devices", None))   # JAX_PLATFORMS checked too
+        _warn_devices(getattr(args, "devices", None))
         return int(args._run(args) or 0)
     except LpvjaxError as exc:
         msg = " ".join(str(exc).split())

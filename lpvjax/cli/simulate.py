@@ -98,8 +98,20 @@ def verify(design) -> None:
                               "pass --no-verify")
 
 
-def _guard_existing(out: Path, chash: str, force: bool) -> None:
-    """Refuse (unless ``force``) to replace a result or chunks of another configuration in ``out``."""
+def _differences(old: dict, new: dict) -> str:
+    """What differs between a stored configuration and this run's: ``chunk 512 -> 1024, scenario`` (short values
+    shown, long ones named); empty when nothing comparable differs."""
+    out = []
+    for k in new:
+        if k in old and old[k] != new[k]:
+            short = all(v is None or isinstance(v, (int, float, str)) for v in (old[k], new[k]))
+            out.append(f"{k} {old[k]!r} -> {new[k]!r}" if short else k)
+    return ", ".join(out)
+
+
+def _guard_existing(out: Path, chash: str, force: bool, conf: dict | None = None) -> None:
+    """Refuse (unless ``force``) to replace a result or chunks of another configuration in ``out``; the message
+    names what differs from ``conf`` (this run's configuration)."""
     found = []
     for f, what in ((out / "run.json", "a result"), (out / "chunks" / "config.json", "unfinished chunks")):
         if f.exists():
@@ -114,7 +126,9 @@ def _guard_existing(out: Path, chash: str, force: bool) -> None:
     if not force:
         f, what, old = found[0]
         m = old.get("config", old)
-        desc = ", ".join(f"{k}={m[k]}" for k in ("n", "seed", "scenario_name", "horizon") if k in m)
+        diff = _differences(m, conf or {})
+        desc = (f"differs in {diff}" if diff else
+                ", ".join(f"{k}={m[k]}" for k in ("n", "seed", "scenario_name", "horizon") if k in m))
         raise ConfigError(f"--out {out} holds {what} of another configuration ({desc or f.name}); give another "
                           "--out, or pass --force to replace it")
     shutil.rmtree(out / "chunks", ignore_errors=True)
@@ -125,7 +139,8 @@ def run(args: argparse.Namespace) -> int:
     from ..design.resolve import resolve_design
     from ..evaluate.decisions.tune import load_thresholds  # the one reader of threshold files (also used by sweep, paper)
     from ..sim import DEFAULT_PERSISTENCE, SimOptions, load_scenario
-    from ..sim.driver import run_config_hash
+    from ..io import config_hash
+    from ..sim.driver import make_plan
     from ..sim.stream import simulate_to
 
     say = say_for(args)
@@ -165,8 +180,9 @@ def run(args: argparse.Namespace) -> int:
     options = options.replace(detector=detector)
     noise = _onset_noise(thr_file, args) if thr_file is not None and detector == "gos" else None
     # also checks faults/references vs the design
-    chash = run_config_hash(design, scenario, options, thresholds, onset_noise=noise, calibration=calibration)
-    _guard_existing(out, chash, args.force)
+    conf = make_plan(design, scenario, options, thresholds, onset_noise=noise, calibration=calibration).config()
+    chash = config_hash(conf)   # as sim.driver.run_config_hash
+    _guard_existing(out, chash, args.force, conf)
     if not args.no_verify:
         verify(design)
     extra: dict = {"command": {k: v for k, v in vars(args).items() if not k.startswith("_")}}

@@ -36,6 +36,7 @@ from .report.outputs import write_sweep_outputs
 from .sweep.design_cache import resolve_named
 from .sweep.engines import Job, SerialEngine
 from .sweep.spec import POINT_LAYOUT, SweepSpec, expand
+from .sweep.spec_checks import check_tune_n
 
 __all__ = ["run_sweep", "SweepRun", "compute_point"]
 
@@ -253,6 +254,8 @@ def run_sweep(
     _check_threshold_file(spec)
     designs, where, records = _sweep_designs(spec, out, designs, design_cache, say, progress)
     sensors, tracked = _common_outputs(designs)
+    for d in designs.values():   # enough tuning flights: said with the spec's line, before any flight
+        check_tune_n(spec, int(np.asarray(d.arrays["incidence"]).shape[0]))
     points = expand(spec, sensors, list(designs))
     eng = engine if engine is not None else SerialEngine()
     _warm_engine(eng, run, spec, points, designs)

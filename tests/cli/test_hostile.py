@@ -327,3 +327,69 @@ def test_7_a_new_report_removes_the_old_reports_files(tmp_path):
     assert (tmp_path / "report.md").read_text() == "new" and (tmp_path / "figures" / "detection_drift.png").exists()
     assert not (tmp_path / "figures" / "detection_bias.png").exists()
     assert (tmp_path / "points" / "p.parquet").exists()
+
+
+# ------------------------------------------------------------------ 16: messages
+@pytest.mark.parametrize("old,new,needle", [
+    ("eval_start = 2.0", "eval_start = 2.0\n", None),   # placeholder row: the spec as it is parses
+    ("horizon = 30.0", "horizon = 0.0", r"\[scenario\] horizon: must be > 0 s"),
+    ("eval_start = 2.0", "eval_start = 40.0", r"\[scenario\] eval_start: eval_start = 40.0 s must be below"),
+    ("magnitude = [0.1, 0.3, 1.0]", "magnitude = [0.1, 0.3, 0.3]", r"spec.toml:\d+: \[grid\] magnitude: 0.3 appears twice"),
+])
+def test_16_spec_messages_name_the_key_at_fault(old, new, needle):
+    text = SPEC.replace(old, new)
+    if needle is None:
+        _spec(text)
+        return
+    with pytest.raises(ConfigError, match=needle):
+        _spec(text)
+
+
+def test_16_too_few_tuning_flights_name_the_spec_line(tmp_path):
+    text = SPEC.replace("tune_n = 400", "tune_n = 10")
+    with pytest.raises(ConfigError, match=r"^spec.toml:\d+: \[thresholds\] tune_n: 10 fault-free runs are too few"):
+        _sweep(tmp_path / "o", _spec(text), _forbidden_runner)
+
+
+def test_16_resume_with_another_chunk_names_the_chunk(design_dir, tmp_path, capsys, monkeypatch):
+    import lpvjax.sim.stream
+
+    monkeypatch.setattr(lpvjax.sim.stream, "simulate_to", _forbidden_runner)
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "run.json").write_text(json.dumps({"config_hash": "other", "n": 4, "seed": 0, "chunk": 2}))
+    code, _, err = run_cli(["simulate", "--design", design_dir, "--scenario", "fault-free", "--n", "4", "--chunk", "4",
+                            "--no-verify", "--out", out], capsys)
+    one_line_error(code, err, "chunk 2 -> 4")
+    assert "n=4" not in err
+
+
+def test_16_more_devices_than_cores_is_said(tmp_path, capsys, no_work, monkeypatch):
+    import lpvjax.runtime
+
+    monkeypatch.setattr(lpvjax.runtime, "cpu_cores", lambda: 2)
+    monkeypatch.setenv("XLA_FLAGS", "")   # restored after the test (configure sets the device count there)
+    code, _, err = run_cli(["simulate", "--scenario", "no-such-scenario", "--devices", "99", "--out", tmp_path / "o"],
+                           capsys)
+    assert code == 2
+    assert "lpvjax: warning: --devices 99 is more than the 2 CPU cores" in err, err
+
+
+def test_16_read_only_compile_cache_is_one_line(tmp_path, capsys, no_work, monkeypatch):
+    import tempfile
+
+    import lpvjax.evaluate.sweep.engines as engines
+
+    monkeypatch.setattr(engines, "make_engine", _forbidden_runner)
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    real = tempfile.mkstemp
+
+    def read_only(*a, dir=None, **k):   # root writes anywhere: a read-only folder, simulated
+        if dir is not None and str(dir).startswith(str(cache)):
+            raise PermissionError(13, "Permission denied")
+        return real(*a, dir=dir, **k)
+
+    monkeypatch.setattr(tempfile, "mkstemp", read_only)
+    code, _, err = run_cli(["sweep", "--compile-cache", cache, "--out", tmp_path / "o"], capsys)
+    one_line_error(code, err, "--compile-cache", "cannot write")

@@ -25,7 +25,7 @@ from ..decisions.points import Point, fault_free_twin
 from ..decisions.rules import RULES
 from ..decisions.thresholds import CORRECTIONS
 from .designs import NamedDesign, parse_designs
-from .spec_checks import check_counts_and_seeds, check_fault_grid, check_name
+from .spec_checks import check_counts_and_seeds, check_distinct, check_fault_grid, check_name, check_scenario_times
 
 __all__ = ["SweepSpec", "load_spec", "parse_spec", "default_spec", "expand", "POINT_LAYOUT", "DEFAULT_SPEC_TEXT"]
 
@@ -213,7 +213,9 @@ def parse_spec(data: dict, text: str = "", source: str = "<spec>") -> SweepSpec:
     kw["scenario"] = dict(sc)
     _check_fault(fa, loc)
     kw["fault"] = dict(fa)
+    check_scenario_times(sc, loc.err)
     _check_grid(gr, sc, loc)
+    check_distinct(gr, loc.err)
     check_fault_grid(gr, fa, loc.err)
     kw |= _variant_options(data, gr, th, loc)
     kw["grid"] = dict(gr)

@@ -13,7 +13,8 @@ from typing import Callable
 from ...errors import ConfigError
 from ...limits import MAX_REALIZATIONS, MAX_SEED, N_REASON, SEED_OFFSET, SEED_REASON
 
-__all__ = ["check_counts_and_seeds", "check_name", "check_fault_grid", "NAME_PATTERN"]
+__all__ = ["check_counts_and_seeds", "check_name", "check_fault_grid", "check_scenario_times", "check_distinct",
+           "check_tune_n", "NAME_PATTERN"]
 
 Err = Callable[[str, str, str], ConfigError]
 
@@ -67,3 +68,42 @@ def check_fault_grid(gr: dict, fa: dict, err: Err) -> None:
         raise err("grid", "magnitude", "a stuck fault has no magnitude (the sensor holds its last value), so "
                   "its cells would be the same flights under different labels: sweep 'stuck' in a spec of its own "
                   "with one magnitude, e.g. magnitude = [0.0]")
+
+
+def check_scenario_times(sc: dict, err: Err) -> None:
+    """``[scenario] horizon`` and ``dt`` > 0 and ``eval_start`` in ``[0, horizon)``, named as themselves (not as
+    the grid's onsets that they would put outside the flight)."""
+    for key in ("horizon", "dt"):
+        if key in sc and not sc[key] > 0:
+            raise err("scenario", key, f"must be > 0 s, got {sc[key]}")
+    if "eval_start" in sc and sc["eval_start"] < 0:
+        raise err("scenario", "eval_start", f"must be >= 0 s, got {sc['eval_start']}")
+    hz, start = sc.get("horizon", 60.0), sc.get("eval_start", 10.0)
+    if not start < hz:
+        key = "eval_start" if "eval_start" in sc else "horizon"
+        raise err("scenario", key, f"eval_start = {start} s must be below horizon = {hz} s")
+
+
+def check_distinct(gr: dict, err: Err) -> None:
+    """No grid axis repeats a value (a repeated value is the same cells twice, "reused" in a fresh folder)."""
+    for key, values in gr.items():
+        seen: list = []
+        for v in values:
+            if v in seen:
+                raise err("grid", key, f"{v!r} appears twice: give each value once")
+            seen.append(v)
+
+
+def check_tune_n(spec, p: int) -> None:
+    """``[thresholds] tune_n`` is enough flights for the target over ``p`` residuals: the error names the spec's
+    line, before any tuning flight (the tuning's own check names ``n`` only)."""
+    if spec.tune_n is None or spec.threshold_file is not None:
+        return
+    from ..decisions.thresholds import check_enough_runs
+
+    try:
+        check_enough_runs(spec.tune_n, spec.far, p, spec.correction, confidence=spec.confidence)
+    except ConfigError as exc:
+        ln = next((i for i, line in enumerate(spec.text.splitlines(), 1) if re.match(r"\s*tune_n\s*=", line)), None)
+        where = f"{spec.source}:{ln}" if ln else spec.source
+        raise ConfigError(f"{where}: [thresholds] tune_n: {str(exc).removeprefix('n: ')}") from None
