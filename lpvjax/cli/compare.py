@@ -24,10 +24,11 @@ def run(args: argparse.Namespace) -> int:
     import pandas as pd
 
     from ..errors import ConfigError
-    from ..evaluate.report.compare import compare_tables, load_run
+    from ..evaluate.report.compare import check_pair, compare_tables, load_run
     from ..io import atomic_write_table
 
     csv = check_output(args.csv, "file", force=args.force, option="--csv") if args.csv else None
+    check_pair(args.a, args.b)
     t = compare_tables(load_run(args.a, args.window), load_run(args.b, args.window), args.level, args.seed)
     if t.empty:
         raise ConfigError("compare: no matching faulty cells (same fault type, sensor, magnitude, onset) in A and B")

@@ -393,3 +393,27 @@ def test_16_read_only_compile_cache_is_one_line(tmp_path, capsys, no_work, monke
     monkeypatch.setattr(tempfile, "mkstemp", read_only)
     code, _, err = run_cli(["sweep", "--compile-cache", cache, "--out", tmp_path / "o"], capsys)
     one_line_error(code, err, "--compile-cache", "cannot write")
+
+
+def _simulate_folder(path, seed, fmt):
+    from fakesim import INCIDENCE
+
+    from lpvjax.evaluate.decisions.points import Point
+
+    res = fake_runner(FakeDesign(), Point(fault_sensor=1, magnitude=0.5, onset=10.0), 30, seed, np.ones((4, 1)),
+                      {"horizon": 30.0, "eval_start": 2.0})
+    res.meta["incidence"] = INCIDENCE.tolist()
+    res.save(path, fmt=fmt)
+    return path
+
+
+def test_16_compare_csv_folders_same_seeds_and_two_runs(tmp_path, capsys):
+    a = _simulate_folder(tmp_path / "a", 0, "csv")
+    b = _simulate_folder(tmp_path / "b", 0, "csv")
+    c = _simulate_folder(tmp_path / "c", 1, "parquet")
+    code, out, err = run_cli(["compare", a, b], capsys)
+    assert code == 0 and "mcnemar" in out, err   # before: "neither a sweep folder nor a simulate folder"
+    code, _, err = run_cli(["compare", a, c], capsys)
+    one_line_error(code, err, "A has seed 0 but B seed 1")
+    code, _, err = run_cli(["compare", a, a], capsys)
+    one_line_error(code, err, "A and B are the same folder")

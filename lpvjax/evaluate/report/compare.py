@@ -14,6 +14,7 @@ cannot look faster.  Pairs where either flight diverged or was pre-alarmed
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +26,7 @@ from ...sim import load_result
 from .. import stats
 from ..decisions.isolation import decide
 
-__all__ = ["KEYS", "load_run", "censored_delays", "signed_rank_test", "compare_tables"]
+__all__ = ["KEYS", "load_run", "run_seed", "check_pair", "censored_delays", "signed_rank_test", "compare_tables"]
 
 KEYS = ["fault_type", "fault_sensor", "magnitude", "onset"]
 #: Further cell columns matched when both runs have them (a sweep's detectors, loop variants, ...): flights are
@@ -48,12 +49,37 @@ def load_run(path: str | Path, window: float = 2.0) -> pd.DataFrame:
         if not files:
             raise ConfigError(f"{p}/points holds no finished points")
         return pd.concat([pd.read_parquet(f) for f in files], ignore_index=True)
-    if (p / "realizations.parquet").exists():
+    if (p / "realizations.parquet").exists() or (p / "realizations.csv").exists():   # simulate --format csv too
         res = load_result(p)
         if "isolated" in res.table.columns and res.meta.get("decision_rule"):
             return res.table   # decided by `lpvjax simulate --thresholds` (its rule and window, in run.json)
         return decide(res, 0, incidence=np.asarray(res.meta["incidence"]), window=window)
-    raise ConfigError(f"{p}: neither a sweep folder (points/) nor a simulate folder (realizations.parquet)")
+    raise ConfigError(f"{p}: neither a sweep folder (points/) nor a simulate folder (realizations.parquet or .csv)")
+
+
+def run_seed(path: str | Path) -> int | None:
+    """The seed of a run's flights: a simulate folder's ``run.json``, a sweep's ``manifest.json`` (recorded
+    since issue 22); ``None`` when the folder does not say."""
+    p = Path(path)
+    for name in ("run.json", "manifest.json"):
+        try:
+            seed = json.loads((p / name).read_text()).get("seed")
+        except (OSError, ValueError, AttributeError):
+            continue
+        if isinstance(seed, int):
+            return seed
+    return None
+
+
+def check_pair(a: str | Path, b: str | Path) -> None:
+    """Two different runs on the same seeds (one-line ConfigError otherwise): a paired comparison pairs flight
+    r of A with flight r of B, which are the same realization only with the same seed."""
+    if Path(a).resolve() == Path(b).resolve():
+        raise ConfigError(f"compare: A and B are the same folder ({a}): give two runs")
+    sa, sb = run_seed(a), run_seed(b)
+    if sa is not None and sb is not None and sa != sb:
+        raise ConfigError(f"compare: A has seed {sa} but B seed {sb}: the paired tests need the same flights; "
+                          "re-run one of them with the other's seed")
 
 
 def censored_delays(t: pd.DataFrame) -> np.ndarray:
