@@ -33,6 +33,46 @@ from .errors import ConfigError
 MAX_CONFIG_BYTES = 16 * 2**20
 
 
+LOCK_NAME = ".lpvjax.lock"
+
+
+@contextlib.contextmanager
+def folder_lock(folder: str | os.PathLike, option: str = "--out") -> Iterator[None]:
+    """Hold ``folder``'s lock while a command works in it: a second command into the same folder is refused
+    with the first one's PID (one-line :class:`ConfigError`) instead of doing the same work again.
+
+    An advisory ``flock`` on ``folder/.lpvjax.lock``: released by the system when the holder exits, however it
+    exits, so a killed run never leaves the folder locked.  (No lock where ``fcntl`` is missing.)
+    """
+    try:
+        import fcntl
+    except ImportError:   # not POSIX: no lock
+        yield
+        return
+    folder = Path(folder)
+    made = not folder.exists()
+    folder.mkdir(parents=True, exist_ok=True)
+    f = open(folder / LOCK_NAME, "a+")
+    try:
+        try:
+            fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            f.seek(0)
+            pid = f.read().strip() or "?"
+            raise ConfigError(f"{option} {folder} is in use by PID {pid} (another lpvjax command working there); "
+                              "wait for it to finish, or give another folder") from None
+        f.seek(0)
+        f.truncate()
+        f.write(f"{os.getpid()}\n")
+        f.flush()
+        yield
+    finally:
+        if made and [p.name for p in folder.iterdir()] == [LOCK_NAME]:   # an error before any work: no trace
+            (folder / LOCK_NAME).unlink(missing_ok=True)
+            folder.rmdir()
+        f.close()   # releases the lock
+
+
 def read_config_text(path: str | os.PathLike, what: str, limit: int = MAX_CONFIG_BYTES) -> str:
     """The text of a small configuration file (spec, scenario, thresholds), read at most ``limit`` bytes.
 

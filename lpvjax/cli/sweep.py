@@ -69,7 +69,7 @@ def _guard_report(out, spec, force: bool) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..evaluate.sweep.engines import CACHE_OFF, default_compile_cache, enable_compile_cache, make_engine
     from ..evaluate.sweep.spec import default_spec, load_spec
-    from ..evaluate.run import run_sweep
+    from ..io import folder_lock
 
     spec = load_spec(args.spec) if args.spec else default_spec()
     spec = spec.with_overrides(design=args.design, thresholds=args.thresholds, n=args.n)
@@ -82,6 +82,15 @@ def run(args: argparse.Namespace) -> int:
     say = say_for(args)
     cache = args.compile_cache
     _check_compile_cache(cache, args.engine, default_compile_cache, CACHE_OFF)   # before a cluster starts
+    with folder_lock(out):   # a second sweep into OUT is refused, naming this one's PID
+        return _run_locked(args, spec, out, design_cache, cache, say)
+
+
+def _run_locked(args: argparse.Namespace, spec, out, design_cache, cache, say) -> int:
+    """The sweep, once ``out`` is locked: the engine, the compile cache, the run, the closing line."""
+    from ..evaluate.run import run_sweep
+    from ..evaluate.sweep.engines import CACHE_OFF, default_compile_cache, enable_compile_cache, make_engine
+
     engine = make_engine(args.engine, workers=args.workers, scheduler=args.scheduler, compile_cache=cache,
                          timeout=args.connect_timeout)
     try:

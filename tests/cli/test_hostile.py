@@ -417,3 +417,23 @@ def test_16_compare_csv_folders_same_seeds_and_two_runs(tmp_path, capsys):
     one_line_error(code, err, "A has seed 0 but B seed 1")
     code, _, err = run_cli(["compare", a, a], capsys)
     one_line_error(code, err, "A and B are the same folder")
+
+
+def test_16_a_second_sweep_into_a_folder_in_use_is_refused(tmp_path, capsys, no_work):
+    import fcntl
+    import os
+
+    spec = tmp_path / "s.toml"
+    spec.write_text(SPEC)
+    out = tmp_path / "o"
+    out.mkdir()
+    with open(out / ".lpvjax.lock", "a+") as first:   # the first sweep, still working in OUT, holds the lock
+        fcntl.flock(first.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        first.write(f"{os.getpid()}\n")
+        first.flush()
+        code, _, err = run_cli(["sweep", spec, "--out", out], capsys)
+    one_line_error(code, err, f"--out {out} is in use by PID {os.getpid()}")
+    from lpvjax.io import folder_lock
+
+    with folder_lock(out):   # released when its holder ends: the folder can be locked again
+        pass
