@@ -180,7 +180,12 @@ def _thresholds_for(spec: SweepSpec, design: Any, dname: str, persistence: int, 
                     scenario: dict, progress: bool = False, detector: str = "gos",
                     calibration: dict | None = None) -> dict:
     if spec.threshold_file is not None and detector == "gos":
-        return load_thresholds(spec.threshold_file, design)
+        d = load_thresholds(spec.threshold_file, design)   # a file of another design: warned, and said in the report
+        h, mine = d.get("design_hash"), getattr(design, "hash", None)
+        if h and mine and h != mine:
+            d["design_note"] = (f"the thresholds file {spec.threshold_file} was tuned on design {h[:12]}..., not on "
+                                f"design {dname} ({mine[:12]}...): its false-alarm target holds for that design")
+        return d
     scenario = tuning_scenario(scenario)   # a reconfiguring variant shares the thresholds of its loop without
     p = int(np.asarray(design.arrays["incidence"]).shape[0])
     need = required_runs(spec.far, p, spec.correction, confidence=spec.confidence)

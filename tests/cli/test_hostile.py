@@ -437,3 +437,15 @@ def test_16_a_second_sweep_into_a_folder_in_use_is_refused(tmp_path, capsys, no_
 
     with folder_lock(out):   # released when its holder ends: the folder can be locked again
         pass
+
+
+def test_16_thresholds_of_another_design_are_said_in_the_report(tmp_path):
+    thr = _thr_file(tmp_path / "thr.json", design_hash="0123456789abcdef-other")
+    text = SPEC.replace("far = 0.05\ntune_n = 400\nvalidate_n = 400\n", f'file = "{thr}"\n')
+    text = text.replace("magnitude = [0.1, 0.3, 1.0]", "magnitude = [1.0]").replace('sensor = ["x", 2]', 'sensor = ["x"]')
+    with pytest.warns(UserWarning, match="tuned on design"):
+        run = sweep.run_sweep(_spec(text), tmp_path / "o", runner=fake_runner, designs={"A": FakeDesign()},
+                              progress=False, log=lambda s: None)
+    report = (tmp_path / "o" / "report.md").read_text()
+    assert "was tuned on design 0123456789ab..., not on design A" in report, report[:2000]
+    assert run.ran > 0

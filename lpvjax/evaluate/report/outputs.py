@@ -72,6 +72,9 @@ def _write_outputs(run: Any, sensors: Sequence[str], out: Path) -> list[Path]:
     text = _report_md(run, sensors, run.metrics, mdf, claims, aucs, figs, extra, headline)
     dlines, dtables = design_section(run, sensors, mdf)   # several designs: which isolates best (same flights)
     text = insert_section(text, dlines)
+    notes = [f"- **Note:** {th['design_note']}." for th in run.thresholds.values() if th.get("design_note")]
+    if notes and "## Thresholds\n" in text:   # thresholds of another design (a warning on stderr too)
+        text = text.replace("## Thresholds\n", "## Thresholds\n\n" + "\n".join(dict.fromkeys(notes)) + "\n", 1)
     for fname, t in dtables.items():
         atomic_write_table(out / fname, t)
         files.append(out / fname)
