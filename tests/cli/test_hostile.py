@@ -125,6 +125,7 @@ def test_3_simulate_refuses_thresholds_tuned_at_another_dt(design_dir, tmp_path,
 @pytest.mark.parametrize("damage,needle", [
     (lambda a: a["controller_K"].__setitem__((0, 0, 0), np.nan), "controller_K holds 1 non-finite"),
     (lambda a: a.__setitem__("incidence", np.ones_like(a["incidence"])), "incidence"),
+    (lambda a: a.__setitem__("sensor_idx", a["sensor_idx"][::-1].copy()), "sensor_idx"),
 ])
 def test_4_simulator_refuses_damaged_arrays_before_compiling(default_design, monkeypatch, damage, needle):
     import lpvjax.sim.driver
