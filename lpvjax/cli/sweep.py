@@ -67,7 +67,7 @@ def _guard_report(out, spec, force: bool) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..evaluate.sweep.engines import CACHE_OFF, default_compile_cache, enable_compile_cache, make_engine
+    from ..evaluate.sweep.engines import CACHE_OFF, default_compile_cache
     from ..evaluate.sweep.spec import default_spec, load_spec
     from ..io import folder_lock
 
