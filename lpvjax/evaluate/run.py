@@ -414,7 +414,7 @@ def _plan_points(spec: SweepSpec, points: list[Point], designs: dict[str, Any], 
         design = designs[pt.design]
         key = (pt.design, pt.persistence, pt.variant, pt.detector)
         scen = spec.variant_scenario(pt.variant)
-        if spec.fault:   # the [fault] shape (duration, frequency, duty), read by point_scenario from "fault"
+        if spec.fault and pt.fault_sensor >= 0:   # the [fault] shape (duration, frequency, duty), for point_scenario
             scen = scen | {"fault": dict(spec.fault)}
         op = np.asarray(tuned.thresholds[key]["thresholds"], float)
         thr = threshold_grid(op.size, op, scales=spec.scales, threshold_scale=pt.threshold_scale)

@@ -73,13 +73,13 @@ def test_1_sweep_points_get_the_fault_table(tmp_path):
         return fake_runner(design, point, n, seed, thresholds, scenario, **kw)
 
     text = SPEC.replace("[grid]", "[fault]\nduration = 0.5\n\n[grid]")
-    _sweep(tmp_path / "o", _spec(text), runner)
+    with_fault = _sweep(tmp_path / "o", _spec(text), runner)
     assert seen
     for f in seen:   # before: no end (the [fault] table was dropped)
         assert f.get("end") == pytest.approx(10.5), f
-    plain = _sweep(tmp_path / "p", _spec())
-    with_fault = _sweep(tmp_path / "q", _spec(text))
-    assert set(plain.decided["point_hash"]) != set(with_fault.decided["point_hash"])
+    plain = _sweep(tmp_path / "o", _spec())   # the same folder: the points without [fault] are other points
+    assert plain.skipped == 0 and plain.ran == with_fault.ran
+
 
 
 # ------------------------------------------------------------------ 2, 3: a thresholds file fits the run
@@ -440,7 +440,10 @@ def test_16_a_second_sweep_into_a_folder_in_use_is_refused(tmp_path, capsys, no_
         pass
 
 
-def test_16_thresholds_of_another_design_are_said_in_the_report(tmp_path):
+def test_16_thresholds_of_another_design_are_said_in_the_report(tmp_path, monkeypatch):
+    import lpvjax.evaluate.report.outputs as outputs
+
+    monkeypatch.setattr(outputs, "_write_figures", lambda *a, **k: [])   # the text is what is checked: no figures
     thr = _thr_file(tmp_path / "thr.json", design_hash="0123456789abcdef-other")
     text = SPEC.replace("far = 0.05\ntune_n = 400\nvalidate_n = 400\n", f'file = "{thr}"\n')
     text = text.replace("magnitude = [0.1, 0.3, 1.0]", "magnitude = [1.0]").replace('sensor = ["x", 2]', 'sensor = ["x"]')
