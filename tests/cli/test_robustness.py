@@ -197,7 +197,7 @@ def test_simulate_never_silently_replaces_a_result(design_dir, tmp_path, capsys)
     assert len(pd.read_parquet(out / "realizations.parquet")) == 4
     assert not (out / "chunks").exists()  # removed once the result is saved
     code, _, err = run_cli(base + ["--n", 2, "-q"], capsys)
-    one_line_error(code, err, "another configuration", "n=4", "--force")
+    one_line_error(code, err, "another configuration", "n 4 -> 2", "--force")   # what differs (issue 22)
     assert len(pd.read_parquet(out / "realizations.parquet")) == 4
     code, _, err = run_cli(base + ["--n", 2, "--force", "--keep-chunks"], capsys)
     assert code == 0 and len(pd.read_parquet(out / "realizations.parquet")) == 2
