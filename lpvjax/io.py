@@ -26,6 +26,76 @@ from typing import Any, Iterator
 
 import numpy as np
 
+from .errors import ConfigError
+
+#: Largest spec, scenario or thresholds file read (they are a few kB): ``/dev/zero`` or a wrong large file
+#: is refused instead of read until memory runs out.
+MAX_CONFIG_BYTES = 16 * 2**20
+
+
+LOCK_NAME = ".lpvjax.lock"
+
+
+@contextlib.contextmanager
+def folder_lock(folder: str | os.PathLike, option: str = "--out") -> Iterator[None]:
+    """Hold ``folder``'s lock while a command works in it: a second command into the same folder is refused
+    with the first one's PID (one-line :class:`ConfigError`) instead of doing the same work again.
+
+    An advisory ``flock`` on ``folder/.lpvjax.lock``: released by the system when the holder exits, however it
+    exits, so a killed run never leaves the folder locked.  (No lock where ``fcntl`` is missing.)
+    """
+    try:
+        import fcntl
+    except ImportError:   # not POSIX: no lock
+        yield
+        return
+    folder = Path(folder)
+    made = not folder.exists()
+    folder.mkdir(parents=True, exist_ok=True)
+    f = open(folder / LOCK_NAME, "a+")
+    try:
+        try:
+            fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            f.seek(0)
+            pid = f.read().strip() or "?"
+            raise ConfigError(f"{option} {folder} is in use by PID {pid} (another lpvjax command working there); "
+                              "wait for it to finish, or give another folder") from None
+        f.seek(0)
+        f.truncate()
+        f.write(f"{os.getpid()}\n")
+        f.flush()
+        yield
+    finally:
+        if made and [p.name for p in folder.iterdir()] == [LOCK_NAME]:   # an error before any work: no trace
+            (folder / LOCK_NAME).unlink(missing_ok=True)
+            folder.rmdir()
+        f.close()   # releases the lock
+
+
+def read_config_text(path: str | os.PathLike, what: str, limit: int = MAX_CONFIG_BYTES) -> str:
+    """The text of a small configuration file (spec, scenario, thresholds), read at most ``limit`` bytes.
+
+    Newlines are normalized as :meth:`pathlib.Path.read_text` does.  ``FileNotFoundError`` and other
+    ``OSError`` pass through (each caller words them).
+
+    Raises
+    ------
+    ConfigError
+        A file larger than ``limit`` (``/dev/zero``, a wrong file) or not UTF-8 text, naming ``what`` and the file.
+    """
+    with open(path, "rb") as f:
+        data = f.read(limit + 1)
+    if len(data) > limit:
+        raise ConfigError(f"{what} {path}: larger than {limit // 2**20} MiB, which no {what} is (a few kB): "
+                          "give the right file")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{what} {path}: not UTF-8 text (byte {exc.start} is {data[exc.start:exc.start + 1]!r}); "
+                          "save the file as UTF-8") from None
+    return text.replace("\r\n", "\n").replace("\r", "\n")
+
 
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
@@ -187,6 +257,7 @@ def output_set(out: str | os.PathLike, meta: dict | None = None) -> Iterator[Pat
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     recover_output_sets(out)
+    old = _manifest_files(out)
     staging = Path(tempfile.mkdtemp(prefix=_STAGING, dir=out))
     try:
         yield staging
@@ -197,6 +268,17 @@ def output_set(out: str | os.PathLike, meta: dict | None = None) -> Iterator[Pat
         shutil.rmtree(staging, ignore_errors=True)
         raise
     _publish(staging, out)
+    for rel in sorted(set(old) - set(man["files"])):   # the previous set's files this set has not (old figures)
+        (out / rel).unlink(missing_ok=True)
+
+
+def _manifest_files(out: Path) -> list[str]:
+    """The files of the set ``out/manifest.json`` describes (none when it is absent or unreadable)."""
+    try:
+        files = json.loads((out / MANIFEST).read_text()).get("files", {})
+    except (OSError, ValueError, AttributeError):
+        return []
+    return [f for f in files if isinstance(f, str) and ".." not in Path(f).parts and not Path(f).is_absolute()]
 
 
 def check_manifest(out: str | os.PathLike) -> list[str]:

@@ -15,9 +15,10 @@ from pathlib import Path
 from typing import Callable
 
 from ..errors import ConfigError
+from ..limits import MAX_REALIZATIONS, MAX_SEED, N_REASON, SEED_REASON
 
-__all__ = ["check_output", "add_quiet", "add_compute_options", "say_for", "positive_int", "nonneg_int",
-           "positive_float", "nonneg_float", "fraction"]
+__all__ = ["check_output", "check_writable", "add_quiet", "add_compute_options", "say_for", "positive_int", "nonneg_int",
+           "positive_float", "nonneg_float", "fraction", "count_int", "nonneg_count_int", "seed_int"]
 
 
 def _nearest_existing(path: Path) -> Path:
@@ -54,6 +55,18 @@ def check_output(path: str | os.PathLike, kind: str = "dir", force: bool = False
     """
     from ..io import clean_stale_temps, recover_output_sets  # NumPy: only once the command runs
 
+    path = check_writable(path, kind, force, option)
+    if kind == "dir" and path.is_dir():
+        recover_output_sets(path)
+        clean_stale_temps(path)
+    elif kind == "file" and path.parent.is_dir():
+        clean_stale_temps(path.parent, depth=0)
+    return path
+
+
+def check_writable(path: str | os.PathLike, kind: str = "dir", force: bool = False, option: str = "--out") -> Path:
+    """The checks of :func:`check_output` without touching the location (no leftover files removed): for
+    folders other commands share, such as a compile cache."""
     path = Path(path)
     if kind not in ("dir", "file"):
         raise ValueError(f"kind must be 'dir' or 'file', got {kind!r}")
@@ -74,11 +87,6 @@ def check_output(path: str | os.PathLike, kind: str = "dir", force: bool = False
     except OSError as exc:
         raise ConfigError(f"{option} {path}: cannot write in {base} ({exc.strerror or exc}); choose another "
                           "location") from None
-    if kind == "dir" and path.is_dir():
-        recover_output_sets(path)
-        clean_stale_temps(path)
-    elif kind == "file" and path.parent.is_dir():
-        clean_stale_temps(path.parent, depth=0)
     return path
 
 
@@ -127,3 +135,8 @@ nonneg_int = _typed(int, lambda v: v >= 0, "an integer >= 0")
 positive_float = _typed(float, lambda v: math.isfinite(v) and v > 0, "a finite number > 0")
 nonneg_float = _typed(float, lambda v: math.isfinite(v) and v >= 0, "a finite number >= 0")
 fraction = _typed(float, lambda v: 0 < v < 1, "a number in (0, 1)")
+#: Realization counts (``--n``): at most 2**32 (:data:`lpvjax.limits.MAX_REALIZATIONS`).
+count_int = _typed(int, lambda v: 1 <= v <= MAX_REALIZATIONS, f"an integer in 1 .. 2**32 ({N_REASON})")
+nonneg_count_int = _typed(int, lambda v: 0 <= v <= MAX_REALIZATIONS, f"an integer in 0 .. 2**32 ({N_REASON})")
+#: Seeds (``--seed``): 0 .. 2**62 - 1 (:data:`lpvjax.limits.MAX_SEED`).
+seed_int = _typed(int, lambda v: 0 <= v <= MAX_SEED, f"an integer in 0 .. 2**62 - 1 ({SEED_REASON})")

@@ -17,7 +17,8 @@ from pathlib import Path
 
 from ..errors import ConfigError, DesignFileError
 from .common import (
-    add_compute_options, add_quiet, check_output, nonneg_float, nonneg_int, positive_float, positive_int, say_for,
+    add_compute_options, add_quiet, check_output, count_int, nonneg_float, nonneg_int, positive_float, positive_int,
+    say_for, seed_int,
 )
 
 
@@ -28,8 +29,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scenario", default="paper-faulty",
                    help="built-in name (fault-free, paper-fault-free, paper-faulty, paper-bias, paper-sinusoid, "
                         "random) or a TOML scenario file (default: %(default)s)")
-    p.add_argument("--n", type=positive_int, default=1000, help="number of realizations (default: %(default)s)")
-    p.add_argument("--seed", type=nonneg_int, default=0, help="base seed (default: %(default)s)")
+    p.add_argument("--n", type=count_int, default=1000, help="number of realizations (default: %(default)s)")
+    p.add_argument("--seed", type=seed_int, default=0, help="base seed (default: %(default)s)")
     p.add_argument("--chunk", type=positive_int, default=1024,
                    help="realizations per compiled call; bounds memory, not the results (default: %(default)s)")
     p.add_argument("--horizon", type=positive_float, default=None,
@@ -97,8 +98,20 @@ def verify(design) -> None:
                               "pass --no-verify")
 
 
-def _guard_existing(out: Path, chash: str, force: bool) -> None:
-    """Refuse (unless ``force``) to replace a result or chunks of another configuration in ``out``."""
+def _differences(old: dict, new: dict) -> str:
+    """What differs between a stored configuration and this run's: ``chunk 512 -> 1024, scenario`` (short values
+    shown, long ones named); empty when nothing comparable differs."""
+    out = []
+    for k in new:
+        if k in old and old[k] != new[k]:
+            short = all(v is None or isinstance(v, (int, float, str)) for v in (old[k], new[k]))
+            out.append(f"{k} {old[k]!r} -> {new[k]!r}" if short else k)
+    return ", ".join(out)
+
+
+def _guard_existing(out: Path, chash: str, force: bool, conf: dict | None = None) -> None:
+    """Refuse (unless ``force``) to replace a result or chunks of another configuration in ``out``; the message
+    names what differs from ``conf`` (this run's configuration)."""
     found = []
     for f, what in ((out / "run.json", "a result"), (out / "chunks" / "config.json", "unfinished chunks")):
         if f.exists():
@@ -113,7 +126,9 @@ def _guard_existing(out: Path, chash: str, force: bool) -> None:
     if not force:
         f, what, old = found[0]
         m = old.get("config", old)
-        desc = ", ".join(f"{k}={m[k]}" for k in ("n", "seed", "scenario_name", "horizon") if k in m)
+        diff = _differences(m, conf or {})
+        desc = (f"differs in {diff}" if diff else
+                ", ".join(f"{k}={m[k]}" for k in ("n", "seed", "scenario_name", "horizon") if k in m))
         raise ConfigError(f"--out {out} holds {what} of another configuration ({desc or f.name}); give another "
                           "--out, or pass --force to replace it")
     shutil.rmtree(out / "chunks", ignore_errors=True)
@@ -124,7 +139,8 @@ def run(args: argparse.Namespace) -> int:
     from ..design.resolve import resolve_design
     from ..evaluate.decisions.tune import load_thresholds  # the one reader of threshold files (also used by sweep, paper)
     from ..sim import DEFAULT_PERSISTENCE, SimOptions, load_scenario
-    from ..sim.driver import run_config_hash
+    from ..io import config_hash
+    from ..sim.driver import make_plan
     from ..sim.stream import simulate_to
 
     say = say_for(args)
@@ -145,6 +161,10 @@ def run(args: argparse.Namespace) -> int:
             raise ConfigError(f"--persistence {args.persistence} differs from the threshold file's persistence "
                               f"{thr_file['persistence']} (the thresholds were tuned for it)")
         options = options.replace(persistence=thr_file["persistence"])
+    if thr_file is not None:   # tuned at another step: its alarms would be counted in other samples
+        from ..evaluate.decisions.tune import check_fixed_thresholds
+
+        check_fixed_thresholds(thr_file, f"--thresholds {args.thresholds}", dt=scenario.dt)
     thresholds = None if thr_file is None else thr_file["thresholds"]
     file_det = (thr_file or {}).get("detector", "gos")
     detector = args.detector or file_det
@@ -160,8 +180,9 @@ def run(args: argparse.Namespace) -> int:
     options = options.replace(detector=detector)
     noise = _onset_noise(thr_file, args) if thr_file is not None and detector == "gos" else None
     # also checks faults/references vs the design
-    chash = run_config_hash(design, scenario, options, thresholds, onset_noise=noise, calibration=calibration)
-    _guard_existing(out, chash, args.force)
+    conf = make_plan(design, scenario, options, thresholds, onset_noise=noise, calibration=calibration).config()
+    chash = config_hash(conf)   # as sim.driver.run_config_hash
+    _guard_existing(out, chash, args.force, conf)
     if thr_file is not None:
         from ..evaluate.decisions.tuned_on import scenario_mismatch
 

@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
-from .common import add_quiet, check_output, positive_float, positive_int, say_for
+from .common import add_quiet, check_output, check_writable, count_int, positive_float, positive_int, say_for
 
 #: The engines (kept here too: ``--help`` must not import the evaluation stack).
 ENGINES = ("serial", "dask")
@@ -23,7 +24,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--design-cache", default=None, metavar="DIR",
                    help="cache folder of the designs made from [designs.<name>] configs, one subfolder per config "
                         "hash, reused by every sweep that names it (default: [sweep] design_cache, else OUT/designs)")
-    p.add_argument("--n", type=positive_int, default=None,
+    p.add_argument("--n", type=count_int, default=None,
                    help="realizations per grid point, overrides [sweep] n (default: the spec's)")
     g = p.add_argument_group("where the points run (docs/scaling.md)")
     g.add_argument("--engine", choices=ENGINES, default="serial",
@@ -43,23 +44,53 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "the compiled simulator instead of compiling it; 'none' turns it off (default: with "
                         "--engine dask ~/.cache/lpvjax/jax-compile, $LPVJAX_CACHE_DIR/jax-compile if set; "
                         "serial: off)")
+    p.add_argument("--force", action="store_true",
+                   help="replace the report of another spec (or other overrides) in OUT (default: refuse)")
     add_quiet(p)
 
 
+def _guard_report(out, spec, force: bool) -> None:
+    """Refuse (unless ``force``) to replace the report of another spec in ``out`` (its ``manifest.json``)."""
+    import json
+
+    from ..errors import ConfigError
+    from ..io import MANIFEST
+
+    try:
+        old = json.loads((out / MANIFEST).read_text())
+    except (OSError, ValueError):
+        return
+    h = old.get("spec_hash") if isinstance(old, dict) else None
+    if h is not None and h != spec.config_hash() and not force:
+        raise ConfigError(f"--out {out} holds the report of another spec ({old.get('spec', '?')!r}, or other "
+                          "--n/--design/--thresholds); give another --out, or pass --force to replace it")
+
+
 def run(args: argparse.Namespace) -> int:
-    from ..evaluate.sweep.engines import CACHE_OFF, default_compile_cache, enable_compile_cache, make_engine
+    from ..evaluate.sweep.engines import CACHE_OFF, default_compile_cache
     from ..evaluate.sweep.spec import default_spec, load_spec
-    from ..evaluate.run import run_sweep
+    from ..io import folder_lock
 
     spec = load_spec(args.spec) if args.spec else default_spec()
     spec = spec.with_overrides(design=args.design, thresholds=args.thresholds, n=args.n)
     out = check_output(args.out or f"sweep-{spec.name}", "dir")
+    _guard_report(out, spec, args.force)
     design_cache = None
     if args.design_cache is not None or (spec.named_designs and spec.design_cache):
         design_cache = check_output(args.design_cache or spec.design_cache, "dir",
                                     option="--design-cache" if args.design_cache else "[sweep] design_cache")
     say = say_for(args)
     cache = args.compile_cache
+    _check_compile_cache(cache, args.engine, default_compile_cache, CACHE_OFF)   # before a cluster starts
+    with folder_lock(out):   # a second sweep into OUT is refused, naming this one's PID
+        return _run_locked(args, spec, out, design_cache, cache, say)
+
+
+def _run_locked(args: argparse.Namespace, spec, out, design_cache, cache, say) -> int:
+    """The sweep, once ``out`` is locked: the engine, the compile cache, the run, the closing line."""
+    from ..evaluate.run import run_sweep
+    from ..evaluate.sweep.engines import CACHE_OFF, default_compile_cache, enable_compile_cache, make_engine
+
     engine = make_engine(args.engine, workers=args.workers, scheduler=args.scheduler, compile_cache=cache,
                          timeout=args.connect_timeout)
     try:
@@ -77,6 +108,18 @@ def run(args: argparse.Namespace) -> int:
     print(f"{res.ran} points simulated, {res.skipped} reused; wall time {res.wall_seconds:.0f} s (tuning, simulation, "
           f"aggregation; as in the report); report: {out}/report.md")
     return 0
+
+
+def _check_compile_cache(cache: str | None, engine: str, default, off: tuple[str, ...]) -> None:
+    """The compile-cache folder this run would use can be a folder and written (one-line ConfigError naming
+    the option or the variables it came from, before any cluster starts or anything compiles)."""
+    if cache is not None and cache.lower() in off:
+        return
+    if cache is not None:
+        check_writable(Path(cache).expanduser(), "dir", option="--compile-cache")
+    elif engine == "dask":
+        check_writable(default(), "dir", option="the default compile cache (from $LPVJAX_CACHE_DIR, else "
+                     "$XDG_CACHE_HOME/lpvjax, else ~/.cache/lpvjax; --compile-cache DIR or 'none' to change it)")
 
 
 def _compile_line(engine, compile_seconds: dict[str, float]) -> str:

@@ -23,7 +23,7 @@ from ..design.resolve import resolve_design
 from ..errors import ConfigError, SynthesisError
 from ..io import atomic_write_json, atomic_write_table, clean_stale_temps, config_hash, recover_output_sets
 from ..progress import Progress, reporting
-from ..sim import threshold_grid
+from ..sim import Scenario, threshold_grid
 from .decisions.baselines import baseline_decisions, detection_incidence
 from .decisions.isolation import decide, decision_arrays
 from .decisions.metrics import cell_metrics
@@ -31,11 +31,12 @@ from .decisions.points import CELL_KEYS, Point, simulate_point
 from .decisions.roc import scores
 from .decisions.rules import fault_directions
 from .decisions.thresholds import required_runs
-from .decisions.tune import detector_calibration, load_thresholds, tune, tuning_scenario
+from .decisions.tune import check_fixed_thresholds, detector_calibration, load_thresholds, tune, tuning_scenario
 from .report.outputs import write_sweep_outputs
 from .sweep.design_cache import resolve_named
 from .sweep.engines import Job, SerialEngine
 from .sweep.spec import POINT_LAYOUT, SweepSpec, expand
+from .sweep.spec_checks import check_tune_n
 
 __all__ = ["run_sweep", "SweepRun", "compute_point"]
 
@@ -179,7 +180,12 @@ def _thresholds_for(spec: SweepSpec, design: Any, dname: str, persistence: int, 
                     scenario: dict, progress: bool = False, detector: str = "gos",
                     calibration: dict | None = None) -> dict:
     if spec.threshold_file is not None and detector == "gos":
-        return load_thresholds(spec.threshold_file, design)
+        d = load_thresholds(spec.threshold_file, design)   # a file of another design: warned, and said in the report
+        h, mine = d.get("design_hash"), getattr(design, "hash", None)
+        if h and mine and h != mine:
+            d["design_note"] = (f"the thresholds file {spec.threshold_file} was tuned on design {h[:12]}..., not on "
+                                f"design {dname} ({mine[:12]}...): its false-alarm target holds for that design")
+        return d
     scenario = tuning_scenario(scenario)   # a reconfiguring variant shares the thresholds of its loop without
     p = int(np.asarray(design.arrays["incidence"]).shape[0])
     need = required_runs(spec.far, p, spec.correction, confidence=spec.confidence)
@@ -250,8 +256,11 @@ def run_sweep(
     out = Path(out)
     t0 = time.perf_counter()
     _recover_outputs(out, say)
+    _check_threshold_file(spec)
     designs, where, records = _sweep_designs(spec, out, designs, design_cache, say, progress)
     sensors, tracked = _common_outputs(designs)
+    for d in designs.values():   # enough tuning flights: said with the spec's line, before any flight
+        check_tune_n(spec, int(np.asarray(d.arrays["incidence"]).shape[0]))
     points = expand(spec, sensors, list(designs))
     eng = engine if engine is not None else SerialEngine()
     _warm_engine(eng, run, spec, points, designs)
@@ -278,6 +287,20 @@ def _recover_outputs(out: Path, say: Callable[[str], None]) -> None:
     for what in recover_output_sets(out):  # an interrupted report: completed or discarded
         say(f"report: {what} (interrupted earlier)")
     clean_stale_temps(out)
+
+
+def _check_threshold_file(spec: SweepSpec) -> None:
+    """A fixed thresholds file (``[thresholds] file``, ``--thresholds``) fits the sweep, before any work: GOS
+    thresholds, tuned at the step of every variant and at every persistence of the grid."""
+    if spec.threshold_file is None:
+        return
+    d = load_thresholds(spec.threshold_file)
+    what = f"thresholds file {spec.threshold_file}"
+    default_dt = Scenario.__dataclass_fields__["dt"].default
+    persistence = tuple(int(k) for k in spec.grid.get("persistence", [1]))
+    check_fixed_thresholds(d, what, persistence=persistence, detector="gos")
+    for v in spec.grid.get("variant", ["default"]):
+        check_fixed_thresholds(d, what, dt=float(spec.variant_scenario(v).get("dt", default_dt)))
 
 
 def _sweep_designs(spec: SweepSpec, out: Path, designs: dict[str, Any] | None, design_cache: str | Path | None,
@@ -398,6 +421,8 @@ def _plan_points(spec: SweepSpec, points: list[Point], designs: dict[str, Any], 
         design = designs[pt.design]
         key = (pt.design, pt.persistence, pt.variant, pt.detector)
         scen = spec.variant_scenario(pt.variant)
+        if spec.fault and pt.fault_sensor >= 0:   # the [fault] shape (duration, frequency, duty), for point_scenario
+            scen = scen | {"fault": dict(spec.fault)}
         op = np.asarray(tuned.thresholds[key]["thresholds"], float)
         thr = threshold_grid(op.size, op, scales=spec.scales, threshold_scale=pt.threshold_scale)
         cfg = {"layout": POINT_LAYOUT, "point": pt.key(), "n": spec.n, "seed": spec.seed,

@@ -197,7 +197,7 @@ def test_simulate_never_silently_replaces_a_result(design_dir, tmp_path, capsys)
     assert len(pd.read_parquet(out / "realizations.parquet")) == 4
     assert not (out / "chunks").exists()  # removed once the result is saved
     code, _, err = run_cli(base + ["--n", 2, "-q"], capsys)
-    one_line_error(code, err, "another configuration", "n=4", "--force")
+    one_line_error(code, err, "another configuration", "n 4 -> 2", "--force")   # what differs (issue 22)
     assert len(pd.read_parquet(out / "realizations.parquet")) == 4
     code, _, err = run_cli(base + ["--n", 2, "--force", "--keep-chunks"], capsys)
     assert code == 0 and len(pd.read_parquet(out / "realizations.parquet")) == 2
@@ -299,7 +299,7 @@ def test_sweep_outputs_are_one_consistent_set(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(report, "atomic_write_text", crash)
     spec.write_text(spec.read_text().replace("magnitude = [0.3, 1.0]", "magnitude = [0.3, 0.6, 1.0]"))
     with pytest.raises(RuntimeError, match="killed"):
-        main(["sweep", str(spec), "--out", str(out), "-q"])
+        main(["sweep", str(spec), "--out", str(out), "-q", "--force"])   # another spec: --force (issue 22)
     capsys.readouterr()
     assert {f: (out / f).read_bytes() for f in before} == before  # the previous set, untouched
     assert check_manifest(out) == [] and not list(out.glob(".staging-*"))

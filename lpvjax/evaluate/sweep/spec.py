@@ -16,14 +16,16 @@ import tomllib
 from pathlib import Path
 from typing import Any, Sequence
 
-from ...checks import check_int, sensor_index
+from ...checks import check_count, sensor_index
 from ...errors import ConfigError
+from ...io import config_hash, read_config_text
 from ...sim import DEFAULT_SCALES, FAULT_TYPES
 from ...sim.detectors import DETECTORS
 from ..decisions.points import Point, fault_free_twin
 from ..decisions.rules import RULES
 from ..decisions.thresholds import CORRECTIONS
 from .designs import NamedDesign, parse_designs
+from .spec_checks import check_counts_and_seeds, check_distinct, check_fault_grid, check_name, check_scenario_times
 
 __all__ = ["SweepSpec", "load_spec", "parse_spec", "default_spec", "expand", "POINT_LAYOUT", "DEFAULT_SPEC_TEXT"]
 
@@ -121,6 +123,11 @@ class SweepSpec:
         d.pop("text")
         return d
 
+    def config_hash(self) -> str:
+        """The hash of what the sweep computes (its configuration without the file it was read from): a sweep
+        folder's report is of one spec (``manifest.json``), replaced by another only with ``--force``."""
+        return config_hash({k: v for k, v in self.config().items() if k != "source"})
+
     def variant_scenario(self, variant: str) -> dict:
         """The base scenario options of a loop variant (``"default"``: ``[scenario]`` alone)."""
         over = self.variants.get(variant, {})
@@ -139,7 +146,7 @@ class SweepSpec:
         if thresholds is not None:
             changes["threshold_file"] = str(thresholds)
         if n is not None:
-            changes["n"] = check_int(n, "--n", 1)
+            changes["n"] = check_count(n, "--n")
         return dataclasses.replace(self, **changes)
 
 
@@ -198,13 +205,18 @@ def parse_spec(data: dict, text: str = "", source: str = "<spec>") -> SweepSpec:
     named = _check_tables(data, loc)
     sw, de, th = data.get("sweep", {}), data.get("design", {}), data.get("thresholds", {})
     sc, fa, gr = data.get("scenario", {}), data.get("fault", {}), data.get("grid", {})
+    check_counts_and_seeds(sw, th, loc.err)
+    check_name(sw, loc.err)
     kw = _sweep_options(sw, loc)
     kw |= _design_options(de, sw, named, loc)
     kw |= _threshold_options(th, loc)
     kw["scenario"] = dict(sc)
     _check_fault(fa, loc)
     kw["fault"] = dict(fa)
+    check_scenario_times(sc, loc.err)
     _check_grid(gr, sc, loc)
+    check_distinct(gr, loc.err)
+    check_fault_grid(gr, fa, loc.err)
     kw |= _variant_options(data, gr, th, loc)
     kw["grid"] = dict(gr)
     return SweepSpec(**kw, source=source, text=text)
@@ -397,7 +409,7 @@ def load_spec(path: str | Path) -> SweepSpec:
     """Read and validate a TOML sweep spec."""
     path = Path(path)
     try:
-        text = path.read_text()
+        text = read_config_text(path, "spec file")
     except FileNotFoundError:
         raise ConfigError(f"spec file {path} not found") from None
     except OSError as exc:
