@@ -4,7 +4,9 @@ Realization ``r`` of a run with seed ``seed`` uses ``key_r = fold_in(PRNGKey(see
 the disturbance (``d_k = a (2 U(fold_in(key_r0, k // hold)) - 1)``, ``U`` a float32 uniform, so float32
 and float64 runs see the same disturbance), stream 1 the sensor noise, stream 2 the scenario's random
 draws (initial states, fault parameters), stream 3 the plant parameters, stream 4 the random-walk sensor
-error, stream 5 the wind gust (:mod:`lpvjax.sim.uncertainty`).  Because every value depends only on ``(seed, r, stream, k)``,
+error, stream 5 the wind gust (:mod:`lpvjax.sim.uncertainty`), stream 6 the Dryden turbulence's normals (five per
+sample, :mod:`lpvjax.sim.dryden`), stream 7 the per-flight wind draws on the host (mean speed, direction, drag
+coefficients: :mod:`lpvjax.sim.wind`), stream 8 the IMU's white noise and bias increments (:mod:`lpvjax.sim.imu`).  Because every value depends only on ``(seed, r, stream, k)``,
 results do not depend on the chunk size or on how many realizations run at once.
 """
 
@@ -16,10 +18,12 @@ import numpy as np
 
 __all__ = ["DISTURBANCE", "NOISE", "SCENARIO", "PLANT", "WALK", "GUST", "realization_keys", "draw_uniform",
            "draw_noise", "disturbance_sequence", "noise_sequence", "walk_sequence", "gust_sequence",
-           "scenario_uniforms"]
+           "scenario_uniforms", "TURBULENCE", "WIND_DRAW", "IMU"]
 
 #: Stream numbers.
 DISTURBANCE, NOISE, SCENARIO, PLANT, WALK, GUST = 0, 1, 2, 3, 4, 5
+#: Streams of the wind, rotor-drag and IMU models (appended: the streams above do not move).
+TURBULENCE, WIND_DRAW, IMU = 6, 7, 8
 
 
 def realization_keys(seed: int, index: np.ndarray, stream: int):
