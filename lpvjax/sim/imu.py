@@ -142,9 +142,16 @@ def imu_normals(seed: int, index: int, n_steps: int) -> tuple[np.ndarray, np.nda
     """Realization ``index``'s turn-on normals ``(6,)`` and per-sample normals ``(n_steps, 12)`` (stream
     :data:`IMU`; float32 draws as every in-step stream), as float64."""
     key = realization_keys(seed, np.array([index]), IMU)[0]
-    n0 = jax.random.normal(key, (N_CHANNELS,), dtype=jnp.float32)
-    nk = jax.vmap(lambda k: draw_noise(key, k, 2 * N_CHANNELS))(jnp.arange(n_steps))
+    n0, nk = _draw_normals(key, np.arange(n_steps))
     return np.asarray(n0, np.float64), np.asarray(nk, np.float64)
+
+
+@jax.jit
+def _draw_normals(key, ks):
+    """Turn-on normals from the stream key itself, per-sample normals from ``fold_in(key, k)`` (jitted once per
+    length: eager vmapped threefry costs seconds)."""
+    n0 = jax.random.normal(key, (N_CHANNELS,), dtype=jnp.float32)
+    return n0, jax.vmap(lambda k: draw_noise(key, k, 2 * N_CHANNELS))(ks)
 
 
 def specific_force_np(accel_world, attitude, g: float) -> np.ndarray:

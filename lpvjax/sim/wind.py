@@ -194,5 +194,8 @@ def turbulence_normals(seed: int, index: int, n_steps: int) -> np.ndarray:
     """The standard normals ``(n_steps, 5)`` of realization ``index``'s turbulence (stream :data:`TURBULENCE`,
     ``fold_in(key, k)`` per sample, float32 draws as every in-step stream), as float64."""
     key = realization_keys(seed, np.array([index]), TURBULENCE)[0]
-    draw = jax.vmap(lambda k: draw_noise(key, k, N_STATES))
-    return np.asarray(draw(np.arange(n_steps)), dtype=np.float64)
+    return np.asarray(_draw_normals(key, np.arange(n_steps)), dtype=np.float64)
+
+
+#: The per-sample normals of one key (jitted once per length: eager vmapped threefry costs seconds).
+_draw_normals = jax.jit(lambda key, ks: jax.vmap(lambda k: draw_noise(key, k, N_STATES))(ks))
