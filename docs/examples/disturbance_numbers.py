@@ -16,7 +16,7 @@ from lpvjax.runtime import configure
 configure(x64=True)
 
 from lpvjax.sim import dryden  # noqa: E402
-from lpvjax.sim.aero import DragCoefficients, drag_acceleration  # noqa: E402
+from lpvjax.sim.aero import drag_acceleration  # noqa: E402
 from lpvjax.sim.wind import parse_wind, wind_params  # noqa: E402
 
 N, T, DT = 2000, 60.0, 0.05

@@ -28,7 +28,7 @@ from typing import Any, NamedTuple
 import jax.numpy as jnp
 import numpy as np
 
-__all__ = ["DragCoefficients", "rotation", "drag_acceleration", "rotation_np", "drag_acceleration_np"]
+__all__ = ["DragCoefficients", "rotation", "drag_acceleration", "drag_term", "rotation_np", "drag_acceleration_np"]
 
 
 class DragCoefficients(NamedTuple):
@@ -58,6 +58,14 @@ def drag_acceleration(v_world, wind_world, attitude, coef: DragCoefficients):
     ab = -jnp.stack([coef.xy * vb[0], coef.xy * vb[1], coef.z * vb[2]])
     speed = jnp.sqrt(jnp.sum(v_rel * v_rel))
     return R @ ab - coef.quad * speed * v_rel
+
+
+def drag_term(x, wind_world, coef: DragCoefficients):
+    """The drag's term ``[0_6; a_drag; 0_3]`` of the physical state derivative (Eq. 1 order) at the state ``x``
+    (for the plant's right-hand side: the drag depends on the state, so it is evaluated at every RK4 stage)."""
+    a = drag_acceleration(x[6:9], wind_world, x[3:6], coef)
+    z = lambda n: jnp.zeros(n, a.dtype)  # noqa: E731
+    return jnp.concatenate([z(6), a, z(3)])
 
 
 def rotation_np(attitude) -> np.ndarray:

@@ -60,7 +60,9 @@ class WindSpec:
 
     sigma: tuple[float, float, float]
     length: tuple[float, float, float]
-    source: tuple[tuple[str, Any], ...] = ()     # the table as given (round trip, the config hash)
+    level: tuple[str, Any] = ("sigma", None)    # the intensities' origin: ("preset", name), ("w20", kt), ("sigma", None)
+    altitude: float | None = None               # m, when the standard's formulas were used
+    length_given: bool = False                  # length overridden (else from the altitude)
     mean_speed: tuple[str, float, float] = ("fixed", 0.0, 0.0)
     direction: tuple[str, float, float] = ("fixed", 0.0, 0.0)
     min_speed: float = DEFAULT_MIN_SPEED
@@ -70,7 +72,17 @@ class WindSpec:
 
     def to_obj(self) -> dict[str, Any]:
         """The TOML layout (round-trips through :func:`parse_wind`)."""
-        return dict(self.source)
+        kind, val = self.level
+        out: dict[str, Any] = {kind: val} if kind != "sigma" else {"sigma": list(self.sigma)}
+        if self.altitude is not None:
+            out["altitude"] = self.altitude
+        if self.length_given:
+            out["length"] = list(self.length)
+        for key in DRAW_FIELDS:
+            kind_, lo, hi = getattr(self, key)
+            out[key] = lo if kind_ == "fixed" else {"uniform": [lo, hi]}
+        out["min_speed"] = self.min_speed
+        return out
 
 
 def _num(v: Any, field: str) -> float:
@@ -161,8 +173,10 @@ def parse_wind(obj: Any, field: str = "scenario.disturbance.wind") -> WindSpec:
     for key in ("drag_xy", "drag_z", "drag_quad"):
         if key in obj:
             kw[key] = parse_value(obj[key], f"{field}.{key}", lower=0.0)
+    # sigma overrides the standard's intensities; the altitude stays when the lengths come from it
+    level = ("sigma", None) if "sigma" in obj else ("preset", obj["preset"]) if "preset" in obj else ("w20", w20)
     return WindSpec(sigma=tuple(float(x) for x in sigma), length=tuple(float(x) for x in length),   # type: ignore
-                    source=tuple(obj.items()), **kw)
+                    level=level, altitude=alt if mil is not None else None, length_given="length" in obj, **kw)
 
 
 def effective_speed(mean_speed, min_speed: float):

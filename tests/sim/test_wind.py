@@ -11,7 +11,8 @@ from scipy.linalg import expm
 from lpvjax.design.model import QuadrotorParams, dynamics
 from lpvjax.errors import ConfigError
 from lpvjax.sim import dryden
-from lpvjax.sim.aero import DragCoefficients, drag_acceleration, drag_acceleration_np, rotation, rotation_np
+from lpvjax.sim.aero import (DragCoefficients, drag_acceleration, drag_acceleration_np, drag_term, rotation,
+                             rotation_np)
 from lpvjax.sim.dryden import DrydenParams, autocorrelation, dryden_params, filter_matrices, low_altitude
 from lpvjax.sim.events import (event_params, mass_factor, mass_factor_np, parse_mass_step, parse_thrust_decay,
                                thrust_factor, thrust_factor_np)
@@ -99,6 +100,7 @@ def test_jax_sequence_matches_the_numpy_reference():
     prm, _ = wind_params(spec, seed=0, start=0, n=1, dt=0.01)
     p = _one(prm)
     normals = turbulence_normals(seed=4, index=2, n_steps=300)
+    assert normals.shape == (300, 5) and not np.array_equal(normals, turbulence_normals(seed=4, index=3, n_steps=300))
     got = np.asarray(jax.jit(dryden.sequence)(p, jnp.asarray(normals)))
     np.testing.assert_allclose(got, dryden.reference_sequence(p, normals), rtol=0, atol=1e-12)
     # the one-step functions the loop uses give the same
@@ -133,10 +135,18 @@ def test_per_flight_draws_do_not_depend_on_chunking():
         np.testing.assert_array_equal(whole[f][5:], part[f])
     assert np.all((whole["mean_speed"] >= 0) & (whole["mean_speed"] <= 5))
     assert np.all((whole["drag_xy"] >= 0.2) & (whole["drag_xy"] <= 0.45)) and np.all(whole["drag_z"] == 0.15)
-    assert spec.sigma[2] == pytest.approx(2.0 * KT) and parse_wind(spec.to_obj()) == spec
-    n1, n2 = turbulence_normals(3, 0, 5), turbulence_normals(3, 1, 5)
-    assert n1.shape == (5, 5) and not np.array_equal(n1, n2)
-    np.testing.assert_array_equal(n1, turbulence_normals(3, 0, 5))
+    assert spec.sigma[2] == pytest.approx(2.0 * KT)
+
+
+@pytest.mark.parametrize("obj", [
+    {"preset": "light", "mean_speed": {"uniform": [0.0, 5.0]}, "direction": 45.0, "drag_quad": 0.01},
+    {"w20": 20.0, "altitude": 30.0, "length": [50.0, 40.0, 30.0], "min_speed": 2.0},
+    {"sigma": [1.0, 0.5, 0.25], "length": 30.0},
+    {"sigma": 1.0, "altitude": 20.0, "drag_xy": {"uniform": [0.2, 0.45]}},
+])
+def test_wind_table_round_trip(obj):
+    spec = parse_wind(obj)
+    assert parse_wind(spec.to_obj()) == spec and hash(spec) == hash(parse_wind(spec.to_obj()))
 
 
 def test_overrides_replace_the_standard_values():
@@ -218,8 +228,8 @@ def test_drag_without_wind_is_the_plants_linear_drag():
     plant[7] = 0.0
     without = np.asarray(plant_dynamics(x, u, plant, NOM.g))
     c = drag / NOM.mass
-    a = np.asarray(drag_acceleration(x[6:9], jnp.zeros(3), x[3:6], DragCoefficients(xy=c, z=c, quad=0.0)))
-    np.testing.assert_allclose(with_drag[6:9] - without[6:9], a, rtol=0, atol=1e-15)
+    term = np.asarray(drag_term(jnp.asarray(x), jnp.zeros(3), DragCoefficients(xy=c, z=c, quad=0.0)))
+    np.testing.assert_allclose(with_drag - without, term, rtol=0, atol=1e-15)
 
 
 # ---- thrust decay and mass step
