@@ -60,7 +60,7 @@ class WindSpec:
 
     sigma: tuple[float, float, float]
     length: tuple[float, float, float]
-    level: tuple[str, Any] = ("sigma", None)    # the intensities' origin: ("preset", name), ("w20", kt), ("sigma", None)
+    level: tuple[str, Any] = ("sigma", None)    # origin of sigma: ("preset", name), ("w20", kt), ("sigma", None)
     altitude: float | None = None               # m, when the standard's formulas were used
     length_given: bool = False                  # length overridden (else from the altitude)
     mean_speed: tuple[str, float, float] = ("fixed", 0.0, 0.0)
