@@ -86,7 +86,8 @@ class Progress:
         rate = f"{self.rate():.3g}/s"
         tail = f"  {label[:40]}" if label else ""
         if self._bar is not None:
-            self._bar.set_postfix_str(f", {rate}, {self._eta_text()}{tail}", refresh=False)
+            # tqdm puts its own ", " before a postfix: no second one (the bar read "[00:09, , 0.669/s, ...")
+            self._bar.set_postfix_str(f"{rate}, {self._eta_text()}{tail}", refresh=False)
             self._bar.update(int(units))
             if self.done >= self.total:
                 self.close()
@@ -151,7 +152,7 @@ def reporting(progress: Progress | None = None, log: Callable[[str], None] | Non
 
     So a bar over the flights of several simulations (threshold tuning, validation) and the
     "compiling ..." lines reach the simulator through code that only passes a runner's six arguments
-    (:class:`lpvjax.evaluate.points.Runner`, which the tests replace with fake simulators).
+    (:class:`lpvjax.evaluate.decisions.points.Runner`, which the tests replace with fake simulators).
     """
     token = _AMBIENT.set(Ambient(progress, log))
     try:
