@@ -35,11 +35,12 @@ from .options import SimOptions
 from .plan import CHUNK_LAYOUT, ROW_BLOCK, Plan
 from .prepare import StepConfig, design_arrays, design_hash, prepare_design
 from .results import SimResult
-from .rng import DISTURBANCE, GUST, NOISE, WALK, realization_keys
+from .rng import DISTURBANCE, GUST, NOISE, TURBULENCE, WALK, realization_keys
 from .scenarios import Scenario, load_scenario
 from .startup import startup_transient
 from .step import STATUS, Init, RealInputs
 from .uncertainty import draw_plant, sensor_levels
+from .wind import wind_params
 
 __all__ = ["Plan", "make_plan", "resolve_devices", "realization_inputs", "run_chunk", "assemble", "simulate_traces",
            "simulate", "run_config_hash", "CHUNK_LAYOUT", "ROW_BLOCK"]
@@ -92,7 +93,7 @@ def make_plan(design, scenario: Scenario | str, options: SimOptions, thresholds:
         dt=float(sc.dt), n_steps=K, params=info["params"], coordinates=info["coordinates"], sigma=info["sigma"],
         n=info["n"], m=info["m"], p=p, t=info["t"], h=info["h"], n_obs=info["n_obs"], bank_dims=info["bank_dims"],
         psi_sensor=info["psi_sensor"], sensor_idx=info["sensor_idx"], tracked_idx=info["tracked_idx"],
-        r_phys=info["r_phys"], hold=sc.hold_steps, noise=sc.noisy, walk=sc.walking, gust=sc.gusty,
+        r_phys=info["r_phys"], hold=sc.hold_steps, noise=sc.noisy, walk=sc.walking, gust=sc.gusty, wind=sc.windy,
         state_feedback=sc.state_feedback, input_rotation=sc.input_rotation, integrator_init=sc.integrator_init,
         estimate_init=sc.estimate_init,
         saturation=None if sat is None else (tuple(sat[0].tolist()), tuple(sat[1].tolist())),
@@ -160,10 +161,15 @@ def realization_inputs(plan: Plan, start: int, count: int) -> tuple[RealInputs, 
     k_split = np.minimum(k_on, onset_step(sc.split_at, cfg.dt, cfg.n_steps))   # min(fault onsets, split_at)
     drawn["plant"] = draw_plant(sc.plant, cfg.params, plan.seed, start, count)
     keys = lambda stream: np.asarray(realization_keys(plan.seed, idx, stream))  # noqa: E731
+    wind_p = rotor = key_t = None
+    if cfg.wind:   # per-flight Dryden filters and drag coefficients (host, stream WIND_DRAW), traced
+        wind_p, rotor = wind_params(sc.wind, plan.seed, start, count, cfg.dt)
+        cast = lambda t: type(t)(*(np.asarray(a, np.dtype(cfg.dtype)) for a in t))  # noqa: E731
+        wind_p, rotor, key_t = cast(wind_p), cast(rotor), keys(TURBULENCE)
     real = RealInputs(
         key_d=keys(DISTURBANCE), key_n=keys(NOISE), faults=fp, k_split=k_split.astype(np.int32),
         x0=drawn["x0"].astype(np.dtype(cfg.dtype)), plant=drawn["plant"].astype(np.dtype(cfg.dtype)),
-        key_w=keys(WALK), key_g=keys(GUST),
+        key_w=keys(WALK), key_g=keys(GUST), key_t=key_t, wind=wind_p, rotor=rotor,
     )
     return real, drawn
 
@@ -232,7 +238,8 @@ def simulate_traces(plan: Plan, count: int, start: int = 0,
     xi_hat = np.asarray(out["s"])[..., :n] + np.asarray(out["y"]) @ T2.T
     coords = plan.cfg.coordinates
     xhat = jax.vmap(jax.vmap(lambda v: from_design_state(v, coords)))(xi_hat)
-    res = {k: np.asarray(out[k]) for k in ("x", "y", "u", "r", "d", "f", "rho", "psi_s", "mode", "stat", "gust")
+    res = {k: np.asarray(out[k]) for k in ("x", "y", "u", "r", "d", "f", "rho", "psi_s", "mode", "stat", "gust",
+                                             "wind")
            if k in out}
     res["xhat"] = np.asarray(xhat)
     res["t"] = plan.ks * plan.cfg.dt

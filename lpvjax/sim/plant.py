@@ -18,6 +18,7 @@ from typing import Any, NamedTuple
 import jax.numpy as jnp
 
 from ..design.model import dynamics, rk4_step
+from .aero import drag_term
 
 __all__ = ["PlantArrays", "plant_dynamics", "plant_step"]
 
@@ -33,15 +34,22 @@ class PlantArrays(NamedTuple):
     g: Any
 
 
-def plant_dynamics(x, u, plant, g: float):
-    """Right-hand side of the realization's plant (module docstring); ``plant`` is the ``(8,)`` vector."""
+def plant_dynamics(x, u, plant, g: float, wind=None, rotor=None):
+    """Right-hand side of the realization's plant (module docstring); ``plant`` is the ``(8,)`` vector.
+
+    With a world-frame ``wind`` (3,) and its :class:`~lpvjax.sim.aero.DragCoefficients` ``rotor``, the linear
+    ``drag`` acts on the airspeed ``v - wind`` and the rotor drag of :func:`lpvjax.sim.aero.drag_term` is added
+    (docs/disturbances.md); without, the plant is unchanged.
+    """
     prm = PlantArrays(mass=plant[0], Ix=plant[1], Iy=plant[2], Iz=plant[3], arm=plant[4], g=g)
     coef = jnp.stack([plant[5], plant[5], plant[5], plant[6]])
     dx = dynamics(x, u * coef, prm)
-    drag = (plant[7] / plant[0]) * x[6:9]
-    return dx - jnp.concatenate([jnp.zeros(6, x.dtype), drag, jnp.zeros(3, x.dtype)])
+    v = x[6:9] if wind is None else x[6:9] - wind
+    drag = (plant[7] / plant[0]) * v
+    dx = dx - jnp.concatenate([jnp.zeros(6, x.dtype), drag, jnp.zeros(3, x.dtype)])
+    return dx if wind is None else dx + drag_term(x, wind, rotor)
 
 
-def plant_step(x, u, dt: float, plant, g: float, extra=None):
-    """One RK4 step of :func:`plant_dynamics` with ``u`` and ``extra`` held (zero-order hold)."""
-    return rk4_step(x, u, dt, plant, extra, rhs=lambda z, v, pv: plant_dynamics(z, v, pv, g))
+def plant_step(x, u, dt: float, plant, g: float, extra=None, wind=None, rotor=None):
+    """One RK4 step of :func:`plant_dynamics` with ``u``, ``extra`` and ``wind`` held (zero-order hold)."""
+    return rk4_step(x, u, dt, plant, extra, rhs=lambda z, v, pv: plant_dynamics(z, v, pv, g, wind, rotor))

@@ -61,6 +61,7 @@ class StepConfig:
     reconfigure: str = "off"        # on-line supervisor: "off", "bank", "accommodate" (lpvjax.sim.supervisor)
     walk: bool = False              # random-walk sensor error on (its levels are traced: Shared.walk_std)
     gust: bool = False              # Gauss-Markov wind gust on (its coefficients are traced)
+    wind: bool = False              # Dryden wind through rotor drag on (per-realization traced parameters)
 
 
 class SimDesign(NamedTuple):

@@ -42,6 +42,7 @@ from .faults import FAULT_CODE, FAULT_TYPES, FIELDS, check_fault_arrays
 from .distributions import Dist, draw, number, parse_dist
 from .rng import scenario_uniforms
 from .uncertainty import levels_to_obj, parse_gust, parse_levels, parse_plant, plant_to_obj
+from .wind import WindSpec, parse_wind
 
 from .builtin_scenarios import (BUILTIN, PAPER_BIAS, PAPER_REFERENCE, PAPER_SINUSOID, PAPER_X0, PAPER_XHAT0,  # noqa: F401
                        RANDOM_MAGNITUDE)
@@ -131,6 +132,9 @@ class Scenario:
     gust_std, gust_tau : tuple of 3 floats, float
         Gauss-Markov wind-gust acceleration (m/s^2, per axis x, y, z) and its correlation time (s); off when
         every ``gust_std`` is 0.
+    wind : WindSpec or None
+        Dryden turbulence advected by a per-flight mean wind, through rotor drag (:mod:`lpvjax.sim.wind`,
+        docs/disturbances.md); ``None``: off.
     plant : tuple
         Per-realization plant parameters (:func:`lpvjax.sim.uncertainty.parse_plant`); empty: nominal.
     saturation : dict
@@ -162,6 +166,7 @@ class Scenario:
     walk_std: float | tuple[tuple[str, float], ...] = 0.0
     gust_std: tuple[float, float, float] = (0.0, 0.0, 0.0)
     gust_tau: float = 1.0
+    wind: WindSpec | None = None    # Dryden turbulence + mean wind through rotor drag (lpvjax.sim.wind)
     plant: tuple = ()
 
     # -------------------------------------------------------------- building
@@ -187,10 +192,10 @@ class Scenario:
             if key in init:
                 kw[key] = _vec12(init[key], f"scenario.initial.{key}")
         dist = dict(d.get("disturbance", {}))
-        bad = set(dist) - {"amplitude", "hold_steps", "noise_std", "on", "walk_std", "gust"}
+        bad = set(dist) - {"amplitude", "hold_steps", "noise_std", "on", "walk_std", "gust", "wind"}
         if bad:
             raise ConfigError(f"scenario.disturbance: unknown keys {sorted(bad)}; allowed amplitude, on, "
-                              "hold_steps, noise_std, walk_std, gust")
+                              "hold_steps, noise_std, walk_std, gust, wind")
         if "amplitude" in dist:
             kw["amplitude"] = number(dist["amplitude"], "scenario.disturbance.amplitude")
         if "on" in dist:
@@ -198,6 +203,8 @@ class Scenario:
         for key in ("noise_std", "walk_std"):
             if key in dist:
                 kw[key] = parse_levels(dist[key], f"scenario.disturbance.{key}")
+        if "wind" in dist:
+            kw["wind"] = parse_wind(dist["wind"])
         if "gust" in dist:
             kw["gust_std"], kw["gust_tau"] = parse_gust(dist["gust"])
         if "plant" in d:
@@ -259,7 +266,8 @@ class Scenario:
                             "noise_std": levels_to_obj(self.noise_std),
                             # the models beyond the paper's, only when used (earlier configurations keep their hash)
                             **({"walk_std": levels_to_obj(self.walk_std)} if self.walk_std else {}),
-                            **({"gust": {"std": list(self.gust_std), "tau": self.gust_tau}} if self.gusty else {})},
+                            **({"gust": {"std": list(self.gust_std), "tau": self.gust_tau}} if self.gusty else {}),
+                            **({"wind": self.wind.to_obj()} if self.windy else {})},
             "reference": {k: [list(s) for s in v] for k, v in self.reference},
             "saturation": {k: list(v) for k, v in self.saturation},
             "faults": [f.to_obj() for f in self.faults],
@@ -275,6 +283,11 @@ class Scenario:
     def walking(self) -> bool:
         """Random-walk sensor error on (some level > 0)."""
         return _any_level(self.walk_std)
+
+    @property
+    def windy(self) -> bool:
+        """Dryden wind through rotor drag on (a ``[disturbance] wind`` table)."""
+        return self.wind is not None
 
     @property
     def gusty(self) -> bool:

@@ -37,7 +37,7 @@ import jax
 import jax.numpy as jnp
 
 from .blocks import (controller, detector, disturbance, evaluation, gust, observer, plant, scheduling, sensors,
-                     supervisor, walk, yaw_observer)
+                     supervisor, walk, wind, yaw_observer)
 from .blocks.evaluation import DIVERGE_POSITION, STATUS
 from .blocks.observer import Init
 from .faults import FaultParams
@@ -66,6 +66,7 @@ class State(NamedTuple):
     detector: detector.State
     supervisor: supervisor.State | tuple
     evaluation: evaluation.State
+    wind: wind.State | tuple = ()
 
 
 class RealInputs(NamedTuple):
@@ -79,6 +80,9 @@ class RealInputs(NamedTuple):
     plant: Any = None   # (8,) the realization's plant parameters (lpvjax.sim.uncertainty.PLANT_FIELDS)
     key_w: Any = None   # (2,) uint32, random-walk sensor error stream
     key_g: Any = None   # (2,) uint32, gust stream
+    key_t: Any = None   # (2,) uint32, turbulence stream (lpvjax.sim.rng.TURBULENCE)
+    wind: Any = None    # lpvjax.sim.dryden.DrydenParams of the realization's wind (traced)
+    rotor: Any = None   # lpvjax.sim.aero.DragCoefficients of the realization (traced)
 
 
 class Params(NamedTuple):
@@ -102,6 +106,7 @@ class StepInputs(NamedTuple):
     nz: Any = None      # (p,) standard normal sensor noise of sample k (None: drawn in the step)
     nw: Any = None      # (p,) standard normal of the random walk's increment at sample k
     ng: Any = None      # (3,) standard normal of the gust at sample k
+    nt: Any = None      # (5,) standard normals of the turbulence at sample k
 
 
 def step(cfg: StepConfig, D: SimDesign, st: State, inp: StepInputs) -> tuple[State, dict[str, Any]]:
@@ -132,14 +137,17 @@ def step(cfg: StepConfig, D: SimDesign, st: State, inp: StepInputs) -> tuple[Sta
                               supervisor.reads_sensor(cfg, sup, fb, cfg.psi_sensor))   # gated
     wlk = walk.update(cfg, st.walk, P.walk, inp.nw)                 # b_{k+1}
     gst = gust.update(cfg, st.gust, P.gust, k, inp.ng)              # a_k
-    plt = plant.update(cfg, st.plant, u, real.plant, dist, gust.acceleration(gst))            # Eq. 3, RK4
+    wnd = wind.update(cfg, st.wind, real, k, inp.nt)                # w_k (docs/disturbances.md)
+    plt = plant.update(cfg, st.plant, u, real.plant, dist, gust.acceleration(gst), wind=wind.velocity(wnd),
+                       rotor=real.rotor)                                                      # Eq. 3, RK4
     ev = evaluation.record(cfg, st.evaluation, P.evaluation, k, t, real.k_split, x, inp.w, stat, pr.r, pr.innov)
     sup, obs = supervisor.predict(cfg, D, sup, fb, mu, rho, y, obs)  # Eq. 4 prediction, observer restart
     ev = evaluation.check(ev, plt.x, obs.s, ctl.eps)
     new = State(plant=plt, sensors=sens, walk=wlk, gust=gst, observer=obs, yaw=yaw, controller=ctl, detector=det,
-                supervisor=sup, evaluation=ev)
+                supervisor=sup, evaluation=ev, wind=wnd)
     out = {"x": x, "y": y, "u": u, "r": pr.r, "d": dist.d, "f": f, "rho": rho, "psi_s": psi_y, "s": st.observer.s,
-           "mu": mu, "stat": stat, "gust": gust.value(gst, x.dtype)}
+           "mu": mu, "stat": stat, "gust": gust.value(gst, x.dtype),
+           "wind": wind.value(wnd, x.dtype)}
     if fb is not None:
         out["mode"] = sup.mode
     return new, out
@@ -154,14 +162,14 @@ def init_state(cfg: StepConfig, D: SimDesign, init: Init, real: RealInputs, P: P
                  observer=obs, yaw=yaw_observer.init(cfg, y0), controller=controller.init(cfg, D, init, x0, y0, obs),
                  detector=detector.init(cfg, dtp),
                  supervisor=supervisor.init(cfg, obs.s[:cfg.n] + init.T2 @ y0, dtp),   # x_dr(0) = x_hat(0)
-                 evaluation=evaluation.init(cfg, dtp))
+                 evaluation=evaluation.init(cfg, dtp), wind=wind.init(cfg, dtp))
 
 
 def run_one(cfg: StepConfig, D: SimDesign, init: Init, real: RealInputs, params: Params, ks, ws, keep: bool):
     """Scan :func:`step` over the horizon for one realization.
 
     The time axis is cut into blocks of :data:`RNG_BLOCK` samples (outer scan); each block first draws the
-    random numbers of every block of the loop (disturbance uniforms, noise, random walk, gust) for all its
+    random numbers of every block of the loop (disturbance uniforms, noise, random walk, gust, wind) for all its
     samples at once -- the same keys and values as a draw inside the step, so results are bit-identical and
     independent of the block and chunk sizes -- then scans the steps (inner scan).  One vectorized threefry
     per block replaces small threefry loops per step.
@@ -169,14 +177,15 @@ def run_one(cfg: StepConfig, D: SimDesign, init: Init, real: RealInputs, params:
     st = init_state(cfg, D, init, real, params)
 
     def body(carry, xs):
-        k, w, u01, nz, nw, ng = xs
-        new, out = step(cfg, D, carry, StepInputs(k=k, w=w, real=real, params=params, u01=u01, nz=nz, nw=nw, ng=ng))
+        k, w, u01, nz, nw, ng, nt = xs
+        new, out = step(cfg, D, carry, StepInputs(k=k, w=w, real=real, params=params, u01=u01, nz=nz, nw=nw, ng=ng,
+                                                  nt=nt))
         return new, (out if keep else None)
 
     def block(carry, xs):
         kb, wb = xs
         draws = (disturbance.draw(cfg, real, kb), sensors.draw(cfg, real, kb), walk.draw(cfg, real, kb),
-                 gust.draw(cfg, real, kb))
+                 gust.draw(cfg, real, kb), wind.draw(cfg, real, kb))
         return jax.lax.scan(body, carry, (kb, wb) + draws, unroll=SCAN_UNROLL)
 
     K = ks.shape[0]

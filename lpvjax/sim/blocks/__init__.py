@@ -14,6 +14,7 @@ block              what it holds
 ``sensors``        Eq. 33: ``C x + D_d d + noise + b + D_f f``; state: stuck-at values
 ``walk``           random-walk sensor error ``b_k``
 ``gust``           Gauss-Markov gust acceleration ``a_k``
+``wind``           Dryden turbulence + mean wind (world velocity ``w_k``), read by the plant's rotor drag
 ``scheduling``     Eq. 47 weights and the blend of per-vertex products (stateless)
 ``observer``       LPV observer and GOS bank (Eq. 6-7, 34-35); state ``s``
 ``yaw_observer``   the yaw-channel observer (paper-notes §24); state ``[psi_hat, r_hat]``
@@ -26,7 +27,7 @@ block              what it holds
 """
 
 from . import (controller, detector, disturbance, evaluation, gust, observer, plant, scheduling, sensors,
-               supervisor, walk, yaw_observer)
+               supervisor, walk, wind, yaw_observer)
 
 __all__ = ["controller", "detector", "disturbance", "evaluation", "gust", "observer", "plant", "scheduling",
-           "sensors", "supervisor", "walk", "yaw_observer"]
+           "sensors", "supervisor", "walk", "wind", "yaw_observer"]

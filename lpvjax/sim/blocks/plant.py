@@ -1,7 +1,8 @@
 """The plant: one RK4 step of the realization's Eq. 3 (:mod:`lpvjax.sim.plant`) with inputs held over the step.
 
 ``x_{k+1} = RK4(x_k, u_k, R d_k + sum of the disturbance models' accelerations)`` (``R = e1``: the paper's
-``d`` on the dynamics, :mod:`.disturbance`; the gust, :mod:`.gust`).  The state is the physical state (Eq. 1).
+``d`` on the dynamics, :mod:`.disturbance`; the gust, :mod:`.gust`; the rotor drag on the airspeed in the wind of
+:mod:`.wind`, evaluated at every RK4 stage).  The state is the physical state (Eq. 1).
 """
 
 from __future__ import annotations
@@ -25,10 +26,11 @@ def init(x0) -> State:
     return State(x=x0)
 
 
-def update(cfg: StepConfig, st: State, u, plant, dist: Disturbance, *accelerations) -> State:
-    """One RK4 step (Eq. 3) with ``u``, ``R d`` and the given accelerations (``None`` entries skipped)."""
+def update(cfg: StepConfig, st: State, u, plant, dist: Disturbance, *accelerations, wind=None, rotor=None) -> State:
+    """One RK4 step (Eq. 3) with ``u``, ``R d`` and the given accelerations (``None`` entries skipped); with a
+    ``wind`` (:mod:`.wind`, held over the step) the drag acts on the airspeed, ``rotor`` its coefficients."""
     extra = jnp.asarray(cfg.r_phys, st.x.dtype) * dist.dynamics              # R d (R = e1)
     for a in accelerations:
         if a is not None:
             extra = extra + a
-    return State(x=plant_step(st.x, u, cfg.dt, plant, cfg.params.g, extra))
+    return State(x=plant_step(st.x, u, cfg.dt, plant, cfg.params.g, extra, wind=wind, rotor=rotor))
