@@ -20,11 +20,14 @@ import numpy as np
 
 from ..design.directions import fault_directions
 from ..design.model import QuadrotorParams
+from .aero import DragCoefficients
+from .dryden import DrydenParams, reference_sequence
 from .faults import NONE
 from .reference_eqs import (_glr, _step_index, np_fault, np_from_design, np_rk4, np_scheduling, np_to_design,
                             np_to_design_input, np_to_physical)
 from .rng import disturbance_sequence, gust_sequence, noise_sequence, walk_sequence
 from .uncertainty import draw_plant, gust_coefficients, sensor_levels
+from .wind import turbulence_normals, wind_params
 
 STATUS = ("ok", "diverged", "nonfinite")
 
@@ -113,6 +116,12 @@ def _setup(design, scenario, index, seed, thresholds, persistence, plant, early_
         c.g_seq = gust_sequence(seed, index, K, *gust_coefficients(scenario.gust_std, scenario.gust_tau, dt))
     else:
         c.g_seq = np.zeros((K, 3))
+    c.wind_seq, c.rotor = None, None
+    if getattr(scenario, "windy", False):   # the realization's Dryden filters, its normals, the NumPy loop
+        prm, rotor = wind_params(scenario.wind, seed, index, 1, dt)
+        c.wind_seq = reference_sequence(DrydenParams(*(np.asarray(a)[0] for a in prm)),
+                                        turbulence_normals(seed, index, K))
+        c.rotor = DragCoefficients(*(float(np.asarray(a)[0]) for a in rotor))
     if detector == "innovation":
         c.det_mu, c.det_sc = np.zeros(c.p), 1.0 / np.asarray(calibration["innov_rms"], float)
     elif detector == "cusum":
@@ -317,7 +326,8 @@ def _np_plant(c, x, u, mu, k):
     """RK4 of Eq. 3 (``plant="nonlinear"``) or of the design's LPV model, Eq. 4 (``"linear"``)."""
     if c.plant != "linear":
         gust = np.concatenate([np.zeros(6), c.g_seq[k], np.zeros(3)])
-        return np_rk4(x, u, c.dt, c.prm, c.Rphys * (c.dd * c.d_seq[k]) + gust, pv=c.pv)
+        wind = None if c.wind_seq is None else c.wind_seq[k]
+        return np_rk4(x, u, c.dt, c.prm, c.Rphys * (c.dd * c.d_seq[k]) + gust, pv=c.pv, wind=wind, rotor=c.rotor)
     A, dt = c.A, c.dt
     xi = np_to_design(x, c.coords)
     dk = c.dd * c.d_seq[k]

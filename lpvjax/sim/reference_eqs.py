@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 
+from .aero import drag_acceleration_np
 from .faults import BIAS, DRIFT, GAIN, INTERMITTENT, NONE, SINUSOID, STEP_SLACK, STUCK
 
 __all__ = ["np_dynamics", "np_plant", "np_rk4", "np_scheduling", "np_to_design", "np_from_design", "np_to_physical",
@@ -47,19 +48,24 @@ class _Prm:
         self.g = g
 
 
-def np_plant(x: np.ndarray, u: np.ndarray, pv: np.ndarray, g: float) -> np.ndarray:
-    """The realization's plant: Eq. 3 with its parameters, thrust/torque coefficients and linear drag."""
+def np_plant(x: np.ndarray, u: np.ndarray, pv: np.ndarray, g: float, wind=None, rotor=None) -> np.ndarray:
+    """The realization's plant: Eq. 3 with its parameters, thrust/torque coefficients and linear drag; with a
+    ``wind`` the linear drag on the airspeed and the rotor drag (docs/disturbances.md)."""
     ue = np.asarray(u, float) * np.array([pv[5], pv[5], pv[5], pv[6]])
     dx = np_dynamics(x, ue, _Prm(pv, g))
-    dx[6:9] -= pv[7] / pv[0] * x[6:9]
+    if wind is None:
+        dx[6:9] -= pv[7] / pv[0] * x[6:9]
+    else:
+        dx[6:9] -= pv[7] / pv[0] * (x[6:9] - wind)
+        dx[6:9] += drag_acceleration_np(x[6:9], wind, x[3:6], rotor)
     return dx
 
 
-def np_rk4(x, u, dt, prm, extra, pv=None):
+def np_rk4(x, u, dt, prm, extra, pv=None, wind=None, rotor=None):
     if pv is None:
         f = lambda z: np_dynamics(z, u, prm) + extra  # noqa: E731
     else:
-        f = lambda z: np_plant(z, u, pv, prm.g) + extra  # noqa: E731
+        f = lambda z: np_plant(z, u, pv, prm.g, wind, rotor) + extra  # noqa: E731
     k1 = f(x)
     k2 = f(x + 0.5 * dt * k1)
     k3 = f(x + 0.5 * dt * k2)
