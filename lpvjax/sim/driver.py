@@ -93,7 +93,7 @@ def make_plan(design, scenario: Scenario | str, options: SimOptions, thresholds:
         dt=float(sc.dt), n_steps=K, params=info["params"], coordinates=info["coordinates"], sigma=info["sigma"],
         n=info["n"], m=info["m"], p=p, t=info["t"], h=info["h"], n_obs=info["n_obs"], bank_dims=info["bank_dims"],
         psi_sensor=info["psi_sensor"], sensor_idx=info["sensor_idx"], tracked_idx=info["tracked_idx"],
-        r_phys=info["r_phys"], hold=sc.hold_steps, noise=sc.noisy, walk=sc.walking, gust=sc.gusty, wind=sc.windy,
+        r_phys=info["r_phys"], hold=sc.hold_steps, noise=sc.noisy, walk=sc.walking, gust=sc.gusty, wind=sc.wind is not None,
         state_feedback=sc.state_feedback, input_rotation=sc.input_rotation, integrator_init=sc.integrator_init,
         estimate_init=sc.estimate_init,
         saturation=None if sat is None else (tuple(sat[0].tolist()), tuple(sat[1].tolist())),

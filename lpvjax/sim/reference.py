@@ -117,7 +117,7 @@ def _setup(design, scenario, index, seed, thresholds, persistence, plant, early_
     else:
         c.g_seq = np.zeros((K, 3))
     c.wind_seq, c.rotor = None, None
-    if getattr(scenario, "windy", False):   # the realization's Dryden filters, its normals, the NumPy loop
+    if getattr(scenario, "wind", None) is not None:   # the realization's Dryden filters, its normals, the NumPy loop
         prm, rotor = wind_params(scenario.wind, seed, index, 1, dt)
         c.wind_seq = reference_sequence(DrydenParams(*(np.asarray(a)[0] for a in prm)),
                                         turbulence_normals(seed, index, K))

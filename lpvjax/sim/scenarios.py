@@ -133,8 +133,7 @@ class Scenario:
         Gauss-Markov wind-gust acceleration (m/s^2, per axis x, y, z) and its correlation time (s); off when
         every ``gust_std`` is 0.
     wind : WindSpec or None
-        Dryden turbulence advected by a per-flight mean wind, through rotor drag (:mod:`lpvjax.sim.wind`,
-        docs/disturbances.md); ``None``: off.
+        Dryden wind through rotor drag (:mod:`lpvjax.sim.wind`, docs/disturbances.md); ``None``: off.
     plant : tuple
         Per-realization plant parameters (:func:`lpvjax.sim.uncertainty.parse_plant`); empty: nominal.
     saturation : dict
@@ -203,8 +202,7 @@ class Scenario:
         for key in ("noise_std", "walk_std"):
             if key in dist:
                 kw[key] = parse_levels(dist[key], f"scenario.disturbance.{key}")
-        if "wind" in dist:
-            kw["wind"] = parse_wind(dist["wind"])
+        kw["wind"] = parse_wind(dist["wind"]) if "wind" in dist else None
         if "gust" in dist:
             kw["gust_std"], kw["gust_tau"] = parse_gust(dist["gust"])
         if "plant" in d:
@@ -267,7 +265,7 @@ class Scenario:
                             # the models beyond the paper's, only when used (earlier configurations keep their hash)
                             **({"walk_std": levels_to_obj(self.walk_std)} if self.walk_std else {}),
                             **({"gust": {"std": list(self.gust_std), "tau": self.gust_tau}} if self.gusty else {}),
-                            **({"wind": self.wind.to_obj()} if self.windy else {})},
+                            **({"wind": self.wind.to_obj()} if self.wind is not None else {})},
             "reference": {k: [list(s) for s in v] for k, v in self.reference},
             "saturation": {k: list(v) for k, v in self.saturation},
             "faults": [f.to_obj() for f in self.faults],
@@ -283,11 +281,6 @@ class Scenario:
     def walking(self) -> bool:
         """Random-walk sensor error on (some level > 0)."""
         return _any_level(self.walk_std)
-
-    @property
-    def windy(self) -> bool:
-        """Dryden wind through rotor drag on (a ``[disturbance] wind`` table)."""
-        return self.wind is not None
 
     @property
     def gusty(self) -> bool:
