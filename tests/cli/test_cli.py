@@ -34,6 +34,7 @@ def test_design_bad_input_is_one_line_exit_2(args, match, capsys, tmp_path):
     assert not (tmp_path / "d").exists()
 
 
+@pytest.mark.slow
 def test_literal_paper_coordinates_fail_cleanly(tmp_path):
     r = subprocess.run([sys.executable, "-m", "lpvjax", "design", "--coordinates", "paper", "--out",
                         str(tmp_path / "d")], capture_output=True, text=True, timeout=300)

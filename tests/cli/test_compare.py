@@ -71,6 +71,7 @@ def test_compare_a_design_that_misses_more_does_not_look_faster():
     assert (r3["n_pairs"], r3["n_excluded"]) == (n - 3, 3)
 
 
+@pytest.mark.slow
 def test_load_run_keeps_the_decisions_of_a_simulate_folder(design_dir, tmp_path):
     import json
 

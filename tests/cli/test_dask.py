@@ -15,6 +15,9 @@ import pytest
 
 from lpvjax.cli.main import main
 
+#: every test here starts a local Dask cluster of worker processes: the slow tier
+pytestmark = pytest.mark.slow
+
 #: 3 points (x bias 0.5 and 1.0, their fault-free twin) of 8 short flights at fixed thresholds (no tuning).
 SPEC = """\
 [sweep]

@@ -179,6 +179,7 @@ magnitude = 1.5
 """
 
 
+@pytest.mark.slow
 def test_diverged_flights_are_a_warning_on_stderr(design_dir, tmp_path, capsys):
     sc = tmp_path / "yaw.toml"
     sc.write_text(DIVERGING)
@@ -188,6 +189,7 @@ def test_diverged_flights_are_a_warning_on_stderr(design_dir, tmp_path, capsys):
     assert err.startswith("warning: 2/2 realizations diverged"), err
 
 
+@pytest.mark.slow
 def test_simulate_never_silently_replaces_a_result(design_dir, tmp_path, capsys):
     # before: a second run with a smaller --n replaced the 6144-row result with 2048 rows without a word
     out = tmp_path / "run"
@@ -266,6 +268,7 @@ def test_sweep_magnitude_nan_inf_rejected_with_file_and_line(bad, tmp_path, caps
     one_line_error(code, err, f"{spec}:{line}:", "[grid] magnitude", "nan and inf")
 
 
+@pytest.mark.slow
 def test_sweep_damaged_point_and_stale_temp_files(tmp_path, capsys, monkeypatch):
     # before: a damaged point file was a pyarrow ArrowInvalid traceback; a killed write left *.tmp forever
     spec = _tiny_sweep(tmp_path, monkeypatch)
@@ -282,6 +285,7 @@ def test_sweep_damaged_point_and_stale_temp_files(tmp_path, capsys, monkeypatch)
     assert pd.read_parquet(points[0]).shape[0] == 20
 
 
+@pytest.mark.slow
 def test_sweep_outputs_are_one_consistent_set(tmp_path, capsys, monkeypatch):
     # before: a kill while the report was written left new tables, an old report.md and no marker
     import lpvjax.evaluate.report.outputs as report
@@ -325,6 +329,7 @@ def test_interrupted_publication_is_completed_or_discarded(tmp_path):
 
 
 # ------------------------------------------------------------------ bench, designs, help
+@pytest.mark.slow
 def test_bench_takes_eval_start_for_short_flights(design_dir, capsys):
     # before: no --eval-start, so flights of 10 s or less could not be benchmarked
     code, out, _ = run_cli(["bench", "--design", design_dir, "--n", 2, "--numpy-n", 2, "--horizon", 4,
@@ -377,6 +382,7 @@ def test_help_and_argument_errors_load_no_numerical_library():
     assert r.stdout.strip().splitlines()[-1] == "[]"
 
 
+@pytest.mark.slow
 def test_tune_shows_one_bar_over_its_flights_and_the_compile(design_dir, tmp_path, capsys):
     # before: minutes of tuning without a word
     from lpvjax.sim import COMPILE_CACHE

@@ -4,6 +4,8 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 from lpvjax.runtime import host_device_flag
 
 TESTS = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -22,12 +24,14 @@ def test_import_has_no_side_effects_and_sim_never_imports_cvxpy():
     assert out == "False False"
 
 
+@pytest.mark.slow
 def test_configure_sets_x64_and_host_devices():
     out = _run("from lpvjax.runtime import configure; configure(x64=True, host_devices=2); import jax; "
                "print(jax.config.jax_enable_x64, jax.local_device_count())")
     assert out == "True 2"
 
 
+@pytest.mark.slow
 def test_float64_without_x64_is_a_clear_error():
     out = _run("from lpvjax.errors import ConfigError\n"
                f"import sys; sys.path.insert(0, {TESTS!r})\n"
@@ -46,6 +50,7 @@ def test_host_device_flag_replaces_an_earlier_count(monkeypatch):
     assert os.environ["XLA_FLAGS"] == "--foo --xla_force_host_platform_device_count=1"
 
 
+@pytest.mark.slow
 def test_configure_defaults_to_one_host_device_per_core():
     out = _run("from lpvjax.runtime import configure, cpu_cores; configure(); import jax; "
                "print(jax.local_device_count() == cpu_cores())")

@@ -228,6 +228,7 @@ def test_import_errors_name_the_system_and_matrix(default_design, systems, make,
     assert "\n" not in str(exc.value) and "observer" in str(exc.value)
 
 
+@pytest.mark.slow
 def test_import_refuses_unstable_biased_or_mismatched_parts(default_design, systems):
     o = systems["observer_v0"]
     with pytest.raises(CertificateError, match="observer_stable"):
@@ -265,6 +266,7 @@ def test_missing_python_control_is_one_line(default_design, monkeypatch):
         to_control(default_design)
 
 
+@pytest.mark.slow
 def test_import_file_contract(default_design, tmp_path):
     d = import_file(EXAMPLE, default_design)
     assert list(d.arrays["imported"]) == ["observer", "bank0", "bank1", "bank2", "bank3"]
@@ -286,6 +288,7 @@ def test_import_file_contract(default_design, tmp_path):
     assert d.meta["provenance"]["entry"] == "module variables" and list(d.arrays["imported"]) == ["controller"]
 
 
+@pytest.mark.slow
 def test_cli_export_and_import(default_design, design_dir, tmp_path, capsys):
     from lpvjax.cli.main import main
 
@@ -306,6 +309,7 @@ def test_cli_export_and_import(default_design, design_dir, tmp_path, capsys):
     assert "--force" in err and len(err.strip().splitlines()) == 1
 
 
+@pytest.mark.slow
 def test_tiny_simulation_with_imported_designs(default_design, round_trip):
     from lpvjax.sim import Scenario, simulate
 

@@ -42,6 +42,7 @@ def test_paper_vertices_match_closed_form_paper_notes_13():
     assert m.B[0][9, 1] == pytest.approx(P.arm / P.Ix)
 
 
+@pytest.mark.slow
 def test_heading_vertices_coincide_and_are_constant():
     m = build_lpv()
     for i in range(m.h):

@@ -90,6 +90,7 @@ def _run(tmp, spec, runner=fake_runner, **kw):
                            log=lambda s: None, **kw)
 
 
+@pytest.mark.slow
 def test_sweep_outputs_and_resume_after_interrupt(tmp_path):
     spec = _spec()
     full = _run(tmp_path / "full", spec)
@@ -131,6 +132,7 @@ def test_sweep_outputs_and_resume_after_interrupt(tmp_path):
     assert third.ran == 0
 
 
+@pytest.mark.slow
 def test_changed_spec_does_not_reuse_stale_points(tmp_path):
     _run(tmp_path, _spec())
     changed = _run(tmp_path, _spec(SPEC.replace("n = 40", "n = 41")), report=False)
@@ -138,6 +140,7 @@ def test_changed_spec_does_not_reuse_stale_points(tmp_path):
     assert (changed.decided.groupby("point_hash").size() == 41).all()
 
 
+@pytest.mark.slow
 def test_failing_run_keeps_previous_outputs(tmp_path):
     _run(tmp_path, _spec())
     before = (tmp_path / "report.md").read_bytes()
@@ -215,6 +218,7 @@ def _interrupt_after(monkeypatch, n_ok, exc):
     return calls
 
 
+@pytest.mark.slow
 def test_real_sweep_interrupt_resume_matches_uninterrupted(tmp_path, monkeypatch, capsys, design_dir,
                                                            default_design):
     from lpvjax.cli.main import main
@@ -273,6 +277,7 @@ def test_real_sweep_interrupt_resume_matches_uninterrupted(tmp_path, monkeypatch
     assert len(auc) == 2 and auc["value"].notna().all()
 
 
+@pytest.mark.slow
 def test_real_sweep_failing_run_keeps_previous_outputs(tmp_path, monkeypatch, capsys, design_dir, default_design):
     from lpvjax.cli.main import main
     from lpvjax.errors import SimulationError
@@ -357,6 +362,7 @@ def _report_runner(design, point, n, seed, thresholds, scenario):
     return res
 
 
+@pytest.mark.slow
 def test_report_shows_divergence_signs_units_and_adds_up(tmp_path):
     run = _run(tmp_path, _spec(REPORT_SPEC), runner=_report_runner)
     text = (tmp_path / "report.md").read_text()
@@ -399,6 +405,7 @@ def test_report_shows_divergence_signs_units_and_adds_up(tmp_path):
     assert "r¬x" in text and "r0" not in text and "fake-design-A" in text
 
 
+@pytest.mark.slow
 def test_one_wall_time(tmp_path, monkeypatch):
     import time
 
@@ -418,6 +425,7 @@ def test_one_wall_time(tmp_path, monkeypatch):
     assert f"wall time {r.wall_seconds:.0f} s" in (tmp_path / "report.md").read_text()
 
 
+@pytest.mark.slow
 def test_report_says_the_startup_warning_of_the_tuning_flights(tmp_path):
     # issue 19 item 4: the start-up warning reached the terminal only; report.md never mentioned it
     def runner(design, point, *a, **k):

@@ -69,6 +69,7 @@ def test_lmi_design_matches_numpy_reference():
     assert (res.table["status"] == "ok").all()
 
 
+@pytest.mark.slow
 def test_stub_design_true_feedback_saturation_noise_hold_match_reference():
     # a different design (Riccati gains, 4 vertices) and the optional paths of the step
     sc = Scenario.from_dict(MIXED | {
@@ -100,6 +101,7 @@ def test_uncertain_plant_gust_walk_and_baseline_detectors_match_reference(detect
     assert res.table["plant_mass"].nunique() == 2 and (res.table["plant_k_torque"] == 0.9).all()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("extra", [{"disturbance": {"on": "sensors"}, "input_rotation": "measured"},
                                    {"disturbance": {"on": "dynamics"}, "input_rotation": "true",
                                     "estimate_init": "fixed"}])

@@ -106,6 +106,7 @@ def test_float32_agrees_with_float64():
 
 # ------------------------------------------------------------------ paper scenarios (LMI design)
 
+@pytest.mark.slow
 def test_paper_fault_free_converges():
     d = real_design()
     sc = load_scenario("paper-fault-free").replace(amplitude=0.0)
@@ -123,6 +124,7 @@ def test_paper_fault_free_converges():
     assert res.flat_table().filter(like="track_").filter(like="rmse_pre").to_numpy().max() < 1.0
 
 
+@pytest.mark.slow
 def test_paper_faulty_table_and_signatures():
     d = real_design()
     # both faults (z sinusoid 12-26 s, y bias from 45 s) inside the flight; default loop (measured-yaw rotation)
@@ -150,6 +152,7 @@ def test_paper_faulty_table_and_signatures():
         assert dr[2] < 0.6 * np.delete(dr, 2).min(), dr
 
 
+@pytest.mark.slow
 def test_status_flags_divergence_and_nonfinite():
     d = cached_stub()
     fall = Scenario.from_dict({"horizon": 20.0, "eval_start": 1.0, "saturation": {"u1": [0.0, 0.5]}})

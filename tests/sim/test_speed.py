@@ -17,6 +17,7 @@ def _floats(df):
     return df[[c for c in df.columns if df[c].dtype.kind == "f"]].to_numpy(float)
 
 
+@pytest.mark.slow
 def test_default_design_collapses_to_one_vertex_and_matches_the_polytopic_run():
     d = real_design()
     _, info = prepare_design(d)

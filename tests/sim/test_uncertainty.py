@@ -78,6 +78,7 @@ def test_gust_is_a_stationary_first_order_gauss_markov_process():
     np.testing.assert_allclose(rho, math.exp(-1), atol=0.05)
 
 
+@pytest.mark.slow
 def test_random_walk_variance_grows_linearly():
     sig, dt, K = np.array([0.02, 0.0, 0.05, 0.01]), 0.01, 401
     b = np.stack([walk_sequence(2, i, K, 4, sig, dt) for i in range(300)])   # (300, K, p)

@@ -63,6 +63,7 @@ def _spec(text):
     return sweep.parse_spec(tomllib.loads(text), text, "spec.toml")
 
 
+@pytest.mark.slow
 def test_detector_axis_sweep_calibrates_tunes_and_compares(tmp_path):
     text = SPEC.replace('onset = [10.0]', 'onset = [10.0]\ndetector = ["gos", "cusum"]')
     seen = []

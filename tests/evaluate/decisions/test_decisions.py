@@ -289,6 +289,7 @@ def test_min_exceed_promise_matches_behaviour():
         assert above == r.exceedances - 1 if corr != "joint" else above <= r.exceedances - 1
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("correction,n,confidence", [("sidak", 900, 0.9), ("joint", 800, 0.9), ("joint", 800, 0.95)])
 def test_confidence_mode_bounds_the_achieved_far(correction, n, confidence):
     # R independent tuning runs on Exp(1) peaks, each realized FAR in closed form. Default mode: on target on

@@ -180,6 +180,7 @@ def test_load_thresholds_checks(tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.slow
 def test_tuned_far_holds_on_held_out_seeds_real_simulator(default_design):
     d = default_design
     sc = {"horizon": 15.0, "eval_start": 5.0}
@@ -276,6 +277,7 @@ magnitude = 1.0
 """
 
 
+@pytest.mark.slow
 def test_cli_simulate_with_thresholds_adds_decisions(cli_thresholds, design_dir, default_design, tmp_path, capsys):
     import pandas as pd
 

@@ -42,6 +42,7 @@ def paper_run(default_design, tmp_path_factory):
     return out, sig
 
 
+@pytest.mark.slow
 def test_paper_axes_labelled_with_time_units_and_sensor_names(paper_run, default_design):
     sensors = list(default_design.sensors)
     for name in ("fig5", "fig6", "fig7", "fig8"):
@@ -103,6 +104,7 @@ def test_paper_fig4_scheduling_curves_are_convex_weights(paper_run, default_desi
     assert np.ptp(rho, axis=0).max() > 0.05
 
 
+@pytest.mark.slow
 def test_paper_cli_with_thresholds_file(paper_run, design_dir, tmp_path, capsys):
     from lpvjax.cli.main import main
 

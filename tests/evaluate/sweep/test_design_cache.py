@@ -157,6 +157,7 @@ def _by_decay(design, point, n, seed, thresholds, scenario, **kw):
     return fake_runner(design, point, n, seed, thresholds, scenario, gain=gain)
 
 
+@pytest.mark.slow
 def test_sweep_over_named_designs_reuses_cache_and_lists_the_infeasible(tmp_path, synth, monkeypatch):
     from lpvjax.design import synthesis
 
@@ -247,6 +248,7 @@ onset = [8.0]
 """
 
 
+@pytest.mark.slow
 def test_real_sweep_over_two_designs_and_an_infeasible_one(tmp_path, design_dir, default_design, capsys,
                                                             monkeypatch):
     """Real LMI solves (identity-W feasible, tight-disk infeasible) and the real simulator; the nominal design is

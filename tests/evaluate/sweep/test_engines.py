@@ -53,6 +53,7 @@ def test_serial_engine_is_the_default_loop(tmp_path):
     assert (a.ran, b.ran) == (7, 7)
 
 
+@pytest.mark.slow
 def test_dask_engine_matches_serial_and_resumes(tmp_path, cluster):
     serial = _run(tmp_path / "s", report=False)
     d = _run(tmp_path / "d", engine=cluster, report=False)
@@ -76,6 +77,7 @@ def test_deliberate_error_is_raised_not_retried(tmp_path, cluster):
     assert len(done) <= 5 and not list((tmp_path / "d" / "points").glob(".*.tmp"))
 
 
+@pytest.mark.slow
 def test_lost_worker_is_retried(tmp_path, cluster):
     marker = tmp_path / "worker-died"
     d = _run(tmp_path / "d", runner=functools.partial(dying_runner, marker=str(marker)), engine=cluster,
