@@ -44,6 +44,7 @@ def test_literal_paper_coordinates_fail_cleanly(tmp_path):
     assert not (tmp_path / "d").exists()
 
 
+@pytest.mark.slow
 def test_verify_passes_and_fails_loudly(design_dir, tmp_path, capsys):
     code, out, err = run_cli(["verify", design_dir], capsys)
     assert code == 0 and "certificates passed" in out

@@ -20,6 +20,7 @@ def _sw(tmp, gain):
                            log=lambda s: None)
 
 
+@pytest.mark.slow
 def test_compare_paired_mcnemar(tmp_path, capsys):
     a = _sw(tmp_path / "a", 6.0)
     b = _sw(tmp_path / "b", 3.0)  # weaker fault signature: fewer detections on the same seeds
@@ -92,6 +93,7 @@ def test_load_run_keeps_the_decisions_of_a_simulate_folder(design_dir, tmp_path)
     assert t["isolated"].tolist() == [7, 8]
 
 
+@pytest.mark.slow
 def test_compare_pairs_flights_within_a_detector_never_across(tmp_path):
     text = SPEC.replace("onset = [10.0]", 'onset = [10.0]\ndetector = ["gos", "cusum"]')
     spec = sweep.parse_spec(tomllib.loads(text), text, "s.toml")

@@ -62,6 +62,7 @@ def _sweep(tmp, spec, runner=fake_runner, **kw):
 
 
 # ------------------------------------------------------------------ 1: the [fault] table reaches the points
+@pytest.mark.slow
 def test_1_sweep_points_get_the_fault_table(tmp_path):
     from lpvjax.evaluate.decisions.points import point_scenario
 

@@ -209,6 +209,7 @@ def test_simulate_never_silently_replaces_a_result(design_dir, tmp_path, capsys)
     assert code == 0 and err == ""
 
 
+@pytest.mark.slow
 def test_killed_chunk_write_leaves_no_temp_and_damaged_chunk_is_recomputed(design_dir, tmp_path, capsys):
     out = tmp_path / "run"
     base = SIM + ["--design", design_dir, "--out", out, "--n", 4, "--keep-chunks"]

@@ -50,6 +50,7 @@ def test_jacobian_matches_finite_differences_at_random_states(seed):
     np.testing.assert_allclose(Ju, _fd_jac(lambda v: dynamics(x, v, P), np.asarray(u)), atol=1e-7)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("coords", ["paper", "heading"])
 def test_vertex_linearization_matches_finite_differences(coords):
     from lpvjax.design.lpv import design_dynamics

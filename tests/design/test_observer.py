@@ -65,6 +65,7 @@ def test_poles_in_disk_with_decay_margin(observer):
         assert np.all(ev.real < -0.2)
 
 
+@pytest.mark.slow
 def test_gamma_bounds_the_scipy_hinf_norm(observer):
     m, g = observer
     for i in range(m.h):
@@ -99,6 +100,7 @@ def test_distinct_vertices_common_lyapunov_and_blend():
         assert np.linalg.eigvalsh(Nb.T @ g.P + g.P @ Nb).max() < 0
 
 
+@pytest.mark.slow
 def test_paper_coordinates_are_infeasible_with_a_named_lmi():
     m = build_lpv(coordinates="paper")
     with warnings.catch_warnings():

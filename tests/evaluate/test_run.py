@@ -317,6 +317,7 @@ def test_directional_rule_without_onset_statistics_is_a_clear_error(tmp_path):
     assert "isolated_window" in run.decided.columns and "isolated_earliest" not in run.decided.columns
 
 
+@pytest.mark.slow
 def test_loop_variants_get_their_own_scenario_and_thresholds(tmp_path):
     text = SPEC.replace("[grid]", '[variants]\nmeasured-yaw = { input_rotation = "measured" }\n'
                                   'late = { eval_start = 5.0, disturbance = { on = "sensors" } }\n\n[grid]\n'

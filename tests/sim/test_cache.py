@@ -1,11 +1,13 @@
 """The compile cache is an object: one compilation per static config and shape, reused across traced values."""
 
+import pytest
 from design_stub import cached_stub
 from lpvjax.sim import CompileCache, Scenario, simulate
 
 SC = {"horizon": 2.0, "eval_start": 0.5, "faults": [{"type": "bias", "sensor": "x", "onset": 1.0, "magnitude": 0.3}]}
 
 
+@pytest.mark.slow
 def test_own_cache_counts_compiles_and_disturbance_levels_do_not_recompile():
     cache = CompileCache()
     d = cached_stub()

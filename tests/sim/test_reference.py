@@ -90,6 +90,7 @@ UNCERTAIN = MIXED | {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("detector", ["gos", "innovation", "cusum"])
 def test_uncertain_plant_gust_walk_and_baseline_detectors_match_reference(detector):
     """Per-flight plant parameters, per-sensor white noise, random walk, gust, and the baseline statistics,
@@ -110,6 +111,7 @@ def test_loop_variants_match_reference(extra):
     _compare(cached_stub(), Scenario.from_dict(MIXED | extra), n=2, seed=5, P=2)
 
 
+@pytest.mark.slow
 def test_linear_plant_residuals_decoupled_from_the_omitted_sensor():
     """On the design's own LPV model, a fault on sensor k leaves residual k (the member without it) unchanged,
     up to the Euler-vs-RK4 discretization defect; every other residual reacts."""
@@ -127,6 +129,7 @@ def test_linear_plant_residuals_decoupled_from_the_omitted_sensor():
         assert dr[sensor] < 0.1 * others.min(), dr
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("layout", ["blocks"])
 def test_layouts_agree(layout):
     sc = Scenario.from_dict(MIXED)
@@ -137,6 +140,7 @@ def test_layouts_agree(layout):
     np.testing.assert_allclose(a.table[cols].to_numpy(), b.table[cols].to_numpy(), rtol=1e-11, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_bench_numpy_batch_matches_jax_without_disturbance():
     """The NumPy batch timed by `lpvjax bench` runs the same closed loop (its disturbance draw differs, so a = 0)."""
     from lpvjax.sim.bench import numpy_batch

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pandas as pd
+import pytest
 
 from design_stub import cached_stub
 from lpvjax.sim import Scenario, load_result, simulate
@@ -9,6 +10,7 @@ from lpvjax.sim import Scenario, load_result, simulate
 SC = {"horizon": 3.0, "eval_start": 0.5, "faults": [{"type": "bias", "sensor": "y", "onset": 1.5, "magnitude": 0.4}]}
 
 
+@pytest.mark.slow
 def test_named_arrays_flatten_and_round_trip(tmp_path):
     res = simulate(cached_stub(), Scenario.from_dict(SC), n=5, seed=2)
     p, J, t = res.p, res.thresholds.shape[1], len(res.tracked)
@@ -40,6 +42,7 @@ def test_subset_and_split_at_for_a_fault_free_flight():
     np.testing.assert_array_equal(np.fmax(res.peaks.ppeak_pre, res.peaks.ppeak_post), unsplit.peaks.ppeak_pre)
 
 
+@pytest.mark.slow
 def test_startup_transient_warns_only_for_the_papers_initial_estimate():
     import warnings
 

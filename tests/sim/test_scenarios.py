@@ -90,6 +90,7 @@ frequency = 2.0
     np.testing.assert_allclose(w[:, 1], PAPER_X0[1])     # untracked in the file: holds x(0)
 
 
+@pytest.mark.slow
 def test_draws_are_independent_of_chunking():
     sc = load_scenario("random")
     a = sc.realize(SENSORS, 0, 20, seed=9)

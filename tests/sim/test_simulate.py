@@ -54,6 +54,7 @@ def test_disturbance_range_hold_and_prefix():
     assert not np.array_equal(disturbance_sequence(3, 6, 600, 4, 0.5), d)
 
 
+@pytest.mark.slow
 def test_results_do_not_depend_on_chunk_size():
     sc = Scenario.from_dict(RANDOM_SHORT)
     d = cached_stub()
@@ -68,6 +69,7 @@ def test_results_do_not_depend_on_chunk_size():
     assert a.table["fault_sensor"].nunique() > 1 and a.table["magnitude"].nunique() == 12
 
 
+@pytest.mark.slow
 def test_sweep_over_traced_parameters_does_not_recompile():
     d = cached_stub()
     base = SHORT | {"faults": [{"type": "bias", "sensor": "y", "onset": 2.0, "magnitude": 0.1}]}
@@ -86,6 +88,7 @@ def test_sweep_over_traced_parameters_does_not_recompile():
     assert COMPILE_CACHE.compiles == count + 1
 
 
+@pytest.mark.slow
 def test_float32_agrees_with_float64():
     """Documented tolerance (docs/simulator.md): peaks and tracking statistics within 1e-3 relative
     (measured ~1e-4 on 20 s); first-alarm times equal up to one sample where both alarm."""
@@ -205,6 +208,7 @@ def test_cli_writes_outputs_and_resumes(design_dir, tmp_path, capsys):
     assert "another configuration" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_cli_thresholds_file_and_csv(design_dir, tmp_path, capsys):
     thr = tmp_path / "thr.json"
     thr.write_text(json.dumps({"thresholds": [0.8, 0.5, 0.9, 0.9], "persistence": 3}))
@@ -255,6 +259,7 @@ def test_cli_missing_and_incompatible_design(tmp_path, capsys):
     assert "layout_version" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_cli_reconfigure_needs_thresholds_and_records_the_supervisor(design_dir, tmp_path, capsys):
     # (not a paper-* scenario: their x_hat(0) transient alarms at eval_start and spends the supervisor's decision)
     scen = tmp_path / "ybias.toml"
@@ -277,6 +282,7 @@ def test_cli_reconfigure_needs_thresholds_and_records_the_supervisor(design_dir,
     assert (tab["online_correction_x"] == 0).all() and (tab["online_correction_y"].abs() > 0.2).all()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fmt", ["parquet", "csv"])
 def test_simulate_to_writes_what_save_writes_chunk_by_chunk(default_design, tmp_path, fmt):
     from lpvjax.evaluate.decisions.isolation import decide

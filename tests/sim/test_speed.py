@@ -49,6 +49,7 @@ def test_distinct_vertices_keep_the_polytopic_path():
         np.testing.assert_array_equal(x, y)
 
 
+@pytest.mark.slow
 def test_results_do_not_depend_on_the_device_count():
     """The conftest exposes two host devices; one device and two (chunk 5 padded to 6) give the same bits."""
     sc = Scenario.from_dict(SHORT | {"faults": [{"type": {"choice": ["bias", "drift", "stuck"]}, "sensor": "any",
@@ -64,6 +65,7 @@ def test_results_do_not_depend_on_the_device_count():
         simulate(d, sc, n=2, devices=3)
 
 
+@pytest.mark.slow
 def test_one_compile_for_every_traced_parameter_and_any_n():
     """Amplitudes, noise levels, fault magnitudes, types, sensors, onsets, thresholds and N (chunk fixed)."""
     cache = CompileCache()
@@ -83,6 +85,7 @@ def test_one_compile_for_every_traced_parameter_and_any_n():
     assert len(set(np.round(peaks, 12))) == len(runs)   # the runs did differ
 
 
+@pytest.mark.slow
 def test_one_compile_for_plant_noise_gust_levels_and_detectors():
     """Plant uncertainty, per-sensor noise, random-walk and gust levels and the detector are traced: one compile
     (the models are on in every run; a model switched off entirely is a different static branch)."""

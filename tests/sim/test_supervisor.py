@@ -42,6 +42,7 @@ def test_directional_choice_matches_the_offline_rule():
     assert len(np.unique(got)) == 4   # every sensor is chosen somewhere: not vacuous
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mode,sensor", [("accommodate", "x"), ("bank", "z"), ("accommodate", "psi")])
 def test_supervisor_matches_numpy_reference(mode, sensor):
     design = real_design()

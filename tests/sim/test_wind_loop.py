@@ -39,6 +39,7 @@ def test_wind_and_rotor_drag_match_the_reference_loop():
     assert w.shape == (n, sc.n_steps, 3) and np.all(np.isfinite(w)) and np.std(w[:, :, 2]) > 0
 
 
+@pytest.mark.slow
 def test_one_compile_serves_every_wind_level():
     cache, d = CompileCache(), cached_stub()
     peaks = []

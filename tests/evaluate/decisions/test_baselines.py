@@ -104,6 +104,7 @@ def test_detector_axis_errors(grid, match):
         _spec(SPEC.replace("onset = [10.0]", "onset = [10.0]\n" + grid))
 
 
+@pytest.mark.slow
 def test_tune_variant_shares_the_nominal_thresholds(tmp_path):
     text = SPEC.replace("[grid]", '[variants]\nheavy = { plant = { mass = { relative = 0.2 } } }\n\n[grid]\n'
                                   'variant = ["default", "heavy"]').replace("validate_n = 400",

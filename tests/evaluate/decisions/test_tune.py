@@ -219,6 +219,7 @@ def cli_thresholds(design_dir, tmp_path_factory):
     return rc, buf.getvalue(), path
 
 
+@pytest.mark.slow
 def test_cli_tune_writes_valid_json(cli_thresholds, default_design):
     rc, out, path = cli_thresholds
     assert rc == 0, out

@@ -56,6 +56,7 @@ def test_paper_axes_labelled_with_time_units_and_sensor_names(paper_run, default
     assert "r1" not in " ".join(ys) and "r0" not in " ".join(ys)
 
 
+@pytest.mark.slow
 def test_paper_records_its_run(paper_run, default_design):
     out, sig = paper_run
     run = json.loads((out / "run.json").read_text())
@@ -64,6 +65,7 @@ def test_paper_records_its_run(paper_run, default_design):
     assert "lpvjax" in run["versions"] and run["thresholds"] == pytest.approx(sig["thresholds"])
 
 
+@pytest.mark.slow
 def test_paper_figures_and_signature_files(paper_run, default_design):
     out, sig = paper_run
     for f in FIGS:
@@ -86,6 +88,7 @@ def test_paper_figures_and_signature_files(paper_run, default_design):
     assert thr.shape == (p,) and np.all(np.isfinite(thr)) and np.all(thr > 0)
 
 
+@pytest.mark.slow
 def test_paper_fig4_scheduling_curves_are_convex_weights(paper_run, default_design):
     from lpvjax.design.lpv import scheduling
 

@@ -43,6 +43,7 @@ def _decided():
                          "track_x_rmse_post": np.where(fs >= 0, 1 + fs, 0.15)})
 
 
+@pytest.mark.slow
 def test_delay_and_tracking(tmp_path):
     import matplotlib.pyplot as plt
     d = _decided()

@@ -3,6 +3,7 @@
 from types import SimpleNamespace
 
 import pandas as pd
+import pytest
 
 from lpvjax.evaluate.report import text
 
@@ -64,6 +65,7 @@ def test_tidy_tables_and_point_labels_name_sensors():
     assert point_label(pt, names) == "bias y m=0.5" and point_label(fault_free(pt), names) == "fault-free"
 
 
+@pytest.mark.slow
 def test_detection_figure_overlays_the_baselines(tmp_path):
     # issue 19 item 14: the detection figure showed the GOS alone, though the same flights were flown with the
     # baseline detectors

@@ -304,6 +304,7 @@ def test_sign_flip_exact_hand_computed():
     assert stats.paired_bootstrap(x, y, "mean")["pvalue"] == pytest.approx(2 / 16)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("stat", ["median", "mean"])
 def test_sign_flip_type_one_error_under_true_null(stat):
     # pairs (x, y) iid: H0 true. Before (bootstrap mass on either side of 0, median): type-I error 0.2455 at

@@ -204,6 +204,7 @@ def test_sweep_over_named_designs_reuses_cache_and_lists_the_infeasible(tmp_path
                                                         .resolve())
 
 
+@pytest.mark.slow
 def test_every_design_infeasible_is_one_line_exit_2(tmp_path, synth, monkeypatch, capsys):
     from lpvjax.cli.main import main
     from lpvjax.design import synthesis

@@ -33,6 +33,7 @@ def _parse(text):
     return parse_spec(tomllib.loads(text), text, "spec.toml")
 
 
+@pytest.mark.slow
 def test_named_designs_become_the_design_axis_in_file_order():
     s = _parse(TWO + '\n[designs.fast-ctrl]\nctrl_radius = 20.0\n[designs.fast-ctrl.params]\nmass = 0.8\n')
     assert s.designs == ("nominal", "slow", "fast-ctrl")
@@ -80,6 +81,7 @@ def test_named_designs_become_the_design_axis_in_file_order():
     ('[design]\npath = "d"\n[designs.a]\n', r"\[design\] path: give either \[design\] \(design folders\) or "
                                            r"\[designs.<name>\] tables, not both"),
 ])
+@pytest.mark.slow
 def test_design_table_errors_name_design_key_line_and_choices(extra, match):
     with pytest.raises(ConfigError, match=match) as exc:
         _parse(BASE + "\n" + extra)

@@ -42,6 +42,7 @@ def cluster():
     eng.close()
 
 
+@pytest.mark.slow
 def test_serial_engine_is_the_default_loop(tmp_path):
     from lpvjax.cli.sweep import ENGINES as CLI_ENGINES   # the CLI's light copy (no import at --help)
     from lpvjax.evaluate.sweep.engines import ENGINES
@@ -69,6 +70,7 @@ def test_dask_engine_matches_serial_and_resumes(tmp_path, cluster):
     _same(serial, again)
 
 
+@pytest.mark.slow
 def test_deliberate_error_is_raised_not_retried(tmp_path, cluster):
     with pytest.raises(ConfigError, match="simulator: boom"):
         _run(tmp_path / "d", runner=broken_runner, engine=cluster, report=False)
