@@ -95,6 +95,23 @@ def _synthesize(config: DesignConfig, verify: bool, say: Callable[[str], None], 
         f"{np.round(np.linalg.eigvals(yaw.error_system[0]).real, 3).tolist()}  ({yaw.info.solver}, "
         f"{yaw.info.seconds:.2f} s)")
     prog.update(1, label="now: certificates" if verify else "done")
+    arrays = _design_arrays(config, model, obs, bank, inc, ctrl, Dt, yaw)
+    meta = _design_meta(config, model, obs, bank, inc, iso, ctrl, Dt, yaw)
+    design = Design(arrays=arrays, meta=meta)
+    if verify:
+        rep = verify_arrays(arrays, meta)
+        meta["certificates"] = rep.as_list()
+        meta["certificates_ok"] = rep.ok
+        # actual H-infinity norms (frequency sweep) next to the LMI bounds gamma
+        meta["hinf_sweep"] = {c.name[:-5]: c.value for c in rep.checks if c.name.endswith("_hinf")}
+        prog.update(1, label="done")
+        rep.raise_if_failed()
+    meta["wall_seconds"] = time.perf_counter() - t0
+    return design
+
+
+def _design_arrays(config: DesignConfig, model, obs, bank, inc, ctrl, Dt, yaw) -> dict[str, np.ndarray]:
+    """The arrays of ``design.npz`` (``docs/interfaces.md``, section 1) from the solved parts."""
     arrays: dict[str, np.ndarray] = {
         "psi_vertices": model.psi_vertices, "sigma": np.array(model.sigma),
         "A": model.A, "B": model.B, "R": model.R, "C": model.C, "Dd": model.Dd, "Ct": model.Ct, "Dt": Dt,
@@ -117,6 +134,11 @@ def _synthesize(config: DesignConfig, verify: bool, say: Callable[[str], None], 
             f"bank{k}_Bd": g.Bd, f"bank{k}_Cr": g.Cr, f"bank{k}_Dr": g.Dr, f"bank{k}_gamma": np.array(g.gamma),
             f"bank{k}_P": g.P,
         })
+    return arrays
+
+
+def _design_meta(config: DesignConfig, model, obs, bank, inc, iso, ctrl, Dt, yaw) -> dict[str, Any]:
+    """The metadata of ``design.json``: the configuration, the bounds, the solves and the structure."""
     solves = ([obs.info.as_dict()] + [m.gains.info.as_dict() for m in bank] + [ctrl.info.as_dict()]
               + [yaw.info.as_dict()])
     meta: dict[str, Any] = {
@@ -146,15 +168,4 @@ def _synthesize(config: DesignConfig, verify: bool, say: Callable[[str], None], 
         "solve_seconds": float(sum(s["seconds"] for s in solves)),
         "versions": versions(),
     }
-    design = Design(arrays=arrays, meta=meta)
-    if verify:
-        rep = verify_arrays(arrays, meta)
-        meta["certificates"] = rep.as_list()
-        meta["certificates_ok"] = rep.ok
-        # actual H-infinity norms (frequency sweep) next to the LMI bounds gamma
-        meta["hinf_sweep"] = {c.name[:-5]: c.value for c in rep.checks if c.name.endswith("_hinf")}
-        prog.update(1, label="done")
-        rep.raise_if_failed()
-    meta["wall_seconds"] = time.perf_counter() - t0
-    return design
-
+    return meta

@@ -1,9 +1,8 @@
 """Simulation scenarios: built-in named ones and TOML scenario files.
 
-A scenario describes one Monte Carlo experiment: horizon and step, the
-evaluation window, initial state, reference ``w(t)``, disturbance, optional
-sensor noise and saturation, and a list of fault *slots*.  Any fault
-parameter may be random (drawn per realization); see ``docs/simulator.md``
+A scenario describes one Monte Carlo experiment: horizon and step, the evaluation window, initial state,
+reference ``w(t)``, disturbance, optional sensor noise and saturation, and a list of fault *slots*.  Any
+fault parameter may be random (drawn per realization); see ``docs/simulator.md``
 for the TOML format, which is exactly the dictionary accepted by
 :meth:`Scenario.from_dict` (the built-ins are written in it too).
 
