@@ -12,44 +12,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_util import one_line_error, run_cli
 from fakesim import SPEC, FakeDesign, fake_runner
 
 import lpvjax.evaluate as sweep
 from lpvjax.cli.main import main
 from lpvjax.errors import ConfigError
-
-
-def run_cli(args, capsys):
-    try:
-        code = main([str(a) for a in args])
-    except SystemExit as exc:   # argparse's usage errors
-        code = exc.code
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def one_line_error(code, err, *needles):
-    assert code == 2, err
-    assert len(err.strip().splitlines()) == 1 and err.startswith("lpvjax: error: ") and "Traceback" not in err, err
-    for n in needles:
-        assert n in err, err
-
-
-@pytest.fixture
-def no_work(monkeypatch):
-    """Make finding, synthesizing and simulating a design fail the test: errors must come before them."""
-    def forbidden(*a, **k):
-        raise AssertionError("expensive work started before the error")
-
-    import lpvjax.design.resolve
-    import lpvjax.design.synthesis
-    import lpvjax.evaluate.run
-    import lpvjax.sim.stream
-
-    monkeypatch.setattr(lpvjax.design.resolve, "resolve_design", forbidden)
-    monkeypatch.setattr(lpvjax.design.synthesis, "synthesize", forbidden)
-    monkeypatch.setattr(lpvjax.evaluate.run, "run_sweep", forbidden)
-    monkeypatch.setattr(lpvjax.sim.stream, "simulate_to", forbidden)
 
 
 def _spec(text=SPEC, source="spec.toml"):

@@ -13,6 +13,7 @@ import tempfile
 import numpy as np
 import pandas as pd
 import pytest
+from cli_util import one_line_error, run_cli
 from fakesim import FakeDesign, fake_runner
 
 from lpvjax.cli.main import COMMANDS, DESCRIPTION, build_parser, main
@@ -20,34 +21,6 @@ from lpvjax.io import MANIFEST, check_manifest, recover_output_sets
 
 #: A tiny fault-free simulation (compiles one shape shared by the tests below: chunk 2, 12 s, 1200 steps).
 SIM = ["simulate", "--scenario", "fault-free", "--horizon", "12", "--eval-start", "2", "--chunk", "2"]
-
-
-def run_cli(args, capsys):
-    code = main([str(a) for a in args])
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def one_line_error(code, err, *needles):
-    assert code == 2, err
-    assert len(err.strip().splitlines()) == 1 and err.startswith("lpvjax: error: ") and "Traceback" not in err, err
-    for n in needles:
-        assert n in err, err
-
-
-@pytest.fixture
-def no_work(monkeypatch):
-    """Make finding, synthesizing and simulating a design fail the test: errors must come before them."""
-    def forbidden(*a, **k):
-        raise AssertionError("expensive work started before the error")
-
-    import lpvjax.design.resolve
-    import lpvjax.design.synthesis
-    import lpvjax.evaluate.run
-
-    monkeypatch.setattr(lpvjax.design.resolve, "resolve_design", forbidden)
-    monkeypatch.setattr(lpvjax.design.synthesis, "synthesize", forbidden)
-    monkeypatch.setattr(lpvjax.evaluate.run, "run_sweep", forbidden)
 
 
 # ------------------------------------------------------------------ design files
