@@ -22,6 +22,7 @@ import jax
 from ..design.lpv import to_design_state
 
 from .driver import make_plan, run_chunk
+from .floor import time_floor
 from .options import SimOptions
 from .scenarios import load_scenario
 
@@ -240,10 +241,18 @@ def _time_jax(design, sc, n: int, chunk: int, dtype: str, layout: str, devices: 
     return plan, part, n / best, compile_s
 
 
+def _floor(plan, n: int, repeat: int, out: Callable[[dict], None]) -> dict[str, Any]:
+    """Time the floor of ``plan`` (:func:`lpvjax.sim.floor.time_floor`) and emit its line."""
+    rate, comp, finite = time_floor(plan, n, repeat, out)
+    res = {"floor_realizations_per_s": rate, "floor_compile_s": comp, "floor_finite": finite}
+    out({"stage": "floor", "dtype": plan.cfg.dtype, **res})
+    return res
+
+
 def run_bench(design, n: int = 2048, horizon: float = 60.0, numpy_n: int = 256, chunk: int | None = None,
               dtypes: tuple[str, ...] = ("float64", "float32"), layout: str = "fused", devices: int | None = None,
               repeat: int = 2, out: Callable[[dict], None] = _line, eval_start: float | None = None,
-              collapse: bool = True, say: Callable[[str], None] | None = None) -> dict[str, Any]:
+              collapse: bool = True, say: Callable[[str], None] | None = None, floor: bool = True) -> dict[str, Any]:
     """Time the JAX batch (each of ``dtypes``) and the NumPy batch on the fault-free scenario; emit JSON lines.
 
     The NumPy batch is timed on ``numpy_n`` realizations and a shorter horizon (its cost is linear in both)
@@ -252,7 +261,10 @@ def run_bench(design, n: int = 2048, horizon: float = 60.0, numpy_n: int = 256, 
     largest relative deviation of their statistics on the same realizations (``float32_max_rel_dev``).  The
     GEMM fraction compares the distinct work (flops of :func:`useful_flops_per_step` after the vertex
     collapse) done per device with a single-threaded BLAS matrix multiply (:func:`gemm_per_core_gflops`).
-    ``say`` gets a human-readable summary (the JSON lines go to ``out``).
+    ``say`` gets a human-readable summary (the JSON lines go to ``out``).  With ``floor`` each dtype's step is
+    followed, in the same process, by the bare plant-plus-products loop of the same design, realizations, devices
+    and horizon (:mod:`lpvjax.sim.floor`, fused layout only); the summary's dtype entry gets ``floor_realizations_per_s``,
+    ``floor_compile_s``, ``floor_finite`` and ``step_over_floor`` (step rate / floor rate).
 
     Returns
     -------
@@ -261,7 +273,11 @@ def run_bench(design, n: int = 2048, horizon: float = 60.0, numpy_n: int = 256, 
     """
     sc = load_scenario("fault-free").replace(horizon=horizon, eval_start=eval_start)
     chunk = chunk or n
-    runs = {dt_: _time_jax(design, sc, n, chunk, dt_, layout, devices, repeat, collapse, out) for dt_ in dtypes}
+    runs, floors = {}, {}
+    for dt_ in dtypes:   # each dtype's floor right after its step, in this process (compare the two)
+        runs[dt_] = _time_jax(design, sc, n, chunk, dt_, layout, devices, repeat, collapse, out)
+        if floor and layout == "fused":
+            floors[dt_] = _floor(runs[dt_][0], n, repeat, out)
     plan = runs[dtypes[0]][0]
     # NumPy: shorter horizon, scaled
     np_h = min(horizon, 6.0)
@@ -295,6 +311,8 @@ def run_bench(design, n: int = 2048, horizon: float = 60.0, numpy_n: int = 256, 
         summary[dt_] = {"realizations_per_s": rate, "per_device_realizations_per_s": rate / ndev, "compile_s": comp,
                         "gemm_per_core_gflops": gemm, "distinct_gflops_per_device": per_dev,
                         "gemm_fraction": per_dev / gemm}
+        if dt_ in floors:
+            summary[dt_].update(floors[dt_] | {"step_over_floor": rate / floors[dt_]["floor_realizations_per_s"]})
     if "float64" in runs and "float32" in runs:
         summary["float32_max_rel_dev"] = max_rel_deviation(runs["float64"][1], runs["float32"][1], plan.cfg.dt)
     out(summary)
@@ -307,6 +325,9 @@ def run_bench(design, n: int = 2048, horizon: float = 60.0, numpy_n: int = 256, 
             say(f"{dt_}: {r['realizations_per_s']:.1f} realizations/s ({r['per_device_realizations_per_s']:.1f} per "
                 f"device), GEMM {r['gemm_per_core_gflops']:.1f} GFLOP/s per core, distinct work "
                 f"{r['distinct_gflops_per_device']:.2f} GFLOP/s per device = {100 * r['gemm_fraction']:.1f} % of it")
+            if "step_over_floor" in r:
+                say(f"{dt_}: step {r['realizations_per_s']:.1f} realizations/s, floor (bare plant-plus-products "
+                    f"loop) {r['floor_realizations_per_s']:.1f}/s, step/floor {r['step_over_floor']:.3f}")
         if "float32_max_rel_dev" in summary:
             dv = summary["float32_max_rel_dev"]
             say(f"float32 vs float64, same realizations: max relative deviation peaks {dv['peak']:.1e}, persistent "
