@@ -154,7 +154,7 @@ def update_accumulators(acc: Accumulators, r, e, k, t, in_pre, in_post, threshol
     kk = jnp.asarray(k, jnp.int32)
     alarms = Alarms(first_pre=jnp.minimum(a.first_pre, jnp.where(al & in_pre, kk, NEVER)),
                     first_post=jnp.minimum(a.first_post, jnp.where(al & in_post, kk, NEVER)),
-                    time_pre=a.time_pre + jnp.where(al & in_pre, dt, 0.0).astype(dtp))
+                    time_pre=a.time_pre + jnp.where(al & in_pre, jnp.asarray(dt, dtp), jnp.zeros((), dtp)))
     e2, ea = e * e, jnp.abs(e)
     zero = jnp.zeros_like(e)
     tr = acc.tracking
