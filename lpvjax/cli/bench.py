@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 
 from .common import add_compute_options, add_quiet, check_output, count_int, nonneg_float, positive_float, positive_int, say_for
@@ -32,6 +33,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="keep the design's vertices even when they are equal (default: merge them)")
     p.add_argument("--repeat", type=positive_int, default=2,
                    help="timed repetitions of the JAX batch; the best counts (default: %(default)s)")
+    p.add_argument("--profile", action="store_true",
+                   help="instead of the bench: the ablation of the step's components (random draws, sensors, yaw "
+                        "observer, detector, evaluation, status checks) against the floor, per dtype "
+                        "(docs/simulator.md)")
     add_quiet(p)
 
 
@@ -46,6 +51,13 @@ def run(args: argparse.Namespace) -> int:
         check_output(DEFAULT_DESIGN_DIR, "dir", option="the default design folder")
     design = resolve_design(args.design, DEFAULT_DESIGN_DIR, say_for(args), progress=not args.quiet)
     dtypes = ("float64", "float32") if args.dtype == "both" else (args.dtype,)
+    if args.profile:
+        from ..sim.profile import run_profile
+
+        run_profile(design, n=args.n, horizon=args.horizon, chunk=args.chunk, dtypes=dtypes, devices=args.devices,
+                    repeat=args.repeat, eval_start=args.eval_start, collapse=args.collapse,
+                    out=lambda o: print(json.dumps(o), flush=True), say=say_for(args))
+        return 0
     run_bench(design, n=args.n, horizon=args.horizon, numpy_n=args.numpy_n, chunk=args.chunk, dtypes=dtypes,
               layout=args.layout, devices=args.devices, repeat=args.repeat, eval_start=args.eval_start,
               collapse=args.collapse, say=say_for(args))

@@ -243,8 +243,8 @@ def _time_jax(design, sc, n: int, chunk: int, dtype: str, layout: str, devices: 
 
 def _floor(plan, n: int, repeat: int, out: Callable[[dict], None]) -> dict[str, Any]:
     """Time the floor of ``plan`` (:func:`lpvjax.sim.floor.time_floor`) and emit its line."""
-    rate, comp, finite = time_floor(plan, n, repeat, out)
-    res = {"floor_realizations_per_s": rate, "floor_compile_s": comp, "floor_finite": finite}
+    ft = time_floor(plan, n, repeat, out)
+    res = {"floor_realizations_per_s": ft.rate, "floor_compile_s": ft.compile_s, "floor_finite": ft.finite}
     out({"stage": "floor", "dtype": plan.cfg.dtype, **res})
     return res
 

@@ -23,7 +23,7 @@ from __future__ import annotations
 import functools
 import math
 import time
-from typing import Any, Callable
+from typing import Any, Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -36,7 +36,7 @@ from .plan import Plan
 from .plant import plant_step
 from .step import SCAN_UNROLL, RealInputs, init_state
 
-__all__ = ["floor_one", "floor_batch", "compile_floor", "time_floor"]
+__all__ = ["floor_one", "floor_batch", "compile_floor", "best_times", "FloorTiming", "time_floor"]
 
 
 def floor_one(cfg, D, x0, s0, eps0, plant, ws):
@@ -118,28 +118,40 @@ def compile_floor(plan: Plan) -> tuple[Callable[..., Any], float]:
     return run, time.perf_counter() - t0
 
 
-def time_floor(plan: Plan, n: int, repeat: int = 2,
-               out: Callable[[dict], None] | None = None) -> tuple[float, float, bool]:
-    """Time the floor on realizations ``0..n-1`` of ``plan`` in chunks of ``plan.chunk``.
+def best_times(run: Callable[[], Any], repeat: int) -> tuple[float, float]:
+    """The shortest wall-clock and the shortest process CPU time (s) of ``repeat`` calls of ``run``.
 
-    Returns
-    -------
-    rate, compile_s, finite : float, float, bool
-        Best realizations per second over ``repeat`` runs, the compile seconds, and whether every final state
-        of the first chunk is finite (a diverging floor would distort the timing).
+    The CPU time (every thread of this process) is the less noisy measure of the work on a machine shared with
+    other jobs: their load stretches the wall clock, not this process's CPU seconds.
     """
+    wall = cpu = math.inf
+    for _ in range(repeat):
+        t0, c0 = time.perf_counter(), time.process_time()
+        run()
+        wall, cpu = min(wall, time.perf_counter() - t0), min(cpu, time.process_time() - c0)
+    return wall, cpu
+
+
+class FloorTiming(NamedTuple):
+    """Timing of the floor (:func:`time_floor`)."""
+
+    rate: float         # realizations per wall-clock second (best run)
+    cpu_rate: float     # realizations per CPU second of this process (best run)
+    compile_s: float
+    finite: bool        # every final state of the first chunk finite (a diverging floor distorts the timing)
+
+
+def time_floor(plan: Plan, n: int, repeat: int = 2, out: Callable[[dict], None] | None = None) -> FloorTiming:
+    """Time the floor on realizations ``0..n-1`` of ``plan`` in chunks of ``plan.chunk`` (best of ``repeat``);
+    ``out`` gets one JSON-able line."""
     run, compile_s = compile_floor(plan)
     chunks = [(a, min(plan.chunk, n - a)) for a in range(0, n, plan.chunk)]
     first = run(_floor_inputs(plan, *chunks[0]))
     finite = bool(all(np.all(np.isfinite(np.asarray(v))) for v in first))
-    best = math.inf
-    for i in range(repeat):
-        t0 = time.perf_counter()
-        for a, c in chunks:   # the realizations' inputs are prepared on the host in the timing, as the step's
-            jax.block_until_ready(run(_floor_inputs(plan, a, c)))
-        sec = time.perf_counter() - t0
-        best = min(best, sec)
-        if out is not None:
-            out({"stage": "floor_run", "dtype": plan.cfg.dtype, "repeat": i, "n": n, "seconds": sec,
-                 "realizations_per_s": n / sec})
-    return n / best, compile_s, finite
+    # the realizations' inputs are prepared on the host in the timing, as the step's
+    wall, cpu = best_times(lambda: [jax.block_until_ready(run(_floor_inputs(plan, a, c))) for a, c in chunks], repeat)
+    res = FloorTiming(rate=n / wall, cpu_rate=n / cpu, compile_s=compile_s, finite=finite)
+    if out is not None:
+        out({"stage": "floor_run", "dtype": plan.cfg.dtype, "n": n, "repeat": repeat, "seconds": wall,
+             "cpu_seconds": cpu, "realizations_per_s": res.rate})
+    return res

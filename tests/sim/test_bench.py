@@ -1,13 +1,15 @@
 """``lpvjax bench``'s floor: the bare plant-plus-products loop of the design's sizes, beside the step."""
 
 import dataclasses
+import functools
 import math
 
+import jax
 import numpy as np
 import pytest
 
 from design_stub import cached_stub
-from lpvjax.sim.driver import make_plan
+from lpvjax.sim.driver import make_plan, realization_inputs
 from lpvjax.sim.bench import run_bench
 from lpvjax.sim.floor import _floor_inputs, compile_floor, time_floor
 from lpvjax.sim.options import SimOptions
@@ -52,5 +54,35 @@ def test_bench_reports_the_floor_and_the_ratio():
 
 
 def test_time_floor_float32_is_finite():
-    rate, comp, finite = time_floor(_plan("float32"), 6, repeat=1)
-    assert finite and rate > 0 and comp > 0
+    ft = time_floor(_plan("float32"), 6, repeat=1)
+    assert ft.finite and ft.rate > 0 and ft.cpu_rate > 0 and ft.compile_s > 0
+
+
+def test_ablation_replaces_the_blocks_while_tracing_and_restores_them():
+    from lpvjax.sim.blocks import evaluation
+    from lpvjax.sim.profile import COMPONENTS, ablated
+    from lpvjax.sim.step import _batch
+
+    plan = _plan(n=2)
+    real, _ = realization_inputs(plan, 0, 2)
+    args = (plan.D, plan.init, real, plan.params(), plan.ks, plan.ws)
+    record = evaluation.record
+    with ablated(tuple(COMPONENTS)):
+        assert evaluation.record is not record
+        st = jax.jit(functools.partial(_batch, plan.cfg))(*args)   # a fresh jit: traced with the stand-ins
+    assert evaluation.record is record
+    assert np.all(np.asarray(st.evaluation.acc.peaks.peak_pre) == -np.inf)   # no accumulators while ablated
+    full = jax.jit(functools.partial(_batch, plan.cfg))(*args)
+    assert np.all(np.isfinite(np.asarray(full.evaluation.acc.peaks.peak_pre)))
+
+
+@pytest.mark.slow
+def test_profile_table_rows():
+    """Every variant compiles and runs (8 compiles: the slow tier)."""
+    from lpvjax.sim.profile import COMPONENTS, profile_step
+
+    rows = profile_step(_plan(n=2), 2, repeat=1)
+    assert [r["variant"] for r in rows] == (["step"] + [f"step - {c}" for c in COMPONENTS] + ["step - all", "floor"])
+    for r in rows:
+        assert r["realizations_per_s"] > 0 and r["cpu_realizations_per_s"] > 0 and math.isfinite(r["us_per_step"])
+    assert rows[0]["saved_us"] == 0.0

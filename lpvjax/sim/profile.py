@@ -1,0 +1,165 @@
+"""Where the step's time goes: an ablation of its components against the floor (``lpvjax bench --profile``).
+
+Each variant compiles the real batch (:func:`lpvjax.sim.step._batch`, the step's own code and shapes) with some
+blocks replaced, while it is traced, by stand-ins that do (almost) nothing:
+
+==============  =====================================================================================
+component       stand-in
+==============  =====================================================================================
+``draws``       the disturbance uniforms drawn per :data:`~lpvjax.sim.step.RNG_BLOCK` are constants
+                (no threefry; ``d = 0``)
+``sensors``     ``y = x[sensor_idx]`` (no ``D_d d``, noise, error or faults)
+``yaw``         the yaw observer is not advanced; the loop reads the measured yaw
+``detector``    the statistic is the residual norm (no CUSUM, no innovation statistic, no selection)
+``evaluation``  no accumulators (peaks, the ``(p, J)`` threshold grid, tracking, tilt, moments)
+``checks``      no status checks (finiteness, divergence)
+==============  =====================================================================================
+
+The rates are only for comparison within one run: the stand-ins change the results, and only
+:func:`profile_step` uses them (the blocks are restored when it returns; nothing is cached in the plan's
+:class:`~lpvjax.sim.cache.CompileCache`).  The supervisor (off in the bench's fault-free scenario) and
+the sensor noise, random walk, gust and wind (off too) are not ablated.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import functools
+import time
+from typing import Any, Callable, Iterator
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+from .blocks import detector, disturbance, evaluation, sensors, yaw_observer
+from .driver import _pad, make_plan, realization_inputs
+from .floor import best_times, time_floor
+from .options import SimOptions
+from .plan import Plan
+from .scenarios import load_scenario
+from .step import _batch
+
+__all__ = ["COMPONENTS", "ablated", "time_variant", "profile_step", "run_profile"]
+
+
+def _const_draw(cfg, real, ks):
+    return jnp.full(ks.shape, 0.5, jnp.float32)
+
+
+def _bare_sensors(cfg, D, st, P, x, k, t, real, dist, nz, error):
+    return x[jnp.asarray(cfg.sensor_idx)], jnp.zeros((0,), x.dtype), st
+
+
+def _no_detector(st, P, r, innov, active):
+    return r, st
+
+
+#: Component -> (module, attribute, stand-in) pairs it replaces.
+COMPONENTS: dict[str, tuple[tuple[Any, str, Callable], ...]] = {
+    "draws": ((disturbance, "draw", _const_draw),),
+    "sensors": ((sensors, "update", _bare_sensors),),
+    "yaw": ((yaw_observer, "estimate", lambda cfg, st, psi_m: psi_m),
+            (yaw_observer, "update", lambda cfg, D, st, psi_m, u4, reads=None: st)),
+    "detector": ((detector, "update", _no_detector),),
+    "evaluation": ((evaluation, "record", lambda cfg, st, *a: st),),
+    "checks": ((evaluation, "check", lambda st, x, *a: st),),
+}
+
+
+@contextlib.contextmanager
+def ablated(components: tuple[str, ...]) -> Iterator[None]:
+    """Replace the blocks' functions of ``components`` (keys of :data:`COMPONENTS`) by their stand-ins, restoring
+    them on exit."""
+    saved = []
+    try:
+        for name in components:
+            for mod, attr, fn in COMPONENTS[name]:
+                saved.append((mod, attr, getattr(mod, attr)))
+                setattr(mod, attr, fn)
+        yield
+    finally:
+        for mod, attr, fn in reversed(saved):
+            setattr(mod, attr, fn)
+
+
+def time_variant(plan: Plan, n: int, components: tuple[str, ...], repeat: int = 2) -> tuple[float, float, float]:
+    """Compile the batch with ``components`` ablated and time it on realizations ``0..n-1``:
+    ``(realizations per wall s, realizations per CPU s, compile s)``, the best of ``repeat`` runs
+    (:func:`lpvjax.sim.floor.best_times`)."""
+    mesh = Mesh(np.asarray(jax.local_devices()[:plan.devices]), ("batch",))
+    rows, same = NamedSharding(mesh, PartitionSpec("batch")), NamedSharding(mesh, PartitionSpec())
+    shard = (same, same, rows, same, same, same)
+    params = plan.params()
+    chunks = [(a, min(plan.chunk, n - a)) for a in range(0, n, plan.chunk)]
+    args = lambda a, c: (plan.D, plan.init, _pad(realization_inputs(plan, a, c)[0], plan.padded), params,  # noqa: E731
+                         plan.ks, plan.ws)
+    t0 = time.perf_counter()
+    with ablated(components):
+        fn = jax.jit(functools.partial(_batch, plan.cfg), in_shardings=shard, out_shardings=rows)
+        compiled = fn.lower(*args(*chunks[0])).compile()
+    compile_s = time.perf_counter() - t0
+    run = lambda a: compiled(*(jax.device_put(v, s_) for v, s_ in zip(a, shard)))  # noqa: E731
+    jax.block_until_ready(run(args(*chunks[0])))
+    wall, cpu = best_times(lambda: [jax.block_until_ready(run(args(a, c))) for a, c in chunks], repeat)
+    return n / wall, n / cpu, compile_s
+
+
+def profile_step(plan: Plan, n: int, repeat: int = 2,
+                 out: Callable[[dict], None] | None = None) -> list[dict[str, Any]]:
+    """The ablation table of ``plan``'s step: the full step, the step without each component, the step
+    without all of them, and the floor (:mod:`lpvjax.sim.floor`), timed back to back in this process.
+
+    Returns
+    -------
+    list of dict
+        One row per variant: ``variant``, ``realizations_per_s`` (wall clock), ``cpu_realizations_per_s``
+        (per CPU second of this process, the measure the rest uses), ``us_per_step`` (CPU microseconds per
+        realization-step: ``1e6 / (cpu rate * n_steps)``), ``saved_us`` (the full step's time per realization-step
+        less this variant's) and ``of_gap`` (``saved_us`` as a fraction of the full step's time above the
+        floor's).
+    """
+    K = plan.cfg.n_steps
+    variants = [("step", ())] + [(f"step - {c}", (c,)) for c in COMPONENTS] + [("step - all", tuple(COMPONENTS))]
+    rows = []
+    for name, comps in variants:
+        rate, cpu_rate, comp = time_variant(plan, n, comps, repeat)
+        rows.append({"variant": name, "realizations_per_s": rate, "cpu_realizations_per_s": cpu_rate,
+                     "compile_s": comp})
+        if out is not None:
+            out({"stage": "profile", "dtype": plan.cfg.dtype, **rows[-1]})
+    ft = time_floor(plan, n, repeat)
+    rows.append({"variant": "floor", "realizations_per_s": ft.rate, "cpu_realizations_per_s": ft.cpu_rate,
+                 "compile_s": ft.compile_s})
+    full_us, floor_us = 1e6 / (rows[0]["cpu_realizations_per_s"] * K), 1e6 / (ft.cpu_rate * K)
+    for r in rows:
+        r["us_per_step"] = 1e6 / (r["cpu_realizations_per_s"] * K)
+        r["saved_us"] = full_us - r["us_per_step"]
+        r["of_gap"] = r["saved_us"] / (full_us - floor_us) if full_us > floor_us else float("nan")
+    if out is not None:
+        out({"stage": "profile_table", "dtype": plan.cfg.dtype, "rows": rows})
+    return rows
+
+
+def run_profile(design, n: int = 2048, horizon: float = 60.0, chunk: int | None = None,
+                dtypes: tuple[str, ...] = ("float64", "float32"), devices: int | None = None, repeat: int = 2,
+                eval_start: float | None = None, collapse: bool = True, out: Callable[[dict], None] | None = None,
+                say: Callable[[str], None] | None = None) -> dict[str, list[dict[str, Any]]]:
+    """:func:`profile_step` on the bench's fault-free flights (``lpvjax bench --profile``), each dtype in turn.
+
+    Returns ``{dtype: rows}``; ``say`` gets one line per variant.
+    """
+    sc = load_scenario("fault-free").replace(horizon=horizon, eval_start=eval_start)
+    tables = {}
+    for dt_ in dtypes:
+        plan = make_plan(design, sc, SimOptions(n=n, seed=0, chunk=chunk or n, dtype=dt_, devices=devices,
+                                                collapse=collapse))
+        tables[dt_] = rows = profile_step(plan, n, repeat, out)
+        if say is not None:
+            say(f"{dt_}: {'variant':<18} {'wall /s':>9} {'CPU /s':>9} {'CPU us/step':>12} {'saved us':>9} "
+                f"{'of gap':>7}")
+            for r in rows:
+                say(f"{dt_}: {r['variant']:<18} {r['realizations_per_s']:9.1f} {r['cpu_realizations_per_s']:9.1f} "
+                    f"{r['us_per_step']:12.3f} {r['saved_us']:9.3f} {r['of_gap']:7.2f}")
+    return tables
