@@ -26,6 +26,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "hash, reused by every sweep that names it (default: [sweep] design_cache, else OUT/designs)")
     p.add_argument("--n", type=count_int, default=None,
                    help="realizations per grid point, overrides [sweep] n (default: the spec's)")
+    p.add_argument("--dtype", choices=("float64", "float32"), default=None,
+                   help="precision of the tuning's and the points' simulations, recorded in manifest.json "
+                        "(default: float64, the reference)")
     g = p.add_argument_group("where the points run (docs/scaling.md)")
     g.add_argument("--engine", choices=ENGINES, default="serial",
                    help="serial: one point after another in this process; dask: one Dask task per point, on a "
@@ -72,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
     from ..io import folder_lock
 
     spec = load_spec(args.spec) if args.spec else default_spec()
-    spec = spec.with_overrides(design=args.design, thresholds=args.thresholds, n=args.n)
+    spec = spec.with_overrides(design=args.design, thresholds=args.thresholds, n=args.n, dtype=args.dtype)
     out = check_output(args.out or f"sweep-{spec.name}", "dir")
     _guard_report(out, spec, args.force)
     design_cache = None

@@ -9,6 +9,7 @@ design hash), so a re-run skips finished points and a changed spec never reuses 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import sys
 import time
@@ -195,6 +196,8 @@ def _thresholds_for(spec: SweepSpec, design: Any, dname: str, persistence: int, 
            "validate_n": spec.validate_n, "scenario": scenario, "design": getattr(design, "hash", dname)}
     if spec.confidence is not None:  # absent otherwise: the cache paths of earlier sweeps stay valid
         cfg["confidence"] = spec.confidence
+    if spec.dtype != "float64":      # likewise
+        cfg["dtype"] = spec.dtype
     if detector != "gos":
         cfg["detector"], cfg["calibration"] = detector, calibration
     path = out / "thresholds" / f"{config_hash(cfg)}.json"
@@ -253,6 +256,8 @@ def run_sweep(
     """
     say = log or (lambda s: print(s, file=sys.stderr))
     run = runner or simulate_point
+    if spec.dtype != "float64":   # the tuning's and the points' simulations in the spec's precision (--dtype)
+        run = functools.partial(run, dtype=spec.dtype)
     out = Path(out)
     t0 = time.perf_counter()
     _recover_outputs(out, say)
@@ -428,6 +433,7 @@ def _plan_points(spec: SweepSpec, points: list[Point], designs: dict[str, Any], 
         cfg = {"layout": POINT_LAYOUT, "point": pt.key(), "n": spec.n, "seed": spec.seed,
                "scenario": scen, "fault": spec.fault, "thresholds": thr, "window": spec.window,
                "rules": list(spec.rules), **({"after_end": spec.after_end} if spec.after_end else {}),
+               **({"dtype": spec.dtype} if spec.dtype != "float64" else {}),
                "design": getattr(design, "hash", pt.design)}
         phash = config_hash(cfg)
         path = pts_dir / f"{phash}.parquet"

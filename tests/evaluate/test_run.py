@@ -439,3 +439,33 @@ def test_report_says_the_startup_warning_of_the_tuning_flights(tmp_path):
     text = (tmp_path / "report.md").read_text()
     assert "**start-up warning** of its tuning flights: fault-free residual peaks cluster at the start (fake)" in text
     assert "**start-up transient** in the tuning flights (section Thresholds)" in text
+
+
+@pytest.mark.slow
+def test_sweep_dtype_reaches_every_simulation_and_is_recorded(tmp_path):
+    """``--dtype float32``: the tuning's and the points' runs get it, manifest.json records it, and its points and
+    thresholds are files of their own; float64 (the default) keeps the hashes of earlier sweeps."""
+    import json
+
+    base = _spec()
+    assert base.dtype == "float64" and "dtype" not in base.config()
+    f32 = base.with_overrides(dtype="float32")
+    assert f32.config()["dtype"] == "float32" and f32.config_hash() != base.config_hash()
+    with pytest.raises(ConfigError, match="--dtype must be float64 or float32"):
+        base.with_overrides(dtype="float16")
+    seen = []
+
+    def runner(*a, dtype="float64", **k):
+        seen.append(dtype)
+        return fake_runner(*a, **k)
+
+    out = {}
+    for spec, name in ((base, "f64"), (f32, "f32")):
+        seen.clear()
+        sweep.run_sweep(spec, tmp_path / name, runner=runner, designs={"A": FakeDesign()}, progress=False,
+                        log=lambda s: None)
+        out[name] = (set(seen), json.loads((tmp_path / name / "manifest.json").read_text())["dtype"],
+                     {p.name for p in (tmp_path / name / "points").iterdir()},
+                     {p.name for p in (tmp_path / name / "thresholds").iterdir()})
+    assert out["f64"][:2] == ({"float64"}, "float64") and out["f32"][:2] == ({"float32"}, "float32")
+    assert not out["f64"][2] & out["f32"][2] and not out["f64"][3] & out["f32"][3]

@@ -76,7 +76,7 @@ class Runner(Protocol):
 
 def simulate_point(design: Any, point: Point, n: int, seed: int, thresholds: np.ndarray,
                    scenario: dict | None = None, onset_noise: tuple | None = None,
-                   calibration: dict | None = None) -> SimResult:
+                   calibration: dict | None = None, dtype: str = SWEEP_DTYPE) -> SimResult:
     """Run ``n`` realizations of ``point`` with the real simulator.
 
     Parameters
@@ -93,9 +93,11 @@ def simulate_point(design: Any, point: Point, n: int, seed: int, thresholds: np.
         that reconfigures (``reconfigure``; column 0 of ``thresholds`` is its operating point).
     calibration : dict, optional
         A baseline detector's calibration (:func:`lpvjax.sim.detectors.calibrate`).
+    dtype : str
+        Precision of the simulation (the sweep's ``--dtype``; default :data:`SWEEP_DTYPE`).
     """
     scen = point_scenario(point, scenario)
-    opts = SimOptions(n=n, seed=seed, persistence=int(point.persistence), dtype=SWEEP_DTYPE, detector=point.detector)
+    opts = SimOptions(n=n, seed=seed, persistence=int(point.persistence), dtype=dtype, detector=point.detector)
     return simulate(design, scen, opts, thresholds=thresholds, onset_noise=onset_noise, calibration=calibration)
 
 

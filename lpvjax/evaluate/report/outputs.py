@@ -49,7 +49,7 @@ def write_sweep_outputs(run: Any, sensors: Sequence[str]) -> list[Path]:
     """
     meta = {"what": "lpvjax sweep outputs: tables, figures and report.md of one run", "spec": run.spec.name,
             "spec_hash": run.spec.config_hash(), "seed": run.spec.seed, "n": run.spec.n,
-            "versions": versions(), "dtype": SWEEP_DTYPE}
+            "versions": versions(), "dtype": getattr(run.spec, "dtype", SWEEP_DTYPE)}
     if getattr(run, "design_records", None):   # each design's config, cache key, path, hash, status
         meta["designs"] = list(run.design_records.values())   # in the spec's order: the first is the reference
     with output_set(run.out, meta) as staging:

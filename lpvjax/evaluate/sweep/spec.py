@@ -117,10 +117,14 @@ class SweepSpec:
     variants: dict = dataclasses.field(default_factory=dict)
     source: str = "<built-in default>"
     text: str = ""
+    #: Precision of the points' and the tuning's simulations (``--dtype``; float64 is the reference).
+    dtype: str = "float64"
 
     def config(self) -> dict:
         d = dataclasses.asdict(self)
         d.pop("text")
+        if d["dtype"] == "float64":   # absent at the default: the hashes of earlier sweeps stay valid
+            d.pop("dtype")
         return d
 
     def config_hash(self) -> str:
@@ -137,9 +141,14 @@ class SweepSpec:
         return out
 
     def with_overrides(self, *, design: str | None = None, thresholds: str | None = None,
-                       n: int | None = None) -> "SweepSpec":
-        """A copy with the CLI's overrides applied and validated (``--design``, ``--thresholds``, ``--n``)."""
+                       n: int | None = None, dtype: str | None = None) -> "SweepSpec":
+        """A copy with the CLI's overrides applied and validated (``--design``, ``--thresholds``, ``--n``,
+        ``--dtype``)."""
         changes: dict[str, Any] = {}
+        if dtype is not None:
+            if dtype not in ("float64", "float32"):
+                raise ConfigError(f"--dtype must be float64 or float32, got {dtype!r}")
+            changes["dtype"] = dtype
         if design is not None:   # one design folder replaces [design] and [designs]
             changes["designs"] = (str(design),)
             changes["named_designs"] = ()
