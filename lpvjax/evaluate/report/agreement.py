@@ -1,0 +1,110 @@
+"""Agreement of two sweeps of the same spec and seeds, flight by flight and rate by rate (``lpvjax compare
+--agreement``): e.g. a ``--dtype float32`` sweep against the float64 reference.
+
+Per cell (:data:`~lpvjax.evaluate.decisions.points.CELL_KEYS` without the design path), the flights are paired
+on their realization index and their decisions compared: ``detected``, ``isolated`` (the sensor decided, or
+none) and ``pre_alarmed`` (a false alarm before the onset).  Per cell and metric of ``summary.csv`` with an
+interval, the change of the metric is divided by the width of A's interval (``hi - lo``).  The criterion
+``criterion_met``: at most ``max_disagree`` of all flights disagree on some decision and every rate moves by
+at most ``max_shift`` of its interval width.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ...errors import ConfigError
+from ..decisions.points import CELL_KEYS
+from .compare import load_run
+
+__all__ = ["DECISIONS", "KEYS", "decision_disagreement", "rate_shifts", "agreement"]
+
+#: The per-flight decisions compared.
+DECISIONS = ("detected", "isolated", "pre_alarmed")
+#: Cell keys of two sweeps' tables (the design path may differ between the folders).
+KEYS = [k for k in CELL_KEYS if k != "design"]
+
+
+def _key_frame(t: pd.DataFrame, cols: list[str]) -> pd.DataFrame:
+    t = t.copy()
+    for k in KEYS:   # NaN keys (e.g. the default disturbance) must match in the merge
+        if k in t and t[k].dtype.kind == "f":
+            t[k] = t[k].fillna(-1e300)
+    return t[[c for c in KEYS if c in t] + cols]
+
+
+def decision_disagreement(a: pd.DataFrame, b: pd.DataFrame) -> pd.DataFrame:
+    """Per cell: ``n`` paired flights and, per decision of :data:`DECISIONS` and for ``any``, the number of flights
+    whose decision differs between the point tables ``a`` and ``b``.
+
+    Raises
+    ------
+    ConfigError
+        No flight pairs (not the same spec and seeds).
+    """
+    cols = ["realization", *DECISIONS]
+    m = _key_frame(a, cols).merge(_key_frame(b, cols), on=[k for k in KEYS if k in a] + ["realization"],
+                                  suffixes=("_a", "_b"))
+    if m.empty:
+        raise ConfigError("compare --agreement: no flight of A pairs with one of B (same cells and realizations)")
+    diff = {d: (m[f"{d}_a"].astype(str) != m[f"{d}_b"].astype(str)) for d in DECISIONS}
+    out = m[[k for k in KEYS if k in a]].copy()
+    for d in DECISIONS:
+        out[d] = diff[d].astype(int)
+    out["any"] = np.any(np.column_stack(list(diff.values())), axis=1).astype(int)
+    out["n"] = 1
+    return out.groupby([k for k in KEYS if k in a], dropna=False).sum().reset_index()
+
+
+def rate_shifts(a: pd.DataFrame, b: pd.DataFrame) -> pd.DataFrame:
+    """Per cell and metric with an interval in both summaries: ``value_a``, ``value_b``, ``width`` (A's ``hi - lo``)
+    and ``shift`` (``|value_b - value_a| / width``; 0 when both are equal, ``inf`` for a change with zero width)."""
+    metrics = [c[:-3] for c in a.columns if c.endswith("_lo") and f"{c[:-3]}_hi" in a and c[:-3] in b]
+    keys = [k for k in KEYS if k in a]
+    m = _key_frame(a, [c for k in metrics for c in (k, f"{k}_lo", f"{k}_hi")]).merge(
+        _key_frame(b, metrics), on=keys, suffixes=("_a", "_b"))
+    rows = []
+    for k in metrics:
+        va, vb = m[f"{k}_a"].to_numpy(float), m[f"{k}_b"].to_numpy(float)
+        width = (m[f"{k}_hi"] - m[f"{k}_lo"]).to_numpy(float)
+        same = (va == vb) | (np.isnan(va) & np.isnan(vb))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            shift = np.where(same, 0.0, np.abs(vb - va) / width)
+        rows.append(m[keys].assign(metric=k, value_a=va, value_b=vb, width=width, shift=shift))
+    return pd.concat(rows, ignore_index=True) if rows else pd.DataFrame()
+
+
+def agreement(a: str | Path, b: str | Path, max_disagree: float = 0.001, max_shift: float = 0.1) -> dict:
+    """The agreement of sweep folders ``a`` (reference) and ``b``: per-cell tables and the overall figures.
+
+    Returns
+    -------
+    dict
+        ``cells`` (:func:`decision_disagreement`), ``rates`` (:func:`rate_shifts`), ``flights``,
+        ``disagree`` (flights with any decision differing, and per decision), ``disagree_fraction``,
+        ``max_shift`` per metric family (``rates``: metrics ending in ``_rate`` and ``isolation_accuracy``;
+        ``delays``; ``other``), the worst cell of the rates, and ``criterion_met``.
+    """
+    pa, pb = Path(a), Path(b)
+    for p in (pa, pb):
+        if not (p / "summary.csv").exists():
+            raise ConfigError(f"compare --agreement: {p} is not a finished sweep folder (summary.csv)")
+    cells = decision_disagreement(load_run(pa), load_run(pb))
+    rates = rate_shifts(pd.read_csv(pa / "summary.csv"), pd.read_csv(pb / "summary.csv"))
+    fam = np.where(rates["metric"].str.endswith("_rate") | (rates["metric"] == "isolation_accuracy"), "rates",
+                   np.where(rates["metric"].str.startswith("delay"), "delays", "other"))
+    flights = int(cells["n"].sum())
+    worst = rates[fam == "rates"].sort_values("shift", ascending=False).head(1)
+    res = {
+        "cells": cells, "rates": rates, "flights": flights,
+        "disagree": {d: int(cells[d].sum()) for d in (*DECISIONS, "any")},
+        "disagree_fraction": float(cells["any"].sum()) / flights,
+        "max_shift": {f: float(rates["shift"][fam == f].max()) for f in ("rates", "delays", "other") if (fam == f).any()},
+        "worst_rate": worst.to_dict("records")[0] if len(worst) else None,
+    }
+    res["criterion_met"] = bool(res["disagree_fraction"] <= max_disagree and res["max_shift"].get("rates", 0.0)
+                                <= max_shift)
+    return res

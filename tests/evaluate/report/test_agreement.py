@@ -1,0 +1,57 @@
+"""``lpvjax compare --agreement``: flight-by-flight decisions and rate shifts of two sweeps (synthetic tables)."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from cli_util import run_cli
+from lpvjax.errors import ConfigError
+from lpvjax.evaluate.report.agreement import agreement
+
+CELL = {"fault_type": "bias", "fault_sensor": 1, "magnitude": 0.5, "onset": 20.0, "persistence": 1,
+        "disturbance": np.nan, "threshold_scale": 1.0, "variant": "default", "detector": "gos"}
+
+
+def _sweep(folder, flips=(), rate=0.5, design="d1"):
+    n = 100
+    t = pd.DataFrame({"realization": np.arange(n), "detected": np.arange(n) % 2 == 0,
+                      "isolated": np.where(np.arange(n) % 2 == 0, 1, -1), "pre_alarmed": False} | CELL)
+    t["design"] = design
+    for i, col in flips:
+        t.loc[i, col] = {"detected": not t.loc[i, col], "isolated": 3, "pre_alarmed": True}[col]
+    (folder / "points").mkdir(parents=True)
+    t.to_parquet(folder / "points" / "p.parquet")
+    s = pd.DataFrame([CELL | {"design": design, "detection_rate": rate, "detection_rate_lo": 0.4,
+                              "detection_rate_hi": 0.6, "delay_median": 1.0, "delay_median_lo": 0.5,
+                              "delay_median_hi": 1.5}])
+    s.to_csv(folder / "summary.csv", index=False)
+    return folder
+
+
+def test_counts_differing_flights_and_rate_shifts(tmp_path):
+    a = _sweep(tmp_path / "a")
+    same = agreement(a, _sweep(tmp_path / "b", design="d2"))
+    assert same["flights"] == 100 and same["disagree"]["any"] == 0 and same["max_shift"]["rates"] == 0
+    assert same["criterion_met"]
+    b = _sweep(tmp_path / "c", flips=[(3, "detected"), (3, "isolated"), (7, "pre_alarmed")], rate=0.53)
+    res = agreement(a, b)
+    assert res["disagree"] == {"detected": 1, "isolated": 1, "pre_alarmed": 1, "any": 2}
+    assert res["disagree_fraction"] == pytest.approx(0.02)
+    assert res["max_shift"]["rates"] == pytest.approx(0.03 / 0.2) and res["max_shift"]["delays"] == 0
+    assert not res["criterion_met"]
+    assert res["worst_rate"]["metric"] == "detection_rate"
+
+
+def test_cli_prints_the_criterion(tmp_path, capsys):
+    a, b = _sweep(tmp_path / "a"), _sweep(tmp_path / "b", rate=0.5001)
+    code, out, err = run_cli(["compare", a, b, "--agreement"], capsys)
+    assert code == 0, err
+    assert "100 paired flights in 1 cells" in out and out.rstrip().endswith(": met")
+
+
+def test_unpaired_folders_are_refused(tmp_path):
+    a = _sweep(tmp_path / "a")
+    b = tmp_path / "b"
+    b.mkdir()
+    with pytest.raises(ConfigError, match="not a finished sweep folder"):
+        agreement(a, b)
