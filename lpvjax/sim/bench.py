@@ -216,8 +216,9 @@ def max_rel_deviation(a: dict[str, np.ndarray], b: dict[str, np.ndarray], dt: fl
 
 
 def _time_jax(design, sc, n: int, chunk: int, dtype: str, layout: str, devices: int | None, repeat: int,
-              collapse: bool, out: Callable[[dict], None]) -> tuple[Any, dict[str, np.ndarray], float, float]:
-    """Compile and time the JAX batch in one precision: ``(plan, first chunk's output, best rate, compile s)``."""
+              collapse: bool, out: Callable[[dict], None]) -> tuple[Any, dict[str, np.ndarray], float, float, float]:
+    """Compile and time the JAX batch in one precision: ``(plan, first chunk's output, best rate, compile s, best
+    rate per CPU second of this process)``."""
     plan = make_plan(design, sc, SimOptions(n=n, seed=0, chunk=chunk, dtype=dtype, layout=layout, devices=devices,
                                             collapse=collapse))
     t0 = time.perf_counter()
@@ -227,24 +228,26 @@ def _time_jax(design, sc, n: int, chunk: int, dtype: str, layout: str, devices: 
     ok = bool(np.all(part["status"] == 0)) and bool(np.all(np.isfinite(part["peaks_peak_pre"])))
     out({"stage": "jax_compile", "dtype": dtype, "compile_s": compile_s, "first_call_s": first, "chunk": plan.chunk,
          "padded": plan.padded, "devices": plan.devices, "vertices": plan.cfg.h, "all_ok_finite": ok})
-    best = math.inf
+    best = cpu_best = math.inf
     for i in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         done = 0
         while done < n:
             cnt = min(plan.chunk, n - done)
             run_chunk(plan, done, cnt)
             done += cnt
-        dt_ = time.perf_counter() - t0
-        best = min(best, dt_)
-        out({"stage": "jax_run", "dtype": dtype, "repeat": i, "n": n, "seconds": dt_, "realizations_per_s": n / dt_})
-    return plan, part, n / best, compile_s
+        dt_, cpu = time.perf_counter() - t0, time.process_time() - c0
+        best, cpu_best = min(best, dt_), min(cpu_best, cpu)
+        out({"stage": "jax_run", "dtype": dtype, "repeat": i, "n": n, "seconds": dt_, "cpu_seconds": cpu,
+             "realizations_per_s": n / dt_})
+    return plan, part, n / best, compile_s, n / cpu_best
 
 
 def _floor(plan, n: int, repeat: int, out: Callable[[dict], None]) -> dict[str, Any]:
     """Time the floor of ``plan`` (:func:`lpvjax.sim.floor.time_floor`) and emit its line."""
     ft = time_floor(plan, n, repeat, out)
-    res = {"floor_realizations_per_s": ft.rate, "floor_compile_s": ft.compile_s, "floor_finite": ft.finite}
+    res = {"floor_realizations_per_s": ft.rate, "floor_cpu_realizations_per_s": ft.cpu_rate,
+           "floor_compile_s": ft.compile_s, "floor_finite": ft.finite}
     out({"stage": "floor", "dtype": plan.cfg.dtype, **res})
     return res
 
@@ -264,7 +267,9 @@ def run_bench(design, n: int = 2048, horizon: float = 60.0, numpy_n: int = 256, 
     ``say`` gets a human-readable summary (the JSON lines go to ``out``).  With ``floor`` each dtype's step is
     followed, in the same process, by the bare plant-plus-products loop of the same design, realizations, devices
     and horizon (:mod:`lpvjax.sim.floor`, fused layout only); the summary's dtype entry gets ``floor_realizations_per_s``,
-    ``floor_compile_s``, ``floor_finite`` and ``step_over_floor`` (step rate / floor rate).
+    ``floor_cpu_realizations_per_s``, ``floor_compile_s``, ``floor_finite``, ``step_over_floor`` (step rate / floor
+    rate) and ``cpu_step_over_floor`` (the same per CPU second of this process, less noisy on a shared machine;
+    the step's own is ``cpu_realizations_per_s``).
 
     Returns
     -------
@@ -305,14 +310,17 @@ def run_bench(design, n: int = 2048, horizon: float = 60.0, numpy_n: int = 256, 
         "matmul_gflops": matmul_gflops(dtype=np.float32 if dtypes[0] == "float32" else np.float64),
         "jax": jax.__version__, "backend": jax.default_backend(), "local_devices": jax.local_device_count(),
     }
-    for dt_, (_, _, rate, comp) in runs.items():
+    for dt_, (_, _, rate, comp, cpu_rate) in runs.items():
         gemm = gemm_per_core_gflops(dt_)
         per_dev = rate * steps * distinct / ndev / 1e9
         summary[dt_] = {"realizations_per_s": rate, "per_device_realizations_per_s": rate / ndev, "compile_s": comp,
                         "gemm_per_core_gflops": gemm, "distinct_gflops_per_device": per_dev,
                         "gemm_fraction": per_dev / gemm}
+        summary[dt_]["cpu_realizations_per_s"] = cpu_rate
         if dt_ in floors:
-            summary[dt_].update(floors[dt_] | {"step_over_floor": rate / floors[dt_]["floor_realizations_per_s"]})
+            f = floors[dt_]
+            summary[dt_].update(f | {"step_over_floor": rate / f["floor_realizations_per_s"],
+                                     "cpu_step_over_floor": cpu_rate / f["floor_cpu_realizations_per_s"]})
     if "float64" in runs and "float32" in runs:
         summary["float32_max_rel_dev"] = max_rel_deviation(runs["float64"][1], runs["float32"][1], plan.cfg.dt)
     out(summary)
@@ -327,7 +335,9 @@ def run_bench(design, n: int = 2048, horizon: float = 60.0, numpy_n: int = 256, 
                 f"{r['distinct_gflops_per_device']:.2f} GFLOP/s per device = {100 * r['gemm_fraction']:.1f} % of it")
             if "step_over_floor" in r:
                 say(f"{dt_}: step {r['realizations_per_s']:.1f} realizations/s, floor (bare plant-plus-products "
-                    f"loop) {r['floor_realizations_per_s']:.1f}/s, step/floor {r['step_over_floor']:.3f}")
+                    f"loop) {r['floor_realizations_per_s']:.1f}/s, step/floor {r['step_over_floor']:.3f}; per CPU "
+                    f"second {r['cpu_realizations_per_s']:.1f} and {r['floor_cpu_realizations_per_s']:.1f}/s, "
+                    f"step/floor {r['cpu_step_over_floor']:.3f}")
         if "float32_max_rel_dev" in summary:
             dv = summary["float32_max_rel_dev"]
             say(f"float32 vs float64, same realizations: max relative deviation peaks {dv['peak']:.1e}, persistent "

@@ -45,9 +45,11 @@ def test_bench_reports_the_floor_and_the_ratio():
     for dt in ("float64", "float32"):
         r = sm[dt]
         assert r["floor_finite"] is True
-        for key in ("realizations_per_s", "floor_realizations_per_s", "floor_compile_s", "step_over_floor"):
+        for key in ("realizations_per_s", "floor_realizations_per_s", "floor_compile_s", "step_over_floor",
+                    "cpu_realizations_per_s", "floor_cpu_realizations_per_s", "cpu_step_over_floor"):
             assert math.isfinite(r[key]) and r[key] > 0, (dt, key)
         assert r["step_over_floor"] == r["realizations_per_s"] / r["floor_realizations_per_s"]
+        assert r["cpu_step_over_floor"] == r["cpu_realizations_per_s"] / r["floor_cpu_realizations_per_s"]
     stages = [ln.get("stage") for ln in lines]
     assert stages.count("floor") == 2 and stages.count("floor_run") == 2
     assert stages.index("floor") < [i for i, s in enumerate(stages) if s == "jax_compile"][1]   # back to back
