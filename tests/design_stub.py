@@ -143,3 +143,16 @@ def cached_stub():
     if "d" not in _STUB:
         _STUB["d"] = stub_design()
     return _STUB["d"]
+
+
+def imu_design(base=None):
+    """The default LMI design with the IMU-driven kinematic residual generator added, as ``lpvjax design
+    --residuals imu`` makes it (the same LMI solves; :func:`lpvjax.design.kinematic.kinematic_arrays`)."""
+    from lpvjax.design.file import Design
+    from lpvjax.design.kinematic import kinematic_arrays, parse_figures
+
+    d = base if base is not None else real_design()
+    a = dict(d.arrays)
+    a.update(kinematic_arrays(a["sensor_idx"], a["Dd"][:, 0], a["R"][0][:, 0], None))
+    meta = dict(d.meta, residuals="imu", kinematic=parse_figures(None))
+    return Design(arrays=a, meta=meta)

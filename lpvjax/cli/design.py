@@ -42,6 +42,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="controller poles inside |lambda| < this, in 1/s (default: %(default)s)")
     p.add_argument("--solver", choices=["clarabel", "scs"], default=d.solver,
                    help="LMI solver tried first; the other is the fallback (default: %(default)s)")
+    p.add_argument("--residuals", choices=["paper", "imu"], default=d.residuals,
+                   help="residual generator of detection and isolation: the paper's LPV GOS bank, or IMU-driven "
+                        "kinematic filters robust to mass, thrust and wind (docs/robust.md) (default: %(default)s)")
     add_quiet(p)
 
 
@@ -59,6 +62,7 @@ def config_from_args(args) -> DesignConfig:
         alpha=args.alpha,
         ctrl_radius=args.ctrl_radius,
         solver=args.solver,
+        residuals=args.residuals,
     )
 
 

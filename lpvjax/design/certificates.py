@@ -55,6 +55,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import kinematic as kin
+
 from ..errors import CertificateError
 from .consistency import inconsistencies
 from .file import missing_arrays
@@ -391,4 +393,31 @@ def verify_arrays(arrays: dict, meta: dict | None = None) -> Report:
     else:
         rep.checks.append(Check("lyapunov_pd", False, np.nan, 0.0, "no LMI matrix" + note, applicable=False))
     rep.checks.append(check_closed_loop(arrays))
+    if "kinematic_W" in arrays:
+        rep.checks.extend(kinematic_checks(arrays))
     return rep
+
+
+def kinematic_checks(arrays: dict) -> list[Check]:
+    """Certificates of the IMU-driven residual generator (:mod:`lpvjax.design.kinematic`), recomputed from the
+    stored figures: the DARE residual of ``P``, the gain, the stability of the prior error dynamics
+    ``A (I - K C)`` and the whitening ``W_k S_k W_k = I``."""
+    model = kin.discrete_model(arrays["sensor_idx"], np.asarray(arrays["Dd"])[:, 0], arrays["kinematic_r_phys"],
+                               kin.figures_of(arrays), kin.DESIGN_DT)
+    A, C, Q = model["A"], model["C"], model["Q"]
+    Rd = np.diag(np.diag(model["R"]))
+    P, K, S, W = (np.asarray(arrays[f"kinematic_{s}"], float) for s in ("P", "K", "S", "W"))
+    Sd = C @ P @ C.T + Rd
+    dare = A @ P @ A.T - A @ P @ C.T @ np.linalg.solve(Sd, C @ P @ A.T) + Q - P
+    res = float(np.abs(dare).max() / max(np.abs(P).max(), 1e-300))
+    gain = _relative_gap(K, P @ C.T @ np.linalg.inv(Sd))
+    rho = float(np.abs(np.linalg.eigvals(A @ (np.eye(len(A)) - K @ C))).max())
+    S_ref = C @ kin.error_covariance(model, K) @ C.T + model["R"]
+    p = len(S_ref)
+    white = max(float(np.abs(W[k] @ S_ref[np.ix_(keep, keep)] @ W[k] - np.eye(p - 1)).max())
+                for k in range(p) for keep in [[j for j in range(p) if j != k]])
+    return [Check("kinematic_dare", bool(res <= 1e-8), res, 1e-8, "relative residual of the stored P in the DARE"),
+            Check("kinematic_gain", bool(gain <= STORED_RTOL), gain, STORED_RTOL, "stored K vs P C^T (C P C^T + R)^-1"),
+            Check("kinematic_stable", bool(rho < 1.0), rho, 1.0, "spectral radius of A (I - K C) (prior error)"),
+            Check("kinematic_whitening", bool(white <= 1e-8 and _relative_gap(S, S_ref) <= STORED_RTOL), white, 1e-8,
+                  "max |W_k S_k W_k - I| over the members, S recomputed")]

@@ -11,11 +11,15 @@ from __future__ import annotations
 
 import numpy as np
 
+from .kinematic import directions as kinematic_directions
+
 __all__ = ["fault_directions"]
 
 
 def fault_directions(arrays) -> np.ndarray:
     """``V (p, p)``: jump of residual ``k`` (rows) at the onset of a unit bias on sensor ``j`` (columns)."""
+    if "kinematic_W" in arrays:   # the IMU-driven residual generator (lpvjax.design.kinematic)
+        return kinematic_directions(np.asarray(arrays["kinematic_W"], float))
     p = int(np.asarray(arrays["C"]).shape[0])
     V = np.zeros((p, p))
     for k in range(p):

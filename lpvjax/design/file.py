@@ -20,6 +20,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from .kinematic import RESIDUALS, parse_figures
 from ..errors import ConfigError, DesignFileError
 from ..io import atomic_savez, atomic_write_json, file_sha256, versions
 from .consistency import inconsistencies
@@ -91,6 +92,11 @@ class DesignConfig:
         Pole disk of the yaw-channel observer used in the input rotation (paper-notes §24).
     solver : {"clarabel", "scs"}
         Solver tried first (the other is the fallback).
+    residuals : {"paper", "imu"}
+        Residual generator of the detection and isolation: the paper's LPV GOS bank (default), or the IMU-driven
+        kinematic filters of :mod:`lpvjax.design.kinematic` (the bank is then kept for the supervisor).
+    kinematic : dict or None
+        Overrides of the kinematic filters' design figures (:data:`lpvjax.design.kinematic.DEFAULT_FIGURES`).
     """
 
     coordinates: str = "heading"
@@ -107,6 +113,8 @@ class DesignConfig:
     yaw_disk: tuple[float, float] = (-2.0, 1.5)
     solver: str = "clarabel"
     params: QuadrotorParams = QuadrotorParams()
+    residuals: str = "paper"
+    kinematic: dict | None = None
 
     def __post_init__(self) -> None:
         def num(name, v):
@@ -143,10 +151,16 @@ class DesignConfig:
         if self.weighting not in ("projector", "identity"):
             raise ConfigError(f"weighting must be 'projector' or 'identity', got {self.weighting!r}")
         num("sigma", self.sigma)
+        if self.residuals not in RESIDUALS:
+            raise ConfigError(f"residuals must be one of {', '.join(map(repr, RESIDUALS))}, got {self.residuals!r}")
+        parse_figures(self.kinematic, "kinematic")
 
     def as_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
         d["params"] = self.params.as_dict()
+        # the paper's residual generator adds nothing: designs made before the option keep their config
+        if d["residuals"] == "paper" and d["kinematic"] is None:
+            del d["residuals"], d["kinematic"]
         return d
 
     @classmethod

@@ -21,6 +21,7 @@ from .bank import incidence_matrix, isolability, synthesize_bank
 from .certificates import verify_arrays
 from .controller import synthesize_controller
 from .file import LAYOUT_VERSION, Design, DesignConfig
+from .kinematic import kinematic_arrays, parse_figures
 from .lpv import build_lpv
 from .observer import is_observable, synthesize_observer, weighting
 from .yaw import synthesize_yaw_observer
@@ -97,6 +98,11 @@ def _synthesize(config: DesignConfig, verify: bool, say: Callable[[str], None], 
     prog.update(1, label="now: certificates" if verify else "done")
     arrays = _design_arrays(config, model, obs, bank, inc, ctrl, Dt, yaw)
     meta = _design_meta(config, model, obs, bank, inc, iso, ctrl, Dt, yaw)
+    if config.residuals == "imu":   # the IMU-driven kinematic residual generator (lpvjax.design.kinematic)
+        arrays.update(kinematic_arrays(model.sensor_idx, model.Dd, _r_phys(model), config.kinematic))
+        meta["residuals"] = "imu"
+        meta["kinematic"] = parse_figures(config.kinematic)
+        say(f"kinematic residuals: steady gains {np.round(np.abs(arrays['kinematic_K']).max(axis=0), 4).tolist()}")
     design = Design(arrays=arrays, meta=meta)
     if verify:
         rep = verify_arrays(arrays, meta)
@@ -108,6 +114,11 @@ def _synthesize(config: DesignConfig, verify: bool, say: Callable[[str], None], 
         rep.raise_if_failed()
     meta["wall_seconds"] = time.perf_counter() - t0
     return design
+
+
+def _r_phys(model) -> np.ndarray:
+    """``R d`` on the physical state derivative (the simulator's ``r_phys``: vertex 0's column)."""
+    return np.asarray(model.R[0][:, 0], float)
 
 
 def _design_arrays(config: DesignConfig, model, obs, bank, inc, ctrl, Dt, yaw) -> dict[str, np.ndarray]:

@@ -33,9 +33,9 @@ from .faults import onset_step, to_params
 from .grid import threshold_grid
 from .options import SimOptions
 from .plan import CHUNK_LAYOUT, ROW_BLOCK, Plan
-from .prepare import StepConfig, design_arrays, design_hash, prepare_design
+from .prepare import StepConfig, design_arrays, design_hash, design_residuals, kinematic_design, prepare_design
 from .results import SimResult
-from .rng import DISTURBANCE, GUST, NOISE, TURBULENCE, WALK, realization_keys
+from .rng import DISTURBANCE, GUST, IMU, NOISE, TILT, TURBULENCE, WALK, realization_keys
 from .scenarios import Scenario, load_scenario
 from .startup import startup_transient
 from .step import STATUS, Init, RealInputs
@@ -98,8 +98,11 @@ def make_plan(design, scenario: Scenario | str, options: SimOptions, thresholds:
         estimate_init=sc.estimate_init,
         saturation=None if sat is None else (tuple(sat[0].tolist()), tuple(sat[1].tolist())),
         persistence=int(o.persistence), n_faults=len(sc.faults), J=thr.shape[1], dtype=o.dtype, layout=o.layout,
-        reconfigure=sc.reconfigure,
+        reconfigure=sc.reconfigure, residuals=design_residuals(design),
+        events=bool(sc.thrust_decay) or sc.mass_step is not None,
     )
+    if cfg.residuals == "imu":   # the kinematic filters at the run's step
+        D = D._replace(kin=kinematic_design(design, cfg.dt, o.dtype))
     supervisor = _supervisor_inputs(design, sc, thresholds, onset_noise, p) if cfg.reconfigure != "off" else None
     # initial observer states: s(0) = s_const - s_from_y @ y(0)
     xi_hat0 = np.asarray(to_design_state(np.asarray(sc.xhat0, float), info["coordinates"]))
@@ -170,6 +173,7 @@ def realization_inputs(plan: Plan, start: int, count: int) -> tuple[RealInputs, 
         key_d=keys(DISTURBANCE), key_n=keys(NOISE), faults=fp, k_split=k_split.astype(np.int32),
         x0=drawn["x0"].astype(np.dtype(cfg.dtype)), plant=drawn["plant"].astype(np.dtype(cfg.dtype)),
         key_w=keys(WALK), key_g=keys(GUST), key_t=key_t, wind=wind_p, rotor=rotor,
+        key_i=keys(IMU) if cfg.residuals == "imu" else None, key_a=keys(TILT) if cfg.residuals == "imu" else None,
     )
     return real, drawn
 
@@ -239,7 +243,7 @@ def simulate_traces(plan: Plan, count: int, start: int = 0,
     coords = plan.cfg.coordinates
     xhat = jax.vmap(jax.vmap(lambda v: from_design_state(v, coords)))(xi_hat)
     res = {k: np.asarray(out[k]) for k in ("x", "y", "u", "r", "d", "f", "rho", "psi_s", "mode", "stat", "gust",
-                                             "wind")
+                                             "wind", "nu")
            if k in out}
     res["xhat"] = np.asarray(xhat)
     res["t"] = plan.ks * plan.cfg.dt
@@ -373,7 +377,7 @@ def _run_meta(plan: Plan, design, chash: str, counts: _ChunkCounts, run_wall: fl
         "n": n, "chunk": plan.chunk, "early_window": options.early_window, "dtype": options.dtype, "layout": options.layout, "devices": plan.devices,
         "backend": jax.default_backend(), "vertex_collapse": dict(plan.info["collapse"]),
         "scenario": plan.scenario.to_dict(), "scenario_name": plan.scenario.name,
-        "design_hash": plan.design_hash, "config_hash": chash,
+        "design_hash": plan.design_hash, "config_hash": chash, "residuals": plan.cfg.residuals,
         "sensors": plan.info["sensors"], "tracked": plan.info["tracked"],
         "incidence": np.asarray(design_arrays(design)["incidence"]).tolist(),
         "status_counts": status_counts,

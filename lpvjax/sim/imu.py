@@ -45,10 +45,10 @@ import numpy as np
 
 from ..errors import ConfigError
 from .aero import rotation, rotation_np
-from .rng import IMU, draw_noise, realization_keys
+from .rng import IMU, TILT, draw_noise, realization_keys
 
 __all__ = ["IMU_FIELDS", "IMU_PRESETS", "N_CHANNELS", "ImuParams", "parse_imu", "imu_params", "specific_force",
-           "init", "update", "measure", "imu_normals", "specific_force_np", "reference_sequence"]
+           "init", "update", "measure", "imu_normals", "tilt_normals", "specific_force_np", "reference_sequence"]
 
 #: Figures of an ``imu`` table: accelerometer (m/s^2 based) then gyro (rad/s based).
 IMU_FIELDS = ("accel_noise", "accel_bias_walk", "accel_bias0", "gyro_noise", "gyro_bias_walk", "gyro_bias0")
@@ -144,6 +144,19 @@ def imu_normals(seed: int, index: int, n_steps: int) -> tuple[np.ndarray, np.nda
     key = realization_keys(seed, np.array([index]), IMU)[0]
     n0, nk = _draw_normals(key, np.arange(n_steps))
     return np.asarray(n0, np.float64), np.asarray(nk, np.float64)
+
+
+def tilt_normals(seed: int, index: int, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """Realization ``index``'s attitude-error normals (stream :data:`~lpvjax.sim.rng.TILT`): ``(3,)`` from the key
+    itself and ``(n_steps, 3)`` per sample, as float64 (:mod:`lpvjax.sim.blocks.imu`)."""
+    key = realization_keys(seed, np.array([index]), TILT)[0]
+    e0, ek = _draw_tilt(key, np.arange(n_steps))
+    return np.asarray(e0, np.float64), np.asarray(ek, np.float64)
+
+
+@jax.jit
+def _draw_tilt(key, ks):
+    return jax.random.normal(key, (3,), dtype=jnp.float32), jax.vmap(lambda k: draw_noise(key, k, 3))(ks)
 
 
 @jax.jit

@@ -12,11 +12,14 @@ from typing import Any
 
 import numpy as np
 
-from .blocks import detector, disturbance, evaluation, gust, sensors, supervisor, walk
+from .blocks import detector, disturbance, evaluation, gust, imu, sensors, supervisor, walk
 from .cache import CompileCache
 from .detectors import DETECTORS
+from .events import event_params
+from .imu import imu_params
 from .options import SimOptions
 from .prepare import SimDesign, StepConfig
+from .scenario_parts import parse_imu_table
 from .scenarios import Scenario
 from .step import Init, Params
 from .uncertainty import gust_coefficients, sensor_levels
@@ -76,7 +79,18 @@ class Plan:
             **({"detector": self.options.detector, "cusum_drift": self.options.cusum_drift,
                 "detector_cal": [np.asarray(a).tolist() for a in self.detector_cal]}
                if self.options.detector != "gos" else {}),
+            # the IMU-driven residual generator and the plant events (the paper's loop adds nothing)
+            **({"residuals": c.residuals} if c.residuals != "paper" else {}),
         }
+
+    def imu_params(self) -> imu.Params:
+        """The IMU block's traced levels: the scenario's ``[imu]`` table, or the ``px4_sitl`` preset."""
+        cfg, sc = self.cfg, self.scenario
+        table = dict(sc.imu if sc.imu is not None else parse_imu_table({}))
+        dt_ = np.dtype(cfg.dtype)
+        phi, q, s0 = gust_coefficients((table["tilt_std"],) * 3, table["tilt_tau"], cfg.dt)
+        return imu.Params(imu=imu_params(table, cfg.dt, dt_), phi=dt_.type(phi), q=np.asarray(q, dt_),
+                          s0=np.asarray(s0, dt_))
 
     def params(self) -> Params:
         """The traced parameters of every block of the loop (``()`` for a block the configuration does not use)."""
@@ -107,6 +121,8 @@ class Plan:
             detector=detector.Params(code=np.int32(DETECTORS.index(self.options.detector)), mu=arr(mu),
                                      scale=arr(scale), drift=dt_.type(self.options.cusum_drift)),
             supervisor=sup_p,
+            plant=event_params(cfg.dt, sc.thrust_decay, sc.mass_step, dt_) if cfg.events else (),
+            imu=self.imu_params() if cfg.residuals == "imu" else (),
             evaluation=evaluation.Params(thresholds=self.thresholds.astype(dt_), k_start=np.int32(self.k_start),
                                          k_early=np.int32(round(self.options.early_window / cfg.dt))),
         )

@@ -25,6 +25,7 @@ from .dryden import DrydenParams, reference_sequence
 from .faults import NONE
 from .reference_eqs import (_glr, _step_index, np_fault, np_from_design, np_rk4, np_scheduling, np_to_design,
                             np_to_design_input, np_to_physical)
+from . import reference_kinematic as np_kin
 from .rng import disturbance_sequence, gust_sequence, noise_sequence, walk_sequence
 from .uncertainty import draw_plant, gust_coefficients, sensor_levels
 from .wind import turbulence_normals, wind_params
@@ -66,6 +67,8 @@ def reference_run(design, scenario, index: int, seed: int, thresholds: np.ndarra
         y = y - st.corr
         rho = np_scheduling(st.yaw[0] if c.use_yaw else y[c.psi_i], c.verts, c.sigma)   # Eq. 47
         xhat, r, innov = _np_residuals(c, st, y)                            # Eq. 6-7, 34-35
+        if c.kin is not None:                                               # the IMU-driven residuals
+            r, nu = np_kin.residuals(c, st, y)
         q = _np_statistic(c, st, r, innov, k)
         nominal, decided = _np_supervise(c, st, ev.hist, r, y, k, t)
         fb = _np_feedback(c, st, xhat, y, nominal)
@@ -74,6 +77,8 @@ def reference_run(design, scenario, index: int, seed: int, thresholds: np.ndarra
         if keep_traces:
             tr["x"].append(st.x.copy()), tr["y"].append(y.copy()), tr["u"].append(u.copy()), tr["r"].append(r.copy())
         x_new = _np_plant(c, st.x, u, mu, k)                                # Eq. 3 (or Eq. 4), RK4
+        if c.kin is not None:
+            np_kin.update(c, st, nu, k, st.x, x_new, c.prm)
         _np_update_estimators(c, st, rho, mu, y, y_t, u, k, nominal)        # Eq. 6, 34, 8, yaw observer
         _np_predict(c, st, xhat, fb, rho, mu, y, nominal, decided)          # the supervisor's Eq. 4
         st.x = x_new
@@ -139,6 +144,7 @@ def _setup(design, scenario, index, seed, thresholds, persistence, plant, early_
         c.s_mu, c.s_sd = (np.asarray(v, float) for v in onset_noise)
         c.s_c = thresholds[:, 0]
         c.Pv = [np.eye(c.n) - mb["Q"] @ mb["Q"].T for mb in c.members]
+    np_kin.setup(c, design, scenario, seed, index)
     return c
 
 
@@ -195,6 +201,7 @@ def _np_init(c) -> SimpleNamespace:
                          mode=0, k_alarm=c.K + 1, iso=-1, n_dec=0, early_on=np.full(c.p, -np.inf),
                          binn=np.zeros(c.p), corr=np.zeros(c.p), t_alarm=math.inf, t_dec=math.inf,
                          xdr=z + c.T2 @ y0)
+    np_kin.init(c, st, y0, xhat0)
     if c.sc.integrator_init == "bumpless":   # mu~(0) = 0 (docs/interfaces.md)
         rho0 = np_scheduling(y0[c.psi_i], c.verts, c.sigma)
         Kb = sum(rho0[j] * c.Kc[j] for j in range(len(rho0)))
@@ -327,7 +334,8 @@ def _np_plant(c, x, u, mu, k):
     if c.plant != "linear":
         gust = np.concatenate([np.zeros(6), c.g_seq[k], np.zeros(3)])
         wind = None if c.wind_seq is None else c.wind_seq[k]
-        return np_rk4(x, u, c.dt, c.prm, c.Rphys * (c.dd * c.d_seq[k]) + gust, pv=c.pv, wind=wind, rotor=c.rotor)
+        return np_rk4(x, u, c.dt, c.prm, c.Rphys * (c.dd * c.d_seq[k]) + gust, pv=np_kin.plant_at(c, k), wind=wind,
+                      rotor=c.rotor)
     A, dt = c.A, c.dt
     xi = np_to_design(x, c.coords)
     dk = c.dd * c.d_seq[k]

@@ -18,12 +18,14 @@ import numpy as np
 
 __all__ = ["DISTURBANCE", "NOISE", "SCENARIO", "PLANT", "WALK", "GUST", "realization_keys", "draw_uniform",
            "draw_noise", "disturbance_sequence", "noise_sequence", "walk_sequence", "gust_sequence",
-           "scenario_uniforms", "TURBULENCE", "WIND_DRAW", "IMU"]
+           "scenario_uniforms", "TURBULENCE", "WIND_DRAW", "IMU", "TILT"]
 
 #: Stream numbers.
 DISTURBANCE, NOISE, SCENARIO, PLANT, WALK, GUST = 0, 1, 2, 3, 4, 5
 #: Streams of the wind, rotor-drag and IMU models (appended: the streams above do not move).
 TURBULENCE, WIND_DRAW, IMU = 6, 7, 8
+#: Stream of the attitude-estimate error the IMU-driven residual generator rotates by (lpvjax.sim.blocks.imu).
+TILT = 9
 
 
 def realization_keys(seed: int, index: np.ndarray, stream: int):

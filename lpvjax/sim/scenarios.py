@@ -41,8 +41,9 @@ from ..io import read_config_text
 from .faults import FAULT_CODE, FAULT_TYPES, FIELDS, check_fault_arrays
 from .distributions import Dist, draw, number, parse_dist
 from .rng import scenario_uniforms
-from .uncertainty import levels_to_obj, parse_gust, parse_levels, parse_plant, plant_to_obj
-from .wind import WindSpec, parse_wind
+from .scenario_parts import imu_table_to_obj, parse_disturbance, parse_imu_table
+from .uncertainty import levels_to_obj, parse_plant, plant_to_obj
+from .wind import WindSpec
 
 from .builtin_scenarios import (BUILTIN, PAPER_BIAS, PAPER_REFERENCE, PAPER_SINUSOID, PAPER_X0, PAPER_XHAT0,  # noqa: F401
                        RANDOM_MAGNITUDE)
@@ -61,7 +62,8 @@ DISTURBANCE_ON = ("both", "sensors", "dynamics")
 MAX_DT = 0.04
 INTEGRATOR_INIT = ("bumpless", "zero")
 _TOP_KEYS = {"name", "description", "horizon", "dt", "eval_start", "split_at", "state_feedback", "input_rotation", "estimate_init",
-             "integrator_init", "reconfigure", "initial", "disturbance", "reference", "saturation", "faults", "plant"}
+             "integrator_init", "reconfigure", "initial", "disturbance", "reference", "saturation", "faults", "plant",
+             "imu"}
 _FAULT_DEFAULTS = {"type": "none", "sensor": -1, "onset": math.inf, "end": math.inf, "magnitude": 0.0,
                    "frequency": 0.0, "duty": 0.5}
 _INPUTS = ("u1", "u2", "u3", "u4")
@@ -167,6 +169,9 @@ class Scenario:
     gust_tau: float = 1.0
     wind: WindSpec | None = None    # Dryden turbulence + mean wind through rotor drag (lpvjax.sim.wind)
     plant: tuple = ()
+    thrust_decay: float = 0.0       # 1/s, battery sag (lpvjax.sim.events)
+    mass_step: tuple[float, float] | None = None   # (time s, relative change), payload (lpvjax.sim.events)
+    imu: tuple | None = None        # [imu] table of a design with residuals "imu" (lpvjax.sim.scenario_parts)
 
     # -------------------------------------------------------------- building
     @classmethod
@@ -190,28 +195,11 @@ class Scenario:
         for key in ("x0", "xhat0", "x0_spread"):
             if key in init:
                 kw[key] = _vec12(init[key], f"scenario.initial.{key}")
-        dist = dict(d.get("disturbance", {}))
-        bad = set(dist) - {"amplitude", "hold_steps", "noise_std", "on", "walk_std", "gust", "wind"}
-        if bad:
-            raise ConfigError(f"scenario.disturbance: unknown keys {sorted(bad)}; allowed amplitude, on, "
-                              "hold_steps, noise_std, walk_std, gust, wind")
-        if "amplitude" in dist:
-            kw["amplitude"] = number(dist["amplitude"], "scenario.disturbance.amplitude")
-        if "on" in dist:
-            kw["disturbance_on"] = dist["on"]
-        for key in ("noise_std", "walk_std"):
-            if key in dist:
-                kw[key] = parse_levels(dist[key], f"scenario.disturbance.{key}")
-        kw["wind"] = parse_wind(dist["wind"]) if "wind" in dist else None
-        if "gust" in dist:
-            kw["gust_std"], kw["gust_tau"] = parse_gust(dist["gust"])
+        kw.update(parse_disturbance(d.get("disturbance", {})))
         if "plant" in d:
             kw["plant"] = parse_plant(d["plant"])
-        if "hold_steps" in dist:
-            h = dist["hold_steps"]
-            if isinstance(h, bool) or not isinstance(h, int):
-                raise ConfigError(f"scenario.disturbance.hold_steps must be an integer >= 1, got {h!r}")
-            kw["hold_steps"] = h
+        if "imu" in d:
+            kw["imu"] = parse_imu_table(d["imu"])
         ref = d.get("reference", {})
         if not isinstance(ref, Mapping):
             raise ConfigError("scenario.reference must be a table: name = [[t, value], ...] or name = value")
@@ -265,11 +253,15 @@ class Scenario:
                             # the models beyond the paper's, only when used (earlier configurations keep their hash)
                             **({"walk_std": levels_to_obj(self.walk_std)} if self.walk_std else {}),
                             **({"gust": {"std": list(self.gust_std), "tau": self.gust_tau}} if self.gusty else {}),
-                            **({"wind": self.wind.to_obj()} if self.wind is not None else {})},
+                            **({"wind": self.wind.to_obj()} if self.wind is not None else {}),
+                            **({"thrust_decay": self.thrust_decay} if self.thrust_decay else {}),
+                            **({"mass_step": {"time": self.mass_step[0], "delta": self.mass_step[1]}}
+                               if self.mass_step is not None else {})},
             "reference": {k: [list(s) for s in v] for k, v in self.reference},
             "saturation": {k: list(v) for k, v in self.saturation},
             "faults": [f.to_obj() for f in self.faults],
             **({"plant": plant_to_obj(self.plant)} if self.plant else {}),
+            **({"imu": imu_table_to_obj(self.imu)} if self.imu is not None else {}),
         }
 
     @property

@@ -36,8 +36,8 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 
-from .blocks import (controller, detector, disturbance, evaluation, gust, observer, plant, scheduling, sensors,
-                     supervisor, walk, wind, yaw_observer)
+from .blocks import (controller, detector, disturbance, evaluation, gust, imu, kinematic, observer, plant, scheduling,
+                     sensors, supervisor, walk, wind, yaw_observer)
 from .blocks.evaluation import DIVERGE_POSITION, STATUS
 from .blocks.observer import Init
 from .faults import FaultParams
@@ -67,6 +67,8 @@ class State(NamedTuple):
     supervisor: supervisor.State | tuple
     evaluation: evaluation.State
     wind: wind.State | tuple = ()
+    imu: imu.State | tuple = ()
+    kinematic: kinematic.State | tuple = ()
 
 
 class RealInputs(NamedTuple):
@@ -83,6 +85,8 @@ class RealInputs(NamedTuple):
     key_t: Any = None   # (2,) uint32, turbulence stream (lpvjax.sim.rng.TURBULENCE)
     wind: Any = None    # lpvjax.sim.dryden.DrydenParams of the realization's wind (traced)
     rotor: Any = None   # lpvjax.sim.aero.DragCoefficients of the realization (traced)
+    key_i: Any = None   # (2,) uint32, IMU stream (lpvjax.sim.rng.IMU)
+    key_a: Any = None   # (2,) uint32, attitude-estimate error stream (lpvjax.sim.rng.TILT)
 
 
 class Params(NamedTuple):
@@ -95,6 +99,8 @@ class Params(NamedTuple):
     detector: detector.Params
     supervisor: supervisor.Params | tuple
     evaluation: evaluation.Params
+    plant: Any = ()     # lpvjax.sim.events.EventParams (thrust decay, mass step), () without events
+    imu: imu.Params | tuple = ()
 
 
 class StepInputs(NamedTuple):
@@ -107,6 +113,7 @@ class StepInputs(NamedTuple):
     nw: Any = None      # (p,) standard normal of the random walk's increment at sample k
     ng: Any = None      # (3,) standard normal of the gust at sample k
     nt: Any = None      # (5,) standard normals of the turbulence at sample k
+    ni: Any = None      # ((12,), (3,)) standard normals of the IMU and the attitude error at sample k
 
 
 def step(cfg: StepConfig, D: SimDesign, st: State, inp: StepInputs) -> tuple[State, dict[str, Any]]:
@@ -126,6 +133,9 @@ def step(cfg: StepConfig, D: SimDesign, st: State, inp: StepInputs) -> tuple[Sta
     psi_y = yaw_observer.estimate(cfg, st.yaw, psi_m)               # psi_hat, or psi_m without the yaw observer
     rho = scheduling.weights(cfg, D, psi_y)                                                   # Eq. 47
     pr = observer.products(cfg, D, st.observer, st.controller.eps, y, x)                      # Eq. 9, 34-35, 6-7
+    if cfg.residuals == "imu":                                      # the IMU-driven residuals replace Eq. 35's
+        r_kin, nu = kinematic.residuals(cfg, D, st.kinematic, y)
+        pr = pr._replace(r=r_kin)
     stat, det = detector.update(st.detector, P.detector, pr.r, pr.innov, active)
     sup, fb = supervisor.update(cfg, D, st.supervisor, P.supervisor, st.observer, y, pr.r,
                                 st.evaluation.acc.rbuf, k, t, active, P.evaluation.k_early)
@@ -138,18 +148,24 @@ def step(cfg: StepConfig, D: SimDesign, st: State, inp: StepInputs) -> tuple[Sta
     wlk = walk.update(cfg, st.walk, P.walk, inp.nw)                 # b_{k+1}
     gst = gust.update(cfg, st.gust, P.gust, k, inp.ng)              # a_k
     wnd = wind.update(cfg, st.wind, real, k, inp.nt)                # w_k (docs/disturbances.md)
-    plt = plant.update(cfg, st.plant, u, real.plant, dist, gust.acceleration(gst), wind=wind.velocity(wnd),
-                       rotor=real.rotor)                                                      # Eq. 3, RK4
+    plt = plant.update(cfg, st.plant, u, plant.at_sample(cfg, real.plant, P.plant, k, t), dist,
+                       gust.acceleration(gst), wind=wind.velocity(wnd), rotor=real.rotor)     # Eq. 3, RK4
+    imu_st, kin = st.imu, st.kinematic
+    if cfg.residuals == "imu":                                      # IMU over the step, then the filters
+        imu_st, u_m, dR = imu.measure(cfg, st.imu, P.imu, x, plt.x, inp.ni)
+        kin = kinematic.update(cfg, D, st.kinematic, nu, k, u_m, dR)
     ev = evaluation.record(cfg, st.evaluation, P.evaluation, k, t, real.k_split, x, inp.w, stat, pr.r, pr.innov)
     sup, obs = supervisor.predict(cfg, D, sup, fb, mu, rho, y, obs)  # Eq. 4 prediction, observer restart
     ev = evaluation.check(ev, plt.x, obs.s, ctl.eps)
     new = State(plant=plt, sensors=sens, walk=wlk, gust=gst, observer=obs, yaw=yaw, controller=ctl, detector=det,
-                supervisor=sup, evaluation=ev, wind=wnd)
+                supervisor=sup, evaluation=ev, wind=wnd, imu=imu_st, kinematic=kin)
     out = {"x": x, "y": y, "u": u, "r": pr.r, "d": dist.d, "f": f, "rho": rho, "psi_s": psi_y, "s": st.observer.s,
            "mu": mu, "stat": stat, "gust": gust.value(gst, x.dtype),
            "wind": wind.value(wnd, x.dtype)}
     if fb is not None:
         out["mode"] = sup.mode
+    if cfg.residuals == "imu":
+        out["nu"] = nu                                              # the kinematic filters' innovations
     return new, out
 
 
@@ -162,7 +178,8 @@ def init_state(cfg: StepConfig, D: SimDesign, init: Init, real: RealInputs, P: P
                  observer=obs, yaw=yaw_observer.init(cfg, y0), controller=controller.init(cfg, D, init, x0, y0, obs),
                  detector=detector.init(cfg, dtp),
                  supervisor=supervisor.init(cfg, obs.s[:cfg.n] + init.T2 @ y0, dtp),   # x_dr(0) = x_hat(0)
-                 evaluation=evaluation.init(cfg, dtp), wind=wind.init(cfg, dtp))
+                 evaluation=evaluation.init(cfg, dtp), wind=wind.init(cfg, dtp),
+                 imu=imu.init(cfg, P.imu, real, dtp), kinematic=kinematic.init(cfg, D, init.xhat0, y0))
 
 
 def run_one(cfg: StepConfig, D: SimDesign, init: Init, real: RealInputs, params: Params, ks, ws, keep: bool):
@@ -177,15 +194,15 @@ def run_one(cfg: StepConfig, D: SimDesign, init: Init, real: RealInputs, params:
     st = init_state(cfg, D, init, real, params)
 
     def body(carry, xs):
-        k, w, u01, nz, nw, ng, nt = xs
+        k, w, u01, nz, nw, ng, nt, ni = xs
         new, out = step(cfg, D, carry, StepInputs(k=k, w=w, real=real, params=params, u01=u01, nz=nz, nw=nw, ng=ng,
-                                                  nt=nt))
+                                                  nt=nt, ni=ni))
         return new, (out if keep else None)
 
     def block(carry, xs):
         kb, wb = xs
         draws = (disturbance.draw(cfg, real, kb), sensors.draw(cfg, real, kb), walk.draw(cfg, real, kb),
-                 gust.draw(cfg, real, kb), wind.draw(cfg, real, kb))
+                 gust.draw(cfg, real, kb), wind.draw(cfg, real, kb), imu.draw(cfg, real, kb))
         return jax.lax.scan(body, carry, (kb, wb) + draws, unroll=SCAN_UNROLL)
 
     K = ks.shape[0]

@@ -18,6 +18,7 @@ import re
 from typing import Any, Callable, Mapping
 
 from ...design.file import LAYOUT_VERSION, DesignConfig
+from ...design.kinematic import FIGURE_NAMES, RESIDUALS
 from ...design.params import STATE_NAMES, QuadrotorParams
 from ...errors import ConfigError
 from ...io import config_hash
@@ -71,6 +72,8 @@ DESIGN_KEYS: dict[str, tuple[Callable[[Any], bool], str]] = {
     "yaw_disk": (lambda v: _nums(v, 2), "[centre, radius] (two finite numbers; yaw-observer pole disk)"),
     "solver": (lambda v: v in _CHOICES["solver"], "one of 'clarabel', 'scs'"),
     "params": (_table(_PARAMS), f"a table of {', '.join(_PARAMS)} = finite numbers (design model, Table 1)"),
+    "residuals": (lambda v: v in RESIDUALS, "one of 'paper', 'imu' (residual generator, docs/robust.md)"),
+    "kinematic": (_table(FIGURE_NAMES), f"a table of {', '.join(FIGURE_NAMES)} = finite numbers (kinematic filters)"),
 }
 assert set(DESIGN_KEYS) - {"description", "path"} == _FIELDS, "DESIGN_KEYS must list every DesignConfig field"
 

@@ -71,7 +71,7 @@ SCHEMA: dict[str, dict[str, str]] = {
     "scenario": {"horizon": "num", "dt": "num", "eval_start": "num", "state_feedback": "str", "description": "str",
                  "input_rotation": "str", "estimate_init": "str", "integrator_init": "str", "reconfigure": "str",
                  "disturbance": "table", "reference": "table", "initial": "table", "saturation": "table",
-                 "plant": "table"},
+                 "plant": "table", "imu": "table"},
     "variants": {},   # name -> table of scenario keys (loop variants, e.g. for an attribution study)
     "designs": {},    # name -> table of DesignConfig overrides (lpvjax.evaluate.sweep.designs)
     "fault": {"frequency": "num", "duty": "num", "duration": "num"},

@@ -11,11 +11,13 @@ from typing import Any, NamedTuple
 
 import jax.numpy as jnp
 
+from .. import events
 from ..plant import plant_step
+from ..uncertainty import PLANT_FIELDS
 from ..prepare import StepConfig
 from .disturbance import Disturbance
 
-__all__ = ["State", "init", "update"]
+__all__ = ["State", "init", "update", "at_sample"]
 
 
 class State(NamedTuple):
@@ -34,3 +36,14 @@ def update(cfg: StepConfig, st: State, u, plant, dist: Disturbance, *acceleratio
         if a is not None:
             extra = extra + a
     return State(x=plant_step(st.x, u, cfg.dt, plant, cfg.params.g, extra, wind=wind, rotor=rotor))
+
+
+_MASS, _THRUST = PLANT_FIELDS.index("mass"), PLANT_FIELDS.index("k_thrust")
+
+
+def at_sample(cfg: StepConfig, plant, P, k, t):
+    """The realization's plant vector at sample ``k``: the events' mass step and thrust decay applied
+    (:mod:`lpvjax.sim.events`); unchanged without events."""
+    if not cfg.events:
+        return plant
+    return plant.at[_MASS].multiply(events.mass_factor(k, P)).at[_THRUST].multiply(events.thrust_factor(t, P))

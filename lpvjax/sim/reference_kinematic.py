@@ -1,0 +1,101 @@
+"""NumPy reference of the IMU and the kinematic residual generator (:mod:`lpvjax.sim.blocks.imu`,
+:mod:`lpvjax.sim.blocks.kinematic`), and of the plant events (:mod:`lpvjax.sim.events`), for
+:func:`lpvjax.sim.reference.reference_run`.
+
+Written again from the equations with loops over the members (not the flattened matrices of
+:func:`lpvjax.sim.prepare.kinematic_design`); the filters' gains come from the design layer
+(:func:`lpvjax.design.kinematic.design_filter`), the random numbers from the same streams.
+"""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+
+from ..design import kinematic as kin
+from ..design.model import QuadrotorParams
+from .aero import rotation_np
+from .events import event_params, mass_factor_np, thrust_factor_np
+from .imu import imu_normals, imu_params, specific_force_np, tilt_normals
+from .scenario_parts import parse_imu_table
+from .uncertainty import PLANT_FIELDS
+
+__all__ = ["setup", "plant_at", "init", "residuals", "update"]
+
+
+def setup(c: SimpleNamespace, design, scenario, seed: int, index: int) -> None:
+    """Add the events and, for a design with ``residuals = "imu"``, the filters and IMU sequences to ``c``."""
+    c.events = event_params(scenario.dt, scenario.thrust_decay, scenario.mass_step) \
+        if (scenario.thrust_decay or scenario.mass_step is not None) else None
+    c.kin = None
+    if design.meta.get("residuals", "paper") != "imu":
+        return
+    A = c.A
+    F = kin.design_filter(c.sidx, c.Dd, A["kinematic_r_phys"], kin.figures_of(A), c.dt)
+    table = dict(scenario.imu if scenario.imu is not None else parse_imu_table({}))
+    ip = imu_params(table, c.dt)
+    phi = math.exp(-c.dt / table["tilt_tau"])
+    n0, nk = imu_normals(seed, index, c.K)
+    e0, ek = tilt_normals(seed, index, c.K)
+    c.kin = SimpleNamespace(A=F["A"], B=F["B"], C=F["C"], K=F["K"], W=np.asarray(A["kinematic_W"], float),
+                            white=np.asarray(ip.white), walk=np.asarray(ip.walk), bias0=np.asarray(ip.bias0) * n0,
+                            nk=nk, ek=ek, phi=phi, q=table["tilt_std"] * math.sqrt(1 - phi * phi),
+                            tilt0=table["tilt_std"] * e0, bias_at=None)
+    axes = {c.sidx[j]: off + 2 for j, (off, kind, _) in enumerate(kin.channels(c.sidx)) if kind == "axis"}
+    if set(range(3)) <= set(axes):
+        c.kin.bias_at = [axes[0], axes[1], axes[2]]
+
+
+def plant_at(c: SimpleNamespace, k: int) -> np.ndarray:
+    """The realization's plant vector at sample ``k`` (mass step, thrust decay)."""
+    if c.events is None:
+        return c.pv
+    pv = np.array(c.pv, float)
+    pv[PLANT_FIELDS.index("mass")] *= mass_factor_np(k, c.events)
+    pv[PLANT_FIELDS.index("k_thrust")] *= thrust_factor_np(k * c.dt, c.events)
+    return pv
+
+
+def init(c: SimpleNamespace, st: SimpleNamespace, y0: np.ndarray, xhat0: np.ndarray) -> None:
+    """``s(0)``: measured positions and yaw, the estimate's velocities, zero biases; the IMU's turn-on state."""
+    if c.kin is None:
+        return
+    s = np.zeros(c.kin.A.shape[0])
+    for j, (off, kind, _) in enumerate(kin.channels(c.sidx)):
+        s[off] = y0[j]
+        if kind == "axis":
+            s[off + 1] = xhat0[6 + c.sidx[j]]
+    st.kin_s, st.imu_b, st.tilt = s, c.kin.bias0.copy(), c.kin.tilt0.copy()
+
+
+def residuals(c: SimpleNamespace, st: SimpleNamespace, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Residual norms ``||W_k nu_{-k}||`` and the innovation ``nu``."""
+    nu = y - c.kin.C @ st.kin_s
+    r = np.zeros(c.p)
+    for k in range(c.p):
+        keep = [j for j in range(c.p) if j != k]
+        r[k] = np.linalg.norm(c.kin.W[k] @ nu[keep])
+    return r, nu
+
+
+def update(c: SimpleNamespace, st: SimpleNamespace, nu: np.ndarray, k: int, x: np.ndarray, x_new: np.ndarray,
+           prm: QuadrotorParams) -> None:
+    """The IMU over the step ``x -> x_new`` and the filters' update and prediction."""
+    kc = c.kin
+    g = prm.g
+    a = (x_new[6:9] - x[6:9]) / c.dt
+    f_b = specific_force_np(a, x[3:6], g)
+    meas = np.concatenate([f_b, x[9:12]]) + st.imu_b + kc.white * kc.nk[k, :6]
+    st.imu_b = st.imu_b + kc.walk * kc.nk[k, 6:]
+    R_hat = rotation_np(x[3:6] + st.tilt)
+    a_m = R_hat @ meas[:3] + np.array([0.0, 0.0, g])
+    w_m = (x_new[3] - x[3]) / c.dt + (meas[5] - x[11])
+    st.tilt = kc.phi * st.tilt + kc.q * kc.ek[k]
+    Kk = kc.K[min(k, len(kc.K) - 1)]
+    post = st.kin_s + Kk @ nu
+    st.kin_s = kc.A @ post + kc.B @ np.concatenate([a_m, [w_m]])
+    if kc.bias_at is not None:   # the world-frame bias estimate turns with the estimated attitude
+        dR = rotation_np(x_new[3:6] + st.tilt) @ R_hat.T
+        st.kin_s[kc.bias_at] = dR @ st.kin_s[kc.bias_at]

@@ -1,0 +1,86 @@
+"""Parts of a scenario's TOML layout parsed on their own: the ``[disturbance]`` table and the ``[imu]`` table.
+
+``[disturbance]`` keys: ``amplitude``, ``on``, ``hold_steps``, ``noise_std``, ``walk_std``
+(:mod:`lpvjax.sim.uncertainty`), ``gust``, ``wind`` (:mod:`lpvjax.sim.wind`), ``thrust_decay`` and ``mass_step``
+(:mod:`lpvjax.sim.events`).
+
+``[imu]`` (read only by a design with ``residuals = "imu"``; without the table such a design flies the
+``px4_sitl`` preset): the figures of :func:`lpvjax.sim.imu.parse_imu` plus the attitude-estimate error the
+kinematic filters rotate by, ``tilt_std`` (rad, per angle psi, theta, phi) and ``tilt_tau`` (s)::
+
+    [imu]
+    preset = "px4_sitl"
+    accel_noise = 4e-3
+    tilt_std = 0.005
+    tilt_tau = 30.0
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Mapping
+
+from ..errors import ConfigError
+from .distributions import number
+from .events import parse_mass_step, parse_thrust_decay
+from .imu import parse_imu
+from .uncertainty import parse_gust, parse_levels
+from .wind import parse_wind
+
+__all__ = ["DISTURBANCE_KEYS", "TILT_DEFAULT", "parse_disturbance", "parse_imu_table", "imu_table_to_obj"]
+
+DISTURBANCE_KEYS = ("amplitude", "on", "hold_steps", "noise_std", "walk_std", "gust", "wind", "thrust_decay",
+                    "mass_step")
+#: Attitude-estimate error of the default IMU table (project choice, docs/robust.md): 0.3 deg, 30 s.
+TILT_DEFAULT = {"tilt_std": 0.3 * math.pi / 180.0, "tilt_tau": 30.0}
+
+
+def parse_disturbance(obj: Any) -> dict[str, Any]:
+    """The :class:`~lpvjax.sim.scenarios.Scenario` fields of a ``[disturbance]`` table."""
+    if not isinstance(obj, Mapping):
+        raise ConfigError("scenario.disturbance must be a table")
+    dist, kw = dict(obj), {}
+    bad = set(dist) - set(DISTURBANCE_KEYS)
+    if bad:
+        raise ConfigError(f"scenario.disturbance: unknown keys {sorted(bad)}; allowed {', '.join(DISTURBANCE_KEYS)}")
+    if "amplitude" in dist:
+        kw["amplitude"] = number(dist["amplitude"], "scenario.disturbance.amplitude")
+    if "on" in dist:
+        kw["disturbance_on"] = dist["on"]
+    for key in ("noise_std", "walk_std"):
+        if key in dist:
+            kw[key] = parse_levels(dist[key], f"scenario.disturbance.{key}")
+    kw["wind"] = parse_wind(dist["wind"]) if "wind" in dist else None
+    if "gust" in dist:
+        kw["gust_std"], kw["gust_tau"] = parse_gust(dist["gust"])
+    if "thrust_decay" in dist:
+        kw["thrust_decay"] = parse_thrust_decay(dist["thrust_decay"])
+    if "mass_step" in dist:
+        kw["mass_step"] = parse_mass_step(dist["mass_step"])
+    if "hold_steps" in dist:
+        h = dist["hold_steps"]
+        if isinstance(h, bool) or not isinstance(h, int):
+            raise ConfigError(f"scenario.disturbance.hold_steps must be an integer >= 1, got {h!r}")
+        kw["hold_steps"] = h
+    return kw
+
+
+def parse_imu_table(obj: Any, field: str = "scenario.imu") -> tuple[tuple[str, Any], ...]:
+    """An ``[imu]`` table as a hashable tuple of ``(figure, value)``: every IMU figure per axis, the tilt error."""
+    if not isinstance(obj, Mapping):
+        raise ConfigError(f"{field} must be a table {{preset = \"px4_sitl\", accel_noise = ..., tilt_std = ...}}")
+    rest = {k: v for k, v in obj.items() if k not in TILT_DEFAULT}
+    figs = parse_imu(rest, field)
+    out = [(k, tuple(v)) for k, v in figs.items()]
+    for k, default in TILT_DEFAULT.items():
+        v = obj.get(k, default)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0 \
+                or (k == "tilt_tau" and v <= 0):
+            raise ConfigError(f"{field}.{k} must be a finite number {'> 0' if k == 'tilt_tau' else '>= 0'}, got {v!r}")
+        out.append((k, float(v)))
+    return tuple(out)
+
+
+def imu_table_to_obj(table: tuple[tuple[str, Any], ...]) -> dict[str, Any]:
+    """The TOML layout of :func:`parse_imu_table`'s result (round-trips)."""
+    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in table}
