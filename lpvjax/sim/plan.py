@@ -28,7 +28,7 @@ __all__ = ["Plan", "ROW_BLOCK", "CHUNK_LAYOUT"]
 #: the chunk size and the device count (tests/sim/test_speed.py).
 ROW_BLOCK = 8
 #: Bump when the chunk-file layout changes (part of the hashed configuration, so old chunks are not reused).
-CHUNK_LAYOUT = 6
+CHUNK_LAYOUT = 7
 
 
 @dataclasses.dataclass

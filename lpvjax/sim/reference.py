@@ -51,7 +51,8 @@ def reference_run(design, scenario, index: int, seed: int, thresholds: np.ndarra
     :mod:`lpvjax.sim.uncertainty` are applied from their equations.
 
     Returns a dict with ``status``, ``peak_pre``, ``peak_post``, ``ppeak_pre``, ``ppeak_post``, ``peak_early`` (p,),
-    ``first_alarm_pre``, ``first_alarm_post``, ``alarm_time_pre`` (p, J),
+    ``first_alarm_pre``, ``first_alarm_post``, ``alarm_time_pre``, ``early_alarm`` (the largest statistic over
+    the ``early_window`` from each column's first alarm; NaN: none) (p, J),
     ``track_rmse_pre``, ``track_rmse_post``, ``track_peak_pre``, ``track_peak_post`` (t,),
     and, with ``keep_traces``, ``x``, ``y``, ``u``, ``r`` (K, ...).
     """
@@ -282,8 +283,9 @@ def _np_init_evaluation(c) -> SimpleNamespace:
     return SimpleNamespace(
         out={"peak_pre": ninf(p), "peak_post": ninf(p), "ppeak_pre": ninf(p), "ppeak_post": ninf(p),
              "peak_early": ninf(p), "first_alarm_pre": np.full((p, J), np.inf),
-             "first_alarm_post": np.full((p, J), np.inf), "alarm_time_pre": np.zeros((p, J))},
-        hist=[], mom=np.zeros((3, p)), sse_pre=np.zeros(t_n), sse_post=np.zeros(t_n), tpk_pre=ninf(t_n),
+             "first_alarm_post": np.full((p, J), np.inf), "alarm_time_pre": np.zeros((p, J)),
+             "early_alarm": ninf(p, J)},
+        k_alarm=[None] * J, hist=[], mom=np.zeros((3, p)), sse_pre=np.zeros(t_n), sse_post=np.zeros(t_n), tpk_pre=ninf(t_n),
         tpk_post=ninf(t_n), n_pre=0, n_post=0, tilt_pre=-np.inf, tilt_post=-np.inf)
 
 
@@ -312,6 +314,11 @@ def _np_evaluate(c, ev, q, r, innov, x, k, t):
         ev.n_pre += 1
     if in_post and k < c.k_onset + c.k_early:
         out["peak_early"] = np.maximum(out["peak_early"], q)
+    for j in range(c.thresholds.shape[1]):   # alarm-anchored onset response: k_early samples from column j's alarm
+        if ev.k_alarm[j] is None and k >= c.k_start and alarm[:, j].any():
+            ev.k_alarm[j] = k
+        if ev.k_alarm[j] is not None and k < ev.k_alarm[j] + c.k_early:
+            out["early_alarm"][:, j] = np.maximum(out["early_alarm"][:, j], q)
     if in_post:
         out["peak_post"] = np.maximum(out["peak_post"], q)
         out["ppeak_post"] = np.maximum(out["ppeak_post"], pr)
@@ -384,7 +391,7 @@ def _np_status(st) -> int:
 
 def _np_result(c, st, ev, tr) -> dict[str, Any]:
     nan = lambda v: np.where(np.isneginf(v), np.nan, v)  # noqa: E731
-    res = {k: nan(v) if k.startswith(("peak", "ppeak")) else v for k, v in ev.out.items()}
+    res = {k: nan(v) if k.startswith(("peak", "ppeak", "early")) else v for k, v in ev.out.items()}
     res["status"] = STATUS[st.status]
     t_n = len(c.tidx)
     with np.errstate(invalid="ignore", divide="ignore"):

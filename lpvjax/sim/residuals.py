@@ -11,8 +11,11 @@ Nothing of size ``N x steps`` is stored: per realization the scan carries
   so residual k alarms in a window at threshold c iff ``ppeak > c``; and ``max r`` over the first
   ``early_window`` seconds of the post window (the onset response used by the directional rule);
 * :class:`Alarms` (each (p, J)): first alarm time in "pre", first alarm time in "post"
-  (``inf`` if never) and seconds in alarm in "pre", for each column of the
-  ``(p, J)`` threshold grid; during the scan the first alarms are int32 sample indices
+  (``inf`` if never), seconds in alarm in "pre", and the *alarm-anchored onset response* ``early``: each
+  residual's largest value over the ``k_early`` samples from the first alarm of the column (any residual,
+  from ``eval_start``; the alarm's sample included) -- what a deployed monitor, which does not know the
+  onset, can read (the causal counterpart of ``peaks.early``; the on-line supervisor's window) -- for each
+  column of the ``(p, J)`` threshold grid; during the scan the first alarms are int32 sample indices
   (:data:`NEVER` if none: half the carry of float64 times), turned into times ``k dt`` by
   :func:`alarm_times` after it (bit-identical to carrying the times);
 * :class:`Tracking` (each (t,)): sums of squared tracking errors and peak absolute
@@ -37,7 +40,7 @@ from typing import Any, NamedTuple
 import jax.numpy as jnp
 
 __all__ = ["residual_norms", "Peaks", "Alarms", "Tracking", "Accumulators", "NEVER", "init_accumulators",
-           "persistent_values", "update_accumulators", "alarm_times"]
+           "persistent_values", "anchored_early", "update_accumulators", "alarm_times"]
 
 
 def residual_norms(rvec):
@@ -57,11 +60,13 @@ class Peaks(NamedTuple):
 
 
 class Alarms(NamedTuple):
-    """Per threshold column: first alarm time in each window, and seconds in alarm before the split."""
+    """Per threshold column: first alarm time in each window, seconds in alarm before the split, and the
+    largest residual norms over the ``k_early`` samples from the column's first alarm (``early``)."""
 
     first_pre: Any
     first_post: Any
     time_pre: Any
+    early: Any = None   # (p, J) alarm-anchored onset response (-inf during the scan / NaN after: no alarm)
 
 
 class Tracking(NamedTuple):
@@ -90,7 +95,8 @@ def init_accumulators(P: int, p: int, J: int, t: int, dtype) -> Accumulators:
     return Accumulators(
         rbuf=jnp.zeros((P, p), dtype),
         peaks=Peaks(ninf(p), ninf(p), ninf(p), ninf(p), ninf(p), ninf(p)),
-        alarms=Alarms(jnp.full((p, J), NEVER, jnp.int32), jnp.full((p, J), NEVER, jnp.int32), jnp.zeros((p, J), dtype)),
+        alarms=Alarms(jnp.full((p, J), NEVER, jnp.int32), jnp.full((p, J), NEVER, jnp.int32), jnp.zeros((p, J), dtype),
+                      jnp.full((p, J), -jnp.inf, dtype)),
         tracking=Tracking(jnp.zeros((t,), dtype), jnp.zeros((t,), dtype), ninf(t), ninf(t)),
         tilt=ninf(2), mom=jnp.zeros((3, p), dtype),
     )
@@ -101,9 +107,13 @@ NEVER = 2 ** 31 - 1
 
 
 def alarm_times(alarms: Alarms, dt: float, dtype) -> Alarms:
-    """First-alarm sample indices -> times ``k dt`` (``inf``: never), as the step computes ``t``."""
+    """First-alarm sample indices -> times ``k dt`` (``inf``: never), as the step computes ``t``; the
+    alarm-anchored onset response of a column that never alarmed ``-inf`` -> NaN (as the empty peaks)."""
     to_t = lambda i: jnp.where(i == NEVER, jnp.inf, i.astype(dtype) * dt).astype(dtype)  # noqa: E731
-    return alarms._replace(first_pre=to_t(alarms.first_pre), first_post=to_t(alarms.first_post))
+    out = alarms._replace(first_pre=to_t(alarms.first_pre), first_post=to_t(alarms.first_post))
+    if alarms.early is not None:
+        out = out._replace(early=jnp.where(jnp.isneginf(alarms.early), jnp.nan, alarms.early))
+    return out
 
 
 def persistent_values(rbuf, r, k):
@@ -112,8 +122,17 @@ def persistent_values(rbuf, r, k):
     return rbuf, jnp.min(rbuf, axis=0)
 
 
+def anchored_early(alarms: Alarms, early, r, k, k_early):
+    """``early`` (p, J) with sample ``k`` folded in: the residuals ``r`` count in column ``j`` while ``k`` is
+    within the ``k_early`` samples from that column's first alarm (the earliest of ``first_pre`` and
+    ``first_post`` over the residuals, already updated with sample ``k``: the alarm's sample counts)."""
+    k1 = jnp.minimum(jnp.min(alarms.first_pre, axis=0), jnp.min(alarms.first_post, axis=0))   # (J,)
+    live = (k >= k1) & (k - k1 < k_early)          # k - NEVER does not overflow (k >= 0)
+    return jnp.maximum(early, jnp.where(live[None, :], r[:, None], jnp.asarray(-jnp.inf, r.dtype)))
+
+
 def update_accumulators(acc: Accumulators, r, e, k, t, in_pre, in_post, thresholds, dt: float,
-                        in_early=False, tilt=None, moments=None) -> Accumulators:
+                        in_early=False, tilt=None, moments=None, k_early=None) -> Accumulators:
     """Fold sample ``k`` (time ``t``) into the accumulators.
 
     Parameters
@@ -136,6 +155,8 @@ def update_accumulators(acc: Accumulators, r, e, k, t, in_pre, in_post, threshol
     thresholds : array (p, J)
     dt : float
         Sample time (adds to the time in alarm).
+    k_early : int array, optional
+        Samples of the alarm-anchored window (``Alarms.early``; ``None``: that field is left as it is).
     """
     dtp = r.dtype
     rbuf, pr = persistent_values(acc.rbuf, r, k)
@@ -154,7 +175,9 @@ def update_accumulators(acc: Accumulators, r, e, k, t, in_pre, in_post, threshol
     kk = jnp.asarray(k, jnp.int32)
     alarms = Alarms(first_pre=jnp.minimum(a.first_pre, jnp.where(al & in_pre, kk, NEVER)),
                     first_post=jnp.minimum(a.first_post, jnp.where(al & in_post, kk, NEVER)),
-                    time_pre=a.time_pre + jnp.where(al & in_pre, dt, 0.0).astype(dtp))
+                    time_pre=a.time_pre + jnp.where(al & in_pre, dt, 0.0).astype(dtp), early=a.early)
+    if k_early is not None and a.early is not None:
+        alarms = alarms._replace(early=anchored_early(alarms, a.early, r, kk, k_early))
     e2, ea = e * e, jnp.abs(e)
     zero = jnp.zeros_like(e)
     tr = acc.tracking

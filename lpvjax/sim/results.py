@@ -24,7 +24,8 @@ from .residuals import Alarms, Peaks
 __all__ = ["TrackingErrors", "SimResult", "load_result", "ALARM_FILE_KEYS"]
 
 #: Names of the alarm arrays in ``alarms.npz`` (besides ``thresholds``).
-ALARM_FILE_KEYS = {"first_pre": "first_alarm_pre", "first_post": "first_alarm_post", "time_pre": "alarm_time_pre"}
+ALARM_FILE_KEYS = {"first_pre": "first_alarm_pre", "first_post": "first_alarm_post", "time_pre": "alarm_time_pre",
+                   "early": "early_alarm"}
 
 
 class TrackingErrors(NamedTuple):
@@ -49,7 +50,9 @@ class SimResult:
     peaks : Peaks
         ``(N, p)`` residual peaks and persistent peaks per window (NaN where the window is empty).
     alarms : Alarms
-        ``(N, p, J)`` first alarm times per window (``inf``: none) and seconds in alarm before the split.
+        ``(N, p, J)`` first alarm times per window (``inf``: none), seconds in alarm before the split and the
+        alarm-anchored onset response ``early`` (NaN: the column never alarmed; ``None`` in a result written
+        before it existed).
     thresholds : ndarray (p, J)
         The threshold grid the alarms were recorded at (column 0: the operating point).
     tracking : TrackingErrors
@@ -83,7 +86,7 @@ class SimResult:
     def subset(self, rows) -> "SimResult":
         """The realizations selected by a boolean mask or an index array (traces dropped)."""
         idx = np.flatnonzero(rows) if np.asarray(rows).dtype == bool else np.asarray(rows)
-        take = lambda t: type(t)(*(np.asarray(a)[idx] for a in t))  # noqa: E731
+        take = lambda t: type(t)(*(None if a is None else np.asarray(a)[idx] for a in t))  # noqa: E731
         return SimResult(table=self.table.iloc[idx].reset_index(drop=True), peaks=take(self.peaks),
                          alarms=take(self.alarms), thresholds=self.thresholds, tracking=take(self.tracking),
                          meta=self.meta)
@@ -117,7 +120,8 @@ class SimResult:
             (out / "traces.npz").unlink(missing_ok=True)
         atomic_write_table(out / f"realizations.{fmt}", self.flat_table(), fmt)
         atomic_savez(out / "alarms.npz", thresholds=self.thresholds,
-                     **{ALARM_FILE_KEYS[k]: np.asarray(v) for k, v in self.alarms._asdict().items()})
+                     **{ALARM_FILE_KEYS[k]: np.asarray(v) for k, v in self.alarms._asdict().items()
+                        if v is not None})
         if self.traces is not None:
             atomic_savez(out / "traces.npz", **self.traces)
         atomic_write_json(out / "run.json", self.meta)
@@ -149,7 +153,10 @@ def from_flat(flat: pd.DataFrame, alarms: dict[str, np.ndarray], meta: dict[str,
         np.column_stack([flat[f"track_{s}_{name.split('_')[0]}_{name.split('_')[1]}"].to_numpy(float)
                          for s in tracked]) if t else np.zeros((len(flat), 0))
         for name in TrackingErrors._fields))
-    al = Alarms(*(np.asarray(alarms[ALARM_FILE_KEYS[k]], float) for k in Alarms._fields))
+    # a result written before the alarm-anchored onset response existed has none (None, not NaN: never read as
+    # "no alarm")
+    al = Alarms(*(np.asarray(alarms[ALARM_FILE_KEYS[k]], float) if ALARM_FILE_KEYS[k] in alarms else None
+                  for k in Alarms._fields))
     table = flat.drop(columns=peak_cols + trk_cols)
     return SimResult(table=table, peaks=peaks, alarms=al, thresholds=thr, tracking=tracking, meta=meta,
                      traces=traces)

@@ -61,6 +61,11 @@ def _compare(design, sc, n, seed, P, detector="gos", calibration=None, threshold
             np.testing.assert_allclose(a[fin], b[fin], atol=1e-9)
         # some alarms are raised and some are not: the comparison is not vacuous
         assert np.isfinite(ref["first_alarm_post"]).any() and np.isinf(ref["first_alarm_post"]).any()
+        # the alarm-anchored onset response (k_early samples from each column's first alarm)
+        a, b = res.alarms.early[i], ref["early_alarm"]
+        np.testing.assert_array_equal(np.isnan(a), np.isnan(b))
+        np.testing.assert_allclose(a[np.isfinite(b)], b[np.isfinite(b)], rtol=TOL, atol=TOL)
+        assert np.isfinite(b).any() and np.isnan(b).any()
     return res
 
 

@@ -10,7 +10,7 @@ from lpvjax.sim.residuals import alarm_times, init_accumulators, residual_norms,
 DT = 0.01
 
 
-def _stream(r, e, k_start, k_onset, thr, P):
+def _stream(r, e, k_start, k_onset, thr, P, k_early=None):
     K, p = r.shape
     acc = init_accumulators(P, p, thr.shape[1], e.shape[1], jnp.float64)
 
@@ -19,7 +19,7 @@ def _stream(r, e, k_start, k_onset, thr, P):
         in_pre = (k >= k_start) & (k < k_onset)
         in_post = k >= max(k_onset, k_start)
         return update_accumulators(acc, jnp.asarray(r)[k], jnp.asarray(e)[k], k, t, in_pre, in_post,
-                                   jnp.asarray(thr), DT), None
+                                   jnp.asarray(thr), DT, k_early=k_early), None
 
     acc, _ = jax.lax.scan(body, acc, jnp.arange(K))
     acc = acc._replace(alarms=alarm_times(acc.alarms, DT, jnp.float64))   # carried as sample indices
@@ -96,3 +96,26 @@ def test_ppeak_is_the_largest_alarming_threshold():
 def test_residual_norms():
     v = np.array([[3.0, 4.0], [0.0, 0.0], [1.0, -1.0]])
     np.testing.assert_allclose(np.asarray(residual_norms(jnp.asarray(v))), [5.0, 0.0, np.sqrt(2)], rtol=1e-15)
+
+
+@pytest.mark.parametrize("P, k_onset", [(1, 120), (4, 120), (3, 10_000)])
+def test_alarm_anchored_onset_response_matches_brute_force(P, k_onset):
+    """``alarms.early[:, j]``: the largest residuals over the k_early samples from column j's first alarm (any
+    residual, from k_start, before or after onset), NaN for a column that never alarmed."""
+    rng = np.random.default_rng(10 + P)
+    K, p, k_start, k_early = 200, 3, 20, 10
+    r = np.abs(rng.normal(0.5, 0.3, (K, p)))
+    r[130:150, 1] += 2.0            # a burst after onset
+    r[135:140, 2] += 5.0            # a late jump of another residual: inside some windows, not others
+    thr = np.stack([np.r_[np.linspace(0.2, 2.5, 9), 50.0]] * p)   # the last column never alarms
+    acc = _stream(r, np.zeros((K, 1)), k_start, k_onset, thr, P, k_early=jnp.int32(k_early))
+    ref = _brute(r, np.zeros((K, 1)), k_start, k_onset, thr, P)
+    first = np.fmin(ref["first_pre"], ref["first_post"]).min(axis=0)       # (J,) the column's first alarm (s)
+    want = np.full((p, thr.shape[1]), np.nan)
+    for j, t1 in enumerate(first):
+        if np.isfinite(t1):
+            k1 = int(round(t1 / DT))
+            want[:, j] = r[k1:k1 + k_early].max(axis=0)
+    np.testing.assert_allclose(acc.alarms.early, want, rtol=0, atol=0)
+    # not vacuous: some columns never alarm, and the anchored windows differ between columns
+    assert np.isnan(want).any() and np.isfinite(want).sum() > p and np.unique(want[np.isfinite(want)]).size > p

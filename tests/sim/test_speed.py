@@ -28,8 +28,9 @@ def test_default_design_collapses_to_one_vertex_and_matches_the_polytopic_run():
     b = simulate(d, sc, n=3, seed=1, traces=2, collapse=False)
     assert a.meta["vertex_collapse"]["collapsed"] and not b.meta["vertex_collapse"]["collapsed"]
     pd.testing.assert_frame_equal(a.flat_table(), b.flat_table(), rtol=1e-12, atol=1e-13)
-    for k in a.alarms._fields:
+    for k in ("first_pre", "first_post", "time_pre"):
         np.testing.assert_array_equal(getattr(a.alarms, k), getattr(b.alarms, k))
+    np.testing.assert_allclose(a.alarms.early, b.alarms.early, rtol=1e-12, atol=1e-13)   # residual values
     for k in ("x", "r", "u"):
         np.testing.assert_allclose(a.traces[k], b.traces[k], rtol=1e-12, atol=1e-12)
     # traces still report the design's three scheduling weights (Eq. 47 of the scheduling yaw)

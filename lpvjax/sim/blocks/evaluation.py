@@ -2,7 +2,7 @@
 
 At ``t_k``: the detector's statistic, the tracking error ``x[tracked] - w``, the tilt and the calibration
 moments (residual norms, Eq. 35, and innovations) are folded into the accumulators over the pre, post and
-early windows; after the step the status becomes "diverged" (a position beyond :data:`DIVERGE_POSITION` or a
+early windows and, per threshold column, over the ``k_early`` samples from the column's first alarm; after the step the status becomes "diverged" (a position beyond :data:`DIVERGE_POSITION` or a
 tilt of pi/2) or "nonfinite", and stays so.
 """
 
@@ -31,7 +31,7 @@ class State(NamedTuple):
 class Params(NamedTuple):
     thresholds: Any     # (p, J) threshold grid
     k_start: Any        # () int32 first evaluated sample
-    k_early: Any        # () int32 samples of the early window after the split
+    k_early: Any        # () int32 samples of the early window after the split (and after the first alarm)
 
 
 def init(cfg: StepConfig, dtype) -> State:
@@ -46,7 +46,7 @@ def record(cfg: StepConfig, st: State, P: Params, k, t, k_split, x, w, stat, r, 
     in_early = in_post & (k < k_split + P.k_early)
     tilt = jnp.maximum(jnp.abs(x[4]), jnp.abs(x[5]))
     acc = update_accumulators(st.acc, stat, e, k, t, in_pre, in_post, P.thresholds, cfg.dt, in_early, tilt,
-                              moments=(r, innov))
+                              moments=(r, innov), k_early=P.k_early)
     return st._replace(acc=acc)
 
 
