@@ -94,8 +94,16 @@ def fake_runner(design, point, n, seed, thresholds, scenario, gain: float = 6.0,
         tab[f"track_{s}_rmse_post"] = base + (0.1 * abs(point.magnitude) if faulty else np.nan)
         tab[f"track_{s}_peak_pre"] = 3 * base
         tab[f"track_{s}_peak_post"] = 3 * tab[f"track_{s}_rmse_post"]
+    # the alarm-anchored onset response: the noise of a column that alarmed first before onset; when it alarmed
+    # after, half the post peak plus fresh noise (the window starts later, part of the jump is gone: fewer correct
+    # than the onset-anchored one); NaN if never (drawn last: the other draws are as before)
+    late = rng.exponential(1.0, size=(n, P))
+    any_pre = np.isfinite(fa_pre).any(axis=1, keepdims=True)
+    any_post = np.isfinite(fa_post).any(axis=1, keepdims=True)
+    after = (0.5 * np.nan_to_num(post) + late)[:, :, None]
+    anchored = np.where(any_pre, 0.8 * pre[:, :, None], np.where(any_post, after, np.nan))
     alarms = {"thresholds": thr, "first_alarm_pre": fa_pre, "first_alarm_post": fa_post,
-              "alarm_time_pre": np.zeros_like(fa_pre)}
+              "alarm_time_pre": np.zeros_like(fa_pre), "early_alarm": anchored}
     meta = {"persistence": point.persistence, "eval_start": eval_start, "horizon": horizon, "dt": 0.01,
             "seed": seed, "n": n, "realizations_per_s": 1e4, "tracked": SENSORS, "sensors": SENSORS}
     return from_flat(pd.DataFrame(tab), alarms, meta)

@@ -25,7 +25,7 @@ from ..io import atomic_write_json, atomic_write_table, clean_stale_temps, confi
 from ..progress import Progress, reporting
 from ..sim import Scenario, threshold_grid
 from .decisions.baselines import baseline_decisions, detection_incidence
-from .decisions.isolation import decide, decision_arrays
+from .decisions.isolation import ORACLE_COLUMN, decide, decision_arrays
 from .decisions.metrics import cell_metrics
 from .decisions.points import CELL_KEYS, Point, simulate_point
 from .decisions.roc import scores
@@ -115,6 +115,9 @@ def _point_table(res: Any, point: Point, design: Any, thr: np.ndarray, spec: Swe
     for rule in (spec.rules[1:] if gos else []):   # the same flights decided by the other rules (compared pairwise)
         d[f"isolated_{rule}"] = decide(res, 0, incidence=inc, window=spec.window, after_end=spec.after_end, rule=rule,
                                        **rule_inputs)["isolated"].to_numpy()
+    if gos and "directional" in spec.rules:   # the oracle bound: the directional rule anchored at the true onset
+        d[ORACLE_COLUMN] = decide(res, 0, incidence=inc, window=spec.window, after_end=spec.after_end,
+                                  rule="directional", anchor="onset", **rule_inputs)["isolated"].to_numpy()
     s_pre, s_post = scores(res, thr[:, 0])
     d["score_pre"] = s_pre
     d["score_post"] = s_post

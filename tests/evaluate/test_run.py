@@ -108,6 +108,12 @@ def test_sweep_outputs_and_resume_after_interrupt(tmp_path):
     assert x[-1] == 1.0 and x[0] < x[-1]
     report = (tmp_path / "full" / "report.md").read_text()
     assert "observer γ = 0.5" in report and "figures/detection_bias.png" in report
+    # issue 19 item 11: the causal decision is the primary one; the onset-anchored one a labelled oracle column
+    iso_head = [ln for ln in report.splitlines() if ln.startswith("| sensor | magnitude | detected | correct |")]
+    assert iso_head and all("oracle: anchored at the true onset" in ln for ln in iso_head)
+    assert "0.1 s from the first alarm" in report
+    summary = pd.read_csv(tmp_path / "full" / "summary.csv")
+    assert {"isolation_accuracy", "isolation_accuracy_directional_oracle"} <= set(summary.columns)
 
     # interrupt after 3 simulated points (calls 1-2 tune and validate); finished points stay on disk
     calls = []
@@ -439,3 +445,30 @@ def test_report_says_the_startup_warning_of_the_tuning_flights(tmp_path):
     text = (tmp_path / "report.md").read_text()
     assert "**start-up warning** of its tuning flights: fault-free residual peaks cluster at the start (fake)" in text
     assert "**start-up transient** in the tuning flights (section Thresholds)" in text
+
+
+def test_point_table_isolates_at_the_first_alarm_and_keeps_the_onset_anchored_oracle():
+    """Issue 19 item 11: the primary ``isolated`` (and so ``isolation_accuracy``) is the directional rule on the
+    window after the first alarm; the true-onset window is the labelled oracle column, over the same flights."""
+    from lpvjax.evaluate.decisions.isolation import ORACLE_COLUMN, ORACLE_METRIC, decide
+    from lpvjax.evaluate.decisions.metrics import cell_metrics
+    from lpvjax.evaluate.decisions.points import Point
+    from lpvjax.evaluate.run import _point_table
+    from lpvjax.evaluate.decisions.rules import fault_directions
+
+    spec, d = _spec(), FakeDesign()
+    thr = np.tile([[3.0, 6.0]], (4, 1))
+    res = fake_runner(d, Point(fault_sensor=1, magnitude=0.8, onset=10.0), 200, 7, thr, spec.scenario)
+    ri = {"directions": fault_directions(d.arrays), "noise": (np.full(4, 1.0), np.full(4, 1.0))}
+    tab = _point_table(res, Point(fault_sensor=1, magnitude=0.8, onset=10.0), d, thr, spec, "h", ri)
+    kw = {"incidence": d.arrays["incidence"], "window": spec.window, "rule": "directional", **ri}
+    np.testing.assert_array_equal(tab["isolated"], decide(res, 0, **kw)["isolated"])
+    np.testing.assert_array_equal(tab[ORACLE_COLUMN], decide(res, 0, anchor="onset", **kw)["isolated"])
+    det = tab["detected"].to_numpy(bool)
+    assert det.sum() > 20 and (tab["isolated"][det] != tab[ORACLE_COLUMN][det]).any()
+    m = cell_metrics(tab, tracked=[]).set_index("metric")
+    truth = 1
+    for metric, col in (("isolation_accuracy", "isolated"), (ORACLE_METRIC, ORACLE_COLUMN)):
+        assert m.loc[metric, "count"] == int((det & (tab[col] == truth)).sum())
+        assert m.loc[metric, "n"] == det.sum()   # the same detected (evaluable: valid, not pre-alarmed) flights
+    assert m.loc["isolation_accuracy", "value"] != m.loc[ORACLE_METRIC, "value"]

@@ -20,7 +20,11 @@ Definitions (``docs/sweeps.md``, Decisions):
   detection interval on a residual that responds to the fault (``incidence[r, sensor] = 1``); an alarm only
   on residuals outside the fault's incidence column is recorded as ``other_alarm``, not as a detection;
 * **signature** -- the residuals whose first alarm in the detection interval lies within ``window`` s of the
-  earliest one (any residual: the isolator does not know the fault).
+  earliest one (any residual: the isolator does not know the fault);
+* **onset response** of the directional rule -- each residual's largest value over ``early_window`` s from the
+  first alarm (``anchor="alarm"``, causal, the default: the flight is not pre-alarmed, so that alarm is its
+  first after onset) or from the true onset (``anchor="onset"``, an oracle bound: a deployed monitor does not
+  know the onset).  Either is over the same detected flights.
 """
 
 from __future__ import annotations
@@ -34,10 +38,35 @@ import pandas as pd
 from ...errors import ConfigError
 from .rules import NONE, UNKNOWN, apply_rule, match_columns, window_rule
 
-__all__ = ["NONE", "UNKNOWN", "PRE_ALARMED", "ok_rows", "fault_free_rows", "split_times", "detection_stop",
+__all__ = ["NONE", "UNKNOWN", "PRE_ALARMED", "ANCHORS", "ORACLE_COLUMN", "ORACLE_METRIC", "onset_response", "ok_rows", "fault_free_rows", "split_times", "detection_stop",
            "match_signature", "isolate_signatures", "isolate", "decision_arrays", "decide", "decision_label"]
 
 PRE_ALARMED = -3
+#: Where the directional rule's onset response starts: at the first alarm (causal) or at the true onset (oracle).
+ANCHORS = ("alarm", "onset")
+#: The sweep's column of the directional rule anchored at the true onset (an oracle bound, not a causal decision),
+#: and its accuracy metric (:func:`lpvjax.evaluate.decisions.metrics.cell_metrics`).
+ORACLE_COLUMN = "isolated_directional_oracle"
+ORACLE_METRIC = "isolation_accuracy_directional_oracle"
+
+
+def onset_response(result: Any, threshold_column: int = 0, anchor: str = "alarm") -> np.ndarray:
+    """The ``(N, p)`` onset response the directional rule reads (see :func:`decide`, ``anchor``).
+
+    Raises
+    ------
+    ConfigError
+        An unknown anchor, or ``"alarm"`` for a result written before the simulator recorded it.
+    """
+    if anchor not in ANCHORS:
+        raise ConfigError(f"anchor: expected one of {', '.join(ANCHORS)}, got {anchor!r}")
+    if anchor == "onset":
+        return np.asarray(result.peaks.early, float)
+    early = getattr(getattr(result, "alarms", None), "early", None)
+    if early is None:
+        raise ConfigError("the result has no alarm-anchored onset response (alarms.npz: early_alarm; written by "
+                          "an older lpvjax): simulate it again, or decide with anchor='onset' (an oracle bound)")
+    return np.asarray(early, float)[:, :, threshold_column]
 
 
 def decision_label(code: int, names=None) -> str:
@@ -193,6 +222,7 @@ def decide(
     rule: str = "window",
     directions=None,
     noise=None,
+    anchor: str = "alarm",
 ) -> pd.DataFrame:
     """Per-realization decisions at one threshold column of a SimResult (definitions: module doc).
 
@@ -213,6 +243,11 @@ def decide(
     directions, noise : optional
         The design's fault directions and the fault-free onset statistics ``(mean, std)``, needed by
         ``"directional"``.
+    anchor : {"alarm", "onset"}
+        Where the directional rule's onset response starts (:data:`ANCHORS`): ``"alarm"`` (default, causal)
+        the residuals over the ``early_window`` from the column's first alarm (``result.alarms.early``), what a
+        deployed monitor can read; ``"onset"`` the same window from the *true* onset (``result.peaks.early``),
+        which a monitor does not know: an oracle bound.  The other rules read alarm times only (causal).
 
     Returns
     -------
@@ -235,7 +270,7 @@ def decide(
         incidence = (getattr(result, "meta", {}) or {}).get("incidence")
         if incidence is None:
             raise ConfigError("incidence: pass the design's incidence matrix (design.arrays['incidence'])")
-    early = getattr(getattr(result, "peaks", None), "early", None)
+    early = onset_response(result, threshold_column, anchor) if rule == "directional" else None
     a = decision_arrays(table, pre[:, :, threshold_column], post[:, :, threshold_column], incidence, window,
                         after_end, rule, early, directions, noise)
     out = table.copy()

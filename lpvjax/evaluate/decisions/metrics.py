@@ -27,7 +27,7 @@ import pandas as pd
 
 from ...errors import ConfigError
 from .. import stats
-from .isolation import NONE, PRE_ALARMED, UNKNOWN, decision_label
+from .isolation import NONE, ORACLE_METRIC, PRE_ALARMED, UNKNOWN, decision_label
 
 __all__ = ["DEFAULT_BY", "cell_metrics", "confusion", "confusion_wide",
            "wide", "claims", "claim_min_n", "flight_hours", "flight_tracking"]
@@ -35,7 +35,7 @@ __all__ = ["DEFAULT_BY", "cell_metrics", "confusion", "confusion_wide",
 DEFAULT_BY = ("fault_sensor", "fault_type", "magnitude")
 RATE_METRICS = ("detection_rate", "missed_detection_rate", "false_alarm_rate", "isolation_accuracy",
                 "correct_isolation_rate", "unknown_rate", "misisolation_rate", "diverged_rate",
-                "pre_alarm_rate", "other_alarm_rate", "false_alarm_flights_per_hour")
+                "pre_alarm_rate", "other_alarm_rate", "false_alarm_flights_per_hour", ORACLE_METRIC)
 
 
 def claim_min_n(target: float, level: float = 0.95, method: str = "wilson") -> int:
@@ -143,7 +143,10 @@ def cell_metrics(
         fault's incidence column / evaluable), ``isolation_accuracy`` (correct / detected),
         ``correct_isolation_rate`` (correct / evaluable), ``unknown_rate`` and ``misisolation_rate``
         (another sensor decided; / detected -- correct, unknown and mis-isolated add up to the
-        detected flights); delays of the detected flights ``delay_median`` and
+        detected flights) of the primary decision (``isolated``: causal, the directional rule anchored at the
+        first alarm), ``isolation_accuracy_<rule>`` of each other ``isolated_<rule>`` column over the same
+        detected flights -- ``isolation_accuracy_directional_oracle`` (:data:`ORACLE_METRIC`) is the
+        directional rule anchored at the true onset, an oracle bound, not a decision a monitor can take; delays of the detected flights ``delay_median`` and
         ``delay_p90`` (bootstrap intervals), ``delay_mean``, ``delay_p10``,
         ``delay_p25``, ``delay_p75``, ``delay_max``; tracking per output
         ``s``: ``track_{s}_rmse`` and ``track_{s}_peak`` (mean over

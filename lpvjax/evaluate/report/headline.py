@@ -8,11 +8,14 @@ from collections import Counter
 
 import pandas as pd
 
+from ..decisions.isolation import ORACLE_METRIC
 from ..decisions.points import CELL_KEYS
 from .common import VARIANT, _ci, _mdf_text, _norm, _select, _vlabel, md_table
 from .plots import fmt_magnitude, magnitude_unit, residual_label
 from .variants import variant_overview
 
+#: How the report names the directional rule anchored at the true onset (not a decision a monitor can take).
+ORACLE_LABEL = "oracle: anchored at the true onset"
 #: A goodness-of-fit p-value below this calls the MDF's logistic curve a poor description of its cells.
 POOR_FIT_P = 0.05
 
@@ -29,6 +32,14 @@ def _rate_text(cell: dict, metric: str, need: int | None = None) -> str:
     if need is not None and not r.n >= need:
         return f"n/a ({int(r.n)} evaluable)"
     return _ci(r.value, r.lo, r.hi) if r.n > 0 else "–"
+
+
+def oracle_text(cell: dict) -> str:
+    """``"; oracle ..."``: the directional rule anchored at the true onset, where the cell has it (else ``""``)."""
+    r = cell.get(ORACLE_METRIC)
+    if r is None or not r.n > 0:
+        return ""
+    return f"; {ORACLE_LABEL}: correct {_rate_text(cell, ORACLE_METRIC)}"
 
 
 def _decided_instead(d: pd.DataFrame, sensors) -> str:
@@ -152,7 +163,7 @@ def _key_results(run, sensors, metrics, mdf, look, need, varying) -> list[str]:
             parts.append(f"isolation at {fmt_magnitude(c['magnitude'], unit)} over {int(c['count'])} detected: correct "
                          f"{_rate_text(cell, 'isolation_accuracy')}, unknown {_rate_text(cell, 'unknown_rate')}, "
                          f"mis-isolated {_rate_text(cell, 'misisolation_rate')} (decided instead: "
-                         f"{_decided_instead(dd, sensors)})")
+                         f"{_decided_instead(dd, sensors)})" + oracle_text(cell))
         side = ("m < 0" if sign < 0 else "m > 0") if (det["magnitude"] < 0).any() else ""
         vl = _vlabel(vkeys, varying)
         head = " ".join(x for x in (f"{ft} on {sensors[k]}", side and f"({side})", vl and f"[{vl}]") if x)

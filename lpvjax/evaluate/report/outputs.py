@@ -24,7 +24,7 @@ import pandas as pd
 
 from ...io import MANIFEST, atomic_write_table, atomic_write_text, output_set, versions
 from ..decisions import metrics as M
-from ..decisions.isolation import decision_label
+from ..decisions.isolation import ORACLE_METRIC, decision_label
 from ..decisions.mdf import minimum_detectable
 from ..decisions.points import CELL_KEYS, SWEEP_DTYPE
 from ..decisions.roc import roc_tables, same_value
@@ -134,7 +134,7 @@ def _summary_table(results: pd.DataFrame, metrics: pd.DataFrame, sensors: Sequen
     summary = M.wide(results, CELL_KEYS, ["n_total", "n_valid", "n_diverged", "n_nonfinite", "n_pre_alarmed",
                                           "diverged_rate", "detection_rate", "other_alarm_rate", "false_alarm_rate",
                                           "false_alarm_flights_per_hour", "isolation_accuracy", "unknown_rate",
-                                          "misisolation_rate", "delay_median", "delay_p90", "auc"])
+                                          "misisolation_rate", ORACLE_METRIC, "delay_median", "delay_p90", "auc"])
     # a faulty cell with too few evaluable flights carries no rate (only its counts and diverged rate)
     det_n = {tuple(_norm(getattr(r, c)) for c in CELL_KEYS): r.n
              for r in metrics[metrics["metric"] == "detection_rate"].itertuples(index=False)}
@@ -146,7 +146,7 @@ def _summary_table(results: pd.DataFrame, metrics: pd.DataFrame, sensors: Sequen
                     zip(summary["fault_sensor"], summary["fault_type"])])
     hide = [c for c in summary.columns if c.split("_lo")[0].split("_hi")[0] in
             ("detection_rate", "other_alarm_rate", "isolation_accuracy", "unknown_rate", "misisolation_rate",
-             "delay_median", "delay_p90", "auc")]
+             ORACLE_METRIC, "delay_median", "delay_p90", "auc")]
     summary.loc[~summary["enough_valid"], hide] = np.nan
     return summary
 

@@ -11,13 +11,13 @@ import numpy as np
 import pandas as pd
 
 from ...io import to_json, versions
-from ..decisions.isolation import decision_label
+from ..decisions.isolation import ORACLE_METRIC, decision_label
 from ..decisions.points import CELL_KEYS, Point, fault_free, point_scenario
 from .common import (VARIANT, _ci, _mdf_text, _lookup, _norm, _select, _sig_text, _variants, _vlabel, _window_end,
                             md_table, min_valid)
 from .plots import fmt_magnitude, magnitude_unit, residual_label
 from .studies import attribution_section, rules_section, tolerance_section
-from .headline import _claims_section, _counts, _decided_instead, _key, _key_results, _rate_text
+from .headline import ORACLE_LABEL, _claims_section, _counts, _decided_instead, _key, _key_results, _rate_text
 
 __all__ = ["report_markdown"]
 
@@ -25,9 +25,11 @@ __all__ = ["report_markdown"]
 #: How each isolation rule decides (lpvjax.evaluate.decisions.rules), for the report's definitions.
 _RULE_TEXT = {
     "directional": "rule `directional`: the onset response — each residual's largest value over the first "
-                   "0.1 s after onset, normalized by its fault-free mean and spread — is matched to the fault "
-                   "direction of each sensor (least squares, non-negative amplitude); the best match is the "
-                   "isolated sensor, for every detected flight",
+                   "0.1 s from the first alarm (causal: what a deployed monitor, which does not know the onset, "
+                   "can read; the on-line supervisor's window), normalized by its fault-free mean and spread — is "
+                   "matched to the fault direction of each sensor (least squares, non-negative amplitude); the "
+                   "best match is the isolated sensor, for every detected flight. The same rule on the 0.1 s "
+                   "after the *true* onset is reported apart as an oracle bound (\"" + ORACLE_LABEL + "\")",
     "earliest": "rule `earliest`: the alarms are read in time order; the first moment, within {w:g} s of the "
                 "first alarm, at which the residuals alarmed so far equal exactly one incidence column isolates "
                 "that sensor",
@@ -262,12 +264,18 @@ def _isolation_tables(run, sensors, metrics, look, need, varying) -> list[str]:
             "unknown": _rate_text(cell, "unknown_rate") if ok else "n/a",
             "mis-isolated": _rate_text(cell, "misisolation_rate") if ok else "n/a",
             "decided instead": _decided_instead(dd, sensors) if ok else "–",
-            "diverged": f"{c['n_diverged']}/{c['n_total']}"}
+            "diverged": f"{c['n_diverged']}/{c['n_total']}"} | (
+            {ORACLE_LABEL: _rate_text(cell, ORACLE_METRIC) if ok else "n/a"} if oracle else {})
+
+    oracle = bool((metrics["metric"] == ORACLE_METRIC).any())
 
     L = ["## Isolation\n",
          "Over the detected flights of each cell: correct, unknown (signature matches no incidence column) and "
          "mis-isolated (another sensor decided) add up to the detected flights; \"decided instead\" lists the "
-         "mis-isolations by sensor.\n"]
+         "mis-isolations by sensor."
+         + (f" \"{ORACLE_LABEL}\": the directional rule on the residuals after the true onset instead of the "
+            "first alarm, over the same detected flights — a reference that needs the onset, which a deployed "
+            "monitor does not know; not a decision." if oracle else "") + "\n"]
     L += _cell_tables(metrics, look, need, varying, row)
     L += _residual_table(run, sensors, metrics, look, need, varying)
     return L

@@ -30,7 +30,7 @@ from .spec_checks import check_counts_and_seeds, check_distinct, check_fault_gri
 __all__ = ["SweepSpec", "load_spec", "parse_spec", "default_spec", "expand", "POINT_LAYOUT", "DEFAULT_SPEC_TEXT"]
 
 #: Bump when the per-point table layout changes (invalidates stored points).
-POINT_LAYOUT = 5
+POINT_LAYOUT = 6
 
 _NUM = (int, float)
 

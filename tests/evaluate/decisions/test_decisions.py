@@ -458,3 +458,32 @@ def test_minimum_detectable_separated_rates_are_bracketed_not_pinned():
     m = dec.minimum_detectable(cells, target=0.95).iloc[0]
     assert m["status"] == "between grid points" and math.isnan(m["mdf"])
     assert (m["mdf_lo"], m["mdf_hi"]) == (0.25, 0.5)
+
+
+def test_directional_rule_is_anchored_at_the_first_alarm_and_the_onset_one_is_the_oracle():
+    """The primary directional decision reads the residuals after each column's first alarm (alarms.early);
+    anchor="onset" reads the true-onset window (peaks.early): constructed so that the two windows point at
+    different sensors, per threshold column; a result without the causal window is a clear error."""
+    post = np.full((2, 4, 2), INF)
+    post[0] = [[10.2, 10.5], [10.1, INF], [10.3, INF], [INF, INF]]        # detected in both columns
+    post[1] = [[12.0, INF], [INF, INF], [12.1, INF], [12.2, INF]]          # detected in column 0 only
+    res = _fake([(3, 10.0, "ok"), (1, 12.0, "ok")], np.full((2, 4, 2), INF), post)
+    V = 1.0 - np.eye(4)                                   # a bias on sensor j moves every residual but r_j
+    onset_resp = np.array([[5.0, 5.0, 5.0, 0.0], [5.0, 0.0, 5.0, 5.0]])     # points at sensors 3 and 1
+    anchored = np.full((2, 4, 2), np.nan)
+    anchored[0, :, 0] = [0.0, 5.0, 5.0, 5.0]              # the window after the alarm points at sensor 0
+    anchored[0, :, 1] = [5.0, 5.0, 0.0, 5.0]              # column 1 (a later alarm): at sensor 2
+    anchored[1, :, 0] = [5.0, 0.0, 5.0, 5.0]              # agrees with the onset window: sensor 1
+    res.peaks = res.peaks._replace(early=onset_resp)
+    res.alarms = res.alarms._replace(early=anchored)
+    kw = {"incidence": GOS, "rule": "directional", "directions": V, "noise": (np.zeros(4), np.ones(4))}
+    assert dec.decide(res, 0, **kw)["isolated"].tolist() == [0, 1]
+    assert dec.decide(res, 1, **kw)["isolated"].tolist() == [2, dec.NONE]     # flight 1: no alarm in column 1
+    assert dec.decide(res, 0, anchor="onset", **kw)["isolated"].tolist() == [3, 1]
+    with pytest.raises(ConfigError, match="anchor"):
+        dec.decide(res, 0, anchor="first", **kw)
+    res.alarms = res.alarms._replace(early=None)          # a result written before the causal window existed
+    with pytest.raises(ConfigError, match="alarm-anchored onset response"):
+        dec.decide(res, 0, **kw)
+    assert dec.decide(res, 0, anchor="onset", **kw)["isolated"].tolist() == [3, 1]
+    assert dec.decide(res, 0, incidence=GOS)["isolated"].tolist() == [3, 1]   # the window rule: alarm times only
