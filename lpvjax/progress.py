@@ -5,6 +5,10 @@ Built on ``tqdm``: on a terminal it draws one bar that tqdm redraws in place (at
 seconds, and always the last one), so logs stay line-based.  The rate and the ETA are this module's own:
 they count only the units computed in this run (not those reused from disk) over the time spent
 computing them, which excludes the time spent compiling (``exclude``); tqdm's own rate would count both.
+They start at the first computed update, whose units are left out: the time before it holds more than the
+compile time it reports (tracing, the first transfers and allocations, the set-up of the run), which made the
+first ETAs 3-5 times too long (issue 19, item 14); until a second computed update the rate and the ETA read
+``?``.
 """
 
 from __future__ import annotations
@@ -47,6 +51,9 @@ class Progress:
         Seconds not counted in the rate (compilation).
     """
 
+    #: (time, computed, excluded) at the first computed update: where the rate starts (``None`` before it).
+    _start: tuple[float, int, float] | None
+
     def __init__(self, total: int, unit: str, enabled: bool = True, stream: TextIO | None = None):
         self.total, self.unit, self.enabled = int(total), unit, bool(enabled)
         self.stream = stream or sys.stderr
@@ -55,6 +62,7 @@ class Progress:
         self.done = 0
         self.computed = 0
         self.excluded = 0.0
+        self._start = None
         self._last_line = -float("inf")
         self._bar = None
         if self.enabled and self.tty:
@@ -63,14 +71,22 @@ class Progress:
                              bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt}{unit} [{elapsed}{postfix}]")
 
     def rate(self) -> float:
-        """Computed units per second of computing (compile time and reused units excluded); 0 before any."""
-        busy = max(time.perf_counter() - self.t0 - self.excluded, 1e-9)
-        return self.computed / busy if self.computed else 0.0
+        """Units computed after the first computed update per second of computing since it (compile time and
+        reused units excluded); 0 while unknown (before a second computed update)."""
+        if self._start is None or self.computed == self._start[1]:
+            return 0.0
+        t1, c1, x1 = self._start
+        busy = max(time.perf_counter() - t1 - (self.excluded - x1), 1e-9)
+        return (self.computed - c1) / busy
 
     def eta(self) -> float | None:
         """Seconds left at :meth:`rate` (``None`` while unknown)."""
         r = self.rate()
         return (self.total - self.done) / r if r > 0 else None
+
+    def _rate_text(self) -> str:
+        r = self.rate()
+        return f"{r:.3g}/s" if r > 0 else "?/s"
 
     def _eta_text(self) -> str:
         eta = self.eta()
@@ -81,9 +97,11 @@ class Progress:
         self.done += int(units)
         self.computed += int(units) if computed else 0
         self.excluded += float(exclude)
+        if computed and units and self._start is None:   # the rate starts here (see the module docstring)
+            self._start = (time.perf_counter(), self.computed, self.excluded)
         if not self.enabled:
             return
-        rate = f"{self.rate():.3g}/s"
+        rate = self._rate_text()
         tail = f"  {label[:40]}" if label else ""
         if self._bar is not None:
             # tqdm puts its own ", " before a postfix: no second one (the bar read "[00:09, , 0.669/s, ...")

@@ -19,13 +19,32 @@ def test_lines_rate_excludes_compile_and_reused_units(monkeypatch):
     out = io.StringIO()
     p = Progress(100, "realizations", stream=out)
     clock.t = 12.0
-    p.update(50, exclude=10.0)           # 50 units in 2 s of work (10 s compiling)
-    clock.t = 13.0
-    p.update(25, computed=False)         # 25 reused from disk: count, but do not speed up the rate
+    p.update(40, exclude=10.0)           # the first chunk: its time holds more than the compile time it reports
+    clock.t = 14.0
+    p.update(25, exclude=1.0)            # 25 units in 1 s of work (1 s compiling)
+    clock.t = 15.0
+    p.update(10, computed=False)         # 10 reused from disk: count, but do not speed up the rate
     lines = out.getvalue().splitlines()
-    assert len(lines) == 2 and "\r" not in out.getvalue()   # not a terminal: one line per update
-    assert "50/100 realizations, 25/s" in lines[0] and "eta    2 s" in lines[0]
-    assert "75/100 realizations, 16.7/s" in lines[1] and "eta    2 s" in lines[1]
+    assert len(lines) == 3 and "\r" not in out.getvalue()   # not a terminal: one line per update
+    assert "40/100 realizations, ?/s" in lines[0] and "eta   ? s" in lines[0]
+    assert "65/100 realizations, 25/s" in lines[1] and "eta    1 s" in lines[1]
+    assert "75/100 realizations, 12.5/s" in lines[2] and "eta    2 s" in lines[2]
+
+
+def test_first_chunk_is_left_out_of_the_rate(monkeypatch):
+    """Issue 19 item 14: the first ETAs were 3-5 x too long; the first chunk's time (set-up, tracing, first
+    transfers beyond the compile time it reports) no longer sets the rate."""
+    clock = _Clock()
+    monkeypatch.setattr("lpvjax.progress.time.perf_counter", clock)
+    out = io.StringIO()
+    p = Progress(1000, "realizations", stream=out)
+    clock.t = 30.0
+    p.update(100, exclude=10.0)          # 20 s beyond the compile time: a slow first chunk
+    assert p.eta() is None
+    for _ in range(4):                   # then 100 realizations per second
+        clock.t += 1.0
+        p.update(100)
+    assert p.rate() == 100.0 and p.eta() == 5.0   # the truth: 500 left at 100/s (from t0: 500 / 25 = 20 s)
 
 
 def test_disabled_is_silent():
@@ -80,4 +99,4 @@ def test_terminal_bar_has_no_empty_field(monkeypatch):
     p.update(1, label="bias x m=0.5")
     p.close()
     text = out.getvalue()
-    assert "1/s" in text and ", ," not in text
+    assert "?/s, eta   ? s" in text and ", ," not in text   # one update: no rate yet
