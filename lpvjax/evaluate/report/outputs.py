@@ -221,10 +221,11 @@ def _delay_figure(dv, ft, sensors, win, need, vnote, figdir, files, ncol, nrow):
     fig.tight_layout()
     files += plots.save_figure(fig, figdir / f"delay_{ft}")
     return [(f"Detection delay (s after onset) per fault magnitude, {ft} faults{vnote}: boxes over the "
-             f"detected flights (whiskers 5–95 %, circles beyond), each labelled detected/evaluable "
-             f"flights; missed flights are censored at the end of the detection window ({win:g} s after "
-             f"onset, dashed) and not drawn; magnitudes with fewer than {need} evaluable flights are "
-             "left out", f"figures/delay_{ft}.png")]
+             f"detected flights (whiskers 5–95 %, circles beyond), each flight a point where fewer than "
+             f"{plots.BOX_MIN} were detected, each labelled detected/evaluable flights; missed flights are "
+             f"censored at the end of the detection window ({win:g} s after onset, dashed) and not drawn; "
+             f"magnitudes with nothing to draw keep their place, labelled \"all diverged\", \"n/a\" (fewer "
+             f"than {need} evaluable flights) or \"none detected\"", f"figures/delay_{ft}.png")]
 
 
 def _tracking_figure(decided, tracked, sensors, v0, ftypes, need, vnote, figdir, files):

@@ -173,50 +173,87 @@ def plot_detection_vs_magnitude(
     return handles
 
 
+#: Below this many detected flights a group's delays are drawn as points, not as a box (a box of 3-6 flights
+#: reads as a distribution it is not).
+BOX_MIN = 10
+
+
+def _delay_groups(decided: pd.DataFrame, group: str, min_n: int | None) -> list[tuple]:
+    """``(value, delays or None, detected, evaluable, note)`` per ``group`` value of the faulty flights; a group
+    with no delay to draw has a note saying why (every flight diverged, too few evaluable, none detected)."""
+    faulty = decided[decided["fault_sensor"] >= 0]
+    out = []
+    for gval, g in faulty.groupby(group, sort=True):
+        ok = g["status"].to_numpy() == "ok"
+        ev = ok & ~(g["pre_alarmed"].to_numpy(bool) if "pre_alarmed" in g else np.zeros(len(g), bool))
+        d = g.loc[ev & g["detected"].to_numpy(bool), "detection_delay"].to_numpy(float)
+        d = d[np.isfinite(d)]
+        ndiv = int(np.sum(g["status"].to_numpy() == "diverged"))
+        if not ok.any():
+            note = "all diverged" if ndiv == len(g) else f"no valid flight ({ndiv}/{len(g)} diverged)"
+        elif min_n and ev.sum() < min_n:
+            note = f"n/a: {int(ev.sum())} evaluable" + (f", {ndiv} diverged" if ndiv else "")
+        elif not d.size:
+            note = "none detected"
+        else:
+            note = ""
+        out.append((gval, d if not note else None, int(d.size), int(ev.sum()), note))
+    return out
+
+
 def plot_delay_distributions(
     decided: pd.DataFrame, ax=None, group: str = "fault_sensor", names: Sequence[str] | None = None,
     censor: float | None = None, unit: str = "", min_n: int | None = None,
 ) -> dict:
-    """Box plots of detection delays (detected, valid realizations) per ``group`` value, each box
-    annotated with ``detected/evaluable`` (evaluable: valid and not pre-alarmed); missed flights are
-    censored at the end of the detection window ``censor`` (s after onset, drawn as a dashed line) and
-    are not in the boxes.  Groups with fewer than ``min_n`` evaluable flights are left out.
+    """Detection delays (detected, valid realizations) per ``group`` value: a box where at least
+    :data:`BOX_MIN` flights were detected, the flights as points below, each annotated with
+    ``detected/evaluable`` (evaluable: valid and not pre-alarmed); missed flights are censored at the end of
+    the detection window ``censor`` (s after onset, drawn as a dashed line) and are not drawn.  A group with
+    nothing to draw keeps its place, labelled with the reason: every flight diverged, fewer than ``min_n``
+    evaluable flights, none detected.
 
     Returns
     -------
     dict
-        Matplotlib's boxplot artists, plus ``"groups"`` (the group values in order) and ``"counts"``
-        (``(detected, evaluable)`` per group).
+        Matplotlib's boxplot artists (of the boxes, in order), plus ``"groups"`` (the group values with
+        delays drawn, in order), ``"counts"`` (``(detected, evaluable)`` per such group), ``"points"`` (the
+        groups drawn as points) and ``"notes"`` (group value -> the reason nothing is drawn).
     """
     ax = _ax(ax)
-    v = decided[(decided["status"] == "ok") & (decided["fault_sensor"] >= 0)]
-    if "pre_alarmed" in v:
-        v = v[~v["pre_alarmed"].astype(bool)]
-    groups, data, counts = [], [], []
-    for gval, g in v.groupby(group, sort=True):
-        if min_n and len(g) < min_n:
-            continue
-        d = g.loc[g["detected"].astype(bool), "detection_delay"].to_numpy(float)
-        d = d[np.isfinite(d)]
-        if d.size:
-            groups.append(gval)
-            data.append(d)
-            counts.append((int(d.size), len(g)))
-    if group == "fault_sensor":
-        labels = [sensor_label(int(x), names) for x in groups]
-    elif group == "magnitude":
-        labels = [f"{x:g}" for x in groups]
-    else:
-        labels = [str(x) for x in groups]
-    art = ax.boxplot(data, showfliers=True, whis=(5, 95)) if data else {}
+    rows = _delay_groups(decided, group, min_n)
+    groups = [r[0] for r in rows if r[1] is not None]
+    counts = [(r[2], r[3]) for r in rows if r[1] is not None]
+    data = [r[1] for r in rows if r[1] is not None]
+    lab = {"fault_sensor": lambda x: sensor_label(int(x), names), "magnitude": lambda x: f"{x:g}"}.get(group, str)
+    labels = [lab(r[0]) for r in rows]
+    pos = [i for i, r in enumerate(rows, 1) if r[1] is not None]
+    box = [(i, d) for i, d in zip(pos, data) if d.size >= BOX_MIN]
+    art = ax.boxplot([d for _, d in box], positions=[i for i, _ in box], whis=(5, 95)) if box else {}
+    few = [(i, d) for i, d in zip(pos, data) if d.size < BOX_MIN]
+    for i, d in few:
+        ax.plot(np.full(d.size, float(i)), d, "o", ms=4, mfc="none", color="C0")
     top = max((float(np.max(x)) for x in data), default=0.0)
-    if data:
+    if rows:
         ax.set_xticks(range(1, len(labels) + 1), labels)
-        for i, (k, n) in enumerate(counts, 1):
-            ax.annotate(f"{k}/{n}", (i, 1.0), xycoords=("data", "axes fraction"), xytext=(0, -2),
-                        textcoords="offset points", ha="center", va="top", fontsize=7)
+        ax.set_xlim(0.5, len(rows) + 0.5)
+        for i, r in enumerate(rows, 1):
+            ax.annotate(r[4] if r[4] else f"{r[2]}/{r[3]}", (i, 1.0), xycoords=("data", "axes fraction"),
+                        xytext=(0, -2), textcoords="offset points", ha="center", va="top", fontsize=7,
+                        rotation=90 if r[4] else 0)
+    _delay_limits(ax, top, bool(data), censor)
+    ax.set_ylabel("detection delay (s)")
+    if group == "magnitude":
+        ax.set_xlabel((f"fault magnitude m ({unit})" if unit else "fault magnitude m")
+                      + "; top: detected/evaluable flights", fontsize=9)
+    ax.grid(alpha=0.3, axis="y")
+    return dict(art) | {"groups": groups, "counts": counts, "points": [rows[i - 1][0] for i, _ in few],
+                        "notes": {r[0]: r[4] for r in rows if r[4]}}
+
+
+def _delay_limits(ax, top: float, any_data: bool, censor: float | None) -> None:
+    """The delay axis' range and the censoring line or note of :func:`plot_delay_distributions`."""
     if censor is not None and math.isfinite(censor):
-        if top >= 0.6 * censor or not data:
+        if top >= 0.6 * censor or not any_data:
             ax.set_ylim(0, 1.15 * max(top, censor))
             ax.axhline(censor, color="0.4", ls="--", lw=1)
             ax.text(0.01, censor, f" window end {censor:g} s: misses censored here", transform=ax.get_yaxis_transform(),
@@ -225,14 +262,8 @@ def plot_delay_distributions(
             ax.set_ylim(0, 1.2 * top if top > 0 else 1.0)
             ax.text(0.01, 0.90, f"misses censored at the window end, {censor:g} s (off scale)",
                     transform=ax.transAxes, fontsize=7, color="0.3")
-    elif data:
+    elif any_data:
         ax.set_ylim(0, 1.15 * top if top > 0 else 1.0)
-    ax.set_ylabel("detection delay (s)")
-    if group == "magnitude":
-        ax.set_xlabel((f"fault magnitude m ({unit})" if unit else "fault magnitude m")
-                      + "; top: detected/evaluable flights", fontsize=9)
-    ax.grid(alpha=0.3, axis="y")
-    return dict(art) | {"groups": groups, "counts": counts}
 
 
 def plot_confusion(conf: pd.DataFrame, ax=None, normalize: bool = True, colorbar: bool = True):

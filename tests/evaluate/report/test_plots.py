@@ -167,3 +167,27 @@ def test_roc_chance_line_is_the_diagonal_on_a_symlog_axis():
         yi = np.interp(px[0], disp[:, 0], disp[:, 1])
         assert abs(yi - px[1]) < 1.0   # within a pixel of y = x
     plt.close(fig)
+
+
+def test_delay_panel_says_what_it_does_not_draw_and_draws_few_flights_as_points():
+    """Issue 19 item 14 leftovers: a magnitude where every flight diverged keeps its place, labelled "all
+    diverged" (it was dropped silently); a group of fewer than BOX_MIN detected flights is drawn as points."""
+    import matplotlib.pyplot as plt
+
+    rng = np.random.default_rng(1)
+    mags = np.repeat([0.5, 1.0, 1.5, 2.0, 2.5], 30)
+    status = np.where(mags == 1.5, "diverged", "ok")
+    det = (mags == 0.5) | ((mags == 1.0) & (np.arange(mags.size) % 30 < 5))
+    status[(mags == 2.5) & (np.arange(mags.size) % 30 >= 3)] = "diverged"   # 3 valid flights, all detected
+    det |= (mags == 2.5) & (status == "ok")
+    d = pd.DataFrame({"fault_sensor": 3, "status": status, "magnitude": mags, "detected": det,
+                      "detection_delay": np.where(det, rng.exponential(1, mags.size), np.nan)})
+    fig, ax = plt.subplots()
+    b = plots.plot_delay_distributions(d, ax=ax, group="magnitude", censor=20.0, min_n=10)
+    assert b["groups"] == [0.5, 1.0] and b["counts"] == [(30, 30), (5, 30)]
+    assert len(b["boxes"]) == 1 and b["points"] == [1.0]          # 5 detected flights: points, not a box
+    assert b["notes"] == {1.5: "all diverged", 2.0: "none detected", 2.5: "n/a: 3 evaluable, 27 diverged"}
+    texts = [t.get_text() for t in ax.texts]
+    assert "all diverged" in texts and "30/30" in texts and "5/30" in texts
+    assert [t.get_text() for t in ax.get_xticklabels()] == ["0.5", "1", "1.5", "2", "2.5"]
+    plt.close(fig)
