@@ -109,7 +109,7 @@ def test_sweep_outputs_and_resume_after_interrupt(tmp_path):
     report = (tmp_path / "full" / "report.md").read_text()
     assert "observer γ = 0.5" in report and "figures/detection_bias.png" in report
     # issue 19 item 11: the causal decision is the primary one; the onset-anchored one a labelled oracle column
-    iso_head = [ln for ln in report.splitlines() if ln.startswith("| sensor | magnitude | detected | correct |")]
+    iso_head = [ln for ln in report.splitlines() if ln.startswith("| sensor | magnitude | detected | correct (from the first alarm) |")]
     assert iso_head and all("oracle: anchored at the true onset" in ln for ln in iso_head)
     assert "0.1 s from the first alarm" in report
     summary = pd.read_csv(tmp_path / "full" / "summary.csv")

@@ -260,7 +260,7 @@ def _isolation_tables(run, sensors, metrics, look, need, varying) -> list[str]:
         return {
             "sensor": sensors[k], "magnitude": fmt_magnitude(r["magnitude"], magnitude_unit(sensors[k], ft)),
             "detected": int(cell["detection_rate"].count) if ok else "n/a",
-            "correct": _rate_text(cell, "isolation_accuracy") if ok else "n/a",
+            "correct (from the first alarm)": _rate_text(cell, "isolation_accuracy") if ok else "n/a",
             "unknown": _rate_text(cell, "unknown_rate") if ok else "n/a",
             "mis-isolated": _rate_text(cell, "misisolation_rate") if ok else "n/a",
             "decided instead": _decided_instead(dd, sensors) if ok else "–",
