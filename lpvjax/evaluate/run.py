@@ -167,7 +167,7 @@ def compute_point(design: Any, point: Point, spec: SweepSpec, thr: np.ndarray, s
     supervisor : dict, optional
         ``{"onset_noise": (mean, std)}`` for a variant that reconfigures (:func:`_supervisor_inputs`).
     """
-    res = (runner or simulate_point)(design, point, spec.n, spec.seed, thr, scenario, **(supervisor or {}))
+    res = (runner or simulate_point)(design, point, spec.point_n(point), spec.seed, thr, scenario, **(supervisor or {}))
     tab = _point_table(res, point, design, thr, spec, phash, rule_inputs)
     return tab, float((getattr(res, "meta", None) or {}).get("compile_s") or 0.0)
 
@@ -428,7 +428,7 @@ def _plan_points(spec: SweepSpec, points: list[Point], designs: dict[str, Any], 
             scen = scen | {"fault": dict(spec.fault)}
         op = np.asarray(tuned.thresholds[key]["thresholds"], float)
         thr = threshold_grid(op.size, op, scales=spec.scales, threshold_scale=pt.threshold_scale)
-        cfg = {"layout": POINT_LAYOUT, "point": pt.key(), "n": spec.n, "seed": spec.seed,
+        cfg = {"layout": POINT_LAYOUT, "point": pt.key(), "n": spec.point_n(pt), "seed": spec.seed,
                "scenario": scen, "fault": spec.fault, "thresholds": thr, "window": spec.window,
                "rules": list(spec.rules), **({"after_end": spec.after_end} if spec.after_end else {}),
                "design": getattr(design, "hash", pt.design)}

@@ -25,7 +25,8 @@ def design():
 @pytest.mark.slow
 def test_imu_residuals_events_and_wind_match_reference(design):
     """IMU errors, attitude error, kinematic filters, mass step, thrust decay, wind: JAX vs NumPy to 1e-9."""
-    res = _compare(design, Scenario.from_dict(EVENTS), n=2, seed=3, P=2)
+    thr = np.tile(np.logspace(0.3, 2.5, 6), (4, 1))   # whitened residuals: some columns alarm, some do not
+    res = _compare(design, Scenario.from_dict(EVENTS), n=2, seed=3, P=2, thresholds=thr)
     assert res.meta["residuals"] == "imu"
 
 
@@ -39,7 +40,7 @@ def test_imu_residuals_ignore_mass_thrust_and_wind(design):
     peaks = {}
     for name, extra in cases.items():
         res = simulate(design, Scenario.from_dict(base | extra), n=6, seed=2)
-        peaks[name] = res.table[[f"r{k}_peak_pre" for k in range(4)]].to_numpy()
+        peaks[name] = res.flat_table()[[f"r{k}_peak_pre" for k in range(4)]].to_numpy()
     for name in ("mass", "wind"):
         rel = np.abs(peaks[name] - peaks["nominal"]) / peaks["nominal"]
         assert rel.max() < 0.1, (name, rel.max())

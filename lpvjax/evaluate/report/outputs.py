@@ -30,6 +30,7 @@ from ..decisions.points import CELL_KEYS, SWEEP_DTYPE
 from ..decisions.roc import roc_tables, same_value
 from ..decisions.tolerance import reconfiguring, tolerance_table
 from . import plots
+from .frontier import frontier_figure, frontier_rows
 from .baselines import baselines_report
 from .common import MDF_BY, VARIANT, _norm, _select, _variants, _vlabel, _window_end, md_table, min_valid
 from .designs import design_section, insert_section
@@ -75,6 +76,7 @@ def _write_outputs(run: Any, sensors: Sequence[str], out: Path) -> list[Path]:
         others = run.metrics[run.metrics["detector"] != "gos"]   # overlaid on the GOS's detection figure
         run, mdf, claims, aucs, conf, curves = _gos_only(run, mdf, claims, aucs, conf, curves)
     figs = _write_figures(run, sensors, curves, aucs, conf, need, out / "figures", files, others)
+    figs += _frontier_figure(run, sensors, mdf, out / "figures", files)
     text = _report_md(run, sensors, run.metrics, mdf, claims, aucs, figs, extra, headline)
     dlines, dtables = design_section(run, sensors, mdf)   # several designs: which isolates best (same flights)
     text = insert_section(text, dlines)
@@ -204,6 +206,29 @@ def _write_figures(run: Any, sensors: Sequence[str], curves: pd.DataFrame, aucs:
         figs += _tracking_figure(decided, tracked, sensors, v0, ftypes, need, vnote, figdir, files)
     figs += _tolerance_figure(run, sensors, figdir, files)
     return figs
+
+
+def _frontier_figure(run: Any, sensors: Sequence[str], mdf: pd.DataFrame, figdir: Path,
+                     files: list[Path]) -> list[tuple[str, str]]:
+    """The robustness frontier (several loop variants): false alarms and MDF per variant, one colour per design."""
+    m = run.metrics
+    present = set(m["variant"])
+    variants = [v for v in (run.spec.grid or {}).get("variant", []) if v in present] or sorted(present)
+    if len(variants) < 2 or not (m["fault_sensor"] < 0).any():
+        return []
+    rows = frontier_rows(m[m["fault_type"].isin(["none", "bias"])], mdf[mdf["fault_type"] == "bias"]
+                         if len(mdf) else mdf, sensors)
+    if not len(rows):
+        return []
+    figdir.mkdir(parents=True, exist_ok=True)
+    files += frontier_figure(rows, sensors, variants, run.spec.far,
+                             figdir / "frontier")
+    tuned = getattr(run.spec, "tune_variant", None)
+    return [(f"Robustness frontier: per loop variant and design, the fault-free flights with a false alarm (Wilson "
+             f"interval; thresholds tuned on `{tuned or 'each variant'}`) and the minimum detectable bias of each "
+             "position sensor (bootstrap interval; a marker at the smallest magnitude: at or below it; an arrow "
+             "at the top: not reached on the grid; no marker: no usable cell, every flight pre-alarmed or "
+             "diverged)", "figures/frontier.png")]
 
 
 def _delay_figure(dv, ft, sensors, win, need, vnote, figdir, files, ncol, nrow):

@@ -12,7 +12,7 @@ __all__ = ["variant_overview"]
 
 
 def variant_overview(run, sensors, metrics: pd.DataFrame, mdf: pd.DataFrame) -> list[str]:
-    """A table, one row per loop variant (empty when the sweep has one variant)."""
+    """A table, one row per loop variant and design (empty when the sweep has one variant)."""
     d, spec = run.decided, run.spec
     names = list(pd.unique(d["variant"]))
     if len(names) < 2:
@@ -21,22 +21,29 @@ def variant_overview(run, sensors, metrics: pd.DataFrame, mdf: pd.DataFrame) -> 
                  & (metrics["threshold_scale"] == 1.0)]
     ft = sorted(d.loc[d["fault_sensor"] >= 0, "fault_type"].unique())
     ft = ft[0] if ft else None
+    designs = list(pd.unique(d["design"])) if "design" in d else [None]
     rows = []
     for v in names:
-        row = {"variant": v, "thresholds tuned on": getattr(spec, "tune_variant", None) or v}
-        f = fa[fa["variant"] == v].sort_values("onset")
-        if len(f):
-            r = f.iloc[0]
-            row["fault-free flights with a false alarm"] = (f"{int(r['count'])}/{int(r['n'])} = "
-                                                            f"{_ci(r['value'], r['lo'], r['hi'])}")
-        fl = d[(d["variant"] == v) & (d["fault_sensor"] >= 0) & (d["status"] == "ok")]
-        row["faulty flights pre-alarmed"] = f"{100 * fl['pre_alarmed'].mean():.1f} %" if len(fl) else "n/a"
-        for k, s in enumerate(sensors):
-            m = mdf[(mdf["variant"] == v) & (mdf["fault_sensor"] == k) & (mdf["fault_type"] == ft)
-                    & (mdf["sign"] > 0)] if len(mdf) and ft else mdf.iloc[0:0]
-            row[f"MDF {s}"] = _mdf_text(m.iloc[0], magnitude_unit(s, ft)) if len(m) else "n/a"
-        rows.append(row)
-    return ["Per loop variant (same faults and seeds; MDF: minimum detectable "
+        for dn in designs:
+            mine = (lambda t: t[t["design"] == dn]) if dn is not None and "design" in fa else (lambda t: t)  # noqa: E731
+            row = ({"design": dn} if len(designs) > 1 else {}) | {
+                "variant": v, "thresholds tuned on": getattr(spec, "tune_variant", None) or v}
+            f = mine(fa)
+            f = f[f["variant"] == v].sort_values("onset")
+            if len(f):
+                r = f.iloc[0]
+                row["fault-free flights with a false alarm"] = (f"{int(r['count'])}/{int(r['n'])} = "
+                                                                f"{_ci(r['value'], r['lo'], r['hi'])}")
+            fl = mine(d)
+            fl = fl[(fl["variant"] == v) & (fl["fault_sensor"] >= 0) & (fl["status"] == "ok")]
+            row["faulty flights pre-alarmed"] = f"{100 * fl['pre_alarmed'].mean():.1f} %" if len(fl) else "n/a"
+            mm = mine(mdf) if len(mdf) else mdf
+            for k, s in enumerate(sensors):
+                m = mm[(mm["variant"] == v) & (mm["fault_sensor"] == k) & (mm["fault_type"] == ft)
+                       & (mm["sign"] > 0)] if len(mm) and ft else mdf.iloc[0:0]
+                row[f"MDF {s}"] = _mdf_text(m.iloc[0], magnitude_unit(s, ft)) if len(m) else "n/a"
+            rows.append(row)
+    return ["Per loop variant and design (same faults and seeds; MDF: minimum detectable "
             f"{ft} fault at detection probability {spec.detection_target:g}, bootstrap interval; \"no usable cells\": "
             "too few evaluable flights — diverged or pre-alarmed — in every cell):\n",
             md_table(pd.DataFrame(rows)) + "\n"] + ([

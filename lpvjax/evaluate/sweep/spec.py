@@ -64,7 +64,7 @@ _T = {
 SCHEMA: dict[str, dict[str, str]] = {
     "sweep": {"name": "str", "description": "str", "n": "int", "seed": "int", "level": "num", "method": "str",
               "window": "num", "detection_target": "num", "rules": "strs",
-              "after_end": "num", "design_cache": "str"},
+              "after_end": "num", "design_cache": "str", "fault_free_n": "int"},
     "design": {"path": "str", "paths": "strs"},
     "thresholds": {"file": "str", "far": "num", "correction": "str", "confidence": "num", "tune_n": "int",
                    "tune_seed": "int", "validate_n": "int", "scales": "nums", "tune_variant": "str"},
@@ -95,6 +95,7 @@ class SweepSpec:
     rules: tuple[str, ...] = ("directional", "earliest", "window")
     detection_target: float = 0.95
     after_end: float = 0.0
+    fault_free_n: int | None = None
     designs: tuple[str | None, ...] = (None,)
     #: ``[designs.<name>]`` tables (the design axis made from configs); ``designs`` then holds their names.
     named_designs: tuple[NamedDesign, ...] = ()
@@ -121,7 +122,14 @@ class SweepSpec:
     def config(self) -> dict:
         d = dataclasses.asdict(self)
         d.pop("text")
+        if d["fault_free_n"] is None:   # not given: earlier specs keep their hash
+            d.pop("fault_free_n")
         return d
+
+    def point_n(self, point: Point) -> int:
+        """Realizations of a point: ``fault_free_n`` for the fault-free twins when given, else ``n`` (the first
+        ``n`` are the same flights either way: common random numbers)."""
+        return self.fault_free_n if (self.fault_free_n and point.fault_sensor < 0) else self.n
 
     def config_hash(self) -> str:
         """The hash of what the sweep computes (its configuration without the file it was read from): a sweep
@@ -270,11 +278,12 @@ def _sweep_options(sw: dict, loc: _Locator) -> dict[str, Any]:
                       f"{sw['rules']!r}")
         kw["rules"] = tuple(sw["rules"])
     for k in ("name", "description", "n", "seed", "level", "method", "window", "detection_target", "after_end",
-              "design_cache"):
+              "design_cache", "fault_free_n"):
         if k in sw:
             kw[k] = sw[k]
-    if kw.get("n", 1) < 1:
-        raise err("sweep", "n", f"must be >= 1, got {kw['n']}")
+    for k in ("n", "fault_free_n"):
+        if kw.get(k, 1) < 1:
+            raise err("sweep", k, f"must be >= 1, got {kw[k]}")
     for k in ("level", "detection_target"):
         if k in kw and not 0 < float(kw[k]) < 1:
             raise err("sweep", k, f"must be in (0, 1), got {kw[k]}")
