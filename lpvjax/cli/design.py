@@ -42,9 +42,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="controller poles inside |lambda| < this, in 1/s (default: %(default)s)")
     p.add_argument("--solver", choices=["clarabel", "scs"], default=d.solver,
                    help="LMI solver tried first; the other is the fallback (default: %(default)s)")
-    p.add_argument("--residuals", choices=["paper", "imu"], default=d.residuals,
+    p.add_argument("--residuals", choices=["paper", "imu"], default="imu",
                    help="residual generator of detection and isolation: the paper's LPV GOS bank, or IMU-driven "
-                        "kinematic filters robust to mass, thrust and wind (docs/robust.md) (default: %(default)s)")
+                        "kinematic filters robust to mass, thrust and wind (docs/robust.md; the default since issue 18) "
+                        "(default: %(default)s)")
     add_quiet(p)
 
 

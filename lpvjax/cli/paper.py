@@ -32,7 +32,10 @@ def run(args: argparse.Namespace) -> int:
 
     say = say_for(args)
     check_horizon(args.horizon)
-    design = resolve_design(args.design, out / "design", say, progress=not args.quiet)
+    from ..design.file import DesignConfig
+
+    # the paper's figures are of the paper's residuals: a found design with the IMU-driven ones is passed over
+    design = resolve_design(args.design, out / "design", say, progress=not args.quiet, config=DesignConfig())
     payload = load_thresholds(args.thresholds, design) if args.thresholds else None
     thr = payload["thresholds"] if payload else None
     noise = (payload.get("onset_noise") or {}) if payload else {}

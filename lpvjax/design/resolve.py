@@ -9,18 +9,24 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Callable
 
+from ..errors import DesignFileError
 from .file import DEFAULT_DESIGN_DIR, Design, DesignConfig, load_design
 
-__all__ = ["resolve_design"]
+__all__ = ["resolve_design", "DEFAULT_CONFIG"]
+
+
+#: The design commands make when none is given: the paper's LMI design with the IMU-driven kinematic residuals
+#: (issue 18: the paper's residuals false-alarm under ordinary mass, thrust and wind errors; docs/robust.md).
+DEFAULT_CONFIG = DesignConfig(residuals="imu")
 
 
 def resolve_design(path: str | Path | None, fallback_dir: str | Path, log: Callable[[str], None] | None = None,
-                   progress: bool = False) -> Design:
+                   progress: bool = False, config: DesignConfig | None = None) -> Design:
     """The design a command uses: found, or made once.
 
     ``path`` when given (it must hold a design); else ``./design`` if it holds one, else ``fallback_dir`` if
-    it holds one; else the default design (:class:`DesignConfig`) is synthesized into ``fallback_dir``, so
-    that the next run finds it.
+    it holds one; else the default design (:data:`DEFAULT_CONFIG`: the paper's design with the IMU-driven
+    residuals, ``docs/robust.md``) is synthesized into ``fallback_dir``, so that the next run finds it.
 
     Parameters
     ----------
@@ -32,6 +38,10 @@ def resolve_design(path: str | Path | None, fallback_dir: str | Path, log: Calla
         Called with a line saying which design is used (and the synthesis' stage lines).
     progress : bool
         Progress bar over the LMI stages when synthesizing.
+    config : DesignConfig, optional
+        The design to make when none is found (default :data:`DEFAULT_CONFIG`); when given, a found design
+        whose residual generator differs from it is passed over (said in the log: ``lpvjax paper`` wants the
+        paper's residuals).
 
     Raises
     ------
@@ -41,16 +51,24 @@ def resolve_design(path: str | Path | None, fallback_dir: str | Path, log: Calla
     from .synthesis import synthesize  # cvxpy: only when a design must be made
 
     say = log or (lambda s: None)
+    strict, config = config is not None, config or DEFAULT_CONFIG
     if path is not None:
         return load_design(path)
     fallback_dir = Path(fallback_dir)
     for cand in dict.fromkeys((DEFAULT_DESIGN_DIR, fallback_dir)):
         if (cand / "design.npz").exists():
-            say(f"design: using {cand}")
-            return load_design(cand)
-    say(f"design: none given and none in ./{DEFAULT_DESIGN_DIR}; synthesizing the default design into "
-        f"{fallback_dir} (once)")
-    synthesize(DesignConfig(), log=lambda s: say("  " + s), progress=progress).save(fallback_dir)
+            found = load_design(cand)
+            kind = found.meta.get("residuals", "paper")
+            if kind == config.residuals or not strict:
+                say(f"design: using {cand}")
+                return found
+            say(f"design: {cand} has residuals {kind!r}, this command wants {config.residuals!r}; not used")
+    say(f"design: none given and none in ./{DEFAULT_DESIGN_DIR}; synthesizing the default design "
+        f"(residuals {config.residuals!r}) into {fallback_dir} (once)")
+    if (fallback_dir / "design.npz").exists():
+        raise DesignFileError(f"{fallback_dir} holds a design with other residuals than {config.residuals!r}; "
+                              "give --design or another --out")
+    synthesize(config, log=lambda s: say("  " + s), progress=progress).save(fallback_dir)
     design = load_design(fallback_dir)
     design.origin += " (synthesized by this run)"
     return design
