@@ -26,7 +26,7 @@ from ..io import atomic_write_json, atomic_write_table, clean_stale_temps, confi
 from ..progress import Progress, reporting
 from ..sim import Scenario, threshold_grid
 from .decisions.baselines import baseline_decisions, detection_incidence
-from .decisions.isolation import decide, decision_arrays
+from .decisions.isolation import ORACLE_COLUMN, decide, decision_arrays
 from .decisions.metrics import cell_metrics
 from .decisions.points import CELL_KEYS, Point, simulate_point
 from .decisions.roc import scores
@@ -116,6 +116,9 @@ def _point_table(res: Any, point: Point, design: Any, thr: np.ndarray, spec: Swe
     for rule in (spec.rules[1:] if gos else []):   # the same flights decided by the other rules (compared pairwise)
         d[f"isolated_{rule}"] = decide(res, 0, incidence=inc, window=spec.window, after_end=spec.after_end, rule=rule,
                                        **rule_inputs)["isolated"].to_numpy()
+    if gos and "directional" in spec.rules:   # the oracle bound: the directional rule anchored at the true onset
+        d[ORACLE_COLUMN] = decide(res, 0, incidence=inc, window=spec.window, after_end=spec.after_end,
+                                  rule="directional", anchor="onset", **rule_inputs)["isolated"].to_numpy()
     s_pre, s_post = scores(res, thr[:, 0])
     d["score_pre"] = s_pre
     d["score_post"] = s_post
@@ -165,7 +168,7 @@ def compute_point(design: Any, point: Point, spec: SweepSpec, thr: np.ndarray, s
     supervisor : dict, optional
         ``{"onset_noise": (mean, std)}`` for a variant that reconfigures (:func:`_supervisor_inputs`).
     """
-    res = (runner or simulate_point)(design, point, spec.n, spec.seed, thr, scenario, **(supervisor or {}))
+    res = (runner or simulate_point)(design, point, spec.point_n(point), spec.seed, thr, scenario, **(supervisor or {}))
     tab = _point_table(res, point, design, thr, spec, phash, rule_inputs)
     return tab, float((getattr(res, "meta", None) or {}).get("compile_s") or 0.0)
 
@@ -430,7 +433,7 @@ def _plan_points(spec: SweepSpec, points: list[Point], designs: dict[str, Any], 
             scen = scen | {"fault": dict(spec.fault)}
         op = np.asarray(tuned.thresholds[key]["thresholds"], float)
         thr = threshold_grid(op.size, op, scales=spec.scales, threshold_scale=pt.threshold_scale)
-        cfg = {"layout": POINT_LAYOUT, "point": pt.key(), "n": spec.n, "seed": spec.seed,
+        cfg = {"layout": POINT_LAYOUT, "point": pt.key(), "n": spec.point_n(pt), "seed": spec.seed,
                "scenario": scen, "fault": spec.fault, "thresholds": thr, "window": spec.window,
                "rules": list(spec.rules), **({"after_end": spec.after_end} if spec.after_end else {}),
                **({"dtype": spec.dtype} if spec.dtype != "float64" else {}),

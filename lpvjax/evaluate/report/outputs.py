@@ -24,12 +24,13 @@ import pandas as pd
 
 from ...io import MANIFEST, atomic_write_table, atomic_write_text, output_set, versions
 from ..decisions import metrics as M
-from ..decisions.isolation import decision_label
+from ..decisions.isolation import ORACLE_METRIC, decision_label
 from ..decisions.mdf import minimum_detectable
 from ..decisions.points import CELL_KEYS, SWEEP_DTYPE
 from ..decisions.roc import roc_tables, same_value
 from ..decisions.tolerance import reconfiguring, tolerance_table
 from . import plots
+from .frontier import frontier_figure, frontier_rows
 from .baselines import baselines_report
 from .common import MDF_BY, VARIANT, _norm, _select, _variants, _vlabel, _window_end, md_table, min_valid
 from .designs import design_section, insert_section
@@ -75,6 +76,7 @@ def _write_outputs(run: Any, sensors: Sequence[str], out: Path) -> list[Path]:
         others = run.metrics[run.metrics["detector"] != "gos"]   # overlaid on the GOS's detection figure
         run, mdf, claims, aucs, conf, curves = _gos_only(run, mdf, claims, aucs, conf, curves)
     figs = _write_figures(run, sensors, curves, aucs, conf, need, out / "figures", files, others)
+    figs += _frontier_figure(run, sensors, mdf, out / "figures", files)
     text = _report_md(run, sensors, run.metrics, mdf, claims, aucs, figs, extra, headline)
     dlines, dtables = design_section(run, sensors, mdf)   # several designs: which isolates best (same flights)
     text = insert_section(text, dlines)
@@ -134,7 +136,7 @@ def _summary_table(results: pd.DataFrame, metrics: pd.DataFrame, sensors: Sequen
     summary = M.wide(results, CELL_KEYS, ["n_total", "n_valid", "n_diverged", "n_nonfinite", "n_pre_alarmed",
                                           "diverged_rate", "detection_rate", "other_alarm_rate", "false_alarm_rate",
                                           "false_alarm_flights_per_hour", "isolation_accuracy", "unknown_rate",
-                                          "misisolation_rate", "delay_median", "delay_p90", "auc"])
+                                          "misisolation_rate", ORACLE_METRIC, "delay_median", "delay_p90", "auc"])
     # a faulty cell with too few evaluable flights carries no rate (only its counts and diverged rate)
     det_n = {tuple(_norm(getattr(r, c)) for c in CELL_KEYS): r.n
              for r in metrics[metrics["metric"] == "detection_rate"].itertuples(index=False)}
@@ -146,7 +148,7 @@ def _summary_table(results: pd.DataFrame, metrics: pd.DataFrame, sensors: Sequen
                     zip(summary["fault_sensor"], summary["fault_type"])])
     hide = [c for c in summary.columns if c.split("_lo")[0].split("_hi")[0] in
             ("detection_rate", "other_alarm_rate", "isolation_accuracy", "unknown_rate", "misisolation_rate",
-             "delay_median", "delay_p90", "auc")]
+             ORACLE_METRIC, "delay_median", "delay_p90", "auc")]
     summary.loc[~summary["enough_valid"], hide] = np.nan
     return summary
 
@@ -206,6 +208,29 @@ def _write_figures(run: Any, sensors: Sequence[str], curves: pd.DataFrame, aucs:
     return figs
 
 
+def _frontier_figure(run: Any, sensors: Sequence[str], mdf: pd.DataFrame, figdir: Path,
+                     files: list[Path]) -> list[tuple[str, str]]:
+    """The robustness frontier (several loop variants): false alarms and MDF per variant, one colour per design."""
+    m = run.metrics
+    present = set(m["variant"])
+    variants = [v for v in (run.spec.grid or {}).get("variant", []) if v in present] or sorted(present)
+    if len(variants) < 2 or not (m["fault_sensor"] < 0).any():
+        return []
+    rows = frontier_rows(m[m["fault_type"].isin(["none", "bias"])], mdf[mdf["fault_type"] == "bias"]
+                         if len(mdf) else mdf, sensors)
+    if not len(rows):
+        return []
+    figdir.mkdir(parents=True, exist_ok=True)
+    files += frontier_figure(rows, sensors, variants, run.spec.far,
+                             figdir / "frontier")
+    tuned = getattr(run.spec, "tune_variant", None)
+    return [(f"Robustness frontier: per loop variant and design, the fault-free flights with a false alarm (Wilson "
+             f"interval; thresholds tuned on `{tuned or 'each variant'}`) and the minimum detectable bias of each "
+             "position sensor (bootstrap interval; a marker at the smallest magnitude: at or below it; an arrow "
+             "at the top: not reached on the grid; no marker: no usable cell, every flight pre-alarmed or "
+             "diverged)", "figures/frontier.png")]
+
+
 def _delay_figure(dv, ft, sensors, win, need, vnote, figdir, files, ncol, nrow):
     """Detection delays per fault magnitude, one panel per faulty sensor (fault type ``ft``)."""
     p = len(sensors)
@@ -221,10 +246,11 @@ def _delay_figure(dv, ft, sensors, win, need, vnote, figdir, files, ncol, nrow):
     fig.tight_layout()
     files += plots.save_figure(fig, figdir / f"delay_{ft}")
     return [(f"Detection delay (s after onset) per fault magnitude, {ft} faults{vnote}: boxes over the "
-             f"detected flights (whiskers 5–95 %, circles beyond), each labelled detected/evaluable "
-             f"flights; missed flights are censored at the end of the detection window ({win:g} s after "
-             f"onset, dashed) and not drawn; magnitudes with fewer than {need} evaluable flights are "
-             "left out", f"figures/delay_{ft}.png")]
+             f"detected flights (whiskers 5–95 %, circles beyond), each flight a point where fewer than "
+             f"{plots.BOX_MIN} were detected, each labelled detected/evaluable flights; missed flights are "
+             f"censored at the end of the detection window ({win:g} s after onset, dashed) and not drawn; "
+             f"magnitudes with nothing to draw keep their place, labelled \"all diverged\", \"n/a\" (fewer "
+             f"than {need} evaluable flights) or \"none detected\"", f"figures/delay_{ft}.png")]
 
 
 def _tracking_figure(decided, tracked, sensors, v0, ftypes, need, vnote, figdir, files):
