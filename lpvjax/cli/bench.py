@@ -36,7 +36,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--profile", action="store_true",
                    help="instead of the bench: the ablation of the step's components (random draws, sensors, yaw "
                         "observer, detector, evaluation, status checks) against the floor, per dtype "
-                        "(docs/simulator.md)")
+                        "(docs/simulator.md) (default: off)")
     add_quiet(p)
 
 

@@ -20,7 +20,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--agreement", action="store_true",
                    help="instead: flight-by-flight agreement of two sweep folders of the same spec and seeds "
                         "(detected, isolated, pre-alarmed) and every rate's change over A's interval width, e.g. "
-                        "a --dtype float32 sweep against float64 (docs/scaling.md)")
+                        "a --dtype float32 sweep against float64 (docs/scaling.md) (default: off)")
     add_quiet(p)
 
 

@@ -38,7 +38,6 @@ import math
 from typing import Any, Mapping
 
 import numpy as np
-import scipy.linalg
 
 from ..errors import ConfigError
 
@@ -135,6 +134,8 @@ def _prior0(sensor_idx, figures: Mapping[str, float]) -> np.ndarray:
 def steady_state(model: Mapping[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     """Steady prior covariance ``P`` (DARE, one per channel: the filters are decoupled, each reads its own sensor
     with the variance ``R_jj``) and gain ``K = P C^T (C P C^T + R_d)^{-1}``, ``R_d`` the diagonal of ``R``."""
+    import scipy.linalg   # here: the design file imports this module, and --help loads no numerical library
+
     A, C, Q = model["A"], model["C"], model["Q"]
     Rd = np.diag(np.diag(model["R"]))
     P = np.zeros_like(A)
@@ -176,6 +177,8 @@ def error_covariance(model: Mapping[str, np.ndarray], K: np.ndarray) -> np.ndarr
     """Steady covariance of the prior error ``e = s_hat - s`` of the filters with gain ``K`` under the full
     (correlated) ``R``: ``P = F P F^T + A K R K^T A^T + Q``, ``F = A (I - K C)`` (a discrete Lyapunov equation:
     the common ``d`` correlates the channels' errors, which the per-channel DARE does not see)."""
+    import scipy.linalg
+
     A, C, Q, R = model["A"], model["C"], model["Q"], model["R"]
     F = A @ (np.eye(len(A)) - K @ C)
     return scipy.linalg.solve_discrete_lyapunov(F, A @ K @ R @ K.T @ A.T + Q)

@@ -111,8 +111,14 @@ def _key_results(run, sensors, metrics, mdf, look, need, varying) -> list[str]:
     spec = run.spec
     decided = run.decided
     L = ["## Key results\n"]
+    seen: dict[str, int] = {}   # the same thresholds for several keys (tuned on one variant): one line, keys listed
     for key, th in run.thresholds.items():
         thr = ", ".join(f"{residual_label(i, sensors)} {t:.3g}" for i, t in enumerate(th["thresholds"]))
+        same = repr((thr, th.get("validation")))
+        if same in seen:
+            L[seen[same]] = L[seen[same]].replace("): ", f", {key}): ", 1)
+            continue
+        seen[same] = len(L)
         line = f"- Thresholds ({key}): {thr}"
         val = th.get("validation")
         if val:

@@ -31,6 +31,7 @@ from ..decisions.roc import roc_tables, same_value
 from ..decisions.tolerance import reconfiguring, tolerance_table
 from . import plots
 from .frontier import frontier_figure, frontier_rows
+from .tolerance_plot import plot_tolerance
 from .baselines import baselines_report
 from .common import MDF_BY, VARIANT, _norm, _select, _variants, _vlabel, _window_end, md_table, min_valid
 from .designs import design_section, insert_section
@@ -280,7 +281,7 @@ def _tolerance_figure(run, sensors, figdir, files):
     t = tolerance_table(run.decided, sensors, tracked, run.spec.level, run.spec.seed)
     if t.empty:
         return []
-    fig = plots.plot_tolerance(t, sensors)
+    fig = plot_tolerance(t, sensors)
     files += plots.save_figure(fig, figdir / "tolerance")
     return [("Fault tolerance per faulty sensor: top, mean post-onset RMS tracking error of the faulty sensor's "
              "channel (log scale); bottom, mean largest tilt after onset; one line per loop variant (valid flights; "

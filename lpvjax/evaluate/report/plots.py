@@ -132,8 +132,9 @@ def plot_detection_vs_magnitude(
     div = metrics[metrics["metric"] == "diverged_rate"]
     handles = []
     na_mags: set[float] = set()
+    hidden: list[str] = []
     need = max(1, int(min_n or 1))
-    for gval, g in m.groupby(group, sort=True):
+    for idx, (gval, g) in enumerate(m.groupby(group, sort=True)):
         g = g.assign(_m=g["magnitude"].abs()).sort_values("_m")
         if labels is not None and gval in labels:
             lab = labels[gval]
@@ -141,8 +142,12 @@ def plot_detection_vs_magnitude(
             lab = sensor_label(int(gval), names) if group == "fault_sensor" else str(gval)
         n = g["n"].to_numpy(float) if "n" in g else np.full(len(g), np.inf)
         shown = n >= need
+        if not shown.any():   # nothing to draw: named in one legend line instead of a curve that is not there
+            hidden.append(lab)
+            continue
         val, lo, hi = (np.where(shown, g[c].to_numpy(float), np.nan) for c in ("value", "lo", "hi"))
-        (line,) = ax.plot(g["_m"], val, marker="o", ms=3, label=lab)
+        # beyond the ten colours of the cycle the line style changes, so that no two curves look alike
+        (line,) = ax.plot(g["_m"], val, marker="o", ms=3, label=lab, ls=("-", "--", ":")[(idx // 10) % 3])
         band = ax.fill_between(g["_m"], lo, hi, color=line.get_color(), alpha=0.2, lw=0)
         handles.append((line, band))
         na_mags |= set(g["_m"].to_numpy(float)[~shown].tolist())
@@ -153,16 +158,21 @@ def plot_detection_vs_magnitude(
                 diverged_ax.fill_between(d["_m"], d["lo"], d["hi"], color=line.get_color(), alpha=0.15, lw=0)
     for i, x in enumerate(sorted(na_mags)):
         ax.axvline(x, color="0.6", ls=":", lw=1.5,
-                   label=None if i else f"rate not shown: < {need} evaluable flights (see diverged)")
+                   label=None if i else f"rate not shown: < {need} evaluable flights (pre-alarmed or diverged)")
         ax.text(x, 0.5, "n/a", rotation=90, ha="center", va="center", fontsize=8, color="0.35",
                 bbox=dict(fc="white", ec="none", pad=1))
     if target is not None:
         handles.append(ax.axhline(target, color="k", ls=":", lw=1, label=f"target {target:g}"))
+    if hidden:
+        ax.plot([], [], " ", label="not drawn, no cell with enough evaluable flights: " + "; ".join(hidden))
     xl = f"fault magnitude |m| ({unit})" if unit else "fault magnitude |m|"
     ax.set_ylabel(metric.replace("_", " "))
     ax.set_ylim(-0.02, 1.02)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, loc="best")
+    if len(handles) + bool(hidden) > 6:   # a long legend goes beside the axes, not over the curves
+        ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    else:
+        ax.legend(fontsize=7, loc="best")
     if diverged_ax is not None:
         diverged_ax.set_ylim(-0.02, 1.02)
         diverged_ax.set_ylabel("diverged")
@@ -447,38 +457,6 @@ def plot_tracking_errors(
     if lines or fq:
         ax.legend(fontsize=7)
     return {"lines": lines, "free": fq}
-
-
-def plot_tolerance(table: pd.DataFrame, sensors: Sequence[str], fault_type: str = "bias"):
-    """Fault tolerance per faulty sensor (columns): the faulty channel's post-onset RMS error (top, log scale)
-    and the largest tilt after onset (bottom) vs |magnitude|, one line per loop variant, from
-    :func:`lpvjax.evaluate.decisions.tolerance.tolerance_table`; a cell whose flights all diverged has no point and is
-    marked with an x on the axis.  Returns the figure."""
-    cols = [s for s in sensors if s in set(table["sensor"])]
-    fig, axs = plt.subplots(2, len(cols), figsize=(3.9 * len(cols), 6.2), squeeze=False, sharex="col")
-    for j, s in enumerate(cols):
-        g = table[table["sensor"] == s]
-        unit = magnitude_unit(s, fault_type)
-        for v, gv in g.groupby("variant", sort=False):
-            gv = gv.sort_values("magnitude")
-            m = gv["magnitude"].abs().to_numpy(float)
-            for row, key in ((0, "rmse"), (1, "tilt")):
-                y = gv[key].to_numpy(float)
-                line, = axs[row, j].plot(m[np.isfinite(y)], y[np.isfinite(y)], "o-", label=str(v))
-                lost = ~np.isfinite(y) & (gv["diverged"].to_numpy(float) >= 1.0)
-                if lost.any():   # every flight diverged: nothing to average; an x on the axis
-                    axs[row, j].plot(m[lost], np.zeros(lost.sum()), "x", ms=9, mew=2, color=line.get_color(),
-                                     clip_on=False, transform=axs[row, j].get_xaxis_transform())
-        axs[0, j].set_yscale("log")
-        axs[0, j].set_title(f"{fault_type} on {s}")
-        axs[0, j].set_ylabel(f"RMS error of {s} after onset ({sensor_unit(s) or '-'})")
-        axs[1, j].set_ylabel("largest tilt after onset (rad)")
-        axs[1, j].set_xlabel(f"|fault magnitude| ({unit})")
-        for ax in axs[:, j]:
-            ax.grid(True, alpha=0.3)
-    axs[0, 0].legend(fontsize=8, title="variant", title_fontsize=8)
-    fig.tight_layout()
-    return fig
 
 
 def save_figure(fig, stem: str | Path, formats: Sequence[str] = ("png", "pdf"), dpi: int = 130) -> list[Path]:

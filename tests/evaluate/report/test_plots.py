@@ -130,7 +130,7 @@ def test_plot_tolerance_one_line_per_variant_and_diverged_cells_marked():
     import numpy as np
     import pandas as pd
 
-    from lpvjax.evaluate.report.plots import plot_tolerance
+    from lpvjax.evaluate.report.tolerance_plot import plot_tolerance
 
     rows = []
     for v in ("default", "accommodate"):
