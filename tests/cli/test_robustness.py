@@ -367,3 +367,33 @@ def test_tune_shows_one_bar_over_its_flights_and_the_compile(design_dir, tmp_pat
                                  "--horizon", 12, "--eval-start", 2, "--out", out], capsys)
     assert code == 0 and out.exists() and f"wrote {out}" in stdout
     assert err.count("compiling (one-time") == 1 and "120/120 flights" in err, err
+
+
+def test_default_design_is_the_imu_one_and_paper_passes_it_over(default_design, tmp_path, monkeypatch):
+    """Issue 18: the design commands make when none is given has the IMU-driven residuals; ``lpvjax paper``
+    (``config=DesignConfig()``) passes a found IMU design over and makes the paper's own."""
+    import copy
+
+    import lpvjax.design.synthesis as synthesis
+    from design_stub import imu_design
+    from lpvjax.design.file import DesignConfig
+    from lpvjax.design.resolve import DEFAULT_CONFIG, resolve_design
+
+    assert DEFAULT_CONFIG.residuals == "imu" and DesignConfig().residuals == "paper"
+    made = []
+    imu = imu_design(default_design)
+
+    def fake(config, **k):
+        made.append(config.residuals)
+        return copy.copy(imu if config.residuals == "imu" else default_design)
+
+    monkeypatch.setattr(synthesis, "synthesize", fake)
+    monkeypatch.chdir(tmp_path)
+    d = resolve_design(None, tmp_path / "run" / "design")
+    assert made == ["imu"] and d.meta["residuals"] == "imu"
+    shutil.copytree(tmp_path / "run" / "design", tmp_path / "design")
+    lines = []
+    p = resolve_design(None, tmp_path / "paper" / "design", lines.append, config=DesignConfig())
+    assert made == ["imu", "paper"] and p.meta.get("residuals", "paper") == "paper"
+    assert any("has residuals 'imu'" in s and "not used" in s for s in lines)
+    assert resolve_design(None, tmp_path / "x").meta["residuals"] == "imu"   # ./design, any residuals

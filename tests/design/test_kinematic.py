@@ -76,3 +76,14 @@ def test_bad_figures_and_sensors_are_one_line_errors():
         kin.parse_figures({"tilt_std": -1.0})
     with pytest.raises(ConfigError, match=r"sensor 1 measures state 6.*residuals = 'paper'"):
         kin.channels([0, 6])
+
+
+def test_design_config_checks_the_residual_generator():
+    from lpvjax.design.file import DesignConfig
+
+    with pytest.raises(ConfigError, match=r"residuals must be one of 'paper', 'imu', got 'ekf'"):
+        DesignConfig(residuals="ekf")
+    with pytest.raises(ConfigError, match=r"kinematic: unknown figure 'x'"):
+        DesignConfig(residuals="imu", kinematic={"x": 1.0})
+    assert "residuals" not in DesignConfig().as_dict()                 # the paper's: earlier configs' hashes
+    assert DesignConfig(residuals="imu").as_dict()["residuals"] == "imu"

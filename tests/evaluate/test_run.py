@@ -502,3 +502,26 @@ def test_point_table_isolates_at_the_first_alarm_and_keeps_the_onset_anchored_or
         assert m.loc[metric, "count"] == int((det & (tab[col] == truth)).sum())
         assert m.loc[metric, "n"] == det.sum()   # the same detected (evaluable: valid, not pre-alarmed) flights
     assert m.loc["isolation_accuracy", "value"] != m.loc[ORACLE_METRIC, "value"]
+
+
+def test_fault_free_n_flies_more_fault_free_flights_and_keeps_old_hashes(tmp_path):
+    """``[sweep] fault_free_n``: the fault-free points get that many flights (their first ``n`` the faulty
+    points' flights), the others ``n``; a spec without it keeps its hash; below 1 is a one-line error."""
+    base = _spec()
+    assert "fault_free_n" not in base.config()
+    more = _spec(SPEC.replace("[sweep]\n", "[sweep]\nfault_free_n = 700\n", 1))
+    assert more.fault_free_n == 700 and more.config_hash() != base.config_hash()
+    with pytest.raises(ConfigError, match=r"\[sweep\] fault_free_n: must be >= 1"):
+        _spec(SPEC.replace("[sweep]\n", "[sweep]\nfault_free_n = 0\n", 1))
+    seen = {}
+
+    def runner(design, point, n, *a, **k):
+        seen.setdefault(point.fault_sensor < 0, set()).add(n)
+        return fake_runner(design, point, n, *a, **k)
+
+    sweep.run_sweep(more, tmp_path / "o", runner=runner, designs={"A": FakeDesign()}, progress=False,
+                    log=lambda s: None)
+    assert seen[False] == {more.n} and 700 in seen[True]
+    res = pd.read_parquet(tmp_path / "o" / "results.parquet")
+    fa = res[(res["metric"] == "false_alarm_rate") & (res["sensor"] == "none")]
+    assert (fa["n"] == 700).all() and len(fa)

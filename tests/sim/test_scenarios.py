@@ -147,3 +147,26 @@ def test_reference_on_untracked_output_and_unknown_name():
         load_scenario("no-such-scenario")
     with pytest.raises(ConfigError, match="not found"):
         load_scenario("/nonexistent/file.toml")
+
+
+def test_events_and_imu_table_round_trip_and_bad_values_are_one_line_errors():
+    """Issue 18: ``[disturbance] thrust_decay``, ``mass_step`` and the ``[imu]`` table survive to_dict/from_dict;
+    a wrong value names its field."""
+    import pytest as _pt
+
+    from lpvjax.errors import ConfigError
+    from lpvjax.sim.scenarios import Scenario as _S
+
+    d = {"disturbance": {"thrust_decay": 0.002, "mass_step": {"time": 30.0, "delta": 0.2}},
+         "imu": {"preset": "px4_sitl", "accel_noise": [1e-3, 2e-3, 3e-3], "tilt_std": 0.01}}
+    sc = _S.from_dict(d)
+    assert sc.thrust_decay == 0.002 and sc.mass_step == (30.0, 0.2)
+    assert dict(sc.imu)["accel_noise"] == (1e-3, 2e-3, 3e-3) and dict(sc.imu)["tilt_tau"] == 30.0
+    assert _S.from_dict(sc.to_dict()) == sc
+    assert "imu" not in _S.from_dict({}).to_dict() and "thrust_decay" not in _S.from_dict({}).to_dict()["disturbance"]
+    with _pt.raises(ConfigError, match=r"scenario.imu.tilt_tau must be a finite number > 0"):
+        _S.from_dict({"imu": {"tilt_tau": 0.0}})
+    with _pt.raises(ConfigError, match=r"scenario.imu: unknown keys \['gyro'\]"):
+        _S.from_dict({"imu": {"gyro": 1.0}})
+    with _pt.raises(ConfigError, match=r"scenario.disturbance: unknown keys \['mass'\]"):
+        _S.from_dict({"disturbance": {"mass": 1.0}})

@@ -191,3 +191,23 @@ def test_delay_panel_says_what_it_does_not_draw_and_draws_few_flights_as_points(
     assert "all diverged" in texts and "30/30" in texts and "5/30" in texts
     assert [t.get_text() for t in ax.get_xticklabels()] == ["0.5", "1", "1.5", "2", "2.5"]
     plt.close(fig)
+
+
+def test_detection_curves_with_nothing_to_draw_are_named_once_not_drawn():
+    """A curve whose every cell has too few evaluable flights (all pre-alarmed) draws no line; the legend names it
+    in one line."""
+    import matplotlib.pyplot as plt
+
+    from lpvjax.evaluate.report.plots import plot_detection_vs_magnitude
+
+    rows = []
+    for c in range(8):
+        for m in (0.1, 0.5):
+            rows.append({"curve": f"c{c}", "magnitude": m, "metric": "detection_rate", "value": 0.5, "lo": 0.4,
+                         "hi": 0.6, "n": 0 if c == 7 else 96})
+    fig, ax = plt.subplots()
+    plot_detection_vs_magnitude(pd.DataFrame(rows), ax=ax, group="curve", min_n=16)
+    texts = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert "c7" not in texts and any(t.startswith("not drawn") and "c7" in t for t in texts)
+    assert len([ln for ln in ax.get_lines() if ln.get_label().startswith("c")]) == 7
+    plt.close(fig)
