@@ -316,7 +316,8 @@ def _baseline_curves(others, ft: str, k: int, v: dict, neg: bool) -> list[pd.Dat
 
 def _detection_figure(metrics, ft, sensors, variants, varying, spec, need, figdir, files, ncol, nrow, others=None):
     p = len(sensors)
-    fig = plt.figure(figsize=(5.6 * ncol, 5.0 * nrow))
+    wide = len(variants) * 2 > 6   # a long legend beside each panel (plots.plot_detection_vs_magnitude): room for it
+    fig = plt.figure(figsize=((5.6 + 3.6 * wide) * ncol, 5.0 * nrow))
     # per row of sensors: the rate panel, the diverged panel, and a spacer for the tick labels and x label
     gs = fig.add_gridspec(3 * nrow, ncol, height_ratios=[3, 1.1, 0.75] * nrow, hspace=0.12)
     mft = metrics[metrics["fault_type"] == ft]
@@ -351,7 +352,8 @@ def _detection_figure(metrics, ft, sensors, variants, varying, spec, need, figdi
             dax.tick_params(axis="x", labelrotation=45, labelsize=8)
         ax.tick_params(labelbottom=False)
         ax.set_title(f"{ft} fault on {sensors[k]}")
-    fig.subplots_adjust(left=0.07, right=0.98, top=0.96, bottom=0.04, wspace=0.22)
+    fig.subplots_adjust(left=0.07 * (1 - 0.4 * wide), right=0.98 - 0.2 * wide, top=0.96, bottom=0.04,
+                        wspace=0.22 + 0.75 * wide)
     files += plots.save_figure(fig, figdir / f"detection_{ft}")
     return [(f"Detection rate vs |fault magnitude|, {ft} faults, every sensor (upper panels: rate over the evaluable "
              f"flights with its {spec.level:.0%} {spec.method} band; dotted: target {spec.detection_target:g}; "

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import io
 import math
+import textwrap
 from pathlib import Path
 from typing import Mapping, Sequence
 
@@ -164,7 +165,8 @@ def plot_detection_vs_magnitude(
     if target is not None:
         handles.append(ax.axhline(target, color="k", ls=":", lw=1, label=f"target {target:g}"))
     if hidden:
-        ax.plot([], [], " ", label="not drawn, no cell with enough evaluable flights: " + "; ".join(hidden))
+        ax.plot([], [], " ", label=textwrap.fill("not drawn, no cell with enough evaluable flights: "
+                                                 + "; ".join(hidden), 60))
     xl = f"fault magnitude |m| ({unit})" if unit else "fault magnitude |m|"
     ax.set_ylabel(metric.replace("_", " "))
     ax.set_ylim(-0.02, 1.02)
