@@ -504,6 +504,7 @@ def test_point_table_isolates_at_the_first_alarm_and_keeps_the_onset_anchored_or
     assert m.loc["isolation_accuracy", "value"] != m.loc[ORACLE_METRIC, "value"]
 
 
+@pytest.mark.slow
 def test_fault_free_n_flies_more_fault_free_flights_and_keeps_old_hashes(tmp_path):
     """``[sweep] fault_free_n``: the fault-free points get that many flights (their first ``n`` the faulty
     points' flights), the others ``n``; a spec without it keeps its hash; below 1 is a one-line error."""

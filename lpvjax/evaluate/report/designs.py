@@ -82,14 +82,18 @@ def _far_texts(run: Any, name: str) -> tuple[str, str, str]:
             continue
         val = th.get("validation")
         if val:
-            held.append(f"{_ci(val['far'], val['lo'], val['hi'])} ({val['false_alarms']}/{val['n']})")
-            verdicts.append(str(val.get("verdict", "")))
+            txt = f"{_ci(val['far'], val['lo'], val['hi'])} ({val['false_alarms']}/{val['n']})"
+            if txt not in held:   # variants tuned on one loop share their thresholds: listed once
+                held.append(txt)
+                verdicts.append(str(val.get("verdict", "")))
     free = run.metrics[(run.metrics["metric"] == "false_alarm_rate") & (run.metrics["fault_sensor"] < 0)
                        & (run.metrics["design"] == name)]
     if "threshold_scale" in free:
         free = free[np.isclose(free["threshold_scale"].to_numpy(float), 1.0)]
     free = free.drop_duplicates(subset=[c for c in ("persistence", "disturbance", "variant") if c in free])
-    sweep = [f"{_ci(r.value, r.lo, r.hi)} ({int(r.count)}/{int(r.n)})" for r in free.itertuples(index=False)]
+    several = "variant" in free and free["variant"].nunique() > 1   # then every value says its variant
+    sweep = [(f"{r.variant}: " if several else "") + f"{_ci(r.value, r.lo, r.hi)} ({int(r.count)}/{int(r.n)})"
+             for r in free.itertuples(index=False)]
     return ("; ".join(held) or "– (fixed thresholds)"), ("; ".join(v for v in verdicts if v) or "–"), \
         ("; ".join(sweep) or "–")
 
@@ -102,6 +106,7 @@ def _mdf_cells(mdf: pd.DataFrame, name: str, sensors: Sequence[str]) -> dict[str
         m = m[np.isclose(m["threshold_scale"].to_numpy(float), 1.0)]
     types = mdf["fault_type"].nunique() > 1
     signs = mdf["sign"].nunique() > 1
+    several = "variant" in m and m["variant"].nunique() > 1
     out: dict[str, list[str]] = {}
     for r in m.itertuples(index=False):
         s = sensors[int(r.fault_sensor)]
@@ -120,7 +125,7 @@ def _mdf_cells(mdf: pd.DataFrame, name: str, sensors: Sequence[str]) -> dict[str
             txt = f"{r.mdf_lo:g}–{r.mdf_hi:g} {unit} (rates jump between these grid points)"
         else:
             txt = str(r.status)
-        out.setdefault(lab, []).append(txt)
+        out.setdefault(lab, []).append((f"{r.variant}: " if several else "") + txt)
     return {k: "; ".join(v) for k, v in out.items()}
 
 

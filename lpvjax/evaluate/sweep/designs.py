@@ -146,6 +146,7 @@ def design_key(config: DesignConfig) -> str:
 def changed_fields(config: Mapping[str, Any]) -> dict[str, Any]:
     """The fields of a config dictionary (a design file's ``meta["config"]``) that differ from the defaults."""
     ref = canonical_config(DesignConfig())
+    ref.update({"residuals": "paper", "kinematic": None})   # left out of the paper design's dict (its hash)
     cur = _floats(dict(config))
     return {k: v for k, v in cur.items() if k in ref and v != ref[k]}
 

@@ -126,3 +126,13 @@ def test_changed_fields():
     assert changed_fields(DesignConfig().as_dict()) == {}
     assert changed_fields(DesignConfig(decay=0.05, disk=(-0.6, 0.6)).as_dict()) == {"decay": 0.05,
                                                                                    "disk": [-0.6, 0.6]}
+
+
+def test_changed_fields_name_the_residual_generator():
+    """The report's "other changes" column shows a design's IMU-driven residuals (issue 18), and the paper's
+    design shows none."""
+    from lpvjax.design.file import DesignConfig
+    from lpvjax.evaluate.sweep.designs import changed_fields
+
+    assert changed_fields(DesignConfig(residuals="imu").as_dict()) == {"residuals": "imu"}
+    assert changed_fields(DesignConfig().as_dict()) == {}
