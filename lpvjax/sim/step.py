@@ -18,6 +18,9 @@ is one block of :mod:`lpvjax.sim.blocks`, called in this order by :func:`step`:
    ``eps += dt (w - y_t)`` (Eq. 8), the yaw observer; ``walk`` and ``gust`` advance; ``plant``: one RK4 step of
    Eq. 3 with the realization's parameters (:mod:`lpvjax.sim.plant`), ``u``, ``R d_k`` and the gust held over
    the step;
+   With a design whose residuals are ``"imu"`` (:mod:`lpvjax.design.kinematic`), ``kinematic`` replaces the bank's
+   residual norms of step 4 by the IMU-driven filters' (``||W_k nu_{-k}||``), and after the plant ``imu`` measures
+   the step (delta velocity, specific force, attitude-estimate error) and the filters update and predict;
 7. ``evaluation``: the streaming accumulators at ``t_k`` (:mod:`lpvjax.sim.residuals`) and the status (ok /
    diverged / nonfinite); the supervisor's model prediction (Eq. 4) and, accommodating, the observers' restart.
 
