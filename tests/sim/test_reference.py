@@ -65,7 +65,10 @@ def _compare(design, sc, n, seed, P, detector="gos", calibration=None, threshold
         a, b = res.alarms.early[i], ref["early_alarm"]
         np.testing.assert_array_equal(np.isnan(a), np.isnan(b))
         np.testing.assert_allclose(a[np.isfinite(b)], b[np.isfinite(b)], rtol=TOL, atol=TOL)
-        assert np.isfinite(b).any() and np.isnan(b).any()
+        # a column has a window iff it alarmed after the evaluation start (not vacuous: some columns did)
+        never = np.isinf(np.minimum(ref["first_alarm_pre"].min(axis=0), ref["first_alarm_post"].min(axis=0)))
+        np.testing.assert_array_equal(np.isnan(b), np.broadcast_to(never, b.shape))
+        assert np.isfinite(b).any()
     return res
 
 
