@@ -99,8 +99,7 @@ class SweepSpec:
     designs: tuple[str | None, ...] = (None,)
     #: ``[designs.<name>]`` tables (the design axis made from configs); ``designs`` then holds their names.
     named_designs: tuple[NamedDesign, ...] = ()
-    #: Cache folder of the synthesized named designs (default: ``OUT/designs``).
-    design_cache: str | None = None
+    design_cache: str | None = None   # cache folder of the synthesized named designs (default OUT/designs)
     threshold_file: str | None = None
     far: float = 0.01
     correction: str = "joint"
@@ -118,21 +117,18 @@ class SweepSpec:
     variants: dict = dataclasses.field(default_factory=dict)
     source: str = "<built-in default>"
     text: str = ""
-    #: Precision of the points' and the tuning's simulations (``--dtype``; float64 is the reference).
-    dtype: str = "float64"
+    dtype: str = "float64"          # precision of the points' and the tuning's simulations (--dtype)
 
     def config(self) -> dict:
         d = dataclasses.asdict(self)
         d.pop("text")
-        if d["dtype"] == "float64":   # absent at the default: the hashes of earlier sweeps stay valid
-            d.pop("dtype")
-        if d["fault_free_n"] is None:   # not given: earlier specs keep their hash
-            d.pop("fault_free_n")
+        for k, default in (("dtype", "float64"), ("fault_free_n", None)):   # at their defaults: earlier hashes stay
+            if d[k] == default:
+                d.pop(k)
         return d
 
     def point_n(self, point: Point) -> int:
-        """Realizations of a point: ``fault_free_n`` for the fault-free twins when given, else ``n`` (the first
-        ``n`` are the same flights either way: common random numbers)."""
+        """Realizations of a point: ``fault_free_n`` for fault-free ones when given, else ``n`` (same first n)."""
         return self.fault_free_n if (self.fault_free_n and point.fault_sensor < 0) else self.n
 
     def config_hash(self) -> str:
@@ -150,12 +146,11 @@ class SweepSpec:
 
     def with_overrides(self, *, design: str | None = None, thresholds: str | None = None,
                        n: int | None = None, dtype: str | None = None) -> "SweepSpec":
-        """A copy with the CLI's overrides applied and validated (``--design``, ``--thresholds``, ``--n``,
-        ``--dtype``)."""
+        """A copy with the CLI's overrides (``--design``, ``--thresholds``, ``--n``, ``--dtype``), validated."""
         changes: dict[str, Any] = {}
+        if dtype not in (None, "float64", "float32"):
+            raise ConfigError(f"--dtype must be float64 or float32, got {dtype!r}")
         if dtype is not None:
-            if dtype not in ("float64", "float32"):
-                raise ConfigError(f"--dtype must be float64 or float32, got {dtype!r}")
             changes["dtype"] = dtype
         if design is not None:   # one design folder replaces [design] and [designs]
             changes["designs"] = (str(design),)
