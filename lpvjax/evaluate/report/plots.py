@@ -276,6 +276,10 @@ def _delay_limits(ax, top: float, any_data: bool, censor: float | None) -> None:
                     transform=ax.transAxes, fontsize=7, color="0.3")
     elif any_data:
         ax.set_ylim(0, 1.15 * top if top > 0 else 1.0)
+    if any_data and top == 0:   # every detection at its onset sample: boxes flat on the axis would read as empty
+        ax.set_ylim(-0.05, ax.get_ylim()[1])
+        ax.text(0.01, 0.80, "every detection at the onset sample: delay 0 s", transform=ax.transAxes, fontsize=7,
+                color="0.3")
 
 
 def plot_confusion(conf: pd.DataFrame, ax=None, normalize: bool = True, colorbar: bool = True):

@@ -211,3 +211,18 @@ def test_detection_curves_with_nothing_to_draw_are_named_once_not_drawn():
     assert "c7" not in texts and any(t.startswith("not drawn") and "c7" in t for t in texts)
     assert len([ln for ln in ax.get_lines() if ln.get_label().startswith("c")]) == 7
     plt.close(fig)
+
+
+def test_delay_panel_says_when_every_detection_is_at_the_onset_sample():
+    """Delays of 0 s everywhere (the IMU-driven residuals catch a bias at its first sample): the panel says so
+    instead of showing boxes flat on the axis; any later detection removes the note."""
+    import matplotlib.pyplot as plt
+
+    for delays, noted in ((np.zeros(40), True), (np.r_[np.zeros(39), 0.3], False)):
+        d = pd.DataFrame({"fault_sensor": 0, "status": "ok", "magnitude": np.repeat([0.5, 1.0], 20),
+                          "detected": True, "detection_delay": delays})
+        fig, ax = plt.subplots()
+        plots.plot_delay_distributions(d, ax=ax, group="magnitude", censor=20.0, min_n=10)
+        note = any("every detection at the onset sample" in t.get_text() for t in ax.texts)
+        assert note == noted and (ax.get_ylim()[0] < 0) == noted
+        plt.close(fig)
