@@ -34,6 +34,7 @@ The incidence matrix is the paper's (zero diagonal); a bias ``b`` on sensor ``j`
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any, Mapping
 
@@ -216,13 +217,29 @@ class KinematicFilter(dict):
 
 
 def design_filter(sensor_idx, Dd, r_phys, figures: Mapping[str, float] | None, dt: float) -> KinematicFilter:
-    """Design the kinematic filters at the step ``dt`` (see the module docstring)."""
+    """Design the kinematic filters at the step ``dt`` (see the module docstring).
+
+    Memoized on its (hashable) inputs: the gain table's Riccati recursion takes ~0.7 s, and a sweep prepares the
+    same design at the same step for every point.  The arrays returned are read-only (shared between callers).
+    """
     f = parse_figures(figures)
+    key = (tuple(int(i) for i in sensor_idx), tuple(float(v) for v in np.ravel(Dd)),
+           tuple(float(v) for v in np.ravel(r_phys)), tuple(sorted(f.items())), float(dt))
+    return _design_filter(*key)
+
+
+@functools.lru_cache(maxsize=16)
+def _design_filter(sensor_idx, Dd, r_phys, figure_items, dt) -> KinematicFilter:
+    f = dict(figure_items)
     model = discrete_model(sensor_idx, Dd, r_phys, f, dt)
     P, K_ss = steady_state(model)
     table = gain_table(model, _prior0(sensor_idx, f), K_ss)
     S, W = whitening(model, K_ss)
-    return KinematicFilter(model, P=P, K_ss=K_ss, K=table, S=S, W=W, dt=dt)
+    out = KinematicFilter(model, P=P, K_ss=K_ss, K=table, S=S, W=W, dt=dt)
+    for v in out.values():
+        if isinstance(v, np.ndarray):
+            v.flags.writeable = False
+    return out
 
 
 #: Step (s) at which a design stores its kinematic filter (the simulator's default; a run at another step
@@ -237,7 +254,7 @@ def kinematic_arrays(sensor_idx, Dd, r_phys, figures: Mapping[str, float] | None
     f = parse_figures(figures)
     F = design_filter(sensor_idx, Dd, r_phys, f, DESIGN_DT)
     return {"kinematic_figures": np.array([f[k] for k in FIGURE_NAMES]), "kinematic_r_phys": np.asarray(r_phys, float),
-            "kinematic_P": F["P"], "kinematic_K": F["K_ss"], "kinematic_S": F["S"], "kinematic_W": F["W"]}
+            **{f"kinematic_{k}": np.array(F[v]) for k, v in (("P", "P"), ("K", "K_ss"), ("S", "S"), ("W", "W"))}}
 
 
 def figures_of(arrays: Mapping[str, np.ndarray]) -> dict[str, float]:
