@@ -54,10 +54,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "'lpvjax tune --detector' (its calibration travels in the file); a baseline detects on any of its "
                         "statistics and isolates by its textbook reading, not by --rule (docs/sweeps.md, 'Detectors'; "
                         "default: the threshold file's, else gos)")
-    p.add_argument("--reconfigure", choices=("off", "bank", "accommodate"), default=None,
+    p.add_argument("--reconfigure", choices=("off", "bank", "accommodate", "replace"), default=None,
                    help="on-line supervisor: at the first alarm hold the model prediction, isolate, then feed back "
-                        "the bank member without the isolated sensor (bank) or estimate and subtract its bias "
-                        "(accommodate); needs --thresholds (default: the scenario's, off)")
+                        "the bank member without the isolated sensor (bank), estimate and subtract its bias "
+                        "(accommodate), or replace it by its IMU-driven estimate (replace, a design with "
+                        "--residuals imu); needs --thresholds (default: the scenario's, off)")
     add_compute_options(p, show_layout=False)
     p.add_argument("--traces", type=nonneg_int, default=0,
                    help="also save the full time series of the first K realizations (default: %(default)s)")

@@ -101,6 +101,10 @@ def make_plan(design, scenario: Scenario | str, options: SimOptions, thresholds:
         reconfigure=sc.reconfigure, residuals=design_residuals(design),
         events=bool(sc.thrust_decay) or sc.mass_step is not None,
     )
+    if cfg.reconfigure == "replace" and cfg.residuals != "imu":
+        raise ConfigError("scenario.reconfigure = 'replace' replaces the isolated sensor by its IMU-driven estimate: it "
+                          "needs a design with residuals 'imu' ('lpvjax design --residuals imu'); this design's are "
+                          f"{cfg.residuals!r}: use reconfigure 'accommodate' or 'bank'")
     if cfg.residuals == "imu":   # the kinematic filters at the run's step
         D = D._replace(kin=kinematic_design(design, cfg.dt, o.dtype))
     supervisor = _supervisor_inputs(design, sc, thresholds, onset_noise, p) if cfg.reconfigure != "off" else None
@@ -243,7 +247,7 @@ def simulate_traces(plan: Plan, count: int, start: int = 0,
     coords = plan.cfg.coordinates
     xhat = jax.vmap(jax.vmap(lambda v: from_design_state(v, coords)))(xi_hat)
     res = {k: np.asarray(out[k]) for k in ("x", "y", "u", "r", "d", "f", "rho", "psi_s", "mode", "stat", "gust",
-                                             "wind", "nu")
+                                             "wind", "nu", "u_m", "dR")
            if k in out}
     res["xhat"] = np.asarray(xhat)
     res["t"] = plan.ks * plan.cfg.dt

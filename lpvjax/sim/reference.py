@@ -20,6 +20,7 @@ import numpy as np
 
 from ..design.directions import fault_directions
 from ..design.model import QuadrotorParams
+from ..errors import ConfigError
 from .aero import DragCoefficients
 from .dryden import DrydenParams, reference_sequence
 from .faults import NONE
@@ -65,11 +66,12 @@ def reference_run(design, scenario, index: int, seed: int, thresholds: np.ndarra
     for k in range(c.K):
         t = k * c.dt
         y, st.stuck = _np_sense(c, st.x, k, st.stuck)                       # Eq. 33
-        y = y - st.corr
+        y_raw = y
+        y = _np_replaced(c, st, y) if c.rc == "replace" else y - st.corr   # what the loop reads
         rho = np_scheduling(st.yaw[0] if c.use_yaw else y[c.psi_i], c.verts, c.sigma)   # Eq. 47
         xhat, r, innov = _np_residuals(c, st, y)                            # Eq. 6-7, 34-35
         if c.kin is not None:                                               # the IMU-driven residuals
-            r, nu = np_kin.residuals(c, st, y)
+            r, nu = np_kin.residuals(c, st, y_raw if c.rc == "replace" else y)
         q = _np_statistic(c, st, r, innov, k)
         nominal, decided = _np_supervise(c, st, ev.hist, r, y, k, t)
         fb = _np_feedback(c, st, xhat, y, nominal)
@@ -78,8 +80,11 @@ def reference_run(design, scenario, index: int, seed: int, thresholds: np.ndarra
         if keep_traces:
             tr["x"].append(st.x.copy()), tr["y"].append(y.copy()), tr["u"].append(u.copy()), tr["r"].append(r.copy())
         x_new = _np_plant(c, st.x, u, mu, k)                                # Eq. 3 (or Eq. 4), RK4
-        if c.kin is not None:
-            np_kin.update(c, st, nu, k, st.x, x_new, c.prm)
+        if c.kin is not None:   # no measurement update while the supervisor holds an alarm (nor of a replaced sensor)
+            held = np.full(c.p, c.rc != "off" and (st.mode == 1 or decided))
+            if c.rc == "replace" and st.mode == 3:
+                held[st.iso] = True
+            np_kin.update(c, st, np.where(held, 0.0, nu), k, st.x, x_new, c.prm)
         _np_update_estimators(c, st, rho, mu, y, y_t, u, k, nominal)        # Eq. 6, 34, 8, yaw observer
         _np_predict(c, st, xhat, fb, rho, mu, y, nominal, decided)          # the supervisor's Eq. 4
         st.x = x_new
@@ -146,6 +151,8 @@ def _setup(design, scenario, index, seed, thresholds, persistence, plant, early_
         c.s_c = thresholds[:, 0]
         c.Pv = [np.eye(c.n) - mb["Q"] @ mb["Q"].T for mb in c.members]
     np_kin.setup(c, design, scenario, seed, index)
+    if c.rc == "replace" and c.kin is None:
+        raise ConfigError("scenario.reconfigure = 'replace' needs a design with residuals 'imu'")
     return c
 
 
@@ -249,9 +256,11 @@ def _np_supervise(c, st, hist, r, y, k, t):
         st.binn = st.binn + (y - st.xdr[c.sidx])
         if k >= st.k_alarm + c.k_early - 1:
             decided, st.iso, st.t_dec, st.n_dec = True, _glr(st.early_on, c.Vd, c.s_mu, c.s_sd), t, st.n_dec + 1
-            st.mode = 3 if c.rc == "accommodate" else 2
+            st.mode = 3 if c.rc in ("accommodate", "replace") else 2
             if c.rc == "accommodate":
                 st.corr[st.iso] += st.binn[st.iso] / (k - st.k_alarm + 1)
+    if c.rc == "replace":   # the loop stays nominal: the sensors are replaced, not the estimate
+        return True, decided
     return st.mode == 0 or (st.mode == 3 and not decided), decided
 
 
@@ -386,6 +395,18 @@ def _np_predict(c, st, xhat, fb, rho, mu, y, nominal, decided):
         yc = y - st.corr
         st.z = st.xdr - c.T2 @ yc
         st.zb = [mb["Q"].T @ st.xdr - mb["T2"] @ yc[mb["sel"]] for mb in c.members]
+
+
+def _np_replaced(c, st, y):
+    """``y`` with the sensors the replacement does not trust (all while the alarm is held, the isolated one after
+    the decision) replaced by their kinematic filters' predictions (before this sample's update)."""
+    y = np.array(y, float)
+    pred = c.kin.C @ st.kin_s
+    if st.mode == 1:
+        return pred
+    if st.mode == 3:
+        y[st.iso] = pred[st.iso]
+    return y
 
 
 def _np_status(st) -> int:

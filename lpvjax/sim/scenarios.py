@@ -52,7 +52,7 @@ STATE_FEEDBACK = ("estimated", "true")
 INPUT_ROTATION = ("measured", "estimated", "yaw_observer", "true")
 ESTIMATE_INIT = ("fixed", "measured")
 #: On-line reconfiguration (lpvjax.sim.supervisor): none, or to the GOS bank member without the isolated sensor.
-RECONFIGURE = ("off", "bank", "accommodate")
+RECONFIGURE = ("off", "bank", "accommodate", "replace")
 #: Where the scalar disturbance d enters: the sensors (D_d d, Eq. 33) and the dynamics (R d, Eq. 3), or one of them
 #: (attribution studies).
 DISTURBANCE_ON = ("both", "sensors", "dynamics")
@@ -113,11 +113,12 @@ class Scenario:
         components (the sensors) taken from ``y(0)``, as a real system starts.
     integrator_init : {"bumpless", "zero"}
         ``eps(0) = -K2^-1 K1 x_fb(0)`` so that ``mu~(0) = 0`` (default, docs/interfaces.md), or 0.
-    reconfigure : {"off", "bank", "accommodate"}
+    reconfigure : {"off", "bank", "accommodate", "replace"}
         On-line fault tolerance (:mod:`lpvjax.sim.supervisor`): at the first alarm the controller holds the
         model prediction, the directional rule isolates, then ``"bank"`` switches the feedback to the bank
         member without the isolated sensor, ``"accommodate"`` estimates that sensor's bias, subtracts it and
-        restarts the observers.  Needs tuned thresholds and their onset statistics.
+        restarts the observers, ``"replace"`` (IMU-driven residuals) replaces that sensor by its kinematic
+        filter's IMU prediction.  Needs tuned thresholds and their onset statistics.
     x0, xhat0, x0_spread : tuple of 12 floats
         Physical initial state, observer initial estimate; each realization's
         ``x(0)`` is ``x0 + uniform(-x0_spread, x0_spread)`` (independently per component).

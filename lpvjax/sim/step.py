@@ -131,13 +131,16 @@ def step(cfg: StepConfig, D: SimDesign, st: State, inp: StepInputs) -> tuple[Sta
     dist = disturbance.sample(cfg, P.disturbance, real, k, inp.u01, x.dtype)
     y, f, sens = sensors.update(cfg, D, st.sensors, P.sensors, x, k, t, real, dist, inp.nz,
                                 walk.error(st.walk))                                          # Eq. 33
-    y = supervisor.correct(cfg, st.supervisor, y)                   # accommodated bias
+    y_raw = y
+    pred = kinematic.predicted(cfg, D, st.kinematic) if cfg.reconfigure == "replace" else None
+    y = supervisor.correct(cfg, st.supervisor, y, pred)             # accommodated bias, replaced sensors
     psi_m = y[cfg.psi_sensor]
     psi_y = yaw_observer.estimate(cfg, st.yaw, psi_m)               # psi_hat, or psi_m without the yaw observer
     rho = scheduling.weights(cfg, D, psi_y)                                                   # Eq. 47
     pr = observer.products(cfg, D, st.observer, st.controller.eps, y, x)                      # Eq. 9, 34-35, 6-7
     if cfg.residuals == "imu":                                      # the IMU-driven residuals replace Eq. 35's
-        r_kin, nu = kinematic.residuals(cfg, D, st.kinematic, y)
+        # replacement: the residuals (and the decision) read the sensors, the loop their replacements
+        r_kin, nu = kinematic.residuals(cfg, D, st.kinematic, y_raw if cfg.reconfigure == "replace" else y)
         pr = pr._replace(r=r_kin)
     stat, det = detector.update(st.detector, P.detector, pr.r, pr.innov, active)
     sup, fb = supervisor.update(cfg, D, st.supervisor, P.supervisor, st.observer, y, pr.r,
@@ -156,7 +159,7 @@ def step(cfg: StepConfig, D: SimDesign, st: State, inp: StepInputs) -> tuple[Sta
     imu_st, kin = st.imu, st.kinematic
     if cfg.residuals == "imu":                                      # IMU over the step, then the filters
         imu_st, u_m, dR = imu.measure(cfg, st.imu, P.imu, x, plt.x, inp.ni)
-        kin = kinematic.update(cfg, D, st.kinematic, nu, k, u_m, dR)
+        kin = kinematic.update(cfg, D, st.kinematic, nu, k, u_m, dR, supervisor.holds(cfg, sup, fb))
     ev = evaluation.record(cfg, st.evaluation, P.evaluation, k, t, real.k_split, x, inp.w, stat, pr.r, pr.innov)
     sup, obs = supervisor.predict(cfg, D, sup, fb, mu, rho, y, obs)  # Eq. 4 prediction, observer restart
     ev = evaluation.check(ev, plt.x, obs.s, ctl.eps)
@@ -169,6 +172,7 @@ def step(cfg: StepConfig, D: SimDesign, st: State, inp: StepInputs) -> tuple[Sta
         out["mode"] = sup.mode
     if cfg.residuals == "imu":
         out["nu"] = nu                                              # the kinematic filters' innovations
+        out["u_m"], out["dR"] = u_m, dR                             # the IMU input and attitude change
     return new, out
 
 

@@ -33,6 +33,17 @@ scenario, a supervisor runs inside the loop of each realization (equations in ``
   One decision per flight: a false alarm before a fault spends it (measured: listening again after an
   accommodation, at once or after 1 s without alarms, tracked worse -- at once the corrections cascade --
   docs/attribution.md).
+* **replacement** (``reconfigure = "replace"``, a design with IMU-driven residuals, :mod:`lpvjax.design.kinematic`):
+  the hold does not use the thrust model.  While the alarm is held (mode 1) the loop reads every sensor's
+  kinematic prediction (the IMU's dead reckoning from the filters' state before the alarm) instead of the
+  sensors, and the controller keeps the main observer; at the decision (mode 3) the other sensors are read again
+  and the isolated one stays replaced to the end of the flight, whatever its fault (bias, drift, stuck, gain).
+  The residuals and the decision read the sensors themselves; the isolated sensor's filter no longer updates.
+  No observer restarts.  (The model prediction ``x_dr`` of the hold is the thrust model's: with a mass or
+  thrust-coefficient error its 0.1 s of prediction and the observers' restart from it flip most flights within
+  0.15 s of the decision, measured in ``docs/faults.md``; the replacement avoids both.)
+  With any supervisor on, the kinematic filters do not update while the alarm is held and at the decision's
+  sample, so the state a replacement starts from has not absorbed more than the fault's first samples.
 
 Until the first alarm the loop is bit-identical to ``reconfigure = "off"`` (the nominal products are
 selected, not recomputed), so the false-alarm statistics of tuned thresholds hold for it unchanged.
@@ -88,7 +99,7 @@ def directional_choice(early, directions, noise_mean, noise_std):
 
 
 def supervise(sup: Supervisor, pr, r, k, t, armed, thresholds, k_early, directions, noise_mean,
-              noise_std, out_err, accommodate: bool):
+              noise_std, out_err, accommodate: bool, replace: bool = False):
     """Mode transitions at sample ``k`` from the persistent residuals ``pr`` and the residuals ``r``.
 
     Parameters
@@ -109,6 +120,9 @@ def supervise(sup: Supervisor, pr, r, k, t, armed, thresholds, k_early, directio
         ``y - C x_dr``: the sensors against the model prediction (averaged into the bias estimate).
     accommodate : bool
         Decide into mode 3 (accommodation) instead of mode 2 (bank member).
+    replace : bool
+        Decide into mode 3 without a bias estimate: the isolated sensor is replaced by the IMU-driven estimate
+        (``reconfigure = "replace"``, :mod:`lpvjax.sim.blocks.supervisor`).
 
     Returns
     -------
@@ -127,7 +141,7 @@ def supervise(sup: Supervisor, pr, r, k, t, armed, thresholds, k_early, directio
     if accommodate:   # the isolated sensor's bias: its mean error against the prediction over the window
         onehot = (jnp.arange(r.shape[0]) == iso).astype(r.dtype)
         corr = jnp.where(decide, corr + onehot * binn / jnp.maximum(k - k_alarm + 1, 1).astype(r.dtype), corr)
-    new = sup._replace(mode=jnp.where(decide, 3 if accommodate else 2, mode).astype(jnp.int32), k_alarm=k_alarm,
+    new = sup._replace(mode=jnp.where(decide, 3 if (accommodate or replace) else 2, mode).astype(jnp.int32), k_alarm=k_alarm,
                        early=early, iso=iso.astype(jnp.int32), t_alarm=jnp.where(alarm, t, sup.t_alarm),
                        t_decide=jnp.where(decide, t, sup.t_decide), binn=binn, corr=corr,
                        n_dec=sup.n_dec + decide.astype(jnp.int32))

@@ -126,6 +126,7 @@ _GRID = 'magnitude = [0.1, 0.3, 1.0]\nsensor = ["x", 2]'
      r"\[grid\] magnitude: a sinusoid amplitude must be >= 0"),                                                # 15
     (_GRID, 'magnitude = [-1.5, 1.0]\nfault_type = ["gain"]', r"\[grid\] magnitude: a gain fault"),            # 15
     (_GRID, 'magnitude = [0.5]\nfault_type = ["sinusoid"]', r"\[grid\] fault_type: 'sinusoid' faults need a frequency"),  # 15
+    (_GRID, _GRID + '\nmagnitude_by_type = { drift = [0.05] }', r"\[grid\] magnitude_by_type: 'drift' is not in"),  # 15
 ])
 def test_spec_refused_at_parse_time(old, new, needle):
     text = SPEC.replace(old, new)

@@ -117,3 +117,46 @@ def test_reconfiguration_needs_thresholds_and_onset_statistics():
         Scenario.from_dict(BASE | {"reconfigure": "switch"})
     with pytest.raises(ConfigError, match="state_feedback = 'estimated'"):
         Scenario.from_dict(BASE | {"reconfigure": "bank", "state_feedback": "true"})
+
+
+# whitened IMU-driven residuals (chi-like, fault-free peaks ~2.5) and their onset statistics
+THR_IMU = np.array([3.5, 3.4, 3.6, 2.8])
+NOISE_IMU = (np.array([1.5, 1.5, 1.5, 1.3]), np.array([0.6, 0.6, 0.6, 0.5]))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sensor,fault", [("x", "stuck"), ("psi", "bias")])
+def test_replacement_matches_numpy_reference_and_cuts_the_sensor_out(sensor, fault):
+    """reconfigure = "replace": JAX vs the NumPy loop to 1e-9; while the alarm is held the loop reads every
+    sensor's kinematic prediction, after the decision the isolated sensor's (``y_loop + nu`` is then the sensor's
+    own reading: for a stuck sensor its frozen value, while the prediction the loop reads moves)."""
+    from design_stub import imu_design
+
+    design = imu_design()
+    sc = Scenario.from_dict(BASE | {"reconfigure": "replace", "faults": [
+        {"type": fault, "sensor": sensor, "onset": 4.0, "magnitude": 0.5}]})
+    n = 2
+    res = simulate(design, sc, n=n, seed=3, traces=n, thresholds=THR_IMU, onset_noise=NOISE_IMU)
+    j = res.meta["sensors"].index(sensor)
+    for i in range(n):
+        ref = reference_run(design, sc, i, 3, res.thresholds, 1, keep_traces=True, onset_noise=NOISE_IMU)
+        for key in ("x", "y", "u", "r"):
+            a, b = res.traces[key][i], ref[key]
+            assert np.max(np.abs(a - b)) <= TOL * max(1.0, float(np.max(np.abs(b)))), (i, key)
+        row = res.table.iloc[i]
+        assert row["online_isolated"] == ref["online_isolated"] == j
+        modes = res.traces["mode"][i]
+        k_al, k_dec = int(np.argmax(modes > 0)), int(np.argmax(modes == 3))
+        assert 400 <= k_al < k_dec and (modes[k_al + 1:k_dec] == 1).all() and (modes[k_dec:] == 3).all()
+        y, nu = res.traces["y"][i], res.traces["nu"][i]
+        if fault == "stuck":
+            np.testing.assert_allclose((y + nu)[k_dec + 1:, j], y[399, j], rtol=0, atol=1e-12)
+            assert np.ptp(y[k_dec + 1:, j]) > 1e-3
+        assert row["status"] == "ok"
+
+
+def test_replacement_needs_imu_driven_residuals():
+    sc = Scenario.from_dict(BASE | {"reconfigure": "replace", "faults": [
+        {"type": "stuck", "sensor": "x", "onset": 4.0}]})
+    with pytest.raises(ConfigError, match="replace.*residuals 'imu'"):
+        simulate(real_design(), sc, n=1, seed=0, thresholds=THR, onset_noise=NOISE)

@@ -33,26 +33,31 @@ def _channel(tracked: Sequence[str], sensors: Sequence[str], k: int) -> str | No
 
 def tolerance_table(decided: pd.DataFrame, sensors: Sequence[str], tracked: Sequence[str], level: float = 0.95,
                     seed: int = 0, n_boot: int = 2000) -> pd.DataFrame:
-    """One row per faulty cell (sensor, magnitude) and variant.
+    """One row per faulty cell (fault type, sensor, magnitude) and variant, over the GOS's flights (the supervisor
+    isolates with it; a baseline detector's rows fly the same loop again).
 
-    Columns: ``variant``, ``sensor``, ``magnitude``, ``n`` (flights), ``diverged`` (share of the cell's
+    Columns: ``variant``, ``fault_type``, ``sensor``, ``magnitude``, ``n`` (flights), ``diverged`` (share of the cell's
     flights), ``online_correct`` (share of valid flights the supervisor isolated correctly; NaN without a
     supervisor), ``rmse`` (mean post-onset RMS tracking error of the faulty channel, valid flights),
     ``tilt`` (mean largest tilt after onset, rad), and against the first variant ``d_rmse`` with
     ``d_lo``/``d_hi`` and ``p`` (median paired difference of ``rmse``, flights valid in both).
     """
     d = decided[decided["fault_sensor"] >= 0]
+    if "detector" in d:
+        d = d[d["detector"] == "gos"]
+    if "fault_type" not in d:
+        d = d.assign(fault_type="bias")
     variants = list(pd.unique(decided["variant"]))
     ref = variants[0]
     rows = []
-    for (k, m), g in d.groupby(["fault_sensor", "magnitude"], sort=True):
+    for (ft, k, m), g in d.groupby(["fault_type", "fault_sensor", "magnitude"], sort=True):
         ch = _channel(tracked, sensors, int(k))
         col = f"track_{ch}_rmse_post" if ch else None
         base = g[g["variant"] == ref].set_index("realization")
         for v in variants:
             gv = g[g["variant"] == v]
             ok = gv["status"] == "ok"
-            row = {"variant": v, "sensor": sensors[int(k)], "magnitude": m, "n": len(gv),
+            row = {"variant": v, "fault_type": ft, "sensor": sensors[int(k)], "magnitude": m, "n": len(gv),
                    "diverged": float((~ok).mean()) if len(gv) else np.nan}
             vo = gv[ok]
             row["online_correct"] = (float((vo["online_isolated"] == int(k)).mean())

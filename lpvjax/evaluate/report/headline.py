@@ -143,9 +143,14 @@ def _key_results(run, sensors, metrics, mdf, look, need, varying) -> list[str]:
         vkeys = {kk: r[kk] for kk in VARIANT}
         cells = _select(det[(det["fault_type"] == ft) & (det["fault_sensor"] == k)
                             & ((det["magnitude"] < 0) == (sign < 0))], vkeys)
-        parts = [f"minimum detectable |m| (P(detect) ≥ {spec.detection_target:g}) {_mdf_text(r, unit)}"
-                 + (f", fitted on {int(r['cells_used'])} cells" if r["status"] == "fitted" else "")
-                 + _fit_flag(r)]
+        if ft == "stuck":   # no magnitude: the one cell's detection, not a minimum detectable fault
+            usable = cells[cells["n"] >= need]
+            parts = [f"detected {int(usable['count'].sum())}/{int(usable['n'].sum())}" if len(usable)
+                     else "no detection rate"]
+        else:
+            parts = [f"minimum detectable |m| (P(detect) ≥ {spec.detection_target:g}) {_mdf_text(r, unit)}"
+                     + (f", fitted on {int(r['cells_used'])} cells" if r["status"] == "fitted" else "")
+                     + _fit_flag(r)]
         ntot = ndiv = 0
         lost = []
         for _, c in cells.iterrows():
@@ -170,7 +175,7 @@ def _key_results(run, sensors, metrics, mdf, look, need, varying) -> list[str]:
                          f"{_rate_text(cell, 'isolation_accuracy')}, unknown {_rate_text(cell, 'unknown_rate')}, "
                          f"mis-isolated {_rate_text(cell, 'misisolation_rate')} (decided instead: "
                          f"{_decided_instead(dd, sensors)})" + oracle_text(cell))
-        side = ("m < 0" if sign < 0 else "m > 0") if (det["magnitude"] < 0).any() else ""
+        side = ("m < 0" if sign < 0 else "m > 0") if (det["magnitude"] < 0).any() and ft != "stuck" else ""
         vl = _vlabel(vkeys, varying)
         head = " ".join(x for x in (f"{ft} on {sensors[k]}", side and f"({side})", vl and f"[{vl}]") if x)
         L.append(f"- **{head}**: " + "; ".join(parts))

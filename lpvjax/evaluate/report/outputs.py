@@ -78,7 +78,7 @@ def _write_outputs(run: Any, sensors: Sequence[str], out: Path) -> list[Path]:
         run, mdf, claims, aucs, conf, curves = _gos_only(run, mdf, claims, aucs, conf, curves)
     figs = _write_figures(run, sensors, curves, aucs, conf, need, out / "figures", files, others)
     figs += _frontier_figure(run, sensors, mdf, out / "figures", files)
-    text = _report_md(run, sensors, run.metrics, mdf, claims, aucs, figs, extra, headline)
+    text = _report_md(run, sensors, run.metrics, mdf, claims, aucs, figs, extra, headline, others)
     dlines, dtables = design_section(run, sensors, mdf)   # several designs: which isolates best (same flights)
     text = insert_section(text, dlines)
     notes = [f"- **Note:** {th['design_note']}." for th in run.thresholds.values() if th.get("design_note")]
@@ -279,14 +279,18 @@ def _tolerance_figure(run, sensors, figdir, files):
         return []
     tracked = list(next(iter(run.designs.values())).tracked)
     t = tolerance_table(run.decided, sensors, tracked, run.spec.level, run.spec.seed)
-    if t.empty:
-        return []
-    fig = plot_tolerance(t, sensors)
-    files += plots.save_figure(fig, figdir / "tolerance")
-    return [("Fault tolerance per faulty sensor: top, mean post-onset RMS tracking error of the faulty sensor's "
-             "channel (log scale); bottom, mean largest tilt after onset; one line per loop variant (valid flights; "
-             "x on the axis: every flight of the cell diverged). Same faults and seeds in every variant; the table "
-             "of the section \"Fault tolerance\" gives the paired differences", "figures/tolerance.png")]
+    out = []
+    types = list(pd.unique(t["fault_type"])) if len(t) else []
+    for ft in types:   # one figure per fault type (``tolerance.png`` when the sweep has biases only)
+        name = "tolerance" if types == ["bias"] else f"tolerance_{ft}"
+        fig = plot_tolerance(t[t["fault_type"] == ft], sensors, ft)
+        files += plots.save_figure(fig, figdir / name)
+        out.append((f"Fault tolerance per faulty sensor, {ft} faults: top, mean post-onset RMS tracking error of the "
+                     "faulty sensor's channel (log scale); bottom, mean largest tilt after onset; one line per loop "
+                     "variant (valid flights; x on the axis: every flight of the cell diverged). Same faults and seeds "
+                     "in every variant; the table of the section \"Fault tolerance\" gives the paired differences",
+                     f"figures/{name}.png"))
+    return out
 
 
 def _sign_label(neg: bool, both: bool) -> str:
@@ -347,7 +351,8 @@ def _detection_figure(metrics, ft, sensors, variants, varying, spec, need, figdi
             allm = pd.concat(parts)
             plots.plot_detection_vs_magnitude(allm, ax=ax, group="curve", min_n=need, unit=unit, diverged_ax=dax,
                                               target=spec.detection_target)
-            ax.set_xscale("log")
+            if (allm["magnitude"].abs() > 0).any():   # a stuck fault has no magnitude: one point at 0, linear axis
+                ax.set_xscale("log")
             plots.magnitude_ticks(ax, allm["magnitude"])
             dax.tick_params(axis="x", labelrotation=45, labelsize=8)
         ax.tick_params(labelbottom=False)

@@ -75,7 +75,10 @@ def magnitude_ticks(ax, mags) -> None:
     from matplotlib.ticker import FixedLocator, NullLocator
 
     mags = sorted({float(abs(m)) for m in mags if abs(m) > 0})
-    if not mags:
+    if not mags:   # no magnitude (stuck faults): one labelled tick on a linear axis
+        ax.set_xticks([0.0])
+        ax.set_xticklabels(["(none)"])
+        ax.set_xlim(-1.0, 1.0)
         return
     ax.xaxis.set_major_locator(FixedLocator(mags))
     ax.xaxis.set_minor_locator(NullLocator())

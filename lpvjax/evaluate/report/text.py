@@ -15,6 +15,7 @@ from ..decisions.isolation import ORACLE_METRIC, decision_label
 from ..decisions.points import CELL_KEYS, Point, fault_free, point_scenario
 from .common import (VARIANT, _ci, _mdf_text, _lookup, _norm, _select, _sig_text, _variants, _vlabel, _window_end,
                             md_table, min_valid)
+from .fault_types import fault_type_overview
 from .plots import fmt_magnitude, magnitude_unit, residual_label
 from .studies import attribution_section, rules_section, tolerance_section
 from .headline import ORACLE_LABEL, _claims_section, _counts, _decided_instead, _key, _key_results, _rate_text
@@ -40,8 +41,8 @@ _RULE_TEXT = {
 
 
 def _report_md(run, sensors, metrics, mdf, claims, aucs, figs, extra: list[str] | None = None,
-               headline: list[str] | None = None) -> str:
-    """The text of report.md, section by section."""
+               headline: list[str] | None = None, others: pd.DataFrame | None = None) -> str:
+    """The text of report.md, section by section (``others``: the baseline detectors' cell metrics)."""
     spec = run.spec
     need = min_valid(spec)
     look = _lookup(pd.concat([metrics, aucs], ignore_index=True) if len(aucs) else metrics)
@@ -54,6 +55,7 @@ def _report_md(run, sensors, metrics, mdf, claims, aucs, figs, extra: list[str] 
     L += _key_results(run, sensors, metrics, mdf, look, need, varying)
     if headline:   # the baseline detectors, one line after the GOS's key results
         L.insert(len(L) - 1, "\n".join(headline))
+    L += fault_type_overview(metrics, look, sensors, need, varying, others)
     L += _designs_section(run)
     L += _thresholds_section(run, sensors)
     L += attribution_section(run, sensors, spec)

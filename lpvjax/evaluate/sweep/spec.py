@@ -27,6 +27,8 @@ from ..decisions.thresholds import CORRECTIONS
 from .designs import NamedDesign, parse_designs
 from .spec_checks import check_counts_and_seeds, check_distinct, check_fault_grid, check_name, check_scenario_times
 
+from .default_text import DEFAULT_SPEC_TEXT
+
 __all__ = ["SweepSpec", "load_spec", "parse_spec", "default_spec", "expand", "POINT_LAYOUT", "DEFAULT_SPEC_TEXT"]
 
 #: Bump when the per-point table layout changes (invalidates stored points).
@@ -75,7 +77,7 @@ SCHEMA: dict[str, dict[str, str]] = {
     "variants": {},   # name -> table of scenario keys (loop variants, e.g. for an attribution study)
     "designs": {},    # name -> table of DesignConfig overrides (lpvjax.evaluate.sweep.designs)
     "fault": {"frequency": "num", "duty": "num", "duration": "num"},
-    "grid": {"magnitude": "nums", "fault_type": "strs", "sensor": "sensors", "onset": "nums",
+    "grid": {"magnitude": "nums", "magnitude_by_type": "table", "fault_type": "strs", "sensor": "sensors", "onset": "nums",
              "persistence": "ints", "disturbance": "nums", "threshold_scale": "nums", "variant": "strs",
              "detector": "strs"},
 }
@@ -434,34 +436,6 @@ def load_spec(path: str | Path) -> SweepSpec:
     return parse_spec(data, text, str(path))
 
 
-DEFAULT_SPEC_TEXT = """\
-# Built-in default sweep (lpvjax sweep with no SPEC): bias faults on every sensor,
-# a handful of magnitudes, 96 realizations per point, thresholds tuned to 1 % per flight,
-# the GOS compared with an innovation (NIS) test and a CUSUM on the same flights.
-[sweep]
-name = "default"
-description = "bias-fault detection and isolation vs magnitude, every sensor (built-in default)"
-n = 96
-seed = 0
-window = 2.0
-detection_target = 0.95
-
-[thresholds]
-far = 0.01
-correction = "joint"
-tune_n = 1000
-validate_n = 1000
-
-[scenario]
-horizon = 40.0
-eval_start = 10.0
-
-[grid]
-magnitude = [0.1, 0.25, 0.5, 0.75, 1.0, 1.25, 1.5]  # m for x, y, z; rad for psi
-fault_type = ["bias"]
-onset = [20.0]
-detector = ["gos", "innovation", "cusum"]   # the GOS and two textbook baselines on the same flights
-"""
 
 
 def default_spec() -> SweepSpec:
@@ -478,7 +452,7 @@ def expand(spec: SweepSpec, sensors: Sequence[str], design_names: Sequence[str])
         design=list(design_names),
         fault_type=list(g.get("fault_type", ["bias"])),
         fault_sensor=sens,
-        magnitude=[float(m) for m in g["magnitude"]],
+        magnitude=None,   # the fault type's: [grid] magnitude_by_type, else magnitude
         onset=[float(o) for o in g.get("onset", [onset_default])],
         persistence=[int(k) for k in g.get("persistence", [1])],
         disturbance=[float(d) for d in g["disturbance"]] if "disturbance" in g else [None],
@@ -486,7 +460,10 @@ def expand(spec: SweepSpec, sensors: Sequence[str], design_names: Sequence[str])
         variant=list(g.get("variant", ["default"])),
         detector=list(g.get("detector", ["gos"])),
     )
-    pts = [Point(**dict(zip(axes, combo))) for combo in itertools.product(*axes.values())]
+    by_type = g.get("magnitude_by_type", {})
+    head, tail = list(axes.values())[:3], list(axes.values())[4:]
+    pts = [Point(*h, m, *r) for h in itertools.product(*head)
+           for m in [float(x) for x in by_type.get(h[1], g["magnitude"])] for r in itertools.product(*tail)]
     # a baseline detector is not run in a loop that reconfigures (the supervisor isolates with the GOS residuals)
     pts = [p for p in pts if p.detector == "gos" or spec.variant_scenario(p.variant).get("reconfigure", "off") == "off"]
     free = []

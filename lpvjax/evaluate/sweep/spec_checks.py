@@ -7,6 +7,7 @@ Each raises, at parse time, the one-line :class:`~lpvjax.errors.ConfigError` of 
 
 from __future__ import annotations
 
+import math
 import re
 from typing import Callable
 
@@ -50,13 +51,17 @@ def check_fault_grid(gr: dict, fa: dict, err: Err) -> None:
     refuse them after tuning): sinusoid amplitudes >= 0, gains >= -1, a frequency for sinusoid and
     intermittent faults, a duty in (0, 1], and one magnitude for stuck faults (they have none)."""
     types = gr.get("fault_type", ["bias"])
-    mags = gr.get("magnitude", [])
-    if "sinusoid" in types and any(m < 0 for m in mags):
-        raise err("grid", "magnitude", f"a sinusoid amplitude must be >= 0 (fault_type includes 'sinusoid'), got "
-                  f"{min(mags):g}")
-    if "gain" in types and any(m < -1 for m in mags):
-        raise err("grid", "magnitude", "a gain fault reads (1 + magnitude) y, so magnitude must be >= -1 "
-                  f"(fault_type includes 'gain'), got {min(mags):g}")
+    by_type = gr.get("magnitude_by_type", {})
+    for t, v in by_type.items():
+        if t not in types:
+            raise err("grid", "magnitude_by_type", f"{t!r} is not in the grid's fault_type ({', '.join(types)}): "
+                      "add it there or remove its magnitudes")
+        if not (isinstance(v, list) and v and all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                                  and math.isfinite(x) for x in v)):
+            raise err("grid", "magnitude_by_type", f"{t} = {v!r}: give a non-empty list of finite numbers")
+    for t in types:
+        _check_type_magnitudes(t, [float(x) for x in by_type.get(t, gr.get("magnitude", []))],
+                               "magnitude_by_type" if t in by_type else "magnitude", err)
     periodic = [t for t in types if t in ("sinusoid", "intermittent")]
     if periodic and "frequency" not in fa:
         raise err("grid", "fault_type", f"{periodic[0]!r} faults need a frequency: add [fault] frequency = 0.5 "
@@ -64,11 +69,20 @@ def check_fault_grid(gr: dict, fa: dict, err: Err) -> None:
     if "duty" in fa and not fa["duty"] <= 1:
         raise err("fault", "duty", f"the fraction of each period an intermittent fault is on: in (0, 1], got "
                   f"{fa['duty']}")
-    if "stuck" in types and len(mags) > 1:
-        raise err("grid", "magnitude", "a stuck fault has no magnitude (the sensor holds its last value), so "
-                  "its cells would be the same flights under different labels: sweep 'stuck' in a spec of its own "
-                  "with one magnitude, e.g. magnitude = [0.0]")
 
+
+def _check_type_magnitudes(t: str, mags: list[float], key: str, err: Err) -> None:
+    """One fault type's magnitudes (from ``key``): sinusoid amplitudes >= 0, gains >= -1, one for stuck."""
+    if t == "sinusoid" and any(m < 0 for m in mags):
+        raise err("grid", key, f"a sinusoid amplitude must be >= 0 (fault_type includes 'sinusoid'), got "
+                  f"{min(mags):g}")
+    if t == "gain" and any(m < -1 for m in mags):
+        raise err("grid", key, "a gain fault reads (1 + magnitude) y, so magnitude must be >= -1 "
+                  f"(fault_type includes 'gain'), got {min(mags):g}")
+    if t == "stuck" and len(mags) > 1:
+        raise err("grid", key, "a stuck fault has no magnitude (the sensor holds its last value), so "
+                  "its cells would be the same flights under different labels: give it one magnitude, e.g. "
+                  "magnitude_by_type = { stuck = [0.0] }")
 
 def check_scenario_times(sc: dict, err: Err) -> None:
     """``[scenario] horizon`` and ``dt`` > 0 and ``eval_start`` in ``[0, horizon)``, named as themselves (not as

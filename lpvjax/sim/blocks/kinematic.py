@@ -25,7 +25,7 @@ import jax.numpy as jnp
 from ..prepare import SimDesign, StepConfig
 from ..residuals import residual_norms
 
-__all__ = ["State", "init", "residuals", "update"]
+__all__ = ["State", "init", "predicted", "residuals", "update"]
 
 
 class State(NamedTuple):
@@ -39,15 +39,23 @@ def init(cfg: StepConfig, D: SimDesign, xhat0, y0) -> State | tuple:
     return State(s=y0 @ D.kin.S0y + xhat0 @ D.kin.S0x)
 
 
+def predicted(cfg: StepConfig, D: SimDesign, st: State | tuple):
+    """The filters' predicted measurements ``C s (p,)`` (the IMU's dead reckoning since the last update), or
+    ``None`` without IMU-driven residuals."""
+    return st.s @ D.kin.Ct if cfg.residuals == "imu" else None
+
+
 def residuals(cfg: StepConfig, D: SimDesign, st: State, y):
     """Residual norms ``(p,)`` of every member and the innovation ``nu (p,)``."""
     nu = y - st.s @ D.kin.Ct
     return residual_norms((nu @ D.kin.W).reshape(cfg.p, cfg.p - 1)), nu
 
 
-def update(cfg: StepConfig, D: SimDesign, st: State, nu, k, u_m, dR) -> State:
-    """Measurement update with ``nu`` and the gain of sample ``k``, the prediction with ``u_m``, the bias turned
-    by ``dR``."""
+def update(cfg: StepConfig, D: SimDesign, st: State, nu, k, u_m, dR, hold=None) -> State:
+    """Measurement update with ``nu`` and the gain of sample ``k`` (none where ``hold``: the supervisor holds an
+    alarm), the prediction with ``u_m``, the bias turned by ``dR``."""
+    if hold is not None:
+        nu = jnp.where(hold, jnp.zeros_like(nu), nu)
     Kt = D.kin.Kt[jnp.minimum(k, D.kin.Kt.shape[0] - 1)]
     s = (st.s + nu @ Kt) @ D.kin.At + u_m @ D.kin.Bt
     b = s @ D.kin.Bsel

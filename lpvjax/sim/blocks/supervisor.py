@@ -4,7 +4,8 @@ accommodation of the isolated sensor's bias.
 With ``reconfigure = "off"`` the block carries no state and changes nothing: :func:`update` returns no
 :class:`Feedback` and every other function is the identity.  Otherwise, at each sample it
 
-1. subtracts the accommodated bias from the sensors (:func:`correct`);
+1. subtracts the accommodated bias from the sensors, or replaces the isolated one by its IMU-driven estimate
+   (:func:`correct`);
 2. takes its mode transitions on the P-persistent residual norms (Eq. 35) and decides which estimate the
    controller (Eq. 9), the integrator (Eq. 8) and the input rotation read (:func:`update`, :class:`Feedback`);
 3. after the loop's products, advances its model prediction ``x_dr`` (Eq. 4) and, when it accommodates,
@@ -24,7 +25,7 @@ from ..residuals import persistent_values
 from ..supervisor import Supervisor, feedback_estimate, init_supervisor, nominal_loop, predict as _predict, supervise
 from . import observer
 
-__all__ = ["State", "Params", "Feedback", "init", "correct", "update", "reads_sensor", "predict"]
+__all__ = ["State", "Params", "Feedback", "init", "correct", "holds", "update", "reads_sensor", "predict"]
 
 #: The supervisor's state (:class:`lpvjax.sim.supervisor.Supervisor`).
 State = Supervisor
@@ -57,9 +58,34 @@ def init(cfg: StepConfig, xhat0, dtype) -> State | tuple:
     return init_supervisor(cfg.p, cfg.n, cfg.n_steps, xhat0, dtype) if _on(cfg) else ()
 
 
-def correct(cfg: StepConfig, st: State | tuple, y):
-    """Accommodation: the sensors less the isolated sensor's estimated bias."""
-    return y - st.corr if _on(cfg) else y
+def correct(cfg: StepConfig, st: State | tuple, y, pred=None):
+    """What the loop reads.  Accommodation: the sensors less the isolated sensor's estimated bias.  Replacement:
+    while an alarm is held every sensor, after the decision the isolated one, replaced by ``pred (p,)``, its
+    kinematic filter's predicted measurement (the IMU's dead reckoning)."""
+    if not _on(cfg):
+        return y
+    if cfg.reconfigure == "replace":
+        return jnp.where(_replaced(st), pred, y)
+    return y - st.corr
+
+
+def _replaced(st: State):
+    """``(p,)`` bool: the sensors the replacement reads from the kinematic filters (mode 1: all; mode 3: the
+    isolated one)."""
+    one = jnp.arange(st.early.shape[0]) == st.iso
+    return (st.mode == 1) | ((st.mode == 3) & one)
+
+
+def holds(cfg: StepConfig, st: State | tuple, fb: Feedback | None):
+    """``(p,)`` bool: the kinematic filters that skip their measurement update at this sample -- every one while
+    the alarm is held and at the decision's sample, and with replacement the isolated sensor's from then on
+    (``None``: the supervisor is off)."""
+    if fb is None:
+        return None
+    held = (st.mode == 1) | fb.decided
+    if cfg.reconfigure == "replace":
+        return held | _replaced(st)
+    return held | jnp.zeros(st.early.shape, bool)
 
 
 def update(cfg: StepConfig, D: SimDesign, st: State | tuple, P: Params | tuple, obs: observer.State, y, r, rbuf, k,
@@ -72,8 +98,10 @@ def update(cfg: StepConfig, D: SimDesign, st: State | tuple, P: Params | tuple, 
     xbank = observer.bank_estimates(cfg, D, obs, y) if cfg.reconfigure == "bank" else None
     _, pr = persistent_values(rbuf, r, k)
     st, decided = supervise(st, pr, r, k, t, active, P.c, k_early, P.directions, P.mu, P.sd,
-                            y - st.xdr[jnp.asarray(cfg.sensor_idx)], cfg.reconfigure == "accommodate")
-    nominal = nominal_loop(st, decided)
+                            y - st.xdr[jnp.asarray(cfg.sensor_idx)], cfg.reconfigure == "accommodate",
+                            cfg.reconfigure == "replace")
+    # replacement keeps the nominal loop: the sensors it cannot trust are replaced, not the estimate
+    nominal = jnp.asarray(True) if cfg.reconfigure == "replace" else nominal_loop(st, decided)
     return st, Feedback(nominal=nominal, decided=decided, xhat=xhat,
                         xfb=feedback_estimate(st, xhat, xbank, D.Pv, nominal))
 

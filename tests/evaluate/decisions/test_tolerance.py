@@ -50,3 +50,16 @@ def test_cell_metrics_report_tilt_and_online_isolation():
     assert np.isclose(get("accommodate", "tilt_peak")["value"].item(), np.mean([0.10, 0.11, 0.12]))
     assert np.isclose(get("accommodate", "online_correct_rate")["value"].item(), 2 / 3)
     assert get("default", "online_correct_rate").empty   # no supervisor in that loop
+
+
+def test_tolerance_table_keeps_fault_types_apart_and_reads_the_gos_flights_only():
+    """Two fault types of the same magnitude and a baseline detector flying the same realizations: one row per
+    type and variant, paired on the GOS's flights (the regression of a sweep of every fault type)."""
+    d = _decided()
+    parts = [d.assign(fault_type="bias", detector="gos"), d.assign(fault_type="stuck", detector="gos"),
+             d.assign(fault_type="bias", detector="cusum", track_x_rmse_post=99.0)]
+    t = tolerance_table(pd.concat(parts, ignore_index=True), SENSORS, ["x", "y", "z", "psi"], seed=0, n_boot=200)
+    assert sorted(zip(t["fault_type"], t["variant"])) == [("bias", "accommodate"), ("bias", "default"),
+                                                          ("stuck", "accommodate"), ("stuck", "default")]
+    assert (t["rmse"] < 2).all()   # the baseline's rows (99) are not the GOS's flights
+    assert np.allclose(t[t["variant"] == "accommodate"]["d_rmse"], np.median([0.1 - 1.0, 0.3 - 1.2, 0.2 - 0.8]))
