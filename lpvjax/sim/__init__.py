@@ -15,6 +15,7 @@ module                 what it holds
 ``cache``              :class:`CompileCache` (compiled functions by static config and shape)
 ``plan``               :class:`Plan`: everything any chunk of a run needs
 ``driver``             :func:`simulate`: plan, chunks, resume
+``multi``              :func:`simulate_detectors`: several detectors scored on one set of flights
 ``assemble``           the per-realization table from the chunk outputs
 ``results``            :class:`SimResult` (named arrays) and its on-disk layout
 ``reference``          a plain NumPy loop of the same equations (the tests' reference; ``reference_eqs``)
@@ -26,6 +27,7 @@ from .cache import COMPILE_CACHE, CompileCache
 from .driver import make_plan, simulate
 from .faults import FAULT_TYPES
 from .grid import DEFAULT_SCALES, threshold_grid
+from .multi import simulate_detectors
 from .options import DEFAULT_PERSISTENCE, SimOptions
 from .plan import Plan
 from .prepare import StepConfig, prepare_design
@@ -35,7 +37,7 @@ from .rng import disturbance_sequence, noise_sequence, realization_keys
 from .scenarios import BUILTIN, Scenario, builtin_names, load_scenario
 from .step import STATUS, step
 
-__all__ = ["COMPILE_CACHE", "CompileCache", "Plan", "make_plan", "simulate", "FAULT_TYPES", "DEFAULT_SCALES",
+__all__ = ["COMPILE_CACHE", "CompileCache", "Plan", "make_plan", "simulate", "simulate_detectors", "FAULT_TYPES", "DEFAULT_SCALES",
            "threshold_grid", "DEFAULT_PERSISTENCE", "SimOptions", "StepConfig", "prepare_design", "Alarms", "Peaks",
            "SimResult", "TrackingErrors", "load_result", "disturbance_sequence", "noise_sequence",
            "realization_keys", "BUILTIN", "Scenario", "builtin_names", "load_scenario", "STATUS", "step"]

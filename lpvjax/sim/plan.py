@@ -55,7 +55,8 @@ class Plan:
     padded: int = 0      # compiled batch size: chunk rounded up to a multiple of ROW_BLOCK * devices
     #: Supervisor inputs (reconfigure != "off"): fault directions (p, p), onset mean and std (p,).
     supervisor: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
-    #: Detector calibration (mu, scale) (:func:`lpvjax.sim.detectors.check_calibration`).
+    #: Detector calibration (mu, scale) (:func:`lpvjax.sim.detectors.check_calibration`); (D, p) each with
+    #: ``cfg.detectors`` (:mod:`lpvjax.sim.multi`), as ``thresholds`` is then (D, p, J).
     detector_cal: tuple[np.ndarray, np.ndarray] | None = None
 
     @property
@@ -78,7 +79,9 @@ class Plan:
             # a baseline detector (the GOS default adds nothing: earlier configurations keep their hash)
             **({"detector": self.options.detector, "cusum_drift": self.options.cusum_drift,
                 "detector_cal": [np.asarray(a).tolist() for a in self.detector_cal]}
-               if self.options.detector != "gos" else {}),
+               if self.options.detector != "gos" or c.detectors else {}),
+            # several detectors in one flight (lpvjax.sim.multi): thresholds and calibration are (D, ...)
+            **({"detectors": [DETECTORS[i] for i in c.detectors]} if c.detectors else {}),
             # the IMU-driven residual generator and the plant events (the paper's loop adds nothing)
             **({"residuals": c.residuals} if c.residuals != "paper" else {}),
         }
@@ -118,7 +121,8 @@ class Plan:
             sensors=sensors.Params(noise_std=levels("noise_std")),
             walk=walk.Params(std=levels("walk_std")) if cfg.walk else (),
             gust=gust_p,
-            detector=detector.Params(code=np.int32(DETECTORS.index(self.options.detector)), mu=arr(mu),
+            detector=detector.Params(code=(np.asarray(cfg.detectors, np.int32) if cfg.detectors
+                                           else np.int32(DETECTORS.index(self.options.detector))), mu=arr(mu),
                                      scale=arr(scale), drift=dt_.type(self.options.cusum_drift)),
             supervisor=sup_p,
             plant=event_params(cfg.dt, sc.thrust_decay, sc.mass_step, dt_) if cfg.events else (),

@@ -40,7 +40,8 @@ from typing import Any, NamedTuple
 import jax.numpy as jnp
 
 __all__ = ["residual_norms", "Peaks", "Alarms", "Tracking", "Accumulators", "NEVER", "init_accumulators",
-           "persistent_values", "anchored_early", "update_accumulators", "alarm_times"]
+           "persistent_values", "anchored_early", "update_accumulators", "update_detection", "update_flight",
+           "alarm_times"]
 
 
 def residual_norms(rvec):
@@ -158,10 +159,19 @@ def update_accumulators(acc: Accumulators, r, e, k, t, in_pre, in_post, threshol
     k_early : int array, optional
         Samples of the alarm-anchored window (``Alarms.early``; ``None``: that field is left as it is).
     """
+    rbuf, peaks, alarms = update_detection(acc.rbuf, acc.peaks, acc.alarms, r, k, t, in_pre, in_post, thresholds,
+                                           dt, in_early, k_early)
+    tracking, tl, mom = update_flight(acc, e, in_pre, in_post, tilt, moments)
+    return Accumulators(rbuf=rbuf, peaks=peaks, alarms=alarms, tracking=tracking, tilt=tl, mom=mom)
+
+
+def update_detection(rbuf, pk: Peaks, a: Alarms, r, k, t, in_pre, in_post, thresholds, dt: float, in_early=False,
+                     k_early=None) -> tuple[Any, Peaks, Alarms]:
+    """The detector's part of :func:`update_accumulators`: ``(rbuf, peaks, alarms)`` with the statistic ``r`` of
+    sample ``k`` folded in (vmapped over the detectors of a one-pass run, :mod:`lpvjax.sim.multi`)."""
     dtp = r.dtype
-    rbuf, pr = persistent_values(acc.rbuf, r, k)
+    rbuf, pr = persistent_values(rbuf, r, k)
     ninf = jnp.asarray(-jnp.inf, dtp)
-    pk = acc.peaks
     peaks = Peaks(peak_pre=jnp.maximum(pk.peak_pre, jnp.where(in_pre, r, ninf)),
                   tpeak_pre=jnp.where(in_pre & (r > pk.peak_pre), t, pk.tpeak_pre),
                   peak_post=jnp.maximum(pk.peak_post, jnp.where(in_post, r, ninf)),
@@ -169,7 +179,6 @@ def update_accumulators(acc: Accumulators, r, e, k, t, in_pre, in_post, threshol
                   ppeak_post=jnp.maximum(pk.ppeak_post, jnp.where(in_post, pr, ninf)),
                   early=jnp.maximum(pk.early, jnp.where(in_early, r, ninf)))
     al = pr[:, None] > thresholds
-    a = acc.alarms
     # first alarms as sample indices (int32: half the carry of float64 times); samples only grow, so the minimum
     # keeps the first one
     kk = jnp.asarray(k, jnp.int32)
@@ -179,8 +188,14 @@ def update_accumulators(acc: Accumulators, r, e, k, t, in_pre, in_post, threshol
                     early=a.early)
     if k_early is not None and a.early is not None:
         alarms = alarms._replace(early=anchored_early(alarms, a.early, r, kk, k_early))
+    return rbuf, peaks, alarms
+
+
+def update_flight(acc: Accumulators, e, in_pre, in_post, tilt=None, moments=None) -> tuple[Tracking, Any, Any]:
+    """The flight's part of :func:`update_accumulators` (the same for every detector): ``(tracking, tilt, mom)``."""
     e2, ea = e * e, jnp.abs(e)
     zero = jnp.zeros_like(e)
+    ninf = jnp.asarray(-jnp.inf, e.dtype)
     tr = acc.tracking
     tracking = Tracking(sse_pre=tr.sse_pre + jnp.where(in_pre, e2, zero),
                         sse_post=tr.sse_post + jnp.where(in_post, e2, zero),
@@ -193,4 +208,4 @@ def update_accumulators(acc: Accumulators, r, e, k, t, in_pre, in_post, threshol
     if moments is not None and mom is not None:
         rr, ii = moments
         mom = mom + jnp.where(in_pre, jnp.stack([rr, rr * rr, ii * ii]), jnp.zeros_like(mom))
-    return Accumulators(rbuf=rbuf, peaks=peaks, alarms=alarms, tracking=tracking, tilt=tl, mom=mom)
+    return tracking, tl, mom

@@ -139,7 +139,7 @@ def step(cfg: StepConfig, D: SimDesign, st: State, inp: StepInputs) -> tuple[Sta
     if cfg.residuals == "imu":                                      # the IMU-driven residuals replace Eq. 35's
         r_kin, nu = kinematic.residuals(cfg, D, st.kinematic, y)
         pr = pr._replace(r=r_kin)
-    stat, det = detector.update(st.detector, P.detector, pr.r, pr.innov, active)
+    stat, det = detector.update(st.detector, P.detector, pr.r, pr.innov, active, cfg.detectors)
     sup, fb = supervisor.update(cfg, D, st.supervisor, P.supervisor, st.observer, y, pr.r,
                                 st.evaluation.acc.rbuf, k, t, active, P.evaluation.k_early)
     psi_u = controller.rotation_yaw(cfg, D, st.observer, y, psi_m, psi_y, x, fb)

@@ -4,6 +4,11 @@ At ``t_k``: the detector's statistic, the tracking error ``x[tracked] - w``, the
 moments (residual norms, Eq. 35, and innovations) are folded into the accumulators over the pre, post and
 early windows and, per threshold column, over the ``k_early`` samples from the column's first alarm; after the step the status becomes "diverged" (a position beyond :data:`DIVERGE_POSITION` or a
 tilt of pi/2) or "nonfinite", and stays so.
+
+With ``cfg.detectors`` (several detectors in one flight, :mod:`lpvjax.sim.multi`) the detector's accumulators
+(``rbuf``, ``peaks``, ``alarms``) carry a leading detector axis ``D`` (the thresholds are ``(D, p, J)``, the
+statistic ``(D, p)``) and their update is vmapped over it: each detector's are folded by the same arithmetic as in
+a run of that detector alone.  The tracking, tilt and moments, the same for every detector, are folded once.
 """
 
 from __future__ import annotations
@@ -11,10 +16,11 @@ from __future__ import annotations
 import math
 from typing import Any, NamedTuple
 
+import jax
 import jax.numpy as jnp
 
 from ..prepare import StepConfig
-from ..residuals import Accumulators, init_accumulators, update_accumulators
+from ..residuals import Accumulators, init_accumulators, update_accumulators, update_detection, update_flight
 
 __all__ = ["STATUS", "DIVERGE_POSITION", "State", "Params", "init", "record", "check"]
 
@@ -29,13 +35,18 @@ class State(NamedTuple):
 
 
 class Params(NamedTuple):
-    thresholds: Any     # (p, J) threshold grid
+    thresholds: Any     # (p, J) threshold grid; (D, p, J) with cfg.detectors
     k_start: Any        # () int32 first evaluated sample
     k_early: Any        # () int32 samples of the early window after the split (and after the first alarm)
 
 
 def init(cfg: StepConfig, dtype) -> State:
-    return State(acc=init_accumulators(cfg.persistence, cfg.p, cfg.J, cfg.t, dtype), status=jnp.asarray(0, jnp.int32))
+    acc = init_accumulators(cfg.persistence, cfg.p, cfg.J, cfg.t, dtype)
+    if cfg.detectors:   # the detector's accumulators once per detector
+        per = lambda a: jnp.broadcast_to(a, (len(cfg.detectors),) + a.shape)  # noqa: E731
+        acc = acc._replace(rbuf=per(acc.rbuf), peaks=jax.tree_util.tree_map(per, acc.peaks),
+                           alarms=jax.tree_util.tree_map(per, acc.alarms))
+    return State(acc=acc, status=jnp.asarray(0, jnp.int32))
 
 
 def record(cfg: StepConfig, st: State, P: Params, k, t, k_split, x, w, stat, r, innov) -> State:
@@ -45,9 +56,16 @@ def record(cfg: StepConfig, st: State, P: Params, k, t, k_split, x, w, stat, r, 
     e = x[jnp.asarray(cfg.tracked_idx)] - w
     in_early = in_post & (k < k_split + P.k_early)
     tilt = jnp.maximum(jnp.abs(x[4]), jnp.abs(x[5]))
-    acc = update_accumulators(st.acc, stat, e, k, t, in_pre, in_post, P.thresholds, cfg.dt, in_early, tilt,
-                              moments=(r, innov), k_early=P.k_early)
-    return st._replace(acc=acc)
+    if not cfg.detectors:
+        acc = update_accumulators(st.acc, stat, e, k, t, in_pre, in_post, P.thresholds, cfg.dt, in_early, tilt,
+                                  moments=(r, innov), k_early=P.k_early)
+        return st._replace(acc=acc)
+    a = st.acc
+    rbuf, peaks, alarms = jax.vmap(   # over the detector axis of the detector's accumulators, stat and thresholds
+        lambda rb, pk, al, s_, c: update_detection(rb, pk, al, s_, k, t, in_pre, in_post, c, cfg.dt, in_early,
+                                                   P.k_early))(a.rbuf, a.peaks, a.alarms, stat, P.thresholds)
+    tracking, tl, mom = update_flight(a, e, in_pre, in_post, tilt, moments=(r, innov))
+    return st._replace(acc=a._replace(rbuf=rbuf, peaks=peaks, alarms=alarms, tracking=tracking, tilt=tl, mom=mom))
 
 
 def check(st: State, x, *states) -> State:

@@ -1,0 +1,166 @@
+"""Several detectors in one flight: the flights are simulated once and every detector's accumulators filled.
+
+A run of one detector computes the statistics of all of them and selects one (:mod:`lpvjax.sim.detectors`), so
+scoring three detectors on the same flights used to fly them three times.  :func:`simulate_detectors` flies them
+once: the static configuration names the detectors (``StepConfig.detectors``), the detector block computes each
+statistic and the evaluation block folds each into its own accumulators (a leading detector axis, vmapped), with
+each detector's thresholds ``(D, p, J)`` and calibration ``(D, p)`` traced.  Every row is the arithmetic of a
+run of that detector alone, so the result of each detector is bit-identical to :func:`~lpvjax.sim.driver.simulate`
+of it (``tests/sim/test_multi.py``); its ``meta`` records the configuration hash that run records.
+
+The on-line supervisor reads the GOS residuals' persistence buffer: a loop that reconfigures runs one detector.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+import warnings
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from ..errors import ConfigError
+from ..io import config_hash
+from ..progress import Progress, ambient
+from .cache import CompileCache
+from .chunks import open_store
+from .detectors import DETECTORS, check_calibration
+from .driver import _ChunkCounts, _chunks, _run_meta, assemble, make_plan, simulate, simulate_traces
+from .grid import threshold_grid
+from .options import SimOptions
+from .plan import Plan
+from .results import SimResult
+from .scenarios import Scenario, load_scenario
+from .startup import startup_transient
+from .step import STATUS
+
+__all__ = ["simulate_detectors", "multi_plan", "detector_part"]
+
+#: Chunk outputs with a detector axis (the detector's accumulators); the flight's keys have none.
+DETECTOR_KEYS = ("peaks_", "alarms_")
+
+
+def multi_plan(design, scenario: Scenario | str, options: SimOptions, detectors: Sequence[str],
+               thresholds: Sequence[Any], cache: CompileCache | None = None,
+               calibration: Any = None) -> tuple[Plan, list[Plan]]:
+    """The plan of one pass over ``detectors`` and, per detector, the plan of a run of it alone.
+
+    Parameters
+    ----------
+    detectors : sequence of str
+        Two or more distinct names of :data:`~lpvjax.sim.detectors.DETECTORS`.
+    thresholds : sequence
+        Per detector, what :func:`~lpvjax.sim.driver.simulate` takes as ``thresholds``; every grid must have
+        the same number of columns.
+    calibration : dict, optional
+        The baselines' calibration (every baseline of the pass uses it).
+
+    Raises
+    ------
+    ConfigError
+        Unknown or repeated detectors, a loop that reconfigures, grids of different widths.
+    """
+    dets = tuple(detectors)
+    bad = [d for d in dets if d not in DETECTORS]
+    if bad or len(set(dets)) != len(dets) or len(dets) < 2:
+        raise ConfigError(f"detectors: need two or more distinct of {', '.join(DETECTORS)}, got {list(dets)}")
+    if len(thresholds) != len(dets):
+        raise ConfigError(f"thresholds: one per detector ({len(dets)}), got {len(thresholds)}")
+    sc = load_scenario(scenario) if isinstance(scenario, (str, Path)) else scenario
+    if sc.reconfigure != "off":
+        raise ConfigError(f"detectors {list(dets)} with scenario.reconfigure = {sc.reconfigure!r}: the on-line "
+                          "supervisor reads the GOS residuals; run one detector")
+    base = make_plan(design, sc, options.replace(detector=dets[0]), thresholds[0], cache, calibration=calibration)
+    p = base.cfg.p
+    views = []
+    for d, thr in zip(dets, thresholds):
+        grid = threshold_grid(p, thr)
+        if grid.shape != base.thresholds.shape:
+            raise ConfigError(f"thresholds of detector {d!r}: {grid.shape[1]} columns, the others "
+                              f"{base.thresholds.shape[1]}: one pass needs grids of the same width")
+        cal = check_calibration(d, calibration, p) if d != "gos" else None
+        views.append(dataclasses.replace(base, options=options.replace(detector=d), thresholds=grid, detector_cal=cal))
+    cals = [v.detector_cal if v.detector_cal is not None else (np.zeros(p), np.ones(p)) for v in views]
+    multi = dataclasses.replace(
+        base, cfg=dataclasses.replace(base.cfg, detectors=tuple(DETECTORS.index(d) for d in dets)),
+        thresholds=np.stack([v.thresholds for v in views]),
+        detector_cal=(np.stack([c[0] for c in cals]), np.stack([c[1] for c in cals])))
+    return multi, views
+
+
+def detector_part(part: dict[str, np.ndarray], d: int) -> dict[str, np.ndarray]:
+    """Detector ``d``'s chunk output from a pass's (the accumulators' row ``d``; the flight's keys as they are)."""
+    return {k: (v[:, d] if k.startswith(DETECTOR_KEYS) else v) for k, v in part.items()}
+
+
+def simulate_detectors(design, scenario: Scenario | str, options: SimOptions, detectors: Sequence[str],
+                       thresholds: Sequence[Any], *, calibration: Any = None, chunk_dir: str | Path | None = None,
+                       progress: bool | Progress | None = None, cache: CompileCache | None = None,
+                       log: Callable[[str], None] | None = None) -> list[SimResult]:
+    """:func:`~lpvjax.sim.driver.simulate` of every detector of ``detectors`` on ONE set of flights.
+
+    Parameters
+    ----------
+    design, scenario, options
+        As :func:`~lpvjax.sim.driver.simulate` (``options.detector`` is ignored).
+    detectors : sequence of str
+        Distinct detector names; a single one is :func:`~lpvjax.sim.driver.simulate` itself.
+    thresholds : sequence
+        Per detector, its ``thresholds`` (grids of the same width).
+    calibration : dict, optional
+        The baselines' calibration (:func:`lpvjax.sim.detectors.calibrate`).
+    chunk_dir, progress, cache, log
+        As :func:`~lpvjax.sim.driver.simulate` (the chunks of a pass hold every detector; resumable).
+
+    Returns
+    -------
+    list of SimResult
+        In the order of ``detectors``; each bit-identical to a run of that detector alone, its ``meta`` that
+        run's (configuration hash included), with ``meta["one_pass"]`` naming the detectors flown together.
+
+    Raises
+    ------
+    ConfigError, DesignFileError
+    """
+    if len(detectors) == 1:
+        return [simulate(design, scenario, options.replace(detector=detectors[0]), thresholds=thresholds[0],
+                         chunk_dir=chunk_dir, progress=progress, cache=cache, log=log, calibration=calibration)]
+    t_wall = time.perf_counter()
+    plan, views = multi_plan(design, scenario, options, detectors, thresholds, cache, calibration)
+    conf = plan.config()
+    store = open_store(chunk_dir, conf, config_hash(conf)) if chunk_dir is not None else None
+    amb = ambient()
+    progress = amb.progress if progress is None else progress
+    prog = progress if isinstance(progress, Progress) else Progress(plan.n, "realizations", enabled=bool(progress))
+    say = prog.wrap(log or amb.log or prog.write)
+
+    def compiling(estimate: float) -> None:
+        say(f"compiling (one-time, ~{estimate:.0f} s)...")
+
+    counts = _ChunkCounts()
+    t_run = time.perf_counter()
+    parts = [part for _, part in _chunks(plan, store, prog, say, compiling, counts, keep=True)]
+    run_wall = time.perf_counter() - t_run
+    if not isinstance(progress, Progress):
+        prog.close()
+    out = []
+    for d, view in enumerate(views):
+        res = assemble(view, [detector_part(p_, d) for p_ in parts])
+        meta = _run_meta(view, design, config_hash(view.config()), counts, run_wall,
+                         {s: int((res.table["status"] == s).sum()) for s in STATUS})
+        bad = res.table["status"] != "ok"
+        if bad.any():
+            meta["warning"] = f"{int(bad.sum())} realizations not ok (diverged/nonfinite): flagged in 'status'"
+        startup = startup_transient(res, view.scenario, list(view.info["sensors"]), view.options.detector)
+        if startup:
+            meta["startup_warning"] = startup
+            warnings.warn(startup, RuntimeWarning, stacklevel=2)
+        if options.traces:
+            res.traces = simulate_traces(view, min(options.traces, view.n), on_compile=compiling)
+        meta["one_pass"] = list(detectors)
+        meta["wall_s"] = time.perf_counter() - t_wall
+        res.meta = meta
+        out.append(res)
+    return out
