@@ -25,17 +25,17 @@ from ..errors import ConfigError, SynthesisError
 from ..io import atomic_write_json, atomic_write_table, clean_stale_temps, config_hash, recover_output_sets
 from ..progress import Progress, reporting
 from ..sim import Scenario, threshold_grid
-from .decisions.baselines import baseline_decisions, detection_incidence
-from .decisions.isolation import ORACLE_COLUMN, decide, decision_arrays
+from ..sim.detectors import DETECTORS
 from .decisions.metrics import cell_metrics
-from .decisions.points import CELL_KEYS, Point, simulate_point
-from .decisions.roc import scores
+from .decisions.points import CELL_KEYS, Point, detectors_runner, simulate_point
 from .decisions.rules import fault_directions
 from .decisions.thresholds import required_runs
 from .decisions.tune import check_fixed_thresholds, detector_calibration, load_thresholds, tune, tuning_scenario
+from .decisions.tune_group import tune_detectors
 from .report.outputs import write_sweep_outputs
 from .sweep.design_cache import resolve_named
 from .sweep.engines import Job, SerialEngine
+from .sweep.groups import compute_point, group_jobs, point_table as _point_table   # noqa: F401 -- re-exported
 from .sweep.spec import POINT_LAYOUT, SweepSpec, expand
 from .sweep.spec_checks import check_tune_n
 
@@ -100,79 +100,6 @@ def _supervisor_inputs(scen: dict, thresholds: dict, spec: SweepSpec) -> dict:
     return {"onset_noise": (np.asarray(noise["mean"], float), np.asarray(noise["std"], float))}
 
 
-def _point_table(res: Any, point: Point, design: Any, thr: np.ndarray, spec: SweepSpec, phash: str,
-                 rule_inputs: dict) -> pd.DataFrame:
-    gos = point.detector == "gos"
-    # a baseline detector: detection on any of its statistics (an all-ones incidence), isolation by its textbook
-    # reading (lpvjax.evaluate.decisions.baselines); its statistics have no fault directions, so the GOS's rules do not apply
-    inc = detection_incidence(point.detector, design.arrays["incidence"])
-    if gos:
-        dec = decide(res, 0, incidence=inc, window=spec.window, after_end=spec.after_end, rule=spec.rules[0],
-                     **rule_inputs)
-    else:
-        dec = baseline_decisions(res, point.detector, design.arrays["incidence"], spec.window, spec.after_end)
-    d = pd.concat([res.flat_table(), dec.drop(columns=res.table.columns)], axis=1)
-    d = d.drop(columns=[c for c in d.columns if c.startswith("cal_")])   # tuning-only moments
-    for rule in (spec.rules[1:] if gos else []):   # the same flights decided by the other rules (compared pairwise)
-        d[f"isolated_{rule}"] = decide(res, 0, incidence=inc, window=spec.window, after_end=spec.after_end, rule=rule,
-                                       **rule_inputs)["isolated"].to_numpy()
-    if gos and "directional" in spec.rules:   # the oracle bound: the directional rule anchored at the true onset
-        d[ORACLE_COLUMN] = decide(res, 0, incidence=inc, window=spec.window, after_end=spec.after_end,
-                                  rule="directional", anchor="onset", **rule_inputs)["isolated"].to_numpy()
-    s_pre, s_post = scores(res, thr[:, 0])
-    d["score_pre"] = s_pre
-    d["score_post"] = s_post
-    first_pre = np.asarray(res.alarms.first_pre, float)   # (N, p, J)
-    first_post = np.asarray(res.alarms.first_post, float)
-    ok = (d["status"] == "ok").to_numpy()
-    for j in range(first_pre.shape[2]):
-        a = decision_arrays(res.table, first_pre[:, :, j], first_post[:, :, j], inc, spec.window, spec.after_end)
-        # false alarm: [eval_start, onset) for faulty flights, the whole [eval_start, T] for fault-free ones
-        d[f"fa_c{j}"] = a["false_alarm"]
-        d[f"det_c{j}"] = a["detected"]  # the detection rule (new alarm, responding residual, detection interval)
-        # any alarm of any residual in [onset, T] (fault-free twins and faulty flights alike): the grid ROC
-        d[f"post_c{j}"] = np.isfinite(first_post[:, :, j]).any(axis=1) & ok
-    meta = getattr(res, "meta", {}) or {}
-    for k, v in point.key().items():
-        d[k] = v
-    d["point_hash"] = phash
-    d["eval_start"] = float(meta.get("eval_start", spec.scenario.get("eval_start", math.nan)))
-    d["horizon"] = float(meta.get("horizon", spec.scenario.get("horizon", math.nan)))
-    d["realizations_per_s"] = float(meta.get("realizations_per_s", math.nan))
-    return d
-
-
-def compute_point(design: Any, point: Point, spec: SweepSpec, thr: np.ndarray, scenario: dict, phash: str,
-                  rule_inputs: dict, runner: Callable | None = None,
-                  supervisor: dict | None = None) -> tuple[pd.DataFrame, float]:
-    """Simulate one sweep point and decide its flights: its point table and the seconds spent compiling.
-
-    The task of either engine (module level, picklable arguments: a Dask worker runs it as it is).
-
-    Parameters
-    ----------
-    design : Design
-    point : Point
-    spec : SweepSpec
-        The sweep (``n``, ``seed``, decision window and rules).
-    thr : ndarray (p, J)
-        Threshold columns.
-    scenario : dict
-        The point's base scenario options (its variant's).
-    phash : str
-        The point's hash (a column of the table; the point file's name).
-    rule_inputs : dict
-        What the directional rule needs (:func:`_rule_inputs`).
-    runner : callable, optional
-        Replaces :func:`lpvjax.evaluate.decisions.points.simulate_point`.
-    supervisor : dict, optional
-        ``{"onset_noise": (mean, std)}`` for a variant that reconfigures (:func:`_supervisor_inputs`).
-    """
-    res = (runner or simulate_point)(design, point, spec.point_n(point), spec.seed, thr, scenario, **(supervisor or {}))
-    tab = _point_table(res, point, design, thr, spec, phash, rule_inputs)
-    return tab, float((getattr(res, "meta", None) or {}).get("compile_s") or 0.0)
-
-
 def _calibration_inputs(detector: str, gos_thresholds: dict | None) -> dict:
     """The runner keywords of a baseline detector's points: its calibration, from the GOS tuning flights."""
     if detector == "gos":
@@ -190,6 +117,24 @@ def _thresholds_for(spec: SweepSpec, design: Any, dname: str, persistence: int, 
             d["design_note"] = (f"the thresholds file {spec.threshold_file} was tuned on design {h[:12]}..., not on "
                                 f"design {dname} ({mine[:12]}...): its false-alarm target holds for that design")
         return d
+    path, n, tseed, scenario = _tune_path(spec, design, dname, persistence, out, scenario, detector, calibration)
+    if path.exists():
+        return load_thresholds(path, design)
+    mode = "" if spec.confidence is None else f", {100 * spec.confidence:g} % confidence"
+    what = "" if detector == "gos" else f", detector {detector}"
+    log(f"tune: {dname}, persistence {persistence}{what}: {n} fault-free flights for FAR {spec.far:g} "
+        f"({spec.correction}{mode})")
+    payload = tune(design, n, tseed, spec.far, persistence, spec.correction, validate_n=spec.validate_n,
+                   validate_seed=tseed + 1, scenario=scenario, level=spec.level, confidence=spec.confidence,
+                   runner=runner, log=log, progress=progress, detector=detector, det_calibration=calibration)
+    atomic_write_json(path, payload)
+    return load_thresholds(path, design)
+
+
+def _tune_path(spec: SweepSpec, design: Any, dname: str, persistence: int, out: Path, scenario: dict, detector: str,
+               calibration: dict | None) -> tuple[Path, int, int, dict]:
+    """Where a loop's tuned thresholds are cached (``out/thresholds/<hash>.json``), and the tuning's flights, seed
+    and scenario: ``(path, n, seed, scenario)``."""
     scenario = tuning_scenario(scenario)   # a reconfiguring variant shares the thresholds of its loop without
     p = int(np.asarray(design.arrays["incidence"]).shape[0])
     need = required_runs(spec.far, p, spec.correction, confidence=spec.confidence)
@@ -203,18 +148,25 @@ def _thresholds_for(spec: SweepSpec, design: Any, dname: str, persistence: int, 
         cfg["dtype"] = spec.dtype
     if detector != "gos":
         cfg["detector"], cfg["calibration"] = detector, calibration
-    path = out / "thresholds" / f"{config_hash(cfg)}.json"
-    if path.exists():
-        return load_thresholds(path, design)
-    mode = "" if spec.confidence is None else f", {100 * spec.confidence:g} % confidence"
-    what = "" if detector == "gos" else f", detector {detector}"
-    log(f"tune: {dname}, persistence {persistence}{what}: {n} fault-free flights for FAR {spec.far:g} "
-        f"({spec.correction}{mode})")
-    payload = tune(design, n, tseed, spec.far, persistence, spec.correction, validate_n=spec.validate_n,
-                   validate_seed=tseed + 1, scenario=scenario, level=spec.level, confidence=spec.confidence,
-                   runner=runner, log=log, progress=progress, detector=detector, det_calibration=calibration)
-    atomic_write_json(path, payload)
-    return load_thresholds(path, design)
+    return out / "thresholds" / f"{config_hash(cfg)}.json", n, tseed, scenario
+
+
+def _tune_baselines(spec: SweepSpec, design: Any, dname: str, persistence: int, out: Path, runner, log,
+                    scenario: dict, progress: bool, detectors: Sequence[str], calibration: dict | None) -> None:
+    """Tune the baselines of one loop whose thresholds are not cached yet on one set of flights (tuning, then
+    validation: :func:`~lpvjax.evaluate.decisions.tune_group.tune_detectors`) and cache each in its own file."""
+    paths = {d: _tune_path(spec, design, dname, persistence, out, scenario, d, calibration) for d in detectors}
+    todo = [d for d in detectors if not paths[d][0].exists()]
+    if len(todo) < 2 or detectors_runner(runner) is None:   # one at a time (_thresholds_for)
+        return
+    _, n, tseed, scen = paths[todo[0]]
+    log(f"tune: {dname}, persistence {persistence}, detectors {', '.join(todo)} on the same flights: {n} "
+        f"fault-free flights for FAR {spec.far:g} ({spec.correction})")
+    payloads = tune_detectors(design, n, tseed, spec.far, persistence, spec.correction, validate_n=spec.validate_n,
+                              validate_seed=tseed + 1, scenario=scen, level=spec.level, confidence=spec.confidence,
+                              runner=runner, log=log, progress=progress, detectors=todo, det_calibration=calibration)
+    for d, payload in zip(todo, payloads):
+        atomic_write_json(paths[d][0], payload)
 
 
 def run_sweep(
@@ -396,6 +348,11 @@ def _tune_points(spec: SweepSpec, points: list[Point], designs: dict[str, Any], 
             thresholds_of(pt, "gos")
         cal_cache[key] = _calibration_inputs(detector, thr_cache.get(key[:3] + ("gos",)))
         d = designs[pt.design]
+        if detector != "gos":   # the loop's baselines on one set of flights (each then read from its file)
+            _tune_baselines(spec, d, pt.design, pt.persistence, out, run, say, spec.variant_scenario(pt.variant),
+                            progress, sorted({q.detector for q in points if q.detector != "gos" and
+                                              (q.design, q.persistence, tuned_on(q.variant)) == key[:3]},
+                                             key=DETECTORS.index), cal_cache[key].get("calibration"))
         thr_cache[key] = _thresholds_for(spec, d, pt.design, pt.persistence, out, run, say,
                                          spec.variant_scenario(pt.variant), progress, detector,
                                          cal_cache[key].get("calibration"))
@@ -454,7 +411,8 @@ def _plan_points(spec: SweepSpec, points: list[Point], designs: dict[str, Any], 
         jobs.append(Job(key=phash, fn=compute_point, index=i, label=label,
                         args=(pt.design, pt, spec, thr, scen, phash, tuned.rules[key], run,
                               _supervisor_inputs(scen, tuned.thresholds[key], spec) | tuned.calibration[key])))
-    return tables, jobs, same, skipped
+    # points that differ only in their detector: their flights simulated once for all of them
+    return tables, group_jobs(jobs), same, skipped
 
 
 def _run_points(eng: Any, jobs: list[Job], same: dict[str, list[int]], designs: dict[str, Any],
@@ -474,17 +432,19 @@ def _run_points(eng: Any, jobs: list[Job], same: dict[str, list[int]], designs: 
     share = 1.0 / max(getattr(eng, "workers", 1), 1)
     compiled: dict[str, float] = {}
     with reporting(log=prog.wrap(say)):  # the simulator's "compiling ..." line (serial engine), through any runner
-        for job, (tab, compile_s) in eng.results(jobs):
-            compiled[job.key] = compile_s
-            atomic_write_table(pts_dir / f"{job.key}.parquet", tab)   # as each point arrives: resume as before
-            tables[job.index] = tab
-            ran += 1
-            for j in same[job.key]:
-                tables[j] = tab
-                reused += 1
-                prog.update(1, computed=False, label=f"finished {job.label} (same point)")
-            # compile time not in the rate; the label names the point just finished, not one running
-            prog.update(1, exclude=share * compile_s, label=f"finished {job.label}")
+        for job, out in eng.results(jobs):
+            for (key, index, label), (tab, compile_s) in (zip(job.members, out) if job.members else
+                                                          [((job.key, job.index, job.label), out)]):
+                compiled[key] = compile_s
+                atomic_write_table(pts_dir / f"{key}.parquet", tab)   # as each point arrives: resume as before
+                tables[index] = tab
+                ran += 1
+                for j in same[key]:
+                    tables[j] = tab
+                    reused += 1
+                    prog.update(1, computed=False, label=f"finished {label} (same point)")
+                # compile time not in the rate; the label names the point just finished, not one running
+                prog.update(1, exclude=share * compile_s, label=f"finished {label}")
     return ran, reused, compiled
 
 

@@ -9,14 +9,16 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import functools
 import math
-from typing import Any, Protocol
+from typing import Any, Callable, Protocol, Sequence
 
 import numpy as np
 
-from ...sim import BUILTIN, Scenario, SimOptions, SimResult, simulate
+from ...sim import BUILTIN, Scenario, SimOptions, SimResult, simulate, simulate_detectors
 
-__all__ = ["Point", "Runner", "CELL_KEYS", "simulate_point", "fault_free", "fault_free_twin", "point_scenario"]
+__all__ = ["Point", "Runner", "CELL_KEYS", "simulate_point", "simulate_points", "detectors_runner", "fault_free",
+           "fault_free_twin", "point_scenario"]
 
 #: Columns that identify a sweep cell.
 CELL_KEYS = ["design", "fault_type", "fault_sensor", "magnitude", "onset", "persistence", "disturbance",
@@ -99,6 +101,43 @@ def simulate_point(design: Any, point: Point, n: int, seed: int, thresholds: np.
     scen = point_scenario(point, scenario)
     opts = SimOptions(n=n, seed=seed, persistence=int(point.persistence), dtype=dtype, detector=point.detector)
     return simulate(design, scen, opts, thresholds=thresholds, onset_noise=onset_noise, calibration=calibration)
+
+
+def simulate_points(design: Any, points: Sequence[Point], n: int, seed: int, thresholds: Sequence[np.ndarray],
+                    scenario: dict | None = None, calibration: dict | None = None,
+                    dtype: str = SWEEP_DTYPE) -> list[SimResult]:
+    """:func:`simulate_point` of points that differ only in ``detector``, on ONE set of flights.
+
+    Every result is bit-identical to :func:`simulate_point` of its point (:func:`lpvjax.sim.simulate_detectors`).
+
+    Parameters
+    ----------
+    points : sequence of Point
+        Equal but for ``detector`` (distinct).
+    thresholds : sequence of ndarray (p, J)
+        Per point, its threshold columns.
+    calibration : dict, optional
+        The baselines' calibration (the same for every baseline of the loop).
+    """
+    base = dataclasses.replace(points[0], detector="gos")
+    if any(dataclasses.replace(p, detector="gos") != base for p in points):
+        raise ValueError("simulate_points: the points must differ only in their detector")
+    opts = SimOptions(n=n, seed=seed, persistence=int(base.persistence), dtype=dtype)
+    return simulate_detectors(design, point_scenario(base, scenario), opts, [p.detector for p in points],
+                              list(thresholds), calibration=calibration)
+
+
+def detectors_runner(run: Callable) -> Callable | None:
+    """The one-pass counterpart (:func:`simulate_points`) of a point runner, or ``None`` when it has none.
+
+    :func:`simulate_point` (possibly with keywords bound by :func:`functools.partial`) has one; another runner
+    (a test's fake) has one when it carries it as its ``points`` attribute.
+    """
+    if run is simulate_point:
+        return simulate_points
+    if isinstance(run, functools.partial) and run.func is simulate_point and not run.args:
+        return functools.partial(simulate_points, **run.keywords)
+    return getattr(run, "points", None)
 
 
 def point_scenario(point: Point, scenario: dict | None = None) -> Scenario:

@@ -38,13 +38,18 @@ CACHE_OFF = ("none", "off")
 
 @dataclasses.dataclass(frozen=True)
 class Job:
-    """One unit of work: ``fn(*args)``; ``key`` names it (unique within a run), ``label`` for progress lines."""
+    """One unit of work: ``fn(*args)``; ``key`` names it (unique within a run), ``label`` for progress lines.
+
+    ``members``: for a job that computes several points at once (:func:`lpvjax.evaluate.sweep.groups.group_jobs`),
+    ``(key, index, label)`` of each, in the order of its results (empty: the job is one point).
+    """
 
     key: str
     fn: Callable[..., Any]
     args: tuple
     label: str = ""
     index: int = 0
+    members: tuple = ()
 
 
 @dataclasses.dataclass(frozen=True)
