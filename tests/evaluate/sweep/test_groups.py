@@ -121,6 +121,7 @@ def test_compute_group_without_a_one_pass_runner_is_compute_point_of_each():
 
 
 @pytest.mark.slow
+@pytest.mark.filterwarnings("ignore:fault-free residual peaks cluster")   # short flights: a start-up transient
 def test_real_one_pass_sweep_matches_one_run_per_detector(tmp_path, default_design):
     from lpvjax.evaluate.decisions.points import simulate_point
 
