@@ -35,7 +35,7 @@ from .decisions.tune_group import tune_detectors
 from .report.outputs import write_sweep_outputs
 from .sweep.design_cache import resolve_named
 from .sweep.engines import Job, SerialEngine
-from .sweep.groups import compute_point, group_jobs, point_table as _point_table   # noqa: F401 -- re-exported
+from .sweep.groups import compute_point, group_jobs, group_key, point_table as _point_table   # noqa: F401 -- re-exported
 from .sweep.spec import POINT_LAYOUT, SweepSpec, expand
 from .sweep.spec_checks import check_tune_n
 
@@ -309,7 +309,14 @@ def _warm_engine(eng: Any, run: Callable, spec: SweepSpec, points: list[Point], 
         pt0, d0 = points[0], designs[points[0].design]
         p0 = int(np.asarray(d0.arrays["incidence"]).shape[0])
         dummy = threshold_grid(p0, np.ones(p0), scales=spec.scales, threshold_scale=pt0.threshold_scale)
-        eng.warm(run, (eng.share(d0), pt0, spec.n, spec.seed, dummy, tuning_scenario(spec.variant_scenario(pt0.variant))))
+        scen = tuning_scenario(spec.variant_scenario(pt0.variant))
+        group = [q for q in points if group_key(q) == group_key(pt0)]   # its detectors fly in one pass
+        multi = detectors_runner(run)
+        if len(group) > 1 and multi is not None:   # (a loop that reconfigures has no baselines: expand)
+            cal = {k: [1.0] * p0 for k in ("r_mean", "r_std", "innov_rms")}
+            eng.warm(multi, (eng.share(d0), group, spec.n, spec.seed, [dummy] * len(group), scen, cal))
+        else:
+            eng.warm(run, (eng.share(d0), pt0, spec.n, spec.seed, dummy, scen))
 
 
 @dataclasses.dataclass
