@@ -48,6 +48,7 @@ def test_one_pass_is_bit_identical_to_one_run_per_detector(default_design, tmp_p
         _same(a, b)
 
 
+@pytest.mark.slow   # one more compiled loop (two detectors)
 def test_a_subset_and_its_order_follow_the_request(default_design):
     sc = Scenario.from_dict(SC)
     opts = SimOptions(n=8, seed=1, chunk=8)
