@@ -52,7 +52,7 @@ def _bare_sensors(cfg, D, st, P, x, k, t, real, dist, nz, error):
     return x[jnp.asarray(cfg.sensor_idx)], jnp.zeros((0,), x.dtype), st
 
 
-def _no_detector(st, P, r, innov, active):
+def _no_detector(st, P, r, innov, active, detectors=()):
     return r, st
 
 
