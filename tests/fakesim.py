@@ -174,3 +174,17 @@ def broken_runner(design, point, n, seed, thresholds, scenario):
     if point.magnitude == 1.0:
         raise ConfigError("simulator: boom")
     return fake_runner(design, point, n, seed, thresholds, scenario)
+
+
+def fake_points(design, points, n, seed, thresholds, scenario, calibration=None):
+    """The one-pass counterpart of :func:`fake_runner` (points equal but for ``detector``): each point's result."""
+    return [fake_runner(design, p, n, seed, t, scenario, **({"calibration": calibration} if p.detector != "gos" else {}))
+            for p, t in zip(points, thresholds)]
+
+
+def one_pass_runner(*a, **k):
+    """:func:`fake_runner`, with :func:`fake_points` as its one-pass counterpart (module level: Dask pickles it)."""
+    return fake_runner(*a, **k)
+
+
+one_pass_runner.points = fake_points

@@ -87,3 +87,17 @@ def test_lost_worker_is_retried(tmp_path, cluster):
     assert marker.exists()   # a worker process did exit mid-point; its point ran again on a worker
     assert d.ran == 7
     _same(_run(tmp_path / "s", report=False), d)
+
+
+@pytest.mark.slow
+def test_dask_engine_runs_one_pass_groups_as_serial(tmp_path, cluster):
+    from fakesim import one_pass_runner
+
+    text = SPEC + '\ndetector = ["gos", "innovation", "cusum"]\n'
+    spec = sweep.parse_spec(tomllib.loads(text), text, "spec.toml")
+    kw = dict(runner=one_pass_runner, designs={"A": FakeDesign()}, progress=False, log=lambda s: None, report=False)
+    serial = sweep.run_sweep(spec, tmp_path / "s", **kw)
+    d = sweep.run_sweep(spec, tmp_path / "d", engine=cluster, **kw)
+    _same(serial, d)
+    keys = [i["key"] for i in cluster.task_info[-7:]]
+    assert d.ran == 21 and len(set(keys)) == 7 and all(k.endswith("-3") for k in keys)   # a task per group of three
