@@ -142,7 +142,7 @@ def step(cfg: StepConfig, D: SimDesign, st: State, inp: StepInputs) -> tuple[Sta
         # replacement: the residuals (and the decision) read the sensors, the loop their replacements
         r_kin, nu = kinematic.residuals(cfg, D, st.kinematic, y_raw if cfg.reconfigure == "replace" else y)
         pr = pr._replace(r=r_kin)
-    stat, det = detector.update(st.detector, P.detector, pr.r, pr.innov, active)
+    stat, det = detector.update(st.detector, P.detector, pr.r, pr.innov, active, cfg.detectors)
     sup, fb = supervisor.update(cfg, D, st.supervisor, P.supervisor, st.observer, y, pr.r,
                                 st.evaluation.acc.rbuf, k, t, active, P.evaluation.k_early)
     psi_u = controller.rotation_yaw(cfg, D, st.observer, y, psi_m, psi_y, x, fb)
