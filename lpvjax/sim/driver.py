@@ -312,30 +312,17 @@ def simulate(design, scenario: Scenario | str, options: SimOptions | None = None
     conf = plan.config()
     chash = config_hash(conf)
     store = open_store(chunk_dir, conf, chash) if chunk_dir is not None else None
-    amb = ambient()  # a caller's shared bar and log line (lpvjax.progress.reporting), unless given here
-    progress = amb.progress if progress is None else progress
-    prog = progress if isinstance(progress, Progress) else Progress(n, "realizations", enabled=bool(progress))
-    say = prog.wrap(log or amb.log or prog.write)
-
-    def compiling(estimate: float) -> None:
-        say(f"compiling (one-time, ~{estimate:.0f} s)...")
-
+    prog, say, compiling, owned = run_reporting(n, progress, log)
     counts = _ChunkCounts()
     t_run = time.perf_counter()
     parts = [part for _, part in _chunks(plan, store, prog, say, compiling, counts, keep=True)]
-    if not isinstance(progress, Progress):
+    if owned:
         prog.close()
     res = assemble(plan, parts)
     del parts
-    bad = res.table["status"] != "ok"
     meta = _run_meta(plan, design, chash, counts, time.perf_counter() - t_run,
                      {s: int((res.table["status"] == s).sum()) for s in STATUS})
-    if bad.any():
-        meta["warning"] = f"{int(bad.sum())} realizations not ok (diverged/nonfinite): flagged in 'status'"
-    startup = startup_transient(res, plan.scenario, list(plan.info["sensors"]), plan.options.detector)
-    if startup:
-        meta["startup_warning"] = startup
-        warnings.warn(startup, RuntimeWarning, stacklevel=2)
+    flag_result(res, plan, meta)
     if options.traces:
         res.traces = simulate_traces(plan, min(options.traces, n), on_compile=compiling)
     meta["wall_s"] = time.perf_counter() - t_wall
@@ -348,6 +335,33 @@ class _ChunkCounts:
     compile_s: float = 0.0
     computed: int = 0
     resumed: int = 0
+
+
+
+def flag_result(res: SimResult, plan: Plan, meta: dict) -> None:
+    """Record in ``meta`` (and warn of) the realizations that are not ok and a start-up transient of the run."""
+    bad = res.table["status"] != "ok"
+    if bad.any():
+        meta["warning"] = f"{int(bad.sum())} realizations not ok (diverged/nonfinite): flagged in 'status'"
+    startup = startup_transient(res, plan.scenario, list(plan.info["sensors"]), plan.options.detector)
+    if startup:
+        meta["startup_warning"] = startup
+        warnings.warn(startup, RuntimeWarning, stacklevel=3)
+
+
+def run_reporting(n: int, progress: Any, log: Callable[[str], None] | None):
+    """``(prog, say, compiling, owned)`` of a run of ``n`` realizations: its progress bar (``progress`` itself when
+    it is one, else a caller's shared bar and log line, :func:`lpvjax.progress.ambient`, unless given here), the
+    log line, the compile notice, and whether the run made the bar (and closes it)."""
+    amb = ambient()
+    progress = amb.progress if progress is None else progress
+    prog = progress if isinstance(progress, Progress) else Progress(n, "realizations", enabled=bool(progress))
+    say = prog.wrap(log or amb.log or prog.write)
+
+    def compiling(estimate: float) -> None:
+        say(f"compiling (one-time, ~{estimate:.0f} s)...")
+
+    return prog, say, compiling, not isinstance(progress, Progress)
 
 
 def _chunks(plan: Plan, store: Path | None, prog: Progress, say, compiling, counts: _ChunkCounts, keep: bool):

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import dataclasses
 import time
-import warnings
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
@@ -23,17 +22,17 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..io import config_hash
-from ..progress import Progress, ambient
+from ..progress import Progress
 from .cache import CompileCache
 from .chunks import open_store
 from .detectors import DETECTORS, check_calibration
-from .driver import _ChunkCounts, _chunks, _run_meta, assemble, make_plan, simulate, simulate_traces
+from .driver import (_ChunkCounts, _chunks, _run_meta, assemble, flag_result, make_plan, run_reporting, simulate,
+                     simulate_traces)
 from .grid import threshold_grid
 from .options import SimOptions
 from .plan import Plan
 from .results import SimResult
 from .scenarios import Scenario, load_scenario
-from .startup import startup_transient
 from .step import STATUS
 
 __all__ = ["simulate_detectors", "multi_plan", "detector_part"]
@@ -131,32 +130,19 @@ def simulate_detectors(design, scenario: Scenario | str, options: SimOptions, de
     plan, views = multi_plan(design, scenario, options, detectors, thresholds, cache, calibration)
     conf = plan.config()
     store = open_store(chunk_dir, conf, config_hash(conf)) if chunk_dir is not None else None
-    amb = ambient()
-    progress = amb.progress if progress is None else progress
-    prog = progress if isinstance(progress, Progress) else Progress(plan.n, "realizations", enabled=bool(progress))
-    say = prog.wrap(log or amb.log or prog.write)
-
-    def compiling(estimate: float) -> None:
-        say(f"compiling (one-time, ~{estimate:.0f} s)...")
-
+    prog, say, compiling, owned = run_reporting(plan.n, progress, log)
     counts = _ChunkCounts()
     t_run = time.perf_counter()
     parts = [part for _, part in _chunks(plan, store, prog, say, compiling, counts, keep=True)]
     run_wall = time.perf_counter() - t_run
-    if not isinstance(progress, Progress):
+    if owned:
         prog.close()
     out = []
     for d, view in enumerate(views):
         res = assemble(view, [detector_part(p_, d) for p_ in parts])
         meta = _run_meta(view, design, config_hash(view.config()), counts, run_wall,
                          {s: int((res.table["status"] == s).sum()) for s in STATUS})
-        bad = res.table["status"] != "ok"
-        if bad.any():
-            meta["warning"] = f"{int(bad.sum())} realizations not ok (diverged/nonfinite): flagged in 'status'"
-        startup = startup_transient(res, view.scenario, list(view.info["sensors"]), view.options.detector)
-        if startup:
-            meta["startup_warning"] = startup
-            warnings.warn(startup, RuntimeWarning, stacklevel=2)
+        flag_result(res, view, meta)
         if options.traces:
             res.traces = simulate_traces(view, min(options.traces, view.n), on_compile=compiling)
         meta["one_pass"] = list(detectors)

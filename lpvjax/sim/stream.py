@@ -20,10 +20,10 @@ import pyarrow.parquet as pq
 
 from ..errors import ConfigError
 from ..io import atomic_path, atomic_savez, atomic_write_json, config_hash
-from ..progress import Progress, ambient
+from ..progress import Progress
 from .cache import CompileCache
 from .chunks import open_store
-from .driver import _ChunkCounts, _chunks, _run_meta, assemble, make_plan, simulate_traces
+from .driver import _ChunkCounts, _chunks, _run_meta, assemble, make_plan, run_reporting, simulate_traces
 from .startup import startup_counts, startup_message
 from .options import SimOptions
 from .prepare import design_arrays
@@ -60,19 +60,12 @@ def simulate_to(design, scenario: Scenario | str, options: SimOptions, out: str 
     conf = plan.config()
     chash = config_hash(conf)
     store = open_store(out / "chunks", conf, chash)
-    amb = ambient()
-    progress = amb.progress if progress is None else progress
-    prog = progress if isinstance(progress, Progress) else Progress(plan.n, "realizations", enabled=bool(progress))
-    say = prog.wrap(log or amb.log or prog.write)
-
-    def compiling(estimate: float) -> None:
-        say(f"compiling (one-time, ~{estimate:.0f} s)...")
-
+    prog, say, compiling, owned = run_reporting(plan.n, progress, log)
     counts = _ChunkCounts()
     t_run = time.perf_counter()
     paths = list(_chunks(plan, store, prog, say, compiling, counts, keep=False))
     run_wall = time.perf_counter() - t_run
-    if not isinstance(progress, Progress):
+    if owned:
         prog.close()
 
     def chunk_results():

@@ -181,13 +181,8 @@ def tune(
         say(f"validate: {vn} fresh fault-free flights, seed {vseed}")
         with reporting(progress=prog, log=say if log else None):
             vres = run(design, point, vn, vseed, tr.thresholds[:, None], scenario or {}, **extra)
-        val, gate = _validation(vres, tr, far, level, detector, p)
-        if gate is not None:
-            payload["textbook_gate"] = gate
-        val["seed"] = vseed
-        payload["validation"] = val
-        _record_startup(payload, vres)
-        payload["calibration"] = calibration(res, vres, far, correction, min_exceed, confidence, level)
+        record_validation(payload, res, vres, tr, vseed, far, level, detector, p, correction, min_exceed,
+                          confidence)
     payload["wall_seconds"] = time.perf_counter() - t0
     if not isinstance(progress, Progress):
         prog.close()
@@ -272,6 +267,19 @@ def _tuned_payload(res: Any, tr: Any, design: Any, tune_point: Point, n: int, se
     elif detector != "gos":
         payload["detector_calibration"] = det_calibration
     return payload
+
+
+def record_validation(payload: dict, res: Any, vres: Any, tr: Any, vseed: int, far: float, level: float,
+                      detector: str, p: int, correction: str, min_exceed: int, confidence: float | None) -> None:
+    """Fill ``payload`` with the held-out check of the thresholds ``tr`` tuned on ``res``: the ``validation``
+    block (and the innovation test's ``textbook_gate``), the start-up check and the calibration curve."""
+    val, gate = _validation(vres, tr, far, level, detector, p)
+    if gate is not None:
+        payload["textbook_gate"] = gate
+    val["seed"] = vseed
+    payload["validation"] = val
+    _record_startup(payload, vres)
+    payload["calibration"] = calibration(res, vres, far, correction, min_exceed, confidence, level)
 
 
 def _validation(vres: Any, tr: Any, far: float, level: float, detector: str,

@@ -19,8 +19,8 @@ import numpy as np
 from ...progress import Progress, reporting
 from . import thresholds as th
 from .points import Point, detectors_runner, fault_free, simulate_point
-from .tune import (_checked_inputs, _n_residuals, _record_startup, _split_point, _tuned_payload, _validation,
-                   calibration, tune, tuning_scenario)
+from .tune import (_checked_inputs, _n_residuals, _record_startup, _split_point, _tuned_payload, record_validation,
+                   tune, tuning_scenario)
 
 __all__ = ["tune_detectors"]
 
@@ -82,13 +82,7 @@ def tune_detectors(design: Any, n: int, seed: int, far: float, persistence: int 
             vresults = multi(design, points, vn, vseed, [tr.thresholds[:, None] for tr in trs], scenario or {},
                              calibration=det_calibration)
         for d, res, vres, tr, payload in zip(detectors, results, vresults, trs, payloads):
-            val, gate = _validation(vres, tr, far, level, d, p)
-            if gate is not None:
-                payload["textbook_gate"] = gate
-            val["seed"] = vseed
-            payload["validation"] = val
-            _record_startup(payload, vres)
-            payload["calibration"] = calibration(res, vres, far, correction, min_exceed, confidence, level)
+            record_validation(payload, res, vres, tr, vseed, far, level, d, p, correction, min_exceed, confidence)
     wall = time.perf_counter() - t0
     for payload in payloads:
         payload["wall_seconds"] = wall

@@ -68,8 +68,9 @@ def baselines_section(run, sensors, spec, mdf: pd.DataFrame, t: pd.DataFrame | N
     if len(dets) < 2:
         return []
     L = ["## GOS vs baseline detectors (same flights)\n",
-         "Every cell's flights are flown once per detector with the same seed (same disturbance, faults and plant); "
-         "only the statistic the alarms are raised on differs, and each detector's thresholds are tuned by the same "
+         "Every detector is scored on the same flights of each cell (the same seed: same disturbance, faults and "
+         "plant; a loop without a supervisor flies them once and scores every detector on them); only the "
+         "statistic the alarms are raised on differs, and each detector's thresholds are tuned by the same "
          f"procedure to the same per-flight false-alarm target ({spec.far:g}, {spec.correction}) on the same tuning "
          "flights, then validated on the same held-out flights. Baselines:\n"]
     L += [f"- `{k}`: {_WHAT.get(k, k)}." for k in dets[1:]]

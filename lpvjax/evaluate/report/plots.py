@@ -148,6 +148,7 @@ def plot_detection_vs_magnitude(
         shown = n >= need
         if not shown.any():   # nothing to draw: named in one legend line instead of a curve that is not there
             hidden.append(lab)
+            _diverged(diverged_ax, div[div[group] == gval], "0.35", "-")   # its lost flights still are a result
             continue
         val, lo, hi = (np.where(shown, g[c].to_numpy(float), np.nan) for c in ("value", "lo", "hi"))
         # beyond the ten colours of the cycle the line style changes, so that no two curves look alike
@@ -155,11 +156,7 @@ def plot_detection_vs_magnitude(
         band = ax.fill_between(g["_m"], lo, hi, color=line.get_color(), alpha=0.2, lw=0)
         handles.append((line, band))
         na_mags |= set(g["_m"].to_numpy(float)[~shown].tolist())
-        if diverged_ax is not None:
-            d = div[div[group] == gval].assign(_m=lambda t: t["magnitude"].abs()).sort_values("_m")
-            if len(d):
-                diverged_ax.plot(d["_m"], d["value"], marker="s", ms=3, color=line.get_color(), ls=line.get_linestyle())
-                diverged_ax.fill_between(d["_m"], d["lo"], d["hi"], color=line.get_color(), alpha=0.15, lw=0)
+        _diverged(diverged_ax, div[div[group] == gval], line.get_color(), line.get_linestyle())
     for i, x in enumerate(sorted(na_mags)):
         ax.axvline(x, color="0.6", ls=":", lw=1.5,
                    label=None if i else f"rate not shown: < {need} evaluable flights (pre-alarmed or diverged)")
@@ -186,6 +183,15 @@ def plot_detection_vs_magnitude(
     else:
         ax.set_xlabel(xl)
     return handles
+
+
+def _diverged(ax, d: pd.DataFrame, color, ls) -> None:
+    """The diverged rate of one curve's cells, with its band, on the diverged panel ``ax`` (``None``: none)."""
+    if ax is None or not len(d):
+        return
+    d = d.assign(_m=d["magnitude"].abs()).sort_values("_m")
+    ax.plot(d["_m"], d["value"], marker="s", ms=3, color=color, ls=ls)
+    ax.fill_between(d["_m"], d["lo"], d["hi"], color=color, alpha=0.15, lw=0)
 
 
 #: Below this many detected flights a group's delays are drawn as points, not as a box (a box of 3-6 flights

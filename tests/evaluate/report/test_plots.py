@@ -226,3 +226,24 @@ def test_delay_panel_says_when_every_detection_is_at_the_onset_sample():
         note = any("every detection at the onset sample" in t.get_text() for t in ax.texts)
         assert note == noted and (ax.get_ylim()[0] < 0) == noted
         plt.close(fig)
+
+
+def test_a_curve_whose_flights_all_diverged_keeps_its_diverged_rate():
+    """Every flight of every cell diverged: no detection rate is drawn, but the diverged panel shows the cells'
+    rate (an empty panel would read as "nothing diverged")."""
+    import matplotlib.pyplot as plt
+
+    from lpvjax.evaluate.report.plots import plot_detection_vs_magnitude
+
+    rows = []
+    for m, div in ((0.05, 0.625), (0.2, 1.0)):
+        rows.append({"fault_sensor": 3, "magnitude": m, "metric": "detection_rate", "value": 0.0, "lo": 0.0,
+                     "hi": 1.0, "n": 0})
+        rows.append({"fault_sensor": 3, "magnitude": m, "metric": "diverged_rate", "value": div, "lo": div - 0.1,
+                     "hi": div, "n": 96})
+    fig, (ax, dax) = plt.subplots(2)
+    plot_detection_vs_magnitude(pd.DataFrame(rows), ax=ax, min_n=52, diverged_ax=dax, names=["x", "y", "z", "psi"])
+    assert not [ln for ln in ax.get_lines() if ln.get_label() == "psi"]
+    (line,) = dax.get_lines()
+    np.testing.assert_allclose(line.get_ydata(), [0.625, 1.0])
+    plt.close(fig)
