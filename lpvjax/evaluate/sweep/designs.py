@@ -228,9 +228,19 @@ def parse_designs(table: Any, where: Callable[[str, str], str]) -> tuple[NamedDe
     return tuple(out)
 
 
+#: Model inputs that passed :func:`_check_model` (the vertex models take ~2.5 s of eager Jacobians, and the designs
+#: of a sweep usually share them).
+_MODELS_CHECKED: set = set()
+
+
 def _check_model(cfg: DesignConfig) -> None:
     """The model-level checks of the synthesis (coordinates, sensors, dd), without any LMI: errors now, not
     after the other designs were synthesized."""
     from ...design.lpv import build_lpv   # JAX (the Jacobians), never cvxpy
 
+    key = repr((tuple(cfg.psi_vertices), tuple(cfg.sensors), tuple(cfg.tracked), cfg.coordinates, cfg.sigma,
+                sorted((cfg.dd or {}).items()), cfg.params))
+    if key in _MODELS_CHECKED:
+        return
     build_lpv(cfg.psi_vertices, cfg.sensors, cfg.tracked, cfg.coordinates, cfg.sigma, cfg.dd, cfg.params)
+    _MODELS_CHECKED.add(key)

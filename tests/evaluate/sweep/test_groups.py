@@ -71,6 +71,7 @@ def test_one_pass_sweep_writes_the_files_of_one_run_per_detector(tmp_path):
     pd.testing.assert_frame_equal(old.metrics, new.metrics)
 
 
+@pytest.mark.slow   # a second fake sweep (the fast tier keeps the equivalence test above)
 def test_resume_recomputes_only_the_missing_points_of_a_group(tmp_path):
     passes = []
     run = _one_pass_runner(passes)
