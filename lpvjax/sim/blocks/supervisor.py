@@ -77,15 +77,13 @@ def _replaced(st: State):
 
 
 def holds(cfg: StepConfig, st: State | tuple, fb: Feedback | None):
-    """``(p,)`` bool: the kinematic filters that skip their measurement update at this sample -- every one while
-    the alarm is held and at the decision's sample, and with replacement the isolated sensor's from then on
-    (``None``: the supervisor is off)."""
+    """Which kinematic filters skip their measurement update at this sample (a bool, or ``(p,)`` bools): every
+    one while the alarm is held and at the decision's sample, and with replacement the isolated sensor's from
+    then on (``None``: the supervisor is off)."""
     if fb is None:
         return None
     held = (st.mode == 1) | fb.decided
-    if cfg.reconfigure == "replace":
-        return held | _replaced(st)
-    return held | jnp.zeros(st.early.shape, bool)
+    return held | _replaced(st) if cfg.reconfigure == "replace" else held
 
 
 def update(cfg: StepConfig, D: SimDesign, st: State | tuple, P: Params | tuple, obs: observer.State, y, r, rbuf, k,
