@@ -148,7 +148,8 @@ def plot_detection_vs_magnitude(
         shown = n >= need
         if not shown.any():   # nothing to draw: named in one legend line instead of a curve that is not there
             hidden.append(lab)
-            _diverged(diverged_ax, div[div[group] == gval], "0.35", "-")   # its lost flights still are a result
+            # its lost flights still are a result: drawn in grey, named in the diverged panel's legend
+            _diverged(diverged_ax, div[div[group] == gval], "0.35", "-", label=f"{lab} (no rate drawn)")
             continue
         val, lo, hi = (np.where(shown, g[c].to_numpy(float), np.nan) for c in ("value", "lo", "hi"))
         # beyond the ten colours of the cycle the line style changes, so that no two curves look alike
@@ -185,12 +186,14 @@ def plot_detection_vs_magnitude(
     return handles
 
 
-def _diverged(ax, d: pd.DataFrame, color, ls) -> None:
+def _diverged(ax, d: pd.DataFrame, color, ls, label: str | None = None) -> None:
     """The diverged rate of one curve's cells, with its band, on the diverged panel ``ax`` (``None``: none)."""
     if ax is None or not len(d):
         return
     d = d.assign(_m=d["magnitude"].abs()).sort_values("_m")
-    ax.plot(d["_m"], d["value"], marker="s", ms=3, color=color, ls=ls)
+    ax.plot(d["_m"], d["value"], marker="s", ms=3, color=color, ls=ls, label=label)
+    if label is not None:
+        ax.legend(fontsize=6, loc="center left")
     ax.fill_between(d["_m"], d["lo"], d["hi"], color=color, alpha=0.15, lw=0)
 
 

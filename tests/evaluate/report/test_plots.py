@@ -246,4 +246,5 @@ def test_a_curve_whose_flights_all_diverged_keeps_its_diverged_rate():
     assert not [ln for ln in ax.get_lines() if ln.get_label() == "psi"]
     (line,) = dax.get_lines()
     np.testing.assert_allclose(line.get_ydata(), [0.625, 1.0])
+    assert [t.get_text() for t in dax.get_legend().get_texts()] == ["psi (no rate drawn)"]
     plt.close(fig)
