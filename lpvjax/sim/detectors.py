@@ -112,12 +112,13 @@ def check_calibration(detector: str, calibration: Any, p: int) -> tuple[np.ndarr
     if not isinstance(calibration, dict):
         raise ConfigError(need)
     try:
-        if detector == "innovation":
-            rms = np.asarray(calibration["innov_rms"], float).reshape(p)
-            mu, scale = np.zeros(p), 1.0 / rms
-        else:
-            mu = np.asarray(calibration["r_mean"], float).reshape(p)
-            scale = 1.0 / np.asarray(calibration["r_std"], float).reshape(p)
+        with np.errstate(divide="ignore"):   # a zero spread is refused below, in one line
+            if detector == "innovation":
+                rms = np.asarray(calibration["innov_rms"], float).reshape(p)
+                mu, scale = np.zeros(p), 1.0 / rms
+            else:
+                mu = np.asarray(calibration["r_mean"], float).reshape(p)
+                scale = 1.0 / np.asarray(calibration["r_std"], float).reshape(p)
     except (KeyError, TypeError, ValueError):
         raise ConfigError(need) from None
     if not (np.all(np.isfinite(mu)) and np.all(np.isfinite(scale)) and np.all(scale > 0)):
