@@ -28,12 +28,24 @@ DECISIONS = ("detected", "isolated", "pre_alarmed")
 KEYS = [k for k in CELL_KEYS if k != "design"]
 
 
-def _key_frame(t: pd.DataFrame, cols: list[str]) -> pd.DataFrame:
+def _keys(a: pd.DataFrame, b: pd.DataFrame) -> list[str]:
+    """The cell keys two tables pair on: :data:`KEYS`, and the design when the sweeps have several (their
+    ``[designs.<name>]`` names, the same in both folders); one design each may be at different paths."""
+    keys = [k for k in KEYS if k in a]
+    if "design" not in a or "design" not in b or (a["design"].nunique() <= 1 and b["design"].nunique() <= 1):
+        return keys
+    if set(a["design"]) != set(b["design"]):
+        raise ConfigError(f"compare --agreement: the sweeps fly different designs ({sorted(set(a['design']))} vs "
+                          f"{sorted(set(b['design']))}): compare sweeps of the same spec")
+    return ["design", *keys]
+
+
+def _key_frame(t: pd.DataFrame, cols: list[str], keys: list[str]) -> pd.DataFrame:
     t = t.copy()
-    for k in KEYS:   # NaN keys (e.g. the default disturbance) must match in the merge
-        if k in t and t[k].dtype.kind == "f":
+    for k in keys:   # NaN keys (e.g. the default disturbance) must match in the merge
+        if t[k].dtype.kind == "f":
             t[k] = t[k].fillna(-1e300)
-    return t[[c for c in KEYS if c in t] + cols]
+    return t[keys + cols]
 
 
 def decision_disagreement(a: pd.DataFrame, b: pd.DataFrame) -> pd.DataFrame:
@@ -46,26 +58,26 @@ def decision_disagreement(a: pd.DataFrame, b: pd.DataFrame) -> pd.DataFrame:
         No flight pairs (not the same spec and seeds).
     """
     cols = ["realization", *DECISIONS]
-    m = _key_frame(a, cols).merge(_key_frame(b, cols), on=[k for k in KEYS if k in a] + ["realization"],
-                                  suffixes=("_a", "_b"))
+    keys = _keys(a, b)
+    m = _key_frame(a, cols, keys).merge(_key_frame(b, cols, keys), on=keys + ["realization"], suffixes=("_a", "_b"))
     if m.empty:
         raise ConfigError("compare --agreement: no flight of A pairs with one of B (same cells and realizations)")
     diff = {d: (m[f"{d}_a"].astype(str) != m[f"{d}_b"].astype(str)) for d in DECISIONS}
-    out = m[[k for k in KEYS if k in a]].copy()
+    out = m[keys].copy()
     for d in DECISIONS:
         out[d] = diff[d].astype(int)
     out["any"] = np.any(np.column_stack(list(diff.values())), axis=1).astype(int)
     out["n"] = 1
-    return out.groupby([k for k in KEYS if k in a], dropna=False).sum().reset_index()
+    return out.groupby(keys, dropna=False).sum().reset_index()
 
 
 def rate_shifts(a: pd.DataFrame, b: pd.DataFrame) -> pd.DataFrame:
     """Per cell and metric with an interval in both summaries: ``value_a``, ``value_b``, ``width`` (A's ``hi - lo``)
     and ``shift`` (``|value_b - value_a| / width``; 0 when both are equal, ``inf`` for a change with zero width)."""
     metrics = [c[:-3] for c in a.columns if c.endswith("_lo") and f"{c[:-3]}_hi" in a and c[:-3] in b]
-    keys = [k for k in KEYS if k in a]
-    m = _key_frame(a, [c for k in metrics for c in (k, f"{k}_lo", f"{k}_hi")]).merge(
-        _key_frame(b, metrics), on=keys, suffixes=("_a", "_b"))
+    keys = _keys(a, b)
+    m = _key_frame(a, [c for k in metrics for c in (k, f"{k}_lo", f"{k}_hi")], keys).merge(
+        _key_frame(b, metrics, keys), on=keys, suffixes=("_a", "_b"))
     rows = []
     for k in metrics:
         va, vb = m[f"{k}_a"].to_numpy(float), m[f"{k}_b"].to_numpy(float)

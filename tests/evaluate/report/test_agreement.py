@@ -55,3 +55,27 @@ def test_unpaired_folders_are_refused(tmp_path):
     b.mkdir()
     with pytest.raises(ConfigError, match="not a finished sweep folder"):
         agreement(a, b)
+
+
+def test_sweeps_of_several_designs_pair_flights_design_by_design(tmp_path):
+    """Two named designs with the same cells (a [designs] sweep): a flight pairs with the same design's flight of
+    the other folder, not with the other design's (which decides differently on the same realization)."""
+    def two_designs(folder):
+        n = 50
+        parts = []
+        for name, det in (("paper", False), ("imu", True)):
+            parts.append(pd.DataFrame({"realization": np.arange(n), "detected": det, "isolated": 1 if det else -1,
+                                       "pre_alarmed": False, "design": name} | CELL))
+        (folder / "points").mkdir(parents=True)
+        for i, t in enumerate(parts):
+            t.to_parquet(folder / "points" / f"p{i}.parquet")
+        rows = [CELL | {"design": name, "detection_rate": r, "detection_rate_lo": r - 0.05, "detection_rate_hi": r}
+                for name, r in (("paper", 0.0), ("imu", 1.0))]
+        pd.DataFrame(rows).to_csv(folder / "summary.csv", index=False)
+        return folder
+
+    res = agreement(two_designs(tmp_path / "a"), two_designs(tmp_path / "b"))
+    assert res["flights"] == 100 and res["disagree"]["any"] == 0 and res["max_shift"]["rates"] == 0
+    other = _sweep(tmp_path / "c", design="paper")
+    with pytest.raises(ConfigError, match="different designs"):
+        agreement(tmp_path / "a", other)
