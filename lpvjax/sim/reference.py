@@ -386,7 +386,7 @@ def _np_update_estimators(c, st, rho, mu, y, y_t, u, k, nominal):
 def _np_predict(c, st, xhat, fb, rho, mu, y, nominal, decided):
     """The supervisor's model prediction (Eq. 4) from x_hat (nominal) or from itself, driven by fb; the observers'
     restart at the prediction (accommodation)."""
-    if c.rc == "off":
+    if c.rc in ("off", "replace"):   # replacement never reads the model prediction
         return
     A = c.A
     st.xdr = (xhat if nominal else st.xdr) + c.dt * sum(rho[i] * (A["A"][i] @ fb + A["B"][i] @ mu)

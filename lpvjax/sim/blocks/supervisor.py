@@ -121,7 +121,7 @@ def predict(cfg: StepConfig, D: SimDesign, st: State | tuple, fb: Feedback | Non
             obs: observer.State) -> tuple[State | tuple, observer.State]:
     """Advance the model prediction ``x_dr`` (Eq. 4) with the applied ``mu~``; when accommodating, restart the
     observers from it at the sample of the decision, with the corrected sensors."""
-    if fb is None:
+    if fb is None or cfg.reconfigure == "replace":   # replacement never reads the model prediction
         return st, obs
     st = _predict(st, fb.xhat, fb.xfb, mu, vertex_weights(cfg, rho), D.Mdr, cfg.dt, cfg.h, cfg.n, fb.nominal)
     if cfg.reconfigure == "accommodate":
