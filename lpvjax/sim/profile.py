@@ -13,6 +13,9 @@ component       stand-in
 ``detector``    the statistic is the residual norm (no CUSUM, no innovation statistic, no selection)
 ``evaluation``  no accumulators (peaks, the ``(p, J)`` threshold grid, tracking, tilt, moments)
 ``checks``      no status checks (finiteness, divergence)
+``imu``         (IMU-driven designs) no IMU normals and no IMU model: the filters read the true
+                acceleration and yaw rate, the attitude change is the identity
+``kinematic``   (IMU-driven designs) the kinematic filters are not run: zero residuals, no update
 ==============  =====================================================================================
 
 The rates are only for comparison within one run: the stand-ins change the results, and only
@@ -33,7 +36,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from .blocks import detector, disturbance, evaluation, sensors, yaw_observer
+from .blocks import detector, disturbance, evaluation, imu, kinematic, sensors, yaw_observer
 from .driver import _pad, make_plan, realization_inputs
 from .floor import best_times, time_floor
 from .options import SimOptions
@@ -45,7 +48,7 @@ __all__ = ["COMPONENTS", "ablated", "time_variant", "profile_step", "run_profile
 
 
 def _const_draw(cfg, real, ks):
-    return jnp.full(ks.shape, 0.5, jnp.float32)
+    return jnp.full(ks.shape + real.key_d.shape[:1], 0.5, jnp.float32)
 
 
 def _bare_sensors(cfg, D, st, P, x, k, t, real, dist, nz, error):
@@ -54,6 +57,22 @@ def _bare_sensors(cfg, D, st, P, x, k, t, real, dist, nz, error):
 
 def _no_detector(st, P, r, innov, active, detectors=()):
     return r, st
+
+
+def _const_imu_draw(cfg, real, ks):
+    if cfg.residuals != "imu":
+        return None
+    n = real.key_i.shape[:1]
+    return jnp.zeros(ks.shape + (12,) + n, jnp.float32), jnp.zeros(ks.shape + (3,) + n, jnp.float32)
+
+
+def _true_imu(cfg, st, P, x, x_next, nimu):
+    a = (x_next[6:9] - x[6:9]) / cfg.dt
+    return st, jnp.concatenate([a, (x_next[3:4] - x[3:4]) / cfg.dt]), jnp.eye(3, dtype=x.dtype)
+
+
+def _no_kinematic(cfg, D, st, y):
+    return jnp.zeros((cfg.p,), y.dtype), jnp.zeros_like(y)
 
 
 #: Component -> (module, attribute, stand-in) pairs it replaces.
@@ -65,6 +84,8 @@ COMPONENTS: dict[str, tuple[tuple[Any, str, Callable], ...]] = {
     "detector": ((detector, "update", _no_detector),),
     "evaluation": ((evaluation, "record", lambda cfg, st, *a: st),),
     "checks": ((evaluation, "check", lambda st, x, *a: st),),
+    "imu": ((imu, "draw", _const_imu_draw), (imu, "measure", _true_imu)),
+    "kinematic": ((kinematic, "residuals", _no_kinematic), (kinematic, "update", lambda cfg, D, st, *a, **k: st)),
 }
 
 

@@ -45,8 +45,16 @@ __all__ = ["residual_norms", "Peaks", "Alarms", "Tracking", "Accumulators", "NEV
 
 
 def residual_norms(rvec):
-    """``||r^k||`` (Eq. 35) of residual vectors ``(p, p-1)`` -> ``(p,)``."""
-    return jnp.sqrt(jnp.sum(rvec * rvec, axis=-1))
+    """``||r^k||`` (Eq. 35) of residual vectors ``(p, p-1)`` -> ``(p,)``.
+
+    The squares are summed column by column, not by a reduction: XLA:CPU fused ``sum(axis=-1)`` over the 3
+    components with the product that makes them into one library (YNNPACK) call that cost more than the
+    design's largest product (docs/simulator.md §7)."""
+    sq = rvec * rvec
+    out = sq[..., 0]
+    for j in range(1, rvec.shape[-1]):
+        out = out + sq[..., j]
+    return jnp.sqrt(out)
 
 
 class Peaks(NamedTuple):

@@ -25,9 +25,10 @@ is one block of :mod:`lpvjax.sim.blocks`, called in this order by :func:`step`:
    diverged / nonfinite); the supervisor's model prediction (Eq. 4) and, accommodating, the observers' restart.
 
 The carry :class:`State` and the parameters :class:`Params` have one field per block, ``()`` for a block the
-configuration does not use.  :func:`step` is written for one realization; :func:`run_one` scans it over the
-horizon; ``vmap`` and ``jit`` are applied only by :data:`batch` and :data:`batch_traces`, the only jitted
-functions of the package.  Shapes and branches are static (:class:`~lpvjax.sim.prepare.StepConfig`); thresholds,
+configuration does not use.  :func:`step` is written for one realization; :func:`run_batch` scans it over the
+horizon, vmapped over the realizations (only the random numbers are drawn for the whole batch at once, with
+the realizations as their minor axis); ``jit`` is applied only by :data:`batch` and :data:`batch_traces`, the only
+jitted functions of the package.  Shapes and branches are static (:class:`~lpvjax.sim.prepare.StepConfig`); thresholds,
 fault parameters, initial states, keys, noise levels and the detector are traced, so sweeps over them never
 recompile.
 """
@@ -48,9 +49,9 @@ from .prepare import SimDesign, StepConfig
 from .residuals import alarm_times
 
 __all__ = ["STATUS", "DIVERGE_POSITION", "RNG_BLOCK", "SCAN_UNROLL", "State", "RealInputs", "Params", "Init",
-           "StepInputs", "step", "init_state", "run_one", "batch", "batch_traces"]
+           "StepInputs", "step", "init_state", "run_batch", "batch", "batch_traces"]
 
-#: Samples per block of random numbers drawn ahead of the inner time scan (see :func:`run_one`).
+#: Samples per block of random numbers drawn ahead of the inner time scan (see :func:`run_batch`).
 RNG_BLOCK = 100
 #: ``unroll`` of the inner time scan (2: ~10 % faster, bit-identical; measured in docs/simulator.md).
 SCAN_UNROLL = 2
@@ -186,42 +187,55 @@ def init_state(cfg: StepConfig, D: SimDesign, init: Init, real: RealInputs, P: P
                  detector=detector.init(cfg, dtp),
                  supervisor=supervisor.init(cfg, obs.s[:cfg.n] + init.T2 @ y0, dtp),   # x_dr(0) = x_hat(0)
                  evaluation=evaluation.init(cfg, dtp), wind=wind.init(cfg, dtp),
-                 imu=imu.init(cfg, P.imu, real, dtp), kinematic=kinematic.init(cfg, D, init.xhat0, y0))
+                 imu=imu.init(cfg, P.imu, real, x0), kinematic=kinematic.init(cfg, D, init.xhat0, y0))
 
 
-def run_one(cfg: StepConfig, D: SimDesign, init: Init, real: RealInputs, params: Params, ks, ws, keep: bool):
-    """Scan :func:`step` over the horizon for one realization.
+def run_batch(cfg: StepConfig, D: SimDesign, init: Init, real: RealInputs, params: Params, ks, ws, keep: bool):
+    """Scan :func:`step` over the horizon for a batch of realizations (``real`` batched on its leading axis).
 
     The time axis is cut into blocks of :data:`RNG_BLOCK` samples (outer scan); each block first draws the
-    random numbers of every block of the loop (disturbance uniforms, noise, random walk, gust, wind) for all its
-    samples at once -- the same keys and values as a draw inside the step, so results are bit-identical and
-    independent of the block and chunk sizes -- then scans the steps (inner scan).  One vectorized threefry
-    per block replaces small threefry loops per step.
+    random numbers of every block of the loop (disturbance uniforms, noise, random walk, gust, wind, IMU) for all
+    its samples and realizations at once, with the realizations as the minor axis (:mod:`lpvjax.sim.threefry`:
+    the same values as a draw inside the step, so results are independent of the block and chunk sizes), then
+    scans the steps (inner scan), each :func:`step` of one realization vmapped over the batch.  This is
+    ``vmap(scan(step))`` with the scan and the vmap exchanged (what ``vmap`` of a scan compiles to), except
+    for the draws: drawn per realization, their minor axis would be the 3-12 numbers of a sample, on which
+    XLA:CPU ran the hash and ``erf_inv`` several times slower (docs/simulator.md).
+
+    Returns the final carries (batched) and, with ``keep``, the per-sample signals ``(N, K, ...)``.
     """
-    st = init_state(cfg, D, init, real, params)
+    st = jax.vmap(lambda r: init_state(cfg, D, init, r, params))(real)
+
+    def one(carry, r, k, w, d):
+        u01, nz, nw, ng, nt, ni = d
+        return step(cfg, D, carry, StepInputs(k=k, w=w, real=r, params=params, u01=u01, nz=nz, nw=nw, ng=ng,
+                                              nt=nt, ni=ni))
+
+    step_all = jax.vmap(one, in_axes=(0, 0, None, None, -1))   # the draws' realizations are their last axis
 
     def body(carry, xs):
-        k, w, u01, nz, nw, ng, nt, ni = xs
-        new, out = step(cfg, D, carry, StepInputs(k=k, w=w, real=real, params=params, u01=u01, nz=nz, nw=nw, ng=ng,
-                                                  nt=nt, ni=ni))
+        k, w, d = xs
+        new, out = step_all(carry, real, k, w, d)
         return new, (out if keep else None)
 
     def block(carry, xs):
         kb, wb = xs
         draws = (disturbance.draw(cfg, real, kb), sensors.draw(cfg, real, kb), walk.draw(cfg, real, kb),
                  gust.draw(cfg, real, kb), wind.draw(cfg, real, kb), imu.draw(cfg, real, kb))
-        return jax.lax.scan(body, carry, (kb, wb) + draws, unroll=SCAN_UNROLL)
+        return jax.lax.scan(body, carry, (kb, wb, draws), unroll=SCAN_UNROLL)
 
     K = ks.shape[0]
     B = min(RNG_BLOCK, K)
     st, out = _scan_blocks(block, st, ks, ws, K, B, keep)
-    ev = st.evaluation
-    acc = ev.acc._replace(alarms=alarm_times(ev.acc.alarms, cfg.dt, st.plant.x.dtype))
-    return st._replace(evaluation=ev._replace(acc=acc)), out
+    st = jax.vmap(lambda s: s._replace(evaluation=s.evaluation._replace(acc=s.evaluation.acc._replace(
+        alarms=alarm_times(s.evaluation.acc.alarms, cfg.dt, s.plant.x.dtype)))))(st)
+    if keep:
+        out = jax.tree_util.tree_map(lambda a: jnp.swapaxes(a, 0, 1), out)   # (K, N, ...) -> (N, K, ...)
+    return st, out
 
 
 def _scan_blocks(block, st, ks, ws, K, B, keep):
-    """The outer scan over blocks of ``B`` samples (and the remainder), of :func:`run_one`."""
+    """The outer scan over blocks of ``B`` samples (and the remainder), of :func:`run_batch`."""
     nb, rem = divmod(K, B)
     split = lambda a, lo, n: a[lo:lo + n * B].reshape((n, B) + a.shape[1:])  # noqa: E731
     st, out = jax.lax.scan(block, st, (split(ks, 0, nb), split(ws, 0, nb)))
@@ -235,11 +249,11 @@ def _scan_blocks(block, st, ks, ws, K, B, keep):
 
 
 def _batch(cfg: StepConfig, D, init, real, params, ks, ws) -> State:
-    return jax.vmap(lambda r: run_one(cfg, D, init, r, params, ks, ws, False)[0])(real)
+    return run_batch(cfg, D, init, real, params, ks, ws, False)[0]
 
 
 def _batch_traces(cfg: StepConfig, D, init, real, params, ks, ws):
-    return jax.vmap(lambda r: run_one(cfg, D, init, r, params, ks, ws, True))(real)
+    return run_batch(cfg, D, init, real, params, ks, ws, True)
 
 
 #: Final carries of a batch of realizations (vmapped over ``real``), jitted once per static config and shape.

@@ -25,16 +25,17 @@ OPTIONAL = ("sensors", "walk", "gust", "yaw", "supervisor")
 def _carry(d: dict):
     """The initial carry, one step's carry and the parameters of a plan of ``d`` (shapes only, nothing compiled)."""
     plan = make_plan(cached_stub(), Scenario.from_dict(d), SimOptions(n=1, chunk=1))
-    real, _ = realization_inputs(plan, 0, 1)
-    real = jax.tree_util.tree_map(lambda a: a[0], real)
+    batch, _ = realization_inputs(plan, 0, 1)
+    real = jax.tree_util.tree_map(lambda a: a[0], batch)
     P = plan.params()
     st = jax.eval_shape(lambda *a: init_state(plan.cfg, *a), plan.D, plan.init, real, P)
 
     def one_step(D, init, real, P, w):
         s = init_state(plan.cfg, D, init, real, P)
         ks, c = jnp.arange(3, 4, dtype=jnp.int32), plan.cfg
-        draws = [None if v is None else v[0] for v in (disturbance.draw(c, real, ks), sensors.draw(c, real, ks),
-                                                        walk.draw(c, real, ks), gust.draw(c, real, ks))]
+        draws = [None if v is None else v[0, ..., 0]   # the block draws of the batch of one: sample 3, flight 0
+                 for v in (disturbance.draw(c, batch, ks), sensors.draw(c, batch, ks), walk.draw(c, batch, ks),
+                           gust.draw(c, batch, ks))]
         return step(c, D, s, StepInputs(ks[0], w, real, P, *draws))
 
     new, out = jax.eval_shape(one_step, plan.D, plan.init, real, P, plan.ws[3])
@@ -133,8 +134,8 @@ def test_supervisor_block_state_is_present_only_when_on(mode):
                      onset_noise=(np.zeros(4), np.ones(4)))
     P = plan.params()
     assert P.supervisor.c.shape == (4,) and P.supervisor.directions.shape == (4, 4)
-    real, _ = realization_inputs(plan, 0, 1)
-    real = jax.tree_util.tree_map(lambda a: a[0], real)
+    batch, _ = realization_inputs(plan, 0, 1)
+    real = jax.tree_util.tree_map(lambda a: a[0], batch)
     st = jax.eval_shape(lambda *a: init_state(plan.cfg, *a), plan.D, plan.init, real, P)
     assert st.supervisor.xdr.shape == (plan.cfg.n,)
 

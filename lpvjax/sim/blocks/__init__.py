@@ -4,7 +4,8 @@ Each block is a module with its own state ``State`` (a NamedTuple; ``()`` when t
 the block), an ``init`` and an ``update`` (or a few named functions where the loop reads a block twice), and,
 where it has traced parameters, a ``Params`` NamedTuple that lives in its field of
 :class:`lpvjax.sim.step.Params`.  A block that draws random numbers has a ``draw(cfg, real, ks)`` that
-:func:`lpvjax.sim.step.run_one` calls once per block of samples.  Static choices are read from
+:func:`lpvjax.sim.step.run_batch` calls once per block of samples, for the whole batch (the realizations as the
+minor axis, :mod:`lpvjax.sim.threefry`).  Static choices are read from
 :class:`~lpvjax.sim.prepare.StepConfig`; nothing here is jitted or vmapped.
 
 =================  ==================================================================================

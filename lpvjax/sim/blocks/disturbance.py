@@ -9,8 +9,8 @@ from __future__ import annotations
 
 from typing import Any, NamedTuple
 
-import jax
 
+from .. import threefry
 from ..prepare import StepConfig
 from ..rng import draw_uniform
 
@@ -34,8 +34,9 @@ class Disturbance(NamedTuple):
 
 
 def draw(cfg: StepConfig, real, ks):
-    """The uniforms ``u_k`` of samples ``ks`` (drawn ahead per block of samples, :func:`lpvjax.sim.step.run_one`)."""
-    return jax.vmap(lambda k: draw_uniform(real.key_d, k, cfg.hold))(ks)
+    """The uniforms ``u_k`` of samples ``ks`` of every realization of the batch ``real``: ``(len(ks), N)`` (drawn
+    ahead per block of samples, :func:`lpvjax.sim.step.run_batch`)."""
+    return threefry.uniforms(real.key_d, ks, cfg.hold)
 
 
 def sample(cfg: StepConfig, P: Params, real, k, u01, dtype) -> Disturbance:

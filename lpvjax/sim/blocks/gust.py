@@ -9,11 +9,10 @@ from __future__ import annotations
 
 from typing import Any, NamedTuple
 
-import jax
 import jax.numpy as jnp
 
+from .. import threefry
 from ..prepare import StepConfig
-from ..rng import draw_noise
 
 __all__ = ["State", "Params", "draw", "init", "update", "acceleration", "value"]
 
@@ -29,8 +28,9 @@ class Params(NamedTuple):
 
 
 def draw(cfg: StepConfig, real, ks):
-    """Standard normals ``n_k`` of samples ``ks`` (``None`` without a gust)."""
-    return jax.vmap(lambda k: draw_noise(real.key_g, k, 3))(ks) if cfg.gust else None
+    """Standard normals ``n_k`` of samples ``ks`` of the batch ``real``: ``(len(ks), 3, N)`` (``None`` without a
+    gust)."""
+    return threefry.normals(real.key_g, ks, 3) if cfg.gust else None
 
 
 def init(cfg: StepConfig, dtype) -> State | tuple:

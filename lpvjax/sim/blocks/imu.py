@@ -27,8 +27,8 @@ import jax.numpy as jnp
 
 from .. import imu as imu_model
 from ..aero import rotation
+from .. import threefry
 from ..prepare import StepConfig
-from ..rng import draw_noise
 
 __all__ = ["State", "Params", "draw", "init", "measure"]
 
@@ -36,6 +36,7 @@ __all__ = ["State", "Params", "draw", "init", "measure"]
 class State(NamedTuple):
     bias: Any           # (6,) accelerometer then gyro bias b_k
     tilt: Any           # (3,) attitude-estimate error e_k (psi, theta, phi order of x[3:6])
+    R_hat: Any          # (3, 3) R(att_k + e_k): made at the previous sample for dR, carried (6 trig. fewer)
 
 
 class Params(NamedTuple):
@@ -46,20 +47,22 @@ class Params(NamedTuple):
 
 
 def draw(cfg: StepConfig, real, ks):
-    """Normals of samples ``ks``: ``(len(ks), 12)`` IMU and ``(len(ks), 3)`` attitude error (``None`` without)."""
+    """Normals of samples ``ks`` of the batch ``real``: ``(len(ks), 12, N)`` IMU and ``(len(ks), 3, N)`` attitude
+    error (``None`` without)."""
     if cfg.residuals != "imu":
         return None
-    return (jax.vmap(lambda k: draw_noise(real.key_i, k, 2 * imu_model.N_CHANNELS))(ks),
-            jax.vmap(lambda k: draw_noise(real.key_a, k, 3))(ks))
+    return threefry.normals(real.key_i, ks, 2 * imu_model.N_CHANNELS), threefry.normals(real.key_a, ks, 3)
 
 
-def init(cfg: StepConfig, P: Params | tuple, real, dtype) -> State | tuple:
-    """Turn-on biases and the stationary attitude error at ``k = 0``."""
+def init(cfg: StepConfig, P: Params | tuple, real, x0) -> State | tuple:
+    """Turn-on biases and the stationary attitude error at ``k = 0`` (``x0``: the initial plant state)."""
     if cfg.residuals != "imu":
         return ()
+    dtype = x0.dtype
     n0 = jax.random.normal(real.key_i, (imu_model.N_CHANNELS,), dtype=jnp.float32).astype(dtype)
     e0 = jax.random.normal(real.key_a, (3,), dtype=jnp.float32).astype(dtype)
-    return State(bias=imu_model.init(P.imu, n0), tilt=P.s0 * e0)
+    tilt = P.s0 * e0
+    return State(bias=imu_model.init(P.imu, n0), tilt=tilt, R_hat=rotation(x0[3:6] + tilt))
 
 
 def measure(cfg: StepConfig, st: State, P: Params, x, x_next, nimu) -> tuple[State, Any, Any]:
@@ -73,9 +76,10 @@ def measure(cfg: StepConfig, st: State, P: Params, x, x_next, nimu) -> tuple[Sta
     f_b = imu_model.specific_force(a, x[3:6], cfg.params.g)
     bias, y = imu_model.update(P.imu, st.bias, f_b, x[9:12], n_k)
     g3 = jnp.stack([0.0, 0.0, cfg.params.g]).astype(dtp)
-    R_hat = rotation(x[3:6] + st.tilt)
+    R_hat = st.R_hat                                       # rotation(x[3:6] + st.tilt)
     a_m = R_hat @ y[:3] + g3
     w_m = (x_next[3] - x[3]) / dt + (y[5] - x[11])
     tilt = P.phi * st.tilt + P.q * n_e.astype(dtp)
-    dR = rotation(x_next[3:6] + tilt) @ R_hat.T
-    return State(bias=bias, tilt=tilt), jnp.concatenate([a_m, w_m[None]]), dR
+    R_next = rotation(x_next[3:6] + tilt)
+    dR = R_next @ R_hat.T
+    return State(bias=bias, tilt=tilt, R_hat=R_next), jnp.concatenate([a_m, w_m[None]]), dR

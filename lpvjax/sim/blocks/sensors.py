@@ -10,10 +10,10 @@ from __future__ import annotations
 
 from typing import Any, NamedTuple
 
-import jax
 import jax.numpy as jnp
 
 from ..faults import apply_faults
+from .. import threefry
 from ..prepare import SimDesign, StepConfig
 from ..rng import draw_noise
 from . import disturbance
@@ -34,8 +34,9 @@ class Params(NamedTuple):
 
 
 def draw(cfg: StepConfig, real, ks):
-    """Standard normals of the white noise of samples ``ks`` (``None`` without noise)."""
-    return jax.vmap(lambda k: draw_noise(real.key_n, k, cfg.p))(ks) if cfg.noise else None
+    """Standard normals of the white noise of samples ``ks`` of the batch ``real``: ``(len(ks), p, N)`` (``None``
+    without noise)."""
+    return threefry.normals(real.key_n, ks, cfg.p) if cfg.noise else None
 
 
 def measure(cfg: StepConfig, D: SimDesign, P: Params, x, k, t, real, dist: disturbance.Disturbance, stuck,

@@ -9,11 +9,10 @@ from __future__ import annotations
 import math
 from typing import Any, NamedTuple
 
-import jax
 import jax.numpy as jnp
 
+from .. import threefry
 from ..prepare import StepConfig
-from ..rng import draw_noise
 
 __all__ = ["State", "Params", "draw", "init", "error", "update"]
 
@@ -27,8 +26,9 @@ class Params(NamedTuple):
 
 
 def draw(cfg: StepConfig, real, ks):
-    """Standard normals ``n_k`` of samples ``ks`` (``None`` without a random walk)."""
-    return jax.vmap(lambda k: draw_noise(real.key_w, k, cfg.p))(ks) if cfg.walk else None
+    """Standard normals ``n_k`` of samples ``ks`` of the batch ``real``: ``(len(ks), p, N)`` (``None`` without a
+    random walk)."""
+    return threefry.normals(real.key_w, ks, cfg.p) if cfg.walk else None
 
 
 def init(cfg: StepConfig, dtype) -> State | tuple:

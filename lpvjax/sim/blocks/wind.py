@@ -11,12 +11,10 @@ from __future__ import annotations
 
 from typing import Any, NamedTuple
 
-import jax
 import jax.numpy as jnp
 
-from .. import dryden
+from .. import dryden, threefry
 from ..prepare import StepConfig
-from ..rng import draw_noise
 
 __all__ = ["State", "draw", "init", "update", "velocity", "value"]
 
@@ -27,8 +25,9 @@ class State(NamedTuple):
 
 
 def draw(cfg: StepConfig, real, ks):
-    """Standard normals ``n_k`` ``(len(ks), 5)`` of samples ``ks`` (``None`` without wind)."""
-    return jax.vmap(lambda k: draw_noise(real.key_t, k, dryden.N_STATES))(ks) if cfg.wind else None
+    """Standard normals ``n_k`` of samples ``ks`` of the batch ``real``: ``(len(ks), 5, N)`` (``None`` without
+    wind)."""
+    return threefry.normals(real.key_t, ks, dryden.N_STATES) if cfg.wind else None
 
 
 def init(cfg: StepConfig, dtype) -> State | tuple:
