@@ -28,7 +28,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="realizations per grid point, overrides [sweep] n (default: the spec's)")
     p.add_argument("--dtype", choices=("float64", "float32"), default=None,
                    help="precision of the tuning's and the points' simulations, recorded in manifest.json "
-                        "(default: float64, the reference)")
+                        "(default: float32, which changed no decision against float64 on the default and robustness "
+                        "sweeps, docs/scaling.md; float64 is the reference and resumes folders made before)")
     g = p.add_argument_group("where the points run (docs/scaling.md)")
     g.add_argument("--engine", choices=ENGINES, default="serial",
                    help="serial: one point after another in this process; dask: one Dask task per point, on a "
@@ -54,6 +55,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def _guard_report(out, spec, force: bool) -> None:
     """Refuse (unless ``force``) to replace the report of another spec in ``out`` (its ``manifest.json``)."""
+    import dataclasses
     import json
 
     from ..errors import ConfigError
@@ -65,6 +67,10 @@ def _guard_report(out, spec, force: bool) -> None:
         return
     h = old.get("spec_hash") if isinstance(old, dict) else None
     if h is not None and h != spec.config_hash() and not force:
+        was = old.get("dtype", "float64")   # manifests before --dtype were float64
+        if was != spec.dtype and dataclasses.replace(spec, dtype=was).config_hash() == h:
+            raise ConfigError(f"--out {out} holds this spec's report in {was} (the sweeps' default was float64 "
+                              f"before it became float32); pass --dtype {was} to resume it, or give another --out")
         raise ConfigError(f"--out {out} holds the report of another spec ({old.get('spec', '?')!r}, or other "
                           "--n/--design/--thresholds); give another --out, or pass --force to replace it")
 

@@ -27,7 +27,7 @@ from ..progress import Progress, reporting
 from ..sim import Scenario, threshold_grid
 from ..sim.detectors import DETECTORS
 from .decisions.metrics import cell_metrics
-from .decisions.points import CELL_KEYS, Point, detectors_runner, simulate_point
+from .decisions.points import CELL_KEYS, SWEEP_DTYPE, Point, detectors_runner, simulate_point
 from .decisions.rules import fault_directions
 from .decisions.thresholds import required_runs
 from .decisions.tune import check_fixed_thresholds, detector_calibration, load_thresholds, tune, tuning_scenario
@@ -211,7 +211,7 @@ def run_sweep(
     """
     say = log or (lambda s: print(s, file=sys.stderr))
     run = runner or simulate_point
-    if spec.dtype != "float64":   # the tuning's and the points' simulations in the spec's precision (--dtype)
+    if runner is None or spec.dtype != SWEEP_DTYPE:   # the tuning's and the points' simulations in the spec's dtype
         run = functools.partial(run, dtype=spec.dtype)
     out = Path(out)
     t0 = time.perf_counter()

@@ -280,6 +280,13 @@ def test_7_another_spec_does_not_replace_a_report_without_force(tmp_path, capsys
     for args in ([a, "--out", out], [b, "--out", out, "--force"]):   # the same spec resumes; --force replaces
         with pytest.raises(AssertionError, match="run_sweep started"):
             main(["sweep", *map(str, args)])
+    # a folder of the same spec made in float64 (the default before float32): the flag that resumes it is named
+    outputs.write_sweep_outputs(SimpleNamespace(out=out, spec=sweep.load_spec(a).with_overrides(dtype="float64"),
+                                                design_records={}), [])
+    code, _, err = run_cli(["sweep", a, "--out", out], capsys)
+    one_line_error(code, err, f"--out {out} holds this spec's report in float64", "pass --dtype float64 to resume it")
+    with pytest.raises(AssertionError, match="run_sweep started"):
+        main(["sweep", str(a), "--out", str(out), "--dtype", "float64"])
 
 
 def test_7_a_new_report_removes_the_old_reports_files(tmp_path):

@@ -49,12 +49,12 @@ def test_spec_confidence_passes_through_to_tuning(tmp_path):
     th = _thresholds_for(spec, d, "A", 1, tmp_path, fake_runner, say, spec.scenario)
     assert th["confidence"] == 0.95 and th["far_guarantee"] == "FAR <= 0.05 with 95 % confidence"
     assert th["validation"]["verdict"] in sweep.VERDICTS
-    plain = _thresholds_for(_spec(), d, "A", 1, tmp_path, fake_runner, say, _spec().scenario)
+    s0 = _spec().with_overrides(dtype="float64")   # the precision of the earlier versions' sweeps
+    plain = _thresholds_for(s0, d, "A", 1, tmp_path, fake_runner, say, s0.scenario)
     assert plain["confidence"] is None and plain["far_guarantee"] == "on average"
     # without confidence the cached thresholds file keeps the hash of earlier versions (no "confidence" key)
     from lpvjax.io import config_hash
 
-    s0 = _spec()
     cfg = {"far": s0.far, "correction": s0.correction, "n": s0.tune_n, "seed": s0.seed + 1_000_003,
            "persistence": 1, "validate_n": s0.validate_n, "scenario": s0.scenario, "design": d.hash}
     assert (tmp_path / "thresholds" / f"{config_hash(cfg)}.json").exists()
@@ -448,32 +448,39 @@ def test_report_says_the_startup_warning_of_the_tuning_flights(tmp_path):
 
 
 @pytest.mark.slow
-def test_sweep_dtype_reaches_every_simulation_and_is_recorded(tmp_path):
-    """``--dtype float32``: the tuning's and the points' runs get it, manifest.json records it, and its points and
-    thresholds are files of their own; float64 (the default) keeps the hashes of earlier sweeps."""
+def test_sweep_dtype_reaches_every_simulation_and_is_recorded(tmp_path, monkeypatch):
+    """float32 is the sweeps' default and reaches the real runner; ``--dtype float64`` reaches a custom runner too;
+    manifest.json records the precision, whose points and thresholds are files of their own; float64 keeps the
+    hashes of the sweeps made before float32 became the default (no ``dtype`` key in its config)."""
     import json
 
+    import lpvjax.evaluate.run as run_mod
+
     base = _spec()
-    assert base.dtype == "float64" and "dtype" not in base.config()
-    f32 = base.with_overrides(dtype="float32")
-    assert f32.config()["dtype"] == "float32" and f32.config_hash() != base.config_hash()
+    assert base.dtype == "float32" and base.config()["dtype"] == "float32"
+    f64 = base.with_overrides(dtype="float64")
+    assert "dtype" not in f64.config() and f64.config_hash() != base.config_hash()
     with pytest.raises(ConfigError, match="--dtype must be float64 or float32"):
         base.with_overrides(dtype="float16")
     seen = []
 
-    def runner(*a, dtype="float64", **k):
+    def runner(*a, dtype="unset", **k):
         seen.append(dtype)
         return fake_runner(*a, **k)
 
+    monkeypatch.setattr(run_mod, "simulate_point", runner)   # the real runner's place: always told the dtype
     out = {}
-    for spec, name in ((base, "f64"), (f32, "f32")):
+    for spec, name, given in ((base, "f32", None), (f64, "f64", runner), (base, "f32-custom", runner)):
         seen.clear()
-        sweep.run_sweep(spec, tmp_path / name, runner=runner, designs={"A": FakeDesign()}, progress=False,
+        sweep.run_sweep(spec, tmp_path / name, runner=given, designs={"A": FakeDesign()}, progress=False,
                         log=lambda s: None)
         out[name] = (set(seen), json.loads((tmp_path / name / "manifest.json").read_text())["dtype"],
                      {p.name for p in (tmp_path / name / "points").iterdir()},
                      {p.name for p in (tmp_path / name / "thresholds").iterdir()})
-    assert out["f64"][:2] == ({"float64"}, "float64") and out["f32"][:2] == ({"float32"}, "float32")
+    assert out["f32"][:2] == ({"float32"}, "float32") and out["f64"][:2] == ({"float64"}, "float64")
+    assert out["f32-custom"][:2] == ({"unset"}, "float32")   # a custom runner is told only a non-default dtype
+    assert "simulated in float32 (`--dtype float64` for the reference" in (tmp_path / "f32" / "report.md").read_text()
+    assert "simulated in float64." in (tmp_path / "f64" / "report.md").read_text()
     assert not out["f64"][2] & out["f32"][2] and not out["f64"][3] & out["f32"][3]
 
 

@@ -53,8 +53,9 @@ class Point:
         return d
 
 
-#: Precision of every simulated sweep point (recorded in the sweep's manifest; float32 is validated by `lpvjax bench`).
-SWEEP_DTYPE = "float64"
+#: Default precision of the sweeps' simulations (``--dtype``, recorded in every manifest): float32, which changed no
+#: decision on the default and robustness sweeps (0 of 8352 and 0 of 103264 paired flights, docs/scaling.md).
+SWEEP_DTYPE = "float32"
 
 
 def fault_free(p: Point) -> Point:
@@ -70,7 +71,8 @@ def fault_free_twin(p: Point) -> Point:
 
 class Runner(Protocol):
     """Runs one point; ``onset_noise`` is passed (as a keyword) only to points whose scenario reconfigures,
-    ``calibration`` only to points of a baseline detector."""
+    ``calibration`` only to points of a baseline detector, ``dtype`` only when the sweep's precision is not the
+    default :data:`SWEEP_DTYPE` (:func:`simulate_point` always gets it)."""
 
     def __call__(self, design: Any, point: Point, n: int, seed: int, thresholds: np.ndarray,
                  scenario: dict, **kw: Any) -> SimResult: ...

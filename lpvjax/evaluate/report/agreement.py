@@ -71,9 +71,22 @@ def decision_disagreement(a: pd.DataFrame, b: pd.DataFrame) -> pd.DataFrame:
     return out.groupby(keys, dropna=False).sum().reset_index()
 
 
+#: Relative difference under which two metric values count as the same (float32's resolution is 6e-8).
+SAME_RTOL = 1e-6
+#: Absolute difference (s) under which two delays count as the same: float32's resolution of times up to 128 s
+#: is at most 7.6e-6 s (a thousandth of a 10 ms sample).
+DELAY_ATOL = 1e-5
+
+
 def rate_shifts(a: pd.DataFrame, b: pd.DataFrame) -> pd.DataFrame:
     """Per cell and metric with an interval in both summaries: ``value_a``, ``value_b``, ``width`` (A's ``hi - lo``)
-    and ``shift`` (``|value_b - value_a| / width``; 0 when both are equal, ``inf`` for a change with zero width)."""
+    and ``shift`` (``|value_b - value_a| / width``; 0 when both are equal to float32 resolution, ``inf`` for a
+    larger change with zero width).
+
+    Equal to float32 resolution counts as equal (relative :data:`SAME_RTOL`; for delays, absolute
+    :data:`DELAY_ATOL` seconds): a float32 sweep's delay is an alarm time less the onset in float32 (20.03 s less
+    20 s gives 0.0299988 s), which over a zero-width interval (every flight the same delay) would otherwise read
+    as an infinite shift."""
     metrics = [c[:-3] for c in a.columns if c.endswith("_lo") and f"{c[:-3]}_hi" in a and c[:-3] in b]
     keys = _keys(a, b)
     m = _key_frame(a, [c for k in metrics for c in (k, f"{k}_lo", f"{k}_hi")], keys).merge(
@@ -82,7 +95,8 @@ def rate_shifts(a: pd.DataFrame, b: pd.DataFrame) -> pd.DataFrame:
     for k in metrics:
         va, vb = m[f"{k}_a"].to_numpy(float), m[f"{k}_b"].to_numpy(float)
         width = (m[f"{k}_hi"] - m[f"{k}_lo"]).to_numpy(float)
-        same = (va == vb) | (np.isnan(va) & np.isnan(vb))
+        atol = DELAY_ATOL if k.startswith("delay") else 0.0
+        same = np.isclose(va, vb, rtol=SAME_RTOL, atol=atol) | (np.isnan(va) & np.isnan(vb))
         with np.errstate(divide="ignore", invalid="ignore"):
             shift = np.where(same, 0.0, np.abs(vb - va) / width)
         rows.append(m[keys].assign(metric=k, value_a=va, value_b=vb, width=width, shift=shift))

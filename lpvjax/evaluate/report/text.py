@@ -81,7 +81,9 @@ def _intro(run) -> list[str]:
     L.append(f"{run.ran} points simulated, {run.skipped} reused from `points/`; wall time {run.wall_seconds:.0f} s "
              f"(threshold tuning, simulation and aggregation; writing this report comes after). {spec.n} "
              f"realizations per point{f' and {spec.fault_free_n} per fault-free point' if spec.fault_free_n else ''} "
-             f"(seed {spec.seed}, the same for every point: common random numbers). "
+             f"(seed {spec.seed}, the same for every point: common random numbers), simulated in "
+             f"{getattr(spec, 'dtype', 'float64')}"
+             f"{' (`--dtype float64` for the reference precision; docs/scaling.md)' if getattr(spec, 'dtype', '') == 'float32' else ''}. "
              f"Intervals: {spec.level:.0%} {spec.method} for rates, Garwood for per-hour rates, bootstrap for delays "
              "and the minimum detectable fault.\n")
     for name, d in run.designs.items():

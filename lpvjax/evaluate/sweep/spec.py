@@ -21,7 +21,7 @@ from ...errors import ConfigError
 from ...io import config_hash, read_config_text
 from ...sim import DEFAULT_SCALES, FAULT_TYPES
 from ...sim.detectors import DETECTORS
-from ..decisions.points import Point, fault_free_twin
+from ..decisions.points import SWEEP_DTYPE, Point, fault_free_twin
 from ..decisions.rules import RULES
 from ..decisions.thresholds import CORRECTIONS
 from .designs import NamedDesign, parse_designs
@@ -119,12 +119,13 @@ class SweepSpec:
     variants: dict = dataclasses.field(default_factory=dict)
     source: str = "<built-in default>"
     text: str = ""
-    dtype: str = "float64"          # precision of the points' and the tuning's simulations (--dtype)
+    dtype: str = SWEEP_DTYPE        # precision of the points' and the tuning's simulations (--dtype)
 
     def config(self) -> dict:
         d = dataclasses.asdict(self)
         d.pop("text")
-        for k, default in (("dtype", "float64"), ("fault_free_n", None)):   # at their defaults: earlier hashes stay
+        # float64 (the sweeps' precision before float32 became the default) and no fault_free_n: earlier hashes stay
+        for k, default in (("dtype", "float64"), ("fault_free_n", None)):
             if d[k] == default:
                 d.pop(k)
         return d

@@ -79,3 +79,19 @@ def test_sweeps_of_several_designs_pair_flights_design_by_design(tmp_path):
     other = _sweep(tmp_path / "c", design="paper")
     with pytest.raises(ConfigError, match="different designs"):
         agreement(tmp_path / "a", other)
+
+
+def test_a_float32_rounded_delay_over_a_zero_width_interval_is_no_shift(tmp_path):
+    """Every flight alarms 9 samples after a 20 s onset: the interval has zero width, and float32's 20.09 - 20 is
+    0.0900002 s; that is no change, but a real change over zero width still is an infinite one."""
+    def delays(folder, value):
+        _sweep(folder)
+        s = pd.read_csv(folder / "summary.csv")
+        s["delay_median"], s["delay_median_lo"], s["delay_median_hi"] = value, 0.09, 0.09
+        s.to_csv(folder / "summary.csv", index=False)
+        return folder
+
+    a = delays(tmp_path / "a", 0.09)
+    f32 = float(np.float32(20.09) - np.float32(20.0))
+    assert f32 != 0.09 and agreement(a, delays(tmp_path / "b", f32))["max_shift"]["delays"] == 0
+    assert agreement(a, delays(tmp_path / "c", 0.1))["max_shift"]["delays"] == np.inf
