@@ -38,7 +38,8 @@ class FakeDesign:
 
 
 def fake_runner(design, point, n, seed, thresholds, scenario, gain: float = 6.0, calls: list | None = None,
-                calibration: dict | None = None):
+                calibration: dict | None = None, dtype: str = "float64"):
+    # dtype: taken as the real runner takes it (a sweep always tells the real runner's place), not used
     if calls is not None:
         calls.append(point)
     detector = getattr(point, "detector", "gos")
