@@ -257,16 +257,22 @@ def _delay_figure(dv, ft, sensors, win, need, vnote, figdir, files, ncol, nrow):
 def _tracking_figure(decided, tracked, sensors, v0, ftypes, need, vnote, figdir, files):
     """Tracking error vs fault magnitude, one panel per tracked output (the fault-free twins in grey)."""
     fig, axs = plt.subplots(1, len(tracked), figsize=(3.9 * len(tracked), 3.8), squeeze=False)
+    # one fault type: magnitudes of different types (m, m/s, relative) on one axis would read as one curve
+    ft = "bias" if "bias" in ftypes else (ftypes[0] if ftypes else "bias")
+    decided = decided[(decided["fault_sensor"] < 0) | (decided["fault_type"] == ft)]
     dv = _select(decided, v0) if v0 else decided
     dv = pd.concat([dv, decided[(decided["fault_sensor"] < 0) & same_value(decided["onset"], v0.get("onset"))
                                 ]]).drop_duplicates(subset=["point_hash", "realization"]) if v0 else dv
     for ax, s in zip(axs.flat, tracked):
         plots.plot_tracking_errors(dv, s, ax=ax, names=sensors, unit=sensor_unit(s), min_n=need,
-                                   magnitude_unit=_unit_text(sensors, ftypes[0] if ftypes else "bias"))
+                                   magnitude_unit=_unit_text(sensors, ft))
         ax.set_title(f"{s} tracking")
     fig.tight_layout()
     files += plots.save_figure(fig, figdir / "tracking")
-    return [("Tracking error (RMSE over the post-onset window [onset, T]) vs fault magnitude: median and "
+    other = [f for f in ftypes if f != ft]
+    return [(f"Tracking error (RMSE over the post-onset window [onset, T]) vs fault magnitude, {ft} faults"
+             + (f" (the other types, {', '.join(other)}: the fault-tolerance table and figures per type)"
+                if other else "") + ": median and "
              "interquartile band over the valid flights per faulty sensor; grey: the fault-free twins over "
              "the same window [onset, T]; cells with fewer than "
              f"{need} valid flights left out (their flights diverged){vnote}", "figures/tracking.png")]
