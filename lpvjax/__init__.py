@@ -7,7 +7,8 @@ imports cvxpy) and :mod:`lpvjax.evaluate` (decisions, thresholds, statistics, sw
 :mod:`lpvjax.progress`, :mod:`lpvjax.runtime` (JAX configuration, called by the entry points).
 """
 
-from importlib.metadata import PackageNotFoundError, version as _version
+from importlib.metadata import PackageNotFoundError
+from importlib.metadata import version as _version
 
 try:
     __version__ = _version("lpvjax")
@@ -24,6 +25,11 @@ from .errors import (  # noqa: E402
 )
 
 __all__ = [
-    "__version__", "LpvjaxError", "ConfigError", "SynthesisError",
-    "CertificateError", "DesignFileError", "SimulationError",
+    "__version__",
+    "LpvjaxError",
+    "ConfigError",
+    "SynthesisError",
+    "CertificateError",
+    "DesignFileError",
+    "SimulationError",
 ]

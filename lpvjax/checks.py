@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -53,6 +54,7 @@ def sensor_index(v: Any, sensors: Sequence[str], field: str) -> int:
         raise ConfigError(f"{field}: a sensor is a name ({', '.join(sensors)}) or a 0-based index, got {v!r}")
     i = int(v)
     if not 0 <= i < len(sensors):
-        raise ConfigError(f"{field}: sensor index {i} does not exist (the design has {len(sensors)} sensors, "
-                          "0-based)")
+        raise ConfigError(
+            f"{field}: sensor index {i} does not exist (the design has {len(sensors)} sensors, 0-based)"
+        )
     return i

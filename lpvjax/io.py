@@ -21,8 +21,9 @@ import platform
 import re
 import shutil
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 import numpy as np
 
@@ -46,7 +47,7 @@ def folder_lock(folder: str | os.PathLike, option: str = "--out") -> Iterator[No
     """
     try:
         import fcntl
-    except ImportError:   # not POSIX: no lock
+    except ImportError:  # not POSIX: no lock
         yield
         return
     folder = Path(folder)
@@ -59,18 +60,20 @@ def folder_lock(folder: str | os.PathLike, option: str = "--out") -> Iterator[No
         except OSError:
             f.seek(0)
             pid = f.read().strip() or "?"
-            raise ConfigError(f"{option} {folder} is in use by PID {pid} (another lpvjax command working there); "
-                              "wait for it to finish, or give another folder") from None
+            raise ConfigError(
+                f"{option} {folder} is in use by PID {pid} (another lpvjax command working there); "
+                "wait for it to finish, or give another folder"
+            ) from None
         f.seek(0)
         f.truncate()
         f.write(f"{os.getpid()}\n")
         f.flush()
         yield
     finally:
-        if made and [p.name for p in folder.iterdir()] == [LOCK_NAME]:   # an error before any work: no trace
+        if made and [p.name for p in folder.iterdir()] == [LOCK_NAME]:  # an error before any work: no trace
             (folder / LOCK_NAME).unlink(missing_ok=True)
             folder.rmdir()
-        f.close()   # releases the lock
+        f.close()  # releases the lock
 
 
 def read_config_text(path: str | os.PathLike, what: str, limit: int = MAX_CONFIG_BYTES) -> str:
@@ -87,13 +90,17 @@ def read_config_text(path: str | os.PathLike, what: str, limit: int = MAX_CONFIG
     with open(path, "rb") as f:
         data = f.read(limit + 1)
     if len(data) > limit:
-        raise ConfigError(f"{what} {path}: larger than {limit // 2**20} MiB, which no {what} is (a few kB): "
-                          "give the right file")
+        raise ConfigError(
+            f"{what} {path}: larger than {limit // 2**20} MiB, which no {what} is (a few kB): "
+            "give the right file"
+        )
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise ConfigError(f"{what} {path}: not UTF-8 text (byte {exc.start} is {data[exc.start:exc.start + 1]!r}); "
-                          "save the file as UTF-8") from None
+        raise ConfigError(
+            f"{what} {path}: not UTF-8 text (byte {exc.start} is {data[exc.start : exc.start + 1]!r}); "
+            "save the file as UTF-8"
+        ) from None
     return text.replace("\r\n", "\n").replace("\r", "\n")
 
 
@@ -193,7 +200,9 @@ def clean_stale_temps(folder: str | os.PathLike, depth: int = 1) -> list[Path]:
         if entry.is_file() and TEMP_NAME.match(entry.name):
             entry.unlink(missing_ok=True)
             removed.append(entry)
-        elif entry.is_dir() and not entry.is_symlink() and depth > 0 and not entry.name.startswith(".staging-"):
+        elif (
+            entry.is_dir() and not entry.is_symlink() and depth > 0 and not entry.name.startswith(".staging-")
+        ):
             removed += clean_stale_temps(entry, depth - 1)
     return removed
 
@@ -268,7 +277,9 @@ def output_set(out: str | os.PathLike, meta: dict | None = None) -> Iterator[Pat
         shutil.rmtree(staging, ignore_errors=True)
         raise
     _publish(staging, out)
-    for rel in sorted(set(old) - set(man["files"])):   # the previous set's files this set has not (old figures)
+    for rel in sorted(
+        set(old) - set(man["files"])
+    ):  # the previous set's files this set has not (old figures)
         (out / rel).unlink(missing_ok=True)
 
 
@@ -278,7 +289,9 @@ def _manifest_files(out: Path) -> list[str]:
         files = json.loads((out / MANIFEST).read_text()).get("files", {})
     except (OSError, ValueError, AttributeError):
         return []
-    return [f for f in files if isinstance(f, str) and ".." not in Path(f).parts and not Path(f).is_absolute()]
+    return [
+        f for f in files if isinstance(f, str) and ".." not in Path(f).parts and not Path(f).is_absolute()
+    ]
 
 
 def check_manifest(out: str | os.PathLike) -> list[str]:

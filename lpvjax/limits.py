@@ -13,8 +13,10 @@ __all__ = ["MAX_REALIZATIONS", "MAX_SEED", "MAX_KEY_SEED", "N_REASON", "SEED_REA
 MAX_REALIZATIONS = 2**32
 
 #: Why ``n`` is bounded (the end of the message).
-N_REASON = ("realization r's random key folds r in as a 32-bit word, so beyond 2**32 flights the keys, and the "
-            "flights, would repeat")
+N_REASON = (
+    "realization r's random key folds r in as a 32-bit word, so beyond 2**32 flights the keys, and the "
+    "flights, would repeat"
+)
 
 #: What a sweep adds to its seed for the tuning flights (the tuning validates on that + 1).
 SEED_OFFSET = 1_000_003
@@ -27,5 +29,7 @@ MAX_SEED = 2**62 - 1
 MAX_KEY_SEED = 2**63 - 1
 
 #: Why seeds are bounded (the end of the message).
-SEED_REASON = ("JAX's random key takes a signed 64-bit seed, and the seeds derived from it (+1 for validation, "
-               f"+{SEED_OFFSET} for a sweep's tuning) must fit too")
+SEED_REASON = (
+    "JAX's random key takes a signed 64-bit seed, and the seeds derived from it (+1 for validation, "
+    f"+{SEED_OFFSET} for a sweep's tuning) must fit too"
+)

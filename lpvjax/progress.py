@@ -17,7 +17,8 @@ import contextlib
 import contextvars
 import sys
 import time
-from typing import Callable, Iterator, NamedTuple, TextIO
+from collections.abc import Callable, Iterator
+from typing import NamedTuple, TextIO
 
 from tqdm import tqdm
 
@@ -66,9 +67,15 @@ class Progress:
         self._last_line = -float("inf")
         self._bar = None
         if self.enabled and self.tty:
-            self._bar = tqdm(total=self.total, unit=f" {unit}", file=self.stream, mininterval=MININTERVAL,
-                             dynamic_ncols=True, leave=True,
-                             bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt}{unit} [{elapsed}{postfix}]")
+            self._bar = tqdm(
+                total=self.total,
+                unit=f" {unit}",
+                file=self.stream,
+                mininterval=MININTERVAL,
+                dynamic_ncols=True,
+                leave=True,
+                bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt}{unit} [{elapsed}{postfix}]",
+            )
 
     def rate(self) -> float:
         """Units computed after the first computed update per second of computing since it (compile time and
@@ -97,7 +104,7 @@ class Progress:
         self.done += int(units)
         self.computed += int(units) if computed else 0
         self.excluded += float(exclude)
-        if computed and units and self._start is None:   # the rate starts here (see the module docstring)
+        if computed and units and self._start is None:  # the rate starts here (see the module docstring)
             self._start = (time.perf_counter(), self.computed, self.excluded)
         if not self.enabled:
             return
@@ -116,8 +123,10 @@ class Progress:
         self._last_line = now
         w = 24
         fill = int(w * min(self.done, self.total) / max(self.total, 1))
-        self.stream.write(f"[{'#' * fill}{'.' * (w - fill)}] {self.done}/{self.total} {self.unit}, {rate}, "
-                          f"{now - self.t0:.0f} s, {self._eta_text()}{tail}\n")
+        self.stream.write(
+            f"[{'#' * fill}{'.' * (w - fill)}] {self.done}/{self.total} {self.unit}, {rate}, "
+            f"{now - self.t0:.0f} s, {self._eta_text()}{tail}\n"
+        )
         self.stream.flush()
 
     def write(self, message: str) -> None:
@@ -132,6 +141,7 @@ class Progress:
 
     def wrap(self, log: Callable[[str], None]) -> Callable[[str], None]:
         """``log`` made safe to call while the bar is drawn (tqdm clears it, ``log`` prints, it is redrawn)."""
+
         def safe(message: str) -> None:
             if self._bar is None:
                 log(message)
@@ -147,7 +157,7 @@ class Progress:
             self._bar.close()
             self._bar = None
 
-    def __enter__(self) -> "Progress":
+    def __enter__(self) -> Progress:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -161,7 +171,7 @@ class Ambient(NamedTuple):
     log: Callable[[str], None] | None = None
 
 
-_AMBIENT: contextvars.ContextVar[Ambient] = contextvars.ContextVar("lpvjax_reporting", default=Ambient())
+_AMBIENT: contextvars.ContextVar[Ambient] = contextvars.ContextVar("lpvjax_reporting", default=Ambient())  # noqa: B039 (immutable)
 
 
 @contextlib.contextmanager

@@ -17,7 +17,15 @@ import jax
 
 from .errors import ConfigError
 
-__all__ = ["configure", "check_platforms", "host_device_flag", "cpu_cores", "resolve_devices", "default_compile_cache", "enable_compile_cache"]
+__all__ = [
+    "configure",
+    "check_platforms",
+    "host_device_flag",
+    "cpu_cores",
+    "resolve_devices",
+    "default_compile_cache",
+    "enable_compile_cache",
+]
 
 _FLAG = "--xla_force_host_platform_device_count"
 
@@ -26,7 +34,7 @@ def cpu_cores() -> int:
     """CPU cores this process may run on (its affinity mask where the OS has one)."""
     try:
         return max(1, len(os.sched_getaffinity(0)))
-    except (AttributeError, OSError):   # not on Linux
+    except (AttributeError, OSError):  # not on Linux
         return max(1, os.cpu_count() or 1)
 
 
@@ -52,7 +60,9 @@ def configure(x64: bool = True, host_devices: int | None = None) -> None:
         if _FLAG not in os.environ.get("XLA_FLAGS", ""):
             host_device_flag(cpu_cores())
     else:
-        host_device_flag(host_devices)  # read by XLA when the backend starts (first computation), not at import
+        host_device_flag(
+            host_devices
+        )  # read by XLA when the backend starts (first computation), not at import
     jax.config.update("jax_enable_x64", bool(x64))
     check_platforms()
 
@@ -70,16 +80,19 @@ def check_platforms() -> None:
         jax.devices()
     except (AssertionError, RuntimeError) as exc:
         why = " ".join(str(exc).split())[:160] or type(exc).__name__
-        raise ConfigError(f"JAX_PLATFORMS={','.join(wanted)}: JAX cannot start that platform here ({why}); on a GPU "
-                          "machine install the CUDA plugin (pip install '.[cuda]'), or unset JAX_PLATFORMS to run "
-                          "on the CPU") from None
+        raise ConfigError(
+            f"JAX_PLATFORMS={','.join(wanted)}: JAX cannot start that platform here ({why}); on a GPU "
+            "machine install the CUDA plugin (pip install '.[cuda]'), or unset JAX_PLATFORMS to run "
+            "on the CPU"
+        ) from None
 
 
 def default_compile_cache() -> Path:
     """The user's cache folder for compiled simulators: ``$LPVJAX_CACHE_DIR``, else ``$XDG_CACHE_HOME/lpvjax``
     (``~/.cache/lpvjax``), with ``/jax-compile`` appended."""
     base = os.environ.get("LPVJAX_CACHE_DIR") or os.path.join(
-        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"), "lpvjax")
+        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"), "lpvjax"
+    )
     return Path(base) / "jax-compile"
 
 
@@ -97,12 +110,14 @@ def enable_compile_cache(path: str | os.PathLike) -> Path:
     Path
         The folder (created).
     """
-    path = Path(path).expanduser().resolve()   # canonical: JAX's cache keys include the folder's name
+    path = Path(path).expanduser().resolve()  # canonical: JAX's cache keys include the folder's name
     try:
         path.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:   # a file in the way (FileExistsError, NotADirectoryError), no permission
-        raise ConfigError(f"compile cache {path}: cannot make the folder ({exc.strerror or exc}); give another "
-                          "folder (--compile-cache DIR, $LPVJAX_CACHE_DIR) or 'none'") from None
+    except OSError as exc:  # a file in the way (FileExistsError, NotADirectoryError), no permission
+        raise ConfigError(
+            f"compile cache {path}: cannot make the folder ({exc.strerror or exc}); give another "
+            "folder (--compile-cache DIR, $LPVJAX_CACHE_DIR) or 'none'"
+        ) from None
     jax.config.update("jax_compilation_cache_dir", str(path))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)  # -1: no size floor
@@ -122,6 +137,8 @@ def resolve_devices(devices: int | None) -> int:
     if devices is None:
         return have
     if devices > have:
-        raise ConfigError(f"devices = {devices} but JAX has {have} local devices; use devices <= {have} (on CPU, "
-                          f"call lpvjax.runtime.configure(host_devices={devices}) before any JAX computation)")
+        raise ConfigError(
+            f"devices = {devices} but JAX has {have} local devices; use devices <= {have} (on CPU, "
+            f"call lpvjax.runtime.configure(host_devices={devices}) before any JAX computation)"
+        )
     return int(devices)

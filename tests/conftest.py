@@ -17,7 +17,9 @@ configure(x64=True, host_devices=TEST_HOST_DEVICES)
 # JAX's persistent compilation cache, so that a second run of the suite loads the compiled simulators instead
 # of compiling them again (the first run, e.g. on a fresh CI machine, compiles everything); results are the same
 # executables' either way.  LPVJAX_TEST_COMPILE_CACHE=none turns it off.
-_cache = os.environ.get("LPVJAX_TEST_COMPILE_CACHE", str(default_compile_cache().with_name("jax-compile-tests")))
+_cache = os.environ.get(
+    "LPVJAX_TEST_COMPILE_CACHE", str(default_compile_cache().with_name("jax-compile-tests"))
+)
 if _cache.lower() not in CACHE_OFF:
     enable_compile_cache(_cache)
 

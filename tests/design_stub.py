@@ -32,10 +32,10 @@ def _observer(A, B, C, Dd, W):
     for i in range(h):
         TA = T1 @ A[i]
         K = _obs_gain(TA, C, 1.0 + 0.5 * i)
-        N = TA - K @ C                    # Eq. 18
+        N = TA - K @ C  # Eq. 18
         Ns.append(N)
-        Gs.append(T1 @ B[i])              # Eq. 17
-        Ls.append(K + N @ T2)             # Eq. 19 (paper-notes §5)
+        Gs.append(T1 @ B[i])  # Eq. 17
+        Ls.append(K + N @ T2)  # Eq. 19 (paper-notes §5)
     return {"N": np.stack(Ns), "G": np.stack(Gs), "L": np.stack(Ls), "T2": T2, "W": W}
 
 
@@ -44,13 +44,24 @@ def stub_design(psi_vertices=(-1.8, 1.8, 0.0), weighting_kind: str = "projector"
     from lpvjax.design.file import LAYOUT_VERSION, Design, DesignConfig
 
     cfg = DesignConfig(psi_vertices=tuple(psi_vertices), weighting=weighting_kind)
-    model = build_lpv(cfg.psi_vertices, cfg.sensors, cfg.tracked, cfg.coordinates, cfg.sigma, cfg.dd, cfg.params)
+    model = build_lpv(
+        cfg.psi_vertices, cfg.sensors, cfg.tracked, cfg.coordinates, cfg.sigma, cfg.dd, cfg.params
+    )
     A, B, C, Dd = model.A, model.B, model.C, model.Dd
     p = C.shape[0]
     arrays = {
-        "psi_vertices": model.psi_vertices, "sigma": np.array(model.sigma), "A": A, "B": B, "R": model.R,
-        "C": C, "Dd": Dd, "Ct": model.Ct, "sensor_idx": model.sensor_idx, "tracked_idx": model.tracked_idx,
-        "u_eq": model.u_eq, "disk": np.array(cfg.disk, float),
+        "psi_vertices": model.psi_vertices,
+        "sigma": np.array(model.sigma),
+        "A": A,
+        "B": B,
+        "R": model.R,
+        "C": C,
+        "Dd": Dd,
+        "Ct": model.Ct,
+        "sensor_idx": model.sensor_idx,
+        "tracked_idx": model.tracked_idx,
+        "u_eq": model.u_eq,
+        "disk": np.array(cfg.disk, float),
     }
     obs = _observer(A, B, C, Dd, weighting(Dd, weighting_kind))
     arrays.update({f"observer_{k}": v for k, v in obs.items()})
@@ -86,12 +97,22 @@ def stub_design(psi_vertices=(-1.8, 1.8, 0.0), weighting_kind: str = "projector"
         Ks.append(-np.linalg.solve(Rc, Bb.T @ P))
     arrays["controller_K"] = np.stack(Ks)
     # yaw-channel observer by pole placement (poles -1, -3): psi' = r, r' = u4 / Iz, y = psi
-    arrays.update({"yaw_A": np.array([[0.0, 1.0], [0.0, 0.0]]), "yaw_B": np.array([[0.0], [1.0 / cfg.params.Iz]]),
-                   "yaw_C": np.array([[1.0, 0.0]]), "yaw_D": Dd[[list(cfg.sensors).index("psi")]],
-                   "yaw_L": np.array([[4.0], [3.0]])})
+    arrays.update(
+        {
+            "yaw_A": np.array([[0.0, 1.0], [0.0, 0.0]]),
+            "yaw_B": np.array([[0.0], [1.0 / cfg.params.Iz]]),
+            "yaw_C": np.array([[1.0, 0.0]]),
+            "yaw_D": Dd[[list(cfg.sensors).index("psi")]],
+            "yaw_L": np.array([[4.0], [3.0]]),
+        }
+    )
     meta = {
-        "layout_version": LAYOUT_VERSION, "config": cfg.as_dict(), "coordinates": cfg.coordinates,
-        "psi_vertices": list(cfg.psi_vertices), "sensors": list(cfg.sensors), "tracked": list(cfg.tracked),
+        "layout_version": LAYOUT_VERSION,
+        "config": cfg.as_dict(),
+        "coordinates": cfg.coordinates,
+        "psi_vertices": list(cfg.psi_vertices),
+        "sensors": list(cfg.sensors),
+        "tracked": list(cfg.tracked),
         "stub": "tests/design_stub.py (Riccati gains, not the LMI design)",
     }
     return Design(arrays=arrays, meta=meta)

@@ -24,26 +24,45 @@ INCIDENCE = 1 - np.eye(P, dtype=int)
 class FakeDesign:
     def __init__(self, tag: str = "A"):
         self.arrays = {"incidence": INCIDENCE.copy(), "C": np.zeros((P, 12))}
-        for k in range(P):   # GOS members whose onset jump is 1 on every sensor they use (directions 1 - I)
-            self.arrays.update({f"bank{k}_W": np.eye(P - 1), f"bank{k}_C": np.zeros((P - 1, 2)),
-                                f"bank{k}_T2": np.zeros((2, P - 1)),
-                                f"bank{k}_sensors": np.array([j for j in range(P) if j != k])})
-        self.meta = {"gamma": 0.5, "gamma_c": 1.2, "bank": [{"excluded": s, "gamma": 0.1 * (i + 1)}
-                                                            for i, s in enumerate(SENSORS)],
-                     "sensors": SENSORS, "tracked": SENSORS}
+        for k in range(P):  # GOS members whose onset jump is 1 on every sensor they use (directions 1 - I)
+            self.arrays.update(
+                {
+                    f"bank{k}_W": np.eye(P - 1),
+                    f"bank{k}_C": np.zeros((P - 1, 2)),
+                    f"bank{k}_T2": np.zeros((2, P - 1)),
+                    f"bank{k}_sensors": np.array([j for j in range(P) if j != k]),
+                }
+            )
+        self.meta = {
+            "gamma": 0.5,
+            "gamma_c": 1.2,
+            "bank": [{"excluded": s, "gamma": 0.1 * (i + 1)} for i, s in enumerate(SENSORS)],
+            "sensors": SENSORS,
+            "tracked": SENSORS,
+        }
         self.hash = f"fake-design-{tag}"
         self.sensors = SENSORS
         self.tracked = SENSORS
         self.n_sensors = P
 
 
-def fake_runner(design, point, n, seed, thresholds, scenario, gain: float = 6.0, calls: list | None = None,
-                calibration: dict | None = None, dtype: str = "float64"):
+def fake_runner(
+    design,
+    point,
+    n,
+    seed,
+    thresholds,
+    scenario,
+    gain: float = 6.0,
+    calls: list | None = None,
+    calibration: dict | None = None,
+    dtype: str = "float64",
+):
     # dtype: taken as the real runner takes it (a sweep always tells the real runner's place), not used
     if calls is not None:
         calls.append(point)
     detector = getattr(point, "detector", "gos")
-    if detector != "gos":   # a baseline: needs its calibration, responds on every statistic, half as strongly
+    if detector != "gos":  # a baseline: needs its calibration, responds on every statistic, half as strongly
         assert calibration is not None and {"r_mean", "r_std", "innov_rms"} <= set(calibration)
         gain = 0.5 * gain
     horizon = float(scenario.get("horizon", 30.0))
@@ -57,7 +76,11 @@ def fake_runner(design, point, n, seed, thresholds, scenario, gain: float = 6.0,
     onset = point.onset if split else math.inf
     post = post_noise.copy()
     if faulty:
-        shift = gain * abs(point.magnitude) * (1 - np.eye(P)[point.fault_sensor] if detector == "gos" else np.ones(P))
+        shift = (
+            gain
+            * abs(point.magnitude)
+            * (1 - np.eye(P)[point.fault_sensor] if detector == "gos" else np.ones(P))
+        )
         post = post + shift[None, :]
     if not split:
         # an unsplit flight is both halves in one window (as in the simulator, splitting never changes the
@@ -72,20 +95,30 @@ def fake_runner(design, point, n, seed, thresholds, scenario, gain: float = 6.0,
     with np.errstate(invalid="ignore", divide="ignore"):
         ratio_pre = pre[:, :, None] / thr[None]
         ratio_post = post[:, :, None] / thr[None]
-        fa_pre = np.where(ratio_pre > 1, eval_start + (pre_end - eval_start) / ratio_pre ** 4, np.inf)
-        fa_post = np.where(ratio_post > 1, onset + 0.05 + 0.5 / ratio_post, np.inf) if split \
+        fa_pre = np.where(ratio_pre > 1, eval_start + (pre_end - eval_start) / ratio_pre**4, np.inf)
+        fa_post = (
+            np.where(ratio_post > 1, onset + 0.05 + 0.5 / ratio_post, np.inf)
+            if split
             else np.full_like(fa_pre, np.inf)
-    early = np.where(np.isfinite(post), 0.8 * post, np.nan)   # the onset response (a share of the post peak)
-    tab = {"realization": np.arange(n), "fault_sensor": point.fault_sensor if faulty else -1,
-           "fault_type": point.fault_type if faulty else "none", "magnitude": point.magnitude if faulty else 0.0,
-           "onset": onset if faulty else math.inf, "end": math.inf, "split": onset, "status": status}
+        )
+    early = np.where(np.isfinite(post), 0.8 * post, np.nan)  # the onset response (a share of the post peak)
+    tab = {
+        "realization": np.arange(n),
+        "fault_sensor": point.fault_sensor if faulty else -1,
+        "fault_type": point.fault_type if faulty else "none",
+        "magnitude": point.magnitude if faulty else 0.0,
+        "onset": onset if faulty else math.inf,
+        "end": math.inf,
+        "split": onset,
+        "status": status,
+    }
     for k in range(P):
         tab[f"r{k}_peak_pre"] = pre[:, k] * 1.1
         tab[f"r{k}_peak_post"] = post[:, k] * 1.1
         tab[f"r{k}_ppeak_pre"] = pre[:, k]
         tab[f"r{k}_ppeak_post"] = post[:, k]
         tab[f"r{k}_early"] = early[:, k]
-    for j, s in enumerate(SENSORS):   # the detector calibration moments (lpvjax.sim.detectors)
+    for j, s in enumerate(SENSORS):  # the detector calibration moments (lpvjax.sim.detectors)
         tab[f"cal_rmean_{s}"] = np.full(n, 0.1 * (j + 1))
         tab[f"cal_rsq_{s}"] = np.full(n, 0.02 * (j + 1) ** 2)
         tab[f"cal_isq_{s}"] = np.full(n, 0.04)
@@ -103,10 +136,24 @@ def fake_runner(design, point, n, seed, thresholds, scenario, gain: float = 6.0,
     any_post = np.isfinite(fa_post).any(axis=1, keepdims=True)
     after = (0.5 * np.nan_to_num(post) + late)[:, :, None]
     anchored = np.where(any_pre, 0.8 * pre[:, :, None], np.where(any_post, after, np.nan))
-    alarms = {"thresholds": thr, "first_alarm_pre": fa_pre, "first_alarm_post": fa_post,
-              "alarm_time_pre": np.zeros_like(fa_pre), "early_alarm": anchored}
-    meta = {"persistence": point.persistence, "eval_start": eval_start, "horizon": horizon, "dt": 0.01,
-            "seed": seed, "n": n, "realizations_per_s": 1e4, "tracked": SENSORS, "sensors": SENSORS}
+    alarms = {
+        "thresholds": thr,
+        "first_alarm_pre": fa_pre,
+        "first_alarm_post": fa_post,
+        "alarm_time_pre": np.zeros_like(fa_pre),
+        "early_alarm": anchored,
+    }
+    meta = {
+        "persistence": point.persistence,
+        "eval_start": eval_start,
+        "horizon": horizon,
+        "dt": 0.01,
+        "seed": seed,
+        "n": n,
+        "realizations_per_s": 1e4,
+        "tracked": SENSORS,
+        "sensors": SENSORS,
+    }
     return from_flat(pd.DataFrame(tab), alarms, meta)
 
 
@@ -124,9 +171,12 @@ def as_result(table: pd.DataFrame, thresholds=None, alarms: dict | None = None) 
                 t[f"r{k}_{c}"] = t[f"r{k}_ppeak_pre"] if c == "peak_pre" else np.nan
     n = len(t)
     thr = np.ones((p, 1)) if thresholds is None else np.asarray(thresholds, float).reshape(p, -1)
-    al = alarms or {"thresholds": thr, "first_alarm_pre": np.full((n, p, thr.shape[1]), np.inf),
-                    "first_alarm_post": np.full((n, p, thr.shape[1]), np.inf),
-                    "alarm_time_pre": np.zeros((n, p, thr.shape[1]))}
+    al = alarms or {
+        "thresholds": thr,
+        "first_alarm_pre": np.full((n, p, thr.shape[1]), np.inf),
+        "first_alarm_post": np.full((n, p, thr.shape[1]), np.inf),
+        "alarm_time_pre": np.zeros((n, p, thr.shape[1])),
+    }
     return from_flat(t, al, {"tracked": []})
 
 
@@ -179,8 +229,12 @@ def broken_runner(design, point, n, seed, thresholds, scenario):
 
 def fake_points(design, points, n, seed, thresholds, scenario, calibration=None):
     """The one-pass counterpart of :func:`fake_runner` (points equal but for ``detector``): each point's result."""
-    return [fake_runner(design, p, n, seed, t, scenario, **({"calibration": calibration} if p.detector != "gos" else {}))
-            for p, t in zip(points, thresholds)]
+    return [
+        fake_runner(
+            design, p, n, seed, t, scenario, **({"calibration": calibration} if p.detector != "gos" else {})
+        )
+        for p, t in zip(points, thresholds)
+    ]
 
 
 def one_pass_runner(*a, **k):

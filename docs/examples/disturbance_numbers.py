@@ -46,28 +46,46 @@ _flights = jax.jit(jax.vmap(_one))
 def drag_stats(preset: str, mean_speed: float, c: float, k_q: float) -> dict[str, float]:
     """Drag statistics (m/s^2) of a hovering, level vehicle: the steady part (the mean wind's drag), the
     ensemble std of the turbulent part along / cross / vertical, and the along-wind std within a flight."""
-    spec = parse_wind({"preset": preset, "altitude": 10.0, "mean_speed": mean_speed,
-                       "direction": {"uniform": [0.0, 360.0]}, "drag_xy": c, "drag_z": c, "drag_quad": k_q})
+    spec = parse_wind(
+        {
+            "preset": preset,
+            "altitude": 10.0,
+            "mean_speed": mean_speed,
+            "direction": {"uniform": [0.0, 360.0]},
+            "drag_xy": c,
+            "drag_z": c,
+            "drag_quad": k_q,
+        }
+    )
     prm, coef = wind_params(spec, seed=0, start=0, n=N, dt=DT)
     K = int(T / DT)
     normals = jax.random.normal(jax.random.PRNGKey(1), (N, K, dryden.N_STATES), dtype=jnp.float64)
-    a = np.asarray(_flights(prm, coef, normals))                        # (N, K, 3) wind axes
-    steady = c * mean_speed + k_q * mean_speed ** 2                     # drag of the mean wind alone
+    a = np.asarray(_flights(prm, coef, normals))  # (N, K, 3) wind axes
+    steady = c * mean_speed + k_q * mean_speed**2  # drag of the mean wind alone
     turb = a - np.array([-steady, 0.0, 0.0])
-    return {"steady": steady, "along": float(turb[..., 0].std()), "cross": float(turb[..., 1].std()),
-            "vertical": float(turb[..., 2].std()), "within": float(np.sqrt(a[..., 0].var(axis=1).mean()))}
+    return {
+        "steady": steady,
+        "along": float(turb[..., 0].std()),
+        "cross": float(turb[..., 1].std()),
+        "vertical": float(turb[..., 2].std()),
+        "within": float(np.sqrt(a[..., 0].var(axis=1).mean())),
+    }
 
 
 def drag_table() -> None:
-    print("\n| preset | U (m/s) | c_xy = c_z (1/s) | k_q (1/m) | steady | std along | std cross | std vertical "
-          "| std along, within 60 s |")
+    print(
+        "\n| preset | U (m/s) | c_xy = c_z (1/s) | k_q (1/m) | steady | std along | std cross | std vertical "
+        "| std along, within 60 s |"
+    )
     print("|---|---|---|---|---|---|---|---|---|")
     for preset in ("light", "moderate"):
         for U in (0.0, 5.0):
             for c, kq in ((0.15, 0.0), (0.3, 0.0), (0.3, K_Q)):
                 d = drag_stats(preset, U, c, kq)
-                print(f"| {preset} | {U:.0f} | {c:.2f} | {kq:.4f} | {d['steady']:.3f} | {d['along']:.3f} "
-                      f"| {d['cross']:.3f} | {d['vertical']:.3f} | {d['within']:.3f} |")
+                print(
+                    f"| {preset} | {U:.0f} | {c:.2f} | {kq:.4f} | {d['steady']:.3f} | {d['along']:.3f} "
+                    f"| {d['cross']:.3f} | {d['vertical']:.3f} | {d['within']:.3f} |"
+                )
 
 
 if __name__ == "__main__":

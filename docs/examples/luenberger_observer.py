@@ -21,8 +21,10 @@ MAIN_POLES = -np.linspace(1.0, 2.1, 12)
 def luenberger(model, poles, Q, name, inputs, outputs):
     """``z' = (A - L C) z + B mu~ + L y``, estimate ``Q z``; ``model`` has inputs ``[mu~; d]``."""
     A, C = model.A, model.C
-    m = model.ninputs - 1                     # the last input is the disturbance d
-    with warnings.catch_warnings():   # scipy's place_poles: its robustness iteration, not the placement, stops early
+    m = model.ninputs - 1  # the last input is the disturbance d
+    with (
+        warnings.catch_warnings()
+    ):  # scipy's place_poles: its robustness iteration, not the placement, stops early
         warnings.filterwarnings("ignore", message="Convergence was not reached")
         L = control.place(A.T, C.T, poles).T
     B = np.hstack([model.B[:, :m], L])
@@ -33,15 +35,27 @@ def luenberger(model, poles, Q, name, inputs, outputs):
 def systems(base):
     design = base["design"]
     plant = base["plant_v0"]
-    mu = plant.input_labels[:-1]              # mu_u1, mu_vx, mu_vy, mu_u4
+    mu = plant.input_labels[:-1]  # mu_u1, mu_vx, mu_vy, mu_u4
     n = plant.nstates
-    observer = luenberger(plant, MAIN_POLES, np.eye(n), "luenberger", mu + plant.output_labels,
-                          [f"xhat_{s}" for s in plant.state_labels])
+    observer = luenberger(
+        plant,
+        MAIN_POLES,
+        np.eye(n),
+        "luenberger",
+        mu + plant.output_labels,
+        [f"xhat_{s}" for s in plant.state_labels],
+    )
     bank = {}
     for k, sensor in enumerate(design.sensors):
-        model = base[f"bank{k}_model_v0"]     # the quotient that the sensors other than k can see
-        Q = design.arrays[f"bank{k}_Q"]       # zeta = Q^T xi
+        model = base[f"bank{k}_model_v0"]  # the quotient that the sensors other than k can see
+        Q = design.arrays[f"bank{k}_Q"]  # zeta = Q^T xi
         poles = -np.linspace(1.0, 2.1, model.nstates)
-        bank[sensor] = luenberger(model, poles, Q, f"luenberger_without_{sensor}", mu + model.output_labels,
-                                  [f"xhat{k}_{s}" for s in plant.state_labels])
+        bank[sensor] = luenberger(
+            model,
+            poles,
+            Q,
+            f"luenberger_without_{sensor}",
+            mu + model.output_labels,
+            [f"xhat{k}_{s}" for s in plant.state_labels],
+        )
     return {"observer": observer, "bank": bank}

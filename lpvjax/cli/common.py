@@ -11,14 +11,27 @@ import math
 import os
 import sys
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 from ..errors import ConfigError
 from ..limits import MAX_REALIZATIONS, MAX_SEED, N_REASON, SEED_REASON
 
-__all__ = ["check_output", "check_writable", "add_quiet", "add_compute_options", "say_for", "positive_int", "nonneg_int",
-           "positive_float", "nonneg_float", "fraction", "count_int", "nonneg_count_int", "seed_int"]
+__all__ = [
+    "check_output",
+    "check_writable",
+    "add_quiet",
+    "add_compute_options",
+    "say_for",
+    "positive_int",
+    "nonneg_int",
+    "positive_float",
+    "nonneg_float",
+    "fraction",
+    "count_int",
+    "nonneg_count_int",
+    "seed_int",
+]
 
 
 def _nearest_existing(path: Path) -> Path:
@@ -28,7 +41,9 @@ def _nearest_existing(path: Path) -> Path:
     return p
 
 
-def check_output(path: str | os.PathLike, kind: str = "dir", force: bool = False, option: str = "--out") -> Path:
+def check_output(
+    path: str | os.PathLike, kind: str = "dir", force: bool = False, option: str = "--out"
+) -> Path:
     """Check, before any computation, that a command can write its output; remove leftover temporary files.
 
     Parameters
@@ -64,20 +79,28 @@ def check_output(path: str | os.PathLike, kind: str = "dir", force: bool = False
     return path
 
 
-def check_writable(path: str | os.PathLike, kind: str = "dir", force: bool = False, option: str = "--out") -> Path:
+def check_writable(
+    path: str | os.PathLike, kind: str = "dir", force: bool = False, option: str = "--out"
+) -> Path:
     """The checks of :func:`check_output` without touching the location (no leftover files removed): for
     folders other commands share, such as a compile cache."""
     path = Path(path)
     if kind not in ("dir", "file"):
         raise ValueError(f"kind must be 'dir' or 'file', got {kind!r}")
     if kind == "dir" and path.exists() and not path.is_dir():
-        raise ConfigError(f"{option} {path}: is an existing file, not a folder; give a folder (new or existing)")
+        raise ConfigError(
+            f"{option} {path}: is an existing file, not a folder; give a folder (new or existing)"
+        )
     if kind == "file":
         if path.is_dir():
             raise ConfigError(f"{option} {path}: is a folder; give a file name")
         if path.exists() and not force:
-            raise ConfigError(f"{option} {path}: the file exists; pass --force to overwrite it, or give another name")
-    base = path if kind == "dir" and path.is_dir() else _nearest_existing(path if kind == "dir" else path.parent)
+            raise ConfigError(
+                f"{option} {path}: the file exists; pass --force to overwrite it, or give another name"
+            )
+    base = (
+        path if kind == "dir" and path.is_dir() else _nearest_existing(path if kind == "dir" else path.parent)
+    )
     if not base.is_dir():
         raise ConfigError(f"{option} {path}: {base} is a file, so no folder can be made below it")
     try:  # the honest test (os.access says yes to root on a read-only mount): write a file, remove it
@@ -85,28 +108,48 @@ def check_writable(path: str | os.PathLike, kind: str = "dir", force: bool = Fal
         os.close(fd)
         os.unlink(probe)
     except OSError as exc:
-        raise ConfigError(f"{option} {path}: cannot write in {base} ({exc.strerror or exc}); choose another "
-                          "location") from None
+        raise ConfigError(
+            f"{option} {path}: cannot write in {base} ({exc.strerror or exc}); choose another location"
+        ) from None
     return path
 
 
 def add_quiet(p: argparse.ArgumentParser) -> None:
     """``-q/--quiet`` (alias ``--no-progress``): no progress bars and no informational lines on stderr."""
-    p.add_argument("-q", "--quiet", "--no-progress", dest="quiet", action="store_true",
-                   help="no progress bars and no informational lines on stderr; results and warnings still print "
-                        "(default: show them)")
+    p.add_argument(
+        "-q",
+        "--quiet",
+        "--no-progress",
+        dest="quiet",
+        action="store_true",
+        help="no progress bars and no informational lines on stderr; results and warnings still print "
+        "(default: show them)",
+    )
 
 
 def add_compute_options(p: argparse.ArgumentParser, show_layout: bool = True) -> None:
     """``--dtype``, ``--layout`` (hidden unless ``show_layout``) and ``--devices``: how the JAX batch runs."""
-    p.add_argument("--dtype", choices=("float64", "float32"), default="float64",
-                   help="floating-point precision (default: %(default)s)")
-    p.add_argument("--layout", choices=("fused", "blocks"), default="fused",
-                   help="observer update as one fused product or one per observer (default: %(default)s)"
-                   if show_layout else argparse.SUPPRESS)
-    p.add_argument("--devices", type=positive_int, default=None,
-                   help="shard each chunk over this many JAX devices (default: all; on CPU one host device per "
-                        "core, more than the cores are exposed if asked)")
+    p.add_argument(
+        "--dtype",
+        choices=("float64", "float32"),
+        default="float64",
+        help="floating-point precision (default: %(default)s)",
+    )
+    p.add_argument(
+        "--layout",
+        choices=("fused", "blocks"),
+        default="fused",
+        help="observer update as one fused product or one per observer (default: %(default)s)"
+        if show_layout
+        else argparse.SUPPRESS,
+    )
+    p.add_argument(
+        "--devices",
+        type=positive_int,
+        default=None,
+        help="shard each chunk over this many JAX devices (default: all; on CPU one host device per "
+        "core, more than the cores are exposed if asked)",
+    )
 
 
 def say_for(args: argparse.Namespace) -> Callable[[str], None]:

@@ -15,37 +15,83 @@ def _names(text: str) -> tuple[str, ...]:
 def add_arguments(p: argparse.ArgumentParser) -> None:
     d = DesignConfig()
     p.add_argument("--out", default="design", help="output folder (default: ./%(default)s)")
-    p.add_argument("--coordinates", choices=["heading", "paper"], default=d.coordinates,
-                   help="heading: exact yaw rotation (feasible); paper: literal formulation (infeasible on the "
-                        "paper's vertices, paper-notes §14) (default: %(default)s)")
-    p.add_argument("--vertices", default=",".join(str(v) for v in d.psi_vertices),
-                   help="yaw vertices in radians, comma-separated (default: %(default)s)")
-    p.add_argument("--sigma", type=float, default=d.sigma,
-                   help="width of the scheduling functions of Eq. 47, in radians (default: %(default)s)")
-    p.add_argument("--sensors", default=",".join(d.sensors),
-                   help="measured states, comma-separated, from x,y,z,psi,theta,phi,u,v,w,p,q,r "
-                        "(default: %(default)s)")
-    p.add_argument("--tracked", default=",".join(d.tracked),
-                   help="tracked outputs, comma-separated state names (default: %(default)s)")
-    p.add_argument("--disk", default=",".join(str(v) for v in d.disk),
-                   help="observer pole disk: centre,radius in 1/s (default: %(default)s)")
-    p.add_argument("--yaw-disk", default=",".join(str(v) for v in d.yaw_disk),
-                   help="pole disk of the yaw-channel observer that feeds the input rotation: centre,radius in "
-                        "1/s (paper-notes §24; default: %(default)s)")
-    p.add_argument("--decay", type=float, default=d.decay,
-                   help="observer decay margin in 1/s (Remark 1) (default: %(default)s)")
-    p.add_argument("--weighting", choices=["projector", "identity"], default=d.weighting,
-                   help="residual weighting W (default: %(default)s)")
-    p.add_argument("--alpha", type=float, default=d.alpha,
-                   help="controller alpha-stability margin in 1/s (Corollary 2) (default: %(default)s)")
-    p.add_argument("--ctrl-radius", type=float, default=d.ctrl_radius,
-                   help="controller poles inside |lambda| < this, in 1/s (default: %(default)s)")
-    p.add_argument("--solver", choices=["clarabel", "scs"], default=d.solver,
-                   help="LMI solver tried first; the other is the fallback (default: %(default)s)")
-    p.add_argument("--residuals", choices=["paper", "imu"], default="imu",
-                   help="residual generator of detection and isolation: the paper's LPV GOS bank, or IMU-driven "
-                        "kinematic filters robust to mass, thrust and wind (docs/robust.md; the default since issue 18) "
-                        "(default: %(default)s)")
+    p.add_argument(
+        "--coordinates",
+        choices=["heading", "paper"],
+        default=d.coordinates,
+        help="heading: exact yaw rotation (feasible); paper: literal formulation (infeasible on the "
+        "paper's vertices, paper-notes §14) (default: %(default)s)",
+    )
+    p.add_argument(
+        "--vertices",
+        default=",".join(str(v) for v in d.psi_vertices),
+        help="yaw vertices in radians, comma-separated (default: %(default)s)",
+    )
+    p.add_argument(
+        "--sigma",
+        type=float,
+        default=d.sigma,
+        help="width of the scheduling functions of Eq. 47, in radians (default: %(default)s)",
+    )
+    p.add_argument(
+        "--sensors",
+        default=",".join(d.sensors),
+        help="measured states, comma-separated, from x,y,z,psi,theta,phi,u,v,w,p,q,r (default: %(default)s)",
+    )
+    p.add_argument(
+        "--tracked",
+        default=",".join(d.tracked),
+        help="tracked outputs, comma-separated state names (default: %(default)s)",
+    )
+    p.add_argument(
+        "--disk",
+        default=",".join(str(v) for v in d.disk),
+        help="observer pole disk: centre,radius in 1/s (default: %(default)s)",
+    )
+    p.add_argument(
+        "--yaw-disk",
+        default=",".join(str(v) for v in d.yaw_disk),
+        help="pole disk of the yaw-channel observer that feeds the input rotation: centre,radius in "
+        "1/s (paper-notes §24; default: %(default)s)",
+    )
+    p.add_argument(
+        "--decay",
+        type=float,
+        default=d.decay,
+        help="observer decay margin in 1/s (Remark 1) (default: %(default)s)",
+    )
+    p.add_argument(
+        "--weighting",
+        choices=["projector", "identity"],
+        default=d.weighting,
+        help="residual weighting W (default: %(default)s)",
+    )
+    p.add_argument(
+        "--alpha",
+        type=float,
+        default=d.alpha,
+        help="controller alpha-stability margin in 1/s (Corollary 2) (default: %(default)s)",
+    )
+    p.add_argument(
+        "--ctrl-radius",
+        type=float,
+        default=d.ctrl_radius,
+        help="controller poles inside |lambda| < this, in 1/s (default: %(default)s)",
+    )
+    p.add_argument(
+        "--solver",
+        choices=["clarabel", "scs"],
+        default=d.solver,
+        help="LMI solver tried first; the other is the fallback (default: %(default)s)",
+    )
+    p.add_argument(
+        "--residuals",
+        choices=["paper", "imu"],
+        default="imu",
+        help="residual generator of detection and isolation: the paper's LPV GOS bank, or IMU-driven "
+        "kinematic filters robust to mass, thrust and wind (docs/robust.md; the default since issue 18) "
+        "(default: %(default)s)",
+    )
     add_quiet(p)
 
 
@@ -77,12 +123,16 @@ def run(args) -> int:
     m = design.meta
     iso = m["isolability"]
     if iso["undetectable"] or iso["not_isolable"]:
-        print(f"warning: sensor faults undetectable {iso['undetectable']}, detectable but not isolable "
-              f"{iso['not_isolable']} (incidence matrix in design.json)")
+        print(
+            f"warning: sensor faults undetectable {iso['undetectable']}, detectable but not isolable "
+            f"{iso['not_isolable']} (incidence matrix in design.json)"
+        )
     else:
         print(f"incidence matrix: every sensor fault detectable and isolable ({len(m['sensors'])} sensors)")
     print(f"certificates: {sum(c['ok'] for c in m['certificates'])}/{len(m['certificates'])} passed")
-    print(f"gamma = {m['gamma']:.6g} (paper 0.4965), gamma_c = {m['gamma_c']:.6g} (paper 0.4501), "
-          f"solve time {m['solve_seconds']:.2f} s, total {m['wall_seconds']:.1f} s")
+    print(
+        f"gamma = {m['gamma']:.6g} (paper 0.4965), gamma_c = {m['gamma_c']:.6g} (paper 0.4501), "
+        f"solve time {m['solve_seconds']:.2f} s, total {m['wall_seconds']:.1f} s"
+    )
     print(f"wrote {out / 'design.npz'} and {out / 'design.json'}")
     return 0

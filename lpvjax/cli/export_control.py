@@ -9,12 +9,18 @@ from .common import add_quiet, check_output
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--design", default=None, help="design folder (default: ./design)")
-    p.add_argument("--out", default="systems.npz",
-                   help="output file (.npz of matrices and signal names; read it with "
-                        "lpvjax.design.control_export.load_systems or the snippet in docs/interop.md) "
-                        "(default: %(default)s)")
-    p.add_argument("--no-bank", action="store_true",
-                   help="leave out the bank members (and their states in the closed loops) (default: include them)")
+    p.add_argument(
+        "--out",
+        default="systems.npz",
+        help="output file (.npz of matrices and signal names; read it with "
+        "lpvjax.design.control_export.load_systems or the snippet in docs/interop.md) "
+        "(default: %(default)s)",
+    )
+    p.add_argument(
+        "--no-bank",
+        action="store_true",
+        help="leave out the bank members (and their states in the closed loops) (default: include them)",
+    )
     p.add_argument("--force", action="store_true", help="overwrite --out (default: refuse)")
     add_quiet(p)
 

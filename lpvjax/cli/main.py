@@ -19,9 +19,11 @@ from .. import __version__
 from ..errors import LpvjaxError
 
 #: What the tool does, in one sentence (the top of ``lpvjax --help``).
-DESCRIPTION = ("Design LMI-based LPV observers and a fault-isolation bank for a quadrotor, then measure by JAX "
-               "Monte Carlo how often and how fast sensor faults are detected and isolated, with confidence "
-               "intervals.")
+DESCRIPTION = (
+    "Design LMI-based LPV observers and a fault-isolation bank for a quadrotor, then measure by JAX "
+    "Monte Carlo how often and how fast sensor faults are detected and isolated, with confidence "
+    "intervals."
+)
 
 COMMANDS: dict[str, tuple[str, str]] = {
     "design": ("lpvjax.cli.design", "synthesize observer, GOS bank and controller; write design.npz/json"),
@@ -32,12 +34,17 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "sweep": ("lpvjax.cli.sweep", "grid of scenarios (fault magnitudes, ...) with a report"),
     "compare": ("lpvjax.cli.compare", "paired statistical comparison of two runs"),
     "paper": ("lpvjax.cli.paper", "reproduce the paper's Figures 4-8"),
-    "export-control": ("lpvjax.cli.export_control", "write a design's systems as named python-control systems"),
+    "export-control": (
+        "lpvjax.cli.export_control",
+        "write a design's systems as named python-control systems",
+    ),
     "import-control": ("lpvjax.cli.import_control", "make a design from python-control observers/controller"),
 }
 
-EPILOG = ("Run 'lpvjax COMMAND --help' for a command's options. Errors made on purpose print one line and exit "
-          "with code 2. Documentation: README.md and docs/.")
+EPILOG = (
+    "Run 'lpvjax COMMAND --help' for a command's options. Errors made on purpose print one line and exit "
+    "with code 2. Documentation: README.md and docs/."
+)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -71,9 +78,11 @@ def _warn_devices(devices: int | None) -> None:
 
     cores = cpu_cores()
     if devices is not None and devices > cores:
-        print(f"lpvjax: warning: --devices {devices} is more than the {cores} CPU cores: on the CPU the devices "
-              f"share the cores, which runs slower, not faster; use --devices {cores} or leave it out",
-              file=sys.stderr)
+        print(
+            f"lpvjax: warning: --devices {devices} is more than the {cores} CPU cores: on the CPU the devices "
+            f"share the cores, which runs slower, not faster; use --devices {cores} or leave it out",
+            file=sys.stderr,
+        )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -92,7 +101,7 @@ def main(argv: list[str] | None = None) -> int:
     # warnings (start-up transient, divergence, solver fallback) are one line on stderr, like errors
     warnings.formatwarning = lambda message, category, *args, **kwargs: f"lpvjax: warning: {message}\n"
     try:
-        configure(x64=True, host_devices=getattr(args, "devices", None))   # JAX_PLATFORMS checked too
+        configure(x64=True, host_devices=getattr(args, "devices", None))  # JAX_PLATFORMS checked too
         _warn_devices(getattr(args, "devices", None))
         return int(args._run(args) or 0)
     except LpvjaxError as exc:
@@ -100,7 +109,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"lpvjax: error: {msg}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("lpvjax: interrupted; completed chunks/points are kept on disk, re-run to resume", file=sys.stderr)
+        print(
+            "lpvjax: interrupted; completed chunks/points are kept on disk, re-run to resume", file=sys.stderr
+        )
         return 130
 
 

@@ -11,24 +11,37 @@ from .common import add_quiet, check_output, positive_float, positive_int, say_f
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, help="output folder")
-    p.add_argument("--design", default=None,
-                   help="design folder (default: ./design, else OUT/design, synthesized there once if absent)")
-    p.add_argument("--thresholds", default=None,
-                   help="thresholds JSON for the normalization (default: tune them on --tune-n flights)")
+    p.add_argument(
+        "--design",
+        default=None,
+        help="design folder (default: ./design, else OUT/design, synthesized there once if absent)",
+    )
+    p.add_argument(
+        "--thresholds",
+        default=None,
+        help="thresholds JSON for the normalization (default: tune them on --tune-n flights)",
+    )
     p.add_argument("--seed", type=seed_int, default=0, help="seed of the two flights (default: %(default)s)")
-    p.add_argument("--horizon", type=positive_float, default=60.0,
-                   help="flight length in seconds; must exceed 45, the y-bias onset (default: %(default)s)")
-    p.add_argument("--tune-n", type=positive_int, default=400,
-                   help="fault-free flights that tune the normalization thresholds, at least 100 "
-                        "(default: %(default)s)")
+    p.add_argument(
+        "--horizon",
+        type=positive_float,
+        default=60.0,
+        help="flight length in seconds; must exceed 45, the y-bias onset (default: %(default)s)",
+    )
+    p.add_argument(
+        "--tune-n",
+        type=positive_int,
+        default=400,
+        help="fault-free flights that tune the normalization thresholds, at least 100 (default: %(default)s)",
+    )
     add_quiet(p)
 
 
 def run(args: argparse.Namespace) -> int:
     out = check_output(args.out, "dir")  # first: a wrong --out fails before any work
     from ..design.resolve import resolve_design
-    from ..evaluate.report.paper import check_horizon, reproduce
     from ..evaluate.decisions.tune import load_thresholds
+    from ..evaluate.report.paper import check_horizon, reproduce
 
     say = say_for(args)
     check_horizon(args.horizon)
@@ -39,9 +52,18 @@ def run(args: argparse.Namespace) -> int:
     payload = load_thresholds(args.thresholds, design) if args.thresholds else None
     thr = payload["thresholds"] if payload else None
     noise = (payload.get("onset_noise") or {}) if payload else {}
-    sig = reproduce(design, out, thr, args.seed, log=say, horizon=args.horizon, tune_n=args.tune_n,
-                    design_path=str(Path(design.path).resolve()) if design.path else None,
-                    thresholds_file=args.thresholds, progress=not args.quiet,
-                    onset_noise=(noise["mean"], noise["std"]) if noise.get("mean") and noise.get("std") else None)
+    sig = reproduce(
+        design,
+        out,
+        thr,
+        args.seed,
+        log=say,
+        horizon=args.horizon,
+        tune_n=args.tune_n,
+        design_path=str(Path(design.path).resolve()) if design.path else None,
+        thresholds_file=args.thresholds,
+        progress=not args.quiet,
+        onset_noise=(noise["mean"], noise["std"]) if noise.get("mean") and noise.get("std") else None,
+    )
     print(f"signature {sig['signature']} -> {sig['isolated']} (paper 1101 -> z); figures in {out}")
     return 0

@@ -17,61 +17,133 @@ from pathlib import Path
 
 from ..errors import ConfigError, DesignFileError
 from .common import (
-    add_compute_options, add_quiet, check_output, count_int, nonneg_float, nonneg_int, positive_float, positive_int,
-    say_for, seed_int,
+    add_compute_options,
+    add_quiet,
+    check_output,
+    count_int,
+    nonneg_float,
+    nonneg_int,
+    positive_float,
+    positive_int,
+    say_for,
+    seed_int,
 )
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--design", default=None,
-                   help="design folder written by 'lpvjax design' (default: ./design, else OUT/design, synthesized "
-                        "there once if absent)")
-    p.add_argument("--scenario", default="paper-faulty",
-                   help="built-in name (fault-free, paper-fault-free, paper-faulty, paper-bias, paper-sinusoid, "
-                        "random) or a TOML scenario file (default: %(default)s)")
+    p.add_argument(
+        "--design",
+        default=None,
+        help="design folder written by 'lpvjax design' (default: ./design, else OUT/design, synthesized "
+        "there once if absent)",
+    )
+    p.add_argument(
+        "--scenario",
+        default="paper-faulty",
+        help="built-in name (fault-free, paper-fault-free, paper-faulty, paper-bias, paper-sinusoid, "
+        "random) or a TOML scenario file (default: %(default)s)",
+    )
     p.add_argument("--n", type=count_int, default=1000, help="number of realizations (default: %(default)s)")
     p.add_argument("--seed", type=seed_int, default=0, help="base seed (default: %(default)s)")
-    p.add_argument("--chunk", type=positive_int, default=1024,
-                   help="realizations per compiled call; bounds memory, not the results (default: %(default)s)")
-    p.add_argument("--horizon", type=positive_float, default=None,
-                   help="flight length in seconds (default: the scenario's, 60 for the built-ins)")
-    p.add_argument("--dt", type=positive_float, default=None,
-                   help="integration step in seconds, at most 0.04 (default: the scenario's, 0.01)")
-    p.add_argument("--eval-start", type=nonneg_float, default=None,
-                   help="start of the evaluation window in seconds (default: the scenario's, 10)")
-    p.add_argument("--thresholds", default=None,
-                   help="JSON file from 'lpvjax tune': column 0 of the threshold grid, and decisions at it "
-                        "(default: none, a log-spaced grid only)")
-    p.add_argument("--persistence", type=positive_int, default=None,
-                   help="consecutive samples above threshold for an alarm (default: the threshold file's, else 1)")
-    p.add_argument("--window", type=nonneg_float, default=2.0,
-                   help="isolation decision window in seconds, used with --thresholds (default: %(default)s)")
-    p.add_argument("--rule", choices=("directional", "earliest", "window"), default="directional",
-                   help="isolation rule of the decisions made with --thresholds (docs/attribution.md; "
-                        "default: %(default)s)")
-    p.add_argument("--detector", choices=("gos", "innovation", "cusum"), default=None,
-                   help="detection statistic (docs/simulator.md, 'Detectors'); a baseline needs --thresholds from "
-                        "'lpvjax tune --detector' (its calibration travels in the file); a baseline detects on any of its "
-                        "statistics and isolates by its textbook reading, not by --rule (docs/sweeps.md, 'Detectors'; "
-                        "default: the threshold file's, else gos)")
-    p.add_argument("--reconfigure", choices=("off", "bank", "accommodate", "replace"), default=None,
-                   help="on-line supervisor: at the first alarm hold the model prediction, isolate, then feed back "
-                        "the bank member without the isolated sensor (bank), estimate and subtract its bias "
-                        "(accommodate), or replace it by its IMU-driven estimate (replace, a design with "
-                        "--residuals imu); needs --thresholds (default: the scenario's, off)")
+    p.add_argument(
+        "--chunk",
+        type=positive_int,
+        default=1024,
+        help="realizations per compiled call; bounds memory, not the results (default: %(default)s)",
+    )
+    p.add_argument(
+        "--horizon",
+        type=positive_float,
+        default=None,
+        help="flight length in seconds (default: the scenario's, 60 for the built-ins)",
+    )
+    p.add_argument(
+        "--dt",
+        type=positive_float,
+        default=None,
+        help="integration step in seconds, at most 0.04 (default: the scenario's, 0.01)",
+    )
+    p.add_argument(
+        "--eval-start",
+        type=nonneg_float,
+        default=None,
+        help="start of the evaluation window in seconds (default: the scenario's, 10)",
+    )
+    p.add_argument(
+        "--thresholds",
+        default=None,
+        help="JSON file from 'lpvjax tune': column 0 of the threshold grid, and decisions at it "
+        "(default: none, a log-spaced grid only)",
+    )
+    p.add_argument(
+        "--persistence",
+        type=positive_int,
+        default=None,
+        help="consecutive samples above threshold for an alarm (default: the threshold file's, else 1)",
+    )
+    p.add_argument(
+        "--window",
+        type=nonneg_float,
+        default=2.0,
+        help="isolation decision window in seconds, used with --thresholds (default: %(default)s)",
+    )
+    p.add_argument(
+        "--rule",
+        choices=("directional", "earliest", "window"),
+        default="directional",
+        help="isolation rule of the decisions made with --thresholds (docs/attribution.md; "
+        "default: %(default)s)",
+    )
+    p.add_argument(
+        "--detector",
+        choices=("gos", "innovation", "cusum"),
+        default=None,
+        help="detection statistic (docs/simulator.md, 'Detectors'); a baseline needs --thresholds from "
+        "'lpvjax tune --detector' (its calibration travels in the file); a baseline detects on any of its "
+        "statistics and isolates by its textbook reading, not by --rule (docs/sweeps.md, 'Detectors'; "
+        "default: the threshold file's, else gos)",
+    )
+    p.add_argument(
+        "--reconfigure",
+        choices=("off", "bank", "accommodate", "replace"),
+        default=None,
+        help="on-line supervisor: at the first alarm hold the model prediction, isolate, then feed back "
+        "the bank member without the isolated sensor (bank), estimate and subtract its bias "
+        "(accommodate), or replace it by its IMU-driven estimate (replace, a design with "
+        "--residuals imu); needs --thresholds (default: the scenario's, off)",
+    )
     add_compute_options(p, show_layout=False)
-    p.add_argument("--traces", type=nonneg_int, default=0,
-                   help="also save the full time series of the first K realizations (default: %(default)s)")
-    p.add_argument("--format", choices=("parquet", "csv"), default="parquet",
-                   help="format of the realizations table (default: %(default)s)")
-    p.add_argument("--no-verify", action="store_true",
-                   help="skip the design certificates (default: verify before simulating)")
-    p.add_argument("--force", action="store_true",
-                   help="replace a result (or chunks) of another configuration in OUT (default: refuse)")
-    p.add_argument("--keep-chunks", action="store_true",
-                   help="keep OUT/chunks/ after the result is saved (default: remove it)")
+    p.add_argument(
+        "--traces",
+        type=nonneg_int,
+        default=0,
+        help="also save the full time series of the first K realizations (default: %(default)s)",
+    )
+    p.add_argument(
+        "--format",
+        choices=("parquet", "csv"),
+        default="parquet",
+        help="format of the realizations table (default: %(default)s)",
+    )
+    p.add_argument(
+        "--no-verify",
+        action="store_true",
+        help="skip the design certificates (default: verify before simulating)",
+    )
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="replace a result (or chunks) of another configuration in OUT (default: refuse)",
+    )
+    p.add_argument(
+        "--keep-chunks",
+        action="store_true",
+        help="keep OUT/chunks/ after the result is saved (default: remove it)",
+    )
     add_quiet(p)
-    p.add_argument("--out", required=True, help="output folder (new, or one of the same configuration to resume)")
+    p.add_argument(
+        "--out", required=True, help="output folder (new, or one of the same configuration to resume)"
+    )
 
 
 def _onset_noise(thr_file: dict, args: argparse.Namespace):
@@ -81,9 +153,11 @@ def _onset_noise(thr_file: dict, args: argparse.Namespace):
     noise = thr_file.get("onset_noise") or {}
     if noise.get("mean") is None or noise.get("std") is None:
         if need:
-            raise ConfigError(f"--thresholds {args.thresholds} has no fault-free onset statistics (onset_noise), "
-                              "which the directional rule and the supervisor need: re-tune with 'lpvjax tune', or "
-                              "pass --rule earliest")
+            raise ConfigError(
+                f"--thresholds {args.thresholds} has no fault-free onset statistics (onset_noise), "
+                "which the directional rule and the supervisor need: re-tune with 'lpvjax tune', or "
+                "pass --rule earliest"
+            )
         return None
     return (noise["mean"], noise["std"])
 
@@ -95,8 +169,9 @@ def verify(design) -> None:
     rep = verify_arrays(design.arrays, design.meta)
     if not rep.ok:
         details = "; ".join(f"{c.name}: {c.detail}" for c in rep.checks if not c.ok)
-        raise DesignFileError(f"design fails its certificates ({details}); run 'lpvjax verify' for details or "
-                              "pass --no-verify")
+        raise DesignFileError(
+            f"design fails its certificates ({details}); run 'lpvjax verify' for details or pass --no-verify"
+        )
 
 
 def _differences(old: dict, new: dict) -> str:
@@ -128,41 +203,63 @@ def _guard_existing(out: Path, chash: str, force: bool, conf: dict | None = None
         f, what, old = found[0]
         m = old.get("config", old)
         diff = _differences(m, conf or {})
-        desc = (f"differs in {diff}" if diff else
-                ", ".join(f"{k}={m[k]}" for k in ("n", "seed", "scenario_name", "horizon") if k in m))
-        raise ConfigError(f"--out {out} holds {what} of another configuration ({desc or f.name}); give another "
-                          "--out, or pass --force to replace it")
+        desc = (
+            f"differs in {diff}"
+            if diff
+            else ", ".join(f"{k}={m[k]}" for k in ("n", "seed", "scenario_name", "horizon") if k in m)
+        )
+        raise ConfigError(
+            f"--out {out} holds {what} of another configuration ({desc or f.name}); give another "
+            "--out, or pass --force to replace it"
+        )
     shutil.rmtree(out / "chunks", ignore_errors=True)
 
 
 def run(args: argparse.Namespace) -> int:
     out = check_output(args.out, "dir")  # first: a wrong --out fails before any work
     from ..design.resolve import resolve_design
-    from ..evaluate.decisions.tune import load_thresholds  # the one reader of threshold files (also used by sweep, paper)
-    from ..sim import DEFAULT_PERSISTENCE, SimOptions, load_scenario
+    from ..evaluate.decisions.tune import (
+        load_thresholds,
+    )  # the one reader of threshold files (also used by sweep, paper)
     from ..io import config_hash
+    from ..sim import DEFAULT_PERSISTENCE, SimOptions, load_scenario
     from ..sim.driver import make_plan
     from ..sim.stream import simulate_to
 
     say = say_for(args)
     # everything that can be checked without the design, before the design is loaded or synthesized
-    scenario = load_scenario(args.scenario).replace(horizon=args.horizon, dt=args.dt, eval_start=args.eval_start,
-                                                    reconfigure=args.reconfigure)
+    scenario = load_scenario(args.scenario).replace(
+        horizon=args.horizon, dt=args.dt, eval_start=args.eval_start, reconfigure=args.reconfigure
+    )
     if scenario.reconfigure != "off" and not args.thresholds:
-        raise ConfigError(f"--reconfigure {scenario.reconfigure} needs --thresholds THR.json (from 'lpvjax tune'): the "
-                          "supervisor alarms at them and normalizes its isolation by their onset statistics")
+        raise ConfigError(
+            f"--reconfigure {scenario.reconfigure} needs --thresholds THR.json (from 'lpvjax tune'): the "
+            "supervisor alarms at them and normalizes its isolation by their onset statistics"
+        )
     persistence = DEFAULT_PERSISTENCE if args.persistence is None else args.persistence
-    options = SimOptions(n=args.n, seed=args.seed, chunk=args.chunk, persistence=persistence, dtype=args.dtype,
-                         traces=args.traces, horizon=args.horizon, dt=args.dt, eval_start=args.eval_start,
-                         layout=args.layout, devices=args.devices)
+    options = SimOptions(
+        n=args.n,
+        seed=args.seed,
+        chunk=args.chunk,
+        persistence=persistence,
+        dtype=args.dtype,
+        traces=args.traces,
+        horizon=args.horizon,
+        dt=args.dt,
+        eval_start=args.eval_start,
+        layout=args.layout,
+        devices=args.devices,
+    )
     design = resolve_design(args.design, out / "design", say, progress=not args.quiet)
     thr_file = load_thresholds(args.thresholds, design) if args.thresholds else None
     if thr_file is not None and thr_file.get("persistence") is not None:
         if args.persistence is not None and args.persistence != thr_file["persistence"]:
-            raise ConfigError(f"--persistence {args.persistence} differs from the threshold file's persistence "
-                              f"{thr_file['persistence']} (the thresholds were tuned for it)")
+            raise ConfigError(
+                f"--persistence {args.persistence} differs from the threshold file's persistence "
+                f"{thr_file['persistence']} (the thresholds were tuned for it)"
+            )
         options = options.replace(persistence=thr_file["persistence"])
-    if thr_file is not None:   # tuned at another step: its alarms would be counted in other samples
+    if thr_file is not None:  # tuned at another step: its alarms would be counted in other samples
         from ..evaluate.decisions.tune import check_fixed_thresholds
 
         check_fixed_thresholds(thr_file, f"--thresholds {args.thresholds}", dt=scenario.dt)
@@ -170,19 +267,25 @@ def run(args: argparse.Namespace) -> int:
     file_det = (thr_file or {}).get("detector", "gos")
     detector = args.detector or file_det
     if thr_file is not None and detector != file_det:
-        raise ConfigError(f"--detector {detector} differs from the threshold file's detector {file_det!r} (its "
-                          "thresholds are of that statistic)")
+        raise ConfigError(
+            f"--detector {detector} differs from the threshold file's detector {file_det!r} (its "
+            "thresholds are of that statistic)"
+        )
     calibration = None
     if detector != "gos":
         if thr_file is None:
-            raise ConfigError(f"--detector {detector} needs --thresholds THR.json from 'lpvjax tune --detector "
-                              f"{detector}' (its thresholds and calibration)")
+            raise ConfigError(
+                f"--detector {detector} needs --thresholds THR.json from 'lpvjax tune --detector "
+                f"{detector}' (its thresholds and calibration)"
+            )
         calibration = thr_file.get("detector_calibration")
     options = options.replace(detector=detector)
     noise = _onset_noise(thr_file, args) if thr_file is not None and detector == "gos" else None
     # also checks faults/references vs the design
-    conf = make_plan(design, scenario, options, thresholds, onset_noise=noise, calibration=calibration).config()
-    chash = config_hash(conf)   # as sim.driver.run_config_hash
+    conf = make_plan(
+        design, scenario, options, thresholds, onset_noise=noise, calibration=calibration
+    ).config()
+    chash = config_hash(conf)  # as sim.driver.run_config_hash
     _guard_existing(out, chash, args.force, conf)
     if thr_file is not None:
         from ..evaluate.decisions.tuned_on import scenario_mismatch
@@ -200,33 +303,66 @@ def run(args: argparse.Namespace) -> int:
         from ..evaluate.decisions.isolation import decide
 
         gos = detector == "gos"
-        kw = {"directions": fault_directions(design.arrays), "noise": noise} if args.rule == "directional" else {}
+        kw = (
+            {"directions": fault_directions(design.arrays), "noise": noise}
+            if args.rule == "directional"
+            else {}
+        )
         inc = design.arrays["incidence"]
 
-        def decide_rows(r):   # row-wise: decided chunk by chunk as the result is written
-            if not gos:   # detection on any statistic, isolation by the baseline's textbook reading
+        def decide_rows(r):  # row-wise: decided chunk by chunk as the result is written
+            if not gos:  # detection on any statistic, isolation by the baseline's textbook reading
                 return baseline_decisions(r, detector, inc, args.window)
             return decide(r, threshold_column=0, incidence=inc, window=args.window, rule=args.rule, **kw)
 
-        extra.update({"threshold_file": {"path": str(args.thresholds), **thr_file}, "decision_window": args.window,
-                      "decision_rule": args.rule if gos else "earliest, the baseline's own incidence "
-                                                             "(lpvjax.evaluate.baselines)",
-                      "detector": detector})
+        extra.update(
+            {
+                "threshold_file": {"path": str(args.thresholds), **thr_file},
+                "decision_window": args.window,
+                "decision_rule": args.rule
+                if gos
+                else "earliest, the baseline's own incidence (lpvjax.evaluate.baselines)",
+                "detector": detector,
+            }
+        )
     # straight to disk, chunk by chunk: memory is bounded by --chunk, not by --n
-    m = simulate_to(design, scenario, options, out, thresholds=thresholds, onset_noise=noise, calibration=calibration,
-                    progress=not args.quiet, fmt=args.format, decide=decide_rows, extra_meta=extra)
+    m = simulate_to(
+        design,
+        scenario,
+        options,
+        out,
+        thresholds=thresholds,
+        onset_noise=noise,
+        calibration=calibration,
+        progress=not args.quiet,
+        fmt=args.format,
+        decide=decide_rows,
+        extra_meta=extra,
+    )
     if not args.keep_chunks:
         shutil.rmtree(out / "chunks", ignore_errors=True)  # the assembled result holds everything they did
     bad = m["n"] - m["status_counts"].get("ok", 0)
     if bad:
         kinds = ", ".join(f"{k} {v}" for k, v in m["status_counts"].items() if k != "ok" and v)
-        print(f"warning: {bad}/{m['n']} realizations diverged ({kinds}; column 'status' of the table): their "
-              "metrics are not valid", file=sys.stderr)
+        print(
+            f"warning: {bad}/{m['n']} realizations diverged ({kinds}; column 'status' of the table): their "
+            "metrics are not valid",
+            file=sys.stderr,
+        )
     summary = {"out": str(out), "n": m["n"], "status_counts": m["status_counts"]}
     if thr_file is not None:
         summary["decisions"] = _report_decisions(out, args.format)
-    print(json.dumps(summary | {"realizations_per_s": m["realizations_per_s"], "compile_s": m["compile_s"],
-                                "chunks_resumed": m["chunks_resumed"], "wall_s": m["wall_s"]}))
+    print(
+        json.dumps(
+            summary
+            | {
+                "realizations_per_s": m["realizations_per_s"],
+                "compile_s": m["compile_s"],
+                "chunks_resumed": m["chunks_resumed"],
+                "wall_s": m["wall_s"],
+            }
+        )
+    )
     return 0
 
 

@@ -12,44 +12,92 @@ ENGINES = ("serial", "dask")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("spec", nargs="?", default=None,
-                   help="sweep spec, a TOML file (docs/sweeps.md) (default: the built-in default sweep)")
-    p.add_argument("--out", default=None,
-                   help="output folder; re-running into it resumes (default: sweep-<spec name>)")
-    p.add_argument("--design", default=None,
-                   help="design folder, overrides the spec's [design] and [designs] (default: the spec's, else ./design, else "
-                        "OUT/design synthesized there once)")
-    p.add_argument("--thresholds", default=None,
-                   help="thresholds JSON from 'lpvjax tune', overrides [thresholds] (default: tune as the spec says)")
-    p.add_argument("--design-cache", default=None, metavar="DIR",
-                   help="cache folder of the designs made from [designs.<name>] configs, one subfolder per config "
-                        "hash, reused by every sweep that names it (default: [sweep] design_cache, else OUT/designs)")
-    p.add_argument("--n", type=count_int, default=None,
-                   help="realizations per grid point, overrides [sweep] n (default: the spec's)")
-    p.add_argument("--dtype", choices=("float64", "float32"), default=None,
-                   help="precision of the tuning's and the points' simulations, recorded in manifest.json "
-                        "(default: float32, which changed no decision against float64 on the default and robustness "
-                        "sweeps, docs/scaling.md; float64 is the reference and resumes folders made before)")
+    p.add_argument(
+        "spec",
+        nargs="?",
+        default=None,
+        help="sweep spec, a TOML file (docs/sweeps.md) (default: the built-in default sweep)",
+    )
+    p.add_argument(
+        "--out", default=None, help="output folder; re-running into it resumes (default: sweep-<spec name>)"
+    )
+    p.add_argument(
+        "--design",
+        default=None,
+        help="design folder, overrides the spec's [design] and [designs] (default: the spec's, else ./design, else "
+        "OUT/design synthesized there once)",
+    )
+    p.add_argument(
+        "--thresholds",
+        default=None,
+        help="thresholds JSON from 'lpvjax tune', overrides [thresholds] (default: tune as the spec says)",
+    )
+    p.add_argument(
+        "--design-cache",
+        default=None,
+        metavar="DIR",
+        help="cache folder of the designs made from [designs.<name>] configs, one subfolder per config "
+        "hash, reused by every sweep that names it (default: [sweep] design_cache, else OUT/designs)",
+    )
+    p.add_argument(
+        "--n",
+        type=count_int,
+        default=None,
+        help="realizations per grid point, overrides [sweep] n (default: the spec's)",
+    )
+    p.add_argument(
+        "--dtype",
+        choices=("float64", "float32"),
+        default=None,
+        help="precision of the tuning's and the points' simulations, recorded in manifest.json "
+        "(default: float32, which changed no decision against float64 on the default and robustness "
+        "sweeps, docs/scaling.md; float64 is the reference and resumes folders made before)",
+    )
     g = p.add_argument_group("where the points run (docs/scaling.md)")
-    g.add_argument("--engine", choices=ENGINES, default="serial",
-                   help="serial: one point after another in this process; dask: one Dask task per point, on a "
-                        "local cluster (--workers) or an existing one (--scheduler); needs "
-                        "pip install 'lpvjax[dask]' (default: %(default)s)")
-    g.add_argument("--workers", type=positive_int, default=None, metavar="N",
-                   help="--engine dask: start a local cluster of this many single-threaded worker processes "
-                        "(default: the number of CPU cores, unless --scheduler)")
-    g.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="--engine dask: use the running Dask scheduler at ADDRESS (tcp://HOST:PORT) instead of a "
-                        "local cluster (default: none)")
-    g.add_argument("--connect-timeout", type=positive_float, default=10.0, metavar="S",
-                   help="seconds to wait for --scheduler (default: %(default)s)")
-    g.add_argument("--compile-cache", default=None, metavar="DIR",
-                   help="JAX persistent compilation cache folder, so a process (each Dask worker, a re-run) loads "
-                        "the compiled simulator instead of compiling it; 'none' turns it off (default: with "
-                        "--engine dask ~/.cache/lpvjax/jax-compile, $LPVJAX_CACHE_DIR/jax-compile if set; "
-                        "serial: off)")
-    p.add_argument("--force", action="store_true",
-                   help="replace the report of another spec (or other overrides) in OUT (default: refuse)")
+    g.add_argument(
+        "--engine",
+        choices=ENGINES,
+        default="serial",
+        help="serial: one point after another in this process; dask: one Dask task per point, on a "
+        "local cluster (--workers) or an existing one (--scheduler); needs "
+        "pip install 'lpvjax[dask]' (default: %(default)s)",
+    )
+    g.add_argument(
+        "--workers",
+        type=positive_int,
+        default=None,
+        metavar="N",
+        help="--engine dask: start a local cluster of this many single-threaded worker processes "
+        "(default: the number of CPU cores, unless --scheduler)",
+    )
+    g.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="--engine dask: use the running Dask scheduler at ADDRESS (tcp://HOST:PORT) instead of a "
+        "local cluster (default: none)",
+    )
+    g.add_argument(
+        "--connect-timeout",
+        type=positive_float,
+        default=10.0,
+        metavar="S",
+        help="seconds to wait for --scheduler (default: %(default)s)",
+    )
+    g.add_argument(
+        "--compile-cache",
+        default=None,
+        metavar="DIR",
+        help="JAX persistent compilation cache folder, so a process (each Dask worker, a re-run) loads "
+        "the compiled simulator instead of compiling it; 'none' turns it off (default: with "
+        "--engine dask ~/.cache/lpvjax/jax-compile, $LPVJAX_CACHE_DIR/jax-compile if set; "
+        "serial: off)",
+    )
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="replace the report of another spec (or other overrides) in OUT (default: refuse)",
+    )
     add_quiet(p)
 
 
@@ -67,12 +115,16 @@ def _guard_report(out, spec, force: bool) -> None:
         return
     h = old.get("spec_hash") if isinstance(old, dict) else None
     if h is not None and h != spec.config_hash() and not force:
-        was = old.get("dtype", "float64")   # manifests before --dtype were float64
+        was = old.get("dtype", "float64")  # manifests before --dtype were float64
         if was != spec.dtype and dataclasses.replace(spec, dtype=was).config_hash() == h:
-            raise ConfigError(f"--out {out} holds this spec's report in {was} (the sweeps' default was float64 "
-                              f"before it became float32); pass --dtype {was} to resume it, or give another --out")
-        raise ConfigError(f"--out {out} holds the report of another spec ({old.get('spec', '?')!r}, or other "
-                          "--n/--design/--thresholds); give another --out, or pass --force to replace it")
+            raise ConfigError(
+                f"--out {out} holds this spec's report in {was} (the sweeps' default was float64 "
+                f"before it became float32); pass --dtype {was} to resume it, or give another --out"
+            )
+        raise ConfigError(
+            f"--out {out} holds the report of another spec ({old.get('spec', '?')!r}, or other "
+            "--n/--design/--thresholds); give another --out, or pass --force to replace it"
+        )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -86,12 +138,15 @@ def run(args: argparse.Namespace) -> int:
     _guard_report(out, spec, args.force)
     design_cache = None
     if args.design_cache is not None or (spec.named_designs and spec.design_cache):
-        design_cache = check_output(args.design_cache or spec.design_cache, "dir",
-                                    option="--design-cache" if args.design_cache else "[sweep] design_cache")
+        design_cache = check_output(
+            args.design_cache or spec.design_cache,
+            "dir",
+            option="--design-cache" if args.design_cache else "[sweep] design_cache",
+        )
     say = say_for(args)
     cache = args.compile_cache
-    _check_compile_cache(cache, args.engine, default_compile_cache, CACHE_OFF)   # before a cluster starts
-    with folder_lock(out):   # a second sweep into OUT is refused, naming this one's PID
+    _check_compile_cache(cache, args.engine, default_compile_cache, CACHE_OFF)  # before a cluster starts
+    with folder_lock(out):  # a second sweep into OUT is refused, naming this one's PID
         return _run_locked(args, spec, out, design_cache, cache, say)
 
 
@@ -100,8 +155,13 @@ def _run_locked(args: argparse.Namespace, spec, out, design_cache, cache, say) -
     from ..evaluate.run import run_sweep
     from ..evaluate.sweep.engines import CACHE_OFF, default_compile_cache, enable_compile_cache, make_engine
 
-    engine = make_engine(args.engine, workers=args.workers, scheduler=args.scheduler, compile_cache=cache,
-                         timeout=args.connect_timeout)
+    engine = make_engine(
+        args.engine,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        compile_cache=cache,
+        timeout=args.connect_timeout,
+    )
     try:
         # this process's own compilations (tuning; the points too with the serial engine) use the cache when
         # one is given, and with the Dask engine by default; JAX reads the setting at its first compilation
@@ -114,8 +174,10 @@ def _run_locked(args: argparse.Namespace, spec, out, design_cache, cache, say) -
             say(_compile_line(engine, res.compile_seconds))
     finally:
         engine.close()
-    print(f"{res.ran} points simulated, {res.skipped} reused; wall time {res.wall_seconds:.0f} s (tuning, simulation, "
-          f"aggregation; as in the report); report: {out}/report.md")
+    print(
+        f"{res.ran} points simulated, {res.skipped} reused; wall time {res.wall_seconds:.0f} s (tuning, simulation, "
+        f"aggregation; as in the report); report: {out}/report.md"
+    )
     return 0
 
 
@@ -127,8 +189,12 @@ def _check_compile_cache(cache: str | None, engine: str, default, off: tuple[str
     if cache is not None:
         check_writable(Path(cache).expanduser(), "dir", option="--compile-cache")
     elif engine == "dask":
-        check_writable(default(), "dir", option="the default compile cache (from $LPVJAX_CACHE_DIR, else "
-                     "$XDG_CACHE_HOME/lpvjax, else ~/.cache/lpvjax; --compile-cache DIR or 'none' to change it)")
+        check_writable(
+            default(),
+            "dir",
+            option="the default compile cache (from $LPVJAX_CACHE_DIR, else "
+            "$XDG_CACHE_HOME/lpvjax, else ~/.cache/lpvjax; --compile-cache DIR or 'none' to change it)",
+        )
 
 
 def _compile_line(engine, compile_seconds: dict[str, float]) -> str:
@@ -143,5 +209,7 @@ def _compile_line(engine, compile_seconds: dict[str, float]) -> str:
         return "dask: no point was simulated"
     secs = ", ".join(f"{v:.1f}" for v in per.values())
     procs = f"{len(per)} worker process" + ("es" if len(per) != 1 else "")
-    return (f"dask: {procs}; compile seconds per process: {secs} (while tuning, then reused; "
-            "a few s where the persistent compile cache had the simulator)")
+    return (
+        f"dask: {procs}; compile seconds per process: {secs} (while tuning, then reused; "
+        "a few s where the persistent compile cache had the simulator)"
+    )

@@ -9,8 +9,12 @@ from .common import add_quiet
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("design", nargs="?", default=None, help="design folder (default: ./design)")
-    p.add_argument("--design", dest="design_opt", default=None,
-                   help="design folder, as the positional (default: ./design)")
+    p.add_argument(
+        "--design",
+        dest="design_opt",
+        default=None,
+        help="design folder, as the positional (default: ./design)",
+    )
     add_quiet(p)
 
 
@@ -25,8 +29,10 @@ def run(args) -> int:
     rep.raise_if_failed()  # CertificateError -> one line, exit 2
     na = rep.not_applicable
     if na:
-        print(f"{len(rep.checks) - len(na)} checks passed, {len(na)} not applicable (imported parts: "
-              f"{', '.join(na)}) for {path}")
+        print(
+            f"{len(rep.checks) - len(na)} checks passed, {len(na)} not applicable (imported parts: "
+            f"{', '.join(na)}) for {path}"
+        )
     else:
         print(f"all {len(rep.checks)} certificates passed for {path}")
     return 0

@@ -16,8 +16,8 @@ exactly, and the LMIs of :mod:`lpvjax.design.observer` are solved on that model.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 import scipy.linalg
@@ -49,11 +49,11 @@ def unobservable_subspace(A: np.ndarray, C: np.ndarray, tol: float = 1e-9) -> np
 class BankMember:
     """One GOS observer, on its observable quotient."""
 
-    excluded: int           # the sensor it does not use
-    sensors: np.ndarray     # indices (into the sensor list) it uses
-    Q: np.ndarray           # (n, n_k): zeta = Q^T xi
-    C: np.ndarray           # (p-1, n_k) = C^k Q
-    Dd: np.ndarray          # (p-1, q)
+    excluded: int  # the sensor it does not use
+    sensors: np.ndarray  # indices (into the sensor list) it uses
+    Q: np.ndarray  # (n, n_k): zeta = Q^T xi
+    C: np.ndarray  # (p-1, n_k) = C^k Q
+    Dd: np.ndarray  # (p-1, q)
     gains: ObserverGains
 
     @property
@@ -61,8 +61,15 @@ class BankMember:
         return self.Q.shape[1]
 
 
-def synthesize_bank(model, disk, decay, weighting_kind: str, solver: str = "clarabel",
-                    sensor_names=None, on_member: Callable[[BankMember], None] | None = None) -> list[BankMember]:
+def synthesize_bank(
+    model,
+    disk,
+    decay,
+    weighting_kind: str,
+    solver: str = "clarabel",
+    sensor_names=None,
+    on_member: Callable[[BankMember], None] | None = None,
+) -> list[BankMember]:
     """Synthesize one observer per sensor (member k without sensor k); ``on_member`` is called after each."""
     p = model.C.shape[0]
     names = list(sensor_names or range(p))
@@ -83,10 +90,21 @@ def synthesize_bank(model, disk, decay, weighting_kind: str, solver: str = "clar
                 raise SynthesisError(
                     f"GOS member without sensor {names[k]!r}: its observable quotient is not observable at "
                     f"vertex {i} (the unobservable subspace changes between vertices); use --coordinates heading "
-                    "or add sensors")
+                    "or add sensors"
+                )
         W = weighting(Dk, weighting_kind)
-        g = synthesize_observer(Ao, Bo, Ro, Co, Dk, W, disk=disk, decay=decay,
-                                name=f"bank member without sensor {names[k]!r}", solver=solver)
+        g = synthesize_observer(
+            Ao,
+            Bo,
+            Ro,
+            Co,
+            Dk,
+            W,
+            disk=disk,
+            decay=decay,
+            name=f"bank member without sensor {names[k]!r}",
+            solver=solver,
+        )
         members.append(BankMember(excluded=k, sensors=keep, Q=Q, C=Co, Dd=Dk, gains=g))
         if on_member is not None:
             on_member(members[-1])
@@ -123,7 +141,9 @@ def incidence_matrix(members: list[BankMember], tol: float = 1e-6) -> np.ndarray
     inc = np.zeros((p, p))
     for r, mem in enumerate(members):
         for k in mem.sensors:
-            peak = max(np.abs(fault_transfer(mem, int(k), i, omega)).max() for i in range(mem.gains.N.shape[0]))
+            peak = max(
+                np.abs(fault_transfer(mem, int(k), i, omega)).max() for i in range(mem.gains.N.shape[0])
+            )
             inc[r, k] = 1.0 if peak > tol else 0.0
     return inc
 
@@ -137,6 +157,9 @@ def isolability(inc: np.ndarray) -> dict:
     """
     p = inc.shape[1]
     undetectable = [k for k in range(p) if not inc[:, k].any()]
-    not_isolable = [k for k in range(p) if k not in undetectable
-                    and any(np.array_equal(inc[:, k], inc[:, j]) for j in range(p) if j != k)]
+    not_isolable = [
+        k
+        for k in range(p)
+        if k not in undetectable and any(np.array_equal(inc[:, k], inc[:, j]) for j in range(p) if j != k)
+    ]
     return {"undetectable": undetectable, "not_isolable": not_isolable}

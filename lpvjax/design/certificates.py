@@ -55,9 +55,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import kinematic as kin
-
 from ..errors import CertificateError
+from . import kinematic as kin
 from .consistency import inconsistencies
 from .file import missing_arrays
 from .loop import blend, closed_loop, observer_condition
@@ -78,8 +77,13 @@ class Check:
     applicable: bool = True
 
     def as_dict(self) -> dict:
-        d = {"name": self.name, "ok": bool(self.ok) if self.applicable else None, "value": float(self.value),
-             "bound": float(self.bound), "detail": self.detail}
+        d = {
+            "name": self.name,
+            "ok": bool(self.ok) if self.applicable else None,
+            "value": float(self.value),
+            "bound": float(self.bound),
+            "detail": self.detail,
+        }
         if not self.applicable:
             d["status"] = "not applicable"
         return d
@@ -136,7 +140,13 @@ def sigma_max_response(A, B, C, D, omega):
     n = A.shape[0]
     omega = np.asarray(omega, float)
     # one batched LAPACK call over the frequencies (the same solve and SVD per w as a loop would do)
-    G = C @ np.linalg.solve(1j * omega[:, None, None] * np.eye(n) - A, np.broadcast_to(B, (len(omega),) + B.shape)) + D
+    G = (
+        C
+        @ np.linalg.solve(
+            1j * omega[:, None, None] * np.eye(n) - A, np.broadcast_to(B, (len(omega),) + B.shape)
+        )
+        + D
+    )
     return np.linalg.svd(G, compute_uv=False)[:, 0]
 
 
@@ -158,13 +168,15 @@ def hamiltonian_below(A, B, C, D, gamma: float) -> bool:
     p, q = D.shape
     if np.linalg.svd(D, compute_uv=False)[0] >= gamma:
         return False
-    Rm = gamma ** 2 * np.eye(q) - D.T @ D
+    Rm = gamma**2 * np.eye(q) - D.T @ D
     Ri = np.linalg.inv(Rm)
     Aa = A + B @ Ri @ D.T @ C
-    H = np.block([
-        [Aa, B @ Ri @ B.T],
-        [-C.T @ (np.eye(p) + D @ Ri @ D.T) @ C, -Aa.T],
-    ])
+    H = np.block(
+        [
+            [Aa, B @ Ri @ B.T],
+            [-C.T @ (np.eye(p) + D @ Ri @ D.T) @ C, -Aa.T],
+        ]
+    )
     ev = np.linalg.eigvals(H)
     return not np.any(np.abs(ev.real) < 1e-8 * max(1.0, np.abs(ev).max()))
 
@@ -176,8 +188,13 @@ def check_disk(name, N, centre, radius, vertices, sigma) -> Check:
     for rho in _weights(psi_grid(vertices), vertices, sigma):
         Nb = np.tensordot(rho, N, axes=1)
         worst = max(worst, np.abs(np.linalg.eigvals(Nb) - centre).max())
-    return Check(f"{name}_disk", bool(worst < radius), worst, radius,
-                 f"max |lambda - ({centre:g})| over vertices and psi grid")
+    return Check(
+        f"{name}_disk",
+        bool(worst < radius),
+        worst,
+        radius,
+        f"max |lambda - ({centre:g})| over vertices and psi grid",
+    )
 
 
 def check_hinf(name, N, Bd, Cr, Dr, gamma) -> Check:
@@ -191,7 +208,9 @@ def check_hinf(name, N, Bd, Cr, Dr, gamma) -> Check:
         ham_ok &= hamiltonian_below(Ni, Bi, Cr, Dr, gamma * (1 + HINF_RTOL) + 1e-12)
     bound = gamma * (1 + HINF_RTOL) + 1e-12
     ok = stable and worst <= bound and ham_ok and gamma >= feed * (1 - 1e-9)
-    detail = f"sweep max over vertices; Hamiltonian {'agrees' if ham_ok else 'DISAGREES'}; ||W D_d||={feed:.4g}"
+    detail = (
+        f"sweep max over vertices; Hamiltonian {'agrees' if ham_ok else 'DISAGREES'}; ||W D_d||={feed:.4g}"
+    )
     if not stable:
         detail = "a vertex error system is unstable"
     elif gamma < feed * (1 - 1e-9):
@@ -219,8 +238,15 @@ def imported_observer_checks(name: str, arrays: dict, sensors, Q=None) -> list[C
     verts, sigma = np.asarray(arrays["psi_vertices"], float), float(arrays["sigma"])
     C = np.asarray(arrays["C"], float)[np.asarray(sensors, int)]
     dev = observer_condition(arrays["A"], arrays["B"], C, N, G, L, T2, Q)
-    out = [Check(f"{name}_unbiased", bool(dev <= UNBIASED_RTOL), dev, UNBIASED_RTOL,
-                 "observer condition M A_i - N_i M - L_i C = 0, G_i = M B_i (relative, lpvjax.design.loop)")]
+    out = [
+        Check(
+            f"{name}_unbiased",
+            bool(dev <= UNBIASED_RTOL),
+            dev,
+            UNBIASED_RTOL,
+            "observer condition M A_i - N_i M - L_i C = 0, G_i = M B_i (relative, lpvjax.design.loop)",
+        )
+    ]
     stab = check_stable(name, N, verts, sigma)
     out.append(stab)
     region = np.asarray(arrays.get("imported_disk", [np.nan, np.nan]), float)
@@ -229,14 +255,32 @@ def imported_observer_checks(name: str, arrays: dict, sensors, Q=None) -> list[C
     else:
         c, r = (float(v) for v in arrays["disk"])
         worst = check_disk(name, N, c, r, verts, sigma).value
-        out.append(Check(f"{name}_disk", False, worst, r, f"no pole region declared for the imported observer; "
-                         f"value: max |lambda - ({c:g})| (the lpvjax disk)", applicable=False))
+        out.append(
+            Check(
+                f"{name}_disk",
+                False,
+                worst,
+                r,
+                f"no pole region declared for the imported observer; "
+                f"value: max |lambda - ({c:g})| (the lpvjax disk)",
+                applicable=False,
+            )
+        )
     norm = np.nan
     if stab.ok:
         Bd, Cr, Dr = error_system(arrays, name)
         norm = max(hinf_sweep(Ni, Bi, Cr, Dr) for Ni, Bi in zip(N, Bd))
-    out.append(Check(f"{name}_hinf", False, norm, np.nan, "LMI H-infinity bound: not applicable to an imported "
-                     "observer; value: its measured ||d -> r||_inf", applicable=False))
+    out.append(
+        Check(
+            f"{name}_hinf",
+            False,
+            norm,
+            np.nan,
+            "LMI H-infinity bound: not applicable to an imported "
+            "observer; value: its measured ||d -> r||_inf",
+            applicable=False,
+        )
+    )
     return out
 
 
@@ -282,8 +326,13 @@ def _relative_gap(stored, recomputed) -> float:
 def check_stored(name: str, stored, recomputed, what: str) -> Check:
     """The stored by-product ``stored`` equals its recomputation within :data:`STORED_RTOL`."""
     gap = _relative_gap(stored, recomputed)
-    return Check(name, bool(gap <= STORED_RTOL), gap, STORED_RTOL, f"max relative deviation of the stored {what} "
-                 "from the one recomputed from the gains that run")
+    return Check(
+        name,
+        bool(gap <= STORED_RTOL),
+        gap,
+        STORED_RTOL,
+        f"max relative deviation of the stored {what} from the one recomputed from the gains that run",
+    )
 
 
 def check_unbiased(name: str, arrays: dict, pre: str) -> Check:
@@ -293,9 +342,16 @@ def check_unbiased(name: str, arrays: dict, pre: str) -> Check:
     sensors = np.arange(p) if main else np.asarray(arrays[f"{pre}_sensors"], int)
     Q = None if main else np.asarray(arrays[f"{pre}_Q"], float)
     C = np.asarray(arrays["C"], float)[sensors]
-    dev = observer_condition(arrays["A"], arrays["B"], C, *(arrays[f"{pre}_{k}"] for k in ("N", "G", "L", "T2")), Q)
-    return Check(name, bool(dev <= UNBIASED_RTOL), dev, UNBIASED_RTOL,
-                 "relative violation of M A_i - N_i M - L_i C = 0, M B_i = G_i (unbiased estimate)")
+    dev = observer_condition(
+        arrays["A"], arrays["B"], C, *(arrays[f"{pre}_{k}"] for k in ("N", "G", "L", "T2")), Q
+    )
+    return Check(
+        name,
+        bool(dev <= UNBIASED_RTOL),
+        dev,
+        UNBIASED_RTOL,
+        "relative violation of M A_i - N_i M - L_i C = 0, M B_i = G_i (unbiased estimate)",
+    )
 
 
 def check_closed_loop(arrays: dict) -> Check:
@@ -304,8 +360,13 @@ def check_closed_loop(arrays: dict) -> Check:
     h = len(verts)
     rhos = list(np.eye(h)) + list(_weights(psi_grid(verts), verts, sigma))
     worst = float(np.linalg.eigvals(np.stack([closed_loop(arrays, rho).A for rho in rhos])).real.max())
-    return Check("closed_loop", bool(worst < 0), worst, 0.0,
-                 "max Re lambda of plant + observers + controller (lpvjax.design.loop) over vertices and psi grid")
+    return Check(
+        "closed_loop",
+        bool(worst < 0),
+        worst,
+        0.0,
+        "max Re lambda of plant + observers + controller (lpvjax.design.loop) over vertices and psi grid",
+    )
 
 
 def verify_arrays(arrays: dict, meta: dict | None = None) -> Report:
@@ -318,14 +379,29 @@ def verify_arrays(arrays: dict, meta: dict | None = None) -> Report:
     rep = Report()
     missing = missing_arrays(arrays)
     if missing:
-        rep.checks.append(Check("layout", False, float(len(missing)), 0.0,
-                                f"missing arrays {', '.join(missing)}; re-run 'lpvjax design'"))
+        rep.checks.append(
+            Check(
+                "layout",
+                False,
+                float(len(missing)),
+                0.0,
+                f"missing arrays {', '.join(missing)}; re-run 'lpvjax design'",
+            )
+        )
         return rep
     rep.checks.append(Check("layout", True, 0.0, 0.0, "every array of the layout is present"))
     bad = inconsistencies(arrays, meta)
-    rep.checks.append(Check("consistency", not bad, float(len(bad)), 0.0,
-                            "; ".join(bad) + "; re-run 'lpvjax design'" if bad else
-                            "shapes fit the layout and each other; the arrays that run are finite; GOS structure"))
+    rep.checks.append(
+        Check(
+            "consistency",
+            not bad,
+            float(len(bad)),
+            0.0,
+            "; ".join(bad) + "; re-run 'lpvjax design'"
+            if bad
+            else "shapes fit the layout and each other; the arrays that run are finite; GOS structure",
+        )
+    )
     if bad:
         return rep
     foreign = imported_parts(arrays)
@@ -341,9 +417,14 @@ def verify_arrays(arrays: dict, meta: dict | None = None) -> Report:
             continue
         Bd, Cr, Dr = error_system(arrays, pre)
         rep.checks.append(check_unbiased(f"{pre}_unbiased", arrays, pre))
-        rep.checks.append(check_stored(f"{pre}_error_system", np.concatenate(
-            [np.ravel(arrays[f"{pre}_{k}"]) for k in ("Bd", "Cr", "Dr")]), np.concatenate(
-            [np.ravel(v) for v in (Bd, Cr, Dr)]), "error system (Bd, Cr, Dr)"))
+        rep.checks.append(
+            check_stored(
+                f"{pre}_error_system",
+                np.concatenate([np.ravel(arrays[f"{pre}_{k}"]) for k in ("Bd", "Cr", "Dr")]),
+                np.concatenate([np.ravel(v) for v in (Bd, Cr, Dr)]),
+                "error system (Bd, Cr, Dr)",
+            )
+        )
         rep.checks.append(check_disk(pre, arrays[f"{pre}_N"], centre, radius, verts, sigma))
         rep.checks.append(check_hinf(pre, arrays[f"{pre}_N"], Bd, Cr, Dr, float(arrays[f"{pre}_gamma"])))
     yaw = "yaw_L" in arrays  # the yaw observer (complete when present: missing_arrays)
@@ -353,32 +434,67 @@ def verify_arrays(arrays: dict, meta: dict | None = None) -> Report:
         yc, yr = (float(v) for v in arrays["yaw_disk"])
         lam = np.abs(np.linalg.eigvals(N) - yc).max()
         rep.checks.append(Check("yaw_disk", bool(lam < yr), lam, yr, f"max |lambda - ({yc:g})|"))
-        rep.checks.append(check_hinf("yaw", N[None], (-arrays["yaw_L"] @ arrays["yaw_D"])[None], arrays["yaw_C"],
-                                     np.zeros((1, 1)), float(arrays["yaw_gamma"])))
+        rep.checks.append(
+            check_hinf(
+                "yaw",
+                N[None],
+                (-arrays["yaw_L"] @ arrays["yaw_D"])[None],
+                arrays["yaw_C"],
+                np.zeros((1, 1)),
+                float(arrays["yaw_gamma"]),
+            )
+        )
     ctrl_foreign = "controller" in foreign
-    Acl = augmented_closed_loops(arrays)   # what runs: A_ci + B_ci K_j from controller_K (Eq. 36)
+    Acl = augmented_closed_loops(arrays)  # what runs: A_ci + B_ci K_j from controller_K (Eq. 36)
     if not ctrl_foreign:
-        rep.checks.append(check_stored("controller_consistent", arrays["controller_Acl"], Acl,
-                                       "closed loop controller_Acl"))
+        rep.checks.append(
+            check_stored("controller_consistent", arrays["controller_Acl"], Acl, "closed loop controller_Acl")
+        )
     alpha = float(arrays["controller_alpha"])
     h = Acl.shape[0]
     worst = max(np.linalg.eigvals(Acl[i, i]).real.max() for i in range(h))
     if ctrl_foreign:
-        rep.checks.append(Check("controller_alpha", False, worst, -alpha, "the alpha-stability LMI (Corollary 2) is "
-                                "not applicable to an imported controller; value: max Re lambda(A_ci + B_ci K_i)",
-                                applicable=False))
+        rep.checks.append(
+            Check(
+                "controller_alpha",
+                False,
+                worst,
+                -alpha,
+                "the alpha-stability LMI (Corollary 2) is "
+                "not applicable to an imported controller; value: max Re lambda(A_ci + B_ci K_i)",
+                applicable=False,
+            )
+        )
     else:
-        rep.checks.append(Check("controller_alpha", bool(worst < -alpha), worst, -alpha,
-                                "max Re lambda(A_ci + B_ci K_i) over vertices"))
+        rep.checks.append(
+            Check(
+                "controller_alpha",
+                bool(worst < -alpha),
+                worst,
+                -alpha,
+                "max Re lambda(A_ci + B_ci K_i) over vertices",
+            )
+        )
     worst_b = -np.inf
     for rho in _weights(psi_grid(verts), verts, sigma):
         Ab = np.einsum("i,j,ijkl->kl", rho, rho, Acl)
         worst_b = max(worst_b, np.linalg.eigvals(Ab).real.max())
-    rep.checks.append(Check("controller_blended", bool(worst_b < 0), worst_b, 0.0,
-                            "max Re lambda of the blended closed loop on the psi grid"))
+    rep.checks.append(
+        Check(
+            "controller_blended",
+            bool(worst_b < 0),
+            worst_b,
+            0.0,
+            "max Re lambda of the blended closed loop on the psi grid",
+        )
+    )
     mins = {}
     keys = ["observer_P"] + [f"bank{k}_P" for k in range(p)] + ["controller_X"] + (["yaw_P"] if yaw else [])
-    owner = {"observer_P": "observer", "controller_X": "controller", **{f"bank{k}_P": f"bank{k}" for k in range(p)}}
+    owner = {
+        "observer_P": "observer",
+        "controller_X": "controller",
+        **{f"bank{k}_P": f"bank{k}" for k in range(p)},
+    }
     skipped = [key for key in keys if owner.get(key) in foreign]
     for key in keys:
         if key in skipped:
@@ -388,8 +504,15 @@ def verify_arrays(arrays: dict, meta: dict | None = None) -> Report:
     note = f"; not applicable (imported, no LMI matrix): {', '.join(skipped)}" if skipped else ""
     if mins:
         worst_key = min(mins, key=mins.get)
-        rep.checks.append(Check("lyapunov_pd", bool(mins[worst_key] > 0), mins[worst_key], 0.0,
-                                f"min eigenvalue (worst: {worst_key}){note}"))
+        rep.checks.append(
+            Check(
+                "lyapunov_pd",
+                bool(mins[worst_key] > 0),
+                mins[worst_key],
+                0.0,
+                f"min eigenvalue (worst: {worst_key}){note}",
+            )
+        )
     else:
         rep.checks.append(Check("lyapunov_pd", False, np.nan, 0.0, "no LMI matrix" + note, applicable=False))
     rep.checks.append(check_closed_loop(arrays))
@@ -402,8 +525,13 @@ def kinematic_checks(arrays: dict) -> list[Check]:
     """Certificates of the IMU-driven residual generator (:mod:`lpvjax.design.kinematic`), recomputed from the
     stored figures: the DARE residual of ``P``, the gain, the stability of the prior error dynamics
     ``A (I - K C)`` and the whitening ``W_k S_k W_k = I``."""
-    model = kin.discrete_model(arrays["sensor_idx"], np.asarray(arrays["Dd"])[:, 0], arrays["kinematic_r_phys"],
-                               kin.figures_of(arrays), kin.DESIGN_DT)
+    model = kin.discrete_model(
+        arrays["sensor_idx"],
+        np.asarray(arrays["Dd"])[:, 0],
+        arrays["kinematic_r_phys"],
+        kin.figures_of(arrays),
+        kin.DESIGN_DT,
+    )
     A, C, Q = model["A"], model["C"], model["Q"]
     Rd = np.diag(np.diag(model["R"]))
     P, K, S, W = (np.asarray(arrays[f"kinematic_{s}"], float) for s in ("P", "K", "S", "W"))
@@ -414,10 +542,28 @@ def kinematic_checks(arrays: dict) -> list[Check]:
     rho = float(np.abs(np.linalg.eigvals(A @ (np.eye(len(A)) - K @ C))).max())
     S_ref = C @ kin.error_covariance(model, K) @ C.T + model["R"]
     p = len(S_ref)
-    white = max(float(np.abs(W[k] @ S_ref[np.ix_(keep, keep)] @ W[k] - np.eye(p - 1)).max())
-                for k in range(p) for keep in [[j for j in range(p) if j != k]])
-    return [Check("kinematic_dare", bool(res <= 1e-8), res, 1e-8, "relative residual of the stored P in the DARE"),
-            Check("kinematic_gain", bool(gain <= STORED_RTOL), gain, STORED_RTOL, "stored K vs P C^T (C P C^T + R)^-1"),
-            Check("kinematic_stable", bool(rho < 1.0), rho, 1.0, "spectral radius of A (I - K C) (prior error)"),
-            Check("kinematic_whitening", bool(white <= 1e-8 and _relative_gap(S, S_ref) <= STORED_RTOL), white, 1e-8,
-                  "max |W_k S_k W_k - I| over the members, S recomputed")]
+    white = max(
+        float(np.abs(W[k] @ S_ref[np.ix_(keep, keep)] @ W[k] - np.eye(p - 1)).max())
+        for k in range(p)
+        for keep in [[j for j in range(p) if j != k]]
+    )
+    return [
+        Check(
+            "kinematic_dare", bool(res <= 1e-8), res, 1e-8, "relative residual of the stored P in the DARE"
+        ),
+        Check(
+            "kinematic_gain",
+            bool(gain <= STORED_RTOL),
+            gain,
+            STORED_RTOL,
+            "stored K vs P C^T (C P C^T + R)^-1",
+        ),
+        Check("kinematic_stable", bool(rho < 1.0), rho, 1.0, "spectral radius of A (I - K C) (prior error)"),
+        Check(
+            "kinematic_whitening",
+            bool(white <= 1e-8 and _relative_gap(S, S_ref) <= STORED_RTOL),
+            white,
+            1e-8,
+            "max |W_k S_k W_k - I| over the members, S recomputed",
+        ),
+    ]

@@ -29,12 +29,27 @@ import numpy as np
 
 from ..errors import DesignFileError
 from ..io import atomic_savez
-from .control_names import (estimate_outputs, input_names, require_control, residual_outputs, sensor_inputs,
-                            state_names)
+from .control_names import (
+    estimate_outputs,
+    input_names,
+    require_control,
+    residual_outputs,
+    sensor_inputs,
+    state_names,
+)
 from .loop import closed_loop
 
-__all__ = ["plant_systems", "observer_systems", "bank_systems", "bank_models", "controller_systems",
-           "closed_loop_systems", "to_control", "save_systems", "load_systems"]
+__all__ = [
+    "plant_systems",
+    "observer_systems",
+    "bank_systems",
+    "bank_models",
+    "controller_systems",
+    "closed_loop_systems",
+    "to_control",
+    "save_systems",
+    "load_systems",
+]
 
 
 def _meta(design):
@@ -45,8 +60,17 @@ def _meta(design):
 
 def _ss(ct, A, B, C, D, name, inputs, outputs, states=None):
     n = np.shape(A)[0]
-    return ct.ss(np.asarray(A, float), np.asarray(B, float), np.asarray(C, float), np.asarray(D, float), 0,
-                 inputs=list(inputs), outputs=list(outputs), states=list(states) if n else None, name=name)
+    return ct.ss(
+        np.asarray(A, float),
+        np.asarray(B, float),
+        np.asarray(C, float),
+        np.asarray(D, float),
+        0,
+        inputs=list(inputs),
+        outputs=list(outputs),
+        states=list(states) if n else None,
+        name=name,
+    )
 
 
 def plant_systems(design) -> list:
@@ -55,9 +79,20 @@ def plant_systems(design) -> list:
     a, coords, sensors, _ = _meta(design)
     m, q = a["B"].shape[2], a["R"].shape[2]
     ins = input_names(coords) + (["d"] if q == 1 else [f"d{j}" for j in range(q)])
-    return [_ss(ct, a["A"][i], np.hstack([a["B"][i], a["R"][i]]), a["C"], np.hstack([np.zeros((len(sensors), m)),
-                a["Dd"]]), f"plant_v{i}", ins, sensor_inputs(sensors), state_names(coords))
-            for i in range(a["A"].shape[0])]
+    return [
+        _ss(
+            ct,
+            a["A"][i],
+            np.hstack([a["B"][i], a["R"][i]]),
+            a["C"],
+            np.hstack([np.zeros((len(sensors), m)), a["Dd"]]),
+            f"plant_v{i}",
+            ins,
+            sensor_inputs(sensors),
+            state_names(coords),
+        )
+        for i in range(a["A"].shape[0])
+    ]
 
 
 def observer_systems(design, residual: bool = False) -> list:
@@ -78,9 +113,20 @@ def observer_systems(design, residual: bool = False) -> list:
         C = np.vstack([C, -W @ Cy])
         D = np.vstack([D, np.hstack([np.zeros((p, m)), W @ (np.eye(p) - Cy @ a["observer_T2"])])])
         outs = outs + [f"r_{s}" for s in sensors]
-    return [_ss(ct, a["observer_N"][i], np.hstack([a["observer_G"][i], a["observer_L"][i]]), C, D, f"observer_v{i}",
-                input_names(coords) + sensor_inputs(sensors), outs, [f"obs_{s}" for s in state_names(coords)])
-            for i in range(a["observer_N"].shape[0])]
+    return [
+        _ss(
+            ct,
+            a["observer_N"][i],
+            np.hstack([a["observer_G"][i], a["observer_L"][i]]),
+            C,
+            D,
+            f"observer_v{i}",
+            input_names(coords) + sensor_inputs(sensors),
+            outs,
+            [f"obs_{s}" for s in state_names(coords)],
+        )
+        for i in range(a["observer_N"].shape[0])
+    ]
 
 
 def _member_sensors(a, sensors, k):
@@ -95,11 +141,27 @@ def bank_systems(design, k: int) -> list:
     used = _member_sensors(a, sensors, k)
     nk, m, pk = N.shape[1], G.shape[2], len(used)
     Cout = np.vstack([-W @ Ck, Q])
-    Dout = np.vstack([np.hstack([np.zeros((pk, m)), W @ (np.eye(pk) - Ck @ T2)]),
-                      np.hstack([np.zeros((Q.shape[0], m)), Q @ T2])])
+    Dout = np.vstack(
+        [
+            np.hstack([np.zeros((pk, m)), W @ (np.eye(pk) - Ck @ T2)]),
+            np.hstack([np.zeros((Q.shape[0], m)), Q @ T2]),
+        ]
+    )
     outs = residual_outputs(k, used) + estimate_outputs(coords, f"xhat{k}")
-    return [_ss(ct, N[i], np.hstack([G[i], L[i]]), Cout, Dout, f"bank{k}_v{i}", input_names(coords) +
-                sensor_inputs(used), outs, [f"bank{k}_s{j}" for j in range(nk)]) for i in range(N.shape[0])]
+    return [
+        _ss(
+            ct,
+            N[i],
+            np.hstack([G[i], L[i]]),
+            Cout,
+            Dout,
+            f"bank{k}_v{i}",
+            input_names(coords) + sensor_inputs(used),
+            outs,
+            [f"bank{k}_s{j}" for j in range(nk)],
+        )
+        for i in range(N.shape[0])
+    ]
 
 
 def bank_models(design, k: int) -> list:
@@ -109,9 +171,20 @@ def bank_models(design, k: int) -> list:
     Q, sel = a[f"bank{k}_Q"], np.asarray(a[f"bank{k}_sensors"]).astype(int)
     used = _member_sensors(a, sensors, k)
     m = a["B"].shape[2]
-    return [_ss(ct, Q.T @ a["A"][i] @ Q, np.hstack([Q.T @ a["B"][i], Q.T @ a["R"][i]]), a["C"][sel] @ Q,
-                np.hstack([np.zeros((len(sel), m)), a["Dd"][sel]]), f"bank{k}_model_v{i}", input_names(coords) + ["d"],
-                sensor_inputs(used), [f"zeta{k}_{j}" for j in range(Q.shape[1])]) for i in range(a["A"].shape[0])]
+    return [
+        _ss(
+            ct,
+            Q.T @ a["A"][i] @ Q,
+            np.hstack([Q.T @ a["B"][i], Q.T @ a["R"][i]]),
+            a["C"][sel] @ Q,
+            np.hstack([np.zeros((len(sel), m)), a["Dd"][sel]]),
+            f"bank{k}_model_v{i}",
+            input_names(coords) + ["d"],
+            sensor_inputs(used),
+            [f"zeta{k}_{j}" for j in range(Q.shape[1])],
+        )
+        for i in range(a["A"].shape[0])
+    ]
 
 
 def controller_systems(design) -> list:
@@ -120,8 +193,19 @@ def controller_systems(design) -> list:
     a, coords, _, tracked = _meta(design)
     K = a["controller_K"]
     ins = estimate_outputs(coords) + [f"eps_{s}" for s in tracked]
-    return [_ss(ct, np.zeros((0, 0)), np.zeros((0, K.shape[2])), np.zeros((K.shape[1], 0)), K[i], f"controller_v{i}",
-                ins, input_names(coords)) for i in range(K.shape[0])]
+    return [
+        _ss(
+            ct,
+            np.zeros((0, 0)),
+            np.zeros((0, K.shape[2])),
+            np.zeros((K.shape[1], 0)),
+            K[i],
+            f"controller_v{i}",
+            ins,
+            input_names(coords),
+        )
+        for i in range(K.shape[0])
+    ]
 
 
 def closed_loop_systems(design, bank: bool = True) -> list:
@@ -132,11 +216,17 @@ def closed_loop_systems(design, bank: bool = True) -> list:
     out = []
     for i in range(h):
         lm = closed_loop(a, np.eye(h)[i], bank=bank)
-        states = (list(state_names(coords)) + [f"obs_{s}" for s in state_names(coords)]
-                  + [f"bank{k}_s{j}" for k, dk in enumerate(lm.bank_dims) for j in range(dk)]
-                  + [f"eps_{s}" for s in tracked])
-        ins = [f"w_{s}" for s in tracked] + (["d"] if lm.q == 1 else [f"d{j}" for j in range(lm.q)]) + \
-              [f"f_{s}" for s in sensors]
+        states = (
+            list(state_names(coords))
+            + [f"obs_{s}" for s in state_names(coords)]
+            + [f"bank{k}_s{j}" for k, dk in enumerate(lm.bank_dims) for j in range(dk)]
+            + [f"eps_{s}" for s in tracked]
+        )
+        ins = (
+            [f"w_{s}" for s in tracked]
+            + (["d"] if lm.q == 1 else [f"d{j}" for j in range(lm.q)])
+            + [f"f_{s}" for s in sensors]
+        )
         outs = [f"track_{s}" for s in tracked]
         for k in range(len(lm.bank_dims)):
             outs += residual_outputs(k, _member_sensors(a, sensors, k))
@@ -169,8 +259,11 @@ def save_systems(systems: dict, path: str | Path) -> Path:
     for name, s in systems.items():
         for key in ("A", "B", "C", "D"):
             arrays[f"{name}.{key}"] = np.asarray(getattr(s, key), float)
-        index[name] = {"inputs": list(s.input_labels), "outputs": list(s.output_labels),
-                       "states": list(s.state_labels) if s.nstates else []}
+        index[name] = {
+            "inputs": list(s.input_labels),
+            "outputs": list(s.output_labels),
+            "states": list(s.state_labels) if s.nstates else [],
+        }
     arrays["__index__"] = np.array(json.dumps(index))
     path = Path(path)
     atomic_savez(path, **arrays)
@@ -184,8 +277,21 @@ def load_systems(path: str | Path) -> dict:
     try:
         with np.load(path, allow_pickle=False) as z:
             index = json.loads(str(z["__index__"]))
-            return {name: _ss(ct, z[f"{name}.A"], z[f"{name}.B"], z[f"{name}.C"], z[f"{name}.D"], name,
-                              lab["inputs"], lab["outputs"], lab["states"]) for name, lab in index.items()}
+            return {
+                name: _ss(
+                    ct,
+                    z[f"{name}.A"],
+                    z[f"{name}.B"],
+                    z[f"{name}.C"],
+                    z[f"{name}.D"],
+                    name,
+                    lab["inputs"],
+                    lab["outputs"],
+                    lab["states"],
+                )
+                for name, lab in index.items()
+            }
     except (OSError, ValueError, KeyError) as exc:
-        raise DesignFileError(f"cannot read exported systems {path}: {type(exc).__name__}: "
-                              f"{' '.join(str(exc).split())}") from None
+        raise DesignFileError(
+            f"cannot read exported systems {path}: {type(exc).__name__}: {' '.join(str(exc).split())}"
+        ) from None

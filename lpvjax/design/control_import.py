@@ -23,16 +23,25 @@ from __future__ import annotations
 import hashlib
 import importlib.util
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
 from ..errors import CertificateError, ConfigError
 from ..io import versions
 from .certificates import UNBIASED_RTOL, augmented_closed_loops, verify_arrays
-from .control_names import (DESIGN_INPUT_NAMES, estimate_outputs, input_names, is_default_label,
-                            require_control, residual_outputs, sensor_inputs, state_names)
+from .control_names import (
+    DESIGN_INPUT_NAMES,
+    estimate_outputs,
+    input_names,
+    is_default_label,
+    require_control,
+    residual_outputs,
+    sensor_inputs,
+    state_names,
+)
 from .file import Design
 from .loop import error_system
 
@@ -47,34 +56,50 @@ def _vertex_list(obj, h: int, what: str) -> list:
     if len(seq) == 1:
         return seq * h
     if len(seq) != h:
-        raise ConfigError(f"{what}: got {len(seq)} systems, the base design has {h} vertices (give one system "
-                          "for every vertex, or one per vertex)")
+        raise ConfigError(
+            f"{what}: got {len(seq)} systems, the base design has {h} vertices (give one system "
+            "for every vertex, or one per vertex)"
+        )
     return seq
 
 
 def _statespace(ct, sys_, what: str):
-    if isinstance(sys_, np.ndarray) and sys_.ndim == 2:   # a static gain given as a matrix
-        return ct.ss(np.zeros((0, 0)), np.zeros((0, np.shape(sys_)[1])), np.zeros((np.shape(sys_)[0], 0)),
-                     np.asarray(sys_, float))
+    if isinstance(sys_, np.ndarray) and sys_.ndim == 2:  # a static gain given as a matrix
+        return ct.ss(
+            np.zeros((0, 0)),
+            np.zeros((0, np.shape(sys_)[1])),
+            np.zeros((np.shape(sys_)[0], 0)),
+            np.asarray(sys_, float),
+        )
     if not isinstance(sys_, ct.StateSpace):
         hint = "; convert it with control.ss(sys)" if isinstance(sys_, ct.TransferFunction) else ""
         raise ConfigError(f"{what}: expected a control.StateSpace, got {type(sys_).__name__}{hint}")
     if sys_.dt not in (0, None):
-        raise ConfigError(f"{what}: is discrete-time (dt={sys_.dt}); give a continuous-time system (dt=0), the "
-                          "simulator integrates the observers itself (docs/simulator.md)")
+        raise ConfigError(
+            f"{what}: is discrete-time (dt={sys_.dt}); give a continuous-time system (dt=0), the "
+            "simulator integrates the observers itself (docs/simulator.md)"
+        )
     for key in ("A", "B", "C", "D"):
         if not np.all(np.isfinite(np.asarray(getattr(sys_, key), float))):
             raise ConfigError(f"{what}: matrix {key} has non-finite entries")
     return sys_
 
 
-def _order(labels: Sequence[str], expected: Sequence[str], aliases: dict[str, str], what: str, side: str,
-           extra: Sequence[str] = ()) -> np.ndarray:
+def _order(
+    labels: Sequence[str],
+    expected: Sequence[str],
+    aliases: dict[str, str],
+    what: str,
+    side: str,
+    extra: Sequence[str] = (),
+) -> np.ndarray:
     """Positions in ``labels`` of each ``expected`` signal (by name when named, else by position)."""
     labels = list(labels)
     if all(is_default_label(s) for s in labels):
         if len(labels) != len(expected) and len(labels) != len(expected) + len(extra):
-            raise ConfigError(f"{what}: has {len(labels)} {side}, expected {len(expected)} ({', '.join(expected)})")
+            raise ConfigError(
+                f"{what}: has {len(labels)} {side}, expected {len(expected)} ({', '.join(expected)})"
+            )
         return np.arange(len(expected))
     canon = [aliases.get(s, s) for s in labels]
     unknown = [s for s, c in zip(labels, canon) if c not in expected and c not in extra]
@@ -83,8 +108,11 @@ def _order(labels: Sequence[str], expected: Sequence[str], aliases: dict[str, st
     missing = [s for s in expected if s not in canon]
     dup = sorted({c for c in canon if canon.count(c) > 1})
     if missing or dup:
-        raise ConfigError(f"{what}: {side} " + (f"lack {missing}" if missing else f"repeat {dup}")
-                          + f"; expected {', '.join(expected)}")
+        raise ConfigError(
+            f"{what}: {side} "
+            + (f"lack {missing}" if missing else f"repeat {dup}")
+            + f"; expected {', '.join(expected)}"
+        )
     return np.array([canon.index(s) for s in expected])
 
 
@@ -111,8 +139,10 @@ def _observer_parts(ct, sys_, what, coords, sensors, m, n, prefix="xhat", extra_
     B, D = B[:, ii], D[:, ii]
     C, D = C[oi], D[oi]
     if np.abs(D[:, :m]).max(initial=0.0) > 0:
-        raise ConfigError(f"{what}: matrix D has a feedthrough from mu to the estimate (max |D| = "
-                          f"{np.abs(D[:, :m]).max():.3g}); the simulator's estimate is x_hat = z + T2 y, so it must be 0")
+        raise ConfigError(
+            f"{what}: matrix D has a feedthrough from mu to the estimate (max |D| = "
+            f"{np.abs(D[:, :m]).max():.3g}); the simulator's estimate is x_hat = z + T2 y, so it must be 0"
+        )
     if A.shape[0] == 0:
         raise ConfigError(f"{what}: has no states; an observer is a dynamic system")
     return A, B[:, :m], B[:, m:], C, D[:, m:]
@@ -126,11 +156,15 @@ def _main_observer(ct, systems, base, coords, sensors) -> dict[str, np.ndarray]:
         what = f"observer (vertex {i})"
         Ao, Bmu, By, Co, Dy = _observer_parts(ct, s, what, coords, sensors, m, n)
         if Co.shape != (n, n):
-            raise ConfigError(f"{what}: matrix C is {Co.shape[0]}x{Co.shape[1]}, expected {n}x{n}: the main observer "
-                              "must be full-order with an invertible output map (give a full-order realization)")
+            raise ConfigError(
+                f"{what}: matrix C is {Co.shape[0]}x{Co.shape[1]}, expected {n}x{n}: the main observer "
+                "must be full-order with an invertible output map (give a full-order realization)"
+            )
         if np.linalg.cond(Co) > COND_MAX:
-            raise ConfigError(f"{what}: matrix C (the output map to x_hat) is singular (condition "
-                              f"{np.linalg.cond(Co):.3g}); give a full-order realization with invertible C")
+            raise ConfigError(
+                f"{what}: matrix C (the output map to x_hat) is singular (condition "
+                f"{np.linalg.cond(Co):.3g}); give a full-order realization with invertible C"
+            )
         Ci = np.linalg.inv(Co)
         N.append(Co @ Ao @ Ci)
         G.append(Co @ Bmu)
@@ -140,16 +174,28 @@ def _main_observer(ct, systems, base, coords, sensors) -> dict[str, np.ndarray]:
     N, G, L, T2 = np.stack(N), np.stack(G), np.stack(L), T2[0]
     C, Dd, W = (np.asarray(a[k], float) for k in ("C", "Dd", "observer_W"))
     Bd, Cr, Dr = error_system(a["R"], C, Dd, N, L, T2, W)
-    return {"observer_N": N, "observer_G": G, "observer_L": L, "observer_T2": T2, "observer_K": L - N @ T2,
-            "observer_T1": np.eye(n) - T2 @ C, "observer_Bd": Bd, "observer_Cr": Cr, "observer_Dr": Dr,
-            "observer_gamma": np.array(np.nan), "observer_P": np.full((n, n), np.nan)}
+    return {
+        "observer_N": N,
+        "observer_G": G,
+        "observer_L": L,
+        "observer_T2": T2,
+        "observer_K": L - N @ T2,
+        "observer_T1": np.eye(n) - T2 @ C,
+        "observer_Bd": Bd,
+        "observer_Cr": Cr,
+        "observer_Dr": Dr,
+        "observer_gamma": np.array(np.nan),
+        "observer_P": np.full((n, n), np.nan),
+    }
 
 
 def _same_t2(T2: list, what: str) -> None:
     dev = max(float(np.abs(t - T2[0]).max(initial=0.0)) for t in T2)
     if dev > 1e-12 * max(1.0, float(np.abs(T2[0]).max(initial=0.0))):
-        raise ConfigError(f"{what}: the feedthrough D from y to the estimate (T2) differs between vertices by {dev:.3g}; "
-                          "the simulator needs one T2 (x_hat = z + T2 y)")
+        raise ConfigError(
+            f"{what}: the feedthrough D from y to the estimate (T2) differs between vertices by {dev:.3g}; "
+            "the simulator needs one T2 (x_hat = z + T2 y)"
+        )
 
 
 def _member(ct, systems, base, coords, sensors, k: int) -> dict[str, np.ndarray]:
@@ -161,31 +207,44 @@ def _member(ct, systems, base, coords, sensors, k: int) -> dict[str, np.ndarray]
     parts = []
     for i, s in enumerate(_vertex_list(systems, h, f"bank member {k} (without {sensors[k]!r})")):
         what = f"bank member {k} (without {sensors[k]!r}, vertex {i})"
-        parts.append((what,) + _observer_parts(ct, s, what, coords, used, m, n, f"xhat{k}",
-                                               extra_out=residual_outputs(k, used)))
+        parts.append(
+            (what,)
+            + _observer_parts(
+                ct, s, what, coords, used, m, n, f"xhat{k}", extra_out=residual_outputs(k, used)
+            )
+        )
     what0, _, _, _, C0, _ = parts[0]
     nk = C0.shape[1]
     if np.linalg.matrix_rank(C0) < nk or np.linalg.cond(C0) > COND_MAX:
-        raise ConfigError(f"{what0}: matrix C (the output map to the estimate, {n}x{nk}) does not have full column "
-                          "rank; give a minimal realization")
+        raise ConfigError(
+            f"{what0}: matrix C (the output map to the estimate, {n}x{nk}) does not have full column "
+            "rank; give a minimal realization"
+        )
     if nk == n:
         Q = np.eye(n)
     elif Qb.shape[1] == nk and np.linalg.norm(C0 - Qb @ (Qb.T @ C0)) <= 1e-9 * np.linalg.norm(C0):
-        Q = Qb          # the base member's quotient: the round trip gives back its arrays
+        Q = Qb  # the base member's quotient: the round trip gives back its arrays
     else:
         Q = np.linalg.qr(C0)[0]
     N, G, L, T2 = [], [], [], []
     for what, Ao, Bmu, By, Co, Dy in parts:
         if Co.shape[1] != nk:
-            raise ConfigError(f"{what}: has {Co.shape[1]} states, vertex 0 has {nk}; give every vertex in one quotient")
-        out_of = [float(np.linalg.norm(M - Q @ (Q.T @ M))) / max(1.0, float(np.linalg.norm(M)))
-                  for M in (Co, Dy)]
+            raise ConfigError(
+                f"{what}: has {Co.shape[1]} states, vertex 0 has {nk}; give every vertex in one quotient"
+            )
+        out_of = [
+            float(np.linalg.norm(M - Q @ (Q.T @ M))) / max(1.0, float(np.linalg.norm(M))) for M in (Co, Dy)
+        ]
         if out_of[0] > 1e-9:
-            raise ConfigError(f"{what}: matrix C spans another subspace than vertex 0's (deviation {out_of[0]:.3g}); "
-                              "every vertex must estimate the same quotient")
+            raise ConfigError(
+                f"{what}: matrix C spans another subspace than vertex 0's (deviation {out_of[0]:.3g}); "
+                "every vertex must estimate the same quotient"
+            )
         if out_of[1] > 1e-9:
-            raise ConfigError(f"{what}: matrix D (y to the estimate) leaves the range of C (deviation {out_of[1]:.3g}); "
-                              "the estimate must be Q (z + T2 y)")
+            raise ConfigError(
+                f"{what}: matrix D (y to the estimate) leaves the range of C (deviation {out_of[1]:.3g}); "
+                "the estimate must be Q (z + T2 y)"
+            )
         S = Q.T @ Co
         Si = np.linalg.inv(S)
         N.append(S @ Ao @ Si)
@@ -194,12 +253,29 @@ def _member(ct, systems, base, coords, sensors, k: int) -> dict[str, np.ndarray]
         T2.append(Q.T @ Dy)
     _same_t2(T2, f"bank member {k}")
     N, G, L, T2 = np.stack(N), np.stack(G), np.stack(L), T2[0]
-    Cs, Dk, W = np.asarray(a["C"], float)[sel], np.asarray(a["Dd"], float)[sel], np.asarray(a[f"bank{k}_W"], float)
+    Cs, Dk, W = (
+        np.asarray(a["C"], float)[sel],
+        np.asarray(a["Dd"], float)[sel],
+        np.asarray(a[f"bank{k}_W"], float),
+    )
     Bd, Cr, Dr = error_system(a["R"], Cs, Dk, N, L, T2, W, Q)
     pre = f"bank{k}"
-    return {f"{pre}_N": N, f"{pre}_G": G, f"{pre}_L": L, f"{pre}_T2": T2, f"{pre}_K": L - N @ T2, f"{pre}_W": W,
-            f"{pre}_C": Cs @ Q, f"{pre}_Q": Q, f"{pre}_sensors": sel, f"{pre}_Bd": Bd, f"{pre}_Cr": Cr,
-            f"{pre}_Dr": Dr, f"{pre}_gamma": np.array(np.nan), f"{pre}_P": np.full((nk, nk), np.nan)}
+    return {
+        f"{pre}_N": N,
+        f"{pre}_G": G,
+        f"{pre}_L": L,
+        f"{pre}_T2": T2,
+        f"{pre}_K": L - N @ T2,
+        f"{pre}_W": W,
+        f"{pre}_C": Cs @ Q,
+        f"{pre}_Q": Q,
+        f"{pre}_sensors": sel,
+        f"{pre}_Bd": Bd,
+        f"{pre}_Cr": Cr,
+        f"{pre}_Dr": Dr,
+        f"{pre}_gamma": np.array(np.nan),
+        f"{pre}_P": np.full((nk, nk), np.nan),
+    }
 
 
 def _controller(ct, systems, base, coords, tracked) -> dict[str, np.ndarray]:
@@ -217,17 +293,23 @@ def _controller(ct, systems, base, coords, tracked) -> dict[str, np.ndarray]:
         what = f"controller (vertex {i})"
         s = _statespace(ct, s, what)
         if s.nstates:
-            raise ConfigError(f"{what}: has {s.nstates} states; the loop's controller is a static gain on "
-                              "[x_hat; eps] (Eq. 9, the comparator-integrator supplies eps)")
+            raise ConfigError(
+                f"{what}: has {s.nstates} states; the loop's controller is a static gain on "
+                "[x_hat; eps] (Eq. 9, the comparator-integrator supplies eps)"
+            )
         D = np.asarray(s.D, float)
         ii = _order(s.input_labels, ins, al_in, what, "inputs")
         oi = _order(s.output_labels, mu, al_out, what, "outputs")
         if D.shape != (m, n + t):
-            raise ConfigError(f"{what}: matrix D is {D.shape[0]}x{D.shape[1]}, expected {m}x{n + t} "
-                              "(mu from [x_hat; eps])")
+            raise ConfigError(
+                f"{what}: matrix D is {D.shape[0]}x{D.shape[1]}, expected {m}x{n + t} (mu from [x_hat; eps])"
+            )
         Ks.append(D[oi][:, ii])
-    arrays = {"controller_K": np.stack(Ks), "controller_X": np.full((n + t, n + t), np.nan),
-              "controller_gamma": np.array(np.nan)}
+    arrays = {
+        "controller_K": np.stack(Ks),
+        "controller_X": np.full((n + t, n + t), np.nan),
+        "controller_gamma": np.array(np.nan),
+    }
     return arrays
 
 
@@ -255,8 +337,9 @@ def bank_incidence(arrays: dict, tol: float = 1e-6) -> np.ndarray:
     return inc
 
 
-def from_control(base: Design, observer=None, bank=None, controller=None, *, pole_disk=None,
-                 source: dict | None = None) -> Design:
+def from_control(
+    base: Design, observer=None, bank=None, controller=None, *, pole_disk=None, source: dict | None = None
+) -> Design:
     """A design whose observer, bank members and/or controller come from python-control systems.
 
     Parameters
@@ -315,8 +398,10 @@ def from_control(base: Design, observer=None, bank=None, controller=None, *, pol
     rep = verify_arrays(arrays)
     if not rep.ok:
         bad = [c for c in rep.checks if c.applicable and not c.ok]
-        raise CertificateError("imported design fails " + "; ".join(
-            f"{c.name} ({c.detail}: {c.value:.4g} vs {c.bound:.4g})" for c in bad))
+        raise CertificateError(
+            "imported design fails "
+            + "; ".join(f"{c.name} ({c.detail}: {c.value:.4g} vs {c.bound:.4g})" for c in bad)
+        )
     meta.update(_meta_update(meta, arrays, rep, parts, parts_all, inc, sensors, base, source, ct))
     # the base's LMI numbers do not describe imported parts: dropped, not carried over
     stale = ["design_hash", "wall_seconds"]
@@ -337,14 +422,18 @@ def _bank_items(bank, sensors) -> list[tuple[int, Any]]:
         for key, sys_k in bank.items():
             k = sensors.index(key) if key in sensors else key
             if not isinstance(k, (int, np.integer)) or not 0 <= int(k) < len(sensors):
-                raise ConfigError(f"bank: unknown member {key!r}; name it by the sensor it leaves out "
-                                  f"({', '.join(sensors)}) or its index")
+                raise ConfigError(
+                    f"bank: unknown member {key!r}; name it by the sensor it leaves out "
+                    f"({', '.join(sensors)}) or its index"
+                )
             items.append((int(k), sys_k))
         return sorted(items, key=lambda kv: kv[0])
     seq = list(bank)
     if len(seq) != len(sensors):
-        raise ConfigError(f"bank: got {len(seq)} members, the design has {len(sensors)} sensors (one member per "
-                          "sensor; None keeps the base's)")
+        raise ConfigError(
+            f"bank: got {len(seq)} members, the design has {len(sensors)} sensors (one member per "
+            "sensor; None keeps the base's)"
+        )
     return [(k, s) for k, s in enumerate(seq) if s is not None]
 
 
@@ -359,26 +448,47 @@ def _meta_update(meta, arrays, rep, parts, parts_all, inc, sensors, base, source
             b.update({"dim": int(arrays[f"bank{k}_N"].shape[1]), "gamma": None, "imported": True})
     hinf = {c.name[:-5]: c.value for c in rep.checks if c.name.endswith("_hinf")}
     prov = dict(meta.get("provenance") or {})
-    history = list(prov.get("history", [])) + ([{k: v for k, v in prov.items() if k != "history"}] if prov else [])
-    prov = {"source": "python-control", "imported": parts, "parts_imported": parts_all,
-            "from_base": [s for s in ["observer"] + [f"bank{k}" for k in range(len(sensors))] + ["controller"]
-                          if s not in parts_all],
-            "base": {"path": str(base.path) if base.path else base.origin or None, "design_hash": base.hash},
-            "control_version": ct.__version__, "unbiased_rtol": UNBIASED_RTOL,
-            "transform": "x_hat = C_o z + D_y y -> z_s = C_o z: N = C_o A_o C_o^-1, G = C_o B_mu, L = C_o B_y, "
-                         "T2 = D_y (bank: C_o = Q S, z_s = S z, T2 = Q^T D_y); docs/interop.md",
-            **(source or {})}
+    history = list(prov.get("history", [])) + (
+        [{k: v for k, v in prov.items() if k != "history"}] if prov else []
+    )
+    prov = {
+        "source": "python-control",
+        "imported": parts,
+        "parts_imported": parts_all,
+        "from_base": [
+            s
+            for s in ["observer"] + [f"bank{k}" for k in range(len(sensors))] + ["controller"]
+            if s not in parts_all
+        ],
+        "base": {"path": str(base.path) if base.path else base.origin or None, "design_hash": base.hash},
+        "control_version": ct.__version__,
+        "unbiased_rtol": UNBIASED_RTOL,
+        "transform": "x_hat = C_o z + D_y y -> z_s = C_o z: N = C_o A_o C_o^-1, G = C_o B_mu, L = C_o B_y, "
+        "T2 = D_y (bank: C_o = Q S, z_s = S z, T2 = Q^T D_y); docs/interop.md",
+        **(source or {}),
+    }
     if history:
         prov["history"] = history
-    out = {"provenance": prov, "certificates": rep.as_list(), "certificates_ok": rep.ok,
-           "certificates_not_applicable": na, "hinf_sweep": hinf, "incidence": inc.tolist(),
-           "isolability": {k: [sensors[i] for i in v] for k, v in iso.items()}, "bank": bank_meta,
-           "versions": versions()}
+    out = {
+        "provenance": prov,
+        "certificates": rep.as_list(),
+        "certificates_ok": rep.ok,
+        "certificates_not_applicable": na,
+        "hinf_sweep": hinf,
+        "incidence": inc.tolist(),
+        "isolability": {k: [sensors[i] for i in v] for k, v in iso.items()},
+        "bank": bank_meta,
+        "versions": versions(),
+    }
     if "observer" in parts_all:
         N0 = arrays["observer_N"][0]
-        out["observer_eigs"] = {"max_real": float(np.linalg.eigvals(N0).real.max()),
-                                "min_real": float(np.linalg.eigvals(N0).real.min())}
-    out["not_applicable"] = {"gamma": "imported observer: no LMI H-infinity bound"} if "observer" in parts_all else {}
+        out["observer_eigs"] = {
+            "max_real": float(np.linalg.eigvals(N0).real.max()),
+            "min_real": float(np.linalg.eigvals(N0).real.min()),
+        }
+    out["not_applicable"] = (
+        {"gamma": "imported observer: no LMI H-infinity bound"} if "observer" in parts_all else {}
+    )
     if "controller" in parts_all:
         out["not_applicable"]["gamma_c"] = "imported controller: no LMI bounded-real bound"
     return out
@@ -409,25 +519,44 @@ def import_file(path: str | Path, base: Design, **kwargs) -> Design:
             exported["design"] = base
             got = mod.systems(exported)
         else:
-            got = {k: getattr(mod, k) for k in ("observer", "bank", "controller", "pole_disk") if hasattr(mod, k)}
+            got = {
+                k: getattr(mod, k) for k in ("observer", "bank", "controller", "pole_disk") if hasattr(mod, k)
+            }
     except ConfigError:
         raise
     except SystemExit as exc:  # sys.exit() in the user's file: not an exit of lpvjax, an error of the file
-        raise ConfigError(f"import-control: {path} called sys.exit({exc.code!r}) (SystemExit) instead of defining "
-                          "systems(base) or observer/bank/controller; remove the exit") from None
+        raise ConfigError(
+            f"import-control: {path} called sys.exit({exc.code!r}) (SystemExit) instead of defining "
+            "systems(base) or observer/bank/controller; remove the exit"
+        ) from None
     except Exception as exc:  # the user's code: one line naming the file
-        raise ConfigError(f"import-control: {path} raised {type(exc).__name__}: {' '.join(str(exc).split())}") from None
+        raise ConfigError(
+            f"import-control: {path} raised {type(exc).__name__}: {' '.join(str(exc).split())}"
+        ) from None
     finally:
         sys.path.remove(str(path.resolve().parent))
     if not isinstance(got, dict):
-        raise ConfigError(f"import-control: systems(base) in {path} returned {type(got).__name__}, expected a dict "
-                          "with keys observer, bank, controller")
+        raise ConfigError(
+            f"import-control: systems(base) in {path} returned {type(got).__name__}, expected a dict "
+            "with keys observer, bank, controller"
+        )
     unknown = set(got) - {"observer", "bank", "controller", "pole_disk"}
     if unknown:
-        raise ConfigError(f"import-control: {path} returned unknown keys {sorted(unknown)}; use observer, bank, "
-                          "controller, pole_disk")
-    src = {"file": str(path.resolve()), "file_sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
-           "entry": "systems(base)" if hasattr(mod, "systems") else "module variables"}
+        raise ConfigError(
+            f"import-control: {path} returned unknown keys {sorted(unknown)}; use observer, bank, "
+            "controller, pole_disk"
+        )
+    src = {
+        "file": str(path.resolve()),
+        "file_sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
+        "entry": "systems(base)" if hasattr(mod, "systems") else "module variables",
+    }
     opts = {"pole_disk": got.get("pole_disk"), **kwargs}
-    return from_control(base, observer=got.get("observer"), bank=got.get("bank"), controller=got.get("controller"),
-                        source=src, **opts)
+    return from_control(
+        base,
+        observer=got.get("observer"),
+        bank=got.get("bank"),
+        controller=got.get("controller"),
+        source=src,
+        **opts,
+    )

@@ -7,12 +7,21 @@ matches a user's system by these names when it has any (else by position).  Ligh
 from __future__ import annotations
 
 import re
-from typing import Sequence
+from collections.abc import Sequence
 
 from ..errors import ConfigError
 
-__all__ = ["INSTALL_HINT", "require_control", "state_names", "input_names", "sensor_inputs", "estimate_outputs",
-           "residual_outputs", "is_default_label", "DESIGN_INPUT_NAMES"]
+__all__ = [
+    "INSTALL_HINT",
+    "require_control",
+    "state_names",
+    "input_names",
+    "sensor_inputs",
+    "estimate_outputs",
+    "residual_outputs",
+    "is_default_label",
+    "DESIGN_INPUT_NAMES",
+]
 
 INSTALL_HINT = "pip install 'lpvjax[control]'"
 
@@ -32,8 +41,9 @@ def require_control():
     try:
         import control
     except ImportError:
-        raise ConfigError(f"python-control is not installed; the python-control interop needs it: "
-                          f"{INSTALL_HINT}") from None
+        raise ConfigError(
+            f"python-control is not installed; the python-control interop needs it: {INSTALL_HINT}"
+        ) from None
     return control
 
 

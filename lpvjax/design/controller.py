@@ -25,8 +25,8 @@ pairs (paper-notes §18): ``Upsilon_ii < 0`` and
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import cvxpy as cp
 import numpy as np
@@ -63,9 +63,9 @@ def relaxed(upsilon: Callable[[int, int], object], h: int) -> list:
 
 @dataclass(frozen=True)
 class ControllerGains:
-    K: np.ndarray      # (h, m, n+t)
-    Acl: np.ndarray    # (h, h, n+t, n+t): A_ci + B_ci K_j
-    X: np.ndarray      # (n+t, n+t)
+    K: np.ndarray  # (h, m, n+t)
+    Acl: np.ndarray  # (h, h, n+t, n+t): A_ci + B_ci K_j
+    X: np.ndarray  # (n+t, n+t)
     gamma_c: float
     alpha: float
     radius: float
@@ -76,8 +76,9 @@ class ControllerGains:
         return float(np.abs(self.K).max())
 
 
-def synthesize_controller(A, B, R, Ct, Dt, alpha: float = 1.5, radius: float = 10.0,
-                          solver: str = "clarabel") -> ControllerGains:
+def synthesize_controller(
+    A, B, R, Ct, Dt, alpha: float = 1.5, radius: float = 10.0, solver: str = "clarabel"
+) -> ControllerGains:
     """Minimize gamma_c subject to Corollary 2 + speed bound + Theorem 2, relaxed by Eq. 45-46.
 
     Raises
@@ -107,23 +108,36 @@ def synthesize_controller(A, B, R, Ct, Dt, alpha: float = 1.5, radius: float = 1
         return cp.bmat([[-radius * X, z(i, j)], [z(i, j).T, -radius * X]])
 
     def ups_brl(i, j):
-        return cp.bmat([
-            [z(i, j) + z(i, j).T, BRw[i], X],
-            [BRw[i].T, -eta * np.eye(w), np.zeros((w, nc))],
-            [X, np.zeros((nc, w)), -np.eye(nc)],
-        ])
+        return cp.bmat(
+            [
+                [z(i, j) + z(i, j).T, BRw[i], X],
+                [BRw[i].T, -eta * np.eye(w), np.zeros((w, nc))],
+                [X, np.zeros((nc, w)), -np.eye(nc)],
+            ]
+        )
 
     cons = [X >> 1e-6 * np.eye(nc)]
     for ups in (ups_alpha, ups_disk, ups_brl):
         cons += relaxed(ups, h)
     prob = cp.Problem(cp.Minimize(eta), cons)
-    info = solve(prob, f"controller (Corollary 2 alpha={alpha} + speed disk r={radius} + Theorem 2, "
-                       f"relaxation Eq. 45-46, {h} distinct of {len(group)} vertices)",
-                 "lower alpha, raise --ctrl-radius, narrow the vertex range or use --coordinates heading",
-                 first=solver)
+    info = solve(
+        prob,
+        f"controller (Corollary 2 alpha={alpha} + speed disk r={radius} + Theorem 2, "
+        f"relaxation Eq. 45-46, {h} distinct of {len(group)} vertices)",
+        "lower alpha, raise --ctrl-radius, narrow the vertex range or use --coordinates heading",
+        first=solver,
+    )
     Xv = 0.5 * (X.value + X.value.T)
     K = np.stack([np.linalg.solve(Xv, Xi[group[j]].value.T).T for j in range(len(group))])  # K_j = Xi_j X^-1
-    Acl = np.stack([np.stack([Ab_all[i] + Bb_all[i] @ K[j] for j in range(len(group))])
-                    for i in range(len(group))])
-    return ControllerGains(K=K, Acl=Acl, X=Xv, gamma_c=float(np.sqrt(max(eta.value, 0.0))), alpha=float(alpha),
-                           radius=float(radius), info=info)
+    Acl = np.stack(
+        [np.stack([Ab_all[i] + Bb_all[i] @ K[j] for j in range(len(group))]) for i in range(len(group))]
+    )
+    return ControllerGains(
+        K=K,
+        Acl=Acl,
+        X=Xv,
+        gamma_c=float(np.sqrt(max(eta.value, 0.0))),
+        alpha=float(alpha),
+        radius=float(radius),
+        info=info,
+    )

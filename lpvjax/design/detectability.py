@@ -19,7 +19,7 @@ drifts (ramps) on every sensor, the numbers quoted in ``docs/faults.md``.
 
 from __future__ import annotations
 
-from typing import Mapping, Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
@@ -33,7 +33,7 @@ SNR_NEEDED = 2.326 + 1.645
 
 def joint_filter(model: Mapping[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     """The steady gain ``K`` and innovation covariance ``S`` of the joint Kalman filter (full ``R``)."""
-    import scipy.linalg   # here: the design file imports this package, and --help loads no numerical library
+    import scipy.linalg  # here: the design file imports this package, and --help loads no numerical library
 
     A, C, Q, R = model["A"], model["C"], model["Q"], model["R"]
     P = scipy.linalg.solve_discrete_are(A.T, C.T, Q, R)
@@ -41,8 +41,9 @@ def joint_filter(model: Mapping[str, np.ndarray]) -> tuple[np.ndarray, np.ndarra
     return P @ C.T @ np.linalg.inv(S), 0.5 * (S + S.T)
 
 
-def fault_snr(model: Mapping[str, np.ndarray], f: np.ndarray, K: np.ndarray | None = None,
-              S: np.ndarray | None = None) -> np.ndarray:
+def fault_snr(
+    model: Mapping[str, np.ndarray], f: np.ndarray, K: np.ndarray | None = None, S: np.ndarray | None = None
+) -> np.ndarray:
     """Cumulative matched-filter SNR ``(T,)`` of the additive sensor-fault signal ``f (T, p)`` (``f[0]`` at the
     onset) in the innovations of the filter ``(K, S)`` (default: :func:`joint_filter`, the bound)."""
     A, C = model["A"], model["C"]
@@ -61,9 +62,16 @@ def fault_snr(model: Mapping[str, np.ndarray], f: np.ndarray, K: np.ndarray | No
     return out
 
 
-def drift_detectability(sensor_idx, Dd, r_phys, figures: Mapping[str, float] | None, rates: Sequence[float],
-                        times: Sequence[float], dt: float = kin.DESIGN_DT,
-                        names: Sequence[str] | None = None) -> list[dict]:
+def drift_detectability(
+    sensor_idx,
+    Dd,
+    r_phys,
+    figures: Mapping[str, float] | None,
+    rates: Sequence[float],
+    times: Sequence[float],
+    dt: float = kin.DESIGN_DT,
+    names: Sequence[str] | None = None,
+) -> list[dict]:
     """The bound SNR of a drift ``f = a (t - t_on)`` on each sensor, at each time after onset.
 
     Returns one row per sensor and rate: ``{"sensor", "rate", "snr_<t>s": ...}`` for each ``t`` in ``times``.

@@ -18,14 +18,14 @@ __all__ = ["fault_directions"]
 
 def fault_directions(arrays) -> np.ndarray:
     """``V (p, p)``: jump of residual ``k`` (rows) at the onset of a unit bias on sensor ``j`` (columns)."""
-    if "kinematic_W" in arrays:   # the IMU-driven residual generator (lpvjax.design.kinematic)
+    if "kinematic_W" in arrays:  # the IMU-driven residual generator (lpvjax.design.kinematic)
         return kinematic_directions(np.asarray(arrays["kinematic_W"], float))
     p = int(np.asarray(arrays["C"]).shape[0])
     V = np.zeros((p, p))
     for k in range(p):
         W, Ck, T2k = (np.asarray(arrays[f"bank{k}_{s}"], float) for s in ("W", "C", "T2"))
         sel = [int(i) for i in np.asarray(arrays[f"bank{k}_sensors"])]
-        M = W @ (np.eye(len(sel)) - Ck @ T2k)     # feedthrough of y^k into r^k
+        M = W @ (np.eye(len(sel)) - Ck @ T2k)  # feedthrough of y^k into r^k
         for col, j in enumerate(sel):
             V[k, j] = float(np.linalg.norm(M[:, col]))
     return V

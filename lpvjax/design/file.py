@@ -15,15 +15,16 @@ import json
 import math
 import zipfile
 import zlib
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
-from .kinematic import RESIDUALS, parse_figures
 from ..errors import ConfigError, DesignFileError
-from ..io import atomic_savez, atomic_write_json, file_sha256, versions
+from ..io import atomic_savez, atomic_write_json, file_sha256
 from .consistency import inconsistencies
+from .kinematic import RESIDUALS, parse_figures
 from .params import QuadrotorParams
 
 LAYOUT_VERSION = 1
@@ -33,10 +34,34 @@ DEFAULT_DESIGN_DIR = Path("design")
 
 #: Arrays of every design file (``docs/interfaces.md`` section 1): what the simulator and the certificates read.
 CORE_ARRAYS = (
-    "psi_vertices", "sigma", "A", "B", "R", "C", "Dd", "Ct", "Dt", "sensor_idx", "tracked_idx", "u_eq", "disk",
-    "observer_N", "observer_G", "observer_L", "observer_T2", "observer_W",
-    "observer_Bd", "observer_Cr", "observer_Dr", "observer_gamma", "observer_P",
-    "incidence", "controller_K", "controller_Acl", "controller_alpha", "controller_X",
+    "psi_vertices",
+    "sigma",
+    "A",
+    "B",
+    "R",
+    "C",
+    "Dd",
+    "Ct",
+    "Dt",
+    "sensor_idx",
+    "tracked_idx",
+    "u_eq",
+    "disk",
+    "observer_N",
+    "observer_G",
+    "observer_L",
+    "observer_T2",
+    "observer_W",
+    "observer_Bd",
+    "observer_Cr",
+    "observer_Dr",
+    "observer_gamma",
+    "observer_P",
+    "incidence",
+    "controller_K",
+    "controller_Acl",
+    "controller_alpha",
+    "controller_X",
 )
 #: Arrays of each GOS bank member ``bank{k}_<name>``, k = 0 .. p-1.
 BANK_ARRAYS = ("N", "G", "L", "T2", "W", "C", "Q", "sensors", "Bd", "Cr", "Dr", "gamma", "P")
@@ -128,14 +153,17 @@ class DesignConfig:
         if r <= 0:
             raise ConfigError(f"disk radius must be > 0, got {r}")
         if c + r > 0:
-            raise ConfigError(f"disk (centre {c}, radius {r}) is not in the left half-plane: "
-                              "need centre + radius <= 0")
+            raise ConfigError(
+                f"disk (centre {c}, radius {r}) is not in the left half-plane: need centre + radius <= 0"
+            )
         if len(self.yaw_disk) != 2:
             raise ConfigError(f"yaw_disk must be (centre, radius), got {self.yaw_disk!r}")
         yc, yr = num("yaw_disk centre", self.yaw_disk[0]), num("yaw_disk radius", self.yaw_disk[1])
         if yr <= 0 or yc + yr > 0:
-            raise ConfigError(f"yaw_disk (centre {yc}, radius {yr}) must have radius > 0 and lie in the left "
-                              "half-plane (centre + radius <= 0)")
+            raise ConfigError(
+                f"yaw_disk (centre {yc}, radius {yr}) must have radius > 0 and lie in the left "
+                "half-plane (centre + radius <= 0)"
+            )
         decay = num("decay", self.decay)
         if decay < 0:
             raise ConfigError(f"decay must be >= 0, got {decay}")
@@ -152,7 +180,9 @@ class DesignConfig:
             raise ConfigError(f"weighting must be 'projector' or 'identity', got {self.weighting!r}")
         num("sigma", self.sigma)
         if self.residuals not in RESIDUALS:
-            raise ConfigError(f"residuals must be one of {', '.join(map(repr, RESIDUALS))}, got {self.residuals!r}")
+            raise ConfigError(
+                f"residuals must be one of {', '.join(map(repr, RESIDUALS))}, got {self.residuals!r}"
+            )
         parse_figures(self.kinematic, "kinematic")
 
     def as_dict(self) -> dict[str, Any]:
@@ -164,7 +194,7 @@ class DesignConfig:
         return d
 
     @classmethod
-    def from_dict(cls, d: dict) -> "DesignConfig":
+    def from_dict(cls, d: dict) -> DesignConfig:
         d = dict(d)
         known = {f.name for f in dataclasses.fields(cls)}
         unknown = set(d) - known
@@ -261,22 +291,28 @@ def load_design(path: str | Path) -> Design:
             arrays = {k: z[k] for k in z.files}
     except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
         # a truncated or overwritten npz: BadZipFile (no central directory), EOFError / ValueError (short member)
-        raise DesignFileError(f"cannot read {npz} (damaged or not a design file: {type(exc).__name__}: "
-                              f"{' '.join(str(exc).split())}); {redo}") from None
+        raise DesignFileError(
+            f"cannot read {npz} (damaged or not a design file: {type(exc).__name__}: "
+            f"{' '.join(str(exc).split())}); {redo}"
+        ) from None
     if not isinstance(meta, dict):
         raise DesignFileError(f"{js} is not a design description (a JSON object); {redo}")
     lv = meta.get("layout_version")
     if lv != LAYOUT_VERSION:
-        raise DesignFileError(f"design in {path} has layout_version {lv!r}, this lpvjax (layout {LAYOUT_VERSION}) "
-                              "cannot read it; re-run 'lpvjax design'")
+        raise DesignFileError(
+            f"design in {path} has layout_version {lv!r}, this lpvjax (layout {LAYOUT_VERSION}) "
+            "cannot read it; re-run 'lpvjax design'"
+        )
     missing = missing_arrays(arrays)
     if missing:
         shown = ", ".join(missing[:8]) + (f" and {len(missing) - 8} more" if len(missing) > 8 else "")
         raise DesignFileError(f"design file {npz} lacks arrays {shown}; {redo}")
     recorded, actual = meta.get("design_hash"), file_sha256(npz)
     if recorded is not None and recorded != actual:
-        raise DesignFileError(f"{js} records design hash {str(recorded)[:12]}... but {npz} hashes to {actual[:12]}...: "
-                              f"the two files are not from one save (an array was changed or a file replaced); {redo}")
+        raise DesignFileError(
+            f"{js} records design hash {str(recorded)[:12]}... but {npz} hashes to {actual[:12]}...: "
+            f"the two files are not from one save (an array was changed or a file replaced); {redo}"
+        )
     bad = inconsistencies(arrays, meta)
     if bad:
         more = f" (and {len(bad) - 1} more problems)" if len(bad) > 1 else ""

@@ -36,15 +36,31 @@ from __future__ import annotations
 
 import functools
 import math
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
 from ..errors import ConfigError
 
-__all__ = ["RESIDUALS", "DEFAULT_FIGURES", "FIGURE_NAMES", "parse_figures", "channels", "discrete_model",
-           "gain_table", "steady_state", "error_covariance", "whitening", "directions", "KinematicFilter", "design_filter",
-           "DESIGN_DT", "kinematic_arrays", "figures_of"]
+__all__ = [
+    "RESIDUALS",
+    "DEFAULT_FIGURES",
+    "FIGURE_NAMES",
+    "parse_figures",
+    "channels",
+    "discrete_model",
+    "gain_table",
+    "steady_state",
+    "error_covariance",
+    "whitening",
+    "directions",
+    "KinematicFilter",
+    "design_filter",
+    "DESIGN_DT",
+    "kinematic_arrays",
+    "figures_of",
+]
 
 #: Residual generators of a design: the paper's LPV bank, or the IMU-driven kinematic filters of this module.
 RESIDUALS = ("paper", "imu")
@@ -52,11 +68,18 @@ _DEG = math.pi / 180.0
 #: Design figures (SI units).  IMU: PX4 SITL's ADIS16448 defaults (lpvjax.sim.imu); tilt error, initial
 #: uncertainty and sensor-noise floor: project choices (docs/robust.md); d_std: the paper's d, uniform in +-0.5.
 DEFAULT_FIGURES: dict[str, float] = {
-    "accel_noise": 4.0e-3, "accel_bias_walk": 6.0e-3, "accel_bias0": 0.196,
-    "gyro_noise": 2.0 * 35.0 / 3600.0 * _DEG, "gyro_bias_walk": 2.0 * 4.0 / 3600.0 * _DEG, "gyro_bias0": 0.5 * _DEG,
-    "tilt_std": 0.3 * _DEG, "tilt_tau": 30.0,
-    "d_std": 0.5 / math.sqrt(3.0), "sensor_noise": 0.01,
-    "p0_std": 1.0, "v0_std": 0.5,
+    "accel_noise": 4.0e-3,
+    "accel_bias_walk": 6.0e-3,
+    "accel_bias0": 0.196,
+    "gyro_noise": 2.0 * 35.0 / 3600.0 * _DEG,
+    "gyro_bias_walk": 2.0 * 4.0 / 3600.0 * _DEG,
+    "gyro_bias0": 0.5 * _DEG,
+    "tilt_std": 0.3 * _DEG,
+    "tilt_tau": 30.0,
+    "d_std": 0.5 / math.sqrt(3.0),
+    "sensor_noise": 0.01,
+    "p0_std": 1.0,
+    "v0_std": 0.5,
 }
 FIGURE_NAMES = tuple(DEFAULT_FIGURES)
 _G = 9.81
@@ -88,8 +111,10 @@ def channels(sensor_idx) -> list[tuple[int, str, int]]:
             out.append((off, "yaw", 2))
             off += 2
         else:
-            raise ConfigError(f"residuals = 'imu': sensor {j} measures state {i}; the kinematic filters need "
-                              "position (x0, y0, z0) and yaw (psi) sensors only; use residuals = 'paper'")
+            raise ConfigError(
+                f"residuals = 'imu': sensor {j} measures state {i}; the kinematic filters need "
+                "position (x0, y0, z0) and yaw (psi) sensors only; use residuals = 'paper'"
+            )
     return out
 
 
@@ -100,21 +125,21 @@ def discrete_model(sensor_idx, Dd, r_phys, figures: Mapping[str, float], dt: flo
     A, B, C, Q = np.zeros((ns, ns)), np.zeros((ns, 4)), np.zeros((p, ns)), np.zeros((ns, ns))
     f = figures
     phi = math.exp(-dt / f["tilt_tau"])
-    tilt_inc = (_G * f["tilt_std"]) ** 2 * (1.0 - phi ** 2)
+    tilt_inc = (_G * f["tilt_std"]) ** 2 * (1.0 - phi**2)
     d_var = f["d_std"] ** 2
     Dd = np.asarray(Dd, float).reshape(p)
     r_phys = np.asarray(r_phys, float).reshape(-1)
-    for j, ((o, kind, size), i) in enumerate(zip(ch, (int(s) for s in sensor_idx))):
+    for j, ((o, kind, _size), i) in enumerate(zip(ch, (int(s) for s in sensor_idx))):
         C[j, o] = 1.0
         if kind == "axis":
-            A[o:o + 3, o:o + 3] = [[1.0, dt, -dt * dt / 2], [0.0, 1.0, -dt], [0.0, 0.0, 1.0]]
-            B[o:o + 2, i] = [dt * dt / 2, dt]
+            A[o : o + 3, o : o + 3] = [[1.0, dt, -dt * dt / 2], [0.0, 1.0, -dt], [0.0, 0.0, 1.0]]
+            B[o : o + 2, i] = [dt * dt / 2, dt]
             g = np.array([dt * dt / 2, dt])
-            Q[o:o + 2, o:o + 2] = np.outer(g, g) * f["accel_noise"] ** 2 / dt
-            Q[o, o] += (dt * r_phys[i]) ** 2 * d_var            # the paper's R d on the position derivative
+            Q[o : o + 2, o : o + 2] = np.outer(g, g) * f["accel_noise"] ** 2 / dt
+            Q[o, o] += (dt * r_phys[i]) ** 2 * d_var  # the paper's R d on the position derivative
             Q[o + 2, o + 2] = f["accel_bias_walk"] ** 2 * dt + tilt_inc
         else:
-            A[o:o + 2, o:o + 2] = [[1.0, -dt], [0.0, 1.0]]
+            A[o : o + 2, o : o + 2] = [[1.0, -dt], [0.0, 1.0]]
             B[o, 3] = dt
             Q[o, o] = dt * f["gyro_noise"] ** 2 + (dt * r_phys[i]) ** 2 * d_var
             Q[o + 1, o + 1] = f["gyro_bias_walk"] ** 2 * dt
@@ -135,15 +160,16 @@ def _prior0(sensor_idx, figures: Mapping[str, float]) -> np.ndarray:
 def steady_state(model: Mapping[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     """Steady prior covariance ``P`` (DARE, one per channel: the filters are decoupled, each reads its own sensor
     with the variance ``R_jj``) and gain ``K = P C^T (C P C^T + R_d)^{-1}``, ``R_d`` the diagonal of ``R``."""
-    import scipy.linalg   # here: the design file imports this module, and --help loads no numerical library
+    import scipy.linalg  # here: the design file imports this module, and --help loads no numerical library
 
     A, C, Q = model["A"], model["C"], model["Q"]
     Rd = np.diag(np.diag(model["R"]))
     P = np.zeros_like(A)
     for j in range(C.shape[0]):
         b = np.flatnonzero(_channel_mask(A, C, j))
-        P[np.ix_(b, b)] = scipy.linalg.solve_discrete_are(A[np.ix_(b, b)].T, C[j:j + 1, b].T, Q[np.ix_(b, b)],
-                                                          Rd[j:j + 1, j:j + 1])
+        P[np.ix_(b, b)] = scipy.linalg.solve_discrete_are(
+            A[np.ix_(b, b)].T, C[j : j + 1, b].T, Q[np.ix_(b, b)], Rd[j : j + 1, j : j + 1]
+        )
     K = P @ C.T @ np.linalg.inv(C @ P @ C.T + Rd)
     return P, K
 
@@ -156,8 +182,9 @@ def _channel_mask(A: np.ndarray, C: np.ndarray, j: int) -> np.ndarray:
     return mask
 
 
-def gain_table(model: Mapping[str, np.ndarray], P0: np.ndarray, K_ss: np.ndarray,
-               max_steps: int = MAX_TABLE) -> np.ndarray:
+def gain_table(
+    model: Mapping[str, np.ndarray], P0: np.ndarray, K_ss: np.ndarray, max_steps: int = MAX_TABLE
+) -> np.ndarray:
     """Time-varying Kalman gains ``K_k (Kc, ns, p)`` from the prior ``P0`` until they reach ``K_ss``."""
     A, C, Q = model["A"], model["C"], model["Q"]
     Rd = np.diag(np.diag(model["R"]))
@@ -196,7 +223,7 @@ def whitening(model: Mapping[str, np.ndarray], K: np.ndarray) -> tuple[np.ndarra
     for k in range(p):
         keep = [j for j in range(p) if j != k]
         w, V = np.linalg.eigh(S[np.ix_(keep, keep)])
-        W[k] = V @ np.diag(w ** -0.5) @ V.T
+        W[k] = V @ np.diag(w**-0.5) @ V.T
     return S, W
 
 
@@ -223,8 +250,13 @@ def design_filter(sensor_idx, Dd, r_phys, figures: Mapping[str, float] | None, d
     same design at the same step for every point.  The arrays returned are read-only (shared between callers).
     """
     f = parse_figures(figures)
-    key = (tuple(int(i) for i in sensor_idx), tuple(float(v) for v in np.ravel(Dd)),
-           tuple(float(v) for v in np.ravel(r_phys)), tuple(sorted(f.items())), float(dt))
+    key = (
+        tuple(int(i) for i in sensor_idx),
+        tuple(float(v) for v in np.ravel(Dd)),
+        tuple(float(v) for v in np.ravel(r_phys)),
+        tuple(sorted(f.items())),
+        float(dt),
+    )
     return _design_filter(*key)
 
 
@@ -253,13 +285,18 @@ def kinematic_arrays(sensor_idx, Dd, r_phys, figures: Mapping[str, float] | None
     ``kinematic_S`` and the whitening ``kinematic_W`` (``p, p-1, p-1``)."""
     f = parse_figures(figures)
     F = design_filter(sensor_idx, Dd, r_phys, f, DESIGN_DT)
-    return {"kinematic_figures": np.array([f[k] for k in FIGURE_NAMES]), "kinematic_r_phys": np.asarray(r_phys, float),
-            **{f"kinematic_{k}": np.array(F[v]) for k, v in (("P", "P"), ("K", "K_ss"), ("S", "S"), ("W", "W"))}}
+    return {
+        "kinematic_figures": np.array([f[k] for k in FIGURE_NAMES]),
+        "kinematic_r_phys": np.asarray(r_phys, float),
+        **{f"kinematic_{k}": np.array(F[v]) for k, v in (("P", "P"), ("K", "K_ss"), ("S", "S"), ("W", "W"))},
+    }
 
 
 def figures_of(arrays: Mapping[str, np.ndarray]) -> dict[str, float]:
     """The design figures stored in ``kinematic_figures``."""
     v = np.asarray(arrays["kinematic_figures"], float).reshape(-1)
     if v.shape != (len(FIGURE_NAMES),):
-        raise ConfigError(f"kinematic_figures has {v.size} values, expected {len(FIGURE_NAMES)} ({', '.join(FIGURE_NAMES)})")
+        raise ConfigError(
+            f"kinematic_figures has {v.size} values, expected {len(FIGURE_NAMES)} ({', '.join(FIGURE_NAMES)})"
+        )
     return dict(zip(FIGURE_NAMES, (float(x) for x in v)))

@@ -35,8 +35,13 @@ class SolveInfo:
     attempts: tuple[str, ...]
 
     def as_dict(self) -> dict:
-        return {"name": self.name, "solver": self.solver, "status": self.status,
-                "seconds": round(self.seconds, 4), "attempts": list(self.attempts)}
+        return {
+            "name": self.name,
+            "solver": self.solver,
+            "status": self.status,
+            "seconds": round(self.seconds, 4),
+            "attempts": list(self.attempts),
+        }
 
 
 def sym(M):
@@ -85,8 +90,11 @@ def solve(problem: cp.Problem, name: str, remedy: str, first: str = "clarabel") 
         attempts.append(f"{solver}: {status}")
         if status == cp.OPTIMAL:
             if k > 0:
-                warnings.warn(f"LMI {name}: {order[0]} failed ({attempts[0]}); used {solver}", RuntimeWarning,
-                              stacklevel=2)
+                warnings.warn(
+                    f"LMI {name}: {order[0]} failed ({attempts[0]}); used {solver}",
+                    RuntimeWarning,
+                    stacklevel=2,
+                )
             return SolveInfo(name, solver, status, time.perf_counter() - t0, tuple(attempts))
     infeasible = any("infeasible" in a for a in attempts)
     kind = "infeasible" if infeasible else "not solved"

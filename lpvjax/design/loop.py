@@ -151,18 +151,26 @@ def closed_loop(arrays: dict, rho: np.ndarray, bank: bool = True) -> LoopMatrice
         for k in range(p):
             sel = np.zeros((p - 1, p))
             sel[np.arange(p - 1), np.asarray(a[f"bank{k}_sensors"]).astype(int)] = 1.0
-            members.append((blend(a[f"bank{k}_N"], rho), blend(a[f"bank{k}_G"], rho), blend(a[f"bank{k}_L"], rho),
-                            np.asarray(a[f"bank{k}_T2"], float), np.asarray(a[f"bank{k}_W"], float),
-                            np.asarray(a[f"bank{k}_C"], float), sel))
+            members.append(
+                (
+                    blend(a[f"bank{k}_N"], rho),
+                    blend(a[f"bank{k}_G"], rho),
+                    blend(a[f"bank{k}_L"], rho),
+                    np.asarray(a[f"bank{k}_T2"], float),
+                    np.asarray(a[f"bank{k}_W"], float),
+                    np.asarray(a[f"bank{k}_C"], float),
+                    sel,
+                )
+            )
     dims = tuple(mem[0].shape[0] for mem in members)
     ns = 2 * n + sum(dims) + t
     nu = t + q + p
-    offs = np.cumsum([2 * n] + list(dims)).tolist()   # offsets of the members, then of eps
+    offs = np.cumsum([2 * n] + list(dims)).tolist()  # offsets of the members, then of eps
     ie = offs[-1]
     ix, iz = slice(0, n), slice(n, 2 * n)
     # signals as linear maps of [X; U]: y, x_hat, y_t, mu
     yX, yU = np.zeros((p, ns)), np.zeros((p, nu))
-    yX[:, ix], yU[:, t:t + q], yU[:, t + q:] = C, Dd, np.eye(p)
+    yX[:, ix], yU[:, t : t + q], yU[:, t + q :] = C, Dd, np.eye(p)
     hX, hU = T2 @ yX, T2 @ yU
     hX[:, iz] += np.eye(n)
     Sy, Sz = tracked_map(a)
@@ -176,7 +184,7 @@ def closed_loop(arrays: dict, rho: np.ndarray, bank: bool = True) -> LoopMatrice
     Acl[ix] = B @ mX
     Acl[ix, ix] += A
     Bcl[ix] = B @ mU
-    Bcl[ix, t:t + q] += R
+    Bcl[ix, t : t + q] += R
     Acl[iz] = G @ mX + L @ yX
     Acl[iz, iz] += N
     Bcl[iz] = G @ mU + L @ yU

@@ -27,7 +27,7 @@ written in the chosen coordinates, at hover with yaw ``psi_i``.
 from __future__ import annotations
 
 import dataclasses
-from typing import Sequence
+from collections.abc import Sequence
 
 import jax
 import jax.numpy as jnp
@@ -125,7 +125,11 @@ def to_design_input(u, psi, coordinates: str = "heading", params: QuadrotorParam
     if coordinates == "paper":
         return u
     ibar = 0.5 * (params.Ix + params.Iy)
-    v = -_S(psi) @ jnp.stack([params.arm / params.Iy * u[2], params.arm / params.Ix * u[1]]) * (ibar / params.arm)
+    v = (
+        -_S(psi)
+        @ jnp.stack([params.arm / params.Iy * u[2], params.arm / params.Ix * u[1]])
+        * (ibar / params.arm)
+    )
     return jnp.stack([u[0], v[0], v[1], u[3]])
 
 
@@ -256,7 +260,9 @@ def build_lpv(
     sensors = _check_names(sensors, "sensors")
     tracked = _check_names(tracked, "tracked")
     if "psi" not in sensors:
-        raise ConfigError("sensors must include 'psi': the observers are scheduled on the measured yaw (paper-notes §4)")
+        raise ConfigError(
+            "sensors must include 'psi': the observers are scheduled on the measured yaw (paper-notes §4)"
+        )
     if coordinates == "heading":
         bad = [s for s in sensors if s in ROTATED_STATES]
         if bad:
@@ -276,7 +282,17 @@ def build_lpv(
     R = np.zeros((verts.size, N_STATES, 1))
     R[:, 0, 0] = 1.0
     return LPVModel(
-        coordinates=coordinates, psi_vertices=verts, sigma=float(sigma), A=A, B=B, R=R,
-        C=_selector(sensors), Dd=Dd, Ct=_selector(tracked), sensors=sensors, tracked=tracked,
-        params=params, u_eq=np.array([params.mass * params.g, 0.0, 0.0, 0.0]),
+        coordinates=coordinates,
+        psi_vertices=verts,
+        sigma=float(sigma),
+        A=A,
+        B=B,
+        R=R,
+        C=_selector(sensors),
+        Dd=Dd,
+        Ct=_selector(tracked),
+        sensors=sensors,
+        tracked=tracked,
+        params=params,
+        u_eq=np.array([params.mass * params.g, 0.0, 0.0, 0.0]),
     )

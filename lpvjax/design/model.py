@@ -52,24 +52,26 @@ def dynamics(x, u, params: QuadrotorParams = QuadrotorParams()):
     # every state component, i.e. evaluates them up to 12 times per call. The product with the identity
     # is exact and is not fused into its consumers (measured: the vmapped RK4 step 2.3x faster;
     # lax.optimization_barrier is removed before fusion on CPU).
-    ang = x[3:6]                                    # psi, theta, phi
+    ang = x[3:6]  # psi, theta, phi
     trig = jnp.concatenate([jnp.sin(ang), jnp.cos(ang)]) @ jnp.eye(6, dtype=ang.dtype)
     sps, sth, sph, cps, cth, cph = (trig[i] for i in range(6))
     u1 = u[0]
-    return jnp.stack([
-        x[6],
-        x[7],
-        x[8],
-        (q * sph + r * cph) / cth,                      # psi dot
-        q * cph - r * sph,                              # theta dot
-        p + (q * sph + r * cph) * sth / cth,            # phi dot
-        -(cph * cps * sth + sph * sps) * u1 / m,        # g_{1,7}
-        -(cph * sth * sps - cps * sph) * u1 / m,        # g_{1,8}
-        g - cth * cph * u1 / m,                         # g_{1,9} + g
-        (Iy - Iz) / Ix * q * r + d / Ix * u[1],         # paper-notes §1
-        (Iz - Ix) / Iy * p * r + d / Iy * u[2],
-        (Ix - Iy) / Iz * p * q + u[3] / Iz,
-    ])
+    return jnp.stack(
+        [
+            x[6],
+            x[7],
+            x[8],
+            (q * sph + r * cph) / cth,  # psi dot
+            q * cph - r * sph,  # theta dot
+            p + (q * sph + r * cph) * sth / cth,  # phi dot
+            -(cph * cps * sth + sph * sps) * u1 / m,  # g_{1,7}
+            -(cph * sth * sps - cps * sph) * u1 / m,  # g_{1,8}
+            g - cth * cph * u1 / m,  # g_{1,9} + g
+            (Iy - Iz) / Ix * q * r + d / Ix * u[1],  # paper-notes §1
+            (Iz - Ix) / Iy * p * r + d / Iy * u[2],
+            (Ix - Iy) / Iz * p * q + u[3] / Iz,
+        ]
+    )
 
 
 def rk4_step(x, u, dt, params: QuadrotorParams = QuadrotorParams(), extra=None, rhs=dynamics):
@@ -79,6 +81,7 @@ def rk4_step(x, u, dt, params: QuadrotorParams = QuadrotorParams(), extra=None, 
     the step (zero-order hold, as a digital controller applies them).  ``rhs`` defaults to Eq. 3
     (:func:`dynamics`); the simulator passes its realization's plant (:mod:`lpvjax.sim.plant`).
     """
+
     def f(z):
         dz = rhs(z, u, params)
         return dz if extra is None else dz + extra

@@ -87,17 +87,17 @@ def is_observable(A: np.ndarray, C: np.ndarray, tol: float = 1e-9) -> bool:
 class ObserverGains:
     """Synthesized observer (all arrays NumPy; ``h`` vertices)."""
 
-    N: np.ndarray   # (h, n, n)
-    G: np.ndarray   # (h, n, m)
-    L: np.ndarray   # (h, n, p)
-    K: np.ndarray   # (h, n, p)
+    N: np.ndarray  # (h, n, n)
+    G: np.ndarray  # (h, n, m)
+    L: np.ndarray  # (h, n, p)
+    K: np.ndarray  # (h, n, p)
     T1: np.ndarray  # (n, n)
     T2: np.ndarray  # (n, p)
-    W: np.ndarray   # (p, p)
+    W: np.ndarray  # (p, p)
     Bd: np.ndarray  # (h, n, q)   T1 R_i - K_i D_d
     Cr: np.ndarray  # (p, n)      W C
     Dr: np.ndarray  # (p, q)      W D_d
-    P: np.ndarray   # (n, n)
+    P: np.ndarray  # (n, n)
     gamma: float
     info: SolveInfo
 
@@ -148,11 +148,17 @@ def synthesize_observer(
         PN = P @ (T1 @ A[i]) - Phi[i] @ C
         Bd = P @ (T1 @ R[i]) - Phi[i] @ Dd
         # Eq. 21 (+ decay margin)
-        cons.append(neg_def(cp.bmat([
-            [PN + PN.T + 2 * decay * P, Bd, WC.T],
-            [Bd.T, -eta * np.eye(q), WD.T],
-            [WC, WD, -np.eye(p)],
-        ])))
+        cons.append(
+            neg_def(
+                cp.bmat(
+                    [
+                        [PN + PN.T + 2 * decay * P, Bd, WC.T],
+                        [Bd.T, -eta * np.eye(q), WD.T],
+                        [WC, WD, -np.eye(p)],
+                    ]
+                )
+            )
+        )
         # Corollary 1: disk LMI region
         M = -centre * P + PN
         cons.append(neg_def(cp.bmat([[-radius * P, M], [M.T, -radius * P]])))
@@ -160,18 +166,22 @@ def synthesize_observer(
     # ever larger K (solvers then report 'optimal_inaccurate'). P >= 1e-3 I and a tiny trace
     # term select a well-conditioned solution within ~1e-6 of the infimum over that set.
     prob = cp.Problem(cp.Minimize(eta + P_REG * cp.trace(P) / n), cons)
-    info = solve(prob, f"{name} (Theorem 1 Eq. 21 + Corollary 1 disk, {h} distinct of {h_all} vertices)",
-                 "widen the disk, lower the decay margin, narrow the vertex range or use --coordinates heading",
-                 first=solver)
+    info = solve(
+        prob,
+        f"{name} (Theorem 1 Eq. 21 + Corollary 1 disk, {h} distinct of {h_all} vertices)",
+        "widen the disk, lower the decay margin, narrow the vertex range or use --coordinates heading",
+        first=solver,
+    )
     Pv = 0.5 * (P.value + P.value.T)
     K = np.stack([np.linalg.solve(Pv, Phi[group[i]].value) for i in range(h_all)])  # K_i = P^-1 Phi_i
     A = A[group]
     N = np.stack([T1 @ A[i] - K[i] @ C for i in range(h_all)])  # Eq. 18
-    G = np.stack([T1 @ B_all[i] for i in range(h_all)])          # Eq. 17
-    L = np.stack([K[i] + N[i] @ T2 for i in range(h_all)])      # Eq. 19 (paper-notes §5)
+    G = np.stack([T1 @ B_all[i] for i in range(h_all)])  # Eq. 17
+    L = np.stack([K[i] + N[i] @ T2 for i in range(h_all)])  # Eq. 19 (paper-notes §5)
     Bd = np.stack([T1 @ R_all[i] - K[i] @ Dd for i in range(h_all)])
     gamma = float(np.sqrt(max(eta.value, 0.0)))
     if not np.all(np.isfinite(K)):
         raise SynthesisError(f"LMI {name}: the solver returned non-finite gains K_i = P^-1 Phi_i")
-    return ObserverGains(N=N, G=G, L=L, K=K, T1=T1, T2=T2, W=W, Bd=Bd, Cr=WC, Dr=WD, P=Pv,
-                         gamma=gamma, info=info)
+    return ObserverGains(
+        N=N, G=G, L=L, K=K, T1=T1, T2=T2, W=W, Bd=Bd, Cr=WC, Dr=WD, P=Pv, gamma=gamma, info=info
+    )

@@ -14,7 +14,18 @@ from ..errors import ConfigError
 __all__ = ["STATE_NAMES", "INPUT_NAMES", "N_STATES", "N_INPUTS", "QuadrotorParams"]
 
 STATE_NAMES: tuple[str, ...] = (
-    "x", "y", "z", "psi", "theta", "phi", "u", "v", "w", "p", "q", "r",
+    "x",
+    "y",
+    "z",
+    "psi",
+    "theta",
+    "phi",
+    "u",
+    "v",
+    "w",
+    "p",
+    "q",
+    "r",
 )
 INPUT_NAMES: tuple[str, ...] = ("u1", "u2", "u3", "u4")
 N_STATES = 12

@@ -6,8 +6,8 @@ neither imports the other back.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 from ..errors import DesignFileError
 from .file import DEFAULT_DESIGN_DIR, Design, DesignConfig, load_design
@@ -20,8 +20,13 @@ __all__ = ["resolve_design", "DEFAULT_CONFIG"]
 DEFAULT_CONFIG = DesignConfig(residuals="imu")
 
 
-def resolve_design(path: str | Path | None, fallback_dir: str | Path, log: Callable[[str], None] | None = None,
-                   progress: bool = False, config: DesignConfig | None = None) -> Design:
+def resolve_design(
+    path: str | Path | None,
+    fallback_dir: str | Path,
+    log: Callable[[str], None] | None = None,
+    progress: bool = False,
+    config: DesignConfig | None = None,
+) -> Design:
     """The design a command uses: found, or made once.
 
     ``path`` when given (it must hold a design); else ``./design`` if it holds one, else ``fallback_dir`` if
@@ -63,11 +68,15 @@ def resolve_design(path: str | Path | None, fallback_dir: str | Path, log: Calla
                 say(f"design: using {cand}")
                 return found
             say(f"design: {cand} has residuals {kind!r}, this command wants {config.residuals!r}; not used")
-    say(f"design: none given and none in ./{DEFAULT_DESIGN_DIR}; synthesizing the default design "
-        f"(residuals {config.residuals!r}) into {fallback_dir} (once)")
+    say(
+        f"design: none given and none in ./{DEFAULT_DESIGN_DIR}; synthesizing the default design "
+        f"(residuals {config.residuals!r}) into {fallback_dir} (once)"
+    )
     if (fallback_dir / "design.npz").exists():
-        raise DesignFileError(f"{fallback_dir} holds a design with other residuals than {config.residuals!r}; "
-                              "give --design or another --out")
+        raise DesignFileError(
+            f"{fallback_dir} holds a design with other residuals than {config.residuals!r}; "
+            "give --design or another --out"
+        )
     synthesize(config, log=lambda s: say("  " + s), progress=progress).save(fallback_dir)
     design = load_design(fallback_dir)
     design.origin += " (synthesized by this run)"

@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import time
 import warnings
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -29,8 +30,12 @@ from .yaw import synthesize_yaw_observer
 __all__ = ["synthesize"]
 
 
-def synthesize(config: DesignConfig = DesignConfig(), verify: bool = True, log: Callable[[str], None] | None = None,
-               progress: bool | Progress = False) -> Design:
+def synthesize(
+    config: DesignConfig = DesignConfig(),
+    verify: bool = True,
+    log: Callable[[str], None] | None = None,
+    progress: bool | Progress = False,
+) -> Design:
     """Run the whole offline design.
 
     Parameters
@@ -48,8 +53,12 @@ def synthesize(config: DesignConfig = DesignConfig(), verify: bool = True, log: 
     ------
     ConfigError, SynthesisError, CertificateError
     """
-    stages = 1 + len(config.sensors) + 2 + int(verify)  # observer, bank, controller, yaw observer, certificates
-    prog = progress if isinstance(progress, Progress) else Progress(stages, "LMI stages", enabled=bool(progress))
+    stages = (
+        1 + len(config.sensors) + 2 + int(verify)
+    )  # observer, bank, controller, yaw observer, certificates
+    prog = (
+        progress if isinstance(progress, Progress) else Progress(stages, "LMI stages", enabled=bool(progress))
+    )
     say = prog.wrap(log or (lambda s: None))
     with warnings.catch_warnings(), prog:
         # cvxpy's "solution may be inaccurate" chatter: the status is checked and reported by lpvjax
@@ -59,50 +68,101 @@ def synthesize(config: DesignConfig = DesignConfig(), verify: bool = True, log: 
 
 def _synthesize(config: DesignConfig, verify: bool, say: Callable[[str], None], prog: Progress) -> Design:
     t0 = time.perf_counter()
-    model = build_lpv(config.psi_vertices, config.sensors, config.tracked, config.coordinates, config.sigma,
-                      config.dd, config.params)
+    model = build_lpv(
+        config.psi_vertices,
+        config.sensors,
+        config.tracked,
+        config.coordinates,
+        config.sigma,
+        config.dd,
+        config.params,
+    )
     for i in range(model.h):
         if not is_observable(model.A[i], model.C):
-            raise ConfigError(f"sensors {list(config.sensors)} leave the system unobservable at vertex "
-                              f"psi={model.psi_vertices[i]:g}; add sensors (positions and yaw are integrators)")
+            raise ConfigError(
+                f"sensors {list(config.sensors)} leave the system unobservable at vertex "
+                f"psi={model.psi_vertices[i]:g}; add sensors (positions and yaw are integrators)"
+            )
     W = weighting(model.Dd, config.weighting)
-    obs = synthesize_observer(model.A, model.B, model.R, model.C, model.Dd, W, disk=config.disk,
-                              decay=config.decay, name="observer", solver=config.solver)
+    obs = synthesize_observer(
+        model.A,
+        model.B,
+        model.R,
+        model.C,
+        model.Dd,
+        W,
+        disk=config.disk,
+        decay=config.decay,
+        name="observer",
+        solver=config.solver,
+    )
     say(f"observer: gamma = {obs.gamma:.6g}  ({obs.info.solver}, {obs.info.seconds:.2f} s)")
-    prog.update(1, label=f"now: bank member without {model.sensors[0]}")   # the bar names the stage running
+    prog.update(1, label=f"now: bank member without {model.sensors[0]}")  # the bar names the stage running
 
     def member_done(mem) -> None:
-        say(f"bank member without {model.sensors[mem.excluded]!r}: dim {mem.dim}, gamma = {mem.gains.gamma:.6g}  "
-            f"({mem.gains.info.solver}, {mem.gains.info.seconds:.2f} s)")
+        say(
+            f"bank member without {model.sensors[mem.excluded]!r}: dim {mem.dim}, gamma = {mem.gains.gamma:.6g}  "
+            f"({mem.gains.info.solver}, {mem.gains.info.seconds:.2f} s)"
+        )
         nxt = mem.excluded + 1
-        prog.update(1, label=f"now: bank member without {model.sensors[nxt]}" if nxt < len(model.sensors)
-                    else "now: controller")
+        prog.update(
+            1,
+            label=f"now: bank member without {model.sensors[nxt]}"
+            if nxt < len(model.sensors)
+            else "now: controller",
+        )
 
-    bank = synthesize_bank(model, config.disk, config.decay, config.weighting, config.solver, model.sensors,
-                           on_member=member_done)
+    bank = synthesize_bank(
+        model,
+        config.disk,
+        config.decay,
+        config.weighting,
+        config.solver,
+        model.sensors,
+        on_member=member_done,
+    )
     inc = incidence_matrix(bank)
     iso = isolability(inc)
     # Tracked outputs that are sensors carry D_d d into eps' = w - y (Eq. 8)
-    Dt = np.array([model.Dd[list(model.sensors).index(s)] if s in model.sensors else np.zeros(model.Dd.shape[1])
-                   for s in model.tracked])
-    ctrl = synthesize_controller(model.A, model.B, model.R, model.Ct, Dt, alpha=config.alpha,
-                                 radius=config.ctrl_radius, solver=config.solver)
-    say(f"controller: gamma_c = {ctrl.gamma_c:.6g}, max |K| = {ctrl.max_gain:.4g}  "
-        f"({ctrl.info.solver}, {ctrl.info.seconds:.2f} s)")
+    Dt = np.array(
+        [
+            model.Dd[list(model.sensors).index(s)] if s in model.sensors else np.zeros(model.Dd.shape[1])
+            for s in model.tracked
+        ]
+    )
+    ctrl = synthesize_controller(
+        model.A,
+        model.B,
+        model.R,
+        model.Ct,
+        Dt,
+        alpha=config.alpha,
+        radius=config.ctrl_radius,
+        solver=config.solver,
+    )
+    say(
+        f"controller: gamma_c = {ctrl.gamma_c:.6g}, max |K| = {ctrl.max_gain:.4g}  "
+        f"({ctrl.info.solver}, {ctrl.info.seconds:.2f} s)"
+    )
     prog.update(1, label="now: yaw observer")
-    yaw = synthesize_yaw_observer(config.params, float(model.Dd[list(model.sensors).index("psi"), 0]),
-                                  config.yaw_disk, config.solver)
-    say(f"yaw observer: gamma = {yaw.gamma:.6g} (floor |D_psi| = {abs(yaw.D[0, 0]):.4g}), poles "
+    yaw = synthesize_yaw_observer(
+        config.params, float(model.Dd[list(model.sensors).index("psi"), 0]), config.yaw_disk, config.solver
+    )
+    say(
+        f"yaw observer: gamma = {yaw.gamma:.6g} (floor |D_psi| = {abs(yaw.D[0, 0]):.4g}), poles "
         f"{np.round(np.linalg.eigvals(yaw.error_system[0]).real, 3).tolist()}  ({yaw.info.solver}, "
-        f"{yaw.info.seconds:.2f} s)")
+        f"{yaw.info.seconds:.2f} s)"
+    )
     prog.update(1, label="now: certificates" if verify else "done")
     arrays = _design_arrays(config, model, obs, bank, inc, ctrl, Dt, yaw)
     meta = _design_meta(config, model, obs, bank, inc, iso, ctrl, Dt, yaw)
-    if config.residuals == "imu":   # the IMU-driven kinematic residual generator (lpvjax.design.kinematic)
+    if config.residuals == "imu":  # the IMU-driven kinematic residual generator (lpvjax.design.kinematic)
         arrays.update(kinematic_arrays(model.sensor_idx, model.Dd, _r_phys(model), config.kinematic))
         meta["residuals"] = "imu"
         meta["kinematic"] = parse_figures(config.kinematic)
-        say(f"kinematic residuals: steady gains {np.round(np.abs(arrays['kinematic_K']).max(axis=0), 4).tolist()}")
+        say(
+            f"kinematic residuals: steady gains {np.round(np.abs(arrays['kinematic_K']).max(axis=0), 4).tolist()}"
+        )
     design = Design(arrays=arrays, meta=meta)
     if verify:
         rep = verify_arrays(arrays, meta)
@@ -124,34 +184,77 @@ def _r_phys(model) -> np.ndarray:
 def _design_arrays(config: DesignConfig, model, obs, bank, inc, ctrl, Dt, yaw) -> dict[str, np.ndarray]:
     """The arrays of ``design.npz`` (``docs/interfaces.md``, section 1) from the solved parts."""
     arrays: dict[str, np.ndarray] = {
-        "psi_vertices": model.psi_vertices, "sigma": np.array(model.sigma),
-        "A": model.A, "B": model.B, "R": model.R, "C": model.C, "Dd": model.Dd, "Ct": model.Ct, "Dt": Dt,
-        "sensor_idx": model.sensor_idx, "tracked_idx": model.tracked_idx, "u_eq": model.u_eq,
+        "psi_vertices": model.psi_vertices,
+        "sigma": np.array(model.sigma),
+        "A": model.A,
+        "B": model.B,
+        "R": model.R,
+        "C": model.C,
+        "Dd": model.Dd,
+        "Ct": model.Ct,
+        "Dt": Dt,
+        "sensor_idx": model.sensor_idx,
+        "tracked_idx": model.tracked_idx,
+        "u_eq": model.u_eq,
         "disk": np.array(config.disk, float),
-        "observer_N": obs.N, "observer_G": obs.G, "observer_L": obs.L, "observer_K": obs.K,
-        "observer_T1": obs.T1, "observer_T2": obs.T2, "observer_W": obs.W, "observer_Bd": obs.Bd,
-        "observer_Cr": obs.Cr, "observer_Dr": obs.Dr, "observer_gamma": np.array(obs.gamma), "observer_P": obs.P,
+        "observer_N": obs.N,
+        "observer_G": obs.G,
+        "observer_L": obs.L,
+        "observer_K": obs.K,
+        "observer_T1": obs.T1,
+        "observer_T2": obs.T2,
+        "observer_W": obs.W,
+        "observer_Bd": obs.Bd,
+        "observer_Cr": obs.Cr,
+        "observer_Dr": obs.Dr,
+        "observer_gamma": np.array(obs.gamma),
+        "observer_P": obs.P,
         "incidence": inc,
-        "controller_K": ctrl.K, "controller_Acl": ctrl.Acl, "controller_alpha": np.array(ctrl.alpha),
-        "controller_X": ctrl.X, "controller_gamma": np.array(ctrl.gamma_c),
-        "yaw_A": yaw.A, "yaw_B": yaw.B, "yaw_C": yaw.C, "yaw_D": yaw.D, "yaw_L": yaw.L, "yaw_P": yaw.P,
-        "yaw_gamma": np.array(yaw.gamma), "yaw_disk": np.array(config.yaw_disk, float),
+        "controller_K": ctrl.K,
+        "controller_Acl": ctrl.Acl,
+        "controller_alpha": np.array(ctrl.alpha),
+        "controller_X": ctrl.X,
+        "controller_gamma": np.array(ctrl.gamma_c),
+        "yaw_A": yaw.A,
+        "yaw_B": yaw.B,
+        "yaw_C": yaw.C,
+        "yaw_D": yaw.D,
+        "yaw_L": yaw.L,
+        "yaw_P": yaw.P,
+        "yaw_gamma": np.array(yaw.gamma),
+        "yaw_disk": np.array(config.yaw_disk, float),
     }
     for mem in bank:
         k, g = mem.excluded, mem.gains
-        arrays.update({
-            f"bank{k}_N": g.N, f"bank{k}_G": g.G, f"bank{k}_L": g.L, f"bank{k}_K": g.K, f"bank{k}_T2": g.T2,
-            f"bank{k}_W": g.W, f"bank{k}_C": mem.C, f"bank{k}_Q": mem.Q, f"bank{k}_sensors": mem.sensors,
-            f"bank{k}_Bd": g.Bd, f"bank{k}_Cr": g.Cr, f"bank{k}_Dr": g.Dr, f"bank{k}_gamma": np.array(g.gamma),
-            f"bank{k}_P": g.P,
-        })
+        arrays.update(
+            {
+                f"bank{k}_N": g.N,
+                f"bank{k}_G": g.G,
+                f"bank{k}_L": g.L,
+                f"bank{k}_K": g.K,
+                f"bank{k}_T2": g.T2,
+                f"bank{k}_W": g.W,
+                f"bank{k}_C": mem.C,
+                f"bank{k}_Q": mem.Q,
+                f"bank{k}_sensors": mem.sensors,
+                f"bank{k}_Bd": g.Bd,
+                f"bank{k}_Cr": g.Cr,
+                f"bank{k}_Dr": g.Dr,
+                f"bank{k}_gamma": np.array(g.gamma),
+                f"bank{k}_P": g.P,
+            }
+        )
     return arrays
 
 
 def _design_meta(config: DesignConfig, model, obs, bank, inc, iso, ctrl, Dt, yaw) -> dict[str, Any]:
     """The metadata of ``design.json``: the configuration, the bounds, the solves and the structure."""
-    solves = ([obs.info.as_dict()] + [m.gains.info.as_dict() for m in bank] + [ctrl.info.as_dict()]
-              + [yaw.info.as_dict()])
+    solves = (
+        [obs.info.as_dict()]
+        + [m.gains.info.as_dict() for m in bank]
+        + [ctrl.info.as_dict()]
+        + [yaw.info.as_dict()]
+    )
     meta: dict[str, Any] = {
         "layout_version": LAYOUT_VERSION,
         "config": config.as_dict(),
@@ -165,16 +268,28 @@ def _design_meta(config: DesignConfig, model, obs, bank, inc, iso, ctrl, Dt, yaw
         "controller_max_gain": ctrl.max_gain,
         "controller_cond_X": float(np.linalg.cond(ctrl.X)),
         # paper-notes §10: the DC gain of [d; w] -> x_c bounds gamma_c from below (>= 1 by tracking)
-        "gamma_c_dc_lower_bound": float(np.linalg.norm(np.linalg.solve(
-            ctrl.Acl[0, 0], np.hstack([np.vstack([model.R[0], -Dt]),
-                                       np.vstack([np.zeros((model.n, len(model.tracked))),
-                                                  np.eye(len(model.tracked))])])), 2)),
+        "gamma_c_dc_lower_bound": float(
+            np.linalg.norm(
+                np.linalg.solve(
+                    ctrl.Acl[0, 0],
+                    np.hstack(
+                        [
+                            np.vstack([model.R[0], -Dt]),
+                            np.vstack([np.zeros((model.n, len(model.tracked))), np.eye(len(model.tracked))]),
+                        ]
+                    ),
+                ),
+                2,
+            )
+        ),
         "feedthrough_bound": float(np.linalg.svd(obs.Dr, compute_uv=False)[0]),
         "bank": [{"excluded": model.sensors[m.excluded], "dim": m.dim, "gamma": m.gains.gamma} for m in bank],
         "incidence": inc.tolist(),
         "isolability": {k: [model.sensors[i] for i in v] for k, v in iso.items()},
-        "observer_eigs": {"max_real": float(np.linalg.eigvals(obs.N[0]).real.max()),
-                          "min_real": float(np.linalg.eigvals(obs.N[0]).real.min())},
+        "observer_eigs": {
+            "max_real": float(np.linalg.eigvals(obs.N[0]).real.max()),
+            "min_real": float(np.linalg.eigvals(obs.N[0]).real.min()),
+        },
         "solves": solves,
         "solve_seconds": float(sum(s["seconds"] for s in solves)),
         "versions": versions(),

@@ -36,12 +36,12 @@ DEFAULT_YAW_DISK = (-2.0, 1.5)
 class YawObserver:
     """Gains and certificates' inputs of the yaw observer."""
 
-    A: np.ndarray      # (2, 2)
-    B: np.ndarray      # (2, 1) input u4
-    C: np.ndarray      # (1, 2)
-    D: np.ndarray      # (1, 1) sensor disturbance D_psi
-    L: np.ndarray      # (2, 1)
-    P: np.ndarray      # (2, 2) Lyapunov matrix
+    A: np.ndarray  # (2, 2)
+    B: np.ndarray  # (2, 1) input u4
+    C: np.ndarray  # (1, 2)
+    D: np.ndarray  # (1, 1) sensor disturbance D_psi
+    L: np.ndarray  # (2, 1)
+    P: np.ndarray  # (2, 2) Lyapunov matrix
     gamma: float
     info: SolveInfo
 
@@ -59,8 +59,12 @@ def yaw_channel(params: QuadrotorParams) -> tuple[np.ndarray, np.ndarray, np.nda
     return A, B, C
 
 
-def synthesize_yaw_observer(params: QuadrotorParams, d_psi: float, disk: tuple[float, float] = DEFAULT_YAW_DISK,
-                            solver: str = "clarabel") -> YawObserver:
+def synthesize_yaw_observer(
+    params: QuadrotorParams,
+    d_psi: float,
+    disk: tuple[float, float] = DEFAULT_YAW_DISK,
+    solver: str = "clarabel",
+) -> YawObserver:
     """Minimize ``gamma`` (H-infinity, ``d`` -> yaw error) with the poles of ``A - L C`` in ``disk``.
 
     Raises
@@ -72,19 +76,31 @@ def synthesize_yaw_observer(params: QuadrotorParams, d_psi: float, disk: tuple[f
     D = np.array([[float(d_psi)]])
     centre, radius = float(disk[0]), float(disk[1])
     P = cp.Variable((2, 2), symmetric=True)
-    Y = cp.Variable((2, 1))          # Y = P L
-    eta = cp.Variable(nonneg=True)   # gamma^2
+    Y = cp.Variable((2, 1))  # Y = P L
+    eta = cp.Variable(nonneg=True)  # gamma^2
     PN = P @ A - Y @ C
-    cons = [P >> 1e-3 * np.eye(2),
-            # bounded-real lemma for e' = (A - L C) e - L D d, z = C e
-            neg_def(cp.bmat([[PN + PN.T, -Y @ D, C.T],
-                             [(-Y @ D).T, -eta * np.eye(1), np.zeros((1, 1))],
-                             [C, np.zeros((1, 1)), -np.eye(1)]])),
-            # pole disk |lambda - centre| < radius
-            neg_def(cp.bmat([[-radius * P, PN - centre * P], [(PN - centre * P).T, -radius * P]]))]
+    cons = [
+        P >> 1e-3 * np.eye(2),
+        # bounded-real lemma for e' = (A - L C) e - L D d, z = C e
+        neg_def(
+            cp.bmat(
+                [
+                    [PN + PN.T, -Y @ D, C.T],
+                    [(-Y @ D).T, -eta * np.eye(1), np.zeros((1, 1))],
+                    [C, np.zeros((1, 1)), -np.eye(1)],
+                ]
+            )
+        ),
+        # pole disk |lambda - centre| < radius
+        neg_def(cp.bmat([[-radius * P, PN - centre * P], [(PN - centre * P).T, -radius * P]])),
+    ]
     prob = cp.Problem(cp.Minimize(eta + 1e-6 * cp.trace(P)), cons)
-    info = solve(prob, "yaw observer (bounded-real lemma + disk, 2 states)", "widen DesignConfig.yaw_disk",
-                 first=solver)
+    info = solve(
+        prob,
+        "yaw observer (bounded-real lemma + disk, 2 states)",
+        "widen DesignConfig.yaw_disk",
+        first=solver,
+    )
     Pv = 0.5 * (P.value + P.value.T)
     L = np.linalg.solve(Pv, Y.value)
     return YawObserver(A=A, B=B, C=C, D=D, L=L, P=Pv, gamma=float(np.sqrt(max(eta.value, 0.0))), info=info)

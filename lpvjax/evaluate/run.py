@@ -10,12 +10,12 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import math
 import sys
 import time
 import warnings
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -30,12 +30,18 @@ from .decisions.metrics import cell_metrics
 from .decisions.points import CELL_KEYS, SWEEP_DTYPE, Point, detectors_runner, simulate_point
 from .decisions.rules import fault_directions
 from .decisions.thresholds import required_runs
-from .decisions.tune import check_fixed_thresholds, detector_calibration, load_thresholds, tune, tuning_scenario
+from .decisions.tune import (
+    check_fixed_thresholds,
+    detector_calibration,
+    load_thresholds,
+    tune,
+    tuning_scenario,
+)
 from .decisions.tune_group import tune_detectors
 from .report.outputs import write_sweep_outputs
 from .sweep.design_cache import resolve_named
 from .sweep.engines import Job, SerialEngine
-from .sweep.groups import compute_point, group_jobs, group_key, point_table as _point_table   # noqa: F401 -- re-exported
+from .sweep.groups import compute_point, group_jobs, group_key  # noqa: F401 -- re-exported
 from .sweep.spec import POINT_LAYOUT, SweepSpec, expand
 from .sweep.spec_checks import check_tune_n
 
@@ -70,8 +76,10 @@ def _read_point(path: Path, say: Callable[[str], None]) -> pd.DataFrame | None:
     try:
         return pd.read_parquet(path)
     except Exception as exc:  # noqa: BLE001 -- pyarrow raises ArrowInvalid, OSError, ValueError, ... on damage
-        say(f"warning: {path} is damaged ({type(exc).__name__}: {' '.join(str(exc).split())[:80]}); "
-            "recomputing this point")
+        say(
+            f"warning: {path} is damaged ({type(exc).__name__}: {' '.join(str(exc).split())[:80]}); "
+            "recomputing this point"
+        )
         path.unlink(missing_ok=True)
         return None
 
@@ -82,11 +90,15 @@ def _rule_inputs(design: Any, thresholds: dict, spec: SweepSpec) -> dict:
         return {}
     noise = thresholds.get("onset_noise") or {}
     if noise.get("mean") is None or noise.get("std") is None:
-        raise ConfigError(f"{spec.source}: [sweep] rules: 'directional' needs the fault-free onset statistics that "
-                          "'lpvjax tune' records (onset_noise); the thresholds have none: re-tune them, or leave "
-                          "'directional' out of rules")
-    return {"directions": fault_directions(design.arrays),
-            "noise": (np.asarray(noise["mean"], float), np.asarray(noise["std"], float))}
+        raise ConfigError(
+            f"{spec.source}: [sweep] rules: 'directional' needs the fault-free onset statistics that "
+            "'lpvjax tune' records (onset_noise); the thresholds have none: re-tune them, or leave "
+            "'directional' out of rules"
+        )
+    return {
+        "directions": fault_directions(design.arrays),
+        "noise": (np.asarray(noise["mean"], float), np.asarray(noise["std"], float)),
+    }
 
 
 def _supervisor_inputs(scen: dict, thresholds: dict, spec: SweepSpec) -> dict:
@@ -95,8 +107,10 @@ def _supervisor_inputs(scen: dict, thresholds: dict, spec: SweepSpec) -> dict:
         return {}
     noise = thresholds.get("onset_noise") or {}
     if noise.get("mean") is None or noise.get("std") is None:
-        raise ConfigError(f"{spec.source}: reconfigure = {scen['reconfigure']!r} needs the fault-free onset "
-                          "statistics that 'lpvjax tune' records (onset_noise); the thresholds have none: re-tune them")
+        raise ConfigError(
+            f"{spec.source}: reconfigure = {scen['reconfigure']!r} needs the fault-free onset "
+            "statistics that 'lpvjax tune' records (onset_noise); the thresholds have none: re-tune them"
+        )
     return {"onset_noise": (np.asarray(noise["mean"], float), np.asarray(noise["std"], float))}
 
 
@@ -107,64 +121,145 @@ def _calibration_inputs(detector: str, gos_thresholds: dict | None) -> dict:
     return {"calibration": detector_calibration(gos_thresholds, f"detector {detector!r}: the GOS thresholds")}
 
 
-def _thresholds_for(spec: SweepSpec, design: Any, dname: str, persistence: int, out: Path, runner, log,
-                    scenario: dict, progress: bool = False, detector: str = "gos",
-                    calibration: dict | None = None) -> dict:
+def _thresholds_for(
+    spec: SweepSpec,
+    design: Any,
+    dname: str,
+    persistence: int,
+    out: Path,
+    runner,
+    log,
+    scenario: dict,
+    progress: bool = False,
+    detector: str = "gos",
+    calibration: dict | None = None,
+) -> dict:
     if spec.threshold_file is not None and detector == "gos":
-        d = load_thresholds(spec.threshold_file, design)   # a file of another design: warned, and said in the report
+        d = load_thresholds(
+            spec.threshold_file, design
+        )  # a file of another design: warned, and said in the report
         h, mine = d.get("design_hash"), getattr(design, "hash", None)
         if h and mine and h != mine:
-            d["design_note"] = (f"the thresholds file {spec.threshold_file} was tuned on design {h[:12]}..., not on "
-                                f"design {dname} ({mine[:12]}...): its false-alarm target holds for that design")
+            d["design_note"] = (
+                f"the thresholds file {spec.threshold_file} was tuned on design {h[:12]}..., not on "
+                f"design {dname} ({mine[:12]}...): its false-alarm target holds for that design"
+            )
         return d
-    path, n, tseed, scenario = _tune_path(spec, design, dname, persistence, out, scenario, detector, calibration)
+    path, n, tseed, scenario = _tune_path(
+        spec, design, dname, persistence, out, scenario, detector, calibration
+    )
     if path.exists():
         return load_thresholds(path, design)
     mode = "" if spec.confidence is None else f", {100 * spec.confidence:g} % confidence"
     what = "" if detector == "gos" else f", detector {detector}"
-    log(f"tune: {dname}, persistence {persistence}{what}: {n} fault-free flights for FAR {spec.far:g} "
-        f"({spec.correction}{mode})")
-    payload = tune(design, n, tseed, spec.far, persistence, spec.correction, validate_n=spec.validate_n,
-                   validate_seed=tseed + 1, scenario=scenario, level=spec.level, confidence=spec.confidence,
-                   runner=runner, log=log, progress=progress, detector=detector, det_calibration=calibration)
+    log(
+        f"tune: {dname}, persistence {persistence}{what}: {n} fault-free flights for FAR {spec.far:g} "
+        f"({spec.correction}{mode})"
+    )
+    payload = tune(
+        design,
+        n,
+        tseed,
+        spec.far,
+        persistence,
+        spec.correction,
+        validate_n=spec.validate_n,
+        validate_seed=tseed + 1,
+        scenario=scenario,
+        level=spec.level,
+        confidence=spec.confidence,
+        runner=runner,
+        log=log,
+        progress=progress,
+        detector=detector,
+        det_calibration=calibration,
+    )
     atomic_write_json(path, payload)
     return load_thresholds(path, design)
 
 
-def _tune_path(spec: SweepSpec, design: Any, dname: str, persistence: int, out: Path, scenario: dict, detector: str,
-               calibration: dict | None) -> tuple[Path, int, int, dict]:
+def _tune_path(
+    spec: SweepSpec,
+    design: Any,
+    dname: str,
+    persistence: int,
+    out: Path,
+    scenario: dict,
+    detector: str,
+    calibration: dict | None,
+) -> tuple[Path, int, int, dict]:
     """Where a loop's tuned thresholds are cached (``out/thresholds/<hash>.json``), and the tuning's flights, seed
     and scenario: ``(path, n, seed, scenario)``."""
-    scenario = tuning_scenario(scenario)   # a reconfiguring variant shares the thresholds of its loop without
+    scenario = tuning_scenario(scenario)  # a reconfiguring variant shares the thresholds of its loop without
     p = int(np.asarray(design.arrays["incidence"]).shape[0])
     need = required_runs(spec.far, p, spec.correction, confidence=spec.confidence)
     n = spec.tune_n if spec.tune_n is not None else 2 * need
-    tseed = spec.tune_seed if spec.tune_seed is not None else spec.seed + 1_000_003  # disjoint from evaluation seed
-    cfg = {"far": spec.far, "correction": spec.correction, "n": n, "seed": tseed, "persistence": persistence,
-           "validate_n": spec.validate_n, "scenario": scenario, "design": getattr(design, "hash", dname)}
+    tseed = (
+        spec.tune_seed if spec.tune_seed is not None else spec.seed + 1_000_003
+    )  # disjoint from evaluation seed
+    cfg = {
+        "far": spec.far,
+        "correction": spec.correction,
+        "n": n,
+        "seed": tseed,
+        "persistence": persistence,
+        "validate_n": spec.validate_n,
+        "scenario": scenario,
+        "design": getattr(design, "hash", dname),
+    }
     if spec.confidence is not None:  # absent otherwise: the cache paths of earlier sweeps stay valid
         cfg["confidence"] = spec.confidence
-    if spec.dtype != "float64":      # likewise
+    if spec.dtype != "float64":  # likewise
         cfg["dtype"] = spec.dtype
     if detector != "gos":
         cfg["detector"], cfg["calibration"] = detector, calibration
     return out / "thresholds" / f"{config_hash(cfg)}.json", n, tseed, scenario
 
 
-def _tune_baselines(spec: SweepSpec, design: Any, dname: str, persistence: int, out: Path, runner, log,
-                    scenario: dict, progress: bool, detectors: Sequence[str], calibration: dict | None) -> None:
+def _tune_baselines(
+    spec: SweepSpec,
+    design: Any,
+    dname: str,
+    persistence: int,
+    out: Path,
+    runner,
+    log,
+    scenario: dict,
+    progress: bool,
+    detectors: Sequence[str],
+    calibration: dict | None,
+) -> None:
     """Tune the baselines of one loop whose thresholds are not cached yet on one set of flights (tuning, then
     validation: :func:`~lpvjax.evaluate.decisions.tune_group.tune_detectors`) and cache each in its own file."""
-    paths = {d: _tune_path(spec, design, dname, persistence, out, scenario, d, calibration) for d in detectors}
+    paths = {
+        d: _tune_path(spec, design, dname, persistence, out, scenario, d, calibration) for d in detectors
+    }
     todo = [d for d in detectors if not paths[d][0].exists()]
-    if len(todo) < 2 or detectors_runner(runner) is None:   # one at a time (_thresholds_for)
+    if len(todo) < 2 or detectors_runner(runner) is None:  # one at a time (_thresholds_for)
         return
     _, n, tseed, scen = paths[todo[0]]
-    log(f"tune: {dname}, persistence {persistence}, detectors {', '.join(todo)} on the same flights: {n} "
-        f"fault-free flights for FAR {spec.far:g} ({spec.correction})")
-    payloads = tune_detectors(design, n, tseed, spec.far, persistence, spec.correction, validate_n=spec.validate_n,
-                              validate_seed=tseed + 1, scenario=scen, level=spec.level, confidence=spec.confidence,
-                              runner=runner, log=log, progress=progress, detectors=todo, det_calibration=calibration)
+    log(
+        f"tune: {dname}, persistence {persistence}, detectors {', '.join(todo)} on the same flights: {n} "
+        f"fault-free flights for FAR {spec.far:g} ({spec.correction})"
+    )
+    payloads = tune_detectors(
+        design,
+        n,
+        tseed,
+        spec.far,
+        persistence,
+        spec.correction,
+        validate_n=spec.validate_n,
+        validate_seed=tseed + 1,
+        scenario=scen,
+        level=spec.level,
+        confidence=spec.confidence,
+        runner=runner,
+        log=log,
+        progress=progress,
+        detectors=todo,
+        det_calibration=calibration,
+    )
     for d, payload in zip(todo, payloads):
         atomic_write_json(paths[d][0], payload)
 
@@ -211,7 +306,9 @@ def run_sweep(
     """
     say = log or (lambda s: print(s, file=sys.stderr))
     run = runner or simulate_point
-    if runner is None or spec.dtype != SWEEP_DTYPE:   # the tuning's and the points' simulations in the spec's dtype
+    if (
+        runner is None or spec.dtype != SWEEP_DTYPE
+    ):  # the tuning's and the points' simulations in the spec's dtype
         run = functools.partial(run, dtype=spec.dtype)
     out = Path(out)
     t0 = time.perf_counter()
@@ -219,7 +316,7 @@ def run_sweep(
     _check_threshold_file(spec)
     designs, where, records = _sweep_designs(spec, out, designs, design_cache, say, progress)
     sensors, tracked = _common_outputs(designs)
-    for d in designs.values():   # enough tuning flights: said with the spec's line, before any flight
+    for d in designs.values():  # enough tuning flights: said with the spec's line, before any flight
         check_tune_n(spec, int(np.asarray(d.arrays["incidence"]).shape[0]))
     points = expand(spec, sensors, list(designs))
     eng = engine if engine is not None else SerialEngine()
@@ -230,13 +327,26 @@ def run_sweep(
     ran, reused, compiled = _run_points(eng, jobs, same, designs, tables, out / "points", prog, say)
     prog.close()
     decided = pd.concat([tables[i] for i in sorted(tables)], ignore_index=True)  # the grid's order
-    metrics = cell_metrics(decided, by=CELL_KEYS, level=spec.level, method=spec.method, seed=spec.seed,
-                           tracked=tracked)
+    metrics = cell_metrics(
+        decided, by=CELL_KEYS, level=spec.level, method=spec.method, seed=spec.seed, tracked=tracked
+    )
     # one wall time, stated by the report and printed by the CLI: tuning, simulation and aggregation
     # (writing the report's files and figures afterwards is not included)
-    result = SweepRun(out, spec, decided, metrics, _thresholds_table(tuned.thresholds), designs, ran,
-                      skipped + reused, time.perf_counter() - t0, [], design_paths=where,
-                      compile_seconds=compiled, design_records=records)
+    result = SweepRun(
+        out,
+        spec,
+        decided,
+        metrics,
+        _thresholds_table(tuned.thresholds),
+        designs,
+        ran,
+        skipped + reused,
+        time.perf_counter() - t0,
+        [],
+        design_paths=where,
+        compile_seconds=compiled,
+        design_records=records,
+    )
     if report:
         result.files = write_sweep_outputs(result, sensors)
     return result
@@ -263,56 +373,82 @@ def _check_threshold_file(spec: SweepSpec) -> None:
         check_fixed_thresholds(d, what, dt=float(spec.variant_scenario(v).get("dt", default_dt)))
 
 
-def _sweep_designs(spec: SweepSpec, out: Path, designs: dict[str, Any] | None, design_cache: str | Path | None,
-                   say: Callable[[str], None], progress: bool) -> tuple[dict, dict, dict]:
+def _sweep_designs(
+    spec: SweepSpec,
+    out: Path,
+    designs: dict[str, Any] | None,
+    design_cache: str | Path | None,
+    say: Callable[[str], None],
+    progress: bool,
+) -> tuple[dict, dict, dict]:
     """The sweep's designs, where each came from and its record: ``(designs, where, records)``."""
     records: dict[str, dict] = {}
     if designs is None and spec.named_designs:
         cache = Path(design_cache if design_cache is not None else spec.design_cache or out / "designs")
         designs, records = resolve_named(spec.named_designs, cache, say, progress)
         if not designs:
-            raise SynthesisError("every design of [designs] is infeasible, nothing to sweep: " + "; ".join(
-                f"{n}: {r['reason']}" for n, r in records.items()) + f" (cached in {cache}; delete an entry to retry)")
-        for n, r in records.items():   # a warning (shown with --quiet too): the sweep goes on without it
-            if r["status"] != "ok":   # stacklevel 3: the caller of run_sweep
-                warnings.warn(f"design {n} is infeasible, left out of the sweep (the report lists it; cached in "
-                              f"{r['path']}, delete it to try again): {r['reason']}", stacklevel=3)
+            raise SynthesisError(
+                "every design of [designs] is infeasible, nothing to sweep: "
+                + "; ".join(f"{n}: {r['reason']}" for n, r in records.items())
+                + f" (cached in {cache}; delete an entry to retry)"
+            )
+        for n, r in records.items():  # a warning (shown with --quiet too): the sweep goes on without it
+            if r["status"] != "ok":  # stacklevel 3: the caller of run_sweep
+                warnings.warn(
+                    f"design {n} is infeasible, left out of the sweep (the report lists it; cached in "
+                    f"{r['path']}, delete it to try again): {r['reason']}",
+                    stacklevel=3,
+                )
         where = {name: getattr(d, "origin", "") for name, d in designs.items()}
     elif designs is None:
-        designs = {("default" if p is None else str(p)): resolve_design(p, out / "design", say, progress)
-                   for p in spec.designs}
+        designs = {
+            ("default" if p is None else str(p)): resolve_design(p, out / "design", say, progress)
+            for p in spec.designs
+        }
         where = {name: getattr(d, "origin", "") for name, d in designs.items()}
     else:
         where = {name: "given (in memory)" for name in designs}
-    for name, d in designs.items():   # designs given as folders (or in memory): their record too
-        records.setdefault(name, {"name": name, "source": "folder" if where[name] != "given (in memory)" else "given",
-                                  "path": where[name], "design_hash": getattr(d, "hash", None),
-                                  "config": (getattr(d, "meta", None) or {}).get("config"), "status": "ok"})
+    for name, d in designs.items():  # designs given as folders (or in memory): their record too
+        records.setdefault(
+            name,
+            {
+                "name": name,
+                "source": "folder" if where[name] != "given (in memory)" else "given",
+                "path": where[name],
+                "design_hash": getattr(d, "hash", None),
+                "config": (getattr(d, "meta", None) or {}).get("config"),
+                "status": "ok",
+            },
+        )
     return designs, where, records
 
 
 def _common_outputs(designs: dict[str, Any]) -> tuple[list | None, list | None]:
     """The sensors and tracked outputs every design shares (designs that differ: :class:`ConfigError`)."""
     sensors = tracked = None
-    for name, d in designs.items():
+    for d in designs.values():
         s, t = list(d.sensors), list(d.tracked)
         if sensors is not None and (s != sensors or t != tracked):
-            raise ConfigError(f"[design] paths: designs have different sensors or tracked outputs "
-                              f"({sensors}/{tracked} vs {s}/{t})")
+            raise ConfigError(
+                f"[design] paths: designs have different sensors or tracked outputs "
+                f"({sensors}/{tracked} vs {s}/{t})"
+            )
         sensors, tracked = s, t
     return sensors, tracked
 
 
-def _warm_engine(eng: Any, run: Callable, spec: SweepSpec, points: list[Point], designs: dict[str, Any]) -> None:
+def _warm_engine(
+    eng: Any, run: Callable, spec: SweepSpec, points: list[Point], designs: dict[str, Any]
+) -> None:
     """Let the engine's workers compile the points' shape while this process tunes (dummy thresholds)."""
     if points:  # Dask: every worker compiles the points' shape while this process tunes (dummy thresholds)
         pt0, d0 = points[0], designs[points[0].design]
         p0 = int(np.asarray(d0.arrays["incidence"]).shape[0])
         dummy = threshold_grid(p0, np.ones(p0), scales=spec.scales, threshold_scale=pt0.threshold_scale)
         scen = tuning_scenario(spec.variant_scenario(pt0.variant))
-        group = [q for q in points if group_key(q) == group_key(pt0)]   # its detectors fly in one pass
+        group = [q for q in points if group_key(q) == group_key(pt0)]  # its detectors fly in one pass
         multi = detectors_runner(run)
-        if len(group) > 1 and multi is not None:   # (a loop that reconfigures has no baselines: expand)
+        if len(group) > 1 and multi is not None:  # (a loop that reconfigures has no baselines: expand)
             cal = {k: [1.0] * p0 for k in ("r_mean", "r_std", "innov_rms")}
             eng.warm(multi, (eng.share(d0), group, spec.n, spec.seed, [dummy] * len(group), scen, cal))
         else:
@@ -329,8 +465,15 @@ class _Tuned:
     calibration: dict = dataclasses.field(default_factory=dict)
 
 
-def _tune_points(spec: SweepSpec, points: list[Point], designs: dict[str, Any], out: Path, run: Callable,
-                 say: Callable[[str], None], progress: bool) -> _Tuned:
+def _tune_points(
+    spec: SweepSpec,
+    points: list[Point],
+    designs: dict[str, Any],
+    out: Path,
+    run: Callable,
+    say: Callable[[str], None],
+    progress: bool,
+) -> _Tuned:
     """The thresholds of every loop (design, persistence, variant) and detector the points use, tuned or read."""
     tuned = _Tuned()
     thr_cache, rule_cache, cal_cache = tuned.thresholds, tuned.rules, tuned.calibration
@@ -345,28 +488,60 @@ def _tune_points(spec: SweepSpec, points: list[Point], designs: dict[str, Any], 
         key = (pt.design, pt.persistence, pt.variant, detector)
         if key in thr_cache:
             return
-        if tuned_on(pt.variant) != pt.variant:   # shared with the tuning variant (same thresholds, same file)
+        if tuned_on(pt.variant) != pt.variant:  # shared with the tuning variant (same thresholds, same file)
             src = dataclasses.replace(pt, variant=tuned_on(pt.variant))
             thresholds_of(src, detector)
             skey = (pt.design, pt.persistence, src.variant, detector)
-            thr_cache[key], cal_cache[key], rule_cache[key] = thr_cache[skey], cal_cache[skey], rule_cache[skey]
+            thr_cache[key], cal_cache[key], rule_cache[key] = (
+                thr_cache[skey],
+                cal_cache[skey],
+                rule_cache[skey],
+            )
             return
-        if detector != "gos":   # calibrated on the GOS tuning flights of the same loop
+        if detector != "gos":  # calibrated on the GOS tuning flights of the same loop
             thresholds_of(pt, "gos")
         cal_cache[key] = _calibration_inputs(detector, thr_cache.get(key[:3] + ("gos",)))
         d = designs[pt.design]
-        if detector != "gos":   # the loop's baselines on one set of flights (each then read from its file)
-            _tune_baselines(spec, d, pt.design, pt.persistence, out, run, say, spec.variant_scenario(pt.variant),
-                            progress, sorted({q.detector for q in points if q.detector != "gos" and
-                                              (q.design, q.persistence, tuned_on(q.variant)) == key[:3]},
-                                             key=DETECTORS.index), cal_cache[key].get("calibration"))
-        thr_cache[key] = _thresholds_for(spec, d, pt.design, pt.persistence, out, run, say,
-                                         spec.variant_scenario(pt.variant), progress, detector,
-                                         cal_cache[key].get("calibration"))
+        if detector != "gos":  # the loop's baselines on one set of flights (each then read from its file)
+            _tune_baselines(
+                spec,
+                d,
+                pt.design,
+                pt.persistence,
+                out,
+                run,
+                say,
+                spec.variant_scenario(pt.variant),
+                progress,
+                sorted(
+                    {
+                        q.detector
+                        for q in points
+                        if q.detector != "gos" and (q.design, q.persistence, tuned_on(q.variant)) == key[:3]
+                    },
+                    key=DETECTORS.index,
+                ),
+                cal_cache[key].get("calibration"),
+            )
+        thr_cache[key] = _thresholds_for(
+            spec,
+            d,
+            pt.design,
+            pt.persistence,
+            out,
+            run,
+            say,
+            spec.variant_scenario(pt.variant),
+            progress,
+            detector,
+            cal_cache[key].get("calibration"),
+        )
         rule_cache[key] = _rule_inputs(d, thr_cache[key], spec) if detector == "gos" else {}
 
     for pt in points:  # thresholds first (a bar over their flights), then a bar over the points
-        thresholds_of(pt, pt.detector)   # every loop variant and detector gets its own (its own fault-free floor)
+        thresholds_of(
+            pt, pt.detector
+        )  # every loop variant and detector gets its own (its own fault-free floor)
     return tuned
 
 
@@ -377,9 +552,16 @@ def point_label(pt: Point, sensors: Sequence[str]) -> str:
     return f"{pt.fault_type} {name} m={pt.magnitude:g}" if k >= 0 else "fault-free"
 
 
-def _plan_points(spec: SweepSpec, points: list[Point], designs: dict[str, Any], tuned: _Tuned, pts_dir: Path,
-                 run: Callable, prog: Progress,
-                 say: Callable[[str], None]) -> tuple[dict[int, pd.DataFrame], list[Job], dict[str, list[int]], int]:
+def _plan_points(
+    spec: SweepSpec,
+    points: list[Point],
+    designs: dict[str, Any],
+    tuned: _Tuned,
+    pts_dir: Path,
+    run: Callable,
+    prog: Progress,
+    say: Callable[[str], None],
+) -> tuple[dict[int, pd.DataFrame], list[Job], dict[str, list[int]], int]:
     """The finished points read back and a job for each point still to simulate.
 
     Returns ``(tables, jobs, same, skipped)``: grid index -> table of the finished points, the jobs, a pending
@@ -388,20 +570,31 @@ def _plan_points(spec: SweepSpec, points: list[Point], designs: dict[str, Any], 
     tables: dict[int, pd.DataFrame] = {}
     skipped = 0
     jobs: list[Job] = []
-    same: dict[str, list[int]] = {}   # a point hash already pending -> the other grid indices it fills
+    same: dict[str, list[int]] = {}  # a point hash already pending -> the other grid indices it fills
     for i, pt in enumerate(points):
         design = designs[pt.design]
         key = (pt.design, pt.persistence, pt.variant, pt.detector)
         scen = spec.variant_scenario(pt.variant)
-        if spec.fault and pt.fault_sensor >= 0:   # the [fault] shape (duration, frequency, duty), for point_scenario
+        if (
+            spec.fault and pt.fault_sensor >= 0
+        ):  # the [fault] shape (duration, frequency, duty), for point_scenario
             scen = scen | {"fault": dict(spec.fault)}
         op = np.asarray(tuned.thresholds[key]["thresholds"], float)
         thr = threshold_grid(op.size, op, scales=spec.scales, threshold_scale=pt.threshold_scale)
-        cfg = {"layout": POINT_LAYOUT, "point": pt.key(), "n": spec.point_n(pt), "seed": spec.seed,
-               "scenario": scen, "fault": spec.fault, "thresholds": thr, "window": spec.window,
-               "rules": list(spec.rules), **({"after_end": spec.after_end} if spec.after_end else {}),
-               **({"dtype": spec.dtype} if spec.dtype != "float64" else {}),
-               "design": getattr(design, "hash", pt.design)}
+        cfg = {
+            "layout": POINT_LAYOUT,
+            "point": pt.key(),
+            "n": spec.point_n(pt),
+            "seed": spec.seed,
+            "scenario": scen,
+            "fault": spec.fault,
+            "thresholds": thr,
+            "window": spec.window,
+            "rules": list(spec.rules),
+            **({"after_end": spec.after_end} if spec.after_end else {}),
+            **({"dtype": spec.dtype} if spec.dtype != "float64" else {}),
+            "design": getattr(design, "hash", pt.design),
+        }
         phash = config_hash(cfg)
         path = pts_dir / f"{phash}.parquet"
         tab = _read_point(path, prog.wrap(say)) if path.exists() else None
@@ -411,20 +604,43 @@ def _plan_points(spec: SweepSpec, points: list[Point], designs: dict[str, Any], 
             skipped += 1
             prog.update(1, computed=False, label=f"reused {label}")
             continue
-        if phash in same:   # the same point twice in the grid: simulated once
+        if phash in same:  # the same point twice in the grid: simulated once
             same[phash].append(i)
             continue
         same[phash] = []
-        jobs.append(Job(key=phash, fn=compute_point, index=i, label=label,
-                        args=(pt.design, pt, spec, thr, scen, phash, tuned.rules[key], run,
-                              _supervisor_inputs(scen, tuned.thresholds[key], spec) | tuned.calibration[key])))
+        jobs.append(
+            Job(
+                key=phash,
+                fn=compute_point,
+                index=i,
+                label=label,
+                args=(
+                    pt.design,
+                    pt,
+                    spec,
+                    thr,
+                    scen,
+                    phash,
+                    tuned.rules[key],
+                    run,
+                    _supervisor_inputs(scen, tuned.thresholds[key], spec) | tuned.calibration[key],
+                ),
+            )
+        )
     # points that differ only in their detector: their flights simulated once for all of them
     return tables, group_jobs(jobs), same, skipped
 
 
-def _run_points(eng: Any, jobs: list[Job], same: dict[str, list[int]], designs: dict[str, Any],
-                tables: dict[int, pd.DataFrame], pts_dir: Path, prog: Progress,
-                say: Callable[[str], None]) -> tuple[int, int, dict[str, float]]:
+def _run_points(
+    eng: Any,
+    jobs: list[Job],
+    same: dict[str, list[int]],
+    designs: dict[str, Any],
+    tables: dict[int, pd.DataFrame],
+    pts_dir: Path,
+    prog: Progress,
+    say: Callable[[str], None],
+) -> tuple[int, int, dict[str, float]]:
     """Run the jobs on the engine, writing each point as it arrives (into ``tables`` too).
 
     Returns ``(ran, reused, compiled)``: points simulated, grid indices filled by a point simulated for
@@ -438,12 +654,15 @@ def _run_points(eng: Any, jobs: list[Job], same: dict[str, list[int]], designs: 
     # one worker's compile time counts once in the bar's rate; workers compile side by side
     share = 1.0 / max(getattr(eng, "workers", 1), 1)
     compiled: dict[str, float] = {}
-    with reporting(log=prog.wrap(say)):  # the simulator's "compiling ..." line (serial engine), through any runner
+    with reporting(
+        log=prog.wrap(say)
+    ):  # the simulator's "compiling ..." line (serial engine), through any runner
         for job, out in eng.results(jobs):
-            for (key, index, label), (tab, compile_s) in (zip(job.members, out) if job.members else
-                                                          [((job.key, job.index, job.label), out)]):
+            for (key, index, label), (tab, compile_s) in (
+                zip(job.members, out) if job.members else [((job.key, job.index, job.label), out)]
+            ):
                 compiled[key] = compile_s
-                atomic_write_table(pts_dir / f"{key}.parquet", tab)   # as each point arrives: resume as before
+                atomic_write_table(pts_dir / f"{key}.parquet", tab)  # as each point arrives: resume as before
                 tables[index] = tab
                 ran += 1
                 for j in same[key]:
@@ -457,6 +676,11 @@ def _run_points(eng: Any, jobs: list[Job], same: dict[str, list[int]], designs: 
 
 def _thresholds_table(thr_cache: dict[tuple[str, int, str, str], dict]) -> dict:
     """The thresholds of every loop and detector, keyed ``design|p<persistence>[|variant][|detector]`` (JSON)."""
-    return {f"{k[0]}|p{k[1]}" + (f"|{k[2]}" if k[2] != "default" else "") + (f"|{k[3]}" if k[3] != "gos" else ""):
-            {kk: (vv.tolist() if isinstance(vv, np.ndarray) else vv)
-             for kk, vv in v.items()} for k, v in thr_cache.items()}
+    return {
+        f"{k[0]}|p{k[1]}"
+        + (f"|{k[2]}" if k[2] != "default" else "")
+        + (f"|{k[3]}" if k[3] != "gos" else ""): {
+            kk: (vv.tolist() if isinstance(vv, np.ndarray) else vv) for kk, vv in v.items()
+        }
+        for k, v in thr_cache.items()
+    }

@@ -37,7 +37,32 @@ from .rng import disturbance_sequence, noise_sequence, realization_keys
 from .scenarios import BUILTIN, Scenario, builtin_names, load_scenario
 from .step import STATUS, step
 
-__all__ = ["COMPILE_CACHE", "CompileCache", "Plan", "make_plan", "simulate", "simulate_detectors", "FAULT_TYPES", "DEFAULT_SCALES",
-           "threshold_grid", "DEFAULT_PERSISTENCE", "SimOptions", "StepConfig", "prepare_design", "Alarms", "Peaks",
-           "SimResult", "TrackingErrors", "load_result", "disturbance_sequence", "noise_sequence",
-           "realization_keys", "BUILTIN", "Scenario", "builtin_names", "load_scenario", "STATUS", "step"]
+__all__ = [
+    "COMPILE_CACHE",
+    "CompileCache",
+    "Plan",
+    "make_plan",
+    "simulate",
+    "simulate_detectors",
+    "FAULT_TYPES",
+    "DEFAULT_SCALES",
+    "threshold_grid",
+    "DEFAULT_PERSISTENCE",
+    "SimOptions",
+    "StepConfig",
+    "prepare_design",
+    "Alarms",
+    "Peaks",
+    "SimResult",
+    "TrackingErrors",
+    "load_result",
+    "disturbance_sequence",
+    "noise_sequence",
+    "realization_keys",
+    "BUILTIN",
+    "Scenario",
+    "builtin_names",
+    "load_scenario",
+    "STATUS",
+    "step",
+]

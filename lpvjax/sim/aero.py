@@ -28,33 +28,42 @@ from typing import Any, NamedTuple
 import jax.numpy as jnp
 import numpy as np
 
-__all__ = ["DragCoefficients", "rotation", "drag_acceleration", "drag_term", "rotation_np", "drag_acceleration_np"]
+__all__ = [
+    "DragCoefficients",
+    "rotation",
+    "drag_acceleration",
+    "drag_term",
+    "rotation_np",
+    "drag_acceleration_np",
+]
 
 
 class DragCoefficients(NamedTuple):
     """Drag per unit mass of one realization (traced scalars; batched on the host)."""
 
-    xy: Any        # () 1/s, rotor-plane coefficient c_xy
-    z: Any         # () 1/s, axial coefficient c_z
-    quad: Any      # () 1/m, bluff-body k_q = rho C_d A / (2 m)
+    xy: Any  # () 1/s, rotor-plane coefficient c_xy
+    z: Any  # () 1/s, axial coefficient c_z
+    quad: Any  # () 1/m, bluff-body k_q = rho C_d A / (2 m)
 
 
 def rotation(attitude):
     """Body-to-world rotation ``Rz(psi) Ry(theta) Rx(phi)`` of ``attitude = (psi, theta, phi)`` (``x[3:6]``)."""
     sps, sth, sph = jnp.sin(attitude[0]), jnp.sin(attitude[1]), jnp.sin(attitude[2])
     cps, cth, cph = jnp.cos(attitude[0]), jnp.cos(attitude[1]), jnp.cos(attitude[2])
-    return jnp.stack([
-        jnp.stack([cps * cth, cps * sth * sph - sps * cph, cps * sth * cph + sps * sph]),
-        jnp.stack([sps * cth, sps * sth * sph + cps * cph, sps * sth * cph - cps * sph]),
-        jnp.stack([-sth, cth * sph, cth * cph]),
-    ])
+    return jnp.stack(
+        [
+            jnp.stack([cps * cth, cps * sth * sph - sps * cph, cps * sth * cph + sps * sph]),
+            jnp.stack([sps * cth, sps * sth * sph + cps * cph, sps * sth * cph - cps * sph]),
+            jnp.stack([-sth, cth * sph, cth * cph]),
+        ]
+    )
 
 
 def drag_acceleration(v_world, wind_world, attitude, coef: DragCoefficients):
     """World-frame drag acceleration ``(3,)`` (module docstring) of the world-frame velocity and wind."""
     R = rotation(attitude)
     v_rel = v_world - wind_world
-    vb = R.T @ v_rel                                           # airspeed in body axes
+    vb = R.T @ v_rel  # airspeed in body axes
     ab = -jnp.stack([coef.xy * vb[0], coef.xy * vb[1], coef.z * vb[2]])
     speed = jnp.sqrt(jnp.sum(v_rel * v_rel))
     return R @ ab - coef.quad * speed * v_rel

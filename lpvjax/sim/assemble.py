@@ -8,7 +8,8 @@ split, the status, the largest tilt before and after the split, the realization'
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -48,9 +49,17 @@ def assemble(plan: Plan, parts: Sequence[dict[str, np.ndarray]], start: int = 0)
         tab["frequency"] = np.where(has, g("fault_frequency"), 0.0)
         tab["n_faults"] = act.sum(axis=1)
     else:
-        tab.update({"fault_sensor": np.full(N, -1), "fault_type": np.full(N, "none", dtype=object),
-                    "magnitude": np.zeros(N), "onset": np.full(N, np.inf), "end": np.full(N, np.inf),
-                    "frequency": np.zeros(N), "n_faults": np.zeros(N, int)})
+        tab.update(
+            {
+                "fault_sensor": np.full(N, -1),
+                "fault_type": np.full(N, "none", dtype=object),
+                "magnitude": np.zeros(N),
+                "onset": np.full(N, np.inf),
+                "end": np.full(N, np.inf),
+                "frequency": np.zeros(N),
+                "n_faults": np.zeros(N, int),
+            }
+        )
     k_split = np.minimum(cat["k_split"].astype(np.int64), K)
     tab["split"] = np.where(k_split < K, k_split * cfg.dt, np.inf)
     tab["status"] = np.array(STATUS, dtype=object)[cat["status"]]
@@ -68,15 +77,17 @@ def assemble(plan: Plan, parts: Sequence[dict[str, np.ndarray]], start: int = 0)
         tracking = TrackingErrors(
             rmse_pre=np.where(n_pre > 0, np.sqrt(sse_pre / np.maximum(n_pre, 1)), np.nan),
             rmse_post=np.where(n_post > 0, np.sqrt(sse_post / np.maximum(n_post, 1)), np.nan),
-            peak_pre=nan_if_empty(cat["tracking_peak_pre"]), peak_post=nan_if_empty(cat["tracking_peak_post"]))
+            peak_pre=nan_if_empty(cat["tracking_peak_pre"]),
+            peak_post=nan_if_empty(cat["tracking_peak_post"]),
+        )
     alarms = Alarms(*(np.asarray(cat[f"alarms_{k}"], float) for k in Alarms._fields))
-    if "tilt" in cat:   # largest tilt (rad) before and after the split
+    if "tilt" in cat:  # largest tilt (rad) before and after the split
         tilt = nan_if_empty(cat["tilt"])
         tab["tilt_peak_pre"], tab["tilt_peak_post"] = tilt[:, 0], tilt[:, 1]
-    if "plant" in cat:   # the realization's plant (scenario [plant])
+    if "plant" in cat:  # the realization's plant (scenario [plant])
         for j, name in enumerate(PLANT_FIELDS):
             tab[f"plant_{name}"] = np.asarray(cat["plant"], float)[:, j]
-    if "mom" in cat:   # pre-window moments of the residual norms and innovations (detector calibration)
+    if "mom" in cat:  # pre-window moments of the residual norms and innovations (detector calibration)
         mom = np.asarray(cat["mom"], float)
         with np.errstate(invalid="ignore", divide="ignore"):
             per = mom / np.where(n_pre > 0, n_pre, np.nan)[:, :, None]
@@ -89,7 +100,13 @@ def assemble(plan: Plan, parts: Sequence[dict[str, np.ndarray]], start: int = 0)
         tab["online_decided"] = np.asarray(cat["sup_t_decide"], float)
         tab["online_decisions"] = np.asarray(cat["sup_n_dec"]).astype(int)
         corr = np.asarray(cat["sup_corr"], float)
-        for j, name in enumerate(plan.info["sensors"]):   # accommodation: total correction per sensor
+        for j, name in enumerate(plan.info["sensors"]):  # accommodation: total correction per sensor
             tab[f"online_correction_{name}"] = corr[:, j]
-    return SimResult(table=pd.DataFrame(tab), peaks=peaks, alarms=alarms, thresholds=plan.thresholds.copy(),
-                     tracking=tracking, meta={})
+    return SimResult(
+        table=pd.DataFrame(tab),
+        peaks=peaks,
+        alarms=alarms,
+        thresholds=plan.thresholds.copy(),
+        tracking=tracking,
+        meta={},
+    )

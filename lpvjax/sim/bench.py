@@ -13,14 +13,13 @@ import json
 import math
 import resource
 import time
-from typing import Any, Callable
-
-import numpy as np
+from collections.abc import Callable
+from typing import Any
 
 import jax
+import numpy as np
 
 from ..design.lpv import to_design_state
-
 from .driver import make_plan, run_chunk
 from .floor import time_floor
 from .options import SimOptions
@@ -39,7 +38,7 @@ def matmul_gflops(n: int = 1024, dtype=np.float64, repeat: int = 5) -> float:
     t0 = time.perf_counter()
     for _ in range(repeat):
         a @ a
-    return 2.0 * n ** 3 * repeat / (time.perf_counter() - t0) / 1e9
+    return 2.0 * n**3 * repeat / (time.perf_counter() - t0) / 1e9
 
 
 def useful_flops_per_step(info: dict) -> float:
@@ -82,9 +81,16 @@ def _np_dyn(x: np.ndarray, u: np.ndarray, prm, extra: np.ndarray) -> np.ndarray:
 def numpy_batch(plan, n: int, seed: int = 0) -> dict[str, np.ndarray]:
     """Run ``n`` fault-free realizations of ``plan`` (fused layout, estimated feedback) vectorized in NumPy."""
     cfg, D = plan.cfg, plan.D
-    if (cfg.layout != "fused" or cfg.state_feedback != "estimated" or cfg.n_faults or cfg.saturation is not None
-            or plan.scenario.disturbance_on != "both"):
-        raise ValueError("numpy_batch supports the default configuration (fused, estimated, no faults/saturation)")
+    if (
+        cfg.layout != "fused"
+        or cfg.state_feedback != "estimated"
+        or cfg.n_faults
+        or cfg.saturation is not None
+        or plan.scenario.disturbance_on != "both"
+    ):
+        raise ValueError(
+            "numpy_batch supports the default configuration (fused, estimated, no faults/saturation)"
+        )
     dt, prm, h, m, p, t = cfg.dt, cfg.params, cfg.h, cfg.m, cfg.p, cfg.t
     M1, M2, Mt = (np.asarray(a, float) for a in (D.M1, D.M2, D.Mt))
     verts, Dd, u_eq = (np.asarray(a, float) for a in (D.psi_vertices, D.Dd, D.u_eq))
@@ -97,7 +103,7 @@ def numpy_batch(plan, n: int, seed: int = 0) -> dict[str, np.ndarray]:
     x = np.tile(np.asarray(plan.scenario.x0, float), (n, 1))
     d0 = plan.scenario.amplitude * (2 * rng.random(n) - 1)
     y0 = x[:, sidx] + d0[:, None] * Dd
-    if cfg.estimate_init == "measured":   # measured components of x_hat(0) from y(0)
+    if cfg.estimate_init == "measured":  # measured components of x_hat(0) from y(0)
         xh0 = np.tile(np.asarray(plan.init.xhat0, float), (n, 1))
         xh0[:, sidx] = y0
         xi0 = np.stack([np.asarray(to_design_state(v, cfg.coordinates)) for v in xh0])
@@ -116,8 +122,10 @@ def numpy_batch(plan, n: int, seed: int = 0) -> dict[str, np.ndarray]:
         if h == 1:
             r0 = np.ones((n, 1))
         Kb = np.einsum("nh,hmk->nmk", r0, Kc)
-        xfb = s[:, :cfg.n] + y0 @ plan.init.T2.T
-        eps = -np.linalg.solve(Kb[:, :, cfg.n:], np.einsum("nmk,nk->nm", Kb[:, :, :cfg.n], xfb)[..., None])[..., 0]
+        xfb = s[:, : cfg.n] + y0 @ plan.init.T2.T
+        eps = -np.linalg.solve(Kb[:, :, cfg.n :], np.einsum("nmk,nk->nm", Kb[:, :, : cfg.n], xfb)[..., None])[
+            ..., 0
+        ]
     rbuf = np.zeros((P, n, p))
     pk = np.full((4, n, p), -np.inf)
     first_pre = np.full((n, p, J), np.inf)
@@ -125,25 +133,27 @@ def numpy_batch(plan, n: int, seed: int = 0) -> dict[str, np.ndarray]:
     sse = np.zeros((2, n, t))
     ibar = 0.5 * (prm.Ix + prm.Iy)
     k_start = plan.k_start
+    d = np.zeros(n)
     for k in range(cfg.n_steps):
         tk = k * dt
         d = plan.scenario.amplitude * (2 * rng.random(n) - 1) if k % cfg.hold == 0 else d
         y = x[:, sidx] + d[:, None] * Dd
         psi_m = y[:, cfg.psi_sensor]
         use_yaw = cfg.input_rotation == "yaw_observer"
-        if h == 1:   # collapsed vertices (prepare_design): no blend, as in the JAX step
+        if h == 1:  # collapsed vertices (prepare_design): no blend, as in the JAX step
             rho = np.ones((n, 1))
         else:
             a = -0.5 * (((yaw[:, 0] if use_yaw else psi_m)[:, None] - verts[None, :]) / cfg.sigma) ** 2
             w_ = np.exp(a - a.max(axis=1, keepdims=True))
             rho = w_ / w_.sum(axis=1, keepdims=True)
         o1 = np.concatenate([s, eps, y], axis=1) @ M1
-        mu = np.einsum("nh,nhm->nm", rho, o1[:, :h * m].reshape(n, h, m))
-        rv = o1[:, h * m:].reshape(n, p, p - 1)
+        mu = np.einsum("nh,nhm->nm", rho, o1[:, : h * m].reshape(n, h, m))
+        rv = o1[:, h * m :].reshape(n, p, p - 1)
         r = np.sqrt((rv * rv).sum(axis=2))
         # to_physical_input (heading coordinates)
-        psi_u = {"estimated": s[:, 3] + y @ T2psi, "yaw_observer": yaw[:, 0],
-                 "true": x[:, 3]}.get(cfg.input_rotation, psi_m)
+        psi_u = {"estimated": s[:, 3] + y @ T2psi, "yaw_observer": yaw[:, 0], "true": x[:, 3]}.get(
+            cfg.input_rotation, psi_m
+        )
         c, sn = np.cos(psi_u), np.sin(psi_u)
         v1, v2 = mu[:, 1], mu[:, 2]
         w0 = -(c * v1 + sn * v2) * (prm.arm / ibar)
@@ -179,8 +189,10 @@ def _line(obj: dict[str, Any]) -> None:
     print(json.dumps(obj), flush=True)
 
 
-_GEMM_CODE = ("import sys; sys.path[:0] = [{path!r}]; import numpy as np; from lpvjax.sim.bench import matmul_gflops; "
-              "print(matmul_gflops(dtype=np.{dtype}))")
+_GEMM_CODE = (
+    "import sys; sys.path[:0] = [{path!r}]; import numpy as np; from lpvjax.sim.bench import matmul_gflops; "
+    "print(matmul_gflops(dtype=np.{dtype}))"
+)
 
 
 def gemm_per_core_gflops(dtype: str = "float64") -> float:
@@ -195,8 +207,14 @@ def gemm_per_core_gflops(dtype: str = "float64") -> float:
 
     one = {k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "BLIS_NUM_THREADS")}
     root = str(Path(__file__).resolve().parents[2])
-    r = subprocess.run([sys.executable, "-c", _GEMM_CODE.format(path=root, dtype=dtype)], capture_output=True,
-                       text=True, timeout=300, env=os.environ | one, check=True)
+    r = subprocess.run(
+        [sys.executable, "-c", _GEMM_CODE.format(path=root, dtype=dtype)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=os.environ | one,
+        check=True,
+    )
     return float(r.stdout.strip().splitlines()[-1])
 
 
@@ -207,27 +225,54 @@ def max_rel_deviation(a: dict[str, np.ndarray], b: dict[str, np.ndarray], dt: fl
     ``dt * sse_pre``), over entries finite in both.
     """
     res = {}
-    for name, key, scale in (("peak", "peaks_peak_pre", 1.0), ("ppeak", "peaks_ppeak_pre", 1.0),
-                             ("ise", "tracking_sse_pre", dt)):
+    for name, key, scale in (
+        ("peak", "peaks_peak_pre", 1.0),
+        ("ppeak", "peaks_ppeak_pre", 1.0),
+        ("ise", "tracking_sse_pre", dt),
+    ):
         x, y = (np.asarray(v[key], float) * scale for v in (a, b))
         ok = np.isfinite(x) & np.isfinite(y) & (x != 0)
         res[name] = float(np.max(np.abs(x[ok] - y[ok]) / np.abs(x[ok]))) if ok.any() else float("nan")
     return res
 
 
-def _time_jax(design, sc, n: int, chunk: int, dtype: str, layout: str, devices: int | None, repeat: int,
-              collapse: bool, out: Callable[[dict], None]) -> tuple[Any, dict[str, np.ndarray], float, float, float]:
+def _time_jax(
+    design,
+    sc,
+    n: int,
+    chunk: int,
+    dtype: str,
+    layout: str,
+    devices: int | None,
+    repeat: int,
+    collapse: bool,
+    out: Callable[[dict], None],
+) -> tuple[Any, dict[str, np.ndarray], float, float, float]:
     """Compile and time the JAX batch in one precision: ``(plan, first chunk's output, best rate, compile s, best
     rate per CPU second of this process)``."""
-    plan = make_plan(design, sc, SimOptions(n=n, seed=0, chunk=chunk, dtype=dtype, layout=layout, devices=devices,
-                                            collapse=collapse))
+    plan = make_plan(
+        design,
+        sc,
+        SimOptions(n=n, seed=0, chunk=chunk, dtype=dtype, layout=layout, devices=devices, collapse=collapse),
+    )
     t0 = time.perf_counter()
     part = run_chunk(plan, 0, plan.chunk)
     first = time.perf_counter() - t0
     compile_s = float(part["compile_s"])
     ok = bool(np.all(part["status"] == 0)) and bool(np.all(np.isfinite(part["peaks_peak_pre"])))
-    out({"stage": "jax_compile", "dtype": dtype, "compile_s": compile_s, "first_call_s": first, "chunk": plan.chunk,
-         "padded": plan.padded, "devices": plan.devices, "vertices": plan.cfg.h, "all_ok_finite": ok})
+    out(
+        {
+            "stage": "jax_compile",
+            "dtype": dtype,
+            "compile_s": compile_s,
+            "first_call_s": first,
+            "chunk": plan.chunk,
+            "padded": plan.padded,
+            "devices": plan.devices,
+            "vertices": plan.cfg.h,
+            "all_ok_finite": ok,
+        }
+    )
     best = cpu_best = math.inf
     for i in range(repeat):
         t0, c0 = time.perf_counter(), time.process_time()
@@ -238,24 +283,49 @@ def _time_jax(design, sc, n: int, chunk: int, dtype: str, layout: str, devices: 
             done += cnt
         dt_, cpu = time.perf_counter() - t0, time.process_time() - c0
         best, cpu_best = min(best, dt_), min(cpu_best, cpu)
-        out({"stage": "jax_run", "dtype": dtype, "repeat": i, "n": n, "seconds": dt_, "cpu_seconds": cpu,
-             "realizations_per_s": n / dt_})
+        out(
+            {
+                "stage": "jax_run",
+                "dtype": dtype,
+                "repeat": i,
+                "n": n,
+                "seconds": dt_,
+                "cpu_seconds": cpu,
+                "realizations_per_s": n / dt_,
+            }
+        )
     return plan, part, n / best, compile_s, n / cpu_best
 
 
 def _floor(plan, n: int, repeat: int, out: Callable[[dict], None]) -> dict[str, Any]:
     """Time the floor of ``plan`` (:func:`lpvjax.sim.floor.time_floor`) and emit its line."""
     ft = time_floor(plan, n, repeat, out)
-    res = {"floor_realizations_per_s": ft.rate, "floor_cpu_realizations_per_s": ft.cpu_rate,
-           "floor_compile_s": ft.compile_s, "floor_finite": ft.finite}
+    res = {
+        "floor_realizations_per_s": ft.rate,
+        "floor_cpu_realizations_per_s": ft.cpu_rate,
+        "floor_compile_s": ft.compile_s,
+        "floor_finite": ft.finite,
+    }
     out({"stage": "floor", "dtype": plan.cfg.dtype, **res})
     return res
 
 
-def run_bench(design, n: int = 2048, horizon: float = 60.0, numpy_n: int = 256, chunk: int | None = None,
-              dtypes: tuple[str, ...] = ("float64", "float32"), layout: str = "fused", devices: int | None = None,
-              repeat: int = 2, out: Callable[[dict], None] = _line, eval_start: float | None = None,
-              collapse: bool = True, say: Callable[[str], None] | None = None, floor: bool = True) -> dict[str, Any]:
+def run_bench(
+    design,
+    n: int = 2048,
+    horizon: float = 60.0,
+    numpy_n: int = 256,
+    chunk: int | None = None,
+    dtypes: tuple[str, ...] = ("float64", "float32"),
+    layout: str = "fused",
+    devices: int | None = None,
+    repeat: int = 2,
+    out: Callable[[dict], None] = _line,
+    eval_start: float | None = None,
+    collapse: bool = True,
+    say: Callable[[str], None] | None = None,
+    floor: bool = True,
+) -> dict[str, Any]:
     """Time the JAX batch (each of ``dtypes``) and the NumPy batch on the fault-free scenario; emit JSON lines.
 
     The NumPy batch is timed on ``numpy_n`` realizations and a shorter horizon (its cost is linear in both)
@@ -279,21 +349,31 @@ def run_bench(design, n: int = 2048, horizon: float = 60.0, numpy_n: int = 256, 
     sc = load_scenario("fault-free").replace(horizon=horizon, eval_start=eval_start)
     chunk = chunk or n
     runs, floors = {}, {}
-    for dt_ in dtypes:   # each dtype's floor right after its step, in this process (compare the two)
+    for dt_ in dtypes:  # each dtype's floor right after its step, in this process (compare the two)
         runs[dt_] = _time_jax(design, sc, n, chunk, dt_, layout, devices, repeat, collapse, out)
         if floor and layout == "fused":
             floors[dt_] = _floor(runs[dt_][0], n, repeat, out)
     plan = runs[dtypes[0]][0]
     # NumPy: shorter horizon, scaled
     np_h = min(horizon, 6.0)
-    np_plan = make_plan(design, sc.replace(horizon=np_h, eval_start=min(sc.eval_start, np_h / 2)),
-                        SimOptions(n=numpy_n, seed=0, chunk=numpy_n, collapse=collapse))
+    np_plan = make_plan(
+        design,
+        sc.replace(horizon=np_h, eval_start=min(sc.eval_start, np_h / 2)),
+        SimOptions(n=numpy_n, seed=0, chunk=numpy_n, collapse=collapse),
+    )
     t0 = time.perf_counter()
     numpy_batch(np_plan, numpy_n)
     np_s = time.perf_counter() - t0
     np_rate = numpy_n / (np_s * horizon / np_h)
-    out({"stage": "numpy_run", "n": numpy_n, "horizon": np_h, "seconds": np_s,
-         "realizations_per_s_at_horizon": np_rate})
+    out(
+        {
+            "stage": "numpy_run",
+            "n": numpy_n,
+            "horizon": np_h,
+            "seconds": np_s,
+            "realizations_per_s_at_horizon": np_rate,
+        }
+    )
     info = dict(plan.info)
     distinct = useful_flops_per_step(info)
     polytopic = useful_flops_per_step(info | {"h": info["collapse"]["h_design"]})
@@ -301,46 +381,81 @@ def run_bench(design, n: int = 2048, horizon: float = 60.0, numpy_n: int = 256, 
     ndev = plan.devices
     jax_rate = runs[dtypes[0]][2]
     summary: dict[str, Any] = {
-        "n": n, "horizon": horizon, "n_steps": steps, "dtype": dtypes[0], "dtypes": list(dtypes), "layout": layout,
-        "devices": ndev, "chunk": plan.chunk, "jax_realizations_per_s": jax_rate, "numpy_realizations_per_s": np_rate,
-        "ratio": jax_rate / np_rate, "compile_s": runs[dtypes[0]][3], "peak_rss_mib": peak_rss_mib(),
-        "vertices": plan.cfg.h, "vertex_collapse": info["collapse"],
-        "distinct_flops_per_step": distinct, "polytopic_flops_per_step": polytopic,
-        "useful_flops_per_step": distinct, "useful_gflops": jax_rate * steps * distinct / 1e9,
+        "n": n,
+        "horizon": horizon,
+        "n_steps": steps,
+        "dtype": dtypes[0],
+        "dtypes": list(dtypes),
+        "layout": layout,
+        "devices": ndev,
+        "chunk": plan.chunk,
+        "jax_realizations_per_s": jax_rate,
+        "numpy_realizations_per_s": np_rate,
+        "ratio": jax_rate / np_rate,
+        "compile_s": runs[dtypes[0]][3],
+        "peak_rss_mib": peak_rss_mib(),
+        "vertices": plan.cfg.h,
+        "vertex_collapse": info["collapse"],
+        "distinct_flops_per_step": distinct,
+        "polytopic_flops_per_step": polytopic,
+        "useful_flops_per_step": distinct,
+        "useful_gflops": jax_rate * steps * distinct / 1e9,
         "matmul_gflops": matmul_gflops(dtype=np.float32 if dtypes[0] == "float32" else np.float64),
-        "jax": jax.__version__, "backend": jax.default_backend(), "local_devices": jax.local_device_count(),
+        "jax": jax.__version__,
+        "backend": jax.default_backend(),
+        "local_devices": jax.local_device_count(),
     }
     for dt_, (_, _, rate, comp, cpu_rate) in runs.items():
         gemm = gemm_per_core_gflops(dt_)
         per_dev = rate * steps * distinct / ndev / 1e9
-        summary[dt_] = {"realizations_per_s": rate, "per_device_realizations_per_s": rate / ndev, "compile_s": comp,
-                        "gemm_per_core_gflops": gemm, "distinct_gflops_per_device": per_dev,
-                        "gemm_fraction": per_dev / gemm}
+        summary[dt_] = {
+            "realizations_per_s": rate,
+            "per_device_realizations_per_s": rate / ndev,
+            "compile_s": comp,
+            "gemm_per_core_gflops": gemm,
+            "distinct_gflops_per_device": per_dev,
+            "gemm_fraction": per_dev / gemm,
+        }
         summary[dt_]["cpu_realizations_per_s"] = cpu_rate
         if dt_ in floors:
             f = floors[dt_]
-            summary[dt_].update(f | {"step_over_floor": rate / f["floor_realizations_per_s"],
-                                     "cpu_step_over_floor": cpu_rate / f["floor_cpu_realizations_per_s"]})
+            summary[dt_].update(
+                f
+                | {
+                    "step_over_floor": rate / f["floor_realizations_per_s"],
+                    "cpu_step_over_floor": cpu_rate / f["floor_cpu_realizations_per_s"],
+                }
+            )
     if "float64" in runs and "float32" in runs:
-        summary["float32_max_rel_dev"] = max_rel_deviation(runs["float64"][1], runs["float32"][1], plan.cfg.dt)
+        summary["float32_max_rel_dev"] = max_rel_deviation(
+            runs["float64"][1], runs["float32"][1], plan.cfg.dt
+        )
     out(summary)
     if say is not None:
-        say(f"backend {summary['backend']}, {ndev} device(s), {plan.cfg.h} vertex (of "
+        say(
+            f"backend {summary['backend']}, {ndev} device(s), {plan.cfg.h} vertex (of "
             f"{info['collapse']['h_design']}) blended, {distinct:.0f} distinct flops per realization-step "
-            f"({polytopic:.0f} polytopic)")
+            f"({polytopic:.0f} polytopic)"
+        )
         for dt_ in runs:
             r = summary[dt_]
-            say(f"{dt_}: {r['realizations_per_s']:.1f} realizations/s ({r['per_device_realizations_per_s']:.1f} per "
+            say(
+                f"{dt_}: {r['realizations_per_s']:.1f} realizations/s ({r['per_device_realizations_per_s']:.1f} per "
                 f"device), GEMM {r['gemm_per_core_gflops']:.1f} GFLOP/s per core, distinct work "
-                f"{r['distinct_gflops_per_device']:.2f} GFLOP/s per device = {100 * r['gemm_fraction']:.1f} % of it")
+                f"{r['distinct_gflops_per_device']:.2f} GFLOP/s per device = {100 * r['gemm_fraction']:.1f} % of it"
+            )
             if "step_over_floor" in r:
-                say(f"{dt_}: step {r['realizations_per_s']:.1f} realizations/s, floor (bare plant-plus-products "
+                say(
+                    f"{dt_}: step {r['realizations_per_s']:.1f} realizations/s, floor (bare plant-plus-products "
                     f"loop) {r['floor_realizations_per_s']:.1f}/s, step/floor {r['step_over_floor']:.3f}; per CPU "
                     f"second {r['cpu_realizations_per_s']:.1f} and {r['floor_cpu_realizations_per_s']:.1f}/s, "
-                    f"step/floor {r['cpu_step_over_floor']:.3f}")
+                    f"step/floor {r['cpu_step_over_floor']:.3f}"
+                )
         if "float32_max_rel_dev" in summary:
             dv = summary["float32_max_rel_dev"]
-            say(f"float32 vs float64, same realizations: max relative deviation peaks {dv['peak']:.1e}, persistent "
-                f"peaks {dv['ppeak']:.1e}, tracking ISE {dv['ise']:.1e}")
+            say(
+                f"float32 vs float64, same realizations: max relative deviation peaks {dv['peak']:.1e}, persistent "
+                f"peaks {dv['ppeak']:.1e}, tracking ISE {dv['ise']:.1e}"
+            )
         say(f"NumPy batch {np_rate:.1f} realizations/s; JAX/NumPy {jax_rate / np_rate:.2f}")
     return summary

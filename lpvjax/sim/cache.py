@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import functools
 import time
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import jax
 import numpy as np
@@ -46,7 +47,9 @@ class CompileCache:
         """Seconds the next compile will take, roughly (the last one timed here, else :data:`COMPILE_ESTIMATE_S`)."""
         return self.last_compile_s if self.last_compile_s is not None else COMPILE_ESTIMATE_S
 
-    def get(self, cfg, devices: int, args, on_compile: Callable[[float], None] | None = None) -> tuple[Callable, float]:
+    def get(
+        self, cfg, devices: int, args, on_compile: Callable[[float], None] | None = None
+    ) -> tuple[Callable, float]:
         """The compiled batch function for ``(cfg, devices, shapes of args)`` and the seconds compiled now.
 
         ``on_compile(estimate_s)`` is called just before a compilation starts (not when the function is cached).
@@ -62,9 +65,12 @@ class CompileCache:
         # (D, init, real, shared, ks, ws): only the realizations are split; the outputs stay split
         shard = (same, same, rows, same, same, same)
         fn = jax.jit(functools.partial(_batch, cfg), in_shardings=shard, out_shardings=rows)
-        placed = tuple(jax.tree_util.tree_map(lambda a, s_=s_: jax.ShapeDtypeStruct(np.shape(a), np.asarray(a).dtype,
-                                                                                  sharding=s_), a_)
-                       for a_, s_ in zip(args, shard))
+        placed = tuple(
+            jax.tree_util.tree_map(
+                lambda a, s_=s_: jax.ShapeDtypeStruct(np.shape(a), np.asarray(a).dtype, sharding=s_), a_
+            )
+            for a_, s_ in zip(args, shard)
+        )
         compiled = fn.lower(*placed).compile()
 
         def run(*a):

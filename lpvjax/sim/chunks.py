@@ -9,8 +9,8 @@ from __future__ import annotations
 import json
 import zipfile
 import zlib
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -28,8 +28,10 @@ def open_store(chunk_dir: str | Path, conf: dict, chash: str) -> Path:
     if cfile.exists():
         old = json.loads(cfile.read_text()).get("config_hash")
         if old != chash:
-            raise ConfigError(f"{store} holds chunks of another configuration (hash {old}, now {chash}); "
-                              "use a fresh --out folder or delete its chunks/")
+            raise ConfigError(
+                f"{store} holds chunks of another configuration (hash {old}, now {chash}); "
+                "use a fresh --out folder or delete its chunks/"
+            )
     else:
         atomic_write_json(cfile, {"config_hash": chash, "config": conf})
     return store

@@ -22,7 +22,8 @@ same code, and its detection rate and delay are scored on the same flights (comm
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import jax.numpy as jnp
 import numpy as np
@@ -30,8 +31,16 @@ import pandas as pd
 
 from ..errors import ConfigError
 
-__all__ = ["DETECTORS", "CALIBRATED", "DEFAULT_DRIFT", "TEXTBOOK_GATE", "statistic", "calibrate",
-           "check_calibration", "MOMENT_COLUMNS"]
+__all__ = [
+    "DETECTORS",
+    "CALIBRATED",
+    "DEFAULT_DRIFT",
+    "TEXTBOOK_GATE",
+    "statistic",
+    "calibrate",
+    "check_calibration",
+    "MOMENT_COLUMNS",
+]
 
 #: Per-flight moment columns of a result table (pre window, per sensor name): mean residual norm, mean square
 #: residual norm, mean square innovation.
@@ -91,28 +100,36 @@ def calibrate(table: pd.DataFrame, sensors: Sequence[str]) -> dict[str, list[flo
     if "fault_sensor" in table:
         ok &= table["fault_sensor"] < 0
     if not ok.any() or f"cal_rmean_{sensors[0]}" not in table:
-        raise ConfigError("detector calibration needs fault-free flights that completed (with their moment columns)")
+        raise ConfigError(
+            "detector calibration needs fault-free flights that completed (with their moment columns)"
+        )
     t = table[ok]
     col = lambda c: np.array([t[f"{c}_{s}"].to_numpy(float) for s in sensors]).T  # noqa: E731
     m1, m2, i2 = col("cal_rmean"), col("cal_rsq"), col("cal_isq")
     keep = np.all(np.isfinite(m1) & np.isfinite(m2) & np.isfinite(i2), axis=1)
     mean = m1[keep].mean(axis=0)
-    std = np.sqrt(np.maximum(m2[keep].mean(axis=0) - mean ** 2, 0.0))
-    return {"r_mean": mean.tolist(), "r_std": std.tolist(), "innov_rms": np.sqrt(i2[keep].mean(axis=0)).tolist()}
+    std = np.sqrt(np.maximum(m2[keep].mean(axis=0) - mean**2, 0.0))
+    return {
+        "r_mean": mean.tolist(),
+        "r_std": std.tolist(),
+        "innov_rms": np.sqrt(i2[keep].mean(axis=0)).tolist(),
+    }
 
 
 def check_calibration(detector: str, calibration: Any, p: int) -> tuple[np.ndarray, np.ndarray]:
     """``(mu, scale)`` of :func:`statistic` for ``detector`` (one-line errors when the calibration is missing)."""
     if detector == "gos":
         return np.zeros(p), np.ones(p)
-    need = (f"detector {detector!r} needs a calibration from fault-free flights (r_mean, r_std, innov_rms: "
-            "lpvjax.sim.detectors.calibrate); the GOS thresholds of 'lpvjax tune' record it: "
-            f"'lpvjax tune --detector {detector} --calibration GOS_THR.json', then 'lpvjax simulate --thresholds' "
-            "with that file")
+    need = (
+        f"detector {detector!r} needs a calibration from fault-free flights (r_mean, r_std, innov_rms: "
+        "lpvjax.sim.detectors.calibrate); the GOS thresholds of 'lpvjax tune' record it: "
+        f"'lpvjax tune --detector {detector} --calibration GOS_THR.json', then 'lpvjax simulate --thresholds' "
+        "with that file"
+    )
     if not isinstance(calibration, dict):
         raise ConfigError(need)
     try:
-        with np.errstate(divide="ignore"):   # a zero spread is refused below, in one line
+        with np.errstate(divide="ignore"):  # a zero spread is refused below, in one line
             if detector == "innovation":
                 rms = np.asarray(calibration["innov_rms"], float).reshape(p)
                 mu, scale = np.zeros(p), 1.0 / rms

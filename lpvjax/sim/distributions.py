@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any, Mapping, Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -18,13 +19,12 @@ from .faults import FAULT_CODE, FAULT_TYPES
 __all__ = ["Dist", "number", "parse_dist", "draw"]
 
 
-
 @dataclasses.dataclass(frozen=True)
 class Dist:
     """A fixed or random value of one fault field (see the module docstring)."""
 
-    kind: str                     # "fixed" | "uniform" | "loguniform" | "choice" | "by_type" | "any"
-    value: Any = None             # fixed value, (lo, hi), tuple of options, or {type: Dist}
+    kind: str  # "fixed" | "uniform" | "loguniform" | "choice" | "by_type" | "any"
+    value: Any = None  # fixed value, (lo, hi), tuple of options, or {type: Dist}
 
     def to_obj(self) -> Any:
         if self.kind == "fixed":
@@ -56,9 +56,11 @@ def parse_dist(obj: Any, field: str, fname: str) -> Dist:
         if keys <= set(FAULT_TYPES) and keys and fname != "type":
             return Dist("by_type", {k: parse_dist(v, f"{field}.{k}", fname) for k, v in obj.items()})
         if len(obj) != 1:
-            raise ConfigError(f"{field}: expected a value or one of {{uniform = [lo, hi]}}, {{loguniform = [lo, hi]}}, "
-                              f"{{choice = [...]}}, got {dict(obj)!r}")
-        (kind, val), = obj.items()
+            raise ConfigError(
+                f"{field}: expected a value or one of {{uniform = [lo, hi]}}, {{loguniform = [lo, hi]}}, "
+                f"{{choice = [...]}}, got {dict(obj)!r}"
+            )
+        ((kind, val),) = obj.items()
         if kind in ("uniform", "loguniform"):
             if not numeric:
                 raise ConfigError(f"{field}: {kind} needs a numeric field; use choice for {fname}")
@@ -93,7 +95,9 @@ def _check_fixed(v: Any, field: str, fname: str) -> Any:
     return number(v, field)
 
 
-def draw(dist: Dist, u: np.ndarray, types: np.ndarray | None, field: str, default: float = 0.0) -> list | np.ndarray:
+def draw(
+    dist: Dist, u: np.ndarray, types: np.ndarray | None, field: str, default: float = 0.0
+) -> list | np.ndarray:
     """Values of ``dist`` from uniforms ``u`` (n,); ``types`` (fault codes) resolve a by-type table, ``default``
     filling the types it does not list."""
     n = u.shape[0]

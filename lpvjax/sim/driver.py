@@ -13,8 +13,9 @@ import dataclasses
 import math
 import time
 import warnings
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import jax
 import numpy as np
@@ -33,7 +34,14 @@ from .faults import onset_step, to_params
 from .grid import threshold_grid
 from .options import SimOptions
 from .plan import CHUNK_LAYOUT, ROW_BLOCK, Plan
-from .prepare import StepConfig, design_arrays, design_hash, design_residuals, kinematic_design, prepare_design
+from .prepare import (
+    StepConfig,
+    design_arrays,
+    design_hash,
+    design_residuals,
+    kinematic_design,
+    prepare_design,
+)
 from .results import SimResult
 from .rng import DISTURBANCE, GUST, IMU, NOISE, TILT, TURBULENCE, WALK, realization_keys
 from .scenarios import Scenario, load_scenario
@@ -42,11 +50,30 @@ from .step import STATUS, Init, RealInputs
 from .uncertainty import draw_plant, sensor_levels
 from .wind import wind_params
 
-__all__ = ["Plan", "make_plan", "resolve_devices", "realization_inputs", "run_chunk", "assemble", "simulate_traces",
-           "simulate", "run_config_hash", "CHUNK_LAYOUT", "ROW_BLOCK"]
+__all__ = [
+    "Plan",
+    "make_plan",
+    "resolve_devices",
+    "realization_inputs",
+    "run_chunk",
+    "assemble",
+    "simulate_traces",
+    "simulate",
+    "run_config_hash",
+    "CHUNK_LAYOUT",
+    "ROW_BLOCK",
+]
 
-def make_plan(design, scenario: Scenario | str, options: SimOptions, thresholds: Any = None,
-              cache: CompileCache | None = None, onset_noise: Any = None, calibration: Any = None) -> Plan:
+
+def make_plan(
+    design,
+    scenario: Scenario | str,
+    options: SimOptions,
+    thresholds: Any = None,
+    cache: CompileCache | None = None,
+    onset_noise: Any = None,
+    calibration: Any = None,
+) -> Plan:
     """Validate the inputs and prepare the compiled-shape configuration of a run.
 
     ``onset_noise = (mean, std)``: the fault-free onset statistics of tuned thresholds, which the on-line
@@ -63,11 +90,15 @@ def make_plan(design, scenario: Scenario | str, options: SimOptions, thresholds:
     sc = load_scenario(scenario) if isinstance(scenario, (str, Path)) else scenario
     sc = sc.replace(horizon=o.horizon, dt=o.dt, eval_start=o.eval_start)
     if o.dtype == "float64" and not jax.config.jax_enable_x64:
-        raise ConfigError("dtype float64 needs JAX's 64-bit mode: call lpvjax.runtime.configure() first "
-                          "(the CLI does), or use dtype float32")
+        raise ConfigError(
+            "dtype float64 needs JAX's 64-bit mode: call lpvjax.runtime.configure() first "
+            "(the CLI does), or use dtype float32"
+        )
     if o.persistence > sc.n_steps:
         raise ConfigError(f"persistence {o.persistence} exceeds the number of steps {sc.n_steps}")
-    D, info = prepare_design(design, sc.state_feedback, o.layout, o.dtype, sc.input_rotation, collapse=o.collapse)
+    D, info = prepare_design(
+        design, sc.state_feedback, o.layout, o.dtype, sc.input_rotation, collapse=o.collapse
+    )
     sensors, tracked = info["sensors"], info["tracked"]
     # validate faults and references against the design now (one-line errors before any compile)
     sc.realize(sensors, 0, 1, o.seed)
@@ -75,8 +106,10 @@ def make_plan(design, scenario: Scenario | str, options: SimOptions, thresholds:
     for key in ("noise_std", "walk_std"):
         sensor_levels(getattr(sc, key), sensors, f"scenario.disturbance.{key}")
     if o.detector != "gos" and sc.reconfigure != "off":
-        raise ConfigError(f"detector {o.detector!r} with scenario.reconfigure = {sc.reconfigure!r}: the on-line "
-                          "supervisor isolates with the GOS residuals; use detector 'gos' or reconfigure 'off'")
+        raise ConfigError(
+            f"detector {o.detector!r} with scenario.reconfigure = {sc.reconfigure!r}: the on-line "
+            "supervisor isolates with the GOS residuals; use detector 'gos' or reconfigure 'off'"
+        )
     detector_cal = check_calibration(o.detector, calibration, info["p"]) if o.detector != "gos" else None
     p = info["p"]
     thr = threshold_grid(p, thresholds)
@@ -90,59 +123,113 @@ def make_plan(design, scenario: Scenario | str, options: SimOptions, thresholds:
     # to ROW_BLOCK rows per device
     padded = int(math.ceil(chunk / (ROW_BLOCK * devices)) * ROW_BLOCK * devices)
     cfg = StepConfig(
-        dt=float(sc.dt), n_steps=K, params=info["params"], coordinates=info["coordinates"], sigma=info["sigma"],
-        n=info["n"], m=info["m"], p=p, t=info["t"], h=info["h"], n_obs=info["n_obs"], bank_dims=info["bank_dims"],
-        psi_sensor=info["psi_sensor"], sensor_idx=info["sensor_idx"], tracked_idx=info["tracked_idx"],
-        r_phys=info["r_phys"], hold=sc.hold_steps, noise=sc.noisy, walk=sc.walking, gust=sc.gusty, wind=sc.wind is not None,
-        state_feedback=sc.state_feedback, input_rotation=sc.input_rotation, integrator_init=sc.integrator_init,
+        dt=float(sc.dt),
+        n_steps=K,
+        params=info["params"],
+        coordinates=info["coordinates"],
+        sigma=info["sigma"],
+        n=info["n"],
+        m=info["m"],
+        p=p,
+        t=info["t"],
+        h=info["h"],
+        n_obs=info["n_obs"],
+        bank_dims=info["bank_dims"],
+        psi_sensor=info["psi_sensor"],
+        sensor_idx=info["sensor_idx"],
+        tracked_idx=info["tracked_idx"],
+        r_phys=info["r_phys"],
+        hold=sc.hold_steps,
+        noise=sc.noisy,
+        walk=sc.walking,
+        gust=sc.gusty,
+        wind=sc.wind is not None,
+        state_feedback=sc.state_feedback,
+        input_rotation=sc.input_rotation,
+        integrator_init=sc.integrator_init,
         estimate_init=sc.estimate_init,
         saturation=None if sat is None else (tuple(sat[0].tolist()), tuple(sat[1].tolist())),
-        persistence=int(o.persistence), n_faults=len(sc.faults), J=thr.shape[1], dtype=o.dtype, layout=o.layout,
-        reconfigure=sc.reconfigure, residuals=design_residuals(design),
+        persistence=int(o.persistence),
+        n_faults=len(sc.faults),
+        J=thr.shape[1],
+        dtype=o.dtype,
+        layout=o.layout,
+        reconfigure=sc.reconfigure,
+        residuals=design_residuals(design),
         events=bool(sc.thrust_decay) or sc.mass_step is not None,
     )
     if cfg.reconfigure == "replace" and cfg.residuals != "imu":
-        raise ConfigError("scenario.reconfigure = 'replace' replaces the isolated sensor by its IMU-driven estimate: it "
-                          "needs a design with residuals 'imu' ('lpvjax design --residuals imu'); this design's are "
-                          f"{cfg.residuals!r}: use reconfigure 'accommodate' or 'bank'")
-    if cfg.residuals == "imu":   # the kinematic filters at the run's step
+        raise ConfigError(
+            "scenario.reconfigure = 'replace' replaces the isolated sensor by its IMU-driven estimate: it "
+            "needs a design with residuals 'imu' ('lpvjax design --residuals imu'); this design's are "
+            f"{cfg.residuals!r}: use reconfigure 'accommodate' or 'bank'"
+        )
+    if cfg.residuals == "imu":  # the kinematic filters at the run's step
         D = D._replace(kin=kinematic_design(design, cfg.dt, o.dtype))
-    supervisor = _supervisor_inputs(design, sc, thresholds, onset_noise, p) if cfg.reconfigure != "off" else None
+    supervisor = (
+        _supervisor_inputs(design, sc, thresholds, onset_noise, p) if cfg.reconfigure != "off" else None
+    )
     # initial observer states: s(0) = s_const - s_from_y @ y(0)
     xi_hat0 = np.asarray(to_design_state(np.asarray(sc.xhat0, float), info["coordinates"]))
     n, n_obs = info["n"], info["n_obs"]
     s_const = np.zeros(n_obs)
     s_from_y = np.zeros((n_obs, p))
-    smap = np.zeros((n_obs, n))   # xi_hat0 -> [xi_hat0; Q_0^T xi_hat0; ...]
+    smap = np.zeros((n_obs, n))  # xi_hat0 -> [xi_hat0; Q_0^T xi_hat0; ...]
     s_const[:n] = xi_hat0
     s_from_y[:n] = info["T2"]
     smap[:n] = np.eye(n)
     for k in range(p):
         off, dim = info["offsets"][k], info["bank_dims"][k]
-        s_const[off:off + dim] = info["Q"][k].T @ xi_hat0
-        s_from_y[off:off + dim] = info["T2k"][k] @ info["sel"][k]
-        smap[off:off + dim] = info["Q"][k].T
+        s_const[off : off + dim] = info["Q"][k].T @ xi_hat0
+        s_from_y[off : off + dim] = info["T2k"][k] @ info["sel"][k]
+        smap[off : off + dim] = info["Q"][k].T
     np_dt = np.dtype(o.dtype)
-    init = Init(s_const=s_const.astype(np_dt), s_from_y=s_from_y.astype(np_dt), T2=info["T2"].astype(np_dt),
-                Smap=smap.astype(np_dt), xhat0=np.asarray(sc.xhat0, float).astype(np_dt))
+    init = Init(
+        s_const=s_const.astype(np_dt),
+        s_from_y=s_from_y.astype(np_dt),
+        T2=info["T2"].astype(np_dt),
+        Smap=smap.astype(np_dt),
+        xhat0=np.asarray(sc.xhat0, float).astype(np_dt),
+    )
     if sc.integrator_init == "bumpless" and info["m"] != info["t"]:
-        raise ConfigError(f"scenario.integrator_init = 'bumpless' needs as many inputs as tracked outputs "
-                          f"({info['m']} vs {info['t']}); use 'zero'")
-    return Plan(scenario=sc, options=o, cfg=cfg, D=D, init=init, info=info, thresholds=thr, ks=ks,
-                ws=ws.astype(np_dt), k_start=int(onset_step(sc.eval_start, sc.dt, K)), chunk=chunk,
-                design_hash=design_hash(design), cache=cache or COMPILE_CACHE, devices=devices, padded=padded,
-                supervisor=supervisor, detector_cal=detector_cal)
+        raise ConfigError(
+            f"scenario.integrator_init = 'bumpless' needs as many inputs as tracked outputs "
+            f"({info['m']} vs {info['t']}); use 'zero'"
+        )
+    return Plan(
+        scenario=sc,
+        options=o,
+        cfg=cfg,
+        D=D,
+        init=init,
+        info=info,
+        thresholds=thr,
+        ks=ks,
+        ws=ws.astype(np_dt),
+        k_start=int(onset_step(sc.eval_start, sc.dt, K)),
+        chunk=chunk,
+        design_hash=design_hash(design),
+        cache=cache or COMPILE_CACHE,
+        devices=devices,
+        padded=padded,
+        supervisor=supervisor,
+        detector_cal=detector_cal,
+    )
 
 
 def _supervisor_inputs(design, sc: Scenario, thresholds: Any, onset_noise: Any, p: int):
     """Fault directions and onset statistics of the supervisor, validated (one-line errors)."""
-    need = (f"scenario.reconfigure = {sc.reconfigure!r} needs tuned thresholds and their fault-free onset statistics "
-            "('lpvjax tune' records them): pass --thresholds THR.json")
+    need = (
+        f"scenario.reconfigure = {sc.reconfigure!r} needs tuned thresholds and their fault-free onset statistics "
+        "('lpvjax tune' records them): pass --thresholds THR.json"
+    )
     if thresholds is None or onset_noise is None:
         raise ConfigError(need)
     if sc.input_rotation == "true":
-        raise ConfigError(f"scenario.reconfigure = {sc.reconfigure!r} with input_rotation = 'true' mixes an ideal bound into a "
-                          "fault-tolerant loop; use 'yaw_observer'")
+        raise ConfigError(
+            f"scenario.reconfigure = {sc.reconfigure!r} with input_rotation = 'true' mixes an ideal bound into a "
+            "fault-tolerant loop; use 'yaw_observer'"
+        )
     try:
         mu, sd = (np.asarray(a, float).reshape(p) for a in onset_noise)
     except (TypeError, ValueError):
@@ -151,10 +238,14 @@ def _supervisor_inputs(design, sc: Scenario, thresholds: Any, onset_noise: Any, 
         raise ConfigError("onset statistics must be finite with std > 0; re-run the threshold tuning")
     c = np.asarray(thresholds, float)
     if not np.all(np.isfinite(c.reshape(p, -1)[:, 0])):
-        raise ConfigError(f"scenario.reconfigure = {sc.reconfigure!r}: the operating thresholds (column 0) must be finite")
+        raise ConfigError(
+            f"scenario.reconfigure = {sc.reconfigure!r}: the operating thresholds (column 0) must be finite"
+        )
     for k in range(p):
         if f"bank{k}_Q" not in design_arrays(design):
-            raise ConfigError(f"design lacks bank{k}_Q (needed to reconfigure to bank member {k}); re-run 'lpvjax design'")
+            raise ConfigError(
+                f"design lacks bank{k}_Q (needed to reconfigure to bank member {k}); re-run 'lpvjax design'"
+            )
     return fault_directions(design_arrays(design)), mu, sd
 
 
@@ -165,19 +256,28 @@ def realization_inputs(plan: Plan, start: int, count: int) -> tuple[RealInputs, 
     fp = to_params(drawn, cfg.dt, cfg.n_steps, np.dtype(cfg.dtype))
     idx = np.arange(start, start + count)
     k_on = fp.k_on.min(axis=1) if cfg.n_faults else np.full(count, cfg.n_steps + 1, np.int32)
-    k_split = np.minimum(k_on, onset_step(sc.split_at, cfg.dt, cfg.n_steps))   # min(fault onsets, split_at)
+    k_split = np.minimum(k_on, onset_step(sc.split_at, cfg.dt, cfg.n_steps))  # min(fault onsets, split_at)
     drawn["plant"] = draw_plant(sc.plant, cfg.params, plan.seed, start, count)
     keys = lambda stream: np.asarray(realization_keys(plan.seed, idx, stream))  # noqa: E731
     wind_p = rotor = key_t = None
-    if cfg.wind:   # per-flight Dryden filters and drag coefficients (host, stream WIND_DRAW), traced
+    if cfg.wind:  # per-flight Dryden filters and drag coefficients (host, stream WIND_DRAW), traced
         wind_p, rotor = wind_params(sc.wind, plan.seed, start, count, cfg.dt)
         cast = lambda t: type(t)(*(np.asarray(a, np.dtype(cfg.dtype)) for a in t))  # noqa: E731
         wind_p, rotor, key_t = cast(wind_p), cast(rotor), keys(TURBULENCE)
     real = RealInputs(
-        key_d=keys(DISTURBANCE), key_n=keys(NOISE), faults=fp, k_split=k_split.astype(np.int32),
-        x0=drawn["x0"].astype(np.dtype(cfg.dtype)), plant=drawn["plant"].astype(np.dtype(cfg.dtype)),
-        key_w=keys(WALK), key_g=keys(GUST), key_t=key_t, wind=wind_p, rotor=rotor,
-        key_i=keys(IMU) if cfg.residuals == "imu" else None, key_a=keys(TILT) if cfg.residuals == "imu" else None,
+        key_d=keys(DISTURBANCE),
+        key_n=keys(NOISE),
+        faults=fp,
+        k_split=k_split.astype(np.int32),
+        x0=drawn["x0"].astype(np.dtype(cfg.dtype)),
+        plant=drawn["plant"].astype(np.dtype(cfg.dtype)),
+        key_w=keys(WALK),
+        key_g=keys(GUST),
+        key_t=key_t,
+        wind=wind_p,
+        rotor=rotor,
+        key_i=keys(IMU) if cfg.residuals == "imu" else None,
+        key_a=keys(TILT) if cfg.residuals == "imu" else None,
     )
     return real, drawn
 
@@ -193,8 +293,9 @@ def _pad(tree, size: int):
     return jax.tree_util.tree_map(f, tree)
 
 
-def run_chunk(plan: Plan, start: int, count: int,
-              on_compile: Callable[[float], None] | None = None) -> dict[str, np.ndarray]:
+def run_chunk(
+    plan: Plan, start: int, count: int, on_compile: Callable[[float], None] | None = None
+) -> dict[str, np.ndarray]:
     """Simulate realizations ``start .. start+count-1`` (padded to the plan's chunk size).
 
     Returns NumPy arrays (the chunk-file layout): ``status (n,)``, ``peaks_<field> (n, p)``,
@@ -215,8 +316,15 @@ def run_chunk(plan: Plan, start: int, count: int,
     out["mom"] = acc.mom
     if plan.cfg.reconfigure != "off":
         sup = st.supervisor
-        out.update({"sup_iso": sup.iso, "sup_t_alarm": sup.t_alarm, "sup_t_decide": sup.t_decide,
-                    "sup_n_dec": sup.n_dec, "sup_corr": sup.corr})
+        out.update(
+            {
+                "sup_iso": sup.iso,
+                "sup_t_alarm": sup.t_alarm,
+                "sup_t_decide": sup.t_decide,
+                "sup_n_dec": sup.n_dec,
+                "sup_corr": sup.corr,
+            }
+        )
     out = {k: np.asarray(v)[:count] for k, v in out.items()}
     out.update({f"fault_{k}": v for k, v in drawn.items() if k not in ("x0", "plant")})
     if plan.scenario.plant:
@@ -226,8 +334,9 @@ def run_chunk(plan: Plan, start: int, count: int,
     return out
 
 
-def simulate_traces(plan: Plan, count: int, start: int = 0,
-                    on_compile: Callable[[float], None] | None = None) -> dict[str, np.ndarray]:
+def simulate_traces(
+    plan: Plan, count: int, start: int = 0, on_compile: Callable[[float], None] | None = None
+) -> dict[str, np.ndarray]:
     """Full time series of realizations ``start .. start+count-1`` (for plots; memory ``count x K``).
 
     Returns arrays ``t (K,)``, ``w (K, t)``, ``x`` (count, K, 12, physical), ``xhat``
@@ -246,26 +355,63 @@ def simulate_traces(plan: Plan, count: int, start: int = 0,
     xi_hat = np.asarray(out["s"])[..., :n] + np.asarray(out["y"]) @ T2.T
     coords = plan.cfg.coordinates
     xhat = jax.vmap(jax.vmap(lambda v: from_design_state(v, coords)))(xi_hat)
-    res = {k: np.asarray(out[k]) for k in ("x", "y", "u", "r", "d", "f", "rho", "psi_s", "mode", "stat", "gust",
-                                             "wind", "nu", "u_m", "dR")
-           if k in out}
+    res = {
+        k: np.asarray(out[k])
+        for k in (
+            "x",
+            "y",
+            "u",
+            "r",
+            "d",
+            "f",
+            "rho",
+            "psi_s",
+            "mode",
+            "stat",
+            "gust",
+            "wind",
+            "nu",
+            "u_m",
+            "dR",
+        )
+        if k in out
+    }
     res["xhat"] = np.asarray(xhat)
     res["t"] = plan.ks * plan.cfg.dt
     res["w"] = np.asarray(plan.ws)
     return res
 
 
-def run_config_hash(design, scenario: Scenario | str, options: SimOptions, thresholds: Any = None,
-                    onset_noise: Any = None, calibration: Any = None) -> str:
+def run_config_hash(
+    design,
+    scenario: Scenario | str,
+    options: SimOptions,
+    thresholds: Any = None,
+    onset_noise: Any = None,
+    calibration: Any = None,
+) -> str:
     """The configuration hash a run of these inputs records (``run.json`` ``config_hash``), without running it."""
-    return config_hash(make_plan(design, scenario, options, thresholds, onset_noise=onset_noise,
-                                 calibration=calibration).config())
+    return config_hash(
+        make_plan(
+            design, scenario, options, thresholds, onset_noise=onset_noise, calibration=calibration
+        ).config()
+    )
 
 
-def simulate(design, scenario: Scenario | str, options: SimOptions | None = None, *, thresholds: Any = None,
-             chunk_dir: str | Path | None = None, progress: bool | Progress | None = None,
-             cache: CompileCache | None = None, log: Callable[[str], None] | None = None,
-             onset_noise: Any = None, calibration: Any = None, **overrides: Any) -> SimResult:
+def simulate(
+    design,
+    scenario: Scenario | str,
+    options: SimOptions | None = None,
+    *,
+    thresholds: Any = None,
+    chunk_dir: str | Path | None = None,
+    progress: bool | Progress | None = None,
+    cache: CompileCache | None = None,
+    log: Callable[[str], None] | None = None,
+    onset_noise: Any = None,
+    calibration: Any = None,
+    **overrides: Any,
+) -> SimResult:
     """Monte Carlo closed-loop simulation of ``options.n`` realizations of a scenario.
 
     Parameters
@@ -320,8 +466,14 @@ def simulate(design, scenario: Scenario | str, options: SimOptions | None = None
         prog.close()
     res = assemble(plan, parts)
     del parts
-    meta = _run_meta(plan, design, chash, counts, time.perf_counter() - t_run,
-                     {s: int((res.table["status"] == s).sum()) for s in STATUS})
+    meta = _run_meta(
+        plan,
+        design,
+        chash,
+        counts,
+        time.perf_counter() - t_run,
+        {s: int((res.table["status"] == s).sum()) for s in STATUS},
+    )
     flag_result(res, plan, meta)
     if options.traces:
         res.traces = simulate_traces(plan, min(options.traces, n), on_compile=compiling)
@@ -335,7 +487,6 @@ class _ChunkCounts:
     compile_s: float = 0.0
     computed: int = 0
     resumed: int = 0
-
 
 
 def flag_result(res: SimResult, plan: Plan, meta: dict) -> None:
@@ -385,22 +536,39 @@ def _chunks(plan: Plan, store: Path | None, prog: Progress, say, compiling, coun
         yield a, (part if keep else path)
 
 
-def _run_meta(plan: Plan, design, chash: str, counts: _ChunkCounts, run_wall: float, status_counts: dict) -> dict:
+def _run_meta(
+    plan: Plan, design, chash: str, counts: _ChunkCounts, run_wall: float, status_counts: dict
+) -> dict:
     """``run.json``'s record of a run (configuration, versions, timings)."""
     options, n = plan.options, plan.n
     run_s = max(run_wall - counts.compile_s, 1e-12)
     return {
-        "persistence": plan.cfg.persistence, "eval_start": plan.scenario.eval_start,
-        "horizon": plan.scenario.horizon, "dt": plan.scenario.dt, "n_steps": plan.cfg.n_steps, "seed": plan.seed,
-        "n": n, "chunk": plan.chunk, "early_window": options.early_window, "dtype": options.dtype, "layout": options.layout, "devices": plan.devices,
-        "backend": jax.default_backend(), "vertex_collapse": dict(plan.info["collapse"]),
-        "scenario": plan.scenario.to_dict(), "scenario_name": plan.scenario.name,
-        "design_hash": plan.design_hash, "config_hash": chash, "residuals": plan.cfg.residuals,
-        "sensors": plan.info["sensors"], "tracked": plan.info["tracked"],
+        "persistence": plan.cfg.persistence,
+        "eval_start": plan.scenario.eval_start,
+        "horizon": plan.scenario.horizon,
+        "dt": plan.scenario.dt,
+        "n_steps": plan.cfg.n_steps,
+        "seed": plan.seed,
+        "n": n,
+        "chunk": plan.chunk,
+        "early_window": options.early_window,
+        "dtype": options.dtype,
+        "layout": options.layout,
+        "devices": plan.devices,
+        "backend": jax.default_backend(),
+        "vertex_collapse": dict(plan.info["collapse"]),
+        "scenario": plan.scenario.to_dict(),
+        "scenario_name": plan.scenario.name,
+        "design_hash": plan.design_hash,
+        "config_hash": chash,
+        "residuals": plan.cfg.residuals,
+        "sensors": plan.info["sensors"],
+        "tracked": plan.info["tracked"],
         "incidence": np.asarray(design_arrays(design)["incidence"]).tolist(),
         "status_counts": status_counts,
-        "versions": versions(), "compile_s": counts.compile_s,
+        "versions": versions(),
+        "compile_s": counts.compile_s,
         "realizations_per_s": (n - counts.resumed * plan.chunk) / run_s if counts.computed else None,
-        "chunks_computed": counts.computed, "chunks_resumed": counts.resumed,
+        "chunks_computed": counts.computed,
+        "chunks_resumed": counts.resumed,
     }
-

@@ -52,8 +52,23 @@ import numpy as np
 
 from ..errors import ConfigError
 
-__all__ = ["FT", "KT", "PRESETS", "ALTITUDE_RANGE", "N_STATES", "DrydenParams", "low_altitude", "filter_matrices",
-           "dryden_params", "autocorrelation", "init", "output", "update", "sequence", "reference_sequence"]
+__all__ = [
+    "FT",
+    "KT",
+    "PRESETS",
+    "ALTITUDE_RANGE",
+    "N_STATES",
+    "DrydenParams",
+    "low_altitude",
+    "filter_matrices",
+    "dryden_params",
+    "autocorrelation",
+    "init",
+    "output",
+    "update",
+    "sequence",
+    "reference_sequence",
+]
 
 #: Metres per foot and metres per second per knot.
 FT = 0.3048
@@ -70,11 +85,11 @@ _SQRT3 = math.sqrt(3.0)
 class DrydenParams(NamedTuple):
     """One realization's turbulence (batched over realizations on the host: a leading axis on every field)."""
 
-    Phi: Any       # (5, 5) state transition, block-diagonal u | v | w
-    Gamma: Any     # (5, 5) lower Cholesky factor of the discrete noise covariance
-    C: Any         # (3, 5) output in the wind axes (along, cross, vertical), m/s
-    heading: Any   # (2,) cos chi, sin chi of the mean-wind direction chi
-    mean: Any      # () mean wind speed U (m/s)
+    Phi: Any  # (5, 5) state transition, block-diagonal u | v | w
+    Gamma: Any  # (5, 5) lower Cholesky factor of the discrete noise covariance
+    C: Any  # (3, 5) output in the wind axes (along, cross, vertical), m/s
+    heading: Any  # (2,) cos chi, sin chi of the mean-wind direction chi
+    mean: Any  # () mean wind speed U (m/s)
 
 
 def low_altitude(w20_kt: float, altitude_m: float, field: str = "wind") -> tuple[np.ndarray, np.ndarray]:
@@ -96,15 +111,17 @@ def low_altitude(w20_kt: float, altitude_m: float, field: str = "wind") -> tuple
     """
     lo, hi = ALTITUDE_RANGE
     if not lo - 1e-12 <= altitude_m <= hi + 1e-12:
-        raise ConfigError(f"{field}.altitude must be in [{lo:.3f}, {hi:.1f}] m (MIL-F-8785C low altitude, 10 ft to "
-                          f"1000 ft), got {altitude_m}; give sigma and length instead outside it")
+        raise ConfigError(
+            f"{field}.altitude must be in [{lo:.3f}, {hi:.1f}] m (MIL-F-8785C low altitude, 10 ft to "
+            f"1000 ft), got {altitude_m}; give sigma and length instead outside it"
+        )
     if not w20_kt >= 0:
         raise ConfigError(f"{field}.w20 must be >= 0 kt, got {w20_kt}")
-    h = altitude_m / FT                                   # ft
+    h = altitude_m / FT  # ft
     base = 0.177 + 0.000823 * h
-    L_uv = h / base ** 1.2                                # ft
-    sigma_w = 0.1 * w20_kt * KT                           # m/s
-    sigma_uv = sigma_w / base ** 0.4
+    L_uv = h / base**1.2  # ft
+    sigma_w = 0.1 * w20_kt * KT  # m/s
+    sigma_uv = sigma_w / base**0.4
     return np.array([sigma_uv, sigma_uv, sigma_w]), np.array([L_uv, L_uv, h]) * FT
 
 
@@ -113,7 +130,7 @@ def _r3(x: np.ndarray) -> np.ndarray:
     x = np.asarray(x, float)
     small = x < 1.0
     xs = np.where(small, x, 0.0)
-    term = xs ** 3 / 6.0
+    term = xs**3 / 6.0
     s = term.copy()
     for n in range(4, 34):
         term = term * xs / n
@@ -143,7 +160,7 @@ def filter_matrices(sigma: np.ndarray, length: np.ndarray, speed: np.ndarray, dt
     length = np.atleast_2d(np.asarray(length, float))
     speed = np.atleast_1d(np.asarray(speed, float))
     n = speed.shape[0]
-    e = speed[:, None] * dt / length                      # (n, 3): V dt / L per axis
+    e = speed[:, None] * dt / length  # (n, 3): V dt / L per axis
     Phi = np.zeros((n, N_STATES, N_STATES))
     Gam = np.zeros((n, N_STATES, N_STATES))
     C = np.zeros((n, 3, N_STATES))
@@ -151,7 +168,7 @@ def filter_matrices(sigma: np.ndarray, length: np.ndarray, speed: np.ndarray, dt
     Phi[:, 0, 0] = np.exp(-e[:, 0])
     Gam[:, 0, 0] = np.sqrt(-np.expm1(-2.0 * e[:, 0]))
     C[:, 0, 0] = sigma[:, 0]
-    for axis, j in ((1, 1), (2, 3)):                      # v: states 1-2, w: states 3-4
+    for axis, j in ((1, 1), (2, 3)):  # v: states 1-2, w: states 3-4
         ea = e[:, axis]
         ex = np.exp(-ea)
         Phi[:, j, j], Phi[:, j, j + 1] = ex * (1.0 + ea), ex * ea
@@ -159,13 +176,13 @@ def filter_matrices(sigma: np.ndarray, length: np.ndarray, speed: np.ndarray, dt
         x = 2.0 * ea
         ex2 = np.exp(-x)
         r3 = _r3(x)
-        q11 = ex2 * r3                                    # 1 - e^{-2e} (1 + 2e + 2e^2)
-        q12 = ex2 * 0.5 * x * x                           # 2 e^2 e^{-2e}
-        q22 = ex2 * (2.0 * x + r3)                        # 1 - e^{-2e} (1 - 2e + 2e^2)
+        q11 = ex2 * r3  # 1 - e^{-2e} (1 + 2e + 2e^2)
+        q12 = ex2 * 0.5 * x * x  # 2 e^2 e^{-2e}
         l11 = np.sqrt(q11)
         l21 = q12 / l11
+        # with q22 = e^{-x} (2x + r3) = 1 - e^{-2e} (1 - 2e + 2e^2):
         # q22 - q12^2 / q11 = e^{-x} (2x + r3 - x^4 / (4 r3)): about x / 2, no cancellation
-        l22 = np.sqrt(ex2 * (2.0 * x + r3 - 0.25 * x ** 4 / r3))
+        l22 = np.sqrt(ex2 * (2.0 * x + r3 - 0.25 * x**4 / r3))
         Gam[:, j, j], Gam[:, j + 1, j], Gam[:, j + 1, j + 1] = l11, l21, l22
         C[:, axis, j], C[:, axis, j + 1] = 0.5 * sigma[:, axis], 0.5 * _SQRT3 * sigma[:, axis]
     return Phi, Gam, C
@@ -179,8 +196,13 @@ def dryden_params(sigma, length, speed, mean, direction_deg, dt: float) -> Dryde
     """
     Phi, Gam, C = filter_matrices(sigma, length, speed, dt)
     chi = np.deg2rad(np.atleast_1d(np.asarray(direction_deg, float)))
-    return DrydenParams(Phi=Phi, Gamma=Gam, C=C, heading=np.stack([np.cos(chi), np.sin(chi)], axis=-1),
-                        mean=np.atleast_1d(np.asarray(mean, float)))
+    return DrydenParams(
+        Phi=Phi,
+        Gamma=Gam,
+        C=C,
+        heading=np.stack([np.cos(chi), np.sin(chi)], axis=-1),
+        mean=np.atleast_1d(np.asarray(mean, float)),
+    )
 
 
 def autocorrelation(sigma, length, speed, tau) -> np.ndarray:
@@ -189,10 +211,11 @@ def autocorrelation(sigma, length, speed, tau) -> np.ndarray:
     sigma, length = np.asarray(sigma, float), np.asarray(length, float)
     a = np.asarray(speed, float) * np.abs(np.asarray(tau, float))[..., None] / length
     shape = np.stack([np.ones_like(a[..., 0]), 1.0 - 0.5 * a[..., 1], 1.0 - 0.5 * a[..., 2]], axis=-1)
-    return sigma ** 2 * shape * np.exp(-a)
+    return sigma**2 * shape * np.exp(-a)
 
 
 # ---- JAX: one realization (params of ONE realization, no leading axis)
+
 
 def init(params: DrydenParams, n0):
     """Stationary initial state ``x_0 = n_0`` (the filters' coordinates have identity covariance): ``(5,)``."""
@@ -201,7 +224,7 @@ def init(params: DrydenParams, n0):
 
 def output(params: DrydenParams, x):
     """World-frame wind velocity ``(3,)`` (m/s, z down) of state ``x``: turbulence rotated by ``chi`` plus ``U``."""
-    g = params.C @ x                                      # along, cross, vertical
+    g = params.C @ x  # along, cross, vertical
     c, s = params.heading[0], params.heading[1]
     along = params.mean + g[0]
     return jnp.stack([c * along - s * g[1], s * along + c * g[1], g[2]])

@@ -22,7 +22,8 @@ Scenario layout::
 from __future__ import annotations
 
 import math
-from typing import Any, Mapping, NamedTuple
+from collections.abc import Mapping
+from typing import Any, NamedTuple
 
 import jax.numpy as jnp
 import numpy as np
@@ -30,16 +31,24 @@ import numpy as np
 from ..errors import ConfigError
 from .faults import STEP_SLACK
 
-__all__ = ["EventParams", "parse_thrust_decay", "parse_mass_step", "event_params", "thrust_factor",
-           "mass_factor", "thrust_factor_np", "mass_factor_np"]
+__all__ = [
+    "EventParams",
+    "parse_thrust_decay",
+    "parse_mass_step",
+    "event_params",
+    "thrust_factor",
+    "mass_factor",
+    "thrust_factor_np",
+    "mass_factor_np",
+]
 
 
 class EventParams(NamedTuple):
     """Traced parameters of the events (shared by a run's realizations, or batched)."""
 
-    thrust_rate: Any   # () 1/s, k_T(t) = k_T0 max(1 - rate t, 0)
-    mass_delta: Any    # () relative mass change
-    k_mass: Any        # () int32, first sample of the new mass (a large value: never)
+    thrust_rate: Any  # () 1/s, k_T(t) = k_T0 max(1 - rate t, 0)
+    mass_delta: Any  # () relative mass change
+    k_mass: Any  # () int32, first sample of the new mass (a large value: never)
 
 
 def _num(v: Any, field: str) -> float:
@@ -73,15 +82,19 @@ def parse_mass_step(obj: Any, field: str = "scenario.disturbance.mass_step") -> 
     return t, delta
 
 
-def event_params(dt: float, thrust_rate: float = 0.0, mass_step: tuple[float, float] | None = None,
-                 dtype=np.float64) -> EventParams:
+def event_params(
+    dt: float, thrust_rate: float = 0.0, mass_step: tuple[float, float] | None = None, dtype=np.float64
+) -> EventParams:
     """The traced :class:`EventParams` (``mass_step``: ``(time, delta)`` or ``None``)."""
     if mass_step is None:
         k, delta = np.iinfo(np.int32).max, 0.0
     else:
         k, delta = int(math.ceil(mass_step[0] / dt - STEP_SLACK)), mass_step[1]
-    return EventParams(thrust_rate=np.asarray(thrust_rate, dtype), mass_delta=np.asarray(delta, dtype),
-                       k_mass=np.asarray(k, np.int32))
+    return EventParams(
+        thrust_rate=np.asarray(thrust_rate, dtype),
+        mass_delta=np.asarray(delta, dtype),
+        k_mass=np.asarray(k, np.int32),
+    )
 
 
 def thrust_factor(t, params: EventParams):

@@ -31,7 +31,6 @@ from __future__ import annotations
 import math
 from typing import Any, NamedTuple
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -78,19 +77,29 @@ class FaultParams(NamedTuple):
 FIELDS = ("type", "sensor", "onset", "end", "magnitude", "frequency", "duty")
 
 
-def check_fault_arrays(f: dict[str, np.ndarray], n_sensors: int, horizon: float, eval_start: float,
-                       field: str = "faults") -> None:
+def check_fault_arrays(
+    f: dict[str, np.ndarray], n_sensors: int, horizon: float, eval_start: float, field: str = "faults"
+) -> None:
     """Validate a batch of fault slots (arrays ``(N, F)``) with one-line errors naming the field (and slot)."""
     typ = np.asarray(f["type"])
     if typ.ndim == 2 and typ.shape[1] > 1:
         for i in range(typ.shape[1]):
-            _check_slot({k: np.asarray(v)[:, i:i + 1] for k, v in f.items() if np.ndim(v) == 2},
-                        n_sensors, horizon, eval_start, f"{field}[{i}]")
+            _check_slot(
+                {k: np.asarray(v)[:, i : i + 1] for k, v in f.items() if np.ndim(v) == 2},
+                n_sensors,
+                horizon,
+                eval_start,
+                f"{field}[{i}]",
+            )
         return
-    _check_slot(f, n_sensors, horizon, eval_start, f"{field}[0]" if typ.ndim == 2 and typ.shape[1] == 1 else field)
+    _check_slot(
+        f, n_sensors, horizon, eval_start, f"{field}[0]" if typ.ndim == 2 and typ.shape[1] == 1 else field
+    )
 
 
-def _check_slot(f: dict[str, np.ndarray], n_sensors: int, horizon: float, eval_start: float, field: str) -> None:
+def _check_slot(
+    f: dict[str, np.ndarray], n_sensors: int, horizon: float, eval_start: float, field: str
+) -> None:
     typ = np.asarray(f["type"])
     if np.any((typ < 0) | (typ >= len(FAULT_TYPES))):
         raise ConfigError(f"{field}.type: unknown fault type; choose from {', '.join(FAULT_TYPES)}")
@@ -100,8 +109,10 @@ def _check_slot(f: dict[str, np.ndarray], n_sensors: int, horizon: float, eval_s
     sensor = np.asarray(f["sensor"])
     bad = active & ((sensor < 0) | (sensor >= n_sensors))
     if bad.any():
-        raise ConfigError(f"{field}.sensor: sensor index {int(sensor[bad].flat[0])} does not exist "
-                          f"(the design has {n_sensors} sensors, 0-based)")
+        raise ConfigError(
+            f"{field}.sensor: sensor index {int(sensor[bad].flat[0])} does not exist "
+            f"(the design has {n_sensors} sensors, 0-based)"
+        )
     onset = np.asarray(f["onset"], float)
     end = np.asarray(f["end"], float)
     mag = np.asarray(f["magnitude"], float)
@@ -113,25 +124,34 @@ def _check_slot(f: dict[str, np.ndarray], n_sensors: int, horizon: float, eval_s
     if np.any(~np.isfinite(onset[active])):
         raise ConfigError(f"{field}.onset must be finite for a fault of type other than 'none'")
     if np.any(onset[active] < eval_start - 1e-12):
-        raise ConfigError(f"{field}.onset {float(onset[active].min()):g} s is before eval_start {eval_start:g} s "
-                          "(initial residual transients would count as detections); lower eval_start")
+        raise ConfigError(
+            f"{field}.onset {float(onset[active].min()):g} s is before eval_start {eval_start:g} s "
+            "(initial residual transients would count as detections); lower eval_start"
+        )
     if np.any(onset[active] >= horizon):
-        raise ConfigError(f"{field}.onset {float(onset[active].max()):g} s is not before the horizon "
-                          f"{horizon:g} s")
+        raise ConfigError(
+            f"{field}.onset {float(onset[active].max()):g} s is not before the horizon {horizon:g} s"
+        )
     if np.any(end[active] <= onset[active]):
         raise ConfigError(f"{field}.end must be after onset")
     if np.any(~np.isfinite(mag[active])):
         raise ConfigError(f"{field}.magnitude must be finite")
-    neg_amp = active & ((typ == SINUSOID)) & (mag < 0)
+    neg_amp = active & (typ == SINUSOID) & (mag < 0)
     if neg_amp.any():
-        raise ConfigError(f"{field}.magnitude: a sinusoid amplitude must be >= 0, got {float(mag[neg_amp].min()):g}")
+        raise ConfigError(
+            f"{field}.magnitude: a sinusoid amplitude must be >= 0, got {float(mag[neg_amp].min()):g}"
+        )
     bad_gain = active & (typ == GAIN) & (mag < -1)
     if bad_gain.any():
-        raise ConfigError(f"{field}.magnitude: a gain fault reads (1 + magnitude) y, magnitude must be >= -1, "
-                          f"got {float(mag[bad_gain].min()):g}")
+        raise ConfigError(
+            f"{field}.magnitude: a gain fault reads (1 + magnitude) y, magnitude must be >= -1, "
+            f"got {float(mag[bad_gain].min()):g}"
+        )
     needs_f = active & ((typ == SINUSOID) | (typ == INTERMITTENT))
     if np.any(needs_f & ~(freq > 0)) or np.any(needs_f & ~np.isfinite(freq)):
-        raise ConfigError(f"{field}.frequency must be a finite number > 0 (Hz) for sinusoid and intermittent faults")
+        raise ConfigError(
+            f"{field}.frequency must be a finite number > 0 (Hz) for sinusoid and intermittent faults"
+        )
     bad_duty = active & (typ == INTERMITTENT) & ~((duty > 0) & (duty <= 1))
     if bad_duty.any():
         raise ConfigError(f"{field}.duty must be in (0, 1] for an intermittent fault")

@@ -23,7 +23,8 @@ from __future__ import annotations
 import functools
 import math
 import time
-from typing import Any, Callable, NamedTuple
+from collections.abc import Callable
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -64,12 +65,12 @@ def floor_one(cfg, D, x0, s0, eps0, plant, ws):
         x, s, eps, acc = c
         y = x[sidx]
         o1 = jnp.concatenate([s, eps, y]) @ D.M1
-        mu = blend(o1[:h * m].reshape(h, m))
+        mu = blend(o1[: h * m].reshape(h, m))
         u = to_physical_input(D.u_eq + mu, y[cfg.psi_sensor], cfg.coordinates, cfg.params)
         sdot = blend((jnp.concatenate([s, mu, y]) @ D.M2).reshape(h, n_obs))
         o3 = jnp.concatenate([s, y]) @ M3
         x = plant_step(x, u, dt, plant, cfg.params.g)
-        acc = acc + jnp.concatenate([o1[h * m:], o3[t:]])
+        acc = acc + jnp.concatenate([o1[h * m :], o3[t:]])
         return (x, s + dt * sdot, eps + dt * (w - o3[:t]), acc), None
 
     c0 = (x0, s0, eps0, jnp.zeros((p * (p - 1) + p,), x0.dtype))
@@ -79,6 +80,7 @@ def floor_one(cfg, D, x0, s0, eps0, plant, ws):
 
 def floor_batch(cfg, D, init, real, params, ws):
     """:func:`floor_one` vmapped over realizations, each started from the step's initial carry."""
+
     def one(r):
         st = init_state(cfg, D, init, r, params)
         return floor_one(cfg, D, st.plant.x, st.observer.s, st.controller.eps, r.plant, ws)
@@ -100,15 +102,18 @@ def compile_floor(plan: Plan) -> tuple[Callable[..., Any], float]:
     if plan.cfg.layout != "fused":
         raise ValueError("the floor is the fused layout's products")
     t0 = time.perf_counter()
-    mesh = Mesh(np.asarray(jax.local_devices()[:plan.devices]), ("batch",))
+    mesh = Mesh(np.asarray(jax.local_devices()[: plan.devices]), ("batch",))
     rows, same = NamedSharding(mesh, PartitionSpec("batch")), NamedSharding(mesh, PartitionSpec())
     shard = (same, same, rows, same, same)
     fn = jax.jit(functools.partial(floor_batch, plan.cfg), in_shardings=shard, out_shardings=rows)
     params = plan.params()
     args = (plan.D, plan.init, _floor_inputs(plan, 0, 1), params, plan.ws)
-    spec = tuple(jax.tree_util.tree_map(lambda a, s_=s_: jax.ShapeDtypeStruct(np.shape(a), np.asarray(a).dtype,
-                                                                            sharding=s_), a_)
-                 for a_, s_ in zip(args, shard))
+    spec = tuple(
+        jax.tree_util.tree_map(
+            lambda a, s_=s_: jax.ShapeDtypeStruct(np.shape(a), np.asarray(a).dtype, sharding=s_), a_
+        )
+        for a_, s_ in zip(args, shard)
+    )
     compiled = fn.lower(*spec).compile()
 
     def run(real):
@@ -135,10 +140,10 @@ def best_times(run: Callable[[], Any], repeat: int) -> tuple[float, float]:
 class FloorTiming(NamedTuple):
     """Timing of the floor (:func:`time_floor`)."""
 
-    rate: float         # realizations per wall-clock second (best run)
-    cpu_rate: float     # realizations per CPU second of this process (best run)
+    rate: float  # realizations per wall-clock second (best run)
+    cpu_rate: float  # realizations per CPU second of this process (best run)
     compile_s: float
-    finite: bool        # every final state of the first chunk finite (a diverging floor distorts the timing)
+    finite: bool  # every final state of the first chunk finite (a diverging floor distorts the timing)
 
 
 def time_floor(plan: Plan, n: int, repeat: int = 2, out: Callable[[dict], None] | None = None) -> FloorTiming:
@@ -149,9 +154,20 @@ def time_floor(plan: Plan, n: int, repeat: int = 2, out: Callable[[dict], None] 
     first = run(_floor_inputs(plan, *chunks[0]))
     finite = bool(all(np.all(np.isfinite(np.asarray(v))) for v in first))
     # the realizations' inputs are prepared on the host in the timing, as the step's
-    wall, cpu = best_times(lambda: [jax.block_until_ready(run(_floor_inputs(plan, a, c))) for a, c in chunks], repeat)
+    wall, cpu = best_times(
+        lambda: [jax.block_until_ready(run(_floor_inputs(plan, a, c))) for a, c in chunks], repeat
+    )
     res = FloorTiming(rate=n / wall, cpu_rate=n / cpu, compile_s=compile_s, finite=finite)
     if out is not None:
-        out({"stage": "floor_run", "dtype": plan.cfg.dtype, "n": n, "repeat": repeat, "seconds": wall,
-             "cpu_seconds": cpu, "realizations_per_s": res.rate})
+        out(
+            {
+                "stage": "floor_run",
+                "dtype": plan.cfg.dtype,
+                "n": n,
+                "repeat": repeat,
+                "seconds": wall,
+                "cpu_seconds": cpu,
+                "realizations_per_s": res.rate,
+            }
+        )
     return res

@@ -6,7 +6,8 @@ thresholds were scaled by s" for every recorded scale (ROC curves) without re-ru
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -26,8 +27,14 @@ def default_threshold_grid(p: int, J: int = DEFAULT_J) -> np.ndarray:
     return np.tile(np.logspace(-3, 1, J), (p, 1))
 
 
-def threshold_grid(p: int, thresholds: Any = None, *, scales: Sequence[float] | None = None,
-                   threshold_scale: float = 1.0, J: int = DEFAULT_J) -> np.ndarray:
+def threshold_grid(
+    p: int,
+    thresholds: Any = None,
+    *,
+    scales: Sequence[float] | None = None,
+    threshold_scale: float = 1.0,
+    J: int = DEFAULT_J,
+) -> np.ndarray:
     """The ``(p, J)`` threshold grid.
 
     Parameters

@@ -37,7 +37,8 @@ Scenario layout (each figure one number or ``[x, y, z]``; ``preset`` supplies th
 from __future__ import annotations
 
 import math
-from typing import Any, Mapping, NamedTuple, Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -47,17 +48,36 @@ from ..errors import ConfigError
 from .aero import rotation, rotation_np
 from .rng import IMU, TILT, draw_noise, realization_keys
 
-__all__ = ["IMU_FIELDS", "IMU_PRESETS", "N_CHANNELS", "ImuParams", "parse_imu", "imu_params", "specific_force",
-           "init", "update", "measure", "imu_normals", "tilt_normals", "specific_force_np", "reference_sequence"]
+__all__ = [
+    "IMU_FIELDS",
+    "IMU_PRESETS",
+    "N_CHANNELS",
+    "ImuParams",
+    "parse_imu",
+    "imu_params",
+    "specific_force",
+    "init",
+    "update",
+    "measure",
+    "imu_normals",
+    "tilt_normals",
+    "specific_force_np",
+    "reference_sequence",
+]
 
 #: Figures of an ``imu`` table: accelerometer (m/s^2 based) then gyro (rad/s based).
 IMU_FIELDS = ("accel_noise", "accel_bias_walk", "accel_bias0", "gyro_noise", "gyro_bias_walk", "gyro_bias0")
 _DEG = math.pi / 180.0
 #: Presets (module docstring for the sources).
 IMU_PRESETS = {
-    "px4_sitl": {"accel_noise": 2.0 * 2.0e-3, "accel_bias_walk": 2.0 * 3.0e-3, "accel_bias0": 20.0e-3 * 9.8,
-                 "gyro_noise": 2.0 * 35.0 / 3600.0 * _DEG, "gyro_bias_walk": 2.0 * 4.0 / 3600.0 * _DEG,
-                 "gyro_bias0": 0.5 * _DEG},
+    "px4_sitl": {
+        "accel_noise": 2.0 * 2.0e-3,
+        "accel_bias_walk": 2.0 * 3.0e-3,
+        "accel_bias0": 20.0e-3 * 9.8,
+        "gyro_noise": 2.0 * 35.0 / 3600.0 * _DEG,
+        "gyro_bias_walk": 2.0 * 4.0 / 3600.0 * _DEG,
+        "gyro_bias0": 0.5 * _DEG,
+    },
     "ideal": {f: 0.0 for f in IMU_FIELDS},
 }
 #: Channels: specific force x, y, z (m/s^2), then rates p, q, r (rad/s).
@@ -67,9 +87,9 @@ N_CHANNELS = 6
 class ImuParams(NamedTuple):
     """Discrete IMU error levels per channel (traced; accelerometer x, y, z then gyro x, y, z)."""
 
-    white: Any     # (6,) N / sqrt(dt): per-sample white-noise std
-    walk: Any      # (6,) B sqrt(dt): per-sample bias increment std
-    bias0: Any     # (6,) turn-on bias std s0
+    white: Any  # (6,) N / sqrt(dt): per-sample white-noise std
+    walk: Any  # (6,) B sqrt(dt): per-sample bias increment std
+    bias0: Any  # (6,) turn-on bias std s0
 
 
 def _axes(v: Any, field: str) -> tuple[float, float, float]:
@@ -83,7 +103,7 @@ def _axes(v: Any, field: str) -> tuple[float, float, float]:
         if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) or x < 0:
             raise ConfigError(f"{name} must be a finite number >= 0, got {x!r}")
         out.append(float(x))
-    return tuple(out) if seq else (out[0],) * 3   # type: ignore[return-value]
+    return tuple(out) if seq else (out[0],) * 3  # type: ignore[return-value]
 
 
 def parse_imu(obj: Any, field: str = "scenario.sensors.imu") -> dict[str, tuple[float, float, float]]:
@@ -95,7 +115,7 @@ def parse_imu(obj: Any, field: str = "scenario.sensors.imu") -> dict[str, tuple[
         An unknown key or preset, or a negative or non-numeric figure (the message names it).
     """
     if not isinstance(obj, Mapping):
-        raise ConfigError(f"{field} must be a table {{preset = \"px4_sitl\", accel_noise = ..., ...}}")
+        raise ConfigError(f'{field} must be a table {{preset = "px4_sitl", accel_noise = ..., ...}}')
     bad = sorted(set(obj) - set(IMU_FIELDS) - {"preset"})
     if bad:
         raise ConfigError(f"{field}: unknown keys {bad}; allowed preset, {', '.join(IMU_FIELDS)}")
@@ -108,7 +128,7 @@ def parse_imu(obj: Any, field: str = "scenario.sensors.imu") -> dict[str, tuple[
 
 def imu_params(spec: Mapping[str, Sequence[float]], dt: float, dtype=np.float64) -> ImuParams:
     """The discrete :class:`ImuParams` at ``dt`` of a :func:`parse_imu` result."""
-    a = lambda f: np.asarray(spec[f], float)   # noqa: E731
+    a = lambda f: np.asarray(spec[f], float)  # noqa: E731
     white = np.concatenate([a("accel_noise"), a("gyro_noise")]) / math.sqrt(dt)
     walk = np.concatenate([a("accel_bias_walk"), a("gyro_bias_walk")]) * math.sqrt(dt)
     bias0 = np.concatenate([a("accel_bias0"), a("gyro_bias0")])
@@ -172,8 +192,9 @@ def specific_force_np(accel_world, attitude, g: float) -> np.ndarray:
     return rotation_np(attitude).T @ (np.asarray(accel_world, float) - np.array([0.0, 0.0, g]))
 
 
-def reference_sequence(params: ImuParams, f_b: np.ndarray, omega: np.ndarray, n0: np.ndarray,
-                       normals: np.ndarray) -> np.ndarray:
+def reference_sequence(
+    params: ImuParams, f_b: np.ndarray, omega: np.ndarray, n0: np.ndarray, normals: np.ndarray
+) -> np.ndarray:
     """NumPy loop: the measurements ``(K, 6)`` of the truths ``f_b, omega`` ``(K, 3)``."""
     white, walk, s0 = (np.asarray(a, float) for a in params)
     b = s0 * np.asarray(n0, float)

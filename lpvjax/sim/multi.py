@@ -15,8 +15,9 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -26,8 +27,17 @@ from ..progress import Progress
 from .cache import CompileCache
 from .chunks import open_store
 from .detectors import DETECTORS, check_calibration
-from .driver import (_ChunkCounts, _chunks, _run_meta, assemble, flag_result, make_plan, run_reporting, simulate,
-                     simulate_traces)
+from .driver import (
+    _ChunkCounts,
+    _chunks,
+    _run_meta,
+    assemble,
+    flag_result,
+    make_plan,
+    run_reporting,
+    simulate,
+    simulate_traces,
+)
 from .grid import threshold_grid
 from .options import SimOptions
 from .plan import Plan
@@ -41,9 +51,15 @@ __all__ = ["simulate_detectors", "multi_plan", "detector_part"]
 DETECTOR_KEYS = ("peaks_", "alarms_")
 
 
-def multi_plan(design, scenario: Scenario | str, options: SimOptions, detectors: Sequence[str],
-               thresholds: Sequence[Any], cache: CompileCache | None = None,
-               calibration: Any = None) -> tuple[Plan, list[Plan]]:
+def multi_plan(
+    design,
+    scenario: Scenario | str,
+    options: SimOptions,
+    detectors: Sequence[str],
+    thresholds: Sequence[Any],
+    cache: CompileCache | None = None,
+    calibration: Any = None,
+) -> tuple[Plan, list[Plan]]:
     """The plan of one pass over ``detectors`` and, per detector, the plan of a run of it alone.
 
     Parameters
@@ -69,23 +85,33 @@ def multi_plan(design, scenario: Scenario | str, options: SimOptions, detectors:
         raise ConfigError(f"thresholds: one per detector ({len(dets)}), got {len(thresholds)}")
     sc = load_scenario(scenario) if isinstance(scenario, (str, Path)) else scenario
     if sc.reconfigure != "off":
-        raise ConfigError(f"detectors {list(dets)} with scenario.reconfigure = {sc.reconfigure!r}: the on-line "
-                          "supervisor reads the GOS residuals; run one detector")
-    base = make_plan(design, sc, options.replace(detector=dets[0]), thresholds[0], cache, calibration=calibration)
+        raise ConfigError(
+            f"detectors {list(dets)} with scenario.reconfigure = {sc.reconfigure!r}: the on-line "
+            "supervisor reads the GOS residuals; run one detector"
+        )
+    base = make_plan(
+        design, sc, options.replace(detector=dets[0]), thresholds[0], cache, calibration=calibration
+    )
     p = base.cfg.p
     views = []
     for d, thr in zip(dets, thresholds):
         grid = threshold_grid(p, thr)
         if grid.shape != base.thresholds.shape:
-            raise ConfigError(f"thresholds of detector {d!r}: {grid.shape[1]} columns, the others "
-                              f"{base.thresholds.shape[1]}: one pass needs grids of the same width")
+            raise ConfigError(
+                f"thresholds of detector {d!r}: {grid.shape[1]} columns, the others "
+                f"{base.thresholds.shape[1]}: one pass needs grids of the same width"
+            )
         cal = check_calibration(d, calibration, p) if d != "gos" else None
-        views.append(dataclasses.replace(base, options=options.replace(detector=d), thresholds=grid, detector_cal=cal))
+        views.append(
+            dataclasses.replace(base, options=options.replace(detector=d), thresholds=grid, detector_cal=cal)
+        )
     cals = [v.detector_cal if v.detector_cal is not None else (np.zeros(p), np.ones(p)) for v in views]
     multi = dataclasses.replace(
-        base, cfg=dataclasses.replace(base.cfg, detectors=tuple(DETECTORS.index(d) for d in dets)),
+        base,
+        cfg=dataclasses.replace(base.cfg, detectors=tuple(DETECTORS.index(d) for d in dets)),
         thresholds=np.stack([v.thresholds for v in views]),
-        detector_cal=(np.stack([c[0] for c in cals]), np.stack([c[1] for c in cals])))
+        detector_cal=(np.stack([c[0] for c in cals]), np.stack([c[1] for c in cals])),
+    )
     return multi, views
 
 
@@ -94,10 +120,19 @@ def detector_part(part: dict[str, np.ndarray], d: int) -> dict[str, np.ndarray]:
     return {k: (v[:, d] if k.startswith(DETECTOR_KEYS) else v) for k, v in part.items()}
 
 
-def simulate_detectors(design, scenario: Scenario | str, options: SimOptions, detectors: Sequence[str],
-                       thresholds: Sequence[Any], *, calibration: Any = None, chunk_dir: str | Path | None = None,
-                       progress: bool | Progress | None = None, cache: CompileCache | None = None,
-                       log: Callable[[str], None] | None = None) -> list[SimResult]:
+def simulate_detectors(
+    design,
+    scenario: Scenario | str,
+    options: SimOptions,
+    detectors: Sequence[str],
+    thresholds: Sequence[Any],
+    *,
+    calibration: Any = None,
+    chunk_dir: str | Path | None = None,
+    progress: bool | Progress | None = None,
+    cache: CompileCache | None = None,
+    log: Callable[[str], None] | None = None,
+) -> list[SimResult]:
     """:func:`~lpvjax.sim.driver.simulate` of every detector of ``detectors`` on ONE set of flights.
 
     Parameters
@@ -124,8 +159,19 @@ def simulate_detectors(design, scenario: Scenario | str, options: SimOptions, de
     ConfigError, DesignFileError
     """
     if len(detectors) == 1:
-        return [simulate(design, scenario, options.replace(detector=detectors[0]), thresholds=thresholds[0],
-                         chunk_dir=chunk_dir, progress=progress, cache=cache, log=log, calibration=calibration)]
+        return [
+            simulate(
+                design,
+                scenario,
+                options.replace(detector=detectors[0]),
+                thresholds=thresholds[0],
+                chunk_dir=chunk_dir,
+                progress=progress,
+                cache=cache,
+                log=log,
+                calibration=calibration,
+            )
+        ]
     t_wall = time.perf_counter()
     plan, views = multi_plan(design, scenario, options, detectors, thresholds, cache, calibration)
     conf = plan.config()
@@ -140,8 +186,14 @@ def simulate_detectors(design, scenario: Scenario | str, options: SimOptions, de
     out = []
     for d, view in enumerate(views):
         res = assemble(view, [detector_part(p_, d) for p_ in parts])
-        meta = _run_meta(view, design, config_hash(view.config()), counts, run_wall,
-                         {s: int((res.table["status"] == s).sum()) for s in STATUS})
+        meta = _run_meta(
+            view,
+            design,
+            config_hash(view.config()),
+            counts,
+            run_wall,
+            {s: int((res.table["status"] == s).sum()) for s in STATUS},
+        )
         flag_result(res, view, meta)
         if options.traces:
             res.traces = simulate_traces(view, min(options.traces, view.n), on_compile=compiling)

@@ -6,8 +6,8 @@ import dataclasses
 import math
 
 from ..checks import check_count, check_int, check_seed
-from ..limits import MAX_KEY_SEED
 from ..errors import ConfigError
+from ..limits import MAX_KEY_SEED
 from .detectors import DEFAULT_DRIFT, DETECTORS
 from .prepare import LAYOUTS
 
@@ -93,8 +93,11 @@ class SimOptions:
             raise ConfigError(f"dtype must be one of {DTYPES}, got {self.dtype!r}")
         if self.detector not in DETECTORS:
             raise ConfigError(f"detector must be one of {', '.join(DETECTORS)}, got {self.detector!r}")
-        if not (isinstance(self.cusum_drift, (int, float)) and math.isfinite(self.cusum_drift)
-                and self.cusum_drift >= 0):
+        if not (
+            isinstance(self.cusum_drift, (int, float))
+            and math.isfinite(self.cusum_drift)
+            and self.cusum_drift >= 0
+        ):
             raise ConfigError(f"cusum_drift must be a finite number >= 0, got {self.cusum_drift!r}")
         if self.layout not in LAYOUTS:
             raise ConfigError(f"layout must be one of {LAYOUTS}, got {self.layout!r}")
@@ -103,6 +106,6 @@ class SimOptions:
             if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ConfigError(f"{name}: must be a finite number >= 0 s, got {v!r}")
 
-    def replace(self, **changes) -> "SimOptions":
+    def replace(self, **changes) -> SimOptions:
         """A validated copy with some fields changed."""
         return dataclasses.replace(self, **changes)

@@ -51,8 +51,8 @@ class Plan:
     chunk: int
     design_hash: str
     cache: CompileCache
-    devices: int = 1     # JAX devices a chunk is sharded over
-    padded: int = 0      # compiled batch size: chunk rounded up to a multiple of ROW_BLOCK * devices
+    devices: int = 1  # JAX devices a chunk is sharded over
+    padded: int = 0  # compiled batch size: chunk rounded up to a multiple of ROW_BLOCK * devices
     #: Supervisor inputs (reconfigure != "off"): fault directions (p, p), onset mean and std (p,).
     supervisor: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
     #: Detector calibration (mu, scale) (:func:`lpvjax.sim.detectors.check_calibration`); (D, p) each with
@@ -71,15 +71,31 @@ class Plan:
         """JSON-able configuration (hashed to guard resumed runs)."""
         c = self.cfg
         return {
-            "scenario": self.scenario.to_dict(), "seed": self.seed, "n": self.n, "chunk": self.chunk,
-            "persistence": c.persistence, "dtype": c.dtype, "layout": c.layout, "design_hash": self.design_hash,
-            "thresholds": self.thresholds.tolist(), "n_steps": c.n_steps, "dt": c.dt, "chunk_layout": CHUNK_LAYOUT,
-            "early_window": self.options.early_window, "vertices": c.h,
+            "scenario": self.scenario.to_dict(),
+            "seed": self.seed,
+            "n": self.n,
+            "chunk": self.chunk,
+            "persistence": c.persistence,
+            "dtype": c.dtype,
+            "layout": c.layout,
+            "design_hash": self.design_hash,
+            "thresholds": self.thresholds.tolist(),
+            "n_steps": c.n_steps,
+            "dt": c.dt,
+            "chunk_layout": CHUNK_LAYOUT,
+            "early_window": self.options.early_window,
+            "vertices": c.h,
             **({"supervisor": [np.asarray(a).tolist() for a in self.supervisor]} if self.supervisor else {}),
             # a baseline detector (the GOS default adds nothing: earlier configurations keep their hash)
-            **({"detector": self.options.detector, "cusum_drift": self.options.cusum_drift,
-                "detector_cal": [np.asarray(a).tolist() for a in self.detector_cal]}
-               if self.options.detector != "gos" or c.detectors else {}),
+            **(
+                {
+                    "detector": self.options.detector,
+                    "cusum_drift": self.options.cusum_drift,
+                    "detector_cal": [np.asarray(a).tolist() for a in self.detector_cal],
+                }
+                if self.options.detector != "gos" or c.detectors
+                else {}
+            ),
             # several detectors in one flight (lpvjax.sim.multi): thresholds and calibration are (D, ...)
             **({"detectors": [DETECTORS[i] for i in c.detectors]} if c.detectors else {}),
             # the IMU-driven residual generator and the plant events (the paper's loop adds nothing)
@@ -92,8 +108,12 @@ class Plan:
         table = dict(sc.imu if sc.imu is not None else parse_imu_table({}))
         dt_ = np.dtype(cfg.dtype)
         phi, q, s0 = gust_coefficients((table["tilt_std"],) * 3, table["tilt_tau"], cfg.dt)
-        return imu.Params(imu=imu_params(table, cfg.dt, dt_), phi=dt_.type(phi), q=np.asarray(q, dt_),
-                          s0=np.asarray(s0, dt_))
+        return imu.Params(
+            imu=imu_params(table, cfg.dt, dt_),
+            phi=dt_.type(phi),
+            q=np.asarray(q, dt_),
+            s0=np.asarray(s0, dt_),
+        )
 
     def params(self) -> Params:
         """The traced parameters of every block of the loop (``()`` for a block the configuration does not use)."""
@@ -113,20 +133,34 @@ class Plan:
         sup_p: supervisor.Params | tuple = ()
         if cfg.reconfigure != "off":
             V, smu, ssd = self.supervisor
-            sup_p = supervisor.Params(c=arr(self.thresholds[:, 0]), directions=arr(V), mu=arr(smu), sd=arr(ssd))
+            sup_p = supervisor.Params(
+                c=arr(self.thresholds[:, 0]), directions=arr(V), mu=arr(smu), sd=arr(ssd)
+            )
         return Params(
-            disturbance=disturbance.Params(amplitude=dt_.type(sc.amplitude),
-                                           on_sensors=dt_.type(sc.disturbance_on in ("both", "sensors")),
-                                           on_dynamics=dt_.type(sc.disturbance_on in ("both", "dynamics"))),
+            disturbance=disturbance.Params(
+                amplitude=dt_.type(sc.amplitude),
+                on_sensors=dt_.type(sc.disturbance_on in ("both", "sensors")),
+                on_dynamics=dt_.type(sc.disturbance_on in ("both", "dynamics")),
+            ),
             sensors=sensors.Params(noise_std=levels("noise_std")),
             walk=walk.Params(std=levels("walk_std")) if cfg.walk else (),
             gust=gust_p,
-            detector=detector.Params(code=(np.asarray(cfg.detectors, np.int32) if cfg.detectors
-                                           else np.int32(DETECTORS.index(self.options.detector))), mu=arr(mu),
-                                     scale=arr(scale), drift=dt_.type(self.options.cusum_drift)),
+            detector=detector.Params(
+                code=(
+                    np.asarray(cfg.detectors, np.int32)
+                    if cfg.detectors
+                    else np.int32(DETECTORS.index(self.options.detector))
+                ),
+                mu=arr(mu),
+                scale=arr(scale),
+                drift=dt_.type(self.options.cusum_drift),
+            ),
             supervisor=sup_p,
             plant=event_params(cfg.dt, sc.thrust_decay, sc.mass_step, dt_) if cfg.events else (),
             imu=self.imu_params() if cfg.residuals == "imu" else (),
-            evaluation=evaluation.Params(thresholds=self.thresholds.astype(dt_), k_start=np.int32(self.k_start),
-                                         k_early=np.int32(round(self.options.early_window / cfg.dt))),
+            evaluation=evaluation.Params(
+                thresholds=self.thresholds.astype(dt_),
+                k_start=np.int32(self.k_start),
+                k_early=np.int32(round(self.options.early_window / cfg.dt)),
+            ),
         )

@@ -19,9 +19,23 @@ from ..design.consistency import inconsistencies
 from ..design.model import STATE_NAMES, QuadrotorParams
 from ..errors import ConfigError, DesignFileError
 
-__all__ = ["StepConfig", "SimDesign", "LAYOUTS", "COLLAPSE_RTOL", "prepare_design", "vertex_deviation",
-           "check_design", "design_hash", "design_names", "design_params", "design_arrays", "design_meta",
-           "KinematicDesign", "kinematic_design", "design_residuals"]
+__all__ = [
+    "StepConfig",
+    "SimDesign",
+    "LAYOUTS",
+    "COLLAPSE_RTOL",
+    "prepare_design",
+    "vertex_deviation",
+    "check_design",
+    "design_hash",
+    "design_names",
+    "design_params",
+    "design_arrays",
+    "design_meta",
+    "KinematicDesign",
+    "kinematic_design",
+    "design_residuals",
+]
 
 LAYOUTS = ("fused", "blocks")
 #: Vertices are merged into one when every vertex matrix equals vertex 0's within this tolerance, relative to
@@ -42,15 +56,15 @@ class StepConfig:
     m: int
     p: int
     t: int
-    h: int                          # blended vertices (1 after a vertex collapse: no scheduling blend)
-    n_obs: int                      # n + sum n_k
+    h: int  # blended vertices (1 after a vertex collapse: no scheduling blend)
+    n_obs: int  # n + sum n_k
     bank_dims: tuple[int, ...]
-    psi_sensor: int                 # index of psi in y
-    sensor_idx: tuple[int, ...]     # physical state of each sensor
+    psi_sensor: int  # index of psi in y
+    sensor_idx: tuple[int, ...]  # physical state of each sensor
     tracked_idx: tuple[int, ...]
-    r_phys: tuple[float, ...]       # R d entering the physical state derivative (R = e1)
+    r_phys: tuple[float, ...]  # R d entering the physical state derivative (R = e1)
     hold: int
-    noise: bool                     # sensor noise on (a branch); its level is traced (Shared.noise_std)
+    noise: bool  # sensor noise on (a branch); its level is traced (Shared.noise_std)
     state_feedback: str
     input_rotation: str
     estimate_init: str
@@ -61,50 +75,52 @@ class StepConfig:
     J: int
     dtype: str
     layout: str
-    reconfigure: str = "off"        # on-line supervisor: "off", "bank", "accommodate" (lpvjax.sim.supervisor)
-    walk: bool = False              # random-walk sensor error on (its levels are traced: Shared.walk_std)
-    gust: bool = False              # Gauss-Markov wind gust on (its coefficients are traced)
-    wind: bool = False              # Dryden wind through rotor drag on (per-realization traced parameters)
-    residuals: str = "paper"        # residual generator: the paper's GOS bank, or "imu" (blocks.kinematic)
-    events: bool = False            # thrust decay / mass step on (lpvjax.sim.events; traced parameters)
-    detectors: tuple[int, ...] = ()  # several detectors in one flight (codes; lpvjax.sim.multi), () one traced
+    reconfigure: str = "off"  # on-line supervisor: "off", "bank", "accommodate" (lpvjax.sim.supervisor)
+    walk: bool = False  # random-walk sensor error on (its levels are traced: Shared.walk_std)
+    gust: bool = False  # Gauss-Markov wind gust on (its coefficients are traced)
+    wind: bool = False  # Dryden wind through rotor drag on (per-realization traced parameters)
+    residuals: str = "paper"  # residual generator: the paper's GOS bank, or "imu" (blocks.kinematic)
+    events: bool = False  # thrust decay / mass step on (lpvjax.sim.events; traced parameters)
+    detectors: tuple[
+        int, ...
+    ] = ()  # several detectors in one flight (codes; lpvjax.sim.multi), () one traced
 
 
 class SimDesign(NamedTuple):
     """Design matrices arranged for the on-line step (row-vector convention ``v @ M``)."""
 
-    psi_vertices: Any   # (h_design,) the design's vertices (scheduling weights of traces; blend when h > 1)
-    Dd: Any             # (p,)   D_d (q = 1)
-    u_eq: Any           # (m,)
-    M1: Any             # (n_obs + t + p [+ n], h m + p (p-1)): controller per vertex and residual vectors
-    M2: Any             # fused: (n_obs + m + p, h n_obs); blocks: tuple of (n_k + m + p, h n_k)
-    Mt: Any             # (n_obs + p, t): tracked outputs (measured, or estimated when not a sensor)
-    T2psi: Any          # (p,) row 3 of T2: psi_hat = z[3] + T2psi @ y
-    K: Any              # (h, m, n + t) controller vertices (bumpless eps(0))
-    yaw_A: Any          # (2, 2) yaw channel [psi, r] (zeros when the design has no yaw observer)
-    yaw_B: Any          # (2,) input u4
-    yaw_L: Any          # (2,) yaw observer gain
-    T2t: Any            # (p, n) main observer's T2, transposed: x_hat = z + y @ T2t (supervisor)
-    Mb: Any             # (n_obs + p, p n): [s; y] @ Mb = every member's Q_j zeta_hat_j (supervisor)
-    Pv: Any             # (p, n, n) I - Q_j Q_j^T: the part member j does not observe (supervisor)
-    Mdr: Any            # (n + m, h n): [x; mu~] @ Mdr = every vertex's A_i x + B_i mu~ (Eq. 4, supervisor)
-    Smap: Any           # (n_obs, n): xi -> [xi; Q_0^T xi; ...] (observer restart, supervisor)
-    Sy: Any             # (n_obs, p): y -> [T2 y; T2^0 y^0; ...]: s = Smap xi - Sy y restarts every observer at xi
-    Mi: Any = None      # (n_obs + p, p): [s; y] @ Mi = y - C (z + T2 y), the main observer's innovation
-    kin: Any = None     # KinematicDesign of the IMU-driven residual generator (residuals "imu"), else None
+    psi_vertices: Any  # (h_design,) the design's vertices (scheduling weights of traces; blend when h > 1)
+    Dd: Any  # (p,)   D_d (q = 1)
+    u_eq: Any  # (m,)
+    M1: Any  # (n_obs + t + p [+ n], h m + p (p-1)): controller per vertex and residual vectors
+    M2: Any  # fused: (n_obs + m + p, h n_obs); blocks: tuple of (n_k + m + p, h n_k)
+    Mt: Any  # (n_obs + p, t): tracked outputs (measured, or estimated when not a sensor)
+    T2psi: Any  # (p,) row 3 of T2: psi_hat = z[3] + T2psi @ y
+    K: Any  # (h, m, n + t) controller vertices (bumpless eps(0))
+    yaw_A: Any  # (2, 2) yaw channel [psi, r] (zeros when the design has no yaw observer)
+    yaw_B: Any  # (2,) input u4
+    yaw_L: Any  # (2,) yaw observer gain
+    T2t: Any  # (p, n) main observer's T2, transposed: x_hat = z + y @ T2t (supervisor)
+    Mb: Any  # (n_obs + p, p n): [s; y] @ Mb = every member's Q_j zeta_hat_j (supervisor)
+    Pv: Any  # (p, n, n) I - Q_j Q_j^T: the part member j does not observe (supervisor)
+    Mdr: Any  # (n + m, h n): [x; mu~] @ Mdr = every vertex's A_i x + B_i mu~ (Eq. 4, supervisor)
+    Smap: Any  # (n_obs, n): xi -> [xi; Q_0^T xi; ...] (observer restart, supervisor)
+    Sy: Any  # (n_obs, p): y -> [T2 y; T2^0 y^0; ...]: s = Smap xi - Sy y restarts every observer at xi
+    Mi: Any = None  # (n_obs + p, p): [s; y] @ Mi = y - C (z + T2 y), the main observer's innovation
+    kin: Any = None  # KinematicDesign of the IMU-driven residual generator (residuals "imu"), else None
 
 
 class KinematicDesign(NamedTuple):
     """The IMU-driven kinematic filters at the run's step (:mod:`lpvjax.design.kinematic`), row convention."""
 
-    At: Any             # (ns, ns) A^T
-    Bt: Any             # (4, ns) B^T: input [a_x, a_y, a_z, omega_psi] (measured)
-    Ct: Any             # (ns, p) C^T: y_hat = s @ Ct
-    Kt: Any             # (Kc, p, ns) time-varying gains K_k^T (the last one kept after Kc)
-    W: Any              # (p, p (p-1)): nu @ W = every member's whitened residual vector r^k (flat)
-    S0y: Any            # (p, ns) s(0) from y(0): the measured positions and yaw
-    S0x: Any            # (12, ns) s(0) from x_hat(0): the velocities
-    Bsel: Any           # (ns, 3): s @ Bsel = the world-frame bias [b_x, b_y, b_z] (zeros without all three axes)
+    At: Any  # (ns, ns) A^T
+    Bt: Any  # (4, ns) B^T: input [a_x, a_y, a_z, omega_psi] (measured)
+    Ct: Any  # (ns, p) C^T: y_hat = s @ Ct
+    Kt: Any  # (Kc, p, ns) time-varying gains K_k^T (the last one kept after Kc)
+    W: Any  # (p, p (p-1)): nu @ W = every member's whitened residual vector r^k (flat)
+    S0y: Any  # (p, ns) s(0) from y(0): the measured positions and yaw
+    S0x: Any  # (12, ns) s(0) from x_hat(0): the velocities
+    Bsel: Any  # (ns, 3): s @ Bsel = the world-frame bias [b_x, b_y, b_z] (zeros without all three axes)
 
 
 def kinematic_design(design, dt: float, dtype: str = "float64") -> KinematicDesign:
@@ -117,18 +133,25 @@ def kinematic_design(design, dt: float, dtype: str = "float64") -> KinematicDesi
     Wf = np.zeros((p, p * (p - 1)))
     for k in range(p):
         keep = [j for j in range(p) if j != k]
-        Wf[keep, k * (p - 1):(k + 1) * (p - 1)] = W[k].T       # r^k = W_k nu_{-k}
+        Wf[keep, k * (p - 1) : (k + 1) * (p - 1)] = W[k].T  # r^k = W_k nu_{-k}
     S0x, Bsel = np.zeros((12, ns)), np.zeros((ns, 3))
     for (off, kind, _), i in zip(kin.channels(sidx), sidx):
         if kind == "axis":
-            S0x[6 + i, off + 1] = 1.0                          # v_hat(0) = the estimate's world velocity
+            S0x[6 + i, off + 1] = 1.0  # v_hat(0) = the estimate's world velocity
             Bsel[off + 2, i] = 1.0
     if not set(range(3)) <= set(sidx):
-        Bsel[:] = 0.0                                          # a body-frame bias needs the three axes
+        Bsel[:] = 0.0  # a body-frame bias needs the three axes
     cast = lambda v: np.asarray(v, np.dtype(dtype))  # noqa: E731
-    return KinematicDesign(At=cast(F["A"].T), Bt=cast(F["B"].T), Ct=cast(F["C"].T),
-                           Kt=cast(np.transpose(F["K"], (0, 2, 1))), W=cast(Wf), S0y=cast(F["C"]), S0x=cast(S0x),
-                           Bsel=cast(Bsel))
+    return KinematicDesign(
+        At=cast(F["A"].T),
+        Bt=cast(F["B"].T),
+        Ct=cast(F["C"].T),
+        Kt=cast(np.transpose(F["K"], (0, 2, 1))),
+        W=cast(Wf),
+        S0y=cast(F["C"]),
+        S0x=cast(S0x),
+        Bsel=cast(Bsel),
+    )
 
 
 def design_arrays(design) -> dict[str, np.ndarray]:
@@ -160,7 +183,9 @@ def design_residuals(design) -> str:
     """The design's residual generator: ``"paper"`` (the GOS bank) or ``"imu"`` (:mod:`lpvjax.design.kinematic`)."""
     kind = design_meta(design).get("residuals", "paper")
     if kind == "imu" and "kinematic_W" not in design_arrays(design):
-        raise DesignFileError("design.json says residuals 'imu' but design.npz lacks kinematic_W; re-run 'lpvjax design'")
+        raise DesignFileError(
+            "design.json says residuals 'imu' but design.npz lacks kinematic_W; re-run 'lpvjax design'"
+        )
     return str(kind)
 
 
@@ -176,9 +201,28 @@ def check_design(design) -> None:
     a = design_arrays(design)
     meta = design_meta(design)
     if meta.get("layout_version") != 1:
-        raise DesignFileError(f"design layout_version {meta.get('layout_version')!r} is not 1; re-run 'lpvjax design'")
-    need = ["A", "B", "psi_vertices", "sigma", "R", "C", "Dd", "sensor_idx", "tracked_idx", "u_eq", "observer_N",
-            "observer_G", "observer_L", "observer_T2", "observer_W", "controller_K", "incidence"]
+        raise DesignFileError(
+            f"design layout_version {meta.get('layout_version')!r} is not 1; re-run 'lpvjax design'"
+        )
+    need = [
+        "A",
+        "B",
+        "psi_vertices",
+        "sigma",
+        "R",
+        "C",
+        "Dd",
+        "sensor_idx",
+        "tracked_idx",
+        "u_eq",
+        "observer_N",
+        "observer_G",
+        "observer_L",
+        "observer_T2",
+        "observer_W",
+        "controller_K",
+        "incidence",
+    ]
     missing = [k for k in need if k not in a]
     if missing:
         raise DesignFileError(f"design lacks arrays {missing}; re-run 'lpvjax design'")
@@ -186,29 +230,46 @@ def check_design(design) -> None:
     for k in range(p):
         for s in ("N", "G", "L", "T2", "W", "C", "Q", "sensors"):
             if f"bank{k}_{s}" not in a:
-                raise DesignFileError(f"design lacks bank{k}_{s} (GOS member without sensor {k}); re-run 'lpvjax design'")
+                raise DesignFileError(
+                    f"design lacks bank{k}_{s} (GOS member without sensor {k}); re-run 'lpvjax design'"
+                )
     if a["Dd"].shape[1] != 1:
-        raise DesignFileError(f"design Dd has {a['Dd'].shape[1]} disturbance columns; the simulator supports q = 1")
+        raise DesignFileError(
+            f"design Dd has {a['Dd'].shape[1]} disturbance columns; the simulator supports q = 1"
+        )
     h, n, _ = a["observer_N"].shape
     if a["controller_K"].shape != (h, a["u_eq"].shape[0], n + len(a["tracked_idx"])):
-        raise DesignFileError(f"design controller_K has shape {a['controller_K'].shape}, expected "
-                              f"({h}, {a['u_eq'].shape[0]}, {n + len(a['tracked_idx'])})")
+        raise DesignFileError(
+            f"design controller_K has shape {a['controller_K'].shape}, expected "
+            f"({h}, {a['u_eq'].shape[0]}, {n + len(a['tracked_idx'])})"
+        )
     sensors, _ = design_names(design)
     if "psi" not in sensors:
-        raise DesignFileError("design sensors do not include 'psi' (the observers are scheduled on the measured yaw)")
+        raise DesignFileError(
+            "design sensors do not include 'psi' (the observers are scheduled on the measured yaw)"
+        )
     R = np.asarray(a["R"])
     if not np.allclose(R, R[:1]):
         raise DesignFileError("design R differs between vertices; the simulator needs one R")
     rotated = [4, 5, 9, 10]
     if meta.get("coordinates", "heading") == "heading" and np.any(R[0, rotated] != 0):
-        raise DesignFileError("design R acts on rotated (tilt) states; the simulator needs R on unrotated states")
-    bad = inconsistencies(a, meta)   # shapes, finiteness, sensor_idx, members' sensors, incidence: what runs
+        raise DesignFileError(
+            "design R acts on rotated (tilt) states; the simulator needs R on unrotated states"
+        )
+    bad = inconsistencies(a, meta)  # shapes, finiteness, sensor_idx, members' sensors, incidence: what runs
     if bad:
         raise DesignFileError(f"design arrays are inconsistent: {'; '.join(bad[:3])}; re-run 'lpvjax design'")
 
 
 def _vertex_keys(a: dict[str, np.ndarray], p: int) -> list[str]:
-    keys = ["observer_N", "observer_G", "observer_L", "controller_K", "A", "B"]   # A, B: the supervisor's model
+    keys = [
+        "observer_N",
+        "observer_G",
+        "observer_L",
+        "controller_K",
+        "A",
+        "B",
+    ]  # A, B: the supervisor's model
     return keys + [f"bank{k}_{s}" for k in range(p) for s in ("N", "G", "L")]
 
 
@@ -231,9 +292,15 @@ def vertex_deviation(design) -> dict[str, float]:
     return {"max_abs": max_abs, "max_rel": max_rel}
 
 
-def prepare_design(design, state_feedback: str = "estimated", layout: str = "fused",
-                   dtype: str = "float64", input_rotation: str = "measured", collapse: bool = True,
-                   collapse_rtol: float = COLLAPSE_RTOL) -> tuple[SimDesign, dict[str, Any]]:
+def prepare_design(
+    design,
+    state_feedback: str = "estimated",
+    layout: str = "fused",
+    dtype: str = "float64",
+    input_rotation: str = "measured",
+    collapse: bool = True,
+    collapse_rtol: float = COLLAPSE_RTOL,
+) -> tuple[SimDesign, dict[str, Any]]:
     """Arrange a design for :func:`step`: ``(SimDesign of NumPy arrays, static info)``.
 
     The matrices fold the coordinate selections of ``docs/interfaces.md`` into
@@ -272,23 +339,46 @@ def prepare_design(design, state_feedback: str = "estimated", layout: str = "fus
     np_dtype = np.dtype(dtype)
     cast = lambda v: v.astype(np_dtype)  # noqa: E731
     sd = SimDesign(
-        psi_vertices=cast(a["psi_vertices"].astype(float)), Dd=cast(a["Dd"][:, 0]), u_eq=cast(a["u_eq"]),
-        M1=cast(M1), M2=tuple(cast(b) for b in M2) if isinstance(M2, tuple) else cast(M2),
-        Mt=cast(_tracked_matrix(a, z, sidx)), T2psi=cast(T2[3]), K=cast(a["controller_K"]),
-        yaw_A=cast(a.get("yaw_A", np.zeros((2, 2)))), yaw_B=cast(a.get("yaw_B", np.zeros((2, 1)))[:, 0]),
-        yaw_L=cast(a.get("yaw_L", np.zeros((2, 1)))[:, 0]), T2t=cast(T2.T),
-        **{k: cast(v) for k, v in sup.items()}, Mi=cast(_innovation_matrix(a, z)),
+        psi_vertices=cast(a["psi_vertices"].astype(float)),
+        Dd=cast(a["Dd"][:, 0]),
+        u_eq=cast(a["u_eq"]),
+        M1=cast(M1),
+        M2=tuple(cast(b) for b in M2) if isinstance(M2, tuple) else cast(M2),
+        Mt=cast(_tracked_matrix(a, z, sidx)),
+        T2psi=cast(T2[3]),
+        K=cast(a["controller_K"]),
+        yaw_A=cast(a.get("yaw_A", np.zeros((2, 2)))),
+        yaw_B=cast(a.get("yaw_B", np.zeros((2, 1)))[:, 0]),
+        yaw_L=cast(a.get("yaw_L", np.zeros((2, 1)))[:, 0]),
+        T2t=cast(T2.T),
+        **{k: cast(v) for k, v in sup.items()},
+        Mi=cast(_innovation_matrix(a, z)),
     )
     sensors, tracked = design_names(design)
     h, n, m, p, t, dims, offs, n_obs = z
     info = {
-        "h": h, "collapse": {"h_design": h_design, "collapsed": collapsed, "rtol": float(collapse_rtol), **dev},
-        "n": n, "m": m, "p": p, "t": t, "n_obs": n_obs, "bank_dims": tuple(dims), "offsets": offs,
-        "sigma": float(a["sigma"]), "psi_sensor": sensors.index("psi"), "sensor_idx": tuple(sidx),
-        "tracked_idx": tuple(int(v) for v in a["tracked_idx"]), "r_phys": tuple(float(v) for v in a["R"][0, :, 0]),
-        "coordinates": design_meta(design).get("coordinates", "heading"), "params": design_params(design),
-        "sensors": sensors, "tracked": tracked, "T2": T2,
-        "Q": [a[f"bank{k}_Q"] for k in range(p)], "T2k": [a[f"bank{k}_T2"] for k in range(p)], "sel": sel,
+        "h": h,
+        "collapse": {"h_design": h_design, "collapsed": collapsed, "rtol": float(collapse_rtol), **dev},
+        "n": n,
+        "m": m,
+        "p": p,
+        "t": t,
+        "n_obs": n_obs,
+        "bank_dims": tuple(dims),
+        "offsets": offs,
+        "sigma": float(a["sigma"]),
+        "psi_sensor": sensors.index("psi"),
+        "sensor_idx": tuple(sidx),
+        "tracked_idx": tuple(int(v) for v in a["tracked_idx"]),
+        "r_phys": tuple(float(v) for v in a["R"][0, :, 0]),
+        "coordinates": design_meta(design).get("coordinates", "heading"),
+        "params": design_params(design),
+        "sensors": sensors,
+        "tracked": tracked,
+        "T2": T2,
+        "Q": [a[f"bank{k}_Q"] for k in range(p)],
+        "T2k": [a[f"bank{k}_T2"] for k in range(p)],
+        "sel": sel,
     }
     return sd, info
 
@@ -301,9 +391,9 @@ class _Dims(NamedTuple):
     m: int
     p: int
     t: int
-    dims: list[int]     # each bank member's state dimension
-    offs: list[int]     # offset of each member in s
-    n_obs: int          # n + sum(dims)
+    dims: list[int]  # each bank member's state dimension
+    offs: list[int]  # offset of each member in s
+    n_obs: int  # n + sum(dims)
 
 
 def _load_arrays(design, layout: str, input_rotation: str, collapse: bool, collapse_rtol: float):
@@ -311,8 +401,9 @@ def _load_arrays(design, layout: str, input_rotation: str, collapse: bool, colla
     ``(arrays, deviation, h_design, collapsed)``."""
     check_design(design)
     if input_rotation == "yaw_observer" and "yaw_L" not in design_arrays(design):
-        raise DesignFileError("input_rotation 'yaw_observer' needs a design with a yaw observer (yaw_L); "
-                              "re-run 'lpvjax design'")
+        raise DesignFileError(
+            "input_rotation 'yaw_observer' needs a design with a yaw observer (yaw_L); re-run 'lpvjax design'"
+        )
     if layout not in LAYOUTS:
         raise ConfigError(f"layout must be one of {LAYOUTS}, got {layout!r}")
     a = {k: np.asarray(v) for k, v in design_arrays(design).items()}
@@ -320,7 +411,7 @@ def _load_arrays(design, layout: str, input_rotation: str, collapse: bool, colla
     p = a["C"].shape[0]
     dev = vertex_deviation(design)
     collapsed = bool(collapse) and h > 1 and dev["max_rel"] <= collapse_rtol
-    if collapsed:   # one vertex: the products shrink h-fold and the blend disappears (weights sum to one)
+    if collapsed:  # one vertex: the products shrink h-fold and the blend disappears (weights sum to one)
         for key in _vertex_keys(a, p):
             a[key] = a[key][:1]
     return a, dev, h, collapsed
@@ -330,8 +421,16 @@ def _dims(a: dict[str, np.ndarray]) -> _Dims:
     h, n, _ = a["observer_N"].shape
     p = a["C"].shape[0]
     dims = [a[f"bank{k}_N"].shape[1] for k in range(p)]
-    return _Dims(h=h, n=n, m=a["u_eq"].shape[0], p=p, t=len(a["tracked_idx"]), dims=dims,
-                 offs=np.cumsum([n] + dims)[:-1].tolist(), n_obs=n + sum(dims))
+    return _Dims(
+        h=h,
+        n=n,
+        m=a["u_eq"].shape[0],
+        p=p,
+        t=len(a["tracked_idx"]),
+        dims=dims,
+        offs=np.cumsum([n] + dims)[:-1].tolist(),
+        n_obs=n + sum(dims),
+    )
 
 
 def _selections(a: dict[str, np.ndarray], p: int) -> list[np.ndarray]:
@@ -355,16 +454,16 @@ def _products_matrix(a: dict[str, np.ndarray], z: _Dims, sel: list[np.ndarray], 
         Kx, Ke = K[j][:, :n], K[j][:, n:]
         c = slice(j * m, (j + 1) * m)
         if true_fb:
-            M1[ix:ix + n, c] = Kx.T
+            M1[ix : ix + n, c] = Kx.T
         else:
             M1[:n, c] = Kx.T
-            M1[iy:iy + p, c] = (Kx @ T2).T
-        M1[ie:ie + t, c] = Ke.T
+            M1[iy : iy + p, c] = (Kx @ T2).T
+        M1[ie : ie + t, c] = Ke.T
     for k in range(p):
         W, Ck, T2k = a[f"bank{k}_W"], a[f"bank{k}_C"], a[f"bank{k}_T2"]
         c = slice(h * m + k * (p - 1), h * m + (k + 1) * (p - 1))
-        M1[z.offs[k]:z.offs[k] + z.dims[k], c] = -(W @ Ck).T
-        M1[iy:iy + p, c] = (W @ (np.eye(p - 1) - Ck @ T2k) @ sel[k]).T
+        M1[z.offs[k] : z.offs[k] + z.dims[k], c] = -(W @ Ck).T
+        M1[iy : iy + p, c] = (W @ (np.eye(p - 1) - Ck @ T2k) @ sel[k]).T
     return M1
 
 
@@ -373,24 +472,26 @@ def _observer_matrices(a: dict[str, np.ndarray], z: _Dims, sel: list[np.ndarray]
     (``[s; mu~; y] @ M2``) or one block per observer (layout ``"blocks"``)."""
     h, m, p, n_obs = z.h, z.m, z.p, z.n_obs
     members = [(0, z.n, a["observer_N"], a["observer_G"], a["observer_L"], np.eye(p))]
-    members += [(z.offs[k], z.dims[k], a[f"bank{k}_N"], a[f"bank{k}_G"], a[f"bank{k}_L"], sel[k]) for k in range(p)]
+    members += [
+        (z.offs[k], z.dims[k], a[f"bank{k}_N"], a[f"bank{k}_G"], a[f"bank{k}_L"], sel[k]) for k in range(p)
+    ]
     if layout == "fused":
         M2 = np.zeros((n_obs + m + p, h * n_obs))
         for off, dim, N, G, L, S in members:
             for i in range(h):
                 c = slice(i * n_obs + off, i * n_obs + off + dim)
-                M2[off:off + dim, c] = N[i].T
-                M2[n_obs:n_obs + m, c] = G[i].T
-                M2[n_obs + m:, c] = (L[i] @ S).T
+                M2[off : off + dim, c] = N[i].T
+                M2[n_obs : n_obs + m, c] = G[i].T
+                M2[n_obs + m :, c] = (L[i] @ S).T
         return M2
     blocks = []
-    for off, dim, N, G, L, S in members:
+    for _off, dim, N, G, L, S in members:
         B = np.zeros((dim + m + p, h * dim))
         for i in range(h):
             c = slice(i * dim, (i + 1) * dim)
             B[:dim, c] = N[i].T
-            B[dim:dim + m, c] = G[i].T
-            B[dim + m:, c] = (L[i] @ S).T
+            B[dim : dim + m, c] = G[i].T
+            B[dim + m :, c] = (L[i] @ S).T
         blocks.append(B)
     return tuple(blocks)
 
@@ -403,7 +504,7 @@ def _tracked_matrix(a: dict[str, np.ndarray], z: _Dims, sidx: list[int]) -> np.n
             Mt[z.n_obs + sidx.index(i), j] = 1.0
         else:
             Mt[i, j] = 1.0
-            Mt[z.n_obs:, j] = a["observer_T2"][i]
+            Mt[z.n_obs :, j] = a["observer_T2"][i]
     return Mt
 
 
@@ -418,21 +519,21 @@ def _supervisor_matrices(a: dict[str, np.ndarray], z: _Dims, sel: list[np.ndarra
     Smap[:n], Sy[:n] = np.eye(n), a["observer_T2"]
     for k in range(p):
         Q, rows = a[f"bank{k}_Q"], slice(z.offs[k], z.offs[k] + z.dims[k])
-        Mb[rows, k * n:(k + 1) * n] = Q.T
-        Mb[n_obs:, k * n:(k + 1) * n] = (Q @ a[f"bank{k}_T2"] @ sel[k]).T
+        Mb[rows, k * n : (k + 1) * n] = Q.T
+        Mb[n_obs:, k * n : (k + 1) * n] = (Q @ a[f"bank{k}_T2"] @ sel[k]).T
         Pv[k] = np.eye(n) - Q @ Q.T
         Smap[rows] = Q.T
         Sy[rows] = a[f"bank{k}_T2"] @ sel[k]
     Mdr = np.zeros((n + m, h * n))
     for i in range(h):
-        Mdr[:n, i * n:(i + 1) * n] = a["A"][i].T
-        Mdr[n:, i * n:(i + 1) * n] = a["B"][i].T
+        Mdr[:n, i * n : (i + 1) * n] = a["A"][i].T
+        Mdr[n:, i * n : (i + 1) * n] = a["B"][i].T
     return {"Mb": Mb, "Pv": Pv, "Smap": Smap, "Sy": Sy, "Mdr": Mdr}
 
 
 def _innovation_matrix(a: dict[str, np.ndarray], z: _Dims) -> np.ndarray:
     """``Mi``: ``[s; y] @ Mi`` = the main observer's output error ``y - C x_hat``, ``x_hat = z + T2 y`` (Eq. 6-7)."""
     Mi = np.zeros((z.n_obs + z.p, z.p))
-    Mi[:z.n] = -a["C"].T
-    Mi[z.n_obs:] = (np.eye(z.p) - a["C"] @ a["observer_T2"]).T
+    Mi[: z.n] = -a["C"].T
+    Mi[z.n_obs :] = (np.eye(z.p) - a["C"] @ a["observer_T2"]).T
     return Mi

@@ -29,7 +29,8 @@ from __future__ import annotations
 import contextlib
 import functools
 import time
-from typing import Any, Callable, Iterator
+from collections.abc import Callable, Iterator
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -79,13 +80,18 @@ def _no_kinematic(cfg, D, st, y):
 COMPONENTS: dict[str, tuple[tuple[Any, str, Callable], ...]] = {
     "draws": ((disturbance, "draw", _const_draw),),
     "sensors": ((sensors, "update", _bare_sensors),),
-    "yaw": ((yaw_observer, "estimate", lambda cfg, st, psi_m: psi_m),
-            (yaw_observer, "update", lambda cfg, D, st, psi_m, u4, reads=None: st)),
+    "yaw": (
+        (yaw_observer, "estimate", lambda cfg, st, psi_m: psi_m),
+        (yaw_observer, "update", lambda cfg, D, st, psi_m, u4, reads=None: st),
+    ),
     "detector": ((detector, "update", _no_detector),),
     "evaluation": ((evaluation, "record", lambda cfg, st, *a: st),),
     "checks": ((evaluation, "check", lambda st, x, *a: st),),
     "imu": ((imu, "draw", _const_imu_draw), (imu, "measure", _true_imu)),
-    "kinematic": ((kinematic, "residuals", _no_kinematic), (kinematic, "update", lambda cfg, D, st, *a, **k: st)),
+    "kinematic": (
+        (kinematic, "residuals", _no_kinematic),
+        (kinematic, "update", lambda cfg, D, st, *a, **k: st),
+    ),
 }
 
 
@@ -105,17 +111,22 @@ def ablated(components: tuple[str, ...]) -> Iterator[None]:
             setattr(mod, attr, fn)
 
 
-def time_variant(plan: Plan, n: int, components: tuple[str, ...], repeat: int = 2) -> tuple[float, float, float]:
+def time_variant(
+    plan: Plan, n: int, components: tuple[str, ...], repeat: int = 2
+) -> tuple[float, float, float]:
     """Compile the batch with ``components`` ablated and time it on realizations ``0..n-1``:
     ``(realizations per wall s, realizations per CPU s, compile s)``, the best of ``repeat`` runs
     (:func:`lpvjax.sim.floor.best_times`)."""
-    mesh = Mesh(np.asarray(jax.local_devices()[:plan.devices]), ("batch",))
+    mesh = Mesh(np.asarray(jax.local_devices()[: plan.devices]), ("batch",))
     rows, same = NamedSharding(mesh, PartitionSpec("batch")), NamedSharding(mesh, PartitionSpec())
     shard = (same, same, rows, same, same, same)
     params = plan.params()
     chunks = [(a, min(plan.chunk, n - a)) for a in range(0, n, plan.chunk)]
-    args = lambda a, c: (plan.D, plan.init, _pad(realization_inputs(plan, a, c)[0], plan.padded), params,  # noqa: E731
-                         plan.ks, plan.ws)
+
+    def args(a, c):
+        real = _pad(realization_inputs(plan, a, c)[0], plan.padded)
+        return (plan.D, plan.init, real, params, plan.ks, plan.ws)
+
     t0 = time.perf_counter()
     with ablated(components):
         fn = jax.jit(functools.partial(_batch, plan.cfg), in_shardings=shard, out_shardings=rows)
@@ -127,8 +138,9 @@ def time_variant(plan: Plan, n: int, components: tuple[str, ...], repeat: int = 
     return n / wall, n / cpu, compile_s
 
 
-def profile_step(plan: Plan, n: int, repeat: int = 2,
-                 out: Callable[[dict], None] | None = None) -> list[dict[str, Any]]:
+def profile_step(
+    plan: Plan, n: int, repeat: int = 2, out: Callable[[dict], None] | None = None
+) -> list[dict[str, Any]]:
     """The ablation table of ``plan``'s step: the full step, the step without each component, the step
     without all of them, and the floor (:mod:`lpvjax.sim.floor`), timed back to back in this process.
 
@@ -142,17 +154,31 @@ def profile_step(plan: Plan, n: int, repeat: int = 2,
         floor's).
     """
     K = plan.cfg.n_steps
-    variants = [("step", ())] + [(f"step - {c}", (c,)) for c in COMPONENTS] + [("step - all", tuple(COMPONENTS))]
+    variants = (
+        [("step", ())] + [(f"step - {c}", (c,)) for c in COMPONENTS] + [("step - all", tuple(COMPONENTS))]
+    )
     rows = []
     for name, comps in variants:
         rate, cpu_rate, comp = time_variant(plan, n, comps, repeat)
-        rows.append({"variant": name, "realizations_per_s": rate, "cpu_realizations_per_s": cpu_rate,
-                     "compile_s": comp})
+        rows.append(
+            {
+                "variant": name,
+                "realizations_per_s": rate,
+                "cpu_realizations_per_s": cpu_rate,
+                "compile_s": comp,
+            }
+        )
         if out is not None:
             out({"stage": "profile", "dtype": plan.cfg.dtype, **rows[-1]})
     ft = time_floor(plan, n, repeat)
-    rows.append({"variant": "floor", "realizations_per_s": ft.rate, "cpu_realizations_per_s": ft.cpu_rate,
-                 "compile_s": ft.compile_s})
+    rows.append(
+        {
+            "variant": "floor",
+            "realizations_per_s": ft.rate,
+            "cpu_realizations_per_s": ft.cpu_rate,
+            "compile_s": ft.compile_s,
+        }
+    )
     full_us, floor_us = 1e6 / (rows[0]["cpu_realizations_per_s"] * K), 1e6 / (ft.cpu_rate * K)
     for r in rows:
         r["us_per_step"] = 1e6 / (r["cpu_realizations_per_s"] * K)
@@ -163,10 +189,19 @@ def profile_step(plan: Plan, n: int, repeat: int = 2,
     return rows
 
 
-def run_profile(design, n: int = 2048, horizon: float = 60.0, chunk: int | None = None,
-                dtypes: tuple[str, ...] = ("float64", "float32"), devices: int | None = None, repeat: int = 2,
-                eval_start: float | None = None, collapse: bool = True, out: Callable[[dict], None] | None = None,
-                say: Callable[[str], None] | None = None) -> dict[str, list[dict[str, Any]]]:
+def run_profile(
+    design,
+    n: int = 2048,
+    horizon: float = 60.0,
+    chunk: int | None = None,
+    dtypes: tuple[str, ...] = ("float64", "float32"),
+    devices: int | None = None,
+    repeat: int = 2,
+    eval_start: float | None = None,
+    collapse: bool = True,
+    out: Callable[[dict], None] | None = None,
+    say: Callable[[str], None] | None = None,
+) -> dict[str, list[dict[str, Any]]]:
     """:func:`profile_step` on the bench's fault-free flights (``lpvjax bench --profile``), each dtype in turn.
 
     Returns ``{dtype: rows}``; ``say`` gets one line per variant.
@@ -174,13 +209,20 @@ def run_profile(design, n: int = 2048, horizon: float = 60.0, chunk: int | None 
     sc = load_scenario("fault-free").replace(horizon=horizon, eval_start=eval_start)
     tables = {}
     for dt_ in dtypes:
-        plan = make_plan(design, sc, SimOptions(n=n, seed=0, chunk=chunk or n, dtype=dt_, devices=devices,
-                                                collapse=collapse))
+        plan = make_plan(
+            design,
+            sc,
+            SimOptions(n=n, seed=0, chunk=chunk or n, dtype=dt_, devices=devices, collapse=collapse),
+        )
         tables[dt_] = rows = profile_step(plan, n, repeat, out)
         if say is not None:
-            say(f"{dt_}: {'variant':<18} {'wall /s':>9} {'CPU /s':>9} {'CPU us/step':>12} {'saved us':>9} "
-                f"{'of gap':>7}")
+            say(
+                f"{dt_}: {'variant':<18} {'wall /s':>9} {'CPU /s':>9} {'CPU us/step':>12} {'saved us':>9} "
+                f"{'of gap':>7}"
+            )
             for r in rows:
-                say(f"{dt_}: {r['variant']:<18} {r['realizations_per_s']:9.1f} {r['cpu_realizations_per_s']:9.1f} "
-                    f"{r['us_per_step']:12.3f} {r['saved_us']:9.3f} {r['of_gap']:7.2f}")
+                say(
+                    f"{dt_}: {r['variant']:<18} {r['realizations_per_s']:9.1f} {r['cpu_realizations_per_s']:9.1f} "
+                    f"{r['us_per_step']:12.3f} {r['saved_us']:9.3f} {r['of_gap']:7.2f}"
+                )
     return tables

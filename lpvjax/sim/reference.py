@@ -21,12 +21,21 @@ import numpy as np
 from ..design.directions import fault_directions
 from ..design.model import QuadrotorParams
 from ..errors import ConfigError
+from . import reference_kinematic as np_kin
 from .aero import DragCoefficients
 from .dryden import DrydenParams, reference_sequence
 from .faults import NONE
-from .reference_eqs import (_glr, _step_index, np_fault, np_from_design, np_rk4, np_scheduling, np_to_design,
-                            np_to_design_input, np_to_physical)
-from . import reference_kinematic as np_kin
+from .reference_eqs import (
+    _glr,
+    _step_index,
+    np_fault,
+    np_from_design,
+    np_rk4,
+    np_scheduling,
+    np_to_design,
+    np_to_design_input,
+    np_to_physical,
+)
 from .rng import disturbance_sequence, gust_sequence, noise_sequence, walk_sequence
 from .uncertainty import draw_plant, gust_coefficients, sensor_levels
 from .wind import turbulence_normals, wind_params
@@ -34,10 +43,21 @@ from .wind import turbulence_normals, wind_params
 STATUS = ("ok", "diverged", "nonfinite")
 
 
-def reference_run(design, scenario, index: int, seed: int, thresholds: np.ndarray, persistence: int,
-                  keep_traces: bool = False, plant: str = "nonlinear", early_window: float = 0.1,
-                  onset_noise: tuple | None = None, detector: str = "gos", calibration: dict | None = None,
-                  cusum_drift: float = 0.5) -> dict[str, Any]:
+def reference_run(
+    design,
+    scenario,
+    index: int,
+    seed: int,
+    thresholds: np.ndarray,
+    persistence: int,
+    keep_traces: bool = False,
+    plant: str = "nonlinear",
+    early_window: float = 0.1,
+    onset_noise: tuple | None = None,
+    detector: str = "gos",
+    calibration: dict | None = None,
+    cusum_drift: float = 0.5,
+) -> dict[str, Any]:
     """Simulate realization ``index`` of ``scenario`` with a Python loop.
 
     ``plant="nonlinear"`` (default) integrates Eq. 3 as the JAX batch does;
@@ -58,50 +78,88 @@ def reference_run(design, scenario, index: int, seed: int, thresholds: np.ndarra
     ``track_rmse_pre``, ``track_rmse_post``, ``track_peak_pre``, ``track_peak_post`` (t,),
     and, with ``keep_traces``, ``x``, ``y``, ``u``, ``r`` (K, ...).
     """
-    c = _setup(design, scenario, index, seed, thresholds, persistence, plant, early_window, onset_noise, detector,
-               calibration, cusum_drift)
+    c = _setup(
+        design,
+        scenario,
+        index,
+        seed,
+        thresholds,
+        persistence,
+        plant,
+        early_window,
+        onset_noise,
+        detector,
+        calibration,
+        cusum_drift,
+    )
     st = _np_init(c)
     ev = _np_init_evaluation(c)
     tr: dict[str, list] = {"x": [], "y": [], "u": [], "r": []}
     for k in range(c.K):
         t = k * c.dt
-        y, st.stuck = _np_sense(c, st.x, k, st.stuck)                       # Eq. 33
+        y, st.stuck = _np_sense(c, st.x, k, st.stuck)  # Eq. 33
         y_raw = y
-        y = _np_replaced(c, st, y) if c.rc == "replace" else y - st.corr   # what the loop reads
-        rho = np_scheduling(st.yaw[0] if c.use_yaw else y[c.psi_i], c.verts, c.sigma)   # Eq. 47
-        xhat, r, innov = _np_residuals(c, st, y)                            # Eq. 6-7, 34-35
-        if c.kin is not None:                                               # the IMU-driven residuals
+        y = _np_replaced(c, st, y) if c.rc == "replace" else y - st.corr  # what the loop reads
+        rho = np_scheduling(st.yaw[0] if c.use_yaw else y[c.psi_i], c.verts, c.sigma)  # Eq. 47
+        xhat, r, innov = _np_residuals(c, st, y)  # Eq. 6-7, 34-35
+        if c.kin is not None:  # the IMU-driven residuals
             r, nu = np_kin.residuals(c, st, y_raw if c.rc == "replace" else y)
         q = _np_statistic(c, st, r, innov, k)
         nominal, decided = _np_supervise(c, st, ev.hist, r, y, k, t)
         fb = _np_feedback(c, st, xhat, y, nominal)
-        u, mu, y_t = _np_control(c, st, fb, rho, xhat, y, nominal)          # Eq. 9
+        u, mu, y_t = _np_control(c, st, fb, rho, xhat, y, nominal)  # Eq. 9
         _np_evaluate(c, ev, q, r, innov, st.x, k, t)
         if keep_traces:
-            tr["x"].append(st.x.copy()), tr["y"].append(y.copy()), tr["u"].append(u.copy()), tr["r"].append(r.copy())
-        x_new = _np_plant(c, st.x, u, mu, k)                                # Eq. 3 (or Eq. 4), RK4
-        if c.kin is not None:   # no measurement update while the supervisor holds an alarm (nor of a replaced sensor)
+            (
+                tr["x"].append(st.x.copy()),
+                tr["y"].append(y.copy()),
+                tr["u"].append(u.copy()),
+                tr["r"].append(r.copy()),
+            )
+        x_new = _np_plant(c, st.x, u, mu, k)  # Eq. 3 (or Eq. 4), RK4
+        if (
+            c.kin is not None
+        ):  # no measurement update while the supervisor holds an alarm (nor of a replaced sensor)
             held = np.full(c.p, c.rc != "off" and (st.mode == 1 or decided))
             if c.rc == "replace" and st.mode == 3:
                 held[st.iso] = True
             np_kin.update(c, st, np.where(held, 0.0, nu), k, st.x, x_new, c.prm)
-        _np_update_estimators(c, st, rho, mu, y, y_t, u, k, nominal)        # Eq. 6, 34, 8, yaw observer
-        _np_predict(c, st, xhat, fb, rho, mu, y, nominal, decided)          # the supervisor's Eq. 4
+        _np_update_estimators(c, st, rho, mu, y, y_t, u, k, nominal)  # Eq. 6, 34, 8, yaw observer
+        _np_predict(c, st, xhat, fb, rho, mu, y, nominal, decided)  # the supervisor's Eq. 4
         st.x = x_new
         if st.status == 0:
             st.status = _np_status(st)
     return _np_result(c, st, ev, tr if keep_traces else None)
 
 
-def _setup(design, scenario, index, seed, thresholds, persistence, plant, early_window, onset_noise, detector,
-           calibration, cusum_drift) -> SimpleNamespace:
+def _setup(
+    design,
+    scenario,
+    index,
+    seed,
+    thresholds,
+    persistence,
+    plant,
+    early_window,
+    onset_noise,
+    detector,
+    calibration,
+    cusum_drift,
+) -> SimpleNamespace:
     """Everything the loop reads: the design's arrays, the realization's faults, plant and random sequences."""
     A = {k: np.asarray(v) for k, v in design.arrays.items()}
     meta = design.meta
-    c = SimpleNamespace(A=A, thresholds=thresholds, persistence=persistence, plant=plant, sc=scenario,
-                        detector=detector, cusum_drift=cusum_drift)
+    c = SimpleNamespace(
+        A=A,
+        thresholds=thresholds,
+        persistence=persistence,
+        plant=plant,
+        sc=scenario,
+        detector=detector,
+        cusum_drift=cusum_drift,
+    )
     c.prm = QuadrotorParams(**meta["config"]["params"])
-    c.pv = draw_plant(scenario.plant, c.prm, seed, index, 1)[0]      # the realization's plant
+    c.pv = draw_plant(scenario.plant, c.prm, seed, index, 1)[0]  # the realization's plant
     c.coords = meta.get("coordinates", "heading")
     sensors = list(meta["sensors"])
     c.sidx = [int(i) for i in A["sensor_idx"]]
@@ -115,10 +173,10 @@ def _setup(design, scenario, index, seed, thresholds, persistence, plant, early_
     c.use_yaw = scenario.input_rotation == "yaw_observer"
     c.slots, c.x0 = _fault_slots(scenario, sensors, index, seed, dt, K)
     k_onset = min([s["k_on"] for s in c.slots if s["type"] != NONE], default=K + 1)
-    c.k_onset = min(k_onset, _step_index(scenario.split_at, dt, K))   # the split: min(onsets, split_at)
+    c.k_onset = min(k_onset, _step_index(scenario.split_at, dt, K))  # the split: min(onsets, split_at)
     c.k_early = int(round(early_window / dt))
     c.k_start = _step_index(scenario.eval_start, dt, K)
-    c.ds = 1.0 if scenario.disturbance_on in ("both", "sensors") else 0.0    # where d enters
+    c.ds = 1.0 if scenario.disturbance_on in ("both", "sensors") else 0.0  # where d enters
     c.dd = 1.0 if scenario.disturbance_on in ("both", "dynamics") else 0.0
     c.d_seq = disturbance_sequence(seed, index, K, scenario.hold_steps, scenario.amplitude)
     c.n_seq = noise_sequence(seed, index, K, c.p, sensor_levels(scenario.noise_std, sensors, "noise_std"))
@@ -128,24 +186,40 @@ def _setup(design, scenario, index, seed, thresholds, persistence, plant, early_
     else:
         c.g_seq = np.zeros((K, 3))
     c.wind_seq, c.rotor = None, None
-    if getattr(scenario, "wind", None) is not None:   # the realization's Dryden filters, its normals, the NumPy loop
+    if (
+        getattr(scenario, "wind", None) is not None
+    ):  # the realization's Dryden filters, its normals, the NumPy loop
         prm, rotor = wind_params(scenario.wind, seed, index, 1, dt)
-        c.wind_seq = reference_sequence(DrydenParams(*(np.asarray(a)[0] for a in prm)),
-                                        turbulence_normals(seed, index, K))
+        c.wind_seq = reference_sequence(
+            DrydenParams(*(np.asarray(a)[0] for a in prm)), turbulence_normals(seed, index, K)
+        )
         c.rotor = DragCoefficients(*(float(np.asarray(a)[0]) for a in rotor))
     if detector == "innovation":
         c.det_mu, c.det_sc = np.zeros(c.p), 1.0 / np.asarray(calibration["innov_rms"], float)
     elif detector == "cusum":
-        c.det_mu, c.det_sc = np.asarray(calibration["r_mean"], float), 1.0 / np.asarray(calibration["r_std"], float)
+        c.det_mu, c.det_sc = (
+            np.asarray(calibration["r_mean"], float),
+            1.0 / np.asarray(calibration["r_std"], float),
+        )
     c.w_seq = scenario.reference_at(np.arange(K) * dt, list(meta["tracked"]))
     c.bounds = scenario.saturation_bounds()
-    c.members = [{"N": A[f"bank{k}_N"], "G": A[f"bank{k}_G"], "L": A[f"bank{k}_L"], "T2": A[f"bank{k}_T2"],
-                  "W": A[f"bank{k}_W"], "C": A[f"bank{k}_C"], "Q": A[f"bank{k}_Q"],
-                  "sel": A[f"bank{k}_sensors"].astype(int)} for k in range(c.p)]
+    c.members = [
+        {
+            "N": A[f"bank{k}_N"],
+            "G": A[f"bank{k}_G"],
+            "L": A[f"bank{k}_L"],
+            "T2": A[f"bank{k}_T2"],
+            "W": A[f"bank{k}_W"],
+            "C": A[f"bank{k}_C"],
+            "Q": A[f"bank{k}_Q"],
+            "sel": A[f"bank{k}_sensors"].astype(int),
+        }
+        for k in range(c.p)
+    ]
     c.Kc = A["controller_K"]
     c.N0, c.G0, c.L0, c.T2 = A["observer_N"], A["observer_G"], A["observer_L"], A["observer_T2"]
     c.rc = getattr(scenario, "reconfigure", "off")
-    if c.rc != "off":   # the on-line supervisor (lpvjax.sim.supervisor)
+    if c.rc != "off":  # the on-line supervisor (lpvjax.sim.supervisor)
         c.Vd = fault_directions(A)
         c.s_mu, c.s_sd = (np.asarray(v, float) for v in onset_noise)
         c.s_c = thresholds[:, 0]
@@ -160,10 +234,18 @@ def _fault_slots(scenario, sensors, index, seed, dt, K):
     """The realization's fault slots (with their onset and end samples) and initial state."""
     drawn = scenario.realize(sensors, index, 1, seed)
     F = drawn["type"].shape[1]
-    slots = [dict(type=int(drawn["type"][0, i]), sensor=int(drawn["sensor"][0, i]),
-                  onset=float(drawn["onset"][0, i]), end=float(drawn["end"][0, i]),
-                  a=float(drawn["magnitude"][0, i]), freq=float(drawn["frequency"][0, i]),
-                  duty=float(drawn["duty"][0, i])) for i in range(F)]
+    slots = [
+        dict(
+            type=int(drawn["type"][0, i]),
+            sensor=int(drawn["sensor"][0, i]),
+            onset=float(drawn["onset"][0, i]),
+            end=float(drawn["end"][0, i]),
+            a=float(drawn["magnitude"][0, i]),
+            freq=float(drawn["frequency"][0, i]),
+            duty=float(drawn["duty"][0, i]),
+        )
+        for i in range(F)
+    ]
     for s in slots:
         act = s["type"] != NONE
         s["k_on"] = _step_index(s["onset"] if act else math.inf, dt, K)
@@ -186,8 +268,19 @@ def _np_sense(c, x, k, stuck):
     for i, s in enumerate(c.slots):
         if s["type"] == NONE:
             continue
-        f, stuck[i] = np_fault(s["type"], k, t, s["k_on"], s["k_end"], s["onset"], s["a"], s["freq"],
-                               s["duty"], yc[s["sensor"]], stuck[i])
+        f, stuck[i] = np_fault(
+            s["type"],
+            k,
+            t,
+            s["k_on"],
+            s["k_end"],
+            s["onset"],
+            s["a"],
+            s["freq"],
+            s["duty"],
+            yc[s["sensor"]],
+            stuck[i],
+        )
         y[s["sensor"]] += f
     return y, stuck
 
@@ -199,22 +292,36 @@ def _np_init(c) -> SimpleNamespace:
     stuck = [yc0[s["sensor"]] if s["type"] != NONE else 0.0 for s in c.slots]
     y0, stuck = _np_sense(c, x, 0, stuck)
     xhat0 = np.asarray(c.sc.xhat0, float).copy()
-    if c.sc.estimate_init == "measured":   # measured components of x_hat(0) from y(0)
+    if c.sc.estimate_init == "measured":  # measured components of x_hat(0) from y(0)
         xhat0[c.sidx] = y0
     xi_hat0 = np_to_design(xhat0, c.coords)
     z = xi_hat0 - c.T2 @ y0
-    st = SimpleNamespace(x=x, stuck=stuck, z=z, status=0, cus=np.zeros(c.p),
-                         zb=[mb["Q"].T @ xi_hat0 - mb["T2"] @ y0[mb["sel"]] for mb in c.members],
-                         eps=np.zeros(len(c.tidx)), yaw=np.array([y0[c.psi_i], 0.0]),   # [psi_hat, r_hat]
-                         mode=0, k_alarm=c.K + 1, iso=-1, n_dec=0, early_on=np.full(c.p, -np.inf),
-                         binn=np.zeros(c.p), corr=np.zeros(c.p), t_alarm=math.inf, t_dec=math.inf,
-                         xdr=z + c.T2 @ y0)
+    st = SimpleNamespace(
+        x=x,
+        stuck=stuck,
+        z=z,
+        status=0,
+        cus=np.zeros(c.p),
+        zb=[mb["Q"].T @ xi_hat0 - mb["T2"] @ y0[mb["sel"]] for mb in c.members],
+        eps=np.zeros(len(c.tidx)),
+        yaw=np.array([y0[c.psi_i], 0.0]),  # [psi_hat, r_hat]
+        mode=0,
+        k_alarm=c.K + 1,
+        iso=-1,
+        n_dec=0,
+        early_on=np.full(c.p, -np.inf),
+        binn=np.zeros(c.p),
+        corr=np.zeros(c.p),
+        t_alarm=math.inf,
+        t_dec=math.inf,
+        xdr=z + c.T2 @ y0,
+    )
     np_kin.init(c, st, y0, xhat0)
-    if c.sc.integrator_init == "bumpless":   # mu~(0) = 0 (docs/interfaces.md)
+    if c.sc.integrator_init == "bumpless":  # mu~(0) = 0 (docs/interfaces.md)
         rho0 = np_scheduling(y0[c.psi_i], c.verts, c.sigma)
         Kb = sum(rho0[j] * c.Kc[j] for j in range(len(rho0)))
         fb0 = np_to_design(x, c.coords) if c.sc.state_feedback == "true" else z + c.T2 @ y0
-        st.eps = -np.linalg.solve(Kb[:, c.n:], Kb[:, :c.n] @ fb0)
+        st.eps = -np.linalg.solve(Kb[:, c.n :], Kb[:, : c.n] @ fb0)
     return st
 
 
@@ -225,7 +332,7 @@ def _np_residuals(c, st, y):
     for j, mb in enumerate(c.members):
         yk = y[mb["sel"]]
         zhat = st.zb[j] + mb["T2"] @ yk
-        r[j] = np.linalg.norm(mb["W"] @ (yk - mb["C"] @ zhat))          # Eq. 35
+        r[j] = np.linalg.norm(mb["W"] @ (yk - mb["C"] @ zhat))  # Eq. 35
     return xhat, r, y - c.A["C"] @ xhat
 
 
@@ -235,7 +342,9 @@ def _np_statistic(c, st, r, innov, k):
         return np.abs(innov) * c.det_sc
     if c.detector == "cusum":
         active = k >= c.k_start
-        st.cus = np.maximum(st.cus + (r - c.det_mu) * c.det_sc - c.cusum_drift, 0.0) if active else np.zeros(c.p)
+        st.cus = (
+            np.maximum(st.cus + (r - c.det_mu) * c.det_sc - c.cusum_drift, 0.0) if active else np.zeros(c.p)
+        )
         return st.cus.copy()
     return r
 
@@ -255,11 +364,16 @@ def _np_supervise(c, st, hist, r, y, k, t):
         st.early_on = np.maximum(st.early_on, r)
         st.binn = st.binn + (y - st.xdr[c.sidx])
         if k >= st.k_alarm + c.k_early - 1:
-            decided, st.iso, st.t_dec, st.n_dec = True, _glr(st.early_on, c.Vd, c.s_mu, c.s_sd), t, st.n_dec + 1
+            decided, st.iso, st.t_dec, st.n_dec = (
+                True,
+                _glr(st.early_on, c.Vd, c.s_mu, c.s_sd),
+                t,
+                st.n_dec + 1,
+            )
             st.mode = 3 if c.rc in ("accommodate", "replace") else 2
             if c.rc == "accommodate":
                 st.corr[st.iso] += st.binn[st.iso] / (k - st.k_alarm + 1)
-    if c.rc == "replace":   # the loop stays nominal: the sensors are replaced, not the estimate
+    if c.rc == "replace":  # the loop stays nominal: the sensors are replaced, not the estimate
         return True, decided
     return st.mode == 0 or (st.mode == 3 and not decided), decided
 
@@ -277,7 +391,7 @@ def _np_feedback(c, st, xhat, y, nominal):
 def _np_control(c, st, fb, rho, xhat, y, nominal):
     """Eq. 9, the input rotation and saturation: ``(u, mu~, y_t)`` (``y_t``: the tracked outputs, Eq. 8)."""
     xc = np.concatenate([fb, st.eps])
-    mu = sum(rho[j] * (c.Kc[j] @ xc) for j in range(len(rho)))              # Eq. 9
+    mu = sum(rho[j] * (c.Kc[j] @ xc) for j in range(len(rho)))  # Eq. 9
     rot = c.sc.input_rotation
     psi_u = {"estimated": xhat[3], "yaw_observer": st.yaw[0], "true": st.x[3]}.get(rot, y[c.psi_i])
     if not nominal and rot in ("measured", "estimated"):
@@ -297,12 +411,29 @@ def _np_init_evaluation(c) -> SimpleNamespace:
     p, J, t_n = c.p, c.thresholds.shape[1], len(c.tidx)
     ninf = lambda *s: np.full(s, -np.inf)  # noqa: E731
     return SimpleNamespace(
-        out={"peak_pre": ninf(p), "peak_post": ninf(p), "ppeak_pre": ninf(p), "ppeak_post": ninf(p),
-             "peak_early": ninf(p), "first_alarm_pre": np.full((p, J), np.inf),
-             "first_alarm_post": np.full((p, J), np.inf), "alarm_time_pre": np.zeros((p, J)),
-             "early_alarm": ninf(p, J)},
-        k_alarm=[None] * J, hist=[], mom=np.zeros((3, p)), sse_pre=np.zeros(t_n), sse_post=np.zeros(t_n), tpk_pre=ninf(t_n),
-        tpk_post=ninf(t_n), n_pre=0, n_post=0, tilt_pre=-np.inf, tilt_post=-np.inf)
+        out={
+            "peak_pre": ninf(p),
+            "peak_post": ninf(p),
+            "ppeak_pre": ninf(p),
+            "ppeak_post": ninf(p),
+            "peak_early": ninf(p),
+            "first_alarm_pre": np.full((p, J), np.inf),
+            "first_alarm_post": np.full((p, J), np.inf),
+            "alarm_time_pre": np.zeros((p, J)),
+            "early_alarm": ninf(p, J),
+        },
+        k_alarm=[None] * J,
+        hist=[],
+        mom=np.zeros((3, p)),
+        sse_pre=np.zeros(t_n),
+        sse_post=np.zeros(t_n),
+        tpk_pre=ninf(t_n),
+        tpk_post=ninf(t_n),
+        n_pre=0,
+        n_post=0,
+        tilt_pre=-np.inf,
+        tilt_post=-np.inf,
+    )
 
 
 def _np_evaluate(c, ev, q, r, innov, x, k, t):
@@ -330,7 +461,9 @@ def _np_evaluate(c, ev, q, r, innov, x, k, t):
         ev.n_pre += 1
     if in_post and k < c.k_onset + c.k_early:
         out["peak_early"] = np.maximum(out["peak_early"], q)
-    for j in range(c.thresholds.shape[1]):   # alarm-anchored onset response: k_early samples from column j's alarm
+    for j in range(
+        c.thresholds.shape[1]
+    ):  # alarm-anchored onset response: k_early samples from column j's alarm
         if ev.k_alarm[j] is None and k >= c.k_start and alarm[:, j].any():
             ev.k_alarm[j] = k
         if ev.k_alarm[j] is not None and k < ev.k_alarm[j] + c.k_early:
@@ -338,7 +471,9 @@ def _np_evaluate(c, ev, q, r, innov, x, k, t):
     if in_post:
         out["peak_post"] = np.maximum(out["peak_post"], q)
         out["ppeak_post"] = np.maximum(out["ppeak_post"], pr)
-        out["first_alarm_post"] = np.where(alarm & np.isinf(out["first_alarm_post"]), t, out["first_alarm_post"])
+        out["first_alarm_post"] = np.where(
+            alarm & np.isinf(out["first_alarm_post"]), t, out["first_alarm_post"]
+        )
         ev.tilt_post = max(ev.tilt_post, tilt)
         ev.sse_post += e * e
         ev.tpk_post = np.maximum(ev.tpk_post, np.abs(e))
@@ -350,8 +485,16 @@ def _np_plant(c, x, u, mu, k):
     if c.plant != "linear":
         gust = np.concatenate([np.zeros(6), c.g_seq[k], np.zeros(3)])
         wind = None if c.wind_seq is None else c.wind_seq[k]
-        return np_rk4(x, u, c.dt, c.prm, c.Rphys * (c.dd * c.d_seq[k]) + gust, pv=np_kin.plant_at(c, k), wind=wind,
-                      rotor=c.rotor)
+        return np_rk4(
+            x,
+            u,
+            c.dt,
+            c.prm,
+            c.Rphys * (c.dd * c.d_seq[k]) + gust,
+            pv=np_kin.plant_at(c, k),
+            wind=wind,
+            rotor=c.rotor,
+        )
     A, dt = c.A, c.dt
     xi = np_to_design(x, c.coords)
     dk = c.dd * c.d_seq[k]
@@ -373,8 +516,9 @@ def _np_update_estimators(c, st, rho, mu, y, y_t, u, k, nominal):
     st.z = st.z + dt * sum(rho[i] * (c.N0[i] @ st.z + c.G0[i] @ mu + c.L0[i] @ y) for i in range(nv))
     for j, mb in enumerate(c.members):
         yk = y[mb["sel"]]
-        st.zb[j] = st.zb[j] + dt * sum(rho[i] * (mb["N"][i] @ st.zb[j] + mb["G"][i] @ mu + mb["L"][i] @ yk)
-                                       for i in range(nv))
+        st.zb[j] = st.zb[j] + dt * sum(
+            rho[i] * (mb["N"][i] @ st.zb[j] + mb["G"][i] @ mu + mb["L"][i] @ yk) for i in range(nv)
+        )
     st.eps = st.eps + dt * (c.w_seq[k] - y_t)
     if c.use_yaw:
         trust = nominal or (st.mode == 2 and st.iso != c.psi_i)
@@ -386,12 +530,13 @@ def _np_update_estimators(c, st, rho, mu, y, y_t, u, k, nominal):
 def _np_predict(c, st, xhat, fb, rho, mu, y, nominal, decided):
     """The supervisor's model prediction (Eq. 4) from x_hat (nominal) or from itself, driven by fb; the observers'
     restart at the prediction (accommodation)."""
-    if c.rc in ("off", "replace"):   # replacement never reads the model prediction
+    if c.rc in ("off", "replace"):  # replacement never reads the model prediction
         return
     A = c.A
-    st.xdr = (xhat if nominal else st.xdr) + c.dt * sum(rho[i] * (A["A"][i] @ fb + A["B"][i] @ mu)
-                                                        for i in range(len(rho)))
-    if decided and c.rc == "accommodate":   # corrected sensors
+    st.xdr = (xhat if nominal else st.xdr) + c.dt * sum(
+        rho[i] * (A["A"][i] @ fb + A["B"][i] @ mu) for i in range(len(rho))
+    )
+    if decided and c.rc == "accommodate":  # corrected sensors
         yc = y - st.corr
         st.z = st.xdr - c.T2 @ yc
         st.zb = [mb["Q"].T @ st.xdr - mb["T2"] @ yc[mb["sel"]] for mb in c.members]
@@ -427,10 +572,19 @@ def _np_result(c, st, ev, tr) -> dict[str, Any]:
         res["track_rmse_pre"] = np.sqrt(ev.sse_pre / ev.n_pre) if ev.n_pre else np.full(t_n, np.nan)
         res["track_rmse_post"] = np.sqrt(ev.sse_post / ev.n_post) if ev.n_post else np.full(t_n, np.nan)
         res["moments"] = ev.mom / ev.n_pre if ev.n_pre else np.full((3, c.p), np.nan)
-    res["tilt_peak_pre"], res["tilt_peak_post"] = (float(nan(np.array(v))) for v in (ev.tilt_pre, ev.tilt_post))
+    res["tilt_peak_pre"], res["tilt_peak_post"] = (
+        float(nan(np.array(v))) for v in (ev.tilt_pre, ev.tilt_post)
+    )
     if c.rc != "off":
-        res.update({"online_alarm": st.t_alarm, "online_isolated": st.iso, "online_decided": st.t_dec,
-                    "online_decisions": st.n_dec, "online_correction": st.corr.copy()})
+        res.update(
+            {
+                "online_alarm": st.t_alarm,
+                "online_isolated": st.iso,
+                "online_decided": st.t_dec,
+                "online_decisions": st.n_dec,
+                "online_correction": st.corr.copy(),
+            }
+        )
     res["plant"] = c.pv
     res["track_peak_pre"] = nan(ev.tpk_pre)
     res["track_peak_post"] = nan(ev.tpk_post)

@@ -13,8 +13,17 @@ import numpy as np
 from .aero import drag_acceleration_np
 from .faults import BIAS, DRIFT, GAIN, INTERMITTENT, NONE, SINUSOID, STEP_SLACK, STUCK
 
-__all__ = ["np_dynamics", "np_plant", "np_rk4", "np_scheduling", "np_to_design", "np_from_design", "np_to_physical",
-           "np_to_design_input", "np_fault"]
+__all__ = [
+    "np_dynamics",
+    "np_plant",
+    "np_rk4",
+    "np_scheduling",
+    "np_to_design",
+    "np_from_design",
+    "np_to_physical",
+    "np_to_design_input",
+    "np_fault",
+]
 
 
 def np_dynamics(x: np.ndarray, u: np.ndarray, prm) -> np.ndarray:
@@ -26,18 +35,22 @@ def np_dynamics(x: np.ndarray, u: np.ndarray, prm) -> np.ndarray:
     cth, sth = math.cos(th), math.sin(th)
     cph, sph = math.cos(ph), math.sin(ph)
     u1 = u[0]
-    return np.array([
-        x[6], x[7], x[8],
-        (q * sph + r * cph) / cth,
-        q * cph - r * sph,
-        p + (q * sph + r * cph) * sth / cth,
-        -(cph * cps * sth + sph * sps) * u1 / m,
-        -(cph * sth * sps - cps * sph) * u1 / m,
-        g - cth * cph * u1 / m,
-        (Iy - Iz) / Ix * q * r + d / Ix * u[1],
-        (Iz - Ix) / Iy * p * r + d / Iy * u[2],
-        (Ix - Iy) / Iz * p * q + u[3] / Iz,
-    ])
+    return np.array(
+        [
+            x[6],
+            x[7],
+            x[8],
+            (q * sph + r * cph) / cth,
+            q * cph - r * sph,
+            p + (q * sph + r * cph) * sth / cth,
+            -(cph * cps * sth + sph * sps) * u1 / m,
+            -(cph * sth * sps - cps * sph) * u1 / m,
+            g - cth * cph * u1 / m,
+            (Iy - Iz) / Ix * q * r + d / Ix * u[1],
+            (Iz - Ix) / Iy * p * r + d / Iy * u[2],
+            (Ix - Iy) / Iz * p * q + u[3] / Iz,
+        ]
+    )
 
 
 class _Prm:

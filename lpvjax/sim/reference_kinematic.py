@@ -27,8 +27,11 @@ __all__ = ["setup", "plant_at", "init", "residuals", "update"]
 
 def setup(c: SimpleNamespace, design, scenario, seed: int, index: int) -> None:
     """Add the events and, for a design with ``residuals = "imu"``, the filters and IMU sequences to ``c``."""
-    c.events = event_params(scenario.dt, scenario.thrust_decay, scenario.mass_step) \
-        if (scenario.thrust_decay or scenario.mass_step is not None) else None
+    c.events = (
+        event_params(scenario.dt, scenario.thrust_decay, scenario.mass_step)
+        if (scenario.thrust_decay or scenario.mass_step is not None)
+        else None
+    )
     c.kin = None
     if design.meta.get("residuals", "paper") != "imu":
         return
@@ -39,10 +42,22 @@ def setup(c: SimpleNamespace, design, scenario, seed: int, index: int) -> None:
     phi = math.exp(-c.dt / table["tilt_tau"])
     n0, nk = imu_normals(seed, index, c.K)
     e0, ek = tilt_normals(seed, index, c.K)
-    c.kin = SimpleNamespace(A=F["A"], B=F["B"], C=F["C"], K=F["K"], W=np.asarray(A["kinematic_W"], float),
-                            white=np.asarray(ip.white), walk=np.asarray(ip.walk), bias0=np.asarray(ip.bias0) * n0,
-                            nk=nk, ek=ek, phi=phi, q=table["tilt_std"] * math.sqrt(1 - phi * phi),
-                            tilt0=table["tilt_std"] * e0, bias_at=None)
+    c.kin = SimpleNamespace(
+        A=F["A"],
+        B=F["B"],
+        C=F["C"],
+        K=F["K"],
+        W=np.asarray(A["kinematic_W"], float),
+        white=np.asarray(ip.white),
+        walk=np.asarray(ip.walk),
+        bias0=np.asarray(ip.bias0) * n0,
+        nk=nk,
+        ek=ek,
+        phi=phi,
+        q=table["tilt_std"] * math.sqrt(1 - phi * phi),
+        tilt0=table["tilt_std"] * e0,
+        bias_at=None,
+    )
     axes = {c.sidx[j]: off + 2 for j, (off, kind, _) in enumerate(kin.channels(c.sidx)) if kind == "axis"}
     if set(range(3)) <= set(axes):
         c.kin.bias_at = [axes[0], axes[1], axes[2]]
@@ -80,8 +95,15 @@ def residuals(c: SimpleNamespace, st: SimpleNamespace, y: np.ndarray) -> tuple[n
     return r, nu
 
 
-def update(c: SimpleNamespace, st: SimpleNamespace, nu: np.ndarray, k: int, x: np.ndarray, x_new: np.ndarray,
-           prm: QuadrotorParams) -> None:
+def update(
+    c: SimpleNamespace,
+    st: SimpleNamespace,
+    nu: np.ndarray,
+    k: int,
+    x: np.ndarray,
+    x_new: np.ndarray,
+    prm: QuadrotorParams,
+) -> None:
     """The IMU over the step ``x -> x_new`` and the filters' update and prediction."""
     kc = c.kin
     g = prm.g
@@ -96,6 +118,6 @@ def update(c: SimpleNamespace, st: SimpleNamespace, nu: np.ndarray, k: int, x: n
     Kk = kc.K[min(k, len(kc.K) - 1)]
     post = st.kin_s + Kk @ nu
     st.kin_s = kc.A @ post + kc.B @ np.concatenate([a_m, [w_m]])
-    if kc.bias_at is not None:   # the world-frame bias estimate turns with the estimated attitude
+    if kc.bias_at is not None:  # the world-frame bias estimate turns with the estimated attitude
         dR = rotation_np(x_new[3:6] + st.tilt) @ R_hat.T
         st.kin_s[kc.bias_at] = dR @ st.kin_s[kc.bias_at]

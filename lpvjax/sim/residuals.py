@@ -39,9 +39,21 @@ from typing import Any, NamedTuple
 
 import jax.numpy as jnp
 
-__all__ = ["residual_norms", "Peaks", "Alarms", "Tracking", "Accumulators", "NEVER", "init_accumulators",
-           "persistent_values", "anchored_early", "update_accumulators", "update_detection", "update_flight",
-           "alarm_times"]
+__all__ = [
+    "residual_norms",
+    "Peaks",
+    "Alarms",
+    "Tracking",
+    "Accumulators",
+    "NEVER",
+    "init_accumulators",
+    "persistent_values",
+    "anchored_early",
+    "update_accumulators",
+    "update_detection",
+    "update_flight",
+    "alarm_times",
+]
 
 
 def residual_norms(rvec):
@@ -64,7 +76,7 @@ class Peaks(NamedTuple):
     peak_post: Any
     ppeak_pre: Any
     ppeak_post: Any
-    early: Any      # largest residual norm over [t_split, t_split + early_window): the onset response
+    early: Any  # largest residual norm over [t_split, t_split + early_window): the onset response
     tpeak_pre: Any  # time (s) of the largest residual norm of the pre window (start-up transient check)
 
 
@@ -75,7 +87,7 @@ class Alarms(NamedTuple):
     first_pre: Any
     first_post: Any
     time_pre: Any
-    early: Any = None   # (p, J) alarm-anchored onset response (-inf during the scan / NaN after: no alarm)
+    early: Any = None  # (p, J) alarm-anchored onset response (-inf during the scan / NaN after: no alarm)
 
 
 class Tracking(NamedTuple):
@@ -94,7 +106,7 @@ class Accumulators(NamedTuple):
     peaks: Peaks
     alarms: Alarms
     tracking: Tracking
-    tilt: Any       # (2,) largest tilt (rad) over the pre and the post window
+    tilt: Any  # (2,) largest tilt (rad) over the pre and the post window
     mom: Any = None  # (3, p) pre-window sums of r, r^2 and innovation^2 (detector calibration)
 
 
@@ -104,15 +116,20 @@ def init_accumulators(P: int, p: int, J: int, t: int, dtype) -> Accumulators:
     return Accumulators(
         rbuf=jnp.zeros((P, p), dtype),
         peaks=Peaks(ninf(p), ninf(p), ninf(p), ninf(p), ninf(p), ninf(p)),
-        alarms=Alarms(jnp.full((p, J), NEVER, jnp.int32), jnp.full((p, J), NEVER, jnp.int32), jnp.zeros((p, J), dtype),
-                      jnp.full((p, J), -jnp.inf, dtype)),
+        alarms=Alarms(
+            jnp.full((p, J), NEVER, jnp.int32),
+            jnp.full((p, J), NEVER, jnp.int32),
+            jnp.zeros((p, J), dtype),
+            jnp.full((p, J), -jnp.inf, dtype),
+        ),
         tracking=Tracking(jnp.zeros((t,), dtype), jnp.zeros((t,), dtype), ninf(t), ninf(t)),
-        tilt=ninf(2), mom=jnp.zeros((3, p), dtype),
+        tilt=ninf(2),
+        mom=jnp.zeros((3, p), dtype),
     )
 
 
 #: First-alarm sample of a threshold column that never alarmed (carried as int32 during the scan).
-NEVER = 2 ** 31 - 1
+NEVER = 2**31 - 1
 
 
 def alarm_times(alarms: Alarms, dt: float, dtype) -> Alarms:
@@ -135,13 +152,26 @@ def anchored_early(alarms: Alarms, early, r, k, k_early):
     """``early`` (p, J) with sample ``k`` folded in: the residuals ``r`` count in column ``j`` while ``k`` is
     within the ``k_early`` samples from that column's first alarm (the earliest of ``first_pre`` and
     ``first_post`` over the residuals, already updated with sample ``k``: the alarm's sample counts)."""
-    k1 = jnp.minimum(jnp.min(alarms.first_pre, axis=0), jnp.min(alarms.first_post, axis=0))   # (J,)
-    live = (k >= k1) & (k - k1 < k_early)          # k - NEVER does not overflow (k >= 0)
+    k1 = jnp.minimum(jnp.min(alarms.first_pre, axis=0), jnp.min(alarms.first_post, axis=0))  # (J,)
+    live = (k >= k1) & (k - k1 < k_early)  # k - NEVER does not overflow (k >= 0)
     return jnp.maximum(early, jnp.where(live[None, :], r[:, None], jnp.asarray(-jnp.inf, r.dtype)))
 
 
-def update_accumulators(acc: Accumulators, r, e, k, t, in_pre, in_post, thresholds, dt: float,
-                        in_early=False, tilt=None, moments=None, k_early=None) -> Accumulators:
+def update_accumulators(
+    acc: Accumulators,
+    r,
+    e,
+    k,
+    t,
+    in_pre,
+    in_post,
+    thresholds,
+    dt: float,
+    in_early=False,
+    tilt=None,
+    moments=None,
+    k_early=None,
+) -> Accumulators:
     """Fold sample ``k`` (time ``t``) into the accumulators.
 
     Parameters
@@ -167,48 +197,58 @@ def update_accumulators(acc: Accumulators, r, e, k, t, in_pre, in_post, threshol
     k_early : int array, optional
         Samples of the alarm-anchored window (``Alarms.early``; ``None``: that field is left as it is).
     """
-    rbuf, peaks, alarms = update_detection(acc.rbuf, acc.peaks, acc.alarms, r, k, t, in_pre, in_post, thresholds,
-                                           dt, in_early, k_early)
+    rbuf, peaks, alarms = update_detection(
+        acc.rbuf, acc.peaks, acc.alarms, r, k, t, in_pre, in_post, thresholds, dt, in_early, k_early
+    )
     tracking, tl, mom = update_flight(acc, e, in_pre, in_post, tilt, moments)
     return Accumulators(rbuf=rbuf, peaks=peaks, alarms=alarms, tracking=tracking, tilt=tl, mom=mom)
 
 
-def update_detection(rbuf, pk: Peaks, a: Alarms, r, k, t, in_pre, in_post, thresholds, dt: float, in_early=False,
-                     k_early=None) -> tuple[Any, Peaks, Alarms]:
+def update_detection(
+    rbuf, pk: Peaks, a: Alarms, r, k, t, in_pre, in_post, thresholds, dt: float, in_early=False, k_early=None
+) -> tuple[Any, Peaks, Alarms]:
     """The detector's part of :func:`update_accumulators`: ``(rbuf, peaks, alarms)`` with the statistic ``r`` of
     sample ``k`` folded in (vmapped over the detectors of a one-pass run, :mod:`lpvjax.sim.multi`)."""
     dtp = r.dtype
     rbuf, pr = persistent_values(rbuf, r, k)
     ninf = jnp.asarray(-jnp.inf, dtp)
-    peaks = Peaks(peak_pre=jnp.maximum(pk.peak_pre, jnp.where(in_pre, r, ninf)),
-                  tpeak_pre=jnp.where(in_pre & (r > pk.peak_pre), t, pk.tpeak_pre),
-                  peak_post=jnp.maximum(pk.peak_post, jnp.where(in_post, r, ninf)),
-                  ppeak_pre=jnp.maximum(pk.ppeak_pre, jnp.where(in_pre, pr, ninf)),
-                  ppeak_post=jnp.maximum(pk.ppeak_post, jnp.where(in_post, pr, ninf)),
-                  early=jnp.maximum(pk.early, jnp.where(in_early, r, ninf)))
+    peaks = Peaks(
+        peak_pre=jnp.maximum(pk.peak_pre, jnp.where(in_pre, r, ninf)),
+        tpeak_pre=jnp.where(in_pre & (r > pk.peak_pre), t, pk.tpeak_pre),
+        peak_post=jnp.maximum(pk.peak_post, jnp.where(in_post, r, ninf)),
+        ppeak_pre=jnp.maximum(pk.ppeak_pre, jnp.where(in_pre, pr, ninf)),
+        ppeak_post=jnp.maximum(pk.ppeak_post, jnp.where(in_post, pr, ninf)),
+        early=jnp.maximum(pk.early, jnp.where(in_early, r, ninf)),
+    )
     al = pr[:, None] > thresholds
     # first alarms as sample indices (int32: half the carry of float64 times); samples only grow, so the minimum
     # keeps the first one
     kk = jnp.asarray(k, jnp.int32)
-    alarms = Alarms(first_pre=jnp.minimum(a.first_pre, jnp.where(al & in_pre, kk, NEVER)),
-                    first_post=jnp.minimum(a.first_post, jnp.where(al & in_post, kk, NEVER)),
-                    time_pre=a.time_pre + jnp.where(al & in_pre, jnp.asarray(dt, dtp), jnp.zeros((), dtp)),
-                    early=a.early)
+    alarms = Alarms(
+        first_pre=jnp.minimum(a.first_pre, jnp.where(al & in_pre, kk, NEVER)),
+        first_post=jnp.minimum(a.first_post, jnp.where(al & in_post, kk, NEVER)),
+        time_pre=a.time_pre + jnp.where(al & in_pre, jnp.asarray(dt, dtp), jnp.zeros((), dtp)),
+        early=a.early,
+    )
     if k_early is not None and a.early is not None:
         alarms = alarms._replace(early=anchored_early(alarms, a.early, r, kk, k_early))
     return rbuf, peaks, alarms
 
 
-def update_flight(acc: Accumulators, e, in_pre, in_post, tilt=None, moments=None) -> tuple[Tracking, Any, Any]:
+def update_flight(
+    acc: Accumulators, e, in_pre, in_post, tilt=None, moments=None
+) -> tuple[Tracking, Any, Any]:
     """The flight's part of :func:`update_accumulators` (the same for every detector): ``(tracking, tilt, mom)``."""
     e2, ea = e * e, jnp.abs(e)
     zero = jnp.zeros_like(e)
     ninf = jnp.asarray(-jnp.inf, e.dtype)
     tr = acc.tracking
-    tracking = Tracking(sse_pre=tr.sse_pre + jnp.where(in_pre, e2, zero),
-                        sse_post=tr.sse_post + jnp.where(in_post, e2, zero),
-                        peak_pre=jnp.maximum(tr.peak_pre, jnp.where(in_pre, ea, ninf)),
-                        peak_post=jnp.maximum(tr.peak_post, jnp.where(in_post, ea, ninf)))
+    tracking = Tracking(
+        sse_pre=tr.sse_pre + jnp.where(in_pre, e2, zero),
+        sse_post=tr.sse_post + jnp.where(in_post, e2, zero),
+        peak_pre=jnp.maximum(tr.peak_pre, jnp.where(in_pre, ea, ninf)),
+        peak_post=jnp.maximum(tr.peak_post, jnp.where(in_post, ea, ninf)),
+    )
     tl = acc.tilt
     if tilt is not None:
         tl = jnp.maximum(tl, jnp.where(jnp.stack([in_pre, in_post]), tilt, ninf))

@@ -24,8 +24,12 @@ from .residuals import Alarms, Peaks
 __all__ = ["TrackingErrors", "SimResult", "load_result", "ALARM_FILE_KEYS"]
 
 #: Names of the alarm arrays in ``alarms.npz`` (besides ``thresholds``).
-ALARM_FILE_KEYS = {"first_pre": "first_alarm_pre", "first_post": "first_alarm_post", "time_pre": "alarm_time_pre",
-                   "early": "early_alarm"}
+ALARM_FILE_KEYS = {
+    "first_pre": "first_alarm_pre",
+    "first_post": "first_alarm_post",
+    "time_pre": "alarm_time_pre",
+    "early": "early_alarm",
+}
 
 
 class TrackingErrors(NamedTuple):
@@ -83,13 +87,18 @@ class SimResult:
     def tracked(self) -> list[str]:
         return list(self.meta["tracked"])
 
-    def subset(self, rows) -> "SimResult":
+    def subset(self, rows) -> SimResult:
         """The realizations selected by a boolean mask or an index array (traces dropped)."""
         idx = np.flatnonzero(rows) if np.asarray(rows).dtype == bool else np.asarray(rows)
         take = lambda t: type(t)(*(None if a is None else np.asarray(a)[idx] for a in t))  # noqa: E731
-        return SimResult(table=self.table.iloc[idx].reset_index(drop=True), peaks=take(self.peaks),
-                         alarms=take(self.alarms), thresholds=self.thresholds, tracking=take(self.tracking),
-                         meta=self.meta)
+        return SimResult(
+            table=self.table.iloc[idx].reset_index(drop=True),
+            peaks=take(self.peaks),
+            alarms=take(self.alarms),
+            thresholds=self.thresholds,
+            tracking=take(self.tracking),
+            meta=self.meta,
+        )
 
     def flat_table(self) -> pd.DataFrame:
         """The table with the peaks and tracking errors as columns (the on-disk layout)."""
@@ -119,47 +128,73 @@ class SimResult:
         if self.traces is None:
             (out / "traces.npz").unlink(missing_ok=True)
         atomic_write_table(out / f"realizations.{fmt}", self.flat_table(), fmt)
-        atomic_savez(out / "alarms.npz", thresholds=self.thresholds,
-                     **{ALARM_FILE_KEYS[k]: np.asarray(v) for k, v in self.alarms._asdict().items()
-                        if v is not None})
+        atomic_savez(
+            out / "alarms.npz",
+            thresholds=self.thresholds,
+            **{ALARM_FILE_KEYS[k]: np.asarray(v) for k, v in self.alarms._asdict().items() if v is not None},
+        )
         if self.traces is not None:
             atomic_savez(out / "traces.npz", **self.traces)
         atomic_write_json(out / "run.json", self.meta)
         return out
 
 
-def from_flat(flat: pd.DataFrame, alarms: dict[str, np.ndarray], meta: dict[str, Any],
-              traces: dict[str, np.ndarray] | None = None) -> SimResult:
+def from_flat(
+    flat: pd.DataFrame,
+    alarms: dict[str, np.ndarray],
+    meta: dict[str, Any],
+    traces: dict[str, np.ndarray] | None = None,
+) -> SimResult:
     """Rebuild a :class:`SimResult` from the on-disk layout (the inverse of :meth:`SimResult.flat_table`)."""
     thr = np.asarray(alarms["thresholds"], float)
     p = thr.shape[0]
     tracked = list(meta.get("tracked", []))
     flat = flat.copy()
-    for k in range(p):   # results written before these statistics existed
+    for k in range(p):  # results written before these statistics existed
         for name in ("early", "tpeak_pre"):
             if f"r{k}_{name}" not in flat.columns:
                 flat[f"r{k}_{name}"] = np.nan
     peak_cols = [f"r{k}_{name}" for k in range(p) for name in Peaks._fields]
-    trk_cols = [f"track_{s}_{name.split('_')[0]}_{name.split('_')[1]}" for s in tracked
-                for name in TrackingErrors._fields]
+    trk_cols = [
+        f"track_{s}_{name.split('_')[0]}_{name.split('_')[1]}"
+        for s in tracked
+        for name in TrackingErrors._fields
+    ]
     missing = [c for c in peak_cols + trk_cols if c not in flat.columns]
     if missing:
-        raise ConfigError(f"result table lacks columns {missing[:4]}{' ...' if len(missing) > 4 else ''}; "
-                          "it was not written by this lpvjax")
-    peaks = Peaks(*(np.column_stack([flat[f"r{k}_{name}"].to_numpy(float) for k in range(p)])
-                    for name in Peaks._fields))
+        raise ConfigError(
+            f"result table lacks columns {missing[:4]}{' ...' if len(missing) > 4 else ''}; "
+            "it was not written by this lpvjax"
+        )
+    peaks = Peaks(
+        *(np.column_stack([flat[f"r{k}_{name}"].to_numpy(float) for k in range(p)]) for name in Peaks._fields)
+    )
     t = len(tracked)
-    tracking = TrackingErrors(*(
-        np.column_stack([flat[f"track_{s}_{name.split('_')[0]}_{name.split('_')[1]}"].to_numpy(float)
-                         for s in tracked]) if t else np.zeros((len(flat), 0))
-        for name in TrackingErrors._fields))
+    tracking = TrackingErrors(
+        *(
+            np.column_stack(
+                [
+                    flat[f"track_{s}_{name.split('_')[0]}_{name.split('_')[1]}"].to_numpy(float)
+                    for s in tracked
+                ]
+            )
+            if t
+            else np.zeros((len(flat), 0))
+            for name in TrackingErrors._fields
+        )
+    )
     # a result written before the alarm-anchored onset response existed has none (None, not NaN: never read as
     # "no alarm")
-    al = Alarms(*(np.asarray(alarms[ALARM_FILE_KEYS[k]], float) if ALARM_FILE_KEYS[k] in alarms else None
-                  for k in Alarms._fields))
+    al = Alarms(
+        *(
+            np.asarray(alarms[ALARM_FILE_KEYS[k]], float) if ALARM_FILE_KEYS[k] in alarms else None
+            for k in Alarms._fields
+        )
+    )
     table = flat.drop(columns=peak_cols + trk_cols)
-    return SimResult(table=table, peaks=peaks, alarms=al, thresholds=thr, tracking=tracking, meta=meta,
-                     traces=traces)
+    return SimResult(
+        table=table, peaks=peaks, alarms=al, thresholds=thr, tracking=tracking, meta=meta, traces=traces
+    )
 
 
 def load_result(path: str | Path) -> SimResult:

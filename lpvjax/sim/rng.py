@@ -16,9 +16,26 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-__all__ = ["DISTURBANCE", "NOISE", "SCENARIO", "PLANT", "WALK", "GUST", "realization_keys", "draw_uniform",
-           "draw_noise", "disturbance_sequence", "noise_sequence", "walk_sequence", "gust_sequence",
-           "scenario_uniforms", "TURBULENCE", "WIND_DRAW", "IMU", "TILT"]
+__all__ = [
+    "DISTURBANCE",
+    "NOISE",
+    "SCENARIO",
+    "PLANT",
+    "WALK",
+    "GUST",
+    "realization_keys",
+    "draw_uniform",
+    "draw_noise",
+    "disturbance_sequence",
+    "noise_sequence",
+    "walk_sequence",
+    "gust_sequence",
+    "scenario_uniforms",
+    "TURBULENCE",
+    "WIND_DRAW",
+    "IMU",
+    "TILT",
+]
 
 #: Stream numbers.
 DISTURBANCE, NOISE, SCENARIO, PLANT, WALK, GUST = 0, 1, 2, 3, 4, 5

@@ -18,7 +18,8 @@ kinematic filters rotate by, ``tilt_std`` (rad, per angle psi, theta, phi) and `
 from __future__ import annotations
 
 import math
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 from ..errors import ConfigError
 from .distributions import number
@@ -29,8 +30,17 @@ from .wind import parse_wind
 
 __all__ = ["DISTURBANCE_KEYS", "TILT_DEFAULT", "parse_disturbance", "parse_imu_table", "imu_table_to_obj"]
 
-DISTURBANCE_KEYS = ("amplitude", "on", "hold_steps", "noise_std", "walk_std", "gust", "wind", "thrust_decay",
-                    "mass_step")
+DISTURBANCE_KEYS = (
+    "amplitude",
+    "on",
+    "hold_steps",
+    "noise_std",
+    "walk_std",
+    "gust",
+    "wind",
+    "thrust_decay",
+    "mass_step",
+)
 #: Attitude-estimate error of the default IMU table (project choice, docs/robust.md): 0.3 deg, 30 s.
 TILT_DEFAULT = {"tilt_std": 0.3 * math.pi / 180.0, "tilt_tau": 30.0}
 
@@ -42,7 +52,9 @@ def parse_disturbance(obj: Any) -> dict[str, Any]:
     dist, kw = dict(obj), {}
     bad = set(dist) - set(DISTURBANCE_KEYS)
     if bad:
-        raise ConfigError(f"scenario.disturbance: unknown keys {sorted(bad)}; allowed {', '.join(DISTURBANCE_KEYS)}")
+        raise ConfigError(
+            f"scenario.disturbance: unknown keys {sorted(bad)}; allowed {', '.join(DISTURBANCE_KEYS)}"
+        )
     if "amplitude" in dist:
         kw["amplitude"] = number(dist["amplitude"], "scenario.disturbance.amplitude")
     if "on" in dist:
@@ -68,15 +80,24 @@ def parse_disturbance(obj: Any) -> dict[str, Any]:
 def parse_imu_table(obj: Any, field: str = "scenario.imu") -> tuple[tuple[str, Any], ...]:
     """An ``[imu]`` table as a hashable tuple of ``(figure, value)``: every IMU figure per axis, the tilt error."""
     if not isinstance(obj, Mapping):
-        raise ConfigError(f"{field} must be a table {{preset = \"px4_sitl\", accel_noise = ..., tilt_std = ...}}")
+        raise ConfigError(
+            f'{field} must be a table {{preset = "px4_sitl", accel_noise = ..., tilt_std = ...}}'
+        )
     rest = {k: v for k, v in obj.items() if k not in TILT_DEFAULT}
     figs = parse_imu(rest, field)
     out = [(k, tuple(v)) for k, v in figs.items()]
     for k, default in TILT_DEFAULT.items():
         v = obj.get(k, default)
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0 \
-                or (k == "tilt_tau" and v <= 0):
-            raise ConfigError(f"{field}.{k} must be a finite number {'> 0' if k == 'tilt_tau' else '>= 0'}, got {v!r}")
+        if (
+            isinstance(v, bool)
+            or not isinstance(v, (int, float))
+            or not math.isfinite(v)
+            or v < 0
+            or (k == "tilt_tau" and v <= 0)
+        ):
+            raise ConfigError(
+                f"{field}.{k} must be a finite number {'> 0' if k == 'tilt_tau' else '>= 0'}, got {v!r}"
+            )
         out.append((k, float(v)))
     return tuple(out)
 

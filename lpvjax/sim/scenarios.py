@@ -29,8 +29,9 @@ import copy
 import dataclasses
 import math
 import tomllib
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -38,15 +39,21 @@ from ..checks import sensor_index
 from ..design.model import N_STATES, STATE_NAMES
 from ..errors import ConfigError
 from ..io import read_config_text
-from .faults import FAULT_CODE, FAULT_TYPES, FIELDS, check_fault_arrays
+from .builtin_scenarios import (  # PAPER_*, RANDOM_MAGNITUDE: re-exported with the scenarios
+    BUILTIN,
+    PAPER_X0,
+)
+from .builtin_scenarios import PAPER_BIAS as PAPER_BIAS
+from .builtin_scenarios import PAPER_REFERENCE as PAPER_REFERENCE
+from .builtin_scenarios import PAPER_SINUSOID as PAPER_SINUSOID
+from .builtin_scenarios import PAPER_XHAT0 as PAPER_XHAT0
+from .builtin_scenarios import RANDOM_MAGNITUDE as RANDOM_MAGNITUDE
 from .distributions import Dist, draw, number, parse_dist
+from .faults import FAULT_CODE, FAULT_TYPES, FIELDS, check_fault_arrays
 from .rng import scenario_uniforms
 from .scenario_parts import imu_table_to_obj, parse_disturbance, parse_imu_table
 from .uncertainty import levels_to_obj, parse_plant, plant_to_obj
 from .wind import WindSpec
-
-from .builtin_scenarios import (BUILTIN, PAPER_BIAS, PAPER_REFERENCE, PAPER_SINUSOID, PAPER_X0, PAPER_XHAT0,  # noqa: F401
-                       RANDOM_MAGNITUDE)
 
 STATE_FEEDBACK = ("estimated", "true")
 INPUT_ROTATION = ("measured", "estimated", "yaw_observer", "true")
@@ -61,11 +68,35 @@ DISTURBANCE_ON = ("both", "sensors", "dynamics")
 #: flights diverge from 0.1 s).
 MAX_DT = 0.04
 INTEGRATOR_INIT = ("bumpless", "zero")
-_TOP_KEYS = {"name", "description", "horizon", "dt", "eval_start", "split_at", "state_feedback", "input_rotation", "estimate_init",
-             "integrator_init", "reconfigure", "initial", "disturbance", "reference", "saturation", "faults", "plant",
-             "imu"}
-_FAULT_DEFAULTS = {"type": "none", "sensor": -1, "onset": math.inf, "end": math.inf, "magnitude": 0.0,
-                   "frequency": 0.0, "duty": 0.5}
+_TOP_KEYS = {
+    "name",
+    "description",
+    "horizon",
+    "dt",
+    "eval_start",
+    "split_at",
+    "state_feedback",
+    "input_rotation",
+    "estimate_init",
+    "integrator_init",
+    "reconfigure",
+    "initial",
+    "disturbance",
+    "reference",
+    "saturation",
+    "faults",
+    "plant",
+    "imu",
+}
+_FAULT_DEFAULTS = {
+    "type": "none",
+    "sensor": -1,
+    "onset": math.inf,
+    "end": math.inf,
+    "magnitude": 0.0,
+    "frequency": 0.0,
+    "duty": 0.5,
+}
 _INPUTS = ("u1", "u2", "u3", "u4")
 
 
@@ -168,21 +199,24 @@ class Scenario:
     walk_std: float | tuple[tuple[str, float], ...] = 0.0
     gust_std: tuple[float, float, float] = (0.0, 0.0, 0.0)
     gust_tau: float = 1.0
-    wind: WindSpec | None = None    # Dryden turbulence + mean wind through rotor drag (lpvjax.sim.wind)
+    wind: WindSpec | None = None  # Dryden turbulence + mean wind through rotor drag (lpvjax.sim.wind)
     plant: tuple = ()
-    thrust_decay: float = 0.0       # 1/s, battery sag (lpvjax.sim.events)
-    mass_step: tuple[float, float] | None = None   # (time s, relative change), payload (lpvjax.sim.events)
-    imu: tuple | None = None        # [imu] table of a design with residuals "imu" (lpvjax.sim.scenario_parts)
+    thrust_decay: float = 0.0  # 1/s, battery sag (lpvjax.sim.events)
+    mass_step: tuple[float, float] | None = None  # (time s, relative change), payload (lpvjax.sim.events)
+    imu: tuple | None = None  # [imu] table of a design with residuals "imu" (lpvjax.sim.scenario_parts)
 
     # -------------------------------------------------------------- building
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any], name: str | None = None) -> "Scenario":
+    def from_dict(cls, d: Mapping[str, Any], name: str | None = None) -> Scenario:
         """Build and validate a scenario from the TOML dictionary layout."""
         d = dict(d)
         unknown = set(d) - _TOP_KEYS
         if unknown:
             raise ConfigError(f"scenario: unknown keys {sorted(unknown)}; allowed: {sorted(_TOP_KEYS)}")
-        kw: dict[str, Any] = {"name": str(name or d.get("name", "custom")), "description": str(d.get("description", ""))}
+        kw: dict[str, Any] = {
+            "name": str(name or d.get("name", "custom")),
+            "description": str(d.get("description", "")),
+        }
         for key in ("horizon", "dt", "eval_start", "split_at"):
             if key in d:
                 kw[key] = number(d[key], f"scenario.{key}")
@@ -211,7 +245,9 @@ class Scenario:
         sat_t = []
         for k, v in sat.items():
             if k not in _INPUTS:
-                raise ConfigError(f"scenario.saturation: unknown input {k!r}; choose from {', '.join(_INPUTS)}")
+                raise ConfigError(
+                    f"scenario.saturation: unknown input {k!r}; choose from {', '.join(_INPUTS)}"
+                )
             if not (isinstance(v, Sequence) and len(v) == 2):
                 raise ConfigError(f"scenario.saturation.{k} must be [lo, hi], got {v!r}")
             lo, hi = number(v[0], f"scenario.saturation.{k}[0]"), number(v[1], f"scenario.saturation.{k}[1]")
@@ -236,28 +272,45 @@ class Scenario:
                 raise ConfigError(f"{field}.sensor is missing (a name like 'y' or a 0-based index)")
             if f.get("type") != "none" and "onset" not in f:
                 raise ConfigError(f"{field}.onset is missing (s)")
-            specs.append(FaultSpec(tuple((k, parse_dist(f.get(k, _FAULT_DEFAULTS[k]), f"{field}.{k}", k))
-                                         for k in FIELDS)))
+            specs.append(
+                FaultSpec(
+                    tuple((k, parse_dist(f.get(k, _FAULT_DEFAULTS[k]), f"{field}.{k}", k)) for k in FIELDS)
+                )
+            )
         kw["faults"] = tuple(specs)
         return cls(**kw).validated()
 
     def to_dict(self) -> dict[str, Any]:
         """The TOML dictionary layout (round-trips through :meth:`from_dict`)."""
         return {
-            "name": self.name, "description": self.description, "horizon": self.horizon, "dt": self.dt,
-            "eval_start": self.eval_start, "split_at": self.split_at, "state_feedback": self.state_feedback,
-            "input_rotation": self.input_rotation, "integrator_init": self.integrator_init,
-            "estimate_init": self.estimate_init, "reconfigure": self.reconfigure,
+            "name": self.name,
+            "description": self.description,
+            "horizon": self.horizon,
+            "dt": self.dt,
+            "eval_start": self.eval_start,
+            "split_at": self.split_at,
+            "state_feedback": self.state_feedback,
+            "input_rotation": self.input_rotation,
+            "integrator_init": self.integrator_init,
+            "estimate_init": self.estimate_init,
+            "reconfigure": self.reconfigure,
             "initial": {"x0": list(self.x0), "xhat0": list(self.xhat0), "x0_spread": list(self.x0_spread)},
-            "disturbance": {"amplitude": self.amplitude, "on": self.disturbance_on, "hold_steps": self.hold_steps,
-                            "noise_std": levels_to_obj(self.noise_std),
-                            # the models beyond the paper's, only when used (earlier configurations keep their hash)
-                            **({"walk_std": levels_to_obj(self.walk_std)} if self.walk_std else {}),
-                            **({"gust": {"std": list(self.gust_std), "tau": self.gust_tau}} if self.gusty else {}),
-                            **({"wind": self.wind.to_obj()} if self.wind is not None else {}),
-                            **({"thrust_decay": self.thrust_decay} if self.thrust_decay else {}),
-                            **({"mass_step": {"time": self.mass_step[0], "delta": self.mass_step[1]}}
-                               if self.mass_step is not None else {})},
+            "disturbance": {
+                "amplitude": self.amplitude,
+                "on": self.disturbance_on,
+                "hold_steps": self.hold_steps,
+                "noise_std": levels_to_obj(self.noise_std),
+                # the models beyond the paper's, only when used (earlier configurations keep their hash)
+                **({"walk_std": levels_to_obj(self.walk_std)} if self.walk_std else {}),
+                **({"gust": {"std": list(self.gust_std), "tau": self.gust_tau}} if self.gusty else {}),
+                **({"wind": self.wind.to_obj()} if self.wind is not None else {}),
+                **({"thrust_decay": self.thrust_decay} if self.thrust_decay else {}),
+                **(
+                    {"mass_step": {"time": self.mass_step[0], "delta": self.mass_step[1]}}
+                    if self.mass_step is not None
+                    else {}
+                ),
+            },
             "reference": {k: [list(s) for s in v] for k, v in self.reference},
             "saturation": {k: list(v) for k, v in self.saturation},
             "faults": [f.to_obj() for f in self.faults],
@@ -280,11 +333,11 @@ class Scenario:
         """Wind gust on (some axis' std > 0)."""
         return any(v > 0 for v in self.gust_std)
 
-    def replace(self, **changes: Any) -> "Scenario":
+    def replace(self, **changes: Any) -> Scenario:
         """A copy with some fields changed (e.g. ``horizon``, ``dt``), validated."""
         return dataclasses.replace(self, **{k: v for k, v in changes.items() if v is not None}).validated()
 
-    def validated(self) -> "Scenario":
+    def validated(self) -> Scenario:
         """Check the design-independent fields; return ``self``.
 
         Raises
@@ -297,34 +350,51 @@ class Scenario:
             if not (math.isfinite(v) and v > 0):
                 raise ConfigError(f"scenario.{key} (--{key}) must be a finite number > 0, got {v!r}")
         if self.dt > MAX_DT:
-            raise ConfigError(f"scenario.dt (--dt) = {self.dt:g} s is above {MAX_DT:g} s, where the closed loop is no "
-                              "longer integrated faithfully (docs/simulator.md, 'Step size'); use a smaller step, "
-                              "e.g. 0.01 s (the default)")
+            raise ConfigError(
+                f"scenario.dt (--dt) = {self.dt:g} s is above {MAX_DT:g} s, where the closed loop is no "
+                "longer integrated faithfully (docs/simulator.md, 'Step size'); use a smaller step, "
+                "e.g. 0.01 s (the default)"
+            )
         n = self.horizon / self.dt
         if abs(n - round(n)) > 1e-9 * max(1.0, n):
             raise ConfigError(f"scenario.dt = {self.dt:g} s does not divide the horizon {self.horizon:g} s")
         if not (0 <= self.eval_start < self.horizon):
-            raise ConfigError(f"scenario.eval_start (--eval-start) must be in [0, horizon = {self.horizon:g}) s, got "
-                              f"{self.eval_start:g}")
+            raise ConfigError(
+                f"scenario.eval_start (--eval-start) must be in [0, horizon = {self.horizon:g}) s, got "
+                f"{self.eval_start:g}"
+            )
         if not (self.split_at == math.inf or self.eval_start <= self.split_at < self.horizon):
-            raise ConfigError(f"scenario.split_at must be in [eval_start = {self.eval_start:g}, horizon = "
-                              f"{self.horizon:g}) s or inf, got {self.split_at:g}")
+            raise ConfigError(
+                f"scenario.split_at must be in [eval_start = {self.eval_start:g}, horizon = "
+                f"{self.horizon:g}) s or inf, got {self.split_at:g}"
+            )
         if self.state_feedback not in STATE_FEEDBACK:
-            raise ConfigError(f"scenario.state_feedback must be one of {STATE_FEEDBACK}, got {self.state_feedback!r}")
+            raise ConfigError(
+                f"scenario.state_feedback must be one of {STATE_FEEDBACK}, got {self.state_feedback!r}"
+            )
         if self.input_rotation not in INPUT_ROTATION:
-            raise ConfigError(f"scenario.input_rotation must be one of {INPUT_ROTATION}, got {self.input_rotation!r}")
+            raise ConfigError(
+                f"scenario.input_rotation must be one of {INPUT_ROTATION}, got {self.input_rotation!r}"
+            )
         if self.estimate_init not in ESTIMATE_INIT:
-            raise ConfigError(f"scenario.estimate_init must be one of {ESTIMATE_INIT}, got {self.estimate_init!r}")
+            raise ConfigError(
+                f"scenario.estimate_init must be one of {ESTIMATE_INIT}, got {self.estimate_init!r}"
+            )
         if self.integrator_init not in INTEGRATOR_INIT:
-            raise ConfigError(f"scenario.integrator_init must be one of {INTEGRATOR_INIT}, "
-                              f"got {self.integrator_init!r}")
+            raise ConfigError(
+                f"scenario.integrator_init must be one of {INTEGRATOR_INIT}, got {self.integrator_init!r}"
+            )
         if self.reconfigure not in RECONFIGURE:
             raise ConfigError(f"scenario.reconfigure must be one of {RECONFIGURE}, got {self.reconfigure!r}")
         if self.reconfigure != "off" and self.state_feedback == "true":
-            raise ConfigError(f"scenario.reconfigure = {self.reconfigure!r} reconfigures the estimate feedback; it "
-                              "needs state_feedback = 'estimated'")
+            raise ConfigError(
+                f"scenario.reconfigure = {self.reconfigure!r} reconfigures the estimate feedback; it "
+                "needs state_feedback = 'estimated'"
+            )
         if self.disturbance_on not in DISTURBANCE_ON:
-            raise ConfigError(f"scenario.disturbance.on must be one of {DISTURBANCE_ON}, got {self.disturbance_on!r}")
+            raise ConfigError(
+                f"scenario.disturbance.on must be one of {DISTURBANCE_ON}, got {self.disturbance_on!r}"
+            )
         if not (math.isfinite(self.amplitude) and self.amplitude >= 0):
             raise ConfigError(f"scenario.disturbance.amplitude must be >= 0, got {self.amplitude!r}")
         for key in ("noise_std", "walk_std"):
@@ -333,7 +403,9 @@ class Scenario:
             if not all(isinstance(x, (int, float)) and math.isfinite(x) and x >= 0 for x in vals):
                 raise ConfigError(f"scenario.disturbance.{key} must be >= 0, got {v!r}")
         if isinstance(self.hold_steps, bool) or not isinstance(self.hold_steps, int) or self.hold_steps < 1:
-            raise ConfigError(f"scenario.disturbance.hold_steps must be an integer >= 1, got {self.hold_steps!r}")
+            raise ConfigError(
+                f"scenario.disturbance.hold_steps must be an integer >= 1, got {self.hold_steps!r}"
+            )
         if any(s < 0 for s in self.x0_spread):
             raise ConfigError("scenario.initial.x0_spread must be >= 0")
         names = [k for k, _ in self.reference]
@@ -357,8 +429,9 @@ class Scenario:
         ref = dict(self.reference)
         for k in ref:
             if k not in tracked:
-                raise ConfigError(f"scenario.reference.{k}: the design does not track {k!r} "
-                                  f"(tracked: {', '.join(tracked)})")
+                raise ConfigError(
+                    f"scenario.reference.{k}: the design does not track {k!r} (tracked: {', '.join(tracked)})"
+                )
         times = sorted({0.0} | {s[0] for v in ref.values() for s in v})
         vals = np.zeros((len(times), len(tracked)))
         for j, name in enumerate(tracked):
@@ -415,21 +488,31 @@ class Scenario:
                         dist = Dist("choice", tuple(range(p)))
                     vals = draw(dist, uj, None, field + ".sensor")
                     # an empty ("none") slot keeps sensor -1
-                    cols[fname] = np.array([-1 if (t == FAULT_CODE["none"] and v == -1)
-                                            else sensor_index(v, sensors, field + ".sensor")
-                                            for t, v in zip(cols["type"], vals)])
+                    cols[fname] = np.array(
+                        [
+                            -1
+                            if (t == FAULT_CODE["none"] and v == -1)
+                            else sensor_index(v, sensors, field + ".sensor")
+                            for t, v in zip(cols["type"], vals)
+                        ]
+                    )
                 else:
-                    cols[fname] = np.asarray(draw(dist, uj, cols["type"], f"{field}.{fname}",
-                                                  default=_FAULT_DEFAULTS[fname]), float)
+                    cols[fname] = np.asarray(
+                        draw(dist, uj, cols["type"], f"{field}.{fname}", default=_FAULT_DEFAULTS[fname]),
+                        float,
+                    )
             for fname in FIELDS:
                 out.setdefault(fname, []).append(cols[fname])
-        res = {k: (np.stack(v, axis=1) if v else np.zeros((n, 0))) for k, v in out.items()} if F else \
-            {k: np.zeros((n, 0), dtype=np.int64 if k in ("type", "sensor") else float) for k in FIELDS}
+        res = (
+            {k: (np.stack(v, axis=1) if v else np.zeros((n, 0))) for k, v in out.items()}
+            if F
+            else {k: np.zeros((n, 0), dtype=np.int64 if k in ("type", "sensor") else float) for k in FIELDS}
+        )
         res["type"] = res["type"].astype(np.int32)
         res["sensor"] = res["sensor"].astype(np.int32)
         check_fault_arrays(res, p, self.horizon, self.eval_start, field=f"scenario {self.name}: faults")
         spread = np.asarray(self.x0_spread)
-        ux = u[:, F * len(FIELDS):]
+        ux = u[:, F * len(FIELDS) :]
         res["x0"] = np.asarray(self.x0)[None, :] + spread[None, :] * (2.0 * ux - 1.0)
         return res
 
@@ -440,7 +523,9 @@ def _any_level(v: float | tuple) -> bool:
 
 def _vec12(v: Any, field: str) -> tuple[float, ...]:
     if not (isinstance(v, Sequence) and len(v) == N_STATES):
-        raise ConfigError(f"{field} must be a list of {N_STATES} numbers (state order {', '.join(STATE_NAMES)})")
+        raise ConfigError(
+            f"{field} must be a list of {N_STATES} numbers (state order {', '.join(STATE_NAMES)})"
+        )
     out = tuple(number(a, f"{field}[{i}]") for i, a in enumerate(v))
     if not all(math.isfinite(a) for a in out):
         raise ConfigError(f"{field} must be finite")

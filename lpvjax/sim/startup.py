@@ -12,7 +12,14 @@ import numpy as np
 from .results import SimResult
 from .scenarios import Scenario
 
-__all__ = ["STARTUP_BAND", "STARTUP_SHARE", "stat_name", "startup_counts", "startup_message", "startup_transient"]
+__all__ = [
+    "STARTUP_BAND",
+    "STARTUP_SHARE",
+    "stat_name",
+    "startup_counts",
+    "startup_message",
+    "startup_transient",
+]
 
 
 #: Share of the pre window called its "start" by the start-up check, and the share of flights whose peak may fall
@@ -39,8 +46,13 @@ def stat_name(k: int, sensors: list[str] | None, detector: str = "gos") -> str:
     return f"the innovation of {sensors[k]}" if detector == "innovation" else f"r¬{sensors[k]}"
 
 
-def startup_message(n_sel: int, hits: np.ndarray, scenario: Scenario, sensors: list[str] | None = None,
-                    detector: str | None = None) -> str:
+def startup_message(
+    n_sel: int,
+    hits: np.ndarray,
+    scenario: Scenario,
+    sensors: list[str] | None = None,
+    detector: str | None = None,
+) -> str:
     """The start-up warning from :func:`startup_counts` (``""`` when there is nothing to say).
 
     The statistic is named as the report names it (:func:`stat_name`) when ``sensors`` is given; the advice says what the run can still change (the estimate start only when it is not already
@@ -54,18 +66,23 @@ def startup_message(n_sel: int, hits: np.ndarray, scenario: Scenario, sensors: l
         return ""
     name = stat_name(worst, sensors, detector or "gos")
     if getattr(scenario, "estimate_init", "measured") == "measured":
-        fix = ("the estimate already starts from the measurements, so the transient is the loop's own (a "
-               "mismatched plant, gusts, set points): start the evaluation later (eval_start)")
+        fix = (
+            "the estimate already starts from the measurements, so the transient is the loop's own (a "
+            "mismatched plant, gusts, set points): start the evaluation later (eval_start)"
+        )
     else:
         fix = "start the estimate from the measurements (estimate_init = 'measured') or start the evaluation later"
-    return (f"fault-free residual peaks cluster at the start of the evaluation window: {100 * share[worst]:.0f} % "
-            f"of {name}'s peaks fall in the first {100 * STARTUP_BAND:g} % of [eval_start = "
-            f"{scenario.eval_start:g} s, split or T] (a stationary residual puts ~{100 * STARTUP_BAND:g} % there); a "
-            f"start-up transient leaks into the statistics: {fix}")
+    return (
+        f"fault-free residual peaks cluster at the start of the evaluation window: {100 * share[worst]:.0f} % "
+        f"of {name}'s peaks fall in the first {100 * STARTUP_BAND:g} % of [eval_start = "
+        f"{scenario.eval_start:g} s, split or T] (a stationary residual puts ~{100 * STARTUP_BAND:g} % there); a "
+        f"start-up transient leaks into the statistics: {fix}"
+    )
 
 
-def startup_transient(res: SimResult, scenario: Scenario, sensors: list[str] | None = None,
-                      detector: str | None = None) -> str:
+def startup_transient(
+    res: SimResult, scenario: Scenario, sensors: list[str] | None = None, detector: str | None = None
+) -> str:
     """A warning when the fault-free flights' pre-window residual peaks cluster at the start of the evaluation
     window (a start-up transient leaking into the statistics, paper-notes §21); ``""`` when they do not."""
     return startup_message(*startup_counts(res, scenario), scenario, sensors, detector)

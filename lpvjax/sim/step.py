@@ -40,16 +40,45 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 
-from .blocks import (controller, detector, disturbance, evaluation, gust, imu, kinematic, observer, plant, scheduling,
-                     sensors, supervisor, walk, wind, yaw_observer)
+from .blocks import (
+    controller,
+    detector,
+    disturbance,
+    evaluation,
+    gust,
+    imu,
+    kinematic,
+    observer,
+    plant,
+    scheduling,
+    sensors,
+    supervisor,
+    walk,
+    wind,
+    yaw_observer,
+)
 from .blocks.evaluation import DIVERGE_POSITION, STATUS
 from .blocks.observer import Init
 from .faults import FaultParams
 from .prepare import SimDesign, StepConfig
 from .residuals import alarm_times
 
-__all__ = ["STATUS", "DIVERGE_POSITION", "RNG_BLOCK", "SCAN_UNROLL", "State", "RealInputs", "Params", "Init",
-           "StepInputs", "step", "init_state", "run_batch", "batch", "batch_traces"]
+__all__ = [
+    "STATUS",
+    "DIVERGE_POSITION",
+    "RNG_BLOCK",
+    "SCAN_UNROLL",
+    "State",
+    "RealInputs",
+    "Params",
+    "Init",
+    "StepInputs",
+    "step",
+    "init_state",
+    "run_batch",
+    "batch",
+    "batch_traces",
+]
 
 #: Samples per block of random numbers drawn ahead of the inner time scan (see :func:`run_batch`).
 RNG_BLOCK = 100
@@ -78,19 +107,19 @@ class State(NamedTuple):
 class RealInputs(NamedTuple):
     """Per-realization constants (batched over realizations)."""
 
-    key_d: Any          # (2,) uint32, disturbance stream
-    key_n: Any          # (2,) uint32, noise stream
+    key_d: Any  # (2,) uint32, disturbance stream
+    key_n: Any  # (2,) uint32, noise stream
     faults: FaultParams
-    k_split: Any        # () int32: first sample of the "post" window (earliest onset or split time)
-    x0: Any             # (12,)
-    plant: Any = None   # (8,) the realization's plant parameters (lpvjax.sim.uncertainty.PLANT_FIELDS)
-    key_w: Any = None   # (2,) uint32, random-walk sensor error stream
-    key_g: Any = None   # (2,) uint32, gust stream
-    key_t: Any = None   # (2,) uint32, turbulence stream (lpvjax.sim.rng.TURBULENCE)
-    wind: Any = None    # lpvjax.sim.dryden.DrydenParams of the realization's wind (traced)
-    rotor: Any = None   # lpvjax.sim.aero.DragCoefficients of the realization (traced)
-    key_i: Any = None   # (2,) uint32, IMU stream (lpvjax.sim.rng.IMU)
-    key_a: Any = None   # (2,) uint32, attitude-estimate error stream (lpvjax.sim.rng.TILT)
+    k_split: Any  # () int32: first sample of the "post" window (earliest onset or split time)
+    x0: Any  # (12,)
+    plant: Any = None  # (8,) the realization's plant parameters (lpvjax.sim.uncertainty.PLANT_FIELDS)
+    key_w: Any = None  # (2,) uint32, random-walk sensor error stream
+    key_g: Any = None  # (2,) uint32, gust stream
+    key_t: Any = None  # (2,) uint32, turbulence stream (lpvjax.sim.rng.TURBULENCE)
+    wind: Any = None  # lpvjax.sim.dryden.DrydenParams of the realization's wind (traced)
+    rotor: Any = None  # lpvjax.sim.aero.DragCoefficients of the realization (traced)
+    key_i: Any = None  # (2,) uint32, IMU stream (lpvjax.sim.rng.IMU)
+    key_a: Any = None  # (2,) uint32, attitude-estimate error stream (lpvjax.sim.rng.TILT)
 
 
 class Params(NamedTuple):
@@ -103,21 +132,21 @@ class Params(NamedTuple):
     detector: detector.Params
     supervisor: supervisor.Params | tuple
     evaluation: evaluation.Params
-    plant: Any = ()     # lpvjax.sim.events.EventParams (thrust decay, mass step), () without events
+    plant: Any = ()  # lpvjax.sim.events.EventParams (thrust decay, mass step), () without events
     imu: imu.Params | tuple = ()
 
 
 class StepInputs(NamedTuple):
-    k: Any              # () int32 sample index
-    w: Any              # (t,) reference at t_k
+    k: Any  # () int32 sample index
+    w: Any  # (t,) reference at t_k
     real: RealInputs
     params: Params
-    u01: Any = None     # () disturbance uniform of sample k (None: drawn in the step)
-    nz: Any = None      # (p,) standard normal sensor noise of sample k (None: drawn in the step)
-    nw: Any = None      # (p,) standard normal of the random walk's increment at sample k
-    ng: Any = None      # (3,) standard normal of the gust at sample k
-    nt: Any = None      # (5,) standard normals of the turbulence at sample k
-    ni: Any = None      # ((12,), (3,)) standard normals of the IMU and the attitude error at sample k
+    u01: Any = None  # () disturbance uniform of sample k (None: drawn in the step)
+    nz: Any = None  # (p,) standard normal sensor noise of sample k (None: drawn in the step)
+    nw: Any = None  # (p,) standard normal of the random walk's increment at sample k
+    ng: Any = None  # (3,) standard normal of the gust at sample k
+    nt: Any = None  # (5,) standard normals of the turbulence at sample k
+    ni: Any = None  # ((12,), (3,)) standard normals of the IMU and the attitude error at sample k
 
 
 def step(cfg: StepConfig, D: SimDesign, st: State, inp: StepInputs) -> tuple[State, dict[str, Any]]:
@@ -128,52 +157,101 @@ def step(cfg: StepConfig, D: SimDesign, st: State, inp: StepInputs) -> tuple[Sta
     """
     P, real, k, x = inp.params, inp.real, inp.k, st.plant.x
     t = k.astype(x.dtype) * cfg.dt
-    active = k >= P.evaluation.k_start                              # evaluated, detector and supervisor armed
+    active = k >= P.evaluation.k_start  # evaluated, detector and supervisor armed
     dist = disturbance.sample(cfg, P.disturbance, real, k, inp.u01, x.dtype)
-    y, f, sens = sensors.update(cfg, D, st.sensors, P.sensors, x, k, t, real, dist, inp.nz,
-                                walk.error(st.walk))                                          # Eq. 33
+    y, f, sens = sensors.update(
+        cfg, D, st.sensors, P.sensors, x, k, t, real, dist, inp.nz, walk.error(st.walk)
+    )  # Eq. 33
     y_raw = y
     pred = kinematic.predicted(cfg, D, st.kinematic) if cfg.reconfigure == "replace" else None
-    y = supervisor.correct(cfg, st.supervisor, y, pred)             # accommodated bias, replaced sensors
+    y = supervisor.correct(cfg, st.supervisor, y, pred)  # accommodated bias, replaced sensors
     psi_m = y[cfg.psi_sensor]
-    psi_y = yaw_observer.estimate(cfg, st.yaw, psi_m)               # psi_hat, or psi_m without the yaw observer
-    rho = scheduling.weights(cfg, D, psi_y)                                                   # Eq. 47
-    pr = observer.products(cfg, D, st.observer, st.controller.eps, y, x)                      # Eq. 9, 34-35, 6-7
-    if cfg.residuals == "imu":                                      # the IMU-driven residuals replace Eq. 35's
+    psi_y = yaw_observer.estimate(cfg, st.yaw, psi_m)  # psi_hat, or psi_m without the yaw observer
+    rho = scheduling.weights(cfg, D, psi_y)  # Eq. 47
+    pr = observer.products(cfg, D, st.observer, st.controller.eps, y, x)  # Eq. 9, 34-35, 6-7
+    if cfg.residuals == "imu":  # the IMU-driven residuals replace Eq. 35's
         # replacement: the residuals (and the decision) read the sensors, the loop their replacements
         r_kin, nu = kinematic.residuals(cfg, D, st.kinematic, y_raw if cfg.reconfigure == "replace" else y)
         pr = pr._replace(r=r_kin)
     stat, det = detector.update(st.detector, P.detector, pr.r, pr.innov, active, cfg.detectors)
-    sup, fb = supervisor.update(cfg, D, st.supervisor, P.supervisor, st.observer, y, pr.r,
-                                st.evaluation.acc.rbuf, k, t, active, P.evaluation.k_early)
+    sup, fb = supervisor.update(
+        cfg,
+        D,
+        st.supervisor,
+        P.supervisor,
+        st.observer,
+        y,
+        pr.r,
+        st.evaluation.acc.rbuf,
+        k,
+        t,
+        active,
+        P.evaluation.k_early,
+    )
     psi_u = controller.rotation_yaw(cfg, D, st.observer, y, psi_m, psi_y, x, fb)
-    u, mu = controller.command(cfg, D, st.controller, pr.mu_vertices, rho, fb, psi_u)        # Eq. 9
-    obs = observer.update(cfg, D, st.observer, mu, y, rho)                                    # Eq. 6, 34
-    ctl = controller.update(cfg, D, st.controller, st.observer, y, inp.w, fb)                 # Eq. 8
-    yaw = yaw_observer.update(cfg, D, st.yaw, psi_m, u[3],
-                              supervisor.reads_sensor(cfg, sup, fb, cfg.psi_sensor))   # gated
-    wlk = walk.update(cfg, st.walk, P.walk, inp.nw)                 # b_{k+1}
-    gst = gust.update(cfg, st.gust, P.gust, k, inp.ng)              # a_k
-    wnd = wind.update(cfg, st.wind, real, k, inp.nt)                # w_k (docs/disturbances.md)
-    plt = plant.update(cfg, st.plant, u, plant.at_sample(cfg, real.plant, P.plant, k, t), dist,
-                       gust.acceleration(gst), wind=wind.velocity(wnd), rotor=real.rotor)     # Eq. 3, RK4
+    u, mu = controller.command(cfg, D, st.controller, pr.mu_vertices, rho, fb, psi_u)  # Eq. 9
+    obs = observer.update(cfg, D, st.observer, mu, y, rho)  # Eq. 6, 34
+    ctl = controller.update(cfg, D, st.controller, st.observer, y, inp.w, fb)  # Eq. 8
+    yaw = yaw_observer.update(
+        cfg, D, st.yaw, psi_m, u[3], supervisor.reads_sensor(cfg, sup, fb, cfg.psi_sensor)
+    )  # gated
+    wlk = walk.update(cfg, st.walk, P.walk, inp.nw)  # b_{k+1}
+    gst = gust.update(cfg, st.gust, P.gust, k, inp.ng)  # a_k
+    wnd = wind.update(cfg, st.wind, real, k, inp.nt)  # w_k (docs/disturbances.md)
+    plt = plant.update(
+        cfg,
+        st.plant,
+        u,
+        plant.at_sample(cfg, real.plant, P.plant, k, t),
+        dist,
+        gust.acceleration(gst),
+        wind=wind.velocity(wnd),
+        rotor=real.rotor,
+    )  # Eq. 3, RK4
     imu_st, kin = st.imu, st.kinematic
-    if cfg.residuals == "imu":                                      # IMU over the step, then the filters
+    if cfg.residuals == "imu":  # IMU over the step, then the filters
         imu_st, u_m, dR = imu.measure(cfg, st.imu, P.imu, x, plt.x, inp.ni)
         kin = kinematic.update(cfg, D, st.kinematic, nu, k, u_m, dR, supervisor.holds(cfg, sup, fb))
-    ev = evaluation.record(cfg, st.evaluation, P.evaluation, k, t, real.k_split, x, inp.w, stat, pr.r, pr.innov)
+    ev = evaluation.record(
+        cfg, st.evaluation, P.evaluation, k, t, real.k_split, x, inp.w, stat, pr.r, pr.innov
+    )
     sup, obs = supervisor.predict(cfg, D, sup, fb, mu, rho, y, obs)  # Eq. 4 prediction, observer restart
     ev = evaluation.check(ev, plt.x, obs.s, ctl.eps)
-    new = State(plant=plt, sensors=sens, walk=wlk, gust=gst, observer=obs, yaw=yaw, controller=ctl, detector=det,
-                supervisor=sup, evaluation=ev, wind=wnd, imu=imu_st, kinematic=kin)
-    out = {"x": x, "y": y, "u": u, "r": pr.r, "d": dist.d, "f": f, "rho": rho, "psi_s": psi_y, "s": st.observer.s,
-           "mu": mu, "stat": stat, "gust": gust.value(gst, x.dtype),
-           "wind": wind.value(wnd, x.dtype)}
+    new = State(
+        plant=plt,
+        sensors=sens,
+        walk=wlk,
+        gust=gst,
+        observer=obs,
+        yaw=yaw,
+        controller=ctl,
+        detector=det,
+        supervisor=sup,
+        evaluation=ev,
+        wind=wnd,
+        imu=imu_st,
+        kinematic=kin,
+    )
+    out = {
+        "x": x,
+        "y": y,
+        "u": u,
+        "r": pr.r,
+        "d": dist.d,
+        "f": f,
+        "rho": rho,
+        "psi_s": psi_y,
+        "s": st.observer.s,
+        "mu": mu,
+        "stat": stat,
+        "gust": gust.value(gst, x.dtype),
+        "wind": wind.value(wnd, x.dtype),
+    }
     if fb is not None:
         out["mode"] = sup.mode
     if cfg.residuals == "imu":
-        out["nu"] = nu                                              # the kinematic filters' innovations
-        out["u_m"], out["dR"] = u_m, dR                             # the IMU input and attitude change
+        out["nu"] = nu  # the kinematic filters' innovations
+        out["u_m"], out["dR"] = u_m, dR  # the IMU input and attitude change
     return new, out
 
 
@@ -182,15 +260,26 @@ def init_state(cfg: StepConfig, D: SimDesign, init: Init, real: RealInputs, P: P
     dtp, x0 = real.x0.dtype, real.x0
     sens, y0 = sensors.init(cfg, D, P.sensors, P.disturbance, x0, real)
     obs = observer.init(cfg, D, init, y0)
-    return State(plant=plant.init(x0), sensors=sens, walk=walk.init(cfg, dtp), gust=gust.init(cfg, dtp),
-                 observer=obs, yaw=yaw_observer.init(cfg, y0), controller=controller.init(cfg, D, init, x0, y0, obs),
-                 detector=detector.init(cfg, dtp),
-                 supervisor=supervisor.init(cfg, obs.s[:cfg.n] + init.T2 @ y0, dtp),   # x_dr(0) = x_hat(0)
-                 evaluation=evaluation.init(cfg, dtp), wind=wind.init(cfg, dtp),
-                 imu=imu.init(cfg, P.imu, real, x0), kinematic=kinematic.init(cfg, D, init.xhat0, y0))
+    return State(
+        plant=plant.init(x0),
+        sensors=sens,
+        walk=walk.init(cfg, dtp),
+        gust=gust.init(cfg, dtp),
+        observer=obs,
+        yaw=yaw_observer.init(cfg, y0),
+        controller=controller.init(cfg, D, init, x0, y0, obs),
+        detector=detector.init(cfg, dtp),
+        supervisor=supervisor.init(cfg, obs.s[: cfg.n] + init.T2 @ y0, dtp),  # x_dr(0) = x_hat(0)
+        evaluation=evaluation.init(cfg, dtp),
+        wind=wind.init(cfg, dtp),
+        imu=imu.init(cfg, P.imu, real, x0),
+        kinematic=kinematic.init(cfg, D, init.xhat0, y0),
+    )
 
 
-def run_batch(cfg: StepConfig, D: SimDesign, init: Init, real: RealInputs, params: Params, ks, ws, keep: bool):
+def run_batch(
+    cfg: StepConfig, D: SimDesign, init: Init, real: RealInputs, params: Params, ks, ws, keep: bool
+):
     """Scan :func:`step` over the horizon for a batch of realizations (``real`` batched on its leading axis).
 
     The time axis is cut into blocks of :data:`RNG_BLOCK` samples (outer scan); each block first draws the
@@ -208,10 +297,14 @@ def run_batch(cfg: StepConfig, D: SimDesign, init: Init, real: RealInputs, param
 
     def one(carry, r, k, w, d):
         u01, nz, nw, ng, nt, ni = d
-        return step(cfg, D, carry, StepInputs(k=k, w=w, real=r, params=params, u01=u01, nz=nz, nw=nw, ng=ng,
-                                              nt=nt, ni=ni))
+        return step(
+            cfg,
+            D,
+            carry,
+            StepInputs(k=k, w=w, real=r, params=params, u01=u01, nz=nz, nw=nw, ng=ng, nt=nt, ni=ni),
+        )
 
-    step_all = jax.vmap(one, in_axes=(0, 0, None, None, -1))   # the draws' realizations are their last axis
+    step_all = jax.vmap(one, in_axes=(0, 0, None, None, -1))  # the draws' realizations are their last axis
 
     def body(carry, xs):
         k, w, d = xs
@@ -220,29 +313,42 @@ def run_batch(cfg: StepConfig, D: SimDesign, init: Init, real: RealInputs, param
 
     def block(carry, xs):
         kb, wb = xs
-        draws = (disturbance.draw(cfg, real, kb), sensors.draw(cfg, real, kb), walk.draw(cfg, real, kb),
-                 gust.draw(cfg, real, kb), wind.draw(cfg, real, kb), imu.draw(cfg, real, kb))
+        draws = (
+            disturbance.draw(cfg, real, kb),
+            sensors.draw(cfg, real, kb),
+            walk.draw(cfg, real, kb),
+            gust.draw(cfg, real, kb),
+            wind.draw(cfg, real, kb),
+            imu.draw(cfg, real, kb),
+        )
         return jax.lax.scan(body, carry, (kb, wb, draws), unroll=SCAN_UNROLL)
 
     K = ks.shape[0]
     B = min(RNG_BLOCK, K)
     st, out = _scan_blocks(block, st, ks, ws, K, B, keep)
-    st = jax.vmap(lambda s: s._replace(evaluation=s.evaluation._replace(acc=s.evaluation.acc._replace(
-        alarms=alarm_times(s.evaluation.acc.alarms, cfg.dt, s.plant.x.dtype)))))(st)
+    st = jax.vmap(
+        lambda s: s._replace(
+            evaluation=s.evaluation._replace(
+                acc=s.evaluation.acc._replace(
+                    alarms=alarm_times(s.evaluation.acc.alarms, cfg.dt, s.plant.x.dtype)
+                )
+            )
+        )
+    )(st)
     if keep:
-        out = jax.tree_util.tree_map(lambda a: jnp.swapaxes(a, 0, 1), out)   # (K, N, ...) -> (N, K, ...)
+        out = jax.tree_util.tree_map(lambda a: jnp.swapaxes(a, 0, 1), out)  # (K, N, ...) -> (N, K, ...)
     return st, out
 
 
 def _scan_blocks(block, st, ks, ws, K, B, keep):
     """The outer scan over blocks of ``B`` samples (and the remainder), of :func:`run_batch`."""
     nb, rem = divmod(K, B)
-    split = lambda a, lo, n: a[lo:lo + n * B].reshape((n, B) + a.shape[1:])  # noqa: E731
+    split = lambda a, lo, n: a[lo : lo + n * B].reshape((n, B) + a.shape[1:])  # noqa: E731
     st, out = jax.lax.scan(block, st, (split(ks, 0, nb), split(ws, 0, nb)))
     if keep:
         out = jax.tree_util.tree_map(lambda a: a.reshape((nb * B,) + a.shape[2:]), out)
     if rem:
-        st, out2 = block(st, (ks[nb * B:], ws[nb * B:]))
+        st, out2 = block(st, (ks[nb * B :], ws[nb * B :]))
         if keep:
             out = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a, b]), out, out2)
     return st, out

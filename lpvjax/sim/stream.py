@@ -10,12 +10,13 @@ from __future__ import annotations
 import time
 import warnings
 import zipfile
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 import pandas as pd
-import pyarrow as pa   # pandas' Parquet engine (a dependency): its writer appends row groups
+import pyarrow as pa  # pandas' Parquet engine (a dependency): its writer appends row groups
 import pyarrow.parquet as pq
 
 from ..errors import ConfigError
@@ -24,20 +25,32 @@ from ..progress import Progress
 from .cache import CompileCache
 from .chunks import open_store
 from .driver import _ChunkCounts, _chunks, _run_meta, assemble, make_plan, run_reporting, simulate_traces
-from .startup import startup_counts, startup_message
 from .options import SimOptions
 from .prepare import design_arrays
 from .results import ALARM_FILE_KEYS, SimResult
 from .scenarios import Scenario
+from .startup import startup_counts, startup_message
 from .step import STATUS
 
 __all__ = ["simulate_to"]
 
 
-def simulate_to(design, scenario: Scenario | str, options: SimOptions, out: str | Path, *, thresholds: Any = None,
-                onset_noise: Any = None, calibration: Any = None, progress: bool | Progress | None = None, cache: CompileCache | None = None,
-                log: Callable[[str], None] | None = None, fmt: str = "parquet",
-                decide: Callable[[SimResult], pd.DataFrame] | None = None, extra_meta: dict | None = None) -> dict:
+def simulate_to(
+    design,
+    scenario: Scenario | str,
+    options: SimOptions,
+    out: str | Path,
+    *,
+    thresholds: Any = None,
+    onset_noise: Any = None,
+    calibration: Any = None,
+    progress: bool | Progress | None = None,
+    cache: CompileCache | None = None,
+    log: Callable[[str], None] | None = None,
+    fmt: str = "parquet",
+    decide: Callable[[SimResult], pd.DataFrame] | None = None,
+    extra_meta: dict | None = None,
+) -> dict:
     """:func:`simulate` straight into a result folder, chunk by chunk: memory stays bounded by the chunk size.
 
     Writes what :meth:`SimResult.save` writes (``realizations.<fmt>``, ``alarms.npz``, ``traces.npz`` with
@@ -73,14 +86,18 @@ def simulate_to(design, scenario: Scenario | str, options: SimOptions, out: str 
             with np.load(path) as z:
                 part = {k: z[k] for k in z.files}
             res = assemble(plan, [part], start)
-            res.meta = {"tracked": plan.info["tracked"], "sensors": plan.info["sensors"],
-                        "incidence": np.asarray(design_arrays(design)["incidence"]).tolist(),
-                        "eval_start": plan.scenario.eval_start, "horizon": plan.scenario.horizon}
+            res.meta = {
+                "tracked": plan.info["tracked"],
+                "sensors": plan.info["sensors"],
+                "incidence": np.asarray(design_arrays(design)["incidence"]).tolist(),
+                "eval_start": plan.scenario.eval_start,
+                "horizon": plan.scenario.horizon,
+            }
             if decide is not None:
                 res.table = decide(res)
             yield res
 
-    (out / "run.json").unlink(missing_ok=True)   # the mark of a complete result: removed first, written last
+    (out / "run.json").unlink(missing_ok=True)  # the mark of a complete result: removed first, written last
     (out / f"realizations.{'csv' if fmt == 'parquet' else 'parquet'}").unlink(missing_ok=True)
     status = {s_: 0 for s_ in STATUS}
     n_free, hits = 0, 0
@@ -96,8 +113,9 @@ def simulate_to(design, scenario: Scenario | str, options: SimOptions, out: str 
                 flat.to_csv(tmp, mode="a", header=writer is None, index=False)
                 writer = True
             else:
-                table = pa.Table.from_pandas(flat, preserve_index=False,
-                                             schema=None if writer is None else writer.schema)
+                table = pa.Table.from_pandas(
+                    flat, preserve_index=False, schema=None if writer is None else writer.schema
+                )
                 writer = writer or pq.ParquetWriter(tmp, table.schema)
                 writer.write_table(table)
         if fmt == "parquet" and writer is not None:
@@ -107,13 +125,16 @@ def simulate_to(design, scenario: Scenario | str, options: SimOptions, out: str 
     bad = plan.n - status["ok"]
     if bad:
         meta["warning"] = f"{bad} realizations not ok (diverged/nonfinite): flagged in 'status'"
-    startup = startup_message(n_free, np.asarray(hits), plan.scenario, list(plan.info["sensors"]),
-                              plan.options.detector)
+    startup = startup_message(
+        n_free, np.asarray(hits), plan.scenario, list(plan.info["sensors"]), plan.options.detector
+    )
     if startup:
         meta["startup_warning"] = startup
         warnings.warn(startup, RuntimeWarning, stacklevel=2)
     if options.traces:
-        atomic_savez(out / "traces.npz", **simulate_traces(plan, min(options.traces, plan.n), on_compile=compiling))
+        atomic_savez(
+            out / "traces.npz", **simulate_traces(plan, min(options.traces, plan.n), on_compile=compiling)
+        )
     else:
         (out / "traces.npz").unlink(missing_ok=True)
     meta["streamed"] = True
@@ -132,8 +153,14 @@ def _write_alarms(path: Path, plan, paths) -> None:
         shape = (plan.n, plan.cfg.p, plan.cfg.J)
         for field, key in ALARM_FILE_KEYS.items():
             with zf.open(f"{key}.npy", "w", force_zip64=True) as f:
-                np.lib.format.write_array_header_2_0(f, {"descr": np.lib.format.dtype_to_descr(np.dtype(float)),
-                                                         "fortran_order": False, "shape": shape})
+                np.lib.format.write_array_header_2_0(
+                    f,
+                    {
+                        "descr": np.lib.format.dtype_to_descr(np.dtype(float)),
+                        "fortran_order": False,
+                        "shape": shape,
+                    },
+                )
                 for arr in _alarm_chunks(paths, field):
                     f.write(np.ascontiguousarray(arr, dtype=float).tobytes())
 

@@ -55,31 +55,47 @@ from typing import Any, NamedTuple
 
 import jax.numpy as jnp
 
-__all__ = ["Supervisor", "init_supervisor", "supervise", "directional_choice", "nominal_loop",
-           "feedback_estimate", "predict"]
+__all__ = [
+    "Supervisor",
+    "init_supervisor",
+    "supervise",
+    "directional_choice",
+    "nominal_loop",
+    "feedback_estimate",
+    "predict",
+]
+
 
 class Supervisor(NamedTuple):
     """On-line supervision state of one realization."""
 
-    mode: Any      # () int32: 0 nominal, 1 alarmed (holding the prediction), 2 bank member, 3 accommodated
-    k_alarm: Any   # () int32 sample of the first alarm (n_steps + 1 before it)
-    early: Any     # (p,) largest residual norms since the alarm (the on-line onset response)
-    iso: Any       # () int32 sensor decided faulty (-1: none yet)
-    xdr: Any       # (n,) model prediction of the design state (see the module docstring)
-    t_alarm: Any   # () time (s) of the first alarm (inf: none)
+    mode: Any  # () int32: 0 nominal, 1 alarmed (holding the prediction), 2 bank member, 3 accommodated
+    k_alarm: Any  # () int32 sample of the first alarm (n_steps + 1 before it)
+    early: Any  # (p,) largest residual norms since the alarm (the on-line onset response)
+    iso: Any  # () int32 sensor decided faulty (-1: none yet)
+    xdr: Any  # (n,) model prediction of the design state (see the module docstring)
+    t_alarm: Any  # () time (s) of the first alarm (inf: none)
     t_decide: Any  # () time (s) of the decision (inf: none)
-    binn: Any      # (p,) sum of the output errors y - C x_dr since the alarm (the bias estimate)
-    corr: Any      # (p,) correction subtracted from the sensors (accommodation; zeros otherwise)
-    n_dec: Any     # () int32 decisions taken (0 or 1)
+    binn: Any  # (p,) sum of the output errors y - C x_dr since the alarm (the bias estimate)
+    corr: Any  # (p,) correction subtracted from the sensors (accommodation; zeros otherwise)
+    n_dec: Any  # () int32 decisions taken (0 or 1)
 
 
 def init_supervisor(p: int, n: int, n_steps: int, xhat0, dtype) -> Supervisor:
     """Nominal mode, no alarm, ``x_dr(0) = x_hat(0)``."""
     inf = jnp.asarray(jnp.inf, dtype)
-    return Supervisor(mode=jnp.asarray(0, jnp.int32), k_alarm=jnp.asarray(n_steps + 1, jnp.int32),
-                      early=jnp.full((p,), -jnp.inf, dtype), iso=jnp.asarray(-1, jnp.int32),
-                      xdr=jnp.asarray(xhat0, dtype), t_alarm=inf, t_decide=inf,
-                      binn=jnp.zeros((p,), dtype), corr=jnp.zeros((p,), dtype), n_dec=jnp.asarray(0, jnp.int32))
+    return Supervisor(
+        mode=jnp.asarray(0, jnp.int32),
+        k_alarm=jnp.asarray(n_steps + 1, jnp.int32),
+        early=jnp.full((p,), -jnp.inf, dtype),
+        iso=jnp.asarray(-1, jnp.int32),
+        xdr=jnp.asarray(xhat0, dtype),
+        t_alarm=inf,
+        t_decide=inf,
+        binn=jnp.zeros((p,), dtype),
+        corr=jnp.zeros((p,), dtype),
+        n_dec=jnp.asarray(0, jnp.int32),
+    )
 
 
 def directional_choice(early, directions, noise_mean, noise_std):
@@ -98,8 +114,22 @@ def directional_choice(early, directions, noise_mean, noise_std):
     return jnp.argmin(err).astype(jnp.int32)
 
 
-def supervise(sup: Supervisor, pr, r, k, t, armed, thresholds, k_early, directions, noise_mean,
-              noise_std, out_err, accommodate: bool, replace: bool = False):
+def supervise(
+    sup: Supervisor,
+    pr,
+    r,
+    k,
+    t,
+    armed,
+    thresholds,
+    k_early,
+    directions,
+    noise_mean,
+    noise_std,
+    out_err,
+    accommodate: bool,
+    replace: bool = False,
+):
     """Mode transitions at sample ``k`` from the persistent residuals ``pr`` and the residuals ``r``.
 
     Parameters
@@ -130,7 +160,7 @@ def supervise(sup: Supervisor, pr, r, k, t, armed, thresholds, k_early, directio
     decided : bool array
         Whether the decision was taken at this sample.
     """
-    alarm = armed & (sup.mode == 0) & jnp.any(pr > thresholds)   # one decision per flight
+    alarm = armed & (sup.mode == 0) & jnp.any(pr > thresholds)  # one decision per flight
     mode = jnp.where(alarm, 1, sup.mode)
     k_alarm = jnp.where(alarm, k, sup.k_alarm)
     early = jnp.where(mode == 1, jnp.maximum(sup.early, r), sup.early)
@@ -138,13 +168,20 @@ def supervise(sup: Supervisor, pr, r, k, t, armed, thresholds, k_early, directio
     decide = (mode == 1) & (k >= k_alarm + k_early - 1)
     iso = jnp.where(decide, directional_choice(early, directions, noise_mean, noise_std), sup.iso)
     corr = sup.corr
-    if accommodate:   # the isolated sensor's bias: its mean error against the prediction over the window
+    if accommodate:  # the isolated sensor's bias: its mean error against the prediction over the window
         onehot = (jnp.arange(r.shape[0]) == iso).astype(r.dtype)
         corr = jnp.where(decide, corr + onehot * binn / jnp.maximum(k - k_alarm + 1, 1).astype(r.dtype), corr)
-    new = sup._replace(mode=jnp.where(decide, 3 if (accommodate or replace) else 2, mode).astype(jnp.int32), k_alarm=k_alarm,
-                       early=early, iso=iso.astype(jnp.int32), t_alarm=jnp.where(alarm, t, sup.t_alarm),
-                       t_decide=jnp.where(decide, t, sup.t_decide), binn=binn, corr=corr,
-                       n_dec=sup.n_dec + decide.astype(jnp.int32))
+    new = sup._replace(
+        mode=jnp.where(decide, 3 if (accommodate or replace) else 2, mode).astype(jnp.int32),
+        k_alarm=k_alarm,
+        early=early,
+        iso=iso.astype(jnp.int32),
+        t_alarm=jnp.where(alarm, t, sup.t_alarm),
+        t_decide=jnp.where(decide, t, sup.t_decide),
+        binn=binn,
+        corr=corr,
+        n_dec=sup.n_dec + decide.astype(jnp.int32),
+    )
     return new, decide
 
 
@@ -158,7 +195,7 @@ def feedback_estimate(sup: Supervisor, xhat, xbank, Pv, nominal):
     """The estimate the controller reads: ``x_hat`` (``nominal``), ``x_dr`` (mode 1, and mode 3 at the sample
     of the decision) or ``x_bank_j + Pv_j x_dr`` (mode 2, member ``j = iso``); ``xbank (p, n)`` (``None``
     when the loop never switches to a member), ``Pv (p, n, n)``."""
-    if xbank is None:   # no bank member to switch to (accommodation): modes 0, 1 and 3 only
+    if xbank is None:  # no bank member to switch to (accommodation): modes 0, 1 and 3 only
         return jnp.where(nominal, xhat, sup.xdr)
     j = jnp.maximum(sup.iso, 0)
     recon = xbank[j] + Pv[j] @ sup.xdr

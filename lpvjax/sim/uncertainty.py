@@ -31,7 +31,8 @@ Value forms of a ``[plant]`` field::
 from __future__ import annotations
 
 import math
-from typing import Any, Mapping, Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 from scipy.special import ndtri
@@ -39,8 +40,20 @@ from scipy.special import ndtri
 from ..errors import ConfigError
 from .rng import PLANT, scenario_uniforms
 
-__all__ = ["PLANT_FIELDS", "PLANT_NOMINAL_EXTRA", "GUST_AXES", "parse_plant", "plant_to_obj", "nominal_plant",
-           "draw_plant", "parse_levels", "levels_to_obj", "sensor_levels", "parse_gust", "gust_coefficients"]
+__all__ = [
+    "PLANT_FIELDS",
+    "PLANT_NOMINAL_EXTRA",
+    "GUST_AXES",
+    "parse_plant",
+    "plant_to_obj",
+    "nominal_plant",
+    "draw_plant",
+    "parse_levels",
+    "levels_to_obj",
+    "sensor_levels",
+    "parse_gust",
+    "gust_coefficients",
+]
 
 #: Per-realization plant parameters, in the order of the simulator's ``plant`` vector.
 PLANT_FIELDS = ("mass", "Ix", "Iy", "Iz", "arm", "k_thrust", "k_torque", "drag")
@@ -75,9 +88,11 @@ def parse_plant(obj: Any, field: str = "scenario.plant") -> tuple[tuple[str, tup
             raise ConfigError(f"{field}: unknown parameter {name!r}; choose from {', '.join(PLANT_FIELDS)}")
         if isinstance(v, Mapping):
             if len(v) != 1 or next(iter(v)) not in _KINDS:
-                raise ConfigError(f"{f}: expected a number or one of {{uniform = [lo, hi]}}, {{normal = [mean, std]}}, "
-                                  f"{{lognormal = [median, sigma]}}, {{relative = spread}}, got {dict(v)!r}")
-            (kind, val), = v.items()
+                raise ConfigError(
+                    f"{f}: expected a number or one of {{uniform = [lo, hi]}}, {{normal = [mean, std]}}, "
+                    f"{{lognormal = [median, sigma]}}, {{relative = spread}}, got {dict(v)!r}"
+                )
+            ((kind, val),) = v.items()
             if kind == "relative":
                 a, b = _num(val, f"{f}.relative"), 0.0
                 if not 0 <= a < 1:
@@ -109,17 +124,21 @@ def _check_support(name: str, spec: tuple, field: str) -> None:
     elif kind == "normal":
         lo = a - 6.0 * b
         if positive and lo <= floor:
-            raise ConfigError(f"{field}: normal [{a}, {b}] can draw values <= 0 (mean - 6 std = {lo:.3g}); "
-                              "use lognormal or uniform")
+            raise ConfigError(
+                f"{field}: normal [{a}, {b}] can draw values <= 0 (mean - 6 std = {lo:.3g}); "
+                "use lognormal or uniform"
+            )
         if not positive and lo < floor:
-            raise ConfigError(f"{field}: normal [{a}, {b}] can draw a negative drag; use lognormal or uniform")
+            raise ConfigError(
+                f"{field}: normal [{a}, {b}] can draw a negative drag; use lognormal or uniform"
+            )
         return
     elif kind == "lognormal":
         lo = a
         if a <= 0:
             raise ConfigError(f"{field}.lognormal: the median must be > 0, got {a}")
         return
-    else:   # relative: checked against the nominal value when drawn
+    else:  # relative: checked against the nominal value when drawn
         return
     if (positive and lo <= floor) or (not positive and lo < floor):
         raise ConfigError(f"{field} must be {'> 0' if positive else '>= 0'}, got {lo}")
@@ -135,8 +154,14 @@ def plant_to_obj(plant: tuple) -> dict[str, Any]:
 
 def nominal_plant(params) -> np.ndarray:
     """The nominal plant vector (:data:`PLANT_FIELDS` order) of the design's Table 1 parameters."""
-    vals = {"mass": params.mass, "Ix": params.Ix, "Iy": params.Iy, "Iz": params.Iz, "arm": params.arm,
-            **PLANT_NOMINAL_EXTRA}
+    vals = {
+        "mass": params.mass,
+        "Ix": params.Ix,
+        "Iy": params.Iy,
+        "Iz": params.Iz,
+        "arm": params.arm,
+        **PLANT_NOMINAL_EXTRA,
+    }
     return np.array([float(vals[f]) for f in PLANT_FIELDS])
 
 
@@ -161,7 +186,7 @@ def draw_plant(plant: tuple, params, seed: int, start: int, n: int) -> np.ndarra
             v = nom[j] * (1.0 + a * (2.0 * uj - 1.0))
         elif kind == "normal":
             v = a + b * ndtri(uj)
-        else:   # lognormal [median, sigma of log]
+        else:  # lognormal [median, sigma of log]
             v = a * np.exp(b * ndtri(uj))
         out[:, j] = v
     return out
@@ -199,7 +224,9 @@ def sensor_levels(v: float | tuple, sensors: Sequence[str], field: str) -> np.nd
     return out
 
 
-def parse_gust(obj: Any, field: str = "scenario.disturbance.gust") -> tuple[tuple[float, float, float], float]:
+def parse_gust(
+    obj: Any, field: str = "scenario.disturbance.gust"
+) -> tuple[tuple[float, float, float], float]:
     """``{std = sigma or [sx, sy, sz], tau = seconds}`` -> ``((sx, sy, sz), tau)``."""
     if not isinstance(obj, Mapping):
         raise ConfigError(f"{field} must be a table {{std = m/s^2 or [x, y, z], tau = s}}")
@@ -220,7 +247,7 @@ def parse_gust(obj: Any, field: str = "scenario.disturbance.gust") -> tuple[tupl
     tau = _num(obj["tau"], f"{field}.tau")
     if tau <= 0:
         raise ConfigError(f"{field}.tau must be > 0 s, got {tau}")
-    return std, tau   # type: ignore[return-value]
+    return std, tau  # type: ignore[return-value]
 
 
 def gust_coefficients(std: Sequence[float], tau: float, dt: float) -> tuple[float, np.ndarray, np.ndarray]:

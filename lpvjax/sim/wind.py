@@ -30,7 +30,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any, Mapping, Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import jax
 import numpy as np
@@ -40,11 +41,33 @@ from .aero import DragCoefficients
 from .dryden import N_STATES, PRESETS, DrydenParams, dryden_params, low_altitude
 from .rng import TURBULENCE, WIND_DRAW, draw_noise, realization_keys, scenario_uniforms
 
-__all__ = ["WIND_KEYS", "DRAW_FIELDS", "DEFAULT_MIN_SPEED", "WindSpec", "parse_value", "draw_value", "parse_wind",
-           "effective_speed", "draw_wind", "wind_params", "turbulence_normals"]
+__all__ = [
+    "WIND_KEYS",
+    "DRAW_FIELDS",
+    "DEFAULT_MIN_SPEED",
+    "WindSpec",
+    "parse_value",
+    "draw_value",
+    "parse_wind",
+    "effective_speed",
+    "draw_wind",
+    "wind_params",
+    "turbulence_normals",
+]
 
-WIND_KEYS = ("preset", "w20", "altitude", "sigma", "length", "mean_speed", "direction", "min_speed", "drag_xy",
-             "drag_z", "drag_quad")
+WIND_KEYS = (
+    "preset",
+    "w20",
+    "altitude",
+    "sigma",
+    "length",
+    "mean_speed",
+    "direction",
+    "min_speed",
+    "drag_xy",
+    "drag_z",
+    "drag_quad",
+)
 #: Columns of the per-flight uniforms of stream WIND_DRAW.
 DRAW_FIELDS = ("mean_speed", "direction", "drag_xy", "drag_z", "drag_quad")
 #: Floor of the advection speed (m/s; module docstring).
@@ -60,9 +83,12 @@ class WindSpec:
 
     sigma: tuple[float, float, float]
     length: tuple[float, float, float]
-    level: tuple[str, Any] = ("sigma", None)    # origin of sigma: ("preset", name), ("w20", kt), ("sigma", None)
-    altitude: float | None = None               # m, when the standard's formulas were used
-    length_given: bool = False                  # length overridden (else from the altitude)
+    level: tuple[str, Any] = (
+        "sigma",
+        None,
+    )  # origin of sigma: ("preset", name), ("w20", kt), ("sigma", None)
+    altitude: float | None = None  # m, when the standard's formulas were used
+    length_given: bool = False  # length overridden (else from the altitude)
     mean_speed: tuple[str, float, float] = ("fixed", 0.0, 0.0)
     direction: tuple[str, float, float] = ("fixed", 0.0, 0.0)
     min_speed: float = DEFAULT_MIN_SPEED
@@ -127,7 +153,7 @@ def _triple(v: Any, field: str, strict: bool) -> tuple[float, float, float]:
         out = (_num(v, field),) * 3
     if any(x < 0 or (strict and x == 0) for x in out):
         raise ConfigError(f"{field} must be {'> 0' if strict else '>= 0'} on every axis, got {list(out)}")
-    return out   # type: ignore[return-value]
+    return out  # type: ignore[return-value]
 
 
 def parse_wind(obj: Any, field: str = "scenario.disturbance.wind") -> WindSpec:
@@ -140,19 +166,29 @@ def parse_wind(obj: Any, field: str = "scenario.disturbance.wind") -> WindSpec:
         altitude outside the low-altitude forms, a negative speed, level or coefficient.
     """
     if not isinstance(obj, Mapping):
-        raise ConfigError(f"{field} must be a table {{preset = \"light\", altitude = m, mean_speed = m/s, ...}}")
+        raise ConfigError(
+            f'{field} must be a table {{preset = "light", altitude = m, mean_speed = m/s, ...}}'
+        )
     bad = sorted(set(obj) - set(WIND_KEYS))
     if bad:
         raise ConfigError(f"{field}: unknown keys {bad}; allowed {', '.join(WIND_KEYS)}")
     if "preset" in obj and "w20" in obj:
         raise ConfigError(f"{field}: give preset or w20 (kt), not both")
     if "preset" in obj and obj["preset"] not in PRESETS:
-        raise ConfigError(f"{field}.preset: unknown preset {obj['preset']!r}; choose from {', '.join(PRESETS)}")
-    w20 = PRESETS[obj["preset"]] if "preset" in obj else (_num(obj["w20"], f"{field}.w20") if "w20" in obj else None)
+        raise ConfigError(
+            f"{field}.preset: unknown preset {obj['preset']!r}; choose from {', '.join(PRESETS)}"
+        )
+    w20 = (
+        PRESETS[obj["preset"]]
+        if "preset" in obj
+        else (_num(obj["w20"], f"{field}.w20") if "w20" in obj else None)
+    )
     if w20 is not None and w20 < 0:
         raise ConfigError(f"{field}.w20 must be >= 0 kt, got {w20}")
     if w20 is None and "sigma" not in obj:
-        raise ConfigError(f"{field} needs an intensity: preset (light, moderate, severe), w20 (kt) or sigma (m/s)")
+        raise ConfigError(
+            f"{field} needs an intensity: preset (light, moderate, severe), w20 (kt) or sigma (m/s)"
+        )
     alt = _num(obj.get("altitude", _DEFAULT_ALTITUDE), f"{field}.altitude")
     if alt <= 0:
         raise ConfigError(f"{field}.altitude must be > 0 m, got {alt}")
@@ -169,14 +205,24 @@ def parse_wind(obj: Any, field: str = "scenario.disturbance.wind") -> WindSpec:
     if "min_speed" in obj:
         kw["min_speed"] = _num(obj["min_speed"], f"{field}.min_speed")
         if kw["min_speed"] <= 0:
-            raise ConfigError(f"{field}.min_speed must be > 0 m/s (the advection-speed floor), got {kw['min_speed']}")
+            raise ConfigError(
+                f"{field}.min_speed must be > 0 m/s (the advection-speed floor), got {kw['min_speed']}"
+            )
     for key in ("drag_xy", "drag_z", "drag_quad"):
         if key in obj:
             kw[key] = parse_value(obj[key], f"{field}.{key}", lower=0.0)
     # sigma overrides the standard's intensities; the altitude stays when the lengths come from it
-    level = ("sigma", None) if "sigma" in obj else ("preset", obj["preset"]) if "preset" in obj else ("w20", w20)
-    return WindSpec(sigma=tuple(float(x) for x in sigma), length=tuple(float(x) for x in length),   # type: ignore
-                    level=level, altitude=alt if mil is not None else None, length_given="length" in obj, **kw)
+    level = (
+        ("sigma", None) if "sigma" in obj else ("preset", obj["preset"]) if "preset" in obj else ("w20", w20)
+    )
+    return WindSpec(
+        sigma=tuple(float(x) for x in sigma),
+        length=tuple(float(x) for x in length),  # type: ignore
+        level=level,
+        altitude=alt if mil is not None else None,
+        length_given="length" in obj,
+        **kw,
+    )
 
 
 def effective_speed(mean_speed, min_speed: float):
@@ -194,13 +240,16 @@ def draw_wind(spec: WindSpec, seed: int, start: int, n: int) -> dict[str, np.nda
     return {f: draw_value(s, u[:, j]) for j, (f, s) in enumerate(zip(DRAW_FIELDS, specs))}
 
 
-def wind_params(spec: WindSpec, seed: int, start: int, n: int, dt: float) -> tuple[DrydenParams, DragCoefficients]:
+def wind_params(
+    spec: WindSpec, seed: int, start: int, n: int, dt: float
+) -> tuple[DrydenParams, DragCoefficients]:
     """Batched (leading axis ``n``) turbulence parameters and drag coefficients of realizations ``start ..``."""
     d = draw_wind(spec, seed, start, n)
     sigma = np.broadcast_to(np.asarray(spec.sigma, float), (n, 3))
     length = np.broadcast_to(np.asarray(spec.length, float), (n, 3))
-    prm = dryden_params(sigma, length, effective_speed(d["mean_speed"], spec.min_speed), d["mean_speed"],
-                        d["direction"], dt)
+    prm = dryden_params(
+        sigma, length, effective_speed(d["mean_speed"], spec.min_speed), d["mean_speed"], d["direction"], dt
+    )
     return prm, DragCoefficients(xy=d["drag_xy"], z=d["drag_z"], quad=d["drag_quad"])
 
 

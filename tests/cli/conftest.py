@@ -8,6 +8,7 @@ import pytest
 @pytest.fixture
 def no_work(monkeypatch):
     """Make finding, synthesizing and simulating a design fail the test: errors must come before them."""
+
     def forbidden(*a, **k):
         raise AssertionError("expensive work started before the error")
 

@@ -17,15 +17,18 @@ def run_cli(args, capsys):
     return code, out, err
 
 
-@pytest.mark.parametrize("args, match", [
-    (["design", "--sensors", "x,y,zz"], "unknown state 'zz'"),
-    (["design", "--vertices", ""], "psi_vertices is empty"),
-    (["design", "--vertices", "0,0.5,0"], "duplicates"),
-    (["design", "--disk", "0.5,0.6"], "left half-plane"),
-    (["design", "--alpha", "-1"], "alpha"),
-    (["design", "--sensors", "x,y,psi"], "unobservable"),
-    (["design", "--vertices", "a,b"], "--vertices"),
-])
+@pytest.mark.parametrize(
+    "args, match",
+    [
+        (["design", "--sensors", "x,y,zz"], "unknown state 'zz'"),
+        (["design", "--vertices", ""], "psi_vertices is empty"),
+        (["design", "--vertices", "0,0.5,0"], "duplicates"),
+        (["design", "--disk", "0.5,0.6"], "left half-plane"),
+        (["design", "--alpha", "-1"], "alpha"),
+        (["design", "--sensors", "x,y,psi"], "unobservable"),
+        (["design", "--vertices", "a,b"], "--vertices"),
+    ],
+)
 def test_design_bad_input_is_one_line_exit_2(args, match, capsys, tmp_path):
     code, out, err = run_cli(args + ["--out", str(tmp_path / "d")], capsys)
     assert code == 2
@@ -36,8 +39,12 @@ def test_design_bad_input_is_one_line_exit_2(args, match, capsys, tmp_path):
 
 @pytest.mark.slow
 def test_literal_paper_coordinates_fail_cleanly(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "lpvjax", "design", "--coordinates", "paper", "--out",
-                        str(tmp_path / "d")], capture_output=True, text=True, timeout=300)
+    r = subprocess.run(
+        [sys.executable, "-m", "lpvjax", "design", "--coordinates", "paper", "--out", str(tmp_path / "d")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert r.returncode == 2
     assert "LMI observer" in r.stderr and "heading" in r.stderr
     assert "Traceback" not in r.stderr
@@ -69,20 +76,36 @@ def test_verify_passes_and_fails_loudly(design_dir, tmp_path, capsys):
     assert code == 2 and "not found" in err
 
 
-@pytest.mark.parametrize("args, match", [
-    (["tune", "--n", "300", "--far", "0.05", "--detector", "cusum"], "needs --calibration GOS_THR.json"),
-    (["tune", "--n", "300", "--far", "0.05", "--calibration", "x.json"], "the GOS needs none"),
-])
+@pytest.mark.parametrize(
+    "args, match",
+    [
+        (["tune", "--n", "300", "--far", "0.05", "--detector", "cusum"], "needs --calibration GOS_THR.json"),
+        (["tune", "--n", "300", "--far", "0.05", "--calibration", "x.json"], "the GOS needs none"),
+    ],
+)
 def test_tune_detector_options_are_checked_before_any_work(args, match, capsys, tmp_path):
-    code, out, err = run_cli(args + ["--design", str(tmp_path / "nodesign"), "--out", str(tmp_path / "t.json")],
-                             capsys)
+    code, out, err = run_cli(
+        args + ["--design", str(tmp_path / "nodesign"), "--out", str(tmp_path / "t.json")], capsys
+    )
     assert code == 2 and match in err
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
     assert not (tmp_path / "t.json").exists() and not (tmp_path / "nodesign").exists()
 
 
 def test_simulate_baseline_detector_needs_its_thresholds(capsys, tmp_path, design_dir):
-    code, out, err = run_cli(["simulate", "--design", str(design_dir), "--detector", "innovation", "--n", "2",
-                              "--out", str(tmp_path / "s")], capsys)
+    code, out, err = run_cli(
+        [
+            "simulate",
+            "--design",
+            str(design_dir),
+            "--detector",
+            "innovation",
+            "--n",
+            "2",
+            "--out",
+            str(tmp_path / "s"),
+        ],
+        capsys,
+    )
     assert code == 2 and "needs --thresholds THR.json from 'lpvjax tune --detector innovation'" in err
     assert len(err.strip().splitlines()) == 1

@@ -3,21 +3,24 @@
 import tomllib
 
 import pytest
+from fakesim import SPEC, FakeDesign, fake_runner
 
 import lpvjax.evaluate as sweep
-from lpvjax.evaluate import stats
 from lpvjax.cli.main import main
-from lpvjax.evaluate.report.compare import compare_tables
 from lpvjax.errors import ConfigError
-from fakesim import FakeDesign, fake_runner
-from fakesim import SPEC
+from lpvjax.evaluate import stats
+from lpvjax.evaluate.report.compare import compare_tables
 
 
 def _sw(tmp, gain):
     spec = sweep.parse_spec(tomllib.loads(SPEC), SPEC, "s.toml")
-    r = lambda *a, **k: fake_runner(*a, gain=gain, **k)
-    return sweep.run_sweep(spec, tmp, runner=r, designs={"A": FakeDesign()}, progress=False, report=False,
-                           log=lambda s: None)
+
+    def r(*a, **k):
+        return fake_runner(*a, gain=gain, **k)
+
+    return sweep.run_sweep(
+        spec, tmp, runner=r, designs={"A": FakeDesign()}, progress=False, report=False, log=lambda s: None
+    )
 
 
 @pytest.mark.slow
@@ -42,9 +45,18 @@ def _cell(detected, delay, pre_alarmed=None):
     import pandas as pd
 
     n = len(detected)
-    t = pd.DataFrame({"realization": np.arange(n), "fault_type": "bias", "fault_sensor": 0, "magnitude": 1.0,
-                      "onset": 20.0, "status": "ok", "detected": detected,
-                      "detection_delay": np.where(detected, delay, np.nan)})
+    t = pd.DataFrame(
+        {
+            "realization": np.arange(n),
+            "fault_type": "bias",
+            "fault_sensor": 0,
+            "magnitude": 1.0,
+            "onset": 20.0,
+            "status": "ok",
+            "detected": detected,
+            "detection_delay": np.where(detected, delay, np.nan),
+        }
+    )
     if pre_alarmed is not None:
         t["pre_alarmed"] = pre_alarmed
     return t
@@ -54,8 +66,8 @@ def test_compare_a_design_that_misses_more_does_not_look_faster():
     import numpy as np
 
     n = 40
-    a = _cell(np.ones(n, bool), np.full(n, 1.0))                    # A: every flight detected after 1 s
-    b = _cell(np.arange(n) % 2 == 0, np.full(n, 0.5))               # B: half missed, the rest after 0.5 s
+    a = _cell(np.ones(n, bool), np.full(n, 1.0))  # A: every flight detected after 1 s
+    b = _cell(np.arange(n) % 2 == 0, np.full(n, 0.5))  # B: half missed, the rest after 0.5 s
     r = compare_tables(a, b).iloc[0]
     assert r["n_pairs"] == n and r["b_only"] == 0 and r["a_only"] == 20
     # misses are censored (slower than any detection): B's median censored delay is inf, A is the faster one
@@ -83,13 +95,23 @@ def test_load_run_keeps_the_decisions_of_a_simulate_folder(design_dir, tmp_path)
     thr = tmp_path / "thr.json"
     thr.write_text(json.dumps({"thresholds": [0.24, 0.1, 0.25, 0.26], "persistence": 1}))
     out = tmp_path / "run"
-    args = ["simulate", "--design", str(design_dir), "--scenario", "paper-bias", "--n", "2", "--no-progress",
-            "--out", str(out)]
+    args = [
+        "simulate",
+        "--design",
+        str(design_dir),
+        "--scenario",
+        "paper-bias",
+        "--n",
+        "2",
+        "--no-progress",
+        "--out",
+        str(out),
+    ]
     assert main(args + ["--thresholds", str(thr), "--rule", "earliest", "--window", "0.5"]) == 0
     stored = pd.read_parquet(out / "realizations.parquet")
-    stored["isolated"] = [7, 8]     # marks: only a reader of the stored decisions returns them
+    stored["isolated"] = [7, 8]  # marks: only a reader of the stored decisions returns them
     stored.to_parquet(out / "realizations.parquet", index=False)
-    t = load_run(out, window=2.0)   # its own decisions (earliest rule, 0.5 s), not re-decided at 2 s
+    t = load_run(out, window=2.0)  # its own decisions (earliest rule, 0.5 s), not re-decided at 2 s
     assert t["isolated"].tolist() == [7, 8]
 
 
@@ -97,12 +119,21 @@ def test_load_run_keeps_the_decisions_of_a_simulate_folder(design_dir, tmp_path)
 def test_compare_pairs_flights_within_a_detector_never_across(tmp_path):
     text = SPEC.replace("onset = [10.0]", 'onset = [10.0]\ndetector = ["gos", "cusum"]')
     spec = sweep.parse_spec(tomllib.loads(text), text, "s.toml")
-    runs = [sweep.run_sweep(spec, tmp_path / n, runner=lambda *a, g=g, **k: fake_runner(*a, gain=g, **k),
-                            designs={"A": FakeDesign()}, progress=False, report=False, log=lambda s: None)
-            for n, g in (("a", 6.0), ("b", 3.0))]
+    runs = [
+        sweep.run_sweep(
+            spec,
+            tmp_path / n,
+            runner=lambda *a, g=g, **k: fake_runner(*a, gain=g, **k),
+            designs={"A": FakeDesign()},
+            progress=False,
+            report=False,
+            log=lambda s: None,
+        )
+        for n, g in (("a", 6.0), ("b", 3.0))
+    ]
     t = compare_tables(runs[0].decided, runs[1].decided)
     assert len(t) == 12 and set(t["detector"]) == {"gos", "cusum"}
-    assert (t["n_pairs"] + t["n_excluded"] == 40).all()          # each flight paired once, within its detector
+    assert (t["n_pairs"] + t["n_excluded"] == 40).all()  # each flight paired once, within its detector
     two = runs[0].decided.assign(design=["A", "B"] * (len(runs[0].decided) // 2))
     with pytest.raises(ConfigError, match="holds several designs"):
         compare_tables(two, runs[1].decided)
@@ -111,6 +142,7 @@ def test_compare_pairs_flights_within_a_detector_never_across(tmp_path):
 def test_compare_says_when_every_matched_flight_is_pre_alarmed():
     # issue 19 item 2: `compare run-thr run-thr` said "no matching faulty cells" although the cells match
     import numpy as np
+
     a = _cell(np.zeros(20, bool), 0.0, pre_alarmed=np.ones(20, bool))
     with pytest.raises(ConfigError, match=r"1 faulty cells match.*pre-alarmed .*A 20/20, B 20/20"):
         compare_tables(a, a.copy())

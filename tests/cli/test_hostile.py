@@ -25,8 +25,16 @@ def _spec(text=SPEC, source="spec.toml"):
 
 
 def _sweep(tmp, spec, runner=fake_runner, **kw):
-    return sweep.run_sweep(spec, tmp, runner=runner, designs={"A": FakeDesign()}, progress=False,
-                           log=lambda s: None, report=False, **kw)
+    return sweep.run_sweep(
+        spec,
+        tmp,
+        runner=runner,
+        designs={"A": FakeDesign()},
+        progress=False,
+        log=lambda s: None,
+        report=False,
+        **kw,
+    )
 
 
 # ------------------------------------------------------------------ 1: the [fault] table reaches the points
@@ -44,17 +52,22 @@ def test_1_sweep_points_get_the_fault_table(tmp_path):
     text = SPEC.replace("[grid]", "[fault]\nduration = 0.5\n\n[grid]")
     with_fault = _sweep(tmp_path / "o", _spec(text), runner)
     assert seen
-    for f in seen:   # before: no end (the [fault] table was dropped)
+    for f in seen:  # before: no end (the [fault] table was dropped)
         assert f.get("end") == pytest.approx(10.5), f
-    plain = _sweep(tmp_path / "o", _spec())   # the same folder: the points without [fault] are other points
+    plain = _sweep(tmp_path / "o", _spec())  # the same folder: the points without [fault] are other points
     assert plain.skipped == 0 and plain.ran == with_fault.ran
-
 
 
 # ------------------------------------------------------------------ 2, 3: a thresholds file fits the run
 def _thr_file(path, p=4, **over):
-    d = {"thresholds": [1.0] * p, "persistence": 1, "dt": 0.01, "detector": "gos", "far_target": 0.01,
-         "onset_noise": {"mean": [0.1] * p, "std": [0.1] * p}} | over
+    d = {
+        "thresholds": [1.0] * p,
+        "persistence": 1,
+        "dt": 0.01,
+        "detector": "gos",
+        "far_target": 0.01,
+        "onset_noise": {"mean": [0.1] * p, "std": [0.1] * p},
+    } | over
     path.write_text(json.dumps(d))
     return path
 
@@ -63,19 +76,25 @@ def _forbidden_runner(*a, **k):
     raise AssertionError("a point or a tuning flight ran before the error")
 
 
-@pytest.mark.parametrize("over,grid,needle", [
-    ({"detector": "cusum"}, "", "'cusum' detector"),                      # 2: baseline thresholds as GOS
-    ({"dt": 0.02}, "", "tuned at dt = 0.02 s"),                          # 3: another step
-    ({}, "persistence = [1, 2]\n", "tuned at persistence 1"),            # 3: another persistence
-])
+@pytest.mark.parametrize(
+    "over,grid,needle",
+    [
+        ({"detector": "cusum"}, "", "'cusum' detector"),  # 2: baseline thresholds as GOS
+        ({"dt": 0.02}, "", "tuned at dt = 0.02 s"),  # 3: another step
+        ({}, "persistence = [1, 2]\n", "tuned at persistence 1"),  # 3: another persistence
+    ],
+)
 def test_2_3_sweep_refuses_a_thresholds_file_of_another_run(tmp_path, over, grid, needle):
     thr = _thr_file(tmp_path / "thr.json", **over)
     text = SPEC.replace("far = 0.05\ntune_n = 400\nvalidate_n = 400\n", f'file = "{thr}"\n')
     text = text.replace("[grid]\n", "[grid]\n" + grid)
     with pytest.raises(ConfigError, match=needle):
         _sweep(tmp_path / "o", _spec(text), _forbidden_runner)
-    ok = _sweep(tmp_path / "ok", _spec(text.replace("persistence = [1, 2]\n", "")), fake_runner) if not over \
+    ok = (
+        _sweep(tmp_path / "ok", _spec(text.replace("persistence = [1, 2]\n", "")), fake_runner)
+        if not over
         else None
+    )
     assert ok is None or ok.ran > 0
 
 
@@ -85,17 +104,37 @@ def test_3_simulate_refuses_thresholds_tuned_at_another_dt(design_dir, tmp_path,
     monkeypatch.setattr(lpvjax.sim.stream, "simulate_to", _forbidden_runner)
     p = int(np.load(Path(design_dir) / "design.npz")["incidence"].shape[0])
     thr = _thr_file(tmp_path / "thr.json", p=p)
-    code, _, err = run_cli(["simulate", "--design", design_dir, "--scenario", "fault-free", "--n", "2",
-                            "--dt", "0.02", "--thresholds", thr, "--no-verify", "--out", tmp_path / "o"], capsys)
+    code, _, err = run_cli(
+        [
+            "simulate",
+            "--design",
+            design_dir,
+            "--scenario",
+            "fault-free",
+            "--n",
+            "2",
+            "--dt",
+            "0.02",
+            "--thresholds",
+            thr,
+            "--no-verify",
+            "--out",
+            tmp_path / "o",
+        ],
+        capsys,
+    )
     one_line_error(code, err, "--thresholds", "tuned at dt = 0.01 s", "dt = 0.02 s")
 
 
 # ------------------------------------------------------------------ 4: the simulator's own check of a design
-@pytest.mark.parametrize("damage,needle", [
-    (lambda a: a["controller_K"].__setitem__((0, 0, 0), np.nan), "controller_K holds 1 non-finite"),
-    (lambda a: a.__setitem__("incidence", np.ones_like(a["incidence"])), "incidence"),
-    (lambda a: a.__setitem__("sensor_idx", a["sensor_idx"][::-1].copy()), "sensor_idx"),
-])
+@pytest.mark.parametrize(
+    "damage,needle",
+    [
+        (lambda a: a["controller_K"].__setitem__((0, 0, 0), np.nan), "controller_K holds 1 non-finite"),
+        (lambda a: a.__setitem__("incidence", np.ones_like(a["incidence"])), "incidence"),
+        (lambda a: a.__setitem__("sensor_idx", a["sensor_idx"][::-1].copy()), "sensor_idx"),
+    ],
+)
 def test_4_simulator_refuses_damaged_arrays_before_compiling(default_design, monkeypatch, damage, needle):
     import lpvjax.sim.driver
     from lpvjax.errors import DesignFileError
@@ -105,7 +144,9 @@ def test_4_simulator_refuses_damaged_arrays_before_compiling(default_design, mon
     damage(arrays)
     monkeypatch.setattr(lpvjax.sim.driver, "run_chunk", _forbidden_runner)
     with pytest.raises(DesignFileError, match=needle) as exc:
-        simulate({"arrays": arrays, "meta": default_design.meta}, "fault-free", n=2, horizon=2.0, eval_start=0.0)
+        simulate(
+            {"arrays": arrays, "meta": default_design.meta}, "fault-free", n=2, horizon=2.0, eval_start=0.0
+        )
     assert "\n" not in str(exc.value)
 
 
@@ -113,25 +154,55 @@ def test_4_simulator_refuses_damaged_arrays_before_compiling(default_design, mon
 _GRID = 'magnitude = [0.1, 0.3, 1.0]\nsensor = ["x", 2]'
 
 
-@pytest.mark.parametrize("old,new,needle", [
-    (_GRID, _GRID + '\nfault_type = ["bias", "stuck"]', r"\[grid\] magnitude: a stuck fault has no magnitude"),  # 5
-    ('name = "t"', 'name = "../../escape"', r"spec.toml:2: \[sweep\] name: must be 1-64 letters"),            # 6
-    ('name = "t"', 'name = "' + "a" * 300 + '"', r"\[sweep\] name: must be"),                                 # 6
-    ('name = "t"', 'name = "a\\u0000b"', r"\[sweep\] name: must be"),                                          # 6
-    ("seed = 3", "seed = 9223372036854775807", r"spec.toml:4: \[sweep\] seed: a seed is an integer in 0 \.\. 2\*\*62"),  # 9
-    ("seed = 3", "seed = -1", r"spec.toml:4: \[sweep\] seed: a seed is an integer in 0"),                      # 15
-    ("tune_n = 400", "tune_n = 400\ntune_seed = -5", r"\[thresholds\] tune_seed: a seed is an integer"),      # 16
-    ("n = 40\n", "n = 99999999999999999999\n", r"spec.toml:3: \[sweep\] n: must be an integer in 1 \.\. 2\*\*32"),  # 14
-    (_GRID, 'magnitude = [-0.5, 1.0]\nfault_type = ["sinusoid"]',
-     r"\[grid\] magnitude: a sinusoid amplitude must be >= 0"),                                                # 15
-    (_GRID, 'magnitude = [-1.5, 1.0]\nfault_type = ["gain"]', r"\[grid\] magnitude: a gain fault"),            # 15
-    (_GRID, 'magnitude = [0.5]\nfault_type = ["sinusoid"]', r"\[grid\] fault_type: 'sinusoid' faults need a frequency"),  # 15
-    (_GRID, _GRID + '\nmagnitude_by_type = { drift = [0.05] }', r"\[grid\] magnitude_by_type: 'drift' is not in"),  # 15
-])
+@pytest.mark.parametrize(
+    "old,new,needle",
+    [
+        (
+            _GRID,
+            _GRID + '\nfault_type = ["bias", "stuck"]',
+            r"\[grid\] magnitude: a stuck fault has no magnitude",
+        ),  # 5
+        ('name = "t"', 'name = "../../escape"', r"spec.toml:2: \[sweep\] name: must be 1-64 letters"),  # 6
+        ('name = "t"', 'name = "' + "a" * 300 + '"', r"\[sweep\] name: must be"),  # 6
+        ('name = "t"', 'name = "a\\u0000b"', r"\[sweep\] name: must be"),  # 6
+        (
+            "seed = 3",
+            "seed = 9223372036854775807",
+            r"spec.toml:4: \[sweep\] seed: a seed is an integer in 0 \.\. 2\*\*62",
+        ),  # 9
+        ("seed = 3", "seed = -1", r"spec.toml:4: \[sweep\] seed: a seed is an integer in 0"),  # 15
+        (
+            "tune_n = 400",
+            "tune_n = 400\ntune_seed = -5",
+            r"\[thresholds\] tune_seed: a seed is an integer",
+        ),  # 16
+        (
+            "n = 40\n",
+            "n = 99999999999999999999\n",
+            r"spec.toml:3: \[sweep\] n: must be an integer in 1 \.\. 2\*\*32",
+        ),  # 14
+        (
+            _GRID,
+            'magnitude = [-0.5, 1.0]\nfault_type = ["sinusoid"]',
+            r"\[grid\] magnitude: a sinusoid amplitude must be >= 0",
+        ),  # 15
+        (_GRID, 'magnitude = [-1.5, 1.0]\nfault_type = ["gain"]', r"\[grid\] magnitude: a gain fault"),  # 15
+        (
+            _GRID,
+            'magnitude = [0.5]\nfault_type = ["sinusoid"]',
+            r"\[grid\] fault_type: 'sinusoid' faults need a frequency",
+        ),  # 15
+        (
+            _GRID,
+            _GRID + "\nmagnitude_by_type = { drift = [0.05] }",
+            r"\[grid\] magnitude_by_type: 'drift' is not in",
+        ),  # 15
+    ],
+)
 def test_spec_refused_at_parse_time(old, new, needle):
     text = SPEC.replace(old, new)
     assert text != SPEC
-    if "sinusoid amplitude" in needle:   # with its frequency: the amplitude is what is wrong
+    if "sinusoid amplitude" in needle:  # with its frequency: the amplitude is what is wrong
         text = text.replace("[grid]", "[fault]\nfrequency = 0.5\n\n[grid]")
     data = tomllib.loads(text)
     with pytest.raises(ConfigError, match=needle) as exc:
@@ -158,13 +229,22 @@ def test_9_14_sweep_seed_plus_tuning_offset_and_huge_n(tmp_path, capsys, no_work
     one_line_error(code, err, "--n", "2**32")
 
 
-@pytest.mark.parametrize("args,needle", [
-    (["simulate", "--seed", "18446744073709551616"], "argument --seed: must be an integer in 0 .. 2**62 - 1"),  # 9
-    (["simulate", "--n", "100000000000000000000"], "argument --n: must be an integer in 1 .. 2**32"),          # 14
-    (["tune", "--n", "10", "--seed", str(2**63)], "argument --seed"),                                           # 9
-    (["tune", "--n", str(2**32 + 1)], "argument --n"),                                                          # 14
-    (["tune", "--n", "10", "--validate-seed", str(2**64)], "argument --validate-seed"),                         # 9
-])
+@pytest.mark.parametrize(
+    "args,needle",
+    [
+        (
+            ["simulate", "--seed", "18446744073709551616"],
+            "argument --seed: must be an integer in 0 .. 2**62 - 1",
+        ),  # 9
+        (
+            ["simulate", "--n", "100000000000000000000"],
+            "argument --n: must be an integer in 1 .. 2**32",
+        ),  # 14
+        (["tune", "--n", "10", "--seed", str(2**63)], "argument --seed"),  # 9
+        (["tune", "--n", str(2**32 + 1)], "argument --n"),  # 14
+        (["tune", "--n", "10", "--validate-seed", str(2**64)], "argument --validate-seed"),  # 9
+    ],
+)
 def test_9_14_options_bounded_at_parse_time(tmp_path, capsys, no_work, args, needle):
     with pytest.raises(SystemExit) as exc:
         main([*args, "--out", str(tmp_path / "o")])
@@ -180,14 +260,15 @@ def test_14_keys_unique_up_to_the_bound():
     with pytest.raises(ConfigError, match="2\\*\\*32"):
         SimOptions(n=MAX_REALIZATIONS + 1)
     k = np.asarray(realization_keys(0, np.array([0, 1, MAX_REALIZATIONS - 1]), 0))
-    assert len({tuple(r) for r in k}) == 3   # the last allowed index has a key of its own
+    assert len({tuple(r) for r in k}) == 3  # the last allowed index has a key of its own
     wrapped = np.asarray(realization_keys(0, np.array([0, MAX_REALIZATIONS]), 0))
-    assert tuple(wrapped[0]) == tuple(wrapped[1])   # why the bound: index 2**32 would reuse flight 0's key
+    assert tuple(wrapped[0]) == tuple(wrapped[1])  # why the bound: index 2**32 would reuse flight 0's key
 
 
 # ------------------------------------------------------------------ 8: a user file's sys.exit is an error
-@pytest.mark.parametrize("body,code_text", [("import sys\nsys.exit(0)\n", "sys.exit(0)"),
-                                            ("raise SystemExit(3)\n", "sys.exit(3)")])
+@pytest.mark.parametrize(
+    "body,code_text", [("import sys\nsys.exit(0)\n", "sys.exit(0)"), ("raise SystemExit(3)\n", "sys.exit(3)")]
+)
 def test_8_import_control_user_file_exit_is_one_line(design_dir, tmp_path, capsys, body, code_text):
     pytest.importorskip("control")
     f = tmp_path / "user.py"
@@ -211,7 +292,7 @@ def test_10_non_utf8_spec_and_scenario_are_one_line(tmp_path, capsys, no_work, c
 def test_13_endless_files_are_refused_without_reading_them_whole(tmp_path, capsys, no_work, monkeypatch):
     import lpvjax.io
 
-    monkeypatch.setattr(lpvjax.io.read_config_text, "__defaults__", (1000,))   # a 1000-byte bound, for speed
+    monkeypatch.setattr(lpvjax.io.read_config_text, "__defaults__", (1000,))  # a 1000-byte bound, for speed
     big = tmp_path / "big.toml"
     big.write_text("# x\n" * 1000)
     code, _, err = run_cli(["sweep", big, "--out", tmp_path / "o"], capsys)
@@ -227,7 +308,7 @@ def test_11_compile_cache_that_is_a_file(tmp_path, capsys, no_work, monkeypatch)
     import lpvjax.evaluate.sweep.engines as engines
     from lpvjax.runtime import enable_compile_cache
 
-    monkeypatch.setattr(engines, "make_engine", _forbidden_runner)   # no cluster starts before the error
+    monkeypatch.setattr(engines, "make_engine", _forbidden_runner)  # no cluster starts before the error
     f = tmp_path / "file"
     f.write_text("x")
     code, _, err = run_cli(["sweep", "--compile-cache", f, "--out", tmp_path / "o"], capsys)
@@ -246,13 +327,15 @@ def test_11_compile_cache_that_is_a_file(tmp_path, capsys, no_work, monkeypatch)
 def test_12_jax_platforms_cuda_without_a_gpu_is_one_line(tmp_path, capsys, no_work, monkeypatch):
     import jax
 
-    def no_cuda():   # what JAX does for JAX_PLATFORMS=cuda without the CUDA plugin (a bare AssertionError)
+    def no_cuda():  # what JAX does for JAX_PLATFORMS=cuda without the CUDA plugin (a bare AssertionError)
         raise AssertionError()
 
     monkeypatch.setenv("JAX_PLATFORMS", "cuda")
-    monkeypatch.setenv("XLA_FLAGS", "--xla_force_host_platform_device_count=2")   # restored after the test
+    monkeypatch.setenv("XLA_FLAGS", "--xla_force_host_platform_device_count=2")  # restored after the test
     monkeypatch.setattr(jax, "devices", no_cuda)
-    code, _, err = run_cli(["simulate", "--scenario", "fault-free", "--n", "2", "--out", tmp_path / "o"], capsys)
+    code, _, err = run_cli(
+        ["simulate", "--scenario", "fault-free", "--n", "2", "--out", tmp_path / "o"], capsys
+    )
     one_line_error(code, err, "JAX_PLATFORMS=cuda", "pip install '.[cuda]'", "unset JAX_PLATFORMS")
 
 
@@ -267,7 +350,9 @@ def test_7_another_spec_does_not_replace_a_report_without_force(tmp_path, capsys
     a, b = tmp_path / "a.toml", tmp_path / "b.toml"
     a.write_text(SPEC)
     b.write_text(SPEC.replace("[grid]\n", '[grid]\nfault_type = ["drift"]\n'))
-    monkeypatch.setattr(outputs, "_write_outputs", lambda run, sensors, staging: [])   # the report's manifest only
+    monkeypatch.setattr(
+        outputs, "_write_outputs", lambda run, sensors, staging: []
+    )  # the report's manifest only
     outputs.write_sweep_outputs(SimpleNamespace(out=out, spec=sweep.load_spec(a), design_records={}), [])
     assert json.loads((out / "manifest.json").read_text())["spec_hash"] == sweep.load_spec(a).config_hash()
 
@@ -277,14 +362,18 @@ def test_7_another_spec_does_not_replace_a_report_without_force(tmp_path, capsys
     monkeypatch.setattr(lpvjax.evaluate.run, "run_sweep", forbidden)
     code, _, err = run_cli(["sweep", b, "--out", out], capsys)
     one_line_error(code, err, f"--out {out} holds the report of another spec", "--force")
-    for args in ([a, "--out", out], [b, "--out", out, "--force"]):   # the same spec resumes; --force replaces
+    for args in ([a, "--out", out], [b, "--out", out, "--force"]):  # the same spec resumes; --force replaces
         with pytest.raises(AssertionError, match="run_sweep started"):
             main(["sweep", *map(str, args)])
     # a folder of the same spec made in float64 (the default before float32): the flag that resumes it is named
-    outputs.write_sweep_outputs(SimpleNamespace(out=out, spec=sweep.load_spec(a).with_overrides(dtype="float64"),
-                                                design_records={}), [])
+    outputs.write_sweep_outputs(
+        SimpleNamespace(out=out, spec=sweep.load_spec(a).with_overrides(dtype="float64"), design_records={}),
+        [],
+    )
     code, _, err = run_cli(["sweep", a, "--out", out], capsys)
-    one_line_error(code, err, f"--out {out} holds this spec's report in float64", "pass --dtype float64 to resume it")
+    one_line_error(
+        code, err, f"--out {out} holds this spec's report in float64", "pass --dtype float64 to resume it"
+    )
     with pytest.raises(AssertionError, match="run_sweep started"):
         main(["sweep", str(a), "--out", str(out), "--dtype", "float64"])
 
@@ -302,18 +391,31 @@ def test_7_a_new_report_removes_the_old_reports_files(tmp_path):
         (st / "figures").mkdir()
         (st / "figures" / "detection_drift.png").write_text("new")
         (st / "report.md").write_text("new")
-    assert (tmp_path / "report.md").read_text() == "new" and (tmp_path / "figures" / "detection_drift.png").exists()
+    assert (tmp_path / "report.md").read_text() == "new" and (
+        tmp_path / "figures" / "detection_drift.png"
+    ).exists()
     assert not (tmp_path / "figures" / "detection_bias.png").exists()
     assert (tmp_path / "points" / "p.parquet").exists()
 
 
 # ------------------------------------------------------------------ 16: messages
-@pytest.mark.parametrize("old,new,needle", [
-    ("eval_start = 2.0", "eval_start = 2.0\n", None),   # placeholder row: the spec as it is parses
-    ("horizon = 30.0", "horizon = 0.0", r"\[scenario\] horizon: must be > 0 s"),
-    ("eval_start = 2.0", "eval_start = 40.0", r"\[scenario\] eval_start: eval_start = 40.0 s must be below"),
-    ("magnitude = [0.1, 0.3, 1.0]", "magnitude = [0.1, 0.3, 0.3]", r"spec.toml:\d+: \[grid\] magnitude: 0.3 appears twice"),
-])
+@pytest.mark.parametrize(
+    "old,new,needle",
+    [
+        ("eval_start = 2.0", "eval_start = 2.0\n", None),  # placeholder row: the spec as it is parses
+        ("horizon = 30.0", "horizon = 0.0", r"\[scenario\] horizon: must be > 0 s"),
+        (
+            "eval_start = 2.0",
+            "eval_start = 40.0",
+            r"\[scenario\] eval_start: eval_start = 40.0 s must be below",
+        ),
+        (
+            "magnitude = [0.1, 0.3, 1.0]",
+            "magnitude = [0.1, 0.3, 0.3]",
+            r"spec.toml:\d+: \[grid\] magnitude: 0.3 appears twice",
+        ),
+    ],
+)
 def test_16_spec_messages_name_the_key_at_fault(old, new, needle):
     text = SPEC.replace(old, new)
     if needle is None:
@@ -325,7 +427,9 @@ def test_16_spec_messages_name_the_key_at_fault(old, new, needle):
 
 def test_16_too_few_tuning_flights_name_the_spec_line(tmp_path):
     text = SPEC.replace("tune_n = 400", "tune_n = 10")
-    with pytest.raises(ConfigError, match=r"^spec.toml:\d+: \[thresholds\] tune_n: 10 fault-free runs are too few"):
+    with pytest.raises(
+        ConfigError, match=r"^spec.toml:\d+: \[thresholds\] tune_n: 10 fault-free runs are too few"
+    ):
         _sweep(tmp_path / "o", _spec(text), _forbidden_runner)
 
 
@@ -336,8 +440,23 @@ def test_16_resume_with_another_chunk_names_the_chunk(design_dir, tmp_path, caps
     out = tmp_path / "o"
     out.mkdir()
     (out / "run.json").write_text(json.dumps({"config_hash": "other", "n": 4, "seed": 0, "chunk": 2}))
-    code, _, err = run_cli(["simulate", "--design", design_dir, "--scenario", "fault-free", "--n", "4", "--chunk", "4",
-                            "--no-verify", "--out", out], capsys)
+    code, _, err = run_cli(
+        [
+            "simulate",
+            "--design",
+            design_dir,
+            "--scenario",
+            "fault-free",
+            "--n",
+            "4",
+            "--chunk",
+            "4",
+            "--no-verify",
+            "--out",
+            out,
+        ],
+        capsys,
+    )
     one_line_error(code, err, "chunk 2 -> 4")
     assert "n=4" not in err
 
@@ -346,9 +465,10 @@ def test_16_more_devices_than_cores_is_said(tmp_path, capsys, no_work, monkeypat
     import lpvjax.runtime
 
     monkeypatch.setattr(lpvjax.runtime, "cpu_cores", lambda: 2)
-    monkeypatch.setenv("XLA_FLAGS", "")   # restored after the test (configure sets the device count there)
-    code, _, err = run_cli(["simulate", "--scenario", "no-such-scenario", "--devices", "99", "--out", tmp_path / "o"],
-                           capsys)
+    monkeypatch.setenv("XLA_FLAGS", "")  # restored after the test (configure sets the device count there)
+    code, _, err = run_cli(
+        ["simulate", "--scenario", "no-such-scenario", "--devices", "99", "--out", tmp_path / "o"], capsys
+    )
     assert code == 2
     assert "lpvjax: warning: --devices 99 is more than the 2 CPU cores" in err, err
 
@@ -363,7 +483,7 @@ def test_16_read_only_compile_cache_is_one_line(tmp_path, capsys, no_work, monke
     cache.mkdir()
     real = tempfile.mkstemp
 
-    def read_only(*a, dir=None, **k):   # root writes anywhere: a read-only folder, simulated
+    def read_only(*a, dir=None, **k):  # root writes anywhere: a read-only folder, simulated
         if dir is not None and str(dir).startswith(str(cache)):
             raise PermissionError(13, "Permission denied")
         return real(*a, dir=dir, **k)
@@ -378,8 +498,14 @@ def _simulate_folder(path, seed, fmt):
 
     from lpvjax.evaluate.decisions.points import Point
 
-    res = fake_runner(FakeDesign(), Point(fault_sensor=1, magnitude=0.5, onset=10.0), 30, seed, np.ones((4, 1)),
-                      {"horizon": 30.0, "eval_start": 2.0})
+    res = fake_runner(
+        FakeDesign(),
+        Point(fault_sensor=1, magnitude=0.5, onset=10.0),
+        30,
+        seed,
+        np.ones((4, 1)),
+        {"horizon": 30.0, "eval_start": 2.0},
+    )
     res.meta["incidence"] = INCIDENCE.tolist()
     res.save(path, fmt=fmt)
     return path
@@ -390,7 +516,7 @@ def test_16_compare_csv_folders_same_seeds_and_two_runs(tmp_path, capsys):
     b = _simulate_folder(tmp_path / "b", 0, "csv")
     c = _simulate_folder(tmp_path / "c", 1, "parquet")
     code, out, err = run_cli(["compare", a, b], capsys)
-    assert code == 0 and "mcnemar" in out, err   # before: "neither a sweep folder nor a simulate folder"
+    assert code == 0 and "mcnemar" in out, err  # before: "neither a sweep folder nor a simulate folder"
     code, _, err = run_cli(["compare", a, c], capsys)
     one_line_error(code, err, "A has seed 0 but B seed 1")
     code, _, err = run_cli(["compare", a, a], capsys)
@@ -405,7 +531,7 @@ def test_16_a_second_sweep_into_a_folder_in_use_is_refused(tmp_path, capsys, no_
     spec.write_text(SPEC)
     out = tmp_path / "o"
     out.mkdir()
-    with open(out / ".lpvjax.lock", "a+") as first:   # the first sweep, still working in OUT, holds the lock
+    with open(out / ".lpvjax.lock", "a+") as first:  # the first sweep, still working in OUT, holds the lock
         fcntl.flock(first.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         first.write(f"{os.getpid()}\n")
         first.flush()
@@ -413,20 +539,30 @@ def test_16_a_second_sweep_into_a_folder_in_use_is_refused(tmp_path, capsys, no_
     one_line_error(code, err, f"--out {out} is in use by PID {os.getpid()}")
     from lpvjax.io import folder_lock
 
-    with folder_lock(out):   # released when its holder ends: the folder can be locked again
+    with folder_lock(out):  # released when its holder ends: the folder can be locked again
         pass
 
 
 def test_16_thresholds_of_another_design_are_said_in_the_report(tmp_path, monkeypatch):
     import lpvjax.evaluate.report.outputs as outputs
 
-    monkeypatch.setattr(outputs, "_write_figures", lambda *a, **k: [])   # the text is what is checked: no figures
+    monkeypatch.setattr(
+        outputs, "_write_figures", lambda *a, **k: []
+    )  # the text is what is checked: no figures
     thr = _thr_file(tmp_path / "thr.json", design_hash="0123456789abcdef-other")
     text = SPEC.replace("far = 0.05\ntune_n = 400\nvalidate_n = 400\n", f'file = "{thr}"\n')
-    text = text.replace("magnitude = [0.1, 0.3, 1.0]", "magnitude = [1.0]").replace('sensor = ["x", 2]', 'sensor = ["x"]')
+    text = text.replace("magnitude = [0.1, 0.3, 1.0]", "magnitude = [1.0]").replace(
+        'sensor = ["x", 2]', 'sensor = ["x"]'
+    )
     with pytest.warns(UserWarning, match="tuned on design"):
-        run = sweep.run_sweep(_spec(text), tmp_path / "o", runner=fake_runner, designs={"A": FakeDesign()},
-                              progress=False, log=lambda s: None)
+        run = sweep.run_sweep(
+            _spec(text),
+            tmp_path / "o",
+            runner=fake_runner,
+            designs={"A": FakeDesign()},
+            progress=False,
+            log=lambda s: None,
+        )
     report = (tmp_path / "o" / "report.md").read_text()
     assert "was tuned on design 0123456789ab..., not on design A" in report, report[:2000]
     assert run.ran > 0

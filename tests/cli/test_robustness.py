@@ -115,19 +115,26 @@ def test_out_in_a_read_only_folder_fails_before_any_work(cmd, tmp_path, capsys, 
 
 
 # ------------------------------------------------------------------ option values
-@pytest.mark.parametrize("extra, option", [
-    (["--traces", "-1"], "--traces"),          # before: a traceback after 7 s
-    (["--persistence", "0"], "--persistence"),  # before: silently run as 1
-    (["--window", "-1"], "--window"),          # before: ignored without thresholds, an error after the run with
-    (["--n", "0"], "--n"),
-    (["--dt", "0"], "--dt"),
-    (["--horizon", "nan"], "--horizon"),
-])
+@pytest.mark.parametrize(
+    "extra, option",
+    [
+        (["--traces", "-1"], "--traces"),  # before: a traceback after 7 s
+        (["--persistence", "0"], "--persistence"),  # before: silently run as 1
+        (["--window", "-1"], "--window"),  # before: ignored without thresholds, an error after the run with
+        (["--n", "0"], "--n"),
+        (["--dt", "0"], "--dt"),
+        (["--horizon", "nan"], "--horizon"),
+    ],
+)
 def test_bad_option_values_are_argument_errors(extra, option, tmp_path, capsys):
     with pytest.raises(SystemExit) as exc:
         main(SIM + extra + ["--out", str(tmp_path / "o")])
     err = capsys.readouterr().err
-    assert exc.value.code == 2 and err.startswith(f"lpvjax: error: argument {option}") and len(err.splitlines()) == 1
+    assert (
+        exc.value.code == 2
+        and err.startswith(f"lpvjax: error: argument {option}")
+        and len(err.splitlines()) == 1
+    )
 
 
 def test_dt_above_the_stable_limit_is_refused(tmp_path, capsys, no_work):
@@ -156,8 +163,23 @@ magnitude = 1.5
 def test_diverged_flights_are_a_warning_on_stderr(design_dir, tmp_path, capsys):
     sc = tmp_path / "yaw.toml"
     sc.write_text(DIVERGING)
-    code, out, err = run_cli(["simulate", "--design", design_dir, "--scenario", sc, "--n", 2, "--chunk", 2, "-q",
-                              "--out", tmp_path / "o"], capsys)
+    code, out, err = run_cli(
+        [
+            "simulate",
+            "--design",
+            design_dir,
+            "--scenario",
+            sc,
+            "--n",
+            2,
+            "--chunk",
+            2,
+            "-q",
+            "--out",
+            tmp_path / "o",
+        ],
+        capsys,
+    )
     assert code == 0 and json.loads(out)["status_counts"]["diverged"] == 2
     assert err.startswith("warning: 2/2 realizations diverged"), err
 
@@ -172,7 +194,7 @@ def test_simulate_never_silently_replaces_a_result(design_dir, tmp_path, capsys)
     assert len(pd.read_parquet(out / "realizations.parquet")) == 4
     assert not (out / "chunks").exists()  # removed once the result is saved
     code, _, err = run_cli(base + ["--n", 2, "-q"], capsys)
-    one_line_error(code, err, "another configuration", "n 4 -> 2", "--force")   # what differs (issue 22)
+    one_line_error(code, err, "another configuration", "n 4 -> 2", "--force")  # what differs (issue 22)
     assert len(pd.read_parquet(out / "realizations.parquet")) == 4
     code, _, err = run_cli(base + ["--n", 2, "--force", "--keep-chunks"], capsys)
     assert code == 0 and len(pd.read_parquet(out / "realizations.parquet")) == 2
@@ -277,7 +299,7 @@ def test_sweep_outputs_are_one_consistent_set(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(report, "atomic_write_text", crash)
     spec.write_text(spec.read_text().replace("magnitude = [0.3, 1.0]", "magnitude = [0.3, 0.6, 1.0]"))
     with pytest.raises(RuntimeError, match="killed"):
-        main(["sweep", str(spec), "--out", str(out), "-q", "--force"])   # another spec: --force (issue 22)
+        main(["sweep", str(spec), "--out", str(out), "-q", "--force"])  # another spec: --force (issue 22)
     capsys.readouterr()
     assert {f: (out / f).read_bytes() for f in before} == before  # the previous set, untouched
     assert check_manifest(out) == [] and not list(out.glob(".staging-*"))
@@ -291,8 +313,12 @@ def test_interrupted_publication_is_completed_or_discarded(tmp_path):
     (out / "report.md").write_text("new report")
     from lpvjax.io import file_sha256
 
-    man = {"files": {"figures/f.png": file_sha256(done / "figures" / "f.png"),
-                     "report.md": file_sha256(out / "report.md")}}
+    man = {
+        "files": {
+            "figures/f.png": file_sha256(done / "figures" / "f.png"),
+            "report.md": file_sha256(out / "report.md"),
+        }
+    }
     (done / MANIFEST).write_text(json.dumps(man))
     partial = out / ".staging-bbb"  # killed while writing: no manifest
     partial.mkdir()
@@ -306,8 +332,25 @@ def test_interrupted_publication_is_completed_or_discarded(tmp_path):
 @pytest.mark.slow
 def test_bench_takes_eval_start_for_short_flights(design_dir, capsys):
     # before: no --eval-start, so flights of 10 s or less could not be benchmarked
-    code, out, _ = run_cli(["bench", "--design", design_dir, "--n", 2, "--numpy-n", 2, "--horizon", 4,
-                            "--eval-start", 1, "--repeat", 1, "-q"], capsys)
+    code, out, _ = run_cli(
+        [
+            "bench",
+            "--design",
+            design_dir,
+            "--n",
+            2,
+            "--numpy-n",
+            2,
+            "--horizon",
+            4,
+            "--eval-start",
+            1,
+            "--repeat",
+            1,
+            "-q",
+        ],
+        capsys,
+    )
     summary = json.loads(out.strip().splitlines()[-1])
     assert code == 0 and summary["horizon"] == 4.0 and summary["n_steps"] == 400
 
@@ -346,11 +389,13 @@ def test_help_is_one_sentence_and_every_option_says_its_default(capsys):
 
 
 def test_help_and_argument_errors_load_no_numerical_library():
-    code = ("import sys\nfrom lpvjax.cli.main import COMMANDS, main\n"
-            "for argv in [['--help']] + [[c, '--help'] for c in COMMANDS] + [['simulate', '--traces', '-1', "
-            "'--out', 'x'], ['tune', '--n', 'x']]:\n"
-            "    try:\n        main(argv)\n    except SystemExit:\n        pass\n"
-            "print(sorted(m for m in ('jax', 'cvxpy', 'scipy', 'pandas', 'matplotlib') if m in sys.modules))")
+    code = (
+        "import sys\nfrom lpvjax.cli.main import COMMANDS, main\n"
+        "for argv in [['--help']] + [[c, '--help'] for c in COMMANDS] + [['simulate', '--traces', '-1', "
+        "'--out', 'x'], ['tune', '--n', 'x']]:\n"
+        "    try:\n        main(argv)\n    except SystemExit:\n        pass\n"
+        "print(sorted(m for m in ('jax', 'cvxpy', 'scipy', 'pandas', 'matplotlib') if m in sys.modules))"
+    )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip().splitlines()[-1] == "[]"
@@ -363,8 +408,26 @@ def test_tune_shows_one_bar_over_its_flights_and_the_compile(design_dir, tmp_pat
 
     COMPILE_CACHE.clear()  # so that this run compiles (once: tuning and validation share a shape)
     out = tmp_path / "thr.json"
-    code, stdout, err = run_cli(["tune", "--design", design_dir, "--n", 60, "--validate-n", 60, "--far", 0.3,
-                                 "--horizon", 12, "--eval-start", 2, "--out", out], capsys)
+    code, stdout, err = run_cli(
+        [
+            "tune",
+            "--design",
+            design_dir,
+            "--n",
+            60,
+            "--validate-n",
+            60,
+            "--far",
+            0.3,
+            "--horizon",
+            12,
+            "--eval-start",
+            2,
+            "--out",
+            out,
+        ],
+        capsys,
+    )
     assert code == 0 and out.exists() and f"wrote {out}" in stdout
     assert err.count("compiling (one-time") == 1 and "120/120 flights" in err, err
 
@@ -374,8 +437,9 @@ def test_default_design_is_the_imu_one_and_paper_passes_it_over(default_design, 
     (``config=DesignConfig()``) passes a found IMU design over and makes the paper's own."""
     import copy
 
-    import lpvjax.design.synthesis as synthesis
     from design_stub import imu_design
+
+    import lpvjax.design.synthesis as synthesis
     from lpvjax.design.file import DesignConfig
     from lpvjax.design.resolve import DEFAULT_CONFIG, resolve_design
 
@@ -396,4 +460,4 @@ def test_default_design_is_the_imu_one_and_paper_passes_it_over(default_design, 
     p = resolve_design(None, tmp_path / "paper" / "design", lines.append, config=DesignConfig())
     assert made == ["imu", "paper"] and p.meta.get("residuals", "paper") == "paper"
     assert any("has residuals 'imu'" in s and "not used" in s for s in lines)
-    assert resolve_design(None, tmp_path / "x").meta["residuals"] == "imu"   # ./design, any residuals
+    assert resolve_design(None, tmp_path / "x").meta["residuals"] == "imu"  # ./design, any residuals

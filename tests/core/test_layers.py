@@ -11,6 +11,7 @@ import check_layers as CHECK
 ROOT = Path(__file__).resolve().parents[2]  # the repository (tests/core/ is two levels down)
 GRAPH = CHECK.import_graph(ROOT)
 
+
 def test_the_graph_sees_every_layer():
     # a parser that found no imports would pass every check below
     assert {CHECK.layer(m) for m in GRAPH} == set(CHECK.RANK)
@@ -26,11 +27,16 @@ def test_no_import_circle():
 def test_imports_follow_the_layers():
     bad = CHECK.back_arrows(GRAPH)
     assert bad == [], "imports against the layer order: " + "; ".join(
-        f"{a} [{CHECK.layer(a)}] -> {b} [{CHECK.layer(b)}]" for a, b in bad)
+        f"{a} [{CHECK.layer(a)}] -> {b} [{CHECK.layer(b)}]" for a, b in bad
+    )
 
 
 def test_checker_finds_a_circle_and_a_back_arrow():
-    graph = {"lpvjax.evaluate.stats.intervals": {"lpvjax.evaluate.decisions.rules"},
-             "lpvjax.evaluate.decisions.rules": {"lpvjax.evaluate.stats.intervals"}}
+    graph = {
+        "lpvjax.evaluate.stats.intervals": {"lpvjax.evaluate.decisions.rules"},
+        "lpvjax.evaluate.decisions.rules": {"lpvjax.evaluate.stats.intervals"},
+    }
     assert CHECK.circles(graph) == [sorted(graph)]
-    assert CHECK.back_arrows(graph) == [("lpvjax.evaluate.stats.intervals", "lpvjax.evaluate.decisions.rules")]
+    assert CHECK.back_arrows(graph) == [
+        ("lpvjax.evaluate.stats.intervals", "lpvjax.evaluate.decisions.rules")
+    ]

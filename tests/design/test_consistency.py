@@ -34,20 +34,31 @@ def test_the_default_design_is_consistent(default_design):
     shapes = expected_shapes(default_design.arrays)
     # sizes read from the arrays: 12 states, 4 inputs, 4 sensors, 4 tracked, 3 vertices (heading frame)
     assert shapes["controller_K"] == (3, 4, 16) and shapes["bank0_W"] == (3, 3)
-    assert {k: v.shape for k, v in default_design.arrays.items() if k in shapes} == \
-        {k: shapes[k] for k in default_design.arrays if k in shapes}
+    assert {k: v.shape for k, v in default_design.arrays.items() if k in shapes} == {
+        k: shapes[k] for k in default_design.arrays if k in shapes
+    }
 
 
-@pytest.mark.parametrize("key, edit, phrase", [
-    ("bank0_W", lambda W: W[:1], "bank0_W has shape (1, 3), expected (3, 3)"),
-    ("observer_L", lambda L: L[:, :, :3], "observer_L has shape (3, 12, 3)"),
-    ("controller_K", lambda K: np.where(np.arange(K.size).reshape(K.shape) == 0, np.nan, K),
-     "controller_K holds 1 non-finite entries"),
-    ("sensor_idx", lambda s: s[[1, 0, 2, 3]], "sensor_idx = [1, 0, 2, 3] does not name the design's sensors"),
-    ("bank2_sensors", lambda s: s[::-1], "bank2_sensors = [3, 1, 0]"),
-    ("incidence", lambda i: np.ones_like(i), "incidence[k, k] = 1 for k = [0, 1, 2, 3]"),
-    ("incidence", lambda i: i * 0.5, "values other than 0 and 1"),
-])
+@pytest.mark.parametrize(
+    "key, edit, phrase",
+    [
+        ("bank0_W", lambda W: W[:1], "bank0_W has shape (1, 3), expected (3, 3)"),
+        ("observer_L", lambda L: L[:, :, :3], "observer_L has shape (3, 12, 3)"),
+        (
+            "controller_K",
+            lambda K: np.where(np.arange(K.size).reshape(K.shape) == 0, np.nan, K),
+            "controller_K holds 1 non-finite entries",
+        ),
+        (
+            "sensor_idx",
+            lambda s: s[[1, 0, 2, 3]],
+            "sensor_idx = [1, 0, 2, 3] does not name the design's sensors",
+        ),
+        ("bank2_sensors", lambda s: s[::-1], "bank2_sensors = [3, 1, 0]"),
+        ("incidence", lambda i: np.ones_like(i), "incidence[k, k] = 1 for k = [0, 1, 2, 3]"),
+        ("incidence", lambda i: i * 0.5, "values other than 0 and 1"),
+    ],
+)
 def test_each_damage_is_named_by_load_and_verify(design_dir, default_design, tmp_path, key, edit, phrase):
     out = _tampered(design_dir, tmp_path, rehash=True, **{key: edit})
     with pytest.raises(DesignFileError, match=r"design file .*design\.npz: ") as err:
@@ -57,7 +68,7 @@ def test_each_damage_is_named_by_load_and_verify(design_dir, default_design, tmp
     arrays[key] = edit(arrays[key])
     rep = verify_arrays(arrays, default_design.meta)
     assert rep.failed == ["consistency"] and phrase in rep.checks[-1].detail
-    assert [c.name for c in rep.checks] == ["layout", "consistency"]   # nothing else runs on such arrays
+    assert [c.name for c in rep.checks] == ["layout", "consistency"]  # nothing else runs on such arrays
 
 
 def test_a_design_json_from_another_save_is_refused(design_dir, tmp_path):
@@ -68,4 +79,5 @@ def test_a_design_json_from_another_save_is_refused(design_dir, tmp_path):
     meta["design_hash"] = file_sha256(out / "design.npz")
     (out / "design.json").write_text(json.dumps(meta))
     assert load_design(out).arrays["controller_K"][0, 0, 0] == pytest.approx(
-        1.01 * load_design(design_dir).arrays["controller_K"][0, 0, 0], rel=1e-12)
+        1.01 * load_design(design_dir).arrays["controller_K"][0, 0, 0], rel=1e-12
+    )

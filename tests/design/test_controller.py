@@ -108,8 +108,16 @@ def test_nonlinear_closed_loop_converges_over_scheduling_range(default_design, p
     """Nonlinear plant (Eq. 3) + u = K(rho)[x; eps] with true state feedback, 15 s."""
     a = default_design.arrays
     key = lambda v: (np.ascontiguousarray(v, float).tobytes(), np.shape(v))  # noqa: E731
-    fn = _closed_loop_fn(key(a["controller_K"]), key(a["psi_vertices"]), float(a["sigma"]), key(a["u_eq"]),
-                         key(a["Ct"]), default_design.coordinates)
+    fn = _closed_loop_fn(
+        key(a["controller_K"]),
+        key(a["psi_vertices"]),
+        float(a["sigma"]),
+        key(a["u_eq"]),
+        key(a["Ct"]),
+        default_design.coordinates,
+    )
     x, w = (np.asarray(v) for v in fn(psi0))
     assert np.all(np.isfinite(x))
-    np.testing.assert_allclose(a["Ct"] @ np.asarray(to_design_state(x, default_design.coordinates)), w, atol=0.05)
+    np.testing.assert_allclose(
+        a["Ct"] @ np.asarray(to_design_state(x, default_design.coordinates)), w, atol=0.05
+    )

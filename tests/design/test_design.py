@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from lpvjax.design.file import DesignConfig, LAYOUT_VERSION, load_design
+from lpvjax.design.file import LAYOUT_VERSION, DesignConfig, load_design
 from lpvjax.errors import ConfigError, DesignFileError
 
 
@@ -14,9 +14,17 @@ def test_required_arrays_and_shapes(default_design):
     a = default_design.arrays
     h, n, p, q, t = 3, 12, 4, 1, 4
     shapes = {
-        "observer_N": (h, n, n), "observer_Bd": (h, n, q), "observer_Cr": (p, n), "observer_Dr": (p, q),
-        "observer_gamma": (), "disk": (2,), "incidence": (p, p), "controller_Acl": (h, h, n + t, n + t),
-        "controller_alpha": (), "psi_vertices": (h,), "controller_K": (h, 4, n + t),
+        "observer_N": (h, n, n),
+        "observer_Bd": (h, n, q),
+        "observer_Cr": (p, n),
+        "observer_Dr": (p, q),
+        "observer_gamma": (),
+        "disk": (2,),
+        "incidence": (p, p),
+        "controller_Acl": (h, h, n + t, n + t),
+        "controller_alpha": (),
+        "psi_vertices": (h,),
+        "controller_K": (h, 4, n + t),
     }
     for k, s in shapes.items():
         assert a[k].shape == s, k
@@ -27,8 +35,9 @@ def test_required_arrays_and_shapes(default_design):
         assert a[f"bank{k}_Dr"].shape == (p - 1, q)
         assert a[f"bank{k}_gamma"].shape == ()
     # Bd = T1 R - K Dd and Cr = W C, as documented
-    np.testing.assert_allclose(a["observer_Bd"][0], a["observer_T1"] @ a["R"][0] - a["observer_K"][0] @ a["Dd"],
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        a["observer_Bd"][0], a["observer_T1"] @ a["R"][0] - a["observer_K"][0] @ a["Dd"], atol=1e-12
+    )
     np.testing.assert_allclose(a["observer_Cr"], a["observer_W"] @ a["C"], atol=1e-14)
 
 
@@ -63,15 +72,18 @@ def test_load_errors(tmp_path, default_design):
         load_design(tmp_path)
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    (dict(disk=(0.5, 0.6)), "left half-plane"),
-    (dict(disk=(-0.5, -0.1)), "radius must be > 0"),
-    (dict(alpha=-1.0), "alpha must be >= 0"),
-    (dict(decay=1.5), "decay margin"),
-    (dict(ctrl_radius=1.0), "ctrl_radius"),
-    (dict(solver="mosek"), "solver"),
-    (dict(weighting="diag"), "weighting"),
-])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(disk=(0.5, 0.6)), "left half-plane"),
+        (dict(disk=(-0.5, -0.1)), "radius must be > 0"),
+        (dict(alpha=-1.0), "alpha must be >= 0"),
+        (dict(decay=1.5), "decay margin"),
+        (dict(ctrl_radius=1.0), "ctrl_radius"),
+        (dict(solver="mosek"), "solver"),
+        (dict(weighting="diag"), "weighting"),
+    ],
+)
 def test_config_validation(kwargs, match):
     with pytest.raises(ConfigError, match=match):
         DesignConfig(**kwargs)

@@ -23,10 +23,10 @@ def _batch_snr(model, P, f):
     big = np.zeros((N * p, N * p))
     for k in range(N):
         for l in range(k, N):
-            c = C @ covs[k] @ np.linalg.matrix_power(A, l - k).T @ C.T   # Cov(s_k, s_l) = P_k (A^(l-k))^T
-            big[k * p:(k + 1) * p, l * p:(l + 1) * p] = c
-            big[l * p:(l + 1) * p, k * p:(k + 1) * p] = c.T
-        big[k * p:(k + 1) * p, k * p:(k + 1) * p] += R
+            c = C @ covs[k] @ np.linalg.matrix_power(A, l - k).T @ C.T  # Cov(s_k, s_l) = P_k (A^(l-k))^T
+            big[k * p : (k + 1) * p, l * p : (l + 1) * p] = c
+            big[l * p : (l + 1) * p, k * p : (k + 1) * p] = c.T
+        big[k * p : (k + 1) * p, k * p : (k + 1) * p] += R
     v = f.reshape(-1)
     return float(np.sqrt(v @ np.linalg.solve(big, v)))
 
@@ -37,12 +37,14 @@ def test_fault_snr_equals_the_batch_likelihood_ratio():
     model = kin.discrete_model(SIDX, DD, R_PHYS, kin.parse_figures(None), 0.05)
     P = scipy.linalg.solve_discrete_are(model["A"].T, model["C"].T, model["Q"], model["R"])
     rng = np.random.default_rng(0)
-    for f in (np.outer(np.arange(40) * 0.05, [0.0, 0.2, 0.0, 0.0]),   # a drift on y
-              np.outer(np.ones(40), [0.1, 0.0, 0.0, 0.0]),             # a bias on x
-              0.05 * rng.standard_normal((40, 4))):                   # any signal
+    for f in (
+        np.outer(np.arange(40) * 0.05, [0.0, 0.2, 0.0, 0.0]),  # a drift on y
+        np.outer(np.ones(40), [0.1, 0.0, 0.0, 0.0]),  # a bias on x
+        0.05 * rng.standard_normal((40, 4)),
+    ):  # any signal
         got = det.fault_snr(model, f)
         assert got[-1] == pytest.approx(_batch_snr(model, P, f), rel=1e-7)
-        assert np.all(np.diff(got) >= -1e-12)   # cumulative
+        assert np.all(np.diff(got) >= -1e-12)  # cumulative
 
 
 def test_fault_snr_is_linear_in_the_fault_and_checks_its_shape():
@@ -59,6 +61,8 @@ def test_drift_on_x_is_hidden_by_the_papers_velocity_disturbance():
     rows = det.drift_detectability(SIDX, DD, R_PHYS, None, [0.2], [1.0, 3.0], names="x y z psi".split())
     snr = {r["sensor"]: r["snr_3s"] for r in rows}
     assert snr["x"] < 0.5 * snr["y"], snr
-    no_d = det.drift_detectability(SIDX, DD, [0.0, 0.0, 0.0, 0.0], None, [0.2], [3.0], names="x y z psi".split())
+    no_d = det.drift_detectability(
+        SIDX, DD, [0.0, 0.0, 0.0, 0.0], None, [0.2], [3.0], names="x y z psi".split()
+    )
     snr0 = {r["sensor"]: r["snr_3s"] for r in no_d}
     assert snr0["x"] > 2 * snr["x"], (snr0, snr)

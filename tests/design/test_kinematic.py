@@ -20,7 +20,9 @@ def test_gain_table_reaches_the_dare_gain(filt):
     assert filt["K"].shape[1:] == (11, 4) and len(filt["K"]) <= kin.MAX_TABLE
     # the bias states converge slowly: after the table's 60 s the gain is within 1e-3 of the steady one
     np.testing.assert_allclose(filt["K"][-1], filt["K_ss"], atol=1e-3 * np.abs(filt["K_ss"]).max())
-    assert np.abs(filt["K"][0]).max() > 5 * np.abs(filt["K_ss"]).max()      # the start is fast, not the steady gain
+    assert (
+        np.abs(filt["K"][0]).max() > 5 * np.abs(filt["K_ss"]).max()
+    )  # the start is fast, not the steady gain
     A, C = filt["A"], filt["C"]
     assert np.abs(np.linalg.eigvals(A @ (np.eye(11) - filt["K_ss"] @ C))).max() < 1.0
 
@@ -29,9 +31,9 @@ def test_decoupled_channels_and_model_closed_form(filt):
     """Block diagonal: sensor j's gain acts only on its own channel; the axis model is the constant-acceleration
     kinematics with the bias subtracted, the yaw model the gyro integration."""
     K = filt["K_ss"]
-    for j, (off, kind, size) in enumerate(kin.channels(SIDX)):
+    for j, (off, _kind, size) in enumerate(kin.channels(SIDX)):
         mask = np.zeros(11, bool)
-        mask[off:off + size] = True
+        mask[off : off + size] = True
         assert np.all(K[~mask, j] == 0) and np.all(K[mask, j] != 0)
     dt = 0.01
     np.testing.assert_allclose(filt["A"][0:3, 0:3], [[1, dt, -dt * dt / 2], [0, 1, -dt], [0, 0, 1]])
@@ -46,15 +48,15 @@ def test_whitened_innovations_have_unit_covariance(filt):
     rng = np.random.default_rng(0)
     A, B, C, Q, R = (filt[k] for k in ("A", "B", "C", "Q", "R"))
     w, V = np.linalg.eigh(Q)
-    Lq = V @ np.diag(np.sqrt(np.clip(w, 0, None)))          # Q is singular (rank-one accelerometer blocks)
+    Lq = V @ np.diag(np.sqrt(np.clip(w, 0, None)))  # Q is singular (rank-one accelerometer blocks)
     Lr = np.linalg.cholesky(R)
-    e = np.zeros(11)                       # estimation error at the steady state
+    e = np.zeros(11)  # estimation error at the steady state
     K = filt["K_ss"]
     out = []
-    for k in range(20000):
+    for _ in range(20000):
         nu = -C @ e + Lr @ rng.standard_normal(4)
         out.append(nu)
-        e = A @ (e + K @ nu) + Lq @ rng.standard_normal(11)    # e = x_hat - x: its update and prediction
+        e = A @ (e + K @ nu) + Lq @ rng.standard_normal(11)  # e = x_hat - x: its update and prediction
     nu = np.array(out)[1000:]
     for k in range(4):
         keep = [j for j in range(4) if j != k]
@@ -85,5 +87,5 @@ def test_design_config_checks_the_residual_generator():
         DesignConfig(residuals="ekf")
     with pytest.raises(ConfigError, match=r"kinematic: unknown figure 'x'"):
         DesignConfig(residuals="imu", kinematic={"x": 1.0})
-    assert "residuals" not in DesignConfig().as_dict()                 # the paper's: earlier configs' hashes
+    assert "residuals" not in DesignConfig().as_dict()  # the paper's: earlier configs' hashes
     assert DesignConfig(residuals="imu").as_dict()["residuals"] == "imu"

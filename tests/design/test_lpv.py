@@ -3,12 +3,17 @@
 import numpy as np
 import pytest
 
-from lpvjax.errors import ConfigError
 from lpvjax.design.lpv import (
-    build_lpv, design_dynamics, from_design_state, scheduling, to_design_input, to_design_state,
+    build_lpv,
+    design_dynamics,
+    from_design_state,
+    scheduling,
+    to_design_input,
+    to_design_state,
     to_physical_input,
 )
 from lpvjax.design.model import QuadrotorParams, dynamics
+from lpvjax.errors import ConfigError
 
 P = QuadrotorParams()
 
@@ -73,14 +78,17 @@ def test_heading_design_dynamics_is_the_exact_transform_of_eq3():
     np.testing.assert_allclose(np.asarray(design_dynamics(to_design_state(x), mu, P)), fd, atol=1e-7)
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    (dict(sensors=("x", "y", "zz", "psi")), "unknown state 'zz'"),
-    (dict(psi_vertices=()), "psi_vertices is empty"),
-    (dict(psi_vertices=(0.0, 0.0)), "duplicates"),
-    (dict(sensors=("x", "y", "z")), "must include 'psi'"),
-    (dict(sensors=("x", "y", "z", "psi", "theta")), "heading coordinates"),
-    (dict(coordinates="polar"), "coordinates"),
-])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(sensors=("x", "y", "zz", "psi")), "unknown state 'zz'"),
+        (dict(psi_vertices=()), "psi_vertices is empty"),
+        (dict(psi_vertices=(0.0, 0.0)), "duplicates"),
+        (dict(sensors=("x", "y", "z")), "must include 'psi'"),
+        (dict(sensors=("x", "y", "z", "psi", "theta")), "heading coordinates"),
+        (dict(coordinates="polar"), "coordinates"),
+    ],
+)
 def test_bad_config_names_the_field(kwargs, match):
     with pytest.raises(ConfigError, match=match):
         build_lpv(**kwargs)

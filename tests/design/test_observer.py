@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from lpvjax.errors import SynthesisError
 from lpvjax.design.lpv import build_lpv
 from lpvjax.design.observer import synthesize_observer, t_matrices, weighting
+from lpvjax.errors import SynthesisError
 
 
 def scipy_hinf(A, B, C, D, omega=np.logspace(-4, 3, 3000)):
@@ -29,7 +29,7 @@ def test_t_matrices_identities(sensors):
     m = build_lpv(sensors=sensors)
     T1, T2 = t_matrices(m.C, m.Dd)
     np.testing.assert_allclose(T1 + T2 @ m.C, np.eye(12), atol=1e-12)  # Eq. 12
-    np.testing.assert_allclose(T2 @ m.Dd, 0.0, atol=1e-12)             # Eq. 13
+    np.testing.assert_allclose(T2 @ m.Dd, 0.0, atol=1e-12)  # Eq. 13
 
 
 def test_projector_weighting_annihilates_dd():
@@ -52,8 +52,8 @@ def observer():
 def test_gains_satisfy_eq_16_to_19(observer):
     m, g = observer
     for i in range(m.h):
-        np.testing.assert_allclose(g.N[i], g.T1 @ m.A[i] - g.K[i] @ m.C, atol=1e-10)         # Eq. 18
-        np.testing.assert_allclose(g.G[i], g.T1 @ m.B[i], atol=1e-12)                          # Eq. 17
+        np.testing.assert_allclose(g.N[i], g.T1 @ m.A[i] - g.K[i] @ m.C, atol=1e-10)  # Eq. 18
+        np.testing.assert_allclose(g.G[i], g.T1 @ m.B[i], atol=1e-12)  # Eq. 17
         np.testing.assert_allclose(g.T1 @ m.A[i] - g.L[i] @ m.C - g.N[i] @ g.T1, 0, atol=1e-9)  # Eq. 16
 
 

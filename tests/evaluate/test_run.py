@@ -6,28 +6,42 @@ import tomllib
 import numpy as np
 import pandas as pd
 import pytest
+from fakesim import (
+    SPEC,  # noqa: E402  (shared with the compare tests)
+    FakeDesign,
+    fake_runner,
+)
 
 import lpvjax.evaluate as sweep
 from lpvjax.errors import ConfigError
-from fakesim import FakeDesign, fake_runner
-
-from fakesim import SPEC  # noqa: E402  (shared with the compare tests)
 
 
 def _spec(text=SPEC, **over):
     return sweep.parse_spec(tomllib.loads(text), text, "spec.toml")
 
 
-@pytest.mark.parametrize("text,match", [
-    (SPEC.replace("seed = 3", "seed = 3\nbogus = 1"), r"spec.toml:5: \[sweep\] bogus: unknown key"),
-    (SPEC.replace("n = 40\n", "n = \"forty\"\n"), r"spec.toml:3: \[sweep\] n: must be an integer"),
-    (SPEC.replace("magnitude = [0.1, 0.3, 1.0]", "magnitude = []"), r"spec.toml:\d+: \[grid\] magnitude: empty grid"),
-    (SPEC.replace("far = 0.05", "far = 1.5"), r"\[thresholds\] far: false-alarm target must be in \(0, 1\)"),
-    (SPEC + "\n[extra]\nx = 1\n", r"spec.toml:\d+: unknown table or key 'extra'"),
-    (SPEC.replace("onset = [10.0]", "onset = [50.0]"), r"\[grid\] onset: onset 50.0 s is outside"),
-    (SPEC.replace('sensor = ["x", 2]', 'sensor = ["x", 2.5]'), r"\[grid\] sensor: must be a list of sensor names"),
-    (SPEC.replace("magnitude = [0.1, 0.3, 1.0]\n", ""), r"\[grid\] magnitude: missing"),
-])
+@pytest.mark.parametrize(
+    "text,match",
+    [
+        (SPEC.replace("seed = 3", "seed = 3\nbogus = 1"), r"spec.toml:5: \[sweep\] bogus: unknown key"),
+        (SPEC.replace("n = 40\n", 'n = "forty"\n'), r"spec.toml:3: \[sweep\] n: must be an integer"),
+        (
+            SPEC.replace("magnitude = [0.1, 0.3, 1.0]", "magnitude = []"),
+            r"spec.toml:\d+: \[grid\] magnitude: empty grid",
+        ),
+        (
+            SPEC.replace("far = 0.05", "far = 1.5"),
+            r"\[thresholds\] far: false-alarm target must be in \(0, 1\)",
+        ),
+        (SPEC + "\n[extra]\nx = 1\n", r"spec.toml:\d+: unknown table or key 'extra'"),
+        (SPEC.replace("onset = [10.0]", "onset = [50.0]"), r"\[grid\] onset: onset 50.0 s is outside"),
+        (
+            SPEC.replace('sensor = ["x", 2]', 'sensor = ["x", 2.5]'),
+            r"\[grid\] sensor: must be a list of sensor names",
+        ),
+        (SPEC.replace("magnitude = [0.1, 0.3, 1.0]\n", ""), r"\[grid\] magnitude: missing"),
+    ],
+)
 def test_spec_errors_name_key_and_line(text, match):
     with pytest.raises(ConfigError, match=match):
         _spec(text)
@@ -40,23 +54,31 @@ def test_spec_confidence_passes_through_to_tuning(tmp_path):
     with pytest.raises(ConfigError, match=r"\[thresholds\] confidence: must be in \(0, 1\)"):
         _spec(SPEC.replace("far = 0.05", "far = 0.05\nconfidence = 1.5"))
     with pytest.raises(ConfigError, match=r"\[thresholds\] confidence: must be a number"):
-        _spec(SPEC.replace("far = 0.05", "far = 0.05\nconfidence = \"high\""))
+        _spec(SPEC.replace("far = 0.05", 'far = 0.05\nconfidence = "high"'))
     with pytest.raises(ConfigError, match=r"confidence: applies to tuning"):
-        _spec(SPEC.replace("far = 0.05", "file = \"t.json\"\nconfidence = 0.95"))
+        _spec(SPEC.replace("far = 0.05", 'file = "t.json"\nconfidence = 0.95'))
     spec = _spec(SPEC.replace("far = 0.05\ntune_n = 400", "far = 0.05\nconfidence = 0.95\ntune_n = 800"))
     assert spec.confidence == 0.95
     d, say = FakeDesign(), (lambda s: None)
     th = _thresholds_for(spec, d, "A", 1, tmp_path, fake_runner, say, spec.scenario)
     assert th["confidence"] == 0.95 and th["far_guarantee"] == "FAR <= 0.05 with 95 % confidence"
     assert th["validation"]["verdict"] in sweep.VERDICTS
-    s0 = _spec().with_overrides(dtype="float64")   # the precision of the earlier versions' sweeps
+    s0 = _spec().with_overrides(dtype="float64")  # the precision of the earlier versions' sweeps
     plain = _thresholds_for(s0, d, "A", 1, tmp_path, fake_runner, say, s0.scenario)
     assert plain["confidence"] is None and plain["far_guarantee"] == "on average"
     # without confidence the cached thresholds file keeps the hash of earlier versions (no "confidence" key)
     from lpvjax.io import config_hash
 
-    cfg = {"far": s0.far, "correction": s0.correction, "n": s0.tune_n, "seed": s0.seed + 1_000_003,
-           "persistence": 1, "validate_n": s0.validate_n, "scenario": s0.scenario, "design": d.hash}
+    cfg = {
+        "far": s0.far,
+        "correction": s0.correction,
+        "n": s0.tune_n,
+        "seed": s0.seed + 1_000_003,
+        "persistence": 1,
+        "validate_n": s0.validate_n,
+        "scenario": s0.scenario,
+        "design": d.hash,
+    }
     assert (tmp_path / "thresholds" / f"{config_hash(cfg)}.json").exists()
     assert len(list((tmp_path / "thresholds").glob("*.json"))) == 2
 
@@ -86,8 +108,9 @@ def test_expand_adds_fault_free_counterparts():
 
 
 def _run(tmp, spec, runner=fake_runner, **kw):
-    return sweep.run_sweep(spec, tmp, runner=runner, designs={"A": FakeDesign()}, progress=False,
-                           log=lambda s: None, **kw)
+    return sweep.run_sweep(
+        spec, tmp, runner=runner, designs={"A": FakeDesign()}, progress=False, log=lambda s: None, **kw
+    )
 
 
 @pytest.mark.slow
@@ -96,8 +119,15 @@ def test_sweep_outputs_and_resume_after_interrupt(tmp_path):
     full = _run(tmp_path / "full", spec)
     n_points = full.ran
     assert n_points == 3 * 2 + 1 and full.skipped == 0
-    for f in ("results.parquet", "summary.csv", "report.md", "figures/detection_bias.png",
-              "figures/detection_bias.pdf", "figures/roc_bias.png", "figures/far_calibration.png"):
+    for f in (
+        "results.parquet",
+        "summary.csv",
+        "report.md",
+        "figures/detection_bias.png",
+        "figures/detection_bias.pdf",
+        "figures/roc_bias.png",
+        "figures/far_calibration.png",
+    ):
         assert (tmp_path / "full" / f).exists(), f
     res = pd.read_parquet(tmp_path / "full" / "results.parquet")
     assert {"metric", "value", "lo", "hi", "point_hash"} <= set(res.columns)
@@ -109,7 +139,11 @@ def test_sweep_outputs_and_resume_after_interrupt(tmp_path):
     report = (tmp_path / "full" / "report.md").read_text()
     assert "observer γ = 0.5" in report and "figures/detection_bias.png" in report
     # issue 19 item 11: the causal decision is the primary one; the onset-anchored one a labelled oracle column
-    iso_head = [ln for ln in report.splitlines() if ln.startswith("| sensor | magnitude | detected | correct (from the first alarm) |")]
+    iso_head = [
+        ln
+        for ln in report.splitlines()
+        if ln.startswith("| sensor | magnitude | detected | correct (from the first alarm) |")
+    ]
     assert iso_head and all("oracle: anchored at the true onset" in ln for ln in iso_head)
     assert "0.1 s from the first alarm" in report
     summary = pd.read_csv(tmp_path / "full" / "summary.csv")
@@ -199,8 +233,15 @@ def _real_spec(tmp_path, default_design):
 
     p = default_design.arrays["incidence"].shape[0]
     thr = tmp_path / "thr.json"
-    thr.write_text(json.dumps({"thresholds": [0.9] * p, "persistence": 1,   # inputs, not expected outputs
-                               "onset_noise": {"mean": [0.1] * p, "std": [0.05] * p}}))
+    thr.write_text(
+        json.dumps(
+            {
+                "thresholds": [0.9] * p,
+                "persistence": 1,  # inputs, not expected outputs
+                "onset_noise": {"mean": [0.1] * p, "std": [0.05] * p},
+            }
+        )
+    )
     spec = tmp_path / "real.toml"
     spec.write_text(REAL_SPEC.format(thr=thr))
     return spec
@@ -225,8 +266,9 @@ def _interrupt_after(monkeypatch, n_ok, exc):
 
 
 @pytest.mark.slow
-def test_real_sweep_interrupt_resume_matches_uninterrupted(tmp_path, monkeypatch, capsys, design_dir,
-                                                           default_design):
+def test_real_sweep_interrupt_resume_matches_uninterrupted(
+    tmp_path, monkeypatch, capsys, design_dir, default_design
+):
     from lpvjax.cli.main import main
 
     spec = _real_spec(tmp_path, default_design)
@@ -258,8 +300,10 @@ def test_real_sweep_interrupt_resume_matches_uninterrupted(tmp_path, monkeypatch
     kept = done[0].read_bytes()
     # the finished point is intact: identical to the same point of the uninterrupted run
     timing = ["realizations_per_s"]  # wall-clock speed, the only non-deterministic column
-    pd.testing.assert_frame_equal(pd.read_parquet(done[0]).drop(columns=timing),
-                                  pd.read_parquet(full / "points" / done[0].name).drop(columns=timing))
+    pd.testing.assert_frame_equal(
+        pd.read_parquet(done[0]).drop(columns=timing),
+        pd.read_parquet(full / "points" / done[0].name).drop(columns=timing),
+    )
 
     monkeypatch.undo()
     assert main(args + ["--out", str(out)]) == 0
@@ -268,8 +312,9 @@ def test_real_sweep_interrupt_resume_matches_uninterrupted(tmp_path, monkeypatch
     a = pd.read_parquet(out / "results.parquet")
     b = pd.read_parquet(full / "results.parquet")
     keys = sweep.CELL_KEYS + ["metric"]
-    pd.testing.assert_frame_equal(a.sort_values(keys).reset_index(drop=True),
-                                  b.sort_values(keys).reset_index(drop=True))
+    pd.testing.assert_frame_equal(
+        a.sort_values(keys).reset_index(drop=True), b.sort_values(keys).reset_index(drop=True)
+    )
     det = a[(a.metric == "detection_rate") & (a.fault_sensor == 1)].sort_values("magnitude")
     assert len(det) == 2 and (det["n"] > 0).all()
     # the fault-free twin is split at the faulty points' onset: its post window [onset, T] is the ROC negatives'
@@ -284,7 +329,9 @@ def test_real_sweep_interrupt_resume_matches_uninterrupted(tmp_path, monkeypatch
 
 
 @pytest.mark.slow
-def test_real_sweep_failing_run_keeps_previous_outputs(tmp_path, monkeypatch, capsys, design_dir, default_design):
+def test_real_sweep_failing_run_keeps_previous_outputs(
+    tmp_path, monkeypatch, capsys, design_dir, default_design
+):
     from lpvjax.cli.main import main
     from lpvjax.errors import SimulationError
 
@@ -297,7 +344,7 @@ def test_real_sweep_failing_run_keeps_previous_outputs(tmp_path, monkeypatch, ca
     capsys.readouterr()
     # a changed run (--n 9: every point recomputed) that fails at its second point
     _interrupt_after(monkeypatch, 1, SimulationError("simulator: boom"))
-    assert main(args + ["--n", "9", "--force"]) == 2   # another run into a finished folder: --force (issue 22)
+    assert main(args + ["--n", "9", "--force"]) == 2  # another run into a finished folder: --force (issue 22)
     assert capsys.readouterr().err.strip() == "lpvjax: error: simulator: boom"
     assert {f: (out / f).read_bytes() for f in files} == before
     # ... and a Ctrl-C in the middle of another changed run leaves them untouched as well
@@ -308,41 +355,65 @@ def test_real_sweep_failing_run_keeps_previous_outputs(tmp_path, monkeypatch, ca
 
 def test_directional_rule_without_onset_statistics_is_a_clear_error(tmp_path):
     thr = tmp_path / "thr.json"
-    thr.write_text('{"thresholds": [0.9, 0.9, 0.9, 0.9], "persistence": 1}')   # an old file: no onset_noise
+    thr.write_text('{"thresholds": [0.9, 0.9, 0.9, 0.9], "persistence": 1}')  # an old file: no onset_noise
     spec = tmp_path / "s.toml"
     spec.write_text(SPEC.replace("far = 0.05\ntune_n = 400\nvalidate_n = 400", f'file = "{thr}"'))
     called = []
     with pytest.raises(ConfigError, match="'directional' needs the fault-free onset statistics"):
-        sweep.run_sweep(sweep.load_spec(spec), tmp_path / "o", runner=lambda *a, **k: called.append(1),
-                        designs={"default": FakeDesign()}, progress=False, report=False)
-    assert not called   # refused before simulating
-    spec.write_text(SPEC.replace("far = 0.05\ntune_n = 400\nvalidate_n = 400", f'file = "{thr}"')
-                    .replace('seed = 3', 'seed = 3\nrules = ["earliest", "window"]'))
-    run = sweep.run_sweep(sweep.load_spec(spec), tmp_path / "o2", runner=fake_runner,
-                          designs={"default": FakeDesign()}, progress=False, report=False)
+        sweep.run_sweep(
+            sweep.load_spec(spec),
+            tmp_path / "o",
+            runner=lambda *a, **k: called.append(1),
+            designs={"default": FakeDesign()},
+            progress=False,
+            report=False,
+        )
+    assert not called  # refused before simulating
+    spec.write_text(
+        SPEC.replace("far = 0.05\ntune_n = 400\nvalidate_n = 400", f'file = "{thr}"').replace(
+            "seed = 3", 'seed = 3\nrules = ["earliest", "window"]'
+        )
+    )
+    run = sweep.run_sweep(
+        sweep.load_spec(spec),
+        tmp_path / "o2",
+        runner=fake_runner,
+        designs={"default": FakeDesign()},
+        progress=False,
+        report=False,
+    )
     assert "isolated_window" in run.decided.columns and "isolated_earliest" not in run.decided.columns
 
 
 @pytest.mark.slow
 def test_loop_variants_get_their_own_scenario_and_thresholds(tmp_path):
-    text = SPEC.replace("[grid]", '[variants]\nmeasured-yaw = { input_rotation = "measured" }\n'
-                                  'late = { eval_start = 5.0, disturbance = { on = "sensors" } }\n\n[grid]\n'
-                                  'variant = ["default", "measured-yaw", "late"]')
+    text = SPEC.replace(
+        "[grid]",
+        '[variants]\nmeasured-yaw = { input_rotation = "measured" }\n'
+        'late = { eval_start = 5.0, disturbance = { on = "sensors" } }\n\n[grid]\n'
+        'variant = ["default", "measured-yaw", "late"]',
+    )
     spec = _spec(text)
-    assert spec.variant_scenario("late") == spec.scenario | {"eval_start": 5.0, "disturbance": {"on": "sensors"}}
+    assert spec.variant_scenario("late") == spec.scenario | {
+        "eval_start": 5.0,
+        "disturbance": {"on": "sensors"},
+    }
     seen = []
 
     def runner(design, point, n, seed, thresholds, scenario):
         seen.append((point.variant, scenario.get("input_rotation"), scenario.get("eval_start")))
         return fake_runner(design, point, n, seed, thresholds, scenario)
 
-    run = sweep.run_sweep(spec, tmp_path / "o", runner=runner, designs={"default": FakeDesign()}, progress=False,
-                          report=False)
+    run = sweep.run_sweep(
+        spec, tmp_path / "o", runner=runner, designs={"default": FakeDesign()}, progress=False, report=False
+    )
     assert {v for v, *_ in seen} == {"default", "measured-yaw", "late"}
     assert ("measured-yaw", "measured", 2.0) in seen and ("late", None, 5.0) in seen
     assert set(run.decided["variant"]) == {"default", "measured-yaw", "late"} and len(run.thresholds) == 3
-    for bad, match in (('[variants]\nx = { bogus = 1 }\n', "unknown scenario key 'bogus'"),
-                       ('[variants]\ndefault = { input_rotation = "true" }\n', "not named 'default'")):
+    for bad, match in (
+        ("[variants]\nx = { bogus = 1 }\n", "unknown scenario key 'bogus'"),
+        ('[variants]\ndefault = { input_rotation = "true" }\n', "not named 'default'"),
+    ):
         with pytest.raises(ConfigError, match=match):
             _spec(SPEC.replace("[grid]", bad + "\n[grid]"))
     with pytest.raises(ConfigError, match="variant 'nope' is not defined"):
@@ -352,7 +423,8 @@ def test_loop_variants_get_their_own_scenario_and_thresholds(tmp_path):
 # ------------------------------------------------------------------ the report hides nothing (fake simulator)
 
 REPORT_SPEC = SPEC.replace("magnitude = [0.1, 0.3, 1.0]", "magnitude = [-0.5, 0.5, 1.0]").replace(
-    'sensor = ["x", 2]', 'sensor = ["x", "psi"]')
+    'sensor = ["x", 2]', 'sensor = ["x", "psi"]'
+)
 
 
 def _report_runner(design, point, n, seed, thresholds, scenario):
@@ -373,8 +445,11 @@ def _report_runner(design, point, n, seed, thresholds, scenario):
 def test_report_shows_divergence_signs_units_and_adds_up(tmp_path):
     run = _run(tmp_path, _spec(REPORT_SPEC), runner=_report_runner)
     text = (tmp_path / "report.md").read_text()
-    rows = {ln.split("|")[1].strip() + " " + ln.split("|")[2].strip(): ln for ln in text.splitlines()
-            if ln.startswith("| x |") or ln.startswith("| psi |")}
+    rows = {
+        ln.split("|")[1].strip() + " " + ln.split("|")[2].strip(): ln
+        for ln in text.splitlines()
+        if ln.startswith("| x |") or ln.startswith("| psi |")
+    }
     # signed magnitudes stay apart, with their units (m for x, rad for psi)
     assert "x -0.5 m" in rows and "x 0.5 m" in rows and "psi -0.5 rad" in rows and "psi 0.5 rad" in rows
     m = run.metrics
@@ -443,7 +518,10 @@ def test_report_says_the_startup_warning_of_the_tuning_flights(tmp_path):
 
     _run(tmp_path, _spec(), runner=runner)
     text = (tmp_path / "report.md").read_text()
-    assert "**start-up warning** of its tuning flights: fault-free residual peaks cluster at the start (fake)" in text
+    assert (
+        "**start-up warning** of its tuning flights: fault-free residual peaks cluster at the start (fake)"
+        in text
+    )
     assert "**start-up transient** in the tuning flights (section Thresholds)" in text
 
 
@@ -468,18 +546,30 @@ def test_sweep_dtype_reaches_every_simulation_and_is_recorded(tmp_path, monkeypa
         seen.append(dtype)
         return fake_runner(*a, **k)
 
-    monkeypatch.setattr(run_mod, "simulate_point", runner)   # the real runner's place: always told the dtype
+    monkeypatch.setattr(run_mod, "simulate_point", runner)  # the real runner's place: always told the dtype
     out = {}
     for spec, name, given in ((base, "f32", None), (f64, "f64", runner), (base, "f32-custom", runner)):
         seen.clear()
-        sweep.run_sweep(spec, tmp_path / name, runner=given, designs={"A": FakeDesign()}, progress=False,
-                        log=lambda s: None)
-        out[name] = (set(seen), json.loads((tmp_path / name / "manifest.json").read_text())["dtype"],
-                     {p.name for p in (tmp_path / name / "points").iterdir()},
-                     {p.name for p in (tmp_path / name / "thresholds").iterdir()})
+        sweep.run_sweep(
+            spec,
+            tmp_path / name,
+            runner=given,
+            designs={"A": FakeDesign()},
+            progress=False,
+            log=lambda s: None,
+        )
+        out[name] = (
+            set(seen),
+            json.loads((tmp_path / name / "manifest.json").read_text())["dtype"],
+            {p.name for p in (tmp_path / name / "points").iterdir()},
+            {p.name for p in (tmp_path / name / "thresholds").iterdir()},
+        )
     assert out["f32"][:2] == ({"float32"}, "float32") and out["f64"][:2] == ({"float64"}, "float64")
-    assert out["f32-custom"][:2] == ({"unset"}, "float32")   # a custom runner is told only a non-default dtype
-    assert "simulated in float32 (`--dtype float64` for the reference" in (tmp_path / "f32" / "report.md").read_text()
+    assert out["f32-custom"][:2] == ({"unset"}, "float32")  # a custom runner is told only a non-default dtype
+    assert (
+        "simulated in float32 (`--dtype float64` for the reference"
+        in (tmp_path / "f32" / "report.md").read_text()
+    )
     assert "simulated in float64." in (tmp_path / "f64" / "report.md").read_text()
     assert not out["f64"][2] & out["f32"][2] and not out["f64"][3] & out["f32"][3]
 
@@ -490,8 +580,8 @@ def test_point_table_isolates_at_the_first_alarm_and_keeps_the_onset_anchored_or
     from lpvjax.evaluate.decisions.isolation import ORACLE_COLUMN, ORACLE_METRIC, decide
     from lpvjax.evaluate.decisions.metrics import cell_metrics
     from lpvjax.evaluate.decisions.points import Point
-    from lpvjax.evaluate.run import _point_table
     from lpvjax.evaluate.decisions.rules import fault_directions
+    from lpvjax.evaluate.sweep.groups import point_table as _point_table
 
     spec, d = _spec(), FakeDesign()
     thr = np.tile([[3.0, 6.0]], (4, 1))
@@ -507,7 +597,9 @@ def test_point_table_isolates_at_the_first_alarm_and_keeps_the_onset_anchored_or
     truth = 1
     for metric, col in (("isolation_accuracy", "isolated"), (ORACLE_METRIC, ORACLE_COLUMN)):
         assert m.loc[metric, "count"] == int((det & (tab[col] == truth)).sum())
-        assert m.loc[metric, "n"] == det.sum()   # the same detected (evaluable: valid, not pre-alarmed) flights
+        assert (
+            m.loc[metric, "n"] == det.sum()
+        )  # the same detected (evaluable: valid, not pre-alarmed) flights
     assert m.loc["isolation_accuracy", "value"] != m.loc[ORACLE_METRIC, "value"]
 
 
@@ -527,8 +619,9 @@ def test_fault_free_n_flies_more_fault_free_flights_and_keeps_old_hashes(tmp_pat
         seen.setdefault(point.fault_sensor < 0, set()).add(n)
         return fake_runner(design, point, n, *a, **k)
 
-    sweep.run_sweep(more, tmp_path / "o", runner=runner, designs={"A": FakeDesign()}, progress=False,
-                    log=lambda s: None)
+    sweep.run_sweep(
+        more, tmp_path / "o", runner=runner, designs={"A": FakeDesign()}, progress=False, log=lambda s: None
+    )
     assert seen[False] == {more.n} and 700 in seen[True]
     res = pd.read_parquet(tmp_path / "o" / "results.parquet")
     fa = res[(res["metric"] == "false_alarm_rate") & (res["sensor"] == "none")]

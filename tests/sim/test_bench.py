@@ -7,10 +7,10 @@ import math
 import jax
 import numpy as np
 import pytest
-
 from design_stub import cached_stub
-from lpvjax.sim.driver import make_plan, realization_inputs
+
 from lpvjax.sim.bench import run_bench
+from lpvjax.sim.driver import make_plan, realization_inputs
 from lpvjax.sim.floor import _floor_inputs, compile_floor, time_floor
 from lpvjax.sim.options import SimOptions
 from lpvjax.sim.scenarios import load_scenario
@@ -30,7 +30,7 @@ def test_floor_flies_the_designs_closed_loop():
     x0 = np.asarray(plan.scenario.x0, float)
     assert comp > 0 and x.shape == (plan.padded, 12) and s.shape == (plan.padded, plan.cfg.n_obs)
     assert np.all(np.isfinite(x)) and np.max(np.abs(x[:, :3] - x0[:3])) < 1.0
-    assert np.all(acc != 0)   # residual products and innovations reached the carry
+    assert np.all(acc != 0)  # residual products and innovations reached the carry
     D0 = plan.D._replace(M1=np.where(np.arange(plan.D.M1.shape[1]) < plan.cfg.h * plan.cfg.m, 0.0, plan.D.M1))
     x_open = np.asarray(compile_floor(dataclasses.replace(plan, D=D0))[0](_floor_inputs(plan, 0, plan.n))[0])
     assert np.max(np.abs(x_open - x)) > 1e-3
@@ -40,19 +40,35 @@ def test_floor_flies_the_designs_closed_loop():
 def test_bench_reports_the_floor_and_the_ratio():
     """Both dtypes: each floor runs right after its step; the ratio is the step rate over the floor rate."""
     lines = []
-    sm = run_bench(cached_stub(), n=6, horizon=2.0, eval_start=1.0, numpy_n=2, dtypes=("float64", "float32"),
-                   devices=1, repeat=1, out=lines.append)
+    sm = run_bench(
+        cached_stub(),
+        n=6,
+        horizon=2.0,
+        eval_start=1.0,
+        numpy_n=2,
+        dtypes=("float64", "float32"),
+        devices=1,
+        repeat=1,
+        out=lines.append,
+    )
     for dt in ("float64", "float32"):
         r = sm[dt]
         assert r["floor_finite"] is True
-        for key in ("realizations_per_s", "floor_realizations_per_s", "floor_compile_s", "step_over_floor",
-                    "cpu_realizations_per_s", "floor_cpu_realizations_per_s", "cpu_step_over_floor"):
+        for key in (
+            "realizations_per_s",
+            "floor_realizations_per_s",
+            "floor_compile_s",
+            "step_over_floor",
+            "cpu_realizations_per_s",
+            "floor_cpu_realizations_per_s",
+            "cpu_step_over_floor",
+        ):
             assert math.isfinite(r[key]) and r[key] > 0, (dt, key)
         assert r["step_over_floor"] == r["realizations_per_s"] / r["floor_realizations_per_s"]
         assert r["cpu_step_over_floor"] == r["cpu_realizations_per_s"] / r["floor_cpu_realizations_per_s"]
     stages = [ln.get("stage") for ln in lines]
     assert stages.count("floor") == 2 and stages.count("floor_run") == 2
-    assert stages.index("floor") < [i for i, s in enumerate(stages) if s == "jax_compile"][1]   # back to back
+    assert stages.index("floor") < [i for i, s in enumerate(stages) if s == "jax_compile"][1]  # back to back
 
 
 def test_time_floor_float32_is_finite():
@@ -71,9 +87,9 @@ def test_ablation_replaces_the_blocks_while_tracing_and_restores_them():
     record = evaluation.record
     with ablated(tuple(COMPONENTS)):
         assert evaluation.record is not record
-        st = jax.jit(functools.partial(_batch, plan.cfg))(*args)   # a fresh jit: traced with the stand-ins
+        st = jax.jit(functools.partial(_batch, plan.cfg))(*args)  # a fresh jit: traced with the stand-ins
     assert evaluation.record is record
-    assert np.all(np.asarray(st.evaluation.acc.peaks.peak_pre) == -np.inf)   # no accumulators while ablated
+    assert np.all(np.asarray(st.evaluation.acc.peaks.peak_pre) == -np.inf)  # no accumulators while ablated
     full = jax.jit(functools.partial(_batch, plan.cfg))(*args)
     assert np.all(np.isfinite(np.asarray(full.evaluation.acc.peaks.peak_pre)))
 
@@ -84,7 +100,13 @@ def test_profile_table_rows():
     from lpvjax.sim.profile import COMPONENTS, profile_step
 
     rows = profile_step(_plan(n=2), 2, repeat=1)
-    assert [r["variant"] for r in rows] == (["step"] + [f"step - {c}" for c in COMPONENTS] + ["step - all", "floor"])
+    assert [r["variant"] for r in rows] == (
+        ["step"] + [f"step - {c}" for c in COMPONENTS] + ["step - all", "floor"]
+    )
     for r in rows:
-        assert r["realizations_per_s"] > 0 and r["cpu_realizations_per_s"] > 0 and math.isfinite(r["us_per_step"])
+        assert (
+            r["realizations_per_s"] > 0
+            and r["cpu_realizations_per_s"] > 0
+            and math.isfinite(r["us_per_step"])
+        )
     assert rows[0]["saved_us"] == 0.0

@@ -7,8 +7,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-
 from design_stub import cached_stub
+
 from lpvjax.sim import SimOptions
 from lpvjax.sim.blocks import detector, disturbance, evaluation, gust, sensors, walk, yaw_observer
 from lpvjax.sim.driver import make_plan, realization_inputs
@@ -16,9 +16,11 @@ from lpvjax.sim.scenarios import Scenario
 from lpvjax.sim.step import Params, State, StepInputs, init_state, step
 
 BASE = {"horizon": 2.0, "eval_start": 0.5}
-FULL = BASE | {"faults": [{"type": "stuck", "sensor": "x", "onset": 1.0}],
-               "disturbance": {"noise_std": 0.01, "walk_std": 0.02, "gust": {"std": [0.3, 0.2, 0.1], "tau": 0.5}},
-               "input_rotation": "yaw_observer"}
+FULL = BASE | {
+    "faults": [{"type": "stuck", "sensor": "x", "onset": 1.0}],
+    "disturbance": {"noise_std": 0.01, "walk_std": 0.02, "gust": {"std": [0.3, 0.2, 0.1], "tau": 0.5}},
+    "input_rotation": "yaw_observer",
+}
 OPTIONAL = ("sensors", "walk", "gust", "yaw", "supervisor")
 
 
@@ -33,9 +35,15 @@ def _carry(d: dict):
     def one_step(D, init, real, P, w):
         s = init_state(plan.cfg, D, init, real, P)
         ks, c = jnp.arange(3, 4, dtype=jnp.int32), plan.cfg
-        draws = [None if v is None else v[0, ..., 0]   # the block draws of the batch of one: sample 3, flight 0
-                 for v in (disturbance.draw(c, batch, ks), sensors.draw(c, batch, ks), walk.draw(c, batch, ks),
-                           gust.draw(c, batch, ks))]
+        draws = [
+            None if v is None else v[0, ..., 0]  # the block draws of the batch of one: sample 3, flight 0
+            for v in (
+                disturbance.draw(c, batch, ks),
+                sensors.draw(c, batch, ks),
+                walk.draw(c, batch, ks),
+                gust.draw(c, batch, ks),
+            )
+        ]
         return step(c, D, s, StepInputs(ks[0], w, real, P, *draws))
 
     new, out = jax.eval_shape(one_step, plan.D, plan.init, real, P, plan.ws[3])
@@ -46,7 +54,7 @@ def test_unused_blocks_carry_no_state_and_no_parameters():
     plan, st, new, out, P = _carry(BASE | {"input_rotation": "measured"})
     for carry in (st, new):
         assert isinstance(carry, State)
-        for name in OPTIONAL:   # no faults, no walk, no gust, no yaw observer, no supervisor
+        for name in OPTIONAL:  # no faults, no walk, no gust, no yaw observer, no supervisor
             assert getattr(carry, name) == () and jax.tree_util.tree_leaves(getattr(carry, name)) == [], name
     assert P.walk == () and P.gust == () and P.supervisor == ()
     # the carry is exactly the blocks in use: plant x, observer s, integrator, CUSUM, accumulators and status
@@ -99,7 +107,9 @@ def test_yaw_observer_block_is_one_euler_step_and_gated():
     np.testing.assert_array_equal(np.asarray(st.xi), [0.3, 0.0])
     xi = np.asarray(st.xi)
     new = yaw_observer.update(cfg, D, st, jnp.float64(0.5), jnp.float64(0.1))
-    np.testing.assert_allclose(np.asarray(new.xi), xi + 0.02 * (A @ xi + B * 0.1 + L * (0.5 - 0.3)), rtol=1e-15)
+    np.testing.assert_allclose(
+        np.asarray(new.xi), xi + 0.02 * (A @ xi + B * 0.1 + L * (0.5 - 0.3)), rtol=1e-15
+    )
     gated = yaw_observer.update(cfg, D, st, jnp.float64(0.5), jnp.float64(0.1), reads=jnp.asarray(False))
     np.testing.assert_allclose(np.asarray(gated.xi), xi + 0.02 * (A @ xi + B * 0.1), rtol=1e-15)
     assert float(yaw_observer.estimate(cfg, st, 9.0)) == 0.3
@@ -109,13 +119,17 @@ def test_yaw_observer_block_is_one_euler_step_and_gated():
 
 def test_disturbance_detector_and_status_blocks():
     cfg = type("Cfg", (), {"hold": 1})()
-    Pd = disturbance.Params(amplitude=jnp.float64(0.5), on_sensors=jnp.float64(1.0), on_dynamics=jnp.float64(0.0))
+    Pd = disturbance.Params(
+        amplitude=jnp.float64(0.5), on_sensors=jnp.float64(1.0), on_dynamics=jnp.float64(0.0)
+    )
     dist = disturbance.sample(cfg, Pd, None, 0, jnp.float32(0.75), jnp.float64)
     assert float(dist.d) == 0.25 and float(dist.sensors) == 0.25 and float(dist.dynamics) == 0.0
     # CUSUM: g = max(0, g + (r - mu) scale - drift) when active, 0 before; the GOS statistic is r itself
     Pc = detector.Params(code=jnp.int32(2), mu=jnp.zeros(2), scale=jnp.full(2, 2.0), drift=jnp.float64(0.5))
     r = jnp.asarray([1.0, 0.1])
-    stat, st = detector.update(detector.State(cus=jnp.asarray([0.2, 0.2])), Pc, r, jnp.zeros(2), jnp.asarray(True))
+    stat, st = detector.update(
+        detector.State(cus=jnp.asarray([0.2, 0.2])), Pc, r, jnp.zeros(2), jnp.asarray(True)
+    )
     np.testing.assert_allclose(np.asarray(stat), [1.7, 0.0])
     stat, _ = detector.update(st, Pc._replace(code=jnp.int32(0)), r, jnp.zeros(2), jnp.asarray(True))
     np.testing.assert_array_equal(np.asarray(stat), np.asarray(r))
@@ -124,14 +138,25 @@ def test_disturbance_detector_and_status_blocks():
     assert int(evaluation.check(ev, x, jnp.zeros(3)).status) == 0
     assert int(evaluation.check(ev, x.at[4].set(math.pi / 2), jnp.zeros(3)).status) == 1
     assert int(evaluation.check(ev, x, jnp.asarray([0.0, jnp.nan])).status) == 2
-    assert int(evaluation.check(evaluation.State(acc=None, status=jnp.int32(1)), x, jnp.full(1, jnp.nan)).status) == 1
+    assert (
+        int(evaluation.check(evaluation.State(acc=None, status=jnp.int32(1)), x, jnp.full(1, jnp.nan)).status)
+        == 1
+    )
 
 
 @pytest.mark.parametrize("mode", ["bank", "accommodate"])
 def test_supervisor_block_state_is_present_only_when_on(mode):
-    d = BASE | {"reconfigure": mode, "faults": [{"type": "bias", "sensor": "x", "onset": 1.0, "magnitude": 0.5}]}
-    plan = make_plan(cached_stub(), Scenario.from_dict(d), SimOptions(n=1, chunk=1), thresholds=np.full(4, 0.3),
-                     onset_noise=(np.zeros(4), np.ones(4)))
+    d = BASE | {
+        "reconfigure": mode,
+        "faults": [{"type": "bias", "sensor": "x", "onset": 1.0, "magnitude": 0.5}],
+    }
+    plan = make_plan(
+        cached_stub(),
+        Scenario.from_dict(d),
+        SimOptions(n=1, chunk=1),
+        thresholds=np.full(4, 0.3),
+        onset_noise=(np.zeros(4), np.ones(4)),
+    )
     P = plan.params()
     assert P.supervisor.c.shape == (4,) and P.supervisor.directions.shape == (4, 4)
     batch, _ = realization_inputs(plan, 0, 1)
@@ -151,5 +176,7 @@ def test_assemble_does_not_import_the_driver():
     for mod in (assemble_mod, plan_mod):
         tree = ast.parse(open(mod.__file__).read())
         imported = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
-        assert "driver" not in imported and not any(m and m.endswith(".driver") for m in imported), mod.__name__
-    assert importlib.import_module("lpvjax.sim.driver").Plan is plan_mod.Plan   # the old import still works
+        assert "driver" not in imported and not any(m and m.endswith(".driver") for m in imported), (
+            mod.__name__
+        )
+    assert importlib.import_module("lpvjax.sim.driver").Plan is plan_mod.Plan  # the old import still works

@@ -19,12 +19,14 @@ def test_statistic_selects_gos_innovation_or_the_cusum_recursion():
     for k in range(50):
         active = k >= 10
         g_ref = np.maximum(g_ref + (r[k] - mu) * scale - drift, 0.0) if active else np.zeros(4)
-        out = {d: statistic(np.int32(DETECTORS.index(d)), r[k], innov[k], cus, active, mu, scale, drift)
-               for d in DETECTORS}
+        out = {
+            d: statistic(np.int32(DETECTORS.index(d)), r[k], innov[k], cus, active, mu, scale, drift)
+            for d in DETECTORS
+        }
         np.testing.assert_array_equal(np.asarray(out["gos"][0]), r[k])
         np.testing.assert_allclose(np.asarray(out["innovation"][0]), np.abs(innov[k]) * scale, rtol=1e-15)
         np.testing.assert_allclose(np.asarray(out["cusum"][0]), g_ref, rtol=1e-12)
-        np.testing.assert_array_equal(np.asarray(out["gos"][1]), cus)   # only the CUSUM carries its state
+        np.testing.assert_array_equal(np.asarray(out["gos"][1]), cus)  # only the CUSUM carries its state
         cus = np.asarray(out["cusum"][1])
     assert g_ref.max() > 0
 
@@ -33,12 +35,17 @@ def test_calibrate_pools_the_fault_free_pre_windows():
     rng = np.random.default_rng(2)
     n = 40
     m1 = rng.uniform(0.1, 0.2, (n, 4))
-    m2 = m1 ** 2 + rng.uniform(0.001, 0.002, (n, 4))
+    m2 = m1**2 + rng.uniform(0.001, 0.002, (n, 4))
     i2 = rng.uniform(0.01, 0.02, (n, 4))
-    tab = pd.DataFrame({"status": ["ok"] * (n - 1) + ["diverged"], "fault_sensor": -1,
-                        **{f"cal_rmean_{s}": m1[:, j] for j, s in enumerate(S)},
-                        **{f"cal_rsq_{s}": m2[:, j] for j, s in enumerate(S)},
-                        **{f"cal_isq_{s}": i2[:, j] for j, s in enumerate(S)}})
+    tab = pd.DataFrame(
+        {
+            "status": ["ok"] * (n - 1) + ["diverged"],
+            "fault_sensor": -1,
+            **{f"cal_rmean_{s}": m1[:, j] for j, s in enumerate(S)},
+            **{f"cal_rsq_{s}": m2[:, j] for j, s in enumerate(S)},
+            **{f"cal_isq_{s}": i2[:, j] for j, s in enumerate(S)},
+        }
+    )
     c = calibrate(tab, S)
     ok = slice(0, n - 1)
     np.testing.assert_allclose(c["r_mean"], m1[ok].mean(0))

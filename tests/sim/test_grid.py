@@ -16,13 +16,22 @@ def test_forms():
     np.testing.assert_array_equal(g[:, 0], op)
     np.testing.assert_array_equal(g[:, 1:], d[:, 1:])
     s = threshold_grid(3, op, scales=(1.0, 0.5, 2.0), threshold_scale=2.0)
-    np.testing.assert_allclose(s, 2.0 * op[:, None] * np.array([1.0, 0.5, 2.0]), rtol=0)   # scale 1 not repeated
+    np.testing.assert_allclose(
+        s, 2.0 * op[:, None] * np.array([1.0, 0.5, 2.0]), rtol=0
+    )  # scale 1 not repeated
     full = np.ones((3, 5))
     assert threshold_grid(3, full) is not None and threshold_grid(3, full).shape == (3, 5)
 
 
-@pytest.mark.parametrize("bad, match", [([1.0, 2.0], "expected 3 values"), (np.ones((2, 4)), r"shape \(3,\)"),
-                                        ([1.0, -1.0, 1.0], ">= 0"), ([1.0, np.nan, 1.0], "finite")])
+@pytest.mark.parametrize(
+    "bad, match",
+    [
+        ([1.0, 2.0], "expected 3 values"),
+        (np.ones((2, 4)), r"shape \(3,\)"),
+        ([1.0, -1.0, 1.0], ">= 0"),
+        ([1.0, np.nan, 1.0], "finite"),
+    ],
+)
 def test_errors(bad, match):
     with pytest.raises(ConfigError, match=match):
         threshold_grid(3, bad)

@@ -18,11 +18,21 @@ def _stream(r, e, k_start, k_onset, thr, P, k_early=None):
         t = k * DT
         in_pre = (k >= k_start) & (k < k_onset)
         in_post = k >= max(k_onset, k_start)
-        return update_accumulators(acc, jnp.asarray(r)[k], jnp.asarray(e)[k], k, t, in_pre, in_post,
-                                   jnp.asarray(thr), DT, k_early=k_early), None
+        return update_accumulators(
+            acc,
+            jnp.asarray(r)[k],
+            jnp.asarray(e)[k],
+            k,
+            t,
+            in_pre,
+            in_post,
+            jnp.asarray(thr),
+            DT,
+            k_early=k_early,
+        ), None
 
     acc, _ = jax.lax.scan(body, acc, jnp.arange(K))
-    acc = acc._replace(alarms=alarm_times(acc.alarms, DT, jnp.float64))   # carried as sample indices
+    acc = acc._replace(alarms=alarm_times(acc.alarms, DT, jnp.float64))  # carried as sample indices
     return jax.tree_util.tree_map(np.asarray, acc)
 
 
@@ -49,13 +59,20 @@ def _brute(r, e, k_start, k_onset, thr, P):
                         first_post[i, j] = min(first_post[i, j], t[k])
     # persistent value: min over the last P samples (zeros before the first P)
     rp = np.vstack([np.zeros((P - 1, p)), r])
-    pr = np.stack([rp[k:k + P].min(axis=0) for k in range(K)])
+    pr = np.stack([rp[k : k + P].min(axis=0) for k in range(K)])
     mx = lambda v, m: v[m].max(axis=0) if m.any() else np.full(v.shape[1], -np.inf)  # noqa: E731
     return {
-        "first_pre": first_pre, "first_post": first_post, "time_pre": time_pre,
-        "peak_pre": mx(r, pre), "peak_post": mx(r, post), "ppeak_pre": mx(pr, pre), "ppeak_post": mx(pr, post),
-        "sse_pre": (e[pre] ** 2).sum(axis=0), "sse_post": (e[post] ** 2).sum(axis=0),
-        "tpk_pre": mx(np.abs(e), pre), "tpk_post": mx(np.abs(e), post),
+        "first_pre": first_pre,
+        "first_post": first_post,
+        "time_pre": time_pre,
+        "peak_pre": mx(r, pre),
+        "peak_post": mx(r, post),
+        "ppeak_pre": mx(pr, pre),
+        "ppeak_post": mx(pr, post),
+        "sse_pre": (e[pre] ** 2).sum(axis=0),
+        "sse_post": (e[post] ** 2).sum(axis=0),
+        "tpk_pre": mx(np.abs(e), pre),
+        "tpk_post": mx(np.abs(e), post),
     }
 
 
@@ -64,7 +81,7 @@ def test_accumulators_match_brute_force(P, k_onset):
     rng = np.random.default_rng(P)
     K, p = 200, 3
     r = np.abs(rng.normal(0.5, 0.3, (K, p)))
-    r[130:150, 1] += 2.0            # a burst after onset
+    r[130:150, 1] += 2.0  # a burst after onset
     e = rng.normal(0, 1, (K, 2))
     thr = np.stack([np.linspace(0.2, 2.5, 9)] * p)
     k_start = 20
@@ -105,17 +122,19 @@ def test_alarm_anchored_onset_response_matches_brute_force(P, k_onset):
     rng = np.random.default_rng(10 + P)
     K, p, k_start, k_early = 200, 3, 20, 10
     r = np.abs(rng.normal(0.5, 0.3, (K, p)))
-    r[130:150, 1] += 2.0            # a burst after onset
-    r[135:140, 2] += 5.0            # a late jump of another residual: inside some windows, not others
-    thr = np.stack([np.r_[np.linspace(0.2, 2.5, 9), 50.0]] * p)   # the last column never alarms
+    r[130:150, 1] += 2.0  # a burst after onset
+    r[135:140, 2] += 5.0  # a late jump of another residual: inside some windows, not others
+    thr = np.stack([np.r_[np.linspace(0.2, 2.5, 9), 50.0]] * p)  # the last column never alarms
     acc = _stream(r, np.zeros((K, 1)), k_start, k_onset, thr, P, k_early=jnp.int32(k_early))
     ref = _brute(r, np.zeros((K, 1)), k_start, k_onset, thr, P)
-    first = np.fmin(ref["first_pre"], ref["first_post"]).min(axis=0)       # (J,) the column's first alarm (s)
+    first = np.fmin(ref["first_pre"], ref["first_post"]).min(axis=0)  # (J,) the column's first alarm (s)
     want = np.full((p, thr.shape[1]), np.nan)
     for j, t1 in enumerate(first):
         if np.isfinite(t1):
             k1 = int(round(t1 / DT))
-            want[:, j] = r[k1:k1 + k_early].max(axis=0)
+            want[:, j] = r[k1 : k1 + k_early].max(axis=0)
     np.testing.assert_allclose(acc.alarms.early, want, rtol=0, atol=0)
     # not vacuous: some columns never alarm, and the anchored windows differ between columns
-    assert np.isnan(want).any() and np.isfinite(want).sum() > p and np.unique(want[np.isfinite(want)]).size > p
+    assert (
+        np.isnan(want).any() and np.isfinite(want).sum() > p and np.unique(want[np.isfinite(want)]).size > p
+    )

@@ -3,11 +3,15 @@
 import numpy as np
 import pandas as pd
 import pytest
-
 from design_stub import cached_stub
+
 from lpvjax.sim import Scenario, load_result, simulate
 
-SC = {"horizon": 3.0, "eval_start": 0.5, "faults": [{"type": "bias", "sensor": "y", "onset": 1.5, "magnitude": 0.4}]}
+SC = {
+    "horizon": 3.0,
+    "eval_start": 0.5,
+    "faults": [{"type": "bias", "sensor": "y", "onset": 1.5, "magnitude": 0.4}],
+}
 
 
 @pytest.mark.slow
@@ -19,7 +23,7 @@ def test_named_arrays_flatten_and_round_trip(tmp_path):
     flat = res.flat_table()
     np.testing.assert_array_equal(flat["r1_ppeak_post"], res.peaks.ppeak_post[:, 1])
     np.testing.assert_array_equal(flat[f"track_{res.tracked[2]}_rmse_pre"], res.tracking.rmse_pre[:, 2])
-    assert (res.table["split"] == 1.5).all()   # the fault's onset splits the windows
+    assert (res.table["split"] == 1.5).all()  # the fault's onset splits the windows
     back = load_result(res.save(tmp_path / "r"))
     pd.testing.assert_frame_equal(back.table, res.table)
     for a, b in zip((back.peaks, back.alarms, back.tracking), (res.peaks, res.alarms, res.tracking)):
@@ -48,7 +52,7 @@ def test_startup_transient_warns_only_for_the_papers_initial_estimate():
 
     from design_stub import real_design
 
-    sc = {"horizon": 30.0, "eval_start": 10.0}   # the paper's transient is decaying at 10 s (paper-notes §21)
+    sc = {"horizon": 30.0, "eval_start": 10.0}  # the paper's transient is decaying at 10 s (paper-notes §21)
     with warnings.catch_warnings(record=True) as w:
         warnings.simplefilter("always")
         paper = simulate(real_design(), Scenario.from_dict(sc | {"estimate_init": "fixed"}), n=24, seed=1)
@@ -64,10 +68,13 @@ def test_startup_message_names_the_residual_as_the_report_does_and_gives_advice_
     # issue 19 item 4: it named r3 (the report says r¬psi) and told a run already at estimate_init = 'measured'
     # to set estimate_init = 'measured'
     from lpvjax.sim.startup import startup_message
+
     hits = np.array([0, 1, 2, 70])
     measured = startup_message(96, hits, Scenario.from_dict({}), ["x", "y", "z", "psi"])
     assert "r¬psi's peaks" in measured and "r3" not in measured
-    assert "estimate_init = 'measured')" not in measured and "already starts from the measurements" in measured
+    assert (
+        "estimate_init = 'measured')" not in measured and "already starts from the measurements" in measured
+    )
     fixed = startup_message(96, hits, Scenario.from_dict({"estimate_init": "fixed"}), ["x", "y", "z", "psi"])
     assert "(estimate_init = 'measured')" in fixed
     innov = startup_message(96, hits, Scenario.from_dict({}), ["x", "y", "z", "psi"], "innovation")

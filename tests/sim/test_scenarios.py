@@ -27,7 +27,7 @@ def test_paper_faulty_is_the_papers_scenario():
     sc = load_scenario("paper-faulty")
     d = sc.realize(SENSORS, 0, 1, seed=0)
     slots = {int(s): i for i, s in enumerate(d["sensor"][0])}
-    assert set(slots) == {1, 2}          # sensor 2 = y (index 1), sensor 3 = z (index 2)
+    assert set(slots) == {1, 2}  # sensor 2 = y (index 1), sensor 3 = z (index 2)
     b, s = slots[1], slots[2]
     assert d["type"][0, b] == FAULT_CODE["bias"] and d["onset"][0, b] == 45.0 and math.isinf(d["end"][0, b])
     assert d["type"][0, s] == FAULT_CODE["sinusoid"] and (d["onset"][0, s], d["end"][0, s]) == (12.0, 26.0)
@@ -87,7 +87,7 @@ frequency = 2.0
     w = sc.reference_at(np.array([0.0, 9.99, 10.0, 20.0]), SENSORS)
     np.testing.assert_allclose(w[:, 0], [0.0, 0.0, 1.0, 1.0])
     np.testing.assert_allclose(w[:, 3], 0.3)
-    np.testing.assert_allclose(w[:, 1], PAPER_X0[1])     # untracked in the file: holds x(0)
+    np.testing.assert_allclose(w[:, 1], PAPER_X0[1])  # untracked in the file: holds x(0)
 
 
 @pytest.mark.slow
@@ -105,34 +105,46 @@ def test_draws_are_independent_of_chunking():
     assert len(np.unique(big["type"])) == 6
 
 
-@pytest.mark.parametrize("d, field", [
-    ({"dt": 0.007}, "dt"),
-    ({"horizon": -1.0}, "horizon"),
-    ({"eval_start": 70.0}, "eval_start"),
-    ({"state_feedback": "magic"}, "state_feedback"),
-    ({"disturbance": {"amplitude": -0.1}}, "amplitude"),
-    ({"disturbance": {"hold_steps": 0}}, "hold_steps"),
-    ({"disturbance": {"colour": "red"}}, "disturbance"),
-    ({"bogus": 1}, "unknown keys"),
-    ({"initial": {"x0": [0.0] * 11}}, "x0"),
-    ({"reference": {"x": [[5.0, 1.0], [2.0, 0.0]]}}, "reference.x"),
-    ({"saturation": {"u9": [0, 1]}}, "saturation"),
-    ({"faults": [{"type": "bias", "sensor": "y"}]}, r"faults\[0\]\.onset"),
-    ({"faults": [{"type": "wobble", "sensor": "y", "onset": 20.0}]}, r"faults\[0\]\.type"),
-    ({"faults": [{"type": "bias", "sensor": "y", "onset": {"uniform": [30.0, 20.0]}}]}, r"faults\[0\]\.onset"),
-    ({"faults": [{"type": "bias", "sensor": "y", "onset": 20.0, "size": 1}]}, r"faults\[0\]"),
-])
+@pytest.mark.parametrize(
+    "d, field",
+    [
+        ({"dt": 0.007}, "dt"),
+        ({"horizon": -1.0}, "horizon"),
+        ({"eval_start": 70.0}, "eval_start"),
+        ({"state_feedback": "magic"}, "state_feedback"),
+        ({"disturbance": {"amplitude": -0.1}}, "amplitude"),
+        ({"disturbance": {"hold_steps": 0}}, "hold_steps"),
+        ({"disturbance": {"colour": "red"}}, "disturbance"),
+        ({"bogus": 1}, "unknown keys"),
+        ({"initial": {"x0": [0.0] * 11}}, "x0"),
+        ({"reference": {"x": [[5.0, 1.0], [2.0, 0.0]]}}, "reference.x"),
+        ({"saturation": {"u9": [0, 1]}}, "saturation"),
+        ({"faults": [{"type": "bias", "sensor": "y"}]}, r"faults\[0\]\.onset"),
+        ({"faults": [{"type": "wobble", "sensor": "y", "onset": 20.0}]}, r"faults\[0\]\.type"),
+        (
+            {"faults": [{"type": "bias", "sensor": "y", "onset": {"uniform": [30.0, 20.0]}}]},
+            r"faults\[0\]\.onset",
+        ),
+        ({"faults": [{"type": "bias", "sensor": "y", "onset": 20.0, "size": 1}]}, r"faults\[0\]"),
+    ],
+)
 def test_invalid_scenarios_name_the_field(d, field):
     with pytest.raises(ConfigError, match=field):
         Scenario.from_dict(d)
 
 
-@pytest.mark.parametrize("fault, field", [
-    ({"type": "bias", "sensor": "theta", "onset": 20.0}, "sensor"),
-    ({"type": "bias", "sensor": 7, "onset": 20.0}, "sensor"),
-    ({"type": "bias", "sensor": "y", "onset": 61.0}, "onset"),
-    ({"type": "sinusoid", "sensor": "y", "onset": 20.0, "magnitude": -0.5, "frequency": 1.0}, "magnitude"),
-])
+@pytest.mark.parametrize(
+    "fault, field",
+    [
+        ({"type": "bias", "sensor": "theta", "onset": 20.0}, "sensor"),
+        ({"type": "bias", "sensor": 7, "onset": 20.0}, "sensor"),
+        ({"type": "bias", "sensor": "y", "onset": 61.0}, "onset"),
+        (
+            {"type": "sinusoid", "sensor": "y", "onset": 20.0, "magnitude": -0.5, "frequency": 1.0},
+            "magnitude",
+        ),
+    ],
+)
 def test_design_dependent_errors(fault, field):
     sc = Scenario.from_dict({"faults": [fault]})
     with pytest.raises(ConfigError, match=rf"faults\[0\]\.{field}"):
@@ -157,13 +169,18 @@ def test_events_and_imu_table_round_trip_and_bad_values_are_one_line_errors():
     from lpvjax.errors import ConfigError
     from lpvjax.sim.scenarios import Scenario as _S
 
-    d = {"disturbance": {"thrust_decay": 0.002, "mass_step": {"time": 30.0, "delta": 0.2}},
-         "imu": {"preset": "px4_sitl", "accel_noise": [1e-3, 2e-3, 3e-3], "tilt_std": 0.01}}
+    d = {
+        "disturbance": {"thrust_decay": 0.002, "mass_step": {"time": 30.0, "delta": 0.2}},
+        "imu": {"preset": "px4_sitl", "accel_noise": [1e-3, 2e-3, 3e-3], "tilt_std": 0.01},
+    }
     sc = _S.from_dict(d)
     assert sc.thrust_decay == 0.002 and sc.mass_step == (30.0, 0.2)
     assert dict(sc.imu)["accel_noise"] == (1e-3, 2e-3, 3e-3) and dict(sc.imu)["tilt_tau"] == 30.0
     assert _S.from_dict(sc.to_dict()) == sc
-    assert "imu" not in _S.from_dict({}).to_dict() and "thrust_decay" not in _S.from_dict({}).to_dict()["disturbance"]
+    assert (
+        "imu" not in _S.from_dict({}).to_dict()
+        and "thrust_decay" not in _S.from_dict({}).to_dict()["disturbance"]
+    )
     with _pt.raises(ConfigError, match=r"scenario.imu.tilt_tau must be a finite number > 0"):
         _S.from_dict({"imu": {"tilt_tau": 0.0}})
     with _pt.raises(ConfigError, match=r"scenario.imu: unknown keys \['gyro'\]"):

@@ -8,18 +8,26 @@ import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 import pytest
-
 from design_stub import cached_stub, real_design
+
 from lpvjax.cli.main import main
-from lpvjax.errors import ConfigError
 from lpvjax.design.model import QuadrotorParams, rk4_step
-from lpvjax.sim.scenarios import PAPER_REFERENCE, Scenario, load_scenario
+from lpvjax.errors import ConfigError
 from lpvjax.sim import COMPILE_CACHE, SimOptions, disturbance_sequence, load_result, simulate
+from lpvjax.sim.scenarios import PAPER_REFERENCE, Scenario, load_scenario
 
 SHORT = {"horizon": 4.0, "eval_start": 1.0}
-RANDOM_SHORT = SHORT | {"faults": [{
-    "type": {"choice": ["bias", "drift", "sinusoid", "stuck", "gain", "intermittent"]}, "sensor": "any",
-    "onset": {"uniform": [1.5, 3.0]}, "magnitude": {"uniform": [0.1, 0.6]}, "frequency": 1.0}]}
+RANDOM_SHORT = SHORT | {
+    "faults": [
+        {
+            "type": {"choice": ["bias", "drift", "sinusoid", "stuck", "gain", "intermittent"]},
+            "sensor": "any",
+            "onset": {"uniform": [1.5, 3.0]},
+            "magnitude": {"uniform": [0.1, 0.6]},
+            "frequency": 1.0,
+        }
+    ]
+}
 
 
 def _floats(df):
@@ -27,6 +35,7 @@ def _floats(df):
 
 
 # ------------------------------------------------------------------ plant integrator
+
 
 def test_rk4_order_on_the_plant():
     prm = QuadrotorParams()
@@ -45,6 +54,7 @@ def test_rk4_order_on_the_plant():
 
 # ------------------------------------------------------------------ reproducibility
 
+
 def test_disturbance_range_hold_and_prefix():
     d = disturbance_sequence(3, 5, 600, hold=4, amplitude=0.5)
     assert np.all(np.abs(d) <= 0.5) and d.std() > 0.2
@@ -60,7 +70,9 @@ def test_results_do_not_depend_on_chunk_size():
     d = cached_stub()
     a = simulate(d, sc, n=12, seed=5, chunk=12)
     b = simulate(d, sc, n=12, seed=5, chunk=5)
-    c = simulate(d, sc, n=6, seed=5, chunk=5)   # a prefix of the run: realization indices, not chunks, set the keys
+    c = simulate(
+        d, sc, n=6, seed=5, chunk=5
+    )  # a prefix of the run: realization indices, not chunks, set the keys
     # bit-identical: each device's batch is padded to a multiple of ROW_BLOCK rows (lpvjax.sim.driver)
     pd.testing.assert_frame_equal(a.flat_table(), b.flat_table(), check_exact=True)
     pd.testing.assert_frame_equal(a.flat_table().iloc[:6], c.flat_table(), check_exact=True)
@@ -76,15 +88,25 @@ def test_sweep_over_traced_parameters_does_not_recompile():
     first = simulate(d, Scenario.from_dict(base), n=8, seed=0, chunk=8)
     count = COMPILE_CACHE.compiles
     peaks = [first.peaks.peak_post[:, 0].mean()]
-    for mag, typ, sensor, onset in ((0.3, "bias", "y", 2.0), (0.9, "drift", "x", 1.5), (0.5, "sinusoid", "psi", 2.5)):
+    for mag, typ, sensor, onset in (
+        (0.3, "bias", "y", 2.0),
+        (0.9, "drift", "x", 1.5),
+        (0.5, "sinusoid", "psi", 2.5),
+    ):
         f = {"type": typ, "sensor": sensor, "onset": onset, "magnitude": mag, "frequency": 0.5}
         thr = np.full(4, 0.05 * mag)
-        r = simulate(d, Scenario.from_dict(SHORT | {"faults": [f]}), n=8, seed=int(mag * 10), chunk=8, thresholds=thr)
+        r = simulate(
+            d, Scenario.from_dict(SHORT | {"faults": [f]}), n=8, seed=int(mag * 10), chunk=8, thresholds=thr
+        )
         peaks.append(r.peaks.peak_post[:, 0].mean())
         np.testing.assert_allclose(r.thresholds[:, 0], thr)
-    assert COMPILE_CACHE.compiles == count, "a sweep over magnitudes/types/sensors/onsets/thresholds recompiled"
-    assert len(set(np.round(peaks, 12))) == 4          # the runs did differ
-    simulate(d, Scenario.from_dict(base), n=8, seed=0, chunk=8, persistence=3)   # a static change does recompile
+    assert COMPILE_CACHE.compiles == count, (
+        "a sweep over magnitudes/types/sensors/onsets/thresholds recompiled"
+    )
+    assert len(set(np.round(peaks, 12))) == 4  # the runs did differ
+    simulate(
+        d, Scenario.from_dict(base), n=8, seed=0, chunk=8, persistence=3
+    )  # a static change does recompile
     assert COMPILE_CACHE.compiles == count + 1
 
 
@@ -108,6 +130,7 @@ def test_float32_agrees_with_float64():
 
 
 # ------------------------------------------------------------------ paper scenarios (LMI design)
+
 
 @pytest.mark.slow
 def test_paper_fault_free_converges():
@@ -133,7 +156,7 @@ def test_paper_faulty_table_and_signatures():
     # both faults (z sinusoid 12-26 s, y bias from 45 s) inside the flight; default loop (measured-yaw rotation)
     res = simulate(d, load_scenario("paper-faulty").replace(horizon=46.0), n=4, seed=3)
     tab = res.table
-    assert (tab["fault_sensor"] == 2).all() and (tab["fault_type"] == "sinusoid").all()   # primary = earliest
+    assert (tab["fault_sensor"] == 2).all() and (tab["fault_type"] == "sinusoid").all()  # primary = earliest
     assert (tab["onset"] == 12.0).all() and (tab["end"] == 26.0).all() and (tab["n_faults"] == 2).all()
     assert (tab["split"] == 12.0).all() and (tab["status"] == "ok").all()
     # residual signature of the z-sensor sinusoid against a fault-free twin (same seed: same disturbance):
@@ -141,10 +164,24 @@ def test_paper_faulty_table_and_signatures():
     # yaw in the input rotation, so that the fault does not reach the airframe through the main observer's
     # estimate (docs/simulator.md, "incidence").
     inc = np.asarray(d.arrays["incidence"])
-    base = {"reference": PAPER_REFERENCE, "state_feedback": "true", "input_rotation": "measured", "horizon": 30.0}
-    fault = {"type": "sinusoid", "sensor": "z", "onset": 12.0, "end": 26.0, "magnitude": 0.5, "frequency": 0.5}
+    base = {
+        "reference": PAPER_REFERENCE,
+        "state_feedback": "true",
+        "input_rotation": "measured",
+        "horizon": 30.0,
+    }
+    fault = {
+        "type": "sinusoid",
+        "sensor": "z",
+        "onset": 12.0,
+        "end": 26.0,
+        "magnitude": 0.5,
+        "frequency": 0.5,
+    }
     # an empty fault slot keeps the fault-free run on the faulty run's compiled shape
-    free = simulate(d, Scenario.from_dict(base | {"faults": [{"type": "none"}]}), n=2, seed=3, traces=2).traces
+    free = simulate(
+        d, Scenario.from_dict(base | {"faults": [{"type": "none"}]}), n=2, seed=3, traces=2
+    ).traces
     faulty = simulate(d, Scenario.from_dict(base | {"faults": [fault]}), n=2, seed=3, traces=2).traces
     t = free["t"]
     w = (t >= 12.0) & (t < 26.0)
@@ -160,8 +197,9 @@ def test_status_flags_divergence_and_nonfinite():
     d = cached_stub()
     fall = Scenario.from_dict({"horizon": 20.0, "eval_start": 1.0, "saturation": {"u1": [0.0, 0.5]}})
     assert (simulate(d, fall, n=2, seed=0).table["status"] == "diverged").all()
-    huge = Scenario.from_dict(SHORT | {"faults": [{"type": "bias", "sensor": "x", "onset": 2.0,
-                                                   "magnitude": 1e308}]})
+    huge = Scenario.from_dict(
+        SHORT | {"faults": [{"type": "bias", "sensor": "x", "onset": 2.0, "magnitude": 1e308}]}
+    )
     res = simulate(d, huge, n=2, seed=0)
     assert (res.table["status"] == "nonfinite").all() and "warning" in res.meta
     ok = simulate(d, Scenario.from_dict(SHORT), n=2, seed=0)
@@ -180,14 +218,39 @@ def test_simulate_argument_errors():
 
 # ------------------------------------------------------------------ CLI
 
+
 def test_cli_writes_outputs_and_resumes(design_dir, tmp_path, capsys):
     out = tmp_path / "run"
-    args = ["simulate", "--design", str(design_dir), "--scenario", "random", "--n", "10", "--chunk", "4",
-            "--seed", "7", "--out", str(out), "--no-progress", "--keep-chunks"]  # chunks: to resume from
+    args = [
+        "simulate",
+        "--design",
+        str(design_dir),
+        "--scenario",
+        "random",
+        "--n",
+        "10",
+        "--chunk",
+        "4",
+        "--seed",
+        "7",
+        "--out",
+        str(out),
+        "--no-progress",
+        "--keep-chunks",
+    ]  # chunks: to resume from
     assert main(args) == 0
     tab = pd.read_parquet(out / "realizations.parquet")
-    for col in ("realization", "fault_sensor", "fault_type", "magnitude", "onset", "status", "r0_peak_pre",
-                "r3_peak_post", "track_x_rmse_post"):
+    for col in (
+        "realization",
+        "fault_sensor",
+        "fault_type",
+        "magnitude",
+        "onset",
+        "status",
+        "r0_peak_pre",
+        "r3_peak_post",
+        "track_x_rmse_post",
+    ):
         assert col in tab.columns
     assert len(tab) == 10 and sorted((out / "chunks").glob("chunk_*.npz")).__len__() == 3
     meta = json.loads((out / "run.json").read_text())
@@ -213,8 +276,22 @@ def test_cli_thresholds_file_and_csv(design_dir, tmp_path, capsys):
     thr = tmp_path / "thr.json"
     thr.write_text(json.dumps({"thresholds": [0.8, 0.5, 0.9, 0.9], "persistence": 3}))
     out = tmp_path / "run"
-    args = ["simulate", "--design", str(design_dir), "--scenario", "paper-bias", "--n", "4",
-            "--thresholds", str(thr), "--format", "csv", "--out", str(out), "--no-progress"]
+    args = [
+        "simulate",
+        "--design",
+        str(design_dir),
+        "--scenario",
+        "paper-bias",
+        "--n",
+        "4",
+        "--thresholds",
+        str(thr),
+        "--format",
+        "csv",
+        "--out",
+        str(out),
+        "--no-progress",
+    ]
     # the default directional rule needs the onset statistics that 'lpvjax tune' records
     assert main(args) == 2
     assert "onset statistics" in capsys.readouterr().err
@@ -235,14 +312,19 @@ def test_cli_thresholds_file_and_csv(design_dir, tmp_path, capsys):
         assert col in tab.columns
 
 
-@pytest.mark.parametrize("extra, needle", [
-    (["--scenario", "nope"], "unknown scenario"),
-    (["--horizon", "60", "--dt", "0.007"], "dt"),
-    (["--scenario", "paper-bias", "--horizon", "40"], "onset"),
-    (["--thresholds", "/no/such.json"], "thresholds"),
-])  # (option values such as --n 0 are argument errors: tests/cli/test_robustness.py)
+@pytest.mark.parametrize(
+    "extra, needle",
+    [
+        (["--scenario", "nope"], "unknown scenario"),
+        (["--horizon", "60", "--dt", "0.007"], "dt"),
+        (["--scenario", "paper-bias", "--horizon", "40"], "onset"),
+        (["--thresholds", "/no/such.json"], "thresholds"),
+    ],
+)  # (option values such as --n 0 are argument errors: tests/cli/test_robustness.py)
 def test_cli_bad_input_one_line_exit_2(design_dir, tmp_path, capsys, extra, needle):
-    rc = main(["simulate", "--design", str(design_dir), "--out", str(tmp_path / "o"), "--no-progress"] + extra)
+    rc = main(
+        ["simulate", "--design", str(design_dir), "--out", str(tmp_path / "o"), "--no-progress"] + extra
+    )
     err = capsys.readouterr().err.strip()
     assert rc == 2 and len(err.splitlines()) == 1 and needle in err, err
 
@@ -263,15 +345,34 @@ def test_cli_missing_and_incompatible_design(tmp_path, capsys):
 def test_cli_reconfigure_needs_thresholds_and_records_the_supervisor(design_dir, tmp_path, capsys):
     # (not a paper-* scenario: their x_hat(0) transient alarms at eval_start and spends the supervisor's decision)
     scen = tmp_path / "ybias.toml"
-    scen.write_text('horizon = 40.0\n[[faults]]\ntype = "bias"\nsensor = "y"\nonset = 25.0\nmagnitude = 0.5\n')
-    base = ["simulate", "--design", str(design_dir), "--scenario", str(scen), "--n", "2", "--no-progress",
-            "--reconfigure", "accommodate"]
+    scen.write_text(
+        'horizon = 40.0\n[[faults]]\ntype = "bias"\nsensor = "y"\nonset = 25.0\nmagnitude = 0.5\n'
+    )
+    base = [
+        "simulate",
+        "--design",
+        str(design_dir),
+        "--scenario",
+        str(scen),
+        "--n",
+        "2",
+        "--no-progress",
+        "--reconfigure",
+        "accommodate",
+    ]
     assert main(base + ["--out", str(tmp_path / "a")]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "--thresholds" in err, err
     thr = tmp_path / "thr.json"
-    thr.write_text(json.dumps({"thresholds": [0.24, 0.1, 0.25, 0.26], "persistence": 1,
-                               "onset_noise": {"mean": [0.1, 0.05, 0.1, 0.1], "std": [0.03, 0.02, 0.03, 0.03]}}))
+    thr.write_text(
+        json.dumps(
+            {
+                "thresholds": [0.24, 0.1, 0.25, 0.26],
+                "persistence": 1,
+                "onset_noise": {"mean": [0.1, 0.05, 0.1, 0.1], "std": [0.03, 0.02, 0.03, 0.03]},
+            }
+        )
+    )
     out = tmp_path / "b"
     assert main(base + ["--thresholds", str(thr), "--out", str(out)]) == 0
     tab = pd.read_parquet(out / "realizations.parquet")
@@ -289,16 +390,26 @@ def test_simulate_to_writes_what_save_writes_chunk_by_chunk(default_design, tmp_
     from lpvjax.sim.stream import simulate_to
 
     sc = load_scenario("fault-free").replace(horizon=4.0, eval_start=1.0)
-    sc = Scenario.from_dict(sc.to_dict() | {"faults": [{"type": "bias", "sensor": "any", "onset": 2.0,
-                                                         "magnitude": {"uniform": [0.2, 1.0]}}]})
+    sc = Scenario.from_dict(
+        sc.to_dict()
+        | {"faults": [{"type": "bias", "sensor": "any", "onset": 2.0, "magnitude": {"uniform": [0.2, 1.0]}}]}
+    )
     opts = SimOptions(n=20, seed=3, chunk=8, traces=2)
     thr = [0.24, 0.1, 0.25, 0.26]
     dec = lambda r: decide(r, 0, incidence=default_design.arrays["incidence"], rule="earliest")  # noqa: E731
     ref = simulate(default_design, sc, opts, thresholds=thr)
     ref.table = dec(ref)
     ref.save(tmp_path / "a", fmt)
-    meta = simulate_to(default_design, sc, opts, tmp_path / "b", thresholds=thr, fmt=fmt, decide=dec,
-                       extra_meta={"note": "x"})
+    meta = simulate_to(
+        default_design,
+        sc,
+        opts,
+        tmp_path / "b",
+        thresholds=thr,
+        fmt=fmt,
+        decide=dec,
+        extra_meta={"note": "x"},
+    )
     assert meta["streamed"] and meta["note"] == "x" and meta["chunks_computed"] == 3
     a, b = load_result(tmp_path / "a"), load_result(tmp_path / "b")
     pd.testing.assert_frame_equal(a.flat_table(), b.flat_table())

@@ -5,8 +5,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-
 from design_stub import real_design
+
 from lpvjax.design.directions import fault_directions
 from lpvjax.errors import ConfigError
 from lpvjax.evaluate.decisions.rules import directional_rule
@@ -24,8 +24,13 @@ BASE = {"horizon": 7.0, "eval_start": 2.0}
 
 
 def _scenario(mode: str, sensor: str = "x", magnitude: float = 1.0, onset: float = 4.0) -> Scenario:
-    return Scenario.from_dict(BASE | {"reconfigure": mode, "faults": [
-        {"type": "bias", "sensor": sensor, "onset": onset, "magnitude": magnitude}]})
+    return Scenario.from_dict(
+        BASE
+        | {
+            "reconfigure": mode,
+            "faults": [{"type": "bias", "sensor": sensor, "onset": onset, "magnitude": magnitude}],
+        }
+    )
 
 
 def test_directional_choice_matches_the_offline_rule():
@@ -35,11 +40,14 @@ def test_directional_choice_matches_the_offline_rule():
     # onset responses: fault directions with random amplitudes plus noise, and pure noise
     j = rng.integers(0, 4, 400)
     early = mu + sd * rng.standard_normal((400, 4)) + V[:, j].T * rng.uniform(0, 3, (400, 1))
-    got = np.asarray(jax.vmap(lambda e: directional_choice(e, jnp.asarray(V), jnp.asarray(mu), jnp.asarray(sd)))(
-        jnp.asarray(early)))
+    got = np.asarray(
+        jax.vmap(lambda e: directional_choice(e, jnp.asarray(V), jnp.asarray(mu), jnp.asarray(sd)))(
+            jnp.asarray(early)
+        )
+    )
     want, _ = directional_rule(early, np.ones(400, bool), V, mu, sd)
     np.testing.assert_array_equal(got, want)
-    assert len(np.unique(got)) == 4   # every sensor is chosen somewhere: not vacuous
+    assert len(np.unique(got)) == 4  # every sensor is chosen somewhere: not vacuous
 
 
 @pytest.mark.slow
@@ -65,8 +73,8 @@ def test_supervisor_matches_numpy_reference(mode, sensor):
         modes = res.traces["mode"][i]
         k_alarm = int(np.argmax(modes > 0))
         # nominal, then k_early samples holding the prediction, then the decided mode to the end
-        assert (modes[:k_alarm] == 0).all() and (modes[k_alarm:k_alarm + 9] == 1).all()
-        assert (modes[k_alarm + 9:] == (3 if mode == "accommodate" else 2)).all()
+        assert (modes[:k_alarm] == 0).all() and (modes[k_alarm : k_alarm + 9] == 1).all()
+        assert (modes[k_alarm + 9 :] == (3 if mode == "accommodate" else 2)).all()
 
 
 def test_loop_is_bit_identical_to_the_one_without_supervisor_until_the_first_alarm():
@@ -74,17 +82,19 @@ def test_loop_is_bit_identical_to_the_one_without_supervisor_until_the_first_ala
     off = simulate(design, _scenario("off"), n=2, seed=1, traces=2, thresholds=THR)
     on = simulate(design, _scenario("accommodate"), n=2, seed=1, traces=2, thresholds=THR, onset_noise=NOISE)
     for i in range(2):
-        k = int(np.argmax(on.traces["mode"][i] > 0))   # the alarm's sample
+        k = int(np.argmax(on.traces["mode"][i] > 0))  # the alarm's sample
         assert k > 0
-        for key in ("x", "y", "r"):   # what the loop measured up to and at the alarm
-            np.testing.assert_array_equal(on.traces[key][i][:k + 1], off.traces[key][i][:k + 1])
+        for key in ("x", "y", "r"):  # what the loop measured up to and at the alarm
+            np.testing.assert_array_equal(on.traces[key][i][: k + 1], off.traces[key][i][: k + 1])
         np.testing.assert_array_equal(on.traces["u"][i][:k], off.traces["u"][i][:k])
         # at the alarm's sample the controller already reads the prediction: the kick is not applied
         assert np.max(np.abs(on.traces["u"][i][k] - off.traces["u"][i][k])) > 0
     # thresholds no residual reaches: the supervisor never acts and the whole flight is the same
     high = THR * 1e6
     a = simulate(design, _scenario("off"), n=2, seed=1, thresholds=high).flat_table()
-    b = simulate(design, _scenario("accommodate"), n=2, seed=1, thresholds=high, onset_noise=NOISE).flat_table()
+    b = simulate(
+        design, _scenario("accommodate"), n=2, seed=1, thresholds=high, onset_noise=NOISE
+    ).flat_table()
     assert (b["online_decisions"] == 0).all() and np.isinf(b["online_alarm"]).all()
     cols = [c for c in a.columns if a[c].dtype.kind == "f"]
     np.testing.assert_array_equal(a[cols].to_numpy(), b[cols].to_numpy())
@@ -133,8 +143,13 @@ def test_replacement_matches_numpy_reference_and_cuts_the_sensor_out(sensor, fau
     from design_stub import imu_design
 
     design = imu_design()
-    sc = Scenario.from_dict(BASE | {"reconfigure": "replace", "faults": [
-        {"type": fault, "sensor": sensor, "onset": 4.0, "magnitude": 0.5}]})
+    sc = Scenario.from_dict(
+        BASE
+        | {
+            "reconfigure": "replace",
+            "faults": [{"type": fault, "sensor": sensor, "onset": 4.0, "magnitude": 0.5}],
+        }
+    )
     n = 2
     res = simulate(design, sc, n=n, seed=3, traces=n, thresholds=THR_IMU, onset_noise=NOISE_IMU)
     j = res.meta["sensors"].index(sensor)
@@ -147,16 +162,17 @@ def test_replacement_matches_numpy_reference_and_cuts_the_sensor_out(sensor, fau
         assert row["online_isolated"] == ref["online_isolated"] == j
         modes = res.traces["mode"][i]
         k_al, k_dec = int(np.argmax(modes > 0)), int(np.argmax(modes == 3))
-        assert 400 <= k_al < k_dec and (modes[k_al + 1:k_dec] == 1).all() and (modes[k_dec:] == 3).all()
+        assert 400 <= k_al < k_dec and (modes[k_al + 1 : k_dec] == 1).all() and (modes[k_dec:] == 3).all()
         y, nu = res.traces["y"][i], res.traces["nu"][i]
         if fault == "stuck":
-            np.testing.assert_allclose((y + nu)[k_dec + 1:, j], y[399, j], rtol=0, atol=1e-12)
-            assert np.ptp(y[k_dec + 1:, j]) > 1e-3
+            np.testing.assert_allclose((y + nu)[k_dec + 1 :, j], y[399, j], rtol=0, atol=1e-12)
+            assert np.ptp(y[k_dec + 1 :, j]) > 1e-3
         assert row["status"] == "ok"
 
 
 def test_replacement_needs_imu_driven_residuals():
-    sc = Scenario.from_dict(BASE | {"reconfigure": "replace", "faults": [
-        {"type": "stuck", "sensor": "x", "onset": 4.0}]})
+    sc = Scenario.from_dict(
+        BASE | {"reconfigure": "replace", "faults": [{"type": "stuck", "sensor": "x", "onset": 4.0}]}
+    )
     with pytest.raises(ConfigError, match="replace.*residuals 'imu'"):
         simulate(real_design(), sc, n=1, seed=0, thresholds=THR, onset_noise=NOISE)

@@ -13,8 +13,8 @@ from lpvjax.sim.rng import IMU, NOISE, draw_noise, draw_uniform, realization_key
 def test_normals_are_jax_normals_of_the_folded_keys(size):
     keys = realization_keys(11, np.arange(3, 10), NOISE)
     ks = jnp.asarray(np.r_[0, 1, 2, 99, 100, 5999, 123456, 2**31 - 1], jnp.int32)
-    ref = jax.vmap(lambda key: jax.vmap(lambda k: draw_noise(key, k, size))(ks))(keys)       # (N, B, size)
-    got = jax.jit(threefry.normals, static_argnums=2)(keys, ks, size)                          # (B, size, N)
+    ref = jax.vmap(lambda key: jax.vmap(lambda k: draw_noise(key, k, size))(ks))(keys)  # (N, B, size)
+    got = jax.jit(threefry.normals, static_argnums=2)(keys, ks, size)  # (B, size, N)
     assert got.shape == (ks.size, size, keys.shape[0]) and got.dtype == jnp.float32
     np.testing.assert_array_equal(np.transpose(np.asarray(got), (2, 0, 1)), np.asarray(ref))
 
@@ -23,7 +23,7 @@ def test_normals_are_jax_normals_of_the_folded_keys(size):
 def test_uniforms_are_jax_uniforms_of_the_held_samples(hold):
     keys = realization_keys(2, np.arange(6), IMU)
     ks = jnp.arange(0, 300, 13, dtype=jnp.int32)
-    ref = jax.vmap(lambda key: jax.vmap(lambda k: draw_uniform(key, k, hold))(ks))(keys)     # (N, B)
+    ref = jax.vmap(lambda key: jax.vmap(lambda k: draw_uniform(key, k, hold))(ks))(keys)  # (N, B)
     got = np.asarray(jax.jit(threefry.uniforms, static_argnums=2)(keys, ks, hold))
     np.testing.assert_array_equal(got.T, np.asarray(ref))
     assert np.all((got >= 0) & (got < 1)) and np.unique(got).size > got.size // (2 * hold)

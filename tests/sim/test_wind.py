@@ -11,11 +11,24 @@ from scipy.linalg import expm
 from lpvjax.design.model import QuadrotorParams, dynamics
 from lpvjax.errors import ConfigError
 from lpvjax.sim import dryden
-from lpvjax.sim.aero import (DragCoefficients, drag_acceleration, drag_acceleration_np, drag_term, rotation,
-                             rotation_np)
+from lpvjax.sim.aero import (
+    DragCoefficients,
+    drag_acceleration,
+    drag_acceleration_np,
+    drag_term,
+    rotation,
+    rotation_np,
+)
 from lpvjax.sim.dryden import DrydenParams, autocorrelation, dryden_params, filter_matrices, low_altitude
-from lpvjax.sim.events import (event_params, mass_factor, mass_factor_np, parse_mass_step, parse_thrust_decay,
-                               thrust_factor, thrust_factor_np)
+from lpvjax.sim.events import (
+    event_params,
+    mass_factor,
+    mass_factor_np,
+    parse_mass_step,
+    parse_thrust_decay,
+    thrust_factor,
+    thrust_factor_np,
+)
 from lpvjax.sim.plant import plant_dynamics
 from lpvjax.sim.uncertainty import nominal_plant
 from lpvjax.sim.wind import draw_wind, effective_speed, parse_wind, turbulence_normals, wind_params
@@ -33,10 +46,10 @@ def test_mil_f_8785c_low_altitude_numbers():
     # sigma_u / sigma_w = (0.177 + 0.000823 h)^-0.4 = 1.889, L_u = h (0.177 + 0.000823 h)^-1.2 = 221.0 ft
     sigma, length = low_altitude(15.0, 10.0)
     assert sigma[2] == pytest.approx(1.5 * KT, rel=1e-12) == pytest.approx(0.7717, abs=1e-4)
-    assert sigma[0] == sigma[1] == pytest.approx(1.4574, abs=1e-4)        # the 1.46 m/s
-    assert length[0] == length[1] == pytest.approx(67.366, abs=1e-3)      # the 67 m
+    assert sigma[0] == sigma[1] == pytest.approx(1.4574, abs=1e-4)  # the 1.46 m/s
+    assert length[0] == length[1] == pytest.approx(67.366, abs=1e-3)  # the 67 m
     assert length[2] == pytest.approx(10.0, rel=1e-12)
-    for name, w20 in dryden.PRESETS.items():                              # intensities scale with W20
+    for w20 in dryden.PRESETS.values():  # intensities scale with W20
         s, L = low_altitude(w20, 10.0)
         np.testing.assert_allclose(s, sigma * w20 / 15.0, rtol=1e-12)
         np.testing.assert_allclose(L, length, rtol=1e-12)
@@ -50,12 +63,13 @@ def test_filters_are_stationary_with_the_dryden_variance_and_autocorrelation(spe
     # P = I solves P = Phi P Phi^T + Gamma Gamma^T and Phi is stable, so P = I is THE stationary covariance
     np.testing.assert_allclose(Phi @ Phi.T + Gam @ Gam.T, np.eye(5), rtol=0, atol=2e-15)
     assert np.max(np.abs(np.linalg.eigvals(Phi))) < 1.0
-    np.testing.assert_allclose(np.diag(C @ C.T), sigma ** 2, rtol=1e-14)   # stationary variance sigma^2
+    np.testing.assert_allclose(np.diag(C @ C.T), sigma**2, rtol=1e-14)  # stationary variance sigma^2
     # exact discretization: the output's autocovariance at the lags k dt is Dryden's (u, v, w)
     lags = np.array([0, 1, 7, 50, 400])
     cov = np.stack([np.diag(C @ np.linalg.matrix_power(Phi, int(k)) @ C.T) for k in lags])
-    np.testing.assert_allclose(cov / sigma ** 2, autocorrelation(sigma, length, speed, lags * dt) / sigma ** 2,
-                               rtol=0, atol=1e-12)
+    np.testing.assert_allclose(
+        cov / sigma**2, autocorrelation(sigma, length, speed, lags * dt) / sigma**2, rtol=0, atol=1e-12
+    )
 
 
 def test_discrete_noise_equals_van_loan():
@@ -69,7 +83,9 @@ def test_discrete_noise_equals_van_loan():
     Phi_vl = M[2:, 2:].T
     Q_vl = Phi_vl @ M[:2, 2:]
     D = math.sqrt(q / (4 * a)) * np.diag([1 / a, 1.0])
-    Phi, Gam, C = (x[0] for x in filter_matrices(np.full((1, 3), sigma), np.full((1, 3), length), np.array([V]), dt))
+    Phi, Gam, C = (
+        x[0] for x in filter_matrices(np.full((1, 3), sigma), np.full((1, 3), length), np.array([V]), dt)
+    )
     Di = np.linalg.inv(D)
     np.testing.assert_allclose(Di @ Phi_vl @ D, Phi[1:3, 1:3], rtol=0, atol=1e-14)
     Qs = Di @ Q_vl @ Di.T
@@ -84,15 +100,23 @@ def test_sample_std_and_autocorrelation_match_dryden():
     # sigma^2 / sqrt(4096 * 20 s / (2 L / V)) <= 0.02 sigma^2 for u (L/V = 13.5 s), tolerance 0.07 sigma^2
     sigma, length = low_altitude(15.0, 10.0)
     n, K, dt, V = 4096, 200, 0.1, 5.0
-    prm = dryden_params(np.broadcast_to(sigma, (n, 3)), np.broadcast_to(length, (n, 3)), np.full(n, V),
-                        np.zeros(n), np.zeros(n), dt)
+    prm = dryden_params(
+        np.broadcast_to(sigma, (n, 3)),
+        np.broadcast_to(length, (n, 3)),
+        np.full(n, V),
+        np.zeros(n),
+        np.zeros(n),
+        dt,
+    )
     normals = np.random.default_rng(7).standard_normal((n, K, 5))
     w = np.asarray(jax.jit(jax.vmap(dryden.sequence))(prm, jnp.asarray(normals)))
     np.testing.assert_allclose(w.std(axis=(0, 1)), sigma, rtol=0.05)
     for lag_s in (1.0, 2.0, 5.0, 10.0):
         k = int(round(lag_s / dt))
         c = np.mean(w[:, :-k] * w[:, k:], axis=(0, 1))
-        np.testing.assert_allclose(c / sigma ** 2, autocorrelation(sigma, length, V, lag_s) / sigma ** 2, atol=0.07)
+        np.testing.assert_allclose(
+            c / sigma**2, autocorrelation(sigma, length, V, lag_s) / sigma**2, atol=0.07
+        )
 
 
 def test_jax_sequence_matches_the_numpy_reference():
@@ -100,7 +124,9 @@ def test_jax_sequence_matches_the_numpy_reference():
     prm, _ = wind_params(spec, seed=0, start=0, n=1, dt=0.01)
     p = _one(prm)
     normals = turbulence_normals(seed=4, index=2, n_steps=300)
-    assert normals.shape == (300, 5) and not np.array_equal(normals, turbulence_normals(seed=4, index=3, n_steps=300))
+    assert normals.shape == (300, 5) and not np.array_equal(
+        normals, turbulence_normals(seed=4, index=3, n_steps=300)
+    )
     got = np.asarray(jax.jit(dryden.sequence)(p, jnp.asarray(normals)))
     np.testing.assert_allclose(got, dryden.reference_sequence(p, normals), rtol=0, atol=1e-12)
     # the one-step functions the loop uses give the same
@@ -110,25 +136,38 @@ def test_jax_sequence_matches_the_numpy_reference():
 
 
 def test_mean_wind_rotation_and_speed_floor():
-    spec = parse_wind({"preset": "light", "mean_speed": {"uniform": [0.0, 0.5]}, "direction": 90.0, "min_speed": 2.0})
+    spec = parse_wind(
+        {"preset": "light", "mean_speed": {"uniform": [0.0, 0.5]}, "direction": 90.0, "min_speed": 2.0}
+    )
     prm, _ = wind_params(spec, seed=1, start=0, n=3, dt=0.01)
     d = draw_wind(spec, seed=1, start=0, n=3)
-    assert np.all(effective_speed(d["mean_speed"], 2.0) == 2.0)            # every U below the floor
-    np.testing.assert_allclose(np.asarray(prm.Phi)[:, 0, 0], math.exp(-2.0 * 0.01 / spec.length[0]), rtol=1e-14)
+    assert np.all(effective_speed(d["mean_speed"], 2.0) == 2.0)  # every U below the floor
+    np.testing.assert_allclose(
+        np.asarray(prm.Phi)[:, 0, 0], math.exp(-2.0 * 0.01 / spec.length[0]), rtol=1e-14
+    )
     p = _one(prm, 1)
     # no turbulence: the wind is the mean wind, blowing toward +y (chi = 90 deg)
     w = np.asarray(dryden.output(p, jnp.zeros(5)))
     np.testing.assert_allclose(w, [0.0, d["mean_speed"][1], 0.0], atol=1e-15)
     # along-wind turbulence u = +1 sigma at chi = 90 deg is +y, cross-wind v is -x
-    np.testing.assert_allclose(np.asarray(dryden.output(p, jnp.array([1.0, 0, 0, 0, 0]))),
-                               [0.0, d["mean_speed"][1] + spec.sigma[0], 0.0], atol=1e-14)
+    np.testing.assert_allclose(
+        np.asarray(dryden.output(p, jnp.array([1.0, 0, 0, 0, 0]))),
+        [0.0, d["mean_speed"][1] + spec.sigma[0], 0.0],
+        atol=1e-14,
+    )
     vx = np.asarray(dryden.output(p, jnp.array([0.0, 2.0, 0, 0, 0])))
     np.testing.assert_allclose(vx, [-spec.sigma[1], d["mean_speed"][1], 0.0], atol=1e-14)
 
 
 def test_per_flight_draws_do_not_depend_on_chunking():
-    spec = parse_wind({"w20": 20.0, "mean_speed": {"uniform": [0.0, 5.0]}, "direction": {"uniform": [0, 360]},
-                       "drag_xy": {"uniform": [0.2, 0.45]}})
+    spec = parse_wind(
+        {
+            "w20": 20.0,
+            "mean_speed": {"uniform": [0.0, 5.0]},
+            "direction": {"uniform": [0, 360]},
+            "drag_xy": {"uniform": [0.2, 0.45]},
+        }
+    )
     whole = draw_wind(spec, seed=3, start=0, n=12)
     part = draw_wind(spec, seed=3, start=5, n=7)
     for f in whole:
@@ -138,19 +177,24 @@ def test_per_flight_draws_do_not_depend_on_chunking():
     assert spec.sigma[2] == pytest.approx(2.0 * KT)
 
 
-@pytest.mark.parametrize("obj", [
-    {"preset": "light", "mean_speed": {"uniform": [0.0, 5.0]}, "direction": 45.0, "drag_quad": 0.01},
-    {"w20": 20.0, "altitude": 30.0, "length": [50.0, 40.0, 30.0], "min_speed": 2.0},
-    {"sigma": [1.0, 0.5, 0.25], "length": 30.0},
-    {"sigma": 1.0, "altitude": 20.0, "drag_xy": {"uniform": [0.2, 0.45]}},
-])
+@pytest.mark.parametrize(
+    "obj",
+    [
+        {"preset": "light", "mean_speed": {"uniform": [0.0, 5.0]}, "direction": 45.0, "drag_quad": 0.01},
+        {"w20": 20.0, "altitude": 30.0, "length": [50.0, 40.0, 30.0], "min_speed": 2.0},
+        {"sigma": [1.0, 0.5, 0.25], "length": 30.0},
+        {"sigma": 1.0, "altitude": 20.0, "drag_xy": {"uniform": [0.2, 0.45]}},
+    ],
+)
 def test_wind_table_round_trip(obj):
     spec = parse_wind(obj)
     assert parse_wind(spec.to_obj()) == spec and hash(spec) == hash(parse_wind(spec.to_obj()))
 
 
 def test_overrides_replace_the_standard_values():
-    spec = parse_wind({"sigma": [1.0, 0.5, 0.25], "length": 30.0, "altitude": 500.0})   # altitude unused: no error
+    spec = parse_wind(
+        {"sigma": [1.0, 0.5, 0.25], "length": 30.0, "altitude": 500.0}
+    )  # altitude unused: no error
     assert spec.sigma == (1.0, 0.5, 0.25) and spec.length == (30.0, 30.0, 30.0)
     spec = parse_wind({"preset": "severe", "length": [100.0, 90.0, 5.0]})
     assert spec.length == (100.0, 90.0, 5.0) and spec.sigma[2] == pytest.approx(4.5 * KT)
@@ -159,28 +203,37 @@ def test_overrides_replace_the_standard_values():
 F = "scenario.disturbance.wind"
 
 
-@pytest.mark.parametrize("obj, msg", [
-    ("light", f"{F} must be a table"),
-    ({"preset": "light", "gusts": 1}, f"{F}: unknown keys ['gusts']"),
-    ({"preset": "storm"}, f"{F}.preset: unknown preset 'storm'"),
-    ({"preset": "light", "w20": 15.0}, f"{F}: give preset or w20"),
-    ({"altitude": 10.0}, f"{F} needs an intensity"),
-    ({"w20": -1.0}, f"{F}.w20 must be >= 0"),
-    ({"w20": "15"}, f"{F}.w20 must be a finite number"),
-    ({"preset": "light", "altitude": 2.0}, f"{F}.altitude must be in [3.048, 304.8] m"),
-    ({"preset": "light", "altitude": -5.0}, f"{F}.altitude must be > 0"),
-    ({"sigma": [1.0, 1.0], "length": 5.0}, f"{F}.sigma must be one number or [u, v, w]"),
-    ({"sigma": -1.0, "length": 5.0}, f"{F}.sigma must be >= 0"),
-    ({"preset": "light", "length": [10.0, 0.0, 5.0]}, f"{F}.length must be > 0"),
-    ({"preset": "light", "mean_speed": -1.0}, f"{F}.mean_speed must be >= 0"),
-    ({"preset": "light", "mean_speed": {"uniform": [5.0, 1.0]}}, f"{F}.mean_speed.uniform needs lo <= hi"),
-    ({"preset": "light", "mean_speed": {"normal": [5.0, 1.0]}}, f"{F}.mean_speed: expected a number or"),
-    ({"preset": "light", "direction": "north"}, f"{F}.direction must be a finite number"),
-    ({"preset": "light", "min_speed": 0.0}, f"{F}.min_speed must be > 0"),
-    ({"preset": "light", "drag_xy": -0.1}, f"{F}.drag_xy must be >= 0"),
-    ({"preset": "light", "drag_z": {"uniform": [0.1]}}, f"{F}.drag_z.uniform must be a list of two numbers"),
-    ({"preset": "light", "drag_quad": {"uniform": [-0.1, 0.1]}}, f"{F}.drag_quad must be >= 0"),
-])
+@pytest.mark.parametrize(
+    "obj, msg",
+    [
+        ("light", f"{F} must be a table"),
+        ({"preset": "light", "gusts": 1}, f"{F}: unknown keys ['gusts']"),
+        ({"preset": "storm"}, f"{F}.preset: unknown preset 'storm'"),
+        ({"preset": "light", "w20": 15.0}, f"{F}: give preset or w20"),
+        ({"altitude": 10.0}, f"{F} needs an intensity"),
+        ({"w20": -1.0}, f"{F}.w20 must be >= 0"),
+        ({"w20": "15"}, f"{F}.w20 must be a finite number"),
+        ({"preset": "light", "altitude": 2.0}, f"{F}.altitude must be in [3.048, 304.8] m"),
+        ({"preset": "light", "altitude": -5.0}, f"{F}.altitude must be > 0"),
+        ({"sigma": [1.0, 1.0], "length": 5.0}, f"{F}.sigma must be one number or [u, v, w]"),
+        ({"sigma": -1.0, "length": 5.0}, f"{F}.sigma must be >= 0"),
+        ({"preset": "light", "length": [10.0, 0.0, 5.0]}, f"{F}.length must be > 0"),
+        ({"preset": "light", "mean_speed": -1.0}, f"{F}.mean_speed must be >= 0"),
+        (
+            {"preset": "light", "mean_speed": {"uniform": [5.0, 1.0]}},
+            f"{F}.mean_speed.uniform needs lo <= hi",
+        ),
+        ({"preset": "light", "mean_speed": {"normal": [5.0, 1.0]}}, f"{F}.mean_speed: expected a number or"),
+        ({"preset": "light", "direction": "north"}, f"{F}.direction must be a finite number"),
+        ({"preset": "light", "min_speed": 0.0}, f"{F}.min_speed must be > 0"),
+        ({"preset": "light", "drag_xy": -0.1}, f"{F}.drag_xy must be >= 0"),
+        (
+            {"preset": "light", "drag_z": {"uniform": [0.1]}},
+            f"{F}.drag_z.uniform must be a list of two numbers",
+        ),
+        ({"preset": "light", "drag_quad": {"uniform": [-0.1, 0.1]}}, f"{F}.drag_quad must be >= 0"),
+    ],
+)
 def test_wind_table_errors_name_the_field(obj, msg):
     with pytest.raises(ConfigError) as exc:
         parse_wind(obj)
@@ -188,6 +241,7 @@ def test_wind_table_errors_name_the_field(obj, msg):
 
 
 # ---- rotor drag
+
 
 def test_drag_against_a_hand_computation():
     # pitch 30 deg, airspeed 1 m/s along world x (v = 3, w = 2): body airspeed [c, 0, s], body drag
@@ -197,8 +251,9 @@ def test_drag_against_a_hand_computation():
     att = np.array([0.0, math.radians(30.0), 0.0])
     args = (np.array([3.0, 0.0, 0.0]), np.array([2.0, 0.0, 0.0]), att, coef)
     expect = [-0.26, 0.0, 0.2 * 0.5 * math.sqrt(3) / 2]
-    np.testing.assert_allclose(np.asarray(drag_acceleration(*(jnp.asarray(a) for a in args[:3]), coef)), expect,
-                               rtol=0, atol=1e-15)
+    np.testing.assert_allclose(
+        np.asarray(drag_acceleration(*(jnp.asarray(a) for a in args[:3]), coef)), expect, rtol=0, atol=1e-15
+    )
     np.testing.assert_allclose(drag_acceleration_np(*args), expect, rtol=0, atol=1e-15)
 
 
@@ -208,13 +263,16 @@ def test_drag_jax_matches_numpy_and_the_model_rotation():
     f = jax.jit(drag_acceleration)
     for _ in range(5):
         v, w, att = rng.normal(size=3), rng.normal(size=3) * 2, rng.uniform(-1, 1, 3)
-        np.testing.assert_allclose(np.asarray(f(v, w, att, coef)), drag_acceleration_np(v, w, att, coef),
-                                   rtol=0, atol=1e-14)
+        np.testing.assert_allclose(
+            np.asarray(f(v, w, att, coef)), drag_acceleration_np(v, w, att, coef), rtol=0, atol=1e-14
+        )
         np.testing.assert_allclose(np.asarray(rotation(att)), rotation_np(att), rtol=0, atol=1e-15)
         # the thrust direction of Eq. 3 is -R e3: du/dt = -R[:, 2] u1 / m + g e3
         x = np.concatenate([np.zeros(3), att, rng.normal(size=6)])
         dx = np.asarray(dynamics(x, np.array([5.0, 0, 0, 0]), NOM))
-        np.testing.assert_allclose(dx[6:9], -rotation_np(att)[:, 2] * 5.0 / NOM.mass + [0, 0, NOM.g], atol=1e-14)
+        np.testing.assert_allclose(
+            dx[6:9], -rotation_np(att)[:, 2] * 5.0 / NOM.mass + [0, 0, NOM.g], atol=1e-14
+        )
 
 
 def test_drag_without_wind_is_the_plants_linear_drag():
@@ -234,26 +292,30 @@ def test_drag_without_wind_is_the_plants_linear_drag():
 
 # ---- thrust decay and mass step
 
+
 def test_thrust_decay_and_mass_step():
     ev = event_params(dt=0.01, thrust_rate=0.002, mass_step=(30.0, 0.2))
-    assert int(ev.k_mass) == 3000                                    # ceil(30 / 0.01 - 1e-6)
+    assert int(ev.k_mass) == 3000  # ceil(30 / 0.01 - 1e-6)
     for t in (0.0, 10.0, 60.0, 600.0):
         assert float(thrust_factor(t, ev)) == pytest.approx(max(1 - 0.002 * t, 0), abs=1e-15)
         assert float(thrust_factor(t, ev)) == thrust_factor_np(t, ev)
-    assert float(thrust_factor(600.0, ev)) == 0.0                   # floored
+    assert float(thrust_factor(600.0, ev)) == 0.0  # floored
     for k, want in ((0, 1.0), (2999, 1.0), (3000, 1.2), (6000, 1.2)):
         assert float(mass_factor(jnp.int32(k), ev)) == pytest.approx(want, abs=1e-15) == mass_factor_np(k, ev)
     never = event_params(dt=0.01)
-    assert float(mass_factor(jnp.int32(10 ** 6), never)) == 1.0 and float(thrust_factor(50.0, never)) == 1.0
+    assert float(mass_factor(jnp.int32(10**6), never)) == 1.0 and float(thrust_factor(50.0, never)) == 1.0
 
 
-@pytest.mark.parametrize("obj, msg", [
-    ("soon", "scenario.disturbance.mass_step must be a table"),
-    ({"time": 30.0}, "scenario.disturbance.mass_step needs time"),
-    ({"time": 30.0, "delta": 0.1, "inertia": 1}, "unknown keys ['inertia']"),
-    ({"time": -1.0, "delta": 0.1}, "scenario.disturbance.mass_step.time must be >= 0"),
-    ({"time": 1.0, "delta": -1.0}, "scenario.disturbance.mass_step.delta must be > -1"),
-])
+@pytest.mark.parametrize(
+    "obj, msg",
+    [
+        ("soon", "scenario.disturbance.mass_step must be a table"),
+        ({"time": 30.0}, "scenario.disturbance.mass_step needs time"),
+        ({"time": 30.0, "delta": 0.1, "inertia": 1}, "unknown keys ['inertia']"),
+        ({"time": -1.0, "delta": 0.1}, "scenario.disturbance.mass_step.time must be >= 0"),
+        ({"time": 1.0, "delta": -1.0}, "scenario.disturbance.mass_step.delta must be > -1"),
+    ],
+)
 def test_mass_step_errors_name_the_field(obj, msg):
     with pytest.raises(ConfigError, match=None) as exc:
         parse_mass_step(obj)

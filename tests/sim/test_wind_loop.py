@@ -3,23 +3,35 @@
 
 import numpy as np
 import pytest
-
 from design_stub import cached_stub
+
 from lpvjax.sim import simulate
 from lpvjax.sim.cache import CompileCache
 from lpvjax.sim.reference import reference_run
 from lpvjax.sim.scenarios import Scenario
 
 TOL = 1e-9
-WINDY = {"horizon": 1.5, "eval_start": 0.5, "reference": {"x": [[0.0, 0.2], [0.5, 0.6]]},
-         "plant": {"drag": 0.05, "mass": {"relative": 0.1}},
-         "disturbance": {"wind": {"preset": "moderate", "altitude": 10.0, "mean_speed": {"uniform": [0.0, 5.0]},
-                                  "direction": {"uniform": [0.0, 360.0]}, "drag_xy": {"uniform": [0.2, 0.45]},
-                                  "drag_z": 0.1, "drag_quad": 0.013}},
-         "faults": [{"type": "bias", "sensor": "y", "onset": 1.0, "magnitude": 0.3}]}
+WINDY = {
+    "horizon": 1.5,
+    "eval_start": 0.5,
+    "reference": {"x": [[0.0, 0.2], [0.5, 0.6]]},
+    "plant": {"drag": 0.05, "mass": {"relative": 0.1}},
+    "disturbance": {
+        "wind": {
+            "preset": "moderate",
+            "altitude": 10.0,
+            "mean_speed": {"uniform": [0.0, 5.0]},
+            "direction": {"uniform": [0.0, 360.0]},
+            "drag_xy": {"uniform": [0.2, 0.45]},
+            "drag_z": 0.1,
+            "drag_quad": 0.013,
+        }
+    },
+    "faults": [{"type": "bias", "sensor": "y", "onset": 1.0, "magnitude": 0.3}],
+}
 
 
-@pytest.mark.slow   # the NumPy loop over 2 x 150 samples and a traces compile: about 12 s with a warm cache
+@pytest.mark.slow  # the NumPy loop over 2 x 150 samples and a traces compile: about 12 s with a warm cache
 def test_wind_and_rotor_drag_match_the_reference_loop():
     design, sc, n, seed = cached_stub(), Scenario.from_dict(WINDY), 2, 3
     assert Scenario.from_dict(sc.to_dict()) == sc
@@ -43,11 +55,20 @@ def test_wind_and_rotor_drag_match_the_reference_loop():
 def test_one_compile_serves_every_wind_level():
     cache, d = CompileCache(), cached_stub()
     peaks = []
-    for wind in ({"preset": "light"}, {"preset": "severe", "mean_speed": 4.0, "direction": 30.0},
-                 {"w20": 20.0, "altitude": 30.0, "mean_speed": {"uniform": [1.0, 3.0]}, "drag_xy": 0.4,
-                  "min_speed": 2.0, "drag_quad": 0.01}):
+    for wind in (
+        {"preset": "light"},
+        {"preset": "severe", "mean_speed": 4.0, "direction": 30.0},
+        {
+            "w20": 20.0,
+            "altitude": 30.0,
+            "mean_speed": {"uniform": [1.0, 3.0]},
+            "drag_xy": 0.4,
+            "min_speed": 2.0,
+            "drag_quad": 0.01,
+        },
+    ):
         sc = Scenario.from_dict({"horizon": 2.0, "eval_start": 0.5, "disturbance": {"wind": wind}})
         r = simulate(d, sc, n=8, seed=0, chunk=8, cache=cache)
         peaks.append(float(np.nanmean(r.peaks.peak_pre)))
     assert cache.compiles == 1
-    assert len(set(np.round(peaks, 12))) == 3   # the runs did differ
+    assert len(set(np.round(peaks, 12))) == 3  # the runs did differ

@@ -9,7 +9,7 @@ lose or gain against the reference, so that a report can say which mechanism dom
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 import pandas as pd
@@ -45,9 +45,15 @@ def variant_summary(decided: pd.DataFrame, sensors: Sequence[str], level: float 
         correct = (fo["detected"] & (fo["isolated"] == fo["fault_sensor"])).to_numpy(bool)
         est, lo, hi = stats.proportion_interval(int(correct.sum()), len(fo), level)
         det = fo["detected"].to_numpy(bool)
-        row.update({"isolation": float(est), "isolation_lo": float(lo), "isolation_hi": float(hi),
-                    "n_faulty": len(fo),
-                    "isolation_of_detected": float(correct.sum() / det.sum()) if det.any() else np.nan})
+        row.update(
+            {
+                "isolation": float(est),
+                "isolation_lo": float(lo),
+                "isolation_hi": float(hi),
+                "n_faulty": len(fo),
+                "isolation_of_detected": float(correct.sum() / det.sum()) if det.any() else np.nan,
+            }
+        )
         for m, g in fo.groupby(fo["magnitude"]):
             row[f"isolation_{m:g}"] = float((g["detected"] & (g["isolated"] == g["fault_sensor"])).mean())
         rows.append(row)
@@ -67,16 +73,24 @@ def attribution_text(summary: pd.DataFrame, descriptions: dict[str, str] | None 
     best = others.loc[others["delta"].idxmax()]
 
     def fmt(r) -> str:
-        return (f"`{r['variant']}` ({descriptions.get(r['variant'], 'variant')}): isolation "
-                f"{100 * r['isolation']:.1f} % [{100 * r['isolation_lo']:.1f}, {100 * r['isolation_hi']:.1f}]")
+        return (
+            f"`{r['variant']}` ({descriptions.get(r['variant'], 'variant')}): isolation "
+            f"{100 * r['isolation']:.1f} % [{100 * r['isolation_lo']:.1f}, {100 * r['isolation_hi']:.1f}]"
+        )
 
-    lines = [f"Reference loop `{ref['variant']}`: isolation {100 * ref['isolation']:.1f} % "
-             f"[{100 * ref['isolation_lo']:.1f}, {100 * ref['isolation_hi']:.1f}] of {int(ref['n_faulty'])} "
-             "evaluable faulty flights (correctly isolated / flights)."]
+    lines = [
+        f"Reference loop `{ref['variant']}`: isolation {100 * ref['isolation']:.1f} % "
+        f"[{100 * ref['isolation_lo']:.1f}, {100 * ref['isolation_hi']:.1f}] of {int(ref['n_faulty'])} "
+        "evaluable faulty flights (correctly isolated / flights)."
+    ]
     if worst["delta"] < 0:
-        lines.append(f"The mechanism that costs most: {fmt(worst)}, {100 * worst['delta']:+.1f} points against the "
-                     "reference.")
+        lines.append(
+            f"The mechanism that costs most: {fmt(worst)}, {100 * worst['delta']:+.1f} points against the "
+            "reference."
+        )
     if best["delta"] > 0:
-        lines.append(f"The largest gain: {fmt(best)}, {100 * best['delta']:+.1f} points (an idealized variant bounds "
-                     "what the remaining mechanisms cost).")
+        lines.append(
+            f"The largest gain: {fmt(best)}, {100 * best['delta']:+.1f} points (an idealized variant bounds "
+            "what the remaining mechanisms cost)."
+        )
     return " ".join(lines)

@@ -24,7 +24,7 @@ incidence column, however long after the first one that is (within the detection
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 import pandas as pd
@@ -35,8 +35,15 @@ from .isolation import decide
 from .pairs import pair_flights
 from .points import CELL_KEYS
 
-__all__ = ["detectors_of", "baseline_table", "false_alarm_pairs", "wilcoxon_p", "baseline_decisions",
-           "isolation_incidence", "detection_incidence"]
+__all__ = [
+    "detectors_of",
+    "baseline_table",
+    "false_alarm_pairs",
+    "wilcoxon_p",
+    "baseline_decisions",
+    "isolation_incidence",
+    "detection_incidence",
+]
 
 
 def detection_incidence(detector: str, incidence) -> np.ndarray:
@@ -52,18 +59,34 @@ def isolation_incidence(detector: str, incidence) -> np.ndarray:
     return np.eye(inc.shape[0], dtype=inc.dtype) if detector == "innovation" else inc
 
 
-def baseline_decisions(res, detector: str, incidence, window: float, after_end: float = 0.0,
-                       threshold_column: int = 0) -> pd.DataFrame:
+def baseline_decisions(
+    res, detector: str, incidence, window: float, after_end: float = 0.0, threshold_column: int = 0
+) -> pd.DataFrame:
     """A baseline detector's decisions (module docstring): detection on any statistic, isolation by the rule
     ``"earliest"`` with :func:`isolation_incidence` (a flight detected but not isolated is ``unknown``/none)."""
     inc = np.asarray(incidence)
-    dec = decide(res, threshold_column, incidence=detection_incidence(detector, inc), window=window,
-                 after_end=after_end, rule="earliest")
-    iso = decide(res, threshold_column, incidence=isolation_incidence(detector, inc),
-                 window=1e9 if detector == "cusum" else window, after_end=after_end, rule="earliest")  # 1e9 s: no window
-    dec["isolated"] = np.where(dec["detected"].to_numpy(bool), iso["isolated"].to_numpy(), dec["isolated"].to_numpy())
+    dec = decide(
+        res,
+        threshold_column,
+        incidence=detection_incidence(detector, inc),
+        window=window,
+        after_end=after_end,
+        rule="earliest",
+    )
+    iso = decide(
+        res,
+        threshold_column,
+        incidence=isolation_incidence(detector, inc),
+        window=1e9 if detector == "cusum" else window,
+        after_end=after_end,
+        rule="earliest",
+    )  # 1e9 s: no window
+    dec["isolated"] = np.where(
+        dec["detected"].to_numpy(bool), iso["isolated"].to_numpy(), dec["isolated"].to_numpy()
+    )
     dec["signature"] = iso["signature"]
     return dec
+
 
 #: A cell without its detector: the pairs of a GOS flight and a baseline flight are grouped by it.
 _CELL = [k for k in CELL_KEYS if k != "detector"]
@@ -82,12 +105,18 @@ def _evaluable(d: pd.DataFrame) -> np.ndarray:
 
 
 def _paired(decided: pd.DataFrame, base: str, other: str) -> pd.DataFrame:
-    return pair_flights(decided, "detector", base, other,
-                        ["status", "pre_alarmed", "detected", "detection_delay", "false_alarm", "isolated"])
+    return pair_flights(
+        decided,
+        "detector",
+        base,
+        other,
+        ["status", "pre_alarmed", "detected", "detection_delay", "false_alarm", "isolated"],
+    )
 
 
-def baseline_table(decided: pd.DataFrame, sensors: Sequence[str], level: float = 0.95,
-                   seed: int = 0) -> pd.DataFrame:
+def baseline_table(
+    decided: pd.DataFrame, sensors: Sequence[str], level: float = 0.95, seed: int = 0
+) -> pd.DataFrame:
     """One row per faulty cell and baseline: paired detection and delay against the GOS.
 
     Columns: ``detector``, ``sensor``, ``fault_type``, ``magnitude`` (and the other cell keys that vary),
@@ -105,8 +134,12 @@ def baseline_table(decided: pd.DataFrame, sensors: Sequence[str], level: float =
             continue
         for key, g in pr.groupby(_CELL, dropna=False, sort=True):
             cell = dict(zip(_CELL, key))
-            ev = (g["status_a"].to_numpy() == "ok") & (g["status_b"].to_numpy() == "ok") \
-                & ~g["pre_alarmed_a"].to_numpy(bool) & ~g["pre_alarmed_b"].to_numpy(bool)
+            ev = (
+                (g["status_a"].to_numpy() == "ok")
+                & (g["status_b"].to_numpy() == "ok")
+                & ~g["pre_alarmed_a"].to_numpy(bool)
+                & ~g["pre_alarmed_b"].to_numpy(bool)
+            )
             da, db = g["detected_a"].to_numpy(bool)[ev], g["detected_b"].to_numpy(bool)[ev]
             n = int(ev.sum())
             mc = stats.mcnemar(da, db) if n else None
@@ -116,7 +149,7 @@ def baseline_table(decided: pd.DataFrame, sensors: Sequence[str], level: float =
             dd = tb - ta
             dd = dd[np.isfinite(dd)]
             if dd.size >= 2:
-                if np.ptp(dd) <= 1e-9 * max(1.0, float(np.max(np.abs(dd)))):   # one value: nothing to resample
+                if np.ptp(dd) <= 1e-9 * max(1.0, float(np.max(np.abs(dd)))):  # one value: nothing to resample
                     est = lo = hi = float(np.median(dd))
                 else:
                     est, lo, hi = stats.bootstrap_ci(dd, "median", level, seed=seed)
@@ -127,15 +160,28 @@ def baseline_table(decided: pd.DataFrame, sensors: Sequence[str], level: float =
             ia = da & (g["isolated_a"].to_numpy()[ev] == truth)
             ib = db & (g["isolated_b"].to_numpy()[ev] == truth)
             mi = stats.mcnemar(ia, ib) if n else None
-            rows.append({"detector": other, "sensor": sensors[int(cell["fault_sensor"])], **cell, "n": n,
-                         "iso_gos": ia.mean() if n else math.nan, "iso_base": ib.mean() if n else math.nan,
-                         "p_iso": mi.pvalue if mi else math.nan,
-                         "det_gos": da.mean() if n else math.nan, "det_base": db.mean() if n else math.nan,
-                         "gos_only": mc.b if mc else 0, "base_only": mc.c if mc else 0,
-                         "p_det": mc.pvalue if mc else math.nan,
-                         "delay_gos": float(np.median(ta)) if ta.size else math.nan,
-                         "delay_base": float(np.median(tb)) if tb.size else math.nan,
-                         "d_delay": est, "d_lo": lo, "d_hi": hi, "p_delay": p_delay})
+            rows.append(
+                {
+                    "detector": other,
+                    "sensor": sensors[int(cell["fault_sensor"])],
+                    **cell,
+                    "n": n,
+                    "iso_gos": ia.mean() if n else math.nan,
+                    "iso_base": ib.mean() if n else math.nan,
+                    "p_iso": mi.pvalue if mi else math.nan,
+                    "det_gos": da.mean() if n else math.nan,
+                    "det_base": db.mean() if n else math.nan,
+                    "gos_only": mc.b if mc else 0,
+                    "base_only": mc.c if mc else 0,
+                    "p_det": mc.pvalue if mc else math.nan,
+                    "delay_gos": float(np.median(ta)) if ta.size else math.nan,
+                    "delay_base": float(np.median(tb)) if tb.size else math.nan,
+                    "d_delay": est,
+                    "d_lo": lo,
+                    "d_hi": hi,
+                    "p_delay": p_delay,
+                }
+            )
     return pd.DataFrame(rows)
 
 
@@ -170,9 +216,20 @@ def false_alarm_pairs(decided: pd.DataFrame, level: float = 0.95) -> pd.DataFram
             mc = stats.mcnemar(fa, fb)
             _, la, ha = stats.proportion_interval(int(fa.sum()), n, level)
             _, lb, hb = stats.proportion_interval(int(fb.sum()), n, level)
-            rows.append({"detector": other, **dict(zip(keys, key)), "n": n,
-                         "fa_gos": int(fa.sum()), "far_gos": fa.mean() if n else math.nan,
-                         "far_gos_lo": float(la), "far_gos_hi": float(ha),
-                         "fa_base": int(fb.sum()), "far_base": fb.mean() if n else math.nan,
-                         "far_base_lo": float(lb), "far_base_hi": float(hb), "p_far": mc.pvalue})
+            rows.append(
+                {
+                    "detector": other,
+                    **dict(zip(keys, key)),
+                    "n": n,
+                    "fa_gos": int(fa.sum()),
+                    "far_gos": fa.mean() if n else math.nan,
+                    "far_gos_lo": float(la),
+                    "far_gos_hi": float(ha),
+                    "fa_base": int(fb.sum()),
+                    "far_base": fb.mean() if n else math.nan,
+                    "far_base_lo": float(lb),
+                    "far_base_hi": float(hb),
+                    "p_far": mc.pvalue,
+                }
+            )
     return pd.DataFrame(rows)

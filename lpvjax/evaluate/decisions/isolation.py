@@ -30,7 +30,8 @@ Definitions (``docs/sweeps.md``, Decisions):
 from __future__ import annotations
 
 import math
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -38,8 +39,25 @@ import pandas as pd
 from ...errors import ConfigError
 from .rules import NONE, UNKNOWN, apply_rule, match_columns, window_rule
 
-__all__ = ["NONE", "UNKNOWN", "PRE_ALARMED", "ANCHORS", "ORACLE_COLUMN", "ORACLE_METRIC", "onset_response", "ok_rows", "fault_free_rows", "split_times", "detection_stop",
-           "match_signature", "isolate_signatures", "isolate", "decision_arrays", "decide", "decision_label"]
+__all__ = [
+    "NONE",
+    "UNKNOWN",
+    "PRE_ALARMED",
+    "ANCHORS",
+    "ORACLE_COLUMN",
+    "ORACLE_METRIC",
+    "onset_response",
+    "ok_rows",
+    "fault_free_rows",
+    "split_times",
+    "detection_stop",
+    "match_signature",
+    "isolate_signatures",
+    "isolate",
+    "decision_arrays",
+    "decide",
+    "decision_label",
+]
 
 PRE_ALARMED = -3
 #: Where the directional rule's onset response starts: at the first alarm (causal) or at the true onset (oracle).
@@ -64,8 +82,10 @@ def onset_response(result: Any, threshold_column: int = 0, anchor: str = "alarm"
         return np.asarray(result.peaks.early, float)
     early = getattr(getattr(result, "alarms", None), "early", None)
     if early is None:
-        raise ConfigError("the result has no alarm-anchored onset response (alarms.npz: early_alarm; written by "
-                          "an older lpvjax): simulate it again, or decide with anchor='onset' (an oracle bound)")
+        raise ConfigError(
+            "the result has no alarm-anchored onset response (alarms.npz: early_alarm; written by "
+            "an older lpvjax): simulate it again, or decide with anchor='onset' (an oracle bound)"
+        )
     return np.asarray(early, float)[:, :, threshold_column]
 
 
@@ -206,11 +226,18 @@ def decision_arrays(
     t_det = np.where(responds, fp, np.inf).min(axis=1)
     alarmed = np.isfinite(fp).any(axis=1)
     detected = np.isfinite(t_det)
-    return {"false_alarm": pre_any | free_post, "pre_alarmed": pre_alarmed, "alarmed": alarmed,
-            "detected": detected, "other_alarm": alarmed & ~detected,
-            "detection_time": np.where(detected, t_det, np.nan),
-            "isolated": np.where(pre_alarmed, PRE_ALARMED, iso).astype(int), "signature": sig,
-            "alarm_signature": alarm_sig, "stop": stop}
+    return {
+        "false_alarm": pre_any | free_post,
+        "pre_alarmed": pre_alarmed,
+        "alarmed": alarmed,
+        "detected": detected,
+        "other_alarm": alarmed & ~detected,
+        "detection_time": np.where(detected, t_det, np.nan),
+        "isolated": np.where(pre_alarmed, PRE_ALARMED, iso).astype(int),
+        "signature": sig,
+        "alarm_signature": alarm_sig,
+        "stop": stop,
+    }
 
 
 def decide(
@@ -271,8 +298,18 @@ def decide(
         if incidence is None:
             raise ConfigError("incidence: pass the design's incidence matrix (design.arrays['incidence'])")
     early = onset_response(result, threshold_column, anchor) if rule == "directional" else None
-    a = decision_arrays(table, pre[:, :, threshold_column], post[:, :, threshold_column], incidence, window,
-                        after_end, rule, early, directions, noise)
+    a = decision_arrays(
+        table,
+        pre[:, :, threshold_column],
+        post[:, :, threshold_column],
+        incidence,
+        window,
+        after_end,
+        rule,
+        early,
+        directions,
+        noise,
+    )
     out = table.copy()
     for k in ("false_alarm", "pre_alarmed", "alarmed", "detected", "other_alarm", "detection_time"):
         out[k] = a[k]

@@ -21,7 +21,7 @@ it next to the mixed cell with a spuriously tight interval.  The status is then 
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 import pandas as pd
@@ -46,8 +46,8 @@ def _separated(m, k, n, target) -> tuple[float, float] | None:
     notfull = np.flatnonzero(~full)
     if notfull.size == 0:
         return None
-    j = int(notfull[-1])                     # every cell above j is fully detected
-    if not np.all(none[:j]):                 # a second mixed (or detected) cell below j: not separated
+    j = int(notfull[-1])  # every cell above j is fully detected
+    if not np.all(none[:j]):  # a second mixed (or detected) cell below j: not separated
         return None
     if k[j] / n[j] < target:
         return (float(m[j]), float(m[j + 1])) if j + 1 < m.size else None
@@ -169,8 +169,9 @@ def minimum_detectable(
     return pd.DataFrame(rows)
 
 
-def _group_mdf(keys: dict, g: pd.DataFrame, target: float, level: float, min_n: int, n_boot: int,
-               seed: int) -> dict:
+def _group_mdf(
+    keys: dict, g: pd.DataFrame, target: float, level: float, min_n: int, n_boot: int, seed: int
+) -> dict:
     """The row of one group and sign (``keys``): its usable cells, the grid reading and the fitted curve."""
     g = g.assign(_m=g["magnitude"].abs()).sort_values("_m")
     n_all = g["n"].to_numpy(float)
@@ -180,11 +181,21 @@ def _group_mdf(keys: dict, g: pd.DataFrame, target: float, level: float, min_n: 
     k = g["detected"].to_numpy(float)[use]
     n = n_all[use]
     row = keys | {
-        "target": target, "mdf": math.nan, "mdf_lo": math.nan, "mdf_hi": math.nan, "status": "",
-        "a": math.nan, "b": math.nan, "c": math.nan, "fit_p": math.nan, "cells_used": int(use.sum()),
-        "excluded": excluded, "grid_mdf": math.nan,
+        "target": target,
+        "mdf": math.nan,
+        "mdf_lo": math.nan,
+        "mdf_hi": math.nan,
+        "status": "",
+        "a": math.nan,
+        "b": math.nan,
+        "c": math.nan,
+        "fit_p": math.nan,
+        "cells_used": int(use.sum()),
+        "excluded": excluded,
+        "grid_mdf": math.nan,
         "min_magnitude": float(m.min()) if m.size else math.nan,
-        "max_magnitude": float(m.max()) if m.size else math.nan}
+        "max_magnitude": float(m.max()) if m.size else math.nan,
+    }
     if m.size:
         ok = k / n >= target
         tail = np.flip(np.cumprod(np.flip(ok.astype(int)))).astype(bool)
@@ -201,8 +212,9 @@ def _group_mdf(keys: dict, g: pd.DataFrame, target: float, level: float, min_n: 
     return row
 
 
-def _fitted_mdf(m: np.ndarray, k: np.ndarray, n: np.ndarray, target: float, level: float, n_boot: int,
-                seed: int) -> dict:
+def _fitted_mdf(
+    m: np.ndarray, k: np.ndarray, n: np.ndarray, target: float, level: float, n_boot: int, seed: int
+) -> dict:
     """The logistic curve through ``k`` of ``n`` detected at magnitudes ``m``: its crossing of the target,
     the parametric-bootstrap interval, the goodness of fit and the status."""
     x = np.log(m)
@@ -211,25 +223,35 @@ def _fitted_mdf(m: np.ndarray, k: np.ndarray, n: np.ndarray, target: float, leve
     raw = float(_crossing(a, b, target, c))
     p_fit = expit(a + b * (x - c))
     with np.errstate(divide="ignore", invalid="ignore"):
-        dev = 2 * np.sum(np.where(k > 0, k * np.log(k / (n * p_fit)), 0)
-                         + np.where(n - k > 0, (n - k) * np.log((n - k) / (n * (1 - p_fit))), 0))
+        dev = 2 * np.sum(
+            np.where(k > 0, k * np.log(k / (n * p_fit)), 0)
+            + np.where(n - k > 0, (n - k) * np.log((n - k) / (n * (1 - p_fit))), 0)
+        )
     df = m.size - 2
     rng = np.random.default_rng(seed)
     kb = rng.binomial(n.astype(int)[None, :], p_fit[None, :], size=(n_boot, m.size)).astype(float)
     boot = _crossing(*fit_logistic(x - c, kb, n, start=(a, b)), target, c)
     tot = kb.sum(1)
-    boot = np.where(tot == 0, np.inf, np.where(tot == n.sum(), 0.0, boot))  # no curve: all missed / all detected
+    boot = np.where(
+        tot == 0, np.inf, np.where(tot == n.sum(), 0.0, boot)
+    )  # no curve: all missed / all detected
     boot = np.where(boot > m.max(), math.inf, np.where(boot < m.min(), 0.0, boot))
     q = (1 - level) / 2
     lo, hi = np.quantile(boot, [q, 1 - q], method="inverted_cdf")
-    row = dict(a=a, b=b, c=c, mdf_lo=float(lo), mdf_hi=float(hi),
-               fit_p=float(_st.chi2.sf(dev, df)) if df > 0 else math.nan)
+    row = dict(
+        a=a,
+        b=b,
+        c=c,
+        mdf_lo=float(lo),
+        mdf_hi=float(hi),
+        fit_p=float(_st.chi2.sf(dev, df)) if df > 0 else math.nan,
+    )
     bracket = _separated(m, k, n, target)
     if raw > m.max():
         row["status"] = "above grid"
     elif raw < m.min():
         row["status"] = "below grid"
-    elif bracket is not None:   # separation: the data bracket the crossing, no finer
+    elif bracket is not None:  # separation: the data bracket the crossing, no finer
         row.update(status="between grid points", mdf=math.nan, mdf_lo=bracket[0], mdf_hi=bracket[1])
     else:
         row.update(status="fitted", mdf=raw)

@@ -20,7 +20,8 @@ detection, delay and isolation statistics (``lpvjax.evaluate.decisions.isolation
 from __future__ import annotations
 
 import math
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -29,13 +30,33 @@ from ...errors import ConfigError
 from .. import stats
 from .isolation import NONE, ORACLE_METRIC, PRE_ALARMED, UNKNOWN, decision_label
 
-__all__ = ["DEFAULT_BY", "cell_metrics", "confusion", "confusion_wide",
-           "wide", "claims", "claim_min_n", "flight_hours", "flight_tracking"]
+__all__ = [
+    "DEFAULT_BY",
+    "cell_metrics",
+    "confusion",
+    "confusion_wide",
+    "wide",
+    "claims",
+    "claim_min_n",
+    "flight_hours",
+    "flight_tracking",
+]
 
 DEFAULT_BY = ("fault_sensor", "fault_type", "magnitude")
-RATE_METRICS = ("detection_rate", "missed_detection_rate", "false_alarm_rate", "isolation_accuracy",
-                "correct_isolation_rate", "unknown_rate", "misisolation_rate", "diverged_rate",
-                "pre_alarm_rate", "other_alarm_rate", "false_alarm_flights_per_hour", ORACLE_METRIC)
+RATE_METRICS = (
+    "detection_rate",
+    "missed_detection_rate",
+    "false_alarm_rate",
+    "isolation_accuracy",
+    "correct_isolation_rate",
+    "unknown_rate",
+    "misisolation_rate",
+    "diverged_rate",
+    "pre_alarm_rate",
+    "other_alarm_rate",
+    "false_alarm_flights_per_hour",
+    ORACLE_METRIC,
+)
 
 
 def claim_min_n(target: float, level: float = 0.95, method: str = "wilson") -> int:
@@ -58,8 +79,13 @@ def flight_hours(table: pd.DataFrame, eval_start: float, horizon: float) -> np.n
     return np.maximum(end - eval_start, 0.0) / 3600.0
 
 
-def flight_tracking(table: pd.DataFrame, output: str, kind: str = "rmse", eval_start: float | None = None,
-                    horizon: float | None = None) -> np.ndarray:
+def flight_tracking(
+    table: pd.DataFrame,
+    output: str,
+    kind: str = "rmse",
+    eval_start: float | None = None,
+    horizon: float | None = None,
+) -> np.ndarray:
     """Tracking error ``kind`` ("rmse" | "peak") of ``output`` over the whole evaluated flight.
 
     The pre-split value when the flight is not split; for a split flight (``split`` finite, e.g. a
@@ -75,22 +101,34 @@ def flight_tracking(table: pd.DataFrame, output: str, kind: str = "rmse", eval_s
     split = np.isfinite(table["split"].to_numpy(float)) & np.isfinite(post)
     if kind == "peak":
         return np.where(split, np.fmax(pre, post), pre)
-    es = np.full(len(table), float(eval_start)) if eval_start is not None else (
-        table["eval_start"].to_numpy(float) if "eval_start" in table.columns else None)
-    hz = np.full(len(table), float(horizon)) if horizon is not None else (
-        table["horizon"].to_numpy(float) if "horizon" in table.columns else None)
+    es = (
+        np.full(len(table), float(eval_start))
+        if eval_start is not None
+        else (table["eval_start"].to_numpy(float) if "eval_start" in table.columns else None)
+    )
+    hz = (
+        np.full(len(table), float(horizon))
+        if horizon is not None
+        else (table["horizon"].to_numpy(float) if "horizon" in table.columns else None)
+    )
     if es is None or hz is None:
         return pre
     on = table["split"].to_numpy(float)
     with np.errstate(invalid="ignore"):
         w_pre, w_post = np.clip(on - es, 0, None), np.clip(hz - on, 0, None)
-        ms = (w_pre * np.nan_to_num(pre) ** 2 + w_post * post ** 2) / (w_pre + w_post)
+        ms = (w_pre * np.nan_to_num(pre) ** 2 + w_post * post**2) / (w_pre + w_post)
     return np.where(split & (w_pre + w_post > 0), np.sqrt(ms), pre)
 
 
 def _row(metric, value, lo=math.nan, hi=math.nan, count=math.nan, n=math.nan):
-    return {"metric": metric, "value": float(value), "lo": float(lo), "hi": float(hi),
-            "count": float(count), "n": float(n)}
+    return {
+        "metric": metric,
+        "value": float(value),
+        "lo": float(lo),
+        "hi": float(hi),
+        "count": float(count),
+        "n": float(n),
+    }
 
 
 def _rate(metric, k, n, level, method):
@@ -174,8 +212,15 @@ def cell_metrics(
         if bool((g["fault_sensor"].to_numpy() >= 0).any()):  # rates reported (n = 0) even if all diverged
             # the other rules this cell's detector decides by (a baseline's columns are NaN: no rate, not 0)
             rules = [c for c in g.columns if c.startswith("isolated_") and not g[c].isna().all()]
-            rows += _faulty_rows(v.loc[faulty].drop(columns=[c for c in g.columns if c.startswith("isolated_")
-                                                             and c not in rules]), level, method, n_boot, seed)
+            rows += _faulty_rows(
+                v.loc[faulty].drop(
+                    columns=[c for c in g.columns if c.startswith("isolated_") and c not in rules]
+                ),
+                level,
+                method,
+                n_boot,
+                seed,
+            )
         rows += _tracking_rows(v, faulty, list(tracked), es, hz, level, n_boot, seed)
         rows += _tilt_rows(v, faulty, level, n_boot, seed)
         out += [base | r for r in rows]
@@ -185,9 +230,13 @@ def cell_metrics(
 
 def _checked_decided(decided: pd.DataFrame, by: list[str]) -> pd.DataFrame:
     """The decided table with the columns the metrics need (a table from before the detector axis: the GOS's)."""
-    if "detector" in by and "detector" not in decided.columns:   # a table from before the detector axis: the GOS's
+    if (
+        "detector" in by and "detector" not in decided.columns
+    ):  # a table from before the detector axis: the GOS's
         decided = decided.assign(detector="gos")
-    missing = [b for b in by + ["fault_sensor", "status", "false_alarm", "detected"] if b not in decided.columns]
+    missing = [
+        b for b in by + ["fault_sensor", "status", "false_alarm", "detected"] if b not in decided.columns
+    ]
     if missing:
         raise ConfigError(f"decided table: missing column(s) {', '.join(missing)}")
     return decided
@@ -198,20 +247,28 @@ def _count_rows(g: pd.DataFrame, level: float, method: str) -> list[dict]:
     status = g["status"].to_numpy()
     ok = status == "ok"
     ndiv = int(np.sum(status == "diverged"))
-    return [_row("n_total", len(g), n=len(g)), _row("n_valid", ok.sum(), n=len(g)),
-            _row("n_diverged", ndiv, n=len(g)),
-            _row("n_nonfinite", np.sum(status == "nonfinite"), n=len(g)),
-            _rate("diverged_rate", ndiv, len(g), level, method)]
+    return [
+        _row("n_total", len(g), n=len(g)),
+        _row("n_valid", ok.sum(), n=len(g)),
+        _row("n_diverged", ndiv, n=len(g)),
+        _row("n_nonfinite", np.sum(status == "nonfinite"), n=len(g)),
+        _rate("diverged_rate", ndiv, len(g), level, method),
+    ]
 
 
-def _false_alarm_rows(v: pd.DataFrame, eval_start: float | None, horizon: float | None, level: float,
-                      method: str) -> tuple[Any, Any, list[dict]]:
+def _false_alarm_rows(
+    v: pd.DataFrame, eval_start: float | None, horizon: float | None, level: float, method: str
+) -> tuple[Any, Any, list[dict]]:
     """The false-alarm rate per valid flight and per hour: ``(eval_start, horizon, rows)``, the window found
     from the arguments or the table's columns (``None`` when neither has it)."""
     n = len(v)
     fa = int(v["false_alarm"].sum())
     rows = [_rate("false_alarm_rate", fa, n, level, method)]
-    es = eval_start if eval_start is not None else (v["eval_start"].iloc[0] if "eval_start" in v and n else None)
+    es = (
+        eval_start
+        if eval_start is not None
+        else (v["eval_start"].iloc[0] if "eval_start" in v and n else None)
+    )
     hz = horizon if horizon is not None else (v["horizon"].iloc[0] if "horizon" in v and n else None)
     if es is not None and hz is not None and n:
         hours = float(flight_hours(v, float(es), float(hz)).sum())
@@ -253,14 +310,18 @@ def _isolation_rows(vf: pd.DataFrame, det: np.ndarray, level: float, method: str
     correct = int(np.sum(det & (iso == truth)))
     unknown = int(np.sum(det & (iso == UNKNOWN)))
     wrong = int(np.sum(det & (iso >= 0) & (iso != truth)))
-    rows = [_rate("isolation_accuracy", correct, kd, level, method),
-            _rate("correct_isolation_rate", correct, nf, level, method),
-            _rate("unknown_rate", unknown, kd, level, method),
-            _rate("misisolation_rate", wrong, kd, level, method)]
+    rows = [
+        _rate("isolation_accuracy", correct, kd, level, method),
+        _rate("correct_isolation_rate", correct, nf, level, method),
+        _rate("unknown_rate", unknown, kd, level, method),
+        _rate("misisolation_rate", wrong, kd, level, method),
+    ]
     # the same flights decided by the other isolation rules of the sweep (lpvjax.evaluate.decisions.rules)
     for col in [c for c in vf.columns if c.startswith("isolated_")]:
         ok_r = det & (vf[col].to_numpy(float) == truth)
-        rows.append(_rate(f"isolation_accuracy_{col[len('isolated_'):]}", int(ok_r.sum()), kd, level, method))
+        rows.append(
+            _rate(f"isolation_accuracy_{col[len('isolated_') :]}", int(ok_r.sum()), kd, level, method)
+        )
     return rows
 
 
@@ -279,15 +340,25 @@ def _delay_rows(vf: pd.DataFrame, level: float, n_boot: int, seed: int) -> list[
     return rows
 
 
-def _tracking_rows(v: pd.DataFrame, faulty: np.ndarray, names: list[str], es: Any, hz: Any, level: float,
-                   n_boot: int, seed: int) -> list[dict]:
+def _tracking_rows(
+    v: pd.DataFrame,
+    faulty: np.ndarray,
+    names: list[str],
+    es: Any,
+    hz: Any,
+    level: float,
+    n_boot: int,
+    seed: int,
+) -> list[dict]:
     """Tracking errors per output: post-onset for faulty flights, whole flight for fault-free ones, and the
     deviation the fault causes (post - pre)."""
     rows = []
     for s in names:
         for kind in ("rmse", "peak"):
             pre = v[f"track_{s}_{kind}_pre"].to_numpy(float)
-            post = v[f"track_{s}_{kind}_post"].to_numpy(float) if f"track_{s}_{kind}_post" in v else pre * np.nan
+            post = (
+                v[f"track_{s}_{kind}_post"].to_numpy(float) if f"track_{s}_{kind}_post" in v else pre * np.nan
+            )
             whole = flight_tracking(v, s, kind, es, hz)  # fault-free twins split at an onset: pre + post
             val = np.where(faulty, post, whole)
             e, lo, hi = stats.bootstrap_ci(val, "mean", level, n_boot, seed)
@@ -314,8 +385,9 @@ def _tilt_rows(v: pd.DataFrame, faulty: np.ndarray, level: float, n_boot: int, s
 LOST = -4
 
 
-def confusion(decided: pd.DataFrame, by: Sequence[str] = ("fault_type", "magnitude"),
-              n_sensors: int | None = None) -> pd.DataFrame:
+def confusion(
+    decided: pd.DataFrame, by: Sequence[str] = ("fault_type", "magnitude"), n_sensors: int | None = None
+) -> pd.DataFrame:
     """Confusion counts: true faulty sensor × decision, per cell, over *all* flights.
 
     Decisions: the sensors ``0..p-1``, :data:`~lpvjax.evaluate.decisions.isolation.NONE`,
@@ -334,7 +406,9 @@ def confusion(decided: pd.DataFrame, by: Sequence[str] = ("fault_type", "magnitu
     """
     by = list(by)
     iso = decided["isolated"].to_numpy(int)
-    if "detected" in decided.columns:   # an undetected flight decided nothing, whatever its isolation rule read
+    if (
+        "detected" in decided.columns
+    ):  # an undetected flight decided nothing, whatever its isolation rule read
         iso = np.where(decided["detected"].to_numpy(bool) | (iso == PRE_ALARMED), iso, NONE)
     v = decided.assign(isolated=np.where(decided["status"].to_numpy() == "ok", iso, LOST))
     p = n_sensors if n_sensors is not None else int(max(v["fault_sensor"].max(), v["isolated"].max(), 0)) + 1
@@ -355,7 +429,9 @@ def confusion_wide(conf: pd.DataFrame, labels: Sequence[str] | None = None) -> p
     """Pivot tidy confusion counts (summed over cells) into true × decided (sensors, then none, unknown,
     pre-alarmed, diverged)."""
     m = conf.groupby(["true", "decided"])["count"].sum().unstack(fill_value=0)
-    order = [c for c in m.columns if c >= 0] + [c for c in (NONE, UNKNOWN, PRE_ALARMED, LOST) if c in m.columns]
+    order = [c for c in m.columns if c >= 0] + [
+        c for c in (NONE, UNKNOWN, PRE_ALARMED, LOST) if c in m.columns
+    ]
     m = m[order]
 
     def lab(c):
@@ -375,7 +451,13 @@ def wide(metrics: pd.DataFrame, by: Sequence[str], names: Sequence[str] | None =
     val, lo, hi = (idx[c].unstack("metric") for c in ("value", "lo", "hi"))
     parts = [val]
     for name, t in (("lo", lo), ("hi", hi)):
-        t = t[[c for c in t.columns if c in RATE_METRICS or c.startswith(("delay_median", "delay_p90", "track_"))]]
+        t = t[
+            [
+                c
+                for c in t.columns
+                if c in RATE_METRICS or c.startswith(("delay_median", "delay_p90", "track_"))
+            ]
+        ]
         t.columns = [f"{c}_{name}" for c in t.columns]
         parts.append(t)
     w = pd.concat(parts, axis=1)
@@ -420,32 +502,84 @@ def claims(
     for _, c in cells.iterrows():
         k = tuple(_key(c[b]) for b in by)
         faulty = bool(c["fault_sensor"] >= 0) if "fault_sensor" in c.index else k in get["detection_rate"]
-        base = {b: c[b] for b in by} | {"n_total": int(c["value"]),
-                                         "n_diverged": int(get["n_diverged"][k]["value"]) if k in get["n_diverged"] else 0}
+        base = {b: c[b] for b in by} | {
+            "n_total": int(c["value"]),
+            "n_diverged": int(get["n_diverged"][k]["value"]) if k in get["n_diverged"] else 0,
+        }
         if faulty:
-            claim, target, direction, r = f"detection_rate >= {detection_target:g}", detection_target, "at_least", \
-                get["detection_rate"].get(k)
+            claim, target, direction, r = (
+                f"detection_rate >= {detection_target:g}",
+                detection_target,
+                "at_least",
+                get["detection_rate"].get(k),
+            )
         else:
-            claim, target, direction, r = (f"false_alarm_rate <= {far_target:g}" if far_target is not None
-                                           else "false_alarm_rate"), far_target, "at_most", get["false_alarm_rate"].get(k)
+            claim, target, direction, r = (
+                (f"false_alarm_rate <= {far_target:g}" if far_target is not None else "false_alarm_rate"),
+                far_target,
+                "at_most",
+                get["false_alarm_rate"].get(k),
+            )
         nn = int(r["n"]) if r is not None and r["n"] == r["n"] else 0
         if target is None:
-            rows.append(base | {"claim": claim, "verdict": "no claim", "estimate": r["value"] if r is not None else math.nan,
-                                "lo": math.nan, "hi": math.nan, "n": nn, "n_needed": 0})
+            rows.append(
+                base
+                | {
+                    "claim": claim,
+                    "verdict": "no claim",
+                    "estimate": r["value"] if r is not None else math.nan,
+                    "lo": math.nan,
+                    "hi": math.nan,
+                    "n": nn,
+                    "n_needed": 0,
+                }
+            )
             continue
         if faulty and nn < need:
-            rows.append(base | {"claim": claim, "verdict": "too few valid flights", "estimate": math.nan,
-                                "lo": math.nan, "hi": math.nan, "n": nn, "n_needed": need})
+            rows.append(
+                base
+                | {
+                    "claim": claim,
+                    "verdict": "too few valid flights",
+                    "estimate": math.nan,
+                    "lo": math.nan,
+                    "hi": math.nan,
+                    "n": nn,
+                    "n_needed": need,
+                }
+            )
             continue
         if nn == 0:
-            rows.append(base | {"claim": claim, "verdict": "too few valid flights", "estimate": math.nan,
-                                "lo": math.nan, "hi": math.nan, "n": 0, "n_needed": -1})
+            rows.append(
+                base
+                | {
+                    "claim": claim,
+                    "verdict": "too few valid flights",
+                    "estimate": math.nan,
+                    "lo": math.nan,
+                    "hi": math.nan,
+                    "n": 0,
+                    "n_needed": -1,
+                }
+            )
             continue
         a = stats.assess_claim(int(r["count"]), nn, target, direction, level, method)
-        rows.append(base | {"claim": claim, "verdict": a.verdict, "estimate": a.estimate, "lo": a.lo, "hi": a.hi,
-                            "n": a.n, "n_needed": a.n_needed})
-    return pd.DataFrame(rows, columns=by + ["claim", "verdict", "estimate", "lo", "hi", "n", "n_needed", "n_total",
-                                            "n_diverged"])
+        rows.append(
+            base
+            | {
+                "claim": claim,
+                "verdict": a.verdict,
+                "estimate": a.estimate,
+                "lo": a.lo,
+                "hi": a.hi,
+                "n": a.n,
+                "n_needed": a.n_needed,
+            }
+        )
+    return pd.DataFrame(
+        rows,
+        columns=by + ["claim", "verdict", "estimate", "lo", "hi", "n", "n_needed", "n_total", "n_diverged"],
+    )
 
 
 def _key(x):

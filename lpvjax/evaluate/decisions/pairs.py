@@ -3,7 +3,7 @@ rest of the cell and the realization index (same disturbance, faults and plant d
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import pandas as pd
 

@@ -11,18 +11,38 @@ import copy
 import dataclasses
 import functools
 import math
-from typing import Any, Callable, Protocol, Sequence
+from collections.abc import Callable, Sequence
+from typing import Any, Protocol
 
 import numpy as np
 
 from ...sim import BUILTIN, Scenario, SimOptions, SimResult, simulate, simulate_detectors
 
-__all__ = ["Point", "Runner", "CELL_KEYS", "simulate_point", "simulate_points", "detectors_runner", "fault_free",
-           "fault_free_twin", "point_scenario"]
+__all__ = [
+    "Point",
+    "Runner",
+    "CELL_KEYS",
+    "simulate_point",
+    "simulate_points",
+    "detectors_runner",
+    "fault_free",
+    "fault_free_twin",
+    "point_scenario",
+]
 
 #: Columns that identify a sweep cell.
-CELL_KEYS = ["design", "fault_type", "fault_sensor", "magnitude", "onset", "persistence", "disturbance",
-             "threshold_scale", "variant", "detector"]
+CELL_KEYS = [
+    "design",
+    "fault_type",
+    "fault_sensor",
+    "magnitude",
+    "onset",
+    "persistence",
+    "disturbance",
+    "threshold_scale",
+    "variant",
+    "detector",
+]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -74,13 +94,22 @@ class Runner(Protocol):
     ``calibration`` only to points of a baseline detector, ``dtype`` only when the sweep's precision is not the
     default :data:`SWEEP_DTYPE` (:func:`simulate_point` always gets it)."""
 
-    def __call__(self, design: Any, point: Point, n: int, seed: int, thresholds: np.ndarray,
-                 scenario: dict, **kw: Any) -> SimResult: ...
+    def __call__(
+        self, design: Any, point: Point, n: int, seed: int, thresholds: np.ndarray, scenario: dict, **kw: Any
+    ) -> SimResult: ...
 
 
-def simulate_point(design: Any, point: Point, n: int, seed: int, thresholds: np.ndarray,
-                   scenario: dict | None = None, onset_noise: tuple | None = None,
-                   calibration: dict | None = None, dtype: str = SWEEP_DTYPE) -> SimResult:
+def simulate_point(
+    design: Any,
+    point: Point,
+    n: int,
+    seed: int,
+    thresholds: np.ndarray,
+    scenario: dict | None = None,
+    onset_noise: tuple | None = None,
+    calibration: dict | None = None,
+    dtype: str = SWEEP_DTYPE,
+) -> SimResult:
     """Run ``n`` realizations of ``point`` with the real simulator.
 
     Parameters
@@ -101,13 +130,24 @@ def simulate_point(design: Any, point: Point, n: int, seed: int, thresholds: np.
         Precision of the simulation (the sweep's ``--dtype``; default :data:`SWEEP_DTYPE`).
     """
     scen = point_scenario(point, scenario)
-    opts = SimOptions(n=n, seed=seed, persistence=int(point.persistence), dtype=dtype, detector=point.detector)
-    return simulate(design, scen, opts, thresholds=thresholds, onset_noise=onset_noise, calibration=calibration)
+    opts = SimOptions(
+        n=n, seed=seed, persistence=int(point.persistence), dtype=dtype, detector=point.detector
+    )
+    return simulate(
+        design, scen, opts, thresholds=thresholds, onset_noise=onset_noise, calibration=calibration
+    )
 
 
-def simulate_points(design: Any, points: Sequence[Point], n: int, seed: int, thresholds: Sequence[np.ndarray],
-                    scenario: dict | None = None, calibration: dict | None = None,
-                    dtype: str = SWEEP_DTYPE) -> list[SimResult]:
+def simulate_points(
+    design: Any,
+    points: Sequence[Point],
+    n: int,
+    seed: int,
+    thresholds: Sequence[np.ndarray],
+    scenario: dict | None = None,
+    calibration: dict | None = None,
+    dtype: str = SWEEP_DTYPE,
+) -> list[SimResult]:
     """:func:`simulate_point` of points that differ only in ``detector``, on ONE set of flights.
 
     Every result is bit-identical to :func:`simulate_point` of its point (:func:`lpvjax.sim.simulate_detectors`).
@@ -125,8 +165,14 @@ def simulate_points(design: Any, points: Sequence[Point], n: int, seed: int, thr
     if any(dataclasses.replace(p, detector="gos") != base for p in points):
         raise ValueError("simulate_points: the points must differ only in their detector")
     opts = SimOptions(n=n, seed=seed, persistence=int(base.persistence), dtype=dtype)
-    return simulate_detectors(design, point_scenario(base, scenario), opts, [p.detector for p in points],
-                              list(thresholds), calibration=calibration)
+    return simulate_detectors(
+        design,
+        point_scenario(base, scenario),
+        opts,
+        [p.detector for p in points],
+        list(thresholds),
+        calibration=calibration,
+    )
 
 
 def detectors_runner(run: Callable) -> Callable | None:
@@ -157,11 +203,17 @@ def point_scenario(point: Point, scenario: dict | None = None) -> Scenario:
             base[k] = base[k] | v
         else:
             base[k] = v
-    if point.disturbance is not None and not (isinstance(point.disturbance, float) and math.isnan(point.disturbance)):
+    if point.disturbance is not None and not (
+        isinstance(point.disturbance, float) and math.isnan(point.disturbance)
+    ):
         base["disturbance"] = dict(base.get("disturbance", {})) | {"amplitude": float(point.disturbance)}
     if point.fault_sensor >= 0:
-        f = {"type": point.fault_type, "sensor": int(point.fault_sensor), "onset": float(point.onset),
-             "magnitude": float(point.magnitude)}
+        f = {
+            "type": point.fault_type,
+            "sensor": int(point.fault_sensor),
+            "onset": float(point.onset),
+            "magnitude": float(point.magnitude),
+        }
         if "duration" in fault:
             f["end"] = float(point.onset) + float(fault["duration"])
         for k in ("frequency", "duty"):

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import math
-from typing import Any, Iterable
+from collections.abc import Iterable
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -12,7 +13,15 @@ from scipy.stats import rankdata
 from ...errors import ConfigError
 from .points import CELL_KEYS
 
-__all__ = ["scores", "roc_from_scores", "roc_from_alarms", "auc_trapezoid", "roc_tables", "FREE_KEYS", "same_value"]
+__all__ = [
+    "scores",
+    "roc_from_scores",
+    "roc_from_alarms",
+    "auc_trapezoid",
+    "roc_tables",
+    "FREE_KEYS",
+    "same_value",
+]
 
 #: A faulty cell's fault-free twin: same design, persistence, disturbance, thresholds and onset (its flights
 #: are split at the onset, so its post-onset peaks are the negatives over the positives' window).
@@ -44,7 +53,9 @@ def scores(result: Any, thresholds) -> tuple[np.ndarray, np.ndarray]:
         return np.nanmax(pre / thr, axis=1, initial=-np.inf), np.nanmax(post / thr, axis=1, initial=-np.inf)
 
 
-def roc_from_scores(free_scores, faulty_scores, grid: Iterable[float] | None = None) -> tuple[pd.DataFrame, float]:
+def roc_from_scores(
+    free_scores, faulty_scores, grid: Iterable[float] | None = None
+) -> tuple[pd.DataFrame, float]:
     """ROC curve and exact AUC from fault-free and faulty scores.
 
     Parameters
@@ -73,11 +84,12 @@ def roc_from_scores(free_scores, faulty_scores, grid: Iterable[float] | None = N
     g = np.unique(np.concatenate([f0, f1])) if grid is None else np.asarray(list(grid), float)
     fpr = (f0[None, :] > g[:, None]).mean(axis=1)
     tpr = (f1[None, :] > g[:, None]).mean(axis=1)
-    curve = pd.DataFrame({"scale": np.r_[np.inf, g, -np.inf], "fpr": np.r_[0.0, fpr, 1.0],
-                          "tpr": np.r_[0.0, tpr, 1.0]})
+    curve = pd.DataFrame(
+        {"scale": np.r_[np.inf, g, -np.inf], "fpr": np.r_[0.0, fpr, 1.0], "tpr": np.r_[0.0, tpr, 1.0]}
+    )
     curve = curve.sort_values(["fpr", "tpr"], kind="stable").reset_index(drop=True)
     ranks = rankdata(np.concatenate([f0, f1]))  # midranks: ties count one half
-    auc = (ranks[f0.size:].sum() - f1.size * (f1.size + 1) / 2) / (f0.size * f1.size)
+    auc = (ranks[f0.size :].sum() - f1.size * (f1.size + 1) / 2) / (f0.size * f1.size)
     return curve, float(auc)
 
 
@@ -105,8 +117,9 @@ def roc_from_alarms(free_alarms, faulty_alarms) -> tuple[pd.DataFrame, float]:
     fpr = a0.mean(axis=0) if a0.size else np.full(a1.shape[1], np.nan)
     tpr = a1.mean(axis=0) if a1.size else np.full(a0.shape[1], np.nan)
     J = fpr.size
-    curve = pd.DataFrame({"column": np.r_[-1, np.arange(J), -1], "fpr": np.r_[0.0, fpr, 1.0],
-                          "tpr": np.r_[0.0, tpr, 1.0]})
+    curve = pd.DataFrame(
+        {"column": np.r_[-1, np.arange(J), -1], "fpr": np.r_[0.0, fpr, 1.0], "tpr": np.r_[0.0, tpr, 1.0]}
+    )
     curve = curve.sort_values(["fpr", "tpr"], kind="stable").reset_index(drop=True)
     return curve, auc_trapezoid(curve["fpr"], curve["tpr"])
 
@@ -140,7 +153,7 @@ def roc_tables(decided: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
         recorded threshold columns) and the tuned operating point (threshold scale 1: a flight alarms
         iff its score exceeds 1) ``roc_op_fpr`` / ``roc_op_tpr`` (``count`` of ``n`` flights).
     """
-    if "detector" not in decided.columns:   # a table from before the detector axis: the GOS's
+    if "detector" not in decided.columns:  # a table from before the detector axis: the GOS's
         decided = decided.assign(detector="gos")
     v = decided[decided["status"] == "ok"]
     free = v[v["fault_sensor"] < 0]
@@ -157,16 +170,47 @@ def roc_tables(decided: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
             continue
         c, auc = roc_from_scores(f0["score_post"], g["score_post"])
         curves.append(c[["fpr", "tpr"]].assign(source="exact", **kd))
-        rows.append(kd | {"metric": "auc", "value": auc, "lo": math.nan, "hi": math.nan,
-                          "count": math.nan, "n": float(len(g) + len(f0))})
+        rows.append(
+            kd
+            | {
+                "metric": "auc",
+                "value": auc,
+                "lo": math.nan,
+                "hi": math.nan,
+                "count": math.nan,
+                "n": float(len(g) + len(f0)),
+            }
+        )
         for name, sc in (("roc_op_fpr", f0["score_post"]), ("roc_op_tpr", g["score_post"])):
             k = int((sc.to_numpy(float) > 1.0).sum())
-            rows.append(kd | {"metric": name, "value": k / len(sc), "lo": math.nan, "hi": math.nan,
-                              "count": float(k), "n": float(len(sc))})
+            rows.append(
+                kd
+                | {
+                    "metric": name,
+                    "value": k / len(sc),
+                    "lo": math.nan,
+                    "hi": math.nan,
+                    "count": float(k),
+                    "n": float(len(sc)),
+                }
+            )
         if jcols:
             cg, ag = roc_from_alarms(f0[jcols].to_numpy(bool), g[jcols].to_numpy(bool))
             curves.append(cg[["fpr", "tpr"]].assign(source="grid", **kd))
-            rows.append(kd | {"metric": "auc_grid", "value": ag, "lo": math.nan, "hi": math.nan,
-                              "count": math.nan, "n": float(len(g) + len(f0))})
-    cv = pd.concat(curves, ignore_index=True) if curves else pd.DataFrame(columns=CELL_KEYS + ["source", "fpr", "tpr"])
+            rows.append(
+                kd
+                | {
+                    "metric": "auc_grid",
+                    "value": ag,
+                    "lo": math.nan,
+                    "hi": math.nan,
+                    "count": math.nan,
+                    "n": float(len(g) + len(f0)),
+                }
+            )
+    cv = (
+        pd.concat(curves, ignore_index=True)
+        if curves
+        else pd.DataFrame(columns=CELL_KEYS + ["source", "fpr", "tpr"])
+    )
     return cv, pd.DataFrame(rows)

@@ -40,8 +40,17 @@ import numpy as np
 from ...design.directions import fault_directions
 from ...errors import ConfigError
 
-__all__ = ["NONE", "UNKNOWN", "RULES", "apply_rule", "window_rule", "earliest_rule", "directional_rule",
-           "fault_directions", "match_columns"]
+__all__ = [
+    "NONE",
+    "UNKNOWN",
+    "RULES",
+    "apply_rule",
+    "window_rule",
+    "earliest_rule",
+    "directional_rule",
+    "fault_directions",
+    "match_columns",
+]
 
 NONE = -1
 UNKNOWN = -2
@@ -92,10 +101,10 @@ def earliest_rule(first_post: np.ndarray, incidence, window: float) -> tuple[np.
     t1 = fp.min(axis=1, keepdims=True)
     iso = np.full(N, NONE, int)
     sig_out = np.zeros((N, p), bool)
-    decided = ~np.isfinite(t1[:, 0])          # nothing alarmed: NONE
+    decided = ~np.isfinite(t1[:, 0])  # nothing alarmed: NONE
     order = np.sort(np.where(np.isfinite(fp), fp, np.inf), axis=1)
-    for j in range(p):                         # the j-th distinct alarm time (ties enter together)
-        tj = order[:, j:j + 1]
+    for j in range(p):  # the j-th distinct alarm time (ties enter together)
+        tj = order[:, j : j + 1]
         live = ~decided & np.isfinite(tj[:, 0]) & (tj[:, 0] <= t1[:, 0] + window)
         sig = np.isfinite(fp) & (fp <= tj)
         m = match_columns(sig, inc)
@@ -109,8 +118,13 @@ def earliest_rule(first_post: np.ndarray, incidence, window: float) -> tuple[np.
     return iso, sig_out
 
 
-def directional_rule(early: np.ndarray, detected: np.ndarray, directions: np.ndarray, noise_mean: np.ndarray,
-                     noise_std: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def directional_rule(
+    early: np.ndarray,
+    detected: np.ndarray,
+    directions: np.ndarray,
+    noise_mean: np.ndarray,
+    noise_std: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
     """The directional GLR rule: ``(isolated (N,), signature (N, p))`` (signature: the chosen column of
     ``directions`` that is non-zero)."""
     early = np.asarray(early, float)
@@ -118,10 +132,14 @@ def directional_rule(early: np.ndarray, detected: np.ndarray, directions: np.nda
     V = np.asarray(directions, float)
     mu, sd = np.asarray(noise_mean, float), np.asarray(noise_std, float)
     if V.shape != (p, p) or mu.shape != (p,) or sd.shape != (p,):
-        raise ConfigError(f"directional rule: directions {V.shape}, noise {mu.shape}/{sd.shape} for {p} residuals")
+        raise ConfigError(
+            f"directional rule: directions {V.shape}, noise {mu.shape}/{sd.shape} for {p} residuals"
+        )
     if not (np.all(np.isfinite(sd)) and np.all(sd > 0) and np.all(np.isfinite(mu))):
-        raise ConfigError("directional rule: the fault-free onset statistics must be finite with std > 0; "
-                          "re-run the threshold tuning (it records them)")
+        raise ConfigError(
+            "directional rule: the fault-free onset statistics must be finite with std > 0; "
+            "re-run the threshold tuning (it records them)"
+        )
     z = (early - mu) / sd
     Vn = V / sd[:, None]
     err = np.empty((N, p))
@@ -135,8 +153,15 @@ def directional_rule(early: np.ndarray, detected: np.ndarray, directions: np.nda
     return iso, sig
 
 
-def apply_rule(rule: str, first_post: np.ndarray, incidence, window: float, early: np.ndarray | None = None,
-               directions: np.ndarray | None = None, noise: tuple | None = None) -> tuple[np.ndarray, np.ndarray]:
+def apply_rule(
+    rule: str,
+    first_post: np.ndarray,
+    incidence,
+    window: float,
+    early: np.ndarray | None = None,
+    directions: np.ndarray | None = None,
+    noise: tuple | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """Dispatch to a rule of :data:`RULES` (``early``, ``directions`` and ``noise = (mean, std)`` are needed by
     ``"directional"``)."""
     if rule == "window":
@@ -145,8 +170,10 @@ def apply_rule(rule: str, first_post: np.ndarray, incidence, window: float, earl
         return earliest_rule(first_post, incidence, window)
     if rule == "directional":
         if early is None or directions is None or noise is None:
-            raise ConfigError("rule 'directional' needs the onset response, the design's fault directions and "
-                              "the fault-free onset statistics (thresholds tuned by this lpvjax)")
+            raise ConfigError(
+                "rule 'directional' needs the onset response, the design's fault directions and "
+                "the fault-free onset statistics (thresholds tuned by this lpvjax)"
+            )
         detected = np.isfinite(np.asarray(first_post, float)).any(axis=1)
         return directional_rule(early, detected, directions, noise[0], noise[1])
     raise ConfigError(f"rule: unknown isolation rule {rule!r}; choose from {', '.join(RULES)}")

@@ -28,9 +28,23 @@ from .. import stats
 from .isolation import fault_free_rows, ok_rows
 from .names import CORRECTIONS
 
-__all__ = ["CORRECTIONS", "per_residual_alpha", "check_far", "check_confidence", "required_runs",
-           "check_enough_runs", "TuneResult", "flight_ppeak", "guarantee_text", "thresholds_from_peaks",
-           "tune_thresholds", "false_alarms", "validate_far", "far_verdict", "VERDICTS"]
+__all__ = [
+    "CORRECTIONS",
+    "per_residual_alpha",
+    "check_far",
+    "check_confidence",
+    "required_runs",
+    "check_enough_runs",
+    "TuneResult",
+    "flight_ppeak",
+    "guarantee_text",
+    "thresholds_from_peaks",
+    "tune_thresholds",
+    "false_alarms",
+    "validate_far",
+    "far_verdict",
+    "VERDICTS",
+]
 
 #: Validation verdicts of :func:`validate_far`.
 VERDICTS = ("pass", "fail", "undersized", "inconclusive")
@@ -118,8 +132,9 @@ def _ranks(n: int, far: float, p: int, correction: str, confidence: float | None
     return _tolerance_rank(n, a, 1.0 - (1.0 - confidence) / p), None
 
 
-def required_runs(far: float, p: int, correction: str = "sidak", min_exceed: int = 5,
-                  confidence: float | None = None) -> int:
+def required_runs(
+    far: float, p: int, correction: str = "sidak", min_exceed: int = 5, confidence: float | None = None
+) -> int:
     """Fault-free runs needed to tune: every threshold rests on at least ``min_exceed`` peaks.
 
     The smallest ``n`` whose ranks (``m = floor(α (n + 1))``, or the
@@ -151,8 +166,9 @@ def _enough(n: int, far: float, p: int, correction: str, min_exceed: int, confid
     return m >= 1 and mj >= min_exceed
 
 
-def check_enough_runs(n: int, far: float, p: int, correction: str, min_exceed: int = 5,
-                      confidence: float | None = None) -> None:
+def check_enough_runs(
+    n: int, far: float, p: int, correction: str, min_exceed: int = 5, confidence: float | None = None
+) -> None:
     """Raise a ConfigError saying how many runs are needed when ``n`` fault-free runs are too few."""
     far = check_far(far)
     min_exceed = check_int(min_exceed, "min_exceed")
@@ -163,7 +179,8 @@ def check_enough_runs(n: int, far: float, p: int, correction: str, min_exceed: i
         raise ConfigError(
             f"n: {n} fault-free runs are too few to tune a per-flight false-alarm target of {far:g}{mode} "
             f"over {p} residuals ({correction}); need at least {need} (>= {min_exceed} runs at or above each "
-            "threshold)")
+            "threshold)"
+        )
 
 
 @dataclass
@@ -201,14 +218,20 @@ def _check_peaks(v: np.ndarray) -> None:
     for k in range(v.shape[1]):
         col = v[:, k]
         if np.isnan(col).any():
-            raise ConfigError(f"residual r{k}: {int(np.isnan(col).sum())} of {n} fault-free ok flights have a NaN "
-                              "peak; an ok flight must have finite peaks (a bug upstream, in the simulator or table)")
+            raise ConfigError(
+                f"residual r{k}: {int(np.isnan(col).sum())} of {n} fault-free ok flights have a NaN "
+                "peak; an ok flight must have finite peaks (a bug upstream, in the simulator or table)"
+            )
         if np.isinf(col).any():
-            raise ConfigError(f"residual r{k}: {int(np.isinf(col).sum())} of {n} fault-free ok flights have an "
-                              "infinite peak; a diverging flight must be flagged (status) and left out, not tuned on")
+            raise ConfigError(
+                f"residual r{k}: {int(np.isinf(col).sum())} of {n} fault-free ok flights have an "
+                "infinite peak; a diverging flight must be flagged (status) and left out, not tuned on"
+            )
         if not np.any(col != 0):
-            raise ConfigError(f"residual r{k}: every fault-free peak is 0; a residual that never moves cannot be "
-                              "tuned (check the design's residual or drop it)")
+            raise ConfigError(
+                f"residual r{k}: every fault-free peak is 0; a residual that never moves cannot be "
+                "tuned (check the design's residual or drop it)"
+            )
 
 
 def thresholds_from_peaks(
@@ -242,8 +265,10 @@ def thresholds_from_peaks(
     thr = np.array([_kth_largest(v[:n1, k], m) for k in range(p)])
     zero = np.flatnonzero(thr <= 0)
     if zero.size:
-        raise ConfigError(f"residual r{zero[0]}: its threshold (rank {m} of {n1} fault-free peaks) is 0; "
-                          "tune on more runs or check the residual")
+        raise ConfigError(
+            f"residual r{zero[0]}: its threshold (rank {m} of {n1} fault-free peaks) is 0; "
+            "tune on more runs or check the residual"
+        )
     info: dict = {}
     if mj is not None:
         cal = v[n1:] if n1 < n else v  # confidence: calibrated on runs apart from the normalization
@@ -260,8 +285,12 @@ def thresholds_from_peaks(
     # independent (an upper bound under positive dependence)
     e = m / (n - n1 + 1) if n1 < n else m / (n + 1)
     expected = e if correction == "joint" else 1.0 - (1.0 - e) ** p
-    info |= {"training_far": exceed / n, "training_false_alarms": exceed, "rank": m,
-             "guarantee": guarantee_text(far, confidence)}
+    info |= {
+        "training_far": exceed / n,
+        "training_false_alarms": exceed,
+        "rank": m,
+        "guarantee": guarantee_text(far, confidence),
+    }
     if confidence is not None:
         # P(true FAR <= target) that the chosen rank achieves (>= confidence): P(Beta(m, n + 1 - m) <= level),
         # for Šidák/Bonferroni over all p residuals at once by the union bound
@@ -269,8 +298,18 @@ def thresholds_from_peaks(
             info["confidence_achieved"] = float(_st.binom.sf(m - 1, n - n1, far))
         else:
             info["confidence_achieved"] = float(1.0 - p * _st.binom.cdf(m - 1, n, alpha))
-    return TuneResult(thr, far, correction, float(alpha), n, m, float(expected), info,
-                      confidence, guarantee_text(far, confidence))
+    return TuneResult(
+        thr,
+        far,
+        correction,
+        float(alpha),
+        n,
+        m,
+        float(expected),
+        info,
+        confidence,
+        guarantee_text(far, confidence),
+    )
 
 
 def tune_thresholds(
@@ -341,17 +380,18 @@ def tune_thresholds(
 def false_alarms(result: Any, thresholds) -> np.ndarray:
     """Per-realization false alarm (any residual's pre-onset peak above its threshold; for fault-free
     realizations the peak over the whole flight, before or after its split)."""
-    v = np.where(fault_free_rows(result.table)[:, None], flight_ppeak(result),
-                 np.asarray(result.peaks.ppeak_pre, float))
+    v = np.where(
+        fault_free_rows(result.table)[:, None],
+        flight_ppeak(result),
+        np.asarray(result.peaks.ppeak_pre, float),
+    )
     thr = np.asarray(thresholds, float)
     if thr.shape != (v.shape[1],):
         raise ConfigError(f"thresholds: {thr.size} values for {v.shape[1]} residuals")
     return np.any(v > thr[None, :], axis=1)
 
 
-def validate_far(
-    result: Any, thresholds, far: float, level: float = 0.95, method: str = "wilson"
-) -> dict:
+def validate_far(result: Any, thresholds, far: float, level: float = 0.95, method: str = "wilson") -> dict:
     """Held-out check of tuned thresholds on fresh fault-free runs.
 
     The criterion is one-sided: the thresholds pass when the one-sided
@@ -393,9 +433,25 @@ def far_verdict(k: int, n: int, far: float, level: float = 0.95, method: str = "
     lower, upper = (float(x) for x in stats.one_sided_bounds(k, n, level, method))
     n_min = stats.n_for_zero_events(far, level, method)
     undersized = n < n_min
-    verdict = "pass" if upper <= far else "fail" if lower > far else "undersized" if undersized else "inconclusive"
-    return {"n": int(n), "false_alarms": int(k), "far": est, "lo": lo, "hi": hi, "target": far,
-            "lower": lower, "upper": upper, "verdict": verdict, "passed": verdict == "pass",
-            "confidence_far_le_target": bool(upper <= far), "undersized": bool(undersized), "n_min": int(n_min),
-            "contains_target": bool(lo <= far <= hi), "not_above_target": bool(lo <= far),
-            "level": level, "method": method}
+    verdict = (
+        "pass" if upper <= far else "fail" if lower > far else "undersized" if undersized else "inconclusive"
+    )
+    return {
+        "n": int(n),
+        "false_alarms": int(k),
+        "far": est,
+        "lo": lo,
+        "hi": hi,
+        "target": far,
+        "lower": lower,
+        "upper": upper,
+        "verdict": verdict,
+        "passed": verdict == "pass",
+        "confidence_far_le_target": bool(upper <= far),
+        "undersized": bool(undersized),
+        "n_min": int(n_min),
+        "contains_target": bool(lo <= far <= hi),
+        "not_above_target": bool(lo <= far),
+        "level": level,
+        "method": method,
+    }

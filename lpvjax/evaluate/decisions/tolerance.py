@@ -11,7 +11,7 @@ interval, sign-flip p-value, :func:`lpvjax.evaluate.stats.paired_bootstrap`).
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 import pandas as pd
@@ -31,8 +31,14 @@ def _channel(tracked: Sequence[str], sensors: Sequence[str], k: int) -> str | No
     return s if s in tracked else None
 
 
-def tolerance_table(decided: pd.DataFrame, sensors: Sequence[str], tracked: Sequence[str], level: float = 0.95,
-                    seed: int = 0, n_boot: int = 2000) -> pd.DataFrame:
+def tolerance_table(
+    decided: pd.DataFrame,
+    sensors: Sequence[str],
+    tracked: Sequence[str],
+    level: float = 0.95,
+    seed: int = 0,
+    n_boot: int = 2000,
+) -> pd.DataFrame:
     """One row per faulty cell (fault type, sensor, magnitude) and variant, over the GOS's flights (the supervisor
     isolates with it; a baseline detector's rows fly the same loop again).
 
@@ -57,12 +63,20 @@ def tolerance_table(decided: pd.DataFrame, sensors: Sequence[str], tracked: Sequ
         for v in variants:
             gv = g[g["variant"] == v]
             ok = gv["status"] == "ok"
-            row = {"variant": v, "fault_type": ft, "sensor": sensors[int(k)], "magnitude": m, "n": len(gv),
-                   "diverged": float((~ok).mean()) if len(gv) else np.nan}
+            row = {
+                "variant": v,
+                "fault_type": ft,
+                "sensor": sensors[int(k)],
+                "magnitude": m,
+                "n": len(gv),
+                "diverged": float((~ok).mean()) if len(gv) else np.nan,
+            }
             vo = gv[ok]
-            row["online_correct"] = (float((vo["online_isolated"] == int(k)).mean())
-                                     if "online_isolated" in vo and len(vo) and vo["online_isolated"].notna().all()
-                                     else np.nan)
+            row["online_correct"] = (
+                float((vo["online_isolated"] == int(k)).mean())
+                if "online_isolated" in vo and len(vo) and vo["online_isolated"].notna().all()
+                else np.nan
+            )
             row["rmse"] = float(vo[col].mean()) if col and len(vo) else np.nan
             row["tilt"] = float(vo["tilt_peak_post"].mean()) if "tilt_peak_post" in vo and len(vo) else np.nan
             if v != ref and col:
@@ -70,8 +84,14 @@ def tolerance_table(decided: pd.DataFrame, sensors: Sequence[str], tracked: Sequ
                 both = base.index.intersection(other.index)
                 okb = (base.loc[both, "status"] == "ok") & (other.loc[both, "status"] == "ok")
                 idx = both[okb.to_numpy()]
-                pb = stats.paired_bootstrap(other.loc[idx, col].to_numpy(float), base.loc[idx, col].to_numpy(float),
-                                            "median", level, n_boot, seed)
+                pb = stats.paired_bootstrap(
+                    other.loc[idx, col].to_numpy(float),
+                    base.loc[idx, col].to_numpy(float),
+                    "median",
+                    level,
+                    n_boot,
+                    seed,
+                )
                 row.update({"d_rmse": pb["estimate"], "d_lo": pb["lo"], "d_hi": pb["hi"], "p": pb["pvalue"]})
             rows.append(row)
     return pd.DataFrame(rows)
@@ -91,6 +111,12 @@ def tolerance_summary(table: pd.DataFrame, modes: dict[str, str]) -> str:
             f"{g['rmse'].mean():.3g} m (cells {g['rmse'].min():.3g}–{g['rmse'].max():.3g}), largest tilt after onset "
             f"{g['tilt'].mean():.3g} rad, diverged {100 * g['diverged'].mean():.1f} % of the flights"
             + (f", isolated on-line correctly in {100 * on.mean():.1f} %" if len(on) else "")
-            + ("" if v == ref else f"; against `{ref}` the paired median change of the RMS error is "
-               f"{g['d_rmse'].median():+.3g} m (median over cells)") + ".")
+            + (
+                ""
+                if v == ref
+                else f"; against `{ref}` the paired median change of the RMS error is "
+                f"{g['d_rmse'].median():+.3g} m (median over cells)"
+            )
+            + "."
+        )
     return "\n".join(lines)

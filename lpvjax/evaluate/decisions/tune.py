@@ -37,8 +37,9 @@ import json
 import math
 import time
 import warnings
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -51,8 +52,14 @@ from ..stats import one_sided_bounds
 from . import thresholds as th
 from .points import Point, fault_free, point_scenario, simulate_point
 
-__all__ = ["tune", "load_thresholds", "write_thresholds", "tuning_scenario", "detector_calibration",
-           "check_fixed_thresholds"]
+__all__ = [
+    "tune",
+    "load_thresholds",
+    "write_thresholds",
+    "tuning_scenario",
+    "detector_calibration",
+    "check_fixed_thresholds",
+]
 
 
 def detector_calibration(payload: dict | None, what: str) -> dict:
@@ -60,8 +67,10 @@ def detector_calibration(payload: dict | None, what: str) -> dict:
     records (:func:`tune`); ``what`` names the payload in the one-line error when it has none."""
     cal = (payload or {}).get("detector_calibration")
     if (payload or {}).get("detector", "gos") != "gos" or not cal:
-        raise ConfigError(f"{what} is not GOS thresholds with a detector calibration (detector_calibration, recorded "
-                          "by 'lpvjax tune' since the baseline detectors exist): re-tune the GOS")
+        raise ConfigError(
+            f"{what} is not GOS thresholds with a detector calibration (detector_calibration, recorded "
+            "by 'lpvjax tune' since the baseline detectors exist): re-tune the GOS"
+        )
     return {k: cal[k] for k in ("r_mean", "r_std", "innov_rms")}
 
 
@@ -156,9 +165,19 @@ def tune(
         before simulating).
     """
     run = runner or simulate_point
-    far, n, persistence, confidence, vn, vseed = _checked_inputs(design, n, seed, far, persistence, correction,
-                                                                 validate_n, validate_seed, level, min_exceed,
-                                                                 confidence)
+    far, n, persistence, confidence, vn, vseed = _checked_inputs(
+        design,
+        n,
+        seed,
+        far,
+        persistence,
+        correction,
+        validate_n,
+        validate_seed,
+        level,
+        min_exceed,
+        confidence,
+    )
     p = _n_residuals(design)
     point = fault_free(Point(persistence=persistence, detector=detector))
     extra = {"calibration": det_calibration} if detector != "gos" else {}
@@ -173,16 +192,30 @@ def tune(
     with reporting(progress=prog, log=say if log else None):
         res = run(design, tune_point, n, seed, placeholder, scenario or {}, **extra)
     tr = th.tune_thresholds(res, far, correction, min_exceed, confidence)
-    payload = _tuned_payload(res, tr, design, tune_point, n, seed, far, persistence, correction, confidence,
-                             scenario, detector, det_calibration)
+    payload = _tuned_payload(
+        res,
+        tr,
+        design,
+        tune_point,
+        n,
+        seed,
+        far,
+        persistence,
+        correction,
+        confidence,
+        scenario,
+        detector,
+        det_calibration,
+    )
     payload["scenario_name"] = str(scenario_name)
     _record_startup(payload, res)
     if vn:
         say(f"validate: {vn} fresh fault-free flights, seed {vseed}")
         with reporting(progress=prog, log=say if log else None):
             vres = run(design, point, vn, vseed, tr.thresholds[:, None], scenario or {}, **extra)
-        record_validation(payload, res, vres, tr, vseed, far, level, detector, p, correction, min_exceed,
-                          confidence)
+        record_validation(
+            payload, res, vres, tr, vseed, far, level, detector, p, correction, min_exceed, confidence
+        )
     payload["wall_seconds"] = time.perf_counter() - t0
     if not isinstance(progress, Progress):
         prog.close()
@@ -197,9 +230,19 @@ def _record_startup(payload: dict, res: Any) -> None:
         payload["startup_warning"] = str(msg)
 
 
-def _checked_inputs(design: Any, n: int, seed: int, far: float, persistence: int, correction: str,
-                    validate_n: int | None, validate_seed: int | None, level: float, min_exceed: int,
-                    confidence: float | None) -> tuple[float, int, int, float | None, int, int]:
+def _checked_inputs(
+    design: Any,
+    n: int,
+    seed: int,
+    far: float,
+    persistence: int,
+    correction: str,
+    validate_n: int | None,
+    validate_seed: int | None,
+    level: float,
+    min_exceed: int,
+    confidence: float | None,
+) -> tuple[float, int, int, float | None, int, int]:
     """The tuning's inputs checked before anything is simulated: ``(far, n, persistence, confidence, vn, vseed)``
     (``vn``, ``vseed``: the validation flights and their seed)."""
     far = th.check_far(far)
@@ -227,9 +270,21 @@ def _split_point(point: Point, scenario: dict) -> Point:
     return dataclasses.replace(point, onset=round(t_split / base.dt) * base.dt)
 
 
-def _tuned_payload(res: Any, tr: Any, design: Any, tune_point: Point, n: int, seed: int, far: float,
-                   persistence: int, correction: str, confidence: float | None, scenario: dict, detector: str,
-                   det_calibration: dict | None) -> dict[str, Any]:
+def _tuned_payload(
+    res: Any,
+    tr: Any,
+    design: Any,
+    tune_point: Point,
+    n: int,
+    seed: int,
+    far: float,
+    persistence: int,
+    correction: str,
+    confidence: float | None,
+    scenario: dict,
+    detector: str,
+    det_calibration: dict | None,
+) -> dict[str, Any]:
     """The thresholds-file payload of the tuning flights ``res`` and their thresholds ``tr`` (no validation)."""
     ok = (res.table["status"].to_numpy() == "ok") & (res.table["fault_sensor"].to_numpy() < 0)
     early = np.asarray(res.peaks.early, float)[ok]
@@ -252,11 +307,14 @@ def _tuned_payload(res: Any, tr: Any, design: Any, tune_point: Point, n: int, se
         "dt": meta.get("dt"),
         "scenario": scenario or {},
         "training": tr.info,
-        "onset_noise": {"mean": np.nanmean(early, axis=0).tolist() if early.size else None,
-                        "std": np.nanstd(early, axis=0, ddof=1).tolist() if len(early) > 1 else None,
-                        "split_at": tune_point.onset, "window": meta.get("early_window"),
-                        "what": "fault-free largest residual over the early window after a mid-flight split "
-                                "(normalizes the directional isolation rule)"},
+        "onset_noise": {
+            "mean": np.nanmean(early, axis=0).tolist() if early.size else None,
+            "std": np.nanstd(early, axis=0, ddof=1).tolist() if len(early) > 1 else None,
+            "split_at": tune_point.onset,
+            "window": meta.get("early_window"),
+            "what": "fault-free largest residual over the early window after a mid-flight split "
+            "(normalizes the directional isolation rule)",
+        },
         "versions": versions(),
         "detector": detector,
     }
@@ -269,8 +327,20 @@ def _tuned_payload(res: Any, tr: Any, design: Any, tune_point: Point, n: int, se
     return payload
 
 
-def record_validation(payload: dict, res: Any, vres: Any, tr: Any, vseed: int, far: float, level: float,
-                      detector: str, p: int, correction: str, min_exceed: int, confidence: float | None) -> None:
+def record_validation(
+    payload: dict,
+    res: Any,
+    vres: Any,
+    tr: Any,
+    vseed: int,
+    far: float,
+    level: float,
+    detector: str,
+    p: int,
+    correction: str,
+    min_exceed: int,
+    confidence: float | None,
+) -> None:
     """Fill ``payload`` with the held-out check of the thresholds ``tr`` tuned on ``res``: the ``validation``
     block (and the innovation test's ``textbook_gate``), the start-up check and the calibration curve."""
     val, gate = _validation(vres, tr, far, level, detector, p)
@@ -282,13 +352,14 @@ def record_validation(payload: dict, res: Any, vres: Any, tr: Any, vseed: int, f
     payload["calibration"] = calibration(res, vres, far, correction, min_exceed, confidence, level)
 
 
-def _validation(vres: Any, tr: Any, far: float, level: float, detector: str,
-                p: int) -> tuple[dict[str, Any], dict[str, Any] | None]:
+def _validation(
+    vres: Any, tr: Any, far: float, level: float, detector: str, p: int
+) -> tuple[dict[str, Any], dict[str, Any] | None]:
     """The held-out flights' FAR at the tuned thresholds and its verdict (the ``validation`` block), and for
     the innovation test the textbook gate's FAR on the same flights (``textbook_gate``; else ``None``)."""
     val = th.validate_far(vres, tr.thresholds, far, level)
     gate = None
-    if detector == "innovation":   # the textbook gate (PX4 EKF2 / ArduPilot EKF3: 5 standard deviations)
+    if detector == "innovation":  # the textbook gate (PX4 EKF2 / ArduPilot EKF3: 5 standard deviations)
         g = th.validate_far(vres, np.full(p, TEXTBOOK_GATE), far, level)
         gate = {"gate": TEXTBOOK_GATE, **{k: g[k] for k in ("false_alarms", "n", "far", "lo", "hi")}}
     # cross-check the exact ppeak rule against the simulator's own alarm arrays
@@ -302,8 +373,15 @@ def _validation(vres: Any, tr: Any, far: float, level: float, detector: str,
 CALIBRATION_FACTORS = (0.25, 0.5, 1.0, 2.0, 5.0, 10.0)
 
 
-def calibration(res: Any, vres: Any, far: float, correction: str, min_exceed: int = 5,
-                confidence: float | None = None, level: float = 0.95) -> list[dict]:
+def calibration(
+    res: Any,
+    vres: Any,
+    far: float,
+    correction: str,
+    min_exceed: int = 5,
+    confidence: float | None = None,
+    level: float = 0.95,
+) -> list[dict]:
     """Achieved held-out FAR at several targets around ``far``: the thresholds are re-tuned on the same
     tuning flights for each target (no new simulation) and checked on the held-out flights.
 
@@ -315,7 +393,7 @@ def calibration(res: Any, vres: Any, far: float, correction: str, min_exceed: in
     """
     out = []
     p = int(np.asarray(res.peaks.ppeak_pre).shape[1])
-    n = int(np.sum((res.table["status"].to_numpy() == "ok")))
+    n = int(np.sum(res.table["status"].to_numpy() == "ok"))
     for f in CALIBRATION_FACTORS:
         t = float(far) * f
         if not 0 < t < 0.5:
@@ -326,13 +404,29 @@ def calibration(res: Any, vres: Any, far: float, correction: str, min_exceed: in
         except ConfigError:
             continue
         v = th.validate_far(vres, tr.thresholds, t, level)
-        out.append({"target": t, "thresholds": [float(x) for x in tr.thresholds], "false_alarms": v["false_alarms"],
-                    "n": v["n"], "far": v["far"], "lo": v["lo"], "hi": v["hi"], "verdict": v["verdict"]})
+        out.append(
+            {
+                "target": t,
+                "thresholds": [float(x) for x in tr.thresholds],
+                "false_alarms": v["false_alarms"],
+                "n": v["n"],
+                "far": v["far"],
+                "lo": v["lo"],
+                "hi": v["hi"],
+                "verdict": v["verdict"],
+            }
+        )
     return out
 
 
-def check_fixed_thresholds(d: dict, what: str, *, dt: float | None = None, persistence: tuple[int, ...] = (),
-                           detector: str | None = None) -> None:
+def check_fixed_thresholds(
+    d: dict,
+    what: str,
+    *,
+    dt: float | None = None,
+    persistence: tuple[int, ...] = (),
+    detector: str | None = None,
+) -> None:
     """Check that a thresholds payload fits the run that decides at it: detector, time step, persistence.
 
     Parameters
@@ -356,17 +450,28 @@ def check_fixed_thresholds(d: dict, what: str, *, dt: float | None = None, persi
     """
     file_det = d.get("detector", "gos")
     if detector is not None and file_det != detector:
-        raise ConfigError(f"{what}: the thresholds are of the {file_det!r} detector, not of {detector!r}: give "
-                          f"thresholds tuned for {detector!r} ('lpvjax tune'"
-                          + ("" if detector == "gos" else f" --detector {detector}") + ")")
+        raise ConfigError(
+            f"{what}: the thresholds are of the {file_det!r} detector, not of {detector!r}: give "
+            f"thresholds tuned for {detector!r} ('lpvjax tune'"
+            + ("" if detector == "gos" else f" --detector {detector}")
+            + ")"
+        )
     fdt = d.get("dt")
-    if dt is not None and isinstance(fdt, (int, float)) and not math.isclose(float(fdt), float(dt), rel_tol=1e-9):
-        raise ConfigError(f"{what}: tuned at dt = {fdt:g} s but the run uses dt = {dt:g} s (peaks and persistent "
-                          f"alarms depend on the step): re-tune at dt = {dt:g} s, or run at dt = {fdt:g} s")
+    if (
+        dt is not None
+        and isinstance(fdt, (int, float))
+        and not math.isclose(float(fdt), float(dt), rel_tol=1e-9)
+    ):
+        raise ConfigError(
+            f"{what}: tuned at dt = {fdt:g} s but the run uses dt = {dt:g} s (peaks and persistent "
+            f"alarms depend on the step): re-tune at dt = {dt:g} s, or run at dt = {fdt:g} s"
+        )
     bad = [k for k in persistence if k != d.get("persistence", 1)]
     if bad:
-        raise ConfigError(f"{what}: tuned at persistence {d.get('persistence', 1)} but the run uses persistence "
-                          f"{bad[0]}: re-tune at that persistence, or use the file's")
+        raise ConfigError(
+            f"{what}: tuned at persistence {d.get('persistence', 1)} but the run uses persistence "
+            f"{bad[0]}: re-tune at that persistence, or use the file's"
+        )
 
 
 def write_thresholds(path: str | Path, payload: dict) -> None:
@@ -407,8 +512,11 @@ def load_thresholds(path: str | Path, design: Any | None = None) -> dict:
     if not isinstance(d, dict) or "thresholds" not in d:
         raise ConfigError(f"thresholds: {path} has no 'thresholds' list")
     thr = d["thresholds"]
-    if (not isinstance(thr, list) or not thr
-            or any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in thr)):
+    if (
+        not isinstance(thr, list)
+        or not thr
+        or any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in thr)
+    ):
         raise ConfigError(f"thresholds: {path}: 'thresholds' must be a non-empty list of numbers")
     arr = np.asarray(thr, float)
     if np.any(~np.isfinite(arr)) or np.any(arr <= 0):
@@ -418,19 +526,28 @@ def load_thresholds(path: str | Path, design: Any | None = None) -> dict:
     if design is not None:
         p = _n_residuals(design)
         if arr.size != p:
-            raise ConfigError(f"thresholds: {path} has {arr.size} thresholds but the design has {p} residuals")
+            raise ConfigError(
+                f"thresholds: {path} has {arr.size} thresholds but the design has {p} residuals"
+            )
         h = d.get("design_hash")
         if h and getattr(design, "hash", None) and h != design.hash:
-            warnings.warn(f"thresholds in {path} were tuned on design {h[:12]}..., not {design.hash[:12]}...",
-                          stacklevel=2)
+            warnings.warn(
+                f"thresholds in {path} were tuned on design {h[:12]}..., not {design.hash[:12]}...",
+                stacklevel=2,
+            )
     d["thresholds"] = arr
     d.setdefault("confidence", None)  # files from before the confidence option: FAR on target on average
     d.setdefault("far_guarantee", th.guarantee_text(d.get("far_target", math.nan), d["confidence"]))
     val = d.get("validation")
     if isinstance(val, dict) and "verdict" not in val and {"n", "false_alarms", "target"} <= set(val):
         try:  # an old file's two-sided check: add the one-sided verdict from its own counts
-            new = th.far_verdict(val["false_alarms"], val["n"], val["target"], val.get("level", 0.95),
-                                 val.get("method", "wilson"))
+            new = th.far_verdict(
+                val["false_alarms"],
+                val["n"],
+                val["target"],
+                val.get("level", 0.95),
+                val.get("method", "wilson"),
+            )
         except (ConfigError, TypeError, ValueError):
             new = {}
         val.update({k: v for k, v in new.items() if k not in val})

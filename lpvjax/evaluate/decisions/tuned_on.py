@@ -61,9 +61,11 @@ def scenario_mismatch(thr_file: dict, flown: str | Path) -> str | None:
         return None
     name = thr_file.get("scenario_name", "fault-free")
     diff = sorted(k for k in set(tuned) | set(flew) if tuned.get(k, None) != flew.get(k, None))
-    return (f"warning: the thresholds were tuned on scenario {name!r}, this run flies {str(flown)!r} (differs in "
-            f"{', '.join(diff)}): expect other false-alarm rates; tune on what you fly "
-            f"(lpvjax tune --scenario {flown})")
+    return (
+        f"warning: the thresholds were tuned on scenario {name!r}, this run flies {str(flown)!r} (differs in "
+        f"{', '.join(diff)}): expect other false-alarm rates; tune on what you fly "
+        f"(lpvjax tune --scenario {flown})"
+    )
 
 
 def decision_counts(table: pd.DataFrame) -> dict[str, int]:
@@ -76,24 +78,38 @@ def decision_counts(table: pd.DataFrame) -> dict[str, int]:
     pre = faulty & flag("pre_alarmed")
     ev = faulty & ~pre
     det = ev & flag("detected")
-    iso = det & (table["isolated"].to_numpy(int) == table["fault_sensor"].to_numpy(int)) if "isolated" in table \
+    iso = (
+        det & (table["isolated"].to_numpy(int) == table["fault_sensor"].to_numpy(int))
+        if "isolated" in table
         else np.zeros(len(table), bool)
-    return {"valid": int(ok.sum()), "faulty": int(faulty.sum()), "pre_alarmed": int(pre.sum()),
-            "evaluable": int(ev.sum()), "detected": int(det.sum()), "isolated": int(iso.sum()),
-            "fault_free": int(free.sum()), "false_alarm": int((free & flag("false_alarm")).sum())}
+    )
+    return {
+        "valid": int(ok.sum()),
+        "faulty": int(faulty.sum()),
+        "pre_alarmed": int(pre.sum()),
+        "evaluable": int(ev.sum()),
+        "detected": int(det.sum()),
+        "isolated": int(iso.sum()),
+        "fault_free": int(free.sum()),
+        "false_alarm": int((free & flag("false_alarm")).sum()),
+    }
 
 
 def decision_lines(c: dict[str, int]) -> tuple[str, str | None]:
     """The counts in one line, and a one-line warning when more than :data:`PRE_ALARM_WARN` of the faulty
     flights are pre-alarmed (``None`` otherwise)."""
-    line = (f"decisions: {c['faulty']} valid faulty flights, {c['pre_alarmed']} pre-alarmed (a false alarm "
-            f"before onset), {c['evaluable']} evaluable: {c['detected']} detected, {c['isolated']} correctly isolated")
+    line = (
+        f"decisions: {c['faulty']} valid faulty flights, {c['pre_alarmed']} pre-alarmed (a false alarm "
+        f"before onset), {c['evaluable']} evaluable: {c['detected']} detected, {c['isolated']} correctly isolated"
+    )
     if c["fault_free"]:
         line += f"; {c['fault_free']} fault-free flights, {c['false_alarm']} with a false alarm"
     warn = None
     if c["faulty"] and c["pre_alarmed"] > PRE_ALARM_WARN * c["faulty"]:
-        warn = (f"warning: {c['pre_alarmed']}/{c['faulty']} = {100 * c['pre_alarmed'] / c['faulty']:.0f} % of the "
-                "faulty flights are pre-alarmed, so they have no detection, delay or isolation: the thresholds are "
-                "too low for these flights (tune on this scenario: lpvjax tune --scenario, or start the evaluation "
-                "later: --eval-start)")
+        warn = (
+            f"warning: {c['pre_alarmed']}/{c['faulty']} = {100 * c['pre_alarmed'] / c['faulty']:.0f} % of the "
+            "faulty flights are pre-alarmed, so they have no detection, delay or isolation: the thresholds are "
+            "too low for these flights (tune on this scenario: lpvjax tune --scenario, or start the evaluation "
+            "later: --eval-start)"
+        )
     return line, warn

@@ -35,14 +35,16 @@ def _keys(a: pd.DataFrame, b: pd.DataFrame) -> list[str]:
     if "design" not in a or "design" not in b or (a["design"].nunique() <= 1 and b["design"].nunique() <= 1):
         return keys
     if set(a["design"]) != set(b["design"]):
-        raise ConfigError(f"compare --agreement: the sweeps fly different designs ({sorted(set(a['design']))} vs "
-                          f"{sorted(set(b['design']))}): compare sweeps of the same spec")
+        raise ConfigError(
+            f"compare --agreement: the sweeps fly different designs ({sorted(set(a['design']))} vs "
+            f"{sorted(set(b['design']))}): compare sweeps of the same spec"
+        )
     return ["design", *keys]
 
 
 def _key_frame(t: pd.DataFrame, cols: list[str], keys: list[str]) -> pd.DataFrame:
     t = t.copy()
-    for k in keys:   # NaN keys (e.g. the default disturbance) must match in the merge
+    for k in keys:  # NaN keys (e.g. the default disturbance) must match in the merge
         if t[k].dtype.kind == "f":
             t[k] = t[k].fillna(-1e300)
     return t[keys + cols]
@@ -59,9 +61,13 @@ def decision_disagreement(a: pd.DataFrame, b: pd.DataFrame) -> pd.DataFrame:
     """
     cols = ["realization", *DECISIONS]
     keys = _keys(a, b)
-    m = _key_frame(a, cols, keys).merge(_key_frame(b, cols, keys), on=keys + ["realization"], suffixes=("_a", "_b"))
+    m = _key_frame(a, cols, keys).merge(
+        _key_frame(b, cols, keys), on=keys + ["realization"], suffixes=("_a", "_b")
+    )
     if m.empty:
-        raise ConfigError("compare --agreement: no flight of A pairs with one of B (same cells and realizations)")
+        raise ConfigError(
+            "compare --agreement: no flight of A pairs with one of B (same cells and realizations)"
+        )
     diff = {d: (m[f"{d}_a"].astype(str) != m[f"{d}_b"].astype(str)) for d in DECISIONS}
     out = m[keys].copy()
     for d in DECISIONS:
@@ -90,7 +96,8 @@ def rate_shifts(a: pd.DataFrame, b: pd.DataFrame) -> pd.DataFrame:
     metrics = [c[:-3] for c in a.columns if c.endswith("_lo") and f"{c[:-3]}_hi" in a and c[:-3] in b]
     keys = _keys(a, b)
     m = _key_frame(a, [c for k in metrics for c in (k, f"{k}_lo", f"{k}_hi")], keys).merge(
-        _key_frame(b, metrics, keys), on=keys, suffixes=("_a", "_b"))
+        _key_frame(b, metrics, keys), on=keys, suffixes=("_a", "_b")
+    )
     rows = []
     for k in metrics:
         va, vb = m[f"{k}_a"].to_numpy(float), m[f"{k}_b"].to_numpy(float)
@@ -120,17 +127,25 @@ def agreement(a: str | Path, b: str | Path, max_disagree: float = 0.001, max_shi
             raise ConfigError(f"compare --agreement: {p} is not a finished sweep folder (summary.csv)")
     cells = decision_disagreement(load_run(pa), load_run(pb))
     rates = rate_shifts(pd.read_csv(pa / "summary.csv"), pd.read_csv(pb / "summary.csv"))
-    fam = np.where(rates["metric"].str.endswith("_rate") | (rates["metric"] == "isolation_accuracy"), "rates",
-                   np.where(rates["metric"].str.startswith("delay"), "delays", "other"))
+    fam = np.where(
+        rates["metric"].str.endswith("_rate") | (rates["metric"] == "isolation_accuracy"),
+        "rates",
+        np.where(rates["metric"].str.startswith("delay"), "delays", "other"),
+    )
     flights = int(cells["n"].sum())
     worst = rates[fam == "rates"].sort_values("shift", ascending=False).head(1)
     res = {
-        "cells": cells, "rates": rates, "flights": flights,
+        "cells": cells,
+        "rates": rates,
+        "flights": flights,
         "disagree": {d: int(cells[d].sum()) for d in (*DECISIONS, "any")},
         "disagree_fraction": float(cells["any"].sum()) / flights,
-        "max_shift": {f: float(rates["shift"][fam == f].max()) for f in ("rates", "delays", "other") if (fam == f).any()},
+        "max_shift": {
+            f: float(rates["shift"][fam == f].max()) for f in ("rates", "delays", "other") if (fam == f).any()
+        },
         "worst_rate": worst.to_dict("records")[0] if len(worst) else None,
     }
-    res["criterion_met"] = bool(res["disagree_fraction"] <= max_disagree and res["max_shift"].get("rates", 0.0)
-                                <= max_shift)
+    res["criterion_met"] = bool(
+        res["disagree_fraction"] <= max_disagree and res["max_shift"].get("rates", 0.0) <= max_shift
+    )
     return res

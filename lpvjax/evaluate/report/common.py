@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import math
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -19,12 +20,22 @@ __all__ = ["VARIANT", "MDF_BY", "md_table", "min_valid"]
 VARIANT = ["design", "onset", "persistence", "disturbance", "threshold_scale", "variant"]
 
 
-MDF_BY = ["design", "fault_type", "fault_sensor", "onset", "persistence", "disturbance", "threshold_scale",
-          "variant", "detector"]
+MDF_BY = [
+    "design",
+    "fault_type",
+    "fault_sensor",
+    "onset",
+    "persistence",
+    "disturbance",
+    "threshold_scale",
+    "variant",
+    "detector",
+]
 
 
 def md_table(df: pd.DataFrame, floatfmt: str = ".3g") -> str:
     """A GitHub-markdown table (no extra dependency)."""
+
     def fmt(x):
         if isinstance(x, (float, np.floating)):
             return "" if math.isnan(x) else format(float(x), floatfmt)

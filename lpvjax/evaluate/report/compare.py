@@ -26,7 +26,15 @@ from ...sim import load_result
 from .. import stats
 from ..decisions.isolation import decide
 
-__all__ = ["KEYS", "load_run", "run_seed", "check_pair", "censored_delays", "signed_rank_test", "compare_tables"]
+__all__ = [
+    "KEYS",
+    "load_run",
+    "run_seed",
+    "check_pair",
+    "censored_delays",
+    "signed_rank_test",
+    "compare_tables",
+]
 
 KEYS = ["fault_type", "fault_sensor", "magnitude", "onset"]
 #: Further cell columns matched when both runs have them (a sweep's detectors, loop variants, ...): flights are
@@ -49,12 +57,16 @@ def load_run(path: str | Path, window: float = 2.0) -> pd.DataFrame:
         if not files:
             raise ConfigError(f"{p}/points holds no finished points")
         return pd.concat([pd.read_parquet(f) for f in files], ignore_index=True)
-    if (p / "realizations.parquet").exists() or (p / "realizations.csv").exists():   # simulate --format csv too
+    if (p / "realizations.parquet").exists() or (
+        p / "realizations.csv"
+    ).exists():  # simulate --format csv too
         res = load_result(p)
         if "isolated" in res.table.columns and res.meta.get("decision_rule"):
-            return res.table   # decided by `lpvjax simulate --thresholds` (its rule and window, in run.json)
+            return res.table  # decided by `lpvjax simulate --thresholds` (its rule and window, in run.json)
         return decide(res, 0, incidence=np.asarray(res.meta["incidence"]), window=window)
-    raise ConfigError(f"{p}: neither a sweep folder (points/) nor a simulate folder (realizations.parquet or .csv)")
+    raise ConfigError(
+        f"{p}: neither a sweep folder (points/) nor a simulate folder (realizations.parquet or .csv)"
+    )
 
 
 def run_seed(path: str | Path) -> int | None:
@@ -78,8 +90,10 @@ def check_pair(a: str | Path, b: str | Path) -> None:
         raise ConfigError(f"compare: A and B are the same folder ({a}): give two runs")
     sa, sb = run_seed(a), run_seed(b)
     if sa is not None and sb is not None and sa != sb:
-        raise ConfigError(f"compare: A has seed {sa} but B seed {sb}: the paired tests need the same flights; "
-                          "re-run one of them with the other's seed")
+        raise ConfigError(
+            f"compare: A has seed {sa} but B seed {sb}: the paired tests need the same flights; "
+            "re-run one of them with the other's seed"
+        )
 
 
 def censored_delays(t: pd.DataFrame) -> np.ndarray:
@@ -128,8 +142,10 @@ def compare_tables(a: pd.DataFrame, b: pd.DataFrame, level: float = 0.95, seed: 
     keys = KEYS + [k for k in MATCH_KEYS if k in a and k in b]
     for name, t in (("A", a), ("B", b)):
         if "design" in t and t["design"].nunique() > 1:
-            raise ConfigError(f"compare: run {name} holds several designs ({', '.join(map(str, pd.unique(t['design'])))}): "
-                              "compare two runs of one design each (a sweep's own report compares its designs)")
+            raise ConfigError(
+                f"compare: run {name} holds several designs ({', '.join(map(str, pd.unique(t['design'])))}): "
+                "compare two runs of one design each (a sweep's own report compares its designs)"
+            )
     fa, fb = a[a["fault_sensor"] >= 0], b[b["fault_sensor"] >= 0]
     matched = {"cells": 0, "pairs": 0, "lost_a": 0, "lost_b": 0, "pre_a": 0, "pre_b": 0}
     for key, ga in fa.groupby(keys, sort=True):
@@ -140,8 +156,10 @@ def compare_tables(a: pd.DataFrame, b: pd.DataFrame, level: float = 0.95, seed: 
         if gb.empty:
             continue
         if ga["realization"].duplicated().any() or gb["realization"].duplicated().any():
-            raise ConfigError(f"compare: a cell ({', '.join(f'{k}={v}' for k, v in zip(keys, key))}) holds a "
-                              "realization twice: the runs differ in a cell column compare does not match on")
+            raise ConfigError(
+                f"compare: a cell ({', '.join(f'{k}={v}' for k, v in zip(keys, key))}) holds a "
+                "realization twice: the runs differ in a cell column compare does not match on"
+            )
         m = ga.merge(gb, on="realization", suffixes=("_a", "_b"))
         keep = (m["status_a"] == "ok") & (m["status_b"] == "ok")
         keep &= ~(m["pre_alarmed_a"].astype(bool) | m["pre_alarmed_b"].astype(bool))
@@ -152,24 +170,45 @@ def compare_tables(a: pd.DataFrame, b: pd.DataFrame, level: float = 0.95, seed: 
             continue
         mc = stats.mcnemar(m["detected_a"], m["detected_b"])
         dd = m["detected_a"].to_numpy(float) - m["detected_b"].to_numpy(float)
-        est, lo, hi = stats.bootstrap_ci(dd, "mean", level, 2000, seed) if dd.size > 1 else (dd.mean(), np.nan, np.nan)
-        ca = censored_delays(m.rename(columns={"detection_delay_a": "detection_delay", "detected_a": "detected"}))
-        cb = censored_delays(m.rename(columns={"detection_delay_b": "detection_delay", "detected_b": "detected"}))
+        est, lo, hi = (
+            stats.bootstrap_ci(dd, "mean", level, 2000, seed) if dd.size > 1 else (dd.mean(), np.nan, np.nan)
+        )
+        ca = censored_delays(
+            m.rename(columns={"detection_delay_a": "detection_delay", "detected_a": "detected"})
+        )
+        cb = censored_delays(
+            m.rename(columns={"detection_delay_b": "detection_delay", "detected_b": "detected"})
+        )
         with np.errstate(invalid="ignore"):
             diff = np.where(np.isinf(ca) & np.isinf(cb), 0.0, ca - cb)
-        rows.append(dict(zip(keys, key)) | {
-            "n_pairs": len(m), "n_excluded": excluded,
-            "det_a": m["detected_a"].mean(), "det_b": m["detected_b"].mean(),
-            "det_diff": est, "det_diff_lo": lo, "det_diff_hi": hi,
-            "a_only": mc.b, "b_only": mc.c, "mcnemar_p": mc.pvalue, "mcnemar": mc.method,
-            "delay_med_a": _median(ca), "delay_med_b": _median(cb), "delay_diff_med": _median(diff),
-            "delay_p": signed_rank_test(ca, cb, seed=seed),
-            "delay_test": "Wilcoxon signed rank, misses censored at +inf"})
+        rows.append(
+            dict(zip(keys, key))
+            | {
+                "n_pairs": len(m),
+                "n_excluded": excluded,
+                "det_a": m["detected_a"].mean(),
+                "det_b": m["detected_b"].mean(),
+                "det_diff": est,
+                "det_diff_lo": lo,
+                "det_diff_hi": hi,
+                "a_only": mc.b,
+                "b_only": mc.c,
+                "mcnemar_p": mc.pvalue,
+                "mcnemar": mc.method,
+                "delay_med_a": _median(ca),
+                "delay_med_b": _median(cb),
+                "delay_diff_med": _median(diff),
+                "delay_p": signed_rank_test(ca, cb, seed=seed),
+                "delay_test": "Wilcoxon signed rank, misses censored at +inf",
+            }
+        )
     if not rows and matched["cells"]:
         raise ConfigError(_no_pairs_message(matched))
     out = pd.DataFrame(rows)
     if "disturbance" in out:
-        out["disturbance"] = out["disturbance"].where(out["disturbance"] != -1.0)   # the scenario's own amplitude
+        out["disturbance"] = out["disturbance"].where(
+            out["disturbance"] != -1.0
+        )  # the scenario's own amplitude
     # the matched cell columns that are the same in every row say nothing: left out
     return out.drop(columns=[k for k in MATCH_KEYS if k in out and out[k].nunique(dropna=False) <= 1])
 
@@ -186,7 +225,9 @@ def _count_pairs(matched: dict, m: pd.DataFrame) -> None:
 def _no_pairs_message(matched: dict) -> str:
     """Why cells match but no pair of flights can be compared (all pre-alarmed or lost), in one line."""
     n = matched["pairs"]
-    return (f"compare: {matched['cells']} faulty cells match, but none of their {n} flight pairs is evaluable in "
-            f"both runs: pre-alarmed (a false alarm before onset) A {matched['pre_a']}/{n}, B {matched['pre_b']}/{n}; "
-            f"diverged or non-finite A {matched['lost_a']}/{n}, B {matched['lost_b']}/{n} (thresholds too low for "
-            "the scenario flown? tune them on it: lpvjax tune --scenario)")
+    return (
+        f"compare: {matched['cells']} faulty cells match, but none of their {n} flight pairs is evaluable in "
+        f"both runs: pre-alarmed (a false alarm before onset) A {matched['pre_a']}/{n}, B {matched['pre_b']}/{n}; "
+        f"diverged or non-finite A {matched['lost_a']}/{n}, B {matched['lost_b']}/{n} (thresholds too low for "
+        "the scenario flown? tune them on it: lpvjax tune --scenario)"
+    )

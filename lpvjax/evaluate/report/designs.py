@@ -16,7 +16,8 @@ diverged or pre-alarmed flight counts as neither, so a design cannot gain by los
 from __future__ import annotations
 
 import math
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -30,10 +31,16 @@ from .plots import magnitude_unit
 __all__ = ["design_section", "insert_section", "KEY_PARAMS"]
 
 #: The DesignConfig fields shown as columns (label, field); other changed fields go to "other changes".
-KEY_PARAMS = (("decay β", "decay"), ("disk", "disk"), ("W", "weighting"), ("α", "alpha"), ("r_c", "ctrl_radius"),
-              ("yaw disk", "yaw_disk"))
+KEY_PARAMS = (
+    ("decay β", "decay"),
+    ("disk", "disk"),
+    ("W", "weighting"),
+    ("α", "alpha"),
+    ("r_c", "ctrl_radius"),
+    ("yaw disk", "yaw_disk"),
+)
 _CONTEXT = ["onset", "persistence", "disturbance", "variant"]
-_NO_EXACT_LIMIT = 10 ** 9   # McNemar: the exact binomial for any number of discordant pairs
+_NO_EXACT_LIMIT = 10**9  # McNemar: the exact binomial for any number of discordant pairs
 
 
 def insert_section(text: str, lines: Sequence[str]) -> str:
@@ -42,7 +49,7 @@ def insert_section(text: str, lines: Sequence[str]) -> str:
         return text
     block = "\n".join(lines).rstrip("\n") + "\n\n"
     at = text.find("\n## Designs\n")
-    return text + "\n" + block if at < 0 else text[:at + 1] + block + text[at + 1:]
+    return text + "\n" + block if at < 0 else text[: at + 1] + block + text[at + 1 :]
 
 
 def _fmt(v: Any) -> str:
@@ -83,19 +90,27 @@ def _far_texts(run: Any, name: str) -> tuple[str, str, str]:
         val = th.get("validation")
         if val:
             txt = f"{_ci(val['far'], val['lo'], val['hi'])} ({val['false_alarms']}/{val['n']})"
-            if txt not in held:   # variants tuned on one loop share their thresholds: listed once
+            if txt not in held:  # variants tuned on one loop share their thresholds: listed once
                 held.append(txt)
                 verdicts.append(str(val.get("verdict", "")))
-    free = run.metrics[(run.metrics["metric"] == "false_alarm_rate") & (run.metrics["fault_sensor"] < 0)
-                       & (run.metrics["design"] == name)]
+    free = run.metrics[
+        (run.metrics["metric"] == "false_alarm_rate")
+        & (run.metrics["fault_sensor"] < 0)
+        & (run.metrics["design"] == name)
+    ]
     if "threshold_scale" in free:
         free = free[np.isclose(free["threshold_scale"].to_numpy(float), 1.0)]
     free = free.drop_duplicates(subset=[c for c in ("persistence", "disturbance", "variant") if c in free])
-    several = "variant" in free and free["variant"].nunique() > 1   # then every value says its variant
-    sweep = [(f"{r.variant}: " if several else "") + f"{_ci(r.value, r.lo, r.hi)} ({int(r.count)}/{int(r.n)})"
-             for r in free.itertuples(index=False)]
-    return ("; ".join(held) or "– (fixed thresholds)"), ("; ".join(v for v in verdicts if v) or "–"), \
-        ("; ".join(sweep) or "–")
+    several = "variant" in free and free["variant"].nunique() > 1  # then every value says its variant
+    sweep = [
+        (f"{r.variant}: " if several else "") + f"{_ci(r.value, r.lo, r.hi)} ({int(r.count)}/{int(r.n)})"
+        for r in free.itertuples(index=False)
+    ]
+    return (
+        ("; ".join(held) or "– (fixed thresholds)"),
+        ("; ".join(v for v in verdicts if v) or "–"),
+        ("; ".join(sweep) or "–"),
+    )
 
 
 def _mdf_cells(mdf: pd.DataFrame, name: str, sensors: Sequence[str]) -> dict[str, str]:
@@ -111,8 +126,11 @@ def _mdf_cells(mdf: pd.DataFrame, name: str, sensors: Sequence[str]) -> dict[str
     for r in m.itertuples(index=False):
         s = sensors[int(r.fault_sensor)]
         unit = magnitude_unit(s, r.fault_type)
-        lab = "MDF " + " ".join(x for x in (r.fault_type if types else "", s,
-                                             ("m<0" if r.sign < 0 else "m>0") if signs else "") if x)
+        lab = "MDF " + " ".join(
+            x
+            for x in (r.fault_type if types else "", s, ("m<0" if r.sign < 0 else "m>0") if signs else "")
+            if x
+        )
         if r.status == "fitted":
             lo = "below grid" if r.mdf_lo == 0 else f"{r.mdf_lo:.3g}"
             hi = "beyond grid" if math.isinf(r.mdf_hi) else f"{r.mdf_hi:.3g}"
@@ -134,7 +152,9 @@ def _rate(k: int, n: int, level: float, method: str) -> tuple[float, float, floa
     return float(p), float(lo), float(hi)
 
 
-def _summary(run: Any, records: dict, f: pd.DataFrame, sensors: Sequence[str], mdf: pd.DataFrame) -> pd.DataFrame:
+def _summary(
+    run: Any, records: dict, f: pd.DataFrame, sensors: Sequence[str], mdf: pd.DataFrame
+) -> pd.DataFrame:
     spec = run.spec
     rows = []
     for name, rec in records.items():
@@ -144,8 +164,11 @@ def _summary(run: Any, records: dict, f: pd.DataFrame, sensors: Sequence[str], m
         row: dict[str, Any] = {"design": name, "status": rec.get("status", "ok")}
         for lab, field in KEY_PARAMS:
             row[lab] = _fmt(cfg[field]) if field in cfg else "–"
-        other = {k: v for k, v in changed_fields(cfg).items() if k not in dict((b, a) for a, b in KEY_PARAMS)} \
-            if cfg else {}
+        other = (
+            {k: v for k, v in changed_fields(cfg).items() if k not in dict((b, a) for a, b in KEY_PARAMS)}
+            if cfg
+            else {}
+        )
         row["other changes"] = ", ".join(f"{k} {_fmt(v)}" for k, v in other.items()) or "–"
         if d is None:
             rows.append(row | {"reason": rec.get("reason", "")})
@@ -189,47 +212,87 @@ def _holm(p: np.ndarray) -> np.ndarray:
     return out
 
 
-def _paired(f: pd.DataFrame, ref: str, names: Sequence[str], keys: Sequence[str], sensors: Sequence[str],
-            level: float, seed: int) -> tuple[pd.DataFrame, pd.DataFrame]:
+def _paired(
+    f: pd.DataFrame,
+    ref: str,
+    names: Sequence[str],
+    keys: Sequence[str],
+    sensors: Sequence[str],
+    level: float,
+    seed: int,
+) -> tuple[pd.DataFrame, pd.DataFrame]:
     pooled, cells = [], []
     for b in names:
         m = _pairs(f, ref, b, keys)
         if m.empty:
             continue
-        det, cor = stats.mcnemar(m["_det_a"], m["_det_b"], _NO_EXACT_LIMIT), \
-            stats.mcnemar(m["_correct_a"], m["_correct_b"], _NO_EXACT_LIMIT)
+        det, cor = (
+            stats.mcnemar(m["_det_a"], m["_det_b"], _NO_EXACT_LIMIT),
+            stats.mcnemar(m["_correct_a"], m["_correct_b"], _NO_EXACT_LIMIT),
+        )
         dd = m["_correct_b"].to_numpy(float) - m["_correct_a"].to_numpy(float)
-        est, lo, hi = stats.bootstrap_ci(dd, "mean", level, 2000, seed) if dd.size > 1 else (dd.mean(), np.nan, np.nan)
-        pooled.append({"design": b, "pairs": len(m), "ref correct": m["_correct_a"].mean(),
-                       "design correct": m["_correct_b"].mean(), "difference": est, "diff lo": lo, "diff hi": hi,
-                       "only ref": cor.b, "only design": cor.c, "McNemar p (isolation)": cor.pvalue,
-                       "ref detected": m["_det_a"].mean(), "design detected": m["_det_b"].mean(),
-                       "McNemar p (detection)": det.pvalue})
+        est, lo, hi = (
+            stats.bootstrap_ci(dd, "mean", level, 2000, seed) if dd.size > 1 else (dd.mean(), np.nan, np.nan)
+        )
+        pooled.append(
+            {
+                "design": b,
+                "pairs": len(m),
+                "ref correct": m["_correct_a"].mean(),
+                "design correct": m["_correct_b"].mean(),
+                "difference": est,
+                "diff lo": lo,
+                "diff hi": hi,
+                "only ref": cor.b,
+                "only design": cor.c,
+                "McNemar p (isolation)": cor.pvalue,
+                "ref detected": m["_det_a"].mean(),
+                "design detected": m["_det_b"].mean(),
+                "McNemar p (detection)": det.pvalue,
+            }
+        )
         rows = []
         for key, g in m.groupby(list(keys), dropna=False, sort=True):
             kd = dict(zip(keys, key))
             cd = stats.mcnemar(g["_det_a"], g["_det_b"], _NO_EXACT_LIMIT)
             cc = stats.mcnemar(g["_correct_a"], g["_correct_b"], _NO_EXACT_LIMIT)
-            rows.append({"design": b, "fault": kd["fault_type"], "sensor": sensors[int(kd["fault_sensor"])],
-                         "magnitude": kd["magnitude"], **{k: kd[k] for k in keys if k in _CONTEXT},
-                         "pairs": len(g), "det ref": g["_det_a"].mean(), "det design": g["_det_b"].mean(),
-                         "p det": cd.pvalue, "correct ref": g["_correct_a"].mean(),
-                         "correct design": g["_correct_b"].mean(), "only ref": cc.b, "only design": cc.c,
-                         "p correct": cc.pvalue})
+            rows.append(
+                {
+                    "design": b,
+                    "fault": kd["fault_type"],
+                    "sensor": sensors[int(kd["fault_sensor"])],
+                    "magnitude": kd["magnitude"],
+                    **{k: kd[k] for k in keys if k in _CONTEXT},
+                    "pairs": len(g),
+                    "det ref": g["_det_a"].mean(),
+                    "det design": g["_det_b"].mean(),
+                    "p det": cd.pvalue,
+                    "correct ref": g["_correct_a"].mean(),
+                    "correct design": g["_correct_b"].mean(),
+                    "only ref": cc.b,
+                    "only design": cc.c,
+                    "p correct": cc.pvalue,
+                }
+            )
         t = pd.DataFrame(rows)
         t["Holm p correct"] = _holm(t["p correct"].to_numpy())
         cells.append(t)
     return pd.DataFrame(pooled), (pd.concat(cells, ignore_index=True) if cells else pd.DataFrame())
 
 
-def _magnitude_tables(run: Any, names: Sequence[str], keys: Sequence[str], sensors: Sequence[str]) -> list[str]:
+def _magnitude_tables(
+    run: Any, names: Sequence[str], keys: Sequence[str], sensors: Sequence[str]
+) -> list[str]:
     """Detection and correct-isolation rate (over evaluable flights) per cell, one column per design."""
     need = min_valid(run.spec)
     m = run.metrics[run.metrics["fault_sensor"] >= 0]
     if "threshold_scale" in m:
         m = m[np.isclose(m["threshold_scale"].to_numpy(float), 1.0)]
     L = []
-    for metric, title in (("detection_rate", "Detection rate"), ("correct_isolation_rate", "Correctly isolated")):
+    for metric, title in (
+        ("detection_rate", "Detection rate"),
+        ("correct_isolation_rate", "Correctly isolated"),
+    ):
         mm = m[m["metric"] == metric]
         if mm.empty:
             continue
@@ -237,19 +300,39 @@ def _magnitude_tables(run: Any, names: Sequence[str], keys: Sequence[str], senso
         for r in mm.itertuples(index=False):
             k = tuple(getattr(r, c) for c in keys)
             s = sensors[int(r.fault_sensor)]
-            row = rows.setdefault(k, {"fault": r.fault_type, "sensor": s,
-                                      "m": f"{r.magnitude:g} {magnitude_unit(s, r.fault_type)}",
-                                      **{c: getattr(r, c) for c in keys if c in _CONTEXT}})
+            row = rows.setdefault(
+                k,
+                {
+                    "fault": r.fault_type,
+                    "sensor": s,
+                    "m": f"{r.magnitude:g} {magnitude_unit(s, r.fault_type)}",
+                    **{c: getattr(r, c) for c in keys if c in _CONTEXT},
+                },
+            )
             row[r.design] = _ci(r.value, r.lo, r.hi) if r.n >= need else f"n/a ({int(r.n)} evaluable)"
-        t = pd.DataFrame([rows[k] for k in sorted(rows, key=lambda k: tuple(str(x) if not isinstance(x, float)
-                                                                                 else f"{abs(x):012.6f}" for x in k))])
+        t = pd.DataFrame(
+            [
+                rows[k]
+                for k in sorted(
+                    rows,
+                    key=lambda k: tuple(
+                        str(x) if not isinstance(x, float) else f"{abs(x):012.6f}" for x in k
+                    ),
+                )
+            ]
+        )
         t = t[[c for c in t.columns if c not in names] + [n for n in names if n in t.columns]]
-        L += [f"**{title}** over the evaluable flights (valid, not pre-alarmed; n/a: fewer than {need}), "
-              f"{run.spec.level:.0%} {run.spec.method} intervals:\n", md_table(t) + "\n"]
+        L += [
+            f"**{title}** over the evaluable flights (valid, not pre-alarmed; n/a: fewer than {need}), "
+            f"{run.spec.level:.0%} {run.spec.method} intervals:\n",
+            md_table(t) + "\n",
+        ]
     return L
 
 
-def design_section(run: Any, sensors: Sequence[str], mdf: pd.DataFrame) -> tuple[list[str], dict[str, pd.DataFrame]]:
+def design_section(
+    run: Any, sensors: Sequence[str], mdf: pd.DataFrame
+) -> tuple[list[str], dict[str, pd.DataFrame]]:
     """The report lines of the design comparison and its tables (``designs.csv``, ``design_pairs.csv``).
 
     Empty when the sweep has one design.  The first feasible design of the spec is the reference of the
@@ -266,45 +349,70 @@ def design_section(run: Any, sensors: Sequence[str], mdf: pd.DataFrame) -> tuple
     summ = _summary(run, records, f, sensors, mdf)
     feasible = [n for n in records if n in run.designs]
     far = f"{100 * spec.far:g} %" if spec.threshold_file is None else "the given thresholds"
-    L = [f"## Which design isolates best at {far}{' FAR' if spec.threshold_file is None else ''}\n",
-         f"{len(records)} designs on the same flights (seed {spec.seed}: the same disturbances, faults and onsets for "
-         "every design), each with its own thresholds" + (f" tuned to {far} false alarms per flight on the same "
-                                                           "fault-free tuning flights and checked on the same held-out "
-                                                           "flights" if spec.threshold_file is None else "")
-         + f"{note}. **Score**: correctly isolated faulty flights (primary rule `{spec.rules[0]}`) over *all* faulty "
-         "flights of the design — a miss, a diverged (lost) or a pre-alarmed flight counts against it — with its "
-         f"{spec.level:.0%} {spec.method} interval. Detected / correct over evaluable flights exclude lost and "
-         "pre-alarmed ones, as the rest of the report does.\n"]
+    L = [
+        f"## Which design isolates best at {far}{' FAR' if spec.threshold_file is None else ''}\n",
+        f"{len(records)} designs on the same flights (seed {spec.seed}: the same disturbances, faults and onsets for "
+        "every design), each with its own thresholds"
+        + (
+            f" tuned to {far} false alarms per flight on the same "
+            "fault-free tuning flights and checked on the same held-out "
+            "flights"
+            if spec.threshold_file is None
+            else ""
+        )
+        + f"{note}. **Score**: correctly isolated faulty flights (primary rule `{spec.rules[0]}`) over *all* faulty "
+        "flights of the design — a miss, a diverged (lost) or a pre-alarmed flight counts against it — with its "
+        f"{spec.level:.0%} {spec.method} interval. Detected / correct over evaluable flights exclude lost and "
+        "pre-alarmed ones, as the rest of the report does.\n",
+    ]
     ok = summ[summ["status"] == "ok"].sort_values("score", ascending=False, kind="stable")
-    pooled, cells = _paired(f, feasible[0], feasible[1:], keys, sensors, spec.level, spec.seed) \
-        if len(feasible) > 1 else (pd.DataFrame(), pd.DataFrame())
+    pooled, cells = (
+        _paired(f, feasible[0], feasible[1:], keys, sensors, spec.level, spec.seed)
+        if len(feasible) > 1
+        else (pd.DataFrame(), pd.DataFrame())
+    )
     if len(ok):
         L.append(_verdict(ok, f, keys, spec) + "\n")
     ranked = pd.concat([ok, summ[summ["status"] != "ok"]])
-    params = ["design"] + [lab for lab, _ in KEY_PARAMS] + ["other changes"] + [c for c in ("γ", "γ_c") if c in summ]
-    results = [c for c in ranked.columns if c not in params + ["status", "score", "score_lo", "score_hi", "reason"]]
-    L += ["Parameters (the spec's order; γ: observer H∞ bound, γ_c: controller):\n",
-          md_table(summ[params].astype(object).fillna("–"), floatfmt=".4g") + "\n",
-          "Results, best first (held-out FAR: the tuning's validation flights; lost: diverged or non-finite "
-          "flights of all faulty ones; MDF: minimum detectable bias, P(detect) ≥ "
-          f"{spec.detection_target:g}, with its bootstrap interval):\n",
-          md_table(ok[["design"] + results].astype(object).fillna("–"), floatfmt=".4g") + "\n"]
+    params = (
+        ["design"]
+        + [lab for lab, _ in KEY_PARAMS]
+        + ["other changes"]
+        + [c for c in ("γ", "γ_c") if c in summ]
+    )
+    results = [
+        c for c in ranked.columns if c not in params + ["status", "score", "score_lo", "score_hi", "reason"]
+    ]
+    L += [
+        "Parameters (the spec's order; γ: observer H∞ bound, γ_c: controller):\n",
+        md_table(summ[params].astype(object).fillna("–"), floatfmt=".4g") + "\n",
+        "Results, best first (held-out FAR: the tuning's validation flights; lost: diverged or non-finite "
+        "flights of all faulty ones; MDF: minimum detectable bias, P(detect) ≥ "
+        f"{spec.detection_target:g}, with its bootstrap interval):\n",
+        md_table(ok[["design"] + results].astype(object).fillna("–"), floatfmt=".4g") + "\n",
+    ]
     bad = summ[summ["status"] != "ok"]
     if len(bad):
-        L.append("Infeasible designs (left out of the sweep; their failure is cached, delete the cache entry to "
-                 "try again):\n")
+        L.append(
+            "Infeasible designs (left out of the sweep; their failure is cached, delete the cache entry to "
+            "try again):\n"
+        )
         for r in bad.itertuples(index=False):
             rec = records[r.design]
-            L.append(f"- **{r.design}** (key `{rec.get('key')}`): {rec.get('error', '')}: {rec.get('reason', '')}")
+            L.append(
+                f"- **{r.design}** (key `{rec.get('key')}`): {rec.get('error', '')}: {rec.get('reason', '')}"
+            )
         L.append("")
     L += _magnitude_tables(run, feasible, keys, sensors)
     if len(pooled):
-        L += [f"**Paired against the reference `{feasible[0]}`** (the same flights, end-to-end outcomes; exact "
-              "McNemar on the flights only one of the two got right; difference = design − reference in correctly "
-              f"isolated share, {spec.level:.0%} paired bootstrap):\n",
-              md_table(pooled, floatfmt=".3g") + "\n",
-              "Per cell (p-values unadjusted; `Holm p correct`: Holm's adjustment over the cells of each design):\n",
-              md_table(cells, floatfmt=".3g") + "\n"]
+        L += [
+            f"**Paired against the reference `{feasible[0]}`** (the same flights, end-to-end outcomes; exact "
+            "McNemar on the flights only one of the two got right; difference = design − reference in correctly "
+            f"isolated share, {spec.level:.0%} paired bootstrap):\n",
+            md_table(pooled, floatfmt=".3g") + "\n",
+            "Per cell (p-values unadjusted; `Holm p correct`: Holm's adjustment over the cells of each design):\n",
+            md_table(cells, floatfmt=".3g") + "\n",
+        ]
     out = summ.copy()
     for c in ("key", "design_hash", "path", "synthesized"):
         out[c] = [records[n].get(c) for n in out["design"]]
@@ -314,8 +422,10 @@ def design_section(run: Any, sensors: Sequence[str], mdf: pd.DataFrame) -> tuple
 def _verdict(ok: pd.DataFrame, f: pd.DataFrame, keys: Sequence[str], spec: Any) -> str:
     """The headline: the best design, and whether the runner-up is told apart on these flights."""
     best = ok.iloc[0]
-    txt = (f"**Best: `{best['design']}`**, {100 * best['score']:.1f} % [{100 * best['score_lo']:.1f}, "
-           f"{100 * best['score_hi']:.1f}] of the faulty flights correctly isolated")
+    txt = (
+        f"**Best: `{best['design']}`**, {100 * best['score']:.1f} % [{100 * best['score_lo']:.1f}, "
+        f"{100 * best['score_hi']:.1f}] of the faulty flights correctly isolated"
+    )
     if "fail" in str(best.get("verdict", "")):
         txt += " — caution: its held-out false-alarm rate fails the target"
     if len(ok) < 2:
@@ -323,14 +433,20 @@ def _verdict(ok: pd.DataFrame, f: pd.DataFrame, keys: Sequence[str], spec: Any) 
     second = ok.iloc[1]
     m = _pairs(f, best["design"], second["design"], keys)
     mc = stats.mcnemar(m["_correct_a"], m["_correct_b"], _NO_EXACT_LIMIT)
-    txt += (f"; runner-up `{second['design']}` {100 * second['score']:.1f} %: on the same {len(m)} flights "
-            f"{mc.b} were correct only with `{best['design']}` and {mc.c} only with `{second['design']}`, exact "
-            f"McNemar p = {mc.pvalue:.3g}")
+    txt += (
+        f"; runner-up `{second['design']}` {100 * second['score']:.1f} %: on the same {len(m)} flights "
+        f"{mc.b} were correct only with `{best['design']}` and {mc.c} only with `{second['design']}`, exact "
+        f"McNemar p = {mc.pvalue:.3g}"
+    )
     lost_b, lost_s = int(m["_lost_a"].sum()), int(m["_lost_b"].sum())
     if lost_b > lost_s:
-        txt += (f"; note that `{best['design']}` loses more flights ({lost_b} diverged or non-finite vs {lost_s}): "
-                "see the cells where it has no rate")
+        txt += (
+            f"; note that `{best['design']}` loses more flights ({lost_b} diverged or non-finite vs {lost_s}): "
+            "see the cells where it has no rate"
+        )
     if mc.pvalue >= 1 - spec.level:
-        txt += (f" — not told apart at the {1 - spec.level:.0%} level on these flights (more flights per point, "
-                "or magnitudes where the designs differ, would settle it)")
+        txt += (
+            f" — not told apart at the {1 - spec.level:.0%} level on these flights (more flights per point, "
+            "or magnitudes where the designs differ, would settle it)"
+        )
     return txt + "."

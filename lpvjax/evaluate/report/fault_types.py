@@ -4,7 +4,7 @@ detection on the same flights -- so that a reader sees at once where the scheme 
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import pandas as pd
 
@@ -53,7 +53,7 @@ def _baseline_text(look: dict, key: list, k_det: int, detectors: Sequence[str], 
         kk = list(key)
         kk[k_det] = d
         cell = _cell(look, tuple(kk))
-        if not cell:   # not flown (a loop that reconfigures: the supervisor isolates with the GOS)
+        if not cell:  # not flown (a loop that reconfigures: the supervisor isolates with the GOS)
             continue
         det = cell.get("detection_rate")
         if det is not None and det.n >= need:
@@ -65,8 +65,14 @@ def _baseline_text(look: dict, key: list, k_det: int, detectors: Sequence[str], 
     return " · ".join(out) or "–"
 
 
-def fault_type_overview(metrics: pd.DataFrame, look: dict, sensors: Sequence[str], need: int,
-                        varying: Sequence[str], others: pd.DataFrame | None = None) -> list[str]:
+def fault_type_overview(
+    metrics: pd.DataFrame,
+    look: dict,
+    sensors: Sequence[str],
+    need: int,
+    varying: Sequence[str],
+    others: pd.DataFrame | None = None,
+) -> list[str]:
     """The section "Every fault type at a glance" (nothing when the sweep has one fault type).
 
     Parameters
@@ -92,15 +98,21 @@ def fault_type_overview(metrics: pd.DataFrame, look: dict, sensors: Sequence[str
     baselines = sorted(set(others["detector"]) - {"gos"}) if others is not None else []
     olook = _lookup(others) if others is not None else {}
     k_det = CELL_KEYS.index("detector")
-    L = ["## Every fault type at a glance\n",
-         "Per fault type and magnitude (m for x, y, z and rad for psi; drift: m/s and rad/s; gain: relative, the "
-         "sensor reads (1 + m) y; a stuck sensor holds its last value and has no magnitude), per sensor: the GOS's detected / evaluable flights "
-         "(`det`), correctly isolated share of the detected (`iso`, primary rule), median detection delay after "
-         "onset, and the flights that lost control (`div`, out of all; they have no decision).  `n/a`: fewer "
-         f"than {need} evaluable flights.  "
-         + (f"Baselines: detection rate of {', '.join(baselines)} on the same flights (same false-alarm target; "
+    L = [
+        "## Every fault type at a glance\n",
+        "Per fault type and magnitude (m for x, y, z and rad for psi; drift: m/s and rad/s; gain: relative, the "
+        "sensor reads (1 + m) y; a stuck sensor holds its last value and has no magnitude), per sensor: the GOS's detected / evaluable flights "
+        "(`det`), correctly isolated share of the detected (`iso`, primary rule), median detection delay after "
+        "onset, and the flights that lost control (`div`, out of all; they have no decision).  `n/a`: fewer "
+        f"than {need} evaluable flights.  "
+        + (
+            f"Baselines: detection rate of {', '.join(baselines)} on the same flights (same false-alarm target; "
             "`–`: not flown, as in a loop that reconfigures, whose supervisor isolates with the GOS)."
-            if baselines else "") + "\n"]
+            if baselines
+            else ""
+        )
+        + "\n",
+    ]
     for v in _variants(gos):
         cells = _select(gos, v)
         if cells.empty:
@@ -112,7 +124,10 @@ def fault_type_overview(metrics: pd.DataFrame, look: dict, sensors: Sequence[str
             c_ft = cells[cells["fault_type"] == ft]
             mags = sorted(set(c_ft["magnitude"]), key=lambda m: (abs(m), m))
             for m in mags:
-                row = {"fault": ft, "magnitude": "–" if ft == "stuck" else f"{m:+g}" if ft == "gain" else f"{m:g}"}
+                row = {
+                    "fault": ft,
+                    "magnitude": "–" if ft == "stuck" else f"{m:+g}" if ft == "gain" else f"{m:g}",
+                }
                 for k, s in enumerate(sensors):
                     hit = c_ft[(c_ft["fault_sensor"] == k) & (c_ft["magnitude"] == m)]
                     if hit.empty:

@@ -4,8 +4,8 @@ variants (the uncertainty a real vehicle flies with), thresholds as the spec tun
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import matplotlib
 
@@ -22,22 +22,40 @@ __all__ = ["frontier_rows", "frontier_figure"]
 def frontier_rows(metrics: pd.DataFrame, mdf: pd.DataFrame, sensors: Sequence[str]) -> pd.DataFrame:
     """One row per (design, variant): the fault-free false-alarm rate with its interval (``count/n``) and, per
     position sensor, the MDF with its interval (``inf``: not reached on the grid, ``nan``: no usable cell)."""
-    fa = metrics[(metrics["metric"] == "false_alarm_rate") & (metrics["fault_sensor"] < 0)
-                 & (metrics["threshold_scale"] == 1.0)]
+    fa = metrics[
+        (metrics["metric"] == "false_alarm_rate")
+        & (metrics["fault_sensor"] < 0)
+        & (metrics["threshold_scale"] == 1.0)
+    ]
     rows = []
     for (design, variant), f in fa.groupby(["design", "variant"], sort=False):
         r = f.sort_values("onset").iloc[0]
-        row = {"design": design, "variant": variant, "far": r["value"], "far_lo": r["lo"], "far_hi": r["hi"],
-               "far_count": r["count"], "far_n": r["n"]}
+        row = {
+            "design": design,
+            "variant": variant,
+            "far": r["value"],
+            "far_lo": r["lo"],
+            "far_hi": r["hi"],
+            "far_count": r["count"],
+            "far_n": r["n"],
+        }
         for k, s in enumerate(sensors):
-            m = mdf[(mdf["design"] == design) & (mdf["variant"] == variant) & (mdf["fault_sensor"] == k)
-                    & (mdf["sign"] > 0)] if len(mdf) else mdf
+            m = (
+                mdf[
+                    (mdf["design"] == design)
+                    & (mdf["variant"] == variant)
+                    & (mdf["fault_sensor"] == k)
+                    & (mdf["sign"] > 0)
+                ]
+                if len(mdf)
+                else mdf
+            )
             v, lo, hi = (math.nan,) * 3
             if len(m):
                 q = m.iloc[0]
                 if q["status"] == "fitted":
                     v, lo, hi = q["mdf"], q["mdf_lo"], q["mdf_hi"]
-                elif q["status"] == "below grid":   # drawn at the smallest magnitude with an arrow down
+                elif q["status"] == "below grid":  # drawn at the smallest magnitude with an arrow down
                     v, lo, hi = q["min_magnitude"], -math.inf, q["min_magnitude"]
                 elif q["status"] == "above grid":
                     v, lo, hi = math.inf, q["max_magnitude"], math.inf
@@ -48,8 +66,9 @@ def frontier_rows(metrics: pd.DataFrame, mdf: pd.DataFrame, sensors: Sequence[st
     return pd.DataFrame(rows)
 
 
-def frontier_figure(rows: pd.DataFrame, sensors: Sequence[str], variants: Sequence[str], target: float,
-                    stem: Path) -> list[Path]:
+def frontier_figure(
+    rows: pd.DataFrame, sensors: Sequence[str], variants: Sequence[str], target: float, stem: Path
+) -> list[Path]:
     """Two panels over the variants (in the grid's order): false alarms per flight (log scale, Wilson interval)
     and the MDF of every position sensor (one marker per sensor, bootstrap interval; an arrow up: not reached on
     the grid, a marker at the grid's smallest magnitude with an arrow down: at or below it)."""
@@ -64,24 +83,47 @@ def frontier_figure(rows: pd.DataFrame, sensors: Sequence[str], variants: Sequen
         r = rows[rows["design"] == d].set_index("variant").reindex(variants)
         off = (i - (len(designs) - 1) / 2) * width
         far = np.maximum(r["far"].to_numpy(float), 1e-3)
-        a1.errorbar(x + off, far, yerr=[far - np.maximum(r["far_lo"].to_numpy(float), 1e-3),
-                                        np.maximum(r["far_hi"].to_numpy(float) - far, 0)],
-                    fmt="o", capsize=3, label=d)
+        a1.errorbar(
+            x + off,
+            far,
+            yerr=[
+                far - np.maximum(r["far_lo"].to_numpy(float), 1e-3),
+                np.maximum(r["far_hi"].to_numpy(float) - far, 0),
+            ],
+            fmt="o",
+            capsize=3,
+            label=d,
+        )
         for j, s in enumerate(pos):
             xs = x + off + (j - (len(pos) - 1) / 2) * width / (len(pos) + 1)
             v, lo, hi = (r[f"mdf_{s}{t}"].to_numpy(float) for t in ("", "_lo", "_hi"))
             shown = np.where(np.isinf(v), top, v)
             err_lo = np.where(np.isinf(lo), 0.0, shown - lo)
             err_hi = np.where(np.isinf(hi), 0.0, hi - shown)
-            a2.errorbar(xs, shown, yerr=[np.maximum(err_lo, 0), np.maximum(err_hi, 0)], fmt="os^"[j % 3],
-                        capsize=2, color=f"C{i}", label=f"{d}: {s}", alpha=0.9)
+            a2.errorbar(
+                xs,
+                shown,
+                yerr=[np.maximum(err_lo, 0), np.maximum(err_hi, 0)],
+                fmt="os^"[j % 3],
+                capsize=2,
+                color=f"C{i}",
+                label=f"{d}: {s}",
+                alpha=0.9,
+            )
             for xx, vv, ll in zip(xs, v, lo):
-                if np.isinf(vv):      # not reached on the grid
-                    a2.annotate("", (xx, top * 1.07), (xx, top * 0.93), arrowprops={"arrowstyle": "->", "color": f"C{i}"})
-                elif np.isnan(vv):    # no usable cell (every flight pre-alarmed or diverged)
+                if np.isinf(vv):  # not reached on the grid
+                    a2.annotate(
+                        "",
+                        (xx, top * 1.07),
+                        (xx, top * 0.93),
+                        arrowprops={"arrowstyle": "->", "color": f"C{i}"},
+                    )
+                elif np.isnan(vv):  # no usable cell (every flight pre-alarmed or diverged)
                     a2.text(xx, top * 0.02, "n/a", color=f"C{i}", fontsize=7, ha="center", rotation=90)
-                elif np.isinf(ll):    # at or below the smallest magnitude
-                    a2.annotate("", (xx, vv * 0.35), (xx, vv * 0.9), arrowprops={"arrowstyle": "->", "color": f"C{i}"})
+                elif np.isinf(ll):  # at or below the smallest magnitude
+                    a2.annotate(
+                        "", (xx, vv * 0.35), (xx, vv * 0.9), arrowprops={"arrowstyle": "->", "color": f"C{i}"}
+                    )
     a1.axhline(target, color="k", lw=0.8, ls="--", label=f"target {target:.0%}")
     a1.set_yscale("log")
     a1.set_ylim(1e-3 * 0.7, 1.3)

@@ -1,7 +1,6 @@
 """The head and the verdicts of report.md: the key results (with the flags a reader needs: a false-alarm rate
 outside its target, a poor MDF fit) and the claims table."""
 
-
 from __future__ import annotations
 
 from collections import Counter
@@ -59,8 +58,10 @@ def _far_flag(spec, r) -> str:
     if target is None or float(r["threshold_scale"]) != 1.0 or not r["n"] > 0:
         return ""
     if r["lo"] > target:
-        return (f" — **above the {100 * target:g} % target**: the whole interval lies above it (the tuned "
-                "thresholds do not hold their target on these flights)")
+        return (
+            f" — **above the {100 * target:g} % target**: the whole interval lies above it (the tuned "
+            "thresholds do not hold their target on these flights)"
+        )
     if r["hi"] < target:
         return f" — below the {100 * target:g} % target (the whole interval lies below it)"
     return ""
@@ -71,8 +72,10 @@ def _fit_flag(r) -> str:
     p = r.get("fit_p", float("nan"))
     if r.get("status") != "fitted" or not p < POOR_FIT_P:
         return ""
-    return (f" — **poor fit** (goodness-of-fit p = {p:.2g} < {POOR_FIT_P:g}: the curve does not describe the "
-            "cells; read the detection table)")
+    return (
+        f" — **poor fit** (goodness-of-fit p = {p:.2g} < {POOR_FIT_P:g}: the curve does not describe the "
+        "cells; read the detection table)"
+    )
 
 
 def _claims_section(spec, sensors, claims, need) -> list[str]:
@@ -82,27 +85,53 @@ def _claims_section(spec, sensors, claims, need) -> list[str]:
     nf = claims[claims["fault_sensor"] >= 0]
     ff = claims[claims["fault_sensor"] < 0]
     parts = []
-    for label, part in ((f"detection rate ≥ {spec.detection_target:g} on the {len(nf)} faulty cells", nf),
-                        (f"{ff['claim'].iloc[0] if len(ff) else ''} on the {len(ff)} fault-free cells", ff)):
+    for label, part in (
+        (f"detection rate ≥ {spec.detection_target:g} on the {len(nf)} faulty cells", nf),
+        (f"{ff['claim'].iloc[0] if len(ff) else ''} on the {len(ff)} fault-free cells", ff),
+    ):
         if len(part):
             c = part["verdict"].value_counts()
             parts.append(f"{label}: " + ", ".join(f"{int(c[v])} {v}" for v in c.index))
-    L.append(f"{len(claims)} cells: " + "; ".join(parts) + f". \"too few valid flights\": fewer than {need} "
-             "evaluable flights (diverged, non-finite or pre-alarmed), not assessed; \"too few realizations\": the "
-             "interval straddles the target. The bounds below are the *one-sided* "
-             f"{spec.level:.0%} bounds the verdict tests (each bound alone at {spec.level:.0%}; together a "
-             f"two-sided {2 * spec.level - 1:.0%} interval), narrower than the two-sided {spec.level:.0%} "
-             "intervals of the detection and false-alarm tables for the same cells.\n")
+    L.append(
+        f"{len(claims)} cells: " + "; ".join(parts) + f'. "too few valid flights": fewer than {need} '
+        'evaluable flights (diverged, non-finite or pre-alarmed), not assessed; "too few realizations": the '
+        "interval straddles the target. The bounds below are the *one-sided* "
+        f"{spec.level:.0%} bounds the verdict tests (each bound alone at {spec.level:.0%}; together a "
+        f"two-sided {2 * spec.level - 1:.0%} interval), narrower than the two-sided {spec.level:.0%} "
+        "intervals of the detection and false-alarm tables for the same cells.\n"
+    )
     bad = claims[~claims["verdict"].isin(["supported", "refuted"])]
     if len(bad):
         b = bad.copy()
         b.insert(0, "sensor", ["fault-free" if k < 0 else sensors[int(k)] for k in b["fault_sensor"]])
-        b["magnitude"] = [fmt_magnitude(m, magnitude_unit(s, t)) if s != "fault-free" else "0"
-                          for m, s, t in zip(b["magnitude"], b["sensor"], b["fault_type"])]
-        b = b.rename(columns={"lo": f"one-sided {spec.level:.0%} lower", "hi": f"one-sided {spec.level:.0%} upper"})
-        L.append(md_table(b[["sensor", "fault_type", "magnitude", "claim", "verdict", "estimate",
-                             f"one-sided {spec.level:.0%} lower", f"one-sided {spec.level:.0%} upper", "n",
-                             "n_needed", "n_diverged", "n_total"]]) + "\n")
+        b["magnitude"] = [
+            fmt_magnitude(m, magnitude_unit(s, t)) if s != "fault-free" else "0"
+            for m, s, t in zip(b["magnitude"], b["sensor"], b["fault_type"])
+        ]
+        b = b.rename(
+            columns={"lo": f"one-sided {spec.level:.0%} lower", "hi": f"one-sided {spec.level:.0%} upper"}
+        )
+        L.append(
+            md_table(
+                b[
+                    [
+                        "sensor",
+                        "fault_type",
+                        "magnitude",
+                        "claim",
+                        "verdict",
+                        "estimate",
+                        f"one-sided {spec.level:.0%} lower",
+                        f"one-sided {spec.level:.0%} upper",
+                        "n",
+                        "n_needed",
+                        "n_diverged",
+                        "n_total",
+                    ]
+                ]
+            )
+            + "\n"
+        )
     return L
 
 
@@ -111,7 +140,9 @@ def _key_results(run, sensors, metrics, mdf, look, need, varying) -> list[str]:
     spec = run.spec
     decided = run.decided
     L = ["## Key results\n"]
-    seen: dict[str, int] = {}   # the same thresholds for several keys (tuned on one variant): one line, keys listed
+    seen: dict[
+        str, int
+    ] = {}  # the same thresholds for several keys (tuned on one variant): one line, keys listed
     for key, th in run.thresholds.items():
         thr = ", ".join(f"{residual_label(i, sensors)} {t:.3g}" for i, t in enumerate(th["thresholds"]))
         same = repr((thr, th.get("validation")))
@@ -123,34 +154,49 @@ def _key_results(run, sensors, metrics, mdf, look, need, varying) -> list[str]:
         val = th.get("validation")
         if val:
             verdict = f", verdict {val['verdict']}" if "verdict" in val else ""
-            line += (f"; held-out false alarms {val['false_alarms']}/{val['n']} = {_ci(val['far'], val['lo'], val['hi'])} "
-                     f"per flight (target {100 * val['target']:g} %{verdict})")
+            line += (
+                f"; held-out false alarms {val['false_alarms']}/{val['n']} = {_ci(val['far'], val['lo'], val['hi'])} "
+                f"per flight (target {100 * val['target']:g} %{verdict})"
+            )
         if th.get("startup_warning"):
             line += "; **start-up transient** in the tuning flights (section Thresholds)"
         L.append(line)
     fa = metrics[(metrics["metric"] == "false_alarm_rate") & (metrics["fault_sensor"] < 0)]
     for _, r in fa.iterrows():
         var = f", variant {r['variant']}" if "variant" in r and decided["variant"].nunique() > 1 else ""
-        L.append(f"- Sweep fault-free flights ({r['design']}, persistence {r['persistence']}, threshold scale "
-                 f"{r['threshold_scale']:g}{var}): false alarms {int(r['count'])}/{int(r['n'])} = "
-                 f"{_ci(r['value'], r['lo'], r['hi'])} per flight" + _far_flag(spec, r))
+        L.append(
+            f"- Sweep fault-free flights ({r['design']}, persistence {r['persistence']}, threshold scale "
+            f"{r['threshold_scale']:g}{var}): false alarms {int(r['count'])}/{int(r['n'])} = "
+            f"{_ci(r['value'], r['lo'], r['hi'])} per flight" + _far_flag(spec, r)
+        )
     L.append("")
     L += variant_overview(run, sensors, metrics, mdf)
     det = metrics[(metrics["metric"] == "detection_rate") & (metrics["fault_sensor"] >= 0)]
-    for _, r in (mdf.iterrows() if len(mdf) else iter(())):
+    for _, r in mdf.iterrows() if len(mdf) else iter(()):
         ft, k, sign = r["fault_type"], int(r["fault_sensor"]), int(r["sign"])
         unit = magnitude_unit(sensors[k], ft)
         vkeys = {kk: r[kk] for kk in VARIANT}
-        cells = _select(det[(det["fault_type"] == ft) & (det["fault_sensor"] == k)
-                            & ((det["magnitude"] < 0) == (sign < 0))], vkeys)
-        if ft == "stuck":   # no magnitude: the one cell's detection, not a minimum detectable fault
+        cells = _select(
+            det[
+                (det["fault_type"] == ft)
+                & (det["fault_sensor"] == k)
+                & ((det["magnitude"] < 0) == (sign < 0))
+            ],
+            vkeys,
+        )
+        if ft == "stuck":  # no magnitude: the one cell's detection, not a minimum detectable fault
             usable = cells[cells["n"] >= need]
-            parts = [f"detected {int(usable['count'].sum())}/{int(usable['n'].sum())}" if len(usable)
-                     else "no detection rate"]
+            parts = [
+                f"detected {int(usable['count'].sum())}/{int(usable['n'].sum())}"
+                if len(usable)
+                else "no detection rate"
+            ]
         else:
-            parts = [f"minimum detectable |m| (P(detect) ≥ {spec.detection_target:g}) {_mdf_text(r, unit)}"
-                     + (f", fitted on {int(r['cells_used'])} cells" if r["status"] == "fitted" else "")
-                     + _fit_flag(r)]
+            parts = [
+                f"minimum detectable |m| (P(detect) ≥ {spec.detection_target:g}) {_mdf_text(r, unit)}"
+                + (f", fitted on {int(r['cells_used'])} cells" if r["status"] == "fitted" else "")
+                + _fit_flag(r)
+            ]
         ntot = ndiv = 0
         lost = []
         for _, c in cells.iterrows():
@@ -162,19 +208,33 @@ def _key_results(run, sensors, metrics, mdf, look, need, varying) -> list[str]:
                 if cc["n_pre_alarmed"]:
                     why += f", {cc['n_pre_alarmed']} pre-alarmed"
                 lost.append(f"{fmt_magnitude(c['magnitude'], unit)} ({why})")
-        parts.append(f"diverged {ndiv}/{ntot} flights" + (f"; no rate (too few evaluable flights: diverged or "
-                                                          f"pre-alarmed) at {', '.join(lost)}" if lost else ""))
+        parts.append(
+            f"diverged {ndiv}/{ntot} flights"
+            + (
+                f"; no rate (too few evaluable flights: diverged or pre-alarmed) at {', '.join(lost)}"
+                if lost
+                else ""
+            )
+        )
         good = cells[cells["n"] >= need]
         withdet = good[good["count"] > 0]
         if len(withdet):
             c = withdet.loc[withdet["magnitude"].abs().idxmax()]
             cell = look[_key(c)]
-            dd = _select(decided[(decided["fault_type"] == ft) & (decided["fault_sensor"] == k)
-                                 & (decided["magnitude"] == c["magnitude"])], vkeys)
-            parts.append(f"isolation at {fmt_magnitude(c['magnitude'], unit)} over {int(c['count'])} detected: correct "
-                         f"{_rate_text(cell, 'isolation_accuracy')}, unknown {_rate_text(cell, 'unknown_rate')}, "
-                         f"mis-isolated {_rate_text(cell, 'misisolation_rate')} (decided instead: "
-                         f"{_decided_instead(dd, sensors)})" + oracle_text(cell))
+            dd = _select(
+                decided[
+                    (decided["fault_type"] == ft)
+                    & (decided["fault_sensor"] == k)
+                    & (decided["magnitude"] == c["magnitude"])
+                ],
+                vkeys,
+            )
+            parts.append(
+                f"isolation at {fmt_magnitude(c['magnitude'], unit)} over {int(c['count'])} detected: correct "
+                f"{_rate_text(cell, 'isolation_accuracy')}, unknown {_rate_text(cell, 'unknown_rate')}, "
+                f"mis-isolated {_rate_text(cell, 'misisolation_rate')} (decided instead: "
+                f"{_decided_instead(dd, sensors)})" + oracle_text(cell)
+            )
         side = ("m < 0" if sign < 0 else "m > 0") if (det["magnitude"] < 0).any() and ft != "stuck" else ""
         vl = _vlabel(vkeys, varying)
         head = " ".join(x for x in (f"{ft} on {sensors[k]}", side and f"({side})", vl and f"[{vl}]") if x)

@@ -15,8 +15,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -30,13 +31,13 @@ from ..decisions.points import CELL_KEYS, SWEEP_DTYPE
 from ..decisions.roc import roc_tables, same_value
 from ..decisions.tolerance import reconfiguring, tolerance_table
 from . import plots
-from .frontier import frontier_figure, frontier_rows
-from .tolerance_plot import plot_tolerance
 from .baselines import baselines_report
 from .common import MDF_BY, VARIANT, _norm, _select, _variants, _vlabel, _window_end, md_table, min_valid
 from .designs import design_section, insert_section
+from .frontier import frontier_figure, frontier_rows
 from .plots import fmt_magnitude, magnitude_unit, sensor_unit
 from .text import _report_md
+from .tolerance_plot import plot_tolerance
 
 __all__ = ["write_sweep_outputs", "md_table", "min_valid"]
 
@@ -49,11 +50,17 @@ def write_sweep_outputs(run: Any, sensors: Sequence[str]) -> list[Path]:
     list of Path
         The files in ``run.out``, ``manifest.json`` last.
     """
-    meta = {"what": "lpvjax sweep outputs: tables, figures and report.md of one run", "spec": run.spec.name,
-            "spec_hash": run.spec.config_hash(), "seed": run.spec.seed, "n": run.spec.n,
-            "versions": versions(), "dtype": getattr(run.spec, "dtype", SWEEP_DTYPE)}
-    if getattr(run, "design_records", None):   # each design's config, cache key, path, hash, status
-        meta["designs"] = list(run.design_records.values())   # in the spec's order: the first is the reference
+    meta = {
+        "what": "lpvjax sweep outputs: tables, figures and report.md of one run",
+        "spec": run.spec.name,
+        "spec_hash": run.spec.config_hash(),
+        "seed": run.spec.seed,
+        "n": run.spec.n,
+        "versions": versions(),
+        "dtype": getattr(run.spec, "dtype", SWEEP_DTYPE),
+    }
+    if getattr(run, "design_records", None):  # each design's config, cache key, path, hash, status
+        meta["designs"] = list(run.design_records.values())  # in the spec's order: the first is the reference
     with output_set(run.out, meta) as staging:
         files = _write_outputs(run, sensors, staging)
     return [run.out / f.relative_to(staging) for f in files] + [run.out / MANIFEST]
@@ -69,21 +76,25 @@ def _write_outputs(run: Any, sensors: Sequence[str], out: Path) -> list[Path]:
     # the tables above hold every detector; the figures and the report's sections describe the GOS, and the
     # baseline detectors are compared with it in a section of their own (lpvjax.evaluate.decisions.baselines)
     extra, headline = baselines_report(run, sensors, spec, mdf)
-    headline = list(headline) + [   # the baselines' start-up warnings (the GOS's: section Thresholds)
+    headline = list(headline) + [  # the baselines' start-up warnings (the GOS's: section Thresholds)
         f"- **Start-up transient** in the tuning flights of `{key}` ({th.get('detector')}): {th['startup_warning']}"
-        for key, th in run.thresholds.items() if th.get("startup_warning") and th.get("detector", "gos") != "gos"]
+        for key, th in run.thresholds.items()
+        if th.get("startup_warning") and th.get("detector", "gos") != "gos"
+    ]
     others = run.metrics.iloc[0:0]
     if "detector" in run.decided and (run.decided["detector"] != "gos").any():
-        others = run.metrics[run.metrics["detector"] != "gos"]   # overlaid on the GOS's detection figure
+        others = run.metrics[run.metrics["detector"] != "gos"]  # overlaid on the GOS's detection figure
         run, mdf, claims, aucs, conf, curves = _gos_only(run, mdf, claims, aucs, conf, curves)
     figs = _write_figures(run, sensors, curves, aucs, conf, need, out / "figures", files, others)
     figs += _frontier_figure(run, sensors, mdf, out / "figures", files)
     text = _report_md(run, sensors, run.metrics, mdf, claims, aucs, figs, extra, headline, others)
-    dlines, dtables = design_section(run, sensors, mdf)   # several designs: which isolates best (same flights)
+    dlines, dtables = design_section(run, sensors, mdf)  # several designs: which isolates best (same flights)
     text = insert_section(text, dlines)
     notes = [f"- **Note:** {th['design_note']}." for th in run.thresholds.values() if th.get("design_note")]
-    if notes and "## Thresholds\n" in text:   # thresholds of another design (a warning on stderr too)
-        text = text.replace("## Thresholds\n", "## Thresholds\n\n" + "\n".join(dict.fromkeys(notes)) + "\n", 1)
+    if notes and "## Thresholds\n" in text:  # thresholds of another design (a warning on stderr too)
+        text = text.replace(
+            "## Thresholds\n", "## Thresholds\n\n" + "\n".join(dict.fromkeys(notes)) + "\n", 1
+        )
     for fname, t in dtables.items():
         atomic_write_table(out / fname, t)
         files.append(out / fname)
@@ -92,8 +103,9 @@ def _write_outputs(run: Any, sensors: Sequence[str], out: Path) -> list[Path]:
     return files
 
 
-def _write_tables(run: Any, sensors: Sequence[str], aucs: pd.DataFrame, need: int, out: Path,
-                  files: list[Path]) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
+def _write_tables(
+    run: Any, sensors: Sequence[str], aucs: pd.DataFrame, need: int, out: Path, files: list[Path]
+) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
     """Write results.parquet, summary.csv, confusion.csv, mdf.csv and claims.csv (every detector) into ``out``;
     return the confusion counts, the minimum detectable faults and the claims."""
     spec, decided, metrics = run.spec, run.decided, run.metrics
@@ -101,17 +113,40 @@ def _write_tables(run: Any, sensors: Sequence[str], aucs: pd.DataFrame, need: in
     hashes = decided[CELL_KEYS + ["point_hash"]].drop_duplicates(subset=CELL_KEYS)
     results = results.merge(hashes, on=CELL_KEYS, how="left")
     atomic_write_table(out / "results.parquet", with_sensor_names(results, sensors))
-    atomic_write_table(out / "summary.csv", with_sensor_names(_summary_table(results, metrics, sensors, need), sensors))
-    conf = M.confusion(decided, by=["design", "fault_type", "magnitude", "persistence", "disturbance",
-                                    "threshold_scale", "onset", "variant"]
-                       + (["detector"] if "detector" in decided else []), n_sensors=len(sensors))
-    named = conf.assign(true_sensor=[sensor_name(k, sensors) for k in conf["true"]],
-                        decided_as=[("diverged" if c == M.LOST else decision_label(c, sensors)) for c in conf["decided"]])
+    atomic_write_table(
+        out / "summary.csv", with_sensor_names(_summary_table(results, metrics, sensors, need), sensors)
+    )
+    conf = M.confusion(
+        decided,
+        by=[
+            "design",
+            "fault_type",
+            "magnitude",
+            "persistence",
+            "disturbance",
+            "threshold_scale",
+            "onset",
+            "variant",
+        ]
+        + (["detector"] if "detector" in decided else []),
+        n_sensors=len(sensors),
+    )
+    named = conf.assign(
+        true_sensor=[sensor_name(k, sensors) for k in conf["true"]],
+        decided_as=[("diverged" if c == M.LOST else decision_label(c, sensors)) for c in conf["decided"]],
+    )
     atomic_write_table(out / "confusion.csv", named)
     mdf = _mdf_table(metrics, spec, sensors, need)
     atomic_write_table(out / "mdf.csv", mdf)
-    claims = M.claims(metrics, CELL_KEYS, spec.detection_target, spec.far if spec.threshold_file is None else None,
-                      spec.level, spec.method, min_n=need)
+    claims = M.claims(
+        metrics,
+        CELL_KEYS,
+        spec.detection_target,
+        spec.far if spec.threshold_file is None else None,
+        spec.level,
+        spec.method,
+        min_n=need,
+    )
     atomic_write_table(out / "claims.csv", with_sensor_names(claims, sensors))
     files += [out / f for f in ("results.parquet", "summary.csv", "confusion.csv", "mdf.csv", "claims.csv")]
     return conf, mdf, claims
@@ -128,58 +163,125 @@ def with_sensor_names(t: pd.DataFrame, sensors: Sequence[str]) -> pd.DataFrame:
     if "fault_sensor" not in t.columns or "sensor" in t.columns:
         return t
     t = t.copy()
-    t.insert(t.columns.get_loc("fault_sensor") + 1, "sensor", [sensor_name(k, sensors) for k in t["fault_sensor"]])
+    t.insert(
+        t.columns.get_loc("fault_sensor") + 1, "sensor", [sensor_name(k, sensors) for k in t["fault_sensor"]]
+    )
     return t
 
 
-def _summary_table(results: pd.DataFrame, metrics: pd.DataFrame, sensors: Sequence[str], need: int) -> pd.DataFrame:
+def _summary_table(
+    results: pd.DataFrame, metrics: pd.DataFrame, sensors: Sequence[str], need: int
+) -> pd.DataFrame:
     """summary.csv: one row per cell, its rates hidden where it has too few evaluable flights."""
-    summary = M.wide(results, CELL_KEYS, ["n_total", "n_valid", "n_diverged", "n_nonfinite", "n_pre_alarmed",
-                                          "diverged_rate", "detection_rate", "other_alarm_rate", "false_alarm_rate",
-                                          "false_alarm_flights_per_hour", "isolation_accuracy", "unknown_rate",
-                                          "misisolation_rate", ORACLE_METRIC, "delay_median", "delay_p90", "auc"])
+    summary = M.wide(
+        results,
+        CELL_KEYS,
+        [
+            "n_total",
+            "n_valid",
+            "n_diverged",
+            "n_nonfinite",
+            "n_pre_alarmed",
+            "diverged_rate",
+            "detection_rate",
+            "other_alarm_rate",
+            "false_alarm_rate",
+            "false_alarm_flights_per_hour",
+            "isolation_accuracy",
+            "unknown_rate",
+            "misisolation_rate",
+            ORACLE_METRIC,
+            "delay_median",
+            "delay_p90",
+            "auc",
+        ],
+    )
     # a faulty cell with too few evaluable flights carries no rate (only its counts and diverged rate)
-    det_n = {tuple(_norm(getattr(r, c)) for c in CELL_KEYS): r.n
-             for r in metrics[metrics["metric"] == "detection_rate"].itertuples(index=False)}
-    enough = [(r["fault_sensor"] < 0) or det_n.get(tuple(_norm(r[c]) for c in CELL_KEYS), 0) >= need
-              for _, r in summary.iterrows()]
+    det_n = {
+        tuple(_norm(getattr(r, c)) for c in CELL_KEYS): r.n
+        for r in metrics[metrics["metric"] == "detection_rate"].itertuples(index=False)
+    }
+    enough = [
+        (r["fault_sensor"] < 0) or det_n.get(tuple(_norm(r[c]) for c in CELL_KEYS), 0) >= need
+        for _, r in summary.iterrows()
+    ]
     summary.insert(len(CELL_KEYS), "enough_valid", enough)
-    summary.insert(CELL_KEYS.index("magnitude") + 1, "unit",
-                   ["" if k < 0 else magnitude_unit(sensors[int(k)], t) for k, t in
-                    zip(summary["fault_sensor"], summary["fault_type"])])
-    hide = [c for c in summary.columns if c.split("_lo")[0].split("_hi")[0] in
-            ("detection_rate", "other_alarm_rate", "isolation_accuracy", "unknown_rate", "misisolation_rate",
-             ORACLE_METRIC, "delay_median", "delay_p90", "auc")]
+    summary.insert(
+        CELL_KEYS.index("magnitude") + 1,
+        "unit",
+        [
+            "" if k < 0 else magnitude_unit(sensors[int(k)], t)
+            for k, t in zip(summary["fault_sensor"], summary["fault_type"])
+        ],
+    )
+    hide = [
+        c
+        for c in summary.columns
+        if c.split("_lo")[0].split("_hi")[0]
+        in (
+            "detection_rate",
+            "other_alarm_rate",
+            "isolation_accuracy",
+            "unknown_rate",
+            "misisolation_rate",
+            ORACLE_METRIC,
+            "delay_median",
+            "delay_p90",
+            "auc",
+        )
+    ]
     summary.loc[~summary["enough_valid"], hide] = np.nan
     return summary
 
 
 def _mdf_table(metrics: pd.DataFrame, spec: Any, sensors: Sequence[str], need: int) -> pd.DataFrame:
     """mdf.csv: the minimum detectable fault per design, fault type, sensor (and the other cell keys)."""
-    det_cells = metrics[(metrics["metric"] == "detection_rate")
-                        & (metrics["fault_sensor"] >= 0)].rename(columns={"count": "detected"})
-    mdf = minimum_detectable(det_cells, spec.detection_target, by=MDF_BY, level=spec.level, min_n=need,
-                             seed=spec.seed)
+    det_cells = metrics[(metrics["metric"] == "detection_rate") & (metrics["fault_sensor"] >= 0)].rename(
+        columns={"count": "detected"}
+    )
+    mdf = minimum_detectable(
+        det_cells, spec.detection_target, by=MDF_BY, level=spec.level, min_n=need, seed=spec.seed
+    )
     if len(mdf):
         mdf.insert(3, "sensor", [sensors[int(k)] for k in mdf["fault_sensor"]])
         mdf.insert(4, "unit", [magnitude_unit(s_, t) for s_, t in zip(mdf["sensor"], mdf["fault_type"])])
     return mdf
 
 
-def _gos_only(run: Any, mdf: pd.DataFrame, claims: pd.DataFrame, aucs: pd.DataFrame, conf: pd.DataFrame,
-              curves: pd.DataFrame) -> tuple:
+def _gos_only(
+    run: Any,
+    mdf: pd.DataFrame,
+    claims: pd.DataFrame,
+    aucs: pd.DataFrame,
+    conf: pd.DataFrame,
+    curves: pd.DataFrame,
+) -> tuple:
     """The run and its tables restricted to the GOS (what the figures and the report's sections describe)."""
     gos = lambda t: t[t["detector"] == "gos"] if "detector" in t else t  # noqa: E731
-    decided, metrics, mdf, claims, aucs, conf = (gos(t) for t in (run.decided, run.metrics, mdf, claims, aucs, conf))
+    decided, metrics, mdf, claims, aucs, conf = (
+        gos(t) for t in (run.decided, run.metrics, mdf, claims, aucs, conf)
+    )
     curves = gos(curves) if len(curves) else curves
-    run = dataclasses.replace(run, decided=decided, metrics=metrics,
-                              thresholds={k: v for k, v in run.thresholds.items() if v.get("detector", "gos") == "gos"})
+    run = dataclasses.replace(
+        run,
+        decided=decided,
+        metrics=metrics,
+        thresholds={k: v for k, v in run.thresholds.items() if v.get("detector", "gos") == "gos"},
+    )
     return run, mdf, claims, aucs, conf, curves
 
 
-def _write_figures(run: Any, sensors: Sequence[str], curves: pd.DataFrame, aucs: pd.DataFrame, conf: pd.DataFrame,
-                   need: int, figdir: Path, files: list[Path],
-                   others: pd.DataFrame | None = None) -> list[tuple[str, str]]:
+def _write_figures(
+    run: Any,
+    sensors: Sequence[str],
+    curves: pd.DataFrame,
+    aucs: pd.DataFrame,
+    conf: pd.DataFrame,
+    need: int,
+    figdir: Path,
+    files: list[Path],
+    others: pd.DataFrame | None = None,
+) -> list[tuple[str, str]]:
     """Write the report's figures into ``figdir`` (appended to ``files``); their captions and paths.
     ``others``: the baseline detectors' cell metrics, overlaid on the detection figure (same flights)."""
     spec, decided, metrics = run.spec, run.decided, run.metrics
@@ -194,13 +296,16 @@ def _write_figures(run: Any, sensors: Sequence[str], curves: pd.DataFrame, aucs:
     nrow = int(math.ceil(p / ncol))
     win = _window_end(decided, spec.after_end)
     for ft in ftypes:
-        figs += _detection_figure(metrics, ft, sensors, variants, varying, spec, need, figdir, files, ncol, nrow,
-                                  others)
+        figs += _detection_figure(
+            metrics, ft, sensors, variants, varying, spec, need, figdir, files, ncol, nrow, others
+        )
         dv = _select(decided[decided["fault_type"] == ft], v0) if v0 else decided[decided["fault_type"] == ft]
         figs += _delay_figure(dv, ft, sensors, win, need, vnote, figdir, files, ncol, nrow)
         figs += _confusion_figure(conf, ft, sensors, v0, vnote, figdir, files)
         if len(curves):
-            figs += _roc_figure(curves, aucs, decided, ft, sensors, v0, varying, spec, win, figdir, files, ncol, nrow)
+            figs += _roc_figure(
+                curves, aucs, decided, ft, sensors, v0, varying, spec, win, figdir, files, ncol, nrow
+            )
     figs += _calibration_figure(run, metrics, spec, figdir, files)
     tracked = list(next(iter(run.designs.values())).tracked)
     if tracked:
@@ -209,27 +314,35 @@ def _write_figures(run: Any, sensors: Sequence[str], curves: pd.DataFrame, aucs:
     return figs
 
 
-def _frontier_figure(run: Any, sensors: Sequence[str], mdf: pd.DataFrame, figdir: Path,
-                     files: list[Path]) -> list[tuple[str, str]]:
+def _frontier_figure(
+    run: Any, sensors: Sequence[str], mdf: pd.DataFrame, figdir: Path, files: list[Path]
+) -> list[tuple[str, str]]:
     """The robustness frontier (several loop variants): false alarms and MDF per variant, one colour per design."""
     m = run.metrics
     present = set(m["variant"])
     variants = [v for v in (run.spec.grid or {}).get("variant", []) if v in present] or sorted(present)
     if len(variants) < 2 or not (m["fault_sensor"] < 0).any():
         return []
-    rows = frontier_rows(m[m["fault_type"].isin(["none", "bias"])], mdf[mdf["fault_type"] == "bias"]
-                         if len(mdf) else mdf, sensors)
+    rows = frontier_rows(
+        m[m["fault_type"].isin(["none", "bias"])],
+        mdf[mdf["fault_type"] == "bias"] if len(mdf) else mdf,
+        sensors,
+    )
     if not len(rows):
         return []
     figdir.mkdir(parents=True, exist_ok=True)
-    files += frontier_figure(rows, sensors, variants, run.spec.far,
-                             figdir / "frontier")
+    files += frontier_figure(rows, sensors, variants, run.spec.far, figdir / "frontier")
     tuned = getattr(run.spec, "tune_variant", None)
-    return [(f"Robustness frontier: per loop variant and design, the fault-free flights with a false alarm (Wilson "
-             f"interval; thresholds tuned on `{tuned or 'each variant'}`) and the minimum detectable bias of each "
-             "position sensor (bootstrap interval; a marker at the smallest magnitude: at or below it; an arrow "
-             "at the top: not reached on the grid; no marker: no usable cell, every flight pre-alarmed or "
-             "diverged)", "figures/frontier.png")]
+    return [
+        (
+            f"Robustness frontier: per loop variant and design, the fault-free flights with a false alarm (Wilson "
+            f"interval; thresholds tuned on `{tuned or 'each variant'}`) and the minimum detectable bias of each "
+            "position sensor (bootstrap interval; a marker at the smallest magnitude: at or below it; an arrow "
+            "at the top: not reached on the grid; no marker: no usable cell, every flight pre-alarmed or "
+            "diverged)",
+            "figures/frontier.png",
+        )
+    ]
 
 
 def _delay_figure(dv, ft, sensors, win, need, vnote, figdir, files, ncol, nrow):
@@ -239,19 +352,25 @@ def _delay_figure(dv, ft, sensors, win, need, vnote, figdir, files, ncol, nrow):
     for k in range(p):
         ax = axs.flat[k]
         unit = magnitude_unit(sensors[k], ft)
-        plots.plot_delay_distributions(dv[dv["fault_sensor"] == k], ax=ax, group="magnitude", censor=win,
-                                       unit=unit, min_n=need)
+        plots.plot_delay_distributions(
+            dv[dv["fault_sensor"] == k], ax=ax, group="magnitude", censor=win, unit=unit, min_n=need
+        )
         ax.set_title(f"{ft} fault on {sensors[k]}")
     for ax in list(axs.flat)[p:]:
         ax.set_visible(False)
     fig.tight_layout()
     files += plots.save_figure(fig, figdir / f"delay_{ft}")
-    return [(f"Detection delay (s after onset) per fault magnitude, {ft} faults{vnote}: boxes over the "
-             f"detected flights (whiskers 5–95 %, circles beyond), each flight a point where fewer than "
-             f"{plots.BOX_MIN} were detected, each labelled detected/evaluable flights; missed flights are "
-             f"censored at the end of the detection window ({win:g} s after onset, dashed) and not drawn; "
-             f"magnitudes with nothing to draw keep their place, labelled \"all diverged\", \"n/a\" (fewer "
-             f"than {need} evaluable flights) or \"none detected\"", f"figures/delay_{ft}.png")]
+    return [
+        (
+            f"Detection delay (s after onset) per fault magnitude, {ft} faults{vnote}: boxes over the "
+            f"detected flights (whiskers 5–95 %, circles beyond), each flight a point where fewer than "
+            f"{plots.BOX_MIN} were detected, each labelled detected/evaluable flights; missed flights are "
+            f"censored at the end of the detection window ({win:g} s after onset, dashed) and not drawn; "
+            f'magnitudes with nothing to draw keep their place, labelled "all diverged", "n/a" (fewer '
+            f'than {need} evaluable flights) or "none detected"',
+            f"figures/delay_{ft}.png",
+        )
+    ]
 
 
 def _tracking_figure(decided, tracked, sensors, v0, ftypes, need, vnote, figdir, files):
@@ -261,21 +380,42 @@ def _tracking_figure(decided, tracked, sensors, v0, ftypes, need, vnote, figdir,
     ft = "bias" if "bias" in ftypes else (ftypes[0] if ftypes else "bias")
     decided = decided[(decided["fault_sensor"] < 0) | (decided["fault_type"] == ft)]
     dv = _select(decided, v0) if v0 else decided
-    dv = pd.concat([dv, decided[(decided["fault_sensor"] < 0) & same_value(decided["onset"], v0.get("onset"))
-                                ]]).drop_duplicates(subset=["point_hash", "realization"]) if v0 else dv
+    dv = (
+        pd.concat(
+            [dv, decided[(decided["fault_sensor"] < 0) & same_value(decided["onset"], v0.get("onset"))]]
+        ).drop_duplicates(subset=["point_hash", "realization"])
+        if v0
+        else dv
+    )
     for ax, s in zip(axs.flat, tracked):
-        plots.plot_tracking_errors(dv, s, ax=ax, names=sensors, unit=sensor_unit(s), min_n=need,
-                                   magnitude_unit=_unit_text(sensors, ft))
+        plots.plot_tracking_errors(
+            dv,
+            s,
+            ax=ax,
+            names=sensors,
+            unit=sensor_unit(s),
+            min_n=need,
+            magnitude_unit=_unit_text(sensors, ft),
+        )
         ax.set_title(f"{s} tracking")
     fig.tight_layout()
     files += plots.save_figure(fig, figdir / "tracking")
     other = [f for f in ftypes if f != ft]
-    return [(f"Tracking error (RMSE over the post-onset window [onset, T]) vs fault magnitude, {ft} faults"
-             + (f" (the other types, {', '.join(other)}: the fault-tolerance table and figures per type)"
-                if other else "") + ": median and "
-             "interquartile band over the valid flights per faulty sensor; grey: the fault-free twins over "
-             "the same window [onset, T]; cells with fewer than "
-             f"{need} valid flights left out (their flights diverged){vnote}", "figures/tracking.png")]
+    return [
+        (
+            f"Tracking error (RMSE over the post-onset window [onset, T]) vs fault magnitude, {ft} faults"
+            + (
+                f" (the other types, {', '.join(other)}: the fault-tolerance table and figures per type)"
+                if other
+                else ""
+            )
+            + ": median and "
+            "interquartile band over the valid flights per faulty sensor; grey: the fault-free twins over "
+            "the same window [onset, T]; cells with fewer than "
+            f"{need} valid flights left out (their flights diverged){vnote}",
+            "figures/tracking.png",
+        )
+    ]
 
 
 def _tolerance_figure(run, sensors, figdir, files):
@@ -287,15 +427,19 @@ def _tolerance_figure(run, sensors, figdir, files):
     t = tolerance_table(run.decided, sensors, tracked, run.spec.level, run.spec.seed)
     out = []
     types = list(pd.unique(t["fault_type"])) if len(t) else []
-    for ft in types:   # one figure per fault type (``tolerance.png`` when the sweep has biases only)
+    for ft in types:  # one figure per fault type (``tolerance.png`` when the sweep has biases only)
         name = "tolerance" if types == ["bias"] else f"tolerance_{ft}"
         fig = plot_tolerance(t[t["fault_type"] == ft], sensors, ft)
         files += plots.save_figure(fig, figdir / name)
-        out.append((f"Fault tolerance per faulty sensor, {ft} faults: top, mean post-onset RMS tracking error of the "
-                     "faulty sensor's channel (log scale); bottom, mean largest tilt after onset; one line per loop "
-                     "variant (valid flights; x on the axis: every flight of the cell diverged). Same faults and seeds "
-                     "in every variant; the table of the section \"Fault tolerance\" gives the paired differences",
-                     f"figures/{name}.png"))
+        out.append(
+            (
+                f"Fault tolerance per faulty sensor, {ft} faults: top, mean post-onset RMS tracking error of the "
+                "faulty sensor's channel (log scale); bottom, mean largest tilt after onset; one line per loop "
+                "variant (valid flights; x on the axis: every flight of the cell diverged). Same faults and seeds "
+                'in every variant; the table of the section "Fault tolerance" gives the paired differences',
+                f"figures/{name}.png",
+            )
+        )
     return out
 
 
@@ -318,15 +462,25 @@ def _baseline_curves(others, ft: str, k: int, v: dict, neg: bool) -> list[pd.Dat
     each, labelled by the detector (the diverged panel gets the GOS's alone: the flights are the same)."""
     if others is None or not len(others):
         return []
-    o = _select(others[(others["fault_type"] == ft) & (others["fault_sensor"] == k)
-                       & (others["metric"] == "detection_rate")], v)
+    o = _select(
+        others[
+            (others["fault_type"] == ft)
+            & (others["fault_sensor"] == k)
+            & (others["metric"] == "detection_rate")
+        ],
+        v,
+    )
     o = o[(o["magnitude"] < 0) == neg]
     return [g.assign(curve=f"{det} (baseline, same flights)") for det, g in o.groupby("detector", sort=True)]
 
 
-def _detection_figure(metrics, ft, sensors, variants, varying, spec, need, figdir, files, ncol, nrow, others=None):
+def _detection_figure(
+    metrics, ft, sensors, variants, varying, spec, need, figdir, files, ncol, nrow, others=None
+):
     p = len(sensors)
-    wide = len(variants) * 2 > 6   # a long legend beside each panel (plots.plot_detection_vs_magnitude): room for it
+    wide = (
+        len(variants) * 2 > 6
+    )  # a long legend beside each panel (plots.plot_detection_vs_magnitude): room for it
     fig = plt.figure(figsize=((5.6 + 3.6 * wide) * ncol, 5.0 * nrow))
     # per row of sensors: the rate panel, the diverged panel, and a spacer for the tick labels and x label
     gs = fig.add_gridspec(3 * nrow, ncol, height_ratios=[3, 1.1, 0.75] * nrow, hspace=0.12)
@@ -342,12 +496,14 @@ def _detection_figure(metrics, ft, sensors, variants, varying, spec, need, figdi
             m = _select(ms, v)
             if m.empty:
                 continue
-            for neg in ([False, True] if both else [False]):
+            for neg in [False, True] if both else [False]:
                 mm = m[(m["magnitude"] < 0) == neg]
                 if mm.empty:
                     continue
-                lab = ", ".join(x for x in (_sign_label(neg, both), _vlabel(v, varying)) if x) \
+                lab = (
+                    ", ".join(x for x in (_sign_label(neg, both), _vlabel(v, varying)) if x)
                     or f"detection rate, {spec.level:.0%} {spec.method} band"
+                )
                 if others is not None and len(others) and len(variants) == 1 and not both:
                     lab = f"gos, {spec.level:.0%} {spec.method} band"
                     parts += _baseline_curves(others, ft, k, v, neg)
@@ -355,24 +511,47 @@ def _detection_figure(metrics, ft, sensors, variants, varying, spec, need, figdi
         unit = magnitude_unit(sensors[k], ft)
         if parts:
             allm = pd.concat(parts)
-            plots.plot_detection_vs_magnitude(allm, ax=ax, group="curve", min_n=need, unit=unit, diverged_ax=dax,
-                                              target=spec.detection_target)
-            if (allm["magnitude"].abs() > 0).any():   # a stuck fault has no magnitude: one point at 0, linear axis
+            plots.plot_detection_vs_magnitude(
+                allm,
+                ax=ax,
+                group="curve",
+                min_n=need,
+                unit=unit,
+                diverged_ax=dax,
+                target=spec.detection_target,
+            )
+            if (
+                allm["magnitude"].abs() > 0
+            ).any():  # a stuck fault has no magnitude: one point at 0, linear axis
                 ax.set_xscale("log")
             plots.magnitude_ticks(ax, allm["magnitude"])
             dax.tick_params(axis="x", labelrotation=45, labelsize=8)
         ax.tick_params(labelbottom=False)
         ax.set_title(f"{ft} fault on {sensors[k]}")
-    fig.subplots_adjust(left=0.07 * (1 - 0.4 * wide), right=0.98 - 0.2 * wide, top=0.96, bottom=0.04,
-                        wspace=0.22 + 0.75 * wide)
+    fig.subplots_adjust(
+        left=0.07 * (1 - 0.4 * wide),
+        right=0.98 - 0.2 * wide,
+        top=0.96,
+        bottom=0.04,
+        wspace=0.22 + 0.75 * wide,
+    )
     files += plots.save_figure(fig, figdir / f"detection_{ft}")
-    return [(f"Detection rate vs |fault magnitude|, {ft} faults, every sensor (upper panels: rate over the evaluable "
-             f"flights with its {spec.level:.0%} {spec.method} band; dotted: target {spec.detection_target:g}; "
-             f"grey \"n/a\": fewer than {need} evaluable flights, no rate shown. Lower panels: the share of all "
-             "flights that diverged (loss of control), with its band"
-             + ("; the baseline detectors flown on the same flights are overlaid, their thresholds tuned to the same "
-                "false-alarm target" if others is not None and len(others) and len(variants) == 1 else "")
-             + ")", f"figures/detection_{ft}.png")]
+    return [
+        (
+            f"Detection rate vs |fault magnitude|, {ft} faults, every sensor (upper panels: rate over the evaluable "
+            f"flights with its {spec.level:.0%} {spec.method} band; dotted: target {spec.detection_target:g}; "
+            f'grey "n/a": fewer than {need} evaluable flights, no rate shown. Lower panels: the share of all '
+            "flights that diverged (loss of control), with its band"
+            + (
+                "; the baseline detectors flown on the same flights are overlaid, their thresholds tuned to the same "
+                "false-alarm target"
+                if others is not None and len(others) and len(variants) == 1
+                else ""
+            )
+            + ")",
+            f"figures/detection_{ft}.png",
+        )
+    ]
 
 
 def _confusion_figure(conf, ft, sensors, v0, vnote, figdir, files):
@@ -391,7 +570,7 @@ def _confusion_figure(conf, ft, sensors, v0, vnote, figdir, files):
         cw = M.confusion_wide(c[c["magnitude"] == mag], labels=sensors)
         im = plots.plot_confusion(cw, ax=ax, colorbar=False)
         ax.set_title(f"m = {mag:g} ({ulab})", fontsize=9)
-    spare = list(axs.flat)[len(mags):]
+    spare = list(axs.flat)[len(mags) :]
     for ax in spare:
         ax.set_visible(False)
     fig.tight_layout()
@@ -404,10 +583,15 @@ def _confusion_figure(conf, ft, sensors, v0, vnote, figdir, files):
         else:
             fig.colorbar(im, ax=list(axs.flat), shrink=0.8, label="fraction of the row's flights")
     files += plots.save_figure(fig, figdir / f"confusion_{ft}")
-    return [(f"Decisions per fault magnitude, {ft} faults{vnote}: rows the "
-             "faulty sensor, columns the decision — a sensor, none (no new alarm), unknown (signature matches no "
-             "column), pre-alarmed (false alarm before onset: no decision counted), diverged (loss of control); "
-             "numbers are flights, colour the fraction of the row", f"figures/confusion_{ft}.png")]
+    return [
+        (
+            f"Decisions per fault magnitude, {ft} faults{vnote}: rows the "
+            "faulty sensor, columns the decision — a sensor, none (no new alarm), unknown (signature matches no "
+            "column), pre-alarmed (false alarm before onset: no decision counted), diverged (loss of control); "
+            "numbers are flights, colour the fraction of the row",
+            f"figures/confusion_{ft}.png",
+        )
+    ]
 
 
 def _roc_figure(curves, aucs, decided, ft, sensors, v0, varying, spec, win, figdir, files, ncol, nrow):
@@ -429,12 +613,22 @@ def _roc_figure(curves, aucs, decided, ft, sensors, v0, varying, spec, win, figd
                 lab = f"m = {fmt_magnitude(mag, unit)}"
                 cs[lab] = c
                 au[lab] = float(a["value"].iloc[0]) if len(a) else math.nan
-                o = _select(ops[(ops["fault_type"] == ft) & (ops["fault_sensor"] == k) & (ops["magnitude"] == mag)], v0)
+                o = _select(
+                    ops[(ops["fault_type"] == ft) & (ops["fault_sensor"] == k) & (ops["magnitude"] == mag)],
+                    v0,
+                )
                 if len(o) == 2:
-                    op[lab] = (float(o.loc[o["metric"] == "roc_op_fpr", "value"].iloc[0]),
-                               float(o.loc[o["metric"] == "roc_op_tpr", "value"].iloc[0]))
-        plots.plot_roc(cs, ax=ax, aucs=au, op_points=op,
-                       xlabel=f"P(alarm in [onset, T]) of a fault-free flight ({win:g} s window)")
+                    op[lab] = (
+                        float(o.loc[o["metric"] == "roc_op_fpr", "value"].iloc[0]),
+                        float(o.loc[o["metric"] == "roc_op_tpr", "value"].iloc[0]),
+                    )
+        plots.plot_roc(
+            cs,
+            ax=ax,
+            aucs=au,
+            op_points=op,
+            xlabel=f"P(alarm in [onset, T]) of a fault-free flight ({win:g} s window)",
+        )
         ax.set_xscale("symlog", linthresh=1.0 / max(n_free, 10))
         ax.set_xlim(0.0, 1.0)
         ax.set_title(f"ROC, {ft} on {sensors[k]}")
@@ -443,13 +637,18 @@ def _roc_figure(curves, aucs, decided, ft, sensors, v0, varying, spec, win, figd
     fig.tight_layout()
     files += plots.save_figure(fig, figdir / f"roc_{ft}")
     vl = _vlabel(v0, varying)
-    return [(f"ROC curves (exact, threshold scale swept), {ft} faults{', ' + vl if vl else ''}. Both axes are "
-             f"probabilities of an alarm (any residual) in the post-onset window [onset, T] ({win:g} s): y for the "
-             "faulty flights, x for their fault-free twins over the same window (same seeds, split at the same "
-             f"onset; {n_free} flights, so the x axis is linear below 1/{max(n_free, 10)}) — not a per-flight "
-             "false-alarm rate over [eval_start, T], and not the detection rule (which sets pre-alarmed flights "
-             "apart and counts only the residuals that respond to the fault). Black-edged dots: the tuned "
-             "thresholds (scale 1). A fault too small to matter gives AUC ≈ 0.5", f"figures/roc_{ft}.png")]
+    return [
+        (
+            f"ROC curves (exact, threshold scale swept), {ft} faults{', ' + vl if vl else ''}. Both axes are "
+            f"probabilities of an alarm (any residual) in the post-onset window [onset, T] ({win:g} s): y for the "
+            "faulty flights, x for their fault-free twins over the same window (same seeds, split at the same "
+            f"onset; {n_free} flights, so the x axis is linear below 1/{max(n_free, 10)}) — not a per-flight "
+            "false-alarm rate over [eval_start, T], and not the detection rule (which sets pre-alarmed flights "
+            "apart and counts only the residuals that respond to the fault). Black-edged dots: the tuned "
+            "thresholds (scale 1). A fault too small to matter gives AUC ≈ 0.5",
+            f"figures/roc_{ft}.png",
+        )
+    ]
 
 
 def _calibration_figure(run, metrics, spec, figdir, files):
@@ -457,27 +656,54 @@ def _calibration_figure(run, metrics, spec, figdir, files):
     for key, th in run.thresholds.items():
         cal = th.get("calibration") or []
         for c in cal:
-            calib.append({"label": f"held-out flights ({key}), thresholds re-tuned per target", "target": c["target"],
-                          "far": c["far"], "lo": c["lo"], "hi": c["hi"]})
+            calib.append(
+                {
+                    "label": f"held-out flights ({key}), thresholds re-tuned per target",
+                    "target": c["target"],
+                    "far": c["far"],
+                    "lo": c["lo"],
+                    "hi": c["hi"],
+                }
+            )
         val = th.get("validation")
         if val and not cal:
-            calib.append({"label": f"held-out flights ({key})", "target": val["target"], "far": val["far"],
-                          "lo": val["lo"], "hi": val["hi"]})
+            calib.append(
+                {
+                    "label": f"held-out flights ({key})",
+                    "target": val["target"],
+                    "far": val["far"],
+                    "lo": val["lo"],
+                    "hi": val["hi"],
+                }
+            )
     fa = metrics[(metrics["metric"] == "false_alarm_rate") & (metrics["fault_sensor"] < 0)]
     if spec.threshold_file is None:
         # twins at different onsets are the same flights (common seeds): one calibration point each
-        for _, r in fa.drop_duplicates(subset=["design", "persistence", "disturbance", "threshold_scale",
-                                               "variant"]).iterrows():
+        for _, r in fa.drop_duplicates(
+            subset=["design", "persistence", "disturbance", "threshold_scale", "variant"]
+        ).iterrows():
             if r["threshold_scale"] == 1.0:
-                calib.append({"label": f"sweep fault-free flights ({r['design']}, persistence {r['persistence']}; "
-                                       f"{int(r['count'])}/{int(r['n'])})",
-                              "target": spec.far, "far": r["value"], "lo": r["lo"], "hi": r["hi"]})
+                calib.append(
+                    {
+                        "label": f"sweep fault-free flights ({r['design']}, persistence {r['persistence']}; "
+                        f"{int(r['count'])}/{int(r['n'])})",
+                        "target": spec.far,
+                        "far": r["value"],
+                        "lo": r["lo"],
+                        "hi": r["hi"],
+                    }
+                )
     if not calib:
         return []
     fig, ax = plt.subplots(figsize=(6, 4.8))
     plots.plot_far_calibration(pd.DataFrame(calib), ax=ax)
     files += plots.save_figure(fig, figdir / "far_calibration")
-    return [("False-alarm calibration: per-flight target vs achieved rate with its interval. Held-out flights: the "
-             "thresholds re-tuned for each target on the same tuning flights, checked on fresh seeds; the sweep's "
-             "fault-free flights at the operating target. A point with no false alarm is drawn as its upper "
-             "bound (arrow down), not at a made-up value", "figures/far_calibration.png")]
+    return [
+        (
+            "False-alarm calibration: per-flight target vs achieved rate with its interval. Held-out flights: the "
+            "thresholds re-tuned for each target on the same tuning flights, checked on fresh seeds; the sweep's "
+            "fault-free flights at the operating target. A point with no false alarm is drawn as its upper "
+            "bound (arrow down), not at a made-up value",
+            "figures/far_calibration.png",
+        )
+    ]

@@ -8,8 +8,9 @@ tuned on fault-free flights (or a given thresholds file).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -30,13 +31,27 @@ __all__ = ["reproduce", "check_horizon"]
 def check_horizon(horizon: float) -> None:
     """The figures' flights must outlast the faulty scenario's y-bias onset (ConfigError otherwise)."""
     if not float(horizon) > PAPER_BIAS["onset"]:
-        raise ConfigError(f"horizon: {float(horizon):g} s ends before the paper's y-bias onset "
-                          f"{PAPER_BIAS['onset']:g} s; use a horizon above it (default 60)")
+        raise ConfigError(
+            f"horizon: {float(horizon):g} s ends before the paper's y-bias onset "
+            f"{PAPER_BIAS['onset']:g} s; use a horizon above it (default 60)"
+        )
 
 
 #: Units of the physical states (Eq. 1), for the axes.
-STATE_UNITS = {"x": "m", "y": "m", "z": "m", "psi": "rad", "theta": "rad", "phi": "rad", "u": "m/s", "v": "m/s",
-               "w": "m/s", "p": "rad/s", "q": "rad/s", "r": "rad/s"}
+STATE_UNITS = {
+    "x": "m",
+    "y": "m",
+    "z": "m",
+    "psi": "rad",
+    "theta": "rad",
+    "phi": "rad",
+    "u": "m/s",
+    "v": "m/s",
+    "w": "m/s",
+    "p": "rad/s",
+    "q": "rad/s",
+    "r": "rad/s",
+}
 
 
 def compile_once(log: Callable[[str], None]) -> Callable[[str], None]:
@@ -50,16 +65,28 @@ def compile_once(log: Callable[[str], None]) -> Callable[[str], None]:
             if seen[0]:
                 return
             seen[0] = True
-            message = message.replace("compiling (one-time,", "compiling the simulators (once per flight shape, first")
+            message = message.replace(
+                "compiling (one-time,", "compiling the simulators (once per flight shape, first"
+            )
         log(message)
 
     return say
 
 
-def reproduce(design: Any, out: str | Path, thresholds: np.ndarray | None = None, seed: int = 0,
-              window: float = 2.0, log=None, horizon: float = 60.0, tune_n: int = 400,
-              design_path: str | None = None, thresholds_file: str | None = None,
-              progress: bool = False, onset_noise: tuple | None = None) -> dict:
+def reproduce(
+    design: Any,
+    out: str | Path,
+    thresholds: np.ndarray | None = None,
+    seed: int = 0,
+    window: float = 2.0,
+    log=None,
+    horizon: float = 60.0,
+    tune_n: int = 400,
+    design_path: str | None = None,
+    thresholds_file: str | None = None,
+    progress: bool = False,
+    onset_noise: tuple | None = None,
+) -> dict:
     """Write fig4.png ... fig8.png, signature.md, notes.md and run.json into ``out``; return the signature
     summary.
 
@@ -115,27 +142,49 @@ def reproduce(design: Any, out: str | Path, thresholds: np.ndarray | None = None
     _write_signature(out, sig, dy, window, sensors, directional)
     _write_notes(out, design, sig, free.traces, tuned, tune_n, horizon)
     files += [out / "signature.md", out / "notes.md"]
-    atomic_write_json(out / "run.json", {
-        "command": "paper", "seed": int(seed), "horizon": float(horizon), "window": float(window),
-        "tune_n": int(tune_n) if tuned else None, "thresholds": [float(x) for x in thresholds],
-        "thresholds_source": "tuned (5 % per flight, joint)" if tuned else (thresholds_file or "given"),
-        "design": design_path, "design_hash": getattr(design, "hash", None), "sensors": sensors,
-        "signature": sig, "versions": versions()})
+    atomic_write_json(
+        out / "run.json",
+        {
+            "command": "paper",
+            "seed": int(seed),
+            "horizon": float(horizon),
+            "window": float(window),
+            "tune_n": int(tune_n) if tuned else None,
+            "thresholds": [float(x) for x in thresholds],
+            "thresholds_source": "tuned (5 % per flight, joint)" if tuned else (thresholds_file or "given"),
+            "design": design_path,
+            "design_hash": getattr(design, "hash", None),
+            "sensors": sensors,
+            "signature": sig,
+            "versions": versions(),
+        },
+    )
     files.append(out / "run.json")
     return sig | {"files": [str(f) for f in files], "thresholds": thresholds.tolist(), "fig4": fig4}
 
 
-def _tuned_normalization(design: Any, tune_n: int, seed: int, horizon: float, log,
-                         progress: bool) -> tuple[np.ndarray, tuple | None]:
+def _tuned_normalization(
+    design: Any, tune_n: int, seed: int, horizon: float, log, progress: bool
+) -> tuple[np.ndarray, tuple | None]:
     """Thresholds tuned to 5 % false alarms per flight on the figures' maneuvers, and their onset statistics."""
     log(f"paper: tuning normalization thresholds ({tune_n} fault-free flights, 5 % per flight)")
     # tuned on the same maneuvers as the figures (paper-like set points), without faults
     # (the paper's x_hat(0), as in the paper-* scenarios, paper-notes §21)
-    payload = tune(design, tune_n, seed + 1, 0.05, validate_n=0, correction="joint",
-                   scenario={"horizon": float(horizon), "reference": PAPER_REFERENCE, "estimate_init": "fixed"},
-                   log=log, progress=progress)
+    payload = tune(
+        design,
+        tune_n,
+        seed + 1,
+        0.05,
+        validate_n=0,
+        correction="joint",
+        scenario={"horizon": float(horizon), "reference": PAPER_REFERENCE, "estimate_init": "fixed"},
+        log=log,
+        progress=progress,
+    )
     on = payload.get("onset_noise") or {}
-    return np.asarray(payload["thresholds"]), ((on["mean"], on["std"]) if on.get("mean") and on.get("std") else None)
+    return np.asarray(payload["thresholds"]), (
+        (on["mean"], on["std"]) if on.get("mean") and on.get("std") else None
+    )
 
 
 def _fig4(free: Any, out: Path) -> tuple[list[Path], dict]:
@@ -144,13 +193,21 @@ def _fig4(free: Any, out: Path) -> tuple[list[Path], dict]:
     t = tf["t"]
     fig, ax = plt.subplots(figsize=(7, 3.5))
     rho_lines = [ax.plot(t, tf["rho"][0, :, i], label=f"ρ{i + 1}")[0] for i in range(tf["rho"].shape[-1])]
-    fig4 = {"t": np.asarray(t, float), "psi_s": np.asarray(tf["psi_s"][0], float),
-            "rho": np.stack([np.asarray(ln.get_ydata(), float) for ln in rho_lines], axis=-1)}
-    ax.set_xlabel("t (s)"); ax.set_ylabel("scheduling weight ρ_i(ψ_s) (1)"); ax.legend()
+    fig4 = {
+        "t": np.asarray(t, float),
+        "psi_s": np.asarray(tf["psi_s"][0], float),
+        "rho": np.stack([np.asarray(ln.get_ydata(), float) for ln in rho_lines], axis=-1),
+    }
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("scheduling weight ρ_i(ψ_s) (1)")
+    ax.legend()
     # psi_s: the yaw the scheduling used -- the yaw observer's estimate in the default loop, the measured
     # yaw with input_rotation = "measured" (paper-notes §4, §24)
-    src = ("the yaw observer's estimate" if free.meta["scenario"]["input_rotation"] == "yaw_observer"
-           else "the measured yaw")
+    src = (
+        "the yaw observer's estimate"
+        if free.meta["scenario"]["input_rotation"] == "yaw_observer"
+        else "the measured yaw"
+    )
     ax.set_title(f"Fig. 4 scheduling functions (of {src}, ψ_s)")
     return save_figure(fig, out / "fig4", formats=("png",)), fig4
 
@@ -181,16 +238,21 @@ def _tracking_figures(tf: dict, tr: dict, tracked: list[str], out: Path) -> list
     """Fig. 6 and Fig. 8, the tracking of the fault-free and of the faulty flight."""
     t = tf["t"]
     files: list[Path] = []
-    faults_txt = ", ".join(f"{f['type']} on {f['sensor']} from {f['onset']:g} s" + (f" to {f['end']:g} s" if "end" in f else "")
-                           for f in BUILTIN["paper-faulty"]["faults"])
-    for name, trc, title in (("fig6", tf, "Fig. 6 fault-free tracking"),
-                             ("fig8", tr, f"Fig. 8 faulty tracking ({faults_txt})")):
+    faults_txt = ", ".join(
+        f"{f['type']} on {f['sensor']} from {f['onset']:g} s" + (f" to {f['end']:g} s" if "end" in f else "")
+        for f in BUILTIN["paper-faulty"]["faults"]
+    )
+    for name, trc, title in (
+        ("fig6", tf, "Fig. 6 fault-free tracking"),
+        ("fig8", tr, f"Fig. 8 faulty tracking ({faults_txt})"),
+    ):
         fig, axs = plt.subplots(len(tracked), 1, figsize=(7, 2 * len(tracked)), sharex=True)
         for j, (ax, s) in enumerate(zip(np.atleast_1d(axs), tracked)):
             ax.plot(t, trc["w"][:, j], "k--", lw=1, label="reference")
             ax.plot(t, trc["x"][0, :, STATE_NAMES.index(s)], lw=1, label="true state")
             ax.set_ylabel(f"{s} ({STATE_UNITS.get(s, '')})")
-        np.atleast_1d(axs)[0].legend(fontsize=8); np.atleast_1d(axs)[0].set_title(title, fontsize=10)
+        np.atleast_1d(axs)[0].legend(fontsize=8)
+        np.atleast_1d(axs)[0].set_title(title, fontsize=10)
         np.atleast_1d(axs)[-1].set_xlabel("t (s)")
         fig.tight_layout()
         files += save_figure(fig, out / name, formats=("png",))
@@ -210,81 +272,119 @@ def _fig7(t: np.ndarray, tr: dict, thresholds: np.ndarray, sensors: list[str], o
     for i in range(tr["f"].shape[-1]):
         f = slots[i] if i < len(slots) else {}
         sname = f.get("sensor", "?")
-        axs[p].plot(t, tr["f"][0, :, i], lw=0.8,
-                    label=f"{f.get('type', 'fault')} on {sname} ({sensor_unit(sname) or 'sensor units'})")
-    axs[p].set_ylabel("fault signal"); axs[p].legend(fontsize=8); axs[p].set_xlabel("t (s)")
-    axs[0].set_title("Fig. 7 normalized residuals (a-d: r¬s excludes sensor s; dotted: threshold) and faults (e)")
+        axs[p].plot(
+            t,
+            tr["f"][0, :, i],
+            lw=0.8,
+            label=f"{f.get('type', 'fault')} on {sname} ({sensor_unit(sname) or 'sensor units'})",
+        )
+    axs[p].set_ylabel("fault signal")
+    axs[p].legend(fontsize=8)
+    axs[p].set_xlabel("t (s)")
+    axs[0].set_title(
+        "Fig. 7 normalized residuals (a-d: r¬s excludes sensor s; dotted: threshold) and faults (e)"
+    )
     fig.tight_layout()
     return save_figure(fig, out / "fig7", formats=("png",))
 
 
-def _signature_example(design: Any, faulty: Any, opts: SimOptions, thresholds: np.ndarray, window: float,
-                       onset_noise: tuple | None) -> tuple[dict, Any, str]:
+def _signature_example(
+    design: Any,
+    faulty: Any,
+    opts: SimOptions,
+    thresholds: np.ndarray,
+    window: float,
+    onset_noise: tuple | None,
+) -> tuple[dict, Any, str]:
     """The signature example: the summary of both faults' decisions, the y bias's decided row and the directional
     rule's text (or "")."""
     sensors = list(design.sensors)
     # signature example: the z sinusoid (12-26 s) is the primary (earliest) fault of the scenario
     inc = design.arrays["incidence"]
-    d = decide(faulty, 0, incidence=inc, window=window).iloc[0]       # the paper's peak-signature rule
+    d = decide(faulty, 0, incidence=inc, window=window).iloc[0]  # the paper's peak-signature rule
     iso = int(d["isolated"])
     name = decision_label(iso, sensors)
     # the paper's second fault alone: the y bias from 45 s (paper-bias), same seed and thresholds
     ybias = simulate(design, load_scenario("paper-bias"), opts.replace(traces=0), thresholds=thresholds)
     dy = decide(ybias, 0, incidence=inc, window=window).iloc[0]
     y_name = decision_label(int(dy["isolated"]), sensors)
-    sig = {"signature": d["signature"], "isolated": name, "detection_time": float(d["detection_time"]),
-           "paper_signature": "1101", "paper_isolated": "z (sensor 3)", "y_bias_signature": dy["signature"],
-           "y_bias_isolated": y_name}
+    sig = {
+        "signature": d["signature"],
+        "isolated": name,
+        "detection_time": float(d["detection_time"]),
+        "paper_signature": "1101",
+        "paper_isolated": "z (sensor 3)",
+        "y_bias_signature": dy["signature"],
+        "y_bias_isolated": y_name,
+    }
     directional = ""
-    if onset_noise is not None:   # the instrument's default rule on the same two flights
+    if onset_noise is not None:  # the instrument's default rule on the same two flights
         kw = {"rule": "directional", "directions": fault_directions(design.arrays), "noise": onset_noise}
         dd = decide(faulty, 0, incidence=inc, window=window, **kw).iloc[0]
         ddy = decide(ybias, 0, incidence=inc, window=window, **kw).iloc[0]
         sig["directional_isolated"] = decision_label(int(dd["isolated"]), sensors)
         sig["directional_y_bias_isolated"] = decision_label(int(ddy["isolated"]), sensors)
-        directional = (f"\nWith the directional rule (the instrument's default, docs/attribution.md) on the same flights: "
-                       f"z sinusoid -> **{sig['directional_isolated']}**, y bias -> "
-                       f"**{sig['directional_y_bias_isolated']}**.\n")
+        directional = (
+            f"\nWith the directional rule (the instrument's default, docs/attribution.md) on the same flights: "
+            f"z sinusoid -> **{sig['directional_isolated']}**, y bias -> "
+            f"**{sig['directional_y_bias_isolated']}**.\n"
+        )
     return sig, dy, directional
 
 
-def _write_signature(out: Path, sig: dict, dy: Any, window: float, sensors: list[str], directional: str) -> None:
+def _write_signature(
+    out: Path, sig: dict, dy: Any, window: float, sensors: list[str], directional: str
+) -> None:
     """signature.md: both faults' signatures and decisions, next to the paper's."""
     name, y_name, p = sig["isolated"], sig["y_bias_isolated"], len(sensors)
-    atomic_write_text(out / "signature.md", (
-        "# Signature example (paper Section 4)\n\n"
-        f"Fault: sinusoid on z from 12 s (primary fault). First alarm at {sig['detection_time']:.2f} s; signature "
-        f"S = [{' '.join(sig['signature'])}] over ({', '.join(residual_label(k, sensors) for k in range(p))}) "
-        f"(residuals within {window:g} s of the first alarm) -> isolated: "
-        f"**{name}**. Paper: S = [1 1 0 1] -> sensor 3 (z).\n\n"
-        f"Fault: bias 0.5 m on y from 45 s (scenario `paper-bias`, same seed and thresholds): signature "
-        f"S = [{' '.join(dy['signature'])}] -> isolated: **{y_name}** (first alarm "
-        f"{float(dy['detection_time']):.2f} s). Paper: the y bias is isolated (sensor 2).\n" + directional))
+    atomic_write_text(
+        out / "signature.md",
+        (
+            "# Signature example (paper Section 4)\n\n"
+            f"Fault: sinusoid on z from 12 s (primary fault). First alarm at {sig['detection_time']:.2f} s; signature "
+            f"S = [{' '.join(sig['signature'])}] over ({', '.join(residual_label(k, sensors) for k in range(p))}) "
+            f"(residuals within {window:g} s of the first alarm) -> isolated: "
+            f"**{name}**. Paper: S = [1 1 0 1] -> sensor 3 (z).\n\n"
+            f"Fault: bias 0.5 m on y from 45 s (scenario `paper-bias`, same seed and thresholds): signature "
+            f"S = [{' '.join(dy['signature'])}] -> isolated: **{y_name}** (first alarm "
+            f"{float(dy['detection_time']):.2f} s). Paper: the y bias is isolated (sensor 2).\n" + directional
+        ),
+    )
 
 
-def _write_notes(out: Path, design: Any, sig: dict, tf: dict, tuned: bool, tune_n: int, horizon: float) -> None:
+def _write_notes(
+    out: Path, design: Any, sig: dict, tf: dict, tuned: bool, tune_n: int, horizon: float
+) -> None:
     """notes.md: where the figures differ from the paper's, and why."""
     t = tf["t"]
-    late_err = np.abs(_estimation_error(tf)[t >= t[-1] * 2 / 3]).mean(axis=0)   # the settled offsets
+    late_err = np.abs(_estimation_error(tf)[t >= t[-1] * 2 / 3]).mean(axis=0)  # the settled offsets
     name = sig["isolated"]
-    atomic_write_text(out / "notes.md", (
-        "# Where our figures differ from the paper's, and why\n\n"
-        "- The vertex matrices and the exact reference of Fig. 6 are not printed; the set points are the "
-        "project's (`lpvjax.sim.scenarios.PAPER_REFERENCE`), so trajectories differ in detail.\n"
-        "- The design uses heading-frame coordinates (paper-notes §15) and a projector residual weighting; the "
-        f"observer γ is {design.meta.get('gamma', float('nan')):.4g} and γ_c {design.meta.get('gamma_c', float('nan')):.4g} "
-        "(paper: 0.4965 and 0.4501, see paper-notes §10–11).\n"
-        "- The residuals also respond to the set-point changes (nonlinear plant vs LPV model during "
-        "maneuvers), not only to faults; the paper's Fig. 7 shows flat fault-free residuals.\n"
-        + ((f"- Residuals are normalized by thresholds tuned to 5 % false alarms per flight on {tune_n} fault-free "
-            f"flights of {horizon:g} s with the same set points")
-           if tuned else "- Residuals are normalized by the given thresholds")
-        + " (the paper does not give its normalization or thresholds); fault magnitudes (0.5) are the project's "
-        "(Fig. 7e is not numeric in the text).\n"
-        + (f"- Flights last {horizon:g} s (the paper's: 60 s).\n" if float(horizon) != 60.0 else "")
-        + f"- Fig. 5: the estimation errors settle to offsets, not to zero (mean |x − x̂| over the last third of "
-          f"the flight: y {late_err[1]:.3g} m, v {late_err[7]:.3g} m/s). They grow with the square of the "
-          "disturbance amplitude and vanish without the disturbance: a rectified effect of the zero-mean sensor "
-          "disturbance through the loop's nonlinearities (paper-notes §30).\n"
-        +
-        f"- Signature here: S = [{' '.join(sig['signature'])}] -> {name}; the paper reports [1 1 0 1] -> z.\n"))
+    atomic_write_text(
+        out / "notes.md",
+        (
+            "# Where our figures differ from the paper's, and why\n\n"
+            "- The vertex matrices and the exact reference of Fig. 6 are not printed; the set points are the "
+            "project's (`lpvjax.sim.scenarios.PAPER_REFERENCE`), so trajectories differ in detail.\n"
+            "- The design uses heading-frame coordinates (paper-notes §15) and a projector residual weighting; the "
+            f"observer γ is {design.meta.get('gamma', float('nan')):.4g} and γ_c {design.meta.get('gamma_c', float('nan')):.4g} "
+            "(paper: 0.4965 and 0.4501, see paper-notes §10–11).\n"
+            "- The residuals also respond to the set-point changes (nonlinear plant vs LPV model during "
+            "maneuvers), not only to faults; the paper's Fig. 7 shows flat fault-free residuals.\n"
+            + (
+                (
+                    f"- Residuals are normalized by thresholds tuned to 5 % false alarms per flight on {tune_n} fault-free "
+                    f"flights of {horizon:g} s with the same set points"
+                )
+                if tuned
+                else "- Residuals are normalized by the given thresholds"
+            )
+            + " (the paper does not give its normalization or thresholds); fault magnitudes (0.5) are the project's "
+            "(Fig. 7e is not numeric in the text).\n"
+            + (f"- Flights last {horizon:g} s (the paper's: 60 s).\n" if float(horizon) != 60.0 else "")
+            + f"- Fig. 5: the estimation errors settle to offsets, not to zero (mean |x − x̂| over the last third of "
+            f"the flight: y {late_err[1]:.3g} m, v {late_err[7]:.3g} m/s). They grow with the square of the "
+            "disturbance amplitude and vanish without the disturbance: a rectified effect of the zero-mean sensor "
+            "disturbance through the loop's nonlinearities (paper-notes §30).\n"
+            + f"- Signature here: S = [{' '.join(sig['signature'])}] -> {name}; the paper reports [1 1 0 1] -> z.\n"
+        ),
+    )

@@ -10,8 +10,8 @@ from __future__ import annotations
 import io
 import math
 import textwrap
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Mapping, Sequence
 
 import matplotlib
 
@@ -23,13 +23,37 @@ import pandas as pd  # noqa: E402
 from ...io import atomic_write_bytes  # noqa: E402
 from ..decisions.isolation import decision_label  # noqa: E402
 
-__all__ = ["plot_detection_vs_magnitude", "plot_delay_distributions", "plot_confusion", "plot_roc",
-           "plot_far_calibration", "plot_tracking_errors", "save_figure", "sensor_label", "sensor_unit",
-           "magnitude_unit", "residual_label", "fmt_magnitude", "magnitude_ticks"]
+__all__ = [
+    "plot_detection_vs_magnitude",
+    "plot_delay_distributions",
+    "plot_confusion",
+    "plot_roc",
+    "plot_far_calibration",
+    "plot_tracking_errors",
+    "save_figure",
+    "sensor_label",
+    "sensor_unit",
+    "magnitude_unit",
+    "residual_label",
+    "fmt_magnitude",
+    "magnitude_ticks",
+]
 
 #: Units of the sensors the designs can measure (physical state names, Eq. 1).
-UNITS = {"x": "m", "y": "m", "z": "m", "u": "m/s", "v": "m/s", "w": "m/s", "psi": "rad", "theta": "rad",
-         "phi": "rad", "p": "rad/s", "q": "rad/s", "r": "rad/s"}
+UNITS = {
+    "x": "m",
+    "y": "m",
+    "z": "m",
+    "u": "m/s",
+    "v": "m/s",
+    "w": "m/s",
+    "psi": "rad",
+    "theta": "rad",
+    "phi": "rad",
+    "p": "rad/s",
+    "q": "rad/s",
+    "r": "rad/s",
+}
 
 
 def _ax(ax):
@@ -75,7 +99,7 @@ def magnitude_ticks(ax, mags) -> None:
     from matplotlib.ticker import FixedLocator, NullLocator
 
     mags = sorted({float(abs(m)) for m in mags if abs(m) > 0})
-    if not mags:   # no magnitude (stuck faults): one labelled tick on a linear axis
+    if not mags:  # no magnitude (stuck faults): one labelled tick on a linear axis
         ax.set_xticks([0.0])
         ax.set_xticklabels(["(none)"])
         ax.set_xlim(-1.0, 1.0)
@@ -146,7 +170,7 @@ def plot_detection_vs_magnitude(
             lab = sensor_label(int(gval), names) if group == "fault_sensor" else str(gval)
         n = g["n"].to_numpy(float) if "n" in g else np.full(len(g), np.inf)
         shown = n >= need
-        if not shown.any():   # nothing to draw: named in one legend line instead of a curve that is not there
+        if not shown.any():  # nothing to draw: named in one legend line instead of a curve that is not there
             hidden.append(lab)
             # its lost flights still are a result: drawn in grey, named in the diverged panel's legend
             _diverged(diverged_ax, div[div[group] == gval], "0.35", "-", label=f"{lab} (no rate drawn)")
@@ -159,20 +183,38 @@ def plot_detection_vs_magnitude(
         na_mags |= set(g["_m"].to_numpy(float)[~shown].tolist())
         _diverged(diverged_ax, div[div[group] == gval], line.get_color(), line.get_linestyle())
     for i, x in enumerate(sorted(na_mags)):
-        ax.axvline(x, color="0.6", ls=":", lw=1.5,
-                   label=None if i else f"rate not shown: < {need} evaluable flights (pre-alarmed or diverged)")
-        ax.text(x, 0.5, "n/a", rotation=90, ha="center", va="center", fontsize=8, color="0.35",
-                bbox=dict(fc="white", ec="none", pad=1))
+        ax.axvline(
+            x,
+            color="0.6",
+            ls=":",
+            lw=1.5,
+            label=None if i else f"rate not shown: < {need} evaluable flights (pre-alarmed or diverged)",
+        )
+        ax.text(
+            x,
+            0.5,
+            "n/a",
+            rotation=90,
+            ha="center",
+            va="center",
+            fontsize=8,
+            color="0.35",
+            bbox=dict(fc="white", ec="none", pad=1),
+        )
     if target is not None:
         handles.append(ax.axhline(target, color="k", ls=":", lw=1, label=f"target {target:g}"))
     if hidden:
-        ax.plot([], [], " ", label=textwrap.fill("not drawn, no cell with enough evaluable flights: "
-                                                 + "; ".join(hidden), 60))
+        ax.plot(
+            [],
+            [],
+            " ",
+            label=textwrap.fill("not drawn, no cell with enough evaluable flights: " + "; ".join(hidden), 60),
+        )
     xl = f"fault magnitude |m| ({unit})" if unit else "fault magnitude |m|"
     ax.set_ylabel(metric.replace("_", " "))
     ax.set_ylim(-0.02, 1.02)
     ax.grid(alpha=0.3)
-    if len(handles) + bool(hidden) > 6:   # a long legend goes beside the axes, not over the curves
+    if len(handles) + bool(hidden) > 6:  # a long legend goes beside the axes, not over the curves
         ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     else:
         ax.legend(fontsize=7, loc="best")
@@ -226,8 +268,13 @@ def _delay_groups(decided: pd.DataFrame, group: str, min_n: int | None) -> list[
 
 
 def plot_delay_distributions(
-    decided: pd.DataFrame, ax=None, group: str = "fault_sensor", names: Sequence[str] | None = None,
-    censor: float | None = None, unit: str = "", min_n: int | None = None,
+    decided: pd.DataFrame,
+    ax=None,
+    group: str = "fault_sensor",
+    names: Sequence[str] | None = None,
+    censor: float | None = None,
+    unit: str = "",
+    min_n: int | None = None,
 ) -> dict:
     """Detection delays (detected, valid realizations) per ``group`` value: a box where at least
     :data:`BOX_MIN` flights were detected, the flights as points below, each annotated with
@@ -248,7 +295,9 @@ def plot_delay_distributions(
     groups = [r[0] for r in rows if r[1] is not None]
     counts = [(r[2], r[3]) for r in rows if r[1] is not None]
     data = [r[1] for r in rows if r[1] is not None]
-    lab = {"fault_sensor": lambda x: sensor_label(int(x), names), "magnitude": lambda x: f"{x:g}"}.get(group, str)
+    lab = {"fault_sensor": lambda x: sensor_label(int(x), names), "magnitude": lambda x: f"{x:g}"}.get(
+        group, str
+    )
     labels = [lab(r[0]) for r in rows]
     pos = [i for i, r in enumerate(rows, 1) if r[1] is not None]
     box = [(i, d) for i, d in zip(pos, data) if d.size >= BOX_MIN]
@@ -261,17 +310,32 @@ def plot_delay_distributions(
         ax.set_xticks(range(1, len(labels) + 1), labels)
         ax.set_xlim(0.5, len(rows) + 0.5)
         for i, r in enumerate(rows, 1):
-            ax.annotate(r[4] if r[4] else f"{r[2]}/{r[3]}", (i, 1.0), xycoords=("data", "axes fraction"),
-                        xytext=(0, -2), textcoords="offset points", ha="center", va="top", fontsize=7,
-                        rotation=90 if r[4] else 0)
+            ax.annotate(
+                r[4] if r[4] else f"{r[2]}/{r[3]}",
+                (i, 1.0),
+                xycoords=("data", "axes fraction"),
+                xytext=(0, -2),
+                textcoords="offset points",
+                ha="center",
+                va="top",
+                fontsize=7,
+                rotation=90 if r[4] else 0,
+            )
     _delay_limits(ax, top, bool(data), censor)
     ax.set_ylabel("detection delay (s)")
     if group == "magnitude":
-        ax.set_xlabel((f"fault magnitude m ({unit})" if unit else "fault magnitude m")
-                      + "; top: detected/evaluable flights", fontsize=9)
+        ax.set_xlabel(
+            (f"fault magnitude m ({unit})" if unit else "fault magnitude m")
+            + "; top: detected/evaluable flights",
+            fontsize=9,
+        )
     ax.grid(alpha=0.3, axis="y")
-    return dict(art) | {"groups": groups, "counts": counts, "points": [rows[i - 1][0] for i, _ in few],
-                        "notes": {r[0]: r[4] for r in rows if r[4]}}
+    return dict(art) | {
+        "groups": groups,
+        "counts": counts,
+        "points": [rows[i - 1][0] for i, _ in few],
+        "notes": {r[0]: r[4] for r in rows if r[4]},
+    }
 
 
 def _delay_limits(ax, top: float, any_data: bool, censor: float | None) -> None:
@@ -280,18 +344,39 @@ def _delay_limits(ax, top: float, any_data: bool, censor: float | None) -> None:
         if top >= 0.6 * censor or not any_data:
             ax.set_ylim(0, 1.15 * max(top, censor))
             ax.axhline(censor, color="0.4", ls="--", lw=1)
-            ax.text(0.01, censor, f" window end {censor:g} s: misses censored here", transform=ax.get_yaxis_transform(),
-                    va="bottom", fontsize=7, color="0.3")
+            ax.text(
+                0.01,
+                censor,
+                f" window end {censor:g} s: misses censored here",
+                transform=ax.get_yaxis_transform(),
+                va="bottom",
+                fontsize=7,
+                color="0.3",
+            )
         else:  # the delays sit far below the window end: keep them readable, state the censoring
             ax.set_ylim(0, 1.2 * top if top > 0 else 1.0)
-            ax.text(0.01, 0.90, f"misses censored at the window end, {censor:g} s (off scale)",
-                    transform=ax.transAxes, fontsize=7, color="0.3")
+            ax.text(
+                0.01,
+                0.90,
+                f"misses censored at the window end, {censor:g} s (off scale)",
+                transform=ax.transAxes,
+                fontsize=7,
+                color="0.3",
+            )
     elif any_data:
         ax.set_ylim(0, 1.15 * top if top > 0 else 1.0)
-    if any_data and top == 0:   # every detection at its onset sample: boxes flat on the axis would read as empty
+    if (
+        any_data and top == 0
+    ):  # every detection at its onset sample: boxes flat on the axis would read as empty
         ax.set_ylim(-0.05, ax.get_ylim()[1])
-        ax.text(0.01, 0.80, "every detection at the onset sample: delay 0 s", transform=ax.transAxes, fontsize=7,
-                color="0.3")
+        ax.text(
+            0.01,
+            0.80,
+            "every detection at the onset sample: delay 0 s",
+            transform=ax.transAxes,
+            fontsize=7,
+            color="0.3",
+        )
 
 
 def plot_confusion(conf: pd.DataFrame, ax=None, normalize: bool = True, colorbar: bool = True):
@@ -317,8 +402,15 @@ def plot_confusion(conf: pd.DataFrame, ax=None, normalize: bool = True, colorbar
     im = ax.imshow(frac, cmap="Blues", vmin=0, vmax=1 if normalize else None, aspect="auto")
     for i in range(c.shape[0]):
         for j in range(c.shape[1]):
-            ax.text(j, i, f"{int(c[i, j])}", ha="center", va="center", fontsize=8,
-                    color="white" if frac[i, j] > 0.6 else "black")
+            ax.text(
+                j,
+                i,
+                f"{int(c[i, j])}",
+                ha="center",
+                va="center",
+                fontsize=8,
+                color="white" if frac[i, j] > 0.6 else "black",
+            )
     ax.set_xticks(range(c.shape[1]), list(conf.columns), rotation=40, ha="right")
     ax.set_yticks(range(c.shape[0]), list(conf.index))
     ax.set_xlabel("decision")
@@ -328,9 +420,13 @@ def plot_confusion(conf: pd.DataFrame, ax=None, normalize: bool = True, colorbar
     return im
 
 
-def plot_roc(curves: Mapping[str, pd.DataFrame], ax=None, aucs: Mapping[str, float] | None = None,
-             op_points: Mapping[str, tuple[float, float]] | None = None,
-             xlabel: str = "P(alarm in [onset, T]) of a fault-free flight") -> list:
+def plot_roc(
+    curves: Mapping[str, pd.DataFrame],
+    ax=None,
+    aucs: Mapping[str, float] | None = None,
+    op_points: Mapping[str, tuple[float, float]] | None = None,
+    xlabel: str = "P(alarm in [onset, T]) of a fault-free flight",
+) -> list:
     """ROC curves (``fpr``, ``tpr`` columns), one per label, with the chance diagonal and, per label in
     ``op_points``, the tuned operating point ``(fpr, tpr)`` (threshold scale 1) as a black-edged marker.
 
@@ -348,8 +444,18 @@ def plot_roc(curves: Mapping[str, pd.DataFrame], ax=None, aucs: Mapping[str, flo
         lines.append(ln)
         if op_points and lab in op_points:
             x, y = op_points[lab]
-            ax.plot([x], [y], "o", ms=6, color=ln.get_color(), mec="k", mew=1.2, zorder=5, clip_on=False,
-                    label=None if marked else "tuned thresholds (scale 1)")
+            ax.plot(
+                [x],
+                [y],
+                "o",
+                ms=6,
+                color=ln.get_color(),
+                mec="k",
+                mew=1.2,
+                zorder=5,
+                clip_on=False,
+                label=None if marked else "tuned thresholds (scale 1)",
+            )
             marked = True
     # chance, y = x, drawn as a dense polyline so that it stays the diagonal on a non-linear (symlog) x axis
     grid = np.concatenate([[0.0], np.geomspace(1e-6, 1.0, 400)])
@@ -396,8 +502,17 @@ def plot_far_calibration(calib: pd.DataFrame, ax=None) -> list:
             out.append(eb)
         if zero.any():
             color = eb[0].get_color() if eb is not None else None
-            up = ax.errorbar(x[zero], hi[zero], yerr=0.35 * hi[zero], uplims=True, fmt="_", ms=10, capsize=0,
-                             color=color, label=None if eb is not None else str(lab))
+            up = ax.errorbar(
+                x[zero],
+                hi[zero],
+                yerr=0.35 * hi[zero],
+                uplims=True,
+                fmt="_",
+                ms=10,
+                capsize=0,
+                color=color,
+                label=None if eb is not None else str(lab),
+            )
             out.append(up)
     vals = np.concatenate([calib[c].to_numpy(float) for c in ("target", "lo", "hi", "far")])
     vals = vals[vals > 0]
@@ -415,8 +530,14 @@ def plot_far_calibration(calib: pd.DataFrame, ax=None) -> list:
 
 
 def plot_tracking_errors(
-    decided: pd.DataFrame, output: str, ax=None, kind: str = "rmse", names: Sequence[str] | None = None,
-    unit: str = "", min_n: int = 1, magnitude_unit: str = "sensor units",
+    decided: pd.DataFrame,
+    output: str,
+    ax=None,
+    kind: str = "rmse",
+    names: Sequence[str] | None = None,
+    unit: str = "",
+    min_n: int = 1,
+    magnitude_unit: str = "sensor units",
 ) -> dict:
     """One tracked output's error over the post-onset window ``[onset, T]`` vs |fault magnitude|.
 

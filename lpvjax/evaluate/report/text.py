@@ -1,6 +1,5 @@
 """The text of report.md: key results, the rate tables, MDF, claims, attribution of loop variants, rules."""
 
-
 from __future__ import annotations
 
 import json
@@ -13,12 +12,24 @@ import pandas as pd
 from ...io import to_json, versions
 from ..decisions.isolation import ORACLE_METRIC, decision_label
 from ..decisions.points import CELL_KEYS, Point, fault_free, point_scenario
-from .common import (VARIANT, _ci, _mdf_text, _lookup, _norm, _select, _sig_text, _variants, _vlabel, _window_end,
-                            md_table, min_valid)
+from .common import (
+    VARIANT,
+    _ci,
+    _lookup,
+    _mdf_text,
+    _norm,
+    _select,
+    _sig_text,
+    _variants,
+    _vlabel,
+    _window_end,
+    md_table,
+    min_valid,
+)
 from .fault_types import fault_type_overview
+from .headline import ORACLE_LABEL, _claims_section, _counts, _decided_instead, _key, _key_results, _rate_text
 from .plots import fmt_magnitude, magnitude_unit, residual_label
 from .studies import attribution_section, rules_section, tolerance_section
-from .headline import ORACLE_LABEL, _claims_section, _counts, _decided_instead, _key, _key_results, _rate_text
 
 __all__ = ["report_markdown"]
 
@@ -26,22 +37,32 @@ __all__ = ["report_markdown"]
 #: How each isolation rule decides (lpvjax.evaluate.decisions.rules), for the report's definitions.
 _RULE_TEXT = {
     "directional": "rule `directional`: the onset response — each residual's largest value over the first "
-                   "0.1 s from the first alarm (causal: what a deployed monitor, which does not know the onset, "
-                   "can read; the on-line supervisor's window), normalized by its fault-free mean and spread — is "
-                   "matched to the fault direction of each sensor (least squares, non-negative amplitude); the "
-                   "best match is the isolated sensor, for every detected flight. The same rule on the 0.1 s "
-                   "after the *true* onset is reported apart as an oracle bound (\"" + ORACLE_LABEL + "\")",
+    "0.1 s from the first alarm (causal: what a deployed monitor, which does not know the onset, "
+    "can read; the on-line supervisor's window), normalized by its fault-free mean and spread — is "
+    "matched to the fault direction of each sensor (least squares, non-negative amplitude); the "
+    "best match is the isolated sensor, for every detected flight. The same rule on the 0.1 s "
+    'after the *true* onset is reported apart as an oracle bound ("' + ORACLE_LABEL + '")',
     "earliest": "rule `earliest`: the alarms are read in time order; the first moment, within {w:g} s of the "
-                "first alarm, at which the residuals alarmed so far equal exactly one incidence column isolates "
-                "that sensor",
+    "first alarm, at which the residuals alarmed so far equal exactly one incidence column isolates "
+    "that sensor",
     "window": "rule `window`, the paper's peak signature: the set of residuals alarming within {w:g} s of the "
-              "first alarm in the detection interval; a unique match with an incidence column isolates that "
-              "sensor",
+    "first alarm in the detection interval; a unique match with an incidence column isolates that "
+    "sensor",
 }
 
 
-def _report_md(run, sensors, metrics, mdf, claims, aucs, figs, extra: list[str] | None = None,
-               headline: list[str] | None = None, others: pd.DataFrame | None = None) -> str:
+def _report_md(
+    run,
+    sensors,
+    metrics,
+    mdf,
+    claims,
+    aucs,
+    figs,
+    extra: list[str] | None = None,
+    headline: list[str] | None = None,
+    others: pd.DataFrame | None = None,
+) -> str:
     """The text of report.md, section by section (``others``: the baseline detectors' cell metrics)."""
     spec = run.spec
     need = min_valid(spec)
@@ -53,7 +74,7 @@ def _report_md(run, sensors, metrics, mdf, claims, aucs, figs, extra: list[str] 
     L = _intro(run)
     L += _definitions(spec, win, need)
     L += _key_results(run, sensors, metrics, mdf, look, need, varying)
-    if headline:   # the baseline detectors, one line after the GOS's key results
+    if headline:  # the baseline detectors, one line after the GOS's key results
         L.insert(len(L) - 1, "\n".join(headline))
     L += fault_type_overview(metrics, look, sensors, need, varying, others)
     L += _designs_section(run)
@@ -78,19 +99,25 @@ def _intro(run) -> list[str]:
     L: list[str] = [f"# Sweep report: {spec.name}\n"]
     if spec.description:
         L.append(spec.description + "\n")
-    L.append(f"{run.ran} points simulated, {run.skipped} reused from `points/`; wall time {run.wall_seconds:.0f} s "
-             f"(threshold tuning, simulation and aggregation; writing this report comes after). {spec.n} "
-             f"realizations per point{f' and {spec.fault_free_n} per fault-free point' if spec.fault_free_n else ''} "
-             f"(seed {spec.seed}, the same for every point: common random numbers), simulated in "
-             f"{getattr(spec, 'dtype', 'float64')}"
-             f"{' (`--dtype float64` for the reference precision; docs/scaling.md)' if getattr(spec, 'dtype', '') == 'float32' else ''}. "
-             f"Intervals: {spec.level:.0%} {spec.method} for rates, Garwood for per-hour rates, bootstrap for delays "
-             "and the minimum detectable fault.\n")
+    L.append(
+        f"{run.ran} points simulated, {run.skipped} reused from `points/`; wall time {run.wall_seconds:.0f} s "
+        f"(threshold tuning, simulation and aggregation; writing this report comes after). {spec.n} "
+        f"realizations per point{f' and {spec.fault_free_n} per fault-free point' if spec.fault_free_n else ''} "
+        f"(seed {spec.seed}, the same for every point: common random numbers), simulated in "
+        f"{getattr(spec, 'dtype', 'float64')}"
+        f"{' (`--dtype float64` for the reference precision; docs/scaling.md)' if getattr(spec, 'dtype', '') == 'float32' else ''}. "
+        f"Intervals: {spec.level:.0%} {spec.method} for rates, Garwood for per-hour rates, bootstrap for delays "
+        "and the minimum detectable fault.\n"
+    )
     for name, d in run.designs.items():
-        L.append(f"Design **{name}**: `{run.design_paths.get(name, '?')}`, hash `{getattr(d, 'hash', '')}`.\n")
-    L.append("Magnitudes are in the faulty sensor's unit: m for x, y, z; rad for psi (drift: per second; gain: "
-             "relative). Residual r¬s is the GOS member that excludes sensor s (it should stay quiet for a fault "
-             "on s, Table 2); signatures list the residuals that alarmed.\n")
+        L.append(
+            f"Design **{name}**: `{run.design_paths.get(name, '?')}`, hash `{getattr(d, 'hash', '')}`.\n"
+        )
+    L.append(
+        "Magnitudes are in the faulty sensor's unit: m for x, y, z; rad for psi (drift: per second; gain: "
+        "relative). Residual r¬s is the GOS member that excludes sensor s (it should stay quiet for a fault "
+        "on s, Table 2); signatures list the residuals that alarmed.\n"
+    )
     return L
 
 
@@ -98,23 +125,30 @@ def _definitions(spec, win: float, need: int) -> list[str]:
     """The section "Definitions": diverged, false alarm, pre-alarmed, detection, isolation."""
     L: list[str] = []
     L.append("## Definitions\n")
-    L.append(f"- **Diverged**: the flight lost control (a position beyond 1e3 m or a tilt reaching π/2); it has no "
-             "decision and is neither a detection nor a miss, but its rate is a result: every rate table has a "
-             "diverged column and the detection figure a diverged panel.\n"
-             "- **False alarm**: an alarm in [eval_start, onset) of a faulty flight, anywhere in [eval_start, T] of "
-             "a fault-free one. **Pre-alarmed**: a faulty flight with a false alarm; its post-onset alarms cannot "
-             "be told from one still active at onset (the simulator records first alarm times only), so it is "
-             "left out of detection, delay and isolation and counted in its own column.\n"
-             "- **Detection**: a new alarm in the detection interval [onset, stop) — stop = fault end"
-             + (f" + {spec.after_end:g} s" if spec.after_end else "")
-             + f" for a fault that ends, else T (here {win:g} s after onset) — on a residual that responds to "
-             "the fault (its incidence column). Alarms only on other residuals are counted as \"only r¬s\". "
-             f"Rates are over the evaluable flights (valid, not pre-alarmed); a cell with fewer than {need} "
-             "(the number with which the detection claim could be supported at all) is shown as n/a.\n"
-             f"- **Isolation** ({_RULE_TEXT[spec.rules[0]].format(w=spec.window)}); correct, unknown and "
-             "mis-isolated add up to the detected flights"
-             + (f"; the other rules ({', '.join(spec.rules[1:])}) decide the same flights in the section "
-                "\"Isolation rules compared\"" if len(spec.rules) > 1 else "") + ".\n")
+    L.append(
+        "- **Diverged**: the flight lost control (a position beyond 1e3 m or a tilt reaching π/2); it has no "
+        "decision and is neither a detection nor a miss, but its rate is a result: every rate table has a "
+        "diverged column and the detection figure a diverged panel.\n"
+        "- **False alarm**: an alarm in [eval_start, onset) of a faulty flight, anywhere in [eval_start, T] of "
+        "a fault-free one. **Pre-alarmed**: a faulty flight with a false alarm; its post-onset alarms cannot "
+        "be told from one still active at onset (the simulator records first alarm times only), so it is "
+        "left out of detection, delay and isolation and counted in its own column.\n"
+        "- **Detection**: a new alarm in the detection interval [onset, stop) — stop = fault end"
+        + (f" + {spec.after_end:g} s" if spec.after_end else "")
+        + f" for a fault that ends, else T (here {win:g} s after onset) — on a residual that responds to "
+        'the fault (its incidence column). Alarms only on other residuals are counted as "only r¬s". '
+        f"Rates are over the evaluable flights (valid, not pre-alarmed); a cell with fewer than {need} "
+        "(the number with which the detection claim could be supported at all) is shown as n/a.\n"
+        f"- **Isolation** ({_RULE_TEXT[spec.rules[0]].format(w=spec.window)}); correct, unknown and "
+        "mis-isolated add up to the detected flights"
+        + (
+            f"; the other rules ({', '.join(spec.rules[1:])}) decide the same flights in the section "
+            '"Isolation rules compared"'
+            if len(spec.rules) > 1
+            else ""
+        )
+        + ".\n"
+    )
     return L
 
 
@@ -129,14 +163,18 @@ def _designs_section(run) -> list[str]:
         prov = meta.get("provenance") or {}
         gobs = None if "observer" in prov.get("parts_imported", []) else meta.get("gamma", math.nan)
         gctl = None if "controller" in prov.get("parts_imported", []) else meta.get("gamma_c", math.nan)
-        L.append(f"- **{name}** (`{run.design_paths.get(name, '?')}`, hash `{str(getattr(d, 'hash', ''))}`): "
-                 f"observer γ = {gam(gobs)}, controller γ_c = {gam(gctl)}; bank γ: {bank}")
+        L.append(
+            f"- **{name}** (`{run.design_paths.get(name, '?')}`, hash `{str(getattr(d, 'hash', ''))}`): "
+            f"observer γ = {gam(gobs)}, controller γ_c = {gam(gctl)}; bank γ: {bank}"
+        )
         if prov:
             hinf = ", ".join(f"{k}: {v:.4g}" for k, v in (meta.get("hinf_sweep") or {}).items())
-            L.append(f"  - imported from {prov.get('source')} (`{prov.get('file', '?')}`): "
-                     f"{', '.join(prov.get('parts_imported', []))}; the rest from the base design "
-                     f"`{(prov.get('base') or {}).get('design_hash', '?')[:12]}`; LMI certificates not applicable to "
-                     f"the imported parts; measured ‖d → r‖∞: {hinf}")
+            L.append(
+                f"  - imported from {prov.get('source')} (`{prov.get('file', '?')}`): "
+                f"{', '.join(prov.get('parts_imported', []))}; the rest from the base design "
+                f"`{(prov.get('base') or {}).get('design_hash', '?')[:12]}`; LMI certificates not applicable to "
+                f"the imported parts; measured ‖d → r‖∞: {hinf}"
+            )
     L.append("")
     return L
 
@@ -147,25 +185,39 @@ def _thresholds_section(run, sensors) -> list[str]:
     L: list[str] = []
     L.append("## Thresholds\n")
     if getattr(spec, "tune_variant", None):
-        L.append(f"Every variant's thresholds were tuned on the loop of variant `{spec.tune_variant}` "
-                 "([thresholds] tune_variant); the entries of the other variants repeat them.\n")
+        L.append(
+            f"Every variant's thresholds were tuned on the loop of variant `{spec.tune_variant}` "
+            "([thresholds] tune_variant); the entries of the other variants repeat them.\n"
+        )
     for key, th in run.thresholds.items():
         thr = ", ".join(f"{residual_label(i, sensors)}: {t:.4g}" for i, t in enumerate(th["thresholds"]))
-        L.append(f"- {key}: {thr} (persistence {th.get('persistence')}, target FAR {th.get('far_target')} per flight "
-                 f"{th.get('far_guarantee', 'on average')}, correction {th.get('correction')}, tuned on "
-                 f"n = {th.get('n')}, seed {th.get('seed')})")
+        L.append(
+            f"- {key}: {thr} (persistence {th.get('persistence')}, target FAR {th.get('far_target')} per flight "
+            f"{th.get('far_guarantee', 'on average')}, correction {th.get('correction')}, tuned on "
+            f"n = {th.get('n')}, seed {th.get('seed')})"
+        )
         val = th.get("validation")
         if val:
             if "verdict" in val and "upper" in val:
-                verdict = (f"verdict **{val['verdict']}** (one-sided {val['level']:.0%} upper bound "
-                           f"{val['upper']:.3g} vs target {val['target']:g})")
+                verdict = (
+                    f"verdict **{val['verdict']}** (one-sided {val['level']:.0%} upper bound "
+                    f"{val['upper']:.3g} vs target {val['target']:g})"
+                )
             else:
-                verdict = "target inside the interval" if val["contains_target"] else "**target outside the interval**"
-            L.append(f"  - held-out validation: {val['false_alarms']}/{val['n']} flights with a false alarm = "
-                     f"{_ci(val['far'], val['lo'], val['hi'])} — {verdict}")
+                verdict = (
+                    "target inside the interval"
+                    if val["contains_target"]
+                    else "**target outside the interval**"
+                )
+            L.append(
+                f"  - held-out validation: {val['false_alarms']}/{val['n']} flights with a false alarm = "
+                f"{_ci(val['far'], val['lo'], val['hi'])} — {verdict}"
+            )
         for c in th.get("calibration") or []:
-            L.append(f"  - calibration, target {100 * c['target']:g} %: held-out {c['false_alarms']}/{c['n']} = "
-                     f"{_ci(c['far'], c['lo'], c['hi'])} ({c['verdict']})")
+            L.append(
+                f"  - calibration, target {100 * c['target']:g} %: held-out {c['false_alarms']}/{c['n']} = "
+                f"{_ci(c['far'], c['lo'], c['hi'])} ({c['verdict']})"
+            )
         if th.get("startup_warning"):
             L.append(f"  - **start-up warning** of its tuning flights: {th['startup_warning']}")
     L.append("")
@@ -191,23 +243,31 @@ def _configuration_section(spec) -> list[str]:
         base = point_scenario(fault_free(Point()), spec.scenario).to_dict()
         base.pop("faults", None)
         base.pop("name", None)
-        L.append("Effective base scenario of every point (built-in `fault-free` with `[scenario]` applied; each "
-                 "point adds its fault and disturbance). Decisions: persistence per cell (grid default 1), "
-                 f"isolation window {spec.window:g} s, detections up to the fault's end + {spec.after_end:g} s:\n")
-        L.append("```text\n" + "\n".join(f"{k}: {json.dumps(v)}" for k, v in sorted(base.items())) + "\n```\n")
+        L.append(
+            "Effective base scenario of every point (built-in `fault-free` with `[scenario]` applied; each "
+            "point adds its fault and disturbance). Decisions: persistence per cell (grid default 1), "
+            f"isolation window {spec.window:g} s, detections up to the fault's end + {spec.after_end:g} s:\n"
+        )
+        L.append(
+            "```text\n" + "\n".join(f"{k}: {json.dumps(v)}" for k, v in sorted(base.items())) + "\n```\n"
+        )
     except Exception as exc:  # the report never fails on this
         L.append(f"(effective scenario unavailable: {exc})\n")
     L.append("Resolved:\n")
     L.append("```json\n" + to_json(spec.config()).strip() + "\n```\n")
     L.append("Versions: " + ", ".join(f"{k} {v}" for k, v in versions().items()) + "\n")
-    L.append("Files: `results.parquet` (tidy: cell × metric with bounds), `summary.csv` (one row per cell; "
-             "`enough_valid` false: rates blanked), `confusion.csv`, `mdf.csv`, `claims.csv`, `points/` "
-             "(per-realization decisions), `figures/` (PNG and PDF).\n")
+    L.append(
+        "Files: `results.parquet` (tidy: cell × metric with bounds), `summary.csv` (one row per cell; "
+        "`enough_valid` false: rates blanked), `confusion.csv`, `mdf.csv`, `claims.csv`, `points/` "
+        "(per-realization decisions), `figures/` (PNG and PDF).\n"
+    )
     return L
 
 
 def _faulty_cells(metrics: pd.DataFrame, ft: str, v: dict) -> pd.DataFrame:
-    m = metrics[(metrics["metric"] == "n_total") & (metrics["fault_type"] == ft) & (metrics["fault_sensor"] >= 0)]
+    m = metrics[
+        (metrics["metric"] == "n_total") & (metrics["fault_type"] == ft) & (metrics["fault_sensor"] >= 0)
+    ]
     m = _select(m, v)
     return m.assign(_a=m["magnitude"].abs()).sort_values(["fault_sensor", "_a", "magnitude"])
 
@@ -236,23 +296,29 @@ def _detection_tables(run, sensors, metrics, look, need, varying) -> list[str]:
         c = _counts(cell)
         det, dm, dp, auc = (cell.get(m) for m in ("detection_rate", "delay_median", "delay_p90", "auc"))
         return {
-            "sensor": sensors[k], "magnitude": fmt_magnitude(r["magnitude"], magnitude_unit(sensors[k], ft)),
-            "flights": c["n_total"], "diverged": f"{c['n_diverged']} = " + _rate_text(cell, "diverged_rate"),
-            "valid": c["n_valid"], "pre-alarmed": c["n_pre_alarmed"],
-            "detection rate": (f"{int(det.count)}/{int(det.n)} = " + _ci(det.value, det.lo, det.hi)) if ok
+            "sensor": sensors[k],
+            "magnitude": fmt_magnitude(r["magnitude"], magnitude_unit(sensors[k], ft)),
+            "flights": c["n_total"],
+            "diverged": f"{c['n_diverged']} = " + _rate_text(cell, "diverged_rate"),
+            "valid": c["n_valid"],
+            "pre-alarmed": c["n_pre_alarmed"],
+            "detection rate": (f"{int(det.count)}/{int(det.n)} = " + _ci(det.value, det.lo, det.hi))
+            if ok
             else _rate_text(cell, "detection_rate", need),
             "only r¬s": int(cell["other_alarm_rate"].count) if ok and "other_alarm_rate" in cell else "–",
             "delay median (s)": _ci(dm.value, dm.lo, dm.hi, pct=False) if ok and dm is not None else "–",
             "delay p90 (s)": _ci(dp.value, dp.lo, dp.hi, pct=False) if ok and dp is not None else "–",
-            "AUC": f"{auc.value:.3g}" if ok and auc is not None else "–"}
+            "AUC": f"{auc.value:.3g}" if ok and auc is not None else "–",
+        }
 
-    return ["## Detection per sensor and signed magnitude\n",
-            f"flights = all realizations of the cell; diverged = loss of control (share of all flights); "
-            f"pre-alarmed = false alarm before onset (left out); detection over the evaluable flights (valid, not "
-            f"pre-alarmed), n/a below {need}; only r¬s = flights whose only alarms were on r¬s, the residual "
-            "outside the faulty sensor s's incidence column (not a detection); delays of the detected flights in "
-            "s after onset; AUC over the post-onset window (ROC figure).\n"] \
-        + _cell_tables(metrics, look, need, varying, row)
+    return [
+        "## Detection per sensor and signed magnitude\n",
+        f"flights = all realizations of the cell; diverged = loss of control (share of all flights); "
+        f"pre-alarmed = false alarm before onset (left out); detection over the evaluable flights (valid, not "
+        f"pre-alarmed), n/a below {need}; only r¬s = flights whose only alarms were on r¬s, the residual "
+        "outside the faulty sensor s's incidence column (not a detection); delays of the detected flights in "
+        "s after onset; AUC over the post-onset window (ROC figure).\n",
+    ] + _cell_tables(metrics, look, need, varying, row)
 
 
 def _isolation_tables(run, sensors, metrics, look, need, varying) -> list[str]:
@@ -260,27 +326,41 @@ def _isolation_tables(run, sensors, metrics, look, need, varying) -> list[str]:
 
     def row(ft, v, r, cell, k, ok):
         c = _counts(cell)
-        dd = _select(decided[(decided["fault_type"] == ft) & (decided["fault_sensor"] == k)
-                             & (decided["magnitude"] == r["magnitude"])], v)
+        dd = _select(
+            decided[
+                (decided["fault_type"] == ft)
+                & (decided["fault_sensor"] == k)
+                & (decided["magnitude"] == r["magnitude"])
+            ],
+            v,
+        )
         return {
-            "sensor": sensors[k], "magnitude": fmt_magnitude(r["magnitude"], magnitude_unit(sensors[k], ft)),
+            "sensor": sensors[k],
+            "magnitude": fmt_magnitude(r["magnitude"], magnitude_unit(sensors[k], ft)),
             "detected": int(cell["detection_rate"].count) if ok else "n/a",
             "correct (from the first alarm)": _rate_text(cell, "isolation_accuracy") if ok else "n/a",
             "unknown": _rate_text(cell, "unknown_rate") if ok else "n/a",
             "mis-isolated": _rate_text(cell, "misisolation_rate") if ok else "n/a",
             "decided instead": _decided_instead(dd, sensors) if ok else "–",
-            "diverged": f"{c['n_diverged']}/{c['n_total']}"} | (
-            {ORACLE_LABEL: _rate_text(cell, ORACLE_METRIC) if ok else "n/a"} if oracle else {})
+            "diverged": f"{c['n_diverged']}/{c['n_total']}",
+        } | ({ORACLE_LABEL: _rate_text(cell, ORACLE_METRIC) if ok else "n/a"} if oracle else {})
 
     oracle = bool((metrics["metric"] == ORACLE_METRIC).any())
 
-    L = ["## Isolation\n",
-         "Over the detected flights of each cell: correct, unknown (signature matches no incidence column) and "
-         "mis-isolated (another sensor decided) add up to the detected flights; \"decided instead\" lists the "
-         "mis-isolations by sensor."
-         + (f" \"{ORACLE_LABEL}\": the directional rule on the residuals after the true onset instead of the "
+    L = [
+        "## Isolation\n",
+        "Over the detected flights of each cell: correct, unknown (signature matches no incidence column) and "
+        'mis-isolated (another sensor decided) add up to the detected flights; "decided instead" lists the '
+        "mis-isolations by sensor."
+        + (
+            f' "{ORACLE_LABEL}": the directional rule on the residuals after the true onset instead of the '
             "first alarm, over the same detected flights — a reference that needs the onset, which a deployed "
-            "monitor does not know; not a decision." if oracle else "") + "\n"]
+            "monitor does not know; not a decision."
+            if oracle
+            else ""
+        )
+        + "\n",
+    ]
     L += _cell_tables(metrics, look, need, varying, row)
     L += _residual_table(run, sensors, metrics, look, need, varying)
     return L
@@ -291,31 +371,47 @@ def _residual_table(run, sensors, metrics, look, need, varying) -> list[str]:
     decided = run.decided
     p = len(sensors)
     col = "alarm_signature" if "alarm_signature" in decided.columns else "signature"
-    L = ["### Which residuals fire\n",
-         f"Share of the detected flights in which each residual alarmed within {run.spec.window:g} s of the first "
-         "alarm; * marks the residual Table 2 says stays quiet for the faulty sensor (r¬s for a fault on s). The "
-         "peak-signature rule decides the sensor whose residual is the one left out, so when another residual is "
-         "the quiet one it decides that other sensor; `decided` is the primary rule's commonest decision for the "
-         "commonest set of alarms.\n"]
+    L = [
+        "### Which residuals fire\n",
+        f"Share of the detected flights in which each residual alarmed within {run.spec.window:g} s of the first "
+        "alarm; * marks the residual Table 2 says stays quiet for the faulty sensor (r¬s for a fault on s). The "
+        "peak-signature rule decides the sensor whose residual is the one left out, so when another residual is "
+        "the quiet one it decides that other sensor; `decided` is the primary rule's commonest decision for the "
+        "commonest set of alarms.\n",
+    ]
     rows, notes = [], []
-    v = decided[(decided["status"] == "ok") & (decided["fault_sensor"] >= 0) & decided["detected"].astype(bool)]
+    v = decided[
+        (decided["status"] == "ok") & (decided["fault_sensor"] >= 0) & decided["detected"].astype(bool)
+    ]
     if "pre_alarmed" in v:
         v = v[~v["pre_alarmed"].astype(bool)]
     for (ft, k), g in v.groupby(["fault_type", "fault_sensor"], sort=True):
         keep = []
         for (mag,), gm in g.groupby(["magnitude"], sort=True):
-            ok = [look.get(key, {}).get("detection_rate") for key in
-                  {tuple(_norm(x) for x in t) for t in gm[CELL_KEYS].itertuples(index=False, name=None)}]
+            ok = [
+                look.get(key, {}).get("detection_rate")
+                for key in {
+                    tuple(_norm(x) for x in t) for t in gm[CELL_KEYS].itertuples(index=False, name=None)
+                }
+            ]
             if all(o is not None and o.n >= need for o in ok):
                 keep.append(gm)
                 sig = np.array([[c == "1" for c in s] for s in gm[col]], bool)
                 common, cnt = Counter(gm[col]).most_common(1)[0]
-                row = {"fault": ft, "sensor": sensors[k], "magnitude": fmt_magnitude(mag, magnitude_unit(sensors[k], ft)),
-                       "detected": len(gm)}
+                row = {
+                    "fault": ft,
+                    "sensor": sensors[k],
+                    "magnitude": fmt_magnitude(mag, magnitude_unit(sensors[k], ft)),
+                    "detected": len(gm),
+                }
                 for j in range(p):
-                    row[residual_label(j, sensors)] = f"{100 * sig[:, j].mean():.0f} %" + ("*" if j == k else "")
+                    row[residual_label(j, sensors)] = f"{100 * sig[:, j].mean():.0f} %" + (
+                        "*" if j == k else ""
+                    )
                 iso = int(Counter(gm.loc[gm[col] == common, "isolated"]).most_common(1)[0][0])
-                row["commonest alarms"] = f"{_sig_text(common, sensors)} ({cnt}) → decided {decision_label(iso, sensors)}"
+                row["commonest alarms"] = (
+                    f"{_sig_text(common, sensors)} ({cnt}) → decided {decision_label(iso, sensors)}"
+                )
                 rows.append(row)
         if not keep:
             continue
@@ -326,39 +422,49 @@ def _residual_table(run, sensors, metrics, look, need, varying) -> list[str]:
             sig = np.array([[c == "1" for c in s] for s in gg[col]], bool)
             share = sig.mean(axis=0)
             quiet = int(np.argmin(share))
-            head = (f"- {ft} faults on **{sensors[k]}**: {len(wrong)} of {len(gg)} detected flights mis-isolated, "
-                    f"{nj} as **{sensors[j]}**. ")
+            head = (
+                f"- {ft} faults on **{sensors[k]}**: {len(wrong)} of {len(gg)} detected flights mis-isolated, "
+                f"{nj} as **{sensors[j]}**. "
+            )
             if quiet != k:
-                notes.append(head + f"The quietest residual is {residual_label(quiet, sensors)} (in "
-                             f"{100 * share.min():.0f} % of the alarm sets), while {residual_label(k, sensors)}, the "
-                             f"one that should stay quiet, is in {100 * share[k]:.0f} %.")
+                notes.append(
+                    head + f"The quietest residual is {residual_label(quiet, sensors)} (in "
+                    f"{100 * share.min():.0f} % of the alarm sets), while {residual_label(k, sensors)}, the "
+                    f"one that should stay quiet, is in {100 * share[k]:.0f} %."
+                )
             else:
-                notes.append(head + f"{residual_label(k, sensors)}, the residual that should stay quiet, is the "
-                             f"quietest (in {100 * share[k]:.0f} % of the alarm sets): the alarms point the right "
-                             "way and the mis-isolations are the primary rule's, at magnitudes whose onset jump "
-                             "is close to the fault-free floor (docs/attribution.md).")
+                notes.append(
+                    head + f"{residual_label(k, sensors)}, the residual that should stay quiet, is the "
+                    f"quietest (in {100 * share[k]:.0f} % of the alarm sets): the alarms point the right "
+                    "way and the mis-isolations are the primary rule's, at magnitudes whose onset jump "
+                    "is close to the fault-free floor (docs/attribution.md)."
+                )
     if rows:
         L.append(md_table(pd.DataFrame(rows).fillna("")) + "\n")
     if notes:
         L.append("Systematic mis-isolations:\n")
         L += notes
-        L.append("\nThe residuals respond to the closed-loop reaction to the fault, not only to the fault itself: the "
-                 "controller acts on the observer's polluted estimate and moves the vehicle, and that motion "
-                 "excites the members that can see it (paper-notes §20). A measured example, from the loop that "
-                 "rotated the inputs with the measured yaw: an x bias drove the vehicle mainly along y, so r¬y "
-                 "stayed quietest and the signature matched y's column; with true-state feedback the same faults "
-                 "were isolated as Table 2 says (docs/paper-notes.md §27). Faults too small to alarm at onset "
-                 "(the directional rule's information is the onset jump) are decided from that later reaction.\n")
+        L.append(
+            "\nThe residuals respond to the closed-loop reaction to the fault, not only to the fault itself: the "
+            "controller acts on the observer's polluted estimate and moves the vehicle, and that motion "
+            "excites the members that can see it (paper-notes §20). A measured example, from the loop that "
+            "rotated the inputs with the measured yaw: an x bias drove the vehicle mainly along y, so r¬y "
+            "stayed quietest and the signature matched y's column; with true-state feedback the same faults "
+            "were isolated as Table 2 says (docs/paper-notes.md §27). Faults too small to alarm at onset "
+            "(the directional rule's information is the onset jump) are decided from that later reaction.\n"
+        )
     return L
 
 
 def _false_alarm_table(run, sensors, metrics, look) -> list[str]:
-    L = ["## False alarms\n",
-         "Fault-free cells (the twins: whole evaluated flight [eval_start, T]). The simulator records each "
-         "residual's first alarm time, not the number of alarm events, so the per-hour rate counts **flights "
-         "with a false alarm per flight-hour** of exposure (Garwood interval), not alarm events. A faulty cell's "
-         "flights before onset are the same flights as its twin's (common seeds); they appear as pre-alarmed "
-         "in the detection table.\n"]
+    L = [
+        "## False alarms\n",
+        "Fault-free cells (the twins: whole evaluated flight [eval_start, T]). The simulator records each "
+        "residual's first alarm time, not the number of alarm events, so the per-hour rate counts **flights "
+        "with a false alarm per flight-hour** of exposure (Garwood interval), not alarm events. A faulty cell's "
+        "flights before onset are the same flights as its twin's (common seeds); they appear as pre-alarmed "
+        "in the detection table.\n",
+    ]
     rows = []
     fa = metrics[(metrics["metric"] == "false_alarm_rate") & (metrics["fault_sensor"] < 0)]
     varying = [k for k in VARIANT if fa[k].astype(str).nunique() > 1]
@@ -366,12 +472,21 @@ def _false_alarm_table(run, sensors, metrics, look) -> list[str]:
         cell = look[_key(r)]
         c = _counts(cell)
         ph = cell.get("false_alarm_flights_per_hour")
-        rows.append({**{k: r[k] for k in varying},
-                     "flights": c["n_total"], "diverged": f"{c['n_diverged']} = " + _rate_text(cell, "diverged_rate"),
-                     "valid": c["n_valid"], "with a false alarm": int(r["count"]),
-                     "per flight": _ci(r["value"], r["lo"], r["hi"]),
-                     "flights with a false alarm per flight-hour": (f"{ph.value:.3g} [{ph.lo:.3g}, {ph.hi:.3g}] "
-                                                                    f"over {ph.n:.3g} h") if ph is not None else "–"})
+        rows.append(
+            {
+                **{k: r[k] for k in varying},
+                "flights": c["n_total"],
+                "diverged": f"{c['n_diverged']} = " + _rate_text(cell, "diverged_rate"),
+                "valid": c["n_valid"],
+                "with a false alarm": int(r["count"]),
+                "per flight": _ci(r["value"], r["lo"], r["hi"]),
+                "flights with a false alarm per flight-hour": (
+                    f"{ph.value:.3g} [{ph.lo:.3g}, {ph.hi:.3g}] over {ph.n:.3g} h"
+                )
+                if ph is not None
+                else "–",
+            }
+        )
     if rows:
         L.append(md_table(pd.DataFrame(rows)) + "\n")
     return L
@@ -380,21 +495,33 @@ def _false_alarm_table(run, sensors, metrics, look) -> list[str]:
 def _mdf_section(spec, sensors, mdf, varying) -> list[str]:
     if not len(mdf):
         return []
-    L = [f"## Minimum detectable fault (detection probability ≥ {spec.detection_target:g})\n",
-         "A logistic curve in log-magnitude fitted by maximum likelihood to the detection counts of all used "
-         "magnitudes of one sensor and sign at once; the MDF is where it crosses the target, with a "
-         f"{spec.level:.0%} parametric-bootstrap interval (joint over the grid). Cells with fewer evaluable flights "
-         "than the claim needs are left out (\"left out\"). Fit p: deviance goodness of fit (small: the curve "
-         "does not describe the cells; NaN with 2 cells). Grid reading: the smallest used grid magnitude from "
-         "which the observed rate stays ≥ target (no interval; for reference only).\n"]
+    L = [
+        f"## Minimum detectable fault (detection probability ≥ {spec.detection_target:g})\n",
+        "A logistic curve in log-magnitude fitted by maximum likelihood to the detection counts of all used "
+        "magnitudes of one sensor and sign at once; the MDF is where it crosses the target, with a "
+        f"{spec.level:.0%} parametric-bootstrap interval (joint over the grid). Cells with fewer evaluable flights "
+        'than the claim needs are left out ("left out"). Fit p: deviance goodness of fit (small: the curve '
+        "does not describe the cells; NaN with 2 cells). Grid reading: the smallest used grid magnitude from "
+        "which the observed rate stays ≥ target (no interval; for reference only).\n",
+    ]
     rows = []
     for _, r in mdf.iterrows():
         unit = magnitude_unit(r["sensor"], r["fault_type"])
-        rows.append({"fault": r["fault_type"], "sensor": r["sensor"], "sign": "m < 0" if r["sign"] < 0 else "m > 0",
-                     **{k: r[k] for k in varying}, f"MDF [{spec.level:.0%} CI]": _mdf_text(r, unit),
-                     "cells used": int(r["cells_used"]), "left out": r["excluded"] or "–",
-                     "fit p": r["fit_p"], "grid reading": (f"{r['grid_mdf']:g} {unit}" if r["grid_mdf"] == r["grid_mdf"]
-                                                         else "not reached")})
+        rows.append(
+            {
+                "fault": r["fault_type"],
+                "sensor": r["sensor"],
+                "sign": "m < 0" if r["sign"] < 0 else "m > 0",
+                **{k: r[k] for k in varying},
+                f"MDF [{spec.level:.0%} CI]": _mdf_text(r, unit),
+                "cells used": int(r["cells_used"]),
+                "left out": r["excluded"] or "–",
+                "fit p": r["fit_p"],
+                "grid reading": (
+                    f"{r['grid_mdf']:g} {unit}" if r["grid_mdf"] == r["grid_mdf"] else "not reached"
+                ),
+            }
+        )
     L.append(md_table(pd.DataFrame(rows)) + "\n")
     return L
 

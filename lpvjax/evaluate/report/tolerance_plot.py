@@ -3,7 +3,7 @@ magnitude, one line per loop variant (the report's section "Fault tolerance").""
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import matplotlib
 
@@ -32,11 +32,19 @@ def plot_tolerance(table: pd.DataFrame, sensors: Sequence[str], fault_type: str 
             m = gv["magnitude"].abs().to_numpy(float)
             for row, key in ((0, "rmse"), (1, "tilt")):
                 y = gv[key].to_numpy(float)
-                line, = axs[row, j].plot(m[np.isfinite(y)], y[np.isfinite(y)], "o-", label=str(v))
+                (line,) = axs[row, j].plot(m[np.isfinite(y)], y[np.isfinite(y)], "o-", label=str(v))
                 lost = ~np.isfinite(y) & (gv["diverged"].to_numpy(float) >= 1.0)
-                if lost.any():   # every flight diverged: nothing to average; an x on the axis
-                    axs[row, j].plot(m[lost], np.zeros(lost.sum()), "x", ms=9, mew=2, color=line.get_color(),
-                                     clip_on=False, transform=axs[row, j].get_xaxis_transform())
+                if lost.any():  # every flight diverged: nothing to average; an x on the axis
+                    axs[row, j].plot(
+                        m[lost],
+                        np.zeros(lost.sum()),
+                        "x",
+                        ms=9,
+                        mew=2,
+                        color=line.get_color(),
+                        clip_on=False,
+                        transform=axs[row, j].get_xaxis_transform(),
+                    )
         axs[0, j].set_yscale("log")
         axs[0, j].set_title(f"{fault_type} on {s}")
         axs[0, j].set_ylabel(f"RMS error of {s} after onset ({sensor_unit(s) or '-'})")

@@ -24,12 +24,22 @@ It imports nothing else of :mod:`lpvjax.evaluate`.
 
 from __future__ import annotations
 
-from .comparisons import (McNemarResult, mann_whitney, mcnemar, mcnemar_counts, paired_bootstrap,  # noqa: F401
-                          sign_flip_test)
-from .intervals import (_check_level, _counts, _norm_method, _whole, _z, clopper_pearson_interval,  # noqa: F401
-                        poisson_rate_interval, proportion_interval, wilson_interval)
-from .planning import ClaimCheck, assess_claim, n_for_width, n_for_zero_events, one_sided_bounds  # noqa: F401
-from .resampling import MIN_BOOT, _as_stat, _tol, bootstrap_ci, jackknife  # noqa: F401
+from .comparisons import (
+    McNemarResult,
+    mann_whitney,
+    mcnemar,
+    mcnemar_counts,
+    paired_bootstrap,
+    sign_flip_test,
+)
+from .intervals import (
+    clopper_pearson_interval,
+    poisson_rate_interval,
+    proportion_interval,
+    wilson_interval,
+)
+from .planning import ClaimCheck, assess_claim, n_for_width, n_for_zero_events, one_sided_bounds
+from .resampling import MIN_BOOT, bootstrap_ci, jackknife
 
 __all__ = [
     "wilson_interval",

@@ -6,15 +6,15 @@ Conventions: :mod:`lpvjax.evaluate.stats`.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 from scipy import stats as _st
 
 from ...checks import check_int
 from ...errors import ConfigError
-from . import resampling as _rs   # _rs._BLOCK read at call time (tests shrink it)
+from . import resampling as _rs  # _rs._BLOCK read at call time (tests shrink it)
 from .intervals import _check_level, _whole
 from .resampling import MIN_BOOT, _as_stat, _tol, bootstrap_ci
 
@@ -75,7 +75,9 @@ def _outcomes(v, name: str) -> np.ndarray:
     except (TypeError, ValueError):
         f = np.array([np.nan])
     if not np.all((f == 0) | (f == 1)):
-        raise ConfigError(f"mcnemar: outcomes {name} must be booleans or 0/1 (got NaN, missing or other values)")
+        raise ConfigError(
+            f"mcnemar: outcomes {name} must be booleans or 0/1 (got NaN, missing or other values)"
+        )
     return f == 1
 
 
@@ -114,8 +116,9 @@ def mann_whitney(x, y) -> tuple[float, float]:
     return float(r.statistic), float(r.pvalue)
 
 
-def sign_flip_test(d, stat: Callable | str = "median", n_perm: int = 2000, seed: int = 0,
-                   exact_upto: int = 16) -> float:
+def sign_flip_test(
+    d, stat: Callable | str = "median", n_perm: int = 2000, seed: int = 0, exact_upto: int = 16
+) -> float:
     """Two-sided sign-flip (paired permutation) p-value of ``stat(d)`` against 0.
 
     Under the null hypothesis that the two members of each pair are
@@ -174,7 +177,12 @@ def sign_flip_test(d, stat: Callable | str = "median", n_perm: int = 2000, seed:
 
 
 def paired_bootstrap(
-    x, y, stat: Callable | str = "median", level: float = 0.95, n_boot: int = 2000, seed: int = 0,
+    x,
+    y,
+    stat: Callable | str = "median",
+    level: float = 0.95,
+    n_boot: int = 2000,
+    seed: int = 0,
     n_perm: int | None = None,
 ) -> dict:
     """Paired comparison of ``stat(x - y)`` over pairs where both are finite.
@@ -211,5 +219,11 @@ def paired_bootstrap(
     est, lo, hi = bootstrap_ci(d, stat, level, n_boot, seed)
     exact = d.size <= 16
     p = sign_flip_test(d, stat, n_boot if n_perm is None else n_perm, seed + 1)
-    return {"n_pairs": int(d.size), "estimate": est, "lo": lo, "hi": hi, "pvalue": p,
-            "test": "sign-flip exact" if exact else "sign-flip monte carlo"}
+    return {
+        "n_pairs": int(d.size),
+        "estimate": est,
+        "lo": lo,
+        "hi": hi,
+        "pvalue": p,
+        "test": "sign-flip exact" if exact else "sign-flip monte carlo",
+    }

@@ -46,7 +46,7 @@ def n_for_width(width: float, p: float = 0.5, level: float = 0.95, method: str =
         raise ConfigError(f"p: anticipated proportion must be in [0, 1], got {p}")
     z = _z(level)
     # Wald guess as upper bracket, then bisection (width decreases with n at fixed p)
-    hi = max(4, int(math.ceil(4 * z * z * max(p * (1 - p), 0.25 / 16) / width ** 2 + 4 * z * z / width)))
+    hi = max(4, int(math.ceil(4 * z * z * max(p * (1 - p), 0.25 / 16) / width**2 + 4 * z * z / width)))
     while _width(hi, p, level, method) > width:
         hi *= 2
     lo = 1
@@ -143,6 +143,7 @@ def _claim_verdict(lo: float, hi: float, target: float, direction: str) -> str:
 
 def _n_to_settle(p: float, n: int, target: float, direction: str, level: float, method: str) -> int:
     """Smallest ``m > n`` whose one-sided bounds at the observed rate ``p`` settle the claim."""
+
     def settles(m: int) -> bool:
         lo, hi = one_sided_bounds(p * m, m, level, method)
         return _claim_verdict(float(lo), float(hi), target, direction) != "too few realizations"
@@ -150,7 +151,7 @@ def _n_to_settle(p: float, n: int, target: float, direction: str, level: float, 
     # Wilson's bounds are the roots of (p - t)^2 = z^2 t (1 - t) / m: closed form at t = target
     z = float(_st.norm.ppf(level))
     m0 = z * z * target * (1.0 - target) / (p - target) ** 2
-    if m0 > 2.0 ** 52:  # beyond float resolution of the counts: the closed form itself
+    if m0 > 2.0**52:  # beyond float resolution of the counts: the closed form itself
         return int(math.ceil(m0))
     lo, hi = int(n), max(int(n) + 1, int(math.ceil(m0)))
     while not settles(hi):  # Clopper-Pearson is wider: double until settled
@@ -198,6 +199,8 @@ def assess_claim(
     need = 0
     if verdict == "too few realizations":
         need = _n_to_settle(p, int(n), target, direction, level, method) if n > 0 and p != target else -1
-    msg = (f"{claim}: {verdict} (estimate {p:.4g}, one-sided {level:.0%} bounds [{lo:.4g}, {hi:.4g}], n={n}"
-           + (f"; about {need} realizations needed)" if need > 0 else ")"))
+    msg = (
+        f"{claim}: {verdict} (estimate {p:.4g}, one-sided {level:.0%} bounds [{lo:.4g}, {hi:.4g}], n={n}"
+        + (f"; about {need} realizations needed)" if need > 0 else ")")
+    )
     return ClaimCheck(claim, verdict, p, lo, hi, int(n), int(need), msg)

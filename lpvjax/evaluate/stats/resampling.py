@@ -6,7 +6,7 @@ Conventions: :mod:`lpvjax.evaluate.stats`.
 from __future__ import annotations
 
 import math
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 from scipy import stats as _st
@@ -29,8 +29,7 @@ _QUANTILES = {"median": 0.5, "p90": 0.9}
 def _as_stat(stat: Callable | str) -> Callable:
     if callable(stat):
         return stat
-    table = {"mean": np.mean, "median": np.median,
-             "p90": lambda x, axis=-1: np.quantile(x, 0.9, axis=axis)}
+    table = {"mean": np.mean, "median": np.median, "p90": lambda x, axis=-1: np.quantile(x, 0.9, axis=axis)}
     if stat not in table:
         raise ConfigError(f"bootstrap: unknown statistic {stat!r}; use one of {', '.join(table)}")
     return table[stat]
@@ -48,7 +47,7 @@ def _resampled(x: np.ndarray, f: Callable, n_boot: int, rng: np.random.Generator
     rows = max(1, _BLOCK // n)
     for s in range(0, n_boot, rows):
         m = min(rows, n_boot - s)
-        boot[s:s + m] = f(x[rng.integers(0, n, size=(m, n))], axis=-1)
+        boot[s : s + m] = f(x[rng.integers(0, n, size=(m, n))], axis=-1)
     return boot
 
 
@@ -179,7 +178,7 @@ def bootstrap_ci(
         d = jackknife(x, stat)
         d = d.mean() - d
         den = 6.0 * np.sum(d * d) ** 1.5
-        acc = float(np.sum(d ** 3) / den) if den > 0 else 0.0
+        acc = float(np.sum(d**3) / den) if den > 0 else 0.0
         zq = _st.norm.ppf(q)
         q = _st.norm.cdf(z0 + (z0 + zq) / (1.0 - acc * (z0 + zq)))
     lo, hi = np.quantile(boot, q)

@@ -19,8 +19,9 @@ import os
 import shutil
 import tempfile
 import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any
 
 from ...design.file import Design, DesignConfig, load_design
 from ...errors import CertificateError, ConfigError, DesignFileError, SynthesisError
@@ -94,8 +95,14 @@ def _read_entry(entry: Path, config: DesignConfig, say: Callable[[str], None]) -
     return None
 
 
-def _make(nd: NamedDesign, config: DesignConfig, entry: Path, synth: Callable, say: Callable[[str], None],
-          progress: bool) -> Design | dict:
+def _make(
+    nd: NamedDesign,
+    config: DesignConfig,
+    entry: Path,
+    synth: Callable,
+    say: Callable[[str], None],
+    progress: bool,
+) -> Design | dict:
     """Synthesize into a partial folder and publish it: the design, or the failure's record."""
     entry.parent.mkdir(parents=True, exist_ok=True)
     partial = Path(tempfile.mkdtemp(prefix=f"{_PARTIAL}{entry.name}-", dir=entry.parent))
@@ -104,13 +111,19 @@ def _make(nd: NamedDesign, config: DesignConfig, entry: Path, synth: Callable, s
         try:
             design = synth(config, log=lambda s: say("  " + s), progress=progress)
         except (SynthesisError, CertificateError) as exc:
-            fail = {"name": nd.name, "error": type(exc).__name__, "reason": _reason(exc),
-                    "config": canonical_config(config), "key": entry.name, "versions": versions(),
-                    "when": time.strftime("%Y-%m-%d %H:%M:%S")}
+            fail = {
+                "name": nd.name,
+                "error": type(exc).__name__,
+                "reason": _reason(exc),
+                "config": canonical_config(config),
+                "key": entry.name,
+                "versions": versions(),
+                "when": time.strftime("%Y-%m-%d %H:%M:%S"),
+            }
             atomic_write_json(partial / FAILURE, fail)
             _publish(partial, entry)
             return fail
-        except ConfigError as exc:   # e.g. sensors that leave the model unobservable: the spec is wrong
+        except ConfigError as exc:  # e.g. sensors that leave the model unobservable: the spec is wrong
             raise ConfigError(f"[designs.{nd.name}]: {_reason(exc)}") from None
         design.save(partial)
         _publish(partial, entry)
@@ -120,8 +133,13 @@ def _make(nd: NamedDesign, config: DesignConfig, entry: Path, synth: Callable, s
     return load_design(entry)
 
 
-def resolve_named(entries: Sequence[NamedDesign], cache: str | Path, log: Callable[[str], None] | None = None,
-                  progress: bool = False, synth: Callable | None = None) -> tuple[dict[str, Design], dict[str, dict]]:
+def resolve_named(
+    entries: Sequence[NamedDesign],
+    cache: str | Path,
+    log: Callable[[str], None] | None = None,
+    progress: bool = False,
+    synth: Callable | None = None,
+) -> tuple[dict[str, Design], dict[str, dict]]:
     """The designs of ``[designs]``: loaded from the cache, or synthesized into it once.
 
     Parameters
@@ -154,18 +172,30 @@ def resolve_named(entries: Sequence[NamedDesign], cache: str | Path, log: Callab
     """
     say = log or (lambda s: None)
     if synth is None:
-        from ...design.synthesis import synthesize as synth   # cvxpy: only when a design must be made
+        from ...design.synthesis import synthesize as synth  # cvxpy: only when a design must be made
     cache = Path(cache)
     _clean_partials(cache)
     designs: dict[str, Design] = {}
     records: dict[str, dict] = {}
     for nd in entries:
-        rec: dict[str, Any] = {"name": nd.name, "description": nd.description, "overrides": dict(nd.overrides),
-                               "synthesized": False, "status": "ok", "error": "", "reason": ""}
+        rec: dict[str, Any] = {
+            "name": nd.name,
+            "description": nd.description,
+            "overrides": dict(nd.overrides),
+            "synthesized": False,
+            "status": "ok",
+            "error": "",
+            "reason": "",
+        }
         if nd.path is not None:
             d = load_design(nd.path)
-            rec.update(source="folder", config=d.meta.get("config"), key=None, path=str(Path(nd.path).resolve()),
-                       design_hash=d.hash)
+            rec.update(
+                source="folder",
+                config=d.meta.get("config"),
+                key=None,
+                path=str(Path(nd.path).resolve()),
+                design_hash=d.hash,
+            )
             designs[nd.name] = d
             records[nd.name] = rec
             say(f"design {nd.name}: {nd.path}")
@@ -180,12 +210,20 @@ def resolve_named(entries: Sequence[NamedDesign], cache: str | Path, log: Callab
         else:
             say(f"design {nd.name}: cached in {entry}")
         if isinstance(got, dict):
-            rec.update(status="infeasible", error=got.get("error", ""), reason=got.get("reason", ""),
-                       design_hash=None)
-            say(f"design {nd.name}: infeasible" + ("" if rec["synthesized"] else
-                                                   f" (cached in {entry}; delete it to try again)"))
+            rec.update(
+                status="infeasible",
+                error=got.get("error", ""),
+                reason=got.get("reason", ""),
+                design_hash=None,
+            )
+            say(
+                f"design {nd.name}: infeasible"
+                + ("" if rec["synthesized"] else f" (cached in {entry}; delete it to try again)")
+            )
         else:
-            got.origin = str(entry.resolve()) + (" (synthesized by this run)" if rec["synthesized"] else " (cached)")
+            got.origin = str(entry.resolve()) + (
+                " (synthesized by this run)" if rec["synthesized"] else " (cached)"
+            )
             rec["design_hash"] = got.hash
             designs[nd.name] = got
         records[nd.name] = rec

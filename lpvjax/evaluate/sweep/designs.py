@@ -15,7 +15,8 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
-from typing import Any, Callable, Mapping
+from collections.abc import Callable, Mapping
+from typing import Any
 
 from ...design.file import LAYOUT_VERSION, DesignConfig
 from ...design.kinematic import FIGURE_NAMES, RESIDUALS
@@ -23,8 +24,15 @@ from ...design.params import STATE_NAMES, QuadrotorParams
 from ...errors import ConfigError
 from ...io import config_hash
 
-__all__ = ["NamedDesign", "DESIGN_KEYS", "CACHE_VERSION", "parse_designs", "design_key", "canonical_config",
-           "changed_fields"]
+__all__ = [
+    "NamedDesign",
+    "DESIGN_KEYS",
+    "CACHE_VERSION",
+    "parse_designs",
+    "design_key",
+    "canonical_config",
+    "changed_fields",
+]
 
 #: Bump when a cached design made from the same config would differ (a change of the synthesis): every cache
 #: entry is then made again.  The design-file layout version is part of the key too.
@@ -32,8 +40,11 @@ CACHE_VERSION = 1
 
 _FIELDS = {f.name for f in dataclasses.fields(DesignConfig)}
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\-]*$")
-_CHOICES = {"coordinates": ("heading", "paper"), "weighting": ("projector", "identity"),
-            "solver": ("clarabel", "scs")}
+_CHOICES = {
+    "coordinates": ("heading", "paper"),
+    "weighting": ("projector", "identity"),
+    "solver": ("clarabel", "scs"),
+}
 _PARAMS = tuple(f.name for f in dataclasses.fields(QuadrotorParams))
 
 
@@ -73,7 +84,10 @@ DESIGN_KEYS: dict[str, tuple[Callable[[Any], bool], str]] = {
     "solver": (lambda v: v in _CHOICES["solver"], "one of 'clarabel', 'scs'"),
     "params": (_table(_PARAMS), f"a table of {', '.join(_PARAMS)} = finite numbers (design model, Table 1)"),
     "residuals": (lambda v: v in RESIDUALS, "one of 'paper', 'imu' (residual generator, docs/robust.md)"),
-    "kinematic": (_table(FIGURE_NAMES), f"a table of {', '.join(FIGURE_NAMES)} = finite numbers (kinematic filters)"),
+    "kinematic": (
+        _table(FIGURE_NAMES),
+        f"a table of {', '.join(FIGURE_NAMES)} = finite numbers (kinematic filters)",
+    ),
 }
 assert set(DESIGN_KEYS) - {"description", "path"} == _FIELDS, "DESIGN_KEYS must list every DesignConfig field"
 
@@ -139,14 +153,20 @@ def design_key(config: DesignConfig) -> str:
     """Cache key of a design config: a stable hash of every field (defaults included), the design-file layout
     version and :data:`CACHE_VERSION` (16 hex digits).  Equal configs written differently (``0`` / ``0.0``,
     tuple / list) have the same key; the key does not depend on the Python session or the machine."""
-    return config_hash({"what": "lpvjax design", "cache_version": CACHE_VERSION, "layout": LAYOUT_VERSION,
-                        "config": canonical_config(config)})
+    return config_hash(
+        {
+            "what": "lpvjax design",
+            "cache_version": CACHE_VERSION,
+            "layout": LAYOUT_VERSION,
+            "config": canonical_config(config),
+        }
+    )
 
 
 def changed_fields(config: Mapping[str, Any]) -> dict[str, Any]:
     """The fields of a config dictionary (a design file's ``meta["config"]``) that differ from the defaults."""
     ref = canonical_config(DesignConfig())
-    ref.update({"residuals": "paper", "kinematic": None})   # left out of the paper design's dict (its hash)
+    ref.update({"residuals": "paper", "kinematic": None})  # left out of the paper design's dict (its hash)
     cur = _floats(dict(config))
     return {k: v for k, v in cur.items() if k in ref and v != ref[k]}
 
@@ -175,8 +195,10 @@ def parse_designs(table: Any, where: Callable[[str, str], str]) -> tuple[NamedDe
         tracked outputs.
     """
     if not isinstance(table, dict) or not table:
-        raise ConfigError(f"{where('designs', '')}: [designs]: give at least one design, e.g. "
-                          "[designs.nominal] (the default) and [designs.slow] decay = 0.05")
+        raise ConfigError(
+            f"{where('designs', '')}: [designs]: give at least one design, e.g. "
+            "[designs.nominal] (the default) and [designs.slow] decay = 0.05"
+        )
     out: list[NamedDesign] = []
     seen: dict[str, str] = {}
     for name, body in table.items():
@@ -188,7 +210,9 @@ def parse_designs(table: Any, where: Callable[[str, str], str]) -> tuple[NamedDe
         if not _NAME.match(name):
             raise err("", "a design name is letters, digits, '_', '-' or '.' (it names table rows and files)")
         if not isinstance(body, dict):
-            raise err("", f"a design is a table of DesignConfig keys ({', '.join(DESIGN_KEYS)}), got {body!r}")
+            raise err(
+                "", f"a design is a table of DesignConfig keys ({', '.join(DESIGN_KEYS)}), got {body!r}"
+            )
         for k, v in body.items():
             if k not in DESIGN_KEYS:
                 raise err(k, f"unknown key; allowed: {', '.join(DESIGN_KEYS)}")
@@ -198,8 +222,11 @@ def parse_designs(table: Any, where: Callable[[str, str], str]) -> tuple[NamedDe
         over = {k: v for k, v in body.items() if k not in ("description", "path")}
         if "path" in body:
             if over:
-                raise err("path", f"a design folder takes no DesignConfig overrides (got {', '.join(over)}): "
-                                  "give either path or overrides")
+                raise err(
+                    "path",
+                    f"a design folder takes no DesignConfig overrides (got {', '.join(over)}): "
+                    "give either path or overrides",
+                )
             out.append(NamedDesign(name, {}, body["path"], body.get("description", "")))
             continue
         try:
@@ -208,13 +235,16 @@ def parse_designs(table: Any, where: Callable[[str, str], str]) -> tuple[NamedDe
         except ConfigError as exc:
             key = next((k for k in over if str(exc).startswith(k)), "")
             raise err(key, " ".join(str(exc).split())) from None
-        except TypeError as exc:   # a params table with a wrong key slipped past the check: never expected
+        except TypeError as exc:  # a params table with a wrong key slipped past the check: never expected
             raise err("", " ".join(str(exc).split())) from None
         nd = NamedDesign(name, over, None, body.get("description", ""))
         h = design_key(cfg)
         if h in seen:
-            raise err("", f"the same configuration as [designs.{seen[h]}] (key {h}): change an override or drop "
-                          "one of them (the same design on the same flights gives the same numbers)")
+            raise err(
+                "",
+                f"the same configuration as [designs.{seen[h]}] (key {h}): change an override or drop "
+                "one of them (the same design on the same flights gives the same numbers)",
+            )
         seen[h] = name
         out.append(nd)
     configs = [(d.name, d.config()) for d in out if d.path is None]
@@ -222,9 +252,11 @@ def parse_designs(table: Any, where: Callable[[str, str], str]) -> tuple[NamedDe
         ref_name, ref = configs[0]
         for f in ("sensors", "tracked"):
             if tuple(getattr(cfg, f)) != tuple(getattr(ref, f)):
-                raise ConfigError(f"{where(f'designs.{name}', f)}: [designs.{name}] {f}: every design of a sweep "
-                                  f"must have the same {f} (the flights and tables are shared): "
-                                  f"{list(getattr(cfg, f))} vs {list(getattr(ref, f))} of [designs.{ref_name}]")
+                raise ConfigError(
+                    f"{where(f'designs.{name}', f)}: [designs.{name}] {f}: every design of a sweep "
+                    f"must have the same {f} (the flights and tables are shared): "
+                    f"{list(getattr(cfg, f))} vs {list(getattr(ref, f))} of [designs.{ref_name}]"
+                )
     return tuple(out)
 
 
@@ -236,10 +268,19 @@ _MODELS_CHECKED: set = set()
 def _check_model(cfg: DesignConfig) -> None:
     """The model-level checks of the synthesis (coordinates, sensors, dd), without any LMI: errors now, not
     after the other designs were synthesized."""
-    from ...design.lpv import build_lpv   # JAX (the Jacobians), never cvxpy
+    from ...design.lpv import build_lpv  # JAX (the Jacobians), never cvxpy
 
-    key = repr((tuple(cfg.psi_vertices), tuple(cfg.sensors), tuple(cfg.tracked), cfg.coordinates, cfg.sigma,
-                sorted((cfg.dd or {}).items()), cfg.params))
+    key = repr(
+        (
+            tuple(cfg.psi_vertices),
+            tuple(cfg.sensors),
+            tuple(cfg.tracked),
+            cfg.coordinates,
+            cfg.sigma,
+            sorted((cfg.dd or {}).items()),
+            cfg.params,
+        )
+    )
     if key in _MODELS_CHECKED:
         return
     build_lpv(cfg.psi_vertices, cfg.sensors, cfg.tracked, cfg.coordinates, cfg.sigma, cfg.dd, cfg.params)

@@ -19,14 +19,26 @@ import importlib
 import logging
 import os
 import time
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
-from typing import Any, Callable, Iterator, Sequence
+from typing import Any
 
 from ...errors import ConfigError, LpvjaxError
-from ...runtime import default_compile_cache, enable_compile_cache   # re-exported: the workers' set-up
+from ...runtime import default_compile_cache, enable_compile_cache  # re-exported: the workers' set-up
 
-__all__ = ["ENGINES", "DASK_HINT", "Job", "WorkerSetup", "SerialEngine", "DaskEngine", "make_engine",
-           "setup_worker", "enable_compile_cache", "default_compile_cache", "import_dask"]
+__all__ = [
+    "ENGINES",
+    "DASK_HINT",
+    "Job",
+    "WorkerSetup",
+    "SerialEngine",
+    "DaskEngine",
+    "make_engine",
+    "setup_worker",
+    "enable_compile_cache",
+    "default_compile_cache",
+    "import_dask",
+]
 
 #: The engines ``lpvjax sweep --engine`` offers.
 ENGINES = ("serial", "dask")
@@ -83,7 +95,9 @@ def setup_worker(setup: WorkerSetup) -> None:
 
     configure(x64=setup.x64)
     if setup.compile_cache is not None:
-        enable_compile_cache(default_compile_cache() if setup.compile_cache == "auto" else setup.compile_cache)
+        enable_compile_cache(
+            default_compile_cache() if setup.compile_cache == "auto" else setup.compile_cache
+        )
     _SETUP[:] = [setup]
 
 
@@ -133,7 +147,7 @@ class SerialEngine:
     def close(self) -> None:
         pass
 
-    def __enter__(self) -> "SerialEngine":
+    def __enter__(self) -> SerialEngine:
         return self
 
     def __exit__(self, *exc: Any) -> None:
@@ -177,12 +191,20 @@ class DaskEngine:
 
     name = "dask"
 
-    def __init__(self, workers: int | None = None, scheduler: str | None = None,
-                 setup: WorkerSetup = WorkerSetup(), timeout: float = 10.0, retries: int = 2) -> None:
+    def __init__(
+        self,
+        workers: int | None = None,
+        scheduler: str | None = None,
+        setup: WorkerSetup = WorkerSetup(),
+        timeout: float = 10.0,
+        retries: int = 2,
+    ) -> None:
         dask, distributed = import_dask()
         if (workers is None) == (scheduler is None):
-            raise ConfigError("--engine dask: give --workers N (a local cluster) or --scheduler ADDRESS (an "
-                              "existing one), not both")
+            raise ConfigError(
+                "--engine dask: give --workers N (a local cluster) or --scheduler ADDRESS (an "
+                "existing one), not both"
+            )
         if workers is not None and workers < 1:
             raise ConfigError(f"--workers: must be an integer >= 1, got {workers}")
         self.setup, self.retries, self.cluster = setup, int(retries), None
@@ -191,7 +213,7 @@ class DaskEngine:
         self._shared: dict[int, tuple[Any, Any]] = {}
         self._warm: list[Any] = []
         self.warm_info: list[dict] = []
-        config = {"distributed.worker.multiprocessing-method": "spawn"}   # never fork a process holding JAX
+        config = {"distributed.worker.multiprocessing-method": "spawn"}  # never fork a process holding JAX
         with dask.config.set(config):
             if scheduler is not None:
                 _probe(distributed, scheduler, timeout)
@@ -205,8 +227,13 @@ class DaskEngine:
                 self.client = client
             else:
                 self.cluster = distributed.LocalCluster(
-                    n_workers=int(workers), threads_per_worker=1, processes=True, dashboard_address=None,
-                    silence_logs=logging.ERROR, scheduler_port=0)
+                    n_workers=int(workers),
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=None,
+                    silence_logs=logging.ERROR,
+                    scheduler_port=0,
+                )
                 self.client = distributed.Client(self.cluster, set_as_default=False)
         self.address = self.client.scheduler.address
 
@@ -233,9 +260,18 @@ class DaskEngine:
         tunes, instead of after.  Its errors are ignored (the real points raise them).
         """
         for i, addr in enumerate(self.client.scheduler_info().get("workers", {})):
-            self._warm.append(self.client.submit(_run_task, self.setup, _warm_task, (fn, args), pure=False,
-                                                 key=f"lpvjax-warm-{i}-{id(self)}-{len(self._warm)}",
-                                                 workers=[addr], allow_other_workers=False))
+            self._warm.append(
+                self.client.submit(
+                    _run_task,
+                    self.setup,
+                    _warm_task,
+                    (fn, args),
+                    pure=False,
+                    key=f"lpvjax-warm-{i}-{id(self)}-{len(self._warm)}",
+                    workers=[addr],
+                    allow_other_workers=False,
+                )
+            )
 
     def _end_warm(self) -> None:
         """Record the warm-ups that finished (``warm_info``: pid, compile seconds); cancel the others."""
@@ -258,8 +294,15 @@ class DaskEngine:
             return
         futures = {}
         for job in jobs:
-            fut = self.client.submit(_run_task, self.setup, job.fn, job.args, key=f"lpvjax-{job.key}", pure=False,
-                                     retries=self.retries)
+            fut = self.client.submit(
+                _run_task,
+                self.setup,
+                job.fn,
+                job.args,
+                key=f"lpvjax-{job.key}",
+                pure=False,
+                retries=self.retries,
+            )
             futures[fut] = job
         try:
             for fut in self._distributed.as_completed(futures, loop=self.client.loop):
@@ -280,7 +323,7 @@ class DaskEngine:
             with contextlib.suppress(Exception):
                 self.cluster.close()
 
-    def __enter__(self) -> "DaskEngine":
+    def __enter__(self) -> DaskEngine:
         return self
 
     def __exit__(self, *exc: Any) -> None:
@@ -288,9 +331,11 @@ class DaskEngine:
 
 
 def _unreachable(scheduler: str, timeout: float, exc: BaseException) -> ConfigError:
-    return ConfigError(f"--scheduler {scheduler}: cannot connect within {timeout:g} s "
-                       f"({' '.join(str(exc).split())[:120]}); start one with 'dask scheduler' (and "
-                       "'dask worker ADDRESS'), or use --workers N for a local cluster")
+    return ConfigError(
+        f"--scheduler {scheduler}: cannot connect within {timeout:g} s "
+        f"({' '.join(str(exc).split())[:120]}); start one with 'dask scheduler' (and "
+        "'dask worker ADDRESS'), or use --workers N for a local cluster"
+    )
 
 
 def _probe(distributed: Any, scheduler: str, timeout: float) -> None:
@@ -302,8 +347,10 @@ def _probe(distributed: Any, scheduler: str, timeout: float) -> None:
         proto, loc = distributed.comm.parse_address(scheduler)
         host, port = distributed.comm.get_address_host_port(scheduler) if proto == "tcp" else (None, None)
     except ValueError as exc:
-        raise ConfigError(f"--scheduler {scheduler}: not a scheduler address "
-                          f"({' '.join(str(exc).split())[:120]}); give tcp://HOST:PORT") from None
+        raise ConfigError(
+            f"--scheduler {scheduler}: not a scheduler address "
+            f"({' '.join(str(exc).split())[:120]}); give tcp://HOST:PORT"
+        ) from None
     if host is None:
         return
     try:
@@ -312,8 +359,13 @@ def _probe(distributed: Any, scheduler: str, timeout: float) -> None:
         raise _unreachable(scheduler, timeout, exc) from None
 
 
-def make_engine(engine: str = "serial", workers: int | None = None, scheduler: str | None = None,
-                compile_cache: str | None = None, timeout: float = 10.0) -> SerialEngine | DaskEngine:
+def make_engine(
+    engine: str = "serial",
+    workers: int | None = None,
+    scheduler: str | None = None,
+    compile_cache: str | None = None,
+    timeout: float = 10.0,
+) -> SerialEngine | DaskEngine:
     """The engine the CLI options ask for, checked before any work (one-line :class:`ConfigError`).
 
     Parameters
@@ -339,18 +391,23 @@ def make_engine(engine: str = "serial", workers: int | None = None, scheduler: s
     if engine == "serial":
         for opt, v in (("--workers", workers), ("--scheduler", scheduler)):
             if v is not None:
-                raise ConfigError(f"{opt}: applies to --engine dask only (the serial engine runs in this process)")
+                raise ConfigError(
+                    f"{opt}: applies to --engine dask only (the serial engine runs in this process)"
+                )
         return SerialEngine()
     import jax
 
     if not compile_cache:
-        cache: str | None = "auto"      # each worker's own default_compile_cache()
+        cache: str | None = "auto"  # each worker's own default_compile_cache()
     elif compile_cache.lower() in CACHE_OFF:
         cache = None
     else:
-        cache = str(Path(compile_cache).expanduser().resolve())   # the client's folder, as the workers see it
+        cache = str(Path(compile_cache).expanduser().resolve())  # the client's folder, as the workers see it
     if workers is None and scheduler is None:
         workers = os.cpu_count() or 1
-    return DaskEngine(workers=workers, scheduler=scheduler, timeout=timeout,
-                      setup=WorkerSetup(x64=bool(jax.config.jax_enable_x64), compile_cache=cache))
-
+    return DaskEngine(
+        workers=workers,
+        scheduler=scheduler,
+        timeout=timeout,
+        setup=WorkerSetup(x64=bool(jax.config.jax_enable_x64), compile_cache=cache),
+    )

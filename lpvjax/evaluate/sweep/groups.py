@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any, Callable, Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -25,36 +26,61 @@ from .spec import SweepSpec
 __all__ = ["point_table", "compute_point", "compute_group", "group_key", "group_jobs"]
 
 
-def point_table(res: Any, point: Point, design: Any, thr: np.ndarray, spec: SweepSpec, phash: str,
-                 rule_inputs: dict) -> pd.DataFrame:
+def point_table(
+    res: Any, point: Point, design: Any, thr: np.ndarray, spec: SweepSpec, phash: str, rule_inputs: dict
+) -> pd.DataFrame:
     gos = point.detector == "gos"
     # a baseline detector: detection on any of its statistics (an all-ones incidence), isolation by its textbook
     # reading (lpvjax.evaluate.decisions.baselines); its statistics have no fault directions, so the GOS's rules do not apply
     inc = detection_incidence(point.detector, design.arrays["incidence"])
     if gos:
-        dec = decide(res, 0, incidence=inc, window=spec.window, after_end=spec.after_end, rule=spec.rules[0],
-                     **rule_inputs)
+        dec = decide(
+            res,
+            0,
+            incidence=inc,
+            window=spec.window,
+            after_end=spec.after_end,
+            rule=spec.rules[0],
+            **rule_inputs,
+        )
     else:
         dec = baseline_decisions(res, point.detector, design.arrays["incidence"], spec.window, spec.after_end)
     d = pd.concat([res.flat_table(), dec.drop(columns=res.table.columns)], axis=1)
-    d = d.drop(columns=[c for c in d.columns if c.startswith("cal_")])   # tuning-only moments
-    for rule in (spec.rules[1:] if gos else []):   # the same flights decided by the other rules (compared pairwise)
-        d[f"isolated_{rule}"] = decide(res, 0, incidence=inc, window=spec.window, after_end=spec.after_end, rule=rule,
-                                       **rule_inputs)["isolated"].to_numpy()
-    if gos and "directional" in spec.rules:   # the oracle bound: the directional rule anchored at the true onset
-        d[ORACLE_COLUMN] = decide(res, 0, incidence=inc, window=spec.window, after_end=spec.after_end,
-                                  rule="directional", anchor="onset", **rule_inputs)["isolated"].to_numpy()
+    d = d.drop(columns=[c for c in d.columns if c.startswith("cal_")])  # tuning-only moments
+    for rule in (
+        spec.rules[1:] if gos else []
+    ):  # the same flights decided by the other rules (compared pairwise)
+        d[f"isolated_{rule}"] = decide(
+            res, 0, incidence=inc, window=spec.window, after_end=spec.after_end, rule=rule, **rule_inputs
+        )["isolated"].to_numpy()
+    if (
+        gos and "directional" in spec.rules
+    ):  # the oracle bound: the directional rule anchored at the true onset
+        d[ORACLE_COLUMN] = decide(
+            res,
+            0,
+            incidence=inc,
+            window=spec.window,
+            after_end=spec.after_end,
+            rule="directional",
+            anchor="onset",
+            **rule_inputs,
+        )["isolated"].to_numpy()
     s_pre, s_post = scores(res, thr[:, 0])
     d["score_pre"] = s_pre
     d["score_post"] = s_post
-    first_pre = np.asarray(res.alarms.first_pre, float)   # (N, p, J)
+    first_pre = np.asarray(res.alarms.first_pre, float)  # (N, p, J)
     first_post = np.asarray(res.alarms.first_post, float)
     ok = (d["status"] == "ok").to_numpy()
     for j in range(first_pre.shape[2]):
-        a = decision_arrays(res.table, first_pre[:, :, j], first_post[:, :, j], inc, spec.window, spec.after_end)
+        a = decision_arrays(
+            res.table, first_pre[:, :, j], first_post[:, :, j], inc, spec.window, spec.after_end
+        )
         # false alarm: [eval_start, onset) for faulty flights, the whole [eval_start, T] for fault-free ones
         d[f"fa_c{j}"] = a["false_alarm"]
-        d[f"det_c{j}"] = a["detected"]  # the detection rule (new alarm, responding residual, detection interval)
+        d[f"det_c{j}"] = a[
+            "detected"
+        ]  # the detection rule (new alarm, responding residual, detection interval)
         # any alarm of any residual in [onset, T] (fault-free twins and faulty flights alike): the grid ROC
         d[f"post_c{j}"] = np.isfinite(first_post[:, :, j]).any(axis=1) & ok
     meta = getattr(res, "meta", {}) or {}
@@ -67,9 +93,17 @@ def point_table(res: Any, point: Point, design: Any, thr: np.ndarray, spec: Swee
     return d
 
 
-def compute_point(design: Any, point: Point, spec: SweepSpec, thr: np.ndarray, scenario: dict, phash: str,
-                  rule_inputs: dict, runner: Callable | None = None,
-                  supervisor: dict | None = None) -> tuple[pd.DataFrame, float]:
+def compute_point(
+    design: Any,
+    point: Point,
+    spec: SweepSpec,
+    thr: np.ndarray,
+    scenario: dict,
+    phash: str,
+    rule_inputs: dict,
+    runner: Callable | None = None,
+    supervisor: dict | None = None,
+) -> tuple[pd.DataFrame, float]:
     """Simulate one sweep point and decide its flights: its point table and the seconds spent compiling.
 
     The task of either engine (module level, picklable arguments: a Dask worker runs it as it is).
@@ -93,10 +127,11 @@ def compute_point(design: Any, point: Point, spec: SweepSpec, thr: np.ndarray, s
     supervisor : dict, optional
         ``{"onset_noise": (mean, std)}`` for a variant that reconfigures (``lpvjax.evaluate.run._supervisor_inputs``).
     """
-    res = (runner or simulate_point)(design, point, spec.point_n(point), spec.seed, thr, scenario, **(supervisor or {}))
+    res = (runner or simulate_point)(
+        design, point, spec.point_n(point), spec.seed, thr, scenario, **(supervisor or {})
+    )
     tab = point_table(res, point, design, thr, spec, phash, rule_inputs)
     return tab, float((getattr(res, "meta", None) or {}).get("compile_s") or 0.0)
-
 
 
 def group_key(point: Point) -> Point:
@@ -104,9 +139,17 @@ def group_key(point: Point) -> Point:
     return dataclasses.replace(point, detector="gos")
 
 
-def compute_group(design: Any, points: Sequence[Point], spec: SweepSpec, thrs: Sequence[np.ndarray], scenario: dict,
-                  phashes: Sequence[str], rule_inputs: Sequence[dict], runner: Callable | None = None,
-                  calibration: dict | None = None) -> list[tuple[pd.DataFrame, float]]:
+def compute_group(
+    design: Any,
+    points: Sequence[Point],
+    spec: SweepSpec,
+    thrs: Sequence[np.ndarray],
+    scenario: dict,
+    phashes: Sequence[str],
+    rule_inputs: Sequence[dict],
+    runner: Callable | None = None,
+    calibration: dict | None = None,
+) -> list[tuple[pd.DataFrame, float]]:
     """:func:`compute_point` of every point of a group (equal but for ``detector``), on one set of flights.
 
     The task of either engine, as :func:`compute_point`.  A runner without a one-pass counterpart
@@ -122,14 +165,34 @@ def compute_group(design: Any, points: Sequence[Point], spec: SweepSpec, thrs: S
     """
     multi = detectors_runner(runner or simulate_point)
     if multi is None:
-        return [compute_point(design, pt, spec, thr, scenario, ph, ri, runner,
-                              {"calibration": calibration} if pt.detector != "gos" else None)
-                for pt, thr, ph, ri in zip(points, thrs, phashes, rule_inputs)]
-    results = multi(design, list(points), spec.point_n(points[0]), spec.seed, list(thrs), scenario,
-                    calibration=calibration)
+        return [
+            compute_point(
+                design,
+                pt,
+                spec,
+                thr,
+                scenario,
+                ph,
+                ri,
+                runner,
+                {"calibration": calibration} if pt.detector != "gos" else None,
+            )
+            for pt, thr, ph, ri in zip(points, thrs, phashes, rule_inputs)
+        ]
+    results = multi(
+        design,
+        list(points),
+        spec.point_n(points[0]),
+        spec.seed,
+        list(thrs),
+        scenario,
+        calibration=calibration,
+    )
     compile_s = float((getattr(results[0], "meta", None) or {}).get("compile_s") or 0.0)
-    return [(point_table(res, pt, design, thr, spec, ph, ri), compile_s if i == 0 else 0.0)
-            for i, (res, pt, thr, ph, ri) in enumerate(zip(results, points, thrs, phashes, rule_inputs))]
+    return [
+        (point_table(res, pt, design, thr, spec, ph, ri), compile_s if i == 0 else 0.0)
+        for i, (res, pt, thr, ph, ri) in enumerate(zip(results, points, thrs, phashes, rule_inputs))
+    ]
 
 
 def group_jobs(jobs: Sequence[Job]) -> list[Job]:
@@ -149,7 +212,7 @@ def group_jobs(jobs: Sequence[Job]) -> list[Job]:
     out = []
     for members in groups.values():
         by_cal: dict[str, list[Job]] = {}
-        for job in members:   # the GOS joins the group of the first calibration
+        for job in members:  # the GOS joins the group of the first calibration
             by_cal.setdefault(repr(job.args[8].get("calibration")), []).append(job)
         gos = by_cal.pop(repr(None), [])
         sets = list(by_cal.values()) or [[]]
@@ -163,8 +226,22 @@ def _merged(js: Sequence[Job]) -> Job:
     """One :func:`compute_group` job for the :func:`compute_point` jobs ``js`` (one group)."""
     design, _, spec, _, scen, _, _, run, _ = js[0].args
     cal = next((j.args[8]["calibration"] for j in js if "calibration" in j.args[8]), None)
-    args = (design, [j.args[1] for j in js], spec, [j.args[3] for j in js], scen, [j.args[5] for j in js],
-            [j.args[6] for j in js], run, cal)
-    return Job(key=f"{js[0].key}-{len(js)}", fn=compute_group, args=args, index=js[0].index,
-               label=" + ".join([js[0].label] + [j.args[1].detector for j in js[1:]]),
-               members=tuple((j.key, j.index, j.label) for j in js))
+    args = (
+        design,
+        [j.args[1] for j in js],
+        spec,
+        [j.args[3] for j in js],
+        scen,
+        [j.args[5] for j in js],
+        [j.args[6] for j in js],
+        run,
+        cal,
+    )
+    return Job(
+        key=f"{js[0].key}-{len(js)}",
+        fn=compute_group,
+        args=args,
+        index=js[0].index,
+        label=" + ".join([js[0].label] + [j.args[1].detector for j in js[1:]]),
+        members=tuple((j.key, j.index, j.label) for j in js),
+    )

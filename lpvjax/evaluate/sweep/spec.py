@@ -13,8 +13,9 @@ import itertools
 import math
 import re
 import tomllib
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 from ...checks import check_count, sensor_index
 from ...errors import ConfigError
@@ -24,12 +25,25 @@ from ...sim.detectors import DETECTORS
 from ..decisions.points import SWEEP_DTYPE, Point, fault_free_twin
 from ..decisions.rules import RULES
 from ..decisions.thresholds import CORRECTIONS
-from .designs import NamedDesign, parse_designs
-from .spec_checks import check_counts_and_seeds, check_distinct, check_fault_grid, check_name, check_scenario_times
-
 from .default_text import DEFAULT_SPEC_TEXT
+from .designs import NamedDesign, parse_designs
+from .spec_checks import (
+    check_counts_and_seeds,
+    check_distinct,
+    check_fault_grid,
+    check_name,
+    check_scenario_times,
+)
 
-__all__ = ["SweepSpec", "load_spec", "parse_spec", "default_spec", "expand", "POINT_LAYOUT", "DEFAULT_SPEC_TEXT"]
+__all__ = [
+    "SweepSpec",
+    "load_spec",
+    "parse_spec",
+    "default_spec",
+    "expand",
+    "POINT_LAYOUT",
+    "DEFAULT_SPEC_TEXT",
+]
 
 #: Bump when the per-point table layout changes (invalidates stored points).
 POINT_LAYOUT = 6
@@ -58,28 +72,72 @@ _T = {
     "nums": (lambda v: isinstance(v, list) and all(_is_num(x) for x in v), "a list of numbers"),
     "ints": (lambda v: isinstance(v, list) and all(_is_int(x) for x in v), "a list of integers"),
     "strs": (lambda v: isinstance(v, list) and all(isinstance(x, str) for x in v), "a list of strings"),
-    "sensors": (lambda v: isinstance(v, list) and all(isinstance(x, str) or _is_int(x) for x in v),
-                "a list of sensor names or 0-based indices"),
+    "sensors": (
+        lambda v: isinstance(v, list) and all(isinstance(x, str) or _is_int(x) for x in v),
+        "a list of sensor names or 0-based indices",
+    ),
     "table": (lambda v: isinstance(v, dict), "a table"),
     "any": (lambda v: True, "a value"),
 }
 SCHEMA: dict[str, dict[str, str]] = {
-    "sweep": {"name": "str", "description": "str", "n": "int", "seed": "int", "level": "num", "method": "str",
-              "window": "num", "detection_target": "num", "rules": "strs",
-              "after_end": "num", "design_cache": "str", "fault_free_n": "int"},
+    "sweep": {
+        "name": "str",
+        "description": "str",
+        "n": "int",
+        "seed": "int",
+        "level": "num",
+        "method": "str",
+        "window": "num",
+        "detection_target": "num",
+        "rules": "strs",
+        "after_end": "num",
+        "design_cache": "str",
+        "fault_free_n": "int",
+    },
     "design": {"path": "str", "paths": "strs"},
-    "thresholds": {"file": "str", "far": "num", "correction": "str", "confidence": "num", "tune_n": "int",
-                   "tune_seed": "int", "validate_n": "int", "scales": "nums", "tune_variant": "str"},
-    "scenario": {"horizon": "num", "dt": "num", "eval_start": "num", "state_feedback": "str", "description": "str",
-                 "input_rotation": "str", "estimate_init": "str", "integrator_init": "str", "reconfigure": "str",
-                 "disturbance": "table", "reference": "table", "initial": "table", "saturation": "table",
-                 "plant": "table", "imu": "table"},
-    "variants": {},   # name -> table of scenario keys (loop variants, e.g. for an attribution study)
-    "designs": {},    # name -> table of DesignConfig overrides (lpvjax.evaluate.sweep.designs)
+    "thresholds": {
+        "file": "str",
+        "far": "num",
+        "correction": "str",
+        "confidence": "num",
+        "tune_n": "int",
+        "tune_seed": "int",
+        "validate_n": "int",
+        "scales": "nums",
+        "tune_variant": "str",
+    },
+    "scenario": {
+        "horizon": "num",
+        "dt": "num",
+        "eval_start": "num",
+        "state_feedback": "str",
+        "description": "str",
+        "input_rotation": "str",
+        "estimate_init": "str",
+        "integrator_init": "str",
+        "reconfigure": "str",
+        "disturbance": "table",
+        "reference": "table",
+        "initial": "table",
+        "saturation": "table",
+        "plant": "table",
+        "imu": "table",
+    },
+    "variants": {},  # name -> table of scenario keys (loop variants, e.g. for an attribution study)
+    "designs": {},  # name -> table of DesignConfig overrides (lpvjax.evaluate.sweep.designs)
     "fault": {"frequency": "num", "duty": "num", "duration": "num"},
-    "grid": {"magnitude": "nums", "magnitude_by_type": "table", "fault_type": "strs", "sensor": "sensors", "onset": "nums",
-             "persistence": "ints", "disturbance": "nums", "threshold_scale": "nums", "variant": "strs",
-             "detector": "strs"},
+    "grid": {
+        "magnitude": "nums",
+        "magnitude_by_type": "table",
+        "fault_type": "strs",
+        "sensor": "sensors",
+        "onset": "nums",
+        "persistence": "ints",
+        "disturbance": "nums",
+        "threshold_scale": "nums",
+        "variant": "strs",
+        "detector": "strs",
+    },
 }
 
 
@@ -101,7 +159,7 @@ class SweepSpec:
     designs: tuple[str | None, ...] = (None,)
     #: ``[designs.<name>]`` tables (the design axis made from configs); ``designs`` then holds their names.
     named_designs: tuple[NamedDesign, ...] = ()
-    design_cache: str | None = None   # cache folder of the synthesized named designs (default OUT/designs)
+    design_cache: str | None = None  # cache folder of the synthesized named designs (default OUT/designs)
     threshold_file: str | None = None
     far: float = 0.01
     correction: str = "joint"
@@ -119,7 +177,7 @@ class SweepSpec:
     variants: dict = dataclasses.field(default_factory=dict)
     source: str = "<built-in default>"
     text: str = ""
-    dtype: str = SWEEP_DTYPE        # precision of the points' and the tuning's simulations (--dtype)
+    dtype: str = SWEEP_DTYPE  # precision of the points' and the tuning's simulations (--dtype)
 
     def config(self) -> dict:
         d = dataclasses.asdict(self)
@@ -147,15 +205,21 @@ class SweepSpec:
             out[k] = (dict(out.get(k, {})) | v) if isinstance(v, dict) else v
         return out
 
-    def with_overrides(self, *, design: str | None = None, thresholds: str | None = None,
-                       n: int | None = None, dtype: str | None = None) -> "SweepSpec":
+    def with_overrides(
+        self,
+        *,
+        design: str | None = None,
+        thresholds: str | None = None,
+        n: int | None = None,
+        dtype: str | None = None,
+    ) -> SweepSpec:
         """A copy with the CLI's overrides (``--design``, ``--thresholds``, ``--n``, ``--dtype``), validated."""
         changes: dict[str, Any] = {}
         if dtype not in (None, "float64", "float32"):
             raise ConfigError(f"--dtype must be float64 or float32, got {dtype!r}")
         if dtype is not None:
             changes["dtype"] = dtype
-        if design is not None:   # one design folder replaces [design] and [designs]
+        if design is not None:  # one design folder replaces [design] and [designs]
             changes["designs"] = (str(design),)
             changes["named_designs"] = ()
         if thresholds is not None:
@@ -203,8 +267,13 @@ class _Locator:
         """``source:line`` in ``[designs.<name>]`` tables or inline tables under ``[designs]``."""
         lines = self.lines
         name = table.split(".")[1] if table.count(".") >= 1 else ""
-        ln = (lines.get((table, key)) or lines.get((table, "")) or lines.get(("designs", name))
-              or lines.get(("designs", "")) or lines.get(("", "designs")))
+        ln = (
+            lines.get((table, key))
+            or lines.get((table, ""))
+            or lines.get(("designs", name))
+            or lines.get(("designs", ""))
+            or lines.get(("", "designs"))
+        )
         return f"{self.source}:{ln}" if ln else self.source
 
 
@@ -250,17 +319,25 @@ def _check_tables(data: dict, loc: _Locator) -> tuple[NamedDesign, ...]:
                 raise ConfigError(f"{where('', t)}: 'variants' must be a table [variants]")
             for name, over in v.items():
                 if name == "default" or not isinstance(over, dict):
-                    raise err("variants", name, "a variant is a table of scenario keys (and not named 'default')")
+                    raise err(
+                        "variants", name, "a variant is a table of scenario keys (and not named 'default')"
+                    )
                 for k, val in over.items():
                     if k not in SCHEMA["scenario"]:
-                        raise err("variants", name, f"unknown scenario key {k!r}; allowed: {', '.join(SCHEMA['scenario'])}")
+                        raise err(
+                            "variants",
+                            name,
+                            f"unknown scenario key {k!r}; allowed: {', '.join(SCHEMA['scenario'])}",
+                        )
                     check, desc = _T[SCHEMA["scenario"][k]]
                     if not check(val):
                         raise err("variants", name, f"{k} must be {desc}, got {val!r}")
             continue
         if t not in SCHEMA:
             ln = lines.get(("", t)) or lines.get((t, ""))
-            raise ConfigError(f"{source}:{ln or '?'}: unknown table or key {t!r}; allowed: {', '.join(SCHEMA)}")
+            raise ConfigError(
+                f"{source}:{ln or '?'}: unknown table or key {t!r}; allowed: {', '.join(SCHEMA)}"
+            )
         if not isinstance(v, dict):
             raise ConfigError(f"{where('', t)}: {t!r} must be a table [{t}]")
         for k, val in v.items():
@@ -281,11 +358,25 @@ def _sweep_options(sw: dict, loc: _Locator) -> dict[str, Any]:
     if "rules" in sw:
         bad = [r for r in sw["rules"] if r not in RULES]
         if not sw["rules"] or bad or len(set(sw["rules"])) != len(sw["rules"]):
-            raise err("sweep", "rules", f"a non-empty list of distinct rules from {', '.join(RULES)}, got "
-                      f"{sw['rules']!r}")
+            raise err(
+                "sweep",
+                "rules",
+                f"a non-empty list of distinct rules from {', '.join(RULES)}, got {sw['rules']!r}",
+            )
         kw["rules"] = tuple(sw["rules"])
-    for k in ("name", "description", "n", "seed", "level", "method", "window", "detection_target", "after_end",
-              "design_cache", "fault_free_n"):
+    for k in (
+        "name",
+        "description",
+        "n",
+        "seed",
+        "level",
+        "method",
+        "window",
+        "detection_target",
+        "after_end",
+        "design_cache",
+        "fault_free_n",
+    ):
         if k in sw:
             kw[k] = sw[k]
     for k in ("n", "fault_free_n"):
@@ -309,13 +400,20 @@ def _design_options(de: dict, sw: dict, named: tuple[NamedDesign, ...], loc: _Lo
     kw: dict[str, Any] = {}
     if named:
         if de:
-            raise err("design", next(iter(de)), "give either [design] (design folders) or [designs.<name>] tables, "
-                      "not both; a folder can be a named design too: [designs.<name>] path = \"folder\"")
+            raise err(
+                "design",
+                next(iter(de)),
+                "give either [design] (design folders) or [designs.<name>] tables, "
+                'not both; a folder can be a named design too: [designs.<name>] path = "folder"',
+            )
         kw["named_designs"] = named
         kw["designs"] = tuple(d.name for d in named)
     if "design_cache" in sw and not named:
-        raise err("sweep", "design_cache", "applies to [designs.<name>] tables (designs made from a config); "
-                  "the spec has none")
+        raise err(
+            "sweep",
+            "design_cache",
+            "applies to [designs.<name>] tables (designs made from a config); the spec has none",
+        )
     if "path" in de and "paths" in de:
         raise err("design", "paths", "give either path or paths, not both")
     if "paths" in de:
@@ -341,7 +439,9 @@ def _threshold_options(th: dict, loc: _Locator) -> dict[str, Any]:
             raise err("thresholds", "far", f"false-alarm target must be in (0, 1), got {th['far']}")
     if "correction" in th:
         if th["correction"] not in CORRECTIONS:
-            raise err("thresholds", "correction", f"use one of {', '.join(CORRECTIONS)}, got {th['correction']!r}")
+            raise err(
+                "thresholds", "correction", f"use one of {', '.join(CORRECTIONS)}, got {th['correction']!r}"
+            )
         kw["correction"] = th["correction"]
     if "confidence" in th:
         if "file" in th:
@@ -372,7 +472,9 @@ def _check_grid(gr: dict, sc: dict, loc: _Locator) -> None:
     """The ``[grid]`` axes: magnitudes given, no empty axis, values in range, onsets inside the flight."""
     err = loc.err
     if "magnitude" not in gr:
-        raise err("grid", "magnitude", "missing: give the fault magnitudes, e.g. magnitude = [0.05, 0.1, 0.2]")
+        raise err(
+            "grid", "magnitude", "missing: give the fault magnitudes, e.g. magnitude = [0.05, 0.1, 0.2]"
+        )
     for k, v in gr.items():
         if len(v) == 0:
             raise err("grid", k, "empty grid: give at least one value")
@@ -385,15 +487,23 @@ def _check_grid(gr: dict, sc: dict, loc: _Locator) -> None:
     if "fault_type" in gr:
         bad = [t for t in gr["fault_type"] if t not in FAULT_TYPES or t == "none"]
         if bad:
-            raise err("grid", "fault_type", f"unknown fault type {bad[0]!r}; choose from "
-                      f"{', '.join(t for t in FAULT_TYPES if t != 'none')}")
+            raise err(
+                "grid",
+                "fault_type",
+                f"unknown fault type {bad[0]!r}; choose from "
+                f"{', '.join(t for t in FAULT_TYPES if t != 'none')}",
+            )
     if "detector" in gr:
         bad = [t for t in gr["detector"] if t not in DETECTORS]
         if bad:
             raise err("grid", "detector", f"unknown detector {bad[0]!r}; choose from {', '.join(DETECTORS)}")
         if "gos" not in gr["detector"]:
-            raise err("grid", "detector", "the baselines are calibrated on the GOS tuning flights and compared "
-                      "with the GOS: include \"gos\"")
+            raise err(
+                "grid",
+                "detector",
+                "the baselines are calibrated on the GOS tuning flights and compared "
+                'with the GOS: include "gos"',
+            )
     onset = sc.get("eval_start", 10.0)
     if "onset" in gr:
         hz = sc.get("horizon", 60.0)
@@ -409,14 +519,22 @@ def _variant_options(data: dict, gr: dict, th: dict, loc: _Locator) -> dict[str,
     if "variant" in gr:
         unknown = [x for x in gr["variant"] if x != "default" and x not in kw["variants"]]
         if unknown:
-            raise err("grid", "variant", f"variant {unknown[0]!r} is not defined in [variants] (defined: "
-                      f"{', '.join(['default', *kw['variants']])})")
+            raise err(
+                "grid",
+                "variant",
+                f"variant {unknown[0]!r} is not defined in [variants] (defined: "
+                f"{', '.join(['default', *kw['variants']])})",
+            )
     if "tune_variant" in th:
         if "file" in th:
             raise err("thresholds", "tune_variant", "applies to tuning (far), not to fixed thresholds (file)")
         if th["tune_variant"] != "default" and th["tune_variant"] not in kw["variants"]:
-            raise err("thresholds", "tune_variant", f"variant {th['tune_variant']!r} is not defined in [variants] "
-                      f"(defined: {', '.join(['default', *kw['variants']])})")
+            raise err(
+                "thresholds",
+                "tune_variant",
+                f"variant {th['tune_variant']!r} is not defined in [variants] "
+                f"(defined: {', '.join(['default', *kw['variants']])})",
+            )
         kw["tune_variant"] = th["tune_variant"]
     return kw
 
@@ -437,8 +555,6 @@ def load_spec(path: str | Path) -> SweepSpec:
     return parse_spec(data, text, str(path))
 
 
-
-
 def default_spec() -> SweepSpec:
     """The built-in default sweep (finishes in a few minutes on 2 cores)."""
     return parse_spec(tomllib.loads(DEFAULT_SPEC_TEXT), DEFAULT_SPEC_TEXT, "<built-in default>")
@@ -447,13 +563,16 @@ def default_spec() -> SweepSpec:
 def expand(spec: SweepSpec, sensors: Sequence[str], design_names: Sequence[str]) -> list[Point]:
     """All grid points (faulty ones, then one fault-free twin per variant, onset included)."""
     g = spec.grid
-    sens = [sensor_index(s, sensors, f"{spec.source}: [grid] sensor") for s in g.get("sensor", list(range(len(sensors))))]
+    sens = [
+        sensor_index(s, sensors, f"{spec.source}: [grid] sensor")
+        for s in g.get("sensor", list(range(len(sensors))))
+    ]
     onset_default = float(spec.scenario.get("eval_start", 10.0)) + 10.0
     axes = dict(
         design=list(design_names),
         fault_type=list(g.get("fault_type", ["bias"])),
         fault_sensor=sens,
-        magnitude=None,   # the fault type's: [grid] magnitude_by_type, else magnitude
+        magnitude=None,  # the fault type's: [grid] magnitude_by_type, else magnitude
         onset=[float(o) for o in g.get("onset", [onset_default])],
         persistence=[int(k) for k in g.get("persistence", [1])],
         disturbance=[float(d) for d in g["disturbance"]] if "disturbance" in g else [None],
@@ -463,10 +582,18 @@ def expand(spec: SweepSpec, sensors: Sequence[str], design_names: Sequence[str])
     )
     by_type = g.get("magnitude_by_type", {})
     head, tail = list(axes.values())[:3], list(axes.values())[4:]
-    pts = [Point(*h, m, *r) for h in itertools.product(*head)
-           for m in [float(x) for x in by_type.get(h[1], g["magnitude"])] for r in itertools.product(*tail)]
+    pts = [
+        Point(*h, m, *r)
+        for h in itertools.product(*head)
+        for m in [float(x) for x in by_type.get(h[1], g["magnitude"])]
+        for r in itertools.product(*tail)
+    ]
     # a baseline detector is not run in a loop that reconfigures (the supervisor isolates with the GOS residuals)
-    pts = [p for p in pts if p.detector == "gos" or spec.variant_scenario(p.variant).get("reconfigure", "off") == "off"]
+    pts = [
+        p
+        for p in pts
+        if p.detector == "gos" or spec.variant_scenario(p.variant).get("reconfigure", "off") == "off"
+    ]
     free = []
     for p in pts:
         f = fault_free_twin(p)

@@ -9,13 +9,20 @@ from __future__ import annotations
 
 import math
 import re
-from typing import Callable
+from collections.abc import Callable
 
 from ...errors import ConfigError
 from ...limits import MAX_REALIZATIONS, MAX_SEED, N_REASON, SEED_OFFSET, SEED_REASON
 
-__all__ = ["check_counts_and_seeds", "check_name", "check_fault_grid", "check_scenario_times", "check_distinct",
-           "check_tune_n", "NAME_PATTERN"]
+__all__ = [
+    "check_counts_and_seeds",
+    "check_name",
+    "check_fault_grid",
+    "check_scenario_times",
+    "check_distinct",
+    "check_tune_n",
+    "NAME_PATTERN",
+]
 
 Err = Callable[[str, str, str], ConfigError]
 
@@ -33,8 +40,12 @@ def check_counts_and_seeds(sw: dict, th: dict, err: Err) -> None:
     for table, key in (("sweep", "seed"), ("thresholds", "tune_seed")):
         v = (sw if table == "sweep" else th).get(key)
         if v is not None and not 0 <= v <= MAX_SEED:
-            raise err(table, key, f"a seed is an integer in 0 .. 2**62 - 1 = {MAX_SEED} ({SEED_REASON}; the "
-                      f"tuning flights use seed + {SEED_OFFSET} unless [thresholds] tune_seed), got {v}")
+            raise err(
+                table,
+                key,
+                f"a seed is an integer in 0 .. 2**62 - 1 = {MAX_SEED} ({SEED_REASON}; the "
+                f"tuning flights use seed + {SEED_OFFSET} unless [thresholds] tune_seed), got {v}",
+            )
 
 
 def check_name(sw: dict, err: Err) -> None:
@@ -42,8 +53,12 @@ def check_name(sw: dict, err: Err) -> None:
     name = sw.get("name")
     if name is not None and not NAME_PATTERN.fullmatch(name):
         shown = name if len(name) <= 40 else name[:40] + "..."
-        raise err("sweep", "name", f"must be 1-64 letters, digits, '.', '_' or '-', starting with a letter or digit "
-                  f"(it names the output folder sweep-<name>), got {shown!r}")
+        raise err(
+            "sweep",
+            "name",
+            f"must be 1-64 letters, digits, '.', '_' or '-', starting with a letter or digit "
+            f"(it names the output folder sweep-<name>), got {shown!r}",
+        )
 
 
 def check_fault_grid(gr: dict, fa: dict, err: Err) -> None:
@@ -54,35 +69,64 @@ def check_fault_grid(gr: dict, fa: dict, err: Err) -> None:
     by_type = gr.get("magnitude_by_type", {})
     for t, v in by_type.items():
         if t not in types:
-            raise err("grid", "magnitude_by_type", f"{t!r} is not in the grid's fault_type ({', '.join(types)}): "
-                      "add it there or remove its magnitudes")
-        if not (isinstance(v, list) and v and all(isinstance(x, (int, float)) and not isinstance(x, bool)
-                                                  and math.isfinite(x) for x in v)):
+            raise err(
+                "grid",
+                "magnitude_by_type",
+                f"{t!r} is not in the grid's fault_type ({', '.join(types)}): "
+                "add it there or remove its magnitudes",
+            )
+        if not (
+            isinstance(v, list)
+            and v
+            and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v)
+        ):
             raise err("grid", "magnitude_by_type", f"{t} = {v!r}: give a non-empty list of finite numbers")
     for t in types:
-        _check_type_magnitudes(t, [float(x) for x in by_type.get(t, gr.get("magnitude", []))],
-                               "magnitude_by_type" if t in by_type else "magnitude", err)
+        _check_type_magnitudes(
+            t,
+            [float(x) for x in by_type.get(t, gr.get("magnitude", []))],
+            "magnitude_by_type" if t in by_type else "magnitude",
+            err,
+        )
     periodic = [t for t in types if t in ("sinusoid", "intermittent")]
     if periodic and "frequency" not in fa:
-        raise err("grid", "fault_type", f"{periodic[0]!r} faults need a frequency: add [fault] frequency = 0.5 "
-                  "(Hz, > 0)")
+        raise err(
+            "grid",
+            "fault_type",
+            f"{periodic[0]!r} faults need a frequency: add [fault] frequency = 0.5 (Hz, > 0)",
+        )
     if "duty" in fa and not fa["duty"] <= 1:
-        raise err("fault", "duty", f"the fraction of each period an intermittent fault is on: in (0, 1], got "
-                  f"{fa['duty']}")
+        raise err(
+            "fault",
+            "duty",
+            f"the fraction of each period an intermittent fault is on: in (0, 1], got {fa['duty']}",
+        )
 
 
 def _check_type_magnitudes(t: str, mags: list[float], key: str, err: Err) -> None:
     """One fault type's magnitudes (from ``key``): sinusoid amplitudes >= 0, gains >= -1, one for stuck."""
     if t == "sinusoid" and any(m < 0 for m in mags):
-        raise err("grid", key, f"a sinusoid amplitude must be >= 0 (fault_type includes 'sinusoid'), got "
-                  f"{min(mags):g}")
+        raise err(
+            "grid",
+            key,
+            f"a sinusoid amplitude must be >= 0 (fault_type includes 'sinusoid'), got {min(mags):g}",
+        )
     if t == "gain" and any(m < -1 for m in mags):
-        raise err("grid", key, "a gain fault reads (1 + magnitude) y, so magnitude must be >= -1 "
-                  f"(fault_type includes 'gain'), got {min(mags):g}")
+        raise err(
+            "grid",
+            key,
+            "a gain fault reads (1 + magnitude) y, so magnitude must be >= -1 "
+            f"(fault_type includes 'gain'), got {min(mags):g}",
+        )
     if t == "stuck" and len(mags) > 1:
-        raise err("grid", key, "a stuck fault has no magnitude (the sensor holds its last value), so "
-                  "its cells would be the same flights under different labels: give it one magnitude, e.g. "
-                  "magnitude_by_type = { stuck = [0.0] }")
+        raise err(
+            "grid",
+            key,
+            "a stuck fault has no magnitude (the sensor holds its last value), so "
+            "its cells would be the same flights under different labels: give it one magnitude, e.g. "
+            "magnitude_by_type = { stuck = [0.0] }",
+        )
+
 
 def check_scenario_times(sc: dict, err: Err) -> None:
     """``[scenario] horizon`` and ``dt`` > 0 and ``eval_start`` in ``[0, horizon)``, named as themselves (not as
@@ -118,6 +162,8 @@ def check_tune_n(spec, p: int) -> None:
     try:
         check_enough_runs(spec.tune_n, spec.far, p, spec.correction, confidence=spec.confidence)
     except ConfigError as exc:
-        ln = next((i for i, line in enumerate(spec.text.splitlines(), 1) if re.match(r"\s*tune_n\s*=", line)), None)
+        ln = next(
+            (i for i, line in enumerate(spec.text.splitlines(), 1) if re.match(r"\s*tune_n\s*=", line)), None
+        )
         where = f"{spec.source}:{ln}" if ln else spec.source
         raise ConfigError(f"{where}: [thresholds] tune_n: {str(exc).removeprefix('n: ')}") from None

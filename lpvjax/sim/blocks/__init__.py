@@ -27,8 +27,34 @@ block              what it holds
 =================  ==================================================================================
 """
 
-from . import (controller, detector, disturbance, evaluation, gust, observer, plant, scheduling, sensors,
-               supervisor, walk, wind, yaw_observer)
+from . import (
+    controller,
+    detector,
+    disturbance,
+    evaluation,
+    gust,
+    observer,
+    plant,
+    scheduling,
+    sensors,
+    supervisor,
+    walk,
+    wind,
+    yaw_observer,
+)
 
-__all__ = ["controller", "detector", "disturbance", "evaluation", "gust", "observer", "plant", "scheduling",
-           "sensors", "supervisor", "walk", "wind", "yaw_observer"]
+__all__ = [
+    "controller",
+    "detector",
+    "disturbance",
+    "evaluation",
+    "gust",
+    "observer",
+    "plant",
+    "scheduling",
+    "sensors",
+    "supervisor",
+    "walk",
+    "wind",
+    "yaw_observer",
+]

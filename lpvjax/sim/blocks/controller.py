@@ -13,17 +13,17 @@ from typing import Any, NamedTuple
 
 import jax.numpy as jnp
 
-from ...design.lpv import scheduling as _rho, to_design_input, to_design_state, to_physical_input
+from ...design.lpv import scheduling as _rho
+from ...design.lpv import to_design_input, to_design_state, to_physical_input
 from ..prepare import SimDesign, StepConfig
-from . import observer
-from . import scheduling
+from . import observer, scheduling
 from .supervisor import Feedback, vertex_weights
 
 __all__ = ["State", "init", "rotation_yaw", "command", "update"]
 
 
 class State(NamedTuple):
-    eps: Any            # (t,) integrator of Eq. 8
+    eps: Any  # (t,) integrator of Eq. 8
 
 
 def init(cfg: StepConfig, D: SimDesign, init: observer.Init, x0, y0, obs: observer.State) -> State:
@@ -31,7 +31,7 @@ def init(cfg: StepConfig, D: SimDesign, init: observer.Init, x0, y0, obs: observ
     ``mu~(0) = 0`` (docs/interfaces.md)."""
     if cfg.integrator_init != "bumpless":
         return State(eps=jnp.zeros((cfg.t,), x0.dtype))
-    if cfg.h == 1:   # collapsed vertices
+    if cfg.h == 1:  # collapsed vertices
         Kb = D.K[0]
     else:
         rho0 = _rho(y0[cfg.psi_sensor], D.psi_vertices, cfg.sigma)
@@ -48,19 +48,19 @@ def rotation_yaw(cfg: StepConfig, D: SimDesign, obs: observer.State, y, psi_m, p
         psi_u = observer.psi_estimate(D, obs, y)
     elif cfg.input_rotation == "yaw_observer":
         psi_u = psi_y
-    elif cfg.input_rotation == "true":           # idealized bound, attribution only
+    elif cfg.input_rotation == "true":  # idealized bound, attribution only
         psi_u = x[3]
     else:
         psi_u = psi_m
     if fb is not None and cfg.input_rotation in ("measured", "estimated"):
-        psi_u = jnp.where(fb.nominal, psi_u, fb.xfb[3])   # the yaw sensor is not trusted after an alarm
+        psi_u = jnp.where(fb.nominal, psi_u, fb.xfb[3])  # the yaw sensor is not trusted after an alarm
     return psi_u
 
 
 def command(cfg: StepConfig, D: SimDesign, st: State, mu_vertices, rho, fb: Feedback | None, psi_u):
     """``(u, mu~)``: Eq. 9 blended after the products, rotated to the physical input, saturated."""
-    mu = scheduling.blend(cfg, rho, mu_vertices)                              # Eq. 9
-    if fb is not None:   # Eq. 9 on the supervisor's x_fb
+    mu = scheduling.blend(cfg, rho, mu_vertices)  # Eq. 9
+    if fb is not None:  # Eq. 9 on the supervisor's x_fb
         Kb = jnp.sum(vertex_weights(cfg, rho)[:, None, None] * D.K, axis=0)
         mu = jnp.where(fb.nominal, mu, Kb @ jnp.concatenate([fb.xfb, st.eps]))
     u = to_physical_input(D.u_eq + mu, psi_u, cfg.coordinates, cfg.params)

@@ -22,14 +22,14 @@ __all__ = ["State", "Params", "init", "update"]
 
 
 class State(NamedTuple):
-    cus: Any            # (p,) CUSUM state g_{k-1}; (D, p) with cfg.detectors
+    cus: Any  # (p,) CUSUM state g_{k-1}; (D, p) with cfg.detectors
 
 
 class Params(NamedTuple):
-    code: Any           # () int32 detector (index in lpvjax.sim.detectors.DETECTORS; traced); (D,) with cfg.detectors
-    mu: Any             # (p,) fault-free mean of the residual norms (cusum); (D, p) with cfg.detectors
-    scale: Any          # (p,) 1 / fault-free std (cusum) or 1 / innovation RMS (innovation); (D, p) likewise
-    drift: Any          # () CUSUM drift
+    code: Any  # () int32 detector (index in lpvjax.sim.detectors.DETECTORS; traced); (D,) with cfg.detectors
+    mu: Any  # (p,) fault-free mean of the residual norms (cusum); (D, p) with cfg.detectors
+    scale: Any  # (p,) 1 / fault-free std (cusum) or 1 / innovation RMS (innovation); (D, p) likewise
+    drift: Any  # () CUSUM drift
 
 
 def init(cfg: StepConfig, dtype) -> State:
@@ -46,6 +46,8 @@ def update(st: State, P: Params, r, innov, active, detectors: tuple[int, ...] = 
     if not detectors:
         stat, cus = statistic(P.code, r, innov, st.cus, active, P.mu, P.scale, P.drift)
         return stat, State(cus=cus)
-    rows = [statistic(jnp.int32(c), r, innov, st.cus[d], active, P.mu[d], P.scale[d], P.drift)
-            for d, c in enumerate(detectors)]
+    rows = [
+        statistic(jnp.int32(c), r, innov, st.cus[d], active, P.mu[d], P.scale[d], P.drift)
+        for d, c in enumerate(detectors)
+    ]
     return jnp.stack([s for s, _ in rows]), State(cus=jnp.stack([c for _, c in rows]))

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 from typing import Any, NamedTuple
 
-
 from .. import threefry
 from ..prepare import StepConfig
 from ..rng import draw_uniform
@@ -20,17 +19,17 @@ __all__ = ["Params", "Disturbance", "draw", "sample"]
 class Params(NamedTuple):
     """Traced parameters of the disturbance."""
 
-    amplitude: Any      # () a
-    on_sensors: Any     # () 1 or 0: d enters the sensors (D_d d)
-    on_dynamics: Any    # () 1 or 0: d enters the dynamics (R d)
+    amplitude: Any  # () a
+    on_sensors: Any  # () 1 or 0: d enters the sensors (D_d d)
+    on_dynamics: Any  # () 1 or 0: d enters the dynamics (R d)
 
 
 class Disturbance(NamedTuple):
     """``d_k`` and its two gated copies (the factors applied once, as the sensors and the plant read them)."""
 
-    d: Any              # () d_k
-    sensors: Any        # () on_sensors * d_k
-    dynamics: Any       # () on_dynamics * d_k
+    d: Any  # () d_k
+    sensors: Any  # () on_sensors * d_k
+    dynamics: Any  # () on_dynamics * d_k
 
 
 def draw(cfg: StepConfig, real, ks):

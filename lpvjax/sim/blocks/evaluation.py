@@ -30,22 +30,25 @@ DIVERGE_POSITION = 1e3
 
 
 class State(NamedTuple):
-    acc: Accumulators   # streaming evaluation (peaks, alarms, tracking, tilt, moments)
-    status: Any         # () int32: 0 ok, 1 diverged, 2 nonfinite
+    acc: Accumulators  # streaming evaluation (peaks, alarms, tracking, tilt, moments)
+    status: Any  # () int32: 0 ok, 1 diverged, 2 nonfinite
 
 
 class Params(NamedTuple):
-    thresholds: Any     # (p, J) threshold grid; (D, p, J) with cfg.detectors
-    k_start: Any        # () int32 first evaluated sample
-    k_early: Any        # () int32 samples of the early window after the split (and after the first alarm)
+    thresholds: Any  # (p, J) threshold grid; (D, p, J) with cfg.detectors
+    k_start: Any  # () int32 first evaluated sample
+    k_early: Any  # () int32 samples of the early window after the split (and after the first alarm)
 
 
 def init(cfg: StepConfig, dtype) -> State:
     acc = init_accumulators(cfg.persistence, cfg.p, cfg.J, cfg.t, dtype)
-    if cfg.detectors:   # the detector's accumulators once per detector
+    if cfg.detectors:  # the detector's accumulators once per detector
         per = lambda a: jnp.broadcast_to(a, (len(cfg.detectors),) + a.shape)  # noqa: E731
-        acc = acc._replace(rbuf=per(acc.rbuf), peaks=jax.tree_util.tree_map(per, acc.peaks),
-                           alarms=jax.tree_util.tree_map(per, acc.alarms))
+        acc = acc._replace(
+            rbuf=per(acc.rbuf),
+            peaks=jax.tree_util.tree_map(per, acc.peaks),
+            alarms=jax.tree_util.tree_map(per, acc.alarms),
+        )
     return State(acc=acc, status=jnp.asarray(0, jnp.int32))
 
 
@@ -57,15 +60,34 @@ def record(cfg: StepConfig, st: State, P: Params, k, t, k_split, x, w, stat, r, 
     in_early = in_post & (k < k_split + P.k_early)
     tilt = jnp.maximum(jnp.abs(x[4]), jnp.abs(x[5]))
     if not cfg.detectors:
-        acc = update_accumulators(st.acc, stat, e, k, t, in_pre, in_post, P.thresholds, cfg.dt, in_early, tilt,
-                                  moments=(r, innov), k_early=P.k_early)
+        acc = update_accumulators(
+            st.acc,
+            stat,
+            e,
+            k,
+            t,
+            in_pre,
+            in_post,
+            P.thresholds,
+            cfg.dt,
+            in_early,
+            tilt,
+            moments=(r, innov),
+            k_early=P.k_early,
+        )
         return st._replace(acc=acc)
     a = st.acc
-    rbuf, peaks, alarms = jax.vmap(   # over the detector axis of the detector's accumulators, stat and thresholds
-        lambda rb, pk, al, s_, c: update_detection(rb, pk, al, s_, k, t, in_pre, in_post, c, cfg.dt, in_early,
-                                                   P.k_early))(a.rbuf, a.peaks, a.alarms, stat, P.thresholds)
+    rbuf, peaks, alarms = (
+        jax.vmap(  # over the detector axis of the detector's accumulators, stat and thresholds
+            lambda rb, pk, al, s_, c: update_detection(
+                rb, pk, al, s_, k, t, in_pre, in_post, c, cfg.dt, in_early, P.k_early
+            )
+        )(a.rbuf, a.peaks, a.alarms, stat, P.thresholds)
+    )
     tracking, tl, mom = update_flight(a, e, in_pre, in_post, tilt, moments=(r, innov))
-    return st._replace(acc=a._replace(rbuf=rbuf, peaks=peaks, alarms=alarms, tracking=tracking, tilt=tl, mom=mom))
+    return st._replace(
+        acc=a._replace(rbuf=rbuf, peaks=peaks, alarms=alarms, tracking=tracking, tilt=tl, mom=mom)
+    )
 
 
 def check(st: State, x, *states) -> State:

@@ -18,13 +18,13 @@ __all__ = ["State", "Params", "draw", "init", "update", "acceleration", "value"]
 
 
 class State(NamedTuple):
-    a: Any              # (3,) gust acceleration of the last sample, a_k
+    a: Any  # (3,) gust acceleration of the last sample, a_k
 
 
 class Params(NamedTuple):
-    phi: Any            # () exp(-dt / tau)
-    q: Any              # (3,) innovation std sigma sqrt(1 - phi^2)
-    s0: Any             # (3,) stationary std (a_0)
+    phi: Any  # () exp(-dt / tau)
+    q: Any  # (3,) innovation std sigma sqrt(1 - phi^2)
+    s0: Any  # (3,) stationary std (a_0)
 
 
 def draw(cfg: StepConfig, real, ks):

@@ -26,24 +26,24 @@ import jax
 import jax.numpy as jnp
 
 from .. import imu as imu_model
-from ..aero import rotation
 from .. import threefry
+from ..aero import rotation
 from ..prepare import StepConfig
 
 __all__ = ["State", "Params", "draw", "init", "measure"]
 
 
 class State(NamedTuple):
-    bias: Any           # (6,) accelerometer then gyro bias b_k
-    tilt: Any           # (3,) attitude-estimate error e_k (psi, theta, phi order of x[3:6])
-    R_hat: Any          # (3, 3) R(att_k + e_k): made at the previous sample for dR, carried (6 trig. fewer)
+    bias: Any  # (6,) accelerometer then gyro bias b_k
+    tilt: Any  # (3,) attitude-estimate error e_k (psi, theta, phi order of x[3:6])
+    R_hat: Any  # (3, 3) R(att_k + e_k): made at the previous sample for dR, carried (6 trig. fewer)
 
 
 class Params(NamedTuple):
-    imu: Any            # lpvjax.sim.imu.ImuParams (traced levels)
-    phi: Any            # () exp(-dt / tau) of the attitude error
-    q: Any              # (3,) its innovation std sigma sqrt(1 - phi^2)
-    s0: Any             # (3,) its stationary std
+    imu: Any  # lpvjax.sim.imu.ImuParams (traced levels)
+    phi: Any  # () exp(-dt / tau) of the attitude error
+    q: Any  # (3,) its innovation std sigma sqrt(1 - phi^2)
+    s0: Any  # (3,) its stationary std
 
 
 def draw(cfg: StepConfig, real, ks):
@@ -76,7 +76,7 @@ def measure(cfg: StepConfig, st: State, P: Params, x, x_next, nimu) -> tuple[Sta
     f_b = imu_model.specific_force(a, x[3:6], cfg.params.g)
     bias, y = imu_model.update(P.imu, st.bias, f_b, x[9:12], n_k)
     g3 = jnp.stack([0.0, 0.0, cfg.params.g]).astype(dtp)
-    R_hat = st.R_hat                                       # rotation(x[3:6] + st.tilt)
+    R_hat = st.R_hat  # rotation(x[3:6] + st.tilt)
     a_m = R_hat @ y[:3] + g3
     w_m = (x_next[3] - x[3]) / dt + (y[5] - x[11])
     tilt = P.phi * st.tilt + P.q * n_e.astype(dtp)

@@ -29,7 +29,7 @@ __all__ = ["State", "init", "predicted", "residuals", "update"]
 
 
 class State(NamedTuple):
-    s: Any              # (ns,) prior state of the filters at the sample
+    s: Any  # (ns,) prior state of the filters at the sample
 
 
 def init(cfg: StepConfig, D: SimDesign, xhat0, y0) -> State | tuple:

@@ -19,30 +19,41 @@ from ..prepare import SimDesign, StepConfig
 from ..residuals import residual_norms
 from . import scheduling
 
-__all__ = ["State", "Init", "Products", "init", "products", "estimate", "psi_estimate", "bank_estimates",
-           "tracked_outputs", "update", "restart"]
+__all__ = [
+    "State",
+    "Init",
+    "Products",
+    "init",
+    "products",
+    "estimate",
+    "psi_estimate",
+    "bank_estimates",
+    "tracked_outputs",
+    "update",
+    "restart",
+]
 
 
 class State(NamedTuple):
-    s: Any              # (n_obs,) observer states [z; zeta^0; ...; zeta^{p-1}]
+    s: Any  # (n_obs,) observer states [z; zeta^0; ...; zeta^{p-1}]
 
 
 class Init(NamedTuple):
     """Initial observer states ``s(0) = s_const - s_from_y @ y(0)`` (docs/interfaces.md)."""
 
-    s_const: Any        # (n_obs,)
-    s_from_y: Any       # (n_obs, p)
-    T2: Any             # (n, p) main observer's T2 (bumpless integrator start)
-    Smap: Any           # (n_obs, n) xi_hat0 -> s_const (estimate_init "measured")
-    xhat0: Any          # (12,) physical initial estimate (its measured components replaced by y(0) if asked)
+    s_const: Any  # (n_obs,)
+    s_from_y: Any  # (n_obs, p)
+    T2: Any  # (n, p) main observer's T2 (bumpless integrator start)
+    Smap: Any  # (n_obs, n) xi_hat0 -> s_const (estimate_init "measured")
+    xhat0: Any  # (12,) physical initial estimate (its measured components replaced by y(0) if asked)
 
 
 class Products(NamedTuple):
     """What one sample's products give the rest of the loop."""
 
-    mu_vertices: Any    # (h, m) every vertex's controller output K_i [x_hat; eps] (Eq. 9, blended later)
-    r: Any              # (p,) residual norms ||r^k|| (Eq. 35)
-    innov: Any          # (p,) main observer's output error y - C x_hat (Eq. 6-7)
+    mu_vertices: Any  # (h, m) every vertex's controller output K_i [x_hat; eps] (Eq. 9, blended later)
+    r: Any  # (p,) residual norms ||r^k|| (Eq. 35)
+    innov: Any  # (p,) main observer's output error y - C x_hat (Eq. 6-7)
 
 
 def init(cfg: StepConfig, D: SimDesign, init: Init, y0) -> State:
@@ -64,14 +75,17 @@ def products(cfg: StepConfig, D: SimDesign, st: State, eps, y, x) -> Products:
     else:
         v1 = jnp.concatenate([s, eps, y])
     o1 = v1 @ D.M1
-    rvec = o1[h * m:].reshape(p, p - 1)                                       # Eq. 34
-    return Products(mu_vertices=o1[:h * m].reshape(h, m), r=residual_norms(rvec),   # Eq. 35
-                    innov=jnp.concatenate([s, y]) @ D.Mi)                     # y - C x_hat (Eq. 6-7)
+    rvec = o1[h * m :].reshape(p, p - 1)  # Eq. 34
+    return Products(
+        mu_vertices=o1[: h * m].reshape(h, m),
+        r=residual_norms(rvec),  # Eq. 35
+        innov=jnp.concatenate([s, y]) @ D.Mi,
+    )  # y - C x_hat (Eq. 6-7)
 
 
 def estimate(cfg: StepConfig, D: SimDesign, st: State, y):
     """The main observer's design-state estimate ``x_hat = z + T2 y`` (Eq. 7)."""
-    return st.s[:cfg.n] + y @ D.T2t
+    return st.s[: cfg.n] + y @ D.T2t
 
 
 def psi_estimate(D: SimDesign, st: State, y):
@@ -97,7 +111,7 @@ def update(cfg: StepConfig, D: SimDesign, st: State, mu, y, rho) -> State:
     else:
         parts, off = [], 0
         for B, dim in zip(D.M2, (cfg.n,) + cfg.bank_dims):
-            vk = jnp.concatenate([s[off:off + dim], mu, y])
+            vk = jnp.concatenate([s[off : off + dim], mu, y])
             parts.append(scheduling.blend(cfg, rho, (vk @ B).reshape(h, dim)))
             off += dim
         sdot = jnp.concatenate(parts)

@@ -13,25 +13,27 @@ import jax.numpy as jnp
 
 from .. import events
 from ..plant import plant_step
-from ..uncertainty import PLANT_FIELDS
 from ..prepare import StepConfig
+from ..uncertainty import PLANT_FIELDS
 from .disturbance import Disturbance
 
 __all__ = ["State", "init", "update", "at_sample"]
 
 
 class State(NamedTuple):
-    x: Any              # (12,) physical plant state (Eq. 1)
+    x: Any  # (12,) physical plant state (Eq. 1)
 
 
 def init(x0) -> State:
     return State(x=x0)
 
 
-def update(cfg: StepConfig, st: State, u, plant, dist: Disturbance, *accelerations, wind=None, rotor=None) -> State:
+def update(
+    cfg: StepConfig, st: State, u, plant, dist: Disturbance, *accelerations, wind=None, rotor=None
+) -> State:
     """One RK4 step (Eq. 3) with ``u``, ``R d`` and the given accelerations (``None`` entries skipped); with a
     ``wind`` (:mod:`.wind`, held over the step) the drag acts on the airspeed, ``rotor`` its coefficients."""
-    extra = jnp.asarray(cfg.r_phys, st.x.dtype) * dist.dynamics              # R d (R = e1)
+    extra = jnp.asarray(cfg.r_phys, st.x.dtype) * dist.dynamics  # R d (R = e1)
     for a in accelerations:
         if a is not None:
             extra = extra + a

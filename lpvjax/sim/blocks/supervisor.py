@@ -22,7 +22,14 @@ import jax.numpy as jnp
 
 from ..prepare import SimDesign, StepConfig
 from ..residuals import persistent_values
-from ..supervisor import Supervisor, feedback_estimate, init_supervisor, nominal_loop, predict as _predict, supervise
+from ..supervisor import (
+    Supervisor,
+    feedback_estimate,
+    init_supervisor,
+    nominal_loop,
+    supervise,
+)
+from ..supervisor import predict as _predict
 from . import observer
 
 __all__ = ["State", "Params", "Feedback", "init", "correct", "holds", "update", "reads_sensor", "predict"]
@@ -34,19 +41,19 @@ State = Supervisor
 class Params(NamedTuple):
     """Traced parameters of the supervisor."""
 
-    c: Any              # (p,) operating thresholds
-    directions: Any     # (p, p) fault directions V (lpvjax.design.directions)
-    mu: Any             # (p,) fault-free onset mean (normalizes the on-line directional choice)
-    sd: Any             # (p,) fault-free onset standard deviation
+    c: Any  # (p,) operating thresholds
+    directions: Any  # (p, p) fault directions V (lpvjax.design.directions)
+    mu: Any  # (p,) fault-free onset mean (normalizes the on-line directional choice)
+    sd: Any  # (p,) fault-free onset standard deviation
 
 
 class Feedback(NamedTuple):
     """What the loop reads at this sample."""
 
-    nominal: Any        # () bool: the main observer (else x_fb)
-    decided: Any        # () bool: the decision was taken at this sample
-    xhat: Any           # (n,) main observer's estimate x_hat = z + T2 y
-    xfb: Any            # (n,) the estimate the controller reads
+    nominal: Any  # () bool: the main observer (else x_fb)
+    decided: Any  # () bool: the decision was taken at this sample
+    xhat: Any  # (n,) main observer's estimate x_hat = z + T2 y
+    xfb: Any  # (n,) the estimate the controller reads
 
 
 def _on(cfg: StepConfig) -> bool:
@@ -86,8 +93,20 @@ def holds(cfg: StepConfig, st: State | tuple, fb: Feedback | None):
     return held | _replaced(st) if cfg.reconfigure == "replace" else held
 
 
-def update(cfg: StepConfig, D: SimDesign, st: State | tuple, P: Params | tuple, obs: observer.State, y, r, rbuf, k,
-           t, active, k_early) -> tuple[State | tuple, Feedback | None]:
+def update(
+    cfg: StepConfig,
+    D: SimDesign,
+    st: State | tuple,
+    P: Params | tuple,
+    obs: observer.State,
+    y,
+    r,
+    rbuf,
+    k,
+    t,
+    active,
+    k_early,
+) -> tuple[State | tuple, Feedback | None]:
     """Mode transitions at sample ``k`` and the loop's :class:`Feedback` (``None`` when off)."""
     if not _on(cfg):
         return st, None
@@ -95,13 +114,27 @@ def update(cfg: StepConfig, D: SimDesign, st: State | tuple, P: Params | tuple, 
     # every member's full-state estimate: needed only to switch to one (bank), not to accommodate
     xbank = observer.bank_estimates(cfg, D, obs, y) if cfg.reconfigure == "bank" else None
     _, pr = persistent_values(rbuf, r, k)
-    st, decided = supervise(st, pr, r, k, t, active, P.c, k_early, P.directions, P.mu, P.sd,
-                            y - st.xdr[jnp.asarray(cfg.sensor_idx)], cfg.reconfigure == "accommodate",
-                            cfg.reconfigure == "replace")
+    st, decided = supervise(
+        st,
+        pr,
+        r,
+        k,
+        t,
+        active,
+        P.c,
+        k_early,
+        P.directions,
+        P.mu,
+        P.sd,
+        y - st.xdr[jnp.asarray(cfg.sensor_idx)],
+        cfg.reconfigure == "accommodate",
+        cfg.reconfigure == "replace",
+    )
     # replacement keeps the nominal loop: the sensors it cannot trust are replaced, not the estimate
     nominal = jnp.asarray(True) if cfg.reconfigure == "replace" else nominal_loop(st, decided)
-    return st, Feedback(nominal=nominal, decided=decided, xhat=xhat,
-                        xfb=feedback_estimate(st, xhat, xbank, D.Pv, nominal))
+    return st, Feedback(
+        nominal=nominal, decided=decided, xhat=xhat, xfb=feedback_estimate(st, xhat, xbank, D.Pv, nominal)
+    )
 
 
 def reads_sensor(cfg: StepConfig, st: State | tuple, fb: Feedback | None, j: int):
@@ -117,11 +150,12 @@ def vertex_weights(cfg: StepConfig, rho):
     return rho if cfg.h > 1 else jnp.ones((1,), rho.dtype)
 
 
-def predict(cfg: StepConfig, D: SimDesign, st: State | tuple, fb: Feedback | None, mu, rho, y,
-            obs: observer.State) -> tuple[State | tuple, observer.State]:
+def predict(
+    cfg: StepConfig, D: SimDesign, st: State | tuple, fb: Feedback | None, mu, rho, y, obs: observer.State
+) -> tuple[State | tuple, observer.State]:
     """Advance the model prediction ``x_dr`` (Eq. 4) with the applied ``mu~``; when accommodating, restart the
     observers from it at the sample of the decision, with the corrected sensors."""
-    if fb is None or cfg.reconfigure == "replace":   # replacement never reads the model prediction
+    if fb is None or cfg.reconfigure == "replace":  # replacement never reads the model prediction
         return st, obs
     st = _predict(st, fb.xhat, fb.xfb, mu, vertex_weights(cfg, rho), D.Mdr, cfg.dt, cfg.h, cfg.n, fb.nominal)
     if cfg.reconfigure == "accommodate":

@@ -18,11 +18,11 @@ __all__ = ["State", "Params", "draw", "init", "error", "update"]
 
 
 class State(NamedTuple):
-    b: Any              # (p,) sensor error b_k
+    b: Any  # (p,) sensor error b_k
 
 
 class Params(NamedTuple):
-    std: Any            # (p,) sigma_w per sqrt(s)
+    std: Any  # (p,) sigma_w per sqrt(s)
 
 
 def draw(cfg: StepConfig, real, ks):

@@ -20,8 +20,8 @@ __all__ = ["State", "draw", "init", "update", "velocity", "value"]
 
 
 class State(NamedTuple):
-    x: Any              # (5,) filter states of the last sample, x_k
-    w: Any              # (3,) world-frame wind velocity w_k (m/s, z down)
+    x: Any  # (5,) filter states of the last sample, x_k
+    w: Any  # (3,) world-frame wind velocity w_k (m/s, z down)
 
 
 def draw(cfg: StepConfig, real, ks):

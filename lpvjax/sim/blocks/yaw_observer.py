@@ -18,7 +18,7 @@ __all__ = ["State", "init", "estimate", "update"]
 
 
 class State(NamedTuple):
-    xi: Any             # (2,) [psi_hat, r_hat]
+    xi: Any  # (2,) [psi_hat, r_hat]
 
 
 def _used(cfg: StepConfig) -> bool:
@@ -28,7 +28,9 @@ def _used(cfg: StepConfig) -> bool:
 def init(cfg: StepConfig, y0) -> State | tuple:
     if not _used(cfg):
         return ()
-    return State(xi=jnp.stack([y0[cfg.psi_sensor], jnp.zeros((), y0.dtype)]))   # psi_hat(0) = psi_m(0), r_hat(0) = 0
+    return State(
+        xi=jnp.stack([y0[cfg.psi_sensor], jnp.zeros((), y0.dtype)])
+    )  # psi_hat(0) = psi_m(0), r_hat(0) = 0
 
 
 def estimate(cfg: StepConfig, st: State | tuple, psi_m):

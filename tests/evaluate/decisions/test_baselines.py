@@ -6,9 +6,9 @@ import tomllib
 import numpy as np
 import pandas as pd
 import pytest
+from fakesim import SENSORS, SPEC, FakeDesign, fake_runner
 
 import lpvjax.evaluate as sweep
-from fakesim import SPEC, FakeDesign, SENSORS, fake_runner
 from lpvjax.errors import ConfigError
 from lpvjax.evaluate import stats
 from lpvjax.evaluate.decisions.baselines import baseline_table, detectors_of, false_alarm_pairs
@@ -16,13 +16,27 @@ from lpvjax.evaluate.decisions.baselines import baseline_table, detectors_of, fa
 
 def _flights(detector, detected, delay, fa=None, sensor=0, status=None, isolated=None):
     n = len(detected)
-    return pd.DataFrame({
-        "design": "d", "fault_type": "bias" if sensor >= 0 else "none", "fault_sensor": sensor,
-        "magnitude": 0.5 if sensor >= 0 else 0.0, "onset": 20.0, "persistence": 1, "disturbance": np.nan,
-        "threshold_scale": 1.0, "variant": "default", "detector": detector, "realization": np.arange(n),
-        "status": status if status is not None else ["ok"] * n, "pre_alarmed": False, "detected": detected,
-        "detection_delay": delay, "false_alarm": fa if fa is not None else [False] * n,
-        "isolated": np.where(np.asarray(detected, bool), sensor, -1) if isolated is None else isolated})
+    return pd.DataFrame(
+        {
+            "design": "d",
+            "fault_type": "bias" if sensor >= 0 else "none",
+            "fault_sensor": sensor,
+            "magnitude": 0.5 if sensor >= 0 else 0.0,
+            "onset": 20.0,
+            "persistence": 1,
+            "disturbance": np.nan,
+            "threshold_scale": 1.0,
+            "variant": "default",
+            "detector": detector,
+            "realization": np.arange(n),
+            "status": status if status is not None else ["ok"] * n,
+            "pre_alarmed": False,
+            "detected": detected,
+            "detection_delay": delay,
+            "false_alarm": fa if fa is not None else [False] * n,
+            "isolated": np.where(np.asarray(detected, bool), sensor, -1) if isolated is None else isolated,
+        }
+    )
 
 
 def test_paired_detection_and_delay_against_closed_forms():
@@ -31,10 +45,12 @@ def test_paired_detection_and_delay_against_closed_forms():
     det_g = rng.random(n) < 0.9
     det_b = rng.random(n) < 0.6
     dg = np.where(det_g, rng.uniform(0.0, 0.5, n), np.nan)
-    db = np.where(det_b, dg + 1.0, np.nan)      # the baseline is 1 s slower on every flight both detect
+    db = np.where(det_b, dg + 1.0, np.nan)  # the baseline is 1 s slower on every flight both detect
     status = ["ok"] * n
-    status[3] = "diverged"                      # a flight lost under the baseline only drops from the pairs
-    d = pd.concat([_flights("gos", det_g, dg), _flights("cusum", det_b, db, status=status)], ignore_index=True)
+    status[3] = "diverged"  # a flight lost under the baseline only drops from the pairs
+    d = pd.concat(
+        [_flights("gos", det_g, dg), _flights("cusum", det_b, db, status=status)], ignore_index=True
+    )
     assert detectors_of(d) == ["gos", "cusum"]
     t = baseline_table(d, SENSORS)
     assert len(t) == 1
@@ -44,16 +60,23 @@ def test_paired_detection_and_delay_against_closed_forms():
     b, c = int(np.sum(det_g[keep] & ~det_b[keep])), int(np.sum(~det_g[keep] & det_b[keep]))
     assert (r["gos_only"], r["base_only"]) == (b, c)
     assert r["p_det"] == pytest.approx(stats.mcnemar_counts(b, c).pvalue)
-    assert r["det_gos"] == pytest.approx(det_g[keep].mean()) and r["det_base"] == pytest.approx(det_b[keep].mean())
+    assert r["det_gos"] == pytest.approx(det_g[keep].mean()) and r["det_base"] == pytest.approx(
+        det_b[keep].mean()
+    )
     assert r["d_delay"] == pytest.approx(1.0) and r["d_lo"] == pytest.approx(1.0) and r["p_delay"] < 0.01
-    assert r["iso_gos"] == pytest.approx(det_g[keep].mean())   # every detected flight isolated correctly here
+    assert r["iso_gos"] == pytest.approx(det_g[keep].mean())  # every detected flight isolated correctly here
 
 
 def test_false_alarm_pairs_count_the_twins():
     fa_g = np.array([True, False, False, False, True, False])
     fa_b = np.array([True, True, True, False, False, False])
-    d = pd.concat([_flights("gos", [False] * 6, [np.nan] * 6, fa_g, sensor=-1),
-                   _flights("innovation", [False] * 6, [np.nan] * 6, fa_b, sensor=-1)], ignore_index=True)
+    d = pd.concat(
+        [
+            _flights("gos", [False] * 6, [np.nan] * 6, fa_g, sensor=-1),
+            _flights("innovation", [False] * 6, [np.nan] * 6, fa_b, sensor=-1),
+        ],
+        ignore_index=True,
+    )
     r = false_alarm_pairs(d).iloc[0]
     assert (r["fa_gos"], r["fa_base"], r["n"]) == (2, 3, 6)
     assert r["p_far"] == pytest.approx(stats.mcnemar_counts(1, 2).pvalue)
@@ -65,15 +88,16 @@ def _spec(text):
 
 @pytest.mark.slow
 def test_detector_axis_sweep_calibrates_tunes_and_compares(tmp_path):
-    text = SPEC.replace('onset = [10.0]', 'onset = [10.0]\ndetector = ["gos", "cusum"]')
+    text = SPEC.replace("onset = [10.0]", 'onset = [10.0]\ndetector = ["gos", "cusum"]')
     seen = []
 
     def runner(design, point, n, seed, thresholds, scenario, **kw):
         seen.append((point.detector, kw.get("calibration")))
         return fake_runner(design, point, n, seed, thresholds, scenario, **kw)
 
-    run = sweep.run_sweep(_spec(text), tmp_path / "o", runner=runner, designs={"default": FakeDesign()},
-                          progress=False)
+    run = sweep.run_sweep(
+        _spec(text), tmp_path / "o", runner=runner, designs={"default": FakeDesign()}, progress=False
+    )
     cal = [c for d, c in seen if d == "cusum"]
     assert cal and all(c == cal[0] for c in cal)
     # the calibration is the GOS tuning flights' moments (fakesim: mean 0.1 (j+1), mean square 0.02 (j+1)^2)
@@ -97,8 +121,13 @@ def test_detector_axis_sweep_calibrates_tunes_and_compares(tmp_path):
     assert set(conf["detector"]) == {"gos", "cusum"} and (per == 40).all()
 
 
-@pytest.mark.parametrize("grid, match", [('detector = ["gos", "kalman"]', "unknown detector 'kalman'"),
-                                         ('detector = ["cusum"]', 'include "gos"')])
+@pytest.mark.parametrize(
+    "grid, match",
+    [
+        ('detector = ["gos", "kalman"]', "unknown detector 'kalman'"),
+        ('detector = ["cusum"]', 'include "gos"'),
+    ],
+)
 def test_detector_axis_errors(grid, match):
     with pytest.raises(ConfigError, match=match):
         _spec(SPEC.replace("onset = [10.0]", "onset = [10.0]\n" + grid))
@@ -106,9 +135,11 @@ def test_detector_axis_errors(grid, match):
 
 @pytest.mark.slow
 def test_tune_variant_shares_the_nominal_thresholds(tmp_path):
-    text = SPEC.replace("[grid]", '[variants]\nheavy = { plant = { mass = { relative = 0.2 } } }\n\n[grid]\n'
-                                  'variant = ["default", "heavy"]').replace("validate_n = 400",
-                                                                             'validate_n = 400\ntune_variant = "default"')
+    text = SPEC.replace(
+        "[grid]",
+        "[variants]\nheavy = { plant = { mass = { relative = 0.2 } } }\n\n[grid]\n"
+        'variant = ["default", "heavy"]',
+    ).replace("validate_n = 400", 'validate_n = 400\ntune_variant = "default"')
     tuned = []
 
     def runner(design, point, n, seed, thresholds, scenario, **kw):
@@ -116,9 +147,15 @@ def test_tune_variant_shares_the_nominal_thresholds(tmp_path):
             tuned.append(scenario.get("plant"))
         return fake_runner(design, point, n, seed, thresholds, scenario, **kw)
 
-    run = sweep.run_sweep(_spec(text), tmp_path / "o", runner=runner, designs={"default": FakeDesign()},
-                          progress=False, report=False)
-    assert tuned and all(p is None for p in tuned)          # tuned (and validated) on the nominal plant only
+    run = sweep.run_sweep(
+        _spec(text),
+        tmp_path / "o",
+        runner=runner,
+        designs={"default": FakeDesign()},
+        progress=False,
+        report=False,
+    )
+    assert tuned and all(p is None for p in tuned)  # tuned (and validated) on the nominal plant only
     a, b = (run.thresholds[k]["thresholds"] for k in ("default|p1", "default|p1|heavy"))
     assert a == b
     with pytest.raises(ConfigError, match="variant 'nope' is not defined"):
@@ -127,16 +164,31 @@ def test_tune_variant_shares_the_nominal_thresholds(tmp_path):
 
 def test_baseline_decisions_detect_on_any_statistic_and_isolate_by_their_own_incidence():
     from fakesim import as_result
+
     from lpvjax.evaluate.decisions.baselines import baseline_decisions
 
     inf = np.inf
     # flight 0: innovation of sensor 2 alarms first (then 0): isolated 2; flight 1: only sensor 1's at 12.3;
     # flight 2: sensors 0 and 3 at the same time (no unique first alarm): detected, not isolated
     post = np.array([[12.4, inf, 12.1, inf], [inf, 12.3, inf, inf], [12.2, inf, inf, 12.2]])[:, :, None]
-    tab = pd.DataFrame({"realization": [0, 1, 2], "status": "ok", "fault_sensor": 2, "fault_type": "bias",
-                        "magnitude": 0.5, "onset": 12.0, "end": inf, **{f"r{k}_ppeak_pre": 0.1 for k in range(4)}})
-    al = {"thresholds": np.ones((4, 1)), "first_alarm_pre": np.full((3, 4, 1), inf), "first_alarm_post": post,
-          "alarm_time_pre": np.zeros((3, 4, 1))}
+    tab = pd.DataFrame(
+        {
+            "realization": [0, 1, 2],
+            "status": "ok",
+            "fault_sensor": 2,
+            "fault_type": "bias",
+            "magnitude": 0.5,
+            "onset": 12.0,
+            "end": inf,
+            **{f"r{k}_ppeak_pre": 0.1 for k in range(4)},
+        }
+    )
+    al = {
+        "thresholds": np.ones((4, 1)),
+        "first_alarm_pre": np.full((3, 4, 1), inf),
+        "first_alarm_post": post,
+        "alarm_time_pre": np.zeros((3, 4, 1)),
+    }
     d = baseline_decisions(as_result(tab, alarms=al), "innovation", 1 - np.eye(4, dtype=int), window=2.0)
     assert d["detected"].tolist() == [True, True, True]
     assert d["isolated"].tolist()[:2] == [2, 1] and d["isolated"].iloc[2] < 0
@@ -144,16 +196,33 @@ def test_baseline_decisions_detect_on_any_statistic_and_isolate_by_their_own_inc
 
 def test_cusum_isolates_by_the_gos_signature_without_a_window():
     from fakesim import as_result
+
     from lpvjax.evaluate.decisions.baselines import baseline_decisions
 
     inf = np.inf
     # a fault on sensor 2: the CUSUMs of r0, r3, r1 cross their thresholds 3 and 7 s apart, r2's stays quiet
     post = np.array([[12.4, 19.0, inf, 15.0]])[:, :, None]
-    tab = pd.DataFrame({"realization": [0], "status": "ok", "fault_sensor": 2, "fault_type": "bias",
-                        "magnitude": 0.5, "onset": 12.0, "end": inf, **{f"r{k}_ppeak_pre": 0.1 for k in range(4)}})
-    al = {"thresholds": np.ones((4, 1)), "first_alarm_pre": np.full((1, 4, 1), inf), "first_alarm_post": post,
-          "alarm_time_pre": np.zeros((1, 4, 1))}
+    tab = pd.DataFrame(
+        {
+            "realization": [0],
+            "status": "ok",
+            "fault_sensor": 2,
+            "fault_type": "bias",
+            "magnitude": 0.5,
+            "onset": 12.0,
+            "end": inf,
+            **{f"r{k}_ppeak_pre": 0.1 for k in range(4)},
+        }
+    )
+    al = {
+        "thresholds": np.ones((4, 1)),
+        "first_alarm_pre": np.full((1, 4, 1), inf),
+        "first_alarm_post": post,
+        "alarm_time_pre": np.zeros((1, 4, 1)),
+    }
     res = as_result(tab, alarms=al)
     assert baseline_decisions(res, "cusum", 1 - np.eye(4, dtype=int), window=2.0)["isolated"].iloc[0] == 2
     # the innovation baseline reads the same alarms with the identity: r0's statistic first -> sensor 0
-    assert baseline_decisions(res, "innovation", 1 - np.eye(4, dtype=int), window=2.0)["isolated"].iloc[0] == 0
+    assert (
+        baseline_decisions(res, "innovation", 1 - np.eye(4, dtype=int), window=2.0)["isolated"].iloc[0] == 0
+    )

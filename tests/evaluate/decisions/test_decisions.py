@@ -5,12 +5,10 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
+from fakesim import as_result
 from scipy import stats as st
 
 import lpvjax.evaluate as dec
-from lpvjax.evaluate.decisions.roc import auc_trapezoid
-from lpvjax.evaluate.decisions.thresholds import false_alarms, flight_ppeak
-from fakesim import as_result
 from lpvjax.errors import ConfigError
 
 INF = np.inf
@@ -49,22 +47,28 @@ def test_isolate_window():
 def _fake(rows, pre, post, end=INF):
     """A SimResult-like object: rows of (fault_sensor, onset, status); alarms (N, p, J)."""
     n = len(rows)
-    table = pd.DataFrame({
-        "realization": np.arange(n),
-        "fault_sensor": [r[0] for r in rows],
-        "fault_type": ["bias" if r[0] >= 0 else "none" for r in rows],
-        "magnitude": [1.0 if r[0] >= 0 else 0.0 for r in rows],
-        "onset": [r[1] for r in rows],
-        "end": end,
-        "status": [r[2] for r in rows],
-    })
+    table = pd.DataFrame(
+        {
+            "realization": np.arange(n),
+            "fault_sensor": [r[0] for r in rows],
+            "fault_type": ["bias" if r[0] >= 0 else "none" for r in rows],
+            "magnitude": [1.0 if r[0] >= 0 else 0.0 for r in rows],
+            "onset": [r[1] for r in rows],
+            "end": end,
+            "status": [r[2] for r in rows],
+        }
+    )
     pre, post = np.asarray(pre, float), np.asarray(post, float)
     p = pre.shape[1]
     for k in range(p):
         table[f"r{k}_ppeak_pre"] = 0.0
         table[f"r{k}_ppeak_post"] = 0.0
-    alarms = {"thresholds": np.ones((p, pre.shape[2])), "first_alarm_pre": pre, "first_alarm_post": post,
-              "alarm_time_pre": np.zeros_like(pre)}
+    alarms = {
+        "thresholds": np.ones((p, pre.shape[2])),
+        "first_alarm_pre": pre,
+        "first_alarm_post": post,
+        "alarm_time_pre": np.zeros_like(pre),
+    }
     res = as_result(table, alarms=alarms)
     res.meta.update({"incidence": GOS, "eval_start": 2.0})
     return res
@@ -74,13 +78,13 @@ def test_decide_constructed():
     # 4 realizations, p = 4, J = 2 threshold columns (column 1 = higher threshold: fewer alarms)
     pre = np.full((4, 4, 2), INF)
     post = np.full((4, 4, 2), INF)
-    pre[1, 3, 0] = 4.0                                  # false alarm at column 0 only
-    post[0, :, 0] = [10.2, 10.5, INF, 11.0]             # sensor-2 fault, isolated
-    post[0, :, 1] = [10.8, INF, INF, INF]               # higher threshold: unknown
-    post[1, :, 0] = [20.0, INF, 20.1, 20.3]             # sensor-1 fault after a false alarm: pre-alarmed
-    post[1, :, 1] = [20.0, INF, 20.1, 20.3]             # ... but not at column 1 (no pre alarm there)
-    post[2, :, 0] = [7.0, 7.0, 7.0, 7.0]                # diverged: ignored
-    post[3, :, 0] = [9.0, 9.0, 9.0, 9.0]                # fault-free: the post window is empty
+    pre[1, 3, 0] = 4.0  # false alarm at column 0 only
+    post[0, :, 0] = [10.2, 10.5, INF, 11.0]  # sensor-2 fault, isolated
+    post[0, :, 1] = [10.8, INF, INF, INF]  # higher threshold: unknown
+    post[1, :, 0] = [20.0, INF, 20.1, 20.3]  # sensor-1 fault after a false alarm: pre-alarmed
+    post[1, :, 1] = [20.0, INF, 20.1, 20.3]  # ... but not at column 1 (no pre alarm there)
+    post[2, :, 0] = [7.0, 7.0, 7.0, 7.0]  # diverged: ignored
+    post[3, :, 0] = [9.0, 9.0, 9.0, 9.0]  # fault-free: the post window is empty
     rows = [(2, 10.0, "ok"), (1, 15.0, "ok"), (0, 5.0, "diverged"), (-1, INF, "ok")]
     r = _fake(rows, pre, post)
     d = dec.decide(r, 0, window=1.0)
@@ -109,12 +113,12 @@ def test_alarm_still_active_at_onset_is_no_detection():
     post = np.full((2, 4, 1), INF)
     pre[0, 3, 0] = 15.0
     post[0, 3, 0] = 20.0
-    post[1, 0, 0] = 20.0            # no pre-onset alarm: an alarm at the onset sample is a new one (a step fault)
+    post[1, 0, 0] = 20.0  # no pre-onset alarm: an alarm at the onset sample is a new one (a step fault)
     post[1, 2, 0] = post[1, 3, 0] = 20.5
     r = _fake([(1, 20.0, "ok"), (1, 20.0, "ok")], pre, post)
     d = dec.decide(r, 0, window=1.0)
     assert d["pre_alarmed"].tolist() == [True, False] and d["false_alarm"].tolist() == [True, False]
-    assert d["detected"].tolist() == [False, True]          # was: detected with delay 0, then isolated
+    assert d["detected"].tolist() == [False, True]  # was: detected with delay 0, then isolated
     assert d["detection_delay"].iloc[1] == 0.0
     assert d["isolated"].tolist() == [dec.PRE_ALARMED, 1]
     assert dec.decision_label(dec.PRE_ALARMED) == "pre-alarmed"
@@ -123,7 +127,7 @@ def test_alarm_still_active_at_onset_is_no_detection():
 def test_alarms_after_the_fault_ends_are_no_detection():
     pre = np.full((2, 4, 1), INF)
     post = np.full((2, 4, 1), INF)
-    post[0, 1:, 0] = 27.0           # fault on sensor 0 over [20, 25): every alarm comes after its end
+    post[0, 1:, 0] = 27.0  # fault on sensor 0 over [20, 25): every alarm comes after its end
     post[1, 1:, 0] = 22.0
     r = _fake([(0, 20.0, "ok"), (0, 20.0, "ok")], pre, post, end=25.0)
     d = dec.decide(r, 0)
@@ -139,13 +143,13 @@ def test_alarm_outside_the_incidence_column_is_no_detection():
     # a fault on sensor 0: Table 2 says r0 (the member without sensor 0) does not respond to it
     pre = np.full((2, 4, 1), INF)
     post = np.full((2, 4, 1), INF)
-    post[0, 0, 0] = 21.0                             # only r0 alarms
-    post[1, 0, 0], post[1, 2, 0] = 21.0, 23.5        # r0 first, then a responding residual
+    post[0, 0, 0] = 21.0  # only r0 alarms
+    post[1, 0, 0], post[1, 2, 0] = 21.0, 23.5  # r0 first, then a responding residual
     r = _fake([(0, 20.0, "ok"), (0, 20.0, "ok")], pre, post)
     d = dec.decide(r, 0, window=1.0)
     assert d["detected"].tolist() == [False, True] and d["other_alarm"].tolist() == [True, False]
     assert d["alarmed"].tolist() == [True, True]
-    assert d["detection_time"].iloc[1] == pytest.approx(23.5)   # the first alarm of a responding residual
+    assert d["detection_time"].iloc[1] == pytest.approx(23.5)  # the first alarm of a responding residual
     assert d["isolated"].tolist() == [dec.UNKNOWN, dec.UNKNOWN]  # the isolator sees every residual
     assert d["signature"].tolist() == ["1000", "1000"]
 
@@ -165,12 +169,12 @@ def test_tune_sidak_thresholds_are_order_statistics():
     rng = np.random.default_rng(0)
     t = _peaks(4000, 4, rng)
     res = dec.tune_thresholds(t, far=0.05, correction="sidak")
-    a = 1 - 0.95 ** 0.25
+    a = 1 - 0.95**0.25
     m = math.floor(a * 4001)
     assert res.alpha_per_residual == pytest.approx(a)
     for k in range(4):
         v = t.peaks.ppeak_pre[:, k]
-        assert np.sum(v > res.thresholds[k]) == m - 1   # m-th largest
+        assert np.sum(v > res.thresholds[k]) == m - 1  # m-th largest
         # exponential margins: the (1 - a) quantile is -ln(a)
         assert res.thresholds[k] == pytest.approx(-math.log(a), rel=0.12)
 
@@ -194,7 +198,7 @@ def test_sidak_conservative_under_correlation():
 def test_tune_errors():
     t = _peaks(300, 4, np.random.default_rng(0))
     need = dec.required_runs(0.01, 4, "sidak")
-    a = 1 - 0.99 ** 0.25
+    a = 1 - 0.99**0.25
     assert math.floor(a * (need + 1)) >= 5 > math.floor(a * need)  # the smallest n with rank m >= 5
     with pytest.raises(ConfigError, match=rf"need at least {need}"):
         dec.tune_thresholds(t, far=0.01)
@@ -250,8 +254,9 @@ def test_joint_many_residuals_never_uses_column_minima():
         dec.thresholds_from_peaks(v, 0.05, "joint", min_exceed=0)
 
 
-@pytest.mark.parametrize("bad,match", [(np.nan, r"residual r1: 1 of 400 .* NaN"),
-                                       (np.inf, r"residual r1: 1 of 400 .* infinite")])
+@pytest.mark.parametrize(
+    "bad,match", [(np.nan, r"residual r1: 1 of 400 .* NaN"), (np.inf, r"residual r1: 1 of 400 .* infinite")]
+)
 def test_tune_rejects_nonfinite_peaks(bad, match):
     # before: a NaN peak sorted as largest (a threshold off by one rank, or NaN: never alarms); inf likewise
     v = _exp_peaks(400, 4, 2)
@@ -284,13 +289,18 @@ def test_min_exceed_promise_matches_behaviour():
             s = np.max(v / (r.thresholds / r.info["joint_scale"]), axis=1)
             at_or_above, above = np.sum(s >= r.info["joint_scale"]), np.sum(np.any(v > r.thresholds, axis=1))
         else:
-            at_or_above, above = np.sum(v >= r.thresholds, axis=0).min(), np.sum(v > r.thresholds, axis=0).max()
+            at_or_above, above = (
+                np.sum(v >= r.thresholds, axis=0).min(),
+                np.sum(v > r.thresholds, axis=0).max(),
+            )
         assert at_or_above >= me and r.exceedances >= me
         assert above == r.exceedances - 1 if corr != "joint" else above <= r.exceedances - 1
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("correction,n,confidence", [("sidak", 900, 0.9), ("joint", 800, 0.9), ("joint", 800, 0.95)])
+@pytest.mark.parametrize(
+    "correction,n,confidence", [("sidak", 900, 0.9), ("joint", 800, 0.9), ("joint", 800, 0.95)]
+)
 def test_confidence_mode_bounds_the_achieved_far(correction, n, confidence):
     # R independent tuning runs on Exp(1) peaks, each realized FAR in closed form. Default mode: on target on
     # average, above it in 38 % (sidak) / 48 % (joint) of runs. Tolerance mode: above it in at most 1 - confidence
@@ -333,9 +343,19 @@ def _fa_table(k, n):
     return as_result(t)
 
 
-@pytest.mark.parametrize("k,n,verdict", [(4, 400, "pass"), (0, 30, "undersized"), (3, 30, "undersized"),
-                                         (20, 400, "inconclusive"), (35, 400, "fail"), (0, 59, "pass"),
-                                         (0, 58, "undersized"), (6, 30, "fail")])
+@pytest.mark.parametrize(
+    "k,n,verdict",
+    [
+        (4, 400, "pass"),
+        (0, 30, "undersized"),
+        (3, 30, "undersized"),
+        (20, 400, "inconclusive"),
+        (35, 400, "fail"),
+        (0, 59, "pass"),
+        (0, 58, "undersized"),
+        (6, 30, "fail"),
+    ],
+)
 def test_validate_far_verdict_is_one_sided(k, n, verdict):
     # before: pass iff the target lay inside the two-sided interval, so 4/400 (safe: true FAR ~ 0.01) failed and
     # 0/30 or 3/30 (too few to say anything) passed
@@ -360,8 +380,8 @@ def test_roc_auc_matches_mann_whitney_and_binormal():
 
 
 def test_roc_from_alarms_grid():
-    free = np.array([[1, 0, 0], [1, 1, 0], [0, 0, 0], [1, 0, 0]], bool)     # fpr 0.75, 0.25, 0
-    faulty = np.array([[1, 1, 1], [1, 1, 0], [1, 0, 0], [1, 1, 0]], bool)   # tpr 1, 0.75, 0.25
+    free = np.array([[1, 0, 0], [1, 1, 0], [0, 0, 0], [1, 0, 0]], bool)  # fpr 0.75, 0.25, 0
+    faulty = np.array([[1, 1, 1], [1, 1, 0], [1, 0, 0], [1, 1, 0]], bool)  # tpr 1, 0.75, 0.25
     curve, auc = dec.roc_from_alarms(free, faulty)
     pts = list(zip(curve["fpr"], curve["tpr"]))
     assert pts == [(0, 0), (0, 0.25), (0.25, 0.75), (0.75, 1), (1, 1)]
@@ -372,7 +392,7 @@ def test_minimum_detectable_logistic_fit_recovers_the_curve():
     # counts drawn from a known logistic curve in log-magnitude: the fitted MDF is close to the true one
     rng = np.random.default_rng(3)
     mags = np.array([0.2, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0, 1.2])
-    a, b = 4.0, 6.0                                    # logit P = a + b log m: P = 0.95 at m = 0.84
+    a, b = 4.0, 6.0  # logit P = a + b log m: P = 0.95 at m = 0.84
     n = 400
     k = rng.binomial(n, 1 / (1 + np.exp(-(a + b * np.log(mags)))))
     cells = pd.DataFrame({"fault_sensor": 1, "fault_type": "bias", "magnitude": mags, "detected": k, "n": n})
@@ -388,8 +408,15 @@ def test_minimum_detectable_logistic_fit_recovers_the_curve():
 def test_minimum_detectable_one_noisy_top_cell_does_not_void_it():
     # the grid version required the observed rate >= target at every larger magnitude: one cell at the
     # largest magnitude below the target (a noisy 93/100) voided the MDF entirely
-    cells = pd.DataFrame({"fault_sensor": 0, "fault_type": "bias", "magnitude": [0.2, 0.4, 0.6, 0.8, 1.0],
-                          "detected": [2, 30, 90, 99, 93], "n": 100})
+    cells = pd.DataFrame(
+        {
+            "fault_sensor": 0,
+            "fault_type": "bias",
+            "magnitude": [0.2, 0.4, 0.6, 0.8, 1.0],
+            "detected": [2, 30, 90, 99, 93],
+            "n": 100,
+        }
+    )
     m = dec.minimum_detectable(cells, target=0.95).iloc[0]
     assert m["status"] == "fitted" and 0.5 < m["mdf"] < 1.0, m["mdf"]
     assert math.isnan(m["grid_mdf"])  # the old reading, kept only as a labelled grid column
@@ -397,13 +424,24 @@ def test_minimum_detectable_one_noisy_top_cell_does_not_void_it():
 
 def test_minimum_detectable_ignores_cells_with_too_few_flights_and_splits_signs():
     # 0.3 and 0.4: every realization diverged (n = 0), 0.5 has 2 valid flights: none of them may count
-    cells = pd.DataFrame({"fault_sensor": 0, "fault_type": "bias", "magnitude": [0.1, 0.2, 0.3, 0.4, 0.5],
-                          "detected": [0, 40, 0, 0, 2], "n": [100, 100, 0, 0, 2]})
+    cells = pd.DataFrame(
+        {
+            "fault_sensor": 0,
+            "fault_type": "bias",
+            "magnitude": [0.1, 0.2, 0.3, 0.4, 0.5],
+            "detected": [0, 40, 0, 0, 2],
+            "n": [100, 100, 0, 0, 2],
+        }
+    )
     m = dec.minimum_detectable(cells, target=0.95, min_n=52).iloc[0]
     assert math.isnan(m["mdf"]) and m["status"] == "above grid" and m["cells_used"] == 2
     assert "0.3 (0 evaluable)" in m["excluded"] and "0.5 (2 evaluable)" in m["excluded"]
-    both = pd.concat([cells.assign(detected=[0, 50, 100, 100, 100], n=100),
-                      cells.assign(magnitude=-cells["magnitude"], detected=[0, 10, 60, 97, 100], n=100)])
+    both = pd.concat(
+        [
+            cells.assign(detected=[0, 50, 100, 100, 100], n=100),
+            cells.assign(magnitude=-cells["magnitude"], detected=[0, 10, 60, 97, 100], n=100),
+        ]
+    )
     r = dec.minimum_detectable(both, target=0.95, min_n=52)
     assert sorted(r["sign"]) == [-1, 1]
     pos, neg = r[r["sign"] > 0].iloc[0], r[r["sign"] < 0].iloc[0]
@@ -418,20 +456,29 @@ def test_roc_equal_windows_gives_chance_auc():
     from lpvjax.evaluate.decisions import roc as report
 
     rng = np.random.default_rng(7)
-    n, P, K, k_on = 2000, 4, 300, 100            # samples; onset at sample 100 of 300
+    n, P, K, k_on = 2000, 4, 300, 100  # samples; onset at sample 100 of 300
 
     def flights(fault_sensor, onset):
         r = rng.exponential(1.0, size=(n, P, K))  # same law for "faulty" (undetectable fault) and fault-free
-        tab = {"fault_sensor": fault_sensor, "onset": onset, "status": "ok", "fault_type": "bias",
-               "magnitude": 0.01, "design": "A", "persistence": 1, "disturbance": np.nan, "threshold_scale": 1.0,
-               "variant": "default"}
+        tab = {
+            "fault_sensor": fault_sensor,
+            "onset": onset,
+            "status": "ok",
+            "fault_type": "bias",
+            "magnitude": 0.01,
+            "design": "A",
+            "persistence": 1,
+            "disturbance": np.nan,
+            "threshold_scale": 1.0,
+            "variant": "default",
+        }
         for k in range(P):
             tab[f"r{k}_ppeak_pre"] = r[:, k, :k_on].max(axis=1)
             tab[f"r{k}_ppeak_post"] = r[:, k, k_on:].max(axis=1)
         return pd.DataFrame(tab)
 
     thr = np.ones(P)
-    pos, neg = flights(1, 20.0), flights(-1, 20.0)   # the fault-free twin split at the same onset
+    pos, neg = flights(1, 20.0), flights(-1, 20.0)  # the fault-free twin split at the same onset
     neg["fault_type"], neg["magnitude"] = "none", 0.0
     rows = []
     for t in (pos, neg):
@@ -446,15 +493,26 @@ def test_roc_equal_windows_gives_chance_auc():
     # the twin's false alarms cover the whole flight (pre OR post), the tuning peak is the whole-flight one
     rn = as_result(neg)
     np.testing.assert_array_equal(dec.flight_ppeak(rn), np.fmax(rn.peaks.ppeak_pre, rn.peaks.ppeak_post))
-    assert dec.false_alarms(rn, np.full(P, 6.0)).sum() >= dec.false_alarms(
-        as_result(neg.assign(**{f"r{k}_ppeak_post": 0.0 for k in range(P)})), np.full(P, 6.0)).sum()
+    assert (
+        dec.false_alarms(rn, np.full(P, 6.0)).sum()
+        >= dec.false_alarms(
+            as_result(neg.assign(**{f"r{k}_ppeak_post": 0.0 for k in range(P)})), np.full(P, 6.0)
+        ).sum()
+    )
 
 
 def test_minimum_detectable_separated_rates_are_bracketed_not_pinned():
     # 40 % at 0.25, every flight from 0.5: the bounded slope would pin the crossing just above 0.25 with a tight
     # interval; the data only say it lies in (0.25, 0.5]
-    cells = pd.DataFrame({"fault_sensor": 0, "fault_type": "bias", "magnitude": [0.25, 0.5, 0.75, 1.0, 1.5],
-                          "detected": [38, 95, 96, 96, 95], "n": [95, 95, 96, 96, 95]})
+    cells = pd.DataFrame(
+        {
+            "fault_sensor": 0,
+            "fault_type": "bias",
+            "magnitude": [0.25, 0.5, 0.75, 1.0, 1.5],
+            "detected": [38, 95, 96, 96, 95],
+            "n": [95, 95, 96, 96, 95],
+        }
+    )
     m = dec.minimum_detectable(cells, target=0.95).iloc[0]
     assert m["status"] == "between grid points" and math.isnan(m["mdf"])
     assert (m["mdf_lo"], m["mdf_hi"]) == (0.25, 0.5)
@@ -465,25 +523,28 @@ def test_directional_rule_is_anchored_at_the_first_alarm_and_the_onset_one_is_th
     anchor="onset" reads the true-onset window (peaks.early): constructed so that the two windows point at
     different sensors, per threshold column; a result without the causal window is a clear error."""
     post = np.full((2, 4, 2), INF)
-    post[0] = [[10.2, 10.5], [10.1, INF], [10.3, INF], [INF, INF]]        # detected in both columns
-    post[1] = [[12.0, INF], [INF, INF], [12.1, INF], [12.2, INF]]          # detected in column 0 only
+    post[0] = [[10.2, 10.5], [10.1, INF], [10.3, INF], [INF, INF]]  # detected in both columns
+    post[1] = [[12.0, INF], [INF, INF], [12.1, INF], [12.2, INF]]  # detected in column 0 only
     res = _fake([(3, 10.0, "ok"), (1, 12.0, "ok")], np.full((2, 4, 2), INF), post)
-    V = 1.0 - np.eye(4)                                   # a bias on sensor j moves every residual but r_j
-    onset_resp = np.array([[5.0, 5.0, 5.0, 0.0], [5.0, 0.0, 5.0, 5.0]])     # points at sensors 3 and 1
+    V = 1.0 - np.eye(4)  # a bias on sensor j moves every residual but r_j
+    onset_resp = np.array([[5.0, 5.0, 5.0, 0.0], [5.0, 0.0, 5.0, 5.0]])  # points at sensors 3 and 1
     anchored = np.full((2, 4, 2), np.nan)
-    anchored[0, :, 0] = [0.0, 5.0, 5.0, 5.0]              # the window after the alarm points at sensor 0
-    anchored[0, :, 1] = [5.0, 5.0, 0.0, 5.0]              # column 1 (a later alarm): at sensor 2
-    anchored[1, :, 0] = [5.0, 0.0, 5.0, 5.0]              # agrees with the onset window: sensor 1
+    anchored[0, :, 0] = [0.0, 5.0, 5.0, 5.0]  # the window after the alarm points at sensor 0
+    anchored[0, :, 1] = [5.0, 5.0, 0.0, 5.0]  # column 1 (a later alarm): at sensor 2
+    anchored[1, :, 0] = [5.0, 0.0, 5.0, 5.0]  # agrees with the onset window: sensor 1
     res.peaks = res.peaks._replace(early=onset_resp)
     res.alarms = res.alarms._replace(early=anchored)
     kw = {"incidence": GOS, "rule": "directional", "directions": V, "noise": (np.zeros(4), np.ones(4))}
     assert dec.decide(res, 0, **kw)["isolated"].tolist() == [0, 1]
-    assert dec.decide(res, 1, **kw)["isolated"].tolist() == [2, dec.NONE]     # flight 1: no alarm in column 1
+    assert dec.decide(res, 1, **kw)["isolated"].tolist() == [2, dec.NONE]  # flight 1: no alarm in column 1
     assert dec.decide(res, 0, anchor="onset", **kw)["isolated"].tolist() == [3, 1]
     with pytest.raises(ConfigError, match="anchor"):
         dec.decide(res, 0, anchor="first", **kw)
-    res.alarms = res.alarms._replace(early=None)          # a result written before the causal window existed
+    res.alarms = res.alarms._replace(early=None)  # a result written before the causal window existed
     with pytest.raises(ConfigError, match="alarm-anchored onset response"):
         dec.decide(res, 0, **kw)
     assert dec.decide(res, 0, anchor="onset", **kw)["isolated"].tolist() == [3, 1]
-    assert dec.decide(res, 0, incidence=GOS)["isolated"].tolist() == [3, 1]   # the window rule: alarm times only
+    assert dec.decide(res, 0, incidence=GOS)["isolated"].tolist() == [
+        3,
+        1,
+    ]  # the window rule: alarm times only

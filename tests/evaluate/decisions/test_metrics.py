@@ -1,6 +1,5 @@
 """Cell metrics on a constructed decided table, checked by independent counting."""
 
-
 import numpy as np
 import pandas as pd
 import pytest
@@ -15,16 +14,36 @@ def _decided():
     rows = []
     # fault-free cell: 40 flights, 3 false alarms, 2 diverged
     for i in range(40):
-        rows.append(dict(fault_sensor=-1, fault_type="none", magnitude=0.0, onset=np.inf,
-                         status="diverged" if i < 2 else "ok", false_alarm=2 <= i < 5, detected=False,
-                         detection_delay=np.nan, isolated=NONE))
+        rows.append(
+            dict(
+                fault_sensor=-1,
+                fault_type="none",
+                magnitude=0.0,
+                onset=np.inf,
+                status="diverged" if i < 2 else "ok",
+                false_alarm=2 <= i < 5,
+                detected=False,
+                detection_delay=np.nan,
+                isolated=NONE,
+            )
+        )
     # sensor-1 bias, magnitude 0.5: 30 flights, 24 detected: 20 correct, 3 unknown, 1 wrong; 1 nonfinite
     for i in range(30):
         det = i < 24
         iso = 1 if i < 20 else (UNKNOWN if i < 23 else (2 if i < 24 else NONE))
-        rows.append(dict(fault_sensor=1, fault_type="bias", magnitude=0.5, onset=20.0,
-                         status="nonfinite" if i == 29 else "ok", false_alarm=i == 0, detected=det,
-                         detection_delay=rng.exponential(1.0) if det else np.nan, isolated=iso))
+        rows.append(
+            dict(
+                fault_sensor=1,
+                fault_type="bias",
+                magnitude=0.5,
+                onset=20.0,
+                status="nonfinite" if i == 29 else "ok",
+                false_alarm=i == 0,
+                detected=det,
+                detection_delay=rng.exponential(1.0) if det else np.nan,
+                isolated=iso,
+            )
+        )
     t = pd.DataFrame(rows)
     t["track_x_rmse_pre"] = rng.uniform(0.1, 0.2, len(t))
     t["track_x_rmse_post"] = np.where(t["fault_sensor"] >= 0, t["track_x_rmse_pre"] + 0.5, np.nan)
@@ -49,7 +68,9 @@ def test_rates_counts_and_intervals():
     assert _get(m, "n_nonfinite", **faulty)["value"] == 1
     fa = _get(m, "false_alarm_rate", **free)
     assert (fa["count"], fa["n"]) == (3, 38)
-    assert fa["lo"] == pytest.approx(st.beta.ppf(0.05, 3, 36)) and fa["hi"] == pytest.approx(st.beta.ppf(0.95, 4, 35))
+    assert fa["lo"] == pytest.approx(st.beta.ppf(0.05, 3, 36)) and fa["hi"] == pytest.approx(
+        st.beta.ppf(0.95, 4, 35)
+    )
     # per hour: 3 events over 38 flights x 55 s; Garwood bounds from chi2
     ph = _get(m, "false_alarm_flights_per_hour", **free)
     hours = 38 * 55 / 3600
@@ -90,14 +111,21 @@ def test_delays_and_tracking():
 def test_confusion_and_wide():
     t = _decided()
     c = metrics.confusion(t, by=(), n_sensors=4)
-    get = lambda tr, de: int(c[(c["true"] == tr) & (c["decided"] == de)]["count"].iloc[0])
+
+    def get(tr, de):
+        return int(c[(c["true"] == tr) & (c["decided"] == de)]["count"].iloc[0])
+
     assert get(1, 1) == 20 and get(1, UNKNOWN) == 3 and get(1, 2) == 1 and get(1, NONE) == 5
     assert get(-1, NONE) == 38 and get(1, 0) == 0
-    assert get(-1, metrics.LOST) == 2 and get(1, metrics.LOST) == 1  # diverged / non-finite flights: own column
+    assert (
+        get(-1, metrics.LOST) == 2 and get(1, metrics.LOST) == 1
+    )  # diverged / non-finite flights: own column
     assert c["count"].sum() == 40 + 30
     w = metrics.confusion_wide(c, labels=["x", "y", "z", "psi"])
     assert w.loc["y", "y"] == 20 and w.loc["fault-free", "none"] == 38
-    assert list(w.columns)[-4:] == ["none", "unknown", "pre-alarmed", "diverged"] and w.loc["y", "diverged"] == 1
+    assert (
+        list(w.columns)[-4:] == ["none", "unknown", "pre-alarmed", "diverged"] and w.loc["y", "diverged"] == 1
+    )
     m = metrics.cell_metrics(t, n_boot=200)
     wd = metrics.wide(m, metrics.DEFAULT_BY)
     assert len(wd) == 2 and {"detection_rate", "detection_rate_lo", "detection_rate_hi"} <= set(wd.columns)
@@ -116,7 +144,9 @@ def test_claims_flag_too_few():
 def test_far_claim_only_on_fault_free_cells():
     # the faulty cell's false alarms (1 of 29, pre-onset window only) must not be judged against the per-flight target
     m = metrics.cell_metrics(_decided(), n_boot=100)
-    assert _get(m, "false_alarm_rate", fault_sensor=1)["count"] == 1  # the metric exists for the faulty cell ...
+    assert (
+        _get(m, "false_alarm_rate", fault_sensor=1)["count"] == 1
+    )  # the metric exists for the faulty cell ...
     c = metrics.claims(m, metrics.DEFAULT_BY, detection_target=0.8, far_target=0.05)
     fa = c[c["claim"].str.startswith("false_alarm")]
     assert list(fa["fault_sensor"]) == [-1]  # ... but only the fault-free cell carries the claim
@@ -125,23 +155,28 @@ def test_far_claim_only_on_fault_free_cells():
 
 def test_pre_alarmed_flights_are_their_own_category():
     t = _decided()
-    t["pre_alarmed"] = (t["fault_sensor"] >= 0) & t["false_alarm"]    # flight 0: false alarm before onset
+    t["pre_alarmed"] = (t["fault_sensor"] >= 0) & t["false_alarm"]  # flight 0: false alarm before onset
     t.loc[t["pre_alarmed"], "isolated"] = PRE_ALARMED
     m = metrics.cell_metrics(t, n_boot=100)
     assert _get(m, "n_pre_alarmed", fault_sensor=1)["value"] == 1
     dr = _get(m, "detection_rate", fault_sensor=1)
     assert (dr["count"], dr["n"]) == (23, 28)  # neither a detection nor a miss
-    iso = {k: _get(m, k, fault_sensor=1)["count"] for k in ("isolation_accuracy", "unknown_rate", "misisolation_rate")}
-    assert sum(iso.values()) == dr["count"]   # correct + unknown + mis-isolated = detected
+    iso = {
+        k: _get(m, k, fault_sensor=1)["count"]
+        for k in ("isolation_accuracy", "unknown_rate", "misisolation_rate")
+    }
+    assert sum(iso.values()) == dr["count"]  # correct + unknown + mis-isolated = detected
     c = metrics.confusion(t, by=(), n_sensors=4)
     assert int(c[(c["true"] == 1) & (c["decided"] == PRE_ALARMED)]["count"].iloc[0]) == 1
 
 
 def test_claims_add_up_to_the_cells():
     t = _decided()
-    lost = t[t["fault_sensor"] == 1].assign(magnitude=2.0, status="diverged")   # a cell where every flight diverged
+    lost = t[t["fault_sensor"] == 1].assign(
+        magnitude=2.0, status="diverged"
+    )  # a cell where every flight diverged
     few = t[t["fault_sensor"] == 1].assign(magnitude=3.0)
-    few.loc[few.index[3:], "status"] = "diverged"                                 # 3 valid flights of 30
+    few.loc[few.index[3:], "status"] = "diverged"  # 3 valid flights of 30
     m = metrics.cell_metrics(pd.concat([t, lost, few], ignore_index=True), n_boot=100)
     c = metrics.claims(m, metrics.DEFAULT_BY, detection_target=0.8, far_target=0.05)
     assert len(c) == 4 == len(m[m["metric"] == "n_total"])  # every cell once, the diverged ones included
@@ -157,6 +192,7 @@ def test_other_rules_only_where_the_detector_decides_by_them():
     # issue 19 item 3: a baseline's flights have no `isolated_earliest` (NaN after the concat with the GOS's):
     # no cast warning and no 0.0 accuracy, only the GOS's rate
     import warnings
+
     g = _decided().assign(detector="gos")
     g["isolated_earliest"] = g["isolated"]
     b = _decided().assign(detector="innovation")

@@ -15,4 +15,4 @@ def test_faulty_twin_and_tuning_scenarios():
     assert [t.get("type").value for t in twin.faults] == ["none"] and twin.split_at == 25.0
     tune = point_scenario(fault_free(p), {"horizon": 40.0})
     assert [t.get("type").value for t in tune.faults] == ["none"] and math.isinf(tune.split_at)
-    assert len(sc.faults) == len(twin.faults) == len(tune.faults) == 1   # one compiled shape for all three
+    assert len(sc.faults) == len(twin.faults) == len(tune.faults) == 1  # one compiled shape for all three

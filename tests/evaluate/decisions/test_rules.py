@@ -2,11 +2,18 @@
 
 import numpy as np
 import pytest
-
 from design_stub import cached_stub
+
 from lpvjax.errors import ConfigError
-from lpvjax.evaluate.decisions.rules import NONE, UNKNOWN, apply_rule, directional_rule, earliest_rule, fault_directions, \
-    window_rule
+from lpvjax.evaluate.decisions.rules import (
+    NONE,
+    UNKNOWN,
+    apply_rule,
+    directional_rule,
+    earliest_rule,
+    fault_directions,
+    window_rule,
+)
 from lpvjax.sim.prepare import prepare_design
 
 INF = np.inf
@@ -14,20 +21,22 @@ GOS = 1 - np.eye(4, dtype=int)
 
 
 def test_earliest_decides_when_p_minus_1_residuals_have_alarmed():
-    fp = np.array([
-        [0.0, 0.1, INF, 0.3],     # r2 silent when the third alarm arrives: z
-        [0.0, 0.1, 2.5, 0.3],     # r2 alarms later (the controller's reaction): still z for "earliest"
-        [0.0, 0.0, 0.0, 0.0],     # all at once: no unique column
-        [INF, INF, INF, INF],     # nothing: none
-        [0.0, 0.1, INF, 3.0],     # the third alarm comes after the window: unknown
-        [0.2, 0.2, 0.2, INF],     # ties enter together: psi
-    ])
+    fp = np.array(
+        [
+            [0.0, 0.1, INF, 0.3],  # r2 silent when the third alarm arrives: z
+            [0.0, 0.1, 2.5, 0.3],  # r2 alarms later (the controller's reaction): still z for "earliest"
+            [0.0, 0.0, 0.0, 0.0],  # all at once: no unique column
+            [INF, INF, INF, INF],  # nothing: none
+            [0.0, 0.1, INF, 3.0],  # the third alarm comes after the window: unknown
+            [0.2, 0.2, 0.2, INF],  # ties enter together: psi
+        ]
+    )
     iso, sig = earliest_rule(fp, GOS, window=2.0)
     assert iso.tolist() == [2, 2, UNKNOWN, NONE, UNKNOWN, 3]
     np.testing.assert_array_equal(sig[1], [1, 1, 0, 1])
     iso_w, _ = window_rule(fp, GOS, window=2.0)
     assert iso_w.tolist() == [2, 2, UNKNOWN, NONE, UNKNOWN, 3]
-    iso_w, _ = window_rule(fp, GOS, window=3.0)   # the late r2 alarm spoils the peak signature
+    iso_w, _ = window_rule(fp, GOS, window=3.0)  # the late r2 alarm spoils the peak signature
     assert iso_w[1] == UNKNOWN and earliest_rule(fp, GOS, window=3.0)[0][1] == 2
     with pytest.raises(ConfigError, match="window"):
         earliest_rule(fp, GOS, window=-1.0)
@@ -44,7 +53,7 @@ def test_fault_directions_are_the_residual_jumps_of_the_prepared_step():
     iy = info["n_obs"] + info["t"]
     M1 = np.asarray(D.M1)
     for k in range(p):
-        block = M1[iy:iy + p, h * m + k * (p - 1): h * m + (k + 1) * (p - 1)]   # y -> r^k (row convention)
+        block = M1[iy : iy + p, h * m + k * (p - 1) : h * m + (k + 1) * (p - 1)]  # y -> r^k (row convention)
         np.testing.assert_allclose(V[k], np.linalg.norm(block, axis=1), rtol=1e-12, atol=1e-15)
     assert np.all(np.diag(V) == 0) and np.all(V[~np.eye(p, dtype=bool)] > 0)
 
@@ -59,7 +68,7 @@ def test_directional_rule_picks_the_best_direction_with_noise():
     iso, sig = directional_rule(early, np.ones(400, bool), V, mu, sd)
     assert np.mean(iso == truth) > 0.97
     np.testing.assert_array_equal(sig, V[:, iso].T > 0)
-    iso, _ = directional_rule(early, np.zeros(400, bool), V, mu, sd)   # not detected: no decision
+    iso, _ = directional_rule(early, np.zeros(400, bool), V, mu, sd)  # not detected: no decision
     assert (iso == NONE).all()
     with pytest.raises(ConfigError, match="std > 0"):
         directional_rule(early, np.ones(400, bool), V, mu, np.zeros(4))

@@ -5,16 +5,18 @@ import math
 
 import numpy as np
 import pytest
+from fakesim import FakeDesign, fake_runner
 
 import lpvjax.evaluate as dec
 from lpvjax.errors import ConfigError
 from lpvjax.evaluate.decisions.tune import load_thresholds, tune, write_thresholds
-from fakesim import FakeDesign, fake_runner
 
 
 def test_tune_fake_payload_and_roundtrip(tmp_path):
     d = FakeDesign()
-    pay = tune(d, 600, 0, 0.05, persistence=2, runner=fake_runner, scenario={"horizon": 30.0, "eval_start": 2.0})
+    pay = tune(
+        d, 600, 0, 0.05, persistence=2, runner=fake_runner, scenario={"horizon": 30.0, "eval_start": 2.0}
+    )
     assert pay["persistence"] == 2 and pay["n"] == 600 and pay["design_hash"] == d.hash
     assert len(pay["thresholds"]) == 4 and pay["eval_start"] == 2.0
     v = pay["validation"]
@@ -41,14 +43,23 @@ def test_tune_records_a_calibration_curve():
 
 def test_tune_errors_before_simulating(tmp_path):
     calls = []
-    runner = lambda *a, **k: calls.append(1) or fake_runner(*a, **k)
-    need = dec.required_runs(0.01, 4, "joint")  # joint rank floor(0.01 (n + 1)) >= 5; the Šidák step rank >= 1
+
+    def runner(*a, **k):
+        calls.append(1)
+        return fake_runner(*a, **k)
+
+    need = dec.required_runs(
+        0.01, 4, "joint"
+    )  # joint rank floor(0.01 (n + 1)) >= 5; the Šidák step rank >= 1
     assert need == 499
     with pytest.raises(ConfigError, match=rf"need at least {need}"):
         tune(FakeDesign(), 100, 0, 0.01, runner=runner)
     need95 = dec.required_runs(0.05, 4, "joint", confidence=0.95)
     assert need95 > dec.required_runs(0.05, 4, "joint")
-    with pytest.raises(ConfigError, match=rf"need at least {need95} .*95 % confidence|95 % confidence.*need at least {need95}"):
+    with pytest.raises(
+        ConfigError,
+        match=rf"need at least {need95} .*95 % confidence|95 % confidence.*need at least {need95}",
+    ):
         tune(FakeDesign(), need95 - 1, 0, 0.05, confidence=0.95, runner=runner)
     with pytest.raises(ConfigError, match="confidence"):
         tune(FakeDesign(), 600, 0, 0.05, confidence=1.5, runner=runner)
@@ -72,7 +83,9 @@ def test_tune_records_guarantee_and_verdict(tmp_path):
     for pay in (avg, conf):
         v = pay["validation"]
         assert v["verdict"] in dec.VERDICTS and v["passed"] == (v["verdict"] == "pass")
-        assert v["confidence_far_le_target"] == (v["upper"] <= 0.05) and v["n_min"] == 52  # Wilson: z^2 (1 - t) / t
+        assert (
+            v["confidence_far_le_target"] == (v["upper"] <= 0.05) and v["n_min"] == 52
+        )  # Wilson: z^2 (1 - t) / t
     assert conf["validation"]["far"] < avg["validation"]["far"]
     write_thresholds(tmp_path / "c.json", conf)
     back = load_thresholds(tmp_path / "c.json", d)
@@ -81,9 +94,24 @@ def test_tune_records_guarantee_and_verdict(tmp_path):
 
 def test_load_thresholds_reads_old_files(tmp_path):
     # a file from before the confidence option and the one-sided verdict: read the same, verdict derived
-    old = {"thresholds": [1.0, 2.0, 3.0, 4.0], "persistence": 1, "far_target": 0.05, "correction": "joint",
-           "validation": {"n": 400, "false_alarms": 4, "far": 0.01, "lo": 0.0039, "hi": 0.0254, "target": 0.05,
-                          "contains_target": False, "not_above_target": True, "level": 0.95, "method": "wilson"}}
+    old = {
+        "thresholds": [1.0, 2.0, 3.0, 4.0],
+        "persistence": 1,
+        "far_target": 0.05,
+        "correction": "joint",
+        "validation": {
+            "n": 400,
+            "false_alarms": 4,
+            "far": 0.01,
+            "lo": 0.0039,
+            "hi": 0.0254,
+            "target": 0.05,
+            "contains_target": False,
+            "not_above_target": True,
+            "level": 0.95,
+            "method": "wilson",
+        },
+    }
     p = tmp_path / "old.json"
     p.write_text(json.dumps(old))
     d = load_thresholds(p, FakeDesign())
@@ -101,7 +129,9 @@ def _cli_tune(monkeypatch, tmp_path, capsys, *extra, runner=fake_runner):
     from lpvjax.cli.main import main
 
     # the module, not the function lpvjax.evaluate.decisions.tune that the package exports under the same name
-    monkeypatch.setattr(importlib.import_module("lpvjax.design.resolve"), "load_design", lambda path: FakeDesign())
+    monkeypatch.setattr(
+        importlib.import_module("lpvjax.design.resolve"), "load_design", lambda path: FakeDesign()
+    )
     monkeypatch.setattr(importlib.import_module("lpvjax.evaluate.decisions.tune"), "simulate_point", runner)
     out = tmp_path / "th.json"
     rc = main(["tune", "--design", "unused", *extra, "--out", str(out)])
@@ -145,25 +175,51 @@ def test_cli_tune_always_writes_thresholds_with_verdict(monkeypatch, tmp_path, c
     assert rc == 0  # (the file exists: --force overwrites it)
     # an inconclusive held-out run: still written; --strict exits 2 with one line on stderr
     args = ("--n", "2000", "--seed", "3", "--far", "0.05", "--correction", "sidak")
-    rc, out, err, path = _cli_tune(monkeypatch, tmp_path, capsys, *args, "--force", runner=_borderline_validation)
+    rc, out, err, path = _cli_tune(
+        monkeypatch, tmp_path, capsys, *args, "--force", runner=_borderline_validation
+    )
     v = json.loads(path.read_text())["validation"]
     assert rc == 0 and v["verdict"] == "inconclusive" and "verdict: INCONCLUSIVE" in out
     path.unlink()
-    rc, out, err, path = _cli_tune(monkeypatch, tmp_path, capsys, *args, "--strict", runner=_borderline_validation)
+    rc, out, err, path = _cli_tune(
+        monkeypatch, tmp_path, capsys, *args, "--strict", runner=_borderline_validation
+    )
     last = err.strip().splitlines()[-1]  # after the progress lines, one error line
     assert rc == 2 and path.exists() and last.startswith("lpvjax: error: --strict") and "inconclusive" in last
 
 
 def test_cli_tune_strict_undersized_and_confidence(monkeypatch, tmp_path, capsys):
     # 40 held-out flights can never confirm FAR <= 0.05 (Wilson: n_for_zero_events(0.05, method="wilson") = 52)
-    rc, out, err, path = _cli_tune(monkeypatch, tmp_path, capsys, "--n", "800", "--far", "0.05",
-                                   "--validate-n", "40", "--strict", "--confidence", "0.95")
+    rc, out, err, path = _cli_tune(
+        monkeypatch,
+        tmp_path,
+        capsys,
+        "--n",
+        "800",
+        "--far",
+        "0.05",
+        "--validate-n",
+        "40",
+        "--strict",
+        "--confidence",
+        "0.95",
+    )
     d = json.loads(path.read_text())
     assert rc == 2 and d["validation"]["verdict"] == "undersized" and "'undersized'" in err
     assert d["confidence"] == 0.95 and "95 % confidence" in out and "need >= 52" in out
     need95 = dec.required_runs(0.05, 4, "joint", confidence=0.95)
-    rc, _, err, _ = _cli_tune(monkeypatch, tmp_path, capsys, "--n", str(need95 - 1), "--far", "0.05",
-                              "--confidence", "0.95", "--force")
+    rc, _, err, _ = _cli_tune(
+        monkeypatch,
+        tmp_path,
+        capsys,
+        "--n",
+        str(need95 - 1),
+        "--far",
+        "0.05",
+        "--confidence",
+        "0.95",
+        "--force",
+    )
     assert rc == 2 and f"need at least {need95}" in err
 
 
@@ -214,8 +270,22 @@ def cli_thresholds(design_dir, tmp_path_factory):
     path = tmp_path_factory.mktemp("tune") / "thr.json"
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):
-        rc = main(["tune", "--design", design_dir, "--n", str(CLI_N), "--seed", "3", "--far", str(CLI_FAR),
-                   *CLI_SC, "--out", str(path)])
+        rc = main(
+            [
+                "tune",
+                "--design",
+                design_dir,
+                "--n",
+                str(CLI_N),
+                "--seed",
+                "3",
+                "--far",
+                str(CLI_FAR),
+                *CLI_SC,
+                "--out",
+                str(path),
+            ]
+        )
     return rc, buf.getvalue(), path
 
 
@@ -256,8 +326,22 @@ def test_cli_tune_too_few_runs_says_how_many(design_dir, default_design, tmp_pat
     out = tmp_path / "thr.json"
     for corr in ("joint", "bonferroni"):
         need = dec.required_runs(0.05, p, corr)
-        rc = main(["tune", "--design", design_dir, "--n", str(need - 1), "--far", "0.05", "--correction", corr,
-                   *CLI_SC, "--out", str(out)])
+        rc = main(
+            [
+                "tune",
+                "--design",
+                design_dir,
+                "--n",
+                str(need - 1),
+                "--far",
+                "0.05",
+                "--correction",
+                corr,
+                *CLI_SC,
+                "--out",
+                str(out),
+            ]
+        )
         err = _err_line(capsys)
         assert rc == 2 and f"need at least {need}" in err and f"{need - 1} fault-free runs" in err, err
     a = 0.05 / p  # bonferroni: alpha = FAR / p; the smallest n with rank floor(a (n + 1)) >= 5
@@ -279,7 +363,9 @@ magnitude = 1.0
 
 
 @pytest.mark.slow
-def test_cli_simulate_with_thresholds_adds_decisions(cli_thresholds, design_dir, default_design, tmp_path, capsys):
+def test_cli_simulate_with_thresholds_adds_decisions(
+    cli_thresholds, design_dir, default_design, tmp_path, capsys
+):
     import pandas as pd
 
     from lpvjax.cli.main import main
@@ -288,8 +374,24 @@ def test_cli_simulate_with_thresholds_adds_decisions(cli_thresholds, design_dir,
     sc = tmp_path / "tiny.toml"
     sc.write_text(FAULT_TOML)
     out = tmp_path / "run"
-    rc = main(["simulate", "--design", design_dir, "--scenario", str(sc), "--n", "12", "--seed", "5",
-               "--thresholds", str(thr_path), "--no-progress", "--out", str(out)])
+    rc = main(
+        [
+            "simulate",
+            "--design",
+            design_dir,
+            "--scenario",
+            str(sc),
+            "--n",
+            "12",
+            "--seed",
+            "5",
+            "--thresholds",
+            str(thr_path),
+            "--no-progress",
+            "--out",
+            str(out),
+        ]
+    )
     assert rc == 0, capsys.readouterr().err
     tab = pd.read_parquet(out / "realizations.parquet")
     assert {"false_alarm", "detected", "detection_time", "isolated"} <= set(tab.columns)
@@ -320,15 +422,42 @@ def test_cli_simulate_threshold_count_mismatch_exit_2(design_dir, default_design
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps({"thresholds": [1.0] * (p - 1), "persistence": 1}))
     out = tmp_path / "run"
-    rc = main(["simulate", "--design", design_dir, "--scenario", "fault-free", "--n", "4", *CLI_SC,
-               "--thresholds", str(bad), "--no-progress", "--out", str(out)])
+    rc = main(
+        [
+            "simulate",
+            "--design",
+            design_dir,
+            "--scenario",
+            "fault-free",
+            "--n",
+            "4",
+            *CLI_SC,
+            "--thresholds",
+            str(bad),
+            "--no-progress",
+            "--out",
+            str(out),
+        ]
+    )
     err = _err_line(capsys)
     # one line naming the field and both counts (the shared reader checks the file before running)
-    assert rc == 2 and "thresholds" in err and f"has {p - 1} thresholds" in err and f"has {p} residuals" in err, err
+    assert (
+        rc == 2 and "thresholds" in err and f"has {p - 1} thresholds" in err and f"has {p} residuals" in err
+    ), err
     assert not (out / "realizations.parquet").exists()
     # the sweep and tune-file readers refuse it the same way
-    rc = main(["sweep", "--design", design_dir, "--thresholds", str(bad), "--no-progress",
-               "--out", str(tmp_path / "sw")])
+    rc = main(
+        [
+            "sweep",
+            "--design",
+            design_dir,
+            "--thresholds",
+            str(bad),
+            "--no-progress",
+            "--out",
+            str(tmp_path / "sw"),
+        ]
+    )
     err = _err_line(capsys)
     assert rc == 2 and f"{p - 1} thresholds but the design has {p} residuals" in err
 
@@ -339,21 +468,48 @@ def test_tune_scenario_flies_the_scenarios_conditions_and_records_them(tmp_path,
     import lpvjax.evaluate.decisions.tune as tmod
     from lpvjax.cli.main import main
     from lpvjax.evaluate.decisions.tuned_on import scenario_mismatch
+
     seen = {}
 
     def fake_tune(design, n, seed, far, *a, scenario=None, scenario_name="fault-free", **k):
         seen.update(scenario=scenario, name=scenario_name)
-        return {"thresholds": [1.0], "correction": "joint", "persistence": 1, "far_guarantee": "",
-                "scenario": scenario, "scenario_name": scenario_name}
+        return {
+            "thresholds": [1.0],
+            "correction": "joint",
+            "persistence": 1,
+            "far_guarantee": "",
+            "scenario": scenario,
+            "scenario_name": scenario_name,
+        }
 
     monkeypatch.setattr(tmod, "tune", fake_tune)
     monkeypatch.setattr("lpvjax.design.resolve.resolve_design", lambda *a, **k: FakeDesign())
     out = tmp_path / "thr.json"
-    rc = main(["tune", "--n", "100", "--far", "0.05", "--scenario", "paper-faulty", "--eval-start", "5",
-               "--validate-n", "0", "-q", "--out", str(out)])
+    rc = main(
+        [
+            "tune",
+            "--n",
+            "100",
+            "--far",
+            "0.05",
+            "--scenario",
+            "paper-faulty",
+            "--eval-start",
+            "5",
+            "--validate-n",
+            "0",
+            "-q",
+            "--out",
+            str(out),
+        ]
+    )
     assert rc == 0, capsys.readouterr().err
     assert seen["name"] == "paper-faulty" and seen["scenario"]["estimate_init"] == "fixed"
-    assert "reference" in seen["scenario"] and "faults" not in seen["scenario"] and seen["scenario"]["eval_start"] == 5
+    assert (
+        "reference" in seen["scenario"]
+        and "faults" not in seen["scenario"]
+        and seen["scenario"]["eval_start"] == 5
+    )
     d = json.loads(out.read_text())
     assert d["scenario_name"] == "paper-faulty"
     assert scenario_mismatch(d, "paper-faulty") is None and scenario_mismatch(d, "paper-fault-free") is None
@@ -365,16 +521,27 @@ def test_tune_scenario_flies_the_scenarios_conditions_and_records_them(tmp_path,
 def test_decision_counts_warn_when_the_faulty_flights_are_pre_alarmed():
     # issue 19 item 1: 1000 of 1000 flights pre-alarmed, and the terminal showed only the status counts
     import pandas as pd
+
     from lpvjax.evaluate.decisions.tuned_on import decision_counts, decision_lines
+
     n = 100
-    t = pd.DataFrame({"status": ["ok"] * n, "fault_sensor": [2] * n, "pre_alarmed": [True] * 98 + [False] * 2,
-                      "detected": [False] * 98 + [True] * 2, "isolated": [-3] * 98 + [2, 1],
-                      "false_alarm": [True] * 98 + [False] * 2})
+    t = pd.DataFrame(
+        {
+            "status": ["ok"] * n,
+            "fault_sensor": [2] * n,
+            "pre_alarmed": [True] * 98 + [False] * 2,
+            "detected": [False] * 98 + [True] * 2,
+            "isolated": [-3] * 98 + [2, 1],
+            "false_alarm": [True] * 98 + [False] * 2,
+        }
+    )
     c = decision_counts(t)
     assert (c["pre_alarmed"], c["evaluable"], c["detected"], c["isolated"]) == (98, 2, 2, 1)
     line, warn = decision_lines(c)
     assert "98 pre-alarmed" in line and "2 detected, 1 correctly isolated" in line
-    assert warn.startswith("warning: 98/100 = 98 % of the faulty flights are pre-alarmed") and "\n" not in warn
+    assert (
+        warn.startswith("warning: 98/100 = 98 % of the faulty flights are pre-alarmed") and "\n" not in warn
+    )
     assert decision_lines(decision_counts(t.assign(pre_alarmed=False)))[1] is None
 
 
@@ -392,5 +559,5 @@ def test_tune_keeps_the_startup_warning_for_the_report():
     pay = tune(FakeDesign(), 600, 0, 0.05, runner=runner, scenario={"horizon": 30.0, "eval_start": 2.0})
     assert pay["startup_warning"] == "peaks cluster at the start"
     run = SimpleNamespace(thresholds={"A|p1": pay}, spec=SimpleNamespace())
-    md = "\n".join(_thresholds_section(run, ["x", "y", "z", "psi"][:len(pay["thresholds"])]))
+    md = "\n".join(_thresholds_section(run, ["x", "y", "z", "psi"][: len(pay["thresholds"])]))
     assert "**start-up warning** of its tuning flights: peaks cluster at the start" in md

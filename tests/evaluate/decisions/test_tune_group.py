@@ -1,6 +1,7 @@
 """The baselines tuned and validated on one pass (lpvjax.evaluate.decisions.tune_group): the payloads of tune."""
 
 from fakesim import FakeDesign, fake_runner
+
 from lpvjax.evaluate.decisions.tune import tune
 from lpvjax.evaluate.decisions.tune_group import tune_detectors
 
@@ -13,9 +14,18 @@ def _runner(passes):
 
     def points(design, pts, n, seed, thresholds, scenario, calibration=None):
         passes.append((n, seed, [p.detector for p in pts]))
-        return [fake_runner(design, p, n, seed, t, scenario, **({"calibration": calibration} if p.detector != "gos"
-                                                               else {}))
-                for p, t in zip(pts, thresholds)]
+        return [
+            fake_runner(
+                design,
+                p,
+                n,
+                seed,
+                t,
+                scenario,
+                **({"calibration": calibration} if p.detector != "gos" else {}),
+            )
+            for p, t in zip(pts, thresholds)
+        ]
 
     run.points = points
     return run
@@ -28,16 +38,32 @@ def _strip(payload):
 def test_one_pass_payloads_are_those_of_tune():
     passes = []
     kw = dict(validate_n=300, scenario={"horizon": 30.0}, det_calibration=CAL)
-    got = tune_detectors(FakeDesign(), 400, 5, 0.05, runner=_runner(passes), detectors=("innovation", "cusum"), **kw)
-    assert passes == [(400, 5, ["innovation", "cusum"]), (300, 6, ["innovation", "cusum"])]   # tuning, validation
+    got = tune_detectors(
+        FakeDesign(), 400, 5, 0.05, runner=_runner(passes), detectors=("innovation", "cusum"), **kw
+    )
+    assert passes == [
+        (400, 5, ["innovation", "cusum"]),
+        (300, 6, ["innovation", "cusum"]),
+    ]  # tuning, validation
     for d, payload in zip(("innovation", "cusum"), got):
         want = tune(FakeDesign(), 400, 5, 0.05, runner=fake_runner, detector=d, **kw)
         assert _strip(payload) == _strip(want) and payload["detector"] == d
-    assert "textbook_gate" in got[0] and "textbook_gate" not in got[1]   # the innovation test's gate
+    assert "textbook_gate" in got[0] and "textbook_gate" not in got[1]  # the innovation test's gate
 
 
 def test_a_runner_without_one_pass_tunes_one_by_one():
     calls = []
-    got = tune_detectors(FakeDesign(), 400, 5, 0.05, validate_n=0, runner=lambda *a, **k: fake_runner(*a, calls=calls, **k),
-                         detectors=("innovation", "cusum"), det_calibration=CAL)
-    assert [p.detector for p in calls] == ["innovation", "cusum"] and [g["detector"] for g in got] == ["innovation", "cusum"]
+    got = tune_detectors(
+        FakeDesign(),
+        400,
+        5,
+        0.05,
+        validate_n=0,
+        runner=lambda *a, **k: fake_runner(*a, calls=calls, **k),
+        detectors=("innovation", "cusum"),
+        det_calibration=CAL,
+    )
+    assert [p.detector for p in calls] == ["innovation", "cusum"] and [g["detector"] for g in got] == [
+        "innovation",
+        "cusum",
+    ]

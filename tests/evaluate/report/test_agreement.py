@@ -3,27 +3,54 @@
 import numpy as np
 import pandas as pd
 import pytest
-
 from cli_util import run_cli
+
 from lpvjax.errors import ConfigError
 from lpvjax.evaluate.report.agreement import agreement
 
-CELL = {"fault_type": "bias", "fault_sensor": 1, "magnitude": 0.5, "onset": 20.0, "persistence": 1,
-        "disturbance": np.nan, "threshold_scale": 1.0, "variant": "default", "detector": "gos"}
+CELL = {
+    "fault_type": "bias",
+    "fault_sensor": 1,
+    "magnitude": 0.5,
+    "onset": 20.0,
+    "persistence": 1,
+    "disturbance": np.nan,
+    "threshold_scale": 1.0,
+    "variant": "default",
+    "detector": "gos",
+}
 
 
 def _sweep(folder, flips=(), rate=0.5, design="d1"):
     n = 100
-    t = pd.DataFrame({"realization": np.arange(n), "detected": np.arange(n) % 2 == 0,
-                      "isolated": np.where(np.arange(n) % 2 == 0, 1, -1), "pre_alarmed": False} | CELL)
+    t = pd.DataFrame(
+        {
+            "realization": np.arange(n),
+            "detected": np.arange(n) % 2 == 0,
+            "isolated": np.where(np.arange(n) % 2 == 0, 1, -1),
+            "pre_alarmed": False,
+        }
+        | CELL
+    )
     t["design"] = design
     for i, col in flips:
         t.loc[i, col] = {"detected": not t.loc[i, col], "isolated": 3, "pre_alarmed": True}[col]
     (folder / "points").mkdir(parents=True)
     t.to_parquet(folder / "points" / "p.parquet")
-    s = pd.DataFrame([CELL | {"design": design, "detection_rate": rate, "detection_rate_lo": 0.4,
-                              "detection_rate_hi": 0.6, "delay_median": 1.0, "delay_median_lo": 0.5,
-                              "delay_median_hi": 1.5}])
+    s = pd.DataFrame(
+        [
+            CELL
+            | {
+                "design": design,
+                "detection_rate": rate,
+                "detection_rate_lo": 0.4,
+                "detection_rate_hi": 0.6,
+                "delay_median": 1.0,
+                "delay_median_lo": 0.5,
+                "delay_median_hi": 1.5,
+            }
+        ]
+    )
     s.to_csv(folder / "summary.csv", index=False)
     return folder
 
@@ -60,17 +87,31 @@ def test_unpaired_folders_are_refused(tmp_path):
 def test_sweeps_of_several_designs_pair_flights_design_by_design(tmp_path):
     """Two named designs with the same cells (a [designs] sweep): a flight pairs with the same design's flight of
     the other folder, not with the other design's (which decides differently on the same realization)."""
+
     def two_designs(folder):
         n = 50
         parts = []
         for name, det in (("paper", False), ("imu", True)):
-            parts.append(pd.DataFrame({"realization": np.arange(n), "detected": det, "isolated": 1 if det else -1,
-                                       "pre_alarmed": False, "design": name} | CELL))
+            parts.append(
+                pd.DataFrame(
+                    {
+                        "realization": np.arange(n),
+                        "detected": det,
+                        "isolated": 1 if det else -1,
+                        "pre_alarmed": False,
+                        "design": name,
+                    }
+                    | CELL
+                )
+            )
         (folder / "points").mkdir(parents=True)
         for i, t in enumerate(parts):
             t.to_parquet(folder / "points" / f"p{i}.parquet")
-        rows = [CELL | {"design": name, "detection_rate": r, "detection_rate_lo": r - 0.05, "detection_rate_hi": r}
-                for name, r in (("paper", 0.0), ("imu", 1.0))]
+        rows = [
+            CELL
+            | {"design": name, "detection_rate": r, "detection_rate_lo": r - 0.05, "detection_rate_hi": r}
+            for name, r in (("paper", 0.0), ("imu", 1.0))
+        ]
         pd.DataFrame(rows).to_csv(folder / "summary.csv", index=False)
         return folder
 
@@ -84,6 +125,7 @@ def test_sweeps_of_several_designs_pair_flights_design_by_design(tmp_path):
 def test_a_float32_rounded_delay_over_a_zero_width_interval_is_no_shift(tmp_path):
     """Every flight alarms 9 samples after a 20 s onset: the interval has zero width, and float32's 20.09 - 20 is
     0.0900002 s; that is no change, but a real change over zero width still is an infinite one."""
+
     def delays(folder, value):
         _sweep(folder)
         s = pd.read_csv(folder / "summary.csv")

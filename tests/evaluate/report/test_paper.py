@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 HORIZON = 50.0  # the paper-faulty y bias starts at 45 s, so this keeps both faults
-TUNE_N = 100    # >= required_runs(0.05, 4, "joint") = 99
+TUNE_N = 100  # >= required_runs(0.05, 4, "joint") = 99
 FIGS = ("fig4", "fig5", "fig6", "fig7", "fig8")
 
 
@@ -38,7 +38,9 @@ def paper_run(default_design, tmp_path_factory):
     out = tmp_path_factory.mktemp("paper")
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(paper, "save_figure", record)
-        sig = paper.reproduce(default_design, out, seed=0, horizon=HORIZON, tune_n=TUNE_N, design_path="the/design")
+        sig = paper.reproduce(
+            default_design, out, seed=0, horizon=HORIZON, tune_n=TUNE_N, design_path="the/design"
+        )
     return out, sig
 
 
@@ -47,12 +49,14 @@ def test_paper_axes_labelled_with_time_units_and_sensor_names(paper_run, default
     sensors = list(default_design.sensors)
     for name in ("fig5", "fig6", "fig7", "fig8"):
         axes = LABELS[name]
-        assert any(x == "t (s)" for x, _, _ in axes), name        # the time axis, with its unit
-        assert all(y for _, y, _ in axes), name                   # every panel says what it shows
+        assert any(x == "t (s)" for x, _, _ in axes), name  # the time axis, with its unit
+        assert all(y for _, y, _ in axes), name  # every panel says what it shows
     assert all("(m)" in y or "(rad)" in y for _, y, _ in LABELS["fig6"])
     assert [y for _, y, _ in LABELS["fig5"]][:4] == ["m", "m", "m", "rad"]
     ys = [y for _, y, _ in LABELS["fig7"]]
-    assert ys[:len(sensors)] == [f"‖r¬{s}‖/τ(r¬{s})" for s in sensors]  # residuals named by the excluded sensor
+    assert ys[: len(sensors)] == [
+        f"‖r¬{s}‖/τ(r¬{s})" for s in sensors
+    ]  # residuals named by the excluded sensor
     assert "r1" not in " ".join(ys) and "r0" not in " ".join(ys)
 
 
@@ -78,12 +82,15 @@ def test_paper_figures_and_signature_files(paper_run, default_design):
     inc = np.asarray(default_design.arrays["incidence"], int)
     s = np.array([int(c) for c in sig["signature"]])
     match = [k for k in range(p) if np.array_equal(inc[:, k], s)]
-    expected = ("none" if not s.any() else default_design.sensors[match[0]] if len(match) == 1 else "unknown")
+    expected = "none" if not s.any() else default_design.sensors[match[0]] if len(match) == 1 else "unknown"
     assert sig["isolated"] == expected
     if s.any():  # first alarm at or after the z-sinusoid onset (12 s), inside the flight
         assert 12.0 <= sig["detection_time"] < HORIZON
     notes = (out / "notes.md").read_text()
-    assert f"{TUNE_N} fault-free flights of {HORIZON:g} s" in notes and f"{HORIZON:g} s (the paper's: 60 s)" in notes
+    assert (
+        f"{TUNE_N} fault-free flights of {HORIZON:g} s" in notes
+        and f"{HORIZON:g} s (the paper's: 60 s)" in notes
+    )
     thr = np.asarray(sig["thresholds"])
     assert thr.shape == (p,) and np.all(np.isfinite(thr)) and np.all(thr > 0)
 
@@ -100,8 +107,9 @@ def test_paper_fig4_scheduling_curves_are_convex_weights(paper_run, default_desi
     assert np.all(rho >= 0)
     np.testing.assert_allclose(rho.sum(axis=1), 1.0, rtol=0, atol=1e-12)
     # the plotted curves are Eq. 47 evaluated at the scheduling yaw (paper-notes §4, §24)
-    ref = np.asarray(scheduling(f4["psi_s"], default_design.arrays["psi_vertices"],
-                                float(default_design.arrays["sigma"])))
+    ref = np.asarray(
+        scheduling(f4["psi_s"], default_design.arrays["psi_vertices"], float(default_design.arrays["sigma"]))
+    )
     np.testing.assert_allclose(rho, ref, rtol=0, atol=1e-9)
     # the flight changes heading (set points 1.2217 -> 0.5 -> 1.0 rad): the weights are not constant
     assert np.ptp(rho, axis=0).max() > 0.05
@@ -115,8 +123,19 @@ def test_paper_cli_with_thresholds_file(paper_run, design_dir, tmp_path, capsys)
     thr = tmp_path / "thr.json"
     thr.write_text(json.dumps({"thresholds": sig["thresholds"], "persistence": 1}))
     out = tmp_path / "cli"
-    rc = main(["paper", "--design", design_dir, "--thresholds", str(thr), "--horizon", str(HORIZON),
-               "--out", str(out)])
+    rc = main(
+        [
+            "paper",
+            "--design",
+            design_dir,
+            "--thresholds",
+            str(thr),
+            "--horizon",
+            str(HORIZON),
+            "--out",
+            str(out),
+        ]
+    )
     assert rc == 0
     stdout = capsys.readouterr().out
     assert f"signature {sig['signature']} -> {sig['isolated']}" in stdout  # same seed, same thresholds
@@ -130,8 +149,19 @@ def test_paper_cli_short_horizon_is_one_line_error(design_dir, tmp_path, capsys)
 
     thr = tmp_path / "thr.json"
     thr.write_text(json.dumps({"thresholds": [1.0, 1.0, 1.0, 1.0], "persistence": 1}))
-    rc = main(["paper", "--design", design_dir, "--thresholds", str(thr), "--horizon", "30",
-               "--out", str(tmp_path / "o")])
+    rc = main(
+        [
+            "paper",
+            "--design",
+            design_dir,
+            "--thresholds",
+            str(thr),
+            "--horizon",
+            "30",
+            "--out",
+            str(tmp_path / "o"),
+        ]
+    )
     err = capsys.readouterr().err.strip()
     assert rc == 2 and err.count("\n") == 0 and "horizon: 30 s" in err and "onset 45 s" in err
     assert not (tmp_path / "o").exists()  # refused before simulating or writing
@@ -140,10 +170,16 @@ def test_paper_cli_short_horizon_is_one_line_error(design_dir, tmp_path, capsys)
 def test_paper_says_compiling_once():
     # issue 19 item 14: `lpvjax paper` printed "compiling (one-time, ...)" four times
     from lpvjax.evaluate.report.paper import compile_once
+
     lines = []
     say = compile_once(lines.append)
-    for m in ("paper: tuning", "compiling (one-time, ~9 s)...", "compiling (one-time, ~9 s)...", "paper: figures",
-              "compiling (one-time, ~3 s)..."):
+    for m in (
+        "paper: tuning",
+        "compiling (one-time, ~9 s)...",
+        "compiling (one-time, ~9 s)...",
+        "paper: figures",
+        "compiling (one-time, ~3 s)...",
+    ):
         say(m)
     assert sum(s.startswith("compiling") for s in lines) == 1 and "one-time" not in " ".join(lines)
     assert lines[0] == "paper: tuning" and lines[-1] == "paper: figures"

@@ -4,8 +4,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from lpvjax.evaluate.report import plots
 from lpvjax.evaluate.decisions.isolation import NONE
+from lpvjax.evaluate.report import plots
 
 
 def _metrics():
@@ -13,13 +13,25 @@ def _metrics():
     for s in (0, 1):
         for m, k in zip((0.1, 0.2, 0.4), (10, 60, 100)):
             lo, hi = k / 100 - 0.05, min(k / 100 + 0.05, 1)
-            rows.append(dict(fault_sensor=s, fault_type="bias", magnitude=-m if s else m,
-                             metric="detection_rate", value=k / 100 - 0.01 * s, lo=lo, hi=hi, count=k, n=100))
+            rows.append(
+                dict(
+                    fault_sensor=s,
+                    fault_type="bias",
+                    magnitude=-m if s else m,
+                    metric="detection_rate",
+                    value=k / 100 - 0.01 * s,
+                    lo=lo,
+                    hi=hi,
+                    count=k,
+                    n=100,
+                )
+            )
     return pd.DataFrame(rows)
 
 
 def test_detection_curve_values_and_bands():
     import matplotlib.pyplot as plt
+
     fig, ax = plt.subplots()
     h = plots.plot_detection_vs_magnitude(_metrics(), ax=ax, names=["x", "y"], target=0.95)
     assert len(h) == 3
@@ -34,18 +46,25 @@ def _decided():
     rng = np.random.default_rng(0)
     n = 60
     fs = np.repeat([-1, 0, 1], 20)
-    det = (fs >= 0) & (np.arange(n) % 10 != 0)   # 2 of 20 missed per faulty sensor
-    return pd.DataFrame({"fault_sensor": fs, "status": "ok", "detected": det,
-                         "magnitude": np.where(fs >= 0, np.tile([0.5, 1.0], 30), 0.0),
-                         "detection_delay": np.where(det, rng.exponential(1, n), np.nan),
-                         "isolated": np.where(fs >= 0, fs, NONE),
-                         "track_x_rmse_pre": rng.uniform(0.1, 0.2, n),
-                         "track_x_rmse_post": np.where(fs >= 0, 1 + fs, 0.15)})
+    det = (fs >= 0) & (np.arange(n) % 10 != 0)  # 2 of 20 missed per faulty sensor
+    return pd.DataFrame(
+        {
+            "fault_sensor": fs,
+            "status": "ok",
+            "detected": det,
+            "magnitude": np.where(fs >= 0, np.tile([0.5, 1.0], 30), 0.0),
+            "detection_delay": np.where(det, rng.exponential(1, n), np.nan),
+            "isolated": np.where(fs >= 0, fs, NONE),
+            "track_x_rmse_pre": rng.uniform(0.1, 0.2, n),
+            "track_x_rmse_post": np.where(fs >= 0, 1 + fs, 0.15),
+        }
+    )
 
 
 @pytest.mark.slow
 def test_delay_and_tracking(tmp_path):
     import matplotlib.pyplot as plt
+
     d = _decided()
     fig, (a1, a2, a3) = plt.subplots(1, 3)
     b = plots.plot_delay_distributions(d, ax=a1)
@@ -54,7 +73,9 @@ def test_delay_and_tracking(tmp_path):
     assert med == pytest.approx(np.nanmedian(d.loc[d.fault_sensor == 0, "detection_delay"]))
     texts = [t.get_text() for t in a1.texts]
     assert texts.count("18/20") == 2
-    m = plots.plot_delay_distributions(d[d.fault_sensor == 0], ax=a2, group="magnitude", censor=20.0, unit="m")
+    m = plots.plot_delay_distributions(
+        d[d.fault_sensor == 0], ax=a2, group="magnitude", censor=20.0, unit="m"
+    )
     assert m["groups"] == [0.5, 1.0] and "censored" in " ".join(t.get_text() for t in a2.texts)
     assert "(m)" in a2.get_xlabel()
     t = plots.plot_tracking_errors(d, "x", ax=a3, unit="m")
@@ -69,18 +90,23 @@ def test_delay_and_tracking(tmp_path):
 
 def test_confusion_roc_calibration():
     import matplotlib.pyplot as plt
+
     conf = pd.DataFrame([[8, 2, 0], [1, 9, 0]], index=["x", "y"], columns=["x", "y", "none"])
     fig, axs = plt.subplots(1, 3)
     im = plots.plot_confusion(conf, ax=axs[0])
     assert np.allclose(im.get_array(), [[0.8, 0.2, 0], [0.1, 0.9, 0]])
     assert len(fig.axes) == 4  # the colorbar
     curve = pd.DataFrame({"fpr": [0, 0.1, 1], "tpr": [0, 0.8, 1]})
-    lines = plots.plot_roc({"x bias": curve}, ax=axs[1], aucs={"x bias": 0.85}, op_points={"x bias": (0.0, 0.6)})
+    lines = plots.plot_roc(
+        {"x bias": curve}, ax=axs[1], aucs={"x bias": 0.85}, op_points={"x bias": (0.0, 0.6)}
+    )
     assert "0.850" in lines[0].get_label() and np.allclose(lines[0].get_xdata(), [0, 0.1, 1])
     assert "per flight" not in axs[1].get_xlabel() and "[onset, T]" in axs[1].get_xlabel()
     op = [ln for ln in axs[1].get_lines() if ln.get_label() == "tuned thresholds (scale 1)"]
     assert len(op) == 1 and np.allclose(op[0].get_xydata(), [[0.0, 0.6]])
-    cal = pd.DataFrame({"target": [0.01, 0.05], "far": [0.012, 0.04], "lo": [0.008, 0.03], "hi": [0.02, 0.055]})
+    cal = pd.DataFrame(
+        {"target": [0.01, 0.05], "far": [0.012, 0.04], "lo": [0.008, 0.03], "hi": [0.02, 0.055]}
+    )
     h = plots.plot_far_calibration(cal, ax=axs[2])
     assert len(h) == 2
     plt.close(fig)
@@ -88,9 +114,16 @@ def test_confusion_roc_calibration():
 
 def test_far_calibration_never_draws_zero_at_a_made_up_value():
     import matplotlib.pyplot as plt
-    cal = pd.DataFrame({"label": ["held-out"] * 3 + ["sweep"], "target": [0.005, 0.01, 0.05, 0.01],
-                        "far": [0.0, 0.006, 0.04, 0.0], "lo": [0.0, 0.003, 0.03, 0.0],
-                        "hi": [0.004, 0.012, 0.055, 0.038]})
+
+    cal = pd.DataFrame(
+        {
+            "label": ["held-out"] * 3 + ["sweep"],
+            "target": [0.005, 0.01, 0.05, 0.01],
+            "far": [0.0, 0.006, 0.04, 0.0],
+            "lo": [0.0, 0.003, 0.03, 0.0],
+            "hi": [0.004, 0.012, 0.055, 0.038],
+        }
+    )
     fig, ax = plt.subplots()
     plots.plot_far_calibration(cal, ax=ax)
     ys = np.concatenate([ln.get_ydata() for ln in ax.get_lines() if len(ln.get_ydata())])
@@ -102,13 +135,15 @@ def test_far_calibration_never_draws_zero_at_a_made_up_value():
 
 def test_detection_curve_never_draws_too_few_flights_as_a_rate():
     import matplotlib.pyplot as plt
+
     m = _metrics()
     m = m[m.fault_sensor == 0].copy()
     m.loc[m.magnitude == 0.4, ["n", "value", "lo", "hi"]] = [2, 1.0, 0.34, 1.0]  # 2 valid flights: not a rate
     div = m.assign(metric="diverged_rate", value=np.where(m.magnitude == 0.4, 0.98, 0.0), lo=0.0, hi=0.1)
     fig, (ax, dax) = plt.subplots(2, 1)
-    (line, band), = plots.plot_detection_vs_magnitude(pd.concat([m, div]), ax=ax, min_n=10, unit="m",
-                                                      diverged_ax=dax)
+    ((line, band),) = plots.plot_detection_vs_magnitude(
+        pd.concat([m, div]), ax=ax, min_n=10, unit="m", diverged_ax=dax
+    )
     y = np.asarray(line.get_ydata(), float)
     assert np.allclose(y[:2], [0.10, 0.60]) and np.isnan(y[2])  # the line breaks at the cell
     labels = [ln.get_label() for ln in ax.get_lines()]
@@ -136,8 +171,16 @@ def test_plot_tolerance_one_line_per_variant_and_diverged_cells_marked():
     for v in ("default", "accommodate"):
         for m in (0.5, 1.0):
             lost = v == "default" and m == 1.0
-            rows.append({"variant": v, "sensor": "x", "magnitude": m, "diverged": 1.0 if lost else 0.0,
-                         "rmse": np.nan if lost else m / (10 if v == "accommodate" else 1), "tilt": 0.1 * m})
+            rows.append(
+                {
+                    "variant": v,
+                    "sensor": "x",
+                    "magnitude": m,
+                    "diverged": 1.0 if lost else 0.0,
+                    "rmse": np.nan if lost else m / (10 if v == "accommodate" else 1),
+                    "tilt": 0.1 * m,
+                }
+            )
     fig = plot_tolerance(pd.DataFrame(rows), ["x", "y"])
     top, bottom = fig.axes[0], fig.axes[1]
     assert len(fig.axes) == 2 and top.get_yscale() == "log"
@@ -151,6 +194,7 @@ def test_plot_tolerance_one_line_per_variant_and_diverged_cells_marked():
 def test_roc_chance_line_is_the_diagonal_on_a_symlog_axis():
     # issue 19 item 6: a two-point segment on the report's symlog x axis is not y = x
     import matplotlib.pyplot as plt
+
     curve = pd.DataFrame({"fpr": [0, 0.1, 1], "tpr": [0, 0.8, 1]})
     fig, ax = plt.subplots()
     diag = plots.plot_roc({"x bias": curve}, ax=ax)[-1]
@@ -165,7 +209,7 @@ def test_roc_chance_line_is_the_diagonal_on_a_symlog_axis():
     for q in (0.03, 0.1, 0.3):
         px = ax.transData.transform([[q, q]])[0]
         yi = np.interp(px[0], disp[:, 0], disp[:, 1])
-        assert abs(yi - px[1]) < 1.0   # within a pixel of y = x
+        assert abs(yi - px[1]) < 1.0  # within a pixel of y = x
     plt.close(fig)
 
 
@@ -178,14 +222,21 @@ def test_delay_panel_says_what_it_does_not_draw_and_draws_few_flights_as_points(
     mags = np.repeat([0.5, 1.0, 1.5, 2.0, 2.5], 30)
     status = np.where(mags == 1.5, "diverged", "ok")
     det = (mags == 0.5) | ((mags == 1.0) & (np.arange(mags.size) % 30 < 5))
-    status[(mags == 2.5) & (np.arange(mags.size) % 30 >= 3)] = "diverged"   # 3 valid flights, all detected
+    status[(mags == 2.5) & (np.arange(mags.size) % 30 >= 3)] = "diverged"  # 3 valid flights, all detected
     det |= (mags == 2.5) & (status == "ok")
-    d = pd.DataFrame({"fault_sensor": 3, "status": status, "magnitude": mags, "detected": det,
-                      "detection_delay": np.where(det, rng.exponential(1, mags.size), np.nan)})
+    d = pd.DataFrame(
+        {
+            "fault_sensor": 3,
+            "status": status,
+            "magnitude": mags,
+            "detected": det,
+            "detection_delay": np.where(det, rng.exponential(1, mags.size), np.nan),
+        }
+    )
     fig, ax = plt.subplots()
     b = plots.plot_delay_distributions(d, ax=ax, group="magnitude", censor=20.0, min_n=10)
     assert b["groups"] == [0.5, 1.0] and b["counts"] == [(30, 30), (5, 30)]
-    assert len(b["boxes"]) == 1 and b["points"] == [1.0]          # 5 detected flights: points, not a box
+    assert len(b["boxes"]) == 1 and b["points"] == [1.0]  # 5 detected flights: points, not a box
     assert b["notes"] == {1.5: "all diverged", 2.0: "none detected", 2.5: "n/a: 3 evaluable, 27 diverged"}
     texts = [t.get_text() for t in ax.texts]
     assert "all diverged" in texts and "30/30" in texts and "5/30" in texts
@@ -203,8 +254,17 @@ def test_detection_curves_with_nothing_to_draw_are_named_once_not_drawn():
     rows = []
     for c in range(8):
         for m in (0.1, 0.5):
-            rows.append({"curve": f"c{c}", "magnitude": m, "metric": "detection_rate", "value": 0.5, "lo": 0.4,
-                         "hi": 0.6, "n": 0 if c == 7 else 96})
+            rows.append(
+                {
+                    "curve": f"c{c}",
+                    "magnitude": m,
+                    "metric": "detection_rate",
+                    "value": 0.5,
+                    "lo": 0.4,
+                    "hi": 0.6,
+                    "n": 0 if c == 7 else 96,
+                }
+            )
     fig, ax = plt.subplots()
     plot_detection_vs_magnitude(pd.DataFrame(rows), ax=ax, group="curve", min_n=16)
     texts = [t.get_text() for t in ax.get_legend().get_texts()]
@@ -219,8 +279,15 @@ def test_delay_panel_says_when_every_detection_is_at_the_onset_sample():
     import matplotlib.pyplot as plt
 
     for delays, noted in ((np.zeros(40), True), (np.r_[np.zeros(39), 0.3], False)):
-        d = pd.DataFrame({"fault_sensor": 0, "status": "ok", "magnitude": np.repeat([0.5, 1.0], 20),
-                          "detected": True, "detection_delay": delays})
+        d = pd.DataFrame(
+            {
+                "fault_sensor": 0,
+                "status": "ok",
+                "magnitude": np.repeat([0.5, 1.0], 20),
+                "detected": True,
+                "detection_delay": delays,
+            }
+        )
         fig, ax = plt.subplots()
         plots.plot_delay_distributions(d, ax=ax, group="magnitude", censor=20.0, min_n=10)
         note = any("every detection at the onset sample" in t.get_text() for t in ax.texts)
@@ -237,12 +304,32 @@ def test_a_curve_whose_flights_all_diverged_keeps_its_diverged_rate():
 
     rows = []
     for m, div in ((0.05, 0.625), (0.2, 1.0)):
-        rows.append({"fault_sensor": 3, "magnitude": m, "metric": "detection_rate", "value": 0.0, "lo": 0.0,
-                     "hi": 1.0, "n": 0})
-        rows.append({"fault_sensor": 3, "magnitude": m, "metric": "diverged_rate", "value": div, "lo": div - 0.1,
-                     "hi": div, "n": 96})
+        rows.append(
+            {
+                "fault_sensor": 3,
+                "magnitude": m,
+                "metric": "detection_rate",
+                "value": 0.0,
+                "lo": 0.0,
+                "hi": 1.0,
+                "n": 0,
+            }
+        )
+        rows.append(
+            {
+                "fault_sensor": 3,
+                "magnitude": m,
+                "metric": "diverged_rate",
+                "value": div,
+                "lo": div - 0.1,
+                "hi": div,
+                "n": 96,
+            }
+        )
     fig, (ax, dax) = plt.subplots(2)
-    plot_detection_vs_magnitude(pd.DataFrame(rows), ax=ax, min_n=52, diverged_ax=dax, names=["x", "y", "z", "psi"])
+    plot_detection_vs_magnitude(
+        pd.DataFrame(rows), ax=ax, min_n=52, diverged_ax=dax, names=["x", "y", "z", "psi"]
+    )
     assert not [ln for ln in ax.get_lines() if ln.get_label() == "psi"]
     (line,) = dax.get_lines()
     np.testing.assert_allclose(line.get_ydata(), [0.625, 1.0])

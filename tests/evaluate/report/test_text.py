@@ -10,9 +10,24 @@ from lpvjax.evaluate.report import text
 
 def test_claims_table_says_its_bounds_are_one_sided():
     # issue 19 item 8: y 0.5 m showed [0.938, 0.993] against the detection table's [92.6, 99.4] unexplained
-    claims = pd.DataFrame([dict(fault_sensor=1, fault_type="bias", magnitude=0.5, claim="detection_rate >= 0.95",
-                                verdict="too few realizations", estimate=0.979, lo=0.938, hi=0.993, n=95,
-                                n_needed=154, n_diverged=0, n_total=96)])
+    claims = pd.DataFrame(
+        [
+            dict(
+                fault_sensor=1,
+                fault_type="bias",
+                magnitude=0.5,
+                claim="detection_rate >= 0.95",
+                verdict="too few realizations",
+                estimate=0.979,
+                lo=0.938,
+                hi=0.993,
+                n=95,
+                n_needed=154,
+                n_diverged=0,
+                n_total=96,
+            )
+        ]
+    )
     spec = SimpleNamespace(detection_target=0.95, level=0.95)
     md = "".join(text._claims_section(spec, ["x", "y", "z", "psi"], claims, 52))
     assert "one-sided 95% lower" in md and "one-sided 95% upper" in md
@@ -24,18 +39,71 @@ def _key_results_inputs(n_fa: int):
     from lpvjax.evaluate.decisions.metrics import cell_metrics
     from lpvjax.evaluate.decisions.points import CELL_KEYS
     from lpvjax.evaluate.report.common import _lookup
-    base = dict(design="d", onset=20.0, persistence=1, disturbance=float("nan"), threshold_scale=1.0,
-                variant="default", detector="gos", status="ok", pre_alarmed=False)
-    rows = [base | dict(fault_type="none", fault_sensor=-1, magnitude=0.0, false_alarm=i < n_fa, detected=False,
-                        detection_delay=float("nan"), isolated=-1) for i in range(96)]
-    rows += [base | dict(fault_type="bias", fault_sensor=1, magnitude=0.5, false_alarm=False, detected=True,
-                         detection_delay=0.0, isolated=1) for i in range(96)]
+
+    base = dict(
+        design="d",
+        onset=20.0,
+        persistence=1,
+        disturbance=float("nan"),
+        threshold_scale=1.0,
+        variant="default",
+        detector="gos",
+        status="ok",
+        pre_alarmed=False,
+    )
+    rows = [
+        base
+        | dict(
+            fault_type="none",
+            fault_sensor=-1,
+            magnitude=0.0,
+            false_alarm=i < n_fa,
+            detected=False,
+            detection_delay=float("nan"),
+            isolated=-1,
+        )
+        for i in range(96)
+    ]
+    rows += [
+        base
+        | dict(
+            fault_type="bias",
+            fault_sensor=1,
+            magnitude=0.5,
+            false_alarm=False,
+            detected=True,
+            detection_delay=0.0,
+            isolated=1,
+        )
+        for i in range(96)
+    ]
     decided = pd.DataFrame(rows)
     m = cell_metrics(decided, by=CELL_KEYS, n_boot=100)
-    mdf = pd.DataFrame([dict(design="d", fault_type="bias", fault_sensor=1, sign=1, onset=20.0, persistence=1,
-                             disturbance=float("nan"), threshold_scale=1.0, variant="default", detector="gos",
-                             target=0.95, mdf=0.497, mdf_lo=0.419, mdf_hi=0.561, status="fitted", fit_p=0.0271,
-                             cells_used=7, excluded="", grid_mdf=0.5)])
+    mdf = pd.DataFrame(
+        [
+            dict(
+                design="d",
+                fault_type="bias",
+                fault_sensor=1,
+                sign=1,
+                onset=20.0,
+                persistence=1,
+                disturbance=float("nan"),
+                threshold_scale=1.0,
+                variant="default",
+                detector="gos",
+                target=0.95,
+                mdf=0.497,
+                mdf_lo=0.419,
+                mdf_hi=0.561,
+                status="fitted",
+                fit_p=0.0271,
+                cells_used=7,
+                excluded="",
+                grid_mdf=0.5,
+            )
+        ]
+    )
     spec = SimpleNamespace(detection_target=0.95, level=0.95, far=0.01, threshold_file=None)
     run = SimpleNamespace(spec=spec, decided=decided, thresholds={})
     return run, m, mdf, _lookup(m)
@@ -47,7 +115,7 @@ def test_key_results_flag_a_false_alarm_rate_above_target_and_a_poor_fit():
     md = "\n".join(text._key_results(run, ["x", "y", "z", "psi"], m, mdf, look, 52, []))
     assert "3/96 = 3.1 % [1.1, 8.8] per flight — **above the 1 % target**" in md
     assert "**poor fit** (goodness-of-fit p = 0.027" in md
-    run, m, mdf, look = _key_results_inputs(1)   # 1/96: the interval holds the target, no flag
+    run, m, mdf, look = _key_results_inputs(1)  # 1/96: the interval holds the target, no flag
     mdf["fit_p"] = 0.3
     md = "\n".join(text._key_results(run, ["x", "y", "z", "psi"], m, mdf, look, 52, []))
     assert "target**" not in md and "poor fit" not in md
@@ -58,9 +126,14 @@ def test_tidy_tables_and_point_labels_name_sensors():
     from lpvjax.evaluate.decisions.points import Point, fault_free
     from lpvjax.evaluate.report.outputs import with_sensor_names
     from lpvjax.evaluate.run import point_label
+
     names = ["x", "y", "z", "psi"]
     t = with_sensor_names(pd.DataFrame({"fault_sensor": [0, 3, -1], "value": [1.0, 2.0, 3.0]}), names)
-    assert list(t.columns) == ["fault_sensor", "sensor", "value"] and list(t["sensor"]) == ["x", "psi", "none"]
+    assert list(t.columns) == ["fault_sensor", "sensor", "value"] and list(t["sensor"]) == [
+        "x",
+        "psi",
+        "none",
+    ]
     pt = Point(fault_sensor=1, magnitude=0.5)
     assert point_label(pt, names) == "bias y m=0.5" and point_label(fault_free(pt), names) == "fault-free"
 
@@ -70,12 +143,20 @@ def test_detection_figure_overlays_the_baselines(tmp_path):
     # issue 19 item 14: the detection figure showed the GOS alone, though the same flights were flown with the
     # baseline detectors
     import matplotlib.pyplot as plt
+
     from lpvjax.evaluate.report import outputs
+
     run, m, mdf, look = _key_results_inputs(1)
     base = m[m.detector == "gos"].assign(detector="innovation")
     spec = SimpleNamespace(detection_target=0.95, level=0.95, method="wilson")
-    v = {"design": "d", "onset": 20.0, "persistence": 1, "disturbance": float("nan"), "threshold_scale": 1.0,
-         "variant": "default"}
+    v = {
+        "design": "d",
+        "onset": 20.0,
+        "persistence": 1,
+        "disturbance": float("nan"),
+        "threshold_scale": 1.0,
+        "variant": "default",
+    }
     files = []
     seen = {}
     real_save = outputs.plots.save_figure
@@ -86,8 +167,9 @@ def test_detection_figure_overlays_the_baselines(tmp_path):
 
     outputs.plots.save_figure = save
     try:
-        caps = outputs._detection_figure(m, "bias", ["x", "y", "z", "psi"], [v], [], spec, 52, tmp_path, files, 2, 2,
-                                         base)
+        caps = outputs._detection_figure(
+            m, "bias", ["x", "y", "z", "psi"], [v], [], spec, 52, tmp_path, files, 2, 2, base
+        )
     finally:
         outputs.plots.save_figure = real_save
         plt.close("all")

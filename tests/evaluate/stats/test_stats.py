@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 from scipy import stats as st
 
-from lpvjax.evaluate import stats
 from lpvjax.errors import ConfigError
+from lpvjax.evaluate import stats
+from lpvjax.evaluate.stats.resampling import _as_stat
 
 
 def _wilson_by_hand(k, n, z):
@@ -20,7 +21,9 @@ def _wilson_by_hand(k, n, z):
     return (-b - disc) / (2 * a), (-b + disc) / (2 * a)
 
 
-@pytest.mark.parametrize("k,n,level", [(0, 10, 0.95), (3, 10, 0.95), (10, 10, 0.9), (47, 100, 0.99), (1, 1000, 0.95)])
+@pytest.mark.parametrize(
+    "k,n,level", [(0, 10, 0.95), (3, 10, 0.95), (10, 10, 0.9), (47, 100, 0.99), (1, 1000, 0.95)]
+)
 def test_wilson_matches_quadratic_roots(k, n, level):
     z = st.norm.ppf(0.5 + level / 2)
     lo, hi = stats.wilson_interval(k, n, level)
@@ -36,7 +39,9 @@ def test_wilson_vectorised_and_empty():
     assert lo[1] == pytest.approx(_wilson_by_hand(5, 10, z)[0], abs=1e-12)
 
 
-@pytest.mark.parametrize("k,n,level", [(0, 20, 0.95), (1, 20, 0.95), (7, 20, 0.9), (20, 20, 0.95), (250, 1000, 0.99)])
+@pytest.mark.parametrize(
+    "k,n,level", [(0, 20, 0.95), (1, 20, 0.95), (7, 20, 0.9), (20, 20, 0.95), (250, 1000, 0.99)]
+)
 def test_clopper_pearson_vs_beta_quantiles(k, n, level):
     a = 1 - level
     lo, hi = stats.clopper_pearson_interval(k, n, level)
@@ -154,14 +159,14 @@ def test_n_for_width_is_minimal():
         _, lo1, hi1 = stats.proportion_interval(p * (n - 1), n - 1, 0.95, method)
         assert hi - lo <= w < hi1 - lo1
     # Wald closed form is close for p = 0.5 (z^2 / w^2 = 384.1 for w = 0.1)
-    assert abs(stats.n_for_width(0.1) - 1.959964 ** 2 / 0.1 ** 2) < 5
+    assert abs(stats.n_for_width(0.1) - 1.959964**2 / 0.1**2) < 5
     with pytest.raises(ConfigError, match="width"):
         stats.n_for_width(0.0)
 
 
 def test_n_for_zero_events_rule_of_three():
     n = stats.n_for_zero_events(0.01, 0.95)
-    assert 0.99 ** n <= 0.05 < 0.99 ** (n - 1)
+    assert 0.99**n <= 0.05 < 0.99 ** (n - 1)
     assert abs(n - 300) < 2
 
 
@@ -180,10 +185,19 @@ def test_assess_claim_verdicts():
 # ------------------------------------------------------------------ invalid input
 
 
-@pytest.mark.parametrize("count,exposure,match", [
-    (-1, 10.0, "count"), (np.nan, 1.0, "count"), (2.5, 1.0, "count"), (np.inf, 1.0, "count"),
-    (3, -2.0, "exposure"), (1, 0.0, "exposure"), (1, np.nan, "exposure"), ([1, 2], [1.0, -1.0], "exposure"),
-])
+@pytest.mark.parametrize(
+    "count,exposure,match",
+    [
+        (-1, 10.0, "count"),
+        (np.nan, 1.0, "count"),
+        (2.5, 1.0, "count"),
+        (np.inf, 1.0, "count"),
+        (3, -2.0, "exposure"),
+        (1, 0.0, "exposure"),
+        (1, np.nan, "exposure"),
+        ([1, 2], [1.0, -1.0], "exposure"),
+    ],
+)
 def test_poisson_rate_interval_rejects_invalid(count, exposure, match):
     # before: (-1, 10) -> (-0.1, 0, nan); (1, 0) -> infinities; (3, -2) -> an inverted interval
     with pytest.raises(ConfigError, match=match):
@@ -196,7 +210,9 @@ def test_poisson_zero_exposure_zero_events_is_uninformative():
     assert rate[1] == 0.5 and st.poisson.cdf(2, hi[1] * 4.0) == pytest.approx(0.025, rel=1e-8)
 
 
-@pytest.mark.parametrize("fn", [stats.wilson_interval, stats.clopper_pearson_interval, stats.proportion_interval])
+@pytest.mark.parametrize(
+    "fn", [stats.wilson_interval, stats.clopper_pearson_interval, stats.proportion_interval]
+)
 def test_proportion_intervals_reject_nan(fn):
     # before: wilson_interval(1, nan) -> (0, 1) silently
     for k, n in ((1, np.nan), (np.nan, 10), ([1, 2], [10, np.inf])):
@@ -236,7 +252,7 @@ def test_bootstrap_needs_enough_resamples(n_boot):
 @pytest.mark.parametrize("n", [2, 3, 4, 7, 50])
 def test_fast_jackknife_matches_leave_one_out(stat, n):
     x = np.random.default_rng(n).exponential(size=n)
-    f = stats._as_stat(stat)
+    f = _as_stat(stat)
     brute = np.sort([f(np.delete(x, i), axis=-1) for i in range(n)])
     np.testing.assert_allclose(np.sort(stats.jackknife(x, stat)), brute, rtol=1e-12, atol=1e-12)
 
@@ -244,7 +260,9 @@ def test_fast_jackknife_matches_leave_one_out(stat, n):
 def test_generic_jackknife_exact_then_grouped():
     x = np.random.default_rng(0).normal(size=40)
     sd = lambda a, axis=-1: np.std(a, axis=axis)  # noqa: E731
-    np.testing.assert_allclose(stats.jackknife(x, sd), [np.std(np.delete(x, i)) for i in range(40)], rtol=1e-12)
+    np.testing.assert_allclose(
+        stats.jackknife(x, sd), [np.std(np.delete(x, i)) for i in range(40)], rtol=1e-12
+    )
     g = stats.jackknife(x, sd, max_groups=8)  # delete-5 jackknife: group g holds indices g, g + 8, ...
     assert g.shape == (8,)
     assert g[3] == pytest.approx(np.std(np.delete(x, np.arange(3, 40, 8))), rel=1e-12)
@@ -255,14 +273,16 @@ def test_bca_acceleration_grouped_agrees_and_is_fast():
 
     x = np.random.default_rng(3).exponential(size=8000)
     sd = lambda a, axis=-1: np.std(a, axis=axis)  # noqa: E731
+
     # the acceleration a = sum d^3 / (6 (sum d^2)^1.5) from 1000 groups estimates the same quantity as from 8000
     def acc(j):
         d = j.mean() - j
-        return np.sum(d ** 3) / (6 * np.sum(d * d) ** 1.5)
+        return np.sum(d**3) / (6 * np.sum(d * d) ** 1.5)
+
     loo = stats.jackknife(x, sd, max_groups=8000)
     assert acc(stats.jackknife(x, sd)) == pytest.approx(acc(loo), rel=0.15)
     # before: the BCa jackknife was O(n^2) (0.2 s at n = 8000, ~1 h extrapolated at 10^6)
-    y = np.random.default_rng(4).exponential(size=10 ** 6)
+    y = np.random.default_rng(4).exponential(size=10**6)
     t = time.perf_counter()
     for s in ("mean", "median", "p90"):
         stats.jackknife(y, s)
@@ -331,9 +351,11 @@ def test_sign_flip_monte_carlo_memory_is_bounded(monkeypatch):
     # resampling runs in blocks of at most _BLOCK values (before: one (n_boot, n) array, 14.9 GiB at n = 10^6)
     from lpvjax.evaluate.stats import resampling
 
-    monkeypatch.setattr(resampling, "_BLOCK", 1000)   # where the blocks are sized (stats gathers the functions)
+    monkeypatch.setattr(
+        resampling, "_BLOCK", 1000
+    )  # where the blocks are sized (stats gathers the functions)
     biggest = []
-    orig = stats._as_stat("median")
+    orig = _as_stat("median")
 
     def spy(a, axis=-1):
         biggest.append(a.size)
@@ -350,15 +372,18 @@ def test_sign_flip_monte_carlo_memory_is_bounded(monkeypatch):
 def test_assess_claim_n_needed_without_cap():
     # before: the search stopped at 10^7 and reported 11641594; the one-sided Wilson boundary is
     # n = z^2 t (1 - t) / (p - t)^2 = 6.76e13 with z = 1.645
-    c = stats.assess_claim(500000, 10 ** 6, 0.5000001)
+    c = stats.assess_claim(500000, 10**6, 0.5000001)
     z = st.norm.ppf(0.95)
-    exact = z * z * 0.5000001 * 0.4999999 / 1e-7 ** 2
+    exact = z * z * 0.5000001 * 0.4999999 / 1e-7**2
     assert c.verdict == "too few realizations" and c.n_needed == pytest.approx(exact, rel=1e-6)
     # Clopper-Pearson, at least as wide: the search (no cap) finds the smallest settling n
     cp = stats.assess_claim(90, 100, 0.93, method="clopper-pearson")
     m = cp.n_needed
-    assert stats.one_sided_bounds(0.9 * m, m, method="cp")[1] < 0.93 <= stats.one_sided_bounds(
-        0.9 * (m - 1), m - 1, method="cp")[1]
+    assert (
+        stats.one_sided_bounds(0.9 * m, m, method="cp")[1]
+        < 0.93
+        <= stats.one_sided_bounds(0.9 * (m - 1), m - 1, method="cp")[1]
+    )
 
 
 @pytest.mark.parametrize("rate", [0.05, 0.01, 0.2])

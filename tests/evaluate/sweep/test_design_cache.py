@@ -13,14 +13,14 @@ import tomllib
 
 import pandas as pd
 import pytest
+from fakesim import fake_runner
 
 from lpvjax.design.file import Design, DesignConfig
 from lpvjax.errors import ConfigError, SynthesisError
+from lpvjax.evaluate.run import run_sweep
 from lpvjax.evaluate.sweep.design_cache import FAILURE, PARTIAL_MAX_AGE_S, cache_entry, resolve_named
 from lpvjax.evaluate.sweep.designs import NamedDesign, design_key
 from lpvjax.evaluate.sweep.spec import parse_spec
-from lpvjax.evaluate.run import run_sweep
-from fakesim import fake_runner
 
 INFEASIBLE = "LMI observer (Theorem 1 Eq. 21 + Corollary 1 disk) is infeasible (clarabel: solver error)"
 
@@ -47,8 +47,11 @@ def synth(default_design):
     return FakeSynth(default_design)
 
 
-ENTRIES = (NamedDesign("nominal"), NamedDesign("slow", {"decay": 0.05}), NamedDesign("tight", {"disk": [-0.05, 0.05],
-                                                                                               "decay": 0.01}))
+ENTRIES = (
+    NamedDesign("nominal"),
+    NamedDesign("slow", {"decay": 0.05}),
+    NamedDesign("tight", {"disk": [-0.05, 0.05], "decay": 0.01}),
+)
 
 
 def test_each_config_is_synthesized_once_and_reused(tmp_path, synth):
@@ -66,7 +69,7 @@ def test_each_config_is_synthesized_once_and_reused(tmp_path, synth):
     assert rec["tight"]["error"] == "SynthesisError" and rec["tight"]["design_hash"] is None
     fail = json.loads((tmp_path / "c" / rec["tight"]["key"] / FAILURE).read_text())
     assert fail["reason"] == INFEASIBLE and fail["config"]["disk"] == [-0.05, 0.05]
-    assert not list((tmp_path / "c").glob(".partial-*"))   # every entry renamed into place
+    assert not list((tmp_path / "c").glob(".partial-*"))  # every entry renamed into place
     before = {n: os.stat(tmp_path / "c" / r["key"]).st_mtime_ns for n, r in rec.items()}
 
     # the second resolution synthesizes nothing, the infeasible design included
@@ -83,8 +86,8 @@ def test_damaged_or_foreign_entries_are_made_again(tmp_path, synth):
     entries = ENTRIES[:2]
     _, rec = resolve_named(entries, tmp_path, synth=synth)
     npz = tmp_path / rec["nominal"]["key"] / "design.npz"
-    npz.write_bytes(npz.read_bytes()[:100])                            # truncated
-    js = tmp_path / rec["slow"]["key"] / "design.json"                  # another design's file under this key
+    npz.write_bytes(npz.read_bytes()[:100])  # truncated
+    js = tmp_path / rec["slow"]["key"] / "design.json"  # another design's file under this key
     meta = json.loads(js.read_text())
     meta["config"]["decay"] = 0.07
     js.write_text(json.dumps(meta))
@@ -104,7 +107,7 @@ def test_leftover_partial_entries_are_removed_when_old(tmp_path, synth):
     t = time.time() - PARTIAL_MAX_AGE_S - 10
     os.utime(old, (t, t))
     resolve_named(ENTRIES[:1], tmp_path, synth=synth)
-    assert not old.exists() and young.exists()   # a young one may be another sweep's synthesis in progress
+    assert not old.exists() and young.exists()  # a young one may be another sweep's synthesis in progress
 
 
 def test_a_config_the_synthesis_rejects_names_the_design(tmp_path, synth):
@@ -164,18 +167,21 @@ def test_sweep_over_named_designs_reuses_cache_and_lists_the_infeasible(tmp_path
     monkeypatch.setattr(synthesis, "synthesize", synth)
     out = tmp_path / "out"
     SEEDS.clear()
-    warn = pytest.warns(UserWarning, match=r"^design tight is infeasible, left out of the sweep \(the report lists "
-                                           r"it; cached in .*, delete it to try again\): LMI observer")
+    warn = pytest.warns(
+        UserWarning,
+        match=r"^design tight is infeasible, left out of the sweep \(the report lists "
+        r"it; cached in .*, delete it to try again\): LMI observer",
+    )
     with warn:
         run = run_sweep(_spec(), out, runner=_by_decay, progress=False, log=lambda s: None)
     assert len(synth.calls) == 3 and list(run.designs) == ["nominal", "slow"]
     assert set(run.decided["design"]) == {"nominal", "slow"}
     # common random numbers: every cell of every design flies the same n flights of the same seed
-    points = [c for c in SEEDS if c[0] != "default"]   # the tuning flights run as design "default"
+    points = [c for c in SEEDS if c[0] != "default"]  # the tuning flights run as design "default"
     assert {c[3:] for c in points} == {(40, 3)} and len(points) == 2 * (2 * 2 + 1)
     assert {c[1:] for c in points if c[0] == "nominal"} == {c[1:] for c in points if c[0] == "slow"}
     report = (out / "report.md").read_text()
-    sec = report[report.index("## Which design isolates best at 5 % FAR"):report.index("\n## Designs\n")]
+    sec = report[report.index("## Which design isolates best at 5 % FAR") : report.index("\n## Designs\n")]
     assert "**Best: `slow`**" in sec and "runner-up `nominal`" in sec
     assert "- **tight** (key `" in sec and INFEASIBLE in sec
     assert "Paired against the reference `nominal`" in sec and "Holm p correct" in sec
@@ -187,7 +193,7 @@ def test_sweep_over_named_designs_reuses_cache_and_lists_the_infeasible(tmp_path
     assert list(d["design"]) == ["nominal", "slow", "tight"] and d.loc[2, "reason"] == INFEASIBLE
     assert d.loc[1, "score"] > d.loc[0, "score"]
     pairs = pd.read_csv(out / "design_pairs.csv")
-    assert set(pairs["design"]) == {"slow"} and len(pairs) == 4   # 2 sensors x 2 magnitudes
+    assert set(pairs["design"]) == {"slow"} and len(pairs) == 4  # 2 sensors x 2 magnitudes
     assert pairs["only design"].sum() > pairs["only ref"].sum() and (pairs["pairs"] == 40).all()
     assert (out / "designs" / design_key(DesignConfig()) / "design.npz").exists()
 
@@ -197,11 +203,18 @@ def test_sweep_over_named_designs_reuses_cache_and_lists_the_infeasible(tmp_path
     assert len(synth.calls) == 3 and again.ran == 0 and again.skipped == run.ran
     shutil.move(out / "designs", tmp_path / "shared")
     with warn:
-        cached = run_sweep(_spec(), tmp_path / "other", runner=_by_decay, progress=False, log=lambda s: None,
-                           design_cache=tmp_path / "shared")
+        cached = run_sweep(
+            _spec(),
+            tmp_path / "other",
+            runner=_by_decay,
+            progress=False,
+            log=lambda s: None,
+            design_cache=tmp_path / "shared",
+        )
     assert len(synth.calls) == 3 and not (tmp_path / "other" / "designs").exists()
-    assert cached.design_records["slow"]["path"] == str((tmp_path / "shared" / design_key(DesignConfig(decay=0.05)))
-                                                        .resolve())
+    assert cached.design_records["slow"]["path"] == str(
+        (tmp_path / "shared" / design_key(DesignConfig(decay=0.05))).resolve()
+    )
 
 
 @pytest.mark.slow
@@ -210,14 +223,19 @@ def test_every_design_infeasible_is_one_line_exit_2(tmp_path, synth, monkeypatch
     from lpvjax.design import synthesis
 
     monkeypatch.setattr(synthesis, "synthesize", synth)
-    text = SPEC.replace("[designs.nominal]\n[designs.slow]\ndecay = 0.05\n",
-                        "[designs.tiny]\ndisk = [-0.06, 0.06]\ndecay = 0.01\n")
+    text = SPEC.replace(
+        "[designs.nominal]\n[designs.slow]\ndecay = 0.05\n",
+        "[designs.tiny]\ndisk = [-0.06, 0.06]\ndecay = 0.01\n",
+    )
     spec = tmp_path / "s.toml"
     spec.write_text(text)
     assert main(["sweep", str(spec), "--out", str(tmp_path / "o"), "-q"]) == 2
     err = capsys.readouterr().err.strip()
-    assert err.startswith("lpvjax: error: every design of [designs] is infeasible, nothing to sweep: tiny: LMI") \
-        and "tight: LMI" in err and "\n" not in err
+    assert (
+        err.startswith("lpvjax: error: every design of [designs] is infeasible, nothing to sweep: tiny: LMI")
+        and "tight: LMI" in err
+        and "\n" not in err
+    )
     assert not (tmp_path / "o" / "report.md").exists()
 
 
@@ -250,23 +268,34 @@ onset = [8.0]
 
 
 @pytest.mark.slow
-def test_real_sweep_over_two_designs_and_an_infeasible_one(tmp_path, design_dir, default_design, capsys,
-                                                            monkeypatch):
+def test_real_sweep_over_two_designs_and_an_infeasible_one(
+    tmp_path, design_dir, default_design, capsys, monkeypatch
+):
     """Real LMI solves (identity-W feasible, tight-disk infeasible) and the real simulator; the nominal design is
     the session's, placed in the cache under its key, so the sweep must not synthesize it."""
     from lpvjax.cli.main import main
 
     p = default_design.arrays["incidence"].shape[0]
     thr = tmp_path / "thr.json"
-    thr.write_text(json.dumps({"thresholds": [0.9] * p, "persistence": 1,    # inputs, not expected outputs
-                               "onset_noise": {"mean": [0.1] * p, "std": [0.05] * p}}))
+    thr.write_text(
+        json.dumps(
+            {
+                "thresholds": [0.9] * p,
+                "persistence": 1,  # inputs, not expected outputs
+                "onset_noise": {"mean": [0.1] * p, "std": [0.05] * p},
+            }
+        )
+    )
     cache = tmp_path / "cache"
     shutil.copytree(design_dir, cache / design_key(DesignConfig()))
     spec = tmp_path / "real.toml"
     spec.write_text(REAL.format(cache=cache, thr=thr))
     out = tmp_path / "o"
-    with pytest.warns(UserWarning, match=r"^design tight-disk is infeasible, left out of the sweep \(the report "
-                                         r"lists it; .*\): LMI observer"):
+    with pytest.warns(
+        UserWarning,
+        match=r"^design tight-disk is infeasible, left out of the sweep \(the report "
+        r"lists it; .*\): LMI observer",
+    ):
         assert main(["sweep", str(spec), "--out", str(out)]) == 0
     err = capsys.readouterr().err
     assert f"design nominal: cached in {cache / design_key(DesignConfig())}" in err

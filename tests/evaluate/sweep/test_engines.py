@@ -20,14 +20,23 @@ def _spec():
 
 
 def _run(out, runner=fake_runner, engine=None, **kw):
-    return sweep.run_sweep(_spec(), out, runner=runner, designs={"A": FakeDesign()}, progress=False,
-                           log=lambda s: None, engine=engine, **kw)
+    return sweep.run_sweep(
+        _spec(),
+        out,
+        runner=runner,
+        designs={"A": FakeDesign()},
+        progress=False,
+        log=lambda s: None,
+        engine=engine,
+        **kw,
+    )
 
 
 def _same(a, b):
     """Point tables and cell metrics identical (the per-point speed column is a timing, left out)."""
-    pd.testing.assert_frame_equal(a.decided.drop(columns="realizations_per_s"),
-                                  b.decided.drop(columns="realizations_per_s"))
+    pd.testing.assert_frame_equal(
+        a.decided.drop(columns="realizations_per_s"), b.decided.drop(columns="realizations_per_s")
+    )
     pd.testing.assert_frame_equal(a.metrics, b.metrics)
 
 
@@ -44,7 +53,7 @@ def cluster():
 
 @pytest.mark.slow
 def test_serial_engine_is_the_default_loop(tmp_path):
-    from lpvjax.cli.sweep import ENGINES as CLI_ENGINES   # the CLI's light copy (no import at --help)
+    from lpvjax.cli.sweep import ENGINES as CLI_ENGINES  # the CLI's light copy (no import at --help)
     from lpvjax.evaluate.sweep.engines import ENGINES
 
     assert CLI_ENGINES == ENGINES
@@ -82,9 +91,13 @@ def test_deliberate_error_is_raised_not_retried(tmp_path, cluster):
 @pytest.mark.slow
 def test_lost_worker_is_retried(tmp_path, cluster):
     marker = tmp_path / "worker-died"
-    d = _run(tmp_path / "d", runner=functools.partial(dying_runner, marker=str(marker)), engine=cluster,
-             report=False)
-    assert marker.exists()   # a worker process did exit mid-point; its point ran again on a worker
+    d = _run(
+        tmp_path / "d",
+        runner=functools.partial(dying_runner, marker=str(marker)),
+        engine=cluster,
+        report=False,
+    )
+    assert marker.exists()  # a worker process did exit mid-point; its point ran again on a worker
     assert d.ran == 7
     _same(_run(tmp_path / "s", report=False), d)
 
@@ -95,9 +108,13 @@ def test_dask_engine_runs_one_pass_groups_as_serial(tmp_path, cluster):
 
     text = SPEC + '\ndetector = ["gos", "innovation", "cusum"]\n'
     spec = sweep.parse_spec(tomllib.loads(text), text, "spec.toml")
-    kw = dict(runner=one_pass_runner, designs={"A": FakeDesign()}, progress=False, log=lambda s: None, report=False)
+    kw = dict(
+        runner=one_pass_runner, designs={"A": FakeDesign()}, progress=False, log=lambda s: None, report=False
+    )
     serial = sweep.run_sweep(spec, tmp_path / "s", **kw)
     d = sweep.run_sweep(spec, tmp_path / "d", engine=cluster, **kw)
     _same(serial, d)
     keys = [i["key"] for i in cluster.task_info[-7:]]
-    assert d.ran == 21 and len(set(keys)) == 7 and all(k.endswith("-3") for k in keys)   # a task per group of three
+    assert (
+        d.ran == 21 and len(set(keys)) == 7 and all(k.endswith("-3") for k in keys)
+    )  # a task per group of three
