@@ -1,0 +1,166 @@
+"""Every named choice of the package, in one place.
+
+Each choice is a :class:`enum.StrEnum` (or :class:`enum.IntEnum` for codes carried in traced arrays), so a
+member compares equal to, hashes like and serializes as the string (or integer) that configuration files,
+result tables and config hashes already hold: ``Detector.GOS == "gos"``.  Modules compare against members,
+never against literals; the CLI's ``choices`` and the parsers' error messages are built from :func:`values`.
+
+This module imports only :mod:`lpvjax.errors` (it sits below every layer) and loads no JAX.
+"""
+
+from __future__ import annotations
+
+from enum import IntEnum, StrEnum
+from typing import TypeVar
+
+E = TypeVar("E", bound=StrEnum)
+
+__all__ = [
+    "Detector",
+    "Reconfigure",
+    "SupervisorMode",
+    "Residuals",
+    "Rule",
+    "Coordinates",
+    "StateFeedback",
+    "InputRotation",
+    "EstimateInit",
+    "IntegratorInit",
+    "DisturbanceOn",
+    "Layout",
+    "Dtype",
+    "Correction",
+    "Engine",
+    "values",
+    "parse",
+]
+
+
+class Detector(StrEnum):
+    """Detection statistic scored by the evaluation."""
+
+    GOS = "gos"
+    INNOVATION = "innovation"
+    CUSUM = "cusum"
+
+
+class Reconfigure(StrEnum):
+    """On-line supervisor after the first alarm (``docs/faults.md``)."""
+
+    OFF = "off"
+    BANK = "bank"
+    ACCOMMODATE = "accommodate"
+    REPLACE = "replace"
+
+
+class SupervisorMode(IntEnum):
+    """The supervisor's mode, carried as an ``int32`` in the loop."""
+
+    NOMINAL = 0
+    ALARMED = 1
+    MEMBER = 2
+    ACCOMMODATED = 3
+
+
+class Residuals(StrEnum):
+    """Residual generator of detection and isolation."""
+
+    PAPER = "paper"
+    IMU = "imu"
+
+
+class Rule(StrEnum):
+    """Isolation rule of the decisions (``docs/attribution.md``)."""
+
+    WINDOW = "window"
+    EARLIEST = "earliest"
+    DIRECTIONAL = "directional"
+
+
+class Coordinates(StrEnum):
+    """Coordinates of the LPV design."""
+
+    HEADING = "heading"
+    PAPER = "paper"
+
+
+class StateFeedback(StrEnum):
+    """What the controller feeds back."""
+
+    ESTIMATED = "estimated"
+    TRUE = "true"
+
+
+class InputRotation(StrEnum):
+    """Yaw of the input rotation."""
+
+    MEASURED = "measured"
+    ESTIMATED = "estimated"
+    YAW_OBSERVER = "yaw_observer"
+    TRUE = "true"
+
+
+class EstimateInit(StrEnum):
+    """Initial estimate of the observers."""
+
+    FIXED = "fixed"
+    MEASURED = "measured"
+
+
+class IntegratorInit(StrEnum):
+    """Initial state of the tracking integrator."""
+
+    BUMPLESS = "bumpless"
+    ZERO = "zero"
+
+
+class DisturbanceOn(StrEnum):
+    """Where the scalar disturbance ``d`` enters."""
+
+    BOTH = "both"
+    SENSORS = "sensors"
+    DYNAMICS = "dynamics"
+
+
+class Layout(StrEnum):
+    """Layout of the observer products."""
+
+    FUSED = "fused"
+    BLOCKS = "blocks"
+
+
+class Dtype(StrEnum):
+    """Floating-point precision of a simulation."""
+
+    FLOAT64 = "float64"
+    FLOAT32 = "float32"
+
+
+class Correction(StrEnum):
+    """Multiple-testing correction of threshold tuning."""
+
+    SIDAK = "sidak"
+    BONFERRONI = "bonferroni"
+    JOINT = "joint"
+
+
+class Engine(StrEnum):
+    """Sweep execution engine."""
+
+    SERIAL = "serial"
+    DASK = "dask"
+
+
+def values(choice: type[StrEnum]) -> tuple[str, ...]:
+    """The members' strings in declaration order (the CLI's ``choices``, the parsers' messages)."""
+    return tuple(m.value for m in choice)
+
+
+def parse(choice: type[E], value: object, field: str) -> E:
+    """``choice(value)``, or a :class:`~lpvjax.errors.ConfigError` naming ``field`` and the allowed values."""
+    try:
+        return choice(value)
+    except ValueError:
+        from .errors import ConfigError
+
+        raise ConfigError(f"{field} must be one of {', '.join(values(choice))}, got {value!r}") from None
