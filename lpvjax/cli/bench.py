@@ -72,10 +72,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..bench.batch import run_bench
     from ..design.file import DEFAULT_DESIGN_DIR
     from ..design.resolve import resolve_design
     from ..sim import load_scenario
-    from ..sim.bench import run_bench
 
     load_scenario("fault-free").replace(
         horizon=args.horizon, eval_start=args.eval_start
@@ -85,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
     design = resolve_design(args.design, DEFAULT_DESIGN_DIR, say_for(args), progress=not args.quiet)
     dtypes = ("float64", "float32") if args.dtype == "both" else (args.dtype,)
     if args.profile:
-        from ..sim.profile import run_profile
+        from ..bench.profile import run_profile
 
         run_profile(
             design,

@@ -219,8 +219,8 @@ def test_layouts_agree(layout):
 @pytest.mark.slow
 def test_bench_numpy_batch_matches_jax_without_disturbance():
     """The NumPy batch timed by `lpvjax bench` runs the same closed loop (its disturbance draw differs, so a = 0)."""
+    from lpvjax.bench.batch import numpy_batch
     from lpvjax.sim import SimOptions
-    from lpvjax.sim.bench import numpy_batch
     from lpvjax.sim.driver import make_plan, run_chunk
     from lpvjax.sim.scenarios import load_scenario
 

@@ -15,7 +15,7 @@ residual outputs are summed into the carry only so that the compiler keeps their
 starts from the step's initial carry (:func:`lpvjax.sim.step.init_state`: plant, observers, integrator).  It runs as one
 ``jit(vmap(scan))`` over the same realizations (initial states, plant parameters), horizon, dtype, devices,
 chunk and ``unroll`` as the step (:data:`lpvjax.sim.step.SCAN_UNROLL`), so ``step rate / floor rate`` is the
-fraction of the attainable speed the step reaches (:func:`lpvjax.sim.bench.run_bench`).
+fraction of the attainable speed the step reaches (:func:`lpvjax.bench.batch.run_bench`).
 """
 
 from __future__ import annotations
@@ -32,10 +32,10 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from ..design.lpv import to_physical_input
-from .driver import _pad, realization_inputs
-from .plan import Plan
-from .plant import plant_step
-from .step import SCAN_UNROLL, RealInputs, init_state
+from ..sim.driver import _pad, realization_inputs
+from ..sim.plan import Plan
+from ..sim.plant import plant_step
+from ..sim.step import SCAN_UNROLL, RealInputs, init_state
 
 __all__ = ["floor_one", "floor_batch", "compile_floor", "best_times", "FloorTiming", "time_floor"]
 

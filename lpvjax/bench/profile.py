@@ -37,13 +37,13 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from .blocks import detector, disturbance, evaluation, imu, kinematic, sensors, yaw_observer
-from .driver import _pad, make_plan, realization_inputs
+from ..sim.blocks import detector, disturbance, evaluation, imu, kinematic, sensors, yaw_observer
+from ..sim.driver import _pad, make_plan, realization_inputs
+from ..sim.options import SimOptions
+from ..sim.plan import Plan
+from ..sim.scenarios import load_scenario
+from ..sim.step import _batch
 from .floor import best_times, time_floor
-from .options import SimOptions
-from .plan import Plan
-from .scenarios import load_scenario
-from .step import _batch
 
 __all__ = ["COMPONENTS", "ablated", "time_variant", "profile_step", "run_profile"]
 
@@ -116,7 +116,7 @@ def time_variant(
 ) -> tuple[float, float, float]:
     """Compile the batch with ``components`` ablated and time it on realizations ``0..n-1``:
     ``(realizations per wall s, realizations per CPU s, compile s)``, the best of ``repeat`` runs
-    (:func:`lpvjax.sim.floor.best_times`)."""
+    (:func:`lpvjax.bench.floor.best_times`)."""
     mesh = Mesh(np.asarray(jax.local_devices()[: plan.devices]), ("batch",))
     rows, same = NamedSharding(mesh, PartitionSpec("batch")), NamedSharding(mesh, PartitionSpec())
     shard = (same, same, rows, same, same, same)
@@ -142,7 +142,7 @@ def profile_step(
     plan: Plan, n: int, repeat: int = 2, out: Callable[[dict], None] | None = None
 ) -> list[dict[str, Any]]:
     """The ablation table of ``plan``'s step: the full step, the step without each component, the step
-    without all of them, and the floor (:mod:`lpvjax.sim.floor`), timed back to back in this process.
+    without all of them, and the floor (:mod:`lpvjax.bench.floor`), timed back to back in this process.
 
     Returns
     -------

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from design_stub import cached_stub
 
-from lpvjax.sim.bench import run_bench
+from lpvjax.bench.batch import run_bench
+from lpvjax.bench.floor import _floor_inputs, compile_floor, time_floor
 from lpvjax.sim.driver import make_plan, realization_inputs
-from lpvjax.sim.floor import _floor_inputs, compile_floor, time_floor
 from lpvjax.sim.options import SimOptions
 from lpvjax.sim.scenarios import load_scenario
 
@@ -77,8 +77,8 @@ def test_time_floor_float32_is_finite():
 
 
 def test_ablation_replaces_the_blocks_while_tracing_and_restores_them():
+    from lpvjax.bench.profile import COMPONENTS, ablated
     from lpvjax.sim.blocks import evaluation
-    from lpvjax.sim.profile import COMPONENTS, ablated
     from lpvjax.sim.step import _batch
 
     plan = _plan(n=2)
@@ -97,7 +97,7 @@ def test_ablation_replaces_the_blocks_while_tracing_and_restores_them():
 @pytest.mark.slow
 def test_profile_table_rows():
     """Every variant compiles and runs (8 compiles: the slow tier)."""
-    from lpvjax.sim.profile import COMPONENTS, profile_step
+    from lpvjax.bench.profile import COMPONENTS, profile_step
 
     rows = profile_step(_plan(n=2), 2, repeat=1)
     assert [r["variant"] for r in rows] == (

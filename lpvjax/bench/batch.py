@@ -20,10 +20,10 @@ import jax
 import numpy as np
 
 from ..design.lpv import to_design_state
-from .driver import make_plan, run_chunk
+from ..sim.driver import make_plan, run_chunk
+from ..sim.options import SimOptions
+from ..sim.scenarios import load_scenario
 from .floor import time_floor
-from .options import SimOptions
-from .scenarios import load_scenario
 
 
 def peak_rss_mib() -> float:
@@ -190,7 +190,7 @@ def _line(obj: dict[str, Any]) -> None:
 
 
 _GEMM_CODE = (
-    "import sys; sys.path[:0] = [{path!r}]; import numpy as np; from lpvjax.sim.bench import matmul_gflops; "
+    "import sys; sys.path[:0] = [{path!r}]; import numpy as np; from lpvjax.bench.batch import matmul_gflops; "
     "print(matmul_gflops(dtype=np.{dtype}))"
 )
 
@@ -298,7 +298,7 @@ def _time_jax(
 
 
 def _floor(plan, n: int, repeat: int, out: Callable[[dict], None]) -> dict[str, Any]:
-    """Time the floor of ``plan`` (:func:`lpvjax.sim.floor.time_floor`) and emit its line."""
+    """Time the floor of ``plan`` (:func:`lpvjax.bench.floor.time_floor`) and emit its line."""
     ft = time_floor(plan, n, repeat, out)
     res = {
         "floor_realizations_per_s": ft.rate,
@@ -336,7 +336,7 @@ def run_bench(
     collapse) done per device with a single-threaded BLAS matrix multiply (:func:`gemm_per_core_gflops`).
     ``say`` gets a human-readable summary (the JSON lines go to ``out``).  With ``floor`` each dtype's step is
     followed, in the same process, by the bare plant-plus-products loop of the same design, realizations, devices
-    and horizon (:mod:`lpvjax.sim.floor`, fused layout only); the summary's dtype entry gets ``floor_realizations_per_s``,
+    and horizon (:mod:`lpvjax.bench.floor`, fused layout only); the summary's dtype entry gets ``floor_realizations_per_s``,
     ``floor_cpu_realizations_per_s``, ``floor_compile_s``, ``floor_finite``, ``step_over_floor`` (step rate / floor
     rate) and ``cpu_step_over_floor`` (the same per CPU second of this process, less noisy on a shared machine;
     the step's own is ``cpu_realizations_per_s``).
