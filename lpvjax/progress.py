@@ -6,8 +6,8 @@ seconds, and always the last one), so logs stay line-based.  The rate and the ET
 they count only the units computed in this run (not those reused from disk) over the time spent
 computing them, which excludes the time spent compiling (``exclude``); tqdm's own rate would count both.
 They start at the first computed update, whose units are left out: the time before it holds more than the
-compile time it reports (tracing, the first transfers and allocations, the set-up of the run), which made the
-first ETAs 3-5 times too long (issue 19, item 14); until a second computed update the rate and the ETA read
+compile time it reports (tracing, the first transfers and allocations, the set-up of the run) and would make
+the first ETAs several times too long; until a second computed update the rate and the ETA read
 ``?``.
 """
 

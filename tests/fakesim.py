@@ -9,6 +9,7 @@ later for peaks closer to the threshold.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -118,6 +119,7 @@ def fake_runner(
         tab[f"r{k}_ppeak_pre"] = pre[:, k]
         tab[f"r{k}_ppeak_post"] = post[:, k]
         tab[f"r{k}_early"] = early[:, k]
+        tab[f"r{k}_tpeak_pre"] = np.full(n, np.nan)  # no start-up transient
     for j, s in enumerate(SENSORS):  # the detector calibration moments (lpvjax.sim.detectors)
         tab[f"cal_rmean_{s}"] = np.full(n, 0.1 * (j + 1))
         tab[f"cal_rsq_{s}"] = np.full(n, 0.02 * (j + 1) ** 2)
@@ -158,7 +160,9 @@ def fake_runner(
 
 
 def as_result(table: pd.DataFrame, thresholds=None, alarms: dict | None = None) -> SimResult:
-    """A SimResult from a flat table (``r{k}_*`` columns; ``split`` from ``onset`` when missing)."""
+    """A SimResult from a flat table (``r{k}_*`` columns; ``split`` from ``onset`` when missing; the
+    statistics a table leaves out NaN; no alarm-anchored onset response (``alarms.early`` None) unless
+    ``alarms`` has one)."""
     t = table.copy()
     if "split" not in t.columns:
         t["split"] = t["onset"] if "onset" in t.columns else math.inf
@@ -169,6 +173,9 @@ def as_result(table: pd.DataFrame, thresholds=None, alarms: dict | None = None) 
         for c in ("peak_pre", "peak_post", "ppeak_post"):
             if f"r{k}_{c}" not in t.columns:
                 t[f"r{k}_{c}"] = t[f"r{k}_ppeak_pre"] if c == "peak_pre" else np.nan
+        for c in ("early", "tpeak_pre"):
+            if f"r{k}_{c}" not in t.columns:
+                t[f"r{k}_{c}"] = np.nan
     n = len(t)
     thr = np.ones((p, 1)) if thresholds is None else np.asarray(thresholds, float).reshape(p, -1)
     al = alarms or {
@@ -177,7 +184,10 @@ def as_result(table: pd.DataFrame, thresholds=None, alarms: dict | None = None) 
         "first_alarm_post": np.full((n, p, thr.shape[1]), np.inf),
         "alarm_time_pre": np.zeros((n, p, thr.shape[1])),
     }
-    return from_flat(t, al, {"tracked": []})
+    res = from_flat(t, {"early_alarm": np.full((n, p, thr.shape[1]), np.nan)} | al, {"tracked": []})
+    if "early_alarm" not in al:
+        res = dataclasses.replace(res, alarms=res.alarms._replace(early=None))
+    return res
 
 
 #: A small sweep spec run by the sweep and compare tests with :func:`fake_runner`.

@@ -89,7 +89,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         choices=["paper", "imu"],
         default="imu",
         help="residual generator of detection and isolation: the paper's LPV GOS bank, or IMU-driven "
-        "kinematic filters robust to mass, thrust and wind (docs/robust.md; the default since issue 18) "
+        "kinematic filters robust to mass, thrust and wind (docs/robust.md) "
         "(default: %(default)s)",
     )
     add_quiet(p)

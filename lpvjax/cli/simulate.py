@@ -187,7 +187,9 @@ def _differences(old: dict, new: dict) -> str:
 
 def _guard_existing(out: Path, chash: str, force: bool, conf: dict | None = None) -> None:
     """Refuse (unless ``force``) to replace a result or chunks of another configuration in ``out``; the message
-    names what differs from ``conf`` (this run's configuration)."""
+    names what differs from ``conf`` (this run's configuration), or says that an older lpvjax made them."""
+    from ..sim.plan import CHUNK_LAYOUT
+
     found = []
     for f, what in ((out / "run.json", "a result"), (out / "chunks" / "config.json", "unfinished chunks")):
         if f.exists():
@@ -202,6 +204,8 @@ def _guard_existing(out: Path, chash: str, force: bool, conf: dict | None = None
     if not force:
         f, what, old = found[0]
         m = old.get("config", old)
+        if isinstance(m, dict) and m.get("chunk_layout") != CHUNK_LAYOUT:
+            raise ConfigError(f"--out {out} was made by an older version of lpvjax; re-run with --force")
         diff = _differences(m, conf or {})
         desc = (
             f"differs in {diff}"

@@ -102,11 +102,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _guard_report(out, spec, force: bool) -> None:
-    """Refuse (unless ``force``) to replace the report of another spec in ``out`` (its ``manifest.json``)."""
+    """Refuse (unless ``force``) to replace the report of another spec in ``out`` (its ``manifest.json``), or
+    one made with another point layout (an older lpvjax)."""
     import dataclasses
     import json
 
     from ..errors import ConfigError
+    from ..evaluate.sweep.spec import POINT_LAYOUT
     from ..io import MANIFEST
 
     try:
@@ -114,13 +116,16 @@ def _guard_report(out, spec, force: bool) -> None:
     except (OSError, ValueError):
         return
     h = old.get("spec_hash") if isinstance(old, dict) else None
+    if h is not None and old.get("layout") != POINT_LAYOUT and not force:
+        raise ConfigError(f"--out {out} was made by an older version of lpvjax; re-run with --force")
     if h is not None and h != spec.config_hash() and not force:
-        was = old.get("dtype", "float64")  # manifests before --dtype were float64
-        if was != spec.dtype and dataclasses.replace(spec, dtype=was).config_hash() == h:
-            raise ConfigError(
-                f"--out {out} holds this spec's report in {was} (the sweeps' default was float64 "
-                f"before it became float32); pass --dtype {was} to resume it, or give another --out"
-            )
+        was = old.get("dtype")
+        if was in ("float32", "float64") and was != spec.dtype:
+            if dataclasses.replace(spec, dtype=was).config_hash() == h:
+                raise ConfigError(
+                    f"--out {out} holds this spec's report in {was}; pass --dtype {was} to resume it, "
+                    "or give another --out"
+                )
         raise ConfigError(
             f"--out {out} holds the report of another spec ({old.get('spec', '?')!r}, or other "
             "--n/--design/--thresholds); give another --out, or pass --force to replace it"

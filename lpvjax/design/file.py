@@ -188,9 +188,6 @@ class DesignConfig:
     def as_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
         d["params"] = self.params.as_dict()
-        # the paper's residual generator adds nothing: designs made before the option keep their config
-        if d["residuals"] == "paper" and d["kinematic"] is None:
-            del d["residuals"], d["kinematic"]
         return d
 
     @classmethod

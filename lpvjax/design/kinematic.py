@@ -1,4 +1,4 @@
-"""IMU-driven kinematic residual generator (issue 18): the design of its discrete Kalman filters (NumPy, SciPy).
+"""IMU-driven kinematic residual generator: the design of its discrete Kalman filters (NumPy, SciPy).
 
 The paper's observers predict the translational motion from the thrust model ``-R e3 u1 / m + g e3``; a mass or
 thrust-coefficient error and every wind force are then unmodelled accelerations that the slow observers integrate

@@ -16,7 +16,7 @@ __all__ = ["resolve_design", "DEFAULT_CONFIG"]
 
 
 #: The design commands make when none is given: the paper's LMI design with the IMU-driven kinematic residuals
-#: (issue 18: the paper's residuals false-alarm under ordinary mass, thrust and wind errors; docs/robust.md).
+#: (the paper's residuals false-alarm under ordinary mass, thrust and wind errors; docs/robust.md).
 DEFAULT_CONFIG = DesignConfig(residuals="imu")
 
 

@@ -206,13 +206,11 @@ def _tune_path(
         "validate_n": spec.validate_n,
         "scenario": scenario,
         "design": getattr(design, "hash", dname),
+        "confidence": spec.confidence,
+        "dtype": spec.dtype,
+        "detector": detector,
+        "calibration": calibration,
     }
-    if spec.confidence is not None:  # absent otherwise: the cache paths of earlier sweeps stay valid
-        cfg["confidence"] = spec.confidence
-    if spec.dtype != "float64":  # likewise
-        cfg["dtype"] = spec.dtype
-    if detector != "gos":
-        cfg["detector"], cfg["calibration"] = detector, calibration
     return out / "thresholds" / f"{config_hash(cfg)}.json", n, tseed, scenario
 
 
@@ -591,8 +589,8 @@ def _plan_points(
             "thresholds": thr,
             "window": spec.window,
             "rules": list(spec.rules),
-            **({"after_end": spec.after_end} if spec.after_end else {}),
-            **({"dtype": spec.dtype} if spec.dtype != "float64" else {}),
+            "after_end": spec.after_end,
+            "dtype": spec.dtype,
             "design": getattr(design, "hash", pt.design),
         }
         phash = config_hash(cfg)

@@ -561,6 +561,7 @@ def _run_meta(
         "scenario_name": plan.scenario.name,
         "design_hash": plan.design_hash,
         "config_hash": chash,
+        "chunk_layout": CHUNK_LAYOUT,
         "residuals": plan.cfg.residuals,
         "sensors": plan.info["sensors"],
         "tracked": plan.info["tracked"],

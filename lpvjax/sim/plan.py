@@ -30,8 +30,10 @@ __all__ = ["Plan", "ROW_BLOCK", "CHUNK_LAYOUT"]
 #: rows of a batch that is not differently (3 rows vs 16: 3e-14 apart), so padding makes the bits independent of
 #: the chunk size and the device count (tests/sim/test_speed.py).
 ROW_BLOCK = 8
-#: Bump when the chunk-file layout changes (part of the hashed configuration, so old chunks are not reused).
-CHUNK_LAYOUT = 7
+#: Bump when the chunk-file layout or the hashed configuration changes (part of the hashed configuration, so
+#: chunks of another layout are not reused; ``lpvjax simulate`` refuses a folder of another layout in one
+#: line).
+CHUNK_LAYOUT = 8
 
 
 @dataclasses.dataclass
@@ -85,21 +87,15 @@ class Plan:
             "chunk_layout": CHUNK_LAYOUT,
             "early_window": self.options.early_window,
             "vertices": c.h,
-            **({"supervisor": [np.asarray(a).tolist() for a in self.supervisor]} if self.supervisor else {}),
-            # a baseline detector (the GOS default adds nothing: earlier configurations keep their hash)
-            **(
-                {
-                    "detector": self.options.detector,
-                    "cusum_drift": self.options.cusum_drift,
-                    "detector_cal": [np.asarray(a).tolist() for a in self.detector_cal],
-                }
-                if self.options.detector != "gos" or c.detectors
-                else {}
-            ),
+            "supervisor": [np.asarray(a).tolist() for a in self.supervisor] if self.supervisor else None,
+            "detector": self.options.detector,
+            "cusum_drift": self.options.cusum_drift,
+            "detector_cal": None
+            if self.detector_cal is None
+            else [np.asarray(a).tolist() for a in self.detector_cal],
             # several detectors in one flight (lpvjax.sim.multi): thresholds and calibration are (D, ...)
-            **({"detectors": [DETECTORS[i] for i in c.detectors]} if c.detectors else {}),
-            # the IMU-driven residual generator and the plant events (the paper's loop adds nothing)
-            **({"residuals": c.residuals} if c.residuals != "paper" else {}),
+            "detectors": [DETECTORS[i] for i in c.detectors],
+            "residuals": c.residuals,
         }
 
     def imu_params(self) -> imu.Params:

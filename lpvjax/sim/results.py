@@ -55,8 +55,7 @@ class SimResult:
         ``(N, p)`` residual peaks and persistent peaks per window (NaN where the window is empty).
     alarms : Alarms
         ``(N, p, J)`` first alarm times per window (``inf``: none), seconds in alarm before the split and the
-        alarm-anchored onset response ``early`` (NaN: the column never alarmed; ``None`` in a result written
-        before it existed).
+        alarm-anchored onset response ``early`` (NaN: the column never alarmed).
     thresholds : ndarray (p, J)
         The threshold grid the alarms were recorded at (column 0: the operating point).
     tracking : TrackingErrors
@@ -149,11 +148,6 @@ def from_flat(
     thr = np.asarray(alarms["thresholds"], float)
     p = thr.shape[0]
     tracked = list(meta.get("tracked", []))
-    flat = flat.copy()
-    for k in range(p):  # results written before these statistics existed
-        for name in ("early", "tpeak_pre"):
-            if f"r{k}_{name}" not in flat.columns:
-                flat[f"r{k}_{name}"] = np.nan
     peak_cols = [f"r{k}_{name}" for k in range(p) for name in Peaks._fields]
     trk_cols = [
         f"track_{s}_{name.split('_')[0]}_{name.split('_')[1]}"
@@ -161,10 +155,11 @@ def from_flat(
         for name in TrackingErrors._fields
     ]
     missing = [c for c in peak_cols + trk_cols if c not in flat.columns]
+    missing += [ALARM_FILE_KEYS[k] for k in Alarms._fields if ALARM_FILE_KEYS[k] not in alarms]
     if missing:
         raise ConfigError(
-            f"result table lacks columns {missing[:4]}{' ...' if len(missing) > 4 else ''}; "
-            "it was not written by this lpvjax"
+            f"result lacks {missing[:4]}{' ...' if len(missing) > 4 else ''}: it was made by an older "
+            "version of lpvjax; re-run with --force"
         )
     peaks = Peaks(
         *(np.column_stack([flat[f"r{k}_{name}"].to_numpy(float) for k in range(p)]) for name in Peaks._fields)
@@ -183,14 +178,7 @@ def from_flat(
             for name in TrackingErrors._fields
         )
     )
-    # a result written before the alarm-anchored onset response existed has none (None, not NaN: never read as
-    # "no alarm")
-    al = Alarms(
-        *(
-            np.asarray(alarms[ALARM_FILE_KEYS[k]], float) if ALARM_FILE_KEYS[k] in alarms else None
-            for k in Alarms._fields
-        )
-    )
+    al = Alarms(*(np.asarray(alarms[ALARM_FILE_KEYS[k]], float) for k in Alarms._fields))
     table = flat.drop(columns=peak_cols + trk_cols)
     return SimResult(
         table=table, peaks=peaks, alarms=al, thresholds=thr, tracking=tracking, meta=meta, traces=traces

@@ -140,7 +140,7 @@ def test_compare_pairs_flights_within_a_detector_never_across(tmp_path):
 
 
 def test_compare_says_when_every_matched_flight_is_pre_alarmed():
-    # issue 19 item 2: `compare run-thr run-thr` said "no matching faulty cells" although the cells match
+    # `compare run-thr run-thr` says the matched flights are all pre-alarmed, not "no matching faulty cells"
     import numpy as np
 
     a = _cell(np.zeros(20, bool), 0.0, pre_alarmed=np.ones(20, bool))

@@ -1,4 +1,4 @@
-"""``lpvjax sweep --engine dask`` (issue 11): the real simulator gives bit-identical point tables and metrics
+"""``lpvjax sweep --engine dask``: the real simulator gives bit-identical point tables and metrics
 on a 2-worker local cluster (resume and lost workers: tests/evaluate/sweep/test_engines.py), and every bad engine
 option is one line with exit code 2 before any work."""
 

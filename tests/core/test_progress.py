@@ -32,8 +32,8 @@ def test_lines_rate_excludes_compile_and_reused_units(monkeypatch):
 
 
 def test_first_chunk_is_left_out_of_the_rate(monkeypatch):
-    """Issue 19 item 14: the first ETAs were 3-5 x too long; the first chunk's time (set-up, tracing, first
-    transfers beyond the compile time it reports) no longer sets the rate."""
+    """The first chunk's time (set-up, tracing, first transfers beyond the compile time it reports) does not
+    set the rate: it would make the first ETAs several times too long."""
     clock = _Clock()
     monkeypatch.setattr("lpvjax.progress.time.perf_counter", clock)
     out = io.StringIO()
@@ -90,7 +90,7 @@ def test_reporting_is_scoped_and_nests():
 
 
 def test_terminal_bar_has_no_empty_field(monkeypatch):
-    # issue 19 item 14: the bar read "[00:09, , 0.669/s, eta ...]"
+    # no empty field such as "[00:09, , 0.669/s, eta ...]"
     clock = _Clock()
     monkeypatch.setattr("lpvjax.progress.time.perf_counter", clock)
     out = _Tty()

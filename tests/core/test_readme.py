@@ -7,8 +7,8 @@ README = Path(__file__).resolve().parents[2] / "README.md"
 
 
 def test_readme_tunes_on_the_scenario_it_simulates_and_quotes_no_test_count():
-    # issue 19 items 1 and 10: `tune` (hover) then `simulate --scenario paper-faulty --thresholds`: every flight
-    # pre-alarmed; "546 tests" where 521 ran with the README's install
+    # the README tunes on the scenario it then simulates (tuning on hover and simulating paper-faulty
+    # pre-alarms every flight), and quotes no test count (which the install it describes would not reproduce)
     text = README.read_text()
     tune = re.search(r"`lpvjax tune ([^`]*)--out thr\.json`", text).group(1)
     sim = re.search(r"`lpvjax simulate --scenario (\S+) [^`]*--thresholds thr\.json", text).group(1)

@@ -87,5 +87,5 @@ def test_design_config_checks_the_residual_generator():
         DesignConfig(residuals="ekf")
     with pytest.raises(ConfigError, match=r"kinematic: unknown figure 'x'"):
         DesignConfig(residuals="imu", kinematic={"x": 1.0})
-    assert "residuals" not in DesignConfig().as_dict()  # the paper's: earlier configs' hashes
+    assert DesignConfig().as_dict()["residuals"] == "paper" and DesignConfig().as_dict()["kinematic"] is None
     assert DesignConfig(residuals="imu").as_dict()["residuals"] == "imu"

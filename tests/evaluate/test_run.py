@@ -63,10 +63,10 @@ def test_spec_confidence_passes_through_to_tuning(tmp_path):
     th = _thresholds_for(spec, d, "A", 1, tmp_path, fake_runner, say, spec.scenario)
     assert th["confidence"] == 0.95 and th["far_guarantee"] == "FAR <= 0.05 with 95 % confidence"
     assert th["validation"]["verdict"] in sweep.VERDICTS
-    s0 = _spec().with_overrides(dtype="float64")  # the precision of the earlier versions' sweeps
+    s0 = _spec().with_overrides(dtype="float64")  # another precision: another cached thresholds file
     plain = _thresholds_for(s0, d, "A", 1, tmp_path, fake_runner, say, s0.scenario)
     assert plain["confidence"] is None and plain["far_guarantee"] == "on average"
-    # without confidence the cached thresholds file keeps the hash of earlier versions (no "confidence" key)
+    # the cached thresholds file is named by the hash of every input of the tuning
     from lpvjax.io import config_hash
 
     cfg = {
@@ -78,6 +78,10 @@ def test_spec_confidence_passes_through_to_tuning(tmp_path):
         "validate_n": s0.validate_n,
         "scenario": s0.scenario,
         "design": d.hash,
+        "confidence": None,
+        "dtype": "float64",
+        "detector": "gos",
+        "calibration": None,
     }
     assert (tmp_path / "thresholds" / f"{config_hash(cfg)}.json").exists()
     assert len(list((tmp_path / "thresholds").glob("*.json"))) == 2
@@ -138,7 +142,7 @@ def test_sweep_outputs_and_resume_after_interrupt(tmp_path):
     assert x[-1] == 1.0 and x[0] < x[-1]
     report = (tmp_path / "full" / "report.md").read_text()
     assert "observer γ = 0.5" in report and "figures/detection_bias.png" in report
-    # issue 19 item 11: the causal decision is the primary one; the onset-anchored one a labelled oracle column
+    # the causal decision is the primary one; the onset-anchored one a labelled oracle column
     iso_head = [
         ln
         for ln in report.splitlines()
@@ -344,7 +348,7 @@ def test_real_sweep_failing_run_keeps_previous_outputs(
     capsys.readouterr()
     # a changed run (--n 9: every point recomputed) that fails at its second point
     _interrupt_after(monkeypatch, 1, SimulationError("simulator: boom"))
-    assert main(args + ["--n", "9", "--force"]) == 2  # another run into a finished folder: --force (issue 22)
+    assert main(args + ["--n", "9", "--force"]) == 2  # another run into a finished folder: --force
     assert capsys.readouterr().err.strip() == "lpvjax: error: simulator: boom"
     assert {f: (out / f).read_bytes() for f in files} == before
     # ... and a Ctrl-C in the middle of another changed run leaves them untouched as well
@@ -464,7 +468,7 @@ def test_report_shows_divergence_signs_units_and_adds_up(tmp_path):
     summary = pd.read_csv(tmp_path / "summary.csv")
     lost = summary[(summary.fault_sensor == 3) & (summary.magnitude == 1.0)].iloc[0]
     assert not lost["enough_valid"] and np.isnan(lost["detection_rate"]) and lost["diverged_rate"] == 0.95
-    # issue 19 item 12: the tidy outputs name the sensors (x, y, z, psi, none), next to the code
+    # the tidy outputs name the sensors (x, y, z, psi, none), next to the code
     assert lost["sensor"] == "psi" and set(summary["sensor"]) <= {"x", "y", "z", "psi", "none"}
     assert (summary.loc[summary.fault_sensor < 0, "sensor"] == "none").all()
     res = pd.read_parquet(tmp_path / "results.parquet")
@@ -509,7 +513,7 @@ def test_one_wall_time(tmp_path, monkeypatch):
 
 @pytest.mark.slow
 def test_report_says_the_startup_warning_of_the_tuning_flights(tmp_path):
-    # issue 19 item 4: the start-up warning reached the terminal only; report.md never mentioned it
+    # the start-up warning of the tuning flights reaches report.md, not only the terminal
     def runner(design, point, *a, **k):
         res = fake_runner(design, point, *a, **k)
         if point.fault_sensor < 0:
@@ -575,7 +579,7 @@ def test_sweep_dtype_reaches_every_simulation_and_is_recorded(tmp_path, monkeypa
 
 
 def test_point_table_isolates_at_the_first_alarm_and_keeps_the_onset_anchored_oracle():
-    """Issue 19 item 11: the primary ``isolated`` (and so ``isolation_accuracy``) is the directional rule on the
+    """The primary ``isolated`` (and so ``isolation_accuracy``) is the directional rule on the
     window after the first alarm; the true-onset window is the labelled oracle column, over the same flights."""
     from lpvjax.evaluate.decisions.isolation import ORACLE_COLUMN, ORACLE_METRIC, decide
     from lpvjax.evaluate.decisions.metrics import cell_metrics

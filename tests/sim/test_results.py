@@ -65,8 +65,8 @@ def test_startup_transient_warns_only_for_the_papers_initial_estimate():
 
 
 def test_startup_message_names_the_residual_as_the_report_does_and_gives_advice_that_applies():
-    # issue 19 item 4: it named r3 (the report says r¬psi) and told a run already at estimate_init = 'measured'
-    # to set estimate_init = 'measured'
+    # the message names the residual as the report does (r¬psi, not r3) and does not tell a run already at
+    # estimate_init = 'measured' to set estimate_init = 'measured'
     from lpvjax.sim.startup import startup_message
 
     hits = np.array([0, 1, 2, 70])

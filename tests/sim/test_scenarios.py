@@ -162,7 +162,7 @@ def test_reference_on_untracked_output_and_unknown_name():
 
 
 def test_events_and_imu_table_round_trip_and_bad_values_are_one_line_errors():
-    """Issue 18: ``[disturbance] thrust_decay``, ``mass_step`` and the ``[imu]`` table survive to_dict/from_dict;
+    """``[disturbance] thrust_decay``, ``mass_step`` and the ``[imu]`` table survive to_dict/from_dict;
     a wrong value names its field."""
     import pytest as _pt
 

@@ -296,7 +296,7 @@ def test_cli_thresholds_file_and_csv(design_dir, tmp_path, capsys):
     assert main(args) == 2
     assert "onset statistics" in capsys.readouterr().err
     assert main(args + ["--rule", "earliest"]) == 0
-    # issue 19 item 1: the decisions are counted, a scenario other than the tuning one is warned about
+    # the decisions are counted, a scenario other than the tuning one is warned about
     io = capsys.readouterr()
     assert "decisions: 4 valid faulty flights" in io.out
     summary = json.loads(io.out.strip().splitlines()[-1])
@@ -320,7 +320,7 @@ def test_cli_thresholds_file_and_csv(design_dir, tmp_path, capsys):
         (["--scenario", "paper-bias", "--horizon", "40"], "onset"),
         (["--thresholds", "/no/such.json"], "thresholds"),
     ],
-)  # (option values such as --n 0 are argument errors: tests/cli/test_robustness.py)
+)  # (option values such as --n 0 are argument errors: tests/cli/test_errors.py)
 def test_cli_bad_input_one_line_exit_2(design_dir, tmp_path, capsys, extra, needle):
     rc = main(
         ["simulate", "--design", str(design_dir), "--out", str(tmp_path / "o"), "--no-progress"] + extra

@@ -229,11 +229,7 @@ def cell_metrics(
 
 
 def _checked_decided(decided: pd.DataFrame, by: list[str]) -> pd.DataFrame:
-    """The decided table with the columns the metrics need (a table from before the detector axis: the GOS's)."""
-    if (
-        "detector" in by and "detector" not in decided.columns
-    ):  # a table from before the detector axis: the GOS's
-        decided = decided.assign(detector="gos")
+    """The decided table, checked to hold the columns the metrics need."""
     missing = [
         b for b in by + ["fault_sensor", "status", "false_alarm", "detected"] if b not in decided.columns
     ]

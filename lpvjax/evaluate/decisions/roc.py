@@ -153,8 +153,6 @@ def roc_tables(decided: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
         recorded threshold columns) and the tuned operating point (threshold scale 1: a flight alarms
         iff its score exceeds 1) ``roc_op_fpr`` / ``roc_op_tpr`` (``count`` of ``n`` flights).
     """
-    if "detector" not in decided.columns:  # a table from before the detector axis: the GOS's
-        decided = decided.assign(detector="gos")
     v = decided[decided["status"] == "ok"]
     free = v[v["fault_sensor"] < 0]
     faulty = v[v["fault_sensor"] >= 0]

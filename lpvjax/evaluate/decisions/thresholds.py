@@ -415,8 +415,8 @@ def validate_far(result: Any, thresholds, far: float, level: float = 0.95, metho
         * ``"inconclusive"``: neither, with enough runs for a pass.
 
         Also ``passed``, ``undersized``, ``n_min``, ``contains_target`` and
-        ``not_above_target`` (the old two-sided fields, kept for readers of
-        old files), ``level`` and ``method``.
+        ``not_above_target`` (the two-sided interval's reading), ``level``
+        and ``method``.
     """
     far = check_far(far)
     table = result.table
@@ -426,8 +426,7 @@ def validate_far(result: Any, thresholds, far: float, level: float = 0.95, metho
 
 
 def far_verdict(k: int, n: int, far: float, level: float = 0.95, method: str = "wilson") -> dict:
-    """The validation block of :func:`validate_far` from ``k`` flights with a false alarm out of ``n``
-    (also used to add the verdict to validation blocks of old threshold files)."""
+    """The validation block of :func:`validate_far` from ``k`` flights with a false alarm out of ``n``."""
     far = check_far(far)
     est, lo, hi = (float(x) for x in stats.proportion_interval(k, n, level, method))
     lower, upper = (float(x) for x in stats.one_sided_bounds(k, n, level, method))

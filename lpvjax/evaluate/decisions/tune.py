@@ -26,8 +26,9 @@ The thresholds file (JSON) holds ``thresholds`` (one per residual),
 ``far_guarantee`` (the promise in words), ``n``, ``seed``,
 ``design_hash``, ``eval_start``, ``scenario`` (the flight conditions tuned on, overrides of the
 fault-free base) and ``scenario_name``, the ``validation`` block (with
-``verdict``) and ``calibration`` (held-out FAR at several targets, :func:`calibration`).  Files written before ``confidence`` and ``verdict`` existed
-read the same.
+``verdict``) and ``calibration`` (held-out FAR at several targets, :func:`calibration`).  A hand-written file
+needs only ``thresholds`` (and ``persistence``, default 1); a ``validation`` block without ``verdict`` is
+refused: an older lpvjax made it.
 """
 
 from __future__ import annotations
@@ -493,14 +494,15 @@ def load_thresholds(path: str | Path, design: Any | None = None) -> dict:
     Returns
     -------
     dict
-        The payload with ``thresholds`` as an ndarray; ``confidence``,
-        ``far_guarantee`` and the validation ``verdict`` are filled in for
-        files written before they existed.
+        The payload with ``thresholds`` as an ndarray; ``confidence``
+        (``None``: FAR on target on average) and ``far_guarantee`` are
+        filled in where the file does not give them.
 
     Raises
     ------
     ConfigError
-        Missing file, bad JSON, missing/ill-typed fields, count mismatch.
+        Missing file, bad JSON, missing/ill-typed fields, count mismatch, a validation block without
+        ``verdict`` (made by an older lpvjax).
     """
     path = Path(path)
     try:
@@ -536,19 +538,12 @@ def load_thresholds(path: str | Path, design: Any | None = None) -> dict:
                 stacklevel=2,
             )
     d["thresholds"] = arr
-    d.setdefault("confidence", None)  # files from before the confidence option: FAR on target on average
+    d.setdefault("confidence", None)  # a hand-written file: FAR on target on average
     d.setdefault("far_guarantee", th.guarantee_text(d.get("far_target", math.nan), d["confidence"]))
     val = d.get("validation")
-    if isinstance(val, dict) and "verdict" not in val and {"n", "false_alarms", "target"} <= set(val):
-        try:  # an old file's two-sided check: add the one-sided verdict from its own counts
-            new = th.far_verdict(
-                val["false_alarms"],
-                val["n"],
-                val["target"],
-                val.get("level", 0.95),
-                val.get("method", "wilson"),
-            )
-        except (ConfigError, TypeError, ValueError):
-            new = {}
-        val.update({k: v for k, v in new.items() if k not in val})
+    if isinstance(val, dict) and "verdict" not in val:
+        raise ConfigError(
+            f"thresholds: {path} was made by an older version of lpvjax (its validation has no verdict); "
+            "re-run lpvjax tune"
+        )
     return d

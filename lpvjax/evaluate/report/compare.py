@@ -71,7 +71,7 @@ def load_run(path: str | Path, window: float = 2.0) -> pd.DataFrame:
 
 def run_seed(path: str | Path) -> int | None:
     """The seed of a run's flights: a simulate folder's ``run.json``, a sweep's ``manifest.json`` (recorded
-    since issue 22); ``None`` when the folder does not say."""
+    there); ``None`` when the folder does not say."""
     p = Path(path)
     for name in ("run.json", "manifest.json"):
         try:

@@ -30,6 +30,7 @@ from ..decisions.mdf import minimum_detectable
 from ..decisions.points import CELL_KEYS, SWEEP_DTYPE
 from ..decisions.roc import roc_tables, same_value
 from ..decisions.tolerance import reconfiguring, tolerance_table
+from ..sweep.spec import POINT_LAYOUT
 from . import plots
 from .baselines import baselines_report
 from .common import MDF_BY, VARIANT, _norm, _select, _variants, _vlabel, _window_end, md_table, min_valid
@@ -54,6 +55,7 @@ def write_sweep_outputs(run: Any, sensors: Sequence[str]) -> list[Path]:
         "what": "lpvjax sweep outputs: tables, figures and report.md of one run",
         "spec": run.spec.name,
         "spec_hash": run.spec.config_hash(),
+        "layout": POINT_LAYOUT,
         "seed": run.spec.seed,
         "n": run.spec.n,
         "versions": versions(),

@@ -34,9 +34,10 @@ __all__ = [
     "changed_fields",
 ]
 
-#: Bump when a cached design made from the same config would differ (a change of the synthesis): every cache
-#: entry is then made again.  The design-file layout version is part of the key too.
-CACHE_VERSION = 1
+#: Bump when a cached design made from the same config would differ (a change of the synthesis) or the
+#: config's dictionary changes: every cache entry is then made again.  The design-file layout version is part
+#: of the key too.
+CACHE_VERSION = 2
 
 _FIELDS = {f.name for f in dataclasses.fields(DesignConfig)}
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\-]*$")
@@ -166,7 +167,6 @@ def design_key(config: DesignConfig) -> str:
 def changed_fields(config: Mapping[str, Any]) -> dict[str, Any]:
     """The fields of a config dictionary (a design file's ``meta["config"]``) that differ from the defaults."""
     ref = canonical_config(DesignConfig())
-    ref.update({"residuals": "paper", "kinematic": None})  # left out of the paper design's dict (its hash)
     cur = _floats(dict(config))
     return {k: v for k, v in cur.items() if k in ref and v != ref[k]}
 

@@ -45,8 +45,9 @@ __all__ = [
     "DEFAULT_SPEC_TEXT",
 ]
 
-#: Bump when the per-point table layout changes (invalidates stored points).
-POINT_LAYOUT = 6
+#: Bump when the per-point table layout or a hashed configuration changes (invalidates stored points; a sweep
+#: folder of another layout is refused with "made by an older version of lpvjax; re-run with --force").
+POINT_LAYOUT = 7
 
 _NUM = (int, float)
 
@@ -182,10 +183,6 @@ class SweepSpec:
     def config(self) -> dict:
         d = dataclasses.asdict(self)
         d.pop("text")
-        # float64 (the sweeps' precision before float32 became the default) and no fault_free_n: earlier hashes stay
-        for k, default in (("dtype", "float64"), ("fault_free_n", None)):
-            if d[k] == default:
-                d.pop(k)
         return d
 
     def point_n(self, point: Point) -> int:

@@ -471,6 +471,7 @@ def test_roc_equal_windows_gives_chance_auc():
             "disturbance": np.nan,
             "threshold_scale": 1.0,
             "variant": "default",
+            "detector": "gos",
         }
         for k in range(P):
             tab[f"r{k}_ppeak_pre"] = r[:, k, :k_on].max(axis=1)

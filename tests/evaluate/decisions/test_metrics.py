@@ -189,7 +189,7 @@ def test_claims_add_up_to_the_cells():
 
 
 def test_other_rules_only_where_the_detector_decides_by_them():
-    # issue 19 item 3: a baseline's flights have no `isolated_earliest` (NaN after the concat with the GOS's):
+    # a baseline's flights have no `isolated_earliest` (NaN after the concat with the GOS's):
     # no cast warning and no 0.0 accuracy, only the GOS's rate
     import warnings
 
@@ -207,7 +207,7 @@ def test_other_rules_only_where_the_detector_decides_by_them():
 
 
 def test_confusion_counts_only_detected_flights_as_decisions():
-    # issue 19 item 5: an undetected flight whose rule read a sensor decided nothing
+    # an undetected flight whose rule read a sensor decided nothing
     t = _decided()
     undet = (t.fault_sensor == 1) & ~t.detected & (t.status == "ok")
     t.loc[undet, "isolated"] = 1

@@ -92,34 +92,24 @@ def test_tune_records_guarantee_and_verdict(tmp_path):
     assert back["confidence"] == 0.95 and back["validation"]["verdict"] == conf["validation"]["verdict"]
 
 
-def test_load_thresholds_reads_old_files(tmp_path):
-    # a file from before the confidence option and the one-sided verdict: read the same, verdict derived
+def test_load_thresholds_refuses_a_validation_without_verdict_and_reads_a_hand_written_file(tmp_path):
+    # a validation block without the one-sided verdict: made by an older lpvjax, refused in one line
     old = {
         "thresholds": [1.0, 2.0, 3.0, 4.0],
         "persistence": 1,
         "far_target": 0.05,
         "correction": "joint",
-        "validation": {
-            "n": 400,
-            "false_alarms": 4,
-            "far": 0.01,
-            "lo": 0.0039,
-            "hi": 0.0254,
-            "target": 0.05,
-            "contains_target": False,
-            "not_above_target": True,
-            "level": 0.95,
-            "method": "wilson",
-        },
+        "validation": {"n": 400, "false_alarms": 4, "far": 0.01, "target": 0.05, "level": 0.95},
     }
     p = tmp_path / "old.json"
     p.write_text(json.dumps(old))
+    with pytest.raises(ConfigError, match=r"^thresholds: .*old\.json was made by an older version of lpvjax"):
+        load_thresholds(p, FakeDesign())
+    # a hand-written file: thresholds alone, on target on average
+    p.write_text(json.dumps({"thresholds": [1.0, 2.0, 3.0, 4.0], "far_target": 0.05}))
     d = load_thresholds(p, FakeDesign())
     assert d["confidence"] is None and d["far_guarantee"] == "on average"
-    v = d["validation"]
-    assert v["verdict"] == "pass" and v["contains_target"] is False and v["hi"] == 0.0254  # old fields kept
-    p.write_text(json.dumps({"thresholds": [1.0, 2.0, 3.0, 4.0]}))
-    assert "validation" not in load_thresholds(p) and load_thresholds(p)["persistence"] == 1
+    assert "validation" not in d and d["persistence"] == 1
 
 
 def _cli_tune(monkeypatch, tmp_path, capsys, *extra, runner=fake_runner):
@@ -463,8 +453,8 @@ def test_cli_simulate_threshold_count_mismatch_exit_2(design_dir, default_design
 
 
 def test_tune_scenario_flies_the_scenarios_conditions_and_records_them(tmp_path, monkeypatch, capsys):
-    # issue 19 item 1: `tune` tuned on hover only; `tune --scenario paper-faulty` flies its x_hat(0) and set
-    # points (faults removed) and the file records what it was tuned on
+    # `tune --scenario paper-faulty` flies that scenario's x_hat(0) and set points (faults removed), not
+    # hover, and the file records what it was tuned on
     import lpvjax.evaluate.decisions.tune as tmod
     from lpvjax.cli.main import main
     from lpvjax.evaluate.decisions.tuned_on import scenario_mismatch
@@ -519,7 +509,7 @@ def test_tune_scenario_flies_the_scenarios_conditions_and_records_them(tmp_path,
 
 
 def test_decision_counts_warn_when_the_faulty_flights_are_pre_alarmed():
-    # issue 19 item 1: 1000 of 1000 flights pre-alarmed, and the terminal showed only the status counts
+    # 1000 of 1000 flights pre-alarmed: the decision counts say so and warn, beside the status counts
     import pandas as pd
 
     from lpvjax.evaluate.decisions.tuned_on import decision_counts, decision_lines
@@ -546,7 +536,7 @@ def test_decision_counts_warn_when_the_faulty_flights_are_pre_alarmed():
 
 
 def test_tune_keeps_the_startup_warning_for_the_report():
-    # issue 19 item 4: the simulator's start-up warning went to the terminal only, never into report.md
+    # the simulator's start-up warning is kept in the thresholds file for report.md, not only printed
     from types import SimpleNamespace
 
     from lpvjax.evaluate.report.text import _thresholds_section

@@ -168,7 +168,7 @@ def test_paper_cli_short_horizon_is_one_line_error(design_dir, tmp_path, capsys)
 
 
 def test_paper_says_compiling_once():
-    # issue 19 item 14: `lpvjax paper` printed "compiling (one-time, ...)" four times
+    # `lpvjax paper` prints "compiling (one-time, ...)" once, not once per study
     from lpvjax.evaluate.report.paper import compile_once
 
     lines = []

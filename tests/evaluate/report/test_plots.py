@@ -192,7 +192,7 @@ def test_plot_tolerance_one_line_per_variant_and_diverged_cells_marked():
 
 
 def test_roc_chance_line_is_the_diagonal_on_a_symlog_axis():
-    # issue 19 item 6: a two-point segment on the report's symlog x axis is not y = x
+    # the chance line is drawn densely: a two-point segment on the report's symlog x axis is not y = x
     import matplotlib.pyplot as plt
 
     curve = pd.DataFrame({"fpr": [0, 0.1, 1], "tpr": [0, 0.8, 1]})
@@ -214,8 +214,8 @@ def test_roc_chance_line_is_the_diagonal_on_a_symlog_axis():
 
 
 def test_delay_panel_says_what_it_does_not_draw_and_draws_few_flights_as_points():
-    """Issue 19 item 14 leftovers: a magnitude where every flight diverged keeps its place, labelled "all
-    diverged" (it was dropped silently); a group of fewer than BOX_MIN detected flights is drawn as points."""
+    """A magnitude where every flight diverged keeps its place, labelled "all diverged" (not dropped
+    silently); a group of fewer than BOX_MIN detected flights is drawn as points."""
     import matplotlib.pyplot as plt
 
     rng = np.random.default_rng(1)

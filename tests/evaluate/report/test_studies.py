@@ -8,7 +8,7 @@ from lpvjax.evaluate.report.studies import rules_section
 
 
 def test_rules_compared_divides_by_the_evaluable_flights():
-    # issue 19 item 7: 10 valid flights, 1 pre-alarmed; 8 of the 9 evaluable correctly isolated by both rules
+    # 10 valid flights, 1 pre-alarmed; 8 of the 9 evaluable correctly isolated by both rules
     rows = [
         dict(
             fault_sensor=0,

@@ -9,7 +9,7 @@ from lpvjax.evaluate.report import text
 
 
 def test_claims_table_says_its_bounds_are_one_sided():
-    # issue 19 item 8: y 0.5 m showed [0.938, 0.993] against the detection table's [92.6, 99.4] unexplained
+    # the claims table's one-sided bounds say so, beside the detection table's two-sided interval
     claims = pd.DataFrame(
         [
             dict(
@@ -110,7 +110,7 @@ def _key_results_inputs(n_fa: int):
 
 
 def test_key_results_flag_a_false_alarm_rate_above_target_and_a_poor_fit():
-    # issue 19 item 9: 3/96 = 3.1 % [1.1, 8.8] against a 1 % target, and an MDF fit with p = 0.027, unflagged
+    # 3/96 = 3.1 % [1.1, 8.8] against a 1 % target, and an MDF fit with p = 0.027: both flagged
     run, m, mdf, look = _key_results_inputs(3)
     md = "\n".join(text._key_results(run, ["x", "y", "z", "psi"], m, mdf, look, 52, []))
     assert "3/96 = 3.1 % [1.1, 8.8] per flight — **above the 1 % target**" in md
@@ -122,7 +122,7 @@ def test_key_results_flag_a_false_alarm_rate_above_target_and_a_poor_fit():
 
 
 def test_tidy_tables_and_point_labels_name_sensors():
-    # issue 19 item 12: `fault_sensor` 0/1/2/-1 and labels "bias s0", "none s-1"
+    # the sensor is named (x, y, z, psi, none) beside `fault_sensor` 0/1/2/-1, and in the point labels
     from lpvjax.evaluate.decisions.points import Point, fault_free
     from lpvjax.evaluate.report.outputs import with_sensor_names
     from lpvjax.evaluate.run import point_label
@@ -140,8 +140,7 @@ def test_tidy_tables_and_point_labels_name_sensors():
 
 @pytest.mark.slow
 def test_detection_figure_overlays_the_baselines(tmp_path):
-    # issue 19 item 14: the detection figure showed the GOS alone, though the same flights were flown with the
-    # baseline detectors
+    # the detection figure draws every detector flown on the same flights, the GOS and the baselines
     import matplotlib.pyplot as plt
 
     from lpvjax.evaluate.report import outputs

@@ -147,7 +147,7 @@ def test_every_design_config_field_is_a_key():
 
 def test_design_key_is_stable_and_canonical():
     # the key of the default design is fixed: a change here orphans every cache (bump CACHE_VERSION on purpose)
-    assert design_key(DesignConfig()) == "fa02448198d3d870"
+    assert design_key(DesignConfig()) == "9167a1ba7396dab1"
     assert NamedDesign("nominal").key() == design_key(DesignConfig())
     assert design_key(DesignConfig(decay=0)) == design_key(DesignConfig(decay=0.0))
     assert design_key(DesignConfig(disk=[-0.6, 0.6])) == design_key(DesignConfig(disk=(-0.6, 0.6)))
@@ -191,7 +191,7 @@ def test_changed_fields():
 
 
 def test_changed_fields_name_the_residual_generator():
-    """The report's "other changes" column shows a design's IMU-driven residuals (issue 18), and the paper's
+    """The report's "other changes" column shows a design's IMU-driven residuals, and the paper's
     design shows none."""
     from lpvjax.design.file import DesignConfig
     from lpvjax.evaluate.sweep.designs import changed_fields

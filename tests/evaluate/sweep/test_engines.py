@@ -1,4 +1,4 @@
-"""Sweep engines (issue 11) on the fake simulator: the Dask engine gives the serial engine's tables, resumes
+"""Sweep engines on the fake simulator: the Dask engine gives the serial engine's tables, resumes
 the same way, survives a lost worker and does not retry deliberate errors."""
 
 from __future__ import annotations

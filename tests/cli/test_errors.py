@@ -1,4 +1,4 @@
-"""Issue 10: every bad input is one line on stderr with exit code 2 before any expensive work; outputs stay
+"""Every bad input is one line on stderr with exit code 2 before any expensive work; outputs stay
 consistent when a run is killed; --help and argument errors never load the numerical stack."""
 
 from __future__ import annotations
@@ -194,7 +194,7 @@ def test_simulate_never_silently_replaces_a_result(design_dir, tmp_path, capsys)
     assert len(pd.read_parquet(out / "realizations.parquet")) == 4
     assert not (out / "chunks").exists()  # removed once the result is saved
     code, _, err = run_cli(base + ["--n", 2, "-q"], capsys)
-    one_line_error(code, err, "another configuration", "n 4 -> 2", "--force")  # what differs (issue 22)
+    one_line_error(code, err, "another configuration", "n 4 -> 2", "--force")  # what differs
     assert len(pd.read_parquet(out / "realizations.parquet")) == 4
     code, _, err = run_cli(base + ["--n", 2, "--force", "--keep-chunks"], capsys)
     assert code == 0 and len(pd.read_parquet(out / "realizations.parquet")) == 2
@@ -299,7 +299,7 @@ def test_sweep_outputs_are_one_consistent_set(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(report, "atomic_write_text", crash)
     spec.write_text(spec.read_text().replace("magnitude = [0.3, 1.0]", "magnitude = [0.3, 0.6, 1.0]"))
     with pytest.raises(RuntimeError, match="killed"):
-        main(["sweep", str(spec), "--out", str(out), "-q", "--force"])  # another spec: --force (issue 22)
+        main(["sweep", str(spec), "--out", str(out), "-q", "--force"])  # another spec: --force
     capsys.readouterr()
     assert {f: (out / f).read_bytes() for f in before} == before  # the previous set, untouched
     assert check_manifest(out) == [] and not list(out.glob(".staging-*"))
@@ -433,7 +433,7 @@ def test_tune_shows_one_bar_over_its_flights_and_the_compile(design_dir, tmp_pat
 
 
 def test_default_design_is_the_imu_one_and_paper_passes_it_over(default_design, tmp_path, monkeypatch):
-    """Issue 18: the design commands make when none is given has the IMU-driven residuals; ``lpvjax paper``
+    """The design commands make when none is given has the IMU-driven residuals; ``lpvjax paper``
     (``config=DesignConfig()``) passes a found IMU design over and makes the paper's own."""
     import copy
 

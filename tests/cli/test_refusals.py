@@ -1,4 +1,4 @@
-"""Issue 22: hostile inputs -- silent wrong results, tracebacks and unbounded runs.
+"""Hostile inputs are refused: no silent wrong result, no traceback, no unbounded run.
 
 Every error made on purpose is one line ``lpvjax: error: ...`` with exit code 2, before any expensive work
 (the ``no_work`` fixture makes design resolution, synthesis, sweeps and simulation fail the test).
@@ -37,9 +37,9 @@ def _sweep(tmp, spec, runner=fake_runner, **kw):
     )
 
 
-# ------------------------------------------------------------------ 1: the [fault] table reaches the points
+# ------------------------------------------------------------------ the [fault] table reaches the points
 @pytest.mark.slow
-def test_1_sweep_points_get_the_fault_table(tmp_path):
+def test_sweep_points_get_the_fault_table(tmp_path):
     from lpvjax.evaluate.decisions.points import point_scenario
 
     seen = []
@@ -52,13 +52,13 @@ def test_1_sweep_points_get_the_fault_table(tmp_path):
     text = SPEC.replace("[grid]", "[fault]\nduration = 0.5\n\n[grid]")
     with_fault = _sweep(tmp_path / "o", _spec(text), runner)
     assert seen
-    for f in seen:  # before: no end (the [fault] table was dropped)
+    for f in seen:  # the [fault] table's duration sets the end
         assert f.get("end") == pytest.approx(10.5), f
     plain = _sweep(tmp_path / "o", _spec())  # the same folder: the points without [fault] are other points
     assert plain.skipped == 0 and plain.ran == with_fault.ran
 
 
-# ------------------------------------------------------------------ 2, 3: a thresholds file fits the run
+# ------------------------------------------------------------------ a thresholds file fits the run
 def _thr_file(path, p=4, **over):
     d = {
         "thresholds": [1.0] * p,
@@ -84,7 +84,7 @@ def _forbidden_runner(*a, **k):
         ({}, "persistence = [1, 2]\n", "tuned at persistence 1"),  # 3: another persistence
     ],
 )
-def test_2_3_sweep_refuses_a_thresholds_file_of_another_run(tmp_path, over, grid, needle):
+def test_sweep_refuses_a_thresholds_file_of_another_run(tmp_path, over, grid, needle):
     thr = _thr_file(tmp_path / "thr.json", **over)
     text = SPEC.replace("far = 0.05\ntune_n = 400\nvalidate_n = 400\n", f'file = "{thr}"\n')
     text = text.replace("[grid]\n", "[grid]\n" + grid)
@@ -98,7 +98,7 @@ def test_2_3_sweep_refuses_a_thresholds_file_of_another_run(tmp_path, over, grid
     assert ok is None or ok.ran > 0
 
 
-def test_3_simulate_refuses_thresholds_tuned_at_another_dt(design_dir, tmp_path, capsys, monkeypatch):
+def test_simulate_refuses_thresholds_tuned_at_another_dt(design_dir, tmp_path, capsys, monkeypatch):
     import lpvjax.sim.stream
 
     monkeypatch.setattr(lpvjax.sim.stream, "simulate_to", _forbidden_runner)
@@ -126,7 +126,7 @@ def test_3_simulate_refuses_thresholds_tuned_at_another_dt(design_dir, tmp_path,
     one_line_error(code, err, "--thresholds", "tuned at dt = 0.01 s", "dt = 0.02 s")
 
 
-# ------------------------------------------------------------------ 4: the simulator's own check of a design
+# ------------------------------------------------------------------ the simulator's own check of a design
 @pytest.mark.parametrize(
     "damage,needle",
     [
@@ -135,7 +135,7 @@ def test_3_simulate_refuses_thresholds_tuned_at_another_dt(design_dir, tmp_path,
         (lambda a: a.__setitem__("sensor_idx", a["sensor_idx"][::-1].copy()), "sensor_idx"),
     ],
 )
-def test_4_simulator_refuses_damaged_arrays_before_compiling(default_design, monkeypatch, damage, needle):
+def test_simulator_refuses_damaged_arrays_before_compiling(default_design, monkeypatch, damage, needle):
     import lpvjax.sim.driver
     from lpvjax.errors import DesignFileError
     from lpvjax.sim import simulate
@@ -150,7 +150,7 @@ def test_4_simulator_refuses_damaged_arrays_before_compiling(default_design, mon
     assert "\n" not in str(exc.value)
 
 
-# ------------------------------------------------------------------ 5, 6, 9, 14, 15: refused at parse time
+# ------------------------------------------------------------------ refused at parse time
 _GRID = 'magnitude = [0.1, 0.3, 1.0]\nsensor = ["x", 2]'
 
 
@@ -210,7 +210,7 @@ def test_spec_refused_at_parse_time(old, new, needle):
     assert "\n" not in str(exc.value)
 
 
-def test_6_sweep_name_cannot_leave_the_output_folder(tmp_path, capsys, no_work, monkeypatch):
+def test_sweep_name_cannot_leave_the_output_folder(tmp_path, capsys, no_work, monkeypatch):
     spec = tmp_path / "s.toml"
     spec.write_text(SPEC.replace('name = "t"', 'name = "../../escape"'))
     monkeypatch.chdir(tmp_path)
@@ -219,7 +219,7 @@ def test_6_sweep_name_cannot_leave_the_output_folder(tmp_path, capsys, no_work, 
     assert not (tmp_path.parent.parent / "escape").exists()
 
 
-def test_9_14_sweep_seed_plus_tuning_offset_and_huge_n(tmp_path, capsys, no_work):
+def test_sweep_seed_plus_tuning_offset_and_huge_n(tmp_path, capsys, no_work):
     spec = tmp_path / "s.toml"
     spec.write_text(SPEC.replace("seed = 3", "seed = 9223372036854775807"))
     code, _, err = run_cli(["sweep", spec, "--out", tmp_path / "o"], capsys)
@@ -245,14 +245,14 @@ def test_9_14_sweep_seed_plus_tuning_offset_and_huge_n(tmp_path, capsys, no_work
         (["tune", "--n", "10", "--validate-seed", str(2**64)], "argument --validate-seed"),  # 9
     ],
 )
-def test_9_14_options_bounded_at_parse_time(tmp_path, capsys, no_work, args, needle):
+def test_options_bounded_at_parse_time(tmp_path, capsys, no_work, args, needle):
     with pytest.raises(SystemExit) as exc:
         main([*args, "--out", str(tmp_path / "o")])
     _, err = capsys.readouterr()
     one_line_error(exc.value.code, err, needle)
 
 
-def test_14_keys_unique_up_to_the_bound():
+def test_keys_unique_up_to_the_bound():
     from lpvjax.limits import MAX_REALIZATIONS
     from lpvjax.sim import SimOptions, realization_keys
 
@@ -265,11 +265,11 @@ def test_14_keys_unique_up_to_the_bound():
     assert tuple(wrapped[0]) == tuple(wrapped[1])  # why the bound: index 2**32 would reuse flight 0's key
 
 
-# ------------------------------------------------------------------ 8: a user file's sys.exit is an error
+# ------------------------------------------------------------------ a user file's sys.exit is an error
 @pytest.mark.parametrize(
     "body,code_text", [("import sys\nsys.exit(0)\n", "sys.exit(0)"), ("raise SystemExit(3)\n", "sys.exit(3)")]
 )
-def test_8_import_control_user_file_exit_is_one_line(design_dir, tmp_path, capsys, body, code_text):
+def test_import_control_user_file_exit_is_one_line(design_dir, tmp_path, capsys, body, code_text):
     pytest.importorskip("control")
     f = tmp_path / "user.py"
     f.write_text(body)
@@ -278,9 +278,9 @@ def test_8_import_control_user_file_exit_is_one_line(design_dir, tmp_path, capsy
     assert not (tmp_path / "d" / "design.npz").exists()
 
 
-# ------------------------------------------------------------------ 10, 13: files that are not small UTF-8 text
+# ------------------------------------------------------------------ files that are not small UTF-8 text
 @pytest.mark.parametrize("content", [b'[sweep]\nname = "\xe9t\xe9"\n', bytes(range(256)) * 4])
-def test_10_non_utf8_spec_and_scenario_are_one_line(tmp_path, capsys, no_work, content):
+def test_non_utf8_spec_and_scenario_are_one_line(tmp_path, capsys, no_work, content):
     f = tmp_path / "bad.toml"
     f.write_bytes(content)
     code, _, err = run_cli(["sweep", f, "--out", tmp_path / "o"], capsys)
@@ -289,7 +289,7 @@ def test_10_non_utf8_spec_and_scenario_are_one_line(tmp_path, capsys, no_work, c
     one_line_error(code, err, "scenario file", "not UTF-8")
 
 
-def test_13_endless_files_are_refused_without_reading_them_whole(tmp_path, capsys, no_work, monkeypatch):
+def test_endless_files_are_refused_without_reading_them_whole(tmp_path, capsys, no_work, monkeypatch):
     import lpvjax.io
 
     monkeypatch.setattr(lpvjax.io.read_config_text, "__defaults__", (1000,))  # a 1000-byte bound, for speed
@@ -303,8 +303,8 @@ def test_13_endless_files_are_refused_without_reading_them_whole(tmp_path, capsy
         one_line_error(code, err, "spec file /dev/zero", "larger than")
 
 
-# ------------------------------------------------------------------ 11: a compile cache that is a file
-def test_11_compile_cache_that_is_a_file(tmp_path, capsys, no_work, monkeypatch):
+# ------------------------------------------------------------------ a compile cache that is a file
+def test_compile_cache_that_is_a_file(tmp_path, capsys, no_work, monkeypatch):
     import lpvjax.evaluate.sweep.engines as engines
     from lpvjax.runtime import enable_compile_cache
 
@@ -323,8 +323,8 @@ def test_11_compile_cache_that_is_a_file(tmp_path, capsys, no_work, monkeypatch)
         enable_compile_cache(f / "sub")
 
 
-# ------------------------------------------------------------------ 12: JAX_PLATFORMS naming a missing platform
-def test_12_jax_platforms_cuda_without_a_gpu_is_one_line(tmp_path, capsys, no_work, monkeypatch):
+# ------------------------------------------------------------------ JAX_PLATFORMS naming a missing platform
+def test_jax_platforms_cuda_without_a_gpu_is_one_line(tmp_path, capsys, no_work, monkeypatch):
     import jax
 
     def no_cuda():  # what JAX does for JAX_PLATFORMS=cuda without the CUDA plugin (a bare AssertionError)
@@ -339,8 +339,8 @@ def test_12_jax_platforms_cuda_without_a_gpu_is_one_line(tmp_path, capsys, no_wo
     one_line_error(code, err, "JAX_PLATFORMS=cuda", "pip install '.[cuda]'", "unset JAX_PLATFORMS")
 
 
-# ------------------------------------------------------------------ 7: another spec into a finished sweep folder
-def test_7_another_spec_does_not_replace_a_report_without_force(tmp_path, capsys, monkeypatch):
+# ------------------------------------------------------------------ another spec into a finished sweep folder
+def test_another_spec_does_not_replace_a_report_without_force(tmp_path, capsys, monkeypatch):
     from types import SimpleNamespace
 
     import lpvjax.evaluate.report.outputs as outputs
@@ -365,7 +365,7 @@ def test_7_another_spec_does_not_replace_a_report_without_force(tmp_path, capsys
     for args in ([a, "--out", out], [b, "--out", out, "--force"]):  # the same spec resumes; --force replaces
         with pytest.raises(AssertionError, match="run_sweep started"):
             main(["sweep", *map(str, args)])
-    # a folder of the same spec made in float64 (the default before float32): the flag that resumes it is named
+    # a folder of the same spec made in float64 (not the default float32): the flag that resumes it is named
     outputs.write_sweep_outputs(
         SimpleNamespace(out=out, spec=sweep.load_spec(a).with_overrides(dtype="float64"), design_records={}),
         [],
@@ -378,7 +378,38 @@ def test_7_another_spec_does_not_replace_a_report_without_force(tmp_path, capsys
         main(["sweep", str(a), "--out", str(out), "--dtype", "float64"])
 
 
-def test_7_a_new_report_removes_the_old_reports_files(tmp_path):
+@pytest.mark.parametrize("layout", ["absent", "previous"])
+def test_a_sweep_folder_of_another_layout_is_refused_in_one_line(tmp_path, capsys, monkeypatch, layout):
+    from types import SimpleNamespace
+
+    import lpvjax.evaluate.report.outputs as outputs
+    import lpvjax.evaluate.run
+    from lpvjax.evaluate.sweep.spec import POINT_LAYOUT
+
+    out = tmp_path / "o"
+    a = tmp_path / "a.toml"
+    a.write_text(SPEC)
+    monkeypatch.setattr(outputs, "_write_outputs", lambda run, sensors, staging: [])
+    outputs.write_sweep_outputs(SimpleNamespace(out=out, spec=sweep.load_spec(a), design_records={}), [])
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["layout"] == POINT_LAYOUT
+    if layout == "absent":
+        del manifest["layout"]
+    else:
+        manifest["layout"] = POINT_LAYOUT - 1
+    (out / "manifest.json").write_text(json.dumps(manifest))
+
+    def forbidden(*args, **kw):
+        raise AssertionError("run_sweep started")
+
+    monkeypatch.setattr(lpvjax.evaluate.run, "run_sweep", forbidden)
+    code, _, err = run_cli(["sweep", a, "--out", out], capsys)  # the same spec: the layout alone differs
+    one_line_error(code, err, f"--out {out} was made by an older version of lpvjax; re-run with --force")
+    with pytest.raises(AssertionError, match="run_sweep started"):
+        main(["sweep", str(a), "--out", str(out), "--force"])
+
+
+def test_a_new_report_removes_the_old_reports_files(tmp_path):
     from lpvjax.io import output_set
 
     with output_set(tmp_path) as st:
@@ -398,7 +429,7 @@ def test_7_a_new_report_removes_the_old_reports_files(tmp_path):
     assert (tmp_path / "points" / "p.parquet").exists()
 
 
-# ------------------------------------------------------------------ 16: messages
+# ------------------------------------------------------------------ messages
 @pytest.mark.parametrize(
     "old,new,needle",
     [
@@ -416,7 +447,7 @@ def test_7_a_new_report_removes_the_old_reports_files(tmp_path):
         ),
     ],
 )
-def test_16_spec_messages_name_the_key_at_fault(old, new, needle):
+def test_spec_messages_name_the_key_at_fault(old, new, needle):
     text = SPEC.replace(old, new)
     if needle is None:
         _spec(text)
@@ -425,7 +456,7 @@ def test_16_spec_messages_name_the_key_at_fault(old, new, needle):
         _spec(text)
 
 
-def test_16_too_few_tuning_flights_name_the_spec_line(tmp_path):
+def test_too_few_tuning_flights_name_the_spec_line(tmp_path):
     text = SPEC.replace("tune_n = 400", "tune_n = 10")
     with pytest.raises(
         ConfigError, match=r"^spec.toml:\d+: \[thresholds\] tune_n: 10 fault-free runs are too few"
@@ -433,35 +464,47 @@ def test_16_too_few_tuning_flights_name_the_spec_line(tmp_path):
         _sweep(tmp_path / "o", _spec(text), _forbidden_runner)
 
 
-def test_16_resume_with_another_chunk_names_the_chunk(design_dir, tmp_path, capsys, monkeypatch):
+def _simulate_into(design_dir, out, capsys, *extra):
+    args = ["simulate", "--design", design_dir, "--scenario", "fault-free", "--n", "4", "--chunk", "4"]
+    return run_cli([*args, "--no-verify", "--out", out, *extra], capsys)
+
+
+def test_resume_with_another_chunk_names_the_chunk(design_dir, tmp_path, capsys, monkeypatch):
     import lpvjax.sim.stream
+    from lpvjax.sim.plan import CHUNK_LAYOUT
 
     monkeypatch.setattr(lpvjax.sim.stream, "simulate_to", _forbidden_runner)
     out = tmp_path / "o"
     out.mkdir()
-    (out / "run.json").write_text(json.dumps({"config_hash": "other", "n": 4, "seed": 0, "chunk": 2}))
-    code, _, err = run_cli(
-        [
-            "simulate",
-            "--design",
-            design_dir,
-            "--scenario",
-            "fault-free",
-            "--n",
-            "4",
-            "--chunk",
-            "4",
-            "--no-verify",
-            "--out",
-            out,
-        ],
-        capsys,
-    )
+    run = {"config_hash": "other", "n": 4, "seed": 0, "chunk": 2, "chunk_layout": CHUNK_LAYOUT}
+    (out / "run.json").write_text(json.dumps(run))
+    code, _, err = _simulate_into(design_dir, out, capsys)
     one_line_error(code, err, "chunk 2 -> 4")
     assert "n=4" not in err
 
 
-def test_16_more_devices_than_cores_is_said(tmp_path, capsys, no_work, monkeypatch):
+@pytest.mark.parametrize("where", ["run.json", "chunks/config.json"])
+def test_a_simulate_folder_of_another_layout_is_refused_in_one_line(
+    design_dir, tmp_path, capsys, monkeypatch, where
+):
+    import lpvjax.sim.stream
+    from lpvjax.sim.plan import CHUNK_LAYOUT
+
+    monkeypatch.setattr(lpvjax.sim.stream, "simulate_to", _forbidden_runner)
+    out = tmp_path / "o"
+    (out / "chunks").mkdir(parents=True)
+    conf = {"n": 4, "seed": 0, "chunk": 4, "chunk_layout": CHUNK_LAYOUT - 1}
+    record = (
+        conf | {"config_hash": "other"} if where == "run.json" else {"config_hash": "other", "config": conf}
+    )
+    (out / where).write_text(json.dumps(record))
+    code, _, err = _simulate_into(design_dir, out, capsys)
+    one_line_error(code, err, f"--out {out} was made by an older version of lpvjax; re-run with --force")
+    with pytest.raises(AssertionError, match="ran before the error"):  # --force replaces it
+        _simulate_into(design_dir, out, capsys, "--force")
+
+
+def test_more_devices_than_cores_is_said(tmp_path, capsys, no_work, monkeypatch):
     import lpvjax.runtime
 
     monkeypatch.setattr(lpvjax.runtime, "cpu_cores", lambda: 2)
@@ -473,7 +516,7 @@ def test_16_more_devices_than_cores_is_said(tmp_path, capsys, no_work, monkeypat
     assert "lpvjax: warning: --devices 99 is more than the 2 CPU cores" in err, err
 
 
-def test_16_read_only_compile_cache_is_one_line(tmp_path, capsys, no_work, monkeypatch):
+def test_read_only_compile_cache_is_one_line(tmp_path, capsys, no_work, monkeypatch):
     import tempfile
 
     import lpvjax.evaluate.sweep.engines as engines
@@ -511,19 +554,19 @@ def _simulate_folder(path, seed, fmt):
     return path
 
 
-def test_16_compare_csv_folders_same_seeds_and_two_runs(tmp_path, capsys):
+def test_compare_csv_folders_same_seeds_and_two_runs(tmp_path, capsys):
     a = _simulate_folder(tmp_path / "a", 0, "csv")
     b = _simulate_folder(tmp_path / "b", 0, "csv")
     c = _simulate_folder(tmp_path / "c", 1, "parquet")
     code, out, err = run_cli(["compare", a, b], capsys)
-    assert code == 0 and "mcnemar" in out, err  # before: "neither a sweep folder nor a simulate folder"
+    assert code == 0 and "mcnemar" in out, err  # CSV simulate folders are compared like parquet ones
     code, _, err = run_cli(["compare", a, c], capsys)
     one_line_error(code, err, "A has seed 0 but B seed 1")
     code, _, err = run_cli(["compare", a, a], capsys)
     one_line_error(code, err, "A and B are the same folder")
 
 
-def test_16_a_second_sweep_into_a_folder_in_use_is_refused(tmp_path, capsys, no_work):
+def test_a_second_sweep_into_a_folder_in_use_is_refused(tmp_path, capsys, no_work):
     import fcntl
     import os
 
@@ -543,7 +586,7 @@ def test_16_a_second_sweep_into_a_folder_in_use_is_refused(tmp_path, capsys, no_
         pass
 
 
-def test_16_thresholds_of_another_design_are_said_in_the_report(tmp_path, monkeypatch):
+def test_thresholds_of_another_design_are_said_in_the_report(tmp_path, monkeypatch):
     import lpvjax.evaluate.report.outputs as outputs
 
     monkeypatch.setattr(
