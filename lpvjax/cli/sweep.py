@@ -51,7 +51,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default=None,
         help="precision of the tuning's and the points' simulations, recorded in manifest.json "
         "(default: float32, which changed no decision against float64 on the default and robustness "
-        "sweeps, docs/scaling.md; float64 is the reference and resumes folders made before)",
+        "sweeps, docs/scaling.md; float64 is the reference)",
     )
     g = p.add_argument_group("where the points run (docs/scaling.md)")
     g.add_argument(

@@ -65,8 +65,8 @@ CORE_ARRAYS = (
 )
 #: Arrays of each GOS bank member ``bank{k}_<name>``, k = 0 .. p-1.
 BANK_ARRAYS = ("N", "G", "L", "T2", "W", "C", "Q", "sensors", "Bd", "Cr", "Dr", "gamma", "P")
-#: The yaw-channel observer (input rotation ``yaw_observer``): absent from designs made before it existed,
-#: else complete (a partial group would be certified or simulated in part).
+#: The yaw-channel observer (input rotation ``yaw_observer``): absent from a design without one, else
+#: complete (a partial group would be certified or simulated in part).
 YAW_ARRAYS = ("yaw_A", "yaw_B", "yaw_C", "yaw_D", "yaw_L", "yaw_P", "yaw_gamma", "yaw_disk")
 
 

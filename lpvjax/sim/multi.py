@@ -1,7 +1,7 @@
 """Several detectors in one flight: the flights are simulated once and every detector's accumulators filled.
 
 A run of one detector computes the statistics of all of them and selects one (:mod:`lpvjax.sim.detectors`), so
-scoring three detectors on the same flights used to fly them three times.  :func:`simulate_detectors` flies them
+scoring three detectors by three such runs flies the same flights thrice.  :func:`simulate_detectors` flies them
 once: the static configuration names the detectors (``StepConfig.detectors``), the detector block computes each
 statistic and the evaluation block folds each into its own accumulators (a leading detector axis, vmapped), with
 each detector's thresholds ``(D, p, J)`` and calibration ``(D, p)`` traced.  Every row is the arithmetic of a

@@ -300,7 +300,7 @@ class Scenario:
                 "on": self.disturbance_on,
                 "hold_steps": self.hold_steps,
                 "noise_std": levels_to_obj(self.noise_std),
-                # the models beyond the paper's, only when used (earlier configurations keep their hash)
+                # the models beyond the paper's, only when used (a configuration records what it uses)
                 **({"walk_std": levels_to_obj(self.walk_std)} if self.walk_std else {}),
                 **({"gust": {"std": list(self.gust_std), "tau": self.gust_tau}} if self.gusty else {}),
                 **({"wind": self.wind.to_obj()} if self.wind is not None else {}),

@@ -31,7 +31,7 @@ def _copy_design(design_dir, tmp_path, name="d"):
 
 
 def test_truncated_design_npz_is_a_design_file_error(design_dir, tmp_path, capsys):
-    # before: exit 1 and a zipfile.BadZipFile traceback (simulate and verify)
+    # a one-line design-file error with exit 2, not a zipfile.BadZipFile traceback (simulate and verify)
     bad = _copy_design(design_dir, tmp_path)
     data = (bad / "design.npz").read_bytes()
     (bad / "design.npz").write_bytes(data[: len(data) // 2])
@@ -44,7 +44,7 @@ def test_truncated_design_npz_is_a_design_file_error(design_dir, tmp_path, capsy
 
 @pytest.mark.parametrize("key", ["observer_L", "bank0_W", "observer_P"])
 def test_design_without_an_array_fails_verify_and_simulate(key, design_dir, tmp_path, capsys):
-    # before: verify exited 0 ("all 13 certificates passed"); without observer_P the Lyapunov check was skipped
+    # a missing array fails verify (the Lyapunov check needs observer_P, it is not skipped) and simulate
     from lpvjax.design.certificates import verify_arrays
 
     bad = _copy_design(design_dir, tmp_path)
@@ -70,7 +70,7 @@ OUT_COMMANDS = {
 
 @pytest.mark.parametrize("cmd", sorted(OUT_COMMANDS))
 def test_out_is_an_existing_file(cmd, tmp_path, capsys, no_work):
-    # before: NotADirectoryError (simulate, sweep) / FileExistsError after 9-19 s of computing (design, paper)
+    # one line before any work, not NotADirectoryError or FileExistsError after seconds of computing
     f = tmp_path / "afile"
     f.write_text("keep me")
     code, _, err = run_cli(OUT_COMMANDS[cmd] + ["--out", f], capsys)
@@ -79,7 +79,7 @@ def test_out_is_an_existing_file(cmd, tmp_path, capsys, no_work):
 
 
 def test_tune_refuses_to_overwrite_its_out_file(tmp_path, capsys, no_work):
-    # before: overwritten without a word
+    # an existing file is not overwritten without a word
     f = tmp_path / "thr.json"
     f.write_text("{}")
     code, _, err = run_cli(["tune", "--n", 100, "--far", 0.05, "--out", f], capsys)
@@ -106,7 +106,7 @@ def _read_only_dir(tmp_path):
 
 @pytest.mark.parametrize("cmd", ["simulate", "sweep", "paper", "design", "tune"])
 def test_out_in_a_read_only_folder_fails_before_any_work(cmd, tmp_path, capsys, no_work):
-    # before: a PermissionError traceback, after tune/design/paper had computed their results
+    # one line before any work, not a PermissionError traceback after the results are computed
     ro = _read_only_dir(tmp_path)
     args = ["tune", "--n", 100, "--far", 0.05] if cmd == "tune" else OUT_COMMANDS[cmd]
     target = os.path.join(ro, "sub", "thr.json" if cmd == "tune" else "out")
@@ -118,9 +118,9 @@ def test_out_in_a_read_only_folder_fails_before_any_work(cmd, tmp_path, capsys, 
 @pytest.mark.parametrize(
     "extra, option",
     [
-        (["--traces", "-1"], "--traces"),  # before: a traceback after 7 s
-        (["--persistence", "0"], "--persistence"),  # before: silently run as 1
-        (["--window", "-1"], "--window"),  # before: ignored without thresholds, an error after the run with
+        (["--traces", "-1"], "--traces"),  # refused at parse time
+        (["--persistence", "0"], "--persistence"),  # not silently run as 1
+        (["--window", "-1"], "--window"),  # refused with or without thresholds
         (["--n", "0"], "--n"),
         (["--dt", "0"], "--dt"),
         (["--horizon", "nan"], "--horizon"),
@@ -138,7 +138,7 @@ def test_bad_option_values_are_argument_errors(extra, option, tmp_path, capsys):
 
 
 def test_dt_above_the_stable_limit_is_refused(tmp_path, capsys, no_work):
-    # before: --dt 1 exited 0 with 4/4 flights diverged and no word on stderr
+    # a dt above the stable limit is refused (--dt 1 would diverge every flight)
     from lpvjax.sim.scenarios import MAX_DT
 
     code, _, err = run_cli(SIM + ["--n", 2, "--dt", 1, "--out", tmp_path / "o"], capsys)
@@ -186,7 +186,7 @@ def test_diverged_flights_are_a_warning_on_stderr(design_dir, tmp_path, capsys):
 
 @pytest.mark.slow
 def test_simulate_never_silently_replaces_a_result(design_dir, tmp_path, capsys):
-    # before: a second run with a smaller --n replaced the 6144-row result with 2048 rows without a word
+    # a second run with another --n does not replace the result without a word (--force replaces it)
     out = tmp_path / "run"
     base = SIM + ["--design", design_dir, "--out", out]
     code, _, err = run_cli(base + ["--n", 4, "-q"], capsys)
@@ -256,7 +256,7 @@ def _tiny_sweep(tmp_path, monkeypatch, mags="[0.3, 1.0]"):
 
 @pytest.mark.parametrize("bad", ["nan", "inf", "-inf"])
 def test_sweep_magnitude_nan_inf_rejected_with_file_and_line(bad, tmp_path, capsys, monkeypatch, no_work):
-    # before: an error only after 8.7 s of tuning, without the spec's file and line
+    # refused before any tuning, with the spec's file and line
     spec = tmp_path / "s.toml"
     spec.write_text(TINY_SPEC.format(thr="t.json", mags=f"[0.3, {bad}]"))
     line = spec.read_text().splitlines().index(f"magnitude = [0.3, {bad}]") + 1
@@ -266,7 +266,7 @@ def test_sweep_magnitude_nan_inf_rejected_with_file_and_line(bad, tmp_path, caps
 
 @pytest.mark.slow
 def test_sweep_damaged_point_and_stale_temp_files(tmp_path, capsys, monkeypatch):
-    # before: a damaged point file was a pyarrow ArrowInvalid traceback; a killed write left *.tmp forever
+    # a damaged point file is recomputed (no ArrowInvalid traceback); stale *.tmp files are removed
     spec = _tiny_sweep(tmp_path, monkeypatch)
     out = tmp_path / "sw"
     code, stdout, _ = run_cli(["sweep", spec, "--out", out, "-q"], capsys)
@@ -283,7 +283,7 @@ def test_sweep_damaged_point_and_stale_temp_files(tmp_path, capsys, monkeypatch)
 
 @pytest.mark.slow
 def test_sweep_outputs_are_one_consistent_set(tmp_path, capsys, monkeypatch):
-    # before: a kill while the report was written left new tables, an old report.md and no marker
+    # a kill while the report is written leaves the previous set whole (no new tables beside an old report.md)
     import lpvjax.evaluate.report.outputs as report
 
     spec = _tiny_sweep(tmp_path, monkeypatch)
@@ -331,7 +331,7 @@ def test_interrupted_publication_is_completed_or_discarded(tmp_path):
 # ------------------------------------------------------------------ bench, designs, help
 @pytest.mark.slow
 def test_bench_takes_eval_start_for_short_flights(design_dir, capsys):
-    # before: no --eval-start, so flights of 10 s or less could not be benchmarked
+    # --eval-start lets flights of 10 s or less be benchmarked
     code, out, _ = run_cli(
         [
             "bench",
@@ -403,7 +403,7 @@ def test_help_and_argument_errors_load_no_numerical_library():
 
 @pytest.mark.slow
 def test_tune_shows_one_bar_over_its_flights_and_the_compile(design_dir, tmp_path, capsys):
-    # before: minutes of tuning without a word
+    # tuning shows its progress (one bar over its flights) and the compile
     from lpvjax.sim import COMPILE_CACHE
 
     COMPILE_CACHE.clear()  # so that this run compiles (once: tuning and validation share a shape)

@@ -532,8 +532,8 @@ def test_report_says_the_startup_warning_of_the_tuning_flights(tmp_path):
 @pytest.mark.slow
 def test_sweep_dtype_reaches_every_simulation_and_is_recorded(tmp_path, monkeypatch):
     """float32 is the sweeps' default and reaches the real runner; ``--dtype float64`` reaches a custom runner too;
-    manifest.json records the precision, whose points and thresholds are files of their own; float64 keeps the
-    hashes of the sweeps made before float32 became the default (no ``dtype`` key in its config)."""
+    manifest.json records the precision, whose points and thresholds are files of their own; the spec's config
+    records the precision either way."""
     import json
 
     import lpvjax.evaluate.run as run_mod
@@ -541,7 +541,7 @@ def test_sweep_dtype_reaches_every_simulation_and_is_recorded(tmp_path, monkeypa
     base = _spec()
     assert base.dtype == "float32" and base.config()["dtype"] == "float32"
     f64 = base.with_overrides(dtype="float64")
-    assert "dtype" not in f64.config() and f64.config_hash() != base.config_hash()
+    assert f64.config()["dtype"] == "float64" and f64.config_hash() != base.config_hash()
     with pytest.raises(ConfigError, match="--dtype must be float64 or float32"):
         base.with_overrides(dtype="float16")
     seen = []

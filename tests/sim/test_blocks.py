@@ -179,4 +179,6 @@ def test_assemble_does_not_import_the_driver():
         assert "driver" not in imported and not any(m and m.endswith(".driver") for m in imported), (
             mod.__name__
         )
-    assert importlib.import_module("lpvjax.sim.driver").Plan is plan_mod.Plan  # the old import still works
+    assert (
+        importlib.import_module("lpvjax.sim.driver").Plan is plan_mod.Plan
+    )  # also importable from the driver

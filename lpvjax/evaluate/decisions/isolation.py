@@ -74,7 +74,7 @@ def onset_response(result: Any, threshold_column: int = 0, anchor: str = "alarm"
     Raises
     ------
     ConfigError
-        An unknown anchor, or ``"alarm"`` for a result written before the simulator recorded it.
+        An unknown anchor, or ``"alarm"`` for a result without the alarm-anchored onset response.
     """
     if anchor not in ANCHORS:
         raise ConfigError(f"anchor: expected one of {', '.join(ANCHORS)}, got {anchor!r}")

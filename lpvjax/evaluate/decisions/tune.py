@@ -70,7 +70,7 @@ def detector_calibration(payload: dict | None, what: str) -> dict:
     if (payload or {}).get("detector", "gos") != "gos" or not cal:
         raise ConfigError(
             f"{what} is not GOS thresholds with a detector calibration (detector_calibration, recorded "
-            "by 'lpvjax tune' since the baseline detectors exist): re-tune the GOS"
+            "by 'lpvjax tune'): re-tune the GOS"
         )
     return {k: cal[k] for k in ("r_mean", "r_std", "innov_rms")}
 

@@ -135,7 +135,7 @@ def compare_tables(a: pd.DataFrame, b: pd.DataFrame, level: float = 0.95, seed: 
     faster), ``delay_p`` (signed-rank p-value) and ``delay_test``.
     """
     rows = []
-    # tables from before the pre-alarmed category: no flight is set apart; from before the detector axis: the GOS's
+    # a table without the pre-alarmed column sets no flight apart; one without a detector column is the GOS's
     a, b = (t if "pre_alarmed" in t else t.assign(pre_alarmed=False) for t in (a, b))
     a, b = (t if "detector" in t else t.assign(detector="gos") for t in (a, b))
     a, b = (t.assign(disturbance=t["disturbance"].fillna(-1.0)) if "disturbance" in t else t for t in (a, b))

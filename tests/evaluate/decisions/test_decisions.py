@@ -224,8 +224,8 @@ def _true_far(thr):
 @pytest.mark.parametrize("correction", ["sidak", "bonferroni", "joint"])
 @pytest.mark.parametrize("confidence", [None, 0.95])
 def test_required_runs_guarantees_every_rank(p, correction, confidence):
-    # before: "joint" needed only ceil(5 / FAR) = 100 runs, so with p >= 6 the Šidák rank floor(a (n + 1)) was 0
-    # and the thresholds were built on the column *minima*
+    # every rank is at least 1: with "joint" and ceil(5 / FAR) = 100 runs, p >= 6 would give the Šidák rank
+    # floor(a (n + 1)) = 0 and thresholds built on the column *minima*
     need = dec.required_runs(0.05, p, correction, confidence=confidence)
     v = _exp_peaks(need, p, 1)
     r = dec.thresholds_from_peaks(v, 0.05, correction, confidence=confidence)
@@ -240,7 +240,7 @@ def test_required_runs_guarantees_every_rank(p, correction, confidence):
 
 
 def test_joint_many_residuals_never_uses_column_minima():
-    # the old minimum n (100): Šidák rank floor(0.0085 * 101) = 0 -> column minima; now at least rank 1
+    # n = 100 would give the Šidák rank floor(0.0085 * 101) = 0 (column minima); the required n gives rank 1
     need = dec.required_runs(0.05, 6, "joint")
     assert need == 117 and math.floor(dec.per_residual_alpha(0.05, 6) * (need + 1)) == 1
     with pytest.raises(ConfigError, match="need at least 117"):
@@ -258,7 +258,7 @@ def test_joint_many_residuals_never_uses_column_minima():
     "bad,match", [(np.nan, r"residual r1: 1 of 400 .* NaN"), (np.inf, r"residual r1: 1 of 400 .* infinite")]
 )
 def test_tune_rejects_nonfinite_peaks(bad, match):
-    # before: a NaN peak sorted as largest (a threshold off by one rank, or NaN: never alarms); inf likewise
+    # a NaN or inf peak is an error (sorted as largest it would shift a threshold by one rank, or make it NaN)
     v = _exp_peaks(400, 4, 2)
     v[3, 1] = bad
     with pytest.raises(ConfigError, match=match):
@@ -266,7 +266,7 @@ def test_tune_rejects_nonfinite_peaks(bad, match):
 
 
 def test_tune_rejects_all_zero_residual():
-    # before: 0 / 0 in the joint ratio made every threshold NaN
+    # an all-zero residual is an error (0 / 0 in the joint ratio would make every threshold NaN)
     v = _exp_peaks(400, 4, 3)
     v[:, 2] = 0.0
     for corr in ("joint", "sidak"):
@@ -357,8 +357,8 @@ def _fa_table(k, n):
     ],
 )
 def test_validate_far_verdict_is_one_sided(k, n, verdict):
-    # before: pass iff the target lay inside the two-sided interval, so 4/400 (safe: true FAR ~ 0.01) failed and
-    # 0/30 or 3/30 (too few to say anything) passed
+    # the verdict is one-sided: 4/400 (safe: true FAR ~ 0.01) passes, 0/30 or 3/30 (too few to say anything)
+    # do not (a two-sided "target inside the interval" test would say the opposite)
     v = dec.validate_far(_fa_table(k, n), [1.0] * 4, 0.05, method="clopper-pearson")
     assert v["verdict"] == verdict and v["passed"] == (verdict == "pass")
     assert v["confidence_far_le_target"] == (v["upper"] <= 0.05)
@@ -419,7 +419,7 @@ def test_minimum_detectable_one_noisy_top_cell_does_not_void_it():
     )
     m = dec.minimum_detectable(cells, target=0.95).iloc[0]
     assert m["status"] == "fitted" and 0.5 < m["mdf"] < 1.0, m["mdf"]
-    assert math.isnan(m["grid_mdf"])  # the old reading, kept only as a labelled grid column
+    assert math.isnan(m["grid_mdf"])  # the grid reading: a labelled column of its own
 
 
 def test_minimum_detectable_ignores_cells_with_too_few_flights_and_splits_signs():
@@ -452,7 +452,7 @@ def test_minimum_detectable_ignores_cells_with_too_few_flights_and_splits_signs(
 
 def test_roc_equal_windows_gives_chance_auc():
     # positives and negatives from identically distributed residual traces scored over the SAME window
-    # [onset, T] must give AUC ~ 0.5; the old windowing (negatives over the whole [eval_start, T]) did not
+    # [onset, T] must give AUC ~ 0.5; negatives over the whole [eval_start, T] would not
     from lpvjax.evaluate.decisions import roc as report
 
     rng = np.random.default_rng(7)
@@ -488,7 +488,7 @@ def test_roc_equal_windows_gives_chance_auc():
     _, auc = report.roc_tables(pd.concat(rows, ignore_index=True))
     a = float(auc.loc[auc["metric"] == "auc", "value"].iloc[0])
     assert abs(a - 0.5) < 0.04, a
-    # the old negatives (whole-flight peak) are longer-window maxima: AUC far below chance
+    # whole-flight peaks as negatives are longer-window maxima: AUC far below chance
     _, old = dec.roc_from_scores(np.fmax(neg["score_pre"], neg["score_post"]), pos["score_post"])
     assert old < 0.4, old
     # the twin's false alarms cover the whole flight (pre OR post), the tuning peak is the whole-flight one
@@ -541,7 +541,7 @@ def test_directional_rule_is_anchored_at_the_first_alarm_and_the_onset_one_is_th
     assert dec.decide(res, 0, anchor="onset", **kw)["isolated"].tolist() == [3, 1]
     with pytest.raises(ConfigError, match="anchor"):
         dec.decide(res, 0, anchor="first", **kw)
-    res.alarms = res.alarms._replace(early=None)  # a result written before the causal window existed
+    res.alarms = res.alarms._replace(early=None)  # a result without the alarm-anchored onset response
     with pytest.raises(ConfigError, match="alarm-anchored onset response"):
         dec.decide(res, 0, **kw)
     assert dec.decide(res, 0, anchor="onset", **kw)["isolated"].tolist() == [3, 1]

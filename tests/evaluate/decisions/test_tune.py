@@ -152,8 +152,8 @@ def _borderline_validation(design, point, n, seed, thresholds, scenario):
 
 
 def test_cli_tune_always_writes_thresholds_with_verdict(monkeypatch, tmp_path, capsys):
-    # before: "lpvjax tune --n 2000 --seed 1 --far 0.05" with held-out FAR well below the target (safe thresholds:
-    # the target outside the two-sided interval) exited 1 with "validation failed ... not written"
+    # "lpvjax tune --n 2000 --seed 1 --far 0.05" with held-out FAR well below the target (safe thresholds, the
+    # target outside the two-sided interval) writes the file with verdict pass and exits 0
     args = ("--n", "2000", "--seed", "1", "--far", "0.05")
     rc, out, err, path = _cli_tune(monkeypatch, tmp_path, capsys, *args, runner=_quiet_validation)
     d = json.loads(path.read_text())
@@ -504,7 +504,7 @@ def test_tune_scenario_flies_the_scenarios_conditions_and_records_them(tmp_path,
     assert d["scenario_name"] == "paper-faulty"
     assert scenario_mismatch(d, "paper-faulty") is None and scenario_mismatch(d, "paper-fault-free") is None
     assert "tuned on scenario 'paper-faulty'" in scenario_mismatch(d, "fault-free")
-    # a file tuned on hover (or from before the record) is flagged when paper-faulty is flown
+    # a file tuned on hover (or that does not record its scenario) is flagged when paper-faulty is flown
     assert "estimate_init" in scenario_mismatch({"scenario": {"horizon": 40.0}}, "paper-faulty")
 
 

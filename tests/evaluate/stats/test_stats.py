@@ -199,7 +199,7 @@ def test_assess_claim_verdicts():
     ],
 )
 def test_poisson_rate_interval_rejects_invalid(count, exposure, match):
-    # before: (-1, 10) -> (-0.1, 0, nan); (1, 0) -> infinities; (3, -2) -> an inverted interval
+    # a negative count or a non-positive exposure is an error (no negative rate, infinity, inverted interval)
     with pytest.raises(ConfigError, match=match):
         stats.poisson_rate_interval(count, exposure)
 
@@ -214,7 +214,7 @@ def test_poisson_zero_exposure_zero_events_is_uninformative():
     "fn", [stats.wilson_interval, stats.clopper_pearson_interval, stats.proportion_interval]
 )
 def test_proportion_intervals_reject_nan(fn):
-    # before: wilson_interval(1, nan) -> (0, 1) silently
+    # a NaN count or size is an error, not the interval (0, 1)
     for k, n in ((1, np.nan), (np.nan, 10), ([1, 2], [10, np.inf])):
         with pytest.raises(ConfigError, match="finite"):
             fn(k, n)
@@ -222,7 +222,7 @@ def test_proportion_intervals_reject_nan(fn):
 
 
 def test_mcnemar_rejects_non_counts_and_nan_outcomes():
-    # before: mcnemar_counts(2.7, 3) truncated to b = 2; NaN outcomes counted as True
+    # counts are non-negative integers (2.7 is not truncated to 2); NaN outcomes are an error, not True
     for b, c in ((2.7, 3), (np.nan, 1), (1, -1), ("x", 1)):
         with pytest.raises(ConfigError, match="mcnemar"):
             stats.mcnemar_counts(b, c)
@@ -241,7 +241,7 @@ def test_mcnemar_rejects_non_counts_and_nan_outcomes():
 
 @pytest.mark.parametrize("n_boot", [0, 1, 99, 2.5, True])
 def test_bootstrap_needs_enough_resamples(n_boot):
-    # before: n_boot = 0 -> IndexError; n_boot = 1 -> (4.5, 3.3, 3.3), an interval excluding the estimate
+    # too few resamples are an error: no IndexError, no interval that excludes the estimate
     with pytest.raises(ConfigError, match="n_boot"):
         stats.bootstrap_ci(np.arange(10.0), "mean", n_boot=n_boot)
     with pytest.raises(ConfigError, match="n_boot"):
@@ -281,7 +281,7 @@ def test_bca_acceleration_grouped_agrees_and_is_fast():
 
     loo = stats.jackknife(x, sd, max_groups=8000)
     assert acc(stats.jackknife(x, sd)) == pytest.approx(acc(loo), rel=0.15)
-    # before: the BCa jackknife was O(n^2) (0.2 s at n = 8000, ~1 h extrapolated at 10^6)
+    # the BCa jackknife is O(n): 10^6 values in well under 2 s (an O(n^2) one would take about an hour)
     y = np.random.default_rng(4).exponential(size=10**6)
     t = time.perf_counter()
     for s in ("mean", "median", "p90"):
@@ -302,7 +302,7 @@ def test_bca_ties_up_to_rounding_scale_equivariant():
 
 
 def test_paired_bootstrap_one_pair_is_no_evidence():
-    # before: paired_bootstrap([2.0], [1.5]) -> p = 0 and the level was not checked on that path
+    # one pair is no evidence (p is not 0), and the level is checked on that path too
     r = stats.paired_bootstrap([2.0], [1.5])
     assert r["n_pairs"] == 1 and r["estimate"] == 0.5
     assert math.isnan(r["pvalue"]) and math.isnan(r["lo"]) and math.isnan(r["hi"])
@@ -348,7 +348,7 @@ def test_sign_flip_type_one_error_under_true_null(stat):
 
 
 def test_sign_flip_monte_carlo_memory_is_bounded(monkeypatch):
-    # resampling runs in blocks of at most _BLOCK values (before: one (n_boot, n) array, 14.9 GiB at n = 10^6)
+    # resampling runs in blocks of at most _BLOCK values (one (n_boot, n) array would be 14.9 GiB at n = 10^6)
     from lpvjax.evaluate.stats import resampling
 
     monkeypatch.setattr(
@@ -370,7 +370,7 @@ def test_sign_flip_monte_carlo_memory_is_bounded(monkeypatch):
 
 
 def test_assess_claim_n_needed_without_cap():
-    # before: the search stopped at 10^7 and reported 11641594; the one-sided Wilson boundary is
+    # the search has no cap (a cap at 10^7 would report 11641594); the one-sided Wilson boundary is
     # n = z^2 t (1 - t) / (p - t)^2 = 6.76e13 with z = 1.645
     c = stats.assess_claim(500000, 10**6, 0.5000001)
     z = st.norm.ppf(0.95)
@@ -389,7 +389,7 @@ def test_assess_claim_n_needed_without_cap():
 @pytest.mark.parametrize("rate", [0.05, 0.01, 0.2])
 @pytest.mark.parametrize("method", ["clopper-pearson", "wilson"])
 def test_zero_event_planning_agrees_with_claims(rate, method):
-    # before: n_for_zero_events(0.05) = 59 but assess_claim(0, 59, 0.05, "at_most") said too few (two-sided)
+    # the zero-event plan and the claim agree (both one-sided): n_for_zero_events(0.05) = 59 supports 0 of 59
     n = stats.n_for_zero_events(rate, 0.95, method)
     assert stats.assess_claim(0, n, rate, "at_most", 0.95, method).verdict == "supported"
     assert stats.assess_claim(0, n - 1, rate, "at_most", 0.95, method).verdict == "too few realizations"
