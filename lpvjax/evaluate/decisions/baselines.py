@@ -100,10 +100,6 @@ def detectors_of(decided: pd.DataFrame) -> list[str]:
     return sorted(found, key=lambda d: (d != "gos", d))
 
 
-def _evaluable(d: pd.DataFrame) -> np.ndarray:
-    return (d["status"].to_numpy() == "ok") & ~d["pre_alarmed"].to_numpy(bool)
-
-
 def _paired(decided: pd.DataFrame, base: str, other: str) -> pd.DataFrame:
     return pair_flights(
         decided,
