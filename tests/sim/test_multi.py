@@ -68,19 +68,19 @@ def test_a_subset_and_its_order_follow_the_request(default_design):
     )
     for d, res in zip(("cusum", "innovation"), two):
         _same(res, simulate(default_design, sc, opts.replace(detector=d), thresholds=THR[d], calibration=CAL))
-    one = simulate_detectors(default_design, sc, opts, ("gos",), [THR["gos"]])  # one detector: today's run
+    one = simulate_detectors(default_design, sc, opts, ("gos",), [THR["gos"]])  # one detector: a plain run
     assert "one_pass" not in one[0].meta
 
 
-def test_the_default_plan_is_todays_single_detector_program(default_design):
+def test_the_default_plan_is_the_single_detector_program(default_design):
     plan = make_plan(default_design, Scenario.from_dict(SC), SimOptions(n=4))
-    assert plan.cfg.detectors == () and "detectors" not in plan.config()
+    assert plan.cfg.detectors == () and plan.config()["detectors"] == []
     multi, views = multi_plan(
         default_design, Scenario.from_dict(SC), SimOptions(n=4), DETS, [THR[d] for d in DETS], calibration=CAL
     )
     assert multi.cfg.detectors == (0, 1, 2) and multi.thresholds.shape == (3, 4, views[0].thresholds.shape[1])
     assert multi.params().detector.mu.shape == (3, 4)
-    assert [v.cfg for v in views] == [plan.cfg] * 3  # each detector's own run compiles today's program
+    assert [v.cfg for v in views] == [plan.cfg] * 3  # each detector's own run compiles the single-detector program
 
 
 @pytest.mark.parametrize(
