@@ -80,7 +80,9 @@ def test_the_default_plan_is_the_single_detector_program(default_design):
     )
     assert multi.cfg.detectors == (0, 1, 2) and multi.thresholds.shape == (3, 4, views[0].thresholds.shape[1])
     assert multi.params().detector.mu.shape == (3, 4)
-    assert [v.cfg for v in views] == [plan.cfg] * 3  # each detector's own run compiles the single-detector program
+    assert [v.cfg for v in views] == [
+        plan.cfg
+    ] * 3  # each detector's own run compiles the single-detector program
 
 
 @pytest.mark.parametrize(
