@@ -58,8 +58,9 @@ import numpy as np
 from ..errors import CertificateError
 from . import kinematic as kin
 from .consistency import inconsistencies
-from .file import missing_arrays
+from .file import Design, missing_arrays
 from .loop import blend, closed_loop, observer_condition
+from .parts import MemberDesign, ObserverDesign
 
 #: Relative tolerance of the observer condition of an imported observer (lpvjax.design.loop).
 UNBIASED_RTOL = 1e-6
@@ -218,10 +219,24 @@ def check_hinf(name, N, Bd, Cr, Dr, gamma) -> Check:
     return Check(f"{name}_hinf", bool(ok), worst, bound, detail)
 
 
-def imported_parts(arrays: dict) -> set[str]:
-    """Parts of a design imported from python-control (the ``imported`` array; empty for lpvjax designs)."""
-    v = arrays.get("imported")
+def imported_parts(design: Design) -> set[str]:
+    """Parts of a design imported from python-control (:attr:`Design.imported`; empty for lpvjax designs)."""
+    v = design.imported
     return set() if v is None else {str(x) for x in np.atleast_1d(np.asarray(v))}
+
+
+#: One observer of a design: its name (``observer`` or ``bank{k}``), gains, the sensors it reads and its
+#: quotient ``Q`` (``None``: the main observer, on the whole state).
+Part = tuple[str, ObserverDesign | MemberDesign, np.ndarray, np.ndarray | None]
+
+
+def observers(design: Design) -> list[Part]:
+    """The main observer, then every bank member, with the sensors each reads and its quotient."""
+    p = design.p
+    out: list[Part] = [("observer", design.observer, np.arange(p), None)]
+    for k, mem in enumerate(design.bank):
+        out.append((f"bank{k}", mem, np.asarray(mem.sensors, int), np.asarray(mem.Q, float)))
+    return out
 
 
 def check_stable(name, N, vertices, sigma) -> Check:
@@ -232,12 +247,14 @@ def check_stable(name, N, vertices, sigma) -> Check:
     return Check(f"{name}_stable", bool(worst < 0), worst, 0.0, "max Re lambda over vertices and psi grid")
 
 
-def imported_observer_checks(name: str, arrays: dict, sensors, Q=None) -> list[Check]:
-    """The checks of an imported observer ``name`` (``observer`` or ``bank{k}``), see the module docstring."""
-    N, G, L, T2 = (np.asarray(arrays[f"{name}_{s}"], float) for s in ("N", "G", "L", "T2"))
-    verts, sigma = np.asarray(arrays["psi_vertices"], float), float(arrays["sigma"])
-    C = np.asarray(arrays["C"], float)[np.asarray(sensors, int)]
-    dev = observer_condition(arrays["A"], arrays["B"], C, N, G, L, T2, Q)
+def imported_observer_checks(design: Design, part: Part) -> list[Check]:
+    """The checks of an imported observer (``observer`` or ``bank{k}``), see the module docstring."""
+    name, obs, sensors, Q = part
+    N, G, L, T2 = (np.asarray(v, float) for v in (obs.N, obs.G, obs.L, obs.T2))
+    m = design.model
+    verts, sigma = np.asarray(m.psi_vertices, float), float(m.sigma)
+    C = np.asarray(m.C, float)[np.asarray(sensors, int)]
+    dev = observer_condition(m.A, m.B, C, N, G, L, T2, Q)
     out = [
         Check(
             f"{name}_unbiased",
@@ -249,11 +266,11 @@ def imported_observer_checks(name: str, arrays: dict, sensors, Q=None) -> list[C
     ]
     stab = check_stable(name, N, verts, sigma)
     out.append(stab)
-    region = np.asarray(arrays.get("imported_disk", [np.nan, np.nan]), float)
+    region = np.asarray(design.imported_disk if design.imported_disk is not None else [np.nan, np.nan], float)
     if np.all(np.isfinite(region)):
         out.append(check_disk(name, N, float(region[0]), float(region[1]), verts, sigma))
     else:
-        c, r = (float(v) for v in arrays["disk"])
+        c, r = (float(v) for v in design.observer.disk)
         worst = check_disk(name, N, c, r, verts, sigma).value
         out.append(
             Check(
@@ -268,7 +285,7 @@ def imported_observer_checks(name: str, arrays: dict, sensors, Q=None) -> list[C
         )
     norm = np.nan
     if stab.ok:
-        Bd, Cr, Dr = error_system(arrays, name)
+        Bd, Cr, Dr = error_system(design, part)
         norm = max(hinf_sweep(Ni, Bi, Cr, Dr) for Ni, Bi in zip(N, Bd))
     out.append(
         Check(
@@ -284,9 +301,9 @@ def imported_observer_checks(name: str, arrays: dict, sensors, Q=None) -> list[C
     return out
 
 
-def augmented_closed_loops(arrays: dict) -> np.ndarray:
-    """``A_ci + B_ci K_j`` (h, h, n+t, n+t) of Eq. 36 recomputed from ``A``, ``B``, ``Ct`` and ``controller_K``."""
-    A, B, Ct, K = (np.asarray(arrays[k], float) for k in ("A", "B", "Ct", "controller_K"))
+def augmented_closed_loops(A, B, Ct, K) -> np.ndarray:
+    """``A_ci + B_ci K_j`` (h, h, n+t, n+t) of Eq. 36 recomputed from ``A``, ``B``, ``Ct`` and the gains ``K``."""
+    A, B, Ct, K = (np.asarray(v, float) for v in (A, B, Ct, K))
     h, n, m = B.shape
     t = Ct.shape[0]
     Ab = np.zeros((h, n + t, n + t))
@@ -299,22 +316,21 @@ def augmented_closed_loops(arrays: dict) -> np.ndarray:
 STORED_RTOL = 1e-8
 
 
-def error_system(arrays: dict, pre: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(Bd, Cr, Dr)`` of observer ``pre`` (``observer`` or ``bank{k}``) recomputed from the gains it runs.
+def error_system(design: Design, part: Part) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(Bd, Cr, Dr)`` of an observer (``observer`` or ``bank{k}``) recomputed from the gains it runs.
 
     ``Bd_i = M R_i - K_i D_d`` with ``M = Q^T - T2 C`` (``T1`` of Eq. 17 on the member's quotient) and
     ``K_i = L_i - N_i T2`` (Eq. 19), ``Cr = W C^k``, ``Dr = W D_d`` (Eq. 20), over the sensors it reads.
     """
-    p = np.shape(arrays["C"])[0]
-    main = pre == "observer"
-    sensors = np.arange(p) if main else np.asarray(arrays[f"{pre}_sensors"], int)
-    n = np.shape(arrays["A"])[1]
-    Q = np.eye(n) if main else np.asarray(arrays[f"{pre}_Q"], float)
-    C, Dd = np.asarray(arrays["C"], float)[sensors], np.asarray(arrays["Dd"], float)[sensors]
-    N, L, T2, W = (np.asarray(arrays[f"{pre}_{k}"], float) for k in ("N", "L", "T2", "W"))
+    _, obs, sensors, Qk = part
+    m = design.model
+    n = np.shape(m.A)[1]
+    Q = np.eye(n) if Qk is None else Qk
+    C, Dd = np.asarray(m.C, float)[sensors], np.asarray(m.Dd, float)[sensors]
+    N, L, T2, W = (np.asarray(v, float) for v in (obs.N, obs.L, obs.T2, obs.W))
     M = Q.T - T2 @ C
-    Bd = np.stack([M @ Ri - (Li - Ni @ T2) @ Dd for Ri, Li, Ni in zip(np.asarray(arrays["R"], float), L, N)])
-    Ck = C if main else np.asarray(arrays[f"{pre}_C"], float)
+    Bd = np.stack([M @ Ri - (Li - Ni @ T2) @ Dd for Ri, Li, Ni in zip(np.asarray(m.R, float), L, N)])
+    Ck = C if Qk is None else np.asarray(obs.C, float)
     return Bd, W @ Ck, W @ Dd
 
 
@@ -335,16 +351,12 @@ def check_stored(name: str, stored, recomputed, what: str) -> Check:
     )
 
 
-def check_unbiased(name: str, arrays: dict, pre: str) -> Check:
-    """The observer condition (:func:`lpvjax.design.loop.observer_condition`) of observer ``pre``'s gains."""
-    p = np.shape(arrays["C"])[0]
-    main = pre == "observer"
-    sensors = np.arange(p) if main else np.asarray(arrays[f"{pre}_sensors"], int)
-    Q = None if main else np.asarray(arrays[f"{pre}_Q"], float)
-    C = np.asarray(arrays["C"], float)[sensors]
-    dev = observer_condition(
-        arrays["A"], arrays["B"], C, *(arrays[f"{pre}_{k}"] for k in ("N", "G", "L", "T2")), Q
-    )
+def check_unbiased(name: str, design: Design, part: Part) -> Check:
+    """The observer condition (:func:`lpvjax.design.loop.observer_condition`) of an observer's gains."""
+    _, obs, sensors, Q = part
+    m = design.model
+    C = np.asarray(m.C, float)[sensors]
+    dev = observer_condition(m.A, m.B, C, obs.N, obs.G, obs.L, obs.T2, Q)
     return Check(
         name,
         bool(dev <= UNBIASED_RTOL),
@@ -354,12 +366,12 @@ def check_unbiased(name: str, arrays: dict, pre: str) -> Check:
     )
 
 
-def check_closed_loop(arrays: dict) -> Check:
+def check_closed_loop(design: Design) -> Check:
     """The linear closed loop (plant, observer, bank, controller) stable at every vertex and on the psi grid."""
-    verts, sigma = np.asarray(arrays["psi_vertices"], float), float(arrays["sigma"])
+    verts, sigma = np.asarray(design.model.psi_vertices, float), float(design.model.sigma)
     h = len(verts)
     rhos = list(np.eye(h)) + list(_weights(psi_grid(verts), verts, sigma))
-    worst = float(np.linalg.eigvals(np.stack([closed_loop(arrays, rho).A for rho in rhos])).real.max())
+    worst = float(np.linalg.eigvals(np.stack([closed_loop(design, rho).A for rho in rhos])).real.max())
     return Check(
         "closed_loop",
         bool(worst < 0),
@@ -404,53 +416,55 @@ def verify_arrays(arrays: dict, meta: dict | None = None) -> Report:
     )
     if bad:
         return rep
-    foreign = imported_parts(arrays)
-    verts = np.asarray(arrays["psi_vertices"], float)
-    sigma = float(arrays["sigma"])
-    centre, radius = (float(v) for v in arrays["disk"])
-    p = arrays["observer_Cr"].shape[0]
-    for pre in ["observer"] + [f"bank{k}" for k in range(p)]:
+    return certify(Design.from_arrays(arrays, dict(meta or {})), rep)
+
+
+def verify_design(design: Design) -> Report:
+    """:func:`verify_arrays` on a design's file arrays and metadata."""
+    return verify_arrays(design.arrays, design.meta)
+
+
+def certify(design: Design, rep: Report | None = None) -> Report:
+    """The certificates of a complete, consistent design (appended to ``rep``)."""
+    rep = Report() if rep is None else rep
+    foreign = imported_parts(design)
+    m = design.model
+    verts = np.asarray(m.psi_vertices, float)
+    sigma = float(m.sigma)
+    centre, radius = (float(v) for v in design.observer.disk)
+    for part in observers(design):
+        pre, obs = part[0], part[1]
         if pre in foreign:
-            sensors = np.arange(p) if pre == "observer" else np.asarray(arrays[f"{pre}_sensors"], int)
-            Q = None if pre == "observer" else np.asarray(arrays[f"{pre}_Q"], float)
-            rep.checks.extend(imported_observer_checks(pre, arrays, sensors, Q))
+            rep.checks.extend(imported_observer_checks(design, part))
             continue
-        Bd, Cr, Dr = error_system(arrays, pre)
-        rep.checks.append(check_unbiased(f"{pre}_unbiased", arrays, pre))
+        Bd, Cr, Dr = error_system(design, part)
+        rep.checks.append(check_unbiased(f"{pre}_unbiased", design, part))
         rep.checks.append(
             check_stored(
                 f"{pre}_error_system",
-                np.concatenate([np.ravel(arrays[f"{pre}_{k}"]) for k in ("Bd", "Cr", "Dr")]),
+                np.concatenate([np.ravel(v) for v in (obs.Bd, obs.Cr, obs.Dr)]),
                 np.concatenate([np.ravel(v) for v in (Bd, Cr, Dr)]),
                 "error system (Bd, Cr, Dr)",
             )
         )
-        rep.checks.append(check_disk(pre, arrays[f"{pre}_N"], centre, radius, verts, sigma))
-        rep.checks.append(check_hinf(pre, arrays[f"{pre}_N"], Bd, Cr, Dr, float(arrays[f"{pre}_gamma"])))
-    yaw = "yaw_L" in arrays  # the yaw observer (complete when present: missing_arrays)
-    if yaw:
+        rep.checks.append(check_disk(pre, obs.N, centre, radius, verts, sigma))
+        rep.checks.append(check_hinf(pre, obs.N, Bd, Cr, Dr, float(obs.gamma)))
+    yaw = design.yaw
+    if yaw is not None:
         # the yaw observer's error system e' = (A - L C) e - L D d, z = C e
-        N = arrays["yaw_A"] - arrays["yaw_L"] @ arrays["yaw_C"]
-        yc, yr = (float(v) for v in arrays["yaw_disk"])
+        N = yaw.A - yaw.L @ yaw.C
+        yc, yr = (float(v) for v in yaw.disk)
         lam = np.abs(np.linalg.eigvals(N) - yc).max()
         rep.checks.append(Check("yaw_disk", bool(lam < yr), lam, yr, f"max |lambda - ({yc:g})|"))
         rep.checks.append(
-            check_hinf(
-                "yaw",
-                N[None],
-                (-arrays["yaw_L"] @ arrays["yaw_D"])[None],
-                arrays["yaw_C"],
-                np.zeros((1, 1)),
-                float(arrays["yaw_gamma"]),
-            )
+            check_hinf("yaw", N[None], (-yaw.L @ yaw.D)[None], yaw.C, np.zeros((1, 1)), float(yaw.gamma))
         )
+    ctrl = design.controller
     ctrl_foreign = "controller" in foreign
-    Acl = augmented_closed_loops(arrays)  # what runs: A_ci + B_ci K_j from controller_K (Eq. 36)
+    Acl = augmented_closed_loops(m.A, m.B, m.Ct, ctrl.K)  # what runs: A_ci + B_ci K_j (Eq. 36)
     if not ctrl_foreign:
-        rep.checks.append(
-            check_stored("controller_consistent", arrays["controller_Acl"], Acl, "closed loop controller_Acl")
-        )
-    alpha = float(arrays["controller_alpha"])
+        rep.checks.append(check_stored("controller_consistent", ctrl.Acl, Acl, "closed loop controller_Acl"))
+    alpha = float(ctrl.alpha)
     h = Acl.shape[0]
     worst = max(np.linalg.eigvals(Acl[i, i]).real.max() for i in range(h))
     if ctrl_foreign:
@@ -489,17 +503,14 @@ def verify_arrays(arrays: dict, meta: dict | None = None) -> Report:
         )
     )
     mins = {}
-    keys = ["observer_P"] + [f"bank{k}_P" for k in range(p)] + ["controller_X"] + (["yaw_P"] if yaw else [])
-    owner = {
-        "observer_P": "observer",
-        "controller_X": "controller",
-        **{f"bank{k}_P": f"bank{k}" for k in range(p)},
-    }
-    skipped = [key for key in keys if owner.get(key) in foreign]
-    for key in keys:
-        if key in skipped:
+    lyap = [("observer_P", "observer", design.observer.P)]
+    lyap += [(f"bank{k}_P", f"bank{k}", mem.P) for k, mem in enumerate(design.bank)]
+    lyap += [("controller_X", "controller", ctrl.X)] + ([("yaw_P", "yaw", yaw.P)] if yaw is not None else [])
+    skipped = [key for key, owner, _ in lyap if owner in foreign]
+    for key, owner, M in lyap:
+        if owner in foreign:
             continue
-        M = np.asarray(arrays[key])
+        M = np.asarray(M)
         mins[key] = float(np.linalg.eigvalsh(0.5 * (M + M.T)).min())
     note = f"; not applicable (imported, no LMI matrix): {', '.join(skipped)}" if skipped else ""
     if mins:
@@ -515,26 +526,28 @@ def verify_arrays(arrays: dict, meta: dict | None = None) -> Report:
         )
     else:
         rep.checks.append(Check("lyapunov_pd", False, np.nan, 0.0, "no LMI matrix" + note, applicable=False))
-    rep.checks.append(check_closed_loop(arrays))
-    if "kinematic_W" in arrays:
-        rep.checks.extend(kinematic_checks(arrays))
+    rep.checks.append(check_closed_loop(design))
+    if design.kinematic is not None:
+        rep.checks.extend(kinematic_checks(design))
     return rep
 
 
-def kinematic_checks(arrays: dict) -> list[Check]:
+def kinematic_checks(design: Design) -> list[Check]:
     """Certificates of the IMU-driven residual generator (:mod:`lpvjax.design.kinematic`), recomputed from the
     stored figures: the DARE residual of ``P``, the gain, the stability of the prior error dynamics
     ``A (I - K C)`` and the whitening ``W_k S_k W_k = I``."""
+    kf = design.kinematic
+    assert kf is not None, "kinematic_checks needs a design with kinematic residuals"
     model = kin.discrete_model(
-        arrays["sensor_idx"],
-        np.asarray(arrays["Dd"])[:, 0],
-        arrays["kinematic_r_phys"],
-        kin.figures_of(arrays),
+        design.model.sensor_idx,
+        np.asarray(design.model.Dd)[:, 0],
+        kf.r_phys,
+        kf.figure_dict(),
         kin.DESIGN_DT,
     )
     A, C, Q = model["A"], model["C"], model["Q"]
     Rd = np.diag(np.diag(model["R"]))
-    P, K, S, W = (np.asarray(arrays[f"kinematic_{s}"], float) for s in ("P", "K", "S", "W"))
+    P, K, S, W = (np.asarray(v, float) for v in (kf.P, kf.K, kf.S, kf.W))
     Sd = C @ P @ C.T + Rd
     dare = A @ P @ A.T - A @ P @ C.T @ np.linalg.solve(Sd, C @ P @ A.T) + Q - P
     res = float(np.abs(dare).max() / max(np.abs(P).max(), 1e-300))

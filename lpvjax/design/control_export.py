@@ -37,6 +37,7 @@ from .control_names import (
     sensor_inputs,
     state_names,
 )
+from .file import Design
 from .loop import closed_loop
 
 __all__ = [
@@ -52,8 +53,8 @@ __all__ = [
 ]
 
 
-def _meta(design):
-    a, meta = design.arrays, design.meta
+def _meta(design: Design) -> tuple[Design, str, list[str], list[str]]:
+    a, meta = design, design.meta
     coords = meta.get("coordinates", meta.get("config", {}).get("coordinates", "heading"))
     return a, coords, list(meta["sensors"]), list(meta["tracked"])
 
@@ -77,21 +78,21 @@ def plant_systems(design) -> list:
     """Vertex models (Eq. 4-5): ``xi' = A_i xi + B_i mu~ + R d``, ``y = C xi + D_d d``, one per vertex."""
     ct = require_control()
     a, coords, sensors, _ = _meta(design)
-    m, q = a["B"].shape[2], a["R"].shape[2]
+    m, q = a.model.B.shape[2], a.model.R.shape[2]
     ins = input_names(coords) + (["d"] if q == 1 else [f"d{j}" for j in range(q)])
     return [
         _ss(
             ct,
-            a["A"][i],
-            np.hstack([a["B"][i], a["R"][i]]),
-            a["C"],
-            np.hstack([np.zeros((len(sensors), m)), a["Dd"]]),
+            a.model.A[i],
+            np.hstack([a.model.B[i], a.model.R[i]]),
+            a.model.C,
+            np.hstack([np.zeros((len(sensors), m)), a.model.Dd]),
             f"plant_v{i}",
             ins,
             sensor_inputs(sensors),
             state_names(coords),
         )
-        for i in range(a["A"].shape[0])
+        for i in range(a.model.A.shape[0])
     ]
 
 
@@ -105,19 +106,19 @@ def observer_systems(design, residual: bool = False) -> list:
     """
     ct = require_control()
     a, coords, sensors, _ = _meta(design)
-    n, m, p = a["observer_N"].shape[1], a["B"].shape[2], len(sensors)
-    C, D = np.eye(n), np.hstack([np.zeros((n, m)), a["observer_T2"]])
+    n, m, p = a.observer.N.shape[1], a.model.B.shape[2], len(sensors)
+    C, D = np.eye(n), np.hstack([np.zeros((n, m)), a.observer.T2])
     outs = estimate_outputs(coords)
     if residual:
-        W, Cy = a["observer_W"], a["C"]
+        W, Cy = a.observer.W, a.model.C
         C = np.vstack([C, -W @ Cy])
-        D = np.vstack([D, np.hstack([np.zeros((p, m)), W @ (np.eye(p) - Cy @ a["observer_T2"])])])
+        D = np.vstack([D, np.hstack([np.zeros((p, m)), W @ (np.eye(p) - Cy @ a.observer.T2)])])
         outs = outs + [f"r_{s}" for s in sensors]
     return [
         _ss(
             ct,
-            a["observer_N"][i],
-            np.hstack([a["observer_G"][i], a["observer_L"][i]]),
+            a.observer.N[i],
+            np.hstack([a.observer.G[i], a.observer.L[i]]),
             C,
             D,
             f"observer_v{i}",
@@ -125,19 +126,20 @@ def observer_systems(design, residual: bool = False) -> list:
             outs,
             [f"obs_{s}" for s in state_names(coords)],
         )
-        for i in range(a["observer_N"].shape[0])
+        for i in range(a.observer.N.shape[0])
     ]
 
 
-def _member_sensors(a, sensors, k):
-    return [sensors[int(j)] for j in np.asarray(a[f"bank{k}_sensors"])]
+def _member_sensors(a: Design, sensors: list[str], k: int) -> list[str]:
+    return [sensors[int(j)] for j in np.asarray(a.bank[k].sensors)]
 
 
 def bank_systems(design, k: int) -> list:
     """Bank member ``k`` per vertex (Eq. 34-35): outputs its residual ``r^k`` and its estimate ``xhat{k}``."""
     ct = require_control()
     a, coords, sensors, _ = _meta(design)
-    N, G, L, T2, W, Ck, Q = (a[f"bank{k}_{s}"] for s in ("N", "G", "L", "T2", "W", "C", "Q"))
+    mem = a.bank[k]
+    N, G, L, T2, W, Ck, Q = mem.N, mem.G, mem.L, mem.T2, mem.W, mem.C, mem.Q
     used = _member_sensors(a, sensors, k)
     nk, m, pk = N.shape[1], G.shape[2], len(used)
     Cout = np.vstack([-W @ Ck, Q])
@@ -168,22 +170,22 @@ def bank_models(design, k: int) -> list:
     """The quotient model member ``k`` is designed on: ``zeta = Q_k^T xi`` (docs/design.md, GOS bank)."""
     ct = require_control()
     a, coords, sensors, _ = _meta(design)
-    Q, sel = a[f"bank{k}_Q"], np.asarray(a[f"bank{k}_sensors"]).astype(int)
+    Q, sel = a.bank[k].Q, np.asarray(a.bank[k].sensors).astype(int)
     used = _member_sensors(a, sensors, k)
-    m = a["B"].shape[2]
+    m = a.model.B.shape[2]
     return [
         _ss(
             ct,
-            Q.T @ a["A"][i] @ Q,
-            np.hstack([Q.T @ a["B"][i], Q.T @ a["R"][i]]),
-            a["C"][sel] @ Q,
-            np.hstack([np.zeros((len(sel), m)), a["Dd"][sel]]),
+            Q.T @ a.model.A[i] @ Q,
+            np.hstack([Q.T @ a.model.B[i], Q.T @ a.model.R[i]]),
+            a.model.C[sel] @ Q,
+            np.hstack([np.zeros((len(sel), m)), a.model.Dd[sel]]),
             f"bank{k}_model_v{i}",
             input_names(coords) + ["d"],
             sensor_inputs(used),
             [f"zeta{k}_{j}" for j in range(Q.shape[1])],
         )
-        for i in range(a["A"].shape[0])
+        for i in range(a.model.A.shape[0])
     ]
 
 
@@ -191,7 +193,7 @@ def controller_systems(design) -> list:
     """Controller per vertex (Eq. 9): the static gain ``mu~ = K_i [x_hat; eps]``."""
     ct = require_control()
     a, coords, _, tracked = _meta(design)
-    K = a["controller_K"]
+    K = a.controller.K
     ins = estimate_outputs(coords) + [f"eps_{s}" for s in tracked]
     return [
         _ss(
@@ -212,7 +214,7 @@ def closed_loop_systems(design, bank: bool = True) -> list:
     """The linear closed loop per vertex (:func:`lpvjax.design.loop.closed_loop`), inputs ``[w; d; f]``."""
     ct = require_control()
     a, coords, sensors, tracked = _meta(design)
-    h = a["A"].shape[0]
+    h = a.model.A.shape[0]
     out = []
     for i in range(h):
         lm = closed_loop(a, np.eye(h)[i], bank=bank)
@@ -244,7 +246,7 @@ def to_control(design, bank: bool = True) -> dict:
     """
     systems = plant_systems(design) + observer_systems(design) + controller_systems(design)
     if bank:
-        for k in range(np.asarray(design.arrays["C"]).shape[0]):
+        for k in range(design.p):
             systems += bank_systems(design, k) + bank_models(design, k)
     systems += closed_loop_systems(design, bank=bank)
     return {s.name: s for s in systems}

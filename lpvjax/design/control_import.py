@@ -20,6 +20,7 @@ coordinates, whatever realization each came in.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import importlib.util
 import sys
@@ -44,6 +45,7 @@ from .control_names import (
 )
 from .file import Design
 from .loop import error_system
+from .parts import ControllerDesign, MemberDesign, ObserverDesign
 
 __all__ = ["from_control", "import_file", "bank_incidence", "COND_MAX"]
 
@@ -148,9 +150,9 @@ def _observer_parts(ct, sys_, what, coords, sensors, m, n, prefix="xhat", extra_
     return A, B[:, :m], B[:, m:], C, D[:, m:]
 
 
-def _main_observer(ct, systems, base, coords, sensors) -> dict[str, np.ndarray]:
-    a = base.arrays
-    h, n, m = a["B"].shape
+def _main_observer(ct, systems, base: Design, coords, sensors) -> ObserverDesign:
+    a = base.model
+    h, n, m = a.B.shape
     N, G, L, T2 = [], [], [], []
     for i, s in enumerate(_vertex_list(systems, h, "observer")):
         what = f"observer (vertex {i})"
@@ -172,21 +174,22 @@ def _main_observer(ct, systems, base, coords, sensors) -> dict[str, np.ndarray]:
         T2.append(Dy)
     _same_t2(T2, "observer")
     N, G, L, T2 = np.stack(N), np.stack(G), np.stack(L), T2[0]
-    C, Dd, W = (np.asarray(a[k], float) for k in ("C", "Dd", "observer_W"))
-    Bd, Cr, Dr = error_system(a["R"], C, Dd, N, L, T2, W)
-    return {
-        "observer_N": N,
-        "observer_G": G,
-        "observer_L": L,
-        "observer_T2": T2,
-        "observer_K": L - N @ T2,
-        "observer_T1": np.eye(n) - T2 @ C,
-        "observer_Bd": Bd,
-        "observer_Cr": Cr,
-        "observer_Dr": Dr,
-        "observer_gamma": np.array(np.nan),
-        "observer_P": np.full((n, n), np.nan),
-    }
+    C, Dd, W = (np.asarray(v, float) for v in (a.C, a.Dd, base.observer.W))
+    Bd, Cr, Dr = error_system(a.R, C, Dd, N, L, T2, W)
+    return dataclasses.replace(
+        base.observer,
+        N=N,
+        G=G,
+        L=L,
+        T2=T2,
+        K=L - N @ T2,
+        T1=np.eye(n) - T2 @ C,
+        Bd=Bd,
+        Cr=Cr,
+        Dr=Dr,
+        gamma=np.array(np.nan),
+        P=np.full((n, n), np.nan),
+    )
 
 
 def _same_t2(T2: list, what: str) -> None:
@@ -198,12 +201,12 @@ def _same_t2(T2: list, what: str) -> None:
         )
 
 
-def _member(ct, systems, base, coords, sensors, k: int) -> dict[str, np.ndarray]:
-    a = base.arrays
-    h, n, m = a["B"].shape
-    sel = np.asarray(a[f"bank{k}_sensors"], int)
+def _member(ct, systems, base: Design, coords, sensors, k: int) -> MemberDesign:
+    a, mem = base.model, base.bank[k]
+    h, n, m = a.B.shape
+    sel = np.asarray(mem.sensors, int)
     used = [sensors[j] for j in sel]
-    Qb = np.asarray(a[f"bank{k}_Q"], float)
+    Qb = np.asarray(mem.Q, float)
     parts = []
     for i, s in enumerate(_vertex_list(systems, h, f"bank member {k} (without {sensors[k]!r})")):
         what = f"bank member {k} (without {sensors[k]!r}, vertex {i})"
@@ -254,33 +257,32 @@ def _member(ct, systems, base, coords, sensors, k: int) -> dict[str, np.ndarray]
     _same_t2(T2, f"bank member {k}")
     N, G, L, T2 = np.stack(N), np.stack(G), np.stack(L), T2[0]
     Cs, Dk, W = (
-        np.asarray(a["C"], float)[sel],
-        np.asarray(a["Dd"], float)[sel],
-        np.asarray(a[f"bank{k}_W"], float),
+        np.asarray(a.C, float)[sel],
+        np.asarray(a.Dd, float)[sel],
+        np.asarray(mem.W, float),
     )
-    Bd, Cr, Dr = error_system(a["R"], Cs, Dk, N, L, T2, W, Q)
-    pre = f"bank{k}"
-    return {
-        f"{pre}_N": N,
-        f"{pre}_G": G,
-        f"{pre}_L": L,
-        f"{pre}_T2": T2,
-        f"{pre}_K": L - N @ T2,
-        f"{pre}_W": W,
-        f"{pre}_C": Cs @ Q,
-        f"{pre}_Q": Q,
-        f"{pre}_sensors": sel,
-        f"{pre}_Bd": Bd,
-        f"{pre}_Cr": Cr,
-        f"{pre}_Dr": Dr,
-        f"{pre}_gamma": np.array(np.nan),
-        f"{pre}_P": np.full((nk, nk), np.nan),
-    }
+    Bd, Cr, Dr = error_system(a.R, Cs, Dk, N, L, T2, W, Q)
+    return MemberDesign(
+        N=N,
+        G=G,
+        L=L,
+        K=L - N @ T2,
+        T2=T2,
+        W=W,
+        C=Cs @ Q,
+        Q=Q,
+        sensors=sel,
+        Bd=Bd,
+        Cr=Cr,
+        Dr=Dr,
+        gamma=np.array(np.nan),
+        P=np.full((nk, nk), np.nan),
+    )
 
 
-def _controller(ct, systems, base, coords, tracked) -> dict[str, np.ndarray]:
-    a = base.arrays
-    h, n, m = a["B"].shape
+def _controller(ct, systems, base: Design, coords, tracked) -> ControllerDesign:
+    a = base.model
+    h, n, m = a.B.shape
     t = len(tracked)
     mu = input_names(coords)
     ins = estimate_outputs(coords) + [f"eps_{s}" for s in tracked]
@@ -305,26 +307,28 @@ def _controller(ct, systems, base, coords, tracked) -> dict[str, np.ndarray]:
                 f"{what}: matrix D is {D.shape[0]}x{D.shape[1]}, expected {m}x{n + t} (mu from [x_hat; eps])"
             )
         Ks.append(D[oi][:, ii])
-    arrays = {
-        "controller_K": np.stack(Ks),
-        "controller_X": np.full((n + t, n + t), np.nan),
-        "controller_gamma": np.array(np.nan),
-    }
-    return arrays
+    K = np.stack(Ks)
+    return dataclasses.replace(
+        base.controller,
+        K=K,
+        Acl=augmented_closed_loops(a.A, a.B, a.Ct, K),
+        X=np.full((n + t, n + t), np.nan),
+        gamma=np.array(np.nan),
+    )
 
 
-def bank_incidence(arrays: dict, tol: float = 1e-6) -> np.ndarray:
-    """Table 2 from the arrays: ``[r, k] = 1`` when residual r responds to a fault on sensor k.
+def bank_incidence(bank: Sequence[MemberDesign], tol: float = 1e-6) -> np.ndarray:
+    """Table 2 from the bank: ``[r, k] = 1`` when residual r responds to a fault on sensor k.
 
     The transfer ``W^r [(I - C^r T2^r) e_k - C^r (sI - N^r)^-1 L^r e_k]`` (docs/design.md, GOS bank), its peak
     over a frequency grid and every vertex above ``tol``.
     """
-    p = int(np.asarray(arrays["C"]).shape[0])
+    p = len(bank)
     omega = np.concatenate([[0.0], np.logspace(-3, 3, 61)])
     inc = np.zeros((p, p))
-    for r in range(p):
-        N, L, T2, W, C = (np.asarray(arrays[f"bank{r}_{s}"], float) for s in ("N", "L", "T2", "W", "C"))
-        sel = [int(j) for j in np.asarray(arrays[f"bank{r}_sensors"])]
+    for r, mem in enumerate(bank):
+        N, L, T2, W, C = (np.asarray(v, float) for v in (mem.N, mem.L, mem.T2, mem.W, mem.C))
+        sel = mem.selection
         nk, pk = N.shape[1], len(sel)
         for pos, k in enumerate(sel):
             e = np.eye(pk)[pos]
@@ -374,35 +378,43 @@ def from_control(
     meta = dict(base.meta)
     coords = meta.get("coordinates", "heading")
     sensors, tracked = list(meta["sensors"]), list(meta["tracked"])
-    arrays = {k: np.asarray(v) for k, v in base.arrays.items()}
+    new_observer, new_bank, new_controller = base.observer, list(base.bank), base.controller
     parts: list[str] = []
     if observer is not None:
-        arrays.update(_main_observer(ct, observer, base, coords, sensors))
+        new_observer = _main_observer(ct, observer, base, coords, sensors)
         parts.append("observer")
     for k, sys_k in _bank_items(bank, sensors):
-        arrays.update(_member(ct, sys_k, base, coords, sensors, k))
+        new_bank[k] = _member(ct, sys_k, base, coords, sensors, k)
         parts.append(f"bank{k}")
     if controller is not None:
-        arrays.update(_controller(ct, controller, base, coords, tracked))
-        arrays["controller_Acl"] = augmented_closed_loops(arrays)
+        new_controller = _controller(ct, controller, base, coords, tracked)
         parts.append("controller")
-    prev = [str(s) for s in np.atleast_1d(base.arrays.get("imported", np.array([], dtype=str)))]
+    prev = [] if base.imported is None else [str(s) for s in np.atleast_1d(base.imported)]
     parts_all = sorted(set(prev) | set(parts), key=lambda s: (s != "observer", s))
-    arrays["imported"] = np.array(parts_all)
     disk = np.full(2, np.nan) if pole_disk is None else np.asarray(pole_disk, float)
     if disk.shape != (2,) or (pole_disk is not None and not (disk[1] > 0 and np.all(np.isfinite(disk)))):
         raise ConfigError(f"pole_disk must be (centre, radius) with radius > 0, got {pole_disk!r}")
-    arrays["imported_disk"] = disk
-    inc = bank_incidence(arrays)
-    arrays["incidence"] = inc
-    rep = verify_arrays(arrays)
+    inc = bank_incidence(new_bank)
+    design = dataclasses.replace(
+        base,
+        observer=new_observer,
+        bank=tuple(new_bank),
+        controller=new_controller,
+        incidence=inc,
+        imported=np.array(parts_all),
+        imported_disk=disk,
+        meta=meta,
+        path=None,
+        origin="",
+    )
+    rep = verify_arrays(design.arrays)
     if not rep.ok:
         bad = [c for c in rep.checks if c.applicable and not c.ok]
         raise CertificateError(
             "imported design fails "
             + "; ".join(f"{c.name} ({c.detail}: {c.value:.4g} vs {c.bound:.4g})" for c in bad)
         )
-    meta.update(_meta_update(meta, arrays, rep, parts, parts_all, inc, sensors, base, source, ct))
+    meta.update(_meta_update(meta, design, rep, parts, parts_all, inc, sensors, base, source, ct))
     # the base's LMI numbers do not describe imported parts: dropped, not carried over
     stale = ["design_hash", "wall_seconds"]
     if "observer" in parts_all:
@@ -411,7 +423,7 @@ def from_control(
         stale += ["gamma_c", "gamma_c_dc_lower_bound", "controller_cond_X"]
     for key in stale:
         meta.pop(key, None)
-    return Design(arrays=arrays, meta=meta)
+    return design
 
 
 def _bank_items(bank, sensors) -> list[tuple[int, Any]]:
@@ -437,7 +449,7 @@ def _bank_items(bank, sensors) -> list[tuple[int, Any]]:
     return [(k, s) for k, s in enumerate(seq) if s is not None]
 
 
-def _meta_update(meta, arrays, rep, parts, parts_all, inc, sensors, base, source, ct) -> dict:
+def _meta_update(meta, design: Design, rep, parts, parts_all, inc, sensors, base, source, ct) -> dict:
     from .bank import isolability  # the same definition as the synthesis' (loads cvxpy: offline only)
 
     iso = isolability(inc)
@@ -445,7 +457,7 @@ def _meta_update(meta, arrays, rep, parts, parts_all, inc, sensors, base, source
     bank_meta = [dict(b) for b in meta.get("bank", [{"excluded": s} for s in sensors])]
     for k, b in enumerate(bank_meta):
         if f"bank{k}" in parts_all:
-            b.update({"dim": int(arrays[f"bank{k}_N"].shape[1]), "gamma": None, "imported": True})
+            b.update({"dim": design.bank[k].dim, "gamma": None, "imported": True})
     hinf = {c.name[:-5]: c.value for c in rep.checks if c.name.endswith("_hinf")}
     prov = dict(meta.get("provenance") or {})
     history = list(prov.get("history", [])) + (
@@ -481,7 +493,7 @@ def _meta_update(meta, arrays, rep, parts, parts_all, inc, sensors, base, source
         "versions": versions(),
     }
     if "observer" in parts_all:
-        N0 = arrays["observer_N"][0]
+        N0 = design.observer.N[0]
         out["observer_eigs"] = {
             "max_real": float(np.linalg.eigvals(N0).real.max()),
             "min_real": float(np.linalg.eigvals(N0).real.min()),

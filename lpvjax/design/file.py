@@ -15,7 +15,7 @@ import json
 import math
 import zipfile
 import zlib
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +26,14 @@ from ..io import atomic_savez, atomic_write_json, file_sha256
 from .consistency import inconsistencies
 from .kinematic import RESIDUALS, parse_figures
 from .params import QuadrotorParams
+from .parts import (
+    ControllerDesign,
+    KinematicFilterDesign,
+    LPVDesign,
+    MemberDesign,
+    ObserverDesign,
+    YawDesign,
+)
 
 LAYOUT_VERSION = 1
 
@@ -208,28 +216,176 @@ class DesignConfig:
         return cls(**d)
 
 
+#: Key order of ``design.npz`` (the order :meth:`Design.save` writes; the file's sha256 is the design hash).
+_MODEL_KEYS = tuple(f.name for f in dataclasses.fields(LPVDesign))
+_OBSERVER_KEYS = ("N", "G", "L", "K", "T1", "T2", "W", "Bd", "Cr", "Dr", "gamma", "P")
+_CONTROLLER_KEYS = ("K", "Acl", "alpha", "X", "gamma")
+_YAW_KEYS = ("A", "B", "C", "D", "L", "P", "gamma", "disk")
+_MEMBER_KEYS = ("N", "G", "L", "K", "T2", "W", "C", "Q", "sensors", "Bd", "Cr", "Dr", "gamma", "P")
+_KINEMATIC_KEYS = ("figures", "r_phys", "P", "K", "S", "W")
+
+
+def _put(out: dict[str, np.ndarray], key: str, value: np.ndarray | None) -> None:
+    if value is not None:
+        out[key] = value
+
+
 @dataclasses.dataclass
 class Design:
-    """A frozen design: arrays (``design.npz``) and metadata (``design.json``).
+    """A frozen design: its typed parts (``design.npz``) and metadata (``design.json``).
 
-    ``origin`` says where it came from, for reports: the folder it was loaded from (and whether this run
-    synthesized it, see :func:`resolve_design`); empty for a design built in memory.
+    Attributes
+    ----------
+    model : LPVDesign
+        The LPV vertex model, sensors and tracked outputs.
+    observer : ObserverDesign
+        The main observer (its ``disk`` is the pole disk of the observers).
+    bank : tuple of MemberDesign
+        The GOS bank, member ``k`` without sensor ``k``.
+    incidence : ndarray (p, p)
+        Table 2: residual ``r`` responds to a fault on sensor ``k``.
+    controller : ControllerDesign
+    meta : dict
+        ``design.json``.
+    yaw : YawDesign or None
+        The yaw-channel observer of the input rotation ``yaw_observer`` (``None``: a design without one).
+    kinematic : KinematicFilterDesign or None
+        The IMU-driven residual generator (``None``: the design's residuals are the bank's).
+    imported : ndarray of str or None
+        The parts (``observer``, ``bank{k}``, ``controller``) imported from python-control
+        (:mod:`lpvjax.design.control_import`); ``None``: all synthesized by lpvjax.
+    imported_disk : ndarray (2,) or None
+        The pole region declared for the imported observers (NaN: none).
+    path : Path or None
+        The folder it was loaded from or saved to.
+    origin : str
+        Where it came from, for reports: the folder it was loaded from (and whether this run synthesized it,
+        see :func:`resolve_design`); empty for a design built in memory.
+    extra : dict
+        Arrays of a loaded file outside the layout, written back unchanged.
     """
 
-    arrays: dict[str, np.ndarray]
+    model: LPVDesign
+    observer: ObserverDesign
+    bank: tuple[MemberDesign, ...]
+    incidence: np.ndarray
+    controller: ControllerDesign
     meta: dict[str, Any]
+    yaw: YawDesign | None = None
+    kinematic: KinematicFilterDesign | None = None
+    imported: np.ndarray | None = None
+    imported_disk: np.ndarray | None = None
     path: Path | None = None
     origin: str = ""
+    extra: dict[str, np.ndarray] = dataclasses.field(default_factory=dict)
+
+    @classmethod
+    def from_arrays(
+        cls,
+        arrays: Mapping[str, np.ndarray],
+        meta: dict[str, Any],
+        path: Path | None = None,
+        origin: str = "",
+    ) -> Design:
+        """The design of the arrays of a ``design.npz`` (complete: :func:`missing_arrays` is empty)."""
+        a = dict(arrays)
+        used: set[str] = set()
+
+        def take(key: str) -> np.ndarray:
+            used.add(key)
+            return a[key]
+
+        def opt(key: str) -> np.ndarray | None:
+            return take(key) if key in a else None
+
+        model = LPVDesign(**{k: take(k) for k in _MODEL_KEYS})
+        observer = ObserverDesign(
+            **{k: take(f"observer_{k}") for k in _OBSERVER_KEYS if k not in ("K", "T1")},
+            disk=take("disk"),
+            K=opt("observer_K"),
+            T1=opt("observer_T1"),
+        )
+        p = int(np.shape(a["C"])[0])
+        bank = tuple(
+            MemberDesign(
+                **{s: take(f"bank{k}_{s}") for s in _MEMBER_KEYS if s != "K"},
+                K=opt(f"bank{k}_K"),
+            )
+            for k in range(p)
+        )
+        controller = ControllerDesign(
+            **{k: take(f"controller_{k}") for k in _CONTROLLER_KEYS if k != "gamma"},
+            gamma=opt("controller_gamma"),
+        )
+        yaw = YawDesign(**{k: take(f"yaw_{k}") for k in _YAW_KEYS}) if "yaw_L" in a else None
+        kinematic = (
+            KinematicFilterDesign(**{k: take(f"kinematic_{k}") for k in _KINEMATIC_KEYS})
+            if "kinematic_W" in a
+            else None
+        )
+        incidence = take("incidence")
+        imported, imported_disk = opt("imported"), opt("imported_disk")
+        extra = {k: v for k, v in a.items() if k not in used}
+        return cls(
+            model=model,
+            observer=observer,
+            bank=bank,
+            incidence=incidence,
+            controller=controller,
+            meta=meta,
+            yaw=yaw,
+            kinematic=kinematic,
+            imported=imported,
+            imported_disk=imported_disk,
+            path=path,
+            origin=origin,
+            extra=extra,
+        )
+
+    @property
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The arrays of ``design.npz``, keyed and ordered as the file stores them."""
+        out: dict[str, np.ndarray] = {k: getattr(self.model, k) for k in _MODEL_KEYS}
+        out["disk"] = self.observer.disk
+        for k in _OBSERVER_KEYS:
+            _put(out, f"observer_{k}", getattr(self.observer, k))
+        out["incidence"] = self.incidence
+        for k in _CONTROLLER_KEYS:
+            _put(out, f"controller_{k}", getattr(self.controller, k))
+        if self.yaw is not None:
+            for k in _YAW_KEYS:
+                out[f"yaw_{k}"] = getattr(self.yaw, k)
+        for i, mem in enumerate(self.bank):
+            for k in _MEMBER_KEYS:
+                _put(out, f"bank{i}_{k}", getattr(mem, k))
+        if self.kinematic is not None:
+            for k in _KINEMATIC_KEYS:
+                out[f"kinematic_{k}"] = getattr(self.kinematic, k)
+        _put(out, "imported", self.imported)
+        _put(out, "imported_disk", self.imported_disk)
+        out.update(self.extra)
+        return out
 
     @property
     def hash(self) -> str:
         if self.path is not None and (self.path / "design.npz").exists():
             return file_sha256(self.path / "design.npz")
         h = hashlib.sha256()
-        for k in sorted(self.arrays):
+        arrays = self.arrays
+        for k in sorted(arrays):
             h.update(k.encode())
-            h.update(np.ascontiguousarray(self.arrays[k]).tobytes())
+            h.update(np.ascontiguousarray(arrays[k]).tobytes())
         return h.hexdigest()
+
+    @property
+    def p(self) -> int:
+        """Number of sensors (and of bank members)."""
+        return self.model.p
+
+    @property
+    def residuals(self) -> str:
+        """The residual generator: ``"imu"`` (:attr:`kinematic`) or ``"paper"`` (the bank)."""
+        return str(self.meta.get("residuals", "paper"))
 
     @property
     def sensors(self) -> list[str]:
@@ -249,7 +405,7 @@ class Design:
 
     @property
     def n_sensors(self) -> int:
-        return int(self.arrays["C"].shape[0])
+        return int(self.model.C.shape[0])
 
     def save(self, out: str | Path) -> Path:
         """Write ``out/design.npz`` and ``out/design.json`` atomically."""
@@ -261,6 +417,15 @@ class Design:
         atomic_write_json(out / "design.json", meta)
         self.meta = meta
         return out
+
+
+def as_design(design: Design | Mapping[str, Any]) -> Design:
+    """A :class:`Design`; the design of a ``{"arrays", "meta"}`` mapping or of a ``design.npz``'s arrays."""
+    if isinstance(design, Design):
+        return design
+    if "arrays" in design:
+        return Design.from_arrays(design["arrays"], dict(design.get("meta", {})))
+    return Design.from_arrays(design, {})
 
 
 def load_design(path: str | Path) -> Design:
@@ -317,7 +482,7 @@ def load_design(path: str | Path) -> Design:
     if bad:
         more = f" (and {len(bad) - 1} more problems)" if len(bad) > 1 else ""
         raise DesignFileError(f"design file {npz}: {bad[0]}{more}; {redo}")
-    return Design(arrays=arrays, meta=meta, path=path, origin=str(path.resolve()))
+    return Design.from_arrays(arrays, meta, path=path, origin=str(path.resolve()))
 
 
 def parse_floats(text: str | Sequence[float], field: str) -> tuple[float, ...]:

@@ -58,7 +58,7 @@ __all__ = [
     "KinematicFilter",
     "design_filter",
     "DESIGN_DT",
-    "kinematic_arrays",
+    "figures_from",
     "figures_of",
 ]
 
@@ -279,24 +279,16 @@ def _design_filter(sensor_idx, Dd, r_phys, figure_items, dt) -> KinematicFilter:
 DESIGN_DT = 0.01
 
 
-def kinematic_arrays(sensor_idx, Dd, r_phys, figures: Mapping[str, float] | None) -> dict[str, np.ndarray]:
-    """The design-file arrays of the kinematic residual generator, at :data:`DESIGN_DT`: ``kinematic_figures``
-    (:data:`FIGURE_NAMES` order), ``kinematic_r_phys``, the steady ``kinematic_P``, ``kinematic_K``,
-    ``kinematic_S`` and the whitening ``kinematic_W`` (``p, p-1, p-1``)."""
-    f = parse_figures(figures)
-    F = design_filter(sensor_idx, Dd, r_phys, f, DESIGN_DT)
-    return {
-        "kinematic_figures": np.array([f[k] for k in FIGURE_NAMES]),
-        "kinematic_r_phys": np.asarray(r_phys, float),
-        **{f"kinematic_{k}": np.array(F[v]) for k, v in (("P", "P"), ("K", "K_ss"), ("S", "S"), ("W", "W"))},
-    }
-
-
-def figures_of(arrays: Mapping[str, np.ndarray]) -> dict[str, float]:
-    """The design figures stored in ``kinematic_figures``."""
-    v = np.asarray(arrays["kinematic_figures"], float).reshape(-1)
+def figures_from(values) -> dict[str, float]:
+    """The design figures of their stored vector (:data:`FIGURE_NAMES` order)."""
+    v = np.asarray(values, float).reshape(-1)
     if v.shape != (len(FIGURE_NAMES),):
         raise ConfigError(
             f"kinematic_figures has {v.size} values, expected {len(FIGURE_NAMES)} ({', '.join(FIGURE_NAMES)})"
         )
     return dict(zip(FIGURE_NAMES, (float(x) for x in v)))
+
+
+def figures_of(arrays: Mapping[str, np.ndarray]) -> dict[str, float]:
+    """The design figures stored in ``kinematic_figures``."""
+    return figures_from(arrays["kinematic_figures"])

@@ -21,8 +21,12 @@ so it is an autonomous error system, whatever the plant does, iff ``M A_i - N_i 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from .file import Design
 
 __all__ = ["blend", "observer_condition", "error_system", "LoopMatrices", "closed_loop", "tracked_map"]
 
@@ -83,15 +87,15 @@ def error_system(R, C, Dd, N, L, T2, W, Q=None):
     return Bd, W @ Cq, W @ (np.eye(C.shape[0]) - Cq @ T2) @ Dd
 
 
-def tracked_map(arrays: dict) -> tuple[np.ndarray, np.ndarray]:
+def tracked_map(design: Design) -> tuple[np.ndarray, np.ndarray]:
     """``(Sy (t, p), Sz (t, n))``: the comparator's tracked outputs ``y_t = Sy y + Sz z`` (Eq. 8).
 
     A tracked output that is a sensor is measured; any other is the main estimate ``z + T2 y``.
     """
-    sidx = [int(i) for i in np.asarray(arrays["sensor_idx"])]
-    T2 = np.asarray(arrays["observer_T2"], float)
+    sidx = [int(i) for i in np.asarray(design.model.sensor_idx)]
+    T2 = np.asarray(design.observer.T2, float)
     n, p = T2.shape
-    tidx = [int(i) for i in np.asarray(arrays["tracked_idx"])]
+    tidx = [int(i) for i in np.asarray(design.model.tracked_idx)]
     Sy, Sz = np.zeros((len(tidx), p)), np.zeros((len(tidx), n))
     for j, i in enumerate(tidx):
         if i in sidx:
@@ -122,7 +126,7 @@ class LoopMatrices:
     bank_dims: tuple[int, ...]
 
 
-def closed_loop(arrays: dict, rho: np.ndarray, bank: bool = True) -> LoopMatrices:
+def closed_loop(design: Design, rho: np.ndarray, bank: bool = True) -> LoopMatrices:
     """The linear closed loop of ``docs/interfaces.md``'s on-line equations at frozen weights ``rho``.
 
     Plant ``x' = A x + B mu + R d``, ``y = C x + D_d d + f``; main observer ``z' = N z + G mu + L y``,
@@ -132,33 +136,32 @@ def closed_loop(arrays: dict, rho: np.ndarray, bank: bool = True) -> LoopMatrice
 
     Parameters
     ----------
-    arrays : dict
-        Arrays of a design file.
+    design : Design
     rho : ndarray (h,)
         Frozen scheduling weights (``e_i``: vertex ``i``).
     bank : bool
         Include the bank members (states and residual outputs).
     """
-    a = arrays
-    A, B, R = (blend(a[k], rho) for k in ("A", "B", "R"))
-    C, Dd, Ct = (np.asarray(a[k], float) for k in ("C", "Dd", "Ct"))
-    N, G, L = (blend(a[f"observer_{k}"], rho) for k in ("N", "G", "L"))
-    T2 = np.asarray(a["observer_T2"], float)
-    K = blend(a["controller_K"], rho)
+    a, obs = design.model, design.observer
+    A, B, R = (blend(M, rho) for M in (a.A, a.B, a.R))
+    C, Dd, Ct = (np.asarray(M, float) for M in (a.C, a.Dd, a.Ct))
+    N, G, L = (blend(M, rho) for M in (obs.N, obs.G, obs.L))
+    T2 = np.asarray(obs.T2, float)
+    K = blend(design.controller.K, rho)
     n, p, q, t = A.shape[0], C.shape[0], Dd.shape[1], Ct.shape[0]
     members = []
     if bank:
-        for k in range(p):
+        for mem in design.bank:
             sel = np.zeros((p - 1, p))
-            sel[np.arange(p - 1), np.asarray(a[f"bank{k}_sensors"]).astype(int)] = 1.0
+            sel[np.arange(p - 1), np.asarray(mem.sensors).astype(int)] = 1.0
             members.append(
                 (
-                    blend(a[f"bank{k}_N"], rho),
-                    blend(a[f"bank{k}_G"], rho),
-                    blend(a[f"bank{k}_L"], rho),
-                    np.asarray(a[f"bank{k}_T2"], float),
-                    np.asarray(a[f"bank{k}_W"], float),
-                    np.asarray(a[f"bank{k}_C"], float),
+                    blend(mem.N, rho),
+                    blend(mem.G, rho),
+                    blend(mem.L, rho),
+                    np.asarray(mem.T2, float),
+                    np.asarray(mem.W, float),
+                    np.asarray(mem.C, float),
                     sel,
                 )
             )
@@ -173,7 +176,7 @@ def closed_loop(arrays: dict, rho: np.ndarray, bank: bool = True) -> LoopMatrice
     yX[:, ix], yU[:, t : t + q], yU[:, t + q :] = C, Dd, np.eye(p)
     hX, hU = T2 @ yX, T2 @ yU
     hX[:, iz] += np.eye(n)
-    Sy, Sz = tracked_map(a)
+    Sy, Sz = tracked_map(design)
     tX, tU = Sy @ yX, Sy @ yU
     tX[:, iz] += Sz
     eX = np.zeros((t, ns))

@@ -8,9 +8,10 @@ Corollary 1), the GOS bank and its incidence matrix (Eq. 34-35, Table 2) and the
 
 from __future__ import annotations
 
+import dataclasses
 import time
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
@@ -18,16 +19,25 @@ import numpy as np
 from ..errors import ConfigError
 from ..io import versions
 from ..progress import Progress
+from . import kinematic as kin
 from .bank import incidence_matrix, isolability, synthesize_bank
-from .certificates import verify_arrays
+from .certificates import verify_design
 from .controller import synthesize_controller
 from .file import LAYOUT_VERSION, Design, DesignConfig
-from .kinematic import kinematic_arrays, parse_figures
+from .kinematic import parse_figures
 from .lpv import build_lpv
 from .observer import is_observable, synthesize_observer, weighting
+from .parts import (
+    ControllerDesign,
+    KinematicFilterDesign,
+    LPVDesign,
+    MemberDesign,
+    ObserverDesign,
+    YawDesign,
+)
 from .yaw import synthesize_yaw_observer
 
-__all__ = ["synthesize"]
+__all__ = ["synthesize", "kinematic_filter"]
 
 
 def synthesize(
@@ -154,18 +164,16 @@ def _synthesize(config: DesignConfig, verify: bool, say: Callable[[str], None], 
         f"{yaw.info.seconds:.2f} s)"
     )
     prog.update(1, label="now: certificates" if verify else "done")
-    arrays = _design_arrays(config, model, obs, bank, inc, ctrl, Dt, yaw)
     meta = _design_meta(config, model, obs, bank, inc, iso, ctrl, Dt, yaw)
+    design = _design_parts(config, model, obs, bank, inc, ctrl, Dt, yaw, meta)
     if config.residuals == "imu":  # the IMU-driven kinematic residual generator (lpvjax.design.kinematic)
-        arrays.update(kinematic_arrays(model.sensor_idx, model.Dd, _r_phys(model), config.kinematic))
+        kf = kinematic_filter(model.sensor_idx, model.Dd, _r_phys(model), config.kinematic)
+        design = dataclasses.replace(design, kinematic=kf)
         meta["residuals"] = "imu"
         meta["kinematic"] = parse_figures(config.kinematic)
-        say(
-            f"kinematic residuals: steady gains {np.round(np.abs(arrays['kinematic_K']).max(axis=0), 4).tolist()}"
-        )
-    design = Design(arrays=arrays, meta=meta)
+        say(f"kinematic residuals: steady gains {np.round(np.abs(kf.K).max(axis=0), 4).tolist()}")
     if verify:
-        rep = verify_arrays(arrays, meta)
+        rep = verify_design(design)
         meta["certificates"] = rep.as_list()
         meta["certificates_ok"] = rep.ok
         # actual H-infinity norms (frequency sweep) next to the LMI bounds gamma
@@ -176,75 +184,94 @@ def _synthesize(config: DesignConfig, verify: bool, say: Callable[[str], None], 
     return design
 
 
+def kinematic_filter(sensor_idx, Dd, r_phys, figures: Mapping[str, float] | None) -> KinematicFilterDesign:
+    """The kinematic residual generator a design stores (:mod:`lpvjax.design.kinematic`, at its ``DESIGN_DT``):
+    its figures (``FIGURE_NAMES`` order), ``r_phys``, the steady ``P`` and ``K`` (``K_ss``), and the whitening
+    ``S``, ``W`` (``p, p-1, p-1``)."""
+    f = parse_figures(figures)
+    F = kin.design_filter(sensor_idx, Dd, r_phys, f, kin.DESIGN_DT)
+    return KinematicFilterDesign(
+        figures=np.array([f[k] for k in kin.FIGURE_NAMES]),
+        r_phys=np.asarray(r_phys, float),
+        P=np.array(F["P"]),
+        K=np.array(F["K_ss"]),
+        S=np.array(F["S"]),
+        W=np.array(F["W"]),
+    )
+
+
 def _r_phys(model) -> np.ndarray:
     """``R d`` on the physical state derivative (the simulator's ``r_phys``: vertex 0's column)."""
     return np.asarray(model.R[0][:, 0], float)
 
 
-def _design_arrays(config: DesignConfig, model, obs, bank, inc, ctrl, Dt, yaw) -> dict[str, np.ndarray]:
-    """The arrays of ``design.npz`` (``docs/interfaces.md``, section 1) from the solved parts."""
-    arrays: dict[str, np.ndarray] = {
-        "psi_vertices": model.psi_vertices,
-        "sigma": np.array(model.sigma),
-        "A": model.A,
-        "B": model.B,
-        "R": model.R,
-        "C": model.C,
-        "Dd": model.Dd,
-        "Ct": model.Ct,
-        "Dt": Dt,
-        "sensor_idx": model.sensor_idx,
-        "tracked_idx": model.tracked_idx,
-        "u_eq": model.u_eq,
-        "disk": np.array(config.disk, float),
-        "observer_N": obs.N,
-        "observer_G": obs.G,
-        "observer_L": obs.L,
-        "observer_K": obs.K,
-        "observer_T1": obs.T1,
-        "observer_T2": obs.T2,
-        "observer_W": obs.W,
-        "observer_Bd": obs.Bd,
-        "observer_Cr": obs.Cr,
-        "observer_Dr": obs.Dr,
-        "observer_gamma": np.array(obs.gamma),
-        "observer_P": obs.P,
-        "incidence": inc,
-        "controller_K": ctrl.K,
-        "controller_Acl": ctrl.Acl,
-        "controller_alpha": np.array(ctrl.alpha),
-        "controller_X": ctrl.X,
-        "controller_gamma": np.array(ctrl.gamma_c),
-        "yaw_A": yaw.A,
-        "yaw_B": yaw.B,
-        "yaw_C": yaw.C,
-        "yaw_D": yaw.D,
-        "yaw_L": yaw.L,
-        "yaw_P": yaw.P,
-        "yaw_gamma": np.array(yaw.gamma),
-        "yaw_disk": np.array(config.yaw_disk, float),
-    }
-    for mem in bank:
-        k, g = mem.excluded, mem.gains
-        arrays.update(
-            {
-                f"bank{k}_N": g.N,
-                f"bank{k}_G": g.G,
-                f"bank{k}_L": g.L,
-                f"bank{k}_K": g.K,
-                f"bank{k}_T2": g.T2,
-                f"bank{k}_W": g.W,
-                f"bank{k}_C": mem.C,
-                f"bank{k}_Q": mem.Q,
-                f"bank{k}_sensors": mem.sensors,
-                f"bank{k}_Bd": g.Bd,
-                f"bank{k}_Cr": g.Cr,
-                f"bank{k}_Dr": g.Dr,
-                f"bank{k}_gamma": np.array(g.gamma),
-                f"bank{k}_P": g.P,
-            }
-        )
-    return arrays
+def _design_parts(config: DesignConfig, model, obs, bank, inc, ctrl, Dt, yaw, meta: dict[str, Any]) -> Design:
+    """The design (``docs/interfaces.md``, section 1) of the solved parts."""
+    return Design(
+        model=LPVDesign(
+            psi_vertices=model.psi_vertices,
+            sigma=np.array(model.sigma),
+            A=model.A,
+            B=model.B,
+            R=model.R,
+            C=model.C,
+            Dd=model.Dd,
+            Ct=model.Ct,
+            Dt=Dt,
+            sensor_idx=model.sensor_idx,
+            tracked_idx=model.tracked_idx,
+            u_eq=model.u_eq,
+        ),
+        observer=ObserverDesign(
+            N=obs.N,
+            G=obs.G,
+            L=obs.L,
+            K=obs.K,
+            T1=obs.T1,
+            T2=obs.T2,
+            W=obs.W,
+            Bd=obs.Bd,
+            Cr=obs.Cr,
+            Dr=obs.Dr,
+            gamma=np.array(obs.gamma),
+            P=obs.P,
+            disk=np.array(config.disk, float),
+        ),
+        bank=tuple(
+            MemberDesign(
+                N=mem.gains.N,
+                G=mem.gains.G,
+                L=mem.gains.L,
+                K=mem.gains.K,
+                T2=mem.gains.T2,
+                W=mem.gains.W,
+                C=mem.C,
+                Q=mem.Q,
+                sensors=mem.sensors,
+                Bd=mem.gains.Bd,
+                Cr=mem.gains.Cr,
+                Dr=mem.gains.Dr,
+                gamma=np.array(mem.gains.gamma),
+                P=mem.gains.P,
+            )
+            for mem in bank  # member k excludes sensor k
+        ),
+        incidence=inc,
+        controller=ControllerDesign(
+            K=ctrl.K, Acl=ctrl.Acl, alpha=np.array(ctrl.alpha), X=ctrl.X, gamma=np.array(ctrl.gamma_c)
+        ),
+        yaw=YawDesign(
+            A=yaw.A,
+            B=yaw.B,
+            C=yaw.C,
+            D=yaw.D,
+            L=yaw.L,
+            P=yaw.P,
+            gamma=np.array(yaw.gamma),
+            disk=np.array(config.yaw_disk, float),
+        ),
+        meta=meta,
+    )
 
 
 def _design_meta(config: DesignConfig, model, obs, bank, inc, iso, ctrl, Dt, yaw) -> dict[str, Any]:
