@@ -287,12 +287,22 @@ class Design:
         path: Path | None = None,
         origin: str = "",
     ) -> Design:
-        """The design of the arrays of a ``design.npz`` (complete: :func:`missing_arrays` is empty)."""
+        """The design of the arrays of a ``design.npz``.
+
+        Raises
+        ------
+        DesignFileError
+            An array a part needs is missing (naming it).
+        """
         a = dict(arrays)
         used: set[str] = set()
+        missing: list[str] = []
 
         def take(key: str) -> np.ndarray:
             used.add(key)
+            if key not in a:
+                missing.append(key)
+                return np.zeros(0)
             return a[key]
 
         def opt(key: str) -> np.ndarray | None:
@@ -305,7 +315,7 @@ class Design:
             K=opt("observer_K"),
             T1=opt("observer_T1"),
         )
-        p = int(np.shape(a["C"])[0])
+        p = int(np.shape(model.C)[0])
         bank = tuple(
             MemberDesign(
                 **{s: take(f"bank{k}_{s}") for s in _MEMBER_KEYS if s != "K"},
@@ -325,6 +335,9 @@ class Design:
         )
         incidence = take("incidence")
         imported, imported_disk = opt("imported"), opt("imported_disk")
+        if missing:
+            shown = ", ".join(missing[:8]) + (f" and {len(missing) - 8} more" if len(missing) > 8 else "")
+            raise DesignFileError(f"design lacks arrays {shown}; re-run 'lpvjax design'")
         extra = {k: v for k, v in a.items() if k not in used}
         return cls(
             model=model,

@@ -16,6 +16,8 @@ import numpy as np
 
 from ..design import kinematic as kin
 from ..design.consistency import inconsistencies
+from ..design.file import Design
+from ..design.file import as_design as _as_design
 from ..design.model import STATE_NAMES, QuadrotorParams
 from ..errors import ConfigError, DesignFileError
 
@@ -125,10 +127,13 @@ class KinematicDesign(NamedTuple):
 
 def kinematic_design(design, dt: float, dtype: str = "float64") -> KinematicDesign:
     """The :class:`KinematicDesign` of a design with ``residuals = "imu"``: gains at ``dt``, the stored whitening."""
-    a = design_arrays(design)
-    sidx = [int(v) for v in a["sensor_idx"]]
-    F = kin.design_filter(sidx, np.asarray(a["Dd"])[:, 0], a["kinematic_r_phys"], kin.figures_of(a), dt)
-    W = np.asarray(a["kinematic_W"], float)
+    d = as_design(design)
+    kf = d.kinematic
+    if kf is None:
+        raise DesignFileError("the design has no kinematic filter (residuals 'imu'); re-run 'lpvjax design'")
+    sidx = [int(v) for v in d.model.sensor_idx]
+    F = kin.design_filter(sidx, np.asarray(d.model.Dd)[:, 0], kf.r_phys, kf.figure_dict(), dt)
+    W = np.asarray(kf.W, float)
     p, ns = len(sidx), F["A"].shape[0]
     Wf = np.zeros((p, p * (p - 1)))
     for k in range(p):
@@ -155,8 +160,13 @@ def kinematic_design(design, dt: float, dtype: str = "float64") -> KinematicDesi
 
 
 def design_arrays(design) -> dict[str, np.ndarray]:
-    """The arrays of a :class:`~lpvjax.design.Design` (or of a ``{"arrays", "meta"}`` dict)."""
+    """The file arrays of a :class:`~lpvjax.design.Design` (or of a ``{"arrays", "meta"}`` dict)."""
     return design.arrays if hasattr(design, "arrays") else design["arrays"]
+
+
+def as_design(design) -> Design:
+    """The :class:`~lpvjax.design.Design` of a design or of a ``{"arrays", "meta"}`` dict."""
+    return _as_design(design)
 
 
 def design_meta(design) -> dict[str, Any]:
@@ -173,16 +183,16 @@ def design_hash(design) -> str:
 
 def design_names(design) -> tuple[list[str], list[str]]:
     """Sensor and tracked-output names of a design."""
-    meta, a = design_meta(design), design_arrays(design)
-    sensors = meta.get("sensors") or [STATE_NAMES[i] for i in a["sensor_idx"]]
-    tracked = meta.get("tracked") or [STATE_NAMES[i] for i in a["tracked_idx"]]
+    meta, m = design_meta(design), as_design(design).model
+    sensors = meta.get("sensors") or [STATE_NAMES[i] for i in m.sensor_idx]
+    tracked = meta.get("tracked") or [STATE_NAMES[i] for i in m.tracked_idx]
     return list(sensors), list(tracked)
 
 
 def design_residuals(design) -> str:
     """The design's residual generator: ``"paper"`` (the GOS bank) or ``"imu"`` (:mod:`lpvjax.design.kinematic`)."""
     kind = design_meta(design).get("residuals", "paper")
-    if kind == "imu" and "kinematic_W" not in design_arrays(design):
+    if kind == "imu" and as_design(design).kinematic is None:
         raise DesignFileError(
             "design.json says residuals 'imu' but design.npz lacks kinematic_W; re-run 'lpvjax design'"
         )
@@ -196,59 +206,33 @@ def design_params(design) -> QuadrotorParams:
 
 
 def check_design(design) -> None:
-    """Checks of the arrays the simulator uses: present, shapes, and :func:`~lpvjax.design.consistency.inconsistencies`
-    (finite, ``sensor_idx``, the GOS members' sensors, the incidence matrix); one-line :class:`DesignFileError`."""
-    a = design_arrays(design)
+    """Checks of the design the simulator uses: complete, shapes, and :func:`~lpvjax.design.consistency.inconsistencies`
+    of its file arrays (finite, ``sensor_idx``, the GOS members' sensors, the incidence matrix); one-line
+    :class:`DesignFileError`."""
     meta = design_meta(design)
     if meta.get("layout_version") != 1:
         raise DesignFileError(
             f"design layout_version {meta.get('layout_version')!r} is not 1; re-run 'lpvjax design'"
         )
-    need = [
-        "A",
-        "B",
-        "psi_vertices",
-        "sigma",
-        "R",
-        "C",
-        "Dd",
-        "sensor_idx",
-        "tracked_idx",
-        "u_eq",
-        "observer_N",
-        "observer_G",
-        "observer_L",
-        "observer_T2",
-        "observer_W",
-        "controller_K",
-        "incidence",
-    ]
-    missing = [k for k in need if k not in a]
-    if missing:
-        raise DesignFileError(f"design lacks arrays {missing}; re-run 'lpvjax design'")
-    p = a["C"].shape[0]
-    for k in range(p):
-        for s in ("N", "G", "L", "T2", "W", "C", "Q", "sensors"):
-            if f"bank{k}_{s}" not in a:
-                raise DesignFileError(
-                    f"design lacks bank{k}_{s} (GOS member without sensor {k}); re-run 'lpvjax design'"
-                )
-    if a["Dd"].shape[1] != 1:
+    d = as_design(design)  # every part complete (names the arrays a part lacks)
+    m = d.model
+    if m.Dd.shape[1] != 1:
         raise DesignFileError(
-            f"design Dd has {a['Dd'].shape[1]} disturbance columns; the simulator supports q = 1"
+            f"design Dd has {m.Dd.shape[1]} disturbance columns; the simulator supports q = 1"
         )
-    h, n, _ = a["observer_N"].shape
-    if a["controller_K"].shape != (h, a["u_eq"].shape[0], n + len(a["tracked_idx"])):
+    h, n, _ = d.observer.N.shape
+    K = d.controller.K
+    if K.shape != (h, m.u_eq.shape[0], n + len(m.tracked_idx)):
         raise DesignFileError(
-            f"design controller_K has shape {a['controller_K'].shape}, expected "
-            f"({h}, {a['u_eq'].shape[0]}, {n + len(a['tracked_idx'])})"
+            f"design controller_K has shape {K.shape}, expected "
+            f"({h}, {m.u_eq.shape[0]}, {n + len(m.tracked_idx)})"
         )
     sensors, _ = design_names(design)
     if "psi" not in sensors:
         raise DesignFileError(
             "design sensors do not include 'psi' (the observers are scheduled on the measured yaw)"
         )
-    R = np.asarray(a["R"])
+    R = np.asarray(m.R)
     if not np.allclose(R, R[:1]):
         raise DesignFileError("design R differs between vertices; the simulator needs one R")
     rotated = [4, 5, 9, 10]
@@ -256,21 +240,27 @@ def check_design(design) -> None:
         raise DesignFileError(
             "design R acts on rotated (tilt) states; the simulator needs R on unrotated states"
         )
-    bad = inconsistencies(a, meta)  # shapes, finiteness, sensor_idx, members' sensors, incidence: what runs
+    bad = inconsistencies(d.arrays, meta)  # shapes, finiteness, sensor_idx, members' sensors, incidence
     if bad:
         raise DesignFileError(f"design arrays are inconsistent: {'; '.join(bad[:3])}; re-run 'lpvjax design'")
 
 
-def _vertex_keys(a: dict[str, np.ndarray], p: int) -> list[str]:
-    keys = [
-        "observer_N",
-        "observer_G",
-        "observer_L",
-        "controller_K",
-        "A",
-        "B",
-    ]  # A, B: the supervisor's model
-    return keys + [f"bank{k}_{s}" for k in range(p) for s in ("N", "G", "L")]
+def _vertex_matrices(d: Design) -> list[np.ndarray]:
+    """The vertex stacks the step blends: observer, controller, the supervisor's model ``A``, ``B``, the bank."""
+    mats = [d.observer.N, d.observer.G, d.observer.L, d.controller.K, d.model.A, d.model.B]
+    return mats + [M for mem in d.bank for M in (mem.N, mem.G, mem.L)]
+
+
+def _first_vertex(d: Design) -> Design:
+    """The design with every blended vertex stack cut to vertex 0."""
+    replace = dataclasses.replace
+    return replace(
+        d,
+        observer=replace(d.observer, N=d.observer.N[:1], G=d.observer.G[:1], L=d.observer.L[:1]),
+        controller=replace(d.controller, K=d.controller.K[:1]),
+        model=replace(d.model, A=d.model.A[:1], B=d.model.B[:1]),
+        bank=tuple(replace(mem, N=mem.N[:1], G=mem.G[:1], L=mem.L[:1]) for mem in d.bank),
+    )
 
 
 def vertex_deviation(design) -> dict[str, float]:
@@ -282,10 +272,9 @@ def vertex_deviation(design) -> dict[str, float]:
         ``max_abs`` (largest ``|M_i - M_0|`` entry) and ``max_rel`` (the same relative to the largest entry of
         ``M_0``, matrix by matrix), over observer, bank and controller vertices.
     """
-    a = design_arrays(design)
     max_abs = max_rel = 0.0
-    for key in _vertex_keys(a, np.asarray(a["C"]).shape[0]):
-        M = np.asarray(a[key], float)
+    for M in _vertex_matrices(as_design(design)):
+        M = np.asarray(M, float)
         dev = float(np.max(np.abs(M - M[:1])))
         max_abs = max(max_abs, dev)
         max_rel = max(max_rel, dev / max(float(np.max(np.abs(M[0]))), np.finfo(float).tiny))
@@ -329,27 +318,28 @@ def prepare_design(
         ``info["collapse"]`` records the test (``h_design``, ``collapsed``, ``rtol``, ``max_rel``, ``max_abs``).
     """
     a, dev, h_design, collapsed = _load_arrays(design, layout, input_rotation, collapse, collapse_rtol)
+    yaw = a.yaw
     z = _dims(a)
     sel = _selections(a, z.p)
-    T2 = a["observer_T2"]
+    T2 = a.observer.T2
     M1 = _products_matrix(a, z, sel, state_feedback == "true")
     M2 = _observer_matrices(a, z, sel, layout)
-    sidx = [int(i) for i in a["sensor_idx"]]
+    sidx = [int(i) for i in a.model.sensor_idx]
     sup = _supervisor_matrices(a, z, sel)
     np_dtype = np.dtype(dtype)
     cast = lambda v: v.astype(np_dtype)  # noqa: E731
     sd = SimDesign(
-        psi_vertices=cast(a["psi_vertices"].astype(float)),
-        Dd=cast(a["Dd"][:, 0]),
-        u_eq=cast(a["u_eq"]),
+        psi_vertices=cast(a.model.psi_vertices.astype(float)),
+        Dd=cast(a.model.Dd[:, 0]),
+        u_eq=cast(a.model.u_eq),
         M1=cast(M1),
         M2=tuple(cast(b) for b in M2) if isinstance(M2, tuple) else cast(M2),
         Mt=cast(_tracked_matrix(a, z, sidx)),
         T2psi=cast(T2[3]),
-        K=cast(a["controller_K"]),
-        yaw_A=cast(a.get("yaw_A", np.zeros((2, 2)))),
-        yaw_B=cast(a.get("yaw_B", np.zeros((2, 1)))[:, 0]),
-        yaw_L=cast(a.get("yaw_L", np.zeros((2, 1)))[:, 0]),
+        K=cast(a.controller.K),
+        yaw_A=cast(np.zeros((2, 2)) if yaw is None else yaw.A),
+        yaw_B=cast((np.zeros((2, 1)) if yaw is None else yaw.B)[:, 0]),
+        yaw_L=cast((np.zeros((2, 1)) if yaw is None else yaw.L)[:, 0]),
         T2t=cast(T2.T),
         **{k: cast(v) for k, v in sup.items()},
         Mi=cast(_innovation_matrix(a, z)),
@@ -366,18 +356,18 @@ def prepare_design(
         "n_obs": n_obs,
         "bank_dims": tuple(dims),
         "offsets": offs,
-        "sigma": float(a["sigma"]),
+        "sigma": float(a.model.sigma),
         "psi_sensor": sensors.index("psi"),
         "sensor_idx": tuple(sidx),
-        "tracked_idx": tuple(int(v) for v in a["tracked_idx"]),
-        "r_phys": tuple(float(v) for v in a["R"][0, :, 0]),
+        "tracked_idx": tuple(int(v) for v in a.model.tracked_idx),
+        "r_phys": tuple(float(v) for v in a.model.R[0, :, 0]),
         "coordinates": design_meta(design).get("coordinates", "heading"),
         "params": design_params(design),
         "sensors": sensors,
         "tracked": tracked,
         "T2": T2,
-        "Q": [a[f"bank{k}_Q"] for k in range(p)],
-        "T2k": [a[f"bank{k}_T2"] for k in range(p)],
+        "Q": [mem.Q for mem in a.bank],
+        "T2k": [mem.T2 for mem in a.bank],
         "sel": sel,
     }
     return sd, info
@@ -400,54 +390,52 @@ def _load_arrays(design, layout: str, input_rotation: str, collapse: bool, colla
     """The design's arrays, validated, with the vertices collapsed when they are equal:
     ``(arrays, deviation, h_design, collapsed)``."""
     check_design(design)
-    if input_rotation == "yaw_observer" and "yaw_L" not in design_arrays(design):
+    d = as_design(design)
+    if input_rotation == "yaw_observer" and d.yaw is None:
         raise DesignFileError(
             "input_rotation 'yaw_observer' needs a design with a yaw observer (yaw_L); re-run 'lpvjax design'"
         )
     if layout not in LAYOUTS:
         raise ConfigError(f"layout must be one of {LAYOUTS}, got {layout!r}")
-    a = {k: np.asarray(v) for k, v in design_arrays(design).items()}
-    h = a["observer_N"].shape[0]
-    p = a["C"].shape[0]
-    dev = vertex_deviation(design)
+    h = d.observer.N.shape[0]
+    dev = vertex_deviation(d)
     collapsed = bool(collapse) and h > 1 and dev["max_rel"] <= collapse_rtol
     if collapsed:  # one vertex: the products shrink h-fold and the blend disappears (weights sum to one)
-        for key in _vertex_keys(a, p):
-            a[key] = a[key][:1]
-    return a, dev, h, collapsed
+        d = _first_vertex(d)
+    return d, dev, h, collapsed
 
 
-def _dims(a: dict[str, np.ndarray]) -> _Dims:
-    h, n, _ = a["observer_N"].shape
-    p = a["C"].shape[0]
-    dims = [a[f"bank{k}_N"].shape[1] for k in range(p)]
+def _dims(a: Design) -> _Dims:
+    h, n, _ = a.observer.N.shape
+    p = a.model.C.shape[0]
+    dims = [mem.N.shape[1] for mem in a.bank]
     return _Dims(
         h=h,
         n=n,
-        m=a["u_eq"].shape[0],
+        m=a.model.u_eq.shape[0],
         p=p,
-        t=len(a["tracked_idx"]),
+        t=len(a.model.tracked_idx),
         dims=dims,
         offs=np.cumsum([n] + dims)[:-1].tolist(),
         n_obs=n + sum(dims),
     )
 
 
-def _selections(a: dict[str, np.ndarray], p: int) -> list[np.ndarray]:
+def _selections(a: Design, p: int) -> list[np.ndarray]:
     """``S_k`` (p-1, p): the sensors bank member ``k`` reads, ``y^k = S_k y``."""
     sel = []
     for k in range(p):
         S = np.zeros((p - 1, p))
-        S[np.arange(p - 1), a[f"bank{k}_sensors"].astype(int)] = 1.0
+        S[np.arange(p - 1), a.bank[k].sensors.astype(int)] = 1.0
         sel.append(S)
     return sel
 
 
-def _products_matrix(a: dict[str, np.ndarray], z: _Dims, sel: list[np.ndarray], true_fb: bool) -> np.ndarray:
+def _products_matrix(a: Design, z: _Dims, sel: list[np.ndarray], true_fb: bool) -> np.ndarray:
     """``M1``: ``[s; eps; y (; xi)] @ M1`` = every vertex's controller output (Eq. 9) and every residual vector
     ``W^k (y^k - C^k (zeta^k + T2^k y^k))`` (Eq. 34)."""
     h, n, m, p, t = z.h, z.n, z.m, z.p, z.t
-    K, T2 = a["controller_K"], a["observer_T2"]
+    K, T2 = a.controller.K, a.observer.T2
     M1 = np.zeros((z.n_obs + t + p + (n if true_fb else 0), h * m + p * (p - 1)))
     ie, iy, ix = z.n_obs, z.n_obs + t, z.n_obs + t + p
     for j in range(h):
@@ -460,21 +448,20 @@ def _products_matrix(a: dict[str, np.ndarray], z: _Dims, sel: list[np.ndarray], 
             M1[iy : iy + p, c] = (Kx @ T2).T
         M1[ie : ie + t, c] = Ke.T
     for k in range(p):
-        W, Ck, T2k = a[f"bank{k}_W"], a[f"bank{k}_C"], a[f"bank{k}_T2"]
+        W, Ck, T2k = a.bank[k].W, a.bank[k].C, a.bank[k].T2
         c = slice(h * m + k * (p - 1), h * m + (k + 1) * (p - 1))
         M1[z.offs[k] : z.offs[k] + z.dims[k], c] = -(W @ Ck).T
         M1[iy : iy + p, c] = (W @ (np.eye(p - 1) - Ck @ T2k) @ sel[k]).T
     return M1
 
 
-def _observer_matrices(a: dict[str, np.ndarray], z: _Dims, sel: list[np.ndarray], layout: str):
+def _observer_matrices(a: Design, z: _Dims, sel: list[np.ndarray], layout: str):
     """``M2``: every vertex's observer derivative ``N_i s + G_i mu~ + L_i y`` (Eq. 6, 34), one fused matrix
     (``[s; mu~; y] @ M2``) or one block per observer (layout ``"blocks"``)."""
     h, m, p, n_obs = z.h, z.m, z.p, z.n_obs
-    members = [(0, z.n, a["observer_N"], a["observer_G"], a["observer_L"], np.eye(p))]
-    members += [
-        (z.offs[k], z.dims[k], a[f"bank{k}_N"], a[f"bank{k}_G"], a[f"bank{k}_L"], sel[k]) for k in range(p)
-    ]
+    obs, bank = a.observer, a.bank
+    members = [(0, z.n, obs.N, obs.G, obs.L, np.eye(p))]
+    members += [(z.offs[k], z.dims[k], bank[k].N, bank[k].G, bank[k].L, sel[k]) for k in range(p)]
     if layout == "fused":
         M2 = np.zeros((n_obs + m + p, h * n_obs))
         for off, dim, N, G, L, S in members:
@@ -496,19 +483,19 @@ def _observer_matrices(a: dict[str, np.ndarray], z: _Dims, sel: list[np.ndarray]
     return tuple(blocks)
 
 
-def _tracked_matrix(a: dict[str, np.ndarray], z: _Dims, sidx: list[int]) -> np.ndarray:
+def _tracked_matrix(a: Design, z: _Dims, sidx: list[int]) -> np.ndarray:
     """``Mt``: the tracked outputs (Eq. 8), measured when a sensor, else the main estimate ``z + T2 y``."""
     Mt = np.zeros((z.n_obs + z.p, z.t))
-    for j, i in enumerate(int(v) for v in a["tracked_idx"]):
+    for j, i in enumerate(int(v) for v in a.model.tracked_idx):
         if i in sidx:
             Mt[z.n_obs + sidx.index(i), j] = 1.0
         else:
             Mt[i, j] = 1.0
-            Mt[z.n_obs :, j] = a["observer_T2"][i]
+            Mt[z.n_obs :, j] = a.observer.T2[i]
     return Mt
 
 
-def _supervisor_matrices(a: dict[str, np.ndarray], z: _Dims, sel: list[np.ndarray]) -> dict[str, np.ndarray]:
+def _supervisor_matrices(a: Design, z: _Dims, sel: list[np.ndarray]) -> dict[str, np.ndarray]:
     """The supervisor's matrices (:mod:`lpvjax.sim.supervisor`): full-state bank estimates ``Mb``, unobserved parts
     ``Pv``, the observer restart ``Smap``, ``Sy`` and the model ``Mdr`` (Eq. 4)."""
     h, n, m, p, n_obs = z.h, z.n, z.m, z.p, z.n_obs
@@ -516,24 +503,24 @@ def _supervisor_matrices(a: dict[str, np.ndarray], z: _Dims, sel: list[np.ndarra
     Pv = np.zeros((p, n, n))
     Smap = np.zeros((n_obs, n))
     Sy = np.zeros((n_obs, p))
-    Smap[:n], Sy[:n] = np.eye(n), a["observer_T2"]
+    Smap[:n], Sy[:n] = np.eye(n), a.observer.T2
     for k in range(p):
-        Q, rows = a[f"bank{k}_Q"], slice(z.offs[k], z.offs[k] + z.dims[k])
+        Q, rows = a.bank[k].Q, slice(z.offs[k], z.offs[k] + z.dims[k])
         Mb[rows, k * n : (k + 1) * n] = Q.T
-        Mb[n_obs:, k * n : (k + 1) * n] = (Q @ a[f"bank{k}_T2"] @ sel[k]).T
+        Mb[n_obs:, k * n : (k + 1) * n] = (Q @ a.bank[k].T2 @ sel[k]).T
         Pv[k] = np.eye(n) - Q @ Q.T
         Smap[rows] = Q.T
-        Sy[rows] = a[f"bank{k}_T2"] @ sel[k]
+        Sy[rows] = a.bank[k].T2 @ sel[k]
     Mdr = np.zeros((n + m, h * n))
     for i in range(h):
-        Mdr[:n, i * n : (i + 1) * n] = a["A"][i].T
-        Mdr[n:, i * n : (i + 1) * n] = a["B"][i].T
+        Mdr[:n, i * n : (i + 1) * n] = a.model.A[i].T
+        Mdr[n:, i * n : (i + 1) * n] = a.model.B[i].T
     return {"Mb": Mb, "Pv": Pv, "Smap": Smap, "Sy": Sy, "Mdr": Mdr}
 
 
-def _innovation_matrix(a: dict[str, np.ndarray], z: _Dims) -> np.ndarray:
+def _innovation_matrix(a: Design, z: _Dims) -> np.ndarray:
     """``Mi``: ``[s; y] @ Mi`` = the main observer's output error ``y - C x_hat``, ``x_hat = z + T2 y`` (Eq. 6-7)."""
     Mi = np.zeros((z.n_obs + z.p, z.p))
-    Mi[: z.n] = -a["C"].T
-    Mi[z.n_obs :] = (np.eye(z.p) - a["C"] @ a["observer_T2"]).T
+    Mi[: z.n] = -a.model.C.T
+    Mi[z.n_obs :] = (np.eye(z.p) - a.model.C @ a.observer.T2).T
     return Mi
