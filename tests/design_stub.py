@@ -14,6 +14,7 @@ import numpy as np
 import scipy.linalg
 
 from lpvjax.design.bank import unobservable_subspace
+from lpvjax.design.loop import error_system
 from lpvjax.design.lpv import build_lpv
 from lpvjax.design.observer import t_matrices, weighting
 
@@ -24,8 +25,8 @@ def _obs_gain(A: np.ndarray, C: np.ndarray, scale: float) -> np.ndarray:
     return P @ C.T
 
 
-def _observer(A, B, C, Dd, W):
-    """Eq. 17-20 with Riccati K_i: returns dict N, G, L, T2, W."""
+def _observer(A, B, C, Dd, W, R, C_full, Q=None) -> dict[str, np.ndarray]:
+    """Eq. 17-20 with Riccati K_i: the gains N, G, L, T2, W and the error system Bd, Cr, Dr they make."""
     T1, T2 = t_matrices(C, Dd)
     h = A.shape[0]
     Ns, Gs, Ls = [], [], []
@@ -36,12 +37,20 @@ def _observer(A, B, C, Dd, W):
         Ns.append(N)
         Gs.append(T1 @ B[i])  # Eq. 17
         Ls.append(K + N @ T2)  # Eq. 19 (paper-notes §5)
-    return {"N": np.stack(Ns), "G": np.stack(Gs), "L": np.stack(Ls), "T2": T2, "W": W}
+    N, G, L = np.stack(Ns), np.stack(Gs), np.stack(Ls)
+    Bd, Cr, Dr = error_system(R, C_full, Dd, N, L, T2, W, Q)  # C_full: the sensors' rows of C
+    n = N.shape[1]
+    # no LMI was solved: the bounds and Lyapunov matrices are NaN (as for an imported observer)
+    return dict(
+        N=N, G=G, L=L, T2=T2, W=W, Bd=Bd, Cr=Cr, Dr=Dr, gamma=np.array(np.nan), P=np.full((n, n), np.nan)
+    )
 
 
 def stub_design(psi_vertices=(-1.8, 1.8, 0.0), weighting_kind: str = "projector"):
-    """Return a design object (``arrays``, ``meta``, ``hash``) for simulator tests."""
+    """Return a :class:`~lpvjax.design.file.Design` with Riccati gains for simulator tests."""
+    from lpvjax.design.certificates import augmented_closed_loops
     from lpvjax.design.file import LAYOUT_VERSION, Design, DesignConfig
+    from lpvjax.design.parts import ControllerDesign, LPVDesign, MemberDesign, ObserverDesign, YawDesign
 
     cfg = DesignConfig(psi_vertices=tuple(psi_vertices), weighting=weighting_kind)
     model = build_lpv(
@@ -49,23 +58,27 @@ def stub_design(psi_vertices=(-1.8, 1.8, 0.0), weighting_kind: str = "projector"
     )
     A, B, C, Dd = model.A, model.B, model.C, model.Dd
     p = C.shape[0]
-    arrays = {
-        "psi_vertices": model.psi_vertices,
-        "sigma": np.array(model.sigma),
-        "A": A,
-        "B": B,
-        "R": model.R,
-        "C": C,
-        "Dd": Dd,
-        "Ct": model.Ct,
-        "sensor_idx": model.sensor_idx,
-        "tracked_idx": model.tracked_idx,
-        "u_eq": model.u_eq,
-        "disk": np.array(cfg.disk, float),
-    }
-    obs = _observer(A, B, C, Dd, weighting(Dd, weighting_kind))
-    arrays.update({f"observer_{k}": v for k, v in obs.items()})
+    sensors = list(model.sensors)
+    Dt = np.array([Dd[sensors.index(s)] if s in sensors else np.zeros(Dd.shape[1]) for s in model.tracked])
+    lpv = LPVDesign(
+        psi_vertices=model.psi_vertices,
+        sigma=np.array(model.sigma),
+        A=A,
+        B=B,
+        R=model.R,
+        C=C,
+        Dd=Dd,
+        Ct=model.Ct,
+        Dt=Dt,
+        sensor_idx=model.sensor_idx,
+        tracked_idx=model.tracked_idx,
+        u_eq=model.u_eq,
+    )
+    observer = ObserverDesign(
+        **_observer(A, B, C, Dd, weighting(Dd, weighting_kind), model.R, C), disk=np.array(cfg.disk, float)
+    )
     inc = np.zeros((p, p))
+    bank = []
     for k in range(p):
         keep = np.array([j for j in range(p) if j != k])
         Ck, Dk = C[keep], Dd[keep]
@@ -74,14 +87,10 @@ def stub_design(psi_vertices=(-1.8, 1.8, 0.0), weighting_kind: str = "projector"
         Ao = np.stack([Q.T @ a @ Q for a in A])
         Bo = np.stack([Q.T @ b for b in B])
         Co = Ck @ Q
-        mem = _observer(Ao, Bo, Co, Dk, weighting(Dk, weighting_kind))
-        arrays.update({f"bank{k}_{key}": v for key, v in mem.items()})
-        arrays[f"bank{k}_C"] = Co
-        arrays[f"bank{k}_Q"] = Q
-        arrays[f"bank{k}_sensors"] = keep
+        mem = _observer(Ao, Bo, Co, Dk, weighting(Dk, weighting_kind), model.R, Ck, Q)
+        bank.append(MemberDesign(**mem, C=Co, Q=Q, sensors=keep))
         inc[keep, k] = 0.0
         inc[k, keep] = 1.0
-    arrays["incidence"] = inc
     # controller: LQR on the augmented system of Eq. 36, u = -K_lqr x_c  =>  K = -K_lqr (Eq. 9 sign)
     h, n, m = B.shape
     t = model.Ct.shape[0]
@@ -95,16 +104,24 @@ def stub_design(psi_vertices=(-1.8, 1.8, 0.0), weighting_kind: str = "projector"
         Rc = 10.0 * np.eye(m)  # gentle: the initial yaw estimate is 1.22 rad off (x_hat(0) of Section 4)
         P = scipy.linalg.solve_continuous_are(Ab, Bb, Qc, Rc)
         Ks.append(-np.linalg.solve(Rc, Bb.T @ P))
-    arrays["controller_K"] = np.stack(Ks)
+    K = np.stack(Ks)
+    controller = ControllerDesign(
+        K=K,
+        Acl=augmented_closed_loops(A, B, model.Ct, K),
+        alpha=np.array(np.nan),
+        X=np.full((n + t, n + t), np.nan),
+        gamma=np.array(np.nan),
+    )
     # yaw-channel observer by pole placement (poles -1, -3): psi' = r, r' = u4 / Iz, y = psi
-    arrays.update(
-        {
-            "yaw_A": np.array([[0.0, 1.0], [0.0, 0.0]]),
-            "yaw_B": np.array([[0.0], [1.0 / cfg.params.Iz]]),
-            "yaw_C": np.array([[1.0, 0.0]]),
-            "yaw_D": Dd[[list(cfg.sensors).index("psi")]],
-            "yaw_L": np.array([[4.0], [3.0]]),
-        }
+    yaw = YawDesign(
+        A=np.array([[0.0, 1.0], [0.0, 0.0]]),
+        B=np.array([[0.0], [1.0 / cfg.params.Iz]]),
+        C=np.array([[1.0, 0.0]]),
+        D=Dd[[sensors.index("psi")]],
+        L=np.array([[4.0], [3.0]]),
+        P=np.full((2, 2), np.nan),
+        gamma=np.array(np.nan),
+        disk=np.array(cfg.yaw_disk, float),
     )
     meta = {
         "layout_version": LAYOUT_VERSION,
@@ -115,7 +132,15 @@ def stub_design(psi_vertices=(-1.8, 1.8, 0.0), weighting_kind: str = "projector"
         "tracked": list(cfg.tracked),
         "stub": "tests/design_stub.py (Riccati gains, not the LMI design)",
     }
-    return Design(arrays=arrays, meta=meta)
+    return Design(
+        model=lpv,
+        observer=observer,
+        bank=tuple(bank),
+        incidence=inc,
+        controller=controller,
+        yaw=yaw,
+        meta=meta,
+    )
 
 
 _REAL: dict = {}
@@ -168,12 +193,14 @@ def cached_stub():
 
 def imu_design(base=None):
     """The default LMI design with the IMU-driven kinematic residual generator added, as ``lpvjax design
-    --residuals imu`` makes it (the same LMI solves; :func:`lpvjax.design.kinematic.kinematic_arrays`)."""
-    from lpvjax.design.file import Design
-    from lpvjax.design.kinematic import kinematic_arrays, parse_figures
+    --residuals imu`` makes it (the same LMI solves; :func:`lpvjax.design.synthesis.kinematic_filter`)."""
+    import dataclasses
+
+    from lpvjax.design.kinematic import parse_figures
+    from lpvjax.design.synthesis import kinematic_filter
 
     d = base if base is not None else real_design()
-    a = dict(d.arrays)
-    a.update(kinematic_arrays(a["sensor_idx"], a["Dd"][:, 0], a["R"][0][:, 0], None))
+    m = d.model
+    kf = kinematic_filter(m.sensor_idx, m.Dd[:, 0], m.R[0][:, 0], None)
     meta = dict(d.meta, residuals="imu", kinematic=parse_figures(None))
-    return Design(arrays=a, meta=meta)
+    return dataclasses.replace(d, kinematic=kf, meta=meta, path=None, origin="")

@@ -14,6 +14,8 @@ import math
 import numpy as np
 import pandas as pd
 
+from lpvjax.design.file import Design
+from lpvjax.design.parts import ControllerDesign, LPVDesign, MemberDesign, ObserverDesign
 from lpvjax.sim.results import SimResult, from_flat
 
 P = 4
@@ -21,29 +23,79 @@ SENSORS = ["x", "y", "z", "psi"]
 INCIDENCE = 1 - np.eye(P, dtype=int)
 
 
-class FakeDesign:
+def _fake_parts() -> dict:
+    """The parts of a small design: zero model and gains, GOS members whose onset jump is 1 on every sensor
+    they use (fault directions ``1 - I``), the incidence matrix ``1 - I``."""
+    n, m, q, h, nk = 12, 4, 1, 1, 2
+    z = np.zeros
+    model = LPVDesign(
+        psi_vertices=z(h),
+        sigma=np.array(0.8),
+        A=z((h, n, n)),
+        B=z((h, n, m)),
+        R=z((h, n, q)),
+        C=z((P, n)),
+        Dd=z((P, q)),
+        Ct=z((P, n)),
+        Dt=z((P, q)),
+        sensor_idx=np.array([0, 1, 2, 3]),
+        tracked_idx=np.array([0, 1, 2, 3]),
+        u_eq=z(m),
+    )
+    observer = ObserverDesign(
+        N=z((h, n, n)),
+        G=z((h, n, m)),
+        L=z((h, n, P)),
+        T2=z((n, P)),
+        W=np.eye(P),
+        Bd=z((h, n, q)),
+        Cr=z((P, n)),
+        Dr=z((P, q)),
+        gamma=np.array(0.5),
+        P=np.eye(n),
+        disk=np.array([-0.5, 0.5]),
+    )
+    bank = tuple(
+        MemberDesign(
+            N=z((h, nk, nk)),
+            G=z((h, nk, m)),
+            L=z((h, nk, P - 1)),
+            T2=z((nk, P - 1)),
+            W=np.eye(P - 1),
+            C=z((P - 1, nk)),
+            Q=z((n, nk)),
+            sensors=np.array([j for j in range(P) if j != k]),
+            Bd=z((h, nk, q)),
+            Cr=z((P - 1, nk)),
+            Dr=z((P - 1, q)),
+            gamma=np.array(0.1 * (k + 1)),
+            P=np.eye(nk),
+        )
+        for k in range(P)
+    )
+    nt = n + P
+    controller = ControllerDesign(K=z((h, m, nt)), Acl=z((h, h, nt, nt)), alpha=np.array(1.5), X=np.eye(nt))
+    return dict(model=model, observer=observer, bank=bank, incidence=INCIDENCE.copy(), controller=controller)
+
+
+class FakeDesign(Design):
+    """A small real :class:`~lpvjax.design.file.Design` (zero gains) named by ``tag``."""
+
     def __init__(self, tag: str = "A"):
-        self.arrays = {"incidence": INCIDENCE.copy(), "C": np.zeros((P, 12))}
-        for k in range(P):  # GOS members whose onset jump is 1 on every sensor they use (directions 1 - I)
-            self.arrays.update(
-                {
-                    f"bank{k}_W": np.eye(P - 1),
-                    f"bank{k}_C": np.zeros((P - 1, 2)),
-                    f"bank{k}_T2": np.zeros((2, P - 1)),
-                    f"bank{k}_sensors": np.array([j for j in range(P) if j != k]),
-                }
-            )
-        self.meta = {
+        meta = {
             "gamma": 0.5,
             "gamma_c": 1.2,
             "bank": [{"excluded": s, "gamma": 0.1 * (i + 1)} for i, s in enumerate(SENSORS)],
             "sensors": SENSORS,
             "tracked": SENSORS,
+            "config": {"sensors": SENSORS, "tracked": SENSORS, "coordinates": "heading", "params": {}},
         }
-        self.hash = f"fake-design-{tag}"
-        self.sensors = SENSORS
-        self.tracked = SENSORS
-        self.n_sensors = P
+        super().__init__(meta=meta, **_fake_parts())
+        self.tag = tag
+
+    @property
+    def hash(self) -> str:  # type: ignore[override]
+        return f"fake-design-{self.tag}"
 
 
 def fake_runner(

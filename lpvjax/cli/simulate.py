@@ -164,9 +164,9 @@ def _onset_noise(thr_file: dict, args: argparse.Namespace):
 
 def verify(design) -> None:
     """Refuse a design that fails its certificates (DesignFileError naming the checks)."""
-    from ..design.certificates import verify_arrays
+    from ..design.certificates import verify_design
 
-    rep = verify_arrays(design.arrays, design.meta)
+    rep = verify_design(design)
     if not rep.ok:
         details = "; ".join(f"{c.name}: {c.detail}" for c in rep.checks if not c.ok)
         raise DesignFileError(
@@ -303,12 +303,8 @@ def run(args: argparse.Namespace) -> int:
         from ..evaluate.decisions.isolation import decide
 
         gos = detector == "gos"
-        kw = (
-            {"directions": fault_directions(design.arrays), "noise": noise}
-            if args.rule == "directional"
-            else {}
-        )
-        inc = design.arrays["incidence"]
+        kw = {"directions": fault_directions(design), "noise": noise} if args.rule == "directional" else {}
+        inc = design.incidence
 
         def decide_rows(r):  # row-wise: decided chunk by chunk as the result is written
             if not gos:  # detection on any statistic, isolation by the baseline's textbook reading

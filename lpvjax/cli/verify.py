@@ -19,12 +19,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
-    from ..design.certificates import verify_arrays
+    from ..design.certificates import verify_design
     from ..design.file import load_design
 
     path = args.design_opt or args.design or "design"
     design = load_design(path)  # damaged files and missing arrays: DesignFileError naming them, exit 2
-    rep = verify_arrays(design.arrays, design.meta)
+    rep = verify_design(design)
     print(rep.table())
     rep.raise_if_failed()  # CertificateError -> one line, exit 2
     na = rep.not_applicable

@@ -96,7 +96,7 @@ def _rule_inputs(design: Any, thresholds: dict, spec: SweepSpec) -> dict:
             "'directional' out of rules"
         )
     return {
-        "directions": fault_directions(design.arrays),
+        "directions": fault_directions(design),
         "noise": (np.asarray(noise["mean"], float), np.asarray(noise["std"], float)),
     }
 
@@ -191,7 +191,7 @@ def _tune_path(
     """Where a loop's tuned thresholds are cached (``out/thresholds/<hash>.json``), and the tuning's flights, seed
     and scenario: ``(path, n, seed, scenario)``."""
     scenario = tuning_scenario(scenario)  # a reconfiguring variant shares the thresholds of its loop without
-    p = int(np.asarray(design.arrays["incidence"]).shape[0])
+    p = design.p
     need = required_runs(spec.far, p, spec.correction, confidence=spec.confidence)
     n = spec.tune_n if spec.tune_n is not None else 2 * need
     tseed = (
@@ -317,7 +317,7 @@ def run_sweep(
     designs, where, records = _sweep_designs(spec, out, designs, design_cache, say, progress)
     sensors, tracked = _common_outputs(designs)
     for d in designs.values():  # enough tuning flights: said with the spec's line, before any flight
-        check_tune_n(spec, int(np.asarray(d.arrays["incidence"]).shape[0]))
+        check_tune_n(spec, d.p)
     points = expand(spec, sensors, list(designs))
     eng = engine if engine is not None else SerialEngine()
     _warm_engine(eng, run, spec, points, designs)
@@ -443,7 +443,7 @@ def _warm_engine(
     """Let the engine's workers compile the points' shape while this process tunes (dummy thresholds)."""
     if points:  # Dask: every worker compiles the points' shape while this process tunes (dummy thresholds)
         pt0, d0 = points[0], designs[points[0].design]
-        p0 = int(np.asarray(d0.arrays["incidence"]).shape[0])
+        p0 = d0.p
         dummy = threshold_grid(p0, np.ones(p0), scales=spec.scales, threshold_scale=pt0.threshold_scale)
         scen = tuning_scenario(spec.variant_scenario(pt0.variant))
         group = [q for q in points if group_key(q) == group_key(pt0)]  # its detectors fly in one pass

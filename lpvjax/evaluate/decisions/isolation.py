@@ -296,7 +296,7 @@ def decide(
     if incidence is None:
         incidence = (getattr(result, "meta", {}) or {}).get("incidence")
         if incidence is None:
-            raise ConfigError("incidence: pass the design's incidence matrix (design.arrays['incidence'])")
+            raise ConfigError("incidence: pass the design's incidence matrix (design.incidence)")
     early = onset_response(result, threshold_column, anchor) if rule == "directional" else None
     a = decision_arrays(
         table,

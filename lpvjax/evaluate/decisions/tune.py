@@ -86,7 +86,7 @@ def tuning_scenario(scenario: dict | None) -> dict:
 
 
 def _n_residuals(design: Any) -> int:
-    return int(np.asarray(design.arrays["incidence"]).shape[0])
+    return design.p
 
 
 def tune(

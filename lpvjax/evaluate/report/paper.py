@@ -300,7 +300,7 @@ def _signature_example(
     rule's text (or "")."""
     sensors = list(design.sensors)
     # signature example: the z sinusoid (12-26 s) is the primary (earliest) fault of the scenario
-    inc = design.arrays["incidence"]
+    inc = design.incidence
     d = decide(faulty, 0, incidence=inc, window=window).iloc[0]  # the paper's peak-signature rule
     iso = int(d["isolated"])
     name = decision_label(iso, sensors)
@@ -319,7 +319,7 @@ def _signature_example(
     }
     directional = ""
     if onset_noise is not None:  # the instrument's default rule on the same two flights
-        kw = {"rule": "directional", "directions": fault_directions(design.arrays), "noise": onset_noise}
+        kw = {"rule": "directional", "directions": fault_directions(design), "noise": onset_noise}
         dd = decide(faulty, 0, incidence=inc, window=window, **kw).iloc[0]
         ddy = decide(ybias, 0, incidence=inc, window=window, **kw).iloc[0]
         sig["directional_isolated"] = decision_label(int(dd["isolated"]), sensors)

@@ -32,7 +32,7 @@ def point_table(
     gos = point.detector == "gos"
     # a baseline detector: detection on any of its statistics (an all-ones incidence), isolation by its textbook
     # reading (lpvjax.evaluate.decisions.baselines); its statistics have no fault directions, so the GOS's rules do not apply
-    inc = detection_incidence(point.detector, design.arrays["incidence"])
+    inc = detection_incidence(point.detector, design.incidence)
     if gos:
         dec = decide(
             res,
@@ -44,7 +44,7 @@ def point_table(
             **rule_inputs,
         )
     else:
-        dec = baseline_decisions(res, point.detector, design.arrays["incidence"], spec.window, spec.after_end)
+        dec = baseline_decisions(res, point.detector, design.incidence, spec.window, spec.after_end)
     d = pd.concat([res.flat_table(), dec.drop(columns=res.table.columns)], axis=1)
     d = d.drop(columns=[c for c in d.columns if c.startswith("cal_")])  # tuning-only moments
     for rule in (
