@@ -586,9 +586,9 @@ def test_point_table_isolates_at_the_first_alarm_and_keeps_the_onset_anchored_or
     spec, d = _spec(), FakeDesign()
     thr = np.tile([[3.0, 6.0]], (4, 1))
     res = fake_runner(d, Point(fault_sensor=1, magnitude=0.8, onset=10.0), 200, 7, thr, spec.scenario)
-    ri = {"directions": fault_directions(d.arrays), "noise": (np.full(4, 1.0), np.full(4, 1.0))}
+    ri = {"directions": fault_directions(d), "noise": (np.full(4, 1.0), np.full(4, 1.0))}
     tab = _point_table(res, Point(fault_sensor=1, magnitude=0.8, onset=10.0), d, thr, spec, "h", ri)
-    kw = {"incidence": d.arrays["incidence"], "window": spec.window, "rule": "directional", **ri}
+    kw = {"incidence": d.incidence, "window": spec.window, "rule": "directional", **ri}
     np.testing.assert_array_equal(tab["isolated"], decide(res, 0, **kw)["isolated"])
     np.testing.assert_array_equal(tab[ORACLE_COLUMN], decide(res, 0, anchor="onset", **kw)["isolated"])
     det = tab["detected"].to_numpy(bool)

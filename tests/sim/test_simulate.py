@@ -163,7 +163,7 @@ def test_paper_faulty_table_and_signatures():
     # every residual but the z-less one reacts (Table 2 column of sensor 3). True-state feedback and the measured
     # yaw in the input rotation, so that the fault does not reach the airframe through the main observer's
     # estimate (docs/simulator.md, "incidence").
-    inc = np.asarray(d.arrays["incidence"])
+    inc = np.asarray(d.incidence)
     base = {
         "reference": PAPER_REFERENCE,
         "state_feedback": "true",

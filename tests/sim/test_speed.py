@@ -39,9 +39,7 @@ def test_default_design_collapses_to_one_vertex_and_matches_the_polytopic_run():
     # traces still report the design's three scheduling weights (Eq. 47 of the scheduling yaw)
     rho = a.traces["rho"]
     assert rho.shape == (2, a.traces["t"].size, 3)
-    ref = np.asarray(
-        scheduling(a.traces["psi_s"], np.asarray(d.arrays["psi_vertices"], float), info["sigma"])
-    )
+    ref = np.asarray(scheduling(a.traces["psi_s"], np.asarray(d.model.psi_vertices, float), info["sigma"]))
     np.testing.assert_allclose(rho, ref, rtol=0, atol=1e-15)
     np.testing.assert_allclose(rho, b.traces["rho"], rtol=0, atol=1e-12)
 

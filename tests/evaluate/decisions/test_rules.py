@@ -47,7 +47,7 @@ def test_earliest_decides_when_p_minus_1_residuals_have_alarmed():
 def test_fault_directions_are_the_residual_jumps_of_the_prepared_step():
     """V[k, j] against an independent path: the y -> residual block of the simulator's fused matrix M1."""
     d = cached_stub()
-    V = fault_directions(d.arrays)
+    V = fault_directions(d)
     D, info = prepare_design(d)
     h, m, p = info["h"], info["m"], info["p"]
     iy = info["n_obs"] + info["t"]

@@ -5,6 +5,7 @@ metadata), so the cache reads and writes real design files without an LMI solve;
 syntheses (one feasible, one infeasible) and the real simulator.
 """
 
+import dataclasses
 import json
 import os
 import shutil
@@ -39,7 +40,7 @@ class FakeSynth:
         if config.sensors == ("x", "y", "psi"):
             raise ConfigError("sensors ['x', 'y', 'psi'] leave the system unobservable")
         meta = dict(self.base.meta) | {"config": config.as_dict(), "gamma": 0.03 + config.decay}
-        return Design(arrays=dict(self.base.arrays), meta=meta)
+        return dataclasses.replace(self.base, meta=meta, path=None, origin="")
 
 
 @pytest.fixture
