@@ -12,7 +12,10 @@ module                 what it holds (paper equations)
 ``controller``         Eq. 8-9, 36-46, Theorem 2, Corollary 2 (comparator-integrator controller)
 ``certificates``       independent checks of a finished design (eigenvalues, H-infinity, Lyapunov)
 ``directions``         fault directions of the bank: the residual jump per unit sensor bias (Eq. 34-35)
-``file``               :class:`DesignConfig`, :class:`Design`, ``load_design`` (the design file)
+``parts``              the typed parts a :class:`Design` holds (model, observer, bank members, controller,
+                       yaw observer, kinematic filter; NumPy only)
+``file``               :class:`DesignConfig`, :class:`Design`, ``load_design``: the design file, the one mapping
+                       of the parts to and from the ``design.npz`` keys
 ``resolve``            ``resolve_design``: how a command finds its design, or makes the default one once
 ``synthesis``          ``synthesize``: the pipeline from config to certified design
 ``loop``               the linear closed loop at frozen scheduling, observer condition, error systems (NumPy)
@@ -20,7 +23,7 @@ module                 what it holds (paper equations)
 ``control_import``     a design from python-control systems (``from_control``, ``import_file``)
 =====================  ==========================================================================
 
-``params``, ``model``, ``lpv``, ``directions`` and ``file`` need only NumPy/JAX; the simulator imports them.  Every name
+``params``, ``model``, ``lpv``, ``parts``, ``directions`` and ``file`` need only NumPy/JAX; the simulator imports them.  Every name
 is loaded on first use, so importing :mod:`lpvjax.sim` never imports cvxpy and the CLI's defaults
 (``params``, ``file``) never import JAX.
 """
@@ -38,6 +41,13 @@ _LAZY = {
     "load_design": "file",
     "parse_floats": "file",
     "missing_arrays": "file",
+    "as_design": "file",
+    "LPVDesign": "parts",
+    "ObserverDesign": "parts",
+    "MemberDesign": "parts",
+    "ControllerDesign": "parts",
+    "YawDesign": "parts",
+    "KinematicFilterDesign": "parts",
     "LPVModel": "lpv",
     "build_lpv": "lpv",
     "from_design_state": "lpv",
@@ -63,6 +73,8 @@ _LAZY = {
     "synthesize_controller": "controller",
     "ControllerGains": "controller",
     "verify_arrays": "certificates",
+    "verify_design": "certificates",
+    "certify": "certificates",
     "Report": "certificates",
     "fault_directions": "directions",
     "to_control": "control_export",

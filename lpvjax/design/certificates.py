@@ -330,7 +330,7 @@ def error_system(design: Design, part: Part) -> tuple[np.ndarray, np.ndarray, np
     N, L, T2, W = (np.asarray(v, float) for v in (obs.N, obs.L, obs.T2, obs.W))
     M = Q.T - T2 @ C
     Bd = np.stack([M @ Ri - (Li - Ni @ T2) @ Dd for Ri, Li, Ni in zip(np.asarray(m.R, float), L, N)])
-    Ck = C if Qk is None else np.asarray(obs.C, float)
+    Ck = np.asarray(obs.C, float) if isinstance(obs, MemberDesign) else C
     return Bd, W @ Ck, W @ Dd
 
 
@@ -514,7 +514,7 @@ def certify(design: Design, rep: Report | None = None) -> Report:
         mins[key] = float(np.linalg.eigvalsh(0.5 * (M + M.T)).min())
     note = f"; not applicable (imported, no LMI matrix): {', '.join(skipped)}" if skipped else ""
     if mins:
-        worst_key = min(mins, key=mins.get)
+        worst_key = min(mins, key=lambda key: mins[key])
         rep.checks.append(
             Check(
                 "lyapunov_pd",

@@ -59,7 +59,7 @@ def _meta(design: Design) -> tuple[Design, str, list[str], list[str]]:
     return a, coords, list(meta["sensors"]), list(meta["tracked"])
 
 
-def _ss(ct, A, B, C, D, name, inputs, outputs, states=None):
+def _ss(ct, A, B, C, D, name, inputs, outputs, states=()):
     n = np.shape(A)[0]
     return ct.ss(
         np.asarray(A, float),

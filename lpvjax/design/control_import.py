@@ -520,6 +520,8 @@ def import_file(path: str | Path, base: Design, **kwargs) -> Design:
         raise ConfigError(f"import-control: {path} is not a file (a Python file defining systems(base))")
     name = f"_lpvjax_user_{hashlib.sha256(str(path.resolve()).encode()).hexdigest()[:12]}"
     spec = importlib.util.spec_from_file_location(name, path)
+    if spec is None or spec.loader is None:
+        raise ConfigError(f"import-control: {path} cannot be loaded as a Python file (name it *.py)")
     mod = importlib.util.module_from_spec(spec)
     sys.path.insert(0, str(path.resolve().parent))
     try:

@@ -1,7 +1,9 @@
 """Design config validation, the design file layout, save/load round trip."""
 
 import copy
+import dataclasses
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -59,6 +61,56 @@ def test_roundtrip(default_design, tmp_path):
     for k in d2.arrays:
         np.testing.assert_array_equal(d2.arrays[k], default_design.arrays[k])
     assert d2.hash == default_design.hash
+
+
+def test_parts_are_the_arrays_under_their_file_keys(default_design):
+    d, a = default_design, default_design.arrays
+    assert d.p == 4 and len(d.bank) == 4 and d.kinematic is None and d.yaw is not None
+    assert d.observer.L is a["observer_L"] and d.observer.disk is a["disk"] and d.model.C is a["C"]
+    assert d.controller.K is a["controller_K"] and d.yaw.L is a["yaw_L"] and d.incidence is a["incidence"]
+    for k, mem in enumerate(d.bank):
+        assert mem.N is a[f"bank{k}_N"] and mem.T2 is a[f"bank{k}_T2"] and mem.Q is a[f"bank{k}_Q"]
+        assert mem.selection == [j for j in range(4) if j != k] and mem.dim == a[f"bank{k}_N"].shape[1]
+
+
+def test_save_and_load_round_trip_byte_exact(default_design, tmp_path):
+    from lpvjax.design.file import Design
+
+    src = Path(default_design.path) / "design.npz"
+    with np.load(src) as z:
+        file_keys = list(z.files)
+    assert list(default_design.arrays) == file_keys  # the file's key order, as saved
+    again = Design.from_arrays(default_design.arrays, default_design.meta)
+    assert list(again.arrays) == file_keys and again.extra == {}
+    copy.copy(default_design).save(tmp_path)
+    assert (tmp_path / "design.npz").read_bytes() == src.read_bytes()
+    d2 = load_design(tmp_path)
+    assert d2.hash == default_design.hash == json.loads((tmp_path / "design.json").read_text())["design_hash"]
+    for mem2, mem in zip(d2.bank, default_design.bank):
+        for f in dataclasses.fields(mem):
+            np.testing.assert_array_equal(getattr(mem2, f.name), getattr(mem, f.name))
+
+
+def test_kinematic_filter_round_trips(tmp_path):
+    from design_stub import imu_design
+
+    d = imu_design()
+    assert d.kinematic is not None and d.residuals == "imu"
+    d.save(tmp_path)
+    d2 = load_design(tmp_path)
+    assert d2.kinematic is not None and list(d2.arrays) == list(d.arrays)
+    for f in dataclasses.fields(d.kinematic):
+        np.testing.assert_array_equal(getattr(d2.kinematic, f.name), getattr(d.kinematic, f.name))
+    assert d2.kinematic.figure_dict() == d.meta["kinematic"]
+
+
+def test_a_part_missing_an_array_names_it(default_design):
+    from lpvjax.design.file import Design
+
+    a = dict(default_design.arrays)
+    del a["bank2_L"], a["observer_W"]
+    with pytest.raises(DesignFileError, match="lacks arrays observer_W, bank2_L"):
+        Design.from_arrays(a, default_design.meta)
 
 
 def test_load_errors(tmp_path, default_design):
