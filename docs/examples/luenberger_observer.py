@@ -48,7 +48,7 @@ def systems(base):
     bank = {}
     for k, sensor in enumerate(design.sensors):
         model = base[f"bank{k}_model_v0"]  # the quotient that the sensors other than k can see
-        Q = design.arrays[f"bank{k}_Q"]  # zeta = Q^T xi
+        Q = design.bank[k].Q  # zeta = Q^T xi
         poles = -np.linspace(1.0, 2.1, model.nstates)
         bank[sensor] = luenberger(
             model,

@@ -1,6 +1,8 @@
 """The design file: the one interface between synthesis (offline) and simulation (online).
 
-:class:`DesignConfig` holds what a design is made from; :class:`Design` the frozen result.  ``Design.save(dir)``
+:class:`DesignConfig` holds what a design is made from; :class:`Design` the frozen result, its typed parts
+(:mod:`lpvjax.design.parts`).  This module alone maps the parts to and from the keys of ``design.npz``
+(:meth:`Design.from_arrays`, :attr:`Design.arrays`).  ``Design.save(dir)``
 writes ``design.npz`` (arrays) and ``design.json`` (metadata) atomically;
 ``load_design(dir)`` reads them back (:mod:`lpvjax.design.resolve` is how every command that takes
 ``--design`` finds, or once makes, its design).  The layout is documented in
