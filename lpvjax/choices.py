@@ -10,6 +10,7 @@ This module imports only :mod:`lpvjax.errors` (it sits below every layer) and lo
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from enum import IntEnum, StrEnum
 from typing import TypeVar
 
@@ -31,6 +32,10 @@ __all__ = [
     "Dtype",
     "Correction",
     "Engine",
+    "IsolationReading",
+    "DetectorInfo",
+    "DETECTORS",
+    "detector_info",
     "values",
     "parse",
 ]
@@ -70,11 +75,11 @@ class Residuals(StrEnum):
 
 
 class Rule(StrEnum):
-    """Isolation rule of the decisions (``docs/attribution.md``)."""
+    """Isolation rule of the decisions (``docs/attribution.md``), the default (the sweeps' primary) first."""
 
-    WINDOW = "window"
-    EARLIEST = "earliest"
     DIRECTIONAL = "directional"
+    EARLIEST = "earliest"
+    WINDOW = "window"
 
 
 class Coordinates(StrEnum):
@@ -149,6 +154,66 @@ class Engine(StrEnum):
 
     SERIAL = "serial"
     DASK = "dask"
+
+
+class IsolationReading(StrEnum):
+    """How a detector's alarms are read as an isolation decision (``lpvjax.evaluate.decisions.baselines``)."""
+
+    #: The GOS: its own incidence through the sweep's isolation rules (with their isolation window).
+    RULES = "rules"
+    #: The sensor whose own statistic alarms first (identity incidence, rule ``earliest``, the isolation window):
+    #: the measurement an EKF's innovation gate rejects.
+    OWN_SENSOR = "own_sensor"
+    #: The GOS signature of the first statistics to alarm (GOS incidence, rule ``earliest``, no isolation
+    #: window: an integrating statistic crosses its thresholds seconds apart).
+    SIGNATURE = "signature"
+
+
+@dataclass(frozen=True)
+class DetectorInfo:
+    """What the layers above the simulator know of a detector (its statistic and host-side calibration live in
+    :mod:`lpvjax.sim`, keyed by the same :class:`Detector`).
+
+    Attributes
+    ----------
+    label : str
+        What the statistic is, for the report.
+    calibrated : bool
+        The statistic needs the fault-free calibration of the GOS tuning flights.
+    isolation : IsolationReading
+        Its textbook isolation reading.
+    """
+
+    label: str
+    calibrated: bool
+    isolation: IsolationReading
+
+
+#: The detector registry's metadata, in :class:`Detector` order.
+DETECTORS: dict[Detector, DetectorInfo] = {
+    Detector.GOS: DetectorInfo(
+        label="the GOS residual norms ||r^k|| (Eq. 34-35)",
+        calibrated=False,
+        isolation=IsolationReading.RULES,
+    ),
+    Detector.INNOVATION: DetectorInfo(
+        label="the main observer's normalized innovation |y_j − C_j x̂| / s_j per sensor (s_j its fault-free RMS; "
+        "its square is the per-measurement NIS, the test ratio of PX4 EKF2 / ArduPilot EKF3 gating)",
+        calibrated=True,
+        isolation=IsolationReading.OWN_SENSOR,
+    ),
+    Detector.CUSUM: DetectorInfo(
+        label="a one-sided CUSUM per GOS residual norm, g = max(0, g + (r − μ₀)/σ₀ − ν), ν = 0.5 (μ₀, σ₀ "
+        "fault-free)",
+        calibrated=True,
+        isolation=IsolationReading.SIGNATURE,
+    ),
+}
+
+
+def detector_info(detector: str) -> DetectorInfo:
+    """The registry entry of ``detector`` (a :class:`Detector` or its string)."""
+    return DETECTORS[Detector(detector)]
 
 
 def values(choice: type[StrEnum]) -> tuple[str, ...]:

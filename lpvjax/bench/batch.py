@@ -19,6 +19,16 @@ from typing import Any
 import jax
 import numpy as np
 
+from ..choices import (
+    DisturbanceOn,
+    Dtype,
+    EstimateInit,
+    InputRotation,
+    IntegratorInit,
+    Layout,
+    StateFeedback,
+    values,
+)
 from ..design.lpv import to_design_state
 from ..sim.driver import make_plan, run_chunk
 from ..sim.options import SimOptions
@@ -82,11 +92,11 @@ def numpy_batch(plan, n: int, seed: int = 0) -> dict[str, np.ndarray]:
     """Run ``n`` fault-free realizations of ``plan`` (fused layout, estimated feedback) vectorized in NumPy."""
     cfg, D = plan.cfg, plan.D
     if (
-        cfg.layout != "fused"
-        or cfg.state_feedback != "estimated"
+        cfg.layout != Layout.FUSED
+        or cfg.state_feedback != StateFeedback.ESTIMATED
         or cfg.n_faults
         or cfg.saturation is not None
-        or plan.scenario.disturbance_on != "both"
+        or plan.scenario.disturbance_on != DisturbanceOn.BOTH
     ):
         raise ValueError(
             "numpy_batch supports the default configuration (fused, estimated, no faults/saturation)"
@@ -103,7 +113,7 @@ def numpy_batch(plan, n: int, seed: int = 0) -> dict[str, np.ndarray]:
     x = np.tile(np.asarray(plan.scenario.x0, float), (n, 1))
     d0 = plan.scenario.amplitude * (2 * rng.random(n) - 1)
     y0 = x[:, sidx] + d0[:, None] * Dd
-    if cfg.estimate_init == "measured":  # measured components of x_hat(0) from y(0)
+    if cfg.estimate_init == EstimateInit.MEASURED:  # measured components of x_hat(0) from y(0)
         xh0 = np.tile(np.asarray(plan.init.xhat0, float), (n, 1))
         xh0[:, sidx] = y0
         xi0 = np.stack([np.asarray(to_design_state(v, cfg.coordinates)) for v in xh0])
@@ -114,7 +124,7 @@ def numpy_batch(plan, n: int, seed: int = 0) -> dict[str, np.ndarray]:
     yA, yB, yL = (np.asarray(a, float) for a in (D.yaw_A, D.yaw_B, D.yaw_L))
     eps = np.zeros((n, t))
     T2psi = np.asarray(D.T2psi, float)
-    if cfg.integrator_init == "bumpless":
+    if cfg.integrator_init == IntegratorInit.BUMPLESS:
         Kc = np.asarray(D.K, float)
         a0 = -0.5 * ((y0[:, cfg.psi_sensor][:, None] - verts[None, :]) / cfg.sigma) ** 2
         r0 = np.exp(a0 - a0.max(axis=1, keepdims=True))
@@ -139,7 +149,7 @@ def numpy_batch(plan, n: int, seed: int = 0) -> dict[str, np.ndarray]:
         d = plan.scenario.amplitude * (2 * rng.random(n) - 1) if k % cfg.hold == 0 else d
         y = x[:, sidx] + d[:, None] * Dd
         psi_m = y[:, cfg.psi_sensor]
-        use_yaw = cfg.input_rotation == "yaw_observer"
+        use_yaw = cfg.input_rotation == InputRotation.YAW_OBSERVER
         if h == 1:  # collapsed vertices (prepare_design): no blend, as in the JAX step
             rho = np.ones((n, 1))
         else:
@@ -151,9 +161,11 @@ def numpy_batch(plan, n: int, seed: int = 0) -> dict[str, np.ndarray]:
         rv = o1[:, h * m :].reshape(n, p, p - 1)
         r = np.sqrt((rv * rv).sum(axis=2))
         # to_physical_input (heading coordinates)
-        psi_u = {"estimated": s[:, 3] + y @ T2psi, "yaw_observer": yaw[:, 0], "true": x[:, 3]}.get(
-            cfg.input_rotation, psi_m
-        )
+        psi_u = {
+            InputRotation.ESTIMATED: s[:, 3] + y @ T2psi,
+            InputRotation.YAW_OBSERVER: yaw[:, 0],
+            InputRotation.TRUE: x[:, 3],
+        }.get(cfg.input_rotation, psi_m)
         c, sn = np.cos(psi_u), np.sin(psi_u)
         v1, v2 = mu[:, 1], mu[:, 2]
         w0 = -(c * v1 + sn * v2) * (prm.arm / ibar)
@@ -195,7 +207,7 @@ _GEMM_CODE = (
 )
 
 
-def gemm_per_core_gflops(dtype: str = "float64") -> float:
+def gemm_per_core_gflops(dtype: str = Dtype.FLOAT64) -> float:
     """Single-threaded dense matrix-multiply rate (NumPy/BLAS limited to one thread), GFLOP/s.
 
     BLAS reads its thread count when it loads, so the rate is measured in a fresh interpreter.
@@ -316,8 +328,8 @@ def run_bench(
     horizon: float = 60.0,
     numpy_n: int = 256,
     chunk: int | None = None,
-    dtypes: tuple[str, ...] = ("float64", "float32"),
-    layout: str = "fused",
+    dtypes: tuple[str, ...] = values(Dtype),
+    layout: str = Layout.FUSED,
     devices: int | None = None,
     repeat: int = 2,
     out: Callable[[dict], None] = _line,
@@ -351,7 +363,7 @@ def run_bench(
     runs, floors = {}, {}
     for dt_ in dtypes:  # each dtype's floor right after its step, in this process (compare the two)
         runs[dt_] = _time_jax(design, sc, n, chunk, dt_, layout, devices, repeat, collapse, out)
-        if floor and layout == "fused":
+        if floor and layout == Layout.FUSED:
             floors[dt_] = _floor(runs[dt_][0], n, repeat, out)
     plan = runs[dtypes[0]][0]
     # NumPy: shorter horizon, scaled
@@ -400,7 +412,7 @@ def run_bench(
         "polytopic_flops_per_step": polytopic,
         "useful_flops_per_step": distinct,
         "useful_gflops": jax_rate * steps * distinct / 1e9,
-        "matmul_gflops": matmul_gflops(dtype=np.float32 if dtypes[0] == "float32" else np.float64),
+        "matmul_gflops": matmul_gflops(dtype=np.float32 if dtypes[0] == Dtype.FLOAT32 else np.float64),
         "jax": jax.__version__,
         "backend": jax.default_backend(),
         "local_devices": jax.local_device_count(),
@@ -426,9 +438,9 @@ def run_bench(
                     "cpu_step_over_floor": cpu_rate / f["floor_cpu_realizations_per_s"],
                 }
             )
-    if "float64" in runs and "float32" in runs:
+    if Dtype.FLOAT64 in runs and Dtype.FLOAT32 in runs:
         summary["float32_max_rel_dev"] = max_rel_deviation(
-            runs["float64"][1], runs["float32"][1], plan.cfg.dt
+            runs[Dtype.FLOAT64][1], runs[Dtype.FLOAT32][1], plan.cfg.dt
         )
     out(summary)
     if say is not None:

@@ -31,6 +31,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from ..choices import Layout
 from ..design.lpv import to_physical_input
 from ..sim.driver import _pad, realization_inputs
 from ..sim.plan import Plan
@@ -99,7 +100,7 @@ def compile_floor(plan: Plan) -> tuple[Callable[..., Any], float]:
 
     The batch is sharded over ``plan.devices`` local devices as the step's (:class:`~lpvjax.sim.cache.CompileCache`).
     """
-    if plan.cfg.layout != "fused":
+    if plan.cfg.layout != Layout.FUSED:
         raise ValueError("the floor is the fused layout's products")
     t0 = time.perf_counter()
     mesh = Mesh(np.asarray(jax.local_devices()[: plan.devices]), ("batch",))

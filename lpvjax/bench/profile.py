@@ -37,6 +37,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from ..choices import Dtype, Residuals, values
 from ..sim.blocks import detector, disturbance, evaluation, imu, kinematic, sensors, yaw_observer
 from ..sim.driver import _pad, make_plan, realization_inputs
 from ..sim.options import SimOptions
@@ -61,7 +62,7 @@ def _no_detector(st, P, r, innov, active, detectors=()):
 
 
 def _const_imu_draw(cfg, real, ks):
-    if cfg.residuals != "imu":
+    if cfg.residuals != Residuals.IMU:
         return None
     n = real.key_i.shape[:1]
     return jnp.zeros(ks.shape + (12,) + n, jnp.float32), jnp.zeros(ks.shape + (3,) + n, jnp.float32)
@@ -194,7 +195,7 @@ def run_profile(
     n: int = 2048,
     horizon: float = 60.0,
     chunk: int | None = None,
-    dtypes: tuple[str, ...] = ("float64", "float32"),
+    dtypes: tuple[str, ...] = values(Dtype),
     devices: int | None = None,
     repeat: int = 2,
     eval_start: float | None = None,

@@ -6,6 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
+from ..choices import Dtype, values
 from .common import (
     add_compute_options,
     add_quiet,
@@ -47,7 +48,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.set_defaults(dtype="both")
     for a in p._actions:
         if a.dest == "dtype":
-            a.choices = ("both", "float64", "float32")
+            a.choices = ("both", *values(Dtype))
             a.help = "precision(s) timed: both (float64 and float32 on the same realizations) or one (default: both)"
     p.add_argument(
         "--no-collapse",
@@ -83,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
     if args.design is None and not (Path(DEFAULT_DESIGN_DIR) / "design.npz").exists():
         check_output(DEFAULT_DESIGN_DIR, "dir", option="the default design folder")
     design = resolve_design(args.design, DEFAULT_DESIGN_DIR, say_for(args), progress=not args.quiet)
-    dtypes = ("float64", "float32") if args.dtype == "both" else (args.dtype,)
+    dtypes = values(Dtype) if args.dtype == "both" else (args.dtype,)
     if args.profile:
         from ..bench.profile import run_profile
 

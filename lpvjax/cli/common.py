@@ -14,6 +14,7 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
+from ..choices import Dtype, Layout, values
 from ..errors import ConfigError
 from ..limits import MAX_REALIZATIONS, MAX_SEED, N_REASON, SEED_REASON
 
@@ -131,14 +132,14 @@ def add_compute_options(p: argparse.ArgumentParser, show_layout: bool = True) ->
     """``--dtype``, ``--layout`` (hidden unless ``show_layout``) and ``--devices``: how the JAX batch runs."""
     p.add_argument(
         "--dtype",
-        choices=("float64", "float32"),
-        default="float64",
+        choices=values(Dtype),
+        default=Dtype.FLOAT64,
         help="floating-point precision (default: %(default)s)",
     )
     p.add_argument(
         "--layout",
-        choices=("fused", "blocks"),
-        default="fused",
+        choices=values(Layout),
+        default=Layout.FUSED,
         help="observer update as one fused product or one per observer (default: %(default)s)"
         if show_layout
         else argparse.SUPPRESS,

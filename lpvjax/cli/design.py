@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from ..choices import Coordinates, Residuals, values
 from ..design.file import DesignConfig, parse_floats
 from .common import add_quiet, check_output, say_for
 
@@ -17,7 +18,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default="design", help="output folder (default: ./%(default)s)")
     p.add_argument(
         "--coordinates",
-        choices=["heading", "paper"],
+        choices=values(Coordinates),
         default=d.coordinates,
         help="heading: exact yaw rotation (feasible); paper: literal formulation (infeasible on the "
         "paper's vertices, paper-notes §14) (default: %(default)s)",
@@ -86,8 +87,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--residuals",
-        choices=["paper", "imu"],
-        default="imu",
+        choices=values(Residuals),
+        default=Residuals.IMU,
         help="residual generator of detection and isolation: the paper's LPV GOS bank, or IMU-driven "
         "kinematic filters robust to mass, thrust and wind (docs/robust.md; the default since issue 18) "
         "(default: %(default)s)",

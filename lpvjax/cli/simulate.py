@@ -15,6 +15,7 @@ import shutil
 import sys
 from pathlib import Path
 
+from ..choices import Detector, Reconfigure, Rule, values
 from ..errors import ConfigError, DesignFileError
 from .common import (
     add_compute_options,
@@ -89,14 +90,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--rule",
-        choices=("directional", "earliest", "window"),
-        default="directional",
+        choices=values(Rule),
+        default=Rule.DIRECTIONAL,
         help="isolation rule of the decisions made with --thresholds (docs/attribution.md; "
         "default: %(default)s)",
     )
     p.add_argument(
         "--detector",
-        choices=("gos", "innovation", "cusum"),
+        choices=values(Detector),
         default=None,
         help="detection statistic (docs/simulator.md, 'Detectors'); a baseline needs --thresholds from "
         "'lpvjax tune --detector' (its calibration travels in the file); a baseline detects on any of its "
@@ -105,7 +106,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--reconfigure",
-        choices=("off", "bank", "accommodate", "replace"),
+        choices=values(Reconfigure),
         default=None,
         help="on-line supervisor: at the first alarm hold the model prediction, isolate, then feed back "
         "the bank member without the isolated sensor (bank), estimate and subtract its bias "
@@ -149,7 +150,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def _onset_noise(thr_file: dict, args: argparse.Namespace):
     """``(mean, std)`` of the threshold file's fault-free onset statistics, when the rule or the supervisor
     needs them (a one-line error naming what to change when the file has none)."""
-    need = args.rule == "directional" or (args.reconfigure or "off") != "off"
+    need = args.rule == Rule.DIRECTIONAL or (args.reconfigure or Reconfigure.OFF) != Reconfigure.OFF
     noise = thr_file.get("onset_noise") or {}
     if noise.get("mean") is None or noise.get("std") is None:
         if need:
@@ -231,7 +232,7 @@ def run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario).replace(
         horizon=args.horizon, dt=args.dt, eval_start=args.eval_start, reconfigure=args.reconfigure
     )
-    if scenario.reconfigure != "off" and not args.thresholds:
+    if scenario.reconfigure != Reconfigure.OFF and not args.thresholds:
         raise ConfigError(
             f"--reconfigure {scenario.reconfigure} needs --thresholds THR.json (from 'lpvjax tune'): the "
             "supervisor alarms at them and normalizes its isolation by their onset statistics"
@@ -264,7 +265,7 @@ def run(args: argparse.Namespace) -> int:
 
         check_fixed_thresholds(thr_file, f"--thresholds {args.thresholds}", dt=scenario.dt)
     thresholds = None if thr_file is None else thr_file["thresholds"]
-    file_det = (thr_file or {}).get("detector", "gos")
+    file_det = (thr_file or {}).get("detector", Detector.GOS)
     detector = args.detector or file_det
     if thr_file is not None and detector != file_det:
         raise ConfigError(
@@ -272,7 +273,7 @@ def run(args: argparse.Namespace) -> int:
             "thresholds are of that statistic)"
         )
     calibration = None
-    if detector != "gos":
+    if detector != Detector.GOS:
         if thr_file is None:
             raise ConfigError(
                 f"--detector {detector} needs --thresholds THR.json from 'lpvjax tune --detector "
@@ -280,7 +281,7 @@ def run(args: argparse.Namespace) -> int:
             )
         calibration = thr_file.get("detector_calibration")
     options = options.replace(detector=detector)
-    noise = _onset_noise(thr_file, args) if thr_file is not None and detector == "gos" else None
+    noise = _onset_noise(thr_file, args) if thr_file is not None and detector == Detector.GOS else None
     # also checks faults/references vs the design
     conf = make_plan(
         design, scenario, options, thresholds, onset_noise=noise, calibration=calibration
@@ -302,10 +303,10 @@ def run(args: argparse.Namespace) -> int:
         from ..evaluate.decisions.baselines import baseline_decisions
         from ..evaluate.decisions.isolation import decide
 
-        gos = detector == "gos"
+        gos = detector == Detector.GOS
         kw = (
             {"directions": fault_directions(design.arrays), "noise": noise}
-            if args.rule == "directional"
+            if args.rule == Rule.DIRECTIONAL
             else {}
         )
         inc = design.arrays["incidence"]

@@ -5,10 +5,11 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from ..choices import Dtype, Engine, values
 from .common import add_quiet, check_output, check_writable, count_int, positive_float, positive_int, say_for
 
-#: The engines (kept here too: ``--help`` must not import the evaluation stack).
-ENGINES = ("serial", "dask")
+#: The engines (from :mod:`lpvjax.choices`: ``--help`` must not import the evaluation stack).
+ENGINES = values(Engine)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -47,7 +48,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--dtype",
-        choices=("float64", "float32"),
+        choices=values(Dtype),
         default=None,
         help="precision of the tuning's and the points' simulations, recorded in manifest.json "
         "(default: float32, which changed no decision against float64 on the default and robustness "
@@ -57,7 +58,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument(
         "--engine",
         choices=ENGINES,
-        default="serial",
+        default=Engine.SERIAL,
         help="serial: one point after another in this process; dask: one Dask task per point, on a "
         "local cluster (--workers) or an existing one (--scheduler); needs "
         "pip install 'lpvjax[dask]' (default: %(default)s)",
@@ -115,7 +116,7 @@ def _guard_report(out, spec, force: bool) -> None:
         return
     h = old.get("spec_hash") if isinstance(old, dict) else None
     if h is not None and h != spec.config_hash() and not force:
-        was = old.get("dtype", "float64")  # manifests before --dtype were float64
+        was = old.get("dtype", Dtype.FLOAT64)  # manifests before --dtype were float64
         if was != spec.dtype and dataclasses.replace(spec, dtype=was).config_hash() == h:
             raise ConfigError(
                 f"--out {out} holds this spec's report in {was} (the sweeps' default was float64 "
@@ -167,10 +168,10 @@ def _run_locked(args: argparse.Namespace, spec, out, design_cache, cache, say) -
         # one is given, and with the Dask engine by default; JAX reads the setting at its first compilation
         if cache is not None and cache.lower() not in CACHE_OFF:
             enable_compile_cache(cache)
-        elif cache is None and engine.name == "dask":
+        elif cache is None and engine.name == Engine.DASK:
             enable_compile_cache(default_compile_cache())
         res = run_sweep(spec, out, progress=not args.quiet, log=say, engine=engine, design_cache=design_cache)
-        if engine.name == "dask":
+        if engine.name == Engine.DASK:
             say(_compile_line(engine, res.compile_seconds))
     finally:
         engine.close()
@@ -188,7 +189,7 @@ def _check_compile_cache(cache: str | None, engine: str, default, off: tuple[str
         return
     if cache is not None:
         check_writable(Path(cache).expanduser(), "dir", option="--compile-cache")
-    elif engine == "dask":
+    elif engine == Engine.DASK:
         check_writable(
             default(),
             "dir",

@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ..choices import Correction, Detector, values
 from ..errors import ConfigError
-from ..evaluate.decisions.names import CORRECTIONS
 from .common import (
     add_quiet,
     check_output,
@@ -46,8 +46,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--correction",
-        choices=CORRECTIONS,
-        default="joint",
+        choices=values(Correction),
+        default=Correction.JOINT,
         help="correction for the number of residuals (default: %(default)s; see docs/sweeps.md)",
     )
     p.add_argument(
@@ -98,8 +98,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--detector",
-        choices=("gos", "innovation", "cusum"),
-        default="gos",
+        choices=values(Detector),
+        default=Detector.GOS,
         help="detection statistic to tune (docs/simulator.md, 'Detectors'): the GOS residuals, or a "
         "baseline, which needs --calibration (default: %(default)s)",
     )
@@ -135,7 +135,7 @@ def run(args: argparse.Namespace) -> int:
     out = check_output(args.out, "file", force=args.force)  # first: a wrong --out fails before any work
     from ..design.resolve import resolve_design
     from ..evaluate.decisions import thresholds as th
-    from ..evaluate.decisions.tune import tune, write_thresholds
+    from ..evaluate.decisions.tune import TuneRequest, tune, write_thresholds
     from ..sim import load_scenario
 
     say = say_for(args)
@@ -146,25 +146,24 @@ def run(args: argparse.Namespace) -> int:
     window = {k: v for k, v in (("horizon", args.horizon), ("eval_start", args.eval_start)) if v is not None}
     load_scenario(args.scenario).replace(**window)  # an unknown scenario or a bad window fails here
     scenario = scenario_conditions(args.scenario) | window
-    if args.detector == "gos" and args.calibration:
+    if args.detector == Detector.GOS and args.calibration:
         raise ConfigError(
             "--calibration calibrates a baseline --detector (innovation, cusum); the GOS needs none"
         )
-    if args.detector != "gos" and not args.calibration:
+    if args.detector != Detector.GOS and not args.calibration:
         raise ConfigError(
             f"--detector {args.detector} needs --calibration GOS_THR.json: the GOS thresholds of "
             "'lpvjax tune' on the same loop, whose fault-free moments calibrate the baseline"
         )
     design = resolve_design(args.design, out.parent / "design", say, progress=not args.quiet)
     cal = None
-    if args.detector != "gos":
+    if args.detector != Detector.GOS:
         from ..evaluate.decisions.tune import detector_calibration, load_thresholds
 
         cal = detector_calibration(
             load_thresholds(args.calibration, design), f"--calibration {args.calibration}"
         )
-    payload = tune(
-        design,
+    request = TuneRequest(
         args.n,
         args.seed,
         args.far,
@@ -175,15 +174,14 @@ def run(args: argparse.Namespace) -> int:
         scenario=scenario,
         level=args.level,
         confidence=args.confidence,
-        log=say,
-        progress=not args.quiet,
         detector=args.detector,
         det_calibration=cal,
         scenario_name=args.scenario,
     )
+    payload = tune(design, request, log=say, progress=not args.quiet)
     thr = ", ".join(f"{t:.4g}" for t in payload["thresholds"])
     print(
-        f"thresholds ({'' if args.detector == 'gos' else args.detector + ', '}{payload['correction']}, "
+        f"thresholds ({'' if args.detector == Detector.GOS else args.detector + ', '}{payload['correction']}, "
         f"persistence {payload['persistence']}, "
         f"{payload['far_guarantee']}): [{thr}]"
     )

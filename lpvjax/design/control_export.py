@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..choices import Coordinates
 from ..errors import DesignFileError
 from ..io import atomic_savez
 from .control_names import (
@@ -54,7 +55,7 @@ __all__ = [
 
 def _meta(design):
     a, meta = design.arrays, design.meta
-    coords = meta.get("coordinates", meta.get("config", {}).get("coordinates", "heading"))
+    coords = meta.get("coordinates", meta.get("config", {}).get("coordinates", Coordinates.HEADING))
     return a, coords, list(meta["sensors"]), list(meta["tracked"])
 
 

@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from ..choices import Coordinates
 from ..errors import CertificateError, ConfigError
 from ..io import versions
 from .certificates import UNBIASED_RTOL, augmented_closed_loops, verify_arrays
@@ -372,7 +373,7 @@ def from_control(
     if observer is None and bank is None and controller is None:
         raise ConfigError("import: no observer, bank member or controller given; nothing to import")
     meta = dict(base.meta)
-    coords = meta.get("coordinates", "heading")
+    coords = meta.get("coordinates", Coordinates.HEADING)
     sensors, tracked = list(meta["sensors"]), list(meta["tracked"])
     arrays = {k: np.asarray(v) for k, v in base.arrays.items()}
     parts: list[str] = []

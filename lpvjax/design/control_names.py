@@ -9,6 +9,7 @@ from __future__ import annotations
 import re
 from collections.abc import Sequence
 
+from ..choices import Coordinates
 from ..errors import ConfigError
 
 __all__ = [
@@ -26,11 +27,14 @@ __all__ = [
 INSTALL_HINT = "pip install 'lpvjax[control]'"
 
 #: Design-input names per coordinates (docs/design.md, "Coordinates"): what the vertex models' B columns are.
-DESIGN_INPUT_NAMES = {"heading": ("u1", "vx", "vy", "u4"), "paper": ("u1", "u2", "u3", "u4")}
+DESIGN_INPUT_NAMES = {
+    Coordinates.HEADING: ("u1", "vx", "vy", "u4"),
+    Coordinates.PAPER: ("u1", "u2", "u3", "u4"),
+}
 #: Design-state names per coordinates (the same as lpvjax.design.lpv.DESIGN_STATE_NAMES, without importing JAX).
 DESIGN_STATE_NAMES = {
-    "paper": ("x", "y", "z", "psi", "theta", "phi", "u", "v", "w", "p", "q", "r"),
-    "heading": ("x", "y", "z", "psi", "tau_x", "tau_y", "u", "v", "w", "nu_x", "nu_y", "r"),
+    Coordinates.PAPER: ("x", "y", "z", "psi", "theta", "phi", "u", "v", "w", "p", "q", "r"),
+    Coordinates.HEADING: ("x", "y", "z", "psi", "tau_x", "tau_y", "u", "v", "w", "nu_x", "nu_y", "r"),
 }
 
 _DEFAULT = re.compile(r"^[uyx]\[\d+\]$")

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from ..choices import Coordinates, Residuals
 from ..errors import ConfigError, DesignFileError
 from ..io import atomic_savez, atomic_write_json, file_sha256
 from .consistency import inconsistencies
@@ -124,7 +125,7 @@ class DesignConfig:
         Overrides of the kinematic filters' design figures (:data:`lpvjax.design.kinematic.DEFAULT_FIGURES`).
     """
 
-    coordinates: str = "heading"
+    coordinates: str = Coordinates.HEADING
     psi_vertices: tuple[float, ...] = (-1.8, 1.8, 0.0)
     sigma: float = 0.8
     sensors: tuple[str, ...] = ("x", "y", "z", "psi")
@@ -138,7 +139,7 @@ class DesignConfig:
     yaw_disk: tuple[float, float] = (-2.0, 1.5)
     solver: str = "clarabel"
     params: QuadrotorParams = QuadrotorParams()
-    residuals: str = "paper"
+    residuals: str = Residuals.PAPER
     kinematic: dict | None = None
 
     def __post_init__(self) -> None:
@@ -189,7 +190,7 @@ class DesignConfig:
         d = dataclasses.asdict(self)
         d["params"] = self.params.as_dict()
         # the paper's residual generator adds nothing: designs made before the option keep their config
-        if d["residuals"] == "paper" and d["kinematic"] is None:
+        if d["residuals"] == Residuals.PAPER and d["kinematic"] is None:
             del d["residuals"], d["kinematic"]
         return d
 

@@ -41,6 +41,7 @@ from typing import Any
 
 import numpy as np
 
+from ..choices import Residuals, values
 from ..errors import ConfigError
 
 __all__ = [
@@ -63,7 +64,7 @@ __all__ = [
 ]
 
 #: Residual generators of a design: the paper's LPV bank, or the IMU-driven kinematic filters of this module.
-RESIDUALS = ("paper", "imu")
+RESIDUALS = values(Residuals)
 _DEG = math.pi / 180.0
 #: Design figures (SI units).  IMU: PX4 SITL's ADIS16448 defaults (lpvjax.sim.imu); tilt error, initial
 #: uncertainty and sensor-noise floor: project choices (docs/robust.md); d_std: the paper's d, uniform in +-0.5.

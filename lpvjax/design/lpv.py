@@ -33,13 +33,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..choices import Coordinates, values
 from ..errors import ConfigError
 from .model import N_INPUTS, N_STATES, STATE_NAMES, QuadrotorParams, dynamics
 
-COORDINATES = ("heading", "paper")
+COORDINATES = values(Coordinates)
 DESIGN_STATE_NAMES = {
-    "paper": STATE_NAMES,
-    "heading": ("x", "y", "z", "psi", "tau_x", "tau_y", "u", "v", "w", "nu_x", "nu_y", "r"),
+    Coordinates.PAPER: STATE_NAMES,
+    Coordinates.HEADING: ("x", "y", "z", "psi", "tau_x", "tau_y", "u", "v", "w", "nu_x", "nu_y", "r"),
 }
 #: Sensors whose value differs between the two frames (not measurable as one
 #: design state in heading coordinates).
@@ -84,10 +85,10 @@ def _S(psi):
     return jnp.array([[c, s], [s, -c]])
 
 
-def to_design_state(x, coordinates: str = "heading"):
+def to_design_state(x, coordinates: str = Coordinates.HEADING):
     """Map a physical state (Eq. 1) to design coordinates (exact, invertible)."""
     x = jnp.asarray(x)
-    if coordinates == "paper":
+    if coordinates == Coordinates.PAPER:
         return x
     S = _S(x[3])
     tau = -S @ jnp.stack([x[4], x[5]])
@@ -95,10 +96,10 @@ def to_design_state(x, coordinates: str = "heading"):
     return jnp.concatenate([x[:4], tau, x[6:9], nu, x[11:]])
 
 
-def from_design_state(xi, coordinates: str = "heading"):
+def from_design_state(xi, coordinates: str = Coordinates.HEADING):
     """Inverse of :func:`to_design_state` (``S`` is its own inverse)."""
     xi = jnp.asarray(xi)
-    if coordinates == "paper":
+    if coordinates == Coordinates.PAPER:
         return xi
     S = _S(xi[3])
     th_ph = -S @ xi[4:6]
@@ -106,10 +107,12 @@ def from_design_state(xi, coordinates: str = "heading"):
     return jnp.concatenate([xi[:4], th_ph, xi[6:9], q_p[1:2], q_p[0:1], xi[11:]])
 
 
-def to_physical_input(mu, psi, coordinates: str = "heading", params: QuadrotorParams = QuadrotorParams()):
+def to_physical_input(
+    mu, psi, coordinates: str = Coordinates.HEADING, params: QuadrotorParams = QuadrotorParams()
+):
     """Map design inputs to the rotor inputs of Eq. 2, with the (measured) yaw ``psi``."""
     mu = jnp.asarray(mu)
-    if coordinates == "paper":
+    if coordinates == Coordinates.PAPER:
         return mu
     ibar = 0.5 * (params.Ix + params.Iy)
     # v = -S diag(d/Iy, d/Ix) [u3, u2] Ibar/d  =>  [u3, u2] = diag(Iy/d, Ix/d)(-S) v d/Ibar
@@ -119,10 +122,12 @@ def to_physical_input(mu, psi, coordinates: str = "heading", params: QuadrotorPa
     return jnp.stack([mu[0], u2, u3, mu[3]])
 
 
-def to_design_input(u, psi, coordinates: str = "heading", params: QuadrotorParams = QuadrotorParams()):
+def to_design_input(
+    u, psi, coordinates: str = Coordinates.HEADING, params: QuadrotorParams = QuadrotorParams()
+):
     """Inverse of :func:`to_physical_input`."""
     u = jnp.asarray(u)
-    if coordinates == "paper":
+    if coordinates == Coordinates.PAPER:
         return u
     ibar = 0.5 * (params.Ix + params.Iy)
     v = (
@@ -133,18 +138,22 @@ def to_design_input(u, psi, coordinates: str = "heading", params: QuadrotorParam
     return jnp.stack([u[0], v[0], v[1], u[3]])
 
 
-def design_dynamics(xi, mu, params: QuadrotorParams = QuadrotorParams(), coordinates: str = "heading"):
+def design_dynamics(
+    xi, mu, params: QuadrotorParams = QuadrotorParams(), coordinates: str = Coordinates.HEADING
+):
     """Eq. 3 written in design coordinates: ``d xi/dt = J_Phi(x) f(x, u)``."""
     x = from_design_state(xi, coordinates)
     u = to_physical_input(mu, x[3], coordinates, params)
     xdot = dynamics(x, u, params)
-    if coordinates == "paper":
+    if coordinates == Coordinates.PAPER:
         return xdot
     _, xi_dot = jax.jvp(lambda z: to_design_state(z, coordinates), (x,), (xdot,))
     return xi_dot
 
 
-def linearize(psi_i: float, params: QuadrotorParams = QuadrotorParams(), coordinates: str = "heading"):
+def linearize(
+    psi_i: float, params: QuadrotorParams = QuadrotorParams(), coordinates: str = Coordinates.HEADING
+):
     """Vertex matrices ``(A_i, B_i)`` at hover with yaw ``psi_i`` by ``jax.jacfwd`` (always in float64)."""
     with jax.enable_x64(True):  # local: the design is float64 whatever the process's JAX configuration
         xi0 = jnp.zeros(N_STATES, jnp.float64).at[3].set(psi_i)
@@ -226,7 +235,7 @@ def build_lpv(
     psi_vertices: Sequence[float] = DEFAULT_VERTICES,
     sensors: Sequence[str] = DEFAULT_SENSORS,
     tracked: Sequence[str] = DEFAULT_TRACKED,
-    coordinates: str = "heading",
+    coordinates: str = Coordinates.HEADING,
     sigma: float = DEFAULT_SIGMA,
     dd: dict[str, float] | None = None,
     params: QuadrotorParams = QuadrotorParams(),
@@ -263,7 +272,7 @@ def build_lpv(
         raise ConfigError(
             "sensors must include 'psi': the observers are scheduled on the measured yaw (paper-notes §4)"
         )
-    if coordinates == "heading":
+    if coordinates == Coordinates.HEADING:
         bad = [s for s in sensors if s in ROTATED_STATES]
         if bad:
             raise ConfigError(

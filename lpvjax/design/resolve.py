@@ -9,6 +9,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
+from ..choices import Residuals
 from ..errors import DesignFileError
 from .file import DEFAULT_DESIGN_DIR, Design, DesignConfig, load_design
 
@@ -17,7 +18,7 @@ __all__ = ["resolve_design", "DEFAULT_CONFIG"]
 
 #: The design commands make when none is given: the paper's LMI design with the IMU-driven kinematic residuals
 #: (issue 18: the paper's residuals false-alarm under ordinary mass, thrust and wind errors; docs/robust.md).
-DEFAULT_CONFIG = DesignConfig(residuals="imu")
+DEFAULT_CONFIG = DesignConfig(residuals=Residuals.IMU)
 
 
 def resolve_design(
@@ -63,7 +64,7 @@ def resolve_design(
     for cand in dict.fromkeys((DEFAULT_DESIGN_DIR, fallback_dir)):
         if (cand / "design.npz").exists():
             found = load_design(cand)
-            kind = found.meta.get("residuals", "paper")
+            kind = found.meta.get("residuals", Residuals.PAPER)
             if kind == config.residuals or not strict:
                 say(f"design: using {cand}")
                 return found

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from ..choices import Residuals
 from ..errors import ConfigError
 from ..io import versions
 from ..progress import Progress
@@ -156,9 +157,11 @@ def _synthesize(config: DesignConfig, verify: bool, say: Callable[[str], None], 
     prog.update(1, label="now: certificates" if verify else "done")
     arrays = _design_arrays(config, model, obs, bank, inc, ctrl, Dt, yaw)
     meta = _design_meta(config, model, obs, bank, inc, iso, ctrl, Dt, yaw)
-    if config.residuals == "imu":  # the IMU-driven kinematic residual generator (lpvjax.design.kinematic)
+    if (
+        config.residuals == Residuals.IMU
+    ):  # the IMU-driven kinematic residual generator (lpvjax.design.kinematic)
         arrays.update(kinematic_arrays(model.sensor_idx, model.Dd, _r_phys(model), config.kinematic))
-        meta["residuals"] = "imu"
+        meta["residuals"] = Residuals.IMU
         meta["kinematic"] = parse_figures(config.kinematic)
         say(
             f"kinematic residuals: steady gains {np.round(np.abs(arrays['kinematic_K']).max(axis=0), 4).tolist()}"

@@ -66,6 +66,7 @@ _LAZY = {
     "thresholds_from_peaks": "decisions.thresholds",
     "load_thresholds": "decisions.tune",
     "tune": "decisions.tune",
+    "TuneRequest": "decisions.tune",
     "compare_tables": "report.compare",
     "load_run": "report.compare",
 }

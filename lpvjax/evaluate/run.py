@@ -20,17 +20,18 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from ..choices import Detector, Dtype, Engine, Reconfigure, Rule, detector_info, values
 from ..design.resolve import resolve_design
 from ..errors import ConfigError, SynthesisError
 from ..io import atomic_write_json, atomic_write_table, clean_stale_temps, config_hash, recover_output_sets
 from ..progress import Progress, reporting
 from ..sim import Scenario, threshold_grid
-from ..sim.detectors import DETECTORS
 from .decisions.metrics import cell_metrics
 from .decisions.points import CELL_KEYS, SWEEP_DTYPE, Point, detectors_runner, simulate_point
 from .decisions.rules import fault_directions
 from .decisions.thresholds import required_runs
 from .decisions.tune import (
+    TuneRequest,
     check_fixed_thresholds,
     detector_calibration,
     load_thresholds,
@@ -86,7 +87,7 @@ def _read_point(path: Path, say: Callable[[str], None]) -> pd.DataFrame | None:
 
 def _rule_inputs(design: Any, thresholds: dict, spec: SweepSpec) -> dict:
     """What the directional rule needs: the design's fault directions and the tuned onset statistics."""
-    if "directional" not in spec.rules:
+    if Rule.DIRECTIONAL not in spec.rules:
         return {}
     noise = thresholds.get("onset_noise") or {}
     if noise.get("mean") is None or noise.get("std") is None:
@@ -103,7 +104,7 @@ def _rule_inputs(design: Any, thresholds: dict, spec: SweepSpec) -> dict:
 
 def _supervisor_inputs(scen: dict, thresholds: dict, spec: SweepSpec) -> dict:
     """The on-line supervisor's onset statistics, for a variant that reconfigures (else nothing)."""
-    if scen.get("reconfigure", "off") == "off":
+    if scen.get("reconfigure", Reconfigure.OFF) == Reconfigure.OFF:
         return {}
     noise = thresholds.get("onset_noise") or {}
     if noise.get("mean") is None or noise.get("std") is None:
@@ -116,7 +117,7 @@ def _supervisor_inputs(scen: dict, thresholds: dict, spec: SweepSpec) -> dict:
 
 def _calibration_inputs(detector: str, gos_thresholds: dict | None) -> dict:
     """The runner keywords of a baseline detector's points: its calibration, from the GOS tuning flights."""
-    if detector == "gos":
+    if not detector_info(detector).calibrated:
         return {}
     return {"calibration": detector_calibration(gos_thresholds, f"detector {detector!r}: the GOS thresholds")}
 
@@ -131,10 +132,10 @@ def _thresholds_for(
     log,
     scenario: dict,
     progress: bool = False,
-    detector: str = "gos",
+    detector: str = Detector.GOS,
     calibration: dict | None = None,
 ) -> dict:
-    if spec.threshold_file is not None and detector == "gos":
+    if spec.threshold_file is not None and detector == Detector.GOS:
         d = load_thresholds(
             spec.threshold_file, design
         )  # a file of another design: warned, and said in the report
@@ -151,31 +152,42 @@ def _thresholds_for(
     if path.exists():
         return load_thresholds(path, design)
     mode = "" if spec.confidence is None else f", {100 * spec.confidence:g} % confidence"
-    what = "" if detector == "gos" else f", detector {detector}"
+    what = "" if detector == Detector.GOS else f", detector {detector}"
     log(
         f"tune: {dname}, persistence {persistence}{what}: {n} fault-free flights for FAR {spec.far:g} "
         f"({spec.correction}{mode})"
     )
-    payload = tune(
-        design,
+    request = _tune_request(spec, n, tseed, persistence, scenario, detector, calibration)
+    payload = tune(design, request, runner=runner, log=log, progress=progress)
+    atomic_write_json(path, payload)
+    return load_thresholds(path, design)
+
+
+def _tune_request(
+    spec: SweepSpec,
+    n: int,
+    seed: int,
+    persistence: int,
+    scenario: dict,
+    detector: str,
+    calibration: dict | None,
+) -> TuneRequest:
+    """The tuning of one loop and detector that the spec's ``[thresholds]`` asks for (validation seed
+    ``seed + 1``)."""
+    return TuneRequest(
         n,
-        tseed,
+        seed,
         spec.far,
         persistence,
         spec.correction,
         validate_n=spec.validate_n,
-        validate_seed=tseed + 1,
+        validate_seed=seed + 1,
         scenario=scenario,
         level=spec.level,
         confidence=spec.confidence,
-        runner=runner,
-        log=log,
-        progress=progress,
         detector=detector,
         det_calibration=calibration,
     )
-    atomic_write_json(path, payload)
-    return load_thresholds(path, design)
 
 
 def _tune_path(
@@ -209,9 +221,9 @@ def _tune_path(
     }
     if spec.confidence is not None:  # absent otherwise: the cache paths of earlier sweeps stay valid
         cfg["confidence"] = spec.confidence
-    if spec.dtype != "float64":  # likewise
+    if spec.dtype != Dtype.FLOAT64:  # likewise
         cfg["dtype"] = spec.dtype
-    if detector != "gos":
+    if detector != Detector.GOS:
         cfg["detector"], cfg["calibration"] = detector, calibration
     return out / "thresholds" / f"{config_hash(cfg)}.json", n, tseed, scenario
 
@@ -242,24 +254,8 @@ def _tune_baselines(
         f"tune: {dname}, persistence {persistence}, detectors {', '.join(todo)} on the same flights: {n} "
         f"fault-free flights for FAR {spec.far:g} ({spec.correction})"
     )
-    payloads = tune_detectors(
-        design,
-        n,
-        tseed,
-        spec.far,
-        persistence,
-        spec.correction,
-        validate_n=spec.validate_n,
-        validate_seed=tseed + 1,
-        scenario=scen,
-        level=spec.level,
-        confidence=spec.confidence,
-        runner=runner,
-        log=log,
-        progress=progress,
-        detectors=todo,
-        det_calibration=calibration,
-    )
+    request = _tune_request(spec, n, tseed, persistence, scen, todo[0], calibration)
+    payloads = tune_detectors(design, request, todo, runner=runner, log=log, progress=progress)
     for d, payload in zip(todo, payloads):
         atomic_write_json(paths[d][0], payload)
 
@@ -368,7 +364,7 @@ def _check_threshold_file(spec: SweepSpec) -> None:
     what = f"thresholds file {spec.threshold_file}"
     default_dt = Scenario.__dataclass_fields__["dt"].default
     persistence = tuple(int(k) for k in spec.grid.get("persistence", [1]))
-    check_fixed_thresholds(d, what, persistence=persistence, detector="gos")
+    check_fixed_thresholds(d, what, persistence=persistence, detector=Detector.GOS)
     for v in spec.grid.get("variant", ["default"]):
         check_fixed_thresholds(d, what, dt=float(spec.variant_scenario(v).get("dt", default_dt)))
 
@@ -480,7 +476,10 @@ def _tune_points(
 
     def tuned_on(variant: str) -> str:
         """The variant whose loop a variant's thresholds are tuned on (``[thresholds] tune_variant``)."""
-        if spec.tune_variant is None or spec.variant_scenario(variant).get("reconfigure", "off") != "off":
+        if (
+            spec.tune_variant is None
+            or spec.variant_scenario(variant).get("reconfigure", Reconfigure.OFF) != Reconfigure.OFF
+        ):
             return variant
         return spec.tune_variant
 
@@ -498,11 +497,13 @@ def _tune_points(
                 rule_cache[skey],
             )
             return
-        if detector != "gos":  # calibrated on the GOS tuning flights of the same loop
-            thresholds_of(pt, "gos")
-        cal_cache[key] = _calibration_inputs(detector, thr_cache.get(key[:3] + ("gos",)))
+        if detector != Detector.GOS:  # calibrated on the GOS tuning flights of the same loop
+            thresholds_of(pt, Detector.GOS)
+        cal_cache[key] = _calibration_inputs(detector, thr_cache.get(key[:3] + (Detector.GOS,)))
         d = designs[pt.design]
-        if detector != "gos":  # the loop's baselines on one set of flights (each then read from its file)
+        if (
+            detector != Detector.GOS
+        ):  # the loop's baselines on one set of flights (each then read from its file)
             _tune_baselines(
                 spec,
                 d,
@@ -517,9 +518,10 @@ def _tune_points(
                     {
                         q.detector
                         for q in points
-                        if q.detector != "gos" and (q.design, q.persistence, tuned_on(q.variant)) == key[:3]
+                        if q.detector != Detector.GOS
+                        and (q.design, q.persistence, tuned_on(q.variant)) == key[:3]
                     },
-                    key=DETECTORS.index,
+                    key=values(Detector).index,
                 ),
                 cal_cache[key].get("calibration"),
             )
@@ -536,7 +538,7 @@ def _tune_points(
             detector,
             cal_cache[key].get("calibration"),
         )
-        rule_cache[key] = _rule_inputs(d, thr_cache[key], spec) if detector == "gos" else {}
+        rule_cache[key] = _rule_inputs(d, thr_cache[key], spec) if detector == Detector.GOS else {}
 
     for pt in points:  # thresholds first (a bar over their flights), then a bar over the points
         thresholds_of(
@@ -592,7 +594,7 @@ def _plan_points(
             "window": spec.window,
             "rules": list(spec.rules),
             **({"after_end": spec.after_end} if spec.after_end else {}),
-            **({"dtype": spec.dtype} if spec.dtype != "float64" else {}),
+            **({"dtype": spec.dtype} if spec.dtype != Dtype.FLOAT64 else {}),
             "design": getattr(design, "hash", pt.design),
         }
         phash = config_hash(cfg)
@@ -647,7 +649,7 @@ def _run_points(
     another index, point hash -> seconds spent compiling.
     """
     ran = reused = 0
-    if jobs and eng.name != "serial":
+    if jobs and eng.name != Engine.SERIAL:
         say(f"points: {len(jobs)} on {eng.describe()} (each worker compiles the simulator once)")
     shared = {name: eng.share(designs[name]) for name in {j.args[0] for j in jobs}}  # sent once per worker
     jobs = [dataclasses.replace(j, args=(shared[j.args[0]],) + j.args[1:]) for j in jobs]
@@ -679,7 +681,7 @@ def _thresholds_table(thr_cache: dict[tuple[str, int, str, str], dict]) -> dict:
     return {
         f"{k[0]}|p{k[1]}"
         + (f"|{k[2]}" if k[2] != "default" else "")
-        + (f"|{k[3]}" if k[3] != "gos" else ""): {
+        + (f"|{k[3]}" if k[3] != Detector.GOS else ""): {
             kk: (vv.tolist() if isinstance(vv, np.ndarray) else vv) for kk, vv in v.items()
         }
         for k, v in thr_cache.items()

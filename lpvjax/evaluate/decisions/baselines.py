@@ -30,6 +30,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats as st
 
+from ...choices import Detector, IsolationReading, Rule, detector_info
 from .. import stats
 from .isolation import decide
 from .pairs import pair_flights
@@ -50,13 +51,15 @@ def detection_incidence(detector: str, incidence) -> np.ndarray:
     """The incidence a detector's detections are counted with: the GOS's own, all ones for a baseline (any of its
     statistics counts)."""
     inc = np.asarray(incidence)
-    return inc if detector == "gos" else np.ones_like(inc)
+    return inc if detector == Detector.GOS else np.ones_like(inc)
 
 
 def isolation_incidence(detector: str, incidence) -> np.ndarray:
-    """The incidence a baseline isolates with: identity (innovation) or the GOS's (cusum)."""
+    """The incidence a baseline isolates with (its :class:`~lpvjax.choices.IsolationReading`): identity (its own
+    sensor's statistic) or the GOS's (the signature)."""
     inc = np.asarray(incidence)
-    return np.eye(inc.shape[0], dtype=inc.dtype) if detector == "innovation" else inc
+    own = detector_info(detector).isolation == IsolationReading.OWN_SENSOR
+    return np.eye(inc.shape[0], dtype=inc.dtype) if own else inc
 
 
 def baseline_decisions(
@@ -65,21 +68,22 @@ def baseline_decisions(
     """A baseline detector's decisions (module docstring): detection on any statistic, isolation by the rule
     ``"earliest"`` with :func:`isolation_incidence` (a flight detected but not isolated is ``unknown``/none)."""
     inc = np.asarray(incidence)
+    no_window = detector_info(detector).isolation == IsolationReading.SIGNATURE
     dec = decide(
         res,
         threshold_column,
         incidence=detection_incidence(detector, inc),
         window=window,
         after_end=after_end,
-        rule="earliest",
+        rule=Rule.EARLIEST,
     )
     iso = decide(
         res,
         threshold_column,
         incidence=isolation_incidence(detector, inc),
-        window=1e9 if detector == "cusum" else window,
+        window=1e9 if no_window else window,
         after_end=after_end,
-        rule="earliest",
+        rule=Rule.EARLIEST,
     )  # 1e9 s: no window
     dec["isolated"] = np.where(
         dec["detected"].to_numpy(bool), iso["isolated"].to_numpy(), dec["isolated"].to_numpy()
@@ -95,13 +99,9 @@ _CELL = [k for k in CELL_KEYS if k != "detector"]
 def detectors_of(decided: pd.DataFrame) -> list[str]:
     """The detectors of a sweep's decided table, GOS first."""
     if "detector" not in decided:
-        return ["gos"]
+        return [Detector.GOS]
     found = list(pd.unique(decided["detector"]))
-    return sorted(found, key=lambda d: (d != "gos", d))
-
-
-def _evaluable(d: pd.DataFrame) -> np.ndarray:
-    return (d["status"].to_numpy() == "ok") & ~d["pre_alarmed"].to_numpy(bool)
+    return sorted(found, key=lambda d: (d != Detector.GOS, d))
 
 
 def _paired(decided: pd.DataFrame, base: str, other: str) -> pd.DataFrame:
@@ -129,7 +129,7 @@ def baseline_table(
     rows = []
     faulty = decided[decided["fault_sensor"] >= 0]
     for other in dets[1:]:
-        pr = _paired(faulty, "gos", other)
+        pr = _paired(faulty, Detector.GOS, other)
         if pr.empty:
             continue
         for key, g in pr.groupby(_CELL, dropna=False, sort=True):
@@ -204,7 +204,7 @@ def false_alarm_pairs(decided: pd.DataFrame, level: float = 0.95) -> pd.DataFram
     free = decided[decided["fault_sensor"] < 0]
     rows = []
     for other in dets[1:]:
-        pr = _paired(free, "gos", other)
+        pr = _paired(free, Detector.GOS, other)
         if pr.empty:
             continue
         keys = ["design", "persistence", "disturbance", "threshold_scale", "variant"]

@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from ...choices import Rule
 from ...errors import ConfigError
 from .rules import NONE, UNKNOWN, apply_rule, match_columns, window_rule
 
@@ -169,7 +170,7 @@ def decision_arrays(
     incidence,
     window: float = 2.0,
     after_end: float = 0.0,
-    rule: str = "window",
+    rule: str = Rule.WINDOW,
     early: np.ndarray | None = None,
     directions=None,
     noise=None,
@@ -246,7 +247,7 @@ def decide(
     incidence=None,
     window: float = 2.0,
     after_end: float = 0.0,
-    rule: str = "window",
+    rule: str = Rule.WINDOW,
     directions=None,
     noise=None,
     anchor: str = "alarm",
@@ -297,7 +298,7 @@ def decide(
         incidence = (getattr(result, "meta", {}) or {}).get("incidence")
         if incidence is None:
             raise ConfigError("incidence: pass the design's incidence matrix (design.arrays['incidence'])")
-    early = onset_response(result, threshold_column, anchor) if rule == "directional" else None
+    early = onset_response(result, threshold_column, anchor) if rule == Rule.DIRECTIONAL else None
     a = decision_arrays(
         table,
         pre[:, :, threshold_column],

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from ...choices import Detector
 from ...errors import ConfigError
 from .. import stats
 from .isolation import NONE, ORACLE_METRIC, PRE_ALARMED, UNKNOWN, decision_label
@@ -233,7 +234,7 @@ def _checked_decided(decided: pd.DataFrame, by: list[str]) -> pd.DataFrame:
     if (
         "detector" in by and "detector" not in decided.columns
     ):  # a table from before the detector axis: the GOS's
-        decided = decided.assign(detector="gos")
+        decided = decided.assign(detector=Detector.GOS.value)
     missing = [
         b for b in by + ["fault_sensor", "status", "false_alarm", "detected"] if b not in decided.columns
     ]

@@ -6,7 +6,9 @@ for the numerical stack; the implementing modules import them from here.
 
 from __future__ import annotations
 
+from ...choices import Correction, values
+
 __all__ = ["CORRECTIONS"]
 
 #: Corrections for the number of residuals in threshold tuning (:mod:`lpvjax.evaluate.decisions.thresholds`).
-CORRECTIONS = ("sidak", "bonferroni", "joint")
+CORRECTIONS = values(Correction)

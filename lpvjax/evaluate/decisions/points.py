@@ -16,6 +16,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from ...choices import Detector, Dtype
 from ...sim import BUILTIN, Scenario, SimOptions, SimResult, simulate, simulate_detectors
 
 __all__ = [
@@ -64,7 +65,7 @@ class Point:
     disturbance: float | None = None
     threshold_scale: float = 1.0
     variant: str = "default"
-    detector: str = "gos"
+    detector: str = Detector.GOS
 
     def key(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
@@ -75,7 +76,7 @@ class Point:
 
 #: Default precision of the sweeps' simulations (``--dtype``, recorded in every manifest): float32, which changed no
 #: decision on the default and robustness sweeps (0 of 8352 and 0 of 103264 paired flights, docs/scaling.md).
-SWEEP_DTYPE = "float32"
+SWEEP_DTYPE = Dtype.FLOAT32
 
 
 def fault_free(p: Point) -> Point:
@@ -161,8 +162,8 @@ def simulate_points(
     calibration : dict, optional
         The baselines' calibration (the same for every baseline of the loop).
     """
-    base = dataclasses.replace(points[0], detector="gos")
-    if any(dataclasses.replace(p, detector="gos") != base for p in points):
+    base = dataclasses.replace(points[0], detector=Detector.GOS)
+    if any(dataclasses.replace(p, detector=Detector.GOS) != base for p in points):
         raise ValueError("simulate_points: the points must differ only in their detector")
     opts = SimOptions(n=n, seed=seed, persistence=int(base.persistence), dtype=dtype)
     return simulate_detectors(

@@ -10,6 +10,7 @@ import numpy as np
 import pandas as pd
 from scipy.stats import rankdata
 
+from ...choices import Detector
 from ...errors import ConfigError
 from .points import CELL_KEYS
 
@@ -154,7 +155,7 @@ def roc_tables(decided: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
         iff its score exceeds 1) ``roc_op_fpr`` / ``roc_op_tpr`` (``count`` of ``n`` flights).
     """
     if "detector" not in decided.columns:  # a table from before the detector axis: the GOS's
-        decided = decided.assign(detector="gos")
+        decided = decided.assign(detector=Detector.GOS.value)
     v = decided[decided["status"] == "ok"]
     free = v[v["fault_sensor"] < 0]
     faulty = v[v["fault_sensor"] >= 0]

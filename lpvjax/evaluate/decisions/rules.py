@@ -37,6 +37,7 @@ import math
 
 import numpy as np
 
+from ...choices import Rule, values
 from ...design.directions import fault_directions
 from ...errors import ConfigError
 
@@ -54,7 +55,7 @@ __all__ = [
 
 NONE = -1
 UNKNOWN = -2
-RULES = ("window", "earliest", "directional")
+RULES = values(Rule)
 
 
 def _incidence(incidence, p: int) -> np.ndarray:
@@ -164,11 +165,11 @@ def apply_rule(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Dispatch to a rule of :data:`RULES` (``early``, ``directions`` and ``noise = (mean, std)`` are needed by
     ``"directional"``)."""
-    if rule == "window":
+    if rule == Rule.WINDOW:
         return window_rule(first_post, incidence, window)
-    if rule == "earliest":
+    if rule == Rule.EARLIEST:
         return earliest_rule(first_post, incidence, window)
-    if rule == "directional":
+    if rule == Rule.DIRECTIONAL:
         if early is None or directions is None or noise is None:
             raise ConfigError(
                 "rule 'directional' needs the onset response, the design's fault directions and "

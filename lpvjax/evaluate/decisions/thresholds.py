@@ -23,6 +23,7 @@ import numpy as np
 from scipy import stats as _st
 
 from ...checks import check_int
+from ...choices import Correction
 from ...errors import ConfigError
 from .. import stats
 from .isolation import fault_free_rows, ok_rows
@@ -50,7 +51,7 @@ __all__ = [
 VERDICTS = ("pass", "fail", "undersized", "inconclusive")
 
 
-def per_residual_alpha(far: float, p: int, correction: str = "sidak") -> float:
+def per_residual_alpha(far: float, p: int, correction: str = Correction.SIDAK) -> float:
     """Per-residual false-alarm level for a per-flight target over ``p`` residuals.
 
     ``"sidak"``: ``1 - (1 - far)^(1/p)`` (exact for independent residuals);
@@ -61,7 +62,7 @@ def per_residual_alpha(far: float, p: int, correction: str = "sidak") -> float:
     check_far(far)
     if correction not in CORRECTIONS:
         raise ConfigError(f"correction: unknown {correction!r}; use one of {', '.join(CORRECTIONS)}")
-    if correction == "bonferroni":
+    if correction == Correction.BONFERRONI:
         return far / p
     return 1.0 - (1.0 - far) ** (1.0 / p)
 
@@ -115,13 +116,13 @@ def _tolerance_rank(n: int, a: float, c: float) -> int:
 def _split(n: int, correction: str, confidence: float | None) -> int:
     """Runs that set the per-residual step: all of them, except for the joint step with a confidence, whose
     normalization uses the first half and whose calibration the second (see :func:`tune_thresholds`)."""
-    return n // 2 if correction == "joint" and confidence is not None else n
+    return n // 2 if correction == Correction.JOINT and confidence is not None else n
 
 
 def _ranks(n: int, far: float, p: int, correction: str, confidence: float | None) -> tuple[int, int | None]:
     """(per-residual rank, joint rank or None) for ``n`` runs."""
     a = per_residual_alpha(far, p, correction)
-    if correction == "joint":
+    if correction == Correction.JOINT:
         # the per-residual Šidák step only normalizes; the guarantee comes from the joint (max-ratio) step
         n1 = _split(n, correction, confidence)
         joint = _mean_rank(n, far) if confidence is None else _tolerance_rank(n - n1, far, confidence)
@@ -133,7 +134,11 @@ def _ranks(n: int, far: float, p: int, correction: str, confidence: float | None
 
 
 def required_runs(
-    far: float, p: int, correction: str = "sidak", min_exceed: int = 5, confidence: float | None = None
+    far: float,
+    p: int,
+    correction: str = Correction.SIDAK,
+    min_exceed: int = 5,
+    confidence: float | None = None,
 ) -> int:
     """Fault-free runs needed to tune: every threshold rests on at least ``min_exceed`` peaks.
 
@@ -237,7 +242,7 @@ def _check_peaks(v: np.ndarray) -> None:
 def thresholds_from_peaks(
     v,
     far: float,
-    correction: str = "sidak",
+    correction: str = Correction.SIDAK,
     min_exceed: int = 5,
     confidence: float | None = None,
 ) -> TuneResult:
@@ -284,7 +289,7 @@ def thresholds_from_peaks(
     # normalization is estimated on the same runs); for Šidák/Bonferroni the per-residual rate combined as if
     # independent (an upper bound under positive dependence)
     e = m / (n - n1 + 1) if n1 < n else m / (n + 1)
-    expected = e if correction == "joint" else 1.0 - (1.0 - e) ** p
+    expected = e if correction == Correction.JOINT else 1.0 - (1.0 - e) ** p
     info |= {
         "training_far": exceed / n,
         "training_false_alarms": exceed,
@@ -294,7 +299,7 @@ def thresholds_from_peaks(
     if confidence is not None:
         # P(true FAR <= target) that the chosen rank achieves (>= confidence): P(Beta(m, n + 1 - m) <= level),
         # for Šidák/Bonferroni over all p residuals at once by the union bound
-        if correction == "joint":
+        if correction == Correction.JOINT:
             info["confidence_achieved"] = float(_st.binom.sf(m - 1, n - n1, far))
         else:
             info["confidence_achieved"] = float(1.0 - p * _st.binom.cdf(m - 1, n, alpha))
@@ -315,7 +320,7 @@ def thresholds_from_peaks(
 def tune_thresholds(
     result: Any,
     far: float,
-    correction: str = "sidak",
+    correction: str = Correction.SIDAK,
     min_exceed: int = 5,
     confidence: float | None = None,
 ) -> TuneResult:

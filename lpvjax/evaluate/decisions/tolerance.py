@@ -16,6 +16,7 @@ from collections.abc import Sequence
 import numpy as np
 import pandas as pd
 
+from ...choices import Detector, Reconfigure
 from .. import stats
 
 __all__ = ["tolerance_table", "tolerance_summary", "reconfiguring"]
@@ -23,7 +24,7 @@ __all__ = ["tolerance_table", "tolerance_summary", "reconfiguring"]
 
 def reconfiguring(variants: dict, names: Sequence[str]) -> dict[str, str]:
     """``variant -> reconfigure`` mode of each variant of ``names`` (``"off"`` unless its table sets it)."""
-    return {v: str((variants.get(v) or {}).get("reconfigure", "off")) for v in names}
+    return {v: str((variants.get(v) or {}).get("reconfigure", Reconfigure.OFF)) for v in names}
 
 
 def _channel(tracked: Sequence[str], sensors: Sequence[str], k: int) -> str | None:
@@ -50,7 +51,7 @@ def tolerance_table(
     """
     d = decided[decided["fault_sensor"] >= 0]
     if "detector" in d:
-        d = d[d["detector"] == "gos"]
+        d = d[d["detector"] == Detector.GOS]
     if "fault_type" not in d:
         d = d.assign(fault_type="bias")
     variants = list(pd.unique(decided["variant"]))
@@ -104,7 +105,7 @@ def tolerance_summary(table: pd.DataFrame, modes: dict[str, str]) -> str:
     lines = []
     ref = table["variant"].iloc[0]
     for v, g in table.groupby("variant", sort=False):
-        mode = modes.get(v, "off")
+        mode = modes.get(v, Reconfigure.OFF)
         on = g["online_correct"].dropna()
         lines.append(
             f"- `{v}` (reconfigure = {mode}): mean post-onset RMS error of the faulty channel "

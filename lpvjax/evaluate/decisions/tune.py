@@ -44,6 +44,7 @@ from typing import Any
 import numpy as np
 
 from ...checks import check_int
+from ...choices import Correction, Detector
 from ...errors import ConfigError
 from ...io import atomic_write_json, read_config_text, versions
 from ...progress import Progress, reporting
@@ -53,6 +54,7 @@ from . import thresholds as th
 from .points import Point, fault_free, point_scenario, simulate_point
 
 __all__ = [
+    "TuneRequest",
     "tune",
     "load_thresholds",
     "write_thresholds",
@@ -66,7 +68,7 @@ def detector_calibration(payload: dict | None, what: str) -> dict:
     """The baseline detectors' calibration (``r_mean``, ``r_std``, ``innov_rms``) that a GOS thresholds payload
     records (:func:`tune`); ``what`` names the payload in the one-line error when it has none."""
     cal = (payload or {}).get("detector_calibration")
-    if (payload or {}).get("detector", "gos") != "gos" or not cal:
+    if (payload or {}).get("detector", Detector.GOS) != Detector.GOS or not cal:
         raise ConfigError(
             f"{what} is not GOS thresholds with a detector calibration (detector_calibration, recorded "
             "by 'lpvjax tune' since the baseline detectors exist): re-tune the GOS"
@@ -89,38 +91,19 @@ def _n_residuals(design: Any) -> int:
     return int(np.asarray(design.arrays["incidence"]).shape[0])
 
 
-def tune(
-    design: Any,
-    n: int,
-    seed: int,
-    far: float,
-    persistence: int = 1,
-    correction: str = "joint",
-    validate_n: int | None = None,
-    validate_seed: int | None = None,
-    scenario: dict | None = None,
-    level: float = 0.95,
-    min_exceed: int = 5,
-    confidence: float | None = None,
-    runner: Callable | None = None,
-    log: Callable[[str], None] | None = None,
-    progress: bool | Progress = False,
-    detector: str = "gos",
-    det_calibration: dict | None = None,
-    scenario_name: str = "fault-free",
-) -> dict:
-    """Tune and validate thresholds; return the thresholds-file payload.
+@dataclasses.dataclass(frozen=True)
+class TuneRequest:
+    """What a threshold tuning computes (``lpvjax tune``'s options, or a sweep's ``[thresholds]`` for one loop).
 
-    Parameters
+    Attributes
     ----------
-    design : Design
     n, seed : int
         Fault-free tuning runs and their seed.
     far : float
         Per-flight false-alarm target in (0, 1).
     persistence : int
         Consecutive samples above threshold that raise an alarm.
-    correction : {"joint", "sidak", "bonferroni"}
+    correction : Correction
         Correction for the number of residuals (see
         :func:`lpvjax.evaluate.decisions.thresholds.tune_thresholds`).
     validate_n, validate_seed : int, optional
@@ -136,6 +119,47 @@ def tune(
     confidence : float, optional
         ``None``: FAR on target on average; e.g. 0.95: FAR <= target with
         that confidence (see :func:`lpvjax.evaluate.decisions.thresholds.tune_thresholds`).
+    detector : Detector
+        The detection statistic (:class:`lpvjax.choices.Detector`); a baseline needs ``det_calibration``.
+    det_calibration : dict, optional
+        A baseline's calibration (``payload["detector_calibration"]`` of the GOS thresholds tuned on the same
+        loop).  The GOS payload records one from its own tuning flights.
+    scenario_name : str
+        The name of the scenario whose flight conditions ``scenario`` holds (recorded as ``scenario_name``,
+        so that a run at these thresholds can say when it flies another one).
+    """
+
+    n: int
+    seed: int
+    far: float
+    persistence: int = 1
+    correction: str = Correction.JOINT
+    validate_n: int | None = None
+    validate_seed: int | None = None
+    scenario: dict | None = None
+    level: float = 0.95
+    min_exceed: int = 5
+    confidence: float | None = None
+    detector: str = Detector.GOS
+    det_calibration: dict | None = None
+    scenario_name: str = "fault-free"
+
+
+def tune(
+    design: Any,
+    request: TuneRequest,
+    *,
+    runner: Callable | None = None,
+    log: Callable[[str], None] | None = None,
+    progress: bool | Progress = False,
+) -> dict:
+    """Tune and validate thresholds; return the thresholds-file payload.
+
+    Parameters
+    ----------
+    design : Design
+    request : TuneRequest
+        What to tune (flights, target, correction, validation, scenario, detector).
     runner : callable, optional
         Replaces :func:`lpvjax.evaluate.decisions.points.simulate_point` (tests).
     log : callable, optional
@@ -143,14 +167,6 @@ def tune(
     progress : bool or Progress
         One progress bar over the tuning and validation flights (rate and ETA without compile time); the
         simulator finds it through :func:`lpvjax.progress.reporting`.
-    detector : str
-        The detection statistic (:mod:`lpvjax.sim.detectors`); a baseline needs ``calibration``.
-    det_calibration : dict, optional
-        A baseline's calibration (``payload["detector_calibration"]`` of the GOS thresholds tuned on the same
-        loop).  The GOS payload records one from its own tuning flights.
-    scenario_name : str
-        The name of the scenario whose flight conditions ``scenario`` holds (recorded as ``scenario_name``,
-        so that a run at these thresholds can say when it flies another one).
 
     Returns
     -------
@@ -165,23 +181,18 @@ def tune(
         before simulating).
     """
     run = runner or simulate_point
-    far, n, persistence, confidence, vn, vseed = _checked_inputs(
-        design,
-        n,
-        seed,
-        far,
-        persistence,
-        correction,
-        validate_n,
-        validate_seed,
-        level,
-        min_exceed,
-        confidence,
+    req = _checked_request(design, request)
+    n, seed, vn, vseed, scenario, detector = (
+        req.n,
+        req.seed,
+        req.validate_n,
+        req.validate_seed,
+        req.scenario,
+        req.detector,
     )
     p = _n_residuals(design)
-    point = fault_free(Point(persistence=persistence, detector=detector))
-    extra = {"calibration": det_calibration} if detector != "gos" else {}
-    scenario = tuning_scenario(scenario)
+    point = fault_free(Point(persistence=req.persistence, detector=detector))
+    extra: dict[str, Any] = {"calibration": req.det_calibration} if detector != Detector.GOS else {}
     tune_point = _split_point(point, scenario)
     placeholder = np.ones((p, 1))  # the persistent peaks do not depend on the recorded thresholds
     prog = progress if isinstance(progress, Progress) else Progress(n + vn, "flights", enabled=bool(progress))
@@ -191,31 +202,15 @@ def tune(
     # the simulator's bar, and its "compiling ..." lines to ``log`` when one is given, through any runner
     with reporting(progress=prog, log=say if log else None):
         res = run(design, tune_point, n, seed, placeholder, scenario or {}, **extra)
-    tr = th.tune_thresholds(res, far, correction, min_exceed, confidence)
-    payload = _tuned_payload(
-        res,
-        tr,
-        design,
-        tune_point,
-        n,
-        seed,
-        far,
-        persistence,
-        correction,
-        confidence,
-        scenario,
-        detector,
-        det_calibration,
-    )
-    payload["scenario_name"] = str(scenario_name)
+    tr = th.tune_thresholds(res, req.far, req.correction, req.min_exceed, req.confidence)
+    payload = _tuned_payload(res, tr, design, tune_point, req, detector, req.det_calibration)
+    payload["scenario_name"] = str(req.scenario_name)
     _record_startup(payload, res)
     if vn:
         say(f"validate: {vn} fresh fault-free flights, seed {vseed}")
         with reporting(progress=prog, log=say if log else None):
             vres = run(design, point, vn, vseed, tr.thresholds[:, None], scenario or {}, **extra)
-        record_validation(
-            payload, res, vres, tr, vseed, far, level, detector, p, correction, min_exceed, confidence
-        )
+        record_validation(payload, res, vres, tr, req, detector, p)
     payload["wall_seconds"] = time.perf_counter() - t0
     if not isinstance(progress, Progress):
         prog.close()
@@ -230,33 +225,39 @@ def _record_startup(payload: dict, res: Any) -> None:
         payload["startup_warning"] = str(msg)
 
 
-def _checked_inputs(
-    design: Any,
-    n: int,
-    seed: int,
-    far: float,
-    persistence: int,
-    correction: str,
-    validate_n: int | None,
-    validate_seed: int | None,
-    level: float,
-    min_exceed: int,
-    confidence: float | None,
-) -> tuple[float, int, int, float | None, int, int]:
-    """The tuning's inputs checked before anything is simulated: ``(far, n, persistence, confidence, vn, vseed)``
-    (``vn``, ``vseed``: the validation flights and their seed)."""
-    far = th.check_far(far)
-    n = check_int(n, "n")
-    persistence = check_int(persistence, "persistence")
-    confidence = th.check_confidence(confidence)
-    th.check_enough_runs(n, far, _n_residuals(design), correction, min_exceed, confidence)
-    vn = n if validate_n is None else check_int(validate_n, "validate_n", 0)
-    vseed = seed + 1 if validate_seed is None else int(validate_seed)
-    if vn and vseed == seed:
+class _Checked(TuneRequest):
+    """A :class:`TuneRequest` checked and resolved (:func:`_checked_request`)."""
+
+    validate_n: int
+    validate_seed: int
+    scenario: dict
+
+
+def _checked_request(design: Any, req: TuneRequest) -> _Checked:
+    """The request checked before anything is simulated: target, counts, confidence and level checked, the
+    validation flights and their seed resolved, the scenario the one tuned on (:func:`tuning_scenario`)."""
+    far = th.check_far(req.far)
+    n = check_int(req.n, "n")
+    persistence = check_int(req.persistence, "persistence")
+    confidence = th.check_confidence(req.confidence)
+    th.check_enough_runs(n, far, _n_residuals(design), req.correction, req.min_exceed, confidence)
+    vn = n if req.validate_n is None else check_int(req.validate_n, "validate_n", 0)
+    vseed = req.seed + 1 if req.validate_seed is None else int(req.validate_seed)
+    if vn and vseed == req.seed:
         raise ConfigError("validate_seed: must differ from seed (validation needs fresh realizations)")
     if vn:
-        one_sided_bounds(0, 1, level)  # a bad validation level fails before simulating
-    return far, n, persistence, confidence, vn, vseed
+        one_sided_bounds(0, 1, req.level)  # a bad validation level fails before simulating
+    fields = {f.name: getattr(req, f.name) for f in dataclasses.fields(TuneRequest)}
+    fields |= {
+        "far": far,
+        "n": n,
+        "persistence": persistence,
+        "confidence": confidence,
+        "validate_n": vn,
+        "validate_seed": vseed,
+        "scenario": tuning_scenario(req.scenario),
+    }
+    return _Checked(**fields)
 
 
 def _split_point(point: Point, scenario: dict) -> Point:
@@ -275,26 +276,21 @@ def _tuned_payload(
     tr: Any,
     design: Any,
     tune_point: Point,
-    n: int,
-    seed: int,
-    far: float,
-    persistence: int,
-    correction: str,
-    confidence: float | None,
-    scenario: dict,
+    req: _Checked,
     detector: str,
     det_calibration: dict | None,
 ) -> dict[str, Any]:
     """The thresholds-file payload of the tuning flights ``res`` and their thresholds ``tr`` (no validation)."""
+    n, seed, scenario = req.n, req.seed, req.scenario
     ok = (res.table["status"].to_numpy() == "ok") & (res.table["fault_sensor"].to_numpy() < 0)
     early = np.asarray(res.peaks.early, float)[ok]
     meta = dict(getattr(res, "meta", {}) or {})
     payload: dict[str, Any] = {
         "thresholds": [float(x) for x in tr.thresholds],
-        "persistence": persistence,
-        "far_target": far,
-        "correction": correction,
-        "confidence": confidence,
+        "persistence": req.persistence,
+        "far_target": req.far,
+        "correction": req.correction,
+        "confidence": req.confidence,
         "far_guarantee": tr.guarantee,
         "alpha_per_residual": tr.alpha_per_residual,
         "expected_far": tr.expected_far,
@@ -319,10 +315,10 @@ def _tuned_payload(
         "detector": detector,
     }
     sensors = list(meta.get("sensors") or getattr(design, "sensors", []))
-    if detector == "gos" and sensors and f"cal_rmean_{sensors[0]}" in res.table:
+    if detector == Detector.GOS and sensors and f"cal_rmean_{sensors[0]}" in res.table:
         # the baselines' calibration, from these fault-free flights (lpvjax.sim.detectors)
         payload["detector_calibration"] = calibrate(res.table, sensors) | {"n": int(n), "seed": int(seed)}
-    elif detector != "gos":
+    elif detector != Detector.GOS:
         payload["detector_calibration"] = det_calibration
     return payload
 
@@ -332,24 +328,21 @@ def record_validation(
     res: Any,
     vres: Any,
     tr: Any,
-    vseed: int,
-    far: float,
-    level: float,
+    req: _Checked,
     detector: str,
     p: int,
-    correction: str,
-    min_exceed: int,
-    confidence: float | None,
 ) -> None:
     """Fill ``payload`` with the held-out check of the thresholds ``tr`` tuned on ``res``: the ``validation``
     block (and the innovation test's ``textbook_gate``), the start-up check and the calibration curve."""
-    val, gate = _validation(vres, tr, far, level, detector, p)
+    val, gate = _validation(vres, tr, req.far, req.level, detector, p)
     if gate is not None:
         payload["textbook_gate"] = gate
-    val["seed"] = vseed
+    val["seed"] = req.validate_seed
     payload["validation"] = val
     _record_startup(payload, vres)
-    payload["calibration"] = calibration(res, vres, far, correction, min_exceed, confidence, level)
+    payload["calibration"] = calibration(
+        res, vres, req.far, req.correction, req.min_exceed, req.confidence, req.level
+    )
 
 
 def _validation(
@@ -359,7 +352,9 @@ def _validation(
     the innovation test the textbook gate's FAR on the same flights (``textbook_gate``; else ``None``)."""
     val = th.validate_far(vres, tr.thresholds, far, level)
     gate = None
-    if detector == "innovation":  # the textbook gate (PX4 EKF2 / ArduPilot EKF3: 5 standard deviations)
+    if (
+        detector == Detector.INNOVATION
+    ):  # the textbook gate (PX4 EKF2 / ArduPilot EKF3: 5 standard deviations)
         g = th.validate_far(vres, np.full(p, TEXTBOOK_GATE), far, level)
         gate = {"gate": TEXTBOOK_GATE, **{k: g[k] for k in ("false_alarms", "n", "far", "lo", "hi")}}
     # cross-check the exact ppeak rule against the simulator's own alarm arrays
@@ -448,12 +443,12 @@ def check_fixed_thresholds(
     ConfigError
         Naming the field of the file and what to change.
     """
-    file_det = d.get("detector", "gos")
+    file_det = d.get("detector", Detector.GOS)
     if detector is not None and file_det != detector:
         raise ConfigError(
             f"{what}: the thresholds are of the {file_det!r} detector, not of {detector!r}: give "
             f"thresholds tuned for {detector!r} ('lpvjax tune'"
-            + ("" if detector == "gos" else f" --detector {detector}")
+            + ("" if detector == Detector.GOS else f" --detector {detector}")
             + ")"
         )
     fdt = d.get("dt")

@@ -11,24 +11,26 @@ flights calibrate the baselines.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 
+from ...choices import Detector
 from ...progress import Progress, reporting
 from . import thresholds as th
 from .points import Point, detectors_runner, fault_free, simulate_point
 from .tune import (
-    _checked_inputs,
+    TuneRequest,
+    _checked_request,
     _n_residuals,
     _record_startup,
     _split_point,
     _tuned_payload,
     record_validation,
     tune,
-    tuning_scenario,
 )
 
 __all__ = ["tune_detectors"]
@@ -36,28 +38,17 @@ __all__ = ["tune_detectors"]
 
 def tune_detectors(
     design: Any,
-    n: int,
-    seed: int,
-    far: float,
-    persistence: int = 1,
-    correction: str = "joint",
-    validate_n: int | None = None,
-    validate_seed: int | None = None,
-    scenario: dict | None = None,
-    level: float = 0.95,
-    min_exceed: int = 5,
-    confidence: float | None = None,
+    request: TuneRequest,
+    detectors: Sequence[str] = (Detector.INNOVATION, Detector.CUSUM),
+    *,
     runner: Callable | None = None,
     log: Callable[[str], None] | None = None,
     progress: bool | Progress = False,
-    detectors: Sequence[str] = ("innovation", "cusum"),
-    det_calibration: dict | None = None,
-    scenario_name: str = "fault-free",
 ) -> list[dict]:
     """:func:`~lpvjax.evaluate.decisions.tune.tune` of every detector of ``detectors``, one pass per flight set.
 
-    Parameters are those of :func:`~lpvjax.evaluate.decisions.tune.tune` (``det_calibration``: every baseline's);
-    a runner without a one-pass counterpart (:func:`~lpvjax.evaluate.decisions.points.detectors_runner`) tunes
+    Parameters are those of :func:`~lpvjax.evaluate.decisions.tune.tune` (``request.detector`` aside: each of
+    ``detectors`` in turn; ``request.det_calibration``: every baseline's); a runner without a one-pass counterpart (:func:`~lpvjax.evaluate.decisions.points.detectors_runner`) tunes
     the detectors one by one.
 
     Returns
@@ -70,40 +61,17 @@ def tune_detectors(
     ConfigError
         As :func:`~lpvjax.evaluate.decisions.tune.tune`, before simulating.
     """
-    kw = dict(
-        persistence=persistence,
-        correction=correction,
-        validate_n=validate_n,
-        validate_seed=validate_seed,
-        scenario=scenario,
-        level=level,
-        min_exceed=min_exceed,
-        confidence=confidence,
-        runner=runner,
-        log=log,
-        progress=progress,
-        det_calibration=det_calibration,
-        scenario_name=scenario_name,
-    )
     multi = detectors_runner(runner or simulate_point)
     if multi is None or len(detectors) < 2:
-        return [tune(design, n, seed, far, detector=d, **kw) for d in detectors]
-    far, n, persistence, confidence, vn, vseed = _checked_inputs(
-        design,
-        n,
-        seed,
-        far,
-        persistence,
-        correction,
-        validate_n,
-        validate_seed,
-        level,
-        min_exceed,
-        confidence,
-    )
+        return [
+            tune(design, dataclasses.replace(request, detector=d), runner=runner, log=log, progress=progress)
+            for d in detectors
+        ]
+    req = _checked_request(design, request)
+    n, seed, vn, vseed, scenario = req.n, req.seed, req.validate_n, req.validate_seed, req.scenario
+    det_calibration = req.det_calibration
     p = _n_residuals(design)
-    points = [fault_free(Point(persistence=persistence, detector=d)) for d in detectors]
-    scenario = tuning_scenario(scenario)
+    points = [fault_free(Point(persistence=req.persistence, detector=d)) for d in detectors]
     tune_points = [_split_point(pt, scenario) for pt in points]
     prog = progress if isinstance(progress, Progress) else Progress(n + vn, "flights", enabled=bool(progress))
     say = prog.wrap(log or (lambda s: None))
@@ -121,23 +89,9 @@ def tune_detectors(
         )
     trs, payloads = [], []
     for d, res, tp in zip(detectors, results, tune_points):
-        tr = th.tune_thresholds(res, far, correction, min_exceed, confidence)
-        payload = _tuned_payload(
-            res,
-            tr,
-            design,
-            tp,
-            n,
-            seed,
-            far,
-            persistence,
-            correction,
-            confidence,
-            scenario,
-            d,
-            det_calibration if d != "gos" else None,
-        )
-        payload["scenario_name"] = str(scenario_name)
+        tr = th.tune_thresholds(res, req.far, req.correction, req.min_exceed, req.confidence)
+        payload = _tuned_payload(res, tr, design, tp, req, d, det_calibration if d != Detector.GOS else None)
+        payload["scenario_name"] = str(req.scenario_name)
         _record_startup(payload, res)
         trs.append(tr)
         payloads.append(payload)
@@ -154,9 +108,7 @@ def tune_detectors(
                 calibration=det_calibration,
             )
         for d, res, vres, tr, payload in zip(detectors, results, vresults, trs, payloads):
-            record_validation(
-                payload, res, vres, tr, vseed, far, level, d, p, correction, min_exceed, confidence
-            )
+            record_validation(payload, res, vres, tr, req, d, p)
     wall = time.perf_counter() - t0
     for payload in payloads:
         payload["wall_seconds"] = wall

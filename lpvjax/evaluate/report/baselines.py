@@ -6,6 +6,7 @@ import math
 
 import pandas as pd
 
+from ...choices import DETECTORS, Detector
 from ..decisions.baselines import baseline_table, detectors_of, false_alarm_pairs
 from .common import _mdf_text, md_table
 from .plots import magnitude_unit
@@ -20,13 +21,6 @@ def baselines_report(run, sensors, spec, mdf: pd.DataFrame) -> tuple[list[str], 
         return [], []
     t = baseline_table(run.decided, sensors, spec.level, spec.seed)
     return baselines_section(run, sensors, spec, mdf, t), baselines_headline(run, sensors, spec, mdf, t)
-
-
-_WHAT = {
-    "innovation": "the main observer's normalized innovation |y_j − C_j x̂| / s_j per sensor (s_j its fault-free RMS; "
-    "its square is the per-measurement NIS, the test ratio of PX4 EKF2 / ArduPilot EKF3 gating)",
-    "cusum": "a one-sided CUSUM per GOS residual norm, g = max(0, g + (r − μ₀)/σ₀ − ν), ν = 0.5 (μ₀, σ₀ fault-free)",
-}
 
 
 def _pct(x: float) -> str:
@@ -80,7 +74,7 @@ def baselines_section(run, sensors, spec, mdf: pd.DataFrame, t: pd.DataFrame | N
         f"procedure to the same per-flight false-alarm target ({spec.far:g}, {spec.correction}) on the same tuning "
         "flights, then validated on the same held-out flights. Baselines:\n",
     ]
-    L += [f"- `{k}`: {_WHAT.get(k, k)}." for k in dets[1:]]
+    L += [f"- `{k}`: {DETECTORS[k].label if k in DETECTORS else k}." for k in dets[1:]]
     L.append(
         "\nA baseline detects when any of its statistics alarms in the detection interval, and isolates by its "
         "textbook reading of the alarms (rule `earliest`): `innovation` the sensor whose own normalized "
@@ -92,7 +86,7 @@ def baselines_section(run, sensors, spec, mdf: pd.DataFrame, t: pd.DataFrame | N
     # thresholds and false alarms
     rows = []
     for key, th in run.thresholds.items():
-        det = th.get("detector", "gos")
+        det = th.get("detector", Detector.GOS)
         val = th.get("validation") or {}
         tb = th.get("textbook_gate")
         rows.append(

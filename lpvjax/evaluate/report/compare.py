@@ -21,6 +21,7 @@ import numpy as np
 import pandas as pd
 from scipy.stats import rankdata
 
+from ...choices import Detector
 from ...errors import ConfigError
 from ...sim import load_result
 from .. import stats
@@ -137,7 +138,7 @@ def compare_tables(a: pd.DataFrame, b: pd.DataFrame, level: float = 0.95, seed: 
     rows = []
     # tables from before the pre-alarmed category: no flight is set apart; from before the detector axis: the GOS's
     a, b = (t if "pre_alarmed" in t else t.assign(pre_alarmed=False) for t in (a, b))
-    a, b = (t if "detector" in t else t.assign(detector="gos") for t in (a, b))
+    a, b = (t if "detector" in t else t.assign(detector=Detector.GOS.value) for t in (a, b))
     a, b = (t.assign(disturbance=t["disturbance"].fillna(-1.0)) if "disturbance" in t else t for t in (a, b))
     keys = KEYS + [k for k in MATCH_KEYS if k in a and k in b]
     for name, t in (("A", a), ("B", b)):

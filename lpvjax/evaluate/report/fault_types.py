@@ -8,6 +8,7 @@ from collections.abc import Sequence
 
 import pandas as pd
 
+from ...choices import Detector
 from ...sim.faults import FAULT_TYPES
 from ..decisions.points import CELL_KEYS
 from .common import _lookup, _norm, _select, _variants, _vlabel, md_table
@@ -93,9 +94,9 @@ def fault_type_overview(
     types = [t for t in FAULT_TYPES if t in set(faulty["fault_type"])]
     if len(types) < 2:
         return []
-    gos = faulty[faulty["detector"] == "gos"]
+    gos = faulty[faulty["detector"] == Detector.GOS]
     others = others if others is not None and len(others) else None
-    baselines = sorted(set(others["detector"]) - {"gos"}) if others is not None else []
+    baselines = sorted(set(others["detector"]) - {Detector.GOS}) if others is not None else []
     olook = _lookup(others) if others is not None else {}
     k_det = CELL_KEYS.index("detector")
     L = [

@@ -23,6 +23,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
+from ...choices import Detector, Reconfigure
 from ...io import MANIFEST, atomic_write_table, atomic_write_text, output_set, versions
 from ..decisions import metrics as M
 from ..decisions.isolation import ORACLE_METRIC, decision_label
@@ -79,11 +80,13 @@ def _write_outputs(run: Any, sensors: Sequence[str], out: Path) -> list[Path]:
     headline = list(headline) + [  # the baselines' start-up warnings (the GOS's: section Thresholds)
         f"- **Start-up transient** in the tuning flights of `{key}` ({th.get('detector')}): {th['startup_warning']}"
         for key, th in run.thresholds.items()
-        if th.get("startup_warning") and th.get("detector", "gos") != "gos"
+        if th.get("startup_warning") and th.get("detector", Detector.GOS) != Detector.GOS
     ]
     others = run.metrics.iloc[0:0]
-    if "detector" in run.decided and (run.decided["detector"] != "gos").any():
-        others = run.metrics[run.metrics["detector"] != "gos"]  # overlaid on the GOS's detection figure
+    if "detector" in run.decided and (run.decided["detector"] != Detector.GOS).any():
+        others = run.metrics[
+            run.metrics["detector"] != Detector.GOS
+        ]  # overlaid on the GOS's detection figure
         run, mdf, claims, aucs, conf, curves = _gos_only(run, mdf, claims, aucs, conf, curves)
     figs = _write_figures(run, sensors, curves, aucs, conf, need, out / "figures", files, others)
     figs += _frontier_figure(run, sensors, mdf, out / "figures", files)
@@ -257,7 +260,7 @@ def _gos_only(
     curves: pd.DataFrame,
 ) -> tuple:
     """The run and its tables restricted to the GOS (what the figures and the report's sections describe)."""
-    gos = lambda t: t[t["detector"] == "gos"] if "detector" in t else t  # noqa: E731
+    gos = lambda t: t[t["detector"] == Detector.GOS] if "detector" in t else t  # noqa: E731
     decided, metrics, mdf, claims, aucs, conf = (
         gos(t) for t in (run.decided, run.metrics, mdf, claims, aucs, conf)
     )
@@ -266,7 +269,9 @@ def _gos_only(
         run,
         decided=decided,
         metrics=metrics,
-        thresholds={k: v for k, v in run.thresholds.items() if v.get("detector", "gos") == "gos"},
+        thresholds={
+            k: v for k, v in run.thresholds.items() if v.get("detector", Detector.GOS) == Detector.GOS
+        },
     )
     return run, mdf, claims, aucs, conf, curves
 
@@ -421,7 +426,7 @@ def _tracking_figure(decided, tracked, sensors, v0, ftypes, need, vnote, figdir,
 def _tolerance_figure(run, sensors, figdir, files):
     """The loop variants with and without the on-line supervisor (only when the sweep has such variants)."""
     names = list(pd.unique(run.decided["variant"]))
-    if len(names) < 2 or all(m == "off" for m in reconfiguring(run.spec.variants, names).values()):
+    if len(names) < 2 or all(m == Reconfigure.OFF for m in reconfiguring(run.spec.variants, names).values()):
         return []
     tracked = list(next(iter(run.designs.values())).tracked)
     t = tolerance_table(run.decided, sensors, tracked, run.spec.level, run.spec.seed)

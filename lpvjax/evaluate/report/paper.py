@@ -15,6 +15,7 @@ from typing import Any
 import matplotlib.pyplot as plt
 import numpy as np
 
+from ...choices import Correction, EstimateInit, InputRotation, Rule
 from ...design.directions import fault_directions
 from ...design.model import STATE_NAMES
 from ...errors import ConfigError
@@ -22,7 +23,7 @@ from ...io import atomic_write_json, atomic_write_text, versions
 from ...sim import BUILTIN, SimOptions, load_scenario, simulate
 from ...sim.scenarios import PAPER_BIAS, PAPER_REFERENCE
 from ..decisions.isolation import decide, decision_label
-from ..decisions.tune import tune
+from ..decisions.tune import TuneRequest, tune
 from .plots import residual_label, save_figure, sensor_unit
 
 __all__ = ["reproduce", "check_horizon"]
@@ -170,17 +171,19 @@ def _tuned_normalization(
     log(f"paper: tuning normalization thresholds ({tune_n} fault-free flights, 5 % per flight)")
     # tuned on the same maneuvers as the figures (paper-like set points), without faults
     # (the paper's x_hat(0), as in the paper-* scenarios, paper-notes §21)
-    payload = tune(
-        design,
+    request = TuneRequest(
         tune_n,
         seed + 1,
         0.05,
         validate_n=0,
-        correction="joint",
-        scenario={"horizon": float(horizon), "reference": PAPER_REFERENCE, "estimate_init": "fixed"},
-        log=log,
-        progress=progress,
+        correction=Correction.JOINT,
+        scenario={
+            "horizon": float(horizon),
+            "reference": PAPER_REFERENCE,
+            "estimate_init": EstimateInit.FIXED,
+        },
     )
+    payload = tune(design, request, log=log, progress=progress)
     on = payload.get("onset_noise") or {}
     return np.asarray(payload["thresholds"]), (
         (on["mean"], on["std"]) if on.get("mean") and on.get("std") else None
@@ -205,7 +208,7 @@ def _fig4(free: Any, out: Path) -> tuple[list[Path], dict]:
     # yaw with input_rotation = "measured" (paper-notes §4, §24)
     src = (
         "the yaw observer's estimate"
-        if free.meta["scenario"]["input_rotation"] == "yaw_observer"
+        if free.meta["scenario"]["input_rotation"] == InputRotation.YAW_OBSERVER
         else "the measured yaw"
     )
     ax.set_title(f"Fig. 4 scheduling functions (of {src}, ψ_s)")
@@ -319,7 +322,7 @@ def _signature_example(
     }
     directional = ""
     if onset_noise is not None:  # the instrument's default rule on the same two flights
-        kw = {"rule": "directional", "directions": fault_directions(design.arrays), "noise": onset_noise}
+        kw = {"rule": Rule.DIRECTIONAL, "directions": fault_directions(design.arrays), "noise": onset_noise}
         dd = decide(faulty, 0, incidence=inc, window=window, **kw).iloc[0]
         ddy = decide(ybias, 0, incidence=inc, window=window, **kw).iloc[0]
         sig["directional_isolated"] = decision_label(int(dd["isolated"]), sensors)

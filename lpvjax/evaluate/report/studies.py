@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import pandas as pd
 
+from ...choices import Reconfigure
 from .. import stats
 from ..decisions.attribution import attribution_text, variant_summary
 from ..decisions.tolerance import reconfiguring, tolerance_summary, tolerance_table
@@ -49,7 +50,7 @@ def tolerance_section(run, sensors, spec) -> list[str]:
     """Variants with and without the on-line supervisor (sweeps/reconfiguration.toml): tracking, tilt, divergence."""
     names = list(pd.unique(run.decided["variant"]))
     modes = reconfiguring(spec.variants, names)
-    if len(names) < 2 or all(m == "off" for m in modes.values()):
+    if len(names) < 2 or all(m == Reconfigure.OFF for m in modes.values()):
         return []
     tracked = list(next(iter(run.designs.values())).tracked) if run.designs else list(sensors)
     t = tolerance_table(run.decided, sensors, tracked, spec.level, spec.seed)

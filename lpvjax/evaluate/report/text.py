@@ -9,6 +9,7 @@ from collections import Counter
 import numpy as np
 import pandas as pd
 
+from ...choices import Rule
 from ...io import to_json, versions
 from ..decisions.isolation import ORACLE_METRIC, decision_label
 from ..decisions.points import CELL_KEYS, Point, fault_free, point_scenario
@@ -36,16 +37,16 @@ __all__ = ["report_markdown"]
 
 #: How each isolation rule decides (lpvjax.evaluate.decisions.rules), for the report's definitions.
 _RULE_TEXT = {
-    "directional": "rule `directional`: the onset response — each residual's largest value over the first "
+    Rule.DIRECTIONAL: "rule `directional`: the onset response — each residual's largest value over the first "
     "0.1 s from the first alarm (causal: what a deployed monitor, which does not know the onset, "
     "can read; the on-line supervisor's window), normalized by its fault-free mean and spread — is "
     "matched to the fault direction of each sensor (least squares, non-negative amplitude); the "
     "best match is the isolated sensor, for every detected flight. The same rule on the 0.1 s "
     'after the *true* onset is reported apart as an oracle bound ("' + ORACLE_LABEL + '")',
-    "earliest": "rule `earliest`: the alarms are read in time order; the first moment, within {w:g} s of the "
+    Rule.EARLIEST: "rule `earliest`: the alarms are read in time order; the first moment, within {w:g} s of the "
     "first alarm, at which the residuals alarmed so far equal exactly one incidence column isolates "
     "that sensor",
-    "window": "rule `window`, the paper's peak signature: the set of residuals alarming within {w:g} s of the "
+    Rule.WINDOW: "rule `window`, the paper's peak signature: the set of residuals alarming within {w:g} s of the "
     "first alarm in the detection interval; a unique match with an incidence column isolates that "
     "sensor",
 }

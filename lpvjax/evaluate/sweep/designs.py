@@ -18,6 +18,7 @@ import re
 from collections.abc import Callable, Mapping
 from typing import Any
 
+from ...choices import Coordinates, Residuals, values
 from ...design.file import LAYOUT_VERSION, DesignConfig
 from ...design.kinematic import FIGURE_NAMES, RESIDUALS
 from ...design.params import STATE_NAMES, QuadrotorParams
@@ -41,7 +42,7 @@ CACHE_VERSION = 1
 _FIELDS = {f.name for f in dataclasses.fields(DesignConfig)}
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\-]*$")
 _CHOICES = {
-    "coordinates": ("heading", "paper"),
+    "coordinates": values(Coordinates),
     "weighting": ("projector", "identity"),
     "solver": ("clarabel", "scs"),
 }
@@ -166,7 +167,9 @@ def design_key(config: DesignConfig) -> str:
 def changed_fields(config: Mapping[str, Any]) -> dict[str, Any]:
     """The fields of a config dictionary (a design file's ``meta["config"]``) that differ from the defaults."""
     ref = canonical_config(DesignConfig())
-    ref.update({"residuals": "paper", "kinematic": None})  # left out of the paper design's dict (its hash)
+    ref.update(
+        {"residuals": Residuals.PAPER, "kinematic": None}
+    )  # left out of the paper design's dict (its hash)
     cur = _floats(dict(config))
     return {k: v for k, v in cur.items() if k in ref and v != ref[k]}
 

@@ -23,6 +23,7 @@ from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
+from ...choices import Engine, values
 from ...errors import ConfigError, LpvjaxError
 from ...runtime import default_compile_cache, enable_compile_cache  # re-exported: the workers' set-up
 
@@ -41,7 +42,7 @@ __all__ = [
 ]
 
 #: The engines ``lpvjax sweep --engine`` offers.
-ENGINES = ("serial", "dask")
+ENGINES = values(Engine)
 #: How to get the Dask engine (said by the error when Dask is missing).
 DASK_HINT = "pip install 'lpvjax[dask]'"
 #: ``--compile-cache`` values that turn the persistent compilation cache off.
@@ -126,7 +127,7 @@ def _warm_task(fn: Callable[..., Any], args: tuple) -> float:
 class SerialEngine:
     """Today's loop: every job in this process, in order (the simulator's lines and bars as before)."""
 
-    name = "serial"
+    name = Engine.SERIAL
     workers = 1
 
     def share(self, obj: Any) -> Any:
@@ -189,7 +190,7 @@ class DaskEngine:
         Dask not installed, neither or both of ``workers``/``scheduler``, an unreachable scheduler.
     """
 
-    name = "dask"
+    name = Engine.DASK
 
     def __init__(
         self,
@@ -360,7 +361,7 @@ def _probe(distributed: Any, scheduler: str, timeout: float) -> None:
 
 
 def make_engine(
-    engine: str = "serial",
+    engine: str = Engine.SERIAL,
     workers: int | None = None,
     scheduler: str | None = None,
     compile_cache: str | None = None,
@@ -370,7 +371,7 @@ def make_engine(
 
     Parameters
     ----------
-    engine : {"serial", "dask"}
+    engine : Engine
     workers : int, optional
         Dask: local cluster size.
     scheduler : str, optional
@@ -388,7 +389,7 @@ def make_engine(
     """
     if engine not in ENGINES:
         raise ConfigError(f"--engine: must be one of {', '.join(ENGINES)}, got {engine!r}")
-    if engine == "serial":
+    if engine == Engine.SERIAL:
         for opt, v in (("--workers", workers), ("--scheduler", scheduler)):
             if v is not None:
                 raise ConfigError(

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from ...choices import Detector, Rule
 from ..decisions.baselines import baseline_decisions, detection_incidence
 from ..decisions.isolation import ORACLE_COLUMN, decide, decision_arrays
 from ..decisions.points import Point, detectors_runner, simulate_point
@@ -29,7 +30,7 @@ __all__ = ["point_table", "compute_point", "compute_group", "group_key", "group_
 def point_table(
     res: Any, point: Point, design: Any, thr: np.ndarray, spec: SweepSpec, phash: str, rule_inputs: dict
 ) -> pd.DataFrame:
-    gos = point.detector == "gos"
+    gos = point.detector == Detector.GOS
     # a baseline detector: detection on any of its statistics (an all-ones incidence), isolation by its textbook
     # reading (lpvjax.evaluate.decisions.baselines); its statistics have no fault directions, so the GOS's rules do not apply
     inc = detection_incidence(point.detector, design.arrays["incidence"])
@@ -54,7 +55,7 @@ def point_table(
             res, 0, incidence=inc, window=spec.window, after_end=spec.after_end, rule=rule, **rule_inputs
         )["isolated"].to_numpy()
     if (
-        gos and "directional" in spec.rules
+        gos and Rule.DIRECTIONAL in spec.rules
     ):  # the oracle bound: the directional rule anchored at the true onset
         d[ORACLE_COLUMN] = decide(
             res,
@@ -62,7 +63,7 @@ def point_table(
             incidence=inc,
             window=spec.window,
             after_end=spec.after_end,
-            rule="directional",
+            rule=Rule.DIRECTIONAL,
             anchor="onset",
             **rule_inputs,
         )["isolated"].to_numpy()
@@ -136,7 +137,7 @@ def compute_point(
 
 def group_key(point: Point) -> Point:
     """What the points of a group share: the point less its detector."""
-    return dataclasses.replace(point, detector="gos")
+    return dataclasses.replace(point, detector=Detector.GOS)
 
 
 def compute_group(
@@ -175,7 +176,7 @@ def compute_group(
                 ph,
                 ri,
                 runner,
-                {"calibration": calibration} if pt.detector != "gos" else None,
+                {"calibration": calibration} if pt.detector != Detector.GOS else None,
             )
             for pt, thr, ph, ri in zip(points, thrs, phashes, rule_inputs)
         ]

@@ -18,10 +18,10 @@ from pathlib import Path
 from typing import Any
 
 from ...checks import check_count, sensor_index
+from ...choices import Correction, Detector, Dtype, Reconfigure, Rule, values
 from ...errors import ConfigError
 from ...io import config_hash, read_config_text
 from ...sim import DEFAULT_SCALES, FAULT_TYPES
-from ...sim.detectors import DETECTORS
 from ..decisions.points import SWEEP_DTYPE, Point, fault_free_twin
 from ..decisions.rules import RULES
 from ..decisions.thresholds import CORRECTIONS
@@ -152,7 +152,7 @@ class SweepSpec:
     level: float = 0.95
     method: str = "wilson"
     window: float = 2.0
-    rules: tuple[str, ...] = ("directional", "earliest", "window")
+    rules: tuple[str, ...] = (Rule.DIRECTIONAL, Rule.EARLIEST, Rule.WINDOW)
     detection_target: float = 0.95
     after_end: float = 0.0
     fault_free_n: int | None = None
@@ -162,7 +162,7 @@ class SweepSpec:
     design_cache: str | None = None  # cache folder of the synthesized named designs (default OUT/designs)
     threshold_file: str | None = None
     far: float = 0.01
-    correction: str = "joint"
+    correction: str = Correction.JOINT
     confidence: float | None = None
     tune_n: int | None = None
     tune_seed: int | None = None
@@ -183,7 +183,7 @@ class SweepSpec:
         d = dataclasses.asdict(self)
         d.pop("text")
         # float64 (the sweeps' precision before float32 became the default) and no fault_free_n: earlier hashes stay
-        for k, default in (("dtype", "float64"), ("fault_free_n", None)):
+        for k, default in (("dtype", Dtype.FLOAT64), ("fault_free_n", None)):
             if d[k] == default:
                 d.pop(k)
         return d
@@ -215,7 +215,7 @@ class SweepSpec:
     ) -> SweepSpec:
         """A copy with the CLI's overrides (``--design``, ``--thresholds``, ``--n``, ``--dtype``), validated."""
         changes: dict[str, Any] = {}
-        if dtype not in (None, "float64", "float32"):
+        if dtype not in (None, *values(Dtype)):
             raise ConfigError(f"--dtype must be float64 or float32, got {dtype!r}")
         if dtype is not None:
             changes["dtype"] = dtype
@@ -494,10 +494,12 @@ def _check_grid(gr: dict, sc: dict, loc: _Locator) -> None:
                 f"{', '.join(t for t in FAULT_TYPES if t != 'none')}",
             )
     if "detector" in gr:
-        bad = [t for t in gr["detector"] if t not in DETECTORS]
+        bad = [t for t in gr["detector"] if t not in values(Detector)]
         if bad:
-            raise err("grid", "detector", f"unknown detector {bad[0]!r}; choose from {', '.join(DETECTORS)}")
-        if "gos" not in gr["detector"]:
+            raise err(
+                "grid", "detector", f"unknown detector {bad[0]!r}; choose from {', '.join(values(Detector))}"
+            )
+        if Detector.GOS not in gr["detector"]:
             raise err(
                 "grid",
                 "detector",
@@ -578,7 +580,7 @@ def expand(spec: SweepSpec, sensors: Sequence[str], design_names: Sequence[str])
         disturbance=[float(d) for d in g["disturbance"]] if "disturbance" in g else [None],
         threshold_scale=[float(s) for s in g.get("threshold_scale", [1.0])],
         variant=list(g.get("variant", ["default"])),
-        detector=list(g.get("detector", ["gos"])),
+        detector=list(g.get("detector", [Detector.GOS.value])),
     )
     by_type = g.get("magnitude_by_type", {})
     head, tail = list(axes.values())[:3], list(axes.values())[4:]
@@ -592,7 +594,8 @@ def expand(spec: SweepSpec, sensors: Sequence[str], design_names: Sequence[str])
     pts = [
         p
         for p in pts
-        if p.detector == "gos" or spec.variant_scenario(p.variant).get("reconfigure", "off") == "off"
+        if p.detector == Detector.GOS
+        or spec.variant_scenario(p.variant).get("reconfigure", Reconfigure.OFF) == Reconfigure.OFF
     ]
     free = []
     for p in pts:

@@ -9,13 +9,15 @@ from fakesim import FakeDesign, fake_runner
 
 import lpvjax.evaluate as dec
 from lpvjax.errors import ConfigError
-from lpvjax.evaluate.decisions.tune import load_thresholds, tune, write_thresholds
+from lpvjax.evaluate.decisions.tune import TuneRequest, load_thresholds, tune, write_thresholds
 
 
 def test_tune_fake_payload_and_roundtrip(tmp_path):
     d = FakeDesign()
     pay = tune(
-        d, 600, 0, 0.05, persistence=2, runner=fake_runner, scenario={"horizon": 30.0, "eval_start": 2.0}
+        d,
+        TuneRequest(600, 0, 0.05, persistence=2, scenario={"horizon": 30.0, "eval_start": 2.0}),
+        runner=fake_runner,
     )
     assert pay["persistence"] == 2 and pay["n"] == 600 and pay["design_hash"] == d.hash
     assert len(pay["thresholds"]) == 4 and pay["eval_start"] == 2.0
@@ -30,7 +32,11 @@ def test_tune_fake_payload_and_roundtrip(tmp_path):
 def test_tune_records_a_calibration_curve():
     # the held-out check at several targets (thresholds re-tuned on the same tuning flights): more than one
     # point for the calibration figure, the operating target among them
-    pay = tune(FakeDesign(), 800, 0, 0.05, runner=fake_runner, scenario={"horizon": 30.0, "eval_start": 2.0})
+    pay = tune(
+        FakeDesign(),
+        TuneRequest(800, 0, 0.05, scenario={"horizon": 30.0, "eval_start": 2.0}),
+        runner=fake_runner,
+    )
     cal = pay["calibration"]
     targets = [c["target"] for c in cal]
     assert len(cal) >= 3 and 0.05 in targets and targets == sorted(targets)
@@ -53,31 +59,31 @@ def test_tune_errors_before_simulating(tmp_path):
     )  # joint rank floor(0.01 (n + 1)) >= 5; the Šidák step rank >= 1
     assert need == 499
     with pytest.raises(ConfigError, match=rf"need at least {need}"):
-        tune(FakeDesign(), 100, 0, 0.01, runner=runner)
+        tune(FakeDesign(), TuneRequest(100, 0, 0.01), runner=runner)
     need95 = dec.required_runs(0.05, 4, "joint", confidence=0.95)
     assert need95 > dec.required_runs(0.05, 4, "joint")
     with pytest.raises(
         ConfigError,
         match=rf"need at least {need95} .*95 % confidence|95 % confidence.*need at least {need95}",
     ):
-        tune(FakeDesign(), need95 - 1, 0, 0.05, confidence=0.95, runner=runner)
+        tune(FakeDesign(), TuneRequest(need95 - 1, 0, 0.05, confidence=0.95), runner=runner)
     with pytest.raises(ConfigError, match="confidence"):
-        tune(FakeDesign(), 600, 0, 0.05, confidence=1.5, runner=runner)
+        tune(FakeDesign(), TuneRequest(600, 0, 0.05, confidence=1.5), runner=runner)
     with pytest.raises(ConfigError, match="level"):
-        tune(FakeDesign(), 600, 0, 0.05, level=0.5, runner=runner)
+        tune(FakeDesign(), TuneRequest(600, 0, 0.05, level=0.5), runner=runner)
     with pytest.raises(ConfigError, match="far"):
-        tune(FakeDesign(), 100, 0, 1.2, runner=runner)
+        tune(FakeDesign(), TuneRequest(100, 0, 1.2), runner=runner)
     with pytest.raises(ConfigError, match="validate_seed"):
-        tune(FakeDesign(), 600, 0, 0.05, validate_seed=0, runner=runner)
+        tune(FakeDesign(), TuneRequest(600, 0, 0.05, validate_seed=0), runner=runner)
     assert calls == []
 
 
 def test_tune_records_guarantee_and_verdict(tmp_path):
     d = FakeDesign()
     sc = {"horizon": 30.0, "eval_start": 2.0}
-    avg = tune(d, 800, 0, 0.05, runner=fake_runner, scenario=sc)
+    avg = tune(d, TuneRequest(800, 0, 0.05, scenario=sc), runner=fake_runner)
     assert avg["confidence"] is None and avg["far_guarantee"] == "on average"
-    conf = tune(d, 800, 0, 0.05, confidence=0.95, runner=fake_runner, scenario=sc)
+    conf = tune(d, TuneRequest(800, 0, 0.05, confidence=0.95, scenario=sc), runner=fake_runner)
     assert conf["confidence"] == 0.95 and conf["far_guarantee"] == "FAR <= 0.05 with 95 % confidence"
     assert conf["training"]["split"] == {"normalization_runs": 400, "calibration_runs": 400}
     for pay in (avg, conf):
@@ -240,7 +246,7 @@ def test_load_thresholds_checks(tmp_path):
 def test_tuned_far_holds_on_held_out_seeds_real_simulator(default_design):
     d = default_design
     sc = {"horizon": 15.0, "eval_start": 5.0}
-    pay = tune(d, 400, 11, 0.05, correction="joint", validate_n=400, scenario=sc)
+    pay = tune(d, TuneRequest(400, 11, 0.05, correction="joint", validate_n=400, scenario=sc))
     v = pay["validation"]
     assert v["contains_target"], v
     assert v["alarm_array_false_alarms"] == v["false_alarms"]
@@ -471,7 +477,8 @@ def test_tune_scenario_flies_the_scenarios_conditions_and_records_them(tmp_path,
 
     seen = {}
 
-    def fake_tune(design, n, seed, far, *a, scenario=None, scenario_name="fault-free", **k):
+    def fake_tune(design, request, **k):
+        scenario, scenario_name = request.scenario, request.scenario_name
         seen.update(scenario=scenario, name=scenario_name)
         return {
             "thresholds": [1.0],
@@ -556,7 +563,9 @@ def test_tune_keeps_the_startup_warning_for_the_report():
         res.meta = dict(getattr(res, "meta", {}) or {}) | {"startup_warning": "peaks cluster at the start"}
         return res
 
-    pay = tune(FakeDesign(), 600, 0, 0.05, runner=runner, scenario={"horizon": 30.0, "eval_start": 2.0})
+    pay = tune(
+        FakeDesign(), TuneRequest(600, 0, 0.05, scenario={"horizon": 30.0, "eval_start": 2.0}), runner=runner
+    )
     assert pay["startup_warning"] == "peaks cluster at the start"
     run = SimpleNamespace(thresholds={"A|p1": pay}, spec=SimpleNamespace())
     md = "\n".join(_thresholds_section(run, ["x", "y", "z", "psi"][: len(pay["thresholds"])]))

@@ -2,7 +2,7 @@
 
 from fakesim import FakeDesign, fake_runner
 
-from lpvjax.evaluate.decisions.tune import tune
+from lpvjax.evaluate.decisions.tune import TuneRequest, tune
 from lpvjax.evaluate.decisions.tune_group import tune_detectors
 
 CAL = {"r_mean": [0.1] * 4, "r_std": [0.1] * 4, "innov_rms": [0.1] * 4}
@@ -39,14 +39,17 @@ def test_one_pass_payloads_are_those_of_tune():
     passes = []
     kw = dict(validate_n=300, scenario={"horizon": 30.0}, det_calibration=CAL)
     got = tune_detectors(
-        FakeDesign(), 400, 5, 0.05, runner=_runner(passes), detectors=("innovation", "cusum"), **kw
+        FakeDesign(),
+        TuneRequest(400, 5, 0.05, **kw),
+        detectors=("innovation", "cusum"),
+        runner=_runner(passes),
     )
     assert passes == [
         (400, 5, ["innovation", "cusum"]),
         (300, 6, ["innovation", "cusum"]),
     ]  # tuning, validation
     for d, payload in zip(("innovation", "cusum"), got):
-        want = tune(FakeDesign(), 400, 5, 0.05, runner=fake_runner, detector=d, **kw)
+        want = tune(FakeDesign(), TuneRequest(400, 5, 0.05, detector=d, **kw), runner=fake_runner)
         assert _strip(payload) == _strip(want) and payload["detector"] == d
     assert "textbook_gate" in got[0] and "textbook_gate" not in got[1]  # the innovation test's gate
 
@@ -55,13 +58,9 @@ def test_a_runner_without_one_pass_tunes_one_by_one():
     calls = []
     got = tune_detectors(
         FakeDesign(),
-        400,
-        5,
-        0.05,
-        validate_n=0,
-        runner=lambda *a, **k: fake_runner(*a, calls=calls, **k),
+        TuneRequest(400, 5, 0.05, validate_n=0, det_calibration=CAL),
         detectors=("innovation", "cusum"),
-        det_calibration=CAL,
+        runner=lambda *a, **k: fake_runner(*a, calls=calls, **k),
     )
     assert [p.detector for p in calls] == ["innovation", "cusum"] and [g["detector"] for g in got] == [
         "innovation",
