@@ -14,6 +14,7 @@ import json
 import shutil
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..choices import Detector, Reconfigure, Rule, values
 from ..errors import ConfigError, DesignFileError
@@ -29,6 +30,9 @@ from .common import (
     say_for,
     seed_int,
 )
+
+if TYPE_CHECKING:
+    from ..evaluate.decisions.tune import Thresholds
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -147,20 +151,19 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-def _onset_noise(thr_file: dict, args: argparse.Namespace):
-    """``(mean, std)`` of the threshold file's fault-free onset statistics, when the rule or the supervisor
-    needs them (a one-line error naming what to change when the file has none)."""
-    need = args.rule == Rule.DIRECTIONAL or (args.reconfigure or Reconfigure.OFF) != Reconfigure.OFF
-    noise = thr_file.get("onset_noise") or {}
-    if noise.get("mean") is None or noise.get("std") is None:
-        if need:
-            raise ConfigError(
-                f"--thresholds {args.thresholds} has no fault-free onset statistics (onset_noise), "
-                "which the directional rule and the supervisor need: re-tune with 'lpvjax tune', or "
-                "pass --rule earliest"
-            )
-        return None
-    return (noise["mean"], noise["std"])
+def _onset_noise(thr: Thresholds, args: argparse.Namespace) -> tuple | None:
+    """``(mean, std)`` of the threshold file's fault-free onset statistics (``None`` when it has none and neither
+    the rule nor the supervisor needs them; a one-line error naming what to change when they do)."""
+    if (args.reconfigure or Reconfigure.OFF) != Reconfigure.OFF:
+        return thr.require_onset_noise(
+            f"--thresholds {args.thresholds} (--reconfigure {args.reconfigure})", "re-tune with 'lpvjax tune'"
+        )
+    if args.rule == Rule.DIRECTIONAL:
+        return thr.require_onset_noise(
+            f"--thresholds {args.thresholds} (--rule {args.rule})",
+            "re-tune with 'lpvjax tune', or pass --rule earliest",
+        )
+    return thr.onset_noise
 
 
 def verify(design) -> None:
@@ -219,9 +222,9 @@ def _guard_existing(out: Path, chash: str, force: bool, conf: dict | None = None
 def run(args: argparse.Namespace) -> int:
     out = check_output(args.out, "dir")  # first: a wrong --out fails before any work
     from ..design.resolve import resolve_design
-    from ..evaluate.decisions.tune import (
-        load_thresholds,
-    )  # the one reader of threshold files (also used by sweep, paper)
+
+    # the one reader of threshold files (also used by sweep, paper)
+    from ..evaluate.decisions.tune import Thresholds, load_thresholds
     from ..io import config_hash
     from ..sim import DEFAULT_PERSISTENCE, SimOptions, load_scenario
     from ..sim.driver import make_plan
@@ -252,20 +255,21 @@ def run(args: argparse.Namespace) -> int:
         devices=args.devices,
     )
     design = resolve_design(args.design, out / "design", say, progress=not args.quiet)
-    thr_file = load_thresholds(args.thresholds, design) if args.thresholds else None
-    if thr_file is not None and thr_file.get("persistence") is not None:
-        if args.persistence is not None and args.persistence != thr_file["persistence"]:
+    thr = Thresholds.of(load_thresholds(args.thresholds, design)) if args.thresholds else None
+    thr_file = None if thr is None else thr.payload
+    if thr is not None:
+        if args.persistence is not None and args.persistence != thr.persistence:
             raise ConfigError(
                 f"--persistence {args.persistence} differs from the threshold file's persistence "
-                f"{thr_file['persistence']} (the thresholds were tuned for it)"
+                f"{thr.persistence} (the thresholds were tuned for it)"
             )
-        options = options.replace(persistence=thr_file["persistence"])
+        options = options.replace(persistence=thr.persistence)
     if thr_file is not None:  # tuned at another step: its alarms would be counted in other samples
         from ..evaluate.decisions.tune import check_fixed_thresholds
 
         check_fixed_thresholds(thr_file, f"--thresholds {args.thresholds}", dt=scenario.dt)
-    thresholds = None if thr_file is None else thr_file["thresholds"]
-    file_det = (thr_file or {}).get("detector", Detector.GOS)
+    thresholds = None if thr is None else thr.values
+    file_det = Detector.GOS if thr is None else thr.detector
     detector = args.detector or file_det
     if thr_file is not None and detector != file_det:
         raise ConfigError(
@@ -281,7 +285,7 @@ def run(args: argparse.Namespace) -> int:
             )
         calibration = thr_file.get("detector_calibration")
     options = options.replace(detector=detector)
-    noise = _onset_noise(thr_file, args) if thr_file is not None and detector == Detector.GOS else None
+    noise = _onset_noise(thr, args) if thr is not None and detector == Detector.GOS else None
     # also checks faults/references vs the design
     conf = make_plan(
         design, scenario, options, thresholds, onset_noise=noise, calibration=calibration

@@ -31,6 +31,7 @@ from .decisions.points import CELL_KEYS, SWEEP_DTYPE, Point, detectors_runner, s
 from .decisions.rules import fault_directions
 from .decisions.thresholds import required_runs
 from .decisions.tune import (
+    Thresholds,
     TuneRequest,
     check_fixed_thresholds,
     detector_calibration,
@@ -85,41 +86,35 @@ def _read_point(path: Path, say: Callable[[str], None]) -> pd.DataFrame | None:
         return None
 
 
-def _rule_inputs(design: Any, thresholds: dict, spec: SweepSpec) -> dict:
+def _rule_inputs(design: Any, thresholds: Thresholds, spec: SweepSpec) -> dict:
     """What the directional rule needs: the design's fault directions and the tuned onset statistics."""
     if Rule.DIRECTIONAL not in spec.rules:
         return {}
-    noise = thresholds.get("onset_noise") or {}
-    if noise.get("mean") is None or noise.get("std") is None:
-        raise ConfigError(
-            f"{spec.source}: [sweep] rules: 'directional' needs the fault-free onset statistics that "
-            "'lpvjax tune' records (onset_noise); the thresholds have none: re-tune them, or leave "
-            "'directional' out of rules"
-        )
+    mean, std = thresholds.require_onset_noise(
+        f"{spec.source}: [sweep] rules: 'directional'", "re-tune them, or leave 'directional' out of rules"
+    )
     return {
         "directions": fault_directions(design.arrays),
-        "noise": (np.asarray(noise["mean"], float), np.asarray(noise["std"], float)),
+        "noise": (np.asarray(mean, float), np.asarray(std, float)),
     }
 
 
-def _supervisor_inputs(scen: dict, thresholds: dict, spec: SweepSpec) -> dict:
+def _supervisor_inputs(scen: dict, thresholds: Thresholds, spec: SweepSpec) -> dict:
     """The on-line supervisor's onset statistics, for a variant that reconfigures (else nothing)."""
     if scen.get("reconfigure", Reconfigure.OFF) == Reconfigure.OFF:
         return {}
-    noise = thresholds.get("onset_noise") or {}
-    if noise.get("mean") is None or noise.get("std") is None:
-        raise ConfigError(
-            f"{spec.source}: reconfigure = {scen['reconfigure']!r} needs the fault-free onset "
-            "statistics that 'lpvjax tune' records (onset_noise); the thresholds have none: re-tune them"
-        )
-    return {"onset_noise": (np.asarray(noise["mean"], float), np.asarray(noise["std"], float))}
+    mean, std = thresholds.require_onset_noise(
+        f"{spec.source}: reconfigure = {scen['reconfigure']!r}", "re-tune them"
+    )
+    return {"onset_noise": (np.asarray(mean, float), np.asarray(std, float))}
 
 
-def _calibration_inputs(detector: str, gos_thresholds: dict | None) -> dict:
+def _calibration_inputs(detector: str, gos_thresholds: Thresholds | None) -> dict:
     """The runner keywords of a baseline detector's points: its calibration, from the GOS tuning flights."""
     if not detector_info(detector).calibrated:
         return {}
-    return {"calibration": detector_calibration(gos_thresholds, f"detector {detector!r}: the GOS thresholds")}
+    payload = None if gos_thresholds is None else gos_thresholds.payload
+    return {"calibration": detector_calibration(payload, f"detector {detector!r}: the GOS thresholds")}
 
 
 def _thresholds_for(
@@ -134,7 +129,7 @@ def _thresholds_for(
     progress: bool = False,
     detector: str = Detector.GOS,
     calibration: dict | None = None,
-) -> dict:
+) -> Thresholds:
     if spec.threshold_file is not None and detector == Detector.GOS:
         d = load_thresholds(
             spec.threshold_file, design
@@ -145,12 +140,12 @@ def _thresholds_for(
                 f"the thresholds file {spec.threshold_file} was tuned on design {h[:12]}..., not on "
                 f"design {dname} ({mine[:12]}...): its false-alarm target holds for that design"
             )
-        return d
+        return Thresholds.of(d)
     path, n, tseed, scenario = _tune_path(
         spec, design, dname, persistence, out, scenario, detector, calibration
     )
     if path.exists():
-        return load_thresholds(path, design)
+        return Thresholds.of(load_thresholds(path, design))
     mode = "" if spec.confidence is None else f", {100 * spec.confidence:g} % confidence"
     what = "" if detector == Detector.GOS else f", detector {detector}"
     log(
@@ -160,7 +155,7 @@ def _thresholds_for(
     request = _tune_request(spec, n, tseed, persistence, scenario, detector, calibration)
     payload = tune(design, request, runner=runner, log=log, progress=progress)
     atomic_write_json(path, payload)
-    return load_thresholds(path, design)
+    return Thresholds.of(load_thresholds(path, design))
 
 
 def _tune_request(
@@ -456,9 +451,9 @@ class _Tuned:
     """Per ``(design, persistence, variant, detector)``: the thresholds, the directional rule's inputs and a
     baseline detector's calibration."""
 
-    thresholds: dict = dataclasses.field(default_factory=dict)
-    rules: dict = dataclasses.field(default_factory=dict)
-    calibration: dict = dataclasses.field(default_factory=dict)
+    thresholds: dict[tuple[str, int, str, str], Thresholds] = dataclasses.field(default_factory=dict)
+    rules: dict[tuple[str, int, str, str], dict] = dataclasses.field(default_factory=dict)
+    calibration: dict[tuple[str, int, str, str], dict] = dataclasses.field(default_factory=dict)
 
 
 def _tune_points(
@@ -581,7 +576,7 @@ def _plan_points(
             spec.fault and pt.fault_sensor >= 0
         ):  # the [fault] shape (duration, frequency, duty), for point_scenario
             scen = scen | {"fault": dict(spec.fault)}
-        op = np.asarray(tuned.thresholds[key]["thresholds"], float)
+        op = np.asarray(tuned.thresholds[key].values, float)
         thr = threshold_grid(op.size, op, scales=spec.scales, threshold_scale=pt.threshold_scale)
         cfg = {
             "layout": POINT_LAYOUT,
@@ -676,13 +671,13 @@ def _run_points(
     return ran, reused, compiled
 
 
-def _thresholds_table(thr_cache: dict[tuple[str, int, str, str], dict]) -> dict:
+def _thresholds_table(thr_cache: dict[tuple[str, int, str, str], Thresholds]) -> dict:
     """The thresholds of every loop and detector, keyed ``design|p<persistence>[|variant][|detector]`` (JSON)."""
     return {
         f"{k[0]}|p{k[1]}"
         + (f"|{k[2]}" if k[2] != "default" else "")
         + (f"|{k[3]}" if k[3] != Detector.GOS else ""): {
-            kk: (vv.tolist() if isinstance(vv, np.ndarray) else vv) for kk, vv in v.items()
+            kk: (vv.tolist() if isinstance(vv, np.ndarray) else vv) for kk, vv in v.payload.items()
         }
         for k, v in thr_cache.items()
     }

@@ -60,11 +60,11 @@ def test_spec_confidence_passes_through_to_tuning(tmp_path):
     spec = _spec(SPEC.replace("far = 0.05\ntune_n = 400", "far = 0.05\nconfidence = 0.95\ntune_n = 800"))
     assert spec.confidence == 0.95
     d, say = FakeDesign(), (lambda s: None)
-    th = _thresholds_for(spec, d, "A", 1, tmp_path, fake_runner, say, spec.scenario)
+    th = _thresholds_for(spec, d, "A", 1, tmp_path, fake_runner, say, spec.scenario).payload
     assert th["confidence"] == 0.95 and th["far_guarantee"] == "FAR <= 0.05 with 95 % confidence"
     assert th["validation"]["verdict"] in sweep.VERDICTS
     s0 = _spec().with_overrides(dtype="float64")  # the precision of the earlier versions' sweeps
-    plain = _thresholds_for(s0, d, "A", 1, tmp_path, fake_runner, say, s0.scenario)
+    plain = _thresholds_for(s0, d, "A", 1, tmp_path, fake_runner, say, s0.scenario).payload
     assert plain["confidence"] is None and plain["far_guarantee"] == "on average"
     # without confidence the cached thresholds file keeps the hash of earlier versions (no "confidence" key)
     from lpvjax.io import config_hash

@@ -55,6 +55,7 @@ from .points import Point, fault_free, point_scenario, simulate_point
 
 __all__ = [
     "TuneRequest",
+    "Thresholds",
     "tune",
     "load_thresholds",
     "write_thresholds",
@@ -467,6 +468,55 @@ def check_fixed_thresholds(
             f"{what}: tuned at persistence {d.get('persistence', 1)} but the run uses persistence "
             f"{bad[0]}: re-tune at that persistence, or use the file's"
         )
+
+
+@dataclasses.dataclass(frozen=True)
+class Thresholds:
+    """A thresholds payload read and checked once (:meth:`of` a :func:`load_thresholds` payload): what deciding
+    at it needs, typed, and the whole payload for the reports and manifests.
+
+    Attributes
+    ----------
+    values : ndarray (p,)
+        One threshold per residual (or per baseline statistic).
+    persistence : int
+        Consecutive samples above threshold that raise an alarm.
+    detector : str
+        The :class:`~lpvjax.choices.Detector` tuned.
+    onset_noise : tuple or None
+        ``(mean, std)`` of the fault-free onset statistics (as recorded: lists), ``None`` when the payload has
+        none (what the directional rule and the on-line supervisor need, :meth:`require_onset_noise`).
+    payload : dict
+        Every field of the payload (``thresholds`` as an ndarray).
+    """
+
+    values: np.ndarray
+    persistence: int
+    detector: str
+    onset_noise: tuple[Any, Any] | None
+    payload: dict[str, Any]
+
+    @classmethod
+    def of(cls, payload: dict[str, Any]) -> Thresholds:
+        """The typed view of a checked payload (:func:`load_thresholds`)."""
+        noise = payload.get("onset_noise") or {}
+        has = noise.get("mean") is not None and noise.get("std") is not None
+        return cls(
+            values=payload["thresholds"],
+            persistence=payload["persistence"],
+            detector=payload.get("detector", Detector.GOS),
+            onset_noise=(noise["mean"], noise["std"]) if has else None,
+            payload=payload,
+        )
+
+    def require_onset_noise(self, who: str, fix: str) -> tuple[Any, Any]:
+        """:attr:`onset_noise`, or a :class:`ConfigError` saying that ``who`` needs it and ``fix``."""
+        if self.onset_noise is None:
+            raise ConfigError(
+                f"{who} needs the fault-free onset statistics that 'lpvjax tune' records (onset_noise); "
+                f"the thresholds have none: {fix}"
+            )
+        return self.onset_noise
 
 
 def write_thresholds(path: str | Path, payload: dict) -> None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import pandas as pd
@@ -14,7 +14,7 @@ from ..decisions.points import CELL_KEYS
 from ..decisions.roc import same_value
 from .plots import residual_label
 
-__all__ = ["VARIANT", "MDF_BY", "md_table", "min_valid"]
+__all__ = ["VARIANT", "MDF_BY", "ReportContext", "md_table", "min_valid"]
 
 
 VARIANT = ["design", "onset", "persistence", "disturbance", "threshold_scale", "variant"]
@@ -31,6 +31,26 @@ MDF_BY = [
     "variant",
     "detector",
 ]
+
+
+class ReportContext(NamedTuple):
+    """What the sections of report.md read (:meth:`of`): the run, its sensors, the GOS's cell metrics, their
+    lookup, the evaluable flights a cell needs for a rate and the variant keys that vary."""
+
+    run: Any
+    sensors: Sequence[str]
+    metrics: pd.DataFrame
+    look: dict
+    need: int
+    varying: list[str]
+
+    @classmethod
+    def of(cls, run: Any, sensors: Sequence[str], metrics: pd.DataFrame, aucs: pd.DataFrame) -> ReportContext:
+        """The context of ``run``'s report from its cell metrics and ROC rows (``aucs``, in the lookup too)."""
+        look = _lookup(pd.concat([metrics, aucs], ignore_index=True) if len(aucs) else metrics)
+        variants = _variants(metrics)
+        varying = [k for k in VARIANT if len({str(v[k]) for v in variants}) > 1]
+        return cls(run, sensors, metrics, look, min_valid(run.spec), varying)
 
 
 def md_table(df: pd.DataFrame, floatfmt: str = ".3g") -> str:

@@ -11,7 +11,7 @@ import pandas as pd
 from ...choices import Detector
 from ...sim.faults import FAULT_TYPES
 from ..decisions.points import CELL_KEYS
-from .common import _lookup, _norm, _select, _variants, _vlabel, md_table
+from .common import ReportContext, _lookup, _norm, _select, _variants, _vlabel, md_table
 
 __all__ = ["fault_type_overview"]
 
@@ -66,30 +66,18 @@ def _baseline_text(look: dict, key: list, k_det: int, detectors: Sequence[str], 
     return " · ".join(out) or "–"
 
 
-def fault_type_overview(
-    metrics: pd.DataFrame,
-    look: dict,
-    sensors: Sequence[str],
-    need: int,
-    varying: Sequence[str],
-    others: pd.DataFrame | None = None,
-) -> list[str]:
+def fault_type_overview(ctx: ReportContext, others: pd.DataFrame | None = None) -> list[str]:
     """The section "Every fault type at a glance" (nothing when the sweep has one fault type).
 
     Parameters
     ----------
-    metrics : DataFrame
-        Tidy cell metrics of the GOS.
-    look : dict
-        Cell key (CELL_KEYS) -> metric -> row (:func:`lpvjax.evaluate.report.common._lookup`).
-    sensors : sequence of str
-    need : int
-        Evaluable flights a cell needs for a rate.
-    varying : sequence of str
-        The variant keys that vary (labels).
+    ctx : ReportContext
+        Its ``metrics`` (the GOS's tidy cell metrics), ``look`` (cell key -> metric -> row), ``sensors``,
+        ``need`` (evaluable flights a cell needs for a rate) and ``varying`` (the variant keys that vary) are read.
     others : DataFrame, optional
         The baseline detectors' cell metrics (same flights).
     """
+    _, sensors, metrics, look, need, varying = ctx
     faulty = metrics[(metrics["fault_sensor"] >= 0) & (metrics["metric"] == "n_total")]
     types = [t for t in FAULT_TYPES if t in set(faulty["fault_type"])]
     if len(types) < 2:

@@ -9,7 +9,7 @@ import pandas as pd
 
 from ..decisions.isolation import ORACLE_METRIC
 from ..decisions.points import CELL_KEYS
-from .common import VARIANT, _ci, _mdf_text, _norm, _select, _vlabel, md_table
+from .common import VARIANT, ReportContext, _ci, _mdf_text, _norm, _select, _vlabel, md_table
 from .plots import fmt_magnitude, magnitude_unit, residual_label
 from .variants import variant_overview
 
@@ -135,8 +135,9 @@ def _claims_section(spec, sensors, claims, need) -> list[str]:
     return L
 
 
-def _key_results(run, sensors, metrics, mdf, look, need, varying) -> list[str]:
+def _key_results(ctx: ReportContext, mdf: pd.DataFrame) -> list[str]:
     """The headline numbers, first thing in the report."""
+    run, sensors, metrics, look, need, varying = ctx
     spec = run.spec
     decided = run.decided
     L = ["## Key results\n"]

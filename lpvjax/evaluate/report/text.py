@@ -15,8 +15,8 @@ from ..decisions.isolation import ORACLE_METRIC, decision_label
 from ..decisions.points import CELL_KEYS, Point, fault_free, point_scenario
 from .common import (
     VARIANT,
+    ReportContext,
     _ci,
-    _lookup,
     _mdf_text,
     _norm,
     _select,
@@ -25,7 +25,6 @@ from .common import (
     _vlabel,
     _window_end,
     md_table,
-    min_valid,
 )
 from .fault_types import fault_type_overview
 from .headline import ORACLE_LABEL, _claims_section, _counts, _decided_instead, _key, _key_results, _rate_text
@@ -66,27 +65,24 @@ def _report_md(
 ) -> str:
     """The text of report.md, section by section (``others``: the baseline detectors' cell metrics)."""
     spec = run.spec
-    need = min_valid(spec)
-    look = _lookup(pd.concat([metrics, aucs], ignore_index=True) if len(aucs) else metrics)
-    decided = run.decided
-    variants = _variants(metrics)
-    varying = [k for k in VARIANT if len({str(v[k]) for v in variants}) > 1]
-    win = _window_end(decided, spec.after_end)
+    ctx = ReportContext.of(run, sensors, metrics, aucs)
+    need, varying = ctx.need, ctx.varying
+    win = _window_end(run.decided, spec.after_end)
     L = _intro(run)
     L += _definitions(spec, win, need)
-    L += _key_results(run, sensors, metrics, mdf, look, need, varying)
+    L += _key_results(ctx, mdf)
     if headline:  # the baseline detectors, one line after the GOS's key results
         L.insert(len(L) - 1, "\n".join(headline))
-    L += fault_type_overview(metrics, look, sensors, need, varying, others)
+    L += fault_type_overview(ctx, others)
     L += _designs_section(run)
     L += _thresholds_section(run, sensors)
     L += attribution_section(run, sensors, spec)
     L += tolerance_section(run, sensors, spec)
     L += rules_section(run, sensors, spec)
     L += extra or []
-    L += _detection_tables(run, sensors, metrics, look, need, varying)
-    L += _isolation_tables(run, sensors, metrics, look, need, varying)
-    L += _false_alarm_table(run, sensors, metrics, look)
+    L += _detection_tables(ctx)
+    L += _isolation_tables(ctx)
+    L += _false_alarm_table(ctx)
     L += _mdf_section(spec, sensors, mdf, varying)
     L += _claims_section(spec, sensors, claims, need)
     L += _figures_section(figs)
@@ -292,7 +288,9 @@ def _cell_tables(metrics, look, need, varying, row) -> list[str]:
     return L
 
 
-def _detection_tables(run, sensors, metrics, look, need, varying) -> list[str]:
+def _detection_tables(ctx: ReportContext) -> list[str]:
+    run, sensors, metrics, look, need, varying = ctx
+
     def row(ft, v, r, cell, k, ok):
         c = _counts(cell)
         det, dm, dp, auc = (cell.get(m) for m in ("detection_rate", "delay_median", "delay_p90", "auc"))
@@ -322,7 +320,8 @@ def _detection_tables(run, sensors, metrics, look, need, varying) -> list[str]:
     ] + _cell_tables(metrics, look, need, varying, row)
 
 
-def _isolation_tables(run, sensors, metrics, look, need, varying) -> list[str]:
+def _isolation_tables(ctx: ReportContext) -> list[str]:
+    run, sensors, metrics, look, need, varying = ctx
     decided = run.decided
 
     def row(ft, v, r, cell, k, ok):
@@ -363,12 +362,13 @@ def _isolation_tables(run, sensors, metrics, look, need, varying) -> list[str]:
         + "\n",
     ]
     L += _cell_tables(metrics, look, need, varying, row)
-    L += _residual_table(run, sensors, metrics, look, need, varying)
+    L += _residual_table(ctx)
     return L
 
 
-def _residual_table(run, sensors, metrics, look, need, varying) -> list[str]:
+def _residual_table(ctx: ReportContext) -> list[str]:
     """Which residuals fire, and the systematic mis-isolations they explain."""
+    run, sensors, metrics, look, need, varying = ctx
     decided = run.decided
     p = len(sensors)
     col = "alarm_signature" if "alarm_signature" in decided.columns else "signature"
@@ -457,7 +457,8 @@ def _residual_table(run, sensors, metrics, look, need, varying) -> list[str]:
     return L
 
 
-def _false_alarm_table(run, sensors, metrics, look) -> list[str]:
+def _false_alarm_table(ctx: ReportContext) -> list[str]:
+    run, sensors, metrics, look = ctx[:4]
     L = [
         "## False alarms\n",
         "Fault-free cells (the twins: whole evaluated flight [eval_start, T]). The simulator records each "

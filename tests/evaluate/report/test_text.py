@@ -6,6 +6,7 @@ import pandas as pd
 import pytest
 
 from lpvjax.evaluate.report import text
+from lpvjax.evaluate.report.common import ReportContext
 
 
 def test_claims_table_says_its_bounds_are_one_sided():
@@ -112,12 +113,12 @@ def _key_results_inputs(n_fa: int):
 def test_key_results_flag_a_false_alarm_rate_above_target_and_a_poor_fit():
     # issue 19 item 9: 3/96 = 3.1 % [1.1, 8.8] against a 1 % target, and an MDF fit with p = 0.027, unflagged
     run, m, mdf, look = _key_results_inputs(3)
-    md = "\n".join(text._key_results(run, ["x", "y", "z", "psi"], m, mdf, look, 52, []))
+    md = "\n".join(text._key_results(ReportContext(run, ["x", "y", "z", "psi"], m, look, 52, []), mdf))
     assert "3/96 = 3.1 % [1.1, 8.8] per flight — **above the 1 % target**" in md
     assert "**poor fit** (goodness-of-fit p = 0.027" in md
     run, m, mdf, look = _key_results_inputs(1)  # 1/96: the interval holds the target, no flag
     mdf["fit_p"] = 0.3
-    md = "\n".join(text._key_results(run, ["x", "y", "z", "psi"], m, mdf, look, 52, []))
+    md = "\n".join(text._key_results(ReportContext(run, ["x", "y", "z", "psi"], m, look, 52, []), mdf))
     assert "target**" not in md and "poor fit" not in md
 
 
