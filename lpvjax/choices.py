@@ -190,7 +190,7 @@ class DetectorInfo:
 
 
 #: The detector registry's metadata, in :class:`Detector` order.
-DETECTORS: dict[Detector, DetectorInfo] = {
+DETECTORS: dict[str, DetectorInfo] = {
     Detector.GOS: DetectorInfo(
         label="the GOS residual norms ||r^k|| (Eq. 34-35)",
         calibrated=False,

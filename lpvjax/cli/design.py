@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from typing import cast
 
 from ..choices import Coordinates, Residuals, values
 from ..design.file import DesignConfig, parse_floats
@@ -103,8 +104,8 @@ def config_from_args(args) -> DesignConfig:
         sigma=args.sigma,
         sensors=_names(args.sensors),
         tracked=_names(args.tracked),
-        disk=parse_floats(args.disk, "--disk"),
-        yaw_disk=parse_floats(args.yaw_disk, "--yaw-disk"),
+        disk=cast("tuple[float, float]", parse_floats(args.disk, "--disk")),  # DesignConfig checks the length
+        yaw_disk=cast("tuple[float, float]", parse_floats(args.yaw_disk, "--yaw-disk")),
         decay=args.decay,
         weighting=args.weighting,
         alpha=args.alpha,

@@ -140,7 +140,7 @@ def run(args: argparse.Namespace) -> int:
     design_cache = None
     if args.design_cache is not None or (spec.named_designs and spec.design_cache):
         design_cache = check_output(
-            args.design_cache or spec.design_cache,
+            str(args.design_cache or spec.design_cache),  # one of them is set (the condition above)
             "dir",
             option="--design-cache" if args.design_cache else "[sweep] design_cache",
         )

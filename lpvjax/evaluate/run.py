@@ -414,9 +414,10 @@ def _sweep_designs(
     return designs, where, records
 
 
-def _common_outputs(designs: dict[str, Any]) -> tuple[list | None, list | None]:
+def _common_outputs(designs: dict[str, Any]) -> tuple[list[str], list[str]]:
     """The sensors and tracked outputs every design shares (designs that differ: :class:`ConfigError`)."""
-    sensors = tracked = None
+    sensors: list[str] | None = None
+    tracked: list[str] | None = None
     for d in designs.values():
         s, t = list(d.sensors), list(d.tracked)
         if sensors is not None and (s != sensors or t != tracked):
@@ -425,6 +426,8 @@ def _common_outputs(designs: dict[str, Any]) -> tuple[list | None, list | None]:
                 f"({sensors}/{tracked} vs {s}/{t})"
             )
         sensors, tracked = s, t
+    if sensors is None or tracked is None:
+        raise ConfigError("[design]: the sweep has no design")
     return sensors, tracked
 
 

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -238,7 +239,7 @@ def _fitted_mdf(
     boot = np.where(boot > m.max(), math.inf, np.where(boot < m.min(), 0.0, boot))
     q = (1 - level) / 2
     lo, hi = np.quantile(boot, [q, 1 - q], method="inverted_cdf")
-    row = dict(
+    row: dict[str, Any] = dict(
         a=a,
         b=b,
         c=c,

@@ -105,7 +105,7 @@ def tolerance_summary(table: pd.DataFrame, modes: dict[str, str]) -> str:
     lines = []
     ref = table["variant"].iloc[0]
     for v, g in table.groupby("variant", sort=False):
-        mode = modes.get(v, Reconfigure.OFF)
+        mode = modes.get(str(v), Reconfigure.OFF)
         on = g["online_correct"].dropna()
         lines.append(
             f"- `{v}` (reconfigure = {mode}): mean post-onset RMS error of the faulty channel "

@@ -23,7 +23,7 @@ def baselines_report(run, sensors, spec, mdf: pd.DataFrame) -> tuple[list[str], 
     return baselines_section(run, sensors, spec, mdf, t), baselines_headline(run, sensors, spec, mdf, t)
 
 
-def _pct(x: float) -> str:
+def _pct(x: float | None) -> str:
     return "n/a" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{100 * x:.1f} %"
 
 

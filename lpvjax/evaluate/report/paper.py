@@ -135,6 +135,7 @@ def reproduce(
     free = simulate(design, load_scenario("paper-fault-free"), opts, thresholds=thresholds, log=say)
     faulty = simulate(design, load_scenario("paper-faulty"), opts, thresholds=thresholds, log=say)
     say("paper: figures")
+    assert free.traces is not None and faulty.traces is not None  # traces=1
     files, fig4 = _fig4(free, out)
     files += _fig5(free.traces, out)
     files += _tracking_figures(free.traces, faulty.traces, tracked, out)

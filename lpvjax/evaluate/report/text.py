@@ -291,7 +291,7 @@ def _cell_tables(metrics, look, need, varying, row) -> list[str]:
 def _detection_tables(ctx: ReportContext) -> list[str]:
     run, sensors, metrics, look, need, varying = ctx
 
-    def row(ft, v, r, cell, k, ok):
+    def row(ft, v, r, cell, k: int, ok):
         c = _counts(cell)
         det, dm, dp, auc = (cell.get(m) for m in ("detection_rate", "delay_median", "delay_p90", "auc"))
         return {
@@ -324,7 +324,7 @@ def _isolation_tables(ctx: ReportContext) -> list[str]:
     run, sensors, metrics, look, need, varying = ctx
     decided = run.decided
 
-    def row(ft, v, r, cell, k, ok):
+    def row(ft, v, r, cell, k: int, ok):
         c = _counts(cell)
         dd = _select(
             decided[
