@@ -9,7 +9,7 @@ from fakesim import FakeDesign, fake_runner
 
 import lpvjax.evaluate as dec
 from lpvjax.errors import ConfigError
-from lpvjax.evaluate.decisions.tune import TuneRequest, load_thresholds, tune, write_thresholds
+from lpvjax.evaluate.decisions.tune import Thresholds, TuneRequest, load_thresholds, tune, write_thresholds
 
 
 def test_tune_fake_payload_and_roundtrip(tmp_path):
@@ -570,3 +570,23 @@ def test_tune_keeps_the_startup_warning_for_the_report():
     run = SimpleNamespace(thresholds={"A|p1": pay}, spec=SimpleNamespace())
     md = "\n".join(_thresholds_section(run, ["x", "y", "z", "psi"][: len(pay["thresholds"])]))
     assert "**start-up warning** of its tuning flights: peaks cluster at the start" in md
+
+
+def test_thresholds_view_types_the_payload_and_names_who_needs_the_onset_statistics(tmp_path):
+    old = tmp_path / "old.json"
+    old.write_text('{"thresholds": [0.5, 0.6], "persistence": 2}')  # no detector, no onset statistics
+    th = Thresholds.of(load_thresholds(old))
+    assert th.values.tolist() == [0.5, 0.6] and th.persistence == 2 and th.detector == "gos"
+    assert th.onset_noise is None and th.payload["thresholds"] is th.values
+    with pytest.raises(ConfigError, match=r"^who needs the fault-free onset statistics .*: do this$"):
+        th.require_onset_noise("who", "do this")
+    new = tmp_path / "new.json"
+    new.write_text(
+        '{"thresholds": [0.5], "detector": "cusum", "onset_noise": {"mean": [0.1], "std": [0.02], "split_at": 5}}'
+    )
+    th = Thresholds.of(load_thresholds(new))
+    assert th.detector == "cusum" and th.persistence == 1
+    assert th.require_onset_noise("who", "fix") == ([0.1], [0.02])
+    half = tmp_path / "half.json"
+    half.write_text('{"thresholds": [0.5], "onset_noise": {"mean": [0.1], "std": null}}')
+    assert Thresholds.of(load_thresholds(half)).onset_noise is None
