@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from ..choices import Residuals
 from ..errors import ConfigError
 from ..io import versions
 from ..progress import Progress
@@ -166,10 +167,12 @@ def _synthesize(config: DesignConfig, verify: bool, say: Callable[[str], None], 
     prog.update(1, label="now: certificates" if verify else "done")
     meta = _design_meta(config, model, obs, bank, inc, iso, ctrl, Dt, yaw)
     design = _design_parts(config, model, obs, bank, inc, ctrl, Dt, yaw, meta)
-    if config.residuals == "imu":  # the IMU-driven kinematic residual generator (lpvjax.design.kinematic)
+    if (
+        config.residuals == Residuals.IMU
+    ):  # the IMU-driven kinematic residual generator (lpvjax.design.kinematic)
         kf = kinematic_filter(model.sensor_idx, model.Dd, _r_phys(model), config.kinematic)
         design = dataclasses.replace(design, kinematic=kf)
-        meta["residuals"] = "imu"
+        meta["residuals"] = Residuals.IMU
         meta["kinematic"] = parse_figures(config.kinematic)
         say(f"kinematic residuals: steady gains {np.round(np.abs(kf.K).max(axis=0), 4).tolist()}")
     if verify:

@@ -20,17 +20,19 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from ..choices import Detector, Engine, Reconfigure, Rule, detector_info, values
 from ..design.resolve import resolve_design
 from ..errors import ConfigError, SynthesisError
 from ..io import atomic_write_json, atomic_write_table, clean_stale_temps, config_hash, recover_output_sets
 from ..progress import Progress, reporting
 from ..sim import Scenario, threshold_grid
-from ..sim.detectors import DETECTORS
 from .decisions.metrics import cell_metrics
 from .decisions.points import CELL_KEYS, SWEEP_DTYPE, Point, detectors_runner, simulate_point
 from .decisions.rules import fault_directions
 from .decisions.thresholds import required_runs
 from .decisions.tune import (
+    Thresholds,
+    TuneRequest,
     check_fixed_thresholds,
     detector_calibration,
     load_thresholds,
@@ -84,41 +86,35 @@ def _read_point(path: Path, say: Callable[[str], None]) -> pd.DataFrame | None:
         return None
 
 
-def _rule_inputs(design: Any, thresholds: dict, spec: SweepSpec) -> dict:
+def _rule_inputs(design: Any, thresholds: Thresholds, spec: SweepSpec) -> dict:
     """What the directional rule needs: the design's fault directions and the tuned onset statistics."""
-    if "directional" not in spec.rules:
+    if Rule.DIRECTIONAL not in spec.rules:
         return {}
-    noise = thresholds.get("onset_noise") or {}
-    if noise.get("mean") is None or noise.get("std") is None:
-        raise ConfigError(
-            f"{spec.source}: [sweep] rules: 'directional' needs the fault-free onset statistics that "
-            "'lpvjax tune' records (onset_noise); the thresholds have none: re-tune them, or leave "
-            "'directional' out of rules"
-        )
+    mean, std = thresholds.require_onset_noise(
+        f"{spec.source}: [sweep] rules: 'directional'", "re-tune them, or leave 'directional' out of rules"
+    )
     return {
         "directions": fault_directions(design),
-        "noise": (np.asarray(noise["mean"], float), np.asarray(noise["std"], float)),
+        "noise": (np.asarray(mean, float), np.asarray(std, float)),
     }
 
 
-def _supervisor_inputs(scen: dict, thresholds: dict, spec: SweepSpec) -> dict:
+def _supervisor_inputs(scen: dict, thresholds: Thresholds, spec: SweepSpec) -> dict:
     """The on-line supervisor's onset statistics, for a variant that reconfigures (else nothing)."""
-    if scen.get("reconfigure", "off") == "off":
+    if scen.get("reconfigure", Reconfigure.OFF) == Reconfigure.OFF:
         return {}
-    noise = thresholds.get("onset_noise") or {}
-    if noise.get("mean") is None or noise.get("std") is None:
-        raise ConfigError(
-            f"{spec.source}: reconfigure = {scen['reconfigure']!r} needs the fault-free onset "
-            "statistics that 'lpvjax tune' records (onset_noise); the thresholds have none: re-tune them"
-        )
-    return {"onset_noise": (np.asarray(noise["mean"], float), np.asarray(noise["std"], float))}
+    mean, std = thresholds.require_onset_noise(
+        f"{spec.source}: reconfigure = {scen['reconfigure']!r}", "re-tune them"
+    )
+    return {"onset_noise": (np.asarray(mean, float), np.asarray(std, float))}
 
 
-def _calibration_inputs(detector: str, gos_thresholds: dict | None) -> dict:
+def _calibration_inputs(detector: str, gos_thresholds: Thresholds | None) -> dict:
     """The runner keywords of a baseline detector's points: its calibration, from the GOS tuning flights."""
-    if detector == "gos":
+    if not detector_info(detector).calibrated:
         return {}
-    return {"calibration": detector_calibration(gos_thresholds, f"detector {detector!r}: the GOS thresholds")}
+    payload = None if gos_thresholds is None else gos_thresholds.payload
+    return {"calibration": detector_calibration(payload, f"detector {detector!r}: the GOS thresholds")}
 
 
 def _thresholds_for(
@@ -131,10 +127,10 @@ def _thresholds_for(
     log,
     scenario: dict,
     progress: bool = False,
-    detector: str = "gos",
+    detector: str = Detector.GOS,
     calibration: dict | None = None,
-) -> dict:
-    if spec.threshold_file is not None and detector == "gos":
+) -> Thresholds:
+    if spec.threshold_file is not None and detector == Detector.GOS:
         d = load_thresholds(
             spec.threshold_file, design
         )  # a file of another design: warned, and said in the report
@@ -144,38 +140,49 @@ def _thresholds_for(
                 f"the thresholds file {spec.threshold_file} was tuned on design {h[:12]}..., not on "
                 f"design {dname} ({mine[:12]}...): its false-alarm target holds for that design"
             )
-        return d
+        return Thresholds.of(d)
     path, n, tseed, scenario = _tune_path(
         spec, design, dname, persistence, out, scenario, detector, calibration
     )
     if path.exists():
-        return load_thresholds(path, design)
+        return Thresholds.of(load_thresholds(path, design))
     mode = "" if spec.confidence is None else f", {100 * spec.confidence:g} % confidence"
-    what = "" if detector == "gos" else f", detector {detector}"
+    what = "" if detector == Detector.GOS else f", detector {detector}"
     log(
         f"tune: {dname}, persistence {persistence}{what}: {n} fault-free flights for FAR {spec.far:g} "
         f"({spec.correction}{mode})"
     )
-    payload = tune(
-        design,
+    request = _tune_request(spec, n, tseed, persistence, scenario, detector, calibration)
+    payload = tune(design, request, runner=runner, log=log, progress=progress)
+    atomic_write_json(path, payload)
+    return Thresholds.of(load_thresholds(path, design))
+
+
+def _tune_request(
+    spec: SweepSpec,
+    n: int,
+    seed: int,
+    persistence: int,
+    scenario: dict,
+    detector: str,
+    calibration: dict | None,
+) -> TuneRequest:
+    """The tuning of one loop and detector that the spec's ``[thresholds]`` asks for (validation seed
+    ``seed + 1``)."""
+    return TuneRequest(
         n,
-        tseed,
+        seed,
         spec.far,
         persistence,
         spec.correction,
         validate_n=spec.validate_n,
-        validate_seed=tseed + 1,
+        validate_seed=seed + 1,
         scenario=scenario,
         level=spec.level,
         confidence=spec.confidence,
-        runner=runner,
-        log=log,
-        progress=progress,
         detector=detector,
         det_calibration=calibration,
     )
-    atomic_write_json(path, payload)
-    return load_thresholds(path, design)
 
 
 def _tune_path(
@@ -240,24 +247,8 @@ def _tune_baselines(
         f"tune: {dname}, persistence {persistence}, detectors {', '.join(todo)} on the same flights: {n} "
         f"fault-free flights for FAR {spec.far:g} ({spec.correction})"
     )
-    payloads = tune_detectors(
-        design,
-        n,
-        tseed,
-        spec.far,
-        persistence,
-        spec.correction,
-        validate_n=spec.validate_n,
-        validate_seed=tseed + 1,
-        scenario=scen,
-        level=spec.level,
-        confidence=spec.confidence,
-        runner=runner,
-        log=log,
-        progress=progress,
-        detectors=todo,
-        det_calibration=calibration,
-    )
+    request = _tune_request(spec, n, tseed, persistence, scen, todo[0], calibration)
+    payloads = tune_detectors(design, request, todo, runner=runner, log=log, progress=progress)
     for d, payload in zip(todo, payloads):
         atomic_write_json(paths[d][0], payload)
 
@@ -366,7 +357,7 @@ def _check_threshold_file(spec: SweepSpec) -> None:
     what = f"thresholds file {spec.threshold_file}"
     default_dt = Scenario.__dataclass_fields__["dt"].default
     persistence = tuple(int(k) for k in spec.grid.get("persistence", [1]))
-    check_fixed_thresholds(d, what, persistence=persistence, detector="gos")
+    check_fixed_thresholds(d, what, persistence=persistence, detector=Detector.GOS)
     for v in spec.grid.get("variant", ["default"]):
         check_fixed_thresholds(d, what, dt=float(spec.variant_scenario(v).get("dt", default_dt)))
 
@@ -421,9 +412,10 @@ def _sweep_designs(
     return designs, where, records
 
 
-def _common_outputs(designs: dict[str, Any]) -> tuple[list | None, list | None]:
+def _common_outputs(designs: dict[str, Any]) -> tuple[list[str], list[str]]:
     """The sensors and tracked outputs every design shares (designs that differ: :class:`ConfigError`)."""
-    sensors = tracked = None
+    sensors: list[str] | None = None
+    tracked: list[str] | None = None
     for d in designs.values():
         s, t = list(d.sensors), list(d.tracked)
         if sensors is not None and (s != sensors or t != tracked):
@@ -432,6 +424,8 @@ def _common_outputs(designs: dict[str, Any]) -> tuple[list | None, list | None]:
                 f"({sensors}/{tracked} vs {s}/{t})"
             )
         sensors, tracked = s, t
+    if sensors is None or tracked is None:
+        raise ConfigError("[design]: the sweep has no design")
     return sensors, tracked
 
 
@@ -458,9 +452,9 @@ class _Tuned:
     """Per ``(design, persistence, variant, detector)``: the thresholds, the directional rule's inputs and a
     baseline detector's calibration."""
 
-    thresholds: dict = dataclasses.field(default_factory=dict)
-    rules: dict = dataclasses.field(default_factory=dict)
-    calibration: dict = dataclasses.field(default_factory=dict)
+    thresholds: dict[tuple[str, int, str, str], Thresholds] = dataclasses.field(default_factory=dict)
+    rules: dict[tuple[str, int, str, str], dict] = dataclasses.field(default_factory=dict)
+    calibration: dict[tuple[str, int, str, str], dict] = dataclasses.field(default_factory=dict)
 
 
 def _tune_points(
@@ -478,7 +472,10 @@ def _tune_points(
 
     def tuned_on(variant: str) -> str:
         """The variant whose loop a variant's thresholds are tuned on (``[thresholds] tune_variant``)."""
-        if spec.tune_variant is None or spec.variant_scenario(variant).get("reconfigure", "off") != "off":
+        if (
+            spec.tune_variant is None
+            or spec.variant_scenario(variant).get("reconfigure", Reconfigure.OFF) != Reconfigure.OFF
+        ):
             return variant
         return spec.tune_variant
 
@@ -496,11 +493,13 @@ def _tune_points(
                 rule_cache[skey],
             )
             return
-        if detector != "gos":  # calibrated on the GOS tuning flights of the same loop
-            thresholds_of(pt, "gos")
-        cal_cache[key] = _calibration_inputs(detector, thr_cache.get(key[:3] + ("gos",)))
+        if detector != Detector.GOS:  # calibrated on the GOS tuning flights of the same loop
+            thresholds_of(pt, Detector.GOS)
+        cal_cache[key] = _calibration_inputs(detector, thr_cache.get(key[:3] + (Detector.GOS,)))
         d = designs[pt.design]
-        if detector != "gos":  # the loop's baselines on one set of flights (each then read from its file)
+        if (
+            detector != Detector.GOS
+        ):  # the loop's baselines on one set of flights (each then read from its file)
             _tune_baselines(
                 spec,
                 d,
@@ -515,9 +514,10 @@ def _tune_points(
                     {
                         q.detector
                         for q in points
-                        if q.detector != "gos" and (q.design, q.persistence, tuned_on(q.variant)) == key[:3]
+                        if q.detector != Detector.GOS
+                        and (q.design, q.persistence, tuned_on(q.variant)) == key[:3]
                     },
-                    key=DETECTORS.index,
+                    key=values(Detector).index,
                 ),
                 cal_cache[key].get("calibration"),
             )
@@ -534,7 +534,7 @@ def _tune_points(
             detector,
             cal_cache[key].get("calibration"),
         )
-        rule_cache[key] = _rule_inputs(d, thr_cache[key], spec) if detector == "gos" else {}
+        rule_cache[key] = _rule_inputs(d, thr_cache[key], spec) if detector == Detector.GOS else {}
 
     for pt in points:  # thresholds first (a bar over their flights), then a bar over the points
         thresholds_of(
@@ -577,7 +577,7 @@ def _plan_points(
             spec.fault and pt.fault_sensor >= 0
         ):  # the [fault] shape (duration, frequency, duty), for point_scenario
             scen = scen | {"fault": dict(spec.fault)}
-        op = np.asarray(tuned.thresholds[key]["thresholds"], float)
+        op = np.asarray(tuned.thresholds[key].values, float)
         thr = threshold_grid(op.size, op, scales=spec.scales, threshold_scale=pt.threshold_scale)
         cfg = {
             "layout": POINT_LAYOUT,
@@ -645,7 +645,7 @@ def _run_points(
     another index, point hash -> seconds spent compiling.
     """
     ran = reused = 0
-    if jobs and eng.name != "serial":
+    if jobs and eng.name != Engine.SERIAL:
         say(f"points: {len(jobs)} on {eng.describe()} (each worker compiles the simulator once)")
     shared = {name: eng.share(designs[name]) for name in {j.args[0] for j in jobs}}  # sent once per worker
     jobs = [dataclasses.replace(j, args=(shared[j.args[0]],) + j.args[1:]) for j in jobs]
@@ -672,13 +672,13 @@ def _run_points(
     return ran, reused, compiled
 
 
-def _thresholds_table(thr_cache: dict[tuple[str, int, str, str], dict]) -> dict:
+def _thresholds_table(thr_cache: dict[tuple[str, int, str, str], Thresholds]) -> dict:
     """The thresholds of every loop and detector, keyed ``design|p<persistence>[|variant][|detector]`` (JSON)."""
     return {
         f"{k[0]}|p{k[1]}"
         + (f"|{k[2]}" if k[2] != "default" else "")
-        + (f"|{k[3]}" if k[3] != "gos" else ""): {
-            kk: (vv.tolist() if isinstance(vv, np.ndarray) else vv) for kk, vv in v.items()
+        + (f"|{k[3]}" if k[3] != Detector.GOS else ""): {
+            kk: (vv.tolist() if isinstance(vv, np.ndarray) else vv) for kk, vv in v.payload.items()
         }
         for k, v in thr_cache.items()
     }
