@@ -26,7 +26,8 @@ import importlib.util
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from types import ModuleType
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -47,6 +48,9 @@ from .file import Design
 from .loop import error_system
 from .parts import ControllerDesign, MemberDesign, ObserverDesign
 
+if TYPE_CHECKING:
+    from control import StateSpace
+
 __all__ = ["from_control", "import_file", "bank_incidence", "COND_MAX"]
 
 #: Largest condition number of an output map C_o accepted (beyond it the transform is numerically meaningless).
@@ -65,7 +69,8 @@ def _vertex_list(obj, h: int, what: str) -> list:
     return seq
 
 
-def _statespace(ct, sys_, what: str):
+def _statespace(ct: ModuleType, sys_: object, what: str) -> StateSpace:
+    """``sys_`` as a continuous-time ``control.StateSpace`` (a 2-D array is a static gain D)."""
     if isinstance(sys_, np.ndarray) and sys_.ndim == 2:  # a static gain given as a matrix
         return ct.ss(
             np.zeros((0, 0)),
@@ -73,7 +78,8 @@ def _statespace(ct, sys_, what: str):
             np.zeros((np.shape(sys_)[0], 0)),
             np.asarray(sys_, float),
         )
-    if not isinstance(sys_, ct.StateSpace):
+    state_space: type[StateSpace] = ct.StateSpace
+    if not isinstance(sys_, state_space):
         hint = "; convert it with control.ss(sys)" if isinstance(sys_, ct.TransferFunction) else ""
         raise ConfigError(f"{what}: expected a control.StateSpace, got {type(sys_).__name__}{hint}")
     if sys_.dt not in (0, None):

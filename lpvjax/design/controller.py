@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import cvxpy as cp
 import numpy as np
 
-from .lmi import SolveInfo, neg_def, solve, unique_vertices
+from .lmi import SolveInfo, neg_def, solve, solved, unique_vertices
 
 
 def augmented(A: np.ndarray, B: np.ndarray, R: np.ndarray, Ct: np.ndarray, Dt: np.ndarray):
@@ -51,7 +51,7 @@ def augmented(A: np.ndarray, B: np.ndarray, R: np.ndarray, Ct: np.ndarray, Dt: n
     return Ab, Bb, BRw
 
 
-def relaxed(upsilon: Callable[[int, int], object], h: int) -> list:
+def relaxed(upsilon: Callable[[int, int], cp.Expression], h: int) -> list[cp.Constraint]:
     """Tuan's relaxation (Eq. 45-46) over ordered pairs (paper-notes §18)."""
     cons = [neg_def(upsilon(i, i)) for i in range(h)]
     for i in range(h):
@@ -116,7 +116,7 @@ def synthesize_controller(
             ]
         )
 
-    cons = [X >> 1e-6 * np.eye(nc)]
+    cons: list[cp.Constraint] = [X >> 1e-6 * np.eye(nc)]
     for ups in (ups_alpha, ups_disk, ups_brl):
         cons += relaxed(ups, h)
     prob = cp.Problem(cp.Minimize(eta), cons)
@@ -127,8 +127,10 @@ def synthesize_controller(
         "lower alpha, raise --ctrl-radius, narrow the vertex range or use --coordinates heading",
         first=solver,
     )
-    Xv = 0.5 * (X.value + X.value.T)
-    K = np.stack([np.linalg.solve(Xv, Xi[group[j]].value.T).T for j in range(len(group))])  # K_j = Xi_j X^-1
+    X_val, eta_val = solved(X, info, "X"), float(solved(eta, info, "eta"))
+    Xi_val = [solved(v, info, f"Xi_{j}") for j, v in enumerate(Xi)]
+    Xv = 0.5 * (X_val + X_val.T)
+    K = np.stack([np.linalg.solve(Xv, Xi_val[group[j]].T).T for j in range(len(group))])  # K_j = Xi_j X^-1
     Acl = np.stack(
         [np.stack([Ab_all[i] + Bb_all[i] @ K[j] for j in range(len(group))]) for i in range(len(group))]
     )
@@ -136,7 +138,7 @@ def synthesize_controller(
         K=K,
         Acl=Acl,
         X=Xv,
-        gamma_c=float(np.sqrt(max(eta.value, 0.0))),
+        gamma_c=float(np.sqrt(max(eta_val, 0.0))),
         alpha=float(alpha),
         radius=float(radius),
         info=info,

@@ -44,12 +44,12 @@ class SolveInfo:
         }
 
 
-def sym(M):
+def sym(M: cp.Expression) -> cp.Expression:
     """Symmetric part (cvxpy needs exact symmetry for ``<<``)."""
     return 0.5 * (M + M.T)
 
 
-def neg_def(M, eps: float = EPS):
+def neg_def(M: cp.Expression, eps: float = EPS) -> cp.Constraint:
     """Constraint ``M <= -eps I`` (``M`` square cvxpy expression)."""
     return sym(M) << -eps * np.eye(M.shape[0])
 
@@ -85,7 +85,7 @@ def solve(problem: cp.Problem, name: str, remedy: str, first: str = "clarabel") 
             else:
                 problem.solve(solver=cp.SCS, eps=1e-8, max_iters=20_000)
             status = problem.status
-        except cp.error.SolverError:
+        except cp.SolverError:
             status = "solver error"
         attempts.append(f"{solver}: {status}")
         if status == cp.OPTIMAL:
@@ -99,6 +99,23 @@ def solve(problem: cp.Problem, name: str, remedy: str, first: str = "clarabel") 
     infeasible = any("infeasible" in a for a in attempts)
     kind = "infeasible" if infeasible else "not solved"
     raise SynthesisError(f"LMI {name} is {kind} ({'; '.join(attempts)}); {remedy}")
+
+
+def solved(var: cp.Variable, info: SolveInfo, label: str) -> np.ndarray:
+    """The value ``var`` holds after the solve ``info`` reports.
+
+    Raises
+    ------
+    SynthesisError
+        The solver reported ``optimal`` but left ``var`` without a value.
+    """
+    value = var.value
+    if value is None:
+        raise SynthesisError(
+            f"LMI {info.name}: {info.solver} reported {info.status} but left no value for {label}; "
+            "rerun with the other solver (--solver)"
+        )
+    return value
 
 
 def unique_vertices(*mats: np.ndarray, tol: float = 1e-12) -> tuple[np.ndarray, np.ndarray]:

@@ -40,7 +40,7 @@ import cvxpy as cp
 import numpy as np
 
 from ..errors import ConfigError, SynthesisError
-from .lmi import SolveInfo, neg_def, solve, unique_vertices
+from .lmi import SolveInfo, neg_def, solve, solved, unique_vertices
 
 #: weight of the trace(P)/n regularization (see synthesize_observer)
 P_REG = 1e-6
@@ -143,7 +143,7 @@ def synthesize_observer(
     Phi = [cp.Variable((n, p)) for _ in range(h)]
     eta = cp.Variable(nonneg=True)  # gamma^2
     WC, WD = W @ C, W @ Dd
-    cons = [P >> np.eye(n) * P_MIN]
+    cons: list[cp.Constraint] = [P >> np.eye(n) * P_MIN]
     for i in range(h):
         PN = P @ (T1 @ A[i]) - Phi[i] @ C
         Bd = P @ (T1 @ R[i]) - Phi[i] @ Dd
@@ -172,14 +172,16 @@ def synthesize_observer(
         "widen the disk, lower the decay margin, narrow the vertex range or use --coordinates heading",
         first=solver,
     )
-    Pv = 0.5 * (P.value + P.value.T)
-    K = np.stack([np.linalg.solve(Pv, Phi[group[i]].value) for i in range(h_all)])  # K_i = P^-1 Phi_i
+    P_val, eta_val = solved(P, info, "P"), float(solved(eta, info, "eta"))
+    Phi_val = [solved(v, info, f"Phi_{i}") for i, v in enumerate(Phi)]
+    Pv = 0.5 * (P_val + P_val.T)
+    K = np.stack([np.linalg.solve(Pv, Phi_val[group[i]]) for i in range(h_all)])  # K_i = P^-1 Phi_i
     A = A[group]
     N = np.stack([T1 @ A[i] - K[i] @ C for i in range(h_all)])  # Eq. 18
     G = np.stack([T1 @ B_all[i] for i in range(h_all)])  # Eq. 17
     L = np.stack([K[i] + N[i] @ T2 for i in range(h_all)])  # Eq. 19 (paper-notes §5)
     Bd = np.stack([T1 @ R_all[i] - K[i] @ Dd for i in range(h_all)])
-    gamma = float(np.sqrt(max(eta.value, 0.0)))
+    gamma = float(np.sqrt(max(eta_val, 0.0)))
     if not np.all(np.isfinite(K)):
         raise SynthesisError(f"LMI {name}: the solver returned non-finite gains K_i = P^-1 Phi_i")
     return ObserverGains(

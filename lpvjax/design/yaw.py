@@ -23,7 +23,7 @@ import dataclasses
 import cvxpy as cp
 import numpy as np
 
-from .lmi import SolveInfo, neg_def, solve
+from .lmi import SolveInfo, neg_def, solve, solved
 from .model import QuadrotorParams
 
 __all__ = ["YawObserver", "yaw_channel", "synthesize_yaw_observer", "DEFAULT_YAW_DISK"]
@@ -101,6 +101,7 @@ def synthesize_yaw_observer(
         "widen DesignConfig.yaw_disk",
         first=solver,
     )
-    Pv = 0.5 * (P.value + P.value.T)
-    L = np.linalg.solve(Pv, Y.value)
-    return YawObserver(A=A, B=B, C=C, D=D, L=L, P=Pv, gamma=float(np.sqrt(max(eta.value, 0.0))), info=info)
+    P_val, Y_val, eta_val = solved(P, info, "P"), solved(Y, info, "Y"), float(solved(eta, info, "eta"))
+    Pv = 0.5 * (P_val + P_val.T)
+    L = np.linalg.solve(Pv, Y_val)
+    return YawObserver(A=A, B=B, C=C, D=D, L=L, P=Pv, gamma=float(np.sqrt(max(eta_val, 0.0))), info=info)
