@@ -107,9 +107,9 @@ def numpy_batch(plan, n: int, seed: int = 0) -> dict[str, np.ndarray]:
         xh0 = np.tile(np.asarray(plan.init.xhat0, float), (n, 1))
         xh0[:, sidx] = y0
         xi0 = np.stack([np.asarray(to_design_state(v, cfg.coordinates)) for v in xh0])
-        s = xi0 @ np.asarray(plan.init.Smap, float).T - y0 @ plan.init.s_from_y.T
+        s = xi0 @ np.asarray(plan.D.Smap, float).T - y0 @ plan.D.Sy.T
     else:
-        s = plan.init.s_const[None, :] - y0 @ plan.init.s_from_y.T
+        s = plan.init.s_const[None, :] - y0 @ plan.D.Sy.T
     yaw = np.stack([y0[:, cfg.psi_sensor], np.zeros(n)], axis=1)
     yA, yB, yL = (np.asarray(a, float) for a in (D.yaw_A, D.yaw_B, D.yaw_L))
     eps = np.zeros((n, t))

@@ -32,7 +32,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from ..design.lpv import to_physical_input
-from ..sim.driver import _pad, realization_inputs
+from ..sim.driver import pad_batch, realization_inputs
 from ..sim.plan import Plan
 from ..sim.plant import plant_step
 from ..sim.step import SCAN_UNROLL, RealInputs, init_state
@@ -91,7 +91,7 @@ def floor_batch(cfg, D, init, real, params, ws):
 def _floor_inputs(plan: Plan, start: int, count: int) -> RealInputs:
     """The step's per-realization inputs of realizations ``start..start+count-1``, padded to the compiled batch."""
     real, _ = realization_inputs(plan, start, count)
-    return _pad(real, plan.padded)
+    return pad_batch(real, plan.padded)
 
 
 def compile_floor(plan: Plan) -> tuple[Callable[..., Any], float]:

@@ -1,7 +1,8 @@
 """Where the step's time goes: an ablation of its components against the floor (``lpvjax bench --profile``).
 
-Each variant compiles the real batch (:func:`lpvjax.sim.step._batch`, the step's own code and shapes) with some
-blocks replaced, while it is traced, by stand-ins that do (almost) nothing:
+Each variant compiles the real batch (:func:`lpvjax.sim.step.batch_fn`, the step's own code and shapes) with some
+stages of the loop (:data:`lpvjax.sim.blocks.LOOP`) replaced, while it is traced, by stand-ins that do (almost)
+nothing:
 
 ==============  =====================================================================================
 component       stand-in
@@ -37,12 +38,13 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from ..sim.blocks import detector, disturbance, evaluation, imu, kinematic, sensors, yaw_observer
-from ..sim.driver import _pad, make_plan, realization_inputs
+from ..sim import blocks
+from ..sim.blocks import Stage, detector, disturbance, evaluation, imu, kinematic, sensors, yaw_observer
+from ..sim.driver import make_plan, pad_batch, realization_inputs
 from ..sim.options import SimOptions
 from ..sim.plan import Plan
 from ..sim.scenarios import load_scenario
-from ..sim.step import _batch
+from ..sim.step import batch_fn
 from .floor import best_times, time_floor
 
 __all__ = ["COMPONENTS", "ablated", "time_variant", "profile_step", "run_profile"]
@@ -52,61 +54,70 @@ def _const_draw(cfg, real, ks):
     return jnp.full(ks.shape + real.key_d.shape[:1], 0.5, jnp.float32)
 
 
-def _bare_sensors(cfg, D, st, P, x, k, t, real, dist, nz, error):
-    return x[jnp.asarray(cfg.sensor_idx)], jnp.zeros((0,), x.dtype), st
+def _bare_sensors(ctx, st, sig):
+    y = sig.x[jnp.asarray(ctx.cfg.sensor_idx)]
+    return st, sig._replace(y_raw=y, y=y, y_res=y, f=jnp.zeros((0,), y.dtype))
 
 
-def _no_detector(st, P, r, innov, active, detectors=()):
-    return r, st
+def _no_detector(ctx, st, sig):
+    return st, sig._replace(stat=sig.r)
 
 
 def _const_imu_draw(cfg, real, ks):
-    if cfg.residuals != "imu":
-        return None
     n = real.key_i.shape[:1]
     return jnp.zeros(ks.shape + (12,) + n, jnp.float32), jnp.zeros(ks.shape + (3,) + n, jnp.float32)
 
 
-def _true_imu(cfg, st, P, x, x_next, nimu):
-    a = (x_next[6:9] - x[6:9]) / cfg.dt
-    return st, jnp.concatenate([a, (x_next[3:4] - x[3:4]) / cfg.dt]), jnp.eye(3, dtype=x.dtype)
+def _true_imu(ctx, st, sig):
+    x, x_next = sig.x, sig.x_next
+    a = (x_next[6:9] - x[6:9]) / ctx.cfg.dt
+    u_m = jnp.concatenate([a, (x_next[3:4] - x[3:4]) / ctx.cfg.dt])
+    return st, sig._replace(u_m=u_m, dR=jnp.eye(3, dtype=x.dtype))
 
 
-def _no_kinematic(cfg, D, st, y):
-    return jnp.zeros((cfg.p,), y.dtype), jnp.zeros_like(y)
+def _no_kinematic(ctx, st, sig):
+    return st, sig._replace(r=jnp.zeros((ctx.cfg.p,), sig.y.dtype), nu=jnp.zeros_like(sig.y))
 
 
-#: Component -> (module, attribute, stand-in) pairs it replaces.
-COMPONENTS: dict[str, tuple[tuple[Any, str, Callable], ...]] = {
-    "draws": ((disturbance, "draw", _const_draw),),
-    "sensors": ((sensors, "update", _bare_sensors),),
-    "yaw": (
-        (yaw_observer, "estimate", lambda cfg, st, psi_m: psi_m),
-        (yaw_observer, "update", lambda cfg, D, st, psi_m, u4, reads=None: st),
-    ),
-    "detector": ((detector, "update", _no_detector),),
-    "evaluation": ((evaluation, "record", lambda cfg, st, *a: st),),
-    "checks": ((evaluation, "check", lambda st, x, *a: st),),
-    "imu": ((imu, "draw", _const_imu_draw), (imu, "measure", _true_imu)),
-    "kinematic": (
-        (kinematic, "residuals", _no_kinematic),
-        (kinematic, "update", lambda cfg, D, st, *a, **k: st),
-    ),
+def _identity(ctx, st, sig):
+    return st, sig
+
+
+#: Component -> what it replaces: a stage of :data:`lpvjax.sim.blocks.LOOP` by a stand-in update, or a module's
+#: ``draw``.
+COMPONENTS: dict[str, tuple[tuple[Any, Callable], ...]] = {
+    "draws": (((disturbance, "draw"), _const_draw),),
+    "sensors": ((sensors.STAGE, _bare_sensors),),
+    "yaw": ((yaw_observer.READ, _identity), (yaw_observer.STAGE, _identity)),
+    "detector": ((detector.STAGE, _no_detector),),
+    "evaluation": ((evaluation.RECORD, _identity),),
+    "checks": ((evaluation.CHECK, _identity),),
+    "imu": (((imu, "draw"), _const_imu_draw), (imu.STAGE, _true_imu)),
+    "kinematic": ((kinematic.RESIDUALS, _no_kinematic), (kinematic.STAGE, _identity)),
 }
 
 
 @contextlib.contextmanager
 def ablated(components: tuple[str, ...]) -> Iterator[None]:
-    """Replace the blocks' functions of ``components`` (keys of :data:`COMPONENTS`) by their stand-ins, restoring
-    them on exit."""
-    saved = []
+    """Replace the stages and draws of ``components`` (keys of :data:`COMPONENTS`) by their stand-ins while the
+    step is traced, restoring them on exit."""
+    saved_loop, saved = blocks.LOOP, []
+    swap = {}
     try:
         for name in components:
-            for mod, attr, fn in COMPONENTS[name]:
-                saved.append((mod, attr, getattr(mod, attr)))
-                setattr(mod, attr, fn)
+            for target, fn in COMPONENTS[name]:
+                if isinstance(target, Stage):
+                    swap[target] = Stage(target.block, fn)
+                else:
+                    mod, attr = target
+                    saved.append((mod, attr, getattr(mod, attr)))
+                    setattr(mod, attr, fn)
+        blocks.LOOP = tuple(swap.get(st, st) for st in saved_loop)
+        blocks.select.cache_clear()
         yield
     finally:
+        blocks.LOOP = saved_loop
+        blocks.select.cache_clear()
         for mod, attr, fn in reversed(saved):
             setattr(mod, attr, fn)
 
@@ -124,12 +135,12 @@ def time_variant(
     chunks = [(a, min(plan.chunk, n - a)) for a in range(0, n, plan.chunk)]
 
     def args(a, c):
-        real = _pad(realization_inputs(plan, a, c)[0], plan.padded)
+        real = pad_batch(realization_inputs(plan, a, c)[0], plan.padded)
         return (plan.D, plan.init, real, params, plan.ks, plan.ws)
 
     t0 = time.perf_counter()
     with ablated(components):
-        fn = jax.jit(functools.partial(_batch, plan.cfg), in_shardings=shard, out_shardings=rows)
+        fn = jax.jit(functools.partial(batch_fn, plan.cfg), in_shardings=shard, out_shardings=rows)
         compiled = fn.lower(*args(*chunks[0])).compile()
     compile_s = time.perf_counter() - t0
     run = lambda a: compiled(*(jax.device_put(v, s_) for v, s_ in zip(a, shard)))  # noqa: E731

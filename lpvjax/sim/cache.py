@@ -17,7 +17,7 @@ import jax
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from .step import _batch, batch_traces
+from .step import batch_fn, batch_traces
 
 __all__ = ["CompileCache", "COMPILE_CACHE", "COMPILE_ESTIMATE_S"]
 
@@ -64,7 +64,7 @@ class CompileCache:
         rows, same = NamedSharding(mesh, PartitionSpec("batch")), NamedSharding(mesh, PartitionSpec())
         # (D, init, real, shared, ks, ws): only the realizations are split; the outputs stay split
         shard = (same, same, rows, same, same, same)
-        fn = jax.jit(functools.partial(_batch, cfg), in_shardings=shard, out_shardings=rows)
+        fn = jax.jit(functools.partial(batch_fn, cfg), in_shardings=shard, out_shardings=rows)
         placed = tuple(
             jax.tree_util.tree_map(
                 lambda a, s_=s_: jax.ShapeDtypeStruct(np.shape(a), np.asarray(a).dtype, sharding=s_), a_

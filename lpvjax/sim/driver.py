@@ -1,10 +1,14 @@
-"""The chunk driver: plan a run once, simulate it chunk by chunk (resumable), assemble a :class:`SimResult`.
+"""The run driver: plan a run once, simulate it chunk by chunk (resumable), hand the chunks to a result sink.
 
-:func:`simulate` is the one entry point of the simulation layer.  A :class:`Plan` holds everything a chunk
-needs (static config, prepared design, initial-state maps, threshold grid, reference); each chunk of
-realizations is padded to the plan's chunk size, so every chunk reuses one compiled function
-(:class:`~lpvjax.sim.cache.CompileCache`).  With ``chunk_dir`` every finished chunk is written atomically
-and reused on a re-run; chunks of another configuration are refused.
+:func:`simulate` is the entry point of the simulation layer.  A :class:`Plan` holds everything a chunk needs
+(static config, prepared design, initial estimate, threshold grid, reference); each chunk of realizations is
+padded to the plan's chunk size, so every chunk reuses one compiled function
+(:class:`~lpvjax.sim.cache.CompileCache`).  :func:`drive` is the one chunk loop: the chunk store (with
+``chunk_dir`` every finished chunk is written atomically and reused on a re-run; chunks of another
+configuration are refused), progress, compile notices, timings; a :class:`Sink` makes the result:
+:class:`MemorySink` (one :class:`SimResult`, :func:`simulate`), :class:`lpvjax.sim.stream.FolderSink` (a result
+folder written chunk by chunk) and :class:`lpvjax.sim.multi.DetectorSink` (one result per detector of a pass).
+:func:`run_meta` records every run alike, the start-up warning included.
 """
 
 from __future__ import annotations
@@ -15,7 +19,7 @@ import time
 import warnings
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import jax
 import numpy as np
@@ -45,7 +49,7 @@ from .prepare import (
 from .results import SimResult
 from .rng import DISTURBANCE, GUST, IMU, NOISE, TILT, TURBULENCE, WALK, realization_keys
 from .scenarios import Scenario, load_scenario
-from .startup import startup_transient
+from .startup import startup_counts, startup_message
 from .step import STATUS, Init, RealInputs
 from .uncertainty import draw_plant, sensor_levels
 from .wind import wind_params
@@ -60,6 +64,15 @@ __all__ = [
     "simulate_traces",
     "simulate",
     "run_config_hash",
+    "pad_batch",
+    "drive",
+    "Run",
+    "Sink",
+    "MemorySink",
+    "Tally",
+    "ChunkCounts",
+    "run_meta",
+    "run_reporting",
     "CHUNK_LAYOUT",
     "ROW_BLOCK",
 ]
@@ -169,26 +182,18 @@ def make_plan(
     supervisor = (
         _supervisor_inputs(design, sc, thresholds, onset_noise, p) if cfg.reconfigure != "off" else None
     )
-    # initial observer states: s(0) = s_const - s_from_y @ y(0)
+    # initial observer states: s(0) = s_const - Sy @ y(0), s_const = [xi_hat0; Q_0^T xi_hat0; ...]
     xi_hat0 = np.asarray(to_design_state(np.asarray(sc.xhat0, float), info["coordinates"]))
     n, n_obs = info["n"], info["n_obs"]
     s_const = np.zeros(n_obs)
-    s_from_y = np.zeros((n_obs, p))
-    smap = np.zeros((n_obs, n))  # xi_hat0 -> [xi_hat0; Q_0^T xi_hat0; ...]
     s_const[:n] = xi_hat0
-    s_from_y[:n] = info["T2"]
-    smap[:n] = np.eye(n)
     for k in range(p):
         off, dim = info["offsets"][k], info["bank_dims"][k]
         s_const[off : off + dim] = info["Q"][k].T @ xi_hat0
-        s_from_y[off : off + dim] = info["T2k"][k] @ info["sel"][k]
-        smap[off : off + dim] = info["Q"][k].T
     np_dt = np.dtype(o.dtype)
     init = Init(
         s_const=s_const.astype(np_dt),
-        s_from_y=s_from_y.astype(np_dt),
         T2=info["T2"].astype(np_dt),
-        Smap=smap.astype(np_dt),
         xhat0=np.asarray(sc.xhat0, float).astype(np_dt),
     )
     if sc.integrator_init == "bumpless" and info["m"] != info["t"]:
@@ -282,7 +287,9 @@ def realization_inputs(plan: Plan, start: int, count: int) -> tuple[RealInputs, 
     return real, drawn
 
 
-def _pad(tree, size: int):
+def pad_batch(tree, size: int):
+    """``tree``'s leading axis padded to ``size`` rows by repeating its last row (the compiled batch size)."""
+
     def f(a):
         a = np.asarray(a)
         if a.shape[0] == size:
@@ -303,7 +310,7 @@ def run_chunk(
     ``k_split`` and ``compile_s``.  ``on_compile(estimate_s)`` is called before a compilation starts.
     """
     real, drawn = realization_inputs(plan, start, count)
-    real_p = _pad(real, plan.padded)
+    real_p = pad_batch(real, plan.padded)
     args = (plan.D, plan.init, real_p, plan.params(), plan.ks, plan.ws)
     fn, comp = plan.cache.get(plan.cfg, plan.devices, args, on_compile)
     st = fn(*args)
@@ -454,50 +461,113 @@ def simulate(
     options = (options or SimOptions()).replace(**overrides) if overrides else (options or SimOptions())
     t_wall = time.perf_counter()
     plan = make_plan(design, scenario, options, thresholds, cache, onset_noise, calibration)
-    n = options.n
-    conf = plan.config()
-    chash = config_hash(conf)
-    store = open_store(chunk_dir, conf, chash) if chunk_dir is not None else None
-    prog, say, compiling, owned = run_reporting(n, progress, log)
-    counts = _ChunkCounts()
-    t_run = time.perf_counter()
-    parts = [part for _, part in _chunks(plan, store, prog, say, compiling, counts, keep=True)]
-    if owned:
-        prog.close()
-    res = assemble(plan, parts)
-    del parts
-    meta = _run_meta(
-        plan,
-        design,
-        chash,
-        counts,
-        time.perf_counter() - t_run,
-        {s: int((res.table["status"] == s).sum()) for s in STATUS},
-    )
-    flag_result(res, plan, meta)
-    if options.traces:
-        res.traces = simulate_traces(plan, min(options.traces, n), on_compile=compiling)
-    meta["wall_s"] = time.perf_counter() - t_wall
-    res.meta = meta
-    return res
+    return drive(plan, design, MemorySink(), chunk_dir=chunk_dir, progress=progress, log=log, t_wall=t_wall)
 
 
 @dataclasses.dataclass
-class _ChunkCounts:
+class ChunkCounts:
+    """How the chunks of a run were obtained: compile time, chunks computed and chunks read back (resumed)."""
+
     compile_s: float = 0.0
     computed: int = 0
     resumed: int = 0
 
 
-def flag_result(res: SimResult, plan: Plan, meta: dict) -> None:
-    """Record in ``meta`` (and warn of) the realizations that are not ok and a start-up transient of the run."""
-    bad = res.table["status"] != "ok"
-    if bad.any():
-        meta["warning"] = f"{int(bad.sum())} realizations not ok (diverged/nonfinite): flagged in 'status'"
-    startup = startup_transient(res, plan.scenario, list(plan.info["sensors"]), plan.options.detector)
-    if startup:
-        meta["startup_warning"] = startup
-        warnings.warn(startup, RuntimeWarning, stacklevel=3)
+@dataclasses.dataclass
+class Run:
+    """A finished chunk loop, as :func:`drive` hands it to its sink."""
+
+    plan: Plan
+    design: Any
+    config_hash: str
+    counts: ChunkCounts
+    run_wall: float  # seconds of the chunk loop
+    t_wall: float  # perf_counter() at the start of the run (wall_s)
+    compiling: Callable[[float], None]  # the compile notice (for the traces' compilation)
+
+
+class Sink(Protocol):
+    """Where :func:`drive` puts a run's chunks: ``add`` each as it is done (the chunk's arrays with ``keep``, else
+    its file in the chunk store), then ``finish`` once, which returns the run's result."""
+
+    keep: bool
+
+    def add(self, start: int, part: Any) -> None: ...
+
+    def finish(self, run: Run) -> Any: ...
+
+
+@dataclasses.dataclass
+class Tally:
+    """Additive over chunks: realizations per status and the start-up check's counts
+    (:func:`lpvjax.sim.startup.startup_counts`), so a run written chunk by chunk is flagged as one held in
+    memory."""
+
+    status: dict[str, int] = dataclasses.field(default_factory=lambda: {s: 0 for s in STATUS})
+    n_free: int = 0
+    hits: Any = 0
+
+    def add(self, res: SimResult, scenario: Scenario) -> None:
+        for s in STATUS:
+            self.status[s] += int((res.table["status"] == s).sum())
+        nf, h = startup_counts(res, scenario)
+        self.n_free, self.hits = self.n_free + nf, self.hits + h
+
+
+def drive(
+    plan: Plan,
+    design,
+    sink: Sink,
+    *,
+    chunk_dir: str | Path | None = None,
+    progress: bool | Progress | None = None,
+    log: Callable[[str], None] | None = None,
+    t_wall: float | None = None,
+) -> Any:
+    """Run every chunk of ``plan`` into ``sink`` and return what the sink makes of them.
+
+    Owns what every run shares: the chunk store (``chunk_dir``: finished chunks written atomically, reused on a
+    re-run, refused when of another configuration), the progress bar and log lines, the compile notices and
+    the timings; the sink owns the result (:class:`MemorySink`, :class:`lpvjax.sim.stream.FolderSink`,
+    :class:`lpvjax.sim.multi.DetectorSink`).
+    """
+    t_wall = time.perf_counter() if t_wall is None else t_wall
+    conf = plan.config()
+    chash = config_hash(conf)
+    store = open_store(chunk_dir, conf, chash) if chunk_dir is not None else None
+    prog, say, compiling, owned = run_reporting(plan.n, progress, log)
+    counts = ChunkCounts()
+    t_run = time.perf_counter()
+    for start, part in _chunks(plan, store, prog, say, compiling, counts, sink.keep):
+        sink.add(start, part)
+    run_wall = time.perf_counter() - t_run
+    if owned:
+        prog.close()
+    return sink.finish(Run(plan, design, chash, counts, run_wall, t_wall, compiling))
+
+
+@dataclasses.dataclass
+class MemorySink:
+    """The chunks held in memory and assembled into one :class:`SimResult` (:func:`simulate`)."""
+
+    keep: bool = True
+    parts: list = dataclasses.field(default_factory=list)
+
+    def add(self, start: int, part: Any) -> None:
+        self.parts.append(part)
+
+    def finish(self, run: Run) -> SimResult:
+        plan = run.plan
+        res = assemble(plan, self.parts)
+        self.parts = []
+        tally = Tally()
+        tally.add(res, plan.scenario)
+        meta = run_meta(run, plan, run.config_hash, tally)
+        if plan.options.traces:
+            res.traces = simulate_traces(plan, min(plan.options.traces, plan.n), on_compile=run.compiling)
+        meta["wall_s"] = time.perf_counter() - run.t_wall
+        res.meta = meta
+        return res
 
 
 def run_reporting(n: int, progress: Any, log: Callable[[str], None] | None):
@@ -515,7 +585,7 @@ def run_reporting(n: int, progress: Any, log: Callable[[str], None] | None):
     return prog, say, compiling, not isinstance(progress, Progress)
 
 
-def _chunks(plan: Plan, store: Path | None, prog: Progress, say, compiling, counts: _ChunkCounts, keep: bool):
+def _chunks(plan: Plan, store: Path | None, prog: Progress, say, compiling, counts: ChunkCounts, keep: bool):
     """Yield ``(start, part)`` for every chunk, computed or read back from ``store`` (resume); a computed chunk
     is written to ``store`` first.  With ``keep=False`` a part is read back from its file only when asked."""
     n = plan.n
@@ -536,39 +606,48 @@ def _chunks(plan: Plan, store: Path | None, prog: Progress, say, compiling, coun
         yield a, (part if keep else path)
 
 
-def _run_meta(
-    plan: Plan, design, chash: str, counts: _ChunkCounts, run_wall: float, status_counts: dict
-) -> dict:
-    """``run.json``'s record of a run (configuration, versions, timings)."""
-    options, n = plan.options, plan.n
-    run_s = max(run_wall - counts.compile_s, 1e-12)
-    return {
-        "persistence": plan.cfg.persistence,
-        "eval_start": plan.scenario.eval_start,
-        "horizon": plan.scenario.horizon,
-        "dt": plan.scenario.dt,
-        "n_steps": plan.cfg.n_steps,
-        "seed": plan.seed,
+def run_meta(run: Run, view: Plan, chash: str, tally: Tally) -> dict:
+    """``run.json``'s record of a run of ``view`` (configuration, versions, timings), with the warnings of its
+    realizations that are not ok and of a start-up transient (also issued as a :class:`RuntimeWarning`)."""
+    options, n, counts = view.options, view.n, run.counts
+    run_s = max(run.run_wall - counts.compile_s, 1e-12)
+    meta = {
+        "persistence": view.cfg.persistence,
+        "eval_start": view.scenario.eval_start,
+        "horizon": view.scenario.horizon,
+        "dt": view.scenario.dt,
+        "n_steps": view.cfg.n_steps,
+        "seed": view.seed,
         "n": n,
-        "chunk": plan.chunk,
+        "chunk": view.chunk,
         "early_window": options.early_window,
         "dtype": options.dtype,
         "layout": options.layout,
-        "devices": plan.devices,
+        "devices": view.devices,
         "backend": jax.default_backend(),
-        "vertex_collapse": dict(plan.info["collapse"]),
-        "scenario": plan.scenario.to_dict(),
-        "scenario_name": plan.scenario.name,
-        "design_hash": plan.design_hash,
+        "vertex_collapse": dict(view.info["collapse"]),
+        "scenario": view.scenario.to_dict(),
+        "scenario_name": view.scenario.name,
+        "design_hash": view.design_hash,
         "config_hash": chash,
-        "residuals": plan.cfg.residuals,
-        "sensors": plan.info["sensors"],
-        "tracked": plan.info["tracked"],
-        "incidence": np.asarray(design_arrays(design)["incidence"]).tolist(),
-        "status_counts": status_counts,
+        "residuals": view.cfg.residuals,
+        "sensors": view.info["sensors"],
+        "tracked": view.info["tracked"],
+        "incidence": np.asarray(design_arrays(run.design)["incidence"]).tolist(),
+        "status_counts": dict(tally.status),
         "versions": versions(),
         "compile_s": counts.compile_s,
-        "realizations_per_s": (n - counts.resumed * plan.chunk) / run_s if counts.computed else None,
+        "realizations_per_s": (n - counts.resumed * view.chunk) / run_s if counts.computed else None,
         "chunks_computed": counts.computed,
         "chunks_resumed": counts.resumed,
     }
+    bad = n - tally.status["ok"]
+    if bad:
+        meta["warning"] = f"{bad} realizations not ok (diverged/nonfinite): flagged in 'status'"
+    startup = startup_message(
+        tally.n_free, np.asarray(tally.hits), view.scenario, view.sensors, view.options.detector
+    )
+    if startup:
+        meta["startup_warning"] = startup
+        warnings.warn(startup, RuntimeWarning, stacklevel=5)  # the caller of simulate / simulate_to / ...
+    return meta

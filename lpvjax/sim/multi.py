@@ -25,27 +25,15 @@ from ..errors import ConfigError
 from ..io import config_hash
 from ..progress import Progress
 from .cache import CompileCache
-from .chunks import open_store
 from .detectors import DETECTORS, check_calibration
-from .driver import (
-    _ChunkCounts,
-    _chunks,
-    _run_meta,
-    assemble,
-    flag_result,
-    make_plan,
-    run_reporting,
-    simulate,
-    simulate_traces,
-)
+from .driver import Run, Tally, assemble, drive, make_plan, run_meta, simulate, simulate_traces
 from .grid import threshold_grid
 from .options import SimOptions
 from .plan import Plan
 from .results import SimResult
 from .scenarios import Scenario, load_scenario
-from .step import STATUS
 
-__all__ = ["simulate_detectors", "multi_plan", "detector_part"]
+__all__ = ["simulate_detectors", "multi_plan", "detector_part", "DetectorSink"]
 
 #: Chunk outputs with a detector axis (the detector's accumulators); the flight's keys have none.
 DETECTOR_KEYS = ("peaks_", "alarms_")
@@ -174,31 +162,34 @@ def simulate_detectors(
         ]
     t_wall = time.perf_counter()
     plan, views = multi_plan(design, scenario, options, detectors, thresholds, cache, calibration)
-    conf = plan.config()
-    store = open_store(chunk_dir, conf, config_hash(conf)) if chunk_dir is not None else None
-    prog, say, compiling, owned = run_reporting(plan.n, progress, log)
-    counts = _ChunkCounts()
-    t_run = time.perf_counter()
-    parts = [part for _, part in _chunks(plan, store, prog, say, compiling, counts, keep=True)]
-    run_wall = time.perf_counter() - t_run
-    if owned:
-        prog.close()
-    out = []
-    for d, view in enumerate(views):
-        res = assemble(view, [detector_part(p_, d) for p_ in parts])
-        meta = _run_meta(
-            view,
-            design,
-            config_hash(view.config()),
-            counts,
-            run_wall,
-            {s: int((res.table["status"] == s).sum()) for s in STATUS},
-        )
-        flag_result(res, view, meta)
-        if options.traces:
-            res.traces = simulate_traces(view, min(options.traces, view.n), on_compile=compiling)
-        meta["one_pass"] = list(detectors)
-        meta["wall_s"] = time.perf_counter() - t_wall
-        res.meta = meta
-        out.append(res)
-    return out
+    sink = DetectorSink(views, list(detectors))
+    return drive(plan, design, sink, chunk_dir=chunk_dir, progress=progress, log=log, t_wall=t_wall)
+
+
+@dataclasses.dataclass
+class DetectorSink:
+    """A pass's chunks held in memory and split into one :class:`SimResult` per detector, each with the meta of a
+    run of that detector alone (:func:`simulate_detectors`)."""
+
+    views: list[Plan]
+    detectors: list[str]
+    keep: bool = True
+    parts: list = dataclasses.field(default_factory=list)
+
+    def add(self, start: int, part: Any) -> None:
+        self.parts.append(part)
+
+    def finish(self, run: Run) -> list[SimResult]:
+        out = []
+        for d, view in enumerate(self.views):
+            res = assemble(view, [detector_part(p_, d) for p_ in self.parts])
+            tally = Tally()
+            tally.add(res, view.scenario)
+            meta = run_meta(run, view, config_hash(view.config()), tally)
+            if view.options.traces:
+                res.traces = simulate_traces(view, min(view.options.traces, view.n), on_compile=run.compiling)
+            meta["one_pass"] = list(self.detectors)
+            meta["wall_s"] = time.perf_counter() - run.t_wall
+            res.meta = meta
+            out.append(res)
+        return out

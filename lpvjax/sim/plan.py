@@ -12,17 +12,13 @@ from typing import Any
 
 import numpy as np
 
-from .blocks import detector, disturbance, evaluation, gust, imu, sensors, supervisor, walk
+from .blocks import select
 from .cache import CompileCache
 from .detectors import DETECTORS
-from .events import event_params
-from .imu import imu_params
 from .options import SimOptions
 from .prepare import SimDesign, StepConfig
-from .scenario_parts import parse_imu_table
 from .scenarios import Scenario
 from .step import Init, Params
-from .uncertainty import gust_coefficients, sensor_levels
 
 __all__ = ["Plan", "ROW_BLOCK", "CHUNK_LAYOUT"]
 
@@ -102,65 +98,13 @@ class Plan:
             **({"residuals": c.residuals} if c.residuals != "paper" else {}),
         }
 
-    def imu_params(self) -> imu.Params:
-        """The IMU block's traced levels: the scenario's ``[imu]`` table, or the ``px4_sitl`` preset."""
-        cfg, sc = self.cfg, self.scenario
-        table = dict(sc.imu if sc.imu is not None else parse_imu_table({}))
-        dt_ = np.dtype(cfg.dtype)
-        phi, q, s0 = gust_coefficients((table["tilt_std"],) * 3, table["tilt_tau"], cfg.dt)
-        return imu.Params(
-            imu=imu_params(table, cfg.dt, dt_),
-            phi=dt_.type(phi),
-            q=np.asarray(q, dt_),
-            s0=np.asarray(s0, dt_),
-        )
+    @property
+    def sensors(self) -> list[str]:
+        """The design's sensor names."""
+        return list(self.info["sensors"])
 
     def params(self) -> Params:
-        """The traced parameters of every block of the loop (``()`` for a block the configuration does not use)."""
-        cfg, sc, sensor_names = self.cfg, self.scenario, self.info["sensors"]
-        dt_ = np.dtype(cfg.dtype)
-        arr = lambda v: np.asarray(v, dt_)  # noqa: E731
-
-        def levels(key: str) -> np.ndarray:
-            return arr(sensor_levels(getattr(sc, key), sensor_names, f"scenario.disturbance.{key}"))
-
-        mu, scale = self.detector_cal if self.detector_cal is not None else (np.zeros(cfg.p), np.ones(cfg.p))
-        if cfg.gust:
-            phi, q, s0 = gust_coefficients(sc.gust_std, sc.gust_tau, cfg.dt)
-            gust_p: gust.Params | tuple = gust.Params(phi=dt_.type(phi), q=arr(q), s0=arr(s0))
-        else:
-            gust_p = ()
-        sup_p: supervisor.Params | tuple = ()
-        if cfg.reconfigure != "off":
-            V, smu, ssd = self.supervisor
-            sup_p = supervisor.Params(
-                c=arr(self.thresholds[:, 0]), directions=arr(V), mu=arr(smu), sd=arr(ssd)
-            )
-        return Params(
-            disturbance=disturbance.Params(
-                amplitude=dt_.type(sc.amplitude),
-                on_sensors=dt_.type(sc.disturbance_on in ("both", "sensors")),
-                on_dynamics=dt_.type(sc.disturbance_on in ("both", "dynamics")),
-            ),
-            sensors=sensors.Params(noise_std=levels("noise_std")),
-            walk=walk.Params(std=levels("walk_std")) if cfg.walk else (),
-            gust=gust_p,
-            detector=detector.Params(
-                code=(
-                    np.asarray(cfg.detectors, np.int32)
-                    if cfg.detectors
-                    else np.int32(DETECTORS.index(self.options.detector))
-                ),
-                mu=arr(mu),
-                scale=arr(scale),
-                drift=dt_.type(self.options.cusum_drift),
-            ),
-            supervisor=sup_p,
-            plant=event_params(cfg.dt, sc.thrust_decay, sc.mass_step, dt_) if cfg.events else (),
-            imu=self.imu_params() if cfg.residuals == "imu" else (),
-            evaluation=evaluation.Params(
-                thresholds=self.thresholds.astype(dt_),
-                k_start=np.int32(self.k_start),
-                k_early=np.int32(round(self.options.early_window / cfg.dt)),
-            ),
-        )
+        """The traced parameters of every block of the loop, each built by its block (``()`` for a block without
+        parameters or one the configuration does not use)."""
+        blocks, _ = select(self.cfg)
+        return Params(**{b.NAME: b.params(self) for b in blocks if hasattr(b, "params")})

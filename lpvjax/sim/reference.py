@@ -23,15 +23,34 @@ from ..design.model import QuadrotorParams
 from ..errors import ConfigError
 from . import reference_kinematic as np_kin
 from .aero import DragCoefficients
+from .blocks import (
+    Signals,
+    controller,
+    detector,
+    disturbance,
+    evaluation,
+    gust,
+    imu,
+    kinematic,
+    observer,
+    plant,
+    scheduling,
+    sensors,
+    stages_for,
+    supervisor,
+    walk,
+    wind,
+    yaw_observer,
+)
 from .dryden import DrydenParams, reference_sequence
 from .faults import NONE
 from .reference_eqs import (
-    _glr,
-    _step_index,
     np_fault,
     np_from_design,
+    np_glr,
     np_rk4,
     np_scheduling,
+    np_step_index,
     np_to_design,
     np_to_design_input,
     np_to_physical,
@@ -94,41 +113,14 @@ def reference_run(
     )
     st = _np_init(c)
     ev = _np_init_evaluation(c)
-    tr: dict[str, list] = {"x": [], "y": [], "u": [], "r": []}
+    tr: dict[str, list] = {"x": [], "y": [], "u": [], "r": []} if keep_traces else {}
+    stages = stages_for(c.used)  # the JAX step's stages, each written again below
     for k in range(c.K):
-        t = k * c.dt
-        y, st.stuck = _np_sense(c, st.x, k, st.stuck)  # Eq. 33
-        y_raw = y
-        y = _np_replaced(c, st, y) if c.rc == "replace" else y - st.corr  # what the loop reads
-        rho = np_scheduling(st.yaw[0] if c.use_yaw else y[c.psi_i], c.verts, c.sigma)  # Eq. 47
-        xhat, r, innov = _np_residuals(c, st, y)  # Eq. 6-7, 34-35
-        if c.kin is not None:  # the IMU-driven residuals
-            r, nu = np_kin.residuals(c, st, y_raw if c.rc == "replace" else y)
-        q = _np_statistic(c, st, r, innov, k)
-        nominal, decided = _np_supervise(c, st, ev.hist, r, y, k, t)
-        fb = _np_feedback(c, st, xhat, y, nominal)
-        u, mu, y_t = _np_control(c, st, fb, rho, xhat, y, nominal)  # Eq. 9
-        _np_evaluate(c, ev, q, r, innov, st.x, k, t)
-        if keep_traces:
-            (
-                tr["x"].append(st.x.copy()),
-                tr["y"].append(y.copy()),
-                tr["u"].append(u.copy()),
-                tr["r"].append(r.copy()),
-            )
-        x_new = _np_plant(c, st.x, u, mu, k)  # Eq. 3 (or Eq. 4), RK4
-        if (
-            c.kin is not None
-        ):  # no measurement update while the supervisor holds an alarm (nor of a replaced sensor)
-            held = np.full(c.p, c.rc != "off" and (st.mode == 1 or decided))
-            if c.rc == "replace" and st.mode == 3:
-                held[st.iso] = True
-            np_kin.update(c, st, np.where(held, 0.0, nu), k, st.x, x_new, c.prm)
-        _np_update_estimators(c, st, rho, mu, y, y_t, u, k, nominal)  # Eq. 6, 34, 8, yaw observer
-        _np_predict(c, st, xhat, fb, rho, mu, y, nominal, decided)  # the supervisor's Eq. 4
-        st.x = x_new
-        if st.status == 0:
-            st.status = _np_status(st)
+        sig = SimpleNamespace(**dict.fromkeys(Signals._fields), k=k, t=k * c.dt, nominal=True, decided=False)
+        for stage in stages:
+            REFERENCE[stage](c, st, ev, sig)
+        for name, v in tr.items():
+            v.append(np.array(getattr(sig, name), float))
     return _np_result(c, st, ev, tr if keep_traces else None)
 
 
@@ -173,9 +165,9 @@ def _setup(
     c.use_yaw = scenario.input_rotation == "yaw_observer"
     c.slots, c.x0 = _fault_slots(scenario, sensors, index, seed, dt, K)
     k_onset = min([s["k_on"] for s in c.slots if s["type"] != NONE], default=K + 1)
-    c.k_onset = min(k_onset, _step_index(scenario.split_at, dt, K))  # the split: min(onsets, split_at)
+    c.k_onset = min(k_onset, np_step_index(scenario.split_at, dt, K))  # the split: min(onsets, split_at)
     c.k_early = int(round(early_window / dt))
-    c.k_start = _step_index(scenario.eval_start, dt, K)
+    c.k_start = np_step_index(scenario.eval_start, dt, K)
     c.ds = 1.0 if scenario.disturbance_on in ("both", "sensors") else 0.0  # where d enters
     c.dd = 1.0 if scenario.disturbance_on in ("both", "dynamics") else 0.0
     c.d_seq = disturbance_sequence(seed, index, K, scenario.hold_steps, scenario.amplitude)
@@ -227,6 +219,14 @@ def _setup(
     np_kin.setup(c, design, scenario, seed, index)
     if c.rc == "replace" and c.kin is None:
         raise ConfigError("scenario.reconfigure = 'replace' needs a design with residuals 'imu'")
+    c.used = SimpleNamespace(  # what picks the blocks (their ``used``)
+        walk=scenario.walking,
+        gust=scenario.gusty,
+        wind=getattr(scenario, "wind", None) is not None,
+        input_rotation=scenario.input_rotation,
+        reconfigure=c.rc,
+        residuals="paper" if c.kin is None else "imu",
+    )
     return c
 
 
@@ -248,8 +248,8 @@ def _fault_slots(scenario, sensors, index, seed, dt, K):
     ]
     for s in slots:
         act = s["type"] != NONE
-        s["k_on"] = _step_index(s["onset"] if act else math.inf, dt, K)
-        s["k_end"] = _step_index(s["end"] if act else math.inf, dt, K)
+        s["k_on"] = np_step_index(s["onset"] if act else math.inf, dt, K)
+        s["k_end"] = np_step_index(s["end"] if act else math.inf, dt, K)
         if not act:
             s["onset"] = 0.0
     return slots, np.asarray(drawn["x0"][0], float).copy()
@@ -366,7 +366,7 @@ def _np_supervise(c, st, hist, r, y, k, t):
         if k >= st.k_alarm + c.k_early - 1:
             decided, st.iso, st.t_dec, st.n_dec = (
                 True,
-                _glr(st.early_on, c.Vd, c.s_mu, c.s_sd),
+                np_glr(st.early_on, c.Vd, c.s_mu, c.s_sd),
                 t,
                 st.n_dec + 1,
             )
@@ -510,8 +510,8 @@ def _np_plant(c, x, u, mu, k):
     return np_from_design(xi + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4), c.coords)
 
 
-def _np_update_estimators(c, st, rho, mu, y, y_t, u, k, nominal):
-    """Explicit Euler of the observers (Eq. 6, 34), the integrator (Eq. 8) and the yaw-channel observer."""
+def _np_observers(c, st, rho, mu, y):
+    """Explicit Euler of the observers (Eq. 6, 34)."""
     dt, nv = c.dt, len(rho)
     st.z = st.z + dt * sum(rho[i] * (c.N0[i] @ st.z + c.G0[i] @ mu + c.L0[i] @ y) for i in range(nv))
     for j, mb in enumerate(c.members):
@@ -519,27 +519,33 @@ def _np_update_estimators(c, st, rho, mu, y, y_t, u, k, nominal):
         st.zb[j] = st.zb[j] + dt * sum(
             rho[i] * (mb["N"][i] @ st.zb[j] + mb["G"][i] @ mu + mb["L"][i] @ yk) for i in range(nv)
         )
-    st.eps = st.eps + dt * (c.w_seq[k] - y_t)
-    if c.use_yaw:
-        trust = nominal or (st.mode == 2 and st.iso != c.psi_i)
-        innov = (y[c.psi_i] - st.yaw[0]) if trust else 0.0
-        A = c.A
-        st.yaw = st.yaw + dt * (A["yaw_A"] @ st.yaw + A["yaw_B"][:, 0] * u[3] + A["yaw_L"][:, 0] * innov)
+
+
+def _np_yaw(c, st, y, u, nominal):
+    """Explicit Euler of the yaw-channel observer (its innovation off while the yaw sensor is not trusted)."""
+    trust = nominal or (st.mode == 2 and st.iso != c.psi_i)
+    innov = (y[c.psi_i] - st.yaw[0]) if trust else 0.0
+    A = c.A
+    st.yaw = st.yaw + c.dt * (A["yaw_A"] @ st.yaw + A["yaw_B"][:, 0] * u[3] + A["yaw_L"][:, 0] * innov)
 
 
 def _np_predict(c, st, xhat, fb, rho, mu, y, nominal, decided):
     """The supervisor's model prediction (Eq. 4) from x_hat (nominal) or from itself, driven by fb; the observers'
     restart at the prediction (accommodation)."""
     if c.rc in ("off", "replace"):  # replacement never reads the model prediction
-        return
+        return False
     A = c.A
     st.xdr = (xhat if nominal else st.xdr) + c.dt * sum(
         rho[i] * (A["A"][i] @ fb + A["B"][i] @ mu) for i in range(len(rho))
     )
-    if decided and c.rc == "accommodate":  # corrected sensors
-        yc = y - st.corr
-        st.z = st.xdr - c.T2 @ yc
-        st.zb = [mb["Q"].T @ st.xdr - mb["T2"] @ yc[mb["sel"]] for mb in c.members]
+    return decided and c.rc == "accommodate"  # the observers restart at x_dr (after their Euler step)
+
+
+def _np_restart(c, st, y):
+    """Every observer restarted at the prediction ``x_dr``, with the corrected sensors."""
+    yc = y - st.corr
+    st.z = st.xdr - c.T2 @ yc
+    st.zb = [mb["Q"].T @ st.xdr - mb["T2"] @ yc[mb["sel"]] for mb in c.members]
 
 
 def _np_replaced(c, st, y):
@@ -591,3 +597,122 @@ def _np_result(c, st, ev, tr) -> dict[str, Any]:
     if tr is not None:
         res.update({k: np.array(v) for k, v in tr.items()})
     return res
+
+
+def _kin_hold(c, st, decided):
+    """The kinematic filters that skip their measurement update: all while the supervisor holds an alarm and
+    at its decision, and the replaced sensor's."""
+    held = np.full(c.p, c.rc != "off" and (st.mode == 1 or decided))
+    if c.rc == "replace" and st.mode == 3:
+        held[st.iso] = True
+    return held
+
+
+def _sensors(c, st, ev, s):
+    s.y = s.y_res = _np_sense(c, s.x, s.k, st.stuck)[0]  # Eq. 33
+
+
+def _correct(c, st, ev, s):
+    if c.rc == "replace":  # the residuals read the sensors, the loop their replacements
+        s.y_res, s.y = s.y, _np_replaced(c, st, s.y)
+    else:
+        s.y = s.y_res = s.y - st.corr
+
+
+def _products(c, st, ev, s):
+    s.xhat, s.r, s.innov = _np_residuals(c, st, s.y)  # Eq. 6-7, 34-35
+
+
+def _kin_residuals(c, st, ev, s):
+    s.r, s.nu = np_kin.residuals(c, st, s.y_res)
+
+
+def _decide(c, st, ev, s):
+    s.nominal, s.decided = _np_supervise(c, st, ev.hist, s.r, s.y, s.k, s.t)
+
+
+def _command(c, st, ev, s):
+    s.fb = _np_feedback(c, st, s.xhat, s.y, s.nominal)
+    s.u, s.mu, s.y_t = _np_control(c, st, s.fb, s.rho, s.xhat, s.y, s.nominal)  # Eq. 9
+
+
+def _predict(c, st, ev, s):
+    s.restart = _np_predict(c, st, s.xhat, s.fb, s.rho, s.mu, s.y, s.nominal, s.decided)
+
+
+def _observers(c, st, ev, s):
+    _np_observers(c, st, s.rho, s.mu, s.y)
+    if s.restart:
+        _np_restart(c, st, s.y)
+
+
+def _integrator(c, st, ev, s):
+    st.eps = st.eps + c.dt * (c.w_seq[s.k] - s.y_t)  # Eq. 8
+
+
+def _plant(c, st, ev, s):
+    s.x_next = st.x = _np_plant(c, s.x, s.u, s.mu, s.k)  # Eq. 3 (or Eq. 4), RK4
+
+
+def _imu(c, st, ev, s):
+    s.u_m, s.dR = np_kin.imu(c, st, s.x, s.x_next, s.k, c.prm.g)
+
+
+def _kin_update(c, st, ev, s):
+    np_kin.update(c, st, np.where(_kin_hold(c, st, s.decided), 0.0, s.nu), s.k, s.u_m, s.dR)
+
+
+def _record(c, st, ev, s):
+    _np_evaluate(c, ev, s.stat, s.r, s.innov, s.x, s.k, s.t)
+
+
+def _check(c, st, ev, s):
+    if st.status == 0:
+        st.status = _np_status(st)
+
+
+def _nothing(c, st, ev, s):
+    """A stage whose quantity the NumPy loop reads where it is used (the integrator, the buffer, the draws)."""
+
+
+def _set(**f):
+    """A stage that writes ``f[name](c, st, s)`` into the signals."""
+
+    def stage(c, st, ev, s):
+        for name, fn in f.items():
+            setattr(s, name, fn(c, st, s))
+
+    return stage
+
+
+#: The NumPy reference of every stage of :data:`lpvjax.sim.blocks.LOOP`.
+REFERENCE = {
+    plant.READ: _set(x=lambda c, st, s: st.x),
+    controller.READ: _nothing,
+    evaluation.READ: _nothing,
+    disturbance.STAGE: _nothing,  # d_k from c.d_seq
+    walk.STAGE: _nothing,  # b_k from c.b_seq
+    gust.STAGE: _nothing,  # a_k from c.g_seq
+    wind.STAGE: _nothing,  # w_k from c.wind_seq
+    sensors.STAGE: _sensors,
+    kinematic.PREDICTED: _nothing,
+    supervisor.CORRECT: _correct,
+    yaw_observer.READ: _set(psi_y=lambda c, st, s: st.yaw[0]),
+    scheduling.STAGE: _set(
+        rho=lambda c, st, s: np_scheduling(s.y[c.psi_i] if s.psi_y is None else s.psi_y, c.verts, c.sigma)
+    ),  # Eq. 47
+    observer.PRODUCTS: _products,
+    kinematic.RESIDUALS: _kin_residuals,
+    detector.STAGE: _set(stat=lambda c, st, s: _np_statistic(c, st, s.r, s.innov, s.k)),
+    supervisor.DECIDE: _decide,
+    controller.COMMAND: _command,
+    supervisor.PREDICT: _predict,
+    observer.STAGE: _observers,  # Eq. 6, 34
+    controller.STAGE: _integrator,
+    yaw_observer.STAGE: lambda c, st, ev, s: _np_yaw(c, st, s.y, s.u, s.nominal),
+    plant.STAGE: _plant,
+    imu.STAGE: _imu,
+    kinematic.STAGE: _kin_update,
+    evaluation.RECORD: _record,
+    evaluation.CHECK: _check,
+}

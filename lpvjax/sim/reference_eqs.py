@@ -159,13 +159,13 @@ def np_fault(typ, k, t, k_on, k_end, onset, a, freq, duty, y_s, stuck):
     raise ValueError(typ)
 
 
-def _step_index(t: float, dt: float, K: int) -> int:
+def np_step_index(t: float, dt: float, K: int) -> int:
     if not math.isfinite(t):
         return K + 1
     return int(min(max(math.ceil(t / dt - STEP_SLACK), 0), K + 1))
 
 
-def _glr(early: np.ndarray, V: np.ndarray, mu: np.ndarray, sd: np.ndarray) -> int:
+def np_glr(early: np.ndarray, V: np.ndarray, mu: np.ndarray, sd: np.ndarray) -> int:
     """The directional choice, written again: least squares of the normalized onset response on each
     normalized direction with a non-negative amplitude."""
     z = (early - mu) / sd

@@ -15,7 +15,6 @@ from types import SimpleNamespace
 import numpy as np
 
 from ..design import kinematic as kin
-from ..design.model import QuadrotorParams
 from .aero import rotation_np
 from .events import event_params, mass_factor_np, thrust_factor_np
 from .imu import imu_normals, imu_params, specific_force_np, tilt_normals
@@ -95,18 +94,10 @@ def residuals(c: SimpleNamespace, st: SimpleNamespace, y: np.ndarray) -> tuple[n
     return r, nu
 
 
-def update(
-    c: SimpleNamespace,
-    st: SimpleNamespace,
-    nu: np.ndarray,
-    k: int,
-    x: np.ndarray,
-    x_new: np.ndarray,
-    prm: QuadrotorParams,
-) -> None:
-    """The IMU over the step ``x -> x_new`` and the filters' update and prediction."""
+def imu(c: SimpleNamespace, st: SimpleNamespace, x: np.ndarray, x_new: np.ndarray, k: int, g: float):
+    """The IMU over the step ``x -> x_new``: the filters' input ``[a_m, omega_m]`` and the estimated attitude's
+    change ``dR``."""
     kc = c.kin
-    g = prm.g
     a = (x_new[6:9] - x[6:9]) / c.dt
     f_b = specific_force_np(a, x[3:6], g)
     meas = np.concatenate([f_b, x[9:12]]) + st.imu_b + kc.white * kc.nk[k, :6]
@@ -115,9 +106,18 @@ def update(
     a_m = R_hat @ meas[:3] + np.array([0.0, 0.0, g])
     w_m = (x_new[3] - x[3]) / c.dt + (meas[5] - x[11])
     st.tilt = kc.phi * st.tilt + kc.q * kc.ek[k]
+    dR = rotation_np(x_new[3:6] + st.tilt) @ R_hat.T
+    return np.concatenate([a_m, [w_m]]), dR
+
+
+def update(
+    c: SimpleNamespace, st: SimpleNamespace, nu: np.ndarray, k: int, u_m: np.ndarray, dR: np.ndarray
+) -> None:
+    """The filters' measurement update with ``nu``, the prediction with the IMU input ``u_m``, the bias turned by
+    ``dR``."""
+    kc = c.kin
     Kk = kc.K[min(k, len(kc.K) - 1)]
     post = st.kin_s + Kk @ nu
-    st.kin_s = kc.A @ post + kc.B @ np.concatenate([a_m, [w_m]])
+    st.kin_s = kc.A @ post + kc.B @ u_m
     if kc.bias_at is not None:  # the world-frame bias estimate turns with the estimated attitude
-        dR = rotation_np(x_new[3:6] + st.tilt) @ R_hat.T
         st.kin_s[kc.bias_at] = dR @ st.kin_s[kc.bias_at]

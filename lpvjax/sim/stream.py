@@ -7,8 +7,8 @@ writes, so ``lpvjax simulate`` can run 10^6 flights in well under a gigabyte.
 
 from __future__ import annotations
 
+import dataclasses
 import time
-import warnings
 import zipfile
 from collections.abc import Callable
 from pathlib import Path
@@ -20,19 +20,16 @@ import pyarrow as pa  # pandas' Parquet engine (a dependency): its writer append
 import pyarrow.parquet as pq
 
 from ..errors import ConfigError
-from ..io import atomic_path, atomic_savez, atomic_write_json, config_hash
+from ..io import atomic_path, atomic_savez, atomic_write_json
 from ..progress import Progress
 from .cache import CompileCache
-from .chunks import open_store
-from .driver import _ChunkCounts, _chunks, _run_meta, assemble, make_plan, run_reporting, simulate_traces
+from .driver import Run, Tally, assemble, drive, make_plan, run_meta, simulate_traces
 from .options import SimOptions
 from .prepare import design_arrays
 from .results import ALARM_FILE_KEYS, SimResult
 from .scenarios import Scenario
-from .startup import startup_counts, startup_message
-from .step import STATUS
 
-__all__ = ["simulate_to"]
+__all__ = ["simulate_to", "FolderSink"]
 
 
 def simulate_to(
@@ -70,78 +67,78 @@ def simulate_to(
     t_wall = time.perf_counter()
     out = Path(out)
     plan = make_plan(design, scenario, options, thresholds, cache, onset_noise, calibration)
-    conf = plan.config()
-    chash = config_hash(conf)
-    store = open_store(out / "chunks", conf, chash)
-    prog, say, compiling, owned = run_reporting(plan.n, progress, log)
-    counts = _ChunkCounts()
-    t_run = time.perf_counter()
-    paths = list(_chunks(plan, store, prog, say, compiling, counts, keep=False))
-    run_wall = time.perf_counter() - t_run
-    if owned:
-        prog.close()
+    sink = FolderSink(out, fmt, decide, extra_meta or {})
+    return drive(plan, design, sink, chunk_dir=out / "chunks", progress=progress, log=log, t_wall=t_wall)
 
-    def chunk_results():
-        for start, path in paths:
+
+@dataclasses.dataclass
+class FolderSink:
+    """A run's chunks appended to the files of its result folder, one chunk in memory at a time
+    (:func:`simulate_to`)."""
+
+    out: Path
+    fmt: str = "parquet"
+    decide: Callable[[SimResult], pd.DataFrame] | None = None
+    extra_meta: dict = dataclasses.field(default_factory=dict)
+    keep: bool = False
+    paths: list = dataclasses.field(default_factory=list)
+
+    def add(self, start: int, part: Any) -> None:
+        self.paths.append((start, part))
+
+    def _results(self, run: Run):
+        """Each chunk assembled (and decided), in order."""
+        plan = run.plan
+        for start, path in self.paths:
             with np.load(path) as z:
                 part = {k: z[k] for k in z.files}
             res = assemble(plan, [part], start)
             res.meta = {
                 "tracked": plan.info["tracked"],
                 "sensors": plan.info["sensors"],
-                "incidence": np.asarray(design_arrays(design)["incidence"]).tolist(),
+                "incidence": np.asarray(design_arrays(run.design)["incidence"]).tolist(),
                 "eval_start": plan.scenario.eval_start,
                 "horizon": plan.scenario.horizon,
             }
-            if decide is not None:
-                res.table = decide(res)
+            if self.decide is not None:
+                res.table = self.decide(res)
             yield res
 
-    (out / "run.json").unlink(missing_ok=True)  # the mark of a complete result: removed first, written last
-    (out / f"realizations.{'csv' if fmt == 'parquet' else 'parquet'}").unlink(missing_ok=True)
-    status = {s_: 0 for s_ in STATUS}
-    n_free, hits = 0, 0
-    with atomic_path(out / f"realizations.{fmt}") as tmp:
-        writer = None
-        for res in chunk_results():
-            flat = res.flat_table()
-            for s_ in STATUS:
-                status[s_] += int((res.table["status"] == s_).sum())
-            nf, h = startup_counts(res, plan.scenario)
-            n_free, hits = n_free + nf, hits + h
-            if fmt == "csv":
-                flat.to_csv(tmp, mode="a", header=writer is None, index=False)
-                writer = True
-            else:
-                table = pa.Table.from_pandas(
-                    flat, preserve_index=False, schema=None if writer is None else writer.schema
-                )
-                writer = writer or pq.ParquetWriter(tmp, table.schema)
-                writer.write_table(table)
-        if fmt == "parquet" and writer is not None:
-            writer.close()
-    _write_alarms(out / "alarms.npz", plan, paths)
-    meta = _run_meta(plan, design, chash, counts, run_wall, status)
-    bad = plan.n - status["ok"]
-    if bad:
-        meta["warning"] = f"{bad} realizations not ok (diverged/nonfinite): flagged in 'status'"
-    startup = startup_message(
-        n_free, np.asarray(hits), plan.scenario, list(plan.info["sensors"]), plan.options.detector
-    )
-    if startup:
-        meta["startup_warning"] = startup
-        warnings.warn(startup, RuntimeWarning, stacklevel=2)
-    if options.traces:
-        atomic_savez(
-            out / "traces.npz", **simulate_traces(plan, min(options.traces, plan.n), on_compile=compiling)
-        )
-    else:
-        (out / "traces.npz").unlink(missing_ok=True)
-    meta["streamed"] = True
-    meta.update(extra_meta or {})
-    meta["wall_s"] = time.perf_counter() - t_wall
-    atomic_write_json(out / "run.json", meta)
-    return meta
+    def finish(self, run: Run) -> dict:
+        out, fmt, plan = self.out, self.fmt, run.plan
+        (out / "run.json").unlink(
+            missing_ok=True
+        )  # the mark of a complete result: removed first, written last
+        (out / f"realizations.{'csv' if fmt == 'parquet' else 'parquet'}").unlink(missing_ok=True)
+        tally = Tally()
+        with atomic_path(out / f"realizations.{fmt}") as tmp:
+            writer = None
+            for res in self._results(run):
+                flat = res.flat_table()
+                tally.add(res, plan.scenario)
+                if fmt == "csv":
+                    flat.to_csv(tmp, mode="a", header=writer is None, index=False)
+                    writer = True
+                else:
+                    table = pa.Table.from_pandas(
+                        flat, preserve_index=False, schema=None if writer is None else writer.schema
+                    )
+                    writer = writer or pq.ParquetWriter(tmp, table.schema)
+                    writer.write_table(table)
+            if fmt == "parquet" and writer is not None:
+                writer.close()
+        _write_alarms(out / "alarms.npz", plan, self.paths)
+        meta = run_meta(run, plan, run.config_hash, tally)
+        if plan.options.traces:
+            traces = simulate_traces(plan, min(plan.options.traces, plan.n), on_compile=run.compiling)
+            atomic_savez(out / "traces.npz", **traces)
+        else:
+            (out / "traces.npz").unlink(missing_ok=True)
+        meta["streamed"] = True
+        meta.update(self.extra_meta)
+        meta["wall_s"] = time.perf_counter() - run.t_wall
+        atomic_write_json(out / "run.json", meta)
+        return meta
 
 
 def _write_alarms(path: Path, plan, paths) -> None:

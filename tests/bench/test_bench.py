@@ -78,19 +78,22 @@ def test_time_floor_float32_is_finite():
 
 def test_ablation_replaces_the_blocks_while_tracing_and_restores_them():
     from lpvjax.bench.profile import COMPONENTS, ablated
-    from lpvjax.sim.blocks import evaluation
-    from lpvjax.sim.step import _batch
+    from lpvjax.sim import blocks
+    from lpvjax.sim.blocks import disturbance, evaluation
+    from lpvjax.sim.step import batch_fn
 
     plan = _plan(n=2)
     real, _ = realization_inputs(plan, 0, 2)
     args = (plan.D, plan.init, real, plan.params(), plan.ks, plan.ws)
-    record = evaluation.record
+    loop, draw = blocks.LOOP, disturbance.draw
     with ablated(tuple(COMPONENTS)):
-        assert evaluation.record is not record
-        st = jax.jit(functools.partial(_batch, plan.cfg))(*args)  # a fresh jit: traced with the stand-ins
-    assert evaluation.record is record
+        assert evaluation.RECORD not in blocks.select(plan.cfg)[1] and disturbance.draw is not draw
+        st = jax.jit(functools.partial(batch_fn, plan.cfg))(*args)  # a fresh jit: traced with the stand-ins
+    assert (
+        blocks.LOOP is loop and disturbance.draw is draw and evaluation.RECORD in blocks.select(plan.cfg)[1]
+    )
     assert np.all(np.asarray(st.evaluation.acc.peaks.peak_pre) == -np.inf)  # no accumulators while ablated
-    full = jax.jit(functools.partial(_batch, plan.cfg))(*args)
+    full = jax.jit(functools.partial(batch_fn, plan.cfg))(*args)
     assert np.all(np.isfinite(np.asarray(full.evaluation.acc.peaks.peak_pre)))
 
 

@@ -10,7 +10,19 @@ import pytest
 from design_stub import cached_stub
 
 from lpvjax.sim import SimOptions
-from lpvjax.sim.blocks import detector, disturbance, evaluation, gust, sensors, walk, yaw_observer
+from lpvjax.sim.blocks import (
+    Ctx,
+    Signals,
+    detector,
+    disturbance,
+    evaluation,
+    gust,
+    scheduling,
+    select,
+    sensors,
+    walk,
+    yaw_observer,
+)
 from lpvjax.sim.driver import make_plan, realization_inputs
 from lpvjax.sim.scenarios import Scenario
 from lpvjax.sim.step import Params, State, StepInputs, init_state, step
@@ -35,16 +47,12 @@ def _carry(d: dict):
     def one_step(D, init, real, P, w):
         s = init_state(plan.cfg, D, init, real, P)
         ks, c = jnp.arange(3, 4, dtype=jnp.int32), plan.cfg
-        draws = [
-            None if v is None else v[0, ..., 0]  # the block draws of the batch of one: sample 3, flight 0
-            for v in (
-                disturbance.draw(c, batch, ks),
-                sensors.draw(c, batch, ks),
-                walk.draw(c, batch, ks),
-                gust.draw(c, batch, ks),
-            )
-        ]
-        return step(c, D, s, StepInputs(ks[0], w, real, P, *draws))
+        draws = {  # the block draws of the batch of one: sample 3, flight 0
+            b.NAME: None if v is None else v[0, ..., 0]
+            for b in (disturbance, sensors, walk, gust)
+            for v in (b.draw(c, batch, ks),)
+        }
+        return step(c, D, s, StepInputs(ks[0], w, real, P, init, draws))
 
     new, out = jax.eval_shape(one_step, plan.D, plan.init, real, P, plan.ws[3])
     return plan, st, new, out, P
@@ -62,6 +70,8 @@ def test_unused_blocks_carry_no_state_and_no_parameters():
     n_acc = len(jax.tree_util.tree_leaves(new.evaluation))
     assert len(leaves) == 3 + 1 + n_acc
     assert "mode" not in out and out["gust"].shape == (3,)
+    names = {b.NAME for b in select(plan.cfg)[0]}
+    assert names.isdisjoint({"walk", "gust", "wind", "yaw", "supervisor", "imu", "kinematic"})
 
 
 def test_used_blocks_carry_their_state():
@@ -82,39 +92,47 @@ def test_gust_and_walk_blocks_match_their_recursions():
     Pg = gust.Params(phi=jnp.float64(phi), q=jnp.asarray(q), s0=jnp.asarray(s0))
     rng = np.random.default_rng(0)
     n = rng.standard_normal((5, 3))
-    st, a = gust.init(cfg, jnp.float64), None
+    sw = np.array([0.1, 0.0, 0.3])
+    ctx = Ctx(cfg, None, Params(gust=Pg, walk=walk.Params(std=jnp.asarray(sw))), None, 0, 0.0)
+    st, sig = gust.init(ctx, Signals(x=jnp.zeros(12)))
+    a = None
     for k in range(5):
-        st = gust.update(cfg, st, Pg, jnp.int32(k), jnp.asarray(n[k]))
+        st, sig = gust.update(ctx._replace(k=jnp.int32(k), draws={"gust": jnp.asarray(n[k])}), st, sig)
         a = s0 * n[k] if k == 0 else phi * a + q * n[k]
         np.testing.assert_allclose(np.asarray(st.a), a, rtol=1e-15)
-    np.testing.assert_array_equal(np.asarray(gust.acceleration(st))[[6, 7, 8]], np.asarray(st.a))
-    assert np.count_nonzero(np.asarray(gust.acceleration(st))) == 3
-    sw = np.array([0.1, 0.0, 0.3])
-    wst = walk.init(cfg, jnp.float64)
+        np.testing.assert_array_equal(np.asarray(sig.gust), np.asarray(st.a))  # the plant's a_k
+    wst, sig = walk.init(ctx, sig)
+    np.testing.assert_array_equal(np.asarray(wst.b), np.zeros(3))
     for k in range(5):
-        wst = walk.update(cfg, wst, walk.Params(std=jnp.asarray(sw)), jnp.asarray(n[k]))
-    np.testing.assert_allclose(np.asarray(walk.error(wst)), sw * math.sqrt(0.01) * n.sum(axis=0), rtol=1e-13)
-    off = type("Cfg", (), {"gust": False, "walk": False, "dt": 0.01, "p": 3})()
-    assert gust.init(off, jnp.float64) == () and gust.acceleration(()) is None
-    assert walk.update(off, (), (), None) == () and walk.error(()) is None
+        wst, sig = walk.update(ctx._replace(draws={"walk": jnp.asarray(n[k])}), wst, sig)
+    np.testing.assert_allclose(np.asarray(wst.b), sw * math.sqrt(0.01) * n.sum(axis=0), rtol=1e-13)
+    np.testing.assert_allclose(np.asarray(sig.b), sw * math.sqrt(0.01) * n[:4].sum(axis=0), rtol=1e-13)  # b_k
+    off = type("Cfg", (), {"gust": False, "walk": False, "wind": False})()
+    assert not gust.used(off) and not walk.used(off)
 
 
 def test_yaw_observer_block_is_one_euler_step_and_gated():
     cfg = type("Cfg", (), {"input_rotation": "yaw_observer", "dt": 0.02, "psi_sensor": 1})()
     A, B, L = np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([0.0, 2.0]), np.array([3.0, 4.0])
     D = type("D", (), {"yaw_A": jnp.asarray(A), "yaw_B": jnp.asarray(B), "yaw_L": jnp.asarray(L)})()
-    st = yaw_observer.init(cfg, jnp.asarray([0.0, 0.3, 0.0]))
+    ctx = Ctx(cfg, D, None, None, 0, 0.0)
+    st, _ = yaw_observer.init(ctx, Signals(y=jnp.asarray([0.0, 0.3, 0.0])))
     np.testing.assert_array_equal(np.asarray(st.xi), [0.3, 0.0])
     xi = np.asarray(st.xi)
-    new = yaw_observer.update(cfg, D, st, jnp.float64(0.5), jnp.float64(0.1))
+    sig = Signals(psi_m=jnp.float64(0.5), u=jnp.asarray([0.0, 0.0, 0.0, 0.1]))
+    new, _ = yaw_observer.update(ctx, st, sig)
     np.testing.assert_allclose(
         np.asarray(new.xi), xi + 0.02 * (A @ xi + B * 0.1 + L * (0.5 - 0.3)), rtol=1e-15
     )
-    gated = yaw_observer.update(cfg, D, st, jnp.float64(0.5), jnp.float64(0.1), reads=jnp.asarray(False))
+    gated, _ = yaw_observer.update(ctx, st, sig._replace(reads_psi=jnp.asarray(False)))
     np.testing.assert_allclose(np.asarray(gated.xi), xi + 0.02 * (A @ xi + B * 0.1), rtol=1e-15)
-    assert float(yaw_observer.estimate(cfg, st, 9.0)) == 0.3
-    other = type("Cfg", (), {"input_rotation": "measured"})()
-    assert yaw_observer.init(other, None) == () and yaw_observer.estimate(other, (), 9.0) == 9.0
+    assert float(yaw_observer.read(ctx, st, sig)[1].psi_y) == 0.3
+    # without the yaw observer the scheduling reads the measured yaw
+    other = type("Cfg", (), {"input_rotation": "measured", "psi_sensor": 1, "sigma": 1.0})()
+    assert not yaw_observer.used(other)
+    D2 = type("D", (), {"psi_vertices": jnp.asarray([-1.0, 1.0])})()
+    _, s2 = scheduling.update(Ctx(other, D2, None, None, 0, 0.0), (), Signals(y=jnp.asarray([0.0, 0.7, 0.0])))
+    assert float(s2.psi_y) == float(s2.psi_m) == 0.7
 
 
 def test_disturbance_detector_and_status_blocks():
@@ -127,19 +145,21 @@ def test_disturbance_detector_and_status_blocks():
     # CUSUM: g = max(0, g + (r - mu) scale - drift) when active, 0 before; the GOS statistic is r itself
     Pc = detector.Params(code=jnp.int32(2), mu=jnp.zeros(2), scale=jnp.full(2, 2.0), drift=jnp.float64(0.5))
     r = jnp.asarray([1.0, 0.1])
-    stat, st = detector.update(
+    stat, st = detector.statistics(
         detector.State(cus=jnp.asarray([0.2, 0.2])), Pc, r, jnp.zeros(2), jnp.asarray(True)
     )
     np.testing.assert_allclose(np.asarray(stat), [1.7, 0.0])
-    stat, _ = detector.update(st, Pc._replace(code=jnp.int32(0)), r, jnp.zeros(2), jnp.asarray(True))
+    stat, _ = detector.statistics(st, Pc._replace(code=jnp.int32(0)), r, jnp.zeros(2), jnp.asarray(True))
     np.testing.assert_array_equal(np.asarray(stat), np.asarray(r))
     ev = evaluation.State(acc=None, status=jnp.int32(0))
     x = jnp.zeros(12)
-    assert int(evaluation.check(ev, x, jnp.zeros(3)).status) == 0
-    assert int(evaluation.check(ev, x.at[4].set(math.pi / 2), jnp.zeros(3)).status) == 1
-    assert int(evaluation.check(ev, x, jnp.asarray([0.0, jnp.nan])).status) == 2
+    assert int(evaluation.status(ev, x, jnp.zeros(3)).status) == 0
+    assert int(evaluation.status(ev, x.at[4].set(math.pi / 2), jnp.zeros(3)).status) == 1
+    assert int(evaluation.status(ev, x, jnp.asarray([0.0, jnp.nan])).status) == 2
     assert (
-        int(evaluation.check(evaluation.State(acc=None, status=jnp.int32(1)), x, jnp.full(1, jnp.nan)).status)
+        int(
+            evaluation.status(evaluation.State(acc=None, status=jnp.int32(1)), x, jnp.full(1, jnp.nan)).status
+        )
         == 1
     )
 

@@ -11,9 +11,9 @@ from lpvjax.design.directions import fault_directions
 from lpvjax.errors import ConfigError
 from lpvjax.evaluate.decisions.rules import directional_rule
 from lpvjax.sim import simulate
+from lpvjax.sim.blocks.supervisor import directional_choice
 from lpvjax.sim.reference import reference_run
 from lpvjax.sim.scenarios import Scenario
-from lpvjax.sim.supervisor import directional_choice
 
 TOL = 1e-9
 # operating thresholds and onset statistics of the order the default loop tunes (the values only need to make

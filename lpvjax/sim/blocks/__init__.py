@@ -1,31 +1,36 @@
-"""The blocks of the closed loop: small pure modules that :func:`lpvjax.sim.step.step` composes, in order.
+"""The blocks of the closed loop and their order: :data:`BLOCKS` (the carry, in the order they start) and
+:data:`LOOP` (the stages of one sample, in the order :func:`lpvjax.sim.step.step` folds them).
 
-Each block is a module with its own state ``State`` (a NamedTuple; ``()`` when the configuration does not use
-the block), an ``init`` and an ``update`` (or a few named functions where the loop reads a block twice), and,
-where it has traced parameters, a ``Params`` NamedTuple that lives in its field of
-:class:`lpvjax.sim.step.Params`.  A block that draws random numbers has a ``draw(cfg, real, ks)`` that
-:func:`lpvjax.sim.step.run_batch` calls once per block of samples, for the whole batch (the realizations as the
-minor axis, :mod:`lpvjax.sim.threefry`).  Static choices are read from
-:class:`~lpvjax.sim.prepare.StepConfig`; nothing here is jitted or vmapped.
+Every block is one module with the interface of :mod:`.base`: ``NAME``, ``used(cfg)``, ``init(ctx, sig)``, its
+``State`` and, where it has them, its traced ``Params`` (built by ``params(plan)``) and its batched random numbers
+(``draw(cfg, real, ks)``); its stages ``update(ctx, state, sig) -> (state, sig)`` read the sample's
+:class:`~.base.Signals` and write their own.  A configuration runs only the blocks it uses (:func:`select`): an
+unused block carries nothing, draws nothing and has no parameters.  Nothing here is jitted or vmapped.
 
 =================  ==================================================================================
 block              what it holds
 =================  ==================================================================================
+``plant``          RK4 of the realization's Eq. 3 (events: thrust decay, mass step); state ``x``
 ``disturbance``    the paper's held uniform ``d_k`` (Eq. 33 on the sensors, Eq. 3 on the dynamics)
 ``sensors``        Eq. 33: ``C x + D_d d + noise + b + D_f f``; state: stuck-at values
 ``walk``           random-walk sensor error ``b_k``
 ``gust``           Gauss-Markov gust acceleration ``a_k``
 ``wind``           Dryden turbulence + mean wind (world velocity ``w_k``), read by the plant's rotor drag
-``scheduling``     Eq. 47 weights and the blend of per-vertex products (stateless)
 ``observer``       LPV observer and GOS bank (Eq. 6-7, 34-35); state ``s``
-``yaw_observer``   the yaw-channel observer (paper-notes §24); state ``[psi_hat, r_hat]``
-``detector``       detector statistic (GOS / innovation / CUSUM); state: CUSUM
-``supervisor``     on-line supervisor (off / bank / accommodate); state: :class:`~lpvjax.sim.supervisor.Supervisor`
 ``controller``     Eq. 9, input rotation, saturation; state: the integrator of Eq. 8
-``plant``          RK4 of the realization's Eq. 3; state ``x``
+``yaw``            the yaw-channel observer (paper-notes §24); state ``[psi_hat, r_hat]``
+``supervisor``     on-line supervisor (bank / accommodate / replace); state: :class:`~.supervisor.Supervisor`
+``scheduling``     Eq. 47 weights (stateless)
+``detector``       detector statistic (GOS / innovation / CUSUM); state: CUSUM
 ``evaluation``     streaming accumulators (:mod:`lpvjax.sim.residuals`) and the status
+``imu``            the IMU the kinematic filters read (IMU-driven designs)
+``kinematic``      the IMU-driven kinematic residual generator (IMU-driven designs); state ``s``
 =================  ==================================================================================
 """
+
+from __future__ import annotations
+
+from functools import cache
 
 from . import (
     controller,
@@ -33,6 +38,8 @@ from . import (
     disturbance,
     evaluation,
     gust,
+    imu,
+    kinematic,
     observer,
     plant,
     scheduling,
@@ -42,13 +49,24 @@ from . import (
     wind,
     yaw_observer,
 )
+from .base import Ctx, Signals, Stage
 
 __all__ = [
+    "BLOCKS",
+    "LOOP",
+    "Ctx",
+    "Signals",
+    "Stage",
+    "select",
+    "blocks_for",
+    "stages_for",
     "controller",
     "detector",
     "disturbance",
     "evaluation",
     "gust",
+    "imu",
+    "kinematic",
     "observer",
     "plant",
     "scheduling",
@@ -58,3 +76,69 @@ __all__ = [
     "wind",
     "yaw_observer",
 ]
+
+#: Every block, in the order the carry starts (a block's ``init`` reads what those before it wrote) and draws.
+BLOCKS = (
+    plant,
+    disturbance,
+    sensors,
+    walk,
+    gust,
+    wind,
+    observer,
+    controller,
+    yaw_observer,
+    supervisor,
+    scheduling,
+    detector,
+    evaluation,
+    imu,
+    kinematic,
+)
+
+#: The stages of one sample, in order.
+LOOP: tuple[Stage, ...] = (
+    plant.READ,  # x_k
+    controller.READ,  # eps_k
+    evaluation.READ,  # the persistence buffer
+    disturbance.STAGE,  # d_k
+    walk.STAGE,  # b_k
+    gust.STAGE,  # a_k
+    wind.STAGE,  # w_k
+    sensors.STAGE,  # y_k (Eq. 33)
+    kinematic.PREDICTED,  # the filters' predicted measurements
+    supervisor.CORRECT,  # accommodated bias, replaced sensors
+    yaw_observer.READ,  # psi_hat of the yaw observer
+    scheduling.STAGE,  # rho (Eq. 47)
+    observer.PRODUCTS,  # Eq. 9 per vertex, Eq. 34-35, 6-7
+    kinematic.RESIDUALS,  # the IMU-driven residuals replace Eq. 35's
+    detector.STAGE,  # the statistic
+    supervisor.DECIDE,  # mode transitions, what the loop reads
+    controller.COMMAND,  # u, mu~ (Eq. 9)
+    supervisor.PREDICT,  # Eq. 4 prediction, the observers' restart
+    observer.STAGE,  # Eq. 6, 34
+    controller.STAGE,  # Eq. 8
+    yaw_observer.STAGE,  # gated by the supervisor
+    plant.STAGE,  # Eq. 3, RK4
+    imu.STAGE,  # the IMU over the step
+    kinematic.STAGE,  # the filters' update and prediction
+    evaluation.RECORD,  # the accumulators at t_k
+    evaluation.CHECK,  # the status after the step
+)
+
+
+def blocks_for(cfg) -> tuple:
+    """The blocks a configuration uses (anything with the attributes the blocks' ``used`` read), in order."""
+    return tuple(b for b in BLOCKS if b.used(cfg))
+
+
+def stages_for(cfg) -> tuple[Stage, ...]:
+    """The stages of the blocks a configuration uses, in loop order."""
+    names = {b.NAME for b in blocks_for(cfg)}
+    return tuple(s for s in LOOP if s.block in names)
+
+
+@cache
+def select(cfg) -> tuple[tuple, tuple[Stage, ...]]:
+    """``(blocks, stages)`` a static configuration runs, picked once per configuration."""
+    return blocks_for(cfg), stages_for(cfg)

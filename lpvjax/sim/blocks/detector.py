@@ -14,11 +14,15 @@ from __future__ import annotations
 from typing import Any, NamedTuple
 
 import jax.numpy as jnp
+import numpy as np
 
-from ..detectors import statistic
+from ..detectors import DETECTORS, statistic
 from ..prepare import StepConfig
+from .base import Ctx, Signals, Stage
 
-__all__ = ["State", "Params", "init", "update"]
+__all__ = ["NAME", "State", "Params", "used", "params", "init", "update", "STAGE"]
+
+NAME = "detector"
 
 
 class State(NamedTuple):
@@ -32,12 +36,33 @@ class Params(NamedTuple):
     drift: Any  # () CUSUM drift
 
 
-def init(cfg: StepConfig, dtype) -> State:
+def used(cfg: StepConfig) -> bool:
+    return True
+
+
+def params(plan) -> Params:
+    """The detector's code (traced), its calibration and the CUSUM drift."""
+    cfg, dt_ = plan.cfg, np.dtype(plan.cfg.dtype)
+    mu, scale = plan.detector_cal if plan.detector_cal is not None else (np.zeros(cfg.p), np.ones(cfg.p))
+    if cfg.detectors:
+        code = np.asarray(cfg.detectors, np.int32)
+    else:
+        code = np.int32(DETECTORS.index(plan.options.detector))
+    return Params(
+        code=code,
+        mu=np.asarray(mu, dt_),
+        scale=np.asarray(scale, dt_),
+        drift=dt_.type(plan.options.cusum_drift),
+    )
+
+
+def init(ctx: Ctx, sig: Signals) -> tuple[State, Signals]:
+    cfg = ctx.cfg
     shape = (len(cfg.detectors), cfg.p) if cfg.detectors else (cfg.p,)
-    return State(cus=jnp.zeros(shape, dtype))
+    return State(cus=jnp.zeros(shape, sig.x.dtype)), sig
 
 
-def update(st: State, P: Params, r, innov, active, detectors: tuple[int, ...] = ()) -> tuple[Any, State]:
+def statistics(st: State, P: Params, r, innov, active, detectors: tuple[int, ...] = ()) -> tuple[Any, State]:
     """``(statistic, state)`` of one sample; ``active``: the sample is evaluated (CUSUM is 0 before).
 
     With ``detectors`` (``cfg.detectors``) the statistic is ``(D, p)``, one row per detector (its code static:
@@ -51,3 +76,12 @@ def update(st: State, P: Params, r, innov, active, detectors: tuple[int, ...] = 
         for d, c in enumerate(detectors)
     ]
     return jnp.stack([s for s, _ in rows]), State(cus=jnp.stack([c for _, c in rows]))
+
+
+def update(ctx: Ctx, st: State, sig: Signals) -> tuple[State, Signals]:
+    """The statistic the evaluation scores, from the residual norms and the innovation."""
+    stat, new = statistics(st, ctx.P.detector, sig.r, sig.innov, ctx.active, ctx.cfg.detectors)
+    return new, sig._replace(stat=stat)
+
+
+STAGE = Stage(NAME, update)

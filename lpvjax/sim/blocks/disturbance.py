@@ -9,11 +9,17 @@ from __future__ import annotations
 
 from typing import Any, NamedTuple
 
+import numpy as np
+
+from ...choices import DisturbanceOn
 from .. import threefry
 from ..prepare import StepConfig
 from ..rng import draw_uniform
+from .base import Ctx, Signals, Stage
 
-__all__ = ["Params", "Disturbance", "draw", "sample"]
+__all__ = ["NAME", "Params", "Disturbance", "used", "params", "draw", "sample", "init", "update", "STAGE"]
+
+NAME = "disturbance"
 
 
 class Params(NamedTuple):
@@ -32,6 +38,20 @@ class Disturbance(NamedTuple):
     dynamics: Any  # () on_dynamics * d_k
 
 
+def used(cfg: StepConfig) -> bool:
+    return True
+
+
+def params(plan) -> Params:
+    """Amplitude and where ``d`` enters (scenario ``disturbance.on``)."""
+    sc, dt_ = plan.scenario, np.dtype(plan.cfg.dtype)
+    return Params(
+        amplitude=dt_.type(sc.amplitude),
+        on_sensors=dt_.type(sc.disturbance_on in (DisturbanceOn.BOTH, DisturbanceOn.SENSORS)),
+        on_dynamics=dt_.type(sc.disturbance_on in (DisturbanceOn.BOTH, DisturbanceOn.DYNAMICS)),
+    )
+
+
 def draw(cfg: StepConfig, real, ks):
     """The uniforms ``u_k`` of samples ``ks`` of every realization of the batch ``real``: ``(len(ks), N)`` (drawn
     ahead per block of samples, :func:`lpvjax.sim.step.run_batch`)."""
@@ -44,3 +64,18 @@ def sample(cfg: StepConfig, P: Params, real, k, u01, dtype) -> Disturbance:
         u01 = draw_uniform(real.key_d, k, cfg.hold)
     d = (P.amplitude.astype(dtype) * (2.0 * u01.astype(dtype) - 1.0)).astype(dtype)
     return Disturbance(d=d, sensors=P.on_sensors.astype(dtype) * d, dynamics=P.on_dynamics.astype(dtype) * d)
+
+
+def init(ctx: Ctx, sig: Signals) -> tuple[tuple, Signals]:
+    """Stateless; ``d_0`` (drawn here) for the sensors' start."""
+    return (), sig._replace(d=sample(ctx.cfg, ctx.P.disturbance, ctx.real, ctx.k, None, sig.x.dtype))
+
+
+def update(ctx: Ctx, st: tuple, sig: Signals) -> tuple[tuple, Signals]:
+    """``d_k`` from the sample's uniform."""
+    return st, sig._replace(
+        d=sample(ctx.cfg, ctx.P.disturbance, ctx.real, ctx.k, ctx.draws[NAME], sig.x.dtype)
+    )
+
+
+STAGE = Stage(NAME, update)

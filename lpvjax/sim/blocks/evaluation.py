@@ -18,11 +18,30 @@ from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from ..prepare import StepConfig
 from ..residuals import Accumulators, init_accumulators, update_accumulators, update_detection, update_flight
+from .base import Ctx, Signals, Stage
 
-__all__ = ["STATUS", "DIVERGE_POSITION", "State", "Params", "init", "record", "check"]
+__all__ = [
+    "NAME",
+    "STATUS",
+    "DIVERGE_POSITION",
+    "State",
+    "Params",
+    "used",
+    "params",
+    "init",
+    "read",
+    "record",
+    "check",
+    "READ",
+    "RECORD",
+    "CHECK",
+]
+
+NAME = "evaluation"
 
 STATUS = ("ok", "diverged", "nonfinite")
 #: A realization is "diverged" when a position exceeds this (m) or a tilt angle reaches pi/2.
@@ -40,8 +59,23 @@ class Params(NamedTuple):
     k_early: Any  # () int32 samples of the early window after the split (and after the first alarm)
 
 
-def init(cfg: StepConfig, dtype) -> State:
-    acc = init_accumulators(cfg.persistence, cfg.p, cfg.J, cfg.t, dtype)
+def used(cfg: StepConfig) -> bool:
+    return True
+
+
+def params(plan) -> Params:
+    """The threshold grid, the first evaluated sample and the early window's length in samples."""
+    cfg = plan.cfg
+    return Params(
+        thresholds=plan.thresholds.astype(np.dtype(cfg.dtype)),
+        k_start=np.int32(plan.k_start),
+        k_early=np.int32(round(plan.options.early_window / cfg.dt)),
+    )
+
+
+def init(ctx: Ctx, sig: Signals) -> tuple[State, Signals]:
+    cfg = ctx.cfg
+    acc = init_accumulators(cfg.persistence, cfg.p, cfg.J, cfg.t, sig.x.dtype)
     if cfg.detectors:  # the detector's accumulators once per detector
         per = lambda a: jnp.broadcast_to(a, (len(cfg.detectors),) + a.shape)  # noqa: E731
         acc = acc._replace(
@@ -49,11 +83,21 @@ def init(cfg: StepConfig, dtype) -> State:
             peaks=jax.tree_util.tree_map(per, acc.peaks),
             alarms=jax.tree_util.tree_map(per, acc.alarms),
         )
-    return State(acc=acc, status=jnp.asarray(0, jnp.int32))
+    return State(acc=acc, status=jnp.asarray(0, jnp.int32)), sig
 
 
-def record(cfg: StepConfig, st: State, P: Params, k, t, k_split, x, w, stat, r, innov) -> State:
-    """Fold sample ``k`` (statistic ``stat``, plant state ``x``, reference ``w``) into the accumulators."""
+def read(ctx: Ctx, st: State, sig: Signals) -> tuple[State, Signals]:
+    """The persistence buffer at sample ``k`` (the supervisor's P-persistent values)."""
+    return st, sig._replace(rbuf=st.acc.rbuf)
+
+
+def record(ctx: Ctx, st: State, sig: Signals) -> tuple[State, Signals]:
+    """Fold sample ``k`` (statistic, plant state ``x_k``, reference ``w``) into the accumulators."""
+    return _record(ctx.cfg, st, ctx.P.evaluation, ctx.k, ctx.t, ctx.real.k_split, ctx.w, sig), sig
+
+
+def _record(cfg: StepConfig, st: State, P: Params, k, t, k_split, w, sig: Signals) -> State:
+    x, stat, r, innov = sig.x, sig.stat, sig.r, sig.innov
     in_pre = (k >= P.k_start) & (k < k_split)
     in_post = k >= jnp.maximum(k_split, P.k_start)
     e = x[jnp.asarray(cfg.tracked_idx)] - w
@@ -90,7 +134,12 @@ def record(cfg: StepConfig, st: State, P: Params, k, t, k_split, x, w, stat, r, 
     )
 
 
-def check(st: State, x, *states) -> State:
+def check(ctx: Ctx, st: State, sig: Signals) -> tuple[State, Signals]:
+    """The status after the step from the new plant, observer and integrator states."""
+    return status(st, sig.x_next, sig.s_next, sig.eps_next), sig
+
+
+def status(st: State, x, *states) -> State:
     """The status after the step from the new plant state ``x`` and the other new states (all finite?)."""
     finite = jnp.all(jnp.isfinite(x))
     for v in states:
@@ -98,3 +147,8 @@ def check(st: State, x, *states) -> State:
     diverged = (jnp.max(jnp.abs(x[:3])) > DIVERGE_POSITION) | (jnp.max(jnp.abs(x[4:6])) >= 0.5 * math.pi)
     code = jnp.where(~finite, 2, jnp.where(diverged, 1, 0)).astype(jnp.int32)
     return st._replace(status=jnp.where(st.status == 0, code, st.status))
+
+
+READ = Stage(NAME, read)
+RECORD = Stage(NAME, record)
+CHECK = Stage(NAME, check)

@@ -10,11 +10,16 @@ from __future__ import annotations
 from typing import Any, NamedTuple
 
 import jax.numpy as jnp
+import numpy as np
 
 from .. import threefry
 from ..prepare import StepConfig
+from ..uncertainty import gust_coefficients
+from .base import Ctx, Signals, Stage
 
-__all__ = ["State", "Params", "draw", "init", "update", "acceleration", "value"]
+__all__ = ["NAME", "State", "Params", "used", "params", "draw", "init", "advance", "update", "STAGE"]
+
+NAME = "gust"
 
 
 class State(NamedTuple):
@@ -33,26 +38,31 @@ def draw(cfg: StepConfig, real, ks):
     return threefry.normals(real.key_g, ks, 3) if cfg.gust else None
 
 
-def init(cfg: StepConfig, dtype) -> State | tuple:
-    return State(a=jnp.zeros((3,), dtype)) if cfg.gust else ()
+def used(cfg: StepConfig) -> bool:
+    return cfg.gust
 
 
-def update(cfg: StepConfig, st: State | tuple, P: Params | tuple, k, ng) -> State | tuple:
+def params(plan) -> Params:
+    """``phi``, ``q``, ``s_0`` of the scenario's gust at the run's step."""
+    sc, dt_ = plan.scenario, np.dtype(plan.cfg.dtype)
+    phi, q, s0 = gust_coefficients(sc.gust_std, sc.gust_tau, plan.cfg.dt)
+    return Params(phi=dt_.type(phi), q=np.asarray(q, dt_), s0=np.asarray(s0, dt_))
+
+
+def init(ctx: Ctx, sig: Signals) -> tuple[State, Signals]:
+    return State(a=jnp.zeros((3,), sig.x.dtype)), sig
+
+
+def advance(st: State, P: Params, k, ng) -> State:
     """``a_k`` from ``a_{k-1}`` and the sample's normals."""
-    if not cfg.gust:
-        return ()
     n = ng.astype(st.a.dtype)
     return State(a=jnp.where(k == 0, P.s0 * n, P.phi * st.a + P.q * n))
 
 
-def acceleration(st: State | tuple):
-    """The gust's term of the physical state derivative, ``[0_6; a_k; 0_3]`` (``None``: no gust)."""
-    if not isinstance(st, State):
-        return None
-    z = lambda n: jnp.zeros(n, st.a.dtype)  # noqa: E731
-    return jnp.concatenate([z(6), st.a, z(3)])
+def update(ctx: Ctx, st: State, sig: Signals) -> tuple[State, Signals]:
+    """``a_k``, held over the plant's step."""
+    new = advance(st, ctx.P.gust, ctx.k, ctx.draws[NAME])
+    return new, sig._replace(gust=new.a)
 
 
-def value(st: State | tuple, dtype):
-    """``a_k`` for the traces (zeros without a gust)."""
-    return st.a if isinstance(st, State) else jnp.zeros((3,), dtype)
+STAGE = Stage(NAME, update)

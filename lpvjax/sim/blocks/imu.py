@@ -24,13 +24,20 @@ from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
+from ...choices import Residuals
 from .. import imu as imu_model
 from .. import threefry
 from ..aero import rotation
 from ..prepare import StepConfig
+from ..scenario_parts import parse_imu_table
+from ..uncertainty import gust_coefficients
+from .base import Ctx, Signals, Stage
 
-__all__ = ["State", "Params", "draw", "init", "measure"]
+__all__ = ["NAME", "State", "Params", "used", "params", "draw", "init", "measure", "update", "STAGE"]
+
+NAME = "imu"
 
 
 class State(NamedTuple):
@@ -46,23 +53,38 @@ class Params(NamedTuple):
     s0: Any  # (3,) its stationary std
 
 
+def used(cfg: StepConfig) -> bool:
+    return cfg.residuals == Residuals.IMU
+
+
+def params(plan) -> Params:
+    """The IMU's traced levels: the scenario's ``[imu]`` table, or the ``px4_sitl`` preset."""
+    cfg, sc = plan.cfg, plan.scenario
+    table = dict(sc.imu if sc.imu is not None else parse_imu_table({}))
+    dt_ = np.dtype(cfg.dtype)
+    phi, q, s0 = gust_coefficients((table["tilt_std"],) * 3, table["tilt_tau"], cfg.dt)
+    return Params(
+        imu=imu_model.imu_params(table, cfg.dt, dt_),
+        phi=dt_.type(phi),
+        q=np.asarray(q, dt_),
+        s0=np.asarray(s0, dt_),
+    )
+
+
 def draw(cfg: StepConfig, real, ks):
     """Normals of samples ``ks`` of the batch ``real``: ``(len(ks), 12, N)`` IMU and ``(len(ks), 3, N)`` attitude
-    error (``None`` without)."""
-    if cfg.residuals != "imu":
-        return None
+    error."""
     return threefry.normals(real.key_i, ks, 2 * imu_model.N_CHANNELS), threefry.normals(real.key_a, ks, 3)
 
 
-def init(cfg: StepConfig, P: Params | tuple, real, x0) -> State | tuple:
-    """Turn-on biases and the stationary attitude error at ``k = 0`` (``x0``: the initial plant state)."""
-    if cfg.residuals != "imu":
-        return ()
+def init(ctx: Ctx, sig: Signals) -> tuple[State, Signals]:
+    """Turn-on biases and the stationary attitude error at ``k = 0``."""
+    P, real, x0 = ctx.P.imu, ctx.real, sig.x
     dtype = x0.dtype
     n0 = jax.random.normal(real.key_i, (imu_model.N_CHANNELS,), dtype=jnp.float32).astype(dtype)
     e0 = jax.random.normal(real.key_a, (3,), dtype=jnp.float32).astype(dtype)
     tilt = P.s0 * e0
-    return State(bias=imu_model.init(P.imu, n0), tilt=tilt, R_hat=rotation(x0[3:6] + tilt))
+    return State(bias=imu_model.init(P.imu, n0), tilt=tilt, R_hat=rotation(x0[3:6] + tilt)), sig
 
 
 def measure(cfg: StepConfig, st: State, P: Params, x, x_next, nimu) -> tuple[State, Any, Any]:
@@ -83,3 +105,12 @@ def measure(cfg: StepConfig, st: State, P: Params, x, x_next, nimu) -> tuple[Sta
     R_next = rotation(x_next[3:6] + tilt)
     dR = R_next @ R_hat.T
     return State(bias=bias, tilt=tilt, R_hat=R_next), jnp.concatenate([a_m, w_m[None]]), dR
+
+
+def update(ctx: Ctx, st: State, sig: Signals) -> tuple[State, Signals]:
+    """The IMU over the plant's step ``x_k -> x_{k+1}``: the kinematic filters' input and attitude change."""
+    new, u_m, dR = measure(ctx.cfg, st, ctx.P.imu, sig.x, sig.x_next, ctx.draws[NAME])
+    return new, sig._replace(u_m=u_m, dR=dR)
+
+
+STAGE = Stage(NAME, update)

@@ -22,41 +22,65 @@ from typing import Any, NamedTuple
 
 import jax.numpy as jnp
 
-from ..prepare import SimDesign, StepConfig
+from ...choices import Residuals
+from ..prepare import StepConfig
 from ..residuals import residual_norms
+from .base import Ctx, Signals, Stage
 
-__all__ = ["State", "init", "predicted", "residuals", "update"]
+__all__ = [
+    "NAME",
+    "State",
+    "used",
+    "init",
+    "predicted",
+    "residuals",
+    "update",
+    "PREDICTED",
+    "RESIDUALS",
+    "STAGE",
+]
+
+NAME = "kinematic"
 
 
 class State(NamedTuple):
     s: Any  # (ns,) prior state of the filters at the sample
 
 
-def init(cfg: StepConfig, D: SimDesign, xhat0, y0) -> State | tuple:
+def used(cfg: StepConfig) -> bool:
+    return cfg.residuals == Residuals.IMU
+
+
+def init(ctx: Ctx, sig: Signals) -> tuple[State, Signals]:
     """``s(0)``: the measured positions and yaw, the initial estimate's velocities, zero biases."""
-    if cfg.residuals != "imu":
-        return ()
-    return State(s=y0 @ D.kin.S0y + xhat0 @ D.kin.S0x)
+    kin = ctx.D.kin
+    return State(s=sig.y @ kin.S0y + ctx.start.xhat0 @ kin.S0x), sig
 
 
-def predicted(cfg: StepConfig, D: SimDesign, st: State | tuple):
-    """The filters' predicted measurements ``C s (p,)`` (the IMU's dead reckoning since the last update), or
-    ``None`` without IMU-driven residuals."""
-    return st.s @ D.kin.Ct if cfg.residuals == "imu" else None
+def predicted(ctx: Ctx, st: State, sig: Signals) -> tuple[State, Signals]:
+    """The filters' predicted measurements ``C s (p,)`` (the IMU's dead reckoning since the last update)."""
+    return st, sig._replace(pred=st.s @ ctx.D.kin.Ct)
 
 
-def residuals(cfg: StepConfig, D: SimDesign, st: State, y):
-    """Residual norms ``(p,)`` of every member and the innovation ``nu (p,)``."""
-    nu = y - st.s @ D.kin.Ct
-    return residual_norms((nu @ D.kin.W).reshape(cfg.p, cfg.p - 1)), nu
+def residuals(ctx: Ctx, st: State, sig: Signals) -> tuple[State, Signals]:
+    """Every member's residual norm ``||W_k nu_{-k}||`` in place of Eq. 35's, and the innovation ``nu``."""
+    nu = sig.y_res - sig.pred
+    r = residual_norms((nu @ ctx.D.kin.W).reshape(ctx.cfg.p, ctx.cfg.p - 1))
+    return st, sig._replace(r=r, nu=nu)
 
 
-def update(cfg: StepConfig, D: SimDesign, st: State, nu, k, u_m, dR, hold=None) -> State:
-    """Measurement update with ``nu`` and the gain of sample ``k`` (none where ``hold``: the supervisor holds an
-    alarm), the prediction with ``u_m``, the bias turned by ``dR``."""
-    if hold is not None:
-        nu = jnp.where(hold, jnp.zeros_like(nu), nu)
-    Kt = D.kin.Kt[jnp.minimum(k, D.kin.Kt.shape[0] - 1)]
-    s = (st.s + nu @ Kt) @ D.kin.At + u_m @ D.kin.Bt
-    b = s @ D.kin.Bsel
-    return State(s=s + (b @ dR.T - b) @ D.kin.Bsel.T)
+def update(ctx: Ctx, st: State, sig: Signals) -> tuple[State, Signals]:
+    """Measurement update with ``nu`` and the gain of sample ``k`` (none where the supervisor holds), the
+    prediction with the IMU input ``u_m``, the bias turned by ``dR``."""
+    kin, nu, k = ctx.D.kin, sig.nu, ctx.k
+    if sig.hold is not None:
+        nu = jnp.where(sig.hold, jnp.zeros_like(nu), nu)
+    Kt = kin.Kt[jnp.minimum(k, kin.Kt.shape[0] - 1)]
+    s = (st.s + nu @ Kt) @ kin.At + sig.u_m @ kin.Bt
+    b = s @ kin.Bsel
+    return State(s=s + (b @ sig.dR.T - b) @ kin.Bsel.T), sig
+
+
+PREDICTED = Stage(NAME, predicted)
+RESIDUALS = Stage(NAME, residuals)
+STAGE = Stage(NAME, update)

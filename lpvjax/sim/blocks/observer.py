@@ -14,24 +14,26 @@ from typing import Any, NamedTuple
 
 import jax.numpy as jnp
 
+from ...choices import EstimateInit, Layout, StateFeedback
 from ...design.lpv import to_design_state
 from ..prepare import SimDesign, StepConfig
 from ..residuals import residual_norms
-from . import scheduling
+from .base import Ctx, Signals, Stage, blend
 
 __all__ = [
+    "NAME",
     "State",
     "Init",
-    "Products",
+    "used",
     "init",
     "products",
-    "estimate",
-    "psi_estimate",
-    "bank_estimates",
-    "tracked_outputs",
     "update",
     "restart",
+    "PRODUCTS",
+    "STAGE",
 ]
+
+NAME = "observer"
 
 
 class State(NamedTuple):
@@ -39,85 +41,84 @@ class State(NamedTuple):
 
 
 class Init(NamedTuple):
-    """Initial observer states ``s(0) = s_const - s_from_y @ y(0)`` (docs/interfaces.md)."""
+    """The run's start: initial observer states ``s(0) = s_const - Sy @ y(0)`` (docs/interfaces.md; ``Sy`` and
+    ``Smap`` of :class:`~lpvjax.sim.prepare.SimDesign`)."""
 
-    s_const: Any  # (n_obs,)
-    s_from_y: Any  # (n_obs, p)
-    T2: Any  # (n, p) main observer's T2 (bumpless integrator start)
-    Smap: Any  # (n_obs, n) xi_hat0 -> s_const (estimate_init "measured")
+    s_const: Any  # (n_obs,) Smap xi_hat0
+    T2: Any  # (n, p) main observer's T2 (x_hat(0) of the integrator and the supervisor)
     xhat0: Any  # (12,) physical initial estimate (its measured components replaced by y(0) if asked)
 
 
-class Products(NamedTuple):
-    """What one sample's products give the rest of the loop."""
-
-    mu_vertices: Any  # (h, m) every vertex's controller output K_i [x_hat; eps] (Eq. 9, blended later)
-    r: Any  # (p,) residual norms ||r^k|| (Eq. 35)
-    innov: Any  # (p,) main observer's output error y - C x_hat (Eq. 6-7)
+def used(cfg: StepConfig) -> bool:
+    return True
 
 
-def init(cfg: StepConfig, D: SimDesign, init: Init, y0) -> State:
+def init(ctx: Ctx, sig: Signals) -> tuple[State, Signals]:
     """``z(0) = xi_hat0 - T2 y(0)``, ``zeta^k(0) = Q_k^T xi_hat0 - T2^k y^k(0)`` (docs/interfaces.md)."""
-    if cfg.estimate_init == "measured":
+    cfg, D, start, y0 = ctx.cfg, ctx.D, ctx.start, sig.y
+    if cfg.estimate_init == EstimateInit.MEASURED:
         # a real start: the measured components of x_hat(0) from y(0) (paper-notes §21)
-        xh0 = init.xhat0.at[jnp.asarray(cfg.sensor_idx)].set(y0)
-        return State(s=init.Smap @ to_design_state(xh0, cfg.coordinates) - init.s_from_y @ y0)
-    return State(s=init.s_const - init.s_from_y @ y0)
-
-
-def products(cfg: StepConfig, D: SimDesign, st: State, eps, y, x) -> Products:
-    """``[s; eps; y (; xi)] @ M1`` (Eq. 9 per vertex, Eq. 34) and ``[s; y] @ Mi`` (the innovation); ``x`` (the true
-    physical state) is read only by true state feedback."""
-    h, m, p = cfg.h, cfg.m, cfg.p
-    s = st.s
-    if cfg.state_feedback == "true":
-        v1 = jnp.concatenate([s, eps, y, to_design_state(x, cfg.coordinates)])
+        xh0 = start.xhat0.at[jnp.asarray(cfg.sensor_idx)].set(y0)
+        s = D.Smap @ to_design_state(xh0, cfg.coordinates) - D.Sy @ y0
     else:
-        v1 = jnp.concatenate([s, eps, y])
+        s = start.s_const - D.Sy @ y0
+    return State(s=s), sig._replace(s=s)
+
+
+def products(ctx: Ctx, st: State, sig: Signals) -> tuple[State, Signals]:
+    """``[s; eps; y (; xi)] @ M1`` (Eq. 9 per vertex, Eq. 34-35), ``[s; y] @ Mi`` (the innovation, Eq. 6-7), the
+    main observer's yaw and the tracked outputs (Eq. 8); the true state ``x`` is read only by true state
+    feedback."""
+    cfg, D = ctx.cfg, ctx.D
+    h, m, p = cfg.h, cfg.m, cfg.p
+    s, y = st.s, sig.y
+    if cfg.state_feedback == StateFeedback.TRUE:
+        v1 = jnp.concatenate([s, sig.eps, y, to_design_state(sig.x, cfg.coordinates)])
+    else:
+        v1 = jnp.concatenate([s, sig.eps, y])
     o1 = v1 @ D.M1
     rvec = o1[h * m :].reshape(p, p - 1)  # Eq. 34
-    return Products(
-        mu_vertices=o1[: h * m].reshape(h, m),
-        r=residual_norms(rvec),  # Eq. 35
-        innov=jnp.concatenate([s, y]) @ D.Mi,
-    )  # y - C x_hat (Eq. 6-7)
+    sy = jnp.concatenate([s, y])
+    return (
+        st,
+        sig._replace(
+            s=s,
+            mu_vertices=o1[: h * m].reshape(h, m),
+            r=residual_norms(rvec),  # Eq. 35
+            innov=sy @ D.Mi,  # y - C x_hat (Eq. 6-7)
+            psi_hat=s[3] + D.T2psi @ y,
+            xhat=s[: cfg.n] + y @ D.T2t,  # x_hat = z + T2 y (Eq. 7)
+            xbank=(sy @ D.Mb).reshape(p, cfg.n),  # every member's Q_j zeta_hat_j
+            y_t=sy @ D.Mt,  # measured, or estimated when not a sensor
+        ),
+    )
 
 
-def estimate(cfg: StepConfig, D: SimDesign, st: State, y):
-    """The main observer's design-state estimate ``x_hat = z + T2 y`` (Eq. 7)."""
-    return st.s[: cfg.n] + y @ D.T2t
+def restart(D: SimDesign, xi, y):
+    """Every observer restarted at the design state ``xi``: ``z = xi - T2 y``, ``zeta^k = Q_k^T xi - T2^k y^k``."""
+    return D.Smap @ xi - D.Sy @ y
 
 
-def psi_estimate(D: SimDesign, st: State, y):
-    """The main observer's yaw ``psi_hat = x_hat[3]``."""
-    return st.s[3] + D.T2psi @ y
-
-
-def bank_estimates(cfg: StepConfig, D: SimDesign, st: State, y):
-    """Every member's full-state estimate ``Q_j zeta_hat_j`` (p, n)."""
-    return (jnp.concatenate([st.s, y]) @ D.Mb).reshape(cfg.p, cfg.n)
-
-
-def tracked_outputs(D: SimDesign, st: State, y):
-    """The tracked outputs the integrator reads (Eq. 8): measured, or estimated when not a sensor."""
-    return jnp.concatenate([st.s, y]) @ D.Mt
-
-
-def update(cfg: StepConfig, D: SimDesign, st: State, mu, y, rho) -> State:
-    """Explicit Euler of Eq. 6 and 34 with the applied design input ``mu~``."""
-    s, h = st.s, cfg.h
-    if cfg.layout == "fused":
-        sdot = scheduling.blend(cfg, rho, (jnp.concatenate([s, mu, y]) @ D.M2).reshape(h, cfg.n_obs))
+def update(ctx: Ctx, st: State, sig: Signals) -> tuple[State, Signals]:
+    """Explicit Euler of Eq. 6 and 34 with the applied design input ``mu~``; where the supervisor asks, the
+    restart at its estimate instead."""
+    cfg, D = ctx.cfg, ctx.D
+    s, h, mu, y, rho = st.s, cfg.h, sig.mu, sig.y, sig.rho
+    if cfg.layout == Layout.FUSED:
+        sdot = blend(cfg, rho, (jnp.concatenate([s, mu, y]) @ D.M2).reshape(h, cfg.n_obs))
     else:
         parts, off = [], 0
         for B, dim in zip(D.M2, (cfg.n,) + cfg.bank_dims):
             vk = jnp.concatenate([s[off : off + dim], mu, y])
-            parts.append(scheduling.blend(cfg, rho, (vk @ B).reshape(h, dim)))
+            parts.append(blend(cfg, rho, (vk @ B).reshape(h, dim)))
             off += dim
         sdot = jnp.concatenate(parts)
-    return State(s=s + cfg.dt * sdot)
+    s = s + cfg.dt * sdot
+    if sig.restart is not None:
+        at, xi, y_r = sig.restart
+        s = jnp.where(at, restart(D, xi, y_r), s)
+    return State(s=s), sig._replace(s_next=s)
 
 
-def restart(D: SimDesign, xi, y) -> State:
-    """Every observer restarted at the design state ``xi``: ``z = xi - T2 y``, ``zeta^k = Q_k^T xi - T2^k y^k``."""
-    return State(s=D.Smap @ xi - D.Sy @ y)
+PRODUCTS = Stage(NAME, products)
+STAGE = Stage(NAME, update)

@@ -11,14 +11,19 @@ from __future__ import annotations
 from typing import Any, NamedTuple
 
 import jax.numpy as jnp
+import numpy as np
 
 from .. import threefry
 from ..faults import apply_faults
 from ..prepare import SimDesign, StepConfig
 from ..rng import draw_noise
-from . import disturbance
+from ..uncertainty import sensor_levels
+from .base import Ctx, Signals, Stage
+from .disturbance import Disturbance
 
-__all__ = ["State", "Params", "draw", "measure", "init", "update"]
+__all__ = ["NAME", "State", "Params", "used", "params", "draw", "measure", "init", "update", "STAGE"]
+
+NAME = "sensors"
 
 
 class State(NamedTuple):
@@ -47,7 +52,7 @@ def measure(
     k,
     t,
     real,
-    dist: disturbance.Disturbance,
+    dist: Disturbance,
     stuck,
     nz=None,
     error=None,
@@ -70,34 +75,48 @@ def measure(
     return y, f, stuck
 
 
-def init(
-    cfg: StepConfig, D: SimDesign, P: Params, Pd: disturbance.Params, x0, real
-) -> tuple[State | tuple, Any]:
-    """``(state, y(0))``: stuck-at slots start at their sensor's fault-free value ``y(0)``."""
-    dtp = x0.dtype
-    k0, t0 = jnp.asarray(0, jnp.int32), jnp.asarray(0.0, dtp)
-    dist = disturbance.sample(cfg, Pd, real, k0, None, dtp)
-    y_clean, _, _ = measure(cfg, D, P, x0, k0, t0, real, dist, None, faults=False)
+def used(cfg: StepConfig) -> bool:
+    return True
+
+
+def params(plan) -> Params:
+    """The scenario's white-noise levels per sensor."""
+    sc = plan.scenario
+    std = sensor_levels(sc.noise_std, plan.sensors, "scenario.disturbance.noise_std")
+    return Params(noise_std=np.asarray(std, np.dtype(plan.cfg.dtype)))
+
+
+def init(ctx: Ctx, sig: Signals) -> tuple[State | tuple, Signals]:
+    """``y(0)``; stuck-at slots start at their sensor's fault-free value ``y(0)``."""
+    cfg, D, P, x0, real = ctx.cfg, ctx.D, ctx.P.sensors, sig.x, ctx.real
+    k0, t0 = ctx.k, ctx.t
+    y_clean, _, _ = measure(cfg, D, P, x0, k0, t0, real, sig.d, None, faults=False)
     if not cfg.n_faults:
-        return (), y_clean
-    onehot = (real.faults.sensor[:, None] == jnp.arange(cfg.p)[None, :]).astype(dtp)
-    y0, _, stuck = measure(cfg, D, P, x0, k0, t0, real, dist, onehot @ y_clean)
-    return State(stuck=stuck), y0
+        st, y0 = (), y_clean
+    else:
+        onehot = (real.faults.sensor[:, None] == jnp.arange(cfg.p)[None, :]).astype(x0.dtype)
+        y0, _, stuck = measure(cfg, D, P, x0, k0, t0, real, sig.d, onehot @ y_clean)
+        st = State(stuck=stuck)
+    return st, sig._replace(y_raw=y0, y=y0, y_res=y0)
 
 
-def update(
-    cfg: StepConfig,
-    D: SimDesign,
-    st: State | tuple,
-    P: Params,
-    x,
-    k,
-    t,
-    real,
-    dist: disturbance.Disturbance,
-    nz,
-    error,
-) -> tuple[Any, Any, State | tuple]:
-    """``(y_k, f_k, state)`` of sample ``k``."""
-    y, f, stuck = measure(cfg, D, P, x, k, t, real, dist, st.stuck if cfg.n_faults else None, nz, error)
-    return y, f, (State(stuck=stuck) if cfg.n_faults else ())
+def update(ctx: Ctx, st: State | tuple, sig: Signals) -> tuple[State | tuple, Signals]:
+    """``y_k`` (Eq. 33) with the sample's noise and the sensor error ``b_k``; the fault slots' ``f_k``."""
+    cfg = ctx.cfg
+    y, f, stuck = measure(
+        cfg,
+        ctx.D,
+        ctx.P.sensors,
+        sig.x,
+        ctx.k,
+        ctx.t,
+        ctx.real,
+        sig.d,
+        st.stuck if cfg.n_faults else None,
+        ctx.draws[NAME],
+        sig.b,
+    )
+    return (State(stuck=stuck) if cfg.n_faults else ()), sig._replace(y_raw=y, y=y, y_res=y, f=f)
+
+
+STAGE = Stage(NAME, update)

@@ -10,11 +10,16 @@ import math
 from typing import Any, NamedTuple
 
 import jax.numpy as jnp
+import numpy as np
 
 from .. import threefry
 from ..prepare import StepConfig
+from ..uncertainty import sensor_levels
+from .base import Ctx, Signals, Stage
 
-__all__ = ["State", "Params", "draw", "init", "error", "update"]
+__all__ = ["NAME", "State", "Params", "used", "params", "draw", "init", "update", "advance", "STAGE"]
+
+NAME = "walk"
 
 
 class State(NamedTuple):
@@ -31,16 +36,28 @@ def draw(cfg: StepConfig, real, ks):
     return threefry.normals(real.key_w, ks, cfg.p) if cfg.walk else None
 
 
-def init(cfg: StepConfig, dtype) -> State | tuple:
-    return State(b=jnp.zeros((cfg.p,), dtype)) if cfg.walk else ()
+def used(cfg: StepConfig) -> bool:
+    return cfg.walk
 
 
-def error(st: State | tuple):
-    """The sensor error ``b_k`` (``None``: no random walk)."""
-    return st.b if isinstance(st, State) else None
+def params(plan) -> Params:
+    std = sensor_levels(plan.scenario.walk_std, plan.sensors, "scenario.disturbance.walk_std")
+    return Params(std=np.asarray(std, np.dtype(plan.cfg.dtype)))
 
 
-def update(cfg: StepConfig, st: State | tuple, P: Params | tuple, nw) -> State | tuple:
-    if not cfg.walk:
-        return ()
+def init(ctx: Ctx, sig: Signals) -> tuple[State, Signals]:
+    """``b_0 = 0``."""
+    return State(b=jnp.zeros((ctx.cfg.p,), sig.x.dtype)), sig
+
+
+def advance(cfg: StepConfig, st: State, P: Params, nw) -> State:
+    """``b_{k+1} = b_k + sigma_w sqrt(dt) n_k``."""
     return State(b=st.b + P.std * (math.sqrt(cfg.dt) * nw.astype(st.b.dtype)))
+
+
+def update(ctx: Ctx, st: State, sig: Signals) -> tuple[State, Signals]:
+    """The sensor error ``b_k`` for the sensors, and ``b_{k+1}``."""
+    return advance(ctx.cfg, st, ctx.P.walk, ctx.draws[NAME]), sig._replace(b=st.b)
+
+
+STAGE = Stage(NAME, update)

@@ -15,8 +15,11 @@ import jax.numpy as jnp
 
 from .. import dryden, threefry
 from ..prepare import StepConfig
+from .base import Ctx, Signals, Stage
 
-__all__ = ["State", "draw", "init", "update", "velocity", "value"]
+__all__ = ["NAME", "State", "used", "draw", "init", "advance", "update", "STAGE"]
+
+NAME = "wind"
 
 
 class State(NamedTuple):
@@ -30,25 +33,27 @@ def draw(cfg: StepConfig, real, ks):
     return threefry.normals(real.key_t, ks, dryden.N_STATES) if cfg.wind else None
 
 
-def init(cfg: StepConfig, dtype) -> State | tuple:
-    return State(x=jnp.zeros((dryden.N_STATES,), dtype), w=jnp.zeros((3,), dtype)) if cfg.wind else ()
+def used(cfg: StepConfig) -> bool:
+    return cfg.wind
 
 
-def update(cfg: StepConfig, st: State | tuple, real, k, nt) -> State | tuple:
+def init(ctx: Ctx, sig: Signals) -> tuple[State, Signals]:
+    dtype = sig.x.dtype
+    return State(x=jnp.zeros((dryden.N_STATES,), dtype), w=jnp.zeros((3,), dtype)), sig
+
+
+def advance(st: State, real, k, nt) -> State:
     """``x_k``, ``w_k`` from ``x_{k-1}`` and the sample's normals (stationary start at ``k = 0``)."""
-    if not cfg.wind:
-        return ()
     P = real.wind
     n = nt.astype(st.x.dtype)
     x = jnp.where(k == 0, dryden.init(P, n), P.Phi @ st.x + P.Gamma @ n)
     return State(x=x, w=dryden.output(P, x))
 
 
-def velocity(st: State | tuple):
-    """The wind the plant's drag reads (``None``: no wind)."""
-    return st.w if isinstance(st, State) else None
+def update(ctx: Ctx, st: State, sig: Signals) -> tuple[State, Signals]:
+    """``w_k``, held over the plant's step (the rotor drag's airspeed)."""
+    new = advance(st, ctx.real, ctx.k, ctx.draws[NAME])
+    return new, sig._replace(wind=new.w)
 
 
-def value(st: State | tuple, dtype):
-    """``w_k`` for the traces (zeros without wind)."""
-    return st.w if isinstance(st, State) else jnp.zeros((3,), dtype)
+STAGE = Stage(NAME, update)
