@@ -30,29 +30,17 @@ never recompile.
 
 from __future__ import annotations
 
+from collections import namedtuple
 from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
 
 from .blocks import (
+    BLOCKS,
     Ctx,
     Signals,
-    controller,
-    detector,
-    disturbance,
-    evaluation,
-    gust,
-    imu,
-    kinematic,
-    observer,
-    plant,
     select,
-    sensors,
-    supervisor,
-    walk,
-    wind,
-    yaw_observer,
 )
 from .blocks.evaluation import DIVERGE_POSITION, STATUS
 from .blocks.observer import Init
@@ -84,24 +72,9 @@ RNG_BLOCK = 100
 SCAN_UNROLL = 2
 
 
-class State(NamedTuple):
-    """Carry of one realization: one field per block (``()`` for a block the configuration does not use)."""
-
-    plant: plant.State | tuple = ()
-    disturbance: tuple = ()
-    sensors: sensors.State | tuple = ()
-    walk: walk.State | tuple = ()
-    gust: gust.State | tuple = ()
-    wind: wind.State | tuple = ()
-    observer: observer.State | tuple = ()
-    controller: controller.State | tuple = ()
-    yaw: yaw_observer.State | tuple = ()
-    supervisor: supervisor.State | tuple = ()
-    scheduling: tuple = ()
-    detector: detector.State | tuple = ()
-    evaluation: evaluation.State | tuple = ()
-    imu: imu.State | tuple = ()
-    kinematic: kinematic.State | tuple = ()
+#: Carry of one realization: one field per block of :data:`lpvjax.sim.blocks.BLOCKS` (its ``NAME``; ``()`` for a
+#: block the configuration does not use).
+State = namedtuple("State", [b.NAME for b in BLOCKS], defaults=((),) * len(BLOCKS))
 
 
 class RealInputs(NamedTuple):
@@ -122,19 +95,13 @@ class RealInputs(NamedTuple):
     key_a: Any = None  # (2,) uint32, attitude-estimate error stream (lpvjax.sim.rng.TILT)
 
 
-class Params(NamedTuple):
-    """Traced parameters shared by every realization of a run, one field per block with parameters (``()``:
-    none, or the block is not used); each built by its block's ``params(plan)``."""
-
-    disturbance: disturbance.Params | tuple = ()
-    sensors: sensors.Params | tuple = ()
-    walk: walk.Params | tuple = ()
-    gust: gust.Params | tuple = ()
-    detector: detector.Params | tuple = ()
-    supervisor: supervisor.Params | tuple = ()
-    evaluation: evaluation.Params | tuple = ()
-    plant: Any = ()  # lpvjax.sim.events.EventParams (thrust decay, mass step), () without events
-    imu: imu.Params | tuple = ()
+#: Traced parameters shared by every realization of a run: one field per block with parameters, each built by its
+#: block's ``params(plan)`` (``()`` for a block the configuration does not use).
+Params = namedtuple(
+    "Params",
+    [b.NAME for b in BLOCKS if hasattr(b, "params")],
+    defaults=((),) * sum(hasattr(b, "params") for b in BLOCKS),
+)
 
 
 class StepInputs(NamedTuple):
