@@ -29,6 +29,7 @@ import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 
+from ..choices import Detector
 from ..errors import ConfigError
 
 __all__ = [
@@ -118,7 +119,7 @@ def calibrate(table: pd.DataFrame, sensors: Sequence[str]) -> dict[str, list[flo
 
 def check_calibration(detector: str, calibration: Any, p: int) -> tuple[np.ndarray, np.ndarray]:
     """``(mu, scale)`` of :func:`statistic` for ``detector`` (one-line errors when the calibration is missing)."""
-    if detector == "gos":
+    if detector == Detector.GOS:
         return np.zeros(p), np.ones(p)
     need = (
         f"detector {detector!r} needs a calibration from fault-free flights (r_mean, r_std, innov_rms: "
@@ -130,7 +131,7 @@ def check_calibration(detector: str, calibration: Any, p: int) -> tuple[np.ndarr
         raise ConfigError(need)
     try:
         with np.errstate(divide="ignore"):  # a zero spread is refused below, in one line
-            if detector == "innovation":
+            if detector == Detector.INNOVATION:
                 rms = np.asarray(calibration["innov_rms"], float).reshape(p)
                 mu, scale = np.zeros(p), 1.0 / rms
             else:

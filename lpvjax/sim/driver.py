@@ -24,6 +24,7 @@ from typing import Any, Protocol
 import jax
 import numpy as np
 
+from ..choices import Detector, Dtype, InputRotation, IntegratorInit, Reconfigure, Residuals
 from ..design.directions import fault_directions
 from ..design.lpv import from_design_state, to_design_state
 from ..errors import ConfigError
@@ -102,7 +103,7 @@ def make_plan(
     o = options
     sc = load_scenario(scenario) if isinstance(scenario, (str, Path)) else scenario
     sc = sc.replace(horizon=o.horizon, dt=o.dt, eval_start=o.eval_start)
-    if o.dtype == "float64" and not jax.config.jax_enable_x64:
+    if o.dtype == Dtype.FLOAT64 and not jax.config.jax_enable_x64:
         raise ConfigError(
             "dtype float64 needs JAX's 64-bit mode: call lpvjax.runtime.configure() first "
             "(the CLI does), or use dtype float32"
@@ -118,12 +119,14 @@ def make_plan(
     sc.reference_table(tracked)
     for key in ("noise_std", "walk_std"):
         sensor_levels(getattr(sc, key), sensors, f"scenario.disturbance.{key}")
-    if o.detector != "gos" and sc.reconfigure != "off":
+    if o.detector != Detector.GOS and sc.reconfigure != Reconfigure.OFF:
         raise ConfigError(
             f"detector {o.detector!r} with scenario.reconfigure = {sc.reconfigure!r}: the on-line "
             "supervisor isolates with the GOS residuals; use detector 'gos' or reconfigure 'off'"
         )
-    detector_cal = check_calibration(o.detector, calibration, info["p"]) if o.detector != "gos" else None
+    detector_cal = (
+        check_calibration(o.detector, calibration, info["p"]) if o.detector != Detector.GOS else None
+    )
     p = info["p"]
     thr = threshold_grid(p, thresholds)
     K = sc.n_steps
@@ -171,16 +174,18 @@ def make_plan(
         residuals=design_residuals(design),
         events=bool(sc.thrust_decay) or sc.mass_step is not None,
     )
-    if cfg.reconfigure == "replace" and cfg.residuals != "imu":
+    if cfg.reconfigure == Reconfigure.REPLACE and cfg.residuals != Residuals.IMU:
         raise ConfigError(
             "scenario.reconfigure = 'replace' replaces the isolated sensor by its IMU-driven estimate: it "
             "needs a design with residuals 'imu' ('lpvjax design --residuals imu'); this design's are "
             f"{cfg.residuals!r}: use reconfigure 'accommodate' or 'bank'"
         )
-    if cfg.residuals == "imu":  # the kinematic filters at the run's step
+    if cfg.residuals == Residuals.IMU:  # the kinematic filters at the run's step
         D = D._replace(kin=kinematic_design(design, cfg.dt, o.dtype))
     supervisor = (
-        _supervisor_inputs(design, sc, thresholds, onset_noise, p) if cfg.reconfigure != "off" else None
+        _supervisor_inputs(design, sc, thresholds, onset_noise, p)
+        if cfg.reconfigure != Reconfigure.OFF
+        else None
     )
     # initial observer states: s(0) = s_const - Sy @ y(0), s_const = [xi_hat0; Q_0^T xi_hat0; ...]
     xi_hat0 = np.asarray(to_design_state(np.asarray(sc.xhat0, float), info["coordinates"]))
@@ -196,7 +201,7 @@ def make_plan(
         T2=info["T2"].astype(np_dt),
         xhat0=np.asarray(sc.xhat0, float).astype(np_dt),
     )
-    if sc.integrator_init == "bumpless" and info["m"] != info["t"]:
+    if sc.integrator_init == IntegratorInit.BUMPLESS and info["m"] != info["t"]:
         raise ConfigError(
             f"scenario.integrator_init = 'bumpless' needs as many inputs as tracked outputs "
             f"({info['m']} vs {info['t']}); use 'zero'"
@@ -230,7 +235,7 @@ def _supervisor_inputs(design, sc: Scenario, thresholds: Any, onset_noise: Any, 
     )
     if thresholds is None or onset_noise is None:
         raise ConfigError(need)
-    if sc.input_rotation == "true":
+    if sc.input_rotation == InputRotation.TRUE:
         raise ConfigError(
             f"scenario.reconfigure = {sc.reconfigure!r} with input_rotation = 'true' mixes an ideal bound into a "
             "fault-tolerant loop; use 'yaw_observer'"
@@ -281,8 +286,8 @@ def realization_inputs(plan: Plan, start: int, count: int) -> tuple[RealInputs, 
         key_t=key_t,
         wind=wind_p,
         rotor=rotor,
-        key_i=keys(IMU) if cfg.residuals == "imu" else None,
-        key_a=keys(TILT) if cfg.residuals == "imu" else None,
+        key_i=keys(IMU) if cfg.residuals == Residuals.IMU else None,
+        key_a=keys(TILT) if cfg.residuals == Residuals.IMU else None,
     )
     return real, drawn
 
@@ -321,7 +326,7 @@ def run_chunk(
     out.update({f"tracking_{k}": v for k, v in acc.tracking._asdict().items()})
     out["tilt"] = acc.tilt
     out["mom"] = acc.mom
-    if plan.cfg.reconfigure != "off":
+    if plan.cfg.reconfigure != Reconfigure.OFF:
         sup = st.supervisor
         out.update(
             {

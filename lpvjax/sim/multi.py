@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from ..choices import Detector, Reconfigure
 from ..errors import ConfigError
 from ..io import config_hash
 from ..progress import Progress
@@ -72,7 +73,7 @@ def multi_plan(
     if len(thresholds) != len(dets):
         raise ConfigError(f"thresholds: one per detector ({len(dets)}), got {len(thresholds)}")
     sc = load_scenario(scenario) if isinstance(scenario, (str, Path)) else scenario
-    if sc.reconfigure != "off":
+    if sc.reconfigure != Reconfigure.OFF:
         raise ConfigError(
             f"detectors {list(dets)} with scenario.reconfigure = {sc.reconfigure!r}: the on-line "
             "supervisor reads the GOS residuals; run one detector"
@@ -89,7 +90,7 @@ def multi_plan(
                 f"thresholds of detector {d!r}: {grid.shape[1]} columns, the others "
                 f"{base.thresholds.shape[1]}: one pass needs grids of the same width"
             )
-        cal = check_calibration(d, calibration, p) if d != "gos" else None
+        cal = check_calibration(d, calibration, p) if d != Detector.GOS else None
         views.append(
             dataclasses.replace(base, options=options.replace(detector=d), thresholds=grid, detector_cal=cal)
         )

@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from ..choices import Detector, Residuals
 from .blocks import select
 from .cache import CompileCache
 from .detectors import DETECTORS
@@ -89,13 +90,13 @@ class Plan:
                     "cusum_drift": self.options.cusum_drift,
                     "detector_cal": [np.asarray(a).tolist() for a in self.detector_cal],
                 }
-                if self.options.detector != "gos" or c.detectors
+                if self.options.detector != Detector.GOS or c.detectors
                 else {}
             ),
             # several detectors in one flight (lpvjax.sim.multi): thresholds and calibration are (D, ...)
             **({"detectors": [DETECTORS[i] for i in c.detectors]} if c.detectors else {}),
             # the IMU-driven residual generator and the plant events (the paper's loop adds nothing)
-            **({"residuals": c.residuals} if c.residuals != "paper" else {}),
+            **({"residuals": c.residuals} if c.residuals != Residuals.PAPER else {}),
         }
 
     @property

@@ -14,6 +14,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from ..choices import InputRotation, Layout, Residuals, StateFeedback
 from ..design import kinematic as kin
 from ..design.consistency import inconsistencies
 from ..design.model import STATE_NAMES, QuadrotorParams
@@ -182,7 +183,7 @@ def design_names(design) -> tuple[list[str], list[str]]:
 def design_residuals(design) -> str:
     """The design's residual generator: ``"paper"`` (the GOS bank) or ``"imu"`` (:mod:`lpvjax.design.kinematic`)."""
     kind = design_meta(design).get("residuals", "paper")
-    if kind == "imu" and "kinematic_W" not in design_arrays(design):
+    if kind == Residuals.IMU and "kinematic_W" not in design_arrays(design):
         raise DesignFileError(
             "design.json says residuals 'imu' but design.npz lacks kinematic_W; re-run 'lpvjax design'"
         )
@@ -332,7 +333,7 @@ def prepare_design(
     z = _dims(a)
     sel = _selections(a, z.p)
     T2 = a["observer_T2"]
-    M1 = _products_matrix(a, z, sel, state_feedback == "true")
+    M1 = _products_matrix(a, z, sel, state_feedback == StateFeedback.TRUE)
     M2 = _observer_matrices(a, z, sel, layout)
     sidx = [int(i) for i in a["sensor_idx"]]
     sup = _supervisor_matrices(a, z, sel)
@@ -400,7 +401,7 @@ def _load_arrays(design, layout: str, input_rotation: str, collapse: bool, colla
     """The design's arrays, validated, with the vertices collapsed when they are equal:
     ``(arrays, deviation, h_design, collapsed)``."""
     check_design(design)
-    if input_rotation == "yaw_observer" and "yaw_L" not in design_arrays(design):
+    if input_rotation == InputRotation.YAW_OBSERVER and "yaw_L" not in design_arrays(design):
         raise DesignFileError(
             "input_rotation 'yaw_observer' needs a design with a yaw observer (yaw_L); re-run 'lpvjax design'"
         )
@@ -475,7 +476,7 @@ def _observer_matrices(a: dict[str, np.ndarray], z: _Dims, sel: list[np.ndarray]
     members += [
         (z.offs[k], z.dims[k], a[f"bank{k}_N"], a[f"bank{k}_G"], a[f"bank{k}_L"], sel[k]) for k in range(p)
     ]
-    if layout == "fused":
+    if layout == Layout.FUSED:
         M2 = np.zeros((n_obs + m + p, h * n_obs))
         for off, dim, N, G, L, S in members:
             for i in range(h):

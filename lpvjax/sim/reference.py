@@ -18,6 +18,16 @@ from typing import Any
 
 import numpy as np
 
+from ..choices import (
+    Detector,
+    DisturbanceOn,
+    EstimateInit,
+    InputRotation,
+    IntegratorInit,
+    Reconfigure,
+    StateFeedback,
+    SupervisorMode,
+)
 from ..design.directions import fault_directions
 from ..design.model import QuadrotorParams
 from ..errors import ConfigError
@@ -162,14 +172,16 @@ def _setup(
     K = c.K = scenario.n_steps
     dt = c.dt = scenario.dt
     c.psi_i = sensors.index("psi")
-    c.use_yaw = scenario.input_rotation == "yaw_observer"
+    c.use_yaw = scenario.input_rotation == InputRotation.YAW_OBSERVER
     c.slots, c.x0 = _fault_slots(scenario, sensors, index, seed, dt, K)
     k_onset = min([s["k_on"] for s in c.slots if s["type"] != NONE], default=K + 1)
     c.k_onset = min(k_onset, np_step_index(scenario.split_at, dt, K))  # the split: min(onsets, split_at)
     c.k_early = int(round(early_window / dt))
     c.k_start = np_step_index(scenario.eval_start, dt, K)
-    c.ds = 1.0 if scenario.disturbance_on in ("both", "sensors") else 0.0  # where d enters
-    c.dd = 1.0 if scenario.disturbance_on in ("both", "dynamics") else 0.0
+    c.ds = (
+        1.0 if scenario.disturbance_on in (DisturbanceOn.BOTH, DisturbanceOn.SENSORS) else 0.0
+    )  # where d enters
+    c.dd = 1.0 if scenario.disturbance_on in (DisturbanceOn.BOTH, DisturbanceOn.DYNAMICS) else 0.0
     c.d_seq = disturbance_sequence(seed, index, K, scenario.hold_steps, scenario.amplitude)
     c.n_seq = noise_sequence(seed, index, K, c.p, sensor_levels(scenario.noise_std, sensors, "noise_std"))
     c.b_seq = walk_sequence(seed, index, K, c.p, sensor_levels(scenario.walk_std, sensors, "walk_std"), dt)
@@ -186,9 +198,9 @@ def _setup(
             DrydenParams(*(np.asarray(a)[0] for a in prm)), turbulence_normals(seed, index, K)
         )
         c.rotor = DragCoefficients(*(float(np.asarray(a)[0]) for a in rotor))
-    if detector == "innovation":
+    if detector == Detector.INNOVATION:
         c.det_mu, c.det_sc = np.zeros(c.p), 1.0 / np.asarray(calibration["innov_rms"], float)
-    elif detector == "cusum":
+    elif detector == Detector.CUSUM:
         c.det_mu, c.det_sc = (
             np.asarray(calibration["r_mean"], float),
             1.0 / np.asarray(calibration["r_std"], float),
@@ -211,13 +223,13 @@ def _setup(
     c.Kc = A["controller_K"]
     c.N0, c.G0, c.L0, c.T2 = A["observer_N"], A["observer_G"], A["observer_L"], A["observer_T2"]
     c.rc = getattr(scenario, "reconfigure", "off")
-    if c.rc != "off":  # the on-line supervisor (lpvjax.sim.supervisor)
+    if c.rc != Reconfigure.OFF:  # the on-line supervisor (lpvjax.sim.supervisor)
         c.Vd = fault_directions(A)
         c.s_mu, c.s_sd = (np.asarray(v, float) for v in onset_noise)
         c.s_c = thresholds[:, 0]
         c.Pv = [np.eye(c.n) - mb["Q"] @ mb["Q"].T for mb in c.members]
     np_kin.setup(c, design, scenario, seed, index)
-    if c.rc == "replace" and c.kin is None:
+    if c.rc == Reconfigure.REPLACE and c.kin is None:
         raise ConfigError("scenario.reconfigure = 'replace' needs a design with residuals 'imu'")
     c.used = SimpleNamespace(  # what picks the blocks (their ``used``)
         walk=scenario.walking,
@@ -292,7 +304,7 @@ def _np_init(c) -> SimpleNamespace:
     stuck = [yc0[s["sensor"]] if s["type"] != NONE else 0.0 for s in c.slots]
     y0, stuck = _np_sense(c, x, 0, stuck)
     xhat0 = np.asarray(c.sc.xhat0, float).copy()
-    if c.sc.estimate_init == "measured":  # measured components of x_hat(0) from y(0)
+    if c.sc.estimate_init == EstimateInit.MEASURED:  # measured components of x_hat(0) from y(0)
         xhat0[c.sidx] = y0
     xi_hat0 = np_to_design(xhat0, c.coords)
     z = xi_hat0 - c.T2 @ y0
@@ -305,7 +317,7 @@ def _np_init(c) -> SimpleNamespace:
         zb=[mb["Q"].T @ xi_hat0 - mb["T2"] @ y0[mb["sel"]] for mb in c.members],
         eps=np.zeros(len(c.tidx)),
         yaw=np.array([y0[c.psi_i], 0.0]),  # [psi_hat, r_hat]
-        mode=0,
+        mode=SupervisorMode.NOMINAL,
         k_alarm=c.K + 1,
         iso=-1,
         n_dec=0,
@@ -317,10 +329,10 @@ def _np_init(c) -> SimpleNamespace:
         xdr=z + c.T2 @ y0,
     )
     np_kin.init(c, st, y0, xhat0)
-    if c.sc.integrator_init == "bumpless":  # mu~(0) = 0 (docs/interfaces.md)
+    if c.sc.integrator_init == IntegratorInit.BUMPLESS:  # mu~(0) = 0 (docs/interfaces.md)
         rho0 = np_scheduling(y0[c.psi_i], c.verts, c.sigma)
         Kb = sum(rho0[j] * c.Kc[j] for j in range(len(rho0)))
-        fb0 = np_to_design(x, c.coords) if c.sc.state_feedback == "true" else z + c.T2 @ y0
+        fb0 = np_to_design(x, c.coords) if c.sc.state_feedback == StateFeedback.TRUE else z + c.T2 @ y0
         st.eps = -np.linalg.solve(Kb[:, c.n :], Kb[:, : c.n] @ fb0)
     return st
 
@@ -338,9 +350,9 @@ def _np_residuals(c, st, y):
 
 def _np_statistic(c, st, r, innov, k):
     """The detector's statistic (lpvjax.sim.detectors)."""
-    if c.detector == "innovation":
+    if c.detector == Detector.INNOVATION:
         return np.abs(innov) * c.det_sc
-    if c.detector == "cusum":
+    if c.detector == Detector.CUSUM:
         active = k >= c.k_start
         st.cus = (
             np.maximum(st.cus + (r - c.det_mu) * c.det_sc - c.cusum_drift, 0.0) if active else np.zeros(c.p)
@@ -351,16 +363,16 @@ def _np_statistic(c, st, r, innov, k):
 
 def _np_supervise(c, st, hist, r, y, k, t):
     """The supervisor's transitions at sample ``k`` (``hist``: the last statistics): ``(nominal, decided)``."""
-    if c.rc == "off":
+    if c.rc == Reconfigure.OFF:
         return True, False
     P = c.persistence
     win = (hist + [r])[-P:]
     win = win + [np.zeros(c.p)] * (P - len(win))
     pr_now = np.min(np.array(win), axis=0)
     decided = False
-    if k >= c.k_start and st.mode == 0 and np.any(pr_now > c.s_c):
-        st.mode, st.k_alarm, st.t_alarm = 1, k, t
-    if st.mode == 1:
+    if k >= c.k_start and st.mode == SupervisorMode.NOMINAL and np.any(pr_now > c.s_c):
+        st.mode, st.k_alarm, st.t_alarm = SupervisorMode.ALARMED, k, t
+    if st.mode == SupervisorMode.ALARMED:
         st.early_on = np.maximum(st.early_on, r)
         st.binn = st.binn + (y - st.xdr[c.sidx])
         if k >= st.k_alarm + c.k_early - 1:
@@ -370,19 +382,25 @@ def _np_supervise(c, st, hist, r, y, k, t):
                 t,
                 st.n_dec + 1,
             )
-            st.mode = 3 if c.rc in ("accommodate", "replace") else 2
-            if c.rc == "accommodate":
+            st.mode = (
+                SupervisorMode.ACCOMMODATED
+                if c.rc in (Reconfigure.ACCOMMODATE, Reconfigure.REPLACE)
+                else SupervisorMode.MEMBER
+            )
+            if c.rc == Reconfigure.ACCOMMODATE:
                 st.corr[st.iso] += st.binn[st.iso] / (k - st.k_alarm + 1)
-    if c.rc == "replace":  # the loop stays nominal: the sensors are replaced, not the estimate
+    if c.rc == Reconfigure.REPLACE:  # the loop stays nominal: the sensors are replaced, not the estimate
         return True, decided
-    return st.mode == 0 or (st.mode == 3 and not decided), decided
+    return st.mode == SupervisorMode.NOMINAL or (
+        st.mode == SupervisorMode.ACCOMMODATED and not decided
+    ), decided
 
 
 def _np_feedback(c, st, xhat, y, nominal):
     """The estimate the controller reads: x_hat (or the true state), the bank member's or the prediction."""
     if nominal:
-        return np_to_design(st.x, c.coords) if c.sc.state_feedback == "true" else xhat
-    if st.mode == 2:
+        return np_to_design(st.x, c.coords) if c.sc.state_feedback == StateFeedback.TRUE else xhat
+    if st.mode == SupervisorMode.MEMBER:
         mb = c.members[st.iso]
         return mb["Q"] @ (st.zb[st.iso] + mb["T2"] @ y[mb["sel"]]) + c.Pv[st.iso] @ st.xdr
     return st.xdr
@@ -394,7 +412,7 @@ def _np_control(c, st, fb, rho, xhat, y, nominal):
     mu = sum(rho[j] * (c.Kc[j] @ xc) for j in range(len(rho)))  # Eq. 9
     rot = c.sc.input_rotation
     psi_u = {"estimated": xhat[3], "yaw_observer": st.yaw[0], "true": st.x[3]}.get(rot, y[c.psi_i])
-    if not nominal and rot in ("measured", "estimated"):
+    if not nominal and rot in (InputRotation.MEASURED, InputRotation.ESTIMATED):
         psi_u = fb[3]
     u = np_to_physical(c.u_eq + mu, psi_u, c.coords, c.prm)
     if c.bounds is not None:
@@ -523,7 +541,7 @@ def _np_observers(c, st, rho, mu, y):
 
 def _np_yaw(c, st, y, u, nominal):
     """Explicit Euler of the yaw-channel observer (its innovation off while the yaw sensor is not trusted)."""
-    trust = nominal or (st.mode == 2 and st.iso != c.psi_i)
+    trust = nominal or (st.mode == SupervisorMode.MEMBER and st.iso != c.psi_i)
     innov = (y[c.psi_i] - st.yaw[0]) if trust else 0.0
     A = c.A
     st.yaw = st.yaw + c.dt * (A["yaw_A"] @ st.yaw + A["yaw_B"][:, 0] * u[3] + A["yaw_L"][:, 0] * innov)
@@ -532,13 +550,15 @@ def _np_yaw(c, st, y, u, nominal):
 def _np_predict(c, st, xhat, fb, rho, mu, y, nominal, decided):
     """The supervisor's model prediction (Eq. 4) from x_hat (nominal) or from itself, driven by fb; the observers'
     restart at the prediction (accommodation)."""
-    if c.rc in ("off", "replace"):  # replacement never reads the model prediction
+    if c.rc in (Reconfigure.OFF, Reconfigure.REPLACE):  # replacement never reads the model prediction
         return False
     A = c.A
     st.xdr = (xhat if nominal else st.xdr) + c.dt * sum(
         rho[i] * (A["A"][i] @ fb + A["B"][i] @ mu) for i in range(len(rho))
     )
-    return decided and c.rc == "accommodate"  # the observers restart at x_dr (after their Euler step)
+    return (
+        decided and c.rc == Reconfigure.ACCOMMODATE
+    )  # the observers restart at x_dr (after their Euler step)
 
 
 def _np_restart(c, st, y):
@@ -553,9 +573,9 @@ def _np_replaced(c, st, y):
     the decision) replaced by their kinematic filters' predictions (before this sample's update)."""
     y = np.array(y, float)
     pred = c.kin.C @ st.kin_s
-    if st.mode == 1:
+    if st.mode == SupervisorMode.ALARMED:
         return pred
-    if st.mode == 3:
+    if st.mode == SupervisorMode.ACCOMMODATED:
         y[st.iso] = pred[st.iso]
     return y
 
@@ -581,7 +601,7 @@ def _np_result(c, st, ev, tr) -> dict[str, Any]:
     res["tilt_peak_pre"], res["tilt_peak_post"] = (
         float(nan(np.array(v))) for v in (ev.tilt_pre, ev.tilt_post)
     )
-    if c.rc != "off":
+    if c.rc != Reconfigure.OFF:
         res.update(
             {
                 "online_alarm": st.t_alarm,
@@ -602,8 +622,8 @@ def _np_result(c, st, ev, tr) -> dict[str, Any]:
 def _kin_hold(c, st, decided):
     """The kinematic filters that skip their measurement update: all while the supervisor holds an alarm and
     at its decision, and the replaced sensor's."""
-    held = np.full(c.p, c.rc != "off" and (st.mode == 1 or decided))
-    if c.rc == "replace" and st.mode == 3:
+    held = np.full(c.p, c.rc != Reconfigure.OFF and (st.mode == SupervisorMode.ALARMED or decided))
+    if c.rc == Reconfigure.REPLACE and st.mode == SupervisorMode.ACCOMMODATED:
         held[st.iso] = True
     return held
 
@@ -613,7 +633,7 @@ def _sensors(c, st, ev, s):
 
 
 def _correct(c, st, ev, s):
-    if c.rc == "replace":  # the residuals read the sensors, the loop their replacements
+    if c.rc == Reconfigure.REPLACE:  # the residuals read the sensors, the loop their replacements
         s.y_res, s.y = s.y, _np_replaced(c, st, s.y)
     else:
         s.y = s.y_res = s.y - st.corr

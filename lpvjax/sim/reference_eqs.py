@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 
+from ..choices import Coordinates
 from .aero import drag_acceleration_np
 from .faults import BIAS, DRIFT, GAIN, INTERMITTENT, NONE, SINUSOID, STEP_SLACK, STUCK
 
@@ -100,7 +101,7 @@ def _S(psi: float) -> np.ndarray:
 
 
 def np_to_design(x: np.ndarray, coords: str) -> np.ndarray:
-    if coords == "paper":
+    if coords == Coordinates.PAPER:
         return x.copy()
     S = _S(x[3])
     xi = x.copy()
@@ -110,7 +111,7 @@ def np_to_design(x: np.ndarray, coords: str) -> np.ndarray:
 
 
 def np_from_design(xi: np.ndarray, coords: str) -> np.ndarray:
-    if coords == "paper":
+    if coords == Coordinates.PAPER:
         return xi.copy()
     S = _S(xi[3])
     x = xi.copy()
@@ -121,7 +122,7 @@ def np_from_design(xi: np.ndarray, coords: str) -> np.ndarray:
 
 
 def np_to_physical(mu: np.ndarray, psi: float, coords: str, prm) -> np.ndarray:
-    if coords == "paper":
+    if coords == Coordinates.PAPER:
         return mu.copy()
     ibar = 0.5 * (prm.Ix + prm.Iy)
     w = -_S(psi) @ mu[1:3] * (prm.arm / ibar)
@@ -129,7 +130,7 @@ def np_to_physical(mu: np.ndarray, psi: float, coords: str, prm) -> np.ndarray:
 
 
 def np_to_design_input(u: np.ndarray, psi: float, coords: str, prm) -> np.ndarray:
-    if coords == "paper":
+    if coords == Coordinates.PAPER:
         return u.copy()
     ibar = 0.5 * (prm.Ix + prm.Iy)
     v = -_S(psi) @ np.array([prm.arm / prm.Iy * u[2], prm.arm / prm.Ix * u[1]]) * (ibar / prm.arm)

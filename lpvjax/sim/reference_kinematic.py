@@ -14,6 +14,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from ..choices import Residuals
 from ..design import kinematic as kin
 from .aero import rotation_np
 from .events import event_params, mass_factor_np, thrust_factor_np
@@ -32,7 +33,7 @@ def setup(c: SimpleNamespace, design, scenario, seed: int, index: int) -> None:
         else None
     )
     c.kin = None
-    if design.meta.get("residuals", "paper") != "imu":
+    if design.meta.get("residuals", Residuals.PAPER) != Residuals.IMU:
         return
     A = c.A
     F = kin.design_filter(c.sidx, c.Dd, A["kinematic_r_phys"], kin.figures_of(A), c.dt)

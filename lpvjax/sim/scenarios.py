@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from ..checks import sensor_index
+from ..choices import Reconfigure, StateFeedback
 from ..design.model import N_STATES, STATE_NAMES
 from ..errors import ConfigError
 from ..io import read_config_text
@@ -386,7 +387,7 @@ class Scenario:
             )
         if self.reconfigure not in RECONFIGURE:
             raise ConfigError(f"scenario.reconfigure must be one of {RECONFIGURE}, got {self.reconfigure!r}")
-        if self.reconfigure != "off" and self.state_feedback == "true":
+        if self.reconfigure != Reconfigure.OFF and self.state_feedback == StateFeedback.TRUE:
             raise ConfigError(
                 f"scenario.reconfigure = {self.reconfigure!r} reconfigures the estimate feedback; it "
                 "needs state_feedback = 'estimated'"

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..choices import Detector
 from .results import SimResult
 from .scenarios import Scenario
 
@@ -43,7 +44,7 @@ def stat_name(k: int, sensors: list[str] | None, detector: str = "gos") -> str:
     normalized innovation for the innovation test; ``r<k>`` without sensor names."""
     if sensors is None or not 0 <= k < len(sensors):
         return f"r{k}"
-    return f"the innovation of {sensors[k]}" if detector == "innovation" else f"r¬{sensors[k]}"
+    return f"the innovation of {sensors[k]}" if detector == Detector.INNOVATION else f"r¬{sensors[k]}"
 
 
 def startup_message(

@@ -186,19 +186,21 @@ def supervise(
     decided : bool array
         Whether the decision was taken at this sample.
     """
-    alarm = armed & (sup.mode == 0) & jnp.any(pr > thresholds)  # one decision per flight
-    mode = jnp.where(alarm, 1, sup.mode)
+    alarm = armed & (sup.mode == SupervisorMode.NOMINAL) & jnp.any(pr > thresholds)  # one decision per flight
+    mode = jnp.where(alarm, SupervisorMode.ALARMED, sup.mode)
     k_alarm = jnp.where(alarm, k, sup.k_alarm)
-    early = jnp.where(mode == 1, jnp.maximum(sup.early, r), sup.early)
-    binn = jnp.where(mode == 1, sup.binn + out_err, sup.binn)
-    decide = (mode == 1) & (k >= k_alarm + k_early - 1)
+    early = jnp.where(mode == SupervisorMode.ALARMED, jnp.maximum(sup.early, r), sup.early)
+    binn = jnp.where(mode == SupervisorMode.ALARMED, sup.binn + out_err, sup.binn)
+    decide = (mode == SupervisorMode.ALARMED) & (k >= k_alarm + k_early - 1)
     iso = jnp.where(decide, directional_choice(early, directions, noise_mean, noise_std), sup.iso)
     corr = sup.corr
     if accommodate:  # the isolated sensor's bias: its mean error against the prediction over the window
         onehot = (jnp.arange(r.shape[0]) == iso).astype(r.dtype)
         corr = jnp.where(decide, corr + onehot * binn / jnp.maximum(k - k_alarm + 1, 1).astype(r.dtype), corr)
     new = sup._replace(
-        mode=jnp.where(decide, 3 if (accommodate or replace) else 2, mode).astype(jnp.int32),
+        mode=jnp.where(
+            decide, SupervisorMode.ACCOMMODATED if (accommodate or replace) else SupervisorMode.MEMBER, mode
+        ).astype(jnp.int32),
         k_alarm=k_alarm,
         early=early,
         iso=iso.astype(jnp.int32),
@@ -214,7 +216,7 @@ def supervise(
 def nominal_loop(sup: Supervisor, decided):
     """Whether the controller reads the main observer at this sample: mode 0, or mode 3 after the sample of
     the decision (at that sample the observers have not been restarted yet)."""
-    return (sup.mode == 0) | ((sup.mode == 3) & ~decided)
+    return (sup.mode == SupervisorMode.NOMINAL) | ((sup.mode == SupervisorMode.ACCOMMODATED) & ~decided)
 
 
 def feedback_estimate(sup: Supervisor, xhat, xbank, Pv, nominal):
@@ -225,7 +227,7 @@ def feedback_estimate(sup: Supervisor, xhat, xbank, Pv, nominal):
         return jnp.where(nominal, xhat, sup.xdr)
     j = jnp.maximum(sup.iso, 0)
     recon = xbank[j] + Pv[j] @ sup.xdr
-    return jnp.where(nominal, xhat, jnp.where(sup.mode == 2, recon, sup.xdr))
+    return jnp.where(nominal, xhat, jnp.where(sup.mode == SupervisorMode.MEMBER, recon, sup.xdr))
 
 
 def advance_prediction(
