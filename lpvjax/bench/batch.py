@@ -9,6 +9,7 @@ BLAS products; its disturbance comes from NumPy's generator (timings only).
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import resource
@@ -22,6 +23,7 @@ import numpy as np
 from ..design.lpv import to_design_state
 from ..sim.driver import make_plan, run_chunk
 from ..sim.options import SimOptions
+from ..sim.prepare import DesignInfo
 from ..sim.scenarios import load_scenario
 from .floor import time_floor
 
@@ -41,19 +43,19 @@ def matmul_gflops(n: int = 1024, dtype=np.float64, repeat: int = 5) -> float:
     return 2.0 * n**3 * repeat / (time.perf_counter() - t0) / 1e9
 
 
-def useful_flops_per_step(info: dict) -> float:
+def useful_flops_per_step(info: DesignInfo) -> float:
     """Floating-point operations of one realization-step that the equations need (not the padded products).
 
     Observers: per vertex ``N z + G mu + L y`` for the main observer and every bank member, blended;
     controller ``K_j [x; eps]`` per vertex; residuals; RK4 (4 evaluations of Eq. 3, ~60 flops each, trig
     counted as 1).
     """
-    h, n, m, p, t = info["h"], info["n"], info["m"], info["p"], info["t"]
-    obs = h * (2 * n * (n + m + p)) + sum(h * 2 * d * (d + m + p - 1) for d in info["bank_dims"])
+    h, n, m, p, t, dims = info.h, info.n, info.m, info.p, info.t, info.bank_dims
+    obs = h * (2 * n * (n + m + p)) + sum(h * 2 * d * (d + m + p - 1) for d in dims)
     ctrl = h * 2 * m * (n + t)
-    res = sum(2 * (p - 1) * (d + p - 1) for d in info["bank_dims"])
+    res = sum(2 * (p - 1) * (d + p - 1) for d in dims)
     plant = 4 * 60 + 40
-    return float(obs + ctrl + res + plant + 3 * h * (n + sum(info["bank_dims"])))
+    return float(obs + ctrl + res + plant + 3 * h * (n + sum(dims)))
 
 
 def _np_dyn(x: np.ndarray, u: np.ndarray, prm, extra: np.ndarray) -> np.ndarray:
@@ -374,9 +376,9 @@ def run_bench(
             "realizations_per_s_at_horizon": np_rate,
         }
     )
-    info = dict(plan.info)
+    info = plan.info
     distinct = useful_flops_per_step(info)
-    polytopic = useful_flops_per_step(info | {"h": info["collapse"]["h_design"]})
+    polytopic = useful_flops_per_step(dataclasses.replace(info, h=info.collapse["h_design"]))
     steps = plan.cfg.n_steps
     ndev = plan.devices
     jax_rate = runs[dtypes[0]][2]
@@ -395,7 +397,7 @@ def run_bench(
         "compile_s": runs[dtypes[0]][3],
         "peak_rss_mib": peak_rss_mib(),
         "vertices": plan.cfg.h,
-        "vertex_collapse": info["collapse"],
+        "vertex_collapse": info.collapse,
         "distinct_flops_per_step": distinct,
         "polytopic_flops_per_step": polytopic,
         "useful_flops_per_step": distinct,
@@ -434,7 +436,7 @@ def run_bench(
     if say is not None:
         say(
             f"backend {summary['backend']}, {ndev} device(s), {plan.cfg.h} vertex (of "
-            f"{info['collapse']['h_design']}) blended, {distinct:.0f} distinct flops per realization-step "
+            f"{info.collapse['h_design']}) blended, {distinct:.0f} distinct flops per realization-step "
             f"({polytopic:.0f} polytopic)"
         )
         for dt_ in runs:

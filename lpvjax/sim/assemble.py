@@ -92,7 +92,7 @@ def assemble(plan: Plan, parts: Sequence[dict[str, np.ndarray]], start: int = 0)
         with np.errstate(invalid="ignore", divide="ignore"):
             per = mom / np.where(n_pre > 0, n_pre, np.nan)[:, :, None]
         for i, c in enumerate(MOMENT_COLUMNS):
-            for j, name in enumerate(plan.info["sensors"]):
+            for j, name in enumerate(list(plan.info.sensors)):
                 tab[f"{c}_{name}"] = per[:, i, j]
     if "sup_iso" in cat:  # the on-line supervisor's decision (reconfigure on)
         tab["online_alarm"] = np.asarray(cat["sup_t_alarm"], float)
@@ -100,7 +100,7 @@ def assemble(plan: Plan, parts: Sequence[dict[str, np.ndarray]], start: int = 0)
         tab["online_decided"] = np.asarray(cat["sup_t_decide"], float)
         tab["online_decisions"] = np.asarray(cat["sup_n_dec"]).astype(int)
         corr = np.asarray(cat["sup_corr"], float)
-        for j, name in enumerate(plan.info["sensors"]):  # accommodation: total correction per sensor
+        for j, name in enumerate(list(plan.info.sensors)):  # accommodation: total correction per sensor
             tab[f"online_correction_{name}"] = corr[:, j]
     return SimResult(
         table=pd.DataFrame(tab),

@@ -113,7 +113,7 @@ def make_plan(
     D, info = prepare_design(
         design, sc.state_feedback, o.layout, o.dtype, sc.input_rotation, collapse=o.collapse
     )
-    sensors, tracked = info["sensors"], info["tracked"]
+    sensors, tracked = list(info.sensors), list(info.tracked)
     # validate faults and references against the design now (one-line errors before any compile)
     sc.realize(sensors, 0, 1, o.seed)
     sc.reference_table(tracked)
@@ -124,55 +124,25 @@ def make_plan(
             f"detector {o.detector!r} with scenario.reconfigure = {sc.reconfigure!r}: the on-line "
             "supervisor isolates with the GOS residuals; use detector 'gos' or reconfigure 'off'"
         )
-    detector_cal = (
-        check_calibration(o.detector, calibration, info["p"]) if o.detector != Detector.GOS else None
-    )
-    p = info["p"]
+    detector_cal = check_calibration(o.detector, calibration, info.p) if o.detector != Detector.GOS else None
+    p = info.p
     thr = threshold_grid(p, thresholds)
     K = sc.n_steps
     ks = np.arange(K, dtype=np.int32)
     ws = sc.reference_at(ks * sc.dt, tracked)
-    sat = sc.saturation_bounds()
     chunk = int(min(o.chunk, o.n))
     devices = resolve_devices(o.devices)
     # chunk boundaries (and the config hash) do not depend on the device count; only the compiled batch is padded,
     # to ROW_BLOCK rows per device
     padded = int(math.ceil(chunk / (ROW_BLOCK * devices)) * ROW_BLOCK * devices)
     cfg = StepConfig(
-        dt=float(sc.dt),
-        n_steps=K,
-        params=info["params"],
-        coordinates=info["coordinates"],
-        sigma=info["sigma"],
-        n=info["n"],
-        m=info["m"],
-        p=p,
-        t=info["t"],
-        h=info["h"],
-        n_obs=info["n_obs"],
-        bank_dims=info["bank_dims"],
-        psi_sensor=info["psi_sensor"],
-        sensor_idx=info["sensor_idx"],
-        tracked_idx=info["tracked_idx"],
-        r_phys=info["r_phys"],
-        hold=sc.hold_steps,
-        noise=sc.noisy,
-        walk=sc.walking,
-        gust=sc.gusty,
-        wind=sc.wind is not None,
-        state_feedback=sc.state_feedback,
-        input_rotation=sc.input_rotation,
-        integrator_init=sc.integrator_init,
-        estimate_init=sc.estimate_init,
-        saturation=None if sat is None else (tuple(sat[0].tolist()), tuple(sat[1].tolist())),
+        **info.step_fields(),
+        **sc.step_fields(),
         persistence=int(o.persistence),
-        n_faults=len(sc.faults),
         J=thr.shape[1],
         dtype=o.dtype,
         layout=o.layout,
-        reconfigure=sc.reconfigure,
         residuals=design_residuals(design),
-        events=bool(sc.thrust_decay) or sc.mass_step is not None,
     )
     if cfg.reconfigure == Reconfigure.REPLACE and cfg.residuals != Residuals.IMU:
         raise ConfigError(
@@ -188,23 +158,23 @@ def make_plan(
         else None
     )
     # initial observer states: s(0) = s_const - Sy @ y(0), s_const = [xi_hat0; Q_0^T xi_hat0; ...]
-    xi_hat0 = np.asarray(to_design_state(np.asarray(sc.xhat0, float), info["coordinates"]))
-    n, n_obs = info["n"], info["n_obs"]
+    xi_hat0 = np.asarray(to_design_state(np.asarray(sc.xhat0, float), info.coordinates))
+    n, n_obs = info.n, info.n_obs
     s_const = np.zeros(n_obs)
     s_const[:n] = xi_hat0
     for k in range(p):
-        off, dim = info["offsets"][k], info["bank_dims"][k]
-        s_const[off : off + dim] = info["Q"][k].T @ xi_hat0
+        off, dim = info.offsets[k], info.bank_dims[k]
+        s_const[off : off + dim] = info.Q[k].T @ xi_hat0
     np_dt = np.dtype(o.dtype)
     init = Init(
         s_const=s_const.astype(np_dt),
-        T2=info["T2"].astype(np_dt),
+        T2=info.T2.astype(np_dt),
         xhat0=np.asarray(sc.xhat0, float).astype(np_dt),
     )
-    if sc.integrator_init == IntegratorInit.BUMPLESS and info["m"] != info["t"]:
+    if sc.integrator_init == IntegratorInit.BUMPLESS and info.m != info.t:
         raise ConfigError(
             f"scenario.integrator_init = 'bumpless' needs as many inputs as tracked outputs "
-            f"({info['m']} vs {info['t']}); use 'zero'"
+            f"({info.m} vs {info.t}); use 'zero'"
         )
     return Plan(
         scenario=sc,
@@ -262,7 +232,7 @@ def _supervisor_inputs(design, sc: Scenario, thresholds: Any, onset_noise: Any, 
 def realization_inputs(plan: Plan, start: int, count: int) -> tuple[RealInputs, dict[str, np.ndarray]]:
     """Per-realization inputs of realizations ``start .. start+count-1`` and their drawn parameters."""
     sc, cfg = plan.scenario, plan.cfg
-    drawn = sc.realize(plan.info["sensors"], start, count, plan.seed)
+    drawn = sc.realize(plan.sensors, start, count, plan.seed)
     fp = to_params(drawn, cfg.dt, cfg.n_steps, np.dtype(cfg.dtype))
     idx = np.arange(start, start + count)
     k_on = fp.k_on.min(axis=1) if cfg.n_faults else np.full(count, cfg.n_steps + 1, np.int32)
@@ -363,7 +333,7 @@ def simulate_traces(
     args = (plan.D, plan.init, real, plan.params(), plan.ks, plan.ws)
     _, out = plan.cache.get_traces(plan.cfg, args, on_compile)(*args)
     n = plan.cfg.n
-    T2 = np.asarray(plan.info["T2"], np.asarray(out["s"]).dtype)
+    T2 = np.asarray(plan.info.T2, np.asarray(out["s"]).dtype)
     xi_hat = np.asarray(out["s"])[..., :n] + np.asarray(out["y"]) @ T2.T
     coords = plan.cfg.coordinates
     xhat = jax.vmap(jax.vmap(lambda v: from_design_state(v, coords)))(xi_hat)
@@ -630,14 +600,14 @@ def run_meta(run: Run, view: Plan, chash: str, tally: Tally) -> dict:
         "layout": options.layout,
         "devices": view.devices,
         "backend": jax.default_backend(),
-        "vertex_collapse": dict(view.info["collapse"]),
+        "vertex_collapse": dict(view.info.collapse),
         "scenario": view.scenario.to_dict(),
         "scenario_name": view.scenario.name,
         "design_hash": view.design_hash,
         "config_hash": chash,
         "residuals": view.cfg.residuals,
-        "sensors": view.info["sensors"],
-        "tracked": view.info["tracked"],
+        "sensors": list(view.info.sensors),
+        "tracked": list(view.info.tracked),
         "incidence": np.asarray(design_arrays(run.design)["incidence"]).tolist(),
         "status_counts": dict(tally.status),
         "versions": versions(),

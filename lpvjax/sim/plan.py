@@ -17,7 +17,7 @@ from .blocks import select
 from .cache import CompileCache
 from .detectors import DETECTORS
 from .options import SimOptions
-from .prepare import SimDesign, StepConfig
+from .prepare import DesignInfo, SimDesign, StepConfig
 from .scenarios import Scenario
 from .step import Init, Params
 
@@ -40,7 +40,7 @@ class Plan:
     cfg: StepConfig
     D: SimDesign
     init: Init
-    info: dict
+    info: DesignInfo
     thresholds: np.ndarray
     ks: np.ndarray
     ws: np.ndarray
@@ -102,7 +102,7 @@ class Plan:
     @property
     def sensors(self) -> list[str]:
         """The design's sensor names."""
-        return list(self.info["sensors"])
+        return list(self.info.sensors)
 
     def params(self) -> Params:
         """The traced parameters of every block of the loop, each built by its block (``()`` for a block without

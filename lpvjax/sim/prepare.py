@@ -23,6 +23,7 @@ from ..errors import ConfigError, DesignFileError
 __all__ = [
     "StepConfig",
     "SimDesign",
+    "DesignInfo",
     "LAYOUTS",
     "COLLAPSE_RTOL",
     "prepare_design",
@@ -85,6 +86,38 @@ class StepConfig:
     detectors: tuple[
         int, ...
     ] = ()  # several detectors in one flight (codes; lpvjax.sim.multi), () one traced
+
+
+@dataclasses.dataclass(frozen=True)
+class DesignInfo:
+    """What a prepared design fixes besides its matrices: sizes, names and maps (:func:`prepare_design`)."""
+
+    h: int  # blended vertices (1 after a vertex collapse)
+    n: int
+    m: int
+    p: int
+    t: int
+    n_obs: int  # n + sum n_k
+    bank_dims: tuple[int, ...]
+    sigma: float
+    psi_sensor: int  # index of psi in y
+    sensor_idx: tuple[int, ...]
+    tracked_idx: tuple[int, ...]
+    r_phys: tuple[float, ...]
+    coordinates: str
+    params: QuadrotorParams
+    collapse: dict  # the vertex-collapse test: h_design, collapsed, rtol, max_rel, max_abs
+    offsets: tuple[int, ...]  # offset of each bank member in s
+    sensors: tuple[str, ...]
+    tracked: tuple[str, ...]
+    T2: Any  # (n, p) main observer's T2
+    Q: tuple  # each bank member's Q_k (n, n_k)
+
+    def step_fields(self) -> dict[str, Any]:
+        """The fields of :class:`StepConfig` the design fixes."""
+        names = ("params", "coordinates", "sigma", "n", "m", "p", "t", "h", "n_obs", "bank_dims")
+        names += ("psi_sensor", "sensor_idx", "tracked_idx", "r_phys")
+        return {k: getattr(self, k) for k in names}
 
 
 class SimDesign(NamedTuple):
@@ -301,8 +334,8 @@ def prepare_design(
     input_rotation: str = "measured",
     collapse: bool = True,
     collapse_rtol: float = COLLAPSE_RTOL,
-) -> tuple[SimDesign, dict[str, Any]]:
-    """Arrange a design for :func:`step`: ``(SimDesign of NumPy arrays, static info)``.
+) -> tuple[SimDesign, DesignInfo]:
+    """Arrange a design for :func:`step`: ``(SimDesign of NumPy arrays, its DesignInfo)``.
 
     The matrices fold the coordinate selections of ``docs/interfaces.md`` into
     a few dense products: ``[s; eps; y] @ M1`` gives every vertex controller
@@ -325,9 +358,9 @@ def prepare_design(
 
     Returns
     -------
-    SimDesign, dict
-        The arrays, and static information; ``info["h"]`` is the number of blended vertices,
-        ``info["collapse"]`` records the test (``h_design``, ``collapsed``, ``rtol``, ``max_rel``, ``max_abs``).
+    SimDesign, DesignInfo
+        The arrays, and static information; ``info.h`` is the number of blended vertices, ``info.collapse``
+        records the test (``h_design``, ``collapsed``, ``rtol``, ``max_rel``, ``max_abs``).
     """
     a, dev, h_design, collapsed = _load_arrays(design, layout, input_rotation, collapse, collapse_rtol)
     z = _dims(a)
@@ -357,30 +390,28 @@ def prepare_design(
     )
     sensors, tracked = design_names(design)
     h, n, m, p, t, dims, offs, n_obs = z
-    info = {
-        "h": h,
-        "collapse": {"h_design": h_design, "collapsed": collapsed, "rtol": float(collapse_rtol), **dev},
-        "n": n,
-        "m": m,
-        "p": p,
-        "t": t,
-        "n_obs": n_obs,
-        "bank_dims": tuple(dims),
-        "offsets": offs,
-        "sigma": float(a["sigma"]),
-        "psi_sensor": sensors.index("psi"),
-        "sensor_idx": tuple(sidx),
-        "tracked_idx": tuple(int(v) for v in a["tracked_idx"]),
-        "r_phys": tuple(float(v) for v in a["R"][0, :, 0]),
-        "coordinates": design_meta(design).get("coordinates", "heading"),
-        "params": design_params(design),
-        "sensors": sensors,
-        "tracked": tracked,
-        "T2": T2,
-        "Q": [a[f"bank{k}_Q"] for k in range(p)],
-        "T2k": [a[f"bank{k}_T2"] for k in range(p)],
-        "sel": sel,
-    }
+    info = DesignInfo(
+        h=h,
+        n=n,
+        m=m,
+        p=p,
+        t=t,
+        n_obs=n_obs,
+        bank_dims=tuple(dims),
+        sigma=float(a["sigma"]),
+        psi_sensor=sensors.index("psi"),
+        sensor_idx=tuple(sidx),
+        tracked_idx=tuple(int(v) for v in a["tracked_idx"]),
+        r_phys=tuple(float(v) for v in a["R"][0, :, 0]),
+        coordinates=design_meta(design).get("coordinates", "heading"),
+        params=design_params(design),
+        collapse={"h_design": h_design, "collapsed": collapsed, "rtol": float(collapse_rtol), **dev},
+        offsets=tuple(offs),
+        sensors=tuple(sensors),
+        tracked=tuple(tracked),
+        T2=T2,
+        Q=tuple(a[f"bank{k}_Q"] for k in range(p)),
+    )
     return sd, info
 
 

@@ -451,6 +451,27 @@ class Scenario:
         idx = np.searchsorted(times, np.asarray(t) + 1e-9 * self.dt, side="right") - 1
         return vals[np.clip(idx, 0, len(times) - 1)]
 
+    def step_fields(self) -> dict[str, Any]:
+        """The fields of :class:`~lpvjax.sim.prepare.StepConfig` the scenario fixes (its static switches)."""
+        sat = self.saturation_bounds()
+        return {
+            "dt": float(self.dt),
+            "n_steps": self.n_steps,
+            "hold": self.hold_steps,
+            "noise": self.noisy,
+            "walk": self.walking,
+            "gust": self.gusty,
+            "wind": self.wind is not None,
+            "state_feedback": self.state_feedback,
+            "input_rotation": self.input_rotation,
+            "integrator_init": self.integrator_init,
+            "estimate_init": self.estimate_init,
+            "saturation": None if sat is None else (tuple(sat[0].tolist()), tuple(sat[1].tolist())),
+            "n_faults": len(self.faults),
+            "reconfigure": self.reconfigure,
+            "events": bool(self.thrust_decay) or self.mass_step is not None,
+        }
+
     def saturation_bounds(self) -> tuple[np.ndarray, np.ndarray] | None:
         """``(lo, hi)`` arrays of the four physical inputs, or ``None`` when saturation is off."""
         if not self.saturation:

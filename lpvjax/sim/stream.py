@@ -94,8 +94,8 @@ class FolderSink:
                 part = {k: z[k] for k in z.files}
             res = assemble(plan, [part], start)
             res.meta = {
-                "tracked": plan.info["tracked"],
-                "sensors": plan.info["sensors"],
+                "tracked": list(plan.info.tracked),
+                "sensors": list(plan.info.sensors),
                 "incidence": np.asarray(design_arrays(run.design)["incidence"]).tolist(),
                 "eval_start": plan.scenario.eval_start,
                 "horizon": plan.scenario.horizon,

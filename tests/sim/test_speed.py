@@ -24,8 +24,8 @@ def _floats(df):
 def test_default_design_collapses_to_one_vertex_and_matches_the_polytopic_run():
     d = real_design()
     _, info = prepare_design(d)
-    c = info["collapse"]
-    assert info["h"] == 1 and c["collapsed"] and c["h_design"] == 3 and c["max_rel"] <= c["rtol"] == 1e-12
+    c = info.collapse
+    assert info.h == 1 and c["collapsed"] and c["h_design"] == 3 and c["max_rel"] <= c["rtol"] == 1e-12
     sc = Scenario.from_dict(SHORT)
     a = simulate(d, sc, n=3, seed=1, traces=2)
     b = simulate(d, sc, n=3, seed=1, traces=2, collapse=False)
@@ -39,9 +39,7 @@ def test_default_design_collapses_to_one_vertex_and_matches_the_polytopic_run():
     # traces still report the design's three scheduling weights (Eq. 47 of the scheduling yaw)
     rho = a.traces["rho"]
     assert rho.shape == (2, a.traces["t"].size, 3)
-    ref = np.asarray(
-        scheduling(a.traces["psi_s"], np.asarray(d.arrays["psi_vertices"], float), info["sigma"])
-    )
+    ref = np.asarray(scheduling(a.traces["psi_s"], np.asarray(d.arrays["psi_vertices"], float), info.sigma))
     np.testing.assert_allclose(rho, ref, rtol=0, atol=1e-15)
     np.testing.assert_allclose(rho, b.traces["rho"], rtol=0, atol=1e-12)
 
@@ -49,7 +47,7 @@ def test_default_design_collapses_to_one_vertex_and_matches_the_polytopic_run():
 def test_distinct_vertices_keep_the_polytopic_path():
     d = cached_stub()  # Riccati gains differ per vertex
     D, info = prepare_design(d)
-    assert info["h"] == 3 and not info["collapse"]["collapsed"] and info["collapse"]["max_rel"] > 1e-3
+    assert info.h == 3 and not info.collapse["collapsed"] and info.collapse["max_rel"] > 1e-3
     D2, _ = prepare_design(d, collapse=False)
     for x, y in zip(D, D2):
         np.testing.assert_array_equal(x, y)

@@ -49,8 +49,8 @@ def test_fault_directions_are_the_residual_jumps_of_the_prepared_step():
     d = cached_stub()
     V = fault_directions(d.arrays)
     D, info = prepare_design(d)
-    h, m, p = info["h"], info["m"], info["p"]
-    iy = info["n_obs"] + info["t"]
+    h, m, p = info.h, info.m, info.p
+    iy = info.n_obs + info.t
     M1 = np.asarray(D.M1)
     for k in range(p):
         block = M1[iy : iy + p, h * m + k * (p - 1) : h * m + (k + 1) * (p - 1)]  # y -> r^k (row convention)
