@@ -118,7 +118,7 @@ def fake_runner(
         tab[f"r{k}_ppeak_pre"] = pre[:, k]
         tab[f"r{k}_ppeak_post"] = post[:, k]
         tab[f"r{k}_early"] = early[:, k]
-    for j, s in enumerate(SENSORS):  # the detector calibration moments (lpvjax.sim.detectors)
+    for j, s in enumerate(SENSORS):  # the detector calibration moments (lpvjax.sim.blocks.detector)
         tab[f"cal_rmean_{s}"] = np.full(n, 0.1 * (j + 1))
         tab[f"cal_rsq_{s}"] = np.full(n, 0.02 * (j + 1) ** 2)
         tab[f"cal_isq_{s}"] = np.full(n, 0.04)

@@ -25,7 +25,7 @@ from ..errors import ConfigError, SynthesisError
 from ..io import atomic_write_json, atomic_write_table, clean_stale_temps, config_hash, recover_output_sets
 from ..progress import Progress, reporting
 from ..sim import Scenario, threshold_grid
-from ..sim.detectors import DETECTORS
+from ..sim.blocks.detector import DETECTORS
 from .decisions.metrics import cell_metrics
 from .decisions.points import CELL_KEYS, SWEEP_DTYPE, Point, detectors_runner, simulate_point
 from .decisions.rules import fault_directions

@@ -3,7 +3,7 @@
 One row per realization: the primary fault's parameters (and every slot's when there are several), the
 split, the status, the largest tilt before and after the split, the realization's plant
 (:mod:`lpvjax.sim.uncertainty`), the per-flight pre-window moments that calibrate the baseline detectors
-(:mod:`lpvjax.sim.detectors`) and, with the on-line supervisor, its decision.
+(:mod:`lpvjax.sim.blocks.detector`) and, with the on-line supervisor, its decision.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from .detectors import MOMENT_COLUMNS
+from .blocks.detector import MOMENT_COLUMNS
 from .faults import FAULT_TYPES, NONE
 from .plan import Plan
 from .residuals import Alarms, Peaks

@@ -32,9 +32,9 @@ from ..io import atomic_savez, config_hash, versions
 from ..progress import Progress, ambient
 from ..runtime import resolve_devices
 from .assemble import assemble
+from .blocks.detector import check_calibration
 from .cache import COMPILE_CACHE, CompileCache
 from .chunks import open_store, read_chunk
-from .detectors import check_calibration
 from .faults import onset_step, to_params
 from .grid import threshold_grid
 from .options import SimOptions
@@ -93,7 +93,7 @@ def make_plan(
     ``onset_noise = (mean, std)``: the fault-free onset statistics of tuned thresholds, which the on-line
     supervisor needs (``reconfigure`` not ``"off"``; column 0 of ``thresholds`` is its operating point).
     ``calibration``: the baseline detector's (``options.detector`` not ``"gos"``,
-    :func:`lpvjax.sim.detectors.calibrate`).
+    :func:`lpvjax.sim.blocks.detector.calibrate`).
 
     Raises
     ------
@@ -423,7 +423,7 @@ def simulate(
         needed by the on-line supervisor (``reconfigure`` not ``"off"``), ignored otherwise.
     calibration : dict, optional
         A baseline detector's calibration (``options.detector`` not ``"gos"``; keys ``r_mean``, ``r_std``,
-        ``innov_rms`` from :func:`lpvjax.sim.detectors.calibrate` of fault-free flights).
+        ``innov_rms`` from :func:`lpvjax.sim.blocks.detector.calibrate` of fault-free flights).
 
     Returns
     -------

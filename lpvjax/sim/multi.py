@@ -1,6 +1,6 @@
 """Several detectors in one flight: the flights are simulated once and every detector's accumulators filled.
 
-A run of one detector computes the statistics of all of them and selects one (:mod:`lpvjax.sim.detectors`), so
+A run of one detector computes the statistics of all of them and selects one (:mod:`lpvjax.sim.blocks.detector`), so
 scoring three detectors on the same flights used to fly them three times.  :func:`simulate_detectors` flies them
 once: the static configuration names the detectors (``StepConfig.detectors``), the detector block computes each
 statistic and the evaluation block folds each into its own accumulators (a leading detector axis, vmapped), with
@@ -25,8 +25,8 @@ from ..choices import Detector, Reconfigure
 from ..errors import ConfigError
 from ..io import config_hash
 from ..progress import Progress
+from .blocks.detector import DETECTORS, check_calibration
 from .cache import CompileCache
-from .detectors import DETECTORS, check_calibration
 from .driver import Run, Tally, assemble, drive, make_plan, run_meta, simulate, simulate_traces
 from .grid import threshold_grid
 from .options import SimOptions
@@ -54,7 +54,7 @@ def multi_plan(
     Parameters
     ----------
     detectors : sequence of str
-        Two or more distinct names of :data:`~lpvjax.sim.detectors.DETECTORS`.
+        Two or more distinct names of :data:`~lpvjax.sim.blocks.detector.DETECTORS`.
     thresholds : sequence
         Per detector, what :func:`~lpvjax.sim.driver.simulate` takes as ``thresholds``; every grid must have
         the same number of columns.
@@ -133,7 +133,7 @@ def simulate_detectors(
     thresholds : sequence
         Per detector, its ``thresholds`` (grids of the same width).
     calibration : dict, optional
-        The baselines' calibration (:func:`lpvjax.sim.detectors.calibrate`).
+        The baselines' calibration (:func:`lpvjax.sim.blocks.detector.calibrate`).
     chunk_dir, progress, cache, log
         As :func:`~lpvjax.sim.driver.simulate` (the chunks of a pass hold every detector; resumable).
 

@@ -8,7 +8,7 @@ import math
 from ..checks import check_count, check_int, check_seed
 from ..errors import ConfigError
 from ..limits import MAX_KEY_SEED
-from .detectors import DEFAULT_DRIFT, DETECTORS
+from .blocks.detector import DEFAULT_DRIFT, DETECTORS
 from .prepare import LAYOUTS
 
 __all__ = ["SimOptions", "DEFAULT_PERSISTENCE", "DTYPES"]
@@ -43,7 +43,7 @@ class SimOptions:
         ``None``: every local device (on CPU, the host devices :func:`lpvjax.runtime.configure` exposed, one
         per core by default).  Results do not depend on it.
     detector : {"gos", "innovation", "cusum"}
-        The detection statistic the alarms are raised on (:mod:`lpvjax.sim.detectors`; traced: one compiled
+        The detection statistic the alarms are raised on (:mod:`lpvjax.sim.blocks.detector`; traced: one compiled
         simulator for every detector): the GOS
         residual norms (the paper), or a baseline; the baselines need a calibration
         (``simulate(..., calibration=...)``).

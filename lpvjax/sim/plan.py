@@ -14,8 +14,8 @@ import numpy as np
 
 from ..choices import Detector, Residuals
 from .blocks import select
+from .blocks.detector import DETECTORS
 from .cache import CompileCache
-from .detectors import DETECTORS
 from .options import SimOptions
 from .prepare import DesignInfo, SimDesign, StepConfig
 from .scenarios import Scenario
@@ -52,7 +52,7 @@ class Plan:
     padded: int = 0  # compiled batch size: chunk rounded up to a multiple of ROW_BLOCK * devices
     #: Supervisor inputs (reconfigure != "off"): fault directions (p, p), onset mean and std (p,).
     supervisor: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
-    #: Detector calibration (mu, scale) (:func:`lpvjax.sim.detectors.check_calibration`); (D, p) each with
+    #: Detector calibration (mu, scale) (:func:`lpvjax.sim.blocks.detector.check_calibration`); (D, p) each with
     #: ``cfg.detectors`` (:mod:`lpvjax.sim.multi`), as ``thresholds`` is then (D, p, J).
     detector_cal: tuple[np.ndarray, np.ndarray] | None = None
 

@@ -97,7 +97,7 @@ def reference_run(
 
     With ``scenario.reconfigure`` not ``"off"`` the on-line supervisor of :mod:`lpvjax.sim.supervisor` is
     written again here (operating thresholds: column 0 of ``thresholds``; ``onset_noise = (mean, std)``).
-    ``detector`` (with ``calibration``, :mod:`lpvjax.sim.detectors`) chooses the statistic the evaluation
+    ``detector`` (with ``calibration``, :mod:`lpvjax.sim.blocks.detector`) chooses the statistic the evaluation
     scores; the plant parameters, white and random-walk sensor errors and the gust of
     :mod:`lpvjax.sim.uncertainty` are applied from their equations.
 
@@ -349,7 +349,7 @@ def _np_residuals(c, st, y):
 
 
 def _np_statistic(c, st, r, innov, k):
-    """The detector's statistic (lpvjax.sim.detectors)."""
+    """The detector's statistic (lpvjax.sim.blocks.detector)."""
     if c.detector == Detector.INNOVATION:
         return np.abs(innov) * c.det_sc
     if c.detector == Detector.CUSUM:

@@ -24,7 +24,7 @@ Nothing of size ``N x steps`` is stored: per realization the scan carries
   excursion a fault kicks the vehicle into, paper-notes §20);
 * ``mom`` (3, p): over the pre window, the sums of the GOS residual norms, of their squares and of the
   squared innovations of the main observer (the calibration of the baseline detectors,
-  :mod:`lpvjax.sim.detectors`).
+  :mod:`lpvjax.sim.blocks.detector`).
 
 The statistic the alarms, peaks and persistence are computed on is the detector's (the residual norms
 for the GOS).

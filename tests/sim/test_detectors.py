@@ -1,11 +1,11 @@
-"""The detection statistics and their calibration (lpvjax.sim.detectors) against closed forms."""
+"""The detection statistics and their calibration (lpvjax.sim.blocks.detector) against closed forms."""
 
 import numpy as np
 import pandas as pd
 import pytest
 
 from lpvjax.errors import ConfigError
-from lpvjax.sim.detectors import DETECTORS, calibrate, check_calibration, statistic
+from lpvjax.sim.blocks.detector import DETECTORS, calibrate, check_calibration, statistic
 
 S = ["x", "y", "z", "psi"]
 

@@ -2,7 +2,7 @@
 
 A sweep with ``[grid] detector = ["gos", "innovation", "cusum"]`` flies every cell's realizations once per
 detector with the same seed: the flights (disturbance, faults, plant) are the same, only the statistic the
-alarms are raised on differs (:mod:`lpvjax.sim.detectors`), each tuned to the same false-alarm target.  So the
+alarms are raised on differs (:mod:`lpvjax.sim.blocks.detector`), each tuned to the same false-alarm target.  So the
 comparison is paired (common random numbers):
 
 * detection rate: McNemar on the flights evaluable under both (valid and not pre-alarmed in both);

@@ -51,7 +51,7 @@ class Point:
 
     A fault-free point with a finite ``onset`` is a *twin*: its flights are split at ``onset`` (the
     scenario's ``split_at``) so that they are scored over the same post-onset window as the faulty
-    points with that onset.  ``detector`` is the detection statistic (:mod:`lpvjax.sim.detectors`): the
+    points with that onset.  ``detector`` is the detection statistic (:mod:`lpvjax.sim.blocks.detector`): the
     GOS residuals, or a baseline scored on the same flights.
     """
 
@@ -125,7 +125,7 @@ def simulate_point(
         Fault-free onset statistics of the tuned thresholds, for the on-line supervisor of a scenario
         that reconfigures (``reconfigure``; column 0 of ``thresholds`` is its operating point).
     calibration : dict, optional
-        A baseline detector's calibration (:func:`lpvjax.sim.detectors.calibrate`).
+        A baseline detector's calibration (:func:`lpvjax.sim.blocks.detector.calibrate`).
     dtype : str
         Precision of the simulation (the sweep's ``--dtype``; default :data:`SWEEP_DTYPE`).
     """

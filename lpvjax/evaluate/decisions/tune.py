@@ -47,7 +47,7 @@ from ...checks import check_int
 from ...errors import ConfigError
 from ...io import atomic_write_json, read_config_text, versions
 from ...progress import Progress, reporting
-from ...sim.detectors import TEXTBOOK_GATE, calibrate
+from ...sim.blocks.detector import TEXTBOOK_GATE, calibrate
 from ..stats import one_sided_bounds
 from . import thresholds as th
 from .points import Point, fault_free, point_scenario, simulate_point
@@ -144,7 +144,7 @@ def tune(
         One progress bar over the tuning and validation flights (rate and ETA without compile time); the
         simulator finds it through :func:`lpvjax.progress.reporting`.
     detector : str
-        The detection statistic (:mod:`lpvjax.sim.detectors`); a baseline needs ``calibration``.
+        The detection statistic (:mod:`lpvjax.sim.blocks.detector`); a baseline needs ``calibration``.
     det_calibration : dict, optional
         A baseline's calibration (``payload["detector_calibration"]`` of the GOS thresholds tuned on the same
         loop).  The GOS payload records one from its own tuning flights.
@@ -320,7 +320,7 @@ def _tuned_payload(
     }
     sensors = list(meta.get("sensors") or getattr(design, "sensors", []))
     if detector == "gos" and sensors and f"cal_rmean_{sensors[0]}" in res.table:
-        # the baselines' calibration, from these fault-free flights (lpvjax.sim.detectors)
+        # the baselines' calibration, from these fault-free flights (lpvjax.sim.blocks.detector)
         payload["detector_calibration"] = calibrate(res.table, sensors) | {"n": int(n), "seed": int(seed)}
     elif detector != "gos":
         payload["detector_calibration"] = det_calibration

@@ -21,7 +21,7 @@ from ...checks import check_count, sensor_index
 from ...errors import ConfigError
 from ...io import config_hash, read_config_text
 from ...sim import DEFAULT_SCALES, FAULT_TYPES
-from ...sim.detectors import DETECTORS
+from ...sim.blocks.detector import DETECTORS
 from ..decisions.points import SWEEP_DTYPE, Point, fault_free_twin
 from ..decisions.rules import RULES
 from ..decisions.thresholds import CORRECTIONS
