@@ -164,9 +164,9 @@ def _onset_noise(thr_file: dict, args: argparse.Namespace):
 
 def verify(design) -> None:
     """Refuse a design that fails its certificates (DesignFileError naming the checks)."""
-    from ..design.certificates import verify_arrays
+    from ..design.certificates import verify_design
 
-    rep = verify_arrays(design.arrays, design.meta)
+    rep = verify_design(design)
     if not rep.ok:
         details = "; ".join(f"{c.name}: {c.detail}" for c in rep.checks if not c.ok)
         raise DesignFileError(
@@ -187,7 +187,9 @@ def _differences(old: dict, new: dict) -> str:
 
 def _guard_existing(out: Path, chash: str, force: bool, conf: dict | None = None) -> None:
     """Refuse (unless ``force``) to replace a result or chunks of another configuration in ``out``; the message
-    names what differs from ``conf`` (this run's configuration)."""
+    names what differs from ``conf`` (this run's configuration), or says that an older lpvjax made them."""
+    from ..sim.plan import CHUNK_LAYOUT
+
     found = []
     for f, what in ((out / "run.json", "a result"), (out / "chunks" / "config.json", "unfinished chunks")):
         if f.exists():
@@ -202,6 +204,8 @@ def _guard_existing(out: Path, chash: str, force: bool, conf: dict | None = None
     if not force:
         f, what, old = found[0]
         m = old.get("config", old)
+        if isinstance(m, dict) and m.get("chunk_layout") != CHUNK_LAYOUT:
+            raise ConfigError(f"--out {out} was made by an older version of lpvjax; re-run with --force")
         diff = _differences(m, conf or {})
         desc = (
             f"differs in {diff}"
@@ -303,12 +307,8 @@ def run(args: argparse.Namespace) -> int:
         from ..evaluate.decisions.isolation import decide
 
         gos = detector == "gos"
-        kw = (
-            {"directions": fault_directions(design.arrays), "noise": noise}
-            if args.rule == "directional"
-            else {}
-        )
-        inc = design.arrays["incidence"]
+        kw = {"directions": fault_directions(design), "noise": noise} if args.rule == "directional" else {}
+        inc = design.incidence
 
         def decide_rows(r):  # row-wise: decided chunk by chunk as the result is written
             if not gos:  # detection on any statistic, isolation by the baseline's textbook reading

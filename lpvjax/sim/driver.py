@@ -605,6 +605,7 @@ def run_meta(run: Run, view: Plan, chash: str, tally: Tally) -> dict:
         "scenario_name": view.scenario.name,
         "design_hash": view.design_hash,
         "config_hash": chash,
+        "chunk_layout": CHUNK_LAYOUT,
         "residuals": view.cfg.residuals,
         "sensors": list(view.info.sensors),
         "tracked": list(view.info.tracked),

@@ -74,7 +74,7 @@ def onset_response(result: Any, threshold_column: int = 0, anchor: str = "alarm"
     Raises
     ------
     ConfigError
-        An unknown anchor, or ``"alarm"`` for a result written before the simulator recorded it.
+        An unknown anchor, or ``"alarm"`` for a result without the alarm-anchored onset response.
     """
     if anchor not in ANCHORS:
         raise ConfigError(f"anchor: expected one of {', '.join(ANCHORS)}, got {anchor!r}")
@@ -296,7 +296,7 @@ def decide(
     if incidence is None:
         incidence = (getattr(result, "meta", {}) or {}).get("incidence")
         if incidence is None:
-            raise ConfigError("incidence: pass the design's incidence matrix (design.arrays['incidence'])")
+            raise ConfigError("incidence: pass the design's incidence matrix (design.incidence)")
     early = onset_response(result, threshold_column, anchor) if rule == "directional" else None
     a = decision_arrays(
         table,

@@ -71,7 +71,7 @@ def load_run(path: str | Path, window: float = 2.0) -> pd.DataFrame:
 
 def run_seed(path: str | Path) -> int | None:
     """The seed of a run's flights: a simulate folder's ``run.json``, a sweep's ``manifest.json`` (recorded
-    since issue 22); ``None`` when the folder does not say."""
+    there); ``None`` when the folder does not say."""
     p = Path(path)
     for name in ("run.json", "manifest.json"):
         try:
@@ -135,7 +135,7 @@ def compare_tables(a: pd.DataFrame, b: pd.DataFrame, level: float = 0.95, seed: 
     faster), ``delay_p`` (signed-rank p-value) and ``delay_test``.
     """
     rows = []
-    # tables from before the pre-alarmed category: no flight is set apart; from before the detector axis: the GOS's
+    # a table without the pre-alarmed column sets no flight apart; one without a detector column is the GOS's
     a, b = (t if "pre_alarmed" in t else t.assign(pre_alarmed=False) for t in (a, b))
     a, b = (t if "detector" in t else t.assign(detector="gos") for t in (a, b))
     a, b = (t.assign(disturbance=t["disturbance"].fillna(-1.0)) if "disturbance" in t else t for t in (a, b))
