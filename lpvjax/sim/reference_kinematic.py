@@ -17,9 +17,8 @@ import numpy as np
 from ..choices import Residuals
 from ..design import kinematic as kin
 from .aero import rotation_np
+from .blocks.imu import imu_normals, imu_params, parse_imu_table, specific_force_np, tilt_normals
 from .events import event_params, mass_factor_np, thrust_factor_np
-from .imu import imu_normals, imu_params, specific_force_np, tilt_normals
-from .scenario_parts import parse_imu_table
 from .uncertainty import PLANT_FIELDS
 
 __all__ = ["setup", "plant_at", "init", "residuals", "update"]

@@ -5,7 +5,7 @@
 (:mod:`lpvjax.sim.events`).
 
 ``[imu]`` (read only by a design with ``residuals = "imu"``; without the table such a design flies the
-``px4_sitl`` preset): the figures of :func:`lpvjax.sim.imu.parse_imu` plus the attitude-estimate error the
+``px4_sitl`` preset): the figures of :func:`lpvjax.sim.blocks.imu.parse_imu` plus the attitude-estimate error the
 kinematic filters rotate by, ``tilt_std`` (rad, per angle psi, theta, phi) and ``tilt_tau`` (s)::
 
     [imu]
@@ -17,14 +17,13 @@ kinematic filters rotate by, ``tilt_std`` (rad, per angle psi, theta, phi) and `
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from typing import Any
 
 from ..errors import ConfigError
+from .blocks.imu import TILT_DEFAULT, imu_table_to_obj, parse_imu_table
 from .distributions import number
 from .events import parse_mass_step, parse_thrust_decay
-from .imu import parse_imu
 from .uncertainty import parse_gust, parse_levels
 from .wind import parse_wind
 
@@ -41,8 +40,6 @@ DISTURBANCE_KEYS = (
     "thrust_decay",
     "mass_step",
 )
-#: Attitude-estimate error of the default IMU table (project choice, docs/robust.md): 0.3 deg, 30 s.
-TILT_DEFAULT = {"tilt_std": 0.3 * math.pi / 180.0, "tilt_tau": 30.0}
 
 
 def parse_disturbance(obj: Any) -> dict[str, Any]:
@@ -75,33 +72,3 @@ def parse_disturbance(obj: Any) -> dict[str, Any]:
             raise ConfigError(f"scenario.disturbance.hold_steps must be an integer >= 1, got {h!r}")
         kw["hold_steps"] = h
     return kw
-
-
-def parse_imu_table(obj: Any, field: str = "scenario.imu") -> tuple[tuple[str, Any], ...]:
-    """An ``[imu]`` table as a hashable tuple of ``(figure, value)``: every IMU figure per axis, the tilt error."""
-    if not isinstance(obj, Mapping):
-        raise ConfigError(
-            f'{field} must be a table {{preset = "px4_sitl", accel_noise = ..., tilt_std = ...}}'
-        )
-    rest = {k: v for k, v in obj.items() if k not in TILT_DEFAULT}
-    figs = parse_imu(rest, field)
-    out = [(k, tuple(v)) for k, v in figs.items()]
-    for k, default in TILT_DEFAULT.items():
-        v = obj.get(k, default)
-        if (
-            isinstance(v, bool)
-            or not isinstance(v, (int, float))
-            or not math.isfinite(v)
-            or v < 0
-            or (k == "tilt_tau" and v <= 0)
-        ):
-            raise ConfigError(
-                f"{field}.{k} must be a finite number {'> 0' if k == 'tilt_tau' else '>= 0'}, got {v!r}"
-            )
-        out.append((k, float(v)))
-    return tuple(out)
-
-
-def imu_table_to_obj(table: tuple[tuple[str, Any], ...]) -> dict[str, Any]:
-    """The TOML layout of :func:`parse_imu_table`'s result (round-trips)."""
-    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in table}

@@ -1,4 +1,4 @@
-"""The IMU measurement model of lpvjax.sim.imu (closed forms, fixed seeds, x64 by conftest)."""
+"""The IMU measurement model of lpvjax.sim.blocks.imu (closed forms, fixed seeds, x64 by conftest)."""
 
 import math
 
@@ -9,7 +9,7 @@ import pytest
 
 from lpvjax.design.model import QuadrotorParams, dynamics
 from lpvjax.errors import ConfigError
-from lpvjax.sim import imu
+from lpvjax.sim.blocks import imu
 
 NOM = QuadrotorParams()
 
@@ -40,8 +40,8 @@ def test_measure_without_errors_reads_the_truth():
     prm = imu.imu_params(imu.parse_imu({"preset": "ideal"}), dt=0.01)
     x = np.concatenate([np.zeros(3), [0.2, 0.1, -0.1], [1.0, 0.0, 0.0], [0.01, -0.02, 0.03]])
     xdot = np.asarray(dynamics(x, NOM.hover_input(), NOM))
-    b, y = imu.measure(
-        prm, imu.init(prm, jnp.ones(6)), jnp.asarray(x), jnp.asarray(xdot), NOM.g, jnp.ones(12)
+    b, y = imu.measure_state(
+        prm, imu.turn_on(prm, jnp.ones(6)), jnp.asarray(x), jnp.asarray(xdot), NOM.g, jnp.ones(12)
     )
     np.testing.assert_array_equal(np.asarray(b), 0.0)
     np.testing.assert_allclose(np.asarray(y[3:]), x[9:12], rtol=0, atol=1e-15)  # gyro: p, q, r
@@ -51,9 +51,9 @@ def test_measure_without_errors_reads_the_truth():
 def _run(prm, f_b, omega, n0, normals):
     def one(n0_, nk):
         def body(b, xs):
-            return imu.update(prm, b, *xs)
+            return imu.measurement(prm, b, *xs)
 
-        return jax.lax.scan(body, imu.init(prm, n0_), (f_b, omega, nk))[1]
+        return jax.lax.scan(body, imu.turn_on(prm, n0_), (f_b, omega, nk))[1]
 
     return jax.jit(jax.vmap(one))(n0, normals)
 
