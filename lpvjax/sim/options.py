@@ -6,6 +6,7 @@ import dataclasses
 import math
 
 from ..checks import check_count, check_int, check_seed
+from ..choices import Detector
 from ..errors import ConfigError
 from ..limits import MAX_KEY_SEED
 from .blocks.detector import DEFAULT_DRIFT, DETECTORS
@@ -76,7 +77,7 @@ class SimOptions:
     devices: int | None = None
     early_window: float = 0.1
     collapse: bool = True
-    detector: str = "gos"
+    detector: str = Detector.GOS
     cusum_drift: float = DEFAULT_DRIFT
 
     def __post_init__(self) -> None:

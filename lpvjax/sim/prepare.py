@@ -14,7 +14,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from ..choices import InputRotation, Layout, Residuals, StateFeedback
+from ..choices import InputRotation, Layout, Reconfigure, Residuals, StateFeedback
 from ..design import kinematic as kin
 from ..design.consistency import inconsistencies
 from ..design.file import Design
@@ -79,7 +79,7 @@ class StepConfig:
     J: int
     dtype: str
     layout: str
-    reconfigure: str = "off"  # on-line supervisor: "off", "bank", "accommodate" (lpvjax.sim.supervisor)
+    reconfigure: str = Reconfigure.OFF  # on-line supervisor (lpvjax.sim.blocks.supervisor)
     walk: bool = False  # random-walk sensor error on (its levels are traced: Shared.walk_std)
     gust: bool = False  # Gauss-Markov wind gust on (its coefficients are traced)
     wind: bool = False  # Dryden wind through rotor drag on (per-realization traced parameters)

@@ -83,7 +83,7 @@ def reference_run(
     plant: str = "nonlinear",
     early_window: float = 0.1,
     onset_noise: tuple | None = None,
-    detector: str = "gos",
+    detector: str = Detector.GOS,
     calibration: dict | None = None,
     cusum_drift: float = 0.5,
 ) -> dict[str, Any]:
@@ -95,7 +95,7 @@ def reference_run(
     with the design input applied exactly: on it the GOS residuals are
     exactly decoupled from the input and from the sensor each member omits.
 
-    With ``scenario.reconfigure`` not ``"off"`` the on-line supervisor of :mod:`lpvjax.sim.supervisor` is
+    With ``scenario.reconfigure`` not ``"off"`` the on-line supervisor of :mod:`lpvjax.sim.blocks.supervisor` is
     written again here (operating thresholds: column 0 of ``thresholds``; ``onset_noise = (mean, std)``).
     ``detector`` (with ``calibration``, :mod:`lpvjax.sim.blocks.detector`) chooses the statistic the evaluation
     scores; the plant parameters, white and random-walk sensor errors and the gust of
@@ -222,7 +222,7 @@ def _setup(
     ]
     c.Kc = A["controller_K"]
     c.N0, c.G0, c.L0, c.T2 = A["observer_N"], A["observer_G"], A["observer_L"], A["observer_T2"]
-    c.rc = getattr(scenario, "reconfigure", "off")
+    c.rc = getattr(scenario, "reconfigure", Reconfigure.OFF)
     if c.rc != Reconfigure.OFF:  # the on-line supervisor (lpvjax.sim.supervisor)
         c.Vd = fault_directions(A)
         c.s_mu, c.s_sd = (np.asarray(v, float) for v in onset_noise)

@@ -60,7 +60,7 @@ STATE_FEEDBACK = ("estimated", "true")
 INPUT_ROTATION = ("measured", "estimated", "yaw_observer", "true")
 ESTIMATE_INIT = ("fixed", "measured")
 #: On-line reconfiguration (lpvjax.sim.supervisor): none, or to the GOS bank member without the isolated sensor.
-RECONFIGURE = ("off", "bank", "accommodate", "replace")
+RECONFIGURE = tuple(r.value for r in Reconfigure)
 #: Where the scalar disturbance d enters: the sensors (D_d d, Eq. 33) and the dynamics (R d, Eq. 3), or one of them
 #: (attribution studies).
 DISTURBANCE_ON = ("both", "sensors", "dynamics")
@@ -186,7 +186,7 @@ class Scenario:
     input_rotation: str = "yaw_observer"
     estimate_init: str = "measured"
     integrator_init: str = "bumpless"
-    reconfigure: str = "off"
+    reconfigure: str = Reconfigure.OFF
     x0: tuple[float, ...] = PAPER_X0
     xhat0: tuple[float, ...] = PAPER_XHAT0
     x0_spread: tuple[float, ...] = (0.0,) * N_STATES

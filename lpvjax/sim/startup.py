@@ -39,7 +39,7 @@ def startup_counts(res: SimResult, scenario: Scenario) -> tuple[int, np.ndarray]
     return int(sel.sum()), np.sum(tp <= band[:, None], axis=0)
 
 
-def stat_name(k: int, sensors: list[str] | None, detector: str = "gos") -> str:
+def stat_name(k: int, sensors: list[str] | None, detector: str = Detector.GOS) -> str:
     """Statistic ``k`` named as the report names it: r¬s for a GOS residual (or its CUSUM), the sensor's own
     normalized innovation for the innovation test; ``r<k>`` without sensor names."""
     if sensors is None or not 0 <= k < len(sensors):
@@ -65,7 +65,7 @@ def startup_message(
     worst = int(np.argmax(share))
     if share[worst] <= STARTUP_SHARE:
         return ""
-    name = stat_name(worst, sensors, detector or "gos")
+    name = stat_name(worst, sensors, detector or Detector.GOS)
     if getattr(scenario, "estimate_init", "measured") == "measured":
         fix = (
             "the estimate already starts from the measurements, so the transient is the loop's own (a "

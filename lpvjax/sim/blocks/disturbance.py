@@ -74,7 +74,7 @@ def init(ctx: Ctx, sig: Signals) -> tuple[tuple, Signals]:
 def update(ctx: Ctx, st: tuple, sig: Signals) -> tuple[tuple, Signals]:
     """``d_k`` from the sample's uniform."""
     return st, sig._replace(
-        d=sample(ctx.cfg, ctx.P.disturbance, ctx.real, ctx.k, ctx.draws[NAME], sig.x.dtype)
+        d=sample(ctx.cfg, ctx.P.disturbance, ctx.real, ctx.k, ctx.draws.get(NAME), sig.x.dtype)
     )
 
 

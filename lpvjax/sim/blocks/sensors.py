@@ -112,8 +112,8 @@ def update(ctx: Ctx, st: State | tuple, sig: Signals) -> tuple[State | tuple, Si
         ctx.t,
         ctx.real,
         sig.d,
-        st.stuck if cfg.n_faults else None,
-        ctx.draws[NAME],
+        st.stuck if isinstance(st, State) else None,
+        ctx.draws.get(NAME),
         sig.b,
     )
     return (State(stuck=stuck) if cfg.n_faults else ()), sig._replace(y_raw=y, y=y, y_res=y, f=f)
