@@ -4,7 +4,7 @@ Frames (:mod:`lpvjax.design.model`): the translational state ``[u0, v0, w0] = x[
 velocity (the derivative of the position, ``z`` down) and ``(psi, theta, phi) = x[3:6]`` the ZYX Euler angles,
 so the body-to-world rotation is ``R = Rz(psi) Ry(theta) Rx(phi)`` (its third column is the thrust direction of
 Eq. 3: ``du0/dt = -(c_phi c_psi s_theta + s_phi s_psi) u1 / m``).  The drag is computed on the airspeed
-``v_rel = v - w`` (``w`` the world-frame wind velocity of :mod:`lpvjax.sim.dryden`) and returned in the world
+``v_rel = v - w`` (``w`` the world-frame wind velocity of :mod:`lpvjax.sim.blocks.wind`) and returned in the world
 frame, where it adds to ``du0/dt, dv0/dt, dw0/dt`` like the plant's other accelerations::
 
     a_drag = -R diag(c_xy, c_xy, c_z) R^T v_rel  -  k_q |v_rel| v_rel           (m/s^2)

@@ -33,6 +33,7 @@ from ..progress import Progress, ambient
 from ..runtime import resolve_devices
 from .assemble import assemble
 from .blocks.detector import check_calibration
+from .blocks.wind import wind_params
 from .cache import COMPILE_CACHE, CompileCache
 from .chunks import open_store, read_chunk
 from .faults import onset_step, to_params
@@ -53,7 +54,6 @@ from .scenarios import Scenario, load_scenario
 from .startup import startup_counts, startup_message
 from .step import STATUS, Init, RealInputs
 from .uncertainty import draw_plant, sensor_levels
-from .wind import wind_params
 
 __all__ = [
     "Plan",

@@ -52,7 +52,7 @@ from .blocks import (
     wind,
     yaw_observer,
 )
-from .dryden import DrydenParams, reference_sequence
+from .blocks.wind import DrydenParams, reference_sequence, turbulence_normals, wind_params
 from .faults import NONE
 from .reference_eqs import (
     np_fault,
@@ -67,7 +67,6 @@ from .reference_eqs import (
 )
 from .rng import disturbance_sequence, gust_sequence, noise_sequence, walk_sequence
 from .uncertainty import draw_plant, gust_coefficients, sensor_levels
-from .wind import turbulence_normals, wind_params
 
 STATUS = ("ok", "diverged", "nonfinite")
 

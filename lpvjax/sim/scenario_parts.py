@@ -1,7 +1,7 @@
 """Parts of a scenario's TOML layout parsed on their own: the ``[disturbance]`` table and the ``[imu]`` table.
 
 ``[disturbance]`` keys: ``amplitude``, ``on``, ``hold_steps``, ``noise_std``, ``walk_std``
-(:mod:`lpvjax.sim.uncertainty`), ``gust``, ``wind`` (:mod:`lpvjax.sim.wind`), ``thrust_decay`` and ``mass_step``
+(:mod:`lpvjax.sim.uncertainty`), ``gust``, ``wind`` (:mod:`lpvjax.sim.blocks.wind`), ``thrust_decay`` and ``mass_step``
 (:mod:`lpvjax.sim.events`).
 
 ``[imu]`` (read only by a design with ``residuals = "imu"``; without the table such a design flies the
@@ -22,10 +22,10 @@ from typing import Any
 
 from ..errors import ConfigError
 from .blocks.imu import TILT_DEFAULT, imu_table_to_obj, parse_imu_table
+from .blocks.wind import parse_wind
 from .distributions import number
 from .events import parse_mass_step, parse_thrust_decay
 from .uncertainty import parse_gust, parse_levels
-from .wind import parse_wind
 
 __all__ = ["DISTURBANCE_KEYS", "TILT_DEFAULT", "parse_disturbance", "parse_imu_table", "imu_table_to_obj"]
 

@@ -40,6 +40,7 @@ from ..choices import Reconfigure, StateFeedback
 from ..design.model import N_STATES, STATE_NAMES
 from ..errors import ConfigError
 from ..io import read_config_text
+from .blocks.wind import WindSpec
 from .builtin_scenarios import (  # PAPER_*, RANDOM_MAGNITUDE: re-exported with the scenarios
     BUILTIN,
     PAPER_X0,
@@ -54,7 +55,6 @@ from .faults import FAULT_CODE, FAULT_TYPES, FIELDS, check_fault_arrays
 from .rng import scenario_uniforms
 from .scenario_parts import imu_table_to_obj, parse_disturbance, parse_imu_table
 from .uncertainty import levels_to_obj, parse_plant, plant_to_obj
-from .wind import WindSpec
 
 STATE_FEEDBACK = ("estimated", "true")
 INPUT_ROTATION = ("measured", "estimated", "yaw_observer", "true")
@@ -168,7 +168,7 @@ class Scenario:
         Gauss-Markov wind-gust acceleration (m/s^2, per axis x, y, z) and its correlation time (s); off when
         every ``gust_std`` is 0.
     wind : WindSpec or None
-        Dryden wind through rotor drag (:mod:`lpvjax.sim.wind`, docs/disturbances.md); ``None``: off.
+        Dryden wind through rotor drag (:mod:`lpvjax.sim.blocks.wind`, docs/disturbances.md); ``None``: off.
     plant : tuple
         Per-realization plant parameters (:func:`lpvjax.sim.uncertainty.parse_plant`); empty: nominal.
     saturation : dict
@@ -200,7 +200,7 @@ class Scenario:
     walk_std: float | tuple[tuple[str, float], ...] = 0.0
     gust_std: tuple[float, float, float] = (0.0, 0.0, 0.0)
     gust_tau: float = 1.0
-    wind: WindSpec | None = None  # Dryden turbulence + mean wind through rotor drag (lpvjax.sim.wind)
+    wind: WindSpec | None = None  # Dryden turbulence + mean wind through rotor drag (lpvjax.sim.blocks.wind)
     plant: tuple = ()
     thrust_decay: float = 0.0  # 1/s, battery sag (lpvjax.sim.events)
     mass_step: tuple[float, float] | None = None  # (time s, relative change), payload (lpvjax.sim.events)

@@ -89,7 +89,7 @@ class RealInputs(NamedTuple):
     key_w: Any = None  # (2,) uint32, random-walk sensor error stream
     key_g: Any = None  # (2,) uint32, gust stream
     key_t: Any = None  # (2,) uint32, turbulence stream (lpvjax.sim.rng.TURBULENCE)
-    wind: Any = None  # lpvjax.sim.dryden.DrydenParams of the realization's wind (traced)
+    wind: Any = None  # lpvjax.sim.blocks.wind.DrydenParams of the realization's wind (traced)
     rotor: Any = None  # lpvjax.sim.aero.DragCoefficients of the realization (traced)
     key_i: Any = None  # (2,) uint32, IMU stream (lpvjax.sim.rng.IMU)
     key_a: Any = None  # (2,) uint32, attitude-estimate error stream (lpvjax.sim.rng.TILT)

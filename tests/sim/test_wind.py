@@ -10,7 +10,6 @@ from scipy.linalg import expm
 
 from lpvjax.design.model import QuadrotorParams, dynamics
 from lpvjax.errors import ConfigError
-from lpvjax.sim import dryden
 from lpvjax.sim.aero import (
     DragCoefficients,
     drag_acceleration,
@@ -19,7 +18,19 @@ from lpvjax.sim.aero import (
     rotation,
     rotation_np,
 )
-from lpvjax.sim.dryden import DrydenParams, autocorrelation, dryden_params, filter_matrices, low_altitude
+from lpvjax.sim.blocks import wind as dryden
+from lpvjax.sim.blocks.wind import (
+    DrydenParams,
+    autocorrelation,
+    draw_wind,
+    dryden_params,
+    effective_speed,
+    filter_matrices,
+    low_altitude,
+    parse_wind,
+    turbulence_normals,
+    wind_params,
+)
 from lpvjax.sim.events import (
     event_params,
     mass_factor,
@@ -31,7 +42,6 @@ from lpvjax.sim.events import (
 )
 from lpvjax.sim.plant import plant_dynamics
 from lpvjax.sim.uncertainty import nominal_plant
-from lpvjax.sim.wind import draw_wind, effective_speed, parse_wind, turbulence_normals, wind_params
 
 NOM = QuadrotorParams()
 KT = 1852.0 / 3600.0
@@ -109,7 +119,7 @@ def test_sample_std_and_autocorrelation_match_dryden():
         dt,
     )
     normals = np.random.default_rng(7).standard_normal((n, K, 5))
-    w = np.asarray(jax.jit(jax.vmap(dryden.sequence))(prm, jnp.asarray(normals)))
+    w = np.asarray(jax.jit(jax.vmap(dryden.turbulence_sequence))(prm, jnp.asarray(normals)))
     np.testing.assert_allclose(w.std(axis=(0, 1)), sigma, rtol=0.05)
     for lag_s in (1.0, 2.0, 5.0, 10.0):
         k = int(round(lag_s / dt))
@@ -127,11 +137,11 @@ def test_jax_sequence_matches_the_numpy_reference():
     assert normals.shape == (300, 5) and not np.array_equal(
         normals, turbulence_normals(seed=4, index=3, n_steps=300)
     )
-    got = np.asarray(jax.jit(dryden.sequence)(p, jnp.asarray(normals)))
+    got = np.asarray(jax.jit(dryden.turbulence_sequence)(p, jnp.asarray(normals)))
     np.testing.assert_allclose(got, dryden.reference_sequence(p, normals), rtol=0, atol=1e-12)
     # the one-step functions the loop uses give the same
-    x = dryden.init(p, normals[0])
-    x, w1 = dryden.update(p, x, normals[1])
+    x = dryden.turbulence_start(p, normals[0])
+    x, w1 = dryden.turbulence_step(p, x, normals[1])
     np.testing.assert_allclose(np.asarray(w1), got[1], rtol=0, atol=1e-14)
 
 
@@ -147,15 +157,15 @@ def test_mean_wind_rotation_and_speed_floor():
     )
     p = _one(prm, 1)
     # no turbulence: the wind is the mean wind, blowing toward +y (chi = 90 deg)
-    w = np.asarray(dryden.output(p, jnp.zeros(5)))
+    w = np.asarray(dryden.turbulence_output(p, jnp.zeros(5)))
     np.testing.assert_allclose(w, [0.0, d["mean_speed"][1], 0.0], atol=1e-15)
     # along-wind turbulence u = +1 sigma at chi = 90 deg is +y, cross-wind v is -x
     np.testing.assert_allclose(
-        np.asarray(dryden.output(p, jnp.array([1.0, 0, 0, 0, 0]))),
+        np.asarray(dryden.turbulence_output(p, jnp.array([1.0, 0, 0, 0, 0]))),
         [0.0, d["mean_speed"][1] + spec.sigma[0], 0.0],
         atol=1e-14,
     )
-    vx = np.asarray(dryden.output(p, jnp.array([0.0, 2.0, 0, 0, 0])))
+    vx = np.asarray(dryden.turbulence_output(p, jnp.array([0.0, 2.0, 0, 0, 0])))
     np.testing.assert_allclose(vx, [-spec.sigma[1], d["mean_speed"][1], 0.0], atol=1e-14)
 
 
