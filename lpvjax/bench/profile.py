@@ -38,6 +38,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from ..choices import Dtype, values
 from ..sim import blocks
 from ..sim.blocks import Stage, detector, disturbance, evaluation, imu, kinematic, sensors, yaw_observer
 from ..sim.driver import make_plan, pad_batch, realization_inputs
@@ -205,7 +206,7 @@ def run_profile(
     n: int = 2048,
     horizon: float = 60.0,
     chunk: int | None = None,
-    dtypes: tuple[str, ...] = ("float64", "float32"),
+    dtypes: tuple[str, ...] = values(Dtype),
     devices: int | None = None,
     repeat: int = 2,
     eval_start: float | None = None,

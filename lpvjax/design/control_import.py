@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from ..choices import Coordinates
 from ..errors import CertificateError, ConfigError
 from ..io import versions
 from .certificates import UNBIASED_RTOL, augmented_closed_loops, verify_arrays
@@ -376,7 +377,7 @@ def from_control(
     if observer is None and bank is None and controller is None:
         raise ConfigError("import: no observer, bank member or controller given; nothing to import")
     meta = dict(base.meta)
-    coords = meta.get("coordinates", "heading")
+    coords = meta.get("coordinates", Coordinates.HEADING)
     sensors, tracked = list(meta["sensors"]), list(meta["tracked"])
     new_observer, new_bank, new_controller = base.observer, list(base.bank), base.controller
     parts: list[str] = []

@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from ..choices import Coordinates, Residuals
 from ..errors import ConfigError, DesignFileError
 from ..io import atomic_savez, atomic_write_json, file_sha256
 from .consistency import inconsistencies
@@ -134,7 +135,7 @@ class DesignConfig:
         Overrides of the kinematic filters' design figures (:data:`lpvjax.design.kinematic.DEFAULT_FIGURES`).
     """
 
-    coordinates: str = "heading"
+    coordinates: str = Coordinates.HEADING
     psi_vertices: tuple[float, ...] = (-1.8, 1.8, 0.0)
     sigma: float = 0.8
     sensors: tuple[str, ...] = ("x", "y", "z", "psi")
@@ -148,7 +149,7 @@ class DesignConfig:
     yaw_disk: tuple[float, float] = (-2.0, 1.5)
     solver: str = "clarabel"
     params: QuadrotorParams = QuadrotorParams()
-    residuals: str = "paper"
+    residuals: str = Residuals.PAPER
     kinematic: dict | None = None
 
     def __post_init__(self) -> None:

@@ -528,7 +528,7 @@ def _tracked_matrix(a: Design, z: _Dims, sidx: list[int]) -> np.ndarray:
 
 
 def _supervisor_matrices(a: Design, z: _Dims, sel: list[np.ndarray]) -> dict[str, np.ndarray]:
-    """The supervisor's matrices (:mod:`lpvjax.sim.supervisor`): full-state bank estimates ``Mb``, unobserved parts
+    """The supervisor's matrices (:mod:`lpvjax.sim.blocks.supervisor`): full-state bank estimates ``Mb``, unobserved parts
     ``Pv``, the observer restart ``Smap``, ``Sy`` and the model ``Mdr`` (Eq. 4)."""
     h, n, m, p, n_obs = z.h, z.n, z.m, z.p, z.n_obs
     Mb = np.zeros((n_obs + p, p * n))

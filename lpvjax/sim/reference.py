@@ -222,7 +222,7 @@ def _setup(
     c.Kc = A["controller_K"]
     c.N0, c.G0, c.L0, c.T2 = A["observer_N"], A["observer_G"], A["observer_L"], A["observer_T2"]
     c.rc = getattr(scenario, "reconfigure", Reconfigure.OFF)
-    if c.rc != Reconfigure.OFF:  # the on-line supervisor (lpvjax.sim.supervisor)
+    if c.rc != Reconfigure.OFF:  # the on-line supervisor (lpvjax.sim.blocks.supervisor)
         c.Vd = fault_directions(A)
         c.s_mu, c.s_sd = (np.asarray(v, float) for v in onset_noise)
         c.s_c = thresholds[:, 0]

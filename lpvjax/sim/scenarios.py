@@ -59,7 +59,7 @@ from .uncertainty import levels_to_obj, parse_plant, plant_to_obj
 STATE_FEEDBACK = ("estimated", "true")
 INPUT_ROTATION = ("measured", "estimated", "yaw_observer", "true")
 ESTIMATE_INIT = ("fixed", "measured")
-#: On-line reconfiguration (lpvjax.sim.supervisor): none, or to the GOS bank member without the isolated sensor.
+#: On-line reconfiguration (lpvjax.sim.blocks.supervisor): none, or to the GOS bank member without the isolated sensor.
 RECONFIGURE = tuple(r.value for r in Reconfigure)
 #: Where the scalar disturbance d enters: the sensors (D_d d, Eq. 33) and the dynamics (R d, Eq. 3), or one of them
 #: (attribution studies).
@@ -146,7 +146,7 @@ class Scenario:
     integrator_init : {"bumpless", "zero"}
         ``eps(0) = -K2^-1 K1 x_fb(0)`` so that ``mu~(0) = 0`` (default, docs/interfaces.md), or 0.
     reconfigure : {"off", "bank", "accommodate", "replace"}
-        On-line fault tolerance (:mod:`lpvjax.sim.supervisor`): at the first alarm the controller holds the
+        On-line fault tolerance (:mod:`lpvjax.sim.blocks.supervisor`): at the first alarm the controller holds the
         model prediction, the directional rule isolates, then ``"bank"`` switches the feedback to the bank
         member without the isolated sensor, ``"accommodate"`` estimates that sensor's bias, subtracts it and
         restarts the observers, ``"replace"`` (IMU-driven residuals) replaces that sensor by its kinematic

@@ -19,8 +19,8 @@ same code, and its detection rate and delay are scored on the same flights (comm
   ``mu_0, sigma_0`` of each norm (calibrated) and the drift ``nu`` (default 0.5: tuned to a shift of one
   standard deviation, Page 1954); the alarm is ``g_k > h``.
 
-:data:`REGISTRY` holds each detector (keyed by :class:`lpvjax.choices.Detector`): its statistic of one sample
-and whether it needs a calibration.  In the loop the detector is a traced choice (``code``): every statistic is computed and one selected, so one
+:data:`REGISTRY` holds each detector's statistic of one sample, keyed by :class:`lpvjax.choices.Detector` (whose
+:data:`lpvjax.choices.DETECTORS` holds what the layers above know of it: label, calibration, isolation reading).  In the loop the detector is a traced choice (``code``): every statistic is computed and one selected, so one
 compiled simulator serves every detector.  The state is the CUSUM's ``g_{k-1}`` (carried for every detector for
 that reason).
 
@@ -38,6 +38,7 @@ import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 
+from ...choices import DETECTORS as DETECTOR_INFO
 from ...choices import Detector
 from ...errors import ConfigError
 from ..prepare import StepConfig
@@ -73,26 +74,23 @@ MOMENT_COLUMNS = ("cal_rmean", "cal_rsq", "cal_isq")
 
 
 class DetectorSpec(NamedTuple):
-    """One detector: its statistic of a sample and whether it needs a fault-free calibration."""
+    """One detector's statistic of a sample (its metadata: :data:`lpvjax.choices.DETECTORS`)."""
 
     name: Detector
     #: ``(r, innov, g, scale) -> (p,)``: from the residual norms, the innovation, the CUSUM ``g_k`` and the
     #: calibration's scale
     statistic: Callable[[Any, Any, Any, Any], Any]
-    calibrated: bool
 
 
-#: Every detector, in the order of their traced codes (``code = DETECTORS.index(name)``).
+#: Every detector's statistic, in the order of their traced codes (``code = DETECTORS.index(name)``).
 REGISTRY: dict[Detector, DetectorSpec] = {
-    Detector.GOS: DetectorSpec(Detector.GOS, lambda r, innov, g, scale: r, False),
-    Detector.INNOVATION: DetectorSpec(
-        Detector.INNOVATION, lambda r, innov, g, scale: jnp.abs(innov) * scale, True
-    ),
-    Detector.CUSUM: DetectorSpec(Detector.CUSUM, lambda r, innov, g, scale: g, True),
+    Detector.GOS: DetectorSpec(Detector.GOS, lambda r, innov, g, scale: r),
+    Detector.INNOVATION: DetectorSpec(Detector.INNOVATION, lambda r, innov, g, scale: jnp.abs(innov) * scale),
+    Detector.CUSUM: DetectorSpec(Detector.CUSUM, lambda r, innov, g, scale: g),
 }
 DETECTORS = tuple(REGISTRY)
 #: Detectors whose statistic needs fault-free calibration (the GOS tuning run's moments).
-CALIBRATED = tuple(d for d, spec in REGISTRY.items() if spec.calibrated)
+CALIBRATED = tuple(d for d in DETECTORS if DETECTOR_INFO[d].calibrated)
 _CUSUM = DETECTORS.index(Detector.CUSUM)
 #: CUSUM drift nu (in fault-free standard deviations of the residual norm).
 DEFAULT_DRIFT = 0.5
