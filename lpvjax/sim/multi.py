@@ -1,7 +1,7 @@
 """Several detectors in one flight: the flights are simulated once and every detector's accumulators filled.
 
-A run of one detector computes the statistics of all of them and selects one (:mod:`lpvjax.sim.detectors`), so
-scoring three detectors by three such runs flies the same flights thrice.  :func:`simulate_detectors` flies them
+A run of one detector computes the statistics of all of them and selects one (:mod:`lpvjax.sim.blocks.detector`),
+so scoring three detectors by three such runs flies the same flights thrice.  :func:`simulate_detectors` flies them
 once: the static configuration names the detectors (``StepConfig.detectors``), the detector block computes each
 statistic and the evaluation block folds each into its own accumulators (a leading detector axis, vmapped), with
 each detector's thresholds ``(D, p, J)`` and calibration ``(D, p)`` traced.  Every row is the arithmetic of a
@@ -21,31 +21,20 @@ from typing import Any
 
 import numpy as np
 
+from ..choices import Detector, Reconfigure
 from ..errors import ConfigError
 from ..io import config_hash
 from ..progress import Progress
+from .blocks.detector import DETECTORS, check_calibration
 from .cache import CompileCache
-from .chunks import open_store
-from .detectors import DETECTORS, check_calibration
-from .driver import (
-    _ChunkCounts,
-    _chunks,
-    _run_meta,
-    assemble,
-    flag_result,
-    make_plan,
-    run_reporting,
-    simulate,
-    simulate_traces,
-)
+from .driver import Run, Tally, assemble, drive, make_plan, run_meta, simulate, simulate_traces
 from .grid import threshold_grid
 from .options import SimOptions
 from .plan import Plan
 from .results import SimResult
 from .scenarios import Scenario, load_scenario
-from .step import STATUS
 
-__all__ = ["simulate_detectors", "multi_plan", "detector_part"]
+__all__ = ["simulate_detectors", "multi_plan", "detector_part", "DetectorSink"]
 
 #: Chunk outputs with a detector axis (the detector's accumulators); the flight's keys have none.
 DETECTOR_KEYS = ("peaks_", "alarms_")
@@ -65,7 +54,7 @@ def multi_plan(
     Parameters
     ----------
     detectors : sequence of str
-        Two or more distinct names of :data:`~lpvjax.sim.detectors.DETECTORS`.
+        Two or more distinct names of :data:`~lpvjax.sim.blocks.detector.DETECTORS`.
     thresholds : sequence
         Per detector, what :func:`~lpvjax.sim.driver.simulate` takes as ``thresholds``; every grid must have
         the same number of columns.
@@ -84,7 +73,7 @@ def multi_plan(
     if len(thresholds) != len(dets):
         raise ConfigError(f"thresholds: one per detector ({len(dets)}), got {len(thresholds)}")
     sc = load_scenario(scenario) if isinstance(scenario, (str, Path)) else scenario
-    if sc.reconfigure != "off":
+    if sc.reconfigure != Reconfigure.OFF:
         raise ConfigError(
             f"detectors {list(dets)} with scenario.reconfigure = {sc.reconfigure!r}: the on-line "
             "supervisor reads the GOS residuals; run one detector"
@@ -101,7 +90,7 @@ def multi_plan(
                 f"thresholds of detector {d!r}: {grid.shape[1]} columns, the others "
                 f"{base.thresholds.shape[1]}: one pass needs grids of the same width"
             )
-        cal = check_calibration(d, calibration, p) if d != "gos" else None
+        cal = check_calibration(d, calibration, p) if d != Detector.GOS else None
         views.append(
             dataclasses.replace(base, options=options.replace(detector=d), thresholds=grid, detector_cal=cal)
         )
@@ -144,7 +133,7 @@ def simulate_detectors(
     thresholds : sequence
         Per detector, its ``thresholds`` (grids of the same width).
     calibration : dict, optional
-        The baselines' calibration (:func:`lpvjax.sim.detectors.calibrate`).
+        The baselines' calibration (:func:`lpvjax.sim.blocks.detector.calibrate`).
     chunk_dir, progress, cache, log
         As :func:`~lpvjax.sim.driver.simulate` (the chunks of a pass hold every detector; resumable).
 
@@ -174,31 +163,34 @@ def simulate_detectors(
         ]
     t_wall = time.perf_counter()
     plan, views = multi_plan(design, scenario, options, detectors, thresholds, cache, calibration)
-    conf = plan.config()
-    store = open_store(chunk_dir, conf, config_hash(conf)) if chunk_dir is not None else None
-    prog, say, compiling, owned = run_reporting(plan.n, progress, log)
-    counts = _ChunkCounts()
-    t_run = time.perf_counter()
-    parts = [part for _, part in _chunks(plan, store, prog, say, compiling, counts, keep=True)]
-    run_wall = time.perf_counter() - t_run
-    if owned:
-        prog.close()
-    out = []
-    for d, view in enumerate(views):
-        res = assemble(view, [detector_part(p_, d) for p_ in parts])
-        meta = _run_meta(
-            view,
-            design,
-            config_hash(view.config()),
-            counts,
-            run_wall,
-            {s: int((res.table["status"] == s).sum()) for s in STATUS},
-        )
-        flag_result(res, view, meta)
-        if options.traces:
-            res.traces = simulate_traces(view, min(options.traces, view.n), on_compile=compiling)
-        meta["one_pass"] = list(detectors)
-        meta["wall_s"] = time.perf_counter() - t_wall
-        res.meta = meta
-        out.append(res)
-    return out
+    sink = DetectorSink(views, list(detectors))
+    return drive(plan, design, sink, chunk_dir=chunk_dir, progress=progress, log=log, t_wall=t_wall)
+
+
+@dataclasses.dataclass
+class DetectorSink:
+    """A pass's chunks held in memory and split into one :class:`SimResult` per detector, each with the meta of a
+    run of that detector alone (:func:`simulate_detectors`)."""
+
+    views: list[Plan]
+    detectors: list[str]
+    keep: bool = True
+    parts: list = dataclasses.field(default_factory=list)
+
+    def add(self, start: int, part: Any) -> None:
+        self.parts.append(part)
+
+    def finish(self, run: Run) -> list[SimResult]:
+        out = []
+        for d, view in enumerate(self.views):
+            res = assemble(view, [detector_part(p_, d) for p_ in self.parts])
+            tally = Tally()
+            tally.add(res, view.scenario)
+            meta = run_meta(run, view, config_hash(view.config()), tally)
+            if view.options.traces:
+                res.traces = simulate_traces(view, min(view.options.traces, view.n), on_compile=run.compiling)
+            meta["one_pass"] = list(self.detectors)
+            meta["wall_s"] = time.perf_counter() - run.t_wall
+            res.meta = meta
+            out.append(res)
+        return out

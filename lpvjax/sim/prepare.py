@@ -14,6 +14,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from ..choices import InputRotation, Layout, Reconfigure, Residuals, StateFeedback
 from ..design import kinematic as kin
 from ..design.consistency import inconsistencies
 from ..design.file import Design
@@ -24,6 +25,7 @@ from ..errors import ConfigError, DesignFileError
 __all__ = [
     "StepConfig",
     "SimDesign",
+    "DesignInfo",
     "LAYOUTS",
     "COLLAPSE_RTOL",
     "prepare_design",
@@ -77,7 +79,7 @@ class StepConfig:
     J: int
     dtype: str
     layout: str
-    reconfigure: str = "off"  # on-line supervisor: "off", "bank", "accommodate" (lpvjax.sim.supervisor)
+    reconfigure: str = Reconfigure.OFF  # on-line supervisor (lpvjax.sim.blocks.supervisor)
     walk: bool = False  # random-walk sensor error on (its levels are traced: Shared.walk_std)
     gust: bool = False  # Gauss-Markov wind gust on (its coefficients are traced)
     wind: bool = False  # Dryden wind through rotor drag on (per-realization traced parameters)
@@ -86,6 +88,38 @@ class StepConfig:
     detectors: tuple[
         int, ...
     ] = ()  # several detectors in one flight (codes; lpvjax.sim.multi), () one traced
+
+
+@dataclasses.dataclass(frozen=True)
+class DesignInfo:
+    """What a prepared design fixes besides its matrices: sizes, names and maps (:func:`prepare_design`)."""
+
+    h: int  # blended vertices (1 after a vertex collapse)
+    n: int
+    m: int
+    p: int
+    t: int
+    n_obs: int  # n + sum n_k
+    bank_dims: tuple[int, ...]
+    sigma: float
+    psi_sensor: int  # index of psi in y
+    sensor_idx: tuple[int, ...]
+    tracked_idx: tuple[int, ...]
+    r_phys: tuple[float, ...]
+    coordinates: str
+    params: QuadrotorParams
+    collapse: dict  # the vertex-collapse test: h_design, collapsed, rtol, max_rel, max_abs
+    offsets: tuple[int, ...]  # offset of each bank member in s
+    sensors: tuple[str, ...]
+    tracked: tuple[str, ...]
+    T2: Any  # (n, p) main observer's T2
+    Q: tuple  # each bank member's Q_k (n, n_k)
+
+    def step_fields(self) -> dict[str, Any]:
+        """The fields of :class:`StepConfig` the design fixes."""
+        names = ("params", "coordinates", "sigma", "n", "m", "p", "t", "h", "n_obs", "bank_dims")
+        names += ("psi_sensor", "sensor_idx", "tracked_idx", "r_phys")
+        return {k: getattr(self, k) for k in names}
 
 
 class SimDesign(NamedTuple):
@@ -192,7 +226,7 @@ def design_names(design) -> tuple[list[str], list[str]]:
 def design_residuals(design) -> str:
     """The design's residual generator: ``"paper"`` (the GOS bank) or ``"imu"`` (:mod:`lpvjax.design.kinematic`)."""
     kind = design_meta(design).get("residuals", "paper")
-    if kind == "imu" and as_design(design).kinematic is None:
+    if kind == Residuals.IMU and as_design(design).kinematic is None:
         raise DesignFileError(
             "design.json says residuals 'imu' but design.npz lacks kinematic_W; re-run 'lpvjax design'"
         )
@@ -289,8 +323,8 @@ def prepare_design(
     input_rotation: str = "measured",
     collapse: bool = True,
     collapse_rtol: float = COLLAPSE_RTOL,
-) -> tuple[SimDesign, dict[str, Any]]:
-    """Arrange a design for :func:`step`: ``(SimDesign of NumPy arrays, static info)``.
+) -> tuple[SimDesign, DesignInfo]:
+    """Arrange a design for :func:`step`: ``(SimDesign of NumPy arrays, its DesignInfo)``.
 
     The matrices fold the coordinate selections of ``docs/interfaces.md`` into
     a few dense products: ``[s; eps; y] @ M1`` gives every vertex controller
@@ -313,16 +347,16 @@ def prepare_design(
 
     Returns
     -------
-    SimDesign, dict
-        The arrays, and static information; ``info["h"]`` is the number of blended vertices,
-        ``info["collapse"]`` records the test (``h_design``, ``collapsed``, ``rtol``, ``max_rel``, ``max_abs``).
+    SimDesign, DesignInfo
+        The arrays, and static information; ``info.h`` is the number of blended vertices, ``info.collapse``
+        records the test (``h_design``, ``collapsed``, ``rtol``, ``max_rel``, ``max_abs``).
     """
     a, dev, h_design, collapsed = _load_arrays(design, layout, input_rotation, collapse, collapse_rtol)
     yaw = a.yaw
     z = _dims(a)
     sel = _selections(a, z.p)
     T2 = a.observer.T2
-    M1 = _products_matrix(a, z, sel, state_feedback == "true")
+    M1 = _products_matrix(a, z, sel, state_feedback == StateFeedback.TRUE)
     M2 = _observer_matrices(a, z, sel, layout)
     sidx = [int(i) for i in a.model.sensor_idx]
     sup = _supervisor_matrices(a, z, sel)
@@ -346,30 +380,28 @@ def prepare_design(
     )
     sensors, tracked = design_names(design)
     h, n, m, p, t, dims, offs, n_obs = z
-    info = {
-        "h": h,
-        "collapse": {"h_design": h_design, "collapsed": collapsed, "rtol": float(collapse_rtol), **dev},
-        "n": n,
-        "m": m,
-        "p": p,
-        "t": t,
-        "n_obs": n_obs,
-        "bank_dims": tuple(dims),
-        "offsets": offs,
-        "sigma": float(a.model.sigma),
-        "psi_sensor": sensors.index("psi"),
-        "sensor_idx": tuple(sidx),
-        "tracked_idx": tuple(int(v) for v in a.model.tracked_idx),
-        "r_phys": tuple(float(v) for v in a.model.R[0, :, 0]),
-        "coordinates": design_meta(design).get("coordinates", "heading"),
-        "params": design_params(design),
-        "sensors": sensors,
-        "tracked": tracked,
-        "T2": T2,
-        "Q": [mem.Q for mem in a.bank],
-        "T2k": [mem.T2 for mem in a.bank],
-        "sel": sel,
-    }
+    info = DesignInfo(
+        h=h,
+        n=n,
+        m=m,
+        p=p,
+        t=t,
+        n_obs=n_obs,
+        bank_dims=tuple(dims),
+        sigma=float(a.model.sigma),
+        psi_sensor=sensors.index("psi"),
+        sensor_idx=tuple(sidx),
+        tracked_idx=tuple(int(v) for v in a.model.tracked_idx),
+        r_phys=tuple(float(v) for v in a.model.R[0, :, 0]),
+        coordinates=design_meta(design).get("coordinates", "heading"),
+        params=design_params(design),
+        collapse={"h_design": h_design, "collapsed": collapsed, "rtol": float(collapse_rtol), **dev},
+        offsets=tuple(offs),
+        sensors=tuple(sensors),
+        tracked=tuple(tracked),
+        T2=T2,
+        Q=tuple(mem.Q for mem in a.bank),
+    )
     return sd, info
 
 
@@ -391,7 +423,7 @@ def _load_arrays(design, layout: str, input_rotation: str, collapse: bool, colla
     ``(arrays, deviation, h_design, collapsed)``."""
     check_design(design)
     d = as_design(design)
-    if input_rotation == "yaw_observer" and d.yaw is None:
+    if input_rotation == InputRotation.YAW_OBSERVER and d.yaw is None:
         raise DesignFileError(
             "input_rotation 'yaw_observer' needs a design with a yaw observer (yaw_L); re-run 'lpvjax design'"
         )
@@ -462,7 +494,7 @@ def _observer_matrices(a: Design, z: _Dims, sel: list[np.ndarray], layout: str):
     obs, bank = a.observer, a.bank
     members = [(0, z.n, obs.N, obs.G, obs.L, np.eye(p))]
     members += [(z.offs[k], z.dims[k], bank[k].N, bank[k].G, bank[k].L, sel[k]) for k in range(p)]
-    if layout == "fused":
+    if layout == Layout.FUSED:
         M2 = np.zeros((n_obs + m + p, h * n_obs))
         for off, dim, N, G, L, S in members:
             for i in range(h):
@@ -496,7 +528,7 @@ def _tracked_matrix(a: Design, z: _Dims, sidx: list[int]) -> np.ndarray:
 
 
 def _supervisor_matrices(a: Design, z: _Dims, sel: list[np.ndarray]) -> dict[str, np.ndarray]:
-    """The supervisor's matrices (:mod:`lpvjax.sim.supervisor`): full-state bank estimates ``Mb``, unobserved parts
+    """The supervisor's matrices (:mod:`lpvjax.sim.blocks.supervisor`): full-state bank estimates ``Mb``, unobserved parts
     ``Pv``, the observer restart ``Smap``, ``Sy`` and the model ``Mdr`` (Eq. 4)."""
     h, n, m, p, n_obs = z.h, z.n, z.m, z.p, z.n_obs
     Mb = np.zeros((n_obs + p, p * n))

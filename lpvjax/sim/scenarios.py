@@ -36,9 +36,11 @@ from typing import Any
 import numpy as np
 
 from ..checks import sensor_index
+from ..choices import Reconfigure, StateFeedback
 from ..design.model import N_STATES, STATE_NAMES
 from ..errors import ConfigError
 from ..io import read_config_text
+from .blocks.wind import WindSpec
 from .builtin_scenarios import (  # PAPER_*, RANDOM_MAGNITUDE: re-exported with the scenarios
     BUILTIN,
     PAPER_X0,
@@ -53,13 +55,12 @@ from .faults import FAULT_CODE, FAULT_TYPES, FIELDS, check_fault_arrays
 from .rng import scenario_uniforms
 from .scenario_parts import imu_table_to_obj, parse_disturbance, parse_imu_table
 from .uncertainty import levels_to_obj, parse_plant, plant_to_obj
-from .wind import WindSpec
 
 STATE_FEEDBACK = ("estimated", "true")
 INPUT_ROTATION = ("measured", "estimated", "yaw_observer", "true")
 ESTIMATE_INIT = ("fixed", "measured")
-#: On-line reconfiguration (lpvjax.sim.supervisor): none, or to the GOS bank member without the isolated sensor.
-RECONFIGURE = ("off", "bank", "accommodate", "replace")
+#: On-line reconfiguration (lpvjax.sim.blocks.supervisor): none, or to the GOS bank member without the isolated sensor.
+RECONFIGURE = tuple(r.value for r in Reconfigure)
 #: Where the scalar disturbance d enters: the sensors (D_d d, Eq. 33) and the dynamics (R d, Eq. 3), or one of them
 #: (attribution studies).
 DISTURBANCE_ON = ("both", "sensors", "dynamics")
@@ -145,7 +146,7 @@ class Scenario:
     integrator_init : {"bumpless", "zero"}
         ``eps(0) = -K2^-1 K1 x_fb(0)`` so that ``mu~(0) = 0`` (default, docs/interfaces.md), or 0.
     reconfigure : {"off", "bank", "accommodate", "replace"}
-        On-line fault tolerance (:mod:`lpvjax.sim.supervisor`): at the first alarm the controller holds the
+        On-line fault tolerance (:mod:`lpvjax.sim.blocks.supervisor`): at the first alarm the controller holds the
         model prediction, the directional rule isolates, then ``"bank"`` switches the feedback to the bank
         member without the isolated sensor, ``"accommodate"`` estimates that sensor's bias, subtracts it and
         restarts the observers, ``"replace"`` (IMU-driven residuals) replaces that sensor by its kinematic
@@ -167,7 +168,7 @@ class Scenario:
         Gauss-Markov wind-gust acceleration (m/s^2, per axis x, y, z) and its correlation time (s); off when
         every ``gust_std`` is 0.
     wind : WindSpec or None
-        Dryden wind through rotor drag (:mod:`lpvjax.sim.wind`, docs/disturbances.md); ``None``: off.
+        Dryden wind through rotor drag (:mod:`lpvjax.sim.blocks.wind`, docs/disturbances.md); ``None``: off.
     plant : tuple
         Per-realization plant parameters (:func:`lpvjax.sim.uncertainty.parse_plant`); empty: nominal.
     saturation : dict
@@ -185,7 +186,7 @@ class Scenario:
     input_rotation: str = "yaw_observer"
     estimate_init: str = "measured"
     integrator_init: str = "bumpless"
-    reconfigure: str = "off"
+    reconfigure: str = Reconfigure.OFF
     x0: tuple[float, ...] = PAPER_X0
     xhat0: tuple[float, ...] = PAPER_XHAT0
     x0_spread: tuple[float, ...] = (0.0,) * N_STATES
@@ -199,7 +200,7 @@ class Scenario:
     walk_std: float | tuple[tuple[str, float], ...] = 0.0
     gust_std: tuple[float, float, float] = (0.0, 0.0, 0.0)
     gust_tau: float = 1.0
-    wind: WindSpec | None = None  # Dryden turbulence + mean wind through rotor drag (lpvjax.sim.wind)
+    wind: WindSpec | None = None  # Dryden turbulence + mean wind through rotor drag (lpvjax.sim.blocks.wind)
     plant: tuple = ()
     thrust_decay: float = 0.0  # 1/s, battery sag (lpvjax.sim.events)
     mass_step: tuple[float, float] | None = None  # (time s, relative change), payload (lpvjax.sim.events)
@@ -386,7 +387,7 @@ class Scenario:
             )
         if self.reconfigure not in RECONFIGURE:
             raise ConfigError(f"scenario.reconfigure must be one of {RECONFIGURE}, got {self.reconfigure!r}")
-        if self.reconfigure != "off" and self.state_feedback == "true":
+        if self.reconfigure != Reconfigure.OFF and self.state_feedback == StateFeedback.TRUE:
             raise ConfigError(
                 f"scenario.reconfigure = {self.reconfigure!r} reconfigures the estimate feedback; it "
                 "needs state_feedback = 'estimated'"
@@ -449,6 +450,27 @@ class Scenario:
         times, vals = self.reference_table(tracked)
         idx = np.searchsorted(times, np.asarray(t) + 1e-9 * self.dt, side="right") - 1
         return vals[np.clip(idx, 0, len(times) - 1)]
+
+    def step_fields(self) -> dict[str, Any]:
+        """The fields of :class:`~lpvjax.sim.prepare.StepConfig` the scenario fixes (its static switches)."""
+        sat = self.saturation_bounds()
+        return {
+            "dt": float(self.dt),
+            "n_steps": self.n_steps,
+            "hold": self.hold_steps,
+            "noise": self.noisy,
+            "walk": self.walking,
+            "gust": self.gusty,
+            "wind": self.wind is not None,
+            "state_feedback": self.state_feedback,
+            "input_rotation": self.input_rotation,
+            "integrator_init": self.integrator_init,
+            "estimate_init": self.estimate_init,
+            "saturation": None if sat is None else (tuple(sat[0].tolist()), tuple(sat[1].tolist())),
+            "n_faults": len(self.faults),
+            "reconfigure": self.reconfigure,
+            "events": bool(self.thrust_decay) or self.mass_step is not None,
+        }
 
     def saturation_bounds(self) -> tuple[np.ndarray, np.ndarray] | None:
         """``(lo, hi)`` arrays of the four physical inputs, or ``None`` when saturation is off."""

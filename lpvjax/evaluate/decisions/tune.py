@@ -49,7 +49,7 @@ from ...choices import Correction, Detector
 from ...errors import ConfigError
 from ...io import atomic_write_json, read_config_text, versions
 from ...progress import Progress, reporting
-from ...sim.detectors import TEXTBOOK_GATE, calibrate
+from ...sim.blocks.detector import TEXTBOOK_GATE, calibrate
 from ..stats import one_sided_bounds
 from . import thresholds as th
 from .points import Point, fault_free, point_scenario, simulate_point
@@ -318,7 +318,7 @@ def _tuned_payload(
     }
     sensors = list(meta.get("sensors") or getattr(design, "sensors", []))
     if detector == Detector.GOS and sensors and f"cal_rmean_{sensors[0]}" in res.table:
-        # the baselines' calibration, from these fault-free flights (lpvjax.sim.detectors)
+        # the baselines' calibration, from these fault-free flights (lpvjax.sim.blocks.detector)
         payload["detector_calibration"] = calibrate(res.table, sensors) | {"n": int(n), "seed": int(seed)}
     elif detector != Detector.GOS:
         payload["detector_calibration"] = det_calibration
