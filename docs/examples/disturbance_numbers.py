@@ -1,7 +1,7 @@
 """The numbers of docs/disturbances.md: MIL-F-8785C presets at 10 m and the rotor-drag accelerations they give.
 
 Run: ``python docs/examples/disturbance_numbers.py`` (a few seconds).  A hovering vehicle (ground velocity 0,
-level) in the wind of :mod:`lpvjax.sim.dryden`, drag of :mod:`lpvjax.sim.aero`, 2000 flights of 60 s at
+level) in the wind of :mod:`lpvjax.sim.blocks.wind`, drag of :mod:`lpvjax.sim.aero`, 2000 flights of 60 s at
 dt = 0.05 s with a stationary start, direction uniform in [0, 360) deg.
 """
 
@@ -15,9 +15,9 @@ from lpvjax.runtime import configure
 
 configure(x64=True)
 
-from lpvjax.sim import dryden  # noqa: E402
 from lpvjax.sim.aero import drag_acceleration  # noqa: E402
-from lpvjax.sim.wind import parse_wind, wind_params  # noqa: E402
+from lpvjax.sim.blocks import wind as dryden  # noqa: E402  (the Dryden model lives in the wind block)
+from lpvjax.sim.blocks.wind import parse_wind, wind_params  # noqa: E402
 
 N, T, DT = 2000, 60.0, 0.05
 #: Bluff body of a 0.7 kg quadrotor: C_d A = 0.015 m^2, rho = 1.225 kg/m^3: k_q = rho C_d A / (2 m).
@@ -34,7 +34,7 @@ def presets() -> None:
 
 def _one(p, cf, nk):
     """Drag acceleration ``(K, 3)`` of one hovering, level flight, in the wind axes (along, cross, vertical)."""
-    w = dryden.sequence(p, nk)
+    w = dryden.turbulence_sequence(p, nk)
     a = jax.vmap(lambda wk: drag_acceleration(jnp.zeros(3), wk, jnp.zeros(3), cf))(w)
     c, s = p.heading[0], p.heading[1]
     return jnp.stack([c * a[:, 0] + s * a[:, 1], -s * a[:, 0] + c * a[:, 1], a[:, 2]], axis=-1)

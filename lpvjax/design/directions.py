@@ -3,7 +3,7 @@
 A bias ``b`` on sensor ``j`` makes residual ``k`` jump at onset by ``V[k, j] |b|``: the residual of member
 ``k`` is ``r^k = W^k (y^k - C^k (zeta^k + T2^k y^k))``, whose direct feedthrough of ``y^k`` is
 ``W^k (I - C^k T2^k)``; ``V[k, k] = 0`` because member ``k`` does not read sensor ``k``.  The directional
-isolation rule (:mod:`lpvjax.evaluate.rules`) and the on-line supervisor (:mod:`lpvjax.sim.supervisor`)
+isolation rule (:mod:`lpvjax.evaluate.rules`) and the on-line supervisor (:mod:`lpvjax.sim.blocks.supervisor`)
 both read these directions.
 """
 

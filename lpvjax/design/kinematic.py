@@ -16,7 +16,7 @@ generator, one decoupled filter per sensor, in discrete time at the simulator's 
   rate ``omega_m`` (small-angle map of the z gyro).
 
 Noise model of the design (:data:`DEFAULT_FIGURES`; the IMU figures are PX4 SITL's defaults, see
-:mod:`lpvjax.sim.imu`): accelerometer white noise ``N_a`` (m/s^2/sqrt(Hz), per-sample std ``N_a / sqrt(dt)``), bias
+:mod:`lpvjax.sim.blocks.imu`): accelerometer white noise ``N_a`` (m/s^2/sqrt(Hz), per-sample std ``N_a / sqrt(dt)``), bias
 random walk ``B_a`` plus the tilt error's Gauss-Markov increments ``g sigma_tilt sqrt(1 - exp(-2 dt / tau))``; the
 paper's disturbance ``d`` (std ``d_std``) on the sensors through ``D_d`` and on the position derivative through
 ``R`` (``R = e1``: the x position); an independent sensor-noise floor ``sensor_noise``.  The gains are the
@@ -66,7 +66,7 @@ __all__ = [
 #: Residual generators of a design: the paper's LPV bank, or the IMU-driven kinematic filters of this module.
 RESIDUALS = values(Residuals)
 _DEG = math.pi / 180.0
-#: Design figures (SI units).  IMU: PX4 SITL's ADIS16448 defaults (lpvjax.sim.imu); tilt error, initial
+#: Design figures (SI units).  IMU: PX4 SITL's ADIS16448 defaults (lpvjax.sim.blocks.imu); tilt error, initial
 #: uncertainty and sensor-noise floor: project choices (docs/robust.md); d_std: the paper's d, uniform in +-0.5.
 DEFAULT_FIGURES: dict[str, float] = {
     "accel_noise": 4.0e-3,

@@ -1,4 +1,4 @@
-"""The on-line supervisor (lpvjax.sim.supervisor): its GLR against the offline rule, the JAX batch against the
+"""The on-line supervisor (lpvjax.sim.blocks.supervisor): its GLR against the offline rule, the JAX batch against the
 NumPy loop, bit-identity before the first alarm, the bias estimate, and its errors."""
 
 import jax

@@ -1,7 +1,7 @@
 """Fault tolerance of a sweep's loop variants: what the on-line supervisor does to tracking, tilt and divergence.
 
 A sweep whose variants set ``reconfigure`` (``sweeps/reconfiguration.toml``; the supervisor is
-:mod:`lpvjax.sim.supervisor`) flies the same faults and seeds with and without it, so every faulty flight has
+:mod:`lpvjax.sim.blocks.supervisor`) flies the same faults and seeds with and without it, so every faulty flight has
 a twin in the reference variant (same realization index, same disturbance and fault draws).  Per faulty cell
 and variant this module reports the post-onset RMS tracking error of the faulty sensor's channel, the largest
 tilt after onset (the fault's *kick*), divergence, and the on-line supervisor's correct isolations; and, against

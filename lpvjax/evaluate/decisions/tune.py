@@ -82,7 +82,7 @@ def tuning_scenario(scenario: dict | None) -> dict:
     """The scenario thresholds are tuned on: without the on-line supervisor (``reconfigure``).
 
     Up to its first alarm a flight with the supervisor is bit-identical to one without
-    (:mod:`lpvjax.sim.supervisor`), so whether a fault-free flight alarms at the operating thresholds, or at
+    (:mod:`lpvjax.sim.blocks.supervisor`), so whether a fault-free flight alarms at the operating thresholds, or at
     any lower ones, is the same with and without it; the supervisor needs the thresholds, so they are
     tuned and validated on the loop without it.
     """

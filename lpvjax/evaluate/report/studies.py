@@ -58,7 +58,7 @@ def tolerance_section(run, sensors, spec) -> list[str]:
         return []
     return [
         "## Fault tolerance: the on-line supervisor\n",
-        "The same faulty flights with and without the on-line supervisor (lpvjax.sim.supervisor; "
+        "The same faulty flights with and without the on-line supervisor (lpvjax.sim.blocks.supervisor; "
         'docs/attribution.md, "Reconfiguration"): at the first alarm the controller holds the model '
         "prediction, the directional rule isolates on-line after the early window, then `bank` switches the "
         "feedback to the bank member without the isolated sensor and `accommodate` estimates that sensor's "
