@@ -42,7 +42,7 @@ from .options import SimOptions
 from .plan import CHUNK_LAYOUT, ROW_BLOCK, Plan
 from .prepare import (
     StepConfig,
-    design_arrays,
+    as_design,
     design_hash,
     design_residuals,
     kinematic_design,
@@ -221,12 +221,7 @@ def _supervisor_inputs(design, sc: Scenario, thresholds: Any, onset_noise: Any, 
         raise ConfigError(
             f"scenario.reconfigure = {sc.reconfigure!r}: the operating thresholds (column 0) must be finite"
         )
-    for k in range(p):
-        if f"bank{k}_Q" not in design_arrays(design):
-            raise ConfigError(
-                f"design lacks bank{k}_Q (needed to reconfigure to bank member {k}); re-run 'lpvjax design'"
-            )
-    return fault_directions(design_arrays(design)), mu, sd
+    return fault_directions(design), mu, sd
 
 
 def realization_inputs(plan: Plan, start: int, count: int) -> tuple[RealInputs, dict[str, np.ndarray]]:
@@ -609,7 +604,7 @@ def run_meta(run: Run, view: Plan, chash: str, tally: Tally) -> dict:
         "residuals": view.cfg.residuals,
         "sensors": list(view.info.sensors),
         "tracked": list(view.info.tracked),
-        "incidence": np.asarray(design_arrays(run.design)["incidence"]).tolist(),
+        "incidence": np.asarray(as_design(run.design).incidence).tolist(),
         "status_counts": dict(tally.status),
         "versions": versions(),
         "compile_s": counts.compile_s,

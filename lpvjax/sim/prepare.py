@@ -34,7 +34,6 @@ __all__ = [
     "design_hash",
     "design_names",
     "design_params",
-    "design_arrays",
     "design_meta",
     "KinematicDesign",
     "kinematic_design",
@@ -193,18 +192,13 @@ def kinematic_design(design, dt: float, dtype: str = "float64") -> KinematicDesi
     )
 
 
-def design_arrays(design) -> dict[str, np.ndarray]:
-    """The file arrays of a :class:`~lpvjax.design.Design` (or of a ``{"arrays", "meta"}`` dict)."""
-    return design.arrays if hasattr(design, "arrays") else design["arrays"]
-
-
 def as_design(design) -> Design:
     """The :class:`~lpvjax.design.Design` of a design or of a ``{"arrays", "meta"}`` dict."""
     return _as_design(design)
 
 
 def design_meta(design) -> dict[str, Any]:
-    """The metadata of a design (see :func:`design_arrays`)."""
+    """The metadata of a :class:`~lpvjax.design.Design` (or of a ``{"arrays", "meta"}`` dict)."""
     return design.meta if hasattr(design, "meta") else design["meta"]
 
 

@@ -25,7 +25,7 @@ from ..progress import Progress
 from .cache import CompileCache
 from .driver import Run, Tally, assemble, drive, make_plan, run_meta, simulate_traces
 from .options import SimOptions
-from .prepare import design_arrays
+from .prepare import as_design
 from .results import ALARM_FILE_KEYS, SimResult
 from .scenarios import Scenario
 
@@ -96,7 +96,7 @@ class FolderSink:
             res.meta = {
                 "tracked": list(plan.info.tracked),
                 "sensors": list(plan.info.sensors),
-                "incidence": np.asarray(design_arrays(run.design)["incidence"]).tolist(),
+                "incidence": np.asarray(as_design(run.design).incidence).tolist(),
                 "eval_start": plan.scenario.eval_start,
                 "horizon": plan.scenario.horizon,
             }
