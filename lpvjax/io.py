@@ -162,7 +162,7 @@ def atomic_write_json(path: str | os.PathLike, obj: Any) -> None:
 def atomic_savez(path: str | os.PathLike, **arrays: np.ndarray) -> None:
     """``np.savez`` to ``path`` atomically."""
     buf = io.BytesIO()
-    np.savez(buf, **arrays)
+    np.savez(buf, allow_pickle=True, **arrays)  # numpy's default, named so that no array can be taken for it
     atomic_write_bytes(path, buf.getvalue())
 
 

@@ -18,6 +18,7 @@ from typing import Any
 
 import jax
 import numpy as np
+from numpy.typing import DTypeLike
 
 from ..choices import (
     DisturbanceOn,
@@ -41,13 +42,13 @@ def peak_rss_mib() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def matmul_gflops(n: int = 1024, dtype=np.float64, repeat: int = 5) -> float:
+def matmul_gflops(n: int = 1024, dtype: DTypeLike = np.float64, repeat: int = 5) -> float:
     """Dense matrix-multiply rate of this machine (NumPy/BLAS), GFLOP/s."""
     a = np.random.default_rng(0).standard_normal((n, n)).astype(dtype)
-    a @ a
+    np.matmul(a, a)  # warm-up
     t0 = time.perf_counter()
     for _ in range(repeat):
-        a @ a
+        np.matmul(a, a)
     return 2.0 * n**3 * repeat / (time.perf_counter() - t0) / 1e9
 
 

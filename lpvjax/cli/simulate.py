@@ -32,7 +32,12 @@ from .common import (
 )
 
 if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    import pandas as pd
+
     from ..evaluate.decisions.tune import Thresholds
+    from ..sim.results import SimResult
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -305,7 +310,7 @@ def run(args: argparse.Namespace) -> int:
     if not args.no_verify:
         verify(design)
     extra: dict = {"command": {k: v for k, v in vars(args).items() if not k.startswith("_")}}
-    decide_rows = None
+    decide_rows: Callable[[SimResult], pd.DataFrame] | None = None
     if thr_file is not None:
         from ..design.directions import fault_directions
         from ..evaluate.decisions.baselines import baseline_decisions
@@ -315,10 +320,12 @@ def run(args: argparse.Namespace) -> int:
         kw = {"directions": fault_directions(design), "noise": noise} if args.rule == Rule.DIRECTIONAL else {}
         inc = design.incidence
 
-        def decide_rows(r):  # row-wise: decided chunk by chunk as the result is written
+        def decide_chunk(r: SimResult) -> pd.DataFrame:  # row-wise: decided chunk by chunk as it is written
             if not gos:  # detection on any statistic, isolation by the baseline's textbook reading
                 return baseline_decisions(r, detector, inc, args.window)
             return decide(r, threshold_column=0, incidence=inc, window=args.window, rule=args.rule, **kw)
+
+        decide_rows = decide_chunk
 
         extra.update(
             {

@@ -10,6 +10,7 @@ lose or gain against the reference, so that a report can say which mechanism dom
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import cast
 
 import numpy as np
 import pandas as pd
@@ -69,8 +70,10 @@ def attribution_text(summary: pd.DataFrame, descriptions: dict[str, str] | None 
     ref = summary.iloc[0]
     others = summary.iloc[1:].copy()
     others["delta"] = others["isolation"] - ref["isolation"]
-    worst = others.loc[others["delta"].idxmin()]
-    best = others.loc[others["delta"].idxmax()]
+    # idxmin/idxmax give a row label (the stub: Hashable) and .loc of it a row (the stub: row or frame);
+    # the summary's rows carry unique int labels
+    worst = cast(pd.Series, others.loc[cast(int, others["delta"].idxmin())])
+    best = cast(pd.Series, others.loc[cast(int, others["delta"].idxmax())])
 
     def fmt(r) -> str:
         return (

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -133,7 +134,7 @@ def baseline_table(
         if pr.empty:
             continue
         for key, g in pr.groupby(_CELL, dropna=False, sort=True):
-            cell = dict(zip(_CELL, key))
+            cell: dict[str, Any] = dict(zip(_CELL, key))  # the cell's keys: sensor code, type, magnitude, ...
             ev = (
                 (g["status_a"].to_numpy() == "ok")
                 & (g["status_b"].to_numpy() == "ok")
@@ -191,7 +192,9 @@ def wilcoxon_p(d: np.ndarray) -> float:
     d = d[np.abs(d) > 1e-12]
     if d.size == 0:
         return 1.0
-    return float(st.wilcoxon(d, zero_method="wilcox", alternative="two-sided").pvalue)
+    res = st.wilcoxon(d, zero_method="wilcox", alternative="two-sided")
+    # a WilcoxonResult; scipy's nan-policy decorator hides its type from the checker
+    return float(res.pvalue)  # pyright: ignore[reportAttributeAccessIssue]
 
 
 def false_alarm_pairs(decided: pd.DataFrame, level: float = 0.95) -> pd.DataFrame:

@@ -163,6 +163,11 @@ def isolate(first_post: np.ndarray, incidence, window: float) -> tuple[np.ndarra
     return window_rule(first_post, incidence, window)
 
 
+def _any_per_row(a: np.ndarray) -> np.ndarray:
+    """Row-wise "any" of a 2-D boolean array: (N,)."""
+    return np.any(a, axis=1)  # the function, not the method: the method's stub allows a 0-d bool for any axis
+
+
 def decision_arrays(
     table: pd.DataFrame,
     first_pre: np.ndarray,
@@ -211,9 +216,9 @@ def decision_arrays(
     sensor = table["fault_sensor"].to_numpy(int)
     faulty = sensor >= 0
     split = np.isfinite(split_times(table))
-    pre_any = np.isfinite(np.where(ok[:, None], pre, np.inf)).any(axis=1)
+    pre_any = _any_per_row(np.isfinite(np.where(ok[:, None], pre, np.inf)))
     # a fault-free flight split at t_split (a sweep's twin) false-alarms anywhere in [eval_start, T]
-    free_post = np.isfinite(np.where((ok & ~faulty & split)[:, None], post, np.inf)).any(axis=1)
+    free_post = _any_per_row(np.isfinite(np.where((ok & ~faulty & split)[:, None], post, np.inf)))
     pre_alarmed = ok & faulty & pre_any
     live = ok & faulty & ~pre_alarmed
     stop = detection_stop(table, after_end)
@@ -225,7 +230,7 @@ def decision_arrays(
     responds = np.zeros((n, p), bool)
     responds[faulty] = inc[:, sensor[faulty]].T  # residuals that respond to each flight's faulty sensor
     t_det = np.where(responds, fp, np.inf).min(axis=1)
-    alarmed = np.isfinite(fp).any(axis=1)
+    alarmed = _any_per_row(np.isfinite(fp))
     detected = np.isfinite(t_det)
     return {
         "false_alarm": pre_any | free_post,

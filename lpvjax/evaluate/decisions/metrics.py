@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, SupportsFloat, cast
 
 import numpy as np
 import pandas as pd
@@ -120,7 +120,14 @@ def flight_tracking(
     return np.where(split & (w_pre + w_post > 0), np.sqrt(ms), pre)
 
 
-def _row(metric, value, lo=math.nan, hi=math.nan, count=math.nan, n=math.nan):
+def _row(
+    metric: str,
+    value: SupportsFloat,
+    lo: SupportsFloat = math.nan,
+    hi: SupportsFloat = math.nan,
+    count: SupportsFloat = math.nan,
+    n: SupportsFloat = math.nan,
+) -> dict[str, Any]:
     return {
         "metric": metric,
         "value": float(value),
@@ -416,7 +423,8 @@ def confusion(
         ct = pd.crosstab(g["fault_sensor"], g["isolated"])
         for t in sorted(g["fault_sensor"].unique()):
             for c in codes:
-                cnt = int(ct.loc[t, c]) if (t in ct.index and c in ct.columns) else 0
+                # a crosstab cell is a count; the stub types a cell as any scalar
+                cnt = int(cast(int, ct.loc[t, c])) if (t in ct.index and c in ct.columns) else 0
                 out.append(dict(zip(by, key)) | {"true": int(t), "decided": int(c), "count": cnt})
     return pd.DataFrame(out, columns=by + ["true", "decided", "count"])
 
@@ -425,9 +433,8 @@ def confusion_wide(conf: pd.DataFrame, labels: Sequence[str] | None = None) -> p
     """Pivot tidy confusion counts (summed over cells) into true × decided (sensors, then none, unknown,
     pre-alarmed, diverged)."""
     m = conf.groupby(["true", "decided"])["count"].sum().unstack(fill_value=0)
-    order = [c for c in m.columns if c >= 0] + [
-        c for c in (NONE, UNKNOWN, PRE_ALARMED, LOST) if c in m.columns
-    ]
+    decided = cast("pd.Index[int]", m.columns)  # the decision codes; unstack's stub types them as str
+    order = [c for c in decided if c >= 0] + [c for c in (NONE, UNKNOWN, PRE_ALARMED, LOST) if c in m.columns]
     m = m[order]
 
     def lab(c):
@@ -545,7 +552,7 @@ def claims(
                 }
             )
             continue
-        if nn == 0:
+        if r is None or nn == 0:  # no rate row for the cell counts as no valid flight
             rows.append(
                 base
                 | {

@@ -159,7 +159,7 @@ def roc_tables(decided: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
     jcols = sorted((c for c in v.columns if c.startswith("post_c")), key=lambda c: int(c[6:]))
     curves, rows = [], []
     for key, g in faulty.groupby(CELL_KEYS, sort=True, dropna=False):
-        kd = dict(zip(CELL_KEYS, key))
+        kd: dict[str, Any] = dict(zip(CELL_KEYS, key))  # the cell's keys, any column type
         sel = np.ones(len(free), bool)
         for k in FREE_KEYS:
             sel &= same_value(free[k], kd[k]).to_numpy()

@@ -36,6 +36,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ...choices import Rule, values
 from ...design.directions import fault_directions
@@ -121,7 +122,7 @@ def earliest_rule(first_post: np.ndarray, incidence, window: float) -> tuple[np.
 
 def directional_rule(
     early: np.ndarray,
-    detected: np.ndarray,
+    detected: ArrayLike,
     directions: np.ndarray,
     noise_mean: np.ndarray,
     noise_std: np.ndarray,

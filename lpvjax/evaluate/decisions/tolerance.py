@@ -12,6 +12,7 @@ interval, sign-flip p-value, :func:`lpvjax.evaluate.stats.paired_bootstrap`).
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import cast
 
 import numpy as np
 import pandas as pd
@@ -57,7 +58,8 @@ def tolerance_table(
     variants = list(pd.unique(decided["variant"]))
     ref = variants[0]
     rows = []
-    for (ft, k, m), g in d.groupby(["fault_type", "fault_sensor", "magnitude"], sort=True):
+    for key, g in d.groupby(["fault_type", "fault_sensor", "magnitude"], sort=True):
+        ft, k, m = cast("tuple[str, int, float]", key)  # the stub types group keys as Hashable
         ch = _channel(tracked, sensors, int(k))
         col = f"track_{ch}_rmse_post" if ch else None
         base = g[g["variant"] == ref].set_index("realization")

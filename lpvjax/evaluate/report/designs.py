@@ -123,6 +123,7 @@ def _mdf_cells(mdf: pd.DataFrame, name: str, sensors: Sequence[str]) -> dict[str
     signs = mdf["sign"].nunique() > 1
     several = "variant" in m and m["variant"].nunique() > 1
     out: dict[str, list[str]] = {}
+    r: Any  # an MDF row: its fields are the table's columns (the stub types each as any scalar)
     for r in m.itertuples(index=False):
         s = sensors[int(r.fault_sensor)]
         unit = magnitude_unit(s, r.fault_type)
@@ -253,7 +254,7 @@ def _paired(
         )
         rows = []
         for key, g in m.groupby(list(keys), dropna=False, sort=True):
-            kd = dict(zip(keys, key))
+            kd: dict[str, Any] = dict(zip(keys, key))  # the cell's keys, any column type
             cd = stats.mcnemar(g["_det_a"], g["_det_b"], _NO_EXACT_LIMIT)
             cc = stats.mcnemar(g["_correct_a"], g["_correct_b"], _NO_EXACT_LIMIT)
             rows.append(

@@ -4,6 +4,7 @@ outside its target, a poor MDF fit) and the claims table."""
 from __future__ import annotations
 
 from collections import Counter
+from typing import cast
 
 import pandas as pd
 
@@ -220,7 +221,9 @@ def _key_results(ctx: ReportContext, mdf: pd.DataFrame) -> list[str]:
         good = cells[cells["n"] >= need]
         withdet = good[good["count"] > 0]
         if len(withdet):
-            c = withdet.loc[withdet["magnitude"].abs().idxmax()]
+            # idxmax gives a row label (the stub: Hashable) and .loc of it a row (the stub: row or frame);
+            # the metrics' rows carry unique int labels
+            c = cast(pd.Series, withdet.loc[cast(int, withdet["magnitude"].abs().idxmax())])
             cell = look[_key(c)]
             dd = _select(
                 decided[

@@ -17,7 +17,7 @@ import dataclasses
 import math
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -168,9 +168,8 @@ def with_sensor_names(t: pd.DataFrame, sensors: Sequence[str]) -> pd.DataFrame:
     if "fault_sensor" not in t.columns or "sensor" in t.columns:
         return t
     t = t.copy()
-    t.insert(
-        t.columns.get_loc("fault_sensor") + 1, "sensor", [sensor_name(k, sensors) for k in t["fault_sensor"]]
-    )
+    at = cast(int, t.columns.get_loc("fault_sensor"))  # a unique column: its position
+    t.insert(at + 1, "sensor", [sensor_name(k, sensors) for k in t["fault_sensor"]])
     return t
 
 
@@ -202,7 +201,7 @@ def _summary_table(
         ],
     )
     # a faulty cell with too few evaluable flights carries no rate (only its counts and diverged rate)
-    det_n = {
+    det_n: dict[tuple[Any, ...], Any] = {  # the cells' evaluable flights
         tuple(_norm(getattr(r, c)) for c in CELL_KEYS): r.n
         for r in metrics[metrics["metric"] == "detection_rate"].itertuples(index=False)
     }

@@ -12,6 +12,7 @@ import math
 import textwrap
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import cast
 
 import matplotlib
 
@@ -167,7 +168,8 @@ def plot_detection_vs_magnitude(
         if labels is not None and gval in labels:
             lab = labels[gval]
         else:
-            lab = sensor_label(int(gval), names) if group == "fault_sensor" else str(gval)
+            # grouped by fault_sensor, the key is a sensor code (the stub types it as any scalar)
+            lab = sensor_label(int(cast(int, gval)), names) if group == "fault_sensor" else str(gval)
         n = g["n"].to_numpy(float) if "n" in g else np.full(len(g), np.inf)
         shown = n >= need
         if not shown.any():  # nothing to draw: named in one legend line instead of a curve that is not there
@@ -564,7 +566,8 @@ def plot_tracking_errors(
         ax.axhspan(fq[1], fq[2], color="0.85", lw=0)
         ax.axhline(fq[0], color="0.4", lw=1.2, label="fault-free (same window)")
     faulty = v[v["fault_sensor"] >= 0]
-    for (k, neg), g in faulty.groupby([faulty["fault_sensor"], faulty["magnitude"] < 0], sort=True):
+    for key, g in faulty.groupby([faulty["fault_sensor"], faulty["magnitude"] < 0], sort=True):
+        k, neg = cast("tuple[int, bool]", key)  # the stub types group keys as Hashable
         rows = []
         for mag, c in g.groupby(g["magnitude"].abs(), sort=True):
             x = c[col].to_numpy(float)

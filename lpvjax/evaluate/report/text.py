@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 from collections import Counter
+from typing import cast
 
 import numpy as np
 import pandas as pd
@@ -386,7 +387,8 @@ def _residual_table(ctx: ReportContext) -> list[str]:
     ]
     if "pre_alarmed" in v:
         v = v[~v["pre_alarmed"].astype(bool)]
-    for (ft, k), g in v.groupby(["fault_type", "fault_sensor"], sort=True):
+    for fk, g in v.groupby(["fault_type", "fault_sensor"], sort=True):
+        ft, k = cast("tuple[str, int]", fk)  # the stub types group keys as Hashable
         keep = []
         for (mag,), gm in g.groupby(["magnitude"], sort=True):
             ok = [

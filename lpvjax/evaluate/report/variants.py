@@ -60,7 +60,8 @@ def variant_overview(run, sensors, metrics: pd.DataFrame, mdf: pd.DataFrame) -> 
                     if len(mm) and ft
                     else mdf.iloc[0:0]
                 )
-                row[f"MDF {s}"] = _mdf_text(m.iloc[0], magnitude_unit(s, ft)) if len(m) else "n/a"
+                # m has rows only with a fault type (ft)
+                row[f"MDF {s}"] = _mdf_text(m.iloc[0], magnitude_unit(s, ft)) if len(m) and ft else "n/a"
             rows.append(row)
     return [
         "Per loop variant and design (same faults and seeds; MDF: minimum detectable "

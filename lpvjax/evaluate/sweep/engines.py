@@ -227,6 +227,7 @@ class DaskEngine:
                     raise _unreachable(scheduler, timeout, exc) from None
                 self.client = client
             else:
+                assert workers is not None  # checked above: exactly one of workers and scheduler
                 self.cluster = distributed.LocalCluster(
                     n_workers=int(workers),
                     threads_per_worker=1,
@@ -410,5 +411,5 @@ def make_engine(
         workers=workers,
         scheduler=scheduler,
         timeout=timeout,
-        setup=WorkerSetup(x64=bool(jax.config.jax_enable_x64), compile_cache=cache),
+        setup=WorkerSetup(x64=bool(jax.config.read("jax_enable_x64")), compile_cache=cache),
     )

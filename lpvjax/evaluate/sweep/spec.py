@@ -567,7 +567,7 @@ def expand(spec: SweepSpec, sensors: Sequence[str], design_names: Sequence[str])
         for s in g.get("sensor", list(range(len(sensors))))
     ]
     onset_default = float(spec.scenario.get("eval_start", 10.0)) + 10.0
-    axes = dict(
+    axes: dict[str, Any] = dict(  # Point's fields in order, each a list of values (magnitude: by type)
         design=list(design_names),
         fault_type=list(g.get("fault_type", ["bias"])),
         fault_sensor=sens,
@@ -582,9 +582,9 @@ def expand(spec: SweepSpec, sensors: Sequence[str], design_names: Sequence[str])
     by_type = g.get("magnitude_by_type", {})
     head, tail = list(axes.values())[:3], list(axes.values())[4:]
     pts = [
-        Point(*h, m, *r)
-        for h in itertools.product(*head)
-        for m in [float(x) for x in by_type.get(h[1], g["magnitude"])]
+        Point(dn, ft, k, m, *r)
+        for dn, ft, k in itertools.product(*head)
+        for m in [float(x) for x in by_type.get(ft, g["magnitude"])]
         for r in itertools.product(*tail)
     ]
     # a baseline detector is not run in a loop that reconfigures (the supervisor isolates with the GOS residuals)
