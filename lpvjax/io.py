@@ -3,8 +3,8 @@
 A result already on disk is never left half-written: each writer writes a
 temporary file ``.<name>.<random>.tmp`` in the same folder, fsyncs it and
 renames it into place (``os.replace`` is atomic on POSIX).  A process killed
-mid-write leaves such a temporary file behind; :func:`clean_stale_temps`
-removes them on the next run of the folder.  Files that only make sense
+mid-write leaves such a temporary file behind; the next command that takes the folder's lock
+(:func:`folder_lock`, which names each of them) removes it.  Files that only make sense
 together (a sweep's tables, figures and report) are written as one set by
 :func:`output_set`: into a staging folder first, then renamed into place,
 with a ``manifest.json`` naming the hash of every file written last.
@@ -13,6 +13,7 @@ with a ``manifest.json`` naming the hash of every file written last.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import hashlib
 import io
 import json
@@ -34,16 +35,40 @@ from .errors import ConfigError
 MAX_CONFIG_BYTES = 16 * 2**20
 
 
+#: The temporary names of :func:`atomic_path` (``tempfile.mkstemp``'s 8 random characters).
+TEMP_NAME = re.compile(r"^\..+\.[A-Za-z0-9_]{8}\.tmp$")
+_STAGING = ".staging-"
 LOCK_NAME = ".lpvjax.lock"
+
+
+@dataclasses.dataclass
+class _Held:
+    """A folder lock this process holds: its open lock file, the names it registered, the recovery notes."""
+
+    folder: Path
+    file: Any
+    depth: int = 1
+    registered: list[str] = dataclasses.field(default_factory=list)
+    notes: list[str] = dataclasses.field(default_factory=list)
+
+
+#: The folders this process holds locked (real path -> record): a nested lock of the same folder is free, and
+#: the temporary files and staging folders written below one are registered in its lock file.
+_HELD: dict[str, _Held] = {}
 
 
 @contextlib.contextmanager
 def folder_lock(folder: str | os.PathLike, option: str = "--out") -> Iterator[None]:
     """Hold ``folder``'s lock while a command works in it: a second command into the same folder is refused
-    with the first one's PID (one-line :class:`ConfigError`) instead of doing the same work again.
+    with the first one's PID (one-line :class:`ConfigError`) instead of touching the first one's files.
 
     An advisory ``flock`` on ``folder/.lpvjax.lock``: released by the system when the holder exits, however it
-    exits, so a killed run never leaves the folder locked.  (No lock where ``fcntl`` is missing.)
+    exits, so a killed run never leaves the folder locked.  The lock file names, after the holder's PID, every
+    temporary file and staging folder the holder writes below ``folder`` (:func:`atomic_path`,
+    :func:`output_set`); the next holder, and only it, completes or removes those it finds (nothing else is
+    touched: no folder is scanned).  The holder removes the lock file when it ends with nothing of its own
+    left behind (and ``folder`` too, when the lock made it and it stayed empty).  Taking the lock again in the
+    process that holds it is free.  (No lock where ``fcntl`` is missing.)
     """
     try:
         import fcntl
@@ -51,29 +76,114 @@ def folder_lock(folder: str | os.PathLike, option: str = "--out") -> Iterator[No
         yield
         return
     folder = Path(folder)
-    made = not folder.exists()
-    folder.mkdir(parents=True, exist_ok=True)
-    f = open(folder / LOCK_NAME, "a+")
-    try:
+    key = os.path.realpath(folder)
+    held = _HELD.get(key)
+    if held is not None:  # this process holds it already (the command, then the sweep it runs)
+        held.depth += 1
         try:
-            fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            f.seek(0)
-            pid = f.read().strip() or "?"
-            raise ConfigError(
-                f"{option} {folder} is in use by PID {pid} (another lpvjax command working there); "
-                "wait for it to finish, or give another folder"
-            ) from None
+            yield
+        finally:
+            held.depth -= 1
+        return
+    made = not folder.exists()
+    f = _take_lock(folder, option, fcntl)
+    try:
+        f.seek(0)
+        notes = _finish_registered(folder, f.read().splitlines()[1:])  # what a killed holder left
         f.seek(0)
         f.truncate()
         f.write(f"{os.getpid()}\n")
         f.flush()
-        yield
+        held = _HELD[key] = _Held(folder, f, notes=notes)
+        try:
+            yield
+        finally:
+            del _HELD[key]
+            if not any(os.path.lexists(folder / r) for r in held.registered):  # nothing of ours left behind
+                (folder / LOCK_NAME).unlink(missing_ok=True)
+                if made and not any(folder.iterdir()):  # an error before any work: no trace
+                    folder.rmdir()
     finally:
-        if made and [p.name for p in folder.iterdir()] == [LOCK_NAME]:  # an error before any work: no trace
-            (folder / LOCK_NAME).unlink(missing_ok=True)
-            folder.rmdir()
         f.close()  # releases the lock
+
+
+def _take_lock(folder: Path, option: str, fcntl: Any) -> Any:
+    """``folder/.lpvjax.lock``, open and ``flock``-ed; a lock file its holder removed meanwhile is retried."""
+    while True:
+        folder.mkdir(parents=True, exist_ok=True)
+        try:
+            f = open(folder / LOCK_NAME, "a+")
+        except FileNotFoundError:  # the folder was removed by a holder that made it: make it again
+            continue
+        try:
+            fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            f.seek(0)
+            pid = (f.read().splitlines() or ["?"])[0].strip() or "?"
+            f.close()
+            raise ConfigError(
+                f"{option} {folder} is in use by PID {pid} (another lpvjax command working there); "
+                "wait for it to finish, or give another folder"
+            ) from None
+        try:  # the file locked is still the folder's lock file (not one its last holder removed)
+            if os.path.samestat(os.fstat(f.fileno()), os.stat(folder / LOCK_NAME)):
+                return f
+        except FileNotFoundError:
+            pass
+        f.close()
+
+
+def _finish_registered(folder: Path, names: list[str]) -> list[str]:
+    """Complete or remove what a previous holder of ``folder``'s lock registered and left behind.
+
+    Only a registered name of the writers' own patterns, inside ``folder``, is touched: a temporary file
+    ``.<name>.<random>.tmp`` (removed) or a staging folder ``.staging-*`` directly in ``folder`` (its set
+    published when its manifest was written, else removed).
+
+    Returns
+    -------
+    list of str
+        ``"completed <name>"`` / ``"discarded <name>"`` for each staging folder.
+    """
+    notes: list[str] = []
+    for rel in dict.fromkeys(names):
+        parts = Path(rel).parts
+        if not parts or Path(rel).is_absolute() or ".." in parts:
+            continue
+        path = folder / rel
+        if TEMP_NAME.match(parts[-1]) and path.is_file() and not path.is_symlink():
+            path.unlink(missing_ok=True)
+        elif len(parts) == 1 and rel.startswith(_STAGING) and path.is_dir() and not path.is_symlink():
+            notes.append(_recover_one(path, folder))
+    return notes
+
+
+def take_recovery_notes(folder: str | os.PathLike) -> list[str]:
+    """The staging folders the lock this process holds on ``folder`` completed or discarded when it was taken
+    (``"completed <name>"``, ``"discarded <name>"``), each said once (none when ``folder`` is not held)."""
+    held = _HELD.get(os.path.realpath(folder))
+    if held is None:
+        return []
+    notes, held.notes = held.notes, []
+    return notes
+
+
+def _register(path: Path) -> None:
+    """Name ``path`` (a temporary file or a staging folder being written) in the lock file of the held folder
+    that contains it, so that the next holder removes it if this process is killed before it is done."""
+    if not _HELD:
+        return
+    real = os.path.realpath(path)
+    best = max((k for k in _HELD if real.startswith(k.rstrip(os.sep) + os.sep)), key=len, default=None)
+    if best is None:
+        return
+    held = _HELD[best]
+    rel = Path(os.path.relpath(real, best)).as_posix()
+    if "\n" in rel:
+        return
+    held.registered.append(rel)
+    held.file.write(rel + "\n")
+    held.file.flush()
 
 
 def read_config_text(path: str | os.PathLike, what: str, limit: int = MAX_CONFIG_BYTES) -> str:
@@ -117,6 +227,7 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     os.umask(umask)
     os.chmod(tmp, 0o666 & ~umask)
     tmp_path = Path(tmp)
+    _register(tmp_path)
     try:
         yield tmp_path
         with open(tmp_path, "rb+") as fh:
@@ -177,38 +288,7 @@ def atomic_write_table(path: str | os.PathLike, df, fmt: str | None = None) -> N
             df.to_parquet(tmp, index=False)
 
 
-#: The temporary names of :func:`_atomic_path` (``tempfile.mkstemp``'s 8 random characters).
-TEMP_NAME = re.compile(r"^\..+\.[A-Za-z0-9_]{8}\.tmp$")
-
-
-def clean_stale_temps(folder: str | os.PathLike, depth: int = 1) -> list[Path]:
-    """Remove the temporary files that killed atomic writes left in ``folder`` (and ``depth`` levels below).
-
-    Only names of the atomic writer's pattern ``.<name>.<random>.tmp`` are touched (and leftover
-    ``.staging-*`` folders without a complete manifest, see :func:`output_set`).
-
-    Returns
-    -------
-    list of Path
-        What was removed.
-    """
-    folder = Path(folder)
-    removed: list[Path] = []
-    if not folder.is_dir():
-        return removed
-    for entry in folder.iterdir():
-        if entry.is_file() and TEMP_NAME.match(entry.name):
-            entry.unlink(missing_ok=True)
-            removed.append(entry)
-        elif (
-            entry.is_dir() and not entry.is_symlink() and depth > 0 and not entry.name.startswith(".staging-")
-        ):
-            removed += clean_stale_temps(entry, depth - 1)
-    return removed
-
-
 MANIFEST = "manifest.json"
-_STAGING = ".staging-"
 
 
 def _publish(staging: Path, out: Path) -> None:
@@ -223,12 +303,22 @@ def _publish(staging: Path, out: Path) -> None:
     shutil.rmtree(staging, ignore_errors=True)
 
 
+def _recover_one(st: Path, out: Path) -> str:
+    """Finish (manifest written: a complete set) or discard (no manifest) one staging folder of ``out``."""
+    if (st / MANIFEST).exists():
+        _publish(st, out)
+        return f"completed {st.name}"
+    shutil.rmtree(st, ignore_errors=True)
+    return f"discarded {st.name}"
+
+
 def recover_output_sets(out: str | os.PathLike) -> list[str]:
-    """Finish or discard the staging folders an interrupted :func:`output_set` left in ``out``.
+    """Finish or discard every staging folder an interrupted :func:`output_set` left in ``out``.
 
     A staging folder whose manifest was written holds a complete set: its publication is completed.
     Without a manifest the set was incomplete: the folder is removed (the previous set, untouched,
-    stays in place).
+    stays in place).  An explicit repair for a folder no command works in: the commands themselves
+    recover only the staging folders their folder's lock names (:func:`folder_lock`).
 
     Returns
     -------
@@ -236,19 +326,9 @@ def recover_output_sets(out: str | os.PathLike) -> list[str]:
         ``"completed <name>"`` / ``"discarded <name>"`` for each staging folder found.
     """
     out = Path(out)
-    done: list[str] = []
     if not out.is_dir():
-        return done
-    for st in sorted(out.glob(f"{_STAGING}*")):
-        if not st.is_dir():
-            continue
-        if (st / MANIFEST).exists():
-            _publish(st, out)
-            done.append(f"completed {st.name}")
-        else:
-            shutil.rmtree(st, ignore_errors=True)
-            done.append(f"discarded {st.name}")
-    return done
+        return []
+    return [_recover_one(st, out) for st in sorted(out.glob(f"{_STAGING}*")) if st.is_dir()]
 
 
 @contextlib.contextmanager
@@ -260,14 +340,18 @@ def output_set(out: str | os.PathLike, meta: dict | None = None) -> Iterator[Pat
     every file, and ``meta``) is written into the staging folder, each file is renamed into ``out``
     with ``os.replace`` and the manifest is renamed last.  An error or an interruption before the
     manifest leaves the previous set in ``out`` untouched (the staging folder is removed); one during
-    the renames is completed by :func:`recover_output_sets` on the next run.  ``out/manifest.json``
-    therefore always describes a complete set (:func:`check_manifest`).
+    the renames is completed by the next holder of ``out``'s lock.  ``out/manifest.json`` therefore always
+    describes a complete set (:func:`check_manifest`).  ``out`` is locked meanwhile (:func:`folder_lock`).
     """
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    recover_output_sets(out)
+    with folder_lock(out):
+        yield from _output_set(out, meta)
+
+
+def _output_set(out: Path, meta: dict | None) -> Iterator[Path]:
     old = _manifest_files(out)
     staging = Path(tempfile.mkdtemp(prefix=_STAGING, dir=out))
+    _register(staging)
     try:
         yield staging
         files = sorted(p.relative_to(staging).as_posix() for p in staging.rglob("*") if p.is_file())

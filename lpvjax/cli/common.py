@@ -7,6 +7,7 @@ wait for NumPy, JAX or cvxpy.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import os
 import sys
@@ -20,6 +21,7 @@ from ..limits import MAX_REALIZATIONS, MAX_SEED, N_REASON, SEED_REASON
 __all__ = [
     "check_output",
     "check_writable",
+    "release_outputs",
     "add_quiet",
     "add_compute_options",
     "say_for",
@@ -44,7 +46,11 @@ def _nearest_existing(path: Path) -> Path:
 def check_output(
     path: str | os.PathLike, kind: str = "dir", force: bool = False, option: str = "--out"
 ) -> Path:
-    """Check, before any computation, that a command can write its output; remove leftover temporary files.
+    """Check, before any computation, that a command can write its output; a folder is locked for the command.
+
+    Nothing in the location is changed.  An output folder is then locked (:func:`lpvjax.io.folder_lock`) until
+    the command ends (:func:`release_outputs`): a second command into a folder in use is refused in one line,
+    and only the lock's holder completes or removes what an interrupted command there left behind.
 
     Parameters
     ----------
@@ -65,25 +71,31 @@ def check_output(
     ------
     ConfigError
         An existing file where a folder is wanted (or the reverse), an existing output file without
-        ``force``, or a location where nothing can be written (read-only, no permission); nothing is
-        created.
+        ``force``, a location where nothing can be written (read-only, no permission), or a folder another
+        command works in; nothing is created.
     """
-    from ..io import clean_stale_temps, recover_output_sets  # NumPy: only once the command runs
-
     path = check_writable(path, kind, force, option)
-    if kind == "dir" and path.is_dir():
-        recover_output_sets(path)
-        clean_stale_temps(path)
-    elif kind == "file" and path.parent.is_dir():
-        clean_stale_temps(path.parent, depth=0)
+    if kind == "dir":
+        from ..io import folder_lock  # NumPy: only once the command runs
+
+        _COMMAND_LOCKS.enter_context(folder_lock(path, option))
     return path
+
+
+#: The output folders the running command holds locked (:func:`check_output`), released when it ends.
+_COMMAND_LOCKS = contextlib.ExitStack()
+
+
+def release_outputs() -> None:
+    """Release the locks of the output folders the command took (:func:`check_output`), when it ends."""
+    _COMMAND_LOCKS.close()
 
 
 def check_writable(
     path: str | os.PathLike, kind: str = "dir", force: bool = False, option: str = "--out"
 ) -> Path:
-    """The checks of :func:`check_output` without touching the location (no leftover files removed): for
-    folders other commands share, such as a compile cache."""
+    """The checks of :func:`check_output` without locking the location: for folders other commands share,
+    such as a compile or design cache."""
     path = Path(path)
     if kind not in ("dir", "file"):
         raise ValueError(f"kind must be 'dir' or 'file', got {kind!r}")

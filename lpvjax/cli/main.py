@@ -17,6 +17,7 @@ import warnings
 
 from .. import __version__
 from ..errors import LpvjaxError
+from .common import release_outputs
 
 #: What the tool does, in one sentence (the top of ``lpvjax --help``).
 DESCRIPTION = (
@@ -113,6 +114,8 @@ def main(argv: list[str] | None = None) -> int:
             "lpvjax: interrupted; completed chunks/points are kept on disk, re-run to resume", file=sys.stderr
         )
         return 130
+    finally:
+        release_outputs()  # the output folders the command locked
 
 
 if __name__ == "__main__":

@@ -135,15 +135,16 @@ def _guard_report(out, spec, force: bool) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..evaluate.sweep.engines import CACHE_OFF, default_compile_cache
     from ..evaluate.sweep.spec import default_spec, load_spec
-    from ..io import folder_lock
 
     spec = load_spec(args.spec) if args.spec else default_spec()
     spec = spec.with_overrides(design=args.design, thresholds=args.thresholds, n=args.n, dtype=args.dtype)
-    out = check_output(args.out or f"sweep-{spec.name}", "dir")
+    out = check_output(
+        args.out or f"sweep-{spec.name}", "dir"
+    )  # locked: a second command into OUT is refused
     _guard_report(out, spec, args.force)
     design_cache = None
     if args.design_cache is not None or (spec.named_designs and spec.design_cache):
-        design_cache = check_output(
+        design_cache = check_writable(  # shared by sweeps: not locked
             args.design_cache or spec.design_cache,
             "dir",
             option="--design-cache" if args.design_cache else "[sweep] design_cache",
@@ -151,8 +152,7 @@ def run(args: argparse.Namespace) -> int:
     say = say_for(args)
     cache = args.compile_cache
     _check_compile_cache(cache, args.engine, default_compile_cache, CACHE_OFF)  # before a cluster starts
-    with folder_lock(out):  # a second sweep into OUT is refused, naming this one's PID
-        return _run_locked(args, spec, out, design_cache, cache, say)
+    return _run_locked(args, spec, out, design_cache, cache, say)
 
 
 def _run_locked(args: argparse.Namespace, spec, out, design_cache, cache, say) -> int:
@@ -174,7 +174,15 @@ def _run_locked(args: argparse.Namespace, spec, out, design_cache, cache, say) -
             enable_compile_cache(cache)
         elif cache is None and engine.name == "dask":
             enable_compile_cache(default_compile_cache())
-        res = run_sweep(spec, out, progress=not args.quiet, log=say, engine=engine, design_cache=design_cache)
+        res = run_sweep(
+            spec,
+            out,
+            progress=not args.quiet,
+            log=say,
+            engine=engine,
+            design_cache=design_cache,
+            keep_report=not args.force,  # nor a report of designs whose files changed
+        )
         if engine.name == "dask":
             say(_compile_line(engine, res.compile_seconds))
     finally:

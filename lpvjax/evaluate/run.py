@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import json
 import sys
 import time
 import warnings
@@ -22,7 +23,14 @@ import pandas as pd
 
 from ..design.resolve import resolve_design
 from ..errors import ConfigError, SynthesisError
-from ..io import atomic_write_json, atomic_write_table, clean_stale_temps, config_hash, recover_output_sets
+from ..io import (
+    MANIFEST,
+    atomic_write_json,
+    atomic_write_table,
+    config_hash,
+    folder_lock,
+    take_recovery_notes,
+)
 from ..progress import Progress, reporting
 from ..sim import Scenario, threshold_grid
 from ..sim.detectors import DETECTORS
@@ -262,6 +270,18 @@ def _tune_baselines(
         atomic_write_json(paths[d][0], payload)
 
 
+def _holding_out(fn: Callable) -> Callable:
+    """``fn(spec, out, ...)`` with ``out`` locked (:func:`lpvjax.io.folder_lock`; free when the caller holds it)."""
+
+    @functools.wraps(fn)
+    def locked(spec: SweepSpec, out: str | Path, *args: Any, **kwargs: Any) -> Any:
+        with folder_lock(out):
+            return fn(spec, out, *args, **kwargs)
+
+    return locked
+
+
+@_holding_out
 def run_sweep(
     spec: SweepSpec,
     out: str | Path,
@@ -272,6 +292,7 @@ def run_sweep(
     log: Callable[[str], None] | None = None,
     engine: Any | None = None,
     design_cache: str | Path | None = None,
+    keep_report: bool = False,
 ) -> SweepRun:
     """Run (or resume) a sweep and write its outputs.
 
@@ -279,7 +300,7 @@ def run_sweep(
     ----------
     spec : SweepSpec
     out : path
-        Output folder; ``points/`` holds finished points.
+        Output folder; ``points/`` holds finished points.  Locked while the sweep runs (:func:`lpvjax.io.folder_lock`).
     runner : callable, optional
         Replaces :func:`lpvjax.evaluate.decisions.points.simulate_point` (tests).
     designs : dict, optional
@@ -297,6 +318,10 @@ def run_sweep(
         Cache folder of the ``[designs.<name>]`` designs (``--design-cache``; default: the spec's
         ``[sweep] design_cache``, else ``out/designs``).  An infeasible design is left out of the sweep and
         listed in the report; when every one is infeasible, :class:`SynthesisError`.
+    keep_report : bool
+        Refuse (:class:`ConfigError`, before any tuning or flight) to replace a report in ``out`` that was
+        made from designs of other contents than this run's (a design folder whose files changed): the CLI
+        without ``--force``.
 
     Returns
     -------
@@ -313,6 +338,8 @@ def run_sweep(
     _recover_outputs(out, say)
     _check_threshold_file(spec)
     designs, where, records = _sweep_designs(spec, out, designs, design_cache, say, progress)
+    if keep_report:
+        _check_report_designs(out, records)
     sensors, tracked = _common_outputs(designs)
     for d in designs.values():  # enough tuning flights: said with the spec's line, before any flight
         check_tune_n(spec, d.p)
@@ -351,10 +378,28 @@ def run_sweep(
 
 
 def _recover_outputs(out: Path, say: Callable[[str], None]) -> None:
-    """Complete or discard an output set an earlier run left half-written, and remove stale temporary files."""
-    for what in recover_output_sets(out):  # an interrupted report: completed or discarded
+    """Say which output set an interrupted run left half-written was completed or discarded (by ``out``'s lock,
+    with the temporary files that run left)."""
+    for what in take_recovery_notes(out):  # an interrupted report: completed or discarded
         say(f"report: {what} (interrupted earlier)")
-    clean_stale_temps(out)
+
+
+def _check_report_designs(out: Path, records: dict[str, dict]) -> None:
+    """Refuse to replace the report in ``out`` when one of its designs (by name) had another design hash than
+    the design of that name now: its folder's contents changed, so the report is of another sweep."""
+    try:
+        old = json.loads((out / MANIFEST).read_text())
+        was = {r["name"]: r.get("design_hash") for r in old.get("designs", []) if isinstance(r, dict)}
+    except (OSError, ValueError, AttributeError, KeyError, TypeError):
+        return  # no report (or none this check can read: the CLI's guard words a damaged one)
+    for name, rec in records.items():
+        h, now = was.get(name), rec.get("design_hash")
+        if isinstance(h, str) and isinstance(now, str) and h != now:
+            where = rec.get("path") or name
+            raise ConfigError(
+                f"--out {out} holds the report of design {name} {h[:12]}..., but {where} now holds design "
+                f"{now[:12]}... (its files changed); give another --out, or pass --force to replace the report"
+            )
 
 
 def _check_threshold_file(spec: SweepSpec) -> None:

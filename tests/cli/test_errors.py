@@ -17,7 +17,7 @@ from cli_util import one_line_error, run_cli
 from fakesim import FakeDesign, fake_runner
 
 from lpvjax.cli.main import COMMANDS, DESCRIPTION, build_parser, main
-from lpvjax.io import MANIFEST, check_manifest, recover_output_sets
+from lpvjax.io import LOCK_NAME, MANIFEST, check_manifest, recover_output_sets
 
 #: A tiny fault-free simulation (compiles one shape shared by the tests below: chunk 2, 12 s, 1200 steps).
 SIM = ["simulate", "--scenario", "fault-free", "--horizon", "12", "--eval-start", "2", "--chunk", "2"]
@@ -209,14 +209,17 @@ def test_killed_chunk_write_leaves_no_temp_and_damaged_chunk_is_recomputed(desig
     out = tmp_path / "run"
     base = SIM + ["--design", design_dir, "--out", out, "--n", 4, "--keep-chunks"]
     assert run_cli(base + ["-q"], capsys)[0] == 0
-    stale = out / "chunks" / ".chunk_000001.npz.k3j4l5m6.tmp"  # what a SIGKILL during a write leaves
-    stale.write_bytes(b"")
+    stale = out / "chunks" / ".chunk_000001.npz.k3j4l5m6.tmp"  # what a SIGKILL during a write leaves:
+    stale.write_bytes(b"")  # the temporary file, named in the folder's lock
+    (out / LOCK_NAME).write_text("4242\nchunks/.chunk_000001.npz.k3j4l5m6.tmp\n")
     other = out / "chunks" / "notes.tmp"  # not the atomic writer's pattern: kept
     other.write_text("mine")
+    unnamed = out / "chunks" / ".notes.abcdefgh.tmp"  # the pattern, but not named in the lock: kept
+    unnamed.write_text("mine")
     (out / "chunks" / "chunk_000001.npz").write_bytes(b"garbage")
     code, outp, err = run_cli(base, capsys)
     assert code == 0 and json.loads(outp)["chunks_resumed"] == 1
-    assert "chunk_000001.npz is damaged" in err and not stale.exists() and other.exists()
+    assert "chunk_000001.npz is damaged" in err and not stale.exists() and other.exists() and unnamed.exists()
 
 
 # ------------------------------------------------------------------ sweeps
@@ -273,8 +276,9 @@ def test_sweep_damaged_point_and_stale_temp_files(tmp_path, capsys, monkeypatch)
     assert code == 0 and stdout.startswith("3 points simulated, 0 reused")
     points = sorted((out / "points").glob("*.parquet"))
     points[0].write_bytes(b"PAR1 not really")
-    stale = out / "points" / f".{points[1].name}.Ab3_x9Zq.tmp"
+    stale = out / "points" / f".{points[1].name}.Ab3_x9Zq.tmp"  # a killed write: named in the folder's lock
     stale.write_bytes(b"")
+    (out / LOCK_NAME).write_text(f"4242\npoints/{stale.name}\n")
     code, stdout, err = run_cli(["sweep", spec, "--out", out], capsys)
     assert code == 0 and stdout.startswith("1 points simulated, 2 reused")
     assert f"{points[0]} is damaged" in err and "recomputing" in err and not stale.exists()
