@@ -409,3 +409,101 @@ def versions() -> dict[str, str]:
         except PackageNotFoundError:
             pass
     return out
+
+
+# ------------------------------------------------------------------ files that say what they are
+#: The key of a checked file's record: in a parquet file's schema metadata, in a JSON file's object.
+INTEGRITY = "lpvjax_integrity"
+
+
+def table_checksum(df) -> str:
+    """SHA-256 of a DataFrame's content: its column names and dtypes, and every value (bytes of numeric
+    columns, ``repr`` of the others), so that any changed value, row or column changes it."""
+    h = hashlib.sha256()
+    h.update(json.dumps([[str(c), str(t)] for c, t in df.dtypes.items()]).encode())
+    h.update(str(len(df)).encode())
+    for c in df.columns:
+        v = df[c].to_numpy()
+        if v.dtype.kind in "biufcmM":
+            h.update(np.ascontiguousarray(v).tobytes())
+        else:
+            h.update("\x1f".join(map(repr, v.tolist())).encode())
+    return h.hexdigest()
+
+
+def json_checksum(obj: dict) -> str:
+    """SHA-256 of a JSON object's canonical text (sorted keys), its integrity record left out."""
+    body = {k: v for k, v in obj.items() if k != INTEGRITY}
+    return hashlib.sha256(to_json(json.loads(to_json(body))).encode()).hexdigest()
+
+
+def atomic_write_checked_table(path: str | os.PathLike, df, record: dict) -> None:
+    """Write ``df`` as parquet atomically, with ``record`` (what the table is: its key, ``n``, seed, dtype,
+    design hash) and the table's checksum in the file's metadata (:func:`read_checked_table`).  The table
+    itself is stored as :func:`atomic_write_table` stores it."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    table = pa.Table.from_pandas(df, preserve_index=False)
+    meta = dict(table.schema.metadata or {})
+    meta[INTEGRITY.encode()] = json.dumps({**record, "sha256": table_checksum(df)}, sort_keys=True).encode()
+    with _atomic_path(path) as tmp:
+        pq.write_table(table.replace_schema_metadata(meta), tmp)
+
+
+def read_checked_table(path: str | os.PathLike, record: dict):
+    """A table written by :func:`atomic_write_checked_table`: ``(table, None)`` when the file reads, is of
+    ``record`` and its content matches its checksum, else ``(None, reason)`` (one phrase)."""
+    import pandas as pd
+    import pyarrow.parquet as pq
+
+    try:
+        meta = pq.read_schema(path).metadata or {}
+        df = pd.read_parquet(path)
+    except Exception as exc:  # noqa: BLE001 -- pyarrow raises ArrowInvalid, OSError, ValueError, ... on damage
+        return None, f"damaged ({type(exc).__name__}: {' '.join(str(exc).split())[:80]})"
+    raw = meta.get(INTEGRITY.encode())
+    try:
+        got = json.loads(raw) if raw is not None else None
+    except ValueError:
+        got = None
+    if not isinstance(got, dict):
+        return None, "damaged (no readable record of what it is)"
+    problem = _record_problem(got, record)
+    if problem:
+        return None, problem
+    if got.get("sha256") != table_checksum(df):
+        return None, "damaged (its content does not match its checksum)"
+    return df, None
+
+
+def with_integrity(obj: dict, record: dict) -> dict:
+    """``obj`` with its integrity record: ``record`` (what it is) and the checksum of its content."""
+    body = {k: v for k, v in obj.items() if k != INTEGRITY}
+    return {**body, INTEGRITY: {**record, "sha256": json_checksum(body)}}
+
+
+def json_integrity_problem(path: str | os.PathLike, record: dict) -> str | None:
+    """Why the JSON file ``path`` (written with :func:`with_integrity`) is not a sound copy of ``record``'s
+    object (one phrase), or ``None``."""
+    try:
+        obj = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        return f"damaged ({type(exc).__name__}: {' '.join(str(exc).split())[:80]})"
+    got = obj.get(INTEGRITY) if isinstance(obj, dict) else None
+    if not isinstance(got, dict):
+        return "damaged (no readable record of what it is)"
+    problem = _record_problem(got, record)
+    if problem:
+        return problem
+    if got.get("sha256") != json_checksum(obj):
+        return "damaged (its content does not match its checksum)"
+    return None
+
+
+def _record_problem(got: dict, want: dict) -> str | None:
+    """The first field of ``want`` that ``got`` records otherwise, as a phrase (``None``: all agree)."""
+    for k, v in want.items():
+        if got.get(k) != json.loads(to_json(v)):
+            return f"of another {k} ({got.get(k)!r}, this run's {v!r})"
+    return None

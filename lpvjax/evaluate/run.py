@@ -24,12 +24,16 @@ import pandas as pd
 from ..design.resolve import resolve_design
 from ..errors import ConfigError, SynthesisError
 from ..io import (
+    INTEGRITY,
     MANIFEST,
+    atomic_write_checked_table,
     atomic_write_json,
-    atomic_write_table,
     config_hash,
     folder_lock,
+    json_integrity_problem,
+    read_checked_table,
     take_recovery_notes,
+    with_integrity,
 )
 from ..progress import Progress, reporting
 from ..sim import Scenario, threshold_grid
@@ -79,17 +83,51 @@ class SweepRun:
     design_records: dict = dataclasses.field(default_factory=dict)
 
 
-def _read_point(path: Path, say: Callable[[str], None]) -> pd.DataFrame | None:
-    """A finished point's table, or ``None`` (after saying so) when its file is damaged: it is recomputed."""
-    try:
-        return pd.read_parquet(path)
-    except Exception as exc:  # noqa: BLE001 -- pyarrow raises ArrowInvalid, OSError, ValueError, ... on damage
-        say(
-            f"warning: {path} is damaged ({type(exc).__name__}: {' '.join(str(exc).split())[:80]}); "
-            "recomputing this point"
-        )
+def _read_point(path: Path, record: dict) -> pd.DataFrame | None:
+    """A finished point's table, or ``None`` (after a warning, shown with ``--quiet`` too) when its file is
+    damaged, is of another point (``record``: key, n, seed, dtype, design hash) or fails its checksum: it is
+    recomputed."""
+    tab, problem = read_checked_table(path, record)
+    if tab is None:
+        warnings.warn(f"{path} is {problem}; recomputing this point", stacklevel=2)
         path.unlink(missing_ok=True)
-        return None
+    return tab
+
+
+def _point_record(cfg: dict, phash: str) -> dict:
+    """What a point file says it is (checked on every read): its key, n, seed, dtype and design hash."""
+    return {"key": phash, "n": cfg["n"], "seed": cfg["seed"], "dtype": cfg["dtype"], "design": cfg["design"]}
+
+
+def _thresholds_record(spec: SweepSpec, design: Any, dname: str, path: Path, n: int, seed: int) -> dict:
+    """What a cached thresholds file says it is (checked on every read): its key, n, seed, dtype, design hash."""
+    return {
+        "key": path.stem,
+        "n": n,
+        "seed": seed,
+        "dtype": spec.dtype,
+        "design": getattr(design, "hash", dname),
+    }
+
+
+def _cached(path: Path, record: dict) -> bool:
+    """Whether the thresholds cache ``path`` holds sound thresholds of ``record``; a damaged or swapped file is
+    removed after a warning (shown with ``--quiet`` too), so that they are tuned again."""
+    if not path.exists():
+        return False
+    problem = json_integrity_problem(path, record)
+    if problem is None:
+        return True
+    warnings.warn(f"thresholds cache {path} is {problem}; tuning them again", stacklevel=3)
+    path.unlink(missing_ok=True)
+    return False
+
+
+def _load_cached(path: Path, design: Any) -> dict:
+    """Cached thresholds, checked (:func:`load_thresholds`), without their integrity record."""
+    d = load_thresholds(path, design)
+    d.pop(INTEGRITY, None)
+    return d
 
 
 def _rule_inputs(design: Any, thresholds: dict, spec: SweepSpec) -> dict:
@@ -156,8 +194,9 @@ def _thresholds_for(
     path, n, tseed, scenario = _tune_path(
         spec, design, dname, persistence, out, scenario, detector, calibration
     )
-    if path.exists():
-        return load_thresholds(path, design)
+    record = _thresholds_record(spec, design, dname, path, n, tseed)
+    if _cached(path, record):
+        return _load_cached(path, design)
     mode = "" if spec.confidence is None else f", {100 * spec.confidence:g} % confidence"
     what = "" if detector == "gos" else f", detector {detector}"
     log(
@@ -182,8 +221,8 @@ def _thresholds_for(
         detector=detector,
         det_calibration=calibration,
     )
-    atomic_write_json(path, payload)
-    return load_thresholds(path, design)
+    atomic_write_json(path, with_integrity(payload, record))
+    return _load_cached(path, design)
 
 
 def _tune_path(
@@ -240,7 +279,8 @@ def _tune_baselines(
     paths = {
         d: _tune_path(spec, design, dname, persistence, out, scenario, d, calibration) for d in detectors
     }
-    todo = [d for d in detectors if not paths[d][0].exists()]
+    records = {d: _thresholds_record(spec, design, dname, p, n, s) for d, (p, n, s, _) in paths.items()}
+    todo = [d for d in detectors if not _cached(paths[d][0], records[d])]
     if len(todo) < 2 or detectors_runner(runner) is None:  # one at a time (_thresholds_for)
         return
     _, n, tseed, scen = paths[todo[0]]
@@ -267,7 +307,7 @@ def _tune_baselines(
         det_calibration=calibration,
     )
     for d, payload in zip(todo, payloads):
-        atomic_write_json(paths[d][0], payload)
+        atomic_write_json(paths[d][0], with_integrity(payload, records[d]))
 
 
 def _holding_out(fn: Callable) -> Callable:
@@ -348,8 +388,11 @@ def run_sweep(
     _warm_engine(eng, run, spec, points, designs)
     tuned = _tune_points(spec, points, designs, out, run, say, progress)
     prog = Progress(len(points), "points", enabled=progress)
-    tables, jobs, same, skipped = _plan_points(spec, points, designs, tuned, out / "points", run, prog, say)
-    ran, reused, compiled = _run_points(eng, jobs, same, designs, tables, out / "points", prog, say)
+    kept: dict[str, dict] = {}  # point hash -> what its file says it is
+    tables, jobs, same, skipped = _plan_points(
+        spec, points, designs, tuned, out / "points", run, prog, say, kept
+    )
+    ran, reused, compiled = _run_points(eng, jobs, same, designs, tables, out / "points", prog, say, kept)
     prog.close()
     decided = pd.concat([tables[i] for i in sorted(tables)], ignore_index=True)  # the grid's order
     metrics = cell_metrics(
@@ -604,8 +647,10 @@ def _plan_points(
     run: Callable,
     prog: Progress,
     say: Callable[[str], None],
+    records: dict[str, dict],
 ) -> tuple[dict[int, pd.DataFrame], list[Job], dict[str, list[int]], int]:
-    """The finished points read back and a job for each point still to simulate.
+    """The finished points read back (checked against what they must be, filled into ``records``: point hash
+    -> record) and a job for each point still to simulate.
 
     Returns ``(tables, jobs, same, skipped)``: grid index -> table of the finished points, the jobs, a pending
     point hash -> the other grid indices it fills (the same point twice in the grid), how many were read back.
@@ -640,7 +685,8 @@ def _plan_points(
         }
         phash = config_hash(cfg)
         path = pts_dir / f"{phash}.parquet"
-        tab = _read_point(path, prog.wrap(say)) if path.exists() else None
+        records[phash] = _point_record(cfg, phash)
+        tab = _read_point(path, records[phash]) if path.exists() else None
         label = point_label(pt, list(design.sensors))
         if tab is not None:
             tables[i] = tab
@@ -683,8 +729,10 @@ def _run_points(
     pts_dir: Path,
     prog: Progress,
     say: Callable[[str], None],
+    records: dict[str, dict],
 ) -> tuple[int, int, dict[str, float]]:
-    """Run the jobs on the engine, writing each point as it arrives (into ``tables`` too).
+    """Run the jobs on the engine, writing each point as it arrives (into ``tables`` too; its file with its
+    record, ``records[point hash]``, and checksum).
 
     Returns ``(ran, reused, compiled)``: points simulated, grid indices filled by a point simulated for
     another index, point hash -> seconds spent compiling.
@@ -705,7 +753,8 @@ def _run_points(
                 zip(job.members, out) if job.members else [((job.key, job.index, job.label), out)]
             ):
                 compiled[key] = compile_s
-                atomic_write_table(pts_dir / f"{key}.parquet", tab)  # as each point arrives: resume as before
+                # as each point arrives: resume as before
+                atomic_write_checked_table(pts_dir / f"{key}.parquet", tab, records[key])
                 tables[index] = tab
                 ran += 1
                 for j in same[key]:

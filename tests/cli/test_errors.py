@@ -279,9 +279,10 @@ def test_sweep_damaged_point_and_stale_temp_files(tmp_path, capsys, monkeypatch)
     stale = out / "points" / f".{points[1].name}.Ab3_x9Zq.tmp"  # a killed write: named in the folder's lock
     stale.write_bytes(b"")
     (out / LOCK_NAME).write_text(f"4242\npoints/{stale.name}\n")
-    code, stdout, err = run_cli(["sweep", spec, "--out", out], capsys)
+    with pytest.warns(UserWarning, match="is damaged .*; recomputing this point") as got:  # with -q too
+        code, stdout, err = run_cli(["sweep", spec, "--out", out, "-q"], capsys)
     assert code == 0 and stdout.startswith("1 points simulated, 2 reused")
-    assert f"{points[0]} is damaged" in err and "recomputing" in err and not stale.exists()
+    assert any(f"{points[0]} is damaged" in str(w.message) for w in got) and not stale.exists()
     assert pd.read_parquet(points[0]).shape[0] == 20
 
 

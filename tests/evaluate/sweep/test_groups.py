@@ -64,6 +64,7 @@ def _files(folder, what):
 def _payload(path):
     d = json.loads(path.read_text())
     d.pop("wall_seconds")  # timing: the only content that differs
+    d["lpvjax_integrity"].pop("sha256")  # the checksum of the content, timing included
     return d
 
 
