@@ -414,6 +414,8 @@ def versions() -> dict[str, str]:
 # ------------------------------------------------------------------ files that say what they are
 #: The key of a checked file's record: in a parquet file's schema metadata, in a JSON file's object.
 INTEGRITY = "lpvjax_integrity"
+#: :func:`read_checked_table`'s reason for a file without a readable record.
+NO_RECORD = "damaged (no readable record of what it is)"
 
 
 def table_checksum(df) -> str:
@@ -468,7 +470,7 @@ def read_checked_table(path: str | os.PathLike, record: dict):
     except ValueError:
         got = None
     if not isinstance(got, dict):
-        return None, "damaged (no readable record of what it is)"
+        return None, NO_RECORD
     problem = _record_problem(got, record)
     if problem:
         return None, problem

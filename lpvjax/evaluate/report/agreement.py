@@ -11,14 +11,16 @@ at most ``max_shift`` of its interval width.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
 
 from ...errors import ConfigError
 from ..decisions.points import CELL_KEYS
-from .compare import load_run
+from .compare import load_run, sweep_manifest
 
 __all__ = ["DECISIONS", "KEYS", "decision_disagreement", "rate_shifts", "agreement"]
 
@@ -110,6 +112,36 @@ def rate_shifts(a: pd.DataFrame, b: pd.DataFrame) -> pd.DataFrame:
     return pd.concat(rows, ignore_index=True) if rows else pd.DataFrame()
 
 
+#: What makes the flights of a sweep (its manifest's spec ``config``): two sweeps are paired flight by flight only
+#: when these agree (their precision, ``dtype``, is what the agreement measures).
+FLIGHT_KEYS = ("n", "fault_free_n", "seed", "grid", "scenario", "fault", "variants", "window", "rules")
+
+
+def check_same_flights(a: Path, b: Path) -> None:
+    """Sweeps ``a`` and ``b`` flew the same flights: the same ``n``, seeds and grid (and what else makes a flight,
+    :data:`FLIGHT_KEYS`) by their manifests (one-line ConfigError naming each difference)."""
+    ma, mb = sweep_manifest(a) or {}, sweep_manifest(b) or {}
+    ca, cb = ma.get("config"), mb.get("config")
+    if isinstance(ca, dict) and isinstance(cb, dict):
+        diff = [k for k in FLIGHT_KEYS if ca.get(k) != cb.get(k)]
+        va, vb = ca, cb
+    else:  # a manifest without the spec: what it records
+        diff = [k for k in ("n", "seed") if k in ma and k in mb and ma[k] != mb[k]]
+        va, vb = ma, mb
+    if diff:
+        said = "; ".join(f"{k} {_short(va.get(k))} vs {_short(vb.get(k))}" for k in diff)
+        raise ConfigError(
+            f"compare --agreement: A and B are sweeps of different specs ({said}): their flights do not pair; "
+            "give two sweeps of one spec (only --dtype may differ)"
+        )
+
+
+def _short(v: Any) -> str:
+    """A value as the message names it (at most 60 characters)."""
+    text = json.dumps(v, sort_keys=True, default=str)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
 def agreement(a: str | Path, b: str | Path, max_disagree: float = 0.001, max_shift: float = 0.1) -> dict:
     """The agreement of sweep folders ``a`` (reference) and ``b``: per-cell tables and the overall figures.
 
@@ -125,6 +157,7 @@ def agreement(a: str | Path, b: str | Path, max_disagree: float = 0.001, max_shi
     for p in (pa, pb):
         if not (p / "summary.csv").exists():
             raise ConfigError(f"compare --agreement: {p} is not a finished sweep folder (summary.csv)")
+    check_same_flights(pa, pb)
     cells = decision_disagreement(load_run(pa), load_run(pb))
     rates = rate_shifts(pd.read_csv(pa / "summary.csv"), pd.read_csv(pb / "summary.csv"))
     fam = np.where(

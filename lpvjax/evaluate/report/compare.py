@@ -22,6 +22,7 @@ import pandas as pd
 from scipy.stats import rankdata
 
 from ...errors import ConfigError
+from ...io import MANIFEST, NO_RECORD, read_checked_table
 from ...sim import load_result
 from .. import stats
 from ..decisions.isolation import decide
@@ -53,7 +54,10 @@ def load_run(path: str | Path, window: float = 2.0) -> pd.DataFrame:
     """
     p = Path(path)
     if (p / "points").is_dir():
-        files = sorted((p / "points").glob("*.parquet"))
+        named = sweep_points(p)
+        if named is not None:  # a finished sweep: the points of its report, checked
+            return pd.concat([_read_named(p, h) for h in named], ignore_index=True)
+        files = sorted((p / "points").glob("*.parquet"))  # a sweep without its report yet: what it holds
         if not files:
             raise ConfigError(f"{p}/points holds no finished points")
         return pd.concat([pd.read_parquet(f) for f in files], ignore_index=True)
@@ -67,6 +71,51 @@ def load_run(path: str | Path, window: float = 2.0) -> pd.DataFrame:
     raise ConfigError(
         f"{p}: neither a sweep folder (points/) nor a simulate folder (realizations.parquet or .csv)"
     )
+
+
+def sweep_manifest(path: str | Path) -> dict | None:
+    """A sweep folder's ``manifest.json`` (``None``: none, or not a readable object)."""
+    try:
+        man = json.loads((Path(path) / MANIFEST).read_text())
+    except (OSError, ValueError):
+        return None
+    return man if isinstance(man, dict) else None
+
+
+def sweep_points(path: str | Path) -> list[str] | None:
+    """The point hashes of a finished sweep's report: its manifest's ``points`` (or, where the manifest does not
+    list them, the ``point_hash`` column of the ``results.parquet`` it names); ``None`` without a manifest."""
+    man = sweep_manifest(path)
+    if man is None:
+        return None
+    if isinstance(man.get("points"), list):
+        return [str(h) for h in man["points"]]
+    if "results.parquet" in (man.get("files") or {}):
+        try:
+            return sorted(
+                set(pd.read_parquet(Path(path) / "results.parquet")["point_hash"].dropna().astype(str))
+            )
+        except Exception:  # noqa: BLE001 -- unreadable: said as such below
+            pass
+    raise ConfigError(f"compare: {path}/{MANIFEST} names no points; re-run the sweep in {path} to finish it")
+
+
+def _read_named(p: Path, h: str) -> pd.DataFrame:
+    """The point file ``h`` of the sweep in ``p``, checked against its key and checksum (one-line ConfigError)."""
+    f = p / "points" / f"{h}.parquet"
+    if not f.exists():
+        raise ConfigError(f"compare: {f}, a point of {p}'s report, is missing; re-run the sweep in {p}")
+    tab, problem = read_checked_table(f, {"key": h})
+    if tab is None and problem == NO_RECORD:  # written before points carried their record: its hash column
+        t = pd.read_parquet(f)
+        tab, problem = (
+            (t, None)
+            if set(t.get("point_hash", pd.Series(dtype=str)).astype(str)) == {h}
+            else (None, problem)
+        )
+    if tab is None:
+        raise ConfigError(f"compare: {f} is {problem}; re-run the sweep in {p} to recompute it")
+    return tab
 
 
 def run_seed(path: str | Path) -> int | None:

@@ -60,6 +60,10 @@ def write_sweep_outputs(run: Any, sensors: Sequence[str]) -> list[Path]:
         "n": run.spec.n,
         "versions": versions(),
         "dtype": getattr(run.spec, "dtype", SWEEP_DTYPE),
+        # the point files of this report (compare reads these, not others a --force left in points/), and
+        # what the flights were (compare --agreement pairs only sweeps of one spec)
+        "points": sorted({str(h) for h in run.decided["point_hash"]}) if "point_hash" in run.decided else [],
+        "config": {k: v for k, v in run.spec.config().items() if k != "source"},
     }
     if getattr(run, "design_records", None):  # each design's config, cache key, path, hash, status
         meta["designs"] = list(run.design_records.values())  # in the spec's order: the first is the reference
