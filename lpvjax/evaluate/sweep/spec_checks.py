@@ -143,13 +143,17 @@ def check_scenario_times(sc: dict, err: Err) -> None:
 
 
 def check_distinct(gr: dict, err: Err) -> None:
-    """No grid axis repeats a value (a repeated value is the same cells twice, "reused" in a fresh folder)."""
+    """No grid axis repeats a value (a repeated value is the same cells twice, "reused" in a fresh folder), nor
+    a fault type's list of ``magnitude_by_type``."""
     for key, values in gr.items():
-        seen: list = []
-        for v in values:
-            if v in seen:
-                raise err("grid", key, f"{v!r} appears twice: give each value once")
-            seen.append(v)
+        lists = values.items() if isinstance(values, dict) else [(None, values)]
+        for name, vals in lists:
+            seen: list = []
+            for v in vals if isinstance(vals, list) else []:
+                if v in seen:
+                    what = f"{v!r}" if name is None else f"{name} = {vals!r}: {v!r}"
+                    raise err("grid", key, f"{what} appears twice: give each value once")
+                seen.append(v)
 
 
 def check_tune_n(spec, p: int) -> None:
