@@ -56,6 +56,8 @@ def load_run(path: str | Path, window: float = 2.0) -> pd.DataFrame:
     if (p / "points").is_dir():
         named = sweep_points(p)
         if named is not None:  # a finished sweep: the points of its report, checked
+            if not named:
+                raise ConfigError(f"{p}/{MANIFEST} names no points: its report is of no finished point")
             return pd.concat([_read_named(p, h) for h in named], ignore_index=True)
         files = sorted((p / "points").glob("*.parquet"))  # a sweep without its report yet: what it holds
         if not files:

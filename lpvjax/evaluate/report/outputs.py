@@ -62,7 +62,7 @@ def write_sweep_outputs(run: Any, sensors: Sequence[str]) -> list[Path]:
         "dtype": getattr(run.spec, "dtype", SWEEP_DTYPE),
         # the point files of this report (compare reads these, not others a --force left in points/), and
         # what the flights were (compare --agreement pairs only sweeps of one spec)
-        "points": sorted({str(h) for h in run.decided["point_hash"]}) if "point_hash" in run.decided else [],
+        "points": _point_hashes(getattr(run, "decided", None)),
         "config": {k: v for k, v in run.spec.config().items() if k != "source"},
     }
     if getattr(run, "design_records", None):  # each design's config, cache key, path, hash, status
@@ -70,6 +70,13 @@ def write_sweep_outputs(run: Any, sensors: Sequence[str]) -> list[Path]:
     with output_set(run.out, meta) as staging:
         files = _write_outputs(run, sensors, staging)
     return [run.out / f.relative_to(staging) for f in files] + [run.out / MANIFEST]
+
+
+def _point_hashes(decided: pd.DataFrame | None) -> list[str]:
+    """The point files a report is of (their hashes, sorted): the manifest's ``points``."""
+    if decided is None or "point_hash" not in decided:
+        return []
+    return sorted({str(h) for h in decided["point_hash"]})
 
 
 def _write_outputs(run: Any, sensors: Sequence[str], out: Path) -> list[Path]:
