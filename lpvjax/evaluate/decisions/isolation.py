@@ -41,6 +41,7 @@ from .rules import NONE, UNKNOWN, apply_rule, match_columns, window_rule
 
 __all__ = [
     "NONE",
+    "detection_delays",
     "UNKNOWN",
     "PRE_ALARMED",
     "ANCHORS",
@@ -240,6 +241,22 @@ def decision_arrays(
     }
 
 
+#: How far below its onset a detection may be and still be at the onset: a float32 flight's sample times round an
+#: onset float32 cannot represent (4.01 s) to a neighbour, a few units of float32 precision away.
+ONSET_ROUNDING = 8 * float(np.finfo(np.float32).eps)
+
+
+def detection_delays(detection_time: np.ndarray, onset: np.ndarray) -> np.ndarray:
+    """``detection_time - onset``, with a detection below its onset by no more than the float32 rounding of
+    the onset (:data:`ONSET_ROUNDING` relative, at least absolute) counted at the onset: delay 0, never a
+    negative delay (a float32 sweep's onset of 4.01 s would else give -2.3e-07 s).  Every other value (NaN,
+    inf, a true delay) is the difference as it is."""
+    delay = detection_time - onset
+    tol = ONSET_ROUNDING * np.maximum(np.abs(onset), 1.0)
+    with np.errstate(invalid="ignore"):
+        return np.where((delay < 0) & (delay >= -tol), 0.0, delay)
+
+
 def decide(
     result: Any,
     threshold_column: int = 0,
@@ -313,7 +330,9 @@ def decide(
     out = table.copy()
     for k in ("false_alarm", "pre_alarmed", "alarmed", "detected", "other_alarm", "detection_time"):
         out[k] = a[k]
-    out["detection_delay"] = out["detection_time"] - table["onset"].to_numpy(float)
+    out["detection_delay"] = detection_delays(
+        out["detection_time"].to_numpy(float), table["onset"].to_numpy(float)
+    )
     out["isolated"] = a["isolated"]
     out["signature"] = ["".join("1" if b else "0" for b in row) for row in a["signature"]]
     out["alarm_signature"] = ["".join("1" if b else "0" for b in row) for row in a["alarm_signature"]]
