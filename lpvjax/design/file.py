@@ -484,6 +484,7 @@ def load_design(path: str | Path) -> Design:
     if missing:
         shown = ", ".join(missing[:8]) + (f" and {len(missing) - 8} more" if len(missing) > 8 else "")
         raise DesignFileError(f"design file {npz} lacks arrays {shown}; {redo}")
+    _check_residuals(arrays, meta, js, npz, redo)
     recorded, actual = meta.get("design_hash"), file_sha256(npz)
     if recorded is not None and recorded != actual:
         raise DesignFileError(
@@ -495,6 +496,19 @@ def load_design(path: str | Path) -> Design:
         more = f" (and {len(bad) - 1} more problems)" if len(bad) > 1 else ""
         raise DesignFileError(f"design file {npz}: {bad[0]}{more}; {redo}")
     return Design.from_arrays(arrays, meta, path=path, origin=str(path.resolve()))
+
+
+def _check_residuals(arrays: Mapping[str, Any], meta: dict, js: Path, npz: Path, redo: str) -> None:
+    """``design.json``'s ``residuals`` is the generator ``design.npz`` holds: ``"imu"`` exactly when it has the
+    kinematic filter's arrays.  The field selects what a flight runs but is outside the design hash (the hash
+    of ``design.npz``), so an edit of it is refused instead of flying other residuals under the same hash."""
+    said = meta.get("residuals", "paper")
+    held = "imu" if any(k.startswith("kinematic_") for k in arrays) else "paper"
+    if said != held:
+        raise DesignFileError(
+            f"{js}: residuals is {said!r} but {npz} holds the {held!r} residual generator (the residuals are "
+            f"chosen when the design is made; they are not part of the design hash); {redo}"
+        )
 
 
 def parse_floats(text: str | Sequence[float], field: str) -> tuple[float, ...]:
