@@ -32,6 +32,7 @@ from ..io import atomic_savez, config_hash, versions
 from ..progress import Progress, ambient
 from ..runtime import resolve_devices
 from .assemble import assemble
+from .blocks import TRACES, select
 from .blocks.detector import check_calibration
 from .blocks.wind import wind_params
 from .cache import COMPILE_CACHE, CompileCache
@@ -258,6 +259,7 @@ def realization_inputs(plan: Plan, start: int, count: int) -> tuple[RealInputs, 
         rotor=rotor,
         key_i=keys(IMU) if cfg.residuals == Residuals.IMU else None,
         key_a=keys(TILT) if cfg.residuals == Residuals.IMU else None,
+        keys={b.NAME: keys(b.STREAM) for b in select(cfg)[0] if hasattr(b, "STREAM")},
     )
     return real, drawn
 
@@ -355,6 +357,7 @@ def simulate_traces(
             "nu",
             "u_m",
             "dR",
+            *TRACES,
         )
         if k in out
     }

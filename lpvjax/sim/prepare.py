@@ -88,6 +88,7 @@ class StepConfig:
     detectors: tuple[
         int, ...
     ] = ()  # several detectors in one flight (codes; lpvjax.sim.multi), () one traced
+    tables: tuple[str, ...] = ()  # the blocks' scenario tables present (lpvjax.sim.blocks.TABLES): they run
 
 
 @dataclasses.dataclass(frozen=True)

@@ -35,6 +35,7 @@ from . import reference_kinematic as np_kin
 from .aero import DragCoefficients
 from .blocks import (
     Signals,
+    blocks_for,
     controller,
     detector,
     disturbance,
@@ -122,12 +123,13 @@ def reference_run(
     )
     st = _np_init(c)
     ev = _np_init_evaluation(c)
-    tr: dict[str, list] = {"x": [], "y": [], "u": [], "r": []} if keep_traces else {}
-    stages = stages_for(c.used)  # the JAX step's stages, each written again below
+    extra = [name for b in blocks_for(c.used) for name in getattr(b, "TRACES", ())]  # the blocks' own traces
+    tr: dict[str, list] = {n: [] for n in ["x", "y", "u", "r", *extra]} if keep_traces else {}
+    stages = [(s, reference_of(s)) for s in stages_for(c.used)]  # the JAX step's stages, each written again
     for k in range(c.K):
         sig = SimpleNamespace(**dict.fromkeys(Signals._fields), k=k, t=k * c.dt, nominal=True, decided=False)
-        for stage in stages:
-            REFERENCE[stage](c, st, ev, sig)
+        for _, fn in stages:
+            fn(c, st, ev, sig)
         for name, v in tr.items():
             v.append(np.array(getattr(sig, name), float))
     return _np_result(c, st, ev, tr if keep_traces else None)
@@ -237,7 +239,11 @@ def _setup(
         input_rotation=scenario.input_rotation,
         reconfigure=c.rc,
         residuals="paper" if c.kin is None else "imu",
+        tables=tuple(name for name, _ in getattr(scenario, "tables", ())),
     )
+    for b in blocks_for(c.used):  # the blocks that declare their own NumPy set-up
+        if hasattr(b, "reference_setup"):
+            b.reference_setup(c, scenario, seed, index)
     return c
 
 
@@ -735,3 +741,11 @@ REFERENCE = {
     evaluation.RECORD: _record,
     evaluation.CHECK: _check,
 }
+
+
+def reference_of(stage):
+    """The NumPy reference of a stage: its own (a block's declared stage) or that of :data:`REFERENCE`."""
+    fn = stage.reference or REFERENCE.get(stage)
+    if fn is None:
+        raise ValueError(f"stage {stage.block}.{stage.update.__name__} has no NumPy reference")
+    return fn

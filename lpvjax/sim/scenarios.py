@@ -40,6 +40,7 @@ from ..choices import Reconfigure, StateFeedback
 from ..design.model import N_STATES, STATE_NAMES
 from ..errors import ConfigError
 from ..io import read_config_text
+from .blocks import TABLES
 from .blocks.wind import WindSpec
 from .builtin_scenarios import (  # PAPER_*, RANDOM_MAGNITUDE: re-exported with the scenarios
     BUILTIN,
@@ -205,15 +206,17 @@ class Scenario:
     thrust_decay: float = 0.0  # 1/s, battery sag (lpvjax.sim.events)
     mass_step: tuple[float, float] | None = None  # (time s, relative change), payload (lpvjax.sim.events)
     imu: tuple | None = None  # [imu] table of a design with residuals "imu" (lpvjax.sim.scenario_parts)
+    tables: tuple = ()  # (TABLE, parsed items) of the blocks' own tables present (lpvjax.sim.blocks.TABLES)
 
     # -------------------------------------------------------------- building
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], name: str | None = None) -> Scenario:
         """Build and validate a scenario from the TOML dictionary layout."""
         d = dict(d)
-        unknown = set(d) - _TOP_KEYS
+        unknown = set(d) - _TOP_KEYS - set(TABLES)
         if unknown:
-            raise ConfigError(f"scenario: unknown keys {sorted(unknown)}; allowed: {sorted(_TOP_KEYS)}")
+            allowed = sorted(_TOP_KEYS | set(TABLES))
+            raise ConfigError(f"scenario: unknown keys {sorted(unknown)}; allowed: {allowed}")
         kw: dict[str, Any] = {
             "name": str(name or d.get("name", "custom")),
             "description": str(d.get("description", "")),
@@ -279,6 +282,7 @@ class Scenario:
                 )
             )
         kw["faults"] = tuple(specs)
+        kw["tables"] = tuple((name, b.parse_table(d[name])) for name, b in TABLES.items() if name in d)
         return cls(**kw).validated()
 
     def to_dict(self) -> dict[str, Any]:
@@ -317,6 +321,7 @@ class Scenario:
             "faults": [f.to_obj() for f in self.faults],
             **({"plant": plant_to_obj(self.plant)} if self.plant else {}),
             **({"imu": imu_table_to_obj(self.imu)} if self.imu is not None else {}),
+            **{name: dict(items) for name, items in self.tables},
         }
 
     @property
@@ -470,7 +475,12 @@ class Scenario:
             "n_faults": len(self.faults),
             "reconfigure": self.reconfigure,
             "events": bool(self.thrust_decay) or self.mass_step is not None,
+            "tables": tuple(name for name, _ in self.tables),
         }
+
+    def table(self, name: str) -> dict[str, Any] | None:
+        """A block's table ``[name]`` as parsed by the block (``None``: absent, the block is off)."""
+        return next((dict(items) for key, items in self.tables if key == name), None)
 
     def saturation_bounds(self) -> tuple[np.ndarray, np.ndarray] | None:
         """``(lo, hi)`` arrays of the four physical inputs, or ``None`` when saturation is off."""

@@ -38,6 +38,7 @@ import jax.numpy as jnp
 
 from .blocks import (
     BLOCKS,
+    TRACES,
     Ctx,
     Signals,
     select,
@@ -93,6 +94,7 @@ class RealInputs(NamedTuple):
     rotor: Any = None  # lpvjax.sim.aero.DragCoefficients of the realization (traced)
     key_i: Any = None  # (2,) uint32, IMU stream (lpvjax.sim.rng.IMU)
     key_a: Any = None  # (2,) uint32, attitude-estimate error stream (lpvjax.sim.rng.TILT)
+    keys: Any = None  # {block NAME: (2,) uint32 key of the stream the block declares (STREAM)}
 
 
 #: Traced parameters shared by every realization of a run: one field per block with parameters, each built by its
@@ -114,7 +116,7 @@ class StepInputs(NamedTuple):
 
 
 #: Per-sample signals kept by :data:`batch_traces` (with ``d``, ``psi_s``, ``gust`` and ``wind``, see :func:`traces`).
-TRACED = ("x", "y", "u", "r", "f", "rho", "s", "mu", "stat", "mode", "nu", "u_m", "dR")
+TRACED = ("x", "y", "u", "r", "f", "rho", "s", "mu", "stat", "mode", "nu", "u_m", "dR") + TRACES
 
 
 def step(cfg: StepConfig, D: SimDesign, st: State, inp: StepInputs) -> tuple[State, dict[str, Any]]:
@@ -128,14 +130,14 @@ def step(cfg: StepConfig, D: SimDesign, st: State, inp: StepInputs) -> tuple[Sta
     t = k.astype(jnp.dtype(cfg.dtype)) * cfg.dt
     active = k >= P.evaluation.k_start  # evaluated, detector and supervisor armed
     ctx = Ctx(cfg, D, P, inp.real, k, t, inp.w, active, inp.start, inp.draws or {})
-    sig = Signals()
+    sig: Any = Signals()  # the assembled Signals (lpvjax.sim.blocks): the core fields and the blocks'
     for stage in select(cfg)[1]:
         new, sig = stage.update(ctx, getattr(st, stage.block), sig)
         st = st._replace(**{stage.block: new})
     return st, traces(sig)
 
 
-def traces(sig: Signals) -> dict[str, Any]:
+def traces(sig: Any) -> dict[str, Any]:
     """The per-sample signals of the traces: those a block made, and zeros for an absent gust or wind."""
     out = {name: getattr(sig, name) for name in TRACED if getattr(sig, name) is not None}
     zeros = jnp.zeros((3,), sig.x.dtype)

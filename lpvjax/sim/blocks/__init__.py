@@ -30,6 +30,7 @@ block              what it holds
 
 from __future__ import annotations
 
+from collections import namedtuple
 from functools import cache
 
 from . import (
@@ -49,11 +50,14 @@ from . import (
     wind,
     yaw_observer,
 )
-from .base import Ctx, Signals, Stage
+from .base import Ctx, Stage
+from .base import Signals as CoreSignals
 
 __all__ = [
     "BLOCKS",
     "LOOP",
+    "TABLES",
+    "TRACES",
     "Ctx",
     "Signals",
     "Stage",
@@ -96,8 +100,8 @@ BLOCKS = (
     kinematic,
 )
 
-#: The stages of one sample, in order.
-LOOP: tuple[Stage, ...] = (
+#: The stages of the core loop, in order (a block's declared ``STAGES`` are inserted by :func:`assemble`).
+CORE_LOOP: tuple[Stage, ...] = (
     plant.READ,  # x_k
     controller.READ,  # eps_k
     evaluation.READ,  # the persistence buffer
@@ -125,6 +129,40 @@ LOOP: tuple[Stage, ...] = (
     evaluation.RECORD,  # the accumulators at t_k
     evaluation.CHECK,  # the status after the step
 )
+
+
+def assemble(core: tuple[Stage, ...], blocks: tuple) -> tuple[Stage, ...]:
+    """The loop: ``core`` with every block's declared ``STAGES`` inserted right after their ``after`` stage.
+
+    Blocks are taken in their order of ``blocks``; stages declared after the same stage run in that order."""
+    loop = list(core)
+    for b in blocks:
+        for s in getattr(b, "STAGES", ()):
+            if s.after not in loop:
+                raise ValueError(
+                    f"block {b.NAME}: stage {s.update.__name__} runs after a stage not in the loop"
+                )
+            i = loop.index(s.after) + 1
+            while i < len(loop) and loop[i] not in core:
+                i += 1  # after the stages already inserted behind the same anchor
+            loop.insert(i, s)
+    return tuple(loop)
+
+
+#: The stages of one sample, in order.
+LOOP: tuple[Stage, ...] = assemble(CORE_LOOP, BLOCKS)
+
+_EXTRA = {name: v for b in BLOCKS for name, v in getattr(b, "SIGNALS", {}).items()}
+#: The quantities of one sample: the core loop's (:class:`.base.Signals`) and those the blocks declare.
+Signals = namedtuple(  # type: ignore[misc]
+    "Signals",
+    CoreSignals._fields + tuple(_EXTRA),
+    defaults=tuple(CoreSignals._field_defaults.get(f) for f in CoreSignals._fields) + tuple(_EXTRA.values()),
+)
+#: The signals the traces keep that blocks declare (``TRACES``).
+TRACES: tuple[str, ...] = tuple(name for b in BLOCKS for name in getattr(b, "TRACES", ()))
+#: The scenario tables blocks declare: ``{TABLE: block}`` (their ``parse_table`` reads them).
+TABLES: dict = {b.TABLE: b for b in BLOCKS if hasattr(b, "TABLE")}
 
 
 def blocks_for(cfg) -> tuple:

@@ -7,6 +7,17 @@ design) and ``draw(cfg, real, ks)`` (its random numbers for a block of samples o
 more :class:`Stage` s: ``update(ctx, state, sig) -> (state, sig)``.  A stage reads the quantities of the sample
 from :class:`Signals` and writes its own with ``sig._replace``; the loop folds the stages in order
 (:data:`lpvjax.sim.blocks.LOOP`).
+
+A block outside the core loop declares, in its own module, what the central lists would otherwise hold
+(:mod:`lpvjax.sim.blocks` assembles them once, at import):
+
+- ``STAGES``: its :class:`Stage` s, each with ``after`` (the stage it runs after) and ``reference`` (its NumPy
+  reference ``fn(c, st, ev, sig)``, :mod:`lpvjax.sim.reference`);
+- ``SIGNALS``: ``{name: default}``, the :class:`Signals` fields it writes; ``TRACES``: those the traces keep;
+- ``STREAM``: its random stream of :func:`lpvjax.sim.rng.realization_keys` (its key: ``real.keys[NAME]``);
+- ``TABLE`` and ``parse_table(obj) -> tuple of (key, value)``: its optional scenario table (``[TABLE]``), whose
+  presence is its static switch (``used(cfg)``: ``TABLE in cfg.tables``); ``reference_setup(c, scenario, seed, index)`` for the NumPy
+  loop.
 """
 
 from __future__ import annotations
@@ -36,7 +47,9 @@ class Ctx(NamedTuple):
 
 
 class Signals(NamedTuple):
-    """The quantities of one sample, written by the blocks in loop order (``None``: no block made it)."""
+    """The quantities of one sample, written by the blocks in loop order (``None``: no block made it).
+
+    The core loop's; :data:`lpvjax.sim.blocks.Signals` adds the fields the blocks declare (``SIGNALS``)."""
 
     x: Any = None  # (12,) plant state x_k (physical)
     d: Any = None  # disturbance.Disturbance: d_k and its gated copies
@@ -83,6 +96,8 @@ class Stage(NamedTuple):
 
     block: str  # the block's NAME: the state field the stage reads and returns
     update: Callable[[Ctx, Any, Signals], tuple[Any, Signals]]
+    after: Any = None  # Stage: the one this stage runs after (a block's declared STAGES; None: the core loop)
+    reference: Any = None  # its NumPy reference fn(c, st, ev, sig) (None: lpvjax.sim.reference.REFERENCE)
 
 
 def blend(cfg, rho, o):
