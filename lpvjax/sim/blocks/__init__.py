@@ -32,6 +32,7 @@ from __future__ import annotations
 
 from collections import namedtuple
 from functools import cache
+from importlib import import_module
 
 from . import (
     controller,
@@ -56,6 +57,7 @@ from .base import Signals as CoreSignals
 __all__ = [
     "BLOCKS",
     "LOOP",
+    "NAMES",
     "TABLES",
     "TRACES",
     "Ctx",
@@ -81,24 +83,27 @@ __all__ = [
     "yaw_observer",
 ]
 
-#: Every block, in the order the carry starts (a block's ``init`` reads what those before it wrote) and draws.
-BLOCKS = (
-    plant,
-    disturbance,
-    sensors,
-    walk,
-    gust,
-    wind,
-    observer,
-    controller,
-    yaw_observer,
-    supervisor,
-    scheduling,
-    detector,
-    evaluation,
-    imu,
-    kinematic,
+#: Every block by module name, in the order the carry starts (a block's ``init`` reads what those before it wrote)
+#: and draws.  A block outside the core loop declares its own stages, signals, stream and table (:mod:`.base`).
+NAMES: tuple[str, ...] = (
+    "plant",
+    "disturbance",
+    "sensors",
+    "walk",
+    "gust",
+    "wind",
+    "observer",
+    "controller",
+    "yaw_observer",
+    "supervisor",
+    "scheduling",
+    "detector",
+    "evaluation",
+    "imu",
+    "kinematic",
 )
+#: The block modules of :data:`NAMES`.
+BLOCKS: tuple = tuple(import_module(f"{__name__}.{name}") for name in NAMES)
 
 #: The stages of the core loop, in order (a block's declared ``STAGES`` are inserted by :func:`assemble`).
 CORE_LOOP: tuple[Stage, ...] = (
