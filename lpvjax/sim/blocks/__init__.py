@@ -25,6 +25,7 @@ block              what it holds
 ``evaluation``     streaming accumulators (:mod:`lpvjax.sim.residuals`) and the status
 ``imu``            the IMU the kinematic filters read (IMU-driven designs)
 ``kinematic``      the IMU-driven kinematic residual generator (IMU-driven designs); state ``s``
+``barometer``      a second altitude sensor at its own rate (scenario table ``[barometer]``); signal ``baro``
 =================  ==================================================================================
 """
 
@@ -101,6 +102,7 @@ NAMES: tuple[str, ...] = (
     "evaluation",
     "imu",
     "kinematic",
+    "barometer",
 )
 #: The block modules of :data:`NAMES`.
 BLOCKS: tuple = tuple(import_module(f"{__name__}.{name}") for name in NAMES)
