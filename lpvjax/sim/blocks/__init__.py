@@ -25,12 +25,15 @@ block              what it holds
 ``evaluation``     streaming accumulators (:mod:`lpvjax.sim.residuals`) and the status
 ``imu``            the IMU the kinematic filters read (IMU-driven designs)
 ``kinematic``      the IMU-driven kinematic residual generator (IMU-driven designs); state ``s``
+``barometer``      a second altitude sensor at its own rate (scenario table ``[barometer]``); signal ``baro``
 =================  ==================================================================================
 """
 
 from __future__ import annotations
 
+from collections import namedtuple
 from functools import cache
+from importlib import import_module
 
 from . import (
     controller,
@@ -49,11 +52,15 @@ from . import (
     wind,
     yaw_observer,
 )
-from .base import Ctx, Signals, Stage
+from .base import Ctx, Stage
+from .base import Signals as CoreSignals
 
 __all__ = [
     "BLOCKS",
     "LOOP",
+    "NAMES",
+    "TABLES",
+    "TRACES",
     "Ctx",
     "Signals",
     "Stage",
@@ -77,27 +84,31 @@ __all__ = [
     "yaw_observer",
 ]
 
-#: Every block, in the order the carry starts (a block's ``init`` reads what those before it wrote) and draws.
-BLOCKS = (
-    plant,
-    disturbance,
-    sensors,
-    walk,
-    gust,
-    wind,
-    observer,
-    controller,
-    yaw_observer,
-    supervisor,
-    scheduling,
-    detector,
-    evaluation,
-    imu,
-    kinematic,
+#: Every block by module name, in the order the carry starts (a block's ``init`` reads what those before it wrote)
+#: and draws.  A block outside the core loop declares its own stages, signals, stream and table (:mod:`.base`).
+NAMES: tuple[str, ...] = (
+    "plant",
+    "disturbance",
+    "sensors",
+    "walk",
+    "gust",
+    "wind",
+    "observer",
+    "controller",
+    "yaw_observer",
+    "supervisor",
+    "scheduling",
+    "detector",
+    "evaluation",
+    "imu",
+    "kinematic",
+    "barometer",
 )
+#: The block modules of :data:`NAMES`.
+BLOCKS: tuple = tuple(import_module(f"{__name__}.{name}") for name in NAMES)
 
-#: The stages of one sample, in order.
-LOOP: tuple[Stage, ...] = (
+#: The stages of the core loop, in order (a block's declared ``STAGES`` are inserted by :func:`assemble`).
+CORE_LOOP: tuple[Stage, ...] = (
     plant.READ,  # x_k
     controller.READ,  # eps_k
     evaluation.READ,  # the persistence buffer
@@ -125,6 +136,40 @@ LOOP: tuple[Stage, ...] = (
     evaluation.RECORD,  # the accumulators at t_k
     evaluation.CHECK,  # the status after the step
 )
+
+
+def assemble(core: tuple[Stage, ...], blocks: tuple) -> tuple[Stage, ...]:
+    """The loop: ``core`` with every block's declared ``STAGES`` inserted right after their ``after`` stage.
+
+    Blocks are taken in their order of ``blocks``; stages declared after the same stage run in that order."""
+    loop = list(core)
+    for b in blocks:
+        for s in getattr(b, "STAGES", ()):
+            if s.after not in loop:
+                raise ValueError(
+                    f"block {b.NAME}: stage {s.update.__name__} runs after a stage not in the loop"
+                )
+            i = loop.index(s.after) + 1
+            while i < len(loop) and loop[i] not in core:
+                i += 1  # after the stages already inserted behind the same anchor
+            loop.insert(i, s)
+    return tuple(loop)
+
+
+#: The stages of one sample, in order.
+LOOP: tuple[Stage, ...] = assemble(CORE_LOOP, BLOCKS)
+
+_EXTRA = {name: v for b in BLOCKS for name, v in getattr(b, "SIGNALS", {}).items()}
+#: The quantities of one sample: the core loop's (:class:`.base.Signals`) and those the blocks declare.
+Signals = namedtuple(  # type: ignore[misc]
+    "Signals",
+    CoreSignals._fields + tuple(_EXTRA),
+    defaults=tuple(CoreSignals._field_defaults.get(f) for f in CoreSignals._fields) + tuple(_EXTRA.values()),
+)
+#: The signals the traces keep that blocks declare (``TRACES``).
+TRACES: tuple[str, ...] = tuple(name for b in BLOCKS for name in getattr(b, "TRACES", ()))
+#: The scenario tables blocks declare: ``{TABLE: block}`` (their ``parse_table`` reads them).
+TABLES: dict = {b.TABLE: b for b in BLOCKS if hasattr(b, "TABLE")}
 
 
 def blocks_for(cfg) -> tuple:
