@@ -84,7 +84,7 @@ _LAZY = {
     "import_file": "control_import",
 }
 
-__all__ = list(_LAZY)
+__all__ = list(_LAZY)  # pyright: ignore[reportUnsupportedDunderAll]  # the names are listed once, in _LAZY
 
 
 __getattr__, __dir__ = lazy_attributes(__name__, _LAZY)  # PEP 562: every name on first use

@@ -27,12 +27,12 @@ __all__ = [
 INSTALL_HINT = "pip install 'lpvjax[control]'"
 
 #: Design-input names per coordinates (docs/design.md, "Coordinates"): what the vertex models' B columns are.
-DESIGN_INPUT_NAMES = {
+DESIGN_INPUT_NAMES: dict[str, tuple[str, ...]] = {
     Coordinates.HEADING: ("u1", "vx", "vy", "u4"),
     Coordinates.PAPER: ("u1", "u2", "u3", "u4"),
 }
 #: Design-state names per coordinates (the same as lpvjax.design.lpv.DESIGN_STATE_NAMES, without importing JAX).
-DESIGN_STATE_NAMES = {
+DESIGN_STATE_NAMES: dict[str, tuple[str, ...]] = {
     Coordinates.PAPER: ("x", "y", "z", "psi", "theta", "phi", "u", "v", "w", "p", "q", "r"),
     Coordinates.HEADING: ("x", "y", "z", "psi", "tau_x", "tau_y", "u", "v", "w", "nu_x", "nu_y", "r"),
 }

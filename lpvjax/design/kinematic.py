@@ -168,9 +168,9 @@ def steady_state(model: Mapping[str, np.ndarray]) -> tuple[np.ndarray, np.ndarra
     P = np.zeros_like(A)
     for j in range(C.shape[0]):
         b = np.flatnonzero(_channel_mask(A, C, j))
-        P[np.ix_(b, b)] = scipy.linalg.solve_discrete_are(
-            A[np.ix_(b, b)].T, C[j : j + 1, b].T, Q[np.ix_(b, b)], Rd[j : j + 1, j : j + 1]
-        )
+        # an intp array matches ix_'s _HasDType overload; pyright misses it when it checks the whole package
+        bb = np.ix_(b, b)  # pyright: ignore[reportCallIssue]
+        P[bb] = scipy.linalg.solve_discrete_are(A[bb].T, C[j : j + 1, b].T, Q[bb], Rd[j : j + 1, j : j + 1])
     K = P @ C.T @ np.linalg.inv(C @ P @ C.T + Rd)
     return P, K
 

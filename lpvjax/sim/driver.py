@@ -103,7 +103,7 @@ def make_plan(
     o = options
     sc = load_scenario(scenario) if isinstance(scenario, (str, Path)) else scenario
     sc = sc.replace(horizon=o.horizon, dt=o.dt, eval_start=o.eval_start)
-    if o.dtype == Dtype.FLOAT64 and not jax.config.jax_enable_x64:
+    if o.dtype == Dtype.FLOAT64 and not jax.config.read("jax_enable_x64"):
         raise ConfigError(
             "dtype float64 needs JAX's 64-bit mode: call lpvjax.runtime.configure() first "
             "(the CLI does), or use dtype float32"
@@ -236,6 +236,7 @@ def realization_inputs(plan: Plan, start: int, count: int) -> tuple[RealInputs, 
     keys = lambda stream: np.asarray(realization_keys(plan.seed, idx, stream))  # noqa: E731
     wind_p = rotor = key_t = None
     if cfg.wind:  # per-flight Dryden filters and drag coefficients (host, stream WIND_DRAW), traced
+        assert sc.wind is not None  # cfg.wind is "the scenario has a wind"
         wind_p, rotor = wind_params(sc.wind, plan.seed, start, count, cfg.dt)
         cast = lambda t: type(t)(*(np.asarray(a, np.dtype(cfg.dtype)) for a in t))  # noqa: E731
         wind_p, rotor, key_t = cast(wind_p), cast(rotor), keys(TURBULENCE)

@@ -27,6 +27,7 @@ from typing import Any, NamedTuple
 
 import jax.numpy as jnp
 import numpy as np
+from numpy.typing import DTypeLike
 
 from ..errors import ConfigError
 from .faults import STEP_SLACK
@@ -83,7 +84,10 @@ def parse_mass_step(obj: Any, field: str = "scenario.disturbance.mass_step") -> 
 
 
 def event_params(
-    dt: float, thrust_rate: float = 0.0, mass_step: tuple[float, float] | None = None, dtype=np.float64
+    dt: float,
+    thrust_rate: float = 0.0,
+    mass_step: tuple[float, float] | None = None,
+    dtype: DTypeLike = np.float64,
 ) -> EventParams:
     """The traced :class:`EventParams` (``mass_step``: ``(time, delta)`` or ``None``)."""
     if mass_step is None:

@@ -13,11 +13,11 @@ vector (Table 1, 1, 1, 0) this is Eq. 3 exactly.
 
 from __future__ import annotations
 
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, cast
 
 import jax.numpy as jnp
 
-from ..design.model import dynamics, rk4_step
+from ..design.model import QuadrotorParams, dynamics, rk4_step
 from .aero import drag_term
 
 __all__ = ["PlantArrays", "plant_dynamics", "plant_step"]
@@ -43,11 +43,14 @@ def plant_dynamics(x, u, plant, g: float, wind=None, rotor=None):
     """
     prm = PlantArrays(mass=plant[0], Ix=plant[1], Iy=plant[2], Iz=plant[3], arm=plant[4], g=g)
     coef = jnp.stack([plant[5], plant[5], plant[5], plant[6]])
-    dx = dynamics(x, u * coef, prm)
+    dx = dynamics(x, u * coef, cast(QuadrotorParams, prm))  # dynamics reads only the fields PlantArrays has
     v = x[6:9] if wind is None else x[6:9] - wind
     drag = (plant[7] / plant[0]) * v
     dx = dx - jnp.concatenate([jnp.zeros(6, x.dtype), drag, jnp.zeros(3, x.dtype)])
-    return dx if wind is None else dx + drag_term(x, wind, rotor)
+    if wind is None:
+        return dx
+    assert rotor is not None, "a wind needs the rotor drag coefficients"
+    return dx + drag_term(x, wind, rotor)
 
 
 def plant_step(x, u, dt: float, plant, g: float, extra=None, wind=None, rotor=None):

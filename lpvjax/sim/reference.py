@@ -330,7 +330,7 @@ def _np_init(c) -> SimpleNamespace:
     np_kin.init(c, st, y0, xhat0)
     if c.sc.integrator_init == IntegratorInit.BUMPLESS:  # mu~(0) = 0 (docs/interfaces.md)
         rho0 = np_scheduling(y0[c.psi_i], c.verts, c.sigma)
-        Kb = sum(rho0[j] * c.Kc[j] for j in range(len(rho0)))
+        Kb: Any = sum(rho0[j] * c.Kc[j] for j in range(len(rho0)))  # an array: sum's stub says int
         fb0 = np_to_design(x, c.coords) if c.sc.state_feedback == StateFeedback.TRUE else z + c.T2 @ y0
         st.eps = -np.linalg.solve(Kb[:, c.n :], Kb[:, : c.n] @ fb0)
     return st

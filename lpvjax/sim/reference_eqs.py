@@ -70,6 +70,7 @@ def np_plant(x: np.ndarray, u: np.ndarray, pv: np.ndarray, g: float, wind=None, 
     if wind is None:
         dx[6:9] -= pv[7] / pv[0] * x[6:9]
     else:
+        assert rotor is not None, "a wind needs the rotor drag coefficients"
         dx[6:9] -= pv[7] / pv[0] * (x[6:9] - wind)
         dx[6:9] += drag_acceleration_np(x[6:9], wind, x[3:6], rotor)
     return dx

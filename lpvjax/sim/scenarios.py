@@ -495,7 +495,7 @@ class Scenario:
         """
         F = len(self.faults)
         u = scenario_uniforms(seed, start, n, F * len(FIELDS) + N_STATES)  # (n, F*7 + 12)
-        out: dict[str, np.ndarray] = {}
+        out: dict[str, list[np.ndarray]] = {}
         p = len(sensors)
         for i, spec in enumerate(self.faults):
             field = f"scenario {self.name}: faults[{i}]"

@@ -112,7 +112,7 @@ class FolderSink:
         (out / f"realizations.{'csv' if fmt == 'parquet' else 'parquet'}").unlink(missing_ok=True)
         tally = Tally()
         with atomic_path(out / f"realizations.{fmt}") as tmp:
-            writer = None
+            writer: Any = None  # csv: True once the header is written; parquet: the ParquetWriter
             for res in self._results(run):
                 flat = res.flat_table()
                 tally.add(res, plan.scenario)

@@ -62,6 +62,7 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
+from numpy.typing import DTypeLike
 
 from ...choices import Residuals
 from ...errors import ConfigError
@@ -160,10 +161,10 @@ def parse_imu(obj: Any, field: str = "scenario.sensors.imu") -> dict[str, tuple[
     if preset not in IMU_PRESETS:
         raise ConfigError(f"{field}.preset: unknown preset {preset!r}; choose from {', '.join(IMU_PRESETS)}")
     base = IMU_PRESETS[preset]
-    return {f: _axes(obj[f], f"{field}.{f}") if f in obj else (base[f],) * 3 for f in IMU_FIELDS}
+    return {f: _axes(obj[f], f"{field}.{f}") if f in obj else (base[f], base[f], base[f]) for f in IMU_FIELDS}
 
 
-def imu_params(spec: Mapping[str, Sequence[float]], dt: float, dtype=np.float64) -> ImuParams:
+def imu_params(spec: Mapping[str, Sequence[float]], dt: float, dtype: DTypeLike = np.float64) -> ImuParams:
     """The discrete :class:`ImuParams` at ``dt`` of a :func:`parse_imu` result."""
     a = lambda f: np.asarray(spec[f], float)  # noqa: E731
     white = np.concatenate([a("accel_noise"), a("gyro_noise")]) / math.sqrt(dt)
@@ -254,7 +255,7 @@ def parse_imu_table(obj: Any, field: str = "scenario.imu") -> tuple[tuple[str, A
         )
     rest = {k: v for k, v in obj.items() if k not in TILT_DEFAULT}
     figs = parse_imu(rest, field)
-    out = [(k, tuple(v)) for k, v in figs.items()]
+    out: list[tuple[str, Any]] = [(k, tuple(v)) for k, v in figs.items()]
     for k, default in TILT_DEFAULT.items():
         v = obj.get(k, default)
         if (

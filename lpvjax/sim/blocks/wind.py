@@ -84,7 +84,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Mapping, Sequence
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, cast
 
 import jax
 import jax.numpy as jnp
@@ -469,8 +469,16 @@ def parse_wind(obj: Any, field: str = "scenario.disturbance.wind") -> WindSpec:
     mil = None
     if w20 is not None or "length" not in obj:
         mil = low_altitude(0.0 if w20 is None else w20, alt, field)
-    sigma = _triple(obj["sigma"], f"{field}.sigma", False) if "sigma" in obj else tuple(mil[0])
-    length = _triple(obj["length"], f"{field}.length", True) if "length" in obj else tuple(mil[1])
+    if "sigma" in obj:
+        sigma = _triple(obj["sigma"], f"{field}.sigma", False)
+    else:
+        assert mil is not None  # no sigma: a w20 (else the error above), so mil was made
+        sigma = tuple(mil[0])
+    if "length" in obj:
+        length = _triple(obj["length"], f"{field}.length", True)
+    else:
+        assert mil is not None  # no length: mil was made
+        length = tuple(mil[1])
     kw: dict[str, Any] = {}
     if "mean_speed" in obj:
         kw["mean_speed"] = parse_value(obj["mean_speed"], f"{field}.mean_speed", lower=0.0)
@@ -490,8 +498,9 @@ def parse_wind(obj: Any, field: str = "scenario.disturbance.wind") -> WindSpec:
         ("sigma", None) if "sigma" in obj else ("preset", obj["preset"]) if "preset" in obj else ("w20", w20)
     )
     return WindSpec(
-        sigma=tuple(float(x) for x in sigma),
-        length=tuple(float(x) for x in length),  # type: ignore
+        # three each: from _triple or low_altitude
+        sigma=cast("tuple[float, float, float]", tuple(float(x) for x in sigma)),
+        length=cast("tuple[float, float, float]", tuple(float(x) for x in length)),
         level=level,
         altitude=alt if mil is not None else None,
         length_given="length" in obj,
