@@ -23,6 +23,8 @@ __all__ = [
     "Residuals",
     "Rule",
     "Coordinates",
+    "Weighting",
+    "Solver",
     "StateFeedback",
     "InputRotation",
     "EstimateInit",
@@ -87,6 +89,20 @@ class Coordinates(StrEnum):
 
     HEADING = "heading"
     PAPER = "paper"
+
+
+class Weighting(StrEnum):
+    """Residual weighting ``W`` of the GOS bank."""
+
+    PROJECTOR = "projector"
+    IDENTITY = "identity"
+
+
+class Solver(StrEnum):
+    """Conic solver of the LMI problems (the first tried; the other is the fallback)."""
+
+    CLARABEL = "clarabel"
+    SCS = "scs"
 
 
 class StateFeedback(StrEnum):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import cast
 
-from ..choices import Coordinates, Residuals, values
+from ..choices import Coordinates, Residuals, Solver, Weighting, values
 from ..design.file import DesignConfig, parse_floats
 from .common import add_quiet, check_output, say_for
 
@@ -64,7 +64,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--weighting",
-        choices=["projector", "identity"],
+        choices=values(Weighting),
         default=d.weighting,
         help="residual weighting W (default: %(default)s)",
     )
@@ -82,7 +82,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--solver",
-        choices=["clarabel", "scs"],
+        choices=values(Solver),
         default=d.solver,
         help="LMI solver tried first; the other is the fallback (default: %(default)s)",
     )

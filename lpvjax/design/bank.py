@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
+from ..choices import Solver
 from ..errors import SynthesisError
 from .observer import ObserverGains, is_observable, synthesize_observer, weighting
 
@@ -66,7 +67,7 @@ def synthesize_bank(
     disk,
     decay,
     weighting_kind: str,
-    solver: str = "clarabel",
+    solver: str = Solver.CLARABEL,
     sensor_names=None,
     on_member: Callable[[BankMember], None] | None = None,
 ) -> list[BankMember]:

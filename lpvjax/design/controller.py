@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import cvxpy as cp
 import numpy as np
 
+from ..choices import Solver
 from .lmi import SolveInfo, neg_def, solve, solved, unique_vertices
 
 
@@ -77,7 +78,7 @@ class ControllerGains:
 
 
 def synthesize_controller(
-    A, B, R, Ct, Dt, alpha: float = 1.5, radius: float = 10.0, solver: str = "clarabel"
+    A, B, R, Ct, Dt, alpha: float = 1.5, radius: float = 10.0, solver: str = Solver.CLARABEL
 ) -> ControllerGains:
     """Minimize gamma_c subject to Corollary 2 + speed bound + Theorem 2, relaxed by Eq. 45-46.
 

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from ..choices import Coordinates, Residuals
+from ..choices import Coordinates, Residuals, Solver, Weighting, values
 from ..errors import ConfigError, DesignFileError
 from ..io import atomic_savez, atomic_write_json, file_sha256
 from .consistency import inconsistencies
@@ -143,11 +143,11 @@ class DesignConfig:
     dd: dict | None = None
     disk: tuple[float, float] = (-0.5, 0.5)
     decay: float = 0.2
-    weighting: str = "projector"
+    weighting: str = Weighting.PROJECTOR
     alpha: float = 1.5
     ctrl_radius: float = 10.0
     yaw_disk: tuple[float, float] = (-2.0, 1.5)
-    solver: str = "clarabel"
+    solver: str = Solver.CLARABEL
     params: QuadrotorParams = QuadrotorParams()
     residuals: str = Residuals.PAPER
     kinematic: dict | None = None
@@ -185,10 +185,14 @@ class DesignConfig:
             raise ConfigError(f"alpha must be >= 0 (alpha-stability margin), got {alpha}")
         if num("ctrl_radius", self.ctrl_radius) <= alpha:
             raise ConfigError(f"ctrl_radius ({self.ctrl_radius}) must exceed alpha ({alpha})")
-        if self.solver not in ("clarabel", "scs"):
-            raise ConfigError(f"solver must be 'clarabel' or 'scs', got {self.solver!r}")
-        if self.weighting not in ("projector", "identity"):
-            raise ConfigError(f"weighting must be 'projector' or 'identity', got {self.weighting!r}")
+        if self.solver not in values(Solver):
+            raise ConfigError(
+                f"solver must be one of {', '.join(map(repr, values(Solver)))}, got {self.solver!r}"
+            )
+        if self.weighting not in values(Weighting):
+            raise ConfigError(
+                f"weighting must be one of {', '.join(map(repr, values(Weighting)))}, got {self.weighting!r}"
+            )
         num("sigma", self.sigma)
         if self.residuals not in RESIDUALS:
             raise ConfigError(

@@ -17,11 +17,12 @@ from dataclasses import dataclass
 import cvxpy as cp
 import numpy as np
 
+from ..choices import Solver, values
 from ..errors import SynthesisError
 
 #: Margin that stands in for a strict inequality ``M < 0``.
 EPS = 1e-7
-SOLVERS = ("clarabel", "scs")
+SOLVERS = values(Solver)
 
 
 @dataclass(frozen=True)
@@ -54,7 +55,7 @@ def neg_def(M: cp.Expression, eps: float = EPS) -> cp.Constraint:
     return sym(M) << -eps * np.eye(M.shape[0])
 
 
-def solve(problem: cp.Problem, name: str, remedy: str, first: str = "clarabel") -> SolveInfo:
+def solve(problem: cp.Problem, name: str, remedy: str, first: str = Solver.CLARABEL) -> SolveInfo:
     """Solve ``problem`` with ``first`` then the other solver; raise on failure.
 
     Parameters
@@ -80,7 +81,7 @@ def solve(problem: cp.Problem, name: str, remedy: str, first: str = "clarabel") 
     t0 = time.perf_counter()
     for k, solver in enumerate(order):
         try:
-            if solver == "clarabel":
+            if solver == Solver.CLARABEL:
                 problem.solve(solver=cp.CLARABEL)
             else:
                 problem.solve(solver=cp.SCS, eps=1e-8, max_iters=20_000)

@@ -39,6 +39,7 @@ from dataclasses import dataclass
 import cvxpy as cp
 import numpy as np
 
+from ..choices import Solver, Weighting
 from ..errors import ConfigError, SynthesisError
 from .lmi import SolveInfo, neg_def, solve, solved, unique_vertices
 
@@ -66,9 +67,9 @@ def weighting(Dd: np.ndarray, kind: str = "projector") -> np.ndarray:
     (paper-notes §11, §17).  ``"identity"``: ``W = I`` (gamma = ||D_d|| then).
     """
     p = Dd.shape[0]
-    if kind == "identity":
+    if kind == Weighting.IDENTITY:
         return np.eye(p)
-    if kind == "projector":
+    if kind == Weighting.PROJECTOR:
         return np.eye(p) - Dd @ np.linalg.pinv(Dd)
     raise ConfigError(f"weighting must be 'projector' or 'identity', got {kind!r}")
 
@@ -112,7 +113,7 @@ def synthesize_observer(
     disk: tuple[float, float] = (-0.5, 0.5),
     decay: float = 0.2,
     name: str = "observer",
-    solver: str = "clarabel",
+    solver: str = Solver.CLARABEL,
 ) -> ObserverGains:
     """Minimize gamma subject to Theorem 1 + Corollary 1 at every vertex.
 

@@ -23,6 +23,7 @@ import dataclasses
 import cvxpy as cp
 import numpy as np
 
+from ..choices import Solver
 from .lmi import SolveInfo, neg_def, solve, solved
 from .model import QuadrotorParams
 
@@ -63,7 +64,7 @@ def synthesize_yaw_observer(
     params: QuadrotorParams,
     d_psi: float,
     disk: tuple[float, float] = DEFAULT_YAW_DISK,
-    solver: str = "clarabel",
+    solver: str = Solver.CLARABEL,
 ) -> YawObserver:
     """Minimize ``gamma`` (H-infinity, ``d`` -> yaw error) with the poles of ``A - L C`` in ``disk``.
 

@@ -18,7 +18,7 @@ import re
 from collections.abc import Callable, Mapping
 from typing import Any
 
-from ...choices import Coordinates, values
+from ...choices import Coordinates, Solver, Weighting, values
 from ...design.file import LAYOUT_VERSION, DesignConfig
 from ...design.kinematic import FIGURE_NAMES, RESIDUALS
 from ...design.params import STATE_NAMES, QuadrotorParams
@@ -44,8 +44,8 @@ _FIELDS = {f.name for f in dataclasses.fields(DesignConfig)}
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\-]*$")
 _CHOICES = {
     "coordinates": values(Coordinates),
-    "weighting": ("projector", "identity"),
-    "solver": ("clarabel", "scs"),
+    "weighting": values(Weighting),
+    "solver": values(Solver),
 }
 _PARAMS = tuple(f.name for f in dataclasses.fields(QuadrotorParams))
 
