@@ -23,9 +23,10 @@ __all__ = [
     "same_value",
 ]
 
-#: A faulty cell's fault-free twin: same design, persistence, disturbance, thresholds and onset (its flights
-#: are split at the onset, so its post-onset peaks are the negatives over the positives' window).
-FREE_KEYS = ["design", "onset", "persistence", "disturbance", "threshold_scale", "variant"]
+#: A faulty cell's fault-free twin: same design, persistence, disturbance, thresholds, onset and detector (its
+#: flights are split at the onset, so its post-onset peaks are the negatives over the positives' window; the
+#: detectors of a sweep score the same flights, each with its own statistic, so each has its own negatives).
+FREE_KEYS = ["design", "onset", "persistence", "disturbance", "threshold_scale", "variant", "detector"]
 
 
 def same_value(a: pd.Series, b) -> pd.Series:

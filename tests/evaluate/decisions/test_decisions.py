@@ -549,3 +549,35 @@ def test_directional_rule_is_anchored_at_the_first_alarm_and_the_onset_one_is_th
         3,
         1,
     ]  # the window rule: alarm times only
+
+
+def test_roc_negatives_are_the_cells_own_detectors_fault_free_flights():
+    # two detectors score the same flights: the GOS separates (faulty scores 2, fault-free 0.5), the baseline
+    # does not (both 1.0 on its own flights); pooling the fault-free flights of both would give the baseline an
+    # AUC of 0.75 and the GOS a false-positive rate of 0 at the operating point from the baseline's flights
+    from lpvjax.evaluate.decisions import roc
+
+    base = {
+        "status": "ok",
+        "fault_type": "bias",
+        "design": "A",
+        "onset": 4.0,
+        "persistence": 1,
+        "disturbance": np.nan,
+        "threshold_scale": 1.0,
+        "variant": "default",
+    }
+    rows = []
+    for det, free_score, faulty_score in (("gos", 0.5, 2.0), ("innovation", 1.0, 1.0)):
+        for i in range(10):
+            rows.append(
+                base | {"detector": det, "fault_sensor": -1, "magnitude": 0.0, "score_post": free_score}
+            )
+            rows.append(
+                base | {"detector": det, "fault_sensor": 0, "magnitude": 0.1, "score_post": faulty_score}
+            )
+    _, aucs = roc.roc_tables(pd.DataFrame(rows))
+    auc = aucs[aucs["metric"] == "auc"].set_index("detector")
+    assert auc.loc["gos", "value"] == 1.0
+    assert auc.loc["innovation", "value"] == 0.5  # ties: chance
+    assert (auc["n"] == 20.0).all()  # 10 faulty + the detector's own 10 fault-free flights
