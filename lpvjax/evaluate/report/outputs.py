@@ -321,7 +321,7 @@ def _write_figures(
         figs += _confusion_figure(conf, ft, sensors, v0, vnote, figdir, files)
         if len(curves):
             figs += _roc_figure(
-                curves, aucs, decided, ft, sensors, v0, varying, spec, win, figdir, files, ncol, nrow
+                curves, aucs, decided, metrics, need, ft, sensors, v0, varying, win, figdir, files, ncol, nrow
             )
     figs += _calibration_figure(run, metrics, spec, figdir, files)
     tracked = list(next(iter(run.designs.values())).tracked)
@@ -611,8 +611,13 @@ def _confusion_figure(conf, ft, sensors, v0, vnote, figdir, files):
     ]
 
 
-def _roc_figure(curves, aucs, decided, ft, sensors, v0, varying, spec, win, figdir, files, ncol, nrow):
+def _roc_figure(
+    curves, aucs, decided, metrics, need, ft, sensors, v0, varying, win, figdir, files, ncol, nrow
+):
+    # a cell the tables call n/a (fewer than ``need`` evaluable flights) gets no curve: a handful of flights
+    # draws a perfect-looking one; it is named on its panel instead
     p = len(sensors)
+    det = metrics[(metrics["metric"] == "detection_rate") & (metrics["fault_type"] == ft)]
     fig, axs = plt.subplots(nrow, ncol, figsize=(5.5 * ncol, 3.9 * nrow), squeeze=False)
     a_ex = aucs[aucs["metric"] == "auc"] if len(aucs) else aucs
     ops = aucs[aucs["metric"].isin(["roc_op_fpr", "roc_op_tpr"])] if len(aucs) else aucs
@@ -622,7 +627,12 @@ def _roc_figure(curves, aucs, decided, ft, sensors, v0, varying, spec, win, figd
         cs, au, op = {}, {}, {}
         sel = (curves["fault_type"] == ft) & (curves["fault_sensor"] == k)
         unit = magnitude_unit(sensors[k], ft)
+        few: list[str] = []
         for mag in sorted(curves.loc[sel, "magnitude"].unique(), key=lambda m: (abs(m), m)):
+            n_ev = _select(det[(det["fault_sensor"] == k) & (det["magnitude"] == mag)], v0)["n"]
+            if len(n_ev) and float(n_ev.iloc[0]) < need:
+                few.append(f"{fmt_magnitude(mag, unit)} ({int(n_ev.iloc[0])})")
+                continue
             c = _select(curves[sel & (curves["magnitude"] == mag) & (curves["source"] == "exact")], v0)
             key = (a_ex["fault_type"] == ft) & (a_ex["fault_sensor"] == k) & (a_ex["magnitude"] == mag)
             a = _select(a_ex[key], v0)
@@ -649,6 +659,17 @@ def _roc_figure(curves, aucs, decided, ft, sensors, v0, varying, spec, win, figd
         ax.set_xscale("symlog", linthresh=1.0 / max(n_free, 10))
         ax.set_xlim(0.0, 1.0)
         ax.set_title(f"ROC, {ft} on {sensors[k]}")
+        if few:
+            ax.text(
+                0.98,
+                0.02,
+                f"no curve, < {need} evaluable flights: m = " + ", ".join(few),
+                transform=ax.transAxes,
+                ha="right",
+                va="bottom",
+                fontsize=7,
+                wrap=True,
+            )
     for ax in list(axs.flat)[p:]:
         ax.set_visible(False)
     fig.tight_layout()
@@ -662,7 +683,8 @@ def _roc_figure(curves, aucs, decided, ft, sensors, v0, varying, spec, win, figd
             f"onset; {n_free} flights, so the x axis is linear below 1/{max(n_free, 10)}) — not a per-flight "
             "false-alarm rate over [eval_start, T], and not the detection rule (which sets pre-alarmed flights "
             "apart and counts only the residuals that respond to the fault). Black-edged dots: the tuned "
-            "thresholds (scale 1). A fault too small to matter gives AUC ≈ 0.5",
+            f"thresholds (scale 1). A fault too small to matter gives AUC ≈ 0.5. Cells with fewer than {need} "
+            "evaluable flights (n/a in the tables) get no curve; their magnitudes are named on the panel",
             f"figures/roc_{ft}.png",
         )
     ]

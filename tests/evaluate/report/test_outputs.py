@@ -40,3 +40,48 @@ def test_tracking_figure_draws_one_fault_type(tmp_path, monkeypatch):
     )
     assert drawn == [{"bias", "none"}] * 2
     assert "vs fault magnitude, bias faults (the other types, drift, gain:" in caps[0][0]
+
+
+def test_roc_figure_draws_no_curve_for_a_cell_the_tables_call_na(tmp_path, monkeypatch):
+    """A cell with fewer evaluable flights than the report needs reads n/a in the tables; four flights would
+    draw a perfect-looking ROC curve, so it gets none and its magnitude is named on the panel instead."""
+    import numpy as np
+
+    from lpvjax.evaluate.decisions.roc import roc_tables
+
+    keys = {
+        "design": "A",
+        "fault_type": "bias",
+        "onset": 4.0,
+        "persistence": 1,
+        "disturbance": np.nan,
+        "threshold_scale": 1.0,
+        "variant": "default",
+        "detector": "gos",
+        "status": "ok",
+    }
+    rng = np.random.default_rng(3)
+    rows = [keys | {"fault_sensor": -1, "magnitude": 0.0, "score_post": s} for s in rng.uniform(0, 1, 40)]
+    for mag, n in ((0.1, 40), (0.5, 4)):
+        rows += [keys | {"fault_sensor": 0, "magnitude": mag, "score_post": s} for s in rng.uniform(0.5, 3, n)]
+    decided = pd.DataFrame(rows)
+    curves, aucs = roc_tables(decided)
+    metrics = pd.DataFrame(
+        [
+            {k: keys[k] for k in keys if k != "status"}
+            | {"fault_sensor": 0, "magnitude": mag, "metric": "detection_rate", "n": float(n)}
+            for mag, n in ((0.1, 40), (0.5, 4))
+        ]
+    )
+    figs = []
+    monkeypatch.setattr(outputs.plots, "save_figure", lambda fig, stem: figs.append(fig) or [])
+    v0 = {k: keys[k] for k in outputs.VARIANT}
+    caps = outputs._roc_figure(
+        curves, aucs, decided, metrics, 10, "bias", ["x"], v0, [], 12.0, tmp_path, [], 1, 1
+    )
+    ax = figs[0].axes[0]
+    labels = [ln.get_label() for ln in ax.get_lines()]
+    assert any(lab.startswith("m = 0.1") for lab in labels)
+    assert not any(lab.startswith("m = 0.5") for lab in labels)
+    assert any("< 10 evaluable flights: m = 0.5" in t.get_text() for t in ax.texts)
+    assert "get no curve" in caps[0][0]
