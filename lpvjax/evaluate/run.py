@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import json
+import os
 import sys
 import time
 import warnings
@@ -485,6 +486,7 @@ def _sweep_designs(
         where = {name: getattr(d, "origin", "") for name, d in designs.items()}
     else:
         where = {name: "given (in memory)" for name in designs}
+    where = {name: relative_origin(w, out) for name, w in where.items()}
     for name, d in designs.items():  # designs given as folders (or in memory): their record too
         records.setdefault(
             name,
@@ -498,6 +500,16 @@ def _sweep_designs(
             },
         )
     return designs, where, records
+
+
+def relative_origin(origin: str, out: Path) -> str:
+    """A design's origin (``"/abs/folder"`` or ``"/abs/folder (cached)"``) with the folder relative to the
+    output folder ``out``, so the report and its manifest stay true when the results are moved with their
+    designs (the design hash beside it says which design it was); anything else unchanged."""
+    folder, sep, rest = origin.partition(" (")
+    if not os.path.isabs(folder):
+        return origin
+    return os.path.relpath(folder, Path(out).resolve()) + sep + rest
 
 
 def _common_outputs(designs: dict[str, Any]) -> tuple[list[str], list[str]]:

@@ -630,3 +630,25 @@ def test_fault_free_n_flies_more_fault_free_flights_and_enters_the_hash(tmp_path
     res = pd.read_parquet(tmp_path / "o" / "results.parquet")
     fa = res[(res["metric"] == "false_alarm_rate") & (res["sensor"] == "none")]
     assert (fa["n"] == 700).all() and len(fa)
+
+
+def test_report_records_a_design_folder_relative_to_the_output_folder(tmp_path):
+    """The report and its manifest name a design folder relative to the results (moved together, they stay
+    true) and beside it the design's hash; an absolute path would name this machine's folders."""
+    import json
+
+    from design_stub import stub_design
+
+    import lpvjax.evaluate.run as run_mod
+
+    design = stub_design()
+    design.save(tmp_path / "designs" / "mine")
+    out = tmp_path / "results"
+    assert run_mod.relative_origin(str((tmp_path / "d").resolve()) + " (cached)", out) == "../d (cached)"
+    assert run_mod.relative_origin("given (in memory)", out) == "given (in memory)"
+    spec = dataclasses.replace(_spec(), designs=(str(tmp_path / "designs" / "mine"),))
+    run_mod.run_sweep(spec, out, runner=fake_runner, progress=False, log=lambda s: None)
+    report = (out / "report.md").read_text()
+    assert f"`../designs/mine`, hash `{design.hash}`" in report
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert [r["path"] for r in manifest["designs"]] == ["../designs/mine"]

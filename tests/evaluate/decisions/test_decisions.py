@@ -569,7 +569,7 @@ def test_roc_negatives_are_the_cells_own_detectors_fault_free_flights():
     }
     rows = []
     for det, free_score, faulty_score in (("gos", 0.5, 2.0), ("innovation", 1.0, 1.0)):
-        for i in range(10):
+        for _ in range(10):
             rows.append(
                 base | {"detector": det, "fault_sensor": -1, "magnitude": 0.0, "score_post": free_score}
             )

@@ -63,7 +63,9 @@ def test_roc_figure_draws_no_curve_for_a_cell_the_tables_call_na(tmp_path, monke
     rng = np.random.default_rng(3)
     rows = [keys | {"fault_sensor": -1, "magnitude": 0.0, "score_post": s} for s in rng.uniform(0, 1, 40)]
     for mag, n in ((0.1, 40), (0.5, 4)):
-        rows += [keys | {"fault_sensor": 0, "magnitude": mag, "score_post": s} for s in rng.uniform(0.5, 3, n)]
+        rows += [
+            keys | {"fault_sensor": 0, "magnitude": mag, "score_post": s} for s in rng.uniform(0.5, 3, n)
+        ]
     decided = pd.DataFrame(rows)
     curves, aucs = roc_tables(decided)
     metrics = pd.DataFrame(
