@@ -35,6 +35,7 @@ __all__ = [
     "WIND_DRAW",
     "IMU",
     "TILT",
+    "CORE_STREAMS",
 ]
 
 #: Stream numbers.
@@ -43,6 +44,8 @@ DISTURBANCE, NOISE, SCENARIO, PLANT, WALK, GUST = 0, 1, 2, 3, 4, 5
 TURBULENCE, WIND_DRAW, IMU = 6, 7, 8
 #: Stream of the attitude-estimate error the IMU-driven residual generator rotates by (lpvjax.sim.blocks.imu).
 TILT = 9
+#: The streams above; a block that declares its own (``STREAM``, :mod:`lpvjax.sim.blocks.base`) takes another.
+CORE_STREAMS = (DISTURBANCE, NOISE, SCENARIO, PLANT, WALK, GUST, TURBULENCE, WIND_DRAW, IMU, TILT)
 
 
 def realization_keys(seed: int, index: np.ndarray, stream: int):

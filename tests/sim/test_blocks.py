@@ -202,3 +202,19 @@ def test_assemble_does_not_import_the_driver():
     assert (
         importlib.import_module("lpvjax.sim.driver").Plan is plan_mod.Plan
     )  # also importable from the driver
+
+
+def test_a_block_stream_taken_twice_is_refused():
+    """A block's random stream must be its own: sharing a core stream or another block's would give two models
+    the same random numbers, silently correlated."""
+    from types import SimpleNamespace
+
+    from lpvjax.sim import blocks, rng
+
+    mine = SimpleNamespace(NAME="mine", STREAM=max(rng.CORE_STREAMS) + 100)
+    blocks.check_streams((mine,))  # a free stream
+    with pytest.raises(ValueError, match=r"block twin: random stream \d+ is already block mine's"):
+        blocks.check_streams((mine, SimpleNamespace(NAME="twin", STREAM=mine.STREAM)))
+    with pytest.raises(ValueError, match="already the core loop's"):
+        blocks.check_streams((SimpleNamespace(NAME="noisy", STREAM=rng.NOISE),))
+    blocks.check_streams(blocks.BLOCKS)  # the package's blocks

@@ -35,6 +35,7 @@ from collections import namedtuple
 from functools import cache
 from importlib import import_module
 
+from ..rng import CORE_STREAMS
 from . import (
     controller,
     detector,
@@ -65,6 +66,7 @@ __all__ = [
     "Signals",
     "Stage",
     "select",
+    "check_streams",
     "blocks_for",
     "stages_for",
     "controller",
@@ -156,6 +158,23 @@ def assemble(core: tuple[Stage, ...], blocks: tuple) -> tuple[Stage, ...]:
     return tuple(loop)
 
 
+def check_streams(blocks: tuple) -> None:
+    """Every random stream a block declares (``STREAM``) is its own: not a core stream
+    (:data:`lpvjax.sim.rng.CORE_STREAMS`) and not another block's -- two users of one stream would draw the
+    same numbers."""
+    taken = {s: "the core loop" for s in CORE_STREAMS}
+    for b in blocks:
+        s = getattr(b, "STREAM", None)
+        if s is None:
+            continue
+        if s in taken:
+            raise ValueError(
+                f"block {b.NAME}: random stream {s} is already {taken[s]}'s; declare another STREAM"
+            )
+        taken[s] = f"block {b.NAME}"
+
+
+check_streams(BLOCKS)
 #: The stages of one sample, in order.
 LOOP: tuple[Stage, ...] = assemble(CORE_LOOP, BLOCKS)
 
