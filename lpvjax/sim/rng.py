@@ -6,7 +6,9 @@ and float64 runs see the same disturbance), stream 1 the sensor noise, stream 2 
 draws (initial states, fault parameters), stream 3 the plant parameters, stream 4 the random-walk sensor
 error, stream 5 the wind gust (:mod:`lpvjax.sim.uncertainty`), stream 6 the Dryden turbulence's normals (five per
 sample, :mod:`lpvjax.sim.blocks.wind`), stream 7 the per-flight wind draws on the host (mean speed, direction, drag
-coefficients: :mod:`lpvjax.sim.blocks.wind`), stream 8 the IMU's white noise and bias increments (:mod:`lpvjax.sim.blocks.imu`).
+coefficients: :mod:`lpvjax.sim.blocks.wind`), stream 8 the IMU's white noise and bias increments (:mod:`lpvjax.sim.blocks.imu`), stream 9 the attitude
+estimate's error (:mod:`lpvjax.sim.blocks.imu`); a block outside the core loop declares its own (``STREAM``,
+checked unique by :func:`lpvjax.sim.blocks.check_streams`).
 Because every value depends only on ``(seed, r, stream, k)``, results do not depend on the chunk size or on how many realizations run at once.
 """
 
