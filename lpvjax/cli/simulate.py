@@ -362,6 +362,7 @@ def run(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
     summary = {"out": str(out), "n": m["n"], "status_counts": m["status_counts"]}
+    summary["lost_control"] = _report_lost_control(out, args.format, list(design.tracked))
     if thr_file is not None:
         summary["decisions"] = _report_decisions(out, args.format)
     print(
@@ -376,6 +377,27 @@ def run(args: argparse.Namespace) -> int:
         )
     )
     return 0
+
+
+def _report_lost_control(out: Path, fmt: str, tracked: list[str]) -> int:
+    """Warn (one line) when flights lost control, diverged or not: a flight far from the reference flies on as
+    "ok" in the table; return how many did."""
+    import pandas as pd
+
+    from ..evaluate.decisions.metrics import LOSS_OF_CONTROL, lost_control
+
+    path = out / f"realizations.{fmt}"
+    table = pd.read_parquet(path) if fmt == "parquet" else pd.read_csv(path)
+    lost = lost_control(table, tracked)
+    far = int((lost & (table["status"].to_numpy() == "ok")).sum())
+    if far:
+        print(
+            f"warning: {far}/{len(table)} realizations lost control without diverging: their true position ended "
+            f"more than {LOSS_OF_CONTROL:g} m from the reference (columns track_*_peak_* of the table); their "
+            "detections are counted, the vehicle was lost",
+            file=sys.stderr,
+        )
+    return int(lost.sum())
 
 
 def _report_decisions(out: Path, fmt: str) -> dict:

@@ -109,3 +109,29 @@ def test_simulate_baseline_detector_needs_its_thresholds(capsys, tmp_path, desig
     )
     assert code == 2 and "needs --thresholds THR.json from 'lpvjax tune --detector innovation'" in err
     assert len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.slow
+def test_simulate_warns_when_the_vehicle_is_lost_without_diverging(tmp_path, capsys, design_dir):
+    """No thrust after 2 s: the vehicle sinks tens of metres below its set point within the flight; no position
+    reaches the divergence bound, so every flight is "ok" in the table, and the command says they were lost."""
+    sc = tmp_path / "sink.toml"
+    sc.write_text("horizon = 8.0\neval_start = 1.0\n[disturbance]\nthrust_decay = 0.5\n")
+    code, out, err = run_cli(
+        [
+            "simulate",
+            "--design",
+            str(design_dir),
+            "--scenario",
+            str(sc),
+            "--n",
+            "2",
+            "--out",
+            str(tmp_path / "s"),
+        ],
+        capsys,
+    )
+    assert code == 0, err
+    summary = json.loads(out.strip().splitlines()[-1])
+    assert summary["status_counts"].get("ok") == 2 and summary["lost_control"] == 2
+    assert "warning: 2/2 realizations lost control without diverging" in err

@@ -12,7 +12,10 @@ with ``value``, ``lo``, ``hi`` (interval bounds; NaN where a metric has
 none), ``count`` (numerator, for rates) and ``n`` (denominator / sample size).
 Realizations whose ``status`` is not ``"ok"`` (diverged, non-finite) are
 excluded from every other rate and reported as ``n_diverged`` / ``n_nonfinite`` and as the
-``diverged_rate`` (loss of control: diverged / all flights of the cell, with its interval).  Faulty flights
+``diverged_rate`` (diverged / all flights of the cell, with its interval).  Loss of control as a user means it
+is wider: ``lost_control_rate`` counts the diverged flights and the valid ones whose true position ended up more
+than :data:`LOSS_OF_CONTROL` metres from the reference at some sample (a tracking error, e.g. a vehicle that
+sinks for want of thrust); such a flight still counts in every other rate.  Faulty flights
 with a false alarm before onset (``pre_alarmed``) are counted as ``n_pre_alarmed`` and excluded from the
 detection, delay and isolation statistics (``lpvjax.evaluate.decisions.isolation``).
 """
@@ -40,7 +43,18 @@ __all__ = [
     "claim_min_n",
     "flight_hours",
     "flight_tracking",
+    "lost_control",
+    "LOSS_OF_CONTROL",
+    "POSITION_OUTPUTS",
 ]
+
+#: Loss of control (m): a flight whose true position is this far from the reference in any tracked position
+#: output at some sample of the evaluated flight: far beyond the fault-free tracking errors (centimetres) and
+#: the largest sensor biases the shipped grids fly (2 m).  A vehicle that sinks for want of thrust gets there in
+#: seconds; so would one that follows a drifting sensor for long enough -- off its set point either way.
+LOSS_OF_CONTROL = 10.0
+#: The tracked outputs that are positions (m), whose errors :func:`lost_control` reads.
+POSITION_OUTPUTS = ("x", "y", "z")
 
 DEFAULT_BY = ("fault_sensor", "fault_type", "magnitude")
 RATE_METRICS = (
@@ -52,6 +66,7 @@ RATE_METRICS = (
     "unknown_rate",
     "misisolation_rate",
     "diverged_rate",
+    "lost_control_rate",
     "pre_alarm_rate",
     "other_alarm_rate",
     "false_alarm_flights_per_hour",
@@ -179,7 +194,8 @@ def cell_metrics(
     DataFrame
         Columns ``*by, metric, value, lo, hi, count, n``.  Metrics: counts
         ``n_total``, ``n_valid``, ``n_diverged``, ``n_nonfinite``, ``n_pre_alarmed``; rates
-        ``diverged_rate`` (diverged / all flights: loss of control), ``false_alarm_rate`` (per valid
+        ``diverged_rate`` (diverged / all flights), ``lost_control_rate`` (:func:`lost_control` / all
+        flights: the diverged ones and those that ended far from the reference), ``false_alarm_rate`` (per valid
         flight), ``false_alarm_flights_per_hour`` (flights with a false alarm per hour of evaluated
         flight exposed to false alarms -- the simulator records first alarm times, not alarm counts, so
         this counts flights, not alarm events; Garwood interval); faulty cells: ``pre_alarm_rate``
@@ -212,6 +228,8 @@ def cell_metrics(
         key = key if isinstance(key, tuple) else (key,)
         base = dict(zip(by, key))
         rows = _count_rows(g, level, method)
+        nlost = int(lost_control(g, tracked).sum()) if tracked else int((g["status"] == "diverged").sum())
+        rows.append(_rate("lost_control_rate", nlost, len(g), level, method))
         v = g.loc[g["status"].to_numpy() == "ok"]
         faulty = v["fault_sensor"].to_numpy() >= 0
         es, hz, fa_rows = _false_alarm_rows(v, eval_start, horizon, level, method)
@@ -233,6 +251,21 @@ def cell_metrics(
         out += [base | r for r in rows]
     cols = by + ["metric", "value", "lo", "hi", "count", "n"]
     return pd.DataFrame(out, columns=cols)
+
+
+def lost_control(table: pd.DataFrame, tracked: Sequence[str] = POSITION_OUTPUTS) -> np.ndarray:
+    """Per flight: diverged, or a valid flight whose peak true-position tracking error (pre and post window)
+    in a tracked position output exceeds :data:`LOSS_OF_CONTROL` m (``False`` where the table has no such
+    tracking column)."""
+    status = table["status"].to_numpy()
+    lost = status == "diverged"
+    for s in (o for o in tracked if o in POSITION_OUTPUTS):
+        for w in ("pre", "post"):
+            c = f"track_{s}_peak_{w}"
+            if c in table.columns:
+                with np.errstate(invalid="ignore"):
+                    lost |= (status == "ok") & (table[c].to_numpy(float) > LOSS_OF_CONTROL)
+    return lost
 
 
 def _checked_decided(decided: pd.DataFrame, by: list[str]) -> pd.DataFrame:

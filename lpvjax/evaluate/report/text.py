@@ -13,6 +13,7 @@ import pandas as pd
 from ...choices import Rule
 from ...io import to_json, versions
 from ..decisions.isolation import ORACLE_METRIC, decision_label
+from ..decisions.metrics import LOSS_OF_CONTROL
 from ..decisions.points import CELL_KEYS, Point, fault_free, point_scenario
 from .common import (
     VARIANT,
@@ -72,6 +73,7 @@ def _report_md(
     L = _intro(run)
     L += _definitions(spec, win, need)
     L += _key_results(ctx, mdf)
+    L.insert(len(L) - 1, _lost_control_line(metrics))
     if headline:  # the baseline detectors, one line after the GOS's key results
         L.insert(len(L) - 1, "\n".join(headline))
     L += fault_type_overview(ctx, others)
@@ -117,6 +119,23 @@ def _intro(run) -> list[str]:
         "on s, Table 2); signatures list the residuals that alarmed.\n"
     )
     return L
+
+
+def _lost_control_line(metrics: pd.DataFrame) -> str:
+    """One key-results line: how many flights lost control (diverged, or ended far from the reference)."""
+    m = metrics[metrics["metric"] == "lost_control_rate"]
+    k, n = int(m["count"].sum()), int(m["n"].sum())
+    div = int(metrics.loc[metrics["metric"] == "n_diverged", "value"].sum())
+    what = (
+        f"diverged or more than {LOSS_OF_CONTROL:g} m from the reference at some sample (true position); "
+        "they still count in every rate above"
+    )
+    if k == 0:
+        return f"- **Loss of control**: none of the {n} flights ({what.split(';')[0]})."
+    return (
+        f"- **Loss of control: {k} of {n} flights** ({div} diverged, {k - div} ended far off; {what}): "
+        "column `lost_control_rate` of `summary.csv`."
+    )
 
 
 def _definitions(spec, win: float, need: int) -> list[str]:

@@ -226,3 +226,24 @@ def test_other_rules_of_a_baseline_cell_without_evaluable_flights():
     m = metrics.cell_metrics(t, by=["detector", "fault_sensor"], n_boot=100)
     assert _get(m, "isolation_accuracy_earliest", detector="gos", fault_sensor=1)["n"] == 0
     assert not ((m.metric == "isolation_accuracy_earliest") & (m.detector == "innovation")).any()
+
+
+def test_lost_control_counts_diverged_and_far_off_flights():
+    """A flight that ended far from the reference lost control even when it never diverged; it keeps its place in
+    the other rates (a detection is still a detection)."""
+    t = _decided()
+    faulty = t.index[t["fault_sensor"] == 1]
+    far = faulty[:3]  # three valid faulty flights sink 10 m and 1 mm below the reference after onset
+    t.loc[far, "track_x_peak_post"] = metrics.LOSS_OF_CONTROL + 1e-3
+    t.loc[faulty[3], "track_x_peak_post"] = metrics.LOSS_OF_CONTROL  # at the bound: not lost
+    lost = metrics.lost_control(t, ["x", "psi"])
+    assert lost.sum() == 2 + 3  # the two diverged fault-free flights and the three far-off ones
+    assert not lost[t["status"] == "nonfinite"].any()
+    m = metrics.cell_metrics(t, tracked=["x"])
+    lc = _get(m, "lost_control_rate", fault_sensor=1)
+    assert (lc["count"], lc["n"]) == (3, 30) and lc["lo"] < 0.1 < lc["hi"]
+    assert _get(m, "lost_control_rate", fault_sensor=-1)["count"] == 2
+    assert _get(m, "detection_rate", fault_sensor=1)["count"] == 24  # unchanged by the loss of control
+    # a tracked output that is not a position (psi, rad) never counts
+    t2 = t.assign(track_psi_peak_post=1e3)
+    assert metrics.lost_control(t2, ["psi"]).sum() == 2
