@@ -143,9 +143,11 @@ def _definitions(spec, win: float, need: int) -> list[str]:
     L: list[str] = []
     L.append("## Definitions\n")
     L.append(
-        "- **Diverged**: the flight lost control (a position beyond 1e3 m or a tilt reaching π/2); it has no "
-        "decision and is neither a detection nor a miss, but its rate is a result: every rate table has a "
-        "diverged column and the detection figure a diverged panel.\n"
+        "- **Diverged**: the simulated state ran away (a position beyond 1e3 m or a tilt reaching π/2); it has "
+        "no decision and is neither a detection nor a miss, but its rate is a result: every rate table has a "
+        "diverged column and the detection figure a diverged panel. **Lost control**: diverged, or the true "
+        f"position more than {LOSS_OF_CONTROL:g} m from the reference at some sample (such a flight keeps its "
+        "decision; Key results say how many).\n"
         "- **False alarm**: an alarm in [eval_start, onset) of a faulty flight, anywhere in [eval_start, T] of "
         "a fault-free one. **Pre-alarmed**: a faulty flight with a false alarm; its post-onset alarms cannot "
         "be told from one still active at onset (the simulator records first alarm times only), so it is "
