@@ -146,3 +146,33 @@ def test_compare_says_when_every_matched_flight_is_pre_alarmed():
     a = _cell(np.zeros(20, bool), 0.0, pre_alarmed=np.ones(20, bool))
     with pytest.raises(ConfigError, match=r"1 faulty cells match.*pre-alarmed .*A 20/20, B 20/20"):
         compare_tables(a, a.copy())
+
+
+def test_compare_float32_rounding_of_delays_is_no_delay_shift():
+    """A float32 run and a float64 run of the same flights alarm at the same samples; their delays differ by the
+    rounding of an onset float32 cannot represent (about a microsecond): ties, not a significant shift."""
+    import numpy as np
+
+    n = 30
+    rng = np.random.default_rng(5)
+    steps = rng.integers(3, 40, n) * 0.01  # alarms on the 0.01 s grid
+    a = _cell(np.ones(n, bool), steps)
+    b = _cell(np.ones(n, bool), steps + 1.2e-6 * np.sign(rng.standard_normal(n)))
+    r = compare_tables(a, b).iloc[0]
+    assert r["delay_diff_med"] == 0.0 and np.isnan(r["delay_p"])  # every pair a tie: no test to run
+    # one whole sample later on every flight is a shift
+    r2 = compare_tables(a, _cell(np.ones(n, bool), steps + 0.01)).iloc[0]
+    assert abs(r2["delay_diff_med"] + 0.01) < 1e-12 and r2["delay_p"] < 0.01
+
+
+def test_compare_with_a_run_flown_without_thresholds_says_so():
+    import numpy as np
+
+    a = _cell(np.zeros(20, bool), 0.0, pre_alarmed=np.ones(20, bool))
+    a.attrs["lpvjax_decided_without_thresholds"] = True
+    b = _cell(np.ones(20, bool), 0.5, pre_alarmed=np.zeros(20, bool))
+    with pytest.raises(
+        ConfigError, match=r"A flew without thresholds .*compare runs flown with --thresholds"
+    ) as e:
+        compare_tables(a, b)
+    assert "thresholds too low" not in str(e.value)

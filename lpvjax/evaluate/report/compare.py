@@ -8,8 +8,9 @@ flight's delay is set past the end of its detection interval (``+inf``: slower
 than any detection), and the censored delays are compared by a Wilcoxon
 signed-rank test (exact or Monte Carlo sign flips of the signed ranks,
 :func:`lpvjax.evaluate.stats.sign_flip_test`), so a design that misses more
-cannot look faster.  Pairs where either flight diverged or was pre-alarmed
-(a false alarm before onset) are left out and counted.
+cannot look faster.  Paired delays closer than :data:`DELAY_RESOLUTION` (relative to the alarm time) are the
+same delay: a float32 run against a float64 one differs by the rounding of its times, not by a sample.  Pairs
+where either flight diverged or was pre-alarmed (a false alarm before onset) are left out and counted.
 """
 
 from __future__ import annotations
@@ -36,9 +37,17 @@ __all__ = [
     "censored_delays",
     "signed_rank_test",
     "compare_tables",
+    "same_delays",
+    "DELAY_RESOLUTION",
 ]
 
 KEYS = ["fault_type", "fault_sensor", "magnitude", "onset"]
+#: Two paired delays are the same delay when they differ by less than this fraction of the alarm time (onset +
+#: delay) plus a microsecond: about 8 float32 roundings of a time, far below any sample step (alarms fall on
+#: samples, so two runs of one flight differ by whole steps or by rounding).
+DELAY_RESOLUTION = 1e-6
+#: The attribute :func:`load_run` sets on the table of a simulate folder flown without thresholds.
+NO_THRESHOLDS = "lpvjax_decided_without_thresholds"
 #: Further cell columns matched when both runs have them (a sweep's detectors, loop variants, ...): flights are
 #: paired only within the same cell, never across detectors or variants.
 MATCH_KEYS = ["detector", "variant", "persistence", "threshold_scale", "disturbance"]
@@ -70,7 +79,9 @@ def load_run(path: str | Path, window: float = 2.0) -> pd.DataFrame:
         res = load_result(p)
         if "isolated" in res.table.columns and res.meta.get("decision_rule"):
             return res.table  # decided by `lpvjax simulate --thresholds` (its rule and window, in run.json)
-        return decide(res, 0, incidence=np.asarray(res.meta["incidence"]), window=window)
+        t = decide(res, 0, incidence=np.asarray(res.meta["incidence"]), window=window)
+        t.attrs[NO_THRESHOLDS] = True  # decided at the first threshold column: said when nothing pairs
+        return t
     raise ConfigError(
         f"{p}: neither a sweep folder (points/) nor a simulate folder (realizations.parquet or .csv)"
     )
@@ -231,6 +242,7 @@ def compare_tables(a: pd.DataFrame, b: pd.DataFrame, level: float = 0.95, seed: 
         cb = censored_delays(
             m.rename(columns={"detection_delay_b": "detection_delay", "detected_b": "detected"})
         )
+        cb = same_delays(ca, cb, np.full(len(m), float(dict(zip(keys, key))["onset"])))
         with np.errstate(invalid="ignore"):
             diff = np.where(np.isinf(ca) & np.isinf(cb), 0.0, ca - cb)
         rows.append(
@@ -255,7 +267,9 @@ def compare_tables(a: pd.DataFrame, b: pd.DataFrame, level: float = 0.95, seed: 
             }
         )
     if not rows and matched["cells"]:
-        raise ConfigError(_no_pairs_message(matched))
+        raise ConfigError(
+            _no_pairs_message(matched, [n for n, t in (("A", a), ("B", b)) if t.attrs.get(NO_THRESHOLDS)])
+        )
     out = pd.DataFrame(rows)
     if "disturbance" in out:
         out["disturbance"] = out["disturbance"].where(
@@ -263,6 +277,14 @@ def compare_tables(a: pd.DataFrame, b: pd.DataFrame, level: float = 0.95, seed: 
         )  # the scenario's own amplitude
     # the matched cell columns that are the same in every row say nothing: left out
     return out.drop(columns=[k for k in MATCH_KEYS if k in out and out[k].nunique(dropna=False) <= 1])
+
+
+def same_delays(a: np.ndarray, b: np.ndarray, onset: np.ndarray) -> np.ndarray:
+    """``b`` with each finite delay within :data:`DELAY_RESOLUTION` of ``a``'s set to ``a``'s (a tie)."""
+    with np.errstate(invalid="ignore"):
+        tol = DELAY_RESOLUTION * (1.0 + np.abs(onset) + np.abs(a))
+        close = np.isfinite(a) & np.isfinite(b) & (np.abs(a - b) <= tol)
+    return np.where(close, a, b)
 
 
 def _count_pairs(matched: dict, m: pd.DataFrame) -> None:
@@ -274,9 +296,17 @@ def _count_pairs(matched: dict, m: pd.DataFrame) -> None:
         matched[f"pre_{r}"] += int(m[f"pre_alarmed_{r}"].astype(bool).sum())
 
 
-def _no_pairs_message(matched: dict) -> str:
+def _no_pairs_message(matched: dict, unthresholded: list[str]) -> str:
     """Why cells match but no pair of flights can be compared (all pre-alarmed or lost), in one line."""
     n = matched["pairs"]
+    if unthresholded:
+        return (
+            f"compare: {matched['cells']} faulty cells match, but none of their {n} flight pairs is evaluable in "
+            f"both runs: {' and '.join(unthresholded)} flew without thresholds (its table is decided at its first "
+            f"threshold column, not at tuned thresholds): pre-alarmed A {matched['pre_a']}/{n}, B {matched['pre_b']}/{n}, "
+            f"diverged or non-finite A {matched['lost_a']}/{n}, B {matched['lost_b']}/{n}; compare runs flown with "
+            "--thresholds (lpvjax simulate --thresholds THR.json)"
+        )
     return (
         f"compare: {matched['cells']} faulty cells match, but none of their {n} flight pairs is evaluable in "
         f"both runs: pre-alarmed (a false alarm before onset) A {matched['pre_a']}/{n}, B {matched['pre_b']}/{n}; "
