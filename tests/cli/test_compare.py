@@ -176,3 +176,16 @@ def test_compare_with_a_run_flown_without_thresholds_says_so():
     ) as e:
         compare_tables(a, b)
     assert "thresholds too low" not in str(e.value)
+
+
+def test_compare_pairs_isolation_too():
+    """Both runs detect every flight; A isolates all 30 to the faulty sensor, B 18 (12 to another sensor): the
+    isolation shares and their McNemar test (12 discordant pairs, exact: p = 2 / 2**12)."""
+    import numpy as np
+
+    n = 30
+    a = _cell(np.ones(n, bool), np.full(n, 0.5)).assign(isolated=0)
+    b = _cell(np.ones(n, bool), np.full(n, 0.5)).assign(isolated=np.where(np.arange(n) < 18, 0, 2))
+    r = compare_tables(a, b).iloc[0]
+    assert (r["iso_a"], r["iso_b"]) == (1.0, 0.6)
+    assert abs(r["iso_mcnemar_p"] - 2.0 / 2**12) < 1e-12

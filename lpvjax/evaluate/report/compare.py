@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -195,7 +196,8 @@ def compare_tables(a: pd.DataFrame, b: pd.DataFrame, level: float = 0.95, seed: 
     ``det_diff_hi`` at ``level``, ``a_only``, ``b_only``, ``mcnemar_p``, ``mcnemar``; ``delay_med_a`` /
     ``delay_med_b`` (median of the censored delays, s: ``inf`` when half or more were missed),
     ``delay_diff_med`` (median of the paired differences A − B of the censored delays; negative: A
-    faster), ``delay_p`` (signed-rank p-value) and ``delay_test``.
+    faster), ``delay_p`` (signed-rank p-value) and ``delay_test``; where both tables have ``isolated``,
+    ``iso_a`` / ``iso_b`` (share of the pairs detected and isolated to the faulty sensor) and ``iso_mcnemar_p``.
     """
     rows = []
     # a table without the pre-alarmed column sets no flight apart; one without a detector column is the GOS's
@@ -242,7 +244,8 @@ def compare_tables(a: pd.DataFrame, b: pd.DataFrame, level: float = 0.95, seed: 
         cb = censored_delays(
             m.rename(columns={"detection_delay_b": "detection_delay", "detected_b": "detected"})
         )
-        cb = same_delays(ca, cb, np.full(len(m), float(dict(zip(keys, key))["onset"])))
+        cell: dict[str, Any] = dict(zip(keys, key))
+        cb = same_delays(ca, cb, np.full(len(m), float(cell["onset"])))
         with np.errstate(invalid="ignore"):
             diff = np.where(np.isinf(ca) & np.isinf(cb), 0.0, ca - cb)
         rows.append(
@@ -265,6 +268,7 @@ def compare_tables(a: pd.DataFrame, b: pd.DataFrame, level: float = 0.95, seed: 
                 "delay_p": signed_rank_test(ca, cb, seed=seed),
                 "delay_test": "Wilcoxon signed rank, misses censored at +inf",
             }
+            | _isolation_pair(m, int(cell["fault_sensor"]))
         )
     if not rows and matched["cells"]:
         raise ConfigError(
@@ -277,6 +281,18 @@ def compare_tables(a: pd.DataFrame, b: pd.DataFrame, level: float = 0.95, seed: 
         )  # the scenario's own amplitude
     # the matched cell columns that are the same in every row say nothing: left out
     return out.drop(columns=[k for k in MATCH_KEYS if k in out and out[k].nunique(dropna=False) <= 1])
+
+
+def _isolation_pair(m: pd.DataFrame, sensor: int) -> dict:
+    """Correct isolation (detected and isolated to the faulty sensor) of the pairs in A and in B, McNemar on the
+    pairs where they differ: ``iso_a``, ``iso_b`` (over the pairs), ``iso_mcnemar_p`` (empty without the
+    ``isolated`` column)."""
+    if "isolated_a" not in m or "isolated_b" not in m:
+        return {}
+    ia = m["detected_a"].to_numpy(bool) & (m["isolated_a"].to_numpy() == sensor)
+    ib = m["detected_b"].to_numpy(bool) & (m["isolated_b"].to_numpy() == sensor)
+    mc = stats.mcnemar(ia, ib)
+    return {"iso_a": ia.mean(), "iso_b": ib.mean(), "iso_mcnemar_p": mc.pvalue}
 
 
 def same_delays(a: np.ndarray, b: np.ndarray, onset: np.ndarray) -> np.ndarray:
