@@ -384,7 +384,9 @@ def _delay_figure(dv, ft, sensors, win, need, vnote, figdir, files, ncol, nrow):
             f"{plots.BOX_MIN} were detected, each labelled detected/evaluable flights; missed flights are "
             f"censored at the end of the detection window ({win:g} s after onset, dashed) and not drawn; "
             f'magnitudes with nothing to draw keep their place, labelled "all diverged", "n/a" (fewer '
-            f'than {need} evaluable flights) or "none detected"',
+            f'than {need} evaluable flights) or "none detected". Alarms fall on samples, so delays are '
+            "quantised to the simulation step (0.01 s unless the scenario sets dt): a box of fast detections "
+            "collapses onto one or two steps",
             f"figures/delay_{ft}.png",
         )
     ]
