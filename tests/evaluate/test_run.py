@@ -152,6 +152,12 @@ def test_sweep_outputs_and_resume_after_interrupt(tmp_path):
     assert "0.1 s from the first alarm" in report
     summary = pd.read_csv(tmp_path / "full" / "summary.csv")
     assert {"isolation_accuracy", "isolation_accuracy_directional_oracle"} <= set(summary.columns)
+    # the tracking section: a row per faulty cell with each output's post-onset RMSE and its interval
+    m = full.metrics
+    tx = m[(m.metric == "track_x_rmse") & (m.fault_sensor == 0) & (m.magnitude == 1.0)].iloc[0]
+    track = report.split("## Tracking\n", 1)[1].split("\n## ", 1)[0]
+    row = next(ln for ln in track.splitlines() if ln.startswith("| x | 1 m |"))
+    assert f"| {tx['value']:.3g} [{tx['lo']:.3g}, {tx['hi']:.3g}] |" in row
 
     # interrupt after 3 simulated points (calls 1-2 tune and validate); finished points stay on disk
     calls = []

@@ -423,11 +423,7 @@ def _tracking_figure(decided, tracked, sensors, v0, ftypes, need, vnote, figdir,
     return [
         (
             f"Tracking error (RMSE over the post-onset window [onset, T]) vs fault magnitude, {ft} faults"
-            + (
-                f" (the other types, {', '.join(other)}: the fault-tolerance table and figures per type)"
-                if other
-                else ""
-            )
+            + (f" (the other types, {', '.join(other)}: section Tracking of this report)" if other else "")
             + ": median and "
             "interquartile band over the valid flights per faulty sensor; grey: the fault-free twins over "
             "the same window [onset, T]; cells with fewer than "

@@ -85,6 +85,7 @@ def _report_md(
     L += extra or []
     L += _detection_tables(ctx)
     L += _isolation_tables(ctx)
+    L += _tracking_tables(ctx)
     L += _false_alarm_table(ctx)
     L += _mdf_section(spec, sensors, mdf, varying)
     L += _claims_section(spec, sensors, claims, need)
@@ -339,6 +340,49 @@ def _detection_tables(ctx: ReportContext) -> list[str]:
         f"pre-alarmed), n/a below {need}; only r¬s = flights whose only alarms were on r¬s, the residual "
         "outside the faulty sensor s's incidence column (not a detection); delays of the detected flights in "
         "s after onset; AUC over the post-onset window (ROC figure).\n",
+    ] + _cell_tables(metrics, look, need, varying, row)
+
+
+def _tracking_tables(ctx: ReportContext) -> list[str]:
+    """The section "Tracking": per faulty cell, each tracked output's RMSE over [onset, T] and its change from
+    the same flight before onset, mean over the valid flights with its bootstrap interval; the fault-free
+    flights' RMSE over the whole evaluated flight for reference."""
+    run, sensors, metrics, look, need, varying = ctx
+    tracked = list(next(iter(run.designs.values())).tracked) if run.designs else []
+    tracked = [s for s in tracked if (metrics["metric"] == f"track_{s}_rmse").any()]
+    if not tracked:
+        return []
+
+    def unit(s: str) -> str:
+        return "rad" if s in ("psi", "theta", "phi") else "m"
+
+    def row(ft, v, r, cell, k: int, ok):
+        out = {
+            "sensor": sensors[k],
+            "magnitude": fmt_magnitude(r["magnitude"], magnitude_unit(sensors[k], ft)),
+            "valid": _counts(cell)["n_valid"],
+        }
+        for s in tracked:
+            m, d = cell.get(f"track_{s}_rmse"), cell.get(f"track_{s}_rmse_dev")
+            out[f"{s} RMSE ({unit(s)})"] = _ci(m.value, m.lo, m.hi, pct=False) if m is not None else "–"
+            out[f"{s} change"] = _ci(d.value, d.lo, d.hi, pct=False) if d is not None else "–"
+        return out
+
+    free = metrics[(metrics["fault_sensor"] < 0)]
+    ref = []
+    for s in tracked:
+        f = free[free["metric"] == f"track_{s}_rmse"]
+        if len(f):
+            r0 = f.iloc[0]
+            ref.append(f"{s} {_ci(r0['value'], r0['lo'], r0['hi'], pct=False)} {unit(s)}")
+    return [
+        "## Tracking\n",
+        "What the fault does to tracking: each tracked output's RMSE (true state against the reference) over "
+        "the post-onset window [onset, T], and its change from the same flight's RMSE before onset (the "
+        "deviation the fault causes), means over the valid flights with bootstrap intervals "
+        f"(level {run.spec.level:g}); no supervisor unless the variant says so."
+        + (f" Fault-free flights, whole evaluated flight: {', '.join(ref)}." if ref else "")
+        + "\n",
     ] + _cell_tables(metrics, look, need, varying, row)
 
 
