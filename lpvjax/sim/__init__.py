@@ -23,6 +23,7 @@ module                 what it holds
 =====================  ==========================================================================
 """
 
+from .blocks.evaluation import Alarms, Peaks
 from .cache import COMPILE_CACHE, CompileCache
 from .driver import make_plan, simulate
 from .faults import FAULT_TYPES
@@ -31,7 +32,6 @@ from .multi import simulate_detectors
 from .options import DEFAULT_PERSISTENCE, SimOptions
 from .plan import Plan
 from .prepare import StepConfig, prepare_design
-from .residuals import Alarms, Peaks
 from .results import SimResult, TrackingErrors, load_result
 from .rng import disturbance_sequence, noise_sequence, realization_keys
 from .scenarios import BUILTIN, Scenario, builtin_names, load_scenario

@@ -15,9 +15,9 @@ import numpy as np
 import pandas as pd
 
 from .blocks.detector import MOMENT_COLUMNS
+from .blocks.evaluation import Alarms, Peaks
 from .faults import FAULT_TYPES, NONE
 from .plan import Plan
-from .residuals import Alarms, Peaks
 from .results import SimResult, TrackingErrors
 from .step import STATUS
 from .uncertainty import PLANT_FIELDS

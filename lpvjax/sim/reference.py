@@ -460,7 +460,7 @@ def _np_init_evaluation(c) -> SimpleNamespace:
 
 
 def _np_evaluate(c, ev, q, r, innov, x, k, t):
-    """The streaming evaluation at ``t_k`` (lpvjax.sim.residuals)."""
+    """The streaming evaluation at ``t_k`` (lpvjax.sim.blocks.evaluation)."""
     out, P = ev.out, c.persistence
     in_pre = c.k_start <= k < c.k_onset
     in_post = k >= max(c.k_onset, c.k_start)

@@ -1,8 +1,8 @@
 """Simulation results: named arrays in memory, flattened to columns only when written to disk.
 
 A :class:`SimResult` holds one table row per realization for what describes the flight (its fault, the
-split time, the status) and named arrays for what the scan accumulated: :class:`~lpvjax.sim.residuals.Peaks`
-``(N, p)``, :class:`~lpvjax.sim.residuals.Alarms` ``(N, p, J)`` and :class:`TrackingErrors` ``(N, t)``.
+split time, the status) and named arrays for what the scan accumulated: :class:`~lpvjax.sim.blocks.evaluation.Peaks`
+``(N, p)``, :class:`~lpvjax.sim.blocks.evaluation.Alarms` ``(N, p, J)`` and :class:`TrackingErrors` ``(N, t)``.
 :meth:`SimResult.flat_table` flattens them into ``r{k}_peak_pre`` / ``track_{name}_rmse_post`` columns for
 Parquet/CSV (layout in ``docs/interfaces.md`` section 2); :func:`load_result` reads them back.
 """
@@ -19,7 +19,7 @@ import pandas as pd
 
 from ..errors import ConfigError
 from ..io import atomic_savez, atomic_write_json, atomic_write_table
-from .residuals import Alarms, Peaks
+from .blocks.evaluation import Alarms, Peaks
 
 __all__ = ["TrackingErrors", "SimResult", "load_result", "ALARM_FILE_KEYS"]
 

@@ -16,7 +16,7 @@ order, each reading the sample's :class:`~lpvjax.sim.blocks.Signals` and its blo
    model prediction (Eq. 4); the observers' Euler step (Eq. 6, 34), the integrator (Eq. 8), the yaw observer;
 5. ``plant``: one RK4 step of Eq. 3 with the realization's parameters, ``u``, ``R d_k``, the gust and the wind
    held over the step; ``imu`` over the step and the ``kinematic`` filters' update;
-6. ``evaluation``: the streaming accumulators at ``t_k`` (:mod:`lpvjax.sim.residuals`) and the status (ok /
+6. ``evaluation``: the streaming accumulators at ``t_k`` (:mod:`lpvjax.sim.blocks.evaluation`) and the status (ok /
    diverged / nonfinite).
 
 The carry :class:`State` and the parameters :class:`Params` have one field per block, ``()`` for a block the
@@ -43,11 +43,10 @@ from .blocks import (
     Signals,
     select,
 )
-from .blocks.evaluation import DIVERGE_POSITION, STATUS
+from .blocks.evaluation import DIVERGE_POSITION, STATUS, alarm_times
 from .blocks.observer import Init
 from .faults import FaultParams
 from .prepare import SimDesign, StepConfig
-from .residuals import alarm_times
 
 __all__ = [
     "STATUS",

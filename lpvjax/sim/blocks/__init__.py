@@ -22,7 +22,7 @@ block              what it holds
 ``supervisor``     on-line supervisor (bank / accommodate / replace); state: :class:`~.supervisor.Supervisor`
 ``scheduling``     Eq. 47 weights (stateless)
 ``detector``       detector statistic (GOS / innovation / CUSUM); state: CUSUM
-``evaluation``     streaming accumulators (:mod:`lpvjax.sim.residuals`) and the status
+``evaluation``     streaming accumulators (:mod:`lpvjax.sim.blocks.evaluation`) and the status
 ``imu``            the IMU the kinematic filters read (IMU-driven designs)
 ``kinematic``      the IMU-driven kinematic residual generator (IMU-driven designs); state ``s``
 ``barometer``      a second altitude sensor at its own rate (scenario table ``[barometer]``); signal ``baro``

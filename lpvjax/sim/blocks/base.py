@@ -27,7 +27,7 @@ from typing import Any, NamedTuple
 
 import jax.numpy as jnp
 
-__all__ = ["Ctx", "Signals", "Stage", "blend", "vertex_weights"]
+__all__ = ["Ctx", "Signals", "Stage", "blend", "vertex_weights", "residual_norms"]
 
 
 class Ctx(NamedTuple):
@@ -108,3 +108,16 @@ def blend(cfg, rho, o):
 def vertex_weights(cfg, rho):
     """The weights of the controller vertices ``D.K`` (one after a vertex collapse)."""
     return rho if cfg.h > 1 else jnp.ones((1,), rho.dtype)
+
+
+def residual_norms(rvec):
+    """``||r^k||`` (Eq. 35) of residual vectors ``(p, p-1)`` -> ``(p,)``.
+
+    The squares are summed column by column, not by a reduction: XLA:CPU fused ``sum(axis=-1)`` over the 3
+    components with the product that makes them into one library (YNNPACK) call that cost more than the
+    design's largest product (docs/simulator.md §7)."""
+    sq = rvec * rvec
+    out = sq[..., 0]
+    for j in range(1, rvec.shape[-1]):
+        out = out + sq[..., j]
+    return jnp.sqrt(out)

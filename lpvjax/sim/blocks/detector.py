@@ -1,7 +1,7 @@
 """Detection statistics: the GOS residual norms (the paper's scheme) and two textbook baselines.
 
 Every detector turns one sample into a ``(p,)`` statistic that the streaming evaluation
-(:mod:`lpvjax.sim.residuals`) treats like the residual norms: P-persistent alarms over a threshold grid,
+(:mod:`lpvjax.sim.blocks.evaluation`) treats like the residual norms: P-persistent alarms over a threshold grid,
 peaks, first alarms.  So the thresholds of every detector are tuned to the same false-alarm rate by the
 same code, and its detection rate and delay are scored on the same flights (common random numbers).
 

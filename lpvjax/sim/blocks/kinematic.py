@@ -24,8 +24,7 @@ import jax.numpy as jnp
 
 from ...choices import Residuals
 from ..prepare import StepConfig
-from ..residuals import residual_norms
-from .base import Ctx, Signals, Stage
+from .base import Ctx, Signals, Stage, residual_norms
 
 __all__ = [
     "NAME",

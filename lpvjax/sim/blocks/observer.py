@@ -17,8 +17,7 @@ import jax.numpy as jnp
 from ...choices import EstimateInit, Layout, StateFeedback
 from ...design.lpv import to_design_state
 from ..prepare import SimDesign, StepConfig
-from ..residuals import residual_norms
-from .base import Ctx, Signals, Stage, blend
+from .base import Ctx, Signals, Stage, blend, residual_norms
 
 __all__ = [
     "NAME",

@@ -63,8 +63,8 @@ import numpy as np
 
 from ...choices import Reconfigure, SupervisorMode
 from ..prepare import StepConfig
-from ..residuals import persistent_values
 from .base import Ctx, Signals, Stage, vertex_weights
+from .evaluation import persistent_values
 
 __all__ = [
     "NAME",

@@ -5,7 +5,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from lpvjax.sim.residuals import alarm_times, init_accumulators, residual_norms, update_accumulators
+from lpvjax.sim.blocks.base import residual_norms
+from lpvjax.sim.blocks.evaluation import alarm_times, init_accumulators, update_accumulators
 
 DT = 0.01
 
