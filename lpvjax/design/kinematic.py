@@ -60,7 +60,6 @@ __all__ = [
     "design_filter",
     "DESIGN_DT",
     "figures_from",
-    "figures_of",
 ]
 
 #: Residual generators of a design: the paper's LPV bank, or the IMU-driven kinematic filters of this module.
@@ -288,8 +287,3 @@ def figures_from(values) -> dict[str, float]:
             f"kinematic_figures has {v.size} values, expected {len(FIGURE_NAMES)} ({', '.join(FIGURE_NAMES)})"
         )
     return dict(zip(FIGURE_NAMES, (float(x) for x in v)))
-
-
-def figures_of(arrays: Mapping[str, np.ndarray]) -> dict[str, float]:
-    """The design figures stored in ``kinematic_figures``."""
-    return figures_from(arrays["kinematic_figures"])

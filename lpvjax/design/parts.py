@@ -235,5 +235,5 @@ class KinematicFilterDesign:
     W: np.ndarray
 
     def figure_dict(self) -> dict[str, float]:
-        """The design figures by name (:func:`figures_of`)."""
+        """The design figures by name (:func:`~lpvjax.design.kinematic.figures_from`)."""
         return figures_from(self.figures)

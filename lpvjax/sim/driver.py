@@ -34,6 +34,7 @@ from ..runtime import resolve_devices
 from .assemble import assemble
 from .blocks import TRACES, select
 from .blocks.detector import check_calibration
+from .blocks.kinematic import kinematic_design
 from .blocks.wind import wind_params
 from .cache import COMPILE_CACHE, CompileCache
 from .chunks import open_store, read_chunk
@@ -46,7 +47,6 @@ from .prepare import (
     as_design,
     design_hash,
     design_residuals,
-    kinematic_design,
     prepare_design,
 )
 from .results import SimResult

@@ -15,7 +15,6 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from ..choices import InputRotation, Layout, Reconfigure, Residuals, StateFeedback
-from ..design import kinematic as kin
 from ..design.consistency import inconsistencies
 from ..design.file import Design
 from ..design.file import as_design as _as_design
@@ -35,8 +34,6 @@ __all__ = [
     "design_names",
     "design_params",
     "design_meta",
-    "KinematicDesign",
-    "kinematic_design",
     "design_residuals",
 ]
 
@@ -143,54 +140,7 @@ class SimDesign(NamedTuple):
     Smap: Any  # (n_obs, n): xi -> [xi; Q_0^T xi; ...] (observer restart, supervisor)
     Sy: Any  # (n_obs, p): y -> [T2 y; T2^0 y^0; ...]: s = Smap xi - Sy y restarts every observer at xi
     Mi: Any = None  # (n_obs + p, p): [s; y] @ Mi = y - C (z + T2 y), the main observer's innovation
-    kin: Any = None  # KinematicDesign of the IMU-driven residual generator (residuals "imu"), else None
-
-
-class KinematicDesign(NamedTuple):
-    """The IMU-driven kinematic filters at the run's step (:mod:`lpvjax.design.kinematic`), row convention."""
-
-    At: Any  # (ns, ns) A^T
-    Bt: Any  # (4, ns) B^T: input [a_x, a_y, a_z, omega_psi] (measured)
-    Ct: Any  # (ns, p) C^T: y_hat = s @ Ct
-    Kt: Any  # (Kc, p, ns) time-varying gains K_k^T (the last one kept after Kc)
-    W: Any  # (p, p (p-1)): nu @ W = every member's whitened residual vector r^k (flat)
-    S0y: Any  # (p, ns) s(0) from y(0): the measured positions and yaw
-    S0x: Any  # (12, ns) s(0) from x_hat(0): the velocities
-    Bsel: Any  # (ns, 3): s @ Bsel = the world-frame bias [b_x, b_y, b_z] (zeros without all three axes)
-
-
-def kinematic_design(design, dt: float, dtype: str = "float64") -> KinematicDesign:
-    """The :class:`KinematicDesign` of a design with ``residuals = "imu"``: gains at ``dt``, the stored whitening."""
-    d = as_design(design)
-    kf = d.kinematic
-    if kf is None:
-        raise DesignFileError("the design has no kinematic filter (residuals 'imu'); re-run 'lpvjax design'")
-    sidx = [int(v) for v in d.model.sensor_idx]
-    F = kin.design_filter(sidx, np.asarray(d.model.Dd)[:, 0], kf.r_phys, kf.figure_dict(), dt)
-    W = np.asarray(kf.W, float)
-    p, ns = len(sidx), F["A"].shape[0]
-    Wf = np.zeros((p, p * (p - 1)))
-    for k in range(p):
-        keep = [j for j in range(p) if j != k]
-        Wf[keep, k * (p - 1) : (k + 1) * (p - 1)] = W[k].T  # r^k = W_k nu_{-k}
-    S0x, Bsel = np.zeros((12, ns)), np.zeros((ns, 3))
-    for (off, kind, _), i in zip(kin.channels(sidx), sidx):
-        if kind == "axis":
-            S0x[6 + i, off + 1] = 1.0  # v_hat(0) = the estimate's world velocity
-            Bsel[off + 2, i] = 1.0
-    if not set(range(3)) <= set(sidx):
-        Bsel[:] = 0.0  # a body-frame bias needs the three axes
-    cast = lambda v: np.asarray(v, np.dtype(dtype))  # noqa: E731
-    return KinematicDesign(
-        At=cast(F["A"].T),
-        Bt=cast(F["B"].T),
-        Ct=cast(F["C"].T),
-        Kt=cast(np.transpose(F["K"], (0, 2, 1))),
-        W=cast(Wf),
-        S0y=cast(F["C"]),
-        S0x=cast(S0x),
-        Bsel=cast(Bsel),
-    )
+    kin: Any = None  # blocks.kinematic.KinematicDesign (residuals "imu"), else None
 
 
 def as_design(design) -> Design:

@@ -29,9 +29,9 @@ from ..choices import (
     SupervisorMode,
 )
 from ..design.directions import fault_directions
+from ..design.file import as_design
 from ..design.model import QuadrotorParams
 from ..errors import ConfigError
-from . import reference_kinematic as np_kin
 from .aero import DragCoefficients
 from .blocks import (
     Signals,
@@ -53,6 +53,7 @@ from .blocks import (
     wind,
     yaw_observer,
 )
+from .blocks import kinematic_reference as np_kin
 from .blocks.wind import DrydenParams, reference_sequence, turbulence_normals, wind_params
 from .faults import NONE
 from .reference_eqs import (
@@ -149,11 +150,12 @@ def _setup(
     calibration,
     cusum_drift,
 ) -> SimpleNamespace:
-    """Everything the loop reads: the design's arrays, the realization's faults, plant and random sequences."""
-    A = {k: np.asarray(v) for k, v in design.arrays.items()}
-    meta = design.meta
+    """Everything the loop reads: the design's parts, the realization's faults, plant and random sequences."""
+    d = as_design(design)
+    meta, mdl = d.meta, d.model
     c = SimpleNamespace(
-        A=A,
+        model=mdl,
+        yaw=d.yaw,
         thresholds=thresholds,
         persistence=persistence,
         plant=plant,
@@ -165,11 +167,11 @@ def _setup(
     c.pv = draw_plant(scenario.plant, c.prm, seed, index, 1)[0]  # the realization's plant
     c.coords = meta.get("coordinates", "heading")
     sensors = list(meta["sensors"])
-    c.sidx = [int(i) for i in A["sensor_idx"]]
-    c.tidx = [int(i) for i in A["tracked_idx"]]
-    c.p, c.n = A["C"].shape
-    c.verts, c.sigma, c.u_eq = A["psi_vertices"], float(A["sigma"]), A["u_eq"]
-    c.Dd, c.Rphys = A["Dd"][:, 0], A["R"][0, :, 0]
+    c.sidx = [int(i) for i in mdl.sensor_idx]
+    c.tidx = [int(i) for i in mdl.tracked_idx]
+    c.p, c.n = np.shape(mdl.C)
+    c.verts, c.sigma, c.u_eq = np.asarray(mdl.psi_vertices), float(mdl.sigma), np.asarray(mdl.u_eq)
+    c.Dd, c.Rphys = np.asarray(mdl.Dd)[:, 0], np.asarray(mdl.R)[0, :, 0]
     K = c.K = scenario.n_steps
     dt = c.dt = scenario.dt
     c.psi_i = sensors.index("psi")
@@ -208,27 +210,15 @@ def _setup(
         )
     c.w_seq = scenario.reference_at(np.arange(K) * dt, list(meta["tracked"]))
     c.bounds = scenario.saturation_bounds()
-    c.members = [
-        {
-            "N": A[f"bank{k}_N"],
-            "G": A[f"bank{k}_G"],
-            "L": A[f"bank{k}_L"],
-            "T2": A[f"bank{k}_T2"],
-            "W": A[f"bank{k}_W"],
-            "C": A[f"bank{k}_C"],
-            "Q": A[f"bank{k}_Q"],
-            "sel": A[f"bank{k}_sensors"].astype(int),
-        }
-        for k in range(c.p)
-    ]
-    c.Kc = A["controller_K"]
-    c.N0, c.G0, c.L0, c.T2 = A["observer_N"], A["observer_G"], A["observer_L"], A["observer_T2"]
+    c.members = d.bank  # MemberDesign: N, G, L, T2, W, C, Q and the sensors it reads (selection)
+    c.Kc = d.controller.K
+    c.N0, c.G0, c.L0, c.T2 = d.observer.N, d.observer.G, d.observer.L, d.observer.T2
     c.rc = getattr(scenario, "reconfigure", Reconfigure.OFF)
     if c.rc != Reconfigure.OFF:  # the on-line supervisor (lpvjax.sim.blocks.supervisor)
-        c.Vd = fault_directions(A)
+        c.Vd = fault_directions(d)
         c.s_mu, c.s_sd = (np.asarray(v, float) for v in onset_noise)
         c.s_c = thresholds[:, 0]
-        c.Pv = [np.eye(c.n) - mb["Q"] @ mb["Q"].T for mb in c.members]
+        c.Pv = [np.eye(c.n) - mb.Q @ mb.Q.T for mb in c.members]
     np_kin.setup(c, design, scenario, seed, index)
     if c.rc == Reconfigure.REPLACE and c.kin is None:
         raise ConfigError("scenario.reconfigure = 'replace' needs a design with residuals 'imu'")
@@ -319,7 +309,7 @@ def _np_init(c) -> SimpleNamespace:
         z=z,
         status=0,
         cus=np.zeros(c.p),
-        zb=[mb["Q"].T @ xi_hat0 - mb["T2"] @ y0[mb["sel"]] for mb in c.members],
+        zb=[mb.Q.T @ xi_hat0 - mb.T2 @ y0[mb.selection] for mb in c.members],
         eps=np.zeros(len(c.tidx)),
         yaw=np.array([y0[c.psi_i], 0.0]),  # [psi_hat, r_hat]
         mode=SupervisorMode.NOMINAL,
@@ -347,10 +337,10 @@ def _np_residuals(c, st, y):
     xhat = st.z + c.T2 @ y
     r = np.zeros(c.p)
     for j, mb in enumerate(c.members):
-        yk = y[mb["sel"]]
-        zhat = st.zb[j] + mb["T2"] @ yk
-        r[j] = np.linalg.norm(mb["W"] @ (yk - mb["C"] @ zhat))  # Eq. 35
-    return xhat, r, y - c.A["C"] @ xhat
+        yk = y[mb.selection]
+        zhat = st.zb[j] + mb.T2 @ yk
+        r[j] = np.linalg.norm(mb.W @ (yk - mb.C @ zhat))  # Eq. 35
+    return xhat, r, y - c.model.C @ xhat
 
 
 def _np_statistic(c, st, r, innov, k):
@@ -407,7 +397,7 @@ def _np_feedback(c, st, xhat, y, nominal):
         return np_to_design(st.x, c.coords) if c.sc.state_feedback == StateFeedback.TRUE else xhat
     if st.mode == SupervisorMode.MEMBER:
         mb = c.members[st.iso]
-        return mb["Q"] @ (st.zb[st.iso] + mb["T2"] @ y[mb["sel"]]) + c.Pv[st.iso] @ st.xdr
+        return mb.Q @ (st.zb[st.iso] + mb.T2 @ y[mb.selection]) + c.Pv[st.iso] @ st.xdr
     return st.xdr
 
 
@@ -518,13 +508,13 @@ def _np_plant(c, x, u, mu, k):
             wind=wind,
             rotor=c.rotor,
         )
-    A, dt = c.A, c.dt
+    M, dt = c.model, c.dt
     xi = np_to_design(x, c.coords)
     dk = c.dd * c.d_seq[k]
 
     def flin(v):
         rr = np_scheduling(v[3], c.verts, c.sigma)
-        return sum(rr[i] * (A["A"][i] @ v + A["B"][i] @ mu + A["R"][i][:, 0] * dk) for i in range(len(rr)))
+        return sum(rr[i] * (M.A[i] @ v + M.B[i] @ mu + M.R[i][:, 0] * dk) for i in range(len(rr)))
 
     k1 = flin(xi)
     k2 = flin(xi + 0.5 * dt * k1)
@@ -538,9 +528,9 @@ def _np_observers(c, st, rho, mu, y):
     dt, nv = c.dt, len(rho)
     st.z = st.z + dt * sum(rho[i] * (c.N0[i] @ st.z + c.G0[i] @ mu + c.L0[i] @ y) for i in range(nv))
     for j, mb in enumerate(c.members):
-        yk = y[mb["sel"]]
+        yk = y[mb.selection]
         st.zb[j] = st.zb[j] + dt * sum(
-            rho[i] * (mb["N"][i] @ st.zb[j] + mb["G"][i] @ mu + mb["L"][i] @ yk) for i in range(nv)
+            rho[i] * (mb.N[i] @ st.zb[j] + mb.G[i] @ mu + mb.L[i] @ yk) for i in range(nv)
         )
 
 
@@ -548,8 +538,8 @@ def _np_yaw(c, st, y, u, nominal):
     """Explicit Euler of the yaw-channel observer (its innovation off while the yaw sensor is not trusted)."""
     trust = nominal or (st.mode == SupervisorMode.MEMBER and st.iso != c.psi_i)
     innov = (y[c.psi_i] - st.yaw[0]) if trust else 0.0
-    A = c.A
-    st.yaw = st.yaw + c.dt * (A["yaw_A"] @ st.yaw + A["yaw_B"][:, 0] * u[3] + A["yaw_L"][:, 0] * innov)
+    Y = c.yaw
+    st.yaw = st.yaw + c.dt * (Y.A @ st.yaw + Y.B[:, 0] * u[3] + Y.L[:, 0] * innov)
 
 
 def _np_predict(c, st, xhat, fb, rho, mu, y, nominal, decided):
@@ -557,9 +547,9 @@ def _np_predict(c, st, xhat, fb, rho, mu, y, nominal, decided):
     restart at the prediction (accommodation)."""
     if c.rc in (Reconfigure.OFF, Reconfigure.REPLACE):  # replacement never reads the model prediction
         return False
-    A = c.A
+    M = c.model
     st.xdr = (xhat if nominal else st.xdr) + c.dt * sum(
-        rho[i] * (A["A"][i] @ fb + A["B"][i] @ mu) for i in range(len(rho))
+        rho[i] * (M.A[i] @ fb + M.B[i] @ mu) for i in range(len(rho))
     )
     return (
         decided and c.rc == Reconfigure.ACCOMMODATE
@@ -570,7 +560,7 @@ def _np_restart(c, st, y):
     """Every observer restarted at the prediction ``x_dr``, with the corrected sensors."""
     yc = y - st.corr
     st.z = st.xdr - c.T2 @ yc
-    st.zb = [mb["Q"].T @ st.xdr - mb["T2"] @ yc[mb["sel"]] for mb in c.members]
+    st.zb = [mb.Q.T @ st.xdr - mb.T2 @ yc[mb.selection] for mb in c.members]
 
 
 def _np_replaced(c, st, y):

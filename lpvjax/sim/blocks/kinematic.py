@@ -14,6 +14,11 @@ ArduPilot EKF3 estimate it in body axes too); without them it stays a world-fram
 
 The residual norms ``||r^k||`` take the place of the paper's bank residuals (Eq. 35) in the detector, the
 isolation and the supervisor; the paper's bank keeps running for the supervisor's estimates.
+
+On the host, :func:`kinematic_design` arranges the design's filter
+(:class:`~lpvjax.design.parts.KinematicFilterDesign`, synthesized by :mod:`lpvjax.design.kinematic`) at the run's
+step into the row-convention matrices of :class:`KinematicDesign` (``SimDesign.kin``); the NumPy reference of the
+block is :mod:`.kinematic_reference`.
 """
 
 from __future__ import annotations
@@ -21,13 +26,19 @@ from __future__ import annotations
 from typing import Any, NamedTuple
 
 import jax.numpy as jnp
+import numpy as np
 
 from ...choices import Residuals
+from ...design.file import as_design
+from ...design.kinematic import channels, design_filter
+from ...errors import DesignFileError
 from ..prepare import StepConfig
 from .base import Ctx, Signals, Stage, residual_norms
 
 __all__ = [
     "NAME",
+    "KinematicDesign",
+    "kinematic_design",
     "State",
     "used",
     "init",
@@ -40,6 +51,53 @@ __all__ = [
 ]
 
 NAME = "kinematic"
+
+
+class KinematicDesign(NamedTuple):
+    """The IMU-driven kinematic filters at the run's step (:mod:`lpvjax.design.kinematic`), row convention."""
+
+    At: Any  # (ns, ns) A^T
+    Bt: Any  # (4, ns) B^T: input [a_x, a_y, a_z, omega_psi] (measured)
+    Ct: Any  # (ns, p) C^T: y_hat = s @ Ct
+    Kt: Any  # (Kc, p, ns) time-varying gains K_k^T (the last one kept after Kc)
+    W: Any  # (p, p (p-1)): nu @ W = every member's whitened residual vector r^k (flat)
+    S0y: Any  # (p, ns) s(0) from y(0): the measured positions and yaw
+    S0x: Any  # (12, ns) s(0) from x_hat(0): the velocities
+    Bsel: Any  # (ns, 3): s @ Bsel = the world-frame bias [b_x, b_y, b_z] (zeros without all three axes)
+
+
+def kinematic_design(design, dt: float, dtype: str = "float64") -> KinematicDesign:
+    """The :class:`KinematicDesign` of a design with ``residuals = "imu"``: gains at ``dt``, the stored whitening."""
+    d = as_design(design)
+    kf = d.kinematic
+    if kf is None:
+        raise DesignFileError("the design has no kinematic filter (residuals 'imu'); re-run 'lpvjax design'")
+    sidx = [int(v) for v in d.model.sensor_idx]
+    F = design_filter(sidx, np.asarray(d.model.Dd)[:, 0], kf.r_phys, kf.figure_dict(), dt)
+    W = np.asarray(kf.W, float)
+    p, ns = len(sidx), F["A"].shape[0]
+    Wf = np.zeros((p, p * (p - 1)))
+    for k in range(p):
+        keep = [j for j in range(p) if j != k]
+        Wf[keep, k * (p - 1) : (k + 1) * (p - 1)] = W[k].T  # r^k = W_k nu_{-k}
+    S0x, Bsel = np.zeros((12, ns)), np.zeros((ns, 3))
+    for (off, kind, _), i in zip(channels(sidx), sidx):
+        if kind == "axis":
+            S0x[6 + i, off + 1] = 1.0  # v_hat(0) = the estimate's world velocity
+            Bsel[off + 2, i] = 1.0
+    if not set(range(3)) <= set(sidx):
+        Bsel[:] = 0.0  # a body-frame bias needs the three axes
+    cast = lambda v: np.asarray(v, np.dtype(dtype))  # noqa: E731
+    return KinematicDesign(
+        At=cast(F["A"].T),
+        Bt=cast(F["B"].T),
+        Ct=cast(F["C"].T),
+        Kt=cast(np.transpose(F["K"], (0, 2, 1))),
+        W=cast(Wf),
+        S0y=cast(F["C"]),
+        S0x=cast(S0x),
+        Bsel=cast(Bsel),
+    )
 
 
 class State(NamedTuple):

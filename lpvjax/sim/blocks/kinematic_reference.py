@@ -3,7 +3,7 @@
 :func:`lpvjax.sim.reference.reference_run`.
 
 Written again from the equations with loops over the members (not the flattened matrices of
-:func:`lpvjax.sim.prepare.kinematic_design`); the filters' gains come from the design layer
+:func:`lpvjax.sim.blocks.kinematic.kinematic_design`); the filters' gains come from the design layer
 (:func:`lpvjax.design.kinematic.design_filter`), the random numbers from the same streams.
 """
 
@@ -14,12 +14,14 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from ..choices import Residuals
-from ..design import kinematic as kin
-from .aero import rotation_np
-from .blocks.imu import imu_normals, imu_params, parse_imu_table, specific_force_np, tilt_normals
-from .events import event_params, mass_factor_np, thrust_factor_np
-from .uncertainty import PLANT_FIELDS
+from ...choices import Residuals
+from ...design import kinematic as kin
+from ...design.file import as_design
+from ...errors import DesignFileError
+from ..aero import rotation_np
+from ..events import event_params, mass_factor_np, thrust_factor_np
+from ..uncertainty import PLANT_FIELDS
+from .imu import imu_normals, imu_params, parse_imu_table, specific_force_np, tilt_normals
 
 __all__ = ["setup", "plant_at", "init", "residuals", "update"]
 
@@ -32,10 +34,13 @@ def setup(c: SimpleNamespace, design, scenario, seed: int, index: int) -> None:
         else None
     )
     c.kin = None
-    if design.meta.get("residuals", Residuals.PAPER) != Residuals.IMU:
+    d = as_design(design)
+    kf = d.kinematic
+    if d.meta.get("residuals", Residuals.PAPER) != Residuals.IMU:
         return
-    A = c.A
-    F = kin.design_filter(c.sidx, c.Dd, A["kinematic_r_phys"], kin.figures_of(A), c.dt)
+    if kf is None:
+        raise DesignFileError("the design has no kinematic filter (residuals 'imu'); re-run 'lpvjax design'")
+    F = kin.design_filter(c.sidx, c.Dd, kf.r_phys, kf.figure_dict(), c.dt)
     table = dict(scenario.imu if scenario.imu is not None else parse_imu_table({}))
     ip = imu_params(table, c.dt)
     phi = math.exp(-c.dt / table["tilt_tau"])
@@ -46,7 +51,7 @@ def setup(c: SimpleNamespace, design, scenario, seed: int, index: int) -> None:
         B=F["B"],
         C=F["C"],
         K=F["K"],
-        W=np.asarray(A["kinematic_W"], float),
+        W=np.asarray(kf.W, float),
         white=np.asarray(ip.white),
         walk=np.asarray(ip.walk),
         bias0=np.asarray(ip.bias0) * n0,
