@@ -398,7 +398,7 @@ def simulate(
     Parameters
     ----------
     design : Design
-        Loaded or synthesized design (``.arrays``, ``.meta``, ``.hash``).
+        Loaded or synthesized design (its typed parts, ``.meta``, ``.hash``).
     scenario : Scenario or str
         A :class:`~lpvjax.sim.scenarios.Scenario`, a built-in name or a TOML path.
     options : SimOptions, optional
