@@ -2,7 +2,7 @@
 
 Everything here is written again from the equations, without the JAX code:
 its own Eq. 3 right-hand side, RK4, scheduling (Eq. 47), heading-frame
-coordinate maps (paper-notes §15), fault signals (Eq. 33), observers on the raw
+coordinate maps (paper-notes §15), fault signals (Eq. 33), observers on the
 design's own matrices (Eq. 6, 34, 35, not the fused matrices of :mod:`lpvjax.sim.prepare`),
 controller (Eq. 9) and the streaming evaluation, in a Python loop over time.
 Only the random numbers are shared: the disturbance and noise sequences come
