@@ -29,7 +29,11 @@ def _gos_text(cell: dict, need: int) -> str:
     tot, div = cell.get("n_total"), cell.get("n_diverged")
     ntot = int(tot.value) if tot is not None else 0
     ndiv = int(div.value) if div is not None and div.value == div.value else 0
-    lost = f"div {ndiv}/{ntot}" if ndiv else ""
+    lc = cell.get("lost_control_rate")
+    nlc = int(lc.count) if lc is not None and lc.count == lc.count else ndiv
+    lost = " · ".join(
+        x for x in (f"div {ndiv}/{ntot}" if ndiv else "", f"lost {nlc}/{ntot}" if nlc > ndiv else "") if x
+    )
     det = cell.get("detection_rate")
     if det is None or not det.n >= need:
         pre = cell.get("n_pre_alarmed")
@@ -92,7 +96,9 @@ def fault_type_overview(ctx: ReportContext, others: pd.DataFrame | None = None) 
         "Per fault type and magnitude (m for x, y, z and rad for psi; drift: m/s and rad/s; gain: relative, the "
         "sensor reads (1 + m) y; a stuck sensor holds its last value and has no magnitude), per sensor: the GOS's detected / evaluable flights "
         "(`det`), correctly isolated share of the detected (`iso`, primary rule), median detection delay after "
-        "onset, and the flights that lost control (`div`, out of all; they have no decision).  `n/a`: fewer "
+        "onset, the flights that diverged (`div`, out of all; they have no decision) and those that lost control "
+        "without diverging too (`lost`: diverged or more than 10 m from the reference, out of all; they keep their "
+        "decision).  `n/a`: fewer "
         f"than {need} evaluable flights.  "
         + (
             f"Baselines: detection rate of {', '.join(baselines)} on the same flights (same false-alarm target; "

@@ -198,6 +198,7 @@ def _summary_table(
             "n_nonfinite",
             "n_pre_alarmed",
             "diverged_rate",
+            "lost_control_rate",
             "detection_rate",
             "other_alarm_rate",
             "false_alarm_rate",

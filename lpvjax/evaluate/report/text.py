@@ -73,7 +73,7 @@ def _report_md(
     L = _intro(run)
     L += _definitions(spec, win, need)
     L += _key_results(ctx, mdf)
-    L.insert(len(L) - 1, _lost_control_line(metrics))
+    L.insert(len(L) - 1, _lost_control_line(metrics, sensors))
     if headline:  # the baseline detectors, one line after the GOS's key results
         L.insert(len(L) - 1, "\n".join(headline))
     L += fault_type_overview(ctx, others)
@@ -122,20 +122,27 @@ def _intro(run) -> list[str]:
     return L
 
 
-def _lost_control_line(metrics: pd.DataFrame) -> str:
-    """One key-results line: how many flights lost control (diverged, or ended far from the reference)."""
+def _lost_control_line(metrics: pd.DataFrame, sensors) -> str:
+    """One key-results line: how many flights lost control (diverged, or ended far from the reference), and in
+    which cells (the most first)."""
     m = metrics[metrics["metric"] == "lost_control_rate"]
     k, n = int(m["count"].sum()), int(m["n"].sum())
     div = int(metrics.loc[metrics["metric"] == "n_diverged", "value"].sum())
-    what = (
-        f"diverged or more than {LOSS_OF_CONTROL:g} m from the reference at some sample (true position); "
-        "they still count in every rate above"
-    )
+    what = f"diverged or more than {LOSS_OF_CONTROL:g} m from the reference at some sample (true position)"
     if k == 0:
-        return f"- **Loss of control**: none of the {n} flights ({what.split(';')[0]})."
+        return f"- **Loss of control**: none of the {n} flights ({what})."
+    worst = m[m["count"] > 0].sort_values("count", ascending=False, kind="stable")
+    cells = [
+        f"{r['fault_type']} {sensors[int(r['fault_sensor'])] if r['fault_sensor'] >= 0 else 'fault-free'}"
+        + (f" {r['magnitude']:g}" if r["fault_type"] != "stuck" and r["fault_sensor"] >= 0 else "")
+        + f" {int(r['count'])}/{int(r['n'])}"
+        for _, r in worst.head(8).iterrows()
+    ]
+    more = f", and {len(worst) - 8} more cells" if len(worst) > 8 else ""
     return (
-        f"- **Loss of control: {k} of {n} flights** ({div} diverged, {k - div} ended far off; {what}): "
-        "column `lost_control_rate` of `summary.csv`."
+        f"- **Loss of control: {k} of {n} flights** ({div} diverged, {k - div} more that did not diverge; {what}; "
+        f"they keep their decisions in the rates above): {', '.join(cells)}{more} (`lost_control_rate` in "
+        "`summary.csv`)."
     )
 
 

@@ -175,3 +175,25 @@ def test_detection_figure_overlays_the_baselines(tmp_path):
         plt.close("all")
     assert "innovation (baseline, same flights)" in seen["labels"]
     assert any(lab.startswith("gos") for lab in seen["labels"]) and "overlaid" in caps[0][0]
+
+
+def test_key_results_name_the_cells_that_lost_control():
+    """A stuck z sensor that sinks 86 of 96 flights without any diverging is named among the lost, the cell with
+    the most first; a sweep with none says so."""
+    from lpvjax.evaluate.report import text
+
+    def rows(ft, k, mag, lost, div, n=96):
+        key = {"fault_type": ft, "fault_sensor": k, "magnitude": mag}
+        return [
+            key | {"metric": "lost_control_rate", "value": lost / n, "count": lost, "n": n},
+            key | {"metric": "n_diverged", "value": div, "count": float("nan"), "n": n},
+        ]
+
+    m = pd.DataFrame(
+        rows("stuck", 2, 0.0, 86, 0) + rows("stuck", 0, 0.0, 95, 31) + rows("bias", 1, 0.5, 0, 0)
+    )
+    line = text._lost_control_line(m, ["x", "y", "z", "psi"])
+    assert "Loss of control: 181 of 288 flights** (31 diverged, 150 more that did not diverge" in line
+    assert line.index("stuck x 95/96") < line.index("stuck z 86/96") and "bias" not in line
+    none = text._lost_control_line(pd.DataFrame(rows("bias", 1, 0.5, 0, 0)), ["x", "y", "z", "psi"])
+    assert none.startswith("- **Loss of control**: none of the 96 flights")
