@@ -18,6 +18,7 @@ E = TypeVar("E", bound=StrEnum)
 
 __all__ = [
     "Detector",
+    "FaultType",
     "Reconfigure",
     "SupervisorMode",
     "Residuals",
@@ -49,6 +50,28 @@ class Detector(StrEnum):
     GOS = "gos"
     INNOVATION = "innovation"
     CUSUM = "cusum"
+
+
+class FaultType(StrEnum):
+    """Type of a sensor fault (:mod:`lpvjax.sim.faults`; the declaration order is the traced code)."""
+
+    NONE = "none"
+    BIAS = "bias"
+    DRIFT = "drift"
+    SINUSOID = "sinusoid"
+    STUCK = "stuck"
+    GAIN = "gain"
+    INTERMITTENT = "intermittent"
+
+    @property
+    def has_magnitude(self) -> bool:
+        """A stuck sensor holds its last value: its fault has no size (one cell, no magnitude axis)."""
+        return self is not FaultType.STUCK
+
+    @property
+    def periodic(self) -> bool:
+        """Needs a frequency (``[fault] frequency``)."""
+        return self in (FaultType.SINUSOID, FaultType.INTERMITTENT)
 
 
 class Reconfigure(StrEnum):

@@ -34,10 +34,11 @@ from typing import Any, NamedTuple
 import jax.numpy as jnp
 import numpy as np
 
+from ..choices import FaultType, values
 from ..errors import ConfigError
 
 #: Fault type names; the code of a type is its index.
-FAULT_TYPES: tuple[str, ...] = ("none", "bias", "drift", "sinusoid", "stuck", "gain", "intermittent")
+FAULT_TYPES: tuple[str, ...] = values(FaultType)
 FAULT_CODE: dict[str, int] = {name: i for i, name in enumerate(FAULT_TYPES)}
 NONE, BIAS, DRIFT, SINUSOID, STUCK, GAIN, INTERMITTENT = range(len(FAULT_TYPES))
 

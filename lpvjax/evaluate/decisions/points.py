@@ -16,7 +16,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from ...choices import Detector, Dtype
+from ...choices import Detector, Dtype, FaultType
 from ...sim import BUILTIN, Scenario, SimOptions, SimResult, simulate, simulate_detectors
 
 __all__ = [
@@ -57,7 +57,7 @@ class Point:
     """
 
     design: str = "default"
-    fault_type: str = "bias"
+    fault_type: str = FaultType.BIAS
     fault_sensor: int = 0
     magnitude: float = 0.0
     onset: float = 20.0

@@ -17,7 +17,7 @@ from typing import cast
 import numpy as np
 import pandas as pd
 
-from ...choices import Detector, Reconfigure
+from ...choices import Detector, FaultType, Reconfigure
 from .. import stats
 
 __all__ = ["tolerance_table", "tolerance_summary", "reconfiguring"]
@@ -54,7 +54,7 @@ def tolerance_table(
     if "detector" in d:
         d = d[d["detector"] == Detector.GOS]
     if "fault_type" not in d:
-        d = d.assign(fault_type="bias")
+        d = d.assign(fault_type=FaultType.BIAS.value)
     variants = list(pd.unique(decided["variant"]))
     ref = variants[0]
     rows = []

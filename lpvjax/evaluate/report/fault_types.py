@@ -8,7 +8,7 @@ from collections.abc import Sequence
 
 import pandas as pd
 
-from ...choices import Detector
+from ...choices import Detector, FaultType
 from ...sim.faults import FAULT_TYPES
 from ..decisions.points import CELL_KEYS
 from .common import ReportContext, _lookup, _norm, _select, _variants, _vlabel, md_table
@@ -121,7 +121,11 @@ def fault_type_overview(ctx: ReportContext, others: pd.DataFrame | None = None) 
             for m in mags:
                 row = {
                     "fault": ft,
-                    "magnitude": "–" if ft == "stuck" else f"{m:+g}" if ft == "gain" else f"{m:g}",
+                    "magnitude": "–"
+                    if ft == FaultType.STUCK
+                    else f"{m:+g}"
+                    if ft == FaultType.GAIN
+                    else f"{m:g}",
                 }
                 for k, s in enumerate(sensors):
                     hit = c_ft[(c_ft["fault_sensor"] == k) & (c_ft["magnitude"] == m)]

@@ -8,6 +8,7 @@ from typing import cast
 
 import pandas as pd
 
+from ...choices import FaultType
 from ..decisions.isolation import ORACLE_METRIC
 from ..decisions.points import CELL_KEYS
 from .common import VARIANT, ReportContext, _ci, _mdf_text, _norm, _select, _vlabel, md_table
@@ -186,7 +187,7 @@ def _key_results(ctx: ReportContext, mdf: pd.DataFrame) -> list[str]:
             ],
             vkeys,
         )
-        if ft == "stuck":  # no magnitude: the one cell's detection, not a minimum detectable fault
+        if ft == FaultType.STUCK:  # no magnitude: the one cell's detection, not a minimum detectable fault
             usable = cells[cells["n"] >= need]
             parts = [
                 f"detected {int(usable['count'].sum())}/{int(usable['n'].sum())}"
@@ -239,7 +240,11 @@ def _key_results(ctx: ReportContext, mdf: pd.DataFrame) -> list[str]:
                 f"mis-isolated {_rate_text(cell, 'misisolation_rate')} (decided instead: "
                 f"{_decided_instead(dd, sensors)})" + oracle_text(cell)
             )
-        side = ("m < 0" if sign < 0 else "m > 0") if (det["magnitude"] < 0).any() and ft != "stuck" else ""
+        side = (
+            ("m < 0" if sign < 0 else "m > 0")
+            if (det["magnitude"] < 0).any() and ft != FaultType.STUCK
+            else ""
+        )
         vl = _vlabel(vkeys, varying)
         head = " ".join(x for x in (f"{ft} on {sensors[k]}", side and f"({side})", vl and f"[{vl}]") if x)
         L.append(f"- **{head}**: " + "; ".join(parts))

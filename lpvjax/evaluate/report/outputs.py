@@ -23,7 +23,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from ...choices import Detector, Reconfigure
+from ...choices import Detector, FaultType, Reconfigure, values
 from ...io import MANIFEST, atomic_write_table, atomic_write_text, output_set, versions
 from ..decisions import metrics as M
 from ..decisions.isolation import ORACLE_METRIC, decision_label
@@ -252,9 +252,14 @@ def _summary_table(
 
 def _mdf_table(metrics: pd.DataFrame, spec: Any, sensors: Sequence[str], need: int) -> pd.DataFrame:
     """mdf.csv: the minimum detectable fault per design, fault type, sensor (and the other cell keys)."""
-    det_cells = metrics[(metrics["metric"] == "detection_rate") & (metrics["fault_sensor"] >= 0)].rename(
-        columns={"count": "detected"}
-    )
+    sized = [
+        t for t in metrics["fault_type"].unique() if t in values(FaultType) and FaultType(t).has_magnitude
+    ]
+    det_cells = metrics[
+        (metrics["metric"] == "detection_rate")
+        & (metrics["fault_sensor"] >= 0)
+        & metrics["fault_type"].isin(sized)
+    ].rename(columns={"count": "detected"})  # a fault without a size (stuck) has no minimum detectable size
     mdf = minimum_detectable(
         det_cells, spec.detection_target, by=MDF_BY, level=spec.level, min_n=need, seed=spec.seed
     )
@@ -342,8 +347,8 @@ def _frontier_figure(
     if len(variants) < 2 or not (m["fault_sensor"] < 0).any():
         return []
     rows = frontier_rows(
-        m[m["fault_type"].isin(["none", "bias"])],
-        mdf[mdf["fault_type"] == "bias"] if len(mdf) else mdf,
+        m[m["fault_type"].isin([FaultType.NONE, FaultType.BIAS])],
+        mdf[mdf["fault_type"] == FaultType.BIAS] if len(mdf) else mdf,
         sensors,
     )
     if not len(rows):
@@ -397,7 +402,7 @@ def _tracking_figure(decided, tracked, sensors, v0, ftypes, need, vnote, figdir,
     """Tracking error vs fault magnitude, one panel per tracked output (the fault-free twins in grey)."""
     fig, axs = plt.subplots(1, len(tracked), figsize=(3.9 * len(tracked), 3.8), squeeze=False)
     # one fault type: magnitudes of different types (m, m/s, relative) on one axis would read as one curve
-    ft = "bias" if "bias" in ftypes else (ftypes[0] if ftypes else "bias")
+    ft = FaultType.BIAS if FaultType.BIAS in ftypes else (ftypes[0] if ftypes else FaultType.BIAS)
     decided = decided[(decided["fault_sensor"] < 0) | (decided["fault_type"] == ft)]
     dv = _select(decided, v0) if v0 else decided
     dv = (
@@ -444,7 +449,7 @@ def _tolerance_figure(run, sensors, figdir, files):
     out = []
     types = list(pd.unique(t["fault_type"])) if len(t) else []
     for ft in types:  # one figure per fault type (``tolerance.png`` when the sweep has biases only)
-        name = "tolerance" if types == ["bias"] else f"tolerance_{ft}"
+        name = "tolerance" if types == [FaultType.BIAS] else f"tolerance_{ft}"
         fig = plot_tolerance(t[t["fault_type"] == ft], sensors, ft)
         files += plots.save_figure(fig, figdir / name)
         out.append(

@@ -21,6 +21,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from ...choices import FaultType
 from ...io import atomic_write_bytes  # noqa: E402
 from ..decisions.isolation import decision_label  # noqa: E402
 
@@ -73,13 +74,13 @@ def sensor_unit(name: str) -> str:
     return UNITS.get(str(name), "")
 
 
-def magnitude_unit(sensor: str, fault_type: str = "bias") -> str:
+def magnitude_unit(sensor: str, fault_type: str = FaultType.BIAS) -> str:
     """Unit of a fault magnitude on ``sensor``: the sensor's unit (bias, stuck, sinusoid, intermittent),
     unit/s (drift), or ``"relative"`` (gain: the sensor reads (1 + m) y)."""
     u = sensor_unit(sensor)
-    if fault_type == "gain":
+    if fault_type == FaultType.GAIN:
         return "relative"
-    if fault_type == "drift":
+    if fault_type == FaultType.DRIFT:
         return f"{u}/s" if u else "1/s"
     return u
 

@@ -10,7 +10,7 @@ from typing import cast
 import numpy as np
 import pandas as pd
 
-from ...choices import Rule
+from ...choices import FaultType, Rule
 from ...io import to_json, versions
 from ..decisions.isolation import ORACLE_METRIC, decision_label
 from ..decisions.metrics import LOSS_OF_CONTROL
@@ -134,7 +134,7 @@ def _lost_control_line(metrics: pd.DataFrame, sensors) -> str:
     worst = m[m["count"] > 0].sort_values("count", ascending=False, kind="stable")
     cells = [
         f"{r['fault_type']} {sensors[int(r['fault_sensor'])] if r['fault_sensor'] >= 0 else 'fault-free'}"
-        + (f" {r['magnitude']:g}" if r["fault_type"] != "stuck" and r["fault_sensor"] >= 0 else "")
+        + (f" {r['magnitude']:g}" if r["fault_type"] != FaultType.STUCK and r["fault_sensor"] >= 0 else "")
         + f" {int(r['count'])}/{int(r['n'])}"
         for _, r in worst.head(8).iterrows()
     ]

@@ -12,12 +12,13 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from ...choices import FaultType
 from .plots import magnitude_unit, sensor_unit  # noqa: E402
 
 __all__ = ["plot_tolerance"]
 
 
-def plot_tolerance(table: pd.DataFrame, sensors: Sequence[str], fault_type: str = "bias"):
+def plot_tolerance(table: pd.DataFrame, sensors: Sequence[str], fault_type: str = FaultType.BIAS):
     """Fault tolerance per faulty sensor (columns): the faulty channel's post-onset RMS error (top, log scale)
     and the largest tilt after onset (bottom) vs |magnitude|, one line per loop variant, from
     :func:`lpvjax.evaluate.decisions.tolerance.tolerance_table`; a cell whose flights all diverged has no point and is

@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from ...checks import check_count, sensor_index
-from ...choices import Correction, Detector, Dtype, Reconfigure, Rule, values
+from ...choices import Correction, Detector, Dtype, FaultType, Reconfigure, Rule, values
 from ...errors import ConfigError
 from ...io import config_hash, read_config_text
 from ...sim import DEFAULT_SCALES, FAULT_TYPES
@@ -569,7 +569,7 @@ def expand(spec: SweepSpec, sensors: Sequence[str], design_names: Sequence[str])
     onset_default = float(spec.scenario.get("eval_start", 10.0)) + 10.0
     axes: dict[str, Any] = dict(  # Point's fields in order, each a list of values (magnitude: by type)
         design=list(design_names),
-        fault_type=list(g.get("fault_type", ["bias"])),
+        fault_type=list(g.get("fault_type", [FaultType.BIAS])),
         fault_sensor=sens,
         magnitude=None,  # the fault type's: [grid] magnitude_by_type, else magnitude
         onset=[float(o) for o in g.get("onset", [onset_default])],

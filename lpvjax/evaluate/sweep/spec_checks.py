@@ -11,6 +11,8 @@ import math
 import re
 from collections.abc import Callable
 
+from ...choices import FaultType
+from ...choices import values as choice_values
 from ...errors import ConfigError
 from ...limits import MAX_REALIZATIONS, MAX_SEED, N_REASON, SEED_OFFSET, SEED_REASON
 
@@ -65,7 +67,7 @@ def check_fault_grid(gr: dict, fa: dict, err: Err) -> None:
     """The grid's fault types against their magnitudes and the ``[fault]`` table (as the simulator would
     refuse them after tuning): sinusoid amplitudes >= 0, gains >= -1, a frequency for sinusoid and
     intermittent faults, a duty in (0, 1], and one magnitude for stuck faults (they have none)."""
-    types = gr.get("fault_type", ["bias"])
+    types = gr.get("fault_type", [FaultType.BIAS])
     by_type = gr.get("magnitude_by_type", {})
     for t, v in by_type.items():
         if t not in types:
@@ -88,7 +90,7 @@ def check_fault_grid(gr: dict, fa: dict, err: Err) -> None:
             "magnitude_by_type" if t in by_type else "magnitude",
             err,
         )
-    periodic = [t for t in types if t in ("sinusoid", "intermittent")]
+    periodic = [t for t in types if t in choice_values(FaultType) and FaultType(t).periodic]
     if periodic and "frequency" not in fa:
         raise err(
             "grid",
@@ -105,20 +107,20 @@ def check_fault_grid(gr: dict, fa: dict, err: Err) -> None:
 
 def _check_type_magnitudes(t: str, mags: list[float], key: str, err: Err) -> None:
     """One fault type's magnitudes (from ``key``): sinusoid amplitudes >= 0, gains >= -1, one for stuck."""
-    if t == "sinusoid" and any(m < 0 for m in mags):
+    if t == FaultType.SINUSOID and any(m < 0 for m in mags):
         raise err(
             "grid",
             key,
             f"a sinusoid amplitude must be >= 0 (fault_type includes 'sinusoid'), got {min(mags):g}",
         )
-    if t == "gain" and any(m < -1 for m in mags):
+    if t == FaultType.GAIN and any(m < -1 for m in mags):
         raise err(
             "grid",
             key,
             "a gain fault reads (1 + magnitude) y, so magnitude must be >= -1 "
             f"(fault_type includes 'gain'), got {min(mags):g}",
         )
-    if t == "stuck" and len(mags) > 1:
+    if t == FaultType.STUCK and len(mags) > 1:
         raise err(
             "grid",
             key,

@@ -87,3 +87,30 @@ def test_roc_figure_draws_no_curve_for_a_cell_the_tables_call_na(tmp_path, monke
     assert not any(lab.startswith("m = 0.5") for lab in labels)
     assert any("< 10 evaluable flights: m = 0.5" in t.get_text() for t in ax.texts)
     assert "get no curve" in caps[0][0]
+
+
+def test_mdf_table_leaves_out_faults_without_a_size():
+    """A stuck sensor has no magnitude: no minimum detectable size, and no row that reads "no usable cells" with
+    a wrong reason."""
+    from types import SimpleNamespace
+
+    keys = {
+        "design": "A",
+        "onset": 4.0,
+        "persistence": 1,
+        "disturbance": float("nan"),
+        "threshold_scale": 1.0,
+    }
+    keys |= {"variant": "default", "detector": "gos", "metric": "detection_rate", "lo": 0.0, "hi": 1.0}
+    rows = [
+        keys
+        | {"fault_type": "bias", "fault_sensor": 0, "magnitude": m, "value": v, "count": 96 * v, "n": 96.0}
+        for m, v in ((0.05, 0.2), (0.1, 0.6), (0.25, 1.0), (0.5, 1.0))
+    ]
+    rows.append(
+        keys | {"fault_type": "stuck", "fault_sensor": 0, "magnitude": 0.0, "value": 1.0, "count": 96.0}
+    )
+    rows[-1]["n"] = 96.0
+    spec = SimpleNamespace(detection_target=0.95, level=0.95, seed=0)
+    mdf = outputs._mdf_table(pd.DataFrame(rows), spec, ["x"], 10)
+    assert list(mdf["fault_type"]) == ["bias"]
