@@ -5,11 +5,12 @@ from __future__ import annotations
 
 import pandas as pd
 
-from ...choices import Reconfigure
+from ...choices import FaultType, Reconfigure
 from .. import stats
 from ..decisions.attribution import attribution_text, variant_summary
 from ..decisions.tolerance import reconfiguring, tolerance_summary, tolerance_table
 from .common import md_table
+from .plots import fmt_magnitude, magnitude_unit
 
 __all__ = ["attribution_section", "tolerance_section", "rules_section"]
 
@@ -89,16 +90,21 @@ def rules_section(run, sensors, spec) -> list[str]:
     rows = []
     for rule in spec.rules[1:]:
         ok_r = (f["detected"] & (f[f"isolated_{rule}"] == f["fault_sensor"])).to_numpy(bool)
-        for key, idx in f.groupby(["variant", "fault_sensor", "magnitude"]).indices.items():
+        # per fault type: a bias of 0.05 m and a drift of 0.05 m/s are different cells
+        for key, idx in f.groupby(["variant", "fault_type", "fault_sensor", "magnitude"]).indices.items():
             mc = stats.mcnemar(ok_p[idx], ok_r[idx])
+            sensor = sensors[int(key[2])]
             rows.append(
                 {
                     "variant": key[0],
-                    "sensor": sensors[int(key[1])],
-                    "magnitude": key[2],
-                    f"{primary} correct": ok_p[idx].mean(),
+                    "fault": key[1],
+                    "sensor": sensor,
+                    "magnitude": "–"
+                    if key[1] == FaultType.STUCK
+                    else fmt_magnitude(key[3], magnitude_unit(sensor, key[1])),
+                    f"{primary} correct / evaluable": ok_p[idx].mean(),
                     "other rule": rule,
-                    "other correct": ok_r[idx].mean(),
+                    "other correct / evaluable": ok_r[idx].mean(),
                     f"only {primary}": mc.b,
                     "only other": mc.c,
                     "McNemar p": mc.pvalue,
