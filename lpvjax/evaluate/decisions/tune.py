@@ -63,6 +63,13 @@ __all__ = [
     "tuning_scenario",
     "detector_calibration",
     "check_fixed_thresholds",
+    "CheckedRequest",
+    "checked_request",
+    "tuning_point",
+    "tuned_payload",
+    "record_startup",
+    "record_validation",
+    "calibration",
 ]
 
 
@@ -87,10 +94,6 @@ def tuning_scenario(scenario: dict | None) -> dict:
     tuned and validated on the loop without it.
     """
     return {k: v for k, v in (scenario or {}).items() if k != "reconfigure"}
-
-
-def _n_residuals(design: Any) -> int:
-    return design.p
 
 
 @dataclasses.dataclass(frozen=True)
@@ -183,7 +186,7 @@ def tune(
         before simulating).
     """
     run = runner or simulate_point
-    req = _checked_request(design, request)
+    req = checked_request(design, request)
     n, seed, vn, vseed, scenario, detector = (
         req.n,
         req.seed,
@@ -192,10 +195,10 @@ def tune(
         req.scenario,
         req.detector,
     )
-    p = _n_residuals(design)
+    p = design.p
     point = fault_free(Point(persistence=req.persistence, detector=detector))
     extra: dict[str, Any] = {"calibration": req.det_calibration} if detector != Detector.GOS else {}
-    tune_point = _split_point(point, scenario)
+    tune_point = tuning_point(point, scenario)
     placeholder = np.ones((p, 1))  # the persistent peaks do not depend on the recorded thresholds
     prog = progress if isinstance(progress, Progress) else Progress(n + vn, "flights", enabled=bool(progress))
     say = prog.wrap(log or (lambda s: None))
@@ -205,9 +208,9 @@ def tune(
     with reporting(progress=prog, log=say if log else None):
         res = run(design, tune_point, n, seed, placeholder, scenario or {}, **extra)
     tr = th.tune_thresholds(res, req.far, req.correction, req.min_exceed, req.confidence)
-    payload = _tuned_payload(res, tr, design, tune_point, req, detector, req.det_calibration)
+    payload = tuned_payload(res, tr, design, tune_point, req, detector, req.det_calibration)
     payload["scenario_name"] = str(req.scenario_name)
-    _record_startup(payload, res)
+    record_startup(payload, res)
     if vn:
         say(f"validate: {vn} fresh fault-free flights, seed {vseed}")
         with reporting(progress=prog, log=say if log else None):
@@ -219,7 +222,7 @@ def tune(
     return payload
 
 
-def _record_startup(payload: dict, res: Any) -> None:
+def record_startup(payload: dict, res: Any) -> None:
     """Keep the simulator's start-up warning of the tuning (or validation) flights in the payload, so that
     the report that uses these thresholds can say it (the first one, when both runs warn)."""
     msg = (getattr(res, "meta", None) or {}).get("startup_warning")
@@ -227,22 +230,22 @@ def _record_startup(payload: dict, res: Any) -> None:
         payload["startup_warning"] = str(msg)
 
 
-class _Checked(TuneRequest):
-    """A :class:`TuneRequest` checked and resolved (:func:`_checked_request`)."""
+class CheckedRequest(TuneRequest):
+    """A :class:`TuneRequest` checked and resolved (:func:`checked_request`)."""
 
     validate_n: int
     validate_seed: int
     scenario: dict
 
 
-def _checked_request(design: Any, req: TuneRequest) -> _Checked:
+def checked_request(design: Any, req: TuneRequest) -> CheckedRequest:
     """The request checked before anything is simulated: target, counts, confidence and level checked, the
     validation flights and their seed resolved, the scenario the one tuned on (:func:`tuning_scenario`)."""
     far = th.check_far(req.far)
     n = check_int(req.n, "n")
     persistence = check_int(req.persistence, "persistence")
     confidence = th.check_confidence(req.confidence)
-    th.check_enough_runs(n, far, _n_residuals(design), req.correction, req.min_exceed, confidence)
+    th.check_enough_runs(n, far, design.p, req.correction, req.min_exceed, confidence)
     vn = n if req.validate_n is None else check_int(req.validate_n, "validate_n", 0)
     vseed = req.seed + 1 if req.validate_seed is None else int(req.validate_seed)
     if vn and vseed == req.seed:
@@ -259,10 +262,10 @@ def _checked_request(design: Any, req: TuneRequest) -> _Checked:
         "validate_seed": vseed,
         "scenario": tuning_scenario(req.scenario),
     }
-    return _Checked(**fields)
+    return CheckedRequest(**fields)
 
 
-def _split_point(point: Point, scenario: dict) -> Point:
+def tuning_point(point: Point, scenario: dict | None) -> Point:
     """The tuning flights' point: split mid-flight, on a sample.
 
     The thresholds use the whole flight (the larger of the two windows' peaks), and the early window after
@@ -273,12 +276,12 @@ def _split_point(point: Point, scenario: dict) -> Point:
     return dataclasses.replace(point, onset=round(t_split / base.dt) * base.dt)
 
 
-def _tuned_payload(
+def tuned_payload(
     res: Any,
     tr: Any,
     design: Any,
     tune_point: Point,
-    req: _Checked,
+    req: CheckedRequest,
     detector: str,
     det_calibration: dict | None,
 ) -> dict[str, Any]:
@@ -330,7 +333,7 @@ def record_validation(
     res: Any,
     vres: Any,
     tr: Any,
-    req: _Checked,
+    req: CheckedRequest,
     detector: str,
     p: int,
 ) -> None:
@@ -341,7 +344,7 @@ def record_validation(
         payload["textbook_gate"] = gate
     val["seed"] = req.validate_seed
     payload["validation"] = val
-    _record_startup(payload, vres)
+    record_startup(payload, vres)
     payload["calibration"] = calibration(
         res, vres, req.far, req.correction, req.min_exceed, req.confidence, req.level
     )
@@ -571,7 +574,7 @@ def load_thresholds(path: str | Path, design: Any | None = None) -> dict:
     pers = d.get("persistence", 1)
     d["persistence"] = check_int(pers, f"thresholds: {path}: persistence")
     if design is not None:
-        p = _n_residuals(design)
+        p = design.p
         if arr.size != p:
             raise ConfigError(
                 f"thresholds: {path} has {arr.size} thresholds but the design has {p} residuals"

@@ -24,13 +24,12 @@ from . import thresholds as th
 from .points import Point, detectors_runner, fault_free, simulate_point
 from .tune import (
     TuneRequest,
-    _checked_request,
-    _n_residuals,
-    _record_startup,
-    _split_point,
-    _tuned_payload,
+    checked_request,
+    record_startup,
     record_validation,
     tune,
+    tuned_payload,
+    tuning_point,
 )
 
 __all__ = ["tune_detectors"]
@@ -67,12 +66,12 @@ def tune_detectors(
             tune(design, dataclasses.replace(request, detector=d), runner=runner, log=log, progress=progress)
             for d in detectors
         ]
-    req = _checked_request(design, request)
+    req = checked_request(design, request)
     n, seed, vn, vseed, scenario = req.n, req.seed, req.validate_n, req.validate_seed, req.scenario
     det_calibration = req.det_calibration
-    p = _n_residuals(design)
+    p = design.p
     points = [fault_free(Point(persistence=req.persistence, detector=d)) for d in detectors]
-    tune_points = [_split_point(pt, scenario) for pt in points]
+    tune_points = [tuning_point(pt, scenario) for pt in points]
     prog = progress if isinstance(progress, Progress) else Progress(n + vn, "flights", enabled=bool(progress))
     say = prog.wrap(log or (lambda s: None))
     t0 = time.perf_counter()
@@ -90,9 +89,9 @@ def tune_detectors(
     trs, payloads = [], []
     for d, res, tp in zip(detectors, results, tune_points):
         tr = th.tune_thresholds(res, req.far, req.correction, req.min_exceed, req.confidence)
-        payload = _tuned_payload(res, tr, design, tp, req, d, det_calibration if d != Detector.GOS else None)
+        payload = tuned_payload(res, tr, design, tp, req, d, det_calibration if d != Detector.GOS else None)
         payload["scenario_name"] = str(req.scenario_name)
-        _record_startup(payload, res)
+        record_startup(payload, res)
         trs.append(tr)
         payloads.append(payload)
     if vn:

@@ -8,7 +8,7 @@ import pandas as pd
 
 from ...choices import DETECTORS, Detector
 from ..decisions.baselines import baseline_table, detectors_of, false_alarm_pairs
-from .common import _mdf_text, md_table
+from .common import md_table, mdf_text
 from .plots import magnitude_unit
 
 __all__ = ["baselines_report", "baselines_section", "baselines_headline"]
@@ -43,7 +43,7 @@ def baselines_headline(run, sensors, spec, mdf: pd.DataFrame, t: pd.DataFrame | 
                 r = m[(m["detector"] == det) & (m["fault_sensor"] == k)]
                 if len(r):
                     unit = magnitude_unit(s, r["fault_type"].iloc[0])
-                    txt.append(f"{s} {_mdf_text(r.iloc[0], unit).split(' [')[0].split(' (')[0]}")
+                    txt.append(f"{s} {mdf_text(r.iloc[0], unit).split(' [')[0].split(' (')[0]}")
             parts.append(f"{det}: " + ", ".join(txt))
     sig = lambda col, better: int(((t[col] < 0.05) & better).sum()) if len(t) else 0  # noqa: E731
     counts = ""
@@ -186,7 +186,7 @@ def baselines_section(run, sensors, spec, mdf: pd.DataFrame, t: pd.DataFrame | N
                 {
                     "sensor": s,
                     "detector": det,
-                    "MDF": _mdf_text(g.iloc[0], magnitude_unit(s, m["fault_type"].iloc[0])),
+                    "MDF": mdf_text(g.iloc[0], magnitude_unit(s, m["fault_type"].iloc[0])),
                 }
             )
         if piv:

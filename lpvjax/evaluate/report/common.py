@@ -14,7 +14,23 @@ from ..decisions.points import CELL_KEYS
 from ..decisions.roc import same_value
 from .plots import residual_label
 
-__all__ = ["VARIANT", "MDF_BY", "ReportContext", "md_table", "min_valid"]
+__all__ = [
+    "VARIANT",
+    "MDF_BY",
+    "ReportContext",
+    "md_table",
+    "min_valid",
+    "ci_text",
+    "key_value",
+    "cell_key",
+    "cell_lookup",
+    "variants_of",
+    "variant_label",
+    "select_variant",
+    "detection_window",
+    "signature_text",
+    "mdf_text",
+]
 
 
 VARIANT = ["design", "onset", "persistence", "disturbance", "threshold_scale", "variant"]
@@ -47,8 +63,8 @@ class ReportContext(NamedTuple):
     @classmethod
     def of(cls, run: Any, sensors: Sequence[str], metrics: pd.DataFrame, aucs: pd.DataFrame) -> ReportContext:
         """The context of ``run``'s report from its cell metrics and ROC rows (``aucs``, in the lookup too)."""
-        look = _lookup(pd.concat([metrics, aucs], ignore_index=True) if len(aucs) else metrics)
-        variants = _variants(metrics)
+        look = cell_lookup(pd.concat([metrics, aucs], ignore_index=True) if len(aucs) else metrics)
+        variants = variants_of(metrics)
         varying = [k for k in VARIANT if len({str(v[k]) for v in variants}) > 1]
         return cls(run, sensors, metrics, look, min_valid(run.spec), varying)
 
@@ -68,7 +84,9 @@ def md_table(df: pd.DataFrame, floatfmt: str = ".3g") -> str:
     return "\n".join(out)
 
 
-def _ci(v, lo, hi, pct=True):
+def ci_text(v, lo, hi, pct=True) -> str:
+    """An estimate with its interval, ``"12.3 % [8.1, 17.0]"`` (``pct``: as a percentage, else ``.3g``);
+    ``"–"`` without an estimate, ``"(no interval)"`` after it when both bounds are NaN."""
     if v is None or (isinstance(v, float) and math.isnan(v)):
         return "–"
     if isinstance(lo, float) and isinstance(hi, float) and math.isnan(lo) and math.isnan(hi):
@@ -87,19 +105,27 @@ def min_valid(spec: Any) -> int:
     return max(10, claim if spec.n >= claim else int(math.ceil(spec.n / 2)))
 
 
-def _norm(x):
+def key_value(x):
+    """A cell key's value as the lookups hold it: NaN (an unset variant key) as ``"nan"``, so that it matches."""
     return "nan" if isinstance(x, float) and math.isnan(x) else x
 
 
-def _lookup(metrics: pd.DataFrame) -> dict:
+def cell_key(r) -> tuple:
+    """The cell key of the metrics row ``r`` (a Series): its :data:`CELL_KEYS` values, as :func:`cell_lookup`
+    holds them."""
+    return tuple(key_value(r[c]) for c in CELL_KEYS)
+
+
+def cell_lookup(metrics: pd.DataFrame) -> dict:
     """cell key (CELL_KEYS order, NaN as "nan") -> metric -> row (namedtuple)."""
     out: dict = {}
     for r in metrics.itertuples(index=False):
-        out.setdefault(tuple(_norm(getattr(r, c)) for c in CELL_KEYS), {})[r.metric] = r
+        out.setdefault(tuple(key_value(getattr(r, c)) for c in CELL_KEYS), {})[r.metric] = r
     return out
 
 
-def _variants(metrics: pd.DataFrame) -> list[dict]:
+def variants_of(metrics: pd.DataFrame) -> list[dict]:
+    """The distinct variants (:data:`VARIANT` key -> value) of the faulty cells of ``metrics``, in order."""
     var = metrics[metrics["fault_sensor"] >= 0][VARIANT].drop_duplicates()
     return [dict(zip(VARIANT, r)) for r in var.itertuples(index=False)]
 
@@ -107,7 +133,8 @@ def _variants(metrics: pd.DataFrame) -> list[dict]:
 UNITS_OF_VARIANT = {"onset": "s", "disturbance": "", "threshold_scale": "×", "persistence": "samples"}
 
 
-def _vlabel(v: dict, varying: Sequence[str]) -> str:
+def variant_label(v: dict, varying: Sequence[str]) -> str:
+    """The variant ``v`` in words, by its keys that vary (``"onset 5 s, persistence 3 samples"``; NaN: default)."""
     parts = []
     for k in varying:
         x = v[k]
@@ -118,14 +145,15 @@ def _vlabel(v: dict, varying: Sequence[str]) -> str:
     return ", ".join(parts)
 
 
-def _select(df: pd.DataFrame, v: dict, keys=VARIANT) -> pd.DataFrame:
+def select_variant(df: pd.DataFrame, v: dict, keys=VARIANT) -> pd.DataFrame:
+    """The rows of ``df`` of the variant ``v``: equal on each of ``keys`` (NaN equal to NaN)."""
     sel = np.ones(len(df), bool)
     for k in keys:
         sel &= same_value(df[k], v[k]).to_numpy()
     return df.loc[sel]
 
 
-def _window_end(decided: pd.DataFrame, after_end: float) -> float:
+def detection_window(decided: pd.DataFrame, after_end: float) -> float:
     """Length (s) of the detection window of the faulty flights: up to the fault's end (+ after_end) or T."""
     f = decided[decided["fault_sensor"] >= 0]
     if f.empty:
@@ -137,12 +165,16 @@ def _window_end(decided: pd.DataFrame, after_end: float) -> float:
     return float(np.nanmedian(stop - on))
 
 
-def _sig_text(sig: str, sensors: Sequence[str]) -> str:
+def signature_text(sig: str, sensors: Sequence[str]) -> str:
+    """An alarm signature (``"0101"``: residual k fired where character k is ``"1"``) as the set of the
+    residuals' labels, ``"{x, z}"``."""
     fired = [residual_label(k, sensors) for k, b in enumerate(sig) if b == "1"]
     return "{" + ", ".join(fired) + "}" if fired else "{}"
 
 
-def _mdf_text(r, unit: str) -> str:
+def mdf_text(r, unit: str) -> str:
+    """A minimum detectable fault (an MDF row: ``status``, ``mdf`` and its bounds, the grid's ends) in words."""
+
     def b(x):
         if math.isinf(x):
             return "beyond the grid"

@@ -25,7 +25,7 @@ import pandas as pd
 from .. import stats
 from ..decisions.pairs import pair_flights
 from ..sweep.designs import changed_fields
-from .common import _ci, md_table, min_valid
+from .common import ci_text, md_table, min_valid
 from .plots import magnitude_unit
 
 __all__ = ["design_section", "insert_section", "KEY_PARAMS"]
@@ -89,7 +89,7 @@ def _far_texts(run: Any, name: str) -> tuple[str, str, str]:
             continue
         val = th.get("validation")
         if val:
-            txt = f"{_ci(val['far'], val['lo'], val['hi'])} ({val['false_alarms']}/{val['n']})"
+            txt = f"{ci_text(val['far'], val['lo'], val['hi'])} ({val['false_alarms']}/{val['n']})"
             if txt not in held:  # variants tuned on one loop share their thresholds: listed once
                 held.append(txt)
                 verdicts.append(str(val.get("verdict", "")))
@@ -103,7 +103,7 @@ def _far_texts(run: Any, name: str) -> tuple[str, str, str]:
     free = free.drop_duplicates(subset=[c for c in ("persistence", "disturbance", "variant") if c in free])
     several = "variant" in free and free["variant"].nunique() > 1  # then every value says its variant
     sweep = [
-        (f"{r.variant}: " if several else "") + f"{_ci(r.value, r.lo, r.hi)} ({int(r.count)}/{int(r.n)})"
+        (f"{r.variant}: " if several else "") + f"{ci_text(r.value, r.lo, r.hi)} ({int(r.count)}/{int(r.n)})"
         for r in free.itertuples(index=False)
     ]
     return (
@@ -183,10 +183,10 @@ def _summary(
         for lab, col, den in (("detected / evaluable", "_det", ev), ("correct / evaluable", "_correct", ev)):
             k = int(g[col].sum())
             p, lo, hi = _rate(k, den, spec.level, spec.method)
-            row[lab] = f"{_ci(p, lo, hi)} ({k}/{den})"
+            row[lab] = f"{ci_text(p, lo, hi)} ({k}/{den})"
         k = int(g["_correct"].sum())
         row["score"], row["score_lo"], row["score_hi"] = _rate(k, n, spec.level, spec.method)
-        row["correct / all faulty"] = f"{_ci(row['score'], row['score_lo'], row['score_hi'])} ({k}/{n})"
+        row["correct / all faulty"] = f"{ci_text(row['score'], row['score_lo'], row['score_hi'])} ({k}/{n})"
         row["lost / pre-alarmed"] = f"{int(g['_lost'].sum())} / {int(g['_pre'].sum())}"
         row |= _mdf_cells(mdf, name, sensors)
         row["reason"] = ""
@@ -310,7 +310,7 @@ def _magnitude_tables(
                     **{c: getattr(r, c) for c in keys if c in _CONTEXT},
                 },
             )
-            row[r.design] = _ci(r.value, r.lo, r.hi) if r.n >= need else f"n/a ({int(r.n)} evaluable)"
+            row[r.design] = ci_text(r.value, r.lo, r.hi) if r.n >= need else f"n/a ({int(r.n)} evaluable)"
         t = pd.DataFrame(
             [
                 rows[k]

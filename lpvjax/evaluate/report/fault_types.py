@@ -11,13 +11,21 @@ import pandas as pd
 from ...choices import Detector
 from ...sim.faults import FAULT_TYPES
 from ..decisions.points import CELL_KEYS
-from .common import ReportContext, _lookup, _norm, _select, _variants, _vlabel, md_table
+from .common import (
+    ReportContext,
+    cell_lookup,
+    key_value,
+    md_table,
+    select_variant,
+    variant_label,
+    variants_of,
+)
 
 __all__ = ["fault_type_overview"]
 
 
 def _cell(look: dict, key: tuple) -> dict:
-    return look.get(tuple(_norm(x) for x in key), {})
+    return look.get(tuple(key_value(x) for x in key), {})
 
 
 def _pct(r) -> str:
@@ -85,7 +93,7 @@ def fault_type_overview(ctx: ReportContext, others: pd.DataFrame | None = None) 
     gos = faulty[faulty["detector"] == Detector.GOS]
     others = others if others is not None and len(others) else None
     baselines = sorted(set(others["detector"]) - {Detector.GOS}) if others is not None else []
-    olook = _lookup(others) if others is not None else {}
+    olook = cell_lookup(others) if others is not None else {}
     k_det = CELL_KEYS.index("detector")
     L = [
         "## Every fault type at a glance\n",
@@ -102,12 +110,12 @@ def fault_type_overview(ctx: ReportContext, others: pd.DataFrame | None = None) 
         )
         + "\n",
     ]
-    for v in _variants(gos):
-        cells = _select(gos, v)
+    for v in variants_of(gos):
+        cells = select_variant(gos, v)
         if cells.empty:
             continue
         if varying:
-            L.append(f"**{_vlabel(v, varying)}**:\n")
+            L.append(f"**{variant_label(v, varying)}**:\n")
         rows = []
         for ft in types:
             c_ft = cells[cells["fault_type"] == ft]

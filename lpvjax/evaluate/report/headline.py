@@ -9,10 +9,29 @@ from typing import cast
 import pandas as pd
 
 from ..decisions.isolation import ORACLE_METRIC
-from ..decisions.points import CELL_KEYS
-from .common import VARIANT, ReportContext, _ci, _mdf_text, _norm, _select, _vlabel, md_table
+from .common import (
+    VARIANT,
+    ReportContext,
+    cell_key,
+    ci_text,
+    md_table,
+    mdf_text,
+    select_variant,
+    variant_label,
+)
 from .plots import fmt_magnitude, magnitude_unit, residual_label
 from .variants import variant_overview
+
+__all__ = [
+    "ORACLE_LABEL",
+    "POOR_FIT_P",
+    "cell_counts",
+    "rate_text",
+    "oracle_text",
+    "decided_instead",
+    "claims_section",
+    "key_results",
+]
 
 #: How the report names the directional rule anchored at the true onset (not a decision a monitor can take).
 ORACLE_LABEL = "oracle: anchored at the true onset"
@@ -20,18 +39,22 @@ ORACLE_LABEL = "oracle: anchored at the true onset"
 POOR_FIT_P = 0.05
 
 
-def _counts(cell: dict) -> dict:
+def cell_counts(cell: dict) -> dict:
+    """The flight counts of a cell (its metrics by name, :func:`~.common.cell_lookup`): ``n_total``, ``n_valid``,
+    ``n_diverged``, ``n_nonfinite``, ``n_pre_alarmed`` (0 where the cell has none)."""
     g = lambda m: int(cell[m].value) if m in cell and cell[m].value == cell[m].value else 0  # noqa: E731
     return {k: g(k) for k in ("n_total", "n_valid", "n_diverged", "n_nonfinite", "n_pre_alarmed")}
 
 
-def _rate_text(cell: dict, metric: str, need: int | None = None) -> str:
+def rate_text(cell: dict, metric: str, need: int | None = None) -> str:
+    """The cell's ``metric`` with its interval (:func:`~.common.ci_text`); ``"n/a (k evaluable)"`` when it has
+    fewer than ``need`` evaluable flights, ``"–"`` without the metric or flights."""
     r = cell.get(metric)
     if r is None:
         return "–"
     if need is not None and not r.n >= need:
         return f"n/a ({int(r.n)} evaluable)"
-    return _ci(r.value, r.lo, r.hi) if r.n > 0 else "–"
+    return ci_text(r.value, r.lo, r.hi) if r.n > 0 else "–"
 
 
 def oracle_text(cell: dict) -> str:
@@ -39,18 +62,16 @@ def oracle_text(cell: dict) -> str:
     r = cell.get(ORACLE_METRIC)
     if r is None or not r.n > 0:
         return ""
-    return f"; {ORACLE_LABEL}: correct {_rate_text(cell, ORACLE_METRIC)}"
+    return f"; {ORACLE_LABEL}: correct {rate_text(cell, ORACLE_METRIC)}"
 
 
-def _decided_instead(d: pd.DataFrame, sensors) -> str:
+def decided_instead(d: pd.DataFrame, sensors) -> str:
+    """The sensors that the detected, mis-isolated flights of ``d`` were isolated to, most frequent first
+    (``"y 3, z 1"``; ``"–"`` for none)."""
     v = d[(d["status"] == "ok") & d["detected"].astype(bool)]
     v = v[(v["isolated"] >= 0) & (v["isolated"] != v["fault_sensor"])]
     c = Counter(int(x) for x in v["isolated"])
     return ", ".join(f"{sensors[k]} {n}" for k, n in c.most_common()) or "–"
-
-
-def _key(r) -> tuple:
-    return tuple(_norm(r[c]) for c in CELL_KEYS)
 
 
 def _far_flag(spec, r) -> str:
@@ -79,7 +100,8 @@ def _fit_flag(r) -> str:
     )
 
 
-def _claims_section(spec, sensors, claims, need) -> list[str]:
+def claims_section(spec, sensors, claims, need) -> list[str]:
+    """The "Claims and sample size" section: the verdicts' counts and the cells neither supported nor refuted."""
     if not len(claims):
         return []
     L = ["## Claims and sample size\n"]
@@ -136,7 +158,7 @@ def _claims_section(spec, sensors, claims, need) -> list[str]:
     return L
 
 
-def _key_results(ctx: ReportContext, mdf: pd.DataFrame) -> list[str]:
+def key_results(ctx: ReportContext, mdf: pd.DataFrame) -> list[str]:
     """The headline numbers, first thing in the report."""
     run, sensors, metrics, look, need, varying = ctx
     spec = run.spec
@@ -157,7 +179,7 @@ def _key_results(ctx: ReportContext, mdf: pd.DataFrame) -> list[str]:
         if val:
             verdict = f", verdict {val['verdict']}" if "verdict" in val else ""
             line += (
-                f"; held-out false alarms {val['false_alarms']}/{val['n']} = {_ci(val['far'], val['lo'], val['hi'])} "
+                f"; held-out false alarms {val['false_alarms']}/{val['n']} = {ci_text(val['far'], val['lo'], val['hi'])} "
                 f"per flight (target {100 * val['target']:g} %{verdict})"
             )
         if th.get("startup_warning"):
@@ -169,7 +191,7 @@ def _key_results(ctx: ReportContext, mdf: pd.DataFrame) -> list[str]:
         L.append(
             f"- Sweep fault-free flights ({r['design']}, persistence {r['persistence']}, threshold scale "
             f"{r['threshold_scale']:g}{var}): false alarms {int(r['count'])}/{int(r['n'])} = "
-            f"{_ci(r['value'], r['lo'], r['hi'])} per flight" + _far_flag(spec, r)
+            f"{ci_text(r['value'], r['lo'], r['hi'])} per flight" + _far_flag(spec, r)
         )
     L.append("")
     L += variant_overview(run, sensors, metrics, mdf)
@@ -178,7 +200,7 @@ def _key_results(ctx: ReportContext, mdf: pd.DataFrame) -> list[str]:
         ft, k, sign = r["fault_type"], int(r["fault_sensor"]), int(r["sign"])
         unit = magnitude_unit(sensors[k], ft)
         vkeys = {kk: r[kk] for kk in VARIANT}
-        cells = _select(
+        cells = select_variant(
             det[
                 (det["fault_type"] == ft)
                 & (det["fault_sensor"] == k)
@@ -195,14 +217,14 @@ def _key_results(ctx: ReportContext, mdf: pd.DataFrame) -> list[str]:
             ]
         else:
             parts = [
-                f"minimum detectable |m| (P(detect) ≥ {spec.detection_target:g}) {_mdf_text(r, unit)}"
+                f"minimum detectable |m| (P(detect) ≥ {spec.detection_target:g}) {mdf_text(r, unit)}"
                 + (f", fitted on {int(r['cells_used'])} cells" if r["status"] == "fitted" else "")
                 + _fit_flag(r)
             ]
         ntot = ndiv = 0
         lost = []
         for _, c in cells.iterrows():
-            cc = _counts(look[_key(c)])
+            cc = cell_counts(look[cell_key(c)])
             ntot += cc["n_total"]
             ndiv += cc["n_diverged"]
             if not c["n"] >= need:
@@ -224,8 +246,8 @@ def _key_results(ctx: ReportContext, mdf: pd.DataFrame) -> list[str]:
             # idxmax gives a row label (the stub: Hashable) and .loc of it a row (the stub: row or frame);
             # the metrics' rows carry unique int labels
             c = cast(pd.Series, withdet.loc[cast(int, withdet["magnitude"].abs().idxmax())])
-            cell = look[_key(c)]
-            dd = _select(
+            cell = look[cell_key(c)]
+            dd = select_variant(
                 decided[
                     (decided["fault_type"] == ft)
                     & (decided["fault_sensor"] == k)
@@ -235,12 +257,12 @@ def _key_results(ctx: ReportContext, mdf: pd.DataFrame) -> list[str]:
             )
             parts.append(
                 f"isolation at {fmt_magnitude(c['magnitude'], unit)} over {int(c['count'])} detected: correct "
-                f"{_rate_text(cell, 'isolation_accuracy')}, unknown {_rate_text(cell, 'unknown_rate')}, "
-                f"mis-isolated {_rate_text(cell, 'misisolation_rate')} (decided instead: "
-                f"{_decided_instead(dd, sensors)})" + oracle_text(cell)
+                f"{rate_text(cell, 'isolation_accuracy')}, unknown {rate_text(cell, 'unknown_rate')}, "
+                f"mis-isolated {rate_text(cell, 'misisolation_rate')} (decided instead: "
+                f"{decided_instead(dd, sensors)})" + oracle_text(cell)
             )
         side = ("m < 0" if sign < 0 else "m > 0") if (det["magnitude"] < 0).any() and ft != "stuck" else ""
-        vl = _vlabel(vkeys, varying)
+        vl = variant_label(vkeys, varying)
         head = " ".join(x for x in (f"{ft} on {sensors[k]}", side and f"({side})", vl and f"[{vl}]") if x)
         L.append(f"- **{head}**: " + "; ".join(parts))
     L.append("")

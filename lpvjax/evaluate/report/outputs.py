@@ -34,11 +34,21 @@ from ..decisions.tolerance import reconfiguring, tolerance_table
 from ..sweep.spec import POINT_LAYOUT
 from . import plots
 from .baselines import baselines_report
-from .common import MDF_BY, VARIANT, _norm, _select, _variants, _vlabel, _window_end, md_table, min_valid
+from .common import (
+    MDF_BY,
+    VARIANT,
+    detection_window,
+    key_value,
+    md_table,
+    min_valid,
+    select_variant,
+    variant_label,
+    variants_of,
+)
 from .designs import design_section, insert_section
 from .frontier import frontier_figure, frontier_rows
 from .plots import fmt_magnitude, magnitude_unit, sensor_unit
-from .text import _report_md
+from .text import report_markdown
 from .tolerance_plot import plot_tolerance
 
 __all__ = ["write_sweep_outputs", "md_table", "min_valid"]
@@ -103,7 +113,7 @@ def _write_outputs(run: Any, sensors: Sequence[str], out: Path) -> list[Path]:
         run, mdf, claims, aucs, conf, curves = _gos_only(run, mdf, claims, aucs, conf, curves)
     figs = _write_figures(run, sensors, curves, aucs, conf, need, out / "figures", files, others)
     figs += _frontier_figure(run, sensors, mdf, out / "figures", files)
-    text = _report_md(run, sensors, run.metrics, mdf, claims, aucs, figs, extra, headline, others)
+    text = report_markdown(run, sensors, run.metrics, mdf, claims, aucs, figs, extra, headline, others)
     dlines, dtables = design_section(run, sensors, mdf)  # several designs: which isolates best (same flights)
     text = insert_section(text, dlines)
     notes = [f"- **Note:** {th['design_note']}." for th in run.thresholds.values() if th.get("design_note")]
@@ -213,11 +223,11 @@ def _summary_table(
     )
     # a faulty cell with too few evaluable flights carries no rate (only its counts and diverged rate)
     det_n: dict[tuple[Any, ...], Any] = {  # the cells' evaluable flights
-        tuple(_norm(getattr(r, c)) for c in CELL_KEYS): r.n
+        tuple(key_value(getattr(r, c)) for c in CELL_KEYS): r.n
         for r in metrics[metrics["metric"] == "detection_rate"].itertuples(index=False)
     }
     enough = [
-        (r["fault_sensor"] < 0) or det_n.get(tuple(_norm(r[c]) for c in CELL_KEYS), 0) >= need
+        (r["fault_sensor"] < 0) or det_n.get(tuple(key_value(r[c]) for c in CELL_KEYS), 0) >= need
         for _, r in summary.iterrows()
     ]
     summary.insert(len(CELL_KEYS), "enough_valid", enough)
@@ -302,21 +312,25 @@ def _write_figures(
     """Write the report's figures into ``figdir`` (appended to ``files``); their captions and paths.
     ``others``: the baseline detectors' cell metrics, overlaid on the detection figure (same flights)."""
     spec, decided, metrics = run.spec, run.decided, run.metrics
-    variants = _variants(metrics)
+    variants = variants_of(metrics)
     varying = [k for k in VARIANT if len({str(v[k]) for v in variants}) > 1]
     v0 = variants[0] if variants else {}
-    vnote = f" ({_vlabel(v0, varying)})" if varying else ""
+    vnote = f" ({variant_label(v0, varying)})" if varying else ""
     ftypes = sorted(metrics.loc[metrics["fault_sensor"] >= 0, "fault_type"].unique())
     figs: list[tuple[str, str]] = []
     p = len(sensors)
     ncol = min(p, 2)
     nrow = int(math.ceil(p / ncol))
-    win = _window_end(decided, spec.after_end)
+    win = detection_window(decided, spec.after_end)
     for ft in ftypes:
         figs += _detection_figure(
             metrics, ft, sensors, variants, varying, spec, need, figdir, files, ncol, nrow, others
         )
-        dv = _select(decided[decided["fault_type"] == ft], v0) if v0 else decided[decided["fault_type"] == ft]
+        dv = (
+            select_variant(decided[decided["fault_type"] == ft], v0)
+            if v0
+            else decided[decided["fault_type"] == ft]
+        )
         figs += _delay_figure(dv, ft, sensors, win, need, vnote, figdir, files, ncol, nrow)
         figs += _confusion_figure(conf, ft, sensors, v0, vnote, figdir, files)
         if len(curves):
@@ -396,7 +410,7 @@ def _tracking_figure(decided, tracked, sensors, v0, ftypes, need, vnote, figdir,
     # one fault type: magnitudes of different types (m, m/s, relative) on one axis would read as one curve
     ft = "bias" if "bias" in ftypes else (ftypes[0] if ftypes else "bias")
     decided = decided[(decided["fault_sensor"] < 0) | (decided["fault_type"] == ft)]
-    dv = _select(decided, v0) if v0 else decided
+    dv = select_variant(decided, v0) if v0 else decided
     dv = (
         pd.concat(
             [dv, decided[(decided["fault_sensor"] < 0) & same_value(decided["onset"], v0.get("onset"))]]
@@ -479,7 +493,7 @@ def _baseline_curves(others, ft: str, k: int, v: dict, neg: bool) -> list[pd.Dat
     each, labelled by the detector (the diverged panel gets the GOS's alone: the flights are the same)."""
     if others is None or not len(others):
         return []
-    o = _select(
+    o = select_variant(
         others[
             (others["fault_type"] == ft)
             & (others["fault_sensor"] == k)
@@ -510,7 +524,7 @@ def _detection_figure(
         ms = mft[mft["fault_sensor"] == k]
         parts = []
         for v in variants:
-            m = _select(ms, v)
+            m = select_variant(ms, v)
             if m.empty:
                 continue
             for neg in [False, True] if both else [False]:
@@ -518,7 +532,7 @@ def _detection_figure(
                 if mm.empty:
                     continue
                 lab = (
-                    ", ".join(x for x in (_sign_label(neg, both), _vlabel(v, varying)) if x)
+                    ", ".join(x for x in (_sign_label(neg, both), variant_label(v, varying)) if x)
                     or f"detection rate, {spec.level:.0%} {spec.method} band"
                 )
                 if others is not None and len(others) and len(variants) == 1 and not both:
@@ -574,7 +588,7 @@ def _detection_figure(
 def _confusion_figure(conf, ft, sensors, v0, vnote, figdir, files):
     c = conf[conf["fault_type"] == ft]
     if v0:
-        c = _select(c, v0, [k for k in VARIANT if k in c.columns])
+        c = select_variant(c, v0, [k for k in VARIANT if k in c.columns])
     mags = sorted(c["magnitude"].unique(), key=lambda m: (abs(m), m))
     if not mags:
         return []
@@ -616,21 +630,23 @@ def _roc_figure(curves, aucs, decided, ft, sensors, v0, varying, spec, win, figd
     fig, axs = plt.subplots(nrow, ncol, figsize=(5.5 * ncol, 3.9 * nrow), squeeze=False)
     a_ex = aucs[aucs["metric"] == "auc"] if len(aucs) else aucs
     ops = aucs[aucs["metric"].isin(["roc_op_fpr", "roc_op_tpr"])] if len(aucs) else aucs
-    n_free = int((_select(decided[decided["fault_sensor"] < 0], v0)["status"] == "ok").sum()) if v0 else 0
+    n_free = (
+        int((select_variant(decided[decided["fault_sensor"] < 0], v0)["status"] == "ok").sum()) if v0 else 0
+    )
     for k in range(p):
         ax = axs.flat[k]
         cs, au, op = {}, {}, {}
         sel = (curves["fault_type"] == ft) & (curves["fault_sensor"] == k)
         unit = magnitude_unit(sensors[k], ft)
         for mag in sorted(curves.loc[sel, "magnitude"].unique(), key=lambda m: (abs(m), m)):
-            c = _select(curves[sel & (curves["magnitude"] == mag) & (curves["source"] == "exact")], v0)
+            c = select_variant(curves[sel & (curves["magnitude"] == mag) & (curves["source"] == "exact")], v0)
             key = (a_ex["fault_type"] == ft) & (a_ex["fault_sensor"] == k) & (a_ex["magnitude"] == mag)
-            a = _select(a_ex[key], v0)
+            a = select_variant(a_ex[key], v0)
             if len(c):
                 lab = f"m = {fmt_magnitude(mag, unit)}"
                 cs[lab] = c
                 au[lab] = float(a["value"].iloc[0]) if len(a) else math.nan
-                o = _select(
+                o = select_variant(
                     ops[(ops["fault_type"] == ft) & (ops["fault_sensor"] == k) & (ops["magnitude"] == mag)],
                     v0,
                 )
@@ -653,7 +669,7 @@ def _roc_figure(curves, aucs, decided, ft, sensors, v0, varying, spec, win, figd
         ax.set_visible(False)
     fig.tight_layout()
     files += plots.save_figure(fig, figdir / f"roc_{ft}")
-    vl = _vlabel(v0, varying)
+    vl = variant_label(v0, varying)
     return [
         (
             f"ROC curves (exact, threshold scale swept), {ft} faults{', ' + vl if vl else ''}. Both axes are "

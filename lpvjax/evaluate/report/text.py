@@ -17,18 +17,19 @@ from ..decisions.points import CELL_KEYS, Point, fault_free, point_scenario
 from .common import (
     VARIANT,
     ReportContext,
-    _ci,
-    _mdf_text,
-    _norm,
-    _select,
-    _sig_text,
-    _variants,
-    _vlabel,
-    _window_end,
+    cell_key,
+    ci_text,
+    detection_window,
+    key_value,
     md_table,
+    mdf_text,
+    select_variant,
+    signature_text,
+    variant_label,
+    variants_of,
 )
 from .fault_types import fault_type_overview
-from .headline import ORACLE_LABEL, _claims_section, _counts, _decided_instead, _key, _key_results, _rate_text
+from .headline import ORACLE_LABEL, cell_counts, claims_section, decided_instead, key_results, rate_text
 from .plots import fmt_magnitude, magnitude_unit, residual_label
 from .studies import attribution_section, rules_section, tolerance_section
 
@@ -52,7 +53,7 @@ _RULE_TEXT = {
 }
 
 
-def _report_md(
+def report_markdown(
     run,
     sensors,
     metrics,
@@ -68,10 +69,10 @@ def _report_md(
     spec = run.spec
     ctx = ReportContext.of(run, sensors, metrics, aucs)
     need, varying = ctx.need, ctx.varying
-    win = _window_end(run.decided, spec.after_end)
+    win = detection_window(run.decided, spec.after_end)
     L = _intro(run)
     L += _definitions(spec, win, need)
-    L += _key_results(ctx, mdf)
+    L += key_results(ctx, mdf)
     if headline:  # the baseline detectors, one line after the GOS's key results
         L.insert(len(L) - 1, "\n".join(headline))
     L += fault_type_overview(ctx, others)
@@ -85,7 +86,7 @@ def _report_md(
     L += _isolation_tables(ctx)
     L += _false_alarm_table(ctx)
     L += _mdf_section(spec, sensors, mdf, varying)
-    L += _claims_section(spec, sensors, claims, need)
+    L += claims_section(spec, sensors, claims, need)
     L += _figures_section(figs)
     L += _configuration_section(spec)
     return "\n".join(L)
@@ -209,12 +210,12 @@ def _thresholds_section(run, sensors) -> list[str]:
                 )
             L.append(
                 f"  - held-out validation: {val['false_alarms']}/{val['n']} flights with a false alarm = "
-                f"{_ci(val['far'], val['lo'], val['hi'])} — {verdict}"
+                f"{ci_text(val['far'], val['lo'], val['hi'])} — {verdict}"
             )
         for c in th.get("calibration") or []:
             L.append(
                 f"  - calibration, target {100 * c['target']:g} %: held-out {c['false_alarms']}/{c['n']} = "
-                f"{_ci(c['far'], c['lo'], c['hi'])} ({c['verdict']})"
+                f"{ci_text(c['far'], c['lo'], c['hi'])} ({c['verdict']})"
             )
         if th.get("startup_warning"):
             L.append(f"  - **start-up warning** of its tuning flights: {th['startup_warning']}")
@@ -266,7 +267,7 @@ def _faulty_cells(metrics: pd.DataFrame, ft: str, v: dict) -> pd.DataFrame:
     m = metrics[
         (metrics["metric"] == "n_total") & (metrics["fault_type"] == ft) & (metrics["fault_sensor"] >= 0)
     ]
-    m = _select(m, v)
+    m = select_variant(m, v)
     return m.assign(_a=m["magnitude"].abs()).sort_values(["fault_sensor", "_a", "magnitude"])
 
 
@@ -275,14 +276,14 @@ def _cell_tables(metrics, look, need, varying, row) -> list[str]:
     builds it (``r`` the cell's keys, ``cell`` its metrics, ``k`` the sensor, ``ok`` enough evaluable flights)."""
     L = []
     for ft in sorted(metrics.loc[metrics["fault_sensor"] >= 0, "fault_type"].unique()):
-        for v in _variants(metrics):
+        for v in variants_of(metrics):
             cells = _faulty_cells(metrics, ft, v)
             if cells.empty:
                 continue
-            L.append(f"**{ft}** faults{', ' + _vlabel(v, varying) if varying else ''}:\n")
+            L.append(f"**{ft}** faults{', ' + variant_label(v, varying) if varying else ''}:\n")
             rows = []
             for _, r in cells.iterrows():
-                cell = look[_key(r)]
+                cell = look[cell_key(r)]
                 det = cell.get("detection_rate")
                 rows.append(row(ft, v, r, cell, int(r["fault_sensor"]), det is not None and det.n >= need))
             L.append(md_table(pd.DataFrame(rows)) + "\n")
@@ -293,21 +294,21 @@ def _detection_tables(ctx: ReportContext) -> list[str]:
     run, sensors, metrics, look, need, varying = ctx
 
     def row(ft, v, r, cell, k: int, ok):
-        c = _counts(cell)
+        c = cell_counts(cell)
         det, dm, dp, auc = (cell.get(m) for m in ("detection_rate", "delay_median", "delay_p90", "auc"))
         return {
             "sensor": sensors[k],
             "magnitude": fmt_magnitude(r["magnitude"], magnitude_unit(sensors[k], ft)),
             "flights": c["n_total"],
-            "diverged": f"{c['n_diverged']} = " + _rate_text(cell, "diverged_rate"),
+            "diverged": f"{c['n_diverged']} = " + rate_text(cell, "diverged_rate"),
             "valid": c["n_valid"],
             "pre-alarmed": c["n_pre_alarmed"],
-            "detection rate": (f"{int(det.count)}/{int(det.n)} = " + _ci(det.value, det.lo, det.hi))
+            "detection rate": (f"{int(det.count)}/{int(det.n)} = " + ci_text(det.value, det.lo, det.hi))
             if ok
-            else _rate_text(cell, "detection_rate", need),
+            else rate_text(cell, "detection_rate", need),
             "only r¬s": int(cell["other_alarm_rate"].count) if ok and "other_alarm_rate" in cell else "–",
-            "delay median (s)": _ci(dm.value, dm.lo, dm.hi, pct=False) if ok and dm is not None else "–",
-            "delay p90 (s)": _ci(dp.value, dp.lo, dp.hi, pct=False) if ok and dp is not None else "–",
+            "delay median (s)": ci_text(dm.value, dm.lo, dm.hi, pct=False) if ok and dm is not None else "–",
+            "delay p90 (s)": ci_text(dp.value, dp.lo, dp.hi, pct=False) if ok and dp is not None else "–",
             "AUC": f"{auc.value:.3g}" if ok and auc is not None else "–",
         }
 
@@ -326,8 +327,8 @@ def _isolation_tables(ctx: ReportContext) -> list[str]:
     decided = run.decided
 
     def row(ft, v, r, cell, k: int, ok):
-        c = _counts(cell)
-        dd = _select(
+        c = cell_counts(cell)
+        dd = select_variant(
             decided[
                 (decided["fault_type"] == ft)
                 & (decided["fault_sensor"] == k)
@@ -339,12 +340,12 @@ def _isolation_tables(ctx: ReportContext) -> list[str]:
             "sensor": sensors[k],
             "magnitude": fmt_magnitude(r["magnitude"], magnitude_unit(sensors[k], ft)),
             "detected": int(cell["detection_rate"].count) if ok else "n/a",
-            "correct (from the first alarm)": _rate_text(cell, "isolation_accuracy") if ok else "n/a",
-            "unknown": _rate_text(cell, "unknown_rate") if ok else "n/a",
-            "mis-isolated": _rate_text(cell, "misisolation_rate") if ok else "n/a",
-            "decided instead": _decided_instead(dd, sensors) if ok else "–",
+            "correct (from the first alarm)": rate_text(cell, "isolation_accuracy") if ok else "n/a",
+            "unknown": rate_text(cell, "unknown_rate") if ok else "n/a",
+            "mis-isolated": rate_text(cell, "misisolation_rate") if ok else "n/a",
+            "decided instead": decided_instead(dd, sensors) if ok else "–",
             "diverged": f"{c['n_diverged']}/{c['n_total']}",
-        } | ({ORACLE_LABEL: _rate_text(cell, ORACLE_METRIC) if ok else "n/a"} if oracle else {})
+        } | ({ORACLE_LABEL: rate_text(cell, ORACLE_METRIC) if ok else "n/a"} if oracle else {})
 
     oracle = bool((metrics["metric"] == ORACLE_METRIC).any())
 
@@ -394,7 +395,7 @@ def _residual_table(ctx: ReportContext) -> list[str]:
             ok = [
                 look.get(key, {}).get("detection_rate")
                 for key in {
-                    tuple(_norm(x) for x in t) for t in gm[CELL_KEYS].itertuples(index=False, name=None)
+                    tuple(key_value(x) for x in t) for t in gm[CELL_KEYS].itertuples(index=False, name=None)
                 }
             ]
             if all(o is not None and o.n >= need for o in ok):
@@ -413,7 +414,7 @@ def _residual_table(ctx: ReportContext) -> list[str]:
                     )
                 iso = int(Counter(gm.loc[gm[col] == common, "isolated"]).most_common(1)[0][0])
                 row["commonest alarms"] = (
-                    f"{_sig_text(common, sensors)} ({cnt}) → decided {decision_label(iso, sensors)}"
+                    f"{signature_text(common, sensors)} ({cnt}) → decided {decision_label(iso, sensors)}"
                 )
                 rows.append(row)
         if not keep:
@@ -473,17 +474,17 @@ def _false_alarm_table(ctx: ReportContext) -> list[str]:
     fa = metrics[(metrics["metric"] == "false_alarm_rate") & (metrics["fault_sensor"] < 0)]
     varying = [k for k in VARIANT if fa[k].astype(str).nunique() > 1]
     for _, r in fa.iterrows():
-        cell = look[_key(r)]
-        c = _counts(cell)
+        cell = look[cell_key(r)]
+        c = cell_counts(cell)
         ph = cell.get("false_alarm_flights_per_hour")
         rows.append(
             {
                 **{k: r[k] for k in varying},
                 "flights": c["n_total"],
-                "diverged": f"{c['n_diverged']} = " + _rate_text(cell, "diverged_rate"),
+                "diverged": f"{c['n_diverged']} = " + rate_text(cell, "diverged_rate"),
                 "valid": c["n_valid"],
                 "with a false alarm": int(r["count"]),
-                "per flight": _ci(r["value"], r["lo"], r["hi"]),
+                "per flight": ci_text(r["value"], r["lo"], r["hi"]),
                 "flights with a false alarm per flight-hour": (
                     f"{ph.value:.3g} [{ph.lo:.3g}, {ph.hi:.3g}] over {ph.n:.3g} h"
                 )
@@ -517,7 +518,7 @@ def _mdf_section(spec, sensors, mdf, varying) -> list[str]:
                 "sensor": r["sensor"],
                 "sign": "m < 0" if r["sign"] < 0 else "m > 0",
                 **{k: r[k] for k in varying},
-                f"MDF [{spec.level:.0%} CI]": _mdf_text(r, unit),
+                f"MDF [{spec.level:.0%} CI]": mdf_text(r, unit),
                 "cells used": int(r["cells_used"]),
                 "left out": r["excluded"] or "–",
                 "fit p": r["fit_p"],
@@ -528,6 +529,3 @@ def _mdf_section(spec, sensors, mdf, varying) -> list[str]:
         )
     L.append(md_table(pd.DataFrame(rows)) + "\n")
     return L
-
-
-report_markdown = _report_md

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pandas as pd
 
-from .common import _ci, _mdf_text, md_table
+from .common import ci_text, md_table, mdf_text
 from .plots import magnitude_unit
 
 __all__ = ["variant_overview"]
@@ -41,7 +41,7 @@ def variant_overview(run, sensors, metrics: pd.DataFrame, mdf: pd.DataFrame) -> 
             if len(f):
                 r = f.iloc[0]
                 row["fault-free flights with a false alarm"] = (
-                    f"{int(r['count'])}/{int(r['n'])} = {_ci(r['value'], r['lo'], r['hi'])}"
+                    f"{int(r['count'])}/{int(r['n'])} = {ci_text(r['value'], r['lo'], r['hi'])}"
                 )
             fl = mine(d)
             fl = fl[(fl["variant"] == v) & (fl["fault_sensor"] >= 0) & (fl["status"] == "ok")]
@@ -61,7 +61,7 @@ def variant_overview(run, sensors, metrics: pd.DataFrame, mdf: pd.DataFrame) -> 
                     else mdf.iloc[0:0]
                 )
                 # m has rows only with a fault type (ft)
-                row[f"MDF {s}"] = _mdf_text(m.iloc[0], magnitude_unit(s, ft)) if len(m) and ft else "n/a"
+                row[f"MDF {s}"] = mdf_text(m.iloc[0], magnitude_unit(s, ft)) if len(m) and ft else "n/a"
             rows.append(row)
     return [
         "Per loop variant and design (same faults and seeds; MDF: minimum detectable "

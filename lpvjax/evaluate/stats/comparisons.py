@@ -15,8 +15,8 @@ from scipy import stats as _st
 from ...checks import check_int
 from ...errors import ConfigError
 from . import resampling as _rs  # _rs._BLOCK read at call time (tests shrink it)
-from .intervals import _check_level, _whole
-from .resampling import MIN_BOOT, _as_stat, _tol, bootstrap_ci
+from .intervals import check_level, whole_counts
+from .resampling import MIN_BOOT, as_statistic, bootstrap_ci, rounding_tol
 
 __all__ = ["McNemarResult", "mcnemar", "mcnemar_counts", "mann_whitney", "sign_flip_test", "paired_bootstrap"]
 
@@ -55,7 +55,7 @@ def mcnemar_counts(b: int, c: int, exact_below: int = 25) -> McNemarResult:
     -------
     McNemarResult
     """
-    b, c = (int(v) for v in (_whole(b, "mcnemar: b"), _whole(c, "mcnemar: c")))
+    b, c = (int(v) for v in (whole_counts(b, "mcnemar: b"), whole_counts(c, "mcnemar: c")))
     m = b + c
     if m == 0:
         return McNemarResult(b, c, 0.0, 1.0, "exact")
@@ -154,9 +154,9 @@ def sign_flip_test(
     n = d.size
     if n < 2:
         return math.nan
-    f = _as_stat(stat)
+    f = as_statistic(stat)
     obs = abs(float(f(d, axis=-1)))
-    tol = _tol(np.append(d, obs))
+    tol = rounding_tol(np.append(d, obs))
     rows = max(1, _rs._BLOCK // n)
     hits = 0
     if n <= exact_upto:
@@ -208,7 +208,7 @@ def paired_bootstrap(
         the bounds and the p-value are NaN (one pair carries no evidence of
         a difference); the estimate is kept with one pair.
     """
-    level = _check_level(level)
+    level = check_level(level)
     n_boot = check_int(n_boot, "n_boot", MIN_BOOT)
     x = np.asarray(x, dtype=float)
     y = np.asarray(y, dtype=float)

@@ -10,23 +10,36 @@ from scipy import stats as _st
 
 from ...errors import ConfigError
 
-__all__ = ["wilson_interval", "clopper_pearson_interval", "proportion_interval", "poisson_rate_interval"]
+__all__ = [
+    "wilson_interval",
+    "clopper_pearson_interval",
+    "proportion_interval",
+    "poisson_rate_interval",
+    "check_level",
+    "normal_quantile",
+    "check_counts",
+    "whole_counts",
+    "interval_method",
+]
 
 _METHODS = ("wilson", "clopper-pearson")
 
 
-def _check_level(level: float) -> float:
+def check_level(level: float) -> float:
+    """``level`` as a float in (0, 1), else a ConfigError naming ``level``."""
     level = float(level)
     if not 0.0 < level < 1.0:
         raise ConfigError(f"level: confidence level must be in (0, 1), got {level}")
     return level
 
 
-def _z(level: float) -> float:
-    return float(_st.norm.ppf(0.5 + _check_level(level) / 2.0))
+def normal_quantile(level: float) -> float:
+    """The standard normal quantile ``z`` of a two-sided ``level`` (1.96 at 0.95)."""
+    return float(_st.norm.ppf(0.5 + check_level(level) / 2.0))
 
 
-def _counts(k, n) -> tuple[np.ndarray, np.ndarray]:
+def check_counts(k, n) -> tuple[np.ndarray, np.ndarray]:
+    """Successes ``k`` and trials ``n`` as float arrays, checked finite with ``0 <= k <= n``, else a ConfigError."""
     k = np.asarray(k, dtype=float)
     n = np.asarray(n, dtype=float)
     if not (np.all(np.isfinite(k)) and np.all(np.isfinite(n))):
@@ -36,7 +49,7 @@ def _counts(k, n) -> tuple[np.ndarray, np.ndarray]:
     return k, n
 
 
-def _whole(v, name: str) -> np.ndarray:
+def whole_counts(v, name: str) -> np.ndarray:
     """``v`` as a float array of whole numbers >= 0, else a ConfigError naming ``name``."""
     try:
         a = np.asarray(v, dtype=float)
@@ -63,8 +76,8 @@ def wilson_interval(k, n, level: float = 0.95) -> tuple[np.ndarray, np.ndarray]:
     lo, hi : ndarray
         Interval bounds (``[0, 1]`` where ``n == 0``).
     """
-    k, n = _counts(k, n)
-    z = _z(level)
+    k, n = check_counts(k, n)
+    z = normal_quantile(level)
     with np.errstate(invalid="ignore", divide="ignore"):
         denom = n + z * z
         centre = (k + z * z / 2.0) / denom
@@ -91,8 +104,8 @@ def clopper_pearson_interval(k, n, level: float = 0.95) -> tuple[np.ndarray, np.
     -------
     lo, hi : ndarray
     """
-    k, n = _counts(k, n)
-    a = 1.0 - _check_level(level)
+    k, n = check_counts(k, n)
+    a = 1.0 - check_level(level)
     with np.errstate(invalid="ignore"):
         lo = np.where(k > 0, _st.beta.ppf(a / 2.0, np.maximum(k, 1e-300), n - k + 1.0), 0.0)
         hi = np.where(k < n, _st.beta.ppf(1.0 - a / 2.0, k + 1.0, np.maximum(n - k, 1e-300)), 1.0)
@@ -101,7 +114,9 @@ def clopper_pearson_interval(k, n, level: float = 0.95) -> tuple[np.ndarray, np.
     return lo[()], hi[()]
 
 
-def _norm_method(method: str) -> str:
+def interval_method(method: str) -> str:
+    """The proportion-interval method ``method`` names (``"cp"``, ``"exact"``: Clopper–Pearson), else a
+    ConfigError listing the methods."""
     m = str(method).lower().replace("_", "-")
     if m in ("cp", "exact"):
         m = "clopper-pearson"
@@ -124,9 +139,9 @@ def proportion_interval(k, n, level: float = 0.95, method: str = "wilson"):
     p, lo, hi : ndarray
         ``p = k / n`` (NaN where ``n == 0``) and the bounds.
     """
-    fn = wilson_interval if _norm_method(method) == "wilson" else clopper_pearson_interval
+    fn = wilson_interval if interval_method(method) == "wilson" else clopper_pearson_interval
     lo, hi = fn(k, n, level)
-    k_, n_ = _counts(k, n)
+    k_, n_ = check_counts(k, n)
     with np.errstate(invalid="ignore", divide="ignore"):
         p = np.where(n_ > 0, k_ / np.where(n_ > 0, n_, 1.0), np.nan)
     return p[()], lo, hi
@@ -155,8 +170,8 @@ def poisson_rate_interval(count, exposure, level: float = 0.95):
         Negative, NaN, infinite or non-integer counts; negative, NaN or
         infinite exposure; events with zero exposure.
     """
-    a = 1.0 - _check_level(level)
-    c = _whole(count, "count")
+    a = 1.0 - check_level(level)
+    c = whole_counts(count, "count")
     try:
         t = np.asarray(exposure, dtype=float)
     except (TypeError, ValueError):

@@ -12,7 +12,7 @@ import numpy as np
 from scipy import stats as _st
 
 from ...errors import ConfigError
-from .intervals import _check_level, _counts, _norm_method, _z, proportion_interval
+from .intervals import check_counts, check_level, interval_method, normal_quantile, proportion_interval
 
 __all__ = ["one_sided_bounds", "n_for_width", "n_for_zero_events", "ClaimCheck", "assess_claim"]
 
@@ -44,7 +44,7 @@ def n_for_width(width: float, p: float = 0.5, level: float = 0.95, method: str =
         raise ConfigError(f"width: target interval width must be in (0, 1), got {width}")
     if not 0.0 <= p <= 1.0:
         raise ConfigError(f"p: anticipated proportion must be in [0, 1], got {p}")
-    z = _z(level)
+    z = normal_quantile(level)
     # Wald guess as upper bracket, then bisection (width decreases with n at fixed p)
     hi = max(4, int(math.ceil(4 * z * z * max(p * (1 - p), 0.25 / 16) / width**2 + 4 * z * z / width)))
     while _width(hi, p, level, method) > width:
@@ -79,7 +79,7 @@ def one_sided_bounds(k, n, level: float = 0.95, method: str = "wilson") -> tuple
     -------
     lower, upper : ndarray
     """
-    level = _check_level(level)
+    level = check_level(level)
     if level <= 0.5:
         raise ConfigError(f"level: a one-sided confidence level must be in (0.5, 1), got {level}")
     _, lo, hi = proportion_interval(k, n, 2.0 * level - 1.0, method)
@@ -97,8 +97,8 @@ def n_for_zero_events(rate: float, level: float = 0.95, method: str = "clopper-p
     """
     if not 0.0 < rate < 1.0:
         raise ConfigError(f"rate: must be in (0, 1), got {rate}")
-    level = _check_level(level)
-    if _norm_method(method) == "wilson":
+    level = check_level(level)
+    if interval_method(method) == "wilson":
         z = float(_st.norm.ppf(level))
         n = max(1, int(math.ceil(z * z * (1.0 - rate) / rate)))
     else:
@@ -190,7 +190,7 @@ def assess_claim(
         raise ConfigError(f"direction: use 'at_least' or 'at_most', got {direction!r}")
     if not 0.0 < target < 1.0:
         raise ConfigError(f"target: must be in (0, 1), got {target}")
-    k_, n_ = (float(v) for v in _counts(k, n))
+    k_, n_ = (float(v) for v in check_counts(k, n))
     p = k_ / n_ if n_ > 0 else math.nan
     lo, hi = (float(v) for v in one_sided_bounds(k, n, level, method))
     sym = ">=" if direction == "at_least" else "<="

@@ -13,9 +13,9 @@ from scipy import stats as _st
 
 from ...checks import check_int
 from ...errors import ConfigError
-from .intervals import _check_level
+from .intervals import check_level
 
-__all__ = ["bootstrap_ci", "jackknife", "MIN_BOOT"]
+__all__ = ["bootstrap_ci", "jackknife", "MIN_BOOT", "as_statistic", "rounding_tol"]
 
 # ---------------------------------------------------------------- bootstrap
 
@@ -26,7 +26,9 @@ _MAX_GROUPS = 1000  # grouped jackknife for generic statistics beyond this many 
 _QUANTILES = {"median": 0.5, "p90": 0.9}
 
 
-def _as_stat(stat: Callable | str) -> Callable:
+def as_statistic(stat: Callable | str) -> Callable:
+    """``stat`` as a function ``f(x, axis=-1)``: itself when callable, else the named one (``"mean"``,
+    ``"median"``, ``"p90"``); an unknown name is a ConfigError."""
     if callable(stat):
         return stat
     table = {"mean": np.mean, "median": np.median, "p90": lambda x, axis=-1: np.quantile(x, 0.9, axis=axis)}
@@ -35,8 +37,9 @@ def _as_stat(stat: Callable | str) -> Callable:
     return table[stat]
 
 
-def _tol(v: np.ndarray) -> float:
-    # equality up to summation rounding (resampled means add the same values in another order)
+def rounding_tol(v: np.ndarray) -> float:
+    """The tolerance below which two values of the sample ``v`` count as equal: summation rounding
+    (resampled means add the same values in another order), ``1e-9`` of the largest magnitude."""
     return 1e-9 * float(np.max(np.abs(v))) if v.size else 0.0
 
 
@@ -96,7 +99,7 @@ def jackknife(x, stat: Callable | str = "mean", max_groups: int = _MAX_GROUPS) -
     q = _QUANTILES.get(stat) if isinstance(stat, str) else (0.5 if stat is np.median else None)
     if q is not None:
         return _loo_quantile(np.sort(x), q)
-    f = _as_stat(stat)
+    f = as_statistic(stat)
     groups = min(n, check_int(max_groups, "max_groups", 2))
     if groups == n:  # exact leave-one-out, in blocks of bounded size
         out = np.empty(n)
@@ -154,8 +157,8 @@ def bootstrap_ci(
     ConfigError
         Bad level, method, statistic or ``n_boot < MIN_BOOT``.
     """
-    f = _as_stat(stat)
-    level = _check_level(level)
+    f = as_statistic(stat)
+    level = check_level(level)
     n_boot = check_int(n_boot, "n_boot", MIN_BOOT)
     if method not in ("percentile", "bca"):
         raise ConfigError(f"bootstrap: unknown method {method!r}; use 'percentile' or 'bca'")
@@ -165,13 +168,13 @@ def bootstrap_ci(
     if n == 0:
         return math.nan, math.nan, math.nan
     est = float(f(x, axis=-1))
-    if n < 2 or np.ptp(x) <= _tol(x):
+    if n < 2 or np.ptp(x) <= rounding_tol(x):
         return est, math.nan, math.nan
     boot = _resampled(x, f, n_boot, np.random.default_rng(seed))
     a = 1.0 - level
     q = np.array([a / 2.0, 1.0 - a / 2.0])
     if method == "bca":
-        tol = _tol(np.append(boot, est))
+        tol = rounding_tol(np.append(boot, est))
         prop = (np.sum(boot < est - tol) + 0.5 * np.sum(np.abs(boot - est) <= tol)) / n_boot
         prop = min(max(prop, 1.0 / (n_boot + 1)), n_boot / (n_boot + 1.0))
         z0 = _st.norm.ppf(prop)

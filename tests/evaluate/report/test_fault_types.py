@@ -4,7 +4,7 @@ import pandas as pd
 
 from lpvjax.evaluate.decisions.metrics import cell_metrics
 from lpvjax.evaluate.decisions.points import CELL_KEYS
-from lpvjax.evaluate.report.common import ReportContext, _lookup
+from lpvjax.evaluate.report.common import ReportContext, cell_lookup
 from lpvjax.evaluate.report.fault_types import fault_type_overview
 
 SENSORS = ["x", "y", "z", "psi"]
@@ -55,7 +55,7 @@ def test_overview_rows_per_type_and_magnitude_with_baselines_on_the_same_flights
     base = _metrics(
         _cell("bias", 1, 0.5, 48, detector="cusum") + _cell("drift", 2, 0.05, 0, detector="cusum")
     )
-    md = "\n".join(fault_type_overview(ReportContext(None, SENSORS, gos, _lookup(gos), 52, []), base))
+    md = "\n".join(fault_type_overview(ReportContext(None, SENSORS, gos, cell_lookup(gos), 52, []), base))
     assert "## Every fault type at a glance" in md
     lines = {
         ln.split("|")[1].strip() + " " + ln.split("|")[2].strip(): ln
@@ -74,15 +74,15 @@ def test_overview_rows_per_type_and_magnitude_with_baselines_on_the_same_flights
 
 def test_overview_is_empty_for_one_fault_type_and_says_why_a_cell_has_no_rate():
     one = _metrics(_cell("bias", 1, 0.5, 96))
-    assert fault_type_overview(ReportContext(None, SENSORS, one, _lookup(one), 52, [])) == []
+    assert fault_type_overview(ReportContext(None, SENSORS, one, cell_lookup(one), 52, [])) == []
     lost = _metrics(_cell("bias", 1, 0.5, 96) + _cell("stuck", 3, 0.0, 10, n_div=80))
-    md = "\n".join(fault_type_overview(ReportContext(None, SENSORS, lost, _lookup(lost), 52, [])))
+    md = "\n".join(fault_type_overview(ReportContext(None, SENSORS, lost, cell_lookup(lost), 52, [])))
     assert "n/a (div 80/96)" in md
 
 
 def test_baselines_not_flown_in_a_cell_are_a_dash():
     gos = _metrics(_cell("bias", 1, 0.5, 96) + _cell("stuck", 0, 0.0, 96))
     base = _metrics(_cell("bias", 1, 0.5, 96, detector="cusum"))
-    md = "\n".join(fault_type_overview(ReportContext(None, SENSORS, gos, _lookup(gos), 52, []), base))
+    md = "\n".join(fault_type_overview(ReportContext(None, SENSORS, gos, cell_lookup(gos), 52, []), base))
     stuck = [ln for ln in md.splitlines() if ln.startswith("| stuck")][0]
     assert stuck.rstrip(" |").endswith("–") and "cusum" not in stuck

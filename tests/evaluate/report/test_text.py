@@ -30,7 +30,7 @@ def test_claims_table_says_its_bounds_are_one_sided():
         ]
     )
     spec = SimpleNamespace(detection_target=0.95, level=0.95)
-    md = "".join(text._claims_section(spec, ["x", "y", "z", "psi"], claims, 52))
+    md = "".join(text.claims_section(spec, ["x", "y", "z", "psi"], claims, 52))
     assert "one-sided 95% lower" in md and "one-sided 95% upper" in md
     assert "two-sided 90% interval" in md
 
@@ -39,7 +39,7 @@ def _key_results_inputs(n_fa: int):
     """A fault-free cell with ``n_fa`` of 96 flights in false alarm and a y-bias cell, decided and measured."""
     from lpvjax.evaluate.decisions.metrics import cell_metrics
     from lpvjax.evaluate.decisions.points import CELL_KEYS
-    from lpvjax.evaluate.report.common import _lookup
+    from lpvjax.evaluate.report.common import cell_lookup
 
     base = dict(
         design="d",
@@ -107,18 +107,18 @@ def _key_results_inputs(n_fa: int):
     )
     spec = SimpleNamespace(detection_target=0.95, level=0.95, far=0.01, threshold_file=None)
     run = SimpleNamespace(spec=spec, decided=decided, thresholds={})
-    return run, m, mdf, _lookup(m)
+    return run, m, mdf, cell_lookup(m)
 
 
 def test_key_results_flag_a_false_alarm_rate_above_target_and_a_poor_fit():
     # 3/96 = 3.1 % [1.1, 8.8] against a 1 % target, and an MDF fit with p = 0.027: both flagged
     run, m, mdf, look = _key_results_inputs(3)
-    md = "\n".join(text._key_results(ReportContext(run, ["x", "y", "z", "psi"], m, look, 52, []), mdf))
+    md = "\n".join(text.key_results(ReportContext(run, ["x", "y", "z", "psi"], m, look, 52, []), mdf))
     assert "3/96 = 3.1 % [1.1, 8.8] per flight — **above the 1 % target**" in md
     assert "**poor fit** (goodness-of-fit p = 0.027" in md
     run, m, mdf, look = _key_results_inputs(1)  # 1/96: the interval holds the target, no flag
     mdf["fit_p"] = 0.3
-    md = "\n".join(text._key_results(ReportContext(run, ["x", "y", "z", "psi"], m, look, 52, []), mdf))
+    md = "\n".join(text.key_results(ReportContext(run, ["x", "y", "z", "psi"], m, look, 52, []), mdf))
     assert "target**" not in md and "poor fit" not in md
 
 

@@ -8,7 +8,7 @@ from scipy import stats as st
 
 from lpvjax.errors import ConfigError
 from lpvjax.evaluate import stats
-from lpvjax.evaluate.stats.resampling import _as_stat
+from lpvjax.evaluate.stats.resampling import as_statistic
 
 
 def _wilson_by_hand(k, n, z):
@@ -252,7 +252,7 @@ def test_bootstrap_needs_enough_resamples(n_boot):
 @pytest.mark.parametrize("n", [2, 3, 4, 7, 50])
 def test_fast_jackknife_matches_leave_one_out(stat, n):
     x = np.random.default_rng(n).exponential(size=n)
-    f = _as_stat(stat)
+    f = as_statistic(stat)
     brute = np.sort([f(np.delete(x, i), axis=-1) for i in range(n)])
     np.testing.assert_allclose(np.sort(stats.jackknife(x, stat)), brute, rtol=1e-12, atol=1e-12)
 
@@ -355,7 +355,7 @@ def test_sign_flip_monte_carlo_memory_is_bounded(monkeypatch):
         resampling, "_BLOCK", 1000
     )  # where the blocks are sized (stats gathers the functions)
     biggest = []
-    orig = _as_stat("median")
+    orig = as_statistic("median")
 
     def spy(a, axis=-1):
         biggest.append(a.size)
