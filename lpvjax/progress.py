@@ -9,20 +9,24 @@ They start at the first computed update, whose units are left out: the time befo
 compile time it reports (tracing, the first transfers and allocations, the set-up of the run) and would make
 the first ETAs several times too long; until a second computed update the rate and the ETA read
 ``?``.
+
+Every computation that reports reads one :class:`Reporter` (its log and whether to draw bars) from the
+innermost :func:`reporting` block (:func:`ambient`); none takes log or progress arguments.
 """
 
 from __future__ import annotations
 
 import contextlib
 import contextvars
+import dataclasses
 import sys
 import time
 from collections.abc import Callable, Iterator
-from typing import NamedTuple, TextIO
+from typing import Any, TextIO
 
 from tqdm import tqdm
 
-__all__ = ["Progress", "reporting", "ambient"]
+__all__ = ["Progress", "Reporter", "reporting", "ambient"]
 
 #: Seconds between two redraws on a terminal, or two printed lines otherwise (the last one always prints).
 MININTERVAL = 0.5
@@ -164,31 +168,65 @@ class Progress:
         self.close()
 
 
-class Ambient(NamedTuple):
-    """What simulations started without their own ``progress`` / ``log`` report to (see :func:`reporting`)."""
+@dataclasses.dataclass(frozen=True)
+class Reporter:
+    """Where long computations report: their informational lines and their progress bars.
 
-    progress: Progress | None = None
+    The one channel of reporting (:func:`reporting`, :func:`ambient`): the design synthesis, the simulator,
+    threshold tuning, the sweep and ``lpvjax paper`` read the innermost :func:`reporting` block's reporter and
+    take no log or progress arguments, so it also reaches the simulator through code that only passes a
+    runner's six arguments (:class:`lpvjax.evaluate.decisions.points.Runner`, which the tests replace with fake
+    simulators, and a sweep engine's picklable tasks).  The default reporter is silent.
+
+    Attributes
+    ----------
+    log : callable or None
+        Where informational lines go (``"compiling ..."``, ``"tune: ..."``, a synthesis' stages); ``None``:
+        nowhere (the simulator's compile notice then goes to its progress bar's stream, shown with the bar).
+    progress : bool
+        Whether long loops draw a progress bar on stderr (``False``: ``--quiet``).
+    bar : Progress or None
+        A bar that an enclosing computation opened and that the simulations run inside it advance instead of
+        drawing their own (threshold tuning: one bar over its tuning and validation flights).
+    """
+
     log: Callable[[str], None] | None = None
+    progress: bool = False
+    bar: Progress | None = None
+
+    def say(self, message: str) -> None:
+        """Pass an informational line to :attr:`log` (nothing without one)."""
+        if self.log is not None:
+            self.log(message)
+
+    def replace(self, **changes: Any) -> Reporter:
+        """A copy with ``changes`` (``log``, ``progress``, ``bar``)."""
+        return dataclasses.replace(self, **changes)
+
+    def prefixed(self, prefix: str) -> Reporter:
+        """The same reporter, each line prefixed (a nested computation's lines, indented)."""
+        log = self.log
+        return self if log is None else self.replace(log=lambda message: log(prefix + message))
+
+    def open(self, total: int, unit: str) -> Progress:
+        """A new progress bar over ``total`` units, drawn when :attr:`progress` is set."""
+        return Progress(total, unit, enabled=self.progress)
 
 
-_AMBIENT: contextvars.ContextVar[Ambient] = contextvars.ContextVar("lpvjax_reporting", default=Ambient())  # noqa: B039 (immutable)
+_AMBIENT: contextvars.ContextVar[Reporter] = contextvars.ContextVar("lpvjax_reporting", default=Reporter())  # noqa: B039 (immutable)
 
 
 @contextlib.contextmanager
-def reporting(progress: Progress | None = None, log: Callable[[str], None] | None = None) -> Iterator[None]:
-    """Within the block, a simulation started without its own ``progress`` or ``log`` uses these.
-
-    So a bar over the flights of several simulations (threshold tuning, validation) and the
-    "compiling ..." lines reach the simulator through code that only passes a runner's six arguments
-    (:class:`lpvjax.evaluate.decisions.points.Runner`, which the tests replace with fake simulators).
-    """
-    token = _AMBIENT.set(Ambient(progress, log))
+def reporting(reporter: Reporter) -> Iterator[Reporter]:
+    """Within the block, every computation reports to ``reporter`` (e.g. ``with reporting(Reporter(print,
+    progress=True)): simulate(...)``; the CLI opens one per command)."""
+    token = _AMBIENT.set(reporter)
     try:
-        yield
+        yield reporter
     finally:
         _AMBIENT.reset(token)
 
 
-def ambient() -> Ambient:
-    """The innermost :func:`reporting` settings (both ``None`` outside any)."""
+def ambient() -> Reporter:
+    """The innermost :func:`reporting` block's reporter (outside any: the silent ``Reporter()``)."""
     return _AMBIENT.get()

@@ -83,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
     )  # errors before work
     if args.design is None and not (Path(DEFAULT_DESIGN_DIR) / "design.npz").exists():
         check_output(DEFAULT_DESIGN_DIR, "dir", option="the default design folder")
-    design = resolve_design(args.design, DEFAULT_DESIGN_DIR, say_for(args), progress=not args.quiet)
+    design = resolve_design(args.design, DEFAULT_DESIGN_DIR)
     dtypes = values(Dtype) if args.dtype == "both" else (args.dtype,)
     if args.profile:
         from ..bench.profile import run_profile

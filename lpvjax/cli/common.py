@@ -14,10 +14,14 @@ import sys
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..choices import Dtype, Layout, values
 from ..errors import ConfigError
 from ..limits import MAX_REALIZATIONS, MAX_SEED, N_REASON, SEED_REASON
+
+if TYPE_CHECKING:
+    from ..progress import Reporter
 
 __all__ = [
     "check_output",
@@ -26,6 +30,7 @@ __all__ = [
     "add_quiet",
     "add_compute_options",
     "say_for",
+    "reporter_for",
     "positive_int",
     "nonneg_int",
     "positive_float",
@@ -170,6 +175,16 @@ def say_for(args: argparse.Namespace) -> Callable[[str], None]:
     if getattr(args, "quiet", False):
         return lambda s: None
     return lambda s: print(s, file=sys.stderr, flush=True)
+
+
+def reporter_for(args: argparse.Namespace) -> Reporter:
+    """The :class:`lpvjax.progress.Reporter` of a command (:func:`lpvjax.cli.main.main` runs the command in its
+    :func:`lpvjax.progress.reporting` block): informational lines on stderr (:func:`say_for`) and progress bars,
+    neither with ``--quiet``."""
+    from ..progress import Reporter  # tqdm: once the arguments are parsed
+
+    quiet = bool(getattr(args, "quiet", False))
+    return Reporter(log=None if quiet else say_for(args), progress=not quiet)
 
 
 def _typed(convert, test, what: str):

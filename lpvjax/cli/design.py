@@ -7,7 +7,7 @@ from typing import cast
 
 from ..choices import Coordinates, Residuals, values
 from ..design.file import DesignConfig, parse_floats
-from .common import add_quiet, check_output, say_for
+from .common import add_quiet, check_output
 
 
 def _names(text: str) -> tuple[str, ...]:
@@ -120,7 +120,7 @@ def run(args) -> int:
     out = check_output(args.out, "dir")
     from ..design.synthesis import synthesize
 
-    design = synthesize(cfg, log=say_for(args), progress=not args.quiet)
+    design = synthesize(cfg)
     design.save(out)
     m = design.meta
     iso = m["isolability"]

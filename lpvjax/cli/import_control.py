@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from ..errors import ConfigError
-from .common import add_quiet, check_output, say_for
+from .common import add_quiet, check_output
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -49,8 +49,7 @@ def run(args: argparse.Namespace) -> int:
     from ..design.control_names import require_control
 
     require_control()  # before any synthesis: one line saying how to install it
-    say = say_for(args)
-    base = resolve_design(args.base, Path(out) / "base", log=say, progress=not args.quiet)
+    base = resolve_design(args.base, Path(out) / "base")
     from ..design.control_import import import_file
 
     design = import_file(args.user_file, base, pole_disk=disk)

@@ -17,7 +17,7 @@ import warnings
 
 from .. import __version__
 from ..errors import LpvjaxError
-from .common import release_outputs
+from .common import release_outputs, reporter_for
 
 #: What the tool does, in one sentence (the top of ``lpvjax --help``).
 DESCRIPTION = (
@@ -104,7 +104,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         configure(x64=True, host_devices=getattr(args, "devices", None))  # JAX_PLATFORMS checked too
         _warn_devices(getattr(args, "devices", None))
-        return int(args._run(args) or 0)
+        from ..progress import reporting
+
+        with reporting(reporter_for(args)):  # every line and bar of the command (none with --quiet)
+            return int(args._run(args) or 0)
     except LpvjaxError as exc:
         msg = " ".join(str(exc).split())
         print(f"lpvjax: error: {msg}", file=sys.stderr)

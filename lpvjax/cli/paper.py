@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .common import add_quiet, check_output, positive_float, positive_int, say_for, seed_int
+from .common import add_quiet, check_output, positive_float, positive_int, seed_int
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -43,12 +43,11 @@ def run(args: argparse.Namespace) -> int:
     from ..evaluate.decisions.tune import load_thresholds
     from ..evaluate.report.paper import check_horizon, reproduce
 
-    say = say_for(args)
     check_horizon(args.horizon)
     from ..design.file import DesignConfig
 
     # the paper's figures are of the paper's residuals: a found design with the IMU-driven ones is passed over
-    design = resolve_design(args.design, out / "design", say, progress=not args.quiet, config=DesignConfig())
+    design = resolve_design(args.design, out / "design", config=DesignConfig())
     payload = load_thresholds(args.thresholds, design) if args.thresholds else None
     thr = payload["thresholds"] if payload else None
     noise = (payload.get("onset_noise") or {}) if payload else {}
@@ -57,12 +56,10 @@ def run(args: argparse.Namespace) -> int:
         out,
         thr,
         args.seed,
-        log=say,
         horizon=args.horizon,
         tune_n=args.tune_n,
         design_path=str(Path(design.path).resolve()) if design.path else None,
         thresholds_file=args.thresholds,
-        progress=not args.quiet,
         onset_noise=(noise["mean"], noise["std"]) if noise.get("mean") and noise.get("std") else None,
     )
     print(f"signature {sig['signature']} -> {sig['isolated']} (paper 1101 -> z); figures in {out}")

@@ -27,7 +27,6 @@ from .common import (
     nonneg_int,
     positive_float,
     positive_int,
-    say_for,
     seed_int,
 )
 
@@ -239,7 +238,6 @@ def run(args: argparse.Namespace) -> int:
     from ..sim.driver import make_plan
     from ..sim.stream import simulate_to
 
-    say = say_for(args)
     # everything that can be checked without the design, before the design is loaded or synthesized
     scenario = load_scenario(args.scenario).replace(
         horizon=args.horizon, dt=args.dt, eval_start=args.eval_start, reconfigure=args.reconfigure
@@ -263,7 +261,7 @@ def run(args: argparse.Namespace) -> int:
         layout=args.layout,
         devices=args.devices,
     )
-    design = resolve_design(args.design, out / "design", say, progress=not args.quiet)
+    design = resolve_design(args.design, out / "design")
     thr = Thresholds.of(load_thresholds(args.thresholds, design)) if args.thresholds else None
     thr_file = None if thr is None else thr.payload
     if thr is not None:
@@ -346,7 +344,6 @@ def run(args: argparse.Namespace) -> int:
         thresholds=thresholds,
         onset_noise=noise,
         calibration=calibration,
-        progress=not args.quiet,
         fmt=args.format,
         decide=decide_rows,
         extra_meta=extra,

@@ -178,8 +178,6 @@ def _run_locked(args: argparse.Namespace, spec, out, design_cache, cache, say) -
         res = run_sweep(
             spec,
             out,
-            progress=not args.quiet,
-            log=say,
             engine=engine,
             design_cache=design_cache,
             keep_report=not args.force,  # nor a report of designs whose files changed

@@ -16,7 +16,6 @@ from .common import (
     nonneg_float,
     positive_float,
     positive_int,
-    say_for,
     seed_int,
 )
 
@@ -138,7 +137,6 @@ def run(args: argparse.Namespace) -> int:
     from ..evaluate.decisions.tune import TuneRequest, tune, write_thresholds
     from ..sim import load_scenario
 
-    say = say_for(args)
     th.check_far(args.far)  # what can be checked without the design, before it is loaded or synthesized
     th.check_confidence(args.confidence)
     from ..evaluate.decisions.tuned_on import scenario_conditions
@@ -155,7 +153,7 @@ def run(args: argparse.Namespace) -> int:
             f"--detector {args.detector} needs --calibration GOS_THR.json: the GOS thresholds of "
             "'lpvjax tune' on the same loop, whose fault-free moments calibrate the baseline"
         )
-    design = resolve_design(args.design, out.parent / "design", say, progress=not args.quiet)
+    design = resolve_design(args.design, out.parent / "design")
     cal = None
     if args.detector != Detector.GOS:
         from ..evaluate.decisions.tune import detector_calibration, load_thresholds
@@ -178,7 +176,7 @@ def run(args: argparse.Namespace) -> int:
         det_calibration=cal,
         scenario_name=args.scenario,
     )
-    payload = tune(design, request, log=say, progress=not args.quiet)
+    payload = tune(design, request)
     thr = ", ".join(f"{t:.4g}" for t in payload["thresholds"])
     print(
         f"thresholds ({'' if args.detector == Detector.GOS else args.detector + ', '}{payload['correction']}, "

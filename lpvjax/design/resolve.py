@@ -6,11 +6,11 @@ neither imports the other back.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from pathlib import Path
 
 from ..choices import Residuals
 from ..errors import DesignFileError
+from ..progress import ambient, reporting
 from .file import DEFAULT_DESIGN_DIR, Design, DesignConfig, load_design
 
 __all__ = ["resolve_design", "DEFAULT_CONFIG"]
@@ -24,8 +24,6 @@ DEFAULT_CONFIG = DesignConfig(residuals=Residuals.IMU)
 def resolve_design(
     path: str | Path | None,
     fallback_dir: str | Path,
-    log: Callable[[str], None] | None = None,
-    progress: bool = False,
     config: DesignConfig | None = None,
 ) -> Design:
     """The design a command uses: found, or made once.
@@ -34,16 +32,15 @@ def resolve_design(
     it holds one; else the default design (:data:`DEFAULT_CONFIG`: the paper's design with the IMU-driven
     residuals, ``docs/robust.md``) is synthesized into ``fallback_dir``, so that the next run finds it.
 
+    Says which design is used (and the synthesis' stage lines, indented, with its progress bar) to the
+    enclosing :func:`lpvjax.progress.reporting` block.
+
     Parameters
     ----------
     path : path or None
         The ``--design`` option.
     fallback_dir : path
         Where the default design is looked for and, if absent, written.
-    log : callable, optional
-        Called with a line saying which design is used (and the synthesis' stage lines).
-    progress : bool
-        Progress bar over the LMI stages when synthesizing.
     config : DesignConfig, optional
         The design to make when none is found (default :data:`DEFAULT_CONFIG`); when given, a found design
         whose residual generator differs from it is passed over (said in the log: ``lpvjax paper`` wants the
@@ -56,7 +53,8 @@ def resolve_design(
     """
     from .synthesis import synthesize  # cvxpy: only when a design must be made
 
-    say = log or (lambda s: None)
+    rep = ambient()
+    say = rep.say
     strict, config = config is not None, config or DEFAULT_CONFIG
     if path is not None:
         return load_design(path)
@@ -78,7 +76,9 @@ def resolve_design(
             f"{fallback_dir} holds a design with other residuals than {config.residuals!r}; "
             "give --design or another --out"
         )
-    synthesize(config, log=lambda s: say("  " + s), progress=progress).save(fallback_dir)
+    with reporting(rep.prefixed("  ")):
+        made = synthesize(config)
+    made.save(fallback_dir)
     design = load_design(fallback_dir)
     design.origin += " (synthesized by this run)"
     return design

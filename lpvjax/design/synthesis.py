@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 import time
 import warnings
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -19,7 +19,7 @@ import numpy as np
 from ..choices import Residuals
 from ..errors import ConfigError
 from ..io import versions
-from ..progress import Progress
+from ..progress import Progress, ambient
 from . import kinematic as kin
 from .bank import incidence_matrix, isolability, synthesize_bank
 from .certificates import verify_design
@@ -44,21 +44,18 @@ __all__ = ["synthesize", "kinematic_filter"]
 def synthesize(
     config: DesignConfig = DesignConfig(),
     verify: bool = True,
-    log: Callable[[str], None] | None = None,
-    progress: bool | Progress = False,
 ) -> Design:
     """Run the whole offline design.
+
+    Reports to the enclosing :func:`lpvjax.progress.reporting` block (silent outside one): a line per
+    finished stage, and a progress bar on stderr over the LMI stages (main observer, each bank member,
+    controller, yaw observer, certificates), with their rate and ETA.
 
     Parameters
     ----------
     config : DesignConfig
     verify : bool
         Run the certificates and raise :class:`CertificateError` on failure.
-    log : callable, optional
-        Called with a line per finished stage (e.g. ``print``).
-    progress : bool or Progress
-        A progress bar on stderr over the LMI stages (main observer, each bank member, controller, yaw
-        observer, certificates), with their rate and ETA.
 
     Raises
     ------
@@ -67,17 +64,16 @@ def synthesize(
     stages = (
         1 + len(config.sensors) + 2 + int(verify)
     )  # observer, bank, controller, yaw observer, certificates
-    prog = (
-        progress if isinstance(progress, Progress) else Progress(stages, "LMI stages", enabled=bool(progress))
-    )
-    say = prog.wrap(log or (lambda s: None))
+    prog = ambient().open(stages, "LMI stages")
     with warnings.catch_warnings(), prog:
         # cvxpy's "solution may be inaccurate" chatter: the status is checked and reported by lpvjax
         warnings.filterwarnings("ignore", message="Solution may be inaccurate")
-        return _synthesize(config, verify, say, prog)
+        return _synthesize(config, verify, prog)
 
 
-def _synthesize(config: DesignConfig, verify: bool, say: Callable[[str], None], prog: Progress) -> Design:
+def _synthesize(config: DesignConfig, verify: bool, prog: Progress) -> Design:
+    """The design, each finished stage advancing ``prog`` and said to the ambient reporter."""
+    say = prog.wrap(ambient().say)
     t0 = time.perf_counter()
     model = build_lpv(
         config.psi_vertices,

@@ -11,7 +11,6 @@ from __future__ import annotations
 import dataclasses
 import functools
 import json
-import sys
 import time
 import warnings
 from collections.abc import Callable, Sequence
@@ -36,7 +35,7 @@ from ..io import (
     take_recovery_notes,
     with_integrity,
 )
-from ..progress import Progress, reporting
+from ..progress import Progress, ambient, reporting
 from ..sim import Scenario, threshold_grid
 from .decisions.metrics import cell_metrics
 from .decisions.points import CELL_KEYS, SWEEP_DTYPE, Point, detectors_runner, simulate_point
@@ -170,9 +169,7 @@ def _thresholds_for(
     persistence: int,
     out: Path,
     runner,
-    log,
     scenario: dict,
-    progress: bool = False,
     detector: str = Detector.GOS,
     calibration: dict | None = None,
 ) -> Thresholds:
@@ -195,12 +192,12 @@ def _thresholds_for(
         return Thresholds.of(_load_cached(path, design))
     mode = "" if spec.confidence is None else f", {100 * spec.confidence:g} % confidence"
     what = "" if detector == Detector.GOS else f", detector {detector}"
-    log(
+    ambient().say(
         f"tune: {dname}, persistence {persistence}{what}: {n} fault-free flights for FAR {spec.far:g} "
         f"({spec.correction}{mode})"
     )
     request = _tune_request(spec, n, tseed, persistence, scenario, detector, calibration)
-    payload = tune(design, request, runner=runner, log=log, progress=progress)
+    payload = tune(design, request, runner=runner)
     atomic_write_json(path, with_integrity(payload, record))
     return Thresholds.of(_load_cached(path, design))
 
@@ -275,9 +272,7 @@ def _tune_baselines(
     persistence: int,
     out: Path,
     runner,
-    log,
     scenario: dict,
-    progress: bool,
     detectors: Sequence[str],
     calibration: dict | None,
 ) -> None:
@@ -291,12 +286,12 @@ def _tune_baselines(
     if len(todo) < 2 or detectors_runner(runner) is None:  # one at a time (_thresholds_for)
         return
     _, n, tseed, scen = paths[todo[0]]
-    log(
+    ambient().say(
         f"tune: {dname}, persistence {persistence}, detectors {', '.join(todo)} on the same flights: {n} "
         f"fault-free flights for FAR {spec.far:g} ({spec.correction})"
     )
     request = _tune_request(spec, n, tseed, persistence, scen, todo[0], calibration)
-    payloads = tune_detectors(design, request, todo, runner=runner, log=log, progress=progress)
+    payloads = tune_detectors(design, request, todo, runner=runner)
     for d, payload in zip(todo, payloads):
         atomic_write_json(paths[d][0], with_integrity(payload, records[d]))
 
@@ -318,14 +313,15 @@ def run_sweep(
     out: str | Path,
     runner: Callable | None = None,
     designs: dict[str, Any] | None = None,
-    progress: bool = True,
     report: bool = True,
-    log: Callable[[str], None] | None = None,
     engine: Any | None = None,
     design_cache: str | Path | None = None,
     keep_report: bool = False,
 ) -> SweepRun:
     """Run (or resume) a sweep and write its outputs.
+
+    Reports to the enclosing :func:`lpvjax.progress.reporting` block (silent outside one; the CLI opens one):
+    informational lines, a progress bar over the tuning flights of each loop, then one over the points.
 
     Parameters
     ----------
@@ -336,12 +332,8 @@ def run_sweep(
         Replaces :func:`lpvjax.evaluate.decisions.points.simulate_point` (tests).
     designs : dict, optional
         Name -> Design, replacing the spec's design paths (tests).
-    progress : bool
-        Progress bar on stderr.
     report : bool
         Write results.parquet, summary.csv, figures and report.md.
-    log : callable, optional
-        Informational lines (default: stderr).
     engine : SerialEngine or DaskEngine, optional
         Where the points run (:mod:`lpvjax.evaluate.sweep.engines`; default: serially in this process).  Tuning
         always runs here, before the points; the caller closes the engine.
@@ -358,7 +350,6 @@ def run_sweep(
     -------
     SweepRun
     """
-    say = log or (lambda s: print(s, file=sys.stderr))
     run = runner or simulate_point
     if (
         runner is None or spec.dtype != SWEEP_DTYPE
@@ -366,9 +357,9 @@ def run_sweep(
         run = functools.partial(run, dtype=spec.dtype)
     out = Path(out)
     t0 = time.perf_counter()
-    _recover_outputs(out, say)
+    _recover_outputs(out)
     _check_threshold_file(spec)
-    designs, where, records = _sweep_designs(spec, out, designs, design_cache, say, progress)
+    designs, where, records = _sweep_designs(spec, out, designs, design_cache)
     if keep_report:
         _check_report_designs(out, records)
     sensors, tracked = _common_outputs(designs)
@@ -377,13 +368,11 @@ def run_sweep(
     points = expand(spec, sensors, list(designs))
     eng = engine if engine is not None else SerialEngine()
     _warm_engine(eng, run, spec, points, designs)
-    tuned = _tune_points(spec, points, designs, out, run, say, progress)
-    prog = Progress(len(points), "points", enabled=progress)
+    tuned = _tune_points(spec, points, designs, out, run)
+    prog = ambient().open(len(points), "points")
     kept: dict[str, dict] = {}  # point hash -> what its file says it is
-    tables, jobs, same, skipped = _plan_points(
-        spec, points, designs, tuned, out / "points", run, prog, say, kept
-    )
-    ran, reused, compiled = _run_points(eng, jobs, same, designs, tables, out / "points", prog, say, kept)
+    tables, jobs, same, skipped = _plan_points(spec, points, designs, tuned, out / "points", run, prog, kept)
+    ran, reused, compiled = _run_points(eng, jobs, same, designs, tables, out / "points", prog, kept)
     prog.close()
     decided = pd.concat([tables[i] for i in sorted(tables)], ignore_index=True)  # the grid's order
     metrics = cell_metrics(
@@ -411,11 +400,11 @@ def run_sweep(
     return result
 
 
-def _recover_outputs(out: Path, say: Callable[[str], None]) -> None:
+def _recover_outputs(out: Path) -> None:
     """Say which output set an interrupted run left half-written was completed or discarded (by ``out``'s lock,
     with the temporary files that run left)."""
     for what in take_recovery_notes(out):  # an interrupted report: completed or discarded
-        say(f"report: {what} (interrupted earlier)")
+        ambient().say(f"report: {what} (interrupted earlier)")
 
 
 def _check_report_designs(out: Path, records: dict[str, dict]) -> None:
@@ -455,14 +444,12 @@ def _sweep_designs(
     out: Path,
     designs: dict[str, Any] | None,
     design_cache: str | Path | None,
-    say: Callable[[str], None],
-    progress: bool,
 ) -> tuple[dict, dict, dict]:
     """The sweep's designs, where each came from and its record: ``(designs, where, records)``."""
     records: dict[str, dict] = {}
     if designs is None and spec.named_designs:
         cache = Path(design_cache if design_cache is not None else spec.design_cache or out / "designs")
-        designs, records = resolve_named(spec.named_designs, cache, say, progress)
+        designs, records = resolve_named(spec.named_designs, cache)
         if not designs:
             raise SynthesisError(
                 "every design of [designs] is infeasible, nothing to sweep: "
@@ -479,8 +466,7 @@ def _sweep_designs(
         where = {name: getattr(d, "origin", "") for name, d in designs.items()}
     elif designs is None:
         designs = {
-            ("default" if p is None else str(p)): resolve_design(p, out / "design", say, progress)
-            for p in spec.designs
+            ("default" if p is None else str(p)): resolve_design(p, out / "design") for p in spec.designs
         }
         where = {name: getattr(d, "origin", "") for name, d in designs.items()}
     else:
@@ -551,8 +537,6 @@ def _tune_points(
     designs: dict[str, Any],
     out: Path,
     run: Callable,
-    say: Callable[[str], None],
-    progress: bool,
 ) -> _Tuned:
     """The thresholds of every loop (design, persistence, variant) and detector the points use, tuned or read."""
     tuned = _Tuned()
@@ -595,9 +579,7 @@ def _tune_points(
                 pt.persistence,
                 out,
                 run,
-                say,
                 spec.variant_scenario(pt.variant),
-                progress,
                 sorted(
                     {
                         q.detector
@@ -616,9 +598,7 @@ def _tune_points(
             pt.persistence,
             out,
             run,
-            say,
             spec.variant_scenario(pt.variant),
-            progress,
             detector,
             cal_cache[key].get("calibration"),
         )
@@ -646,7 +626,6 @@ def _plan_points(
     pts_dir: Path,
     run: Callable,
     prog: Progress,
-    say: Callable[[str], None],
     records: dict[str, dict],
 ) -> tuple[dict[int, pd.DataFrame], list[Job], dict[str, list[int]], int]:
     """The finished points read back (checked against what they must be, filled into ``records``: point hash
@@ -728,7 +707,6 @@ def _run_points(
     tables: dict[int, pd.DataFrame],
     pts_dir: Path,
     prog: Progress,
-    say: Callable[[str], None],
     records: dict[str, dict],
 ) -> tuple[int, int, dict[str, float]]:
     """Run the jobs on the engine, writing each point as it arrives (into ``tables`` too; its file with its
@@ -738,16 +716,16 @@ def _run_points(
     another index, point hash -> seconds spent compiling.
     """
     ran = reused = 0
+    rep = ambient()
     if jobs and eng.name != Engine.SERIAL:
-        say(f"points: {len(jobs)} on {eng.describe()} (each worker compiles the simulator once)")
+        rep.say(f"points: {len(jobs)} on {eng.describe()} (each worker compiles the simulator once)")
     shared = {name: eng.share(designs[name]) for name in {j.args[0] for j in jobs}}  # sent once per worker
     jobs = [dataclasses.replace(j, args=(shared[j.args[0]],) + j.args[1:]) for j in jobs]
     # one worker's compile time counts once in the bar's rate; workers compile side by side
     share = 1.0 / max(getattr(eng, "workers", 1), 1)
     compiled: dict[str, float] = {}
-    with reporting(
-        log=prog.wrap(say)
-    ):  # the simulator's "compiling ..." line (serial engine), through any runner
+    # the simulator's "compiling ..." line (serial engine), through any runner; no bar of its own
+    with reporting(rep.replace(log=prog.wrap(rep.say), progress=False, bar=None)):
         for job, out in eng.results(jobs):
             for (key, index, label), (tab, compile_s) in (
                 zip(job.members, out) if job.members else [((job.key, job.index, job.label), out)]

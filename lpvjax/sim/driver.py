@@ -386,14 +386,16 @@ def simulate(
     *,
     thresholds: Any = None,
     chunk_dir: str | Path | None = None,
-    progress: bool | Progress | None = None,
     cache: CompileCache | None = None,
-    log: Callable[[str], None] | None = None,
     onset_noise: Any = None,
     calibration: Any = None,
     **overrides: Any,
 ) -> SimResult:
     """Monte Carlo closed-loop simulation of ``options.n`` realizations of a scenario.
+
+    Reports to the enclosing :func:`lpvjax.progress.reporting` block (silent outside one): a progress bar on
+    stderr (rate and ETA without compile time; the enclosing computation's bar when it gives one) and a line
+    ``compiling (one-time, ~N s)...`` before each compilation (to its log, else the bar's stream).
 
     Parameters
     ----------
@@ -408,15 +410,8 @@ def simulate(
     chunk_dir : path, optional
         Save each finished chunk there (atomically) and reuse chunks already there (resume); refuses
         chunks of a different configuration.
-    progress : bool or Progress, optional
-        ``True``: progress bar on stderr (rate and ETA without compile time), and a line
-        ``compiling (one-time, ~N s)...`` before each compilation.  ``None`` (default): the bar of an
-        enclosing :func:`lpvjax.progress.reporting` block, else none.
     cache : CompileCache, optional
         Where compiled functions are kept (default: the process's cache).
-    log : callable, optional
-        Where those lines go (default: the enclosing :func:`lpvjax.progress.reporting` block's log, else
-        the progress bar's stream; silent without progress).
     onset_noise : (mean, std), optional
         Fault-free onset statistics of the tuned thresholds (``payload["onset_noise"]`` of ``lpvjax tune``):
         needed by the on-line supervisor (``reconfigure`` not ``"off"``), ignored otherwise.
@@ -435,7 +430,7 @@ def simulate(
     options = (options or SimOptions()).replace(**overrides) if overrides else (options or SimOptions())
     t_wall = time.perf_counter()
     plan = make_plan(design, scenario, options, thresholds, cache, onset_noise, calibration)
-    return drive(plan, design, MemorySink(), chunk_dir=chunk_dir, progress=progress, log=log, t_wall=t_wall)
+    return drive(plan, design, MemorySink(), chunk_dir=chunk_dir, t_wall=t_wall)
 
 
 @dataclasses.dataclass
@@ -494,8 +489,6 @@ def drive(
     sink: Sink,
     *,
     chunk_dir: str | Path | None = None,
-    progress: bool | Progress | None = None,
-    log: Callable[[str], None] | None = None,
     t_wall: float | None = None,
 ) -> Any:
     """Run every chunk of ``plan`` into ``sink`` and return what the sink makes of them.
@@ -509,7 +502,7 @@ def drive(
     conf = plan.config()
     chash = config_hash(conf)
     store = open_store(chunk_dir, conf, chash) if chunk_dir is not None else None
-    prog, say, compiling, owned = run_reporting(plan.n, progress, log)
+    prog, say, compiling, owned = run_reporting(plan.n)
     counts = ChunkCounts()
     t_run = time.perf_counter()
     for start, part in _chunks(plan, store, prog, say, compiling, counts, sink.keep):
@@ -544,19 +537,19 @@ class MemorySink:
         return res
 
 
-def run_reporting(n: int, progress: Any, log: Callable[[str], None] | None):
-    """``(prog, say, compiling, owned)`` of a run of ``n`` realizations: its progress bar (``progress`` itself when
-    it is one, else a caller's shared bar and log line, :func:`lpvjax.progress.ambient`, unless given here), the
-    log line, the compile notice, and whether the run made the bar (and closes it)."""
-    amb = ambient()
-    progress = amb.progress if progress is None else progress
-    prog = progress if isinstance(progress, Progress) else Progress(n, "realizations", enabled=bool(progress))
-    say = prog.wrap(log or amb.log or prog.write)
+def run_reporting(n: int):
+    """``(prog, say, compiling, owned)`` of a run of ``n`` realizations, from :func:`lpvjax.progress.ambient`:
+    its progress bar (the enclosing computation's bar when it gives one, else its own), the log line (the
+    reporter's log, else the bar's stream), the compile notice, and whether the run made the bar (and closes
+    it)."""
+    rep = ambient()
+    prog = rep.bar if rep.bar is not None else rep.open(n, "realizations")
+    say = prog.wrap(rep.log or prog.write)
 
     def compiling(estimate: float) -> None:
         say(f"compiling (one-time, ~{estimate:.0f} s)...")
 
-    return prog, say, compiling, not isinstance(progress, Progress)
+    return prog, say, compiling, rep.bar is None
 
 
 def _chunks(plan: Plan, store: Path | None, prog: Progress, say, compiling, counts: ChunkCounts, keep: bool):

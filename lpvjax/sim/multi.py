@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -24,7 +24,6 @@ import numpy as np
 from ..choices import Detector, Reconfigure
 from ..errors import ConfigError
 from ..io import config_hash
-from ..progress import Progress
 from .blocks.detector import DETECTORS, check_calibration
 from .cache import CompileCache
 from .driver import Run, Tally, assemble, drive, make_plan, run_meta, simulate, simulate_traces
@@ -118,9 +117,7 @@ def simulate_detectors(
     *,
     calibration: Any = None,
     chunk_dir: str | Path | None = None,
-    progress: bool | Progress | None = None,
     cache: CompileCache | None = None,
-    log: Callable[[str], None] | None = None,
 ) -> list[SimResult]:
     """:func:`~lpvjax.sim.driver.simulate` of every detector of ``detectors`` on ONE set of flights.
 
@@ -134,8 +131,9 @@ def simulate_detectors(
         Per detector, its ``thresholds`` (grids of the same width).
     calibration : dict, optional
         The baselines' calibration (:func:`lpvjax.sim.blocks.detector.calibrate`).
-    chunk_dir, progress, cache, log
-        As :func:`~lpvjax.sim.driver.simulate` (the chunks of a pass hold every detector; resumable).
+    chunk_dir, cache
+        As :func:`~lpvjax.sim.driver.simulate` (the chunks of a pass hold every detector; resumable; reports as
+        it does, one bar over the pass).
 
     Returns
     -------
@@ -155,16 +153,14 @@ def simulate_detectors(
                 options.replace(detector=detectors[0]),
                 thresholds=thresholds[0],
                 chunk_dir=chunk_dir,
-                progress=progress,
                 cache=cache,
-                log=log,
                 calibration=calibration,
             )
         ]
     t_wall = time.perf_counter()
     plan, views = multi_plan(design, scenario, options, detectors, thresholds, cache, calibration)
     sink = DetectorSink(views, list(detectors))
-    return drive(plan, design, sink, chunk_dir=chunk_dir, progress=progress, log=log, t_wall=t_wall)
+    return drive(plan, design, sink, chunk_dir=chunk_dir, t_wall=t_wall)
 
 
 @dataclasses.dataclass

@@ -21,7 +21,6 @@ import pyarrow.parquet as pq
 
 from ..errors import ConfigError
 from ..io import atomic_path, atomic_savez, atomic_write_json
-from ..progress import Progress
 from .cache import CompileCache
 from .driver import Run, Tally, assemble, drive, make_plan, run_meta, simulate_traces
 from .options import SimOptions
@@ -41,9 +40,7 @@ def simulate_to(
     thresholds: Any = None,
     onset_noise: Any = None,
     calibration: Any = None,
-    progress: bool | Progress | None = None,
     cache: CompileCache | None = None,
-    log: Callable[[str], None] | None = None,
     fmt: str = "parquet",
     decide: Callable[[SimResult], pd.DataFrame] | None = None,
     extra_meta: dict | None = None,
@@ -68,7 +65,7 @@ def simulate_to(
     out = Path(out)
     plan = make_plan(design, scenario, options, thresholds, cache, onset_noise, calibration)
     sink = FolderSink(out, fmt, decide, extra_meta or {})
-    return drive(plan, design, sink, chunk_dir=out / "chunks", progress=progress, log=log, t_wall=t_wall)
+    return drive(plan, design, sink, chunk_dir=out / "chunks", t_wall=t_wall)
 
 
 @dataclasses.dataclass

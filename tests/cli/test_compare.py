@@ -18,9 +18,7 @@ def _sw(tmp, gain):
     def r(*a, **k):
         return fake_runner(*a, gain=gain, **k)
 
-    return sweep.run_sweep(
-        spec, tmp, runner=r, designs={"A": FakeDesign()}, progress=False, report=False, log=lambda s: None
-    )
+    return sweep.run_sweep(spec, tmp, runner=r, designs={"A": FakeDesign()}, report=False)
 
 
 @pytest.mark.slow
@@ -125,9 +123,7 @@ def test_compare_pairs_flights_within_a_detector_never_across(tmp_path):
             tmp_path / n,
             runner=lambda *a, g=g, **k: fake_runner(*a, gain=g, **k),
             designs={"A": FakeDesign()},
-            progress=False,
             report=False,
-            log=lambda s: None,
         )
         for n, g in (("a", 6.0), ("b", 3.0))
     ]

@@ -50,9 +50,7 @@ def _sweep(tmp_path, out, n=16, ftype="bias", dtype="float64"):
     thr.write_text(json.dumps({"thresholds": [2.0] * 4, "persistence": 1}))
     text = SPEC.format(n=n, thr=thr, ftype=ftype)
     spec = sweep.parse_spec(tomllib.loads(text), text, "s.toml").with_overrides(dtype=dtype)
-    return sweep.run_sweep(
-        spec, out, runner=fake_runner, designs={"A": FakeDesign()}, progress=False, log=lambda s: None
-    )
+    return sweep.run_sweep(spec, out, runner=fake_runner, designs={"A": FakeDesign()})
 
 
 def test_compare_reads_only_the_points_of_the_report(tmp_path, capsys, fake_report):

@@ -18,6 +18,7 @@ from fakesim import FakeDesign, fake_runner
 
 from lpvjax.cli.main import COMMANDS, DESCRIPTION, build_parser, main
 from lpvjax.io import LOCK_NAME, MANIFEST, check_manifest, recover_output_sets
+from lpvjax.progress import Reporter, reporting
 
 #: A tiny fault-free simulation (compiles one shape shared by the tests below: chunk 2, 12 s, 1200 steps).
 SIM = ["simulate", "--scenario", "fault-free", "--horizon", "12", "--eval-start", "2", "--chunk", "2"]
@@ -374,7 +375,8 @@ def test_commands_find_or_make_the_default_design_once(default_design, tmp_path,
     assert made == [1] and d1.hash == d2.hash == default_design.hash
     shutil.copytree(tmp_path / "run" / "design", tmp_path / "design")
     lines = []
-    resolve_design(None, tmp_path / "elsewhere", lines.append)  # ./design comes first
+    with reporting(Reporter(lines.append)):
+        resolve_design(None, tmp_path / "elsewhere")  # ./design comes first
     assert made == [1] and lines == ["design: using design"]
 
 
@@ -462,7 +464,8 @@ def test_default_design_is_the_imu_one_and_paper_passes_it_over(default_design, 
     assert made == ["imu"] and d.meta["residuals"] == "imu"
     shutil.copytree(tmp_path / "run" / "design", tmp_path / "design")
     lines = []
-    p = resolve_design(None, tmp_path / "paper" / "design", lines.append, config=DesignConfig())
+    with reporting(Reporter(lines.append)):
+        p = resolve_design(None, tmp_path / "paper" / "design", config=DesignConfig())
     assert made == ["imu", "paper"] and p.meta.get("residuals", "paper") == "paper"
     assert any("has residuals 'imu'" in s and "not used" in s for s in lines)
     assert resolve_design(None, tmp_path / "x").meta["residuals"] == "imu"  # ./design, any residuals

@@ -30,8 +30,6 @@ def _sweep(tmp, spec, runner=fake_runner, **kw):
         tmp,
         runner=runner,
         designs={"A": FakeDesign()},
-        progress=False,
-        log=lambda s: None,
         report=False,
         **kw,
     )
@@ -603,8 +601,6 @@ def test_thresholds_of_another_design_are_said_in_the_report(tmp_path, monkeypat
             tmp_path / "o",
             runner=fake_runner,
             designs={"A": FakeDesign()},
-            progress=False,
-            log=lambda s: None,
         )
     report = (tmp_path / "o" / "report.md").read_text()
     assert "was tuned on design 0123456789ab..., not on design A" in report, report[:2000]

@@ -77,16 +77,29 @@ def test_terminal_bar_is_tqdm_with_our_rate_and_wrapped_lines(monkeypatch):
 
 
 def test_reporting_is_scoped_and_nests():
-    from lpvjax.progress import ambient, reporting
+    from lpvjax.progress import Reporter, ambient, reporting
 
     outer, inner = Progress(2, "flights", enabled=False), Progress(1, "flights", enabled=False)
-    assert ambient().progress is None and ambient().log is None
-    with reporting(progress=outer):
-        assert ambient().progress is outer
-        with reporting(progress=inner, log=print):
-            assert ambient() == (inner, print)
-        assert ambient().progress is outer
-    assert ambient().progress is None
+    assert ambient() == Reporter() and ambient().log is None and not ambient().progress
+    with reporting(Reporter(bar=outer, progress=True)):
+        assert ambient().bar is outer and ambient().progress
+        with reporting(ambient().replace(bar=inner, log=print)) as rep:
+            assert ambient() is rep and rep == Reporter(print, True, inner)
+        assert ambient().bar is outer and ambient().log is None
+    assert ambient() == Reporter()
+
+
+def test_reporter_says_to_its_log_and_prefixes_nested_lines():
+    from lpvjax.progress import Reporter
+
+    lines: list[str] = []
+    rep = Reporter(lines.append)
+    rep.say("design: using design")
+    rep.prefixed("  ").say("observer: gamma = 1")
+    Reporter().say("nowhere")  # no log: nothing, no error
+    assert Reporter().prefixed("  ") == Reporter()
+    assert lines == ["design: using design", "  observer: gamma = 1"]
+    assert rep.open(3, "stages").enabled is False and Reporter(progress=True).open(3, "stages").enabled
 
 
 def test_terminal_bar_has_no_empty_field(monkeypatch):

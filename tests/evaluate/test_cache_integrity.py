@@ -28,9 +28,7 @@ def _run(out):
         out,
         runner=fake_runner,
         designs={"A": FakeDesign()},
-        progress=False,
         report=False,
-        log=lambda s: None,
     )
 
 

@@ -59,12 +59,12 @@ def test_spec_confidence_passes_through_to_tuning(tmp_path):
         _spec(SPEC.replace("far = 0.05", 'file = "t.json"\nconfidence = 0.95'))
     spec = _spec(SPEC.replace("far = 0.05\ntune_n = 400", "far = 0.05\nconfidence = 0.95\ntune_n = 800"))
     assert spec.confidence == 0.95
-    d, say = FakeDesign(), (lambda s: None)
-    th = _thresholds_for(spec, d, "A", 1, tmp_path, fake_runner, say, spec.scenario).payload
+    d = FakeDesign()
+    th = _thresholds_for(spec, d, "A", 1, tmp_path, fake_runner, spec.scenario).payload
     assert th["confidence"] == 0.95 and th["far_guarantee"] == "FAR <= 0.05 with 95 % confidence"
     assert th["validation"]["verdict"] in sweep.VERDICTS
     s0 = _spec().with_overrides(dtype="float64")  # another precision: another cached thresholds file
-    plain = _thresholds_for(s0, d, "A", 1, tmp_path, fake_runner, say, s0.scenario).payload
+    plain = _thresholds_for(s0, d, "A", 1, tmp_path, fake_runner, s0.scenario).payload
     assert plain["confidence"] is None and plain["far_guarantee"] == "on average"
     # the cached thresholds file is named by the hash of every input of the tuning
     from lpvjax.io import config_hash
@@ -112,9 +112,7 @@ def test_expand_adds_fault_free_counterparts():
 
 
 def _run(tmp, spec, runner=fake_runner, **kw):
-    return sweep.run_sweep(
-        spec, tmp, runner=runner, designs={"A": FakeDesign()}, progress=False, log=lambda s: None, **kw
-    )
+    return sweep.run_sweep(spec, tmp, runner=runner, designs={"A": FakeDesign()}, **kw)
 
 
 @pytest.mark.slow
@@ -369,7 +367,6 @@ def test_directional_rule_without_onset_statistics_is_a_clear_error(tmp_path):
             tmp_path / "o",
             runner=lambda *a, **k: called.append(1),
             designs={"default": FakeDesign()},
-            progress=False,
             report=False,
         )
     assert not called  # refused before simulating
@@ -383,7 +380,6 @@ def test_directional_rule_without_onset_statistics_is_a_clear_error(tmp_path):
         tmp_path / "o2",
         runner=fake_runner,
         designs={"default": FakeDesign()},
-        progress=False,
         report=False,
     )
     assert "isolated_window" in run.decided.columns and "isolated_earliest" not in run.decided.columns
@@ -409,7 +405,7 @@ def test_loop_variants_get_their_own_scenario_and_thresholds(tmp_path):
         return fake_runner(design, point, n, seed, thresholds, scenario)
 
     run = sweep.run_sweep(
-        spec, tmp_path / "o", runner=runner, designs={"default": FakeDesign()}, progress=False, report=False
+        spec, tmp_path / "o", runner=runner, designs={"default": FakeDesign()}, report=False
     )
     assert {v for v, *_ in seen} == {"default", "measured-yaw", "late"}
     assert ("measured-yaw", "measured", 2.0) in seen and ("late", None, 5.0) in seen
@@ -559,8 +555,6 @@ def test_sweep_dtype_reaches_every_simulation_and_is_recorded(tmp_path, monkeypa
             tmp_path / name,
             runner=given,
             designs={"A": FakeDesign()},
-            progress=False,
-            log=lambda s: None,
         )
         out[name] = (
             set(seen),
@@ -623,9 +617,7 @@ def test_fault_free_n_flies_more_fault_free_flights_and_enters_the_hash(tmp_path
         seen.setdefault(point.fault_sensor < 0, set()).add(n)
         return fake_runner(design, point, n, *a, **k)
 
-    sweep.run_sweep(
-        more, tmp_path / "o", runner=runner, designs={"A": FakeDesign()}, progress=False, log=lambda s: None
-    )
+    sweep.run_sweep(more, tmp_path / "o", runner=runner, designs={"A": FakeDesign()})
     assert seen[False] == {more.n} and 700 in seen[True]
     res = pd.read_parquet(tmp_path / "o" / "results.parquet")
     fa = res[(res["metric"] == "false_alarm_rate") & (res["sensor"] == "none")]

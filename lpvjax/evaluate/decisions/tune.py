@@ -48,7 +48,7 @@ from ...checks import check_int
 from ...choices import Correction, Detector
 from ...errors import ConfigError
 from ...io import atomic_write_json, read_config_text, versions
-from ...progress import Progress, reporting
+from ...progress import Progress, Reporter, ambient, reporting
 from ...sim.blocks.detector import TEXTBOOK_GATE, calibrate
 from ..stats import one_sided_bounds
 from . import thresholds as th
@@ -70,6 +70,7 @@ __all__ = [
     "record_startup",
     "record_validation",
     "calibration",
+    "flights_reporting",
 ]
 
 
@@ -155,10 +156,12 @@ def tune(
     request: TuneRequest,
     *,
     runner: Callable | None = None,
-    log: Callable[[str], None] | None = None,
-    progress: bool | Progress = False,
 ) -> dict:
     """Tune and validate thresholds; return the thresholds-file payload.
+
+    Reports to the enclosing :func:`lpvjax.progress.reporting` block (silent outside one): a line per stage
+    and one progress bar over the tuning and validation flights (rate and ETA without compile time), which
+    the simulations advance (:func:`flights_reporting`).
 
     Parameters
     ----------
@@ -167,11 +170,6 @@ def tune(
         What to tune (flights, target, correction, validation, scenario, detector).
     runner : callable, optional
         Replaces :func:`lpvjax.evaluate.decisions.points.simulate_point` (tests).
-    log : callable, optional
-        Called with a line per stage.
-    progress : bool or Progress
-        One progress bar over the tuning and validation flights (rate and ETA without compile time); the
-        simulator finds it through :func:`lpvjax.progress.reporting`.
 
     Returns
     -------
@@ -200,12 +198,11 @@ def tune(
     extra: dict[str, Any] = {"calibration": req.det_calibration} if detector != Detector.GOS else {}
     tune_point = tuning_point(point, scenario)
     placeholder = np.ones((p, 1))  # the persistent peaks do not depend on the recorded thresholds
-    prog = progress if isinstance(progress, Progress) else Progress(n + vn, "flights", enabled=bool(progress))
-    say = prog.wrap(log or (lambda s: None))
+    prog, flights = flights_reporting(n + vn)
+    say = flights.say
     t0 = time.perf_counter()
     say(f"tune: {n} fault-free flights, seed {seed}")
-    # the simulator's bar, and its "compiling ..." lines to ``log`` when one is given, through any runner
-    with reporting(progress=prog, log=say if log else None):
+    with reporting(flights):
         res = run(design, tune_point, n, seed, placeholder, scenario or {}, **extra)
     tr = th.tune_thresholds(res, req.far, req.correction, req.min_exceed, req.confidence)
     payload = tuned_payload(res, tr, design, tune_point, req, detector, req.det_calibration)
@@ -213,13 +210,22 @@ def tune(
     record_startup(payload, res)
     if vn:
         say(f"validate: {vn} fresh fault-free flights, seed {vseed}")
-        with reporting(progress=prog, log=say if log else None):
+        with reporting(flights):
             vres = run(design, point, vn, vseed, tr.thresholds[:, None], scenario or {}, **extra)
         record_validation(payload, res, vres, tr, req, detector, p)
     payload["wall_seconds"] = time.perf_counter() - t0
-    if not isinstance(progress, Progress):
-        prog.close()
+    prog.close()
     return payload
+
+
+def flights_reporting(total: int) -> tuple[Progress, Reporter]:
+    """``(bar, reporter)`` of a tuning over ``total`` flights, from :func:`lpvjax.progress.ambient`: one bar over
+    them, and the reporter that its lines and its simulations report to (through any runner): the lines to the
+    ambient log (bar-safe), the simulations advancing the bar, their "compiling ..." lines to that log, else
+    to the bar's stream."""
+    rep = ambient()
+    prog = rep.open(total, "flights")
+    return prog, rep.replace(log=prog.wrap(rep.log) if rep.log else None, bar=prog)
 
 
 def record_startup(payload: dict, res: Any) -> None:

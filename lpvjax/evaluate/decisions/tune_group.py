@@ -19,12 +19,13 @@ from typing import Any
 import numpy as np
 
 from ...choices import Detector
-from ...progress import Progress, reporting
+from ...progress import reporting
 from . import thresholds as th
 from .points import Point, detectors_runner, fault_free, simulate_point
 from .tune import (
     TuneRequest,
     checked_request,
+    flights_reporting,
     record_startup,
     record_validation,
     tune,
@@ -41,13 +42,12 @@ def tune_detectors(
     detectors: Sequence[str] = (Detector.INNOVATION, Detector.CUSUM),
     *,
     runner: Callable | None = None,
-    log: Callable[[str], None] | None = None,
-    progress: bool | Progress = False,
 ) -> list[dict]:
     """:func:`~lpvjax.evaluate.decisions.tune.tune` of every detector of ``detectors``, one pass per flight set.
 
     Parameters are those of :func:`~lpvjax.evaluate.decisions.tune.tune` (``request.detector`` aside: each of
-    ``detectors`` in turn; ``request.det_calibration``: every baseline's); a runner without a one-pass counterpart (:func:`~lpvjax.evaluate.decisions.points.detectors_runner`) tunes
+    ``detectors`` in turn; ``request.det_calibration``: every baseline's), and it reports as it does (one bar
+    over the flights of every detector); a runner without a one-pass counterpart (:func:`~lpvjax.evaluate.decisions.points.detectors_runner`) tunes
     the detectors one by one.
 
     Returns
@@ -62,21 +62,18 @@ def tune_detectors(
     """
     multi = detectors_runner(runner or simulate_point)
     if multi is None or len(detectors) < 2:
-        return [
-            tune(design, dataclasses.replace(request, detector=d), runner=runner, log=log, progress=progress)
-            for d in detectors
-        ]
+        return [tune(design, dataclasses.replace(request, detector=d), runner=runner) for d in detectors]
     req = checked_request(design, request)
     n, seed, vn, vseed, scenario = req.n, req.seed, req.validate_n, req.validate_seed, req.scenario
     det_calibration = req.det_calibration
     p = design.p
     points = [fault_free(Point(persistence=req.persistence, detector=d)) for d in detectors]
     tune_points = [tuning_point(pt, scenario) for pt in points]
-    prog = progress if isinstance(progress, Progress) else Progress(n + vn, "flights", enabled=bool(progress))
-    say = prog.wrap(log or (lambda s: None))
+    prog, flights = flights_reporting(n + vn)
+    say = flights.say
     t0 = time.perf_counter()
     say(f"tune: {n} fault-free flights, seed {seed} ({', '.join(detectors)} on the same flights)")
-    with reporting(progress=prog, log=say if log else None):
+    with reporting(flights):
         results = multi(
             design,
             tune_points,
@@ -96,7 +93,7 @@ def tune_detectors(
         payloads.append(payload)
     if vn:
         say(f"validate: {vn} fresh fault-free flights, seed {vseed}")
-        with reporting(progress=prog, log=say if log else None):
+        with reporting(flights):
             vresults = multi(
                 design,
                 points,
@@ -111,6 +108,5 @@ def tune_detectors(
     wall = time.perf_counter() - t0
     for payload in payloads:
         payload["wall_seconds"] = wall
-    if not isinstance(progress, Progress):
-        prog.close()
+    prog.close()
     return payloads

@@ -20,6 +20,7 @@ from ...design.directions import fault_directions
 from ...design.model import STATE_NAMES
 from ...errors import ConfigError
 from ...io import atomic_write_json, atomic_write_text, versions
+from ...progress import Reporter, ambient, reporting
 from ...sim import BUILTIN, SimOptions, load_scenario, simulate
 from ...sim.scenarios import PAPER_BIAS, PAPER_REFERENCE
 from ..decisions.isolation import decide, decision_label
@@ -80,16 +81,18 @@ def reproduce(
     thresholds: np.ndarray | None = None,
     seed: int = 0,
     window: float = 2.0,
-    log=None,
     horizon: float = 60.0,
     tune_n: int = 400,
     design_path: str | None = None,
     thresholds_file: str | None = None,
-    progress: bool = False,
     onset_noise: tuple | None = None,
 ) -> dict:
     """Write fig4.png ... fig8.png, signature.md, notes.md and run.json into ``out``; return the signature
     summary.
+
+    Reports to the enclosing :func:`lpvjax.progress.reporting` block (silent outside one): a line per stage,
+    the simulator's first "compiling ..." line (:func:`compile_once`) and a progress bar over the tuning
+    flights.
 
     Parameters
     ----------
@@ -107,10 +110,6 @@ def reproduce(
         Fault-free tuning flights (default 400; at least 100 for the 5 % target).
     design_path, thresholds_file : str, optional
         Where the design and the thresholds came from (recorded in ``run.json``).
-    log : callable, optional
-        Called with a line per stage (and the simulator's "compiling ..." lines).
-    progress : bool
-        A progress bar over the tuning flights.
     onset_noise : (mean, std), optional
         Fault-free onset statistics of given ``thresholds`` (the directional rule's normalization; tuned
         thresholds bring their own).  Without them only the paper's peak-signature rule decides.
@@ -122,18 +121,21 @@ def reproduce(
         (``t``, ``psi_s`` the yaw the scheduling used -- the yaw observer's estimate in the default loop --,
         ``rho`` (K, h) the plotted scheduling curves).
     """
-    say = compile_once(log or (lambda s: None))
+    say = compile_once(ambient().say)
+    lines = ambient().replace(log=say, bar=None)  # every run's lines through the one compile_once
     out = Path(out)
     check_horizon(horizon)
     sensors, tracked = list(design.sensors), list(design.tracked)
     tuned = thresholds is None
     if tuned:
-        thresholds, onset_noise = _tuned_normalization(design, tune_n, seed, horizon, say, progress)
+        with reporting(lines):
+            thresholds, onset_noise = _tuned_normalization(design, tune_n, seed, horizon)
     thresholds = np.asarray(thresholds, float)
     opts = SimOptions(n=1, seed=seed, persistence=1, traces=1, horizon=float(horizon))
     say("paper: one fault-free and one faulty flight with full traces")
-    free = simulate(design, load_scenario("paper-fault-free"), opts, thresholds=thresholds, log=say)
-    faulty = simulate(design, load_scenario("paper-faulty"), opts, thresholds=thresholds, log=say)
+    with reporting(lines.replace(progress=False)):  # one flight each: no bar
+        free = simulate(design, load_scenario("paper-fault-free"), opts, thresholds=thresholds)
+        faulty = simulate(design, load_scenario("paper-faulty"), opts, thresholds=thresholds)
     say("paper: figures")
     assert free.traces is not None and faulty.traces is not None  # traces=1
     files, fig4 = _fig4(free, out)
@@ -166,10 +168,10 @@ def reproduce(
 
 
 def _tuned_normalization(
-    design: Any, tune_n: int, seed: int, horizon: float, log, progress: bool
+    design: Any, tune_n: int, seed: int, horizon: float
 ) -> tuple[np.ndarray, tuple | None]:
     """Thresholds tuned to 5 % false alarms per flight on the figures' maneuvers, and their onset statistics."""
-    log(f"paper: tuning normalization thresholds ({tune_n} fault-free flights, 5 % per flight)")
+    ambient().say(f"paper: tuning normalization thresholds ({tune_n} fault-free flights, 5 % per flight)")
     # tuned on the same maneuvers as the figures (paper-like set points), without faults
     # (the paper's x_hat(0), as in the paper-* scenarios, paper-notes §21)
     request = TuneRequest(
@@ -184,7 +186,7 @@ def _tuned_normalization(
             "estimate_init": EstimateInit.FIXED,
         },
     )
-    payload = tune(design, request, log=log, progress=progress)
+    payload = tune(design, request)
     on = payload.get("onset_noise") or {}
     return np.asarray(payload["thresholds"]), (
         (on["mean"], on["std"]) if on.get("mean") and on.get("std") else None
@@ -309,7 +311,8 @@ def _signature_example(
     iso = int(d["isolated"])
     name = decision_label(iso, sensors)
     # the paper's second fault alone: the y bias from 45 s (paper-bias), same seed and thresholds
-    ybias = simulate(design, load_scenario("paper-bias"), opts.replace(traces=0), thresholds=thresholds)
+    with reporting(Reporter()):  # silent: the figures' runs said the compilation
+        ybias = simulate(design, load_scenario("paper-bias"), opts.replace(traces=0), thresholds=thresholds)
     dy = decide(ybias, 0, incidence=inc, window=window).iloc[0]
     y_name = decision_label(int(dy["isolated"]), sensors)
     sig = {

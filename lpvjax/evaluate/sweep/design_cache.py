@@ -26,6 +26,7 @@ from typing import Any
 from ...design.file import Design, DesignConfig, load_design
 from ...errors import CertificateError, ConfigError, DesignFileError, SynthesisError
 from ...io import atomic_write_json, versions
+from ...progress import ambient, reporting
 from .designs import NamedDesign, canonical_config, design_key
 
 __all__ = ["resolve_named", "cache_entry", "FAILURE", "PARTIAL_MAX_AGE_S"]
@@ -72,7 +73,7 @@ def _reason(exc: BaseException) -> str:
     return " ".join(str(exc).split())
 
 
-def _read_entry(entry: Path, config: DesignConfig, say: Callable[[str], None]) -> Design | dict | None:
+def _read_entry(entry: Path, config: DesignConfig) -> Design | dict | None:
     """A cached design, a cached failure (its JSON), or ``None`` (absent, or unusable: said and removed)."""
     if not entry.is_dir():
         return None
@@ -90,7 +91,7 @@ def _read_entry(entry: Path, config: DesignConfig, say: Callable[[str], None]) -
             bad = "its design was made from another config"
     except (OSError, ValueError, KeyError, TypeError, DesignFileError, ConfigError) as exc:
         bad = f"it cannot be read ({_reason(exc)[:120]})"
-    say(f"warning: design cache entry {entry} is unusable: {bad}; making it again")
+    ambient().say(f"warning: design cache entry {entry} is unusable: {bad}; making it again")
     shutil.rmtree(entry, ignore_errors=True)
     return None
 
@@ -100,16 +101,17 @@ def _make(
     config: DesignConfig,
     entry: Path,
     synth: Callable,
-    say: Callable[[str], None],
-    progress: bool,
 ) -> Design | dict:
-    """Synthesize into a partial folder and publish it: the design, or the failure's record."""
+    """Synthesize into a partial folder and publish it: the design, or the failure's record (the synthesis'
+    lines indented)."""
+    rep = ambient()
     entry.parent.mkdir(parents=True, exist_ok=True)
     partial = Path(tempfile.mkdtemp(prefix=f"{_PARTIAL}{entry.name}-", dir=entry.parent))
     try:
-        say(f"design {nd.name}: synthesizing (config key {entry.name}) into {entry}")
+        rep.say(f"design {nd.name}: synthesizing (config key {entry.name}) into {entry}")
         try:
-            design = synth(config, log=lambda s: say("  " + s), progress=progress)
+            with reporting(rep.prefixed("  ")):
+                design = synth(config)
         except (SynthesisError, CertificateError) as exc:
             fail = {
                 "name": nd.name,
@@ -136,11 +138,12 @@ def _make(
 def resolve_named(
     entries: Sequence[NamedDesign],
     cache: str | Path,
-    log: Callable[[str], None] | None = None,
-    progress: bool = False,
     synth: Callable | None = None,
 ) -> tuple[dict[str, Design], dict[str, dict]]:
     """The designs of ``[designs]``: loaded from the cache, or synthesized into it once.
+
+    Says what is loaded or made (and the synthesis' stage lines, with its progress bar) to the enclosing
+    :func:`lpvjax.progress.reporting` block.
 
     Parameters
     ----------
@@ -148,10 +151,6 @@ def resolve_named(
         In the spec's order.
     cache : path
         The cache folder (the sweep's ``OUT/designs`` unless ``--design-cache`` / ``[sweep] design_cache``).
-    log : callable, optional
-        Lines saying what is loaded or made (and the synthesis' stage lines).
-    progress : bool
-        Progress bar over the LMI stages of a synthesis.
     synth : callable, optional
         Replaces :func:`lpvjax.design.synthesis.synthesize` (tests).
 
@@ -170,7 +169,7 @@ def resolve_named(
     DesignFileError
         A ``path`` design folder is missing or damaged.
     """
-    say = log or (lambda s: None)
+    say = ambient().say
     if synth is None:
         from ...design.synthesis import synthesize as synth  # cvxpy: only when a design must be made
     cache = Path(cache)
@@ -203,9 +202,9 @@ def resolve_named(
         cfg = nd.config()
         entry = cache_entry(cache, cfg)
         rec.update(source="config", config=canonical_config(cfg), key=entry.name, path=str(entry.resolve()))
-        got = _read_entry(entry, cfg, say)
+        got = _read_entry(entry, cfg)
         if got is None:
-            got = _make(nd, cfg, entry, synth, say, progress)
+            got = _make(nd, cfg, entry, synth)
             rec["synthesized"] = True
         else:
             say(f"design {nd.name}: cached in {entry}")

@@ -95,9 +95,7 @@ def test_detector_axis_sweep_calibrates_tunes_and_compares(tmp_path):
         seen.append((point.detector, kw.get("calibration")))
         return fake_runner(design, point, n, seed, thresholds, scenario, **kw)
 
-    run = sweep.run_sweep(
-        _spec(text), tmp_path / "o", runner=runner, designs={"default": FakeDesign()}, progress=False
-    )
+    run = sweep.run_sweep(_spec(text), tmp_path / "o", runner=runner, designs={"default": FakeDesign()})
     cal = [c for d, c in seen if d == "cusum"]
     assert cal and all(c == cal[0] for c in cal)
     # the calibration is the GOS tuning flights' moments (fakesim: mean 0.1 (j+1), mean square 0.02 (j+1)^2)
@@ -152,7 +150,6 @@ def test_tune_variant_shares_the_nominal_thresholds(tmp_path):
         tmp_path / "o",
         runner=runner,
         designs={"default": FakeDesign()},
-        progress=False,
         report=False,
     )
     assert tuned and all(p is None for p in tuned)  # tuned (and validated) on the nominal plant only

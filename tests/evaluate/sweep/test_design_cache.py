@@ -22,6 +22,7 @@ from lpvjax.evaluate.run import run_sweep
 from lpvjax.evaluate.sweep.design_cache import FAILURE, PARTIAL_MAX_AGE_S, cache_entry, resolve_named
 from lpvjax.evaluate.sweep.designs import NamedDesign, design_key
 from lpvjax.evaluate.sweep.spec import parse_spec
+from lpvjax.progress import Reporter, reporting
 
 INFEASIBLE = "LMI observer (Theorem 1 Eq. 21 + Corollary 1 disk) is infeasible (clarabel: solver error)"
 
@@ -33,7 +34,7 @@ class FakeSynth:
     def __init__(self, base: Design):
         self.base, self.calls = base, []
 
-    def __call__(self, config, log=None, progress=False):
+    def __call__(self, config):
         self.calls.append(config)
         if config.disk[1] < 0.1:
             raise SynthesisError(INFEASIBLE)
@@ -75,7 +76,8 @@ def test_each_config_is_synthesized_once_and_reused(tmp_path, synth):
 
     # the second resolution synthesizes nothing, the infeasible design included
     lines = []
-    designs2, rec2 = resolve_named(ENTRIES, tmp_path / "c", lines.append, synth=synth)
+    with reporting(Reporter(lines.append)):
+        designs2, rec2 = resolve_named(ENTRIES, tmp_path / "c", synth=synth)
     assert any(s.startswith("design tight: infeasible (cached in") for s in lines)
     assert len(synth.calls) == 3
     assert not any(r["synthesized"] for r in rec2.values()) and rec2["tight"]["reason"] == INFEASIBLE
@@ -93,7 +95,8 @@ def test_damaged_or_foreign_entries_are_made_again(tmp_path, synth):
     meta["config"]["decay"] = 0.07
     js.write_text(json.dumps(meta))
     lines = []
-    designs, rec2 = resolve_named(entries, tmp_path, lines.append, synth=synth)
+    with reporting(Reporter(lines.append)):
+        designs, rec2 = resolve_named(entries, tmp_path, synth=synth)
     assert len(synth.calls) == 4 and all(r["synthesized"] for r in rec2.values())
     assert any("unusable: it cannot be read" in s for s in lines)
     assert any("unusable: its design was made from another config" in s for s in lines)
@@ -174,7 +177,7 @@ def test_sweep_over_named_designs_reuses_cache_and_lists_the_infeasible(tmp_path
         r"it; cached in .*, delete it to try again\): LMI observer",
     )
     with warn:
-        run = run_sweep(_spec(), out, runner=_by_decay, progress=False, log=lambda s: None)
+        run = run_sweep(_spec(), out, runner=_by_decay)
     assert len(synth.calls) == 3 and list(run.designs) == ["nominal", "slow"]
     assert set(run.decided["design"]) == {"nominal", "slow"}
     # common random numbers: every cell of every design flies the same n flights of the same seed
@@ -200,7 +203,7 @@ def test_sweep_over_named_designs_reuses_cache_and_lists_the_infeasible(tmp_path
 
     # a second run: nothing synthesized, nothing simulated; the cache may live elsewhere too
     with warn:
-        again = run_sweep(_spec(), out, runner=_by_decay, progress=False, log=lambda s: None)
+        again = run_sweep(_spec(), out, runner=_by_decay)
     assert len(synth.calls) == 3 and again.ran == 0 and again.skipped == run.ran
     shutil.move(out / "designs", tmp_path / "shared")
     with warn:
@@ -208,8 +211,6 @@ def test_sweep_over_named_designs_reuses_cache_and_lists_the_infeasible(tmp_path
             _spec(),
             tmp_path / "other",
             runner=_by_decay,
-            progress=False,
-            log=lambda s: None,
             design_cache=tmp_path / "shared",
         )
     assert len(synth.calls) == 3 and not (tmp_path / "other" / "designs").exists()

@@ -25,8 +25,6 @@ def _run(out, runner=fake_runner, engine=None, **kw):
         out,
         runner=runner,
         designs={"A": FakeDesign()},
-        progress=False,
-        log=lambda s: None,
         engine=engine,
         **kw,
     )
@@ -108,9 +106,7 @@ def test_dask_engine_runs_one_pass_groups_as_serial(tmp_path, cluster):
 
     text = SPEC + '\ndetector = ["gos", "innovation", "cusum"]\n'
     spec = sweep.parse_spec(tomllib.loads(text), text, "spec.toml")
-    kw = dict(
-        runner=one_pass_runner, designs={"A": FakeDesign()}, progress=False, log=lambda s: None, report=False
-    )
+    kw = dict(runner=one_pass_runner, designs={"A": FakeDesign()}, report=False)
     serial = sweep.run_sweep(spec, tmp_path / "s", **kw)
     d = sweep.run_sweep(spec, tmp_path / "d", engine=cluster, **kw)
     _same(serial, d)

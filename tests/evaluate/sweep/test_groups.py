@@ -51,9 +51,7 @@ def _sweep(out, runner, spec=None):
         out,
         runner=runner,
         designs={"A": FakeDesign()},
-        progress=False,
         report=False,
-        log=lambda s: None,
     )
 
 
@@ -180,7 +178,7 @@ detector = ["gos", "innovation", "cusum"]
 """
     spec = _spec(text)
     designs = {"default": default_design}
-    kw = dict(designs=designs, progress=False, report=False, log=lambda s: None)
+    kw = dict(designs=designs, report=False)
     old = sweep.run_sweep(spec, tmp_path / "old", runner=lambda *a, **k: simulate_point(*a, **k), **kw)
     new = sweep.run_sweep(spec, tmp_path / "new", **kw)
     timing = ["realizations_per_s"]
