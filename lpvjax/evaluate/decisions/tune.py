@@ -48,7 +48,7 @@ from ...checks import check_int
 from ...choices import Correction, Detector
 from ...errors import ConfigError
 from ...io import atomic_write_json, read_config_text, versions
-from ...progress import Progress, reporting
+from ...progress import Progress, Reporter, ambient, reporting
 from ...sim.blocks.detector import TEXTBOOK_GATE, calibrate
 from ..stats import one_sided_bounds
 from . import thresholds as th
@@ -63,6 +63,14 @@ __all__ = [
     "tuning_scenario",
     "detector_calibration",
     "check_fixed_thresholds",
+    "CheckedRequest",
+    "checked_request",
+    "tuning_point",
+    "tuned_payload",
+    "record_startup",
+    "record_validation",
+    "calibration",
+    "flights_reporting",
 ]
 
 
@@ -87,10 +95,6 @@ def tuning_scenario(scenario: dict | None) -> dict:
     tuned and validated on the loop without it.
     """
     return {k: v for k, v in (scenario or {}).items() if k != "reconfigure"}
-
-
-def _n_residuals(design: Any) -> int:
-    return design.p
 
 
 @dataclasses.dataclass(frozen=True)
@@ -152,10 +156,12 @@ def tune(
     request: TuneRequest,
     *,
     runner: Callable | None = None,
-    log: Callable[[str], None] | None = None,
-    progress: bool | Progress = False,
 ) -> dict:
     """Tune and validate thresholds; return the thresholds-file payload.
+
+    Reports to the enclosing :func:`lpvjax.progress.reporting` block (silent outside one): a line per stage
+    and one progress bar over the tuning and validation flights (rate and ETA without compile time), which
+    the simulations advance (:func:`flights_reporting`).
 
     Parameters
     ----------
@@ -164,11 +170,6 @@ def tune(
         What to tune (flights, target, correction, validation, scenario, detector).
     runner : callable, optional
         Replaces :func:`lpvjax.evaluate.decisions.points.simulate_point` (tests).
-    log : callable, optional
-        Called with a line per stage.
-    progress : bool or Progress
-        One progress bar over the tuning and validation flights (rate and ETA without compile time); the
-        simulator finds it through :func:`lpvjax.progress.reporting`.
 
     Returns
     -------
@@ -183,7 +184,7 @@ def tune(
         before simulating).
     """
     run = runner or simulate_point
-    req = _checked_request(design, request)
+    req = checked_request(design, request)
     n, seed, vn, vseed, scenario, detector = (
         req.n,
         req.seed,
@@ -192,34 +193,42 @@ def tune(
         req.scenario,
         req.detector,
     )
-    p = _n_residuals(design)
+    p = design.p
     point = fault_free(Point(persistence=req.persistence, detector=detector))
     extra: dict[str, Any] = {"calibration": req.det_calibration} if detector != Detector.GOS else {}
-    tune_point = _split_point(point, scenario)
+    tune_point = tuning_point(point, scenario)
     placeholder = np.ones((p, 1))  # the persistent peaks do not depend on the recorded thresholds
-    prog = progress if isinstance(progress, Progress) else Progress(n + vn, "flights", enabled=bool(progress))
-    say = prog.wrap(log or (lambda s: None))
+    prog, flights = flights_reporting(n + vn)
+    say = flights.say
     t0 = time.perf_counter()
     say(f"tune: {n} fault-free flights, seed {seed}")
-    # the simulator's bar, and its "compiling ..." lines to ``log`` when one is given, through any runner
-    with reporting(progress=prog, log=say if log else None):
+    with reporting(flights):
         res = run(design, tune_point, n, seed, placeholder, scenario or {}, **extra)
     tr = th.tune_thresholds(res, req.far, req.correction, req.min_exceed, req.confidence)
-    payload = _tuned_payload(res, tr, design, tune_point, req, detector, req.det_calibration)
+    payload = tuned_payload(res, tr, design, tune_point, req, detector, req.det_calibration)
     payload["scenario_name"] = str(req.scenario_name)
-    _record_startup(payload, res)
+    record_startup(payload, res)
     if vn:
         say(f"validate: {vn} fresh fault-free flights, seed {vseed}")
-        with reporting(progress=prog, log=say if log else None):
+        with reporting(flights):
             vres = run(design, point, vn, vseed, tr.thresholds[:, None], scenario or {}, **extra)
         record_validation(payload, res, vres, tr, req, detector, p)
     payload["wall_seconds"] = time.perf_counter() - t0
-    if not isinstance(progress, Progress):
-        prog.close()
+    prog.close()
     return payload
 
 
-def _record_startup(payload: dict, res: Any) -> None:
+def flights_reporting(total: int) -> tuple[Progress, Reporter]:
+    """``(bar, reporter)`` of a tuning over ``total`` flights, from :func:`lpvjax.progress.ambient`: one bar over
+    them, and the reporter that its lines and its simulations report to (through any runner): the lines to the
+    ambient log (bar-safe), the simulations advancing the bar, their "compiling ..." lines to that log, else
+    to the bar's stream."""
+    rep = ambient()
+    prog = rep.open(total, "flights")
+    return prog, rep.replace(log=prog.wrap(rep.log) if rep.log else None, bar=prog)
+
+
+def record_startup(payload: dict, res: Any) -> None:
     """Keep the simulator's start-up warning of the tuning (or validation) flights in the payload, so that
     the report that uses these thresholds can say it (the first one, when both runs warn)."""
     msg = (getattr(res, "meta", None) or {}).get("startup_warning")
@@ -227,22 +236,22 @@ def _record_startup(payload: dict, res: Any) -> None:
         payload["startup_warning"] = str(msg)
 
 
-class _Checked(TuneRequest):
-    """A :class:`TuneRequest` checked and resolved (:func:`_checked_request`)."""
+class CheckedRequest(TuneRequest):
+    """A :class:`TuneRequest` checked and resolved (:func:`checked_request`)."""
 
     validate_n: int
     validate_seed: int
     scenario: dict
 
 
-def _checked_request(design: Any, req: TuneRequest) -> _Checked:
+def checked_request(design: Any, req: TuneRequest) -> CheckedRequest:
     """The request checked before anything is simulated: target, counts, confidence and level checked, the
     validation flights and their seed resolved, the scenario the one tuned on (:func:`tuning_scenario`)."""
     far = th.check_far(req.far)
     n = check_int(req.n, "n")
     persistence = check_int(req.persistence, "persistence")
     confidence = th.check_confidence(req.confidence)
-    th.check_enough_runs(n, far, _n_residuals(design), req.correction, req.min_exceed, confidence)
+    th.check_enough_runs(n, far, design.p, req.correction, req.min_exceed, confidence)
     vn = n if req.validate_n is None else check_int(req.validate_n, "validate_n", 0)
     vseed = req.seed + 1 if req.validate_seed is None else int(req.validate_seed)
     if vn and vseed == req.seed:
@@ -259,10 +268,10 @@ def _checked_request(design: Any, req: TuneRequest) -> _Checked:
         "validate_seed": vseed,
         "scenario": tuning_scenario(req.scenario),
     }
-    return _Checked(**fields)
+    return CheckedRequest(**fields)
 
 
-def _split_point(point: Point, scenario: dict) -> Point:
+def tuning_point(point: Point, scenario: dict | None) -> Point:
     """The tuning flights' point: split mid-flight, on a sample.
 
     The thresholds use the whole flight (the larger of the two windows' peaks), and the early window after
@@ -273,12 +282,12 @@ def _split_point(point: Point, scenario: dict) -> Point:
     return dataclasses.replace(point, onset=round(t_split / base.dt) * base.dt)
 
 
-def _tuned_payload(
+def tuned_payload(
     res: Any,
     tr: Any,
     design: Any,
     tune_point: Point,
-    req: _Checked,
+    req: CheckedRequest,
     detector: str,
     det_calibration: dict | None,
 ) -> dict[str, Any]:
@@ -330,7 +339,7 @@ def record_validation(
     res: Any,
     vres: Any,
     tr: Any,
-    req: _Checked,
+    req: CheckedRequest,
     detector: str,
     p: int,
 ) -> None:
@@ -341,7 +350,7 @@ def record_validation(
         payload["textbook_gate"] = gate
     val["seed"] = req.validate_seed
     payload["validation"] = val
-    _record_startup(payload, vres)
+    record_startup(payload, vres)
     payload["calibration"] = calibration(
         res, vres, req.far, req.correction, req.min_exceed, req.confidence, req.level
     )
@@ -571,7 +580,7 @@ def load_thresholds(path: str | Path, design: Any | None = None) -> dict:
     pers = d.get("persistence", 1)
     d["persistence"] = check_int(pers, f"thresholds: {path}: persistence")
     if design is not None:
-        p = _n_residuals(design)
+        p = design.p
         if arr.size != p:
             raise ConfigError(
                 f"thresholds: {path} has {arr.size} thresholds but the design has {p} residuals"
