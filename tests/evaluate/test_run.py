@@ -146,7 +146,7 @@ def test_sweep_outputs_and_resume_after_interrupt(tmp_path):
         for ln in report.splitlines()
         if ln.startswith("| sensor | magnitude | detected | correct (from the first alarm) |")
     ]
-    assert iso_head and all("oracle: anchored at the true onset" in ln for ln in iso_head)
+    assert iso_head and all("onset-anchored (reads the true onset; not a bound)" in ln for ln in iso_head)
     assert "0.1 s from the first alarm" in report
     summary = pd.read_csv(tmp_path / "full" / "summary.csv")
     assert {"isolation_accuracy", "isolation_accuracy_directional_oracle"} <= set(summary.columns)

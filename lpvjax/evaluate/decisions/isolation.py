@@ -23,7 +23,7 @@ Definitions (``docs/sweeps.md``, Decisions):
   earliest one (any residual: the isolator does not know the fault);
 * **onset response** of the directional rule -- each residual's largest value over ``early_window`` s from the
   first alarm (``anchor="alarm"``, causal, the default: the flight is not pre-alarmed, so that alarm is its
-  first after onset) or from the true onset (``anchor="onset"``, an oracle bound: a deployed monitor does not
+  first after onset) or from the true onset (``anchor="onset"``, a reference that reads the onset, not a bound: a deployed monitor does not
   know the onset).  Either is over the same detected flights.
 """
 
@@ -64,7 +64,7 @@ __all__ = [
 PRE_ALARMED = -3
 #: Where the directional rule's onset response starts: at the first alarm (causal) or at the true onset (oracle).
 ANCHORS = ("alarm", "onset")
-#: The sweep's column of the directional rule anchored at the true onset (an oracle bound, not a causal decision),
+#: The sweep's column of the directional rule anchored at the true onset (a reference, not a causal decision),
 #: and its accuracy metric (:func:`lpvjax.evaluate.decisions.metrics.cell_metrics`).
 ORACLE_COLUMN = "isolated_directional_oracle"
 ORACLE_METRIC = "isolation_accuracy_directional_oracle"
@@ -86,7 +86,7 @@ def onset_response(result: Any, threshold_column: int = 0, anchor: str = "alarm"
     if early is None:
         raise ConfigError(
             "the result has no alarm-anchored onset response (alarms.npz: early_alarm; written by "
-            "an older lpvjax): simulate it again, or decide with anchor='onset' (an oracle bound)"
+            "an older lpvjax): simulate it again, or decide with anchor='onset' (the onset-anchored reference)"
         )
     return np.asarray(early, float)[:, :, threshold_column]
 
@@ -297,7 +297,7 @@ def decide(
         Where the directional rule's onset response starts (:data:`ANCHORS`): ``"alarm"`` (default, causal)
         the residuals over the ``early_window`` from the column's first alarm (``result.alarms.early``), what a
         deployed monitor can read; ``"onset"`` the same window from the *true* onset (``result.peaks.early``),
-        which a monitor does not know: an oracle bound.  The other rules read alarm times only (causal).
+        which a monitor does not know: a reference, not a bound.  The other rules read alarm times only (causal).
 
     Returns
     -------

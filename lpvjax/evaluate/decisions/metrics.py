@@ -207,7 +207,7 @@ def cell_metrics(
         detected flights) of the primary decision (``isolated``: causal, the directional rule anchored at the
         first alarm), ``isolation_accuracy_<rule>`` of each other ``isolated_<rule>`` column over the same
         detected flights -- ``isolation_accuracy_directional_oracle`` (:data:`ORACLE_METRIC`) is the
-        directional rule anchored at the true onset, an oracle bound, not a decision a monitor can take; delays of the detected flights ``delay_median`` and
+        directional rule anchored at the true onset, a reference that reads the onset (not a decision a monitor can take, and not an upper bound); delays of the detected flights ``delay_median`` and
         ``delay_p90`` (bootstrap intervals), ``delay_mean``, ``delay_p10``,
         ``delay_p25``, ``delay_p75``, ``delay_max``; tracking per output
         ``s``: ``track_{s}_rmse`` and ``track_{s}_peak`` (mean over

@@ -23,7 +23,7 @@ guess).
     jump at onset by ``V[k, j] |b|`` with ``V[k, j] = ||W^k (I - C^k T2^k) S_k e_j||`` (0 for ``k = j``,
     :func:`fault_directions`); the rule normalizes each flight's onset response (the largest residual over
     the first ``early_window`` seconds from the first alarm, ``alarms.early`` -- causal, the default -- or from
-    the true onset, ``peaks.early``, an oracle bound: :func:`lpvjax.evaluate.decisions.isolation.decide`,
+    the true onset, ``peaks.early``, a reference that reads the onset (not a bound): :func:`lpvjax.evaluate.decisions.isolation.decide`,
     ``anchor``) by the fault-free mean and standard deviation of the statistic after a split, and picks the sensor whose direction explains it best
     (least squares with a non-negative amplitude).  It decides only for detected flights; it uses the
     sub-threshold residuals too, which is why it isolates small faults that trip a single threshold.

@@ -35,7 +35,7 @@ __all__ = [
 ]
 
 #: How the report names the directional rule anchored at the true onset (not a decision a monitor can take).
-ORACLE_LABEL = "oracle: anchored at the true onset"
+ORACLE_LABEL = "onset-anchored (reads the true onset; not a bound)"
 #: A goodness-of-fit p-value below this calls the MDF's logistic curve a poor description of its cells.
 POOR_FIT_P = 0.05
 

@@ -44,7 +44,9 @@ _RULE_TEXT = {
     "can read; the on-line supervisor's window), normalized by its fault-free mean and spread — is "
     "matched to the fault direction of each sensor (least squares, non-negative amplitude); the "
     "best match is the isolated sensor, for every detected flight. The same rule on the 0.1 s "
-    'after the *true* onset is reported apart as an oracle bound ("' + ORACLE_LABEL + '")',
+    'after the *true* onset is reported apart ("' + ORACLE_LABEL + '"): it knows the onset, which a monitor '
+    "does not, yet it is no upper bound — 0.1 s after its onset a slow fault (a drift) has barely begun, so "
+    "anchored there the rule can isolate less well than from the first alarm",
     Rule.EARLIEST: "rule `earliest`: the alarms are read in time order; the first moment, within {w:g} s of the "
     "first alarm, at which the residuals alarmed so far equal exactly one incidence column isolates "
     "that sensor",

@@ -56,7 +56,7 @@ def point_table(
         )["isolated"].to_numpy()
     if (
         gos and Rule.DIRECTIONAL in spec.rules
-    ):  # the oracle bound: the directional rule anchored at the true onset
+    ):  # the directional rule anchored at the true onset (a reference, not a bound)
         d[ORACLE_COLUMN] = decide(
             res,
             0,
