@@ -389,7 +389,7 @@ def verify_arrays(arrays: dict, meta: dict | None = None) -> Report:
     ``meta`` (``design.json``), when given, lets ``consistency`` check the sensor indices against its names.
     """
     rep = Report()
-    missing = missing_arrays(arrays)
+    missing = missing_arrays(arrays, (meta or {}).get("residuals"))
     if missing:
         rep.checks.append(
             Check(

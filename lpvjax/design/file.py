@@ -79,20 +79,26 @@ BANK_ARRAYS = ("N", "G", "L", "T2", "W", "C", "Q", "sensors", "Bd", "Cr", "Dr", 
 #: The yaw-channel observer (input rotation ``yaw_observer``): absent from a design without one, else
 #: complete (a partial group would be certified or simulated in part).
 YAW_ARRAYS = ("yaw_A", "yaw_B", "yaw_C", "yaw_D", "yaw_L", "yaw_P", "yaw_gamma", "yaw_disk")
+#: The IMU-driven kinematic filter (residuals ``imu``): all present in a design whose residuals are ``imu``,
+#: else absent.
+KINEMATIC_ARRAYS = tuple(f"kinematic_{k}" for k in ("figures", "r_phys", "P", "K", "S", "W"))
 
 
-def missing_arrays(arrays: dict) -> list[str]:
+def missing_arrays(arrays: Mapping[str, Any], residuals: str | None = None) -> list[str]:
     """The arrays of the design-file layout that ``arrays`` lacks (empty: complete).
 
     The number of bank members ``p`` is read from ``C`` (else ``incidence``); every array a certificate
     or the simulator needs is in the layout, so a complete file is never verified or simulated in part.
-    The yaw observer's arrays are all present or all absent (:data:`YAW_ARRAYS`).
+    The yaw observer's arrays are all present or all absent (:data:`YAW_ARRAYS`); so are the kinematic
+    filter's (:data:`KINEMATIC_ARRAYS`), which ``residuals == "imu"`` (``design.json``'s field) requires.
     """
     ref = arrays.get("C", arrays.get("incidence"))
     p = int(np.shape(ref)[0]) if ref is not None and np.ndim(ref) >= 1 else 0
     need = list(CORE_ARRAYS) + [f"bank{k}_{s}" for k in range(p) for s in BANK_ARRAYS]
     if any(k in arrays for k in YAW_ARRAYS):
         need += YAW_ARRAYS
+    if residuals == Residuals.IMU or any(k in arrays for k in KINEMATIC_ARRAYS):
+        need += KINEMATIC_ARRAYS
     return [k for k in need if k not in arrays]
 
 
@@ -330,7 +336,7 @@ class Design:
         yaw = YawDesign(**{k: take(f"yaw_{k}") for k in _YAW_KEYS}) if "yaw_L" in a else None
         kinematic = (
             KinematicFilterDesign(**{k: take(f"kinematic_{k}") for k in _KINEMATIC_KEYS})
-            if "kinematic_W" in a
+            if any(k in a for k in KINEMATIC_ARRAYS)
             else None
         )
         incidence = take("incidence")
@@ -481,11 +487,11 @@ def load_design(path: str | Path) -> Design:
             f"design in {path} has layout_version {lv!r}, this lpvjax (layout {LAYOUT_VERSION}) "
             "cannot read it; re-run 'lpvjax design'"
         )
-    missing = missing_arrays(arrays)
+    _check_residuals(arrays, meta, js, npz, redo)
+    missing = missing_arrays(arrays, meta.get("residuals"))
     if missing:
         shown = ", ".join(missing[:8]) + (f" and {len(missing) - 8} more" if len(missing) > 8 else "")
         raise DesignFileError(f"design file {npz} lacks arrays {shown}; {redo}")
-    _check_residuals(arrays, meta, js, npz, redo)
     recorded, actual = meta.get("design_hash"), file_sha256(npz)
     if recorded is not None and recorded != actual:
         raise DesignFileError(

@@ -59,6 +59,35 @@ def test_design_without_an_array_fails_verify_and_simulate(key, design_dir, tmp_
     assert not rep.ok and rep.failed == ["layout"] and key in rep.checks[0].detail
 
 
+@pytest.fixture(scope="module")
+def imu_design_dir(tmp_path_factory):
+    """A saved design whose residuals are the IMU-driven kinematic filters (Riccati stub gains, no LMIs)."""
+    from design_stub import cached_stub, imu_design
+
+    return imu_design(base=cached_stub()).save(tmp_path_factory.mktemp("imu") / "d")
+
+
+@pytest.mark.parametrize("drop", ["kinematic_figures", "kinematic_W", "all"])
+def test_an_imu_design_without_its_kinematic_arrays_fails_verify_and_simulate(
+    drop, imu_design_dir, tmp_path, capsys
+):
+    # design.json says "imu": every kinematic_* array is required, a missing one is named (not a KeyError),
+    # and verify never passes the bank's certificates alone
+    bad = _copy_design(imu_design_dir, tmp_path)
+    with np.load(bad / "design.npz") as z:
+        gone = [k for k in z.files if k.startswith("kinematic_")] if drop == "all" else [drop]
+        arrays = {k: z[k] for k in z.files if k not in gone}
+    np.savez(bad / "design.npz", **arrays)
+    meta = json.loads((bad / "design.json").read_text())
+    del meta["design_hash"]  # the arrays were edited on purpose: the hash check is another test
+    (bad / "design.json").write_text(json.dumps(meta))
+    needle = drop if drop != "all" else "residuals is 'imu'"
+    code, _, err = run_cli(["verify", bad], capsys)
+    one_line_error(code, err, needle, "re-run 'lpvjax design")
+    code, _, err = run_cli(SIM + ["--design", bad, "--n", 2, "--out", tmp_path / "o"], capsys)
+    one_line_error(code, err, needle, "re-run 'lpvjax design")
+
+
 # ------------------------------------------------------------------ --out
 OUT_COMMANDS = {
     "simulate": SIM + ["--n", 2],
