@@ -138,7 +138,8 @@ class DesignConfig:
         Residual generator of the detection and isolation: the paper's LPV GOS bank (default), or the IMU-driven
         kinematic filters of :mod:`lpvjax.design.kinematic` (the bank is then kept for the supervisor).
     kinematic : dict or None
-        Overrides of the kinematic filters' design figures (:data:`lpvjax.design.kinematic.DEFAULT_FIGURES`).
+        Overrides of the kinematic filters' design figures (:data:`lpvjax.design.kinematic.DEFAULT_FIGURES`);
+        only with ``residuals = "imu"``.
     """
 
     coordinates: str = Coordinates.HEADING
@@ -201,6 +202,12 @@ class DesignConfig:
                 f"residuals must be one of {', '.join(map(repr, RESIDUALS))}, got {self.residuals!r}"
             )
         parse_figures(self.kinematic, "kinematic")
+        if self.kinematic is not None and self.residuals != Residuals.IMU:
+            # the figures shape the kinematic filters only: with the bank's residuals they would do nothing
+            raise ConfigError(
+                f"kinematic: the kinematic filters' figures need residuals = 'imu' (residuals is "
+                f"'{self.residuals}', DesignConfig's default): add residuals = 'imu' or drop kinematic"
+            )
 
     def as_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)

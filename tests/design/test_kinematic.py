@@ -89,3 +89,5 @@ def test_design_config_checks_the_residual_generator():
         DesignConfig(residuals="imu", kinematic={"x": 1.0})
     assert DesignConfig().as_dict()["residuals"] == "paper" and DesignConfig().as_dict()["kinematic"] is None
     assert DesignConfig(residuals="imu").as_dict()["residuals"] == "imu"
+    with pytest.raises(ConfigError, match=r"kinematic: .*need residuals = 'imu' \(residuals is 'paper'"):
+        DesignConfig(kinematic={"tilt_std": 0.01})

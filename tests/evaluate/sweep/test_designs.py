@@ -132,6 +132,16 @@ def test_design_table_errors_name_design_key_line_and_choices(extra, match):
     assert "\n" not in str(exc.value)
 
 
+def test_kinematic_figures_without_the_imu_residuals_are_refused_at_their_line():
+    # a [designs.<name>] table without residuals has the paper's residuals (DesignConfig's default): figures
+    # of the kinematic filters would shape nothing
+    text = BASE + "\n[designs.a]\ndescription = 'x'\n[designs.a.kinematic]\ntilt_std = 0.01\n"
+    with pytest.raises(
+        ConfigError, match=r"^spec.toml:\d+: \[designs.a\] kinematic: .*need residuals = 'imu'"
+    ):
+        _parse(text)
+
+
 def test_design_cache_key_needs_named_designs():
     with pytest.raises(ConfigError, match=r"\[sweep\] design_cache: applies to \[designs.<name>\] tables"):
         _parse(BASE.replace("seed = 1", 'seed = 1\ndesign_cache = "c"'))
