@@ -197,6 +197,22 @@ _GRID = 'magnitude = [0.1, 0.3, 1.0]\nsensor = ["x", 2]'
             _GRID + "\nmagnitude_by_type = { drift = [0.05] }",
             r"\[grid\] magnitude_by_type: 'drift' is not in",
         ),  # 15
+        (
+            "onset = [10.0]\n",
+            'onset = [10.0]\nvariant = ["default", "r"]\n\n[variants.r]\nreconfigure = "REPLACE"\n',
+            r"spec.toml:\d+: \[variants.r\]: scenario.reconfigure must be one of .*got 'REPLACE'",
+        ),
+        (
+            "eval_start = 2.0",
+            'eval_start = 2.0\nstate_feedback = "true"\nreconfigure = "replace"',
+            r"spec.toml:15: scenario.reconfigure = 'replace' .* needs state_feedback = 'estimated'",
+        ),
+        ("seed = 3", "seed = 3\nlevel = 0.5", r"spec.toml:5: \[sweep\] level: must be in \(0.5, 1\)"),
+        (
+            "seed = 3",
+            f"seed = 3\nfault_free_n = {2**32 + 1}",
+            r"spec.toml:5: \[sweep\] fault_free_n: must be an integer in 1 \.\. 2\*\*32",
+        ),
     ],
 )
 def test_spec_refused_at_parse_time(old, new, needle):
@@ -208,6 +224,19 @@ def test_spec_refused_at_parse_time(old, new, needle):
     with pytest.raises(ConfigError, match=needle) as exc:
         sweep.parse_spec(data, text, "spec.toml")
     assert "\n" not in str(exc.value)
+
+
+def test_replace_with_a_paper_residual_design_is_refused_before_tuning(tmp_path):
+    # the supervisor replaces the isolated sensor by its IMU-driven estimate: no tuning flight with a design
+    # that has none
+    def runner(*a, **k):
+        raise AssertionError("a flight started before the error")
+
+    text = SPEC.replace(_GRID, _GRID + '\nvariant = ["r"]') + '\n[variants.r]\nreconfigure = "replace"\n'
+    with pytest.raises(
+        ConfigError, match=r"spec.toml:\d+: \[variants.r\] reconfigure = 'replace' .*design 'A'"
+    ):
+        _sweep(tmp_path / "o", _spec(text), runner=runner)
 
 
 def test_sweep_name_cannot_leave_the_output_folder(tmp_path, capsys, no_work, monkeypatch):

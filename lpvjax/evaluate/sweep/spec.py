@@ -22,7 +22,7 @@ from ...choices import Correction, Detector, Dtype, Reconfigure, Rule, values
 from ...errors import ConfigError
 from ...io import config_hash, read_config_text
 from ...sim import DEFAULT_SCALES, FAULT_TYPES
-from ..decisions.points import SWEEP_DTYPE, Point, fault_free_twin
+from ..decisions.points import SWEEP_DTYPE, Point, fault_free, fault_free_twin, point_scenario
 from ..decisions.rules import RULES
 from ..decisions.thresholds import CORRECTIONS
 from .default_text import DEFAULT_SPEC_TEXT
@@ -300,7 +300,35 @@ def parse_spec(data: dict, text: str = "", source: str = "<spec>") -> SweepSpec:
     check_fault_grid(gr, fa, loc.err)
     kw |= _variant_options(data, gr, th, loc)
     kw["grid"] = dict(gr)
-    return SweepSpec(**kw, source=source, text=text)
+    spec = SweepSpec(**kw, source=source, text=text)
+    _check_scenarios(spec, loc)
+    return spec
+
+
+def _check_scenarios(spec: SweepSpec, loc: _Locator) -> None:
+    """The scenario of every variant the sweep flies (the grid's and the tuning's) is one the simulator takes:
+    its values (``reconfigure``, ``state_feedback``, the ``imu``, ``disturbance`` and ``plant`` tables, ...)
+    are checked now, with the line of the key at fault, instead of when the first point or the tuning builds
+    it."""
+    used = dict.fromkeys([*spec.grid.get("variant", ["default"]), spec.tune_variant or "default"])
+    for v in used:
+        try:
+            point_scenario(fault_free(Point(variant=v)), spec.variant_scenario(v))
+        except ConfigError as exc:
+            msg = " ".join(str(exc).split())
+            m = re.match(r"scenario\.([A-Za-z0-9_]+)(?:\.([A-Za-z0-9_]+))?", msg)
+            key, sub = (m.group(1), m.group(2) or "") if m else ("", "")
+            lines = loc.lines
+            if v != "default" and key in spec.variants.get(v, {}):
+                ln = lines.get((f"variants.{v}", key)) or lines.get((f"variants.{v}.{key}", sub))
+                ln = ln or lines.get((f"variants.{v}", "")) or lines.get(("variants", v))
+                what = f"[variants.{v}]: "
+            else:
+                ln = lines.get((f"scenario.{key}", sub)) or lines.get((f"scenario.{key}", ""))
+                ln = ln or lines.get(("scenario", key)) or lines.get(("scenario", ""))
+                what = ""  # the message names scenario.<key>
+            where = f"{loc.source}:{ln}" if ln else loc.source
+            raise ConfigError(f"{where}: {what}{msg}") from None
 
 
 def _check_tables(data: dict, loc: _Locator) -> tuple[NamedDesign, ...]:
@@ -379,9 +407,14 @@ def _sweep_options(sw: dict, loc: _Locator) -> dict[str, Any]:
     for k in ("n", "fault_free_n"):
         if kw.get(k, 1) < 1:
             raise err("sweep", k, f"must be >= 1, got {kw[k]}")
-    for k in ("level", "detection_target"):
-        if k in kw and not 0 < float(kw[k]) < 1:
-            raise err("sweep", k, f"must be in (0, 1), got {kw[k]}")
+    if "detection_target" in kw and not 0 < float(kw["detection_target"]) < 1:
+        raise err("sweep", "detection_target", f"must be in (0, 1), got {kw['detection_target']}")
+    if "level" in kw and not 0.5 < float(kw["level"]) < 1:
+        raise err(
+            "sweep",
+            "level",
+            f"must be in (0.5, 1) (the claims' one-sided bounds are at this level), got {kw['level']}",
+        )
     if kw.get("method", "wilson") not in ("wilson", "clopper-pearson"):
         raise err("sweep", "method", f"use 'wilson' or 'clopper-pearson', got {kw['method']!r}")
     if "window" in kw and not (kw["window"] >= 0 and math.isfinite(kw["window"])):

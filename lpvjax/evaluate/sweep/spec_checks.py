@@ -11,6 +11,7 @@ import math
 import re
 from collections.abc import Callable
 
+from ...choices import Reconfigure, Residuals
 from ...errors import ConfigError
 from ...limits import MAX_REALIZATIONS, MAX_SEED, N_REASON, SEED_OFFSET, SEED_REASON
 
@@ -21,6 +22,7 @@ __all__ = [
     "check_scenario_times",
     "check_distinct",
     "check_tune_n",
+    "check_replace_designs",
     "NAME_PATTERN",
 ]
 
@@ -31,9 +33,14 @@ NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}")
 
 
 def check_counts_and_seeds(sw: dict, th: dict, err: Err) -> None:
-    """``[sweep] n``, ``[thresholds] tune_n / validate_n`` at most 2**32; ``[sweep] seed`` and
+    """``[sweep] n / fault_free_n``, ``[thresholds] tune_n / validate_n`` at most 2**32; ``[sweep] seed`` and
     ``[thresholds] tune_seed`` in 0 .. 2**62 - 1 (the sweep tunes on ``seed + 1000003`` unless ``tune_seed``)."""
-    for table, key, low in (("sweep", "n", 1), ("thresholds", "tune_n", 1), ("thresholds", "validate_n", 0)):
+    for table, key, low in (
+        ("sweep", "n", 1),
+        ("sweep", "fault_free_n", 1),
+        ("thresholds", "tune_n", 1),
+        ("thresholds", "validate_n", 0),
+    ):
         v = (sw if table == "sweep" else th).get(key)
         if v is not None and not low <= v <= MAX_REALIZATIONS:
             raise err(table, key, f"must be an integer in {low} .. 2**32 ({N_REASON}), got {v}")
@@ -171,3 +178,32 @@ def check_tune_n(spec, p: int) -> None:
         )
         where = f"{spec.source}:{ln}" if ln else spec.source
         raise ConfigError(f"{where}: [thresholds] tune_n: {str(exc).removeprefix('n: ')}") from None
+
+
+def check_replace_designs(spec, designs: dict) -> None:
+    """A variant flown with ``reconfigure = "replace"`` needs designs whose residuals are ``"imu"`` (the
+    isolated sensor is replaced by its IMU-driven estimate): refused before any tuning flight, naming the
+    variant and the designs, not when the first such point is simulated."""
+    for v in dict.fromkeys(spec.grid.get("variant", ["default"])):
+        if spec.variant_scenario(v).get("reconfigure") != Reconfigure.REPLACE:
+            continue
+        paper = [
+            name for name, d in designs.items() if getattr(d, "residuals", Residuals.PAPER) != Residuals.IMU
+        ]
+        if paper:
+            table = "[scenario]" if "reconfigure" not in spec.variants.get(v, {}) else f"[variants.{v}]"
+            ln = next(
+                (
+                    i
+                    for i, line in enumerate(spec.text.splitlines(), 1)
+                    if re.match(r"\s*reconfigure\s*=\s*[\"']replace[\"']", line)
+                ),
+                None,
+            )
+            where = f"{spec.source}:{ln}" if ln else spec.source
+            raise ConfigError(
+                f"{where}: {table} reconfigure = 'replace' replaces the isolated sensor by its IMU-driven "
+                f"estimate: it needs designs with residuals 'imu'; design {paper[0]!r} has the paper's "
+                "residuals: give an IMU design ('lpvjax design --residuals imu') or use reconfigure "
+                "'accommodate' or 'bank'"
+            )
