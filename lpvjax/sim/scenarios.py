@@ -52,7 +52,7 @@ from .builtin_scenarios import PAPER_SINUSOID as PAPER_SINUSOID
 from .builtin_scenarios import PAPER_XHAT0 as PAPER_XHAT0
 from .builtin_scenarios import RANDOM_MAGNITUDE as RANDOM_MAGNITUDE
 from .distributions import Dist, draw, number, parse_dist
-from .faults import FAULT_CODE, FAULT_TYPES, FIELDS, check_fault_arrays
+from .faults import FAULT_CODE, FAULT_TYPES, FIELDS, STEP_SLACK, check_fault_arrays
 from .rng import scenario_uniforms
 from .scenario_parts import imu_table_to_obj, parse_disturbance, parse_imu_table
 from .uncertainty import levels_to_obj, parse_plant, plant_to_obj
@@ -414,6 +414,13 @@ class Scenario:
             )
         if any(s < 0 for s in self.x0_spread):
             raise ConfigError("scenario.initial.x0_spread must be >= 0")
+        if self.mass_step is not None and math.ceil(self.mass_step[0] / self.dt - STEP_SLACK) >= self.n_steps:
+            # the step of lpvjax.sim.events (its first step k >= time / dt) would never come: a silent no-op
+            raise ConfigError(
+                f"scenario.disturbance.mass_step.time = {self.mass_step[0]:g} s is not before the end of the "
+                f"flight (horizon {self.horizon:g} s), so the mass never changes: give a time below the "
+                "horizon, or drop mass_step"
+            )
         names = [k for k, _ in self.reference]
         if len(set(names)) != len(names):
             raise ConfigError(f"scenario.reference has duplicates: {names}")

@@ -176,6 +176,24 @@ def test_dt_above_the_stable_limit_is_refused(tmp_path, capsys, no_work):
     one_line_error(code, err, "--dt")
 
 
+@pytest.mark.parametrize("time", ["1e12", "8.0", "7.9999999"])
+def test_a_mass_step_at_or_after_the_horizon_is_refused(time, tmp_path, capsys, no_work):
+    # beyond 2**31 samples the step index overflowed int32 (a traceback); at or after the horizon the step
+    # never comes: both refused in one line before any work, naming the field
+    sc = tmp_path / "ms.toml"
+    sc.write_text(
+        f"horizon = 8.0\neval_start = 1.0\n[disturbance]\nmass_step = {{ time = {time}, delta = 0.2 }}\n"
+    )
+    code, _, err = run_cli(["simulate", "--scenario", sc, "--n", 2, "--out", tmp_path / "o"], capsys)
+    one_line_error(code, err, "scenario.disturbance.mass_step.time", "never changes")
+    from lpvjax.sim import Scenario
+
+    ok = Scenario.from_dict(
+        {"horizon": 8.0, "eval_start": 1.0, "disturbance": {"mass_step": {"time": 7.99, "delta": 0.2}}}
+    )
+    assert ok.mass_step == (7.99, 0.2)  # the last step of the flight still has it
+
+
 DIVERGING = """\
 name = "yaw-bias"
 horizon = 10.0
