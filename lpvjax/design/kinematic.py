@@ -48,6 +48,7 @@ __all__ = [
     "RESIDUALS",
     "DEFAULT_FIGURES",
     "FIGURE_NAMES",
+    "FIGURE_RANGE",
     "parse_figures",
     "channels",
     "discrete_model",
@@ -83,6 +84,9 @@ DEFAULT_FIGURES: dict[str, float] = {
     "v0_std": 0.5,
 }
 FIGURE_NAMES = tuple(DEFAULT_FIGURES)
+#: The range of a design figure: the Riccati equation of the filters is solved in double precision, where the
+#: squares of figures far outside it (and their ratios) overflow or lose every digit.
+FIGURE_RANGE = (1e-12, 1e4)
 _G = 9.81
 #: Gain tables stop when the gain is this close (relative) to the steady gain, or at this many steps (60 s at
 #: 0.01 s; the bias states converge slowly, the last gain is within ~2e-4 of the steady one and is kept).
@@ -90,13 +94,21 @@ CONVERGED_RTOL, MAX_TABLE = 1e-6, 6000
 
 
 def parse_figures(obj: Mapping[str, Any] | None, field: str = "kinematic") -> dict[str, float]:
-    """The design figures: :data:`DEFAULT_FIGURES` with the given overrides (each finite, ``> 0``)."""
+    """The design figures: :data:`DEFAULT_FIGURES` with the given overrides (each finite, in
+    :data:`FIGURE_RANGE`)."""
     out = dict(DEFAULT_FIGURES)
+    lo, hi = FIGURE_RANGE
     for k, v in dict(obj or {}).items():
         if k not in DEFAULT_FIGURES:
             raise ConfigError(f"{field}: unknown figure {k!r}; allowed {', '.join(FIGURE_NAMES)}")
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
             raise ConfigError(f"{field}.{k} must be a finite number > 0, got {v!r}")
+        if not lo <= v <= hi:
+            raise ConfigError(
+                f"{field}.{k} must be in {lo:g} .. {hi:g} (the defaults are {min(DEFAULT_FIGURES.values()):.1g} "
+                f".. {max(DEFAULT_FIGURES.values()):g}; beyond, the filters' covariances leave double precision), "
+                f"got {v!r}"
+            )
         out[k] = float(v)
     return out
 

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from ..choices import Residuals
-from ..errors import ConfigError
+from ..errors import ConfigError, SynthesisError
 from ..io import versions
 from ..progress import Progress
 from . import kinematic as kin
@@ -192,7 +192,16 @@ def kinematic_filter(sensor_idx, Dd, r_phys, figures: Mapping[str, float] | None
     its figures (``FIGURE_NAMES`` order), ``r_phys``, the steady ``P`` and ``K`` (``K_ss``), and the whitening
     ``S``, ``W`` (``p, p-1, p-1``)."""
     f = parse_figures(figures)
-    F = kin.design_filter(sensor_idx, Dd, r_phys, f, kin.DESIGN_DT)
+    try:
+        F = kin.design_filter(sensor_idx, Dd, r_phys, f, kin.DESIGN_DT)
+        bad = "" if all(np.all(np.isfinite(F[k])) for k in ("P", "K_ss", "S", "W")) else "non-finite gains"
+    except (np.linalg.LinAlgError, OverflowError) as exc:
+        F, bad = {}, " ".join(str(exc).split())
+    if bad:
+        raise SynthesisError(
+            f"residuals = 'imu': the kinematic filters' Riccati equation has no finite solution with "
+            f"kinematic = {dict(figures or {})} ({bad}); change those figures"
+        )
     return KinematicFilterDesign(
         figures=np.array([f[k] for k in kin.FIGURE_NAMES]),
         r_phys=np.asarray(r_phys, float),

@@ -80,6 +80,30 @@ def test_bad_figures_and_sensors_are_one_line_errors():
         kin.channels([0, 6])
 
 
+@pytest.mark.parametrize("figure", kin.FIGURE_NAMES)
+def test_a_figure_outside_double_precision_is_refused_before_any_solve(figure):
+    # 1e300 overflowed (OverflowError) in the filters' covariances; the design config refuses it up front
+    from lpvjax.design.file import DesignConfig
+
+    for v in (1e300, 1e-300):
+        with pytest.raises(ConfigError, match=rf"kinematic.{figure} must be in 1e-12 \.\. 10000"):
+            DesignConfig(residuals="imu", kinematic={figure: v})
+    lo, hi = kin.FIGURE_RANGE
+    assert kin.parse_figures({figure: lo})[figure] == lo and kin.parse_figures({figure: hi})[figure] == hi
+
+
+def test_figures_without_a_riccati_solution_are_a_synthesis_error():
+    # in range one by one, but together the filters' DARE has no solution: one line, not a LinAlgError
+    from design_stub import cached_stub
+
+    from lpvjax.design.synthesis import kinematic_filter
+    from lpvjax.errors import SynthesisError
+
+    m = cached_stub().model
+    with pytest.raises(SynthesisError, match=r"kinematic filters' Riccati equation has no finite solution"):
+        kinematic_filter(m.sensor_idx, m.Dd[:, 0], m.R[0][:, 0], {"gyro_noise": 1e4, "gyro_bias_walk": 1e-12})
+
+
 def test_design_config_checks_the_residual_generator():
     from lpvjax.design.file import DesignConfig
 
