@@ -45,7 +45,11 @@ def _nearest_existing(path: Path) -> Path:
 
 
 def check_output(
-    path: str | os.PathLike, kind: str = "dir", force: bool = False, option: str = "--out"
+    path: str | os.PathLike,
+    kind: str = "dir",
+    force: bool = False,
+    option: str = "--out",
+    subdirs: tuple[str, ...] = (),
 ) -> Path:
     """Check, before any computation, that a command can write its output; a folder is locked for the command.
 
@@ -63,6 +67,9 @@ def check_output(
         existing.
     option : str
         The option named in the messages.
+    subdirs : tuple of str
+        Sub-folders of the output folder the command writes into (``points``, ``chunks``): each existing one
+        must be a folder that can be written.
 
     Returns
     -------
@@ -71,11 +78,13 @@ def check_output(
     Raises
     ------
     ConfigError
-        An existing file where a folder is wanted (or the reverse), an existing output file without
-        ``force``, a location where nothing can be written (read-only, no permission), or a folder another
-        command works in; nothing is created.
+        An empty name, a name component longer than the file system allows, a symbolic link that leads
+        nowhere (missing target, loop), the file-system root as a folder, an existing file where a folder is
+        wanted (or the reverse), an existing output file without ``force``, a location (or one of
+        ``subdirs``) where nothing can be written (read-only, no permission), or a folder another command
+        works in; nothing is created.
     """
-    path = check_writable(path, kind, force, option)
+    path = check_writable(path, kind, force, option, subdirs)
     if kind == "dir":
         from ..io import folder_lock  # NumPy: only once the command runs
 
@@ -93,13 +102,56 @@ def release_outputs() -> None:
 
 
 def check_writable(
-    path: str | os.PathLike, kind: str = "dir", force: bool = False, option: str = "--out"
+    path: str | os.PathLike,
+    kind: str = "dir",
+    force: bool = False,
+    option: str = "--out",
+    subdirs: tuple[str, ...] = (),
 ) -> Path:
     """The checks of :func:`check_output` without locking the location: for folders other commands share,
     such as a compile or design cache."""
-    path = Path(path)
     if kind not in ("dir", "file"):
         raise ValueError(f"kind must be 'dir' or 'file', got {kind!r}")
+    if os.fspath(path) == "":
+        raise ConfigError(f"{option} '': give a {'folder' if kind == 'dir' else 'file'} name")
+    path = Path(path)
+    shown = _shown(path)
+    for part in path.parts:
+        size = len(os.fsencode(part))
+        if size > _NAME_MAX:
+            raise ConfigError(
+                f"{option} {shown}: the name {_shown(Path(part), 24)} is {size} bytes, longer than the "
+                f"{_NAME_MAX} a file system allows; give a shorter one"
+            )
+    try:
+        _check_location(path, kind, force, option, subdirs)
+    except OSError as exc:  # a path component the system refuses (too long a path, no permission to look)
+        raise ConfigError(f"{option} {shown}: {exc.strerror or exc}; choose another location") from None
+    return path
+
+
+#: The longest name of one path component (POSIX NAME_MAX of the usual file systems).
+_NAME_MAX = 255
+
+
+def _shown(path: Path, limit: int = 120) -> str:
+    """A path for a one-line message: its start and end when it is long."""
+    s = str(path)
+    return s if len(s) <= limit else f"{s[: limit // 2]}...{s[-limit // 2 :]}"
+
+
+def _check_location(path: Path, kind: str, force: bool, option: str, subdirs: tuple[str, ...]) -> None:
+    """The checks of :func:`check_writable` once the name itself is valid."""
+    for p in (path, *path.parents):
+        if p.is_symlink() and not p.exists():  # exists() follows it: a missing target, or a loop
+            raise ConfigError(
+                f"{option} {_shown(path)}: {p} is a symbolic link to {os.readlink(p)}, which leads nowhere (a "
+                "missing target or a loop of links); remove the link or give another location"
+            )
+    if kind == "dir" and path.resolve() == Path(path.resolve().anchor):
+        raise ConfigError(
+            f"{option} {path}: is the root of the file system; give a folder of its own for the outputs"
+        )
     if kind == "dir" and path.exists() and not path.is_dir():
         raise ConfigError(
             f"{option} {path}: is an existing file, not a folder; give a folder (new or existing)"
@@ -116,15 +168,28 @@ def check_writable(
     )
     if not base.is_dir():
         raise ConfigError(f"{option} {path}: {base} is a file, so no folder can be made below it")
-    try:  # the honest test (os.access says yes to root on a read-only mount): write a file, remove it
-        fd, probe = tempfile.mkstemp(prefix=".lpvjax-probe.", suffix=".tmp", dir=base)
+    _probe(base, option, path)
+    for sub in subdirs if kind == "dir" else ():  # the sub-folders the command writes, where they exist
+        d = path / sub
+        if d.exists() and not d.is_dir():
+            raise ConfigError(
+                f"{option} {path}: {d} is a file, where the command writes its folder {sub}/; move it away"
+            )
+        if d.is_dir():
+            _probe(d, option, path)
+
+
+def _probe(folder: Path, option: str, path: Path) -> None:
+    """A file can be made in ``folder``: the honest test (os.access says yes to root on a read-only mount)
+    writes a file and removes it."""
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".lpvjax-probe.", suffix=".tmp", dir=folder)
         os.close(fd)
         os.unlink(probe)
     except OSError as exc:
         raise ConfigError(
-            f"{option} {path}: cannot write in {base} ({exc.strerror or exc}); choose another location"
+            f"{option} {path}: cannot write in {folder} ({exc.strerror or exc}); choose another location"
         ) from None
-    return path
 
 
 def add_quiet(p: argparse.ArgumentParser) -> None:

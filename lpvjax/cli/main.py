@@ -11,6 +11,7 @@ imports the simulator.  Deliberate errors (:class:`~lpvjax.errors.LpvjaxError`) 
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
 import sys
 import warnings
@@ -18,6 +19,9 @@ import warnings
 from .. import __version__
 from ..errors import LpvjaxError
 from .common import release_outputs
+
+#: A full disk or quota: one line, not a traceback (the outputs are written atomically, so none is damaged).
+_FULL = (errno.ENOSPC, errno.EDQUOT)
 
 #: What the tool does, in one sentence (the top of ``lpvjax --help``).
 DESCRIPTION = (
@@ -108,6 +112,17 @@ def main(argv: list[str] | None = None) -> int:
     except LpvjaxError as exc:
         msg = " ".join(str(exc).split())
         print(f"lpvjax: error: {msg}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        if exc.errno not in _FULL:
+            raise
+        # every file is written beside its place and renamed in when complete: what was written is intact
+        where = f" writing {exc.filename}" if exc.filename else ""
+        print(
+            f"lpvjax: error: {exc.strerror or 'no space left on device'}{where}; the files written so far are "
+            "intact: free some space and re-run the same command to resume",
+            file=sys.stderr,
+        )
         return 2
     except KeyboardInterrupt:
         print(

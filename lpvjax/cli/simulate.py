@@ -229,7 +229,7 @@ def _guard_existing(out: Path, chash: str, force: bool, conf: dict | None = None
 
 
 def run(args: argparse.Namespace) -> int:
-    out = check_output(args.out, "dir")  # first: a wrong --out fails before any work
+    out = check_output(args.out, "dir", subdirs=("chunks",))  # first: a wrong --out fails before any work
     from ..design.resolve import resolve_design
 
     # the one reader of threshold files (also used by sweep, paper)

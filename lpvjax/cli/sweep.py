@@ -139,9 +139,11 @@ def run(args: argparse.Namespace) -> int:
 
     spec = load_spec(args.spec) if args.spec else default_spec()
     spec = spec.with_overrides(design=args.design, thresholds=args.thresholds, n=args.n, dtype=args.dtype)
-    out = check_output(
-        args.out or f"sweep-{spec.name}", "dir"
-    )  # locked: a second command into OUT is refused
+    out = check_output(  # locked: a second command into OUT is refused
+        f"sweep-{spec.name}" if args.out is None else args.out,
+        "dir",
+        subdirs=("points", "thresholds", "figures"),
+    )
     _guard_report(out, spec, args.force)
     design_cache = None
     if args.design_cache is not None or (spec.named_designs and spec.design_cache):

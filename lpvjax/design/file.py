@@ -466,12 +466,16 @@ def load_design(path: str | Path) -> Design:
         (:func:`lpvjax.design.consistency.inconsistencies`: shapes, finiteness, GOS structure).
     """
     path = Path(path)
-    if path.is_file():
-        path = path.parent
-    npz, js = path / "design.npz", path / "design.json"
-    for f in (npz, js):
-        if not f.exists():
-            raise DesignFileError(f"design file {f} not found; run 'lpvjax design --out {path}' first")
+    try:
+        if path.is_file():
+            path = path.parent
+        npz, js = path / "design.npz", path / "design.json"
+        for f in (npz, js):
+            if not f.exists():
+                raise DesignFileError(f"design file {f} not found; run 'lpvjax design --out {path}' first")
+    except OSError as exc:  # a name the system refuses (too long), a folder it may not look into
+        shown = str(path) if len(str(path)) <= 120 else f"{str(path)[:60]}...{str(path)[-60:]}"
+        raise DesignFileError(f"design {shown}: {exc.strerror or exc}; give the folder of a design") from None
     redo = f"re-run 'lpvjax design --out {path}'"
     try:
         meta = json.loads(js.read_text())

@@ -143,6 +143,87 @@ def test_out_in_a_read_only_folder_fails_before_any_work(cmd, tmp_path, capsys, 
     one_line_error(code, err, "--out", "cannot write")
 
 
+#: The commands that write an output, with what they write: a folder, or tune's thresholds file.
+WRITERS = {**OUT_COMMANDS, "tune": ["tune", "--n", 100, "--far", 0.05]}
+
+
+def _target(cmd, folder):
+    return folder / "thr.json" if cmd == "tune" else folder
+
+
+@pytest.mark.parametrize("cmd", sorted(WRITERS))
+def test_out_with_a_name_longer_than_a_file_system_allows_is_one_line(cmd, tmp_path, capsys, no_work):
+    # ENAMETOOLONG was a traceback from the writability check
+    code, _, err = run_cli(WRITERS[cmd] + ["--out", _target(cmd, tmp_path / ("a" * 300))], capsys)
+    one_line_error(code, err, "--out", "is 300 bytes, longer than the 255")
+
+
+def test_design_with_a_name_longer_than_a_file_system_allows_is_one_line(tmp_path, capsys):
+    long = tmp_path / ("d" * 300)
+    code, _, err = run_cli(["verify", long], capsys)
+    one_line_error(code, err, "File name too long", "give the folder of a design")
+    code, _, err = run_cli(SIM + ["--n", 2, "--design", long, "--out", tmp_path / "o"], capsys)
+    one_line_error(code, err, "File name too long")
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("cmd", sorted(WRITERS))
+@pytest.mark.parametrize("link", ["dangling", "loop"])
+def test_out_a_symbolic_link_that_leads_nowhere_is_one_line(cmd, link, tmp_path, capsys, no_work):
+    # a dangling link was a FileExistsError after the work, a loop an ELOOP traceback
+    out = tmp_path / "out"
+    if link == "dangling":
+        out.symlink_to(tmp_path / "missing")
+    else:
+        out.symlink_to(tmp_path / "other")
+        (tmp_path / "other").symlink_to(out)
+    code, _, err = run_cli(WRITERS[cmd] + ["--out", _target(cmd, out)], capsys)
+    one_line_error(code, err, "--out", "is a symbolic link to", "leads nowhere")
+    assert out.is_symlink() and not (tmp_path / "missing").exists()
+
+
+@pytest.mark.parametrize("cmd", sorted(OUT_COMMANDS))
+def test_out_the_file_system_root_is_refused(cmd, tmp_path, capsys, no_work):
+    for root in ("/", "/.."):
+        code, _, err = run_cli(OUT_COMMANDS[cmd] + ["--out", root], capsys)
+        one_line_error(code, err, f"--out {root}: is the root of the file system")
+    assert not os.path.exists("/.lpvjax.lock")
+
+
+@pytest.mark.parametrize("cmd", sorted(WRITERS))
+def test_out_empty_is_refused(cmd, tmp_path, capsys, no_work, monkeypatch):
+    # '' is not the current folder (nor, for sweep, the default folder)
+    monkeypatch.chdir(tmp_path)
+    code, _, err = run_cli(WRITERS[cmd] + ["--out", ""], capsys)
+    one_line_error(code, err, "--out '': give a")
+    assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("cmd, sub", [("sweep", "points"), ("sweep", "thresholds"), ("simulate", "chunks")])
+def test_a_sub_folder_that_is_a_file_or_read_only_is_refused_before_any_work(
+    cmd, sub, tmp_path, capsys, no_work, monkeypatch
+):
+    import tempfile
+
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / sub).write_text("not a folder")
+    code, _, err = run_cli(OUT_COMMANDS[cmd] + ["--out", out], capsys)
+    one_line_error(code, err, f"{out / sub} is a file, where the command writes its folder {sub}/")
+    (out / sub).unlink()
+    (out / sub).mkdir()
+    real = tempfile.mkstemp
+
+    def read_only(*a, dir=None, **k):  # root writes anywhere: a read-only sub-folder, simulated
+        if dir is not None and os.path.samefile(dir, out / sub):
+            raise OSError(30, "Read-only file system")
+        return real(*a, dir=dir, **k)
+
+    monkeypatch.setattr(tempfile, "mkstemp", read_only)
+    code, _, err = run_cli(OUT_COMMANDS[cmd] + ["--out", out], capsys)
+    one_line_error(code, err, f"cannot write in {out / sub} (Read-only file system)")
+
+
 # ------------------------------------------------------------------ option values
 @pytest.mark.parametrize(
     "extra, option",

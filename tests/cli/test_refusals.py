@@ -595,6 +595,26 @@ def test_compare_csv_folders_same_seeds_and_two_runs(tmp_path, capsys):
     one_line_error(code, err, "A and B are the same folder")
 
 
+def test_a_full_disk_while_writing_is_one_line_and_leaves_the_files_intact(tmp_path, capsys, monkeypatch):
+    # ENOSPC while writing was a traceback; the file is written beside its place, so nothing half-written stays
+    a = _simulate_folder(tmp_path / "a", 0, "csv")
+    b = _simulate_folder(tmp_path / "b", 0, "csv")
+    csv = tmp_path / "t.csv"
+    csv.write_text("the previous table")
+
+    def full(fd):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr("os.fsync", full)
+    code, _, err = run_cli(["compare", a, b, "--csv", csv, "--force"], capsys)
+    one_line_error(code, err, "No space left on device", "intact", "re-run the same command")
+    assert csv.read_text() == "the previous table" and sorted(p.name for p in tmp_path.iterdir()) == [
+        "a",
+        "b",
+        "t.csv",
+    ]
+
+
 def test_a_second_sweep_into_a_folder_in_use_is_refused(tmp_path, capsys, no_work):
     import fcntl
     import os
