@@ -13,10 +13,11 @@ import argparse
 import json
 import shutil
 import sys
+import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from ..choices import Detector, Reconfigure, Rule, values
+from ..choices import Detector, Reconfigure, Residuals, Rule, values
 from ..errors import ConfigError, DesignFileError
 from .common import (
     add_compute_options,
@@ -264,6 +265,12 @@ def run(args: argparse.Namespace) -> int:
         devices=args.devices,
     )
     design = resolve_design(args.design, out / "design", say, progress=not args.quiet)
+    if scenario.imu is not None and design.residuals != Residuals.IMU:  # a warning: shown with --quiet too
+        warnings.warn(
+            f"the scenario's [imu] table models the IMU that IMU-driven residuals read; the design "
+            f"{design.path or ''} has the paper's residuals, so the table is not used",
+            stacklevel=2,
+        )
     thr = Thresholds.of(load_thresholds(args.thresholds, design)) if args.thresholds else None
     thr_file = None if thr is None else thr.payload
     if thr is not None:

@@ -57,7 +57,7 @@ from .sweep.design_cache import resolve_named
 from .sweep.engines import Job, SerialEngine
 from .sweep.groups import compute_point, group_jobs, group_key  # noqa: F401 -- re-exported
 from .sweep.spec import POINT_LAYOUT, SweepSpec, expand
-from .sweep.spec_checks import check_replace_designs, check_tune_n
+from .sweep.spec_checks import check_scenario_designs, check_tune_n
 
 __all__ = ["run_sweep", "SweepRun", "compute_point"]
 
@@ -374,7 +374,7 @@ def run_sweep(
     sensors, tracked = _common_outputs(designs)
     for d in designs.values():  # enough tuning flights: said with the spec's line, before any flight
         check_tune_n(spec, d.p)
-    check_replace_designs(spec, designs)
+    check_scenario_designs(spec, designs)  # replace needs IMU designs; an imu table none reads
     points = expand(spec, sensors, list(designs))
     eng = engine if engine is not None else SerialEngine()
     _warm_engine(eng, run, spec, points, designs)

@@ -239,6 +239,31 @@ def test_replace_with_a_paper_residual_design_is_refused_before_tuning(tmp_path)
         _sweep(tmp_path / "o", _spec(text), runner=runner)
 
 
+def test_an_imu_table_no_design_reads_is_a_warning(tmp_path, recwarn):
+    # the paper's residuals read no IMU: an [imu] table does nothing in a sweep of paper designs only
+    text = SPEC.replace("eval_start = 2.0", "eval_start = 2.0\nimu = { tilt_std = 0.01 }")
+    with pytest.warns(UserWarning, match=r"imu table .* no design of this sweep has them \(A: the paper's"):
+        _sweep(tmp_path / "o", _spec(text))
+    _sweep(tmp_path / "p", _spec())  # without the table: no warning
+    assert not [w for w in recwarn if "imu table" in str(w.message)][1:]
+
+
+def test_simulate_says_an_imu_table_a_paper_design_does_not_read(design_dir, tmp_path, capsys, monkeypatch):
+    import lpvjax.sim.stream
+
+    def stop(*a, **k):
+        raise ConfigError("stopped before the flights")
+
+    monkeypatch.setattr(lpvjax.sim.stream, "simulate_to", stop)
+    sc = tmp_path / "c.toml"
+    sc.write_text("horizon = 4.0\neval_start = 1.0\n[imu]\ntilt_std = 0.01\n")
+    with pytest.warns(UserWarning, match=r"the scenario's \[imu\] table models the IMU .* table is not used"):
+        code, _, err = run_cli(
+            ["simulate", "--scenario", sc, "--design", design_dir, "--n", 2, "--out", tmp_path / "o"], capsys
+        )
+    assert code == 2 and "stopped before the flights" in err, err
+
+
 def test_sweep_name_cannot_leave_the_output_folder(tmp_path, capsys, no_work, monkeypatch):
     spec = tmp_path / "s.toml"
     spec.write_text(SPEC.replace('name = "t"', 'name = "../../escape"'))

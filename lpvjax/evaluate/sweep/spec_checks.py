@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import re
+import warnings
 from collections.abc import Callable
 
 from ...choices import Reconfigure, Residuals
@@ -22,7 +23,7 @@ __all__ = [
     "check_scenario_times",
     "check_distinct",
     "check_tune_n",
-    "check_replace_designs",
+    "check_scenario_designs",
     "NAME_PATTERN",
 ]
 
@@ -180,16 +181,25 @@ def check_tune_n(spec, p: int) -> None:
         raise ConfigError(f"{where}: [thresholds] tune_n: {str(exc).removeprefix('n: ')}") from None
 
 
-def check_replace_designs(spec, designs: dict) -> None:
-    """A variant flown with ``reconfigure = "replace"`` needs designs whose residuals are ``"imu"`` (the
-    isolated sensor is replaced by its IMU-driven estimate): refused before any tuning flight, naming the
-    variant and the designs, not when the first such point is simulated."""
-    for v in dict.fromkeys(spec.grid.get("variant", ["default"])):
+def check_scenario_designs(spec, designs: dict) -> None:
+    """The scenarios flown against the designs, before any tuning flight.
+
+    A variant flown with ``reconfigure = "replace"`` needs designs whose residuals are ``"imu"`` (the isolated
+    sensor is replaced by its IMU-driven estimate): refused, naming the variant and the design, not when the
+    first such point is simulated.  An ``imu`` table models the IMU the kinematic residuals read: when no
+    design of the sweep has them, it is not used, which a warning says (shown with ``--quiet`` too).
+    """
+    paper = [name for name, d in designs.items() if getattr(d, "residuals", Residuals.PAPER) != Residuals.IMU]
+    flown = dict.fromkeys(spec.grid.get("variant", ["default"]))
+    if paper and len(paper) == len(designs) and any("imu" in spec.variant_scenario(v) for v in flown):
+        warnings.warn(
+            "the scenario's imu table models the IMU that IMU-driven residuals read; no design of this sweep "
+            f"has them ({', '.join(paper)}: the paper's residuals), so the table is not used",
+            stacklevel=3,
+        )
+    for v in flown:
         if spec.variant_scenario(v).get("reconfigure") != Reconfigure.REPLACE:
             continue
-        paper = [
-            name for name, d in designs.items() if getattr(d, "residuals", Residuals.PAPER) != Residuals.IMU
-        ]
         if paper:
             table = "[scenario]" if "reconfigure" not in spec.variants.get(v, {}) else f"[variants.{v}]"
             ln = next(
