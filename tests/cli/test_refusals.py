@@ -207,6 +207,26 @@ _GRID = 'magnitude = [0.1, 0.3, 1.0]\nsensor = ["x", 2]'
             'eval_start = 2.0\nstate_feedback = "true"\nreconfigure = "replace"',
             r"spec.toml:15: scenario.reconfigure = 'replace' .* needs state_feedback = 'estimated'",
         ),
+        (
+            "eval_start = 2.0",
+            "eval_start = 2.0\n\n[scenario.imu]\ntilt_std = -1.0",
+            r"spec.toml:16: scenario.imu.tilt_std must be",
+        ),
+        (
+            "eval_start = 2.0",
+            "eval_start = 2.0\ndisturbance = { thrust_decay = -1.0 }",
+            r"spec.toml:14: scenario.disturbance.thrust_decay must be >= 0",
+        ),
+        (
+            "eval_start = 2.0",
+            "eval_start = 2.0\n\n[scenario.disturbance]\nmass_step = { time = 1.0, delta = -2.0 }",
+            r"spec.toml:16: scenario.disturbance.mass_step.delta must be > -1",
+        ),
+        (
+            "eval_start = 2.0",
+            "eval_start = 2.0\n\n[scenario.disturbance.wind]\nmean_speed = -3.0",
+            r"spec.toml:15: scenario.disturbance.wind needs an intensity",
+        ),
         ("seed = 3", "seed = 3\nlevel = 0.5", r"spec.toml:5: \[sweep\] level: must be in \(0.5, 1\)"),
         (
             "seed = 3",

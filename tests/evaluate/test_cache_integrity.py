@@ -139,6 +139,20 @@ def test_a_resumed_sweep_recomputes_swapped_points_and_edited_thresholds(tmp_pat
     pd.testing.assert_frame_equal(fixed.decided, base.decided, check_exact=True)
 
 
+def test_a_truncated_thresholds_cache_is_tuned_again_with_a_warning(tmp_path):
+    # the sweep goes on (no stop asking the user to delete the file): the warning says it tunes them again
+    out = tmp_path / "o"
+    base = _run(out)
+    (thr,) = (out / "thresholds").glob("*.json")
+    thr.write_bytes(thr.read_bytes()[:50])
+    with pytest.warns(
+        UserWarning, match=rf"thresholds cache {thr} is damaged \(JSONDecodeError.*tuning them again"
+    ):
+        again = _run(out)
+    assert json_integrity_problem(thr, _thr_record(thr)) is None and again.ran == 0
+    pd.testing.assert_frame_equal(again.metrics, base.metrics, check_exact=True)
+
+
 def test_a_point_file_holds_the_table_as_to_parquet_stores_it(tmp_path):
     run = _run(tmp_path / "o")
     for p in sorted((tmp_path / "o" / "points").glob("*.parquet")):

@@ -316,19 +316,25 @@ def _check_scenarios(spec: SweepSpec, loc: _Locator) -> None:
             point_scenario(fault_free(Point(variant=v)), spec.variant_scenario(v))
         except ConfigError as exc:
             msg = " ".join(str(exc).split())
-            m = re.match(r"scenario\.([A-Za-z0-9_]+)(?:\.([A-Za-z0-9_]+))?", msg)
-            key, sub = (m.group(1), m.group(2) or "") if m else ("", "")
-            lines = loc.lines
-            if v != "default" and key in spec.variants.get(v, {}):
-                ln = lines.get((f"variants.{v}", key)) or lines.get((f"variants.{v}.{key}", sub))
-                ln = ln or lines.get((f"variants.{v}", "")) or lines.get(("variants", v))
-                what = f"[variants.{v}]: "
-            else:
-                ln = lines.get((f"scenario.{key}", sub)) or lines.get((f"scenario.{key}", ""))
-                ln = ln or lines.get(("scenario", key)) or lines.get(("scenario", ""))
-                what = ""  # the message names scenario.<key>
+            m = re.match(r"scenario((?:\.[A-Za-z0-9_]+)+)", msg)
+            parts = m.group(1).split(".")[1:] if m else []
+            variant = v != "default" and bool(parts) and parts[0] in spec.variants.get(v, {})
+            ln = _key_line(loc.lines, f"variants.{v}" if variant else "scenario", parts)
+            what = f"[variants.{v}]: " if variant else ""  # the message names scenario.<key>
             where = f"{loc.source}:{ln}" if ln else loc.source
             raise ConfigError(f"{where}: {what}{msg}") from None
+
+
+def _key_line(lines: dict[tuple[str, str], int], table: str, parts: list[str]) -> int | None:
+    """The line of the key ``table.parts[0].parts[1]...``, written as a key of a (sub-)table or as a table of
+    its own; else of the deepest table above it that is written."""
+    for k in range(len(parts), 0, -1):
+        head, key = ".".join([table, *parts[: k - 1]]), parts[k - 1]
+        ln = lines.get((head, key)) or lines.get((f"{head}.{key}", ""))
+        if ln:
+            return ln
+    up, _, name = table.rpartition(".")
+    return lines.get((table, "")) or lines.get((up, name))
 
 
 def _check_tables(data: dict, loc: _Locator) -> tuple[NamedDesign, ...]:
