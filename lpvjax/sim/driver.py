@@ -109,8 +109,15 @@ def make_plan(
             "dtype float64 needs JAX's 64-bit mode: call lpvjax.runtime.configure() first "
             "(the CLI does), or use dtype float32"
         )
-    if o.persistence > sc.n_steps:
-        raise ConfigError(f"persistence {o.persistence} exceeds the number of steps {sc.n_steps}")
+    n_eval = sc.n_steps - int(
+        onset_step(sc.eval_start, sc.dt, sc.n_steps)
+    )  # the samples alarms are counted in
+    if o.persistence > n_eval:
+        raise ConfigError(
+            f"persistence {o.persistence} exceeds the {n_eval} samples evaluated (eval_start "
+            f"{sc.eval_start:g} s to horizon {sc.horizon:g} s at dt {sc.dt:g} s): no alarm could be raised; "
+            "give a smaller persistence or a longer evaluation"
+        )
     D, info = prepare_design(
         design, sc.state_feedback, o.layout, o.dtype, sc.input_rotation, collapse=o.collapse
     )

@@ -284,6 +284,28 @@ def test_simulate_says_an_imu_table_a_paper_design_does_not_read(design_dir, tmp
     assert code == 2 and "stopped before the flights" in err, err
 
 
+def test_fault_free_n_below_n_is_a_note():
+    with pytest.warns(
+        UserWarning, match=r"spec.toml:5: \[sweep\] fault_free_n = 8 is below n = 40: the fault"
+    ):
+        _spec(SPEC.replace("seed = 3", "seed = 3\nfault_free_n = 8"))
+
+
+def test_a_persistence_longer_than_the_evaluated_samples_is_refused(design_dir, tmp_path, capsys):
+    # 30 s flights evaluated from 2 s at dt 0.01: 2800 samples, so a persistence of 2801 can never alarm
+    text = SPEC.replace("onset = [10.0]", "onset = [10.0]\npersistence = [1, 2801]")
+    with pytest.raises(
+        ConfigError, match=r"spec.toml:19: \[grid\] persistence: 2801 exceeds the 2800 samples"
+    ):
+        _spec(text)
+    assert _spec(text.replace("2801", "2800")).grid["persistence"] == [1, 2800]
+    args = ["simulate", "--scenario", "fault-free", "--horizon", 4, "--eval-start", 1, "--n", 2]
+    code, _, err = run_cli(
+        args + ["--persistence", 301, "--design", design_dir, "--out", tmp_path / "o"], capsys
+    )
+    one_line_error(code, err, "persistence 301 exceeds the 300 samples evaluated")
+
+
 def test_sweep_name_cannot_leave_the_output_folder(tmp_path, capsys, no_work, monkeypatch):
     spec = tmp_path / "s.toml"
     spec.write_text(SPEC.replace('name = "t"', 'name = "../../escape"'))

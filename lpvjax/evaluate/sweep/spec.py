@@ -13,6 +13,7 @@ import itertools
 import math
 import re
 import tomllib
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -22,6 +23,7 @@ from ...choices import Correction, Detector, Dtype, Reconfigure, Rule, values
 from ...errors import ConfigError
 from ...io import config_hash, read_config_text
 from ...sim import DEFAULT_SCALES, FAULT_TYPES
+from ...sim.faults import onset_step
 from ..decisions.points import SWEEP_DTYPE, Point, fault_free, fault_free_twin, point_scenario
 from ..decisions.rules import RULES
 from ..decisions.thresholds import CORRECTIONS
@@ -313,7 +315,7 @@ def _check_scenarios(spec: SweepSpec, loc: _Locator) -> None:
     used = dict.fromkeys([*spec.grid.get("variant", ["default"]), spec.tune_variant or "default"])
     for v in used:
         try:
-            point_scenario(fault_free(Point(variant=v)), spec.variant_scenario(v))
+            sc = point_scenario(fault_free(Point(variant=v)), spec.variant_scenario(v))
         except ConfigError as exc:
             msg = " ".join(str(exc).split())
             m = re.match(r"scenario((?:\.[A-Za-z0-9_]+)+)", msg)
@@ -323,6 +325,16 @@ def _check_scenarios(spec: SweepSpec, loc: _Locator) -> None:
             what = f"[variants.{v}]: " if variant else ""  # the message names scenario.<key>
             where = f"{loc.source}:{ln}" if ln else loc.source
             raise ConfigError(f"{where}: {what}{msg}") from None
+        n_eval = sc.n_steps - int(onset_step(sc.eval_start, sc.dt, sc.n_steps))  # as the simulator counts
+        longest = max((int(k) for k in spec.grid.get("persistence", [1])), default=1)
+        if longest > n_eval:
+            raise loc.err(
+                "grid",
+                "persistence",
+                f"{longest} exceeds the {n_eval} samples evaluated{'' if v == 'default' else f' in variant {v}'} "
+                f"(eval_start {sc.eval_start:g} s to horizon {sc.horizon:g} s at dt {sc.dt:g} s): no alarm "
+                "could be raised",
+            )
 
 
 def _key_line(lines: dict[tuple[str, str], int], table: str, parts: list[str]) -> int | None:
@@ -413,6 +425,13 @@ def _sweep_options(sw: dict, loc: _Locator) -> dict[str, Any]:
     for k in ("n", "fault_free_n"):
         if kw.get(k, 1) < 1:
             raise err("sweep", k, f"must be >= 1, got {kw[k]}")
+    if kw.get("fault_free_n", math.inf) < kw.get("n", SweepSpec.n):  # valid, but rarely what is meant
+        warnings.warn(
+            f"{loc.where('sweep', 'fault_free_n')}: [sweep] fault_free_n = {kw['fault_free_n']} is below n = "
+            f"{kw.get('n', SweepSpec.n)}: the fault-free points fly fewer flights than the faulty ones, so their "
+            "false-alarm rates are the less certain (fault_free_n is there to fly more)",
+            stacklevel=4,
+        )
     if "detection_target" in kw and not 0 < float(kw["detection_target"]) < 1:
         raise err("sweep", "detection_target", f"must be in (0, 1), got {kw['detection_target']}")
     if "level" in kw and not 0.5 < float(kw["level"]) < 1:
