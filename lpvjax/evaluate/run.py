@@ -30,6 +30,7 @@ from ..io import (
     atomic_write_checked_table,
     atomic_write_json,
     config_hash,
+    file_sha256,
     folder_lock,
     json_integrity_problem,
     read_checked_table,
@@ -371,6 +372,7 @@ def run_sweep(
     designs, where, records = _sweep_designs(spec, out, designs, design_cache, say, progress)
     if keep_report:
         _check_report_designs(out, records)
+        _check_report_thresholds(out, spec)
     sensors, tracked = _common_outputs(designs)
     for d in designs.values():  # enough tuning flights: said with the spec's line, before any flight
         check_tune_n(spec, d.p)
@@ -435,6 +437,24 @@ def _check_report_designs(out: Path, records: dict[str, dict]) -> None:
                 f"--out {out} holds the report of design {name} {h[:12]}..., but {where} now holds design "
                 f"{now[:12]}... (its files changed); give another --out, or pass --force to replace the report"
             )
+
+
+def _check_report_thresholds(out: Path, spec: SweepSpec) -> None:
+    """Refuse to replace the report in ``out`` when it was made with the same thresholds file (the spec hash
+    covers its path) of other contents: the report is of other thresholds."""
+    if spec.threshold_file is None:
+        return
+    try:
+        h = json.loads((out / MANIFEST).read_text()).get("threshold_file_sha256")
+    except (OSError, ValueError, AttributeError):
+        return  # no report (or none this check can read: the CLI's guard words a damaged one)
+    now = file_sha256(spec.threshold_file)
+    if isinstance(h, str) and h != now:
+        raise ConfigError(
+            f"--out {out} holds the report of thresholds file {spec.threshold_file} as it was ({h[:12]}...), "
+            f"but the file now holds other thresholds ({now[:12]}...); give another --out, or pass --force "
+            "to replace the report"
+        )
 
 
 def _check_threshold_file(spec: SweepSpec) -> None:

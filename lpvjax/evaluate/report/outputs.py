@@ -24,7 +24,7 @@ import numpy as np
 import pandas as pd
 
 from ...choices import Detector, Reconfigure
-from ...io import MANIFEST, atomic_write_table, atomic_write_text, output_set, versions
+from ...io import MANIFEST, atomic_write_table, atomic_write_text, file_sha256, output_set, versions
 from ..decisions import metrics as M
 from ..decisions.isolation import ORACLE_METRIC, decision_label
 from ..decisions.mdf import minimum_detectable
@@ -68,6 +68,8 @@ def write_sweep_outputs(run: Any, sensors: Sequence[str]) -> list[Path]:
     }
     if getattr(run, "design_records", None):  # each design's config, cache key, path, hash, status
         meta["designs"] = list(run.design_records.values())  # in the spec's order: the first is the reference
+    if run.spec.threshold_file is not None:  # its path is in the spec hash, its contents are not
+        meta["threshold_file_sha256"] = file_sha256(run.spec.threshold_file)
     with output_set(run.out, meta) as staging:
         files = _write_outputs(run, sensors, staging)
     return [run.out / f.relative_to(staging) for f in files] + [run.out / MANIFEST]
