@@ -24,7 +24,7 @@ import shutil
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import numpy as np
 
@@ -186,19 +186,25 @@ def _register(path: Path) -> None:
     held.file.flush()
 
 
-def read_config_text(path: str | os.PathLike, what: str, limit: int = MAX_CONFIG_BYTES) -> str:
+def read_config_text(
+    path: str | os.PathLike, what: str, limit: int = MAX_CONFIG_BYTES, *, stream: BinaryIO | None = None
+) -> str:
     """The text of a small configuration file (spec, scenario, thresholds), read at most ``limit`` bytes.
 
     Newlines are normalized as :meth:`pathlib.Path.read_text` does.  ``FileNotFoundError`` and other
-    ``OSError`` pass through (each caller words them).
+    ``OSError`` pass through (each caller words them).  ``stream`` (standard input): read from it instead,
+    ``path`` naming it in the messages.
 
     Raises
     ------
     ConfigError
         A file larger than ``limit`` (``/dev/zero``, a wrong file) or not UTF-8 text, naming ``what`` and the file.
     """
-    with open(path, "rb") as f:
-        data = f.read(limit + 1)
+    if stream is not None:
+        data = stream.read(limit + 1)
+    else:
+        with open(path, "rb") as f:
+            data = f.read(limit + 1)
     if len(data) > limit:
         raise ConfigError(
             f"{what} {path}: larger than {limit // 2**20} MiB, which no {what} is (a few kB): "

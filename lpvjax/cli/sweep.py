@@ -17,7 +17,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "spec",
         nargs="?",
         default=None,
-        help="sweep spec, a TOML file (docs/sweeps.md) (default: the built-in default sweep)",
+        help="sweep spec, a TOML file (docs/sweeps.md), or - to read it from standard input (default: the "
+        "built-in default sweep)",
     )
     p.add_argument(
         "--out", default=None, help="output folder; re-running into it resumes (default: sweep-<spec name>)"

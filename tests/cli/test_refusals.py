@@ -306,6 +306,22 @@ def test_a_persistence_longer_than_the_evaluated_samples_is_refused(design_dir, 
     one_line_error(code, err, "persistence 301 exceeds the 300 samples evaluated")
 
 
+def test_sweep_dash_reads_the_spec_from_standard_input(tmp_path, capsys, no_work, monkeypatch):
+    import io
+
+    from lpvjax.evaluate.sweep.spec import load_spec
+
+    def stdin(text):
+        monkeypatch.setattr("sys.stdin", io.TextIOWrapper(io.BytesIO(text.encode())))
+
+    stdin(SPEC)
+    (tmp_path / "s.toml").write_text(SPEC)
+    assert load_spec("-").config_hash() == load_spec(tmp_path / "s.toml").config_hash()
+    stdin(SPEC.replace("\nn = 40\n", "\nn = 0\n"))
+    code, _, err = run_cli(["sweep", "-", "--out", tmp_path / "o"], capsys)
+    one_line_error(code, err, "<stdin>:3: [sweep] n: must be an integer in 1")
+
+
 def test_sweep_name_cannot_leave_the_output_folder(tmp_path, capsys, no_work, monkeypatch):
     spec = tmp_path / "s.toml"
     spec.write_text(SPEC.replace('name = "t"', 'name = "../../escape"'))

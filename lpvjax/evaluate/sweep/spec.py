@@ -12,6 +12,7 @@ import dataclasses
 import itertools
 import math
 import re
+import sys
 import tomllib
 import warnings
 from collections.abc import Sequence
@@ -597,10 +598,11 @@ def _variant_options(data: dict, gr: dict, th: dict, loc: _Locator) -> dict[str,
 
 
 def load_spec(path: str | Path) -> SweepSpec:
-    """Read and validate a TOML sweep spec."""
-    path = Path(path)
+    """Read and validate a TOML sweep spec (``"-"``: from standard input, named ``<stdin>``)."""
+    stdin = str(path) == "-"
+    path = Path("<stdin>") if stdin else Path(path)
     try:
-        text = read_config_text(path, "spec file")
+        text = read_config_text(path, "spec file", stream=sys.stdin.buffer if stdin else None)
     except FileNotFoundError:
         raise ConfigError(f"spec file {path} not found") from None
     except OSError as exc:
