@@ -63,6 +63,23 @@ def _ax(ax):
     return ax
 
 
+def log_scale(ax, axis: str = "y") -> bool:
+    """Put ``axis`` of ``ax`` on a log scale when a value drawn on it (its lines) is positive; else keep it
+    linear (matplotlib would warn that the data "cannot be log-scaled", e.g. stuck faults' magnitude 0 or all
+    zero errors).  Returns whether the scale is log."""
+    mine = ax.get_yaxis_transform() if axis == "y" else ax.get_xaxis_transform()  # axhline / axvline
+    vals = [
+        np.asarray(ln.get_ydata() if axis == "y" else ln.get_xdata(), float).ravel()
+        for ln in ax.get_lines()
+        if ln.get_transform() in (ax.transData, mine)  # drawn in data coordinates on this axis
+    ]
+    v = np.concatenate(vals) if vals else np.zeros(0)
+    if not np.any(v[np.isfinite(v)] > 0):
+        return False
+    (ax.set_yscale if axis == "y" else ax.set_xscale)("log")
+    return True
+
+
 def sensor_label(k: int, names: Sequence[str] | None = None) -> str:
     """Human label of a sensor index / decision code."""
     return decision_label(k, names)
@@ -583,8 +600,8 @@ def plot_tracking_errors(
         lines[lab] = ln
     from matplotlib.ticker import FuncFormatter
 
-    ax.set_xscale("log")
-    ax.set_yscale("log")
+    log_scale(ax, "x")
+    log_scale(ax, "y")
     plain = FuncFormatter(lambda y, _: f"{y:g}")
     ax.yaxis.set_major_formatter(plain)
     ax.yaxis.set_minor_formatter(FuncFormatter(lambda y, _: f"{y:g}" if f"{y:.1g}"[0] in "25" else ""))

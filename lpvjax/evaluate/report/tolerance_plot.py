@@ -12,7 +12,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from .plots import magnitude_unit, sensor_unit  # noqa: E402
+from .plots import log_scale, magnitude_unit, sensor_unit  # noqa: E402
 
 __all__ = ["plot_tolerance"]
 
@@ -45,7 +45,7 @@ def plot_tolerance(table: pd.DataFrame, sensors: Sequence[str], fault_type: str 
                         clip_on=False,
                         transform=axs[row, j].get_xaxis_transform(),
                     )
-        axs[0, j].set_yscale("log")
+        log_scale(axs[0, j], "y")
         axs[0, j].set_title(f"{fault_type} on {s}")
         axs[0, j].set_ylabel(f"RMS error of {s} after onset ({sensor_unit(s) or '-'})")
         axs[1, j].set_ylabel("largest tilt after onset (rad)")

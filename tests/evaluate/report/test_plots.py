@@ -335,3 +335,26 @@ def test_a_curve_whose_flights_all_diverged_keeps_its_diverged_rate():
     np.testing.assert_allclose(line.get_ydata(), [0.625, 1.0])
     assert [t.get_text() for t in dax.get_legend().get_texts()] == ["psi (no rate drawn)"]
     plt.close(fig)
+
+
+def test_axes_without_a_positive_value_stay_linear_without_a_warning():
+    # stuck faults have magnitude 0 and a still output has zero errors: log scales would warn "cannot be
+    # log-scaled" (printed as lpvjax: warning); the axes stay linear instead
+    import warnings
+
+    import matplotlib.pyplot as plt
+
+    d = _decided()
+    d["magnitude"] = 0.0
+    d["track_x_rmse_post"] = 0.0
+    fig, ax = plt.subplots()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        plots.plot_tracking_errors(d, "x", ax=ax, unit="m")
+    assert ax.get_xscale() == "linear" and ax.get_yscale() == "linear"
+    d["track_x_rmse_post"] = np.where(d["fault_sensor"] >= 0, 0.5, 0.2)
+    fig2, ax2 = plt.subplots()
+    plots.plot_tracking_errors(d, "x", ax=ax2, unit="m")
+    assert ax2.get_xscale() == "linear" and ax2.get_yscale() == "log"  # positive errors: log, as ever
+    plt.close(fig)
+    plt.close(fig2)
