@@ -69,6 +69,8 @@ DISTURBANCE_ON = ("both", "sensors", "dynamics")
 #: "Step size": without disturbance, residual peaks +46 % at 0.04 s and +65 % at 0.05 s against 0.005 s;
 #: flights diverge from 0.1 s).
 MAX_DT = 0.04
+#: Most steps of a flight (``horizon / dt``): the step index is a 32-bit integer in the simulator.
+MAX_STEPS = 2**31 - 1
 INTEGRATOR_INIT = ("bumpless", "zero")
 _TOP_KEYS = {
     "name",
@@ -362,6 +364,11 @@ class Scenario:
                 "e.g. 0.01 s (the default)"
             )
         n = self.horizon / self.dt
+        if not n < MAX_STEPS:  # inf included
+            raise ConfigError(
+                f"scenario.horizon / dt = {self.horizon:g} s / {self.dt:g} s is {n:.3g} steps, above the "
+                f"{MAX_STEPS} a flight can have (its step index is a 32-bit integer); give a shorter horizon"
+            )
         if abs(n - round(n)) > 1e-9 * max(1.0, n):
             raise ConfigError(f"scenario.dt = {self.dt:g} s does not divide the horizon {self.horizon:g} s")
         if not (0 <= self.eval_start < self.horizon):

@@ -275,6 +275,23 @@ def test_a_mass_step_at_or_after_the_horizon_is_refused(time, tmp_path, capsys, 
     assert ok.mass_step == (7.99, 0.2)  # the last step of the flight still has it
 
 
+def test_a_horizon_of_more_steps_than_a_flight_can_have_is_refused(tmp_path, capsys, no_work):
+    # horizon / dt beyond 2**31 - 1 steps (an onset of 1e308 s needs such a horizon) was an OverflowError
+    # traceback, or "overflow encountered" warnings: one line before any work, with no warning
+    import warnings
+
+    spec = tmp_path / "s.toml"
+    spec.write_text(
+        "[sweep]\nn = 4\n[grid]\nmagnitude = [0.5]\nonset = [1e308]\n[scenario]\nhorizon = 1.5e308\neval_start = 1.0\n"
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        code, _, err = run_cli(SIM + ["--n", 2, "--horizon", "1e308", "--out", tmp_path / "o"], capsys)
+        one_line_error(code, err, "scenario.horizon / dt", "steps, above the 2147483647")
+        code, _, err = run_cli(["sweep", spec, "--out", tmp_path / "o"], capsys)
+        one_line_error(code, err, "s.toml:7: scenario.horizon / dt", "above the 2147483647")
+
+
 DIVERGING = """\
 name = "yaw-bias"
 horizon = 10.0
