@@ -227,6 +227,16 @@ _GRID = 'magnitude = [0.1, 0.3, 1.0]\nsensor = ["x", 2]'
             "eval_start = 2.0\n\n[scenario.disturbance.wind]\nmean_speed = -3.0",
             r"spec.toml:15: scenario.disturbance.wind needs an intensity",
         ),
+        (
+            "onset = [10.0]",
+            "onset = [2.0, 10.0]",
+            r"spec.toml:18: \[grid\] onset: onset 2.0 s is eval_start: the fault-free twins would have no",
+        ),
+        (
+            'eval_start = 2.0\n\n[grid]\nmagnitude = [0.1, 0.3, 1.0]\nsensor = ["x", 2]\nonset = [10.0]',
+            'eval_start = 0.0\n\n[grid]\nmagnitude = [0.1, 0.3, 1.0]\nsensor = ["x", 2]\nonset = [0.0]',
+            r"\[grid\] onset: onset 0.0 s is eval_start",
+        ),
         ("seed = 3", "seed = 3\nlevel = 0.5", r"spec.toml:5: \[sweep\] level: must be in \(0.5, 1\)"),
         (
             "seed = 3",

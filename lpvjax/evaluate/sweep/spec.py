@@ -568,6 +568,14 @@ def _check_grid(gr: dict, sc: dict, loc: _Locator) -> None:
         bad = [o for o in gr["onset"] if not (onset <= o < hz)]
         if bad:
             raise err("grid", "onset", f"onset {bad[0]} s is outside [eval_start = {onset}, horizon = {hz})")
+        if onset in gr["onset"]:
+            raise err(
+                "grid",
+                "onset",
+                f"onset {onset} s is eval_start: the fault-free twins would have no pre-onset window (no "
+                "false-alarm rate), and every alarm of a faulty flight, a start-up transient's too, would count "
+                "as a detection; give onsets after eval_start",
+            )
 
 
 def _variant_options(data: dict, gr: dict, th: dict, loc: _Locator) -> dict[str, Any]:
