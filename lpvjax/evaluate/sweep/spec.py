@@ -313,7 +313,8 @@ def _check_scenarios(spec: SweepSpec, loc: _Locator) -> None:
     its values (``reconfigure``, ``state_feedback``, the ``imu``, ``disturbance`` and ``plant`` tables, ...)
     are checked now, with the line of the key at fault, instead of when the first point or the tuning builds
     it."""
-    used = dict.fromkeys([*spec.grid.get("variant", ["default"]), spec.tune_variant or "default"])
+    tuned_on = [spec.tune_variant] if spec.tune_variant is not None else []
+    used = dict.fromkeys([*spec.grid.get("variant", ["default"]), *tuned_on])
     for v in used:
         try:
             sc = point_scenario(fault_free(Point(variant=v)), spec.variant_scenario(v))
