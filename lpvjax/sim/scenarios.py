@@ -52,7 +52,7 @@ from .builtin_scenarios import PAPER_SINUSOID as PAPER_SINUSOID
 from .builtin_scenarios import PAPER_XHAT0 as PAPER_XHAT0
 from .builtin_scenarios import RANDOM_MAGNITUDE as RANDOM_MAGNITUDE
 from .distributions import Dist, draw, number, parse_dist
-from .faults import FAULT_CODE, FAULT_TYPES, FIELDS, check_fault_arrays
+from .faults import FAULT_CODE, FAULT_TYPES, FIELDS, STEP_SLACK, check_fault_arrays
 from .rng import scenario_uniforms
 from .scenario_parts import imu_table_to_obj, parse_disturbance, parse_imu_table
 from .uncertainty import levels_to_obj, parse_plant, plant_to_obj
@@ -69,6 +69,8 @@ DISTURBANCE_ON = ("both", "sensors", "dynamics")
 #: "Step size": without disturbance, residual peaks +46 % at 0.04 s and +65 % at 0.05 s against 0.005 s;
 #: flights diverge from 0.1 s).
 MAX_DT = 0.04
+#: Most steps of a flight (``horizon / dt``): the step index is a 32-bit integer in the simulator.
+MAX_STEPS = 2**31 - 1
 INTEGRATOR_INIT = ("bumpless", "zero")
 _TOP_KEYS = {
     "name",
@@ -362,6 +364,11 @@ class Scenario:
                 "e.g. 0.01 s (the default)"
             )
         n = self.horizon / self.dt
+        if not n < MAX_STEPS:  # inf included
+            raise ConfigError(
+                f"scenario.horizon / dt = {self.horizon:g} s / {self.dt:g} s is {n:.3g} steps, above the "
+                f"{MAX_STEPS} a flight can have (its step index is a 32-bit integer); give a shorter horizon"
+            )
         if abs(n - round(n)) > 1e-9 * max(1.0, n):
             raise ConfigError(f"scenario.dt = {self.dt:g} s does not divide the horizon {self.horizon:g} s")
         if not (0 <= self.eval_start < self.horizon):
@@ -414,6 +421,13 @@ class Scenario:
             )
         if any(s < 0 for s in self.x0_spread):
             raise ConfigError("scenario.initial.x0_spread must be >= 0")
+        if self.mass_step is not None and math.ceil(self.mass_step[0] / self.dt - STEP_SLACK) >= self.n_steps:
+            # the step of lpvjax.sim.events (its first step k >= time / dt) would never come: a silent no-op
+            raise ConfigError(
+                f"scenario.disturbance.mass_step.time = {self.mass_step[0]:g} s is not before the end of the "
+                f"flight (horizon {self.horizon:g} s), so the mass never changes: give a time below the "
+                "horizon, or drop mass_step"
+            )
         names = [k for k, _ in self.reference]
         if len(set(names)) != len(names):
             raise ConfigError(f"scenario.reference has duplicates: {names}")

@@ -60,6 +60,35 @@ def test_design_without_an_array_fails_verify_and_simulate(key, design_dir, tmp_
     assert not rep.ok and rep.failed == ["layout"] and key in rep.checks[0].detail
 
 
+@pytest.fixture(scope="module")
+def imu_design_dir(tmp_path_factory):
+    """A saved design whose residuals are the IMU-driven kinematic filters (Riccati stub gains, no LMIs)."""
+    from design_stub import cached_stub, imu_design
+
+    return imu_design(base=cached_stub()).save(tmp_path_factory.mktemp("imu") / "d")
+
+
+@pytest.mark.parametrize("drop", ["kinematic_figures", "kinematic_W", "all"])
+def test_an_imu_design_without_its_kinematic_arrays_fails_verify_and_simulate(
+    drop, imu_design_dir, tmp_path, capsys
+):
+    # design.json says "imu": every kinematic_* array is required, a missing one is named (not a KeyError),
+    # and verify never passes the bank's certificates alone
+    bad = _copy_design(imu_design_dir, tmp_path)
+    with np.load(bad / "design.npz") as z:
+        gone = [k for k in z.files if k.startswith("kinematic_")] if drop == "all" else [drop]
+        arrays = {k: z[k] for k in z.files if k not in gone}
+    np.savez(bad / "design.npz", **arrays)
+    meta = json.loads((bad / "design.json").read_text())
+    del meta["design_hash"]  # the arrays were edited on purpose: the hash check is another test
+    (bad / "design.json").write_text(json.dumps(meta))
+    needle = drop if drop != "all" else "residuals is 'imu'"
+    code, _, err = run_cli(["verify", bad], capsys)
+    one_line_error(code, err, needle, "re-run 'lpvjax design")
+    code, _, err = run_cli(SIM + ["--design", bad, "--n", 2, "--out", tmp_path / "o"], capsys)
+    one_line_error(code, err, needle, "re-run 'lpvjax design")
+
+
 # ------------------------------------------------------------------ --out
 OUT_COMMANDS = {
     "simulate": SIM + ["--n", 2],
@@ -115,6 +144,87 @@ def test_out_in_a_read_only_folder_fails_before_any_work(cmd, tmp_path, capsys, 
     one_line_error(code, err, "--out", "cannot write")
 
 
+#: The commands that write an output, with what they write: a folder, or tune's thresholds file.
+WRITERS = {**OUT_COMMANDS, "tune": ["tune", "--n", 100, "--far", 0.05]}
+
+
+def _target(cmd, folder):
+    return folder / "thr.json" if cmd == "tune" else folder
+
+
+@pytest.mark.parametrize("cmd", sorted(WRITERS))
+def test_out_with_a_name_longer_than_a_file_system_allows_is_one_line(cmd, tmp_path, capsys, no_work):
+    # ENAMETOOLONG was a traceback from the writability check
+    code, _, err = run_cli(WRITERS[cmd] + ["--out", _target(cmd, tmp_path / ("a" * 300))], capsys)
+    one_line_error(code, err, "--out", "is 300 bytes, longer than the 255")
+
+
+def test_design_with_a_name_longer_than_a_file_system_allows_is_one_line(tmp_path, capsys):
+    long = tmp_path / ("d" * 300)
+    code, _, err = run_cli(["verify", long], capsys)
+    one_line_error(code, err, "File name too long", "give the folder of a design")
+    code, _, err = run_cli(SIM + ["--n", 2, "--design", long, "--out", tmp_path / "o"], capsys)
+    one_line_error(code, err, "File name too long")
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("cmd", sorted(WRITERS))
+@pytest.mark.parametrize("link", ["dangling", "loop"])
+def test_out_a_symbolic_link_that_leads_nowhere_is_one_line(cmd, link, tmp_path, capsys, no_work):
+    # a dangling link was a FileExistsError after the work, a loop an ELOOP traceback
+    out = tmp_path / "out"
+    if link == "dangling":
+        out.symlink_to(tmp_path / "missing")
+    else:
+        out.symlink_to(tmp_path / "other")
+        (tmp_path / "other").symlink_to(out)
+    code, _, err = run_cli(WRITERS[cmd] + ["--out", _target(cmd, out)], capsys)
+    one_line_error(code, err, "--out", "is a symbolic link to", "leads nowhere")
+    assert out.is_symlink() and not (tmp_path / "missing").exists()
+
+
+@pytest.mark.parametrize("cmd", sorted(OUT_COMMANDS))
+def test_out_the_file_system_root_is_refused(cmd, tmp_path, capsys, no_work):
+    for root in ("/", "/.."):
+        code, _, err = run_cli(OUT_COMMANDS[cmd] + ["--out", root], capsys)
+        one_line_error(code, err, f"--out {root}: is the root of the file system")
+    assert not os.path.exists("/.lpvjax.lock")
+
+
+@pytest.mark.parametrize("cmd", sorted(WRITERS))
+def test_out_empty_is_refused(cmd, tmp_path, capsys, no_work, monkeypatch):
+    # '' is not the current folder (nor, for sweep, the default folder)
+    monkeypatch.chdir(tmp_path)
+    code, _, err = run_cli(WRITERS[cmd] + ["--out", ""], capsys)
+    one_line_error(code, err, "--out '': give a")
+    assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("cmd, sub", [("sweep", "points"), ("sweep", "thresholds"), ("simulate", "chunks")])
+def test_a_sub_folder_that_is_a_file_or_read_only_is_refused_before_any_work(
+    cmd, sub, tmp_path, capsys, no_work, monkeypatch
+):
+    import tempfile
+
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / sub).write_text("not a folder")
+    code, _, err = run_cli(OUT_COMMANDS[cmd] + ["--out", out], capsys)
+    one_line_error(code, err, f"{out / sub} is a file, where the command writes its folder {sub}/")
+    (out / sub).unlink()
+    (out / sub).mkdir()
+    real = tempfile.mkstemp
+
+    def read_only(*a, dir=None, **k):  # root writes anywhere: a read-only sub-folder, simulated
+        if dir is not None and os.path.samefile(dir, out / sub):
+            raise OSError(30, "Read-only file system")
+        return real(*a, dir=dir, **k)
+
+    monkeypatch.setattr(tempfile, "mkstemp", read_only)
+    code, _, err = run_cli(OUT_COMMANDS[cmd] + ["--out", out], capsys)
+    one_line_error(code, err, f"cannot write in {out / sub} (Read-only file system)")
+
+
 # ------------------------------------------------------------------ option values
 @pytest.mark.parametrize(
     "extra, option",
@@ -146,6 +256,41 @@ def test_dt_above_the_stable_limit_is_refused(tmp_path, capsys, no_work):
     one_line_error(code, err, "--dt", f"{MAX_DT:g} s")
     code, _, err = run_cli(SIM + ["--n", 2, "--dt", 2 * MAX_DT, "--out", tmp_path / "o"], capsys)
     one_line_error(code, err, "--dt")
+
+
+@pytest.mark.parametrize("time", ["1e12", "8.0", "7.9999999"])
+def test_a_mass_step_at_or_after_the_horizon_is_refused(time, tmp_path, capsys, no_work):
+    # beyond 2**31 samples the step index overflowed int32 (a traceback); at or after the horizon the step
+    # never comes: both refused in one line before any work, naming the field
+    sc = tmp_path / "ms.toml"
+    sc.write_text(
+        f"horizon = 8.0\neval_start = 1.0\n[disturbance]\nmass_step = {{ time = {time}, delta = 0.2 }}\n"
+    )
+    code, _, err = run_cli(["simulate", "--scenario", sc, "--n", 2, "--out", tmp_path / "o"], capsys)
+    one_line_error(code, err, "scenario.disturbance.mass_step.time", "never changes")
+    from lpvjax.sim import Scenario
+
+    ok = Scenario.from_dict(
+        {"horizon": 8.0, "eval_start": 1.0, "disturbance": {"mass_step": {"time": 7.99, "delta": 0.2}}}
+    )
+    assert ok.mass_step == (7.99, 0.2)  # the last step of the flight still has it
+
+
+def test_a_horizon_of_more_steps_than_a_flight_can_have_is_refused(tmp_path, capsys, no_work):
+    # horizon / dt beyond 2**31 - 1 steps (an onset of 1e308 s needs such a horizon) was an OverflowError
+    # traceback, or "overflow encountered" warnings: one line before any work, with no warning
+    import warnings
+
+    spec = tmp_path / "s.toml"
+    spec.write_text(
+        "[sweep]\nn = 4\n[grid]\nmagnitude = [0.5]\nonset = [1e308]\n[scenario]\nhorizon = 1.5e308\neval_start = 1.0\n"
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        code, _, err = run_cli(SIM + ["--n", 2, "--horizon", "1e308", "--out", tmp_path / "o"], capsys)
+        one_line_error(code, err, "scenario.horizon / dt", "steps, above the 2147483647")
+        code, _, err = run_cli(["sweep", spec, "--out", tmp_path / "o"], capsys)
+        one_line_error(code, err, "s.toml:7: scenario.horizon / dt", "above the 2147483647")
 
 
 DIVERGING = """\

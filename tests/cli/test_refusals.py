@@ -195,6 +195,52 @@ _GRID = 'magnitude = [0.1, 0.3, 1.0]\nsensor = ["x", 2]'
             _GRID + "\nmagnitude_by_type = { drift = [0.05] }",
             r"\[grid\] magnitude_by_type: 'drift' is not in",
         ),  # 15
+        (
+            "onset = [10.0]\n",
+            'onset = [10.0]\nvariant = ["default", "r"]\n\n[variants.r]\nreconfigure = "REPLACE"\n',
+            r"spec.toml:\d+: \[variants.r\]: scenario.reconfigure must be one of .*got 'REPLACE'",
+        ),
+        (
+            "eval_start = 2.0",
+            'eval_start = 2.0\nstate_feedback = "true"\nreconfigure = "replace"',
+            r"spec.toml:15: scenario.reconfigure = 'replace' .* needs state_feedback = 'estimated'",
+        ),
+        (
+            "eval_start = 2.0",
+            "eval_start = 2.0\n\n[scenario.imu]\ntilt_std = -1.0",
+            r"spec.toml:16: scenario.imu.tilt_std must be",
+        ),
+        (
+            "eval_start = 2.0",
+            "eval_start = 2.0\ndisturbance = { thrust_decay = -1.0 }",
+            r"spec.toml:14: scenario.disturbance.thrust_decay must be >= 0",
+        ),
+        (
+            "eval_start = 2.0",
+            "eval_start = 2.0\n\n[scenario.disturbance]\nmass_step = { time = 1.0, delta = -2.0 }",
+            r"spec.toml:16: scenario.disturbance.mass_step.delta must be > -1",
+        ),
+        (
+            "eval_start = 2.0",
+            "eval_start = 2.0\n\n[scenario.disturbance.wind]\nmean_speed = -3.0",
+            r"spec.toml:15: scenario.disturbance.wind needs an intensity",
+        ),
+        (
+            "onset = [10.0]",
+            "onset = [2.0, 10.0]",
+            r"spec.toml:18: \[grid\] onset: onset 2.0 s is eval_start: the fault-free twins would have no",
+        ),
+        (
+            'eval_start = 2.0\n\n[grid]\nmagnitude = [0.1, 0.3, 1.0]\nsensor = ["x", 2]\nonset = [10.0]',
+            'eval_start = 0.0\n\n[grid]\nmagnitude = [0.1, 0.3, 1.0]\nsensor = ["x", 2]\nonset = [0.0]',
+            r"\[grid\] onset: onset 0.0 s is eval_start",
+        ),
+        ("seed = 3", "seed = 3\nlevel = 0.5", r"spec.toml:5: \[sweep\] level: must be in \(0.5, 1\)"),
+        (
+            "seed = 3",
+            f"seed = 3\nfault_free_n = {2**32 + 1}",
+            r"spec.toml:5: \[sweep\] fault_free_n: must be an integer in 1 \.\. 2\*\*32",
+        ),
     ],
 )
 def test_spec_refused_at_parse_time(old, new, needle):
@@ -206,6 +252,82 @@ def test_spec_refused_at_parse_time(old, new, needle):
     with pytest.raises(ConfigError, match=needle) as exc:
         sweep.parse_spec(data, text, "spec.toml")
     assert "\n" not in str(exc.value)
+
+
+def test_replace_with_a_paper_residual_design_is_refused_before_tuning(tmp_path):
+    # the supervisor replaces the isolated sensor by its IMU-driven estimate: no tuning flight with a design
+    # that has none
+    def runner(*a, **k):
+        raise AssertionError("a flight started before the error")
+
+    text = SPEC.replace(_GRID, _GRID + '\nvariant = ["r"]') + '\n[variants.r]\nreconfigure = "replace"\n'
+    with pytest.raises(
+        ConfigError, match=r"spec.toml:\d+: \[variants.r\] reconfigure = 'replace' .*design 'A'"
+    ):
+        _sweep(tmp_path / "o", _spec(text), runner=runner)
+
+
+def test_an_imu_table_no_design_reads_is_a_warning(tmp_path, recwarn):
+    # the paper's residuals read no IMU: an [imu] table does nothing in a sweep of paper designs only
+    text = SPEC.replace("eval_start = 2.0", "eval_start = 2.0\nimu = { tilt_std = 0.01 }")
+    with pytest.warns(UserWarning, match=r"imu table .* no design of this sweep has them \(A: the paper's"):
+        _sweep(tmp_path / "o", _spec(text))
+    _sweep(tmp_path / "p", _spec())  # without the table: no warning
+    assert not [w for w in recwarn if "imu table" in str(w.message)][1:]
+
+
+def test_simulate_says_an_imu_table_a_paper_design_does_not_read(design_dir, tmp_path, capsys, monkeypatch):
+    import lpvjax.sim.stream
+
+    def stop(*a, **k):
+        raise ConfigError("stopped before the flights")
+
+    monkeypatch.setattr(lpvjax.sim.stream, "simulate_to", stop)
+    sc = tmp_path / "c.toml"
+    sc.write_text("horizon = 4.0\neval_start = 1.0\n[imu]\ntilt_std = 0.01\n")
+    with pytest.warns(UserWarning, match=r"the scenario's \[imu\] table models the IMU .* table is not used"):
+        code, _, err = run_cli(
+            ["simulate", "--scenario", sc, "--design", design_dir, "--n", 2, "--out", tmp_path / "o"], capsys
+        )
+    assert code == 2 and "stopped before the flights" in err, err
+
+
+def test_fault_free_n_below_n_is_a_note():
+    with pytest.warns(
+        UserWarning, match=r"spec.toml:5: \[sweep\] fault_free_n = 8 is below n = 40: the fault"
+    ):
+        _spec(SPEC.replace("seed = 3", "seed = 3\nfault_free_n = 8"))
+
+
+def test_a_persistence_longer_than_the_evaluated_samples_is_refused(design_dir, tmp_path, capsys):
+    # 30 s flights evaluated from 2 s at dt 0.01: 2800 samples, so a persistence of 2801 can never alarm
+    text = SPEC.replace("onset = [10.0]", "onset = [10.0]\npersistence = [1, 2801]")
+    with pytest.raises(
+        ConfigError, match=r"spec.toml:19: \[grid\] persistence: 2801 exceeds the 2800 samples"
+    ):
+        _spec(text)
+    assert _spec(text.replace("2801", "2800")).grid["persistence"] == [1, 2800]
+    args = ["simulate", "--scenario", "fault-free", "--horizon", 4, "--eval-start", 1, "--n", 2]
+    code, _, err = run_cli(
+        args + ["--persistence", 301, "--design", design_dir, "--out", tmp_path / "o"], capsys
+    )
+    one_line_error(code, err, "persistence 301 exceeds the 300 samples evaluated")
+
+
+def test_sweep_dash_reads_the_spec_from_standard_input(tmp_path, capsys, no_work, monkeypatch):
+    import io
+
+    from lpvjax.evaluate.sweep.spec import load_spec
+
+    def stdin(text):
+        monkeypatch.setattr("sys.stdin", io.TextIOWrapper(io.BytesIO(text.encode())))
+
+    stdin(SPEC)
+    (tmp_path / "s.toml").write_text(SPEC)
+    assert load_spec("-").config_hash() == load_spec(tmp_path / "s.toml").config_hash()
+    stdin(SPEC.replace("\nn = 40\n", "\nn = 0\n"))
+    code, _, err = run_cli(["sweep", "-", "--out", tmp_path / "o"], capsys)
+    one_line_error(code, err, "<stdin>:3: [sweep] n: must be an integer in 1")
 
 
 def test_sweep_name_cannot_leave_the_output_folder(tmp_path, capsys, no_work, monkeypatch):
@@ -562,6 +684,26 @@ def test_compare_csv_folders_same_seeds_and_two_runs(tmp_path, capsys):
     one_line_error(code, err, "A has seed 0 but B seed 1")
     code, _, err = run_cli(["compare", a, a], capsys)
     one_line_error(code, err, "A and B are the same folder")
+
+
+def test_a_full_disk_while_writing_is_one_line_and_leaves_the_files_intact(tmp_path, capsys, monkeypatch):
+    # ENOSPC while writing was a traceback; the file is written beside its place, so nothing half-written stays
+    a = _simulate_folder(tmp_path / "a", 0, "csv")
+    b = _simulate_folder(tmp_path / "b", 0, "csv")
+    csv = tmp_path / "t.csv"
+    csv.write_text("the previous table")
+
+    def full(fd):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr("os.fsync", full)
+    code, _, err = run_cli(["compare", a, b, "--csv", csv, "--force"], capsys)
+    one_line_error(code, err, "No space left on device", "intact", "re-run the same command")
+    assert csv.read_text() == "the previous table" and sorted(p.name for p in tmp_path.iterdir()) == [
+        "a",
+        "b",
+        "t.csv",
+    ]
 
 
 def test_a_second_sweep_into_a_folder_in_use_is_refused(tmp_path, capsys, no_work):

@@ -12,7 +12,9 @@ import dataclasses
 import itertools
 import math
 import re
+import sys
 import tomllib
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -22,7 +24,8 @@ from ...choices import Correction, Detector, Dtype, FaultType, Reconfigure, Rule
 from ...errors import ConfigError
 from ...io import config_hash, read_config_text
 from ...sim import DEFAULT_SCALES, FAULT_TYPES
-from ..decisions.points import SWEEP_DTYPE, Point, fault_free_twin
+from ...sim.faults import onset_step
+from ..decisions.points import SWEEP_DTYPE, Point, fault_free, fault_free_twin, point_scenario
 from ..decisions.rules import RULES
 from ..decisions.thresholds import CORRECTIONS
 from .default_text import DEFAULT_SPEC_TEXT
@@ -300,7 +303,52 @@ def parse_spec(data: dict, text: str = "", source: str = "<spec>") -> SweepSpec:
     check_fault_grid(gr, fa, loc.err)
     kw |= _variant_options(data, gr, th, loc)
     kw["grid"] = dict(gr)
-    return SweepSpec(**kw, source=source, text=text)
+    spec = SweepSpec(**kw, source=source, text=text)
+    _check_scenarios(spec, loc)
+    return spec
+
+
+def _check_scenarios(spec: SweepSpec, loc: _Locator) -> None:
+    """The scenario of every variant the sweep flies (the grid's and the tuning's) is one the simulator takes:
+    its values (``reconfigure``, ``state_feedback``, the ``imu``, ``disturbance`` and ``plant`` tables, ...)
+    are checked now, with the line of the key at fault, instead of when the first point or the tuning builds
+    it."""
+    tuned_on = [spec.tune_variant] if spec.tune_variant is not None else []
+    used = dict.fromkeys([*spec.grid.get("variant", ["default"]), *tuned_on])
+    for v in used:
+        try:
+            sc = point_scenario(fault_free(Point(variant=v)), spec.variant_scenario(v))
+        except ConfigError as exc:
+            msg = " ".join(str(exc).split())
+            m = re.match(r"scenario((?:\.[A-Za-z0-9_]+)+)", msg)
+            parts = m.group(1).split(".")[1:] if m else []
+            variant = v != "default" and bool(parts) and parts[0] in spec.variants.get(v, {})
+            ln = _key_line(loc.lines, f"variants.{v}" if variant else "scenario", parts)
+            what = f"[variants.{v}]: " if variant else ""  # the message names scenario.<key>
+            where = f"{loc.source}:{ln}" if ln else loc.source
+            raise ConfigError(f"{where}: {what}{msg}") from None
+        n_eval = sc.n_steps - int(onset_step(sc.eval_start, sc.dt, sc.n_steps))  # as the simulator counts
+        longest = max((int(k) for k in spec.grid.get("persistence", [1])), default=1)
+        if longest > n_eval:
+            raise loc.err(
+                "grid",
+                "persistence",
+                f"{longest} exceeds the {n_eval} samples evaluated{'' if v == 'default' else f' in variant {v}'} "
+                f"(eval_start {sc.eval_start:g} s to horizon {sc.horizon:g} s at dt {sc.dt:g} s): no alarm "
+                "could be raised",
+            )
+
+
+def _key_line(lines: dict[tuple[str, str], int], table: str, parts: list[str]) -> int | None:
+    """The line of the key ``table.parts[0].parts[1]...``, written as a key of a (sub-)table or as a table of
+    its own; else of the deepest table above it that is written."""
+    for k in range(len(parts), 0, -1):
+        head, key = ".".join([table, *parts[: k - 1]]), parts[k - 1]
+        ln = lines.get((head, key)) or lines.get((f"{head}.{key}", ""))
+        if ln:
+            return ln
+    up, _, name = table.rpartition(".")
+    return lines.get((table, "")) or lines.get((up, name))
 
 
 def _check_tables(data: dict, loc: _Locator) -> tuple[NamedDesign, ...]:
@@ -379,9 +427,21 @@ def _sweep_options(sw: dict, loc: _Locator) -> dict[str, Any]:
     for k in ("n", "fault_free_n"):
         if kw.get(k, 1) < 1:
             raise err("sweep", k, f"must be >= 1, got {kw[k]}")
-    for k in ("level", "detection_target"):
-        if k in kw and not 0 < float(kw[k]) < 1:
-            raise err("sweep", k, f"must be in (0, 1), got {kw[k]}")
+    if kw.get("fault_free_n", math.inf) < kw.get("n", SweepSpec.n):  # valid, but rarely what is meant
+        warnings.warn(
+            f"{loc.where('sweep', 'fault_free_n')}: [sweep] fault_free_n = {kw['fault_free_n']} is below n = "
+            f"{kw.get('n', SweepSpec.n)}: the fault-free points fly fewer flights than the faulty ones, so their "
+            "false-alarm rates are the less certain (fault_free_n is there to fly more)",
+            stacklevel=4,
+        )
+    if "detection_target" in kw and not 0 < float(kw["detection_target"]) < 1:
+        raise err("sweep", "detection_target", f"must be in (0, 1), got {kw['detection_target']}")
+    if "level" in kw and not 0.5 < float(kw["level"]) < 1:
+        raise err(
+            "sweep",
+            "level",
+            f"must be in (0.5, 1) (the claims' one-sided bounds are at this level), got {kw['level']}",
+        )
     if kw.get("method", "wilson") not in ("wilson", "clopper-pearson"):
         raise err("sweep", "method", f"use 'wilson' or 'clopper-pearson', got {kw['method']!r}")
     if "window" in kw and not (kw["window"] >= 0 and math.isfinite(kw["window"])):
@@ -509,6 +569,14 @@ def _check_grid(gr: dict, sc: dict, loc: _Locator) -> None:
         bad = [o for o in gr["onset"] if not (onset <= o < hz)]
         if bad:
             raise err("grid", "onset", f"onset {bad[0]} s is outside [eval_start = {onset}, horizon = {hz})")
+        if onset in gr["onset"]:
+            raise err(
+                "grid",
+                "onset",
+                f"onset {onset} s is eval_start: the fault-free twins would have no pre-onset window (no "
+                "false-alarm rate), and every alarm of a faulty flight, a start-up transient's too, would count "
+                "as a detection; give onsets after eval_start",
+            )
 
 
 def _variant_options(data: dict, gr: dict, th: dict, loc: _Locator) -> dict[str, Any]:
@@ -539,10 +607,11 @@ def _variant_options(data: dict, gr: dict, th: dict, loc: _Locator) -> dict[str,
 
 
 def load_spec(path: str | Path) -> SweepSpec:
-    """Read and validate a TOML sweep spec."""
-    path = Path(path)
+    """Read and validate a TOML sweep spec (``"-"``: from standard input, named ``<stdin>``)."""
+    stdin = str(path) == "-"
+    path = Path("<stdin>") if stdin else Path(path)
     try:
-        text = read_config_text(path, "spec file")
+        text = read_config_text(path, "spec file", stream=sys.stdin.buffer if stdin else None)
     except FileNotFoundError:
         raise ConfigError(f"spec file {path} not found") from None
     except OSError as exc:

@@ -9,9 +9,10 @@ from __future__ import annotations
 
 import math
 import re
+import warnings
 from collections.abc import Callable
 
-from ...choices import FaultType
+from ...choices import FaultType, Reconfigure, Residuals
 from ...choices import values as choice_values
 from ...errors import ConfigError
 from ...limits import MAX_REALIZATIONS, MAX_SEED, N_REASON, SEED_OFFSET, SEED_REASON
@@ -23,6 +24,7 @@ __all__ = [
     "check_scenario_times",
     "check_distinct",
     "check_tune_n",
+    "check_scenario_designs",
     "NAME_PATTERN",
 ]
 
@@ -33,9 +35,14 @@ NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}")
 
 
 def check_counts_and_seeds(sw: dict, th: dict, err: Err) -> None:
-    """``[sweep] n``, ``[thresholds] tune_n / validate_n`` at most 2**32; ``[sweep] seed`` and
+    """``[sweep] n / fault_free_n``, ``[thresholds] tune_n / validate_n`` at most 2**32; ``[sweep] seed`` and
     ``[thresholds] tune_seed`` in 0 .. 2**62 - 1 (the sweep tunes on ``seed + 1000003`` unless ``tune_seed``)."""
-    for table, key, low in (("sweep", "n", 1), ("thresholds", "tune_n", 1), ("thresholds", "validate_n", 0)):
+    for table, key, low in (
+        ("sweep", "n", 1),
+        ("sweep", "fault_free_n", 1),
+        ("thresholds", "tune_n", 1),
+        ("thresholds", "validate_n", 0),
+    ):
         v = (sw if table == "sweep" else th).get(key)
         if v is not None and not low <= v <= MAX_REALIZATIONS:
             raise err(table, key, f"must be an integer in {low} .. 2**32 ({N_REASON}), got {v}")
@@ -173,3 +180,41 @@ def check_tune_n(spec, p: int) -> None:
         )
         where = f"{spec.source}:{ln}" if ln else spec.source
         raise ConfigError(f"{where}: [thresholds] tune_n: {str(exc).removeprefix('n: ')}") from None
+
+
+def check_scenario_designs(spec, designs: dict) -> None:
+    """The scenarios flown against the designs, before any tuning flight.
+
+    A variant flown with ``reconfigure = "replace"`` needs designs whose residuals are ``"imu"`` (the isolated
+    sensor is replaced by its IMU-driven estimate): refused, naming the variant and the design, not when the
+    first such point is simulated.  An ``imu`` table models the IMU the kinematic residuals read: when no
+    design of the sweep has them, it is not used, which a warning says (shown with ``--quiet`` too).
+    """
+    paper = [name for name, d in designs.items() if getattr(d, "residuals", Residuals.PAPER) != Residuals.IMU]
+    flown = dict.fromkeys(spec.grid.get("variant", ["default"]))
+    if paper and len(paper) == len(designs) and any("imu" in spec.variant_scenario(v) for v in flown):
+        warnings.warn(
+            "the scenario's imu table models the IMU that IMU-driven residuals read; no design of this sweep "
+            f"has them ({', '.join(paper)}: the paper's residuals), so the table is not used",
+            stacklevel=3,
+        )
+    for v in flown:
+        if spec.variant_scenario(v).get("reconfigure") != Reconfigure.REPLACE:
+            continue
+        if paper:
+            table = "[scenario]" if "reconfigure" not in spec.variants.get(v, {}) else f"[variants.{v}]"
+            ln = next(
+                (
+                    i
+                    for i, line in enumerate(spec.text.splitlines(), 1)
+                    if re.match(r"\s*reconfigure\s*=\s*[\"']replace[\"']", line)
+                ),
+                None,
+            )
+            where = f"{spec.source}:{ln}" if ln else spec.source
+            raise ConfigError(
+                f"{where}: {table} reconfigure = 'replace' replaces the isolated sensor by its IMU-driven "
+                f"estimate: it needs designs with residuals 'imu'; design {paper[0]!r} has the paper's "
+                "residuals: give an IMU design ('lpvjax design --residuals imu') or use reconfigure "
+                "'accommodate' or 'bank'"
+            )
