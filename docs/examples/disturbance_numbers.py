@@ -1,7 +1,7 @@
 """The numbers of docs/disturbances.md: MIL-F-8785C presets at 10 m and the rotor-drag accelerations they give.
 
 Run: ``python docs/examples/disturbance_numbers.py`` (a few seconds).  A hovering vehicle (ground velocity 0,
-level) in the wind of :mod:`lpvjax.sim.blocks.wind`, drag of :mod:`lpvjax.sim.aero`, 2000 flights of 60 s at
+level) in the wind of :mod:`lpvjax.sim.blocks.wind`, drag of :mod:`lpvjax.sim.blocks.plant`, 2000 flights of 60 s at
 dt = 0.05 s with a stationary start, direction uniform in [0, 360) deg.
 """
 
@@ -15,8 +15,8 @@ from lpvjax.runtime import configure
 
 configure(x64=True)
 
-from lpvjax.sim.aero import drag_acceleration  # noqa: E402
 from lpvjax.sim.blocks import wind as dryden  # noqa: E402  (the Dryden model lives in the wind block)
+from lpvjax.sim.blocks.plant import drag_acceleration  # noqa: E402
 from lpvjax.sim.blocks.wind import parse_wind, wind_params  # noqa: E402
 
 N, T, DT = 2000, 60.0, 0.05

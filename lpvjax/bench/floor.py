@@ -1,7 +1,7 @@
 """The speed floor of the simulator step: the bare plant-plus-products loop of a prepared design's own sizes.
 
 The floor is what every closed-loop step must do at least: one RK4 step of the realization's Eq. 3
-(:func:`lpvjax.sim.plant.plant_step`), the input rotation of Eq. 9 (:func:`lpvjax.design.lpv.to_physical_input`)
+(:func:`lpvjax.sim.blocks.plant.plant_step`), the input rotation of Eq. 9 (:func:`lpvjax.design.lpv.to_physical_input`)
 and the design's three products, with the matrices of the prepared :class:`~lpvjax.sim.prepare.SimDesign`
 (so of its sizes):
 
@@ -33,9 +33,9 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from ..choices import Layout
 from ..design.lpv import to_physical_input
+from ..sim.blocks.plant import plant_step
 from ..sim.driver import pad_batch, realization_inputs
 from ..sim.plan import Plan
-from ..sim.plant import plant_step
 from ..sim.step import SCAN_UNROLL, RealInputs, init_state
 
 __all__ = ["floor_one", "floor_batch", "compile_floor", "best_times", "FloorTiming", "time_floor"]
@@ -52,8 +52,8 @@ def floor_one(cfg, D, x0, s0, eps0, plant, ws):
         The prepared design (its ``M1``, ``M2``, ``Mt``, ``Mi``, ``u_eq``); fused layout.
     x0, s0, eps0 : arrays (12,), (n_obs,), (t,)
         Initial plant state, observer states and integrator (the step's, :func:`lpvjax.sim.step.init_state`).
-    plant : array (8,)
-        The realization's plant parameters.
+    plant : PlantParams
+        The realization's plant parameters (:class:`lpvjax.sim.blocks.plant.PlantParams`).
     ws : array (K, t)
         Reference at every sample.
     """

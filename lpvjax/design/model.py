@@ -79,7 +79,7 @@ def rk4_step(x, u, dt, params: QuadrotorParams = QuadrotorParams(), extra=None, 
 
     ``u`` and ``extra`` (an additive constant, e.g. ``R d``) are held over
     the step (zero-order hold, as a digital controller applies them).  ``rhs`` defaults to Eq. 3
-    (:func:`dynamics`); the simulator passes its realization's plant (:mod:`lpvjax.sim.plant`).
+    (:func:`dynamics`); the simulator passes its realization's plant (:mod:`lpvjax.sim.blocks.plant`).
     """
 
     def f(z):

@@ -34,6 +34,7 @@ from ..runtime import resolve_devices
 from .assemble import assemble
 from .blocks import TRACES, select
 from .blocks.detector import check_calibration
+from .blocks.plant import PlantParams
 from .blocks.wind import wind_params
 from .cache import COMPILE_CACHE, CompileCache
 from .chunks import open_store, read_chunk
@@ -247,7 +248,7 @@ def realization_inputs(plan: Plan, start: int, count: int) -> tuple[RealInputs, 
         faults=fp,
         k_split=k_split.astype(np.int32),
         x0=drawn["x0"].astype(np.dtype(cfg.dtype)),
-        plant=drawn["plant"].astype(np.dtype(cfg.dtype)),
+        plant=PlantParams.from_table(drawn["plant"].astype(np.dtype(cfg.dtype))),
         key_w=keys(WALK),
         key_g=keys(GUST),
         key_t=key_t,

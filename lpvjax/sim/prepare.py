@@ -83,7 +83,7 @@ class StepConfig:
     gust: bool = False  # Gauss-Markov wind gust on (its coefficients are traced)
     wind: bool = False  # Dryden wind through rotor drag on (per-realization traced parameters)
     residuals: str = "paper"  # residual generator: the paper's GOS bank, or "imu" (blocks.kinematic)
-    events: bool = False  # thrust decay / mass step on (lpvjax.sim.events; traced parameters)
+    events: bool = False  # thrust decay / mass step on (lpvjax.sim.blocks.plant; traced parameters)
     detectors: tuple[
         int, ...
     ] = ()  # several detectors in one flight (codes; lpvjax.sim.multi), () one traced

@@ -32,7 +32,6 @@ from ..design.directions import fault_directions
 from ..design.model import QuadrotorParams
 from ..errors import ConfigError
 from . import reference_kinematic as np_kin
-from .aero import DragCoefficients
 from .blocks import (
     Signals,
     blocks_for,
@@ -53,6 +52,7 @@ from .blocks import (
     wind,
     yaw_observer,
 )
+from .blocks.plant import DragCoefficients, PlantParams
 from .blocks.wind import DrydenParams, reference_sequence, turbulence_normals, wind_params
 from .faults import NONE
 from .reference_eqs import (
@@ -162,7 +162,9 @@ def _setup(
         cusum_drift=cusum_drift,
     )
     c.prm = QuadrotorParams(**meta["config"]["params"])
-    c.pv = draw_plant(scenario.plant, c.prm, seed, index, 1)[0]  # the realization's plant
+    c.pv = PlantParams.from_table(
+        draw_plant(scenario.plant, c.prm, seed, index, 1)[0]
+    )  # the realization's plant
     c.coords = meta.get("coordinates", "heading")
     sensors = list(meta["sensors"])
     c.sidx = [int(i) for i in A["sensor_idx"]]
@@ -616,7 +618,7 @@ def _np_result(c, st, ev, tr) -> dict[str, Any]:
                 "online_correction": st.corr.copy(),
             }
         )
-    res["plant"] = c.pv
+    res["plant"] = np.asarray(c.pv, float)  # the draw's columns (PLANT_FIELDS order)
     res["track_peak_pre"] = nan(ev.tpk_pre)
     res["track_peak_post"] = nan(ev.tpk_post)
     if tr is not None:

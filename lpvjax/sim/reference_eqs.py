@@ -11,7 +11,7 @@ import math
 import numpy as np
 
 from ..choices import Coordinates
-from .aero import drag_acceleration_np
+from .blocks.plant import PlantParams, drag_acceleration_np
 from .faults import BIAS, DRIFT, GAIN, INTERMITTENT, NONE, SINUSOID, STEP_SLACK, STUCK
 
 __all__ = [
@@ -55,23 +55,25 @@ def np_dynamics(x: np.ndarray, u: np.ndarray, prm) -> np.ndarray:
 
 
 class _Prm:
-    """Table 1 attributes of one realization's plant vector (mass, Ix, Iy, Iz, arm, ...)."""
+    """Table 1 attributes of one realization's plant (mass, Ix, Iy, Iz, arm) and gravity."""
 
-    def __init__(self, pv: np.ndarray, g: float) -> None:
-        self.mass, self.Ix, self.Iy, self.Iz, self.arm = (float(v) for v in pv[:5])
+    def __init__(self, pv: PlantParams, g: float) -> None:
+        self.mass, self.Ix, self.Iy, self.Iz, self.arm = (
+            float(v) for v in (pv.mass, pv.Ix, pv.Iy, pv.Iz, pv.arm)
+        )
         self.g = g
 
 
-def np_plant(x: np.ndarray, u: np.ndarray, pv: np.ndarray, g: float, wind=None, rotor=None) -> np.ndarray:
+def np_plant(x: np.ndarray, u: np.ndarray, pv: PlantParams, g: float, wind=None, rotor=None) -> np.ndarray:
     """The realization's plant: Eq. 3 with its parameters, thrust/torque coefficients and linear drag; with a
     ``wind`` the linear drag on the airspeed and the rotor drag (docs/disturbances.md)."""
-    ue = np.asarray(u, float) * np.array([pv[5], pv[5], pv[5], pv[6]])
+    ue = np.asarray(u, float) * np.array([pv.k_thrust, pv.k_thrust, pv.k_thrust, pv.k_torque])
     dx = np_dynamics(x, ue, _Prm(pv, g))
     if wind is None:
-        dx[6:9] -= pv[7] / pv[0] * x[6:9]
+        dx[6:9] -= pv.drag / pv.mass * x[6:9]
     else:
         assert rotor is not None, "a wind needs the rotor drag coefficients"
-        dx[6:9] -= pv[7] / pv[0] * (x[6:9] - wind)
+        dx[6:9] -= pv.drag / pv.mass * (x[6:9] - wind)
         dx[6:9] += drag_acceleration_np(x[6:9], wind, x[3:6], rotor)
     return dx
 

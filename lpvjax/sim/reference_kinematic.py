@@ -1,5 +1,5 @@
 """NumPy reference of the IMU and the kinematic residual generator (:mod:`lpvjax.sim.blocks.imu`,
-:mod:`lpvjax.sim.blocks.kinematic`), and of the plant events (:mod:`lpvjax.sim.events`), for
+:mod:`lpvjax.sim.blocks.kinematic`), and of the plant events (:mod:`lpvjax.sim.blocks.plant`), for
 :func:`lpvjax.sim.reference.reference_run`.
 
 Written again from the equations with loops over the members (not the flattened matrices of
@@ -16,10 +16,8 @@ import numpy as np
 
 from ..choices import Residuals
 from ..design import kinematic as kin
-from .aero import rotation_np
 from .blocks.imu import imu_normals, imu_params, parse_imu_table, specific_force_np, tilt_normals
-from .events import event_params, mass_factor_np, thrust_factor_np
-from .uncertainty import PLANT_FIELDS
+from .blocks.plant import PlantParams, event_params, mass_factor_np, rotation_np, thrust_factor_np
 
 __all__ = ["setup", "plant_at", "init", "residuals", "update"]
 
@@ -62,14 +60,15 @@ def setup(c: SimpleNamespace, design, scenario, seed: int, index: int) -> None:
         c.kin.bias_at = [axes[0], axes[1], axes[2]]
 
 
-def plant_at(c: SimpleNamespace, k: int) -> np.ndarray:
-    """The realization's plant vector at sample ``k`` (mass step, thrust decay)."""
+def plant_at(c: SimpleNamespace, k: int) -> PlantParams:
+    """The realization's plant at sample ``k`` (mass step, thrust decay)."""
     if c.events is None:
         return c.pv
-    pv = np.array(c.pv, float)
-    pv[PLANT_FIELDS.index("mass")] *= mass_factor_np(k, c.events)
-    pv[PLANT_FIELDS.index("k_thrust")] *= thrust_factor_np(k * c.dt, c.events)
-    return pv
+    pv = c.pv
+    return pv._replace(
+        mass=pv.mass * mass_factor_np(k, c.events),
+        k_thrust=pv.k_thrust * thrust_factor_np(k * c.dt, c.events),
+    )
 
 
 def init(c: SimpleNamespace, st: SimpleNamespace, y0: np.ndarray, xhat0: np.ndarray) -> None:

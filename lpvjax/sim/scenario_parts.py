@@ -2,7 +2,7 @@
 
 ``[disturbance]`` keys: ``amplitude``, ``on``, ``hold_steps``, ``noise_std``, ``walk_std``
 (:mod:`lpvjax.sim.uncertainty`), ``gust``, ``wind`` (:mod:`lpvjax.sim.blocks.wind`), ``thrust_decay`` and ``mass_step``
-(:mod:`lpvjax.sim.events`).
+(:mod:`lpvjax.sim.blocks.plant`).
 
 ``[imu]`` (read only by a design with ``residuals = "imu"``; without the table such a design flies the
 ``px4_sitl`` preset): the figures of :func:`lpvjax.sim.blocks.imu.parse_imu` plus the attitude-estimate error the
@@ -22,9 +22,9 @@ from typing import Any
 
 from ..errors import ConfigError
 from .blocks.imu import TILT_DEFAULT, imu_table_to_obj, parse_imu_table
+from .blocks.plant import parse_mass_step, parse_thrust_decay
 from .blocks.wind import parse_wind
 from .distributions import number
-from .events import parse_mass_step, parse_thrust_decay
 from .uncertainty import parse_gust, parse_levels
 
 __all__ = ["DISTURBANCE_KEYS", "TILT_DEFAULT", "parse_disturbance", "parse_imu_table", "imu_table_to_obj"]

@@ -203,8 +203,10 @@ class Scenario:
     gust_tau: float = 1.0
     wind: WindSpec | None = None  # Dryden turbulence + mean wind through rotor drag (lpvjax.sim.blocks.wind)
     plant: tuple = ()
-    thrust_decay: float = 0.0  # 1/s, battery sag (lpvjax.sim.events)
-    mass_step: tuple[float, float] | None = None  # (time s, relative change), payload (lpvjax.sim.events)
+    thrust_decay: float = 0.0  # 1/s, battery sag (lpvjax.sim.blocks.plant)
+    mass_step: tuple[float, float] | None = (
+        None  # (time s, relative change), payload (lpvjax.sim.blocks.plant)
+    )
     imu: tuple | None = None  # [imu] table of a design with residuals "imu" (lpvjax.sim.scenario_parts)
     tables: tuple = ()  # (TABLE, parsed items) of the blocks' own tables present (lpvjax.sim.blocks.TABLES)
 

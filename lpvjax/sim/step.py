@@ -86,12 +86,12 @@ class RealInputs(NamedTuple):
     faults: FaultParams
     k_split: Any  # () int32: first sample of the "post" window (earliest onset or split time)
     x0: Any  # (12,)
-    plant: Any = None  # (8,) the realization's plant parameters (lpvjax.sim.uncertainty.PLANT_FIELDS)
+    plant: Any = None  # lpvjax.sim.blocks.plant.PlantParams of the realization (traced; a scalar per field)
     key_w: Any = None  # (2,) uint32, random-walk sensor error stream
     key_g: Any = None  # (2,) uint32, gust stream
     key_t: Any = None  # (2,) uint32, turbulence stream (lpvjax.sim.rng.TURBULENCE)
     wind: Any = None  # lpvjax.sim.blocks.wind.DrydenParams of the realization's wind (traced)
-    rotor: Any = None  # lpvjax.sim.aero.DragCoefficients of the realization (traced)
+    rotor: Any = None  # lpvjax.sim.blocks.plant.DragCoefficients of the realization (traced)
     key_i: Any = None  # (2,) uint32, IMU stream (lpvjax.sim.rng.IMU)
     key_a: Any = None  # (2,) uint32, attitude-estimate error stream (lpvjax.sim.rng.TILT)
     keys: Any = None  # {block NAME: (2,) uint32 key of the stream the block declares (STREAM)}

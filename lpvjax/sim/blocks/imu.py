@@ -1,7 +1,7 @@
 """IMU measurement model: accelerometer specific force and gyro rates with white noise and random-walk bias.
 
 Truth, in the conventions of :mod:`lpvjax.design.model` (world frame ``z`` down, gravity ``+g e3``; ``R`` the
-body-to-world rotation of :func:`lpvjax.sim.aero.rotation`; the state's ``[u0, v0, w0]`` the world velocity,
+body-to-world rotation of :func:`lpvjax.sim.blocks.plant.rotation`; the state's ``[u0, v0, w0]`` the world velocity,
 ``[p, q, r]`` the body rates)::
 
     specific force   f_b = R^T (a - g e3),   a = d/dt [u0, v0, w0]   (world acceleration, m/s^2)
@@ -67,11 +67,11 @@ from numpy.typing import DTypeLike
 from ...choices import Residuals
 from ...errors import ConfigError
 from .. import threefry
-from ..aero import rotation, rotation_np
 from ..prepare import StepConfig
 from ..rng import IMU, TILT, draw_noise, realization_keys
 from ..uncertainty import gust_coefficients
 from .base import Ctx, Signals, Stage
+from .plant import rotation, rotation_np
 
 __all__ = [
     "NAME",

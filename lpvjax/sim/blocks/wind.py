@@ -53,7 +53,7 @@ Layout (every key optional except one of ``preset``, ``w20``, ``sigma``)::
              mean_speed = { uniform = [0.0, 5.0] },  # m/s, mean wind per flight (default 0)
              direction = { uniform = [0, 360] },     # deg, heading the mean wind blows toward, +x toward +y
              min_speed = 1.0,                        # m/s, floor of the frozen-turbulence advection speed
-             drag_xy = 0.15, drag_z = 0.15,          # 1/s, rotor drag per unit mass (lpvjax.sim.aero)
+             drag_xy = 0.15, drag_z = 0.15,          # 1/s, rotor drag per unit mass (lpvjax.sim.blocks.plant)
              drag_quad = 0.0 }                       # 1/m, bluff-body rho C_d A / (2 m)
 
 ``w20 = 20.0`` (kt) replaces the preset; ``sigma = 1.2`` or ``[su, sv, sw]`` (m/s) and ``length = 50.0`` or
@@ -92,10 +92,10 @@ import numpy as np
 
 from ...errors import ConfigError
 from .. import threefry
-from ..aero import DragCoefficients
 from ..prepare import StepConfig
 from ..rng import TURBULENCE, WIND_DRAW, draw_noise, realization_keys, scenario_uniforms
 from .base import Ctx, Signals, Stage
+from .plant import DragCoefficients
 
 __all__ = [
     "NAME",
