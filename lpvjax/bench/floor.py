@@ -1,9 +1,9 @@
 """The speed floor of the simulator step: the bare plant-plus-products loop of a prepared design's own sizes.
 
 The floor is what every closed-loop step must do at least: one RK4 step of the realization's Eq. 3
-(:func:`lpvjax.sim.blocks.plant.plant_step`), the input rotation of Eq. 9 (:func:`lpvjax.design.lpv.to_physical_input`)
-and the design's three products, with the matrices of the prepared :class:`~lpvjax.sim.prepare.SimDesign`
-(so of its sizes):
+(:func:`lpvjax.sim.blocks.plant.plant_step`), the input rotation of Eq. 9
+(:func:`lpvjax.design.lpv.to_physical_input`) and the design's three products, with the matrices of the prepared
+:class:`~lpvjax.sim.prepare.SimDesign` (so of its sizes):
 
 * ``[s; eps; y] @ M1``: every vertex's controller output and every residual vector (Eq. 9, 34);
 * ``[s; mu~; y] @ M2``: every vertex's observer derivative (Eq. 6, 34), blended with equal weights when the

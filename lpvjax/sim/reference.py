@@ -162,9 +162,8 @@ def _setup(
         cusum_drift=cusum_drift,
     )
     c.prm = QuadrotorParams(**meta["config"]["params"])
-    c.pv = PlantParams.from_table(
-        draw_plant(scenario.plant, c.prm, seed, index, 1)[0]
-    )  # the realization's plant
+    row = draw_plant(scenario.plant, c.prm, seed, index, 1)[0]
+    c.pv = PlantParams.from_table(row)  # the realization's plant
     c.coords = meta.get("coordinates", "heading")
     sensors = list(meta["sensors"])
     c.sidx = [int(i) for i in A["sensor_idx"]]

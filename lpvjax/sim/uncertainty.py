@@ -55,7 +55,8 @@ __all__ = [
     "gust_coefficients",
 ]
 
-#: Per-realization plant parameters, in the order of the simulator's ``plant`` vector.
+#: Per-realization plant parameters: the columns of :func:`draw_plant`'s table, in order (the fields of
+#: :class:`lpvjax.sim.blocks.plant.PlantParams`).
 PLANT_FIELDS = ("mass", "Ix", "Iy", "Iz", "arm", "k_thrust", "k_torque", "drag")
 #: Nominal values of the fields Table 1 does not have.
 PLANT_NOMINAL_EXTRA = {"k_thrust": 1.0, "k_torque": 1.0, "drag": 0.0}
@@ -153,7 +154,7 @@ def plant_to_obj(plant: tuple) -> dict[str, Any]:
 
 
 def nominal_plant(params) -> np.ndarray:
-    """The nominal plant vector (:data:`PLANT_FIELDS` order) of the design's Table 1 parameters."""
+    """The nominal plant row (:data:`PLANT_FIELDS` order) of the design's Table 1 parameters."""
     vals = {
         "mass": params.mass,
         "Ix": params.Ix,
@@ -166,7 +167,8 @@ def nominal_plant(params) -> np.ndarray:
 
 
 def draw_plant(plant: tuple, params, seed: int, start: int, n: int) -> np.ndarray:
-    """Plant vectors ``(n, 8)`` of realizations ``start .. start+n-1`` (stream :data:`PLANT` of each).
+    """Plant rows ``(n, 8)`` (:data:`PLANT_FIELDS` columns) of realizations ``start .. start+n-1`` (stream
+    :data:`PLANT` of each).
 
     Fields the scenario does not list are nominal (Table 1, :data:`PLANT_NOMINAL_EXTRA`).
     """
@@ -175,8 +177,11 @@ def draw_plant(plant: tuple, params, seed: int, start: int, n: int) -> np.ndarra
     if not plant or n == 0:
         return out
     u = np.clip(scenario_uniforms(seed, start, n, len(PLANT_FIELDS), stream=PLANT), 1e-300, 1.0 - 1e-16)
-    for name, (kind, a, b) in plant:
-        j = PLANT_FIELDS.index(name)
+    spec = dict(plant)
+    for j, name in enumerate(PLANT_FIELDS):  # column j of the table and of the uniforms
+        if name not in spec:
+            continue
+        kind, a, b = spec[name]
         uj = u[:, j]
         if kind == "fixed":
             v = np.full(n, a)

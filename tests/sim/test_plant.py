@@ -73,7 +73,7 @@ def test_plant_parameters_are_the_draws_named_columns():
 
 
 def test_batched_plant_parameters_vmap_to_the_per_realization_steps():
-    # three realizations' named fields, (3,) each, through the vmapped step: each realization's scalars, in a wind
+    # three realizations' named fields, (3,) each, through the vmapped step, in a wind: each gets its scalars
     table = nominal_plant(P)[None, :] * np.array([[1.0], [1.1], [0.9]])
     batched = PlantParams.from_table(table)._replace(drag=np.array([0.0, 0.1, 0.2]))
     wind, rotor = np.array([2.0, -1.0, 0.3]), DragCoefficients(xy=0.3, z=0.1, quad=0.01)

@@ -1,4 +1,4 @@
-"""The plant: one RK4 step of the realization's Eq. 3 with its parameters, rotor drag and events, inputs held.
+"""The plant: one RK4 step of the realization's Eq. 3 (its parameters, rotor drag, events), inputs held.
 
 ``x_{k+1} = RK4(x_k, u_k, R d_k + sum of the disturbance models' accelerations)`` (``R = e1``: the paper's
 ``d`` on the dynamics, :mod:`.disturbance`; the gust, :mod:`.gust`; the rotor drag on the airspeed in the wind of
