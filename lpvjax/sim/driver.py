@@ -34,6 +34,7 @@ from ..runtime import resolve_devices
 from .assemble import assemble
 from .blocks import TRACES, select
 from .blocks.detector import check_calibration
+from .blocks.kinematic import kinematic_design
 from .blocks.plant import PlantParams
 from .blocks.wind import wind_params
 from .cache import COMPILE_CACHE, CompileCache
@@ -47,7 +48,6 @@ from .prepare import (
     as_design,
     design_hash,
     design_residuals,
-    kinematic_design,
     prepare_design,
 )
 from .results import SimResult
@@ -399,7 +399,7 @@ def simulate(
     Parameters
     ----------
     design : Design
-        Loaded or synthesized design (``.arrays``, ``.meta``, ``.hash``).
+        Loaded or synthesized design (its typed parts, ``.meta``, ``.hash``).
     scenario : Scenario or str
         A :class:`~lpvjax.sim.scenarios.Scenario`, a built-in name or a TOML path.
     options : SimOptions, optional

@@ -152,6 +152,12 @@ def test_sweep_outputs_and_resume_after_interrupt(tmp_path):
     assert "0.1 s from the first alarm" in report
     summary = pd.read_csv(tmp_path / "full" / "summary.csv")
     assert {"isolation_accuracy", "isolation_accuracy_directional_oracle"} <= set(summary.columns)
+    # the tracking section: a row per faulty cell with each output's post-onset RMSE and its interval
+    m = full.metrics
+    tx = m[(m.metric == "track_x_rmse") & (m.fault_sensor == 0) & (m.magnitude == 1.0)].iloc[0]
+    track = report.split("## Tracking\n", 1)[1].split("\n## ", 1)[0]
+    row = next(ln for ln in track.splitlines() if ln.startswith("| x | 1 m |"))
+    assert f"| {tx['value']:.3g} [{tx['lo']:.3g}, {tx['hi']:.3g}] |" in row
 
     # interrupt after 3 simulated points (calls 1-2 tune and validate); finished points stay on disk
     calls = []
@@ -630,3 +636,25 @@ def test_fault_free_n_flies_more_fault_free_flights_and_enters_the_hash(tmp_path
     res = pd.read_parquet(tmp_path / "o" / "results.parquet")
     fa = res[(res["metric"] == "false_alarm_rate") & (res["sensor"] == "none")]
     assert (fa["n"] == 700).all() and len(fa)
+
+
+def test_report_records_a_design_folder_relative_to_the_output_folder(tmp_path):
+    """The report and its manifest name a design folder relative to the results (moved together, they stay
+    true) and beside it the design's hash; an absolute path would name this machine's folders."""
+    import json
+
+    from design_stub import stub_design
+
+    import lpvjax.evaluate.run as run_mod
+
+    design = stub_design()
+    design.save(tmp_path / "designs" / "mine")
+    out = tmp_path / "results"
+    assert run_mod.relative_origin(str((tmp_path / "d").resolve()) + " (cached)", out) == "../d (cached)"
+    assert run_mod.relative_origin("given (in memory)", out) == "given (in memory)"
+    spec = dataclasses.replace(_spec(), designs=(str(tmp_path / "designs" / "mine"),))
+    run_mod.run_sweep(spec, out, runner=fake_runner, progress=False, log=lambda s: None)
+    report = (out / "report.md").read_text()
+    assert f"`../designs/mine`, hash `{design.hash}`" in report
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert [r["path"] for r in manifest["designs"]] == ["../designs/mine"]

@@ -13,6 +13,7 @@ import pandas as pd
 from ...choices import Rule
 from ...io import to_json, versions
 from ..decisions.isolation import ORACLE_METRIC, decision_label
+from ..decisions.metrics import LOSS_OF_CONTROL
 from ..decisions.points import CELL_KEYS, Point, fault_free, point_scenario
 from .common import (
     VARIANT,
@@ -72,6 +73,7 @@ def _report_md(
     L = _intro(run)
     L += _definitions(spec, win, need)
     L += _key_results(ctx, mdf)
+    L.insert(len(L) - 1, _lost_control_line(metrics))
     if headline:  # the baseline detectors, one line after the GOS's key results
         L.insert(len(L) - 1, "\n".join(headline))
     L += fault_type_overview(ctx, others)
@@ -83,6 +85,7 @@ def _report_md(
     L += extra or []
     L += _detection_tables(ctx)
     L += _isolation_tables(ctx)
+    L += _tracking_tables(ctx)
     L += _false_alarm_table(ctx)
     L += _mdf_section(spec, sensors, mdf, varying)
     L += _claims_section(spec, sensors, claims, need)
@@ -119,14 +122,33 @@ def _intro(run) -> list[str]:
     return L
 
 
+def _lost_control_line(metrics: pd.DataFrame) -> str:
+    """One key-results line: how many flights lost control (diverged, or ended far from the reference)."""
+    m = metrics[metrics["metric"] == "lost_control_rate"]
+    k, n = int(m["count"].sum()), int(m["n"].sum())
+    div = int(metrics.loc[metrics["metric"] == "n_diverged", "value"].sum())
+    what = (
+        f"diverged or more than {LOSS_OF_CONTROL:g} m from the reference at some sample (true position); "
+        "they still count in every rate above"
+    )
+    if k == 0:
+        return f"- **Loss of control**: none of the {n} flights ({what.split(';')[0]})."
+    return (
+        f"- **Loss of control: {k} of {n} flights** ({div} diverged, {k - div} ended far off; {what}): "
+        "column `lost_control_rate` of `summary.csv`."
+    )
+
+
 def _definitions(spec, win: float, need: int) -> list[str]:
     """The section "Definitions": diverged, false alarm, pre-alarmed, detection, isolation."""
     L: list[str] = []
     L.append("## Definitions\n")
     L.append(
-        "- **Diverged**: the flight lost control (a position beyond 1e3 m or a tilt reaching π/2); it has no "
-        "decision and is neither a detection nor a miss, but its rate is a result: every rate table has a "
-        "diverged column and the detection figure a diverged panel.\n"
+        "- **Diverged**: the simulated state ran away (a position beyond 1e3 m or a tilt reaching π/2); it has "
+        "no decision and is neither a detection nor a miss, but its rate is a result: every rate table has a "
+        "diverged column and the detection figure a diverged panel. **Lost control**: diverged, or the true "
+        f"position more than {LOSS_OF_CONTROL:g} m from the reference at some sample (such a flight keeps its "
+        "decision; Key results say how many).\n"
         "- **False alarm**: an alarm in [eval_start, onset) of a faulty flight, anywhere in [eval_start, T] of "
         "a fault-free one. **Pre-alarmed**: a faulty flight with a false alarm; its post-onset alarms cannot "
         "be told from one still active at onset (the simulator records first alarm times only), so it is "
@@ -318,6 +340,49 @@ def _detection_tables(ctx: ReportContext) -> list[str]:
         f"pre-alarmed), n/a below {need}; only r¬s = flights whose only alarms were on r¬s, the residual "
         "outside the faulty sensor s's incidence column (not a detection); delays of the detected flights in "
         "s after onset; AUC over the post-onset window (ROC figure).\n",
+    ] + _cell_tables(metrics, look, need, varying, row)
+
+
+def _tracking_tables(ctx: ReportContext) -> list[str]:
+    """The section "Tracking": per faulty cell, each tracked output's RMSE over [onset, T] and its change from
+    the same flight before onset, mean over the valid flights with its bootstrap interval; the fault-free
+    flights' RMSE over the whole evaluated flight for reference."""
+    run, sensors, metrics, look, need, varying = ctx
+    tracked = list(next(iter(run.designs.values())).tracked) if run.designs else []
+    tracked = [s for s in tracked if (metrics["metric"] == f"track_{s}_rmse").any()]
+    if not tracked:
+        return []
+
+    def unit(s: str) -> str:
+        return "rad" if s in ("psi", "theta", "phi") else "m"
+
+    def row(ft, v, r, cell, k: int, ok):
+        out = {
+            "sensor": sensors[k],
+            "magnitude": fmt_magnitude(r["magnitude"], magnitude_unit(sensors[k], ft)),
+            "valid": _counts(cell)["n_valid"],
+        }
+        for s in tracked:
+            m, d = cell.get(f"track_{s}_rmse"), cell.get(f"track_{s}_rmse_dev")
+            out[f"{s} RMSE ({unit(s)})"] = _ci(m.value, m.lo, m.hi, pct=False) if m is not None else "–"
+            out[f"{s} change"] = _ci(d.value, d.lo, d.hi, pct=False) if d is not None else "–"
+        return out
+
+    free = metrics[(metrics["fault_sensor"] < 0)]
+    ref = []
+    for s in tracked:
+        f = free[free["metric"] == f"track_{s}_rmse"]
+        if len(f):
+            r0 = f.iloc[0]
+            ref.append(f"{s} {_ci(r0['value'], r0['lo'], r0['hi'], pct=False)} {unit(s)}")
+    return [
+        "## Tracking\n",
+        "What the fault does to tracking: each tracked output's RMSE (true state against the reference) over "
+        "the post-onset window [onset, T], and its change from the same flight's RMSE before onset (the "
+        "deviation the fault causes), means over the valid flights with bootstrap intervals "
+        f"(level {run.spec.level:g}); no supervisor unless the variant says so."
+        + (f" Fault-free flights, whole evaluated flight: {', '.join(ref)}." if ref else "")
+        + "\n",
     ] + _cell_tables(metrics, look, need, varying, row)
 
 
