@@ -32,7 +32,6 @@ from ..design.directions import fault_directions
 from ..design.file import as_design
 from ..design.model import QuadrotorParams
 from ..errors import ConfigError
-from .aero import DragCoefficients
 from .blocks import (
     Signals,
     blocks_for,
@@ -54,6 +53,7 @@ from .blocks import (
     yaw_observer,
 )
 from .blocks import kinematic_reference as np_kin
+from .blocks.plant import DragCoefficients, PlantParams
 from .blocks.wind import DrydenParams, reference_sequence, turbulence_normals, wind_params
 from .faults import NONE
 from .reference_eqs import (
@@ -164,7 +164,8 @@ def _setup(
         cusum_drift=cusum_drift,
     )
     c.prm = QuadrotorParams(**meta["config"]["params"])
-    c.pv = draw_plant(scenario.plant, c.prm, seed, index, 1)[0]  # the realization's plant
+    row = draw_plant(scenario.plant, c.prm, seed, index, 1)[0]
+    c.pv = PlantParams.from_table(row)  # the realization's plant
     c.coords = meta.get("coordinates", "heading")
     sensors = list(meta["sensors"])
     c.sidx = [int(i) for i in mdl.sensor_idx]
@@ -606,7 +607,7 @@ def _np_result(c, st, ev, tr) -> dict[str, Any]:
                 "online_correction": st.corr.copy(),
             }
         )
-    res["plant"] = c.pv
+    res["plant"] = np.asarray(c.pv, float)  # the draw's columns (PLANT_FIELDS order)
     res["track_peak_pre"] = nan(ev.tpk_pre)
     res["track_peak_post"] = nan(ev.tpk_post)
     if tr is not None:
