@@ -115,6 +115,7 @@ def test_tune_leaves_the_temporary_looking_files_beside_its_out_file(tmp_path, c
     assert beside.read_text() == "mine"
 
 
+@pytest.mark.slow
 def test_a_sweep_keeps_the_users_files_and_a_failing_one_removes_its_lock(tmp_path, capsys, monkeypatch):
     spec = _tiny_spec(tmp_path)
     out = tmp_path / "sw"

@@ -630,6 +630,7 @@ def test_fault_free_n_flies_more_fault_free_flights_and_enters_the_hash(tmp_path
     assert (fa["n"] == 700).all() and len(fa)
 
 
+@pytest.mark.slow
 def test_report_records_a_design_folder_relative_to_the_output_folder(tmp_path):
     """The report and its manifest name a design folder relative to the results (moved together, they stay
     true) and beside it the design's hash; an absolute path would name this machine's folders."""

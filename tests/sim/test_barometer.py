@@ -74,6 +74,7 @@ def test_loop_matches_numpy_reference_and_traces_keep_baro():
         assert np.max(np.abs(ref["baro"] + ref["x"][:, 2])) < 5 * (0.1 + 0.5)
 
 
+@pytest.mark.slow
 def test_without_the_table_the_loop_runs_none_of_it_and_the_rest_is_unchanged():
     base = {"horizon": 2.0, "eval_start": 0.5, "disturbance": {"noise_std": 0.01}}
     off = simulate(cached_stub(), Scenario.from_dict(base), n=2, seed=7, traces=2)
