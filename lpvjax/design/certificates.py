@@ -27,7 +27,7 @@ Checks
     because its arrays are missing; an incomplete file fails with the missing names and nothing else runs).
 ``consistency``
     then: every array's shape fits the layout and the others, the arrays the simulator runs on are finite,
-    the sensor indices and the GOS structure hold (:mod:`lpvjax.design.consistency`); a failure stops here too.
+    the sensor indices and the GOS structure hold (:mod:`lpvjax.design.file.consistency`); a failure stops here too.
 ``observer_unbiased`` / ``bank{k}_unbiased``
     the observer condition of :mod:`lpvjax.design.loop` on the gains the simulator runs (``N``, ``G``, ``L``,
     ``T2``); ``{part}_error_system``: the stored error system (``Bd``, ``Cr``, ``Dr``) is the one those gains
@@ -57,8 +57,8 @@ import numpy as np
 
 from ..errors import CertificateError
 from . import kinematic as kin
-from .consistency import inconsistencies
 from .file import Design, missing_arrays
+from .file.consistency import inconsistencies
 from .loop import blend, closed_loop, observer_condition
 from .parts import MemberDesign, ObserverDesign
 

@@ -1,6 +1,6 @@
 """The parts of a design as a design file holds them: typed, NumPy only (no JAX, no cvxpy).
 
-:class:`~lpvjax.design.file.Design` holds one of each (the bank as a tuple of members); ``design/file.py``
+:class:`~lpvjax.design.file.Design` holds one of each (the bank as a tuple of members); ``design/file/``
 alone maps them to and from the keys of ``design.npz`` (``docs/interfaces.md``, section 1).  Each part's
 equations are in its module: :mod:`~lpvjax.design.lpv`, :mod:`~lpvjax.design.observer`,
 :mod:`~lpvjax.design.bank`, :mod:`~lpvjax.design.controller`, :mod:`~lpvjax.design.yaw`,

@@ -15,9 +15,9 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from ..choices import InputRotation, Layout, Reconfigure, Residuals, StateFeedback
-from ..design.consistency import inconsistencies
 from ..design.file import Design
 from ..design.file import as_design as _as_design
+from ..design.file.consistency import inconsistencies
 from ..design.model import STATE_NAMES, QuadrotorParams
 from ..errors import ConfigError, DesignFileError
 
@@ -185,7 +185,7 @@ def design_params(design) -> QuadrotorParams:
 
 
 def check_design(design) -> None:
-    """Checks of the design the simulator uses: complete, shapes, and :func:`~lpvjax.design.consistency.inconsistencies`
+    """Checks of the design the simulator uses: complete, shapes, and :func:`~lpvjax.design.file.consistency.inconsistencies`
     of its file arrays (finite, ``sensor_idx``, the GOS members' sensors, the incidence matrix); one-line
     :class:`DesignFileError`."""
     meta = design_meta(design)

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from lpvjax.design.certificates import verify_arrays
-from lpvjax.design.consistency import expected_shapes, inconsistencies
 from lpvjax.design.file import load_design
+from lpvjax.design.file.consistency import expected_shapes, inconsistencies
 from lpvjax.errors import DesignFileError
 from lpvjax.io import file_sha256
 

@@ -23,13 +23,12 @@ from typing import Any
 
 import numpy as np
 
-from ..choices import Coordinates, Residuals, Solver, Weighting, values
-from ..errors import ConfigError, DesignFileError
-from ..io import atomic_savez, atomic_write_json, file_sha256
-from .consistency import inconsistencies
-from .kinematic import RESIDUALS, parse_figures
-from .params import QuadrotorParams
-from .parts import (
+from ...choices import Coordinates, Residuals, Solver, Weighting, values
+from ...errors import ConfigError, DesignFileError
+from ...io import atomic_savez, atomic_write_json, file_sha256
+from ..kinematic import RESIDUALS, parse_figures
+from ..params import QuadrotorParams
+from ..parts import (
     ControllerDesign,
     KinematicFilterDesign,
     LPVDesign,
@@ -37,6 +36,7 @@ from .parts import (
     ObserverDesign,
     YawDesign,
 )
+from .consistency import inconsistencies
 
 LAYOUT_VERSION = 1
 
@@ -467,7 +467,7 @@ def load_design(path: str | Path) -> Design:
         Missing files, unreadable or damaged files (naming the file), an incompatible layout version,
         arrays of the layout missing (naming them: every array the simulator or a certificate needs),
         ``design.json``'s recorded hash not that of ``design.npz``, or arrays that do not fit together
-        (:func:`lpvjax.design.consistency.inconsistencies`: shapes, finiteness, GOS structure).
+        (:func:`lpvjax.design.file.consistency.inconsistencies`: shapes, finiteness, GOS structure).
     """
     path = Path(path)
     try:

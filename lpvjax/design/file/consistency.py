@@ -1,6 +1,6 @@
 """Consistency of a design file's arrays: shapes against the layout and each other, finiteness, structure.
 
-:func:`missing_arrays` (:mod:`lpvjax.design.file`) says whether every array is there; this module says whether
+:func:`missing_arrays` (:mod:`lpvjax.design.file`, the file format this module is part of) says whether every array is there; this module says whether
 they fit together: a ``bank0_W`` cut to ``(1, 3)``, a ``NaN`` in ``controller_K``, a ``sensor_idx`` that no
 longer names the design's sensors or an all-ones ``incidence`` are found here, before a certificate or a
 simulation reads them.  The sizes are read from the arrays themselves (``docs/interfaces.md``, section 1):
@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from .params import STATE_NAMES
+from ..params import STATE_NAMES
 
 __all__ = ["inconsistencies", "expected_shapes", "RUN_ARRAYS", "RUN_BANK_ARRAYS"]
 
