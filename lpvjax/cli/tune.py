@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import functools
 import sys
 
-from ..choices import Correction, Detector, values
+from ..choices import Correction, Detector, Dtype, values
 from ..errors import ConfigError
 from .common import (
     add_quiet,
@@ -114,6 +115,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help=f"exit {STRICT_EXIT} unless the held-out verdict is 'pass' (the file is written anyway) "
         "(default: exit 0 whatever the verdict)",
     )
+    p.add_argument(
+        "--dtype",
+        choices=values(Dtype),
+        default=Dtype.FLOAT32,
+        help="precision of the tuning and validation flights, recorded in the file (default: %(default)s, as "
+        "the sweeps tune; thresholds tuned in one precision apply to flights of the other, docs/scaling.md)",
+    )
     p.add_argument("--force", action="store_true", help="overwrite an existing --out file (default: refuse)")
     add_quiet(p)
     p.add_argument(
@@ -134,6 +142,7 @@ def run(args: argparse.Namespace) -> int:
     out = check_output(args.out, "file", force=args.force)  # first: a wrong --out fails before any work
     from ..design.resolve import resolve_design
     from ..evaluate.decisions import thresholds as th
+    from ..evaluate.decisions.points import simulate_point
     from ..evaluate.decisions.tune import TuneRequest, tune, write_thresholds
     from ..sim import load_scenario
 
@@ -176,7 +185,7 @@ def run(args: argparse.Namespace) -> int:
         det_calibration=cal,
         scenario_name=args.scenario,
     )
-    payload = tune(design, request)
+    payload = tune(design, request, runner=functools.partial(simulate_point, dtype=args.dtype))
     thr = ", ".join(f"{t:.4g}" for t in payload["thresholds"])
     print(
         f"thresholds ({'' if args.detector == Detector.GOS else args.detector + ', '}{payload['correction']}, "

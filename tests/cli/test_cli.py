@@ -135,3 +135,17 @@ def test_simulate_warns_when_the_vehicle_is_lost_without_diverging(tmp_path, cap
     summary = json.loads(out.strip().splitlines()[-1])
     assert summary["status_counts"].get("ok") == 2 and summary["lost_control"] == 2
     assert "warning: 2/2 realizations lost control without diverging" in err
+
+
+@pytest.mark.slow
+def test_tune_flies_in_the_precision_asked_and_records_it(tmp_path, capsys, design_dir):
+    """float32 by default, as the sweeps tune; --dtype float64 flies the reference precision; the file says which."""
+    sc = tmp_path / "free.toml"
+    sc.write_text("horizon = 6.0\neval_start = 3.0\n")
+    for dtype in (None, "float64"):
+        out = tmp_path / f"thr-{dtype}.json"
+        args = ["tune", "--design", str(design_dir), "--scenario", str(sc), "--n", "60", "--far", "0.1"]
+        args += ["--validate-n", "0", "--out", str(out), "-q"] + (["--dtype", dtype] if dtype else [])
+        code, _, err = run_cli(args, capsys)
+        assert code == 0, err
+        assert json.loads(out.read_text())["dtype"] == (dtype or "float32")

@@ -312,6 +312,7 @@ def tuned_payload(
         "eval_start": meta.get("eval_start"),
         "horizon": meta.get("horizon"),
         "dt": meta.get("dt"),
+        "dtype": meta.get("dtype"),
         "scenario": scenario or {},
         "training": tr.info,
         "onset_noise": {
