@@ -40,6 +40,8 @@ __all__ = [
     "DETECTORS",
     "detector_info",
     "values",
+    "DECISION_RULE",
+    "DECISION_WINDOW",
     "parse",
 ]
 
@@ -253,6 +255,12 @@ DETECTORS: dict[str, DetectorInfo] = {
 def detector_info(detector: str) -> DetectorInfo:
     """The registry entry of ``detector`` (a :class:`Detector` or its string)."""
     return DETECTORS[Detector(detector)]
+
+
+#: How flights are decided at thresholds unless told otherwise, by every entry point (``lpvjax simulate
+#: --thresholds``, the sweeps, :mod:`lpvjax.evaluate.api`): the isolation rule and its window (s).
+DECISION_RULE = Rule.DIRECTIONAL
+DECISION_WINDOW = 2.0
 
 
 def values(choice: type[StrEnum]) -> tuple[str, ...]:

@@ -17,7 +17,7 @@ import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from ..choices import Detector, Reconfigure, Residuals, Rule, values
+from ..choices import DECISION_RULE, DECISION_WINDOW, Detector, Reconfigure, Residuals, Rule, values
 from ..errors import ConfigError, DesignFileError
 from .common import (
     add_compute_options,
@@ -94,13 +94,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--window",
         type=nonneg_float,
-        default=2.0,
+        default=DECISION_WINDOW,
         help="isolation decision window in seconds, used with --thresholds (default: %(default)s)",
     )
     p.add_argument(
         "--rule",
         choices=values(Rule),
-        default=Rule.DIRECTIONAL,
+        default=DECISION_RULE,
         help="isolation rule of the decisions made with --thresholds (docs/attribution.md; "
         "default: %(default)s)",
     )

@@ -20,7 +20,17 @@ from pathlib import Path
 from typing import Any
 
 from ...checks import check_count, sensor_index
-from ...choices import Correction, Detector, Dtype, FaultType, Reconfigure, Rule, values
+from ...choices import (
+    DECISION_RULE,
+    DECISION_WINDOW,
+    Correction,
+    Detector,
+    Dtype,
+    FaultType,
+    Reconfigure,
+    Rule,
+    values,
+)
 from ...errors import ConfigError
 from ...io import config_hash, read_config_text
 from ...sim import DEFAULT_SCALES, FAULT_TYPES
@@ -155,8 +165,8 @@ class SweepSpec:
     seed: int = 0
     level: float = 0.95
     method: str = "wilson"
-    window: float = 2.0
-    rules: tuple[str, ...] = (Rule.DIRECTIONAL, Rule.EARLIEST, Rule.WINDOW)
+    window: float = DECISION_WINDOW
+    rules: tuple[str, ...] = (DECISION_RULE, Rule.EARLIEST, Rule.WINDOW)
     detection_target: float = 0.95
     after_end: float = 0.0
     fault_free_n: int | None = None
