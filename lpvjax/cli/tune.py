@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import functools
 import sys
 
 from ..choices import Correction, Detector, Dtype, values
@@ -142,7 +141,6 @@ def run(args: argparse.Namespace) -> int:
     out = check_output(args.out, "file", force=args.force)  # first: a wrong --out fails before any work
     from ..design.resolve import resolve_design
     from ..evaluate.decisions import thresholds as th
-    from ..evaluate.decisions.points import simulate_point
     from ..evaluate.decisions.tune import TuneRequest, tune, write_thresholds
     from ..sim import load_scenario
 
@@ -185,7 +183,7 @@ def run(args: argparse.Namespace) -> int:
         det_calibration=cal,
         scenario_name=args.scenario,
     )
-    payload = tune(design, request, runner=functools.partial(simulate_point, dtype=args.dtype))
+    payload = tune(design, request, dtype=args.dtype)
     thr = ", ".join(f"{t:.4g}" for t in payload["thresholds"])
     print(
         f"thresholds ({'' if args.detector == Detector.GOS else args.detector + ', '}{payload['correction']}, "

@@ -36,7 +36,6 @@ from ..sim import simulate as simulate_flights
 from ..sim.scenarios import Scenario
 from .decisions.isolation import decide
 from .decisions.metrics import DEFAULT_BY, cell_metrics, wide
-from .decisions.points import simulate_point
 from .decisions.tune import Thresholds, TuneRequest, load_thresholds
 from .decisions.tune import tune as tune_payload
 from .decisions.tuned_on import scenario_conditions, scenario_mismatch
@@ -93,7 +92,7 @@ def tune(
         scenario=scenario_conditions(scenario),
         scenario_name=scenario,
     )
-    payload = tune_payload(design, request, runner=_runner(dtype))
+    payload = tune_payload(design, request, dtype=dtype)
     return Thresholds.of(payload | {"thresholds": np.asarray(payload["thresholds"], float)})
 
 
@@ -176,12 +175,3 @@ def _flights(res: Any) -> pd.DataFrame:
     """One row per flight: the realization, its faults, status, residual peaks and tracking errors."""
     t = res.flat_table()
     return t.drop(columns=[c for c in t.columns if c.startswith("cal_")])  # tuning-only moments
-
-
-def _runner(dtype: str):
-    """The tuning's simulations in ``dtype``."""
-
-    def run(*args: Any, **kw: Any):
-        return simulate_point(*args, dtype=dtype, **kw)
-
-    return run

@@ -34,6 +34,7 @@ refused: an older lpvjax made it.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import math
 import time
@@ -52,7 +53,7 @@ from ...progress import Progress, Reporter, ambient, reporting
 from ...sim.blocks.detector import TEXTBOOK_GATE, calibrate
 from ..stats import one_sided_bounds
 from . import thresholds as th
-from .points import Point, fault_free, point_scenario, simulate_point
+from .points import SWEEP_DTYPE, Point, fault_free, point_scenario, simulate_point
 
 __all__ = [
     "TuneRequest",
@@ -156,6 +157,7 @@ def tune(
     request: TuneRequest,
     *,
     runner: Callable | None = None,
+    dtype: str | None = None,
 ) -> dict:
     """Tune and validate thresholds; return the thresholds-file payload.
 
@@ -170,6 +172,8 @@ def tune(
         What to tune (flights, target, correction, validation, scenario, detector).
     runner : callable, optional
         Replaces :func:`lpvjax.evaluate.decisions.points.simulate_point` (tests).
+    dtype : str, optional
+        Precision of the flights (default: the sweeps', :data:`~lpvjax.evaluate.decisions.points.SWEEP_DTYPE`).
 
     Returns
     -------
@@ -184,6 +188,8 @@ def tune(
         before simulating).
     """
     run = runner or simulate_point
+    if dtype is not None and dtype != SWEEP_DTYPE:  # the runner's own default otherwise (fakes take none)
+        run = functools.partial(run, dtype=dtype)
     req = checked_request(design, request)
     n, seed, vn, vseed, scenario, detector = (
         req.n,
