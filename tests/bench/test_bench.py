@@ -21,6 +21,7 @@ def _plan(dtype="float64", n=6):
     return make_plan(cached_stub(), sc, SimOptions(n=n, seed=0, chunk=n, dtype=dtype, devices=1))
 
 
+@pytest.mark.slow
 def test_floor_flies_the_designs_closed_loop():
     """The compiled floor runs the design's matrices: the hover stays near its reference; zeroing the controller's
     columns of M1 changes the flight (so the products are not optimized away)."""
@@ -71,11 +72,13 @@ def test_bench_reports_the_floor_and_the_ratio():
     assert stages.index("floor") < [i for i, s in enumerate(stages) if s == "jax_compile"][1]  # back to back
 
 
+@pytest.mark.slow
 def test_time_floor_float32_is_finite():
     ft = time_floor(_plan("float32"), 6, repeat=1)
     assert ft.finite and ft.rate > 0 and ft.cpu_rate > 0 and ft.compile_s > 0
 
 
+@pytest.mark.slow
 def test_ablation_replaces_the_blocks_while_tracing_and_restores_them():
     from lpvjax.bench.profile import COMPONENTS, ablated
     from lpvjax.sim import blocks
