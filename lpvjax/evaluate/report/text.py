@@ -10,7 +10,7 @@ from typing import cast
 import numpy as np
 import pandas as pd
 
-from ...choices import FaultType, Rule
+from ...choices import FaultType, Rule, values
 from ...io import to_json, versions
 from ..decisions.isolation import ORACLE_METRIC, decision_label
 from ..decisions.metrics import LOSS_OF_CONTROL
@@ -123,6 +123,13 @@ def _intro(run) -> list[str]:
         "on s, Table 2); signatures list the residuals that alarmed.\n"
     )
     return L
+
+
+def cell_magnitude(ft: str, m: float, sensor: str) -> str:
+    """A cell's magnitude with its unit, ``–`` for a fault without a size (stuck)."""
+    if ft in values(FaultType) and not FaultType(ft).has_magnitude:
+        return "–"
+    return fmt_magnitude(m, magnitude_unit(sensor, ft))
 
 
 def _lost_control_line(metrics: pd.DataFrame, sensors) -> str:
@@ -329,7 +336,7 @@ def _detection_tables(ctx: ReportContext) -> list[str]:
         det, dm, dp, auc = (cell.get(m) for m in ("detection_rate", "delay_median", "delay_p90", "auc"))
         return {
             "sensor": sensors[k],
-            "magnitude": fmt_magnitude(r["magnitude"], magnitude_unit(sensors[k], ft)),
+            "magnitude": cell_magnitude(ft, r["magnitude"], sensors[k]),
             "flights": c["n_total"],
             "diverged": f"{c['n_diverged']} = " + rate_text(cell, "diverged_rate"),
             "valid": c["n_valid"],
@@ -369,7 +376,7 @@ def _tracking_tables(ctx: ReportContext) -> list[str]:
     def row(ft, v, r, cell, k: int, ok):
         out = {
             "sensor": sensors[k],
-            "magnitude": fmt_magnitude(r["magnitude"], magnitude_unit(sensors[k], ft)),
+            "magnitude": cell_magnitude(ft, r["magnitude"], sensors[k]),
             "valid": cell_counts(cell)["n_valid"],
         }
         for s in tracked:
@@ -412,7 +419,7 @@ def _isolation_tables(ctx: ReportContext) -> list[str]:
         )
         return {
             "sensor": sensors[k],
-            "magnitude": fmt_magnitude(r["magnitude"], magnitude_unit(sensors[k], ft)),
+            "magnitude": cell_magnitude(ft, r["magnitude"], sensors[k]),
             "detected": int(cell["detection_rate"].count) if ok else "n/a",
             "correct (from the first alarm)": rate_text(cell, "isolation_accuracy") if ok else "n/a",
             "unknown": rate_text(cell, "unknown_rate") if ok else "n/a",

@@ -197,3 +197,10 @@ def test_key_results_name_the_cells_that_lost_control():
     assert line.index("stuck x 95/96") < line.index("stuck z 86/96") and "bias" not in line
     none = text._lost_control_line(pd.DataFrame(rows("bias", 1, 0.5, 0, 0)), ["x", "y", "z", "psi"])
     assert none.startswith("- **Loss of control**: none of the 96 flights")
+
+
+def test_a_stuck_sensors_cell_has_no_magnitude_in_the_tables():
+    from lpvjax.evaluate.report.text import cell_magnitude
+
+    assert cell_magnitude("stuck", 0.0, "z") == "–"
+    assert (cell_magnitude("bias", 0.5, "z"), cell_magnitude("drift", 0.05, "psi")) == ("0.5 m", "0.05 rad/s")
