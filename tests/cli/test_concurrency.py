@@ -222,7 +222,8 @@ def test_a_second_command_while_a_sweep_writes_its_report_leaves_it_complete(tmp
     tests = str(Path(__file__).resolve().parents[1])
     paths = [str(Path(__file__).resolve().parents[2]), tests]
     _fake_sweep(monkeypatch)
-    for k, second in enumerate(["sweep", "simulate", "tune"]):  # each try: a sweep in another process
+    tries = int(os.environ.get("LPVJAX_RACE_TRIES", "1"))  # a loop of many tries: LPVJAX_RACE_TRIES=20
+    for k, second in enumerate(["sweep", "simulate", "tune"] * tries):  # each try: a sweep in another process
         out = tmp_path / f"s{k}"
         script = SLOW_SWEEP.format(paths=paths, spec=str(spec), out=str(out))
         proc = subprocess.Popen([sys.executable, "-c", script], stderr=subprocess.PIPE, text=True)
