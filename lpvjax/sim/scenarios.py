@@ -424,7 +424,7 @@ class Scenario:
         if any(s < 0 for s in self.x0_spread):
             raise ConfigError("scenario.initial.x0_spread must be >= 0")
         if self.mass_step is not None and math.ceil(self.mass_step[0] / self.dt - STEP_SLACK) >= self.n_steps:
-            # the step of lpvjax.sim.blocks.plant (the events) (its first step k >= time / dt) would never come: a silent no-op
+            # the mass step (lpvjax.sim.blocks.plant: its first sample k >= time / dt) would never come: a no-op
             raise ConfigError(
                 f"scenario.disturbance.mass_step.time = {self.mass_step[0]:g} s is not before the end of the "
                 f"flight (horizon {self.horizon:g} s), so the mass never changes: give a time below the "
