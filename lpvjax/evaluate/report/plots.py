@@ -487,7 +487,7 @@ def plot_roc(
     ax.set_ylim(-0.01, 1.01)
     ax.grid(alpha=0.3)
     if curves:
-        ax.legend(fontsize=7, loc="lower right")
+        ax.legend(fontsize=7, loc="best")  # the curves hug the left and the top: best finds the gap
     return lines
 
 
