@@ -556,6 +556,7 @@ def _detection_figure(
                 unit=unit,
                 diverged_ax=dax,
                 target=spec.detection_target,
+                front=f"gos, {spec.level:.0%} {spec.method} band",
             )
             if (
                 allm["magnitude"].abs() > 0

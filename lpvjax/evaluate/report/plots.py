@@ -12,7 +12,7 @@ import math
 import textwrap
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import cast
+from typing import Any, cast
 
 import matplotlib
 
@@ -140,6 +140,7 @@ def plot_detection_vs_magnitude(
     unit: str = "",
     diverged_ax=None,
     labels: Mapping | None = None,
+    front: Any = None,
 ) -> list:
     """Detection rate vs |magnitude| with its confidence band, one curve per ``group`` value.
 
@@ -168,6 +169,9 @@ def plot_detection_vs_magnitude(
         Where to draw the diverged rate of the same cells.
     labels : mapping, optional
         Legend label per group value.
+    front : optional
+        The group value drawn above the others (the scheme against the baselines: a single-magnitude panel
+        would otherwise hide its point under theirs).
 
     Returns
     -------
@@ -197,7 +201,15 @@ def plot_detection_vs_magnitude(
             continue
         val, lo, hi = (np.where(shown, g[c].to_numpy(float), np.nan) for c in ("value", "lo", "hi"))
         # beyond the ten colours of the cycle the line style changes, so that no two curves look alike
-        (line,) = ax.plot(g["_m"], val, marker="o", ms=3, label=lab, ls=("-", "--", ":")[(idx // 10) % 3])
+        (line,) = ax.plot(
+            g["_m"],
+            val,
+            marker="o",
+            ms=4 if gval == front else 3,
+            label=lab,
+            ls=("-", "--", ":")[(idx // 10) % 3],
+            zorder=3 if gval == front else 2,
+        )
         band = ax.fill_between(g["_m"], lo, hi, color=line.get_color(), alpha=0.2, lw=0)
         handles.append((line, band))
         na_mags |= set(g["_m"].to_numpy(float)[~shown].tolist())

@@ -358,3 +358,28 @@ def test_axes_without_a_positive_value_stay_linear_without_a_warning():
     assert ax2.get_xscale() == "linear" and ax2.get_yscale() == "log"  # positive errors: log, as ever
     plt.close(fig)
     plt.close(fig2)
+
+
+def test_the_front_curve_is_drawn_above_the_baselines():
+    """One magnitude, the same rate for every detector: the scheme's point stays visible on top."""
+    import pandas as pd
+
+    from lpvjax.evaluate.report import plots
+
+    rows = [
+        {
+            "curve": c,
+            "magnitude": 0.0,
+            "metric": "detection_rate",
+            "value": 1.0,
+            "lo": 0.9,
+            "hi": 1.0,
+            "n": 96,
+        }
+        for c in ("cusum (baseline)", "gos", "innovation (baseline)")
+    ]
+    fig, ax = plots.plt.subplots()
+    plots.plot_detection_vs_magnitude(pd.DataFrame(rows), ax=ax, group="curve", front="gos")
+    z = {ln.get_label(): ln.get_zorder() for ln in ax.get_lines()}
+    assert z["gos"] > max(z["cusum (baseline)"], z["innovation (baseline)"])
+    plots.plt.close(fig)
