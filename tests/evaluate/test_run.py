@@ -610,12 +610,12 @@ def test_point_table_isolates_at_the_first_alarm_and_keeps_the_onset_anchored_or
 @pytest.mark.slow
 def test_fault_free_n_flies_more_fault_free_flights_and_enters_the_hash(tmp_path):
     """``[sweep] fault_free_n``: the fault-free points get that many flights (their first ``n`` the faulty
-    points' flights), the others ``n``; it is part of the spec's hash; below 1 is a one-line error."""
+    points' flights), the others ``n``; it is part of the spec's hash; outside 1 .. 2**32 a one-line error."""
     base = _spec()
     assert base.config()["fault_free_n"] is None
     more = _spec(SPEC.replace("[sweep]\n", "[sweep]\nfault_free_n = 700\n", 1))
     assert more.fault_free_n == 700 and more.config_hash() != base.config_hash()
-    with pytest.raises(ConfigError, match=r"\[sweep\] fault_free_n: must be >= 1"):
+    with pytest.raises(ConfigError, match=r"\[sweep\] fault_free_n: must be an integer in 1 \.\. 2\*\*32"):
         _spec(SPEC.replace("[sweep]\n", "[sweep]\nfault_free_n = 0\n", 1))
     seen = {}
 
