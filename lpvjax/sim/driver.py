@@ -168,12 +168,7 @@ def make_plan(
     )
     # initial observer states: s(0) = s_const - Sy @ y(0), s_const = [xi_hat0; Q_0^T xi_hat0; ...]
     xi_hat0 = np.asarray(to_design_state(np.asarray(sc.xhat0, float), info.coordinates))
-    n, n_obs = info.n, info.n_obs
-    s_const = np.zeros(n_obs)
-    s_const[:n] = xi_hat0
-    for k in range(p):
-        off, dim = info.offsets[k], info.bank_dims[k]
-        s_const[off : off + dim] = info.Q[k].T @ xi_hat0
+    s_const = info.restart_state(xi_hat0)
     np_dt = np.dtype(o.dtype)
     init = Init(
         s_const=s_const.astype(np_dt),

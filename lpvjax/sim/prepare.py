@@ -112,6 +112,15 @@ class DesignInfo:
     T2: Any  # (n, p) main observer's T2
     Q: tuple  # each bank member's Q_k (n, n_k)
 
+    def restart_state(self, xi: np.ndarray) -> np.ndarray:
+        """The observer states ``[xi; Q_0^T xi; ...]`` (``n_obs``, float64 on the host) that start every observer at
+        the design state ``xi``: :class:`SimDesign`'s ``Smap @ xi`` (the run subtracts ``Sy @ y(0)``)."""
+        s = np.zeros(self.n_obs)
+        s[: self.n] = xi
+        for off, dim, Q in zip(self.offsets, self.bank_dims, self.Q):
+            s[off : off + dim] = Q.T @ xi
+        return s
+
     def step_fields(self) -> dict[str, Any]:
         """The fields of :class:`StepConfig` the design fixes."""
         names = ("params", "coordinates", "sigma", "n", "m", "p", "t", "h", "n_obs", "bank_dims")
