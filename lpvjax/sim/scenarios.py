@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from ..checks import sensor_index
-from ..choices import Reconfigure, StateFeedback
+from ..choices import FaultType, Reconfigure, StateFeedback
 from ..design.model import N_STATES, STATE_NAMES
 from ..errors import ConfigError
 from ..io import read_config_text
@@ -276,9 +276,9 @@ class Scenario:
                 raise ConfigError(f"{field}: unknown keys {sorted(bad)}; allowed {', '.join(FIELDS)}")
             if "type" not in f:
                 raise ConfigError(f"{field}.type is missing; choose from {', '.join(FAULT_TYPES)}")
-            if f.get("type") != "none" and "sensor" not in f:
+            if f.get("type") != FaultType.NONE and "sensor" not in f:
                 raise ConfigError(f"{field}.sensor is missing (a name like 'y' or a 0-based index)")
-            if f.get("type") != "none" and "onset" not in f:
+            if f.get("type") != FaultType.NONE and "onset" not in f:
                 raise ConfigError(f"{field}.onset is missing (s)")
             specs.append(
                 FaultSpec(

@@ -552,13 +552,13 @@ def _check_grid(gr: dict, sc: dict, loc: _Locator) -> None:
     if "disturbance" in gr and any(x < 0 for x in gr["disturbance"]):
         raise err("grid", "disturbance", "amplitudes must be >= 0")
     if "fault_type" in gr:
-        bad = [t for t in gr["fault_type"] if t not in FAULT_TYPES or t == "none"]
+        bad = [t for t in gr["fault_type"] if t not in FAULT_TYPES or t == FaultType.NONE]
         if bad:
             raise err(
                 "grid",
                 "fault_type",
                 f"unknown fault type {bad[0]!r}; choose from "
-                f"{', '.join(t for t in FAULT_TYPES if t != 'none')}",
+                f"{', '.join(t for t in FAULT_TYPES if t != FaultType.NONE)}",
             )
     if "detector" in gr:
         bad = [t for t in gr["detector"] if t not in values(Detector)]
