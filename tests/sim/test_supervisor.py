@@ -77,6 +77,7 @@ def test_supervisor_matches_numpy_reference(mode, sensor):
         assert (modes[k_alarm + 9 :] == (3 if mode == "accommodate" else 2)).all()
 
 
+@pytest.mark.slow
 def test_loop_is_bit_identical_to_the_one_without_supervisor_until_the_first_alarm():
     design = real_design()
     off = simulate(design, _scenario("off"), n=2, seed=1, traces=2, thresholds=THR)

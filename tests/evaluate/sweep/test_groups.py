@@ -66,6 +66,7 @@ def _payload(path):
     return d
 
 
+@pytest.mark.slow
 def test_one_pass_sweep_writes_the_files_of_one_run_per_detector(tmp_path):
     calls = []
     old = _sweep(tmp_path / "old", lambda *a, **k: fake_runner(*a, calls=calls, **k))
