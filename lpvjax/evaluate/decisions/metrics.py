@@ -195,7 +195,7 @@ def cell_metrics(
         Columns ``*by, metric, value, lo, hi, count, n``.  Metrics: counts
         ``n_total``, ``n_valid``, ``n_diverged``, ``n_nonfinite``, ``n_pre_alarmed``; rates
         ``diverged_rate`` (diverged / all flights), ``lost_control_rate`` (:func:`lost_control` / all
-        flights: the diverged ones and those that ended far from the reference), ``false_alarm_rate`` (per valid
+        flights: the diverged ones and those that came far from the reference), ``false_alarm_rate`` (per valid
         flight), ``false_alarm_flights_per_hour`` (flights with a false alarm per hour of evaluated
         flight exposed to false alarms -- the simulator records first alarm times, not alarm counts, so
         this counts flights, not alarm events; Garwood interval); faulty cells: ``pre_alarm_rate``

@@ -133,7 +133,7 @@ def cell_magnitude(ft: str, m: float, sensor: str) -> str:
 
 
 def _lost_control_line(metrics: pd.DataFrame, sensors) -> str:
-    """One key-results line: how many flights lost control (diverged, or ended far from the reference), and in
+    """One key-results line: how many flights lost control (diverged, or came far from the reference), and in
     which cells (the most first)."""
     m = metrics[metrics["metric"] == "lost_control_rate"]
     k, n = int(m["count"].sum()), int(m["n"].sum())
