@@ -3,12 +3,14 @@ consistent when a run is killed; --help and argument errors never load the numer
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 import shutil
 import subprocess
 import sys
 import tempfile
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -117,8 +119,10 @@ def test_tune_refuses_to_overwrite_its_out_file(tmp_path, capsys, no_work):
     assert f.read_text() == "{}"
 
 
-def _read_only_dir(tmp_path):
-    """A folder where nothing can be created: mode 0555, or for root (who ignores the mode bits) sysfs or procfs."""
+def _read_only_dir(tmp_path, monkeypatch):
+    """A folder where nothing can be created: mode 0555, or for root (who ignores the mode bits) sysfs or procfs;
+    where even those accept files, the mode-0555 folder with the file system's refusal played by the probe's
+    ``mkstemp`` (the errno a read-only mount gives)."""
     ro = tmp_path / "ro"
     ro.mkdir()
     ro.chmod(0o555)
@@ -130,14 +134,23 @@ def _read_only_dir(tmp_path):
             return base
         os.close(fd)
         os.unlink(probe)
-    # only a machine where even /sys and /proc accept new files (none seen): the check cannot be made here
-    pytest.skip(f"{', '.join(candidates)} writable here")
+    import lpvjax.cli.common as common
+
+    real = tempfile.mkstemp
+
+    def refusing(*a, dir=None, **k):
+        if dir is not None and Path(dir).resolve() == ro.resolve():
+            raise OSError(errno.EROFS, os.strerror(errno.EROFS), str(dir))
+        return real(*a, dir=dir, **k)
+
+    monkeypatch.setattr(common.tempfile, "mkstemp", refusing)
+    return str(ro)
 
 
 @pytest.mark.parametrize("cmd", ["simulate", "sweep", "paper", "design", "tune"])
-def test_out_in_a_read_only_folder_fails_before_any_work(cmd, tmp_path, capsys, no_work):
+def test_out_in_a_read_only_folder_fails_before_any_work(cmd, tmp_path, capsys, no_work, monkeypatch):
     # one line before any work, not a PermissionError traceback after the results are computed
-    ro = _read_only_dir(tmp_path)
+    ro = _read_only_dir(tmp_path, monkeypatch)
     args = ["tune", "--n", 100, "--far", 0.05] if cmd == "tune" else OUT_COMMANDS[cmd]
     target = os.path.join(ro, "sub", "thr.json" if cmd == "tune" else "out")
     code, _, err = run_cli(args + ["--out", target], capsys)
