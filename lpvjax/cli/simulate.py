@@ -317,12 +317,11 @@ def run(args: argparse.Namespace) -> int:
     extra: dict = {"command": {k: v for k, v in vars(args).items() if not k.startswith("_")}}
     decide_rows: Callable[[SimResult], pd.DataFrame] | None = None
     if thr_file is not None:
-        from ..design.directions import fault_directions
         from ..evaluate.decisions.baselines import baseline_decisions
-        from ..evaluate.decisions.isolation import decide
+        from ..evaluate.decisions.isolation import decide, directional_inputs
 
         gos = detector == Detector.GOS
-        kw = {"directions": fault_directions(design), "noise": noise} if args.rule == Rule.DIRECTIONAL else {}
+        kw = directional_inputs(design, noise) if args.rule == Rule.DIRECTIONAL else {}
         inc = design.incidence
 
         def decide_chunk(r: SimResult) -> pd.DataFrame:  # row-wise: decided chunk by chunk as it is written

@@ -22,7 +22,6 @@ from __future__ import annotations
 import functools
 import warnings
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -34,7 +33,7 @@ from ..errors import ConfigError
 from ..sim import DEFAULT_PERSISTENCE, SimOptions, load_scenario
 from ..sim import simulate as simulate_flights
 from ..sim.scenarios import Scenario
-from .decisions.isolation import decide
+from .decisions.isolation import decide, directional_inputs, flight_table
 from .decisions.metrics import DEFAULT_BY, cell_metrics, wide
 from .decisions.tune import Thresholds, TuneRequest, load_thresholds
 from .decisions.tune import tune as tune_payload
@@ -125,7 +124,7 @@ def simulate(
         persistence=DEFAULT_PERSISTENCE if thresholds is None else thresholds.persistence,
     )
     if thresholds is None:
-        return _flights(simulate_flights(design, scenario, opts))
+        return flight_table(simulate_flights(design, scenario, opts))
     noise = thresholds.onset_noise
     if rule == Rule.DIRECTIONAL:
         noise = thresholds.require_onset_noise(f"rule {rule!r}", "re-tune, or pass rule='earliest'")
@@ -134,13 +133,9 @@ def simulate(
         if mismatch:
             warnings.warn(mismatch.removeprefix("warning: "), stacklevel=2)
     res = simulate_flights(design, scenario, opts, thresholds=thresholds.values, onset_noise=noise)
-    kw: dict[str, Any] = {}
-    if rule == Rule.DIRECTIONAL:
-        from ..design.directions import fault_directions
-
-        kw = {"directions": fault_directions(design), "noise": noise}
+    kw = directional_inputs(design, noise) if rule == Rule.DIRECTIONAL else {}
     dec = decide(res, threshold_column=0, incidence=design.incidence, window=window, rule=rule, **kw)
-    return pd.concat([_flights(res), dec.drop(columns=res.table.columns)], axis=1)
+    return flight_table(res, dec)
 
 
 def rates(flights: pd.DataFrame, design: Design | None = None, level: float = 0.95) -> pd.DataFrame:
@@ -169,9 +164,3 @@ def _configured() -> None:
     from ..runtime import configure
 
     configure()
-
-
-def _flights(res: Any) -> pd.DataFrame:
-    """One row per flight: the realization, its faults, status, residual peaks and tracking errors."""
-    t = res.flat_table()
-    return t.drop(columns=[c for c in t.columns if c.startswith("cal_")])  # tuning-only moments

@@ -39,9 +39,9 @@ from ..io import (
 )
 from ..progress import Progress, ambient, reporting
 from ..sim import Scenario, threshold_grid
+from .decisions.isolation import directional_inputs
 from .decisions.metrics import cell_metrics
 from .decisions.points import CELL_KEYS, SWEEP_DTYPE, Point, detectors_runner, simulate_point
-from .decisions.rules import fault_directions
 from .decisions.thresholds import required_runs
 from .decisions.tune import (
     Thresholds,
@@ -140,10 +140,7 @@ def _rule_inputs(design: Any, thresholds: Thresholds, spec: SweepSpec) -> dict:
     mean, std = thresholds.require_onset_noise(
         f"{spec.source}: [sweep] rules: 'directional'", "re-tune them, or leave 'directional' out of rules"
     )
-    return {
-        "directions": fault_directions(design),
-        "noise": (np.asarray(mean, float), np.asarray(std, float)),
-    }
+    return directional_inputs(design, (np.asarray(mean, float), np.asarray(std, float)))
 
 
 def _supervisor_inputs(scen: dict, thresholds: Thresholds, spec: SweepSpec) -> dict:

@@ -37,10 +37,13 @@ import numpy as np
 import pandas as pd
 
 from ...choices import Rule
+from ...design.directions import fault_directions
 from ...errors import ConfigError
 from .rules import NONE, UNKNOWN, apply_rule, match_columns, window_rule
 
 __all__ = [
+    "flight_table",
+    "directional_inputs",
     "NONE",
     "detection_delays",
     "UNKNOWN",
@@ -250,6 +253,21 @@ def decision_arrays(
 #: How far below its onset a detection may be and still be at the onset: a float32 flight's sample times round an
 #: onset float32 cannot represent (4.01 s) to a neighbour, a few units of float32 precision away.
 ONSET_ROUNDING = 8 * float(np.finfo(np.float32).eps)
+
+
+def directional_inputs(design: Any, noise: Any) -> dict[str, Any]:
+    """What :func:`decide`'s directional rule reads besides the result: the design's fault directions and the
+    fault-free onset statistics ``noise = (mean, std)`` the thresholds were tuned with."""
+    return {"directions": fault_directions(design), "noise": noise}
+
+
+def flight_table(result: Any, decisions: pd.DataFrame | None = None) -> pd.DataFrame:
+    """One row per flight: the result's flat table (faults, status, residual peaks, tracking errors) with the
+    columns :func:`decide` added (``decisions``, when given), without the tuning-only moments (``cal_*``)."""
+    d = result.flat_table()
+    if decisions is not None:
+        d = pd.concat([d, decisions.drop(columns=result.table.columns)], axis=1)
+    return d.drop(columns=[c for c in d.columns if c.startswith("cal_")])
 
 
 def detection_delays(detection_time: np.ndarray, onset: np.ndarray) -> np.ndarray:

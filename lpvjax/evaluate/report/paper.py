@@ -16,14 +16,13 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from ...choices import Correction, EstimateInit, InputRotation, Rule
-from ...design.directions import fault_directions
 from ...design.model import STATE_NAMES
 from ...errors import ConfigError
 from ...io import atomic_write_json, atomic_write_text, versions
 from ...progress import Reporter, ambient, reporting
 from ...sim import BUILTIN, SimOptions, load_scenario, simulate
 from ...sim.scenarios import PAPER_BIAS, PAPER_REFERENCE
-from ..decisions.isolation import decide, decision_label
+from ..decisions.isolation import decide, decision_label, directional_inputs
 from ..decisions.tune import TuneRequest, tune
 from .plots import residual_label, save_figure, sensor_unit
 
@@ -326,7 +325,7 @@ def _signature_example(
     }
     directional = ""
     if onset_noise is not None:  # the instrument's default rule on the same two flights
-        kw = {"rule": Rule.DIRECTIONAL, "directions": fault_directions(design), "noise": onset_noise}
+        kw = {"rule": Rule.DIRECTIONAL, **directional_inputs(design, onset_noise)}
         dd = decide(faulty, 0, incidence=inc, window=window, **kw).iloc[0]
         ddy = decide(ybias, 0, incidence=inc, window=window, **kw).iloc[0]
         sig["directional_isolated"] = decision_label(int(dd["isolated"]), sensors)

@@ -18,7 +18,7 @@ import pandas as pd
 
 from ...choices import Detector, Rule
 from ..decisions.baselines import baseline_decisions, detection_incidence
-from ..decisions.isolation import ORACLE_COLUMN, decide, decision_arrays
+from ..decisions.isolation import ORACLE_COLUMN, decide, decision_arrays, flight_table
 from ..decisions.points import Point, detectors_runner, simulate_point
 from ..decisions.roc import scores
 from .engines import Job
@@ -46,8 +46,7 @@ def point_table(
         )
     else:
         dec = baseline_decisions(res, point.detector, design.incidence, spec.window, spec.after_end)
-    d = pd.concat([res.flat_table(), dec.drop(columns=res.table.columns)], axis=1)
-    d = d.drop(columns=[c for c in d.columns if c.startswith("cal_")])  # tuning-only moments
+    d = flight_table(res, dec)
     for rule in (
         spec.rules[1:] if gos else []
     ):  # the same flights decided by the other rules (compared pairwise)
