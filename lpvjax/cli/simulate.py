@@ -230,6 +230,8 @@ def _guard_existing(out: Path, chash: str, force: bool, conf: dict | None = None
 
 def run(args: argparse.Namespace) -> int:
     out = check_output(args.out, "dir", subdirs=("chunks",))  # first: a wrong --out fails before any work
+    import pandas as pd
+
     from ..design.resolve import resolve_design
 
     # the one reader of threshold files (also used by sweep, paper)
@@ -365,9 +367,11 @@ def run(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
     summary = {"out": str(out), "n": m["n"], "status_counts": m["status_counts"]}
-    summary["lost_control"] = _report_lost_control(out, args.format, list(design.tracked))
+    path = out / f"realizations.{args.format}"
+    table = pd.read_parquet(path) if args.format == "parquet" else pd.read_csv(path)
+    summary["lost_control"] = _report_lost_control(table, list(design.tracked))
     if thr_file is not None:
-        summary["decisions"] = _report_decisions(out, args.format)
+        summary["decisions"] = _report_decisions(table)
     print(
         json.dumps(
             summary
@@ -382,15 +386,11 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _report_lost_control(out: Path, fmt: str, tracked: list[str]) -> int:
+def _report_lost_control(table: pd.DataFrame, tracked: list[str]) -> int:
     """Warn (one line) when flights lost control, diverged or not: a flight far from the reference flies on as
     "ok" in the table; return how many did."""
-    import pandas as pd
-
     from ..evaluate.decisions.metrics import LOSS_OF_CONTROL, lost_control
 
-    path = out / f"realizations.{fmt}"
-    table = pd.read_parquet(path) if fmt == "parquet" else pd.read_csv(path)
     lost = lost_control(table, tracked)
     far = int((lost & (table["status"].to_numpy() == "ok")).sum())
     if far:
@@ -403,15 +403,11 @@ def _report_lost_control(out: Path, fmt: str, tracked: list[str]) -> int:
     return int(lost.sum())
 
 
-def _report_decisions(out: Path, fmt: str) -> dict:
+def _report_decisions(table: pd.DataFrame) -> dict:
     """Print the decisions made at the thresholds (detected, pre-alarmed, isolated) and a one-line warning when
     too many faulty flights are pre-alarmed; return the counts."""
-    import pandas as pd
-
     from ..evaluate.decisions.tuned_on import decision_counts, decision_lines
 
-    path = out / f"realizations.{fmt}"
-    table = pd.read_parquet(path) if fmt == "parquet" else pd.read_csv(path)
     counts = decision_counts(table)
     line, warn = decision_lines(counts)
     print(line)

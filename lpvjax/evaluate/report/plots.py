@@ -21,7 +21,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from ...choices import FaultType
+from ...choices import FaultType, values
 from ...io import atomic_write_bytes  # noqa: E402
 from ..decisions.isolation import decision_label  # noqa: E402
 
@@ -89,6 +89,13 @@ def sensor_label(k: int, names: Sequence[str] | None = None) -> str:
 def sensor_unit(name: str) -> str:
     """Unit of a sensor's reading (``""`` when unknown)."""
     return UNITS.get(str(name), "")
+
+
+def cell_magnitude(ft: str, m: float, sensor: str) -> str:
+    """A cell's magnitude with its unit, ``–`` for a fault without a size (stuck)."""
+    if ft in values(FaultType) and not FaultType(ft).has_magnitude:
+        return "–"
+    return fmt_magnitude(m, magnitude_unit(sensor, ft))
 
 
 def magnitude_unit(sensor: str, fault_type: str = FaultType.BIAS) -> str:

@@ -5,12 +5,12 @@ from __future__ import annotations
 
 import pandas as pd
 
-from ...choices import FaultType, Reconfigure
+from ...choices import Reconfigure
 from .. import stats
 from ..decisions.attribution import attribution_text, variant_summary
 from ..decisions.tolerance import reconfiguring, tolerance_summary, tolerance_table
 from .common import md_table
-from .plots import fmt_magnitude, magnitude_unit
+from .plots import cell_magnitude
 
 __all__ = ["attribution_section", "tolerance_section", "rules_section"]
 
@@ -99,9 +99,7 @@ def rules_section(run, sensors, spec) -> list[str]:
                     "variant": key[0],
                     "fault": key[1],
                     "sensor": sensor,
-                    "magnitude": "–"
-                    if key[1] == FaultType.STUCK
-                    else fmt_magnitude(key[3], magnitude_unit(sensor, key[1])),
+                    "magnitude": cell_magnitude(key[1], key[3], sensor),
                     f"{primary} correct / evaluable": ok_p[idx].mean(),
                     "other rule": rule,
                     "other correct / evaluable": ok_r[idx].mean(),

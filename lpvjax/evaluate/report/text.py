@@ -10,7 +10,7 @@ from typing import cast
 import numpy as np
 import pandas as pd
 
-from ...choices import FaultType, Rule, values
+from ...choices import FaultType, Rule
 from ...io import to_json, versions
 from ..decisions.isolation import ORACLE_METRIC, decision_label
 from ..decisions.metrics import LOSS_OF_CONTROL
@@ -31,7 +31,7 @@ from .common import (
 )
 from .fault_types import fault_type_overview
 from .headline import ORACLE_LABEL, cell_counts, claims_section, decided_instead, key_results, rate_text
-from .plots import fmt_magnitude, magnitude_unit, residual_label
+from .plots import cell_magnitude, fmt_magnitude, magnitude_unit, residual_label
 from .studies import attribution_section, rules_section, tolerance_section
 
 __all__ = ["report_markdown"]
@@ -123,13 +123,6 @@ def _intro(run) -> list[str]:
         "on s, Table 2); signatures list the residuals that alarmed.\n"
     )
     return L
-
-
-def cell_magnitude(ft: str, m: float, sensor: str) -> str:
-    """A cell's magnitude with its unit, ``–`` for a fault without a size (stuck)."""
-    if ft in values(FaultType) and not FaultType(ft).has_magnitude:
-        return "–"
-    return fmt_magnitude(m, magnitude_unit(sensor, ft))
 
 
 def _lost_control_line(metrics: pd.DataFrame, sensors) -> str:
