@@ -279,7 +279,7 @@ def _checked_decided(decided: pd.DataFrame, by: list[str]) -> pd.DataFrame:
 
 
 def _count_rows(g: pd.DataFrame, level: float, method: str) -> list[dict]:
-    """A cell's flight counts by status and its diverged (loss-of-control) rate, over all its flights."""
+    """A cell's flight counts by status and its diverged rate, over all its flights."""
     status = g["status"].to_numpy()
     ok = status == "ok"
     ndiv = int(np.sum(status == "diverged"))

@@ -5,7 +5,7 @@ into ``OUT/.staging-<id>/`` first, then renamed into place, ``OUT/manifest.json`
 last.  A failing or interrupted run therefore never leaves a mix of new tables and an old report: the
 previous set stays as it was, or the interrupted renaming is completed by the next run.
 
-What the report never hides: every rate table carries the cell's diverged (loss-of-control) rate; a cell
+What the report never hides: every rate table carries the cell's diverged rate; a cell
 with fewer evaluable flights than the detection claim needs (:func:`min_valid`) is shown as "n/a", never
 as a rate, and no minimum detectable fault rests on it; signed magnitudes stay apart; the claim verdicts
 add up to the cells; mis-isolations have their own column and the residuals that fired are tabulated.
@@ -579,7 +579,7 @@ def _detection_figure(
             f"Detection rate vs |fault magnitude|, {ft} faults, every sensor (upper panels: rate over the evaluable "
             f"flights with its {spec.level:.0%} {spec.method} band; dotted: target {spec.detection_target:g}; "
             f'grey "n/a": fewer than {need} evaluable flights, no rate shown. Lower panels: the share of all '
-            "flights that diverged (loss of control), with its band"
+            "flights that diverged (the state ran away; the wider loss of control is in Key results), with its band"
             + (
                 "; the baseline detectors flown on the same flights are overlaid, their thresholds tuned to the same "
                 "false-alarm target"
@@ -607,7 +607,8 @@ def _confusion_figure(conf, ft, sensors, v0, vnote, figdir, files):
     for ax, mag in zip(axs.flat, mags):
         cw = M.confusion_wide(c[c["magnitude"] == mag], labels=sensors)
         im = plots.plot_confusion(cw, ax=ax, colorbar=False)
-        ax.set_title(f"m = {mag:g} ({ulab})", fontsize=9)
+        sized = ft not in values(FaultType) or FaultType(ft).has_magnitude
+        ax.set_title(f"m = {mag:g} ({ulab})" if sized else f"{ft} (no magnitude)", fontsize=9)
     spare = list(axs.flat)[len(mags) :]
     for ax in spare:
         ax.set_visible(False)
@@ -625,7 +626,7 @@ def _confusion_figure(conf, ft, sensors, v0, vnote, figdir, files):
         (
             f"Decisions per fault magnitude, {ft} faults{vnote}: rows the "
             "faulty sensor, columns the decision — a sensor, none (no new alarm), unknown (signature matches no "
-            "column), pre-alarmed (false alarm before onset: no decision counted), diverged (loss of control); "
+            "column), pre-alarmed (false alarm before onset: no decision counted), diverged (the state ran away; loss of control, diverged or more than 10 m off, is in Key results); "
             "numbers are flights, colour the fraction of the row",
             f"figures/confusion_{ft}.png",
         )

@@ -345,7 +345,8 @@ def _detection_tables(ctx: ReportContext) -> list[str]:
 
     return [
         "## Detection per sensor and signed magnitude\n",
-        f"flights = all realizations of the cell; diverged = loss of control (share of all flights); "
+        f"flights = all realizations of the cell; diverged = the state ran away (share of all flights; loss of control, "
+        f"diverged or more than {LOSS_OF_CONTROL:g} m off, is in Key results); "
         f"pre-alarmed = false alarm before onset (left out); detection over the evaluable flights (valid, not "
         f"pre-alarmed), n/a below {need}; only r¬s = flights whose only alarms were on r¬s, the residual "
         "outside the faulty sensor s's incidence column (not a detection); delays of the detected flights in "
