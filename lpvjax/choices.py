@@ -190,6 +190,14 @@ class Correction(StrEnum):
     JOINT = "joint"
 
 
+class FigureFormat(StrEnum):
+    """File format of a report's figures (PNG always: the reports embed it)."""
+
+    PNG = "png"
+    PDF = "pdf"
+    SVG = "svg"
+
+
 class Engine(StrEnum):
     """Sweep execution engine."""
 

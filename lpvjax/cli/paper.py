@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .common import add_quiet, check_output, positive_float, positive_int, seed_int
+from .common import add_quiet, check_output, nonneg_count_int, positive_float, positive_int, seed_int
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -33,6 +33,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         type=positive_int,
         default=400,
         help="fault-free flights that tune the normalization thresholds, at least 100 (default: %(default)s)",
+    )
+    p.add_argument(
+        "--signature-n",
+        type=nonneg_count_int,
+        default=200,
+        help="flights over which the signature example's isolation outcomes are counted, with intervals "
+        "(0: the figures' one flight only; default: %(default)s)",
     )
     add_quiet(p)
 
@@ -61,6 +68,13 @@ def run(args: argparse.Namespace) -> int:
         design_path=str(Path(design.path).resolve()) if design.path else None,
         thresholds_file=args.thresholds,
         onset_noise=(noise["mean"], noise["std"]) if noise.get("mean") and noise.get("std") else None,
+        signature_n=args.signature_n,
     )
     print(f"signature {sig['signature']} -> {sig['isolated']} (paper 1101 -> z); figures in {out}")
+    for r in sig.get("outcomes", []):
+        if r["paper"]:  # the paper's answer, as often as the flights give it
+            print(
+                f"  {r['fault']}, {r['rule']}: isolated as the paper's {r['outcome']} in {r['count']}/{r['n']} "
+                f"flights ({100 * r['share']:.1f} % [{100 * r['lo']:.1f}, {100 * r['hi']:.1f}]); {out}/signature.md"
+            )
     return 0

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..choices import Dtype, Engine, values
+from ..choices import Dtype, Engine, FigureFormat, values
 from .common import add_quiet, check_output, check_writable, count_int, positive_float, positive_int, say_for
 
 #: The engines (from :mod:`lpvjax.choices`: ``--help`` must not import the evaluation stack).
@@ -91,14 +91,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default=None,
         metavar="DIR",
         help="JAX persistent compilation cache folder, so a process (each Dask worker, a re-run) loads "
-        "the compiled simulator instead of compiling it; 'none' turns it off (default: with "
-        "--engine dask ~/.cache/lpvjax/jax-compile, $LPVJAX_CACHE_DIR/jax-compile if set; "
-        "serial: off)",
+        "the compiled simulators instead of compiling them; 'none' turns it off (default: "
+        "~/.cache/lpvjax/jax-compile, $LPVJAX_CACHE_DIR/jax-compile if set)",
     )
     p.add_argument(
         "--force",
         action="store_true",
         help="replace the report of another spec (or other overrides) in OUT (default: refuse)",
+    )
+    p.add_argument(
+        "--pdf",
+        action="store_true",
+        help="write every figure as PDF too, beside its PNG (default: PNG only)",
     )
     add_quiet(p)
 
@@ -172,11 +176,11 @@ def _run_locked(args: argparse.Namespace, spec, out, design_cache, cache, say) -
         timeout=args.connect_timeout,
     )
     try:
-        # this process's own compilations (tuning; the points too with the serial engine) use the cache when
-        # one is given, and with the Dask engine by default; JAX reads the setting at its first compilation
+        # this process's own compilations (tuning; the points too with the serial engine) use the cache unless
+        # it is turned off; JAX reads the setting at its first compilation
         if cache is not None and cache.lower() not in CACHE_OFF:
             enable_compile_cache(cache)
-        elif cache is None and engine.name == Engine.DASK:
+        elif cache is None:
             enable_compile_cache(default_compile_cache())
         res = run_sweep(
             spec,
@@ -184,14 +188,16 @@ def _run_locked(args: argparse.Namespace, spec, out, design_cache, cache, say) -
             engine=engine,
             design_cache=design_cache,
             keep_report=not args.force,  # nor a report of designs whose files changed
+            figure_formats=[FigureFormat.PDF] if args.pdf else [],
         )
         if engine.name == Engine.DASK:
             say(_compile_line(engine, res.compile_seconds))
     finally:
         engine.close()
+    said = "the report's was its first run's; it was kept" if res.report_kept else "as in the report"
     print(
         f"{res.ran} points simulated, {res.skipped} reused; wall time {res.wall_seconds:.0f} s (tuning, simulation, "
-        f"aggregation; as in the report); report: {out}/report.md"
+        f"aggregation; {said}); report: {out}/report.md"
     )
     return 0
 
@@ -203,7 +209,7 @@ def _check_compile_cache(cache: str | None, engine: str, default, off: tuple[str
         return
     if cache is not None:
         check_writable(Path(cache).expanduser(), "dir", option="--compile-cache")
-    elif engine == Engine.DASK:
+    else:
         check_writable(
             default(),
             "dir",

@@ -53,7 +53,7 @@ from .decisions.tune import (
     tuning_scenario,
 )
 from .decisions.tune_group import tune_detectors
-from .report.outputs import write_sweep_outputs
+from .report.outputs import current_outputs, write_sweep_outputs
 from .sweep.design_cache import resolve_named
 from .sweep.engines import Job, SerialEngine
 from .sweep.groups import compute_point, group_jobs, group_key  # noqa: F401 -- re-exported
@@ -70,7 +70,8 @@ class SweepRun:
     out: Path
     spec: SweepSpec
     decided: pd.DataFrame
-    metrics: pd.DataFrame
+    #: The cell metrics (:attr:`metrics`); ``None`` until first read when ``metrics_fn`` computes them.
+    metrics_table: pd.DataFrame | None
     thresholds: dict
     designs: dict
     ran: int
@@ -84,6 +85,19 @@ class SweepRun:
     #: Design name -> its record (config, cache key, path, design hash, status, reason), infeasible designs of
     #: ``[designs]`` included (:func:`lpvjax.evaluate.sweep.design_cache.resolve_named`); in ``manifest.json``.
     design_records: dict = dataclasses.field(default_factory=dict)
+    #: The report in ``out`` was current and kept, not written again (its wall time is the run's that wrote it).
+    report_kept: bool = False
+    #: Computes the cell metrics on first read of :attr:`metrics` (a re-run whose report is current needs none).
+    metrics_fn: Callable[[], pd.DataFrame] | None = dataclasses.field(default=None, repr=False)
+
+    @property
+    def metrics(self) -> pd.DataFrame:
+        """Every metric of every cell, tidy (:func:`lpvjax.evaluate.decisions.metrics.cell_metrics`)."""
+        if self.metrics_table is None:
+            if self.metrics_fn is None:
+                raise ValueError("this SweepRun has neither metrics nor a way to compute them")
+            self.metrics_table = self.metrics_fn()
+        return self.metrics_table
 
 
 def _read_point(path: Path, record: dict) -> pd.DataFrame | None:
@@ -316,6 +330,7 @@ def run_sweep(
     engine: Any | None = None,
     design_cache: str | Path | None = None,
     keep_report: bool = False,
+    figure_formats: Sequence[str] = (),
 ) -> SweepRun:
     """Run (or resume) a sweep and write its outputs.
 
@@ -344,6 +359,12 @@ def run_sweep(
         Refuse (:class:`ConfigError`, before any tuning or flight) to replace a report in ``out`` that was
         made from designs of other contents than this run's (a design folder whose files changed): the CLI
         without ``--force``.
+    figure_formats : sequence of str
+        Formats the figures are written in besides PNG (:class:`lpvjax.choices.FigureFormat`).
+
+    A re-run that simulates nothing keeps the report in ``out`` when it is current: its manifest records the
+    same points, spec, designs, thresholds file, figure formats and package code, and every file of the set
+    is intact (:func:`lpvjax.evaluate.report.outputs.current_outputs`).
 
     Returns
     -------
@@ -376,8 +397,14 @@ def run_sweep(
     ran, reused, compiled = _run_points(eng, jobs, same, designs, tables, out / "points", prog, kept)
     prog.close()
     decided = pd.concat([tables[i] for i in sorted(tables)], ignore_index=True)  # the grid's order
-    metrics = cell_metrics(
-        decided, by=CELL_KEYS, level=spec.level, method=spec.method, seed=spec.seed, tracked=tracked
+    metrics = functools.partial(
+        cell_metrics,
+        decided,
+        by=CELL_KEYS,
+        level=spec.level,
+        method=spec.method,
+        seed=spec.seed,
+        tracked=tracked,
     )
     # one wall time, stated by the report and printed by the CLI: tuning, simulation and aggregation
     # (writing the report's files and figures afterwards is not included)
@@ -385,7 +412,7 @@ def run_sweep(
         out,
         spec,
         decided,
-        metrics,
+        None,
         _thresholds_table(tuned.thresholds),
         designs,
         ran,
@@ -395,9 +422,18 @@ def run_sweep(
         design_paths=where,
         compile_seconds=compiled,
         design_records=records,
+        metrics_fn=metrics,
     )
     if report:
-        result.files = write_sweep_outputs(result, sensors)
+        if ran == 0 and (files := current_outputs(result, figure_formats)) is not None:
+            ambient().say(
+                f"report: {out / 'report.md'} is current (same points, spec, designs and code); kept"
+            )
+            result.files, result.report_kept = files, True
+        else:
+            result.metrics  # noqa: B018 -- computed inside the wall time
+            result.wall_seconds = time.perf_counter() - t0
+            result.files = write_sweep_outputs(result, sensors, figure_formats)
     return result
 
 

@@ -126,7 +126,6 @@ def test_sweep_outputs_and_resume_after_interrupt(tmp_path):
         "summary.csv",
         "report.md",
         "figures/detection_bias.png",
-        "figures/detection_bias.pdf",
         "figures/roc_bias.png",
         "figures/far_calibration.png",
     ):
@@ -651,3 +650,42 @@ def test_report_records_a_design_folder_relative_to_the_output_folder(tmp_path):
     assert f"`../designs/mine`, hash `{design.hash}`" in report
     manifest = json.loads((out / "manifest.json").read_text())
     assert [r["path"] for r in manifest["designs"]] == ["../designs/mine"]
+
+
+@pytest.mark.slow
+def test_a_rerun_keeps_a_current_report_and_redraws_a_stale_one(tmp_path, monkeypatch):
+    from lpvjax.evaluate.decisions.metrics import cell_metrics
+    from lpvjax.evaluate.decisions.points import CELL_KEYS
+    from lpvjax.evaluate.report import outputs
+    from lpvjax.io import check_manifest
+
+    spec = _spec()
+    out = tmp_path / "o"
+    first = _run(out, spec)
+    assert not first.report_kept
+    report = (out / "report.md").stat()
+    again = _run(out, spec)  # nothing to simulate and nothing changed: the set is kept as it is
+    assert (
+        again.ran == 0 and again.report_kept and (out / "report.md").stat().st_mtime_ns == report.st_mtime_ns
+    )
+    assert again.metrics_table is None  # not computed for a kept report, but there on request:
+    want = cell_metrics(
+        first.decided,
+        by=CELL_KEYS,
+        level=spec.level,
+        method=spec.method,
+        seed=spec.seed,
+        tracked=list(FakeDesign().tracked),
+    )
+    assert again.metrics.equals(want) and first.metrics.equals(want)
+    assert set(again.files) == set(first.files) and not check_manifest(out)
+    # what makes the set stale: more figure formats, a damaged file, other package code
+    pdf = _run(out, spec, figure_formats=["pdf"])
+    assert not pdf.report_kept and (out / "figures" / "detection_bias.pdf").exists()
+    assert _run(out, spec, figure_formats=["pdf"]).report_kept
+    (out / "summary.csv").write_text("damaged\n")
+    assert not _run(out, spec, figure_formats=["pdf"]).report_kept and not check_manifest(out)
+    monkeypatch.setattr(outputs, "code_fingerprint", lambda: "other code")
+    assert not _run(out, spec, figure_formats=["pdf"]).report_kept
+    back = _run(out, spec)  # PNG only again: the PDFs of the previous set are gone with it
+    assert not back.report_kept and not list((out / "figures").glob("*.pdf"))

@@ -1,4 +1,4 @@
-"""Sweep outputs: results.parquet, summary.csv, figures (PNG + PDF) and a self-contained report.md.
+"""Sweep outputs: results.parquet, summary.csv, figures (PNG, and PDF on request) and a self-contained report.md.
 
 The outputs are written as one set, only after all points have finished (:func:`lpvjax.io.output_set`):
 into ``OUT/.staging-<id>/`` first, then renamed into place, ``OUT/manifest.json`` (the hash of every file)
@@ -14,17 +14,29 @@ add up to the cells; mis-isolations have their own column and the residuals that
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, cast
 
+import matplotlib
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from ...choices import Detector, FaultType, Reconfigure, values
-from ...io import MANIFEST, atomic_write_table, atomic_write_text, file_sha256, output_set, versions
+from ...choices import Detector, FaultType, FigureFormat, Reconfigure, values
+from ...io import (
+    MANIFEST,
+    atomic_write_table,
+    atomic_write_text,
+    check_manifest,
+    code_fingerprint,
+    file_sha256,
+    output_set,
+    to_json,
+    versions,
+)
 from ..decisions import metrics as M
 from ..decisions.isolation import ORACLE_METRIC, decision_label
 from ..decisions.mdf import minimum_detectable
@@ -54,14 +66,9 @@ from .tolerance_plot import plot_tolerance
 __all__ = ["write_sweep_outputs", "md_table", "min_valid"]
 
 
-def write_sweep_outputs(run: Any, sensors: Sequence[str]) -> list[Path]:
-    """Write every sweep output for a finished :class:`lpvjax.evaluate.run.SweepRun`, as one set.
-
-    Returns
-    -------
-    list of Path
-        The files in ``run.out``, ``manifest.json`` last.
-    """
+def sweep_meta(run: Any, figure_formats: Sequence[str] = ()) -> dict:
+    """What the manifest of ``run``'s output set records besides its files: the spec and its hash, the seed,
+    the point files, the designs, the thresholds file, the versions, the figure formats and the package code."""
     meta = {
         "what": "lpvjax sweep outputs: tables, figures and report.md of one run",
         "spec": run.spec.name,
@@ -75,12 +82,57 @@ def write_sweep_outputs(run: Any, sensors: Sequence[str]) -> list[Path]:
         # what the flights were (compare --agreement pairs only sweeps of one spec)
         "points": _point_hashes(getattr(run, "decided", None)),
         "config": {k: v for k, v in run.spec.config().items() if k != "source"},
+        # what drew the report: a report of other code or other formats is never taken as current
+        "report_code": {"lpvjax_sha256": code_fingerprint(), "matplotlib": matplotlib.__version__},
+        "figure_formats": [str(f) for f in _formats(figure_formats)],
     }
     if getattr(run, "design_records", None):  # each design's config, cache key, path, hash, status
         meta["designs"] = list(run.design_records.values())  # in the spec's order: the first is the reference
     if run.spec.threshold_file is not None:  # its path is in the spec hash, its contents are not
         meta["threshold_file_sha256"] = file_sha256(run.spec.threshold_file)
-    with output_set(run.out, meta) as staging:
+    return meta
+
+
+def _formats(figure_formats: Sequence[str]) -> tuple[FigureFormat, ...]:
+    with plots.figure_formats(figure_formats) as chosen:
+        return chosen
+
+
+def current_outputs(run: Any, figure_formats: Sequence[str] = ()) -> list[Path] | None:
+    """The files of the output set in ``run.out`` when it is current, else ``None``.
+
+    Current: its manifest records exactly :func:`sweep_meta` of ``run`` (the same points, spec, designs,
+    thresholds file, versions, figure formats and package code) and every file of the set is intact
+    (:func:`lpvjax.io.check_manifest`).  Writing it again would give the same report.
+    """
+    out = Path(run.out)
+    try:
+        man = json.loads((out / MANIFEST).read_text())
+        if not isinstance(man, dict) or not isinstance(man.get("files"), dict):
+            return None
+        recorded = {k: v for k, v in man.items() if k != "files"}
+        if to_json(recorded) != to_json(sweep_meta(run, figure_formats)) or check_manifest(out):
+            return None
+    except (OSError, ValueError, TypeError, AttributeError, KeyError):
+        return None
+    return [out / f for f in man["files"]] + [out / MANIFEST]
+
+
+def write_sweep_outputs(run: Any, sensors: Sequence[str], figure_formats: Sequence[str] = ()) -> list[Path]:
+    """Write every sweep output for a finished :class:`lpvjax.evaluate.run.SweepRun`, as one set.
+
+    Parameters
+    ----------
+    figure_formats : sequence of str
+        Formats of the figures besides PNG (:class:`lpvjax.choices.FigureFormat`).
+
+    Returns
+    -------
+    list of Path
+        The files in ``run.out``, ``manifest.json`` last.
+    """
+    meta = sweep_meta(run, figure_formats)
+    with output_set(run.out, meta) as staging, plots.figure_formats(figure_formats):
         files = _write_outputs(run, sensors, staging)
     return [run.out / f.relative_to(staging) for f in files] + [run.out / MANIFEST]
 
@@ -298,7 +350,7 @@ def _gos_only(
     run = dataclasses.replace(
         run,
         decided=decided,
-        metrics=metrics,
+        metrics_table=metrics,
         thresholds={
             k: v for k, v in run.thresholds.items() if v.get("detector", Detector.GOS) == Detector.GOS
         },

@@ -24,6 +24,7 @@ from ...sim import BUILTIN, SimOptions, load_scenario, simulate
 from ...sim.scenarios import PAPER_BIAS, PAPER_REFERENCE
 from ..decisions.isolation import decide, decision_label, directional_inputs
 from ..decisions.tune import TuneRequest, tune
+from ..stats.intervals import wilson_interval
 from .plots import residual_label, save_figure, sensor_unit
 
 __all__ = ["reproduce", "check_horizon"]
@@ -85,6 +86,7 @@ def reproduce(
     design_path: str | None = None,
     thresholds_file: str | None = None,
     onset_noise: tuple | None = None,
+    signature_n: int = 200,
 ) -> dict:
     """Write fig4.png ... fig8.png, signature.md, notes.md and run.json into ``out``; return the signature
     summary.
@@ -112,6 +114,10 @@ def reproduce(
     onset_noise : (mean, std), optional
         Fault-free onset statistics of given ``thresholds`` (the directional rule's normalization; tuned
         thresholds bring their own).  Without them only the paper's peak-signature rule decides.
+    signature_n : int
+        Flights (seeds ``seed`` ... ``seed + signature_n - 1``, flight 0 being the figures' flight) over which
+        each fault's isolation outcome is counted, with Wilson intervals: one flight's signature is one draw.
+        0: the one flight only.
 
     Returns
     -------
@@ -142,6 +148,12 @@ def reproduce(
     files += _tracking_figures(free.traces, faulty.traces, tracked, out)
     files += _fig7(free.traces["t"], faulty.traces, thresholds, sensors, out)
     sig, dy, directional = _signature_example(design, faulty, opts, thresholds, window, onset_noise)
+    if signature_n > 0:
+        say(f"paper: the signature example's outcomes over {signature_n} flights")
+        with reporting(lines.replace(progress=False)):
+            sig["outcomes"] = signature_outcomes(
+                design, opts.replace(n=int(signature_n), traces=0), thresholds, window, onset_noise
+            )
     _write_signature(out, sig, dy, window, sensors, directional)
     _write_notes(out, design, sig, free.traces, tuned, tune_n, horizon)
     files += [out / "signature.md", out / "notes.md"]
@@ -159,6 +171,7 @@ def reproduce(
             "design_hash": getattr(design, "hash", None),
             "sensors": sensors,
             "signature": sig,
+            "signature_n": int(signature_n),
             "versions": versions(),
         },
     )
@@ -338,6 +351,74 @@ def _signature_example(
     return sig, dy, directional
 
 
+#: The signature example's two faults: name -> (scenario, the paper's answer).
+SIGNATURE_FAULTS = {"z sinusoid": ("paper-faulty", "z"), "y bias": ("paper-bias", "y")}
+
+
+def signature_outcomes(
+    design: Any, opts: SimOptions, thresholds: np.ndarray, window: float, onset_noise: tuple | None
+) -> list[dict]:
+    """Each signature fault's isolation outcomes over ``opts.n`` flights, per rule.
+
+    Returns
+    -------
+    list of dict
+        One row per (fault, rule, outcome): ``fault``, ``rule`` (``peak signature`` as the paper, or
+        ``directional``), ``outcome`` (a sensor, ``none`` or another decision label), ``count``, ``n``,
+        ``share`` and its 95 % Wilson interval ``lo``, ``hi``; ``paper`` marks the paper's answer.
+    """
+    sensors = list(design.sensors)
+    inc = design.incidence
+    rules: dict[str, dict] = {"peak signature": {}}
+    if onset_noise is not None:
+        rules["directional"] = {"rule": Rule.DIRECTIONAL, **directional_inputs(design, onset_noise)}
+    rows = []
+    for fault, (scenario, paper) in SIGNATURE_FAULTS.items():
+        res = simulate(design, load_scenario(scenario), opts, thresholds=thresholds)
+        for rule, kw in rules.items():
+            iso = decide(res, 0, incidence=inc, window=window, **kw)["isolated"].to_numpy(int)
+            labels = [decision_label(int(k), sensors) for k in iso]
+            n = len(labels)
+            found = sorted(set(labels) | {paper}, key=lambda lab: (-labels.count(lab), lab))
+            for lab in found:
+                k = labels.count(lab)
+                lo, hi = wilson_interval(k, n)
+                rows.append(
+                    {
+                        "fault": fault,
+                        "rule": rule,
+                        "outcome": lab,
+                        "count": k,
+                        "n": n,
+                        "share": k / n,
+                        "lo": float(lo),
+                        "hi": float(hi),
+                        "paper": lab == paper,
+                    }
+                )
+    return rows
+
+
+def _outcomes_text(rows: list[dict]) -> str:
+    """signature.md's table of the outcomes over many flights (empty without them)."""
+    if not rows:
+        return ""
+    n = rows[0]["n"]
+    lines = [
+        f"\n## Over {n} flights\n",
+        f"One flight's signature is one draw: the same faults on {n} flights (seeds from the figures' seed on; "
+        "the figures' flight is the first), at the same thresholds. Share of flights per outcome, with its 95 % "
+        "Wilson interval; the paper's answer in bold.\n",
+        "| fault | rule | isolated as | flights | share [95 % CI] |",
+        "|---|---|---|---|---|",
+    ]
+    for r in rows:
+        name = f"**{r['outcome']}** (paper)" if r["paper"] else r["outcome"]
+        share = f"{100 * r['share']:.1f} % [{100 * r['lo']:.1f}, {100 * r['hi']:.1f}]"
+        lines.append(f"| {r['fault']} | {r['rule']} | {name} | {r['count']}/{r['n']} | {share} |")
+    return "\n".join(lines) + "\n"
+
+
 def _write_signature(
     out: Path, sig: dict, dy: Any, window: float, sensors: list[str], directional: str
 ) -> None:
@@ -353,7 +434,9 @@ def _write_signature(
             f"**{name}**. Paper: S = [1 1 0 1] -> sensor 3 (z).\n\n"
             f"Fault: bias 0.5 m on y from 45 s (scenario `paper-bias`, same seed and thresholds): signature "
             f"S = [{' '.join(dy['signature'])}] -> isolated: **{y_name}** (first alarm "
-            f"{float(dy['detection_time']):.2f} s). Paper: the y bias is isolated (sensor 2).\n" + directional
+            f"{float(dy['detection_time']):.2f} s). Paper: the y bias is isolated (sensor 2).\n"
+            + directional
+            + _outcomes_text(sig.get("outcomes", []))
         ),
     )
 

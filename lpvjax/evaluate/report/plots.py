@@ -2,15 +2,17 @@
 
 Each ``plot_*`` function draws on ``ax`` (a new figure when omitted) and
 returns the artists it created so callers and tests can inspect them.
-:func:`save_figure` writes PNG and PDF atomically.
+:func:`save_figure` writes each figure atomically, as PNG and in the formats :func:`figure_formats` adds.
 """
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import io
 import math
 import textwrap
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any, cast
 
@@ -21,7 +23,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from ...choices import FaultType, values
+from ...choices import FaultType, FigureFormat, values
 from ...io import atomic_write_bytes  # noqa: E402
 from ..decisions.isolation import decision_label  # noqa: E402
 
@@ -33,6 +35,7 @@ __all__ = [
     "plot_far_calibration",
     "plot_tracking_errors",
     "save_figure",
+    "figure_formats",
     "sensor_label",
     "sensor_unit",
     "magnitude_unit",
@@ -638,8 +641,38 @@ def plot_tracking_errors(
     return {"lines": lines, "free": fq}
 
 
-def save_figure(fig, stem: str | Path, formats: Sequence[str] = ("png", "pdf"), dpi: int = 130) -> list[Path]:
-    """Save ``fig`` as ``stem.png`` and ``stem.pdf`` atomically; close it.
+#: The formats :func:`save_figure` writes when none are given: PNG only unless a :func:`figure_formats` block
+#: asks for more (drawing a PDF as well costs about as much again as the PNG).
+_FORMATS: contextvars.ContextVar[tuple[FigureFormat, ...]] = contextvars.ContextVar(
+    "lpvjax_figure_formats", default=(FigureFormat.PNG,)
+)
+
+
+@contextlib.contextmanager
+def figure_formats(formats: Sequence[str]) -> Iterator[tuple[FigureFormat, ...]]:
+    """Within the block, :func:`save_figure` writes every figure in ``formats`` (PNG is always among them).
+
+    Raises
+    ------
+    ValueError
+        A format not in :class:`lpvjax.choices.FigureFormat`.
+    """
+    asked = [FigureFormat(str(f).lower()) for f in formats]
+    chosen = tuple(dict.fromkeys([FigureFormat.PNG, *asked]))
+    token = _FORMATS.set(chosen)
+    try:
+        yield chosen
+    finally:
+        _FORMATS.reset(token)
+
+
+def save_figure(fig, stem: str | Path, formats: Sequence[str] | None = None, dpi: int = 130) -> list[Path]:
+    """Save ``fig`` as ``stem.<format>`` for each format, atomically; close it.
+
+    Parameters
+    ----------
+    formats : sequence of str, optional
+        Default: the enclosing :func:`figure_formats` block's, else PNG only.
 
     Returns
     -------
@@ -647,9 +680,9 @@ def save_figure(fig, stem: str | Path, formats: Sequence[str] = ("png", "pdf"), 
     """
     stem = Path(stem)
     paths = []
-    for fmt in formats:
+    for fmt in formats if formats is not None else _FORMATS.get():
         buf = io.BytesIO()
-        fig.savefig(buf, format=fmt, dpi=dpi, bbox_inches="tight")
+        fig.savefig(buf, format=str(fmt), dpi=dpi, bbox_inches="tight")
         p = stem.with_suffix(f".{fmt}")
         atomic_write_bytes(p, buf.getvalue())
         paths.append(p)

@@ -259,7 +259,7 @@ def _figures_section(figs) -> list[str]:
     L: list[str] = []
     L.append("## Figures\n")
     for cap, path in figs:
-        L.append(f"![{cap}]({path})\n\n*{cap}* (also as PDF)\n")
+        L.append(f"![{cap}]({path})\n\n*{cap}*\n")
     return L
 
 
@@ -289,7 +289,7 @@ def _configuration_section(spec) -> list[str]:
     L.append(
         "Files: `results.parquet` (tidy: cell × metric with bounds), `summary.csv` (one row per cell; "
         "`enough_valid` false: rates blanked), `confusion.csv`, `mdf.csv`, `claims.csv`, `points/` "
-        "(per-realization decisions), `figures/` (PNG and PDF).\n"
+        "(per-realization decisions), `figures/` (PNG; `lpvjax sweep --pdf` adds PDF).\n"
     )
     return L
 

@@ -71,4 +71,4 @@ def test_rows_carry_rates_and_mdf_by_status():
 def test_figure_is_written(tmp_path):
     rows = frontier_rows(*_tables(), SENSORS)
     files = frontier_figure(rows, SENSORS, ["nominal", "mass"], 0.01, tmp_path / "frontier")
-    assert {f.suffix for f in files} == {".png", ".pdf"} and all(f.stat().st_size > 1000 for f in files)
+    assert {f.suffix for f in files} == {".png"} and all(f.stat().st_size > 1000 for f in files)

@@ -7,6 +7,7 @@ import pytest
 
 HORIZON = 50.0  # the paper-faulty y bias starts at 45 s, so this keeps both faults
 TUNE_N = 100  # >= required_runs(0.05, 4, "joint") = 99
+SIGNATURE_N = 24  # flights over which the signature example's outcomes are counted
 FIGS = ("fig4", "fig5", "fig6", "fig7", "fig8")
 
 
@@ -39,7 +40,13 @@ def paper_run(default_design, tmp_path_factory):
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(paper, "save_figure", record)
         sig = paper.reproduce(
-            default_design, out, seed=0, horizon=HORIZON, tune_n=TUNE_N, design_path="the/design"
+            default_design,
+            out,
+            seed=0,
+            horizon=HORIZON,
+            tune_n=TUNE_N,
+            design_path="the/design",
+            signature_n=SIGNATURE_N,
         )
     return out, sig
 
@@ -183,3 +190,36 @@ def test_paper_says_compiling_once():
         say(m)
     assert sum(s.startswith("compiling") for s in lines) == 1 and "one-time" not in " ".join(lines)
     assert lines[0] == "paper: tuning" and lines[-1] == "paper: figures"
+
+
+@pytest.mark.slow
+def test_the_signature_example_counts_its_outcomes_over_flights_with_intervals(paper_run, default_design):
+    from lpvjax.evaluate.report import paper
+    from lpvjax.sim import SimOptions
+
+    out, sig = paper_run
+    rows = sig["outcomes"]
+    rules = {r["rule"] for r in rows}
+    assert rules == {"peak signature", "directional"}  # tuned thresholds bring the directional rule's inputs
+    for fault, (_, answer) in paper.SIGNATURE_FAULTS.items():
+        for rule in rules:
+            mine = [r for r in rows if r["fault"] == fault and r["rule"] == rule]
+            assert sum(r["count"] for r in mine) == SIGNATURE_N and all(r["n"] == SIGNATURE_N for r in mine)
+            assert [r["outcome"] for r in mine if r["paper"]] == [answer]  # listed even when never reached
+            for r in mine:
+                assert r["lo"] <= r["share"] <= r["hi"] and r["share"] == pytest.approx(
+                    r["count"] / SIGNATURE_N
+                )
+    text = (out / "signature.md").read_text()
+    assert f"## Over {SIGNATURE_N} flights" in text
+    assert json.loads((out / "run.json").read_text())["signature_n"] == SIGNATURE_N
+    # the counts are of the figures' flight and its neighbours: one flight from the same seed is the figures' one
+    one = paper.signature_outcomes(
+        default_design,
+        SimOptions(n=1, seed=0, persistence=1, horizon=HORIZON),
+        np.asarray(sig["thresholds"]),
+        2.0,
+        None,
+    )
+    got = {r["fault"]: r["outcome"] for r in one if r["count"] == 1}
+    assert got == {"z sinusoid": sig["isolated"], "y bias": sig["y_bias_isolated"]}

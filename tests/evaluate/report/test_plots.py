@@ -83,9 +83,26 @@ def test_delay_and_tracking(tmp_path):
     assert set(t["lines"]) == {"fault on sensor 0", "fault on sensor 1"}
     assert np.allclose(t["lines"]["fault on sensor 1"].get_ydata(), [2.0, 2.0])
     assert "[onset, T]" in a3.get_ylabel() and "(m)" in a3.get_ylabel()
-    paths = plots.save_figure(fig, tmp_path / "f")
+    with plots.figure_formats(["pdf"]):
+        paths = plots.save_figure(fig, tmp_path / "f")
     assert [p.suffix for p in paths] == [".png", ".pdf"] and all(p.stat().st_size > 1000 for p in paths)
     assert paths[0].read_bytes()[:4] == b"\x89PNG" and paths[1].read_bytes()[:4] == b"%PDF"
+
+
+def test_figures_are_png_only_unless_more_formats_are_asked(tmp_path):
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots()
+    ax.plot([0, 1], [0, 1])
+    assert [p.suffix for p in plots.save_figure(fig, tmp_path / "a")] == [".png"]
+    fig, ax = plt.subplots()
+    ax.plot([0, 1], [0, 1])
+    with plots.figure_formats(["svg", "png"]):
+        paths = plots.save_figure(fig, tmp_path / "b")
+    assert [p.suffix for p in paths] == [".png", ".svg"] and b"<svg" in paths[1].read_bytes()[:400]
+    with pytest.raises(ValueError):
+        with plots.figure_formats(["jpeg"]):
+            pass
 
 
 def test_confusion_roc_calibration():
