@@ -33,6 +33,7 @@ from .fault_types import fault_type_overview
 from .headline import ORACLE_LABEL, cell_counts, claims_section, decided_instead, key_results, rate_text
 from .plots import cell_magnitude, fmt_magnitude, magnitude_unit, residual_label
 from .studies import attribution_section, rules_section, tolerance_section
+from .summary import sensor_summary
 
 __all__ = ["report_markdown"]
 
@@ -74,6 +75,7 @@ def report_markdown(
     need, varying = ctx.need, ctx.varying
     win = detection_window(run.decided, spec.after_end)
     L = _intro(run)
+    L += sensor_summary(ctx, mdf, claims)  # the one-page summary, first (report.html shows it first too)
     L += _definitions(spec, win, need)
     L += key_results(ctx, mdf)
     L.insert(len(L) - 1, _lost_control_line(metrics, sensors))
