@@ -1,4 +1,4 @@
-"""Sweep outputs: results.parquet, summary.csv, figures (PNG + PDF) and a self-contained report.md.
+"""Sweep outputs: results.parquet, summary.csv, figures (PNG + PDF), a self-contained report.md and report.html.
 
 The outputs are written as one set, only after all points have finished (:func:`lpvjax.io.output_set`):
 into ``OUT/.staging-<id>/`` first, then renamed into place, ``OUT/manifest.json`` (the hash of every file)
@@ -47,6 +47,7 @@ from .common import (
 )
 from .designs import design_section, insert_section
 from .frontier import frontier_figure, frontier_rows
+from .html import write_report_html
 from .plots import fmt_magnitude, magnitude_unit, sensor_unit
 from .text import report_markdown
 from .tolerance_plot import plot_tolerance
@@ -128,6 +129,7 @@ def _write_outputs(run: Any, sensors: Sequence[str], out: Path) -> list[Path]:
         files.append(out / fname)
     atomic_write_text(out / "report.md", text)
     files.append(out / "report.md")
+    files.append(write_report_html(text, out / "report.html"))  # the same text as one page, figures inline
     return files
 
 
