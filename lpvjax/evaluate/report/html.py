@@ -101,8 +101,9 @@ def report_html(markdown: str, base: str | Path | None = None, first: Sequence[s
     ``base``: the folder the report's image paths are relative to (``None``: no image is embedded).
     """
     title, preamble, sections = _split(markdown)
-    lead = [s for name in first for s in sections if s[0] == name]
-    rest = [s for s in sections if s not in lead]
+    at = [k for name in first for k, s in enumerate(sections) if s[0] == name]
+    lead = [sections[k] for k in at]
+    rest = [s for k, s in enumerate(sections) if k not in at]
     about = [(ABOUT, f"## {ABOUT}\n\n" + preamble)] if preamble.strip() else []
     slugs = _Slugs()
     body, toc = [], []
