@@ -61,6 +61,7 @@ def test_white_noise_drift_std_and_autocorrelation_match_closed_forms():
     assert abs(lag1 - math.exp(-period * DT / TABLE["tau"])) < 0.01  # exp(-dt_b / tau) = 0.967
 
 
+@pytest.mark.slow  # compiles several shapes: 10-25 s with an empty compile cache
 def test_loop_matches_numpy_reference_and_traces_keep_baro():
     sc = Scenario.from_dict({"horizon": 3.0, "eval_start": 1.0, "barometer": {"noise": 0.1, "rate": 20.0}})
     res = simulate(cached_stub(), sc, n=2, seed=5, traces=2)

@@ -37,6 +37,7 @@ def _same(a, b):
     assert a.meta["config_hash"] == b.meta["config_hash"]
 
 
+@pytest.mark.slow  # compiles several shapes: 10-25 s with an empty compile cache
 def test_one_pass_is_bit_identical_to_one_run_per_detector(default_design, tmp_path):
     sc = Scenario.from_dict(SC)
     opts = SimOptions(n=10, seed=3, chunk=6, persistence=2)  # two chunks: the split of every chunk's output

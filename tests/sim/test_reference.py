@@ -97,6 +97,7 @@ def _compare(design, sc, n, seed, P, detector="gos", calibration=None, threshold
     return res
 
 
+@pytest.mark.slow  # compiles several shapes: 10-25 s with an empty compile cache
 def test_lmi_design_matches_numpy_reference():
     res = _compare(real_design(), Scenario.from_dict(MIXED), n=3, seed=4, P=3)
     assert (res.table["status"] == "ok").all()

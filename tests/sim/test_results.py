@@ -32,6 +32,7 @@ def test_named_arrays_flatten_and_round_trip(tmp_path):
     np.testing.assert_array_equal(back.thresholds, res.thresholds)
 
 
+@pytest.mark.slow  # compiles several shapes: 10-25 s with an empty compile cache
 def test_subset_and_split_at_for_a_fault_free_flight():
     sc = Scenario.from_dict(SC | {"faults": [{"type": "none"}], "split_at": 1.5})
     res = simulate(cached_stub(), sc, n=4, seed=2)

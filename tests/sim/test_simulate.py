@@ -219,6 +219,7 @@ def test_simulate_argument_errors():
 # ------------------------------------------------------------------ CLI
 
 
+@pytest.mark.slow  # compiles several shapes: 10-25 s with an empty compile cache
 def test_cli_writes_outputs_and_resumes(design_dir, tmp_path, capsys):
     out = tmp_path / "run"
     args = [

@@ -101,6 +101,7 @@ def test_loop_is_bit_identical_to_the_one_without_supervisor_until_the_first_ala
     np.testing.assert_array_equal(a[cols].to_numpy(), b[cols].to_numpy())
 
 
+@pytest.mark.slow  # compiles several shapes: 10-25 s with an empty compile cache
 def test_accommodation_estimates_the_bias_and_removes_the_tracking_error():
     design = real_design()
     off = simulate(design, _scenario("off", "x", 1.0), n=2, seed=2, thresholds=THR)

@@ -29,6 +29,7 @@ import pandas as pd
 from ...choices import Detector, FaultType, FigureFormat, Reconfigure, values
 from ...io import (
     MANIFEST,
+    atomic_write_bytes,
     atomic_write_table,
     atomic_write_text,
     check_manifest,
@@ -45,7 +46,7 @@ from ..decisions.points import CELL_KEYS, SWEEP_DTYPE
 from ..decisions.roc import roc_tables, same_value
 from ..decisions.tolerance import reconfiguring, tolerance_table
 from ..sweep.spec import POINT_LAYOUT
-from . import plots
+from . import plots, render
 from .baselines import baselines_report
 from .common import (
     MDF_BY,
@@ -134,7 +135,11 @@ def write_sweep_outputs(run: Any, sensors: Sequence[str], figure_formats: Sequen
         The files in ``run.out``, ``manifest.json`` last.
     """
     meta = sweep_meta(run, figure_formats)
-    with output_set(run.out, meta) as staging, plots.figure_formats(figure_formats):
+    with (
+        output_set(run.out, meta) as staging,
+        plots.figure_formats(figure_formats),
+        render.rendering(atomic_write_bytes),  # figures drawn by worker processes meanwhile
+    ):
         files = _write_outputs(run, sensors, staging)
     return [run.out / f.relative_to(staging) for f in files] + [run.out / MANIFEST]
 
@@ -182,6 +187,7 @@ def _write_outputs(run: Any, sensors: Sequence[str], out: Path) -> list[Path]:
         files.append(out / fname)
     atomic_write_text(out / "report.md", text)
     files.append(out / "report.md")
+    render.wait()  # every figure in its file: the page embeds them
     files.append(write_report_html(text, out / "report.html"))  # the same text as one page, figures inline
     return files
 

@@ -26,6 +26,7 @@ import pandas as pd  # noqa: E402
 from ...choices import FaultType, FigureFormat, values
 from ...io import atomic_write_bytes  # noqa: E402
 from ..decisions.isolation import decision_label  # noqa: E402
+from . import render  # noqa: E402
 
 __all__ = [
     "plot_detection_vs_magnitude",
@@ -669,6 +670,9 @@ def figure_formats(formats: Sequence[str]) -> Iterator[tuple[FigureFormat, ...]]
 def save_figure(fig, stem: str | Path, formats: Sequence[str] | None = None, dpi: int = 130) -> list[Path]:
     """Save ``fig`` as ``stem.<format>`` for each format, atomically; close it.
 
+    Within a :func:`lpvjax.evaluate.report.render.rendering` block a worker process draws it and the file is
+    written when its bytes arrive (at the latest when the block ends).
+
     Parameters
     ----------
     formats : sequence of str, optional
@@ -679,12 +683,14 @@ def save_figure(fig, stem: str | Path, formats: Sequence[str] | None = None, dpi
     list of Path
     """
     stem = Path(stem)
-    paths = []
-    for fmt in formats if formats is not None else _FORMATS.get():
+    chosen = [str(f) for f in (formats if formats is not None else _FORMATS.get())]
+    paths = [stem.with_suffix(f".{fmt}") for fmt in chosen]
+    if render.submit(fig, paths, chosen, dpi):  # drawn by a worker, written when it is done
+        plt.close(fig)
+        return paths
+    for fmt, p in zip(chosen, paths, strict=True):
         buf = io.BytesIO()
-        fig.savefig(buf, format=str(fmt), dpi=dpi, bbox_inches="tight")
-        p = stem.with_suffix(f".{fmt}")
+        fig.savefig(buf, format=fmt, dpi=dpi, bbox_inches="tight")
         atomic_write_bytes(p, buf.getvalue())
-        paths.append(p)
     plt.close(fig)
     return paths

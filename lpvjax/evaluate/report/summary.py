@@ -115,7 +115,8 @@ def sensor_summary(ctx: ReportContext, mdf: pd.DataFrame, claims: pd.DataFrame) 
         md_table(table) + "\n",
         f"Minimum detectable bias: detected with probability ≥ {spec.detection_target:g} (section Minimum "
         "detectable fault). The next columns are read at the smallest grid bias at or above it (`at`; n/a, with "
-        "the reason, where that cell has too few evaluable flights): the median detection delay after onset; "
+        "the reason, where that cell has too few evaluable flights): the median detection delay after onset "
+        "(delays fall on the simulation step; 0: the alarm came at the onset's own sample); "
         "isolation, correctly isolated / detected flights (primary rule, section Isolation); the tracking cost, "
         "the change of the faulty sensor's own tracked output's RMSE from before to after onset (section "
         f"Tracking); the flights that lost control (diverged or more than {LOSS_OF_CONTROL:g} m off), with the "
