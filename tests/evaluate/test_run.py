@@ -128,6 +128,7 @@ def test_sweep_outputs_and_resume_after_interrupt(tmp_path):
         "figures/detection_bias.png",
         "figures/roc_bias.png",
         "figures/far_calibration.png",
+        "figures/delay_vs_magnitude_bias.png",  # three magnitudes: the median delay against them
     ):
         assert (tmp_path / "full" / f).exists(), f
     res = pd.read_parquet(tmp_path / "full" / "results.parquet")
@@ -139,6 +140,7 @@ def test_sweep_outputs_and_resume_after_interrupt(tmp_path):
     assert x[-1] == 1.0 and x[0] < x[-1]
     report = (tmp_path / "full" / "report.md").read_text()
     assert "observer γ = 0.5" in report and "figures/detection_bias.png" in report
+    assert report.index("figures/delay_bias.png") < report.index("figures/delay_vs_magnitude_bias.png")
     # the causal decision is the primary one; the onset-anchored one a labelled oracle column
     iso_head = [
         ln

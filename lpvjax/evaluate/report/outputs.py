@@ -59,9 +59,11 @@ from .common import (
     variant_label,
     variants_of,
 )
+from .delay_magnitude import delay_vs_magnitude_figure
 from .designs import design_section, insert_section
 from .frontier import frontier_figure, frontier_rows
 from .html import write_report_html
+from .panels import curve_styles, figure_legend, signed_label
 from .plots import fmt_magnitude, magnitude_unit, sensor_unit
 from .text import report_markdown
 from .tolerance_plot import plot_tolerance
@@ -172,7 +174,7 @@ def _write_outputs(run: Any, sensors: Sequence[str], out: Path) -> list[Path]:
             run.metrics["detector"] != Detector.GOS
         ]  # overlaid on the GOS's detection figure
         run, mdf, claims, aucs, conf, curves = _gos_only(run, mdf, claims, aucs, conf, curves)
-    figs = _write_figures(run, sensors, curves, aucs, conf, need, out / "figures", files, others)
+    figs = _write_figures(run, sensors, curves, aucs, conf, need, out / "figures", files, others, mdf)
     figs += _frontier_figure(run, sensors, mdf, out / "figures", files)
     text = report_markdown(run, sensors, run.metrics, mdf, claims, aucs, figs, extra, headline, others)
     dlines, dtables = design_section(run, sensors, mdf)  # several designs: which isolates best (same flights)
@@ -377,9 +379,11 @@ def _write_figures(
     figdir: Path,
     files: list[Path],
     others: pd.DataFrame | None = None,
+    mdf: pd.DataFrame | None = None,
 ) -> list[tuple[str, str]]:
     """Write the report's figures into ``figdir`` (appended to ``files``); their captions and paths.
-    ``others``: the baseline detectors' cell metrics, overlaid on the detection figure (same flights)."""
+    ``others``: the baseline detectors' cell metrics, overlaid on the detection and delay figures (same
+    flights); ``mdf``: the GOS's minimum detectable faults, marked on the detection figure."""
     spec, decided, metrics = run.spec, run.decided, run.metrics
     variants = variants_of(metrics)
     varying = [k for k in VARIANT if len({str(v[k]) for v in variants}) > 1]
@@ -391,16 +395,20 @@ def _write_figures(
     ncol = min(p, 2)
     nrow = int(math.ceil(p / ncol))
     win = detection_window(decided, spec.after_end)
+    step = _sim_step(spec, v0)
     for ft in ftypes:
         figs += _detection_figure(
-            metrics, ft, sensors, variants, varying, spec, need, figdir, files, ncol, nrow, others
+            metrics, ft, sensors, variants, varying, spec, need, figdir, files, ncol, nrow, others, mdf
         )
         dv = (
             select_variant(decided[decided["fault_type"] == ft], v0)
             if v0
             else decided[decided["fault_type"] == ft]
         )
-        figs += _delay_figure(dv, ft, sensors, win, need, vnote, figdir, files, ncol, nrow)
+        figs += _delay_figure(dv, ft, sensors, win, need, vnote, figdir, files, ncol, nrow, step)
+        figs += delay_vs_magnitude_figure(
+            metrics, others, ft, sensors, v0, need, step, spec.level, vnote, figdir, files
+        )
         figs += _confusion_figure(conf, ft, sensors, v0, vnote, figdir, files)
         if len(curves):
             figs += _roc_figure(
@@ -412,6 +420,19 @@ def _write_figures(
         figs += _tracking_figure(decided, tracked, sensors, v0, ftypes, need, vnote, figdir, files)
     figs += _tolerance_figure(run, sensors, figdir, files)
     return figs
+
+
+def _sim_step(spec: Any, v0: dict) -> float | None:
+    """The simulation step (s) of the figures' variant, the resolution of every delay (``None``: unknown)."""
+    of = getattr(spec, "variant_scenario", None)
+    if of is None:
+        return None
+    dt = of(str(v0.get("variant", "default"))).get("dt")
+    if dt is None:
+        from ...sim.scenarios import Scenario  # the scenario's default step
+
+        dt = Scenario.__dataclass_fields__["dt"].default
+    return float(dt)
 
 
 def _frontier_figure(
@@ -445,15 +466,22 @@ def _frontier_figure(
     ]
 
 
-def _delay_figure(dv, ft, sensors, win, need, vnote, figdir, files, ncol, nrow):
-    """Detection delays per fault magnitude, one panel per faulty sensor (fault type ``ft``)."""
+def _delay_figure(dv, ft, sensors, win, need, vnote, figdir, files, ncol, nrow, step=None):
+    """Detection delays per fault magnitude, one panel per faulty sensor (fault type ``ft``); ``step``: the
+    simulation step (s), the delays' resolution (a symmetric-log delay axis, linear below one step)."""
     p = len(sensors)
     fig, axs = plt.subplots(nrow, ncol, figsize=(5.5 * ncol, 3.8 * nrow), squeeze=False)
     for k in range(p):
         ax = axs.flat[k]
         unit = magnitude_unit(sensors[k], ft)
         plots.plot_delay_distributions(
-            dv[dv["fault_sensor"] == k], ax=ax, group="magnitude", censor=win, unit=unit, min_n=need
+            dv[dv["fault_sensor"] == k],
+            ax=ax,
+            group="magnitude",
+            censor=win,
+            unit=unit,
+            min_n=need,
+            step=step,
         )
         ax.set_title(f"{ft} fault on {sensors[k]}")
     for ax in list(axs.flat)[p:]:
@@ -468,8 +496,13 @@ def _delay_figure(dv, ft, sensors, win, need, vnote, figdir, files, ncol, nrow):
             f"censored at the end of the detection window ({win:g} s after onset, dashed) and not drawn; "
             f'magnitudes with nothing to draw keep their place, labelled "all diverged", "n/a" (fewer '
             f'than {need} evaluable flights) or "none detected". Alarms fall on samples, so delays are '
-            "quantised to the simulation step (0.01 s unless the scenario sets dt): a box of fast detections "
-            "collapses onto one or two steps",
+            + (
+                f"quantised to the simulation step ({step:g} s): a box of fast detections collapses onto one or "
+                f"two steps, and the delay axis is symmetric-log, linear below one step ({step:g} s), so that "
+                "0 s, one step and ten steps stay apart"
+                if step
+                else "quantised to the simulation step: a box of fast detections collapses onto one or two steps"
+            ),
             f"figures/delay_{ft}.png",
         )
     ]
@@ -498,9 +531,11 @@ def _tracking_figure(decided, tracked, sensors, v0, ftypes, need, vnote, figdir,
             unit=sensor_unit(s),
             min_n=need,
             magnitude_unit=_unit_text(sensors, ft),
+            legend=False,
         )
         ax.set_title(f"{s} tracking")
     fig.tight_layout()
+    figure_legend(fig, axs.flat)  # one legend, under the panels (the same curves in each)
     files += plots.save_figure(fig, figdir / "tracking")
     other = [f for f in ftypes if f != ft]
     return [
@@ -572,43 +607,66 @@ def _baseline_curves(others, ft: str, k: int, v: dict, neg: bool) -> list[pd.Dat
     return [g.assign(curve=f"{det} (baseline, same flights)") for det, g in o.groupby("detector", sort=True)]
 
 
+def _detection_parts(
+    mft, others, ft, k, variants, varying, spec, both, overlay
+) -> list[tuple[str, bool, pd.DataFrame]]:
+    """The curves of sensor ``k``'s detection panel: ``(series, negative sign, cells)`` per variant and sign, the
+    baselines' beside the GOS's when they are overlaid (one variant)."""
+    ms = mft[mft["fault_sensor"] == k]
+    out = []
+    for v in variants:
+        m = select_variant(ms, v)
+        for neg in [False, True] if both else [False]:
+            mm = m[(m["magnitude"] < 0) == neg]
+            if mm.empty:
+                continue
+            if overlay:
+                out.append((f"gos, {spec.level:.0%} {spec.method} band", neg, mm))
+                out += [(str(g["curve"].iloc[0]), neg, g) for g in _baseline_curves(others, ft, k, v, neg)]
+            else:
+                out.append(
+                    (
+                        variant_label(v, varying) or f"detection rate, {spec.level:.0%} {spec.method} band",
+                        neg,
+                        mm,
+                    )
+                )
+    return out
+
+
+def _panel_mdf(mdf, ft, k, v, both, signs) -> list[tuple[str, dict]]:
+    """The GOS's minimum detectable faults of sensor ``k``'s panel (variant ``v``), one per sign drawn."""
+    if mdf is None or not len(mdf) or v is None:
+        return []
+    r = select_variant(mdf[(mdf["fault_type"] == ft) & (mdf["fault_sensor"] == k)], v)
+    out = []
+    for sign, neg in ((1, False), (-1, True)):
+        if neg in signs:
+            out += [(_sign_label(neg, both), row) for row in r[r["sign"] == sign].to_dict("records")]
+    return out
+
+
 def _detection_figure(
-    metrics, ft, sensors, variants, varying, spec, need, figdir, files, ncol, nrow, others=None
+    metrics, ft, sensors, variants, varying, spec, need, figdir, files, ncol, nrow, others=None, mdf=None
 ):
     p = len(sensors)
-    wide = (
-        len(variants) * 2 > 6
-    )  # a long legend beside each panel (plots.plot_detection_vs_magnitude): room for it
-    fig = plt.figure(figsize=((5.6 + 3.6 * wide) * ncol, 5.0 * nrow))
+    fig = plt.figure(figsize=(5.6 * ncol, 5.0 * nrow))
     # per row of sensors: the rate panel, the diverged panel, and a spacer for the tick labels and x label
     gs = fig.add_gridspec(3 * nrow, ncol, height_ratios=[3, 1.1, 0.75] * nrow, hspace=0.12)
     mft = metrics[metrics["fault_type"] == ft]
     both = bool((mft["magnitude"] < 0).any() and (mft["magnitude"] > 0).any())
-    for k in range(p):
+    overlay = others is not None and len(others) > 0 and len(variants) == 1
+    panels = [_detection_parts(mft, others, ft, k, variants, varying, spec, both, overlay) for k in range(p)]
+    # one style per series and sign for the whole figure: a panel missing a curve shifts no colour
+    styles = curve_styles(sorted({s for parts in panels for s, _, _ in parts}), both)
+    gos = f"gos, {spec.level:.0%} {spec.method} band"
+    for k, parts in enumerate(panels):
         r, c = divmod(k, ncol)
         ax = fig.add_subplot(gs[3 * r, c])
         dax = fig.add_subplot(gs[3 * r + 1, c], sharex=ax)
-        ms = mft[mft["fault_sensor"] == k]
-        parts = []
-        for v in variants:
-            m = select_variant(ms, v)
-            if m.empty:
-                continue
-            for neg in [False, True] if both else [False]:
-                mm = m[(m["magnitude"] < 0) == neg]
-                if mm.empty:
-                    continue
-                lab = (
-                    ", ".join(x for x in (_sign_label(neg, both), variant_label(v, varying)) if x)
-                    or f"detection rate, {spec.level:.0%} {spec.method} band"
-                )
-                if others is not None and len(others) and len(variants) == 1 and not both:
-                    lab = f"gos, {spec.level:.0%} {spec.method} band"
-                    parts += _baseline_curves(others, ft, k, v, neg)
-                parts.append(mm.assign(curve=lab))
         unit = magnitude_unit(sensors[k], ft)
         if parts:
-            allm = pd.concat(parts)
+            allm = pd.concat([g.assign(curve=signed_label(s, neg, both)) for s, neg, g in parts])
             plots.plot_detection_vs_magnitude(
                 allm,
                 ax=ax,
@@ -617,7 +675,21 @@ def _detection_figure(
                 unit=unit,
                 diverged_ax=dax,
                 target=spec.detection_target,
-                front=f"gos, {spec.level:.0%} {spec.method} band",
+                front=[signed_label(gos, neg, both) for neg in (False, True)],
+                styles=styles,
+                mdf=_panel_mdf(
+                    mdf, ft, k, variants[0] if len(variants) == 1 else None, both, {n for _, n, _ in parts}
+                ),
+                mdf_who="gos" if overlay else "",
+                note_names=(  # the detector's name alone: the legend describes the curve
+                    {
+                        signed_label(s, neg, both): signed_label(s.split(" (")[0].split(",")[0], neg, both)
+                        for s, neg, _ in parts
+                    }
+                    if overlay
+                    else None
+                ),
+                legend=False,
             )
             if (
                 allm["magnitude"].abs() > 0
@@ -627,13 +699,8 @@ def _detection_figure(
             dax.tick_params(axis="x", labelrotation=45, labelsize=8)
         ax.tick_params(labelbottom=False)
         ax.set_title(f"{ft} fault on {sensors[k]}")
-    fig.subplots_adjust(
-        left=0.07 * (1 - 0.4 * wide),
-        right=0.98 - 0.2 * wide,
-        top=0.96,
-        bottom=0.04,
-        wspace=0.22 + 0.75 * wide,
-    )
+    fig.subplots_adjust(left=0.07, right=0.98, top=0.96, bottom=0.0, wspace=0.22)
+    figure_legend(fig, fig.axes)  # one legend, under the panels: none covers a curve
     files += plots.save_figure(fig, figdir / f"detection_{ft}")
     return [
         (
@@ -644,7 +711,22 @@ def _detection_figure(
             + (
                 "; the baseline detectors flown on the same flights are overlaid, their thresholds tuned to the same "
                 "false-alarm target"
-                if others is not None and len(others) and len(variants) == 1
+                if overlay
+                else ""
+            )
+            + (
+                "; filled markers on solid lines: m > 0, hollow markers on dashed lines: m < 0 (one colour per "
+                "detector or variant)"
+                if both
+                else ""
+            )
+            + ". The curves are set a few points apart sideways so that coinciding points stay visible. "
+            + (
+                f"Dash-dotted line and shaded span: the {'GOS ' if overlay else ''}minimum detectable fault "
+                f"(logistic fit) and its {spec.level:.0%} parametric-bootstrap interval, hatched: bracketed by two "
+                "grid points; the note above the rates gives it, or says it is at or below the smallest magnitude "
+                "or not reached (section Minimum detectable fault; mdf.csv holds every detector's)"
+                if mdf is not None and len(variants) == 1
                 else ""
             )
             + ")",
@@ -701,15 +783,19 @@ def _roc_figure(
     # draws a perfect-looking one; it is named on its panel instead
     p = len(sensors)
     det = metrics[(metrics["metric"] == "detection_rate") & (metrics["fault_type"] == ft)]
-    fig, axs = plt.subplots(nrow, ncol, figsize=(5.5 * ncol, 3.9 * nrow), squeeze=False)
+    # room on the right of each panel for its legend (AUC per magnitude), outside the curves
+    fig, axs = plt.subplots(nrow, ncol, figsize=(7.6 * ncol, 3.9 * nrow), squeeze=False)
     a_ex = aucs[aucs["metric"] == "auc"] if len(aucs) else aucs
+    # one colour per magnitude of the fault type, the same on every panel
+    grid = sorted(curves.loc[curves["fault_type"] == ft, "magnitude"].unique(), key=lambda m: (abs(m), m))
+    color = {float(m): f"C{i % 10}" for i, m in enumerate(grid)}
     ops = aucs[aucs["metric"].isin(["roc_op_fpr", "roc_op_tpr"])] if len(aucs) else aucs
     n_free = (
         int((select_variant(decided[decided["fault_sensor"] < 0], v0)["status"] == "ok").sum()) if v0 else 0
     )
     for k in range(p):
         ax = axs.flat[k]
-        cs, au, op = {}, {}, {}
+        cs, au, op, col = {}, {}, {}, {}
         sel = (curves["fault_type"] == ft) & (curves["fault_sensor"] == k)
         unit = magnitude_unit(sensors[k], ft)
         few: list[str] = []
@@ -724,6 +810,7 @@ def _roc_figure(
             if len(c):
                 lab = f"m = {fmt_magnitude(mag, unit)}"
                 cs[lab] = c
+                col[lab] = color.get(float(mag))
                 au[lab] = float(a["value"].iloc[0]) if len(a) else math.nan
                 o = select_variant(
                     ops[(ops["fault_type"] == ft) & (ops["fault_sensor"] == k) & (ops["magnitude"] == mag)],
@@ -740,6 +827,7 @@ def _roc_figure(
             aucs=au,
             op_points=op,
             xlabel=f"P(alarm in [onset, T]) of a fault-free flight ({win:g} s window)",
+            colors=col,
         )
         ax.set_xscale("symlog", linthresh=1.0 / max(n_free, 10))
         ax.set_xlim(0.0, 1.0)

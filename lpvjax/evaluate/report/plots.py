@@ -27,6 +27,7 @@ from ...choices import FaultType, FigureFormat, values
 from ...io import atomic_write_bytes  # noqa: E402
 from ..decisions.isolation import decision_label  # noqa: E402
 from . import render  # noqa: E402
+from .panels import dodged, mdf_marks, style_of  # noqa: E402
 
 __all__ = [
     "plot_detection_vs_magnitude",
@@ -140,6 +141,11 @@ def magnitude_ticks(ax, mags) -> None:
     ax.set_xlim(mags[0] / 1.25, mags[-1] * 1.25)
 
 
+#: Height (rate units) of one row of notes above a detection-rate panel's rates (which end at 1.02): the panel's
+#: notes and the "n/a" labels sit there, where no rate can be drawn.
+HEAD_ROW = 0.09
+
+
 def plot_detection_vs_magnitude(
     metrics: pd.DataFrame,
     ax=None,
@@ -152,13 +158,25 @@ def plot_detection_vs_magnitude(
     diverged_ax=None,
     labels: Mapping | None = None,
     front: Any = None,
+    styles: Mapping[str, Mapping] | None = None,
+    mdf: Sequence[tuple[str, Mapping]] = (),
+    mdf_who: str = "",
+    note_names: Mapping[str, str] | None = None,
+    legend: bool = True,
 ) -> list:
     """Detection rate vs |magnitude| with its confidence band, one curve per ``group`` value.
 
     A cell with fewer than ``min_n`` flights behind the rate (``n``; default: fewer than 1) is *not drawn as
-    a rate*: the line breaks there and a grey "n/a" column marks the magnitude; its flights are accounted
-    for in ``diverged_ax`` (the cells' ``diverged_rate`` with its band), where divergence is a result in its
-    own right and never reads as a detection rate of 0.
+    a rate*: the line breaks there and a grey dotted column, labelled "n/a" above the rates, marks the
+    magnitude; its flights are accounted for in ``diverged_ax`` (the cells' ``diverged_rate`` with its band),
+    where divergence is a result in its own right and never reads as a detection rate of 0.  A curve with no
+    cell to draw is named in a note above the rates.
+
+    Every curve is moved sideways by its style's ``dx`` (points; by default the curves are spread
+    :data:`~lpvjax.evaluate.report.panels.DODGE_PT` apart), so that curves through the same points (one
+    magnitude, every detector at rate 1) stay visible side by side.  The notes (minimum detectable fault,
+    curves not drawn) and the "n/a" labels go in rows above the rates (the axis runs past 1), where no data
+    point is.  The legend goes outside the axes, on the right (``legend=False``: none, for a figure legend).
 
     Parameters
     ----------
@@ -181,8 +199,20 @@ def plot_detection_vs_magnitude(
     labels : mapping, optional
         Legend label per group value.
     front : optional
-        The group value drawn above the others (the scheme against the baselines: a single-magnitude panel
-        would otherwise hide its point under theirs).
+        The group value (or values: a list, tuple or set) drawn above the others (the scheme against the
+        baselines).
+    styles : mapping, optional
+        Style per curve label (``color``, ``marker``, ``ls``, ``mfc``, ``dx``;
+        :func:`lpvjax.evaluate.report.panels.curve_styles`): the same label looks the same in every panel.
+    mdf : sequence of (str, mapping)
+        Minimum detectable faults to mark (``(sign text, mdf.csv row)``), in the colour of ``front``:
+        :func:`lpvjax.evaluate.report.panels.mdf_marks`.
+    mdf_who : str
+        Whose minimum detectable fault it is (the notes' and legend entries' prefix).
+    note_names : mapping, optional
+        A shorter name per curve label for the note of the curves not drawn (the legend has the long one).
+    legend : bool
+        Draw this axes' legend (outside, right).
 
     Returns
     -------
@@ -196,71 +226,80 @@ def plot_detection_vs_magnitude(
     na_mags: set[float] = set()
     hidden: list[str] = []
     need = max(1, int(min_n or 1))
-    for idx, (gval, g) in enumerate(m.groupby(group, sort=True)):
+    groups = list(m.groupby(group, sort=True))
+    fronts = set(front) if isinstance(front, (set, frozenset, list, tuple)) else {front}
+    front_color = None
+    for idx, (gval, g) in enumerate(groups):
         g = g.assign(_m=g["magnitude"].abs()).sort_values("_m")
         if labels is not None and gval in labels:
             lab = labels[gval]
         else:
             # grouped by fault_sensor, the key is a sensor code (the stub types it as any scalar)
             lab = sensor_label(int(cast(int, gval)), names) if group == "fault_sensor" else str(gval)
+        st = style_of(lab, idx, len(groups), styles)
+        tr = dodged(ax, st["dx"])
+        if gval in fronts:
+            front_color = st["color"]
         n = g["n"].to_numpy(float) if "n" in g else np.full(len(g), np.inf)
         shown = n >= need
-        if not shown.any():  # nothing to draw: named in one legend line instead of a curve that is not there
+        dv = div[div[group] == gval]
+        if not shown.any():  # nothing to draw: named in a note instead of a curve that is not there
             hidden.append(lab)
-            # its lost flights still are a result: drawn in grey, named in the diverged panel's legend
-            _diverged(diverged_ax, div[div[group] == gval], "0.35", "-", label=f"{lab} (no rate drawn)")
+            # its lost flights still are a result: drawn in its style, labelled (it has no rate line)
+            _diverged(diverged_ax, dv, st, label=lab)
             continue
         val, lo, hi = (np.where(shown, g[c].to_numpy(float), np.nan) for c in ("value", "lo", "hi"))
-        # beyond the ten colours of the cycle the line style changes, so that no two curves look alike
         (line,) = ax.plot(
             g["_m"],
             val,
-            marker="o",
-            ms=4 if gval == front else 3,
+            marker=st["marker"],
+            ms=4.5 if gval in fronts else 4,
+            color=st["color"],
+            mfc=st.get("mfc"),
             label=lab,
-            ls=("-", "--", ":")[(idx // 10) % 3],
-            zorder=3 if gval == front else 2,
+            ls=st["ls"],
+            zorder=3 if gval in fronts else 2,
+            transform=tr,
         )
-        band = ax.fill_between(g["_m"], lo, hi, color=line.get_color(), alpha=0.2, lw=0)
+        band = ax.fill_between(g["_m"], lo, hi, color=st["color"], alpha=0.2, lw=0, transform=tr)
         handles.append((line, band))
         na_mags |= set(g["_m"].to_numpy(float)[~shown].tolist())
-        _diverged(diverged_ax, div[div[group] == gval], line.get_color(), line.get_linestyle())
+        _diverged(diverged_ax, dv, st)
+    # rows of notes above the rates: the MDF per sign, the curves not drawn, the "n/a" labels (lowest)
+    hidden_note = []
+    if hidden:
+        short = [(note_names or {}).get(h, h) for h in hidden]
+        what = "no rate drawn" if len(hidden) == len(groups) else "not drawn: " + "; ".join(short)
+        hidden_note = textwrap.wrap(f"{what} (every cell < {need} evaluable flights)", 75)
+    rows = len(mdf) + len(hidden_note) + bool(na_mags)
+    top = 1.02 + HEAD_ROW * rows + (0.02 if rows else 0.0)
+    ax.set_ylim(-0.02, top)
+    ax.set_yticks(np.linspace(0.0, 1.0, 6))
+    notes = mdf_marks(ax, mdf, unit, front_color or "k", -0.02, 1.02, mdf_who) if mdf else []
+    for i, txt in enumerate(notes + hidden_note):
+        ax.text(
+            0.01, top - 0.01 - i * HEAD_ROW, txt, transform=ax.get_yaxis_transform(), va="top", fontsize=7
+        )
+    hi_frac = (1.02 + 0.02) / (top + 0.02)  # the dotted n/a columns end where the rates end
     for i, x in enumerate(sorted(na_mags)):
         ax.axvline(
             x,
+            0.0,
+            hi_frac,
             color="0.6",
             ls=":",
             lw=1.5,
             label=None if i else f"rate not shown: < {need} evaluable flights (pre-alarmed or diverged)",
         )
-        ax.text(
-            x,
-            0.5,
-            "n/a",
-            rotation=90,
-            ha="center",
-            va="center",
-            fontsize=8,
-            color="0.35",
-            bbox=dict(fc="white", ec="none", pad=1),
-        )
+        ax.text(x, 1.03, "n/a", ha="center", va="bottom", fontsize=7, color="0.35")
     if target is not None:
         handles.append(ax.axhline(target, color="k", ls=":", lw=1, label=f"target {target:g}"))
-    if hidden:
-        ax.plot(
-            [],
-            [],
-            " ",
-            label=textwrap.fill("not drawn, no cell with enough evaluable flights: " + "; ".join(hidden), 60),
-        )
     xl = f"fault magnitude |m| ({unit})" if unit else "fault magnitude |m|"
     ax.set_ylabel(metric.replace("_", " "))
-    ax.set_ylim(-0.02, 1.02)
     ax.grid(alpha=0.3)
-    if len(handles) + bool(hidden) > 6:  # a long legend goes beside the axes, not over the curves
-        ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1.0))
-    else:
-        ax.legend(fontsize=7, loc="best")
+    for a in (ax, diverged_ax) if legend else ():  # beside the axes, never over the curves
+        if a is not None and a.get_legend_handles_labels()[0]:
+            a.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     if diverged_ax is not None:
         diverged_ax.set_ylim(-0.02, 1.02)
         diverged_ax.set_ylabel("diverged")
@@ -271,15 +310,25 @@ def plot_detection_vs_magnitude(
     return handles
 
 
-def _diverged(ax, d: pd.DataFrame, color, ls, label: str | None = None) -> None:
-    """The diverged rate of one curve's cells, with its band, on the diverged panel ``ax`` (``None``: none)."""
+def _diverged(ax, d: pd.DataFrame, st: Mapping, label: str | None = None) -> None:
+    """The diverged rate of one curve's cells, with its band, on the diverged panel ``ax`` (``None``: none), in
+    the curve's style ``st`` (moved sideways as its rates are)."""
     if ax is None or not len(d):
         return
     d = d.assign(_m=d["magnitude"].abs()).sort_values("_m")
-    ax.plot(d["_m"], d["value"], marker="s", ms=3, color=color, ls=ls, label=label)
-    if label is not None:
-        ax.legend(fontsize=6, loc="center left")
-    ax.fill_between(d["_m"], d["lo"], d["hi"], color=color, alpha=0.15, lw=0)
+    tr = dodged(ax, st["dx"])
+    ax.plot(
+        d["_m"],
+        d["value"],
+        marker="s",
+        ms=3,
+        color=st["color"],
+        mfc=st.get("mfc"),
+        ls=st["ls"],
+        label=label,
+        transform=tr,
+    )
+    ax.fill_between(d["_m"], d["lo"], d["hi"], color=st["color"], alpha=0.15, lw=0, transform=tr)
 
 
 #: Below this many detected flights a group's delays are drawn as points, not as a box (a box of 3-6 flights
@@ -318,13 +367,18 @@ def plot_delay_distributions(
     censor: float | None = None,
     unit: str = "",
     min_n: int | None = None,
+    step: float | None = None,
 ) -> dict:
     """Detection delays (detected, valid realizations) per ``group`` value: a box where at least
     :data:`BOX_MIN` flights were detected, the flights as points below, each annotated with
-    ``detected/evaluable`` (evaluable: valid and not pre-alarmed); missed flights are censored at the end of
-    the detection window ``censor`` (s after onset, drawn as a dashed line) and are not drawn.  A group with
-    nothing to draw keeps its place, labelled with the reason: every flight diverged, fewer than ``min_n``
-    evaluable flights, none detected.
+    ``detected/evaluable`` (evaluable: valid and not pre-alarmed) along the top, above the data; missed flights
+    are censored at the end of the detection window ``censor`` (s after onset, drawn as a dashed line) and are
+    not drawn.  A group with nothing to draw keeps its place, labelled with the reason: every flight diverged,
+    fewer than ``min_n`` evaluable flights, none detected.
+
+    Delays fall on simulation steps: with ``step`` (s) the delay axis is symmetric-log, linear below one step,
+    so that 0 s, one step and ten steps stay apart and the window end fits on the axis.  What the panel says
+    about its axis (the window end, every delay 0 s) goes in the x label, where it overlaps no other label.
 
     Returns
     -------
@@ -362,16 +416,17 @@ def plot_delay_distributions(
                 ha="center",
                 va="top",
                 fontsize=7,
-                rotation=90 if r[4] else 0,
+                rotation=90 if r[4] else 0,  # a reason hangs down its own empty column
+                bbox=dict(fc="white", ec="none", pad=0.5) if r[4] else None,
             )
-    _delay_limits(ax, top, bool(data), censor)
-    ax.set_ylabel("detection delay (s)")
-    if group == "magnitude":
-        ax.set_xlabel(
-            (f"fault magnitude m ({unit})" if unit else "fault magnitude m")
-            + "; top: detected/evaluable flights",
-            fontsize=9,
-        )
+    notes = _delay_limits(ax, top, bool(data), censor, step)
+    ax.set_ylabel("detection delay (s)" + (f", steps of {step:g} s" if step else ""))
+    what = {
+        "magnitude": f"fault magnitude m ({unit})" if unit else "fault magnitude m",
+        "fault_sensor": "faulty sensor",
+    }
+    xl = what.get(group, group) + "; top: detected/evaluable flights"
+    ax.set_xlabel("\n".join([xl, *notes]), fontsize=9)
     ax.grid(alpha=0.3, axis="y")
     return dict(art) | {
         "groups": groups,
@@ -381,45 +436,41 @@ def plot_delay_distributions(
     }
 
 
-def _delay_limits(ax, top: float, any_data: bool, censor: float | None) -> None:
-    """The delay axis' range and the censoring line or note of :func:`plot_delay_distributions`."""
-    if censor is not None and math.isfinite(censor):
-        if top >= 0.6 * censor or not any_data:
-            ax.set_ylim(0, 1.15 * max(top, censor))
-            ax.axhline(censor, color="0.4", ls="--", lw=1)
-            ax.text(
-                0.01,
-                censor,
-                f" window end {censor:g} s: misses censored here",
-                transform=ax.get_yaxis_transform(),
-                va="bottom",
-                fontsize=7,
-                color="0.3",
-            )
-        else:  # the delays sit far below the window end: keep them readable, state the censoring
-            ax.set_ylim(0, 1.2 * top if top > 0 else 1.0)
-            ax.text(
-                0.01,
-                0.90,
-                f"misses censored at the window end, {censor:g} s (off scale)",
-                transform=ax.transAxes,
-                fontsize=7,
-                color="0.3",
-            )
-    elif any_data:
-        ax.set_ylim(0, 1.15 * top if top > 0 else 1.0)
-    if (
-        any_data and top == 0
-    ):  # every detection at its onset sample: boxes flat on the axis would read as empty
-        ax.set_ylim(-0.05, ax.get_ylim()[1])
-        ax.text(
-            0.01,
-            0.80,
-            "every detection at the onset sample: delay 0 s",
-            transform=ax.transAxes,
-            fontsize=7,
-            color="0.3",
-        )
+#: Share of a delay panel's height the data may fill: the counts along the top sit above it.
+DELAY_FILL = 0.85
+
+
+def _delay_limits(ax, top: float, any_data: bool, censor: float | None, step: float | None) -> list[str]:
+    """The delay axis' scale and range and the censoring line of :func:`plot_delay_distributions`; returns the
+    notes on them for the x label."""
+    from matplotlib.ticker import FuncFormatter
+
+    notes = []
+    has_censor = censor is not None and math.isfinite(censor)
+    line = f"dashed: window end, {censor:g} s (misses censored there)" if has_censor else ""
+    if step:  # linear below one step: 0 s sits above the axis' bottom, one step and ten steps apart
+        ax.set_yscale("symlog", linthresh=step, linscale=0.6)
+        ax.yaxis.set_major_formatter(FuncFormatter(lambda y, _: f"{y:g}"))
+        lo, hi = -0.5 * step, max(top, step)
+        if has_censor:
+            ax.axhline(cast(float, censor), color="0.4", ls="--", lw=1)
+            notes.append(line)
+            hi = max(hi, cast(float, censor))
+    else:
+        hi = top if top > 0 else 1.0
+        if has_censor and (top >= 0.6 * cast(float, censor) or not any_data):
+            ax.axhline(cast(float, censor), color="0.4", ls="--", lw=1)
+            notes.append(line)
+            hi = max(top, cast(float, censor))
+        elif has_censor:  # the delays sit far below the window end: keep them readable, state the censoring
+            notes.append(f"misses censored at the window end, {censor:g} s (off scale)")
+        lo = -0.05 * hi if any_data and top == 0 else 0.0  # boxes flat on the axis would read as empty
+    if any_data and top == 0:
+        notes.append("every detection at the onset sample: delay 0 s")
+    t = ax.yaxis.get_transform()  # in the scale's coordinates the data fill DELAY_FILL of the height
+    a, b = (float(v) for v in np.ravel(t.transform(np.array([[lo], [hi]]))))
+    ax.set_ylim(lo, float(np.ravel(t.inverted().transform(np.array([[a + (b - a) / DELAY_FILL]])))[0]))
+    return notes
 
 
 def plot_confusion(conf: pd.DataFrame, ax=None, normalize: bool = True, colorbar: bool = True):
@@ -469,9 +520,12 @@ def plot_roc(
     aucs: Mapping[str, float] | None = None,
     op_points: Mapping[str, tuple[float, float]] | None = None,
     xlabel: str = "P(alarm in [onset, T]) of a fault-free flight",
+    colors: Mapping[str, Any] | None = None,
 ) -> list:
     """ROC curves (``fpr``, ``tpr`` columns), one per label, with the chance diagonal and, per label in
     ``op_points``, the tuned operating point ``(fpr, tpr)`` (threshold scale 1) as a black-edged marker.
+    ``colors``: colour per label (the same magnitude in the same colour on every panel).  The legend goes
+    outside the axes, on the right: the curves fill the corner any inside place would take.
 
     Returns
     -------
@@ -483,7 +537,7 @@ def plot_roc(
     marked = False
     for lab, c in curves.items():
         txt = f"{lab} (AUC {aucs[lab]:.3f})" if aucs and lab in aucs else lab
-        (ln,) = ax.step(c["fpr"], c["tpr"], where="post", label=txt)
+        (ln,) = ax.step(c["fpr"], c["tpr"], where="post", label=txt, color=(colors or {}).get(lab))
         lines.append(ln)
         if op_points and lab in op_points:
             x, y = op_points[lab]
@@ -510,7 +564,7 @@ def plot_roc(
     ax.set_ylim(-0.01, 1.01)
     ax.grid(alpha=0.3)
     if curves:
-        ax.legend(fontsize=7, loc="best")  # the curves hug the left and the top: best finds the gap
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
     return lines
 
 
@@ -581,13 +635,16 @@ def plot_tracking_errors(
     unit: str = "",
     min_n: int = 1,
     magnitude_unit: str = "sensor units",
+    legend: bool = True,
 ) -> dict:
     """One tracked output's error over the post-onset window ``[onset, T]`` vs |fault magnitude|.
 
     Per faulty sensor (and sign of the magnitude) the median over the valid flights with its
     interquartile band; the fault-free twins over the *same* window ``[onset, T]`` as a grey
     horizontal median and band, so both sides cover the same stretch of flight.  Cells with fewer than
-    ``min_n`` valid flights are left out (diverged flights have no tracking error to show).
+    ``min_n`` valid flights are left out (diverged flights have no tracking error to show).  The faulty sensor
+    sets the colour (sensor k: colour Ck of the cycle, on every panel), the sign the line style; the legend goes
+    outside the axes, on the right (``legend=False``: none, for a figure legend).
 
     Returns
     -------
@@ -619,7 +676,9 @@ def plot_tracking_errors(
             continue
         r = np.asarray(rows)
         lab = f"fault on {sensor_label(int(k), names)}" + (" (m < 0)" if neg else "")
-        (ln,) = ax.plot(r[:, 0], r[:, 1], marker="o", ms=3, ls="--" if neg else "-", label=lab)
+        (ln,) = ax.plot(
+            r[:, 0], r[:, 1], marker="o", ms=3, ls="--" if neg else "-", label=lab, color=f"C{int(k) % 10}"
+        )
         ax.fill_between(r[:, 0], r[:, 2], r[:, 3], color=ln.get_color(), alpha=0.15, lw=0)
         lines[lab] = ln
     from matplotlib.ticker import FuncFormatter
@@ -637,8 +696,8 @@ def plot_tracking_errors(
     ax.set_ylabel(f"{output} tracking {what} over [onset, T]" + (f" ({unit})" if unit else ""))
     ax.set_xlabel(f"fault magnitude |m| ({magnitude_unit})")
     ax.grid(alpha=0.3, which="both")
-    if lines or fq:
-        ax.legend(fontsize=7)
+    if legend and (lines or fq):
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
     return {"lines": lines, "free": fq}
 
 

@@ -76,7 +76,7 @@ def test_delay_and_tracking(tmp_path):
     m = plots.plot_delay_distributions(
         d[d.fault_sensor == 0], ax=a2, group="magnitude", censor=20.0, unit="m"
     )
-    assert m["groups"] == [0.5, 1.0] and "censored" in " ".join(t.get_text() for t in a2.texts)
+    assert m["groups"] == [0.5, 1.0] and "censored" in a2.get_xlabel()
     assert "(m)" in a2.get_xlabel()
     t = plots.plot_tracking_errors(d, "x", ax=a3, unit="m")
     assert t["free"][0] == pytest.approx(0.15)  # fault-free twins over the same post-onset window
@@ -262,8 +262,8 @@ def test_delay_panel_says_what_it_does_not_draw_and_draws_few_flights_as_points(
 
 
 def test_detection_curves_with_nothing_to_draw_are_named_once_not_drawn():
-    """A curve whose every cell has too few evaluable flights (all pre-alarmed) draws no line; the legend names it
-    in one line."""
+    """A curve whose every cell has too few evaluable flights (all pre-alarmed) draws no line and has no legend
+    entry; a note above the rates names it."""
     import matplotlib.pyplot as plt
 
     from lpvjax.evaluate.report.plots import plot_detection_vs_magnitude
@@ -284,8 +284,8 @@ def test_detection_curves_with_nothing_to_draw_are_named_once_not_drawn():
             )
     fig, ax = plt.subplots()
     plot_detection_vs_magnitude(pd.DataFrame(rows), ax=ax, group="curve", min_n=16)
-    texts = [t.get_text() for t in ax.get_legend().get_texts()]
-    assert "c7" not in texts and any(t.startswith("not drawn") and "c7" in t for t in texts)
+    assert "c7" not in [t.get_text() for t in ax.get_legend().get_texts()]
+    assert any(t.get_text().startswith("not drawn") and "c7" in t.get_text() for t in ax.texts)
     assert len([ln for ln in ax.get_lines() if ln.get_label().startswith("c")]) == 7
     plt.close(fig)
 
@@ -307,7 +307,7 @@ def test_delay_panel_says_when_every_detection_is_at_the_onset_sample():
         )
         fig, ax = plt.subplots()
         plots.plot_delay_distributions(d, ax=ax, group="magnitude", censor=20.0, min_n=10)
-        note = any("every detection at the onset sample" in t.get_text() for t in ax.texts)
+        note = "every detection at the onset sample" in ax.get_xlabel()
         assert note == noted and (ax.get_ylim()[0] < 0) == noted
         plt.close(fig)
 
@@ -350,7 +350,7 @@ def test_a_curve_whose_flights_all_diverged_keeps_its_diverged_rate():
     assert not [ln for ln in ax.get_lines() if ln.get_label() == "psi"]
     (line,) = dax.get_lines()
     np.testing.assert_allclose(line.get_ydata(), [0.625, 1.0])
-    assert [t.get_text() for t in dax.get_legend().get_texts()] == ["psi (no rate drawn)"]
+    assert line.get_label() == "psi" and any(t.get_text().startswith("no rate drawn") for t in ax.texts)
     plt.close(fig)
 
 
