@@ -199,9 +199,23 @@ def delay_vs_magnitude_figure(
         ax = axs.flat[k]
         cells = delay_cells(allm[allm["fault_sensor"] == k])
         unit = plots.magnitude_unit(sensors[k], ft)
-        if len(cells):
+        drawn = (
             plot_delay_vs_magnitude(
                 cells, ax=ax, need=need, styles=styles, front=front, step=step, unit=unit, legend=False
+            )
+            if len(cells)
+            else {}
+        )
+        if not (drawn.get("lines") or drawn.get("few")):  # an empty panel says why (it has no data to cover)
+            ax.text(
+                0.5,
+                0.5,
+                f"no delay: no cell with {need} evaluable flights and a detection",
+                transform=ax.transAxes,
+                ha="center",
+                va="center",
+                fontsize=8,
+                color="0.3",
             )
         ax.set_title(f"{ft} fault on {sensors[k]}")
     for ax in list(axs.flat)[p:]:

@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, cast
@@ -832,16 +833,15 @@ def _roc_figure(
         ax.set_xscale("symlog", linthresh=1.0 / max(n_free, 10))
         ax.set_xlim(0.0, 1.0)
         ax.set_title(f"ROC, {ft} on {sensors[k]}")
-        if few:
+        if few:  # beside the axes, under the legend: over the plot it would cross the curves
             ax.text(
-                0.98,
-                0.02,
-                f"no curve, < {need} evaluable flights: m = " + ", ".join(few),
+                1.02,
+                0.0,
+                textwrap.fill(f"no curve, < {need} evaluable flights: m = " + ", ".join(few), 34),
                 transform=ax.transAxes,
-                ha="right",
+                ha="left",
                 va="bottom",
                 fontsize=7,
-                wrap=True,
             )
     for ax in list(axs.flat)[p:]:
         ax.set_visible(False)

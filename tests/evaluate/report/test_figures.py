@@ -318,8 +318,15 @@ def _mdf_rows():
 
 def test_the_minimum_detectable_fault_is_marked_on_its_panel(monkeypatch, tmp_path):
     """x has a fitted MDF: a vertical line at it, its interval shaded, its value written above the rates; y's
-    detection never reaches the target: the panel says "not reached" and draws no MDF line."""
-    gos, others = _cells("bias", [0, 1], [0.02, 0.05, 0.1, 0.2, 0.5, 1.0])
+    detection never reaches the target: the panel says "not reached" and draws no MDF line.  Its largest
+    magnitude (every flight diverged) and its cusum curve (every flight pre-alarmed) add an "n/a" label and a
+    note: every note has its own row above the rates."""
+    gos, others = _cells(
+        "bias",
+        [0, 1],
+        [0.02, 0.05, 0.1, 0.2, 0.5, 1.0],
+        n=lambda det, k, m: 0 if k == 1 and (m == 1.0 or det == "cusum") else 96,
+    )
     fig, caps = _detection_figure(monkeypatch, tmp_path, gos, others, "bias", ["x", "y"], mdf=_mdf_rows())
     ax_x, ax_y = _rate_axes(fig)
     (line,) = [ln for ln in ax_x.get_lines() if "MDF" in ln.get_label()]
@@ -332,8 +339,13 @@ def test_the_minimum_detectable_fault_is_marked_on_its_panel(monkeypatch, tmp_pa
     assert "0.05 m [0.045, 0.06]" in note.get_text()
     top = ax_x.transData.transform([[0.5, 1.02]])[0, 1]  # the note sits above every rate
     assert note.get_window_extent().y0 >= top
-    assert any("not reached up to 1 m" in t.get_text() for t in ax_y.texts)
     assert not [ln for ln in ax_y.get_lines() if "MDF" in ln.get_label()]
+    texts = {t.get_text(): t for t in ax_y.texts}
+    assert "n/a" in texts and any(t.startswith("not drawn: cusum") for t in texts)
+    assert any("not reached up to 1 m" in t for t in texts)
+    top_y = ax_y.transData.transform([[0.5, 1.02]])[0, 1]
+    assert all(t.get_window_extent().y0 >= top_y for t in ax_y.texts)
+    assert not _overlapping(ax_x) and not _overlapping(ax_y)
     assert "minimum detectable fault" in caps[0][0]
     plt.close(fig)
 
@@ -375,7 +387,7 @@ def test_the_median_delay_is_drawn_against_the_magnitude(monkeypatch, tmp_path):
     figs = []
     monkeypatch.setattr(outputs.plots, "save_figure", lambda fig, stem, *a, **k: figs.append(fig) or [stem])
     files = []
-    caps = delay_vs_magnitude_figure(gos, others, "bias", ["x"], V, 52, 0.01, 0.95, "", tmp_path, files)
+    caps = delay_vs_magnitude_figure(gos, others, "bias", ["x", "y"], V, 52, 0.01, 0.95, "", tmp_path, files)
     ((cap, path),) = caps
     assert path == "figures/delay_vs_magnitude_bias.png" and files == [tmp_path / "delay_vs_magnitude_bias"]
     assert "interquartile" in cap and "95% bootstrap interval of the median" in cap
@@ -399,6 +411,9 @@ def test_the_median_delay_is_drawn_against_the_magnitude(monkeypatch, tmp_path):
     bars = [seg for lc in ax.collections if isinstance(lc, LineCollection) for seg in lc.get_segments()]
     assert any(np.allclose(s[:, 1], [3.2, 5.2]) for s in bars)  # the bootstrap interval of the 4 s median
     assert ax.get_xscale() == "log" and ax.get_yscale() == "symlog"
+    assert [t.get_text() for t in fig.axes[1].texts] == [  # y has no cell: its panel says so
+        "no delay: no cell with 52 evaluable flights and a detection"
+    ]
     one = gos[gos.magnitude == 0.1].assign(magnitude=0.5)
     assert delay_vs_magnitude_figure(one, None, "bias", ["x"], V, 52, 0.01, 0.95, "", tmp_path, []) == []
     plt.close(fig)

@@ -85,7 +85,7 @@ def test_roc_figure_draws_no_curve_for_a_cell_the_tables_call_na(tmp_path, monke
     labels = [ln.get_label() for ln in ax.get_lines()]
     assert any(lab.startswith("m = 0.1") for lab in labels)
     assert not any(lab.startswith("m = 0.5") for lab in labels)
-    assert any("< 10 evaluable flights: m = 0.5" in t.get_text() for t in ax.texts)
+    assert any("< 10 evaluable flights: m = 0.5" in " ".join(t.get_text().split()) for t in ax.texts)
     assert "get no curve" in caps[0][0]
 
 
