@@ -142,7 +142,7 @@ def plot_delay_vs_magnitude(
     top = float(np.nanmax(vals)) if np.isfinite(vals).any() else 1.0
     if step:
         ax.set_yscale("symlog", linthresh=step, linscale=0.6)
-        ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+        ax.yaxis.set_major_formatter(FuncFormatter(plots.plain_tick))
         ax.set_ylim(-0.5 * step, max(top, step) * 2.0)
     else:
         ax.set_ylim(0.0, 1.15 * top if top > 0 else 1.0)

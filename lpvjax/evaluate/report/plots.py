@@ -37,6 +37,7 @@ __all__ = [
     "plot_far_calibration",
     "plot_tracking_errors",
     "save_figure",
+    "plain_tick",
     "figure_formats",
     "sensor_label",
     "sensor_unit",
@@ -84,6 +85,17 @@ def log_scale(ax, axis: str = "y") -> bool:
         return False
     (ax.set_yscale if axis == "y" else ax.set_xscale)("log")
     return True
+
+
+def plain_tick(v: float, _pos: Any = None) -> str:
+    """A tick label as a plain number (``0.01``, not ``10^-2``); a module-level function, so that a figure
+    with it pickles and is drawn by a render worker."""
+    return f"{v:g}"
+
+
+def _minor_tick(v: float, _pos: Any = None) -> str:
+    """Minor log ticks labelled at 2 and 5 of each decade only."""
+    return f"{v:g}" if f"{v:.1g}"[0] in "25" else ""
 
 
 def sensor_label(k: int, names: Sequence[str] | None = None) -> str:
@@ -450,7 +462,7 @@ def _delay_limits(ax, top: float, any_data: bool, censor: float | None, step: fl
     line = f"dashed: window end, {censor:g} s (misses censored there)" if has_censor else ""
     if step:  # linear below one step: 0 s sits above the axis' bottom, one step and ten steps apart
         ax.set_yscale("symlog", linthresh=step, linscale=0.6)
-        ax.yaxis.set_major_formatter(FuncFormatter(lambda y, _: f"{y:g}"))
+        ax.yaxis.set_major_formatter(FuncFormatter(plain_tick))
         lo, hi = -0.5 * step, max(top, step)
         if has_censor:
             ax.axhline(cast(float, censor), color="0.4", ls="--", lw=1)
@@ -685,9 +697,9 @@ def plot_tracking_errors(
 
     log_scale(ax, "x")
     log_scale(ax, "y")
-    plain = FuncFormatter(lambda y, _: f"{y:g}")
+    plain = FuncFormatter(plain_tick)
     ax.yaxis.set_major_formatter(plain)
-    ax.yaxis.set_minor_formatter(FuncFormatter(lambda y, _: f"{y:g}" if f"{y:.1g}"[0] in "25" else ""))
+    ax.yaxis.set_minor_formatter(FuncFormatter(_minor_tick))
     ax.tick_params(axis="y", which="minor", labelsize=7)
     if len(faulty):
         magnitude_ticks(ax, faulty["magnitude"])

@@ -1,8 +1,9 @@
 """What the report's figures show, checked on their artists after a draw (display coordinates): no legend over a
 curve, coinciding points set apart, one style per curve label, no label over another, the minimum detectable
-fault on its panel, the median delay against the magnitude."""
+fault on its panel, the median delay against the magnitude.  Each figure pickles (a render worker draws it)."""
 
 import math
+import pickle
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -120,6 +121,7 @@ def test_the_legend_covers_no_data_point_of_the_detection_figure(monkeypatch, tm
     gos, others = _cells("bias", [0, 1], [0.02, 0.05, 0.1, 0.2, 0.3, 0.5, 0.7, 1.0])
     fig, _ = _detection_figure(monkeypatch, tmp_path, gos, others, "bias", ["x", "y"])
     assert _legends(fig) and not _covered(fig)
+    pickle.dumps(fig)
     for leg in _legends(fig):  # below the panels: it overlaps no axes
         assert not any(leg.get_window_extent().overlaps(ax.get_window_extent()) for ax in fig.axes)
     plt.close(fig)
@@ -172,6 +174,7 @@ def test_the_tracking_legend_covers_no_curve(monkeypatch, tmp_path):
     (fig,) = figs
     fig.canvas.draw()
     assert _legends(fig) and not _covered(fig)
+    pickle.dumps(fig)
     plt.close(fig)
 
 
@@ -291,6 +294,7 @@ def test_the_delay_axis_tells_zero_from_one_step(tmp_path, monkeypatch):
     y0, y1, bottom = (ax.transData.transform([[1.0, v]])[0, 1] for v in (0.0, 0.01, ax.get_ylim()[0]))
     assert ax.get_yscale() == "symlog" and y0 - bottom >= 3.0 and y1 - y0 >= 10.0
     assert "0.01 s" in ax.get_ylabel()
+    pickle.dumps(fig)
     plt.close(fig)
     monkeypatch.setattr(outputs.plots, "save_figure", lambda fig, stem, *a, **k: [])
     d["fault_type"] = "bias"
@@ -394,6 +398,7 @@ def test_the_median_delay_is_drawn_against_the_magnitude(monkeypatch, tmp_path):
     (fig,) = figs
     fig.canvas.draw()
     assert not _covered(fig)
+    pickle.dumps(fig)
     ax = fig.axes[0]
     lines = {ln.get_label(): ln for ln in ax.get_lines() if not ln.get_label().startswith("_")}
     g, c = lines["gos"], lines["cusum (baseline, same flights)"]
