@@ -9,6 +9,7 @@ from __future__ import annotations
 import os
 import re
 import shlex
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -23,8 +24,8 @@ README = ROOT / "README.md"
 SMALLER: dict[str, tuple[dict[str, str], list[str]]] = {
     "design": ({}, []),
     "verify": ({}, []),
-    "tune": ({"--n": "120", "--far": "0.05"}, ["--validate-n", "120", "--horizon", "30"]),
-    "simulate": ({"--n": "8"}, ["--horizon", "30"]),
+    "tune": ({"--n": "120", "--far": "0.05"}, ["--validate-n", "120", "--horizon", "50"]),
+    "simulate": ({"--n": "8"}, ["--horizon", "50"]),  # the scenario's second fault starts at 45 s
     "sweep": ({}, ["--n", "8"]),
     "compare": ({}, []),
     "paper": ({}, ["--horizon", "50", "--tune-n", "100", "--signature-n", "4"]),
@@ -61,8 +62,9 @@ def test_every_readme_command_runs_as_written_at_small_sizes(tmp_path):
     env = dict(os.environ)
     for cmd in readme_commands():
         args = smaller(cmd)
-        if args[1] == "compare":  # "A B": the sweep's run against itself, the pair the table's order leaves
-            args = args[:2] + ["results", "results"] + [a for a in args[2:] if a not in ("A", "B")]
+        if args[1] == "compare":  # "A B": the sweep's run against a copy of it, the pair the order leaves
+            shutil.copytree(tmp_path / "results", tmp_path / "results-copy", symlinks=True)
+            args = args[:2] + ["results", "results-copy"] + [a for a in args[2:] if a not in ("A", "B")]
         proc = subprocess.run(
             [sys.executable, "-m", *args], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=900
         )
