@@ -56,7 +56,7 @@ from .decisions.tune_group import tune_detectors
 from .report.outputs import current_outputs, write_sweep_outputs
 from .sweep.design_cache import resolve_named
 from .sweep.engines import Job, SerialEngine
-from .sweep.groups import compute_point, group_jobs, group_key  # noqa: F401 -- re-exported
+from .sweep.groups import PointInputs, compute_point, group_jobs, group_key  # noqa: F401 -- re-exported
 from .sweep.spec import POINT_LAYOUT, SweepSpec, expand
 from .sweep.spec_checks import check_scenario_designs, check_tune_n
 
@@ -98,6 +98,11 @@ class SweepRun:
                 raise ValueError("this SweepRun has neither metrics nor a way to compute them")
             self.metrics_table = self.metrics_fn()
         return self.metrics_table
+    #: Point hash -> the :class:`~lpvjax.evaluate.sweep.groups.PointInputs` its flights were simulated with (every
+    #: point of the grid), so that one of its flights can be flown again (the report's representative flight).
+    point_inputs: dict = dataclasses.field(default_factory=dict)
+    #: The point runner the sweep was given (``None``: the simulator, :func:`simulate_point`).
+    runner: Callable | None = None
 
 
 def _read_point(path: Path, record: dict) -> pd.DataFrame | None:
@@ -393,7 +398,10 @@ def run_sweep(
     tuned = _tune_points(spec, points, designs, out, run)
     prog = ambient().open(len(points), "points")
     kept: dict[str, dict] = {}  # point hash -> what its file says it is
-    tables, jobs, same, skipped = _plan_points(spec, points, designs, tuned, out / "points", run, prog, kept)
+    inputs: dict[str, PointInputs] = {}  # point hash -> what its flights are simulated with
+    tables, jobs, same, skipped = _plan_points(
+        spec, points, designs, tuned, out / "points", run, prog, kept, inputs
+    )
     ran, reused, compiled = _run_points(eng, jobs, same, designs, tables, out / "points", prog, kept)
     prog.close()
     decided = pd.concat([tables[i] for i in sorted(tables)], ignore_index=True)  # the grid's order
@@ -423,6 +431,8 @@ def run_sweep(
         compile_seconds=compiled,
         design_records=records,
         metrics_fn=metrics,
+        point_inputs=inputs,
+        runner=runner,
     )
     if report:
         if ran == 0 and (files := current_outputs(result, figure_formats)) is not None:
@@ -693,9 +703,11 @@ def _plan_points(
     run: Callable,
     prog: Progress,
     records: dict[str, dict],
+    inputs: dict[str, PointInputs],
 ) -> tuple[dict[int, pd.DataFrame], list[Job], dict[str, list[int]], int]:
     """The finished points read back (checked against what they must be, filled into ``records``: point hash
-    -> record) and a job for each point still to simulate.
+    -> record) and a job for each point still to simulate (what every point is simulated with filled into
+    ``inputs``: point hash -> :class:`PointInputs`).
 
     Returns ``(tables, jobs, same, skipped)``: grid index -> table of the finished points, the jobs, a pending
     point hash -> the other grid indices it fills (the same point twice in the grid), how many were read back.
@@ -731,6 +743,13 @@ def _plan_points(
         phash = config_hash(cfg)
         path = pts_dir / f"{phash}.parquet"
         records[phash] = _point_record(cfg, phash)
+        inputs[phash] = PointInputs(
+            pt,
+            thr,
+            scen,
+            tuned.rules[key],
+            _supervisor_inputs(scen, tuned.thresholds[key], spec) | tuned.calibration[key],
+        )
         tab = _read_point(path, records[phash]) if path.exists() else None
         label = point_label(pt, list(design.sensors))
         if tab is not None:
@@ -755,9 +774,9 @@ def _plan_points(
                     thr,
                     scen,
                     phash,
-                    tuned.rules[key],
+                    inputs[phash].rule_inputs,
                     run,
-                    _supervisor_inputs(scen, tuned.thresholds[key], spec) | tuned.calibration[key],
+                    inputs[phash].runner_kw,
                 ),
             )
         )

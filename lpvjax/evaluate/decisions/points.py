@@ -110,6 +110,7 @@ def simulate_point(
     onset_noise: tuple | None = None,
     calibration: dict | None = None,
     dtype: str = SWEEP_DTYPE,
+    traces: int = 0,
 ) -> SimResult:
     """Run ``n`` realizations of ``point`` with the real simulator.
 
@@ -129,10 +130,18 @@ def simulate_point(
         A baseline detector's calibration (:func:`lpvjax.sim.blocks.detector.calibrate`).
     dtype : str
         Precision of the simulation (the sweep's ``--dtype``; default :data:`SWEEP_DTYPE`).
+    traces : int
+        Also record the full time series of the first ``traces`` realizations (``SimResult.traces``; the
+        report's representative flight, :mod:`lpvjax.evaluate.report.flight`); the sweep's points record none.
     """
     scen = point_scenario(point, scenario)
     opts = SimOptions(
-        n=n, seed=seed, persistence=int(point.persistence), dtype=dtype, detector=point.detector
+        n=n,
+        seed=seed,
+        persistence=int(point.persistence),
+        dtype=dtype,
+        detector=point.detector,
+        traces=int(traces),
     )
     return simulate(
         design, scen, opts, thresholds=thresholds, onset_noise=onset_noise, calibration=calibration
@@ -148,6 +157,7 @@ def simulate_points(
     scenario: dict | None = None,
     calibration: dict | None = None,
     dtype: str = SWEEP_DTYPE,
+    traces: int = 0,
 ) -> list[SimResult]:
     """:func:`simulate_point` of points that differ only in ``detector``, on ONE set of flights.
 
@@ -161,11 +171,13 @@ def simulate_points(
         Per point, its threshold columns.
     calibration : dict, optional
         The baselines' calibration (the same for every baseline of the loop).
+    traces : int
+        As :func:`simulate_point` (every detector's result gets the traces).
     """
     base = dataclasses.replace(points[0], detector=Detector.GOS)
     if any(dataclasses.replace(p, detector=Detector.GOS) != base for p in points):
         raise ValueError("simulate_points: the points must differ only in their detector")
-    opts = SimOptions(n=n, seed=seed, persistence=int(base.persistence), dtype=dtype)
+    opts = SimOptions(n=n, seed=seed, persistence=int(base.persistence), dtype=dtype, traces=int(traces))
     return simulate_detectors(
         design,
         point_scenario(base, scenario),

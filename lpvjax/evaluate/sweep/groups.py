@@ -24,7 +24,32 @@ from ..decisions.roc import scores
 from .engines import Job
 from .spec import SweepSpec
 
-__all__ = ["point_table", "compute_point", "compute_group", "group_key", "group_jobs"]
+__all__ = ["PointInputs", "point_table", "compute_point", "compute_group", "group_key", "group_jobs"]
+
+
+@dataclasses.dataclass(frozen=True)
+class PointInputs:
+    """What a sweep point's flights are simulated and decided with: the arguments :func:`compute_point` gets
+    (``SweepRun.point_inputs``, by point hash, for every point of the grid, simulated or read back).
+
+    Attributes
+    ----------
+    point : Point
+    thresholds : ndarray (p, J)
+        The threshold columns its alarms are recorded at (column 0: the operating point).
+    scenario : dict
+        Its base scenario options (its variant's, with the spec's ``[fault]`` shape for a faulty point).
+    rule_inputs : dict
+        What the directional rule needs.
+    runner_kw : dict
+        The runner keywords (the supervisor's onset statistics, a baseline's calibration).
+    """
+
+    point: Point
+    thresholds: np.ndarray
+    scenario: dict
+    rule_inputs: dict
+    runner_kw: dict
 
 
 def point_table(
