@@ -68,6 +68,7 @@ from .panels import curve_styles, figure_legend, signed_label
 from .plots import fmt_magnitude, magnitude_unit, sensor_unit
 from .text import report_markdown
 from .tolerance_plot import plot_tolerance
+from .views import engineer_views
 
 __all__ = ["write_sweep_outputs", "md_table", "min_valid"]
 
@@ -177,7 +178,11 @@ def _write_outputs(run: Any, sensors: Sequence[str], out: Path) -> list[Path]:
         run, mdf, claims, aucs, conf, curves = _gos_only(run, mdf, claims, aucs, conf, curves)
     figs = _write_figures(run, sensors, curves, aucs, conf, need, out / "figures", files, others, mdf)
     figs += _frontier_figure(run, sensors, mdf, out / "figures", files)
-    text = report_markdown(run, sensors, run.metrics, mdf, claims, aucs, figs, extra, headline, others)
+    views = engineer_views(run, sensors, mdf, out / "figures", files)  # one flight, the design: first
+    text = report_markdown(
+        run, sensors, run.metrics, mdf, claims, aucs, views.figures + figs, extra, headline, others
+    )
+    text = views.insert(text)
     dlines, dtables = design_section(run, sensors, mdf)  # several designs: which isolates best (same flights)
     text = insert_section(text, dlines)
     notes = [f"- **Note:** {th['design_note']}." for th in run.thresholds.values() if th.get("design_note")]
