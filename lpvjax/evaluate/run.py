@@ -85,6 +85,12 @@ class SweepRun:
     #: Design name -> its record (config, cache key, path, design hash, status, reason), infeasible designs of
     #: ``[designs]`` included (:func:`lpvjax.evaluate.sweep.design_cache.resolve_named`); in ``manifest.json``.
     design_records: dict = dataclasses.field(default_factory=dict)
+    #: Point hash -> the :class:`~lpvjax.evaluate.sweep.groups.PointInputs` its flights were simulated with (every
+    #: point of the grid), so that one of its flights can be flown again (the report's representative flight).
+    point_inputs: dict = dataclasses.field(default_factory=dict)
+    #: The point runner its points were simulated with (:func:`simulate_point` with the sweep's keywords bound, or
+    #: a test's stand-in); ``None``: not recorded.
+    runner: Callable | None = None
     #: The report in ``out`` was current and kept, not written again (its wall time is the run's that wrote it).
     report_kept: bool = False
     #: Computes the cell metrics on first read of :attr:`metrics` (a re-run whose report is current needs none).
@@ -98,11 +104,6 @@ class SweepRun:
                 raise ValueError("this SweepRun has neither metrics nor a way to compute them")
             self.metrics_table = self.metrics_fn()
         return self.metrics_table
-    #: Point hash -> the :class:`~lpvjax.evaluate.sweep.groups.PointInputs` its flights were simulated with (every
-    #: point of the grid), so that one of its flights can be flown again (the report's representative flight).
-    point_inputs: dict = dataclasses.field(default_factory=dict)
-    #: The point runner the sweep was given (``None``: the simulator, :func:`simulate_point`).
-    runner: Callable | None = None
 
 
 def _read_point(path: Path, record: dict) -> pd.DataFrame | None:
@@ -432,7 +433,7 @@ def run_sweep(
         design_records=records,
         metrics_fn=metrics,
         point_inputs=inputs,
-        runner=runner,
+        runner=run,
     )
     if report:
         if ran == 0 and (files := current_outputs(result, figure_formats)) is not None:

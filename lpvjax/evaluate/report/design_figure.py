@@ -27,7 +27,7 @@ from typing import Any
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
-from matplotlib.ticker import FuncFormatter
+from matplotlib.ticker import FormatStrFormatter
 
 from ...choices import Detector, FaultType
 from ...design import kinematic as kin
@@ -346,7 +346,7 @@ def plot_design(g: DesignGlance, meas: pd.DataFrame):
             continue
         shown = True
     ax.set_yscale("log")
-    plain = FuncFormatter(lambda v, _: f"{v:g}")
+    plain = FormatStrFormatter("%g")  # picklable: the figure is drawn by a render worker
     ax.yaxis.set_major_formatter(plain)
     ax.yaxis.set_minor_formatter(plain)
     ax.tick_params(axis="y", which="minor", labelsize=7)

@@ -162,8 +162,8 @@ def choose_flight(run: Any, sensors: list[str]) -> FlightChoice | str:
 
 
 def _is_simulator(runner: Any) -> bool:
-    """Whether a sweep's point runner is the simulator (``None``: the default, :func:`simulate_point`)."""
-    if runner is None or runner is simulate_point:
+    """Whether a sweep's point runner is the simulator, :func:`simulate_point` (keywords bound or not)."""
+    if runner is simulate_point:
         return True
     return isinstance(runner, functools.partial) and runner.func is simulate_point
 
@@ -378,8 +378,8 @@ def flight_figure(
     if not _is_simulator(getattr(run, "runner", None)):
         return (
             [],
-            "No representative faulty flight is drawn: the sweep's flights came from a stand-in point runner, "
-            "not the simulator, so no flight can be flown again with its traces.",
+            "No representative faulty flight is drawn: the sweep's flights did not come from the simulator (a "
+            "stand-in point runner), so none can be flown again with its traces.",
             None,
         )
     spec = run.spec
