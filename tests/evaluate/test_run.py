@@ -1,6 +1,7 @@
 """Sweep spec validation, resume after interrupt, stale-point protection (fake simulator)."""
 
 import dataclasses
+import json
 import tomllib
 
 import numpy as np
@@ -666,6 +667,10 @@ def test_a_rerun_keeps_a_current_report_and_redraws_a_stale_one(tmp_path, monkey
     first = _run(out, spec)
     assert not first.report_kept
     report = (out / "report.md").stat()
+    man = json.loads((out / "manifest.json").read_text())  # as a run that synthesized its design records it
+    for d in man["designs"]:
+        d["path"] = f"{d['path']} (synthesized by this run)"
+    (out / "manifest.json").write_text(json.dumps(man))
     again = _run(out, spec)  # nothing to simulate and nothing changed: the set is kept as it is
     assert (
         again.ran == 0 and again.report_kept and (out / "report.md").stat().st_mtime_ns == report.st_mtime_ns

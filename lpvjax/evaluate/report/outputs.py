@@ -118,11 +118,28 @@ def current_outputs(run: Any, figure_formats: Sequence[str] = ()) -> list[Path] 
         if not isinstance(man, dict) or not isinstance(man.get("files"), dict):
             return None
         recorded = {k: v for k, v in man.items() if k != "files"}
-        if to_json(recorded) != to_json(sweep_meta(run, figure_formats)) or check_manifest(out):
+        if to_json(_as_compared(recorded)) != to_json(_as_compared(sweep_meta(run, figure_formats))):
+            return None
+        if check_manifest(out):
             return None
     except (OSError, ValueError, TypeError, AttributeError, KeyError):
         return None
     return [out / f for f in man["files"]] + [out / MANIFEST]
+
+
+def _as_compared(meta: dict) -> dict:
+    """``meta`` as :func:`current_outputs` compares it: a design's folder without how this run came by it
+    (``"design (synthesized by this run)"`` and ``"design"`` are the same design folder)."""
+    designs = meta.get("designs")
+    if not isinstance(designs, list):
+        return meta
+    same = [
+        (d | {"path": d["path"].partition(" (")[0]})
+        if isinstance(d, dict) and isinstance(d.get("path"), str)
+        else d
+        for d in designs
+    ]
+    return meta | {"designs": same}
 
 
 def write_sweep_outputs(run: Any, sensors: Sequence[str], figure_formats: Sequence[str] = ()) -> list[Path]:
