@@ -14,6 +14,9 @@ from lpvjax.runtime import configure, default_compile_cache, enable_compile_cach
 # machine, so that every run shards its chunks (the default: all local devices) the same way on any CI machine
 TEST_HOST_DEVICES = 2
 configure(x64=True, host_devices=TEST_HOST_DEVICES)
+# the report's figures drawn in the test process: a pool of drawing processes per small test report costs more
+# than it saves (tests/evaluate/report/test_render.py and the README's commands run the pool)
+os.environ.setdefault("LPVJAX_RENDER_WORKERS", "0")
 # JAX's persistent compilation cache, so that a second run of the suite loads the compiled simulators instead
 # of compiling them again (the first run, e.g. on a fresh CI machine, compiles everything); results are the same
 # executables' either way.  LPVJAX_TEST_COMPILE_CACHE=none turns it off.

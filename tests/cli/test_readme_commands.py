@@ -59,7 +59,7 @@ def test_the_commands_table_is_the_one_this_test_runs():
 @pytest.mark.slow
 def test_every_readme_command_runs_as_written_at_small_sizes(tmp_path):
     (tmp_path / "docs").symlink_to(ROOT / "docs")  # the table's example files, as from the repository root
-    env = dict(os.environ)
+    env = {k: v for k, v in os.environ.items() if k != "LPVJAX_RENDER_WORKERS"}  # as a user runs them
     for cmd in readme_commands():
         args = smaller(cmd)
         if args[1] == "compare":  # "A B": the sweep's run against a copy of it, the pair the order leaves
