@@ -42,7 +42,7 @@ onset = [10.0]
 def fake_report(monkeypatch):
     import lpvjax.evaluate.report.outputs as outputs
 
-    monkeypatch.setattr(outputs, "_write_figures", lambda *a, **k: [])  # the tables are what is compared
+    monkeypatch.setattr(outputs, "write_figures", lambda *a, **k: [])  # the tables are what is compared
 
 
 def _sweep(tmp_path, out, n=16, ftype="bias", dtype="float64"):

@@ -730,7 +730,7 @@ def test_thresholds_of_another_design_are_said_in_the_report(tmp_path, monkeypat
     import lpvjax.evaluate.report.outputs as outputs
 
     monkeypatch.setattr(
-        outputs, "_write_figures", lambda *a, **k: []
+        outputs, "write_figures", lambda *a, **k: []
     )  # the text is what is checked: no figures
     thr = _thr_file(tmp_path / "thr.json", design_hash="0123456789abcdef-other")
     text = SPEC.replace("far = 0.05\ntune_n = 400\nvalidate_n = 400\n", f'file = "{thr}"\n')

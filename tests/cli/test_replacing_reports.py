@@ -38,7 +38,7 @@ def test_a_report_is_not_replaced_when_its_design_folders_contents_change(tmp_pa
     import lpvjax.evaluate.report.outputs as outputs
     import lpvjax.evaluate.run as sw
 
-    monkeypatch.setattr(outputs, "_write_figures", lambda *a, **k: [])  # the tables are what is checked
+    monkeypatch.setattr(outputs, "write_figures", lambda *a, **k: [])  # the tables are what is checked
 
     thr = tmp_path / "thr.json"
     thr.write_text(json.dumps({"thresholds": [2.0] * 4, "persistence": 1}))
@@ -68,7 +68,7 @@ def test_a_report_is_not_replaced_when_its_thresholds_files_contents_change(tmp_
     import lpvjax.evaluate.report.outputs as outputs
     import lpvjax.evaluate.run as sw
 
-    monkeypatch.setattr(outputs, "_write_figures", lambda *a, **k: [])
+    monkeypatch.setattr(outputs, "write_figures", lambda *a, **k: [])
     thr = tmp_path / "thr.json"
     thr.write_text(json.dumps({"thresholds": [2.0] * 4, "persistence": 1}))
     spec = tmp_path / "s.toml"

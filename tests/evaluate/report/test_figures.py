@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 from matplotlib.collections import LineCollection, PolyCollection
 
-import lpvjax.evaluate.report.outputs as outputs
+import lpvjax.evaluate.report.sweep_figures as sweep_figures
 from lpvjax.evaluate.report import plots
 
 V = {
@@ -70,8 +70,10 @@ def _cells(ft, sensors, mags, rate=None, n=96, diverged=0.0):
 def _detection_figure(monkeypatch, tmp_path, gos, others, ft, sensors, **kw):
     """The detection figure's Figure (save_figure captured), drawn."""
     figs = []
-    monkeypatch.setattr(outputs.plots, "save_figure", lambda fig, stem, *a, **k: figs.append(fig) or [])
-    caps = outputs._detection_figure(gos, ft, sensors, [V], [], SPEC, 10, tmp_path, [], 2, 1, others, **kw)
+    monkeypatch.setattr(sweep_figures.plots, "save_figure", lambda fig, stem, *a, **k: figs.append(fig) or [])
+    caps = sweep_figures.detection_figure(
+        gos, ft, sensors, [V], [], SPEC, 10, tmp_path, [], 2, 1, others, **kw
+    )
     (fig,) = figs
     fig.canvas.draw()
     return fig, caps
@@ -169,8 +171,8 @@ def test_the_tracking_legend_covers_no_curve(monkeypatch, tmp_path):
     d = pd.DataFrame(rows).assign(fault_type="bias", onset=20.0, point_hash=lambda t: t.index.astype(str))
     d["realization"] = 0
     figs = []
-    monkeypatch.setattr(outputs.plots, "save_figure", lambda fig, stem, *a, **k: figs.append(fig) or [])
-    outputs._tracking_figure(d, ["x"], ["x", "y", "z", "psi"], {}, ["bias"], 5, "", tmp_path, [])
+    monkeypatch.setattr(sweep_figures.plots, "save_figure", lambda fig, stem, *a, **k: figs.append(fig) or [])
+    sweep_figures.tracking_figure(d, ["x"], ["x", "y", "z", "psi"], {}, ["bias"], 5, "", tmp_path, [])
     (fig,) = figs
     fig.canvas.draw()
     assert _legends(fig) and not _covered(fig)
@@ -296,9 +298,9 @@ def test_the_delay_axis_tells_zero_from_one_step(tmp_path, monkeypatch):
     assert "0.01 s" in ax.get_ylabel()
     pickle.dumps(fig)
     plt.close(fig)
-    monkeypatch.setattr(outputs.plots, "save_figure", lambda fig, stem, *a, **k: [])
+    monkeypatch.setattr(sweep_figures.plots, "save_figure", lambda fig, stem, *a, **k: [])
     d["fault_type"] = "bias"
-    ((cap, _),) = outputs._delay_figure(d, "bias", ["x"], 20.0, 52, "", tmp_path, [], 1, 1, 0.01)
+    ((cap, _),) = sweep_figures.delay_figure(d, "bias", ["x"], 20.0, 52, "", tmp_path, [], 1, 1, 0.01)
     assert "simulation step (0.01 s)" in cap and "symmetric-log" in cap
 
 
@@ -389,7 +391,9 @@ def test_the_median_delay_is_drawn_against_the_magnitude(monkeypatch, tmp_path):
 
     gos, others = _delay_metrics()
     figs = []
-    monkeypatch.setattr(outputs.plots, "save_figure", lambda fig, stem, *a, **k: figs.append(fig) or [stem])
+    monkeypatch.setattr(
+        sweep_figures.plots, "save_figure", lambda fig, stem, *a, **k: figs.append(fig) or [stem]
+    )
     files = []
     caps = delay_vs_magnitude_figure(gos, others, "bias", ["x", "y"], V, 52, 0.01, 0.95, "", tmp_path, files)
     ((cap, path),) = caps

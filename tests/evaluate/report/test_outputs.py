@@ -1,8 +1,9 @@
-"""The report's figure writers (lpvjax.evaluate.report.outputs)."""
+"""The report's figure writers (lpvjax.evaluate.report.sweep_figures) and tables (lpvjax.evaluate.report.outputs)."""
 
 import pandas as pd
 
 import lpvjax.evaluate.report.outputs as outputs
+import lpvjax.evaluate.report.sweep_figures as sweep_figures
 
 
 def test_tracking_figure_draws_one_fault_type(tmp_path, monkeypatch):
@@ -32,10 +33,10 @@ def test_tracking_figure_draws_one_fault_type(tmp_path, monkeypatch):
     )
     drawn = []
     monkeypatch.setattr(
-        outputs.plots, "plot_tracking_errors", lambda dv, s, **kw: drawn.append(set(dv["fault_type"]))
+        sweep_figures.plots, "plot_tracking_errors", lambda dv, s, **kw: drawn.append(set(dv["fault_type"]))
     )
-    monkeypatch.setattr(outputs.plots, "save_figure", lambda fig, stem: [])
-    caps = outputs._tracking_figure(
+    monkeypatch.setattr(sweep_figures.plots, "save_figure", lambda fig, stem: [])
+    caps = sweep_figures.tracking_figure(
         pd.DataFrame(rows), ["x", "y"], ["x", "y"], {}, ["bias", "drift", "gain"], 10, "", tmp_path, []
     )
     assert drawn == [{"bias", "none"}] * 2
@@ -76,9 +77,9 @@ def test_roc_figure_draws_no_curve_for_a_cell_the_tables_call_na(tmp_path, monke
         ]
     )
     figs = []
-    monkeypatch.setattr(outputs.plots, "save_figure", lambda fig, stem: figs.append(fig) or [])
-    v0 = {k: keys[k] for k in outputs.VARIANT}
-    caps = outputs._roc_figure(
+    monkeypatch.setattr(sweep_figures.plots, "save_figure", lambda fig, stem: figs.append(fig) or [])
+    v0 = {k: keys[k] for k in sweep_figures.VARIANT}
+    caps = sweep_figures.roc_figure(
         curves, aucs, decided, metrics, 10, "bias", ["x"], v0, [], 12.0, tmp_path, [], 1, 1
     )
     ax = figs[0].axes[0]

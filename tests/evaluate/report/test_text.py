@@ -144,7 +144,7 @@ def test_detection_figure_overlays_the_baselines(tmp_path):
     # the detection figure draws every detector flown on the same flights, the GOS and the baselines
     import matplotlib.pyplot as plt
 
-    from lpvjax.evaluate.report import outputs
+    from lpvjax.evaluate.report import sweep_figures
 
     run, m, mdf, look = _key_results_inputs(1)
     base = m[m.detector == "gos"].assign(detector="innovation")
@@ -159,19 +159,19 @@ def test_detection_figure_overlays_the_baselines(tmp_path):
     }
     files = []
     seen = {}
-    real_save = outputs.plots.save_figure
+    real_save = sweep_figures.plots.save_figure
 
     def save(fig, stem, *a, **k):
         seen["labels"] = [ln.get_label() for ax in fig.axes for ln in ax.get_lines()]
         return real_save(fig, stem, *a, **k)
 
-    outputs.plots.save_figure = save
+    sweep_figures.plots.save_figure = save
     try:
-        caps = outputs._detection_figure(
+        caps = sweep_figures.detection_figure(
             m, "bias", ["x", "y", "z", "psi"], [v], [], spec, 52, tmp_path, files, 2, 2, base
         )
     finally:
-        outputs.plots.save_figure = real_save
+        sweep_figures.plots.save_figure = real_save
         plt.close("all")
     assert "innovation (baseline, same flights)" in seen["labels"]
     assert any(lab.startswith("gos") for lab in seen["labels"]) and "overlaid" in caps[0][0]
