@@ -504,10 +504,10 @@ def test_one_wall_time(tmp_path, monkeypatch):
     seen = []
     real = sweep_module.write_sweep_outputs
 
-    def slow(run, sensors):
+    def slow(run, sensors, *args):
         seen.append(run.wall_seconds)
         time.sleep(1.1)  # writing the report takes time: it must not change the stated wall time
-        return real(run, sensors)
+        return real(run, sensors, *args)
 
     monkeypatch.setattr(sweep_module, "write_sweep_outputs", slow)
     r = _run(tmp_path, _spec())
