@@ -402,14 +402,12 @@ _PROBE = """
 
 
 def _chromium() -> str:
-    """The browser, or a skip (a failure with LPVJAX_REQUIRE_BROWSER=1, as CI sets where it installed one)."""
+    """The browser; without one the test fails (the slow tier needs it: `.ci/run` installs Debian's)."""
     for name in ("chromium", "chromium-browser", "google-chrome"):
         path = shutil.which(name)
         if path:
             return path
-    if os.environ.get("LPVJAX_REQUIRE_BROWSER") == "1":
-        pytest.fail("LPVJAX_REQUIRE_BROWSER=1 but no chromium on PATH")
-    pytest.skip("no headless browser: chromium not on PATH (Debian: apt-get install chromium)")
+    pytest.fail("no headless browser: chromium not on PATH (Debian: apt-get install chromium)")
 
 
 @dataclasses.dataclass
