@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ..choices import Detector, Engine, Reconfigure, Rule, detector_info, values
+from ..choices import Detector, Engine, Reconfigure, Residuals, Rule, detector_info, values
 from ..design.resolve import resolve_design
 from ..errors import ConfigError, SynthesisError
 from ..io import (
@@ -41,6 +41,7 @@ from ..progress import Progress, ambient, reporting
 from ..sim import Scenario, threshold_grid
 from ..sim.blocks.cfar import hash_record
 from ..sim.blocks.glr import hash_record as glr_hash_record
+from ..sim.faults import fault_targets, target_name
 from .decisions.isolation import directional_inputs
 from .decisions.metrics import cell_metrics
 from .decisions.points import CELL_KEYS, SWEEP_DTYPE, Point, detectors_runner, simulate_point
@@ -407,7 +408,10 @@ def run_sweep(
     for d in designs.values():  # enough tuning flights: said with the spec's line, before any flight
         check_tune_n(spec, d.p)
     check_scenario_designs(spec, designs)  # replace needs IMU designs; an imu table none reads
-    points = expand(spec, sensors, list(designs))
+    targets = fault_targets(
+        sensors, all(getattr(d, "residuals", "") == Residuals.IMU for d in designs.values())
+    )
+    points = expand(spec, sensors, list(designs), targets)
     eng = engine if engine is not None else SerialEngine()
     _warm_engine(eng, run, spec, points, designs)
     tuned = _tune_points(spec, points, designs, out, run)
@@ -709,7 +713,7 @@ def _tune_points(
 def point_label(pt: Point, sensors: Sequence[str]) -> str:
     """A grid point as the progress bar names it: ``bias x m=0.5`` (``none`` for a fault-free point)."""
     k = int(pt.fault_sensor)
-    name = str(sensors[k]) if 0 <= k < len(sensors) else "none"
+    name = target_name(k, sensors)
     return f"{pt.fault_type} {name} m={pt.magnitude:g}" if k >= 0 else "fault-free"
 
 
@@ -772,7 +776,9 @@ def _plan_points(
             _supervisor_inputs(scen, tuned.thresholds[key], spec) | tuned.calibration[key],
         )
         tab = _read_point(path, records[phash]) if path.exists() else None
-        label = point_label(pt, list(design.sensors))
+        label = point_label(
+            pt, fault_targets(design.sensors, getattr(design, "residuals", "") == Residuals.IMU)
+        )
         if tab is not None:
             tables[i] = tab
             skipped += 1

@@ -40,7 +40,7 @@ from .blocks.plant import PlantParams
 from .blocks.wind import wind_params
 from .cache import COMPILE_CACHE, CompileCache
 from .chunks import open_store, read_chunk
-from .faults import onset_step, to_params
+from .faults import fault_targets, onset_step, to_params
 from .grid import threshold_grid
 from .options import SimOptions
 from .plan import CHUNK_LAYOUT, ROW_BLOCK, Plan, cfar_steps, glr_steps
@@ -125,7 +125,7 @@ def make_plan(
     )
     sensors, tracked = list(info.sensors), list(info.tracked)
     # validate faults and references against the design now (one-line errors before any compile)
-    sc.realize(sensors, 0, 1, o.seed)
+    sc.realize(sensors, 0, 1, o.seed, fault_targets(sensors, design_residuals(design) == Residuals.IMU))
     sc.reference_table(tracked)
     for key in ("noise_std", "walk_std"):
         sensor_levels(getattr(sc, key), sensors, f"scenario.disturbance.{key}")
@@ -255,7 +255,7 @@ def _supervisor_inputs(design, sc: Scenario, thresholds: Any, onset_noise: Any, 
 def realization_inputs(plan: Plan, start: int, count: int) -> tuple[RealInputs, dict[str, np.ndarray]]:
     """Per-realization inputs of realizations ``start .. start+count-1`` and their drawn parameters."""
     sc, cfg = plan.scenario, plan.cfg
-    drawn = sc.realize(plan.sensors, start, count, plan.seed)
+    drawn = sc.realize(plan.sensors, start, count, plan.seed, plan.fault_targets)
     fp = to_params(drawn, cfg.dt, cfg.n_steps, np.dtype(cfg.dtype))
     idx = np.arange(start, start + count)
     k_on = fp.k_on.min(axis=1) if cfg.n_faults else np.full(count, cfg.n_steps + 1, np.int32)

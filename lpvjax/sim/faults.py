@@ -24,16 +24,24 @@ gain          ``a y_s(t)``  (reads ``(1 + a) y_s``)       ``magnitude`` a >= -1
 intermittent  ``a`` when ``frac(f_hz (t - t_on)) < duty``  ``magnitude`` a, ``frequency`` > 0,
               else 0                                      ``duty`` in (0, 1]
 ============  ==========================================  =====================================
+
+**Fault targets.**  A slot's ``sensor`` is an index into the design's sensors (``0 .. p-1``) or, for a design
+whose residuals read the IMU (``residuals = "imu"``), into its IMU channels after them (:data:`IMU_TARGETS`,
+``p .. p+5``: specific force ``x, y, z`` in m/s^2 then rates ``p, q, r`` in rad/s, body axes).  An IMU slot adds
+``f_s(t)`` to that channel of the IMU's measurement, before the attitude estimator and the kinematic filters read
+it (:mod:`lpvjax.sim.blocks.imu`); ``y_s`` is then the channel's fault-free measurement.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Any, NamedTuple
 
 import jax.numpy as jnp
 import numpy as np
 
+from ..checks import sensor_index
 from ..choices import FaultType, values
 from ..errors import ConfigError
 
@@ -41,6 +49,39 @@ from ..errors import ConfigError
 FAULT_TYPES: tuple[str, ...] = values(FaultType)
 FAULT_CODE: dict[str, int] = {name: i for i, name in enumerate(FAULT_TYPES)}
 NONE, BIAS, DRIFT, SINUSOID, STUCK, GAIN, INTERMITTENT = range(len(FAULT_TYPES))
+
+#: The IMU channels a fault can target (after the design's sensors): accelerometer x, y, z, gyro x, y, z.
+IMU_TARGETS: tuple[str, ...] = ("imu.ax", "imu.ay", "imu.az", "imu.gx", "imu.gy", "imu.gz")
+
+
+def fault_targets(sensors: Sequence[str], reads_imu: bool) -> list[str]:
+    """What a fault slot can target, in index order: the design's ``sensors``, then :data:`IMU_TARGETS` when the
+    design's residuals read the IMU (``reads_imu``)."""
+    return list(sensors) + (list(IMU_TARGETS) if reads_imu else [])
+
+
+def target_index(v: Any, targets: Sequence[str], field: str) -> int:
+    """:func:`lpvjax.checks.sensor_index` over the fault ``targets``, naming the design an IMU fault needs."""
+    if isinstance(v, str) and v in IMU_TARGETS and v not in targets:
+        raise ConfigError(
+            f"{field}: {v!r} is an IMU channel, and this design's residuals do not read the IMU; "
+            "use a design with residuals = 'imu'"
+        )
+    return sensor_index(v, targets, field)
+
+
+def target_name(k: int, sensors: Sequence[str]) -> str:
+    """The name of fault target ``k`` of a design with ``sensors`` (:func:`fault_targets`; ``"none"`` for a code
+    below 0, as a fault-free flight's)."""
+    k = int(k)
+    if k < 0:
+        return "none"
+    if k < len(sensors):
+        return str(sensors[k])
+    if k - len(sensors) < len(IMU_TARGETS):
+        return IMU_TARGETS[k - len(sensors)]
+    return f"target {k}"
+
 
 #: Samples are compared with onset/end times with this relative slack (in steps),
 #: so that ``onset = 45.0`` with ``dt = 0.01`` is sample 4500 whatever the rounding.
@@ -112,7 +153,8 @@ def _check_slot(
     if bad.any():
         raise ConfigError(
             f"{field}.sensor: sensor index {int(sensor[bad].flat[0])} does not exist "
-            f"(the design has {n_sensors} sensors, 0-based)"
+            f"(the design has {n_sensors} fault targets, 0-based: its sensors, then with residuals 'imu' "
+            "its IMU's channels)"
         )
     onset = np.asarray(f["onset"], float)
     end = np.asarray(f["end"], float)
@@ -214,14 +256,20 @@ def fault_values(fp: FaultParams, k, t, y_clean_s, stuck):
     return jnp.where(active, val, 0.0), stuck
 
 
-def apply_faults(fp: FaultParams, k, t, y_clean, stuck):
+def target_onehot(fp: FaultParams, n: int, first: int = 0, dtype=None):
+    """``D_f^T (F, n)``: row ``i`` one-hot at slot ``i``'s target among the ``n`` targets from index ``first``
+    (zero for a slot on another target)."""
+    return (fp.sensor[:, None] == first + jnp.arange(n)[None, :]).astype(dtype)
+
+
+def apply_faults(fp: FaultParams, k, t, y_clean, stuck, first: int = 0):
     """Eq. 33 for one realization: ``y = y_clean + D_f f`` with ``D_f`` one-hot per slot.
 
-    Every slot sees the fault-free ``y_clean`` (faults on the same sensor add up).
-    Returns ``(y, f_slots, stuck)``.
+    ``y_clean`` holds the targets ``first .. first + len(y_clean) - 1`` (the design's sensors from 0, the IMU's
+    channels from ``p``); the slots on other targets leave it unchanged.  Every slot sees the fault-free
+    ``y_clean`` (faults on the same target add up).  Returns ``(y, f_slots, stuck)``.
     """
-    p = y_clean.shape[-1]
-    onehot = (fp.sensor[:, None] == jnp.arange(p)[None, :]).astype(y_clean.dtype)  # (F, p), D_f^T
+    onehot = target_onehot(fp, y_clean.shape[-1], first, y_clean.dtype)  # (F, n), D_f^T
     y_s = onehot @ y_clean
     f, stuck = fault_values(fp, k, t, y_s, stuck)
     return y_clean + f @ onehot, f, stuck

@@ -12,10 +12,11 @@ from typing import Any
 
 import numpy as np
 
-from ..choices import Detector
+from ..choices import Detector, Residuals
 from .blocks import cfar, glr, select
 from .blocks.detector import DETECTORS
 from .cache import CompileCache
+from .faults import fault_targets
 from .options import SimOptions
 from .prepare import DesignInfo, SimDesign, StepConfig
 from .scenarios import Scenario
@@ -127,6 +128,11 @@ class Plan:
     def sensors(self) -> list[str]:
         """The design's sensor names."""
         return list(self.info.sensors)
+
+    @property
+    def fault_targets(self) -> list[str]:
+        """What a fault slot can target: the design's sensors, then its IMU's channels (residuals ``"imu"``)."""
+        return fault_targets(self.info.sensors, self.cfg.residuals == Residuals.IMU)
 
     def params(self) -> Params:
         """The traced parameters of every block of the loop, each built by its block (``()`` for a block without

@@ -25,6 +25,7 @@ from ..choices import (
     InputRotation,
     IntegratorInit,
     Reconfigure,
+    Residuals,
     StateFeedback,
     SupervisorMode,
 )
@@ -56,7 +57,7 @@ from .blocks import cfar as np_cfar
 from .blocks import kinematic_reference as np_kin
 from .blocks.plant import DragCoefficients, PlantParams
 from .blocks.wind import DrydenParams, reference_sequence, turbulence_normals, wind_params
-from .faults import NONE
+from .faults import NONE, fault_targets
 from .reference_eqs import (
     np_fault,
     np_from_design,
@@ -182,7 +183,8 @@ def _setup(
     dt = c.dt = scenario.dt
     c.psi_i = sensors.index("psi")
     c.use_yaw = scenario.input_rotation == InputRotation.YAW_OBSERVER
-    c.slots, c.x0 = _fault_slots(scenario, sensors, index, seed, dt, K)
+    reads_imu = d.residuals == Residuals.IMU
+    c.slots, c.x0 = _fault_slots(scenario, sensors, fault_targets(sensors, reads_imu), index, seed, dt, K)
     k_onset = min([s["k_on"] for s in c.slots if s["type"] != NONE], default=K + 1)
     c.k_onset = min(k_onset, np_step_index(scenario.split_at, dt, K))  # the split: min(onsets, split_at)
     c.k_early = int(round(early_window / dt))
@@ -248,9 +250,9 @@ def _setup(
     return c
 
 
-def _fault_slots(scenario, sensors, index, seed, dt, K):
+def _fault_slots(scenario, sensors, targets, index, seed, dt, K):
     """The realization's fault slots (with their onset and end samples) and initial state."""
-    drawn = scenario.realize(sensors, index, 1, seed)
+    drawn = scenario.realize(sensors, index, 1, seed, targets)
     F = drawn["type"].shape[1]
     slots = [
         dict(
@@ -284,7 +286,7 @@ def _np_sense(c, x, k, stuck):
     yc = _np_clean(c, x, k)
     y = yc.copy()
     for i, s in enumerate(c.slots):
-        if s["type"] == NONE:
+        if s["type"] == NONE or s["sensor"] >= c.p:  # the IMU's slots: _np_imu_faults
             continue
         f, stuck[i] = np_fault(
             s["type"],
@@ -307,7 +309,7 @@ def _np_init(c) -> SimpleNamespace:
     """The initial states of the plant, sensors, observers, integrator, yaw observer and supervisor."""
     x = c.x0.copy()
     yc0 = _np_clean(c, x, 0)
-    stuck = [yc0[s["sensor"]] if s["type"] != NONE else 0.0 for s in c.slots]
+    stuck = [yc0[s["sensor"]] if s["type"] != NONE and s["sensor"] < c.p else 0.0 for s in c.slots]
     y0, stuck = _np_sense(c, x, 0, stuck)
     xhat0 = np.asarray(c.sc.xhat0, float).copy()
     if c.sc.estimate_init == EstimateInit.MEASURED:  # measured components of x_hat(0) from y(0)
@@ -691,7 +693,30 @@ def _plant(c, st, ev, s):
 
 
 def _imu(c, st, ev, s):
-    s.u_m, s.dR, s.att_err = np_kin.imu(c, st, s.x, s.x_next, s.k, c.prm.g, s.y_raw[c.psi_i])
+    faults = (lambda meas: _np_imu_faults(c, st, s.k, meas)) if _imu_slots(c) else None
+    s.u_m, s.dR, s.att_err = np_kin.imu(c, st, s.x, s.x_next, s.k, c.prm.g, s.y_raw[c.psi_i], faults)
+
+
+def _imu_slots(c) -> list[int]:
+    """The fault slots on the IMU's channels (targets ``p .. p+5``)."""
+    return [i for i, s in enumerate(c.slots) if s["type"] != NONE and s["sensor"] >= c.p]
+
+
+def _np_imu_faults(c, st, k, meas):
+    """Eq. 33 on the IMU: its fault slots added to the fault-free measurement ``meas`` (6,) of sample ``k``; a
+    stuck-at slot holds the last value before its onset (the first reading for an onset at sample 0)."""
+    out = np.array(meas, float)
+    if not hasattr(st, "imu_stuck"):
+        st.imu_stuck = {}
+    t = k * c.dt
+    for i in _imu_slots(c):
+        s, j = c.slots[i], c.slots[i]["sensor"] - c.p
+        held = meas[j] if k == 0 else st.imu_stuck[i]
+        f, st.imu_stuck[i] = np_fault(
+            s["type"], k, t, s["k_on"], s["k_end"], s["onset"], s["a"], s["freq"], s["duty"], meas[j], held
+        )
+        out[j] += f
+    return out
 
 
 def _kin_update(c, st, ev, s):

@@ -35,7 +35,6 @@ from typing import Any
 
 import numpy as np
 
-from ..checks import sensor_index
 from ..choices import FaultType, Reconfigure, StateFeedback
 from ..design.model import N_STATES, STATE_NAMES
 from ..errors import ConfigError
@@ -53,7 +52,7 @@ from .builtin_scenarios import PAPER_SINUSOID as PAPER_SINUSOID
 from .builtin_scenarios import PAPER_XHAT0 as PAPER_XHAT0
 from .builtin_scenarios import RANDOM_MAGNITUDE as RANDOM_MAGNITUDE
 from .distributions import Dist, draw, number, parse_dist
-from .faults import FAULT_CODE, FAULT_TYPES, FIELDS, STEP_SLACK, check_fault_arrays
+from .faults import FAULT_CODE, FAULT_TYPES, FIELDS, STEP_SLACK, check_fault_arrays, target_index
 from .rng import scenario_uniforms
 from .scenario_parts import imu_table_to_obj, parse_disturbance, parse_imu_table
 from .uncertainty import levels_to_obj, parse_plant, plant_to_obj
@@ -509,12 +508,15 @@ class Scenario:
             lo[_INPUTS.index(k)], hi[_INPUTS.index(k)] = a, b
         return lo, hi
 
-    def realize(self, sensors: Sequence[str], start: int, n: int, seed: int) -> dict[str, np.ndarray]:
+    def realize(
+        self, sensors: Sequence[str], start: int, n: int, seed: int, targets: Sequence[str] | None = None
+    ) -> dict[str, np.ndarray]:
         """Draw the fault slots and initial states of realizations ``start .. start + n - 1``.
 
         Returns a dict with arrays ``type, sensor, onset, end, magnitude, frequency,
         duty`` of shape ``(n, F)`` and ``x0`` of shape ``(n, 12)``, validated
-        against the design's ``sensors``.
+        against the design's ``sensors`` and fault ``targets`` (:func:`lpvjax.sim.faults.fault_targets`; default:
+        the sensors).  ``sensor = "any"`` draws among the sensors.
 
         Raises
         ------
@@ -525,6 +527,7 @@ class Scenario:
         u = scenario_uniforms(seed, start, n, F * len(FIELDS) + N_STATES)  # (n, F*7 + 12)
         out: dict[str, list[np.ndarray]] = {}
         p = len(sensors)
+        targets = list(sensors) if targets is None else list(targets)
         for i, spec in enumerate(self.faults):
             field = f"scenario {self.name}: faults[{i}]"
             cols = {}
@@ -542,7 +545,7 @@ class Scenario:
                         [
                             -1
                             if (t == FAULT_CODE["none"] and v == -1)
-                            else sensor_index(v, sensors, field + ".sensor")
+                            else target_index(v, targets, field + ".sensor")
                             for t, v in zip(cols["type"], vals)
                         ]
                     )
@@ -560,7 +563,9 @@ class Scenario:
         )
         res["type"] = res["type"].astype(np.int32)
         res["sensor"] = res["sensor"].astype(np.int32)
-        check_fault_arrays(res, p, self.horizon, self.eval_start, field=f"scenario {self.name}: faults")
+        check_fault_arrays(
+            res, len(targets), self.horizon, self.eval_start, field=f"scenario {self.name}: faults"
+        )
         spread = np.asarray(self.x0_spread)
         ux = u[:, F * len(FIELDS) :]
         res["x0"] = np.asarray(self.x0)[None, :] + spread[None, :] * (2.0 * ux - 1.0)

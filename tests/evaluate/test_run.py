@@ -15,6 +15,7 @@ from fakesim import (
 
 import lpvjax.evaluate as sweep
 from lpvjax.errors import ConfigError
+from lpvjax.sim.faults import fault_targets
 
 
 def _spec(text=SPEC, **over):
@@ -110,6 +111,15 @@ def test_expand_adds_fault_free_counterparts():
     free = [p for p in pts if p.fault_sensor < 0]
     assert len(faulty) == 3 * 2 * 2 and len(free) == 2
     assert {p.fault_sensor for p in faulty} == {0, 2}
+
+
+def test_the_grid_names_imu_channels_after_the_sensors_only_for_a_design_that_reads_the_imu():
+    s = _spec(SPEC.replace('sensor = ["x", 2]', 'sensor = ["x", "imu.gz"]'))
+    sensors = ["x", "y", "z", "psi"]
+    pts = sweep.expand(s, sensors, ["A"], fault_targets(sensors, reads_imu=True))
+    assert {p.fault_sensor for p in pts if p.fault_sensor >= 0} == {0, 9}
+    with pytest.raises(ConfigError, match=r"\[grid\] sensor: 'imu.gz' is an IMU channel"):
+        sweep.expand(s, sensors, ["A"])
 
 
 def _run(tmp, spec, runner=fake_runner, **kw):

@@ -18,7 +18,9 @@ Definitions (``docs/sweeps.md``, Decisions):
   ``T`` otherwise: alarms after the fault is over are not detections;
 * **detection** -- a *new* alarm (the flight is not pre-alarmed, so nothing was in alarm before onset) in the
   detection interval on a residual that responds to the fault (``incidence[r, sensor] = 1``); an alarm only
-  on residuals outside the fault's incidence column is recorded as ``other_alarm``, not as a detection;
+  on residuals outside the fault's incidence column is recorded as ``other_alarm``, not as a detection; a fault
+  of the IMU (a target after the sensors, :func:`lpvjax.sim.faults.fault_targets`) reaches every filter through
+  its input, so every residual responds to it, and no isolation to a sensor is correct for it;
 * **signature** -- the residuals whose first alarm in the detection interval lies within ``window`` s of the
   earliest one (any residual: the isolator does not know the fault);
 * **onset response** of the directional rule -- each residual's largest value over ``early_window`` s from the
@@ -232,7 +234,10 @@ def decision_arrays(
     t1 = fp.min(axis=1, keepdims=True)
     alarm_sig = np.isfinite(fp) & (fp <= t1 + window)
     responds = np.zeros((n, p), bool)
-    responds[faulty] = inc[:, sensor[faulty]].T  # residuals that respond to each flight's faulty sensor
+    # residuals that respond to each flight's faulty sensor; the IMU (targets p..) feeds every filter
+    on_sensor = faulty & (sensor < p)
+    responds[on_sensor] = inc[:, sensor[on_sensor]].T
+    responds[faulty & (sensor >= p)] = True
     t_det = np.where(responds, fp, np.inf).min(axis=1)
     alarmed = _any_per_row(np.isfinite(fp))
     detected = np.isfinite(t_det)

@@ -8,7 +8,7 @@ import pandas as pd
 
 from ...choices import DETECTORS, Detector
 from ..decisions.baselines import baseline_table, detectors_of, false_alarm_pairs
-from .common import md_table, mdf_text
+from .common import fault_rows, md_table, mdf_text
 from .plots import magnitude_unit
 
 __all__ = ["baselines_report", "baselines_section", "baselines_headline"]
@@ -39,7 +39,7 @@ def baselines_headline(run, sensors, spec, mdf: pd.DataFrame, t: pd.DataFrame | 
         m = mdf[(mdf["fault_type"] == mdf["fault_type"].iloc[0]) & (mdf["sign"] > 0)]
         for det in dets:
             txt = []
-            for k, s in enumerate(sensors):
+            for k, s in fault_rows(sensors, m):
                 r = m[(m["detector"] == det) & (m["fault_sensor"] == k)]
                 if len(r):
                     unit = magnitude_unit(s, r["fault_type"].iloc[0])

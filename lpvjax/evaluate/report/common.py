@@ -9,6 +9,7 @@ from typing import Any, NamedTuple
 import numpy as np
 import pandas as pd
 
+from ...sim.faults import IMU_TARGETS, target_name
 from ..decisions import metrics as M
 from ..decisions.points import CELL_KEYS
 from ..decisions.roc import same_value
@@ -67,6 +68,15 @@ class ReportContext(NamedTuple):
         variants = variants_of(metrics)
         varying = [k for k in VARIANT if len({str(v[k]) for v in variants}) > 1]
         return cls(run, sensors, metrics, look, min_valid(run.spec), varying)
+
+
+def fault_rows(sensors: Sequence[str], table: pd.DataFrame) -> list[tuple[int, str]]:
+    """The fault targets a report lists, as ``(code, name)``: every sensor of the design, then the IMU's
+    channels (:data:`lpvjax.sim.faults.IMU_TARGETS`) that a cell of ``table`` (with ``fault_sensor``) faults."""
+    codes = set(table["fault_sensor"].astype(int)) if "fault_sensor" in table.columns else set()
+    p = len(sensors)
+    extra = [p + j for j in range(len(IMU_TARGETS)) if p + j in codes]
+    return [(k, target_name(k, sensors)) for k in list(range(p)) + extra]
 
 
 def md_table(df: pd.DataFrame, floatfmt: str = ".3g") -> str:

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from ...sim.faults import target_name
 from .. import stats
 from ..decisions.pairs import pair_flights
 from ..sweep.designs import changed_fields
@@ -125,7 +126,7 @@ def _mdf_cells(mdf: pd.DataFrame, name: str, sensors: Sequence[str]) -> dict[str
     out: dict[str, list[str]] = {}
     r: Any  # an MDF row: its fields are the table's columns (the stub types each as any scalar)
     for r in m.itertuples(index=False):
-        s = sensors[int(r.fault_sensor)]
+        s = target_name(int(r.fault_sensor), sensors)
         unit = magnitude_unit(s, r.fault_type)
         lab = "MDF " + " ".join(
             x
@@ -261,7 +262,7 @@ def _paired(
                 {
                     "design": b,
                     "fault": kd["fault_type"],
-                    "sensor": sensors[int(kd["fault_sensor"])],
+                    "sensor": target_name(int(kd["fault_sensor"]), sensors),
                     "magnitude": kd["magnitude"],
                     **{k: kd[k] for k in keys if k in _CONTEXT},
                     "pairs": len(g),
@@ -300,7 +301,7 @@ def _magnitude_tables(
         rows = {}
         for r in mm.itertuples(index=False):
             k = tuple(getattr(r, c) for c in keys)
-            s = sensors[int(r.fault_sensor)]
+            s = target_name(int(r.fault_sensor), sensors)
             row = rows.setdefault(
                 k,
                 {

@@ -14,6 +14,7 @@ from ..decisions.points import CELL_KEYS
 from .common import (
     ReportContext,
     cell_lookup,
+    fault_rows,
     key_value,
     md_table,
     select_variant,
@@ -116,6 +117,8 @@ def fault_type_overview(ctx: ReportContext, others: pd.DataFrame | None = None) 
         )
         + "\n",
     ]
+    rows_of = fault_rows(sensors, gos)
+    names = [s for _, s in rows_of]
     for v in variants_of(gos):
         cells = select_variant(gos, v)
         if cells.empty:
@@ -135,7 +138,7 @@ def fault_type_overview(ctx: ReportContext, others: pd.DataFrame | None = None) 
                     if ft == FaultType.GAIN
                     else f"{m:g}",
                 }
-                for k, s in enumerate(sensors):
+                for k, s in rows_of:
                     hit = c_ft[(c_ft["fault_sensor"] == k) & (c_ft["magnitude"] == m)]
                     if hit.empty:
                         row[s] = "–"
@@ -147,6 +150,6 @@ def fault_type_overview(ctx: ReportContext, others: pd.DataFrame | None = None) 
                 rows.append(row)
         if rows:
             df = pd.DataFrame(rows)
-            order = ["fault", "magnitude"] + list(sensors) + [f"{s}: baselines" for s in sensors]
+            order = ["fault", "magnitude"] + names + [f"{s}: baselines" for s in names]
             L.append(md_table(df[[c for c in order if c in df.columns]]) + "\n")
     return L

@@ -34,6 +34,7 @@ from matplotlib.patches import Patch
 
 from ...choices import Detector, FaultType, Rule
 from ...progress import ambient, reporting
+from ...sim.faults import target_name
 from ..decisions.isolation import decision_label
 from ..decisions.points import simulate_point, simulate_points
 from ..sweep.groups import group_key, point_table
@@ -317,7 +318,7 @@ def plot_flight(f: Flight, sensors: list[str], window: float, eval_start: float)
                     sp.set_linewidth(1.8)
     fsig = np.asarray(tr["f"], float)
     fsig = fsig[:, 0] if fsig.ndim == 2 else fsig
-    unit = magnitude_unit(sensors[k_true], str(d["fault_type"])) if 0 <= k_true < p else ""
+    unit = magnitude_unit(target_name(k_true, sensors), str(d["fault_type"])) if 0 <= k_true < p else ""
     for c in (0, 1):
         ax = axs[p, c]
         ax.plot(t, fsig, color="k", lw=1)
@@ -326,11 +327,11 @@ def plot_flight(f: Flight, sensors: list[str], window: float, eval_start: float)
         ax.axvline(onset, color="k", ls="--", lw=0.9, zorder=5)
         ax.set_xlabel("t (s)")
     axs[p, 0].set_ylabel(f"fault ({unit})" if unit else "fault", fontsize=9)
-    axs[p, 0].set_title(f"fault signal on {sensors[k_true]}", fontsize=9, loc="left")
+    axs[p, 0].set_title(f"fault signal on {target_name(k_true, sensors)}", fontsize=9, loc="left")
     axs[0, 1].set_title(f"decision window: {z0:g} to {z1:g} s", fontsize=9, loc="left")
-    mag = fmt_magnitude(float(d["magnitude"]), magnitude_unit(sensors[k_true]), signed=True)
+    mag = fmt_magnitude(float(d["magnitude"]), magnitude_unit(target_name(k_true, sensors)), signed=True)
     fig.suptitle(
-        f"One faulty flight: {d['fault_type']} {mag} on {sensors[k_true]} from {onset:g} s — "
+        f"One faulty flight: {d['fault_type']} {mag} on {target_name(k_true, sensors)} from {onset:g} s — "
         f"{_decision_text(d, sensors)}",
         fontsize=11,
     )

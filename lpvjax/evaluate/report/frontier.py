@@ -14,6 +14,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from .common import fault_rows  # noqa: E402
 from .plots import save_figure  # noqa: E402
 
 __all__ = ["frontier_rows", "frontier_figure"]
@@ -39,7 +40,7 @@ def frontier_rows(metrics: pd.DataFrame, mdf: pd.DataFrame, sensors: Sequence[st
             "far_count": r["count"],
             "far_n": r["n"],
         }
-        for k, s in enumerate(sensors):
+        for k, s in fault_rows(sensors, mdf):
             m = (
                 mdf[
                     (mdf["design"] == design)

@@ -9,6 +9,7 @@ from typing import cast
 import pandas as pd
 
 from ...choices import FaultType
+from ...sim.faults import target_name
 from ..decisions.isolation import ORACLE_METRIC
 from .common import (
     VARIANT,
@@ -127,7 +128,9 @@ def claims_section(spec, sensors, claims, need) -> list[str]:
     bad = claims[~claims["verdict"].isin(["supported", "refuted"])]
     if len(bad):
         b = bad.copy()
-        b.insert(0, "sensor", ["fault-free" if k < 0 else sensors[int(k)] for k in b["fault_sensor"]])
+        b.insert(
+            0, "sensor", ["fault-free" if k < 0 else target_name(int(k), sensors) for k in b["fault_sensor"]]
+        )
         b["magnitude"] = [
             fmt_magnitude(m, magnitude_unit(s, t)) if s != "fault-free" else "0"
             for m, s, t in zip(b["magnitude"], b["sensor"], b["fault_type"])
@@ -199,7 +202,7 @@ def key_results(ctx: ReportContext, mdf: pd.DataFrame) -> list[str]:
     det = metrics[(metrics["metric"] == "detection_rate") & (metrics["fault_sensor"] >= 0)]
     for _, r in mdf.iterrows() if len(mdf) else iter(()):
         ft, k, sign = r["fault_type"], int(r["fault_sensor"]), int(r["sign"])
-        unit = magnitude_unit(sensors[k], ft)
+        unit = magnitude_unit(target_name(k, sensors), ft)
         vkeys = {kk: r[kk] for kk in VARIANT}
         cells = select_variant(
             det[
@@ -268,7 +271,9 @@ def key_results(ctx: ReportContext, mdf: pd.DataFrame) -> list[str]:
             else ""
         )
         vl = variant_label(vkeys, varying)
-        head = " ".join(x for x in (f"{ft} on {sensors[k]}", side and f"({side})", vl and f"[{vl}]") if x)
+        head = " ".join(
+            x for x in (f"{ft} on {target_name(k, sensors)}", side and f"({side})", vl and f"[{vl}]") if x
+        )
         L.append(f"- **{head}**: " + "; ".join(parts))
     L.append("")
     return L

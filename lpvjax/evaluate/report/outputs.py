@@ -37,6 +37,7 @@ from ...io import (
     to_json,
     versions,
 )
+from ...sim.faults import target_name
 from ..decisions import metrics as M
 from ..decisions.isolation import ORACLE_METRIC, decision_label
 from ..decisions.mdf import minimum_detectable
@@ -257,7 +258,7 @@ def _write_tables(
 def sensor_name(code: int, sensors: Sequence[str]) -> str:
     """The faulty sensor's name for a ``fault_sensor`` code (``none`` for a fault-free cell)."""
     k = int(code)
-    return str(sensors[k]) if 0 <= k < len(sensors) else "none"
+    return target_name(k, sensors)
 
 
 def with_sensor_names(t: pd.DataFrame, sensors: Sequence[str]) -> pd.DataFrame:
@@ -312,7 +313,7 @@ def _summary_table(
         CELL_KEYS.index("magnitude") + 1,
         "unit",
         [
-            "" if k < 0 else magnitude_unit(sensors[int(k)], t)
+            "" if k < 0 else magnitude_unit(target_name(int(k), sensors), t)
             for k, t in zip(summary["fault_sensor"], summary["fault_type"])
         ],
     )
@@ -350,7 +351,7 @@ def _mdf_table(metrics: pd.DataFrame, spec: Any, sensors: Sequence[str], need: i
         det_cells, spec.detection_target, by=MDF_BY, level=spec.level, min_n=need, seed=spec.seed
     )
     if len(mdf):
-        mdf.insert(3, "sensor", [sensors[int(k)] for k in mdf["fault_sensor"]])
+        mdf.insert(3, "sensor", [target_name(int(k), sensors) for k in mdf["fault_sensor"]])
         mdf.insert(4, "unit", [magnitude_unit(s_, t) for s_, t in zip(mdf["sensor"], mdf["fault_type"])])
     return mdf
 

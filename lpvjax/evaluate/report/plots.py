@@ -61,6 +61,13 @@ UNITS = {
     "p": "rad/s",
     "q": "rad/s",
     "r": "rad/s",
+    # the IMU's channels a fault can target (lpvjax.sim.faults.IMU_TARGETS)
+    "imu.ax": "m/s²",
+    "imu.ay": "m/s²",
+    "imu.az": "m/s²",
+    "imu.gx": "rad/s",
+    "imu.gy": "rad/s",
+    "imu.gz": "rad/s",
 }
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import pandas as pd
 
 from ...choices import Reconfigure
+from ...sim.faults import target_name
 from .. import stats
 from ..decisions.attribution import attribution_text, variant_summary
 from ..decisions.tolerance import reconfiguring, tolerance_summary, tolerance_table
@@ -93,7 +94,7 @@ def rules_section(run, sensors, spec) -> list[str]:
         # per fault type: a bias of 0.05 m and a drift of 0.05 m/s are different cells
         for key, idx in f.groupby(["variant", "fault_type", "fault_sensor", "magnitude"]).indices.items():
             mc = stats.mcnemar(ok_p[idx], ok_r[idx])
-            sensor = sensors[int(key[2])]
+            sensor = target_name(int(key[2]), sensors)
             rows.append(
                 {
                     "variant": key[0],

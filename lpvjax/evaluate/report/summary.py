@@ -14,9 +14,20 @@ from typing import Any
 import pandas as pd
 
 from ...choices import FaultType
+from ...sim.faults import IMU_TARGETS, target_name
 from ..decisions.metrics import LOSS_OF_CONTROL
 from ..decisions.points import CELL_KEYS
-from .common import VARIANT, ReportContext, cell_key, ci_text, key_value, md_table, mdf_text, select_variant
+from .common import (
+    VARIANT,
+    ReportContext,
+    cell_key,
+    ci_text,
+    fault_rows,
+    key_value,
+    md_table,
+    mdf_text,
+    select_variant,
+)
 from .common import variant_label as _variant_label
 from .headline import cell_counts, rate_text
 from .plots import fmt_magnitude, magnitude_unit
@@ -88,7 +99,7 @@ def sensor_summary(ctx: ReportContext, mdf: pd.DataFrame, claims: pd.DataFrame) 
     rows = []
     for v in _variants(metrics):
         far_text, far_verdict = _false_alarms(ctx, claims, v, far_target)
-        for k, s in enumerate(sensors):
+        for k, s in fault_rows(sensors, det):
             cells = select_variant(det[det["fault_sensor"] == k], v)
             signs = sorted({-1 if m < 0 else 1 for m in cells["magnitude"]})  # m < 0 first, as mdf.csv
             if not signs:
@@ -161,7 +172,7 @@ def _sensor_row(
 ) -> dict:
     """The values of one sensor and sign (``cells``: its bias cells' detection-rate rows, variant ``v``)."""
     run, sensors, metrics, look, need, varying = ctx
-    s = sensors[k]
+    s = target_name(k, sensors)
     unit = magnitude_unit(s, FaultType.BIAS)
     out: dict = {}
     m = mdf[(mdf["fault_type"] == FaultType.BIAS) & (mdf["fault_sensor"] == k)] if len(mdf) else mdf
@@ -202,7 +213,8 @@ def _sensor_row(
         )
     dev = cell.get(f"track_{s}_rmse_dev")
     if dev is None:
-        out["tracking cost (Δ RMSE)"] = f"n/a ({s} not tracked)"
+        why = "an IMU fault moves every tracked output" if s in IMU_TARGETS else f"{s} not tracked"
+        out["tracking cost (Δ RMSE)"] = f"n/a ({why})"
     elif dev.value != dev.value:
         out["tracking cost (Δ RMSE)"] = "n/a (no valid flight)"
     else:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 from collections import Counter
+from collections.abc import Sequence
 from typing import cast
 
 import numpy as np
@@ -12,6 +13,7 @@ import pandas as pd
 
 from ...choices import FaultType, Rule
 from ...io import to_json, versions
+from ...sim.faults import target_name
 from ..decisions.isolation import ORACLE_METRIC, decision_label
 from ..decisions.metrics import LOSS_OF_CONTROL
 from ..decisions.points import CELL_KEYS, Point, fault_free, point_scenario
@@ -74,7 +76,7 @@ def report_markdown(
     ctx = ReportContext.of(run, sensors, metrics, aucs)
     need, varying = ctx.need, ctx.varying
     win = detection_window(run.decided, spec.after_end)
-    L = _intro(run)
+    L = _intro(run, sensors)
     L += sensor_summary(ctx, mdf, claims)  # the one-page summary, first (report.html shows it first too)
     L += _definitions(spec, win, need)
     L += key_results(ctx, mdf)
@@ -99,7 +101,7 @@ def report_markdown(
     return "\n".join(L)
 
 
-def _intro(run) -> list[str]:
+def _intro(run, sensors: Sequence[str]) -> list[str]:
     """The report's title, what ran (points, wall time, realizations, intervals), the designs and the units."""
     spec = run.spec
     L: list[str] = [f"# Sweep report: {spec.name}\n"]
@@ -121,7 +123,14 @@ def _intro(run) -> list[str]:
         )
     L.append(
         "Magnitudes are in the faulty sensor's unit: m for x, y, z; rad for psi (drift: per second; gain: "
-        "relative). Residual r¬s is the GOS member that excludes sensor s (it should stay quiet for a fault "
+        "relative)"
+        + (
+            "; the IMU's channels in body axes, imu.ax, imu.ay, imu.az in m/s² (specific force) and imu.gx, "
+            "imu.gy, imu.gz in rad/s"
+            if (run.decided["fault_sensor"] >= len(sensors)).any()
+            else ""
+        )
+        + ". Residual r¬s is the GOS member that excludes sensor s (it should stay quiet for a fault "
         "on s, Table 2); signatures list the residuals that alarmed.\n"
     )
     return L
@@ -138,7 +147,7 @@ def _lost_control_line(metrics: pd.DataFrame, sensors) -> str:
         return f"- **Loss of control**: none of the {n} flights ({what})."
     worst = m[m["count"] > 0].sort_values("count", ascending=False, kind="stable")
     cells = [
-        f"{r['fault_type']} {sensors[int(r['fault_sensor'])] if r['fault_sensor'] >= 0 else 'fault-free'}"
+        f"{r['fault_type']} {target_name(int(r['fault_sensor']), sensors) if r['fault_sensor'] >= 0 else 'fault-free'}"
         + (f" {r['magnitude']:g}" if r["fault_type"] != FaultType.STUCK and r["fault_sensor"] >= 0 else "")
         + f" {int(r['count'])}/{int(r['n'])}"
         for _, r in worst.head(8).iterrows()
@@ -330,8 +339,8 @@ def _detection_tables(ctx: ReportContext) -> list[str]:
         c = cell_counts(cell)
         det, dm, dp, auc = (cell.get(m) for m in ("detection_rate", "delay_median", "delay_p90", "auc"))
         return {
-            "sensor": sensors[k],
-            "magnitude": cell_magnitude(ft, r["magnitude"], sensors[k]),
+            "sensor": target_name(k, sensors),
+            "magnitude": cell_magnitude(ft, r["magnitude"], target_name(k, sensors)),
             "flights": c["n_total"],
             "diverged": f"{c['n_diverged']} = " + rate_text(cell, "diverged_rate"),
             "valid": c["n_valid"],
@@ -371,8 +380,8 @@ def _tracking_tables(ctx: ReportContext) -> list[str]:
 
     def row(ft, v, r, cell, k: int, ok):
         out = {
-            "sensor": sensors[k],
-            "magnitude": cell_magnitude(ft, r["magnitude"], sensors[k]),
+            "sensor": target_name(k, sensors),
+            "magnitude": cell_magnitude(ft, r["magnitude"], target_name(k, sensors)),
             "valid": cell_counts(cell)["n_valid"],
         }
         for s in tracked:
@@ -414,8 +423,8 @@ def _isolation_tables(ctx: ReportContext) -> list[str]:
             v,
         )
         return {
-            "sensor": sensors[k],
-            "magnitude": cell_magnitude(ft, r["magnitude"], sensors[k]),
+            "sensor": target_name(k, sensors),
+            "magnitude": cell_magnitude(ft, r["magnitude"], target_name(k, sensors)),
             "detected": int(cell["detection_rate"].count) if ok else "n/a",
             "correct (from the first alarm)": rate_text(cell, "isolation_accuracy") if ok else "n/a",
             "unknown": rate_text(cell, "unknown_rate") if ok else "n/a",
@@ -481,8 +490,8 @@ def _residual_table(ctx: ReportContext) -> list[str]:
                 common, cnt = Counter(gm[col]).most_common(1)[0]
                 row = {
                     "fault": ft,
-                    "sensor": sensors[k],
-                    "magnitude": fmt_magnitude(mag, magnitude_unit(sensors[k], ft)),
+                    "sensor": target_name(k, sensors),
+                    "magnitude": fmt_magnitude(mag, magnitude_unit(target_name(k, sensors), ft)),
                     "detected": len(gm),
                 }
                 for j in range(p):
@@ -498,7 +507,14 @@ def _residual_table(ctx: ReportContext) -> list[str]:
             continue
         gg = pd.concat(keep)
         wrong = gg[(gg["isolated"] >= 0) & (gg["isolated"] != k)]
-        if len(wrong) >= max(5, 0.1 * len(gg)):
+        if k >= p and len(wrong):  # a fault of the IMU: every filter reads it, no residual stays quiet
+            j, nj = Counter(int(x) for x in wrong["isolated"]).most_common(1)[0]
+            notes.append(
+                f"- {ft} faults on **{target_name(k, sensors)}**: the IMU feeds every kinematic filter, so no "
+                f"residual stays quiet for it and no sensor isolation is right: {len(wrong)} of {len(gg)} "
+                f"detected flights were put on a position sensor, {nj} on **{sensors[j]}**."
+            )
+        elif len(wrong) >= max(5, 0.1 * len(gg)):
             j, nj = Counter(int(x) for x in wrong["isolated"]).most_common(1)[0]
             sig = np.array([[c == "1" for c in s] for s in gg[col]], bool)
             share = sig.mean(axis=0)

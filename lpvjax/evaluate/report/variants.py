@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pandas as pd
 
-from .common import ci_text, md_table, mdf_text
+from .common import ci_text, fault_rows, md_table, mdf_text
 from .plots import magnitude_unit
 
 __all__ = ["variant_overview"]
@@ -49,7 +49,7 @@ def variant_overview(run, sensors, metrics: pd.DataFrame, mdf: pd.DataFrame) -> 
                 f"{100 * fl['pre_alarmed'].mean():.1f} %" if len(fl) else "n/a"
             )
             mm = mine(mdf) if len(mdf) else mdf
-            for k, s in enumerate(sensors):
+            for k, s in fault_rows(sensors, mm):
                 m = (
                     mm[
                         (mm["variant"] == v)

@@ -19,7 +19,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from ...checks import check_count, sensor_index
+from ...checks import check_count
 from ...choices import (
     DECISION_RULE,
     DECISION_WINDOW,
@@ -34,7 +34,7 @@ from ...choices import (
 from ...errors import ConfigError
 from ...io import config_hash, read_config_text
 from ...sim import DEFAULT_SCALES, FAULT_TYPES
-from ...sim.faults import onset_step
+from ...sim.faults import onset_step, target_index
 from ..decisions.points import SWEEP_DTYPE, Point, fault_free, fault_free_twin, point_scenario
 from ..decisions.rules import RULES
 from ..decisions.thresholds import CORRECTIONS
@@ -647,11 +647,16 @@ def default_spec() -> SweepSpec:
     return parse_spec(tomllib.loads(DEFAULT_SPEC_TEXT), DEFAULT_SPEC_TEXT, "<built-in default>")
 
 
-def expand(spec: SweepSpec, sensors: Sequence[str], design_names: Sequence[str]) -> list[Point]:
-    """All grid points (faulty ones, then one fault-free twin per variant, onset included)."""
+def expand(
+    spec: SweepSpec, sensors: Sequence[str], design_names: Sequence[str], targets: Sequence[str] | None = None
+) -> list[Point]:
+    """All grid points (faulty ones, then one fault-free twin per variant, onset included).  ``[grid] sensor``
+    names fault ``targets`` (:func:`lpvjax.sim.faults.fault_targets`; default: the ``sensors``, which are the
+    default of the axis)."""
     g = spec.grid
+    targets = list(sensors) if targets is None else list(targets)
     sens = [
-        sensor_index(s, sensors, f"{spec.source}: [grid] sensor")
+        target_index(s, targets, f"{spec.source}: [grid] sensor")
         for s in g.get("sensor", list(range(len(sensors))))
     ]
     onset_default = float(spec.scenario.get("eval_start", 10.0)) + 10.0

@@ -90,6 +90,7 @@ from numpy.typing import DTypeLike
 from ...choices import AttitudeModel, Residuals, parse
 from ...errors import ConfigError
 from .. import threefry
+from ..faults import fault_values, target_onehot
 from ..prepare import StepConfig
 from ..rng import IMU, TILT, draw_noise, realization_keys
 from ..uncertainty import gust_coefficients
@@ -380,6 +381,7 @@ class State(NamedTuple):
     tilt: Any  # (3,) attitude-estimate error e_k (psi, theta, phi order of x[3:6]); None with the estimator
     R_hat: Any  # (3, 3) R(att_k + e_k): made at the previous sample for dR, carried (6 trig. fewer); None likewise
     att: Any = None  # attitude.AttState of the estimator (attitude = "mahony"), else None
+    stuck: Any = None  # (F,) the value each stuck-at fault slot holds (the IMU's faults); None without faults
 
 
 class Params(NamedTuple):
@@ -424,27 +426,38 @@ def init(ctx: Ctx, sig: Signals) -> tuple[State, Signals]:
     P, real, x0 = ctx.P.imu, ctx.real, sig.x
     dtype = x0.dtype
     n0 = jax.random.normal(real.key_i, (N_CHANNELS,), dtype=jnp.float32).astype(dtype)
+    stuck = jnp.zeros((ctx.cfg.n_faults,), dtype) if ctx.cfg.n_faults else None
     if ctx.cfg.attitude == AttitudeModel.MAHONY:
         att = attitude.AttState(q=jnp.zeros((4,), dtype).at[0].set(1.0), b=jnp.zeros((3,), dtype))
-        return State(bias=turn_on(P.imu, n0), tilt=None, R_hat=None, att=att), sig
+        return State(bias=turn_on(P.imu, n0), tilt=None, R_hat=None, att=att, stuck=stuck), sig
     e0 = jax.random.normal(real.key_a, (3,), dtype=jnp.float32).astype(dtype)
     tilt = P.s0 * e0
-    return State(bias=turn_on(P.imu, n0), tilt=tilt, R_hat=rotation(x0[3:6] + tilt)), sig
+    return State(bias=turn_on(P.imu, n0), tilt=tilt, R_hat=rotation(x0[3:6] + tilt), stuck=stuck), sig
 
 
 def measure(
-    cfg: StepConfig, st: State, P: Params, x, x_next, nimu, k=None, psi_m=None
-) -> tuple[State, Any, Any, Any]:
+    cfg: StepConfig, st: State, P: Params, x, x_next, nimu, k=None, psi_m=None, faults=None, t=None
+) -> tuple[State, Any, Any, Any, Any]:
     """The next IMU state, the measured input ``[a_m (3,), omega_m]`` of the kinematic filters, the estimated
     attitude's change ``dR = R(att_hat_{k+1}) R(att_hat_k)^T`` (the filters carry the accelerometer bias in body
-    axes: its world-frame estimate turns with the vehicle) and ``R(att_hat_k)``.  ``k`` and the yaw reading
-    ``psi_m``: the estimator's (``attitude = "mahony"``, :func:`estimate`)."""
+    axes: its world-frame estimate turns with the vehicle), ``R(att_hat_k)`` and the fault slots' signals ``(F,)``
+    on the IMU's channels (``None`` without ``faults``).  ``k`` and the yaw reading ``psi_m``: the estimator's
+    (``attitude = "mahony"``, :func:`estimate`); ``faults`` (:class:`lpvjax.sim.faults.FaultParams`) at sample ``k``,
+    time ``t``: the slots on the IMU's channels (targets ``p .. p+5``) added to the measurement every later stage
+    reads."""
     n_k, n_e = nimu
     dt = cfg.dt
     dtp = x.dtype
     a = (x_next[6:9] - x[6:9]) / dt
     f_b = specific_force(a, x[3:6], cfg.params.g)
     bias, y = measurement(P.imu, st.bias, f_b, x[9:12], n_k)
+    f_slots, stuck = None, st.stuck
+    if faults is not None:
+        onehot = target_onehot(faults, N_CHANNELS, cfg.p, dtp)  # (F, 6)
+        y_s = onehot @ y
+        # a stuck-at slot with its onset at the first sample holds the first reading
+        f_slots, stuck = fault_values(faults, k, t, y_s, jnp.where(k == 0, y_s, st.stuck))
+        y = y + f_slots @ onehot
     g3 = jnp.stack([0.0, 0.0, cfg.params.g]).astype(dtp)
     w_m = (x_next[3] - x[3]) / dt + (y[5] - x[11])
     if cfg.attitude == AttitudeModel.MAHONY:
@@ -455,8 +468,8 @@ def measure(
         tilt = P.phi * st.tilt + P.q * n_e.astype(dtp)
         R_next, att = rotation(x_next[3:6] + tilt), None
     a_m = R_hat @ y[:3] + g3
-    new = State(bias=bias, tilt=tilt, R_hat=None if att is not None else R_next, att=att)
-    return new, jnp.concatenate([a_m, w_m[None]]), R_next @ R_hat.T, R_hat
+    new = State(bias=bias, tilt=tilt, R_hat=None if att is not None else R_next, att=att, stuck=stuck)
+    return new, jnp.concatenate([a_m, w_m[None]]), R_next @ R_hat.T, R_hat, f_slots
 
 
 def estimate(cfg: StepConfig, P: attitude.AttParams, st: attitude.AttState, y, a, k, psi_m, gyro_bias=None):
@@ -477,12 +490,21 @@ def update(ctx: Ctx, st: State, sig: Signals) -> tuple[State, Signals]:
     with ``attitude = "mahony"`` the estimator's error ``att_err`` at sample ``k`` (its yaw reading: the loop's
     yaw sensor, ``y_raw``)."""
     cfg = ctx.cfg
-    if cfg.attitude != AttitudeModel.MAHONY:
-        new, u_m, dR, _ = measure(cfg, st, ctx.P.imu, sig.x, sig.x_next, ctx.draws[NAME])
-        return new, sig._replace(u_m=u_m, dR=dR)
-    psi_m = sig.y_raw[cfg.psi_sensor]
-    new, u_m, dR, R_hat = measure(cfg, st, ctx.P.imu, sig.x, sig.x_next, ctx.draws[NAME], ctx.k, psi_m)
-    return new, sig._replace(u_m=u_m, dR=dR, att_err=attitude.error(R_hat, sig.x[3:6]))
+    faults = ctx.real.faults if cfg.n_faults else None
+    mahony = cfg.attitude == AttitudeModel.MAHONY
+    psi_m = sig.y_raw[cfg.psi_sensor] if mahony else None
+    new, u_m, dR, R_hat, f_imu = measure(
+        cfg, st, ctx.P.imu, sig.x, sig.x_next, ctx.draws[NAME], ctx.k, psi_m, faults, ctx.t
+    )
+    sig = sig._replace(u_m=u_m, dR=dR)
+    if (
+        faults is not None and f_imu is not None
+    ):  # the IMU slots' signals replace what the sensors block wrote for them
+        on_imu = (faults.sensor >= cfg.p) & (faults.sensor < cfg.p + N_CHANNELS)
+        sig = sig._replace(f=jnp.where(on_imu, f_imu, sig.f))
+    if mahony:
+        sig = sig._replace(att_err=attitude.error(R_hat, sig.x[3:6]))
+    return new, sig
 
 
 STAGE = Stage(NAME, update)

@@ -204,13 +204,17 @@ def imu(
     k: int,
     g: float,
     psi_m: float = math.nan,
+    faults=None,
 ):
     """The IMU over the step ``x -> x_new``: the filters' input ``[a_m, omega_m]``, the estimated attitude's
-    change ``dR`` and the estimator's error (``None`` without it; ``psi_m``: its yaw reading)."""
+    change ``dR`` and the estimator's error (``None`` without it; ``psi_m``: its yaw reading).  ``faults``:
+    ``fn(meas) -> meas`` adding the fault slots on the IMU's channels to its fault-free measurement."""
     kc = c.kin
     a = (x_new[6:9] - x[6:9]) / c.dt
     f_b = specific_force_np(a, x[3:6], g)
     meas = np.concatenate([f_b, x[9:12]]) + st.imu_b + kc.white * kc.nk[k, :6]
+    if faults is not None:
+        meas = faults(meas)
     gyro_bias = st.imu_b[3:].copy()
     st.imu_b = st.imu_b + kc.walk * kc.nk[k, 6:]
     w_m = (x_new[3] - x[3]) / c.dt + (meas[5] - x[11])
