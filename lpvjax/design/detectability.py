@@ -26,6 +26,30 @@ sample only.  The recursion is on the *measurement* clock (a reading counts at t
 reading of sensor ``j`` is known ``L_j`` samples later, so the SNR of a fault on ``j`` at ``t`` after onset is the
 measurement-clock SNR at ``t - L_j`` (exact when the faulted channel is decoupled from the sensors of other lags,
 as the x, y, z and yaw channels are up to the paper's common ``d``).
+
+**IMU faults** (an additive fault on the IMU's body-axis measurement ``y = [f_x, f_y, f_z, p, q, r]``,
+:data:`IMU_CHANNELS`): the kinematic filters take ``a_m = R_hat f_m + g e3`` and the z gyro's yaw rate as their
+input ``u = [a_x, a_y, a_z, omega_psi]``, so an IMU fault is an *input* fault ``u_f``: at hover with yaw ``psi``
+a body-x accelerometer fault ``a`` enters as ``(cos psi, sin psi, 0, 0) a``, body y as ``(-sin psi, cos psi, 0,
+0) a``, body z as ``(0, 0, 1, 0) a``, the z gyro as ``(0, 0, 0, 1) a`` (:func:`imu_direction`).  The filter predicts
+with the faulted input, so its error ``e`` (estimate minus truth) gains ``B u_f``::
+
+    nu_f,k = f_k - C e_k,      e_k+1 = A (e_k + K nu_f,k) + B u_f,k,      e_0 = 0
+
+(``u_f,0`` acts over the step from the onset sample to the next: the first reading it moves is the next one;
+:func:`fault_snr` with ``u``).  The x and y gyros do not enter this model: they act only through the attitude
+estimate ``R_hat`` (a tilt error that rotates ``g`` into the horizontal input), which the model does not carry, so
+their SNR is NaN here, not a number.  An accelerometer bias is indistinguishable in this model from the
+world-frame acceleration error the filter carries as a state (``b``, a random walk), and a z-gyro bias from the
+gyro bias state ``b_g``: the filter's bias state absorbs a constant input fault (``e -> e_inf = (I - F)^-1 B u_f``
+with ``C e_inf = 0``, ``F = A (I - K C)``), so the innovation decays and the SNR of a step *saturates*, at
+``sqrt(e_inf^T X e_inf)``, ``X = F^T X F + C^T S^-1 C`` (:func:`input_step_snr_limit`): only the transient the
+bias estimate takes to follow the step is evidence, however long the test waits.  A bias below
+``SNR_NEEDED / saturation`` is undetectable by any test of these data; a drift keeps growing (the random walk's
+increments are bounded in size per step), and its SNR with it.  :func:`imu_fault_snr`, :func:`imu_bias_snr`,
+:func:`imu_drift_snr` compute them per IMU channel; multi-rate, as :func:`bias_snr`: the smallest over onset
+phases, a reading counting once it has arrived (the largest lag of the sensors the fault moves: exact when they
+share it).
 """
 
 from __future__ import annotations
@@ -46,6 +70,12 @@ __all__ = [
     "bias_snr",
     "drift_detectability",
     "SNR_NEEDED",
+    "IMU_CHANNELS",
+    "imu_direction",
+    "imu_fault_snr",
+    "imu_bias_snr",
+    "imu_drift_snr",
+    "input_step_snr_limit",
 ]
 
 #: Matched-filter SNR one test needs for P_D = 0.95 at a false-alarm probability of 1 % (z_0.99 + z_0.95).
@@ -129,23 +159,41 @@ def periodic_joint_filter(
 
 def fault_snr(
     model: Mapping[str, np.ndarray],
-    f: np.ndarray,
+    f: np.ndarray | None,
     K: np.ndarray | None = None,
     S: np.ndarray | None = None,
     *,
     periodic: PeriodicFilter | None = None,
     phase: int = 0,
+    u: np.ndarray | None = None,
 ) -> np.ndarray:
     """Cumulative matched-filter SNR ``(T,)`` of the additive sensor-fault signal ``f (T, p)`` (``f[0]`` at the
     onset) in the innovations of the filter ``(K, S)`` (default: :func:`joint_filter`, the bound).
 
     With ``periodic`` (:func:`periodic_joint_filter`), the multi-rate bound on the measurement clock: the onset at
     phase ``phase`` of the reading schedule, each sample's innovation only of the sensors read then.  The
-    arrival lag is not applied here (:func:`bias_snr` applies it)."""
+    arrival lag is not applied here (:func:`bias_snr` applies it).
+
+    ``u (T, 4)``: an additive fault on the filter's input ``[a_x, a_y, a_z, omega_psi]`` (``u[0]`` over the step
+    from the onset sample to the next; module docstring, "IMU faults"), with or without ``f`` (``None``: no
+    sensor fault)."""
     A, C = model["A"], model["C"]
+    Bu = None  # the input fault's push on the error, per step
+    if u is not None:
+        B = np.asarray(model["B"], float)
+        u = np.asarray(u, float)
+        if u.ndim != 2 or u.shape[1] != B.shape[1]:
+            raise ValueError(f"u must have shape (T, {B.shape[1]}), got {u.shape}")
+        Bu = u @ B.T
+        if f is None:
+            f = np.zeros((len(u), C.shape[0]))
+    if f is None:
+        raise ValueError("fault_snr needs a sensor fault f, an input fault u, or both")
     f = np.asarray(f, float)
     if f.ndim != 2 or f.shape[1] != C.shape[0]:
         raise ValueError(f"f must have shape (T, {C.shape[0]}), got {f.shape}")
+    if Bu is not None and len(Bu) != len(f):
+        raise ValueError(f"u and f must cover the same samples, got {len(Bu)} and {len(f)}")
     if periodic is None:
         if K is None or S is None:
             K, S = joint_filter(model)
@@ -160,6 +208,8 @@ def fault_snr(
         acc += float(nu @ Sis[h] @ nu)
         out[k] = np.sqrt(acc)
         e = A @ (e + Ks[h] @ nu)
+        if Bu is not None:
+            e = e + Bu[k]
     return out
 
 
@@ -229,3 +279,149 @@ def drift_detectability(
             row.update({f"snr_{tt:g}s": float(snr[int(round(tt / dt))]) for tt in times})
             rows.append(row)
     return rows
+
+
+#: The IMU's channels (body axes): specific force x, y, z (m/s^2), then rates p, q, r (rad/s).
+IMU_CHANNELS = ("ax", "ay", "az", "gx", "gy", "gz")
+
+
+def _imu_index(channel: int | str) -> int:
+    if isinstance(channel, str):
+        name = channel.removeprefix("imu.")
+        if name not in IMU_CHANNELS:
+            raise ValueError(f"unknown IMU channel {channel!r}; allowed {', '.join(IMU_CHANNELS)}")
+        return IMU_CHANNELS.index(name)
+    j = int(channel)
+    if not 0 <= j < len(IMU_CHANNELS):
+        raise ValueError(f"IMU channel index must be 0 .. {len(IMU_CHANNELS) - 1}, got {channel!r}")
+    return j
+
+
+def imu_direction(channel: int | str, yaw: float = 0.0) -> np.ndarray | None:
+    """``(4,)``: how a unit fault on the body-axis IMU ``channel`` (index or name, ``"ax"`` or ``"imu.ax"``)
+    enters the filter's world-frame input ``[a_x, a_y, a_z, omega_psi]`` at hover with yaw ``yaw`` (rad);
+    ``None`` for the x and y gyros, which do not enter the model (module docstring, "IMU faults")."""
+    j = _imu_index(channel)
+    c, s = math.cos(yaw), math.sin(yaw)
+    rows = {0: (c, s, 0.0, 0.0), 1: (-s, c, 0.0, 0.0), 2: (0.0, 0.0, 1.0, 0.0), 5: (0.0, 0.0, 0.0, 1.0)}
+    return np.array(rows[j]) if j in rows else None
+
+
+def imu_fault_snr(
+    model: Mapping[str, np.ndarray],
+    channel: int | str,
+    signal: np.ndarray,
+    yaw: float = 0.0,
+    periodic: PeriodicFilter | None = None,
+    *,
+    phase: int = 0,
+    K: np.ndarray | None = None,
+    S: np.ndarray | None = None,
+) -> np.ndarray:
+    """Cumulative bound SNR ``(T,)`` of the fault ``signal (T,)`` (``signal[0]`` at the onset, held over the step
+    to the next sample) on the body-axis IMU ``channel`` at yaw ``yaw``: :func:`fault_snr` of the input fault
+    ``signal x imu_direction(channel, yaw)`` (on the measurement clock, no arrival lag).  All NaN for the x and y
+    gyros (not in the model)."""
+    sig = np.asarray(signal, float).reshape(-1)
+    d = imu_direction(channel, yaw)
+    if d is None:
+        return np.full(len(sig), np.nan)
+    return fault_snr(model, None, K, S, periodic=periodic, phase=phase, u=np.outer(sig, d))
+
+
+def _reached_sensors(model: Mapping[str, np.ndarray], d: np.ndarray) -> np.ndarray:
+    """Sensors whose readings the input direction ``d`` moves (its states reachable through ``A``)."""
+    A, B, C = model["A"], model["B"], model["C"]
+    mask = np.abs(B @ d) > 0
+    for _ in range(len(A)):
+        mask = mask | (np.abs(A[:, mask]).sum(axis=1) > 0)
+    return np.flatnonzero(np.abs(C[:, mask]).sum(axis=1) > 0)
+
+
+def _imu_snr(
+    model: Mapping[str, np.ndarray],
+    signal: np.ndarray,
+    yaw: float,
+    periodic: PeriodicFilter | None,
+    K: np.ndarray | None,
+    S: np.ndarray | None,
+) -> np.ndarray:
+    """``(6,)``: the bound SNR of ``signal`` on each IMU channel over its samples (multi-rate: the smallest over
+    onset phases, the readings that have arrived)."""
+    n = len(signal)
+    out = np.full(len(IMU_CHANNELS), np.nan)
+    if periodic is None and (K is None or S is None):
+        K, S = joint_filter(model)
+    for j in range(len(IMU_CHANNELS)):
+        d = imu_direction(j, yaw)
+        if d is None:
+            continue
+        if periodic is None:
+            out[j] = imu_fault_snr(model, j, signal, yaw, K=K, S=S)[-1] if n > 0 else 0.0
+            continue
+        seen = _reached_sensors(model, d)
+        m = n - (int(periodic.lag[seen].max()) if len(seen) else 0)
+        if m <= 0:
+            out[j] = 0.0
+            continue
+        H = len(periodic.K)
+        out[j] = min(float(imu_fault_snr(model, j, signal[:m], yaw, periodic, phase=h)[-1]) for h in range(H))
+    return out
+
+
+def imu_bias_snr(
+    model: Mapping[str, np.ndarray],
+    n: int,
+    yaw: float = 0.0,
+    periodic: PeriodicFilter | None = None,
+    *,
+    K: np.ndarray | None = None,
+    S: np.ndarray | None = None,
+) -> np.ndarray:
+    """``(6,)``: the bound SNR of a unit bias (m/s^2, rad/s) on each body-axis IMU channel
+    (:data:`IMU_CHANNELS`) over the ``n`` samples after its onset, at yaw ``yaw``; NaN for the x and y gyros.
+
+    Multi-rate (``periodic``), as :func:`bias_snr`: the smallest over the onset phases, a reading counting only
+    once it has arrived (the largest lag of the sensors the fault moves).  It saturates as ``n`` grows (module
+    docstring, "IMU faults"; :func:`input_step_snr_limit`)."""
+    return _imu_snr(model, np.ones(max(int(n), 0)), yaw, periodic, K, S)
+
+
+def imu_drift_snr(
+    model: Mapping[str, np.ndarray],
+    n: int,
+    yaw: float = 0.0,
+    periodic: PeriodicFilter | None = None,
+    *,
+    dt: float = kin.DESIGN_DT,
+    K: np.ndarray | None = None,
+    S: np.ndarray | None = None,
+) -> np.ndarray:
+    """``(6,)``: as :func:`imu_bias_snr`, of a unit drift rate ``f = (t - t_on)`` (m/s^3, rad/s^2; ``dt`` the
+    model's step) over the ``n`` samples after onset."""
+    return _imu_snr(model, np.arange(max(int(n), 0)) * dt, yaw, periodic, K, S)
+
+
+def input_step_snr_limit(
+    model: Mapping[str, np.ndarray],
+    u: np.ndarray,
+    K: np.ndarray | None = None,
+    S: np.ndarray | None = None,
+) -> float:
+    """The SNR a constant input fault ``u (4,)`` saturates to in the single-rate filter ``(K, S)`` (default:
+    :func:`joint_filter`): ``sqrt(e_inf^T X e_inf)``, ``e_inf = (I - F)^-1 B u``, ``X = F^T X F + C^T S^-1 C``,
+    ``F = A (I - K C)`` (module docstring, "IMU faults"); ``inf`` when the filter's states do not absorb it
+    (``C e_inf != 0``: the innovation keeps a steady offset)."""
+    import scipy.linalg
+
+    A, B, C = model["A"], model["B"], model["C"]
+    if K is None or S is None:
+        K, S = joint_filter(model)
+    F = A @ (np.eye(len(A)) - K @ C)
+    e_inf = np.linalg.solve(np.eye(len(A)) - F, B @ np.asarray(u, float))
+    Si = np.linalg.inv(S)
+    offset = C @ e_inf
+    if float(offset @ Si @ offset) > 1e-18 * max(float(e_inf @ e_inf), 1e-300):
+        return math.inf
+    X = scipy.linalg.solve_discrete_lyapunov(F.T, C.T @ Si @ C)
+    return math.sqrt(max(float(e_inf @ X @ e_inf), 0.0))
