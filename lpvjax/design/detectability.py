@@ -419,9 +419,9 @@ def input_step_snr_limit(
         K, S = joint_filter(model)
     F = A @ (np.eye(len(A)) - K @ C)
     e_inf = np.linalg.solve(np.eye(len(A)) - F, B @ np.asarray(u, float))
-    Si = np.linalg.inv(S)
-    offset = C @ e_inf
-    if float(offset @ Si @ offset) > 1e-18 * max(float(e_inf @ e_inf), 1e-300):
+    # an absorbed fault leaves C e_inf at rounding level, one the states do not absorb an O(1) part of it
+    if np.linalg.norm(C @ e_inf) > 1e-9 * np.linalg.norm(C, 2) * np.linalg.norm(e_inf):
         return math.inf
+    Si = np.linalg.inv(S)
     X = scipy.linalg.solve_discrete_lyapunov(F.T, C.T @ Si @ C)
     return math.sqrt(max(float(e_inf @ X @ e_inf), 0.0))
