@@ -44,9 +44,11 @@ world-frame acceleration error the filter carries as a state (``b``, a random wa
 gyro bias state ``b_g``: the filter's bias state absorbs a constant input fault (``e -> e_inf = (I - F)^-1 B u_f``
 with ``C e_inf = 0``, ``F = A (I - K C)``), so the innovation decays and the SNR of a step *saturates*, at
 ``sqrt(e_inf^T X e_inf)``, ``X = F^T X F + C^T S^-1 C`` (:func:`input_step_snr_limit`): only the transient the
-bias estimate takes to follow the step is evidence, however long the test waits.  A bias below
-``SNR_NEEDED / saturation`` is undetectable by any test of these data; a drift keeps growing (the random walk's
-increments are bounded in size per step), and its SNR with it.  :func:`imu_fault_snr`, :func:`imu_bias_snr`,
+bias estimate takes to follow the step is evidence, however long the test waits.  No test of these data detects
+a bias below ``SNR_NEEDED / saturation`` (per unit bias) with ``P_D = 0.95`` at 1 %, whatever its window.  A
+drift is followed with a lag (the bias state is a random walk, not a ramp): its innovation keeps a steady offset
+and its SNR grows without bound.  The map is the hover one at a constant yaw (a turning vehicle rotates a body
+bias in the world frame, which this bound does not model).  :func:`imu_fault_snr`, :func:`imu_bias_snr`,
 :func:`imu_drift_snr` compute them per IMU channel; multi-rate, as :func:`bias_snr`: the smallest over onset
 phases, a reading counting once it has arrived (the largest lag of the sensors the fault moves: exact when they
 share it).
