@@ -34,6 +34,7 @@ import pandas as pd
 from scipy import stats as st
 
 from ...choices import Detector, IsolationReading, Rule, detector_info
+from ...sim.faults import target_name
 from .. import stats
 from .isolation import decide
 from .pairs import pair_flights
@@ -167,7 +168,7 @@ def baseline_table(
             rows.append(
                 {
                     "detector": other,
-                    "sensor": sensors[int(cell["fault_sensor"])],
+                    "sensor": target_name(int(cell["fault_sensor"]), sensors),
                     **cell,
                     "n": n,
                     "iso_gos": ia.mean() if n else math.nan,

@@ -41,6 +41,7 @@ import pandas as pd
 from ...choices import Rule
 from ...design.directions import fault_directions
 from ...errors import ConfigError
+from ...sim.faults import target_name
 from .rules import NONE, UNKNOWN, apply_rule, match_columns, window_rule
 
 __all__ = [
@@ -102,7 +103,7 @@ def decision_label(code: int, names=None) -> str:
     special = {NONE: "none", UNKNOWN: "unknown", PRE_ALARMED: "pre-alarmed"}
     if code in special:
         return special[code]
-    return str(names[code]) if names is not None and 0 <= code < len(names) else f"sensor {code}"
+    return target_name(code, names) if names is not None and code >= 0 else f"sensor {code}"
 
 
 def ok_rows(table: pd.DataFrame) -> np.ndarray:

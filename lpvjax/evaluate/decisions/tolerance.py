@@ -18,6 +18,7 @@ import numpy as np
 import pandas as pd
 
 from ...choices import Detector, FaultType, Reconfigure
+from ...sim.faults import target_name
 from .. import stats
 
 __all__ = ["tolerance_table", "tolerance_summary", "reconfiguring"]
@@ -28,7 +29,14 @@ def reconfiguring(variants: dict, names: Sequence[str]) -> dict[str, str]:
     return {v: str((variants.get(v) or {}).get("reconfigure", Reconfigure.OFF)) for v in names}
 
 
+#: The tracking error of a cell faulting the IMU (which no tracked output is): the position error's RMS over the
+#: tracked x, y, z, ``sqrt(sum of their post-onset RMS^2)`` (an IMU fault can move any of them).
+IMU_TRACKING = "position"
+
+
 def _channel(tracked: Sequence[str], sensors: Sequence[str], k: int) -> str | None:
+    if k >= len(sensors):
+        return IMU_TRACKING if any(s in tracked for s in ("x", "y", "z")) else None
     s = sensors[k]
     return s if s in tracked else None
 
@@ -46,7 +54,8 @@ def tolerance_table(
 
     Columns: ``variant``, ``fault_type``, ``sensor``, ``magnitude``, ``n`` (flights), ``diverged`` (share of the cell's
     flights), ``online_correct`` (share of valid flights the supervisor isolated correctly; NaN without a
-    supervisor), ``rmse`` (mean post-onset RMS tracking error of the faulty channel, valid flights),
+    supervisor), ``rmse`` (mean post-onset RMS tracking error of the faulty channel, valid flights; of the
+    position, :data:`IMU_TRACKING`, for a fault of the IMU),
     ``tilt`` (mean largest tilt after onset, rad), and against the first variant ``d_rmse`` with
     ``d_lo``/``d_hi`` and ``p`` (median paired difference of ``rmse``, flights valid in both).
     """
@@ -55,6 +64,9 @@ def tolerance_table(
         d = d[d["detector"] == Detector.GOS]
     if "fault_type" not in d:
         d = d.assign(fault_type=FaultType.BIAS.value)
+    position = [f"track_{s}_rmse_post" for s in ("x", "y", "z") if s in tracked]
+    if position and all(c in d for c in position):
+        d = d.assign(**{f"track_{IMU_TRACKING}_rmse_post": np.sqrt((d[position] ** 2).sum(axis=1))})
     variants = list(pd.unique(decided["variant"]))
     ref = variants[0]
     rows = []
@@ -69,7 +81,7 @@ def tolerance_table(
             row = {
                 "variant": v,
                 "fault_type": ft,
-                "sensor": sensors[int(k)],
+                "sensor": target_name(int(k), sensors),
                 "magnitude": m,
                 "n": len(gv),
                 "diverged": float((~ok).mean()) if len(gv) else np.nan,

@@ -158,7 +158,7 @@ def delay_vs_magnitude_figure(
     metrics: pd.DataFrame,
     others: pd.DataFrame | None,
     ft: str,
-    sensors: Sequence[str],
+    panels: Sequence[tuple[int, str]],
     v0: Mapping,
     need: int,
     step: float | None,
@@ -167,7 +167,8 @@ def delay_vs_magnitude_figure(
     figdir: Path,
     files: list[Path],
 ) -> list[tuple[str, str]]:
-    """figures/delay_vs_magnitude_<ft>.png (one panel per sensor) and its caption, for a fault type with at
+    """figures/delay_vs_magnitude_<ft>.png (one panel per fault target of ``panels``, ``(code, name)``) and its
+    caption, for a fault type with at
     least two magnitudes (by size) in the GOS's cells ``metrics``; ``others``: the baselines' cell metrics,
     overlaid (same flights).  Nothing for a type with one magnitude."""
     sel = lambda t: t[(t["fault_type"] == ft) & (t["fault_sensor"] >= 0)]  # noqa: E731
@@ -191,14 +192,14 @@ def delay_vs_magnitude_figure(
     )
     styles = curve_styles(sorted(allm["series"].unique()), both)
     front = [signed_label(Detector.GOS.value, neg, both) for neg in (False, True)]
-    p = len(sensors)
+    p = len(panels)
     ncol = min(p, 2)
     nrow = int(math.ceil(p / ncol))
     fig, axs = plt.subplots(nrow, ncol, figsize=(5.5 * ncol, 3.6 * nrow), squeeze=False)
-    for k in range(p):
-        ax = axs.flat[k]
+    for i, (k, name) in enumerate(panels):
+        ax = axs.flat[i]
         cells = delay_cells(allm[allm["fault_sensor"] == k])
-        unit = plots.magnitude_unit(sensors[k], ft)
+        unit = plots.magnitude_unit(name, ft)
         drawn = (
             plot_delay_vs_magnitude(
                 cells, ax=ax, need=need, styles=styles, front=front, step=step, unit=unit, legend=False
@@ -217,7 +218,7 @@ def delay_vs_magnitude_figure(
                 fontsize=8,
                 color="0.3",
             )
-        ax.set_title(f"{ft} fault on {sensors[k]}")
+        ax.set_title(f"{ft} fault on {name}")
     for ax in list(axs.flat)[p:]:
         ax.set_visible(False)
     fig.tight_layout()

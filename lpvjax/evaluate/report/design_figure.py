@@ -31,8 +31,9 @@ from matplotlib.ticker import FormatStrFormatter
 
 from ...choices import Detector, FaultType
 from ...design import kinematic as kin
-from ...design.detectability import bias_snr, periodic_joint_filter
+from ...design.detectability import bias_snr, imu_bias_snr, periodic_joint_filter
 from ...design.directions import fault_directions
+from ...sim.faults import IMU_TARGETS
 from . import plots
 from .common import VARIANT, detection_window, md_table, mdf_text, select_variant
 from .plots import magnitude_unit, residual_label
@@ -81,6 +82,10 @@ class DesignGlance:
         Seconds after onset over which the bound's SNR is summed.
     far, target : float
         The false-alarm and detection probabilities of the bound.
+    imu_bound : ndarray (6, 2) or None
+        Per IMU channel (:data:`lpvjax.sim.faults.IMU_TARGETS`), the smallest and largest over the yaws
+        :data:`IMU_YAWS` of the bias whose bound SNR reaches ``snr_needed`` over ``window`` (NaN for the x and y
+        gyros, which reach no filter of the model); ``None`` when not computed.
     bound_model : str
         The sensor model the bound is computed on, in words (the design's own: a sweep that flies other
         sensors has another bound).
@@ -100,6 +105,7 @@ class DesignGlance:
     far: float
     target: float
     bound_model: str = ""
+    imu_bound: np.ndarray | None = None
 
 
 #: Seconds within which a bias's innovation must have halved to have a half-life.
@@ -270,14 +276,39 @@ def bias_bound(design: Any, far: float, target: float, window: float) -> tuple[n
         return needed / bias_snr(m, n, periodic=pf), needed
 
 
+#: Yaws (rad, hover) over which the bound of an IMU fault is given: body x and y turn between the world's axes.
+IMU_YAWS = (0.0, math.pi / 4, math.pi / 2)
+
+
+def imu_bias_bound(design: Any, far: float, target: float, window: float) -> np.ndarray | None:
+    """``(6, 2)``: per IMU channel, the smallest and largest over :data:`IMU_YAWS` of the bias whose bound SNR
+    over ``window`` seconds after onset (:func:`lpvjax.design.detectability.imu_bias_snr`, linear in the bias)
+    reaches ``z_(1-far) + z_(target)``; NaN for the x and y gyros.  ``None`` as :func:`bias_bound`."""
+    if design.kinematic is None or not (0 < far < 1 and 0 < target < 1 and window > 0):
+        return None
+    needed = NormalDist().inv_cdf(1.0 - far) + NormalDist().inv_cdf(target)
+    m = _kinematic_model(design)
+    n = max(int(round(window / kin.DESIGN_DT)), 1)
+    pf = None
+    if design.kinematic.suite is not None:
+        timing = kin.timing(design.kinematic.suite, kin.DESIGN_DT)
+        pf = periodic_joint_filter(m, [N for N, _ in timing], [L for _, L in timing])
+    snr = np.stack([imu_bias_snr(m, n, yaw, pf) for yaw in IMU_YAWS], axis=1)  # (6, yaws)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        b = needed / snr
+    return np.stack([b.min(axis=1), b.max(axis=1)], axis=1)
+
+
 def design_glance(
     design: Any,
     thresholds: np.ndarray | None,
     far: float,
     target: float,
     window: float,
+    imu: bool = False,
 ) -> DesignGlance:
-    """The numbers of the design view of ``design`` at the tuned ``thresholds`` (see :class:`DesignGlance`)."""
+    """The numbers of the design view of ``design`` at the tuned ``thresholds`` (see :class:`DesignGlance`;
+    ``imu``: with the bound of the IMU's faults)."""
     inc = np.asarray(design.incidence, float)
     V = fault_directions(design)
     p = design.p
@@ -301,6 +332,7 @@ def design_glance(
         far=float(far),
         target=float(target),
         bound_model=bound_model_text(design),
+        imu_bound=imu_bias_bound(design, far, target, window) if imu else None,
     )
 
 
@@ -460,8 +492,9 @@ def glance_of(run: Any, variant: dict | None) -> tuple[str, DesignGlance] | None
     thr = _loop_thresholds(run, variant) if variant else None
     win = detection_window(run.decided, spec.after_end)  # the detection interval: the bound's window
     far = float(spec.far) if getattr(spec, "far", None) else 0.01
+    imu = bool((run.decided["fault_sensor"] >= design.p).any()) if "fault_sensor" in run.decided else False
     return name, design_glance(
-        design, thr, far, float(spec.detection_target), win if math.isfinite(win) else 0.0
+        design, thr, far, float(spec.detection_target), win if math.isfinite(win) else 0.0, imu
     )
 
 
@@ -573,4 +606,46 @@ def design_lines(name: str | None, g: DesignGlance | None, meas: pd.DataFrame) -
         + "and the sweep's measured minimum detectable bias (mdf.csv):\n"
     )
     L.append(md_table(pd.DataFrame(rows)) + "\n")
-    return L
+    return L + _imu_lines(g, meas)
+
+
+def _ratio_text(measured: float, lo: float, hi: float) -> str:
+    """``measured`` over a bound's range ``[lo, hi]``: one ratio, or the range of ratios (``1.3–2.2``)."""
+    a, b = measured / hi, measured / lo
+    return f"{b:.2f}" if b / a < 1.005 else f"{a:.2f}–{b:.2f}"
+
+
+def _imu_lines(g: DesignGlance, meas: pd.DataFrame) -> list[str]:
+    """The bound of the IMU's faults per channel beside the measured minimum detectable bias."""
+    if g.imu_bound is None:
+        return []
+    p, rows = len(g.sensors), []
+    for c, name in enumerate(IMU_TARGETS):
+        unit = magnitude_unit(name)
+        lo, hi = g.imu_bound[c]
+        if not np.isfinite(lo):
+            bound = "n/a (reaches no filter of the model)"
+        elif hi / lo < 1.005:
+            bound = f"{lo:.3g} {unit}"
+        else:
+            bound = f"{lo:.3g}–{hi:.3g} {unit}"
+        r = _mdf_row(meas, p + c)
+        rows.append(
+            {
+                "IMU channel": name,
+                f"bound of any test (yaw {', '.join(f'{math.degrees(y):g}' for y in IMU_YAWS)}°)": bound,
+                f"measured MDF (P_D ≥ {g.target:g})": "–" if r is None else mdf_text(r, unit),
+                "measured / bound": _ratio_text(float(r["mdf"]), lo, hi)
+                if r is not None and r["status"] == "fitted" and np.isfinite(lo)
+                else "–",
+            }
+        )
+    return [
+        "Smallest detectable positive bias per channel of the IMU (body axes; every filter reads the IMU, so no "
+        "residual stays quiet for it): the matched-filter bound of any test on the same model, a bias on the "
+        f"filters' input at hover over {g.window:g} s after onset, smallest–largest over the yaws (a body-x or "
+        "body-y bias moves the world x or y channel by the yaw's cosine and sine; the filters' bias states absorb "
+        "a constant one, so its SNR saturates: docs/faults.md §6), beside the sweep's measured minimum detectable "
+        "bias. The x and y gyros act only through the attitude estimate, which the model does not hold:\n",
+        md_table(pd.DataFrame(rows)) + "\n",
+    ]

@@ -213,7 +213,11 @@ def _sensor_row(
         )
     dev = cell.get(f"track_{s}_rmse_dev")
     if dev is None:
-        why = "an IMU fault moves every tracked output" if s in IMU_TARGETS else f"{s} not tracked"
+        why = (
+            "an IMU channel is no tracked output: section Tracking"
+            if s in IMU_TARGETS
+            else f"{s} not tracked"
+        )
         out["tracking cost (Δ RMSE)"] = f"n/a ({why})"
     elif dev.value != dev.value:
         out["tracking cost (Δ RMSE)"] = "n/a (no valid flight)"

@@ -22,6 +22,7 @@ from . import plots
 from .common import (
     VARIANT,
     detection_window,
+    fault_rows,
     select_variant,
     variant_label,
     variants_of,
@@ -67,28 +68,28 @@ def write_figures(
     vnote = f" ({variant_label(v0, varying)})" if varying else ""
     ftypes = sorted(metrics.loc[metrics["fault_sensor"] >= 0, "fault_type"].unique())
     figs: list[tuple[str, str]] = []
-    p = len(sensors)
-    ncol = min(p, 2)
-    nrow = int(math.ceil(p / ncol))
     win = detection_window(decided, spec.after_end)
     step = _sim_step(spec, v0)
     for ft in ftypes:
+        panels = figure_panels(sensors, metrics[metrics["fault_type"] == ft])
+        ncol = min(len(panels), 2)
+        nrow = int(math.ceil(len(panels) / ncol))
         figs += detection_figure(
-            metrics, ft, sensors, variants, varying, spec, need, figdir, files, ncol, nrow, others, mdf
+            metrics, ft, panels, variants, varying, spec, need, figdir, files, ncol, nrow, others, mdf
         )
         dv = (
             select_variant(decided[decided["fault_type"] == ft], v0)
             if v0
             else decided[decided["fault_type"] == ft]
         )
-        figs += delay_figure(dv, ft, sensors, win, need, vnote, figdir, files, ncol, nrow, step)
+        figs += delay_figure(dv, ft, panels, win, need, vnote, figdir, files, ncol, nrow, step)
         figs += delay_vs_magnitude_figure(
-            metrics, others, ft, sensors, v0, need, step, spec.level, vnote, figdir, files
+            metrics, others, ft, panels, v0, need, step, spec.level, vnote, figdir, files
         )
         figs += confusion_figure(conf, ft, sensors, v0, vnote, figdir, files)
         if len(curves):
             figs += roc_figure(
-                curves, aucs, decided, metrics, need, ft, sensors, v0, varying, win, figdir, files, ncol, nrow
+                curves, aucs, decided, metrics, need, ft, panels, v0, varying, win, figdir, files, ncol, nrow
             )
     figs += calibration_figure(run, metrics, spec, figdir, files)
     tracked = list(next(iter(run.designs.values())).tracked)
@@ -96,6 +97,17 @@ def write_figures(
         figs += tracking_figure(decided, tracked, sensors, v0, ftypes, need, vnote, figdir, files)
     figs += tolerance_figure(run, sensors, figdir, files)
     return figs
+
+
+def figure_panels(sensors: Sequence[str], cells: pd.DataFrame) -> list[tuple[int, str]]:
+    """The panels of a per-sensor figure, as ``(fault target code, name)``: every sensor of the design, and the
+    IMU's channels the ``cells`` fault; only the targets the cells fault when they fault the IMU (a sweep of the
+    IMU's faults draws no empty panel for each sensor)."""
+    rows = fault_rows(sensors, cells)
+    codes = set(cells["fault_sensor"].astype(int)) if "fault_sensor" in cells.columns else set()
+    if any(k >= len(sensors) for k, _ in rows):
+        return [(k, s) for k, s in rows if k in codes]
+    return rows
 
 
 def _sim_step(spec: Any, v0: dict) -> float | None:
@@ -142,14 +154,15 @@ def frontier_figures(
     ]
 
 
-def delay_figure(dv, ft, sensors, win, need, vnote, figdir, files, ncol, nrow, step=None):
-    """Detection delays per fault magnitude, one panel per faulty sensor (fault type ``ft``); ``step``: the
-    simulation step (s), the delays' resolution (a symmetric-log delay axis, linear below one step)."""
-    p = len(sensors)
+def delay_figure(dv, ft, panels, win, need, vnote, figdir, files, ncol, nrow, step=None):
+    """Detection delays per fault magnitude, one panel per faulty sensor (fault type ``ft``; ``panels``:
+    :func:`figure_panels`); ``step``: the simulation step (s), the delays' resolution (a symmetric-log delay
+    axis, linear below one step)."""
+    p = len(panels)
     fig, axs = plt.subplots(nrow, ncol, figsize=(5.5 * ncol, 3.8 * nrow), squeeze=False)
-    for k in range(p):
-        ax = axs.flat[k]
-        unit = magnitude_unit(sensors[k], ft)
+    for i, (k, name) in enumerate(panels):
+        ax = axs.flat[i]
+        unit = magnitude_unit(name, ft)
         plots.plot_delay_distributions(
             dv[dv["fault_sensor"] == k],
             ax=ax,
@@ -159,7 +172,7 @@ def delay_figure(dv, ft, sensors, win, need, vnote, figdir, files, ncol, nrow, s
             min_n=need,
             step=step,
         )
-        ax.set_title(f"{ft} fault on {sensors[k]}")
+        ax.set_title(f"{ft} fault on {name}")
     for ax in list(axs.flat)[p:]:
         ax.set_visible(False)
     fig.tight_layout()
@@ -206,7 +219,9 @@ def tracking_figure(decided, tracked, sensors, v0, ftypes, need, vnote, figdir, 
             names=sensors,
             unit=sensor_unit(s),
             min_n=need,
-            magnitude_unit=_unit_text(sensors, ft),
+            magnitude_unit=_unit_text(
+                [n for _, n in figure_panels(sensors, dv[dv["fault_sensor"] >= 0])], ft
+            ),
             legend=False,
         )
         ax.set_title(f"{s} tracking")
@@ -263,7 +278,15 @@ def _unit_text(sensors, ft) -> str:
         units.setdefault(magnitude_unit(s, ft) or "-", []).append(s)
     if len(units) == 1:
         return next(iter(units))
-    return "; ".join(f"{u} for {', '.join(v)}" for u, v in units.items())
+    return "; ".join(f"{u} for {_names_text(v)}" for u, v in units.items())
+
+
+def _names_text(names: Sequence[str]) -> str:
+    """``x, y, z``; the IMU's accelerometer or gyro channels as ``accelerometer`` / ``gyro`` (titles stay short)."""
+    for prefix, word in (("imu.a", "accelerometer"), ("imu.g", "gyro")):
+        if all(str(n).startswith(prefix) for n in names):
+            return word
+    return ", ".join(names)
 
 
 def _baseline_curves(others, ft: str, k: int, v: dict, neg: bool) -> list[pd.DataFrame]:
@@ -323,24 +346,26 @@ def _panel_mdf(mdf, ft, k, v, both, signs) -> list[tuple[str, dict]]:
 
 
 def detection_figure(
-    metrics, ft, sensors, variants, varying, spec, need, figdir, files, ncol, nrow, others=None, mdf=None
+    metrics, ft, panels, variants, varying, spec, need, figdir, files, ncol, nrow, others=None, mdf=None
 ):
-    p = len(sensors)
     fig = plt.figure(figsize=(5.6 * ncol, 5.0 * nrow))
     # per row of sensors: the rate panel, the diverged panel, and a spacer for the tick labels and x label
     gs = fig.add_gridspec(3 * nrow, ncol, height_ratios=[3, 1.1, 0.75] * nrow, hspace=0.12)
     mft = metrics[metrics["fault_type"] == ft]
     both = bool((mft["magnitude"] < 0).any() and (mft["magnitude"] > 0).any())
     overlay = others is not None and len(others) > 0 and len(variants) == 1
-    panels = [_detection_parts(mft, others, ft, k, variants, varying, spec, both, overlay) for k in range(p)]
+    parts_of = [
+        _detection_parts(mft, others, ft, k, variants, varying, spec, both, overlay) for k, _ in panels
+    ]
     # one style per series and sign for the whole figure: a panel missing a curve shifts no colour
-    styles = curve_styles(sorted({s for parts in panels for s, _, _ in parts}), both)
+    styles = curve_styles(sorted({s for parts in parts_of for s, _, _ in parts}), both)
     gos = f"gos, {spec.level:.0%} {spec.method} band"
-    for k, parts in enumerate(panels):
-        r, c = divmod(k, ncol)
+    for i, parts in enumerate(parts_of):
+        k, name = panels[i]
+        r, c = divmod(i, ncol)
         ax = fig.add_subplot(gs[3 * r, c])
         dax = fig.add_subplot(gs[3 * r + 1, c], sharex=ax)
-        unit = magnitude_unit(sensors[k], ft)
+        unit = magnitude_unit(name, ft)
         if parts:
             allm = pd.concat([g.assign(curve=signed_label(s, neg, both)) for s, neg, g in parts])
             plots.plot_detection_vs_magnitude(
@@ -374,7 +399,7 @@ def detection_figure(
             plots.magnitude_ticks(ax, allm["magnitude"])
             dax.tick_params(axis="x", labelrotation=45, labelsize=8)
         ax.tick_params(labelbottom=False)
-        ax.set_title(f"{ft} fault on {sensors[k]}")
+        ax.set_title(f"{ft} fault on {name}")
     fig.subplots_adjust(left=0.07, right=0.98, top=0.96, bottom=0.0, wspace=0.22)
     figure_legend(fig, fig.axes)  # one legend, under the panels: none covers a curve
     files += plots.save_figure(fig, figdir / f"detection_{ft}")
@@ -422,7 +447,9 @@ def confusion_figure(conf, ft, sensors, v0, vnote, figdir, files):
     nrow = int(math.ceil(len(mags) / ncol))
     fig, axs = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 3.4 * nrow), squeeze=False)
     im = None
-    ulab = _unit_text(sensors, ft)
+    ulab = _unit_text(
+        [name for _, name in figure_panels(sensors, pd.DataFrame({"fault_sensor": c["true"]}))], ft
+    )
     for ax, mag in zip(axs.flat, mags):
         cw = M.confusion_wide(c[c["magnitude"] == mag], labels=sensors)
         im = plots.plot_confusion(cw, ax=ax, colorbar=False)
@@ -452,12 +479,10 @@ def confusion_figure(conf, ft, sensors, v0, vnote, figdir, files):
     ]
 
 
-def roc_figure(
-    curves, aucs, decided, metrics, need, ft, sensors, v0, varying, win, figdir, files, ncol, nrow
-):
+def roc_figure(curves, aucs, decided, metrics, need, ft, panels, v0, varying, win, figdir, files, ncol, nrow):
     # a cell the tables call n/a (fewer than ``need`` evaluable flights) gets no curve: a handful of flights
     # draws a perfect-looking one; it is named on its panel instead
-    p = len(sensors)
+    p = len(panels)
     det = metrics[(metrics["metric"] == "detection_rate") & (metrics["fault_type"] == ft)]
     # room on the right of each panel for its legend (AUC per magnitude), outside the curves
     fig, axs = plt.subplots(nrow, ncol, figsize=(7.6 * ncol, 3.9 * nrow), squeeze=False)
@@ -469,11 +494,11 @@ def roc_figure(
     n_free = (
         int((select_variant(decided[decided["fault_sensor"] < 0], v0)["status"] == "ok").sum()) if v0 else 0
     )
-    for k in range(p):
-        ax = axs.flat[k]
+    for i, (k, name) in enumerate(panels):
+        ax = axs.flat[i]
         cs, au, op, col = {}, {}, {}, {}
         sel = (curves["fault_type"] == ft) & (curves["fault_sensor"] == k)
-        unit = magnitude_unit(sensors[k], ft)
+        unit = magnitude_unit(name, ft)
         few: list[str] = []
         for mag in sorted(curves.loc[sel, "magnitude"].unique(), key=lambda m: (abs(m), m)):
             n_ev = select_variant(det[(det["fault_sensor"] == k) & (det["magnitude"] == mag)], v0)["n"]
@@ -507,7 +532,7 @@ def roc_figure(
         )
         ax.set_xscale("symlog", linthresh=1.0 / max(n_free, 10))
         ax.set_xlim(0.0, 1.0)
-        ax.set_title(f"ROC, {ft} on {sensors[k]}")
+        ax.set_title(f"ROC, {ft} on {name}")
         if few:  # beside the axes, under the legend: over the plot it would cross the curves
             ax.text(
                 1.02,

@@ -17,6 +17,7 @@ from ...sim.faults import target_name
 from ..decisions.isolation import ORACLE_METRIC, decision_label
 from ..decisions.metrics import LOSS_OF_CONTROL
 from ..decisions.points import CELL_KEYS, Point, fault_free, point_scenario
+from .bound import DetectionBound
 from .common import (
     VARIANT,
     ReportContext,
@@ -334,6 +335,18 @@ def _cell_tables(metrics, look, need, varying, row) -> list[str]:
 
 def _detection_tables(ctx: ReportContext) -> list[str]:
     run, sensors, metrics, look, need, varying = ctx
+    far = getattr(run.spec, "far", None) if getattr(run.spec, "threshold_file", None) is None else None
+    win = detection_window(run.decided, run.spec.after_end)
+    bound = DetectionBound(getattr(run, "designs", None) or {}, far or math.nan, win)
+
+    def efficiency(ft, r, k: int, det, ok) -> dict[str, str]:
+        pd_b = bound.probability(str(r["design"]), ft, k, float(r["magnitude"])) if far else None
+        if pd_b is None:
+            return {"bound P_D": "–", "measured / bound": "–"}
+        return {
+            "bound P_D": f"{pd_b:.3f}",
+            "measured / bound": f"{det.value / pd_b:.2f}" if ok and det is not None and pd_b > 0 else "–",
+        }
 
     def row(ft, v, r, cell, k: int, ok):
         c = cell_counts(cell)
@@ -352,7 +365,7 @@ def _detection_tables(ctx: ReportContext) -> list[str]:
             "delay median (s)": ci_text(dm.value, dm.lo, dm.hi, pct=False) if ok and dm is not None else "–",
             "delay p90 (s)": ci_text(dp.value, dp.lo, dp.hi, pct=False) if ok and dp is not None else "–",
             "AUC": f"{auc.value:.3g}" if ok and auc is not None else "–",
-        }
+        } | efficiency(ft, r, k, det, ok)
 
     return [
         "## Detection per sensor and signed magnitude\n",
@@ -361,7 +374,12 @@ def _detection_tables(ctx: ReportContext) -> list[str]:
         f"pre-alarmed = false alarm before onset (left out); detection over the evaluable flights (valid, not "
         f"pre-alarmed), n/a below {need}; only r¬s = flights whose only alarms were on r¬s, the residual "
         "outside the faulty sensor s's incidence column (not a detection); delays of the detected flights in "
-        "s after onset; AUC over the post-onset window (ROC figure).\n",
+        "s after onset; AUC over the post-onset window (ROC figure). bound P_D: the detection probability of "
+        "the matched-filter bound (a test that knew the onset and profile, at the per-flight false-alarm target "
+        f"{far if far else 'of a spec that tunes its thresholds'}, over the detection window of {win:g} s; biases "
+        "and drifts on the IMU-driven design's sensors and IMU channels, the largest over the yaws for an IMU "
+        "fault; docs/faults.md §3); measured / bound: the detection rate over it, the test's efficiency "
+        "(below 1: what the data would allow and the test leaves).\n",
     ] + _cell_tables(metrics, look, need, varying, row)
 
 

@@ -13,6 +13,7 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from ...choices import FaultType  # noqa: E402
+from ...sim.faults import IMU_TARGETS, fault_targets  # noqa: E402
 from .plots import log_scale, magnitude_unit, sensor_unit  # noqa: E402
 
 __all__ = ["plot_tolerance"]
@@ -23,7 +24,7 @@ def plot_tolerance(table: pd.DataFrame, sensors: Sequence[str], fault_type: str 
     and the largest tilt after onset (bottom) vs |magnitude|, one line per loop variant, from
     :func:`lpvjax.evaluate.decisions.tolerance.tolerance_table`; a cell whose flights all diverged has no point and is
     marked with an x on the axis.  Returns the figure."""
-    cols = [s for s in sensors if s in set(table["sensor"])]
+    cols = [s for s in fault_targets(sensors, reads_imu=True) if s in set(table["sensor"])]
     fig, axs = plt.subplots(2, len(cols), figsize=(3.9 * len(cols), 6.2), squeeze=False, sharex="col")
     for j, s in enumerate(cols):
         g = table[table["sensor"] == s]
@@ -48,7 +49,9 @@ def plot_tolerance(table: pd.DataFrame, sensors: Sequence[str], fault_type: str 
                     )
         log_scale(axs[0, j], "y")
         axs[0, j].set_title(f"{fault_type} on {s}")
-        axs[0, j].set_ylabel(f"RMS error of {s} after onset ({sensor_unit(s) or '-'})")
+        what = "the position" if s in IMU_TARGETS else s  # an IMU fault: the tracked x, y, z together
+        unit_err = "m" if s in IMU_TARGETS else sensor_unit(s) or "-"
+        axs[0, j].set_ylabel(f"RMS error of {what} after onset ({unit_err})")
         axs[1, j].set_ylabel("largest tilt after onset (rad)")
         axs[1, j].set_xlabel(f"|fault magnitude| ({unit})")
         for ax in axs[:, j]:
