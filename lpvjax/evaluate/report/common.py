@@ -79,6 +79,12 @@ def fault_rows(sensors: Sequence[str], table: pd.DataFrame) -> list[tuple[int, s
     return [(k, target_name(k, sensors)) for k in list(range(p)) + extra]
 
 
+def as_panels(panels: Sequence) -> list[tuple[int, str]]:
+    """``(code, name)`` panels of a per-sensor figure (:func:`fault_rows`), or the sensor names alone (their index
+    the code)."""
+    return [(i, str(x)) if isinstance(x, str) else (int(x[0]), str(x[1])) for i, x in enumerate(panels)]
+
+
 def md_table(df: pd.DataFrame, floatfmt: str = ".3g") -> str:
     """A GitHub-markdown table (no extra dependency)."""
 

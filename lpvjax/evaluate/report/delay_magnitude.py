@@ -17,7 +17,7 @@ from matplotlib.ticker import FuncFormatter
 
 from ...choices import Detector
 from . import plots
-from .common import select_variant
+from .common import as_panels, select_variant
 from .panels import curve_styles, dodged, figure_legend, signed_label, style_of
 
 __all__ = ["delay_cells", "plot_delay_vs_magnitude", "delay_vs_magnitude_figure"]
@@ -158,7 +158,7 @@ def delay_vs_magnitude_figure(
     metrics: pd.DataFrame,
     others: pd.DataFrame | None,
     ft: str,
-    panels: Sequence[tuple[int, str]],
+    panels: Sequence,
     v0: Mapping,
     need: int,
     step: float | None,
@@ -171,6 +171,7 @@ def delay_vs_magnitude_figure(
     caption, for a fault type with at
     least two magnitudes (by size) in the GOS's cells ``metrics``; ``others``: the baselines' cell metrics,
     overlaid (same flights).  Nothing for a type with one magnitude."""
+    panels = as_panels(panels)
     sel = lambda t: t[(t["fault_type"] == ft) & (t["fault_sensor"] >= 0)]  # noqa: E731
     gos = sel(metrics)
     gos = select_variant(gos, dict(v0)) if v0 else gos

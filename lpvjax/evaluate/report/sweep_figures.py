@@ -21,6 +21,7 @@ from ..decisions.tolerance import reconfiguring, tolerance_table
 from . import plots
 from .common import (
     VARIANT,
+    as_panels,
     detection_window,
     fault_rows,
     select_variant,
@@ -158,6 +159,7 @@ def delay_figure(dv, ft, panels, win, need, vnote, figdir, files, ncol, nrow, st
     """Detection delays per fault magnitude, one panel per faulty sensor (fault type ``ft``; ``panels``:
     :func:`figure_panels`); ``step``: the simulation step (s), the delays' resolution (a symmetric-log delay
     axis, linear below one step)."""
+    panels = as_panels(panels)
     p = len(panels)
     fig, axs = plt.subplots(nrow, ncol, figsize=(5.5 * ncol, 3.8 * nrow), squeeze=False)
     for i, (k, name) in enumerate(panels):
@@ -348,6 +350,7 @@ def _panel_mdf(mdf, ft, k, v, both, signs) -> list[tuple[str, dict]]:
 def detection_figure(
     metrics, ft, panels, variants, varying, spec, need, figdir, files, ncol, nrow, others=None, mdf=None
 ):
+    panels = as_panels(panels)
     fig = plt.figure(figsize=(5.6 * ncol, 5.0 * nrow))
     # per row of sensors: the rate panel, the diverged panel, and a spacer for the tick labels and x label
     gs = fig.add_gridspec(3 * nrow, ncol, height_ratios=[3, 1.1, 0.75] * nrow, hspace=0.12)
@@ -480,6 +483,7 @@ def confusion_figure(conf, ft, sensors, v0, vnote, figdir, files):
 
 
 def roc_figure(curves, aucs, decided, metrics, need, ft, panels, v0, varying, win, figdir, files, ncol, nrow):
+    panels = as_panels(panels)
     # a cell the tables call n/a (fewer than ``need`` evaluable flights) gets no curve: a handful of flights
     # draws a perfect-looking one; it is named on its panel instead
     p = len(panels)
