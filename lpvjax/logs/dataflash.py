@@ -28,6 +28,7 @@ from ..errors import ConfigError
 from ..io import atomic_write_bytes
 from .clean import clean
 from .flight import (
+    INSTALL_HINT,
     AttitudeStream,
     BaroStream,
     Flight,
@@ -47,7 +48,6 @@ __all__ = ["DATAFLASH_MAGIC", "INSTALL_HINT", "EVENTS", "read_dataflash", "write
 
 #: A DataFlash file starts with a FMT message: the two header bytes and FMT's type 0x80.
 DATAFLASH_MAGIC = b"\xa3\x95\x80"
-INSTALL_HINT = "pip install 'lpvjax[logs]'"
 
 #: The GPS week the writer puts in its GPS messages.
 GPS_WEEK = 2200

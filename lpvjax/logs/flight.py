@@ -22,6 +22,7 @@ from ..choices import InAirSource, LogFormat
 from ..errors import ConfigError
 
 __all__ = [
+    "INSTALL_HINT",
     "ImuStream",
     "AttitudeStream",
     "GnssStream",
@@ -33,6 +34,9 @@ __all__ = [
     "StreamInfo",
     "Flight",
 ]
+
+#: How to install the readers of real logs (an extra: the core install reads none).
+INSTALL_HINT = "pip install 'lpvjax[logs]'"
 
 #: How far a logged attitude quaternion's norm may be from 1 (float32 logging rounds it).
 QUATERNION_NORM_TOL = 1e-3

@@ -25,6 +25,7 @@ from ..errors import ConfigError
 from ..io import atomic_write_bytes
 from .clean import clean
 from .flight import (
+    INSTALL_HINT,
     AttitudeStream,
     BaroStream,
     Flight,
@@ -43,7 +44,6 @@ __all__ = ["ULOG_MAGIC", "INSTALL_HINT", "read_ulog", "write_ulog", "ulog_trunca
 
 #: The first 7 bytes of every ULog file (then the version byte).
 ULOG_MAGIC = b"ULog\x01\x12\x35"
-INSTALL_HINT = "pip install 'lpvjax[logs]'"
 
 _TOPICS = (
     "sensor_combined",

@@ -24,22 +24,9 @@ import numpy as np
 
 from ..logs.flight import AttitudeStream, Flight, GnssStream, HeadingStream, ImuStream, Source
 from ..logs.frames import quaternion_from_euler, wrap_angle
+from .blocks.plant import rotation_np
 
 __all__ = ["flight_from_traces"]
-
-
-def _rotation(att: np.ndarray) -> np.ndarray:
-    """``R (K, 3, 3)`` body to world of the plant's attitudes ``(K, 3)``, ``(psi, theta, phi)`` (Z-Y-X)."""
-    psi, th, phi = att[:, 0], att[:, 1], att[:, 2]
-    cf, sf, ct, st, cp, sp = np.cos(phi), np.sin(phi), np.cos(th), np.sin(th), np.cos(psi), np.sin(psi)
-    return np.stack(
-        [
-            np.stack([ct * cp, sf * st * cp - cf * sp, cf * st * cp + sf * sp], -1),
-            np.stack([ct * sp, sf * st * sp + cf * cp, cf * st * sp - sf * cp], -1),
-            np.stack([-st, sf * ct, cf * ct], -1),
-        ],
-        -2,
-    )
 
 
 def flight_from_traces(
@@ -65,7 +52,7 @@ def flight_from_traces(
     K = x.shape[0]
     t = np.arange(K) * dt
     att = x[:, 3:6]
-    R = _rotation(att)
+    R = np.stack([rotation_np(a) for a in att])  # body to world, (K, 3, 3)
     f = np.einsum("kji,kj->ki", R, u_m[:, :3] - np.array([0.0, 0.0, gravity]))
     gyro = np.zeros((K, 3))
     gyro[:, 2] = u_m[:, 3] * np.cos(att[:, 1]) / np.cos(att[:, 2])
