@@ -64,6 +64,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--window", type=float, default=2.0, help="detection window after the onset, seconds (default 2)"
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the injected onsets (default 0)")
+    p.add_argument(
+        "--predicted",
+        default=None,
+        metavar="SWEEP",
+        help="a sweep's output folder that simulates these cells (the fitted suite, this design and thresholds, "
+        "[fault] duration = --window): its rates beside the real ones (default: none)",
+    )
     add_quiet(p)
 
 
@@ -117,6 +124,12 @@ def run(args) -> int:
         text = f"`{args.thresholds}` (detector {detector}, persistence {persistence} samples)"
     from ..replay.inject import detection_table, inject
 
+    predicted = None
+    if args.predicted:  # read before any replay: a wrong folder is an error now, not after the logs
+        from ..evaluate.report.sim_to_real import load_predicted
+
+        predicted = (str(args.predicted), load_predicted(args.predicted))
+
     done, failed, injected = [], 0, []
     for path in args.logs:
         try:
@@ -162,7 +175,10 @@ def run(args) -> int:
             "n": args.n,
             "window": args.window,
             "seed": args.seed,
+            "predicted": args.predicted,
         }
-        report = write_replay_report(done, args.out, meta, figures=not args.no_figures, injected=injected)
+        report = write_replay_report(
+            done, args.out, meta, figures=not args.no_figures, injected=injected, predicted=predicted
+        )
         ambient().say(f"wrote {report}")
     return 2 if failed else 0

@@ -24,6 +24,7 @@ from ...io import atomic_write_table, atomic_write_text, output_set, versions  #
 from ...replay.diagnostics import BEYOND_MAX, LAG1_MAX, STD_FACTOR  # noqa: E402
 from .common import md_table  # noqa: E402
 from .plots import residual_label, save_figure  # noqa: E402
+from .sim_to_real import agreement, agreement_lines  # noqa: E402
 
 __all__ = ["innovation_table", "alarm_table", "plot_replay", "write_replay_report"]
 
@@ -135,21 +136,38 @@ def _verdict_text(rp: Any) -> str:
     return "**not consistent** with the design's noise model (" + "; ".join(bad) + ")"
 
 
-def pooled_detection(injected: list[dict]) -> pd.DataFrame:
+def pooled_detection(
+    injected: list[dict], level: float = 0.95, n_boot: int = 2000, seed: int = 0
+) -> pd.DataFrame:
     """Per cell (sensor, type, magnitude) the injected realizations of every log pooled: detected and isolated
-    counts with 95 % Wilson intervals."""
+    counts, their rates and ``level`` intervals.
+
+    The realizations of one log share its recorded noise (their detection windows overlap), so they are not
+    independent: the interval resamples the logs (a cluster bootstrap of the pooled ratio, seed ``seed``), and
+    only a cell of one log gets the Wilson interval of its realizations, which takes them as independent."""
     from ..stats.intervals import wilson_interval
+    from ..stats.resampling import bootstrap_ci
 
     df = pd.DataFrame(injected)
     if not len(df):
         return df
-    g = df.groupby(["sensor", "fault_type", "magnitude"], sort=True)[["valid", "detected", "isolated"]].sum()
-    g = g.reset_index()
+    key = ["sensor", "fault_type", "magnitude"]
+    g = df.groupby(key, sort=True)[["valid", "detected", "isolated"]].sum().reset_index()
+    g["logs"] = df.groupby(key, sort=True).size().to_numpy()
     for what in ("detected", "isolated"):
-        lo, hi = wilson_interval(g[what].to_numpy(), np.maximum(g["valid"].to_numpy(), 1))
         g[f"{what}_rate"] = g[what] / g["valid"].where(g["valid"] > 0)
+        lo, hi = wilson_interval(g[what].to_numpy(), np.maximum(g["valid"].to_numpy(), 1), level)
+        for i, (_, cell) in enumerate(df.groupby(key, sort=True)):
+            k, n = cell[what].to_numpy(float), cell["valid"].to_numpy(float)
+            if len(cell) < 2 or n.sum() <= 0:
+                continue
+
+            def ratio(a, axis=-1, k=k, n=n):  # the pooled rate of a resample of the logs
+                idx = np.asarray(a, int)
+                return k[idx].sum(axis=axis) / np.maximum(n[idx].sum(axis=axis), 1.0)
+
+            _, lo[i], hi[i] = bootstrap_ci(np.arange(len(cell)), ratio, level, n_boot, seed)
         g[f"{what}_lo"], g[f"{what}_hi"] = lo, hi
-    g["logs"] = df.groupby(["sensor", "fault_type", "magnitude"], sort=True).size().to_numpy()
     return g
 
 
@@ -179,7 +197,8 @@ def _injection_section(injected: list[dict], meta: dict[str, Any]) -> list[str]:
         f"{meta.get('window'):g} s detection window (seed {meta.get('seed')}); a fault is detected when a residual "
         "that reads the faulty sensor alarms within that window, isolated when the alarms' signature is that "
         "sensor's incidence column. Realizations whose log had already alarmed before the onset are left out "
-        "(`valid`). Pooled over the logs, with 95 % Wilson intervals:\n"
+        "(`valid`). Pooled over the logs, with 95 % intervals that resample the logs (a log's realizations "
+        "share its recorded noise, so they are not independent; a cell of one log: Wilson):\n"
     )
     show = pooled.copy()
     for what in ("detected", "isolated"):
@@ -202,8 +221,11 @@ def write_replay_report(
     meta: dict[str, Any],
     figures: bool = True,
     injected: list[dict] | None = None,
+    predicted: tuple[str, pd.DataFrame] | None = None,
 ) -> Path:
-    """Write the replay's files (module docstring) into ``out``; returns the path of ``report.md``."""
+    """Write the replay's files (module docstring) into ``out``; returns the path of ``report.md``.
+    ``predicted``: a sweep's folder and its cells (:func:`lpvjax.evaluate.report.sim_to_real.load_predicted`),
+    compared with the real rates in the section "Simulated against real"."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     innov, alarms = innovation_table(replays), alarm_table(replays)
@@ -238,6 +260,12 @@ def write_replay_report(
             f"autocorrelation of at most {LAG1_MAX:g} in size (white: 0).\n"
         )
         L += _injection_section(injected or [], meta)
+        if predicted is not None:
+            pooled = pooled_detection(injected or [])
+            table = agreement(pooled, predicted[1]) if len(pooled) else pd.DataFrame()
+            if len(table):
+                atomic_write_table(stage / "agreement.csv", table)
+            L += agreement_lines(table, predicted[1], with_alarm, hours, predicted[0])
         L.append("## Per log\n")
         for k, (log, rp) in enumerate(replays):
             stem = _stem(log, k)
