@@ -53,6 +53,7 @@ def _sweep(tmp_path, out, n=16, ftype="bias", dtype="float64"):
     return sweep.run_sweep(spec, out, runner=fake_runner, designs={"A": FakeDesign()})
 
 
+@pytest.mark.slow  # 2.5-4 s each: a fake sweep's report written and compared
 def test_compare_reads_only_the_points_of_the_report(tmp_path, capsys, fake_report):
     a, b = tmp_path / "a", tmp_path / "b"
     _sweep(tmp_path, a, n=16)
@@ -67,6 +68,7 @@ def test_compare_reads_only_the_points_of_the_report(tmp_path, capsys, fake_repo
     assert code == 0 and "mcnemar" in out, err
 
 
+@pytest.mark.slow  # 2.5-4 s each: a fake sweep's report written and compared
 def test_compare_refuses_a_damaged_or_missing_point_of_the_report(tmp_path, capsys, fake_report):
     a, b = tmp_path / "a", tmp_path / "b"
     run = _sweep(tmp_path, a)
@@ -81,6 +83,7 @@ def test_compare_refuses_a_damaged_or_missing_point_of_the_report(tmp_path, caps
     one_line_error(code, err, f"compare: {first}, a point of {a}'s report, is missing")
 
 
+@pytest.mark.slow  # 2.3-2.5 s a case
 @pytest.mark.parametrize(
     "other, said",
     [({"n": 1}, "n 16 vs 1"), ({"ftype": "drift"}, 'grid {"fault_type": ["bias"]')],
@@ -95,6 +98,7 @@ def test_agreement_refuses_sweeps_of_different_specs(other, said, tmp_path, caps
     one_line_error(code, err, "A and B are sweeps of different specs", said, "only --dtype may differ")
 
 
+@pytest.mark.slow  # 2.5-4 s each: a fake sweep's report written and compared
 def test_agreement_pairs_sweeps_of_one_spec_in_two_precisions(tmp_path, fake_report):
     a, b = tmp_path / "a", tmp_path / "b"
     _sweep(tmp_path, a, dtype="float64")

@@ -32,7 +32,9 @@ def test_imu_channels_are_the_targets_after_the_sensors():
     targets = fault_targets(SENSORS, reads_imu=True)
     drawn = _faulted("imu.gz").realize(SENSORS, 0, 2, 1, targets)
     assert drawn["sensor"].tolist() == [[len(SENSORS) + 5]] * 2
-    assert [target_name(k, SENSORS) for k in range(-1, len(targets))] == ["none"] + SENSORS + list(IMU_TARGETS)
+    assert [target_name(k, SENSORS) for k in range(-1, len(targets))] == ["none"] + SENSORS + list(
+        IMU_TARGETS
+    )
     assert fault_targets(SENSORS, reads_imu=False) == SENSORS
 
 
