@@ -7,8 +7,10 @@ import math
 import pandas as pd
 
 from ...choices import DETECTORS, Detector
+from ...sim.faults import fault_targets
 from ..decisions.baselines import baseline_table, detectors_of, false_alarm_pairs
-from .common import fault_rows, md_table, mdf_text
+from .bound import DetectionBound
+from .common import detection_window, fault_rows, md_table, mdf_text
 from .plots import magnitude_unit
 
 __all__ = ["baselines_report", "baselines_section", "baselines_headline"]
@@ -21,6 +23,26 @@ def baselines_report(run, sensors, spec, mdf: pd.DataFrame) -> tuple[list[str], 
         return [], []
     t = baseline_table(run.decided, sensors, spec.level, spec.seed)
     return baselines_section(run, sensors, spec, mdf, t), baselines_headline(run, sensors, spec, mdf, t)
+
+
+def _bound_column(run, sensors, spec, t: pd.DataFrame) -> list[str]:
+    """Per row of the paired table, the bound's detection probability of its cell
+    (:class:`lpvjax.evaluate.report.bound.DetectionBound`; ``–`` where it is not computed)."""
+    far = getattr(spec, "far", None) if getattr(spec, "threshold_file", None) is None else None
+    if not far:
+        return ["–"] * len(t)
+    bound = DetectionBound(
+        getattr(run, "designs", None) or {}, far, detection_window(run.decided, spec.after_end)
+    )
+    names = fault_targets(sensors, reads_imu=True)
+    first = str(next(iter(getattr(run, "designs", None) or {"": None})))
+    out = []
+    for _, r in t.iterrows():
+        design = str(r["design"]) if "design" in t.columns else first
+        k = names.index(str(r["sensor"])) if str(r["sensor"]) in names else -1
+        pd_b = bound.probability(design, str(r.get("fault_type", "bias")), k, float(r["magnitude"]))
+        out.append("–" if pd_b is None else f"{pd_b:.3f}")
+    return out
 
 
 def _pct(x: float | None) -> str:
@@ -142,6 +164,7 @@ def baselines_section(run, sensors, spec, mdf: pd.DataFrame, t: pd.DataFrame | N
             "n": t["n"],
             "GOS det": t["det_gos"].map(_pct),
             "baseline det": t["det_base"].map(_pct),
+            "bound P_D": _bound_column(run, sensors, spec, t),
             "only GOS": t["gos_only"],
             "only baseline": t["base_only"],
             "McNemar p": t["p_det"],
@@ -171,7 +194,9 @@ def baselines_section(run, sensors, spec, mdf: pd.DataFrame, t: pd.DataFrame | N
     L.append(
         f"Detection per faulty cell, paired (flights evaluable under both; McNemar exact below 25 discordant "
         "pairs). Δ delay: median over the flights both detected of (baseline − GOS) delay, with its "
-        f"{spec.level:.0%} bootstrap interval and the Wilcoxon signed-rank p-value (positive: the GOS is faster). Over "
+        f"{spec.level:.0%} bootstrap interval and the Wilcoxon signed-rank p-value (positive: the GOS is faster). "
+        "bound P_D: the detection probability of the matched-filter bound for the cell (section Detection per "
+        "sensor and signed magnitude; `–` where it is not computed), which no detector exceeds. Over "
         f"{len(t)} cell × baseline pairs the GOS detects significantly more often (p < 0.05) in {better}, "
         f"less often in {worse}; it is significantly faster in {faster}, slower in {slower}; it isolates "
         f"correctly significantly more often in {iso_b}, less often in {iso_w} (`iso`: correctly isolated / "

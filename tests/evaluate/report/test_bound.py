@@ -50,3 +50,25 @@ def test_no_probability_where_the_bound_is_not_computed():
     assert b.probability("d", "bias", 4 + 3, 0.1) is None  # imu.gx: only through the attitude estimate
     assert b.probability("paper", "bias", 0, 0.1) is None
     assert DetectionBound({"d": _design()}, math.nan, 2.0).probability("d", "bias", 0, 0.1) is None
+
+
+def test_the_baselines_table_reads_the_bound_of_each_cell_by_its_sensor_name():
+    import pandas as pd
+
+    from lpvjax.evaluate.report.baselines import _bound_column
+
+    decided = pd.DataFrame({"onset": [20.0], "horizon": [30.0], "fault_sensor": [1]})  # a 10 s window
+    run = SimpleNamespace(designs={"d": _design()}, decided=decided)
+    spec = SimpleNamespace(far=0.01, threshold_file=None, after_end=0.0)
+    t = pd.DataFrame(
+        {
+            "design": ["d", "d"],
+            "sensor": ["y", "imu.gx"],
+            "fault_type": ["drift", "bias"],
+            "magnitude": [0.02, 0.1],
+        }
+    )
+    col = _bound_column(run, ["x", "y", "z", "psi"], spec, t)
+    want = DetectionBound({"d": _design()}, 0.01, 10.0).probability("d", "drift", 1, 0.02)
+    assert want is not None and 0.001 < want < 0.999  # a probability the rounding does not hide
+    assert col == [f"{want:.3f}", "–"]  # the x gyro: not in the bound's model
