@@ -25,8 +25,15 @@ import numpy as np
 
 from ...choices import FaultType
 from ...design import kinematic as kin
-from ...design.detectability import bias_snr, fault_snr, imu_bias_snr, imu_drift_snr, periodic_joint_filter
-from .design_figure import IMU_YAWS, _kinematic_model
+from ...design.detectability import (
+    IMU_CHANNELS,
+    bias_snr,
+    fault_snr,
+    imu_bias_snr,
+    imu_direction,
+    imu_drift_snr,
+)
+from .design_figure import IMU_YAWS, bound_model
 
 __all__ = ["DetectionBound"]
 
@@ -72,12 +79,7 @@ class DetectionBound:
         if d is None or getattr(d, "kinematic", None) is None:
             return None
         if name not in self._models:
-            m = _kinematic_model(d)
-            pf = None
-            if d.kinematic.suite is not None:
-                timing = kin.timing(d.kinematic.suite, kin.DESIGN_DT)
-                pf = periodic_joint_filter(m, [N for N, _ in timing], [L for _, L in timing])
-            self._models[name] = (m, pf)
+            self._models[name] = bound_model(d)
         return self._models[name]
 
     def _compute(self, name: str, fault_type: str, target: int) -> float:
@@ -90,11 +92,9 @@ class DetectionBound:
         if target >= p:
             fn = imu_bias_snr if fault_type == FaultType.BIAS else imu_drift_snr
             c = target - p
-            if c >= 6:
+            if c >= len(IMU_CHANNELS) or imu_direction(c, 0.0) is None:  # the x and y gyros: not in the model
                 return math.nan
-            return (
-                float(np.nanmax([fn(m, n, yaw, pf)[c] for yaw in IMU_YAWS])) if c not in (3, 4) else math.nan
-            )
+            return float(max(fn(m, n, yaw, pf)[c] for yaw in IMU_YAWS))
         if fault_type == FaultType.BIAS:
             return float(bias_snr(m, n, periodic=pf)[target])
         return _drift_snr(m, pf, target, n)

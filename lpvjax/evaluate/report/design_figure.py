@@ -121,6 +121,16 @@ def _kinematic_model(design: Any) -> dict[str, np.ndarray]:
     )
 
 
+def bound_model(design: Any) -> tuple[dict[str, np.ndarray], Any]:
+    """The kinematic model the bound is computed on and, for a design with a sensor suite, its periodic joint
+    filter (:func:`lpvjax.design.detectability.periodic_joint_filter`; ``None``: single-rate)."""
+    m = _kinematic_model(design)
+    if design.kinematic.suite is None:
+        return m, None
+    timing = kin.timing(design.kinematic.suite, kin.DESIGN_DT)
+    return m, periodic_joint_filter(m, [N for N, _ in timing], [L for _, L in timing])
+
+
 def _periods(design: Any) -> list[int] | None:
     """Per sensor, samples between readings at :data:`~lpvjax.design.kinematic.DESIGN_DT` (None: single-rate)."""
     suite = design.kinematic.suite
@@ -266,12 +276,8 @@ def bias_bound(design: Any, far: float, target: float, window: float) -> tuple[n
     if design.kinematic is None or not (0 < far < 1 and 0 < target < 1 and window > 0):
         return None
     needed = NormalDist().inv_cdf(1.0 - far) + NormalDist().inv_cdf(target)
-    m = _kinematic_model(design)
+    m, pf = bound_model(design)
     n = max(int(round(window / kin.DESIGN_DT)), 1)
-    if design.kinematic.suite is None:
-        return needed / bias_snr(m, n), needed
-    timing = kin.timing(design.kinematic.suite, kin.DESIGN_DT)
-    pf = periodic_joint_filter(m, [N for N, _ in timing], [L for _, L in timing])
     with np.errstate(divide="ignore"):
         return needed / bias_snr(m, n, periodic=pf), needed
 
@@ -287,12 +293,8 @@ def imu_bias_bound(design: Any, far: float, target: float, window: float) -> np.
     if design.kinematic is None or not (0 < far < 1 and 0 < target < 1 and window > 0):
         return None
     needed = NormalDist().inv_cdf(1.0 - far) + NormalDist().inv_cdf(target)
-    m = _kinematic_model(design)
+    m, pf = bound_model(design)
     n = max(int(round(window / kin.DESIGN_DT)), 1)
-    pf = None
-    if design.kinematic.suite is not None:
-        timing = kin.timing(design.kinematic.suite, kin.DESIGN_DT)
-        pf = periodic_joint_filter(m, [N for N, _ in timing], [L for _, L in timing])
     snr = np.stack([imu_bias_snr(m, n, yaw, pf) for yaw in IMU_YAWS], axis=1)  # (6, yaws)
     with np.errstate(divide="ignore", invalid="ignore"):
         b = needed / snr

@@ -235,7 +235,7 @@ def _write_tables(
         n_sensors=len(sensors),
     )
     named = conf.assign(
-        true_sensor=[sensor_name(k, sensors) for k in conf["true"]],
+        true_sensor=[target_name(k, sensors) for k in conf["true"]],
         decided_as=[("diverged" if c == M.LOST else decision_label(c, sensors)) for c in conf["decided"]],
     )
     atomic_write_table(out / "confusion.csv", named)
@@ -255,19 +255,13 @@ def _write_tables(
     return conf, mdf, claims
 
 
-def sensor_name(code: int, sensors: Sequence[str]) -> str:
-    """The faulty sensor's name for a ``fault_sensor`` code (``none`` for a fault-free cell)."""
-    k = int(code)
-    return target_name(k, sensors)
-
-
 def with_sensor_names(t: pd.DataFrame, sensors: Sequence[str]) -> pd.DataFrame:
     """``t`` with a ``sensor`` column (x, y, z, psi, none) right after its ``fault_sensor`` code."""
     if "fault_sensor" not in t.columns or "sensor" in t.columns:
         return t
     t = t.copy()
     at = cast(int, t.columns.get_loc("fault_sensor"))  # a unique column: its position
-    t.insert(at + 1, "sensor", [sensor_name(k, sensors) for k in t["fault_sensor"]])
+    t.insert(at + 1, "sensor", [target_name(k, sensors) for k in t["fault_sensor"]])
     return t
 
 
